@@ -1,0 +1,99 @@
+"""Label vocabularies: actions, objects, grasps and phases.
+
+The papers' sets are the defaults (Santos et al., §III; Carrera et al. for
+the valve task).  A vocabulary is extensible at run time with
+:meth:`Vocabulary.add`, so a new task does not need a code change.
+"""
+from __future__ import annotations
+
+from typing import Iterator
+
+from ._validation import ValidationError
+
+__all__ = [
+    "Vocabulary",
+    "ACTIONS",
+    "OBJECTS",
+    "GRASPS",
+    "PHASES",
+    "REGIMES",
+    "vocabulary",
+]
+
+
+class Vocabulary:
+    """An ordered, extensible set of label values for one field.
+
+    Parameters
+    ----------
+    field : str
+        The field the labels belong to (``"action"``, ``"object"``...), used
+        in error messages.
+    values : iterable of str
+        The initial values, in their canonical order.
+    """
+
+    def __init__(self, field: str, values: tuple[str, ...]) -> None:
+        self.field = field
+        self._values: list[str] = list(dict.fromkeys(values))
+
+    @property
+    def values(self) -> tuple[str, ...]:
+        """The known values in canonical order."""
+        return tuple(self._values)
+
+    def __contains__(self, value: object) -> bool:
+        return value in self._values
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def index(self, value: str) -> int:
+        """Position of ``value`` in canonical order; raises on unknown values."""
+        self.check(value)
+        return self._values.index(value)
+
+    def add(self, value: str) -> None:
+        """Register a new value (no-op when it is already known)."""
+        if not isinstance(value, str) or not value or value != value.strip():
+            raise ValidationError(
+                f"a new {self.field} label must be a non-empty string without "
+                f"surrounding spaces, got {value!r}"
+            )
+        if value not in self._values:
+            self._values.append(value)
+
+    def check(self, value: object) -> str:
+        """Return ``value`` if it is known, else raise a helpful error."""
+        if value not in self._values:
+            raise ValidationError(
+                f"unknown {self.field} {value!r}; expected one of "
+                f"{', '.join(self._values)} (register a new one with "
+                f"cogskills.labels.vocabulary({self.field!r}).add(...))"
+            )
+        return value  # type: ignore[return-value]
+
+    def __repr__(self) -> str:
+        return f"Vocabulary({self.field!r}, {self.values!r})"
+
+
+ACTIONS = Vocabulary("action", ("pick-up", "push", "valve-turn"))
+OBJECTS = Vocabulary("object", ("box", "stone", "vessel", "valve"))
+GRASPS = Vocabulary("grasp", ("top", "lateral", "front"))
+PHASES = Vocabulary("phase", ("approach", "reach", "manipulation"))
+REGIMES = Vocabulary("regime", ("none", "moderate", "high"))
+
+_BY_FIELD = {v.field: v for v in (ACTIONS, OBJECTS, GRASPS, PHASES, REGIMES)}
+
+
+def vocabulary(field: str) -> Vocabulary:
+    """The vocabulary of ``field`` (action, object, grasp, phase or regime)."""
+    try:
+        return _BY_FIELD[field]
+    except KeyError:
+        raise ValidationError(
+            f"unknown label field {field!r}; expected one of {', '.join(_BY_FIELD)}"
+        ) from None
