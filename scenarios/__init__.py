@@ -1,1 +1,55 @@
-"""scenarios package."""
+"""PyBullet worlds for the I-AUV: a registry of tasks with explicit seeds.
+
+``scenarios.load(name, seed=..., **options)`` builds a registered scenario;
+``scenarios.names()`` lists them.  Scenario modules register themselves with
+:func:`register` when imported; :func:`load` imports the known modules first.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any, Callable, TypeVar
+
+from cogskills._validation import ValidationError
+
+__all__ = ["load", "names", "register"]
+
+_REGISTRY: dict[str, Callable[..., Any]] = {}
+#: modules that register scenarios (imported lazily by ``load`` and ``names``)
+_SCENARIO_MODULES: tuple[str, ...] = ()
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def register(name: str) -> Callable[[F], F]:
+    """Decorator: register a factory ``f(seed: int, **options)`` under ``name``."""
+
+    def deco(factory: F) -> F:
+        if name in _REGISTRY and _REGISTRY[name] is not factory:
+            raise ValueError(f"scenario {name!r} is already registered")
+        _REGISTRY[name] = factory
+        return factory
+
+    return deco
+
+
+def _import_all() -> None:
+    for mod in _SCENARIO_MODULES:
+        importlib.import_module(mod)
+
+
+def names() -> tuple[str, ...]:
+    """Names of every registered scenario, sorted."""
+    _import_all()
+    return tuple(sorted(_REGISTRY))
+
+
+def load(name: str, *, seed: int, **options: Any) -> Any:
+    """Build scenario ``name`` with an explicit ``seed`` (no global random state)."""
+    _import_all()
+    try:
+        factory = _REGISTRY[name]
+    except KeyError:
+        raise ValidationError(
+            f"unknown scenario {name!r}; expected one of {', '.join(sorted(_REGISTRY)) or '(none)'}"
+        ) from None
+    return factory(seed=seed, **options)

@@ -1,0 +1,113 @@
+"""The small robot interface the executor talks to.
+
+The executor never imports PyBullet: any robot (the simulated I-AUV of
+:mod:`scenarios`, a ROS bridge, a test double) that implements
+:class:`Robot` can run learned skills.
+
+Frames: vehicle velocities are in the body frame (surge, sway, heave, yaw
+rate); poses are ``(x, y, z, roll, pitch, yaw)`` in the world (navigation)
+frame unless a field says otherwise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Observation", "Robot"]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot senses at one instant (all arrays read-only copies).
+
+    Attributes
+    ----------
+    time : float
+        Robot time in seconds.
+    vehicle_pose : ndarray, shape (6,)
+        Navigation estimate ``(x, y, z, roll, pitch, yaw)``.
+    vehicle_velocity : ndarray, shape (6,)
+        Body-frame velocity ``(u, v, w, p, q, r)``.
+    joint_positions, joint_velocities : ndarray, shape (m,)
+        Arm encoders (the jaw, if any, last).
+    ee_pose : ndarray, shape (6,)
+        End-effector pose ``(x, y, z, roll, pitch, yaw)``.
+    wrench : ndarray, shape (6,)
+        Wrist force/torque reading (N, N m); zeros without a sensor.
+    laser : ndarray, shape (b,) or None
+        Laser ranges (m), the object features F.
+    target_pose : ndarray, shape (6,) or None
+        Estimated target pose, None when the target is not seen.
+    distance : float
+        Estimated end-effector-to-target distance d (m); NaN when unknown.
+    current : ndarray, shape (3,) or None
+        Estimated water-current force (N), when an estimate exists.
+    extras : mapping
+        Anything else a robot reports (task progress, contact flags...).
+    """
+
+    time: float
+    vehicle_pose: NDArray[np.float64]
+    vehicle_velocity: NDArray[np.float64]
+    joint_positions: NDArray[np.float64]
+    joint_velocities: NDArray[np.float64]
+    ee_pose: NDArray[np.float64]
+    wrench: NDArray[np.float64]
+    laser: NDArray[np.float64] | None = None
+    target_pose: NDArray[np.float64] | None = None
+    distance: float = float("nan")
+    current: NDArray[np.float64] | None = None
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """What a robot provides to the executor.
+
+    A simulated robot advances its physics inside :meth:`advance`; a real one
+    waits for wall-clock time there.
+    """
+
+    def reset(self, seed: int | None = None) -> Observation:
+        """Put the robot (and its world) in its initial state; return the first observation."""
+        ...
+
+    def sense(self) -> Observation:
+        """Read every sensor once."""
+        ...
+
+    def command_vehicle(self, velocity: NDArray[np.float64]) -> None:
+        """Body velocity set-point ``(surge, sway, heave, yaw rate)``, shape (4,)."""
+        ...
+
+    def command_arm(self, velocity: NDArray[np.float64]) -> None:
+        """Joint velocity set-point, shape (m,) (the jaw, if any, excluded)."""
+        ...
+
+    def command_end_effector(self, velocity: NDArray[np.float64]) -> None:
+        """Cartesian end-effector velocity ``(vx, vy, vz, wroll)`` or (6,), world frame.
+
+        The robot maps it to joint velocities (pseudo-inverse Jacobian),
+        subtracting the vehicle's own motion.
+        """
+        ...
+
+    def command_gripper(self, closed: bool) -> None:
+        """Open or close the tool (no-op for a passive gripper)."""
+        ...
+
+    def advance(self, duration: float) -> Observation:
+        """Let ``duration`` seconds pass under the current commands; return the new observation."""
+        ...
+
+    @property
+    def time(self) -> float:
+        """Robot time in seconds."""
+        ...
+
+    def close(self) -> None:
+        """Release resources (simulation client, connections)."""
+        ...
