@@ -1,11 +1,770 @@
-"""GMM encoding and GMR synthesis (placeholder until the skills work lands)."""
+"""GMM encoding and GMR synthesis (Santos et al., eqs. 2-10).
+
+A :class:`GMMSkill` encodes the joint density of chosen *input* and *output*
+columns of several demonstrations with a Gaussian mixture (eq. 3), fitted by
+EM with scikit-learn's :class:`~sklearn.mixture.GaussianMixture` (eq. 4), and
+synthesises outputs from inputs by Gaussian mixture regression (eqs. 6-10).
+
+Column names
+------------
+``"t"``
+    time since the demonstration's first sample, s;
+``"s"``
+    normalised time ``(t - t[0]) / (t[-1] - t[0])`` in ``[0, 1]``;
+a DoF name
+    a column of ``Demonstration.x`` (``"x"``, ``"theta_1"``...);
+a feature column
+    ``"distance"`` for a one-column feature, ``"theta[2]"`` for column 2 of
+    a multi-column feature (see :attr:`cogskills.Demonstration.features`).
+
+``"t"`` and ``"s"`` are reserved: they always mean time, even when a DoF has
+the same name.
+
+The regression terms of every component (Cholesky factor of the input block,
+regression matrix, conditional covariance) are computed once, when the
+parameters are set, so :meth:`GMMSkill.predict` is a few vectorised array
+operations over all query points and components.
+"""
 from __future__ import annotations
 
+import logging
+import re
+import warnings
+from dataclasses import dataclass
+from typing import Any, Iterable, Sequence, Union
 
-class GMMSkill:  # pragma: no cover - replaced by the implementation
-    def __init__(self, **kwargs: object) -> None:
-        raise NotImplementedError
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import linalg
+
+from .._serial import ModelData, check_schema, register_model
+from .._validation import ValidationError, check_array, check_names
+from ..data import Demonstration
+
+__all__ = ["GMMSkill", "gmr_predict", "GMM_SCHEMA_VERSION"]
+
+logger = logging.getLogger(__name__)
+
+#: layout version of the "gmm" model data
+GMM_SCHEMA_VERSION = 1
+
+_TIME_COLUMNS = ("t", "s")
+_FEATURE_COLUMN = re.compile(r"^(?P<key>.+)\[(?P<col>\d+)\]$")
+_LOG_2PI = float(np.log(2.0 * np.pi))
 
 
-def gmr_predict(*args: object, **kwargs: object) -> None:  # pragma: no cover
-    raise NotImplementedError
+# --------------------------------------------------------------------------- GMR core
+@dataclass(frozen=True)
+class _GMRTerms:
+    """Per-component regression terms, computed once from the GMM parameters.
+
+    Shapes use ``K`` components, ``i`` inputs and ``o`` outputs.
+    """
+
+    mu_in: NDArray[np.float64]  # (K, i)
+    mu_out: NDArray[np.float64]  # (K, o)
+    chol_inv: NDArray[np.float64]  # (K, i, i): L_k^{-1}, L_k L_k^T = Sigma_k,in,in
+    log_norm: NDArray[np.float64]  # (K,): log phi_k - log sqrt((2 pi)^i |Sigma_in|)
+    regress: NDArray[np.float64]  # (K, o, i): A_k = Sigma_out,in Sigma_in,in^{-1}
+    offset: NDArray[np.float64]  # (K, o): b_k = mu_out - A_k mu_in
+    offset_regress: NDArray[np.float64]  # (K, o + o*i): [b_k, A_k] side by side
+    cond_cov: NDArray[np.float64]  # (K, o, o): Sigma_out,out - A Sigma_in,out
+
+
+def _check_gmm_parameters(
+    priors: ArrayLike, means: ArrayLike, covariances: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Validate mixture parameters; return them as float arrays."""
+    pri = check_array("priors", priors, ndim=1, min_rows=1)
+    k = pri.shape[0]
+    mu = check_array("means", means, ndim=2)
+    if mu.shape[0] != k:
+        raise ValidationError(
+            f"Expected means with {k} rows (one per component), got {mu.shape[0]}"
+        )
+    n = mu.shape[1]
+    if n < 2:
+        raise ValidationError(
+            f"Expected means with at least 2 columns (inputs + outputs), got {n}"
+        )
+    cov = check_array("covariances", covariances, ndim=3)
+    if cov.shape != (k, n, n):
+        raise ValidationError(
+            f"Expected covariances with shape ({k}, {n}, {n}), got {cov.shape}"
+        )
+    if np.any(pri < 0) or not np.isclose(pri.sum(), 1.0, rtol=0, atol=1e-6):
+        raise ValidationError(
+            f"priors must be non-negative and sum to 1, got sum {pri.sum():.6g} "
+            f"(normalise them with priors / priors.sum())"
+        )
+    scale = np.maximum(np.abs(cov).max(axis=(1, 2)), 1e-300)
+    asym = np.abs(cov - np.swapaxes(cov, 1, 2)).max(axis=(1, 2))
+    bad = np.flatnonzero(asym > 1e-8 * scale)
+    if bad.size:
+        raise ValidationError(
+            f"covariances[{bad[0]}] is not symmetric (max |C - C.T| = {asym[bad[0]]:.3g}); "
+            f"pass (C + C.T) / 2"
+        )
+    eig_min = np.linalg.eigvalsh(0.5 * (cov + np.swapaxes(cov, 1, 2))).min(axis=1)
+    bad = np.flatnonzero(eig_min < -1e-10 * scale)
+    if bad.size:
+        raise ValidationError(
+            f"covariances[{bad[0]}] is not positive semi-definite (smallest eigenvalue "
+            f"{eig_min[bad[0]]:.3g}); pass a valid covariance matrix"
+        )
+    return pri / pri.sum(), mu, cov
+
+
+def _check_indices(
+    in_idx: Sequence[int], out_idx: Sequence[int], n_features: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    ii = np.asarray(in_idx, dtype=np.intp).reshape(-1)
+    oo = np.asarray(out_idx, dtype=np.intp).reshape(-1)
+    for name, idx in (("in_idx", ii), ("out_idx", oo)):
+        if idx.size == 0:
+            raise ValidationError(f"{name} is empty; give at least one column index")
+        if np.any(idx < 0) or np.any(idx >= n_features):
+            raise ValidationError(
+                f"{name} {idx.tolist()} has indices outside 0..{n_features - 1} "
+                f"(the GMM has {n_features} columns)"
+            )
+        if np.unique(idx).size != idx.size:
+            raise ValidationError(f"{name} {idx.tolist()} repeats a column; list each once")
+    if np.intersect1d(ii, oo).size:
+        raise ValidationError(
+            f"in_idx {ii.tolist()} and out_idx {oo.tolist()} share columns "
+            f"{np.intersect1d(ii, oo).tolist()}; a column is either input or output"
+        )
+    return ii, oo
+
+
+def _gmr_terms(
+    priors: NDArray[np.float64],
+    means: NDArray[np.float64],
+    covariances: NDArray[np.float64],
+    in_idx: NDArray[np.intp],
+    out_idx: NDArray[np.intp],
+    reg_covar: float = 0.0,
+) -> _GMRTerms:
+    """Condition every component once (Cholesky + triangular solves, no inverse).
+
+    A singular input block is regularised by adding ``reg_covar`` (or
+    ``1e-6`` when that is 0, scikit-learn's default) to its diagonal, with a
+    warning; if it is still not positive definite a :class:`ValidationError`
+    is raised.
+    """
+    k = priors.shape[0]
+    n_in, n_out = in_idx.size, out_idx.size
+    s_ii = covariances[:, in_idx[:, None], in_idx[None, :]]  # (K, i, i)
+    s_oi = covariances[:, out_idx[:, None], in_idx[None, :]]  # (K, o, i)
+    s_oo = covariances[:, out_idx[:, None], out_idx[None, :]]  # (K, o, o)
+    chol_inv = np.empty((k, n_in, n_in))
+    regress = np.empty((k, n_out, n_in))
+    log_det = np.empty(k)
+    eye = np.eye(n_in)
+    for c in range(k):
+        block = s_ii[c]
+        try:
+            low = linalg.cholesky(block, lower=True)
+        except linalg.LinAlgError:
+            jitter = reg_covar if reg_covar > 0 else 1e-6
+            warnings.warn(
+                f"the input block of covariances[{c}] is singular; adding {jitter:.3g} "
+                f"to its diagonal (raise reg_covar or use fewer components)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            try:
+                low = linalg.cholesky(block + jitter * eye, lower=True)
+            except linalg.LinAlgError:  # pragma: no cover - PSD was checked before
+                raise ValidationError(
+                    f"the input block of covariances[{c}] is singular even after "
+                    f"regularisation; check the inputs vary in the data or raise reg_covar"
+                ) from None
+        chol_inv[c] = linalg.solve_triangular(low, eye, lower=True)
+        log_det[c] = 2.0 * np.log(np.diag(low)).sum()
+        # A = S_oi S_ii^{-1}  <=>  S_ii A^T = S_io, solved with the Cholesky factor
+        regress[c] = linalg.cho_solve((low, True), s_oi[c].T).T
+    cond = s_oo - regress @ np.swapaxes(s_oi, 1, 2)
+    cond = 0.5 * (cond + np.swapaxes(cond, 1, 2))
+    with np.errstate(divide="ignore"):
+        log_pri = np.log(priors)
+    log_norm = log_pri - 0.5 * (n_in * _LOG_2PI + log_det)
+    offset = means[:, out_idx] - np.einsum("koi,ki->ko", regress, means[:, in_idx])
+    terms = _GMRTerms(
+        mu_in=np.ascontiguousarray(means[:, in_idx]),
+        mu_out=np.ascontiguousarray(means[:, out_idx]),
+        chol_inv=chol_inv,
+        log_norm=log_norm,
+        regress=regress,
+        offset=offset,
+        offset_regress=np.hstack([offset, regress.reshape(k, n_out * n_in)]),
+        cond_cov=cond,
+    )
+    for arr in terms.__dict__.values():
+        arr.setflags(write=False)
+    return terms
+
+
+def _gmr_apply(
+    terms: _GMRTerms, X: NDArray[np.float64], return_cov: bool
+) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """GMR for query points ``X (m, i)`` with precomputed terms.
+
+    Arrays are laid out ``(K, m)`` so the reductions over components run
+    along the first axis (vectorised over the query points).  Mahalanobis
+    distances use the centred differences ``x - mu_k`` and the inverse
+    Cholesky factors; the mean uses the affine form ``m_k(x) = b_k + A_k x``
+    contracted with the responsibilities first, so no ``(m, K, o)`` array is
+    built unless covariances are asked for.
+    """
+    m, n_in = X.shape
+    k, n_out = terms.mu_out.shape
+    if n_in == 1:  # common case: one input (time or distance)
+        z = X[:, 0] - terms.mu_in  # (K, m); mu_in is (K, 1)
+        z *= terms.chol_inv[:, 0]
+        z *= z
+    else:
+        diff = X[None, :, :] - terms.mu_in[:, None, :]  # (K, m, i)
+        zz = diff @ np.swapaxes(terms.chol_inv, 1, 2)  # (K, m, i)
+        z = np.einsum("kmi,kmi->km", zz, zz)
+    log_w = terms.log_norm[:, None] - 0.5 * z  # (K, m)
+    # responsibilities by log-sum-exp: subtract the column maximum before exp
+    log_w -= log_w.max(axis=0)
+    h = np.exp(log_w, out=log_w)
+    h /= h.sum(axis=0)  # (K, m), columns sum to 1
+    ht = h.T  # (m, K)
+    if n_in == 1:
+        hb = ht @ terms.offset_regress  # (m, 2 o)
+        mean = hb[:, :n_out] + hb[:, n_out:] * X
+    else:
+        ha = (ht @ terms.regress.reshape(k, n_out * n_in)).reshape(m, n_out, n_in)
+        mean = ht @ terms.offset + (ha @ X[:, :, None])[:, :, 0]
+    if not return_cov:
+        return mean
+    # conditional means of every component, centred on the mixture mean
+    dev = (X @ terms.regress.reshape(k * n_out, n_in).T).reshape(m, k, n_out)
+    dev += terms.offset
+    dev -= mean[:, None, :]  # (m, K, o)
+    # law of total covariance: E[Cov | k] + Cov(E[. | k])
+    cov = (ht @ terms.cond_cov.reshape(k, n_out * n_out)).reshape(m, n_out, n_out)
+    cov += np.swapaxes(dev * ht[:, :, None], 1, 2) @ dev
+    cov += np.swapaxes(cov, 1, 2)
+    cov *= 0.5
+    return mean, cov
+
+
+def gmr_predict(
+    priors: ArrayLike,
+    means: ArrayLike,
+    covariances: ArrayLike,
+    in_idx: Sequence[int],
+    out_idx: Sequence[int],
+    X: ArrayLike,
+    return_cov: bool = False,
+) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
+    r"""Gaussian mixture regression of ``out_idx`` columns on ``in_idx`` columns.
+
+    For each query point :math:`x` (Santos et al., eqs. 8-9):
+
+    .. math::
+
+        h_k(x) = \frac{\phi_k \mathcal{N}(x; \mu_k^{I}, \Sigma_k^{II})}
+                      {\sum_j \phi_j \mathcal{N}(x; \mu_j^{I}, \Sigma_j^{II})}, \quad
+        m_k(x) = \mu_k^{O} + \Sigma_k^{OI} (\Sigma_k^{II})^{-1} (x - \mu_k^{I}),
+
+        \hat\mu(x) = \sum_k h_k m_k, \quad
+        \hat\Sigma(x) = \sum_k h_k \left(\Sigma_k^{OO} - \Sigma_k^{OI}
+            (\Sigma_k^{II})^{-1} \Sigma_k^{IO}
+            + (m_k - \hat\mu)(m_k - \hat\mu)^T\right).
+
+    :math:`\hat\Sigma` is the covariance of the conditional mixture (law of
+    total covariance), i.e. the moment-matched Gaussian of eq. 10.
+
+    Parameters
+    ----------
+    priors : array-like, shape (K,)
+        Mixing weights :math:`\phi_k`, non-negative, summing to 1.
+    means : array-like, shape (K, n)
+        Component means over all ``n`` columns.
+    covariances : array-like, shape (K, n, n)
+        Full, symmetric positive semi-definite component covariances.
+    in_idx : sequence of int, length i
+        Columns conditioned on.
+    out_idx : sequence of int, length o
+        Columns predicted (disjoint from ``in_idx``).
+    X : array-like, shape (m, i)
+        Query points; a 1-D array is accepted when ``i == 1``.
+    return_cov : bool
+        Also return the conditional covariances.
+
+    Returns
+    -------
+    mean : ndarray, shape (m, o)
+        Conditional means.
+    cov : ndarray, shape (m, o, o)
+        Conditional covariances (only with ``return_cov=True``).
+
+    Notes
+    -----
+    Responsibilities are normalised with log-sum-exp, so query points far
+    from every component do not underflow to 0/0.  This function re-derives
+    the regression terms on each call; :class:`GMMSkill` keeps them.
+    """
+    pri, mu, cov = _check_gmm_parameters(priors, means, covariances)
+    ii, oo = _check_indices(in_idx, out_idx, mu.shape[1])
+    Xq = _check_queries(X, ii.size)
+    return _gmr_apply(_gmr_terms(pri, mu, cov, ii, oo), Xq, return_cov)
+
+
+def _check_queries(X: ArrayLike, n_in: int) -> NDArray[np.float64]:
+    arr = check_array("X", X)
+    if arr.ndim == 1 and n_in == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValidationError(
+            f"Expected X with 2 dimensions (m, {n_in}), got shape {arr.shape}"
+        )
+    if arr.shape[1] != n_in:
+        raise ValidationError(
+            f"Expected X with {n_in} columns (one per input), got {arr.shape[1]}"
+        )
+    return arr
+
+
+# --------------------------------------------------------------------------- columns
+def _available_columns(demo: Demonstration) -> list[str]:
+    cols = list(_TIME_COLUMNS) + [n for n in demo.dof_names if n not in _TIME_COLUMNS]
+    for key, arr in demo.features.items():
+        if arr.shape[1] == 1:
+            cols.append(key)
+        else:
+            cols.append(f"{key}[0..{arr.shape[1] - 1}]")
+    return cols
+
+
+def _column(demo: Demonstration, name: str, field: str, index: int) -> NDArray[np.float64]:
+    """One named column of one demonstration, shape (n,)."""
+    if name == "t":
+        return demo.t - demo.t[0]
+    if name == "s":
+        return (demo.t - demo.t[0]) / (demo.t[-1] - demo.t[0])
+    if name in demo.dof_names:
+        return demo.x[:, demo.dof_names.index(name)]
+    feat = demo.features.get(name)
+    if feat is not None:
+        if feat.shape[1] != 1:
+            raise ValidationError(
+                f"column {name!r} in {field} names a feature with {feat.shape[1]} columns; "
+                f"pick one as {name}[0] .. {name}[{feat.shape[1] - 1}]"
+            )
+        return feat[:, 0]
+    match = _FEATURE_COLUMN.match(name)
+    if match and match["key"] in demo.features:
+        feat = demo.features[match["key"]]
+        col = int(match["col"])
+        if col >= feat.shape[1]:
+            raise ValidationError(
+                f"column {name!r} in {field} is out of range: feature {match['key']!r} has "
+                f"{feat.shape[1]} columns (0..{feat.shape[1] - 1})"
+            )
+        return feat[:, col]
+    raise ValidationError(
+        f"unknown column {name!r} in {field} (demonstrations[{index}]); expected one of "
+        f"{', '.join(_available_columns(demo))}"
+    )
+
+
+def _resolve_seed(random_state: Any) -> int:
+    """An int seed for scikit-learn from an int, a Generator or None."""
+    if isinstance(random_state, np.random.Generator):
+        return int(random_state.integers(0, 2**31 - 1))
+    if random_state is None:
+        return int(np.random.default_rng().integers(0, 2**31 - 1))
+    if isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool):
+        return int(random_state)
+    raise ValidationError(
+        f"random_state must be None, an int or a numpy Generator, got "
+        f"{type(random_state).__name__}"
+    )
+
+
+# --------------------------------------------------------------------------- estimator
+@register_model("gmm")
+class GMMSkill:
+    r"""A skill encoded as a Gaussian mixture over named columns, synthesised by GMR.
+
+    Santos et al. encode :math:`d = f(t)`, :math:`\theta_i = f(t)` and
+    :math:`\theta_i = f(d)` (eq. 2) as
+
+    .. math::
+
+        p(\gamma) = \sum_{k=1}^{K} \phi_k \mathcal{N}(\gamma; \mu_k, \Sigma_k)
+
+    over the stacked samples :math:`\gamma = (\text{inputs}, \text{outputs})`
+    of all demonstrations (eq. 3), fitted by EM (eq. 4), and synthesise the
+    outputs by GMR (eqs. 6-10, :func:`gmr_predict`).
+
+    Parameters
+    ----------
+    n_components : int or "bic"
+        Number of Gaussians ``K``; ``"bic"`` picks the ``K`` in
+        ``1..max_components`` with the lowest Bayesian information criterion.
+    inputs : sequence of str
+        Input column names (see the module docstring): ``("t",)`` by default.
+    outputs : sequence of str, optional
+        Output column names; all DoFs of the demonstrations not used as
+        inputs by default.
+    max_components : int
+        Upper bound of the BIC search.
+    reg_covar : float
+        Added to the diagonal of every covariance (scikit-learn's
+        ``reg_covar``); also the jitter for a singular input block.
+    n_init : int
+        EM restarts per component count (the best likelihood is kept).
+    random_state : int, numpy Generator or None
+        Seed of the EM initialisation.
+
+    Attributes
+    ----------
+    priors_ : ndarray, shape (K,)
+    means_ : ndarray, shape (K, n_in + n_out)
+        Inputs first, then outputs, in the order of ``inputs_ + outputs_``.
+    covariances_ : ndarray, shape (K, n_in + n_out, n_in + n_out)
+    inputs_, outputs_ : tuple of str
+        Resolved column names.
+    n_components_ : int
+        The chosen ``K``.
+    bic_ : ndarray, shape (n_tried,)
+        BIC of each tried ``K`` (``1..`` for ``"bic"``, one value otherwise).
+    n_samples_ : int
+        Number of stacked samples used by the fit.
+    """
+
+    def __init__(
+        self,
+        n_components: Union[int, str] = "bic",
+        inputs: Sequence[str] = ("t",),
+        outputs: Sequence[str] | None = None,
+        max_components: int = 10,
+        reg_covar: float = 1e-6,
+        n_init: int = 1,
+        random_state: int | np.random.Generator | None = 0,
+    ) -> None:
+        self.n_components = n_components
+        self.inputs = inputs
+        self.outputs = outputs
+        self.max_components = max_components
+        self.reg_covar = reg_covar
+        self.n_init = n_init
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ params
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor parameters (scikit-learn convention)."""
+        return {
+            "n_components": self.n_components,
+            "inputs": self.inputs,
+            "outputs": self.outputs,
+            "max_components": self.max_components,
+            "reg_covar": self.reg_covar,
+            "n_init": self.n_init,
+            "random_state": self.random_state,
+        }
+
+    def _check_hyper(self) -> None:
+        nc = self.n_components
+        if isinstance(nc, str):
+            if nc != "bic":
+                raise ValidationError(
+                    f"n_components must be a positive int or 'bic', got {nc!r}"
+                )
+        elif isinstance(nc, bool) or not isinstance(nc, (int, np.integer)) or nc < 1:
+            raise ValidationError(f"n_components must be a positive int or 'bic', got {nc!r}")
+        mc = self.max_components
+        if isinstance(mc, bool) or not isinstance(mc, (int, np.integer)) or mc < 1:
+            raise ValidationError(f"max_components must be a positive int, got {mc!r}")
+        ni = self.n_init
+        if isinstance(ni, bool) or not isinstance(ni, (int, np.integer)) or ni < 1:
+            raise ValidationError(f"n_init must be a positive int, got {ni!r}")
+        try:
+            rc = float(self.reg_covar)
+        except (TypeError, ValueError):
+            raise ValidationError(f"reg_covar must be a number, got {self.reg_covar!r}") from None
+        if not np.isfinite(rc) or rc < 0:
+            raise ValidationError(f"reg_covar must be finite and >= 0, got {self.reg_covar!r}")
+
+    # --------------------------------------------------------------------- fit
+    def _columns(self, demos: Sequence[Demonstration]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        if isinstance(self.inputs, str):
+            raise ValidationError(
+                f"inputs must be a sequence of column names, got the string {self.inputs!r}; "
+                f"write inputs=({self.inputs!r},)"
+            )
+        ins = tuple(str(c) for c in self.inputs)
+        if not ins:
+            raise ValidationError("inputs is empty; give at least one input column such as 't'")
+        check_names("inputs", ins, len(ins))
+        if self.outputs is None:
+            outs = tuple(n for n in demos[0].dof_names if n not in ins and n not in _TIME_COLUMNS)
+            if not outs:
+                raise ValidationError(
+                    "outputs=None selects the DoFs not used as inputs, and none is left; "
+                    "pass outputs explicitly"
+                )
+        else:
+            if isinstance(self.outputs, str):
+                raise ValidationError(
+                    f"outputs must be a sequence of column names, got the string "
+                    f"{self.outputs!r}; write outputs=({self.outputs!r},)"
+                )
+            outs = tuple(str(c) for c in self.outputs)
+            if not outs:
+                raise ValidationError("outputs is empty; give at least one output column")
+            check_names("outputs", outs, len(outs))
+        both = sorted(set(ins) & set(outs))
+        if both:
+            raise ValidationError(
+                f"columns {both} are both inputs and outputs; a column is one or the other"
+            )
+        return ins, outs
+
+    def fit(self, demos: Iterable[Demonstration]) -> "GMMSkill":
+        """Fit the mixture to the stacked samples of ``demos``.
+
+        Parameters
+        ----------
+        demos : iterable of Demonstration
+            At least one demonstration holding every input and output column.
+
+        Returns
+        -------
+        self : GMMSkill
+
+        Raises
+        ------
+        ValidationError
+            For unknown columns, too few samples for the component count or
+            bad hyper-parameters.
+        """
+        from sklearn.mixture import GaussianMixture
+
+        self._check_hyper()
+        demos = list(demos) if not isinstance(demos, Demonstration) else [demos]
+        if not demos:
+            raise ValidationError("demos is empty; pass at least one Demonstration")
+        for i, d in enumerate(demos):
+            if not isinstance(d, Demonstration):
+                raise ValidationError(
+                    f"demos[{i}] is a {type(d).__name__}, not a Demonstration; "
+                    f"wrap the arrays with cogskills.Demonstration(...)"
+                )
+        ins, outs = self._columns(demos)
+        names = ins + outs
+        data = np.vstack([
+            np.column_stack([_column(d, c, "inputs" if c in ins else "outputs", i) for c in names])
+            for i, d in enumerate(demos)
+        ])
+        n, dim = data.shape
+        per_component = dim + 1  # a full covariance in `dim` dimensions needs dim + 1 points
+        k_fit = n // per_component
+        if self.n_components == "bic":
+            k_max = min(int(self.max_components), k_fit)
+            if k_max < 1:
+                raise ValidationError(
+                    f"too few samples: {n} stacked samples cannot fit even one full "
+                    f"{dim}-D Gaussian (needs {per_component}); record more samples"
+                )
+            candidates = list(range(1, k_max + 1))
+        else:
+            k = int(self.n_components)
+            if k > k_fit:
+                raise ValidationError(
+                    f"too few samples for n_components={k}: {n} stacked samples over {dim} "
+                    f"columns support at most {k_fit} components (each needs {per_component}); "
+                    f"lower n_components or record more samples"
+                )
+            candidates = [k]
+        seed = _resolve_seed(self.random_state)
+        best: Any = None
+        bics = np.empty(len(candidates))
+        best_bic = np.inf
+        for j, k in enumerate(candidates):
+            gm = GaussianMixture(
+                n_components=k,
+                covariance_type="full",
+                reg_covar=float(self.reg_covar),
+                n_init=int(self.n_init),
+                random_state=seed,
+            ).fit(data)
+            bics[j] = gm.bic(data)
+            if bics[j] < best_bic:
+                best, best_bic = gm, bics[j]
+        self.bic_ = bics
+        self.n_samples_ = int(n)
+        self._set_parameters(best.weights_, best.means_, best.covariances_, ins, outs)
+        logger.debug("GMMSkill: K=%d over %s -> %s from %d samples", self.n_components_, ins, outs, n)
+        return self
+
+    def _set_parameters(
+        self,
+        priors: ArrayLike,
+        means: ArrayLike,
+        covariances: ArrayLike,
+        inputs: tuple[str, ...],
+        outputs: tuple[str, ...],
+    ) -> None:
+        pri, mu, cov = _check_gmm_parameters(priors, means, covariances)
+        if mu.shape[1] != len(inputs) + len(outputs):
+            raise ValidationError(
+                f"means has {mu.shape[1]} columns but {len(inputs)} inputs + {len(outputs)} "
+                f"outputs were named; name one column per mean entry (inputs first)"
+            )
+        n_in = len(inputs)
+        ii = np.arange(n_in)
+        oo = np.arange(n_in, mu.shape[1])
+        terms = _gmr_terms(pri, mu, cov, ii, oo, float(self.reg_covar))
+        for arr in (pri, mu, cov):
+            arr.setflags(write=False)
+        self.priors_ = pri
+        self.means_ = mu
+        self.covariances_ = cov
+        self.inputs_ = tuple(inputs)
+        self.outputs_ = tuple(outputs)
+        self.n_components_ = int(pri.shape[0])
+        self._terms = terms
+
+    @classmethod
+    def from_parameters(
+        cls,
+        priors: ArrayLike,
+        means: ArrayLike,
+        covariances: ArrayLike,
+        inputs: Sequence[str],
+        outputs: Sequence[str],
+        *,
+        reg_covar: float = 1e-6,
+    ) -> "GMMSkill":
+        """A fitted skill from known mixture parameters (no EM).
+
+        Parameters
+        ----------
+        priors : array-like, shape (K,)
+        means : array-like, shape (K, n_in + n_out)
+            Input columns first, then output columns.
+        covariances : array-like, shape (K, n_in + n_out, n_in + n_out)
+        inputs, outputs : sequence of str
+            Column names, ``n_in`` and ``n_out`` of them.
+        reg_covar : float
+            Jitter used if an input block is singular (with a warning).
+        """
+        ins = check_names("inputs", [str(c) for c in inputs], len(list(inputs)))
+        outs = check_names("outputs", [str(c) for c in outputs], len(list(outputs)))
+        if not ins or not outs:
+            raise ValidationError("inputs and outputs each need at least one column name")
+        both = sorted(set(ins) & set(outs))
+        if both:
+            raise ValidationError(
+                f"columns {both} are both inputs and outputs; a column is one or the other"
+            )
+        k = np.asarray(priors).reshape(-1).shape[0]
+        self = cls(n_components=max(int(k), 1), inputs=ins, outputs=outs, reg_covar=reg_covar)
+        self._check_hyper()
+        self._set_parameters(priors, means, covariances, ins, outs)
+        self.bic_ = np.empty(0)
+        self.n_samples_ = 0
+        return self
+
+    # ----------------------------------------------------------------- predict
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "_terms"):
+            raise ValidationError(
+                "this GMMSkill is not fitted; call fit(demos) or use GMMSkill.from_parameters"
+            )
+
+    def predict(
+        self, X: ArrayLike, return_cov: bool = False
+    ) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Synthesise the outputs for query inputs by GMR (eqs. 8-10).
+
+        Parameters
+        ----------
+        X : array-like, shape (m, n_in)
+            Input values in the order of ``inputs_``; 1-D when ``n_in == 1``.
+        return_cov : bool
+            Also return the conditional covariances.
+
+        Returns
+        -------
+        mean : ndarray, shape (m, n_out)
+        cov : ndarray, shape (m, n_out, n_out)
+            Only with ``return_cov=True``.
+        """
+        self._check_fitted()
+        Xq = _check_queries(X, len(self.inputs_))
+        return _gmr_apply(self._terms, Xq, return_cov)
+
+    def columns(self, demo: Demonstration) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The input ``(n, n_in)`` and output ``(n, n_out)`` columns of one demonstration."""
+        self._check_fitted()
+        X = np.column_stack([_column(demo, c, "inputs", 0) for c in self.inputs_])
+        Y = np.column_stack([_column(demo, c, "outputs", 0) for c in self.outputs_])
+        return X, Y
+
+    # ------------------------------------------------------------------- data
+    def to_data(self) -> ModelData:
+        """The fitted skill as plain data (kind ``"gmm"``)."""
+        self._check_fitted()
+        params = {
+            "n_components": self.n_components if isinstance(self.n_components, str)
+            else int(self.n_components),
+            "inputs": list(self.inputs_),
+            "outputs": list(self.outputs_),
+            "max_components": int(self.max_components),
+            "reg_covar": float(self.reg_covar),
+            "n_init": int(self.n_init),
+            "random_state": int(self.random_state)
+            if isinstance(self.random_state, (int, np.integer)) else None,
+            "n_samples": int(self.n_samples_),
+        }
+        arrays = {
+            "priors": np.array(self.priors_),
+            "means": np.array(self.means_),
+            "covariances": np.array(self.covariances_),
+            "bic": np.array(self.bic_, dtype=float),
+        }
+        return ModelData("gmm", GMM_SCHEMA_VERSION, params, arrays)
+
+    @classmethod
+    def from_data(cls, data: ModelData) -> "GMMSkill":
+        """Rebuild a skill from :meth:`to_data` output (identical predictions)."""
+        check_schema(data, "gmm", GMM_SCHEMA_VERSION)
+        p = data.params
+        try:
+            self = cls(
+                n_components=p["n_components"],
+                inputs=tuple(p["inputs"]),
+                outputs=tuple(p["outputs"]),
+                max_components=p["max_components"],
+                reg_covar=p["reg_covar"],
+                n_init=p["n_init"],
+                random_state=p["random_state"],
+            )
+            arrays = (data.arrays["priors"], data.arrays["means"], data.arrays["covariances"])
+        except KeyError as exc:
+            raise ValidationError(
+                f"'gmm' model data lacks {exc}; it was not written by GMMSkill.to_data"
+            ) from None
+        self._check_hyper()
+        self._set_parameters(*arrays, tuple(p["inputs"]), tuple(p["outputs"]))
+        self.bic_ = np.asarray(data.arrays.get("bic", np.empty(0)), dtype=float)
+        self.n_samples_ = int(p.get("n_samples", 0))
+        return self
+
+    def __repr__(self) -> str:
+        if hasattr(self, "_terms"):
+            return (
+                f"GMMSkill(K={self.n_components_}, inputs={self.inputs_}, "
+                f"outputs={self.outputs_})"
+            )
+        return f"GMMSkill(n_components={self.n_components!r}, inputs={tuple(self.inputs)!r})"
