@@ -372,10 +372,16 @@ class Database:
                 )
             last = rows[-1].id
 
-    def demonstration_ids(self) -> set[int]:
-        """Ids of every stored demonstration."""
+    def demonstration_ids(self, action: str | None = None, object: str | None = None,
+                          grasp: str | None = None) -> list[int]:
+        """Ids of the stored demonstrations with these labels, in id order."""
+        cond = [col == val for col, val in ((DemonstrationRow.action, action),
+                                            (DemonstrationRow.object, object),
+                                            (DemonstrationRow.grasp, grasp)) if val is not None]
         with self.session() as s:
-            return set(s.execute(select(DemonstrationRow.id)).scalars())
+            return list(s.execute(
+                select(DemonstrationRow.id).where(*cond).order_by(DemonstrationRow.id)
+            ).scalars())
 
     # ---------------------------------------------------------------- skills
     def insert_skill(self, rec: SkillRecord, *, replace_name: bool = True) -> int:

@@ -1,1 +1,36 @@
-"""cogskills.memory."""
+"""cogskills.memory: the skill memory.
+
+A B-tree index (:class:`sortedcontainers.SortedDict` over the leaf key
+``(action, object, grasp, phase)``, Santos et al. §IV-A) kept in step with
+the SQL records of :mod:`memory_db`; exact lookup, fallback to the leaves
+sharing 3 of 4 states, prefix and regime queries, idempotent registration of
+demonstrations.
+"""
+from __future__ import annotations
+
+from ._index import FALLBACK_ORDER, FIELDS, SkillIndex, fallback_rank
+from ._memory import (
+    SCHEMA_VERSION,
+    QueryResult,
+    RegimeGroup,
+    RegimeResult,
+    RegisterResult,
+    SkillEntry,
+    SkillMemory,
+    SkillNotFound,
+)
+
+__all__ = [
+    "FALLBACK_ORDER",
+    "FIELDS",
+    "QueryResult",
+    "RegimeGroup",
+    "RegimeResult",
+    "RegisterResult",
+    "SCHEMA_VERSION",
+    "SkillEntry",
+    "SkillIndex",
+    "SkillMemory",
+    "SkillNotFound",
+    "fallback_rank",
+]

@@ -1,0 +1,633 @@
+"""The :class:`SkillMemory` facade: demonstrations and skills over :mod:`memory_db`.
+
+Models go in as :class:`cogskills.ModelData` (``model.to_data()``) and come
+back through :func:`cogskills.model_from_data`; this module imports no skill
+class.  The SQL rows are the truth; the in-memory :class:`SkillIndex`
+(a B-tree over ``(action, object, grasp, phase)``) is rebuilt from them on
+open and updated after every committed :meth:`SkillMemory.store`.
+"""
+from __future__ import annotations
+
+import json
+import logging
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+import memory_db
+from memory_db import Database, DemoRecord, GroupRecord, MemoryDBError, SkillRecord
+
+from .._serial import ModelData, model_from_data
+from .._validation import ValidationError, check_array
+from ..data import Context, Demonstration
+from ..labels import ACTIONS, GRASPS, OBJECTS, PHASES, REGIMES
+from ._index import FIELDS, Key, SkillIndex
+
+__all__ = [
+    "SkillMemory",
+    "SkillNotFound",
+    "QueryResult",
+    "RegisterResult",
+    "RegimeGroup",
+    "RegimeResult",
+    "SkillEntry",
+]
+
+log = logging.getLogger(__name__)
+_VOCABS = (ACTIONS, OBJECTS, GRASPS, PHASES)
+
+
+class SkillNotFound(ValidationError, LookupError):
+    """No skill at the requested leaf nor at any leaf sharing 3 of its 4 states.
+
+    Attributes
+    ----------
+    context : Context
+        The key asked for.
+    nearest : tuple of Context
+        The stored keys sharing most states with it, best first.
+    """
+
+    def __init__(self, message: str, context: Context, nearest: tuple[Context, ...]) -> None:
+        super().__init__(message)
+        self.context = context
+        self.nearest = nearest
+
+
+@dataclass(frozen=True)
+class RegisterResult:
+    """What :meth:`SkillMemory.register` did.
+
+    Attributes
+    ----------
+    ids : tuple of int
+        The stored id of each given demonstration, in order.
+    new : tuple of int
+        Ids stored by this call.
+    duplicates : tuple of int
+        Positions (in the given batch) of demonstrations already stored
+        (or repeated within the batch), so stored once.
+    """
+
+    ids: tuple[int, ...]
+    new: tuple[int, ...]
+    duplicates: tuple[int, ...]
+
+    def __str__(self) -> str:
+        return f"{len(self.new)} new, {len(self.duplicates)} already stored"
+
+
+@dataclass(frozen=True)
+class QueryResult:
+    """A skill found by :meth:`SkillMemory.query`.
+
+    Attributes
+    ----------
+    model : object
+        The rebuilt model.
+    key : Context
+        The leaf it was stored at.
+    requested : Context
+        The leaf asked for.
+    kind : str
+        Its model kind.
+    skill_id : int
+        Its SQL id.
+    fallback : bool
+        True when ``key`` is not the leaf asked for.
+    differs : tuple of str
+        The fields (``"action"``, ``"object"``, ``"grasp"``, ``"phase"``) in
+        which ``key`` differs from the request; empty for an exact hit.
+    metrics : dict or None
+        Fit metrics stored with the skill.
+    fitted_from : tuple of int
+        Ids of the demonstrations it was fitted from.
+    """
+
+    model: Any
+    key: Context
+    requested: Context
+    kind: str
+    skill_id: int
+    fallback: bool
+    differs: tuple[str, ...]
+    metrics: dict[str, Any] | None = None
+    fitted_from: tuple[int, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        """The result without the model, as JSON-able data."""
+        return {
+            "skill_id": self.skill_id, "kind": self.kind, "key": list(self.key),
+            "requested": list(self.requested), "fallback": self.fallback,
+            "differs": list(self.differs), "metrics": self.metrics,
+            "fitted_from": list(self.fitted_from),
+        }
+
+
+@dataclass(frozen=True)
+class RegimeGroup:
+    """One regime group of a parametric skill: its regime vector ``(P,)`` and demos."""
+
+    regime: NDArray[np.float64]
+    demo_ids: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class RegimeResult:
+    """A parametric skill and its groups weighted for one regime vector.
+
+    Attributes
+    ----------
+    result : QueryResult
+        The leaf lookup (with fallback information).
+    groups : tuple of RegimeGroup
+        The groups, in the model's order.
+    influences : ndarray, shape (J,)
+        ``model.influences(q)``: one weight per group, summing to 1.
+    """
+
+    result: QueryResult
+    groups: tuple[RegimeGroup, ...]
+    influences: NDArray[np.float64]
+
+    @property
+    def model(self) -> Any:
+        """The parametric model."""
+        return self.result.model
+
+
+@dataclass(frozen=True)
+class SkillEntry:
+    """One index entry: a leaf key, a kind and the id of its newest skill."""
+
+    key: Context
+    kind: str
+    skill_id: int
+
+
+def _as_context(context: Context | Sequence[str], name: str = "context") -> Context:
+    if isinstance(context, Context):
+        ctx = context
+    else:
+        parts = tuple(context)
+        if len(parts) != 4:
+            raise ValidationError(
+                f"Expected {name} with 4 elements (action, object, grasp, phase), got {len(parts)}"
+            )
+        ctx = Context(*(str(p) for p in parts))
+    return ctx.validated()
+
+
+@contextmanager
+def _db_errors() -> Iterator[None]:
+    try:
+        yield
+    except MemoryDBError as exc:
+        raise ValidationError(str(exc)) from None
+
+
+class SkillMemory:
+    """The skill memory: registered demonstrations and fitted skills, indexed by context.
+
+    Parameters
+    ----------
+    url : str, optional
+        SQLAlchemy URL of the database; ``$COGSKILLS_DB`` or
+        ``sqlite:///./cogskills.db`` by default. Migrations are applied on open.
+    create : bool
+        Create a missing SQLite file; with False a missing file raises.
+
+    Notes
+    -----
+    Santos et al. (seed 002, §IV-A): the memory is indexed by
+    ``f(a, o, g, p)`` in a B-tree whose leaves hold the generalised
+    parameters; an empty cell falls back to the leaves sharing at least 3 of
+    the 4 states (ranking rule in :mod:`cogskills.memory._index`).  Carrera
+    et al. (seed 000): a parametric DMP keeps one group per regime, weighted
+    by the distance of the current regime parameter to each group's.
+
+    The index reflects the skills stored when it was opened plus those
+    stored through this object; call :meth:`refresh` to pick up skills that
+    other processes stored since.
+    """
+
+    def __init__(self, url: str | None = None, *, create: bool = True) -> None:
+        with _db_errors():
+            self._db = Database(url, create=create)
+        self._index = SkillIndex()
+        self._rebuild()
+
+    # ------------------------------------------------------------ lifecycle
+    @property
+    def url(self) -> str:
+        """The database URL (password hidden)."""
+        return self._db.safe_url
+
+    @property
+    def db(self) -> Database:
+        """The underlying :class:`memory_db.Database`."""
+        return self._db
+
+    def close(self) -> None:
+        """Close the database connections."""
+        self._db.close()
+
+    def __enter__(self) -> "SkillMemory":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _rebuild(self) -> None:
+        self._index.clear()
+        self.refresh()
+
+    def refresh(self) -> int:
+        """Add to the index the skills stored (by any process) since it was built.
+
+        Returns the number of entries added.
+        """
+        rows = self._db.skill_index_rows()
+        added = 0
+        for sid, kind, a, o, g, p in rows:
+            if sid > self._index.max_id or self._index.get((a, o, g, p), kind) is None:
+                self._index.add((a, o, g, p), kind, sid)
+                added += 1
+        return added
+
+    # ------------------------------------------------------ demonstrations
+    def register(self, demonstrations: Iterable[Demonstration]) -> RegisterResult:
+        """Store demonstrations, all of the batch in one transaction.
+
+        Parameters
+        ----------
+        demonstrations : iterable of Demonstration
+            Validated on construction; labels are checked again here.
+
+        Returns
+        -------
+        RegisterResult
+            Ids per demonstration; a demonstration whose content hash is
+            already stored is not stored again (see
+            :meth:`cogskills.Demonstration.content_hash`).
+
+        Raises
+        ------
+        ValidationError
+            For anything that is not a valid demonstration; nothing is stored.
+        """
+        demos = list(demonstrations)
+        records = []
+        for i, d in enumerate(demos):
+            if not isinstance(d, Demonstration):
+                raise ValidationError(
+                    f"demonstrations[{i}] is a {type(d).__name__}, expected a "
+                    f"cogskills.Demonstration (load files with cogskills.io.load)"
+                )
+            for vocab, value in zip(_VOCABS[:3], (d.action, d.object, d.grasp)):
+                vocab.check(value)
+            level = d.meta.get("regime_level") if isinstance(d.meta, Mapping) else None
+            if level is not None:
+                REGIMES.check(level)
+            labels = d.labels_json()
+            try:
+                labels = json.loads(json.dumps(labels, allow_nan=False))
+            except (TypeError, ValueError) as exc:
+                raise ValidationError(
+                    f"demonstrations[{i}].meta is not JSON-able ({exc}); keep meta to "
+                    f"numbers, strings, lists and dicts"
+                ) from None
+            records.append(DemoRecord(
+                content_hash=d.content_hash(), action=d.action, object=d.object, grasp=d.grasp,
+                labels=labels, arrays=dict(d.arrays()), dof_names=list(d.dof_names),
+                angular=[bool(a) for a in d.angular], n_samples=d.n_samples,
+                regime=None if d.regime is None else [float(v) for v in d.regime],
+                regime_level=level, source=d.source,
+            ))
+        if not records:
+            return RegisterResult((), (), ())
+        with _db_errors():
+            got = self._db.insert_demonstrations(records)
+        ids = tuple(i for i, _ in got)
+        new = tuple(i for i, is_new in got if is_new)
+        dups = tuple(k for k, (_, is_new) in enumerate(got) if not is_new)
+        log.info("registered %d demonstrations (%d new)", len(ids), len(new))
+        return RegisterResult(ids, new, dups)
+
+    def iter_demonstrations(self, action: str | None = None, object: str | None = None,
+                            grasp: str | None = None, *, ids: Sequence[int] | None = None
+                            ) -> Iterator[Demonstration]:
+        """Stored demonstrations in registration order, optionally filtered by label."""
+        for vocab, value in zip(_VOCABS[:3], (action, object, grasp)):
+            if value is not None:
+                vocab.check(value)
+        with _db_errors():
+            for rec in self._db.iter_demonstrations(action, object, grasp, ids=ids):
+                missing = {"t", "x"} - set(rec.arrays)
+                if missing:
+                    raise ValidationError(
+                        f"stored demonstration {rec.id} lacks arrays {sorted(missing)}; "
+                        f"the database is damaged, register it again"
+                    )
+                yield Demonstration.from_parts(rec.labels, rec.arrays)
+
+    def demonstration_ids(self, action: str | None = None, object: str | None = None,
+                          grasp: str | None = None) -> list[int]:
+        """Ids of the stored demonstrations with these labels."""
+        return self._db.demonstration_ids(action, object, grasp)
+
+    # --------------------------------------------------------------- skills
+    @staticmethod
+    def _record(model: Any, **kw: Any) -> SkillRecord:
+        to_data = getattr(model, "to_data", None)
+        if to_data is None:
+            raise ValidationError(
+                f"cannot store a {type(model).__name__}: it has no to_data(); store fitted "
+                f"cogskills models (or ModelData)"
+            )
+        data = to_data() if not isinstance(model, ModelData) else model
+        if not isinstance(data, ModelData):
+            raise ValidationError(
+                f"{type(model).__name__}.to_data() returned {type(data).__name__}, expected ModelData"
+            )
+        params = json.loads(data.params_json())
+        arrays = {}
+        for name, arr in data.arrays.items():
+            a = np.asarray(arr)
+            if a.dtype.hasobject:
+                raise ValidationError(
+                    f"array {name!r} of the {data.kind!r} model has dtype object; "
+                    f"store numeric or str arrays only"
+                )
+            arrays[str(name)] = a
+        return SkillRecord(kind=data.kind, schema_version=int(data.schema_version),
+                           params=params, arrays=arrays, **kw)
+
+    @staticmethod
+    def _groups(groups: Sequence[Any] | None) -> list[GroupRecord]:
+        out = []
+        for j, g in enumerate(groups or ()):
+            if isinstance(g, RegimeGroup):
+                reg, ids = g.regime, g.demo_ids
+            elif isinstance(g, tuple) and len(g) == 2 and np.ndim(g[0]) == 1:
+                reg, ids = g
+            else:
+                reg, ids = g, ()
+            arr = check_array(f"groups[{j}].regime", reg, ndim=1)
+            if arr.size == 0:
+                raise ValidationError(f"groups[{j}].regime is empty; give the group's regime vector (P,)")
+            out.append(GroupRecord([float(v) for v in arr], [int(i) for i in ids]))
+        if out and len({len(g.regime) for g in out}) != 1:
+            raise ValidationError("every regime group needs a regime vector of the same length P")
+        return out
+
+    def store(self, model: Any, key: Context | Sequence[str], *, fitted_from: Iterable[int] = (),
+              metrics: Mapping[str, Any] | None = None,
+              groups: Sequence[Any] | None = None) -> int:
+        """Store a fitted model at leaf ``key``; returns its id.
+
+        Parameters
+        ----------
+        model : object with ``to_data() -> ModelData``
+            Any registered model kind (``"gmm"``, ``"dmp"``, ``"pdmp"``...).
+        key : Context or 4 labels
+            The leaf ``(action, object, grasp, phase)``.
+        fitted_from : iterable of int
+            Ids (from :meth:`register`) of the demonstrations it was fitted from.
+        metrics : mapping, optional
+            JSON-able fit metrics.
+        groups : sequence, optional
+            For a parametric skill: one regime vector ``(P,)`` per group (or
+            ``(regime, demo_ids)`` pairs / :class:`RegimeGroup`), in the
+            model's group order.
+
+        Notes
+        -----
+        A newer skill of the same kind at the same leaf supersedes the older
+        one in queries; the older row stays in SQL as history.
+        """
+        ctx = _as_context(key, "key")
+        rec = self._record(
+            model, key=tuple(ctx), metrics=_json_mapping("metrics", metrics),
+            fitted_from=[int(i) for i in fitted_from], groups=self._groups(groups),
+        )
+        with _db_errors():
+            sid = self._db.insert_skill(rec)
+        self._index.add(tuple(ctx), rec.kind, sid)
+        return sid
+
+    def store_named(self, name: str, model: Any, *, metrics: Mapping[str, Any] | None = None,
+                    fitted_from: Iterable[int] = ()) -> int:
+        """Store a model without a leaf key (the interpretation network, a task's p-DMP).
+
+        Storing under a name already used replaces that model.
+        """
+        if not isinstance(name, str) or not name.strip() or len(name) > 200:
+            raise ValidationError(
+                f"name must be a non-empty string of at most 200 characters, got {name!r}"
+            )
+        rec = self._record(model, name=name, metrics=_json_mapping("metrics", metrics),
+                           fitted_from=[int(i) for i in fitted_from])
+        with _db_errors():
+            return self._db.insert_skill(rec)
+
+    def load_named(self, name: str) -> Any:
+        """The model stored under ``name``."""
+        sid = self._db.named_skill_id(name)
+        if sid is None:
+            known = [n for n, _, _ in self._db.named_skills()]
+            raise SkillNotFound(
+                f"no model named {name!r} is stored; stored names: {', '.join(known) or 'none'}",
+                Context("", "", "", ""), (),
+            )
+        return self._load_at(sid)[0]
+
+    def _load_at(self, sid: int) -> tuple[Any, SkillRecord]:
+        with _db_errors():
+            rec = self._db.load_skill(sid)
+            model = model_from_data(ModelData(rec.kind, rec.schema_version, rec.params, rec.arrays))
+        return model, rec
+
+    def lookup(self, context: Context | Sequence[str], kind: str | None = None
+               ) -> tuple[int, Key, tuple[str, ...]]:
+        """Index lookup only: ``(skill_id, key found, differing fields)``.
+
+        Raises :class:`SkillNotFound` when neither the leaf nor a neighbour
+        sharing 3 of its 4 states holds a skill (of ``kind``).
+        """
+        ctx = _as_context(context)
+        key: Key = tuple(ctx)  # type: ignore[assignment]
+        sid = self._index.get(key, kind)
+        if sid is not None:
+            return sid, key, ()
+        cands = self._index.fallback(key, kind)
+        if cands:
+            best = cands[0]
+            sid = self._index.get(best, kind)
+            differs = tuple(f for f, a, b in zip(FIELDS, key, best) if a != b)
+            return sid, best, differs  # type: ignore[return-value]
+        nearest = tuple(Context(*k) for _, k in self._index.nearest(key, kind))
+        what = f"{kind!r} skill" if kind else "skill"
+        near = "; nearest stored keys: " + ", ".join(
+            f"{k} ({sum(a == b for a, b in zip(key, k))}/4 shared)" for k in nearest
+        ) if nearest else "; the memory holds no such skill yet"
+        raise SkillNotFound(
+            f"no {what} at {ctx} nor at any leaf sharing 3 of its 4 states{near}", ctx, nearest
+        )
+
+    def query(self, context: Context | Sequence[str], kind: str | None = None) -> QueryResult:
+        """The skill for ``context``, falling back to a neighbouring leaf.
+
+        Parameters
+        ----------
+        context : Context or 4 labels
+            ``(action, object, grasp, phase)``.
+        kind : str, optional
+            Only skills of this kind (``"gmm"``, ``"dmp"``, ``"pdmp"``...);
+            by default the newest skill at the leaf.
+
+        Returns
+        -------
+        QueryResult
+            ``fallback`` and ``differs`` say whether and where the leaf found
+            differs from the one asked for.
+
+        Raises
+        ------
+        SkillNotFound
+            When no leaf sharing at least 3 of the 4 states holds a skill.
+        """
+        ctx = _as_context(context)
+        sid, key, differs = self.lookup(ctx, kind)
+        model, rec = self._load_at(sid)
+        return QueryResult(model, Context(*key), ctx, rec.kind, sid, bool(differs), differs,
+                           rec.metrics, tuple(rec.fitted_from))
+
+    def query_regime(self, context: Context | Sequence[str], q: ArrayLike,
+                     kind: str = "pdmp") -> RegimeResult:
+        """The parametric skill for ``context`` and its groups' influences for regime ``q``.
+
+        Parameters
+        ----------
+        context : Context or 4 labels
+        q : array-like, shape (P,)
+            The current regime parameter (e.g. the estimated current force, N).
+        kind : str
+            Model kind of the parametric skill.
+
+        Returns
+        -------
+        RegimeResult
+            ``influences`` is ``model.influences(q)`` (Carrera et al., eq. 10:
+            weights from the distance of ``q`` to each group's regime).
+        """
+        qv = check_array("q", q, ndim=1)
+        res = self.query(context, kind)
+        influences = getattr(res.model, "influences", None)
+        if influences is None:
+            raise ValidationError(
+                f"the {res.kind!r} skill at {res.key} has no regime groups (no influences(q)); "
+                f"query a parametric skill (kind='pdmp')"
+            )
+        with _db_errors():
+            rec = self._db.load_skill(res.skill_id)
+        groups = tuple(RegimeGroup(np.asarray(g.regime, float), tuple(g.demo_ids)) for g in rec.groups)
+        if groups and groups[0].regime.shape != qv.shape:
+            raise ValidationError(
+                f"Expected q with {groups[0].regime.size} elements (the groups' regime length), "
+                f"got {qv.size}"
+            )
+        w = np.asarray(influences(qv), dtype=float)
+        return RegimeResult(res, groups, w)
+
+    def sql_query(self, context: Context | Sequence[str], kind: str | None = None) -> Any:
+        """The exact-leaf model found by a plain indexed SQL lookup (no in-memory index).
+
+        For comparison with :meth:`query` (benchmarks, consistency checks);
+        returns None on a miss.
+        """
+        ctx = _as_context(context)
+        with _db_errors():
+            rec = self._db.lookup_skill_sql(tuple(ctx), kind)  # type: ignore[arg-type]
+            if rec is None:
+                return None
+            return model_from_data(ModelData(rec.kind, rec.schema_version, rec.params, rec.arrays))
+
+    def skills(self, action: str | None = None, object: str | None = None,
+               grasp: str | None = None, phase: str | None = None,
+               kind: str | None = None) -> list[SkillEntry]:
+        """Index entries matching the given labels, in key order.
+
+        The leading labels given (e.g. ``action`` alone, or action, object and
+        grasp for "every phase of a task") select one contiguous range of the
+        B-tree; labels after a gap filter that range.
+        """
+        parts = (action, object, grasp, phase)
+        for vocab, value in zip(_VOCABS, parts):
+            if value is not None:
+                vocab.check(value)
+        n = 0
+        while n < 4 and parts[n] is not None:
+            n += 1
+        out = []
+        for key in self._index.prefix(*parts[:n]):  # type: ignore[arg-type]
+            if any(p is not None and p != k for p, k in zip(parts[n:], key[n:])):
+                continue
+            for knd, sid in sorted(self._index.kinds(key).items()):
+                if kind is None or knd == kind:
+                    out.append(SkillEntry(Context(*key), knd, sid))
+        return out
+
+    def named(self) -> list[tuple[str, str, int]]:
+        """``(name, kind, id)`` of the named models."""
+        return self._db.named_skills()
+
+    def stats(self) -> dict[str, Any]:
+        """Counts of demonstrations, samples, skills per kind, leaves."""
+        return self._db.stats()
+
+    # ------------------------------------------------------------ invariant
+    def _check(self) -> None:
+        """Raise :class:`ValidationError` unless the index and the SQL rows agree.
+
+        Checks: the index holds exactly the newest skill id per (leaf, kind)
+        of the SQL rows; every key has 4 valid labels; the index's rotations
+        agree with its keys; the stored rows are sound
+        (:meth:`memory_db.Database.check`).
+        """
+        problems = list(self._db.check())
+        want: dict[tuple[Key, str], int] = {}
+        for sid, kind, a, o, g, p in self._db.skill_index_rows():
+            k = ((a, o, g, p), kind)
+            want[k] = max(want.get(k, 0), sid)  # type: ignore[index]
+        have = self._index.as_dict()
+        if want != have:
+            only_sql = sorted(set(want.items()) - set(have.items()))[:5]
+            only_idx = sorted(set(have.items()) - set(want.items()))[:5]
+            problems.append(f"index and SQL disagree: only in SQL {only_sql}, only in index {only_idx}")
+        for (key, _kind) in have:
+            if len(key) != 4:
+                problems.append(f"index key {key} does not have 4 states")
+                continue
+            for vocab, value in zip(_VOCABS, key):
+                if value not in vocab:
+                    problems.append(f"index key {key} has unknown {vocab.field} {value!r}")
+        problems += self._index.check()
+        if problems:
+            raise ValidationError("skill memory is inconsistent: " + "; ".join(problems))
+
+
+def _json_mapping(name: str, m: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    if m is None:
+        return None
+    try:
+        return json.loads(json.dumps(dict(m), allow_nan=False))
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name} is not JSON-able ({exc}); use numbers, strings, lists, dicts") from None
+
+
+# keep the persistence layer's version visible beside the facade
+SCHEMA_VERSION = memory_db.SCHEMA_VERSION
