@@ -111,6 +111,7 @@ class IAUV:
         self.laser = LaserScanner(self.pb, self.body, pitch=laser_pitch)
         self._target: tuple[int, int, NDArray[np.float64]] | None = None
         self._hooks: list[Callable[["IAUV"], None]] = []
+        self._force_hooks: list[Callable[["IAUV"], None]] = []
         self.current_estimate: NDArray[np.float64] | None = None
         self.thrusters_enabled = True
         self._closed = False
@@ -120,6 +121,12 @@ class IAUV:
     def add_control_hook(self, fn: Callable[["IAUV"], None]) -> None:
         """Call ``fn(robot)`` after every control period (task logic of a world)."""
         self._hooks.append(fn)
+
+    def add_force_hook(self, fn: Callable[["IAUV"], None]) -> None:
+        """Call ``fn(robot)`` before every hydrodynamic step (60 Hz), e.g. to apply
+        buoyancy or drag to world objects; forces applied there act over the
+        step's physics sub-steps (``robot.pb.step_duration`` seconds)."""
+        self._force_hooks.append(fn)
 
     def set_target(self, body: int | None, link: int = -1, offset: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         """Track ``body``'s ``link`` (``offset`` in its frame) as the target; None clears it.
@@ -245,6 +252,8 @@ class IAUV:
             self.current.step(dt)
             if not self.hold_vehicle:
                 self.hydro.apply(self.current.velocity())
+            for hook in self._force_hooks:
+                hook(self)
             pb.step()
             self._time += dt
         for hook in self._hooks:
