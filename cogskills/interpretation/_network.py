@@ -1,0 +1,853 @@
+"""The interpretation network: action, grasp, phase, object and current regime.
+
+Santos et al. (002) §III, Fig. 2: the joint distribution of the symbolic
+variables and the sensed evidence decomposes as
+
+.. math::
+
+    P(A) P(P \\mid A) P(O, G \\mid A) P(\\Theta \\mid G) P(\\Theta \\mid P)
+    P(d \\mid P) P(F \\mid O)
+
+to which we add the current regime :math:`R` with evidence :math:`c`, the
+estimated current force (Carrera et al., 000 §IV-B1):
+:math:`P(R) P(c \\mid R)`.  We factor :math:`P(O, G \\mid A) = P(G \\mid A)
+P(O \\mid A, G)` (the paper's :math:`P(O \\mid G)` lives in it) and give Θ
+*one* Gaussian per configuration of its two parents, :math:`P(\\Theta \\mid G,
+P)`, which is a proper density where the paper's product of two Gaussians in
+Θ is not.  Discrete CPDs are fitted with pgmpy's Bayesian (Dirichlet)
+estimator; continuous evidence is ours (:mod:`._likelihood`) and enters as
+soft evidence; inference runs on the compiled tables (:mod:`._compiled`).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import warnings
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+
+from .._serial import ModelData, check_schema, register_model
+from .._validation import ValidationError, check_array, check_positive, check_random_state
+from ..data import Demonstration
+from ..labels import vocabulary
+from ._compiled import CompiledNetwork, CompiledResult
+from ._levels import REGIME_THRESHOLDS, regime_level
+from ._likelihood import GaussianLikelihood
+
+__all__ = [
+    "DEFAULT_STRUCTURE",
+    "DEFAULT_EVIDENCE",
+    "Interpretation",
+    "InterpretationBatch",
+    "InterpretationNetwork",
+    "StreamInterpretation",
+    "frame_labels",
+]
+
+logger = logging.getLogger(__name__)
+
+#: discrete variables and their parents (Fig. 2 plus the regime)
+DEFAULT_STRUCTURE: dict[str, tuple[str, ...]] = {
+    "action": (),
+    "phase": ("action",),
+    "grasp": ("action",),
+    "object": ("action", "grasp"),
+    "regime": (),
+}
+
+#: continuous evidence (feature key of Demonstration.features) and its discrete parents
+DEFAULT_EVIDENCE: dict[str, tuple[str, ...]] = {
+    "theta": ("grasp", "phase"),
+    "laser": ("object",),
+    "distance": ("phase",),
+    "current": ("regime",),
+}
+
+SCHEMA_VERSION = 1
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class Interpretation:
+    """The answer to one query.
+
+    Attributes
+    ----------
+    map : dict of str to str
+        Most probable state of each variable (argmax of its posterior
+        marginal: the MAP of eq. 1 applied to every symbolic variable).
+    posteriors : dict of str to dict of str to float
+        Posterior marginal of every variable.
+    joint_map : dict of str to str
+        Most probable joint configuration of all variables.
+    log_likelihood : float
+        Natural log of the probability density of the evidence.
+    """
+
+    map: dict[str, str]
+    posteriors: dict[str, dict[str, float]]
+    joint_map: dict[str, str]
+    log_likelihood: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict."""
+        return {
+            "map": dict(self.map),
+            "posteriors": {k: dict(v) for k, v in self.posteriors.items()},
+            "joint_map": dict(self.joint_map),
+            "log_likelihood": float(self.log_likelihood),
+        }
+
+    def to_json(self, indent: int | None = None) -> str:
+        """The result as JSON text."""
+        return json.dumps(self.to_dict(), indent=indent)
+
+    def __str__(self) -> str:
+        lines = []
+        for var, post in self.posteriors.items():
+            probs = "  ".join(f"{s}={p:.3f}" for s, p in post.items())
+            lines.append(f"{var:<9} {self.map[var]:<13} {probs}")
+        lines.append(f"log-likelihood {self.log_likelihood:.4g}")
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class InterpretationBatch:
+    """The answers to ``B`` queries (frames), as arrays.
+
+    Attributes
+    ----------
+    states : dict of str to tuple of str
+        State names of every variable.
+    marginals : dict of str to ndarray, shape (B, card)
+    joint_map_index : ndarray of int, shape (B, n_vars)
+        Joint MAP state index of every variable, in ``states`` order.
+    log_likelihood : ndarray, shape (B,)
+        Log density of each frame's evidence (for a filtered stream: given
+        the previous frames).
+    """
+
+    states: dict[str, tuple[str, ...]]
+    marginals: dict[str, NDArray[np.float64]]
+    joint_map_index: NDArray[np.intp]
+    log_likelihood: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return int(self.log_likelihood.shape[0])
+
+    @property
+    def map(self) -> dict[str, NDArray[np.str_]]:
+        """Per-variable argmax of the marginal, ``(B,)`` arrays of state names."""
+        return {
+            v: np.asarray(self.states[v])[np.argmax(m, axis=1)] for v, m in self.marginals.items()
+        }
+
+    @property
+    def joint_map(self) -> dict[str, NDArray[np.str_]]:
+        """Joint MAP configuration per frame, ``(B,)`` arrays of state names."""
+        return {
+            v: np.asarray(self.states[v])[self.joint_map_index[:, i]]
+            for i, v in enumerate(self.marginals)
+        }
+
+    def __getitem__(self, i: int) -> Interpretation:
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"frame {i} out of range for a batch of {n}")
+        post = {
+            v: {s: float(p) for s, p in zip(self.states[v], m[i])}
+            for v, m in self.marginals.items()
+        }
+        return Interpretation(
+            map={v: max(p, key=p.__getitem__) for v, p in post.items()},
+            posteriors=post,
+            joint_map={
+                v: self.states[v][int(self.joint_map_index[i, j])]
+                for j, v in enumerate(self.marginals)
+            },
+            log_likelihood=float(self.log_likelihood[i]),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict of lists."""
+        return {
+            "states": {v: list(s) for v, s in self.states.items()},
+            "map": {v: a.tolist() for v, a in self.map.items()},
+            "posteriors": {v: m.tolist() for v, m in self.marginals.items()},
+            "log_likelihood": self.log_likelihood.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class StreamInterpretation:
+    """Per-frame and filtered interpretation of one stream."""
+
+    per_frame: InterpretationBatch
+    filtered: InterpretationBatch
+
+
+# --------------------------------------------------------------------------- helpers
+def frame_labels(
+    demo: Demonstration,
+    variables: Iterable[str] = tuple(DEFAULT_STRUCTURE),
+    thresholds: tuple[float, float] = REGIME_THRESHOLDS,
+) -> dict[str, NDArray[np.str_]]:
+    """True label of every sample of ``demo`` for each known variable, ``(n,)`` arrays.
+
+    ``action``, ``object``, ``grasp`` come from the demonstration's labels,
+    ``phase`` from its per-sample phase, ``regime`` from
+    ``meta["regime_level"]`` when present, else from
+    :func:`regime_level` of ``features["current"]`` per sample.  A variable
+    without a source is left out.
+    """
+    n = demo.n_samples
+    out: dict[str, NDArray[np.str_]] = {}
+    for v in variables:
+        if v in ("action", "object", "grasp"):
+            out[v] = np.full(n, getattr(demo, v))
+        elif v == "phase" and demo.phase is not None:
+            out[v] = np.asarray(demo.phase)
+        elif v == "regime":
+            level = demo.meta.get("regime_level")
+            if level is not None:
+                out[v] = np.full(n, vocabulary("regime").check(str(level)))
+            elif "current" in demo.features and demo.features["current"].shape[1] == 3:
+                out[v] = np.asarray(
+                    [regime_level(c, thresholds) for c in demo.features["current"]]
+                )
+    return out
+
+
+def _cpd_from_pgmpy(cpd: Any, var: str, parents: Sequence[str], states: Mapping[str, Sequence[str]]) -> NDArray[np.float64]:
+    """A pgmpy TabularCPD as an array (card_var, *card_parents) in our state order."""
+    scope = list(cpd.variables)
+    values = np.asarray(cpd.get_values(), dtype=float)
+    shape = [len(cpd.state_names[u]) for u in scope]
+    table = values.reshape(shape)
+    for axis, u in enumerate(scope):
+        order = [list(cpd.state_names[u]).index(s) for s in states[u]]
+        table = np.take(table, order, axis=axis)
+    perm = [scope.index(u) for u in (var, *parents)]
+    return np.transpose(table, perm)
+
+
+# --------------------------------------------------------------------------- the network
+@register_model("network")
+class InterpretationNetwork:
+    """Bayesian interpretation of sensed features (Santos et al. §III).
+
+    Parameters
+    ----------
+    structure : mapping of str to tuple of str, optional
+        Discrete variables and their parents; :data:`DEFAULT_STRUCTURE`
+        (action, phase, grasp, object, regime) by default.
+    evidence : mapping of str to tuple of str, optional
+        Continuous evidence (feature key) and its discrete parents;
+        :data:`DEFAULT_EVIDENCE` (theta, laser, distance, current).
+    states : mapping of str to sequence of str, optional
+        States of each discrete variable; default: the label vocabulary of
+        the variable (:mod:`cogskills.labels`).  States that never appear in
+        the training data get a warning, prior-only CPD columns and pooled
+        likelihoods, never a crash at query time.
+    pseudo_count : float
+        Dirichlet pseudo count added to every CPD cell (pgmpy's
+        ``DiscreteBayesianEstimator(prior_type="dirichlet")``).
+    reg_covar : float
+        Added to the diagonal of every likelihood covariance.
+    min_samples : int
+        Parent configurations with fewer samples use the pooled Gaussian.
+    transition_pseudo_count : float
+        Dirichlet pseudo count of the phase transition matrix.
+    regime_thresholds : (float, float)
+        Force magnitudes (N) for :func:`regime_level` when a demonstration
+        has no ``meta["regime_level"]``.
+
+    Attributes
+    ----------
+    states_ : dict of str to tuple of str
+    cpds_ : dict of str to (tuple of str, ndarray)
+        Parents and CPD of shape ``(card, *parent_cards)``.
+    likelihoods_ : dict of str to GaussianLikelihood
+    transition_ : ndarray, shape (n_phases, n_phases)
+        ``transition_[i, j] = P(P_t = j | P_{t-1} = i)``.
+    model_ : pgmpy DiscreteBayesianNetwork
+        The discrete network pgmpy fitted (set by :meth:`fit`; after loading
+        use :meth:`to_pgmpy`).
+    n_samples_ : int
+    """
+
+    def __init__(
+        self,
+        *,
+        structure: Mapping[str, Sequence[str]] | None = None,
+        evidence: Mapping[str, Sequence[str]] | None = None,
+        states: Mapping[str, Sequence[str]] | None = None,
+        pseudo_count: float = 1.0,
+        reg_covar: float = 1e-6,
+        min_samples: int = 2,
+        transition_pseudo_count: float = 1.0,
+        regime_thresholds: tuple[float, float] = REGIME_THRESHOLDS,
+    ) -> None:
+        self.structure = structure
+        self.evidence = evidence
+        self.states = states
+        self.pseudo_count = pseudo_count
+        self.reg_covar = reg_covar
+        self.min_samples = min_samples
+        self.transition_pseudo_count = transition_pseudo_count
+        self.regime_thresholds = regime_thresholds
+
+    # ------------------------------------------------------------ configuration
+    def _resolve_config(self) -> tuple[dict[str, tuple[str, ...]], dict[str, tuple[str, ...]], dict[str, tuple[str, ...]]]:
+        structure = {str(k): tuple(v) for k, v in (self.structure or DEFAULT_STRUCTURE).items()}
+        evidence = {str(k): tuple(v) for k, v in (self.evidence or DEFAULT_EVIDENCE).items()}
+        for var, parents in structure.items():
+            for p in parents:
+                if p not in structure:
+                    raise ValidationError(
+                        f"structure: parent {p!r} of {var!r} is not a variable of the network; "
+                        f"add it to structure"
+                    )
+        for name, parents in evidence.items():
+            if name in structure:
+                raise ValidationError(f"evidence name {name!r} clashes with a discrete variable")
+            for p in parents:
+                if p not in structure:
+                    raise ValidationError(
+                        f"evidence: parent {p!r} of {name!r} is not a variable of the network"
+                    )
+        states: dict[str, tuple[str, ...]] = {}
+        given = dict(self.states or {})
+        for var in structure:
+            if var in given:
+                vals = tuple(str(s) for s in given[var])
+            else:
+                try:
+                    vals = vocabulary(var).values
+                except ValidationError:
+                    raise ValidationError(
+                        f"no states given for variable {var!r} and no label vocabulary of "
+                        f"that name; pass states={{{var!r}: [...]}}"
+                    ) from None
+            if len(vals) < 1 or len(set(vals)) != len(vals):
+                raise ValidationError(f"states of {var!r} must be distinct and non-empty, got {vals}")
+            states[var] = vals
+        unknown = set(given) - set(structure)
+        if unknown:
+            raise ValidationError(
+                f"states given for unknown variable(s) {sorted(unknown)}; "
+                f"the network's variables are {', '.join(structure)}"
+            )
+        return structure, evidence, states
+
+    # ------------------------------------------------------------ fitting
+    def fit(self, demos: Sequence[Demonstration]) -> "InterpretationNetwork":
+        """Fit CPDs, likelihoods and the phase transition matrix.
+
+        Parameters
+        ----------
+        demos : sequence of Demonstration
+            Labelled streams with per-sample ``phase`` and the features named
+            by ``evidence`` (``theta``, ``laser``, ``distance``, ``current``).
+
+        Returns
+        -------
+        self
+        """
+        from pgmpy.models import DiscreteBayesianNetwork
+        from pgmpy.parameter_estimator import DiscreteBayesianEstimator
+
+        check_positive("pseudo_count", self.pseudo_count)
+        check_positive("reg_covar", self.reg_covar, strict=False)
+        check_positive("transition_pseudo_count", self.transition_pseudo_count)
+        structure, evidence, states = self._resolve_config()
+        demos = list(demos)
+        if not demos:
+            raise ValidationError("demos is empty; pass at least one labelled demonstration")
+        labels: dict[str, list[NDArray[np.str_]]] = {v: [] for v in structure}
+        feats: dict[str, list[NDArray[np.float64]]] = {e: [] for e in evidence}
+        phase_seqs: list[NDArray[np.intp]] = []
+        dims: dict[str, int] = {}
+        for i, d in enumerate(demos):
+            if not isinstance(d, Demonstration):
+                raise ValidationError(
+                    f"demos[{i}] is a {type(d).__name__}, not a Demonstration"
+                )
+            lab = frame_labels(d, structure, self.regime_thresholds)
+            for v in structure:
+                if v not in lab:
+                    how = (
+                        "per-sample phase= labels" if v == "phase"
+                        else "meta['regime_level'] or a 'current' feature (n, 3)" if v == "regime"
+                        else f"a {v} label"
+                    )
+                    raise ValidationError(f"demos[{i}] has no {v} label; give it {how}")
+                bad = sorted(set(lab[v].tolist()) - set(states[v]))
+                if bad:
+                    raise ValidationError(
+                        f"demos[{i}] has {v} {bad[0]!r}, not among the network's {v} states "
+                        f"{states[v]}; add it to states={{{v!r}: ...}}"
+                    )
+                labels[v].append(lab[v])
+            for e in evidence:
+                if e not in d.features:
+                    raise ValidationError(
+                        f"demos[{i}] has no feature {e!r}; record it or drop {e!r} from evidence="
+                    )
+                arr = d.features[e]
+                if dims.setdefault(e, arr.shape[1]) != arr.shape[1]:
+                    raise ValidationError(
+                        f"Expected features[{e!r}] of demos[{i}] with {dims[e]} columns "
+                        f"(as demos[0]), got {arr.shape[1]}"
+                    )
+                feats[e].append(arr)
+            if "phase" in structure:
+                pidx = {s: j for j, s in enumerate(states["phase"])}
+                phase_seqs.append(np.asarray([pidx[s] for s in lab["phase"].tolist()], np.intp))
+        table = {v: np.concatenate(labels[v]) for v in structure}
+        X = {e: np.concatenate(feats[e]) for e in evidence}
+        n = len(next(iter(table.values())))
+        if n < 2:
+            raise ValidationError(f"the demonstrations hold {n} samples; at least 2 are needed")
+        unseen = [
+            f"{v}={s!r}" for v in structure for s in states[v] if s not in set(table[v].tolist())
+        ]
+        if unseen:
+            warnings.warn(
+                f"state(s) never seen in training: {', '.join(unseen)}; their CPD entries come "
+                f"from the Dirichlet prior and their likelihoods from the pooled Gaussian",
+                UserWarning,
+                stacklevel=2,
+            )
+        # discrete CPDs through pgmpy's Bayesian estimator
+        model = DiscreteBayesianNetwork()
+        model.add_nodes_from(structure)
+        model.add_edges_from([(p, v) for v, ps in structure.items() for p in ps])
+        df = pd.DataFrame({v: table[v] for v in structure})
+        est = DiscreteBayesianEstimator(
+            state_names={v: list(s) for v, s in states.items()},
+            prior_type="dirichlet",
+            pseudo_counts=float(self.pseudo_count),
+        )
+        model.fit(df, estimator=est)
+        cpds = {
+            v: (structure[v], _cpd_from_pgmpy(model.get_cpds(v), v, structure[v], states))
+            for v in structure
+        }
+        # continuous evidence: one shrunk Gaussian per parent configuration
+        index = {}
+        for v in structure:
+            pos = {s: j for j, s in enumerate(states[v])}
+            index[v] = np.asarray([pos[s] for s in table[v].tolist()], np.intp)
+        likelihoods = {}
+        for e, parents in evidence.items():
+            cards = tuple(len(states[p]) for p in parents)
+            config = np.ravel_multi_index(tuple(index[p] for p in parents), cards) if parents \
+                else np.zeros(n, np.intp)
+            names = [
+                ", ".join(f"{p}={states[p][j]}" for p, j in zip(parents, combo))
+                for combo in np.ndindex(*cards)
+            ] if parents else ["(none)"]
+            likelihoods[e] = GaussianLikelihood.fit(
+                e, parents, int(np.prod(cards, dtype=int)), X[e], config,
+                reg_covar=float(self.reg_covar), min_samples=int(self.min_samples),
+                config_names=names,
+            )
+        transition = None
+        if "phase" in structure:
+            k = len(states["phase"])
+            counts = np.full((k, k), float(self.transition_pseudo_count))
+            for seq in phase_seqs:
+                np.add.at(counts, (seq[:-1], seq[1:]), 1.0)
+            transition = counts / counts.sum(axis=1, keepdims=True)
+        self._set_fitted(structure, evidence, states, cpds, likelihoods, transition)
+        self.model_ = model
+        self.n_samples_ = int(n)
+        logger.info("fitted interpretation network on %d samples of %d streams", n, len(demos))
+        return self
+
+    def _set_fitted(
+        self,
+        structure: Mapping[str, tuple[str, ...]],
+        evidence: Mapping[str, tuple[str, ...]],
+        states: Mapping[str, tuple[str, ...]],
+        cpds: Mapping[str, tuple[tuple[str, ...], NDArray[np.float64]]],
+        likelihoods: Mapping[str, GaussianLikelihood],
+        transition: NDArray[np.float64] | None,
+    ) -> None:
+        self.states_ = {v: tuple(states[v]) for v in structure}
+        self.cpds_ = {v: (tuple(cpds[v][0]), np.asarray(cpds[v][1], float)) for v in structure}
+        self.likelihoods_ = dict(likelihoods)
+        self.evidence_parents_ = {e: tuple(p) for e, p in evidence.items()}
+        self.transition_ = None if transition is None else np.asarray(transition, float)
+        self.compiled_ = CompiledNetwork(
+            list(structure), [len(self.states_[v]) for v in structure], self.cpds_
+        )
+        self._state_index = {v: {s: i for i, s in enumerate(st)} for v, st in self.states_.items()}
+
+    @classmethod
+    def from_parameters(
+        cls,
+        states: Mapping[str, Sequence[str]],
+        cpds: Mapping[str, tuple[Sequence[str], ArrayLike]],
+        likelihoods: Mapping[str, tuple[Sequence[str], ArrayLike, ArrayLike]],
+        transition: ArrayLike | None = None,
+    ) -> "InterpretationNetwork":
+        """A network with given parameters (no fitting).
+
+        Parameters
+        ----------
+        states : mapping of str to sequence of str
+        cpds : mapping of str to (parents, ndarray of shape (card, *parent_cards))
+        likelihoods : mapping of str to (parents, means (K, dim), covariances (K, dim, dim))
+        transition : ndarray, shape (n_phases, n_phases), optional
+        """
+        structure = {v: tuple(p) for v, (p, _) in cpds.items()}
+        evidence = {e: tuple(p) for e, (p, _, _) in likelihoods.items()}
+        net = cls(structure=structure, evidence=evidence, states=states)
+        structure, evidence, st = net._resolve_config()
+        tables = {}
+        for v, (parents, table) in cpds.items():
+            table = check_array(f"cpds[{v!r}]", table)
+            if np.any(table < 0) or not np.allclose(table.sum(axis=0), 1.0, atol=1e-8):
+                raise ValidationError(
+                    f"cpds[{v!r}] must be non-negative and sum to 1 over its first axis"
+                )
+            tables[v] = (tuple(parents), table)
+        liks = {}
+        for e, (parents, means, covs) in likelihoods.items():
+            g = GaussianLikelihood(e, parents, means, covs)
+            k = int(np.prod([len(st[p]) for p in parents], dtype=int))
+            if g.n_configs != k:
+                raise ValidationError(
+                    f"Expected likelihoods[{e!r}] with {k} parent configurations, got {g.n_configs}"
+                )
+            liks[e] = g
+        trans = None
+        if transition is not None:
+            trans = check_array("transition", transition, ndim=2)
+            k = len(st.get("phase", ()))
+            if trans.shape != (k, k) or not np.allclose(trans.sum(axis=1), 1.0, atol=1e-8):
+                raise ValidationError(
+                    f"Expected transition as a ({k}, {k}) row-stochastic matrix, got shape "
+                    f"{trans.shape}"
+                )
+        net._set_fitted(structure, evidence, st, tables, liks, trans)
+        net.n_samples_ = 0
+        return net
+
+    # ------------------------------------------------------------ properties
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "compiled_"):
+            raise ValidationError("this InterpretationNetwork is not fitted; call fit(demos) first")
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        """The discrete variables, in joint-table order."""
+        self._check_fitted()
+        return self.compiled_.variables
+
+    @property
+    def feature_dims(self) -> dict[str, int]:
+        """Length of every continuous evidence vector."""
+        self._check_fitted()
+        return {e: g.dim for e, g in self.likelihoods_.items()}
+
+    def to_pgmpy(self) -> Any:
+        """The discrete part as a pgmpy ``DiscreteBayesianNetwork`` with TabularCPDs."""
+        from pgmpy.factors.discrete import TabularCPD
+        from pgmpy.models import DiscreteBayesianNetwork
+
+        self._check_fitted()
+        model = DiscreteBayesianNetwork()
+        model.add_nodes_from(self.variables)
+        model.add_edges_from([(p, v) for v, (ps, _) in self.cpds_.items() for p in ps])
+        for v, (ps, table) in self.cpds_.items():
+            card = table.shape[0]
+            model.add_cpds(TabularCPD(
+                v, card, table.reshape(card, -1),
+                evidence=list(ps) or None,
+                evidence_card=[len(self.states_[p]) for p in ps] or None,
+                state_names={u: list(self.states_[u]) for u in (v, *ps)},
+            ))
+        model.check_model()
+        return model
+
+    # ------------------------------------------------------------ evidence
+    def _parse(
+        self, evidence: Mapping[str, Any], batched: bool
+    ) -> tuple[list[tuple[tuple[str, ...], NDArray[np.float64]]], dict[str, Any], int | None]:
+        """Evidence dict -> (log factors, hard evidence, batch size)."""
+        self._check_fitted()
+        if not isinstance(evidence, Mapping):
+            raise ValidationError(
+                f"evidence must be a dict of variable or feature name to value, got "
+                f"{type(evidence).__name__}"
+            )
+        factors: list[tuple[tuple[str, ...], NDArray[np.float64]]] = []
+        hard: dict[str, Any] = {}
+        sizes: dict[str, int] = {}
+        for key, value in evidence.items():
+            if value is None:
+                continue  # a missing sensor: marginalised
+            if key in self.likelihoods_:
+                g = self.likelihoods_[key]
+                if batched:
+                    x = check_array(key, value)
+                    if x.ndim == 1 and g.dim == 1:
+                        x = x[:, None]
+                    if x.ndim != 2 or x.shape[1] != g.dim:
+                        raise ValidationError(
+                            f"Expected {key} with shape (B, {g.dim}), got shape {x.shape}"
+                        )
+                    sizes[key] = x.shape[0]
+                else:
+                    x = check_array(key, value)
+                    x = np.atleast_1d(x)
+                    if x.ndim != 1 or x.shape[0] != g.dim:
+                        raise ValidationError(
+                            f"Expected {key} with {g.dim} elements, got {x.size} (shape {x.shape})"
+                        )
+                    x = x[None, :]
+                factors.append((g.parents, g.log_pdf(x)))
+            elif key in self._state_index:
+                idx = self._state_index[key]
+                if isinstance(value, str) or (
+                    batched and not isinstance(value, Mapping)
+                    and np.asarray(value).dtype.kind in "US"
+                ):
+                    vals = np.atleast_1d(np.asarray(value, dtype=str))
+                    out = np.empty(vals.shape[0], np.intp)
+                    for j, s in enumerate(vals.tolist()):
+                        if s not in idx:
+                            raise ValidationError(
+                                f"unknown state {s!r} for variable {key}; expected one of "
+                                f"{', '.join(self.states_[key])}"
+                            )
+                        out[j] = idx[s]
+                    if vals.shape[0] > 1:
+                        sizes[key] = vals.shape[0]
+                        hard[key] = out
+                    else:
+                        hard[key] = int(out[0])
+                else:
+                    lik = self._soft(key, value, batched)
+                    if lik.ndim == 2:
+                        sizes[key] = lik.shape[0]
+                    with np.errstate(divide="ignore"):
+                        factors.append(((key,), np.log(lik)))
+            else:
+                known = list(self.states_) + list(self.likelihoods_)
+                raise ValidationError(
+                    f"unknown evidence {key!r}; expected one of {', '.join(known)}"
+                )
+        if len(set(sizes.values())) > 1:
+            raise ValidationError(
+                f"evidence arrays disagree on the number of frames: {sizes}; give every "
+                f"batched value the same first dimension"
+            )
+        b = next(iter(sizes.values())) if sizes else None
+        return factors, hard, b
+
+    def _soft(self, key: str, value: Any, batched: bool) -> NDArray[np.float64]:
+        card = len(self.states_[key])
+        if isinstance(value, Mapping):
+            lik = np.zeros(card)
+            for s, w in value.items():
+                if s not in self._state_index[key]:
+                    raise ValidationError(
+                        f"unknown state {s!r} for variable {key}; expected one of "
+                        f"{', '.join(self.states_[key])}"
+                    )
+                lik[self._state_index[key][s]] = float(w)
+            check_array(key, lik)
+        else:
+            lik = check_array(key, value)
+            if lik.shape[-1:] != (card,) or lik.ndim > (2 if batched else 1):
+                raise ValidationError(
+                    f"Expected soft evidence on {key} with {card} elements (one per state), "
+                    f"got shape {lik.shape}"
+                )
+        if np.any(lik < 0) or np.any(lik.reshape(-1, card).sum(axis=1) <= 0):
+            raise ValidationError(
+                f"soft evidence on {key} must be non-negative with a positive sum"
+            )
+        return lik
+
+    def _result(self, res: CompiledResult) -> InterpretationBatch:
+        return InterpretationBatch(
+            states=dict(self.states_), marginals=res.marginals,
+            joint_map_index=res.joint_map, log_likelihood=res.log_evidence,
+        )
+
+    # ------------------------------------------------------------ queries
+    def query(self, evidence: Mapping[str, Any] | None = None) -> Interpretation:
+        """Posteriors and MAP given any subset of evidence.
+
+        Parameters
+        ----------
+        evidence : dict, optional
+            Feature names (``"theta"``, ``"laser"``, ``"distance"``,
+            ``"current"``) to vectors of shape (dim,); variable names to a
+            state name (hard evidence, e.g. an operator's ``{"action":
+            "pick-up"}``) or to a dict / (card,) array of non-negative
+            likelihoods (soft evidence).  Absent keys (or ``None``) are
+            marginalised.
+
+        Returns
+        -------
+        Interpretation
+        """
+        factors, hard, _ = self._parse(evidence or {}, batched=False)
+        return self._result(self.compiled_.infer(factors, hard, batch=1))[0]
+
+    def query_batch(self, evidence: Mapping[str, Any]) -> InterpretationBatch:
+        """Posteriors of ``B`` frames at once.
+
+        Feature values have shape (B, dim); hard evidence is one state name
+        (shared) or a sequence of ``B`` names; soft evidence a dict (shared),
+        a (card,) or a (B, card) array.
+        """
+        factors, hard, b = self._parse(evidence, batched=True)
+        return self._result(self.compiled_.infer(factors, hard, batch=b or 1))
+
+    def evidence_from_demo(self, demo: Demonstration) -> dict[str, NDArray[np.float64]]:
+        """The batched evidence of a stream: every feature the network knows."""
+        self._check_fitted()
+        out = {}
+        for e, g in self.likelihoods_.items():
+            if e in demo.features:
+                arr = demo.features[e]
+                if arr.shape[1] != g.dim:
+                    raise ValidationError(
+                        f"Expected features[{e!r}] with {g.dim} columns, got {arr.shape[1]}"
+                    )
+                out[e] = arr
+        return out
+
+    def interpret(
+        self,
+        demo: Demonstration,
+        *,
+        given: Mapping[str, str] | None = None,
+    ) -> StreamInterpretation:
+        """Per-frame and filtered interpretation of a stream.
+
+        Parameters
+        ----------
+        demo : Demonstration
+            The stream; its features are the evidence.
+        given : dict of str to str, optional
+            Hard evidence held for the whole stream (task variables given by
+            an operator).
+        """
+        from ._filter import forward
+
+        ev: dict[str, Any] = dict(self.evidence_from_demo(demo))
+        ev.update(given or {})
+        factors, hard, _ = self._parse(ev, batched=True)
+        n = demo.n_samples
+        per_frame = self._result(self.compiled_.infer(factors, hard, batch=n))
+        filtered = self._result(forward(self, factors, hard, n))
+        return StreamInterpretation(per_frame, filtered)
+
+    # ------------------------------------------------------------ sampling
+    def sample(self, n: int, random_state: int | np.random.Generator | None = 0) -> tuple[dict[str, NDArray[np.str_]], dict[str, NDArray[np.float64]]]:
+        """Ancestral samples of ``n`` independent frames.
+
+        Returns
+        -------
+        labels : dict of str to ndarray of str, shape (n,)
+        features : dict of str to ndarray, shape (n, dim)
+        """
+        self._check_fitted()
+        rng = check_random_state(random_state)
+        idx: dict[str, NDArray[np.intp]] = {}
+        pending = list(self.variables)
+        while pending:
+            for v in list(pending):
+                parents, table = self.cpds_[v]
+                if all(p in idx for p in parents):
+                    card = table.shape[0]
+                    cols = table.reshape(card, -1)
+                    conf = np.ravel_multi_index(
+                        tuple(idx[p] for p in parents), table.shape[1:]
+                    ) if parents else np.zeros(n, np.intp)
+                    cdf = np.cumsum(cols[:, conf], axis=0)
+                    u = rng.random(n)
+                    idx[v] = np.minimum((u[None, :] > cdf).sum(axis=0), card - 1)
+                    pending.remove(v)
+        feats = {}
+        for e, g in self.likelihoods_.items():
+            conf = np.ravel_multi_index(
+                tuple(idx[p] for p in g.parents), [len(self.states_[p]) for p in g.parents]
+            ) if g.parents else np.zeros(n, np.intp)
+            feats[e] = g.sample(conf, rng)
+        labels = {v: np.asarray(self.states_[v])[idx[v]] for v in self.variables}
+        return labels, feats
+
+    # ------------------------------------------------------------ persistence
+    def to_data(self) -> ModelData:
+        """The fitted network as data (CPD arrays, likelihoods, states, schema)."""
+        self._check_fitted()
+        arrays: dict[str, NDArray[Any]] = {}
+        for v, (_, table) in self.cpds_.items():
+            arrays[f"cpd:{v}"] = table
+        for e, g in self.likelihoods_.items():
+            arrays[f"lik:{e}:means"] = g.means
+            arrays[f"lik:{e}:covariances"] = g.covariances
+        if self.transition_ is not None:
+            arrays["transition"] = self.transition_
+        params = {
+            "variables": list(self.variables),
+            "structure": {v: list(p) for v, (p, _) in self.cpds_.items()},
+            "evidence": {e: list(g.parents) for e, g in self.likelihoods_.items()},
+            "states": {v: list(s) for v, s in self.states_.items()},
+            "hyper": {
+                "pseudo_count": float(self.pseudo_count),
+                "reg_covar": float(self.reg_covar),
+                "min_samples": int(self.min_samples),
+                "transition_pseudo_count": float(self.transition_pseudo_count),
+                "regime_thresholds": [float(t) for t in self.regime_thresholds],
+            },
+            "n_samples": int(getattr(self, "n_samples_", 0)),
+        }
+        return ModelData("network", SCHEMA_VERSION, params, arrays)
+
+    @classmethod
+    def from_data(cls, data: ModelData) -> "InterpretationNetwork":
+        """Rebuild a network stored with :meth:`to_data`."""
+        check_schema(data, "network", SCHEMA_VERSION)
+        p = data.params
+        try:
+            structure = {v: tuple(p["structure"][v]) for v in p["variables"]}
+            cpds = {v: (structure[v], data.arrays[f"cpd:{v}"]) for v in structure}
+            liks = {
+                e: (tuple(par), data.arrays[f"lik:{e}:means"], data.arrays[f"lik:{e}:covariances"])
+                for e, par in p["evidence"].items()
+            }
+            net = cls.from_parameters(p["states"], cpds, liks, data.arrays.get("transition"))
+        except KeyError as exc:
+            raise ValidationError(
+                f"network model data lacks {exc}; it was not written by to_data()"
+            ) from None
+        h = p.get("hyper", {})
+        net.pseudo_count = h.get("pseudo_count", 1.0)
+        net.reg_covar = h.get("reg_covar", 1e-6)
+        net.min_samples = h.get("min_samples", 2)
+        net.transition_pseudo_count = h.get("transition_pseudo_count", 1.0)
+        net.regime_thresholds = tuple(h.get("regime_thresholds", REGIME_THRESHOLDS))
+        net.n_samples_ = int(p.get("n_samples", 0))
+        return net
+
+    def __repr__(self) -> str:
+        if not hasattr(self, "compiled_"):
+            return "InterpretationNetwork(unfitted)"
+        return (
+            f"InterpretationNetwork(variables={self.variables}, "
+            f"evidence={tuple(self.likelihoods_)}, joint_states={self.compiled_.n_states})"
+        )
