@@ -1,8 +1,214 @@
-"""Command family `_memory` (filled in by its issue)."""
+"""Command family of the skill memory: ``register``, ``query``, ``memory stats|ls``.
+
+Other command modules reuse :func:`add_db_argument` and :func:`open_memory`
+for the shared ``--db`` option.
+"""
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import sys
+from typing import Any
+
+from .._validation import ValidationError
+
+__all__ = ["add_commands", "add_db_argument", "open_memory", "parse_vector"]
+
+_DB_HELP = ("SQLAlchemy database URL (default: $COGSKILLS_DB or sqlite:///./cogskills.db), "
+            "e.g. sqlite:///memory.db or postgresql+psycopg://user@host/db")
+
+
+def add_db_argument(parser: argparse.ArgumentParser) -> None:
+    """Add the shared ``--db URL`` option to ``parser``."""
+    parser.add_argument("--db", metavar="URL", default=None, help=_DB_HELP)
+
+
+def open_memory(args: argparse.Namespace, *, create: bool = True) -> Any:
+    """A :class:`cogskills.memory.SkillMemory` on ``args.db`` (see :func:`add_db_argument`)."""
+    from ..memory import SkillMemory
+
+    return SkillMemory(getattr(args, "db", None), create=create)
+
+
+def parse_vector(text: str | None, name: str = "--regime") -> list[float] | None:
+    """``"x,y,z"`` as a list of floats (None stays None)."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValidationError(f"{name} must be comma-separated numbers like 0,8.5,0; got {text!r}") from None
+    if not values:
+        raise ValidationError(f"{name} is empty; give comma-separated numbers like 0,8.5,0")
+    return values
+
+
+def _labels(parser: argparse.ArgumentParser, *, required: bool, phase: bool) -> None:
+    parser.add_argument("--action", required=required, help="action label (e.g. pick-up, push, valve-turn)")
+    parser.add_argument("--object", required=required, help="object label (e.g. box, stone, vessel, valve)")
+    parser.add_argument("--grasp", required=required, help="grasp label (top, lateral, front)")
+    if phase:
+        parser.add_argument("--phase", required=required, help="phase label (approach, reach, manipulation)")
 
 
 def add_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
-    """Register this family's sub-commands (none yet)."""
+    """Register ``register``, ``query`` and ``memory {stats,ls}``."""
+    p = sub.add_parser(
+        "register", help="store labelled demonstrations from files in the skill memory",
+        description="Load demonstrations (CSV, NPZ, ROS 1/2 bags, LASA shapes), validate all of "
+                    "them, then store them in one transaction: all or nothing. A demonstration "
+                    "already stored (same content hash) is not stored again.",
+    )
+    p.add_argument("paths", nargs="+", metavar="PATH",
+                   help="files (.csv, .npz, .bag, ROS 2 bag directories) or LASA shape names")
+    _labels(p, required=False, phase=False)
+    p.add_argument("--regime", metavar="X,Y,Z", help="regime vector of every demonstration (e.g. current force, N)")
+    p.add_argument("--regime-level", choices=("none", "moderate", "high"), help="current regime label")
+    p.add_argument("--format", choices=("auto", "csv", "npz", "rosbag", "lasa"), default="auto",
+                   help="input format (default: from the file name)")
+    p.add_argument("--angular", default="", metavar="NAMES", help="comma-separated DoF names that are angles (rad)")
+    p.add_argument("--topic", action="append", default=None, help="bag topic to read (repeatable)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_db_argument(p)
+    p.set_defaults(func=cmd_register)
+
+    p = sub.add_parser(
+        "query", help="find the skill for a context (with fallback to a neighbouring leaf)",
+        description="Look up the skill stored for (action, object, grasp, phase). An empty leaf "
+                    "falls back to the best leaf sharing 3 of the 4 labels (ranking: a differing "
+                    "object first, then grasp, then phase, then action).",
+    )
+    _labels(p, required=True, phase=True)
+    p.add_argument("--kind", help="model kind (gmm, dmp, pdmp, ...)")
+    p.add_argument("--regime", metavar="X,Y,Z", help="regime vector: also print the p-DMP group influences")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_db_argument(p)
+    p.set_defaults(func=cmd_query)
+
+    mem = sub.add_parser("memory", help="inspect the skill memory",
+                         description="Inspect the skill memory database.")
+    msub = mem.add_subparsers(dest="memory_command", metavar="SUBCOMMAND")
+    mem.set_defaults(func=lambda args: (mem.print_help(), 2)[1])
+    s = msub.add_parser("stats", help="counts of demonstrations, samples, skills",
+                        description="Counts of demonstrations, samples, skills per kind and leaves.")
+    s.add_argument("--json", action="store_true", help="print as JSON")
+    add_db_argument(s)
+    s.set_defaults(func=cmd_stats)
+    s = msub.add_parser("ls", help="list stored skills (or demonstrations) in key order",
+                        description="List stored skills in index order, filtered by labels; "
+                                    "--demos lists demonstrations instead.")
+    _labels(s, required=False, phase=True)
+    s.add_argument("--kind", help="only this model kind")
+    s.add_argument("--demos", action="store_true", help="list demonstrations instead of skills")
+    s.add_argument("--json", action="store_true", help="print as JSON lines")
+    add_db_argument(s)
+    s.set_defaults(func=cmd_ls)
+
+
+def _load_all(args: argparse.Namespace) -> list[Any]:
+    from tqdm import tqdm
+
+    from ..io import load
+
+    regime = parse_vector(args.regime)
+    angular = [a.strip() for a in args.angular.split(",") if a.strip()]
+    demos = []
+    bar = tqdm(args.paths, desc="loading", unit="file", file=sys.stderr,
+               disable=len(args.paths) < 5 or not sys.stderr.isatty() and not os.environ.get("COGSKILLS_PROGRESS"))
+    for path in bar:
+        demos += load(path, format=None if args.format == "auto" else args.format,
+                      action=args.action, object=args.object, grasp=args.grasp, regime=regime,
+                      regime_level=args.regime_level, angular=angular, topics=args.topic)
+    return demos
+
+
+def cmd_register(args: argparse.Namespace) -> int:
+    """Load and validate every file first; then one all-or-nothing transaction."""
+    demos = _load_all(args)
+    with open_memory(args) as mem:
+        res = mem.register(demos)
+    if args.json:
+        print(json.dumps({"ids": list(res.ids), "new": list(res.new),
+                          "duplicates": list(res.duplicates)}))
+    else:
+        print(f"registered {len(demos)} demonstration(s) from {len(args.paths)} input(s): "
+              f"{len(res.new)} new, {len(res.duplicates)} already stored; ids {_ranges(res.ids)}")
+    return 0
+
+
+def cmd_query(args: argparse.Namespace) -> int:
+    """Print the skill found for the context (exit 2 with the nearest keys when none)."""
+    from ..data import Context
+
+    ctx = Context(args.action, args.object, args.grasp, args.phase)
+    with open_memory(args, create=False) as mem:
+        if args.regime is not None:
+            rr = mem.query_regime(ctx, parse_vector(args.regime), kind=args.kind or "pdmp")
+            out = rr.result.to_json()
+            out["influences"] = [float(v) for v in rr.influences]
+            out["groups"] = [{"regime": g.regime.tolist(), "demo_ids": list(g.demo_ids)} for g in rr.groups]
+        else:
+            out = mem.query(ctx, kind=args.kind).to_json()
+    if args.json:
+        print(json.dumps(out))
+    else:
+        key = "/".join(out["key"])
+        how = f"fallback (differs in {', '.join(out['differs'])})" if out["fallback"] else "exact"
+        print(f"{out['kind']} skill {out['skill_id']} at {key}: {how}")
+        if "influences" in out:
+            print("influences: " + ", ".join(f"{w:.3f}" for w in out["influences"]))
+    return 0
+
+
+def cmd_stats(args: argparse.Namespace) -> int:
+    """Print the memory's counts."""
+    with open_memory(args, create=False) as mem:
+        st = mem.stats()
+    if args.json:
+        print(json.dumps(st))
+    else:
+        kinds = ", ".join(f"{k}: {v}" for k, v in st["skills_by_kind"].items()) or "none"
+        print(f"database: {st['url']} ({st['backend']}, schema {st['schema_version']})\n"
+              f"demonstrations: {st['demonstrations']} ({st['samples']} samples)\n"
+              f"skills: {st['skills']} ({kinds}) at {st['leaves']} leaves; named models: {st['named']}")
+    return 0
+
+
+def cmd_ls(args: argparse.Namespace) -> int:
+    """List skills (index order) or demonstrations (registration order)."""
+    with open_memory(args, create=False) as mem:
+        if args.demos:
+            if args.phase or args.kind:
+                raise ValidationError("--phase and --kind filter skills; drop them with --demos")
+            ids = mem.demonstration_ids(args.action, args.object, args.grasp)
+            for d_id, d in zip(ids, mem.iter_demonstrations(args.action, args.object, args.grasp)):
+                row = {"id": d_id, "action": d.action, "object": d.object, "grasp": d.grasp,
+                       "samples": d.n_samples, "dofs": list(d.dof_names), "source": d.source}
+                print(json.dumps(row) if args.json else
+                      f"{d_id}\t{d.action}/{d.object}/{d.grasp}\t{d.n_samples}x{d.n_dofs}\t{d.source}")
+            return 0
+        entries = mem.skills(args.action, args.object, args.grasp, args.phase, kind=args.kind)
+        for e in entries:
+            print(json.dumps({"id": e.skill_id, "kind": e.kind, "key": list(e.key)}) if args.json
+                  else f"{e.skill_id}\t{e.kind}\t{e.key}")
+        if not args.action and not args.object and not args.grasp and not args.phase and not args.kind:
+            for name, kind, sid in mem.named():
+                print(json.dumps({"id": sid, "kind": kind, "name": name}) if args.json
+                      else f"{sid}\t{kind}\tname={name}")
+    return 0
+
+
+def _ranges(ids: tuple[int, ...]) -> str:
+    if not ids:
+        return "-"
+    s = sorted(set(ids))
+    out, start, prev = [], s[0], s[0]
+    for i in s[1:] + [None]:  # type: ignore[list-item]
+        if i is not None and i == prev + 1:
+            prev = i
+            continue
+        out.append(str(start) if start == prev else f"{start}-{prev}")
+        if i is not None:
+            start = prev = i
+    return ",".join(out)
