@@ -67,7 +67,9 @@ class _GMRTerms:
     log_norm: NDArray[np.float64]  # (K,): log phi_k - log sqrt((2 pi)^i |Sigma_in|)
     regress: NDArray[np.float64]  # (K, o, i): A_k = Sigma_out,in Sigma_in,in^{-1}
     offset: NDArray[np.float64]  # (K, o): b_k = mu_out - A_k mu_in
-    offset_regress: NDArray[np.float64]  # (K, o + o*i): [b_k, A_k] side by side
+    offset_regress_t: NDArray[np.float64]  # (o + o*i, K): [b_k, A_k] stacked, transposed
+    half_scale: NDArray[np.float64]  # (K,): 1 / (sqrt(2) sigma_k), one input only
+    half_scaled_mu: NDArray[np.float64]  # (K, 1): mu_k / (sqrt(2) sigma_k), one input only
     cond_cov: NDArray[np.float64]  # (K, o, o): Sigma_out,out - A Sigma_in,out
 
 
@@ -191,6 +193,7 @@ def _gmr_terms(
         log_pri = np.log(priors)
     log_norm = log_pri - 0.5 * (n_in * _LOG_2PI + log_det)
     offset = means[:, out_idx] - np.einsum("koi,ki->ko", regress, means[:, in_idx])
+    half = chol_inv[:, 0, 0] / np.sqrt(2.0)
     terms = _GMRTerms(
         mu_in=np.ascontiguousarray(means[:, in_idx]),
         mu_out=np.ascontiguousarray(means[:, out_idx]),
@@ -198,7 +201,11 @@ def _gmr_terms(
         log_norm=log_norm,
         regress=regress,
         offset=offset,
-        offset_regress=np.hstack([offset, regress.reshape(k, n_out * n_in)]),
+        offset_regress_t=np.ascontiguousarray(
+            np.hstack([offset, regress.reshape(k, n_out * n_in)]).T
+        ),
+        half_scale=half,
+        half_scaled_mu=(half * means[:, in_idx[0]])[:, None],
         cond_cov=cond,
     )
     for arr in terms.__dict__.values():
@@ -220,32 +227,40 @@ def _gmr_apply(
     """
     m, n_in = X.shape
     k, n_out = terms.mu_out.shape
-    if n_in == 1:  # common case: one input (time or distance)
-        z = X[:, 0] - terms.mu_in  # (K, m); mu_in is (K, 1)
-        z *= terms.chol_inv[:, 0]
-        z *= z
+    if n_in == 1:  # common case, one input (time or distance): fewest passes
+        x = X[:, 0]
+        # -0.5 ((x - mu_k) / sigma_k)^2 + log_norm_k, in place on one (K, m) array
+        log_w = np.multiply.outer(terms.half_scale, x)
+        log_w -= terms.half_scaled_mu
+        log_w *= log_w
+        np.subtract(terms.log_norm[:, None], log_w, out=log_w)
     else:
         diff = X[None, :, :] - terms.mu_in[:, None, :]  # (K, m, i)
         zz = diff @ np.swapaxes(terms.chol_inv, 1, 2)  # (K, m, i)
-        z = np.einsum("kmi,kmi->km", zz, zz)
-    log_w = terms.log_norm[:, None] - 0.5 * z  # (K, m)
-    # responsibilities by log-sum-exp: subtract the column maximum before exp
+        log_w = terms.log_norm[:, None] - 0.5 * np.einsum("kmi,kmi->km", zz, zz)
+    # responsibilities by log-sum-exp: subtract the column maximum before exp;
+    # the normalisation by the column sum is applied to the (small) results
     log_w -= log_w.max(axis=0)
-    h = np.exp(log_w, out=log_w)
-    h /= h.sum(axis=0)  # (K, m), columns sum to 1
-    ht = h.T  # (m, K)
+    w = np.exp(log_w, out=log_w)  # (K, m), unnormalised responsibilities
+    total = w.sum(axis=0)  # (m,), >= 1
     if n_in == 1:
-        hb = ht @ terms.offset_regress  # (m, 2 o)
-        mean = hb[:, :n_out] + hb[:, n_out:] * X
+        hb = terms.offset_regress_t @ w  # (2 o, m)
+        mean_t = hb[n_out:] * x
+        mean_t += hb[:n_out]
+        mean_t /= total
+        mean = np.ascontiguousarray(mean_t.T)
     else:
-        ha = (ht @ terms.regress.reshape(k, n_out * n_in)).reshape(m, n_out, n_in)
-        mean = ht @ terms.offset + (ha @ X[:, :, None])[:, :, 0]
+        wt = w.T
+        ha = (wt @ terms.regress.reshape(k, n_out * n_in)).reshape(m, n_out, n_in)
+        mean = wt @ terms.offset + (ha @ X[:, :, None])[:, :, 0]
+        mean /= total[:, None]
     if not return_cov:
         return mean
     # conditional means of every component, centred on the mixture mean
     dev = (X @ terms.regress.reshape(k * n_out, n_in).T).reshape(m, k, n_out)
     dev += terms.offset
     dev -= mean[:, None, :]  # (m, K, o)
+    ht = (w / total).T  # (m, K) normalised responsibilities
     # law of total covariance: E[Cov | k] + Cov(E[. | k])
     cov = (ht @ terms.cond_cov.reshape(k, n_out * n_out)).reshape(m, n_out, n_out)
     cov += np.swapaxes(dev * ht[:, :, None], 1, 2) @ dev

@@ -393,3 +393,19 @@ def test_singular_input_block_is_regularised_with_warning():
         skill = GMMSkill.from_parameters(priors, means, cov, ["t"], ["x"], reg_covar=1e-3)
     mean, covs = skill.predict([[0.0], [0.5], [1.0]], return_cov=True)
     assert np.all(np.isfinite(mean)) and np.all(np.isfinite(covs))
+
+
+# --------------------------------------------------------------------------- benchmark
+def test_gmr_speed_benchmark_runs_and_agrees():
+    """The benchmark's run() compares equal outputs and reports its keys (no timing asserted)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "gmr_speed.py"
+    spec = importlib.util.spec_from_file_location("_gmr_speed_bench", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    res = mod.run(repeats=1)
+    assert set(res) == {"gmr_ms", "peer_gmr_ms", "gmr_speedup", "gmr_max_abs_diff"}
+    assert res["gmr_max_abs_diff"] <= 1e-8
+    assert res["gmr_ms"] > 0 and res["peer_gmr_ms"] > 0
