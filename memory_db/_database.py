@@ -291,7 +291,7 @@ class Database:
                     s.execute(
                         select(DemonstrationRow.content_hash, DemonstrationRow.id)
                         .where(DemonstrationRow.content_hash.in_(chunk))
-                    ).tuples().all()
+                    ).all()
                 )
             fresh: dict[str, DemoRecord] = {}
             for r in records:
@@ -315,7 +315,7 @@ class Database:
                         DemonstrationRow.id, DemonstrationRow.content_hash, sort_by_parameter_order=True
                     ),
                     rows,
-                ).tuples().all()
+                ).all()
                 new_ids = {h: i for i, h in got}
                 arrays = [
                     {"demo_id": new_ids[h], "name": name, "data": to_npy(arr)}
@@ -357,7 +357,7 @@ class Database:
                 arr_rows = s.execute(
                     select(DemoArrayRow.demo_id, DemoArrayRow.name, DemoArrayRow.data)
                     .where(DemoArrayRow.demo_id.in_([r.id for r in rows]))
-                ).tuples().all()
+                ).all()
             by_demo: dict[int, dict[str, NDArray[Any]]] = {}
             for demo_id, name, data in arr_rows:
                 by_demo.setdefault(demo_id, {})[name] = from_npy(
@@ -443,13 +443,13 @@ class Database:
             name: from_npy(data, what=f"array {name!r} of skill {skill_id}")
             for name, data in conn.execute(
                 select(SkillArrayRow.name, SkillArrayRow.data).where(SkillArrayRow.skill_id == skill_id)
-            ).tuples()
+            )
         }
         groups = [
             GroupRecord(list(reg), list(ids)) for reg, ids in conn.execute(
                 select(SkillGroupRow.regime, SkillGroupRow.demo_ids)
                 .where(SkillGroupRow.skill_id == skill_id).order_by(SkillGroupRow.idx)
-            ).tuples()
+            )
         ]
         fitted = list(conn.execute(
             select(SkillSourceRow.demo_id).where(SkillSourceRow.skill_id == skill_id)
@@ -484,7 +484,7 @@ class Database:
                 select(SkillRow.id, SkillRow.kind, SkillRow.action, SkillRow.object,
                        SkillRow.grasp, SkillRow.phase)
                 .where(SkillRow.name.is_(None)).order_by(SkillRow.id)
-            ).tuples()]
+            )]
 
     def named_skill_id(self, name: str) -> int | None:
         """Id of the skill stored under ``name``, if any."""
@@ -497,7 +497,7 @@ class Database:
             return [tuple(r) for r in s.execute(  # type: ignore[misc]
                 select(SkillRow.name, SkillRow.kind, SkillRow.id)
                 .where(SkillRow.name.is_not(None)).order_by(SkillRow.name)
-            ).tuples()]
+            )]
 
     # ------------------------------------------------------------ inspection
     def stats(self) -> dict[str, Any]:
@@ -508,7 +508,7 @@ class Database:
             ).one()
             by_kind = dict(s.execute(
                 select(SkillRow.kind, func.count(SkillRow.id)).group_by(SkillRow.kind)
-            ).tuples().all())
+            ).all())
             leaves = s.execute(
                 select(func.count()).select_from(
                     select(SkillRow.action, SkillRow.object, SkillRow.grasp, SkillRow.phase)
@@ -531,7 +531,7 @@ class Database:
         out: dict[str, list[tuple[Any, ...]]] = {}
         with self.session() as s:
             for table in Base.metadata.sorted_tables:
-                rows = s.execute(select(table)).tuples().all()
+                rows = s.execute(select(table)).all()
                 out[table.name] = sorted((tuple(_freeze(v) for v in r) for r in rows), key=repr)
         return out
 
@@ -543,13 +543,13 @@ class Database:
         """
         problems: list[str] = []
         with self.session() as s:
-            names = s.execute(select(DemoArrayRow.demo_id, DemoArrayRow.name)).tuples().all()
+            names = s.execute(select(DemoArrayRow.demo_id, DemoArrayRow.name)).all()
             have: dict[int, set[str]] = {}
             for d, n in names:
                 have.setdefault(d, set()).add(n)
             for demo_id, n_samples in s.execute(
                 select(DemonstrationRow.id, DemonstrationRow.n_samples)
-            ).tuples():
+            ):
                 missing = {"t", "x"} - have.get(demo_id, set())
                 if missing:
                     problems.append(f"demonstration {demo_id} lacks arrays {sorted(missing)}")
