@@ -13,6 +13,7 @@ from ._compiled import MAX_JOINT_STATES, CompiledNetwork, CompiledResult
 from ._filter import PhaseFilter
 from ._levels import REGIME_PROTOTYPES, REGIME_THRESHOLDS, regime_level
 from ._likelihood import GaussianLikelihood
+from ._pgmpy import pgmpy_evidence
 from ._network import (
     DEFAULT_EVIDENCE,
     DEFAULT_STRUCTURE,
@@ -41,6 +42,7 @@ __all__ = [
     "StreamInterpretation",
     "frame_labels",
     "frames_to_demos",
+    "pgmpy_evidence",
     "regime_level",
     "synthetic_model",
     "synthetic_streams",

@@ -14,7 +14,7 @@ The dense joint limits the size of the network: :data:`MAX_JOINT_STATES`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,6 +118,37 @@ class CompiledNetwork:
             onehot[np.arange(self.n_states), self._offsets[i] + self.coords[i]] = 1.0
         self._onehot = onehot
         self._index_cache: dict[tuple[str, ...], NDArray[np.intp]] = {}
+
+    @classmethod
+    def from_pgmpy(cls, model: Any) -> "CompiledNetwork":
+        """Compile a pgmpy ``DiscreteBayesianNetwork`` (variables in ``model.nodes()`` order).
+
+        Returns
+        -------
+        CompiledNetwork
+            With ``states`` set to each variable's pgmpy state names.
+        """
+        variables = [str(v) for v in model.nodes()]
+        states = {}
+        cpds = {}
+        for v in variables:
+            cpd = model.get_cpds(v)
+            if cpd is None:
+                raise ValidationError(f"the pgmpy model has no CPD for {v!r}; add one")
+            states[v] = list(cpd.state_names[v])
+        for v in variables:
+            cpd = model.get_cpds(v)
+            scope = list(cpd.variables)
+            table = np.asarray(cpd.get_values(), float).reshape(
+                [len(cpd.state_names[u]) for u in scope]
+            )
+            for ax, u in enumerate(scope):
+                order = [list(cpd.state_names[u]).index(s) for s in states[u]]
+                table = np.take(table, order, axis=ax)
+            cpds[v] = (tuple(scope[1:]), table)
+        net = cls(variables, [len(states[v]) for v in variables], cpds)
+        net.states = {v: tuple(s) for v, s in states.items()}
+        return net
 
     def axis(self, variable: str) -> int:
         """Position of ``variable`` in the joint table."""
