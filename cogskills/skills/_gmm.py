@@ -563,6 +563,7 @@ class GMMSkill:
             bad hyper-parameters.
         """
         from sklearn.mixture import GaussianMixture
+        from threadpoolctl import threadpool_limits
 
         self._check_hyper()
         demos = list(demos) if not isinstance(demos, Demonstration) else [demos]
@@ -604,17 +605,20 @@ class GMMSkill:
         best: Any = None
         bics = np.empty(len(candidates))
         best_bic = np.inf
-        for j, k in enumerate(candidates):
-            gm = GaussianMixture(
-                n_components=k,
-                covariance_type="full",
-                reg_covar=float(self.reg_covar),
-                n_init=int(self.n_init),
-                random_state=seed,
-            ).fit(data)
-            bics[j] = gm.bic(data)
-            if bics[j] < best_bic:
-                best, best_bic = gm, bics[j]
+        # EM on a few columns is many small BLAS calls: one thread is much faster
+        # than a pool (10x on a loaded 2-core machine), same results up to rounding
+        with threadpool_limits(limits=1, user_api="blas"):
+            for j, k in enumerate(candidates):
+                gm = GaussianMixture(
+                    n_components=k,
+                    covariance_type="full",
+                    reg_covar=float(self.reg_covar),
+                    n_init=int(self.n_init),
+                    random_state=seed,
+                ).fit(data)
+                bics[j] = gm.bic(data)
+                if bics[j] < best_bic:
+                    best, best_bic = gm, bics[j]
         self.bic_ = bics
         self.n_samples_ = int(n)
         self._set_parameters(best.weights_, best.means_, best.covariances_, ins, outs)

@@ -192,9 +192,10 @@ def test_fit_matches_scikit_learn(rng):
     skill = GMMSkill(n_components=2, inputs=("a",), outputs=("b",), random_state=7).fit(demos)
     data = np.vstack([d.x for d in demos])
     ref = GaussianMixture(2, covariance_type="full", reg_covar=1e-6, random_state=7).fit(data)
-    np.testing.assert_array_equal(skill.means_, ref.means_)
-    np.testing.assert_array_equal(skill.covariances_, ref.covariances_)
-    np.testing.assert_array_equal(skill.priors_, ref.weights_)
+    # same EM, same seed (BLAS threading may change the last bits only)
+    np.testing.assert_allclose(skill.means_, ref.means_, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(skill.covariances_, ref.covariances_, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(skill.priors_, ref.weights_, rtol=1e-10, atol=1e-12)
     assert skill.n_samples_ == 200
 
 
