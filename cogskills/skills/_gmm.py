@@ -67,7 +67,7 @@ class _GMRTerms:
     log_norm: NDArray[np.float64]  # (K,): log phi_k - log sqrt((2 pi)^i |Sigma_in|)
     regress: NDArray[np.float64]  # (K, o, i): A_k = Sigma_out,in Sigma_in,in^{-1}
     offset: NDArray[np.float64]  # (K, o): b_k = mu_out - A_k mu_in
-    offset_regress_t: NDArray[np.float64]  # (o + o*i, K): [b_k, A_k] stacked, transposed
+    offset_regress: NDArray[np.float64]  # (2 K, o): [b_k; A_k], one input only
     half_scale: NDArray[np.float64]  # (K,): 1 / (sqrt(2) sigma_k), one input only
     half_scaled_mu: NDArray[np.float64]  # (K, 1): mu_k / (sqrt(2) sigma_k), one input only
     cond_cov: NDArray[np.float64]  # (K, o, o): Sigma_out,out - A Sigma_in,out
@@ -201,9 +201,7 @@ def _gmr_terms(
         log_norm=log_norm,
         regress=regress,
         offset=offset,
-        offset_regress_t=np.ascontiguousarray(
-            np.hstack([offset, regress.reshape(k, n_out * n_in)]).T
-        ),
+        offset_regress=np.vstack([offset, regress[:, :, 0]]) if n_in == 1 else np.empty((0, n_out)),
         half_scale=half,
         half_scaled_mu=(half * means[:, in_idx[0]])[:, None],
         cond_cov=cond,
@@ -241,15 +239,17 @@ def _gmr_apply(
     # responsibilities by log-sum-exp: subtract the column maximum before exp;
     # the normalisation by the column sum is applied to the (small) results
     log_w -= log_w.max(axis=0)
-    w = np.exp(log_w, out=log_w)  # (K, m), unnormalised responsibilities
-    total = w.sum(axis=0)  # (m,), >= 1
     if n_in == 1:
-        hb = terms.offset_regress_t @ w  # (2 o, m)
-        mean_t = hb[n_out:] * x
-        mean_t += hb[:n_out]
-        mean_t /= total
-        mean = np.ascontiguousarray(mean_t.T)
+        # [w; w x] (2K, m) against [b; a] (2K, o): the mean in one matrix product
+        wx = np.empty((2 * k, m))
+        w = np.exp(log_w, out=wx[:k])  # (K, m), unnormalised responsibilities
+        total = w.sum(axis=0)  # (m,), >= 1
+        np.multiply(w, x, out=wx[k:])
+        mean = wx.T @ terms.offset_regress
+        mean /= total[:, None]
     else:
+        w = np.exp(log_w, out=log_w)  # (K, m), unnormalised responsibilities
+        total = w.sum(axis=0)  # (m,), >= 1
         wt = w.T
         ha = (wt @ terms.regress.reshape(k, n_out * n_in)).reshape(m, n_out, n_in)
         mean = wt @ terms.offset + (ha @ X[:, :, None])[:, :, 0]
