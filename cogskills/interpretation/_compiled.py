@@ -23,6 +23,19 @@ from .._validation import ValidationError
 
 __all__ = ["CompiledNetwork", "CompiledResult", "MAX_JOINT_STATES"]
 
+_CONTROLLER: Any = None
+
+
+def _blas_one_thread() -> Any:
+    """Context manager limiting BLAS to one thread (threadpoolctl, created once)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
+
+
 #: the largest joint table the compiled path accepts (8 MB of float64)
 MAX_JOINT_STATES = 1_000_000
 
@@ -250,7 +263,13 @@ class CompiledNetwork:
         z = p.sum(axis=1)
         p /= z[:, None]
         log_evidence = top + np.log(z)
-        flat = p @ self._onehot
+        if p.shape[0] > 16:
+            # OpenBLAS threads this product and, on a loaded machine, loses 10x to
+            # contention; one thread is what a (B, S) x (S, sum cards) product needs
+            with _blas_one_thread():
+                flat = p @ self._onehot
+        else:
+            flat = p @ self._onehot
         marginals = {
             v: flat[:, self._offsets[i]: self._offsets[i + 1]]
             for i, v in enumerate(self.variables)

@@ -71,7 +71,10 @@ class GaussianLikelihood:
                     f"the covariance of {name} for parent configuration {i} is singular or "
                     f"not positive definite; raise reg_covar or record more varied samples"
                 ) from None
-        self._inv_chol = np.stack([solve_triangular(c, np.eye(dim), lower=True) for c in chol])
+        inv = np.stack([solve_triangular(c, np.eye(dim), lower=True) for c in chol])
+        # whitening of every configuration at once: z = x @ W - c, shape (B, K * dim)
+        self._w = np.ascontiguousarray(inv.transpose(2, 0, 1).reshape(dim, k * dim))
+        self._c = np.einsum("kij,kj->ki", inv, self.means).reshape(-1)
         self._log_norm = -np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1) - 0.5 * dim * _LOG_2PI
 
     @property
@@ -142,9 +145,10 @@ class GaussianLikelihood:
 
         ``X`` must already be checked to be finite with shape (B, dim).
         """
-        diff = X[:, None, :] - self.means[None, :, :]
-        z = np.einsum("kij,bkj->bki", self._inv_chol, diff)
-        return self._log_norm[None, :] - 0.5 * np.einsum("bki,bki->bk", z, z)
+        z = X @ self._w
+        z -= self._c
+        z *= z
+        return self._log_norm - 0.5 * z.reshape(X.shape[0], self.n_configs, self.dim).sum(axis=2)
 
     def sample(self, config: NDArray[np.intp], rng: np.random.Generator) -> NDArray[np.float64]:
         """One sample per entry of ``config``, shape (len(config), dim)."""

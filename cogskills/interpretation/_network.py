@@ -235,6 +235,21 @@ def _cpd_from_pgmpy(cpd: Any, var: str, parents: Sequence[str], states: Mapping[
     return np.transpose(table, perm)
 
 
+def _single_feature(key: str, value: Any, dim: int) -> NDArray[np.float64]:
+    """One frame's feature vector (dim,), checked: numeric, right length, finite."""
+    try:
+        x = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        x = check_array(key, value)  # raises the standard message
+    if x.ndim == 0:
+        x = x.reshape(1)
+    if x.shape != (dim,):
+        raise ValidationError(f"Expected {key} with {dim} elements, got {x.size} (shape {x.shape})")
+    if not np.isfinite(x).all():
+        check_array(key, x)  # raises, naming the first bad index
+    return x
+
+
 # --------------------------------------------------------------------------- the network
 @register_model("network")
 class InterpretationNetwork:
@@ -488,6 +503,12 @@ class InterpretationNetwork:
             list(structure), [len(self.states_[v]) for v in structure], self.cpds_
         )
         self._state_index = {v: {s: i for i, s in enumerate(st)} for v, st in self.states_.items()}
+        self._fused: dict[tuple[str, ...], tuple[NDArray[np.float64], ...]] = {}
+        comp = self.compiled_
+        self._not_state = {
+            v: {s: comp.coords[comp.axis(v)] != i for i, s in enumerate(st)}
+            for v, st in self.states_.items()
+        }
 
     @classmethod
     def from_parameters(
@@ -606,13 +627,7 @@ class InterpretationNetwork:
                         )
                     sizes[key] = x.shape[0]
                 else:
-                    x = check_array(key, value)
-                    x = np.atleast_1d(x)
-                    if x.ndim != 1 or x.shape[0] != g.dim:
-                        raise ValidationError(
-                            f"Expected {key} with {g.dim} elements, got {x.size} (shape {x.shape})"
-                        )
-                    x = x[None, :]
+                    x = _single_feature(key, value, g.dim)[None, :]
                 factors.append((g.parents, g.log_pdf(x)))
             elif key in self._state_index:
                 idx = self._state_index[key]
@@ -702,8 +717,92 @@ class InterpretationNetwork:
         -------
         Interpretation
         """
-        factors, hard, _ = self._parse(evidence or {}, batched=False)
-        return self._result(self.compiled_.infer(factors, hard, batch=1))[0]
+        self._check_fitted()
+        evidence = evidence or {}
+        if not isinstance(evidence, Mapping):
+            raise ValidationError(
+                f"evidence must be a dict of variable or feature name to value, got "
+                f"{type(evidence).__name__}"
+            )
+        comp = self.compiled_
+        feats = tuple(k for k, v in evidence.items() if v is not None and k in self.likelihoods_)
+        if feats:
+            fused = self._fused.get(feats) or self._fuse(feats)
+            x = np.concatenate([
+                _single_feature(k, evidence[k], self.likelihoods_[k].dim) for k in feats
+            ])
+            z = x @ fused[1]
+            z -= fused[2]
+            z *= z
+            lp = fused[0] - 0.5 * (z @ fused[3])
+        else:
+            lp = comp.log_joint.copy()
+        for key, value in evidence.items():
+            if value is None or key in self.likelihoods_:
+                continue
+            if isinstance(value, str) and key in self._not_state:
+                mask = self._not_state[key].get(value)
+                if mask is None:
+                    raise ValidationError(
+                        f"unknown state {value!r} for variable {key}; expected one of "
+                        f"{', '.join(self.states_[key])}"
+                    )
+                lp[mask] = -np.inf
+            else:  # soft evidence and errors: the general path
+                factors, hard, _ = self._parse({key: value}, batched=False)
+                for scope, f in factors:
+                    lp += f[0][comp.index(scope)] if f.ndim == 2 else f[comp.index(scope)]
+        top = lp.max()
+        if not np.isfinite(top):
+            raise ValidationError(
+                "the evidence has probability zero under the network (contradictory hard "
+                "evidence or a zero CPD entry); check the evidence"
+            )
+        p = np.exp(lp - top)
+        z = p.sum()
+        flat = ((p @ comp._onehot) / z).tolist()
+        best = comp.coords[:, int(lp.argmax())].tolist()
+        post, mp, jm = {}, {}, {}
+        for i, v in enumerate(comp.variables):
+            st = self.states_[v]
+            vals = flat[comp._offsets[i]: comp._offsets[i + 1]]
+            post[v] = dict(zip(st, vals))
+            mp[v] = st[vals.index(max(vals))]
+            jm[v] = st[best[i]]
+        return Interpretation(mp, post, jm, float(top + np.log(z)))
+
+    def _fuse(self, feats: tuple[str, ...]) -> tuple[NDArray[np.float64], ...]:
+        """Precompute one frame's likelihood of the features ``feats`` as matrix products.
+
+        With ``x`` the concatenated features, ``z = x W - c`` whitens every
+        parent configuration of every feature at once and
+        ``log p = base - z**2 M / 2`` lands on the joint states (``M`` sums
+        each configuration's squares and scatters them onto the joint
+        states, ``base`` holds the prior and the normalisers).
+        """
+        comp = self.compiled_
+        gs = [self.likelihoods_[k] for k in feats]
+        rows = sum(g.dim for g in gs)
+        cols = sum(g.n_configs * g.dim for g in gs)
+        W = np.zeros((rows, cols))
+        c = np.zeros(cols)
+        M = np.zeros((cols, comp.n_states))
+        base = comp.log_joint.copy()
+        r = q = 0
+        for g in gs:
+            kd = g.n_configs * g.dim
+            W[r: r + g.dim, q: q + kd] = g._w
+            c[q: q + kd] = g._c
+            idx = comp.index(g.parents)
+            base += g._log_norm[idx]
+            # column j of z belongs to configuration j // dim
+            conf = np.repeat(np.arange(g.n_configs), g.dim)
+            M[q: q + kd] = (conf[:, None] == idx[None, :]).astype(float)
+            r += g.dim
+            q += kd
+        fused = (base, W, c, M)
+        self._fused[feats] = fused
+        return fused
 
     def query_batch(self, evidence: Mapping[str, Any]) -> InterpretationBatch:
         """Posteriors of ``B`` frames at once.

@@ -86,7 +86,8 @@ def test_online_filter_equals_batch_filter(true_net):
         assert r.log_likelihood == pytest.approx(batch.log_likelihood[t], abs=1e-9)
     f.reset()
     first = f.update({k: v[0] for k, v in ev.items()})
-    assert first.posteriors == batch[0].posteriors
+    for v in true_net.variables:
+        assert first.posteriors[v] == pytest.approx(batch[0].posteriors[v], abs=1e-12)
     assert f.n_updates == 1
 
 
