@@ -487,6 +487,17 @@ class GMMSkill:
             "random_state": self.random_state,
         }
 
+    def set_params(self, **params: Any) -> "GMMSkill":
+        """Set constructor parameters (scikit-learn convention); returns self."""
+        valid = self.get_params()
+        for key, value in params.items():
+            if key not in valid:
+                raise ValidationError(
+                    f"unknown parameter {key!r} for GMMSkill; valid: {', '.join(sorted(valid))}"
+                )
+            setattr(self, key, value)
+        return self
+
     def _check_hyper(self) -> None:
         nc = self.n_components
         if isinstance(nc, str):
@@ -544,13 +555,15 @@ class GMMSkill:
             )
         return ins, outs
 
-    def fit(self, demos: Iterable[Demonstration]) -> "GMMSkill":
+    def fit(self, demos: Iterable[Demonstration], y: Any = None) -> "GMMSkill":
         """Fit the mixture to the stacked samples of ``demos``.
 
         Parameters
         ----------
         demos : iterable of Demonstration
             At least one demonstration holding every input and output column.
+        y : ignored
+            For scikit-learn compatibility.
 
         Returns
         -------

@@ -410,3 +410,18 @@ def test_gmr_speed_benchmark_runs_and_agrees():
     assert set(res) == {"gmr_ms", "peer_gmr_ms", "gmr_speedup", "gmr_max_abs_diff"}
     assert res["gmr_max_abs_diff"] <= 1e-8
     assert res["gmr_ms"] > 0 and res["peer_gmr_ms"] > 0
+
+
+def test_estimator_contract_and_empty_queries(rng):
+    from sklearn.base import clone
+
+    est = GMMSkill(n_components=3, inputs=("s",), random_state=5)
+    assert clone(est).get_params() == est.get_params()
+    assert est.set_params(n_components=2) is est and est.n_components == 2
+    with pytest.raises(ValidationError, match="unknown parameter 'foo' for GMMSkill; valid: inputs"):
+        est.set_params(foo=1)
+    priors, means, cov = random_gmm(rng, 2, 3)
+    skill = GMMSkill.from_parameters(priors, means, cov, ["t"], ["x", "y"])
+    m, c = skill.predict(np.zeros((0, 1)), return_cov=True)
+    assert m.shape == (0, 2) and c.shape == (0, 2, 2)
+    assert "K=2" in repr(skill) and "n_components=2" in repr(est)
