@@ -84,6 +84,16 @@ class BulletClient:
         """Simulated seconds advanced by one :meth:`step`."""
         return self.time_step * self.substeps
 
+    def motor_force(self, force: float) -> float:
+        """The ``force=`` to pass to a joint motor for a real limit of ``force`` (N or N m).
+
+        PyBullet turns a motor's force limit into an impulse over the whole
+        ``stepSimulation`` call, so with sub-steps the effective limit is
+        ``substeps`` times the argument (measured: a friction motor of 1.5 N m
+        held 5.8 N m with 4 sub-steps).  Divide it back.
+        """
+        return float(force) / self.substeps
+
     def step(self) -> None:
         """Advance ``substeps`` physics steps."""
         self.stepSimulation()

@@ -12,9 +12,10 @@ camera in hand (``vgripper_ft``) or a two-finger jaw (``jaw``).
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
-__all__ = ["TOOLS", "ARM_JOINTS", "iauv_urdf", "urdf_path", "write_all"]
+__all__ = ["TOOLS", "ARM_JOINTS", "VALVE_LAYOUT", "iauv_urdf", "panel_urdf", "urdf_path", "write_all"]
 
 TOOLS = ("vgripper_ft", "jaw")
 #: (name, axis, lower, upper, max velocity rad/s) of the four arm joints
@@ -25,6 +26,10 @@ ARM_JOINTS = (
     ("roll", (1, 0, 0), -3.1, 3.1, 1.2),
 )
 _URDF_DIR = Path(__file__).resolve().parent / "urdf"
+#: V-gripper: apex distance from the wrist flange, half opening angle, and the seat (tool tip), m / rad
+V_APEX = 0.07
+V_HALF_ANGLE = 0.61
+V_TIP = round(V_APEX + 0.0125 / math.sin(0.61), 4)
 
 _MATERIALS = """  <material name="yellow"><color rgba="0.95 0.75 0.1 1"/></material>
   <material name="grey"><color rgba="0.45 0.45 0.5 1"/></material>
@@ -106,16 +111,21 @@ def iauv_urdf(tool: str) -> str:
         lk = _inertial(m, *_box_inertia(m, 0.12, 0.1, 0.1), xyz="0.06 0 0")
         lk += _visual('<cylinder radius="0.04" length="0.04"/>', "0.02 0 0", "0 1.5708 0", "red")
         lk += _visual('<box size="0.04 0.03 0.03"/>', "0.03 0 0.06", mat="dark")  # camera in hand
+        # the V: two plates from an apex at x = V_APEX, opening forward by +-V_HALF_ANGLE;
+        # the tool tip is the seat, where a bar of the valves' thickness rests in the V
+        ca, sa = math.cos(V_HALF_ANGLE), math.sin(V_HALF_ANGLE)
         for side in (1, -1):
-            xyz = f"0.09 {side * 0.03} 0"
-            rpy = f"0 0 {-side * 0.6}"
-            lk += _visual('<box size="0.08 0.012 0.05"/>', xyz, rpy, "grey")
-            lk += _collision('<box size="0.08 0.012 0.05"/>', xyz, rpy)
+            cx = V_APEX + 0.03 * ca + 0.006 * sa
+            cy = side * (0.03 * sa + 0.006 * ca)
+            xyz = f"{cx:.4f} {cy:.4f} 0"
+            rpy = f"0 0 {side * V_HALF_ANGLE:.4f}"
+            lk += _visual('<box size="0.06 0.012 0.05"/>', xyz, rpy, "grey")
+            lk += _collision('<box size="0.06 0.012 0.05"/>', xyz, rpy)
         out.append(_link("tool", lk))
         out.append(_joint("ft_sensor", "fixed", parent, "tool", origin))
         tip = _inertial(0.01, 1e-6, 1e-6, 1e-6)
         out.append(_link("tool_tip", tip))
-        out.append(_joint("tool_tip_joint", "fixed", "tool", "tool_tip", "0.10 0 0"))
+        out.append(_joint("tool_tip_joint", "fixed", "tool", "tool_tip", f"{V_TIP} 0 0"))
     else:
         lk = _inertial(m, *_box_inertia(m, 0.05, 0.12, 0.06), xyz="0.025 0 0")
         lk += _visual('<box size="0.05 0.12 0.06"/>', "0.025 0 0", mat="red")
@@ -136,8 +146,47 @@ def iauv_urdf(tool: str) -> str:
     return "".join(out)
 
 
+#: valve positions (y, z) on the panel face, m, in the panel frame
+VALVE_LAYOUT = ((0.36, 0.15), (0.12, 0.15), (-0.12, 0.15), (-0.36, 0.15))
+#: stem length (the T-bar's centre sits this far in front of the panel face), m
+VALVE_STEM = 0.10
+#: T-bar length and thickness, m
+VALVE_BAR = (0.16, 0.025)
+
+
+def panel_urdf() -> str:
+    """URDF text of the valve panel: a vertical plate and four T-bar valves.
+
+    Panel frame: x into the panel (its face is the plane x = 0, the plate
+    lies behind it), y to the left seen from the vehicle, z up.  Each valve
+    turns about the panel's x axis, from 0 (bar vertical) to a quarter turn.
+    """
+    out = ['<?xml version="1.0"?>\n', '<robot name="valve_panel">\n', _MATERIALS]
+    body = _inertial(0.0, 0, 0, 0)
+    body += _visual('<box size="0.05 1.2 0.8"/>', "0.025 0 0.1", mat="yellow")
+    body += _collision('<box size="0.05 1.2 0.8"/>', "0.025 0 0.1")
+    body += _visual('<box size="0.04 0.06 1.6"/>', "0.07 0.58 -0.3", mat="grey")
+    body += _visual('<box size="0.04 0.06 1.6"/>', "0.07 -0.58 -0.3", mat="grey")
+    out.append(_link("panel", body))
+    bar_l, bar_t = VALVE_BAR
+    for i, (y, z) in enumerate(VALVE_LAYOUT):
+        lk = _inertial(0.5, 0.02, 0.02, 0.02, xyz=f"{-VALVE_STEM / 2} 0 0")  # a heavy valve wheel
+        lk += _visual(f'<cylinder radius="0.012" length="{VALVE_STEM}"/>', f"{-VALVE_STEM / 2} 0 0", "0 1.5708 0", "grey")
+        lk += _collision(f'<cylinder radius="0.012" length="{VALVE_STEM}"/>', f"{-VALVE_STEM / 2} 0 0", "0 1.5708 0")
+        lk += _visual(f'<box size="{bar_t} {bar_t} {bar_l}"/>', f"{-VALVE_STEM} 0 0", mat="red")
+        lk += _collision(f'<box size="{bar_t} {bar_t} {bar_l}"/>', f"{-VALVE_STEM} 0 0")
+        lk += _visual('<cylinder radius="0.05" length="0.01"/>', "-0.005 0 0", "0 1.5708 0", "dark")
+        out.append(_link(f"valve{i}", lk))
+        out.append(_joint(f"valve{i}_joint", "revolute", "panel", f"valve{i}", f"0 {y} {z}", "1 0 0",
+                          (0.0, 1.5708 + 0.05, 20.0, 2.0)))
+    out.append("</robot>\n")
+    return "".join(out)
+
+
 def urdf_path(tool: str) -> Path:
-    """Path of the shipped URDF file of ``tool``."""
+    """Path of the shipped URDF file of ``tool`` (or ``"panel"``)."""
+    if tool == "panel":
+        return _URDF_DIR / "valve_panel.urdf"
     if tool not in TOOLS:
         raise ValueError(f"unknown tool {tool!r}; expected one of {', '.join(TOOLS)}")
     return _URDF_DIR / f"girona500_{tool}.urdf"
@@ -148,6 +197,7 @@ def write_all() -> None:
     _URDF_DIR.mkdir(exist_ok=True)
     for tool in TOOLS:
         urdf_path(tool).write_text(iauv_urdf(tool))
+    urdf_path("panel").write_text(panel_urdf())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,15 +24,53 @@ from numpy.typing import ArrayLike, NDArray
 
 from cogskills._validation import ValidationError, check_array
 
-from ._urdf import ARM_JOINTS
+from ._urdf import ARM_JOINTS, V_TIP
 from .vehicle import quat_to_matrix
 
-__all__ = ["Arm", "READY_POSE"]
+__all__ = ["Arm", "READY_POSE", "tip_in_vehicle"]
 
 #: a folded-forward configuration from which the valve panel is reachable
 READY_POSE = np.array([0.0, 0.7, -0.9, 0.0])
 
 _VELOCITY_CONTROL = 0  # pybullet.VELOCITY_CONTROL
+#: arm geometry (m), as in scenarios._urdf: mount on the hull, slew link, upper arm, forearm, wrist + tool tip
+_MOUNT = np.array([0.80, 0.0, -0.30])
+_SEGMENTS = (0.10, 0.35, 0.30, 0.06 + V_TIP)
+
+
+def _rz(a: float) -> NDArray[np.float64]:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry_neg(a: float) -> NDArray[np.float64]:
+    """Rotation by ``a`` about -y (the elevation and elbow axes: positive raises)."""
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+
+
+def _rx(a: float) -> NDArray[np.float64]:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def tip_in_vehicle(q: ArrayLike, tool: str = "vgripper_ft") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Forward kinematics: tool-tip position (3,) and rotation (3, 3) in the vehicle frame.
+
+    Used to plan a stand-off pose (where the hull must be for the arm, at
+    ``q``, to put the tip at a point); checked against PyBullet in the tests.
+    """
+    q = np.asarray(q, float)
+    r = _rz(q[0])
+    p = _MOUNT + r @ np.array([_SEGMENTS[0], 0.0, 0.0])
+    r = r @ _ry_neg(q[1])
+    p = p + r @ np.array([_SEGMENTS[1], 0.0, 0.0])
+    r = r @ _ry_neg(q[2])
+    p = p + r @ np.array([_SEGMENTS[2], 0.0, 0.0])
+    r = r @ _rx(q[3])
+    tip = _SEGMENTS[3] if tool == "vgripper_ft" else 0.06 + 0.10
+    p = p + r @ np.array([tip, 0.0, 0.0])
+    return p, r
 _POSITION_CONTROL = 2  # pybullet.POSITION_CONTROL
 
 
@@ -165,13 +203,13 @@ class Arm:
         qdot[((q <= self.lower) & (qdot < 0)) | ((q >= self.upper) & (qdot > 0))] = 0.0
         self.pb.setJointMotorControlArray(
             self.body, self.joints, _VELOCITY_CONTROL, targetVelocities=qdot.tolist(),
-            forces=[self.max_torque] * 4,
+            forces=[self.pb.motor_force(self.max_torque)] * 4,
         )
         if self.jaw_joints:
             target = 0.0 if self.jaw_closed else 0.05
             self.pb.setJointMotorControlArray(
                 self.body, self.jaw_joints, _POSITION_CONTROL, targetPositions=[target] * 2,
-                forces=[30.0, 30.0], positionGains=[0.3, 0.3],
+                forces=[self.pb.motor_force(30.0)] * 2, positionGains=[0.3, 0.3],
             )
 
     def check_velocity(self, velocity: ArrayLike) -> NDArray[np.float64]:

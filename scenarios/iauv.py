@@ -2,8 +2,9 @@
 
 Timing: PyBullet integrates at 240 Hz; hydrodynamics, current and thrust
 forces are recomputed at 60 Hz (held over four physics sub-steps); the
-controllers (vehicle velocity PID, arm Jacobian mapping) run at 20 Hz, the
-rate of the papers' control loop order of magnitude.  :meth:`IAUV.advance`
+controllers (vehicle velocity PID, arm Jacobian mapping) run at 10 Hz by
+default (``control_rate``), a pilot's and a DMP's update rate, which keeps
+per-step Python work small enough for a real-time factor well above 20.  :meth:`IAUV.advance`
 rounds a duration to whole control periods.
 """
 from __future__ import annotations
@@ -22,7 +23,7 @@ from ._bullet import BulletClient
 from ._urdf import TOOLS, urdf_path
 from .arm import READY_POSE, Arm
 from .current import WaterCurrent
-from .sensors import LaserScanner, SensorNoise, target_error_sigma
+from .sensors import LaserScanner, SensorNoise, fuse, target_error_sigma
 from .vehicle import Hydrodynamics, VehicleParams, VelocityController, euler_from_matrix, quat_to_matrix
 
 __all__ = ["IAUV", "TOOLS"]
@@ -73,7 +74,7 @@ class IAUV:
                  hold_vehicle: bool = False, start_pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
                  current: WaterCurrent | None = None, seed: int = 0,
                  noise: SensorNoise | None = None, arm_pose: ArrayLike = READY_POSE,
-                 laser_pitch: float = 0.0, control_rate: float = 20.0,
+                 laser_pitch: float = 0.0, control_rate: float = 10.0,
                  params: VehicleParams | None = None, gui: bool = False) -> None:
         if tool not in TOOLS:
             raise ValidationError(f"unknown tool {tool!r}; expected one of {', '.join(TOOLS)}")
@@ -131,8 +132,8 @@ class IAUV:
     def set_target(self, body: int | None, link: int = -1, offset: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         """Track ``body``'s ``link`` (``offset`` in its frame) as the target; None clears it.
 
-        The target's x axis is taken as its outward normal (the viewing angle
-        of the target-pose estimate is measured from it).
+        The target's x axis is taken as the viewing direction (pointing into
+        the target; the viewing angle of the pose estimate is measured from it).
         """
         if body is None:
             self._target = None
@@ -141,7 +142,7 @@ class IAUV:
         self._new_detection()
 
     def _new_detection(self) -> None:
-        self._target_bias = self._rng.normal(0.0, 1.0, 3)
+        self._target_bias = self._rng.normal(0.0, 1.0, (2, 3))
 
     # --------------------------------------------------------------- protocol
     def reset(self, seed: int | None = None) -> Observation:
@@ -168,6 +169,8 @@ class IAUV:
     def _tare(self) -> NDArray[np.float64]:
         # settle a few steps with the hull held by its buoyancy, read the sensor,
         # then put every state back: the reading becomes the sensor's zero
+        if not self.hold_vehicle:
+            self.hydro.update_com()
         for _ in range(3):
             if not self.hold_vehicle:
                 self.hydro.apply(np.zeros(3))
@@ -247,6 +250,8 @@ class IAUV:
                                                   base_motion=not self.hold_vehicle)
             self.arm.set_joint_velocity(qdot)
         self.arm.apply()
+        if not self.hold_vehicle:
+            self.hydro.update_com()
         dt = pb.step_duration
         for _ in range(self.hydro_per_control):
             self.current.step(dt)
@@ -313,12 +318,19 @@ class IAUV:
         if tgt is not None:
             tp, tr = tgt
             rng_dist = float(np.linalg.norm(tp - p_tip))
-            view = r[:, 0]  # the vehicle camera looks along the vehicle's x axis
-            cosang = float(np.clip(-view @ tr[:, 0], -1.0, 1.0))
-            angle = math.acos(cosang)
-            sigma = target_error_sigma(nz, angle, rng_dist)
-            est = tp + sigma * self._target_bias + (rng.normal(0, nz.target_white, 3) if nz.target_white else 0.0)
-            target_pose = np.concatenate([est, euler_from_matrix(tr)])
+            # the target's x axis points into the panel (the viewing direction)
+            a_veh = math.acos(float(np.clip(r[:, 0] @ tr[:, 0], -1.0, 1.0)))
+            a_hand = math.acos(float(np.clip(r_tip[:, 0] @ tr[:, 0], -1.0, 1.0)))
+            d_veh = float(np.linalg.norm(tp - pos))
+            s_v = target_error_sigma(nz, a_veh, d_veh)
+            s_h = target_error_sigma(nz, a_hand, rng_dist, hand=True)
+            w_v, w_h = fuse((s_v, s_h))
+            err = w_v * s_v * self._target_bias[0] + w_h * s_h * self._target_bias[1]
+            est = tp + err + (rng.normal(0, nz.target_white, 3) if nz.target_white else 0.0)
+            ang = np.array(euler_from_matrix(tr))
+            if nz.target_angle_std:
+                ang = ang + rng.normal(0, nz.target_angle_std, 3)
+            target_pose = np.concatenate([est, ang])
             distance = rng_dist + (float(rng.normal(0, nz.distance_std)) if nz.distance_std else 0.0)
         extras = {"thrust": self.hydro.thrust.copy(), "wrench_command": self.controller.tau.copy()}
         arrays = [pose, vel, q, qd, ee, wrench, laser]

@@ -16,7 +16,10 @@ r"""Sensors of the I-AUV, each with seeded noise.
       \hat p = p + \sigma(\alpha, r)\, b + \epsilon
 
   where :math:`b \sim N(0, I)` is drawn once per detection (a systematic
-  error that does not average out) and :math:`\epsilon` is small white noise;
+  error that does not average out) and :math:`\epsilon` is small white noise.
+  Two cameras see the target, the vehicle's (angle from the hull's x axis)
+  and the camera in hand (angle from the tool axis; poorer but close); their
+  estimates are fused by inverse variance, as the paper merges both cameras;
 * the wrist F/T reading, tared at reset, with white noise.
 """
 from __future__ import annotations
@@ -27,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SensorNoise", "LaserScanner", "target_error_sigma"]
+__all__ = ["SensorNoise", "LaserScanner", "fuse", "target_error_sigma"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,10 @@ class SensorNoise:
     target_k_angle: float = 0.03
     target_k_range: float = 0.006
     target_white: float = 0.002
+    target_angle_std: float = 0.03
+    hand_sigma0: float = 0.006
+    hand_k_angle: float = 0.02
+    hand_k_range: float = 0.03
 
     @classmethod
     def none(cls) -> "SensorNoise":
@@ -55,9 +62,25 @@ class SensorNoise:
         return cls(**{k: 0.0 for k in cls.__dataclass_fields__})
 
 
-def target_error_sigma(noise: SensorNoise, angle: float, distance: float) -> float:
-    """Standard deviation (m) of the target-position error at a viewing ``angle`` (rad) and ``distance`` (m)."""
+def target_error_sigma(noise: SensorNoise, angle: float, distance: float, *, hand: bool = False) -> float:
+    """Standard deviation (m) of the target-position error at a viewing ``angle`` (rad) and ``distance`` (m).
+
+    ``hand=True`` gives the camera in hand (wider field, poorer images: a
+    larger base error and a faster growth with range).
+    """
+    if hand:
+        return noise.hand_sigma0 + noise.hand_k_angle * abs(angle) + noise.hand_k_range * max(distance, 0.0)
     return noise.target_sigma0 + noise.target_k_angle * abs(angle) + noise.target_k_range * max(distance, 0.0)
+
+
+def fuse(sigmas: tuple[float, float]) -> tuple[float, float]:
+    """Inverse-variance weights of two independent estimates with standard deviations ``sigmas``."""
+    a, b = sigmas
+    if a <= 0 or b <= 0:
+        return (1.0, 0.0) if a <= b else (0.0, 1.0)
+    wa = 1.0 / (a * a)
+    wb = 1.0 / (b * b)
+    return wa / (wa + wb), wb / (wa + wb)
 
 
 class LaserScanner:

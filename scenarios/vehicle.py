@@ -67,7 +67,7 @@ class VehicleParams:
 
     Quadratic damping is :math:`\\tfrac12 \\rho C_d A`: frontal area 1.0 m²
     (Cd 0.8), side area 1.5 m² (Cd 0.9), top area 1.5 m² (Cd 1.0).  The
-    thrust limits make sway the weakest axis (11 N against 2 x 25 N in surge),
+    thrust limits make sway the weakest axis (9.5 N against 2 x 25 N in surge),
     as the paper observes of the Girona 500.
     """
 
@@ -85,7 +85,7 @@ class VehicleParams:
     thruster_directions: NDArray[np.float64] = field(default_factory=lambda: np.array(
         [[1.0, 0, 0], [1.0, 0, 0], [0, 0, 1.0], [0, 0, 1.0], [0, 1.0, 0]]))
     #: saturation of each thruster, N (symmetric)
-    thruster_max: NDArray[np.float64] = field(default_factory=lambda: _arr(25, 25, 25, 25, 11))
+    thruster_max: NDArray[np.float64] = field(default_factory=lambda: _arr(25, 25, 25, 25, 9.5))
 
 
 def allocation_matrix(params: VehicleParams) -> NDArray[np.float64]:
@@ -149,8 +149,32 @@ class Hydrodynamics:
         self.links = list(range(n))
         masses = np.array([client.getDynamicsInfo(body, i)[0] for i in range(-1, n)])
         self.mass_fractions = masses / masses.sum()
-        self.thrust = np.zeros(len(THRUSTER_NAMES))
+        self._thrust = np.zeros(len(THRUSTER_NAMES))
+        self._thrust_wrench = np.zeros(6)
         self.last_drag = np.zeros(6)
+        self.com_offset = np.zeros(3)  # system centre of mass in the hull frame
+        self._zero3 = np.zeros(3)
+
+    @property
+    def thrust(self) -> NDArray[np.float64]:
+        """Thrust of each thruster (5,), N (after saturation)."""
+        return self._thrust
+
+    @thrust.setter
+    def thrust(self, f: NDArray[np.float64]) -> None:
+        self._thrust = np.asarray(f, float)
+        self._thrust_wrench = self.w6 @ self._thrust
+
+    def update_com(self) -> None:
+        """Recompute the system centre of mass (hull + arm) in the hull frame.
+
+        Called at the control rate: the arm moves slowly compared with the
+        hydrodynamics step, so the buoyancy point is refreshed there.
+        """
+        pos, orn = self.pb.getBasePositionAndOrientation(self.body)
+        link_pos = np.array([pos] + [s[0] for s in self.pb.getLinkStates(self.body, self.links)])
+        com = self.mass_fractions @ link_pos
+        self.com_offset = quat_to_matrix(orn).T @ (com - np.asarray(pos))
 
     def apply(self, water_velocity: NDArray[np.float64]) -> None:
         """Compute and apply every hydrodynamic and thrust force for the next step."""
@@ -158,18 +182,22 @@ class Hydrodynamics:
         pos, orn = pb.getBasePositionAndOrientation(body)
         lin, ang = pb.getBaseVelocity(body)
         r = quat_to_matrix(orn)
-        # buoyancy acts above the centre of mass of the whole system (hull + arm),
-        # so the arm is neutrally buoyant with the hull and roll/pitch self-right
-        link_pos = np.array([pos] + [s[0] for s in pb.getLinkStates(body, self.links)])
-        com = self.mass_fractions @ link_pos
-        r_cob = com - np.asarray(pos) + r[:, 2] * self.p.cob_height
-        nu = np.concatenate([r.T @ (np.asarray(lin) - water_velocity), r.T @ np.asarray(ang)])
+        rt = r.T
+        nu = np.empty(6)
+        nu[:3] = rt @ (np.asarray(lin) - water_velocity)
+        nu[3:] = rt @ np.asarray(ang)
         drag = -self.dl * nu - self.dq * np.abs(nu) * nu
         self.last_drag = drag
-        wrench = drag + self.w6 @ self.thrust
+        wrench = drag + self._thrust_wrench
         force_w = r @ wrench[:3]
-        force_w[2] += self.buoyancy
-        torque_w = r @ wrench[3:] + np.cross(r_cob, (0.0, 0.0, self.buoyancy))
+        b = self.buoyancy
+        force_w[2] += b
+        # buoyancy acts h_B above the centre of mass of the whole system (hull + arm),
+        # so the arm is neutrally buoyant with the hull and roll/pitch self-right
+        r_cob = r @ self.com_offset + r[:, 2] * self.p.cob_height
+        torque_w = r @ wrench[3:]
+        torque_w[0] += r_cob[1] * b  # r_cob x (0, 0, b)
+        torque_w[1] -= r_cob[0] * b
         pb.applyExternalForce(body, -1, force_w.tolist(), pos, _WORLD_FRAME)
         pb.applyExternalTorque(body, -1, torque_w.tolist(), _WORLD_FRAME)
 

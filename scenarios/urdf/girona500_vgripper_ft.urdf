@@ -66,10 +66,10 @@
     <inertial><origin xyz="0.06 0 0"/><mass value="0.08"/><inertia ixx="0.000133333" ixy="0" ixz="0" iyy="0.000162667" iyz="0" izz="0.000162667"/></inertial>
     <visual><origin xyz="0.02 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.04" length="0.04"/></geometry><material name="red"/></visual>
     <visual><origin xyz="0.03 0 0.06" rpy="0 0 0"/><geometry><box size="0.04 0.03 0.03"/></geometry><material name="dark"/></visual>
-    <visual><origin xyz="0.09 0.03 0" rpy="0 0 -0.6"/><geometry><box size="0.08 0.012 0.05"/></geometry><material name="grey"/></visual>
-    <collision><origin xyz="0.09 0.03 0" rpy="0 0 -0.6"/><geometry><box size="0.08 0.012 0.05"/></geometry></collision>
-    <visual><origin xyz="0.09 -0.03 0" rpy="0 0 0.6"/><geometry><box size="0.08 0.012 0.05"/></geometry><material name="grey"/></visual>
-    <collision><origin xyz="0.09 -0.03 0" rpy="0 0 0.6"/><geometry><box size="0.08 0.012 0.05"/></geometry></collision>
+    <visual><origin xyz="0.0980 0.0221 0" rpy="0 0 0.6100"/><geometry><box size="0.06 0.012 0.05"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0.0980 0.0221 0" rpy="0 0 0.6100"/><geometry><box size="0.06 0.012 0.05"/></geometry></collision>
+    <visual><origin xyz="0.0980 -0.0221 0" rpy="0 0 -0.6100"/><geometry><box size="0.06 0.012 0.05"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0.0980 -0.0221 0" rpy="0 0 -0.6100"/><geometry><box size="0.06 0.012 0.05"/></geometry></collision>
   </link>
   <joint name="ft_sensor" type="fixed">
     <parent link="roll_link"/><child link="tool"/>
@@ -80,6 +80,6 @@
   </link>
   <joint name="tool_tip_joint" type="fixed">
     <parent link="tool"/><child link="tool_tip"/>
-    <origin xyz="0.10 0 0" rpy="0 0 0"/>
+    <origin xyz="0.0918 0 0" rpy="0 0 0"/>
   </joint>
 </robot>

@@ -1,0 +1,86 @@
+r"""The current estimator of Carrera et al. (000, §IV-B.1).
+
+The vehicle has no current sensor.  Once, in calm water, it keeps a static
+pose in front of a landmark (the panel) for a while and stores the mean
+thrust it needed; before each attempt it keeps the same pose for the same
+time.  The difference of mean thrust is the force of the current:
+
+.. math::
+
+    \hat F_c = -\big(\overline{R\,B f}_{now} - \overline{R\,B f}_{calm}\big)
+
+(thrust ``f`` (5,), allocation ``B``, hull rotation ``R``; the force the
+water exerts on the vehicle, in the world frame or a task frame).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cogskills._validation import ValidationError, check_array
+
+from ._pilot import PoseController
+from .vehicle import full_wrench_matrix
+
+__all__ = ["CurrentEstimator"]
+
+
+class CurrentEstimator:
+    """Station-keeping thrust comparison.
+
+    Parameters
+    ----------
+    hold_time : float
+        Seconds of station keeping averaged, s.
+    settle_time : float
+        Seconds of station keeping before averaging starts, s.
+    frame : array-like, shape (3, 3), optional
+        Rotation of the frame the estimate is expressed in (world by default).
+    """
+
+    def __init__(self, hold_time: float = 12.0, settle_time: float = 4.0, frame: ArrayLike | None = None) -> None:
+        if not hold_time > 0 or settle_time < 0:
+            raise ValidationError(
+                f"Expected hold_time > 0 and settle_time >= 0 s, got {hold_time!r}, {settle_time!r}"
+            )
+        self.hold_time = float(hold_time)
+        self.settle_time = float(settle_time)
+        self.frame = np.eye(3) if frame is None else check_array("frame", frame, shape=(3, 3))
+        self.calibration_: NDArray[np.float64] | None = None
+        self._pose = PoseController()
+
+    def _mean_thrust(self, robot: Any, pose: ArrayLike | None) -> NDArray[np.float64]:
+        w6 = full_wrench_matrix(robot.params)
+        obs = robot.sense()
+        target = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]]) if pose is None else np.asarray(pose, float)
+        robot.command_arm(np.zeros(4))
+        acc = np.zeros(3)
+        n = 0
+        t_end = robot.time + self.settle_time + self.hold_time
+        t_avg = robot.time + self.settle_time
+        while robot.time < t_end - 1e-9:
+            robot.command_vehicle(self._pose(obs.vehicle_pose, target))
+            obs = robot.advance(robot.control_dt)
+            if robot.time > t_avg:
+                yaw = obs.vehicle_pose[5]
+                c, s = math.cos(yaw), math.sin(yaw)
+                f = w6[:3] @ robot.hydro.thrust
+                acc += (c * f[0] - s * f[1], s * f[0] + c * f[1], f[2])
+                n += 1
+        robot.command_vehicle(np.zeros(4))
+        return acc / max(n, 1)
+
+    def calibrate(self, robot: Any, pose: ArrayLike | None = None) -> "CurrentEstimator":
+        """Station keeping in calm water (the caller makes the water calm); store the mean thrust."""
+        self.calibration_ = self._mean_thrust(robot, pose)
+        return self
+
+    def estimate(self, robot: Any, pose: ArrayLike | None = None) -> NDArray[np.float64]:
+        """The current's force on the vehicle (3,), N, in :attr:`frame`."""
+        if self.calibration_ is None:
+            raise ValidationError("the current estimator is not calibrated; call calibrate() in calm water first")
+        now = self._mean_thrust(robot, pose)
+        return self.frame.T @ (-(now - self.calibration_))

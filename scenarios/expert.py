@@ -1,0 +1,352 @@
+"""The scripted pilot of the valve task: it solves it and records labelled demonstrations.
+
+Strategies (Carrera et al., 000 §V-A):
+
+* ``"perpendicular"`` — in calm water the vehicle stays perpendicular in
+  front of the panel while the arm goes to a forward configuration; then the
+  valve is grasped and turned;
+* ``"angled"`` — under a strong lateral current the vehicle cannot hold a
+  perpendicular pose (sway is its weakest axis), so it faces the panel at
+  about 45° with its bow into the current, and the arm is slewed sideways to
+  reach the valve from the vehicle's side.
+
+``strategy="auto"`` picks ``angled`` when the estimated lateral force
+exceeds :data:`ANGLED_FORCE` (N), like a pilot who feels the current.
+
+Each attempt is one :class:`~cogskills.data.Demonstration`: the 8 DoF in the
+valve frame (vehicle x, y, z, yaw; end-effector x, y, z, roll), features
+``theta`` (joint encoders), ``laser`` (ranges), ``distance`` (d) and
+``current`` (the estimate), phases from distance thresholds
+(:data:`PHASE_THRESHOLDS`), the estimated current as ``regime`` and
+``meta`` with ``regime_level``, ``success``, ``strategy`` and the outcome.
+
+Human-like variability (seeded per attempt): approach speed, a curved path
+through a random via-point, hesitations (pauses), reach and turning speeds,
+small stand-off offsets.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any, Callable, Iterable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cogskills._validation import ValidationError
+from cogskills.data import Demonstration
+from cogskills.labels import REGIMES
+
+from ._pilot import PoseController, joint_velocity_toward
+from .arm import tip_in_vehicle
+from .current import CURRENT_LEVELS
+from .estimator import CurrentEstimator
+from .vehicle import quat_to_matrix
+from .valve import ValveTurning, wrap_angle
+
+__all__ = [
+    "ANGLED_FORCE",
+    "ANGLED_YAW",
+    "DOF_NAMES",
+    "PHASE_THRESHOLDS",
+    "STRATEGIES",
+    "ValveExpert",
+    "choose_strategy",
+    "phase_from_distance",
+    "regime_level",
+    "record_valve",
+]
+
+log = logging.getLogger(__name__)
+
+DOF_NAMES = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
+ANGULAR = (False, False, False, True, False, False, False, True)
+#: d above the first: approach; between: reach; below the second: manipulation (m)
+PHASE_THRESHOLDS = (0.20, 0.025)
+STRATEGIES = ("perpendicular", "angled")
+ANGLED_YAW = math.radians(45.0)
+#: estimated lateral force (N) above which the pilot takes the angled strategy
+ANGLED_FORCE = 6.0
+#: tip stand-off in front of the valve when the approach ends, m
+STANDOFF = 0.12
+_CONTACT_FORCE = 3.0
+
+
+def phase_from_distance(d: NDArray[np.float64], thresholds: tuple[float, float] = PHASE_THRESHOLDS) -> NDArray[np.str_]:
+    """Per-sample phase from the end-effector distance ``d (n,)``."""
+    far, near = thresholds
+    d = np.asarray(d, float)
+    out = np.full(d.shape, "reach", dtype="<U12")
+    out[d > far] = "approach"
+    out[d <= near] = "manipulation"
+    return out
+
+
+def regime_level(force: NDArray[np.float64]) -> str:
+    """Nearest current level (none / moderate / high) to the magnitude of ``force (3,)``."""
+    mag = float(np.linalg.norm(force))
+    return min(CURRENT_LEVELS, key=lambda k: abs(CURRENT_LEVELS[k] - mag))
+
+
+def choose_strategy(force: NDArray[np.float64]) -> str:
+    """``angled`` when the lateral (valve-frame y) force exceeds :data:`ANGLED_FORCE`."""
+    return "angled" if abs(float(force[1])) >= ANGLED_FORCE else "perpendicular"
+
+
+def _euler_matrix(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+class ValveExpert:
+    """A seeded scripted pilot for :class:`~scenarios.valve.ValveTurning`.
+
+    Parameters
+    ----------
+    strategy : {"auto", "perpendicular", "angled"}
+    seed : int
+        Seed of the pilot's variability (combined with each attempt's seed).
+    sample_rate : float
+        Recording rate, Hz (divides the 20 Hz control rate).
+    estimator : CurrentEstimator, optional
+        Calibrated once in calm water on first use.
+    variability : float
+        Scale of the human-like variability (0 gives a machine-like pilot).
+    """
+
+    def __init__(self, strategy: str = "auto", seed: int = 0, *, sample_rate: float = 10.0,
+                 estimator: CurrentEstimator | None = None, variability: float = 1.0) -> None:
+        if strategy not in ("auto", *STRATEGIES):
+            raise ValidationError(f"unknown strategy {strategy!r}; expected auto, {', '.join(STRATEGIES)}")
+        if not sample_rate > 0:
+            raise ValidationError(f"Expected a positive sample_rate in Hz, got {sample_rate!r}")
+        if variability < 0:
+            raise ValidationError(f"Expected variability >= 0, got {variability!r}")
+        self.strategy = strategy
+        self.seed = int(seed)
+        self.sample_rate = float(sample_rate)
+        self.estimator = estimator or CurrentEstimator()
+        self.variability = float(variability)
+        self.pose_ctl = PoseController()
+
+    # ------------------------------------------------------------- planning
+    @staticmethod
+    def arm_pose(strategy: str, yaw: float) -> NDArray[np.float64]:
+        """Arm joints for the stand-off: forward, or slewed to cancel the vehicle's yaw."""
+        slew = -yaw if strategy == "angled" else 0.0
+        return np.array([slew, 1.0, -1.0, 0.0])
+
+    @staticmethod
+    def standoff(scenario: ValveTurning, target: NDArray[np.float64], yaw: float,
+                 q: NDArray[np.float64], offset: NDArray[np.float64]) -> NDArray[np.float64]:
+        """World ``(x, y, z, yaw)`` of the hull that puts the tip (arm at ``q``) in front of ``target``."""
+        rv = scenario.valve_rotation
+        tip_goal = target + rv @ (np.array([-STANDOFF, 0.0, 0.0]) + offset)
+        world_yaw = yaw + math.atan2(rv[1, 0], rv[0, 0])
+        c, s = math.cos(world_yaw), math.sin(world_yaw)
+        rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        p = tip_goal - rz @ tip_in_vehicle(q)[0]
+        return np.array([p[0], p[1], p[2], world_yaw])
+
+    # -------------------------------------------------------------- attempt
+    def attempt(self, scenario: ValveTurning, seed: int) -> Demonstration:
+        """Reset the world with ``seed``, estimate the current, solve the task, return the recording."""
+        rng = np.random.default_rng([self.seed, int(seed), 17])
+        var = self.variability
+        robot = scenario.robot
+        if self.estimator.calibration_ is None:
+            scenario.reset(seed)
+            with scenario.calm_water():
+                self.estimator.calibrate(robot)
+        self.estimator.frame = scenario.valve_rotation
+        scenario.reset(seed)
+        force = self.estimator.estimate(robot)
+        robot.current_estimate = force
+        strategy = choose_strategy(force) if self.strategy == "auto" else self.strategy
+        # the bow turns into the current: current pushing to -y -> yaw +45 deg
+        yaw = 0.0
+        if strategy == "angled":
+            yaw = ANGLED_YAW if force[1] <= 0 else -ANGLED_YAW
+        yaw += var * rng.normal(0.0, math.radians(2.0))
+        q_ready = self.arm_pose(strategy, yaw)
+        offset = var * rng.normal(0.0, [0.0, 0.008, 0.008])
+        speed = 1.0 + var * rng.uniform(-0.25, 0.15)
+        reach_speed = 0.025 * (1.0 + var * rng.uniform(-0.2, 0.3))
+        roll_rate = 0.25 * (1.0 + var * rng.uniform(-0.2, 0.3))
+        hesitations = sorted(rng.uniform(3.0, 35.0, rng.integers(0, 3) if var > 0 else 0))
+        hes_len = rng.uniform(0.5, 1.5, len(hesitations)) * var
+        via = np.array([var * rng.normal(0.0, 0.25), var * rng.normal(0.0, 0.1)])  # lateral, vertical bend
+
+        scenario.start_attempt()
+        rec_every = max(1, int(round(1.0 / (self.sample_rate * robot.control_dt))))
+        rows: list[tuple] = []
+        state = "approach"
+        settled = 0.0
+        obs = robot.sense()
+        target = obs.target_pose[:3].copy()
+        goal = self.standoff(scenario, target, yaw, q_ready, offset)
+        start = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
+        via_pt = 0.5 * (start + goal)
+        via_pt[1] += via[0]
+        via_pt[2] += via[1]
+        use_via = True
+        hold = goal
+        contact_p = None
+        roll0 = 0.0
+        retreat_until = None
+        step = 0
+        dt = robot.control_dt
+        while True:
+            t = scenario.attempt_time
+            if step % rec_every == 0:
+                rows.append(self._row(scenario, obs, t))
+            if retreat_until is not None and t >= retreat_until:
+                break
+            if t > scenario.time_limit:
+                break
+            paused = any(h <= t < h + l for h, l in zip(hesitations, hes_len))
+            rv = scenario.valve_rotation
+            p_tip = obs.ee_pose[:3]
+            r_tip = _euler_matrix(obs.ee_pose[3:])
+            tip_v = scenario.to_valve_frame(p_tip)
+            if obs.target_pose is not None:
+                target = 0.8 * target + 0.2 * obs.target_pose[:3]
+            tgt_v = scenario.to_valve_frame(target)
+            bar_est = float(obs.target_pose[3]) if obs.target_pose is not None else 0.0
+            phi = scenario.tool_roll(r_tip)
+            q = obs.joint_positions[:4]
+            if state == "approach":
+                goal = self.standoff(scenario, target, yaw, q_ready, offset)
+                aim = via_pt if use_via else goal
+                if use_via and np.linalg.norm(obs.vehicle_pose[:3] - via_pt[:3]) < 0.3:
+                    use_via = False
+                v = self.pose_ctl(obs.vehicle_pose, aim, speed)
+                robot.command_vehicle(np.zeros(4) if paused else v)
+                robot.command_arm(joint_velocity_toward(q, q_ready, 1.0, 0.3))
+                err = goal - np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
+                err[3] = wrap_angle(err[3])
+                ok = (not use_via and np.linalg.norm(err[:3]) < 0.04 and abs(err[3]) < 0.04
+                      and np.max(np.abs(q - q_ready)) < 0.04)
+                settled = settled + dt if ok else 0.0
+                # a pilot who cannot settle goes on anyway after a while
+                if settled >= 1.0 or (t > 30.0 and not use_via and np.linalg.norm(err[:3]) < 0.12):
+                    state, hold = "reach", goal
+            else:
+                robot.command_vehicle(self.pose_ctl(obs.vehicle_pose, hold))
+            if state == "reach":
+                lat = tgt_v[1:] - tip_v[1:]
+                v_v = np.zeros(3)
+                v_v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
+                mis = float(wrap_angle(bar_est - phi))
+                if np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
+                    v_v[0] = reach_speed
+                w = float(np.clip(1.5 * mis, -0.3, 0.3))
+                if paused:
+                    v_v[:], w = 0.0, 0.0
+                robot.command_end_effector(np.concatenate([rv @ v_v, [w]]))
+                if np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
+                    state, contact_p, roll0 = "turn", tip_v.copy(), phi
+                elif tip_v[0] > tgt_v[0] + 0.04:
+                    state = "retract"
+            elif state == "turn":
+                v_v = np.array([0.004, *np.clip(1.0 * (contact_p[1:] - tip_v[1:]), -0.02, 0.02)])
+                robot.command_end_effector(np.concatenate([rv @ v_v, [roll_rate]]))
+                turned = phi - roll0
+                if bar_est >= math.radians(88.0):
+                    state, retreat_until = "retreat", t + 3.0
+                elif turned > bar_est + 0.35 or turned > 1.9:
+                    state = "retract"
+            elif state == "retract":
+                mis = float(wrap_angle(bar_est - phi))
+                robot.command_end_effector(np.concatenate([rv @ np.array([-0.03, 0.0, 0.0]),
+                                                           [float(np.clip(1.5 * mis, -0.3, 0.3))]]))
+                if tip_v[0] < tgt_v[0] - 0.08:
+                    robot.set_target(*robot._target)  # look again: a new detection
+                    state = "reach"
+            elif state == "retreat":
+                robot.command_end_effector(np.concatenate([rv @ np.array([-0.03, 0.0, 0.0]), [0.0]]))
+            if state != getattr(self, "_last_state", None):
+                log.debug("t=%.2f %s tip=%s tgt=%s F=%.1f phi=%.2f bar=%.2f status=%s", t, state,
+                          np.round(tip_v, 3), np.round(tgt_v, 3), float(np.linalg.norm(obs.wrench[:3])),
+                          phi, bar_est, scenario.status())
+                self._last_state = state
+            obs = robot.advance(dt)
+            step += 1
+        robot.command_vehicle(np.zeros(4))
+        robot.command_arm(np.zeros(4))
+        return self._demo(scenario, rows, force, strategy, seed)
+
+    def _row(self, scenario: ValveTurning, obs: Any, t: float) -> tuple:
+        veh = scenario.to_valve_frame(obs.vehicle_pose[:3])
+        ee = scenario.to_valve_frame(obs.ee_pose[:3])
+        x = (*veh, scenario.valve_yaw(obs.vehicle_pose[5]), *ee, scenario.tool_roll(_euler_matrix(obs.ee_pose[3:])))
+        return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance)
+
+    def _demo(self, scenario: ValveTurning, rows: list[tuple], force: NDArray[np.float64],
+              strategy: str, seed: int) -> Demonstration:
+        t = np.array([r[0] for r in rows])
+        x = np.array([r[1] for r in rows])
+        for j in (3, 7):
+            x[:, j] = np.unwrap(x[:, j])
+        d = np.array([r[4] for r in rows])
+        status = scenario.status()
+        level = scenario.current.level or regime_level(force)
+        return Demonstration(
+            t - t[0], x, action="valve-turn", object="valve", grasp="front",
+            dof_names=DOF_NAMES, angular=ANGULAR, phase=phase_from_distance(d),
+            regime=force,
+            features={
+                "theta": np.array([r[2] for r in rows]),
+                "laser": np.array([r[3] for r in rows]),
+                "distance": d[:, None],
+                "current": np.repeat(force[None, :], len(rows), axis=0),
+            },
+            source="expert:valve_turning",
+            meta={
+                "regime_level": level,
+                "estimated_level": regime_level(force),
+                "success": bool(status["success"]),
+                "strategy": strategy,
+                "seed": int(seed),
+                "valve": scenario.valve,
+                "collision": bool(status["collision"]),
+                "max_angle": float(status["max_angle"]),
+                "success_time": status["success_time"],
+                "engagements": int(status["engagements"]),
+            },
+        )
+
+
+def record_valve(attempts: int, *, current: str = "none", seed: int = 0, strategy: str = "auto",
+                 valve: int | None = None, progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
+                 **options: Any) -> list[Demonstration]:
+    """Run ``attempts`` expert attempts in one valve world; a demonstration each.
+
+    Attempt ``i`` uses world seed ``seed + i`` (and valve ``i % 4`` unless
+    ``valve`` is given), so campaigns are reproducible.
+    """
+    if attempts < 1:
+        raise ValidationError(f"Expected attempts >= 1, got {attempts!r}")
+    REGIMES.check(current)
+    demos: list[Demonstration] = []
+    expert = ValveExpert(strategy, seed=seed)
+    idx: Iterable[int] = range(attempts)
+    if progress is not None:
+        idx = progress(idx)
+    worlds: dict[int, ValveTurning] = {}
+    try:
+        for i in idx:
+            v = (i % 4) if valve is None else valve
+            if v not in worlds:
+                worlds[v] = ValveTurning(seed + i, current=current, valve=v, **options)
+            expert.estimator.calibration_ = expert.estimator.calibration_  # kept across worlds
+            demos.append(expert.attempt(worlds[v], seed + i))
+    finally:
+        for w in worlds.values():
+            w.close()
+    return demos
