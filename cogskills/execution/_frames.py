@@ -1,0 +1,104 @@
+"""Task frames and the canonical form of pick demonstrations (shared by trainers and executor).
+
+Valve task: the 8 DoF (vehicle x, y, z, yaw; end-effector x, y, z, roll) live
+in the valve frame; at run time the executor builds that frame from the
+*estimated* target pose (never from the simulator's ground truth).
+
+Pick task: the end-effector path is expressed relative to the grasp point
+and mirrored to a canonical side for lateral grasps and pushes, so that
+demonstrations made on the port and the starboard side share one model.
+The grasp point of a recorded demonstration is the tip position when the
+manipulation phase starts (d <= 2.5 cm, Santos §IV-A); the sensed target
+stands for it at run time.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validation import ValidationError
+from ..data import Demonstration
+
+__all__ = [
+    "PICK_DOFS",
+    "canonical_pick_demo",
+    "euler_to_matrix",
+    "pick_side",
+    "tool_roll",
+    "wrap",
+]
+
+#: DoFs of a canonical pick demonstration: tip position relative to the grasp point
+PICK_DOFS = ("rel_x", "rel_y", "rel_z")
+
+
+def wrap(a: float | NDArray[np.float64]) -> NDArray[np.float64] | float:
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
+
+
+def euler_to_matrix(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation ``(3, 3)`` of roll-pitch-yaw angles (Z-Y-X, the sensors' convention)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def tool_roll(r_tip: NDArray[np.float64], frame: NDArray[np.float64]) -> float:
+    """Angle of the tool's z axis about the frame's x axis (0 = vertical), rad."""
+    z = frame.T @ r_tip[:, 2]
+    return math.atan2(-z[1], z[2])
+
+
+def pick_side(grasp: str, action: str, target_y_in_vehicle: float) -> float:
+    """+1 (port) or -1 (starboard) for lateral grasps and pushes, else +1."""
+    if grasp == "lateral":
+        return 1.0 if target_y_in_vehicle >= 0 else -1.0
+    return 1.0
+
+
+def canonical_pick_demo(demo: Demonstration) -> Demonstration:
+    """A pick demonstration as the tip path relative to its grasp point, canonical side.
+
+    Parameters
+    ----------
+    demo : Demonstration
+        Recorded by :mod:`scenarios.expert_pick`: DoFs
+        ``(slew, elevation, elbow, roll, ee_x, ee_y, ee_z)``, per-sample phase,
+        features ``distance`` and ``theta``; ``meta["side"]`` for lateral cells.
+
+    Returns
+    -------
+    Demonstration
+        DoFs :data:`PICK_DOFS`, same times, phases, labels and features
+        (``theta[0]``, the slew, mirrored with the side).
+    """
+    for name in ("ee_x", "ee_y", "ee_z"):
+        if name not in demo.dof_names:
+            raise ValidationError(
+                f"a pick demonstration needs DoF {name!r}; got {demo.dof_names} "
+                f"(record it with scenarios.expert_pick)"
+            )
+    if demo.phase is None or "distance" not in demo.features:
+        raise ValidationError("a pick demonstration needs per-sample phase and features['distance']")
+    idx = [demo.dof_names.index(n) for n in ("ee_x", "ee_y", "ee_z")]
+    ee = demo.x[:, idx]
+    manip = np.flatnonzero(demo.phase == "manipulation")
+    i0 = int(manip[0]) if manip.size else int(np.argmin(demo.features["distance"][:, 0]))
+    rel = ee - ee[i0]
+    side = float(demo.meta.get("side", 1.0)) if demo.grasp == "lateral" else 1.0
+    rel[:, 1] *= side
+    feats = {k: np.array(v) for k, v in demo.features.items()}
+    if "theta" in feats:
+        feats["theta"][:, 0] *= side
+    return Demonstration(
+        demo.t, rel, action=demo.action, object=demo.object, grasp=demo.grasp,
+        dof_names=PICK_DOFS, phase=demo.phase, regime=demo.regime, features=feats,
+        source=demo.source, meta={**dict(demo.meta), "canonical_side": side},
+    )

@@ -1,0 +1,338 @@
+"""Fitting every model the executor needs from the demonstrations in the memory."""
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cogskills._validation import ValidationError
+from cogskills.data import Context, Demonstration
+from cogskills.execution._blend import RegimeDMP
+from cogskills.execution._frames import canonical_pick_demo
+from cogskills.execution._probe import MANIFEST_NAME, TrainingManifest
+from cogskills.interpretation import InterpretationNetwork, regime_level
+from cogskills.labels import PHASES
+from cogskills.skills import AttractorDMP, GMMSkill, gmr_predict
+
+__all__ = [
+    "FittedModel",
+    "TrainReport",
+    "fit_leaf_skill",
+    "fit_networks",
+    "fit_valve_skills",
+    "group_by_regime",
+    "train",
+    "PDMP_KIND",
+    "SINGLE_KIND",
+]
+
+log = logging.getLogger(__name__)
+
+#: model kind of the regime-blended valve skill (the p-DMP)
+PDMP_KIND = "regime-dmp"
+#: model kind of the single-strategy baseline (one DMP from calm demonstrations)
+SINGLE_KIND = "dmp"
+#: phases of the valve task synthesised by DMPs (manipulation is the turning controller)
+VALVE_DMP_PHASES = ("approach", "reach")
+
+
+@dataclass
+class FittedModel:
+    """One model ready to be stored: at a leaf ``key`` or under a ``name``."""
+
+    model: Any
+    kind: str
+    key: Context | None = None
+    name: str | None = None
+    fitted_from: tuple[int, ...] = ()
+    metrics: dict[str, Any] = field(default_factory=dict)
+    groups: list[tuple[list[float], list[int]]] | None = None
+
+
+@dataclass
+class TrainReport:
+    """What :func:`train` stored."""
+
+    generation: int
+    models: list[dict[str, Any]]
+    n_demos: int
+    skipped: list[str]
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-able summary."""
+        return {"generation": self.generation, "n_demos": self.n_demos, "models": self.models,
+                "skipped": self.skipped}
+
+
+def _ok(d: Demonstration) -> bool:
+    return bool(d.meta.get("success", True))
+
+
+# ---------------------------------------------------------------- networks
+def fit_networks(demos: Sequence[Demonstration], ids: Sequence[int]) -> list[FittedModel]:
+    """One :class:`InterpretationNetwork` per family of demonstrations with the same feature sizes.
+
+    Valve and pick recordings carry laser scans of different lengths, so each
+    family gets its own network, named ``network:<actions joined by +>``.
+    """
+    fams: dict[tuple, list[int]] = {}
+    for i, d in enumerate(demos):
+        if d.phase is None or not {"theta", "laser", "distance", "current"} <= set(d.features):
+            continue
+        sig = tuple(sorted((k, v.shape[1]) for k, v in d.features.items()))
+        fams.setdefault(sig, []).append(i)
+    out = []
+    for members in fams.values():
+        fam = [demos[i] for i in members]
+        actions = sorted({d.action for d in fam})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            net = InterpretationNetwork().fit(fam)
+        acc = _network_accuracy(net, fam)
+        out.append(FittedModel(net, "network", name="network:" + "+".join(actions),
+                               fitted_from=tuple(ids[i] for i in members),
+                               metrics={"n_demos": len(fam), "in_sample_accuracy": acc}))
+    return out
+
+
+def _network_accuracy(net: InterpretationNetwork, demos: Sequence[Demonstration]) -> dict[str, float]:
+    hits: dict[str, list[float]] = {}
+    for d in demos[:20]:
+        res = net.interpret(d)
+        truth = {"action": d.action, "object": d.object, "grasp": d.grasp}
+        for var, val in truth.items():
+            hits.setdefault(var, []).append(float(np.mean(res.per_frame.map[var] == val)))
+        hits.setdefault("phase", []).append(float(np.mean(res.filtered.map["phase"] == d.phase)))
+    return {k: float(np.mean(v)) for k, v in hits.items()}
+
+
+# ---------------------------------------------------------------- GMM leaves
+def fit_leaf_skill(demos: Sequence[Demonstration], phase: str, *, random_state: int = 0,
+                   max_components: int = 6) -> tuple[GMMSkill, dict[str, Any]]:
+    """The GMM of one leaf: a joint mixture over (s, d, θ_1..m[, tip path]).
+
+    Santos et al. encode d = f(t), θ_i = f(t) and θ_i = f(d) (eq. 2); all three
+    are conditionals of one joint mixture over the phase's normalised time
+    ``s``, the distance ``d``, the joint angles and (pick task) the tip path
+    relative to the grasp point, so one model per leaf serves them all
+    (:func:`gmr_predict` with any input/output split).
+    """
+    PHASES.check(phase)
+    slices = []
+    for d in demos:
+        try:
+            slices.append(d.phase_slice(phase))
+        except ValidationError:
+            continue
+    if not slices:
+        raise ValidationError(f"no demonstration has at least 2 samples in phase {phase!r}")
+    m = slices[0].features["theta"].shape[1]
+    outs = ["distance", *(f"theta[{i}]" for i in range(m))]
+    outs += [n for n in slices[0].dof_names if n.startswith("rel_")]
+    n_tot = sum(s.n_samples for s in slices)
+    kmax = int(max(1, min(max_components, n_tot // (4 * len(outs) + 4))))
+    skill = GMMSkill("bic", inputs=("s",), outputs=tuple(outs), max_components=kmax,
+                     reg_covar=1e-5, random_state=random_state).fit(slices)
+    rmse = []
+    for s in slices:
+        X, Y = skill.columns(s)
+        rmse.append(np.sqrt(np.mean((skill.predict(X) - Y) ** 2, axis=0)))
+    durs = np.array([s.duration for s in slices])
+    metrics = {
+        "n_demos": len(slices), "n_components": int(skill.n_components_),
+        "outputs": list(outs), "rmse_per_output": [float(v) for v in np.mean(rmse, axis=0)],
+        "duration_mean": float(durs.mean()), "duration_std": float(durs.std()),
+    }
+    return skill, metrics
+
+
+# ---------------------------------------------------------------- valve DMPs
+def group_by_regime(demos: Sequence[Demonstration]) -> dict[str, list[int]]:
+    """Indices of demonstrations per current level.
+
+    ``meta["regime_level"]`` when the recording knows it, else the level of
+    the estimated current (:func:`cogskills.interpretation.regime_level`).
+    """
+    groups: dict[str, list[int]] = {}
+    for i, d in enumerate(demos):
+        level = d.meta.get("regime_level")
+        if level is None:
+            if d.regime is None:
+                continue
+            level = regime_level(d.regime)
+        groups.setdefault(str(level), []).append(i)
+    return groups
+
+
+def _dmp_metrics(dmp: AttractorDMP, slices: Sequence[Demonstration]) -> dict[str, Any]:
+    errs, finals = [], []
+    for s in slices:
+        dt = max(s.duration / 100.0, 0.02)
+        roll = dmp.rollout(s.x[0], duration=s.duration, dt=dt)
+        tt = np.linspace(0, s.duration, roll.shape[0])
+        ref = np.column_stack([np.interp(tt, s.t - s.t[0], s.x[:, j]) for j in range(s.n_dofs)])
+        diff = roll - ref
+        diff[:, dmp.angular_] = (diff[:, dmp.angular_] + np.pi) % (2 * np.pi) - np.pi
+        errs.append(float(np.sqrt(np.mean(diff ** 2))))
+        finals.append(float(np.linalg.norm(diff[-1])))
+    return {"n_demos": len(slices), "rollout_rmse_median": float(np.median(errs)),
+            "final_error_median": float(np.median(finals)),
+            "duration_mean": float(np.mean([s.duration for s in slices]))}
+
+
+def fit_valve_skills(demos: Sequence[Demonstration], ids: Sequence[int], *,
+                     n_gaussians: int = 15, single_level: str = "none",
+                     pdmp_levels: Sequence[str] | None = ("none", "high")) -> list[FittedModel]:
+    """The valve skill per DMP phase: the p-DMP over regime groups and the single-strategy DMP.
+
+    Parameters
+    ----------
+    demos, ids : the valve-turn demonstrations and their memory ids
+        Only successful ones are used.
+    single_level : str
+        The level whose demonstrations make the single-strategy baseline.
+    pdmp_levels : sequence of str or None
+        Levels grouped into the p-DMP (None: every level found).
+    """
+    use = [i for i, d in enumerate(demos) if _ok(d) and d.action == "valve-turn"]
+    if not use:
+        return []
+    groups = group_by_regime([demos[i] for i in use])
+    groups = {lv: [use[k] for k in idx] for lv, idx in groups.items()}
+    levels = [lv for lv in ("none", "moderate", "high") if lv in groups
+              and (pdmp_levels is None or lv in pdmp_levels)]
+    d0 = demos[use[0]]
+    out: list[FittedModel] = []
+    for phase in VALVE_DMP_PHASES:
+        key = Context(d0.action, d0.object, d0.grasp, phase)
+        dmps, regimes, labels, grp_ids, all_ids, per = [], [], [], [], [], {}
+        for lv in levels:
+            slices, sid = [], []
+            for i in groups[lv]:
+                try:
+                    slices.append(demos[i].phase_slice(phase))
+                    sid.append(ids[i])
+                except ValidationError:
+                    pass
+            if len(slices) < 1:
+                continue
+            dmp = AttractorDMP(n_gaussians).fit(slices)
+            dmps.append(dmp)
+            regimes.append(np.mean([demos[i].regime for i in groups[lv]], axis=0))
+            labels.append(lv)
+            grp_ids.append(sid)
+            all_ids += sid
+            per[lv] = _dmp_metrics(dmp, slices)
+        if dmps:
+            model = RegimeDMP(dmps, np.array(regimes), labels)
+            out.append(FittedModel(
+                model, PDMP_KIND, key=key, fitted_from=tuple(all_ids),
+                metrics={"groups": per, "levels": labels,
+                         "regimes": [[float(v) for v in r] for r in regimes]},
+                groups=[([float(v) for v in r], list(g)) for r, g in zip(regimes, grp_ids)],
+            ))
+        if single_level in groups:
+            slices, sid = [], []
+            for i in groups[single_level]:
+                try:
+                    slices.append(demos[i].phase_slice(phase))
+                    sid.append(ids[i])
+                except ValidationError:
+                    pass
+            if slices:
+                dmp = AttractorDMP(n_gaussians).fit(slices)
+                out.append(FittedModel(dmp, SINGLE_KIND, key=key, fitted_from=tuple(sid),
+                                       metrics={"level": single_level, **_dmp_metrics(dmp, slices)}))
+    return out
+
+
+# ---------------------------------------------------------------- everything
+def train(memory: Any, *, random_state: int = 0, progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+          n_gaussians: int = 15) -> TrainReport:
+    """Fit and store every model the executor needs; the manifest last.
+
+    Everything is fitted in memory first (a failure stores nothing); then the
+    models are stored and, last, a :class:`TrainingManifest` naming their ids,
+    so executors that read through the manifest switch from the previous run
+    to this one in one step (the manifest row is replaced in one
+    transaction).
+
+    Parameters
+    ----------
+    memory : SkillMemory
+    random_state : int
+        Seed of every EM initialisation.
+    progress : callable, optional
+        Wraps the list of fitting jobs (e.g. ``tqdm``).
+    n_gaussians : int
+        Attractors per valve DMP.
+
+    Returns
+    -------
+    TrainReport
+    """
+    ids = list(memory.demonstration_ids())
+    demos = list(memory.iter_demonstrations())
+    if len(ids) != len(demos):  # pragma: no cover - registration order is shared
+        raise ValidationError("the memory's demonstration ids and rows disagree; run memory check")
+    if not demos:
+        raise ValidationError("the memory holds no demonstrations; record and register some first "
+                              "(cogskills record ..., cogskills register ...)")
+    jobs: list[tuple[str, Callable[[], list[FittedModel]]]] = []
+    jobs.append(("networks", lambda: fit_networks(demos, ids)))
+    cells: dict[tuple[str, str, str], list[int]] = {}
+    for i, d in enumerate(demos):
+        if _ok(d) and d.phase is not None and "theta" in d.features and "distance" in d.features:
+            cells.setdefault((d.action, d.object, d.grasp), []).append(i)
+    skipped: list[str] = []
+    for cell, idx in sorted(cells.items()):
+        def job(cell: tuple[str, str, str] = cell, idx: list[int] = idx) -> list[FittedModel]:
+            sel = [demos[i] for i in idx]
+            if cell[0] in ("pick-up", "push"):
+                sel = [canonical_pick_demo(d) for d in sel]
+            res = []
+            for phase in PHASES:
+                try:
+                    skill, met = fit_leaf_skill(sel, phase, random_state=random_state)
+                except ValidationError as exc:
+                    skipped.append(f"{'/'.join(cell)}/{phase}: {exc}")
+                    continue
+                res.append(FittedModel(skill, "gmm", key=Context(*cell, phase),
+                                       fitted_from=tuple(ids[i] for i in idx), metrics=met))
+            return res
+        jobs.append(("gmm " + "/".join(cell), job))
+    valve = [i for i, d in enumerate(demos) if d.action == "valve-turn"]
+    if valve:
+        jobs.append(("valve dmps", lambda: fit_valve_skills([demos[i] for i in valve],
+                                                            [ids[i] for i in valve],
+                                                            n_gaussians=n_gaussians)))
+    fitted: list[FittedModel] = []
+    it: Iterable[Any] = jobs if progress is None else progress(jobs)
+    for name, fn in it:
+        log.info("fitting %s", name)
+        fitted += fn()
+    # ---- store (models first, manifest last)
+    try:
+        prev = memory.load_named(MANIFEST_NAME)
+        generation = prev.generation + 1
+    except LookupError:
+        generation = 1
+    leaves, named, report = [], {}, []
+    for fm in fitted:
+        if fm.name is not None:
+            sid = memory.store_named(fm.name, fm.model, metrics=fm.metrics, fitted_from=fm.fitted_from)
+            named[fm.name] = sid
+        else:
+            sid = memory.store(fm.model, fm.key, fitted_from=fm.fitted_from, metrics=fm.metrics,
+                               groups=fm.groups)
+            leaves.append({"key": list(fm.key), "kind": fm.kind, "id": sid})
+        report.append({"id": sid, "kind": fm.kind, "key": None if fm.key is None else str(fm.key),
+                       "name": fm.name, "metrics": fm.metrics})
+    manifest = TrainingManifest(generation, leaves, named, {"n_demos": len(demos), "skipped": skipped})
+    memory.store_named(MANIFEST_NAME, manifest)
+    return TrainReport(generation, report, len(demos), skipped)
