@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -30,7 +31,12 @@ from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 
 from cogskills._validation import ValidationError, check_array
-from cogskills.labels import GRASPS, OBJECTS
+from cogskills.labels import ACTIONS, GRASPS, OBJECTS
+
+from . import register
+from ._bullet import BulletClient, snapshot
+from .iauv import IAUV
+from .sensors import LaserScanner, SensorNoise
 
 logger = logging.getLogger(__name__)
 
@@ -41,8 +47,11 @@ __all__ = [
     "PUSH_DISTANCE",
     "LIFT_HEIGHT",
     "WATER_DENSITY",
+    "ObjectScanner",
     "ObjectSpec",
+    "PickTask",
     "PickWorld",
+    "arm_tip",
 ]
 
 #: sea water density, kg / m^3
@@ -53,6 +62,8 @@ GRAVITY = 9.81
 LIFT_HEIGHT = 0.10
 #: minimum displacement along the asked direction for a push, m
 PUSH_DISTANCE = 0.20
+#: friction coefficient of the jaw's finger pads
+FINGER_FRICTION = 1.2
 #: the objects of the pick task, in canonical order
 PICK_OBJECTS: tuple[str, ...] = ("box", "stone", "vessel")
 
@@ -86,7 +97,7 @@ class ObjectSpec:
     color: tuple[float, float, float, float]
     hull_seed: int = 0
 
-    @property
+    @cached_property
     def volume(self) -> float:
         """Displaced volume, m^3 (closed form per primitive; the hull's own for a hull)."""
         sx, sy, sz = self.size
@@ -118,12 +129,13 @@ class ObjectSpec:
         return pts
 
 
-#: the three objects: distinct shapes, sizes and apparent weights (3-6 N in water)
+#: the three objects: distinct shapes, sizes and apparent weights (2.5-6 N in water);
+#: each fits the open jaw (0.10 m) across its y extent
 OBJECT_SPECS: Mapping[str, ObjectSpec] = {
-    "box": ObjectSpec("box", "box", (0.20, 0.09, 0.09), 2.3, 0.8, (0.85, 0.55, 0.15, 1.0)),
-    "stone": ObjectSpec("stone", "hull", (0.13, 0.10, 0.075), 1.1, 0.9,
+    "box": ObjectSpec("box", "box", (0.16, 0.06, 0.07), 1.05, 0.8, (0.85, 0.55, 0.15, 1.0)),
+    "stone": ObjectSpec("stone", "hull", (0.12, 0.065, 0.07), 0.75, 0.9,
                         (0.45, 0.45, 0.42, 1.0), hull_seed=7),
-    "vessel": ObjectSpec("vessel", "cylinder", (0.085, 0.085, 0.24), 1.75, 0.7,
+    "vessel": ObjectSpec("vessel", "cylinder", (0.065, 0.065, 0.20), 0.95, 0.7,
                          (0.55, 0.25, 0.20, 1.0)),
 }
 
@@ -211,6 +223,10 @@ class PickWorld:
             pos_xy, heading = placements[name]
             self.body_ids[name] = self._make_body(OBJECT_SPECS[name], pos_xy, heading)
         self.target_id = self.body_ids[self.target]
+        self._buoyancy = [
+            (body, [0.0, 0.0, WATER_DENSITY * OBJECT_SPECS[name].volume * GRAVITY])
+            for name, body in self.body_ids.items()
+        ]
         self.settle()
 
     # ---------------------------------------------------------------- bodies
@@ -250,11 +266,10 @@ class PickWorld:
 
     def apply_hydrostatics(self) -> None:
         """Buoyancy ``rho V g`` upwards at each object's centre; call before every step."""
-        for name, body in self.body_ids.items():
-            spec = OBJECT_SPECS[name]
-            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=self.client)
-            pb.applyExternalForce(body, -1, [0.0, 0.0, WATER_DENSITY * spec.volume * GRAVITY],
-                                  pos, pb.WORLD_FRAME, physicsClientId=self.client)
+        c = self.client
+        for body, lift in self._buoyancy:
+            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+            pb.applyExternalForce(body, -1, lift, pos, pb.WORLD_FRAME, physicsClientId=c)
 
     def settle(self, steps: int = 120) -> None:
         """Let the objects come to rest on the seabed; record their start positions."""
@@ -313,6 +328,259 @@ class PickWorld:
         return float(moved @ (d / norm))
 
 
-def check_grasp(grasp: str) -> str:
-    """Validate a grasp label for the pick task."""
-    return GRASPS.check(grasp)
+
+
+# --------------------------------------------------------------------------
+# the task: an IAUV with the jaw held above the world
+# --------------------------------------------------------------------------
+
+#: arm geometry of scenarios._urdf (slew axis in the vehicle frame, link lengths), m
+_SLEW_AXIS = np.array([0.80, 0.0, -0.30])
+_L0, _L1, _L2 = 0.10, 0.35, 0.46  # slew link, upper arm, elbow-to-tip
+#: nominal arm configuration at the grasp, per grasp: (elevation, tool pitch) rad;
+#: the elbow (pitch - elevation) stays inside its limits [-1.8, 1.3]
+_GRASP_CONFIG = {"top": (-0.2, -math.pi / 2), "front": (-0.25, -0.45), "lateral": (-0.25, -0.45)}
+#: slew angle of a lateral grasp (the object lies to one side of the arm), rad
+LATERAL_SLEW = 0.85
+#: push: tool tip at the contact (vehicle frame), m: a forward push runs out to the
+#: arm's reach (r ~ 0.83 m from the slew axis), a sideways one sweeps the slew
+_PUSH_TIP = {"front": np.array([1.33, 0.0, -0.60]), "lateral": np.array([1.50, 0.0, -0.60])}
+
+
+def arm_tip(slew: float, elevation: float, pitch: float) -> NDArray[np.float64]:
+    """Tool-tip position (3,) in the vehicle frame for an arm configuration.
+
+    The ARM5E-like arm has no wrist pitch: the tool pitch is
+    ``elevation + elbow``, and the tip lies on the roll axis, so
+
+    .. math::
+
+        r = L_0 + L_1 \\cos e + L_2 \\cos \\phi, \\qquad
+        z = z_s + L_1 \\sin e + L_2 \\sin \\phi
+
+    in the arm plane turned by the slew angle.
+    """
+    r = _L0 + _L1 * math.cos(elevation) + _L2 * math.cos(pitch)
+    z = _L1 * math.sin(elevation) + _L2 * math.sin(pitch)
+    return _SLEW_AXIS + np.array([r * math.cos(slew), r * math.sin(slew), z])
+
+
+class ObjectScanner(LaserScanner):
+    """Two crossed fans of rays aimed at the workspace: the object features F.
+
+    A horizontal fan sweeps across the object and a vertical fan along its
+    height; their ranges differ with the object's width, length and height
+    (box: flat and long, stone: low and rounded, vessel: tall and narrow).
+
+    Parameters
+    ----------
+    client : BulletClient
+    body : int
+        The vehicle body that carries the scanner.
+    aim : array-like, shape (3,)
+        Point the fans cross at, in the vehicle frame, m.
+    n_beams : int
+        Total number of rays (even, >= 16), half per fan.
+    spread : float
+        Half aperture of each fan, rad.
+    """
+
+    def __init__(self, client: BulletClient, body: int, aim: Sequence[float], *,
+                 mount: Sequence[float] = (0.78, 0.0, -0.42), n_beams: int = 24,
+                 spread: float = 0.22, max_range: float = 3.0) -> None:
+        if n_beams < 16 or n_beams % 2:
+            raise ValidationError(f"Expected an even n_beams >= 16, got {n_beams}")
+        super().__init__(client, body, mount=mount, n_beams=n_beams, max_range=max_range)
+        d = np.asarray(aim, float) - self.mount
+        d /= np.linalg.norm(d)
+        side = np.cross([0.0, 0.0, 1.0], d)
+        side /= np.linalg.norm(side)
+        up = np.cross(d, side)
+        a = np.linspace(-spread, spread, n_beams // 2)
+        fan_h = np.cos(a)[:, None] * d + np.sin(a)[:, None] * side
+        fan_v = np.cos(a)[:, None] * d + np.sin(a)[:, None] * up
+        self.dirs = np.vstack([fan_h, fan_v])
+
+
+def _check_action(action: str, grasp: str) -> None:
+    ACTIONS.check(action)
+    if action not in ("pick-up", "push"):
+        raise ValidationError(f"action {action!r} is not a pick-world action; expected pick-up or push")
+    if action == "push" and grasp not in _PUSH_TIP:
+        raise ValidationError(
+            f"a push is made with grasp 'front' (push forward) or 'lateral' (push sideways), "
+            f"got grasp {grasp!r}"
+        )
+
+
+class PickTask:
+    """One pick-up or push attempt: the held I-AUV with the jaw, the seabed and its objects.
+
+    The vehicle is held at a pose fixed with respect to the target (Santos
+    et al. §II): the world is laid out so that the arm reaches the object in
+    the asked grasp configuration (see :func:`arm_tip`).  Object position
+    (±3 cm) and heading are seeded; for lateral grasps and pushes the side
+    (port or starboard) is seeded too.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the layout and of every sensor's noise.
+    object : {"box", "stone", "vessel"}
+    grasp : {"top", "lateral", "front"}
+        Pick-up: the jaw's approach. Push: ``front`` pushes away from the
+        vehicle, ``lateral`` sideways.
+    action : {"pick-up", "push"}
+    gui : bool
+        Open the PyBullet GUI when a display exists.
+    noise : SensorNoise, optional
+        Sensor noise; by default the I-AUV's, with a target estimate as good
+        as the pilot's view of the scene (no viewing-angle error).
+
+    Attributes
+    ----------
+    robot : scenarios.iauv.IAUV
+        Implements :class:`cogskills.execution.Robot`.
+    world : PickWorld
+    grasp_point : ndarray, shape (3,)
+        Offset of the grasp point from the target's centre, in its frame.
+    approach : ndarray, shape (3,)
+        Unit direction (world) in which the jaw moves onto the grasp point.
+    push_direction : ndarray, shape (2,) or None
+        Horizontal unit direction of a push (world).
+    side : float
+        +1 port, -1 starboard (lateral grasps and pushes).
+    """
+
+    def __init__(self, seed: int, *, object: str = "box", grasp: str = "top",
+                 action: str = "pick-up", gui: bool = False,
+                 noise: SensorNoise | None = None) -> None:
+        spec = _check_object(object)
+        GRASPS.check(grasp)
+        _check_action(action, grasp)
+        self.seed = int(seed)
+        self.object, self.grasp, self.action = object, grasp, action
+        rng = np.random.default_rng([self.seed, 5])
+        self.side = 1.0 if rng.uniform() < 0.5 else -1.0
+        sx, sy, sz = spec.size
+        if action == "pick-up":
+            elev, pitch = _GRASP_CONFIG[grasp]
+            slew = self.side * LATERAL_SLEW if grasp == "lateral" else 0.0
+            tip = arm_tip(slew, elev, pitch)
+            if grasp == "top":
+                depth = min(0.03, 0.4 * sz)
+                offset_z = sz / 2 - depth
+                self.grasp_point = np.array([0.0, 0.0, offset_z])
+                self.approach = np.array([0.0, 0.0, -1.0])
+                obj_xy = tip[:2]
+                yaw = float(rng.uniform(-0.6, 0.6))
+                grip_h = sz - depth
+            else:
+                heading = np.array([math.cos(slew), math.sin(slew), 0.0])
+                depth = min(0.045, 0.35 * sx)
+                grip_h = max(0.04, min(sz / 2, 0.10))
+                # the grasp point sits ``depth`` inside the face turned to the arm
+                self.grasp_point = np.array([-(sx / 2 - depth), 0.0, grip_h - sz / 2])
+                self.approach = heading
+                obj_xy = tip[:2] + heading[:2] * (sx / 2 - depth)
+                yaw = slew + float(rng.uniform(-0.12, 0.12))
+                # the object's x axis points along the approach: the grasp point is on -x
+                self.grasp_point = np.array([-(sx / 2 - depth), 0.0, grip_h - sz / 2])
+            self.push_direction = None
+            seabed_z = tip[2] - grip_h
+        else:
+            contact_h = 0.045
+            tip = _PUSH_TIP[grasp]
+            if grasp == "front":
+                self.push_direction = np.array([1.0, 0.0])
+                obj_xy = tip[:2] + np.array([0.04 + sx / 2, 0.0])
+                yaw = float(rng.uniform(-0.3, 0.3))
+            else:
+                self.push_direction = np.array([0.0, self.side])
+                obj_xy = tip[:2] + np.array([0.0, self.side * (0.04 + sy / 2)])
+                yaw = float(rng.uniform(-0.3, 0.3))
+            # the target point: where the closed jaw meets the face opposite the push
+            if grasp == "front":
+                self.grasp_point = np.array([-(sx / 2 + 0.04), 0.0, contact_h - sz / 2])
+            else:
+                self.grasp_point = np.array([0.0, -self.side * (sy / 2 + 0.04), contact_h - sz / 2])
+            self.approach = np.r_[self.push_direction, 0.0]
+            seabed_z = tip[2] - contact_h
+        # world frame: the seabed at z = 0; the vehicle hovers above it
+        self.vehicle_z = -seabed_z
+        self.client = BulletClient(gui=gui)
+        try:
+            noise = noise if noise is not None else SensorNoise(
+                target_sigma0=0.002, target_k_angle=0.0, target_k_range=0.002, target_white=0.001)
+            self.robot = IAUV(self.client, tool="jaw", hold_vehicle=True,
+                              start_pose=(0.0, 0.0, self.vehicle_z, 0.0), seed=self.seed,
+                              noise=noise, control_rate=60.0)
+            aim = np.array([obj_xy[0], obj_xy[1], seabed_z + 0.03])
+            self.robot.laser = ObjectScanner(self.client, self.robot.body, aim)
+            self.world = PickWorld(self.client.id, object, obj_xy, 0.0, rng, yaw=yaw,
+                                   yaw_jitter=0.0)
+            self.robot.add_control_hook(lambda _robot: self.world.apply_hydrostatics())
+            self.robot.set_target(self.world.target_id, -1, self.grasp_point)
+            self.finger_links = tuple(self.robot.arm.jaw_joints)
+            # rubber pads on the jaw fingers (Bullet multiplies the two frictions)
+            for link in self.finger_links:
+                self.client.changeDynamics(self.robot.body, link, lateralFriction=FINGER_FRICTION)
+            self.start_observation = self.robot.sense()
+        except Exception:
+            self.client.close()
+            raise
+        self.lift_start = self.world.lowest_point()
+
+    # --------------------------------------------------------------- success
+    def held(self) -> bool:
+        """True when the target touches both jaw fingers."""
+        return self.world.held(self.robot.body, self.finger_links)
+
+    def lifted(self) -> float:
+        """Lift of the target's lowest point above the seabed, m."""
+        return self.world.lowest_point()
+
+    def pushed(self) -> float:
+        """Displacement of the target along the push direction, m (0 for a pick-up)."""
+        if self.push_direction is None:
+            return 0.0
+        return self.world.displacement_along(self.push_direction)
+
+    def success(self) -> bool:
+        """Pick-up: lifted >= LIFT_HEIGHT and held; push: moved >= PUSH_DISTANCE the asked way."""
+        if self.action == "push":
+            return self.pushed() >= PUSH_DISTANCE
+        return self.world.lifted(LIFT_HEIGHT) and self.held()
+
+    def snapshot(self, path: str, **camera: Any) -> Any:
+        """Headless PNG of the scene (TinyRenderer), camera on the target by default."""
+        camera.setdefault("target", tuple(self.world.position()))
+        camera.setdefault("distance", 2.2)
+        camera.setdefault("yaw", 50.0)
+        camera.setdefault("pitch", -25.0)
+        return snapshot(self.client, path, **camera)
+
+    def close(self) -> None:
+        """Release the simulation."""
+        self.robot.close()
+        self.client.close()
+
+    def __enter__(self) -> "PickTask":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@register("pick")
+def make_pick(seed: int, *, object: str = "box", grasp: str = "top", gui: bool = False,
+              **options: Any) -> PickTask:
+    """Scenario ``pick``: pick ``object`` up with ``grasp`` (see :class:`PickTask`)."""
+    return PickTask(seed, object=object, grasp=grasp, action="pick-up", gui=gui, **options)
+
+
+@register("push")
+def make_push(seed: int, *, object: str = "box", grasp: str = "front", gui: bool = False,
+              **options: Any) -> PickTask:
+    """Scenario ``push``: push ``object`` 0.2 m forward (``front``) or sideways (``lateral``)."""
+    return PickTask(seed, object=object, grasp=grasp, action="push", gui=gui, **options)

@@ -1,0 +1,370 @@
+r"""A scripted pilot for the pick world: pick-up (top, lateral, front) and push.
+
+The expert drives the I-AUV only through the :class:`cogskills.execution.Robot`
+protocol (end-effector velocity commands and the gripper), as the human
+pilots of Santos et al. (§V) did with a gamepad, and records each attempt as a
+labelled :class:`cogskills.data.Demonstration`.
+
+Motion
+------
+Each segment (approach to a pre-grasp point, reach onto the grasp point,
+lift or push) follows a minimum-jerk path between way-points,
+
+.. math::
+
+    p(\tau) = p_0 + (p_1 - p_0)(10\tau^3 - 15\tau^4 + 6\tau^5)
+      + b\, \sin(\pi \tau), \qquad \tau = t / T,
+
+tracked with a feed-forward plus proportional law
+:math:`v = \dot p + k_p (p - \hat p)` (saturated).  Human-like variability is
+seeded: the segment durations :math:`T`, a sideways bow :math:`b` of the
+approach path, small pauses (hesitations) and the waiting times before and
+after closing the jaw.  The jaw's roll is servoed so that its fingers close
+across the object's narrow side.
+
+Labels
+------
+State ``x`` = the four arm joint angles then the tool tip position,
+DoFs ``("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")`` (the
+first four angular).  Per-sample phase from the sensed end-effector-to-target
+distance ``d`` with thresholds (Santos §IV-A), made monotone in time:
+approach while ``d > REACH_DISTANCE``, reach while ``d > MANIPULATION_DISTANCE``,
+then manipulation.  Features: ``theta`` (n, 4), ``laser`` (n, 24), ``distance``
+(n, 1), ``current`` (n, 3) zeros (the vehicle is held in still water).
+
+The CLI (``cogskills record pick``) calls :func:`record_pick`.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cogskills._validation import ValidationError
+from cogskills.data import Demonstration
+from cogskills.labels import PHASES
+
+from .pick import _SLEW_AXIS, PickTask
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "DOF_NAMES",
+    "MANIPULATION_DISTANCE",
+    "REACH_DISTANCE",
+    "PickExpert",
+    "phases_from_distance",
+    "record_pick",
+]
+
+#: distance below which a sample is in the reach phase, m
+REACH_DISTANCE = 0.15
+#: distance below which a sample is in the manipulation phase, m
+MANIPULATION_DISTANCE = 0.025
+#: names of the state columns of a recorded demonstration
+DOF_NAMES = ("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")
+_ANGULAR = (True, True, True, True, False, False, False)
+#: expert tick (commands and samples), s
+TICK = 0.05
+#: the elbow limit keeps the tip at least this far from the elevation joint (with margin), m
+_MIN_REACH = 0.56
+
+
+def phases_from_distance(
+    d: Sequence[float], reach: float = REACH_DISTANCE, manipulation: float = MANIPULATION_DISTANCE
+) -> NDArray[np.str_]:
+    """Phase per sample from the end-effector-to-target distance.
+
+    A sample is ``approach`` while ``d > reach``, ``reach`` while
+    ``d > manipulation`` and ``manipulation`` below; phases never go back
+    (the running maximum of the phase index), so a noisy distance does not
+    flicker between phases.
+
+    Parameters
+    ----------
+    d : array-like, shape (n,)
+        Distances, m (NaN counts as far).
+    reach, manipulation : float
+        Thresholds, m, ``reach > manipulation > 0``.
+
+    Returns
+    -------
+    phase : ndarray of str, shape (n,)
+    """
+    if not (reach > manipulation > 0):
+        raise ValidationError(
+            f"Expected thresholds reach > manipulation > 0, got reach={reach}, manipulation={manipulation}"
+        )
+    dist = np.asarray(d, dtype=float)
+    if dist.ndim != 1:
+        raise ValidationError(f"Expected d with 1 dimension (n,), got shape {dist.shape}")
+    dist = np.where(np.isnan(dist), np.inf, dist)
+    idx = np.where(dist > reach, 0, np.where(dist > manipulation, 1, 2))
+    idx = np.maximum.accumulate(idx) if idx.size else idx
+    return np.asarray(PHASES.values, dtype=np.str_)[idx]
+
+
+def _min_jerk(tau: float) -> tuple[float, float]:
+    tau = min(max(tau, 0.0), 1.0)
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    ds = 30 * tau**2 * (1 - tau) ** 2
+    return s, ds
+
+
+@dataclass
+class _Style:
+    """The seeded, human-like parameters of one attempt."""
+
+    speed: float
+    approach_T: float
+    reach_T: float
+    lift_T: float
+    bow: NDArray[np.float64]
+    close_wait: float
+    hold_wait: float
+    hesitations: list[tuple[int, float, float]]  # (segment, at tau, seconds)
+    kp: float
+
+
+class PickExpert:
+    """The scripted pilot of one :class:`scenarios.pick.PickTask`.
+
+    Parameters
+    ----------
+    task : PickTask
+        The world to act in (only ``task.robot`` is driven; the task's
+        geometry stands for what the pilot sees on the display).
+    rng : numpy.random.Generator
+        Source of the human-like variability.
+    """
+
+    def __init__(self, task: PickTask, rng: np.random.Generator) -> None:
+        self.task = task
+        self.robot = task.robot
+        self.rng = rng
+        r = rng
+        hes: list[tuple[int, float, float]] = []
+        for seg in range(3):
+            if r.uniform() < 0.35:
+                hes.append((seg, float(r.uniform(0.2, 0.8)), float(r.uniform(0.2, 0.7))))
+        self.style = _Style(
+            speed=float(r.uniform(0.85, 1.2)),
+            approach_T=float(r.uniform(4.0, 5.5)),
+            reach_T=float(r.uniform(2.0, 3.0)),
+            lift_T=float(r.uniform(2.0, 3.0)),
+            bow=r.normal(0.0, 0.03, 3) * np.array([1.0, 1.0, 0.5]),
+            close_wait=float(r.uniform(0.6, 1.1)),
+            hold_wait=float(r.uniform(0.5, 0.9)),
+            hesitations=hes,
+            kp=float(r.uniform(2.5, 3.5)),
+        )
+        self.samples: list[tuple[float, NDArray[np.float64], NDArray[np.float64], float]] = []
+        self.obs = self.robot.sense()
+        self._record(self.obs)
+
+    # ----------------------------------------------------------- primitives
+    def _record(self, obs) -> None:
+        self.samples.append((obs.time, np.asarray(obs.joint_positions[:4], float).copy(),
+                             np.concatenate([obs.ee_pose[:3], np.asarray(obs.laser, float)]),
+                             float(obs.distance)))
+
+    def _roll_rate(self) -> float:
+        """Servo the jaw roll so the fingers close across the object's narrow side."""
+        _, r_tip = self.robot.arm.tip_pose()
+        x_t, y_t = r_tip[:, 0], r_tip[:, 1]
+        _, yaw = self.task.world.pose()
+        # desired closing axis: the object's y axis (horizontal), made orthogonal to the tool axis
+        want = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+        want = want - (want @ x_t) * x_t
+        n = np.linalg.norm(want)
+        if n < 1e-6:
+            return 0.0
+        want /= n
+        if want @ y_t < 0:  # the jaw is symmetric: either finger on either side
+            want = -want
+        err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
+        return float(np.clip(2.0 * err, -0.8, 0.8))
+
+    def _tick(self, v: NDArray[np.float64], roll: bool = True) -> None:
+        w = self._roll_rate() if roll else 0.0
+        self.robot.command_end_effector(np.r_[v, w])
+        self.obs = self.robot.advance(TICK)
+        self._record(self.obs)
+
+    def _hold(self, seconds: float, roll: bool = True) -> None:
+        for _ in range(max(1, int(round(seconds / TICK)))):
+            self._tick(np.zeros(3), roll)
+
+    def _segment(self, seg: int, p1: NDArray[np.float64], T: float, bow: NDArray[np.float64] | None = None,
+                 vmax: float = 0.2, settle: float = 0.0) -> None:
+        """Follow a min-jerk path from the current tip to ``p1`` in ``T`` s (plus a bow)."""
+        p0 = np.asarray(self.obs.ee_pose[:3], float).copy()
+        T = T / self.style.speed
+        bow = np.zeros(3) if bow is None else bow
+        pauses = [(tau, dur) for s, tau, dur in self.style.hesitations if s == seg]
+        t = 0.0
+        while t < T:
+            for k, (tau_h, dur) in enumerate(pauses):
+                if t / T >= tau_h:
+                    self._hold(dur)
+                    pauses.pop(k)
+                    break
+            t += TICK
+            s, ds = _min_jerk(t / T)
+            ref = p0 + (p1 - p0) * s + bow * math.sin(math.pi * min(t / T, 1.0))
+            dref = (p1 - p0) * ds / T + bow * math.pi / T * math.cos(math.pi * min(t / T, 1.0))
+            v = dref + self.style.kp * (ref - self.obs.ee_pose[:3])
+            n = np.linalg.norm(v)
+            if n > vmax:
+                v *= vmax / n
+            self._tick(v)
+        # settle on the end point (visual correction)
+        t = 0.0
+        while t < settle:
+            e = p1 - self.obs.ee_pose[:3]
+            if np.linalg.norm(e) < 0.005:
+                break
+            self._tick(np.clip(self.style.kp * e, -0.06, 0.06))
+            t += TICK
+
+    def _shoulder(self, towards: NDArray[np.float64]) -> NDArray[np.float64]:
+        """World position of the elevation joint when the arm points ``towards``."""
+        pose = self.obs.vehicle_pose
+        yaw = float(pose[5])
+        rot = np.array([[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0],
+                        [0.0, 0.0, 1.0]])
+        axis = pose[:3] + rot @ _SLEW_AXIS
+        h = np.r_[(towards - axis)[:2], 0.0]
+        n = np.linalg.norm(h)
+        return axis + (0.10 * h / n if n > 1e-9 else 0.0)
+
+    def _reachable(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Push ``p`` out from the shoulder until the folded elbow can reach it."""
+        s = self._shoulder(p)
+        d = p - s
+        n = float(np.linalg.norm(d))
+        if n >= _MIN_REACH:
+            return p
+        h = np.r_[d[:2], 0.0]
+        h /= max(np.linalg.norm(h), 1e-9)
+        # move horizontally outwards until |p - s| = _MIN_REACH
+        r_need = math.sqrt(max(_MIN_REACH**2 - d[2] ** 2, 0.0))
+        return p + h * (r_need - float(np.linalg.norm(d[:2])))
+
+    def _clear_bow(self, p0: NDArray[np.float64], p1: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Extra bow that keeps the path's middle reachable (away from the shoulder)."""
+        mid = 0.5 * (p0 + p1)
+        return self._reachable(mid + self.style.bow) - mid
+
+    def _target(self) -> NDArray[np.float64]:
+        """The estimated grasp point (world), as the pilot sees it."""
+        tp = self.obs.target_pose
+        if tp is None:  # pragma: no cover - the task always sets a target
+            raise RuntimeError("the target is not seen")
+        return np.asarray(tp[:3], float)
+
+    # ------------------------------------------------------------- attempts
+    def pick_up(self) -> None:
+        """Approach a pre-grasp point, reach the grasp point, close the jaw, lift."""
+        st = self.style
+        a = self.task.approach
+        g = self._target()
+        back = 0.14 + float(self.rng.uniform(0.0, 0.03))
+        pre = g - a * back
+        if self.task.grasp != "top":
+            pre = pre + np.array([0.0, 0.0, 0.03])
+        self.robot.command_gripper(False)
+        p0 = np.asarray(self.obs.ee_pose[:3], float)
+        self._segment(0, pre, st.approach_T, bow=self._clear_bow(p0, pre), settle=4.0)
+        self._segment(1, self._target(), st.reach_T, vmax=0.08, settle=2.0)
+        self._hold(0.2)
+        self.robot.command_gripper(True)
+        self._hold(st.close_wait)
+        lift = 0.22 + float(self.rng.uniform(0.0, 0.04))
+        up = self._reachable(self.obs.ee_pose[:3] + np.array([0.0, 0.0, lift]))
+        self._segment(2, up, st.lift_T, vmax=0.1, settle=1.0)
+        self._hold(st.hold_wait)
+
+    def push(self) -> None:
+        """Close the jaw, come down behind the object, push it along the asked direction."""
+        st = self.style
+        task = self.task
+        d = np.r_[task.push_direction, 0.0]
+        contact = self._target()
+        above = contact + np.array([0.0, 0.0, 0.10])
+        self.robot.command_gripper(True)
+        above = self._reachable(above)
+        p0 = np.asarray(self.obs.ee_pose[:3], float)
+        self._segment(0, above, st.approach_T, bow=self._clear_bow(p0, above), settle=4.0)
+        self._segment(1, contact, st.reach_T, vmax=0.08, settle=1.0)
+        dist = 0.30 + float(self.rng.uniform(0.0, 0.04))
+        self._segment(2, self.obs.ee_pose[:3] + d * dist, 1.6 * st.lift_T, vmax=0.1)
+        self._segment(3, self.obs.ee_pose[:3] + np.array([0.0, 0.0, 0.08]), 1.0, vmax=0.1)
+        self._hold(st.hold_wait)
+
+    def demonstration(self, success: bool, seed: int) -> Demonstration:
+        """The recorded attempt as a labelled demonstration."""
+        t = np.array([s[0] for s in self.samples])
+        theta = np.vstack([s[1] for s in self.samples])
+        rest = np.vstack([s[2] for s in self.samples])
+        ee, laser = rest[:, :3], rest[:, 3:]
+        dist = np.array([s[3] for s in self.samples])
+        task = self.task
+        return Demonstration(
+            t - t[0], np.hstack([theta, ee]), action=task.action, object=task.object,
+            grasp=task.grasp, dof_names=DOF_NAMES, angular=_ANGULAR,
+            phase=phases_from_distance(dist),
+            features={"theta": theta, "laser": laser, "distance": dist[:, None],
+                      "current": np.zeros((t.size, 3))},
+            source="expert_pick",
+            meta={"success": bool(success), "seed": int(seed), "regime_level": "none",
+                  "lift": float(task.lifted()), "pushed": float(task.pushed()),
+                  "vehicle_z": float(task.vehicle_z), "side": float(task.side)},
+        )
+
+
+def record_pick(object: str, grasp: str, attempts: int, seed: int, action: str = "pick-up",
+                *, gui: bool = False) -> list[Demonstration]:
+    """Run the scripted expert ``attempts`` times and return the labelled demonstrations.
+
+    This is what ``cogskills record pick`` calls.
+
+    Parameters
+    ----------
+    object : {"box", "stone", "vessel"}
+    grasp : {"top", "lateral", "front"}
+        For a push: ``front`` (forward) or ``lateral`` (sideways).
+    attempts : int
+        Number of attempts (>= 1); attempt ``i`` uses world seed ``seed + i``.
+    seed : int
+        Base seed: the same seed gives the same demonstrations.
+    action : {"pick-up", "push"}
+    gui : bool
+        Show the PyBullet GUI when a display exists.
+
+    Returns
+    -------
+    demos : list of Demonstration
+        One per attempt, failed ones included, with ``meta["success"]``.
+    """
+    if isinstance(attempts, bool) or not isinstance(attempts, (int, np.integer)) or attempts < 1:
+        raise ValidationError(f"Expected attempts as a positive integer, got {attempts!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValidationError(f"Expected seed as an integer, got {seed!r}")
+    demos = []
+    for i in range(int(attempts)):
+        s = int(seed) + i
+        with PickTask(s, object=object, grasp=grasp, action=action, gui=gui) as task:
+            expert = PickExpert(task, np.random.default_rng([s, 17]))
+            if action == "push":
+                expert.push()
+            else:
+                expert.pick_up()
+            ok = task.success()
+            demos.append(expert.demonstration(ok, s))
+        logger.debug("attempt %d (%s %s %s): success=%s", i, action, object, grasp, ok)
+    return demos
