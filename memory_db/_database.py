@@ -429,6 +429,23 @@ class Database:
     _SKILL_COLS = (SkillRow.id, SkillRow.kind, SkillRow.name, SkillRow.action, SkillRow.object,
                    SkillRow.grasp, SkillRow.phase, SkillRow.schema_version, SkillRow.params,
                    SkillRow.metrics)
+    # statements built once (SQLAlchemy caches their compiled form; values are bound)
+    _Q_SKILL = select(*_SKILL_COLS).where(SkillRow.id == sa.bindparam("sid"))
+    _Q_ARRAYS = select(SkillArrayRow.name, SkillArrayRow.data).where(
+        SkillArrayRow.skill_id == sa.bindparam("sid"))
+    _Q_GROUPS = select(SkillGroupRow.regime, SkillGroupRow.demo_ids).where(
+        SkillGroupRow.skill_id == sa.bindparam("sid")).order_by(SkillGroupRow.idx)
+    _Q_SOURCES = select(SkillSourceRow.demo_id).where(
+        SkillSourceRow.skill_id == sa.bindparam("sid")).order_by(SkillSourceRow.demo_id)
+    _Q_LEAF = select(SkillRow.id).where(
+        SkillRow.action == sa.bindparam("a"), SkillRow.object == sa.bindparam("o"),
+        SkillRow.grasp == sa.bindparam("g"), SkillRow.phase == sa.bindparam("p"),
+    ).order_by(SkillRow.id.desc()).limit(1)
+    _Q_LEAF_KIND = select(SkillRow.id).where(
+        SkillRow.action == sa.bindparam("a"), SkillRow.object == sa.bindparam("o"),
+        SkillRow.grasp == sa.bindparam("g"), SkillRow.phase == sa.bindparam("p"),
+        SkillRow.kind == sa.bindparam("k"),
+    ).order_by(SkillRow.id.desc()).limit(1)
 
     def load_skill(self, skill_id: int) -> SkillRecord:
         """One skill with its arrays, sources and groups (a few indexed selects)."""
@@ -436,25 +453,16 @@ class Database:
             return self._load_skill(conn, skill_id)
 
     def _load_skill(self, conn: Connection, skill_id: int) -> SkillRecord:
-        row = conn.execute(select(*self._SKILL_COLS).where(SkillRow.id == skill_id)).first()
+        p = {"sid": int(skill_id)}
+        row = conn.execute(self._Q_SKILL, p).first()
         if row is None:
             raise MemoryDBError(f"no skill with id {skill_id} is stored")
         arrays = {
             name: from_npy(data, what=f"array {name!r} of skill {skill_id}")
-            for name, data in conn.execute(
-                select(SkillArrayRow.name, SkillArrayRow.data).where(SkillArrayRow.skill_id == skill_id)
-            )
+            for name, data in conn.execute(self._Q_ARRAYS, p)
         }
-        groups = [
-            GroupRecord(list(reg), list(ids)) for reg, ids in conn.execute(
-                select(SkillGroupRow.regime, SkillGroupRow.demo_ids)
-                .where(SkillGroupRow.skill_id == skill_id).order_by(SkillGroupRow.idx)
-            )
-        ]
-        fitted = list(conn.execute(
-            select(SkillSourceRow.demo_id).where(SkillSourceRow.skill_id == skill_id)
-            .order_by(SkillSourceRow.demo_id)
-        ).scalars())
+        groups = [GroupRecord(list(reg), list(ids)) for reg, ids in conn.execute(self._Q_GROUPS, p)]
+        fitted = list(conn.execute(self._Q_SOURCES, p).scalars())
         key = None if row.action is None else (row.action, row.object, row.grasp, row.phase)
         params = row.params
         if not isinstance(params, dict):
@@ -467,14 +475,13 @@ class Database:
 
     def lookup_skill_sql(self, key: tuple[str, str, str, str], kind: str | None = None) -> SkillRecord | None:
         """The newest skill at ``key`` found by an indexed SQL query alone (no in-memory index)."""
-        cond = [SkillRow.action == key[0], SkillRow.object == key[1], SkillRow.grasp == key[2],
-                SkillRow.phase == key[3]]
+        p = {"a": key[0], "o": key[1], "g": key[2], "p": key[3]}
+        stmt = self._Q_LEAF
         if kind is not None:
-            cond.append(SkillRow.kind == kind)
+            p["k"] = kind
+            stmt = self._Q_LEAF_KIND
         with self.engine.connect() as conn:
-            sid = conn.execute(
-                select(SkillRow.id).where(*cond).order_by(SkillRow.id.desc()).limit(1)
-            ).scalar_one_or_none()
+            sid = conn.execute(stmt, p).scalar_one_or_none()
             return None if sid is None else self._load_skill(conn, sid)
 
     def skill_index_rows(self) -> list[tuple[int, str, str, str, str, str]]:
