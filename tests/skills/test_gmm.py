@@ -151,6 +151,20 @@ def test_property_shapes_symmetric_psd_and_order_invariant(case):
     np.testing.assert_allclose(pc, covs, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(cov).max()))
 
 
+@given(gmm_case())
+def test_property_matches_gmr_package(case):
+    """For any random mixture and split, means and covariances equal gmr's (<= 1e-8)."""
+    priors, means, cov, n_in, n_out, X, _ = case
+    in_idx = np.arange(n_in)
+    mean, covs = gmr_predict(priors, means, cov, in_idx, np.arange(n_in, n_in + n_out), X,
+                             return_cov=True)
+    peer = gmr.GMM(n_components=len(priors), priors=priors, means=means, covariances=cov)
+    np.testing.assert_allclose(mean, peer.predict(in_idx, X), atol=1e-8, rtol=0)
+    m_ref, c_ref = gmr_oracle_cov(peer, in_idx, X[0])
+    np.testing.assert_allclose(mean[0], m_ref, atol=1e-8, rtol=0)
+    np.testing.assert_allclose(covs[0], c_ref, atol=1e-8, rtol=0)
+
+
 @given(st.integers(0, 2**31 - 1), st.integers(1, 4))
 def test_property_mean_within_component_means_for_one_input(seed, k):
     """With independent inputs and outputs, the GMR mean is a convex mix of the mu_out."""
