@@ -1,8 +1,210 @@
-"""Command family `_report` (filled in by its issue)."""
+"""Command family ``report``: ``cogskills report confusion``.
+
+Labelled streams come from the skill memory (``--db``, the default source),
+from files (``--input``, any format :mod:`cogskills.io` reads; a directory
+means every ``.npz`` in it) or from the known synthetic model
+(``--synthetic N``).  The network is loaded from the memory
+(``--network NAME``) or fitted on a seeded split of the streams by stream
+and tested on the held-out rest; ``--save-network NAME`` keeps it in the
+memory.
+"""
 from __future__ import annotations
 
 import argparse
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validation import ValidationError
+from ._memory import add_db_argument, open_memory
+
+__all__ = ["add_commands", "cmd_confusion"]
+
+FORMATS = ("table", "json", "markdown", "png")
 
 
 def add_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
-    """Register this family's sub-commands (none yet)."""
+    """Register ``report confusion``."""
+    p = sub.add_parser("report", help="reports of the interpretation network (confusion, precision)")
+    rsub = p.add_subparsers(dest="report_command", metavar="REPORT")
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+    c = rsub.add_parser(
+        "confusion",
+        help="confusion matrices and precision per variable on labelled streams",
+        description="Interpret labelled streams frame by frame and with the phase filter; print "
+                    "or write row-normalised confusion matrices (Santos et al. Table I), precision "
+                    "per variable (Table II) and per-class precision/recall/F1.",
+    )
+    add_db_argument(c)
+    c.add_argument("--input", nargs="+", metavar="FILE", default=[],
+                   help="labelled streams from files (.npz, .csv, bags; a directory: its .npz files)")
+    c.add_argument("--synthetic", type=int, metavar="N", default=0,
+                   help="add N streams sampled from the known synthetic model")
+    c.add_argument("--noise", type=float, default=2.0,
+                   help="extra measurement noise of the synthetic streams (default 2)")
+    c.add_argument("--network", metavar="NAME", help="use the network stored under NAME in the memory")
+    c.add_argument("--save-network", metavar="NAME", help="store the fitted network in the memory")
+    c.add_argument("--test-fraction", type=float, default=0.3,
+                   help="fraction of streams held out for the report when fitting (default 0.3)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the split and synthetic streams")
+    c.add_argument("--given", action="append", default=[], metavar="VAR=STATE",
+                   help="hard evidence for every frame, e.g. action=pick-up (repeatable)")
+    c.add_argument("--out", metavar="DIR", help="write report.json, report.md, confusion.png here")
+    c.add_argument("--format", default="table", metavar="LIST",
+                   help=f"comma-separated outputs among {', '.join(FORMATS)} (default: table; "
+                        f"with --out: all)")
+    c.set_defaults(func=cmd_confusion)
+
+
+def _formats(args: argparse.Namespace) -> list[str]:
+    given = args.format if args.format != "table" or not args.out else ",".join(FORMATS)
+    fmts = [f.strip() for f in given.split(",") if f.strip()]
+    bad = [f for f in fmts if f not in FORMATS]
+    if bad or not fmts:
+        raise ValidationError(f"--format {args.format!r}: expected a comma-separated list of "
+                              f"{', '.join(FORMATS)}")
+    if "png" in fmts and not args.out:
+        raise ValidationError("--format png writes a file; give --out DIR")
+    return fmts
+
+
+def _given(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        var, sep, state = item.partition("=")
+        if not sep or not var or not state:
+            raise ValidationError(f"--given {item!r}: expected VAR=STATE, e.g. action=pick-up")
+        out[var.strip()] = state.strip()
+    return out
+
+
+def _load_inputs(paths: list[str]) -> list[Any]:
+    from .. import io as cio
+
+    demos = []
+    for p in paths:
+        path = Path(p)
+        files = sorted(path.glob("*.npz")) if path.is_dir() else [path]
+        if path.is_dir() and not files:
+            raise ValidationError(f"{p}: the directory holds no .npz files")
+        for f in files:
+            if not f.exists():
+                raise ValidationError(f"{f}: no such file")
+            demos += cio.load(f)
+    return demos
+
+
+def cmd_confusion(args: argparse.Namespace) -> int:
+    """Run ``cogskills report confusion``."""
+    from ..interpretation import (
+        DEFAULT_EVIDENCE,
+        InterpretationNetwork,
+        frame_labels,
+        synthetic_model,
+        synthetic_streams,
+    )
+    from ..reports import confusion_report, save_heatmaps
+
+    fmts = _formats(args)
+    given = _given(args.given)
+    if not 0.0 < args.test_fraction < 1.0:
+        raise ValidationError(f"--test-fraction must be in (0, 1), got {args.test_fraction}")
+    streams: list[Any] = []
+    sources = []
+    if args.input:
+        streams += _load_inputs(args.input)
+        sources.append(f"{len(args.input)} input path(s)")
+    if args.synthetic:
+        if args.synthetic < 1:
+            raise ValidationError(f"--synthetic must be >= 1, got {args.synthetic}")
+        streams += synthetic_streams(args.seed, args.synthetic, model=synthetic_model(args.seed),
+                                     noise=args.noise)
+        sources.append(f"synthetic (seed {args.seed}, noise {args.noise:g})")
+    memory = None
+    if args.db or args.network or args.save_network or not (args.input or args.synthetic):
+        memory = open_memory(args, create=bool(args.save_network))
+    try:
+        if memory is not None and (args.db or not (args.input or args.synthetic)):
+            stored = list(memory.iter_demonstrations())
+            streams += stored
+            sources.append(f"memory ({len(stored)} demonstrations)")
+        usable = [d for d in streams if d.phase is not None]
+        skipped = len(streams) - len(usable)
+        if skipped:
+            print(f"skipped {skipped} demonstration(s) without per-sample phase", file=sys.stderr)
+        if not usable:
+            raise ValidationError(
+                "no labelled streams with per-sample phase; record or register some, or try "
+                "--synthetic 30"
+            )
+        if args.network:
+            if memory is None:  # pragma: no cover - opened above
+                raise ValidationError("--network needs the memory; give --db URL")
+            net = memory.load_named(args.network)
+            if not isinstance(net, InterpretationNetwork):
+                raise ValidationError(f"the model named {args.network!r} is not a network")
+            test = usable
+        else:
+            feats = [e for e in DEFAULT_EVIDENCE if all(e in d.features for d in usable)]
+            if not feats:
+                raise ValidationError(
+                    "the streams share none of the features theta, laser, distance, current"
+                )
+            rng = np.random.default_rng(args.seed)
+            order = rng.permutation(len(usable))
+            n_test = max(1, int(round(args.test_fraction * len(usable))))
+            if len(usable) < 2:
+                print("only one stream: fitting and reporting on the same stream", file=sys.stderr)
+                train = test = usable
+            else:
+                test = [usable[i] for i in order[:n_test]]
+                train = [usable[i] for i in order[n_test:]]
+            states: dict[str, list[str]] = {}
+            for d in usable:
+                for v, lab in frame_labels(d).items():
+                    for s in np.unique(lab).tolist():
+                        if s not in states.setdefault(v, []):
+                            states[v].append(s)
+            from ..labels import vocabulary
+
+            states = {v: [s for s in vocabulary(v).values if s in ss] for v, ss in states.items()}
+            evidence = {e: DEFAULT_EVIDENCE[e] for e in feats}
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                net = InterpretationNetwork(states=states, evidence=evidence).fit(train)
+            for w in caught:
+                print(f"warning: {w.message}", file=sys.stderr)
+            print(f"fitted the network on {len(train)} streams; reporting on {len(test)} "
+                  f"held-out streams", file=sys.stderr)
+            if args.save_network:
+                memory.store_named(args.save_network, net, metrics={"n_train_streams": len(train)})
+                print(f"stored the network as {args.save_network!r}", file=sys.stderr)
+        report = confusion_report(net, test, given=given, source="; ".join(sources))
+    finally:
+        if memory is not None:
+            memory.close()
+    if "table" in fmts:
+        print(report.to_table())
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        if "json" in fmts:
+            (out / "report.json").write_text(report.to_json() + "\n")
+            written.append(out / "report.json")
+        if "markdown" in fmts:
+            (out / "report.md").write_text(report.to_markdown())
+            written.append(out / "report.md")
+        if "png" in fmts:
+            written += save_heatmaps(report, out)
+        for w in written:
+            print(f"wrote {w}", file=sys.stderr)
+    else:
+        if "json" in fmts:
+            print(report.to_json())
+        if "markdown" in fmts:
+            print(report.to_markdown())
+    return 0

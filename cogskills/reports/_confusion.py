@@ -12,6 +12,7 @@ classification).  Per-class precision, recall and F1 come from
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
@@ -174,10 +175,13 @@ class ConfusionReport:
 def _variable_report(var: str, mode: str, truth: NDArray[np.str_], est: NDArray[np.str_], order: Sequence[str]) -> VariableReport:
     seen = set(truth.tolist()) | set(est.tolist())
     states = tuple(s for s in order if s in seen)
-    counts = confusion_matrix(truth, est, labels=list(states)).astype(np.int64)
-    p, r, f, sup = precision_recall_fscore_support(
-        truth, est, labels=list(states), zero_division=0
-    )
+    with warnings.catch_warnings():
+        # one state only (e.g. every stream a pick-up): the labels= list keeps the shape right
+        warnings.filterwarnings("ignore", message="A single label was found")
+        counts = confusion_matrix(truth, est, labels=list(states)).astype(np.int64)
+        p, r, f, sup = precision_recall_fscore_support(
+            truth, est, labels=list(states), zero_division=0
+        )
     per_class = {
         s: {"precision": float(p[i]), "recall": float(r[i]), "f1": float(f[i]), "support": int(sup[i])}
         for i, s in enumerate(states)
