@@ -104,6 +104,8 @@ class MemoryProbe:
         self._cache: dict[tuple[Context, str], ProbeAnswer] = {}
 
     def _load(self, sid: int) -> tuple[Any, dict[str, Any] | None]:
+        from .. import interpretation, skills  # noqa: F401 - register the model kinds
+
         rec = self.memory.db.load_skill(sid)
         return model_from_data(ModelData(rec.kind, rec.schema_version, rec.params, rec.arrays)), rec.metrics
 
