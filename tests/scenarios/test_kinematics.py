@@ -51,7 +51,7 @@ def test_world_jacobian_matches_finite_differences(robots, q):
     r = robots["vgripper_ft"]
     r.arm.reset(q)
     jl, ja = r.arm.jacobian(np.asarray(q))
-    eps = 1e-4
+    eps = 1e-3  # PyBullet link poses carry float32-level rounding: keep eps well above it
     for i in range(4):
         qp, qm = np.array(q, float), np.array(q, float)
         qp[i] += eps
