@@ -618,9 +618,10 @@ class GMMSkill:
         best: Any = None
         bics = np.empty(len(candidates))
         best_bic = np.inf
-        # EM on a few columns is many small BLAS calls: one thread is much faster
-        # than a pool (10x on a loaded 2-core machine), same results up to rounding
-        with threadpool_limits(limits=1, user_api="blas"):
+        # EM (and its k-means start) on a few columns is many small BLAS and OpenMP
+        # calls: one thread is much faster than a pool (4-10x on the loaded 2-core
+        # machine), with the same results up to rounding
+        with threadpool_limits(limits=1):
             for j, k in enumerate(candidates):
                 gm = GaussianMixture(
                     n_components=k,
