@@ -503,7 +503,7 @@ class InterpretationNetwork:
             list(structure), [len(self.states_[v]) for v in structure], self.cpds_
         )
         self._state_index = {v: {s: i for i, s in enumerate(st)} for v, st in self.states_.items()}
-        self._fused: dict[tuple[str, ...], tuple[NDArray[np.float64], ...]] = {}
+        self._fused: dict[tuple[str, ...], tuple[Any, ...]] = {}
         comp = self.compiled_
         self._not_state = {
             v: {s: comp.coords[comp.axis(v)] != i for i, s in enumerate(st)}
@@ -717,20 +717,31 @@ class InterpretationNetwork:
         -------
         Interpretation
         """
-        self._check_fitted()
+        try:
+            comp = self.compiled_
+        except AttributeError:
+            self._check_fitted()
         evidence = evidence or {}
-        if not isinstance(evidence, Mapping):
+        if not isinstance(evidence, dict) and not isinstance(evidence, Mapping):
             raise ValidationError(
                 f"evidence must be a dict of variable or feature name to value, got "
                 f"{type(evidence).__name__}"
             )
-        comp = self.compiled_
-        feats = tuple(k for k, v in evidence.items() if v is not None and k in self.likelihoods_)
+        liks = self.likelihoods_
+        feats = tuple(k for k, v in evidence.items() if v is not None and k in liks)
         if feats:
             fused = self._fused.get(feats) or self._fuse(feats)
-            x = np.concatenate([
-                _single_feature(k, evidence[k], self.likelihoods_[k].dim) for k in feats
-            ])
+            parts = []
+            for k in feats:
+                v = evidence[k]
+                dim = fused[4][k]
+                if type(v) is not np.ndarray or v.shape != (dim,) or v.dtype != np.float64:
+                    v = _single_feature(k, v, dim)
+                parts.append(v)
+            x = np.concatenate(parts)
+            if not np.isfinite(x).all():
+                for k, v in zip(feats, parts):
+                    check_array(k, v)  # raises, naming the variable and the first bad index
             z = x @ fused[1]
             z -= fused[2]
             z *= z
@@ -771,7 +782,7 @@ class InterpretationNetwork:
             jm[v] = st[best[i]]
         return Interpretation(mp, post, jm, float(top + np.log(z)))
 
-    def _fuse(self, feats: tuple[str, ...]) -> tuple[NDArray[np.float64], ...]:
+    def _fuse(self, feats: tuple[str, ...]) -> tuple[Any, ...]:
         """Precompute one frame's likelihood of the features ``feats`` as matrix products.
 
         With ``x`` the concatenated features, ``z = x W - c`` whitens every
@@ -800,7 +811,7 @@ class InterpretationNetwork:
             M[q: q + kd] = (conf[:, None] == idx[None, :]).astype(float)
             r += g.dim
             q += kd
-        fused = (base, W, c, M)
+        fused = (base, W, c, M, {k: self.likelihoods_[k].dim for k in feats})
         self._fused[feats] = fused
         return fused
 

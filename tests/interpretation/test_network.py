@@ -348,3 +348,21 @@ def test_frame_labels_regime_from_meta_or_current():
     assert frame_labels(d2)["regime"].tolist() == ["high"] * 6
     assert "phase" not in frame_labels(d2)
     assert frame_labels(_demo())["regime"].tolist() == ["none"] * 6
+
+
+def test_stored_in_the_skill_memory_and_loaded_back_identically(fitted, true_net, tmp_path):
+    from cogskills.memory import SkillMemory
+
+    url = f"sqlite:///{tmp_path / 'mem.db'}"
+    with SkillMemory(url) as mem:
+        mem.store_named("interpretation", fitted, metrics={"n_samples": fitted.n_samples_})
+    with SkillMemory(url) as mem:
+        back = mem.load_named("interpretation")
+    assert isinstance(back, InterpretationNetwork)
+    for k, a in fitted.to_data().arrays.items():
+        np.testing.assert_array_equal(back.to_data().arrays[k], a)
+    _, feats = true_net.sample(10, 9)
+    for v in fitted.variables:
+        np.testing.assert_array_equal(
+            back.query_batch(feats).marginals[v], fitted.query_batch(feats).marginals[v]
+        )
