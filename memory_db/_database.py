@@ -484,13 +484,13 @@ class Database:
             sid = conn.execute(stmt, p).scalar_one_or_none()
             return None if sid is None else self._load_skill(conn, sid)
 
-    def skill_index_rows(self) -> list[tuple[int, str, str, str, str, str]]:
-        """``(id, kind, action, object, grasp, phase)`` of every leaf skill, by id."""
-        with self.session() as s:
-            return [tuple(r) for r in s.execute(  # type: ignore[misc]
+    def skill_index_rows(self, after: int = 0) -> list[tuple[int, str, str, str, str, str]]:
+        """``(id, kind, action, object, grasp, phase)`` of every leaf skill with id > ``after``."""
+        with self.engine.connect() as conn:
+            return [tuple(r) for r in conn.execute(  # type: ignore[misc]
                 select(SkillRow.id, SkillRow.kind, SkillRow.action, SkillRow.object,
                        SkillRow.grasp, SkillRow.phase)
-                .where(SkillRow.name.is_(None)).order_by(SkillRow.id)
+                .where(SkillRow.name.is_(None), SkillRow.id > after).order_by(SkillRow.id)
             )]
 
     def named_skill_id(self, name: str) -> int | None:

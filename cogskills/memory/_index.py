@@ -81,6 +81,22 @@ class SkillIndex:
         """Forget everything."""
         self.__init__()  # type: ignore[misc]
 
+    def load(self, rows: Iterable[tuple[int, str, str, str, str, str]]) -> None:
+        """Replace the contents by ``(id, kind, action, object, grasp, phase)`` rows.
+
+        Builds the trees in one sort each (much faster than adding one by one).
+        """
+        leaves: dict[Key, dict[str, int]] = {}
+        top = 0
+        for sid, kind, a, o, g, p in rows:
+            kinds = leaves.setdefault((a, o, g, p), {})
+            if kinds.get(kind, -1) < sid:
+                kinds[kind] = sid
+            top = max(top, sid)
+        self._leaves = SortedDict(leaves)
+        self._rot = tuple(SortedList(_rot(k, pos) for k in leaves) for pos in range(3))  # type: ignore[assignment]
+        self.max_id = top
+
     def add(self, key: Key, kind: str, skill_id: int) -> None:
         """Record that ``skill_id`` (newer ids win) is a ``kind`` skill at ``key``."""
         key = tuple(key)  # type: ignore[assignment]

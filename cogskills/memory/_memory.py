@@ -242,21 +242,19 @@ class SkillMemory:
         self.close()
 
     def _rebuild(self) -> None:
-        self._index.clear()
-        self.refresh()
+        self._index.load(self._db.skill_index_rows())
 
     def refresh(self) -> int:
-        """Add to the index the skills stored (by any process) since it was built.
+        """Re-read the index from SQL, picking up skills other processes stored.
 
-        Returns the number of entries added.
+        Reads every leaf row again (ids from concurrent PostgreSQL writers may
+        commit out of order, so "rows after the newest id seen" could miss
+        one).  Returns the number of (leaf, kind) entries added or changed.
         """
-        rows = self._db.skill_index_rows()
-        added = 0
-        for sid, kind, a, o, g, p in rows:
-            if sid > self._index.max_id or self._index.get((a, o, g, p), kind) is None:
-                self._index.add((a, o, g, p), kind, sid)
-                added += 1
-        return added
+        before = self._index.as_dict()
+        self._index.load(self._db.skill_index_rows())
+        after = self._index.as_dict()
+        return sum(1 for k, v in after.items() if before.get(k) != v)
 
     # ------------------------------------------------------ demonstrations
     def register(self, demonstrations: Iterable[Demonstration]) -> RegisterResult:

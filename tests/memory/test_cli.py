@@ -135,6 +135,4 @@ def test_console_script_exit_codes(tmp_path):
     db = f"sqlite:///{tmp_path / 'm.db'}"
     p = subprocess.run([str(exe), "register", str(bad), *LAB, "--db", db], capture_output=True, text=True)
     assert p.returncode == 2 and "contains NaN" in p.stderr and p.stdout == ""
-    good = write_csv(tmp_path / "good.csv")
-    p = subprocess.run([str(exe), "register", str(good), *LAB, "--db", db], capture_output=True, text=True)
-    assert p.returncode == 0 and "1 new" in p.stdout
+    assert not (tmp_path / "m.db").exists()

@@ -154,3 +154,27 @@ def test_sources_use_no_pickle_and_no_formatted_sql(path):
     allowed = {"testing.py": 2, "_database.py": 1}
     assert len(offenders) <= allowed.get(path.name, 0), offenders
     assert not re.search(r"(?:text|exec_driver_sql)\([^)]*%\s*\(", text)
+
+
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+DTYPES = st.sampled_from(["<f8", "<f4", ">f8", "<i8", "<i4", "|u1", "|b1", "<U3", "<c16"])
+
+
+@given(DTYPES.flatmap(lambda dt: hnp.arrays(np.dtype(dt), hnp.array_shapes(min_dims=0, max_dims=3,
+                                                                        min_side=0, max_side=4))),
+       st.booleans())
+def test_fast_npy_decoder_matches_np_load(a, fortran):
+    """Oracle: np.load(allow_pickle=False) of the same bytes."""
+    import io
+
+    if fortran:
+        a = np.asfortranarray(a)
+    blob = to_npy(a)
+    ref = np.load(io.BytesIO(blob), allow_pickle=False)
+    got = from_npy(blob)
+    assert got.dtype == ref.dtype and got.shape == ref.shape
+    np.testing.assert_array_equal(got, ref)
+    got.flags.writeable = True  # a private, writable copy

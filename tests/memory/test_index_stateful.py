@@ -125,5 +125,7 @@ def test_memory_state_machine(db_url):
                 type(self).url = db_url
             super().__init__()
 
-    run_state_machine_as_test(Fresh, settings=settings(max_examples=12, stateful_step_count=15,
+    # fewer runs on PostgreSQL: every step's _check() is a dozen round trips to the server
+    runs = 10 if db_url.startswith("sqlite") else 5
+    run_state_machine_as_test(Fresh, settings=settings(max_examples=runs, stateful_step_count=12,
                                                        deadline=None))

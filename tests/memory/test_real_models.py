@@ -1,0 +1,39 @@
+"""Round trip of the real skill models (helpers A/B) through the memory."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cogskills import Demonstration
+from cogskills.memory import SkillMemory
+
+skills = pytest.importorskip("cogskills.skills")
+
+
+def _demos(k: int = 3) -> list[Demonstration]:
+    rng = np.random.default_rng(3)
+    out = []
+    for i in range(k):
+        t = np.linspace(0, 2, 80)
+        x = np.column_stack([np.sin(t) + 0.01 * rng.normal(size=80), np.cos(t) * (1 + 0.05 * i)])
+        out.append(Demonstration(t, x, action="push", object="box", grasp="front", dof_names=["x", "y"]))
+    return out
+
+
+def test_gmm_and_dmp_round_trip(db_url):
+    demos = _demos()
+    gmm = skills.GMMSkill(n_components=3, random_state=0).fit(demos)
+    dmp = skills.AttractorDMP(n_gaussians=8).fit(demos)
+    probe = np.linspace(0, 2, 25)[:, None]
+    with SkillMemory(db_url) as mem:
+        ids = mem.register(demos).ids
+        mem.store(gmm, ("push", "box", "front", "reach"), fitted_from=ids, metrics={"k": 3})
+        mem.store(dmp, ("push", "box", "front", "reach"), fitted_from=ids)
+    with SkillMemory(db_url) as mem:
+        g = mem.query(("push", "box", "front", "reach"), kind="gmm")
+        assert type(g.model) is skills.GMMSkill and g.fitted_from == tuple(sorted(ids))
+        np.testing.assert_array_equal(g.model.predict(probe), gmm.predict(probe))
+        d = mem.query(("push", "stone", "front", "reach"), kind="dmp")  # a fallback
+        assert d.fallback and d.differs == ("object",) and type(d.model) is skills.AttractorDMP
+        x0 = demos[0].x[0]
+        np.testing.assert_array_equal(d.model.rollout(x0, dt=0.02), dmp.rollout(x0, dt=0.02))
