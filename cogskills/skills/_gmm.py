@@ -218,27 +218,36 @@ def _gmr_apply(
 
     Arrays are laid out ``(K, m)`` so the reductions over components run
     along the first axis (vectorised over the query points).  Mahalanobis
-    distances use the centred differences ``x - mu_k`` and the inverse
-    Cholesky factors; the mean uses the affine form ``m_k(x) = b_k + A_k x``
+    distances use the differences ``x - mu_k`` whitened by the inverse
+    Cholesky factors (for one input, ``x a_k - mu_k a_k`` with
+    ``a_k = 1 / (sqrt(2) sigma_k)``, in place); the mean uses the affine form ``m_k(x) = b_k + A_k x``
     contracted with the responsibilities first, so no ``(m, K, o)`` array is
     built unless covariances are asked for.
     """
     m, n_in = X.shape
     k, n_out = terms.mu_out.shape
-    if n_in == 1:  # common case, one input (time or distance): fewest passes
-        x = X[:, 0]
-        # -0.5 ((x - mu_k) / sigma_k)^2 + log_norm_k, in place on one (K, m) array
-        log_w = np.multiply.outer(terms.half_scale, x)
-        log_w -= terms.half_scaled_mu
-        log_w *= log_w
-        np.subtract(terms.log_norm[:, None], log_w, out=log_w)
-    else:
-        diff = X[None, :, :] - terms.mu_in[:, None, :]  # (K, m, i)
-        zz = diff @ np.swapaxes(terms.chol_inv, 1, 2)  # (K, m, i)
-        log_w = terms.log_norm[:, None] - 0.5 * np.einsum("kmi,kmi->km", zz, zz)
+    with np.errstate(over="ignore"):  # an overflow is caught below as a clear error
+        if n_in == 1:  # common case, one input (time or distance): fewest passes
+            x = X[:, 0]
+            # -0.5 ((x - mu_k) / sigma_k)^2 + log_norm_k, in place on one (K, m) array
+            log_w = np.multiply.outer(terms.half_scale, x)
+            log_w -= terms.half_scaled_mu
+            log_w *= log_w
+            np.subtract(terms.log_norm[:, None], log_w, out=log_w)
+        else:
+            diff = X[None, :, :] - terms.mu_in[:, None, :]  # (K, m, i)
+            zz = diff @ np.swapaxes(terms.chol_inv, 1, 2)  # (K, m, i)
+            log_w = terms.log_norm[:, None] - 0.5 * np.einsum("kmi,kmi->km", zz, zz)
     # responsibilities by log-sum-exp: subtract the column maximum before exp;
     # the normalisation by the column sum is applied to the (small) results
-    log_w -= log_w.max(axis=0)
+    top = log_w.max(axis=0)  # (m,)
+    if not np.all(np.isfinite(top)):
+        row = int(np.flatnonzero(~np.isfinite(top))[0])
+        raise ValidationError(
+            f"X[{row}] = {X[row].tolist()} is so far from every component that all its "
+            f"densities underflow; query inside (or near) the range of the training inputs"
+        )
+    log_w -= top
     if n_in == 1:
         # [w; w x] (2K, m) against [b; a] (2K, o): the mean in one matrix product
         wx = np.empty((2 * k, m))

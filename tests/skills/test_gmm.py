@@ -117,6 +117,9 @@ def test_far_queries_do_not_underflow():
     mean, covs = gmr_predict(priors, means, cov, [0], [1], [[1e4], [-1e4]], return_cov=True)
     assert np.all(np.isfinite(mean)) and np.all(np.isfinite(covs))
     np.testing.assert_allclose(mean[:, 0], [5.0, 0.0], atol=1e-9)
+    # beyond what float64 can represent, a clear error instead of NaN
+    with pytest.raises(ValidationError, match=r"X\[1\] = \[1e\+200\] is so far from every component"):
+        gmr_predict(priors, means, cov, [0], [1], [[0.5], [1e200]])
 
 
 # --------------------------------------------------------------------------- properties
