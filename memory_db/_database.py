@@ -113,6 +113,7 @@ def _sqlite_setup(engine: Engine, busy_timeout_s: float) -> None:
         cur.execute("PRAGMA foreign_keys = ON")
         cur.execute("PRAGMA journal_mode = WAL")
         cur.execute("PRAGMA synchronous = NORMAL")
+        cur.execute("PRAGMA wal_autocheckpoint = 16384")
         cur.close()
 
     @event.listens_for(engine, "begin")
