@@ -400,7 +400,9 @@ class SkillMemory:
         groups : sequence, optional
             For a parametric skill: one regime vector ``(P,)`` per group (or
             ``(regime, demo_ids)`` pairs / :class:`RegimeGroup`), in the
-            model's group order.
+            model's group order.  By default taken from a fitted model's
+            ``params_`` array ``(J, P)`` (:class:`~cogskills.skills.ParametricDMP`),
+            without demonstration ids.
 
         Notes
         -----
@@ -408,6 +410,10 @@ class SkillMemory:
         one in queries; the older row stays in SQL as history.
         """
         ctx = _as_context(key, "key")
+        if groups is None:
+            params = getattr(model, "params_", None)  # a fitted ParametricDMP: (J, P) regimes
+            if isinstance(params, np.ndarray) and params.ndim == 2 and params.size:
+                groups = list(params)
         rec = self._record(
             model, key=tuple(ctx), metrics=_json_mapping("metrics", metrics),
             fitted_from=[int(i) for i in fitted_from], groups=self._groups(groups),

@@ -37,3 +37,30 @@ def test_gmm_and_dmp_round_trip(db_url):
         assert d.fallback and d.differs == ("object",) and type(d.model) is skills.AttractorDMP
         x0 = demos[0].x[0]
         np.testing.assert_array_equal(d.model.rollout(x0, dt=0.02), dmp.rollout(x0, dt=0.02))
+
+
+def test_parametric_dmp_regime_query(db_url):
+    pdmp_cls = skills.ParametricDMP
+    rng = np.random.default_rng(5)
+    demos = []
+    for reg, bend in (([0.0, 0.0, 0.0], 0.0), ([0.0, 8.5, 0.0], 0.5)):
+        for i in range(2):
+            t = np.linspace(0, 2, 60)
+            x = np.column_stack([t + 0.01 * rng.normal(size=60), bend * np.sin(t) + 0.01 * i])
+            demos.append(Demonstration(t, x, action="valve-turn", object="valve", grasp="front",
+                                       dof_names=["x", "y"], regime=reg))
+    try:
+        model = pdmp_cls(n_gaussians=6).fit(demos)
+    except (NotImplementedError, TypeError, AttributeError) as exc:  # placeholder not yet replaced
+        pytest.skip(f"ParametricDMP not available yet: {exc}")
+    key = ("valve-turn", "valve", "front", "manipulation")
+    with SkillMemory(db_url) as mem:
+        ids = mem.register(demos).ids
+        mem.store(model, key, fitted_from=ids)
+    with SkillMemory(db_url) as mem:
+        rr = mem.query_regime(key, [0.0, 8.5, 0.0])
+        assert rr.result.kind == "pdmp" and len(rr.groups) == 2
+        np.testing.assert_allclose(rr.influences, model.influences([0.0, 8.5, 0.0]))
+        np.testing.assert_allclose(np.sum(rr.influences), 1.0)
+        np.testing.assert_allclose([g.regime for g in rr.groups], model.params_)
+        assert int(np.argmax(rr.influences)) == int(np.argmin(np.linalg.norm(model.params_ - [0, 8.5, 0], axis=1)))
