@@ -51,6 +51,7 @@ GMM_SCHEMA_VERSION = 1
 _TIME_COLUMNS = ("t", "s")
 _FEATURE_COLUMN = re.compile(r"^(?P<key>.+)\[(?P<col>\d+)\]$")
 _LOG_2PI = float(np.log(2.0 * np.pi))
+_TWO_PI = 2.0 * np.pi
 
 
 # --------------------------------------------------------------------------- GMR core
@@ -399,6 +400,15 @@ def _column(demo: Demonstration, name: str, field: str, index: int) -> NDArray[n
     )
 
 
+def _angular_columns(demo: Demonstration, names: Sequence[str]) -> list[int]:
+    """Positions in ``names`` of the DoF columns flagged angular in ``demo``."""
+    return [
+        j for j, c in enumerate(names)
+        if c not in _TIME_COLUMNS and c in demo.dof_names
+        and bool(demo.angular[demo.dof_names.index(c)])
+    ]
+
+
 def _resolve_seed(random_state: Any) -> int:
     """An int seed for scikit-learn from an int, a Generator or None."""
     if isinstance(random_state, np.random.Generator):
@@ -463,6 +473,11 @@ class GMMSkill:
         BIC of each tried ``K`` (``1..`` for ``"bic"``, one value otherwise).
     n_samples_ : int
         Number of stacked samples used by the fit.
+    angular_ : tuple of str
+        Columns that are angular DoFs of the demonstrations.  They are
+        unwrapped along each demonstration and shifted by multiples of
+        :math:`2\pi` onto the first demonstration's branch before the fit, so
+        GMR predicts continuous angles (wrap them for display if needed).
     """
 
     def __init__(
@@ -599,10 +614,19 @@ class GMMSkill:
                 )
         ins, outs = self._columns(demos)
         names = ins + outs
-        data = np.vstack([
+        blocks = [
             np.column_stack([_column(d, c, "inputs" if c in ins else "outputs", i) for c in names])
             for i, d in enumerate(demos)
-        ])
+        ]
+        angular = _angular_columns(demos[0], names)
+        for j in angular:
+            # angles: continuous along each demo, all on the first demo's branch
+            ref = None
+            for b in blocks:
+                b[:, j] = np.unwrap(b[:, j])
+                ref = b[0, j] if ref is None else ref
+                b[:, j] -= _TWO_PI * np.round((b[0, j] - ref) / _TWO_PI)
+        data = np.vstack(blocks)
         n, dim = data.shape
         per_component = dim + 1  # a full covariance in `dim` dimensions needs dim + 1 points
         k_fit = n // per_component
@@ -644,6 +668,7 @@ class GMMSkill:
                     best, best_bic = gm, bics[j]
         self.bic_ = bics
         self.n_samples_ = int(n)
+        self.angular_ = tuple(names[j] for j in angular)
         self._set_parameters(best.weights_, best.means_, best.covariances_, ins, outs)
         logger.debug("GMMSkill: K=%d over %s -> %s from %d samples", self.n_components_, ins, outs, n)
         return self
@@ -715,6 +740,7 @@ class GMMSkill:
         self._set_parameters(priors, means, covariances, ins, outs)
         self.bic_ = np.empty(0)
         self.n_samples_ = 0
+        self.angular_ = ()
         return self
 
     # ----------------------------------------------------------------- predict
@@ -747,11 +773,19 @@ class GMMSkill:
         return _gmr_apply(self._terms, Xq, return_cov)
 
     def columns(self, demo: Demonstration) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The input ``(n, n_in)`` and output ``(n, n_out)`` columns of one demonstration."""
+        """The input ``(n, n_in)`` and output ``(n, n_out)`` columns of one demonstration.
+
+        Angular DoF columns are unwrapped along the demonstration (not shifted
+        onto the training branch).
+        """
         self._check_fitted()
-        X = np.column_stack([_column(demo, c, "inputs", 0) for c in self.inputs_])
-        Y = np.column_stack([_column(demo, c, "outputs", 0) for c in self.outputs_])
-        return X, Y
+        cols = []
+        for names, field in ((self.inputs_, "inputs"), (self.outputs_, "outputs")):
+            block = np.column_stack([_column(demo, c, field, 0) for c in names])
+            for j in _angular_columns(demo, names):
+                block[:, j] = np.unwrap(block[:, j])
+            cols.append(block)
+        return cols[0], cols[1]
 
     # ------------------------------------------------------------------- data
     def to_data(self) -> ModelData:
@@ -768,6 +802,7 @@ class GMMSkill:
             "random_state": int(self.random_state)
             if isinstance(self.random_state, (int, np.integer)) else None,
             "n_samples": int(self.n_samples_),
+            "angular": list(self.angular_),
         }
         arrays = {
             "priors": np.array(self.priors_),
@@ -801,6 +836,7 @@ class GMMSkill:
         self._set_parameters(*arrays, tuple(p["inputs"]), tuple(p["outputs"]))
         self.bic_ = np.asarray(data.arrays.get("bic", np.empty(0)), dtype=float)
         self.n_samples_ = int(p.get("n_samples", 0))
+        self.angular_ = tuple(p.get("angular", ()))
         return self
 
     def __repr__(self) -> str:

@@ -442,3 +442,26 @@ def test_estimator_contract_and_empty_queries(rng):
     m, c = skill.predict(np.zeros((0, 1)), return_cov=True)
     assert m.shape == (0, 2) and c.shape == (0, 2, 2)
     assert "K=2" in repr(skill) and "n_components=2" in repr(est)
+
+
+def test_angular_dofs_are_unwrapped_onto_one_branch():
+    """Two demos of the same yaw motion across +-pi, one recorded 2 pi apart: GMR follows it."""
+    t = np.linspace(0.0, 1.0, 200)
+    yaw = 3.0 + 0.3 * t  # crosses pi at t ~ 0.47
+    wrapped = np.remainder(yaw + np.pi, 2 * np.pi) - np.pi
+    d1 = demo(t, np.column_stack([t, wrapped]), names=("x", "yaw"), angular=[False, True])
+    d2 = demo(t, np.column_stack([t, wrapped - 2 * np.pi * (wrapped > 0)]), names=("x", "yaw"),
+              angular=[False, True])
+    skill = GMMSkill(n_components=2, inputs=("s",), outputs=("yaw",)).fit([d1, d2])
+    assert skill.angular_ == ("yaw",)
+    pred = skill.predict(np.linspace(0, 1, 11))[:, 0]
+    np.testing.assert_allclose(pred, 3.0 + 0.3 * np.linspace(0, 1, 11), atol=0.02)
+    # the flag travels with the model data
+    again = GMMSkill.from_data(skill.to_data())
+    assert again.angular_ == ("yaw",)
+    X, Y = skill.columns(d1)
+    np.testing.assert_allclose(Y[:, 0], yaw, atol=1e-12)
+    # without the flag the same data averages two branches and is far off
+    plain = [demo(d.t, d.x, names=("x", "yaw")) for d in (d1, d2)]
+    bad = GMMSkill(n_components=2, inputs=("s",), outputs=("yaw",)).fit(plain).predict([[1.0]])
+    assert abs(bad[0, 0] - 3.3) > 1.0
