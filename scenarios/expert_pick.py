@@ -70,6 +70,8 @@ DOF_NAMES = ("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")
 _ANGULAR = (True, True, True, True, False, False, False)
 #: expert tick (commands and samples), s
 TICK = 0.05
+#: height of the jaw tip above the seabed when it pushes, m
+CONTACT_HEIGHT = 0.045
 #: the elbow limit keeps the tip at least this far from the elevation joint (with margin), m
 _MIN_REACH = 0.56
 
@@ -189,13 +191,14 @@ class PickExpert:
         err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
         return float(np.clip(2.0 * err, -0.8, 0.8))
 
-    def _tick(self, v: NDArray[np.float64], roll: bool = True) -> None:
+    def _tick(self, v: NDArray[np.float64], roll: bool | None = None) -> None:
+        roll = self.task.action != "push" if roll is None else roll
         w = self._roll_rate() if roll else 0.0
         self.robot.command_end_effector(np.r_[v, w])
         self.obs = self.robot.advance(TICK)
         self._record(self.obs)
 
-    def _hold(self, seconds: float, roll: bool = True) -> None:
+    def _hold(self, seconds: float, roll: bool | None = None) -> None:
         for _ in range(max(1, int(round(seconds / TICK)))):
             self._tick(np.zeros(3), roll)
 
@@ -294,16 +297,39 @@ class PickExpert:
         st = self.style
         task = self.task
         d = np.r_[task.push_direction, 0.0]
-        contact = self._target()
-        above = contact + np.array([0.0, 0.0, 0.10])
+        # the contact point on the object's centre line, behind it along the push
+        # (the pilot sees the object; an off-centre push turns it away)
+        centre, yaw = task.world.pose()
+        half = 0.5 * np.asarray(task.world.spec.size[:2])
+        local = np.array([math.cos(yaw) * d[0] + math.sin(yaw) * d[1],
+                          -math.sin(yaw) * d[0] + math.cos(yaw) * d[1]])
+        extent = float(np.abs(local) @ half)
+        contact = centre - d * (extent + 0.02)
+        contact[2] = task.world.seabed_z + CONTACT_HEIGHT
+        if task.grasp == "front":
+            # come in from the side at the contact height: from above the tip would
+            # have to fold closer to the shoulder than the elbow allows
+            pre = contact + np.array([0.0, task.side * 0.12, 0.03]) - d * 0.025
+            dist = 0.30 + float(self.rng.uniform(0.0, 0.03))
+        else:
+            pre = contact + np.array([0.0, 0.0, 0.10]) - d * 0.03
+            dist = 0.36 + float(self.rng.uniform(0.0, 0.04))
         self.robot.command_gripper(True)
-        above = self._reachable(above)
+        pre = self._reachable(pre)
+        # come down onto ``pre`` from above the object's top (a tall vessel is in the way)
+        clear = task.world.seabed_z + task.world.top_height() + 0.06
+        high = self._reachable(np.r_[pre[:2], max(pre[2], clear)])
         p0 = np.asarray(self.obs.ee_pose[:3], float)
-        self._segment(0, above, st.approach_T, bow=self._clear_bow(p0, above), settle=4.0)
+        self._segment(0, high, st.approach_T, bow=self._clear_bow(p0, high), settle=4.0)
+        if high[2] > pre[2] + 0.01:
+            self._segment(0, pre, 0.8 * st.reach_T, vmax=0.1, settle=2.0)
+        if task.grasp == "front":  # beside the object, then behind it, then push
+            self._segment(1, contact - d * 0.025, st.reach_T, vmax=0.08, settle=1.0)
         self._segment(1, contact, st.reach_T, vmax=0.08, settle=1.0)
-        dist = 0.30 + float(self.rng.uniform(0.0, 0.04))
-        self._segment(2, self.obs.ee_pose[:3] + d * dist, 1.6 * st.lift_T, vmax=0.1)
-        self._segment(3, self.obs.ee_pose[:3] + np.array([0.0, 0.0, 0.08]), 1.0, vmax=0.1)
+        push_T = dist / (0.06 * st.speed) * float(self.rng.uniform(0.95, 1.1))
+        self._segment(2, self.obs.ee_pose[:3] + d * dist, push_T, vmax=0.1, settle=1.5)
+        self._segment(3, self._reachable(self.obs.ee_pose[:3] + np.array([0.0, 0.0, 0.08])), 1.0,
+                      vmax=0.1)
         self._hold(st.hold_wait)
 
     def demonstration(self, success: bool, seed: int) -> Demonstration:

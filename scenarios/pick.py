@@ -342,9 +342,11 @@ _L0, _L1, _L2 = 0.10, 0.35, 0.46  # slew link, upper arm, elbow-to-tip
 _GRASP_CONFIG = {"top": (-0.2, -math.pi / 2), "front": (-0.25, -0.45), "lateral": (-0.25, -0.45)}
 #: slew angle of a lateral grasp (the object lies to one side of the arm), rad
 LATERAL_SLEW = 0.85
-#: push: tool tip at the contact (vehicle frame), m: a forward push runs out to the
-#: arm's reach (r ~ 0.83 m from the slew axis), a sideways one sweeps the slew
-_PUSH_TIP = {"front": np.array([1.33, 0.0, -0.60]), "lateral": np.array([1.50, 0.0, -0.60])}
+#: push: tool tip at the contact (vehicle frame; y is mirrored to the seeded side), m.
+#: A forward push runs along a chord 0.4 m off the arm's axis (a radial one would
+#: only have the 0.25 m between the folded elbow and full reach), a sideways one
+#: sweeps the slew.
+_PUSH_TIP = {"front": np.array([1.28, 0.40, -0.50]), "lateral": np.array([1.50, 0.0, -0.60])}
 
 
 def arm_tip(slew: float, elevation: float, pitch: float) -> NDArray[np.float64]:
@@ -490,10 +492,10 @@ class PickTask:
             seabed_z = tip[2] - grip_h
         else:
             contact_h = 0.045
-            tip = _PUSH_TIP[grasp]
+            tip = _PUSH_TIP[grasp] * np.array([1.0, self.side, 1.0])
             if grasp == "front":
                 self.push_direction = np.array([1.0, 0.0])
-                obj_xy = tip[:2] + np.array([0.04 + sx / 2, 0.0])
+                obj_xy = tip[:2] + np.array([0.03 + sx / 2, 0.0])
                 yaw = float(rng.uniform(-0.3, 0.3))
             else:
                 self.push_direction = np.array([0.0, self.side])
@@ -501,7 +503,7 @@ class PickTask:
                 yaw = float(rng.uniform(-0.3, 0.3))
             # the target point: where the closed jaw meets the face opposite the push
             if grasp == "front":
-                self.grasp_point = np.array([-(sx / 2 + 0.04), 0.0, contact_h - sz / 2])
+                self.grasp_point = np.array([-(sx / 2 + 0.03), 0.0, contact_h - sz / 2])
             else:
                 self.grasp_point = np.array([0.0, -self.side * (sy / 2 + 0.04), contact_h - sz / 2])
             self.approach = np.r_[self.push_direction, 0.0]
