@@ -15,7 +15,7 @@ __all__ = ["load", "names", "register"]
 
 _REGISTRY: dict[str, Callable[..., Any]] = {}
 #: modules that register scenarios (imported lazily by ``load`` and ``names``)
-_SCENARIO_MODULES: tuple[str, ...] = ("scenarios.valve",)
+_SCENARIO_MODULES: tuple[str, ...] = ("scenarios.valve", "scenarios.pick")
 
 F = TypeVar("F", bound=Callable[..., Any])
 
