@@ -90,7 +90,7 @@ class ValveTurning(Scenario):
     name = "valve_turning"
 
     def __init__(self, seed: int = 0, *, current: Any = "none",
-                 current_direction: Sequence[float] = (0.0, -1.0, 0.0), gust_std: float = 0.12,
+                 current_direction: Sequence[float] = (0.0, -1.0, 0.0), gust_std: float = 0.15,
                  valve: int = 1, friction: float = 1.5, time_limit: float = 90.0,
                  start_distance: float = 2.4, noise: SensorNoise | None = None, gui: bool = False,
                  engage_offset: float = 0.02, engage_angle: float = math.radians(15.0),

@@ -67,7 +67,7 @@ class VehicleParams:
 
     Quadratic damping is :math:`\\tfrac12 \\rho C_d A`: frontal area 1.0 m²
     (Cd 0.8), side area 1.5 m² (Cd 0.9), top area 1.5 m² (Cd 1.0).  The
-    thrust limits make sway the weakest axis (9.5 N against 2 x 25 N in surge),
+    thrust limits make sway the weakest axis (9 N against 2 x 25 N in surge),
     as the paper observes of the Girona 500.
     """
 
@@ -85,7 +85,7 @@ class VehicleParams:
     thruster_directions: NDArray[np.float64] = field(default_factory=lambda: np.array(
         [[1.0, 0, 0], [1.0, 0, 0], [0, 0, 1.0], [0, 0, 1.0], [0, 1.0, 0]]))
     #: saturation of each thruster, N (symmetric)
-    thruster_max: NDArray[np.float64] = field(default_factory=lambda: _arr(25, 25, 25, 25, 9.5))
+    thruster_max: NDArray[np.float64] = field(default_factory=lambda: _arr(25, 25, 25, 25, 9.0))
 
 
 def allocation_matrix(params: VehicleParams) -> NDArray[np.float64]:

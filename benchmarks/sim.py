@@ -1,0 +1,134 @@
+"""Simulation speed and expert success (issue 5).
+
+    .venv/bin/python benchmarks/sim.py [--repeats 3] [--attempts 8] [--quick]
+
+Measures, in PyBullet DIRECT mode on one core:
+
+* ``valve_realtime_factor``: simulated seconds per wall second of whole valve
+  episodes (current estimation + the expert's attempt), median over repeats;
+* ``pick_realtime_factor``: the same for pick episodes (helper E2's world and
+  expert), median over repeats;
+* side by side, the floor of the same worlds: ``physics_only`` real-time
+  factors (PyBullet stepping the same scene with no controller, sensors or
+  task logic), so the cost of our Python layer shows as a ratio;
+* ``expert_success``: the expert's success rate per current level (auto
+  strategy), and ``strategy_success_high``: both strategies forced under the
+  high current on the same seeds.
+
+The last line printed is one JSON object.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from scenarios.expert import ValveExpert, record_valve  # noqa: E402
+from scenarios.valve import ValveTurning  # noqa: E402
+
+
+def _valve_episode(seed: int) -> tuple[float, float, float]:
+    """(simulated s, wall s, cpu s) of one valve episode (world built outside the timing)."""
+    world = ValveTurning(seed, current="moderate")
+    expert = ValveExpert(seed=seed)
+    with world.calm_water():
+        expert.estimator.calibrate(world.robot)
+    try:
+        w0, c0 = time.perf_counter(), time.process_time()
+        expert.attempt(world, seed)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        # estimation (settle + hold) plus the attempt itself
+        sim = expert.estimator.settle_time + expert.estimator.hold_time + world.attempt_time
+    finally:
+        world.close()
+    return sim, wall, cpu
+
+
+def _pick_episode(seed: int) -> tuple[float, float, float] | None:
+    try:
+        from scenarios.expert_pick import PickExpert
+        from scenarios.pick import PickTask
+    except ImportError:  # the pick world is not there yet
+        return None
+    import numpy as np
+
+    with PickTask(seed, object="box", grasp="top") as task:
+        expert = PickExpert(task, np.random.default_rng([seed, 17]))
+        t0 = task.robot.time
+        w0, c0 = time.perf_counter(), time.process_time()
+        expert.pick_up()
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        sim = task.robot.time - t0
+    return sim, wall, cpu
+
+
+def _physics_only(client, seconds: float = 20.0) -> float:
+    n = int(seconds / client.step_duration)
+    w0 = time.perf_counter()
+    for _ in range(n):
+        client.step()
+    return seconds / (time.perf_counter() - w0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--attempts", type=int, default=8, help="attempts per current level for the success rates")
+    ap.add_argument("--quick", action="store_true", help="2 repeats, 3 attempts per level")
+    args = ap.parse_args()
+    if args.quick:
+        args.repeats, args.attempts = 2, 3
+
+    valve = [_valve_episode(100 + i) for i in range(args.repeats)]
+    pick = [p for p in (_pick_episode(200 + i) for i in range(args.repeats)) if p is not None]
+    with ValveTurning(0) as w:
+        floor_valve = statistics.median(_physics_only(w.pb) for _ in range(args.repeats))
+    floor_pick = None
+    try:
+        from scenarios.pick import PickTask
+
+        with PickTask(0, object="box", grasp="top") as task:
+            floor_pick = statistics.median(_physics_only(task.client) for _ in range(args.repeats))
+    except ImportError:
+        pass
+
+    def rtf(runs, k):  # k = 1 wall, 2 cpu
+        return statistics.median(s / r[k] for r in runs for s in [r[0]]) if runs else None
+
+    success = {}
+    for level in ("none", "moderate", "high"):
+        demos = record_valve(args.attempts, current=level, seed=1000)
+        success[level] = sum(d.meta["success"] for d in demos) / len(demos)
+        print(f"expert success, current {level}: {success[level]:.2f} "
+              f"(strategies: {sorted(set(d.meta['strategy'] for d in demos))})", flush=True)
+    strat = {}
+    for s in ("perpendicular", "angled"):
+        demos = record_valve(args.attempts, current="high", seed=1000, strategy=s)
+        strat[s] = sum(d.meta["success"] for d in demos) / len(demos)
+        print(f"high current, {s}: {strat[s]:.2f}", flush=True)
+
+    out = {
+        "valve_realtime_factor": rtf(valve, 1),
+        "pick_realtime_factor": rtf(pick, 1),
+        "valve_realtime_factor_cpu": rtf(valve, 2),
+        "pick_realtime_factor_cpu": rtf(pick, 2),
+        "physics_only_realtime_factor": {"valve": floor_valve, "pick": floor_pick},
+        "overhead_ratio": {"valve": floor_valve / rtf(valve, 1) if valve else None,
+                           "pick": (floor_pick / rtf(pick, 1)) if pick and floor_pick else None},
+        "expert_success": success,
+        "strategy_success_high": strat,
+        "attempts_per_level": args.attempts,
+        "repeats": args.repeats,
+        "load_average_1min": os.getloadavg()[0],
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,81 @@
+"""The scripted valve expert: labelled demonstrations, determinism, success campaigns."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cogskills._validation import ValidationError
+from cogskills.data import Demonstration
+from scenarios.expert import (
+    DOF_NAMES,
+    ValveExpert,
+    choose_strategy,
+    phase_from_distance,
+    record_valve,
+    regime_level,
+)
+
+
+@pytest.fixture(scope="module")
+def calm_demos():
+    return record_valve(2, current="none", seed=11)
+
+
+def test_demonstration_is_labelled(calm_demos):
+    d = calm_demos[0]
+    assert isinstance(d, Demonstration)
+    assert (d.action, d.object, d.grasp) == ("valve-turn", "valve", "front")
+    assert d.dof_names == DOF_NAMES and d.n_dofs == 8
+    assert list(d.angular) == [False, False, False, True, False, False, False, True]
+    n = d.n_samples
+    assert d.features["theta"].shape == (n, 4)
+    assert d.features["laser"].shape[0] == n and d.features["laser"].shape[1] >= 16
+    assert d.features["distance"].shape == (n, 1)
+    assert d.features["current"].shape == (n, 3)
+    assert d.regime.shape == (3,)
+    assert set(d.phase) == {"approach", "reach", "manipulation"}
+    # phases come from the distance thresholds
+    np.testing.assert_array_equal(d.phase, phase_from_distance(d.features["distance"][:, 0]))
+    assert d.meta["regime_level"] == "none" and d.meta["strategy"] == "perpendicular"
+    assert isinstance(d.meta["success"], bool)
+    # the vehicle ends in front of the panel and the tip at the valve (valve frame, x into the panel)
+    assert -2.0 < d.x[-1, 0] < -0.8
+    assert d.features["distance"][:, 0].min() < 0.04
+
+
+def test_demonstration_round_trips_through_parts(calm_demos):
+    d = calm_demos[1]
+    back = Demonstration.from_parts(d.labels_json(), d.arrays())
+    assert back == d and back.meta["strategy"] == d.meta["strategy"]
+
+
+def test_same_seed_same_demonstration(calm_demos):
+    again = record_valve(1, current="none", seed=11)[0]
+    assert again == calm_demos[0]
+
+
+def test_calm_attempts_succeed_reduced(calm_demos):
+    assert all(d.meta["success"] for d in calm_demos)
+
+
+@pytest.mark.slow
+def test_calm_attempts_succeed_at_least_95_percent():
+    demos = record_valve(20, current="none", seed=300)
+    assert sum(d.meta["success"] for d in demos) >= 19
+
+
+def test_helpers():
+    np.testing.assert_array_equal(
+        phase_from_distance(np.array([1.0, 0.2, 0.1, 0.02])), ["approach", "reach", "reach", "manipulation"]
+    )
+    assert regime_level(np.array([0.0, -8.0, 0.3])) == "high"
+    assert regime_level(np.array([0.0, 3.5, 0.0])) == "moderate"
+    assert regime_level(np.zeros(3)) == "none"
+    assert choose_strategy(np.array([0.0, -8.0, 0.0])) == "angled"
+    assert choose_strategy(np.array([3.0, -2.0, 0.0])) == "perpendicular"
+    with pytest.raises(ValidationError, match="unknown strategy"):
+        ValveExpert("sideways")
+    with pytest.raises(ValidationError, match="attempts"):
+        record_valve(0)
+    with pytest.raises(ValidationError, match="unknown regime"):
+        record_valve(1, current="storm")
