@@ -12,7 +12,8 @@ of ``--frames`` held-out frames the same soft evidence goes to
   computation is *not* charged to pgmpy),
 
 and the joint MAP of both is compared.  Then a batch of 1,000 frames goes
-through ``query_batch``.  Medians over repeats; the last line is JSON with
+through ``query_batch`` (wall and CPU time).  BLAS runs on one thread for both
+sides.  Medians over repeats; the last line is JSON with
 ``ours_query_us``, ``pgmpy_query_us``, ``speedup``, ``batch_1000_ms``, ``agree``.
 
     .venv/bin/python benchmarks/interpretation.py [--frames 40] [--repeats 5]
@@ -94,24 +95,28 @@ def main(argv: list[str] | None = None) -> int:
     idx = rng.choice(n_all, size=1000, replace=n_all < 1000)
     batch = {k: v[idx] for k, v in feats.items()}
     net.query_batch(batch)  # warm-up
-    bt = []
+    bt, bc = [], []
     for _ in range(max(args.repeats, 10)):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         res = net.query_batch(batch)
         bt.append(time.perf_counter() - t0)
+        bc.append(time.process_time() - c0)
     batch_ms = statistics.median(bt) * 1e3
+    batch_cpu_ms = statistics.median(bc) * 1e3
     singles = [net.query({k: v[i] for k, v in batch.items()}).joint_map for i in range(0, 1000, 97)]
     bmap = res.joint_map
     agree &= all(s[v] == bmap[v][i * 97] for i, s in enumerate(singles) for v in variables)
 
     print(f"ours query      {ours_us:10.1f} us (features -> MAP, end to end)", file=sys.stderr)
     print(f"pgmpy map_query {pgmpy_us:10.1f} us (soft evidence precomputed)", file=sys.stderr)
-    print(f"batch of 1000   {batch_ms:10.2f} ms", file=sys.stderr)
+    print(f"batch of 1000   {batch_ms:10.2f} ms wall, {batch_cpu_ms:.2f} ms CPU", file=sys.stderr)
     out = {
         "ours_query_us": round(ours_us, 2),
         "pgmpy_query_us": round(pgmpy_us, 2),
         "speedup": round(pgmpy_us / ours_us, 1),
         "batch_1000_ms": round(batch_ms, 3),
+        "batch_1000_cpu_ms": round(batch_cpu_ms, 3),
         "agree": bool(agree),
         "frames": args.frames,
         "joint_states": int(net.compiled_.n_states),
@@ -121,4 +126,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from threadpoolctl import threadpool_limits
+
+    # both sides single-threaded BLAS: on the shared 2-core machine idle OpenBLAS
+    # workers spinning after pgmpy's calls otherwise steal the core the next timing needs
+    with threadpool_limits(1):
+        sys.exit(main())

@@ -27,7 +27,10 @@ _CONTROLLER: Any = None
 
 
 def _blas_one_thread() -> Any:
-    """Context manager limiting BLAS to one thread (threadpoolctl, created once)."""
+    """Context manager limiting BLAS to one thread (threadpoolctl, created once).
+
+    Nested use is cheap: an inner limit on an already limited pool is a no-op.
+    """
     global _CONTROLLER
     if _CONTROLLER is None:
         from threadpoolctl import ThreadpoolController
@@ -259,21 +262,23 @@ class CompiledNetwork:
                 f"the evidence of frame {bad} has probability zero under the network "
                 f"(contradictory hard evidence or a zero CPD entry); check the evidence"
             )
-        p = np.exp(logp - top[:, None])
-        z = p.sum(axis=1)
-        p /= z[:, None]
-        log_evidence = top + np.log(z)
+        best = np.argmax(logp, axis=1)
+        p = np.subtract(logp, top[:, None])
+        np.exp(p, out=p)
         if p.shape[0] > 16:
-            # OpenBLAS threads this product and, on a loaded machine, loses 10x to
+            # OpenBLAS threads this product and, on a loaded machine, loses 10-30x to
             # contention; one thread is what a (B, S) x (S, sum cards) product needs
             with _blas_one_thread():
                 flat = p @ self._onehot
         else:
             flat = p @ self._onehot
+        # every variable's block of `flat` sums to the normaliser; take the first one
+        z = flat[:, : self._offsets[1]].sum(axis=1)
+        flat /= z[:, None]
+        log_evidence = top + np.log(z)
         marginals = {
             v: flat[:, self._offsets[i]: self._offsets[i + 1]]
             for i, v in enumerate(self.variables)
         }
-        best = np.argmax(logp, axis=1)
         joint_map = self.coords[:, best].T
         return CompiledResult(marginals, joint_map, log_evidence)

@@ -34,7 +34,7 @@ from .._serial import ModelData, check_schema, register_model
 from .._validation import ValidationError, check_array, check_positive, check_random_state
 from ..data import Demonstration
 from ..labels import vocabulary
-from ._compiled import CompiledNetwork, CompiledResult
+from ._compiled import CompiledNetwork, CompiledResult, _blas_one_thread
 from ._levels import REGIME_THRESHOLDS, regime_level
 from ._likelihood import GaussianLikelihood
 
@@ -822,8 +822,9 @@ class InterpretationNetwork:
         (shared) or a sequence of ``B`` names; soft evidence a dict (shared),
         a (card,) or a (B, card) array.
         """
-        factors, hard, b = self._parse(evidence, batched=True)
-        return self._result(self.compiled_.infer(factors, hard, batch=b or 1))
+        with _blas_one_thread():
+            factors, hard, b = self._parse(evidence, batched=True)
+            return self._result(self.compiled_.infer(factors, hard, batch=b or 1))
 
     def evidence_from_demo(self, demo: Demonstration) -> dict[str, NDArray[np.float64]]:
         """The batched evidence of a stream: every feature the network knows."""
@@ -859,10 +860,11 @@ class InterpretationNetwork:
 
         ev: dict[str, Any] = dict(self.evidence_from_demo(demo))
         ev.update(given or {})
-        factors, hard, _ = self._parse(ev, batched=True)
         n = demo.n_samples
-        per_frame = self._result(self.compiled_.infer(factors, hard, batch=n))
-        filtered = self._result(forward(self, factors, hard, n))
+        with _blas_one_thread():
+            factors, hard, _ = self._parse(ev, batched=True)
+            per_frame = self._result(self.compiled_.infer(factors, hard, batch=n))
+            filtered = self._result(forward(self, factors, hard, n))
         return StreamInterpretation(per_frame, filtered)
 
     # ------------------------------------------------------------ sampling
