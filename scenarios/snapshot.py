@@ -25,7 +25,7 @@ def render(path: str | Path, seed: int = 0, width: int = 960, height: int = 600)
             robot.body, goal[:3].tolist(), robot.pb.getQuaternionFromEuler([0.0, 0.0, float(goal[3])]))
         robot.arm.reset(q)
         return world.snapshot(path, width=width, height=height, target=(-0.9, 0.05, -0.05),
-                              distance=3.0, yaw=-50.0, pitch=-18.0)
+                              distance=3.1, yaw=-50.0, pitch=-24.0)
 
 
 def main() -> None:  # pragma: no cover - a script
