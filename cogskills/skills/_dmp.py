@@ -45,6 +45,8 @@ logger = logging.getLogger(__name__)
 DMP_SCHEMA_VERSION = 1
 
 _TWO_PI = 2.0 * math.pi
+#: closed-loop steps whose transitions are computed in one batch
+_CHUNK = 128
 #: beyond the last centre, the phase is clipped this many widths away; the
 #: last Gaussian then holds all the weight (to 1e-10) and nothing underflows
 _PHI_TAIL_WIDTHS = 25.0
@@ -159,9 +161,26 @@ def _fit_core(
         A = Hx[:, :-1].transpose(0, 2, 1, 3).reshape(-1, (K - 1) * D)
         sol = np.linalg.lstsq(A, rhs.reshape(-1), rcond=None)[0]
         mu[:-1] = sol.reshape(K - 1, D)
+    # start adaptation basis B (K, D, D): centres of the displacement field
+    # (1 - phi) e_d, which moves a demonstration's start by e_d and fades out
+    # linearly at the goal; the fit is linear in the data, so a start offset
+    # delta moves the centres by B @ delta (docs/dmp.md)
+    H0 = H[:n]
+    fade = (1.0 - prep.phi)[:, None, None] * np.eye(D)[None]  # (n, D [dof], D [basis])
+    fade_d = np.broadcast_to(-np.eye(D)[None] / T, fade.shape)
+    B = np.zeros((K, D, D))
+    if centres_mode == "consistent":
+        rhs = np.einsum("nk,kij,njb->nib", H0, Kv, fade_d) + np.einsum("nk,kij,njb->nib", H0, Kp, fade)
+        A0 = (H0[:, :-1, None, None] * Kp[None, :-1]).transpose(0, 2, 1, 3).reshape(-1, (K - 1) * D)
+        sol = np.linalg.lstsq(A0, rhs.reshape(-1, D), rcond=None)[0]
+        B[:-1] = sol.reshape(K - 1, D, D)
+    else:
+        Yd = (fade_d * (kv / kp) + fade).reshape(n, D * D)
+        sol = np.linalg.lstsq(H0[:, :-1], Yd, rcond=None)[0]
+        B[:-1] = sol.reshape(K - 1, D, D)
     return {
         "centres": centres, "sigma": sigma, "mu": mu, "Kp": Kp, "Kv": Kv,
-        "cov": cov, "goal": goal, "duration": T,
+        "cov": cov, "goal": goal, "duration": T, "start": X[:, 0, :].mean(axis=0), "B": B,
     }
 
 
@@ -222,7 +241,12 @@ class _Engine:
             _phase_weights(np.zeros(1), b.ck / b.k, math.sqrt(0.5) / b.k)[0] @ b.mu_w
             for b in self.blocks[1:]
         )
-        self.v = np.empty(2 * D + 1)
+        self.v = np.ones(2 * D + 1)
+        self.D2 = 2 * D
+        self.t0 = 0.0
+        self.dt = -1.0
+        self.k = 0
+        self.chunk: NDArray[np.float64] | None = None
 
     # one-step affine transitions, per Gaussian, for a time step dt
     def _table(self, blk: _Block, dt: float, first: bool) -> NDArray[np.float64]:
@@ -259,28 +283,34 @@ class _Engine:
             out += (H @ tab[:, :-1]).reshape(t.size, 2 * D, 2 * D + 1)
         return out
 
-    def step(self, t: float, x: NDArray[np.float64], xd: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-        """``[x', xd']`` (2D,) after one step from time ``t`` (hot path)."""
-        D = self.D
+    def _refill(self, dt: float) -> None:
+        """Transitions of the next ``_CHUNK`` steps of length ``dt`` (exact)."""
+        self.t0 += self.k * self.dt if self.dt > 0 else 0.0
+        self.dt = dt
+        self.k = 0
+        self.chunk = self.transitions(self.t0 + np.arange(_CHUNK) * dt, dt)
+
+    def step(self, x: NDArray[np.float64], xd: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """``[x', xd']`` (2D,) after one step of ``dt`` from the engine's clock (hot path).
+
+        Transitions are computed ``_CHUNK`` steps at a time for the current
+        ``dt``; a step is then one small matrix-vector product.
+        """
+        k = self.k
+        if dt != self.dt or k >= _CHUNK:
+            self._refill(dt)
+            k = 0
+        self.k = k + 1
         v = self.v
+        D = self.D
         v[:D] = x
         v[D:2 * D] = xd
-        v[2 * D] = 1.0
-        out = None
-        for j, blk in enumerate(self.blocks):
-            tab = blk.tab if blk.tab_dt == dt else self._table(blk, dt, j == 0)
-            phi = t * self.rate
-            if phi > blk.phi_max:
-                phi = blk.phi_max
-            g = np.subtract(phi * blk.k, blk.ck)
-            np.multiply(g, g, out=g)
-            np.negative(g, out=g)
-            np.exp(g, out=g)
-            r = g @ tab
-            part = r[:-1].reshape(2 * D, 2 * D + 1) @ v
-            part /= r[-1]
-            out = part if out is None else out + part
-        return out  # type: ignore[return-value]
+        return self.chunk[k].dot(v)
+
+    @property
+    def time(self) -> float:
+        """Seconds since the start of the run."""
+        return self.t0 + self.k * self.dt if self.dt > 0 else self.t0
 
 
 def _check_demos(demos: Iterable[Demonstration], what: str = "demos") -> list[Demonstration]:
@@ -316,11 +346,12 @@ def _check_demos(demos: Iterable[Demonstration], what: str = "demos") -> list[De
     return demos
 
 
-def _rollout_rmse(fit: dict[str, Any], X: NDArray[np.float64], duration: float, angular: NDArray[np.bool_]) -> float:
+def _rollout_rmse(fit: dict[str, Any], X: NDArray[np.float64], duration: float, angular: NDArray[np.bool_],
+                  adapt: bool) -> float:
     """Mean distance between a reproduction from ``X[0]`` and ``X`` (n, D)."""
     n = X.shape[0]
     dt = duration / (n - 1)
-    eng = _engine_from_fit(fit, angular, duration)
+    eng = _engine_from_fit(fit, angular, duration, X[0] if adapt else None)
     Y = _rollout_engine(eng, X[0], np.zeros(X.shape[1]), n, dt)
     diff = Y - X
     if angular.any():
@@ -328,9 +359,24 @@ def _rollout_rmse(fit: dict[str, Any], X: NDArray[np.float64], duration: float, 
     return float(np.sqrt((diff * diff).sum(axis=1)).mean())
 
 
-def _engine_from_fit(fit: dict[str, Any], angular: NDArray[np.bool_], duration: float) -> _Engine:
+def _adapted_centres(fit: dict[str, Any], angular: NDArray[np.bool_], x0: NDArray[np.float64] | None,
+                     shift: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Centres moved for a start at ``x0``: ``mu + B (x0 - start)`` (docs/dmp.md)."""
+    mu = fit["mu"] if shift is None else fit["mu"] + shift
+    if x0 is None:
+        return mu
+    start = fit["start"] if shift is None else fit["start"] + shift
+    delta = np.asarray(x0, float) - start
+    if angular.any():
+        delta[angular] = wrap_angle(delta[angular])
+    return mu + fit["B"] @ delta
+
+
+def _engine_from_fit(fit: dict[str, Any], angular: NDArray[np.bool_], duration: float,
+                     x0: NDArray[np.float64] | None = None) -> _Engine:
     n = fit["duration"] / duration  # time-scaling factor (docs/dmp.md)
-    part = (fit["centres"], fit["sigma"], fit["Kp"], fit["Kv"], fit["mu"], n * n, n, 1.0)
+    mu = _adapted_centres(fit, angular, x0)
+    part = (fit["centres"], fit["sigma"], fit["Kp"], fit["Kv"], mu, n * n, n, 1.0)
     return _Engine([part], 1.0 / duration, angular)
 
 
@@ -346,16 +392,17 @@ def _rollout_engine(eng: _Engine, x0: NDArray[np.float64], xd0: NDArray[np.float
     if n == 1:
         return out
     t = np.arange(n - 1) * dt
-    v = np.empty(2 * D + 1)
-    v[:D] = x0
-    v[D:2 * D] = xd0
-    v[2 * D] = 1.0
-    chunk = max(1, 4_000_000 // (2 * D * (2 * D + 1)))
+    V = np.ones((n, 2 * D + 1))  # rows [x, xd, 1]
+    V[0, :D] = x0
+    V[0, D:2 * D] = xd0
+    chunk = max(1, 2_000_000 // (2 * D * (2 * D + 1)))
+    dot = np.dot
     for s0 in range(0, n - 1, chunk):
         Phi = eng.transitions(t[s0:s0 + chunk], dt)
         for k in range(Phi.shape[0]):
-            v[:2 * D] = Phi[k] @ v
-            out[s0 + k + 1] = v[:D]
+            i = s0 + k
+            dot(Phi[k], V[i], out=V[i + 1, :2 * D])
+    out[1:] = V[1:, :D]
     return out
 
 
@@ -392,6 +439,10 @@ class AttractorDMP:
     reg : float, default 1e-6
         Regularisation added to each residual covariance, relative to the mean
         variance of ``Y``.
+    adapt_start : bool, default True
+        Move the centres for the actual start ``x0``: as if every
+        demonstration were displaced to start at ``x0``, the displacement
+        fading linearly (in phase) to zero at the goal (docs/dmp.md).
     auto_gaussians, auto_stiffness : sequences
         Grids for ``n_gaussians="auto"``.
 
@@ -415,6 +466,10 @@ class AttractorDMP:
         Canonical decay rate for ``duration_``.
     goal_ : ndarray, shape (D,)
         Mean final state of the demonstrations.
+    start_ : ndarray, shape (D,)
+        Mean first state of the demonstrations.
+    start_basis_ : ndarray, shape (K, D, D)
+        Centre shift per unit start offset (``mu + start_basis_ @ delta``).
     dof_names_, angular_ :
         DoF names and angular flags of the demonstrations.
     n_gaussians_, kp_min_, kp_max_ : the values used (after "auto").
@@ -438,6 +493,7 @@ class AttractorDMP:
         n_samples: int = 200,
         centres: str = "consistent",
         reg: float = 1e-6,
+        adapt_start: bool = True,
         auto_gaussians: Sequence[int] = (5, 10, 15, 20, 30),
         auto_stiffness: Sequence[float] = (0.25, 0.5, 1.0, 2.0, 4.0),
     ) -> None:
@@ -449,6 +505,7 @@ class AttractorDMP:
         self.n_samples = n_samples
         self.centres = centres
         self.reg = reg
+        self.adapt_start = adapt_start
         self.auto_gaussians = auto_gaussians
         self.auto_stiffness = auto_stiffness
 
@@ -531,7 +588,8 @@ class AttractorDMP:
                     idx = np.array([j for j in range(M) if j != i])
                     fit = _fit_core(prep, idx, int(K), float(self.width), float(self.kp_min) * mult,
                                     float(self.kp_max) * mult, self.centres, float(self.reg))
-                    errs.append(_rollout_rmse(fit, prep.X[i], float(prep.durations[i]), prep.angular))
+                    errs.append(_rollout_rmse(fit, prep.X[i], float(prep.durations[i]), prep.angular,
+                                              bool(self.adapt_start)))
                 scores[(int(K), float(mult))] = float(np.mean(errs))
         best = min(scores, key=lambda k: (scores[k], k))
         logger.debug("DMP cross-validation scores %s, best %s", scores, best)
@@ -546,6 +604,8 @@ class AttractorDMP:
         self.damping_ = np.asarray(fit["Kv"], float)
         self.covariances_ = np.asarray(fit["cov"], float)
         self.goal_ = np.asarray(fit["goal"], float)
+        self.start_ = np.asarray(fit["start"], float)
+        self.start_basis_ = np.asarray(fit["B"], float)
         self.duration_ = float(fit["duration"])
         self.alpha_ = -math.log(float(self.s_end)) / self.duration_
         self.dof_names_ = tuple(dof_names)
@@ -559,7 +619,7 @@ class AttractorDMP:
     def _fit_dict(self) -> dict[str, Any]:
         return {"centres": self.centres_, "sigma": self.sigma_, "mu": self.mu_, "Kp": self.stiffness_,
                 "Kv": self.damping_, "cov": self.covariances_, "goal": self.goal_,
-                "duration": self.duration_}
+                "duration": self.duration_, "start": self.start_, "B": self.start_basis_}
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "mu_"):
@@ -606,8 +666,15 @@ class AttractorDMP:
         acc -= np.einsum("k,kij,j->i", h, self.damping_, xd) * n
         return acc
 
-    def _build_engine(self, duration: float) -> _Engine:
-        return _engine_from_fit(self._fit_dict(), self.angular_, duration)
+    def _build_engine(self, duration: float, x0: NDArray[np.float64] | None = None) -> _Engine:
+        return _engine_from_fit(self._fit_dict(), self.angular_, duration,
+                                x0 if self.adapt_start else None)
+
+    def _start_engine(self, x0: NDArray[np.float64]) -> _Engine:
+        """Engine for the run that starts at ``x0`` (first step after reset)."""
+        self._engine = self._build_engine(self._run_duration, x0)
+        self._pending = False
+        return self._engine
 
     def reset(self, duration: float | None = None) -> "AttractorDMP":
         """Restart the closed loop at ``t = 0`` (``s = 1``).
@@ -621,8 +688,9 @@ class AttractorDMP:
         """
         self._check_fitted()
         T = self.duration_ if duration is None else check_positive("duration", duration)
+        self._run_duration = T
         self._engine = self._build_engine(T)
-        self._t = 0.0
+        self._pending = bool(self.adapt_start)
         self._ref: NDArray[np.float64] | None = None
         self._shape = (self.n_dofs_,)
         return self
@@ -656,21 +724,7 @@ class AttractorDMP:
             self._check_fitted()
             self.reset()
             eng = self._engine
-        if not (type(x) is np.ndarray and x.shape == self._shape and x.dtype == np.float64
-                and type(xd) is np.ndarray and xd.shape == self._shape and xd.dtype == np.float64
-                and type(dt) is float and dt > 0.0):
-            x, xd, dt = self._check_step(x, xd, dt)
-        return _engine_step(self, eng, x, xd, dt)
-
-    def _check_step(self, x: ArrayLike, xd: ArrayLike, dt: Any) -> tuple[Any, Any, float]:
-        D = self.n_dofs_
-        x = check_array("x", x, ndim=1)
-        if x.shape != (D,):
-            raise ValidationError(f"Expected x with {D} elements, got {x.size}")
-        xd = check_array("xd", xd, ndim=1)
-        if xd.shape != (D,):
-            raise ValidationError(f"Expected xd with {D} elements, got {xd.size}")
-        return x, xd, check_positive("dt", dt)
+        return _fast_step(self, eng, x, xd, dt)
 
     def rollout(self, x0: ArrayLike, duration: float | None = None, dt: float = 0.01,
                 xd0: ArrayLike | None = None, *, horizon: float | None = None) -> NDArray[np.float64]:
@@ -710,7 +764,7 @@ class AttractorDMP:
         n = int(math.floor(H / dt + 1e-9)) + 1
         if n > 10_000_000:
             raise ValidationError(f"horizon / dt gives {n} steps; use a larger dt or a shorter horizon")
-        eng = self._build_engine(T)
+        eng = self._build_engine(T, x0)
         out = _rollout_engine(eng, x0, xd0, n, dt)
         if eng.has_angular:
             out[:, eng.angular] = wrap_angle(out[:, eng.angular])
@@ -732,6 +786,7 @@ class AttractorDMP:
             arrays={
                 "centres": self.centres_, "mu": self.mu_, "stiffness": self.stiffness_,
                 "damping": self.damping_, "covariances": self.covariances_, "goal": self.goal_,
+                "start": self.start_, "start_basis": self.start_basis_,
                 "angular": self.angular_.astype(np.int8),
             },
         )
@@ -745,7 +800,8 @@ class AttractorDMP:
             obj = cls(**p["hyper"])
             fit = {"centres": a["centres"], "sigma": float(p["sigma"]), "mu": a["mu"],
                    "Kp": a["stiffness"], "Kv": a["damping"], "cov": a["covariances"],
-                   "goal": a["goal"], "duration": float(p["duration"])}
+                   "goal": a["goal"], "duration": float(p["duration"]), "start": a["start"],
+                   "B": a["start_basis"]}
             obj._set_fit(fit, p["dof_names"], np.asarray(a["angular"], bool), int(p["n_gaussians"]),
                          float(p["kp_min_"]), float(p["kp_max_"]))
         except (KeyError, TypeError, ValueError) as exc:
@@ -764,23 +820,71 @@ def _hyper(m: AttractorDMP) -> dict[str, Any]:
     return {
         "n_gaussians": ng, "kp_min": float(m.kp_min), "kp_max": float(m.kp_max),
         "width": float(m.width), "s_end": float(m.s_end), "n_samples": int(m.n_samples),
-        "centres": str(m.centres), "reg": float(m.reg),
+        "centres": str(m.centres), "reg": float(m.reg), "adapt_start": bool(m.adapt_start),
         "auto_gaussians": [int(g) for g in m.auto_gaussians],
         "auto_stiffness": [float(s) for s in m.auto_stiffness],
     }
 
 
+_F64 = np.dtype(np.float64)
+_NDARRAY = np.ndarray
+_isfinite = math.isfinite
+
+
+def _fast_step(model: Any, eng: _Engine, x: Any, xd: Any, dt: Any
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Hot path of AttractorDMP.step and ParametricDMP.step.
+
+    Plain float64 arrays of the right shape, a float ``dt`` and no angular
+    DoFs take a straight path (two copies, one matrix-vector product, one
+    finite check); anything else goes through validation first.
+    """
+    shape = model._shape
+    if (model._pending or eng.has_angular or type(x) is not _NDARRAY or type(xd) is not _NDARRAY
+            or x.shape != shape or xd.shape != shape or x.dtype is not _F64
+            or xd.dtype is not _F64 or type(dt) is not float or not dt > 0.0):
+        x, xd, dt = _check_step(shape[0], x, xd, dt)
+        return _engine_step(model, eng, x, xd, dt)
+    k = eng.k
+    if dt != eng.dt or k >= _CHUNK:
+        eng._refill(dt)
+        k = 0
+    eng.k = k + 1
+    v = eng.v
+    D = eng.D
+    v[:D] = x
+    v[D:eng.D2] = xd
+    out = eng.chunk[k].dot(v)
+    if not _isfinite(out.dot(out)):
+        raise ValidationError(
+            "x or xd contains NaN or infinite values (or the state diverged); pass finite "
+            "measurements and a smaller dt"
+        )
+    return out[:D], out[D:]
+
+
+def _check_step(D: int, x: ArrayLike, xd: ArrayLike, dt: Any) -> tuple[Any, Any, float]:
+    x = check_array("x", x, ndim=1)
+    if x.shape != (D,):
+        raise ValidationError(f"Expected x with {D} elements, got {x.size}")
+    xd = check_array("xd", xd, ndim=1)
+    if xd.shape != (D,):
+        raise ValidationError(f"Expected xd with {D} elements, got {xd.size}")
+    return x, xd, check_positive("dt", dt)
+
+
 def _engine_step(model: Any, eng: _Engine, x: NDArray[np.float64], xd: NDArray[np.float64], dt: float
                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Shared hot path of AttractorDMP.step and ParametricDMP.step."""
+    """General path of a step: start adaptation, angle unwrapping."""
+    if model._pending:
+        eng = model._start_engine(x)
     D = eng.D
     if eng.has_angular:
         a = eng.angular
         ref = model._ref if model._ref is not None else eng.ref0
         x = x.copy()
         x[a] = ref[a] + wrap_angle(x[a] - ref[a])
-    out = eng.step(model._t, x, xd, dt)
-    model._t += dt
+    out = eng.step(x, xd, dt)
     if not math.isfinite(out @ out):
         raise ValidationError(
             "x or xd contains NaN or infinite values (or the state diverged); pass finite "

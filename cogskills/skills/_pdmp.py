@@ -1,7 +1,413 @@
-"""Parametric DMP (placeholder until the skills work lands)."""
+"""Parametric DMP: one attractor DMP per regime, blended (Carrera et al., eqs. 9-12).
+
+Demonstrations are grouped by their regime parameter vector (e.g. the
+estimated current force, N); one :class:`~cogskills.skills.AttractorDMP` is
+fitted per group ``j`` with parameter :math:`q_j` (the mean regime of its
+members) and duration :math:`u_j`.  For a query parameter ``p``:
+
+.. math::
+
+    m_j = \\frac{1/d_j}{\\sum_i 1/d_i},\\quad d_j = \\lVert p - q_j \\rVert
+    \\qquad (\\text{eq. 9 generalised; see below})
+
+    n_j = \\frac{u_j}{\\sum_i u_i m_i} \\qquad (\\text{eq. 11})
+
+    \\ddot x = \\sum_j m_j \\sum_i h_{j,i}(\\varphi)
+        \\left[ n_j^2 K^P_{j,i} (\\mu_{j,i} - x) - n_j K^V_{j,i} \\dot x \\right]
+    \\qquad (\\text{eq. 12, time-scaled})
+
+Every group's canonical system advances at :math:`\\dot s_j = -\\alpha_j n_j
+s_j` (eq. 10), so all groups share the phase :math:`\\varphi = t / \\bar u`
+with :math:`\\bar u = \\sum_i u_i m_i`.
+
+Eq. 9 as printed, :math:`m_j = 1 - d_j / \\sum_i d_i`, sums to ``J - 1``.
+``influence="paper"`` divides it by ``J - 1`` (for ``J = 2`` it equals the
+default); the default ``"inverse_distance"`` is the same for ``J = 2`` and,
+for any ``J``, gives all the weight to an exactly matching group.  Both
+are safe for one group, exact matches and equal distances (docs/dmp.md).
+"""
 from __future__ import annotations
 
+import logging
+import math
+from typing import Any, Hashable, Iterable, Sequence
 
-class ParametricDMP:  # pragma: no cover - replaced by the implementation
-    def __init__(self, **kwargs: object) -> None:
-        raise NotImplementedError
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._serial import ModelData, check_schema, register_model
+from .._validation import ValidationError, check_array, check_positive
+from ..data import Demonstration
+from ._dmp import (
+    DMP_SCHEMA_VERSION,
+    AttractorDMP,
+    _check_demos,
+    _adapted_centres,
+    _Engine,
+    _fast_step,
+    _rollout_engine,
+    wrap_angle,
+)
+
+__all__ = ["ParametricDMP", "PDMP_SCHEMA_VERSION", "influence_weights"]
+
+logger = logging.getLogger(__name__)
+
+#: layout version of the "pdmp" model data
+PDMP_SCHEMA_VERSION = 1
+_TWO_PI = 2.0 * math.pi
+
+
+def influence_weights(distances: ArrayLike, mode: str = "inverse_distance") -> NDArray[np.float64]:
+    """Influences ``m (J,)`` of the groups from distances ``d (J,)`` (eq. 9).
+
+    Parameters
+    ----------
+    distances : array-like, shape (J,)
+        Non-negative distances between the query parameter and each group's.
+    mode : {"inverse_distance", "paper"}
+        ``"inverse_distance"``: :math:`m_j \\propto 1/d_j`; exact matches
+        (``d_j = 0``) share all the weight.  ``"paper"``: eq. 9 divided by
+        ``J - 1``, :math:`m_j = (1 - d_j/\\sum_i d_i)/(J - 1)`.
+
+    Returns
+    -------
+    m : ndarray, shape (J,)
+        Non-negative, sums to 1; uniform for equal distances; ``[1.0]`` for
+        one group.  No division by zero for any input.
+    """
+    d = check_array("distances", distances, ndim=1, min_rows=1)
+    if np.any(d < 0):
+        raise ValidationError("distances must be >= 0; pass Euclidean distances")
+    J = d.size
+    if J == 1:
+        return np.ones(1)
+    if mode == "inverse_distance":
+        dmin = float(d.min())
+        w = (d <= 0.0).astype(float) if dmin <= 0.0 else dmin / d
+        return w / w.sum()
+    if mode == "paper":
+        S = float(d.sum())
+        if S <= 0.0:
+            return np.full(J, 1.0 / J)
+        m = 1.0 - d / S
+        m = np.clip(m, 0.0, None) / (J - 1)
+        return m / m.sum()
+    raise ValidationError(f"influence must be 'inverse_distance' or 'paper', got {mode!r}")
+
+
+@register_model("pdmp")
+class ParametricDMP:
+    """Parametric DMP over groups of demonstrations recorded in different regimes.
+
+    Parameters
+    ----------
+    n_gaussians, kp_min, kp_max, width, s_end, n_samples, centres, reg, adapt_start :
+        Settings of each group's :class:`~cogskills.skills.AttractorDMP`
+        (``n_gaussians="auto"`` lets each group choose its own).
+    influence : {"inverse_distance", "paper"}, default "inverse_distance"
+        How distances become influences (see :func:`influence_weights`).
+    group_radius : float, default 1.0
+        With ``groups=None``, demonstrations whose regime vectors lie within
+        this distance (complete linkage, regime units, e.g. N) form a group.
+
+    Attributes
+    ----------
+    groups_ : tuple of str
+        Group labels, in the order of the other group attributes.
+    params_ : ndarray, shape (J, P)
+        Parameter vector :math:`q_j` of each group (mean regime of members).
+    durations_ : ndarray, shape (J,)
+        Duration :math:`u_j` of each group's DMP, s.
+    dmps_ : list of AttractorDMP
+        One fitted DMP per group.
+    dof_names_, angular_ :
+        DoFs of the demonstrations.
+
+    References
+    ----------
+    Carrera et al., "Towards autonomous robotic valve turning" / p-LbD,
+    eqs. 9-12 (seeds/000).
+    """
+
+    def __init__(
+        self,
+        n_gaussians: int | str = 15,
+        kp_min: float = 0.5,
+        kp_max: float = 2.5,
+        *,
+        width: float = 1.0,
+        s_end: float = 0.01,
+        n_samples: int = 200,
+        centres: str = "consistent",
+        reg: float = 1e-6,
+        adapt_start: bool = True,
+        influence: str = "inverse_distance",
+        group_radius: float = 1.0,
+    ) -> None:
+        self.n_gaussians = n_gaussians
+        self.kp_min = kp_min
+        self.kp_max = kp_max
+        self.width = width
+        self.s_end = s_end
+        self.n_samples = n_samples
+        self.centres = centres
+        self.reg = reg
+        self.adapt_start = adapt_start
+        self.influence = influence
+        self.group_radius = group_radius
+
+    def _dmp(self) -> AttractorDMP:
+        return AttractorDMP(
+            self.n_gaussians, self.kp_min, self.kp_max, width=self.width, s_end=self.s_end,
+            n_samples=self.n_samples, centres=self.centres, reg=self.reg,
+            adapt_start=self.adapt_start,
+        )
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, demos: Iterable[Demonstration], groups: Sequence[Hashable] | None = None) -> "ParametricDMP":
+        """Group the demonstrations and fit one DMP per group.
+
+        Parameters
+        ----------
+        demos : sequence of Demonstration, length M
+            Each with a ``regime`` vector of the same length ``P``.
+        groups : sequence of hashable, length M, optional
+            Explicit group label per demonstration.  Without it, regime
+            vectors closer than ``group_radius`` are grouped automatically.
+
+        Returns
+        -------
+        self : ParametricDMP
+        """
+        if self.influence not in ("inverse_distance", "paper"):
+            raise ValidationError(
+                f"influence must be 'inverse_distance' or 'paper', got {self.influence!r}"
+            )
+        radius = check_positive("group_radius", self.group_radius)
+        demos = _check_demos(demos)
+        M = len(demos)
+        regimes = []
+        for i, d in enumerate(demos):
+            if d.regime is None:
+                raise ValidationError(
+                    f"demos[{i}] has no regime vector; give every demonstration a regime "
+                    f"(e.g. the estimated current force, N)"
+                )
+            if d.regime.shape != demos[0].regime.shape:  # type: ignore[union-attr]
+                raise ValidationError(
+                    f"Expected demos[{i}].regime with {demos[0].regime.size} elements "  # type: ignore[union-attr]
+                    f"like demos[0], got {d.regime.size}"
+                )
+            regimes.append(d.regime)
+        R = np.asarray(regimes, float)
+        if groups is None:
+            if M == 1:
+                labels = np.zeros(1, int)
+            else:
+                from scipy.cluster.hierarchy import fcluster, linkage
+
+                labels = fcluster(linkage(R, method="complete"), t=radius, criterion="distance")
+            names = [f"g{k}" for k in range(len(set(labels.tolist())))]
+            order = {lab: k for k, lab in enumerate(dict.fromkeys(labels.tolist()))}
+            idx = [order[lab] for lab in labels.tolist()]
+        else:
+            groups = list(groups)
+            if len(groups) != M:
+                raise ValidationError(f"Expected groups with {M} elements (one per demo), got {len(groups)}")
+            keys = list(dict.fromkeys(groups))
+            names = [str(k) for k in keys]
+            if len(set(names)) != len(names):
+                raise ValidationError("groups labels must stay distinct as strings; use str labels")
+            order = {lab: k for k, lab in enumerate(keys)}
+            idx = [order[g] for g in groups]
+        idx_arr = np.asarray(idx)
+        dmps, params = [], []
+        for j in range(len(names)):
+            members = [demos[i] for i in np.flatnonzero(idx_arr == j)]
+            dmps.append(self._dmp().fit(members))
+            params.append(R[idx_arr == j].mean(axis=0))
+        self._set_groups(tuple(names), np.asarray(params, float), dmps)
+        return self
+
+    def _set_groups(self, names: tuple[str, ...], params: NDArray[np.float64], dmps: list[AttractorDMP]) -> None:
+        self.groups_ = names
+        self.params_ = params
+        self.dmps_ = dmps
+        self.durations_ = np.array([m.duration_ for m in dmps], float)
+        self.dof_names_ = dmps[0].dof_names_
+        self.angular_ = dmps[0].angular_
+        # angular centres of every group on the branch of group 0
+        self._mu_shift = []
+        a = self.angular_
+        for m in dmps:
+            shift = np.zeros(m.mu_.shape[1])
+            if a.any():
+                shift[a] = -_TWO_PI * np.round((m.mu_[0, a] - dmps[0].mu_[0, a]) / _TWO_PI)
+            self._mu_shift.append(shift)
+        self._engine = None
+        self._pending = False
+        self._ref = None
+        self._shape = (len(self.dof_names_),)
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "dmps_"):
+            raise ValidationError("this ParametricDMP is not fitted; call fit(demos) first")
+
+    # ------------------------------------------------------------ blending
+    def _check_q(self, q: ArrayLike) -> NDArray[np.float64]:
+        P = self.params_.shape[1]
+        qa = check_array("q", q)
+        qa = np.atleast_1d(qa)
+        if qa.shape != (P,):
+            raise ValidationError(f"Expected q with {P} elements (the regime vector), got {qa.size}")
+        return qa
+
+    def influences(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Influence ``m (J,)`` of each group for parameter ``q (P,)``; sums to 1."""
+        self._check_fitted()
+        qa = self._check_q(q)
+        d = np.linalg.norm(self.params_ - qa[None, :], axis=1)
+        return influence_weights(d, self.influence)
+
+    def time_advance(self, q: ArrayLike, duration: float | None = None) -> NDArray[np.float64]:
+        """Proportional advance ``n (J,)`` of each group's time (eq. 11)."""
+        m = self.influences(q)
+        total = float(m @ self.durations_) if duration is None else check_positive("duration", duration)
+        return self.durations_ / total
+
+    def _build_engine(self, q: ArrayLike, duration: float | None,
+                      x0: NDArray[np.float64] | None = None) -> _Engine:
+        m = self.influences(q)
+        total = float(m @ self.durations_) if duration is None else check_positive("duration", duration)
+        n = self.durations_ / total
+        parts = []
+        for j, dmp in enumerate(self.dmps_):
+            if m[j] <= 0.0:
+                continue
+            mu = _adapted_centres(dmp._fit_dict(), self.angular_,
+                                  x0 if self.adapt_start else None, self._mu_shift[j])
+            parts.append((dmp.centres_, dmp.sigma_, dmp.stiffness_, dmp.damping_,
+                          mu, m[j] * n[j] ** 2, m[j] * n[j], m[j]))
+        return _Engine(parts, 1.0 / total, self.angular_)
+
+    def blended_duration(self, q: ArrayLike) -> float:
+        """:math:`\\bar u = \\sum_j m_j u_j`, the reproduction's duration for ``q``, s."""
+        return float(self.influences(q) @ self.durations_)
+
+    # ------------------------------------------------------------ reproduce
+    def reset(self, q: ArrayLike, duration: float | None = None) -> "ParametricDMP":
+        """Restart the closed loop at ``t = 0`` for regime parameter ``q (P,)``.
+
+        Influences, time advances and the blended per-Gaussian terms are
+        computed here once, so :meth:`step` does no blending work.
+        ``duration`` overrides :math:`\\bar u` (every group is time-scaled).
+        """
+        self._check_fitted()
+        self._q = self._check_q(q)
+        self._run_duration = duration
+        self._engine = self._build_engine(self._q, duration)
+        self._pending = bool(self.adapt_start)
+        self._ref = None
+        return self
+
+    def _start_engine(self, x0: NDArray[np.float64]) -> _Engine:
+        """Engine for the run that starts at ``x0`` (first step after reset)."""
+        self._engine = self._build_engine(self._q, self._run_duration, x0)
+        self._pending = False
+        return self._engine
+
+    def step(self, x: ArrayLike, xd: ArrayLike, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """One closed-loop step; see :meth:`AttractorDMP.step`.
+
+        Returns
+        -------
+        x_cmd : ndarray, shape (D,)
+            Commanded next position (angles wrapped into ``[-pi, pi)``).
+        xd_cmd : ndarray, shape (D,)
+            Commanded next velocity (the velocity set-point).
+        """
+        eng = self._engine
+        if eng is None:
+            self._check_fitted()
+            raise ValidationError("call reset(q) with the regime parameter before step()")
+        return _fast_step(self, eng, x, xd, dt)
+
+    def rollout(self, x0: ArrayLike, q: ArrayLike, duration: float | None = None, dt: float = 0.01,
+                xd0: ArrayLike | None = None, *, horizon: float | None = None) -> NDArray[np.float64]:
+        """Open-loop reproduction from ``x0 (D,)`` for regime ``q (P,)``.
+
+        Returns positions ``(n, D)`` at ``t = 0, dt, ...`` up to ``horizon``
+        (default: the duration, :math:`\\bar u` unless given); the same
+        numbers as a loop over :meth:`step` after :meth:`reset`.
+        """
+        self._check_fitted()
+        D = len(self.dof_names_)
+        x0 = check_array("x0", x0, ndim=1)
+        if x0.shape != (D,):
+            raise ValidationError(f"Expected x0 with {D} elements, got {x0.size}")
+        xd0 = np.zeros(D) if xd0 is None else check_array("xd0", xd0, shape=(D,))
+        eng = self._build_engine(q, duration, x0)
+        T = 1.0 / eng.rate
+        dt = check_positive("dt", dt)
+        H = T if horizon is None else check_positive("horizon", horizon)
+        n = int(math.floor(H / dt + 1e-9)) + 1
+        if n > 10_000_000:
+            raise ValidationError(f"horizon / dt gives {n} steps; use a larger dt or a shorter horizon")
+        out = _rollout_engine(eng, x0, xd0, n, dt)
+        if eng.has_angular:
+            out[:, eng.angular] = wrap_angle(out[:, eng.angular])
+        return out
+
+    # --------------------------------------------------------------- data
+    def to_data(self) -> ModelData:
+        """The fitted model as :class:`~cogskills.ModelData` (kind ``"pdmp"``)."""
+        self._check_fitted()
+        arrays: dict[str, NDArray[Any]] = {"params": self.params_}
+        subs = []
+        for j, m in enumerate(self.dmps_):
+            d = m.to_data()
+            subs.append({"params": d.params, "schema_version": d.schema_version})
+            for k, v in d.arrays.items():
+                arrays[f"g{j}:{k}"] = v
+        hyper = {
+            "n_gaussians": self.n_gaussians if isinstance(self.n_gaussians, str) else int(self.n_gaussians),
+            "kp_min": float(self.kp_min), "kp_max": float(self.kp_max), "width": float(self.width),
+            "s_end": float(self.s_end), "n_samples": int(self.n_samples), "centres": str(self.centres),
+            "reg": float(self.reg), "adapt_start": bool(self.adapt_start), "influence": str(self.influence),
+            "group_radius": float(self.group_radius),
+        }
+        return ModelData(
+            kind="pdmp", schema_version=PDMP_SCHEMA_VERSION,
+            params={"hyper": hyper, "groups": list(self.groups_), "dmps": subs},
+            arrays=arrays,
+        )
+
+    @classmethod
+    def from_data(cls, data: ModelData) -> "ParametricDMP":
+        """Rebuild a model written by :meth:`to_data`."""
+        check_schema(data, "pdmp", PDMP_SCHEMA_VERSION)
+        try:
+            p = data.params
+            obj = cls(**p["hyper"])
+            dmps = []
+            for j, sub in enumerate(p["dmps"]):
+                pre = f"g{j}:"
+                arrs = {k[len(pre):]: v for k, v in data.arrays.items() if k.startswith(pre)}
+                dmps.append(AttractorDMP.from_data(
+                    ModelData("dmp", int(sub.get("schema_version", DMP_SCHEMA_VERSION)), sub["params"], arrs)
+                ))
+            params = np.asarray(data.arrays["params"], float)
+            if params.shape[0] != len(dmps) or len(p["groups"]) != len(dmps):
+                raise ValueError("group count mismatch")
+            obj._set_groups(tuple(str(g) for g in p["groups"]), params, dmps)
+        except ValidationError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ValidationError(
+                f"'pdmp' model data is incomplete or malformed ({exc!r}); re-fit and store it again"
+            ) from None
+        return obj
+
+    def __repr__(self) -> str:
+        return f"ParametricDMP(n_gaussians={self.n_gaussians!r}, influence={self.influence!r})"
