@@ -52,11 +52,24 @@ def _unrot(rkey: tuple[str, ...], pos: int) -> Key:
     return rest[:pos] + (rkey[-1],) + rest[pos:]  # type: ignore[return-value]
 
 
-def _vocab_distance(pos: int, a: str, b: str) -> int:
+_POSITIONS: dict[int, tuple[int, dict[str, int]]] = {}
+
+
+def _position(pos: int, value: str) -> int | None:
+    """Index of ``value`` in the vocabulary of field ``pos`` (cached; vocabularies only grow)."""
     values = _VOCABS[pos].values
-    if a in values and b in values:
-        return abs(values.index(a) - values.index(b))
-    return _FAR
+    cached = _POSITIONS.get(pos)
+    if cached is None or cached[0] != len(values):
+        cached = (len(values), {v: i for i, v in enumerate(values)})
+        _POSITIONS[pos] = cached
+    return cached[1].get(value)
+
+
+def _vocab_distance(pos: int, a: str, b: str) -> int:
+    ia, ib = _position(pos, a), _position(pos, b)
+    if ia is None or ib is None:
+        return _FAR
+    return abs(ia - ib)
 
 
 def fallback_rank(query: Key, cand: Key) -> tuple[int, int, Key]:
@@ -142,10 +155,11 @@ class SkillIndex:
                 return
             yield rkey
 
-    def neighbours(self, key: Key, kind: str | None = None) -> Iterator[Key]:
+    def neighbours(self, key: Key, kind: str | None = None,
+                   positions: Iterable[int] = range(4)) -> Iterator[Key]:
         """Leaves differing from ``key`` in exactly one state (holding ``kind``)."""
         key = tuple(key)  # type: ignore[assignment]
-        for pos in range(4):
+        for pos in positions:
             if pos == 3:
                 cands: Iterable[Key] = self.prefix(*key[:3])
             else:
@@ -159,6 +173,24 @@ class SkillIndex:
     def fallback(self, key: Key, kind: str | None = None) -> list[Key]:
         """The neighbours of ``key`` ranked by :func:`fallback_rank`, best first."""
         return sorted(self.neighbours(key, kind), key=lambda c: fallback_rank(key, c))
+
+    def best_fallback(self, key: Key, kind: str | None = None) -> Key | None:
+        """The first of :meth:`fallback` without ranking them all.
+
+        The differing state is the rank's first criterion, so the states are
+        scanned in preference order and the scan stops at the first that has
+        any neighbour.
+        """
+        key = tuple(key)  # type: ignore[assignment]
+        for pos in FALLBACK_ORDER:
+            best = None
+            for cand in self.neighbours(key, kind, (pos,)):
+                r = (_vocab_distance(pos, key[pos], cand[pos]), cand)
+                if best is None or r < best:
+                    best = r
+            if best is not None:
+                return best[1]
+        return None
 
     def nearest(self, key: Key, kind: str | None = None, k: int = 5) -> list[tuple[int, Key]]:
         """The ``k`` leaves sharing most states with ``key``: ``(shared, key)``, best first.

@@ -467,9 +467,8 @@ class SkillMemory:
         sid = self._index.get(key, kind)
         if sid is not None:
             return sid, key, ()
-        cands = self._index.fallback(key, kind)
-        if cands:
-            best = cands[0]
+        best = self._index.best_fallback(key, kind)
+        if best is not None:
             sid = self._index.get(best, kind)
             differs = tuple(f for f, a, b in zip(FIELDS, key, best) if a != b)
             return sid, best, differs  # type: ignore[return-value]

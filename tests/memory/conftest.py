@@ -22,7 +22,7 @@ from memory_db.testing import PostgresServer, PostgresUnavailable, start_postgre
 BACKENDS = ("sqlite", "postgres")
 
 
-@register_model("toy")
+@register_model("memtest-toy")
 class ToyModel:
     """A tiny storable model for the memory tests (weights + a label)."""
 
@@ -31,15 +31,15 @@ class ToyModel:
         self.label = label
 
     def to_data(self) -> ModelData:
-        return ModelData("toy", 1, {"label": self.label}, {"weights": self.weights})
+        return ModelData("memtest-toy", 1, {"label": self.label}, {"weights": self.weights})
 
     @classmethod
     def from_data(cls, data: ModelData) -> "ToyModel":
-        check_schema(data, "toy", 1)
+        check_schema(data, "memtest-toy", 1)
         return cls(data.arrays["weights"], data.params["label"])
 
 
-@register_model("toy-pdmp")
+@register_model("memtest-pdmp")
 class ToyParametric(ToyModel):
     """A toy parametric model: inverse-distance influences over group regimes."""
 
@@ -52,7 +52,7 @@ class ToyParametric(ToyModel):
         return w / w.sum()
 
     def to_data(self) -> ModelData:
-        return ModelData("toy-pdmp", 1, {"label": self.label}, {"weights": self.weights})
+        return ModelData("memtest-pdmp", 1, {"label": self.label}, {"weights": self.weights})
 
     @classmethod
     def from_data(cls, data: ModelData) -> "ToyParametric":
@@ -107,3 +107,16 @@ def make_demo(seed: int, *, n: int = 20, d: int = 3, action: str = "push", objec
         angular=[i == d - 1 for i in range(d)], phase=phase, regime=regime,
         features={"distance": np.linspace(1, 0, n)}, source=f"seed{seed}", **kw,
     )
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Skip this folder's ``slow`` tests unless asked for (``-m slow`` or COGSKILLS_SLOW=1)."""
+    import os
+
+    if "slow" in (config.getoption("-m") or "") or os.environ.get("COGSKILLS_SLOW") == "1":
+        return
+    here = os.path.dirname(__file__)
+    skip = pytest.mark.skip(reason="slow campaign: run with -m slow or COGSKILLS_SLOW=1")
+    for item in items:
+        if "slow" in item.keywords and str(item.fspath).startswith(here):
+            item.add_marker(skip)

@@ -46,7 +46,9 @@ def test_register_many_files_then_duplicates(db_url, files, capsys, monkeypatch)
     assert rc == 0 and len(out.splitlines()) == 7 and "push/box/front\t12x3" in out
 
 
-def test_bad_files_exit_2_and_write_nothing(db_url, files, capsys, tmp_path):
+def test_bad_files_exit_2_and_write_nothing(files, capsys, tmp_path):
+    # the CLI is back-end agnostic; test_memory checks bad input on both back-ends
+    db_url = f"sqlite:///{tmp_path / 'cli.db'}"
     assert run(capsys, "register", files[0], *LAB, "--db", db_url)[0] == 0
     with SkillMemory(db_url) as mem:
         before = mem.db.dump()
@@ -91,7 +93,7 @@ def test_query_exact_fallback_missing_and_regime(db_url, capsys):
                      "--phase", "reach", "--db", db_url)
     assert rc == 2 and "nearest stored keys" in err and len(err.strip().splitlines()) == 1
     rc, out, _ = run(capsys, "query", "--action", "valve-turn", "--object", "valve", "--grasp", "front",
-                     "--phase", "reach", "--kind", "toy-pdmp", "--regime", "0,8,0", "--db", db_url, "--json")
+                     "--phase", "reach", "--kind", "memtest-pdmp", "--regime", "0,8,0", "--db", db_url, "--json")
     res = json.loads(out)
     assert rc == 0 and res["influences"] == [0.0, 1.0] and len(res["groups"]) == 2
     rc, _, err = run(capsys, "query", *LAB, "--phase", "fly", "--db", db_url)

@@ -24,12 +24,12 @@ def _spawn(*args: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, env=env)
 
 
-def test_four_processes_store_every_demo_exactly_once(db_url, tmp_path):
+@pytest.mark.parametrize("n_demos", [12, pytest.param(200, marks=pytest.mark.slow)])
+def test_four_processes_store_every_demo_exactly_once(db_url, tmp_path, n_demos):
     go = tmp_path / "go"
-    n_demos = 24
     # every process registers all demos, in its own order and in batches of 4,
     # into a database none of them has opened yet (so they also race to migrate)
-    procs = [_spawn(db_url, "0", str(n_demos), "4", "50", "--wait", str(go), "--shuffle", str(k))
+    procs = [_spawn(db_url, "0", str(n_demos), "3", "50", "--wait", str(go), "--shuffle", str(k))
              for k in range(4)]
     time.sleep(0.3)
     go.touch()

@@ -19,7 +19,7 @@ from .conftest import ToyModel, ToyParametric
 
 VOCABS = (ACTIONS.values, OBJECTS.values, GRASPS.values, PHASES.values)
 keys = st.tuples(*(st.sampled_from(v) for v in VOCABS))
-kinds = st.sampled_from(["toy", "toy-pdmp"])
+kinds = st.sampled_from(["memtest-toy", "memtest-pdmp"])
 PREFERENCE = {1: 0, 2: 1, 3: 2, 0: 3}  # object, grasp, phase, action
 
 
@@ -59,10 +59,12 @@ def test_index_matches_brute_force(entries, probe, kind):
         assert want == (got_id, probe)
     else:
         fb = idx.fallback(probe, kind)
+        best = idx.best_fallback(probe, kind)
         if want is None:
-            assert fb == []
+            assert fb == [] and best is None
         else:
             assert (idx.get(fb[0], kind), fb[0]) == want
+            assert best == fb[0]
     for n in range(5):
         prefix = probe[:n]
         assert list(idx.prefix(*prefix)) == sorted({k for k, _ in model if k[:n] == prefix})
@@ -80,7 +82,7 @@ class MemoryMachine(RuleBasedStateMachine):
 
     @rule(key=keys, kind=kinds)
     def store(self, key, kind):
-        model = ToyModel([1.0], "/".join(key)) if kind == "toy" else ToyParametric([1.0], "/".join(key))
+        model = ToyModel([1.0], "/".join(key)) if kind == "memtest-toy" else ToyParametric([1.0], "/".join(key))
         sid = self.mem.store(model, key)
         self.model[(key, kind)] = sid
 
@@ -110,7 +112,7 @@ class MemoryMachine(RuleBasedStateMachine):
         self.mem.close()
 
 
-def test_memory_state_machine(db_url):
+def _run_machine(db_url: str, runs: int, steps: int) -> None:
     """Each hypothesis run opens its own SQLite file; on PostgreSQL runs share one database
     and the model starts from what earlier runs stored."""
     from hypothesis.stateful import run_state_machine_as_test
@@ -125,7 +127,15 @@ def test_memory_state_machine(db_url):
                 type(self).url = db_url
             super().__init__()
 
-    # fewer runs on PostgreSQL: every step's _check() is a dozen round trips to the server
-    runs = 10 if db_url.startswith("sqlite") else 5
-    run_state_machine_as_test(Fresh, settings=settings(max_examples=runs, stateful_step_count=12,
+    run_state_machine_as_test(Fresh, settings=settings(max_examples=runs, stateful_step_count=steps,
                                                        deadline=None))
+
+
+def test_memory_state_machine(db_url):
+    # fewer runs on PostgreSQL: every step's _check() is a dozen round trips to the server
+    _run_machine(db_url, 6 if db_url.startswith("sqlite") else 3, 12)
+
+
+@pytest.mark.slow
+def test_memory_state_machine_long(db_url):
+    _run_machine(db_url, 60, 30)

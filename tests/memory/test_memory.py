@@ -48,14 +48,14 @@ def test_store_query_exact_and_reopen(db_url):
         ids = mem.register([make_demo(1), make_demo(2)]).ids
         sid = mem.store(ToyModel([1.0, 2.0], "g1"), KEY, fitted_from=ids, metrics={"bic": -3.5})
         res = mem.query(KEY)
-        assert (res.skill_id, res.fallback, res.differs, res.kind) == (sid, False, (), "toy")
+        assert (res.skill_id, res.fallback, res.differs, res.kind) == (sid, False, (), "memtest-toy")
         assert res.model.label == "g1" and res.metrics == {"bic": -3.5}
         assert res.fitted_from == tuple(sorted(ids))
         newer = mem.store(ToyModel([3.0], "g2"), KEY)
         assert mem.query(KEY).skill_id == newer and mem.query(KEY).model.label == "g2"
         mem._check()
     with SkillMemory(db_url) as mem:  # the index is rebuilt from SQL
-        assert mem.query(KEY, kind="toy").model.label == "g2"
+        assert mem.query(KEY, kind="memtest-toy").model.label == "g2"
         assert mem.sql_query(KEY).label == "g2"
         mem._check()
 
@@ -78,8 +78,8 @@ def test_fallback_ranking_rule(db_url):
         assert r.requested == Context("push", "box", "front", "reach")
         # kind filter: only toy-pdmp skills count
         mem.store(ToyParametric([0.0, 0.0], "p"), ("valve-turn", "valve", "front", "reach"))
-        with pytest.raises(SkillNotFound, match="no 'toy-pdmp' skill"):
-            mem.query(("push", "box", "front", "reach"), kind="toy-pdmp")
+        with pytest.raises(SkillNotFound, match="no 'memtest-pdmp' skill"):
+            mem.query(("push", "box", "front", "reach"), kind="memtest-pdmp")
 
 
 def test_skill_not_found_lists_nearest(db_url):
@@ -116,17 +116,17 @@ def test_regime_query_returns_groups_and_influences(db_url):
         ids = mem.register([make_demo(1, regime=regimes[0]), make_demo(2, regime=regimes[1])]).ids
         mem.store(ToyParametric(np.ravel(regimes), "p"), ("valve-turn", "valve", "front", "reach"),
                   groups=[(regimes[0], [ids[0]]), (regimes[1], [ids[1]])])
-        rr = mem.query_regime(("valve-turn", "valve", "front", "reach"), [0.0, 8.5, 0.0], kind="toy-pdmp")
+        rr = mem.query_regime(("valve-turn", "valve", "front", "reach"), [0.0, 8.5, 0.0], kind="memtest-pdmp")
         np.testing.assert_allclose(rr.influences, [0.0, 1.0])
         assert [g.demo_ids for g in rr.groups] == [(ids[0],), (ids[1],)]
         np.testing.assert_array_equal(rr.groups[1].regime, regimes[1])
-        mid = mem.query_regime(("valve-turn", "valve", "front", "reach"), [0.0, 4.25, 0.0], kind="toy-pdmp")
+        mid = mem.query_regime(("valve-turn", "valve", "front", "reach"), [0.0, 4.25, 0.0], kind="memtest-pdmp")
         np.testing.assert_allclose(mid.influences, [0.5, 0.5])
         with pytest.raises(ValidationError, match="Expected q with 3 elements"):
-            mem.query_regime(("valve-turn", "valve", "front", "reach"), [1.0, 2.0], kind="toy-pdmp")
+            mem.query_regime(("valve-turn", "valve", "front", "reach"), [1.0, 2.0], kind="memtest-pdmp")
         mem.store(ToyModel(), KEY)
         with pytest.raises(ValidationError, match="has no regime groups"):
-            mem.query_regime(KEY, [0.0, 0.0, 0.0], kind="toy")
+            mem.query_regime(KEY, [0.0, 0.0, 0.0], kind="memtest-toy")
 
 
 def test_named_models(db_url):
