@@ -266,7 +266,7 @@ class ValveExpert:
                 robot.command_end_effector(np.concatenate([rv @ np.array([-0.03, 0.0, 0.0]),
                                                            [float(np.clip(1.5 * mis, -0.3, 0.3))]]))
                 if tip_v[0] < tgt_v[0] - 0.08:
-                    robot.set_target(*robot._target)  # look again: a new detection
+                    robot.redetect()  # look again: a new detection
                     state = "reach"
             elif state == "retreat":
                 robot.command_end_effector(np.concatenate([rv @ np.array([-0.03, 0.0, 0.0]), [0.0]]))

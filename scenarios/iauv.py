@@ -141,6 +141,10 @@ class IAUV:
             self._target = (int(body), int(link), np.asarray(offset, float))
         self._new_detection()
 
+    def redetect(self) -> None:
+        """Look at the target again: a new detection draws a new systematic error."""
+        self._new_detection()
+
     def _new_detection(self) -> None:
         self._target_bias = self._rng.normal(0.0, 1.0, (2, 3))
 
