@@ -97,6 +97,22 @@ def _load_inputs(paths: list[str]) -> list[Any]:
     return demos
 
 
+def _consistent(streams: list[Any]) -> list[Any]:
+    """Drop streams whose feature widths differ from the most common width (with a note)."""
+    from collections import Counter
+
+    keep = list(streams)
+    for key in sorted({k for d in streams for k in d.features}):
+        widths = Counter(d.features[key].shape[1] for d in keep if key in d.features)
+        if len(widths) > 1:
+            width = widths.most_common(1)[0][0]
+            bad = [d for d in keep if key in d.features and d.features[key].shape[1] != width]
+            print(f"skipped {len(bad)} stream(s) whose {key!r} has "
+                  f"{sorted(set(widths) - {width})} columns (most have {width})", file=sys.stderr)
+            keep = [d for d in keep if not (key in d.features and d.features[key].shape[1] != width)]
+    return keep
+
+
 def cmd_confusion(args: argparse.Namespace) -> int:
     """Run ``cogskills report confusion``."""
     from ..interpretation import (
@@ -140,6 +156,7 @@ def cmd_confusion(args: argparse.Namespace) -> int:
                 "no labelled streams with per-sample phase; record or register some, or try "
                 "--synthetic 30"
             )
+        usable = _consistent(usable)
         if args.network:
             if memory is None:  # pragma: no cover - opened above
                 raise ValidationError("--network needs the memory; give --db URL")

@@ -44,10 +44,39 @@ def _phase_shape(net: "InterpretationNetwork", phase: str) -> tuple[int, int, in
     return pre, comp.cards[a], post
 
 
-def _predict(alpha: NDArray[np.float64], transition: NDArray[np.float64], shape: tuple[int, int, int]) -> NDArray[np.float64]:
-    """One transition step of the phase axis of a joint belief (S,)."""
+def _log_predict(log_alpha: NDArray[np.float64], log_t: NDArray[np.float64], shape: tuple[int, int, int]) -> NDArray[np.float64]:
+    """One transition step of the phase axis of a log belief (S,), in log space.
+
+    ``log sum_p' alpha(.., p', ..) T[p', q]`` with a max-shift per output
+    state, so a configuration far below the best one (a grasp ruled out a
+    thousand nats ago) keeps a finite log belief instead of underflowing to
+    zero and making later evidence for it "impossible".
+    """
     pre, k, post = shape
-    return np.einsum("apb,pq->aqb", alpha.reshape(pre, k, post), transition).reshape(-1)
+    a = log_alpha.reshape(pre, k, 1, post) + log_t.reshape(1, k, k, 1)
+    top = a.max(axis=1)
+    safe = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        out = safe + np.log(np.exp(a - safe[:, None, :, :]).sum(axis=1))
+    return out.reshape(-1)
+
+
+def _log_t(transition: NDArray[np.float64]) -> NDArray[np.float64]:
+    with np.errstate(divide="ignore"):
+        return np.log(transition)
+
+
+def _step(log_pred: NDArray[np.float64], le: NDArray[np.float64], t: int) -> tuple[NDArray[np.float64], float]:
+    """Fold one frame's log evidence into a log prediction: (log alpha normalised, log norm)."""
+    w = log_pred + le
+    top = w.max()
+    if not np.isfinite(top):
+        raise ValidationError(
+            f"the evidence of frame {t} has probability zero given the previous frames "
+            f"(contradictory hard evidence or a zero CPD entry); check the evidence or reset"
+        )
+    z = np.log(np.exp(w - top).sum()) + top
+    return w - z, float(z)
 
 
 def forward(
@@ -63,27 +92,15 @@ def forward(
     """
     comp = net.compiled_
     shape = _phase_shape(net, phase)
+    log_t = _log_t(net.transition_)
     le = comp.log_posterior(factors, hard, batch=n, include_prior=False)
-    prior = np.exp(comp.log_joint - comp.log_joint.max())
-    prior /= prior.sum()
     out = np.empty_like(le)
     log_norm = np.empty(n)
-    alpha = prior
+    log_alpha = comp.log_joint
     for t in range(n):
-        pred = prior if t == 0 else _predict(alpha, net.transition_, shape)
-        top = le[t].max()
-        if not np.isfinite(top):
-            raise ValidationError(f"the evidence of frame {t} has probability zero under the network")
-        w = pred * np.exp(le[t] - top)
-        z = w.sum()
-        if z <= 0.0:
-            raise ValidationError(
-                f"the evidence of frame {t} is impossible given the previous frames"
-            )
-        alpha = w / z
-        log_norm[t] = top + np.log(z)
-        with np.errstate(divide="ignore"):
-            out[t] = np.log(alpha)
+        log_pred = comp.log_joint if t == 0 else _log_predict(log_alpha, log_t, shape)
+        log_alpha, log_norm[t] = _step(log_pred, le[t], t)
+        out[t] = log_alpha
     res = comp.normalise(out)
     return CompiledResult(res.marginals, res.joint_map, log_norm)
 
@@ -110,11 +127,12 @@ class PhaseFilter:
         self.network = network
         self.given = dict(given or {})
         self._shape = _phase_shape(network, "phase")
+        self._log_t = _log_t(network.transition_)
         self.reset()
 
     def reset(self) -> None:
         """Forget the past: the next update starts from the network's prior."""
-        self._alpha: NDArray[np.float64] | None = None
+        self._log_alpha: NDArray[np.float64] | None = None
         self.n_updates = 0
 
     def update(self, evidence: Mapping[str, Any]) -> "Interpretation":
@@ -125,21 +143,12 @@ class PhaseFilter:
         ev.update(self.given)
         factors, hard, _ = net._parse(ev, batched=False)
         le = comp.log_posterior(factors, hard, batch=1, include_prior=False)[0]
-        if self._alpha is None:
-            pred = np.exp(comp.log_joint - comp.log_joint.max())
-            pred /= pred.sum()
+        if self._log_alpha is None:
+            log_pred = comp.log_joint
         else:
-            pred = _predict(self._alpha, net.transition_, self._shape)
-        top = le.max()
-        w = pred * np.exp(le - top) if np.isfinite(top) else np.zeros_like(pred)
-        z = w.sum()
-        if z <= 0.0:
-            raise ValidationError(
-                "this frame's evidence is impossible given the previous frames; call reset()"
-            )
-        self._alpha = w / z
+            log_pred = _log_predict(self._log_alpha, self._log_t, self._shape)
+        self._log_alpha, log_norm = _step(log_pred, le, self.n_updates)
         self.n_updates += 1
-        with np.errstate(divide="ignore"):
-            res = comp.normalise(np.log(self._alpha)[None, :])
-        res = CompiledResult(res.marginals, res.joint_map, np.array([top + np.log(z)]))
+        res = comp.normalise(self._log_alpha[None, :])
+        res = CompiledResult(res.marginals, res.joint_map, np.array([log_norm]))
         return net._result(res)[0]

@@ -150,3 +150,31 @@ def test_learned_transition_matrix(true_net):
     # streams only move forward: approach -> reach -> manipulation
     assert t[1, 0] < 1e-6 and t[2, 0] < 1e-6 and t[2, 1] < 1e-6 and t[0, 2] < 1e-6
     assert 0.9 < t[0, 0] < 1.0 and 0.8 < t[1, 1] < 1.0
+
+
+def test_filter_survives_evidence_far_below_the_belief(true_net):
+    """A configuration ruled out by thousands of nats must not underflow to 'impossible'."""
+    g = true_net.likelihoods_["theta"]
+    st = true_net.states_
+    top = g.means[st["grasp"].index("top") * 3 + st["phase"].index("manipulation")]
+    front = g.means[st["grasp"].index("front") * 3 + st["phase"].index("manipulation")]
+    f = PhaseFilter(true_net)
+    for _ in range(3):
+        r = f.update({"theta": top, "distance": [0.05]})
+    assert r.map["grasp"] == "top"
+    for _ in range(5):
+        r = f.update({"theta": front, "distance": [0.05]})
+    assert r.map["grasp"] == "front"
+    assert np.isfinite(r.log_likelihood)
+    demo = synthetic_streams(7, 1, model=true_net)[0]
+    ev = true_net.evidence_from_demo(demo)
+    n = demo.n_samples
+    theta = np.where(np.arange(n)[:, None] < n // 2, top, front)
+    out = true_net.query_batch({"theta": theta})
+    assert len(out) == n
+    from cogskills import Demonstration
+
+    d2 = Demonstration(demo.t, demo.x, action=demo.action, object=demo.object, grasp=demo.grasp,
+                       phase=demo.phase, features={**ev, "theta": theta}, meta=demo.meta)
+    res = true_net.interpret(d2)
+    np.testing.assert_allclose(res.filtered.marginals["grasp"].sum(axis=1), 1.0)
