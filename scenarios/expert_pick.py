@@ -312,7 +312,7 @@ class PickExpert:
             pre = contact + np.array([0.0, task.side * 0.12, 0.03]) - d * 0.025
             dist = 0.30 + float(self.rng.uniform(0.0, 0.03))
         else:
-            pre = contact + np.array([0.0, 0.0, 0.10]) - d * 0.03
+            pre = contact + np.array([0.0, 0.0, 0.01]) - d * 0.07
             dist = 0.36 + float(self.rng.uniform(0.0, 0.04))
         self.robot.command_gripper(True)
         pre = self._reachable(pre)
@@ -349,6 +349,7 @@ class PickExpert:
             source="expert_pick",
             meta={"success": bool(success), "seed": int(seed), "regime_level": "none",
                   "lift": float(task.lifted()), "pushed": float(task.pushed()),
+                  "achieved_grasp": task.achieved_grasp(),
                   "vehicle_z": float(task.vehicle_z), "side": float(task.side)},
         )
 

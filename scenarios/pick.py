@@ -132,8 +132,8 @@ class ObjectSpec:
 #: the three objects: distinct shapes, sizes and apparent weights (2.5-6 N in water);
 #: each fits the open jaw (0.10 m) across its y extent
 OBJECT_SPECS: Mapping[str, ObjectSpec] = {
-    "box": ObjectSpec("box", "box", (0.16, 0.06, 0.07), 1.05, 0.8, (0.85, 0.55, 0.15, 1.0)),
-    "stone": ObjectSpec("stone", "hull", (0.12, 0.065, 0.07), 0.75, 0.9,
+    "box": ObjectSpec("box", "box", (0.18, 0.06, 0.09), 1.35, 0.8, (0.85, 0.55, 0.15, 1.0)),
+    "stone": ObjectSpec("stone", "hull", (0.11, 0.065, 0.05), 0.5, 0.9,
                         (0.45, 0.45, 0.42, 1.0), hull_seed=7),
     "vessel": ObjectSpec("vessel", "cylinder", (0.065, 0.065, 0.20), 0.95, 0.7,
                          (0.55, 0.25, 0.20, 1.0)),
@@ -147,6 +147,17 @@ def _check_object(name: str) -> ObjectSpec:
             f"object {name!r} is not in the pick world; expected one of {', '.join(PICK_OBJECTS)}"
         )
     return OBJECT_SPECS[name]
+
+
+def _outward_triangles(pts: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Hull facets (k, 3) wound counter-clockwise seen from outside (for rendering)."""
+    hull = ConvexHull(pts)
+    tri = hull.simplices.copy()
+    a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
+    normal = np.cross(b - a, c - a)
+    inward = np.einsum("ij,ij->i", normal, a - pts.mean(axis=0)) < 0
+    tri[inward] = tri[inward][:, ::-1]
+    return tri
 
 
 def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
@@ -247,11 +258,10 @@ class PickWorld:
             z0 = sz / 2
         else:
             pts = spec.hull_points()
-            hull = ConvexHull(pts)
             col = pb.createCollisionShape(pb.GEOM_MESH, vertices=pts.tolist(),
                                           physicsClientId=c)
             vis = pb.createVisualShape(pb.GEOM_MESH, vertices=pts.tolist(),
-                                       indices=hull.simplices.ravel().tolist(),
+                                       indices=_outward_triangles(pts).ravel().tolist(),
                                        rgbaColor=spec.color, physicsClientId=c)
             z0 = -float(pts[:, 2].min())
         body = pb.createMultiBody(
@@ -383,13 +393,13 @@ class ObjectScanner(LaserScanner):
         Point the fans cross at, in the vehicle frame, m.
     n_beams : int
         Total number of rays (even, >= 16), half per fan.
-    spread : float
-        Half aperture of each fan, rad.
+    spread : tuple of float
+        Half apertures of the horizontal and the vertical fan, rad.
     """
 
     def __init__(self, client: BulletClient, body: int, aim: Sequence[float], *,
-                 mount: Sequence[float] = (0.78, 0.0, -0.42), n_beams: int = 24,
-                 spread: float = 0.22, max_range: float = 3.0) -> None:
+                 mount: Sequence[float] = (0.78, 0.0, -0.42), n_beams: int = 32,
+                 spread: tuple[float, float] = (0.12, 0.25), max_range: float = 3.0) -> None:
         if n_beams < 16 or n_beams % 2:
             raise ValidationError(f"Expected an even n_beams >= 16, got {n_beams}")
         super().__init__(client, body, mount=mount, n_beams=n_beams, max_range=max_range)
@@ -398,8 +408,9 @@ class ObjectScanner(LaserScanner):
         side = np.cross([0.0, 0.0, 1.0], d)
         side /= np.linalg.norm(side)
         up = np.cross(d, side)
-        a = np.linspace(-spread, spread, n_beams // 2)
+        a = np.linspace(-spread[0], spread[0], n_beams // 2)
         fan_h = np.cos(a)[:, None] * d + np.sin(a)[:, None] * side
+        a = np.linspace(-spread[1], spread[1], n_beams // 2)
         fan_v = np.cos(a)[:, None] * d + np.sin(a)[:, None] * up
         self.dirs = np.vstack([fan_h, fan_v])
 
@@ -475,7 +486,7 @@ class PickTask:
                 self.grasp_point = np.array([0.0, 0.0, offset_z])
                 self.approach = np.array([0.0, 0.0, -1.0])
                 obj_xy = tip[:2]
-                yaw = float(rng.uniform(-0.6, 0.6))
+                yaw = float(rng.uniform(-0.4, 0.4))
                 grip_h = sz - depth
             else:
                 heading = np.array([math.cos(slew), math.sin(slew), 0.0])
@@ -521,7 +532,8 @@ class PickTask:
             self.robot.laser = ObjectScanner(self.client, self.robot.body, aim)
             self.world = PickWorld(self.client.id, object, obj_xy, 0.0, rng, yaw=yaw,
                                    yaw_jitter=0.0)
-            self.robot.add_control_hook(lambda _robot: self.world.apply_hydrostatics())
+            self.closing_axis: NDArray[np.float64] | None = None
+            self.robot.add_control_hook(self._after_control)
             self.robot.set_target(self.world.target_id, -1, self.grasp_point)
             self.finger_links = tuple(self.robot.arm.jaw_joints)
             # rubber pads on the jaw fingers (Bullet multiplies the two frictions)
@@ -533,7 +545,34 @@ class PickTask:
             raise
         self.lift_start = self.world.lowest_point()
 
+    def _after_control(self, robot: IAUV) -> None:
+        # buoyancy for the next physics step; note the jaw's approach when it first closes
+        self.world.apply_hydrostatics()
+        if self.closing_axis is None and robot.arm.jaw_closed:
+            _, rot = robot.arm.tip_pose()
+            self.closing_axis = rot[:, 0].copy()
+
     # --------------------------------------------------------------- success
+    def achieved_grasp(self) -> str | None:
+        """The grasp the jaw made, from its approach axis when it closed (None: not closed).
+
+        ``top`` when the tool axis points down (its z component below
+        -0.8); otherwise ``front`` when its heading is within 0.4 rad of the
+        vehicle's forward axis and ``lateral`` beyond 0.5 rad; ``None`` in between.
+        """
+        if self.closing_axis is None:
+            return None
+        ax = self.closing_axis
+        if ax[2] < -0.8:
+            return "top"
+        yaw = float(self.robot.true_pose()[5])
+        az = abs(math.remainder(math.atan2(ax[1], ax[0]) - yaw, 2 * math.pi))
+        if az < 0.4:
+            return "front"
+        if az > 0.5:
+            return "lateral"
+        return None
+
     def held(self) -> bool:
         """True when the target touches both jaw fingers."""
         return self.world.held(self.robot.body, self.finger_links)
@@ -549,10 +588,12 @@ class PickTask:
         return self.world.displacement_along(self.push_direction)
 
     def success(self) -> bool:
-        """Pick-up: lifted >= LIFT_HEIGHT and held; push: moved >= PUSH_DISTANCE the asked way."""
+        """Pick-up: made with the asked grasp, lifted >= LIFT_HEIGHT and held in the jaw;
+        push: moved >= PUSH_DISTANCE along the asked direction."""
         if self.action == "push":
             return self.pushed() >= PUSH_DISTANCE
-        return self.world.lifted(LIFT_HEIGHT) and self.held()
+        return (self.achieved_grasp() == self.grasp and self.world.lifted(LIFT_HEIGHT)
+                and self.held())
 
     def snapshot(self, path: str, **camera: Any) -> Any:
         """Headless PNG of the scene (TinyRenderer), camera on the target by default."""
