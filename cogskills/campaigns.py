@@ -310,3 +310,309 @@ def record_demonstrations(*, valve_per_level: int = 8, pick_per_cell: int = 4, s
             (a, o, g), n, s = args
             demos += record_pick(o, g, n, s, action=a)
     return demos
+
+
+# --------------------------------------------------------------------------- plots
+def _envelope(demos: Sequence[Any], col: int, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = []
+    for d in demos:
+        t = d.t - d.t[0]
+        rows.append(np.interp(grid, t, d.x[:, col]))
+    a = np.array(rows)
+    return a.mean(0), a.min(0), a.max(0)
+
+
+def plot_trajectories(demos: Sequence[Any], runs: Sequence[Mapping[str, Any]], path: str | os.PathLike[str],
+                      *, key: str, dt: float, title: str, columns: Sequence[int] | None = None,
+                      names: Sequence[str] | None = None) -> Path:
+    """Demonstration mean and envelope per DoF with autonomous trajectories over them (Fig. 4/5)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = list(range(demos[0].n_dofs)) if columns is None else list(columns)
+    names = list(names or [demos[0].dof_names[c] for c in cols])
+    tmax = max(d.duration for d in demos)
+    grid = np.linspace(0.0, tmax, 200)
+    n = len(cols)
+    ncol = 4 if n > 4 else n
+    nrow = int(math.ceil(n / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.4 * nrow), squeeze=False)
+    for k, c in enumerate(cols):
+        ax = axes[k // ncol][k % ncol]
+        m, lo, hi = _envelope(demos, c, grid)
+        ax.fill_between(grid, lo, hi, color="0.8", label="demos (envelope)")
+        ax.plot(grid, m, color="k", lw=1.5, label="demo mean")
+        for r in runs:
+            traj = np.asarray(r.get(key) or [], float)
+            if traj.ndim != 2 or traj.shape[0] < 2 or k >= traj.shape[1]:
+                continue
+            tt = np.arange(traj.shape[0]) * dt
+            ax.plot(tt, traj[:, k], lw=0.8, alpha=0.7, color="tab:green" if r.get("success") else "tab:red")
+        ax.set_title(names[k], fontsize=9)
+        ax.tick_params(labelsize=7)
+    for k in range(n, nrow * ncol):
+        axes[k // ncol][k % ncol].axis("off")
+    axes[0][0].legend(fontsize=6, loc="best")
+    fig.suptitle(title + " (green: success, red: failure)", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_success_bars(groups: Mapping[str, Mapping[str, float]], path: str | os.PathLike[str], title: str) -> Path:
+    """Grouped success bars: ``{series: {category: fraction}}``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cats = sorted({c for g in groups.values() for c in g}, key=lambda c: (VALVE_LEVELS.index(c) if c in VALVE_LEVELS else 9, c))
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * len(cats) * max(1, len(groups))), 3.2))
+    w = 0.8 / max(1, len(groups))
+    for i, (s, g) in enumerate(groups.items()):
+        xs = np.arange(len(cats)) + i * w
+        ax.bar(xs, [100 * g.get(c, np.nan) for c in cats], width=w, label=s)
+    ax.set_xticks(np.arange(len(cats)) + w * (len(groups) - 1) / 2)
+    ax.set_xticklabels(cats, rotation=30 if len(cats) > 4 else 0, ha="right" if len(cats) > 4 else "center", fontsize=8)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------- interpretation precision
+def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, Any]:
+    """Precision of the stored networks on held-out labelled streams.
+
+    Action, object and grasp per frame; the phase filtered (Santos Table II).
+    """
+    from .execution import MemoryProbe
+    from .reports import confusion_report
+
+    probe = MemoryProbe(memory)
+    by_net: dict[str, list[Any]] = {}
+    nets: dict[str, Any] = {}
+    for d in streams:
+        for name in (probe.manifest.named if probe.manifest else {}):
+            if name.startswith("network:") and d.action in name.split(":", 1)[1].split("+"):
+                by_net.setdefault(name, []).append(d)
+                if name not in nets:
+                    nets[name] = probe.named(name)
+    counts: dict[str, list[float]] = {}
+    reports = {}
+    for name, ds in by_net.items():
+        rep = confusion_report(nets[name], ds, source=f"held-out expert streams ({name})")
+        reports[name] = rep
+        pf, fl = rep.precision("per_frame"), rep.precision("filtered")
+        n = sum(d.n_samples for d in ds)
+        for var, val in (("action", pf.get("action")), ("object", pf.get("object")),
+                         ("grasp", pf.get("grasp")), ("phase", fl.get("phase"))):
+            if val is not None and np.isfinite(val):
+                counts.setdefault(var, []).extend([val] * 0)
+                counts.setdefault(var + ":w", []).append(n)
+                counts.setdefault(var + ":v", []).append(val)
+    out = {}
+    for var in ("action", "object", "grasp", "phase"):
+        if var + ":v" in counts:
+            out[var] = float(np.average(counts[var + ":v"], weights=counts[var + ":w"]))
+    return {"precision": out, "reports": reports}
+
+
+# --------------------------------------------------------------------------- the whole loop
+#: sizes of the whole loop: "full" (the README's command), "quick" (--quick), "tiny" (the tests)
+SCALES: dict[str, dict[str, Any]] = {
+    "full": {"valve_per_level": 8, "pick_per_cell": 4, "seeds": 2, "turns": 3, "pick_attempts": 3,
+             "valves": (0, 1, 2, 3), "held_out": 2, "cells": PICK_DEMONSTRATED, "empty": PICK_EMPTY},
+    "quick": {"valve_per_level": 5, "pick_per_cell": 3, "seeds": 1, "turns": 1, "pick_attempts": 1,
+              "valves": (0, 1, 2, 3), "held_out": 1, "cells": PICK_DEMONSTRATED, "empty": PICK_EMPTY},
+    "tiny": {"valve_per_level": 2, "pick_per_cell": 2, "seeds": 1, "turns": 1, "pick_attempts": 1,
+             "valves": (1,), "held_out": 1, "cells": (("pick-up", "box", "top"),),
+             "empty": (("pick-up", "vessel", "top"),)},
+}
+
+
+def run_autonomy(out: str | os.PathLike[str], *, db_url: str | None = None, quick: bool = False,
+                 workers: int = 2, ray: str | None = None, seed: int = 0,
+                 progress: bool | None = None, scale: str | None = None) -> dict[str, Any]:
+    """Record expert demonstrations, register, train, run both campaigns, report, write an index.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created): ``index.md``, ``index.html``, ``summary.json``,
+        PNG plots, the confusion report and run logs.
+    db_url : str, optional
+        Skill memory URL; default ``sqlite:///<out>/cogskills.db``.
+    quick : bool
+        A few-minute version (fewer demonstrations, one seed, one turn per valve,
+        one attempt per pick cell).
+    workers : int
+        Local processes for the campaigns.
+    ray : str, optional
+        Ray address (or ``"auto"`` / ``"local"``) instead of local processes.
+    scale : {"full", "quick", "tiny"}, optional
+        Overrides ``quick`` (see :data:`SCALES`).
+    """
+    from tqdm import tqdm
+
+    from .memory import SkillMemory
+
+    outp = Path(out)
+    if outp.exists() and not outp.is_dir():
+        raise ValidationError(f"--out {outp} is a file; give a directory path")
+    outp.mkdir(parents=True, exist_ok=True)
+    url = db_url or f"sqlite:///{(outp / 'cogskills.db').resolve()}"
+    disable = None if progress is None else not progress
+    timings: dict[str, float] = {}
+
+    def bar(it: Iterable[Any], n: int, desc: str) -> Iterable[Any]:
+        return tqdm(it, total=n, desc=desc, leave=False, disable=disable, file=__import__("sys").stderr)
+
+    if scale is None:
+        scale = "quick" if quick else "full"
+    if scale not in SCALES:
+        raise ValidationError(f"unknown scale {scale!r}; expected one of {', '.join(SCALES)}")
+    cfg = dict(SCALES[scale])
+    t = time.perf_counter()
+    demos = record_demonstrations(valve_per_level=cfg["valve_per_level"], pick_per_cell=cfg["pick_per_cell"],
+                                  seed=seed, cells=cfg["cells"],
+                                  progress=lambda it, n: bar(it, n, "record demos"))
+    timings["record"] = time.perf_counter() - t
+    t = time.perf_counter()
+    from trainers import train
+
+    with SkillMemory(url) as memory:
+        reg = memory.register(demos)
+        report = train(memory, random_state=seed, progress=lambda jobs: bar(jobs, len(jobs), "train"))
+    timings["train"] = time.perf_counter() - t
+    # held-out streams for the interpretation report (other seeds)
+    t = time.perf_counter()
+    held = record_demonstrations(valve_per_level=cfg["held_out"], pick_per_cell=cfg["held_out"],
+                                 seed=seed + 77, cells=cfg["cells"], progress=lambda it, n: bar(it, n, "held-out streams"))
+    with SkillMemory(url) as memory:
+        prec = interpretation_precision(memory, held)
+    conf_md = []
+    for name, rep in prec["reports"].items():
+        (outp / f"confusion_{name.replace(':', '_')}.json").write_text(rep.to_json())
+        conf_md.append(f"### {name}\n\n" + rep.to_markdown())
+        try:
+            from .reports import save_heatmaps
+
+            save_heatmaps(rep, outp / f"confusion_{name.replace(':', '_')}")
+        except Exception:  # noqa: BLE001 - plots are a convenience
+            log.exception("heatmaps failed")
+    timings["interpretation"] = time.perf_counter() - t
+    # campaigns
+    t = time.perf_counter()
+    vspecs = valve_specs([seed + k for k in range(cfg["seeds"])], valves=cfg["valves"], turns=cfg["turns"])
+    vres = run_episodes(vspecs, url, workers=workers, ray=ray,
+                        progress=lambda it, n: bar(it, n, "valve campaign"))
+    timings["valve_campaign"] = time.perf_counter() - t
+    t = time.perf_counter()
+    pspecs = pick_specs([seed + k for k in range(cfg["seeds"])], cells=[*cfg["cells"], *cfg["empty"]], attempts=cfg["pick_attempts"])
+    pres = run_episodes(pspecs, url, workers=workers, ray=ray,
+                        progress=lambda it, n: bar(it, n, "pick campaign"))
+    timings["pick_campaign"] = time.perf_counter() - t
+    vt, pt = valve_table(vres), pick_table(pres)
+    # plots
+    plots = []
+    vdemos = [d for d in demos if d.action == "valve-turn" and d.meta.get("success")]
+    for lv in ("none", "high"):
+        ds = [d for d in vdemos if d.meta.get("regime_level") == lv]
+        runs = [r for r in vres if r["level"] == lv and r["strategy"] == "pdmp"]
+        if ds:
+            plots.append(plot_trajectories(ds, runs, outp / f"valve_{lv}_pdmp.png", key="x", dt=0.2,
+                                           title=f"valve task, {lv} current: demos vs p-DMP runs"))
+    cell = cfg["cells"][0]
+    ds = [d for d in demos if (d.action, d.object, d.grasp) == cell and d.meta.get("success")]
+    runs = [r for r in pres if (r["action"], r["object"], r["grasp"]) == cell]
+    if ds:
+        plots.append(plot_trajectories(ds, runs, outp / f"pick_{'_'.join(cell)}.png", key="joints", dt=0.1,
+                                       columns=[0, 1, 2, 3], title=f"{'/'.join(cell)}: demos vs autonomous"))
+    plots.append(plot_success_bars(vt, outp / "valve_success.png", "valve success per current level"))
+    plots.append(plot_success_bars({"success": pt["cells"]}, outp / "pick_success.png", "pick success per cell"))
+    n_eps = len(vres) + len(pres)
+    camp_s = timings["valve_campaign"] + timings["pick_campaign"]
+    summary = {
+        "valve": vt, "pick": pt, "precision": prec["precision"], "timings_s": timings,
+        "episodes": n_eps, "episodes_per_minute": 60.0 * n_eps / max(camp_s, 1e-9),
+        "demonstrations": {"registered": len(reg.ids), "new": len(reg.new),
+                           "successful": int(sum(bool(d.meta.get("success")) for d in demos))},
+        "training": {"generation": report.generation, "models": len(report.models), "skipped": report.skipped},
+        "settings": {"scale": scale, **{k: v for k, v in cfg.items() if k not in ("cells", "empty")}},
+        "db": url if "@" not in url else "(hidden)",
+        "abort_reasons": _reasons(vres + pres),
+    }
+    (outp / "summary.json").write_text(json.dumps(summary, indent=1))
+    (outp / "episodes.json").write_text(json.dumps([_strip(r) for r in vres + pres], indent=0))
+    _write_index(outp, summary, plots, conf_md)
+    return summary
+
+
+def _strip(r: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in r.items() if k not in ("x", "ee", "joints", "phase")}
+
+
+def _reasons(results: Sequence[Mapping[str, Any]]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for r in results:
+        key = f"{r['task']}: {r['reason']}" + ("" if r.get("success") else " (failed)")
+        out[key] = out.get(key, 0) + 1
+    return dict(sorted(out.items()))
+
+
+def _write_index(outp: Path, s: Mapping[str, Any], plots: Sequence[Path], conf_md: Sequence[str]) -> None:
+    vt = s["valve"]
+    lines = ["# cogskills autonomy run", "",
+             f"{s['demonstrations']['registered']} demonstrations registered, "
+             f"{s['training']['models']} models trained, {s['episodes']} autonomous episodes "
+             f"({s['episodes_per_minute']:.1f} per minute).", "",
+             "## Valve turning (success per current level, Table I)", "",
+             "| strategy | " + " | ".join(VALVE_LEVELS) + " |", "|---|" + "---:|" * len(VALVE_LEVELS)]
+    for strat, row in vt.items():
+        label = {"pdmp": "p-DMP (calm + high demos)", "single": "single strategy (calm demos)"}.get(strat, strat)
+        lines.append(f"| {label} | " + " | ".join(
+            f"{100 * row[lv]:.1f} %" if lv in row else "-" for lv in VALVE_LEVELS) + " |")
+    pt = s["pick"]
+    lines += ["", "## Pick and push (success per cell)", "", "| cell | success |", "|---|---:|"]
+    for cell, v in pt["cells"].items():
+        lines.append(f"| {cell} | {100 * v:.0f} % |")
+    lines += [f"| **demonstrated cells** | **{100 * pt['demonstrated']:.1f} %** |",
+              f"| **fallback cells** | **{100 * pt['fallback']:.1f} %** |", "",
+              "## Interpretation precision (held-out streams)", "",
+              "| variable | precision |", "|---|---:|"]
+    for k, v in s["precision"].items():
+        lines.append(f"| {k} | {100 * v:.2f} % |")
+    lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in plots]
+    lines += ["", "## Outcomes", ""] + [f"- {k}: {v}" for k, v in s["abort_reasons"].items()]
+    lines += ["", "## Confusion reports", ""] + list(conf_md)
+    lines += ["", "Files: `summary.json`, `episodes.json`, `confusion_*.json`.", ""]
+    md = "\n".join(lines)
+    (outp / "index.md").write_text(md)
+    html = ["<!doctype html><html><head><meta charset='utf-8'><title>cogskills autonomy run</title></head><body>"]
+    for ln in lines:
+        if ln.startswith("# "):
+            html.append(f"<h1>{ln[2:]}</h1>")
+        elif ln.startswith("## ") or ln.startswith("### "):
+            html.append(f"<h2>{ln.lstrip('#').strip()}</h2>")
+        elif ln.startswith("!["):
+            name = ln[ln.index("(") + 1: -1]
+            html.append(f"<p><img src='{name}' alt='{name}'></p>")
+        elif ln.startswith("|") and not set(ln) <= set("|-: "):
+            cells = [c.strip().strip("*") for c in ln.strip("|").split("|")]
+            html.append("<table border=1><tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr></table>")
+        elif ln.startswith("- "):
+            html.append(f"<li>{ln[2:]}</li>")
+        elif ln.strip() and not set(ln) <= set("|-: "):
+            html.append(f"<p>{ln}</p>")
+    html.append("</body></html>")
+    (outp / "index.html").write_text("\n".join(html))

@@ -344,6 +344,7 @@ class _PickSkill:
         self.p0 = np.zeros(3)
         self.wait = 0.0
         self.settle = 0.0
+        self.pin_end = False
 
     def enter(self, phase: str, obs: Observation) -> None:
         ans = self.ex.probe_phase(phase, "gmm")
@@ -359,6 +360,7 @@ class _PickSkill:
         y_rel = float((_rz(yaw).T @ (self.g - obs.vehicle_pose[:3]))[1])
         self.S = np.array([1.0, pick_side(self.ex.task.grasp, self.ex.task.action, y_rel), 1.0])
         self.p0 = np.array(obs.ee_pose[:3], float)
+        self.pin_end = phase == "reach"
         self.wait = 1.0 if (phase == "manipulation" and self.ex.task.action == "pick-up") else 0.0
         self.settle = 0.0
 
@@ -375,6 +377,10 @@ class _PickSkill:
         db = (30 * s * s * (1 - s) ** 2) / self.T if s < 1.0 else 0.0
         p = self.g + self.S * rel + off * (1 - b)
         v = self.S * drel - off * db
+        if self.pin_end:  # the reach ends on the grasp point itself (d = 0)
+            end = self.S * self.ref[-1]
+            p = p - end * b
+            v = v - end * db
         return p, v
 
     def _roll_rate(self, obs: Observation) -> float:

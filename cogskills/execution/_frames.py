@@ -7,9 +7,9 @@ in the valve frame; at run time the executor builds that frame from the
 Pick task: the end-effector path is expressed relative to the grasp point
 and mirrored to a canonical side for lateral grasps and pushes, so that
 demonstrations made on the port and the starboard side share one model.
-The grasp point of a recorded demonstration is the tip position when the
-manipulation phase starts (d <= 2.5 cm, Santos §IV-A); the sensed target
-stands for it at run time.
+The grasp point of a recorded demonstration is the tip position of least
+distance d within the first 20 samples of the manipulation phase (d <= 2.5 cm,
+Santos §IV-A); the sensed target stands for it at run time.
 """
 from __future__ import annotations
 
@@ -90,7 +90,12 @@ def canonical_pick_demo(demo: Demonstration) -> Demonstration:
     idx = [demo.dof_names.index(n) for n in ("ee_x", "ee_y", "ee_z")]
     ee = demo.x[:, idx]
     manip = np.flatnonzero(demo.phase == "manipulation")
-    i0 = int(manip[0]) if manip.size else int(np.argmin(demo.features["distance"][:, 0]))
+    d = demo.features["distance"][:, 0]
+    if manip.size:  # the closest approach within the first 20 samples of manipulation
+        w = np.arange(manip[0], min(manip[0] + 20, demo.n_samples))
+        i0 = int(w[np.argmin(np.where(np.isfinite(d[w]), d[w], np.inf))])
+    else:
+        i0 = int(np.argmin(np.where(np.isfinite(d), d, np.inf)))
     rel = ee - ee[i0]
     side = float(demo.meta.get("side", 1.0)) if demo.grasp == "lateral" else 1.0
     rel[:, 1] *= side

@@ -1,0 +1,174 @@
+"""The executor against the kinematic test robot: the phase chain, memory answers, safety rules, logs."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cogskills import ValidationError
+from cogskills.execution import Executor, ExecutorConfig, RunLog
+from cogskills.execution._executor import _Command
+
+from ._kinematic import KinematicRobot
+
+PICK_TARGET = (0.6, 0.0, -0.4)
+
+
+def _pick(memory, obj="box", **kw):
+    robot = KinematicRobot(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0), **kw)
+    return robot, Executor(robot, memory, action="pick-up", object=obj, grasp="top").run()
+
+
+def _valve(memory, kind="regime-dmp", q=(0.0, -8.5, 0.0), **kw):
+    robot = KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), **kw)
+    cfg = ExecutorConfig(kind_valve=kind)
+    return robot, Executor(robot, memory, action="valve-turn", object="valve", grasp="front",
+                           regime=q, config=cfg).run()
+
+
+def test_pick_chain_grasps_and_lifts(memory):
+    robot, res = _pick(memory)
+    assert res.completed and res.reason == "completed"
+    assert [a["key"][3] for a in res.answers] == ["approach", "reach", "manipulation"]
+    assert not any(a["fallback"] for a in res.answers)
+    assert robot.held, "the jaw closed at the grasp point"
+    assert robot.target[2] > PICK_TARGET[2] + 0.1, "the object was lifted by more than 10 cm"
+    phases = res.log.arrays()["phase"][:, 0]
+    assert np.all(np.diff(phases) >= 0), "phases only move forward"
+
+
+def test_empty_cell_falls_back_to_a_neighbour(memory):
+    robot, res = _pick(memory, obj="vessel")
+    assert res.completed
+    assert all(a["fallback"] and a["differs"] == ["object"] for a in res.answers)
+    assert robot.held
+
+
+def test_missing_skill_aborts_with_reason(memory):
+    robot = KinematicRobot(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0))
+    res = Executor(robot, memory, action="push", object="vessel", grasp="lateral").run()
+    assert not res.completed and res.reason.startswith("no skill")
+
+
+@pytest.mark.parametrize("kind,q,angled", [("regime-dmp", (0.0, -8.5, 0.0), True),
+                                            ("regime-dmp", (0.0, 0.0, 0.0), False),
+                                            ("dmp", (0.0, -8.5, 0.0), False)])
+def test_valve_chain_turns_the_valve(memory, kind, q, angled):
+    robot, res = _valve(memory, kind, q)
+    assert res.completed, res.reason
+    assert robot.valve >= math.radians(88.0) - 0.05
+    # the p-DMP takes the strategy of the nearest regime group: angled under high current
+    # (the high group's demos end at a yaw of 0.5 rad; the single strategy only knows 0)
+    if angled:
+        assert robot.veh[3] > 0.25
+    else:
+        assert abs(robot.veh[3]) < 0.05
+    events = [e["event"] for e in res.log.events]
+    assert events.count("memory") == 2 and "turned" in events
+    if kind == "regime-dmp":
+        infl = [e["influences"] for e in res.log.events if e["event"] == "influences"]
+        assert all(abs(sum(i) - 1) < 1e-12 for i in infl)
+
+
+def test_nan_guard_aborts(memory):
+    _, res = _pick(memory, nan_at=1.0)
+    assert res.reason.startswith("NaN guard")
+
+
+def test_target_lost_aborts(memory):
+    _, res = _pick(memory, target_lost_at=1.0)
+    assert res.reason.startswith("target lost")
+
+
+def test_phase_time_limit_aborts(memory):
+    robot = KinematicRobot(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0))
+    cfg = ExecutorConfig(phase_time_limit={"approach": 1.0, "reach": 10.0, "manipulation": 10.0})
+    res = Executor(robot, memory, action="pick-up", object="box", grasp="top", config=cfg).run()
+    assert res.reason.startswith("time limit of phase approach")
+    assert res.phase_times["approach"] == pytest.approx(1.1, abs=0.11)
+
+
+def test_vehicle_pushed_out_of_workspace_aborts(memory):
+    _, res = _valve(memory, drift=(-0.4, 0.0, 0.0))
+    assert "workspace" in res.reason
+
+
+def test_contact_never_made_aborts_in_reach(memory):
+    robot = KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=None, vehicle=(-2.3, 0.1, 0.0, 0.0))
+    cfg = ExecutorConfig(phase_time_limit={"approach": 60.0, "reach": 8.0, "manipulation": 10.0})
+    res = Executor(robot, memory, action="valve-turn", object="valve", grasp="front",
+                   regime=(0, 0, 0), config=cfg).run()
+    assert res.reason.startswith("time limit of phase reach")
+
+
+def test_saturation_bounds_every_set_point(memory):
+    ex = Executor(KinematicRobot(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0)), memory,
+                  action="pick-up", object="box", grasp="top")
+
+    @given(st.lists(st.floats(-1e6, 1e6), min_size=8, max_size=8))
+    def check(values):
+        _check_saturation(ex, values)
+
+    check()
+
+
+def _check_saturation(ex, values):
+    cmd = ex._saturate(_Command(vehicle=np.array(values[:4]), ee=np.array(values[4:])))
+    lim = np.asarray(ex.config.vehicle_speed_limit)
+    assert np.all(np.abs(cmd.vehicle) <= lim + 1e-12)
+    assert np.linalg.norm(cmd.ee[:3]) <= ex.config.ee_speed_limit + 1e-9
+    assert abs(cmd.ee[3]) <= ex.config.roll_rate_limit + 1e-12
+
+
+def test_non_finite_set_point_is_refused(memory):
+    from cogskills.execution import SafetyAbort
+
+    ex = Executor(KinematicRobot(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0)), memory, action="pick-up", object="box", grasp="top")
+    with pytest.raises(SafetyAbort, match="NaN guard"):
+        ex._saturate(_Command(ee=np.array([np.nan, 0, 0, 0])))
+
+
+def test_run_log_round_trips(memory, tmp_path):
+    _, res = _pick(memory)
+    npz, js = res.log.save(tmp_path / "run1")
+    assert npz.exists() and js.exists()
+    back = RunLog.load(tmp_path / "run1")
+    a, b = res.log.arrays(), back.arrays()
+    assert set(a) == set(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    assert back.outcome["reason"] == "completed"
+    assert [e["event"] for e in back.events] == [e["event"] for e in res.log.events]
+    assert np.all(np.isfinite(b["cmd_ee"][:, :3]))
+    with np.load(npz, allow_pickle=False) as z:
+        assert "phase_posterior" in z.files
+
+
+def test_run_log_load_errors(tmp_path):
+    with pytest.raises(ValidationError, match="cannot read run log"):
+        RunLog.load(tmp_path / "missing")
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"dt": 0.0}, "dt must be finite and > 0"),
+    ({"phase_time_limit": {"approach": 1.0}}, "phase_time_limit lacks phase 'reach'"),
+    ({"vehicle_speed_limit": (1, 1, 1)}, "vehicle_speed_limit with 4 elements"),
+    ({"torque_soft": 9.0}, "torque_soft < torque_limit"),
+    ({"kind_valve": "spline"}, "kind_valve must be"),
+])
+def test_config_validation(kw, match):
+    with pytest.raises(ValidationError, match=match):
+        ExecutorConfig(**kw).check()
+
+
+def test_executor_validation(memory):
+    robot = KinematicRobot(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0))
+    with pytest.raises(ValidationError, match="must implement cogskills.execution.Robot"):
+        Executor(object(), memory, action="pick-up", grasp="top")
+    with pytest.raises(ValidationError, match="unknown action"):
+        Executor(robot, memory, action="juggle", grasp="top")
+    with pytest.raises(ValidationError, match="Expected regime with 3 elements"):
+        Executor(robot, memory, action="valve-turn", object="valve", grasp="front", regime=[1.0, 2.0])
