@@ -1,0 +1,127 @@
+"""Trainers: what is stored, its metrics, regime grouping, atomic re-training, bad input."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import trainers
+from cogskills import ValidationError
+from cogskills.data import Context
+from cogskills.execution import MANIFEST_NAME, MemoryProbe, RegimeDMP
+from cogskills.memory import SkillMemory
+from cogskills.skills import AttractorDMP, GMMSkill, gmr_predict
+
+from conftest import synthetic
+
+
+@pytest.fixture(scope="module")
+def trained(demos, tmp_path_factory):
+    url = f"sqlite:///{tmp_path_factory.mktemp('tr') / 'm.db'}"
+    with SkillMemory(url) as m:
+        m.register(demos)
+        rep = trainers.train(m, n_gaussians=8)
+    return url, rep
+
+
+def test_every_model_the_executor_needs_is_stored(trained):
+    url, rep = trained
+    with SkillMemory(url, create=False) as m:
+        names = {n for n, _, _ in m.named()}
+        assert {"network:pick-up", "network:valve-turn", MANIFEST_NAME} <= names
+        for obj in ("box", "stone"):
+            for ph in ("approach", "reach", "manipulation"):
+                q = m.query(Context("pick-up", obj, "top", ph), "gmm")
+                assert not q.fallback and isinstance(q.model, GMMSkill)
+                assert q.metrics["n_demos"] == 3 and "rmse_per_output" in q.metrics
+        for ph in ("approach", "reach"):
+            p = m.query(Context("valve-turn", "valve", "front", ph), "regime-dmp")
+            assert isinstance(p.model, RegimeDMP) and p.model.labels == ["none", "high"]
+            assert set(p.metrics["groups"]) == {"none", "high"}
+            s = m.query(Context("valve-turn", "valve", "front", ph), "dmp")
+            assert isinstance(s.model, AttractorDMP) and s.metrics["level"] == "none"
+            g = m.query_regime(Context("valve-turn", "valve", "front", ph), [0.0, -8.5, 0.0], kind="regime-dmp")
+            assert len(g.groups) == 2 and g.influences.argmax() == 1
+    assert rep.generation == 1 and not rep.skipped
+
+
+def test_joint_gmm_serves_the_three_relations(trained, demos):
+    """d = f(s), theta = f(s) and theta = f(d) are conditionals of one mixture (checked by GMR)."""
+    url, _ = trained
+    with SkillMemory(url, create=False) as m:
+        sk = m.query(Context("pick-up", "box", "top", "reach"), "gmm").model
+    cols = list(sk.inputs_ + sk.outputs_)
+    # theta[2] = -ee_x in the synthetic demos, d is the distance: conditioning on d must work
+    d_idx, th_idx = cols.index("distance"), cols.index("theta[2]")
+    y = gmr_predict(sk.priors_, sk.means_, sk.covariances_, [d_idx], [th_idx], np.array([[0.05], [0.12]]))
+    assert np.all(np.isfinite(y)) and np.all(np.abs(y + 0.6) < 0.05)
+    # d(s) decreases along the reach (it ends on the grasp point)
+    ds = sk.predict(np.array([[0.0], [1.0]]))[:, sk.outputs_.index("distance")]
+    assert ds[0] > 0.1 > 0.03 > ds[1]
+
+
+def test_retraining_switches_the_manifest_atomically(demos, tmp_path, monkeypatch):
+    url = f"sqlite:///{tmp_path / 'm.db'}"
+    with SkillMemory(url) as m:
+        m.register(demos[:3])
+        trainers.train(m)
+        before = m.load_named(MANIFEST_NAME)
+        n_before = m.stats()
+        # a failing fit stores nothing
+        monkeypatch.setattr(trainers._fit, "fit_leaf_skill", _boom)
+        with pytest.raises(RuntimeError, match="boom"):
+            trainers.train(m)
+        assert m.stats() == n_before
+        monkeypatch.undo()
+        rep = trainers.train(m)
+        after = m.load_named(MANIFEST_NAME)
+        assert after.generation == before.generation + 1 == rep.generation
+        ids_b = {x["id"] for x in before.leaves}
+        ids_a = {x["id"] for x in after.leaves}
+        assert ids_a.isdisjoint(ids_b) and len(ids_a) == len(ids_b)
+        # a model stored outside the training run does not leak into the executor's view
+        key = Context("pick-up", "box", "top", "reach")
+        stray = m.store(GMMSkill(1).fit([d.phase_slice("reach") for d in demos[:3]]), key)
+        probe = MemoryProbe(m)
+        ans = probe.query(key, "gmm")
+        assert ans.skill_id != stray and ans.skill_id in ids_a
+
+
+def _boom(*a, **k):
+    raise RuntimeError("boom")
+
+
+def test_group_by_regime_uses_level_or_estimate(demos):
+    g = trainers.group_by_regime(demos)
+    assert set(g) == {"none", "high"}
+    d = demos[-1]
+    from cogskills.data import Demonstration
+
+    bare = Demonstration(d.t, d.x, action=d.action, object=d.object, grasp=d.grasp, regime=[0.0, 8.4, 1.0])
+    assert trainers.group_by_regime([bare]) == {"high": [0]}
+
+
+def test_empty_memory_is_refused(tmp_path):
+    with SkillMemory(f"sqlite:///{tmp_path / 'e.db'}") as m:
+        with pytest.raises(ValidationError, match="holds no demonstrations"):
+            trainers.train(m)
+
+
+def test_leaf_without_phase_samples_is_refused(demos):
+    with pytest.raises(ValidationError, match="phase 'grasp'"):
+        trainers.fit_leaf_skill(demos[:2], "grasp")
+
+
+def test_failed_demonstrations_are_not_learnt(tmp_path):
+    rng = np.random.default_rng(3)
+    good = [synthetic.pick_demo(rng) for _ in range(2)]
+    bad = synthetic.pick_demo(rng)
+    from cogskills.data import Demonstration
+
+    bad = Demonstration(bad.t, bad.x + 5.0, action=bad.action, object=bad.object, grasp=bad.grasp,
+                        dof_names=bad.dof_names, angular=bad.angular, phase=bad.phase,
+                        features=bad.features, meta={**bad.meta, "success": False})
+    with SkillMemory(f"sqlite:///{tmp_path / 'f.db'}") as m:
+        ids = m.register([*good, bad]).ids
+        trainers.train(m)
+        q = m.query(Context("pick-up", "box", "top", "approach"), "gmm")
+        assert set(q.fitted_from) == set(ids[:2])
