@@ -50,6 +50,10 @@ def add_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> 
     c.add_argument("--test-fraction", type=float, default=0.3,
                    help="fraction of streams held out for the report when fitting (default 0.3)")
     c.add_argument("--seed", type=int, default=0, help="seed of the split and synthetic streams")
+    c.add_argument("--parents", action="append", default=[], metavar="FEATURE=VAR,VAR",
+                   help="discrete parents of a feature's likelihood when fitting, e.g. "
+                        "theta=action,grasp,phase (default theta=grasp,phase laser=object "
+                        "distance=phase current=regime; repeatable)")
     c.add_argument("--given", action="append", default=[], metavar="VAR=STATE",
                    help="hard evidence for every frame, e.g. action=pick-up (repeatable)")
     c.add_argument("--out", metavar="DIR", help="write report.json, report.md, confusion.png here")
@@ -189,6 +193,14 @@ def cmd_confusion(args: argparse.Namespace) -> int:
 
             states = {v: [s for s in vocabulary(v).values if s in ss] for v, ss in states.items()}
             evidence = {e: DEFAULT_EVIDENCE[e] for e in feats}
+            for item in args.parents:
+                name, sep, rest = item.partition("=")
+                if not sep or name not in evidence:
+                    raise ValidationError(
+                        f"--parents {item!r}: expected FEATURE=VAR,VAR with FEATURE one of "
+                        f"{', '.join(evidence)}"
+                    )
+                evidence[name] = tuple(v.strip() for v in rest.split(",") if v.strip())
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 net = InterpretationNetwork(states=states, evidence=evidence).fit(train)

@@ -98,6 +98,13 @@ def test_report_errors(setup):
         confusion_report(net, [nophase])
 
 
+def test_cli_parents_override(capsys):
+    rc = main(["report", "confusion", "--synthetic", "8", "--format", "json",
+               "--parents", "theta=action,grasp,phase"])
+    assert rc == 0
+    assert json.loads(capsys.readouterr().out)["n_streams"] == 2
+
+
 def test_cli_synthetic_writes_all_formats(tmp_path, capsys):
     out = tmp_path / "rep"
     rc = main(["report", "confusion", "--synthetic", "12", "--out", str(out)])
@@ -144,6 +151,8 @@ def test_cli_file_input_and_memory_round_trip(tmp_path, capsys):
         (["--synthetic", "5", "--given", "action=fly"], "unknown state 'fly' for variable action"),
         (["--synthetic", "5", "--test-fraction", "1.5"], r"--test-fraction must be in \(0, 1\)"),
         (["--input", "/nonexistent/file.npz"], "no such file"),
+        (["--synthetic", "5", "--parents", "sonar=object"], "expected FEATURE=VAR,VAR"),
+        (["--synthetic", "5", "--parents", "theta=weather"], "parent 'weather' of 'theta'"),
     ],
 )
 def test_cli_bad_input_exits_2(argv, match, capsys):
