@@ -205,7 +205,8 @@ def cmd_confusion(args: argparse.Namespace) -> int:
                 warnings.simplefilter("always")
                 net = InterpretationNetwork(states=states, evidence=evidence).fit(train)
             for w in caught:
-                print(f"warning: {w.message}", file=sys.stderr)
+                if issubclass(w.category, UserWarning):
+                    print(f"warning: {w.message}", file=sys.stderr)
             print(f"fitted the network on {len(train)} streams; reporting on {len(test)} "
                   f"held-out streams", file=sys.stderr)
             if args.save_network:
