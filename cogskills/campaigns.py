@@ -435,7 +435,7 @@ SCALES: dict[str, dict[str, Any]] = {
     "quick": {"valve_per_level": 5, "pick_per_cell": 3, "seeds": 1, "turns": 1, "pick_attempts": 1,
               "valves": (0, 1, 2, 3), "held_out": 1, "cells": PICK_DEMONSTRATED, "empty": PICK_EMPTY},
     "tiny": {"valve_per_level": 2, "pick_per_cell": 2, "seeds": 1, "turns": 1, "pick_attempts": 1,
-             "valves": (1,), "held_out": 1, "cells": (("pick-up", "box", "top"),),
+             "valves": (1,), "held_out": 1, "levels": ("none", "high"), "cells": (("pick-up", "box", "top"),),
              "empty": (("pick-up", "vessel", "top"),)},
 }
 
@@ -513,7 +513,8 @@ def run_autonomy(out: str | os.PathLike[str], *, db_url: str | None = None, quic
     timings["interpretation"] = time.perf_counter() - t
     # campaigns
     t = time.perf_counter()
-    vspecs = valve_specs([seed + k for k in range(cfg["seeds"])], valves=cfg["valves"], turns=cfg["turns"])
+    vspecs = valve_specs([seed + k for k in range(cfg["seeds"])], valves=cfg["valves"], turns=cfg["turns"],
+                         levels=cfg.get("levels", VALVE_LEVELS))
     vres = run_episodes(vspecs, url, workers=workers, ray=ray,
                         progress=lambda it, n: bar(it, n, "valve campaign"))
     timings["valve_campaign"] = time.perf_counter() - t

@@ -69,9 +69,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     seeds = _parse_seeds(args.seeds)
     url = _db_url(args)
     if args.task == "valve":
-        specs = C.valve_specs(seeds, strategies=tuple(args.strategies.split(",")), turns=args.turns)
+        specs = C.valve_specs(seeds, strategies=tuple(args.strategies.split(",")), turns=args.turns,
+                              valves=_parse_seeds(args.valves), levels=tuple(args.levels.split(",")))
     else:
-        specs = C.pick_specs(seeds, attempts=args.attempts)
+        cells = None if args.cells is None else [tuple(c.split("/")) for c in args.cells.split(",")]
+        if cells is not None and any(len(c) != 3 for c in cells):
+            raise ValidationError(f"--cells must look like pick-up/box/top,push/box/front; got {args.cells!r}")
+        specs = C.pick_specs(seeds, cells=cells, attempts=args.attempts)
     bar = _bar(True if args.no_progress else None)
     res = C.run_episodes(specs, url, workers=args.workers, ray=args.ray, log_dir=args.logs,
                          progress=lambda it, n: bar(it, n, f"{args.task} campaign"))
@@ -130,7 +134,11 @@ def add_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> 
     r.add_argument("--seeds", default="0", help="seeds, e.g. 0,1,2 or 0-4 (default 0)")
     r.add_argument("--turns", type=int, default=3, help="valve: attempts per valve and level (default 3)")
     r.add_argument("--strategies", default="pdmp,single", help="valve: pdmp, single or both")
+    r.add_argument("--valves", default="0-3", help="valve: valve indices (default 0-3)")
+    r.add_argument("--levels", default="none,moderate,high", help="valve: current levels")
     r.add_argument("--attempts", type=int, default=3, help="pick: attempts per cell (default 3)")
+    r.add_argument("--cells", default=None,
+                   help="pick: cells action/object/grasp, comma-separated (default: demonstrated + empty ones)")
     add_autonomy_arguments(r)
     r.add_argument("--logs", default=None, metavar="DIR", help="write every run log (NPZ + JSON) here")
     r.add_argument("--out", default=None, metavar="FILE", help="write the table and episodes as JSON")

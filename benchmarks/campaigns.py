@@ -1,0 +1,112 @@
+"""Autonomous campaigns benchmark (issue 6).
+
+One command: ``.venv/bin/python benchmarks/campaigns.py`` records expert
+demonstrations in the simulated worlds, registers them in a fresh SQLite
+memory, trains every model, then runs
+
+* the valve protocol (four valves x three turns x three current levels per
+  seed) with the p-DMP (calm + high-current demonstrations) and, in the same
+  worlds, the single-strategy baseline (one DMP from calm demonstrations);
+* the pick campaign over the demonstrated cells and the cells left empty on
+  purpose (answered by the memory's fallback);
+* the interpretation networks on held-out expert streams (other seeds).
+
+Nothing of the scenarios (physics, noise, success rules) is changed here.
+The last line printed is one JSON object with the keys ``valve_pdmp``,
+``valve_single`` (level -> success fraction), ``pick_demonstrated``,
+``pick_fallback``, ``precision`` (variable -> fraction) and
+``episodes_per_minute`` (wall-clock, campaign episodes only, with
+``--workers`` processes).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5, help="valve seeds (36 attempts each per strategy)")
+    ap.add_argument("--pick-seeds", type=int, default=2, help="pick seeds (3 attempts per cell each)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--valve-demos", type=int, default=8, help="expert demonstrations per trained level")
+    ap.add_argument("--pick-demos", type=int, default=4, help="expert demonstrations per pick cell")
+    ap.add_argument("--held-out", type=int, default=2, help="held-out streams per level / cell")
+    ap.add_argument("--db", default=None, help="reuse this memory (skip recording and training)")
+    ap.add_argument("--out", default=None, help="write all episode results as JSON here")
+    args = ap.parse_args(argv)
+
+    from cogskills.campaigns import (interpretation_precision, pick_specs, pick_table, record_demonstrations,
+                                     run_episodes, valve_specs, valve_table)
+    from cogskills.memory import SkillMemory
+
+    tmp = tempfile.TemporaryDirectory(prefix="cogskills-bench-")
+    url = args.db or f"sqlite:///{Path(tmp.name) / 'bench.db'}"
+    timings = {}
+    if args.db is None:
+        t = time.perf_counter()
+        demos = record_demonstrations(valve_per_level=args.valve_demos, pick_per_cell=args.pick_demos, seed=0)
+        timings["record_s"] = time.perf_counter() - t
+        from trainers import train
+
+        t = time.perf_counter()
+        with SkillMemory(url) as m:
+            m.register(demos)
+            train(m, random_state=0)
+        timings["train_s"] = time.perf_counter() - t
+        print(f"recorded {len(demos)} demonstrations ({sum(bool(d.meta.get('success')) for d in demos)} "
+              f"successful) in {timings['record_s']:.0f} s, trained in {timings['train_s']:.0f} s", flush=True)
+    t = time.perf_counter()
+    held = record_demonstrations(valve_per_level=args.held_out, pick_per_cell=args.held_out, seed=77)
+    with SkillMemory(url, create=False) as m:
+        prec = interpretation_precision(m, held)["precision"]
+    timings["interpretation_s"] = time.perf_counter() - t
+    print(f"interpretation precision on {len(held)} held-out streams: "
+          + ", ".join(f"{k} {100 * v:.2f} %" for k, v in prec.items()), flush=True)
+
+    t = time.perf_counter()
+    vres = run_episodes(valve_specs(list(range(args.seeds))), url, workers=args.workers)
+    tv = time.perf_counter() - t
+    vt = valve_table(vres)
+    print(f"valve: {len(vres)} episodes in {tv:.0f} s", flush=True)
+    for s, row in vt.items():
+        print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
+    t = time.perf_counter()
+    pres = run_episodes(pick_specs(list(range(args.pick_seeds))), url, workers=args.workers)
+    tp = time.perf_counter() - t
+    pt = pick_table(pres)
+    print(f"pick: {len(pres)} episodes in {tp:.0f} s; demonstrated {100 * pt['demonstrated']:.1f} %, "
+          f"fallback {100 * pt['fallback']:.1f} %", flush=True)
+    for cell, v in pt["cells"].items():
+        print(f"  {cell:<28} {100 * v:5.1f} %")
+    reasons: dict[str, int] = {}
+    for r in vres + pres:
+        if not r["success"]:
+            k = f"{r['task']}:{r.get('strategy', '')}:{r.get('level', '')}:{r['reason']}"
+            reasons[k] = reasons.get(k, 0) + 1
+    print("failures by reason: " + json.dumps(reasons, sort_keys=True))
+    if args.out:
+        Path(args.out).write_text(json.dumps({"valve": vres, "pick": pres}, default=str))
+    result = {
+        "valve_pdmp": vt.get("pdmp", {}),
+        "valve_single": vt.get("single", {}),
+        "pick_demonstrated": pt["demonstrated"],
+        "pick_fallback": pt["fallback"],
+        "precision": prec,
+        "episodes_per_minute": 60.0 * (len(vres) + len(pres)) / (tv + tp),
+        "valve_episodes": len(vres),
+        "pick_episodes": len(pres),
+        "workers": args.workers,
+        "timings_s": {**timings, "valve_s": tv, "pick_s": tp},
+    }
+    print(json.dumps(result))
+    tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
