@@ -58,7 +58,7 @@ def cmd_test(args: list[str]) -> int:
 def cmd_run(args: list[str]) -> int:
     env = dict(os.environ)
     env.setdefault("MPLBACKEND", "Agg")
-    return _sh(BIN / "cogskills", "pipeline", *(args or ["--out", "results"]), env=env)
+    return _sh(BIN / "cogskills", "pipeline", *(args or ["--out", "results", "--autonomy"]), env=env)
 
 
 def cmd_bench(args: list[str]) -> int:

@@ -79,6 +79,10 @@ class PipelineState:
     settings: dict[str, Any] = field(default_factory=dict)
     artifacts: list[Path] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    #: run the whole autonomy loop too (cogskills.campaigns.run_autonomy, helper F)
+    autonomy: bool = False
+    workers: int = 2
+    ray: str | None = None
 
 
 @dataclass(frozen=True)
@@ -265,6 +269,17 @@ def _stage_summary(state: PipelineState) -> None:
     state.artifacts.append(path)
 
 
+def _stage_autonomy(state: PipelineState) -> None:
+    """Record, register, train, run both campaigns, report (only with ``--autonomy``)."""
+    if not state.autonomy:
+        return
+    from ..campaigns import run_autonomy
+
+    s = run_autonomy(state.out, quick=state.quick, workers=state.workers, ray=state.ray, seed=state.seed)
+    state.metrics["autonomy"] = {k: s[k] for k in ("valve", "pick", "precision", "episodes_per_minute")}
+    state.artifacts.append(state.out / "index.html")
+
+
 def pipeline_stages() -> list[Stage]:
     """The stages of ``cogskills pipeline``, in order."""
     return [
@@ -273,6 +288,7 @@ def pipeline_stages() -> list[Stage]:
         Stage("fit-dmp", _stage_fit_dmp, "fit an AttractorDMP"),
         Stage("reproduce", _stage_reproduce, "reproduce every demonstration, score it"),
         Stage("plot", _stage_plot, "write lasa_<shape>.png"),
+        Stage("autonomy", _stage_autonomy, "with --autonomy: the whole loop into index.md/html"),
         Stage("summary", _stage_summary, "write summary.json"),
     ]
 
@@ -315,7 +331,8 @@ def _cmd_pipeline(args: argparse.Namespace) -> int:
         raise ValidationError(
             f"unknown --shape {args.shape!r}; expected one of {', '.join(lasa_shapes())}"
         )
-    state = PipelineState(out=Path(args.out), shape=args.shape, quick=args.quick, seed=args.seed)
+    state = PipelineState(out=Path(args.out), shape=args.shape, quick=args.quick, seed=args.seed,
+                          autonomy=args.autonomy, workers=args.workers, ray=args.ray)
     run_pipeline(state, progress=None if not args.no_progress else False)
     parts = [f"GMR (K={state.models['gmr'].n_components_}) rmse {state.metrics['gmr']['median_rmse']:.3f}"]
     if "dmp" in state.metrics:
@@ -344,4 +361,8 @@ def add_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> 
                    help="sub-sampled demonstrations and smaller models, for a fast smoke run")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--autonomy", action="store_true",
+                   help="also run the whole autonomy loop (record, train, campaigns, index.html)")
+    p.add_argument("--workers", type=int, default=2, help="with --autonomy: local campaign processes")
+    p.add_argument("--ray", metavar="ADDRESS", default=None, help="with --autonomy: run episodes on Ray")
     p.set_defaults(func=_cmd_pipeline)
