@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     # ours: end-to-end single queries (median over repeats of the mean per query)
     loops = 50
     ours_runs = []
-    for _ in range(args.repeats):
+    for _ in range(max(15, 3 * args.repeats)):  # cheap: more repeats, a steadier median
         t0 = time.perf_counter()
         for _ in range(loops // 10 or 1):
             for ev in frames:
