@@ -183,7 +183,7 @@ def run_backend(url: str, sizes: list[int], repeats: int, register_batches: int)
             fill_s = time.perf_counter() - t0
             t0 = time.perf_counter()
             with SkillMemory(url) as fresh:  # rebuild of the index on open
-                if len(fresh.skills()) != n:
+                if len(fresh) != n:
                     raise RuntimeError("index size differs from stored skills")
             open_s = time.perf_counter() - t0
             q = bench_queries(mem, keys, repeats, rng)

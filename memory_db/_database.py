@@ -114,6 +114,9 @@ def _sqlite_setup(engine: Engine, busy_timeout_s: float) -> None:
         cur.execute("PRAGMA journal_mode = WAL")
         cur.execute("PRAGMA synchronous = NORMAL")
         cur.execute("PRAGMA wal_autocheckpoint = 16384")
+        # a 64 MiB page cache per connection: fewer system calls per lookup
+        # (no mmap: an I/O error on a mapped file is a SIGBUS, not an exception)
+        cur.execute("PRAGMA cache_size = -65536")
         cur.close()
 
     @event.listens_for(engine, "begin")
@@ -431,13 +434,18 @@ class Database:
                    SkillRow.grasp, SkillRow.phase, SkillRow.schema_version, SkillRow.params,
                    SkillRow.metrics)
     # statements built once (SQLAlchemy caches their compiled form; values are bound)
-    _Q_SKILL = select(*_SKILL_COLS).where(SkillRow.id == sa.bindparam("sid"))
-    _Q_ARRAYS = select(SkillArrayRow.name, SkillArrayRow.data).where(
-        SkillArrayRow.skill_id == sa.bindparam("sid"))
-    _Q_GROUPS = select(SkillGroupRow.regime, SkillGroupRow.demo_ids).where(
-        SkillGroupRow.skill_id == sa.bindparam("sid")).order_by(SkillGroupRow.idx)
-    _Q_SOURCES = select(SkillSourceRow.demo_id).where(
-        SkillSourceRow.skill_id == sa.bindparam("sid")).order_by(SkillSourceRow.demo_id)
+    # two statements per load: the row joined with its arrays, then its groups and sources
+    _Q_SKILL = (
+        select(*_SKILL_COLS, SkillArrayRow.name.label("array_name"), SkillArrayRow.data)
+        .outerjoin(SkillArrayRow, SkillArrayRow.skill_id == SkillRow.id)
+        .where(SkillRow.id == sa.bindparam("sid"))
+    )
+    _Q_LINKS = sa.union_all(
+        select(sa.literal(1).label("what"), SkillGroupRow.idx.label("n"), SkillGroupRow.regime,
+               SkillGroupRow.demo_ids).where(SkillGroupRow.skill_id == sa.bindparam("sid")),
+        select(sa.literal(0), SkillSourceRow.demo_id, sa.null(), sa.null())
+        .where(SkillSourceRow.skill_id == sa.bindparam("sid")),
+    ).order_by("what", "n")
     _Q_LEAF = select(SkillRow.id).where(
         SkillRow.action == sa.bindparam("a"), SkillRow.object == sa.bindparam("o"),
         SkillRow.grasp == sa.bindparam("g"), SkillRow.phase == sa.bindparam("p"),
@@ -455,15 +463,20 @@ class Database:
 
     def _load_skill(self, conn: Connection, skill_id: int) -> SkillRecord:
         p = {"sid": int(skill_id)}
-        row = conn.execute(self._Q_SKILL, p).first()
-        if row is None:
+        rows = conn.execute(self._Q_SKILL, p).all()
+        if not rows:
             raise MemoryDBError(f"no skill with id {skill_id} is stored")
+        row = rows[0]
         arrays = {
-            name: from_npy(data, what=f"array {name!r} of skill {skill_id}")
-            for name, data in conn.execute(self._Q_ARRAYS, p)
+            r.array_name: from_npy(r.data, what=f"array {r.array_name!r} of skill {skill_id}")
+            for r in rows if r.array_name is not None
         }
-        groups = [GroupRecord(list(reg), list(ids)) for reg, ids in conn.execute(self._Q_GROUPS, p)]
-        fitted = list(conn.execute(self._Q_SOURCES, p).scalars())
+        groups, fitted = [], []
+        for what, n, reg, ids in conn.execute(self._Q_LINKS, p):
+            if what == 1:
+                groups.append(GroupRecord(list(reg), list(ids)))
+            else:
+                fitted.append(int(n))
         key = None if row.action is None else (row.action, row.object, row.grasp, row.phase)
         params = row.params
         if not isinstance(params, dict):

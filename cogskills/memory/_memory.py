@@ -231,6 +231,10 @@ class SkillMemory:
         """The underlying :class:`memory_db.Database`."""
         return self._db
 
+    def __len__(self) -> int:
+        """Number of (leaf, kind) entries in the index."""
+        return sum(len(kinds) for _, kinds in self._index.items())
+
     def close(self) -> None:
         """Close the database connections."""
         self._db.close()
