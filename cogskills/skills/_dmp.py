@@ -162,20 +162,25 @@ def _fit_core(
         sol = np.linalg.lstsq(A, rhs.reshape(-1), rcond=None)[0]
         mu[:-1] = sol.reshape(K - 1, D)
     # start adaptation basis B (K, D, D): centres of the displacement field
-    # (1 - phi) e_d, which moves a demonstration's start by e_d and fades out
-    # linearly at the goal; the fit is linear in the data, so a start offset
-    # delta moves the centres by B @ delta (docs/dmp.md)
+    # f(phi) e_d, f = 1 - 3 phi^2 + 2 phi^3, which moves a demonstration's
+    # start by e_d and fades out at the goal with zero slope at both ends;
+    # the fit is linear in the data, so a start offset delta moves the
+    # centres by B @ delta (docs/dmp.md)
     H0 = H[:n]
-    fade = (1.0 - prep.phi)[:, None, None] * np.eye(D)[None]  # (n, D [dof], D [basis])
-    fade_d = np.broadcast_to(-np.eye(D)[None] / T, fade.shape)
+    ph = prep.phi
+    eye = np.eye(D)[None]
+    fade = (1.0 - 3 * ph**2 + 2 * ph**3)[:, None, None] * eye  # (n, D [dof], D [basis])
+    fade_d = ((-6 * ph + 6 * ph**2) / T)[:, None, None] * eye
+    fade_dd = ((-6 + 12 * ph) / (T * T))[:, None, None] * eye
     B = np.zeros((K, D, D))
     if centres_mode == "consistent":
-        rhs = np.einsum("nk,kij,njb->nib", H0, Kv, fade_d) + np.einsum("nk,kij,njb->nib", H0, Kp, fade)
+        rhs = (fade_dd + np.einsum("nk,kij,njb->nib", H0, Kv, fade_d)
+               + np.einsum("nk,kij,njb->nib", H0, Kp, fade))
         A0 = (H0[:, :-1, None, None] * Kp[None, :-1]).transpose(0, 2, 1, 3).reshape(-1, (K - 1) * D)
         sol = np.linalg.lstsq(A0, rhs.reshape(-1, D), rcond=None)[0]
         B[:-1] = sol.reshape(K - 1, D, D)
     else:
-        Yd = (fade_d * (kv / kp) + fade).reshape(n, D * D)
+        Yd = (fade_dd / kp + fade_d * (kv / kp) + fade).reshape(n, D * D)
         sol = np.linalg.lstsq(H0[:, :-1], Yd, rcond=None)[0]
         B[:-1] = sol.reshape(K - 1, D, D)
     return {
@@ -442,7 +447,8 @@ class AttractorDMP:
     adapt_start : bool, default True
         Move the centres for the actual start ``x0``: as if every
         demonstration were displaced to start at ``x0``, the displacement
-        fading linearly (in phase) to zero at the goal (docs/dmp.md).
+        fading to zero at the goal as :math:`1 - 3\varphi^2 + 2\varphi^3`
+        (docs/dmp.md).
     auto_gaussians, auto_stiffness : sequences
         Grids for ``n_gaussians="auto"``.
 

@@ -101,7 +101,8 @@ def test_start_adaptation_removes_the_start_transient():
         m = AttractorDMP(adapt_start=adapt, **KP).fit(demos)
         y = m.rollout(x0, dt=m.duration_ / 400)
         mean = m.rollout(m.start_, dt=m.duration_ / 400)
-        res.append(np.abs(y - (mean + (1 - s)[:, None] * delta)).max())
+        fade = 1 - 3 * s**2 + 2 * s**3  # the documented displacement profile
+        res.append(np.abs(y - (mean + fade[:, None] * delta)).max())
     assert res[0] < 0.3 * res[1]
     # with no offset both are the same model
     a = AttractorDMP(adapt_start=True).fit(demos)
