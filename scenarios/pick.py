@@ -62,6 +62,8 @@ GRAVITY = 9.81
 LIFT_HEIGHT = 0.10
 #: minimum displacement along the asked direction for a push, m
 PUSH_DISTANCE = 0.20
+#: arm controller rate of the pick task, Hz (the expert commands at this rate)
+CONTROL_RATE = 20.0
 #: friction coefficient of the jaw's finger pads
 FINGER_FRICTION = 1.2
 #: the objects of the pick task, in canonical order
@@ -527,12 +529,13 @@ class PickTask:
                 target_sigma0=0.002, target_k_angle=0.0, target_k_range=0.002, target_white=0.001)
             self.robot = IAUV(self.client, tool="jaw", hold_vehicle=True,
                               start_pose=(0.0, 0.0, self.vehicle_z, 0.0), seed=self.seed,
-                              noise=noise, control_rate=60.0)
+                              noise=noise, control_rate=CONTROL_RATE)
             aim = np.array([obj_xy[0], obj_xy[1], seabed_z + 0.03])
             self.robot.laser = ObjectScanner(self.client, self.robot.body, aim)
             self.world = PickWorld(self.client.id, object, obj_xy, 0.0, rng, yaw=yaw,
                                    yaw_jitter=0.0)
             self.closing_axis: NDArray[np.float64] | None = None
+            self.robot.add_force_hook(lambda _robot: self.world.apply_hydrostatics())
             self.robot.add_control_hook(self._after_control)
             self.robot.set_target(self.world.target_id, -1, self.grasp_point)
             self.finger_links = tuple(self.robot.arm.jaw_joints)
@@ -546,8 +549,7 @@ class PickTask:
         self.lift_start = self.world.lowest_point()
 
     def _after_control(self, robot: IAUV) -> None:
-        # buoyancy for the next physics step; note the jaw's approach when it first closes
-        self.world.apply_hydrostatics()
+        # note the jaw's approach when it first closes
         if self.closing_axis is None and robot.arm.jaw_closed:
             _, rot = robot.arm.tip_pose()
             self.closing_axis = rot[:, 0].copy()
