@@ -56,7 +56,7 @@ PICK_DEMONSTRATED: tuple[tuple[str, str, str], ...] = (
 PICK_EMPTY: tuple[tuple[str, str, str], ...] = (
     ("pick-up", "vessel", "lateral"), ("pick-up", "stone", "front"), ("push", "vessel", "front"),
 )
-_STRATEGY_KIND = {"pdmp": "regime-dmp", "single": "dmp"}
+_STRATEGY_KIND = {"pdmp": "pdmp", "blend": "regime-dmp", "single": "dmp"}
 
 
 # --------------------------------------------------------------------------- specs
@@ -70,7 +70,7 @@ def valve_specs(seeds: Sequence[int], strategies: Sequence[str] = ("pdmp", "sing
     """
     for s in strategies:
         if s not in _STRATEGY_KIND:
-            raise ValidationError(f"unknown strategy {s!r}; expected pdmp or single")
+            raise ValidationError(f"unknown strategy {s!r}; expected pdmp, blend or single")
     for lv in levels:
         REGIMES.check(lv)
     if turns < 1:

@@ -17,7 +17,7 @@ from cogskills.execution._frames import canonical_pick_demo
 from cogskills.execution._probe import MANIFEST_NAME, TrainingManifest
 from cogskills.interpretation import InterpretationNetwork, regime_level
 from cogskills.labels import PHASES
-from cogskills.skills import AttractorDMP, GMMSkill, gmr_predict
+from cogskills.skills import AttractorDMP, GMMSkill, ParametricDMP
 
 __all__ = [
     "FittedModel",
@@ -229,6 +229,25 @@ def fit_valve_skills(demos: Sequence[Demonstration], ids: Sequence[int], *,
             all_ids += sid
             per[lv] = _dmp_metrics(dmp, slices)
         if dmps:
+            # the skills package's p-DMP (contract kind "pdmp") over the same groups
+            sl, gl, src = [], [], []
+            for lv, sid_list in zip(labels, grp_ids):
+                for i in groups[lv]:
+                    try:
+                        sl.append(demos[i].phase_slice(phase))
+                        gl.append(lv)
+                    except ValidationError:
+                        pass
+            try:
+                pd = ParametricDMP(n_gaussians).fit(sl, groups=gl)
+                out.append(FittedModel(
+                    pd, "pdmp", key=key, fitted_from=tuple(all_ids),
+                    metrics={"groups": per, "levels": list(pd.groups_),
+                             "regimes": [[float(v) for v in r] for r in pd.params_]},
+                    groups=[([float(v) for v in r], list(g)) for r, g in zip(pd.params_, grp_ids)],
+                ))
+            except NotImplementedError:  # pragma: no cover - older skills package
+                log.warning("ParametricDMP unavailable; only the regime-dmp blend is stored")
             model = RegimeDMP(dmps, np.array(regimes), labels)
             out.append(FittedModel(
                 model, PDMP_KIND, key=key, fitted_from=tuple(all_ids),

@@ -76,7 +76,8 @@ class ExecutorConfig:
     max_regrasps : int
         Re-reaches allowed after the grip slipped or the contact was lost.
     kind_valve : str
-        Model kind of the valve skill (``"regime-dmp"`` p-DMP or ``"dmp"`` single strategy).
+        Model kind of the valve skill: ``"pdmp"`` (the skills package's ParametricDMP),
+        ``"regime-dmp"`` (the trainers' blend of group DMPs) or ``"dmp"`` (single strategy).
     use_network : bool
         Interpret each tick with the stored network (logged; drives the object when not given).
     """
@@ -94,7 +95,7 @@ class ExecutorConfig:
     torque_soft: float = 5.0
     torque_limit: float = 7.5
     max_regrasps: int = 2
-    kind_valve: str = "regime-dmp"
+    kind_valve: str = "pdmp"
     use_network: bool = True
     #: offset (target frame) from the sensed target point to the valve-frame origin, m
     valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
@@ -206,6 +207,7 @@ class _ValveSkill:
         self.regrasps = 0
         self.retract = False
         self.no_contact = 0.0
+        self.T = 10.0
 
     # frame from the smoothed target estimate
     def frame(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -229,14 +231,19 @@ class _ValveSkill:
         if phase in ("approach", "reach"):
             ans = self.ex.probe_phase(phase, self.cfg.kind_valve)
             self.dmp = ans.model
-            q = self.ex.regime
-            if hasattr(self.dmp, "influences"):
-                self.dmp.reset(q) if q is not None else self.dmp.reset(np.zeros(self.dmp.regimes_.shape[1]))
+            if hasattr(self.dmp, "influences"):  # a parametric skill: the regime picks and blends groups
+                groups = getattr(self.dmp, "params_", None)
+                if groups is None:
+                    groups = self.dmp.regimes_
+                q = self.ex.regime if self.ex.regime is not None else np.zeros(np.shape(groups)[1])
+                self.dmp.reset(q)
+                self.T = float(self.dmp.blended_duration(q) if hasattr(self.dmp, "blended_duration")
+                               else self.dmp.duration(q))
                 self.ex.log.event(obs.time, "influences", phase=phase,
-                                  influences=[float(v) for v in self.dmp.influences(
-                                      q if q is not None else np.zeros(self.dmp.regimes_.shape[1]))])
+                                  influences=[float(v) for v in self.dmp.influences(q)])
             else:
                 self.dmp.reset()
+                self.T = float(self.dmp.duration_)
             self.xd = np.zeros(8)
             self.retract = False
         if phase == "manipulation":
@@ -275,7 +282,7 @@ class _ValveSkill:
         if phase == "approach":
             xd = self._dmp_velocity(x, dt)
             cmd = _Command(self._vehicle_cmd(xd[:3], xd[3], obs), self._ee_cmd(xd[4:7], xd[7]))
-            T = getattr(self.dmp, "duration_now_", None) or getattr(self.dmp, "duration_", 10.0)
+            T = self.T
             d = obs.distance
             if (np.isfinite(d) and d < 0.20) or (tp > 1.2 * T and np.linalg.norm(xd[:3]) < 0.01):
                 cmd.next_phase = "reach"

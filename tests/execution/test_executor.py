@@ -22,7 +22,7 @@ def _pick(memory, obj="box", **kw):
     return robot, Executor(robot, memory, action="pick-up", object=obj, grasp="top").run()
 
 
-def _valve(memory, kind="regime-dmp", q=(0.0, -8.5, 0.0), **kw):
+def _valve(memory, kind="pdmp", q=(0.0, -8.5, 0.0), **kw):
     robot = KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), **kw)
     cfg = ExecutorConfig(kind_valve=kind)
     return robot, Executor(robot, memory, action="valve-turn", object="valve", grasp="front",
@@ -53,7 +53,9 @@ def test_missing_skill_aborts_with_reason(memory):
     assert not res.completed and res.reason.startswith("no skill")
 
 
-@pytest.mark.parametrize("kind,q,angled", [("regime-dmp", (0.0, -8.5, 0.0), True),
+@pytest.mark.parametrize("kind,q,angled", [("pdmp", (0.0, -8.5, 0.0), True),
+                                            ("pdmp", (0.0, 0.0, 0.0), False),
+                                            ("regime-dmp", (0.0, -8.5, 0.0), True),
                                             ("regime-dmp", (0.0, 0.0, 0.0), False),
                                             ("dmp", (0.0, -8.5, 0.0), False)])
 def test_valve_chain_turns_the_valve(memory, kind, q, angled):
@@ -68,7 +70,7 @@ def test_valve_chain_turns_the_valve(memory, kind, q, angled):
         assert abs(robot.veh[3]) < 0.05
     events = [e["event"] for e in res.log.events]
     assert events.count("memory") == 2 and "turned" in events
-    if kind == "regime-dmp":
+    if kind != "dmp":
         infl = [e["influences"] for e in res.log.events if e["event"] == "influences"]
         assert all(abs(sum(i) - 1) < 1e-12 for i in infl)
 

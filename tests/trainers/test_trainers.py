@@ -37,6 +37,9 @@ def test_every_model_the_executor_needs_is_stored(trained):
             p = m.query(Context("valve-turn", "valve", "front", ph), "regime-dmp")
             assert isinstance(p.model, RegimeDMP) and p.model.labels == ["none", "high"]
             assert set(p.metrics["groups"]) == {"none", "high"}
+            pd = m.query(Context("valve-turn", "valve", "front", ph), "pdmp")
+            assert list(pd.model.groups_) == ["none", "high"]
+            np.testing.assert_allclose(pd.model.influences([0, -8.5, 0]), p.model.influences([0, -8.5, 0]), atol=0.02)
             s = m.query(Context("valve-turn", "valve", "front", ph), "dmp")
             assert isinstance(s.model, AttractorDMP) and s.metrics["level"] == "none"
             g = m.query_regime(Context("valve-turn", "valve", "front", ph), [0.0, -8.5, 0.0], kind="regime-dmp")
