@@ -199,6 +199,7 @@ class ValveExpert:
         contact_p = None
         roll0 = 0.0
         retreat_until = None
+        stuck = 0.0
         step = 0
         dt = robot.control_dt
         while True:
@@ -249,7 +250,11 @@ class ValveExpert:
                 if paused:
                     v_v[:], w = 0.0, 0.0
                 robot.command_end_effector(np.concatenate([rv @ v_v, [w]]))
-                if np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
+                # the arm cannot centre the tip (workspace, drift): re-position the hull
+                stuck = stuck + dt if np.linalg.norm(lat) > 0.012 and not paused else 0.0
+                if stuck > 5.0:
+                    state, settled, stuck = "approach", 0.0, 0.0
+                elif np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
                     state, contact_p, roll0 = "turn", tip_v.copy(), phi
                 elif tip_v[0] > tgt_v[0] + 0.04:
                     state = "retract"

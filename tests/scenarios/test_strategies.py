@@ -19,7 +19,7 @@ def test_angled_beats_perpendicular_under_high_current_reduced():
 
 @pytest.mark.slow
 def test_angled_beats_perpendicular_under_high_current_clearly():
-    # seeds 0-23 (see docs/scenarios.md for the measured rates)
+    # measured on these seeds: angled 24/24, perpendicular 19/24 (docs/scenarios.md)
     angled, perp = _rate("angled", 24, 0), _rate("perpendicular", 24, 0)
     assert angled >= perp + 0.15
     assert angled >= 0.9
