@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cogskills._validation import ValidationError, check_array
+from cogskills._validation import check_array
 
 from ._urdf import ARM_JOINTS, V_TIP
 from .vehicle import quat_to_matrix
@@ -211,14 +211,3 @@ class Arm:
                 self.body, self.jaw_joints, _POSITION_CONTROL, targetPositions=[target] * 2,
                 forces=[self.pb.motor_force(30.0)] * 2, positionGains=[0.3, 0.3],
             )
-
-    def check_velocity(self, velocity: ArrayLike) -> NDArray[np.float64]:
-        """Validate an end-effector set-point: (4,) ``(vx, vy, vz, wroll)`` or (6,) twist."""
-        v = check_array("end-effector velocity", velocity)
-        if v.shape == (6,):
-            return np.concatenate([v[:3], [v[3]]])
-        if v.shape != (4,):
-            raise ValidationError(
-                f"Expected end-effector velocity with 4 elements (vx, vy, vz, wroll) or 6, got {v.size}"
-            )
-        return v

@@ -41,7 +41,6 @@ from ._pilot import PoseController, joint_velocity_toward
 from .arm import tip_in_vehicle
 from .current import CURRENT_LEVELS
 from .estimator import CurrentEstimator
-from .vehicle import quat_to_matrix
 from .valve import ValveTurning, wrap_angle
 
 __all__ = [

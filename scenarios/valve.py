@@ -37,11 +37,10 @@ from cogskills.labels import REGIMES
 from . import register
 from ._base import Scenario
 from ._bullet import BulletClient
-from ._urdf import VALVE_BAR, VALVE_LAYOUT, VALVE_STEM, urdf_path
+from ._urdf import VALVE_LAYOUT, VALVE_STEM, urdf_path
 from .current import WaterCurrent
 from .iauv import IAUV
 from .sensors import SensorNoise
-from .vehicle import quat_to_matrix
 
 __all__ = ["ValveTurning", "QUARTER_TURN", "wrap_angle"]
 

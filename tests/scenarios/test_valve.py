@@ -1,14 +1,13 @@
 """The valve world: friction, limits, success and collision rules, the current estimator."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
 
 import scenarios
 from cogskills._validation import ValidationError
-from scenarios.current import CURRENT_LEVELS, WaterCurrent
+from scenarios.current import CURRENT_LEVELS
 from scenarios.estimator import CurrentEstimator
 from scenarios.sensors import SensorNoise
 from scenarios.valve import QUARTER_TURN, ValveTurning
