@@ -55,14 +55,19 @@ def _unrot(rkey: tuple[str, ...], pos: int) -> Key:
 _POSITIONS: dict[int, tuple[int, dict[str, int]]] = {}
 
 
-def _position(pos: int, value: str) -> int | None:
-    """Index of ``value`` in the vocabulary of field ``pos`` (cached; vocabularies only grow)."""
-    values = _VOCABS[pos].values
+def _positions(pos: int) -> dict[str, int]:
+    """Value → index in the vocabulary of field ``pos`` (cached; vocabularies only grow)."""
+    vocab = _VOCABS[pos]
     cached = _POSITIONS.get(pos)
-    if cached is None or cached[0] != len(values):
-        cached = (len(values), {v: i for i, v in enumerate(values)})
+    if cached is None or cached[0] != len(vocab):
+        cached = (len(vocab), {v: i for i, v in enumerate(vocab.values)})
         _POSITIONS[pos] = cached
-    return cached[1].get(value)
+    return cached[1]
+
+
+def _position(pos: int, value: str) -> int | None:
+    """Index of ``value`` in the vocabulary of field ``pos``, or None."""
+    return _positions(pos).get(value)
 
 
 def _vocab_distance(pos: int, a: str, b: str) -> int:
@@ -183,9 +188,13 @@ class SkillIndex:
         """
         key = tuple(key)  # type: ignore[assignment]
         for pos in FALLBACK_ORDER:
+            where = _positions(pos)
+            mine = where.get(key[pos])
             best = None
             for cand in self.neighbours(key, kind, (pos,)):
-                r = (_vocab_distance(pos, key[pos], cand[pos]), cand)
+                theirs = where.get(cand[pos])
+                dist = _FAR if mine is None or theirs is None else abs(mine - theirs)
+                r = (dist, cand)
                 if best is None or r < best:
                     best = r
             if best is not None:
