@@ -14,7 +14,9 @@ PostgreSQL (memory_db.testing):
   rebuilding the model), a fallback (the leaf asked for is empty, its
   neighbours are not), and the same exact query as a plain indexed SQL
   lookup without the in-memory index (``SkillMemory.sql_query``);
-  p50 / p99 over the repeats, in ms.  Also the index step alone.
+  p50 / p99 over the repeats, in ms.  Also the index step alone, and a
+  noise floor: a fixed piece of CPU work of about a query's duration timed
+  the same way (``floor_p99_ms_*``), which shows the tail the machine adds.
 
 The last line printed is one JSON object with the keys
 ``register_per_s``, ``query_p99_ms_1e5``, ``fallback_p99_ms_1e5``,
@@ -170,6 +172,21 @@ def bench_queries(mem: SkillMemory, keys: list[tuple[str, str, str, str]], repea
     return out
 
 
+def noise_floor(repeats: int) -> tuple[float, float]:
+    """p50 / p99 (ms) of a fixed piece of CPU work (SHA-256 of 400 kB, about a query's
+    duration) timed like the queries: the tail the machine itself adds (other processes,
+    scheduling), whatever the code under test."""
+    import hashlib
+
+    blob = bytes(400_000)
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        hashlib.sha256(blob).digest()
+        ts.append(time.perf_counter() - t0)
+    return _pct(ts)
+
+
 def run_backend(url: str, sizes: list[int], repeats: int, register_batches: int) -> dict[str, Any]:
     rng = np.random.default_rng(0)
     res: dict[str, Any] = {"register_per_s": bench_register(url, register_batches, 50, rng)}
@@ -187,6 +204,7 @@ def run_backend(url: str, sizes: list[int], repeats: int, register_batches: int)
                     raise RuntimeError("index size differs from stored skills")
             open_s = time.perf_counter() - t0
             q = bench_queries(mem, keys, repeats, rng)
+            q["floor_p50_ms"], q["floor_p99_ms"] = noise_floor(repeats)
             tag = f"1e{int(round(np.log10(n)))}"
             res[f"open_s_{tag}"] = open_s
             res[f"fill_s_{tag}"] = fill_s
@@ -196,7 +214,8 @@ def run_backend(url: str, sizes: list[int], repeats: int, register_batches: int)
                   f"fallback {q['fallback_p50_ms']:.3f}/{q['fallback_p99_ms']:.3f} ms, "
                   f"SQL-only {q['sql_only_p50_ms']:.3f}/{q['sql_only_p99_ms']:.3f} ms, "
                   f"index step {q['index_only_p50_ms'] * 1e3:.1f}/{q['index_fallback_only_p50_ms'] * 1e3:.1f} us, "
-                  f"open {open_s:.2f} s", flush=True)
+                  f"open {open_s:.2f} s; fixed-work floor {q['floor_p50_ms']:.3f}/{q['floor_p99_ms']:.3f} ms",
+                  flush=True)
         mem._check()
     return res
 
