@@ -110,6 +110,8 @@ class BulletClient:
                 raise RuntimeError("this PyBullet client is closed")
             fn = functools.partial(attr, physicsClientId=self._cid)
             self._cache[name] = fn
+            # later lookups find the bound call directly (no __getattr__ on the hot path)
+            object.__setattr__(self, name, fn)
         return fn
 
     def close(self) -> None:
@@ -120,6 +122,8 @@ class BulletClient:
             except pybullet.error:  # pragma: no cover - already gone
                 pass
         self._cid = -1
+        for name in self._cache:
+            self.__dict__.pop(name, None)
         self._cache.clear()
 
     def __enter__(self) -> "BulletClient":

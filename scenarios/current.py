@@ -68,7 +68,7 @@ class WaterCurrent:
 
     def __init__(self, velocity: ArrayLike = (0.0, 0.0, 0.0), *, gust_std: float = 0.0,
                  tau: float = 3.0, relative: bool = True, seed: int = 0) -> None:
-        self.steady = check_array("velocity", velocity, shape=(3,))
+        self._steady = check_array("velocity", velocity, shape=(3,))
         if gust_std < 0 or not math.isfinite(gust_std):
             raise ValidationError(f"Expected gust_std >= 0, got {gust_std!r}")
         if tau <= 0 or not math.isfinite(tau):
@@ -77,6 +77,7 @@ class WaterCurrent:
         self.tau = float(tau)
         self.relative = bool(relative)
         self.level: str | None = None
+        self._update_sigma()
         self.reset(seed)
 
     @classmethod
@@ -113,9 +114,22 @@ class WaterCurrent:
         self._gust[2] *= 0.2
 
     @property
+    def steady(self) -> NDArray[np.float64]:
+        """The steady water velocity (3,), m/s, world frame."""
+        return self._steady
+
+    @steady.setter
+    def steady(self, velocity: ArrayLike) -> None:
+        self._steady = check_array("velocity", velocity, shape=(3,))
+        self._update_sigma()
+
+    @property
     def sigma(self) -> float:
         """Gust standard deviation in m/s."""
-        return self.gust_std * (float(np.linalg.norm(self.steady)) if self.relative else 1.0)
+        return self._sigma
+
+    def _update_sigma(self) -> None:
+        self._sigma = self.gust_std * (float(np.linalg.norm(self.steady)) if self.relative else 1.0)
 
     def velocity(self) -> NDArray[np.float64]:
         """The water velocity now, world frame, shape (3,)."""

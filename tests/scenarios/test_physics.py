@@ -96,3 +96,19 @@ def test_bad_inputs_raise(robot):
         WaterCurrent((0, 0, 0), gust_std=-1)
     with pytest.raises(ValidationError, match="unknown regime"):
         WaterCurrent.from_level("storm")
+
+
+def test_current_gusts_are_seeded_and_sized():
+    a = WaterCurrent((0.0, 0.1, 0.0), gust_std=0.2, tau=2.0, seed=4)
+    b = WaterCurrent((0.0, 0.1, 0.0), gust_std=0.2, tau=2.0, seed=4)
+    xs = []
+    for _ in range(20000):
+        a.step(1 / 60)
+        b.step(1 / 60)
+        xs.append(a.velocity())
+    np.testing.assert_array_equal(a.velocity(), b.velocity())
+    xs = np.array(xs)
+    assert np.std(xs[:, 1]) == pytest.approx(0.02, rel=0.2)  # stationary OU std = 20 % of 0.1 m/s
+    assert np.mean(xs[:, 1]) == pytest.approx(0.1, abs=0.01)
+    a.steady = (0.0, 0.2, 0.0)
+    assert a.sigma == pytest.approx(0.04)
