@@ -112,3 +112,30 @@ def test_current_gusts_are_seeded_and_sized():
     assert np.mean(xs[:, 1]) == pytest.approx(0.1, abs=0.01)
     a.steady = (0.0, 0.2, 0.0)
     assert a.sigma == pytest.approx(0.04)
+
+
+def test_more_bad_inputs_raise():
+    from scenarios.expert import ValveExpert
+    from scenarios.valve import ValveTurning
+    from scenarios.vehicle import VelocityController
+
+    with pytest.raises(ValidationError, match="must be >= 0"):
+        speed_for_force(-1.0, 1.0, 1.0)
+    with pytest.raises(ValidationError, match="tau"):
+        WaterCurrent((0, 0, 0), tau=0.0)
+    with pytest.raises(ValidationError, match="non-zero vector"):
+        WaterCurrent.from_level("high", direction=(0, 0, 0))
+    with pytest.raises(ValidationError, match="velocity"):
+        WaterCurrent((0.1, 0.0))
+    with pytest.raises(ValidationError, match="controller dt"):
+        VelocityController(VehicleParams()).update(np.zeros(4), np.zeros(4), 0.0)
+    with pytest.raises(ValidationError, match="control_rate must divide"):
+        IAUV(control_rate=7.0)
+    with pytest.raises(ValidationError, match="start_pose"):
+        IAUV(start_pose=(0.0, 0.0, 0.0))
+    with pytest.raises(ValidationError, match="time_limit"):
+        ValveTurning(time_limit=0.0)
+    with pytest.raises(ValidationError, match="sample_rate"):
+        ValveExpert(sample_rate=0.0)
+    with pytest.raises(ValidationError, match="variability"):
+        ValveExpert(variability=-1.0)
