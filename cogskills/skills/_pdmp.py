@@ -313,9 +313,30 @@ class ParametricDMP:
 
     def _start_engine(self, x0: NDArray[np.float64]) -> _Engine:
         """Engine for the run that starts at ``x0`` (first step after reset)."""
+        self._x0 = np.array(x0, float)
         self._engine = self._build_engine(self._q, self._run_duration, x0)
         self._pending = False
         return self._engine
+
+    def set_parameter(self, q: ArrayLike) -> "ParametricDMP":
+        """Change the regime parameter during a run, keeping the phase continuous.
+
+        The influences and time advances are recomputed for ``q (P,)``; the
+        phase reached so far is kept (the new blended duration only changes
+        how fast it advances from now on), so the commands do not jump in
+        time.  Call :meth:`reset` to start a new run instead.
+        """
+        if self._engine is None:
+            self._check_fitted()
+            raise ValidationError("call reset(q) with the regime parameter before set_parameter()")
+        old = self._engine
+        phase = old.time * old.rate
+        self._q = self._check_q(q)
+        x0 = None if self._pending else self._x0
+        eng = self._build_engine(self._q, self._run_duration, x0)
+        eng.t0 = phase / eng.rate
+        self._engine = eng
+        return self
 
     def step(self, x: ArrayLike, xd: ArrayLike, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """One closed-loop step; see :meth:`AttractorDMP.step`.

@@ -339,3 +339,27 @@ def test_bad_model_data():
     arrays = {k: v for k, v in d.arrays.items() if k != "params"}
     with pytest.raises(ValidationError, match="'pdmp' model data is incomplete or malformed"):
         ParametricDMP.from_data(ModelData("pdmp", 1, d.params, arrays))
+
+
+def test_set_parameter_keeps_the_phase_and_switches_strategy():
+    rng = np.random.default_rng(12)
+    p = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
+    q0, q1 = p.params_[0], p.params_[1]
+    p.reset(q0)
+    x, xd = np.zeros(2), np.zeros(2)
+    for _ in range(100):
+        x, xd = p.step(x, xd, 0.01)
+    phase = p._engine.time * p._engine.rate
+    p.set_parameter(q1)
+    assert np.isclose(p._engine.time * p._engine.rate, phase)
+    x2, xd2 = p.step(x, xd, 0.01)
+    assert np.abs(xd2 - xd).max() < 0.5  # no jump in the commanded velocity
+    for _ in range(2000):
+        x, xd = p.step(x, xd, 0.01)
+    assert np.linalg.norm(x - p.dmps_[1].goal_) < 1e-3
+    p.set_parameter(q0)  # unchanged parameter: same engine terms
+    with pytest.raises(ValidationError, match="Expected q with 3 elements"):
+        p.set_parameter([1.0])
+    fresh = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0)]))
+    with pytest.raises(ValidationError, match="call reset\\(q\\) with the regime parameter before set_parameter"):
+        fresh.set_parameter([0, 0, 0])
