@@ -79,11 +79,15 @@ class IAUV:
         if tool not in TOOLS:
             raise ValidationError(f"unknown tool {tool!r}; expected one of {', '.join(TOOLS)}")
         self.start_pose = check_array("start_pose", start_pose, shape=(4,))
+        if not control_rate > 0:
+            raise ValidationError(f"Expected a positive control_rate in Hz, got {control_rate!r}")
         self._own_client = client is None
         self.pb = client if client is not None else BulletClient(gui=gui)
         hydro_rate = 1.0 / self.pb.step_duration
         ratio = hydro_rate / float(control_rate)
-        if control_rate <= 0 or abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            if self._own_client:
+                self.pb.close()
             raise ValidationError(
                 f"control_rate must divide the hydrodynamics rate {hydro_rate:g} Hz, got {control_rate!r}"
             )
