@@ -139,3 +139,29 @@ def test_every_registered_scenario_loads_and_steps():
             assert np.all(np.isfinite(obs.vehicle_pose))
         finally:
             sc.close()
+
+
+def test_target_estimate_degrades_with_viewing_angle_and_range():
+    from scenarios.sensors import SensorNoise, target_error_sigma
+
+    nz = SensorNoise()
+    assert target_error_sigma(nz, 0.8, 1.0) > target_error_sigma(nz, 0.0, 1.0) > target_error_sigma(nz, 0.0, 0.2)
+
+    with ValveTurning(seed=5) as w:
+        r = w.robot
+        truth = r.target_pose_true()[0]
+
+        def rms(yaw, dist):
+            o = w.valve_origin
+            r.pb.resetBasePositionAndOrientation(
+                r.body, [o[0] - dist * np.cos(yaw), o[1] - dist * np.sin(yaw), o[2]],
+                r.pb.getQuaternionFromEuler([0.0, 0.0, yaw]))
+            errs = []
+            for _ in range(300):
+                r.redetect()
+                errs.append(r.sense().target_pose[:3] - truth)
+            return float(np.sqrt(np.mean(np.sum(np.square(errs), axis=1))))
+
+        square, angled, far = rms(0.0, 1.8), rms(np.radians(45), 1.8), rms(0.0, 3.5)
+    assert angled > 1.5 * square
+    assert far > square
