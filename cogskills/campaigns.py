@@ -88,17 +88,23 @@ def valve_specs(seeds: Sequence[int], strategies: Sequence[str] = ("pdmp", "sing
 
 
 def pick_specs(seeds: Sequence[int], cells: Iterable[tuple[str, str, str]] | None = None,
-               attempts: int = 3) -> list[dict[str, Any]]:
-    """Pick episodes: every cell (demonstrated and empty ones by default) x attempts x seed."""
+               attempts: int = 3, demonstrated: Iterable[tuple[str, str, str]] = PICK_DEMONSTRATED
+               ) -> list[dict[str, Any]]:
+    """Pick episodes: every cell (demonstrated and empty ones by default) x attempts x seed.
+
+    A cell not in ``demonstrated`` is flagged ``fallback_cell`` (the memory must answer
+    it from a neighbouring leaf).
+    """
     if cells is None:
         cells = [*PICK_DEMONSTRATED, *PICK_EMPTY]
+    shown = {tuple(c) for c in demonstrated}
     out = []
     for seed in seeds:
         for ci, (a, o, g) in enumerate(cells):
             for k in range(attempts):
                 out.append({"task": "pick", "seed": int(seed), "action": a, "object": o, "grasp": g,
                             "attempt": k, "world_seed": int(50_000 + 1000 * int(seed) + 10 * ci + k),
-                            "fallback_cell": (a, o, g) in PICK_EMPTY})
+                            "fallback_cell": (a, o, g) not in shown})
     return out
 
 
@@ -519,7 +525,8 @@ def run_autonomy(out: str | os.PathLike[str], *, db_url: str | None = None, quic
                         progress=lambda it, n: bar(it, n, "valve campaign"))
     timings["valve_campaign"] = time.perf_counter() - t
     t = time.perf_counter()
-    pspecs = pick_specs([seed + k for k in range(cfg["seeds"])], cells=[*cfg["cells"], *cfg["empty"]], attempts=cfg["pick_attempts"])
+    pspecs = pick_specs([seed + k for k in range(cfg["seeds"])], cells=[*cfg["cells"], *cfg["empty"]],
+                        attempts=cfg["pick_attempts"], demonstrated=cfg["cells"])
     pres = run_episodes(pspecs, url, workers=workers, ray=ray,
                         progress=lambda it, n: bar(it, n, "pick campaign"))
     timings["pick_campaign"] = time.perf_counter() - t

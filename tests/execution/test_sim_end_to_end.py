@@ -1,0 +1,70 @@
+"""End to end in the PyBullet worlds: the tiny whole loop, the CLI, Ray vs local processes."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cogskills.campaigns import pick_specs, run_autonomy, run_episodes, valve_specs
+from cogskills.cli import main
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("autonomy")
+    summary = run_autonomy(out, scale="tiny", workers=2, progress=False)
+    return out, summary
+
+
+def test_tiny_whole_loop_writes_the_report(tiny_run):
+    out, s = tiny_run
+    for name in ("index.md", "index.html", "summary.json", "episodes.json", "valve_success.png",
+                 "pick_success.png", "valve_none_pdmp.png"):
+        assert (out / name).exists(), name
+    assert set(s["valve"]) == {"pdmp", "single"}
+    assert set(s["valve"]["pdmp"]) == {"none", "high"}
+    assert 0.0 <= s["pick"]["demonstrated"] <= 1.0 and 0.0 <= s["pick"]["fallback"] <= 1.0
+    assert {"action", "object", "grasp", "phase"} <= set(s["precision"])
+    eps = json.loads((out / "episodes.json").read_text())
+    assert len(eps) == s["episodes"] == 4 + 2
+    fb = [e for e in eps if e.get("fallback_cell")]
+    assert fb and all(a["fallback"] for e in fb for a in e["answers"])
+    md = (out / "index.md").read_text()
+    assert "Table I" in md and "fallback cells" in md
+    # the trained valve skill turned the valve at least once in calm water
+    assert any(e["success"] for e in eps if e["task"] == "valve" and e["level"] == "none")
+
+
+def test_cli_train_and_run(tiny_run, capsys):
+    out, _ = tiny_run
+    db = f"sqlite:///{out / 'cogskills.db'}"
+    assert main(["train", "--db", db, "--no-progress"]) == 0
+    assert "trained generation 2" in capsys.readouterr().out
+    assert main(["run", "valve", "--db", db, "--valves", "1", "--levels", "none", "--turns", "1",
+                 "--strategies", "pdmp", "--workers", "1", "--json", "--no-progress",
+                 "--logs", str(out / "logs")]) == 0
+    table = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(table) == {"pdmp"} and set(table["pdmp"]) == {"none"}
+    assert list((out / "logs").glob("valve_pdmp_none_*.npz"))
+
+
+def test_cli_bad_input(tiny_run, capsys):
+    out, _ = tiny_run
+    db = f"sqlite:///{out / 'cogskills.db'}"
+    assert main(["run", "pick", "--db", db, "--cells", "pick-up/box", "--no-progress"]) == 2
+    assert "--cells must look like" in capsys.readouterr().err
+    assert main(["run", "valve", "--db", db, "--seeds", "x", "--no-progress"]) == 2
+
+
+def test_same_seeds_same_results_on_ray_and_processes(tiny_run):
+    ray = pytest.importorskip("ray", reason="ray is not installed: pip install 'cogskills[ray]' to run "
+                                            "the Ray campaign test")
+    out, _ = tiny_run
+    db = f"sqlite:///{out / 'cogskills.db'}"
+    specs = pick_specs([3], cells=[("pick-up", "box", "top")], attempts=2)
+    local = run_episodes(specs, db, workers=2)
+    on_ray = run_episodes(specs, db, ray="local")
+    assert not ray.is_initialized()
+    for a, b in zip(local, on_ray):
+        a.pop("wall_s"), b.pop("wall_s")
+        assert a == b
