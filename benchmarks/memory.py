@@ -41,7 +41,6 @@ sys.path.insert(0, str(ROOT))
 from cogskills import Demonstration, ModelData, register_model  # noqa: E402
 from cogskills.labels import ACTIONS, GRASPS, OBJECTS, PHASES  # noqa: E402
 from cogskills.memory import SkillMemory  # noqa: E402
-from memory_db import SkillRecord  # noqa: E402
 
 
 @register_model("bench-gmm")
