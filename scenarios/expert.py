@@ -348,7 +348,6 @@ def record_valve(attempts: int, *, current: str = "none", seed: int = 0, strateg
             v = (i % 4) if valve is None else valve
             if v not in worlds:
                 worlds[v] = ValveTurning(seed + i, current=current, valve=v, **options)
-            expert.estimator.calibration_ = expert.estimator.calibration_  # kept across worlds
             demos.append(expert.attempt(worlds[v], seed + i))
     finally:
         for w in worlds.values():
