@@ -280,17 +280,19 @@ def _stage_autonomy(state: PipelineState) -> None:
     state.artifacts.append(state.out / "index.html")
 
 
-def pipeline_stages() -> list[Stage]:
-    """The stages of ``cogskills pipeline``, in order."""
-    return [
+def pipeline_stages(autonomy: bool = False) -> list[Stage]:
+    """The stages of ``cogskills pipeline``, in order (``autonomy``: with the whole loop)."""
+    stages = [
         Stage("load-lasa", _stage_load, "load the LASA shape's 7 demonstrations"),
         Stage("fit-gmm", _stage_fit_gmm, "fit a GMMSkill s -> (x, y), K by BIC"),
         Stage("fit-dmp", _stage_fit_dmp, "fit an AttractorDMP"),
         Stage("reproduce", _stage_reproduce, "reproduce every demonstration, score it"),
         Stage("plot", _stage_plot, "write lasa_<shape>.png"),
-        Stage("autonomy", _stage_autonomy, "with --autonomy: the whole loop into index.md/html"),
         Stage("summary", _stage_summary, "write summary.json"),
     ]
+    if autonomy:
+        stages.insert(-1, Stage("autonomy", _stage_autonomy, "the whole loop into index.md/html"))
+    return stages
 
 
 def run_pipeline(state: PipelineState, stages: list[Stage] | None = None,
@@ -333,7 +335,8 @@ def _cmd_pipeline(args: argparse.Namespace) -> int:
         )
     state = PipelineState(out=Path(args.out), shape=args.shape, quick=args.quick, seed=args.seed,
                           autonomy=args.autonomy, workers=args.workers, ray=args.ray)
-    run_pipeline(state, progress=None if not args.no_progress else False)
+    run_pipeline(state, pipeline_stages(autonomy=args.autonomy),
+                 progress=None if not args.no_progress else False)
     parts = [f"GMR (K={state.models['gmr'].n_components_}) rmse {state.metrics['gmr']['median_rmse']:.3f}"]
     if "dmp" in state.metrics:
         parts.append(
