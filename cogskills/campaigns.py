@@ -400,6 +400,8 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
     """Precision of the stored networks on held-out labelled streams.
 
     Action, object and grasp per frame; the phase filtered (Santos Table II).
+    Each stream goes to the network of its family; precisions are pooled over
+    families weighted by frame count.
     """
     from .execution import MemoryProbe
     from .reports import confusion_report
@@ -413,7 +415,7 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
                 by_net.setdefault(name, []).append(d)
                 if name not in nets:
                     nets[name] = probe.named(name)
-    counts: dict[str, list[float]] = {}
+    vals: dict[str, list[tuple[float, int]]] = {}
     reports = {}
     for name, ds in by_net.items():
         rep = confusion_report(nets[name], ds, source=f"held-out expert streams ({name})")
@@ -423,13 +425,9 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         for var, val in (("action", pf.get("action")), ("object", pf.get("object")),
                          ("grasp", pf.get("grasp")), ("phase", fl.get("phase"))):
             if val is not None and np.isfinite(val):
-                counts.setdefault(var, []).extend([val] * 0)
-                counts.setdefault(var + ":w", []).append(n)
-                counts.setdefault(var + ":v", []).append(val)
-    out = {}
-    for var in ("action", "object", "grasp", "phase"):
-        if var + ":v" in counts:
-            out[var] = float(np.average(counts[var + ":v"], weights=counts[var + ":w"]))
+                vals.setdefault(var, []).append((float(val), n))
+    # frames of every family pooled: a weighted mean by frame count
+    out = {var: float(np.average([v for v, _ in vs], weights=[w for _, w in vs])) for var, vs in vals.items()}
     return {"precision": out, "reports": reports}
 
 

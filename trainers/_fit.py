@@ -2,19 +2,15 @@
 from __future__ import annotations
 
 import logging
-import math
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cogskills._validation import ValidationError
 from cogskills.data import Context, Demonstration
-from cogskills.execution._blend import RegimeDMP
-from cogskills.execution._frames import canonical_pick_demo
-from cogskills.execution._probe import MANIFEST_NAME, TrainingManifest
+from cogskills.execution import MANIFEST_NAME, RegimeDMP, TrainingManifest, canonical_pick_demo
 from cogskills.interpretation import InterpretationNetwork, regime_level
 from cogskills.labels import PHASES
 from cogskills.skills import AttractorDMP, GMMSkill, ParametricDMP

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from .._serial import ModelData, check_schema, model_from_data, register_model
-from .._validation import ValidationError
 from ..data import Context
 
 __all__ = ["MANIFEST_NAME", "MemoryProbe", "ProbeAnswer", "TrainingManifest"]
@@ -144,9 +143,3 @@ class MemoryProbe:
                 return self.named(name)
         return None
 
-
-def check_kind(kind: str) -> str:
-    """Validate a synthesis kind name."""
-    if not isinstance(kind, str) or not kind:
-        raise ValidationError(f"Expected a model kind such as 'gmm' or 'regime-dmp', got {kind!r}")
-    return kind
