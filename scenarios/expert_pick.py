@@ -29,7 +29,7 @@ DoFs ``("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")`` (the
 first four angular).  Per-sample phase from the sensed end-effector-to-target
 distance ``d`` with thresholds (Santos §IV-A), made monotone in time:
 approach while ``d > REACH_DISTANCE``, reach while ``d > MANIPULATION_DISTANCE``,
-then manipulation.  Features: ``theta`` (n, 4), ``laser`` (n, 24), ``distance``
+then manipulation.  Features: ``theta`` (n, 4), ``laser`` (n, 32), ``distance``
 (n, 1), ``current`` (n, 3) zeros (the vehicle is held in still water).
 
 The CLI (``cogskills record pick``) calls :func:`record_pick`.
@@ -48,7 +48,7 @@ from cogskills._validation import ValidationError
 from cogskills.data import Demonstration
 from cogskills.labels import PHASES
 
-from .pick import _SLEW_AXIS, PickTask
+from .pick import _SLEW_AXIS, CONTACT_HEIGHT, PickTask
 
 logger = logging.getLogger(__name__)
 
@@ -70,8 +70,6 @@ DOF_NAMES = ("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")
 _ANGULAR = (True, True, True, True, False, False, False)
 #: expert tick (commands and samples), s
 TICK = 0.05
-#: height of the jaw tip above the seabed when it pushes, m
-CONTACT_HEIGHT = 0.045
 #: the elbow limit keeps the tip at least this far from the elevation joint (with margin), m
 _MIN_REACH = 0.56
 

@@ -41,6 +41,7 @@ from .sensors import LaserScanner, SensorNoise
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "CONTACT_HEIGHT",
     "GRAVITY",
     "OBJECT_SPECS",
     "PICK_OBJECTS",
@@ -62,6 +63,8 @@ GRAVITY = 9.81
 LIFT_HEIGHT = 0.10
 #: minimum displacement along the asked direction for a push, m
 PUSH_DISTANCE = 0.20
+#: height of the jaw tip above the seabed when it pushes, m
+CONTACT_HEIGHT = 0.045
 #: arm controller rate of the pick task, Hz (the expert commands at this rate)
 CONTROL_RATE = 20.0
 #: friction coefficient of the jaw's finger pads
@@ -494,17 +497,16 @@ class PickTask:
                 heading = np.array([math.cos(slew), math.sin(slew), 0.0])
                 depth = min(0.045, 0.35 * sx)
                 grip_h = max(0.04, min(sz / 2, 0.10))
-                # the grasp point sits ``depth`` inside the face turned to the arm
+                # the object's x axis points along the approach; the grasp point sits
+                # ``depth`` inside the face turned to the arm (on -x)
                 self.grasp_point = np.array([-(sx / 2 - depth), 0.0, grip_h - sz / 2])
                 self.approach = heading
                 obj_xy = tip[:2] + heading[:2] * (sx / 2 - depth)
                 yaw = slew + float(rng.uniform(-0.12, 0.12))
-                # the object's x axis points along the approach: the grasp point is on -x
-                self.grasp_point = np.array([-(sx / 2 - depth), 0.0, grip_h - sz / 2])
             self.push_direction = None
             seabed_z = tip[2] - grip_h
         else:
-            contact_h = 0.045
+            contact_h = CONTACT_HEIGHT
             tip = _PUSH_TIP[grasp] * np.array([1.0, self.side, 1.0])
             if grasp == "front":
                 self.push_direction = np.array([1.0, 0.0])
