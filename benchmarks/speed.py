@@ -9,6 +9,7 @@ One command::
     ``movement_primitives.dmp.DMP.step`` for 8 DoF (15 weights per DoF), in
     the same process, calls interleaved repeat by repeat; each repeat times a
     batch of steps, the medians over repeats are reported in microseconds;
+    (``pdmp_step_angular_us``: the same with yaw and roll flagged as angles);
 (b) a full 110 s rollout at 100 Hz (11,001 samples) of the same p-DMP,
     median seconds over repeats;
 (c) GMR for 1,000 points, 6 outputs, 10 components against ``gmr.GMM``:
@@ -63,8 +64,16 @@ def run(repeats: int = 15, seed: int = 0) -> dict[str, float]:
 
     from cogskills.skills import ParametricDMP
 
+    from cogskills import Demonstration
+
     demos = _demos(seed)
     pdmp = ParametricDMP(n_gaussians=15).fit(demos)
+    # the valve task's DoFs: vehicle yaw and end-effector roll are angles
+    ang = [False, False, False, True, False, False, False, True]
+    pdmp_ang = ParametricDMP(n_gaussians=15).fit([
+        Demonstration(d.t, d.x, action=d.action, object=d.object, grasp=d.grasp, regime=d.regime,
+                      angular=ang) for d in demos
+    ])
     q = np.array([0.0, 3.0, 0.0])
     x0 = demos[0].x[0].copy()
 
@@ -73,11 +82,11 @@ def run(repeats: int = 15, seed: int = 0) -> dict[str, float]:
     mp.imitate(demos[0].t, mean)
     mp.configure(start_y=x0, goal_y=mean[-1])
 
-    def time_ours() -> float:
-        pdmp.reset(q)
+    def time_ours(model: ParametricDMP = pdmp) -> float:
+        model.reset(q)
         x, xd = x0.copy(), np.zeros(D)
-        x, xd = pdmp.step(x, xd, DT)  # start adaptation happens on the first step
-        step = pdmp.step
+        x, xd = model.step(x, xd, DT)  # start adaptation happens on the first step
+        step = model.step
         t0 = time.perf_counter()
         for _ in range(N_STEPS):
             x, xd = step(x, xd, DT)
@@ -92,10 +101,11 @@ def run(repeats: int = 15, seed: int = 0) -> dict[str, float]:
             x, xd = step(x, xd)
         return (time.perf_counter() - t0) / N_STEPS
 
-    ours, peer, roll = [], [], []
+    ours, peer, roll, ours_ang = [], [], [], []
     for _ in range(repeats):
         ours.append(time_ours())
         peer.append(time_mp())
+        ours_ang.append(time_ours(pdmp_ang))
     for _ in range(max(3, repeats // 3)):
         t0 = time.perf_counter()
         y = pdmp.rollout(x0, q, duration=DURATION, dt=DT)
@@ -115,6 +125,7 @@ def run(repeats: int = 15, seed: int = 0) -> dict[str, float]:
         "step_speedup": round(mp_us / ours_us, 2),
         "rollout_11000_s": round(float(np.median(roll)), 4),
         "rollout_samples": int(y.shape[0]),
+        "pdmp_step_angular_us": round(float(np.median(ours_ang)) * 1e6, 3),
         "step_vs_rollout_max_abs_diff": worst,
     }
 

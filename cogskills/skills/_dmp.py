@@ -240,6 +240,7 @@ class _Engine:
         self.rate = float(rate)
         self.angular = np.asarray(angular, bool)
         self.has_angular = bool(self.angular.any())
+        self.ang_idx = tuple(int(i) for i in np.flatnonzero(self.angular))
         b0 = self.blocks[0]
         h0 = _phase_weights(np.zeros(1), b0.ck / b0.k, math.sqrt(0.5) / b0.k)[0]
         self.ref0 = h0 @ b0.mu_w + sum(
@@ -247,6 +248,8 @@ class _Engine:
             for b in self.blocks[1:]
         )
         self.v = np.ones(2 * D + 1)
+        self.vx = self.v[:D]
+        self.vv = self.v[D:2 * D]
         self.D2 = 2 * D
         self.t0 = 0.0
         self.dt = -1.0
@@ -293,10 +296,16 @@ class _Engine:
         self.t0 += self.k * self.dt if self.dt > 0 else 0.0
         self.dt = dt
         self.k = 0
-        self.chunk = self.transitions(self.t0 + np.arange(_CHUNK) * dt, dt)
+        D2 = 2 * self.D
+        chunk = np.empty((_CHUNK, D2 + 1, D2 + 1))
+        chunk[:, :D2] = self.transitions(self.t0 + np.arange(_CHUNK) * dt, dt)
+        chunk[:, D2] = 1.0  # last output: the sum of the inputs, a finite check for free
+        self.chunk = chunk
 
     def step(self, x: NDArray[np.float64], xd: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-        """``[x', xd']`` (2D,) after one step of ``dt`` from the engine's clock (hot path).
+        """``[x', xd', sum]`` (2D+1,) after one step of ``dt`` from the engine's clock.
+
+        ``sum`` is the sum of ``[x, xd, 1]``: finite exactly when the inputs are.
 
         Transitions are computed ``_CHUNK`` steps at a time for the current
         ``dt``; a step is then one small matrix-vector product.
@@ -833,6 +842,7 @@ def _hyper(m: AttractorDMP) -> dict[str, Any]:
 
 
 _F64 = np.dtype(np.float64)
+_PI = math.pi
 _NDARRAY = np.ndarray
 _isfinite = math.isfinite
 
@@ -841,12 +851,13 @@ def _fast_step(model: Any, eng: _Engine, x: Any, xd: Any, dt: Any
                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Hot path of AttractorDMP.step and ParametricDMP.step.
 
-    Plain float64 arrays of the right shape, a float ``dt`` and no angular
-    DoFs take a straight path (two copies, one matrix-vector product, one
-    finite check); anything else goes through validation first.
+    Plain float64 arrays of the right shape and a float ``dt`` take a
+    straight path (two copies and one matrix-vector product whose extra row
+    sums the inputs, a finite check for free; scalar unwrapping of the few
+    angular DoFs); anything else goes through validation first.
     """
     shape = model._shape
-    if (model._pending or eng.has_angular or type(x) is not _NDARRAY or type(xd) is not _NDARRAY
+    if (model._pending or type(x) is not _NDARRAY or type(xd) is not _NDARRAY
             or x.shape != shape or xd.shape != shape or x.dtype is not _F64
             or xd.dtype is not _F64 or type(dt) is not float or not dt > 0.0):
         x, xd, dt = _check_step(shape[0], x, xd, dt)
@@ -857,16 +868,32 @@ def _fast_step(model: Any, eng: _Engine, x: Any, xd: Any, dt: Any
         k = 0
     eng.k = k + 1
     v = eng.v
-    D = eng.D
-    v[:D] = x
-    v[D:eng.D2] = xd
+    eng.vx[...] = x
+    eng.vv[...] = xd
+    angs = eng.ang_idx
+    if angs:  # the measured angle on the branch of the last command
+        ref = model._ref
+        if ref is None:
+            ref = eng.ref0
+        for i in angs:
+            r = ref[i]
+            d = v[i] - r
+            if d >= _PI or d < -_PI:
+                v[i] = r + ((d + _PI) % _TWO_PI - _PI)
     out = eng.chunk[k].dot(v)
-    if not _isfinite(out.dot(out)):
+    D = eng.D
+    if not _isfinite(out[eng.D2]):
         raise ValidationError(
             "x or xd contains NaN or infinite values (or the state diverged); pass finite "
             "measurements and a smaller dt"
         )
-    return out[:D], out[D:]
+    if angs:
+        model._ref = out
+        xc = out[:D].copy()
+        for i in angs:
+            xc[i] = (xc[i] + _PI) % _TWO_PI - _PI
+        return xc, out[D:eng.D2]
+    return out[:D], out[D:eng.D2]
 
 
 def _check_step(D: int, x: ArrayLike, xd: ArrayLike, dt: Any) -> tuple[Any, Any, float]:
@@ -891,13 +918,13 @@ def _engine_step(model: Any, eng: _Engine, x: NDArray[np.float64], xd: NDArray[n
         x = x.copy()
         x[a] = ref[a] + wrap_angle(x[a] - ref[a])
     out = eng.step(x, xd, dt)
-    if not math.isfinite(out @ out):
+    if not math.isfinite(out[eng.D2]):
         raise ValidationError(
             "x or xd contains NaN or infinite values (or the state diverged); pass finite "
             "measurements and a smaller dt"
         )
     x_cmd = out[:D]
-    xd_cmd = out[D:]
+    xd_cmd = out[D:2 * D]
     if eng.has_angular:
         model._ref = x_cmd.copy()
         x_cmd = x_cmd.copy()
