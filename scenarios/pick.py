@@ -291,8 +291,19 @@ class PickWorld:
         for _ in range(steps):
             self.apply_hydrostatics()
             pb.stepSimulation(physicsClientId=self.client)
+        self._start_poses = {}
         for name, body in self.body_ids.items():
             self.start_positions[name] = self.position(name)
+            self._start_poses[name] = pb.getBasePositionAndOrientation(
+                body, physicsClientId=self.client)
+
+    def reset(self) -> None:
+        """Put every object back where it came to rest, at rest."""
+        for name, body in self.body_ids.items():
+            pos, orn = self._start_poses[name]
+            pb.resetBasePositionAndOrientation(body, pos, orn, physicsClientId=self.client)
+            pb.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+                                 physicsClientId=self.client)
 
     # ---------------------------------------------------------------- state
     def position(self, name: str | None = None) -> NDArray[np.float64]:
@@ -555,6 +566,16 @@ class PickTask:
         if self.closing_axis is None and robot.arm.jaw_closed:
             _, rot = robot.arm.tip_pose()
             self.closing_axis = rot[:, 0].copy()
+
+    def reset(self, seed: int | None = None) -> Any:
+        """Objects back to their resting poses, the robot to its start; the first observation.
+
+        The layout stays the one of the task's seed; ``seed`` re-seeds the sensors.
+        """
+        self.robot.reset(seed)  # first: its tare steps the physics
+        self.world.reset()
+        self.closing_axis = None
+        return self.robot.sense()
 
     # --------------------------------------------------------------- success
     def achieved_grasp(self) -> str | None:

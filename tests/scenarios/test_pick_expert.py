@@ -10,7 +10,7 @@ import scenarios
 from cogskills._validation import ValidationError
 from cogskills.data import Demonstration
 from cogskills.execution.robot import Robot
-from scenarios.expert_pick import DOF_NAMES, phases_from_distance, record_pick
+from scenarios.expert_pick import DOF_NAMES, PickExpert, phases_from_distance, record_pick
 from scenarios.pick import LIFT_HEIGHT, PICK_OBJECTS, PUSH_DISTANCE, ObjectScanner, PickTask
 
 GRASPS = ("top", "lateral", "front")
@@ -84,6 +84,18 @@ def test_a_pick_with_the_wrong_grasp_is_not_a_success():
         task.client.resetBasePositionAndOrientation(body, [pos[0], pos[1], pos[2] + 0.3], orn)
         assert task.world.lifted(LIFT_HEIGHT)
         assert not task.success()  # not held, and not the asked grasp
+
+
+def test_task_reset_restores_the_world():
+    with PickTask(6, object="vessel", grasp="top") as task:
+        start = task.world.position().copy()
+        expert = PickExpert(task, np.random.default_rng(0))
+        expert.pick_up()
+        assert task.success()
+        obs = task.reset()
+        assert obs.time == 0.0 and task.closing_axis is None
+        np.testing.assert_allclose(task.world.position(), start, atol=1e-9)
+        assert not task.success()
 
 
 def test_untouched_object_is_not_a_success():
