@@ -43,6 +43,7 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from cogskills._validation import ValidationError
 from cogskills.data import Demonstration
@@ -174,7 +175,8 @@ class PickExpert:
 
     def _roll_rate(self) -> float:
         """Servo the jaw roll so the fingers close across the object's narrow side."""
-        _, r_tip = self.robot.arm.tip_pose()
+        # the tool frame from the observed end-effector pose (roll, pitch, yaw about fixed x, y, z)
+        r_tip = Rotation.from_euler("xyz", self.obs.ee_pose[3:6]).as_matrix()
         x_t, y_t = r_tip[:, 0], r_tip[:, 1]
         _, yaw = self.task.world.pose()
         # desired closing axis: the object's y axis (horizontal), made orthogonal to the tool axis
