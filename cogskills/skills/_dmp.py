@@ -32,6 +32,7 @@ from typing import Any, Iterable, Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from threadpoolctl import threadpool_limits
 
 from .._serial import ModelData, check_schema, register_model
 from .._validation import ValidationError, check_array, check_positive
@@ -575,6 +576,12 @@ class AttractorDMP:
         """
         self._check_params()
         demos = _check_demos(demos)
+        # the least-squares problems are small: threaded BLAS only adds
+        # contention (13x slower fits measured on a loaded 2-core machine)
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._fit(demos)
+
+    def _fit(self, demos: list[Demonstration]) -> "AttractorDMP":
         prep = _Prepared(demos, int(self.n_samples))
         M = len(demos)
         self.cv_scores_ = None

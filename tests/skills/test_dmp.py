@@ -418,3 +418,19 @@ def test_bad_model_data():
     del arrays["stiffness"]
     with pytest.raises(ValidationError, match="'dmp' model data is incomplete or malformed"):
         AttractorDMP.from_data(ModelData("dmp", 1, d.params, arrays))
+
+
+def test_lasa_benchmark_runs_and_keeps_its_accuracy():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "lasa.py"
+    spec = importlib.util.spec_from_file_location("lasa_benchmark", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.run_shape("Line", methods=("ours_dmp",))
+    res = out["results"]["ours_dmp"]
+    assert len(res) == 7
+    rmse = np.median([r for r, _ in res])
+    final = np.median([f for _, f in res])
+    assert rmse < 2.8 and final < 0.5  # measured 2.50 and ~0.06 (docs/dmp.md)
