@@ -548,6 +548,7 @@ class PickTask:
             self.world = PickWorld(self.client.id, object, obj_xy, 0.0, rng, yaw=yaw,
                                    yaw_jitter=0.0)
             self.closing_axis: NDArray[np.float64] | None = None
+            self._jaw_was_closed = False
             self.robot.add_force_hook(lambda _robot: self.world.apply_hydrostatics())
             self.robot.add_control_hook(self._after_control)
             self.robot.set_target(self.world.target_id, -1, self.grasp_point)
@@ -562,10 +563,12 @@ class PickTask:
         self.lift_start = self.world.lowest_point()
 
     def _after_control(self, robot: IAUV) -> None:
-        # note the jaw's approach when it first closes
-        if self.closing_axis is None and robot.arm.jaw_closed:
+        # note the jaw's approach each time it closes (a re-grasp overrides a first try)
+        closed = robot.arm.jaw_closed
+        if closed and not self._jaw_was_closed:
             _, rot = robot.arm.tip_pose()
             self.closing_axis = rot[:, 0].copy()
+        self._jaw_was_closed = closed
 
     def reset(self, seed: int | None = None) -> Any:
         """Objects back to their resting poses, the robot to its start; the first observation.
@@ -575,11 +578,12 @@ class PickTask:
         self.robot.reset(seed)  # first: its tare steps the physics
         self.world.reset()
         self.closing_axis = None
+        self._jaw_was_closed = False
         return self.robot.sense()
 
     # --------------------------------------------------------------- success
     def achieved_grasp(self) -> str | None:
-        """The grasp the jaw made, from its approach axis when it closed (None: not closed).
+        """The grasp the jaw made, from its approach axis when it last closed (None: never).
 
         ``top`` when the tool axis points down (its z component below
         -0.8); otherwise ``front`` when its heading is within 0.4 rad of the
