@@ -274,9 +274,7 @@ class _Engine:
             T[:, D:, D:2 * D] += eye
             T[:, :D, :D] += eye
             T[:, :D, D:2 * D] += dt * eye
-        flat = np.empty((Kn, 2 * D * (2 * D + 1) + 1))
-        flat[:, :-1] = T.reshape(Kn, -1)
-        flat[:, -1] = 1.0
+        flat = T.reshape(Kn, -1)
         blk.tab = flat
         blk.tab_dt = dt
         return flat
@@ -289,7 +287,7 @@ class _Engine:
             tab = self._table(blk, dt, j == 0)
             phi = np.minimum(t * self.rate, blk.phi_max)
             H = _phase_weights(phi, blk.ck / blk.k, math.sqrt(0.5) / blk.k)
-            out += (H @ tab[:, :-1]).reshape(t.size, 2 * D, 2 * D + 1)
+            out += (H @ tab).reshape(t.size, 2 * D, 2 * D + 1)
         return out
 
     def _refill(self, dt: float) -> None:
