@@ -308,6 +308,7 @@ class ParametricDMP:
         self._run_duration = duration
         self._engine = self._build_engine(self._q, duration)
         self._pending = bool(self.adapt_start)
+        self._x0: NDArray[np.float64] | None = None
         self._ref = None
         return self
 
@@ -332,7 +333,7 @@ class ParametricDMP:
         old = self._engine
         phase = old.time * old.rate
         self._q = self._check_q(q)
-        x0 = None if self._pending else self._x0
+        x0 = self._x0  # None until the first step of the run has fixed the start
         eng = self._build_engine(self._q, self._run_duration, x0)
         eng.t0 = phase / eng.rate
         self._engine = eng

@@ -360,6 +360,10 @@ def test_set_parameter_keeps_the_phase_and_switches_strategy():
     p.set_parameter(q0)  # unchanged parameter: same engine terms
     with pytest.raises(ValidationError, match="Expected q with 3 elements"):
         p.set_parameter([1.0])
+    plain = ParametricDMP(adapt_start=False, **KP).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
+    plain.reset(q0)
+    plain.set_parameter(q1)  # before any step, without start adaptation
+    assert np.all(np.isfinite(plain.step(np.zeros(2), np.zeros(2), 0.01)[0]))
     fresh = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0)]))
     with pytest.raises(ValidationError, match="call reset\\(q\\) with the regime parameter before set_parameter"):
         fresh.set_parameter([0, 0, 0])
