@@ -434,3 +434,15 @@ def test_lasa_benchmark_runs_and_keeps_its_accuracy():
     rmse = np.median([r for r, _ in res])
     final = np.median([f for _, f in res])
     assert rmse < 2.8 and final < 0.5  # measured 2.50 and ~0.06 (docs/dmp.md)
+
+
+def test_bad_reference_and_reset_inputs():
+    m = AttractorDMP().fit(line_demos())
+    with pytest.raises(ValidationError, match="Expected x with 2 elements along axis 0"):
+        m.acceleration(0.0, [0.0], [0.0, 0.0])
+    with pytest.raises(ValidationError, match="Expected xd with 2 elements along axis 0"):
+        m.acceleration(0.0, [0.0, 0.0], [0.0, 0.0, 1.0])
+    with pytest.raises(ValidationError, match="duration must be finite and > 0"):
+        m.reset(duration=0.0)
+    with pytest.raises(ValidationError, match="phi contains NaN"):
+        m.weights([np.nan])

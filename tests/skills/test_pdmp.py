@@ -367,3 +367,16 @@ def test_set_parameter_keeps_the_phase_and_switches_strategy():
     fresh = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0)]))
     with pytest.raises(ValidationError, match="call reset\\(q\\) with the regime parameter before set_parameter"):
         fresh.set_parameter([0, 0, 0])
+
+
+def test_bad_rollout_steps_and_horizon():
+    rng = np.random.default_rng(13)
+    p = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0)]))
+    with pytest.raises(ValidationError, match="dt must be finite and > 0"):
+        p.rollout([0.0, 0.0], [0, 0, 0], dt=0.0)
+    with pytest.raises(ValidationError, match="horizon / dt gives"):
+        p.rollout([0.0, 0.0], [0, 0, 0], dt=1e-7, horizon=10.0)
+    with pytest.raises(ValidationError, match="horizon must be finite and > 0"):
+        p.rollout([0.0, 0.0], [0, 0, 0], horizon=-1.0)
+    with pytest.raises(ValidationError, match="Expected xd0 with 2 elements"):
+        p.rollout([0.0, 0.0], [0, 0, 0], xd0=[0.0])
