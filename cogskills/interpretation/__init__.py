@@ -12,11 +12,13 @@ from __future__ import annotations
 from ._compiled import MAX_JOINT_STATES, CompiledNetwork, CompiledResult
 from ._filter import PhaseFilter
 from ._levels import REGIME_PROTOTYPES, REGIME_THRESHOLDS, regime_level
-from ._likelihood import GaussianLikelihood
+from ._likelihood import LIKELIHOOD_KINDS, GaussianLikelihood, HistogramLikelihood, MixtureLikelihood
 from ._pgmpy import pgmpy_evidence
 from ._network import (
     DEFAULT_EVIDENCE,
+    DEFAULT_LIKELIHOODS,
     DEFAULT_STRUCTURE,
+    PAPER_EVIDENCE,
     Interpretation,
     InterpretationBatch,
     InterpretationNetwork,
@@ -29,12 +31,17 @@ __all__ = [
     "CompiledNetwork",
     "CompiledResult",
     "DEFAULT_EVIDENCE",
+    "DEFAULT_LIKELIHOODS",
     "DEFAULT_STRUCTURE",
     "GaussianLikelihood",
+    "HistogramLikelihood",
+    "LIKELIHOOD_KINDS",
+    "MixtureLikelihood",
     "Interpretation",
     "InterpretationBatch",
     "InterpretationNetwork",
     "MAX_JOINT_STATES",
+    "PAPER_EVIDENCE",
     "PhaseFilter",
     "REGIME_PROTOTYPES",
     "REGIME_THRESHOLDS",

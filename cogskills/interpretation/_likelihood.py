@@ -19,11 +19,12 @@ from numpy.typing import NDArray
 from scipy.linalg import solve_triangular
 from sklearn.covariance import LedoitWolf
 
-from .._validation import ValidationError, check_array
+from .._validation import ValidationError, check_array, check_positive
 
-__all__ = ["GaussianLikelihood"]
+__all__ = ["GaussianLikelihood", "HistogramLikelihood", "LIKELIHOOD_KINDS", "MixtureLikelihood"]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
+_MIN_RANGE = 1e-3
 
 
 class GaussianLikelihood:
@@ -47,6 +48,8 @@ class GaussianLikelihood:
         - \\sum_i \\log (L_k)_{ii} - \\tfrac{n}{2} \\log 2\\pi,
         \\qquad \\Sigma_k = L_k L_k^\\top .
     """
+
+    kind = "gaussian"
 
     def __init__(
         self,
@@ -161,3 +164,463 @@ def _shrunk(rows: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.
     """Mean and Ledoit-Wolf shrunk covariance of ``rows`` (n, dim)."""
     lw = LedoitWolf(assume_centered=False).fit(rows)
     return np.asarray(lw.location_, float), np.asarray(lw.covariance_, float)
+
+
+# --------------------------------------------------------------------------- mixtures
+class MixtureLikelihood:
+    """``p(z | parents = k) = sum_j w_kj N(z; mu_kj, Sigma_kj)`` on a fitted transform ``z`` of ``x``.
+
+    A Gaussian mixture per parent configuration (scikit-learn's
+    :class:`~sklearn.mixture.GaussianMixture`, the number of components per
+    configuration chosen by BIC), over the features after one fitted linear
+    transform shared by every configuration: PCA whitening,
+    ``z = (x - c) T`` with ``T`` (dim, r) the leading principal axes scaled
+    by the inverse square roots of their variances.  Because ``T`` is the
+    same for every configuration, the density of ``z`` ranks and weighs the
+    configurations exactly as a density of ``x`` would when ``r = dim`` (the
+    Jacobian ``|det T|`` cancels in every posterior); with ``r < dim`` it is
+    the likelihood of the ``r`` leading components, the "processed laser
+    vector" of Santos et al. §III.
+
+    Parameters
+    ----------
+    name : str
+    parents : sequence of str
+    weights : ndarray, shape (K, J)
+        Mixture weights per configuration, rows summing to 1; unused
+        components have weight 0 (``J`` is the largest number of components).
+    means : ndarray, shape (K, J, r)
+    covariances : ndarray, shape (K, J, r, r)
+        Symmetric positive definite (unused components: any SPD matrix).
+    center : ndarray, shape (dim,), optional
+    transform : ndarray, shape (dim, r), optional
+        ``z = (x - center) @ transform``; identity when omitted.
+    proximity : bool
+        Map each feature to ``1 / max(x, 1e-3)`` before the transform (for
+        ranges: a saturated beam becomes a small proximity, a hit a large
+        one).  The map is the same for every configuration, so its Jacobian
+        cancels in every posterior.
+
+    Notes
+    -----
+    .. math::
+
+        \\log p(x \\mid k) = \\operatorname{logsumexp}_j \\big(\\log w_{kj}
+        + \\log \\mathcal N(z; \\mu_{kj}, \\Sigma_{kj})\\big),
+        \\qquad z = (x - c)\\, T .
+    """
+
+    kind = "mixture"
+
+    def __init__(
+        self,
+        name: str,
+        parents: Sequence[str],
+        weights: NDArray[np.float64],
+        means: NDArray[np.float64],
+        covariances: NDArray[np.float64],
+        center: NDArray[np.float64] | None = None,
+        transform: NDArray[np.float64] | None = None,
+        proximity: bool = False,
+    ) -> None:
+        self.name = str(name)
+        self.parents = tuple(parents)
+        self.proximity = bool(np.asarray(proximity).reshape(-1)[0])
+        self.weights = check_array(f"weights of {name}", weights, ndim=2)
+        k, j = self.weights.shape
+        self.means = check_array(f"means of {name}", means, ndim=3)
+        r = self.means.shape[2]
+        if self.means.shape[:2] != (k, j):
+            raise ValidationError(
+                f"Expected means of {name} with shape ({k}, {j}, r), got {self.means.shape}"
+            )
+        self.covariances = check_array(f"covariances of {name}", covariances, shape=(k, j, r, r))
+        if np.any(self.weights < 0) or not np.allclose(self.weights.sum(axis=1), 1.0, atol=1e-8):
+            raise ValidationError(
+                f"weights of {name} must be non-negative with rows summing to 1"
+            )
+        if transform is None:
+            self.center = np.zeros(r)
+            self.transform = np.eye(r)
+        else:
+            self.transform = check_array(f"transform of {name}", transform, ndim=2)
+            if self.transform.shape[1] != r:
+                raise ValidationError(
+                    f"Expected transform of {name} with {r} columns, got {self.transform.shape}"
+                )
+            self.center = check_array(
+                f"center of {name}", np.zeros(self.transform.shape[0]) if center is None else center,
+                shape=(self.transform.shape[0],),
+            )
+        self._bank = GaussianLikelihood(
+            name, (), self.means.reshape(k * j, r), self.covariances.reshape(k * j, r, r)
+        )
+        with np.errstate(divide="ignore"):
+            self._log_w = np.log(self.weights)
+        # fold the centring into the whitening of the bank: z W - c' with z = x T - center T
+        self._shift = self.center @ self.transform
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the raw evidence vector."""
+        return int(self.transform.shape[0])
+
+    @property
+    def n_configs(self) -> int:
+        """Number ``K`` of parent configurations."""
+        return int(self.weights.shape[0])
+
+    @property
+    def n_components(self) -> NDArray[np.intp]:
+        """Number of components in use per configuration, shape (K,)."""
+        return (self.weights > 0).sum(axis=1)
+
+    @classmethod
+    def fit(
+        cls,
+        name: str,
+        parents: Sequence[str],
+        n_configs: int,
+        X: NDArray[np.float64],
+        config: NDArray[np.intp],
+        *,
+        reg_covar: float = 1e-6,
+        min_samples: int = 2,
+        config_names: Sequence[str] | None = None,
+        max_components: int = 3,
+        n_pca: int | float | None = 0.999,
+        max_fit_samples: int = 1000,
+        proximity: bool = False,
+        random_state: int = 0,
+    ) -> "MixtureLikelihood":
+        """Fit the transform on all samples, then one BIC-selected mixture per configuration.
+
+        Parameters
+        ----------
+        X : ndarray, shape (N, dim)
+        config : ndarray of int, shape (N,)
+        reg_covar : float
+            Added to the diagonal of every component covariance (in whitened
+            units).
+        min_samples : int
+            Configurations with fewer samples use the mixture of all samples.
+        max_components : int
+            Largest number of components tried per configuration (1 ..
+            ``max_components``, and at most one per 10 samples).
+        n_pca : int, float or None
+            PCA components kept: an int, a fraction of variance (0 < f <= 1),
+            or None for no transform.
+        max_fit_samples : int
+            A configuration with more samples is fitted on a seeded random
+            subset of this size (the transform uses every sample).
+        proximity : bool
+            Fit and evaluate on ``1 / max(x, 1e-3)`` (see the class).
+        random_state : int
+            Seed of the mixtures' k-means initialisation and of the subsets.
+        """
+        from sklearn.decomposition import PCA
+
+        X = check_array(name, X, ndim=2, min_rows=2)
+        check_positive("max_components", max_components)
+        dim = X.shape[1]
+        if proximity:
+            X = 1.0 / np.maximum(X, _MIN_RANGE)
+        if isinstance(n_pca, (int, np.integer)) and not isinstance(n_pca, bool):
+            n_pca = int(min(n_pca, dim, X.shape[0]))
+        if n_pca is None:
+            center, transform = np.zeros(dim), np.eye(dim)
+        else:
+            pca = PCA(n_components=n_pca if not isinstance(n_pca, float) or n_pca < 1 else None,
+                      svd_solver="full").fit(X)
+            keep = pca.explained_variance_ > 1e-12 * max(pca.explained_variance_[0], 1e-300)
+            comps = pca.components_[keep]
+            var = pca.explained_variance_[keep]
+            if comps.shape[0] == 0:  # constant feature: keep one axis, unit scale
+                comps, var = np.eye(dim)[:1], np.ones(1)
+            center = np.asarray(pca.mean_, float)
+            transform = comps.T / np.sqrt(var)
+        Z = (X - center) @ transform
+        rng = np.random.default_rng(random_state)
+        check_positive("max_fit_samples", max_fit_samples)
+
+        def _subset(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+            if rows.shape[0] <= max_fit_samples:
+                return rows
+            return rows[np.sort(rng.choice(rows.shape[0], int(max_fit_samples), replace=False))]
+
+        fits: list[tuple[NDArray, NDArray, NDArray]] = []
+        pooled_fit = None
+        pooled = []
+        for k in range(n_configs):
+            rows = Z[config == k]
+            if rows.shape[0] < max(2, min_samples):
+                if pooled_fit is None:
+                    pooled_fit = _bic_mixture(_subset(Z), max_components, reg_covar, random_state)
+                fits.append(pooled_fit)
+                pooled.append(config_names[k] if config_names is not None else str(k))
+            else:
+                fits.append(_bic_mixture(_subset(rows), max_components, reg_covar, random_state))
+        if pooled:
+            warnings.warn(
+                f"likelihood of {name}: parent configuration(s) {', '.join(pooled)} have fewer "
+                f"than {max(2, min_samples)} training samples; they use the mixture of all "
+                f"samples (uninformative about these states)",
+                UserWarning,
+                stacklevel=3,
+            )
+        j = max(f[0].shape[0] for f in fits)
+        r = Z.shape[1]
+        weights = np.zeros((n_configs, j))
+        means = np.zeros((n_configs, j, r))
+        covs = np.tile(np.eye(r), (n_configs, j, 1, 1))
+        for k, (w, m, c) in enumerate(fits):
+            weights[k, : w.shape[0]] = w
+            means[k, : w.shape[0]] = m
+            covs[k, : w.shape[0]] = c
+        return cls(name, parents, weights, means, covs, center, transform, proximity)
+
+    def transformed(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The transformed features ``z``, shape (B, r)."""
+        if self.proximity:
+            X = 1.0 / np.maximum(X, _MIN_RANGE)
+        return X @ self.transform - self._shift
+
+    def log_pdf(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Log density of each row under each configuration, shape (B, K)."""
+        lc = self._bank.log_pdf(self.transformed(X))
+        lc = lc.reshape(X.shape[0], *self.weights.shape) + self._log_w
+        top = lc.max(axis=2, keepdims=True)
+        return top[..., 0] + np.log(np.exp(lc - top).sum(axis=2))
+
+    def sample(self, config: NDArray[np.intp], rng: np.random.Generator) -> NDArray[np.float64]:
+        """One sample per entry of ``config`` in the transformed space, shape (len(config), r).
+
+        Only defined without a dimension-reducing transform; raises otherwise.
+        """
+        r = self.means.shape[2]
+        if self.transform.shape != (r, r):
+            raise ValidationError(
+                f"cannot sample {self.name}: its likelihood is on {r} of {self.dim} transformed "
+                f"components"
+            )
+        cdf = np.cumsum(self.weights[config], axis=1)
+        comp = np.minimum((rng.random(len(config))[:, None] > cdf).sum(axis=1), self.weights.shape[1] - 1)
+        chol = np.linalg.cholesky(self.covariances[config, comp])
+        z = self.means[config, comp] + np.einsum("bij,bj->bi", chol, rng.standard_normal((len(config), r)))
+        x = np.linalg.solve(self.transform.T, z.T).T + self.center
+        return 1.0 / x if self.proximity else x
+
+
+def _bic_mixture(
+    rows: NDArray[np.float64], max_components: int, reg_covar: float, random_state: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Weights (J,), means (J, r), covariances (J, r, r) of the BIC-best full-covariance GMM."""
+    from sklearn.mixture import GaussianMixture
+
+    n = rows.shape[0]
+    best, best_bic = None, np.inf
+    for j in range(1, max(1, min(int(max_components), n // 10)) + 1):
+        gm = GaussianMixture(
+            j, covariance_type="full", reg_covar=max(reg_covar, 1e-6), random_state=random_state,
+            n_init=1, max_iter=200,
+        ).fit(rows)
+        bic = gm.bic(rows)
+        if bic < best_bic:
+            best, best_bic = gm, bic
+    assert best is not None  # noqa: S101 - at least one candidate is always fitted
+    return (np.asarray(best.weights_, float), np.asarray(best.means_, float),
+            np.asarray(best.covariances_, float))
+
+
+# --------------------------------------------------------------------------- histograms
+class HistogramLikelihood:
+    """A smoothed histogram density per parent configuration of a scalar feature.
+
+    For features whose states are *defined* by thresholds on the feature
+    (the phase of Santos et al. §IV-A comes from distance thresholds), a
+    Gaussian per state cannot represent the sharp boundaries; a histogram
+    can.  Bins are equal-frequency bins of all training samples (so they
+    are fine where data are dense and a threshold falls within a narrow
+    bin); each configuration's counts get a Dirichlet pseudo count per bin;
+    a small weight ``tail`` on a broad Gaussian (pooled mean, 3x the pooled
+    standard deviation) keeps the density positive and proper on the whole
+    line, outside the training range too.
+
+    Parameters
+    ----------
+    name : str
+    parents : sequence of str
+    edges : ndarray, shape (nb + 1,)
+        Strictly increasing bin edges.
+    densities : ndarray, shape (K, nb)
+        Histogram density per configuration (integrating to 1 over the bins).
+    tail : float
+        Weight of the broad Gaussian, in [0, 1).
+    tail_loc, tail_scale : float
+        Its mean and standard deviation.
+
+    Notes
+    -----
+    .. math::
+
+        p(x \\mid k) = (1 - \\epsilon)\\, \\frac{n_{kb} + \\alpha}{(N_k + \\alpha n_b)\\, w_b}
+        \\big|_{x \\in \\text{bin } b} + \\epsilon\\, \\mathcal N(x; m, s^2)
+    """
+
+    kind = "histogram"
+
+    def __init__(
+        self,
+        name: str,
+        parents: Sequence[str],
+        edges: NDArray[np.float64],
+        densities: NDArray[np.float64],
+        tail: float,
+        tail_loc: float,
+        tail_scale: float,
+    ) -> None:
+        self.name = str(name)
+        self.parents = tuple(parents)
+        self.edges = check_array(f"edges of {name}", edges, ndim=1)
+        if self.edges.shape[0] < 2 or np.any(np.diff(self.edges) <= 0):
+            raise ValidationError(f"edges of {name} must be at least 2 strictly increasing values")
+        nb = self.edges.shape[0] - 1
+        self.densities = check_array(f"densities of {name}", densities, ndim=2)
+        if self.densities.shape[1] != nb:
+            raise ValidationError(
+                f"Expected densities of {name} with {nb} columns (one per bin), got "
+                f"{self.densities.shape[1]}"
+            )
+        mass = self.densities @ np.diff(self.edges)
+        if np.any(self.densities < 0) or not np.allclose(mass, 1.0, atol=1e-8):
+            raise ValidationError(f"densities of {name} must be non-negative and integrate to 1")
+        if not 0.0 <= float(tail) < 1.0:
+            raise ValidationError(f"Expected tail of {name} in [0, 1), got {tail}")
+        check_positive(f"tail_scale of {name}", tail_scale)
+        self.tail, self.tail_loc, self.tail_scale = float(tail), float(tail_loc), float(tail_scale)
+        # log of the bin part, with a column for "outside the bins" (index nb)
+        with np.errstate(divide="ignore"):
+            self._log_bins = np.log1p(-self.tail) + np.log(
+                np.hstack([self.densities, np.zeros((self.densities.shape[0], 1))])
+            ).T  # (nb + 1, K)
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the evidence vector (1)."""
+        return 1
+
+    @property
+    def n_configs(self) -> int:
+        """Number ``K`` of parent configurations."""
+        return int(self.densities.shape[0])
+
+    @classmethod
+    def fit(
+        cls,
+        name: str,
+        parents: Sequence[str],
+        n_configs: int,
+        X: NDArray[np.float64],
+        config: NDArray[np.intp],
+        *,
+        reg_covar: float = 1e-6,
+        min_samples: int = 2,
+        config_names: Sequence[str] | None = None,
+        n_bins: int = 64,
+        pseudo_count: float = 0.5,
+        tail: float = 1e-3,
+    ) -> "HistogramLikelihood":
+        """Equal-frequency bins of all samples; smoothed counts per configuration.
+
+        Parameters
+        ----------
+        X : ndarray, shape (N, 1)
+        config : ndarray of int, shape (N,)
+        reg_covar : float
+            Added to the variance of the broad tail Gaussian.
+        min_samples : int
+            Configurations with fewer samples use the histogram of all samples.
+        n_bins : int
+            Number of bins (fewer when samples repeat).
+        pseudo_count : float
+            Dirichlet pseudo count per bin and configuration.
+        tail : float
+            Weight of the broad Gaussian.
+        """
+        X = check_array(name, X, ndim=2, min_rows=2)
+        if X.shape[1] != 1:
+            raise ValidationError(
+                f"a histogram likelihood needs a scalar feature; {name} has {X.shape[1]} columns "
+                f"(use the 'mixture' or 'gaussian' kind)"
+            )
+        check_positive("n_bins", n_bins)
+        check_positive("pseudo_count", pseudo_count)
+        x = X[:, 0]
+        edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, int(n_bins) + 1)))
+        if edges.shape[0] < 2:  # a constant feature
+            edges = np.array([x[0] - 0.5, x[0] + 0.5])
+        width = np.diff(edges)
+        # widen the outer bins by half a typical width so training extremes are inside
+        pad = float(np.median(width))
+        edges = edges.copy()
+        edges[0] -= pad
+        edges[-1] += pad
+        width = np.diff(edges)
+        nb = width.shape[0]
+        b = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, nb - 1)
+        dens = np.empty((n_configs, nb))
+        pooled = []
+        all_counts = np.bincount(b, minlength=nb).astype(float)
+        for k in range(n_configs):
+            sel = config == k
+            if sel.sum() < max(2, min_samples):
+                counts = all_counts
+                pooled.append(config_names[k] if config_names is not None else str(k))
+            else:
+                counts = np.bincount(b[sel], minlength=nb).astype(float)
+            counts = counts + float(pseudo_count)
+            dens[k] = counts / counts.sum() / width
+        if pooled:
+            warnings.warn(
+                f"likelihood of {name}: parent configuration(s) {', '.join(pooled)} have fewer "
+                f"than {max(2, min_samples)} training samples; they use the histogram of all "
+                f"samples (uninformative about these states)",
+                UserWarning,
+                stacklevel=3,
+            )
+        scale = 3.0 * float(np.sqrt(x.var() + reg_covar + 1e-12))
+        return cls(name, parents, edges, dens, tail, float(x.mean()), scale)
+
+    def log_pdf(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Log density of each row under each configuration, shape (B, K)."""
+        x = X[:, 0]
+        nb = self.edges.shape[0] - 1
+        b = np.searchsorted(self.edges, x, side="right") - 1
+        b = np.where((b < 0) | (b >= nb), nb, b)
+        b = np.where(x == self.edges[-1], nb - 1, b)
+        lb = self._log_bins[b]  # (B, K)
+        if self.tail == 0.0:
+            return lb
+        u = (x - self.tail_loc) / self.tail_scale
+        lt = (np.log(self.tail) - 0.5 * u * u - np.log(self.tail_scale) - 0.5 * _LOG_2PI)[:, None]
+        return np.logaddexp(lb, lt)
+
+    def sample(self, config: NDArray[np.intp], rng: np.random.Generator) -> NDArray[np.float64]:
+        """One sample per entry of ``config``, shape (len(config), 1)."""
+        n = len(config)
+        width = np.diff(self.edges)
+        p = self.densities[config] * width
+        cdf = np.cumsum(p, axis=1)
+        b = np.minimum((rng.random(n)[:, None] > cdf).sum(axis=1), p.shape[1] - 1)
+        x = self.edges[b] + rng.random(n) * width[b]
+        tail = rng.random(n) < self.tail
+        x[tail] = self.tail_loc + self.tail_scale * rng.standard_normal(int(tail.sum()))
+        return x[:, None]
+
+
+#: likelihood kinds by name (the ``likelihoods=`` option of the network)
+LIKELIHOOD_KINDS: dict[str, type] = {
+    "gaussian": GaussianLikelihood,
+    "mixture": MixtureLikelihood,
+    "histogram": HistogramLikelihood,
+}

@@ -36,12 +36,14 @@ from ..data import Demonstration
 from ..labels import vocabulary
 from ._compiled import CompiledNetwork, CompiledResult, _blas_one_thread
 from ._levels import REGIME_THRESHOLDS, regime_level
-from ._likelihood import GaussianLikelihood
+from ._likelihood import LIKELIHOOD_KINDS, GaussianLikelihood, HistogramLikelihood, MixtureLikelihood
 
 __all__ = [
     "DEFAULT_STRUCTURE",
     "DEFAULT_EVIDENCE",
+    "DEFAULT_LIKELIHOODS",
     "Interpretation",
+    "PAPER_EVIDENCE",
     "InterpretationBatch",
     "InterpretationNetwork",
     "StreamInterpretation",
@@ -60,14 +62,35 @@ DEFAULT_STRUCTURE: dict[str, tuple[str, ...]] = {
 }
 
 #: continuous evidence (feature key of Demonstration.features) and its discrete parents
+#: (departs from Fig. 2 where simulated pick streams need it: the arm's posture depends on
+#: the action too, and the laser profile on where the object lies for the action and grasp;
+#: see docs/interpretation.md; PAPER_EVIDENCE is the figure's)
 DEFAULT_EVIDENCE: dict[str, tuple[str, ...]] = {
+    "theta": ("action", "grasp", "phase"),
+    "laser": ("object", "action", "grasp"),
+    "distance": ("phase",),
+    "current": ("regime",),
+}
+
+#: the evidence parents of Santos et al. Fig. 2 (Θ given grasp and phase; F given object)
+PAPER_EVIDENCE: dict[str, tuple[str, ...]] = {
     "theta": ("grasp", "phase"),
     "laser": ("object",),
     "distance": ("phase",),
     "current": ("regime",),
 }
 
-SCHEMA_VERSION = 1
+#: likelihood kind of each evidence (see :data:`._likelihood.LIKELIHOOD_KINDS`); evidence
+#: not listed is Gaussian
+DEFAULT_LIKELIHOODS: dict[str, Any] = {
+    "theta": "mixture",
+    "laser": {"kind": "mixture", "n_pca": 12, "proximity": True},
+    "distance": "histogram",
+    "current": "gaussian",
+}
+
+#: 1: Gaussian likelihoods only; 2: a kind per likelihood (gaussian, mixture, histogram)
+SCHEMA_VERSION = 2
 
 
 # --------------------------------------------------------------------------- results
@@ -235,6 +258,48 @@ def _cpd_from_pgmpy(cpd: Any, var: str, parents: Sequence[str], states: Mapping[
     return np.transpose(table, perm)
 
 
+def _three(e: str, v: Any) -> tuple[Any, Any, Any]:
+    try:
+        parents, means, covs = v
+    except (TypeError, ValueError):
+        raise ValidationError(
+            f"likelihoods[{e!r}] must be (parents, means, covariances) or a likelihood object"
+        ) from None
+    return parents, means, covs
+
+
+#: the arrays that store each likelihood kind
+_LIK_FIELDS = {
+    "gaussian": ("means", "covariances"),
+    "mixture": ("weights", "means", "covariances", "center", "transform", "proximity"),
+    "histogram": ("edges", "densities", "tail"),
+}
+
+
+def _likelihood_arrays(g: Any) -> dict[str, NDArray[Any]]:
+    """The arrays of a likelihood for :class:`ModelData`."""
+    if g.kind == "histogram":
+        return {"edges": g.edges, "densities": g.densities,
+                "tail": np.array([g.tail, g.tail_loc, g.tail_scale])}
+    if g.kind == "mixture":
+        return {**{f: getattr(g, f) for f in _LIK_FIELDS["mixture"][:-1]},
+                "proximity": np.array([g.proximity])}
+    return {f: getattr(g, f) for f in _LIK_FIELDS[g.kind]}
+
+
+def _likelihood_from_arrays(kind: str, e: str, parents: tuple[str, ...], arrays: Mapping[str, Any]) -> Any:
+    missing = [f for f in _LIK_FIELDS[kind] if f not in arrays]
+    if missing:
+        raise ValidationError(
+            f"network model data lacks the {kind} likelihood array(s) {missing} of {e}; it was "
+            f"not written by to_data()"
+        )
+    if kind == "histogram":
+        tail = np.asarray(arrays["tail"], float).reshape(-1)
+        return HistogramLikelihood(e, parents, arrays["edges"], arrays["densities"], *tail[:3])
+    return LIKELIHOOD_KINDS[kind](e, parents, *(arrays[f] for f in _LIK_FIELDS[kind]))
+
+
 def _single_feature(key: str, value: Any, dim: int) -> NDArray[np.float64]:
     """One frame's feature vector (dim,), checked: numeric, right length, finite."""
     try:
@@ -280,6 +345,17 @@ class InterpretationNetwork:
     regime_thresholds : (float, float)
         Force magnitudes (N) for :func:`regime_level` when a demonstration
         has no ``meta["regime_level"]``.
+    likelihoods : mapping of str to str or dict, optional
+        Likelihood kind of each evidence: ``"gaussian"``
+        (:class:`GaussianLikelihood`), ``"mixture"`` (PCA-whitened Gaussian
+        mixture per configuration, :class:`MixtureLikelihood`) or
+        ``"histogram"`` (scalar features, :class:`HistogramLikelihood`), or a
+        dict ``{"kind": ..., **fit options}``; :data:`DEFAULT_LIKELIHOODS`
+        for evidence not given.  One kind name applies to every evidence
+        (``likelihoods="gaussian"`` with ``evidence=PAPER_EVIDENCE`` is the
+        paper's model).
+    random_state : int
+        Seed of the mixtures' initialisation.
 
     Attributes
     ----------
@@ -306,6 +382,8 @@ class InterpretationNetwork:
         min_samples: int = 2,
         transition_pseudo_count: float = 1.0,
         regime_thresholds: tuple[float, float] = REGIME_THRESHOLDS,
+        likelihoods: Mapping[str, str | Mapping[str, Any]] | None = None,
+        random_state: int = 0,
     ) -> None:
         self.structure = structure
         self.evidence = evidence
@@ -315,6 +393,8 @@ class InterpretationNetwork:
         self.min_samples = min_samples
         self.transition_pseudo_count = transition_pseudo_count
         self.regime_thresholds = regime_thresholds
+        self.likelihoods = likelihoods
+        self.random_state = random_state
 
     # ------------------------------------------------------------ configuration
     def _resolve_config(self) -> tuple[dict[str, tuple[str, ...]], dict[str, tuple[str, ...]], dict[str, tuple[str, ...]]]:
@@ -359,6 +439,55 @@ class InterpretationNetwork:
             )
         return structure, evidence, states
 
+    def _likelihood_specs(self, evidence: Mapping[str, Any]) -> dict[str, tuple[str, dict[str, Any]]]:
+        """Kind and fit options of every evidence's likelihood."""
+        if isinstance(self.likelihoods, str):
+            given = {e: self.likelihoods for e in evidence}
+        elif self.likelihoods is None or isinstance(self.likelihoods, Mapping):
+            given = dict(self.likelihoods or {})
+        else:
+            raise ValidationError(
+                f"likelihoods must be a kind name or a dict of evidence to kind, got "
+                f"{type(self.likelihoods).__name__}"
+            )
+        unknown = set(given) - set(evidence)
+        if unknown:
+            raise ValidationError(
+                f"likelihoods given for unknown evidence {sorted(unknown)}; the network's "
+                f"evidence is {', '.join(evidence)}"
+            )
+        out = {}
+        for e in evidence:
+            spec = given.get(e, DEFAULT_LIKELIHOODS.get(e, "gaussian"))
+            if isinstance(spec, str):
+                kind, options = spec, {}
+            elif isinstance(spec, Mapping) and "kind" in spec:
+                options = {str(k): v for k, v in spec.items() if k != "kind"}
+                kind = spec["kind"]
+            else:
+                raise ValidationError(
+                    f"likelihoods[{e!r}] must be a kind name or a dict with a 'kind' key, "
+                    f"got {spec!r}"
+                )
+            if kind not in LIKELIHOOD_KINDS:
+                raise ValidationError(
+                    f"unknown likelihood kind {kind!r} for {e}; expected one of "
+                    f"{', '.join(LIKELIHOOD_KINDS)}"
+                )
+            import inspect
+
+            allowed = set(inspect.signature(LIKELIHOOD_KINDS[kind].fit).parameters) - {
+                "cls", "name", "parents", "n_configs", "X", "config", "reg_covar",
+                "min_samples", "config_names"}
+            bad = sorted(set(options) - allowed)
+            if bad:
+                raise ValidationError(
+                    f"unknown option(s) {bad} for the {kind} likelihood of {e}; expected "
+                    f"some of {sorted(allowed)}"
+                )
+            out[e] = (str(kind), options)
+        return out
+
     # ------------------------------------------------------------ fitting
     def fit(self, demos: Sequence[Demonstration]) -> "InterpretationNetwork":
         """Fit CPDs, likelihoods and the phase transition matrix.
@@ -373,6 +502,11 @@ class InterpretationNetwork:
         -------
         self
         """
+        with _blas_one_thread():  # sklearn's mixtures were 15-50x slower with threaded BLAS here
+            return self._fit(demos)
+
+    def _fit(self, demos: Sequence[Demonstration]) -> "InterpretationNetwork":
+        """The body of :meth:`fit`."""
         from pgmpy.models import DiscreteBayesianNetwork
         from pgmpy.parameter_estimator import DiscreteBayesianEstimator
 
@@ -380,6 +514,7 @@ class InterpretationNetwork:
         check_positive("reg_covar", self.reg_covar, strict=False)
         check_positive("transition_pseudo_count", self.transition_pseudo_count)
         structure, evidence, states = self._resolve_config()
+        specs = self._likelihood_specs(evidence)
         demos = list(demos)
         if not demos:
             raise ValidationError("demos is empty; pass at least one labelled demonstration")
@@ -467,10 +602,13 @@ class InterpretationNetwork:
                 ", ".join(f"{p}={states[p][j]}" for p, j in zip(parents, combo))
                 for combo in np.ndindex(*cards)
             ] if parents else ["(none)"]
-            likelihoods[e] = GaussianLikelihood.fit(
+            kind, options = specs[e]
+            if kind == "mixture":
+                options.setdefault("random_state", int(self.random_state))
+            likelihoods[e] = LIKELIHOOD_KINDS[kind].fit(
                 e, parents, int(np.prod(cards, dtype=int)), X[e], config,
                 reg_covar=float(self.reg_covar), min_samples=int(self.min_samples),
-                config_names=names,
+                config_names=names, **options,
             )
         transition = None
         if "phase" in structure:
@@ -525,10 +663,17 @@ class InterpretationNetwork:
         states : mapping of str to sequence of str
         cpds : mapping of str to (parents, ndarray of shape (card, *parent_cards))
         likelihoods : mapping of str to (parents, means (K, dim), covariances (K, dim, dim))
+            Gaussian likelihoods as tuples, or likelihood objects
+            (:class:`GaussianLikelihood`, :class:`MixtureLikelihood`,
+            :class:`HistogramLikelihood`).
         transition : ndarray, shape (n_phases, n_phases), optional
         """
         structure = {v: tuple(p) for v, (p, _) in cpds.items()}
-        evidence = {e: tuple(p) for e, (p, _, _) in likelihoods.items()}
+        likelihoods = {
+            e: v if hasattr(v, "log_pdf") else GaussianLikelihood(e, *_three(e, v))
+            for e, v in likelihoods.items()
+        }
+        evidence = {e: tuple(g.parents) for e, g in likelihoods.items()}
         net = cls(structure=structure, evidence=evidence, states=states)
         structure, evidence, st = net._resolve_config()
         tables = {}
@@ -540,8 +685,8 @@ class InterpretationNetwork:
                 )
             tables[v] = (tuple(parents), table)
         liks = {}
-        for e, (parents, means, covs) in likelihoods.items():
-            g = GaussianLikelihood(e, parents, means, covs)
+        for e, g in likelihoods.items():
+            parents = g.parents
             k = int(np.prod([len(st[p]) for p in parents], dtype=int))
             if g.n_configs != k:
                 raise ValidationError(
@@ -728,7 +873,9 @@ class InterpretationNetwork:
                 f"{type(evidence).__name__}"
             )
         liks = self.likelihoods_
-        feats = tuple(k for k, v in evidence.items() if v is not None and k in liks)
+        feats = tuple(
+            k for k, v in evidence.items() if v is not None and k in liks and liks[k].kind == "gaussian"
+        )
         if feats:
             fused = self._fused.get(feats) or self._fuse(feats)
             parts = []
@@ -749,7 +896,13 @@ class InterpretationNetwork:
         else:
             lp = comp.log_joint.copy()
         for key, value in evidence.items():
-            if value is None or key in self.likelihoods_:
+            if value is None:
+                continue
+            if key in liks:
+                g = liks[key]
+                if g.kind != "gaussian":  # mixtures, histograms: their own log densities
+                    x = _single_feature(key, value, g.dim)
+                    lp += g.log_pdf(x[None, :])[0][comp.index(g.parents)]
                 continue
             if isinstance(value, str) and key in self._not_state:
                 mask = self._not_state[key].get(value)
@@ -910,14 +1063,18 @@ class InterpretationNetwork:
         for v, (_, table) in self.cpds_.items():
             arrays[f"cpd:{v}"] = table
         for e, g in self.likelihoods_.items():
-            arrays[f"lik:{e}:means"] = g.means
-            arrays[f"lik:{e}:covariances"] = g.covariances
+            for field_name, value in _likelihood_arrays(g).items():
+                arrays[f"lik:{e}:{field_name}"] = value
         if self.transition_ is not None:
             arrays["transition"] = self.transition_
         params = {
             "variables": list(self.variables),
             "structure": {v: list(p) for v, (p, _) in self.cpds_.items()},
             "evidence": {e: list(g.parents) for e, g in self.likelihoods_.items()},
+            "likelihood_kinds": {e: g.kind for e, g in self.likelihoods_.items()},
+            "likelihood_options": {e: dict(o) for e, (_, o) in self._likelihood_specs(
+                self.evidence_parents_).items()} if self.likelihoods is not None else None,
+            "random_state": int(self.random_state),
             "states": {v: list(s) for v, s in self.states_.items()},
             "hyper": {
                 "pseudo_count": float(self.pseudo_count),
@@ -938,10 +1095,20 @@ class InterpretationNetwork:
         try:
             structure = {v: tuple(p["structure"][v]) for v in p["variables"]}
             cpds = {v: (structure[v], data.arrays[f"cpd:{v}"]) for v in structure}
-            liks = {
-                e: (tuple(par), data.arrays[f"lik:{e}:means"], data.arrays[f"lik:{e}:covariances"])
-                for e, par in p["evidence"].items()
-            }
+            # schema 1 stored Gaussian likelihoods only
+            kinds = p.get("likelihood_kinds") or {e: "gaussian" for e in p["evidence"]}
+            liks = {}
+            for e, par in p["evidence"].items():
+                kind = kinds[e]
+                if kind not in LIKELIHOOD_KINDS:
+                    raise ValidationError(
+                        f"network model data has likelihood kind {kind!r} for {e}, unknown to "
+                        f"this cogskills ({', '.join(LIKELIHOOD_KINDS)}); upgrade cogskills"
+                    )
+                liks[e] = _likelihood_from_arrays(kind, e, tuple(par), {
+                    k.split(":", 2)[2]: v for k, v in data.arrays.items()
+                    if k.startswith(f"lik:{e}:")
+                })
             net = cls.from_parameters(p["states"], cpds, liks, data.arrays.get("transition"))
         except KeyError as exc:
             raise ValidationError(
@@ -953,6 +1120,11 @@ class InterpretationNetwork:
         net.min_samples = h.get("min_samples", 2)
         net.transition_pseudo_count = h.get("transition_pseudo_count", 1.0)
         net.regime_thresholds = tuple(h.get("regime_thresholds", REGIME_THRESHOLDS))
+        if p.get("likelihood_options") is not None:
+            net.likelihoods = {
+                e: {"kind": kinds[e], **o} for e, o in p["likelihood_options"].items()
+            }
+        net.random_state = int(p.get("random_state", 0))
         net.n_samples_ = int(p.get("n_samples", 0))
         return net
 

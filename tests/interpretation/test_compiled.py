@@ -101,8 +101,9 @@ def test_same_posteriors_as_pgmpy_and_brute_force(seed, mode):
         TabularCPD(v, len(states[v]), (lik / lik.max()).reshape(-1, 1), state_names={v: states[v]})
         for v, lik in soft.items()
     ]
+    # every variable observed: pgmpy refuses an empty query; brute force still checks us
     pg = ve.query(free, evidence=hard or None, virtual_evidence=virtual or None,
-                  joint=False, show_progress=False)
+                  joint=False, show_progress=False) if free else {}
     for v in names:
         np.testing.assert_allclose(res.marginals[v][0], bf[v], atol=TOL, rtol=0)
     for v in free:

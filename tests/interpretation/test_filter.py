@@ -12,6 +12,7 @@ warnings.filterwarnings("ignore", category=FutureWarning)
 
 from cogskills import ValidationError  # noqa: E402
 from cogskills.interpretation import (  # noqa: E402
+    PAPER_EVIDENCE,
     SYNTHETIC_STATES,
     InterpretationNetwork,
     PhaseFilter,
@@ -19,6 +20,9 @@ from cogskills.interpretation import (  # noqa: E402
     synthetic_model,
     synthetic_streams,
 )
+
+#: the paper's model (Fig. 2 parents, Gaussian likelihoods): what the synthetic data follow
+PAPER = {"evidence": PAPER_EVIDENCE, "likelihoods": "gaussian"}
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +119,7 @@ def _rates(net, streams):
 def test_filter_fixes_reach_mistaken_for_approach_under_noise(true_net):
     train = synthetic_streams(11, 40, model=true_net, noise=2.0)
     test = synthetic_streams(12, 30, model=true_net, noise=2.0)
-    net = InterpretationNetwork(states=SYNTHETIC_STATES).fit(train)
+    net = InterpretationNetwork(states=SYNTHETIC_STATES, **PAPER).fit(train)
     r = _rates(net, test)
     # frame by frame, reach-to-contact is often taken for approach (Santos Table I d)
     assert r["pf_r2a"] >= 0.10, r
@@ -142,7 +146,7 @@ def test_filter_needs_a_transition_matrix(true_net):
 
 
 def test_learned_transition_matrix(true_net):
-    net = InterpretationNetwork(states=SYNTHETIC_STATES, transition_pseudo_count=1e-9).fit(
+    net = InterpretationNetwork(states=SYNTHETIC_STATES, **PAPER, transition_pseudo_count=1e-9).fit(
         synthetic_streams(6, 20, model=true_net)
     )
     t = net.transition_

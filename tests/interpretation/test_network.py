@@ -17,6 +17,7 @@ from pgmpy.inference import VariableElimination  # noqa: E402
 
 from cogskills import Demonstration, ModelData, ValidationError, model_from_data  # noqa: E402
 from cogskills.interpretation import (  # noqa: E402
+    PAPER_EVIDENCE,
     SYNTHETIC_STATES,
     GaussianLikelihood,
     InterpretationNetwork,
@@ -28,6 +29,9 @@ from cogskills.interpretation import (  # noqa: E402
     synthetic_streams,
 )
 
+#: the paper's model (Fig. 2 parents, Gaussian likelihoods): what the synthetic data follow
+PAPER = {"evidence": PAPER_EVIDENCE, "likelihoods": "gaussian"}
+
 FEATURES = ("theta", "laser", "distance", "current")
 
 
@@ -38,7 +42,7 @@ def true_net():
 
 @pytest.fixture(scope="module")
 def fitted(true_net):
-    return InterpretationNetwork(states=SYNTHETIC_STATES).fit(
+    return InterpretationNetwork(states=SYNTHETIC_STATES, **PAPER).fit(
         synthetic_streams(1, 40, model=true_net)
     )
 
@@ -145,7 +149,7 @@ def test_likelihood_fit_is_ledoit_wolf_per_configuration(rng):
 
 def test_recovers_cpds_and_reaches_bayes_optimal_accuracy(true_net):
     labels, feats = true_net.sample(30_000, 7)
-    net = InterpretationNetwork(states=SYNTHETIC_STATES).fit(frames_to_demos(labels, feats))
+    net = InterpretationNetwork(states=SYNTHETIC_STATES, **PAPER).fit(frames_to_demos(labels, feats))
     for v, (_, table) in true_net.cpds_.items():
         np.testing.assert_allclose(net.cpds_[v][1], table, atol=0.03, err_msg=v)
     for e, g in true_net.likelihoods_.items():
@@ -257,7 +261,7 @@ def test_bad_training_data(demos, match):
     with pytest.raises(ValidationError, match=match):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            InterpretationNetwork(states=SYNTHETIC_STATES).fit(demos)
+            InterpretationNetwork(states=SYNTHETIC_STATES, **PAPER).fit(demos)
 
 
 def test_regime_needs_a_source():
@@ -279,7 +283,7 @@ def test_state_never_seen_warns_at_fit_not_crash_at_query(true_net):
     demos = [d for d in synthetic_streams(4, 30, model=true_net) if d.object != "vessel"]
     with pytest.warns(UserWarning, match=r"never seen in training: object='vessel'"), \
             pytest.warns(UserWarning, match="object=vessel have fewer than 2"):
-        net = InterpretationNetwork(states=SYNTHETIC_STATES).fit(demos)
+        net = InterpretationNetwork(states=SYNTHETIC_STATES, **PAPER).fit(demos)
     lab, feats = true_net.sample(1, 2)
     q = net.query({"object": "vessel", "laser": feats["laser"][0], "theta": feats["theta"][0]})
     assert np.isfinite(q.log_likelihood)
@@ -289,7 +293,7 @@ def test_state_never_seen_warns_at_fit_not_crash_at_query(true_net):
 def test_default_states_are_the_vocabularies_and_warn(true_net):
     with pytest.warns(UserWarning, match="action='valve-turn'"), \
             pytest.warns(UserWarning, match="object=valve have fewer"):
-        net = InterpretationNetwork().fit(synthetic_streams(5, 6, model=true_net))
+        net = InterpretationNetwork(**PAPER).fit(synthetic_streams(5, 6, model=true_net))
     assert "valve" in net.states_["object"]
     assert net.query({"object": "valve"}).map["object"] == "valve"
 

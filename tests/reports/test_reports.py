@@ -14,19 +14,23 @@ warnings.filterwarnings("ignore", category=FutureWarning)
 from cogskills import ValidationError  # noqa: E402
 from cogskills.cli import main  # noqa: E402
 from cogskills.interpretation import (  # noqa: E402
+    PAPER_EVIDENCE,
     SYNTHETIC_STATES,
     InterpretationNetwork,
     frame_labels,
     synthetic_model,
     synthetic_streams,
 )
+
+#: the paper's model (Fig. 2 parents, Gaussian likelihoods): what the synthetic data follow
+PAPER = {"evidence": PAPER_EVIDENCE, "likelihoods": "gaussian"}
 from cogskills.reports import MODES, confusion_report, save_heatmaps  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def setup():
     true = synthetic_model(0)
-    net = InterpretationNetwork(states=SYNTHETIC_STATES).fit(
+    net = InterpretationNetwork(states=SYNTHETIC_STATES, **PAPER).fit(
         synthetic_streams(1, 30, model=true, noise=2.0)
     )
     test = synthetic_streams(2, 12, model=true, noise=2.0)

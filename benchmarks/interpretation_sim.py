@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""Benchmark: interpretation precision on held-out simulated pick streams.
+
+Records seeded expert streams (``scenarios.expert_pick.record_pick``) for
+every valid (action, object, grasp) cell of the pick world (pick-up x 3
+objects x 3 grasps, push x 3 objects x {front, lateral}): ``--train``
+attempts per cell from training seeds and ``--test`` attempts from disjoint
+held-out seeds.  Fits :class:`cogskills.interpretation.InterpretationNetwork`
+with its defaults on the training streams and reports, on the held-out
+streams, the precision per variable (Santos Table II): action, object and
+grasp per frame, phase after the forward filter.  Recording runs on
+``--workers`` processes.  The last line is JSON::
+
+    {"precision": {"action":.., "object":.., "grasp":.., "phase_filtered":..},
+     "n_train": .., "n_test": .., ...}
+
+    .venv/bin/python benchmarks/interpretation_sim.py [--train 6] [--test 4] [--cache DIR]
+
+``--cache DIR`` keeps the recorded streams as NPZ files in DIR and reuses
+them on the next run (same seeds give the same streams).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+warnings.filterwarnings("ignore", category=FutureWarning)
+
+#: every cell the pick expert can demonstrate (a push with a top grasp is refused)
+CELLS = tuple(
+    [("pick-up", o, g) for o in ("box", "stone", "vessel") for g in ("top", "lateral", "front")]
+    + [("push", o, g) for o in ("box", "stone", "vessel") for g in ("front", "lateral")]
+)
+TRAIN_SEED = 100      # cell i, attempt k: world seed TRAIN_SEED + 50 i + k
+TEST_SEED = 50_000    # disjoint from every training seed
+
+
+def _record(job: tuple[str, str, str, int, int, str]) -> list[str]:
+    """Record one cell's attempts into ``out`` (NPZ per stream); return the file names."""
+    from cogskills.io._npz import save_npz
+    from scenarios.expert_pick import record_pick
+
+    a, o, g, n, seed, out = job
+    names = []
+    for k in range(n):
+        p = Path(out) / f"{a}_{o}_{g}_{seed + k}.npz"
+        if not p.exists():
+            (d,) = record_pick(o, g, 1, seed + k, action=a)
+            tmp = p.with_suffix(".tmp.npz")
+            save_npz(tmp, d)
+            tmp.replace(p)
+        names.append(str(p))
+    return names
+
+
+def record(cache: Path, n_train: int, n_test: int, workers: int) -> tuple[list, list]:
+    """Train and held-out streams of every cell (recorded or read from ``cache``)."""
+    from cogskills.io import load
+
+    if max(n_train, n_test) > 50:
+        raise SystemExit("at most 50 attempts per cell (the seed blocks are 50 wide)")
+    jobs = []
+    for i, (a, o, g) in enumerate(CELLS):
+        jobs.append((a, o, g, n_train, TRAIN_SEED + 50 * i, str(cache / "train")))
+        jobs.append((a, o, g, n_test, TEST_SEED + 50 * i, str(cache / "test")))
+    (cache / "train").mkdir(parents=True, exist_ok=True)
+    (cache / "test").mkdir(parents=True, exist_ok=True)
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        files = list(ex.map(_record, jobs))
+
+    def _load(paths: list[str], a: str, o: str, g: str) -> list:
+        out = []
+        for p in paths:
+            out += load(p, action=a, object=o, grasp=g)
+        return out
+
+    train, test = [], []
+    for (a, o, g, _, _, out), names in zip(jobs, files):
+        (train if Path(out).name == "train" else test).extend(_load(names, a, o, g))
+    return train, test
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--train", type=int, default=6, help="training attempts per cell")
+    ap.add_argument("--test", type=int, default=4, help="held-out attempts per cell")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--cache", type=Path, default=None, help="directory to keep/reuse the streams")
+    ap.add_argument("--markdown", action="store_true", help="also print the confusion tables")
+    args = ap.parse_args(argv)
+
+    from cogskills.interpretation import InterpretationNetwork
+    from cogskills.reports import confusion_report
+
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = args.cache or Path(tmp)
+        train, test = record(cache, args.train, args.test, args.workers)
+    t_rec = time.perf_counter() - t0
+    print(f"recorded {len(train)} training and {len(test)} held-out streams "
+          f"({sum(d.n_samples for d in train)} / {sum(d.n_samples for d in test)} frames) "
+          f"in {t_rec:.0f} s")
+    t1 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        net = InterpretationNetwork().fit(train)
+    t_fit = time.perf_counter() - t1
+    rep = confusion_report(net, test, source="held-out simulated pick streams")
+    pf, fl = rep.precision("per_frame"), rep.precision("filtered")
+    print(rep.to_table())
+    if args.markdown:
+        print(rep.to_markdown())
+    out = {
+        "precision": {
+            "action": round(pf["action"], 4),
+            "object": round(pf["object"], 4),
+            "grasp": round(pf["grasp"], 4),
+            "phase_filtered": round(fl["phase"], 4),
+        },
+        "precision_per_frame": {k: round(v, 4) for k, v in pf.items()},
+        "precision_filtered": {k: round(v, 4) for k, v in fl.items()},
+        "n_train": len(train),
+        "n_test": len(test),
+        "frames_test": int(sum(d.n_samples for d in test)),
+        "record_s": round(t_rec, 1),
+        "fit_s": round(t_fit, 2),
+    }
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
