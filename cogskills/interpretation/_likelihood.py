@@ -11,6 +11,8 @@ soft evidence.
 """
 from __future__ import annotations
 
+import bisect
+import math
 import warnings
 from typing import Sequence
 
@@ -503,6 +505,10 @@ class HistogramLikelihood:
             self._log_bins = np.log1p(-self.tail) + np.log(
                 np.hstack([self.densities, np.zeros((self.densities.shape[0], 1))])
             ).T  # (nb + 1, K)
+        self._edges_list = self.edges.tolist()
+        self._log_tail_norm = (
+            math.log(self.tail) - math.log(self.tail_scale) - 0.5 * _LOG_2PI if self.tail > 0 else 0.0
+        )
 
     @property
     def dim(self) -> int:
@@ -604,6 +610,20 @@ class HistogramLikelihood:
         u = (x - self.tail_loc) / self.tail_scale
         lt = (np.log(self.tail) - 0.5 * u * u - np.log(self.tail_scale) - 0.5 * _LOG_2PI)[:, None]
         return np.logaddexp(lb, lt)
+
+    def log_pdf_one(self, x: float) -> NDArray[np.float64]:
+        """:meth:`log_pdf` of one scalar, shape (K,) (the single-query fast path)."""
+        nb = len(self._edges_list) - 1
+        b = bisect.bisect_right(self._edges_list, x) - 1
+        if b == nb and x == self._edges_list[-1]:
+            b = nb - 1
+        elif b < 0 or b >= nb:
+            b = nb
+        row = self._log_bins[b]
+        if self.tail == 0.0:
+            return row.copy()
+        u = (x - self.tail_loc) / self.tail_scale
+        return np.logaddexp(row, self._log_tail_norm - 0.5 * u * u)
 
     def sample(self, config: NDArray[np.intp], rng: np.random.Generator) -> NDArray[np.float64]:
         """One sample per entry of ``config``, shape (len(config), 1)."""

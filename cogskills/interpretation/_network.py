@@ -874,7 +874,7 @@ class InterpretationNetwork:
             )
         liks = self.likelihoods_
         feats = tuple(
-            k for k, v in evidence.items() if v is not None and k in liks and liks[k].kind == "gaussian"
+            k for k, v in evidence.items() if v is not None and k in liks and liks[k].kind != "histogram"
         )
         if feats:
             fused = self._fused.get(feats) or self._fuse(feats)
@@ -885,14 +885,27 @@ class InterpretationNetwork:
                 if type(v) is not np.ndarray or v.shape != (dim,) or v.dtype != np.float64:
                     v = _single_feature(k, v, dim)
                 parts.append(v)
-            x = np.concatenate(parts)
+            x = np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
             if not np.isfinite(x).all():
                 for k, v in zip(feats, parts):
                     check_array(k, v)  # raises, naming the variable and the first bad index
+            for a, b in fused[6]:  # proximity maps of mixtures
+                x[a:b] = 1.0 / np.maximum(x[a:b], 1e-3)
             z = x @ fused[1]
             z -= fused[2]
             z *= z
-            lp = fused[0] - 0.5 * (z @ fused[3])
+            r = z @ fused[3]
+            n_s = comp.n_states
+            lp = fused[0] - 0.5 * r[:n_s]
+            if fused[5] is not None:  # mixtures: log-sum-exp over each configuration's components
+                off, starts, owner, gather = fused[5]
+                a = off - 0.5 * r[n_s:]
+                top = np.maximum.reduceat(a, starts)
+                a -= top[owner]
+                np.exp(a, out=a)
+                lse = np.log(np.add.reduceat(a, starts))
+                lse += top
+                lp += lse[gather].sum(axis=0) if gather.ndim == 2 else lse[gather]
         else:
             lp = comp.log_joint.copy()
         for key, value in evidence.items():
@@ -900,9 +913,9 @@ class InterpretationNetwork:
                 continue
             if key in liks:
                 g = liks[key]
-                if g.kind != "gaussian":  # mixtures, histograms: their own log densities
+                if g.kind == "histogram":  # its own (cheap) log densities
                     x = _single_feature(key, value, g.dim)
-                    lp += g.log_pdf(x[None, :])[0][comp.index(g.parents)]
+                    lp += g.log_pdf_one(float(x[0]))[comp.index(g.parents)]
                 continue
             if isinstance(value, str) and key in self._not_state:
                 mask = self._not_state[key].get(value)
@@ -938,33 +951,68 @@ class InterpretationNetwork:
     def _fuse(self, feats: tuple[str, ...]) -> tuple[Any, ...]:
         """Precompute one frame's likelihood of the features ``feats`` as matrix products.
 
-        With ``x`` the concatenated features, ``z = x W - c`` whitens every
-        parent configuration of every feature at once and
-        ``log p = base - z**2 M / 2`` lands on the joint states (``M`` sums
-        each configuration's squares and scatters them onto the joint
-        states, ``base`` holds the prior and the normalisers).
+        With ``x`` the concatenated features (a mixture's after its
+        proximity map), ``z = x W - c`` whitens every Gaussian of every
+        feature at once: each parent configuration of a Gaussian likelihood,
+        each component of a mixture (its PCA transform folded into ``W``).
+        ``r = z**2 M`` sums the squares: Gaussian terms land on the joint
+        states directly (``log p = base - r/2``, ``base`` holding the prior
+        and the normalisers); a mixture's per-component terms are combined
+        by a log-sum-exp over its components and gathered onto the joint
+        states.
         """
         comp = self.compiled_
         gs = [self.likelihoods_[k] for k in feats]
+        # components in use: every configuration of a Gaussian; the weighted ones of a mixture
+        used = [np.ones(g.n_configs, bool) if g.kind == "gaussian" else (g.weights > 0).reshape(-1)
+                for g in gs]
+        banks = [g if g.kind == "gaussian" else g._bank for g in gs]
         rows = sum(g.dim for g in gs)
-        cols = sum(g.n_configs * g.dim for g in gs)
+        cols = sum(int(u.sum()) * b.dim for u, b in zip(used, banks))
+        n_mix = sum(int(u.sum()) for g, u in zip(gs, used) if g.kind != "gaussian")
         W = np.zeros((rows, cols))
         c = np.zeros(cols)
-        M = np.zeros((cols, comp.n_states))
+        M = np.zeros((cols, comp.n_states + n_mix))
         base = comp.log_joint.copy()
+        offs, starts, owners, gathers = [], [], [], []
+        proximity = []
         r = q = 0
-        for g in gs:
-            kd = g.n_configs * g.dim
-            W[r: r + g.dim, q: q + kd] = g._w
-            c[q: q + kd] = g._c
+        m = n_conf = 0
+        for i, (g, b, u) in enumerate(zip(gs, banks, used)):
+            n_used = int(u.sum())
+            kd = n_used * b.dim
+            w_b = b._w.reshape(b.dim, b.n_configs, b.dim)[:, u].reshape(b.dim, kd)
+            c_b = b._c.reshape(b.n_configs, b.dim)[u].reshape(kd)
+            conf = np.repeat(np.arange(n_used), b.dim)  # column j of z: component j // dim
             idx = comp.index(g.parents)
-            base += g._log_norm[idx]
-            # column j of z belongs to configuration j // dim
-            conf = np.repeat(np.arange(g.n_configs), g.dim)
-            M[q: q + kd] = (conf[:, None] == idx[None, :]).astype(float)
+            if g.kind == "gaussian":
+                W[r: r + g.dim, q: q + kd] = w_b
+                c[q: q + kd] = c_b
+                base += b._log_norm[idx]
+                M[q: q + kd, :comp.n_states] = (conf[:, None] == idx[None, :]).astype(float)
+            else:  # z = x' T - shift, whitened by the bank: x' (T W_b) - (shift W_b + c_b)
+                W[r: r + g.dim, q: q + kd] = g.transform @ w_b
+                c[q: q + kd] = g._shift @ w_b + c_b
+                col = comp.n_states + m
+                M[q: q + kd, col: col + n_used] = (conf[:, None] == np.arange(n_used)[None, :]).astype(float)
+                offs.append((b._log_norm + g._log_w.reshape(-1))[u])
+                per_conf = (g.weights > 0).sum(axis=1)
+                starts.append(m + np.r_[0, np.cumsum(per_conf)[:-1]])
+                owners.append(n_conf + np.repeat(np.arange(g.n_configs), per_conf))
+                gathers.append(n_conf + idx)
+                m += n_used
+                n_conf += g.n_configs
+                if g.proximity:
+                    proximity.append((r, r + g.dim))
             r += g.dim
             q += kd
-        fused = (base, W, c, M, {k: self.likelihoods_[k].dim for k in feats})
+        mix = None
+        if offs:
+            gather = np.stack(gathers) if len(gathers) > 1 else gathers[0]
+            mix = (np.concatenate(offs), np.concatenate(starts).astype(np.intp),
+                   np.concatenate(owners).astype(np.intp), gather)
+        fused = (base, W, c, M, {k: self.likelihoods_[k].dim for k in feats}, mix,
+                 tuple(proximity))
         self._fused[feats] = fused
         return fused
 

@@ -169,7 +169,7 @@ def test_histogram_validation(rng):
 
 
 # --------------------------------------------------------------------------- in the network
-KINDS = {"theta": "mixture", "laser": {"kind": "mixture", "max_components": 2, "n_pca": 6},
+KINDS = {"theta": "mixture", "laser": {"kind": "mixture", "max_components": 2, "n_pca": 6, "proximity": True},
          "distance": "histogram", "current": "gaussian"}
 
 
@@ -295,3 +295,11 @@ def test_mixture_evidence_validated(mixed_net):
         net.query({"laser": x})
     with pytest.raises(ValidationError, match="Expected laser with 16 elements, got 15"):
         net.query({"laser": x[:15]})
+
+
+def test_histogram_single_value_path_equals_batch(rng):
+    X, phase = _threshold_data(rng)
+    g = HistogramLikelihood.fit("distance", ("phase",), 3, X, phase, n_bins=16)
+    xs = np.r_[rng.uniform(-0.5, 2.0, 40), g.edges, -100.0, 100.0]
+    for x in xs:
+        np.testing.assert_allclose(g.log_pdf_one(float(x)), g.log_pdf(np.array([[x]]))[0], atol=1e-12)
