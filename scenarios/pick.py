@@ -3,10 +3,10 @@
 The vehicle is held at a fixed pose above the seabed (the papers' set-up: the
 pilot only moves the arm); one of three objects is the target, placed in the
 arm's workspace at a seeded position and heading, the other two lie aside as
-distractors.  Objects are rigid bodies with their own mass and volume: each
-physics step they receive the buoyancy force ``rho V g`` upwards, so they
-weigh their *apparent* weight :math:`(m - \\rho V) g` in water, and water
-damping slows them.
+distractors (static scenery).  The target is a rigid body with its own mass
+and volume: each physics step it receives the buoyancy force ``rho V g``
+upwards, so it weighs its *apparent* weight :math:`(m - \\rho V) g` in water,
+and water damping slows it.
 
 Success checks
 --------------
@@ -171,7 +171,7 @@ def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
 
 @dataclass
 class PickWorld:
-    """Seabed, target object and two distractors on one PyBullet client.
+    """Seabed, target object and two distractors (static scenery) on one PyBullet client.
 
     Parameters
     ----------
@@ -237,16 +237,19 @@ class PickWorld:
             placements[name] = (centre + off, float(self.rng.uniform(-np.pi, np.pi)))
         for name in PICK_OBJECTS:
             pos_xy, heading = placements[name]
-            self.body_ids[name] = self._make_body(OBJECT_SPECS[name], pos_xy, heading)
+            self.body_ids[name] = self._make_body(OBJECT_SPECS[name], pos_xy, heading,
+                                                  static=name != self.target)
         self.target_id = self.body_ids[self.target]
+        # only the target is dynamic: the distractors are scenery (static bodies halve
+        # the physics cost of a step)
         self._buoyancy = [
-            (body, [0.0, 0.0, WATER_DENSITY * OBJECT_SPECS[name].volume * GRAVITY])
-            for name, body in self.body_ids.items()
+            (self.target_id, [0.0, 0.0, WATER_DENSITY * self.spec.volume * GRAVITY])
         ]
         self.settle()
 
     # ---------------------------------------------------------------- bodies
-    def _make_body(self, spec: ObjectSpec, xy: NDArray[np.float64], yaw: float) -> int:
+    def _make_body(self, spec: ObjectSpec, xy: NDArray[np.float64], yaw: float,
+                   static: bool = False) -> int:
         c = self.client
         sx, sy, sz = spec.size
         if spec.shape == "box":
@@ -270,8 +273,8 @@ class PickWorld:
                                        rgbaColor=spec.color, physicsClientId=c)
             z0 = -float(pts[:, 2].min())
         body = pb.createMultiBody(
-            spec.mass, col, vis,
-            basePosition=[float(xy[0]), float(xy[1]), self.seabed_z + z0 + 0.002],
+            0.0 if static else spec.mass, col, vis,
+            basePosition=[float(xy[0]), float(xy[1]), self.seabed_z + z0 + (0.0 if static else 0.002)],
             baseOrientation=_yaw_quat(yaw), physicsClientId=c,
         )
         pb.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.002,
@@ -280,7 +283,7 @@ class PickWorld:
         return body
 
     def apply_hydrostatics(self) -> None:
-        """Buoyancy ``rho V g`` upwards at each object's centre; call before every step."""
+        """Buoyancy ``rho V g`` upwards at the target's centre; call before every step."""
         c = self.client
         for body, lift in self._buoyancy:
             pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=c)
