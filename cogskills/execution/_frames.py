@@ -9,7 +9,9 @@ and mirrored to a canonical side for lateral grasps and pushes, so that
 demonstrations made on the port and the starboard side share one model.
 The grasp point of a recorded demonstration is the tip position of least
 distance d within the first 20 samples of the manipulation phase (d <= 2.5 cm,
-Santos §IV-A); the sensed target stands for it at run time.
+Santos §IV-A), and for a push the tip where manipulation starts (the target
+moves with the pushed object afterwards, so d stays small); the sensed target
+stands for it at run time.
 """
 from __future__ import annotations
 
@@ -91,7 +93,10 @@ def canonical_pick_demo(demo: Demonstration) -> Demonstration:
     ee = demo.x[:, idx]
     manip = np.flatnonzero(demo.phase == "manipulation")
     d = demo.features["distance"][:, 0]
-    if manip.size:  # the closest approach within the first 20 samples of manipulation
+    if manip.size and demo.action == "push":
+        # the object moves as soon as the push starts: the contact is where manipulation starts
+        i0 = int(manip[0])
+    elif manip.size:  # the closest approach within the first 20 samples of manipulation
         w = np.arange(manip[0], min(manip[0] + 20, demo.n_samples))
         i0 = int(w[np.argmin(np.where(np.isfinite(d[w]), d[w], np.inf))])
     else:

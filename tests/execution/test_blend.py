@@ -97,3 +97,11 @@ def test_canonical_pick_mirrors_lateral_side():
 @given(st.floats(-3.0, 3.0))
 def test_tool_roll_inverts_a_pure_roll(r):
     assert tool_roll(euler_to_matrix(np.array([r, 0.0, 0.0])), np.eye(3)) == pytest.approx(r, abs=1e-9)
+
+
+def test_canonical_push_uses_the_contact_where_manipulation_starts():
+    rng = np.random.default_rng(2)
+    d = pick_demo(rng, action="push", grasp="front")
+    c = canonical_pick_demo(d)
+    i0 = int(np.flatnonzero(d.phase == "manipulation")[0])
+    np.testing.assert_allclose(c.x[i0], 0.0, atol=1e-12)
