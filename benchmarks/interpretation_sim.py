@@ -6,7 +6,7 @@ every valid (action, object, grasp) cell of the pick world (pick-up x 3
 objects x 3 grasps, push x 3 objects x {front, lateral}): ``--train``
 attempts per cell from training seeds and ``--test`` attempts from disjoint
 held-out seeds.  Fits :class:`cogskills.interpretation.InterpretationNetwork`
-with its defaults on the training streams and reports, on the held-out
+with its defaults (states: those seen in training) on the training streams and reports, on the held-out
 streams, the precision per variable (Santos Table II): action, object and
 grasp per frame, phase after the forward filter.  Recording runs on
 ``--workers`` processes.  The last line is JSON::
@@ -59,20 +59,25 @@ def _record(job: tuple[str, str, str, int, int, str]) -> list[str]:
     return names
 
 
-def record(cache: Path, n_train: int, n_test: int, workers: int) -> tuple[list, list]:
-    """Train and held-out streams of every cell (recorded or read from ``cache``)."""
+def record(cache: Path, n_train: int, n_test: int, workers: int,
+           cells: tuple[tuple[str, str, str], ...] = CELLS) -> tuple[list, list]:
+    """Train and held-out streams of ``cells`` (recorded or read from ``cache``)."""
     from cogskills.io import load
 
     if max(n_train, n_test) > 50:
         raise SystemExit("at most 50 attempts per cell (the seed blocks are 50 wide)")
     jobs = []
-    for i, (a, o, g) in enumerate(CELLS):
+    for a, o, g in cells:
+        i = CELLS.index((a, o, g))  # the seeds of a cell do not depend on which cells run
         jobs.append((a, o, g, n_train, TRAIN_SEED + 50 * i, str(cache / "train")))
         jobs.append((a, o, g, n_test, TEST_SEED + 50 * i, str(cache / "test")))
     (cache / "train").mkdir(parents=True, exist_ok=True)
     (cache / "test").mkdir(parents=True, exist_ok=True)
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        files = list(ex.map(_record, jobs))
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            files = list(ex.map(_record, jobs))
+    else:
+        files = [_record(j) for j in jobs]
 
     def _load(paths: list[str], a: str, o: str, g: str) -> list:
         out = []
@@ -95,9 +100,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true", help="also print the confusion tables")
     args = ap.parse_args(argv)
 
-    from cogskills.interpretation import InterpretationNetwork
-    from cogskills.reports import confusion_report
-
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         cache = args.cache or Path(tmp)
@@ -106,16 +108,47 @@ def main(argv: list[str] | None = None) -> int:
     print(f"recorded {len(train)} training and {len(test)} held-out streams "
           f"({sum(d.n_samples for d in train)} / {sum(d.n_samples for d in test)} frames) "
           f"in {t_rec:.0f} s")
+    out_seen, rep_seen = evaluate(train, test, seen_states=True)
+    out, rep = evaluate(train, test)
+    for title, r in (("states: label vocabularies (default)", rep), ("states: seen in training", rep_seen)):
+        print(title)
+        print(r.to_table())
+        if args.markdown:
+            print(r.to_markdown())
+    out["record_s"] = round(t_rec, 1)
+    out["seen_states"] = {k: out_seen[k] for k in ("precision", "precision_filtered", "fit_s")}
+    print(json.dumps(out))
+    return 0
+
+
+def evaluate(train: list, test: list, seen_states: bool = False) -> tuple[dict, object]:
+    """Fit the default network on ``train``; precision on ``test`` (the JSON dict) and the report.
+
+    The network's states are the label vocabularies (the library default,
+    what the trainers fit), or with ``seen_states`` those seen in the
+    training streams (as ``cogskills report confusion`` does): a vocabulary
+    state the pick world never shows (object "valve", action "valve-turn")
+    otherwise gets the pooled likelihood and competes with the real ones.
+    """
+    import numpy as np
+
+    from cogskills.interpretation import InterpretationNetwork, frame_labels
+    from cogskills.labels import vocabulary
+
+    from cogskills.reports import confusion_report
+
+    seen: dict[str, set] = {}
+    for d in train:
+        for v, lab in frame_labels(d).items():
+            seen.setdefault(v, set()).update(np.unique(lab).tolist())
+    states = {v: [s for s in vocabulary(v).values if s in ss] for v, ss in seen.items()}
     t1 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        net = InterpretationNetwork().fit(train)
+        net = InterpretationNetwork(states=states if seen_states else None).fit(train)
     t_fit = time.perf_counter() - t1
     rep = confusion_report(net, test, source="held-out simulated pick streams")
     pf, fl = rep.precision("per_frame"), rep.precision("filtered")
-    print(rep.to_table())
-    if args.markdown:
-        print(rep.to_markdown())
     out = {
         "precision": {
             "action": round(pf["action"], 4),
@@ -128,11 +161,9 @@ def main(argv: list[str] | None = None) -> int:
         "n_train": len(train),
         "n_test": len(test),
         "frames_test": int(sum(d.n_samples for d in test)),
-        "record_s": round(t_rec, 1),
         "fit_s": round(t_fit, 2),
     }
-    print(json.dumps(out))
-    return 0
+    return out, rep
 
 
 if __name__ == "__main__":
