@@ -208,6 +208,7 @@ class _ValveSkill:
         self.retract = False
         self.no_contact = 0.0
         self.T = 10.0
+        self._regrasp = False
 
     # frame from the smoothed target estimate
     def frame(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -245,7 +246,8 @@ class _ValveSkill:
                 self.dmp.reset()
                 self.T = float(self.dmp.duration_)
             self.xd = np.zeros(8)
-            self.retract = False
+            self.retract = self._regrasp  # after a slip: back off first, then reach again
+            self._regrasp = False
         if phase == "manipulation":
             self.contact = self.state(obs)
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
@@ -333,7 +335,7 @@ class _ValveSkill:
                 raise SafetyAbort(why)
             self.regrasps += 1
             self.ex.log.event(obs.time, "regrasp", reason=why, count=self.regrasps)
-            self.retract = True
+            self._regrasp = True
             return _Command(veh, self._ee_cmd(np.array([-0.03, 0.0, 0.0]), 0.0), next_phase="reach")
         return _Command(veh, self._ee_cmd(v, rate))
 
