@@ -20,7 +20,9 @@ from cogskills.execution import Observation
 class KinematicRobot:
     def __init__(self, target=(0.0, 0.0, 0.0), *, vehicle=(-1.5, 0.2, 0.0, 0.0), ee_offset=(0.6, 0.0, 0.0),
                  wall_x: float | None = None, drift=(0.0, 0.0, 0.0), nan_at: float | None = None,
-                 target_lost_at: float | None = None, lift_height: float = 0.1) -> None:
+                 target_lost_at: float | None = None, lift_height: float = 0.1,
+                 slip_first_grip: bool = False) -> None:
+        self.slip_first_grip = slip_first_grip
         self.target0 = np.asarray(target, float)
         self.vehicle0 = np.asarray(vehicle, float)
         self.ee_offset = np.asarray(ee_offset, float)
@@ -104,7 +106,12 @@ class KinematicRobot:
             if self._force() > 1.0:
                 if self.contact_roll is None:
                     self.contact_roll = self.roll - self.valve
+                if self.slip_first_grip:  # the first grip slips: the valve does not follow
+                    self.contact_roll = self.roll - self.valve
                 self.valve = max(self.valve, self.roll - self.contact_roll)
+            elif self.contact_roll is not None and self.ee[0] < (self.wall_x or 0.0) - 0.05:
+                self.slip_first_grip = False  # backed off: the next grip holds
+                self.contact_roll = None
             if self.held:
                 self.target = self.ee.copy()
             self._t += dt

@@ -75,6 +75,33 @@ def test_valve_chain_turns_the_valve(memory, kind, q, angled):
         assert all(abs(sum(i) - 1) < 1e-12 for i in infl)
 
 
+def test_slipped_grip_backs_off_and_regrasps(memory):
+    robot, res = _valve(memory, slip_first_grip=True)
+    assert res.completed, res.reason
+    regrasps = [e for e in res.log.events if e["event"] == "regrasp"]
+    assert len(regrasps) == 1 and regrasps[0]["reason"] == "grip slipped"
+    x = res.log.arrays()["x"][:, 4]
+    t_re = regrasps[0]["t"]
+    after = res.log.arrays()["t"][:, 0] > t_re
+    assert x[after].min() < -0.0125 - 0.08 + 0.01, "the tip backed off before the second reach"
+    assert robot.valve >= math.radians(88.0) - 0.05
+
+
+def test_slipping_every_time_aborts_after_the_allowed_regrasps(memory):
+    robot = KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0))
+    robot.slip_forever = True
+    orig = robot.advance
+
+    def advance(d):
+        robot.slip_first_grip = True
+        return orig(d)
+
+    robot.advance = advance
+    res = Executor(robot, memory, action="valve-turn", object="valve", grasp="front", regime=(0, 0, 0)).run()
+    assert res.reason == "grip slipped"
+    assert sum(e["event"] == "regrasp" for e in res.log.events) == ExecutorConfig().max_regrasps
+
+
 def test_nan_guard_aborts(memory):
     _, res = _pick(memory, nan_at=1.0)
     assert res.reason.startswith("NaN guard")
