@@ -45,8 +45,10 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from cogskills.datasets import LASA_DMP_PARAMS  # noqa: E402
+
 #: our DMP's settings for LASA (docs/dmp.md explains the choice)
-DMP_KWARGS: dict[str, Any] = {"n_gaussians": 40, "kp_min": 100.0, "kp_max": 500.0}
+DMP_KWARGS: dict[str, Any] = dict(LASA_DMP_PARAMS)
 METHODS = ("ours_dmp", "ours_gmr", "movement_primitives", "gmr")
 
 

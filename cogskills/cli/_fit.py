@@ -130,18 +130,15 @@ def _stage_fit_gmm(state: PipelineState) -> None:
 
 
 def _stage_fit_dmp(state: PipelineState) -> None:
+    from ..datasets import LASA_DMP_PARAMS
     from ..skills import AttractorDMP
 
-    try:
-        dmp = AttractorDMP()
-    except NotImplementedError:  # pragma: no cover - until the DMP work lands
-        logger.warning("AttractorDMP is not available yet; the pipeline skips it")
-        state.settings["dmp"] = {"model": "AttractorDMP", "available": False}
-        return
-    dmp.fit(state.demos)
+    params = dict(LASA_DMP_PARAMS)
+    if state.quick:
+        params["n_gaussians"] = 20
+    dmp = AttractorDMP(**params).fit(state.demos)
     state.models["dmp"] = dmp
-    params = {k: getattr(dmp, k) for k in ("n_gaussians", "kp_min", "kp_max") if hasattr(dmp, k)}
-    state.settings["dmp"] = {"model": "AttractorDMP", "available": True, **params}
+    state.settings["dmp"] = {"model": "AttractorDMP", **params}
 
 
 def _resample(t_src: NDArray[np.float64], x_src: NDArray[np.float64],
