@@ -293,6 +293,7 @@ class MixtureLikelihood:
         n_pca: int | float | None = 0.999,
         max_fit_samples: int = 1000,
         proximity: bool = False,
+        pooled_scale: float = 1000.0,
         random_state: int = 0,
     ) -> "MixtureLikelihood":
         """Fit the transform on all samples, then one BIC-selected mixture per configuration.
@@ -317,6 +318,13 @@ class MixtureLikelihood:
             subset of this size (the transform uses every sample).
         proximity : bool
             Fit and evaluate on ``1 / max(x, 1e-3)`` (see the class).
+        pooled_scale : float
+            Covariance factor of the pooled mixture that configurations
+            without samples use (> 1 makes it broader, so a configuration
+            never seen does not out-fit the seen ones).  The default 1000
+            makes it nearly flat over the data (about 41 nats lower per 12
+            dimensions at typical points) but finite, so hard evidence for an
+            unseen state still works.
         random_state : int
             Seed of the mixtures' k-means initialisation and of the subsets.
         """
@@ -324,6 +332,7 @@ class MixtureLikelihood:
 
         X = check_array(name, X, ndim=2, min_rows=2)
         check_positive("max_components", max_components)
+        check_positive("pooled_scale", pooled_scale)
         dim = X.shape[1]
         if proximity:
             X = 1.0 / np.maximum(X, _MIN_RANGE)
@@ -357,7 +366,8 @@ class MixtureLikelihood:
             rows = Z[config == k]
             if rows.shape[0] < max(2, min_samples):
                 if pooled_fit is None:
-                    pooled_fit = _bic_mixture(_subset(Z), max_components, reg_covar, random_state)
+                    pw, pm, pc = _bic_mixture(_subset(Z), max_components, reg_covar, random_state)
+                    pooled_fit = (pw, pm, pc * float(pooled_scale))
                 fits.append(pooled_fit)
                 pooled.append(config_names[k] if config_names is not None else str(k))
             else:

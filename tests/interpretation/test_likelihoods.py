@@ -303,3 +303,18 @@ def test_histogram_single_value_path_equals_batch(rng):
     xs = np.r_[rng.uniform(-0.5, 2.0, 40), g.edges, -100.0, 100.0]
     for x in xs:
         np.testing.assert_allclose(g.log_pdf_one(float(x)), g.log_pdf(np.array([[x]]))[0], atol=1e-12)
+
+
+def test_mixture_unseen_configuration_gets_the_broadened_pooled_mixture(rng):
+    X = rng.standard_normal((300, 2))
+    config = np.zeros(300, int)
+    with pytest.warns(UserWarning, match="they use the mixture of all samples"):
+        g1 = MixtureLikelihood.fit("f", ("p",), 2, X, config, pooled_scale=1.0, max_components=1)
+    with pytest.warns(UserWarning):
+        g = MixtureLikelihood.fit("f", ("p",), 2, X, config, max_components=1)
+    np.testing.assert_allclose(g.covariances[1], 1000.0 * g1.covariances[1], rtol=1e-12)
+    np.testing.assert_allclose(g.covariances[0], g1.covariances[0], rtol=1e-12)
+    lp = g.log_pdf(X)
+    assert np.isfinite(lp).all() and (lp[:, 0] > lp[:, 1]).mean() > 0.99  # seen beats unseen
+    with pytest.raises(ValidationError, match="pooled_scale"):
+        MixtureLikelihood.fit("f", ("p",), 1, X, config, pooled_scale=0.0)

@@ -50,6 +50,7 @@ def test_full_sim_campaign(tmp_path):
     assert p["grasp"] >= 0.97
     assert p["phase_filtered"] >= 0.95
     # object stays below the 99 % (docs/interpretation.md says why); guard the level reached
-    assert p["object"] >= 0.75
+    assert p["object"] >= 0.8
+    assert out["precision_filtered"]["object"] >= 0.95
     seen, _ = b.evaluate(train, test, seen_states=True)
     assert seen["precision_filtered"]["object"] >= 0.95
