@@ -894,12 +894,15 @@ class InterpretationNetwork:
             z = x @ fused[1]
             z -= fused[2]
             z *= z
-            r = z @ fused[3]
-            n_s = comp.n_states
-            lp = fused[0] - 0.5 * r[:n_s]
+            sq = np.add.reduceat(z, fused[3][0])  # squared norm of every whitened component
+            gg = fused[3][1]
+            if gg is None:
+                lp = fused[0].copy()
+            else:
+                lp = fused[0] - 0.5 * (sq[gg].sum(axis=0) if gg.ndim == 2 else sq[gg])
             if fused[5] is not None:  # mixtures: log-sum-exp over each configuration's components
                 off, starts, owner, gather = fused[5]
-                a = off - 0.5 * r[n_s:]
+                a = off - 0.5 * sq[fused[3][2]]
                 top = np.maximum.reduceat(a, starts)
                 a -= top[owner]
                 np.exp(a, out=a)
@@ -955,11 +958,11 @@ class InterpretationNetwork:
         proximity map), ``z = x W - c`` whitens every Gaussian of every
         feature at once: each parent configuration of a Gaussian likelihood,
         each component of a mixture (its PCA transform folded into ``W``).
-        ``r = z**2 M`` sums the squares: Gaussian terms land on the joint
-        states directly (``log p = base - r/2``, ``base`` holding the prior
-        and the normalisers); a mixture's per-component terms are combined
-        by a log-sum-exp over its components and gathered onto the joint
-        states.
+        One ``reduceat`` sums each component's squares; Gaussian terms are
+        gathered onto the joint states (``log p = base - sq/2``, ``base``
+        holding the prior and the normalisers); a mixture's per-component
+        terms are combined by a log-sum-exp over its components and
+        gathered onto the joint states.
         """
         comp = self.compiled_
         gs = [self.likelihoods_[k] for k in feats]
@@ -969,10 +972,12 @@ class InterpretationNetwork:
         banks = [g if g.kind == "gaussian" else g._bank for g in gs]
         rows = sum(g.dim for g in gs)
         cols = sum(int(u.sum()) * b.dim for u, b in zip(used, banks))
-        n_mix = sum(int(u.sum()) for g, u in zip(gs, used) if g.kind != "gaussian")
         W = np.zeros((rows, cols))
         c = np.zeros(cols)
-        M = np.zeros((cols, comp.n_states + n_mix))
+        comp_starts: list[NDArray[np.intp]] = []  # first column of every component in z
+        gauss_gathers: list[NDArray[np.intp]] = []
+        mix_pos: list[NDArray[np.intp]] = []
+        n_comp = 0
         base = comp.log_joint.copy()
         offs, starts, owners, gathers = [], [], [], []
         proximity = []
@@ -983,18 +988,16 @@ class InterpretationNetwork:
             kd = n_used * b.dim
             w_b = b._w.reshape(b.dim, b.n_configs, b.dim)[:, u].reshape(b.dim, kd)
             c_b = b._c.reshape(b.n_configs, b.dim)[u].reshape(kd)
-            conf = np.repeat(np.arange(n_used), b.dim)  # column j of z: component j // dim
             idx = comp.index(g.parents)
             if g.kind == "gaussian":
                 W[r: r + g.dim, q: q + kd] = w_b
                 c[q: q + kd] = c_b
                 base += b._log_norm[idx]
-                M[q: q + kd, :comp.n_states] = (conf[:, None] == idx[None, :]).astype(float)
+                gauss_gathers.append(n_comp + idx)
             else:  # z = x' T - shift, whitened by the bank: x' (T W_b) - (shift W_b + c_b)
                 W[r: r + g.dim, q: q + kd] = g.transform @ w_b
                 c[q: q + kd] = g._shift @ w_b + c_b
-                col = comp.n_states + m
-                M[q: q + kd, col: col + n_used] = (conf[:, None] == np.arange(n_used)[None, :]).astype(float)
+                mix_pos.append(n_comp + np.arange(n_used))
                 offs.append((b._log_norm + g._log_w.reshape(-1))[u])
                 per_conf = (g.weights > 0).sum(axis=1)
                 starts.append(m + np.r_[0, np.cumsum(per_conf)[:-1]])
@@ -1004,8 +1007,15 @@ class InterpretationNetwork:
                 n_conf += g.n_configs
                 if g.proximity:
                     proximity.append((r, r + g.dim))
+            comp_starts.append(q + b.dim * np.arange(n_used))
+            n_comp += n_used
             r += g.dim
             q += kd
+        gg = None
+        if gauss_gathers:
+            gg = np.stack(gauss_gathers) if len(gauss_gathers) > 1 else gauss_gathers[0]
+        M = (np.concatenate(comp_starts).astype(np.intp), gg,
+             np.concatenate(mix_pos).astype(np.intp) if mix_pos else None)
         mix = None
         if offs:
             gather = np.stack(gathers) if len(gathers) > 1 else gathers[0]
