@@ -7,6 +7,7 @@ campaign and checks the targets it reaches.
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -19,8 +20,9 @@ _PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "interpretation_sim
 def _bench():
     spec = importlib.util.spec_from_file_location("interpretation_sim", _PATH)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("interpretation_sim", mod)  # its worker function must pickle by name
     spec.loader.exec_module(mod)
-    return mod
+    return sys.modules["interpretation_sim"]
 
 
 def test_reduced_sim_streams(tmp_path):
