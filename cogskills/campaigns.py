@@ -615,10 +615,16 @@ def _write_index(outp: Path, s: Mapping[str, Any], plots: Sequence[Path], conf_m
             html.append(f"<p><img src='{name}' alt='{name}'></p>")
         elif ln.startswith("|") and not set(ln) <= set("|-: "):
             cells = [c.strip().strip("*") for c in ln.strip("|").split("|")]
-            html.append("<table border=1><tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr></table>")
+            row = "<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>"
+            if html[-1].endswith("</table>"):  # continue the table of the previous row
+                html[-1] = html[-1][: -len("</table>")] + row + "</table>"
+            else:
+                html.append("<table border=1>" + row + "</table>")
         elif ln.startswith("- "):
             html.append(f"<li>{ln[2:]}</li>")
-        elif ln.strip() and not set(ln) <= set("|-: "):
+        elif set(ln) <= set("|-: ") and ln.strip():
+            continue  # a Markdown table rule
+        elif ln.strip():
             html.append(f"<p>{ln}</p>")
     html.append("</body></html>")
     (outp / "index.html").write_text("\n".join(html))
