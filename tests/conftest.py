@@ -26,3 +26,17 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 def rng() -> np.random.Generator:
     """A fixed-seed generator for each test."""
     return np.random.default_rng(12345)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Skip ``@pytest.mark.slow`` campaigns unless asked for.
+
+    ``pytest -m slow`` or ``COGSKILLS_SLOW=1`` runs them; the default run keeps
+    each campaign's reduced, unmarked version.
+    """
+    if "slow" in (config.getoption("-m") or "") or os.environ.get("COGSKILLS_SLOW") == "1":
+        return
+    skip = pytest.mark.skip(reason="slow campaign: run with -m slow or COGSKILLS_SLOW=1")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

@@ -107,16 +107,3 @@ def make_demo(seed: int, *, n: int = 20, d: int = 3, action: str = "push", objec
         angular=[i == d - 1 for i in range(d)], phase=phase, regime=regime,
         features={"distance": np.linspace(1, 0, n)}, source=f"seed{seed}", **kw,
     )
-
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Skip this folder's ``slow`` tests unless asked for (``-m slow`` or COGSKILLS_SLOW=1)."""
-    import os
-
-    if "slow" in (config.getoption("-m") or "") or os.environ.get("COGSKILLS_SLOW") == "1":
-        return
-    here = os.path.dirname(__file__)
-    skip = pytest.mark.skip(reason="slow campaign: run with -m slow or COGSKILLS_SLOW=1")
-    for item in items:
-        if "slow" in item.keywords and str(item.fspath).startswith(here):
-            item.add_marker(skip)
