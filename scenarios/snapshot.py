@@ -1,4 +1,4 @@
-"""Render the valve scene headless: ``python -m scenarios.snapshot [OUT.png] [--seed N]``.
+"""Render the valve scene headless (``cogskills snapshot valve OUT.png [--seed N]``).
 
 The expert's vehicle is placed at its stand-off in front of the panel with
 the arm reaching for the valve, then TinyRenderer draws the scene (the
@@ -6,7 +6,6 @@ picture in the README is made this way).
 """
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
@@ -26,15 +25,3 @@ def render(path: str | Path, seed: int = 0, width: int = 960, height: int = 600)
         robot.arm.reset(q)
         return world.snapshot(path, width=width, height=height, target=(-0.9, 0.05, -0.05),
                               distance=3.1, yaw=-50.0, pitch=-24.0)
-
-
-def main() -> None:  # pragma: no cover - a script
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", nargs="?", default="docs/img/valve_scene.png")
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()
-    print(render(args.out, args.seed))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

@@ -28,6 +28,7 @@ _COMMAND_MODULES = (
     "cogskills.cli._report",
     "cogskills.cli._record",
     "cogskills.cli._run",
+    "cogskills.cli._snapshot",
 )
 
 
