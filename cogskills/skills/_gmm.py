@@ -424,6 +424,20 @@ def _resolve_seed(random_state: Any) -> int:
 
 
 # --------------------------------------------------------------------------- estimator
+def _column_names(field: str, value: Sequence[str], what: str) -> tuple[str, ...]:
+    """Check ``inputs`` / ``outputs``: a non-empty sequence of distinct column names."""
+    if isinstance(value, str):
+        raise ValidationError(
+            f"{field} must be a sequence of column names, got the string {value!r}; "
+            f"write {field}=({value!r},)"
+        )
+    names = tuple(str(c) for c in value)
+    if not names:
+        raise ValidationError(f"{field} is empty; give at least one {what}")
+    check_names(field, names, len(names))
+    return names
+
+
 @register_model("gmm")
 class GMMSkill:
     r"""A skill encoded as a Gaussian mixture over named columns, synthesised by GMR.
@@ -546,15 +560,7 @@ class GMMSkill:
 
     # --------------------------------------------------------------------- fit
     def _columns(self, demos: Sequence[Demonstration]) -> tuple[tuple[str, ...], tuple[str, ...]]:
-        if isinstance(self.inputs, str):
-            raise ValidationError(
-                f"inputs must be a sequence of column names, got the string {self.inputs!r}; "
-                f"write inputs=({self.inputs!r},)"
-            )
-        ins = tuple(str(c) for c in self.inputs)
-        if not ins:
-            raise ValidationError("inputs is empty; give at least one input column such as 't'")
-        check_names("inputs", ins, len(ins))
+        ins = _column_names("inputs", self.inputs, "input column such as 't'")
         if self.outputs is None:
             outs = tuple(n for n in demos[0].dof_names if n not in ins and n not in _TIME_COLUMNS)
             if not outs:
@@ -563,15 +569,7 @@ class GMMSkill:
                     "pass outputs explicitly"
                 )
         else:
-            if isinstance(self.outputs, str):
-                raise ValidationError(
-                    f"outputs must be a sequence of column names, got the string "
-                    f"{self.outputs!r}; write outputs=({self.outputs!r},)"
-                )
-            outs = tuple(str(c) for c in self.outputs)
-            if not outs:
-                raise ValidationError("outputs is empty; give at least one output column")
-            check_names("outputs", outs, len(outs))
+            outs = _column_names("outputs", self.outputs, "output column")
         both = sorted(set(ins) & set(outs))
         if both:
             raise ValidationError(
