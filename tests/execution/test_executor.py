@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from cogskills import ValidationError
 from cogskills.execution import Executor, ExecutorConfig, RunLog
-from cogskills.execution._executor import _Command
+from cogskills.execution._common import _Command
 
 from ._kinematic import KinematicRobot
 
