@@ -21,7 +21,7 @@ import numpy as np
 from .._validation import ValidationError
 from ._memory import add_db_argument, open_memory
 
-__all__ = ["add_commands", "cmd_confusion"]
+__all__ = ["add_commands", "cmd_confusion", "cmd_run"]
 
 FORMATS = ("table", "json", "markdown", "png")
 
@@ -61,6 +61,18 @@ def add_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> 
                    help=f"comma-separated outputs among {', '.join(FORMATS)} (default: table; "
                         f"with --out: all)")
     c.set_defaults(func=cmd_confusion)
+    r = rsub.add_parser(
+        "run",
+        help="replay saved executor runs (the logs of `cogskills run --logs DIR`)",
+        description="Read run logs (STEM.npz + STEM.json, or a directory of them) and print what "
+                    "happened phase by phase: outcome, phase times, whether the filtered phase "
+                    "agreed, the memory answers; with --out also a Markdown page and a PNG per run.",
+    )
+    r.add_argument("logs", nargs="+", metavar="LOG",
+                   help="a log stem (path without .npz/.json), one of its two files, or a directory")
+    r.add_argument("--out", metavar="DIR", help="write <stem>.md and <stem>.png per run here")
+    r.add_argument("--json", action="store_true", help="print the summaries as JSON")
+    r.set_defaults(func=cmd_run)
 
 
 def _formats(args: argparse.Namespace) -> list[str]:
@@ -237,4 +249,53 @@ def cmd_confusion(args: argparse.Namespace) -> int:
             print(report.to_json())
         if "markdown" in fmts:
             print(report.to_markdown())
+    return 0
+
+
+def _log_stems(items: list[str]) -> list[Path]:
+    stems: list[Path] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            found = sorted(f.with_suffix("") for f in p.glob("*.json") if f.with_suffix(".npz").exists())
+            if not found:
+                raise ValidationError(f"{p}: the directory holds no run logs (STEM.json + STEM.npz)")
+            stems += found
+        else:
+            stem = p.with_suffix("") if p.suffix in (".npz", ".json") else p
+            if not (stem.with_suffix(".json").exists() and stem.with_suffix(".npz").exists()):
+                raise ValidationError(f"{item}: no run log there; expected {stem}.json and {stem}.npz")
+            stems.append(stem)
+    return stems
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run ``cogskills report run``."""
+    import json
+
+    from ..execution import RunLog
+    from ..reports import plot_run, run_markdown, run_summary
+
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise ValidationError(f"--out {out} is a file; give a directory")
+        out.mkdir(parents=True, exist_ok=True)
+    summaries = {}
+    for stem in _log_stems(args.logs):
+        log = RunLog.load(stem)
+        s = run_summary(log)
+        summaries[stem.name] = s
+        if out is not None:
+            (out / f"{stem.name}.md").write_text(run_markdown(s, title=stem.name))
+            plot_run(log, out / f"{stem.name}.png", title=stem.name)
+        if not args.json:
+            o = s["outcome"]
+            times = ", ".join(f"{k} {v['seconds']:.1f} s" for k, v in s["phases"].items())
+            fb = sum(m["fallback"] for m in s["memory"])
+            print(f"{stem.name}: {o.get('reason', 'no outcome')}"
+                  + (f" (success {o['success']})" if "success" in o else "")
+                  + f"; {times}; {len(s['memory'])} memory answers ({fb} by fallback)")
+    if args.json:
+        print(json.dumps(summaries, indent=1, default=float))
     return 0

@@ -1,0 +1,180 @@
+"""Replay of a saved executor run: what happened, phase by phase, from its log alone.
+
+A :class:`~cogskills.execution.RunLog` holds every tick's sensed values,
+set-points and phase estimates, and the events of the run (memory answers,
+phase changes, re-grasps, the outcome).  :func:`run_summary` turns it into
+a JSON-able account; :func:`run_markdown` into a page; :func:`plot_run`
+into one PNG with the executed and filtered phase, the commanded and sensed
+motion, the contact wrench and the distance to the target, with the phase
+changes and memory answers marked on the time axis.
+"""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from ..execution import RunLog
+
+__all__ = ["plot_run", "run_markdown", "run_summary"]
+
+_PHASES = ("approach", "reach", "manipulation")
+
+
+def _finite_rows(a: np.ndarray) -> np.ndarray:
+    return np.all(np.isfinite(a), axis=1) if a.ndim == 2 else np.isfinite(a)
+
+
+def run_summary(log: "RunLog") -> dict[str, Any]:
+    """Account of one run from its log (JSON-able).
+
+    Returns
+    -------
+    dict
+        ``meta`` and ``outcome`` as logged; ``ticks`` and ``duration_s``;
+        ``phases``: per executed phase its seconds, ticks and the fraction
+        of its ticks where the filtered phase agreed (NaN when the run was
+        not interpreted); ``memory``: the answers in order (time, requested
+        leaf, answered leaf, fallback); ``events``: how many of each kind;
+        ``max_set_point``: the largest commanded vehicle and end-effector
+        speed; ``max_force``: the largest sensed contact force, N.
+    """
+    a = log.arrays()
+    n = len(log)
+    t = a["t"][:, 0] if n else np.zeros(0)
+    phase = a["phase"][:, 0] if n else np.zeros(0)
+    filt = a["phase_filtered"][:, 0] if n else np.zeros(0)
+    phases: dict[str, dict[str, float]] = {}
+    for i, name in enumerate(_PHASES):
+        sel = phase == i
+        k = int(sel.sum())
+        if not k:
+            continue
+        known = sel & np.isfinite(filt)
+        agree = float(np.mean(filt[known] == i)) if known.any() else math.nan
+        dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if n > 1 else 0.0))
+        phases[name] = {"seconds": float(dt[sel].sum()), "ticks": k, "filtered_agrees": agree}
+    counts: dict[str, int] = {}
+    for e in log.events:
+        counts[e["event"]] = counts.get(e["event"], 0) + 1
+    memory = [{"t": e["t"], "requested": e.get("requested"), "key": e.get("key"),
+               "kind": e.get("kind"), "fallback": bool(e.get("fallback"))}
+              for e in log.events if e["event"] == "memory"]
+
+    def _max_norm(name: str, cols: slice) -> float:
+        v = a[name][:, cols] if n else np.zeros((0, 1))
+        v = v[_finite_rows(v)]
+        return float(np.linalg.norm(v, axis=1).max()) if len(v) else math.nan
+
+    return {
+        "meta": dict(log.meta), "outcome": dict(log.outcome), "ticks": n,
+        "duration_s": float(t[-1] - t[0]) if n > 1 else 0.0,
+        "phases": phases, "memory": memory, "events": dict(sorted(counts.items())),
+        "max_set_point": {"vehicle_m_s": _max_norm("cmd_vehicle", slice(0, 3)),
+                          "ee_m_s": _max_norm("cmd_ee", slice(0, 3))},
+        "max_force": _max_norm("wrench", slice(0, 3)),
+    }
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "-" if not math.isfinite(v) else f"{v:.3g}"
+    if isinstance(v, (list, tuple)):
+        return "/".join(str(x) for x in v)
+    return str(v)
+
+
+def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
+    """One Markdown page of a :func:`run_summary`."""
+    out = summary.get("outcome", {})
+    meta = summary.get("meta", {})
+    lines = [f"# {title}", "",
+             f"{meta.get('action', '?')} / {meta.get('object') or '(interpreted)'} / {meta.get('grasp', '?')}: "
+             f"**{out.get('reason', 'no outcome logged')}**"
+             + (f", success {out['success']}" if "success" in out else "")
+             + f", {summary['ticks']} ticks over {summary['duration_s']:.1f} s.", "",
+             "| phase | seconds | ticks | filtered phase agrees |", "|---|---:|---:|---:|"]
+    for name, p in summary["phases"].items():
+        lines.append(f"| {name} | {p['seconds']:.1f} | {p['ticks']} | "
+                     + ("-" if not math.isfinite(p["filtered_agrees"]) else f"{100 * p['filtered_agrees']:.1f} %")
+                     + " |")
+    lines += ["", "| t (s) | requested | answered | kind | fallback |", "|---:|---|---|---|---|"]
+    for m in summary["memory"]:
+        lines.append(f"| {m['t']:.1f} | {_fmt(m['requested'])} | {_fmt(m['key'])} | {m['kind']} | "
+                     f"{'yes' if m['fallback'] else 'no'} |")
+    lines += ["", "Events: " + ", ".join(f"{k} x{v}" for k, v in summary["events"].items()) + ".",
+              f"Largest set-points: vehicle {_fmt(summary['max_set_point']['vehicle_m_s'])} m/s, "
+              f"end effector {_fmt(summary['max_set_point']['ee_m_s'])} m/s; "
+              f"largest contact force {_fmt(summary['max_force'])} N.", ""]
+    return "\n".join(lines)
+
+
+def plot_run(log: "RunLog", path: str | os.PathLike[str], title: str | None = None) -> Path:
+    """Write the run's replay figure (PNG) to ``path``; returns the path.
+
+    Four panels over time: executed phase, filtered phase and its posterior;
+    vehicle and end-effector speed, commanded against sensed (finite
+    differences of the logged poses); contact force and torque; distance to
+    the target.  Dashed lines mark the phase changes, dots the memory answers
+    (red when the memory fell back to a neighbouring leaf).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = log.arrays()
+    n = len(log)
+    t = a["t"][:, 0] if n else np.zeros(0)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    ax = axes[0]
+    ax.step(t, a["phase"][:, 0], where="post", color="k", lw=1.5, label="executed")
+    ax.plot(t, a["phase_filtered"][:, 0], ".", ms=2, color="tab:blue", label="filtered (MAP)")
+    post = a["phase_posterior"]
+    for i, name in enumerate(_PHASES):
+        ax.plot(t, i + 0.8 * (post[:, i] - 0.5), lw=0.6, alpha=0.6, label=f"P({name})")
+    ax.set_yticks(range(3))
+    ax.set_yticklabels(_PHASES, fontsize=7)
+    ax.legend(fontsize=6, ncol=5, loc="upper left")
+    ax.set_title(title or "run replay", fontsize=10)
+
+    ax = axes[1]
+    if n > 1:
+        dt = np.diff(t)
+        dt[dt <= 0] = np.nan
+        for name, cmd, label in (("vehicle_pose", "cmd_vehicle", "vehicle"), ("ee_pose", "cmd_ee", "end effector")):
+            v = np.linalg.norm(np.diff(a[name][:, :3], axis=0), axis=1) / dt
+            ax.plot(t[1:], v, lw=0.8, label=f"{label} sensed")
+            ax.plot(t, np.linalg.norm(a[cmd][:, :3], axis=1), lw=0.8, ls="--", label=f"{label} commanded")
+    ax.set_ylabel("speed (m/s)", fontsize=8)
+    ax.legend(fontsize=6, ncol=2)
+
+    ax = axes[2]
+    ax.plot(t, np.linalg.norm(a["wrench"][:, :3], axis=1), lw=0.8, label="force (N)")
+    ax.plot(t, np.linalg.norm(a["wrench"][:, 3:], axis=1), lw=0.8, label="torque (N m)")
+    ax.set_ylabel("F/T", fontsize=8)
+    ax.legend(fontsize=6)
+
+    ax = axes[3]
+    ax.plot(t, a["distance"][:, 0], lw=0.8, color="tab:purple")
+    ax.set_ylabel("distance (m)", fontsize=8)
+    ax.set_xlabel("time (s)", fontsize=8)
+
+    for e in log.events:
+        if e["event"] == "phase":
+            for axx in axes:
+                axx.axvline(e["t"], color="0.5", ls=":", lw=0.8)
+        elif e["event"] == "memory":
+            axes[0].plot([e["t"]], [-0.45], "o", ms=4, color="tab:red" if e.get("fallback") else "tab:green")
+    for axx in axes:
+        axx.tick_params(labelsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
