@@ -74,6 +74,11 @@ class ExecutorConfig:
         ``"regime-dmp"`` (the trainers' blend of group DMPs) or ``"dmp"`` (single strategy).
     use_network : bool
         Interpret each tick with the stored network (logged; drives the object when not given).
+    reach_mode : str
+        How the valve reach moves the tool: ``"guarded"`` (a closed-loop servo aligns the
+        tip with the sensed bar and moves forward only when aligned) or ``"dmp"`` (the tool
+        follows the reach DMP's own end-effector velocities, as the papers reproduce the
+        skill); F/T contact ends the reach and the safety layer applies in both.
     """
 
     dt: float = 0.1
@@ -91,6 +96,7 @@ class ExecutorConfig:
     max_regrasps: int = 2
     kind_valve: str = "pdmp"
     use_network: bool = True
+    reach_mode: str = "guarded"
     #: offset (target frame) from the sensed target point to the valve-frame origin, m
     valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
 
@@ -112,6 +118,8 @@ class ExecutorConfig:
                 f"Expected 0 <= torque_soft < torque_limit, got {self.torque_soft}, {self.torque_limit}")
         if self.kind_valve not in ("regime-dmp", "pdmp", "dmp"):
             raise ValidationError(f"kind_valve must be 'regime-dmp', 'pdmp' or 'dmp', got {self.kind_valve!r}")
+        if self.reach_mode not in ("guarded", "dmp"):
+            raise ValidationError(f"reach_mode must be 'guarded' or 'dmp', got {self.reach_mode!r}")
         return self
 
 
