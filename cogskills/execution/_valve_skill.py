@@ -33,6 +33,7 @@ class _ValveSkill:
         self.no_contact = 0.0
         self.T = 10.0
         self._regrasp = False
+        self.settle_until: float | None = None  # after a new detection: wait for the track
 
     # frame from the smoothed target estimate
     def frame(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -52,26 +53,30 @@ class _ValveSkill:
     def bar_angle(self) -> float:
         return float(self.ex.target.angles[0])
 
+    def _reset_dmp(self, phase: str, obs: Observation) -> None:
+        if hasattr(self.dmp, "influences"):  # a parametric skill: the regime picks and blends groups
+            groups = getattr(self.dmp, "params_", None)
+            if groups is None:
+                groups = self.dmp.regimes_
+            q = self.ex.regime if self.ex.regime is not None else np.zeros(np.shape(groups)[1])
+            self.dmp.reset(q)
+            self.T = float(self.dmp.blended_duration(q) if hasattr(self.dmp, "blended_duration")
+                           else self.dmp.duration(q))
+            self.ex.log.event(obs.time, "influences", phase=phase,
+                              influences=[float(v) for v in self.dmp.influences(q)])
+        else:
+            self.dmp.reset()
+            self.T = float(self.dmp.duration_)
+        self.xd = np.zeros(8)
+
     def enter(self, phase: str, obs: Observation) -> None:
         if phase in ("approach", "reach"):
             ans = self.ex.probe_phase(phase, self.cfg.kind_valve)
             self.dmp = ans.model
-            if hasattr(self.dmp, "influences"):  # a parametric skill: the regime picks and blends groups
-                groups = getattr(self.dmp, "params_", None)
-                if groups is None:
-                    groups = self.dmp.regimes_
-                q = self.ex.regime if self.ex.regime is not None else np.zeros(np.shape(groups)[1])
-                self.dmp.reset(q)
-                self.T = float(self.dmp.blended_duration(q) if hasattr(self.dmp, "blended_duration")
-                               else self.dmp.duration(q))
-                self.ex.log.event(obs.time, "influences", phase=phase,
-                                  influences=[float(v) for v in self.dmp.influences(q)])
-            else:
-                self.dmp.reset()
-                self.T = float(self.dmp.duration_)
-            self.xd = np.zeros(8)
+            self._reset_dmp(phase, obs)
             self.retract = self._regrasp  # after a slip: back off first, then reach again
             self._regrasp = False
+            self.settle_until = None
         if phase == "manipulation":
             self.contact = self.state(obs)
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
@@ -100,6 +105,55 @@ class _ValveSkill:
         v_body = _world_to_body(0.4 * e, float(obs.vehicle_pose[5]))
         return np.array([*v_body, 0.6 * ey])
 
+    def _look_again(self, obs: Observation) -> None:
+        """Ask the robot for a new detection of the target (a robot without one keeps its track)."""
+        redetect = getattr(self.ex.robot, "redetect", None)
+        if callable(redetect):
+            redetect()
+            self.ex.log.event(obs.time, "redetect")
+        # the smoothed track forgets the old detection in ~1.5 s (0.8 ** 15 < 4 %)
+        self.settle_until = obs.time + 1.5
+
+    def _reach(self, obs: Observation, x: NDArray[np.float64], force: float, bar: float) -> _Command:
+        dt = self.cfg.dt
+        tgt = np.array([-self.cfg.valve_frame_offset[0], 0.0, 0.0])  # target point, frame coords
+        mis = float(wrap(bar - x[7]))
+        if self.retract or self.settle_until is not None:
+            # back off (after a slip or a miss), look again, then reach again from there
+            veh = self._hold_vehicle(obs) if self.hold is not None else np.zeros(4)
+            lat = tgt[1:] - x[5:7]
+            v = np.array([0.0, *np.clip(1.0 * lat, -0.03, 0.03)])
+            if self.retract:
+                v[0] = -0.03
+                if x[4] < tgt[0] - 0.08:
+                    self.retract = False
+                    self._look_again(obs)
+            elif obs.time >= self.settle_until:
+                self.settle_until = None
+                self._reset_dmp("reach", obs)  # the reach starts again from here
+            return _Command(veh, self._ee_cmd(v, float(np.clip(1.5 * mis, -0.3, 0.3))))
+        xd = self._dmp_velocity(x, dt)
+        veh = self._vehicle_cmd(xd[:3], xd[3], obs)
+        if self.cfg.reach_mode == "dmp":
+            # the papers' reproduction: the tool follows the DMP's own velocities
+            cmd = _Command(veh, self._ee_cmd(xd[4:7], float(xd[7])))
+            if force > self.cfg.contact_force:
+                cmd.next_phase = "manipulation"
+            return cmd
+        lat = tgt[1:] - x[5:7]
+        v = np.zeros(3)
+        v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
+        if np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
+            v[0] = float(np.clip(xd[4], 0.015, 0.04))
+        w = float(np.clip(1.5 * mis, -0.3, 0.3))
+        cmd = _Command(veh, self._ee_cmd(v, w))
+        if force > self.cfg.contact_force:
+            cmd.next_phase = "manipulation"
+        elif x[4] > tgt[0] + 0.04:
+            self.retract = True  # missed the bar: back off and look again
+            self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
+        return cmd
+
     def command(self, phase: str, obs: Observation, tp: float) -> _Command:
         dt = self.cfg.dt
         x = self.state(obs)
@@ -116,26 +170,7 @@ class _ValveSkill:
                 cmd.next_phase = "reach"
             return cmd
         if phase == "reach":
-            xd = self._dmp_velocity(x, dt)
-            veh = self._vehicle_cmd(xd[:3], xd[3], obs)
-            tgt = np.array([-self.cfg.valve_frame_offset[0], 0.0, 0.0])  # target point, frame coords
-            lat = tgt[1:] - x[5:7]
-            mis = float(wrap(bar - x[7]))
-            v = np.zeros(3)
-            v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
-            if self.retract:
-                v[0] = -0.03
-                if x[4] < tgt[0] - 0.08:
-                    self.retract = False
-            elif np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
-                v[0] = float(np.clip(xd[4], 0.015, 0.04))
-            w = float(np.clip(1.5 * mis, -0.3, 0.3))
-            cmd = _Command(veh, self._ee_cmd(v, w))
-            if force > self.cfg.contact_force and not self.retract:
-                cmd.next_phase = "manipulation"
-            elif x[4] > tgt[0] + 0.04:
-                self.retract = True  # missed the bar: back off and look again
-            return cmd
+            return self._reach(obs, x, force, bar)
         # manipulation: torque-limited turning to the desired angle, then retreat
         veh = self._hold_vehicle(obs)
         if self.retreat_until is not None:
@@ -149,7 +184,11 @@ class _ValveSkill:
         torque = float(np.linalg.norm(obs.wrench[3:]))
         scale = float(np.clip((self.cfg.torque_limit - torque) / (self.cfg.torque_limit - self.cfg.torque_soft), 0.0, 1.0))
         rate = float(np.clip(1.0 * (self.cfg.turn_angle - bar), 0.05, 0.3)) * scale
-        v = np.array([0.004, *np.clip(1.0 * (self.contact[5:7] - x[5:7]), -0.02, 0.02)])
+        # the grip point turns with the bar about the (estimated) valve axis, the frame's x axis
+        c, s_ = math.cos(bar - self.theta0), math.sin(bar - self.theta0)
+        p0 = self.contact[5:7]
+        p_set = np.array([c * p0[0] - s_ * p0[1], s_ * p0[0] + c * p0[1]])
+        v = np.array([0.004, *np.clip(1.0 * (p_set - x[5:7]), -0.02, 0.02)])
         turned = float(x[7] - self.phi0)
         self.no_contact = self.no_contact + dt if force < 0.3 else 0.0
         slipped = turned > (bar - self.theta0) + 0.35 or turned > 1.9
