@@ -73,6 +73,10 @@ _ANGULAR = (True, True, True, True, False, False, False)
 TICK = 0.05
 #: the elbow limit keeps the tip at least this far from the elevation joint (with margin), m
 _MIN_REACH = 0.56
+#: roll joint angle (times the side) of the closed jaw in a forward push, rad: the angle the
+#: original path drifted to (0.33-0.45); crossing over the object at the start height left it
+#: at 0.16-0.26, where stones spun off the jaw (expert success 70 % instead of 100 %)
+PUSH_ROLL = 0.4
 
 
 def phases_from_distance(
@@ -191,9 +195,19 @@ class PickExpert:
         err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
         return float(np.clip(2.0 * err, -0.8, 0.8))
 
+    def _push_roll_rate(self) -> float:
+        """Forward push: hold the closed jaw at the roll joint angle ``PUSH_ROLL * side``."""
+        err = PUSH_ROLL * self.task.side - float(self.obs.joint_positions[3])
+        return float(np.clip(2.0 * err, -0.8, 0.8))
+
     def _tick(self, v: NDArray[np.float64], roll: bool | None = None) -> None:
         roll = self.task.action != "push" if roll is None else roll
-        w = self._roll_rate() if roll else 0.0
+        if roll:
+            w = self._roll_rate()
+        elif self.task.action == "push" and self.task.grasp == "front":
+            w = self._push_roll_rate()
+        else:
+            w = 0.0
         self.robot.command_end_effector(np.r_[v, w])
         self.obs = self.robot.advance(TICK)
         self._record(self.obs)
@@ -320,7 +334,18 @@ class PickExpert:
         clear = task.world.seabed_z + task.world.top_height() + 0.06
         high = self._reachable(np.r_[pre[:2], max(pre[2], clear)])
         p0 = np.asarray(self.obs.ee_pose[:3], float)
-        self._segment(0, high, st.approach_T, bow=self._clear_bow(p0, high), settle=4.0)
+        if task.grasp == "front":
+            # the side to come down on lies beyond the object (the near side is too close to
+            # the shoulder): cross over it at the start height, then come down beside it, so
+            # the path stays clear of any object whatever its height (a learned path is reused
+            # for objects never demonstrated)
+            over = self._reachable(np.r_[high[:2], max(p0[2], high[2])])
+            self._segment(0, over, st.approach_T, bow=self._clear_bow(p0, over) * np.array([1.0, 1.0, 0.0]),
+                          settle=2.0)
+            p0 = np.asarray(self.obs.ee_pose[:3], float)
+            self._segment(0, high, 0.5 * st.approach_T, vmax=0.1, settle=2.0)
+        else:
+            self._segment(0, high, st.approach_T, bow=self._clear_bow(p0, high), settle=4.0)
         if high[2] > pre[2] + 0.01:
             self._segment(0, pre, 0.8 * st.reach_T, vmax=0.1, settle=2.0)
         if task.grasp == "front":  # beside the object, then behind it, then push
