@@ -5,7 +5,7 @@ in the valve frame; at run time the executor builds that frame from the
 *estimated* target pose (never from the simulator's ground truth).
 
 Pick task: the end-effector path is expressed relative to the grasp point
-and mirrored to a canonical side for lateral grasps and pushes, so that
+and mirrored to a canonical side for lateral grasps and all pushes, so that
 demonstrations made on the port and the starboard side share one model.
 The grasp point of a recorded demonstration is the tip position of least
 distance d within the first 20 samples of the manipulation phase (d <= 2.5 cm,
@@ -59,8 +59,13 @@ def tool_roll(r_tip: NDArray[np.float64], frame: NDArray[np.float64]) -> float:
 
 
 def pick_side(grasp: str, action: str, target_y_in_vehicle: float) -> float:
-    """+1 (port) or -1 (starboard) for lateral grasps and pushes, else +1."""
-    if grasp == "lateral":
+    """+1 (port) or -1 (starboard) for lateral grasps and every push, else +1.
+
+    A forward push is mirrored too: it runs along a chord off the arm's axis
+    on the seeded side, and the jaw comes in from beside the object on that
+    side (``scenarios.pick``), so port and starboard pushes are mirror images.
+    """
+    if grasp == "lateral" or action == "push":
         return 1.0 if target_y_in_vehicle >= 0 else -1.0
     return 1.0
 
@@ -79,7 +84,11 @@ def canonical_pick_demo(demo: Demonstration) -> Demonstration:
     -------
     Demonstration
         DoFs :data:`PICK_DOFS`, same times, phases, labels and features
-        (``theta[0]``, the slew, mirrored with the side).
+        (``theta[0]`` and ``theta[3]``, the slew and the roll, mirrored with the side).  Lateral grasps and
+        every push (forward ones run on the seeded side too, see
+        :func:`pick_side`) are mirrored by ``meta["side"]``; averaging port and
+        starboard pushes unmirrored cancelled the sideways detour of the reach
+        and led the jaw over the object.
     """
     for name in ("ee_x", "ee_y", "ee_z"):
         if name not in demo.dof_names:
@@ -102,11 +111,14 @@ def canonical_pick_demo(demo: Demonstration) -> Demonstration:
     else:
         i0 = int(np.argmin(np.where(np.isfinite(d), d, np.inf)))
     rel = ee - ee[i0]
-    side = float(demo.meta.get("side", 1.0)) if demo.grasp == "lateral" else 1.0
+    mirrored = demo.grasp == "lateral" or demo.action == "push"
+    side = float(demo.meta.get("side", 1.0)) if mirrored else 1.0
     rel[:, 1] *= side
     feats = {k: np.array(v) for k, v in demo.features.items()}
-    if "theta" in feats:
+    if "theta" in feats:  # slew and roll turn the other way on the other side
         feats["theta"][:, 0] *= side
+        if feats["theta"].shape[1] > 3:
+            feats["theta"][:, 3] *= side
     return Demonstration(
         demo.t, rel, action=demo.action, object=demo.object, grasp=demo.grasp,
         dof_names=PICK_DOFS, phase=demo.phase, regime=demo.regime, features=feats,

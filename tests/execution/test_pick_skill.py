@@ -1,0 +1,245 @@
+"""The push of the pick skill: the sensed push axis, the closed-loop stopping rule, a push in the world."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cogskills.data import Demonstration
+from cogskills.execution import Executor, ExecutorConfig, canonical_pick_demo
+from cogskills.execution._frames import euler_to_matrix, pick_side
+from cogskills.execution._pick_skill import (PUSH_MAX_EXTENSION, PUSH_MOVED, _PushState, push_axis,
+                                             signed_angle)
+from cogskills.memory import SkillMemory
+
+from ._kinematic import KinematicRobot
+
+DT = 0.05
+PUSH_TARGET = (0.6, 0.0, -0.4)
+PUSH_LENGTH = 0.30
+
+
+# --------------------------------------------------------------------------- the push axis
+@given(st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi))
+def test_push_axis_is_the_object_axis_nearest_the_asked_direction(yaw, heading):
+    """Oracle: brute force over the four horizontal axes +-x_o, +-y_o."""
+    nominal = np.array([math.cos(heading), math.sin(heading), 0.0])
+    u = push_axis(np.array([0.0, 0.0, yaw]), nominal)
+    r = euler_to_matrix(np.array([0.0, 0.0, yaw]))
+    cands = [s * r[:, c] for c in (0, 1) for s in (1.0, -1.0)]
+    best = max(float(c @ nominal) for c in cands)
+    assert float(u @ nominal) == pytest.approx(best, abs=1e-9)
+    assert np.linalg.norm(u) == pytest.approx(1.0) and u[2] == 0.0
+    assert min(np.linalg.norm(u - c) for c in cands) < 1e-9
+
+
+@given(st.floats(-0.7, 0.7))
+def test_signed_angle_turns_x_onto_the_object_axis(yaw):
+    u = push_axis(np.array([0.0, 0.0, yaw]), np.array([1.0, 0.0, 0.0]))
+    assert signed_angle(np.array([1.0, 0.0, 0.0]), u) == pytest.approx(yaw, abs=1e-9)
+
+
+def test_forward_pushes_are_mirrored_by_their_side():
+    assert pick_side("front", "push", -0.4) == -1.0 and pick_side("front", "push", 0.4) == 1.0
+    assert pick_side("front", "pick-up", -0.4) == 1.0
+    d = push_demo(np.random.default_rng(0), side=-1.0)
+    c = canonical_pick_demo(d)
+    i0 = int(np.flatnonzero(d.phase == "manipulation")[0])
+    np.testing.assert_allclose(c.x[:, 1], -(d.x[:, 5] - d.x[i0, 5]))
+
+
+# --------------------------------------------------------------------------- the stopping rule
+def _state(length=0.3):
+    return _PushState(np.zeros(3), np.array([0.05, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), length, 0.7, 0.05)
+
+
+def test_stopping_rule_measures_the_free_travel_and_stops_at_the_distance():
+    ps = _state()
+    ps.observe(np.array([0.02, 0, 0]), np.array([0.05, 0, 0]))  # not touching yet
+    assert ps.gap is None and ps.goal() == pytest.approx(0.3)
+    ps.observe(np.array([0.04, 0, 0]), np.array([0.05 + PUSH_MOVED, 0, 0]))  # it moves
+    assert ps.gap == pytest.approx(0.04 - PUSH_MOVED)
+    goal = 0.3 - ps.gap
+    tip = np.array([0.3, 0, 0])
+    assert ps.should_extend(tip, np.array([0.05 + goal - 0.01, 0, 0]), tip)
+    ps.extension = 0.01
+    assert not ps.should_extend(tip, np.array([0.05 + goal + 1e-6, 0, 0]), tip)
+    assert ps.finished and ps.stop_reason == "distance"
+    assert not ps.should_extend(tip, np.array([0.05, 0, 0]), tip), "a finished push stays finished"
+
+
+def test_stopping_rule_limits_the_extension_and_stops_a_stalled_arm():
+    ps = _state()
+    ps.extension = PUSH_MAX_EXTENSION * 0.3
+    assert not ps.should_extend(np.zeros(3), np.array([0.05, 0, 0]), np.zeros(3))
+    assert ps.stop_reason == "extension limit"
+    ps = _state()
+    ps.extension = 0.02
+    assert not ps.should_extend(np.zeros(3), np.array([0.05, 0, 0]), np.array([0.06, 0, 0]))
+    assert ps.stop_reason == "stalled"
+
+
+# --------------------------------------------------------------------------- a pushing test double
+def _mj(p0, p1, n):
+    tau = np.linspace(0.0, 1.0, n)[:, None]
+    return p0 + (p1 - p0) * tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+
+
+def push_demo(rng, side=1.0):
+    """Synthetic forward push: start -> above and behind -> contact -> push 0.30 m -> rise."""
+    g = np.asarray(PUSH_TARGET, float) + rng.normal(0, 0.005, 3)
+    g[1] *= side
+    start = np.array([0.55, 0.0, 0.0]) + rng.normal(0, 0.005, 3)
+    pre = g + np.array([-0.05, 0.0, 0.15])
+    n1, n2, n3, n4 = int(rng.integers(50, 60)), int(rng.integers(35, 45)), int(rng.integers(95, 105)), 20
+    push = _mj(g, g + [PUSH_LENGTH, 0, 0], n3)
+    ee = np.vstack([_mj(start, pre, n1), _mj(pre, g, n2)[1:], push[1:], _mj(push[-1], push[-1] + [0, 0, 0.05], n4)[1:]])
+    n = ee.shape[0]
+    k = n1 + n2 - 1
+    tgt = np.vstack([np.repeat(g[None], k, 0), np.vstack([push[1:], np.repeat(push[-1:], n4 - 1, 0)])])
+    d = np.linalg.norm(ee - tgt, axis=1)
+    idx = np.maximum.accumulate(np.where(d > 0.15, 0, np.where(d > 0.025, 1, 2)))
+    theta = np.column_stack([ee[:, 1], ee[:, 2] * 0.5, -ee[:, 0], np.zeros(n)])
+    return Demonstration(
+        np.arange(n) * DT, np.hstack([theta, ee]), action="push", object="box", grasp="front",
+        dof_names=("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z"),
+        angular=(True, True, True, True, False, False, False),
+        phase=np.array(["approach", "reach", "manipulation"])[idx],
+        features={"theta": theta, "laser": 1.0 + rng.normal(0, 0.05, (n, 8)), "distance": d[:, None],
+                  "current": np.zeros((n, 3))},
+        source="synthetic", meta={"success": True, "side": side, "regime_level": "none"},
+    )
+
+
+@pytest.fixture(scope="module")
+def push_url(tmp_path_factory):
+    import trainers
+
+    url = f"sqlite:///{tmp_path_factory.mktemp('push') / 'push.db'}"
+    rng = np.random.default_rng(3)
+    with SkillMemory(url) as m:
+        m.register([push_demo(rng) for _ in range(4)])
+        trainers.train(m, n_gaussians=10)
+    return url
+
+
+class PushRobot(KinematicRobot):
+    """The kinematic robot with a pushable target: it moves ``slip`` x the tip's advance in contact.
+
+    The target is the point behind the object's face (where the jaw meets it); the
+    object's heading ``yaw`` is reported in the target pose; the object is pushed along
+    its own x axis while the tip is within ``contact`` of the target. ``reach`` caps
+    how far (world x) the ideal arm can go.
+    """
+
+    def __init__(self, *, slip=1.0, yaw=0.0, reach=math.inf, contact=0.2, **kw):
+        self.slip, self.yaw, self.reach, self.contact = slip, yaw, reach, contact
+        super().__init__(target=PUSH_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0), **kw)
+        self.start = self.target.copy()
+
+    def sense(self):
+        obs = super().sense()
+        tp = None if obs.target_pose is None else np.array([*self.target, 0.0, 0.0, self.yaw])
+        return dataclasses.replace(obs, target_pose=tp)
+
+    def advance(self, duration):
+        for _ in range(max(1, int(round(duration / DT)))):
+            u = np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
+            before = self.ee.copy()
+            self.ee = self.ee + self.ee_cmd[:3] * DT
+            self.ee[0] = min(self.ee[0], self.reach)
+            self.roll += self.ee_cmd[3] * DT
+            rel = self.ee - self.target
+            adv = float((self.ee - before) @ u)
+            if self.gripper and np.linalg.norm(rel) < self.contact and rel @ u > -0.01 and adv > 0:
+                self.target = self.target + self.slip * adv * u
+            self._t += DT
+        return self.sense()
+
+    def pushed(self):
+        u = np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
+        return float((self.target - self.start) @ u)
+
+
+def _push(url, **kw):
+    robot = PushRobot(**kw)
+    with SkillMemory(url, create=False) as m:
+        res = Executor(robot, m, action="push", object="box", grasp="front",
+                       config=ExecutorConfig(dt=DT, use_network=False)).run()
+    ends = [e for e in res.log.events if e["event"] == "push end"]
+    return robot, res, ends
+
+
+def test_a_faithful_push_plays_the_demonstrated_path(push_url):
+    robot, res, ends = _push(push_url)
+    assert res.completed
+    assert ends and ends[0]["reason"] == "distance" and ends[0]["extension"] < 0.01
+    assert robot.pushed() == pytest.approx(PUSH_LENGTH, abs=0.03)
+
+
+def test_a_slipping_push_goes_on_until_the_target_moved_the_demonstrated_distance(push_url):
+    robot, res, ends = _push(push_url, slip=0.8)
+    assert res.completed
+    (end,) = ends
+    assert end["reason"] == "distance" and end["extension"] > 0.03
+    assert end["moved"] >= end["goal"] >= PUSH_LENGTH - 0.05
+    assert robot.pushed() >= 0.25, "without the extension 0.8 x 0.30 = 0.24 m"
+
+
+def test_an_object_that_does_not_move_ends_the_push_at_the_extension_limit(push_url):
+    robot, res, (end,) = _push(push_url, slip=0.0)
+    assert res.completed and end["reason"] == "extension limit"
+    assert end["extension"] == pytest.approx(PUSH_MAX_EXTENSION * PUSH_LENGTH, abs=0.03)
+
+
+def test_an_arm_at_its_reach_ends_the_push_as_stalled(push_url):
+    robot, res, (end,) = _push(push_url, slip=0.8, reach=PUSH_TARGET[0] + 0.31)
+    assert res.completed and end["reason"] == "stalled"
+
+
+def test_the_push_runs_along_the_sensed_object_axis(push_url):
+    yaw = 0.3
+    robot, res, _ = _push(push_url, yaw=yaw)
+    assert res.completed
+    moved = robot.target - robot.start
+    assert math.atan2(moved[1], moved[0]) == pytest.approx(yaw, abs=0.05)
+    assert robot.pushed() == pytest.approx(PUSH_LENGTH, abs=0.03)
+
+
+# --------------------------------------------------------------------------- the simulated world
+@pytest.fixture(scope="module")
+def sim_push_url(tmp_path_factory):
+    import trainers
+    from scenarios.expert_pick import record_pick
+
+    url = f"sqlite:///{tmp_path_factory.mktemp('simpush') / 'sim.db'}"
+    with SkillMemory(url) as m:
+        m.register(record_pick("box", "front", 3, seed=3140, action="push"))
+        trainers.train(m)
+    return url
+
+
+def _sim_push(url, obj, seed):
+    from scenarios.pick import PickTask
+
+    with SkillMemory(url, create=False) as m, PickTask(seed, object=obj, grasp="front", action="push") as task:
+        res = Executor(task.robot, m, action="push", object=obj, grasp="front",
+                       config=ExecutorConfig(dt=DT)).run(max_time=60.0)
+        return res, task.pushed(), task.success()
+
+
+def test_autonomous_push_moves_the_box_in_the_world(sim_push_url):
+    res, pushed, ok = _sim_push(sim_push_url, "box", 50070)
+    assert res.completed and ok and pushed >= 0.2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("obj,seed", [("box", 51071), ("stone", 50081), ("vessel", 51110), ("vessel", 50112)])
+def test_autonomous_push_in_the_world_slow(sim_push_url, obj, seed):
+    """Stone and vessel answered from the box's skill (the memory's fallback)."""
+    res, pushed, ok = _sim_push(sim_push_url, obj, seed)
+    assert res.completed and ok and pushed >= 0.2
