@@ -397,11 +397,22 @@ def plot_success_bars(groups: Mapping[str, Mapping[str, float]], path: str | os.
 
 # --------------------------------------------------------------------------- interpretation precision
 def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, Any]:
-    """Precision of the stored networks on held-out labelled streams.
+    """Precision of the stored networks on held-out labelled streams, per frame and filtered.
 
-    Action, object and grasp per frame; the phase filtered (Santos Table II).
-    Each stream goes to the network of its family; precisions are pooled over
-    families weighted by frame count.
+    Each stream goes to the network of its family; precisions (the fraction
+    of frames estimated right, Santos Table II) are pooled over families
+    weighted by frame count.
+
+    Returns
+    -------
+    dict
+        ``precision``: the issue's definition, action, object and grasp per
+        frame and the phase filtered; ``precision_per_frame`` and
+        ``precision_filtered``: every variable (action, phase, grasp, object,
+        regime) frame by frame and after the forward filter (the estimate the
+        executor uses; static variables accumulate evidence over the stream);
+        ``per_family``: the same two maps and the frame count per network;
+        ``reports``: the :class:`~cogskills.reports.ConfusionReport` per network.
     """
     from .execution import MemoryProbe
     from .reports import confusion_report
@@ -415,20 +426,29 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
                 by_net.setdefault(name, []).append(d)
                 if name not in nets:
                     nets[name] = probe.named(name)
-    vals: dict[str, list[tuple[float, int]]] = {}
-    reports = {}
+    pooled: dict[str, dict[str, list[tuple[float, int]]]] = {"per_frame": {}, "filtered": {}}
+    reports, per_family = {}, {}
     for name, ds in by_net.items():
         rep = confusion_report(nets[name], ds, source=f"held-out expert streams ({name})")
         reports[name] = rep
-        pf, fl = rep.precision("per_frame"), rep.precision("filtered")
         n = sum(d.n_samples for d in ds)
-        for var, val in (("action", pf.get("action")), ("object", pf.get("object")),
-                         ("grasp", pf.get("grasp")), ("phase", fl.get("phase"))):
-            if val is not None and np.isfinite(val):
-                vals.setdefault(var, []).append((float(val), n))
-    # frames of every family pooled: a weighted mean by frame count
-    out = {var: float(np.average([v for v, _ in vs], weights=[w for _, w in vs])) for var, vs in vals.items()}
-    return {"precision": out, "reports": reports}
+        fam: dict[str, Any] = {"frames": int(n)}
+        for mode in ("per_frame", "filtered"):
+            vals = {k: float(v) for k, v in rep.precision(mode).items() if v is not None and np.isfinite(v)}
+            fam[mode] = vals
+            for var, val in vals.items():
+                pooled[mode].setdefault(var, []).append((val, n))
+        per_family[name] = fam
+
+    def _mean(vs: list[tuple[float, int]]) -> float:  # frames of every family pooled
+        return float(np.average([v for v, _ in vs], weights=[w for _, w in vs]))
+
+    per_frame = {var: _mean(vs) for var, vs in pooled["per_frame"].items()}
+    filtered = {var: _mean(vs) for var, vs in pooled["filtered"].items()}
+    issue = {var: src[var] for var, src in (("action", per_frame), ("object", per_frame),
+                                             ("grasp", per_frame), ("phase", filtered)) if var in src}
+    return {"precision": issue, "precision_per_frame": per_frame, "precision_filtered": filtered,
+            "per_family": per_family, "reports": reports}
 
 
 # --------------------------------------------------------------------------- the whole loop

@@ -6,6 +6,7 @@ baseline per DMP phase), stores them with their fit metrics and, last, a
 manifest of the run (the executor reads through it).
 """
 from ._fit import (
+    NETWORK_OPTIONS,
     PDMP_KIND,
     SINGLE_KIND,
     FittedModel,
@@ -19,6 +20,7 @@ from ._fit import (
 
 __all__ = [
     "FittedModel",
+    "NETWORK_OPTIONS",
     "PDMP_KIND",
     "SINGLE_KIND",
     "TrainReport",

@@ -17,6 +17,7 @@ from cogskills.skills import AttractorDMP, GMMSkill, ParametricDMP
 
 __all__ = [
     "FittedModel",
+    "NETWORK_OPTIONS",
     "TrainReport",
     "fit_leaf_skill",
     "fit_networks",
@@ -70,12 +71,43 @@ def _ok(d: Demonstration) -> bool:
 
 
 # ---------------------------------------------------------------- networks
-def fit_networks(demos: Sequence[Demonstration], ids: Sequence[int]) -> list[FittedModel]:
+#: :class:`InterpretationNetwork` options of the campaign networks.  The pipeline trains on few
+#: streams per cell (4 per pick cell, 8 per valve level), where the library defaults (chosen on
+#: 8 streams per cell of every pick cell) over-fit.  Chosen on validation seeds 1-4 of
+#: ``record_demonstrations`` (never the held-out seed 77); why each departs from the defaults
+#: (Θ without the phase, d given the action, F as one Gaussian on 6 components) is in
+#: docs/interpretation.md, "Campaign networks".
+NETWORK_OPTIONS: dict[str, Any] = {
+    "evidence": {
+        "theta": ("action", "grasp"),
+        "laser": ("object", "action", "grasp"),
+        "distance": ("action", "phase"),
+        "current": ("regime",),
+    },
+    "likelihoods": {
+        "theta": "mixture",
+        "laser": {"kind": "mixture", "n_pca": 6, "proximity": True, "max_components": 1},
+        "distance": "histogram",
+        "current": "gaussian",
+    },
+}
+
+
+def fit_networks(demos: Sequence[Demonstration], ids: Sequence[int], *,
+                 options: dict[str, Any] | None = None) -> list[FittedModel]:
     """One :class:`InterpretationNetwork` per family of demonstrations with the same feature sizes.
 
     Valve and pick recordings carry laser scans of different lengths, so each
     family gets its own network, named ``network:<actions joined by +>``.
+
+    Parameters
+    ----------
+    demos, ids : the demonstrations and their memory ids
+    options : dict, optional
+        Keyword arguments of :class:`InterpretationNetwork`;
+        :data:`NETWORK_OPTIONS` by default (``{}`` gives the library defaults).
     """
+    options = NETWORK_OPTIONS if options is None else options
     fams: dict[tuple, list[int]] = {}
     for i, d in enumerate(demos):
         if d.phase is None or not {"theta", "laser", "distance", "current"} <= set(d.features):
@@ -88,11 +120,12 @@ def fit_networks(demos: Sequence[Demonstration], ids: Sequence[int]) -> list[Fit
         actions = sorted({d.action for d in fam})
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            net = InterpretationNetwork().fit(fam)
+            net = InterpretationNetwork(**options).fit(fam)
         acc = _network_accuracy(net, fam)
         out.append(FittedModel(net, "network", name="network:" + "+".join(actions),
                                fitted_from=tuple(ids[i] for i in members),
-                               metrics={"n_demos": len(fam), "in_sample_accuracy": acc}))
+                               metrics={"n_demos": len(fam), "in_sample_accuracy": acc,
+                                        "evidence": {e: list(g.parents) for e, g in net.likelihoods_.items()}}))
     return out
 
 

@@ -477,7 +477,7 @@ class InterpretationNetwork:
             import inspect
 
             allowed = set(inspect.signature(LIKELIHOOD_KINDS[kind].fit).parameters) - {
-                "cls", "name", "parents", "n_configs", "X", "config", "reg_covar",
+                "cls", "name", "parents", "n_configs", "X", "config",
                 "min_samples", "config_names"}
             bad = sorted(set(options) - allowed)
             if bad:
@@ -485,6 +485,8 @@ class InterpretationNetwork:
                     f"unknown option(s) {bad} for the {kind} likelihood of {e}; expected "
                     f"some of {sorted(allowed)}"
                 )
+            if "reg_covar" in options:
+                check_positive(f"likelihoods[{e!r}]['reg_covar']", options["reg_covar"], strict=False)
             out[e] = (str(kind), options)
         return out
 
@@ -605,10 +607,10 @@ class InterpretationNetwork:
             kind, options = specs[e]
             if kind == "mixture":
                 options.setdefault("random_state", int(self.random_state))
+            options.setdefault("reg_covar", float(self.reg_covar))  # a per-evidence value wins
             likelihoods[e] = LIKELIHOOD_KINDS[kind].fit(
                 e, parents, int(np.prod(cards, dtype=int)), X[e], config,
-                reg_covar=float(self.reg_covar), min_samples=int(self.min_samples),
-                config_names=names, **options,
+                min_samples=int(self.min_samples), config_names=names, **options,
             )
         transition = None
         if "phase" in structure:

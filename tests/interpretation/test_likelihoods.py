@@ -318,3 +318,55 @@ def test_mixture_unseen_configuration_gets_the_broadened_pooled_mixture(rng):
     assert np.isfinite(lp).all() and (lp[:, 0] > lp[:, 1]).mean() > 0.99  # seen beats unseen
     with pytest.raises(ValidationError, match="pooled_scale"):
         MixtureLikelihood.fit("f", ("p",), 1, X, config, pooled_scale=0.0)
+
+
+# --------------------------------------------------------------------------- per-evidence options
+def test_per_evidence_reg_covar_applies_to_that_evidence_only():
+    demos = synthetic_streams(1, 6, model=synthetic_model(0))
+    kw = dict(states=SYNTHETIC_STATES, evidence=PAPER_EVIDENCE)
+    ref = InterpretationNetwork(likelihoods="gaussian", **kw).fit(demos)
+    reg = InterpretationNetwork(likelihoods={e: "gaussian" for e in PAPER_EVIDENCE}
+                                | {"laser": {"kind": "gaussian", "reg_covar": 0.5}}, **kw).fit(demos)
+    # the laser's covariances are the reference ones plus 0.5 I (reference: reg_covar 1e-6)
+    np.testing.assert_allclose(reg.likelihoods_["laser"].covariances,
+                               ref.likelihoods_["laser"].covariances + (0.5 - 1e-6) * np.eye(16), atol=1e-12)
+    np.testing.assert_array_equal(reg.likelihoods_["theta"].covariances, ref.likelihoods_["theta"].covariances)
+    assert np.linalg.eigvalsh(reg.likelihoods_["laser"].covariances).min() >= 0.5
+    back = model_from_data(reg.to_data())
+    assert back.likelihoods["laser"]["reg_covar"] == 0.5
+    ev = {"laser": demos[0].features["laser"][3]}
+    assert back.query(ev).posteriors == reg.query(ev).posteriors
+    with pytest.raises(ValidationError, match=r"likelihoods\['laser'\]\['reg_covar'\] must be finite and >= 0"):
+        InterpretationNetwork(likelihoods={"laser": {"kind": "gaussian", "reg_covar": -1.0}}, **kw).fit(demos)
+
+
+def test_campaign_network_options_are_exact(rng):
+    """The trainers' options (Θ | A, G; d | A, P; one-Gaussian laser): brute force and the filter."""
+    from cogskills.interpretation import PhaseFilter
+    from trainers import NETWORK_OPTIONS
+
+    true = synthetic_model(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        net = InterpretationNetwork(states=SYNTHETIC_STATES, **NETWORK_OPTIONS).fit(
+            synthetic_streams(4, 12, model=true, noise=1.0))
+    assert net.likelihoods_["theta"].parents == ("action", "grasp")
+    assert net.likelihoods_["distance"].parents == ("action", "phase")
+    assert np.all(net.likelihoods_["laser"].n_components == 1)
+    assert net.likelihoods_["laser"].transform.shape == (16, 6)
+    d = synthetic_streams(5, 1, model=true, noise=1.0)[0]
+    for i in (0, d.n_samples // 2):
+        ev = {k: d.features[k][i] for k in ("theta", "laser", "distance", "current")}
+        q = net.query(ev)
+        bf, logz = _brute(net, ev)
+        for v in net.variables:
+            np.testing.assert_allclose([q.posteriors[v][s] for s in net.states_[v]], bf[v], atol=1e-9, rtol=0)
+        assert q.log_likelihood == pytest.approx(logz, abs=1e-8)
+    # the online filter equals the stream filter frame by frame
+    r = net.interpret(d)
+    f = PhaseFilter(net)
+    for t in range(6):
+        out = f.update({k: d.features[k][t] for k in ("theta", "laser", "distance", "current")})
+        for v in net.variables:
+            np.testing.assert_allclose([out.posteriors[v][s] for s in net.states_[v]],
+                                       r.filtered.marginals[v][t], atol=1e-9)

@@ -128,3 +128,45 @@ def test_failed_demonstrations_are_not_learnt(tmp_path):
         trainers.train(m)
         q = m.query(Context("pick-up", "box", "top", "approach"), "gmm")
         assert set(q.fitted_from) == set(ids[:2])
+
+
+def test_interpretation_precision_per_frame_and_filtered(trained, demos):
+    """The campaign's precision equals counting hits by hand, per network, pooled by frames."""
+    from cogskills.campaigns import interpretation_precision
+
+    url, _ = trained
+    with SkillMemory(url, create=False) as m:
+        out = interpretation_precision(m, demos)
+        probe = MemoryProbe(m)
+        hits = {"per_frame": {}, "filtered": {}}
+        for d in demos:
+            net = probe.network_for(d.action)
+            r = net.interpret(d)
+            truth = {"action": d.action, "object": d.object, "grasp": d.grasp, "phase": np.asarray(d.phase)}
+            for mode, res in (("per_frame", r.per_frame), ("filtered", r.filtered)):
+                for var, val in truth.items():
+                    hits[mode].setdefault(var, []).append(np.asarray(res.map[var]) == val)
+    assert set(out) == {"precision", "precision_per_frame", "precision_filtered", "per_family", "reports"}
+    for mode in ("per_frame", "filtered"):
+        for var, h in hits[mode].items():
+            assert out[f"precision_{mode}"][var] == pytest.approx(np.concatenate(h).mean(), abs=1e-12)
+        assert "regime" in out[f"precision_{mode}"]
+    # the issue's definition: action, object, grasp per frame; the phase filtered
+    assert out["precision"] == {"action": out["precision_per_frame"]["action"],
+                                "object": out["precision_per_frame"]["object"],
+                                "grasp": out["precision_per_frame"]["grasp"],
+                                "phase": out["precision_filtered"]["phase"]}
+    fam = out["per_family"]
+    assert set(fam) == {"network:pick-up", "network:valve-turn"}
+    assert sum(f["frames"] for f in fam.values()) == sum(d.n_samples for d in demos)
+    assert set(out["reports"]) == set(fam)
+
+
+def test_fit_networks_uses_the_campaign_options_unless_told(demos):
+    ids = list(range(len(demos)))
+    (net_pick, net_valve) = sorted(trainers.fit_networks(demos, ids), key=lambda f: f.name)
+    assert net_pick.name == "network:pick-up" and net_valve.name == "network:valve-turn"
+    for fm in (net_pick, net_valve):
+        assert fm.metrics["evidence"] == {e: list(p) for e, p in trainers.NETWORK_OPTIONS["evidence"].items()}
+    (lib,) = [f for f in trainers.fit_networks(demos, ids, options={}) if f.name == "network:pick-up"]
+    assert lib.model.likelihoods_["theta"].parents == ("action", "grasp", "phase")  # the library default
