@@ -1,0 +1,176 @@
+"""The valve skill's reach modes, its look-again re-grasp and the grip point that turns with the bar.
+
+The kinematic test robot (``_kinematic.KinematicRobot``) stands in for the I-AUV; a
+scripted stand-in DMP replaces the stored reach skill where a test needs to know the
+velocities the skill produced.
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from cogskills import ValidationError
+from cogskills.execution import Executor, ExecutorConfig
+
+from ._kinematic import KinematicRobot
+
+_REACH = 1  # phase index of "reach" in the run log
+
+
+class _ScriptedDMP:
+    """A reach 'DMP' whose velocities are known: servo the tip to ``lat`` across, then forward.
+
+    Every velocity it returns is kept in ``given``, in order.
+    """
+
+    def __init__(self, lat=(0.0, 0.025), forward=0.02, roll_rate=0.0):
+        self.lat = np.asarray(lat, float)
+        self.forward = float(forward)
+        self.roll_rate = float(roll_rate)
+        self.duration_ = 8.0
+        self.given: list[np.ndarray] = []
+
+    def reset(self, duration=None):
+        return self
+
+    def step(self, x, xd, dt):
+        x = np.asarray(x, float)
+        v = np.zeros(8)
+        err = self.lat - x[5:7]
+        v[5:7] = np.clip(1.0 * err, -0.03, 0.03)
+        if np.linalg.norm(err) < 0.004:
+            v[4] = self.forward
+        v[7] = self.roll_rate
+        self.given.append(v.copy())
+        return x + v * dt, v
+
+
+def _executor(memory, robot, *, scripted=None, **cfg):
+    ex = Executor(robot, memory, action="valve-turn", object="valve", grasp="front",
+                  regime=(0.0, 0.0, 0.0), config=ExecutorConfig(kind_valve="dmp", **cfg))
+    if scripted is not None:
+        real = ex.probe_phase
+
+        def probe(phase, kind):
+            return SimpleNamespace(model=scripted) if phase == "reach" else real(phase, kind)
+
+        ex.probe_phase = probe
+    return ex
+
+
+def _robot(**kw):
+    return KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), **kw)
+
+
+# --------------------------------------------------------------------------- validation
+@pytest.mark.parametrize("mode", ["open-loop", "", "DMP"])
+def test_reach_mode_is_validated(mode):
+    with pytest.raises(ValidationError, match="reach_mode must be 'guarded' or 'dmp'"):
+        ExecutorConfig(reach_mode=mode).check()
+
+
+def test_reach_mode_default_is_guarded():
+    assert ExecutorConfig().check().reach_mode == "guarded"
+    assert ExecutorConfig(reach_mode="dmp").check().reach_mode == "dmp"
+
+
+# --------------------------------------------------------------------------- reach modes
+def test_dmp_mode_sends_the_dmps_own_tool_velocities(memory):
+    scripted = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
+    res = _executor(memory, _robot(), scripted=scripted, reach_mode="dmp").run()
+    arr = res.log.arrays()
+    reach = arr["phase"][:, 0] == _REACH
+    sent = arr["cmd_ee"][reach]
+    given = np.array(scripted.given)
+    assert len(given) == int(reach.sum()) > 10
+    # the target's yaw is 0 in the test robot: frame and world axes agree
+    np.testing.assert_allclose(sent[:, :3], given[:, 4:7], atol=1e-12)
+    np.testing.assert_allclose(sent[:, 3], given[:, 7], atol=1e-12)
+    assert res.completed, res.reason  # F/T contact ended the reach and the valve was turned
+    assert any(e["event"] == "phase" and e["phase"] == "manipulation" for e in res.log.events)
+
+
+def test_guarded_mode_does_not_follow_the_dmps_tool_velocities(memory):
+    scripted = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
+    res = _executor(memory, _robot(), scripted=scripted, reach_mode="guarded").run()
+    arr = res.log.arrays()
+    reach = arr["phase"][:, 0] == _REACH
+    sent = arr["cmd_ee"][reach]
+    given = np.array(scripted.given)
+    assert len(given) == int(reach.sum())
+    # the guard aligns the tip on the sensed bar (lateral 0), not on the DMP's 1 cm / 2 cm
+    assert np.max(np.abs(sent[:, 1:3] - given[:, 5:7])) > 0.005
+    assert res.completed, res.reason
+
+
+def test_dmp_mode_with_the_stored_skill_reaches_contact(memory):
+    robot = _robot()
+    res = _executor(memory, robot, reach_mode="dmp").run()
+    assert res.completed, res.reason
+    assert robot.valve >= math.radians(88.0) - 0.05
+
+
+# --------------------------------------------------------------------------- re-grasp
+class _LookingRobot(KinematicRobot):
+    """The test robot with a detector that can be asked to look again."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.detections = 0
+
+    def redetect(self):
+        self.detections += 1
+
+
+def test_regrasp_backs_off_and_looks_again_before_reaching(memory):
+    robot = _LookingRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0),
+                          slip_first_grip=True)
+    res = _executor(memory, robot).run()
+    assert res.completed, res.reason
+    assert robot.detections == 1
+    ev = [e["event"] for e in res.log.events if e["event"] in ("regrasp", "redetect", "phase")]
+    i = ev.index("regrasp")
+    assert ev[i:i + 3] == ["regrasp", "phase", "redetect"]  # back to reach, look again once backed off
+    t_look = next(e["t"] for e in res.log.events if e["event"] == "redetect")
+    arr = res.log.arrays()
+    t = arr["t"][:, 0]
+    x = arr["x"][:, 4]
+    assert x[np.searchsorted(t, t_look)] < -0.0125 - 0.08 + 1e-9  # it looked from 8 cm back
+    # the tool waits for the new detection (1.5 s) before it moves forward again
+    wait = (t >= t_look) & (t < t_look + 1.4)
+    assert np.all(arr["cmd_ee"][wait, 0] <= 1e-12)
+
+
+def test_regrasp_without_a_detector_still_reaches_again(memory):
+    robot = _robot(slip_first_grip=True)
+    assert not hasattr(robot, "redetect")
+    res = _executor(memory, robot).run()
+    assert res.completed, res.reason
+    assert not any(e["event"] == "redetect" for e in res.log.events)
+
+
+# --------------------------------------------------------------------------- turning
+def test_grip_point_turns_with_the_bar(memory):
+    """Gripped off the axis, the tip follows the bar's circle (closed form), not the contact point."""
+    scripted = _ScriptedDMP(lat=(0.0, 0.025))
+    robot = _robot()
+    ex = _executor(memory, robot, scripted=scripted, reach_mode="dmp")
+    res = ex.run()
+    assert res.completed, res.reason
+    arr = res.log.arrays()
+    ph = arr["phase"][:, 0]
+    t = arr["t"][:, 0]
+    manip = np.flatnonzero(ph == 2)
+    x = arr["x"]
+    p0 = x[manip[0], 5:7]
+    assert np.linalg.norm(p0) > 0.02  # gripped 2.5 cm off the axis
+    turned = next(e for e in res.log.events if e["event"] == "turned")
+    k = np.searchsorted(t, turned["t"])
+    a = float(x[k, 7] - x[manip[0], 7])  # the bar turned with the tool
+    want = np.array([math.cos(a) * p0[0] - math.sin(a) * p0[1], math.sin(a) * p0[0] + math.cos(a) * p0[1]])
+    assert a > 1.2
+    assert np.linalg.norm(x[k, 5:7] - want) < 0.006
+    assert np.linalg.norm(x[k, 5:7] - p0) > 0.025
