@@ -15,6 +15,8 @@ target.
   :math:`u`, and the demonstrated reach and push paths are rotated by the
   angle :math:`\psi` from :math:`n` to :math:`u` (|ψ| ≤ 0.45 rad) about the
   target, so the jaw pushes through the object's centre and not past it.
+  :math:`\psi` is sensed when the reach starts, before the jaw touches the
+  object (the contact can turn a stone by 0.1 rad).
 * *No sideways servo on the target*: the target point lies behind the
   object, so when the object turns the point swings to the side that
   pushing on turns it further; following it is positive feedback (measured:
@@ -161,6 +163,7 @@ class _PickSkill:
         self.clock = 0.0
         self.push: _PushState | None = None
         self.roll_ref: NDArray[np.float64] | None = None
+        self.psi: float | None = None  # turn of a push path onto the object axis, rad
 
     # ------------------------------------------------------------ push geometry
     def _nominal(self, obs: Observation) -> NDArray[np.float64]:
@@ -197,8 +200,10 @@ class _PickSkill:
         self.push = None
         if is_push and phase in ("reach", "manipulation"):
             nominal = self._nominal(obs)
-            axis = self._axis(obs)
-            psi = float(np.clip(signed_angle(nominal, axis), -PUSH_MAX_TURN, PUSH_MAX_TURN))
+            if phase == "reach" or self.psi is None:  # sensed before the jaw touches the object
+                axis = self._axis(obs)
+                self.psi = float(np.clip(signed_angle(nominal, axis), -PUSH_MAX_TURN, PUSH_MAX_TURN))
+            psi = self.psi
             self.R = _rz(psi)
             if phase == "manipulation":
                 self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
