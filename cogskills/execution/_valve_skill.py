@@ -34,6 +34,8 @@ class _ValveSkill:
         self.T = 10.0
         self._regrasp = False
         self.settle_until: float | None = None  # after a new detection: wait for the track
+        self._x4_prev: float | None = None
+        self.progress = 0.0  # smoothed forward speed of the tip in the reach, m/s
 
     # frame from the smoothed target estimate
     def frame(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -77,6 +79,8 @@ class _ValveSkill:
             self.retract = self._regrasp  # after a slip: back off first, then reach again
             self._regrasp = False
             self.settle_until = None
+            self._x4_prev = None
+            self.progress = 0.0
         if phase == "manipulation":
             self.contact = self.state(obs)
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
@@ -131,6 +135,7 @@ class _ValveSkill:
             elif obs.time >= self.settle_until:
                 self.settle_until = None
                 self._reset_dmp("reach", obs)  # the reach starts again from here
+                self._x4_prev, self.progress = None, 0.0
             return _Command(veh, self._ee_cmd(v, float(np.clip(1.5 * mis, -0.3, 0.3))))
         xd = self._dmp_velocity(x, dt)
         veh = self._vehicle_cmd(xd[:3], xd[3], obs)
@@ -145,6 +150,14 @@ class _ValveSkill:
         v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
         if np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
             v[0] = float(np.clip(xd[4], 0.015, 0.04))
+        # the arm first, the vehicle makes up the forward speed the tip does not get
+        # (an arm stretched to the edge of its workspace stalls the tip)
+        if self._x4_prev is not None:
+            self.progress += 0.1 * ((x[4] - self._x4_prev) / dt - self.progress)
+        self._x4_prev = float(x[4])
+        if v[0] > 0:
+            veh = self._vehicle_cmd(np.array([xd[0] + float(np.clip(v[0] - self.progress, 0.0, 0.03)),
+                                              xd[1], xd[2]]), xd[3], obs)
         w = float(np.clip(1.5 * mis, -0.3, 0.3))
         cmd = _Command(veh, self._ee_cmd(v, w))
         if force > self.cfg.contact_force:
