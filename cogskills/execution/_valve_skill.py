@@ -1,4 +1,4 @@
-"""The valve-turning skill: p-DMP (or single DMP) approach and guarded reach, torque-limited turning."""
+"""The valve-turning skill: p-DMP (or single DMP) approach and reach, torque-limited turning."""
 from __future__ import annotations
 
 import math
@@ -16,7 +16,18 @@ if TYPE_CHECKING:
 
 
 class _ValveSkill:
-    """Valve task: p-DMP (or single DMP) approach and guarded reach, torque-limited turning."""
+    """Valve task: p-DMP (or single DMP) approach and reach, torque-limited turning.
+
+    Reach (``ExecutorConfig.reach_mode``): ``"guarded"`` aligns the tip laterally and in
+    roll with the sensed bar and moves forward only when aligned, the vehicle making up
+    the forward speed a stretched arm does not give the tip; ``"dmp"`` sends the reach
+    DMP's own tool velocities (the papers' reproduction).  Either ends on F/T contact.
+    Turning: the roll rate of the torque-limited law, a light push, and a lateral hold
+    whose set-point (the contact point) turns with the bar about the estimated valve
+    axis.  A slip or a lost contact backs the tool off 8 cm, asks the robot for a new
+    detection of the target when it offers ``redetect()``, waits 1.5 s for the smoothed
+    track and reaches again (at most ``max_regrasps`` times).
+    """
 
     def __init__(self, ex: "Executor") -> None:
         self.ex = ex
@@ -125,8 +136,11 @@ class _ValveSkill:
         if self.retract or self.settle_until is not None:
             # back off (after a slip or a miss), look again, then reach again from there
             veh = self._hold_vehicle(obs) if self.hold is not None else np.zeros(4)
-            lat = tgt[1:] - x[5:7]
-            v = np.array([0.0, *np.clip(1.0 * lat, -0.03, 0.03)])
+            v = np.zeros(3)
+            if self.cfg.reach_mode == "guarded":  # keep the tip aligned with the sensed bar
+                v[1:] = np.clip(1.0 * (tgt[1:] - x[5:7]), -0.03, 0.03)
+            else:
+                mis = 0.0  # the papers' reproduction has no roll servo either
             if self.retract:
                 v[0] = -0.03
                 if x[4] < tgt[0] - 0.08:
