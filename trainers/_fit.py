@@ -71,21 +71,17 @@ def _ok(d: Demonstration) -> bool:
 
 
 # ---------------------------------------------------------------- networks
-#: :class:`InterpretationNetwork` options of the campaign networks.  The pipeline trains on few
+#: :class:`InterpretationNetwork` options of the campaign networks: the library's structure and
+#: evidence parents, with two likelihoods made less over-confident.  The pipeline trains on few
 #: streams per cell (4 per pick cell, 8 per valve level), where the library defaults (chosen on
-#: 8 streams per cell of every pick cell) over-fit.  Chosen on validation seeds 1-4 of
-#: ``record_demonstrations`` (never the held-out seed 77); why each departs from the defaults
-#: (Θ without the phase, d given the action, F as one Gaussian on 6 components) is in
-#: docs/interpretation.md, "Campaign networks".
+#: 8 streams of every pick cell) over-fit a new world.  The laser is one Gaussian per
+#: (object, action, grasp) on 6 whitened principal components of the proximities (not up to 3
+#: components on 12); Θ's mixtures get ``reg_covar=0.1`` (whitened units).  Chosen on
+#: validation seeds 1-4 of ``record_demonstrations`` (never the held-out seed 77); the numbers
+#: are in docs/interpretation.md, "Campaign networks".
 NETWORK_OPTIONS: dict[str, Any] = {
-    "evidence": {
-        "theta": ("action", "grasp"),
-        "laser": ("object", "action", "grasp"),
-        "distance": ("action", "phase"),
-        "current": ("regime",),
-    },
     "likelihoods": {
-        "theta": "mixture",
+        "theta": {"kind": "mixture", "reg_covar": 0.1},
         "laser": {"kind": "mixture", "n_pca": 6, "proximity": True, "max_components": 1},
         "distance": "histogram",
         "current": "gaussian",

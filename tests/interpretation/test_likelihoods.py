@@ -341,7 +341,7 @@ def test_per_evidence_reg_covar_applies_to_that_evidence_only():
 
 
 def test_campaign_network_options_are_exact(rng):
-    """The trainers' options (Θ | A, G; d | A, P; one-Gaussian laser): brute force and the filter."""
+    """The trainers' options (regularised Θ, one-Gaussian laser): brute force and the filter."""
     from cogskills.interpretation import PhaseFilter
     from trainers import NETWORK_OPTIONS
 
@@ -350,8 +350,6 @@ def test_campaign_network_options_are_exact(rng):
         warnings.simplefilter("ignore", UserWarning)
         net = InterpretationNetwork(states=SYNTHETIC_STATES, **NETWORK_OPTIONS).fit(
             synthetic_streams(4, 12, model=true, noise=1.0))
-    assert net.likelihoods_["theta"].parents == ("action", "grasp")
-    assert net.likelihoods_["distance"].parents == ("action", "phase")
     assert np.all(net.likelihoods_["laser"].n_components == 1)
     assert net.likelihoods_["laser"].transform.shape == (16, 6)
     d = synthetic_streams(5, 1, model=true, noise=1.0)[0]

@@ -164,9 +164,12 @@ def test_interpretation_precision_per_frame_and_filtered(trained, demos):
 
 def test_fit_networks_uses_the_campaign_options_unless_told(demos):
     ids = list(range(len(demos)))
-    (net_pick, net_valve) = sorted(trainers.fit_networks(demos, ids), key=lambda f: f.name)
-    assert net_pick.name == "network:pick-up" and net_valve.name == "network:valve-turn"
-    for fm in (net_pick, net_valve):
-        assert fm.metrics["evidence"] == {e: list(p) for e, p in trainers.NETWORK_OPTIONS["evidence"].items()}
-    (lib,) = [f for f in trainers.fit_networks(demos, ids, options={}) if f.name == "network:pick-up"]
-    assert lib.model.likelihoods_["theta"].parents == ("action", "grasp", "phase")  # the library default
+    fits = {f.name: f for f in trainers.fit_networks(demos, ids)}
+    assert set(fits) == {"network:pick-up", "network:valve-turn"}
+    lib = {f.name: f for f in trainers.fit_networks(demos, ids, options={})}  # the library defaults
+    for name, fm in fits.items():
+        laser = fm.model.likelihoods_["laser"]
+        assert np.all(laser.n_components == 1) and laser.transform.shape[1] == 6
+        assert fm.model.likelihoods["theta"]["reg_covar"] == 0.1
+        assert lib[name].model.likelihoods is None  # the library's DEFAULT_LIKELIHOODS
+        assert fm.metrics["evidence"] == {e: list(g.parents) for e, g in lib[name].model.likelihoods_.items()}
