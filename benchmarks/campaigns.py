@@ -9,14 +9,22 @@ memory, trains every model, then runs
   worlds, the single-strategy baseline (one DMP from calm demonstrations);
 * the pick campaign over the demonstrated cells and the cells left empty on
   purpose (answered by the memory's fallback);
-* the interpretation networks on held-out expert streams (other seeds).
+* the interpretation networks on held-out expert streams (other seeds);
+* the ablation: the valve protocol again (``--ablation-seeds``) with the
+  executor's reach reproduced as the papers do (``reach_mode="dmp"``: the
+  reach DMP's own tool velocities, no alignment servo on the sensed bar),
+  both strategies, same worlds, to show how much of the papers' p-DMP vs
+  single-strategy gap our guarded reach closes.
 
 Nothing of the scenarios (physics, noise, success rules) is changed here.
 The last line printed is one JSON object with the keys ``valve_pdmp``,
 ``valve_single`` (level -> success fraction), ``pick_demonstrated``,
-``pick_fallback``, ``precision`` (variable -> fraction) and
+``pick_fallback``, ``precision`` (variable -> fraction: action, object and
+grasp per frame, the phase filtered, as the issue defines it) and
 ``episodes_per_minute`` (wall-clock, campaign episodes only, with
-``--workers`` processes).
+``--workers`` processes); beside them ``precision_per_frame`` and
+``precision_filtered`` (every variable both ways) and the ablation's
+``valve_pdmp_dmp_reach`` / ``valve_single_dmp_reach``.
 """
 from __future__ import annotations
 
@@ -32,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5, help="valve seeds (36 attempts each per strategy)")
     ap.add_argument("--pick-seeds", type=int, default=2, help="pick seeds (3 attempts per cell each)")
+    ap.add_argument("--ablation-seeds", type=int, default=2,
+                    help="valve seeds of the reach ablation (reach_mode='dmp'; 0 skips it)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--valve-demos", type=int, default=8, help="expert demonstrations per trained level")
     ap.add_argument("--pick-demos", type=int, default=4, help="expert demonstrations per pick cell")
@@ -63,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     t = time.perf_counter()
     held = record_demonstrations(valve_per_level=args.held_out, pick_per_cell=args.held_out, seed=77)
     with SkillMemory(url, create=False) as m:
-        prec = interpretation_precision(m, held)["precision"]
+        prec_all = interpretation_precision(m, held)
+    prec = prec_all["precision"]
     timings["interpretation_s"] = time.perf_counter() - t
     print(f"interpretation precision on {len(held)} held-out streams: "
           + ", ".join(f"{k} {100 * v:.2f} %" for k, v in prec.items()), flush=True)
@@ -75,6 +86,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"valve: {len(vres)} episodes in {tv:.0f} s", flush=True)
     for s, row in vt.items():
         print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
+    ares: list = []
+    if args.ablation_seeds > 0:
+        t = time.perf_counter()
+        ares = run_episodes(valve_specs(list(range(args.ablation_seeds)), reach_mode="dmp"), url,
+                            workers=args.workers)
+        ta = time.perf_counter() - t
+        at = valve_table(ares)
+        print(f"ablation, reach as the papers reproduce it: {len(ares)} episodes in {ta:.0f} s", flush=True)
+        for s, row in at.items():
+            print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
+    else:
+        at, ta = {}, 0.0
     t = time.perf_counter()
     pres = run_episodes(pick_specs(list(range(args.pick_seeds))), url, workers=args.workers)
     tp = time.perf_counter() - t
@@ -84,24 +107,30 @@ def main(argv: list[str] | None = None) -> int:
     for cell, v in pt["cells"].items():
         print(f"  {cell:<28} {100 * v:5.1f} %")
     reasons: dict[str, int] = {}
-    for r in vres + pres:
+    for r in vres + pres + ares:
         if not r["success"]:
-            k = f"{r['task']}:{r.get('strategy', '')}:{r.get('level', '')}:{r['reason']}"
+            mode = "" if r.get("reach_mode", "guarded") == "guarded" else f"[{r['reach_mode']} reach]"
+            k = f"{r['task']}:{r.get('strategy', '')}{mode}:{r.get('level', '')}:{r['reason']}"
             reasons[k] = reasons.get(k, 0) + 1
     print("failures by reason: " + json.dumps(reasons, sort_keys=True))
     if args.out:
-        Path(args.out).write_text(json.dumps({"valve": vres, "pick": pres}, default=str))
+        Path(args.out).write_text(json.dumps({"valve": vres, "pick": pres, "ablation": ares}, default=str))
     result = {
         "valve_pdmp": vt.get("pdmp", {}),
         "valve_single": vt.get("single", {}),
         "pick_demonstrated": pt["demonstrated"],
         "pick_fallback": pt["fallback"],
         "precision": prec,
-        "episodes_per_minute": 60.0 * (len(vres) + len(pres)) / (tv + tp),
+        "episodes_per_minute": 60.0 * (len(vres) + len(pres)) / max(tv + tp, 1e-9),
+        "precision_per_frame": prec_all["precision_per_frame"],
+        "precision_filtered": prec_all["precision_filtered"],
+        "valve_pdmp_dmp_reach": at.get("pdmp", {}),
+        "valve_single_dmp_reach": at.get("single", {}),
         "valve_episodes": len(vres),
+        "ablation_episodes": len(ares),
         "pick_episodes": len(pres),
         "workers": args.workers,
-        "timings_s": {**timings, "valve_s": tv, "pick_s": tp},
+        "timings_s": {**timings, "valve_s": tv, "ablation_s": ta, "pick_s": tp},
     }
     print(json.dumps(result))
     tmp.cleanup()

@@ -62,15 +62,20 @@ _STRATEGY_KIND = {"pdmp": "pdmp", "blend": "regime-dmp", "single": "dmp"}
 # --------------------------------------------------------------------------- specs
 def valve_specs(seeds: Sequence[int], strategies: Sequence[str] = ("pdmp", "single"),
                 valves: Sequence[int] = (0, 1, 2, 3), turns: int = 3,
-                levels: Sequence[str] = VALVE_LEVELS) -> list[dict[str, Any]]:
+                levels: Sequence[str] = VALVE_LEVELS, reach_mode: str = "guarded") -> list[dict[str, Any]]:
     """The valve protocol's episodes: seed x level x valve x turn, for each strategy.
 
     The world seed of an attempt depends on (seed, level, valve, turn) only,
-    so both strategies meet the same worlds.
+    so both strategies (and both reach modes) meet the same worlds.
+    ``reach_mode`` is the executor's (:class:`~cogskills.execution.ExecutorConfig`):
+    ``"guarded"`` (ours, the default) or ``"dmp"`` (the reach DMP reproduced as
+    the papers do, for the ablation).
     """
     for s in strategies:
         if s not in _STRATEGY_KIND:
             raise ValidationError(f"unknown strategy {s!r}; expected pdmp, blend or single")
+    if reach_mode not in ("guarded", "dmp"):
+        raise ValidationError(f"unknown reach_mode {reach_mode!r}; expected guarded or dmp")
     for lv in levels:
         REGIMES.check(lv)
     if turns < 1:
@@ -83,7 +88,8 @@ def valve_specs(seeds: Sequence[int], strategies: Sequence[str] = ("pdmp", "sing
                     world_seed = int(10_000 + 1000 * int(seed) + 100 * li + 10 * int(v) + k)
                     for s in strategies:
                         out.append({"task": "valve", "seed": int(seed), "level": lv, "valve": int(v),
-                                    "turn": k, "strategy": s, "world_seed": world_seed})
+                                    "turn": k, "strategy": s, "world_seed": world_seed,
+                                    "reach_mode": reach_mode})
     return out
 
 
@@ -128,7 +134,8 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
         force = est.estimate(robot)
         robot.current_estimate = force
         world.start_attempt()
-        cfg = ExecutorConfig(kind_valve=_STRATEGY_KIND[spec["strategy"]])
+        cfg = ExecutorConfig(kind_valve=_STRATEGY_KIND[spec["strategy"]],
+                             reach_mode=str(spec.get("reach_mode", "guarded")))
         ex = Executor(robot, memory, action="valve-turn", object="valve", grasp="front",
                       regime=force, config=cfg, meta=dict(spec))
         res = ex.run(max_time=world.time_limit)
@@ -184,7 +191,9 @@ def _json(d: Mapping[str, Any]) -> dict[str, Any]:
 
 def _stem(spec: Mapping[str, Any]) -> str:
     if spec["task"] == "valve":
-        return f"valve_{spec['strategy']}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
+        mode = "" if spec.get("reach_mode", "guarded") == "guarded" else f"_{spec['reach_mode']}"
+        return (f"valve_{spec['strategy']}{mode}_{spec['level']}_s{spec['seed']}_v{spec['valve']}"
+                f"_t{spec['turn']}")
     return f"pick_{spec['action']}_{spec['object']}_{spec['grasp']}_s{spec['seed']}_a{spec['attempt']}"
 
 
@@ -539,13 +548,14 @@ def run_autonomy(out: str | os.PathLike[str], *, db_url: str | None = None, quic
     t = time.perf_counter()
     vspecs = valve_specs([seed + k for k in range(cfg["seeds"])], valves=cfg["valves"], turns=cfg["turns"],
                          levels=cfg.get("levels", VALVE_LEVELS))
-    vres = run_episodes(vspecs, url, workers=workers, ray=ray,
+    logs = outp / "logs"
+    vres = run_episodes(vspecs, url, workers=workers, ray=ray, log_dir=logs,
                         progress=lambda it, n: bar(it, n, "valve campaign"))
     timings["valve_campaign"] = time.perf_counter() - t
     t = time.perf_counter()
     pspecs = pick_specs([seed + k for k in range(cfg["seeds"])], cells=[*cfg["cells"], *cfg["empty"]],
                         attempts=cfg["pick_attempts"], demonstrated=cfg["cells"])
-    pres = run_episodes(pspecs, url, workers=workers, ray=ray,
+    pres = run_episodes(pspecs, url, workers=workers, ray=ray, log_dir=logs,
                         progress=lambda it, n: bar(it, n, "pick campaign"))
     timings["pick_campaign"] = time.perf_counter() - t
     vt, pt = valve_table(vres), pick_table(pres)
@@ -566,10 +576,13 @@ def run_autonomy(out: str | os.PathLike[str], *, db_url: str | None = None, quic
                                        columns=[0, 1, 2, 3], title=f"{'/'.join(cell)}: demos vs autonomous"))
     plots.append(plot_success_bars(vt, outp / "valve_success.png", "valve success per current level"))
     plots.append(plot_success_bars({"success": pt["cells"]}, outp / "pick_success.png", "pick success per cell"))
+    replays = _replay_examples(vres + pres, logs, outp / "replay")
     n_eps = len(vres) + len(pres)
     camp_s = timings["valve_campaign"] + timings["pick_campaign"]
     summary = {
-        "valve": vt, "pick": pt, "precision": prec["precision"], "timings_s": timings,
+        "valve": vt, "pick": pt, "precision": prec["precision"],
+        "precision_per_frame": prec["precision_per_frame"], "precision_filtered": prec["precision_filtered"],
+        "replays": replays, "timings_s": timings,
         "episodes": n_eps, "episodes_per_minute": 60.0 * n_eps / max(camp_s, 1e-9),
         "demonstrations": {"registered": len(reg.ids), "new": len(reg.new),
                            "successful": int(sum(bool(d.meta.get("success")) for d in demos))},
@@ -582,6 +595,33 @@ def run_autonomy(out: str | os.PathLike[str], *, db_url: str | None = None, quic
     (outp / "episodes.json").write_text(json.dumps([_strip(r) for r in vres + pres], indent=0))
     _write_index(outp, summary, plots, conf_md)
     return summary
+
+
+def _replay_examples(results: Sequence[Mapping[str, Any]], logs: Path, out: Path) -> list[dict[str, str]]:
+    """Replay a few logged runs into ``out``: per task the first success and the first failure,
+    and the first pick run answered by fallback; returns their titles and files."""
+    from .execution import RunLog
+    from .reports import plot_run, run_markdown, run_summary
+
+    picks: dict[str, Mapping[str, Any]] = {}
+    for r in results:
+        kinds = [f"{r['task']} {'success' if r.get('success') else 'failure'}"]
+        if r.get("fallback_used"):
+            kinds.append("pick answered by fallback")
+        for k in kinds:
+            picks.setdefault(k, r)
+    shown = []
+    for title, r in picks.items():
+        stem = logs / _stem(r)
+        if not stem.with_suffix(".json").exists():
+            continue
+        log = RunLog.load(stem)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"{stem.name}.md").write_text(run_markdown(run_summary(log), title=stem.name))
+        plot_run(log, out / f"{stem.name}.png", title=f"{title}: {stem.name}")
+        shown.append({"title": title, "md": f"replay/{stem.name}.md", "png": f"replay/{stem.name}.png",
+                      "reason": str(r.get("reason"))})
+    return shown
 
 
 def _strip(r: Mapping[str, Any]) -> dict[str, Any]:
@@ -615,10 +655,21 @@ def _write_index(outp: Path, s: Mapping[str, Any], plots: Sequence[Path], conf_m
     lines += [f"| **demonstrated cells** | **{100 * pt['demonstrated']:.1f} %** |",
               f"| **fallback cells** | **{100 * pt['fallback']:.1f} %** |", "",
               "## Interpretation precision (held-out streams)", "",
-              "| variable | precision |", "|---|---:|"]
-    for k, v in s["precision"].items():
-        lines.append(f"| {k} | {100 * v:.2f} % |")
+              "| variable | per frame | filtered |", "|---|---:|---:|"]
+    pf, fl = s.get("precision_per_frame", {}), s.get("precision_filtered", {})
+    for k in sorted(set(pf) | set(fl)):
+        lines.append(f"| {k} | " + " | ".join(f"{100 * d[k]:.2f} %" if k in d else "-" for d in (pf, fl)) + " |")
+    lines.append("")
+    lines.append("The issue's definition (action, object, grasp per frame, the phase filtered): "
+                 + ", ".join(f"{k} {100 * v:.2f} %" for k, v in s["precision"].items()) + ".")
     lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in plots]
+    if s.get("replays"):
+        lines += ["", "## Run replays", "",
+                  "Every episode's log is in `logs/` (`cogskills report run logs/ --out DIR` replays them all); "
+                  "a few of them:", ""]
+        for rp in s["replays"]:
+            lines += [f"- {rp['title']} ({rp['reason']}): [{rp['md']}]({rp['md']})", "",
+                      f"![{rp['title']}]({rp['png']})"]
     lines += ["", "## Outcomes", ""] + [f"- {k}: {v}" for k, v in s["abort_reasons"].items()]
     lines += ["", "## Confusion reports", ""] + list(conf_md)
     lines += ["", "Files: `summary.json`, `episodes.json`, `confusion_*.json`.", ""]

@@ -70,7 +70,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     url = _db_url(args)
     if args.task == "valve":
         specs = C.valve_specs(seeds, strategies=tuple(args.strategies.split(",")), turns=args.turns,
-                              valves=_parse_seeds(args.valves), levels=tuple(args.levels.split(",")))
+                              valves=_parse_seeds(args.valves), levels=tuple(args.levels.split(",")),
+                              reach_mode=args.reach_mode)
     else:
         cells = None if args.cells is None else [tuple(c.split("/")) for c in args.cells.split(",")]
         if cells is not None and any(len(c) != 3 for c in cells):
@@ -136,6 +137,9 @@ def add_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> 
     r.add_argument("--strategies", default="pdmp,single", help="valve: pdmp, single or both")
     r.add_argument("--valves", default="0-3", help="valve: valve indices (default 0-3)")
     r.add_argument("--levels", default="none,moderate,high", help="valve: current levels")
+    r.add_argument("--reach-mode", default="guarded", choices=("guarded", "dmp"),
+                   help="valve: the executor's reach, 'guarded' (aligned on the sensed bar, default) or "
+                        "'dmp' (the reach DMP reproduced as the papers do)")
     r.add_argument("--attempts", type=int, default=3, help="pick: attempts per cell (default 3)")
     r.add_argument("--cells", default=None,
                    help="pick: cells action/object/grasp, comma-separated (default: demonstrated + empty ones)")

@@ -31,6 +31,13 @@ def test_tiny_whole_loop_writes_the_report(tiny_run):
     assert fb and all(a["fallback"] for e in fb for a in e["answers"])
     md = (out / "index.md").read_text()
     assert "Table I" in md and "fallback cells" in md
+    # every episode left its log; a few of them are replayed into the index
+    assert len(list((out / "logs").glob("*.npz"))) >= len(eps)
+    assert s["replays"] and "## Run replays" in md
+    for rp in s["replays"]:
+        assert (out / rp["md"]).exists() and (out / rp["png"]).exists() and rp["md"] in md
+    assert set(s["precision_filtered"]) >= {"action", "object", "grasp", "phase"}
+    assert "| variable | per frame | filtered |" in md
     # the trained valve skill turned the valve at least once in calm water
     assert any(e["success"] for e in eps if e["task"] == "valve" and e["level"] == "none")
 
@@ -68,3 +75,14 @@ def test_same_seeds_same_results_on_ray_and_processes(tiny_run):
     for a, b in zip(local, on_ray):
         a.pop("wall_s"), b.pop("wall_s")
         assert a == b
+
+
+def test_reach_mode_reaches_the_episode_specs():
+    specs = valve_specs([0], strategies=("single",), valves=(1,), turns=1, levels=("none",), reach_mode="dmp")
+    assert [sp["reach_mode"] for sp in specs] == ["dmp"]
+    guarded = valve_specs([0], strategies=("single",), valves=(1,), turns=1, levels=("none",))
+    assert guarded[0]["world_seed"] == specs[0]["world_seed"], "both reach modes meet the same worlds"
+    from cogskills import ValidationError
+
+    with pytest.raises(ValidationError, match="unknown reach_mode 'open'"):
+        valve_specs([0], reach_mode="open")
