@@ -135,12 +135,9 @@ class _ValveSkill:
         mis = float(wrap(bar - x[7]))
         if self.retract or self.settle_until is not None:
             # back off (after a slip or a miss), look again, then reach again from there
+            # (the same recovery in both reach modes: the tip kept aligned with the sensed bar)
             veh = self._hold_vehicle(obs) if self.hold is not None else np.zeros(4)
-            v = np.zeros(3)
-            if self.cfg.reach_mode == "guarded":  # keep the tip aligned with the sensed bar
-                v[1:] = np.clip(1.0 * (tgt[1:] - x[5:7]), -0.03, 0.03)
-            else:
-                mis = 0.0  # the papers' reproduction has no roll servo either
+            v = np.array([0.0, *np.clip(1.0 * (tgt[1:] - x[5:7]), -0.03, 0.03)])
             if self.retract:
                 v[0] = -0.03
                 if x[4] < tgt[0] - 0.08:
