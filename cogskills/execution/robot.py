@@ -69,6 +69,11 @@ class Robot(Protocol):
 
     A simulated robot advances its physics inside :meth:`advance`; a real one
     waits for wall-clock time there.
+
+    Optional capability, looked up with ``getattr`` and not part of the
+    protocol check: ``redetect()`` asks the perception for a new detection of
+    the target (the simulated I-AUV draws a new systematic error); the valve
+    skill calls it before a re-grasp, and a robot without it keeps its track.
     """
 
     def reset(self, seed: int | None = None) -> Observation:
