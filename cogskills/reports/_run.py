@@ -29,6 +29,16 @@ def _finite_rows(a: np.ndarray) -> np.ndarray:
     return np.all(np.isfinite(a), axis=1) if a.ndim == 2 else np.isfinite(a)
 
 
+def _moving_mean(x: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving mean of each column of ``x (n, k)``, edges padded with the end values."""
+    if width <= 1 or len(x) < 2:
+        return x
+    lo, hi = width // 2, width - 1 - width // 2
+    xp = np.concatenate([np.repeat(x[:1], lo, axis=0), x, np.repeat(x[-1:], hi, axis=0)])
+    c = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), xp]), axis=0)
+    return (c[width:] - c[:-width]) / width
+
+
 def run_summary(log: "RunLog") -> dict[str, Any]:
     """Account of one run from its log (JSON-able).
 
@@ -116,10 +126,10 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
 def plot_run(log: "RunLog", path: str | os.PathLike[str], title: str | None = None) -> Path:
     """Write the run's replay figure (PNG) to ``path``; returns the path.
 
-    Four panels over time: executed phase, filtered phase and its posterior;
-    vehicle and end-effector speed, commanded against sensed (finite
-    differences of the logged poses); contact force and torque; distance to
-    the target.  Dashed lines mark the phase changes, dots the memory answers
+    Five panels over time: executed and filtered phase; the filtered phase
+    posterior; vehicle and end-effector speed, commanded against sensed (finite
+    differences of the logged poses, 1 s mean); contact force and torque;
+    distance to the target.  Dashed lines mark the phase changes, dots the memory answers
     (red when the memory fell back to a neighbouring leaf).
     """
     import matplotlib
@@ -130,36 +140,46 @@ def plot_run(log: "RunLog", path: str | os.PathLike[str], title: str | None = No
     a = log.arrays()
     n = len(log)
     t = a["t"][:, 0] if n else np.zeros(0)
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig, axes = plt.subplots(5, 1, figsize=(8, 10), sharex=True,
+                             gridspec_kw={"height_ratios": [1.0, 0.6, 1.0, 1.0, 0.8]})
     ax = axes[0]
     ax.step(t, a["phase"][:, 0], where="post", color="k", lw=1.5, label="executed")
     ax.plot(t, a["phase_filtered"][:, 0], ".", ms=2, color="tab:blue", label="filtered (MAP)")
-    post = a["phase_posterior"]
-    for i, name in enumerate(_PHASES):
-        ax.plot(t, i + 0.8 * (post[:, i] - 0.5), lw=0.6, alpha=0.6, label=f"P({name})")
     ax.set_yticks(range(3))
     ax.set_yticklabels(_PHASES, fontsize=7)
-    ax.legend(fontsize=6, ncol=5, loc="upper left")
+    ax.set_ylim(-0.6, 2.4)
+    ax.legend(fontsize=6, ncol=2, loc="upper left")
     ax.set_title(title or "run replay", fontsize=10)
 
     ax = axes[1]
+    post = np.nan_to_num(a["phase_posterior"], nan=0.0)
+    if n:
+        ax.stackplot(t, post.T, labels=[f"P({p})" for p in _PHASES], alpha=0.8)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("posterior", fontsize=8)
+    ax.legend(fontsize=6, ncol=3, loc="lower left")
+
+    ax = axes[2]
     if n > 1:
         dt = np.diff(t)
         dt[dt <= 0] = np.nan
+        # the sensed poses are noisy (navigation, visual target): positions are averaged over
+        # 1 s before they are differentiated (a mean of noisy speeds would be biased upwards)
+        width = max(1, int(round(1.0 / float(np.nanmedian(dt)))))
         for name, cmd, label in (("vehicle_pose", "cmd_vehicle", "vehicle"), ("ee_pose", "cmd_ee", "end effector")):
-            v = np.linalg.norm(np.diff(a[name][:, :3], axis=0), axis=1) / dt
-            ax.plot(t[1:], v, lw=0.8, label=f"{label} sensed")
+            v = np.linalg.norm(np.diff(_moving_mean(a[name][:, :3], width), axis=0), axis=1) / dt
+            ax.plot(t[1:], v, lw=0.8, label=f"{label} sensed (1 s mean)")
             ax.plot(t, np.linalg.norm(a[cmd][:, :3], axis=1), lw=0.8, ls="--", label=f"{label} commanded")
     ax.set_ylabel("speed (m/s)", fontsize=8)
     ax.legend(fontsize=6, ncol=2)
 
-    ax = axes[2]
+    ax = axes[3]
     ax.plot(t, np.linalg.norm(a["wrench"][:, :3], axis=1), lw=0.8, label="force (N)")
     ax.plot(t, np.linalg.norm(a["wrench"][:, 3:], axis=1), lw=0.8, label="torque (N m)")
     ax.set_ylabel("F/T", fontsize=8)
     ax.legend(fontsize=6)
 
-    ax = axes[3]
+    ax = axes[4]
     ax.plot(t, a["distance"][:, 0], lw=0.8, color="tab:purple")
     ax.set_ylabel("distance (m)", fontsize=8)
     ax.set_xlabel("time (s)", fontsize=8)

@@ -78,14 +78,19 @@ def test_reach_mode_default_is_guarded():
 
 
 # --------------------------------------------------------------------------- reach modes
-def test_dmp_mode_sends_the_dmps_own_tool_velocities(memory):
+def _scripted_reach(memory, mode):
+    """Run with a scripted reach DMP; the tool set-points sent in the reach and the DMP's outputs."""
     scripted = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
-    res = _executor(memory, _robot(), scripted=scripted, reach_mode="dmp").run()
+    res = _executor(memory, _robot(), scripted=scripted, reach_mode=mode).run()
     arr = res.log.arrays()
     reach = arr["phase"][:, 0] == _REACH
-    sent = arr["cmd_ee"][reach]
     given = np.array(scripted.given)
     assert len(given) == int(reach.sum()) > 10
+    return res, arr["cmd_ee"][reach], given
+
+
+def test_dmp_mode_sends_the_dmps_own_tool_velocities(memory):
+    res, sent, given = _scripted_reach(memory, "dmp")
     # the target's yaw is 0 in the test robot: frame and world axes agree
     np.testing.assert_allclose(sent[:, :3], given[:, 4:7], atol=1e-12)
     np.testing.assert_allclose(sent[:, 3], given[:, 7], atol=1e-12)
@@ -94,13 +99,7 @@ def test_dmp_mode_sends_the_dmps_own_tool_velocities(memory):
 
 
 def test_guarded_mode_does_not_follow_the_dmps_tool_velocities(memory):
-    scripted = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
-    res = _executor(memory, _robot(), scripted=scripted, reach_mode="guarded").run()
-    arr = res.log.arrays()
-    reach = arr["phase"][:, 0] == _REACH
-    sent = arr["cmd_ee"][reach]
-    given = np.array(scripted.given)
-    assert len(given) == int(reach.sum())
+    res, sent, given = _scripted_reach(memory, "guarded")
     # the guard aligns the tip on the sensed bar (lateral 0), not on the DMP's 1 cm / 2 cm
     assert np.max(np.abs(sent[:, 1:3] - given[:, 5:7])) > 0.005
     assert res.completed, res.reason
