@@ -636,6 +636,16 @@ def _reasons(results: Sequence[Mapping[str, Any]]) -> dict[str, int]:
     return dict(sorted(out.items()))
 
 
+def _links(text: str) -> str:
+    """Markdown links ``[text](url)`` and code spans as HTML."""
+    import html
+    import re
+
+    text = html.escape(text, quote=False)
+    text = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r"<a href='\2'>\1</a>", text)
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
+
+
 def _write_index(outp: Path, s: Mapping[str, Any], plots: Sequence[Path], conf_md: Sequence[str]) -> None:
     vt = s["valve"]
     lines = ["# cogskills autonomy run", "",
@@ -692,10 +702,10 @@ def _write_index(outp: Path, s: Mapping[str, Any], plots: Sequence[Path], conf_m
             else:
                 html.append("<table border=1>" + row + "</table>")
         elif ln.startswith("- "):
-            html.append(f"<li>{ln[2:]}</li>")
+            html.append(f"<li>{_links(ln[2:])}</li>")
         elif set(ln) <= set("|-: ") and ln.strip():
             continue  # a Markdown table rule
         elif ln.strip():
-            html.append(f"<p>{ln}</p>")
+            html.append(f"<p>{_links(ln)}</p>")
     html.append("</body></html>")
     (outp / "index.html").write_text("\n".join(html))

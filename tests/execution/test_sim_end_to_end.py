@@ -38,6 +38,7 @@ def test_tiny_whole_loop_writes_the_report(tiny_run):
         assert (out / rp["md"]).exists() and (out / rp["png"]).exists() and rp["md"] in md
     assert set(s["precision_filtered"]) >= {"action", "object", "grasp", "phase"}
     assert "| variable | per frame | filtered |" in md
+    assert f"<a href='{s['replays'][0]['md']}'>" in (out / "index.html").read_text()
     # the trained valve skill turned the valve at least once in calm water
     assert any(e["success"] for e in eps if e["task"] == "valve" and e["level"] == "none")
 
