@@ -140,15 +140,10 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
                       regime=force, config=cfg, meta=dict(spec))
         res = ex.run(max_time=world.time_limit)
         status = world.status()
-        ok = bool(world.succeeded())
-        out = {**dict(spec), "success": ok, "reason": res.reason, "completed": res.completed,
-               "current_estimate": [float(v) for v in force], "status": _json(status),
-               "phase_times": res.phase_times, "answers": res.answers,
-               "x": _thin(res.log.arrays()["x"]), "phase": _thin(res.log.arrays()["phase"][:, 0])}
-        if log_dir is not None:
-            res.log.outcome["success"] = ok
-            res.log.save(log_dir / _stem(spec))
-        return out
+        arr = res.log.arrays()
+        return _outcome(spec, res, bool(world.succeeded()), log_dir,
+                        current_estimate=[float(v) for v in force], status=_json(status),
+                        x=_thin(arr["x"]), phase=_thin(arr["phase"][:, 0]))
     finally:
         world.close()
 
@@ -164,20 +159,23 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) ->
         ex = Executor(task.robot, memory, action=spec["action"], object=spec["object"],
                       grasp=spec["grasp"], config=ExecutorConfig(dt=0.05), meta=dict(spec))
         res = ex.run(max_time=60.0)
-        ok = bool(task.success())
         arr = res.log.arrays()
-        out = {**dict(spec), "success": ok, "reason": res.reason, "completed": res.completed,
-               "lift": float(task.lifted()), "pushed": float(task.pushed()),
-               "phase_times": res.phase_times, "answers": res.answers,
-               "fallback_used": any(a["fallback"] for a in res.answers),
-               "ee": _thin(arr["ee_pose"][:, :3]), "joints": _thin(arr["joints"]),
-               "phase": _thin(arr["phase"][:, 0])}
-        if log_dir is not None:
-            res.log.outcome["success"] = ok
-            res.log.save(log_dir / _stem(spec))
-        return out
+        return _outcome(spec, res, bool(task.success()), log_dir,
+                        lift=float(task.lifted()), pushed=float(task.pushed()),
+                        fallback_used=any(a["fallback"] for a in res.answers),
+                        ee=_thin(arr["ee_pose"][:, :3]), joints=_thin(arr["joints"]),
+                        phase=_thin(arr["phase"][:, 0]))
     finally:
         task.close()
+
+
+def _outcome(spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, **extra: Any) -> dict[str, Any]:
+    """The episode's JSON result (the world's verdict ``ok``); its run log saved under ``log_dir``."""
+    if log_dir is not None:
+        res.log.outcome["success"] = ok
+        res.log.save(log_dir / _stem(spec))
+    return {**dict(spec), "success": ok, "reason": res.reason, "completed": res.completed,
+            "phase_times": res.phase_times, "answers": res.answers, **extra}
 
 
 def _thin(a: np.ndarray, every: int = 2) -> list[Any]:
