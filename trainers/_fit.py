@@ -210,6 +210,19 @@ def _dmp_metrics(dmp: AttractorDMP, slices: Sequence[Demonstration]) -> dict[str
             "duration_mean": float(np.mean([s.duration for s in slices]))}
 
 
+def _phase_slices(demos: Sequence[Demonstration], ids: Sequence[int], members: Sequence[int],
+                  phase: str) -> tuple[list[Demonstration], list[int]]:
+    """The ``phase`` slice of each member demonstration that has one, with its memory id."""
+    slices, sid = [], []
+    for i in members:
+        try:
+            slices.append(demos[i].phase_slice(phase))
+        except ValidationError:
+            continue
+        sid.append(ids[i])
+    return slices, sid
+
+
 def fit_valve_skills(demos: Sequence[Demonstration], ids: Sequence[int], *,
                      n_gaussians: int = 15, single_level: str = "none",
                      pdmp_levels: Sequence[str] | None = ("none", "high")) -> list[FittedModel]:
@@ -236,14 +249,9 @@ def fit_valve_skills(demos: Sequence[Demonstration], ids: Sequence[int], *,
     for phase in VALVE_DMP_PHASES:
         key = Context(d0.action, d0.object, d0.grasp, phase)
         dmps, regimes, labels, grp_ids, all_ids, per = [], [], [], [], [], {}
+        sliced = {lv: _phase_slices(demos, ids, groups[lv], phase) for lv in groups}
         for lv in levels:
-            slices, sid = [], []
-            for i in groups[lv]:
-                try:
-                    slices.append(demos[i].phase_slice(phase))
-                    sid.append(ids[i])
-                except ValidationError:
-                    pass
+            slices, sid = sliced[lv]
             if len(slices) < 1:
                 continue
             dmp = AttractorDMP(n_gaussians).fit(slices)
@@ -255,14 +263,8 @@ def fit_valve_skills(demos: Sequence[Demonstration], ids: Sequence[int], *,
             per[lv] = _dmp_metrics(dmp, slices)
         if dmps:
             # the skills package's p-DMP (contract kind "pdmp") over the same groups
-            sl, gl, src = [], [], []
-            for lv, sid_list in zip(labels, grp_ids):
-                for i in groups[lv]:
-                    try:
-                        sl.append(demos[i].phase_slice(phase))
-                        gl.append(lv)
-                    except ValidationError:
-                        pass
+            sl = [d for lv in labels for d in sliced[lv][0]]
+            gl = [lv for lv in labels for _ in sliced[lv][0]]
             try:
                 pd = ParametricDMP(n_gaussians).fit(sl, groups=gl)
                 out.append(FittedModel(
@@ -281,13 +283,7 @@ def fit_valve_skills(demos: Sequence[Demonstration], ids: Sequence[int], *,
                 groups=[([float(v) for v in r], list(g)) for r, g in zip(regimes, grp_ids)],
             ))
         if single_level in groups:
-            slices, sid = [], []
-            for i in groups[single_level]:
-                try:
-                    slices.append(demos[i].phase_slice(phase))
-                    sid.append(ids[i])
-                except ValidationError:
-                    pass
+            slices, sid = sliced[single_level]
             if slices:
                 dmp = AttractorDMP(n_gaussians).fit(slices)
                 out.append(FittedModel(dmp, SINGLE_KIND, key=key, fitted_from=tuple(sid),
