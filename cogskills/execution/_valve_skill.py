@@ -129,6 +129,12 @@ class _ValveSkill:
         # the smoothed track forgets the old detection in ~1.5 s (0.8 ** 15 < 4 %)
         self.settle_until = obs.time + 1.5
 
+    @staticmethod
+    def _align(x: NDArray[np.float64], tgt: NDArray[np.float64], mis: float) -> tuple[NDArray[np.float64], float]:
+        """The guard servo: tool velocity (frame) with the lateral alignment on the bar, and the roll rate."""
+        v = np.array([0.0, *np.clip(1.0 * (tgt[1:] - x[5:7]), -0.03, 0.03)])
+        return v, float(np.clip(1.5 * mis, -0.3, 0.3))
+
     def _reach(self, obs: Observation, x: NDArray[np.float64], force: float, bar: float) -> _Command:
         dt = self.cfg.dt
         tgt = np.array([-self.cfg.valve_frame_offset[0], 0.0, 0.0])  # target point, frame coords
@@ -137,7 +143,7 @@ class _ValveSkill:
             # back off (after a slip or a miss), look again, then reach again from there
             # (the same recovery in both reach modes: the tip kept aligned with the sensed bar)
             veh = self._hold_vehicle(obs) if self.hold is not None else np.zeros(4)
-            v = np.array([0.0, *np.clip(1.0 * (tgt[1:] - x[5:7]), -0.03, 0.03)])
+            v, w = self._align(x, tgt, mis)
             if self.retract:
                 v[0] = -0.03
                 if x[4] < tgt[0] - 0.08:
@@ -147,7 +153,7 @@ class _ValveSkill:
                 self.settle_until = None
                 self._reset_dmp("reach", obs)  # the reach starts again from here
                 self._x4_prev, self.progress = None, 0.0
-            return _Command(veh, self._ee_cmd(v, float(np.clip(1.5 * mis, -0.3, 0.3))))
+            return _Command(veh, self._ee_cmd(v, w))
         xd = self._dmp_velocity(x, dt)
         veh = self._vehicle_cmd(xd[:3], xd[3], obs)
         if self.cfg.reach_mode == "dmp":
@@ -156,10 +162,8 @@ class _ValveSkill:
             if force > self.cfg.contact_force:
                 cmd.next_phase = "manipulation"
             return cmd
-        lat = tgt[1:] - x[5:7]
-        v = np.zeros(3)
-        v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
-        if np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
+        v, w = self._align(x, tgt, mis)
+        if np.linalg.norm(tgt[1:] - x[5:7]) < 0.012 and abs(mis) < 0.08:
             v[0] = float(np.clip(xd[4], 0.015, 0.04))
         # the arm first, the vehicle makes up the forward speed the tip does not get
         # (an arm stretched to the edge of its workspace stalls the tip)
@@ -169,7 +173,6 @@ class _ValveSkill:
         if v[0] > 0:
             veh = self._vehicle_cmd(np.array([xd[0] + float(np.clip(v[0] - self.progress, 0.0, 0.03)),
                                               xd[1], xd[2]]), xd[3], obs)
-        w = float(np.clip(1.5 * mis, -0.3, 0.3))
         cmd = _Command(veh, self._ee_cmd(v, w))
         if force > self.cfg.contact_force:
             cmd.next_phase = "manipulation"
