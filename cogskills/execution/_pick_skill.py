@@ -107,7 +107,6 @@ class _PushState:
         self.speed = float(speed)          # demonstrated mean push speed, m/s
         self.gap: float | None = None      # free travel before the target moved, m
         self.extension = 0.0               # extra push along the axis, m
-        self.extending = False
         self.finished = False              # the push part is over (the rise follows)
         self.stop_reason = ""
 
@@ -271,7 +270,6 @@ class _PickSkill:
             p = p + ps.axis * ps.extension
             if ps.should_extend(tip, tgt, p):
                 ps.extension += ps.speed * self.cfg.dt
-                ps.extending = True
                 return p + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
             self.ex.log.event(obs.time, "push end", reason=ps.stop_reason, moved=ps.moved(tgt),
                               goal=ps.goal(), extension=ps.extension)
