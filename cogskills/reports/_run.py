@@ -55,9 +55,9 @@ def run_summary(log: "RunLog") -> dict[str, Any]:
     """
     a = log.arrays()
     n = len(log)
-    t = a["t"][:, 0] if n else np.zeros(0)
-    phase = a["phase"][:, 0] if n else np.zeros(0)
-    filt = a["phase_filtered"][:, 0] if n else np.zeros(0)
+    t, phase, filt = a["t"][:, 0], a["phase"][:, 0], a["phase_filtered"][:, 0]
+    # seconds each tick stands for (the last one as long as the one before it)
+    dt = np.diff(t, append=2 * t[-1] - t[-2]) if n > 1 else np.zeros(n)
     phases: dict[str, dict[str, float]] = {}
     for i, name in enumerate(_PHASES):
         sel = phase == i
@@ -66,7 +66,6 @@ def run_summary(log: "RunLog") -> dict[str, Any]:
             continue
         known = sel & np.isfinite(filt)
         agree = float(np.mean(filt[known] == i)) if known.any() else math.nan
-        dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if n > 1 else 0.0))
         phases[name] = {"seconds": float(dt[sel].sum()), "ticks": k, "filtered_agrees": agree}
     counts: dict[str, int] = {}
     for e in log.events:
@@ -139,7 +138,7 @@ def plot_run(log: "RunLog", path: str | os.PathLike[str], title: str | None = No
 
     a = log.arrays()
     n = len(log)
-    t = a["t"][:, 0] if n else np.zeros(0)
+    t = a["t"][:, 0]
     fig, axes = plt.subplots(5, 1, figsize=(8, 10), sharex=True,
                              gridspec_kw={"height_ratios": [1.0, 0.6, 1.0, 1.0, 0.8]})
     ax = axes[0]
