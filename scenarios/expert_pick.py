@@ -26,12 +26,13 @@ Labels
 ------
 State ``x`` = the four arm joint angles then the tool tip position,
 DoFs ``("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")`` (the
-first four angular).  Per-sample phase from the sensed end-effector-to-target
-distance ``d`` with thresholds (Santos §IV-A), made monotone in time:
+first four angular).  Per-sample phase from the true end-effector-to-grasp-point
+distance (the teacher's knowledge) with thresholds (Santos §IV-A), made monotone in time:
 approach while ``d > REACH_DISTANCE``, reach while ``d > MANIPULATION_DISTANCE``,
 then manipulation.  Features: ``theta`` (n, 4), ``laser`` (n, 32), ``distance``
 (n, 1), ``current`` (n, 3) zeros (the vehicle is held in still water), and
-the teacher's label ``object_pose`` (n, 4): the object's true position and
+the teacher's labels: the phases come from the true tip-to-grasp-point distance, and
+``object_pose`` (n, 4): the object's true position and
 heading, from which the trainers learn the grasp point in the object's frame
 (:func:`cogskills.execution.canonical_pick_demo`).  The distance ``d`` is the
 sensed tip to the grasp point placed on the *detected* object pose, what the
@@ -58,6 +59,7 @@ from cogskills.labels import PHASES
 from cogskills.validation import ValidationError
 
 from .pick import _SLEW_AXIS, CONTACT_HEIGHT, PickTask
+from .sensors import SensorNoise
 
 logger = logging.getLogger(__name__)
 
@@ -188,13 +190,16 @@ class PickExpert:
             hesitations=hes,
             kp=float(r.uniform(2.5, 3.5)),
         )
-        self.samples: list[tuple[float, NDArray[np.float64], NDArray[np.float64], float]] = []
+        self.samples: list[
+            tuple[float, NDArray[np.float64], NDArray[np.float64], float, NDArray[np.float64], float]
+        ] = []
         self.obs = self.robot.sense()
         self._record(self.obs)
 
     # ----------------------------------------------------------- primitives
     def _record(self, obs) -> None:
         pos, yaw = self.task.world.pose()
+        true_d = float(np.linalg.norm(self.task.grasp_point_world() - self.robot.arm.tip_pose()[0]))
         self.samples.append(
             (
                 obs.time,
@@ -202,6 +207,7 @@ class PickExpert:
                 np.concatenate([obs.ee_pose[:3], np.asarray(obs.laser, float)]),
                 self._sensed_distance(obs),
                 np.r_[pos, yaw],
+                true_d,
             )
         )
 
@@ -415,7 +421,7 @@ class PickExpert:
             grasp=task.grasp,
             dof_names=DOF_NAMES,
             angular=_ANGULAR,
-            phase=phases_from_distance(dist),
+            phase=phases_from_distance(np.array([s[5] for s in self.samples])),
             features={
                 "theta": theta,
                 "laser": laser,
@@ -438,7 +444,14 @@ class PickExpert:
 
 
 def record_pick(
-    object: str, grasp: str, attempts: int, seed: int, action: str = "pick-up", *, gui: bool = False
+    object: str,
+    grasp: str,
+    attempts: int,
+    seed: int,
+    action: str = "pick-up",
+    *,
+    gui: bool = False,
+    noise: SensorNoise | None = None,
 ) -> list[Demonstration]:
     """Run the scripted expert ``attempts`` times and return the labelled demonstrations.
 
@@ -456,6 +469,8 @@ def record_pick(
     action : {"pick-up", "push"}
     gui : bool
         Show the PyBullet GUI when a display exists.
+    noise : SensorNoise, optional
+        The robot's sensor figures (the I-AUV's own by default).
 
     Returns
     -------
@@ -469,7 +484,7 @@ def record_pick(
     demos = []
     for i in range(int(attempts)):
         s = int(seed) + i
-        with PickTask(s, object=object, grasp=grasp, action=action, gui=gui) as task:
+        with PickTask(s, object=object, grasp=grasp, action=action, gui=gui, noise=noise) as task:
             expert = PickExpert(task, np.random.default_rng([s, 17]))
             if action == "push":
                 expert.push()

@@ -13,19 +13,22 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cogskills.execution.robot import Observation
-from cogskills.geometry import wrap_angle
+from cogskills.geometry import euler_to_matrix
 from cogskills.validation import ValidationError, check_array
 
 from ._bullet import BulletClient
+from ._detector import Detection, TargetDetector, default_cameras
 from ._urdf import TOOLS, urdf_path
-from .arm import READY_POSE, Arm
+from .arm import READY_POSE, Arm, tip_in_vehicle
 from .current import WaterCurrent
-from .sensors import LaserScanner, SensorNoise, fuse, target_error_sigma
+from .navigation import NavigationFilter, NavigationSensors
+from .sensors import ForceTorqueSensor, LaserScanner, SensorNoise, quantise
 from .vehicle import Hydrodynamics, VehicleParams, VelocityController, euler_from_matrix, quat_to_matrix
 
 __all__ = ["IAUV", "TOOLS"]
@@ -56,7 +59,8 @@ class IAUV:
     seed : int
         Seed of every noise source (``numpy.random.default_rng``).
     noise : SensorNoise, optional
-        Sensor noise levels; ``SensorNoise.none()`` for exact readings.
+        Every sensor figure; ``SensorNoise.ideal()`` for exact readings (tests
+        and ablations only).
     arm_pose : array-like, shape (4,)
         Initial arm joint angles.
     laser_pitch : float
@@ -125,7 +129,8 @@ class IAUV:
         self.controller = VelocityController(self.params)
         self.arm = Arm(self.pb, self.body, tool)
         self.laser = LaserScanner(self.pb, self.body, pitch=laser_pitch)
-        self._target: tuple[int, int, NDArray[np.float64]] | None = None
+        self._target: tuple[int, int, NDArray[np.float64], Any, Any, Any] | None = None
+        self.cameras = default_cameras(tool)
         self._hooks: list[Callable[[IAUV], None]] = []
         self._force_hooks: list[Callable[[IAUV], None]] = []
         self.current_estimate: NDArray[np.float64] | None = None
@@ -144,32 +149,81 @@ class IAUV:
         step's physics sub-steps (``robot.pb.step_duration`` seconds)."""
         self._force_hooks.append(fn)
 
-    def set_target(self, body: int | None, link: int = -1, offset: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
-        """Track ``body``'s ``link`` (``offset`` in its frame) as the target; None clears it.
+    def set_target(
+        self,
+        body: int | None,
+        link: int = -1,
+        offset: Sequence[float] = (0.0, 0.0, 0.0),
+        *,
+        points: ArrayLike | None = None,
+        normal: Sequence[float] | None = None,
+        size: float | None = None,
+    ) -> None:
+        """Track ``body``'s ``link`` (``offset`` in its frame) as the target of the detector; None clears it.
 
-        The target's x axis is taken as the viewing direction (pointing into
-        the target; the viewing angle of the pose estimate is measured from it).
+        At the start of an episode (time 0) the camera is taken to have been running: the
+        detection captured one latency earlier is already there, if the target was in view.
+
+        Parameters
+        ----------
+        points : array-like, shape (k, 3), optional
+            Points of the target (its frame) the cameras must see (occlusion
+            rays); by default its centre and six points at 35 % of its
+            bounding box's half-extents.
+        normal : sequence of 3 float, optional
+            The target's normal (its frame), for a planar target: the viewing
+            angle of the error model is measured from it; without one, from
+            the camera's optical axis.
+        size : float, optional
+            The target's extent (m) that sets its orientation error; by
+            default its bounding box's largest dimension.
         """
         if body is None:
             self._target = None
         else:
-            self._target = (int(body), int(link), np.asarray(offset, float))
-        self._new_detection()
+            pts = None if points is None else check_array("points", points, ndim=2)
+            self._target = (int(body), int(link), np.asarray(offset, float), pts, normal, size)
+        self._apply_target()
+        self._prime()
+
+    def _apply_target(self) -> None:
+        t = self._target
+        if t is None:
+            self.detector.set_target(None, -1, np.zeros(3), None, None, 0.1)
+        else:
+            self.detector.set_target(t[0], t[1], t[2], t[3], None if t[4] is None else np.asarray(t[4], float), t[5])
+        self._reported = -1
 
     def redetect(self) -> None:
-        """Look at the target again: a new detection draws a new systematic error."""
-        self._new_detection()
+        """Look at the target again: a capture at the next control period, reported once it arrives.
 
-    def _new_detection(self) -> None:
-        self._target_bias = self._rng.normal(0.0, 1.0, (2, 3))
+        The detection in hand stays until the new one arrives (``extras["target_new"]``).
+        """
+        self.detector.request()
 
     # --------------------------------------------------------------- protocol
     def reset(self, seed: int | None = None) -> Observation:
         """Back to the start pose at rest, controllers cleared, noise re-seeded."""
         if seed is not None:
             self.seed = int(seed)
+        # two streams: what the sensors sample each control period, and the read-out noise of
+        # sense(), so that reading more or less often changes nothing the control loop samples
         self._rng = np.random.default_rng(self.seed)
+        self._read_rng = np.random.default_rng([self.seed, 2])
         self.current.reset(self.seed + 7919)
+        nz = self.noise
+        self.nav_sensors = NavigationSensors(nz, self._rng)
+        self.navigation = NavigationFilter(
+            dvl_std=nz.dvl_std,
+            gyro_std=nz.gyro_std,
+            heading_std=nz.ahrs_heading_std,
+            depth_std=nz.depth_std,
+            usbl_std=nz.usbl_std,
+            dvl_period=1.0 / nz.dvl_rate if nz.dvl_rate > 0 else self.control_dt,
+        )
+        self.ft = ForceTorqueSensor(nz, self._rng)
+        self.detector = TargetDetector(self.pb, nz, self._rng, self.cameras)
+        self._dvl_meas = np.zeros(4)
         x, y, z, yaw = self.start_pose
         self.pb.resetBasePositionAndOrientation(self.body, [x, y, z], self.pb.getQuaternionFromEuler([0, 0, yaw]))
         self.pb.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
@@ -180,10 +234,20 @@ class IAUV:
         self.hydro.thrust = np.zeros(5)
         self._time = 0.0
         self.current_estimate = None
-        self._new_detection()
-        self._ft_bias = np.zeros(6)
-        self._ft_bias = self._tare()
+        self.ft.reset(self._tare())
+        start = self.true_pose()  # a position fix at the start and the AHRS heading
+        start[5] += self.nav_sensors.heading_bias
+        self.navigation.initialise(start)
+        self._apply_target()
+        self._prime()
         return self.sense()
+
+    def _prime(self) -> None:
+        # the camera ran before the episode began, with the vehicle at rest at its start pose:
+        # the detection captured one latency before the start has just arrived
+        if self._target is not None and self._time == 0.0:
+            self._capture(-self.noise.detector_latency)
+            self.detector.scheduled(0.0)
 
     def _tare(self) -> NDArray[np.float64]:
         # settle a few steps with the hull held by its buoyancy, read the sensor,
@@ -255,15 +319,8 @@ class IAUV:
     def _control_step(self) -> None:
         pb = self.pb
         if not self.hold_vehicle and self.thrusters_enabled:
-            lin, ang = pb.getBaseVelocity(self.body)
-            _, orn = pb.getBasePositionAndOrientation(self.body)
-            r = quat_to_matrix(orn)
-            v = r.T @ np.asarray(lin)
-            w = r.T @ np.asarray(ang)
-            meas = np.array([v[0], v[1], v[2], w[2]])
-            if self.noise.dvl_std:
-                meas = meas + self._rng.normal(0.0, self.noise.dvl_std, 4)
-            self.hydro.thrust = self.controller.update(self.vehicle_setpoint, meas, self.control_dt)
+            # the velocity loop runs on the DVL (held between pings) and the gyro
+            self.hydro.thrust = self.controller.update(self.vehicle_setpoint, self._dvl_meas, self.control_dt)
         if self._ee_command is not None:
             qdot = self.arm.ee_velocity_to_joints(
                 self._ee_command[:3], float(self._ee_command[3]), base_motion=not self.hold_vehicle
@@ -281,20 +338,73 @@ class IAUV:
                 hook(self)
             pb.step()
             self._time += dt
+        self._update_sensors()
         for hook in self._hooks:
             hook(self)
 
     # ----------------------------------------------------------------- sensing
+    def _true_base(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        pos, orn = self.pb.getBasePositionAndOrientation(self.body)
+        return np.asarray(pos), quat_to_matrix(orn)
+
+    def _update_sensors(self) -> None:
+        """One control period of the navigation sensors and filter, the F/T and the camera."""
+        dt = self.control_dt
+        pos, r = self._true_base()
+        lin, ang = self.pb.getBaseVelocity(self.body)
+        v, w = r.T @ np.asarray(lin), r.T @ np.asarray(ang)
+        reading = self.nav_sensors.read(self._time, dt, pos, np.array(euler_from_matrix(r)), v, w)
+        self.navigation.step(reading, dt)
+        dvl = self.nav_sensors.last_velocity
+        self._dvl_meas = np.array([dvl[0], dvl[1], dvl[2], reading.rates[2]])
+        self.ft.update(self.arm.wrench(), dt)
+        if self.detector.due(self._time):
+            self._capture()
+
+    def _nav_pose(self) -> NDArray[np.float64]:
+        if self.noise.privileged:
+            return self.true_pose()
+        return self.navigation.pose()
+
+    def _encoders(self, rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        nz = self.noise
+        q, qd = self.arm.joint_state()
+        if nz.encoder_std:
+            q = q + rng.normal(0.0, nz.encoder_std, q.shape)
+            qd = qd + rng.normal(0.0, nz.encoder_std, qd.shape)
+        return quantise(q, nz.encoder_resolution), qd
+
+    def _estimated_tip(
+        self, nav: NDArray[np.float64], q: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Tool tip from the encoders' forward kinematics composed with the navigation estimate."""
+        p_v, r_v = tip_in_vehicle(q[:4], self.tool)
+        r_nav = euler_to_matrix(nav[3:])
+        return nav[:3] + r_nav @ p_v, r_nav @ r_v
+
+    def _capture(self, stamp: float | None = None) -> Detection | None:
+        tgt = self.target_pose_true()
+        if tgt is None:
+            return None
+        pos, r = self._true_base()
+        p_tip, r_tip = self.arm.tip_pose()
+        nav = self._nav_pose()
+        q, _ = self._encoders(self._rng)
+        pe, re = self._estimated_tip(nav, q)
+        truth = {"base": (pos, r), "tip": (p_tip, r_tip)}
+        est = {"base": (nav[:3], euler_to_matrix(nav[3:])), "tip": (pe, re)}
+        return self.detector.capture(self._time if stamp is None else stamp, truth, est, tgt)
+
     def true_pose(self) -> NDArray[np.float64]:
-        """Exact vehicle pose ``(x, y, z, roll, pitch, yaw)``."""
+        """Exact vehicle pose ``(x, y, z, roll, pitch, yaw)`` (the world's truth, not a sensor)."""
         pos, orn = self.pb.getBasePositionAndOrientation(self.body)
         return np.array([*pos, *euler_from_matrix(quat_to_matrix(orn))])
 
     def target_pose_true(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-        """Exact target position (3,) and rotation (3, 3), or None without a target."""
+        """Exact target position (3,) and rotation (3, 3), or None without a target (the world's truth)."""
         if self._target is None:
             return None
-        body, link, off = self._target
+        body, link, off = self._target[:3]
         if link < 0:
             pos, orn = self.pb.getBasePositionAndOrientation(body)
         else:
@@ -304,55 +414,53 @@ class IAUV:
         return np.asarray(pos) + r @ off, r
 
     def sense(self) -> Observation:
-        """Read every sensor once (noisy, seeded)."""
-        pb, nz, rng = self.pb, self.noise, self._rng
-        pos, orn = pb.getBasePositionAndOrientation(self.body)
-        r = quat_to_matrix(orn)
-        pos = np.asarray(pos)
-        rpy = np.array(euler_from_matrix(r))
-        lin, ang = pb.getBaseVelocity(self.body)
-        vel = np.concatenate([r.T @ np.asarray(lin), r.T @ np.asarray(ang)])
-        pose = np.concatenate([pos, rpy])
-        if nz.nav_std or nz.nav_yaw_std:
-            pose = pose + np.concatenate([rng.normal(0, nz.nav_std, 3), rng.normal(0, nz.nav_yaw_std, 3)])
-            pose[3:] = wrap_angle(pose[3:])
-        if nz.dvl_std:
-            vel = vel + rng.normal(0, nz.dvl_std, 6)
-        q, qd = self.arm.joint_state()
-        if nz.encoder_std:
-            q = q + rng.normal(0, nz.encoder_std, q.shape)
+        """Read every sensor once: what the robot knows, never the world's truth.
+
+        ``vehicle_pose`` is the navigation filter's estimate, ``vehicle_velocity`` the DVL
+        (linear) and gyro (angular) readings, ``ee_pose`` the encoders' forward kinematics
+        composed with the navigation estimate, ``target_pose`` the newest detection that
+        has arrived (``extras["target_stamp"]`` its capture time, ``extras["target_new"]``
+        True the first time it is reported) and ``distance`` the distance between the two
+        estimates.
+        """
+        nz = self.noise
+        pose = self._nav_pose()
+        if nz.privileged:
+            pos, r = self._true_base()
+            lin, ang = self.pb.getBaseVelocity(self.body)
+            vel = np.concatenate([r.T @ np.asarray(lin), r.T @ np.asarray(ang)])
+        else:
+            vel = np.concatenate([self.nav_sensors.last_velocity, self.navigation.rates])
+        q, qd = self._encoders(self._read_rng)
+        p_ee, r_ee = self._estimated_tip(pose, q)
+        ee = np.concatenate([p_ee, euler_from_matrix(r_ee)])
         if self.arm.jaw_joints:
             q = np.append(q, self.arm.jaw_opening())
             qd = np.append(qd, 0.0)
-        p_tip, r_tip = self.arm.tip_pose()
-        ee = np.concatenate([p_tip, euler_from_matrix(r_tip)])
-        wrench = self.arm.wrench() - self._ft_bias
-        if nz.ft_std:
-            wrench = wrench + rng.normal(0, nz.ft_std, 6)
-        laser = self.laser.scan(pos, r)
+        wrench = (self.arm.wrench() - self.ft.tare) if nz.privileged else self.ft.value.copy()
+        pos, r = self._true_base()
+        laser = self.laser.scan(pos, r)  # a real laser: rays from its true mount
         if nz.laser_std:
-            laser = np.clip(laser + rng.normal(0, nz.laser_std, laser.shape), 0.0, self.laser.max_range)
+            laser = np.clip(laser + self._read_rng.normal(0, nz.laser_std, laser.shape), 0.0, self.laser.max_range)
+        extras: dict[str, Any] = {"thrust": self.hydro.thrust.copy(), "wrench_command": self.controller.tau.copy()}
         target_pose = None
         distance = float("nan")
-        tgt = self.target_pose_true()
-        if tgt is not None:
-            tp, tr = tgt
-            rng_dist = float(np.linalg.norm(tp - p_tip))
-            # the target's x axis points into the panel (the viewing direction)
-            a_veh = math.acos(float(np.clip(r[:, 0] @ tr[:, 0], -1.0, 1.0)))
-            a_hand = math.acos(float(np.clip(r_tip[:, 0] @ tr[:, 0], -1.0, 1.0)))
-            d_veh = float(np.linalg.norm(tp - pos))
-            s_v = target_error_sigma(nz, a_veh, d_veh)
-            s_h = target_error_sigma(nz, a_hand, rng_dist, hand=True)
-            w_v, w_h = fuse((s_v, s_h))
-            err = w_v * s_v * self._target_bias[0] + w_h * s_h * self._target_bias[1]
-            est = tp + err + (rng.normal(0, nz.target_white, 3) if nz.target_white else 0.0)
-            ang = np.array(euler_from_matrix(tr))
-            if nz.target_angle_std:
-                ang = ang + rng.normal(0, nz.target_angle_std, 3)
-            target_pose = np.concatenate([est, ang])
-            distance = rng_dist + (float(rng.normal(0, nz.distance_std)) if nz.distance_std else 0.0)
-        extras = {"thrust": self.hydro.thrust.copy(), "wrench_command": self.controller.tau.copy()}
+        if nz.privileged:
+            tgt = self.target_pose_true()
+            if tgt is not None:
+                target_pose = np.concatenate([tgt[0], euler_from_matrix(tgt[1])])
+                extras["target_stamp"] = self._time
+                extras["target_new"] = True
+        else:
+            det = self.detector.poll(self._time)
+            if det is not None:
+                target_pose = np.array(det.pose)
+                extras["target_stamp"] = det.stamp
+                extras["target_new"] = det.ident != self._reported
+                self._reported = det.ident
+        if target_pose is not None:
+            distance = float(np.linalg.norm(target_pose[:3] - ee[:3]))
+            target_pose.setflags(write=False)
         arrays = [pose, vel, q, qd, ee, wrench, laser]
         for a in arrays:
             a.setflags(write=False)

@@ -499,8 +499,8 @@ class PickTask(Scenario):
     gui : bool
         Open the PyBullet GUI when a display exists.
     noise : SensorNoise, optional
-        Sensor noise; by default the I-AUV's, with a target estimate as good
-        as the pilot's view of the scene (no viewing-angle error).
+        Sensor noise; by default the I-AUV's own figures (its detector
+        included: the pick world makes the robot's camera no better).
 
     Attributes
     ----------
@@ -597,11 +597,7 @@ class PickTask(Scenario):
         self.vehicle_z = self.seabed_z - seabed_z
         self.client = BulletClient(gui=gui)
         try:
-            noise = (
-                noise
-                if noise is not None
-                else SensorNoise(target_sigma0=0.002, target_k_angle=0.0, target_k_range=0.002, target_white=0.001)
-            )
+            noise = noise if noise is not None else SensorNoise()
             self.robot = IAUV(
                 self.client,
                 tool="jaw",

@@ -1,66 +1,213 @@
-r"""Sensors of the I-AUV, each with seeded noise.
+r"""Sensors of the I-AUV and the one noise model that sets every figure.
 
-* joint encoders: white noise, ``encoder_std`` rad;
-* navigation: pose with white noise (``nav_std`` m, ``nav_yaw_std`` rad) and
-  a DVL-like body velocity (``dvl_std`` m/s);
-* a laser scanner: a fan of ``n_beams`` rays cast with ``rayTestBatch``;
-  its ranges are the object features F (Santos et al. 2013, §II);
-* the end-effector-to-target distance d (``distance_std`` m);
-* a target-pose estimate whose error grows with the viewing angle and the
-  distance (Carrera et al. 2015, §V: detection errors when the vehicle is not
-  perpendicular to the panel):
+:class:`SensorNoise` holds every figure (standard deviations in SI units,
+rates in Hz, times in s); its sources are listed in ``docs/scenarios.md``.
+``SensorNoise.ideal()`` is the privileged mode for unit tests and ablations
+only: exact readings, the navigation is the truth and the target is always
+detected, at once.
+
+* joint encoders: white noise then quantisation to ``encoder_resolution``
+  (:func:`quantise`);
+* navigation (DVL, AHRS, depth, USBL and their EKF): :mod:`scenarios.navigation`;
+* a laser scanner: a fan of ``n_beams`` rays cast with ``rayTestBatch`` from
+  its true mount (a laser measures the real world); its ranges are the
+  object features F (Santos et al. 2013, §II);
+* the wrist F/T sensor (:class:`ForceTorqueSensor`): tared at reset, a bias
+  that drifts as a random walk, white noise and a first-order low-pass;
+* the target detector (cameras with a field of view, range, rate, latency,
+  occlusion, outliers): :mod:`scenarios._detector`.  Its per-detection
+  position error grows with the viewing angle and the range (Carrera et
+  al. 2015, §V: detection errors when the vehicle is not perpendicular to
+  the panel):
 
   .. math::
 
-      \sigma(\alpha, r) = \sigma_0 + k_\alpha |\alpha| + k_r r, \qquad
-      \hat p = p + \sigma(\alpha, r)\, b + \epsilon
-
-  where :math:`b \sim N(0, I)` is drawn once per detection (a systematic
-  error that does not average out) and :math:`\epsilon` is small white noise.
-  Two cameras see the target, the vehicle's (angle from the hull's x axis)
-  and the camera in hand (angle from the tool axis; poorer but close); their
-  estimates are fused by inverse variance, as the paper merges both cameras;
-* the wrist F/T reading, tared at reset, with white noise.
+      \sigma(\alpha, r) = \sigma_0 + k_\alpha |\alpha| + k_r r
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SensorNoise", "LaserScanner", "fuse", "target_error_sigma"]
+__all__ = ["SensorNoise", "LaserScanner", "ForceTorqueSensor", "fuse", "quantise", "target_error_sigma"]
 
 
 @dataclass(frozen=True)
 class SensorNoise:
-    """Noise levels of every sensor (standard deviations, SI units).
+    r"""Every sensor figure of the simulated I-AUV (SI units; sources in ``docs/scenarios.md``).
 
-    ``SensorNoise.none()`` turns every source off (for physics tests).
+    Navigation: ``dvl_std`` (m/s, white, per ping), ``dvl_scale_bias`` (std of
+    the scale-factor error drawn per mission), ``dvl_rate`` (Hz); ``gyro_std``
+    (rad/s); ``ahrs_attitude_std`` (roll and pitch, rad), ``ahrs_heading_std``
+    (white heading noise, rad), ``ahrs_heading_bias`` (std of the initial
+    heading bias, rad), ``ahrs_heading_drift`` (random walk of that bias,
+    rad/sqrt(s)); ``depth_std`` (m); ``usbl_std`` (m) and ``usbl_rate`` (Hz, 0:
+    no USBL).
+
+    Arm and wrist: ``encoder_std`` (rad), ``encoder_resolution`` (rad per
+    count); ``ft_std`` (N and N m), ``ft_bias_drift`` (N/sqrt(s) and N m/sqrt(s)),
+    ``ft_time_constant`` (s, first-order low-pass).  Laser: ``laser_std`` (m).
+
+    Detector (the vehicle's camera, ``target_*``, and the camera in hand,
+    ``hand_*``): error :math:`\sigma_0 + k_\alpha|\alpha| + k_r r` (m) plus
+    ``target_white`` (m); ``target_bias_std`` (m) and ``target_bias_tau`` (s)
+    of the slowly varying bias (an Ornstein-Uhlenbeck process per camera);
+    ``target_lateral_ratio`` (image-plane error / position error, sets the
+    orientation error);
+    ``outlier_rate`` (fraction of detections), ``outlier_std`` (m),
+    ``outlier_angle_std`` (rad); ``min_visible`` (fraction of the target's
+    sample points in line of sight for a detection); ``detector_rate`` (Hz), ``detector_latency``
+    (s), ``detection_timeout`` (s); fields of view ``camera_hfov``,
+    ``camera_vfov``, ``hand_fov`` (rad, full apertures) and ranges
+    ``camera_range``, ``hand_range`` (m).
+
+    ``privileged``: the navigation estimate is the truth and the target is
+    detected exactly at every control period (``ideal()``).
     """
 
-    encoder_std: float = 0.002
-    nav_std: float = 0.01
-    nav_yaw_std: float = 0.004
+    # navigation
     dvl_std: float = 0.004
-    laser_std: float = 0.01
-    distance_std: float = 0.004
+    dvl_scale_bias: float = 0.002
+    dvl_rate: float = 5.0
+    gyro_std: float = 0.002
+    ahrs_attitude_std: float = 0.0005
+    ahrs_heading_std: float = 0.0035
+    ahrs_heading_bias: float = 0.0035
+    ahrs_heading_drift: float = 0.0003
+    depth_std: float = 0.01
+    usbl_std: float = 0.15
+    usbl_rate: float = 0.0
+    # arm and wrist
+    encoder_std: float = 0.0005
+    encoder_resolution: float = 2.0 * math.pi / 2**14
     ft_std: float = 0.2
+    ft_bias_drift: float = 0.02
+    ft_time_constant: float = 0.05
+    laser_std: float = 0.01
+    # detector
     target_sigma0: float = 0.004
     target_k_angle: float = 0.03
     target_k_range: float = 0.006
-    target_white: float = 0.002
-    target_angle_std: float = 0.03
+    target_white: float = 0.0
+    target_lateral_ratio: float = 0.25
+    target_bias_std: float = 0.004
+    target_bias_tau: float = 10.0
     hand_sigma0: float = 0.006
     hand_k_angle: float = 0.02
     hand_k_range: float = 0.03
+    outlier_rate: float = 0.02
+    outlier_std: float = 0.25
+    outlier_angle_std: float = 0.5
+    min_visible: float = 0.3
+    detector_rate: float = 5.0
+    detector_latency: float = 0.2
+    detection_timeout: float = 1.0
+    camera_hfov: float = 1.6
+    camera_vfov: float = 1.2
+    camera_range: float = 4.0
+    hand_fov: float = 1.8
+    hand_range: float = 1.0
+    privileged: bool = False
+
+    def __post_init__(self) -> None:
+        from cogskills.validation import ValidationError
+
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "privileged":
+                continue
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValidationError(f"SensorNoise.{f.name} must be a finite number >= 0, got {v!r}")
+        if not self.outlier_rate <= 1.0:
+            raise ValidationError(f"SensorNoise.outlier_rate is a fraction in [0, 1], got {self.outlier_rate!r}")
+        if not self.privileged and not self.detector_rate > 0:
+            raise ValidationError("SensorNoise.detector_rate must be > 0 Hz (the camera must capture)")
+
+    #: the fields that are noise (zeroed by :meth:`ideal`); rates, apertures and ranges are not
+    _GEOMETRY = (
+        "min_visible",
+        "dvl_rate",
+        "usbl_rate",
+        "detector_rate",
+        "detection_timeout",
+        "camera_hfov",
+        "camera_vfov",
+        "camera_range",
+        "hand_fov",
+        "hand_range",
+        "encoder_resolution",
+        "ft_time_constant",
+        "target_bias_tau",
+        "privileged",
+    )
+
+    @classmethod
+    def ideal(cls) -> SensorNoise:
+        """Exact sensors, navigation = truth, the target always detected at once (tests, ablations only)."""
+        kw: dict[str, Any] = {f.name: 0.0 for f in fields(cls) if f.name not in cls._GEOMETRY}
+        kw.update(privileged=True, encoder_resolution=0.0, ft_time_constant=0.0)
+        return cls(**kw)
 
     @classmethod
     def none(cls) -> SensorNoise:
-        """Noise-free sensors."""
-        return cls(**{k: 0.0 for k in cls.__dataclass_fields__})
+        """Alias of :meth:`ideal`."""
+        return cls.ideal()
+
+    def replace(self, **changes: Any) -> SensorNoise:
+        """A copy with some figures changed."""
+        return replace(self, **changes)
+
+
+def quantise(q: NDArray[np.float64], resolution: float) -> NDArray[np.float64]:
+    """Round readings to whole counts of ``resolution`` (identity when it is 0)."""
+    if resolution <= 0:
+        return q
+    return np.round(q / resolution) * resolution
+
+
+class ForceTorqueSensor:
+    r"""Wrist F/T: tare, a random-walk bias, white noise and a first-order low-pass.
+
+    The low-pass is the exact discretisation of :math:`\tau \dot y = u - y` for an
+    input held over each sample period: :math:`y_{k+1} = y_k + (1 - e^{-\Delta t/\tau})(u_k - y_k)`.
+
+    Parameters
+    ----------
+    noise : SensorNoise
+    rng : numpy.random.Generator
+    """
+
+    def __init__(self, noise: SensorNoise, rng: np.random.Generator) -> None:
+        self.noise = noise
+        self.rng = rng
+        self.tare = np.zeros(6)
+        self.bias = np.zeros(6)
+        self.value = np.zeros(6)
+
+    def reset(self, tare: NDArray[np.float64]) -> None:
+        """Zero the sensor on the raw reading ``tare (6,)``; the bias and the filter start at zero."""
+        self.tare = np.asarray(tare, float).copy()
+        self.bias = np.zeros(6)
+        self.value = np.zeros(6)
+
+    def update(self, raw: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """One sample period of ``dt`` s with the raw joint reaction ``raw (6,)``; the filtered reading."""
+        nz, rng = self.noise, self.rng
+        if nz.ft_bias_drift:
+            self.bias = self.bias + rng.normal(0.0, nz.ft_bias_drift * math.sqrt(dt), 6)
+        u = np.asarray(raw, float) - self.tare + self.bias
+        if nz.ft_std:
+            u = u + rng.normal(0.0, nz.ft_std, 6)
+        if nz.ft_time_constant > 0:
+            self.value = self.value + (1.0 - math.exp(-dt / nz.ft_time_constant)) * (u - self.value)
+        else:
+            self.value = u
+        return self.value
 
 
 def target_error_sigma(noise: SensorNoise, angle: float, distance: float, *, hand: bool = False) -> float:

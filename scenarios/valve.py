@@ -1,4 +1,4 @@
-r"""The valve-turning world: a vertical panel with four T-bar valves (Carrera et al., 000/001).
+r"""The valve-turning world: a vertical panel with four T-bar valves (Carrera et al. 2015 and 2013).
 
 Each valve is a revolute joint about the panel normal with Coulomb-like
 friction (a velocity motor held at zero whose force limit is the friction
@@ -40,7 +40,7 @@ from cogskills.validation import ValidationError, check_array
 from . import register
 from ._base import Scenario
 from ._bullet import BulletClient
-from ._urdf import VALVE_LAYOUT, VALVE_STEM, urdf_path
+from ._urdf import VALVE_BAR, VALVE_LAYOUT, VALVE_STEM, urdf_path
 from .current import WaterCurrent
 from .iauv import IAUV
 from .sensors import SensorNoise
@@ -137,7 +137,18 @@ class ValveTurning(Scenario):
             noise=noise,
             start_pose=self._start_pose(self.seed),
         )
-        self.robot.set_target(self.panel, self.valve_joints[self.valve], offset=(-VALVE_STEM, 0, 0))
+        # the detector looks for the bar: three points on its face turned to the vehicle, the
+        # panel normal (x, into the panel) for the viewing angle, the bar's length for its angle
+        bar_l, bar_t = VALVE_BAR
+        face = -bar_t / 2
+        self.robot.set_target(
+            self.panel,
+            self.valve_joints[self.valve],
+            offset=(-VALVE_STEM, 0, 0),
+            points=[(face, 0.0, 0.0), (face, 0.0, 0.35 * bar_l), (face, 0.0, -0.35 * bar_l)],
+            normal=(1.0, 0.0, 0.0),
+            size=bar_l,
+        )
         self.robot.add_control_hook(self._on_control)
         self.robot.add_force_hook(self._on_force)
         self.reset(self.seed)

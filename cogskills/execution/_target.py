@@ -49,9 +49,9 @@ class TargetFilter:
 
     Parameters
     ----------
-    position_std : float, default 0.02
+    position_std : float, default 0.05
         Standard deviation of one detection's position error per axis, m.
-    accel_std : float, default 0.1
+    accel_std : float, default 0.01
         Density of the target's white acceleration, m s^-2 / sqrt(Hz)
         (0 for a target known to be static).
     angle_std : float, default 0.05
@@ -79,8 +79,8 @@ class TargetFilter:
 
     def __init__(
         self,
-        position_std: float = 0.02,
-        accel_std: float = 0.1,
+        position_std: float = 0.05,
+        accel_std: float = 0.01,
         angle_std: float = 0.05,
         angle_rate_std: float = 0.1,
         gate: float = CHI2_3_999,

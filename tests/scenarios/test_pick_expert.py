@@ -119,7 +119,11 @@ def test_same_seed_same_demonstration():
 
 # ------------------------------------------------------- labels and features
 def test_demonstration_layout():
-    (d,) = record_pick("vessel", "front", 1, seed=7)
+    # the recording's layout, not perception: the privileged sensors, so the sensed distance
+    # reaches the grasp point as the true one does (with the honest detector it stays cm off)
+    from scenarios.sensors import SensorNoise
+
+    (d,) = record_pick("vessel", "front", 1, seed=7, noise=SensorNoise.none())
     n = d.n_samples
     assert d.dof_names == DOF_NAMES
     assert d.x.shape == (n, 7)

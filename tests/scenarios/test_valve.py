@@ -147,7 +147,21 @@ def test_target_estimate_degrades_with_viewing_angle_and_range():
     nz = SensorNoise()
     assert target_error_sigma(nz, 0.8, 1.0) > target_error_sigma(nz, 0.0, 1.0) > target_error_sigma(nz, 0.0, 0.2)
 
-    with ValveTurning(seed=5) as w:
+    # the detector's own error: navigation exact and no slow bias or outliers, so that
+    # teleporting the vehicle (a fresh navigation fix) isolates the per-detection error
+    exact_nav = SensorNoise().replace(
+        dvl_std=0.0,
+        dvl_scale_bias=0.0,
+        gyro_std=0.0,
+        ahrs_attitude_std=0.0,
+        ahrs_heading_std=0.0,
+        ahrs_heading_bias=0.0,
+        ahrs_heading_drift=0.0,
+        depth_std=0.0,
+        target_bias_std=0.0,
+        outlier_rate=0.0,
+    )
+    with ValveTurning(seed=5, noise=exact_nav) as w:
         r = w.robot
         truth = r.target_pose_true()[0]
 
@@ -158,10 +172,13 @@ def test_target_estimate_degrades_with_viewing_angle_and_range():
                 [o[0] - dist * np.cos(yaw), o[1] - dist * np.sin(yaw), o[2]],
                 r.pb.getQuaternionFromEuler([0.0, 0.0, yaw]),
             )
+            r.pb.resetBaseVelocity(r.body, [0, 0, 0], [0, 0, 0])
+            r.navigation.initialise(r.true_pose())
             errs = []
-            for _ in range(300):
-                r.redetect()
-                errs.append(r.sense().target_pose[:3] - truth)
+            while len(errs) < 300:
+                obs = r.advance(r.control_dt)
+                if obs.extras.get("target_new"):
+                    errs.append(obs.target_pose[:3] - truth)
             return float(np.sqrt(np.mean(np.sum(np.square(errs), axis=1))))
 
         square, angled, far = rms(0.0, 1.8), rms(np.radians(45), 1.8), rms(0.0, 3.5)
