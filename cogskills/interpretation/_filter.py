@@ -89,6 +89,19 @@ def _log_predict(
     return flat
 
 
+def _log_change(
+    log_pred: NDArray[np.float64], shape: tuple[int, int, int], log_stay: float, log_move: float
+) -> NDArray[np.float64]:
+    """Mix one static variable's axis of a log belief with its marginal (the change model)."""
+    from scipy.special import logsumexp
+
+    pre, k, post = shape
+    a = log_pred.reshape(pre, k, post)
+    m = logsumexp(a, axis=1, keepdims=True)
+    out: NDArray[np.float64] = np.logaddexp(log_stay + a, log_move + m).reshape(-1)
+    return out
+
+
 def _step(log_pred: NDArray[np.float64], le: NDArray[np.float64], t: int) -> tuple[NDArray[np.float64], float]:
     """Fold one frame's log evidence into a log prediction: (log alpha normalised, log norm)."""
     w = log_pred + le
@@ -190,6 +203,15 @@ class PhaseFilter:
         A fitted network with a phase transition matrix.
     given : dict of str to str, default=None
         Hard evidence held for every tick (operator-given task variables).
+    change : dict of str to float, default=None
+        Per-tick probability that a static variable changes (e.g. ``{"object": 1e-4}``:
+        an object swapped under the robot's eyes).  Each prediction step mixes that
+        variable's belief with its marginal spread evenly over its states,
+        :math:`\\alpha'(s) = (1 - \\epsilon)\\,\\alpha(s) + \\frac{\\epsilon}{K}\\sum_{v}
+        \\alpha(s_{V \\leftarrow v})`, so the log odds against a state stay below about
+        :math:`\\log(K / \\epsilon)` and new evidence can overturn an old belief in a bounded
+        number of frames.  None: static variables never change (the batch
+        :func:`interpret` model).
 
     Attributes
     ----------
@@ -216,11 +238,33 @@ class PhaseFilter:
     True
     """
 
-    def __init__(self, network: _Network, given: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        network: _Network,
+        given: Mapping[str, str] | None = None,
+        change: Mapping[str, float] | None = None,
+    ) -> None:
         network._check_fitted()
         self.network = network
         self.given = dict(given or {})
         self._shape, self._log_t = _phase_plan(network, "phase")
+        comp = network.compiled_
+        self.change = {}
+        self._change_plan = []
+        for var, eps in dict(change or {}).items():
+            if var == "phase":
+                raise ValidationError("change: the phase has its own transition matrix; give static variables only")
+            a = comp.axis(var)
+            e = float(eps)
+            if not 0.0 <= e < 1.0 or not np.isfinite(e):
+                raise ValidationError(f"change[{var!r}] must be a probability in [0, 1), got {eps!r}")
+            self.change[var] = e
+            if e > 0.0:
+                pre = int(np.prod(comp.cards[:a], dtype=np.int64))
+                post = int(np.prod(comp.cards[a + 1 :], dtype=np.int64))
+                self._change_plan.append(
+                    ((pre, comp.cards[a], post), float(np.log1p(-e)), float(np.log(e / comp.cards[a])))
+                )
         self.reset()
 
     def reset(self) -> None:
@@ -252,8 +296,46 @@ class PhaseFilter:
             log_pred = comp.log_joint
         else:
             log_pred = _log_predict(self._log_alpha, self._log_t, self._shape)
+            for shape, log_stay, log_move in self._change_plan:
+                log_pred = _log_change(log_pred, shape, log_stay, log_move)
         self._log_alpha, log_norm = _step(log_pred, le, self.n_updates)
         self.n_updates += 1
         res = comp.normalise(self._log_alpha[None, :])
         res = CompiledResult(res.marginals, res.joint_map, np.array([log_norm]))
         return InterpretationBatch.from_compiled(net.states_, res)[0]
+
+    def log_joint(self, variables: Sequence[str]) -> NDArray[np.float64]:
+        """The filtered joint log posterior of ``variables`` after the last :meth:`update`.
+
+        Parameters
+        ----------
+        variables : sequence of str
+            Distinct variables of the network.
+
+        Returns
+        -------
+        ndarray of shape (card_1, ..., card_k)
+            ``log p(v_1, ..., v_k | e_{0:t})`` (log-sum-exp over the other variables, so a
+            state far below the best keeps a finite value), axes in the order given, states
+            in ``network.states_`` order; the prior before the first update.
+        """
+        from scipy.special import logsumexp
+
+        comp = self.network.compiled_
+        names = list(variables)
+        if len(set(names)) != len(names) or not names:
+            raise ValidationError(f"variables must be distinct and non-empty, got {names}")
+        axes = [comp.axis(v) for v in names]
+        log_a = (comp.log_joint if self._log_alpha is None else self._log_alpha).reshape(comp.cards)
+        rest = tuple(i for i in range(len(comp.cards)) if i not in axes)
+        m = logsumexp(log_a, axis=rest) if rest else log_a
+        # the kept axes stay in their table order; move them into the order asked
+        order = sorted(axes)
+        m = np.moveaxis(m, [order.index(a) for a in axes], list(range(len(axes))))
+        out: NDArray[np.float64] = m - logsumexp(m)
+        return out
+
+    def joint(self, variables: Sequence[str]) -> NDArray[np.float64]:
+        """:meth:`log_joint` as probabilities (sums to 1)."""
+        out: NDArray[np.float64] = np.exp(self.log_joint(variables))
+        return out
