@@ -10,6 +10,7 @@ target detections (latency compensated, outliers gated).  Every run fills a :cla
 
 from ._common import SafetyAbort
 from ._config import VALVE_KINDS, ExecutorConfig
+from ._context import SENSED_FEATURES, Hysteresis, decide_grasp, sensed_features
 from ._executor import Executor, RunResult
 from ._frames import PICK_DOFS, canonical_pick_demo, euler_to_matrix, grasp_in_object, grasp_point, tool_roll
 from ._log import RunLog
@@ -25,6 +26,7 @@ __all__ = [
     "Command",
     "Executor",
     "ExecutorConfig",
+    "Hysteresis",
     "MANIFEST_NAME",
     "MemoryProbe",
     "Observation",
@@ -35,6 +37,7 @@ __all__ = [
     "Robot",
     "RunLog",
     "RunResult",
+    "SENSED_FEATURES",
     "SafetyAbort",
     "Skill",
     "SkillContext",
@@ -45,11 +48,13 @@ __all__ = [
     "VALVE_KINDS",
     "ValveSkill",
     "canonical_pick_demo",
+    "decide_grasp",
     "euler_to_matrix",
     "grasp_in_object",
     "grasp_point",
     "register_skill",
     "registered_actions",
+    "sensed_features",
     "skill_for",
     "tool_roll",
 ]

@@ -71,6 +71,31 @@ class ExecutorConfig:
         skill); F/T contact ends the reach and the safety layer applies in both.
     valve_frame_offset : tuple of 3 float, default (0.0125, 0.0, 0.0)
         Offset (target frame) from the sensed target point to the valve-frame origin, m.
+    object_confidence : float, default 0.9
+        Posterior the inferred object needs before the chain starts (and before a phase
+        whose skill is probed with it starts); below it the robot holds station and looks.
+    grasp_confidence : float, default 0.8
+        Posterior ``p(g | a, o, e)`` the decided grasp needs before the chain starts.
+    phase_confidence : float, default 0.5
+        Posterior the filtered phase needs for the phase the chain is entering (or the one
+        it leaves) before the switch; below it the robot holds and looks.
+    phase_look_time : float, default 1.0
+        Seconds it looks for the phase at most: the chain's switches are sensed events
+        (the grasp point reached, F/T contact), which win over a filter that lags (the
+        hold is logged as "context unresolved").
+    look_time : float, default 6.0
+        Seconds of holding station and looking (the robot is asked for a new detection
+        every ``look_time / 3``) before a run aborts with reason "ambiguous context".
+    reprobe_margin : float, default 0.2
+        Posterior lead a rival object needs over the current estimate before the
+        memory is probed again (the hysteresis margin).
+    reprobe_dwell : float, default 0.5
+        Seconds the lead must last (the hysteresis dwell).
+    object_change : float, default 1e-3
+        Per-tick probability the phase filter gives a change of the object (an object
+        swapped while the robot works: :class:`~cogskills.interpretation.PhaseFilter`'s
+        ``change``), so that evidence gathered before a swap cannot outweigh the evidence
+        after it for more than a few ticks; 0 makes the object static.
     """
 
     dt: float = 0.1
@@ -95,6 +120,14 @@ class ExecutorConfig:
     use_network: bool = True
     reach_mode: str = "guarded"
     valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
+    object_confidence: float = 0.9
+    grasp_confidence: float = 0.8
+    phase_confidence: float = 0.5
+    phase_look_time: float = 1.0
+    look_time: float = 6.0
+    reprobe_margin: float = 0.2
+    reprobe_dwell: float = 0.5
+    object_change: float = 1e-3
 
     def check(self) -> ExecutorConfig:
         """Validate every field (raises ValidationError naming it); returns self."""
@@ -140,6 +173,17 @@ class ExecutorConfig:
                 f"influence must be None (the stored model's) or one of {', '.join(INFLUENCE_MODES)}, "
                 f"got {self.influence!r}"
             )
+        for name in ("object_confidence", "grasp_confidence", "phase_confidence"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not 0.0 <= float(v) <= 1.0:
+                raise ValidationError(f"{name} must be a probability in [0, 1], got {v!r}")
+        check_positive("look_time", self.look_time)
+        check_positive("phase_look_time", self.phase_look_time, strict=False)
+        if not isinstance(self.reprobe_margin, (int, float)) or not 0.0 <= float(self.reprobe_margin) < 1.0:
+            raise ValidationError(f"reprobe_margin must be in [0, 1), got {self.reprobe_margin!r}")
+        check_positive("reprobe_dwell", self.reprobe_dwell, strict=False)
+        if not isinstance(self.object_change, (int, float)) or not 0.0 <= float(self.object_change) < 1.0:
+            raise ValidationError(f"object_change must be a probability in [0, 1), got {self.object_change!r}")
         if self.reach_mode not in ("guarded", "dmp"):
             raise ValidationError(f"reach_mode must be 'guarded' or 'dmp', got {self.reach_mode!r}")
         return self

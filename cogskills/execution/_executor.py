@@ -4,17 +4,28 @@ Every control tick the executor
 
 1. senses (one :class:`~cogskills.execution.Observation`) and checks the
    robot's clock (finite and increasing, the watchdog),
-2. interprets it (filtered phase, object and regime from the interpretation
-   network, when the memory holds one),
-3. probes the memory when the phase changes (the memory falls back to a
-   neighbouring leaf when the cell is empty) and hands the answer to the
-   task's skill, chosen by action from the skill registry,
+2. interprets it (filtered phase, object, grasp and regime from the
+   interpretation network, when the memory holds one),
+3. probes the memory when the phase changes or the inferred context changes
+   (with hysteresis, :class:`~cogskills.execution._context.Hysteresis`; the
+   memory falls back to a neighbouring leaf when the cell is empty) and hands
+   the answer to the task's skill, chosen by action from the skill registry,
 4. lets the skill synthesise set-points (GMR for the pick skills, the
    regime-blended p-DMP for the valve skill with the robot's current estimate
    as parameter, a torque-limited turning controller once the valve is gripped),
 5. applies the safety layer (saturation, NaN guard, per-phase and total time
    limits, tick and wall-clock limits, abort rules) and sends the set-points
    through the Robot protocol.
+
+The mission goal (the action) is the only input the executor needs: the
+object is the network's filtered MAP object and the grasp the robot's
+decision (highest expected success, :func:`~cogskills.execution._context.decide_grasp`).
+Before the chain starts, and before each phase switch, the executor gates on
+confidence: while the object (or the decided grasp, or the filtered phase) is
+below its threshold it holds station and looks again, asking the robot for a
+new detection, and aborts with the reason "ambiguous context" after
+``look_time``.  Given an object and a grasp, it uses them instead (the
+"given context" ablation).
 
 Whatever ends a run (completion, a safety abort, an exception from the robot,
 the memory or a skill), the robot is left with zero vehicle and end-effector
@@ -38,6 +49,7 @@ from ..labels import ACTIONS, GRASPS, OBJECTS, PHASES
 from ..validation import ValidationError, check_array, check_positive
 from ._common import SafetyAbort
 from ._config import ExecutorConfig
+from ._context import SENSED_FEATURES, Hysteresis, decide_grasp, sensed_features
 from ._log import RunLog
 from ._probe import MemoryProbe, ProbeAnswer
 from ._registry import skill_for
@@ -88,11 +100,14 @@ class Executor:
         blends its groups for.
     memory : SkillMemory or MemoryProbe
         Where the skills come from (read through the trainers' manifest).
-    action, grasp : str
-        The task given by the operator; the action chooses the skill
-        (:func:`~cogskills.execution.register_skill`).
+    action : str
+        The mission goal; it chooses the skill (:func:`~cogskills.execution.register_skill`).
     object : str, optional
-        The object; interpreted from the sensed features each tick when omitted.
+        The object; inferred from the sensed features (the network's filtered MAP
+        object, with hysteresis) when omitted.
+    grasp : str, optional
+        The grasp; decided by the robot when omitted: the grasp of highest
+        ``p(g | action, inferred object, evidence)`` (see :mod:`cogskills.execution._context`).
     config : ExecutorConfig, optional
     meta : dict, optional
         Copied into the log.
@@ -112,7 +127,7 @@ class Executor:
         memory: Any,
         *,
         action: str,
-        grasp: str,
+        grasp: str | None = None,
         object: str | None = None,
         config: ExecutorConfig | None = None,
         meta: Mapping[str, Any] | None = None,
@@ -123,7 +138,8 @@ class Executor:
                 f"got {type(robot).__name__}"
             )
         ACTIONS.check(action)
-        GRASPS.check(grasp)
+        if grasp is not None:
+            GRASPS.check(grasp)
         if object is not None:
             OBJECTS.check(object)
         self.robot = robot
@@ -131,13 +147,18 @@ class Executor:
         self.skill = skill_for(action, self.config)
         self.probe = memory if isinstance(memory, MemoryProbe) else MemoryProbe(memory)
         self.given_object = object
-        self.task = Context(action, object or "", grasp, "approach")
+        self.given_grasp = grasp
+        self.context_mode = "given" if object is not None and grasp is not None else "inferred"
+        self.task = Context(action, object or "", grasp or "", "approach")
         self.network = self.probe.network_for(action) if self.config.use_network else None
         self.filter = None
         if self.network is not None:
             from ..interpretation import PhaseFilter
 
-            self.filter = PhaseFilter(self.network, given={"action": action})
+            change = None
+            if object is None and "object" in self.network.states_ and self.config.object_change > 0:
+                change = {"object": self.config.object_change}
+            self.filter = PhaseFilter(self.network, given={"action": action}, change=change)
         self.log = RunLog(
             {
                 "action": action,
@@ -157,28 +178,202 @@ class Executor:
         self.phase_t0 = 0.0
         self._post = [math.nan] * 3
         self._ctx: SkillContext | None = None
+        cfg = self.config
+        self._hyst = {v: Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell) for v in ("object", "phase")}
+        self._committed = False  # the inferred context has passed the start gate
+        self._gate: tuple[str, float] | None = None  # object above its threshold, since
+        self.posteriors: dict[str, dict[str, float]] = {}
+        self.grasp_posterior: dict[str, float] = {}
+        self.object_at_reach: str | None = None
+        self.reprobes = 0
+        self.looks = 0
 
     # ------------------------------------------------------------ memory
-    def probe_phase(self, phase: str, kind: str) -> ProbeAnswer:
-        """Ask the memory for the current task's skill of ``phase`` (logged)."""
-        obj = self.given_object or self.interpreted.get("object")
-        if obj is None:
+    def probe_phase(self, phase: str, kind: str, trigger: str = "phase") -> ProbeAnswer:
+        """Ask the memory for the current task's skill of ``phase`` (logged with its cause).
+
+        The answer goes into :attr:`answers` and the run log with what caused the probe
+        (``trigger``: ``"phase"`` or ``"object"``), the context mode and the
+        posteriors the context was read from.
+        """
+        obj = self.task.object or self.given_object or self.interpreted.get("object")
+        if not obj:
             raise SafetyAbort("object unknown: no object given and no interpretation network")
+        if not self.task.grasp:
+            raise SafetyAbort("grasp unknown: no grasp given and no interpretation network to decide it")
         ctx = Context(self.task.action, obj, self.task.grasp, phase)
         try:
             ans = self.probe.query(ctx, kind)
         except LookupError as exc:
             raise SafetyAbort(f"no skill: {str(exc).splitlines()[0]}") from None
         js = ans.to_json()
+        js["trigger"] = trigger
+        js["context"] = self.context_mode
+        js["posterior"] = self._posterior_json()
         self.answers.append(js)
         self.log.event(self.robot.time, "memory", **js)
         return ans
 
+    def _posterior_json(self) -> dict[str, dict[str, float]]:
+        out = {k: {s: round(float(p), 6) for s, p in v.items()} for k, v in self.posteriors.items()}
+        if self.grasp_posterior:
+            out["grasp_decision"] = {s: round(float(p), 6) for s, p in self.grasp_posterior.items()}
+        return out
+
     def _enter(self, phase: str, ctx: SkillContext) -> None:
         kind = self.skill.memory_kind(phase)
-        ctx.task = Context(self.task.action, self.task.object, self.task.grasp, phase)
+        ctx.task = self.task = Context(self.task.action, self.task.object, self.task.grasp, phase)
         ctx.answer = None if kind is None else self.probe_phase(phase, kind)
+        if phase == "reach":
+            self.object_at_reach = self.task.object
+            self.log.event(
+                self.robot.time, "object at reach", object=self.task.object, posterior=self._posterior_json()
+            )
         self.skill.enter(phase, ctx)
+
+    # ------------------------------------------------------------ the inferred context
+    def _decide(self) -> tuple[bool, str]:
+        """Read the context from the filter (before the start gate); (ready, why not)."""
+        cfg = self.config
+        if self.filter is None or self.network is None:
+            return False, "no interpretation network in the memory to infer it from"
+        if not self.posteriors:
+            return False, "no interpretation yet"
+        obj = self.given_object
+        if obj is None:
+            post = self.posteriors["object"]
+            obj = max(post, key=lambda k: post[k])
+            if post[obj] < cfg.object_confidence:
+                self._gate = None
+                return False, f"object {obj} at p={post[obj]:.2f} < object_confidence {cfg.object_confidence:g}"
+            # the same object above the threshold for the dwell, not one lucky frame
+            t = self.robot.time
+            if self._gate is None or self._gate[0] != obj:
+                self._gate = (obj, t)
+            if t - self._gate[1] < cfg.reprobe_dwell:
+                return False, f"object {obj} not yet held for reprobe_dwell {cfg.reprobe_dwell:g} s"
+        grasp = self.given_grasp
+        if grasp is None:
+            grasp, gp = self._grasp_for(obj)
+            self.grasp_posterior = gp
+            if gp[grasp] < cfg.grasp_confidence:
+                return False, f"grasp {grasp} at p={gp[grasp]:.2f} < grasp_confidence {cfg.grasp_confidence:g}"
+        self.task = Context(self.task.action, obj, grasp, self.task.phase)
+        return True, ""
+
+    def _grasp_for(self, obj: str) -> tuple[str, dict[str, float]]:
+        if self.filter is None or self.network is None:
+            raise SafetyAbort("grasp unknown: no interpretation network to decide it")
+        st = self.network.states_
+        return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj)
+
+    def _track(self, t: float, phase: str) -> list[str]:
+        """Fold this tick's posteriors into the hysteresis; the inferred fields that changed."""
+        if not self._committed or not self.posteriors:
+            return []
+        changed = []
+        if self.given_object is None and self._hyst["object"].update(t, self.posteriors["object"]):
+            changed.append("object")
+        if self._hyst["phase"].update(t, self.posteriors["phase"]):
+            self.log.event(t, "filtered phase", phase=self._hyst["phase"].value, chain=phase)
+        # the grasp is a decision, taken once at the start gate: the evidence for it after the
+        # start is the robot's own motion towards it, so re-deciding on that would be circular
+        return changed
+
+    def _reprobe(self, t: float, phase: str, ctx: SkillContext, changed: list[str]) -> None:
+        """The inferred context changed: probe the memory again and re-plan the phase when the leaf moved."""
+        old = self.task
+        obj = self._hyst["object"].value if "object" in changed else old.object
+        self.task = Context(old.action, obj or old.object, old.grasp, phase)
+        self.reprobes += 1
+        self.log.event(t, "context change", phase=phase, changed=changed, old=list(old), new=list(self.task))
+        kind = self.skill.memory_kind(phase)
+        if kind is None:
+            ctx.task = self.task
+            return
+        prev = ctx.answer
+        ans = self.probe_phase(phase, kind, trigger="+".join(changed))
+        if phase == "manipulation":
+            return  # the jaw holds the object: the phase's motion is not re-planned
+        if prev is None or ans.skill_id != prev.skill_id:
+            ctx.task = self.task
+            ctx.answer = ans
+            self.skill.enter(phase, ctx)
+
+    def _look(self, obs: Observation, ready: Any, what: str, limit: float | None = None) -> Observation:
+        """Hold station and look (new detections asked) until ``ready()`` is (True, ...).
+
+        After ``look_time`` the run aborts ("ambiguous context"); with a ``limit`` (s) the
+        hold ends there instead and the run goes on (logged as "context unresolved").
+        """
+        cfg = self.config
+        ok, why = ready()
+        if ok:
+            return obs
+        t0 = t_prev = obs.time
+        self.looks += 1
+        self.log.event(obs.time, "look", what=what, why=why)
+        asked = 0
+        while not ok:
+            if limit is not None and obs.time - t0 >= limit:
+                self.log.event(obs.time, "context unresolved", what=what, why=why)
+                break
+            if obs.time - t0 > cfg.look_time:
+                raise SafetyAbort(f"ambiguous context: {why} after looking {cfg.look_time:g} s (look_time)")
+            if obs.time - t0 >= (asked + 1) * cfg.look_time / 3:
+                asked += 1
+                self._redetect()
+            self._stop()
+            obs = self.robot.advance(cfg.dt)
+            t_prev = self._watch_time(obs, t_prev)
+            self._regime(obs)
+            self.target.update(obs)
+            self._interpret(obs)
+            ok, why = ready()
+        self.phase_t0 += obs.time - t0
+        if ok:
+            self.log.event(obs.time, "context clear", what=what, waited=obs.time - t0)
+        return obs
+
+    def _start_gate(self, obs: Observation) -> Observation:
+        """Before the chain starts: the object and the grasp from the robot's own sensing."""
+        if self.context_mode == "given":
+            self._committed = True
+            return obs
+        obs = self._look(obs, self._decide, "context")
+        self._hyst["object"].reset(self.task.object, obs.time)
+        self._committed = True
+        self.log.event(
+            obs.time,
+            "context",
+            object=self.task.object,
+            grasp=self.task.grasp,
+            inferred=[k for k, v in (("object", self.given_object), ("grasp", self.given_grasp)) if v is None],
+            posterior=self._posterior_json(),
+        )
+        return obs
+
+    def _phase_ready(self, old: str, new: str) -> Any:
+        def ready() -> tuple[bool, str]:
+            cfg = self.config
+            post = self.posteriors.get("phase")
+            if post is None:
+                return True, ""
+            p = max(post.get(old, 0.0), post.get(new, 0.0))
+            if p >= cfg.phase_confidence:
+                return True, ""
+            return False, f"phase {old}->{new} at p={p:.2f} < phase_confidence {cfg.phase_confidence:g}"
+
+        return ready
+
+    def _object_ready(self) -> tuple[bool, str]:
+        post = self.posteriors.get("object")
+        if self.given_object is not None or post is None:
+            return True, ""
+        p = post.get(self.task.object, 0.0)
+        if p >= self.config.object_confidence:
+            return True, ""
+        return False, f"object {self.task.object} at p={p:.2f} < object_confidence {self.config.object_confidence:g}"
 
     def _redetect(self) -> bool:
         if isinstance(self.robot, Redetecting):
@@ -233,11 +428,16 @@ class Executor:
             ev["distance"] = np.array([d])
         if "current" in dims and obs.current is not None:
             ev["current"] = np.asarray(obs.current, float)
+        if any(k in dims for k in SENSED_FEATURES):
+            for k, v in sensed_features(obs).items():
+                if k in dims and v.size == dims[k] and np.all(np.isfinite(v)):
+                    ev[k] = v
         try:
             res = self.filter.update(ev)
         except ValidationError:
             self.filter.reset()
             return
+        self.posteriors = {k: dict(v) for k, v in res.posteriors.items()}
         self.interpreted = dict(res.map)
         post = res.posteriors["phase"]
         self.filtered_phase = res.map["phase"]
@@ -386,6 +586,8 @@ class Executor:
             obs = self._acquire(obs)
             t_last = obs.time
             self._interpret(obs)
+            obs = self._start_gate(obs)
+            t_last = obs.time
             ctx = self._context(obs)
             self.phase_t0 = t0_phase = obs.time
             self.log.event(obs.time, "phase", phase=phase)
@@ -416,6 +618,13 @@ class Executor:
                     completed = True
                     break
                 if cmd.next_phase is not None and cmd.next_phase != phase:
+                    if self._committed and self.filter is not None:
+                        obs = self._look(
+                            obs, self._phase_ready(phase, cmd.next_phase), "phase", limit=cfg.phase_look_time
+                        )
+                        if cmd.next_phase != "manipulation":
+                            obs = self._look(obs, self._object_ready, "object")
+                        t_last = obs.time
                     times[phase] += obs.time - self.phase_t0
                     phase = cmd.next_phase
                     self.phase_t0 = t0_phase = obs.time
@@ -435,6 +644,9 @@ class Executor:
                 self.target.update(obs)
                 self._interpret(obs)
                 ctx = self._context(obs)
+                changed = self._track(obs.time, phase)
+                if changed:
+                    self._reprobe(obs.time, phase, ctx, changed)
         except SafetyAbort as exc:
             reason = exc.reason
             self.log.event(0.0 if t_last is None else t_last, "abort", reason=reason, phase=phase)
@@ -453,11 +665,27 @@ class Executor:
                 "reason": reason,
                 "phase_times": times,
                 "interpreted": self.interpreted,
+                "context": self.context_summary(),
                 "error": error,
                 "ticks": ticks,
                 "stopped": stopped,
             }
         return RunResult(completed, reason, times, self.answers, self.log)
+
+    def context_summary(self) -> dict[str, Any]:
+        """What the robot went by: the context mode, the object and grasp it used, the
+        object when the reach started, the grasp decision, re-probes and looks (JSON)."""
+        reg = self.posteriors.get("regime")
+        return {
+            "mode": self.context_mode,
+            "object": self.task.object or None,
+            "grasp": self.task.grasp or None,
+            "object_at_reach": self.object_at_reach,
+            "grasp_posterior": {k: float(v) for k, v in self.grasp_posterior.items()},
+            "regime": None if not reg else max(reg, key=lambda k: reg[k]),
+            "reprobes": self.reprobes,
+            "looks": self.looks,
+        }
 
     def _record(self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext) -> None:
         x = self.skill.task_state(ctx)
