@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from cogskills.data import Demonstration
+from cogskills.execution import sensed_features
 from cogskills.geometry import rot_z
 from cogskills.labels import PHASES
 from cogskills.validation import ValidationError
@@ -193,6 +194,7 @@ class PickExpert:
         self.samples: list[
             tuple[float, NDArray[np.float64], NDArray[np.float64], float, NDArray[np.float64], float]
         ] = []
+        self.sensed: list[dict[str, NDArray[np.float64]]] = []  # the robot's extra features per sample
         self.obs = self.robot.sense()
         self._record(self.obs)
 
@@ -200,6 +202,7 @@ class PickExpert:
     def _record(self, obs) -> None:
         pos, yaw = self.task.world.pose()
         true_d = float(np.linalg.norm(self.task.grasp_point_world() - self.robot.arm.tip_pose()[0]))
+        self.sensed.append(sensed_features(obs))
         self.samples.append(
             (
                 obs.time,
@@ -428,6 +431,12 @@ class PickExpert:
                 "distance": dist[:, None],
                 "current": np.zeros((t.size, 3)),
                 "object_pose": obj,
+                # the detected object in the vehicle frame, the jaw opening, the F/T load
+                "target": np.column_stack(
+                    [_fill_gaps(np.array([f["target"][k] for f in self.sensed])) for k in range(3)]
+                ),
+                "jaw": np.array([f["jaw"] for f in self.sensed]),
+                "load": np.array([f["load"] for f in self.sensed]),
             },
             source="expert_pick",
             meta={

@@ -14,15 +14,18 @@ from cogskills.data import Context, Demonstration
 from cogskills.execution import MANIFEST_NAME, TrainingManifest, canonical_pick_demo
 from cogskills.geometry import wrap_angle
 from cogskills.interpretation import InterpretationNetwork, regime_level
-from cogskills.labels import PHASES
+from cogskills.labels import ACTIONS, GRASPS, OBJECTS, PHASES
 from cogskills.skills import AttractorDMP, GMMSkill, ParametricDMP
 from cogskills.validation import ValidationError
 
 __all__ = [
+    "CAMPAIGN_EVIDENCE",
     "FittedModel",
     "NETWORK_OPTIONS",
     "TrainReport",
     "fit_leaf_skill",
+    "family_evidence",
+    "family_states",
     "fit_networks",
     "fit_valve_skills",
     "group_by_regime",
@@ -87,6 +90,9 @@ NETWORK_OPTIONS: dict[str, Any] = {
         "laser": {"kind": "mixture", "n_pca": 6, "proximity": True, "max_components": 1},
         "distance": "histogram",
         "current": "gaussian",
+        "target": {"kind": "gaussian", "reg_covar": 1e-4},
+        "jaw": "histogram",
+        "load": "histogram",
     },
 }
 
@@ -117,9 +123,15 @@ def fit_networks(
     for members in fams.values():
         fam = [demos[i] for i in members]
         actions = sorted({d.action for d in fam})
+        opts = dict(options)
+        if "states" not in opts:
+            opts["states"] = family_states(fam)
+        if "evidence" not in opts:
+            opts["evidence"] = family_evidence(fam)
+            opts["likelihoods"] = {k: v for k, v in opts.get("likelihoods", {}).items() if k in opts["evidence"]}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            net = InterpretationNetwork(**options).fit(fam)
+            net = InterpretationNetwork(**opts).fit(fam)
         acc = _network_accuracy(net, fam)
         out.append(
             FittedModel(
@@ -134,6 +146,48 @@ def fit_networks(
                 },
             )
         )
+    return out
+
+
+#: evidence of the campaign networks and its parents: the library's (Santos et al. Fig. 2 as
+#: extended in docs/interpretation.md) and, where the streams carry them, the sensed extras:
+#: the detected object's position in the vehicle frame (where the layout puts it: the grasp it
+#: affords), the jaw opening (the object's width once the jaw closes on it) and the F/T load
+#: (its apparent weight once lifted, the push's contact).  The laser given the phase too was
+#: tried and rejected (held-out pick streams, development seed 500: filtered phase 76 % against
+#: 86 %, object per frame 87 % against 90 %)
+CAMPAIGN_EVIDENCE: dict[str, tuple[str, ...]] = {
+    "theta": ("action", "grasp", "phase"),
+    "laser": ("object", "action", "grasp"),
+    "distance": ("phase",),
+    "current": ("regime",),
+    "target": ("action", "grasp"),
+    "jaw": ("object", "action", "phase"),
+    "load": ("object", "action", "phase"),
+}
+
+
+def family_evidence(demos: Sequence[Demonstration]) -> dict[str, tuple[str, ...]]:
+    """:data:`CAMPAIGN_EVIDENCE` restricted to the features every demonstration of the family has."""
+    have = set.intersection(*(set(d.features) for d in demos))
+    return {k: v for k, v in CAMPAIGN_EVIDENCE.items() if k in have}
+
+
+def family_states(demos: Sequence[Demonstration]) -> dict[str, tuple[str, ...]]:
+    """The states of action, object and grasp a family of demonstrations shows.
+
+    A network over the whole vocabulary gives a state never demonstrated in the
+    family (a valve in the pick world, a box at the valve panel) the pooled
+    likelihood of every evidence: uninformative, so it keeps a share of the
+    posterior wherever the seen states fit the frame badly, and the inferred
+    context has to cross a confidence threshold.  The phase and the regime keep
+    their vocabulary (every phase is in every stream; an undemonstrated current
+    level is still one the robot can meet).
+    """
+    out: dict[str, tuple[str, ...]] = {}
+    for var, vocab in (("action", ACTIONS), ("object", OBJECTS), ("grasp", GRASPS)):
+        seen = {getattr(d, var) for d in demos}
+        out[var] = tuple(v for v in vocab.values if v in seen)
     return out
 
 
