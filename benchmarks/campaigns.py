@@ -8,7 +8,12 @@ memory, trains every model, then runs
   seed) with the p-DMP (calm + high-current demonstrations) and, in the same
   worlds, the single-strategy baseline (one DMP from calm demonstrations);
 * the pick campaign over the demonstrated cells and the cells left empty on
-  purpose (answered by the memory's fallback);
+  purpose (answered by the memory's fallback), and the swapped-object cells
+  (the world holds another object than the one believed there);
+* every campaign with the context inferred by the robot (the mission goal
+  only: the default) and, in the same worlds, with the context given from the
+  spec (``--context given``, the ablation): the p-DMP valve protocol and every
+  pick cell;
 * the interpretation networks on held-out expert streams (other seeds);
 * the ablation: the valve protocol again (``--ablation-seeds``) with the
   executor's reach reproduced as the papers do (``reach_mode="dmp"``: the
@@ -28,7 +33,10 @@ grasp per frame, the phase filtered: the headline figures) and
 ``episodes_per_minute`` (wall-clock, campaign episodes only, with
 ``--workers`` processes); beside them ``precision_per_frame`` and
 ``precision_filtered`` (every variable both ways) and the ablation's
-``valve_pdmp_dmp_reach`` / ``valve_single_dmp_reach``.
+``valve_pdmp_dmp_reach`` / ``valve_single_dmp_reach``, and the context figures
+(:func:`cogskills.reports.context_table`): ``pick_context``, ``valve_context``,
+``object_at_reach``, ``swapped_object``, ``grasp_decisions``, ``reprobes_per_episode``.
+The valve and pick tables (``valve_*``, ``pick_*``) are the inferred-context runs.
 """
 
 from __future__ import annotations
@@ -63,9 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from cogskills.memory import SkillMemory
-    from cogskills.reports import count_errors, pick_table, valve_table
+    from cogskills.reports import context_table, count_errors, pick_table, valve_table
     from scenarios.campaigns import (
         EVALUATION_SEED0,
+        PICK_SWAPPED,
         interpretation_precision,
         pick_specs,
         record_demonstrations,
@@ -118,6 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     vres = run_episodes(valve_specs(seeds["valve"]), url, workers=args.workers)
     tv = time.perf_counter() - t
     vt = valve_table(vres)
+    t = time.perf_counter()
+    vgiven = run_episodes(valve_specs(seeds["valve"], strategies=("pdmp",), context="given"), url, workers=args.workers)
+    tvg = time.perf_counter() - t
     print(f"valve: {len(vres)} episodes in {tv:.0f} s", flush=True)
     for s, row in vt.items():
         print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
@@ -133,9 +145,14 @@ def main(argv: list[str] | None = None) -> int:
     else:
         at, ta = {}, 0.0
     t = time.perf_counter()
-    pres = run_episodes(pick_specs(seeds["pick"]), url, workers=args.workers)
+    pres = run_episodes(pick_specs(seeds["pick"], swapped=PICK_SWAPPED), url, workers=args.workers)
     tp = time.perf_counter() - t
-    pt = pick_table(pres)
+    t = time.perf_counter()
+    pgiven = run_episodes(pick_specs(seeds["pick"], swapped=PICK_SWAPPED, context="given"), url, workers=args.workers)
+    tpg = time.perf_counter() - t
+    pt = pick_table([r for r in pres if not r.get("swapped")])
+    ct = context_table(pres + pgiven, vres + vgiven)
+    print("context: " + json.dumps({k: v for k, v in ct.items() if k != "grasp_decisions"}), flush=True)
     print(
         f"pick: {len(pres)} episodes in {tp:.0f} s; demonstrated {100 * (pt['demonstrated'] or 0):.1f} %, "
         f"fallback {100 * (pt['fallback'] or 0):.1f} %",
@@ -144,14 +161,20 @@ def main(argv: list[str] | None = None) -> int:
     for cell, v in pt["cells"].items():
         print(f"  {cell:<28} {100 * v:5.1f} %")
     reasons: dict[str, int] = {}
-    for r in vres + pres + ares:
+    for r in vres + pres + ares + vgiven + pgiven:
         if not r["success"]:
             mode = "" if r.get("reach_mode", "guarded") == "guarded" else f"[{r['reach_mode']} reach]"
+            mode += "" if r.get("context", "inferred") == "inferred" else f"[{r['context']} context]"
             k = f"{r['task']}:{r.get('strategy', '')}{mode}:{r.get('level', '')}:{r['reason']}"
             reasons[k] = reasons.get(k, 0) + 1
     print("failures by reason: " + json.dumps(reasons, sort_keys=True))
     if args.out:
-        Path(args.out).write_text(json.dumps({"valve": vres, "pick": pres, "ablation": ares}, default=str))
+        Path(args.out).write_text(
+            json.dumps(
+                {"valve": vres, "pick": pres, "ablation": ares, "valve_given": vgiven, "pick_given": pgiven},
+                default=str,
+            )
+        )
     result = {
         "valve_pdmp": vt.get("pdmp", {}),
         "valve_single": vt.get("single", {}),
@@ -161,15 +184,24 @@ def main(argv: list[str] | None = None) -> int:
         "episodes_per_minute": 60.0 * (len(vres) + len(pres)) / max(tv + tp, 1e-9),
         "precision_per_frame": prec_all["precision_per_frame"],
         "precision_filtered": prec_all["precision_filtered"],
+        **ct,
         "valve_pdmp_dmp_reach": at.get("pdmp", {}),
         "valve_single_dmp_reach": at.get("single", {}),
         "valve_episodes": len(vres),
         "ablation_episodes": len(ares),
         "pick_episodes": len(pres),
+        "given_context_episodes": len(vgiven) + len(pgiven),
         "workers": args.workers,
         "seeds": seeds,
-        "errors": count_errors(vres + pres + ares),
-        "timings_s": {**timings, "valve_s": tv, "ablation_s": ta, "pick_s": tp},
+        "errors": count_errors(vres + pres + ares + vgiven + pgiven),
+        "timings_s": {
+            **timings,
+            "valve_s": tv,
+            "ablation_s": ta,
+            "pick_s": tp,
+            "valve_given_s": tvg,
+            "pick_given_s": tpg,
+        },
     }
     print(json.dumps(result, allow_nan=False))
     tmp.cleanup()

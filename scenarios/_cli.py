@@ -189,9 +189,10 @@ def _preflight_memory(args: argparse.Namespace, task: str) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from cogskills.reports import count_errors, pick_table, valve_table
+    from cogskills.reports import context_table, count_errors, pick_table, valve_table
 
     from .campaigns import (
+        PICK_SWAPPED,
         VALVE_LEVELS,
         check_output_dir,
         parse_seeds,
@@ -212,12 +213,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
             valves=parse_seeds(args.valves, "--valves", 4),
             levels=tuple(args.levels.split(",")),
             reach_mode=args.reach_mode,
+            context=args.context,
         )
     else:
         cells = None if args.cells is None else [tuple(c.split("/")) for c in args.cells.split(",")]
         if cells is not None and any(len(c) != 3 for c in cells):
             raise ValidationError(f"--cells must look like pick-up/box/top,push/box/front; got {args.cells!r}")
-        specs = pick_specs(seeds, cells=cells, attempts=args.attempts)  # type: ignore[arg-type]
+        swapped = PICK_SWAPPED if args.swapped else ()
+        specs = pick_specs(seeds, cells=cells, attempts=args.attempts, context=args.context, swapped=swapped)  # type: ignore[arg-type]
     out = _check_out_file(args.out)
     if args.logs:
         check_output_dir(Path(args.logs), "--logs")
@@ -231,7 +234,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress=_progress(args),
         desc=f"{args.task} campaign",
     )
-    table: Any = valve_table(res) if args.task == "valve" else pick_table(res)
+    table: Any = valve_table(res) if args.task == "valve" else pick_table([r for r in res if not r.get("swapped")])
+    if args.task == "pick" and args.swapped:
+        table["swapped_object"] = context_table(res)["swapped_object"][args.context]
     n_err = count_errors(res)
     if out is not None:
         out.write_text(
@@ -242,15 +247,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(table, allow_nan=False))
     elif args.task == "valve":
-        print(f"valve campaign: {len(res)} episodes, seeds {_seed_text(seeds)}")
+        print(f"valve campaign ({args.context} context): {len(res)} episodes, seeds {_seed_text(seeds)}")
         print("strategy   " + "".join(f"{lv:>10}" for lv in VALVE_LEVELS))
         for s, row in table.items():
             print(f"{s:<11}" + "".join(f"{100 * row[lv]:>9.1f}%" if lv in row else f"{'-':>10}" for lv in VALVE_LEVELS))
     else:
-        print(f"pick campaign: {len(res)} episodes, seeds {_seed_text(seeds)}")
+        print(f"pick campaign ({args.context} context): {len(res)} episodes, seeds {_seed_text(seeds)}")
         for cell, v in table["cells"].items():
             print(f"  {cell:<28} {100 * v:5.1f}%")
         print(f"  demonstrated cells {_pct(table['demonstrated'])}, fallback cells {_pct(table['fallback'])}")
+        if args.swapped:
+            print(f"  swapped-object cells {_pct(table['swapped_object'])}")
     first = next((r["error"] for r in res if r.get("error")), "")
     return _exit_for_errors(
         "run", n_err, f"{n_err} of {len(res)}", f"first: {first}; they are left out of the success rates"
@@ -307,6 +314,18 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         choices=("guarded", "dmp"),
         help="valve: the executor's reach, 'guarded' (aligned on the sensed bar, default) or "
         "'dmp' (the reach DMP reproduced as the papers do)",
+    )
+    r.add_argument(
+        "--context",
+        default="inferred",
+        choices=("inferred", "given"),
+        help="how the executor gets the object and the grasp: 'inferred' by the robot from its "
+        "sensing, the mission goal only (default), or 'given' from the cell (the ablation)",
+    )
+    r.add_argument(
+        "--swapped",
+        action="store_true",
+        help="pick: add the swapped-object cells (the world holds another object than the one believed)",
     )
     r.add_argument("--attempts", type=positive_int, default=3, help="pick: attempts per cell (default 3)")
     r.add_argument(

@@ -10,7 +10,7 @@ figures of autonomous campaigns (:func:`valve_table`,
 
 from __future__ import annotations
 
-from ._campaign import count_errors, pick_table, plot_success_bars, plot_trajectories, valve_table
+from ._campaign import context_table, count_errors, pick_table, plot_success_bars, plot_trajectories, valve_table
 from ._confusion import MODES, ConfusionReport, VariableReport, confusion_report
 from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, read_run_log
 from ._plots import heatmap_figure, save_heatmaps
@@ -24,6 +24,7 @@ __all__ = [
     "RunExport",
     "VariableReport",
     "confusion_report",
+    "context_table",
     "count_errors",
     "export_run",
     "heatmap_figure",

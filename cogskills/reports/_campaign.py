@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ..labels import REGIMES
 
-__all__ = ["count_errors", "pick_table", "plot_success_bars", "plot_trajectories", "valve_table"]
+__all__ = ["context_table", "count_errors", "pick_table", "plot_success_bars", "plot_trajectories", "valve_table"]
 
 
 def _ran(results: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
@@ -64,6 +64,74 @@ def pick_table(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "cells": {k: float(np.mean(v)) for k, v in sorted(cells.items())},
         "demonstrated": float(np.mean(demo)) if demo else None,
         "fallback": float(np.mean(fb)) if fb else None,
+    }
+
+
+def _rate(sel: Sequence[bool]) -> float | None:
+    return float(np.mean(sel)) if sel else None
+
+
+def context_table(pick: Sequence[Mapping[str, Any]], valve: Sequence[Mapping[str, Any]] = ()) -> dict[str, Any]:
+    """How the inferred context did against the given one, over the same worlds.
+
+    Parameters
+    ----------
+    pick, valve : sequence of dict
+        Episode results; each spec's ``context`` is ``"inferred"`` (the default when
+        absent) or ``"given"``; pick episodes flagged ``swapped`` are the swapped-object
+        cell and stay out of ``pick_context``.
+
+    Returns
+    -------
+    dict
+        ``pick_context``: ``{"inferred": f, "given": f}``, success over all pick cells;
+        ``valve_context``: ``{mode: {level: f}}`` (p-DMP strategy);
+        ``object_at_reach``: fraction of inferred-context pick episodes (swapped cells
+        included) whose object at the start of the reach is the world's;
+        ``swapped_object``: ``{mode: f}`` success in the swapped-object cell;
+        ``grasp_decisions``: inferred object -> decided grasp -> count;
+        ``reprobes_per_episode``: mean re-probes of an inferred-context episode (pick
+        and valve).  A rate with no episode is ``None``.
+    """
+    p_ran, v_ran = _ran(pick), _ran(valve)
+
+    def mode(r: Mapping[str, Any]) -> str:
+        return str(r.get("context", "inferred"))
+
+    plain = [r for r in p_ran if not r.get("swapped")]
+    swapped = [r for r in p_ran if r.get("swapped")]
+    pick_ctx = {m: _rate([bool(r["success"]) for r in plain if mode(r) == m]) for m in ("inferred", "given")}
+    swap_ctx = {m: _rate([bool(r["success"]) for r in swapped if mode(r) == m]) for m in ("inferred", "given")}
+    valve_ctx: dict[str, dict[str, float]] = {}
+    for m in ("inferred", "given"):
+        row = {}
+        for lv in REGIMES.values:
+            sel = [
+                bool(r["success"])
+                for r in v_ran
+                if mode(r) == m and r.get("level") == lv and r.get("strategy", "pdmp") == "pdmp"
+            ]
+            if sel:
+                row[lv] = float(np.mean(sel))
+        valve_ctx[m] = row
+    inferred_pick = [r for r in p_ran if mode(r) == "inferred"]
+    at_reach = [bool(r["object_right_at_reach"]) for r in inferred_pick if r.get("object_right_at_reach") is not None]
+    # an episode that never reached the reach did not have its object right there
+    at_reach += [False for r in inferred_pick if r.get("object_right_at_reach") is None]
+    decisions: dict[str, dict[str, int]] = {}
+    for r in inferred_pick:
+        c = r.get("inferred") or {}
+        if c.get("object") and c.get("grasp"):
+            row2 = decisions.setdefault(str(c["object"]), {})
+            row2[str(c["grasp"])] = row2.get(str(c["grasp"]), 0) + 1
+    reprobes = [int(r.get("reprobes", 0)) for r in [*inferred_pick, *v_ran] if mode(r) == "inferred"]
+    return {
+        "pick_context": pick_ctx,
+        "valve_context": valve_ctx,
+        "object_at_reach": _rate(at_reach),
+        "swapped_object": swap_ctx,
+        "grasp_decisions": {k: dict(sorted(v.items())) for k, v in sorted(decisions.items())},
+        "reprobes_per_episode": float(np.mean(reprobes)) if reprobes else None,
     }
 
 

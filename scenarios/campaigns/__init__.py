@@ -17,11 +17,13 @@ from ._episodes import episode_stem, run_episode, strip_traces
 from ._index import md_text, write_index
 from ._pipeline import PipelineState, Stage, check_output_dir, pipeline_stages, run_autonomy, run_pipeline
 from ._specs import (
+    CONTEXT_MODES,
     DEVELOPMENT_SEEDS,
     EVALUATION_SEED0,
     MAX_SEEDS,
     PICK_DEMONSTRATED,
     PICK_EMPTY,
+    PICK_SWAPPED,
     SCALES,
     STRATEGY_KIND,
     VALVE_LEVELS,
@@ -32,11 +34,13 @@ from ._specs import (
 )
 
 __all__ = [
+    "CONTEXT_MODES",
     "DEVELOPMENT_SEEDS",
     "EVALUATION_SEED0",
     "MAX_SEEDS",
     "PICK_DEMONSTRATED",
     "PICK_EMPTY",
+    "PICK_SWAPPED",
     "PipelineState",
     "SCALES",
     "STRATEGY_KIND",

@@ -27,7 +27,7 @@ from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
 
 from ..estimator import CurrentEstimator, begin_valve_attempt
-from ._specs import STRATEGY_KIND
+from ._specs import CONTEXT_MODES, STRATEGY_KIND
 
 __all__ = ["episode_stem", "run_episode", "strip_traces"]
 
@@ -56,8 +56,15 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
         force = begin_valve_attempt(world, seed, _estimator(int(spec["valve"])))
         kind, influence = STRATEGY_KIND[spec["strategy"]]
         cfg = ExecutorConfig(kind_valve=kind, influence=influence, reach_mode=str(spec.get("reach_mode", "guarded")))
+        given = _context(spec) == "given"
         ex = Executor(
-            world.robot, memory, action="valve-turn", object="valve", grasp="front", config=cfg, meta=dict(spec)
+            world.robot,
+            memory,
+            action="valve-turn",
+            object="valve" if given else None,
+            grasp="front" if given else None,
+            config=cfg,
+            meta=dict(spec),
         )
         res = ex.run(max_time=world.time_limit)
         arr = res.log.arrays()
@@ -68,6 +75,8 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
             log_dir,
             current_estimate=[float(v) for v in force],
             status=_json(world.status()),
+            inferred=res.log.outcome.get("context"),
+            reprobes=int((res.log.outcome.get("context") or {}).get("reprobes", 0)),
             x=_thin(arr["x"]),
             phase=_thin(arr["phase"][:, 0]),
         )
@@ -79,12 +88,15 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) ->
     name = "pick" if spec["action"] == "pick-up" else "push"
     task = scenarios.load(name, seed=int(spec["world_seed"]), object=spec["object"], grasp=spec["grasp"])
     try:
+        given = _context(spec) == "given"
+        # given context: the operator's belief, which in a swapped-object cell is the stale object
+        believed = str(spec.get("believed_object") or spec["object"])
         ex = Executor(
             task.robot,
             memory,
             action=spec["action"],
-            object=spec["object"],
-            grasp=spec["grasp"],
+            object=believed if given else None,
+            grasp=spec["grasp"] if given else None,
             config=ExecutorConfig(dt=0.05),
             meta=dict(spec),
         )
@@ -99,12 +111,30 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) ->
             lift=status["lift"],
             pushed=status["pushed"],
             fallback_used=any(a["fallback"] for a in res.answers),
+            inferred=res.log.outcome.get("context"),
+            object_right_at_reach=_right_at_reach(spec, res),
+            reprobes=int((res.log.outcome.get("context") or {}).get("reprobes", 0)),
             ee=_thin(arr["ee_pose"][:, :3]),
             joints=_thin(arr["joints"]),
             phase=_thin(arr["phase"][:, 0]),
         )
     finally:
         task.close()
+
+
+def _context(spec: Mapping[str, Any]) -> str:
+    """The episode's context mode: ``"inferred"`` (the default) or ``"given"`` (the ablation)."""
+    mode = str(spec.get("context", "inferred"))
+    if mode not in CONTEXT_MODES:
+        raise ValidationError(f"episode context must be one of {', '.join(CONTEXT_MODES)}, got {mode!r}")
+    return mode
+
+
+def _right_at_reach(spec: Mapping[str, Any], res: Any) -> bool | None:
+    """Whether the object the robot probed the reach with is the world's (None: no reach)."""
+    ctx = res.log.outcome.get("context") or {}
+    at = ctx.get("object_at_reach")
+    return None if at is None else bool(at == spec["object"])
 
 
 def _outcome(spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, **extra: Any) -> dict[str, Any]:
@@ -136,8 +166,11 @@ def episode_stem(spec: Mapping[str, Any]) -> str:
     """File stem of an episode's run log (unique within a campaign)."""
     if spec["task"] == "valve":
         mode = "" if spec.get("reach_mode", "guarded") == "guarded" else f"_{spec['reach_mode']}"
-        return f"valve_{spec['strategy']}{mode}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
-    return f"pick_{spec['action']}_{spec['object']}_{spec['grasp']}_s{spec['seed']}_a{spec['attempt']}"
+        ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
+        return f"valve_{spec['strategy']}{mode}{ctx}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
+    ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
+    swap = f"_swapped-{spec['believed_object']}" if spec.get("swapped") else ""
+    return f"pick_{spec['action']}_{spec['object']}_{spec['grasp']}{swap}{ctx}_s{spec['seed']}_a{spec['attempt']}"
 
 
 def strip_traces(r: Mapping[str, Any]) -> dict[str, Any]:

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from cogskills.memory import SkillMemory
 from cogskills.progress import bar
 from cogskills.reports import (
+    context_table,
     count_errors,
     pick_table,
     plot_run,
@@ -551,6 +552,7 @@ def _stage_index(state: PipelineState) -> None:
         "settings": {"scale": lp["scale"], **{k: v for k, v in cfg.items() if k not in ("cells", "empty")}},
         "db": url if "@" not in url else "(hidden)",
         "abort_reasons": _reasons(vres + pres),
+        "context": context_table(pres, vres),
     }
     out = state.out
     (out / "autonomy.json").write_text(json.dumps(summary, indent=1, allow_nan=False))

@@ -17,10 +17,12 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from cogskills.labels import REGIMES
+from cogskills.labels import OBJECTS, REGIMES
 from cogskills.validation import ValidationError
 
 __all__ = [
+    "CONTEXT_MODES",
+    "PICK_SWAPPED",
     "DEVELOPMENT_SEEDS",
     "EVALUATION_SEED0",
     "MAX_SEEDS",
@@ -54,6 +56,17 @@ PICK_EMPTY: tuple[tuple[str, str, str], ...] = (
     ("pick-up", "stone", "front"),
     ("push", "vessel", "front"),
 )
+#: swapped-object cells (action, object in the world, grasp, the object believed there): the
+#: operator's belief comes from the demonstrations of the neighbourhood, the world holds another
+#: object; the robot must notice it and probe the right leaf
+PICK_SWAPPED: tuple[tuple[str, str, str, str], ...] = (
+    ("pick-up", "stone", "top", "box"),
+    ("pick-up", "box", "lateral", "stone"),
+    ("push", "stone", "front", "box"),
+)
+#: how an episode's executor gets its context: inferred by the robot (the default) or given
+#: from the spec (the ablation)
+CONTEXT_MODES = ("inferred", "given")
 #: valve strategies: the model kind the executor loads and its influence mode (None: the stored model's).
 #: ``pdmp`` blends the calm and high-current groups (Carrera et al. eqs. 9-12), ``blend`` does so with
 #: inverse-square influences, ``single`` is one DMP from calm demonstrations (the baseline)
@@ -146,6 +159,7 @@ def valve_specs(
     turns: int = 3,
     levels: Sequence[str] = VALVE_LEVELS,
     reach_mode: str = "guarded",
+    context: str = "inferred",
 ) -> list[dict[str, Any]]:
     """The valve protocol's episodes: seed x level x valve x turn, for each strategy.
 
@@ -153,8 +167,11 @@ def valve_specs(
     so both strategies (and both reach modes) meet the same worlds.
     ``reach_mode`` is the executor's (:class:`~cogskills.execution.ExecutorConfig`):
     ``"guarded"`` (the default) or ``"dmp"`` (the reach DMP reproduced as the
-    papers do, for the ablation).
+    papers do, for the ablation).  ``context`` is how the executor gets the object and
+    the grasp: ``"inferred"`` (the mission goal only, the default) or ``"given"`` (the
+    ablation: the spec's valve and front grasp).
     """
+    _check_context(context)
     for s in strategies:
         if s not in STRATEGY_KIND:
             raise ValidationError(f"unknown strategy {s!r}; expected one of {', '.join(STRATEGY_KIND)}")
@@ -184,9 +201,15 @@ def valve_specs(
                                 "strategy": s,
                                 "world_seed": world_seed,
                                 "reach_mode": reach_mode,
+                                "context": context,
                             }
                         )
     return out
+
+
+def _check_context(context: str) -> None:
+    if context not in CONTEXT_MODES:
+        raise ValidationError(f"unknown context {context!r}; expected one of {', '.join(CONTEXT_MODES)}")
 
 
 def pick_specs(
@@ -194,12 +217,19 @@ def pick_specs(
     cells: Iterable[tuple[str, str, str]] | None = None,
     attempts: int = 3,
     demonstrated: Iterable[tuple[str, str, str]] = PICK_DEMONSTRATED,
+    context: str = "inferred",
+    swapped: Iterable[tuple[str, str, str, str]] = (),
 ) -> list[dict[str, Any]]:
     """Pick episodes: every cell (demonstrated and empty ones by default) x attempts x seed.
 
     A cell not in ``demonstrated`` is flagged ``fallback_cell`` (the memory must answer
-    it from a neighbouring leaf).
+    it from a neighbouring leaf).  ``context``: ``"inferred"`` (the executor is given the
+    action only, the default) or ``"given"`` (object and grasp from the spec, the
+    ablation).  ``swapped`` adds swapped-object cells (see :data:`PICK_SWAPPED`): the
+    world holds ``object``, the operator believes ``believed_object`` (what a given
+    context passes), flagged ``swapped``; their world seeds are their own.
     """
+    _check_context(context)
     if attempts < 1:
         raise ValidationError(f"Expected attempts >= 1, got {attempts!r}")
     cells = [*PICK_DEMONSTRATED, *PICK_EMPTY] if cells is None else [tuple(c) for c in cells]
@@ -218,6 +248,28 @@ def pick_specs(
                         "attempt": k,
                         "world_seed": int(50_000 + 1000 * int(seed) + 10 * ci + k),
                         "fallback_cell": (a, o, g) not in shown,
+                        "context": context,
+                    }
+                )
+        for ci, (a, o, g, believed) in enumerate(swapped):
+            OBJECTS.check(o)
+            OBJECTS.check(believed)
+            if o == believed:
+                raise ValidationError(f"swapped cell {(a, o, g, believed)} believes the object it holds; swap it")
+            for k in range(attempts):
+                out.append(
+                    {
+                        "task": "pick",
+                        "seed": int(seed),
+                        "action": a,
+                        "object": o,
+                        "grasp": g,
+                        "attempt": k,
+                        "world_seed": int(70_000 + 1000 * int(seed) + 10 * ci + k),
+                        "fallback_cell": (a, o, g) not in shown,
+                        "context": context,
+                        "swapped": True,
+                        "believed_object": believed,
                     }
                 )
     return out
