@@ -82,6 +82,8 @@ def run_summary(log: RunLog) -> dict[str, Any]:
             "key": e.get("key"),
             "kind": e.get("kind"),
             "fallback": bool(e.get("fallback")),
+            "trigger": e.get("trigger", "phase"),
+            "posterior": e.get("posterior") or {},
         }
         for e in log.events
         if e["event"] == "memory"
@@ -99,6 +101,7 @@ def run_summary(log: RunLog) -> dict[str, Any]:
         "duration_s": float(t[-1] - t[0]) if n > 1 else 0.0,
         "phases": phases,
         "memory": memory,
+        "context": dict(log.outcome.get("context") or {}),
         "events": dict(sorted(counts.items())),
         "max_set_point": {
             "vehicle_m_s": _max_norm("cmd_vehicle", slice(0, 3)),
@@ -143,11 +146,30 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
             + ("-" if not math.isfinite(p["filtered_agrees"]) else f"{100 * p['filtered_agrees']:.1f} %")
             + " |"
         )
-    lines += ["", "| t (s) | requested | answered | kind | fallback |", "|---:|---|---|---|---|"]
+    ctx = summary.get("context") or {}
+    if ctx:
+        gp = ctx.get("grasp_posterior") or {}
+        g = ctx.get("grasp")
+        lines += [
+            "",
+            f"Context {_md(ctx.get('mode', '?'))}: object {_md(ctx.get('object'))}, grasp {_md(g)}"
+            + (f" (p = {_fmt(float(gp[g]))})" if g in gp else "")
+            + f", object at the reach {_md(ctx.get('object_at_reach'))}, regime {_md(ctx.get('regime'))}, "
+            f"{ctx.get('reprobes', 0)} re-probes, {ctx.get('looks', 0)} looks.",
+        ]
+    lines += [
+        "",
+        "| t (s) | requested | answered | kind | fallback | trigger | p(object) |",
+        "|---:|---|---|---|---|---|---:|",
+    ]
     for m in summary["memory"]:
+        po = (m.get("posterior") or {}).get("object") or {}
+        req = m["requested"] or []
+        p_obj = po.get(req[1]) if len(req) > 1 else None
         lines.append(
             f"| {m['t']:.1f} | {_md(_fmt(m['requested']))} | {_md(_fmt(m['key']))} | {_md(m['kind'])} | "
-            f"{'yes' if m['fallback'] else 'no'} |"
+            f"{'yes' if m['fallback'] else 'no'} | {_md(m.get('trigger', 'phase'))} | "
+            f"{'-' if p_obj is None else _fmt(float(p_obj))} |"
         )
     lines += [
         "",

@@ -233,3 +233,17 @@ def test_context_config_validation():
 def test_probe_network_is_the_pick_family(memory):
     net = MemoryProbe(memory).network_for("pick-up")
     assert net is not None and set(net.states_["object"]) == {"box", "stone"}
+
+
+def test_the_replay_shows_the_inferred_context_and_every_answer(memory):
+    from cogskills.reports import run_markdown, run_summary
+
+    _, _, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"])
+    s = run_summary(res.log)
+    assert s["context"]["mode"] == "inferred" and s["context"]["object_at_reach"] == "stone"
+    assert len(s["memory"]) == len(res.answers)
+    assert [m["trigger"] for m in s["memory"]] == [a["trigger"] for a in res.answers]
+    assert all("object" in m["posterior"] for m in s["memory"])
+    md = run_markdown(s)
+    assert "Context inferred: object stone, grasp top (p = " in md
+    assert "| trigger | p(object) |" in md and "| object |" in md
