@@ -88,14 +88,18 @@ class ExecutorConfig:
         every ``look_time / 3``) before a run aborts with reason "ambiguous context".
     reprobe_margin : float, default 0.2
         Posterior lead a rival object needs over the current estimate before the
-        memory is probed again (the hysteresis margin).
+        memory is probed again (the hysteresis margin); the rival also needs
+        ``object_confidence`` itself.
     reprobe_dwell : float, default 0.5
         Seconds the lead must last (the hysteresis dwell).
-    object_change : float, default 1e-3
+    object_change : float, default 0.0
         Per-tick probability the phase filter gives a change of the object (an object
         swapped while the robot works: :class:`~cogskills.interpretation.PhaseFilter`'s
         ``change``), so that evidence gathered before a swap cannot outweigh the evidence
-        after it for more than a few ticks; 0 makes the object static.
+        after it for more than a few ticks.  0 (the default) keeps the object static: in
+        the simulated pick world the arm enters the laser's fans late in the approach, and
+        with 1e-4 the object flickered there and re-planned the approach four times
+        (development seed 7).
     """
 
     dt: float = 0.1
@@ -127,7 +131,7 @@ class ExecutorConfig:
     look_time: float = 6.0
     reprobe_margin: float = 0.2
     reprobe_dwell: float = 0.5
-    object_change: float = 1e-3
+    object_change: float = 0.0
 
     def check(self) -> ExecutorConfig:
         """Validate every field (raises ValidationError naming it); returns self."""

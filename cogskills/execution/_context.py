@@ -55,6 +55,9 @@ class Hysteresis:
         Posterior lead (in [0, 1)) a rival needs over the current state.
     dwell : float
         Seconds the lead must last before the estimate switches.
+    floor : float, default 0.0
+        Posterior the rival itself needs (e.g. the confidence the first estimate needed),
+        so that a switch never lands on a state the robot is not sure of.
 
     Attributes
     ----------
@@ -76,10 +79,13 @@ class Hysteresis:
     'stone'
     """
 
-    def __init__(self, margin: float, dwell: float) -> None:
+    def __init__(self, margin: float, dwell: float, floor: float = 0.0) -> None:
         if not 0.0 <= float(margin) < 1.0:
             raise ValidationError(f"margin must be in [0, 1), got {margin!r}")
+        if not 0.0 <= float(floor) <= 1.0:
+            raise ValidationError(f"floor must be in [0, 1], got {floor!r}")
         check_positive("dwell", dwell, strict=False)
+        self.floor = float(floor)
         self.margin = float(margin)
         self.dwell = float(dwell)
         self.value: str | None = None
@@ -113,7 +119,8 @@ class Hysteresis:
         if self.value is None:
             self.reset(best, t)
             return True
-        if best == self.value or posterior[best] - posterior.get(self.value, 0.0) < self.margin:
+        lead = posterior[best] - posterior.get(self.value, 0.0)
+        if best == self.value or lead < self.margin or posterior[best] < self.floor:
             self._rival, self._rival_since = None, math.inf
             return False
         if best != self._rival:
@@ -184,7 +191,9 @@ def decide_grasp(
 SENSED_FEATURES = ("target", "jaw", "load")
 
 
-def sensed_features(obs: Any, n_arm: int = 4) -> dict[str, NDArray[np.float64]]:
+def sensed_features(
+    obs: Any, n_arm: int = 4, target: NDArray[np.float64] | None = None
+) -> dict[str, NDArray[np.float64]]:
     """The extra features of one observation, as the robot senses them.
 
     Parameters
@@ -193,6 +202,9 @@ def sensed_features(obs: Any, n_arm: int = 4) -> dict[str, NDArray[np.float64]]:
         One tick's sensed state.
     n_arm : int, default 4
         Arm joints in ``obs.joint_positions`` before the tool's opening (a jaw appends it).
+    target : ndarray of shape (3,), optional
+        The object's position (world) to use instead of this tick's raw detection, e.g.
+        the executor's fused estimate (outliers gated).
 
     Returns
     -------
@@ -202,7 +214,7 @@ def sensed_features(obs: Any, n_arm: int = 4) -> dict[str, NDArray[np.float64]]:
         opening, m (absent without a jaw); ``"load"`` (1,): the F/T force magnitude, N.
     """
     out: dict[str, NDArray[np.float64]] = {}
-    tp = obs.target_pose
+    tp = obs.target_pose if target is None else target
     if tp is not None and np.all(np.isfinite(tp[:3])):
         pose = np.asarray(obs.vehicle_pose, float)
         c, s = math.cos(pose[5]), math.sin(pose[5])

@@ -179,9 +179,12 @@ class Executor:
         self._post = [math.nan] * 3
         self._ctx: SkillContext | None = None
         cfg = self.config
-        self._hyst = {v: Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell) for v in ("object", "phase")}
+        self._hyst = {
+            "object": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell, floor=cfg.object_confidence),
+            "phase": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell),
+        }
         self._committed = False  # the inferred context has passed the start gate
-        self._gate: tuple[str, float] | None = None  # object above its threshold, since
+        self._gate: tuple[tuple[str, str], float] | None = None  # (object, grasp) above threshold, since
         self.posteriors: dict[str, dict[str, float]] = {}
         self.grasp_posterior: dict[str, float] = {}
         self.object_at_reach: str | None = None
@@ -246,18 +249,19 @@ class Executor:
             if post[obj] < cfg.object_confidence:
                 self._gate = None
                 return False, f"object {obj} at p={post[obj]:.2f} < object_confidence {cfg.object_confidence:g}"
-            # the same object above the threshold for the dwell, not one lucky frame
-            t = self.robot.time
-            if self._gate is None or self._gate[0] != obj:
-                self._gate = (obj, t)
-            if t - self._gate[1] < cfg.reprobe_dwell:
-                return False, f"object {obj} not yet held for reprobe_dwell {cfg.reprobe_dwell:g} s"
         grasp = self.given_grasp
         if grasp is None:
             grasp, gp = self._grasp_for(obj)
             self.grasp_posterior = gp
             if gp[grasp] < cfg.grasp_confidence:
+                self._gate = None
                 return False, f"grasp {grasp} at p={gp[grasp]:.2f} < grasp_confidence {cfg.grasp_confidence:g}"
+        # the same object and grasp above their thresholds for the dwell, not one lucky frame
+        t = self.robot.time
+        if self._gate is None or self._gate[0] != (obj, grasp):
+            self._gate = ((obj, grasp), t)
+        if t - self._gate[1] < cfg.reprobe_dwell and self.context_mode == "inferred":
+            return False, f"object and grasp {obj}/{grasp} not yet held for reprobe_dwell {cfg.reprobe_dwell:g} s"
         self.task = Context(self.task.action, obj, grasp, self.task.phase)
         return True, ""
 
@@ -280,8 +284,11 @@ class Executor:
         # start is the robot's own motion towards it, so re-deciding on that would be circular
         return changed
 
-    def _reprobe(self, t: float, phase: str, ctx: SkillContext, changed: list[str]) -> None:
-        """The inferred context changed: probe the memory again and re-plan the phase when the leaf moved."""
+    def _reprobe(self, t: float, phase: str, ctx: SkillContext, changed: list[str]) -> bool:
+        """The inferred context changed: probe the memory again and re-plan the phase when the leaf moved.
+
+        Returns True when the phase was re-planned (its clock restarts with the new path).
+        """
         old = self.task
         obj = self._hyst["object"].value if "object" in changed else old.object
         self.task = Context(old.action, obj or old.object, old.grasp, phase)
@@ -290,15 +297,20 @@ class Executor:
         kind = self.skill.memory_kind(phase)
         if kind is None:
             ctx.task = self.task
-            return
+            return False
         prev = ctx.answer
         ans = self.probe_phase(phase, kind, trigger="+".join(changed))
-        if phase == "manipulation":
-            return  # the jaw holds the object: the phase's motion is not re-planned
+        if phase != "approach":
+            # in the reach the arm enters the laser's fans, in the manipulation the jaw holds the
+            # object: the answer is logged, the motion is not re-planned on that evidence
+            return False
         if prev is None or ans.skill_id != prev.skill_id:
             ctx.task = self.task
             ctx.answer = ans
             self.skill.enter(phase, ctx)
+            self.log.event(t, "re-planned", phase=phase, skill_id=ans.skill_id)
+            return True
+        return False
 
     def _look(self, obs: Observation, ready: Any, what: str, limit: float | None = None) -> Observation:
         """Hold station and look (new detections asked) until ``ready()`` is (True, ...).
@@ -429,7 +441,7 @@ class Executor:
         if "current" in dims and obs.current is not None:
             ev["current"] = np.asarray(obs.current, float)
         if any(k in dims for k in SENSED_FEATURES):
-            for k, v in sensed_features(obs).items():
+            for k, v in sensed_features(obs, target=self.target.pos).items():
                 if k in dims and v.size == dims[k] and np.all(np.isfinite(v)):
                     ev[k] = v
         try:
@@ -645,8 +657,9 @@ class Executor:
                 self._interpret(obs)
                 ctx = self._context(obs)
                 changed = self._track(obs.time, phase)
-                if changed:
-                    self._reprobe(obs.time, phase, ctx, changed)
+                if changed and self._reprobe(obs.time, phase, ctx, changed):
+                    times[phase] += obs.time - self.phase_t0
+                    self.phase_t0 = t0_phase = obs.time
         except SafetyAbort as exc:
             reason = exc.reason
             self.log.event(0.0 if t_last is None else t_last, "abort", reason=reason, phase=phase)

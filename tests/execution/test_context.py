@@ -32,19 +32,20 @@ LEVEL = {"box": 1.0, "stone": 2.0, "vessel": 3.0}
 class LaserRobot(KinematicRobot):
     """The kinematic robot with the synthetic laser: ``levels(t)`` says which object it sees."""
 
-    def __init__(self, levels, **kw):
+    def __init__(self, levels, noise=0.05, **kw):
         self.levels = levels
+        self.noise = noise
         self.rng = np.random.default_rng(0)
         super().__init__(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0), **kw)
 
     def sense(self) -> Observation:
         obs = super().sense()
-        laser = self.levels(self._t) + self.rng.normal(0, 0.05, 8)
+        laser = self.levels(self._t) + self.rng.normal(0, self.noise, 8)
         return Observation(**{**obs.__dict__, "laser": laser})
 
 
-def _run(memory, levels, **cfg):
-    robot = LaserRobot(levels)
+def _run(memory, levels, noise=0.05, **cfg):
+    robot = LaserRobot(levels, noise)
     ex = Executor(robot, memory, action="pick-up", config=ExecutorConfig(**cfg))
     return robot, ex, ex.run()
 
@@ -191,7 +192,7 @@ def test_given_context_keeps_the_operators_labels(memory):
 
 def test_a_swapped_object_is_noticed_and_the_memory_probed_again(memory):
     """The world shows a box until 1 s, a stone after: one re-probe, to the stone's leaf."""
-    robot, ex, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"])
+    robot, ex, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"], object_change=1e-3)
     assert res.completed
     triggered = [a for a in res.answers if a["trigger"] == "object"]
     assert triggered and triggered[0]["requested"][1] == "stone" and triggered[0]["key"][1] == "stone"
@@ -201,14 +202,19 @@ def test_a_swapped_object_is_noticed_and_the_memory_probed_again(memory):
 
 def test_a_flicker_does_not_thrash_the_memory(memory):
     """A stone seen for 0.2 s (shorter than the dwell) changes nothing."""
-    _, ex, res = _run(memory, lambda t: LEVEL["stone"] if 1.0 <= t < 1.2 else LEVEL["box"], reprobe_dwell=0.5)
+    _, ex, res = _run(
+        memory, lambda t: LEVEL["stone"] if 1.0 <= t < 1.2 else LEVEL["box"], reprobe_dwell=0.5, object_change=1e-3
+    )
     assert res.completed and ex.reprobes == 0
     assert all(a["requested"][1] == "box" for a in res.answers)
 
 
 def test_ambiguous_context_holds_looks_and_aborts(memory):
-    """A box and a stone seen in turns, tick by tick: the object never settles."""
-    robot, ex, res = _run(memory, lambda t: LEVEL["box" if int(t / 0.1 + 0.5) % 2 else "stone"], look_time=2.0)
+    """A box and a stone seen in turns, tick by tick (a filter that lets the object change
+    follows each frame): the object never holds for the dwell."""
+    robot, ex, res = _run(
+        memory, lambda t: LEVEL["box" if int(t / 0.1 + 0.5) % 2 else "stone"], look_time=2.0, object_change=1e-3
+    )
     assert not res.completed and res.reason.startswith("ambiguous context: object")
     assert "look_time" in res.reason and ex.looks == 1
     assert res.answers == []  # nothing was probed on a context it was not sure of
@@ -238,7 +244,7 @@ def test_probe_network_is_the_pick_family(memory):
 def test_the_replay_shows_the_inferred_context_and_every_answer(memory):
     from cogskills.reports import run_markdown, run_summary
 
-    _, _, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"])
+    _, _, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"], object_change=1e-3)
     s = run_summary(res.log)
     assert s["context"]["mode"] == "inferred" and s["context"]["object_at_reach"] == "stone"
     assert len(s["memory"]) == len(res.answers)
