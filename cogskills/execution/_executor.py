@@ -184,6 +184,8 @@ class Executor:
             "phase": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell),
         }
         self._committed = False  # the inferred context has passed the start gate
+        self._layout_ll: np.ndarray | None = None  # sum over frames of log p(target | a, g)
+        self._grasp_prior: np.ndarray | None = None
         self._gate: tuple[tuple[str, str], float] | None = None  # (object, grasp) above threshold, since
         self.posteriors: dict[str, dict[str, float]] = {}
         self.grasp_posterior: dict[str, float] = {}
@@ -266,10 +268,26 @@ class Executor:
         return True, ""
 
     def _grasp_for(self, obj: str) -> tuple[str, dict[str, float]]:
+        """The grasp decision for ``obj``: P(G | A, O) times the layout evidence.
+
+        With a ``target`` evidence (where the detected object lies in the vehicle frame,
+        given action and grasp) the layout evidence is that one alone, accumulated over
+        the frames; the laser also depends on the grasp, but a scan unlike every
+        demonstrated one favours the grasps never demonstrated with the object (their
+        pooled likelihood), which says nothing about the layout.  Without it, the
+        filter's joint of object and grasp.
+        """
         if self.filter is None or self.network is None:
             raise SafetyAbort("grasp unknown: no interpretation network to decide it")
         st = self.network.states_
-        return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj)
+        if self._layout_ll is None:
+            return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj)
+        prior = self.network.query({"action": self.task.action, "object": obj}).posteriors["grasp"]
+        with np.errstate(divide="ignore"):
+            row = np.log(np.array([prior[g] for g in st["grasp"]])) + self._layout_ll
+        lj = np.full((len(st["object"]), len(st["grasp"])), -np.inf)
+        lj[list(st["object"]).index(obj)] = row
+        return decide_grasp(lj, st["object"], st["grasp"], obj)
 
     def _track(self, t: float, phase: str) -> list[str]:
         """Fold this tick's posteriors into the hysteresis; the inferred fields that changed."""
@@ -451,10 +469,27 @@ class Executor:
             return
         self.posteriors = {k: dict(v) for k, v in res.posteriors.items()}
         self.interpreted = dict(res.map)
+        if "target" in ev and not self._committed:
+            self._fold_layout(ev["target"])
         post = res.posteriors["phase"]
         self.filtered_phase = res.map["phase"]
         self.phase_confidence = float(post[self.filtered_phase])
         self._post = [float(post.get(p, np.nan)) for p in PHASES]
+
+    def _fold_layout(self, target: Any) -> None:
+        """Add this frame's log p(target | a, g) (up to a constant) to the layout evidence."""
+        net = self.network
+        if net is None:
+            return
+        grasps = net.states_["grasp"]
+        if self._grasp_prior is None:
+            pr = net.query({"action": self.task.action}).posteriors["grasp"]
+            self._grasp_prior = np.array([pr[g] for g in grasps])
+        post = net.query({"target": target, "action": self.task.action}).posteriors["grasp"]
+        with np.errstate(divide="ignore"):
+            ll = np.log(np.maximum([post[g] for g in grasps], 1e-300)) - np.log(self._grasp_prior)
+        ll -= ll.max()
+        self._layout_ll = ll if self._layout_ll is None else self._layout_ll + ll
 
     def _distance(self, obs: Observation) -> float:
         """``d`` for the network: the skill's own (e.g. to its grasp point), else the robot's."""
