@@ -22,6 +22,7 @@ __all__ = [
     "CAMPAIGN_EVIDENCE",
     "FittedModel",
     "NETWORK_OPTIONS",
+    "SENSED_LIKELIHOODS",
     "TrainReport",
     "fit_leaf_skill",
     "family_evidence",
@@ -90,10 +91,13 @@ NETWORK_OPTIONS: dict[str, Any] = {
         "laser": {"kind": "mixture", "n_pca": 6, "proximity": True, "max_components": 1},
         "distance": "histogram",
         "current": "gaussian",
-        "target": {"kind": "gaussian", "reg_covar": 1e-4},
-        "jaw": "histogram",
-        "load": "histogram",
     },
+}
+#: likelihood kinds of the sensed extras of :data:`CAMPAIGN_EVIDENCE`, used where a family has them
+SENSED_LIKELIHOODS: dict[str, Any] = {
+    "target": {"kind": "gaussian", "reg_covar": 1e-4},
+    "jaw": "histogram",
+    "load": "histogram",
 }
 
 
@@ -109,9 +113,12 @@ def fit_networks(
     ----------
     demos, ids : the demonstrations and their memory ids
     options : dict, optional
-        Keyword arguments of :class:`InterpretationNetwork`;
-        :data:`NETWORK_OPTIONS` by default (``{}`` gives the library defaults).
+        Keyword arguments of :class:`InterpretationNetwork`; by default the campaign
+        networks: :data:`NETWORK_OPTIONS` with each family's states
+        (:func:`family_states`), evidence (:func:`family_evidence`) and the kinds of its
+        sensed extras (:data:`SENSED_LIKELIHOODS`).  ``{}`` gives the library defaults.
     """
+    campaign = options is None
     options = NETWORK_OPTIONS if options is None else options
     fams: dict[tuple, list[int]] = {}
     for i, d in enumerate(demos):
@@ -124,11 +131,15 @@ def fit_networks(
         fam = [demos[i] for i in members]
         actions = sorted({d.action for d in fam})
         opts = dict(options)
-        if "states" not in opts:
-            opts["states"] = family_states(fam)
-        if "evidence" not in opts:
+        if campaign:  # the campaign networks: per family states, evidence and the extras' kinds
+            mine = set(members)
+            rest = [demos[i] for ms in fams.values() for i in ms if i not in mine]
+            opts["states"] = family_states(fam, rest)
             opts["evidence"] = family_evidence(fam)
-            opts["likelihoods"] = {k: v for k, v in opts.get("likelihoods", {}).items() if k in opts["evidence"]}
+            opts["likelihoods"] = {
+                **NETWORK_OPTIONS["likelihoods"],
+                **{k: v for k, v in SENSED_LIKELIHOODS.items() if k in opts["evidence"]},
+            }
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             net = InterpretationNetwork(**opts).fit(fam)
@@ -173,21 +184,29 @@ def family_evidence(demos: Sequence[Demonstration]) -> dict[str, tuple[str, ...]
     return {k: v for k, v in CAMPAIGN_EVIDENCE.items() if k in have}
 
 
-def family_states(demos: Sequence[Demonstration]) -> dict[str, tuple[str, ...]]:
-    """The states of action, object and grasp a family of demonstrations shows.
+def family_states(demos: Sequence[Demonstration], others: Sequence[Demonstration] = ()) -> dict[str, tuple[str, ...]]:
+    """The states of action, object and grasp a family's network has.
 
-    A network over the whole vocabulary gives a state never demonstrated in the
-    family (a valve in the pick world, a box at the valve panel) the pooled
-    likelihood of every evidence: uninformative, so it keeps a share of the
-    posterior wherever the seen states fit the frame badly, and the inferred
-    context has to cross a confidence threshold.  The phase and the regime keep
-    their vocabulary (every phase is in every stream; an undemonstrated current
-    level is still one the robot can meet).
+    An action or object the other families show and this one never does (a valve in
+    the pick world, a box at the valve panel) is left out: with the pooled likelihood of
+    every evidence it kept up to half of the posterior wherever the seen states
+    fitted a frame badly.  A label no family shows stays (pooled): the robot may
+    meet an object it was never shown, and can only notice it if the network has
+    the state.  The phase and the regime keep their vocabularies.
+
+    Parameters
+    ----------
+    demos : sequence of Demonstration
+        The family's demonstrations.
+    others : sequence of Demonstration, default=()
+        Those of the other families.
     """
     out: dict[str, tuple[str, ...]] = {}
     for var, vocab in (("action", ACTIONS), ("object", OBJECTS), ("grasp", GRASPS)):
         seen = {getattr(d, var) for d in demos}
-        out[var] = tuple(v for v in vocab.values if v in seen)
+        # grasps are shared by the tasks (the valve's front grasp is a pick grasp too)
+        elsewhere = set() if var == "grasp" else {getattr(d, var) for d in others} - seen
+        out[var] = tuple(v for v in vocab.values if v not in elsewhere)
     return out
 
 

@@ -69,3 +69,28 @@ def test_context_table_counts_each_mode_over_its_own_episodes():
     assert t["reprobes_per_episode"] == pytest.approx((1 + 3) / 7)
     empty = context_table([], [])
     assert empty["pick_context"] == {"inferred": None, "given": None} and empty["object_at_reach"] is None
+
+
+def test_campaign_network_states_and_evidence_per_family():
+    """A label only another family shows is left out; one no family shows stays; grasps are shared."""
+    import dataclasses
+
+    import numpy as np
+
+    from cogskills.testing import demo_set
+    from trainers import fit_networks
+    from trainers._fit import family_evidence, family_states
+
+    demos = demo_set(0, n=2)
+    pick = [d for d in demos if d.action == "pick-up"]
+    valve = [d for d in demos if d.action == "valve-turn"]
+    st = family_states(pick, valve)
+    assert st["action"] == ("pick-up", "push") and st["object"] == ("box", "stone", "vessel")
+    assert st["grasp"] == ("top", "lateral", "front")
+    assert family_states(valve, pick)["object"] == ("vessel", "valve")  # box and stone are pick objects
+    assert set(family_evidence(pick)) == {"theta", "laser", "distance", "current"}
+    extra = [dataclasses.replace(d, features={**d.features, "jaw": np.zeros((d.n_samples, 1))}) for d in pick]
+    assert family_evidence(extra)["jaw"] == ("object", "action", "phase")
+    nets = {f.name: f.model for f in fit_networks(demos, list(range(len(demos))))}
+    assert "valve" not in nets["network:pick-up"].states_["object"]
+    assert "box" not in nets["network:valve-turn"].states_["object"]
