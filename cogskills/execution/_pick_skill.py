@@ -55,6 +55,7 @@ from ._common import _smooth
 from ._config import ExecutorConfig
 from ._frames import PICK_DOFS, grasp_point, pick_side
 from ._skill import Command, SkillContext
+from ._target import TargetFilter
 
 __all__ = ["PickSkill", "push_axis", "signed_angle"]
 
@@ -391,6 +392,8 @@ class PickSkill:
         if self.wait > 0:
             self.wait -= self.cfg.dt
             self.p0 = np.array(obs.ee_pose[:3], float)
+            if self.wait <= 0 and isinstance(ctx.target, TargetFilter):
+                ctx.target.carry(obs)  # the jaw holds the object: it moves with the tool from here
             # the lift starts when the jaw has closed: the phase clock restarts
             return Command(ee=np.array([0, 0, 0, self._roll_rate(ctx)]), gripper=grip, restart_clock=True)
         kp = 3.0

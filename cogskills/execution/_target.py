@@ -24,6 +24,12 @@ detections (``Observation.extras["target_new"]``), each at its capture time
 
 A robot that does not report ``target_new`` gets each finite target pose
 treated as a new detection captured at the observation's time.
+
+Once the robot holds the target in its gripper, or pushes it with its tool,
+the target moves with the tool and the tool hides it from the camera:
+:meth:`TargetFilter.carry` attaches the estimate to the end-effector (the
+offset and relative heading at that moment kept fixed, the detections set
+aside) until :meth:`TargetFilter.release`.
 """
 
 from __future__ import annotations
@@ -117,6 +123,36 @@ class TargetFilter:
         self.pos: NDArray[np.float64] | None = None
         self.velocity: NDArray[np.float64] | None = None
         self.angles: NDArray[np.float64] | None = None
+        self._carry: tuple[NDArray[np.float64], float] | None = None  # offset in the tool's yaw frame
+
+    @property
+    def carried(self) -> bool:
+        """True while the estimate moves with the end-effector (:meth:`carry`)."""
+        return self._carry is not None
+
+    def carry(self, obs: Observation) -> None:
+        """Attach the estimate to the end-effector of ``obs`` (grasped or pushed target).
+
+        From now on :meth:`update` places the target at the tool pose of each
+        observation composed with the tool-to-target offset and heading
+        difference of this moment; new detections are set aside.  Needs an
+        estimate (a detection fused before).  O(1).
+        """
+        if self.pos is None or self.angles is None:
+            raise ValidationError("TargetFilter.carry needs a fused detection first; call update() with one")
+        ee = np.asarray(obs.ee_pose, float)
+        yaw = float(ee[5])
+        c, s = math.cos(-yaw), math.sin(-yaw)
+        d = self.pos - ee[:3]
+        local = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]])
+        self._carry = (local, float(wrap_angle(self.angles[2] - yaw)))
+
+    def release(self) -> None:
+        """Detach the estimate from the end-effector; detections are fused again from here.  O(1)."""
+        if self._carry is not None and self.pos is not None and self.angles is not None:
+            self._start(np.r_[self.pos, self.angles], self._now)
+            self.last_seen = self._now
+        self._carry = None
 
     # ------------------------------------------------------------ the model
     def _predicted(self, x: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -172,6 +208,16 @@ class TargetFilter:
         The estimate (``pos``, ``velocity``, ``angles``) is then
         predicted to ``obs.time``.
         """
+        if self._carry is not None and self.angles is not None:
+            local, dyaw = self._carry
+            ee = np.asarray(obs.ee_pose, float)
+            yaw = float(ee[5])
+            c, s = math.cos(yaw), math.sin(yaw)
+            self.pos = ee[:3] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], local[2]])
+            self.velocity = np.zeros(3)
+            self.angles = np.array([self.angles[0], self.angles[1], wrap_angle(yaw + dyaw)], float)
+            self._now = float(obs.time)
+            return False
         fused = False
         tp = obs.target_pose
         extras: Any = obs.extras

@@ -131,3 +131,42 @@ def test_angles_fuse_across_the_wrap(yaw0, yaw_ref, delta):
 def test_bad_parameters_are_refused_by_name(kw):
     with pytest.raises(ValidationError, match=next(iter(kw))):
         TargetFilter(**kw)
+
+
+def _held(t, ee, pose=None):
+    """An observation with the tool at ``ee`` (x, y, z, roll, pitch, yaw) and maybe a detection."""
+    o = _obs(t, pose, stamp=t if pose is not None else None, new=pose is not None)
+    return Observation(**{**o.__dict__, "ee_pose": np.asarray(ee, float)})
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-2, 2), st.floats(-2, 2), st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi), st.floats(-1, 1))
+def test_a_carried_target_moves_with_the_tool(dx, dy, yaw0, yaw1, dz):
+    f = TargetFilter()
+    target = np.array([1.0, 0.5, -0.2, 0.0, 0.0, 0.3])
+    ee0 = np.array([0.9, 0.45, -0.1, 0.0, 0.0, yaw0])
+    f.update(_held(0.0, ee0, target))
+    f.carry(_held(0.0, ee0))
+    assert f.carried
+    ee1 = np.array([0.9 + dx, 0.45 + dy, -0.1 + dz, 0.0, 0.0, yaw1])
+    # a detection of where the object was is set aside: the tool hides it and holds it
+    f.update(_held(1.0, ee1, target))
+    # oracle: the tool-to-target offset, fixed in the tool's heading frame
+    c0, s0, c1, s1 = math.cos(yaw0), math.sin(yaw0), math.cos(yaw1), math.sin(yaw1)
+    r0 = np.array([[c0, -s0, 0], [s0, c0, 0], [0, 0, 1]])
+    r1 = np.array([[c1, -s1, 0], [s1, c1, 0], [0, 0, 1]])
+    want = ee1[:3] + r1 @ r0.T @ (target[:3] - ee0[:3])
+    np.testing.assert_allclose(f.pos, want, atol=1e-9)
+    dyaw = math.atan2(math.sin(f.angles[2] - (0.3 + yaw1 - yaw0)), math.cos(f.angles[2] - (0.3 + yaw1 - yaw0)))
+    assert abs(dyaw) < 1e-9
+    # released, the next detection is fused again from the carried estimate
+    f.release()
+    assert not f.carried
+    moved = np.r_[want + np.array([0.01, 0.0, 0.0]), target[3:]]
+    assert f.update(_held(2.0, ee1, moved))
+    assert np.linalg.norm(f.pos - moved[:3]) < 0.011
+
+
+def test_carry_needs_a_detection_first():
+    with pytest.raises(ValidationError, match="carry needs a fused detection"):
+        TargetFilter().carry(_held(0.0, np.zeros(6)))
