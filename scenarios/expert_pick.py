@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from cogskills.data import Demonstration
+from cogskills.execution import TargetFilter
 from cogskills.geometry import rot_z
 from cogskills.labels import PHASES
 from cogskills.validation import ValidationError
@@ -193,6 +194,9 @@ class PickExpert:
         self.samples: list[
             tuple[float, NDArray[np.float64], NDArray[np.float64], float, NDArray[np.float64], float]
         ] = []
+        # the robot's own fusion of the detections, the filter the executor runs
+        self.target = TargetFilter()
+        self._fused_at = -math.inf  # robot time of the observation last folded in
         self.obs = self.robot.sense()
         self._record(self.obs)
 
@@ -212,17 +216,21 @@ class PickExpert:
         )
 
     def _sensed_distance(self, obs) -> float:
-        """``d``: the sensed tip to the grasp point on the *detected* object (NaN unseen).
+        """``d``: the sensed tip to the grasp point on the *fused* detections (NaN unseen).
 
         The grasp point in the object's frame is the teacher's knowledge; the
-        object's pose is the detection, as the robot has it: the distance the
-        executor computes at run time from its detection and the learned grasp point.
+        object's pose is the robot's :class:`~cogskills.execution.TargetFilter`
+        estimate from its detections, the same fusion the executor runs, so the
+        recorded feature is the distance the executor computes at run time.
         """
-        tp = obs.target_pose
-        if tp is None or not np.all(np.isfinite(tp)):
+        if obs.time != self._fused_at:  # the monitor and the recorder read the same tick
+            self.target.update(obs)
+            self._fused_at = obs.time
+        pos, angles = self.target.pos, self.target.angles
+        if pos is None or angles is None:
             return math.nan
-        rot = Rotation.from_euler("xyz", np.asarray(tp[3:6], float)).as_matrix()
-        g = np.asarray(tp[:3], float) + rot @ self.task.grasp_point
+        rot = Rotation.from_euler("xyz", np.asarray(angles, float)).as_matrix()
+        g = np.asarray(pos, float) + rot @ self.task.grasp_point
         return float(np.linalg.norm(g - np.asarray(obs.ee_pose[:3], float)))
 
     def _roll_rate(self) -> float:
@@ -351,6 +359,8 @@ class PickExpert:
         self._hold(0.2)
         self.robot.command_gripper(True)
         self._hold(st.close_wait)
+        self._sensed_distance(self.obs)
+        self.target.carry(self.obs)  # the object now moves with the jaw, hidden by it
         lift = 0.22 + float(self.rng.uniform(0.0, 0.04))
         up = self._reachable(self.obs.ee_pose[:3] + np.array([0.0, 0.0, lift]))
         self._segment(2, up, st.lift_T, vmax=0.1, settle=1.0)
@@ -404,8 +414,16 @@ class PickExpert:
         self._segment(3, self._reachable(self.obs.ee_pose[:3] + np.array([0.0, 0.0, 0.08])), 1.0, vmax=0.1)
         self._hold(st.hold_wait)
 
-    def demonstration(self, success: bool, seed: int) -> Demonstration:
-        """The recorded attempt as a labelled demonstration."""
+    def demonstration(self, success: bool, seed: int, *, label_by: str = "truth") -> Demonstration:
+        """The recorded attempt as a labelled demonstration.
+
+        ``label_by`` is the distance the phases are labelled by: ``"truth"``
+        (the scripted teacher knows where the grasp point is) or ``"sensed"``
+        (the robot's fused estimate, the feature ``distance``: what a pilot
+        sees on the monitor when a person demonstrates).
+        """
+        if label_by not in ("truth", "sensed"):
+            raise ValidationError(f"label_by must be 'truth' or 'sensed', got {label_by!r}")
         t = np.array([s[0] for s in self.samples])
         theta = np.vstack([s[1] for s in self.samples])
         rest = np.vstack([s[2] for s in self.samples])
@@ -421,7 +439,7 @@ class PickExpert:
             grasp=task.grasp,
             dof_names=DOF_NAMES,
             angular=_ANGULAR,
-            phase=phases_from_distance(np.array([s[5] for s in self.samples])),
+            phase=phases_from_distance(np.array([s[5] for s in self.samples]) if label_by == "truth" else dist),
             features={
                 "theta": theta,
                 "laser": laser,

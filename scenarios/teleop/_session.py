@@ -220,7 +220,7 @@ class _PickTask:
 
     def demonstration(self, seed: int) -> Demonstration:
         ok = self.succeeded()
-        demo: Demonstration = self.recorder.demonstration(ok, seed)
+        demo: Demonstration = self.recorder.demonstration(ok, seed, label_by="sensed")  # what the pilot saw
         return _relabel(demo, f"teleop:{self.world.name or 'pick'}", dict(demo.meta))
 
     def succeeded(self) -> bool:
