@@ -26,6 +26,7 @@ move onto it, close, lift.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from typing import Any
@@ -33,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cogskills.execution import TargetFilter
 from cogskills.execution.robot import Observation
 from cogskills.geometry import euler_to_matrix, rot_z, wrap_angle
 from cogskills.validation import ValidationError
@@ -50,10 +52,32 @@ def _cap(v: NDArray[np.float64], vmax: float) -> NDArray[np.float64]:
     return v * (vmax / n) if n > vmax else v
 
 
-def _seen_target(obs: Observation) -> NDArray[np.float64]:
-    if obs.target_pose is None:
-        raise ValidationError("the simulated operator cannot see the target at the start")
-    return np.asarray(obs.target_pose[:3], float).copy()
+class _View:
+    """What a person makes of the camera picture: the target fused over time.
+
+    A pilot does not jump to every new detection; the picture is watched
+    for a while, a glitch is ignored.  The view is the robot's own
+    :class:`~cogskills.execution.TargetFilter` over the detections the
+    screen shows.
+    """
+
+    def __init__(self, obs: Observation) -> None:
+        self.filter = TargetFilter()
+        if obs.target_pose is not None:  # the picture on screen when the attempt starts
+            self.filter.update(dataclasses.replace(obs, extras={**obs.extras, "target_new": True}))
+        if self.filter.pos is None:
+            raise ValidationError("the simulated operator cannot see the target at the start")
+
+    def update(self, obs: Observation) -> None:
+        self.filter.update(obs)
+
+    @property
+    def position(self) -> NDArray[np.float64]:
+        return np.array(self.filter.pos, float)
+
+    @property
+    def angles(self) -> NDArray[np.float64]:
+        return np.array(self.filter.angles, float)
 
 
 class _Intent:
@@ -78,7 +102,8 @@ class _ValvePlan:
         self.w = world
         self.speed = speed
         self.q0 = np.asarray(obs.joint_positions[:4], float).copy()
-        self.target = _seen_target(obs)
+        self.view = _View(obs)
+        self.target = self.view.position
         self.pose = PoseController()
         self.hold = PoseController(kp=(0.5, 0.5, 0.5, 0.8))
         self.state = "approach"
@@ -105,9 +130,9 @@ class _ValvePlan:
 
     def step(self, t: float, obs: Observation, reading: Any, dt: float) -> _Intent:
         w, out = self.w, _Intent()
-        if obs.target_pose is not None:
-            self.target = 0.8 * self.target + 0.2 * np.asarray(obs.target_pose[:3], float)
-        bar = float(obs.target_pose[3]) if obs.target_pose is not None else 0.0
+        self.view.update(obs)
+        self.target = self.view.position
+        bar = float(self.view.angles[0])
         tip_v = w.to_valve_frame(obs.ee_pose[:3])
         tgt_v = w.to_valve_frame(self.target)
         phi = w.tool_roll(euler_to_matrix(obs.ee_pose[3:]))
@@ -183,7 +208,8 @@ class _PickPlan:
         self.w = world
         self.speed = speed
         self.approach = np.asarray(world.approach, float)
-        self.target = _seen_target(obs)
+        self.view = _View(obs)
+        self.target = self.view.position
         self.back = 0.14 + float(rng.uniform(0.0, 0.03))
         self.lift = 0.2 + float(rng.uniform(0.0, 0.04))
         self.state = "open"
@@ -210,7 +236,7 @@ class _PickPlan:
         """Turn the jaw so its fingers close across the object's narrow side (as it looks)."""
         r_tip = euler_to_matrix(obs.ee_pose[3:6])
         x_t, y_t = r_tip[:, 0], r_tip[:, 1]
-        yaw = float(obs.target_pose[5]) if obs.target_pose is not None else 0.0
+        yaw = float(self.view.angles[2])
         want = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
         want = want - (want @ x_t) * x_t
         n = float(np.linalg.norm(want))
@@ -224,8 +250,9 @@ class _PickPlan:
 
     def step(self, t: float, obs: Observation, reading: Any, dt: float) -> _Intent:
         out = _Intent()
-        if obs.target_pose is not None and self.state in ("open", "via", "pre", "onto"):
-            self.target = 0.8 * self.target + 0.2 * np.asarray(obs.target_pose[:3], float)
+        if self.state in ("open", "via", "pre", "onto"):  # the jaw hides the object from then on
+            self.view.update(obs)
+            self.target = self.view.position
         tip = np.asarray(obs.ee_pose[:3], float)
         since = t - self.t_state
 
