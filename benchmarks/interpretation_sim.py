@@ -39,7 +39,10 @@ CELLS = tuple(
     + [("push", o, g) for o in ("box", "stone", "vessel") for g in ("front", "lateral")]
 )
 TRAIN_SEED = 100  # cell i, attempt k: world seed TRAIN_SEED + 50 i + k
-TEST_SEED = 50_000  # disjoint from every training seed
+TEST_SEED = 50_000  # evaluation seeds: disjoint from every training seed, never tuned on
+#: held-out seeds for tuning and tests: development seeds, disjoint from the training seeds
+#: while a cell has at most 25 training attempts (cell i, attempt k: DEV_TEST_SEED + 50 i + k)
+DEV_TEST_SEED = TRAIN_SEED + 25
 
 
 def _record(job: tuple[str, str, str, int, int, str]) -> list[str]:
@@ -61,18 +64,29 @@ def _record(job: tuple[str, str, str, int, int, str]) -> list[str]:
 
 
 def record(
-    cache: Path, n_train: int, n_test: int, workers: int, cells: tuple[tuple[str, str, str], ...] = CELLS
+    cache: Path,
+    n_train: int,
+    n_test: int,
+    workers: int,
+    cells: tuple[tuple[str, str, str], ...] = CELLS,
+    test_seed: int = TEST_SEED,
 ) -> tuple[list, list]:
-    """Train and held-out streams of ``cells`` (recorded or read from ``cache``)."""
+    """Train and held-out streams of ``cells`` (recorded or read from ``cache``).
+
+    The held-out streams come from ``test_seed`` (the evaluation seeds by
+    default; :data:`DEV_TEST_SEED` for tuning and tests).
+    """
     from cogskills.io import load
 
     if max(n_train, n_test) > 50:
         raise SystemExit("at most 50 attempts per cell (the seed blocks are 50 wide)")
+    if test_seed == DEV_TEST_SEED and n_train > 25:
+        raise SystemExit("at most 25 training attempts per cell with the development held-out seeds")
     jobs = []
     for a, o, g in cells:
         i = CELLS.index((a, o, g))  # the seeds of a cell do not depend on which cells run
         jobs.append((a, o, g, n_train, TRAIN_SEED + 50 * i, str(cache / "train")))
-        jobs.append((a, o, g, n_test, TEST_SEED + 50 * i, str(cache / "test")))
+        jobs.append((a, o, g, n_test, test_seed + 50 * i, str(cache / "test")))
     (cache / "train").mkdir(parents=True, exist_ok=True)
     (cache / "test").mkdir(parents=True, exist_ok=True)
     if workers > 1:
@@ -125,8 +139,12 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def evaluate(train: list, test: list, seen_states: bool = False) -> tuple[dict, object]:
+def evaluate(train: list, test: list, seen_states: bool = False, options: dict | None = None) -> tuple[dict, object]:
     """Fit the default network on ``train``; precision on ``test`` (the JSON dict) and the report.
+
+    ``options`` are keyword arguments of the network (the library defaults
+    when omitted; ``trainers.NETWORK_OPTIONS`` are the campaign networks',
+    made for a few streams per cell).
 
     The network's states are the label vocabularies (the library default,
     what the trainers fit), or with ``seen_states`` those seen in the
@@ -148,7 +166,7 @@ def evaluate(train: list, test: list, seen_states: bool = False) -> tuple[dict, 
     t1 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        net = InterpretationNetwork(states=states if seen_states else None).fit(train)
+        net = InterpretationNetwork(**{"states": states if seen_states else None, **(options or {})}).fit(train)
     t_fit = time.perf_counter() - t1
     rep = confusion_report(net, test, source="held-out simulated pick streams")
     pf, fl = rep.precision("per_frame"), rep.precision("filtered")

@@ -27,13 +27,17 @@ def _bench():
 
 
 def test_reduced_sim_streams(tmp_path):
+    from trainers import NETWORK_OPTIONS
+
     b = _bench()
     cells = (("pick-up", "box", "top"), ("push", "stone", "front"))
-    train, test = b.record(tmp_path, 2, 1, workers=1, cells=cells)
-    assert len(train) == 4 and len(test) == 2
+    # development held-out seeds (the benchmark reports on the evaluation seeds)
+    train, test = b.record(tmp_path, 2, 3, workers=1, cells=cells, test_seed=b.DEV_TEST_SEED)
+    assert len(train) == 4 and len(test) == 6
     assert {(d.action, d.object, d.grasp) for d in test} == set(cells)
     assert not {Path(d.source).stem for d in train} & {Path(d.source).stem for d in test}  # seeds
-    out, rep = b.evaluate(train, test)
+    # two streams per cell: the campaign networks' options, made for so few streams
+    out, rep = b.evaluate(train, test, options=NETWORK_OPTIONS)
     assert out["n_train"] == 4 and out["frames_test"] == sum(d.n_samples for d in test)
     # two streams per cell are enough for the distance histogram to place the phase; the
     # static variables need the full campaign (many (action, grasp) cells stay unseen here)
@@ -45,7 +49,7 @@ def test_reduced_sim_streams(tmp_path):
 @pytest.mark.slow
 def test_full_sim_campaign(tmp_path):
     b = _bench()
-    train, test = b.record(tmp_path, 8, 4, workers=2)
+    train, test = b.record(tmp_path, 8, 4, workers=2, test_seed=b.DEV_TEST_SEED)
     assert len(train) == 8 * len(b.CELLS) and len(test) == 4 * len(b.CELLS)
     out, _ = b.evaluate(train, test)
     p = out["precision"]
