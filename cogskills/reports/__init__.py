@@ -5,7 +5,10 @@ the replay of a saved executor run (:func:`run_summary`, :func:`plot_run`);
 the export of run logs to the field's formats (MCAP for Foxglove and
 PlotJuggler, rosbag2 for ROS 2: :func:`export_run`); and the tables and
 figures of autonomous campaigns (:func:`valve_table`,
-:func:`pick_table`, :func:`plot_trajectories`, :func:`plot_success_bars`).
+:func:`pick_table`, :func:`plot_trajectories`, :func:`plot_success_bars`);
+and the papers' figures drawn from our models (:func:`plot_dmp_attractors`,
+:func:`plot_phase_gaussians`, :func:`plot_encoding`) with the spread of
+reproductions per DoF (:func:`trajectory_spread`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,15 @@ from __future__ import annotations
 from ._campaign import count_errors, pick_table, plot_success_bars, plot_trajectories, valve_table
 from ._confusion import MODES, ConfusionReport, VariableReport, confusion_report
 from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, read_run_log
+from ._papers import (
+    SANTOS_FUNCTIONS,
+    encode_functions,
+    phase_gaussians,
+    plot_dmp_attractors,
+    plot_encoding,
+    plot_phase_gaussians,
+    trajectory_spread,
+)
 from ._plots import heatmap_figure, save_heatmaps
 from ._run import plot_run, run_markdown, run_summary
 
@@ -20,14 +32,20 @@ __all__ = [
     "EXPORT_FORMATS",
     "EXPORT_TOPICS",
     "MODES",
+    "SANTOS_FUNCTIONS",
     "ConfusionReport",
     "RunExport",
     "VariableReport",
     "confusion_report",
     "count_errors",
+    "encode_functions",
     "export_run",
     "heatmap_figure",
+    "phase_gaussians",
     "pick_table",
+    "plot_dmp_attractors",
+    "plot_encoding",
+    "plot_phase_gaussians",
     "plot_success_bars",
     "plot_trajectories",
     "plot_run",
@@ -35,5 +53,6 @@ __all__ = [
     "run_markdown",
     "run_summary",
     "save_heatmaps",
+    "trajectory_spread",
     "valve_table",
 ]
