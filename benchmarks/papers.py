@@ -271,8 +271,8 @@ def table_i_experiment(
 def santos_experiment(
     out: Path,
     *,
-    n_train: int = 4,
-    n_test: int = 2,
+    n_train: int = 6,
+    n_test: int = 4,
     trials: int = 10,
     workers: int = 2,
     cache: Path | None = None,
@@ -368,8 +368,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--turns", type=int, default=3, help="turns per valve and level in Table I")
     ap.add_argument("--table-demos", type=int, default=8, help="demonstrations per current level for Table I")
-    ap.add_argument("--pick-train", type=int, default=4, help="training pick streams per cell (Santos)")
-    ap.add_argument("--pick-test", type=int, default=2, help="held-out pick streams per cell (Santos)")
+    ap.add_argument("--pick-train", type=int, default=6, help="training pick streams per cell (Santos)")
+    ap.add_argument("--pick-test", type=int, default=4, help="held-out pick streams per cell (Santos)")
     ap.add_argument("--santos-trials", type=int, default=10, help="box / top streams of Santos Figs. 5-7")
     ap.add_argument("--no-santos", action="store_true", help="skip Santos et al.'s experiments")
     ap.add_argument("--cache", type=Path, default=None, help="keep / reuse the pick streams here")
