@@ -22,6 +22,10 @@ __all__ = ["ValveSkill"]
 _DMP_PHASES = ("approach", "reach")
 
 
+#: time the turned bar is held still before the sensed angle is trusted, s (about five detections)
+_CONFIRM_TIME = 1.0
+
+
 class ValveSkill:
     """Valve task: p-DMP (or single DMP) approach and reach, torque-limited turning.
 
@@ -55,6 +59,7 @@ class ValveSkill:
         self.theta0 = 0.0
         self.phi0 = 0.0
         self.retreat_until: float | None = None
+        self.confirm_until: float | None = None  # holding the bar still to confirm the turn
         self.regrasps = 0
         self.retract = False
         self.no_contact = 0.0
@@ -101,6 +106,7 @@ class ValveSkill:
             self.theta0 = self.bar_angle(ctx)
             self.phi0 = float(self.contact[7])
             self.no_contact = 0.0
+            self.confirm_until = None
 
     # ------------------------------------------------------------ frame and models
     def frame(self, ctx: SkillContext) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -259,9 +265,16 @@ class ValveSkill:
                 return Command(veh, np.zeros(4), done=True)
             return Command(veh, self._ee_cmd(ctx, np.array([-0.03, 0.0, 0.0]), 0.0))
         if bar >= self.cfg.turn_angle:
-            self.retreat_until = obs.time + 2.0
-            ctx.log.event(obs.time, "turned", angle=bar)
-            return Command(veh, np.zeros(4))
+            # the first crossing of a noisy estimate comes early: hold the bar still and let the
+            # fused estimate settle on it before letting go (or turn on if it falls back)
+            if self.confirm_until is None:
+                self.confirm_until = obs.time + _CONFIRM_TIME
+                ctx.log.event(obs.time, "turn check", angle=bar)
+            if obs.time >= self.confirm_until:
+                self.retreat_until = obs.time + 2.0
+                ctx.log.event(obs.time, "turned", angle=bar)
+            return Command(veh, self._ee_cmd(ctx, np.array([0.004, 0.0, 0.0]), 0.0))
+        self.confirm_until = None
         contact = self.contact if self.contact is not None else x
         torque = float(np.linalg.norm(obs.wrench[3:]))
         scale = float(
