@@ -192,7 +192,8 @@ def family_states(demos: Sequence[Demonstration], others: Sequence[Demonstration
     every evidence it kept up to half of the posterior wherever the seen states
     fitted a frame badly.  A label no family shows stays (pooled): the robot may
     meet an object it was never shown, and can only notice it if the network has
-    the state.  The phase and the regime keep their vocabularies.
+    the state.  The grasps are those the family shows (a grasp is the robot's own
+    choice, never met); the phase and the regime keep their vocabularies.
 
     Parameters
     ----------
@@ -204,8 +205,10 @@ def family_states(demos: Sequence[Demonstration], others: Sequence[Demonstration
     out: dict[str, tuple[str, ...]] = {}
     for var, vocab in (("action", ACTIONS), ("object", OBJECTS), ("grasp", GRASPS)):
         seen = {getattr(d, var) for d in demos}
-        # grasps are shared by the tasks (the valve's front grasp is a pick grasp too)
-        elsewhere = set() if var == "grasp" else {getattr(d, var) for d in others} - seen
+        if var == "grasp":  # shared by the tasks: the ones the family shows
+            out[var] = tuple(v for v in vocab.values if v in seen)
+            continue
+        elsewhere = {getattr(d, var) for d in others} - seen
         out[var] = tuple(v for v in vocab.values if v not in elsewhere)
     return out
 

@@ -238,7 +238,8 @@ def test_context_config_validation():
 
 def test_probe_network_is_the_pick_family(memory):
     net = MemoryProbe(memory).network_for("pick-up")
-    assert net is not None and set(net.states_["object"]) == {"box", "stone"}
+    # the valve is the valve family's; the vessel no family shows, so the robot could name it
+    assert net is not None and set(net.states_["object"]) == {"box", "stone", "vessel"}
 
 
 def test_the_replay_shows_the_inferred_context_and_every_answer(memory):

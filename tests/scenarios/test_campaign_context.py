@@ -72,7 +72,8 @@ def test_context_table_counts_each_mode_over_its_own_episodes():
 
 
 def test_campaign_network_states_and_evidence_per_family():
-    """A label only another family shows is left out; one no family shows stays; grasps are shared."""
+    """An action or object only another family shows is left out, one no family shows stays;
+    the grasps are those the family shows."""
     import dataclasses
 
     import numpy as np
@@ -86,7 +87,7 @@ def test_campaign_network_states_and_evidence_per_family():
     valve = [d for d in demos if d.action == "valve-turn"]
     st = family_states(pick, valve)
     assert st["action"] == ("pick-up", "push") and st["object"] == ("box", "stone", "vessel")
-    assert st["grasp"] == ("top", "lateral", "front")
+    assert st["grasp"] == ("top",)  # the grasps the family shows
     assert family_states(valve, pick)["object"] == ("vessel", "valve")  # box and stone are pick objects
     assert set(family_evidence(pick)) == {"theta", "laser", "distance", "current"}
     extra = [dataclasses.replace(d, features={**d.features, "jaw": np.zeros((d.n_samples, 1))}) for d in pick]
