@@ -95,3 +95,30 @@ def test_campaign_network_states_and_evidence_per_family():
     nets = {f.name: f.model for f in fit_networks(demos, list(range(len(demos))))}
     assert "valve" not in nets["network:pick-up"].states_["object"]
     assert "box" not in nets["network:valve-turn"].states_["object"]
+
+
+def test_run_command_context_flag(tmp_path, capsys):
+    """`cogskills run --context given` probes the memory with the operator's labels (this
+    memory's toy 2-DoF skill then fails: an error, exit 1); the default infers them, and a
+    memory without a network cannot: the robot looks, then aborts (its failure, exit 0)."""
+    import json
+
+    from cogskills.cli import main
+    from tests.scenarios.test_campaign_cli import ONE_VALVE_EPISODE, _fake_training
+
+    url = _fake_training(tmp_path / "m.db")
+    runs = {}
+    for mode, code in (("given", 1), ("inferred", 0)):
+        out = tmp_path / f"{mode}.json"
+        assert main([*ONE_VALVE_EPISODE, "--db", url, "--context", mode, "--out", str(out)]) == code
+        (ep,) = json.loads(out.read_text())["episodes"]
+        runs[mode] = ep
+    assert runs["given"]["context"] == "given" and "Expected x with 2 elements" in runs["given"]["error"]
+    inf = runs["inferred"]
+    assert inf["context"] == "inferred" and inf["reason"].startswith("ambiguous context: no interpretation network")
+    assert not inf["success"] and not inf.get("error") and inf["answers"] == []
+    assert inf["inferred"]["mode"] == "inferred" and inf["inferred"]["looks"] == 1
+    with pytest.raises(SystemExit) as exc:
+        main([*ONE_VALVE_EPISODE, "--db", url, "--context", "oracle"])
+    assert exc.value.code == 2
+    capsys.readouterr()
