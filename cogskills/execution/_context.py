@@ -9,20 +9,21 @@ information"):
   network (:class:`~cogskills.interpretation.PhaseFilter`: the object is static
   over a stream, so its posterior accumulates every frame's laser, jaw and
   load evidence);
-* the grasp is the robot's decision: the grasp with the highest expected
-  success for :math:`(a, \hat o)`,
+* the grasp is the robot's decision, taken once before the chain starts: the
+  grasp with the highest expected success for :math:`(a, \hat o)`,
 
   .. math::
 
-      \hat g = \arg\max_g\, p(G = g \mid a, O = \hat o, e_{0:t})
-             \propto p(g \mid a)\, p(\hat o \mid a, g)\, p(e_{0:t} \mid a, \hat o, g),
+      \hat g = \arg\max_g\, P(g \mid a, \hat o) \prod_t p(x^{target}_t \mid a, g),
 
-  the network's :math:`P(G \mid A, O)` learned from the demonstrations (a
-  grasp never demonstrated on an object keeps only its Dirichlet pseudo count)
-  times what the robot senses of the layout (whether the arm can reach the
-  object that way).  The memory's outcome record is not used: it holds the
-  demonstrations' outcomes only, the same evidence the network's CPDs count,
-  and no outcome of the robot's own runs;
+  the network's :math:`P(G \mid A, O)` learned from the demonstrations (a grasp
+  never demonstrated on an object keeps only its Dirichlet pseudo count) times
+  the layout evidence: where the detected object lies in the vehicle frame, whose
+  likelihood given (action, grasp) is learned across objects.  Without that
+  evidence the filter's joint :math:`p(O, G \mid a, e_{0:t})` is used
+  (:func:`decide_grasp` either way).  The memory's outcome record is not used: it
+  holds the demonstrations' outcomes only, the same evidence the CPDs count, and
+  no outcome of the robot's own runs;
 * the phase is the filtered MAP phase (logged beside the chain's phase, whose
   switches are sensed events: the grasp point reached, F/T contact).
 
