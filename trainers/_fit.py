@@ -265,15 +265,82 @@ def _dmp_metrics(dmp: AttractorDMP, slices: Sequence[Demonstration]) -> dict[str
 def _phase_slices(
     demos: Sequence[Demonstration], ids: Sequence[int], members: Sequence[int], phase: str
 ) -> tuple[list[Demonstration], list[int]]:
-    """The ``phase`` slice of each member demonstration that has one, with its memory id."""
+    """The ``phase`` segment (:func:`valve_segment`) of each member demonstration that has one, with its memory id."""
     slices, sid = [], []
     for i in members:
         try:
-            slices.append(demos[i].phase_slice(phase))
+            slices.append(valve_segment(demos[i], phase))
         except ValidationError:
             continue
         sid.append(ids[i])
     return slices, sid
+
+
+#: the tool has turned the bar when its roll has left the reach's start by this much, rad
+TURN_ONSET = 0.15
+#: roll increments (rad per sample) above this still belong to the turn when the onset is traced back
+TURN_STEP = 0.003
+
+
+def valve_segment(d: Demonstration, phase: str) -> Demonstration:
+    """The approach or the reach of a valve demonstration as one contiguous movement.
+
+    The per-sample labels come from a noisy distance and flicker near their
+    thresholds (and the retreat after the turn passes them again), so the
+    movement of a DMP phase is cut at two events instead:
+
+    * the approach runs from the start to the first sample not labelled approach;
+    * the reach runs from there to the onset of the turn: the first sample where the
+      tool's roll (DoF 7) has left its value at the reach's start by
+      :data:`TURN_ONSET`, traced back while the roll still moved by more than
+      :data:`TURN_STEP` a sample.  The reach so ends where the tool met the bar
+      (the pilot turns as soon as the F/T sensor feels the contact).
+
+    Raises
+    ------
+    ValidationError
+        When the demonstration has no labels, never leaves the approach, or the
+        segment has fewer than 3 samples.
+    """
+    PHASES.check(phase)
+    if d.phase is None:
+        raise ValidationError("this demonstration has no per-sample phase; pass phase=... when creating it")
+    lab = np.asarray(d.phase)
+    out_of_approach = np.flatnonzero(lab != "approach")
+    if out_of_approach.size == 0:
+        raise ValidationError("the demonstration never leaves the approach")
+    i_r = int(out_of_approach[0])
+    if phase == "approach":
+        lo, hi = 0, i_r + 1
+    elif phase == "reach":
+        roll = np.unwrap(d.x[:, 7]) if d.n_dofs > 7 else np.zeros(d.n_samples)
+        moved = np.flatnonzero(np.abs(roll[i_r:] - roll[i_r]) > TURN_ONSET)
+        if moved.size:
+            k = i_r + int(moved[0])
+            while k > i_r + 1 and abs(roll[k] - roll[k - 1]) > TURN_STEP:
+                k -= 1
+        else:  # no turn: up to the first manipulation label, or the end
+            man = np.flatnonzero(lab[i_r:] == "manipulation")
+            k = i_r + int(man[0]) if man.size else d.n_samples - 1
+        lo, hi = i_r, k + 1
+    else:
+        raise ValidationError(f"valve DMP phases are approach and reach, got {phase!r}")
+    if hi - lo < 3:
+        raise ValidationError(f"the {phase} segment has {hi - lo} samples; at least 3 are needed")
+    return Demonstration(
+        d.t[lo:hi],
+        d.x[lo:hi],
+        action=d.action,
+        object=d.object,
+        grasp=d.grasp,
+        dof_names=d.dof_names,
+        angular=d.angular,
+        phase=np.full(hi - lo, phase),
+        regime=d.regime,
+        features={k: v[lo:hi] for k, v in d.features.items()},
+        source=d.source,
+        meta=d.meta,
+    )
 
 
 def fit_valve_skills(

@@ -38,7 +38,7 @@ from ..labels import ACTIONS, GRASPS, OBJECTS, PHASES
 from ..validation import ValidationError, check_array, check_positive
 from ._common import SafetyAbort
 from ._config import ExecutorConfig
-from ._log import RunLog
+from ._log import RunLog, learned_share
 from ._probe import MemoryProbe, ProbeAnswer
 from ._registry import skill_for
 from ._skill import Command, SkillContext
@@ -456,11 +456,15 @@ class Executor:
                 "error": error,
                 "ticks": ticks,
                 "stopped": stopped,
+                "learned_share": self.log.learned_share(),
             }
         return RunResult(completed, reason, times, self.answers, self.log)
 
     def _record(self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext) -> None:
         x = self.skill.task_state(ctx)
+        # learned share: only in phases the skill runs a model in (ctx.answer holds it)
+        model = cmd.model
+        share = learned_share((cmd.vehicle, cmd.ee), model) if ctx.answer is not None else math.nan
         self.log.tick(
             t=obs.time,
             phase=_PHASE_INDEX[phase],
@@ -476,4 +480,8 @@ class Executor:
             cmd_vehicle=cmd.vehicle,
             cmd_ee=cmd.ee,
             cmd_gripper=None if cmd.gripper is None else float(cmd.gripper),
+            model_vehicle=None if model is None else model[0],
+            model_ee=None if model is None else model[1],
+            learned_share=share,
+            phase_rate=getattr(self.skill, "phase_rate", None),
         )

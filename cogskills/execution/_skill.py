@@ -66,6 +66,10 @@ class Command:
     restart_clock : bool
         Restart the phase clock now (the phase's time starts when the skill says, e.g.
         once the jaw has closed).
+    model : tuple of (ndarray or None, ndarray or None), or None
+        The learned model's own set-points ``(vehicle, ee)`` this tick, before the skill
+        or the safety layer changed anything (None: the command does not come from a
+        model); the executor logs the learned share from it.
     """
 
     vehicle: NDArray[np.float64] | None = None
@@ -74,6 +78,7 @@ class Command:
     next_phase: str | None = None
     done: bool = False
     restart_clock: bool = False
+    model: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None] | None = None
 
 
 class TargetTrack:

@@ -13,6 +13,7 @@ from ..skills import AttractorDMP, ParametricDMP
 from ..validation import ValidationError
 from ._common import SafetyAbort, _world_to_body
 from ._config import ExecutorConfig
+from ._coupling import PhaseStopping, goal_shift
 from ._frames import tool_roll
 from ._skill import Command, SkillContext
 
@@ -20,6 +21,16 @@ __all__ = ["ValveSkill"]
 
 #: model kinds the valve skill reproduces, by phase (manipulation is the turning controller)
 _DMP_PHASES = ("approach", "reach")
+#: the angular DoFs of the 8 (vehicle yaw, tool roll)
+_ANGULAR = np.array([False, False, False, True, False, False, False, True])
+#: tracking error counted as one by the phase stopping, per DoF (m, rad): the vehicle's
+#: position and yaw, the tool's position and roll
+PHASE_STOP_SCALE = (0.05, 0.05, 0.05, 0.15, 0.02, 0.02, 0.02, 0.15)
+#: recovery after a miss: the tool is this far past the bar face without contact, m
+MISS_DEPTH = 0.05
+#: recovery: back straight off this far behind the bar face, at this speed (m, m/s)
+RECOVERY_BACKOFF = 0.10
+RECOVERY_SPEED = 0.025
 
 
 class ValveSkill:
@@ -31,15 +42,25 @@ class ValveSkill:
     logs its influences; an :class:`~cogskills.skills.AttractorDMP` is reset to its
     own duration.  Any other model is refused.
 
-    Reach (``ExecutorConfig.reach_mode``): ``"guarded"`` aligns the tip laterally and in
-    roll with the sensed bar and moves forward only when aligned, the vehicle making up
-    the forward speed a stretched arm does not give the tip; ``"dmp"`` sends the reach
-    DMP's own tool velocities (the papers' reproduction).  Either ends on F/T contact.
-    Turning: the roll rate of the torque-limited law, a light push, and a lateral hold
-    whose set-point (the contact point) turns with the bar about the estimated valve
-    axis.  A slip or a lost contact backs the tool off 8 cm, asks the robot for a new
-    detection of the target when it can give one, waits 1.5 s for the smoothed track
-    and reaches again (at most ``max_regrasps`` times).
+    Approach and reach send the DMP's own velocities (vehicle and tool, in the valve
+    frame built from the fused target estimate, so the goal follows the perceived
+    valve), changed only by the general DMP extensions of
+    :mod:`cogskills.execution._coupling` and by the safety layer: the roll DoF's goal
+    follows the sensed bar angle (goal adaptation), the canonical system slows while
+    the robot lags the DMP's commanded position (phase stopping, Ijspeert et al.,
+    Neural Computation 2013), and the p-DMP takes the robot's current estimate at every
+    tick it changes (eqs. 9-12 online, the phase kept).  ``ExecutorConfig.reach_mode``
+    ``"dmp"`` runs the bare DMP instead (no goal adaptation, no phase stopping: the
+    ablation of the extensions).  F/T contact ends the reach.  A tool past the bar face
+    without contact, a slip or a lost contact backs the tool straight off, asks the
+    robot for a new detection of the target when it can give one, waits 1.5 s for the
+    smoothed track and reaches again (at most ``max_regrasps`` times after a contact);
+    those ticks are not the model's and count as such in the learned share.
+
+    Turning (manipulation): the torque-limited controller of Carrera et al. (the papers
+    turn the valve with it, not with a learned model): the roll rate drops to 0 as the
+    sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
+    set-point (the contact point) turns with the bar about the estimated valve axis.
 
     Parameters
     ----------
@@ -61,8 +82,11 @@ class ValveSkill:
         self.T = 10.0
         self._regrasp = False
         self.settle_until: float | None = None  # after a new detection: wait for the track
-        self._x4_prev: float | None = None
-        self.progress = 0.0  # smoothed forward speed of the tip in the reach, m/s
+        self._q: NDArray[np.float64] | None = None  # the regime the p-DMP runs with now
+        self._roll_goal = 0.0  # the roll the DMP learned to end at (valve closed), rad
+        self._x_cmd: NDArray[np.float64] | None = None  # the DMP's commanded position, last tick
+        self.stopping = PhaseStopping(PHASE_STOP_SCALE, angular=_ANGULAR)
+        self.phase_rate = 1.0  # pace of the canonical system (phase stopping), logged
 
     # ------------------------------------------------------------ the skill protocol
     def memory_kind(self, phase: str) -> str | None:
@@ -93,8 +117,6 @@ class ValveSkill:
             self.retract = self._regrasp  # after a slip: back off first, then reach again
             self._regrasp = False
             self.settle_until = None
-            self._x4_prev = None
-            self.progress = 0.0
         if phase == "manipulation":
             self.contact = self.task_state(ctx)
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
@@ -140,17 +162,40 @@ class ValveSkill:
         if isinstance(dmp, ParametricDMP):  # the regime picks and blends the groups
             q = ctx.regime if ctx.regime is not None else np.zeros(dmp.params_.shape[1])
             dmp.reset(q)
+            self._q = np.array(q, float)
             self.T = float(dmp.blended_duration(q))
             ctx.log.event(ctx.obs.time, "influences", phase=phase, influences=[float(v) for v in dmp.influences(q)])
+            self._roll_goal = float(np.sum([m * g.goal_[7] for m, g in zip(dmp.influences(q), dmp.dmps_)]))
         elif dmp is not None:
             dmp.reset()
             self.T = float(dmp.duration_)
+            self._roll_goal = float(dmp.goal_[7])
         self.xd = np.zeros(8)
+        self._x_cmd = None
+        self.stopping.reset()
+        self.phase_rate = 1.0
 
-    def _dmp_velocity(self, x: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    def _follow_regime(self, ctx: SkillContext) -> None:
+        """Eqs. 9-12 online: the p-DMP takes the robot's current estimate whenever it changes."""
+        dmp = self.dmp
+        q = ctx.regime
+        if not isinstance(dmp, ParametricDMP) or q is None or self._q is None:
+            return
+        q = np.asarray(q, float)
+        if q.shape == self._q.shape and np.array_equal(q, self._q):
+            return
+        dmp.set_parameter(q)  # the phase is kept: the blend changes as smoothly as the estimate
+        self._q = q.copy()
+        self.T = float(dmp.blended_duration(q))
+
+    def _dmp_velocity(self, x: NDArray[np.float64], dt: float, ctx: SkillContext | None = None) -> NDArray[np.float64]:
         if self.dmp is None:
             raise ValidationError("the valve skill has no DMP: enter the approach or the reach first")
-        _, xd = self.dmp.step(x, self.xd, dt)
+        if ctx is not None:
+            self._follow_regime(ctx)
+        self.phase_rate = self.stopping.update(self._x_cmd, x, dt) if self._extended else 1.0
+        x_cmd, xd = self.dmp.step(x, self.xd, dt, phase_rate=self.phase_rate)
+        self._x_cmd = np.asarray(x_cmd, float)
         self.xd = np.asarray(xd, float)
         return self.xd
 
@@ -179,59 +224,48 @@ class ValveSkill:
         # the smoothed track forgets the old detection in ~1.5 s (0.8 ** 15 < 4 %)
         self.settle_until = ctx.obs.time + 1.5
 
-    @staticmethod
-    def _align(x: NDArray[np.float64], tgt: NDArray[np.float64], mis: float) -> tuple[NDArray[np.float64], float]:
-        """The guard servo: tool velocity (frame) with the lateral alignment on the bar, and the roll rate."""
-        v = np.array([0.0, *np.clip(1.0 * (tgt[1:] - x[5:7]), -0.03, 0.03)])
-        return v, float(np.clip(1.5 * mis, -0.3, 0.3))
-
     def _reach(self, ctx: SkillContext, x: NDArray[np.float64], force: float, bar: float) -> Command:
         obs = ctx.obs
         dt = self.cfg.dt
-        tgt = np.array([-self.cfg.valve_frame_offset[0], 0.0, 0.0])  # target point, frame coords
-        mis = float(wrap_angle(bar - x[7]))
+        tgt = -self.cfg.valve_frame_offset[0]  # the bar's face along the frame's x axis
         if self.retract or self.settle_until is not None:
-            # back off (after a slip or a miss), look again, then reach again from there
-            # (the same recovery in both reach modes: the tip kept aligned with the sensed bar)
+            # recovery (after a slip or a miss): back straight off, look again, reach again from there
             veh = self._hold_vehicle(ctx) if self.hold is not None else np.zeros(4)
-            v, w = self._align(x, tgt, mis)
+            v = np.zeros(3)
             if self.retract:
-                v[0] = -0.03
-                if x[4] < tgt[0] - 0.08:
+                v[0] = -RECOVERY_SPEED
+                if x[4] < tgt - RECOVERY_BACKOFF:
                     self.retract = False
                     self._look_again(ctx)
             elif self.settle_until is not None and obs.time >= self.settle_until:
                 self.settle_until = None
                 self._reset_dmp("reach", ctx)  # the reach starts again from here
-                self._x4_prev, self.progress = None, 0.0
-            return Command(veh, self._ee_cmd(ctx, v, w))
-        xd = self._dmp_velocity(x, dt)
-        veh = self._vehicle_cmd(ctx, xd[:3], xd[3])
-        if self.cfg.reach_mode == "dmp":
-            # the papers' reproduction: the tool follows the DMP's own velocities
-            cmd = Command(veh, self._ee_cmd(ctx, xd[4:7], float(xd[7])))
-            if force > self.cfg.contact_force:
-                cmd.next_phase = "manipulation"
-            return cmd
-        v, w = self._align(x, tgt, mis)
-        if np.linalg.norm(tgt[1:] - x[5:7]) < 0.012 and abs(mis) < 0.08:
-            v[0] = float(np.clip(xd[4], 0.015, 0.04))
-        # the arm first, the vehicle makes up the forward speed the tip does not get
-        # (an arm stretched to the edge of its workspace stalls the tip)
-        if self._x4_prev is not None:
-            self.progress += 0.1 * ((x[4] - self._x4_prev) / dt - self.progress)
-        self._x4_prev = float(x[4])
-        if v[0] > 0:
-            veh = self._vehicle_cmd(
-                ctx, np.array([xd[0] + float(np.clip(v[0] - self.progress, 0.0, 0.03)), xd[1], xd[2]]), xd[3]
-            )
-        cmd = Command(veh, self._ee_cmd(ctx, v, w))
+            return Command(veh, self._ee_cmd(ctx, v, 0.0))
+        xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx)
+        cmd = self._model_command(ctx, xd)
         if force > self.cfg.contact_force:
-            cmd.next_phase = "manipulation"
-        elif x[4] > tgt[0] + 0.04:
-            self.retract = True  # missed the bar: back off and look again
+            cmd.next_phase = "manipulation"  # force-based termination (F/T contact)
+        elif x[4] > tgt + MISS_DEPTH:
+            self.retract = True  # past the bar without contact: back off and look again
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
         return cmd
+
+    @property
+    def _extended(self) -> bool:
+        """The general DMP extensions are on (off in the bare-DMP ablation)."""
+        return self.cfg.reach_mode != "dmp"
+
+    def _adapted(self, x: NDArray[np.float64], bar: float) -> NDArray[np.float64]:
+        """Goal adaptation: the roll DoF's goal follows the sensed bar angle."""
+        if self.dmp is None or not self._extended:
+            return x
+        return goal_shift(x, 7, bar, self._roll_goal)
+
+    def _model_command(self, ctx: SkillContext, xd: NDArray[np.float64]) -> Command:
+        """The DMP's velocities as set-points; the command is the model's own."""
+        veh = self._vehicle_cmd(ctx, xd[:3], float(xd[3]))
+        ee = self._ee_cmd(ctx, xd[4:7], float(xd[7]))
+        return Command(veh, ee, model=(veh.copy(), ee.copy()))
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
         """Set-points of the approach and reach (the DMPs) and of the turning controller."""
@@ -241,8 +275,8 @@ class ValveSkill:
         force = float(np.linalg.norm(obs.wrench[:3]))
         bar = self.bar_angle(ctx)
         if phase == "approach":
-            xd = self._dmp_velocity(x, dt)
-            cmd = Command(self._vehicle_cmd(ctx, xd[:3], xd[3]), self._ee_cmd(ctx, xd[4:7], xd[7]))
+            xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx)
+            cmd = self._model_command(ctx, xd)
             T = self.T
             d = obs.distance
             if (np.isfinite(d) and d < 0.20) or (tp > 1.2 * T and np.linalg.norm(xd[:3]) < 0.01):

@@ -327,9 +327,32 @@ class _Engine:
         out: NDArray[np.float64] = self.chunk[k].dot(v)
         return out
 
+    def step_scaled(
+        self, x: NDArray[np.float64], xd: NDArray[np.float64], dt: float, rate: float
+    ) -> NDArray[np.float64]:
+        """Like :meth:`step`, with the canonical clock advanced by ``rate * dt`` instead of ``dt``.
+
+        The dynamics are integrated over ``dt`` with the weights of the phase
+        reached so far; only the clock moves slower (``rate < 1``) or faster.
+        One transition is computed for this step (no batch: the clock is no
+        longer on a regular grid).
+        """
+        t = self.time
+        v = self.v
+        D = self.D
+        v[:D] = x
+        v[D : 2 * D] = xd
+        out = np.empty(2 * D + 1)
+        out[: 2 * D] = self.transitions(np.array([t]), dt)[0].dot(v)
+        out[2 * D] = float(v.sum())
+        self.t0 = t + rate * dt
+        self.k = 0
+        self.dt = -1.0  # the next regular step refills its batch from t0
+        return out
+
     @property
     def time(self) -> float:
-        """Seconds since the start of the run."""
+        """Seconds of canonical time since the start of the run."""
         return self.t0 + self.k * self.dt if self.dt > 0 else self.t0
 
 
@@ -811,13 +834,15 @@ class AttractorDMP(BaseEstimator):  # type: ignore[misc]  # sklearn has no type 
         self._shape = (self.n_dofs_,)
         return self
 
-    def step(self, x: ArrayLike, xd: ArrayLike, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def step(
+        self, x: ArrayLike, xd: ArrayLike, dt: float, phase_rate: float = 1.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """One closed-loop control step.
 
         Computes the acceleration of eq. 8 at the current time from the
         *measured* state, integrates it over ``dt`` (semi-implicit Euler:
         :math:`\\dot x' = \\dot x + \\ddot x\\,dt`, :math:`x' = x + \\dot x'\\,dt`)
-        and advances the canonical system by ``dt``.
+        and advances the canonical system by ``phase_rate * dt``.
 
         Parameters
         ----------
@@ -827,6 +852,11 @@ class AttractorDMP(BaseEstimator):  # type: ignore[misc]  # sklearn has no type 
             Measured velocity.
         dt : float
             Control period, s (> 0).
+        phase_rate : float, default 1.0
+            Pace of the canonical system in ``[0, 1000]``: the phase advances
+            by ``phase_rate * dt``.  A coupling term below 1 slows the movement
+            down (phase stopping, :class:`~cogskills.execution.PhaseStopping`);
+            0 holds the phase where it is.
 
         Returns
         -------
@@ -839,7 +869,7 @@ class AttractorDMP(BaseEstimator):  # type: ignore[misc]  # sklearn has no type 
         if eng is None:
             self._check_fitted()
             eng = cast(_Engine, self.reset()._engine)
-        return _fast_step(self, eng, x, xd, dt)
+        return _fast_step(self, eng, x, xd, dt, phase_rate)
 
     def rollout(
         self,
@@ -983,7 +1013,20 @@ _NDARRAY = np.ndarray
 _isfinite = math.isfinite
 
 
-def _fast_step(model: Any, eng: _Engine, x: Any, xd: Any, dt: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _check_rate(phase_rate: Any) -> float:
+    """``phase_rate`` as a float in ``[0, 1e3]`` (0 stops the canonical system)."""
+    try:
+        r = float(phase_rate)
+    except (TypeError, ValueError):
+        raise ValidationError(f"phase_rate must be a number in [0, 1000], got {phase_rate!r}") from None
+    if not (0.0 <= r <= 1e3):
+        raise ValidationError(f"phase_rate must lie in [0, 1000] (1 is the learned pace), got {phase_rate!r}")
+    return r
+
+
+def _fast_step(
+    model: Any, eng: _Engine, x: Any, xd: Any, dt: Any, phase_rate: Any = 1.0
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Hot path of AttractorDMP.step and ParametricDMP.step.
 
     Plain float64 arrays of the right shape and a float ``dt`` take a
@@ -992,6 +1035,9 @@ def _fast_step(model: Any, eng: _Engine, x: Any, xd: Any, dt: Any) -> tuple[NDAr
     angular DoFs); anything else goes through validation first.
     """
     shape = model._shape
+    if phase_rate != 1.0:
+        x, xd, dt = _check_step(shape[0], x, xd, dt)
+        return _engine_step(model, eng, x, xd, dt, _check_rate(phase_rate))
     if (
         model._pending
         or type(x) is not _NDARRAY
@@ -1049,9 +1095,9 @@ def _check_step(D: int, x: ArrayLike, xd: ArrayLike, dt: Any) -> tuple[Any, Any,
 
 
 def _engine_step(
-    model: Any, eng: _Engine, x: NDArray[np.float64], xd: NDArray[np.float64], dt: float
+    model: Any, eng: _Engine, x: NDArray[np.float64], xd: NDArray[np.float64], dt: float, rate: float = 1.0
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """General path of a step: start adaptation, angle unwrapping."""
+    """General path of a step: start adaptation, angle unwrapping, a scaled phase advance."""
     if model._pending:
         eng = model._start_engine(x)
     D = eng.D
@@ -1060,7 +1106,7 @@ def _engine_step(
         ref = model._ref if model._ref is not None else eng.ref0
         x = x.copy()
         x[a] = ref[a] + wrap_angle(x[a] - ref[a])
-    out = eng.step(x, xd, dt)
+    out = eng.step(x, xd, dt) if rate == 1.0 else eng.step_scaled(x, xd, dt, rate)
     if not math.isfinite(out[eng.D2]):
         raise ValidationError(
             "x or xd contains NaN or infinite values (or the state diverged); pass finite measurements and a smaller dt"

@@ -401,8 +401,10 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         self._engine = eng
         return self
 
-    def step(self, x: ArrayLike, xd: ArrayLike, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """One closed-loop step; see :meth:`AttractorDMP.step`.
+    def step(
+        self, x: ArrayLike, xd: ArrayLike, dt: float, phase_rate: float = 1.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """One closed-loop step; see :meth:`AttractorDMP.step` (``phase_rate`` paces the shared phase).
 
         Returns
         -------
@@ -415,7 +417,7 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         if eng is None:
             self._check_fitted()
             raise ValidationError("call reset(q) with the regime parameter before step()")
-        return _fast_step(self, eng, x, xd, dt)
+        return _fast_step(self, eng, x, xd, dt, phase_rate)
 
     def rollout(
         self,

@@ -33,12 +33,15 @@ class _ScriptedDMP(AttractorDMP):
         self.forward = float(forward)
         self.roll_rate = float(roll_rate)
         self.duration_ = 8.0
+        self.goal_ = np.zeros(8)
         self.given: list[np.ndarray] = []
+        self.rates: list[float] = []
 
     def reset(self, duration=None):
         return self
 
-    def step(self, x, xd, dt):
+    def step(self, x, xd, dt, phase_rate=1.0):
+        self.rates.append(float(phase_rate))
         x = np.asarray(x, float)
         v = np.zeros(8)
         err = self.lat - x[5:7]
@@ -106,11 +109,28 @@ def test_dmp_mode_sends_the_dmps_own_tool_velocities(memory):
     assert any(e["event"] == "phase" and e["phase"] == "manipulation" for e in res.log.events)
 
 
-def test_guarded_mode_does_not_follow_the_dmps_tool_velocities(memory):
+def test_default_mode_sends_the_dmps_own_velocities_and_logs_the_share(memory):
     res, sent, given = _scripted_reach(memory, "guarded")
-    # the guard aligns the tip on the sensed bar (lateral 0), not on the DMP's 1 cm / 2 cm
-    assert np.max(np.abs(sent[:, 1:3] - given[:, 5:7])) > 0.005
+    # no guard servo: the tool goes where the model says (1 cm / 2 cm across), not to the bar's axis
+    np.testing.assert_allclose(sent[:, :3], given[:, 4:7], atol=1e-12)
+    np.testing.assert_allclose(sent[:, 3], given[:, 7], atol=1e-12)
     assert res.completed, res.reason
+    share = res.log.learned_share()
+    assert share["reach"] == pytest.approx(1.0)
+    assert share["approach"] > 0.9
+    assert "manipulation" not in share  # the turn is the torque-limited controller, not a model
+    assert res.log.outcome["learned_share"] == share
+
+
+def test_the_reach_runs_the_dmp_at_the_coupled_pace(memory):
+    scripted = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
+    _executor(memory, _robot(), scripted=scripted).run()
+    rates = np.array(scripted.rates)
+    assert np.all((rates > 0) & (rates <= 1))
+    assert rates.max() == 1.0  # the first tick of a phase has no commanded position yet
+    scripted_bare = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
+    _executor(memory, _robot(), scripted=scripted_bare, reach_mode="dmp").run()
+    assert set(scripted_bare.rates) == {1.0}  # the bare DMP (the ablation) runs at the learned pace
 
 
 def test_dmp_mode_with_the_stored_skill_reaches_contact(memory):
