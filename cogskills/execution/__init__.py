@@ -5,14 +5,17 @@
 :class:`MemoryProbe`; the task's :class:`Skill` (chosen by action, see
 :func:`register_skill`) sees each tick through a :class:`SkillContext` and
 answers with a :class:`Command`; a :class:`TargetFilter` fuses the robot's
-target detections (latency compensated, outliers gated).  Every run fills a :class:`RunLog` (NPZ + JSON).
+target detections (latency compensated, outliers gated).  Every run fills a :class:`RunLog` (NPZ + JSON),
+with the learned share of every tick (:func:`learned_share`).  :class:`PhaseStopping` and
+:func:`goal_shift` are the general DMP extensions a skill may use.
 """
 
 from ._common import SafetyAbort
 from ._config import VALVE_KINDS, ExecutorConfig
+from ._coupling import PhaseStopping, goal_shift
 from ._executor import Executor, RunResult
 from ._frames import PICK_DOFS, canonical_pick_demo, euler_to_matrix, grasp_in_object, grasp_point, tool_roll
-from ._log import RunLog
+from ._log import SHARE_EPS, RunLog, learned_share
 from ._pick_skill import PickSkill
 from ._probe import MANIFEST_NAME, MemoryProbe, ProbeAnswer, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
@@ -29,12 +32,14 @@ __all__ = [
     "MemoryProbe",
     "Observation",
     "PICK_DOFS",
+    "PhaseStopping",
     "PickSkill",
     "ProbeAnswer",
     "Redetecting",
     "Robot",
     "RunLog",
     "RunResult",
+    "SHARE_EPS",
     "SafetyAbort",
     "Skill",
     "SkillContext",
@@ -47,7 +52,9 @@ __all__ = [
     "canonical_pick_demo",
     "euler_to_matrix",
     "grasp_in_object",
+    "goal_shift",
     "grasp_point",
+    "learned_share",
     "register_skill",
     "registered_actions",
     "skill_for",

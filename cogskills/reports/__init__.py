@@ -14,7 +14,7 @@ from ._campaign import count_errors, pick_table, plot_success_bars, plot_traject
 from ._confusion import MODES, ConfusionReport, VariableReport, confusion_report
 from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, read_run_log
 from ._plots import heatmap_figure, save_heatmaps
-from ._run import plot_run, run_markdown, run_summary
+from ._run import learned_share_table, plot_run, run_markdown, run_summary
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -30,6 +30,7 @@ __all__ = [
     "pick_table",
     "plot_success_bars",
     "plot_trajectories",
+    "learned_share_table",
     "plot_run",
     "read_run_log",
     "run_markdown",

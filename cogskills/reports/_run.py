@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from ..execution import RunLog
 
-__all__ = ["plot_run", "run_markdown", "run_summary"]
+__all__ = ["learned_share_table", "plot_run", "run_markdown", "run_summary"]
 
 _PHASES = ("approach", "reach", "manipulation")
 
@@ -51,9 +51,13 @@ def run_summary(log: RunLog) -> dict[str, Any]:
     -------
     dict
         ``meta`` and ``outcome`` as logged; ``ticks`` and ``duration_s``;
-        ``phases``: per executed phase its seconds, ticks and the fraction
+        ``phases``: per executed phase its seconds, ticks, the fraction
         of its ticks where the filtered phase agreed (NaN when the run was
-        not interpreted); ``memory``: the answers in order (time, requested
+        not interpreted), the mean learned share (the part of the command
+        sent that is the learned model's output, see
+        :func:`cogskills.execution._log.learned_share`; NaN in a phase without a
+        model) and the mean pace of the canonical system (phase stopping; NaN
+        without a DMP); ``memory``: the answers in order (time, requested
         leaf, answered leaf, fallback); ``events``: how many of each kind;
         ``max_set_point``: the largest commanded vehicle and end-effector
         speed; ``max_force``: the largest sensed contact force, N.
@@ -72,6 +76,12 @@ def run_summary(log: RunLog) -> dict[str, Any]:
         known = sel & np.isfinite(filt)
         agree = float(np.mean(filt[known] == i)) if known.any() else math.nan
         phases[name] = {"seconds": float(dt[sel].sum()), "ticks": k, "filtered_agrees": agree}
+        share = a["learned_share"][sel, 0] if "learned_share" in a else np.zeros(0)
+        share = share[np.isfinite(share)]
+        phases[name]["learned_share"] = float(share.mean()) if share.size else math.nan
+        rate = a["phase_rate"][sel, 0] if "phase_rate" in a else np.zeros(0)
+        rate = rate[np.isfinite(rate)]
+        phases[name]["phase_rate"] = float(rate.mean()) if rate.size else math.nan
     counts: dict[str, int] = {}
     for e in log.events:
         counts[e["event"]] = counts.get(e["event"], 0) + 1
@@ -134,14 +144,18 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
         + (f", success {out['success']}" if "success" in out else "")
         + f", {summary['ticks']} ticks over {summary['duration_s']:.1f} s.",
         "",
-        "| phase | seconds | ticks | filtered phase agrees |",
-        "|---|---:|---:|---:|",
+        "| phase | seconds | ticks | filtered phase agrees | learned share | DMP pace |",
+        "|---|---:|---:|---:|---:|---:|",
     ]
+
+    def _pct(v: Any) -> str:
+        return "-" if v is None or not math.isfinite(v) else f"{100 * v:.1f} %"
+
     for name, p in summary["phases"].items():
+        rate = p.get("phase_rate", math.nan)
         lines.append(
-            f"| {_md(name)} | {p['seconds']:.1f} | {p['ticks']} | "
-            + ("-" if not math.isfinite(p["filtered_agrees"]) else f"{100 * p['filtered_agrees']:.1f} %")
-            + " |"
+            f"| {_md(name)} | {p['seconds']:.1f} | {p['ticks']} | {_pct(p['filtered_agrees'])} | "
+            f"{_pct(p.get('learned_share', math.nan))} | {'-' if not math.isfinite(rate) else f'{rate:.2f}'} |"
         )
     lines += ["", "| t (s) | requested | answered | kind | fallback |", "|---:|---|---|---|---|"]
     for m in summary["memory"]:
@@ -236,3 +250,30 @@ def plot_run(log: RunLog, path: str | os.PathLike[str], title: str | None = None
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def learned_share_table(results: Any) -> dict[str, dict[str, float]]:
+    """Mean learned share per task and phase over episode results (task to phase to mean).
+
+    Parameters
+    ----------
+    results : sequence of mapping
+        Episode results with ``task`` and ``learned_share`` (phase to the episode's
+        mean, as :meth:`~cogskills.execution.RunLog.learned_share` gives); episodes
+        that ended in an error or carry no share are left out.
+
+    Returns
+    -------
+    dict of str to dict of str to float
+    """
+    acc: dict[str, dict[str, list[float]]] = {}
+    for r in results:
+        if r.get("error") or not r.get("learned_share"):
+            continue
+        for phase, v in r["learned_share"].items():
+            if v is not None and math.isfinite(float(v)):
+                acc.setdefault(str(r["task"]), {}).setdefault(str(phase), []).append(float(v))
+    return {
+        task: {p: float(np.mean(v)) for p, v in sorted(ph.items(), key=lambda kv: _PHASES.index(kv[0]))}
+        for task, ph in acc.items()
+    }
