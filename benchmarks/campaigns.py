@@ -10,11 +10,12 @@ memory, trains every model, then runs
 * the pick campaign over the demonstrated cells and the cells left empty on
   purpose (answered by the memory's fallback);
 * the interpretation networks on held-out expert streams (other seeds);
-* the ablation: the valve protocol again (``--ablation-seeds``) with the
-  executor's reach reproduced as the papers do (``reach_mode="dmp"``: the
-  reach DMP's own tool velocities, no alignment servo on the sensed bar),
-  both strategies, same worlds, to show how much of the papers' p-DMP vs
-  single-strategy gap our guarded reach closes.
+* the switching-current cell (``--switch-seeds``): the current changes level when
+  the tool nears the valve (none -> high, high -> none), the p-DMP run with its
+  parameter estimated once before the attempt and followed online during it;
+* the ablation: the valve protocol again (``--ablation-seeds``) with the bare
+  DMPs (``reach_mode="dmp"``: no goal adaptation, no phase stopping), both
+  strategies, same worlds, to show what the general DMP extensions add.
 
 Every reported figure comes from evaluation seeds (``EVALUATION_SEED0`` = 10 000 and up:
 ``--first-seed``), never used while the executor, the trainers or the worlds were
@@ -26,7 +27,10 @@ The last line printed is one JSON object with the keys ``valve_pdmp``,
 ``pick_fallback``, ``precision`` (variable -> fraction: action, object and
 grasp per frame, the phase filtered: the headline figures) and
 ``episodes_per_minute`` (wall-clock, campaign episodes only, with
-``--workers`` processes); beside them ``precision_per_frame`` and
+``--workers`` processes), ``learned_share`` (task -> phase -> mean share of the
+command sent that is the learned model's output; ``valve`` for the p-DMP,
+``valve_single`` for the baseline) and ``valve_switching`` (``online`` /
+``once`` -> success fraction); beside them ``precision_per_frame`` and
 ``precision_filtered`` (every variable both ways) and the ablation's
 ``valve_pdmp_dmp_reach`` / ``valve_single_dmp_reach``.
 """
@@ -48,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--ablation-seeds", type=int, default=2, help="valve seeds of the reach ablation (reach_mode='dmp'; 0 skips it)"
     )
+    ap.add_argument(
+        "--switch-seeds", type=int, default=2, help="seeds of the switching-current cell (16 attempts each; 0 skips it)"
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--valve-demos", type=int, default=8, help="expert demonstrations per trained level")
     ap.add_argument("--pick-demos", type=int, default=4, help="expert demonstrations per pick cell")
@@ -63,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from cogskills.memory import SkillMemory
-    from cogskills.reports import count_errors, pick_table, valve_table
+    from cogskills.reports import count_errors, learned_share_table, pick_table, valve_table
     from scenarios.campaigns import (
         EVALUATION_SEED0,
         interpretation_precision,
@@ -71,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         record_demonstrations,
         run_episodes,
         valve_specs,
+        valve_switching_specs,
     )
 
     s0 = EVALUATION_SEED0 if args.first_seed is None else args.first_seed
@@ -78,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         "valve": list(range(s0, s0 + args.seeds)),
         "pick": list(range(s0, s0 + args.pick_seeds)),
         "ablation": list(range(s0, s0 + args.ablation_seeds)),
+        "switching": list(range(s0, s0 + args.switch_seeds)),
         "held_out": s0,
         "demonstrations": 0,
     }
@@ -132,6 +141,21 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
     else:
         at, ta = {}, 0.0
+    sres: list = []
+    switching: dict[str, float] = {}
+    ts = 0.0
+    if args.switch_seeds > 0:
+        t = time.perf_counter()
+        sres = run_episodes(valve_switching_specs(seeds["switching"]), url, workers=args.workers)
+        ts = time.perf_counter() - t
+        for est in ("online", "once"):
+            ok = [bool(r["success"]) for r in sres if r["estimate"] == est and not r.get("error")]
+            switching[est] = sum(ok) / len(ok) if ok else float("nan")
+        print(
+            f"switching current: {len(sres)} episodes in {ts:.0f} s; "
+            + ", ".join(f"{k} {100 * v:5.1f} %" for k, v in switching.items()),
+            flush=True,
+        )
     t = time.perf_counter()
     pres = run_episodes(pick_specs(seeds["pick"]), url, workers=args.workers)
     tp = time.perf_counter() - t
@@ -144,14 +168,22 @@ def main(argv: list[str] | None = None) -> int:
     for cell, v in pt["cells"].items():
         print(f"  {cell:<28} {100 * v:5.1f} %")
     reasons: dict[str, int] = {}
-    for r in vres + pres + ares:
+    for r in vres + pres + ares + sres:
         if not r["success"]:
             mode = "" if r.get("reach_mode", "guarded") == "guarded" else f"[{r['reach_mode']} reach]"
-            k = f"{r['task']}:{r.get('strategy', '')}{mode}:{r.get('level', '')}:{r['reason']}"
+            sw = f"[{r['switch']} {r['estimate']}]" if r.get("switch") else ""
+            k = f"{r['task']}:{r.get('strategy', '')}{mode}{sw}:{r.get('level', '')}:{r['reason']}"
             reasons[k] = reasons.get(k, 0) + 1
     print("failures by reason: " + json.dumps(reasons, sort_keys=True))
     if args.out:
-        Path(args.out).write_text(json.dumps({"valve": vres, "pick": pres, "ablation": ares}, default=str))
+        Path(args.out).write_text(
+            json.dumps({"valve": vres, "pick": pres, "ablation": ares, "switching": sres}, default=str)
+        )
+    shares = learned_share_table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
+    single = learned_share_table([r for r in vres if r.get("strategy") == "single"]).get("valve")
+    if single:
+        shares["valve_single"] = single
+    print("learned share: " + json.dumps(shares), flush=True)
     result = {
         "valve_pdmp": vt.get("pdmp", {}),
         "valve_single": vt.get("single", {}),
@@ -159,6 +191,8 @@ def main(argv: list[str] | None = None) -> int:
         "pick_fallback": pt["fallback"],
         "precision": prec,
         "episodes_per_minute": 60.0 * (len(vres) + len(pres)) / max(tv + tp, 1e-9),
+        "learned_share": shares,
+        "valve_switching": switching,
         "precision_per_frame": prec_all["precision_per_frame"],
         "precision_filtered": prec_all["precision_filtered"],
         "valve_pdmp_dmp_reach": at.get("pdmp", {}),
@@ -168,8 +202,9 @@ def main(argv: list[str] | None = None) -> int:
         "pick_episodes": len(pres),
         "workers": args.workers,
         "seeds": seeds,
-        "errors": count_errors(vres + pres + ares),
-        "timings_s": {**timings, "valve_s": tv, "ablation_s": ta, "pick_s": tp},
+        "switching_episodes": len(sres),
+        "errors": count_errors(vres + pres + ares + sres),
+        "timings_s": {**timings, "valve_s": tv, "ablation_s": ta, "switching_s": ts, "pick_s": tp},
     }
     print(json.dumps(result, allow_nan=False))
     tmp.cleanup()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from cogskills.labels import REGIMES
 from cogskills.validation import ValidationError, check_array
 
-__all__ = ["CURRENT_LEVELS", "WaterCurrent", "speed_for_force"]
+__all__ = ["CURRENT_LEVELS", "SwitchingCurrent", "WaterCurrent", "speed_for_force", "switch_at_reach"]
 
 #: station-keeping force (N) of each current level, sideways to the panel
 CURRENT_LEVELS: dict[str, float] = {"none": 0.0, "moderate": 4.0, "high": 8.5}
@@ -162,3 +163,87 @@ class WaterCurrent:
 
     def __repr__(self) -> str:
         return f"WaterCurrent(velocity={self.steady.tolist()}, gust_std={self.gust_std}, tau={self.tau})"
+
+
+class SwitchingCurrent(WaterCurrent):
+    """A levelled current that changes level once during an attempt (:meth:`switch`).
+
+    :meth:`reset` (every world reset) brings the first level back, so the
+    estimation before the attempt sees ``before``; :func:`switch_at_reach` switches
+    it when the tool nears the valve.
+
+    Parameters
+    ----------
+    before, after : str
+        Levels (none / moderate / high) before and after the switch.
+    direction, gust_std, tau, seed :
+        As :meth:`WaterCurrent.from_level`.
+    """
+
+    def __init__(
+        self,
+        before: str,
+        after: str,
+        *,
+        direction: Sequence[float] = (0.0, -1.0, 0.0),
+        gust_std: float = 0.15,
+        tau: float = 3.0,
+        seed: int = 0,
+    ) -> None:
+        self._levels = {
+            name: WaterCurrent.from_level(name, direction=direction, gust_std=gust_std, tau=tau)
+            for name in (before, after)
+        }
+        self.before, self.after = before, after
+        first = self._levels[before]
+        self.switched = False
+        self.switch_time: float | None = None
+        super().__init__(first.steady, gust_std=gust_std, tau=tau, seed=seed)
+        self.level = before
+
+    def _set(self, name: str) -> None:
+        lv = self._levels[name]
+        self.gust_std = lv.gust_std
+        self.steady = lv.steady
+        self.level = name
+
+    def reset(self, seed: int | None = None) -> None:
+        """Back to the first level; restart the gusts."""
+        if hasattr(self, "_levels"):
+            self._set(self.before)
+            self.switched = False
+            self.switch_time = None
+        super().reset(seed)
+
+    def switch(self, time: float | None = None) -> None:
+        """Change to the second level now (the gusts go on from where they are, rescaled)."""
+        if self.switched:
+            return
+        old = self.sigma
+        self._set(self.after)
+        self._gust = self._gust * (self.sigma / old) if old > 0 else self._rng.normal(0.0, self.sigma, 3)
+        self._gust[2] *= 1.0 if old > 0 else 0.2
+        self.switched = True
+        self.switch_time = time
+
+
+def switch_at_reach(world: Any, current: SwitchingCurrent, distance: float = 0.3) -> None:
+    """Switch ``current`` when the tool tip first comes within ``distance`` (m) of the valve.
+
+    The world decides (its true tool pose, not the robot's estimate), once per
+    attempt: the approach ends about 0.2 m from the valve, so the reach starts
+    in the new current.  ``world`` is a valve world (``robot``, ``to_valve_frame``).
+    """
+    if not distance > 0:
+        raise ValidationError(f"Expected a positive distance in m, got {distance!r}")
+    robot = world.robot
+    to_frame = world.to_valve_frame
+
+    def hook(r: object) -> None:
+        if current.switched:
+            return
+        tip, _ = robot.arm.tip_pose()
+        if float(np.linalg.norm(to_frame(tip))) < distance:
+            current.switch(float(robot.time))
+
+    robot.add_control_hook(hook)

@@ -20,6 +20,20 @@ water exerts on the vehicle, in the world frame or a task frame).
 valve world (calibration in calm water once per estimator, the resets, the
 valve frame) ending with the estimate published as the robot's current
 estimate, the one way the regime reaches the executor.
+
+:class:`OnlineCurrentEstimator` follows the current during the attempt with the
+same principle on a running window: a disturbance observer on the vehicle's own
+model.  With body velocity :math:`\nu` (the DVL), the vehicle's damping
+:math:`D(\nu)\nu` and mass :math:`M`, the force of the current on the hull is
+
+.. math::
+
+    F_c \approx M\dot\nu + D(\nu)\nu - (R\,B f - \overline{R\,B f}_{calm})
+
+(at rest it is the thrust comparison above); a first-order filter with time
+constant ``tau`` averages it, so the estimate and the p-DMP's parameter change
+smoothly.  It uses what the robot has: its thrust commands, its DVL and
+heading, its own model and the calm-water calibration.
 """
 
 from __future__ import annotations
@@ -38,7 +52,7 @@ from .vehicle import full_wrench_matrix
 if TYPE_CHECKING:
     from .valve import ValveTurning
 
-__all__ = ["CALIBRATION_SEED", "CurrentEstimator", "begin_valve_attempt"]
+__all__ = ["CALIBRATION_SEED", "CurrentEstimator", "OnlineCurrentEstimator", "begin_valve_attempt"]
 
 #: the robot's own seed for its calm-water calibration (outside the development seeds
 #: 0-999 and the evaluation seeds from 10 000, so no attempt shares its noise)
@@ -155,3 +169,77 @@ def begin_valve_attempt(
     robot.current_estimate = force
     world.start_attempt()
     return force
+
+
+class OnlineCurrentEstimator:
+    """The current's force followed during an attempt (a disturbance observer, see the module).
+
+    Attach it to the robot after :func:`begin_valve_attempt`: every control period it
+    updates ``robot.current_estimate`` (valve frame, N), starting from the estimate in
+    hand.
+
+    Parameters
+    ----------
+    estimator : CurrentEstimator
+        A calibrated estimator (its calm-water thrust and its frame are used).
+    tau : float, default 3.0
+        Time constant of the running average, s.
+    """
+
+    def __init__(self, estimator: CurrentEstimator, tau: float = 3.0) -> None:
+        if estimator.calibration_ is None:
+            raise ValidationError(
+                "the online current estimator needs a calibrated CurrentEstimator; calibrate it first"
+            )
+        if not (tau > 0 and math.isfinite(tau)):
+            raise ValidationError(f"Expected a positive time constant tau in s, got {tau!r}")
+        self.base = estimator
+        self.tau = float(tau)
+        self.force_: NDArray[np.float64] | None = None  # world frame, N
+        self._v_prev: NDArray[np.float64] | None = None
+        self._active = False
+
+    def attach(self, robot: Any) -> OnlineCurrentEstimator:
+        """Start following the current on ``robot`` (from its current estimate, if any)."""
+        est = robot.current_estimate
+        self.force_ = None if est is None else self.base.frame @ np.asarray(est, float)
+        self._v_prev = None
+        self._w6 = full_wrench_matrix(robot.params)
+        self._dl = np.asarray(robot.params.linear_damping, float)[:3]
+        self._dq = np.asarray(robot.params.quadratic_damping, float)[:3]
+        self._mass = float(robot.total_mass)
+        if not self._active:
+            robot.add_control_hook(self._update)
+            self._active = True
+        return self
+
+    def observe(self, robot: Any) -> NDArray[np.float64]:
+        """The force of the current (3,), N, world frame, before the running average.
+
+        The inertial term uses the derivative of the filtered DVL velocity (the DVL
+        holds its reading between pings: its raw difference is a train of spikes).
+        """
+        dt = float(robot.control_dt)
+        nu = np.asarray(robot.nav_sensors.last_velocity, float)[:3]  # DVL, body frame
+        a = 1.0 - math.exp(-dt / self.tau)
+        if self._v_prev is None:
+            self._v_prev = nu.copy()
+        v_new = self._v_prev + a * (nu - self._v_prev)
+        acc = (v_new - self._v_prev) / dt
+        self._v_prev = v_new
+        yaw = float(robot.navigation.pose()[5])
+        c, s = math.cos(yaw), math.sin(yaw)
+        body = self._mass * acc + self._dl * nu + self._dq * np.abs(nu) * nu - self._w6[:3] @ robot.hydro.thrust
+        world = np.array([c * body[0] - s * body[1], s * body[0] + c * body[1], body[2]])
+        calm = self.base.calibration_ if self.base.calibration_ is not None else np.zeros(3)
+        out: NDArray[np.float64] = world + calm
+        return out
+
+    def _update(self, robot: Any) -> None:
+        f = self.observe(robot)
+        if self.force_ is None:
+            self.force_ = f
+        else:
+            a = 1.0 - math.exp(-float(robot.control_dt) / self.tau)
+            self.force_ = self.force_ + a * (f - self.force_)
+        robot.current_estimate = self.base.frame.T @ self.force_

@@ -29,6 +29,7 @@ from ._specs import (
     pick_specs,
     resolve_scale,
     valve_specs,
+    valve_switching_specs,
 )
 
 __all__ = [
@@ -57,5 +58,6 @@ __all__ = [
     "run_pipeline",
     "strip_traces",
     "valve_specs",
+    "valve_switching_specs",
     "write_index",
 ]

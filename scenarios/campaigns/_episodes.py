@@ -26,7 +26,8 @@ from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
 
-from ..estimator import CurrentEstimator, begin_valve_attempt
+from ..current import SwitchingCurrent, switch_at_reach
+from ..estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
 from ._specs import STRATEGY_KIND
 
 __all__ = ["episode_stem", "run_episode", "strip_traces"]
@@ -51,9 +52,18 @@ def _estimator(valve: int) -> CurrentEstimator:
 
 def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -> dict[str, Any]:
     seed = int(spec["world_seed"])
-    world = scenarios.load("valve_turning", seed=seed, current=spec["level"], valve=int(spec["valve"]))
+    switching = None
+    if spec.get("switch"):  # "none>high": the level changes when the tool nears the valve
+        before, after = str(spec["switch"]).split(">")
+        switching = SwitchingCurrent(before, after)
+    current = spec["level"] if switching is None else switching
+    world = scenarios.load("valve_turning", seed=seed, current=current, valve=int(spec["valve"]))
     try:
         force = begin_valve_attempt(world, seed, _estimator(int(spec["valve"])))
+        if switching is not None:
+            switch_at_reach(world, switching)
+        if spec.get("estimate", "once") == "online":
+            OnlineCurrentEstimator(_estimator(int(spec["valve"]))).attach(world.robot)
         kind, influence = STRATEGY_KIND[spec["strategy"]]
         cfg = ExecutorConfig(kind_valve=kind, influence=influence, reach_mode=str(spec.get("reach_mode", "guarded")))
         ex = Executor(
@@ -67,6 +77,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
             bool(world.succeeded()),
             log_dir,
             current_estimate=[float(v) for v in force],
+            switch_time=None if switching is None else switching.switch_time,
             status=_json(world.status()),
             x=_thin(arr["x"]),
             phase=_thin(arr["phase"][:, 0]),
@@ -119,6 +130,7 @@ def _outcome(spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, 
         "completed": res.completed,
         "phase_times": res.phase_times,
         "answers": res.answers,
+        "learned_share": res.log.learned_share(),
         **extra,
     }
 
@@ -136,6 +148,8 @@ def episode_stem(spec: Mapping[str, Any]) -> str:
     """File stem of an episode's run log (unique within a campaign)."""
     if spec["task"] == "valve":
         mode = "" if spec.get("reach_mode", "guarded") == "guarded" else f"_{spec['reach_mode']}"
+        if spec.get("switch"):
+            mode += f"_{str(spec['switch']).replace('>', 'to')}_{spec.get('estimate', 'once')}"
         return f"valve_{spec['strategy']}{mode}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
     return f"pick_{spec['action']}_{spec['object']}_{spec['grasp']}_s{spec['seed']}_a{spec['attempt']}"
 

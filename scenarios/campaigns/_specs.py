@@ -33,6 +33,7 @@ __all__ = [
     "pick_specs",
     "resolve_scale",
     "valve_specs",
+    "valve_switching_specs",
 ]
 
 VALVE_LEVELS = ("none", "moderate", "high")
@@ -220,4 +221,45 @@ def pick_specs(
                         "fallback_cell": (a, o, g) not in shown,
                     }
                 )
+    return out
+
+
+#: the current switches during the attempt: none -> high and high -> none at the start of the reach
+SWITCHES = ("none>high", "high>none")
+
+
+def valve_switching_specs(
+    seeds: Sequence[int], valves: Sequence[int] = (0, 1, 2, 3), turns: int = 1
+) -> list[dict[str, Any]]:
+    """The switching-current cell: the p-DMP with its parameter estimated once or followed online.
+
+    Per seed, valve, turn and switch (:data:`SWITCHES`) one world, run with the
+    current estimated once before the attempt (``"once"``) and followed during
+    it (``"online"``); the world seed depends on (seed, switch, valve, turn) only.
+    """
+    if turns < 1:
+        raise ValidationError(f"Expected turns >= 1, got {turns!r}")
+    out = []
+    for seed in seeds:
+        for si, sw in enumerate(SWITCHES):
+            for v in valves:
+                if not 0 <= int(v) <= 3:
+                    raise ValidationError(f"valve index {v!r} out of range; the panel holds valves 0-3")
+                for k in range(turns):
+                    world_seed = int(20_000 + 1000 * int(seed) + 100 * si + 10 * int(v) + k)
+                    for est in ("online", "once"):
+                        out.append(
+                            {
+                                "task": "valve",
+                                "seed": int(seed),
+                                "level": sw.split(">")[0],
+                                "switch": sw,
+                                "estimate": est,
+                                "valve": int(v),
+                                "turn": k,
+                                "strategy": "pdmp",
+                                "world_seed": world_seed,
+                                "reach_mode": "guarded",
+                            }
+                        )
     return out
