@@ -66,6 +66,18 @@ PUSH_MOVED = 0.01
 PUSH_MAX_EXTENSION = 0.5
 #: the push extension stops when the tip lags its set-point by more than this, m
 PUSH_STALL = 0.05
+#: the GMR path is tracked with its velocity plus this pull onto the path (1/s)
+PATH_GAIN = 2.0
+#: the reach's speed limit (m/s): the tool nears the object slower than the safety limit
+REACH_SPEED = 0.09
+#: the roll DoF's goal follows the sensed target: gain (1/s) and rate limit (rad/s) of the pull
+ROLL_GAIN = 1.6
+ROLL_RATE = 0.7
+#: a phase ends when its path is played and the tip is this close to its end (m), or after
+#: this long settling (s; the reach, then the other phases)
+SETTLED = 0.007
+REACH_SETTLE = 1.5
+SETTLE = 0.8
 
 
 def push_axis(target_angles: NDArray[np.float64], nominal: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -344,7 +356,7 @@ class PickSkill:
             return 0.0
         n = self.roll_ref.shape[0] - 1
         want = self.S[1] * float(np.interp(min(max(t_path / self.T, 0.0), 1.0) * n, np.arange(n + 1), self.roll_ref))
-        return float(np.clip(2.0 * (want - float(obs.joint_positions[3])), -0.8, 0.8))
+        return float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
 
     def _roll_rate(self, ctx: SkillContext) -> float:
         """Turn the jaw so it closes across the target's narrow side (sensed target yaw)."""
@@ -361,7 +373,7 @@ class PickSkill:
         if want @ y_t < 0:
             want = -want
         err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
-        return float(np.clip(2.0 * err, -0.8, 0.8))
+        return float(np.clip(ROLL_GAIN * err, -ROLL_RATE, ROLL_RATE))
 
     def _push_setpoint(self, ctx: SkillContext, ps: _PushState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Set-point and feed-forward velocity of the closed-loop push."""
@@ -391,9 +403,11 @@ class PickSkill:
         if self.wait > 0:
             self.wait -= self.cfg.dt
             self.p0 = np.array(obs.ee_pose[:3], float)
-            # the lift starts when the jaw has closed: the phase clock restarts
-            return Command(ee=np.array([0, 0, 0, self._roll_rate(ctx)]), gripper=grip, restart_clock=True)
-        kp = 3.0
+            # the lift starts when the jaw has closed: the phase clock restarts; the model's path
+            # starts here (the tip on its first point, at rest)
+            ee = np.array([0.0, 0.0, 0.0, self._roll_rate(ctx)])
+            return Command(ee=ee, gripper=grip, restart_clock=True, model=(None, ee.copy()))
+        kp = PATH_GAIN
         tip = np.asarray(obs.ee_pose[:3], float)
         if self.push is not None:
             p, v = self._push_setpoint(ctx, self.push)
@@ -402,16 +416,21 @@ class PickSkill:
             p, v = self._ref(tp)
             t_path = tp
         vel = v + kp * (p - tip)
-        vmax = 0.08 if phase == "reach" else self.cfg.ee_speed_limit
+        # the model's own command: the GMR path at the phase clock, tracked (no push extension)
+        p_m, v_m = (self._ref(t_path)) if self.push is not None else (p, v)
+        if self.push is not None and self.push.extension == 0.0:
+            p_m, v_m = p, v
+        vel_m = v_m + kp * (p_m - tip)
+        vmax = REACH_SPEED if phase == "reach" else self.cfg.ee_speed_limit
         n = float(np.linalg.norm(vel))
         if n > vmax:
             vel *= vmax / n
         w = self._push_roll_rate(ctx, t_path) if act == "push" else self._roll_rate(ctx)
-        cmd = Command(ee=np.array([*vel, w]), gripper=grip)
+        cmd = Command(ee=np.array([*vel, w]), gripper=grip, model=(None, np.array([*vel_m, w])))
         err = float(np.linalg.norm(p - tip))
         if t_path >= self.T:
             self.settle += self.cfg.dt
-            if err < 0.006 or self.settle > (2.0 if phase == "reach" else 1.0):
+            if err < SETTLED or self.settle > (REACH_SETTLE if phase == "reach" else SETTLE):
                 if phase == "manipulation":
                     cmd.done = True
                 else:

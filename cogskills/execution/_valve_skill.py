@@ -31,6 +31,15 @@ MISS_DEPTH = 0.05
 #: recovery: back straight off this far behind the bar face, at this speed (m, m/s)
 RECOVERY_BACKOFF = 0.10
 RECOVERY_SPEED = 0.025
+#: the turn (the torque-limited controller): forward push keeping the F/T contact (m/s), gain (1/s)
+#: and speed limit (m/s) of the lateral hold on the turning grip point
+TURN_PUSH = 0.003
+TURN_HOLD_GAIN = 0.8
+TURN_HOLD_SPEED = 0.015
+#: a grip has slipped when the tool rolled this much more than the bar (rad)
+SLIP_MARGIN = 0.3
+#: gain of the vehicle's pose hold while the tool turns or backs off (1/s)
+HOLD_GAIN = 0.5
 
 
 class ValveSkill:
@@ -214,8 +223,8 @@ class ValveSkill:
         hold = self.hold if self.hold is not None else np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
         e = hold[:3] - obs.vehicle_pose[:3]
         ey = float(wrap_angle(hold[3] - obs.vehicle_pose[5]))
-        v_body = _world_to_body(0.4 * e, float(obs.vehicle_pose[5]))
-        return np.array([*v_body, 0.6 * ey])
+        v_body = _world_to_body(HOLD_GAIN * e, float(obs.vehicle_pose[5]))
+        return np.array([*v_body, HOLD_GAIN * ey])
 
     def _look_again(self, ctx: SkillContext) -> None:
         """Ask the robot for a new detection of the target (a robot without one keeps its track)."""
@@ -291,7 +300,7 @@ class ValveSkill:
         if self.retreat_until is not None:
             if obs.time >= self.retreat_until:
                 return Command(veh, np.zeros(4), done=True)
-            return Command(veh, self._ee_cmd(ctx, np.array([-0.03, 0.0, 0.0]), 0.0))
+            return Command(veh, self._ee_cmd(ctx, np.array([-RECOVERY_SPEED, 0.0, 0.0]), 0.0))
         if bar >= self.cfg.turn_angle:
             self.retreat_until = obs.time + 2.0
             ctx.log.event(obs.time, "turned", angle=bar)
@@ -306,10 +315,12 @@ class ValveSkill:
         c, s_ = math.cos(bar - self.theta0), math.sin(bar - self.theta0)
         p0 = contact[5:7]
         p_set = np.array([c * p0[0] - s_ * p0[1], s_ * p0[0] + c * p0[1]])
-        v = np.array([0.004, *np.clip(1.0 * (p_set - x[5:7]), -0.02, 0.02)])
+        lateral = np.clip(TURN_HOLD_GAIN * (p_set - x[5:7]), -TURN_HOLD_SPEED, TURN_HOLD_SPEED)
+        v = np.array([TURN_PUSH, *lateral])
         turned = float(x[7] - self.phi0)
         self.no_contact = self.no_contact + dt if force < 0.3 else 0.0
-        slipped = turned > (bar - self.theta0) + 0.35 or turned > 1.9
+        # the tool rolled well past the bar (it turns alone), or past the whole turn
+        slipped = turned > (bar - self.theta0) + SLIP_MARGIN or turned > self.cfg.turn_angle + SLIP_MARGIN
         if slipped or self.no_contact > 2.0:
             why = "grip slipped" if slipped else "contact lost"
             if self.regrasps >= self.cfg.max_regrasps:
@@ -317,5 +328,6 @@ class ValveSkill:
             self.regrasps += 1
             ctx.log.event(obs.time, "regrasp", reason=why, count=self.regrasps)
             self._regrasp = True
-            return Command(veh, self._ee_cmd(ctx, np.array([-0.03, 0.0, 0.0]), 0.0), next_phase="reach")
+            back = np.array([-RECOVERY_SPEED, 0.0, 0.0])
+            return Command(veh, self._ee_cmd(ctx, back, 0.0), next_phase="reach")
         return Command(veh, self._ee_cmd(ctx, v, rate))
