@@ -65,10 +65,10 @@ class ExecutorConfig:
     use_network : bool, default True
         Interpret each tick with the stored network (logged; drives the object when not given).
     reach_mode : {"guarded", "dmp"}, default "guarded"
-        How the valve reach moves the tool: ``"guarded"`` (a closed-loop servo aligns the
-        tip with the sensed bar and moves forward only when aligned) or ``"dmp"`` (the tool
-        follows the reach DMP's own end-effector velocities, as the papers reproduce the
-        skill); F/T contact ends the reach and the safety layer applies in both.
+        How the valve skill runs its DMPs: ``"guarded"`` (the name kept for compatibility)
+        with the general DMP extensions (goal adaptation of the roll, phase stopping), or
+        ``"dmp"``, the bare DMPs (the ablation); in both the command is the DMP's own
+        output, F/T contact ends the reach and the safety layer applies.
     valve_frame_offset : tuple of 3 float, default (0.0125, 0.0, 0.0)
         Offset (target frame) from the sensed target point to the valve-frame origin, m.
     """

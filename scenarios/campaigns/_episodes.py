@@ -26,8 +26,9 @@ from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
 
-from ..current import SwitchingCurrent, switch_at_reach
+from ..current import SwitchingCurrent, WaterCurrent, speed_for_force, switch_at_reach
 from ..estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
+from ..vehicle import VehicleParams
 from ._specs import STRATEGY_KIND
 
 __all__ = ["episode_stem", "run_episode", "strip_traces"]
@@ -56,7 +57,11 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
     if spec.get("switch"):  # "none>high": the level changes when the tool nears the valve
         before, after = str(spec["switch"]).split(">")
         switching = SwitchingCurrent(before, after)
-    current = spec["level"] if switching is None else switching
+    current: Any = spec["level"] if switching is None else switching
+    if spec.get("current_force") is not None:  # an ablation: a steady sideways current of this force, N
+        p = VehicleParams()
+        speed = speed_for_force(float(spec["current_force"]), float(p.linear_damping[1]), float(p.quadratic_damping[1]))
+        current = WaterCurrent((0.0, -speed, 0.0), gust_std=0.15)
     world = scenarios.load("valve_turning", seed=seed, current=current, valve=int(spec["valve"]))
     try:
         force = begin_valve_attempt(world, seed, _estimator(int(spec["valve"])))

@@ -95,3 +95,31 @@ def test_online_estimator_needs_a_calibration():
     est.calibration_ = np.zeros(3)
     with pytest.raises(ValidationError, match="tau"):
         OnlineCurrentEstimator(est, tau=0.0)
+
+
+def test_switching_cell_runs_both_estimates_in_the_same_worlds():
+    from scenarios.campaigns import valve_switching_specs
+
+    specs = valve_switching_specs([0, 1], valves=(0, 2), turns=1)
+    assert len(specs) == 2 * 2 * 2 * 2
+    by_world: dict[int, set] = {}
+    for s in specs:
+        by_world.setdefault(s["world_seed"], set()).add(s["estimate"])
+        assert s["strategy"] == "pdmp" and s["level"] == s["switch"].split(">")[0]
+    assert all(v == {"online", "once"} for v in by_world.values())
+    assert len(by_world) == 8
+    with pytest.raises(ValidationError, match="valve index"):
+        valve_switching_specs([0], valves=(5,))
+
+
+def test_a_switching_episode_switches_and_reports_its_share(trained_url, tmp_path):
+    from scenarios.campaigns import valve_switching_specs
+    from scenarios.campaigns._episodes import run_episode
+
+    spec = next(s for s in valve_switching_specs([0], valves=(1,)) if s["estimate"] == "online")
+    res = run_episode(spec, trained_url, log_dir=str(tmp_path))
+    assert not res.get("error"), res["reason"]
+    assert res["switch_time"] is not None  # the tool came near the valve: the current changed
+    assert set(res["learned_share"]) >= {"approach"}
+    assert all(0.0 <= v <= 1.0 for v in res["learned_share"].values())
+    assert any(p.name.endswith("_nonetohigh_online_none_s0_v1_t0.json") for p in tmp_path.iterdir())
