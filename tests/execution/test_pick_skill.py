@@ -13,7 +13,14 @@ from hypothesis import strategies as st
 from cogskills.data import Demonstration
 from cogskills.execution import Executor, ExecutorConfig, canonical_pick_demo
 from cogskills.execution._frames import euler_to_matrix, pick_side
-from cogskills.execution._pick_skill import PUSH_MAX_EXTENSION, PUSH_MOVED, _PushState, push_axis, signed_angle
+from cogskills.execution._pick_skill import (
+    PUSH_MAX_EXTENSION,
+    PUSH_MOVED,
+    REACH_SPEED,
+    _PushState,
+    push_axis,
+    signed_angle,
+)
 from cogskills.memory import SkillMemory
 from cogskills.testing import KinematicRobot
 
@@ -271,3 +278,21 @@ def test_autonomous_push_in_the_world_slow(sim_push_url, obj, seed):
     """Stone and vessel answered from the box's skill (the memory's fallback)."""
     res, pushed, ok = _sim_push(sim_push_url, obj, seed)
     assert res.completed and ok and pushed >= 0.2
+
+
+def test_a_faithful_push_is_the_models_command_and_an_extension_is_not(push_url):
+    _, res, _ = _push(push_url)
+    share = res.log.learned_share()
+    assert set(share) == {"approach", "reach", "manipulation"}
+    assert share["approach"] > 0.9 and share["manipulation"] > 0.9
+    # in the reach the only loss is the skill's speed limit on a fast demonstrated path
+    a = res.log.arrays()
+    reach = a["phase"][:, 0] == 1
+    lost = reach & (a["learned_share"][:, 0] < 1.0 - 1e-9)
+    assert lost.any()
+    assert np.all(np.linalg.norm(a["model_ee"][lost, :3], axis=1) > REACH_SPEED - 1e-9)
+    assert np.all(np.linalg.norm(a["cmd_ee"][lost, :3], axis=1) <= REACH_SPEED + 1e-9)
+    _, res_ext, (end,) = _push(push_url, slip=0.0)  # the object does not move: the push is extended
+    assert end["reason"] == "extension limit"
+    # the extension pushes past the demonstrated path: those ticks are the skill's, not the model's
+    assert res_ext.log.learned_share()["manipulation"] < share["manipulation"]
