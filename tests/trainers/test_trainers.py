@@ -109,7 +109,7 @@ def test_per_group_metrics_are_those_of_the_p_dmps_own_groups(demos):
     assert [f.kind for f in fits] == ["pdmp", "dmp", "pdmp", "dmp"]
     pd = fits[0]
     for lv, dmp in zip(pd.model.groups_, pd.model.dmps_):
-        sl = [d.phase_slice("approach") for d in valve if d.meta["regime_level"] == lv]
+        sl = [trainers._fit.valve_segment(d, "approach") for d in valve if d.meta["regime_level"] == lv]
         assert pd.metrics["groups"][lv] == trainers._fit._dmp_metrics(dmp, sl)
         solo = AttractorDMP(8).fit(sl)
         np.testing.assert_array_equal(solo.mu_, dmp.mu_)  # the same fit as a group DMP of its own
