@@ -15,7 +15,11 @@ memory, trains every model, then runs
   parameter estimated once before the attempt and followed online during it;
 * the ablation: the valve protocol again (``--ablation-seeds``) with the bare
   DMPs (``reach_mode="dmp"``: no goal adaptation, no phase stopping), both
-  strategies, same worlds, to show what the general DMP extensions add.
+  strategies, same worlds, to show what the general DMP extensions add;
+* the thrust-margin ablation (``--margin-seeds``): the high-current attempts again
+  with a steady sideways current of ``--margin-force`` N (default 10.5 N, above the
+  sway thruster's 9 N), both strategies, same worlds: the strategy matters once the
+  broadside vehicle cannot hold station (``valve_thrust_margin``).
 
 Every reported figure comes from evaluation seeds (``EVALUATION_SEED0`` = 10 000 and up:
 ``--first-seed``), never used while the executor, the trainers or the worlds were
@@ -55,6 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--switch-seeds", type=int, default=2, help="seeds of the switching-current cell (16 attempts each; 0 skips it)"
     )
+    ap.add_argument(
+        "--margin-seeds", type=int, default=1, help="seeds of the thrust-margin ablation (24 attempts each; 0 skips it)"
+    )
+    ap.add_argument("--margin-force", type=float, default=10.5, help="sideways current of that ablation, N")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--valve-demos", type=int, default=8, help="expert demonstrations per trained level")
     ap.add_argument("--pick-demos", type=int, default=4, help="expert demonstrations per pick cell")
@@ -87,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         "pick": list(range(s0, s0 + args.pick_seeds)),
         "ablation": list(range(s0, s0 + args.ablation_seeds)),
         "switching": list(range(s0, s0 + args.switch_seeds)),
+        "margin": list(range(s0, s0 + args.margin_seeds)),
         "held_out": s0,
         "demonstrations": 0,
     }
@@ -136,7 +145,10 @@ def main(argv: list[str] | None = None) -> int:
         ares = run_episodes(valve_specs(seeds["ablation"], reach_mode="dmp"), url, workers=args.workers)
         ta = time.perf_counter() - t
         at = valve_table(ares)
-        print(f"ablation, reach as the papers reproduce it: {len(ares)} episodes in {ta:.0f} s", flush=True)
+        print(
+            f"ablation, bare DMPs (no goal adaptation, no phase stopping): {len(ares)} episodes in {ta:.0f} s",
+            flush=True,
+        )
         for s, row in at.items():
             print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
     else:
@@ -156,6 +168,25 @@ def main(argv: list[str] | None = None) -> int:
             + ", ".join(f"{k} {100 * v:5.1f} %" for k, v in switching.items()),
             flush=True,
         )
+    mres: list = []
+    margin: dict[str, float] = {}
+    tm = 0.0
+    if args.margin_seeds > 0:
+        t = time.perf_counter()
+        mspecs = valve_specs(seeds["margin"], levels=("high",))
+        for sp in mspecs:
+            sp["current_force"] = float(args.margin_force)
+        mres = run_episodes(mspecs, url, workers=args.workers)
+        tm = time.perf_counter() - t
+        margin = {"force_N": float(args.margin_force)}
+        for strat in ("pdmp", "single"):
+            ok = [bool(r["success"]) for r in mres if r["strategy"] == strat and not r.get("error")]
+            margin[strat] = sum(ok) / len(ok) if ok else float("nan")
+        print(
+            f"thrust margin, {args.margin_force:g} N sideways: {len(mres)} episodes in {tm:.0f} s; "
+            f"pdmp {100 * margin['pdmp']:5.1f} %  single {100 * margin['single']:5.1f} %",
+            flush=True,
+        )
     t = time.perf_counter()
     pres = run_episodes(pick_specs(seeds["pick"]), url, workers=args.workers)
     tp = time.perf_counter() - t
@@ -168,16 +199,17 @@ def main(argv: list[str] | None = None) -> int:
     for cell, v in pt["cells"].items():
         print(f"  {cell:<28} {100 * v:5.1f} %")
     reasons: dict[str, int] = {}
-    for r in vres + pres + ares + sres:
+    for r in vres + pres + ares + sres + mres:
         if not r["success"]:
             mode = "" if r.get("reach_mode", "guarded") == "guarded" else f"[{r['reach_mode']} reach]"
             sw = f"[{r['switch']} {r['estimate']}]" if r.get("switch") else ""
+            sw += f"[{r['current_force']:g} N]" if r.get("current_force") is not None else ""
             k = f"{r['task']}:{r.get('strategy', '')}{mode}{sw}:{r.get('level', '')}:{r['reason']}"
             reasons[k] = reasons.get(k, 0) + 1
     print("failures by reason: " + json.dumps(reasons, sort_keys=True))
     if args.out:
         Path(args.out).write_text(
-            json.dumps({"valve": vres, "pick": pres, "ablation": ares, "switching": sres}, default=str)
+            json.dumps({"valve": vres, "pick": pres, "ablation": ares, "switching": sres, "margin": mres}, default=str)
         )
     shares = learned_share_table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
     single = learned_share_table([r for r in vres if r.get("strategy") == "single"]).get("valve")
@@ -193,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         "episodes_per_minute": 60.0 * (len(vres) + len(pres)) / max(tv + tp, 1e-9),
         "learned_share": shares,
         "valve_switching": switching,
+        "valve_thrust_margin": margin,
         "precision_per_frame": prec_all["precision_per_frame"],
         "precision_filtered": prec_all["precision_filtered"],
         "valve_pdmp_dmp_reach": at.get("pdmp", {}),
@@ -203,8 +236,9 @@ def main(argv: list[str] | None = None) -> int:
         "workers": args.workers,
         "seeds": seeds,
         "switching_episodes": len(sres),
-        "errors": count_errors(vres + pres + ares + sres),
-        "timings_s": {**timings, "valve_s": tv, "ablation_s": ta, "switching_s": ts, "pick_s": tp},
+        "margin_episodes": len(mres),
+        "errors": count_errors(vres + pres + ares + sres + mres),
+        "timings_s": {**timings, "valve_s": tv, "ablation_s": ta, "switching_s": ts, "margin_s": tm, "pick_s": tp},
     }
     print(json.dumps(result, allow_nan=False))
     tmp.cleanup()

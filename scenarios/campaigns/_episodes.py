@@ -155,6 +155,8 @@ def episode_stem(spec: Mapping[str, Any]) -> str:
         mode = "" if spec.get("reach_mode", "guarded") == "guarded" else f"_{spec['reach_mode']}"
         if spec.get("switch"):
             mode += f"_{str(spec['switch']).replace('>', 'to')}_{spec.get('estimate', 'once')}"
+        if spec.get("current_force") is not None:
+            mode += f"_{float(spec['current_force']):g}N"
         return f"valve_{spec['strategy']}{mode}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
     return f"pick_{spec['action']}_{spec['object']}_{spec['grasp']}_s{spec['seed']}_a{spec['attempt']}"
 
