@@ -153,6 +153,22 @@ class SensorNoise:
         kw.update(privileged=True, encoder_resolution=0.0, ft_time_constant=0.0)
         return cls(**kw)
 
+    #: the navigation sensors' noise figures (zeroed by :meth:`exact_navigation`)
+    _NAVIGATION = (
+        "dvl_std",
+        "dvl_scale_bias",
+        "gyro_std",
+        "ahrs_attitude_std",
+        "ahrs_heading_std",
+        "ahrs_heading_bias",
+        "ahrs_heading_drift",
+        "depth_std",
+    )
+
+    def exact_navigation(self) -> SensorNoise:
+        """These figures with noiseless DVL, gyro, AHRS and depth (tests that isolate another sensor)."""
+        return self.replace(**{name: 0.0 for name in self._NAVIGATION})
+
     @classmethod
     def none(cls) -> SensorNoise:
         """Alias of :meth:`ideal`."""

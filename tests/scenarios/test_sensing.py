@@ -163,19 +163,15 @@ def test_occlusion_by_another_body():
 
 
 def test_error_grows_with_range_and_outliers_come_at_their_rate():
-    nz = SensorNoise().replace(
-        dvl_std=0.0,
-        dvl_scale_bias=0.0,
-        gyro_std=0.0,
-        ahrs_attitude_std=0.0,
-        ahrs_heading_std=0.0,
-        ahrs_heading_bias=0.0,
-        ahrs_heading_drift=0.0,
-        depth_std=0.0,
-        target_bias_std=0.0,
-        outlier_rate=0.1,
-        outlier_std=0.5,
-        hand_range=0.3,
+    nz = (
+        SensorNoise()
+        .exact_navigation()
+        .replace(
+            target_bias_std=0.0,
+            outlier_rate=0.1,
+            outlier_std=0.5,
+            hand_range=0.3,
+        )
     )  # the vehicle's camera alone
     with _valve(nz) as w:
         truth = w.robot.target_pose_true()[0]

@@ -149,17 +149,13 @@ def test_target_estimate_degrades_with_viewing_angle_and_range():
 
     # the detector's own error: navigation exact and no slow bias or outliers, so that
     # teleporting the vehicle (a fresh navigation fix) isolates the per-detection error
-    exact_nav = SensorNoise().replace(
-        dvl_std=0.0,
-        dvl_scale_bias=0.0,
-        gyro_std=0.0,
-        ahrs_attitude_std=0.0,
-        ahrs_heading_std=0.0,
-        ahrs_heading_bias=0.0,
-        ahrs_heading_drift=0.0,
-        depth_std=0.0,
-        target_bias_std=0.0,
-        outlier_rate=0.0,
+    exact_nav = (
+        SensorNoise()
+        .exact_navigation()
+        .replace(
+            target_bias_std=0.0,
+            outlier_rate=0.0,
+        )
     )
     with ValveTurning(seed=5, noise=exact_nav) as w:
         r = w.robot
