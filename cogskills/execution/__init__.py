@@ -5,15 +5,18 @@
 :class:`MemoryProbe`; the task's :class:`Skill` (chosen by action, see
 :func:`register_skill`) sees each tick through a :class:`SkillContext` and
 answers with a :class:`Command`; a :class:`TargetFilter` fuses the robot's
-target detections (latency compensated, outliers gated).  Every run fills a :class:`RunLog` (NPZ + JSON).
+target detections (latency compensated, outliers gated).  Every run fills a :class:`RunLog` (NPZ + JSON),
+with the learned share of every tick (:func:`learned_share`).  :class:`PhaseStopping` and
+:func:`goal_shift` are the general DMP extensions a skill may use.
 """
 
 from ._common import SafetyAbort
 from ._config import VALVE_KINDS, ExecutorConfig
 from ._context import SENSED_FEATURES, Hysteresis, decide_grasp, sensed_features
+from ._coupling import PhaseStopping, goal_shift
 from ._executor import Executor, RunResult
 from ._frames import PICK_DOFS, canonical_pick_demo, euler_to_matrix, grasp_in_object, grasp_point, tool_roll
-from ._log import RunLog
+from ._log import SHARE_EPS, RunLog, learned_share
 from ._pick_skill import PickSkill
 from ._probe import MANIFEST_NAME, MemoryProbe, ProbeAnswer, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
@@ -31,6 +34,7 @@ __all__ = [
     "MemoryProbe",
     "Observation",
     "PICK_DOFS",
+    "PhaseStopping",
     "PickSkill",
     "ProbeAnswer",
     "Redetecting",
@@ -38,6 +42,7 @@ __all__ = [
     "RunLog",
     "RunResult",
     "SENSED_FEATURES",
+    "SHARE_EPS",
     "SafetyAbort",
     "Skill",
     "SkillContext",
@@ -51,7 +56,9 @@ __all__ = [
     "decide_grasp",
     "euler_to_matrix",
     "grasp_in_object",
+    "goal_shift",
     "grasp_point",
+    "learned_share",
     "register_skill",
     "registered_actions",
     "sensed_features",

@@ -50,7 +50,7 @@ from ..validation import ValidationError, check_array, check_positive
 from ._common import SafetyAbort
 from ._config import ExecutorConfig
 from ._context import SENSED_FEATURES, Hysteresis, decide_grasp, sensed_features
-from ._log import RunLog
+from ._log import RunLog, learned_share
 from ._probe import MemoryProbe, ProbeAnswer
 from ._registry import skill_for
 from ._skill import Command, SkillContext
@@ -717,6 +717,7 @@ class Executor:
                 "error": error,
                 "ticks": ticks,
                 "stopped": stopped,
+                "learned_share": self.log.learned_share(),
             }
         return RunResult(completed, reason, times, self.answers, self.log)
 
@@ -737,6 +738,9 @@ class Executor:
 
     def _record(self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext) -> None:
         x = self.skill.task_state(ctx)
+        # learned share: only in phases the skill runs a model in (ctx.answer holds it)
+        model = cmd.model
+        share = learned_share((cmd.vehicle, cmd.ee), model) if ctx.answer is not None else math.nan
         self.log.tick(
             t=obs.time,
             phase=_PHASE_INDEX[phase],
@@ -752,4 +756,8 @@ class Executor:
             cmd_vehicle=cmd.vehicle,
             cmd_ee=cmd.ee,
             cmd_gripper=None if cmd.gripper is None else float(cmd.gripper),
+            model_vehicle=None if model is None else model[0],
+            model_ee=None if model is None else model[1],
+            learned_share=share,
+            phase_rate=getattr(self.skill, "phase_rate", None),
         )

@@ -26,7 +26,7 @@ from ._papers import (
     trajectory_spread,
 )
 from ._plots import heatmap_figure, save_heatmaps
-from ._run import plot_run, run_markdown, run_summary
+from ._run import learned_share_table, plot_run, run_markdown, run_summary
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -49,6 +49,7 @@ __all__ = [
     "plot_phase_gaussians",
     "plot_success_bars",
     "plot_trajectories",
+    "learned_share_table",
     "plot_run",
     "read_run_log",
     "run_markdown",

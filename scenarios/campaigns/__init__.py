@@ -31,6 +31,7 @@ from ._specs import (
     pick_specs,
     resolve_scale,
     valve_specs,
+    valve_switching_specs,
 )
 
 __all__ = [
@@ -61,5 +62,6 @@ __all__ = [
     "run_pipeline",
     "strip_traces",
     "valve_specs",
+    "valve_switching_specs",
     "write_index",
 ]

@@ -26,7 +26,9 @@ from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
 
-from ..estimator import CurrentEstimator, begin_valve_attempt
+from ..current import SwitchingCurrent, WaterCurrent, speed_for_force, switch_at_reach
+from ..estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
+from ..vehicle import VehicleParams
 from ._specs import CONTEXT_MODES, STRATEGY_KIND
 
 __all__ = ["episode_stem", "run_episode", "strip_traces"]
@@ -51,9 +53,22 @@ def _estimator(valve: int) -> CurrentEstimator:
 
 def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -> dict[str, Any]:
     seed = int(spec["world_seed"])
-    world = scenarios.load("valve_turning", seed=seed, current=spec["level"], valve=int(spec["valve"]))
+    switching = None
+    if spec.get("switch"):  # "none>high": the level changes when the tool nears the valve
+        before, after = str(spec["switch"]).split(">")
+        switching = SwitchingCurrent(before, after)
+    current: Any = spec["level"] if switching is None else switching
+    if spec.get("current_force") is not None:  # an ablation: a steady sideways current of this force, N
+        p = VehicleParams()
+        speed = speed_for_force(float(spec["current_force"]), float(p.linear_damping[1]), float(p.quadratic_damping[1]))
+        current = WaterCurrent((0.0, -speed, 0.0), gust_std=0.15)
+    world = scenarios.load("valve_turning", seed=seed, current=current, valve=int(spec["valve"]))
     try:
         force = begin_valve_attempt(world, seed, _estimator(int(spec["valve"])))
+        if switching is not None:
+            switch_at_reach(world, switching)
+        if spec.get("estimate", "once") == "online":
+            OnlineCurrentEstimator(_estimator(int(spec["valve"]))).attach(world.robot)
         kind, influence = STRATEGY_KIND[spec["strategy"]]
         cfg = ExecutorConfig(kind_valve=kind, influence=influence, reach_mode=str(spec.get("reach_mode", "guarded")))
         given = _context(spec) == "given"
@@ -74,6 +89,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
             bool(world.succeeded()),
             log_dir,
             current_estimate=[float(v) for v in force],
+            switch_time=None if switching is None else switching.switch_time,
             status=_json(world.status()),
             inferred=res.log.outcome.get("context"),
             reprobes=int((res.log.outcome.get("context") or {}).get("reprobes", 0)),
@@ -149,6 +165,7 @@ def _outcome(spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, 
         "completed": res.completed,
         "phase_times": res.phase_times,
         "answers": res.answers,
+        "learned_share": res.log.learned_share(),
         **extra,
     }
 
@@ -166,6 +183,10 @@ def episode_stem(spec: Mapping[str, Any]) -> str:
     """File stem of an episode's run log (unique within a campaign)."""
     if spec["task"] == "valve":
         mode = "" if spec.get("reach_mode", "guarded") == "guarded" else f"_{spec['reach_mode']}"
+        if spec.get("switch"):
+            mode += f"_{str(spec['switch']).replace('>', 'to')}_{spec.get('estimate', 'once')}"
+        if spec.get("current_force") is not None:
+            mode += f"_{float(spec['current_force']):g}N"
         ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
         return f"valve_{spec['strategy']}{mode}{ctx}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
     ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
