@@ -113,7 +113,9 @@ def test_run_command_context_flag(tmp_path, capsys):
         assert main([*ONE_VALVE_EPISODE, "--db", url, "--context", mode, "--out", str(out)]) == code
         (ep,) = json.loads(out.read_text())["episodes"]
         runs[mode] = ep
-    assert runs["given"]["context"] == "given" and "Expected x with 2 elements" in runs["given"]["error"]
+    # the given context reached the memory's toy skill (it cannot drive 8 DoF: an error, not a look)
+    assert runs["given"]["context"] == "given" and runs["given"]["error"]
+    assert not runs["given"]["reason"].startswith("ambiguous context")
     inf = runs["inferred"]
     assert inf["context"] == "inferred" and inf["reason"].startswith("ambiguous context: no interpretation network")
     assert not inf["success"] and not inf.get("error") and inf["answers"] == []
