@@ -1,6 +1,8 @@
 """The smallest whole autonomy loop that still runs every stage (shared by the end-to-end tests).
 
-One valve at two current levels, one demonstrated pick cell and one empty one.
+One valve at two current levels, two demonstrated pick cells and one empty one whose object
+and grasp the memory knows from the two (the robot infers the object and decides the grasp;
+a cell of an object never shown would be taken for a shown one and answered exactly).
 """
 
 TINY = {
@@ -12,6 +14,6 @@ TINY = {
     "valves": (1,),
     "held_out": 1,
     "levels": ("none", "high"),
-    "cells": (("pick-up", "box", "top"),),
-    "empty": (("pick-up", "vessel", "top"),),
+    "cells": (("pick-up", "box", "top"), ("pick-up", "stone", "lateral")),
+    "empty": (("pick-up", "box", "lateral"),),
 }

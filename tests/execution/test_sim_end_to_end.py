@@ -35,7 +35,7 @@ def test_tiny_whole_loop_writes_the_report(tiny_run):
     assert 0.0 <= s["pick"]["demonstrated"] <= 1.0 and 0.0 <= s["pick"]["fallback"] <= 1.0
     assert {"action", "object", "grasp", "phase"} <= set(s["precision"])
     eps = json.loads((out / "episodes.json").read_text())
-    assert len(eps) == s["episodes"] == 4 + 2
+    assert len(eps) == s["episodes"] == 4 + 3  # valve: 2 levels x 2 strategies; pick: 3 cells
     fb = [e for e in eps if e.get("fallback_cell")]
     assert fb and all(a["fallback"] for e in fb for a in e["answers"])
     md = (out / "index.md").read_text()
