@@ -115,8 +115,8 @@ def fit_networks(
     options : dict, optional
         Keyword arguments of :class:`InterpretationNetwork`; by default the campaign
         networks: :data:`NETWORK_OPTIONS` with each family's states
-        (:func:`family_states`), evidence (:func:`family_evidence`) and the kinds of its
-        sensed extras (:data:`SENSED_LIKELIHOODS`).  ``{}`` gives the library defaults.
+        (``family_states``), evidence (``family_evidence``) and the kinds of its
+        sensed extras (``SENSED_LIKELIHOODS``).  ``{}`` gives the library defaults.
     """
     campaign = options is None
     options = NETWORK_OPTIONS if options is None else options

@@ -7,7 +7,7 @@ Every control tick the executor
 2. interprets it (filtered phase, object, grasp and regime from the
    interpretation network, when the memory holds one),
 3. probes the memory when the phase changes or the inferred context changes
-   (with hysteresis, :class:`~cogskills.execution._context.Hysteresis`; the
+   (with hysteresis, :class:`~cogskills.execution.Hysteresis`; the
    memory falls back to a neighbouring leaf when the cell is empty) and hands
    the answer to the task's skill, chosen by action from the skill registry,
 4. lets the skill synthesise set-points (GMR for the pick skills, the
@@ -19,7 +19,7 @@ Every control tick the executor
 
 The mission goal (the action) is the only input the executor needs: the
 object is the network's filtered MAP object and the grasp the robot's
-decision (highest expected success, :func:`~cogskills.execution._context.decide_grasp`).
+decision (highest expected success, :func:`~cogskills.execution.decide_grasp`).
 Before the chain starts, and before each phase switch, the executor gates on
 confidence: while the object (or the decided grasp, or the filtered phase) is
 below its threshold it holds station and looks again, asking the robot for a
@@ -107,7 +107,7 @@ class Executor:
         object, with hysteresis) when omitted.
     grasp : str, optional
         The grasp; decided by the robot when omitted: the grasp of highest
-        ``p(g | action, inferred object, evidence)`` (see :mod:`cogskills.execution._context`).
+        ``p(g | action, inferred object, evidence)`` (see :class:`~cogskills.execution.Hysteresis` and the grasp decision).
     config : ExecutorConfig, optional
     meta : dict, optional
         Copied into the log.

@@ -58,7 +58,7 @@ class ValveSkill:
     Approach and reach send the DMP's own velocities (vehicle and tool, in the valve
     frame built from the fused target estimate, so the goal follows the perceived
     valve), changed only by the general DMP extensions of
-    :mod:`cogskills.execution._coupling` and by the safety layer: the roll DoF's goal
+    :class:`~cogskills.execution.PhaseStopping` and by the safety layer: the roll DoF's goal
     follows the sensed bar angle (goal adaptation), the canonical system slows while
     the robot lags the DMP's commanded position (phase stopping, Ijspeert et al.,
     Neural Computation 2013), and the p-DMP takes the robot's current estimate at every

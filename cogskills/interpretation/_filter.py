@@ -211,7 +211,7 @@ class PhaseFilter:
         \\alpha(s_{V \\leftarrow v})`, so the log odds against a state stay below about
         :math:`\\log(K / \\epsilon)` and new evidence can overturn an old belief in a bounded
         number of frames.  None: static variables never change (the batch
-        :func:`interpret` model).
+        ``interpret`` model).
 
     Attributes
     ----------

@@ -285,7 +285,7 @@ def valve_switching_specs(
 ) -> list[dict[str, Any]]:
     """The switching-current cell: the p-DMP with its parameter estimated once or followed online.
 
-    Per seed, valve, turn and switch (:data:`SWITCHES`) one world, run with the
+    Per seed, valve, turn and switch (``SWITCHES``) one world, run with the
     current estimated once before the attempt (``"once"``) and followed during
     it (``"online"``); the world seed depends on (seed, switch, valve, turn) only.
     """
