@@ -67,6 +67,10 @@ PUSH_MOVED = 0.01
 PUSH_MAX_EXTENSION = 0.5
 #: the push extension stops when the tip lags its set-point by more than this, m
 PUSH_STALL = 0.05
+#: goal adaptation of the push: the path's lateral offset follows the sensed object so that its
+#: centre stays on the line the tip pushes along (gain 1/s, largest offset m)
+PUSH_CENTRE_GAIN = 0.8
+PUSH_CENTRE_MAX = 0.05
 #: the GMR path is tracked with its velocity plus this pull onto the path (1/s)
 PATH_GAIN = 2.0
 #: the reach's speed limit (m/s): the tool nears the object slower than the safety limit
@@ -137,6 +141,7 @@ class _PushState:
         self.speed = float(speed)  # demonstrated mean push speed, m/s
         self.gap: float | None = None  # free travel before the target moved, m
         self.extension = 0.0  # extra push along the axis, m
+        self.lateral = np.zeros(3)  # goal adaptation: the path's shift across the axis, m
         self.finished = False  # the push part is over (the rise follows)
         self.stop_reason = ""
 
@@ -147,6 +152,22 @@ class _PushState:
     def travelled(self, tip: NDArray[np.float64]) -> float:
         """Tip travel along the push axis, m."""
         return float((np.asarray(tip, float) - self.tip0) @ self.axis)
+
+    def centre(self, tip: NDArray[np.float64], target: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """Shift the path across the axis toward the sensed object's centre line; the shift (3,).
+
+        The horizontal part of tip-to-object across the push axis is integrated
+        at ``PUSH_CENTRE_GAIN`` (at most ``PUSH_CENTRE_MAX``): a tip that meets
+        a round object off its centre line would push it aside and slide off.
+        """
+        d = np.asarray(target, float) - np.asarray(tip, float)
+        d[2] = 0.0
+        across = d - float(d @ self.axis) * self.axis
+        self.lateral = self.lateral + PUSH_CENTRE_GAIN * dt * across
+        n = float(np.linalg.norm(self.lateral))
+        if n > PUSH_CENTRE_MAX:
+            self.lateral *= PUSH_CENTRE_MAX / n
+        return self.lateral
 
     def goal(self) -> float:
         """Target displacement that ends the push: ``D - gap`` (``D`` before contact is seen)."""
@@ -382,10 +403,11 @@ class PickSkill:
         tip = np.asarray(obs.ee_pose[:3], float)
         tgt = np.asarray(ctx.target.pos, float)
         ps.observe(tip, tgt)
+        shift = ps.centre(tip, tgt, self.cfg.dt) if not ps.finished else ps.lateral
         hold = self.clock >= ps.s_end * self.T and not ps.finished
         if hold:
             p, _ = self._ref(ps.s_end * self.T)
-            p = p + ps.axis * ps.extension
+            p = p + ps.axis * ps.extension + shift
             if ps.should_extend(tip, tgt, p):
                 ps.extension += ps.speed * self.cfg.dt
                 return p + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
@@ -394,7 +416,7 @@ class PickSkill:
             )
         p, v = self._ref(self.clock)
         self.clock += self.cfg.dt
-        return p + ps.axis * ps.extension, v
+        return p + ps.axis * ps.extension + shift, v
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
         """Track the re-targeted tip path; close the jaw, hold the roll, end the phase at the path's end."""
@@ -419,8 +441,11 @@ class PickSkill:
             p, v = self._ref(tp)
             t_path = tp
         vel = v + kp * (p - tip)
-        # the model's own command: the GMR path at the phase clock, tracked (no push extension)
+        # the model's own command: the GMR path at the phase clock, tracked, its goal adapted to
+        # the sensed object's centre line (no push extension)
         p_m, v_m = (self._ref(t_path)) if self.push is not None else (p, v)
+        if self.push is not None:
+            p_m = p_m + self.push.lateral
         if self.push is not None and self.push.extension == 0.0:
             p_m, v_m = p, v
         vel_m = v_m + kp * (p_m - tip)

@@ -14,6 +14,8 @@ from cogskills.data import Demonstration
 from cogskills.execution import Executor, ExecutorConfig, canonical_pick_demo
 from cogskills.execution._frames import euler_to_matrix, pick_side
 from cogskills.execution._pick_skill import (
+    PUSH_CENTRE_GAIN,
+    PUSH_CENTRE_MAX,
     PUSH_MAX_EXTENSION,
     PUSH_MOVED,
     REACH_SPEED,
@@ -296,3 +298,25 @@ def test_a_faithful_push_is_the_models_command_and_an_extension_is_not(push_url)
     assert end["reason"] == "extension limit"
     # the extension pushes past the demonstrated path: those ticks are the skill's, not the model's
     assert res_ext.log.learned_share()["manipulation"] < share["manipulation"]
+
+
+@given(
+    st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), st.floats(-0.1, 0.1), st.floats(-math.pi, math.pi), st.integers(1, 400)
+)
+def test_the_push_path_follows_the_sensed_centre_line(ax, ay, az, heading, ticks):
+    """Goal adaptation of the push: the shift integrates the across-axis offset, horizontal, clipped."""
+    axis = np.array([math.cos(heading), math.sin(heading), 0.0])
+    ps = _PushState(np.zeros(3), np.zeros(3), axis, 0.2, 0.7, 0.05)
+    target = np.array([ax, ay, az])
+    dt = 0.05
+    for _ in range(ticks):  # the tip held still: the offset seen stays the same
+        shift = ps.centre(np.zeros(3), target, dt)
+    across = target.copy()
+    across[2] = 0.0
+    across -= (across @ axis) * axis
+    want = PUSH_CENTRE_GAIN * dt * ticks * across
+    n = float(np.linalg.norm(want))
+    if n > PUSH_CENTRE_MAX:
+        want *= PUSH_CENTRE_MAX / n
+    np.testing.assert_allclose(shift, want, atol=1e-9)
+    assert abs(shift @ axis) < 1e-9 and shift[2] == 0.0  # never along the push, never vertical
