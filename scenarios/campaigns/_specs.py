@@ -236,43 +236,32 @@ def pick_specs(
     cells = [*PICK_DEMONSTRATED, *PICK_EMPTY] if cells is None else [tuple(c) for c in cells]
     shown = {tuple(c) for c in demonstrated}
     out = []
+
+    def spec(seed: int, a: str, o: str, g: str, k: int, world_seed: int) -> dict[str, Any]:
+        return {
+            "task": "pick",
+            "seed": int(seed),
+            "action": a,
+            "object": o,
+            "grasp": g,
+            "attempt": k,
+            "world_seed": int(world_seed),
+            "fallback_cell": (a, o, g) not in shown,
+            "context": context,
+        }
+
     for seed in seeds:
         for ci, (a, o, g) in enumerate(cells):
             for k in range(attempts):
-                out.append(
-                    {
-                        "task": "pick",
-                        "seed": int(seed),
-                        "action": a,
-                        "object": o,
-                        "grasp": g,
-                        "attempt": k,
-                        "world_seed": int(50_000 + 1000 * int(seed) + 10 * ci + k),
-                        "fallback_cell": (a, o, g) not in shown,
-                        "context": context,
-                    }
-                )
+                out.append(spec(seed, a, o, g, k, 50_000 + 1000 * int(seed) + 10 * ci + k))
         for ci, (a, o, g, believed) in enumerate(swapped):
             OBJECTS.check(o)
             OBJECTS.check(believed)
             if o == believed:
                 raise ValidationError(f"swapped cell {(a, o, g, believed)} believes the object it holds; swap it")
             for k in range(attempts):
-                out.append(
-                    {
-                        "task": "pick",
-                        "seed": int(seed),
-                        "action": a,
-                        "object": o,
-                        "grasp": g,
-                        "attempt": k,
-                        "world_seed": int(70_000 + 1000 * int(seed) + 10 * ci + k),
-                        "fallback_cell": (a, o, g) not in shown,
-                        "context": context,
-                        "swapped": True,
-                        "believed_object": believed,
-                    }
-                )
+                world_seed = 70_000 + 1000 * int(seed) + 10 * ci + k
+                out.append({**spec(seed, a, o, g, k, world_seed), "swapped": True, "believed_object": believed})
     return out
 
 
