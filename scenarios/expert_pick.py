@@ -451,7 +451,7 @@ class PickExpert:
                 "object_pose": obj,
                 # the detected object in the vehicle frame, the jaw opening, the F/T load
                 "target": np.column_stack(
-                    [_fill_gaps(np.array([f["target"][k] for f in self.sensed])) for k in range(3)]
+                    [_fill_gaps(np.array([f["target"][k] for f in self.sensed])) for k in range(2)]
                 ),
                 "jaw": np.array([f["jaw"] for f in self.sensed]),
                 "load": np.array([f["load"] for f in self.sensed]),

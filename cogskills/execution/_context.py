@@ -210,8 +210,10 @@ def sensed_features(
     Returns
     -------
     dict of str to ndarray
-        ``"target"`` (3,): the detected object's position in the vehicle frame (the
-        navigation estimate's yaw), NaN without a detection; ``"jaw"`` (1,): the jaw
+        ``"target"`` (2,): the detected object's horizontal position in the vehicle frame
+        (the navigation estimate's yaw), NaN without a detection: where the layout puts the
+        object, which the grasp a layout affords depends on (its height is the object's own
+        and the seabed's, not the layout's); ``"jaw"`` (1,): the jaw
         opening, m (absent without a jaw); ``"load"`` (1,): the F/T force magnitude, N.
     """
     out: dict[str, NDArray[np.float64]] = {}
@@ -220,9 +222,9 @@ def sensed_features(
         pose = np.asarray(obs.vehicle_pose, float)
         c, s = math.cos(pose[5]), math.sin(pose[5])
         d = np.asarray(tp[:3], float) - pose[:3]
-        out["target"] = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+        out["target"] = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
     else:
-        out["target"] = np.full(3, np.nan)
+        out["target"] = np.full(2, np.nan)
     q = np.asarray(obs.joint_positions, float)
     if q.size > n_arm:
         out["jaw"] = np.array([q[n_arm]])

@@ -185,6 +185,7 @@ class Executor:
         }
         self._committed = False  # the inferred context has passed the start gate
         self._layout_ll: np.ndarray | None = None  # sum over frames of log p(target | a, g)
+        self._layout_n = 0  # frames in that sum
         self._grasp_prior: np.ndarray | None = None
         self._gate: tuple[tuple[str, str], float] | None = None  # (object, grasp) above threshold, since
         self.posteriors: dict[str, dict[str, float]] = {}
@@ -284,7 +285,9 @@ class Executor:
             return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj)
         prior = self.network.query({"action": self.task.action, "object": obj}).posteriors["grasp"]
         with np.errstate(divide="ignore"):
-            row = np.log(np.array([prior[g] for g in st["grasp"]])) + self._layout_ll
+            # the mean over frames: each frame sees the same static layout through the same
+            # fused estimate, one observation and not n independent ones
+            row = np.log(np.array([prior[g] for g in st["grasp"]])) + self._layout_ll / max(self._layout_n, 1)
         lj = np.full((len(st["object"]), len(st["grasp"])), -np.inf)
         lj[list(st["object"]).index(obj)] = row
         return decide_grasp(lj, st["object"], st["grasp"], obj)
@@ -490,6 +493,7 @@ class Executor:
             ll = np.log(np.maximum([post[g] for g in grasps], 1e-300)) - np.log(self._grasp_prior)
         ll -= ll.max()
         self._layout_ll = ll if self._layout_ll is None else self._layout_ll + ll
+        self._layout_n += 1
 
     def _distance(self, obs: Observation) -> float:
         """``d`` for the network: the skill's own (e.g. to its grasp point), else the robot's."""

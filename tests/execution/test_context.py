@@ -158,7 +158,7 @@ def test_sensed_features_in_the_vehicle_frame():
         distance=1.0,
     )
     f = sensed_features(obs)
-    np.testing.assert_allclose(f["target"], [1.0, 0.0, -0.5], atol=1e-12)  # straight ahead, 0.5 m below
+    np.testing.assert_allclose(f["target"], [1.0, 0.0], atol=1e-12)  # straight ahead (0.5 m below: not a layout's)
     assert f["jaw"].tolist() == [0.06] and f["load"].tolist() == [5.0]
     no = sensed_features(Observation(**{**obs.__dict__, "target_pose": None, "joint_positions": np.zeros(4)}))
     assert np.all(np.isnan(no["target"])) and "jaw" not in no
