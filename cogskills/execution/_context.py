@@ -14,12 +14,14 @@ information"):
 
   .. math::
 
-      \hat g = \arg\max_g\, P(g \mid a, \hat o) \prod_t p(x^{target}_t \mid a, g),
+      \hat g = \arg\max_g\, P(g \mid a, \hat o)
+      \exp\Big(\frac{1}{T}\sum_{t=1}^{T} \log p(x^{target}_t \mid a, g)\Big),
 
   the network's :math:`P(G \mid A, O)` learned from the demonstrations (a grasp
   never demonstrated on an object keeps only its Dirichlet pseudo count) times
-  the layout evidence: where the detected object lies in the vehicle frame, whose
-  likelihood given (action, grasp) is learned across objects.  Without that
+  the layout evidence: where the detected object lies horizontally in the vehicle
+  frame, whose likelihood given (action, grasp) is learned across objects; the
+  mean over the frames, as they all see one static layout through one fused estimate.  Without that
   evidence the filter's joint :math:`p(O, G \mid a, e_{0:t})` is used
   (:func:`decide_grasp` either way).  The memory's outcome record is not used: it
   holds the demonstrations' outcomes only, the same evidence the CPDs count, and

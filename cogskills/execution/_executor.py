@@ -184,7 +184,7 @@ class Executor:
             "phase": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell),
         }
         self._committed = False  # the inferred context has passed the start gate
-        self._layout_ll: np.ndarray | None = None  # sum over frames of log p(target | a, g)
+        self._layout_ll: np.ndarray | None = None  # sum over frames of log p(target | a, g), used as a mean
         self._layout_n = 0  # frames in that sum
         self._grasp_prior: np.ndarray | None = None
         self._gate: tuple[tuple[str, str], float] | None = None  # (object, grasp) above threshold, since
