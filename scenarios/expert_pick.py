@@ -362,7 +362,6 @@ class PickExpert:
         self._hold(0.2)
         self.robot.command_gripper(True)
         self._hold(st.close_wait)
-        self._sensed_distance(self.obs)
         self.target.carry(self.obs)  # the object now moves with the jaw, hidden by it
         lift = 0.22 + float(self.rng.uniform(0.0, 0.04))
         up = self._reachable(self.obs.ee_pose[:3] + np.array([0.0, 0.0, lift]))
