@@ -29,7 +29,11 @@ the robot's own estimate of the camera's pose (the navigation estimate, and
 for the camera in hand the forward kinematics of the encoders): navigation
 error enters the detected pose.  The two cameras' positions are fused by
 inverse variance when both see the target (the orientation is the better
-camera's).  A detection becomes available ``detector_latency`` seconds after
+camera's).  The stereo pair's segmentation also measures the target's
+extent, its height and its longer horizontal side (of its bounding box in the
+world), each with an error :math:`\sigma_e = \sigma_{e0} + k_e r` (the blob's edges
+are worse than its centroid); an outlier's extent is scaled by a log-normal
+factor (another blob).  A detection becomes available ``detector_latency`` seconds after
 its capture; the world does no smoothing.
 """
 
@@ -68,13 +72,19 @@ class Camera:
 @dataclass(frozen=True)
 class Detection:
     """One detection: capture time ``stamp`` (s), ``pose (6,)`` (position, roll, pitch, yaw) in the
-    robot's world estimate, the cameras that saw it and whether it was an outlier (simulation bookkeeping)."""
+    robot's world estimate, the cameras that saw it, whether it was an outlier (simulation
+    bookkeeping), its number and the measured ``extent (2,)`` (height, longer horizontal side), m."""
 
     stamp: float
     pose: NDArray[np.float64]
     cameras: tuple[str, ...]
     outlier: bool
     ident: int
+    extent: NDArray[np.float64] | None = None
+
+
+#: smallest extent a detection reports, m (a blob is at least a few pixels)
+_MIN_EXTENT = 0.005
 
 
 def _rot_y(a: float) -> tuple[tuple[float, float, float], ...]:
@@ -171,6 +181,15 @@ class TargetDetector:
         self.force = False
         self._next_capture = float(t)
 
+    def true_extent(self) -> NDArray[np.float64] | None:
+        """The target's exact extent (2,): height and longer horizontal side of its world
+        bounding box, m (the world's truth; None without a target)."""
+        if self.body is None:
+            return None
+        lo, hi = self.pb.getAABB(self.body, self.link)
+        side = np.asarray(hi, float) - np.asarray(lo, float)
+        return np.array([side[2], max(side[0], side[1])])
+
     # ------------------------------------------------------------------ capture
     def due(self, t: float) -> bool:
         """Is a capture due at time ``t`` (the camera's rate, or a request)?"""
@@ -187,6 +206,9 @@ class TargetDetector:
         estimated world pose (position, rotation); ``target`` is the true target pose.  Queues and
         returns the detection, or None when no camera sees the target."""
         nz, rng = self.noise, self.rng
+        true_ext = self.true_extent()
+        if true_ext is None:
+            return None
         self.force = False
         self._next_capture = t + 1.0 / nz.detector_rate
         dt_bias = 0.0 if self._last_capture is None else t - self._last_capture
@@ -228,19 +250,30 @@ class TargetDetector:
             rel_r = r_c.T @ r_t @ _small_rotation(rng.normal(0.0, s_ang, 3) if s_ang > 0 else np.zeros(3))
             pe, re = estimate[cam.parent]
             pc_e, rc_e = pe + re @ m, re @ rm
-            seen.append((max(sigma, 1e-9), pc_e + rc_e @ rel_p, rc_e @ rel_r, cam.name))
+            seen.append((max(sigma, 1e-9), pc_e + rc_e @ rel_p, rc_e @ rel_r, cam.name, r))
         if not seen:
             return None
         w = np.array([1.0 / s[0] ** 2 for s in seen])
         pos = sum(wi * s[1] for wi, s in zip(w, seen)) / w.sum()
-        rot = min(seen, key=lambda s: s[0])[2]
+        best = min(seen, key=lambda s: s[0])
+        rot = best[2]
+        ext = true_ext + (nz.extent_sigma0 + nz.extent_k_range * best[4]) * rng.normal(0.0, 1.0, 2)
         outlier = bool(nz.outlier_rate and rng.uniform() < nz.outlier_rate)
         if outlier:
             pos = pos + rng.normal(0.0, nz.outlier_std, 3)
             rot = rot @ _small_rotation(rng.normal(0.0, nz.outlier_angle_std, 3))
+            ext = ext * np.exp(rng.normal(0.0, nz.outlier_extent_std, 2))
         self._count += 1
-        det = Detection(t, np.array([*pos, *matrix_to_euler(rot)]), tuple(s[3] for s in seen), outlier, self._count)
+        det = Detection(
+            t,
+            np.array([*pos, *matrix_to_euler(rot)]),
+            tuple(s[3] for s in seen),
+            outlier,
+            self._count,
+            np.maximum(ext, _MIN_EXTENT),
+        )
         det.pose.setflags(write=False)
+        det.extent.setflags(write=False)
         self._pending.append((t + nz.detector_latency, det))
         return det
 

@@ -216,7 +216,7 @@ class PickExpert:
             )
         )
         # on the fused detections, as the executor reads them (_sensed_distance folded this tick in)
-        self.sensed.append(sensed_features(obs, target=self.target.pos))
+        self.sensed.append(sensed_features(obs, target=self.target.pos, extent=self.target.extent))
 
     def _sensed_distance(self, obs) -> float:
         """``d``: the sensed tip to the grasp point on the *fused* detections (NaN unseen).
@@ -448,9 +448,12 @@ class PickExpert:
                 "distance": dist[:, None],
                 "current": np.zeros((t.size, 3)),
                 "object_pose": obj,
-                # the detected object in the vehicle frame, the jaw opening, the F/T load
+                # the detected object in the vehicle frame, its measured size, the jaw opening, the F/T load
                 "target": np.column_stack(
                     [_fill_gaps(np.array([f["target"][k] for f in self.sensed])) for k in range(2)]
+                ),
+                "extent": np.column_stack(
+                    [_fill_gaps(np.array([f["extent"][k] for f in self.sensed])) for k in range(2)]
                 ),
                 "jaw": np.array([f["jaw"] for f in self.sensed]),
                 "load": np.array([f["load"] for f in self.sensed]),

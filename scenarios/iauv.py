@@ -420,8 +420,8 @@ class IAUV:
         (linear) and gyro (angular) readings, ``ee_pose`` the encoders' forward kinematics
         composed with the navigation estimate, ``target_pose`` the newest detection that
         has arrived (``extras["target_stamp"]`` its capture time, ``extras["target_new"]``
-        True the first time it is reported) and ``distance`` the distance between the two
-        estimates.
+        True the first time it is reported, ``extras["target_extent"]`` its measured height
+        and longer horizontal side) and ``distance`` the distance between the two estimates.
         """
         nz = self.noise
         pose = self._nav_pose()
@@ -451,12 +451,14 @@ class IAUV:
                 target_pose = np.concatenate([tgt[0], euler_from_matrix(tgt[1])])
                 extras["target_stamp"] = self._time
                 extras["target_new"] = True
+                extras["target_extent"] = self.detector.true_extent()
         else:
             det = self.detector.poll(self._time)
             if det is not None:
                 target_pose = np.array(det.pose)
                 extras["target_stamp"] = det.stamp
                 extras["target_new"] = det.ident != self._reported
+                extras["target_extent"] = det.extent
                 self._reported = det.ident
         if target_pose is not None:
             distance = float(np.linalg.norm(target_pose[:3] - ee[:3]))

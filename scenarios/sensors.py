@@ -60,7 +60,10 @@ class SensorNoise:
     ``target_lateral_ratio`` (image-plane error / position error, sets the
     orientation error);
     ``outlier_rate`` (fraction of detections), ``outlier_std`` (m),
-    ``outlier_angle_std`` (rad); ``min_visible`` (fraction of the target's
+    ``outlier_angle_std`` (rad); the target's measured extent (its height and
+    its longer horizontal side, from the stereo pair's segmentation), error
+    ``extent_sigma0 + extent_k_range * r`` (m) per side, ``outlier_extent_std``
+    (log-normal factor of an outlier's extent); ``min_visible`` (fraction of the target's
     sample points in line of sight for a detection); ``detector_rate`` (Hz), ``detector_latency``
     (s), ``detection_timeout`` (s); fields of view ``camera_hfov``,
     ``camera_vfov``, ``hand_fov`` (rad, full apertures) and ranges
@@ -103,6 +106,9 @@ class SensorNoise:
     outlier_rate: float = 0.02
     outlier_std: float = 0.25
     outlier_angle_std: float = 0.5
+    extent_sigma0: float = 0.005
+    extent_k_range: float = 0.01
+    outlier_extent_std: float = 0.5
     min_visible: float = 0.3
     detector_rate: float = 5.0
     detector_latency: float = 0.2

@@ -96,6 +96,7 @@ NETWORK_OPTIONS: dict[str, Any] = {
 #: likelihood kinds of the sensed extras of :data:`CAMPAIGN_EVIDENCE`, used where a family has them
 SENSED_LIKELIHOODS: dict[str, Any] = {
     "target": {"kind": "gaussian", "reg_covar": 1e-4},
+    "extent": {"kind": "gaussian", "reg_covar": 1e-5},
     "jaw": "histogram",
     "load": "histogram",
 }
@@ -163,7 +164,8 @@ def fit_networks(
 #: evidence of the campaign networks and its parents: the library's (Santos et al. Fig. 2 as
 #: extended in docs/interpretation.md) and, where the streams carry them, the sensed extras:
 #: the detected object's position in the vehicle frame (where the layout puts it: the grasp it
-#: affords), the jaw opening (the object's width once the jaw closes on it) and the F/T load
+#: affords), its measured size (what it is, wherever it lies: an object never shown with this
+#: action or grasp is still told apart), the jaw opening (the object's width once the jaw closes on it) and the F/T load
 #: (its apparent weight once lifted, the push's contact).  The laser given the phase too was
 #: tried and rejected (held-out pick streams, development seed 500: filtered phase 76 % against
 #: 86 %, object per frame 87 % against 90 %)
@@ -173,6 +175,7 @@ CAMPAIGN_EVIDENCE: dict[str, tuple[str, ...]] = {
     "distance": ("phase",),
     "current": ("regime",),
     "target": ("action", "grasp"),
+    "extent": ("object",),
     "jaw": ("object", "action", "phase"),
     "load": ("object", "action", "phase"),
 }
@@ -243,18 +246,30 @@ def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
     -------
     dict
         ``{"grasp_in_object": [x, y, z], "grasp_in_object_std": [...], "grasp_n": k}``
-        (m), or empty when no demonstration carries the label.
+        (m), and ``"object_extent": [height, longer side]`` (m) when the recordings carry
+        the measured size (feature ``extent``); empty when no demonstration carries the label.
     """
     offs = [np.asarray(d.meta["grasp_in_object"], float) for d in demos if "grasp_in_object" in d.meta]
     offs = [o for o in offs if o.shape == (3,) and np.all(np.isfinite(o))]
     if not offs:
         return {}
     arr = np.vstack(offs)
-    return {
+    out: dict[str, Any] = {
         "grasp_in_object": [float(v) for v in arr.mean(axis=0)],
         "grasp_in_object_std": [float(v) for v in arr.std(axis=0)],
         "grasp_n": len(offs),
     }
+    # the size the robot measured of the cell's object (median over each recording, then the
+    # mean): what the grasp point is carried over by when the leaf answers for another object
+    sizes = [
+        np.median(d.features["extent"], axis=0)
+        for d in demos
+        if "extent" in d.features and np.shape(d.features["extent"])[1:] == (2,)
+    ]
+    sizes = [e for e in sizes if np.all(np.isfinite(e))]
+    if sizes:
+        out["object_extent"] = [float(v) for v in np.mean(sizes, axis=0)]
+    return out
 
 
 def fit_leaf_skill(

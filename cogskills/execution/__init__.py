@@ -15,7 +15,15 @@ from ._config import VALVE_KINDS, ExecutorConfig
 from ._context import SENSED_FEATURES, Hysteresis, decide_grasp, sensed_features
 from ._coupling import PhaseStopping, goal_shift
 from ._executor import Executor, RunResult
-from ._frames import PICK_DOFS, canonical_pick_demo, euler_to_matrix, grasp_in_object, grasp_point, tool_roll
+from ._frames import (
+    PICK_DOFS,
+    canonical_pick_demo,
+    carry_grasp_over,
+    euler_to_matrix,
+    grasp_in_object,
+    grasp_point,
+    tool_roll,
+)
 from ._log import SHARE_EPS, RunLog, learned_share
 from ._pick_skill import PickSkill
 from ._probe import MANIFEST_NAME, MemoryProbe, ProbeAnswer, TrainingManifest
@@ -53,6 +61,7 @@ __all__ = [
     "VALVE_KINDS",
     "ValveSkill",
     "canonical_pick_demo",
+    "carry_grasp_over",
     "decide_grasp",
     "euler_to_matrix",
     "grasp_in_object",

@@ -190,12 +190,15 @@ def decide_grasp(
 
 
 #: the extra sensed features of the pick streams (beyond Θ, F, d, c): where the detected object
-#: lies in the vehicle frame, the jaw opening and the F/T load
-SENSED_FEATURES = ("target", "jaw", "load")
+#: lies in the vehicle frame, its measured size, the jaw opening and the F/T load
+SENSED_FEATURES = ("target", "extent", "jaw", "load")
 
 
 def sensed_features(
-    obs: Any, n_arm: int = 4, target: NDArray[np.float64] | None = None
+    obs: Any,
+    n_arm: int = 4,
+    target: NDArray[np.float64] | None = None,
+    extent: NDArray[np.float64] | None = None,
 ) -> dict[str, NDArray[np.float64]]:
     """The extra features of one observation, as the robot senses them.
 
@@ -208,6 +211,10 @@ def sensed_features(
     target : ndarray of shape (3,), optional
         The object's position (world) to use instead of this tick's raw detection, e.g.
         the executor's fused estimate (outliers gated).
+    extent : ndarray of shape (2,), optional
+        The object's size to use instead of this tick's raw measurement
+        (``obs.extras["target_extent"]``), e.g. the fused mean
+        (:attr:`~cogskills.execution.TargetFilter.extent`).
 
     Returns
     -------
@@ -215,7 +222,9 @@ def sensed_features(
         ``"target"`` (2,): the detected object's horizontal position in the vehicle frame
         (the navigation estimate's yaw), NaN without a detection: where the layout puts the
         object, which the grasp a layout affords depends on (its height is the object's own
-        and the seabed's, not the layout's); ``"jaw"`` (1,): the jaw
+        and the seabed's, not the layout's); ``"extent"`` (2,): the object's measured height
+        and longer horizontal side, m, NaN without a measurement (what the object is,
+        wherever it lies); ``"jaw"`` (1,): the jaw
         opening, m (absent without a jaw); ``"load"`` (1,): the F/T force magnitude, N.
     """
     out: dict[str, NDArray[np.float64]] = {}
@@ -227,6 +236,11 @@ def sensed_features(
         out["target"] = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
     else:
         out["target"] = np.full(2, np.nan)
+    ext = extent
+    if ext is None and obs.target_pose is not None:
+        ext = getattr(obs, "extras", {}).get("target_extent")
+    e = np.full(2, np.nan) if ext is None else np.asarray(ext, float).reshape(-1)
+    out["extent"] = e.copy() if e.shape == (2,) else np.full(2, np.nan)
     q = np.asarray(obs.joint_positions, float)
     if q.size > n_arm:
         out["jaw"] = np.array([q[n_arm]])

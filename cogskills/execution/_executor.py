@@ -269,7 +269,8 @@ class Executor:
         return True, ""
 
     def _grasp_for(self, obj: str) -> tuple[str, dict[str, float]]:
-        """The grasp decision for ``obj``: P(G | A, O) times the layout evidence.
+        """The grasp decision for ``obj``: P(G | A, O) times the layout evidence, over the
+        grasps the memory has a skill for (:meth:`_answerable`).
 
         With a ``target`` evidence (where the detected object lies in the vehicle frame,
         given action and grasp) the layout evidence is that one alone, accumulated over
@@ -281,8 +282,11 @@ class Executor:
         if self.filter is None or self.network is None:
             raise SafetyAbort("grasp unknown: no interpretation network to decide it")
         st = self.network.states_
+        # a grasp the memory has no skill for with this action and object, not even by its
+        # fallback, cannot succeed: its expected success is zero whatever the network says
+        allowed = [g for g in st["grasp"] if self._answerable(obj, g)] or None
         if self._layout_ll is None:
-            return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj)
+            return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj, allowed)
         prior = self.network.query({"action": self.task.action, "object": obj}).posteriors["grasp"]
         with np.errstate(divide="ignore"):
             # the mean over frames: each frame sees the same static layout through the same
@@ -290,7 +294,24 @@ class Executor:
             row = np.log(np.array([prior[g] for g in st["grasp"]])) + self._layout_ll / max(self._layout_n, 1)
         lj = np.full((len(st["object"]), len(st["grasp"])), -np.inf)
         lj[list(st["object"]).index(obj)] = row
-        return decide_grasp(lj, st["object"], st["grasp"], obj)
+        return decide_grasp(lj, st["object"], st["grasp"], obj, allowed)
+
+    def _answerable(self, obj: str, grasp: str) -> bool:
+        """Whether the memory answers every phase of the chain for ``(action, obj, grasp)``
+        with a skill of that action (its exact leaf, or its fallback to another object);
+        one cached lookup per phase.  A fallback to another action's skill does not count:
+        it would make a different movement."""
+        for phase in PHASES.values:
+            kind = self.skill.memory_kind(phase)
+            if kind is None:
+                continue
+            try:
+                ans = self.probe.query(Context(self.task.action, obj, grasp, phase), kind)
+            except LookupError:
+                return False
+            if ans.key.action != self.task.action or ans.key.grasp != grasp:
+                return False
+        return True
 
     def _track(self, t: float, phase: str) -> list[str]:
         """Fold this tick's posteriors into the hysteresis; the inferred fields that changed."""
@@ -462,7 +483,7 @@ class Executor:
         if "current" in dims and obs.current is not None:
             ev["current"] = np.asarray(obs.current, float)
         if any(k in dims for k in SENSED_FEATURES):
-            for k, v in sensed_features(obs, target=self.target.pos).items():
+            for k, v in sensed_features(obs, target=self.target.pos, extent=self.target.extent).items():
                 if k in dims and v.size == dims[k] and np.all(np.isfinite(v)):
                     ev[k] = v
         try:

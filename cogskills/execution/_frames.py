@@ -15,7 +15,9 @@ stands for it at run time when the skill learned no grasp point.  When the
 teacher recorded the object's true pose (feature ``object_pose``), the grasp
 point is also expressed in the object's frame (:func:`grasp_in_object`); the
 trainers average it per cell and the executor places it on the detected
-object (:func:`grasp_point`).
+object (:func:`grasp_point`).  When the memory answers with a leaf learned on
+another object (its fallback), :func:`carry_grasp_over` moves that grasp point
+onto the object in front of the robot by the two objects' measured sizes.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from ..validation import ValidationError
 __all__ = [
     "PICK_DOFS",
     "canonical_pick_demo",
+    "carry_grasp_over",
     "euler_to_matrix",
     "grasp_in_object",
     "grasp_point",
@@ -184,3 +187,64 @@ def grasp_point(
         [co * o[0] - si * o[1], si * o[0] + co * o[1], o[2]]
     )
     return point
+
+
+def carry_grasp_over(
+    offset: NDArray[np.float64],
+    grasp: str,
+    leaf_extent: NDArray[np.float64],
+    extent: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    r"""A grasp point learned on one object, moved onto another by their measured sizes.
+
+    The offset :math:`o` is in the object's frame (:func:`grasp_in_object`),
+    learned on an object of height :math:`h_l` and longer side :math:`L_l`; the
+    object now in front of the robot measures :math:`h, L`.  A top grasp keeps
+    its depth below the top, any other grasp (and a push) its height over the
+    seabed the object stands on; a grasp made along the object's :math:`x` axis
+    keeps its distance from the face it is made at:
+
+    .. math::
+
+        o'_z = o_z \pm \tfrac{1}{2}(h - h_l), \qquad
+        o'_x = \operatorname{sign}(o_x)\,\max\big(0,\ |o_x| + \tfrac{1}{2}(L - L_l)\big)
+
+    (:math:`+` for a top grasp, :math:`-` otherwise; :math:`o'_x = o_x` for a top grasp
+    and for a point on the centre; the point never crosses the object's centre).  Equal sizes give :math:`o` back.
+
+    Parameters
+    ----------
+    offset : ndarray, shape (3,)
+        The learned grasp point in the object's frame, m.
+    grasp : str
+        The grasp (``top``, ``front``, ``lateral``).
+    leaf_extent, extent : ndarray, shape (2,)
+        Height and longer horizontal side of the learned object and of this one, m.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> # a push learned on a 5 cm stone, carried onto a 20 cm vessel: still 4.5 cm over the seabed
+    >>> o = carry_grasp_over(np.array([-0.085, 0.0, 0.02]), "front", np.array([0.05, 0.11]), np.array([0.20, 0.065]))
+    >>> np.round(o, 4).tolist()
+    [-0.0625, 0.0, -0.055]
+    """
+    o = np.array(offset, float)
+    le, e = np.asarray(leaf_extent, float), np.asarray(extent, float)
+    for name, v in (("offset", o), ("leaf_extent", le), ("extent", e)):
+        if v.shape != ((3,) if name == "offset" else (2,)) or not np.all(np.isfinite(v)):
+            raise ValidationError(f"{name} must be {3 if name == 'offset' else 2} finite numbers, got {v!r}")
+    if np.any(le <= 0) or np.any(e <= 0):
+        raise ValidationError(f"extents must be > 0 m, got leaf_extent={le.tolist()} extent={e.tolist()}")
+    dh = 0.5 * (e[0] - le[0])
+    if grasp == "top":
+        o[2] += dh
+        return o
+    o[2] -= dh
+    if o[0] != 0.0:  # a point on the centre stays there
+        o[0] = math.copysign(max(0.0, abs(o[0]) + 0.5 * (e[1] - le[1])), o[0])
+    return o

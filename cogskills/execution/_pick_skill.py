@@ -4,8 +4,12 @@ Grasp point: the detector reports the object (its centre and heading); the
 skill learned where on the object to grasp (``grasp_in_object`` in the GMM
 skill's metrics: the demonstrations' grasp point in the object's
 gravity-aligned frame, canonical side) and places it on the fused detection
-(:func:`~cogskills.execution._frames.grasp_point`).  A skill without that
-metric takes the detected target for the grasp point itself.
+(:func:`~cogskills.execution.grasp_point`).  A skill without that
+metric takes the detected target for the grasp point itself.  A leaf the memory
+answers for another object (its fallback) has its grasp point carried over by
+the two objects' measured sizes (:func:`~cogskills.execution.carry_grasp_over`:
+a top grasp keeps its depth below the top, a side grasp or a push its height over
+the seabed and its distance from the face).
 
 Pick-up: the GMR mean tip path of each phase (relative to the grasp point,
 mirrored to the task's side) is replayed in ``duration_mean`` seconds from
@@ -53,7 +57,7 @@ from ..skills import GMMSkill
 from ..validation import ValidationError
 from ._common import _smooth
 from ._config import ExecutorConfig
-from ._frames import PICK_DOFS, grasp_point, pick_side
+from ._frames import PICK_DOFS, carry_grasp_over, grasp_point, pick_side
 from ._skill import Command, SkillContext
 from ._target import TargetFilter
 
@@ -319,6 +323,27 @@ class PickSkill:
         if target is None:
             raise ValidationError("the pick skill needs a sensed target at phase entry")
         self.offset = self._offset(answer)
+        ext = getattr(ctx.target, "extent", None)
+        leaf_ext = ((answer.metrics if answer is not None else None) or {}).get("object_extent")
+        if (
+            self.offset is not None
+            and answer is not None
+            and answer.key.object != ctx.task.object
+            and ext is not None
+            and leaf_ext is not None
+        ):
+            learned = self.offset
+            self.offset = carry_grasp_over(learned, ctx.task.grasp, np.asarray(leaf_ext, float), np.asarray(ext, float))
+            ctx.log.event(
+                obs.time,
+                "grasp point carried over",
+                phase=phase,
+                learned_on=answer.key.object,
+                learned=[float(v) for v in learned],
+                carried=[float(v) for v in self.offset],
+                extent=[float(v) for v in ext],
+                leaf_extent=[float(v) for v in leaf_ext],
+            )
         yaw = float(obs.vehicle_pose[5])
         y_rel = float((rot_z(yaw).T @ (np.asarray(target, float) - obs.vehicle_pose[:3]))[1])
         self.S = np.array([1.0, pick_side(ctx.task.grasp, ctx.task.action, y_rel), 1.0])

@@ -30,6 +30,11 @@ the target moves with the tool and the tool hides it from the camera:
 :meth:`TargetFilter.carry` attaches the estimate to the end-effector (the
 offset and relative heading at that moment kept fixed, the detections set
 aside) until :meth:`TargetFilter.release`.
+
+A detector that also measures the target's size (``extras["target_extent"]``,
+e.g. height and longer side) has it averaged over the accepted detections of
+the current track (:attr:`TargetFilter.extent`): the object's size is static, a
+gated outlier does not enter it, and a restart begins a new mean.
 """
 
 from __future__ import annotations
@@ -81,6 +86,9 @@ class TargetFilter:
         Capture time of the newest accepted detection, s (``-inf`` before the first).
     n_fused, n_rejected : int
         Detections accepted and rejected so far.
+    extent : ndarray or None
+        Mean measured extent of the accepted detections of this track (None before the
+        first one, or when the robot reports none).
     """
 
     def __init__(
@@ -124,6 +132,9 @@ class TargetFilter:
         self.velocity: NDArray[np.float64] | None = None
         self.angles: NDArray[np.float64] | None = None
         self._carry: tuple[NDArray[np.float64], float] | None = None  # offset in the tool's yaw frame
+        self.extent: NDArray[np.float64] | None = None
+        self._ext_sum: NDArray[np.float64] | None = None
+        self._ext_n = 0
 
     @property
     def carried(self) -> bool:
@@ -186,6 +197,7 @@ class TargetFilter:
             self._rejected += 1
             if self._rejected >= self.reinit_after:
                 self._start(z, stamp)
+                self._ext_sum, self._ext_n = None, 0  # a new track: its own mean size
                 return True
             return False
         K = P[:, :, 0] / S[:, None]  # (3, 2)
@@ -230,6 +242,7 @@ class TargetFilter:
                     self.n_fused += 1
                     self.last_seen = stamp
                     fused = True
+                    self._fold_extent(extras.get("target_extent"))
                 else:
                     self.n_rejected += 1
         self._now = float(obs.time)
@@ -239,6 +252,19 @@ class TargetFilter:
             self.velocity = np.array(x[:, 1])
             self.angles = np.array(self._a)
         return fused
+
+    def _fold_extent(self, ext: Any) -> None:
+        """Add one accepted detection's measured extent to the track's mean (ignored when absent)."""
+        if ext is None:
+            return
+        e = np.asarray(ext, float).reshape(-1)
+        if e.size == 0 or not np.all(np.isfinite(e)):
+            return
+        if self._ext_sum is None or self._ext_sum.shape != e.shape:
+            self._ext_sum, self._ext_n = np.zeros_like(e), 0
+        self._ext_sum = self._ext_sum + e
+        self._ext_n += 1
+        self.extent = self._ext_sum / self._ext_n
 
     def position_std_now(self) -> NDArray[np.float64]:
         """Standard deviation (3,) of the fused position at the present, m (inf before the first detection)."""

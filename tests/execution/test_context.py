@@ -162,6 +162,13 @@ def test_sensed_features_in_the_vehicle_frame():
     assert f["jaw"].tolist() == [0.06] and f["load"].tolist() == [5.0]
     no = sensed_features(Observation(**{**obs.__dict__, "target_pose": None, "joint_positions": np.zeros(4)}))
     assert np.all(np.isnan(no["target"])) and "jaw" not in no
+    # the object's size: the detection's own, the fused one when given, NaN without a detection
+    assert np.all(np.isnan(f["extent"]))  # the robot reported none
+    seen = Observation(**{**obs.__dict__, "extras": {"target_extent": np.array([0.09, 0.18])}})
+    assert sensed_features(seen)["extent"].tolist() == [0.09, 0.18]
+    assert sensed_features(seen, extent=np.array([0.1, 0.2]))["extent"].tolist() == [0.1, 0.2]
+    gone = Observation(**{**seen.__dict__, "target_pose": None})
+    assert np.all(np.isnan(sensed_features(gone)["extent"]))
 
 
 # --------------------------------------------------------------------------- the executor

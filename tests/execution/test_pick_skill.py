@@ -320,3 +320,47 @@ def test_the_push_path_follows_the_sensed_centre_line(ax, ay, az, heading, ticks
         want *= PUSH_CENTRE_MAX / n
     np.testing.assert_allclose(shift, want, atol=1e-9)
     assert abs(shift @ axis) < 1e-9 and shift[2] == 0.0  # never along the push, never vertical
+
+
+# --------------------------------------------------------------------------- another object's leaf
+_sizes = st.tuples(st.floats(0.02, 0.3), st.floats(0.03, 0.3))
+
+
+@given(
+    st.tuples(st.floats(-0.15, 0.15), st.floats(-0.05, 0.05), st.floats(-0.1, 0.1)),
+    st.sampled_from(["top", "front", "lateral"]),
+    _sizes,
+    _sizes,
+)
+def test_a_grasp_point_carried_over_keeps_its_place_on_the_new_object(offset, grasp, leaf, now):
+    """Oracle per anchor: a top grasp keeps its depth below the top, any other its height over the
+    base and its distance from the face along x (unless that would cross the centre); y stays."""
+    from cogskills.execution import carry_grasp_over
+
+    o, le, e = np.array(offset), np.array(leaf), np.array(now)
+    c = carry_grasp_over(o, grasp, le, e)
+    assert c[1] == o[1]
+    np.testing.assert_allclose(carry_grasp_over(o, grasp, le, le), o, atol=1e-15)  # the same object: unchanged
+    if grasp == "top":
+        assert e[0] / 2 - c[2] == pytest.approx(le[0] / 2 - o[2], abs=1e-12)  # depth below the top
+        assert c[0] == o[0]
+    else:
+        assert c[2] + e[0] / 2 == pytest.approx(o[2] + le[0] / 2, abs=1e-12)  # height over the base
+        face = abs(o[0]) - le[1] / 2  # signed distance beyond the face the grasp is made at
+        if o[0] == 0.0:
+            assert c[0] == 0.0  # on the centre line: stays
+        elif face + e[1] / 2 >= 0:
+            assert abs(c[0]) - e[1] / 2 == pytest.approx(face, abs=1e-12)
+            assert c[0] == 0 or np.sign(c[0]) == np.sign(o[0])
+        else:
+            assert c[0] == 0.0  # stops at the centre
+
+
+def test_carry_grasp_over_validation():
+    from cogskills.execution import carry_grasp_over
+    from cogskills.validation import ValidationError
+
+    with pytest.raises(ValidationError, match="leaf_extent"):
+        carry_grasp_over(np.zeros(3), "top", np.array([0.1]), np.array([0.1, 0.1]))
+    with pytest.raises(ValidationError, match="> 0"):
+        carry_grasp_over(np.zeros(3), "top", np.array([0.0, 0.1]), np.array([0.1, 0.1]))

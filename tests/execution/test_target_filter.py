@@ -13,8 +13,8 @@ from cogskills.execution import Observation, TargetFilter
 from cogskills.validation import ValidationError
 
 
-def _obs(t, pose, stamp=None, new=None):
-    extras = {}
+def _obs(t, pose, stamp=None, new=None, extent=None):
+    extras = {} if extent is None else {"target_extent": np.asarray(extent, float)}
     if stamp is not None:
         extras["target_stamp"] = stamp
     if new is not None:
@@ -170,3 +170,32 @@ def test_a_carried_target_moves_with_the_tool(dx, dy, yaw0, yaw1, dz):
 def test_carry_needs_a_detection_first():
     with pytest.raises(ValidationError, match="carry needs a fused detection"):
         TargetFilter().carry(_held(0.0, np.zeros(6)))
+
+
+def test_the_extent_is_the_mean_of_the_accepted_detections_of_the_track():
+    """Oracle: the arithmetic mean of the extents fused; a gated outlier's is left out, and a
+    restart (a new track) starts a new mean."""
+    rng = np.random.default_rng(3)
+    f = TargetFilter(position_std=0.01)
+    assert f.extent is None
+    base = np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    sizes = []
+    for k in range(12):
+        e = np.array([0.09, 0.18]) + rng.normal(0, 0.005, 2)
+        sizes.append(e)
+        f.update(_obs(0.2 * k, base, stamp=0.2 * k, new=True, extent=e))
+    np.testing.assert_allclose(f.extent, np.mean(sizes, axis=0), atol=1e-12)
+    # an outlier 0.5 m off with a wrong size is gated: neither enters
+    f.update(_obs(2.4, base + [0.5, 0, 0, 0, 0, 0], stamp=2.4, new=True, extent=[0.3, 0.4]))
+    np.testing.assert_allclose(f.extent, np.mean(sizes, axis=0), atol=1e-12)
+    # a detection without a size leaves the mean as it is
+    f.update(_obs(2.6, base, stamp=2.6, new=True))
+    np.testing.assert_allclose(f.extent, np.mean(sizes, axis=0), atol=1e-12)
+    # the target moved for good: after the restart the mean is the new track's alone
+    moved = base + [0.5, 0, 0, 0, 0, 0]
+    for k in range(3):
+        f.update(_obs(2.8 + 0.2 * k, moved, stamp=2.8 + 0.2 * k, new=True, extent=[0.05, 0.11]))
+    assert f.pos[0] == pytest.approx(1.0, abs=1e-6)
+    np.testing.assert_allclose(f.extent, [0.05, 0.11], atol=1e-12)
+    f.reset()
+    assert f.extent is None

@@ -196,6 +196,27 @@ def test_error_grows_with_range_and_outliers_come_at_their_rate():
     assert np.sqrt(np.mean(res[3.5] ** 2)) > 1.2 * np.sqrt(np.mean(res[1.5] ** 2))
 
 
+def test_extent_error_is_the_configured_law_and_outliers_scale_it():
+    """Each measured side is the true bounding box's plus N(0, sigma_e(r)), sigma_e = sigma_e0 +
+    k_e r at the vehicle camera's range r; an outlier's is scaled by a log-normal factor."""
+    nz = SensorNoise().exact_navigation().replace(outlier_rate=0.2, outlier_std=0.5, hand_range=0.3)
+    with _valve(nz) as w:
+        truth = w.robot.detector.true_extent()
+        _place(w, -2.0, 0.0, 0.0)
+        dets = [o for o in _detections(w, 60.0) if o.extras.get("target_new")]
+        pose = w.robot.target_pose_true()[0]
+    assert truth[0] > 0.0 and truth[1] > 0.0
+    far = np.array([np.linalg.norm(o.target_pose[:3] - pose) > 0.1 for o in dets])  # the outliers
+    ext = np.array([o.extras["target_extent"] for o in dets])
+    r_cam = float(np.linalg.norm(np.array([2.0, 0.0, 0.0]) - [0.77, 0.15, 0.10]))
+    sigma = nz.extent_sigma0 + nz.extent_k_range * r_cam
+    err = ext[~far] - truth
+    np.testing.assert_allclose(np.sqrt(np.mean(err**2, axis=0)), sigma, rtol=0.2)
+    np.testing.assert_allclose(err.mean(axis=0), 0.0, atol=3 * sigma / math.sqrt(len(err)))
+    # log-normal factor with std 0.5: far more spread than the inliers
+    assert np.std(np.log(ext[far] / truth), axis=0).min() > 0.3
+
+
 def test_bar_angle_error_is_consistent_with_the_detection():
     nz = SensorNoise().replace(outlier_rate=0.0)
     with _valve(nz) as w:
@@ -246,3 +267,4 @@ def test_privileged_mode_gives_the_truth():
         p_tip, _ = r.arm.tip_pose()
         np.testing.assert_allclose(obs.ee_pose[:3], p_tip, atol=2e-5)
         np.testing.assert_allclose(obs.target_pose[:3], r.target_pose_true()[0], atol=1e-12)
+        np.testing.assert_array_equal(obs.extras["target_extent"], r.detector.true_extent())
