@@ -7,14 +7,15 @@ information"):
 
 * the object :math:`\hat o` is the filtered MAP object of the interpretation
   network (:class:`~cogskills.interpretation.PhaseFilter`: the object is static
-  over a stream, so its posterior accumulates every frame's laser, jaw and
-  load evidence);
-* the grasp is the robot's decision, taken once before the chain starts: the
-  grasp with the highest expected success for :math:`(a, \hat o)`,
+  over a stream, so its posterior accumulates every frame's laser, size,
+  jaw and load evidence);
+* the grasp is the robot's decision, taken once before the chain starts: of the
+  grasps the memory has a skill for with the action (:math:`\mathcal G_a`), the one
+  with the highest expected success for :math:`(a, \hat o)`,
 
   .. math::
 
-      \hat g = \arg\max_g\, P(g \mid a, \hat o)
+      \hat g = \arg\max_{g \in \mathcal G_a}\, P(g \mid a, \hat o)
       \exp\Big(\frac{1}{T}\sum_{t=1}^{T} \log p(x^{target}_t \mid a, g)\Big),
 
   the network's :math:`P(G \mid A, O)` learned from the demonstrations (a grasp

@@ -261,3 +261,41 @@ def test_the_replay_shows_the_inferred_context_and_every_answer(memory):
     md = run_markdown(s)
     assert "Context inferred: object stone, grasp top (p = " in md
     assert "| trigger | p(object) |" in md and "| object |" in md
+
+
+@pytest.fixture(scope="module")
+def push_memory(tmp_path_factory):
+    """The synthetic memory plus box pushes (grasp front): the pick family shows the top and the
+    front grasps, and a push is only ever made front."""
+    import trainers
+    from cogskills.memory import SkillMemory
+    from cogskills.testing import demo_set, pick_demo
+
+    rng = np.random.default_rng(5)
+    demos = demo_set(0) + [pick_demo(rng, obj="box", grasp="front", action="push") for _ in range(4)]
+    url = f"sqlite:///{tmp_path_factory.mktemp('push') / 'm.db'}"
+    with SkillMemory(url) as m:
+        m.register(demos)
+        trainers.train(m, n_gaussians=10)
+    with SkillMemory(url, create=False) as m:
+        yield m
+
+
+def test_only_grasps_the_memory_has_a_skill_for_compete(push_memory):
+    """A vessel to push, never shown: the network's P(G | push, vessel) keeps a quarter on the top
+    grasp (no push was ever made top, so the vessel's pseudo count is not diluted there), below
+    the gate's grasp_confidence; the memory has no top push, so the decision is front, answered
+    by the box push's leaf."""
+    cfg = ExecutorConfig()
+    net = MemoryProbe(push_memory).network_for("push")
+    prior = net.query({"action": "push", "object": "vessel"}).posteriors["grasp"]
+    assert prior["top"] > 0.2 and prior["front"] < cfg.grasp_confidence  # the network alone: held
+    robot = LaserRobot(lambda t: LEVEL["vessel"])
+    # the object given (the synthetic laser has no push of a stone or a vessel to tell them by),
+    # the grasp left to the robot
+    ex = Executor(robot, push_memory, action="push", object="vessel", config=cfg)
+    res = ex.run(max_time=4.0)
+    assert ex.grasp_posterior["front"] == 1.0 and ex.grasp_posterior["top"] == 0.0
+    first = res.answers[0]
+    assert first["requested"][:3] == ["push", "vessel", "front"]
+    assert first["key"][:3] == ["push", "box", "front"] and first["fallback"]
