@@ -126,6 +126,9 @@ class TargetDetector:
         self.points = np.zeros((1, 3))
         self.normal: NDArray[np.float64] | None = None
         self.size = 0.1
+        # the extent's errors have a stream of their own (spawned: the robot's stream is not
+        # advanced), so adding the measurement left every other sensor's draws as they were
+        self._extent_rng = rng.spawn(1)[0]
         self.reset()
 
     def reset(self) -> None:
@@ -257,12 +260,12 @@ class TargetDetector:
         pos = sum(wi * s[1] for wi, s in zip(w, seen)) / w.sum()
         best = min(seen, key=lambda s: s[0])
         rot = best[2]
-        ext = true_ext + (nz.extent_sigma0 + nz.extent_k_range * best[4]) * rng.normal(0.0, 1.0, 2)
+        ext = true_ext + (nz.extent_sigma0 + nz.extent_k_range * best[4]) * self._extent_rng.normal(0.0, 1.0, 2)
         outlier = bool(nz.outlier_rate and rng.uniform() < nz.outlier_rate)
         if outlier:
             pos = pos + rng.normal(0.0, nz.outlier_std, 3)
             rot = rot @ _small_rotation(rng.normal(0.0, nz.outlier_angle_std, 3))
-            ext = ext * np.exp(rng.normal(0.0, nz.outlier_extent_std, 2))
+            ext = ext * np.exp(self._extent_rng.normal(0.0, nz.outlier_extent_std, 2))
         self._count += 1
         det = Detection(
             t,
