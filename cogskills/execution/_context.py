@@ -215,7 +215,7 @@ def sensed_features(
     extent : ndarray of shape (2,), optional
         The object's size to use instead of this tick's raw measurement
         (``obs.extras["target_extent"]``), e.g. the fused mean
-        (:attr:`~cogskills.execution.TargetFilter.extent`).
+        (``TargetFilter.extent``).
 
     Returns
     -------
