@@ -186,6 +186,7 @@ class Executor:
         self._committed = False  # the inferred context has passed the start gate
         self._layout_ll: np.ndarray | None = None  # sum over frames of log p(target | a, g), used as a mean
         self._layout_n = 0  # frames in that sum
+        self._can: dict[tuple[str, str], bool] = {}  # (object, grasp) -> the memory has its skills
         self._grasp_prior: np.ndarray | None = None
         self._gate: tuple[tuple[str, str], float] | None = None  # (object, grasp) above threshold, since
         self.posteriors: dict[str, dict[str, float]] = {}
@@ -299,8 +300,13 @@ class Executor:
     def _answerable(self, obj: str, grasp: str) -> bool:
         """Whether the memory answers every phase of the chain for ``(action, obj, grasp)``
         with a skill of that action (its exact leaf, or its fallback to another object);
-        one cached lookup per phase.  A fallback to another action's skill does not count:
+        the lookups once per pair.  A fallback to another action's skill does not count:
         it would make a different movement."""
+        if (obj, grasp) not in self._can:
+            self._can[(obj, grasp)] = self._lookup_all(obj, grasp)
+        return self._can[(obj, grasp)]
+
+    def _lookup_all(self, obj: str, grasp: str) -> bool:
         for phase in PHASES.values:
             kind = self.skill.memory_kind(phase)
             if kind is None:
