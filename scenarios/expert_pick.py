@@ -218,6 +218,11 @@ class PickExpert:
         # on the fused detections, as the executor reads them (_sensed_distance folded this tick in)
         self.sensed.append(sensed_features(obs, target=self.target.pos, extent=self.target.extent))
 
+    def _sensed_filled(self, name: str) -> NDArray[np.float64]:
+        """The recorded sensed feature ``name`` (n, k), each column's gaps (no detection) filled."""
+        a = np.vstack([f[name] for f in self.sensed])
+        return np.column_stack([_fill_gaps(a[:, k]) for k in range(a.shape[1])])
+
     def _sensed_distance(self, obs) -> float:
         """``d``: the sensed tip to the grasp point on the *fused* detections (NaN unseen).
 
@@ -449,12 +454,8 @@ class PickExpert:
                 "current": np.zeros((t.size, 3)),
                 "object_pose": obj,
                 # the detected object in the vehicle frame, its measured size, the jaw opening, the F/T load
-                "target": np.column_stack(
-                    [_fill_gaps(np.array([f["target"][k] for f in self.sensed])) for k in range(2)]
-                ),
-                "extent": np.column_stack(
-                    [_fill_gaps(np.array([f["extent"][k] for f in self.sensed])) for k in range(2)]
-                ),
+                "target": self._sensed_filled("target"),
+                "extent": self._sensed_filled("extent"),
                 "jaw": np.array([f["jaw"] for f in self.sensed]),
                 "load": np.array([f["load"] for f in self.sensed]),
             },
