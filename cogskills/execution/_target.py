@@ -86,9 +86,6 @@ class TargetFilter:
         Capture time of the newest accepted detection, s (``-inf`` before the first).
     n_fused, n_rejected : int
         Detections accepted and rejected so far.
-    extent : ndarray or None
-        Mean measured extent of the accepted detections of this track (None before the
-        first one, or when the robot reports none).
     """
 
     def __init__(
@@ -132,9 +129,17 @@ class TargetFilter:
         self.velocity: NDArray[np.float64] | None = None
         self.angles: NDArray[np.float64] | None = None
         self._carry: tuple[NDArray[np.float64], float] | None = None  # offset in the tool's yaw frame
-        self.extent: NDArray[np.float64] | None = None
-        self._ext_sum: NDArray[np.float64] | None = None
+        self._ext_sum: NDArray[np.float64] | None = None  # sum of the track's accepted extents
         self._ext_n = 0
+
+    @property
+    def extent(self) -> NDArray[np.float64] | None:
+        """Mean measured extent of the accepted detections of this track (None before the
+        first one, or when the robot reports none).  O(1)."""
+        if self._ext_sum is None or self._ext_n == 0:
+            return None
+        out: NDArray[np.float64] = self._ext_sum / self._ext_n
+        return out
 
     @property
     def carried(self) -> bool:
@@ -264,7 +269,6 @@ class TargetFilter:
             self._ext_sum, self._ext_n = np.zeros_like(e), 0
         self._ext_sum = self._ext_sum + e
         self._ext_n += 1
-        self.extent = self._ext_sum / self._ext_n
 
     def position_std_now(self) -> NDArray[np.float64]:
         """Standard deviation (3,) of the fused position at the present, m (inf before the first detection)."""
