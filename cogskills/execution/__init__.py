@@ -22,6 +22,7 @@ from ._frames import (
     euler_to_matrix,
     grasp_in_object,
     grasp_point,
+    push_heading,
     tool_roll,
 )
 from ._log import SHARE_EPS, RunLog, learned_share
@@ -67,6 +68,7 @@ __all__ = [
     "grasp_in_object",
     "goal_shift",
     "grasp_point",
+    "push_heading",
     "learned_share",
     "register_skill",
     "registered_actions",

@@ -13,9 +13,11 @@ Santos §IV-A), and for a push the tip where manipulation starts (the target
 moves with the pushed object afterwards, so d stays small); the sensed target
 stands for it at run time when the skill learned no grasp point.  When the
 teacher recorded the object's true pose (feature ``object_pose``), the grasp
-point is also expressed in the object's frame (:func:`grasp_in_object`); the
-trainers average it per cell and the executor places it on the detected
-object (:func:`grasp_point`).  When the memory answers with a leaf learned on
+point is also expressed in the object's frame (:func:`grasp_in_object`; for a
+push, the frame of the line it was pushed along, :func:`push_heading`: the teacher
+meets the object on that line whatever its heading); the trainers average it per
+cell and the executor places it on the detected object (:func:`grasp_point`, for a
+push along the axis it pushes on).  When the memory answers with a leaf learned on
 another object (its fallback), :func:`carry_grasp_over` moves that grasp point
 onto the object in front of the robot by the two objects' measured sizes.
 """
@@ -39,6 +41,7 @@ __all__ = [
     "grasp_in_object",
     "grasp_point",
     "pick_side",
+    "push_heading",
     "tool_roll",
 ]
 
@@ -110,7 +113,12 @@ def canonical_pick_demo(demo: Demonstration) -> Demonstration:
     extra: dict[str, object] = {}
     obj = demo.features.get("object_pose")
     if obj is not None and np.shape(obj) == (demo.n_samples, 4) and np.all(np.isfinite(obj[i0])):
-        extra["grasp_in_object"] = grasp_in_object(ee[i0], obj[i0], side)
+        frame = np.array(obj[i0], float)
+        if demo.action == "push" and manip.size:
+            # a push's contact is made on the line the teacher pushes along, whatever the
+            # object's heading: its frame is that line (the tip's travel in manipulation)
+            frame[3] = push_heading(ee[manip], ee[i0], float(frame[3]))
+        extra["grasp_in_object"] = grasp_in_object(ee[i0], frame, side)
     feats = {k: np.array(v) for k, v in demo.features.items()}
     if "theta" in feats:  # slew and roll turn the other way on the other side
         feats["theta"][:, 0] *= side
@@ -129,6 +137,16 @@ def canonical_pick_demo(demo: Demonstration) -> Demonstration:
         source=demo.source,
         meta={**dict(demo.meta), "canonical_side": side, **extra},
     )
+
+
+def push_heading(path: NDArray[np.float64], contact: NDArray[np.float64], default: float = 0.0) -> float:
+    """Heading (rad) of a demonstrated push: from the contact to the farthest point of the
+    tip's path (n, 3) in the horizontal plane; ``default`` when the tip did not move (< 1 cm)."""
+    d = np.asarray(path, float)[:, :2] - np.asarray(contact, float)[:2]
+    k = int(np.argmax(np.einsum("ij,ij->i", d, d)))
+    if float(np.hypot(*d[k])) < 0.01:
+        return float(default)
+    return float(math.atan2(d[k, 1], d[k, 0]))
 
 
 def grasp_in_object(tip: NDArray[np.float64], object_pose: NDArray[np.float64], side: float = 1.0) -> list[float]:

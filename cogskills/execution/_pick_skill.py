@@ -27,7 +27,11 @@ target.
   angle :math:`\psi` from :math:`n` to :math:`u` (|ψ| ≤ 0.45 rad) about the
   target, so the jaw pushes through the object's centre and not past it.
   :math:`\psi` is sensed when the reach starts, before the jaw touches the
-  object (the contact can turn a stone by 0.1 rad).
+  object (the contact can turn a stone by 0.1 rad).  The grasp point of a push was
+  learned in the frame of the line the teacher pushed along
+  (:func:`~cogskills.execution.push_heading`) and is placed on the line
+  :math:`u` the jaw pushes along, so it lies behind the object's centre on
+  that line whatever heading the detector gives a round object.
 * *No sideways servo on the target*: the target point lies behind the
   object, so when the object turns the point swings to the side that
   pushing on turns it further; following it is positive feedback (measured:
@@ -38,8 +42,9 @@ target.
 * *Distance*: the demonstrated push length :math:`D` is the GMR path's
   largest advance along :math:`n`.  When the path reaches that point the
   phase clock holds and the jaw keeps pushing along :math:`u` at the
-  demonstrated mean speed until the sensed target has moved
-  :math:`D - g` along :math:`u` (:math:`g`: the tip's free travel before the
+  demonstrated mean speed until the sensed target has advanced
+  :math:`D - g` along :math:`n`, the direction :math:`D` was demonstrated along
+  and the push is asked for (:math:`g`: the tip's free travel before the
   target started to move, measured at run time), or the push has been
   extended by :math:`D/2`, or the arm stalls (the tip lags the set-point by
   more than 5 cm).  Then the clock resumes (the demonstrated rise).
@@ -136,10 +141,13 @@ class _PushState:
         length: float,
         s_end: float,
         speed: float,
+        asked: NDArray[np.float64] | None = None,
     ) -> None:
         self.tip0 = np.array(tip, float)
         self.target0 = np.array(target, float)
         self.axis = np.array(axis, float)
+        # the asked direction n the demonstrated length was measured along (the axis by default)
+        self.asked = self.axis.copy() if asked is None else np.array(asked, float)
         self.length = float(length)  # demonstrated push length D, m
         self.s_end = float(s_end)  # phase fraction where the demonstrated push ends
         self.speed = float(speed)  # demonstrated mean push speed, m/s
@@ -152,6 +160,10 @@ class _PushState:
     def moved(self, target: NDArray[np.float64]) -> float:
         """Sensed target displacement along the push axis, m."""
         return float((np.asarray(target, float) - self.target0) @ self.axis)
+
+    def advanced(self, target: NDArray[np.float64]) -> float:
+        """Sensed target displacement along the asked direction, m (what the push is for)."""
+        return float((np.asarray(target, float) - self.target0) @ self.asked)
 
     def travelled(self, tip: NDArray[np.float64]) -> float:
         """Tip travel along the push axis, m."""
@@ -174,7 +186,8 @@ class _PushState:
         return self.lateral
 
     def goal(self) -> float:
-        """Target displacement that ends the push: ``D - gap`` (``D`` before contact is seen)."""
+        """Target advance along the asked direction that ends the push: ``D - gap`` (``D``
+        before contact is seen); ``D`` is the demonstrated advance along that direction."""
         return self.length - (self.gap if self.gap is not None else 0.0)
 
     def observe(self, tip: NDArray[np.float64], target: NDArray[np.float64]) -> None:
@@ -188,7 +201,7 @@ class _PushState:
         """The stopping rule, asked once the demonstrated push is played: push on?"""
         if self.finished:
             return False
-        if self.moved(target) >= self.goal():
+        if self.advanced(target) >= self.goal():
             self.stop_reason = "distance"
         elif self.extension >= PUSH_MAX_EXTENSION * self.length:
             self.stop_reason = "extension limit"
@@ -266,7 +279,19 @@ class PickSkill:
             raise ValidationError("the pick skill needs a sensed target")
         if self.offset is None or angles is None:
             return np.array(pos, float)
-        return grasp_point(np.asarray(pos, float), float(angles[2]), self.offset, float(self.S[1]))
+        yaw = self._push_heading(ctx) if ctx.task.action == "push" else float(angles[2])
+        return grasp_point(np.asarray(pos, float), yaw, self.offset, float(self.S[1]))
+
+    def _push_heading(self, ctx: SkillContext) -> float:
+        """Heading of the line the push runs along: the asked direction turned by ψ (the turn
+        fixed at the reach, else the one the sensed object gives now).  A push's grasp point
+        was learned in the frame of the line the teacher pushed along."""
+        nominal = self._nominal(ctx)
+        psi = self.psi
+        if psi is None:
+            psi = float(np.clip(signed_angle(nominal, self._axis(ctx)), -PUSH_MAX_TURN, PUSH_MAX_TURN))
+        u = rot_z(psi) @ nominal
+        return float(math.atan2(u[1], u[0]))
 
     def distance(self, ctx: SkillContext) -> float | None:
         """``d`` the network reads: the tip to the grasp point on the fused detection (None: the robot's own)."""
@@ -373,7 +398,7 @@ class PickSkill:
                 length = float(adv[i_end])
                 s_end = i_end / (self.ref.shape[0] - 1)
                 speed = length / max(s_end * self.T, self.cfg.dt)
-                self.push = _PushState(self.p0, target, self.R @ nominal, length, s_end, speed)
+                self.push = _PushState(self.p0, target, self.R @ nominal, length, s_end, speed, asked=nominal)
                 ctx.log.event(obs.time, "push", axis_turn=psi, length=length, speed=speed)
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -437,7 +462,13 @@ class PickSkill:
                 ps.extension += ps.speed * self.cfg.dt
                 return p + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
             ctx.log.event(
-                obs.time, "push end", reason=ps.stop_reason, moved=ps.moved(tgt), goal=ps.goal(), extension=ps.extension
+                obs.time,
+                "push end",
+                reason=ps.stop_reason,
+                moved=ps.moved(tgt),
+                advanced=ps.advanced(tgt),
+                goal=ps.goal(),
+                extension=ps.extension,
             )
         p, v = self._ref(self.clock)
         self.clock += self.cfg.dt

@@ -80,6 +80,34 @@ def test_stopping_rule_measures_the_free_travel_and_stops_at_the_distance():
     assert not ps.should_extend(tip, np.array([0.05, 0, 0]), tip), "a finished push stays finished"
 
 
+def test_the_push_ends_on_the_advance_along_the_asked_direction():
+    """Pushed along an axis turned 0.4 rad off the asked direction: the target's travel along the
+    axis overstates what was asked by 1/cos(0.4); the rule waits for the advance along the asked one."""
+    psi = 0.4
+    axis = np.array([math.cos(psi), math.sin(psi), 0.0])
+    ps = _PushState(np.zeros(3), np.zeros(3), axis, 0.3, 0.7, 0.05, asked=np.array([1.0, 0.0, 0.0]))
+    ps.gap, ps.extension = 0.0, 0.01
+    along = 0.29 / math.cos(psi) * axis  # 0.29 asked, more than 0.3 along the axis
+    assert ps.moved(along) > 0.3 and ps.advanced(along) == pytest.approx(0.29)
+    assert ps.should_extend(np.zeros(3), along, np.zeros(3))
+    assert not ps.should_extend(np.zeros(3), 0.301 / math.cos(psi) * axis, np.zeros(3))
+    assert ps.stop_reason == "distance"
+
+
+@given(st.floats(-math.pi, math.pi), st.floats(0.02, 0.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))
+def test_push_heading_is_the_direction_of_the_farthest_tip_travel(heading, dist, cx, cy):
+    from cogskills.execution import push_heading
+
+    c = np.array([cx, cy, 0.0])
+    u = np.array([math.cos(heading), math.sin(heading), 0.0])
+    s = np.linspace(0.0, 1.0, 30)[:, None]
+    path = c + dist * s * u + np.array([0.0, 0.0, 0.05]) * s  # out along u, rising a little
+    path = np.vstack([path, path[-1] - 0.3 * dist * u])  # and back a little at the end
+    h = push_heading(path, c)
+    assert math.cos(h - heading) == pytest.approx(1.0, abs=1e-9)
+    assert push_heading(np.repeat(c[None], 5, 0), c, default=0.7) == 0.7  # no travel: the default
+
+
 def test_stopping_rule_limits_the_extension_and_stops_a_stalled_arm():
     ps = _state()
     ps.extension = PUSH_MAX_EXTENSION * 0.3
