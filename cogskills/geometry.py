@@ -72,7 +72,8 @@ def wrap_angle(a: float | ArrayLike) -> float | NDArray[np.float64]:
     """
     if isinstance(a, float):  # hot path: plain floats (np.float64 is a float too)
         return (a + math.pi) % TWO_PI - math.pi
-    return np.remainder(np.asarray(a, float) + math.pi, TWO_PI) - math.pi
+    out: NDArray[np.float64] = np.remainder(np.asarray(a, float) + math.pi, TWO_PI) - math.pi
+    return out
 
 
 def rot_z(yaw: float) -> NDArray[np.float64]:

@@ -183,7 +183,8 @@ class _PushState:
         n = float(np.linalg.norm(self.lateral))
         if n > PUSH_CENTRE_MAX:
             self.lateral *= PUSH_CENTRE_MAX / n
-        return self.lateral
+        out: NDArray[np.float64] = self.lateral
+        return out
 
     def goal(self) -> float:
         """Target advance along the asked direction that ends the push: ``D - gap`` (``D``

@@ -148,7 +148,8 @@ class SkillIndex:
 
     def items(self) -> Iterator[tuple[Key, dict[str, int]]]:
         """Every leaf in key order."""
-        return iter(self._leaves.items())
+        leaves: Iterator[tuple[Key, dict[str, int]]] = iter(self._leaves.items())
+        return leaves
 
     def prefix(self, *parts: str) -> Iterator[Key]:
         """Keys starting with ``parts`` in key order (one range of the B-tree)."""

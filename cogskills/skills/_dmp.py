@@ -58,7 +58,8 @@ _PHI_TAIL_WIDTHS = 25.0
 
 def wrap_angle(a: NDArray[np.float64]) -> NDArray[np.float64]:
     """Wrap angles (rad) into ``[-pi, pi)``."""
-    return np.remainder(np.asarray(a, float) + math.pi, _TWO_PI) - math.pi
+    out: NDArray[np.float64] = np.remainder(np.asarray(a, float) + math.pi, _TWO_PI) - math.pi
+    return out
 
 
 # --------------------------------------------------------------------------
@@ -778,7 +779,8 @@ class AttractorDMP(BaseEstimator):  # type: ignore[misc]  # sklearn has no type 
         T = self.duration_ if duration is None else check_positive("duration", duration)
         alpha = -math.log(float(self.s_end)) / T
         s = np.exp(-alpha * np.asarray(t, float))  # canonical system, s(0) = 1
-        return np.log(s) / math.log(float(self.s_end))
+        out: NDArray[np.float64] = np.log(s) / math.log(float(self.s_end))
+        return out
 
     def weights(self, phi: ArrayLike) -> NDArray[np.float64]:
         """Normalised weights ``h (n, K)`` of the Gaussians at phases ``phi (n,)`` (eq. 1)."""

@@ -337,7 +337,8 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         """Proportional advance ``n (J,)`` of each group's time (eq. 11)."""
         m = self.influences(q)
         total = float(m @ self.durations_) if duration is None else check_positive("duration", duration)
-        return self.durations_ / total
+        out: NDArray[np.float64] = self.durations_ / total
+        return out
 
     def _build_engine(self, q: ArrayLike, duration: float | None, x0: NDArray[np.float64] | None = None) -> _Engine:
         m = self.influences(q)
