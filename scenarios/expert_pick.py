@@ -59,7 +59,7 @@ from cogskills.geometry import rot_z
 from cogskills.labels import PHASES
 from cogskills.validation import ValidationError
 
-from .pick import _SLEW_AXIS, CONTACT_HEIGHT, PickTask
+from .pick import _SLEW_AXIS, PickTask
 from .sensors import SensorNoise
 
 logger = logging.getLogger(__name__)
@@ -238,7 +238,7 @@ class PickExpert:
         if pos is None or angles is None:
             return math.nan
         rot = Rotation.from_euler("xyz", np.asarray(angles, float)).as_matrix()
-        g = np.asarray(pos, float) + rot @ self.task.grasp_point
+        g = self.task.grasp_point_at(np.asarray(pos, float), rot)
         return float(np.linalg.norm(g - np.asarray(obs.ee_pose[:3], float)))
 
     def _roll_rate(self) -> float:
@@ -380,12 +380,7 @@ class PickExpert:
         d = np.r_[task.push_direction, 0.0]
         # the contact point on the object's centre line, behind it along the push
         # (the pilot sees the object; an off-centre push turns it away)
-        centre, yaw = task.world.pose()
-        half = 0.5 * np.asarray(task.world.spec.size[:2])
-        local = np.array([math.cos(yaw) * d[0] + math.sin(yaw) * d[1], -math.sin(yaw) * d[0] + math.cos(yaw) * d[1]])
-        extent = float(np.abs(local) @ half)
-        contact = centre - d * (extent + 0.02)
-        contact[2] = task.world.seabed_z + CONTACT_HEIGHT
+        contact = task.grasp_point_world()
         if task.grasp == "front":
             # come in from the side at the contact height: from above the tip would
             # have to fold closer to the shoulder than the elbow allows

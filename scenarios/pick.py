@@ -32,6 +32,7 @@ import pybullet as pb
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 
+from cogskills.geometry import rot_z
 from cogskills.labels import ACTIONS, GRASPS, OBJECTS
 from cogskills.validation import ValidationError, check_array
 
@@ -45,6 +46,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "CONTACT_HEIGHT",
+    "PUSH_CLEARANCE",
     "GRAVITY",
     "OBJECT_SPECS",
     "PICK_OBJECTS",
@@ -56,6 +58,7 @@ __all__ = [
     "PickTask",
     "PickWorld",
     "arm_tip",
+    "push_contact_offset",
 ]
 
 #: sea water density, kg / m^3
@@ -68,6 +71,8 @@ LIFT_HEIGHT = 0.10
 PUSH_DISTANCE = 0.20
 #: height of the jaw tip above the seabed when it pushes, m
 CONTACT_HEIGHT = 0.045
+#: gap between the closed jaw's tip and the face it pushes when the push starts, m
+PUSH_CLEARANCE = 0.02
 #: arm controller rate of the pick task, Hz (the expert commands at this rate)
 CONTROL_RATE = 20.0
 #: friction coefficient of the jaw's finger pads
@@ -396,6 +401,33 @@ PUSH_TIP_SPREAD = np.array([0.0, 0.0])
 _PUSH_TIP = {"front": np.array([1.28, 0.40, -0.50]), "lateral": np.array([1.50, 0.0, -0.60])}
 
 
+def push_contact_offset(
+    direction: Sequence[float], yaw: float, size: Sequence[float], base: float | None = None
+) -> NDArray[np.float64]:
+    r"""Where a push meets an object, from its centre (3,), world axes.
+
+    On the line through the centre along the horizontal push ``direction (2,)``,
+    :data:`PUSH_CLEARANCE` before the face it pushes, :data:`CONTACT_HEIGHT` above
+    the base of an object of ``size (3,)`` (its box) turned by ``yaw``:
+
+    .. math::
+
+        c = -\left(|n_x'| \tfrac{s_x}{2} + |n_y'| \tfrac{s_y}{2} + e\right) n
+            + (h - b)\, \hat z,
+        \qquad n' = R_z(\psi)^\top n,
+
+    with :math:`e` the clearance, :math:`h` the contact height and :math:`b`
+    the centre's height above the object's base (``base``; :math:`s_z / 2` by default).
+    """
+    n = np.r_[np.asarray(direction, float), 0.0]
+    sx, sy, sz = (float(v) for v in size)
+    local = rot_z(yaw).T @ n
+    extent = abs(float(local[0])) * sx / 2 + abs(float(local[1])) * sy / 2
+    out: NDArray[np.float64] = -n * (extent + PUSH_CLEARANCE)
+    out[2] = CONTACT_HEIGHT - (sz / 2 if base is None else float(base))
+    return out
+
+
 def arm_tip(slew: float, elevation: float, pitch: float) -> NDArray[np.float64]:
     """Tool-tip position (3,) in the vehicle frame for an arm configuration.
 
@@ -586,11 +618,9 @@ class PickTask(Scenario):
                 self.push_direction = np.array([0.0, self.side])
                 obj_xy = tip[:2] + np.array([0.0, self.side * (0.04 + sy / 2)])
                 yaw = float(rng.uniform(-0.3, 0.3))
-            # the target point: where the closed jaw meets the face opposite the push
-            if grasp == "front":
-                self.grasp_point = np.array([-(sx / 2 + 0.03), 0.0, contact_h - sz / 2])
-            else:
-                self.grasp_point = np.array([0.0, -self.side * (sy / 2 + 0.04), contact_h - sz / 2])
+            # where the closed jaw meets the face opposite the push, in the object's frame as
+            # laid out (set once the object is placed; grasp_point_at follows the pushed line)
+            self.grasp_point = np.zeros(3)
             self.approach = np.r_[self.push_direction, 0.0]
             seabed_z = tip[2] - contact_h
         # world frame: the seabed at its seeded depth; the vehicle hovers above it
@@ -610,6 +640,11 @@ class PickTask(Scenario):
             aim = np.array([obj_xy[0], obj_xy[1], seabed_z + 0.03])
             self.robot.laser = ObjectScanner(self.client, self.robot.body, aim)
             self.world = PickWorld(self.client.id, object, obj_xy, self.seabed_z, rng, yaw=yaw, yaw_jitter=0.0)
+            # the centre's height above the object's lowest point (a stone's mesh is not centred)
+            self._base_height = float(self.world.position()[2] - self.seabed_z - self.world.lowest_point())
+            if self.push_direction is not None:
+                off = push_contact_offset(self.push_direction, yaw, spec.size, self._base_height)
+                self.grasp_point = rot_z(yaw).T @ off
             self.closing_axis: NDArray[np.float64] | None = None
             self._jaw_was_closed = False
             self.robot.add_force_hook(lambda _robot: self.world.apply_hydrostatics())
@@ -627,14 +662,33 @@ class PickTask(Scenario):
         self.lift_start = self.world.lowest_point()
 
     def grasp_point_world(self) -> NDArray[np.float64]:
-        """The true grasp point (3,), world frame: :attr:`grasp_point` on the object's true pose.
+        """The true grasp point (3,), world frame: :meth:`grasp_point_at` the object's true pose.
 
         Privileged (the scripted teacher's knowledge); the robot is never given it.
         """
         pos, orn = self.client.getBasePositionAndOrientation(self.world.target_id)
         rot = np.asarray(pb.getMatrixFromQuaternion(orn), float).reshape(3, 3)
-        out: NDArray[np.float64] = np.asarray(pos, float) + rot @ self.grasp_point
-        return out
+        return self.grasp_point_at(np.asarray(pos, float), rot)
+
+    def grasp_point_at(self, centre: NDArray[np.float64], rot: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The grasp point (3,), world frame, of the object at ``centre (3,)`` turned by ``rot (3, 3)``.
+
+        A pick-up's is :attr:`grasp_point` in the object's frame.  A push's is the
+        contact the teacher meets the object at, whatever its heading: on the line
+        through the centre along :attr:`push_direction`, :data:`PUSH_CLEARANCE`
+        before the face it pushes (the object's support half-width along that line
+        plus the clearance), :data:`CONTACT_HEIGHT` above the object's base.  Its
+        distance to the tip labels the phases, so the manipulation starts where the
+        push does for any heading (the offset in the object's frame lay up to 4 cm
+        off the pushed line of a turned box, and the whole push was labelled reach).
+        """
+        centre = np.asarray(centre, float)
+        rot = np.asarray(rot, float)
+        if self.push_direction is None:
+            out: NDArray[np.float64] = centre + rot @ self.grasp_point
+            return out
+        yaw = math.atan2(float(rot[1, 0]), float(rot[0, 0]))
+        return centre + push_contact_offset(self.push_direction, yaw, self.world.spec.size, self._base_height)
 
     def _after_control(self, robot: IAUV) -> None:
         # note the jaw's approach each time it closes (a re-grasp overrides a first try)

@@ -47,6 +47,23 @@ def test_push_moves_the_object_the_asked_way(obj, grasp):
     assert demo.meta["lift"] < 0.03  # pushed along the seabed, not carried
 
 
+def test_a_push_is_labelled_manipulation_from_where_it_meets_the_object():
+    """The manipulation starts at the contact, before the object moves, whatever its heading.
+
+    A push's grasp point kept in the object's frame lay off the pushed line of a turned
+    box, the tip never came within the threshold of it and the push was labelled reach.
+    """
+    demos = record_pick("box", "front", 2, seed=3160, action="push")
+    for d in demos:
+        assert d.meta["success"]
+        i0 = int(np.argmax(d.phase == "manipulation"))
+        assert d.phase[i0] == "manipulation"
+        start = d.features["object_pose"][0, :2]
+        moved = np.linalg.norm(d.features["object_pose"][:, :2] - start, axis=1)
+        assert moved[i0] < 0.01, f"the object had moved {moved[i0]:.3f} m when manipulation began"
+        assert moved[-1] - moved[i0] >= PUSH_DISTANCE
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("obj,grasp", list(itertools.product(PICK_OBJECTS, ("front", "lateral"))))
 def test_push_success_at_least_95_percent(obj, grasp):

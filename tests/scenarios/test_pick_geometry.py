@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from scenarios.expert_pick import MANIPULATION_DISTANCE, REACH_DISTANCE, phases_from_distance
-from scenarios.pick import PickTask, arm_tip
+from scenarios.pick import CONTACT_HEIGHT, PUSH_CLEARANCE, PickTask, arm_tip, push_contact_offset
 
 
 @pytest.fixture(scope="module")
@@ -90,3 +90,35 @@ def test_layouts_give_nothing_away_through_the_vehicle_depth():
     # the height over the seabed is the grasp's (the standoff is not seeded yet), the depth is not
     for (obj, grasp), v in height.items():
         assert np.ptp(depth[(obj, grasp)]) > np.ptp(v) + 0.1, (obj, grasp, v)
+
+
+@given(
+    st.floats(-np.pi, np.pi),
+    st.floats(-np.pi, np.pi),
+    st.tuples(st.floats(0.05, 0.4), st.floats(0.05, 0.4), st.floats(0.05, 0.4)),
+)
+def test_push_contact_is_on_the_pushed_line_before_the_face(psi, heading, size):
+    """Oracle: the footprint's corners.  The contact lies on the line through the centre along
+    the push, the clearance before the farthest corner behind the centre, at the contact height."""
+    n = np.array([np.cos(heading), np.sin(heading)])
+    c = push_contact_offset(n, psi, size)
+    sx, sy, sz = size
+    rot = np.array([[np.cos(psi), -np.sin(psi)], [np.sin(psi), np.cos(psi)]])
+    corners = np.array([[a * sx / 2, b * sy / 2] for a in (-1, 1) for b in (-1, 1)]) @ rot.T
+    behind = float(np.max(-(corners @ n)))  # how far the footprint reaches behind the centre
+    assert abs(float(c[0] * n[1] - c[1] * n[0])) < 1e-12  # on the pushed line
+    assert float(c[:2] @ n) == pytest.approx(-(behind + PUSH_CLEARANCE), abs=1e-12)
+    assert c[2] == pytest.approx(CONTACT_HEIGHT - sz / 2)
+
+
+def test_a_push_grasp_point_follows_the_pushed_line_as_the_object_turns():
+    with PickTask(5, object="box", grasp="front", action="push") as t:
+        pos, rot = t.robot.target_pose_true()
+        g0 = t.grasp_point_world()
+        np.testing.assert_allclose(g0, pos + rot @ t.grasp_point, atol=1e-4)  # as laid out (the object settles)
+        turn = np.array([[np.cos(0.4), -np.sin(0.4), 0.0], [np.sin(0.4), np.cos(0.4), 0.0], [0.0, 0.0, 1.0]])
+        g = t.grasp_point_at(pos, turn @ rot)
+        d = np.r_[t.push_direction, 0.0]
+        off = g - pos
+        assert np.linalg.norm(off[:2] - (off[:2] @ d[:2]) * d[:2]) < 1e-9  # still on the pushed line
+        assert np.linalg.norm((rot @ t.grasp_point)[:2] - ((rot @ t.grasp_point)[:2] @ d[:2]) * d[:2]) < 1e-4
