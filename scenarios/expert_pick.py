@@ -73,8 +73,10 @@ __all__ = [
     "record_pick",
 ]
 
-#: distance below which a sample is in the reach phase, m
-REACH_DISTANCE = 0.15
+#: distance below which a sample is in the reach phase, m: the valve task's too, and above every
+#: pause of the approach at its pre-grasp point (14-17 cm); at 0.15 m the threshold cut through
+#: those pauses and the same still tip was labelled approach in one attempt and reach in the next
+REACH_DISTANCE = 0.20
 #: distance below which a sample is in the manipulation phase, m
 MANIPULATION_DISTANCE = 0.025
 #: names of the state columns of a recorded demonstration
@@ -88,6 +90,9 @@ _MIN_REACH = 0.56
 #: original path drifted to (0.33-0.45); crossing over the object at the start height left it
 #: at 0.16-0.26, where stones spun off the jaw (expert success 70 % instead of 100 %)
 PUSH_ROLL = 0.4
+#: a forward push pauses this far behind the contact before it moves onto it, m: beyond the
+#: manipulation threshold, so the pause is the reach's (at 2.5 cm it straddled the threshold)
+PUSH_BEHIND = 0.04
 
 
 def phases_from_distance(
@@ -409,7 +414,7 @@ class PickExpert:
         if high[2] > pre[2] + 0.01:
             self._segment(0, pre, 0.8 * st.reach_T, vmax=0.1, settle=2.0)
         if task.grasp == "front":  # beside the object, then behind it, then push
-            self._segment(1, contact - d * 0.025, st.reach_T, vmax=0.08, settle=1.0)
+            self._segment(1, contact - d * PUSH_BEHIND, st.reach_T, vmax=0.08, settle=1.0)
         self._segment(1, contact, st.reach_T, vmax=0.08, settle=1.0)
         push_T = dist / (0.06 * st.speed) * float(self.rng.uniform(0.95, 1.1))
         self._segment(2, self.obs.ee_pose[:3] + d * dist, push_T, vmax=0.1, settle=1.5)

@@ -204,7 +204,7 @@ def test_registered_scenarios():
 
 # ------------------------------------------------------------- validation
 def test_phases_from_distance():
-    d = [0.5, 0.2, 0.16, 0.1, 0.2, 0.02, 0.3, np.nan]
+    d = [0.5, 0.25, 0.21, 0.1, 0.25, 0.02, 0.3, np.nan]
     assert list(phases_from_distance(d)) == [
         "approach",
         "approach",
