@@ -88,7 +88,7 @@ def _ok(d: Demonstration) -> bool:
 NETWORK_OPTIONS: dict[str, Any] = {
     "likelihoods": {
         "theta": {"kind": "mixture", "reg_covar": 0.1},
-        "laser": {"kind": "mixture", "n_pca": 6, "proximity": True, "max_components": 1},
+        "laser": {"kind": "mixture", "n_pca": 6, "proximity": True, "max_components": 1, "pool_over": "object"},
         "distance": "histogram",
         "current": "gaussian",
     },

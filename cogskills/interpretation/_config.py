@@ -190,7 +190,7 @@ def likelihood_specs(
             raise ValidationError(
                 f"unknown likelihood kind {kind!r} for {e}; expected one of {', '.join(LIKELIHOOD_KINDS)}"
             )
-        allowed = {"reg_covar", *LIKELIHOOD_KINDS[kind].fit_options()}
+        allowed = {"reg_covar", "pool_over", *LIKELIHOOD_KINDS[kind].fit_options()}
         bad = sorted(set(options) - allowed)
         if bad:
             raise ValidationError(
@@ -198,5 +198,12 @@ def likelihood_specs(
             )
         if "reg_covar" in options:
             check_positive(f"likelihoods[{e!r}]['reg_covar']", options["reg_covar"], strict=False)
+        if "pool_over" in options:
+            pv = options["pool_over"]
+            if pv not in evidence[e]:
+                raise ValidationError(
+                    f"likelihoods[{e!r}]['pool_over'] must be one of the parents of {e} "
+                    f"({', '.join(evidence[e]) or 'none'}), got {pv!r}"
+                )
         out[e] = (str(kind), options)
     return out

@@ -252,7 +252,10 @@ def fit_likelihoods(
     """One likelihood per continuous evidence, of the kind and options of ``specs``.
 
     ``reg_covar`` and (for mixtures) ``random_state`` are the network's; a
-    per-evidence ``reg_covar`` in ``specs`` wins.
+    per-evidence ``reg_covar`` in ``specs`` wins.  A spec's ``pool_over``
+    (a parent) gives a configuration with too few samples the pooled density of
+    the configurations that differ from it in that parent only
+    (``pool_configurations``), instead of the density of all samples.
     """
     structure, evidence, states = config
     out: dict[str, Likelihood] = {}
@@ -273,17 +276,69 @@ def fit_likelihoods(
         if kind == "mixture":
             options.setdefault("random_state", int(random_state))
         options.setdefault("reg_covar", float(reg_covar))
+        X = data.features[e]
+        pool_over = options.pop("pool_over", None)
+        if pool_over is not None:
+            X, conf = pool_configurations(X, conf, cards, parents.index(pool_over), max(2, int(min_samples)))
         out[e] = LIKELIHOOD_KINDS[kind].fit(
             e,
             parents,
             int(np.prod(cards, dtype=int)),
-            data.features[e],
+            X,
             conf,
             min_samples=int(min_samples),
             config_names=names,
             **options,
         )
     return out
+
+
+def pool_configurations(
+    X: NDArray[np.float64], config: NDArray[np.intp], cards: Sequence[int], axis: int, min_rows: int
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """Back off an unseen parent configuration onto its siblings along one parent.
+
+    A configuration with fewer than ``min_rows`` samples gets, as its own, the
+    samples of every configuration that differs from it in parent ``axis`` only
+    (when those have any): its density becomes theirs pooled, so the evidence
+    says nothing about that parent there.  E.g. the laser given (object, action,
+    grasp) pooled over the object: a scan of an object never picked up with a
+    grasp is compared with that grasp's layout, not with every layout of the
+    training set, where the grasp's own objects fit it far better.
+
+    Parameters
+    ----------
+    X : ndarray, shape (N, dim)
+    config : ndarray of int, shape (N,)
+        C-order index of each sample's parent configuration over ``cards``.
+    cards : sequence of int
+        Cardinality of each parent.
+    axis : int
+        The parent pooled over.
+    min_rows : int
+
+    Returns
+    -------
+    X, config : the samples with the borrowed rows appended, and their configurations.
+
+    Complexity: O(N) per configuration backed off.
+    """
+    cards = [int(c) for c in cards]
+    k = int(np.prod(cards, dtype=int))
+    counts = np.bincount(config, minlength=k)
+    extra_x, extra_c = [X], [config]
+    for kk in np.flatnonzero(counts < min_rows):
+        idx = [int(i) for i in np.unravel_index(int(kk), cards)]
+        sib = [
+            int(np.ravel_multi_index((*idx[:axis], j, *idx[axis + 1 :]), cards))
+            for j in range(cards[axis])
+            if j != idx[axis]
+        ]
+        rows = np.flatnonzero(np.isin(config, sib))
+        if rows.size >= min_rows:
+            extra_x.append(X[rows])
+            extra_c.append(np.full(rows.size, kk, np.intp))
+    return np.concatenate(extra_x), np.concatenate(extra_c)
 
 
 def phase_transition(sequences: Sequence[NDArray[np.intp]], n_phases: int, pseudo_count: float) -> NDArray[np.float64]:
