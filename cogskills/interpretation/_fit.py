@@ -301,7 +301,9 @@ def pool_configurations(
     A configuration with fewer than ``min_rows`` samples gets, as its own, the
     samples of every configuration that differs from it in parent ``axis`` only
     (when those have any): its density becomes theirs pooled, so the evidence
-    says nothing about that parent there.  E.g. the laser given (object, action,
+    says nothing about that parent there.  Only a state of that parent seen in
+    some other configuration is backed off: a state never seen at all keeps the
+    kind's pooled density of all samples (it must not fit as well as the seen ones).  E.g. the laser given (object, action,
     grasp) pooled over the object: a scan of an object never picked up with a
     grasp is compared with that grasp's layout, not with every layout of the
     training set, where the grasp's own objects fit it far better.
@@ -326,9 +328,12 @@ def pool_configurations(
     cards = [int(c) for c in cards]
     k = int(np.prod(cards, dtype=int))
     counts = np.bincount(config, minlength=k)
+    seen = counts.reshape(cards).sum(axis=tuple(a for a in range(len(cards)) if a != axis)) > 0
     extra_x, extra_c = [X], [config]
     for kk in np.flatnonzero(counts < min_rows):
         idx = [int(i) for i in np.unravel_index(int(kk), cards)]
+        if not seen[idx[axis]]:
+            continue
         sib = [
             int(np.ravel_multi_index((*idx[:axis], j, *idx[axis + 1 :]), cards))
             for j in range(cards[axis])

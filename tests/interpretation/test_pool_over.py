@@ -48,7 +48,8 @@ def test_an_unseen_configuration_takes_its_siblings_rows(config, axis):
             j for j, other in enumerate(grid) if other != idx and all(other[a] == idx[a] for a in range(3) if a != axis)
         ]
         sib_rows = set(np.flatnonzero(np.isin(conf, sib)))
-        want = own if len(own) >= 2 or len(sib_rows) < 2 else own | sib_rows
+        state_seen = any(conf_idx[axis] == idx[axis] for conf_idx in (grid[c] for c in conf))
+        want = own if len(own) >= 2 or len(sib_rows) < 2 or not state_seen else own | sib_rows
         got = {int(x) for x in X2[c2 == k, 0]}
         assert got == want, (k, idx)
 
