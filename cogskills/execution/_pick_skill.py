@@ -243,6 +243,8 @@ class PickSkill:
         self.roll_ref: NDArray[np.float64] | None = None
         self.psi: float | None = None  # turn of a push path onto the object axis, rad
         self.offset: NDArray[np.float64] | None = None  # learned grasp point, object frame
+        self._seen_at = -math.inf  # capture time of the detection the goal was last placed on
+        self._follow = False  # the reach's goal follows new detections
 
     # ------------------------------------------------------------ the skill protocol
     def memory_kind(self, phase: str) -> str:
@@ -273,9 +275,15 @@ class PickSkill:
             )
         return arr
 
-    def _grasp_point(self, ctx: SkillContext) -> NDArray[np.float64]:
-        """Where to grasp: the learned offset on the fused detection, or the detection itself."""
+    def _grasp_point(self, ctx: SkillContext, at_rest: bool = False) -> NDArray[np.float64]:
+        """Where to grasp: the learned offset on the fused detection, or the detection itself.
+
+        ``at_rest``: the object lies still (a pick-up before the jaw closes), so its fused
+        position at the newest detection is taken, not predicted on to the present."""
         pos, angles = ctx.target.pos, ctx.target.angles
+        seen = getattr(ctx.target, "seen_pos", None) if at_rest else None
+        if seen is not None:
+            pos = seen
         if pos is None:
             raise ValidationError("the pick skill needs a sensed target")
         if self.offset is None or angles is None:
@@ -380,6 +388,9 @@ class PickSkill:
             )
         self.p0 = np.array(obs.ee_pose[:3], float)
         self.pin_end = phase == "reach"
+        # goal adaptation of a pick-up's reach: the grasp point follows each new detection
+        self._seen_at = float(getattr(ctx.target, "last_seen", -math.inf))
+        self._follow = phase == "reach" and not is_push
         self.wait = 1.0 if (phase == "manipulation" and not is_push) else 0.0
         self.settle = 0.0
         self.clock = 0.0
@@ -490,6 +501,11 @@ class PickSkill:
             ee = np.array([0.0, 0.0, 0.0, self._roll_rate(ctx)])
             return Command(ee=ee, gripper=grip, restart_clock=True, model=(None, ee.copy()))
         kp = PATH_GAIN
+        seen = float(getattr(ctx.target, "last_seen", -math.inf))
+        if self._follow and seen > self._seen_at:
+            # a new detection of the still object (nearer, so better): the reach's goal follows it
+            self.g = self._grasp_point(ctx, at_rest=True)
+            self._seen_at = seen
         tip = np.asarray(obs.ee_pose[:3], float)
         if self.push is not None:
             p, v = self._push_setpoint(ctx, self.push)

@@ -270,6 +270,16 @@ class TargetFilter:
         self._ext_sum = self._ext_sum + e
         self._ext_n += 1
 
+    @property
+    def seen_pos(self) -> NDArray[np.float64] | None:
+        """Fused position at the capture time of the newest accepted detection, m: the
+        estimate without the prediction to the present (None before the first detection;
+        the carried position while carried).  For a target at rest, the velocity the
+        filter holds is noise, and extrapolating it moves a hidden object.  O(1)."""
+        if self._carry is not None or self._x is None:
+            return None if self.pos is None else np.array(self.pos)
+        return np.array(self._x[:, 0])
+
     def position_std_now(self) -> NDArray[np.float64]:
         """Standard deviation (3,) of the fused position at the present, m (inf before the first detection)."""
         if self._x is None:

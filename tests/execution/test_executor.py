@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -228,3 +230,25 @@ def test_executor_validation(memory):
     bad = KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=[1.0, 2.0])
     with pytest.raises(ValidationError, match="Expected regime with 3 elements"):
         Executor(bad, memory, action="valve-turn", object="valve", grasp="front").run()
+
+
+class _NearerIsBetter(KinematicRobot):
+    """A detector off by 4 cm across until the tip is within 12 cm of the still object, exact after."""
+
+    def sense(self):
+        obs = super().sense()
+        if obs.target_pose is None or np.linalg.norm(self.ee - self.target) < 0.12:
+            return obs
+        tp = obs.target_pose.copy()
+        tp[1] += 0.04
+        return dataclasses.replace(obs, target_pose=tp)
+
+
+def test_the_reach_of_a_pick_up_follows_the_nearer_detections(memory):
+    """Goal adaptation: the reach's goal moves with each new detection of the still object, so
+    the jaw closes where the object is seen from close up, not where it was seen from afar."""
+    robot = _NearerIsBetter(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0))
+    res = Executor(robot, memory, action="pick-up", object="box", grasp="top").run()
+    assert res.completed
+    assert robot.held, "the jaw closed on the object"
+    assert robot.target[2] > PICK_TARGET[2] + 0.1

@@ -199,3 +199,22 @@ def test_the_extent_is_the_mean_of_the_accepted_detections_of_the_track():
     np.testing.assert_allclose(f.extent, [0.05, 0.11], atol=1e-12)
     f.reset()
     assert f.extent is None
+
+
+def test_seen_pos_is_the_estimate_at_the_newest_detection_not_predicted_on():
+    """Closed form of the constant-velocity prediction: ``pos = seen_pos + velocity (t - stamp)``;
+    while the target is hidden ``seen_pos`` stays where it was last seen and ``pos`` moves on."""
+    v = np.array([0.03, -0.02, 0.0])
+    f = TargetFilter(position_std=0.002, accel_std=0.05)
+    assert f.seen_pos is None
+    for k in range(40):
+        t = 0.1 * k
+        f.update(_obs(t, np.r_[v * t, 0.0, 0.0, 0.0], stamp=t, new=True))
+    seen = f.seen_pos.copy()
+    stamp = f.last_seen
+    for k in range(40, 60):  # hidden: no detection for 2 s
+        t = 0.1 * k
+        f.update(_obs(t, None))
+        np.testing.assert_allclose(f.seen_pos, seen)
+        np.testing.assert_allclose(f.pos, seen + f.velocity * (t - stamp), atol=1e-12)
+    assert np.linalg.norm(f.pos - seen) > 0.05
