@@ -303,10 +303,11 @@ def pool_configurations(
     (when those have any): its density becomes theirs pooled, so the evidence
     says nothing about that parent there.  Only a state of that parent seen in
     some other configuration is backed off: a state never seen at all keeps the
-    kind's pooled density of all samples (it must not fit as well as the seen ones).  E.g. the laser given (object, action,
-    grasp) pooled over the object: a scan of an object never picked up with a
-    grasp is compared with that grasp's layout, not with every layout of the
-    training set, where the grasp's own objects fit it far better.
+    kind's pooled density of all samples (it must not fit as well as the seen
+    ones).  E.g. the laser given (object, action, grasp) pooled over the object:
+    a scan of an object never picked up with a grasp is compared with that
+    grasp's layout, not with every layout of the training set, where the grasp's
+    own objects fit it far better.
 
     Parameters
     ----------
