@@ -32,7 +32,7 @@ import pybullet as pb
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 
-from cogskills.geometry import rot_z
+from cogskills.geometry import rot_z, yaw_of
 from cogskills.labels import ACTIONS, GRASPS, OBJECTS
 from cogskills.validation import ValidationError, check_array
 
@@ -687,8 +687,7 @@ class PickTask(Scenario):
         if self.push_direction is None:
             out: NDArray[np.float64] = centre + rot @ self.grasp_point
             return out
-        yaw = math.atan2(float(rot[1, 0]), float(rot[0, 0]))
-        return centre + push_contact_offset(self.push_direction, yaw, self.world.spec.size, self._base_height)
+        return centre + push_contact_offset(self.push_direction, yaw_of(rot), self.world.spec.size, self._base_height)
 
     def _after_control(self, robot: IAUV) -> None:
         # note the jaw's approach each time it closes (a re-grasp overrides a first try)
