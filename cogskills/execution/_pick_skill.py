@@ -15,39 +15,30 @@ Pick-up: the GMR mean tip path of each phase (relative to the grasp point,
 mirrored to the task's side) is replayed in ``duration_mean`` seconds from
 the current tip, blended onto the grasp point.
 
-Push (``docs/autonomy.md``, "pick skill: push"): the reach and the push are
-turned onto the sensed object's axis and the push is closed on the tracked
-target.
+Push (``docs/autonomy.md``, "pick skill: push"): the reach and the push run
+along the asked direction, as demonstrated, and the push is closed on the
+tracked target.
 
-* *Axis*: the target of a push is a point on the object's centre line behind
-  the face to push, and the target pose carries the object's orientation; of
-  the object's horizontal axes :math:`\pm x_o, \pm y_o` the one nearest the
-  asked direction :math:`n` (forward or to the side) is the push axis
-  :math:`u`, and the demonstrated reach and push paths are rotated by the
-  angle :math:`\psi` from :math:`n` to :math:`u` (|ψ| ≤ 0.45 rad) about the
-  target, so the jaw pushes through the object's centre and not past it.
-  :math:`\psi` is sensed when the reach starts, before the jaw touches the
-  object (the contact can turn a stone by 0.1 rad).  The grasp point of a push was
-  learned in the frame of the line the teacher pushed along
-  (:func:`~cogskills.execution.push_heading`) and is placed on the line
-  :math:`u` the jaw pushes along, so it lies behind the object's centre on
-  that line whatever heading the detector gives a round object.
-* *No sideways servo on the target*: the target point lies behind the
-  object, so when the object turns the point swings to the side that
-  pushing on turns it further; following it is positive feedback (measured:
-  stones spun away).  The jaw holds the turned path instead.
+* *Line*: the asked direction :math:`n` (forward or to the side) is the line
+  the teacher pushed along, and the grasp point of a push was learned in that
+  line's frame (:func:`~cogskills.execution.push_heading`); it is placed on the
+  line along :math:`n` through the sensed object's centre, behind the face to
+  push, whatever heading the detector gives the object.  Like a pick-up's, the
+  push's reach places its goal on each new detection of the still object.
+* *Centre line*: during the push the path shifts across :math:`n` toward the
+  sensed centre (the across offset integrated at ``PUSH_CENTRE_GAIN``, at most
+  ``PUSH_CENTRE_MAX``), so the jaw keeps meeting an object that slides aside.
 * *Roll*: a push servoes the roll joint on the GMR of ``theta[3]`` (the
   demonstrated roll, θ_i = f(t) of Santos eq. 2, mirrored to the side); the
   jaw's roll changes how it meets a round stone.
 * *Distance*: the demonstrated push length :math:`D` is the GMR path's
   largest advance along :math:`n`.  When the path reaches that point the
-  phase clock holds and the jaw keeps pushing along :math:`u` at the
+  phase clock holds and the jaw keeps pushing along :math:`n` at the
   demonstrated mean speed until the sensed target has advanced
-  :math:`D - g` along :math:`n`, the direction :math:`D` was demonstrated along
-  and the push is asked for (:math:`g`: the tip's free travel before the
-  target started to move, measured at run time), or the push has been
-  extended by :math:`D/2`, or the arm stalls (the tip lags the set-point by
-  more than 5 cm).  Then the clock resumes (the demonstrated rise).
+  :math:`D - g` (:math:`g`: the tip's free travel before the target started
+  to move, measured at run time), or the push has been extended by
+  :math:`D/2`, or the arm stalls (the tip lags the set-point by more than
+  5 cm).  Then the clock resumes (the demonstrated rise).
 """
 
 from __future__ import annotations
@@ -66,10 +57,8 @@ from ._frames import PICK_DOFS, carry_grasp_over, grasp_point, pick_side
 from ._skill import Command, SkillContext
 from ._target import TargetFilter
 
-__all__ = ["PickSkill", "push_axis", "signed_angle"]
+__all__ = ["PickSkill"]
 
-#: largest turn of a push path onto the sensed object axis, rad
-PUSH_MAX_TURN = 0.45
 #: sensed target displacement that counts as "the object started to move", m
 PUSH_MOVED = 0.01
 #: the push is extended by at most this fraction of the demonstrated push length
@@ -94,42 +83,6 @@ REACH_SETTLE = 1.5
 SETTLE = 0.8
 
 
-def push_axis(target_angles: NDArray[np.float64], nominal: NDArray[np.float64]) -> NDArray[np.float64]:
-    r"""The object's horizontal axis (3,) nearest the asked push direction.
-
-    Parameters
-    ----------
-    target_angles : ndarray, shape (3,)
-        Sensed roll, pitch, yaw of the target (the object's frame).
-    nominal : ndarray, shape (3,)
-        Horizontal unit vector of the asked push direction (world).
-
-    Returns
-    -------
-    ndarray, shape (3,)
-        Horizontal unit vector, one of :math:`\pm x_o, \pm y_o` projected on
-        the horizontal plane, with the largest dot product with ``nominal``.
-    """
-    r = euler_to_matrix(np.asarray(target_angles, float))
-    best, score = np.asarray(nominal, float), -math.inf
-    for col in (0, 1):
-        a = np.array([r[0, col], r[1, col], 0.0])
-        n = float(np.linalg.norm(a))
-        if n < 1e-6:
-            continue
-        a /= n
-        for sgn in (1.0, -1.0):
-            c = float(sgn * a @ nominal)
-            if c > score:
-                best, score = sgn * a, c
-    return best
-
-
-def signed_angle(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """Angle (rad) turning horizontal vector ``a`` onto ``b`` about +z."""
-    return math.atan2(float(a[0] * b[1] - a[1] * b[0]), float(a[0] * b[0] + a[1] * b[1]))
-
-
 class _PushState:
     """Book-keeping of one closed-loop push (manipulation phase of a push)."""
 
@@ -141,13 +94,10 @@ class _PushState:
         length: float,
         s_end: float,
         speed: float,
-        asked: NDArray[np.float64] | None = None,
     ) -> None:
         self.tip0 = np.array(tip, float)
         self.target0 = np.array(target, float)
-        self.axis = np.array(axis, float)
-        # the asked direction n the demonstrated length was measured along (the axis by default)
-        self.asked = self.axis.copy() if asked is None else np.array(asked, float)
+        self.axis = np.array(axis, float)  # the asked direction n, horizontal unit vector
         self.length = float(length)  # demonstrated push length D, m
         self.s_end = float(s_end)  # phase fraction where the demonstrated push ends
         self.speed = float(speed)  # demonstrated mean push speed, m/s
@@ -158,12 +108,8 @@ class _PushState:
         self.stop_reason = ""
 
     def moved(self, target: NDArray[np.float64]) -> float:
-        """Sensed target displacement along the push axis, m."""
+        """Sensed target displacement along the push axis, m (what the push is for)."""
         return float((np.asarray(target, float) - self.target0) @ self.axis)
-
-    def advanced(self, target: NDArray[np.float64]) -> float:
-        """Sensed target displacement along the asked direction, m (what the push is for)."""
-        return float((np.asarray(target, float) - self.target0) @ self.asked)
 
     def travelled(self, tip: NDArray[np.float64]) -> float:
         """Tip travel along the push axis, m."""
@@ -187,8 +133,8 @@ class _PushState:
         return out
 
     def goal(self) -> float:
-        """Target advance along the asked direction that ends the push: ``D - gap`` (``D``
-        before contact is seen); ``D`` is the demonstrated advance along that direction."""
+        """Target advance along the push axis that ends the push: ``D - gap`` (``D``
+        before contact is seen); ``D`` is the demonstrated advance along that axis."""
         return self.length - (self.gap if self.gap is not None else 0.0)
 
     def observe(self, tip: NDArray[np.float64], target: NDArray[np.float64]) -> None:
@@ -202,7 +148,7 @@ class _PushState:
         """The stopping rule, asked once the demonstrated push is played: push on?"""
         if self.finished:
             return False
-        if self.advanced(target) >= self.goal():
+        if self.moved(target) >= self.goal():
             self.stop_reason = "distance"
         elif self.extension >= PUSH_MAX_EXTENSION * self.length:
             self.stop_reason = "extension limit"
@@ -233,7 +179,6 @@ class PickSkill:
         self.T = 1.0
         self.g = np.zeros(3)
         self.S = np.ones(3)
-        self.R = np.eye(3)
         self.p0 = np.zeros(3)
         self.wait = 0.0
         self.settle = 0.0
@@ -241,7 +186,6 @@ class PickSkill:
         self.clock = 0.0
         self.push: _PushState | None = None
         self.roll_ref: NDArray[np.float64] | None = None
-        self.psi: float | None = None  # turn of a push path onto the object axis, rad
         self.offset: NDArray[np.float64] | None = None  # learned grasp point, object frame
         self._seen_at = -math.inf  # capture time of the detection the goal was last placed on
         self._follow = False  # the reach's goal follows new detections
@@ -288,19 +232,12 @@ class PickSkill:
             raise ValidationError("the pick skill needs a sensed target")
         if self.offset is None or angles is None:
             return np.array(pos, float)
-        yaw = self._push_heading(ctx) if ctx.task.action == "push" else float(angles[2])
+        if ctx.task.action == "push":  # learned in the frame of the line the teacher pushed along
+            n = self._nominal(ctx)
+            yaw = math.atan2(float(n[1]), float(n[0]))
+        else:
+            yaw = float(angles[2])
         return grasp_point(np.asarray(pos, float), yaw, self.offset, float(self.S[1]))
-
-    def _push_heading(self, ctx: SkillContext) -> float:
-        """Heading of the line the push runs along: the asked direction turned by ψ (the turn
-        fixed at the reach, else the one the sensed object gives now).  A push's grasp point
-        was learned in the frame of the line the teacher pushed along."""
-        nominal = self._nominal(ctx)
-        psi = self.psi
-        if psi is None:
-            psi = float(np.clip(signed_angle(nominal, self._axis(ctx)), -PUSH_MAX_TURN, PUSH_MAX_TURN))
-        u = rot_z(psi) @ nominal
-        return float(math.atan2(u[1], u[0]))
 
     def distance(self, ctx: SkillContext) -> float | None:
         """``d`` the network reads: the tip to the grasp point on the fused detection (None: the robot's own)."""
@@ -314,12 +251,6 @@ class PickSkill:
         local = np.array([1.0, 0.0, 0.0]) if ctx.task.grasp == "front" else np.array([0.0, self.S[1], 0.0])
         out: NDArray[np.float64] = rot_z(float(ctx.obs.vehicle_pose[5])) @ local
         return out
-
-    def _axis(self, ctx: SkillContext) -> NDArray[np.float64]:
-        angles = ctx.target.angles
-        if angles is None:
-            raise ValidationError("the push axis needs a sensed target")
-        return push_axis(angles, self._nominal(ctx))
 
     @staticmethod
     def _skill(ctx: SkillContext) -> GMMSkill:
@@ -388,30 +319,23 @@ class PickSkill:
             )
         self.p0 = np.array(obs.ee_pose[:3], float)
         self.pin_end = phase == "reach"
-        # goal adaptation of a pick-up's reach: the grasp point follows each new detection
+        # goal adaptation of the reach: the grasp point follows each new detection
         self._seen_at = float(getattr(ctx.target, "last_seen", -math.inf))
-        self._follow = phase == "reach" and not is_push
+        self._follow = phase == "reach"
         self.wait = 1.0 if (phase == "manipulation" and not is_push) else 0.0
         self.settle = 0.0
         self.clock = 0.0
-        self.R = np.eye(3)
         self.push = None
-        if is_push and phase in ("reach", "manipulation"):
+        if is_push and phase == "manipulation":
             nominal = self._nominal(ctx)
-            if phase == "reach" or self.psi is None:  # sensed before the jaw touches the object
-                axis = self._axis(ctx)
-                self.psi = float(np.clip(signed_angle(nominal, axis), -PUSH_MAX_TURN, PUSH_MAX_TURN))
-            psi = self.psi
-            self.R = rot_z(psi)
-            if phase == "manipulation":
-                self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
-                adv = (self.S * (self.ref - self.ref[0])) @ nominal
-                i_end = int(np.argmax(adv))
-                length = float(adv[i_end])
-                s_end = i_end / (self.ref.shape[0] - 1)
-                speed = length / max(s_end * self.T, self.cfg.dt)
-                self.push = _PushState(self.p0, target, self.R @ nominal, length, s_end, speed, asked=nominal)
-                ctx.log.event(obs.time, "push", axis_turn=psi, length=length, speed=speed)
+            self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
+            adv = (self.S * (self.ref - self.ref[0])) @ nominal
+            i_end = int(np.argmax(adv))
+            length = float(adv[i_end])
+            s_end = i_end / (self.ref.shape[0] - 1)
+            speed = length / max(s_end * self.T, self.cfg.dt)
+            self.push = _PushState(self.p0, target, nominal, length, s_end, speed)
+            ctx.log.event(obs.time, "push", length=length, speed=speed)
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = self.ref.shape[0] - 1
@@ -421,14 +345,13 @@ class PickSkill:
         a = f - i
         rel = (1 - a) * self.ref[i] + a * self.ref[i + 1]
         drel = (self.ref[i + 1] - self.ref[i]) * n / self.T if s < 1.0 else np.zeros(3)
-        R = self.R
-        off = self.p0 - self.g - R @ (self.S * self.ref[0])
+        off = self.p0 - self.g - self.S * self.ref[0]
         b = _smooth(s)
         db = (30 * s * s * (1 - s) ** 2) / self.T if s < 1.0 else 0.0
-        p = self.g + R @ (self.S * rel) + off * (1 - b)
-        v = R @ (self.S * drel) - off * db
+        p = self.g + self.S * rel + off * (1 - b)
+        v = self.S * drel - off * db
         if self.pin_end:  # the reach ends on the grasp point itself (d = 0)
-            end = R @ (self.S * self.ref[-1])
+            end = self.S * self.ref[-1]
             p = p - end * b
             v = v - end * db
         return p, v
@@ -478,7 +401,6 @@ class PickSkill:
                 "push end",
                 reason=ps.stop_reason,
                 moved=ps.moved(tgt),
-                advanced=ps.advanced(tgt),
                 goal=ps.goal(),
                 extension=ps.extension,
             )

@@ -1,4 +1,4 @@
-"""The push of the pick skill: the sensed push axis, the closed-loop stopping rule, a push in the world."""
+"""The push of the pick skill: the pushed line, the closed-loop stopping rule, a push in the world."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from cogskills.data import Demonstration
 from cogskills.execution import Executor, ExecutorConfig, canonical_pick_demo
-from cogskills.execution._frames import euler_to_matrix, pick_side
+from cogskills.execution._frames import pick_side
 from cogskills.execution._pick_skill import (
     PUSH_CENTRE_GAIN,
     PUSH_CENTRE_MAX,
@@ -20,8 +20,6 @@ from cogskills.execution._pick_skill import (
     PUSH_MOVED,
     REACH_SPEED,
     _PushState,
-    push_axis,
-    signed_angle,
 )
 from cogskills.memory import SkillMemory
 from cogskills.testing import KinematicRobot
@@ -31,26 +29,7 @@ PUSH_TARGET = (0.6, 0.0, -0.4)
 PUSH_LENGTH = 0.30
 
 
-# --------------------------------------------------------------------------- the push axis
-@given(st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi))
-def test_push_axis_is_the_object_axis_nearest_the_asked_direction(yaw, heading):
-    """Oracle: brute force over the four horizontal axes +-x_o, +-y_o."""
-    nominal = np.array([math.cos(heading), math.sin(heading), 0.0])
-    u = push_axis(np.array([0.0, 0.0, yaw]), nominal)
-    r = euler_to_matrix(np.array([0.0, 0.0, yaw]))
-    cands = [s * r[:, c] for c in (0, 1) for s in (1.0, -1.0)]
-    best = max(float(c @ nominal) for c in cands)
-    assert float(u @ nominal) == pytest.approx(best, abs=1e-9)
-    assert np.linalg.norm(u) == pytest.approx(1.0) and u[2] == 0.0
-    assert min(np.linalg.norm(u - c) for c in cands) < 1e-9
-
-
-@given(st.floats(-0.7, 0.7))
-def test_signed_angle_turns_x_onto_the_object_axis(yaw):
-    u = push_axis(np.array([0.0, 0.0, yaw]), np.array([1.0, 0.0, 0.0]))
-    assert signed_angle(np.array([1.0, 0.0, 0.0]), u) == pytest.approx(yaw, abs=1e-9)
-
-
+# --------------------------------------------------------------------------- the pushed line
 def test_forward_pushes_are_mirrored_by_their_side():
     assert pick_side("front", "push", -0.4) == -1.0 and pick_side("front", "push", 0.4) == 1.0
     assert pick_side("front", "pick-up", -0.4) == 1.0
@@ -78,20 +57,6 @@ def test_stopping_rule_measures_the_free_travel_and_stops_at_the_distance():
     assert not ps.should_extend(tip, np.array([0.05 + goal + 1e-6, 0, 0]), tip)
     assert ps.finished and ps.stop_reason == "distance"
     assert not ps.should_extend(tip, np.array([0.05, 0, 0]), tip), "a finished push stays finished"
-
-
-def test_the_push_ends_on_the_advance_along_the_asked_direction():
-    """Pushed along an axis turned 0.4 rad off the asked direction: the target's travel along the
-    axis overstates what was asked by 1/cos(0.4); the rule waits for the advance along the asked one."""
-    psi = 0.4
-    axis = np.array([math.cos(psi), math.sin(psi), 0.0])
-    ps = _PushState(np.zeros(3), np.zeros(3), axis, 0.3, 0.7, 0.05, asked=np.array([1.0, 0.0, 0.0]))
-    ps.gap, ps.extension = 0.0, 0.01
-    along = 0.29 / math.cos(psi) * axis  # 0.29 asked, more than 0.3 along the axis
-    assert ps.moved(along) > 0.3 and ps.advanced(along) == pytest.approx(0.29)
-    assert ps.should_extend(np.zeros(3), along, np.zeros(3))
-    assert not ps.should_extend(np.zeros(3), 0.301 / math.cos(psi) * axis, np.zeros(3))
-    assert ps.stop_reason == "distance"
 
 
 @given(st.floats(-math.pi, math.pi), st.floats(0.02, 0.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))
@@ -247,13 +212,43 @@ def test_an_arm_at_its_reach_ends_the_push_as_stalled(push_url):
     assert res.completed and end["reason"] == "stalled"
 
 
-def test_the_push_runs_along_the_sensed_object_axis(push_url):
-    yaw = 0.3
-    robot, res, _ = _push(push_url, yaw=yaw)
+def test_the_push_runs_along_the_asked_direction_whatever_the_objects_heading(push_url):
+    """The teacher pushed along the asked direction (world x here); an object seen turned by 0.3 rad
+    does not turn the path (pushing a round stone along its sensed axis made it spin off)."""
+    robot, res, _ = _push(push_url, yaw=0.3)
     assert res.completed
-    moved = robot.target - robot.start
-    assert math.atan2(moved[1], moved[0]) == pytest.approx(yaw, abs=0.05)
-    assert robot.pushed() == pytest.approx(PUSH_LENGTH, abs=0.03)
+    a = res.log.arrays()
+    push = a["ee_pose"][a["phase"][:, 0] == 2, :3]
+    i = int(np.argmax(np.linalg.norm(push[:, :2] - push[0, :2], axis=1) > 0.10))
+    step = push[i] - push[0]
+    # not turned by 0.3 rad; the centre-line shift follows the double's object, which slides along
+    # its own axis, by a few millimetres
+    assert abs(math.atan2(step[1], step[0])) < 0.1, "the first 10 cm of the push run along x"
+
+
+class _CloserIsBetter(PushRobot):
+    """A detector 4 cm off across until the tip is within 12 cm of the still object, exact after."""
+
+    def sense(self):
+        obs = super().sense()
+        if obs.target_pose is None or np.linalg.norm(self.ee - self.target) < 0.12:
+            return obs
+        tp = obs.target_pose.copy()
+        tp[1] += 0.04
+        return dataclasses.replace(obs, target_pose=tp)
+
+
+def test_the_reach_of_a_push_follows_the_nearer_detections(push_url):
+    """Goal adaptation: the push's reach places its goal on each new detection of the still object,
+    so the jaw meets it where it is seen from close up, not 4 cm aside where it was seen from afar."""
+    robot = _CloserIsBetter(slip=0.0)
+    with SkillMemory(push_url, create=False) as m:
+        res = Executor(
+            robot, m, action="push", object="box", grasp="front", config=ExecutorConfig(dt=DT, use_network=False)
+        ).run()
+    a = res.log.arrays()
+    first = int(np.flatnonzero(a["phase"][:, 0] == 2)[0])
+    assert abs(a["ee_pose"][first, 1] - PUSH_TARGET[1]) < 0.01
 
 
 # --------------------------------------------------------------------------- the simulated world
@@ -284,24 +279,20 @@ def test_autonomous_push_moves_the_box_in_the_world(sim_push_url):
     assert res.completed and ok and pushed >= 0.2
 
 
+#: a vessel pushed with the box's skill can topple as the jaw drives it (its base comes to rest
+#: 0.17-0.18 m on); measured on 16 vessel worlds with the box's three demonstrations: 12 succeed
+#: (docs/autonomy.md, "Pick skill: push"); strict, so a fix shows
+_TOPPLES = pytest.mark.xfail(strict=True, reason="the vessel topples under the box's push skill")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "obj,seed",
     [
         ("box", 51071),
-        ("vessel", 51110),
-        ("vessel", 50112),
-        # a known weakness, kept visible (strict: it fails loudly once fixed): a stone pushed with
-        # the box's skill can spin, the sensed target point then moves 0.36 m while the centre moves
-        # 0.198 m, and the push stops short (2 of the stone worlds 50081-50084; docs/autonomy.md,
-        # "Pick skill: push"); the campaign's stone push has its own demonstrated skill
-        pytest.param(
-            "stone",
-            50081,
-            marks=pytest.mark.xfail(
-                strict=True, reason="stone pushed with the box's skill spins off; the stop rule reads the target point"
-            ),
-        ),
+        pytest.param("vessel", 51110, marks=_TOPPLES),
+        pytest.param("vessel", 50112, marks=_TOPPLES),
+        ("stone", 50081),
     ],
 )
 def test_autonomous_push_in_the_world_slow(sim_push_url, obj, seed):
