@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -246,8 +247,10 @@ def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
     -------
     dict
         ``{"grasp_in_object": [x, y, z], "grasp_in_object_std": [...], "grasp_n": k}``
-        (m), and ``"object_extent": [height, longer side]`` (m) when the recordings carry
-        the measured size (feature ``extent``); empty when no demonstration carries the label.
+        (m), ``"push_advance"`` (m: the object's mean advance along the pushed line over
+        the manipulation, ``meta["push_advance"]``) for a push, and ``"object_extent":
+        [height, longer side]`` (m) when the recordings carry the measured size (feature
+        ``extent``); empty when no demonstration carries the label.
     """
     offs = [np.asarray(d.meta["grasp_in_object"], float) for d in demos if "grasp_in_object" in d.meta]
     offs = [o for o in offs if o.shape == (3,) and np.all(np.isfinite(o))]
@@ -259,6 +262,10 @@ def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
         "grasp_in_object_std": [float(v) for v in arr.std(axis=0)],
         "grasp_n": len(offs),
     }
+    advances = [float(d.meta["push_advance"]) for d in demos if "push_advance" in d.meta]
+    advances = [a for a in advances if math.isfinite(a)]
+    if advances:
+        out["push_advance"] = float(np.mean(advances))
     # the size the robot measured of the cell's object (median over each recording, then the
     # mean): what the grasp point is carried over by when the leaf answers for another object
     sizes = [

@@ -15,8 +15,9 @@ stands for it at run time when the skill learned no grasp point.  When the
 teacher recorded the object's true pose (feature ``object_pose``), the grasp
 point is also expressed in the object's frame (:func:`grasp_in_object`; for a
 push, the frame of the line it was pushed along, :func:`push_heading`: the teacher
-meets the object on that line whatever its heading); the trainers average it per
-cell and the executor places it on the detected object (:func:`grasp_point`, for a
+meets the object on that line whatever its heading, and the object's advance along
+that line over the manipulation is the push's demonstrated effect,
+``meta["push_advance"]``); the trainers average both per cell and the executor places it on the detected object (:func:`grasp_point`, for a
 push along the axis it pushes on).  When the memory answers with a leaf learned on
 another object (its fallback), :func:`carry_grasp_over` moves that grasp point
 onto the object in front of the robot by the two objects' measured sizes.
@@ -118,6 +119,11 @@ def canonical_pick_demo(demo: Demonstration) -> Demonstration:
             # a push's contact is made on the line the teacher pushes along, whatever the
             # object's heading: its frame is that line (the tip's travel in manipulation)
             frame[3] = push_heading(ee[manip], ee[i0], float(frame[3]))
+            # what the push did: the object's advance along that line over the manipulation
+            end = obj[int(manip[-1]), :2]
+            if np.all(np.isfinite(end)):
+                u = np.array([math.cos(frame[3]), math.sin(frame[3])])
+                extra["push_advance"] = float((np.asarray(end, float) - frame[:2]) @ u)
         extra["grasp_in_object"] = grasp_in_object(ee[i0], frame, side)
     feats = {k: np.array(v) for k, v in demo.features.items()}
     if "theta" in feats:  # slew and roll turn the other way on the other side

@@ -34,11 +34,12 @@ tracked target.
 * *Distance*: the demonstrated push length :math:`D` is the GMR path's
   largest advance along :math:`n`.  When the path reaches that point the
   phase clock holds and the jaw keeps pushing along :math:`n` at the
-  demonstrated mean speed until the sensed target has advanced
-  :math:`D - g` (:math:`g`: the tip's free travel before the target started
-  to move, measured at run time), or the push has been extended by
-  :math:`D/2`, or the arm stalls (the tip lags the set-point by more than
-  5 cm).  Then the clock resumes (the demonstrated rise).
+  demonstrated mean speed until the sensed target has advanced as far as the
+  demonstrations moved the object (``push_advance`` in the leaf's metrics;
+  without it :math:`D - g`, :math:`g` the tip's free travel before the target
+  was seen to move), or the push has been extended by :math:`D/2`, or the arm
+  stalls (the tip lags the set-point by more than 5 cm).  Then the clock
+  resumes (the demonstrated rise).
 """
 
 from __future__ import annotations
@@ -94,6 +95,7 @@ class _PushState:
         length: float,
         s_end: float,
         speed: float,
+        advance: float | None = None,
     ) -> None:
         self.tip0 = np.array(tip, float)
         self.target0 = np.array(target, float)
@@ -101,6 +103,7 @@ class _PushState:
         self.length = float(length)  # demonstrated push length D, m
         self.s_end = float(s_end)  # phase fraction where the demonstrated push ends
         self.speed = float(speed)  # demonstrated mean push speed, m/s
+        self.advance = None if advance is None else float(advance)  # demonstrated object advance, m
         self.gap: float | None = None  # free travel before the target moved, m
         self.extension = 0.0  # extra push along the axis, m
         self.lateral = np.zeros(3)  # goal adaptation: the path's shift across the axis, m
@@ -133,8 +136,11 @@ class _PushState:
         return out
 
     def goal(self) -> float:
-        """Target advance along the push axis that ends the push: ``D - gap`` (``D``
-        before contact is seen); ``D`` is the demonstrated advance along that axis."""
+        """Target advance along the push axis that ends the push: the demonstrated object
+        advance when the skill learned it, else ``D - gap`` (``D`` before contact is seen),
+        ``D`` the demonstrated tip advance along that axis."""
+        if self.advance is not None:
+            return self.advance
         return self.length - (self.gap if self.gap is not None else 0.0)
 
     def observe(self, tip: NDArray[np.float64], target: NDArray[np.float64]) -> None:
@@ -253,6 +259,20 @@ class PickSkill:
         return out
 
     @staticmethod
+    def _push_advance(answer: object) -> float | None:
+        """The push's demonstrated effect: the object's mean advance along the pushed line, m."""
+        metrics = getattr(answer, "metrics", None) or {}
+        adv = metrics.get("push_advance")
+        if adv is None:
+            return None
+        if isinstance(adv, bool) or not isinstance(adv, (int, float)) or not math.isfinite(adv) or adv <= 0:
+            raise ValidationError(
+                f"the push skill's push_advance must be a positive number of metres, got {adv!r}; "
+                f"re-train the push skills"
+            )
+        return float(adv)
+
+    @staticmethod
     def _skill(ctx: SkillContext) -> GMMSkill:
         ans = ctx.answer
         if ans is None:
@@ -334,8 +354,9 @@ class PickSkill:
             length = float(adv[i_end])
             s_end = i_end / (self.ref.shape[0] - 1)
             speed = length / max(s_end * self.T, self.cfg.dt)
-            self.push = _PushState(self.p0, target, nominal, length, s_end, speed)
-            ctx.log.event(obs.time, "push", length=length, speed=speed)
+            advance = self._push_advance(answer)
+            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance)
+            ctx.log.event(obs.time, "push", length=length, speed=speed, advance=advance)
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = self.ref.shape[0] - 1

@@ -73,6 +73,54 @@ def test_push_heading_is_the_direction_of_the_farthest_tip_travel(heading, dist,
     assert push_heading(np.repeat(c[None], 5, 0), c, default=0.7) == 0.7  # no travel: the default
 
 
+def test_a_learned_object_advance_is_the_goal_whatever_the_free_travel():
+    """The demonstrated effect ends the push: the sensed object advance reaching it, not ``D - gap``
+    (the free travel seen through a lagging estimate is centimetres too long, and the goal too short)."""
+    ps = _PushState(np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.3, 0.7, 0.05, advance=0.26)
+    ps.observe(np.array([0.12, 0, 0]), np.array([PUSH_MOVED, 0, 0]))  # 11 cm of free travel seen
+    assert ps.gap == pytest.approx(0.12 - PUSH_MOVED) and ps.goal() == pytest.approx(0.26)
+    tip = np.array([0.3, 0, 0])
+    assert ps.should_extend(tip, np.array([0.25, 0, 0]), tip)
+    assert not ps.should_extend(tip, np.array([0.2601, 0, 0]), tip) and ps.stop_reason == "distance"
+
+
+def test_the_demonstrated_push_advance_is_the_objects_travel_along_the_pushed_line():
+    """Oracle: the object carried at 0.8 x the tip's travel from the contact on, then left where the
+    push ended (the rise does not move it): its advance is 0.8 x 0.30 m along the pushed line."""
+    import trainers
+
+    rng = np.random.default_rng(5)
+    demos = []
+    for side in (1.0, -1.0):
+        d = push_demo(rng, side=side)
+        ee = d.x[:, 4:7]
+        i0 = int(np.flatnonzero(d.phase == "manipulation")[0])
+        travel = np.clip(ee[:, 0] - ee[i0, 0], 0.0, None)
+        travel[np.argmax(travel) :] = travel.max()
+        obj = np.zeros((d.n_samples, 4))
+        obj[:, :3] = ee[i0] + np.array([0.05, 0.0, 0.0])
+        obj[:, 0] += 0.8 * travel
+        demos.append(dataclasses.replace(d, features={**d.features, "object_pose": obj}))
+    canon = [canonical_pick_demo(d) for d in demos]
+    want = [0.8 * float(np.max(d.x[:, 4] - d.x[int(np.flatnonzero(d.phase == "manipulation")[0]), 4])) for d in demos]
+    for c, w in zip(canon, want):
+        assert c.meta["push_advance"] == pytest.approx(w, abs=1e-9)
+    assert trainers.grasp_in_object(canon)["push_advance"] == pytest.approx(np.mean(want), abs=1e-9)
+
+
+def test_a_push_advance_that_is_not_a_distance_is_refused():
+    from types import SimpleNamespace
+
+    from cogskills.execution._pick_skill import PickSkill
+    from cogskills.validation import ValidationError
+
+    assert PickSkill._push_advance(SimpleNamespace(metrics={})) is None
+    assert PickSkill._push_advance(SimpleNamespace(metrics={"push_advance": 0.25})) == 0.25
+    for bad in (-0.1, 0.0, math.nan, "far", True):
+        with pytest.raises(ValidationError, match="push_advance"):
+            PickSkill._push_advance(SimpleNamespace(metrics={"push_advance": bad}))
+
+
 def test_stopping_rule_limits_the_extension_and_stops_a_stalled_arm():
     ps = _state()
     ps.extension = PUSH_MAX_EXTENSION * 0.3
