@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -14,6 +13,7 @@ from cogskills import ValidationError
 from cogskills.execution import Command as _Command
 from cogskills.execution import Executor, ExecutorConfig, RunLog
 from cogskills.testing import KinematicRobot
+from tests._doubles import OffFromAfar
 
 PICK_TARGET = (0.6, 0.0, -0.4)
 
@@ -231,16 +231,8 @@ def test_executor_validation(memory):
         Executor(bad, memory, action="valve-turn", object="valve", grasp="front").run()
 
 
-class _NearerIsBetter(KinematicRobot):
+class _NearerIsBetter(OffFromAfar, KinematicRobot):
     """A detector off by 4 cm across until the tip is within 12 cm of the still object, exact after."""
-
-    def sense(self):
-        obs = super().sense()
-        if obs.target_pose is None or np.linalg.norm(self.ee - self.target) < 0.12:
-            return obs
-        tp = obs.target_pose.copy()
-        tp[1] += 0.04
-        return dataclasses.replace(obs, target_pose=tp)
 
 
 def test_the_reach_of_a_pick_up_follows_the_nearer_detections(memory):

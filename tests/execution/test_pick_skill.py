@@ -23,6 +23,7 @@ from cogskills.execution._pick_skill import (
 )
 from cogskills.memory import SkillMemory
 from cogskills.testing import KinematicRobot
+from tests._doubles import OffFromAfar
 
 DT = 0.05
 PUSH_TARGET = (0.6, 0.0, -0.4)
@@ -274,16 +275,8 @@ def test_the_push_runs_along_the_asked_direction_whatever_the_objects_heading(pu
     assert abs(math.atan2(step[1], step[0])) < 0.1, "the first 10 cm of the push run along x"
 
 
-class _CloserIsBetter(PushRobot):
+class _CloserIsBetter(OffFromAfar, PushRobot):
     """A detector 4 cm off across until the tip is within 12 cm of the still object, exact after."""
-
-    def sense(self):
-        obs = super().sense()
-        if obs.target_pose is None or np.linalg.norm(self.ee - self.target) < 0.12:
-            return obs
-        tp = obs.target_pose.copy()
-        tp[1] += 0.04
-        return dataclasses.replace(obs, target_pose=tp)
 
 
 def test_the_reach_of_a_push_follows_the_nearer_detections(push_url):
