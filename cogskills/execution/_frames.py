@@ -17,8 +17,9 @@ point is also expressed in the object's frame (:func:`grasp_in_object`; for a
 push, the frame of the line it was pushed along, :func:`push_heading`: the teacher
 meets the object on that line whatever its heading, and the object's advance along
 that line over the manipulation is the push's demonstrated effect,
-``meta["push_advance"]``); the trainers average both per cell and the executor places it on the detected object (:func:`grasp_point`, for a
-push along the axis it pushes on).  When the memory answers with a leaf learned on
+``meta["push_advance"]``); the trainers average both per cell and the executor
+places the grasp point on the detected object (:func:`grasp_point`, for a push in
+the frame of the line it pushes along).  When the memory answers with a leaf learned on
 another object (its fallback), :func:`carry_grasp_over` moves that grasp point
 onto the object in front of the robot by the two objects' measured sizes.
 """
