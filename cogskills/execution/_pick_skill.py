@@ -45,6 +45,8 @@ tracked target.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,6 +84,12 @@ ROLL_RATE = 0.7
 SETTLED = 0.007
 REACH_SETTLE = 1.5
 SETTLE = 0.8
+
+
+def _metrics(answer: object) -> Mapping[str, Any]:
+    """The memory answer's metrics (empty without an answer or metrics)."""
+    metrics: Mapping[str, Any] = getattr(answer, "metrics", None) or {}
+    return metrics
 
 
 class _PushState:
@@ -214,8 +222,7 @@ class PickSkill:
     @staticmethod
     def _offset(answer: object) -> NDArray[np.float64] | None:
         """The learned grasp point in the object's frame (canonical side), if the skill has one."""
-        metrics = getattr(answer, "metrics", None) or {}
-        off = metrics.get("grasp_in_object")
+        off = _metrics(answer).get("grasp_in_object")
         if off is None:
             return None
         arr = np.asarray(off, float)
@@ -261,8 +268,7 @@ class PickSkill:
     @staticmethod
     def _push_advance(answer: object) -> float | None:
         """The push's demonstrated effect: the object's mean advance along the pushed line, m."""
-        metrics = getattr(answer, "metrics", None) or {}
-        adv = metrics.get("push_advance")
+        adv = _metrics(answer).get("push_advance")
         if adv is None:
             return None
         if isinstance(adv, bool) or not isinstance(adv, (int, float)) or not math.isfinite(adv) or adv <= 0:
@@ -302,14 +308,14 @@ class PickSkill:
         # the demonstrated roll joint angle (canonical side), held by a push
         self.roll_ref = pred[:, outs.index("theta[3]")] if "theta[3]" in outs else None
         answer = ctx.answer
-        self.T = float(((answer.metrics if answer is not None else None) or {}).get("duration_mean", 3.0))
+        self.T = float(_metrics(answer).get("duration_mean", 3.0))
         is_push = ctx.task.action == "push"
         target = ctx.target.pos
         if target is None:
             raise ValidationError("the pick skill needs a sensed target at phase entry")
         self.offset = self._offset(answer)
         ext = getattr(ctx.target, "extent", None)
-        leaf_ext = ((answer.metrics if answer is not None else None) or {}).get("object_extent")
+        leaf_ext = _metrics(answer).get("object_extent")
         if (
             self.offset is not None
             and answer is not None
