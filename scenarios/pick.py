@@ -414,7 +414,7 @@ def push_contact_offset(
 
         c = -\left(|n_x'| \tfrac{s_x}{2} + |n_y'| \tfrac{s_y}{2} + e\right) n
             + (h - b)\, \hat z,
-        \qquad n' = R_z(\psi)^\top n,
+        \qquad n' = R_z(\mathrm{yaw})^\top n,
 
     with :math:`e` the clearance, :math:`h` the contact height and :math:`b`
     the centre's height above the object's base (``base``; :math:`s_z / 2` by default).

@@ -214,8 +214,8 @@ class PickSkill:
         return None
 
     def needs_target(self, phase: str) -> bool:
-        """New detections are needed in the approach; the reach and the manipulation run on
-        the fused estimate fixed at the phase's entry (the jaw may hide the object)."""
+        """New detections are needed in the approach only: the reach places its goal on those
+        that come, and the manipulation runs on the fused estimate (the jaw may hide the object)."""
         return phase == "approach"
 
     # ------------------------------------------------------------ the grasp point
