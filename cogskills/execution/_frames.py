@@ -219,23 +219,31 @@ def carry_grasp_over(
     grasp: str,
     leaf_extent: NDArray[np.float64],
     extent: NDArray[np.float64],
+    action: str = "pick-up",
 ) -> NDArray[np.float64]:
     r"""A grasp point learned on one object, moved onto another by their measured sizes.
 
     The offset :math:`o` is in the object's frame (:func:`grasp_in_object`),
     learned on an object of height :math:`h_l` and longer side :math:`L_l`; the
     object now in front of the robot measures :math:`h, L`.  A top grasp keeps
-    its depth below the top, any other grasp (and a push) its height over the
-    seabed the object stands on; a grasp made along the object's :math:`x` axis
-    keeps its distance from the face it is made at:
+    its depth below the top; a side grasp that picks the object up (``front``,
+    ``lateral``) keeps its place as a fraction of the object's height, where the
+    jaw holds it as it held the learned one; a push keeps its contact's height
+    over the seabed the object stands on (a higher contact tips a tall object).
+    A side grasp or a push made along the object's :math:`x` axis keeps its
+    distance from the face it is made at:
 
     .. math::
 
-        o'_z = o_z \pm \tfrac{1}{2}(h - h_l), \qquad
+        o'_z = \begin{cases}
+            o_z + \tfrac{1}{2}(h - h_l) & \text{top} \\
+            o_z\, h / h_l & \text{side pick-up} \\
+            o_z - \tfrac{1}{2}(h - h_l) & \text{push}
+        \end{cases}, \qquad
         o'_x = \operatorname{sign}(o_x)\,\max\big(0,\ |o_x| + \tfrac{1}{2}(L - L_l)\big)
 
-    (:math:`+` for a top grasp, :math:`-` otherwise; :math:`o'_x = o_x` for a top grasp
-    and for a point on the centre; the point never crosses the object's centre).  Equal sizes give :math:`o` back.
+    (:math:`o'_x = o_x` for a top grasp and for a point on the centre; the point
+    never crosses the object's centre).  Equal sizes give :math:`o` back.
 
     Parameters
     ----------
@@ -245,6 +253,8 @@ def carry_grasp_over(
         The grasp (``top``, ``front``, ``lateral``).
     leaf_extent, extent : ndarray, shape (2,)
         Height and longer horizontal side of the learned object and of this one, m.
+    action : str
+        ``pick-up`` or ``push``.
 
     Returns
     -------
@@ -254,9 +264,15 @@ def carry_grasp_over(
     --------
     >>> import numpy as np
     >>> # a push learned on a 5 cm stone, carried onto a 20 cm vessel: still 4.5 cm over the seabed
-    >>> o = carry_grasp_over(np.array([-0.085, 0.0, 0.02]), "front", np.array([0.05, 0.11]), np.array([0.20, 0.065]))
+    >>> o = carry_grasp_over(
+    ...     np.array([-0.085, 0.0, 0.02]), "front", np.array([0.05, 0.11]), np.array([0.20, 0.065]), action="push"
+    ... )
     >>> np.round(o, 4).tolist()
     [-0.0625, 0.0, -0.055]
+    >>> # a lateral pick-up learned 1 cm over a 5 cm stone's centre, on the 20 cm vessel: 4 cm over its centre
+    >>> o = carry_grasp_over(np.array([0.0, 0.04, 0.01]), "lateral", np.array([0.05, 0.11]), np.array([0.20, 0.065]))
+    >>> np.round(o, 4).tolist()
+    [0.0, 0.04, 0.04]
     """
     o = np.array(offset, float)
     le, e = np.asarray(leaf_extent, float), np.asarray(extent, float)
@@ -265,11 +281,16 @@ def carry_grasp_over(
             raise ValidationError(f"{name} must be {3 if name == 'offset' else 2} finite numbers, got {v!r}")
     if np.any(le <= 0) or np.any(e <= 0):
         raise ValidationError(f"extents must be > 0 m, got leaf_extent={le.tolist()} extent={e.tolist()}")
+    if action not in ("pick-up", "push"):
+        raise ValidationError(f"action must be 'pick-up' or 'push', got {action!r}")
     dh = 0.5 * (e[0] - le[0])
     if grasp == "top":
         o[2] += dh
         return o
-    o[2] -= dh
+    if action == "push":
+        o[2] -= dh
+    else:
+        o[2] *= e[0] / le[0]
     if o[0] != 0.0:  # a point on the centre stays there
         o[0] = math.copysign(max(0.0, abs(o[0]) + 0.5 * (e[1] - le[1])), o[0])
     return o

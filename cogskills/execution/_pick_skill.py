@@ -8,8 +8,9 @@ gravity-aligned frame, canonical side) and places it on the fused detection
 metric takes the detected target for the grasp point itself.  A leaf the memory
 answers for another object (its fallback) has its grasp point carried over by
 the two objects' measured sizes (:func:`~cogskills.execution.carry_grasp_over`:
-a top grasp keeps its depth below the top, a side grasp or a push its height over
-the seabed and its distance from the face).
+a top grasp keeps its depth below the top, a side pick-up its place as a fraction
+of the object's height, a push its height over the seabed; a side grasp or a push
+keeps its distance from the face).
 
 Pick-up: the GMR mean tip path of each phase (relative to the grasp point,
 mirrored to the task's side) is replayed in ``duration_mean`` seconds from
@@ -324,7 +325,9 @@ class PickSkill:
             and leaf_ext is not None
         ):
             learned = self.offset
-            self.offset = carry_grasp_over(learned, ctx.task.grasp, np.asarray(leaf_ext, float), np.asarray(ext, float))
+            self.offset = carry_grasp_over(
+                learned, ctx.task.grasp, np.asarray(leaf_ext, float), np.asarray(ext, float), ctx.task.action
+            )
             ctx.log.event(
                 obs.time,
                 "grasp point carried over",

@@ -389,23 +389,28 @@ _sizes = st.tuples(st.floats(0.02, 0.3), st.floats(0.03, 0.3))
 @given(
     st.tuples(st.floats(-0.15, 0.15), st.floats(-0.05, 0.05), st.floats(-0.1, 0.1)),
     st.sampled_from(["top", "front", "lateral"]),
+    st.sampled_from(["pick-up", "push"]),
     _sizes,
     _sizes,
 )
-def test_a_grasp_point_carried_over_keeps_its_place_on_the_new_object(offset, grasp, leaf, now):
-    """Oracle per anchor: a top grasp keeps its depth below the top, any other its height over the
-    base and its distance from the face along x (unless that would cross the centre); y stays."""
+def test_a_grasp_point_carried_over_keeps_its_place_on_the_new_object(offset, grasp, action, leaf, now):
+    """Oracle per anchor: a top grasp keeps its depth below the top, a side pick-up its fraction
+    of the height, a push its height over the base; a side grasp or push keeps its distance from
+    the face along x (unless that would cross the centre); y stays."""
     from cogskills.execution import carry_grasp_over
 
     o, le, e = np.array(offset), np.array(leaf), np.array(now)
-    c = carry_grasp_over(o, grasp, le, e)
+    c = carry_grasp_over(o, grasp, le, e, action)
     assert c[1] == o[1]
-    np.testing.assert_allclose(carry_grasp_over(o, grasp, le, le), o, atol=1e-15)  # the same object: unchanged
+    np.testing.assert_allclose(carry_grasp_over(o, grasp, le, le, action), o, atol=1e-15)  # the same object
     if grasp == "top":
         assert e[0] / 2 - c[2] == pytest.approx(le[0] / 2 - o[2], abs=1e-12)  # depth below the top
         assert c[0] == o[0]
     else:
-        assert c[2] + e[0] / 2 == pytest.approx(o[2] + le[0] / 2, abs=1e-12)  # height over the base
+        if action == "push":
+            assert c[2] + e[0] / 2 == pytest.approx(o[2] + le[0] / 2, abs=1e-12)  # height over the base
+        else:
+            assert (c[2] + e[0] / 2) / e[0] == pytest.approx((o[2] + le[0] / 2) / le[0], abs=1e-12)  # fraction
         face = abs(o[0]) - le[1] / 2  # signed distance beyond the face the grasp is made at
         if o[0] == 0.0:
             assert c[0] == 0.0  # on the centre line: stays
@@ -424,3 +429,5 @@ def test_carry_grasp_over_validation():
         carry_grasp_over(np.zeros(3), "top", np.array([0.1]), np.array([0.1, 0.1]))
     with pytest.raises(ValidationError, match="> 0"):
         carry_grasp_over(np.zeros(3), "top", np.array([0.0, 0.1]), np.array([0.1, 0.1]))
+    with pytest.raises(ValidationError, match="action"):
+        carry_grasp_over(np.zeros(3), "front", np.array([0.1, 0.1]), np.array([0.1, 0.1]), "valve-turn")
