@@ -247,8 +247,9 @@ def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
     -------
     dict
         ``{"grasp_in_object": [x, y, z], "grasp_in_object_std": [...], "grasp_n": k}``
-        (m), ``"push_advance"`` (m: the object's mean advance along the pushed line over
-        the manipulation, ``meta["push_advance"]``) for a push, and ``"object_extent":
+        (m), ``"push_advance"`` and ``"push_advance_min"`` (m: the object's mean and least
+        advance along the pushed line over the manipulation, ``meta["push_advance"]``) for a
+        push, and ``"object_extent":
         [height, longer side]`` (m) when the recordings carry the measured size (feature
         ``extent``); empty when no demonstration carries the label.
     """
@@ -266,6 +267,7 @@ def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
     advances = [a for a in advances if math.isfinite(a)]
     if advances:
         out["push_advance"] = float(np.mean(advances))
+        out["push_advance_min"] = float(np.min(advances))
     # the size the robot measured of the cell's object (median over each recording, then the
     # mean): what the grasp point is carried over by when the leaf answers for another object
     sizes = [

@@ -41,6 +41,13 @@ tracked target.
   was seen to move), or the push has been extended by :math:`D/2`, or the arm
   stalls (the tip lags the set-point by more than 5 cm).  Then the clock
   resumes (the demonstrated rise).
+* *Again*: a push that ends with the object, seen afresh, short (advanced less
+  than any of its demonstrations moved it, ``push_advance_min``; without it, short
+  of the goal: the object slid off the jaw, or the arm ran out of reach) is made again,
+  at most ``PUSH_AGAIN`` times: after the rise the chain goes back to the
+  approach, and the learned approach, reach and push run on the object where
+  it is now seen.  The advance counts from where the object lay when the first
+  push began.
 """
 
 from __future__ import annotations
@@ -73,6 +80,8 @@ PUSH_STALL = 0.05
 #: centre stays on the line the tip pushes along (gain 1/s, largest offset m)
 PUSH_CENTRE_GAIN = 0.8
 PUSH_CENTRE_MAX = 0.05
+#: a push that ends short of its goal is made again from the approach, at most this often
+PUSH_AGAIN = 1
 #: the GMR path is tracked with its velocity plus this pull onto the path (1/s)
 PATH_GAIN = 2.0
 #: the reach's speed limit (m/s): the tool nears the object slower than the safety limit
@@ -105,14 +114,17 @@ class _PushState:
         s_end: float,
         speed: float,
         advance: float | None = None,
+        origin: NDArray[np.float64] | None = None,
     ) -> None:
         self.tip0 = np.array(tip, float)
-        self.target0 = np.array(target, float)
+        # the advance counts from where the object lay when the first push began
+        self.target0 = np.array(target if origin is None else origin, float)
         self.axis = np.array(axis, float)  # the asked direction n, horizontal unit vector
         self.length = float(length)  # demonstrated push length D, m
         self.s_end = float(s_end)  # phase fraction where the demonstrated push ends
         self.speed = float(speed)  # demonstrated mean push speed, m/s
         self.advance = None if advance is None else float(advance)  # demonstrated object advance, m
+        self.least: float | None = None  # the least advance a demonstration made, m
         self.gap: float | None = None  # free travel before the target moved, m
         self.extension = 0.0  # extra push along the axis, m
         self.lateral = np.zeros(3)  # goal adaptation: the path's shift across the axis, m
@@ -156,6 +168,11 @@ class _PushState:
         """Note the free travel when the target first moves."""
         if self.gap is None and self.moved(target) >= PUSH_MOVED:
             self.gap = max(0.0, self.travelled(tip) - self.moved(target))
+
+    def short(self, target: NDArray[np.float64]) -> bool:
+        """The push has ended with the sensed object short: it advanced less than any
+        demonstration moved it (``least``; without it, less than the goal)."""
+        return self.finished and self.moved(target) < (self.goal() if self.least is None else self.least)
 
     def should_extend(
         self, tip: NDArray[np.float64], target: NDArray[np.float64], setpoint: NDArray[np.float64]
@@ -204,6 +221,9 @@ class PickSkill:
         self.offset: NDArray[np.float64] | None = None  # learned grasp point, object frame
         self._seen_at = -math.inf  # capture time of the detection the goal was last placed on
         self._follow = False  # the reach's goal follows new detections
+        self._origin: NDArray[np.float64] | None = None  # sensed object when the first push began
+        self._pushes = 0  # pushes made in this run
+        self.push_first: _PushState | None = None  # the run's first push
 
     # ------------------------------------------------------------ the skill protocol
     def memory_kind(self, phase: str) -> str:
@@ -267,15 +287,15 @@ class PickSkill:
         return out
 
     @staticmethod
-    def _push_advance(answer: object) -> float | None:
-        """The push's demonstrated effect: the object's mean advance along the pushed line, m."""
-        adv = _metrics(answer).get("push_advance")
+    def _push_advance(answer: object, name: str = "push_advance") -> float | None:
+        """The push's demonstrated effect: the object's mean (``push_advance``) or least
+        (``push_advance_min``) advance along the pushed line, m."""
+        adv = _metrics(answer).get(name)
         if adv is None:
             return None
         if isinstance(adv, bool) or not isinstance(adv, (int, float)) or not math.isfinite(adv) or adv <= 0:
             raise ValidationError(
-                f"the push skill's push_advance must be a positive number of metres, got {adv!r}; "
-                f"re-train the push skills"
+                f"the push skill's {name} must be a positive number of metres, got {adv!r}; re-train the push skills"
             )
         return float(adv)
 
@@ -364,8 +384,17 @@ class PickSkill:
             s_end = i_end / (self.ref.shape[0] - 1)
             speed = length / max(s_end * self.T, self.cfg.dt)
             advance = self._push_advance(answer)
-            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance)
-            ctx.log.event(obs.time, "push", length=length, speed=speed, advance=advance)
+            if self._origin is None:
+                self._origin = np.array(target, float)
+            first = self.push_first
+            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, self._origin)
+            self.push.least = self._push_advance(answer, "push_advance_min")
+            if first is not None:
+                self.push.gap = first.gap  # the goal of a push made again is the first one's
+            else:
+                self.push_first = self.push
+            self._pushes += 1
+            ctx.log.event(obs.time, "push", length=length, speed=speed, advance=advance, attempt=self._pushes)
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = self.ref.shape[0] - 1
@@ -484,7 +513,28 @@ class PickSkill:
         if t_path >= self.T:
             self.settle += self.cfg.dt
             if err < SETTLED or self.settle > (REACH_SETTLE if phase == "reach" else SETTLE):
-                if phase == "manipulation":
+                tgt = ctx.target.pos
+                # judged on a fresh sighting only: an object not seen is not known to be short
+                fresh = obs.time - float(getattr(ctx.target, "last_seen", -math.inf)) <= self.cfg.target_hold_time
+                if (
+                    phase == "manipulation"
+                    and self.push is not None
+                    and tgt is not None
+                    and fresh
+                    and self.push.short(np.asarray(tgt, float))
+                    and self._pushes <= PUSH_AGAIN
+                ):
+                    # short of the goal: come round again onto the object where it is now seen
+                    ctx.log.event(
+                        obs.time,
+                        "push again",
+                        reason=self.push.stop_reason,
+                        moved=self.push.moved(np.asarray(tgt, float)),
+                        goal=self.push.goal(),
+                        least=self.push.least,
+                    )
+                    cmd.next_phase = "approach"
+                elif phase == "manipulation":
                     cmd.done = True
                 else:
                     cmd.next_phase = "reach" if phase == "approach" else "manipulation"

@@ -14,6 +14,7 @@ from cogskills.data import Demonstration
 from cogskills.execution import Executor, ExecutorConfig, canonical_pick_demo
 from cogskills.execution._frames import pick_side
 from cogskills.execution._pick_skill import (
+    PUSH_AGAIN,
     PUSH_CENTRE_GAIN,
     PUSH_CENTRE_MAX,
     PUSH_MAX_EXTENSION,
@@ -106,7 +107,10 @@ def test_the_demonstrated_push_advance_is_the_objects_travel_along_the_pushed_li
     want = [0.8 * float(np.max(d.x[:, 4] - d.x[int(np.flatnonzero(d.phase == "manipulation")[0]), 4])) for d in demos]
     for c, w in zip(canon, want):
         assert c.meta["push_advance"] == pytest.approx(w, abs=1e-9)
-    assert trainers.grasp_in_object(canon)["push_advance"] == pytest.approx(np.mean(want), abs=1e-9)
+    metrics = trainers.grasp_in_object(canon)
+    assert metrics["push_advance"] == pytest.approx(np.mean(want), abs=1e-9)
+    assert metrics["push_advance_min"] == pytest.approx(min(want), abs=1e-9)
+    assert metrics["push_advance_min"] < metrics["push_advance"]
 
 
 def test_a_push_advance_that_is_not_a_distance_is_refused():
@@ -120,6 +124,23 @@ def test_a_push_advance_that_is_not_a_distance_is_refused():
     for bad in (-0.1, 0.0, math.nan, "far", True):
         with pytest.raises(ValidationError, match="push_advance"):
             PickSkill._push_advance(SimpleNamespace(metrics={"push_advance": bad}))
+        with pytest.raises(ValidationError, match="push_advance_min"):
+            PickSkill._push_advance(SimpleNamespace(metrics={"push_advance_min": bad}), "push_advance_min")
+
+
+def test_a_push_is_short_below_the_least_demonstrated_advance():
+    """Stopped on the mean demonstrated advance (0.26 m), judged short only below the least one
+    (0.22 m): an object moved within the demonstrations' range is moved as a demonstration moved it."""
+    ps = _PushState(np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.3, 0.7, 0.05, advance=0.26)
+    ps.least = 0.22
+    tip = np.array([0.3, 0, 0])
+    assert not ps.short(np.array([0.1, 0, 0])), "not short before the push is over"
+    ps.extension = PUSH_MAX_EXTENSION * 0.3
+    assert not ps.should_extend(tip, np.array([0.23, 0, 0]), tip) and ps.stop_reason == "extension limit"
+    assert not ps.short(np.array([0.23, 0, 0]))
+    assert ps.short(np.array([0.219, 0, 0]))
+    ps.least = None
+    assert ps.short(np.array([0.23, 0, 0])), "without the least advance: short of the goal"
 
 
 def test_stopping_rule_limits_the_extension_and_stops_a_stalled_arm():
@@ -251,14 +272,34 @@ def test_a_slipping_push_goes_on_until_the_target_moved_the_demonstrated_distanc
 
 
 def test_an_object_that_does_not_move_ends_the_push_at_the_extension_limit(push_url):
-    robot, res, (end,) = _push(push_url, slip=0.0)
-    assert res.completed and end["reason"] == "extension limit"
-    assert end["extension"] == pytest.approx(PUSH_MAX_EXTENSION * PUSH_LENGTH, abs=0.03)
+    robot, res, ends = _push(push_url, slip=0.0)
+    assert res.completed and len(ends) == 1 + PUSH_AGAIN  # short every time: made again, then given up
+    for end in ends:
+        assert end["reason"] == "extension limit"
+        assert end["extension"] == pytest.approx(PUSH_MAX_EXTENSION * PUSH_LENGTH, abs=0.03)
 
 
 def test_an_arm_at_its_reach_ends_the_push_as_stalled(push_url):
-    robot, res, (end,) = _push(push_url, slip=0.8, reach=PUSH_TARGET[0] + 0.31)
-    assert res.completed and end["reason"] == "stalled"
+    robot, res, ends = _push(push_url, slip=0.8, reach=PUSH_TARGET[0] + 0.31)
+    assert res.completed and ends[0]["reason"] == "stalled"
+
+
+def test_a_push_short_of_its_goal_is_made_again_from_the_approach(push_url):
+    """The object slips under the jaw (0.5 x the tip's advance): the first push ends at its
+    extension limit well short of the goal; the chain goes back to the approach and the second push, placed
+    on the object where it is now seen, carries it on to the goal, counted from where it lay."""
+    robot, res, ends = _push(push_url, slip=0.5)
+    assert res.completed
+    again = [e for e in res.log.events if e["event"] == "push again"]
+    phases = [e["phase"] for e in res.log.events if e["event"] == "phase"]
+    assert phases == ["approach", "reach", "manipulation"] * 2
+    assert len(again) == 1 and again[0]["reason"] == "extension limit"
+    assert again[0]["moved"] < again[0]["goal"] - 0.03
+    assert [e["attempt"] for e in res.log.events if e["event"] == "push"] == [1, 2]
+    (first, second) = ends
+    assert second["reason"] == "distance" and second["moved"] >= second["goal"] == first["goal"]
+    assert robot.pushed() >= second["goal"] - 0.01, "the advance counts from where the object first lay"
+    assert robot.pushed() > first["moved"] + 0.05
 
 
 def test_the_push_runs_along_the_asked_direction_whatever_the_objects_heading(push_url):
@@ -273,6 +314,30 @@ def test_the_push_runs_along_the_asked_direction_whatever_the_objects_heading(pu
     # not turned by 0.3 rad; the centre-line shift follows the double's object, which slides along
     # its own axis, by a few millimetres
     assert abs(math.atan2(step[1], step[0])) < 0.1, "the first 10 cm of the push run along x"
+
+
+class _HiddenOnceDriven(PushRobot):
+    """The object drops out of the detector's view once the tip has pushed 0.2 m past its start."""
+
+    def sense(self):
+        obs = super().sense()
+        if self.ee[0] > PUSH_TARGET[0] + 0.2:
+            return dataclasses.replace(obs, target_pose=None)
+        return obs
+
+
+def test_a_push_is_not_made_again_on_an_object_not_seen_since(push_url):
+    """Short by the estimate, but the object is out of sight after the push: the estimate is
+    stale (it lags a moving object), so the push is not judged short and the run completes."""
+    robot = _HiddenOnceDriven(slip=0.5)
+    with SkillMemory(push_url, create=False) as m:
+        res = Executor(
+            robot, m, action="push", object="box", grasp="front", config=ExecutorConfig(dt=DT, use_network=False)
+        ).run()
+    assert res.completed and res.reason == "completed"
+    assert not [e for e in res.log.events if e["event"] == "push again"]
+    (end,) = [e for e in res.log.events if e["event"] == "push end"]
+    assert end["moved"] < end["goal"], "short by the estimate, as in the test above"
 
 
 class _CloserIsBetter(OffFromAfar, PushRobot):
@@ -320,24 +385,15 @@ def test_autonomous_push_moves_the_box_in_the_world(sim_push_url):
     assert res.completed and ok and pushed >= 0.2
 
 
-#: a vessel pushed with the box's skill can topple as the jaw drives it (its base comes to rest
-#: 0.17-0.18 m on); measured on 16 vessel worlds with the box's three demonstrations: 12 succeed
-#: (docs/autonomy.md, "Pick skill: push"); strict, so a fix shows
-_TOPPLES = pytest.mark.xfail(strict=True, reason="the vessel topples under the box's push skill")
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "obj,seed",
-    [
-        ("box", 51071),
-        pytest.param("vessel", 51110, marks=_TOPPLES),
-        pytest.param("vessel", 50112, marks=_TOPPLES),
-        ("stone", 50081),
-    ],
+    [("box", 51071), ("vessel", 51110), ("vessel", 50112), ("stone", 50081)],
 )
 def test_autonomous_push_in_the_world_slow(sim_push_url, obj, seed):
-    """Stone and vessel answered from the box's skill (the memory's fallback)."""
+    """Stone and vessel answered from the box's skill (the memory's fallback); the two vessel
+    worlds toppled the vessel 0.17-0.18 m on before a push short of its demonstrations was
+    made again (docs/autonomy.md, "Pick skill: push")."""
     res, pushed, ok = _sim_push(sim_push_url, obj, seed)
     assert res.completed and ok and pushed >= 0.2
 
@@ -354,7 +410,7 @@ def test_a_faithful_push_is_the_models_command_and_an_extension_is_not(push_url)
     assert lost.any()
     assert np.all(np.linalg.norm(a["model_ee"][lost, :3], axis=1) > REACH_SPEED - 1e-9)
     assert np.all(np.linalg.norm(a["cmd_ee"][lost, :3], axis=1) <= REACH_SPEED + 1e-9)
-    _, res_ext, (end,) = _push(push_url, slip=0.0)  # the object does not move: the push is extended
+    _, res_ext, (end, *_) = _push(push_url, slip=0.0)  # the object does not move: the push is extended
     assert end["reason"] == "extension limit"
     # the extension pushes past the demonstrated path: those ticks are the skill's, not the model's
     assert res_ext.log.learned_share()["manipulation"] < share["manipulation"]
