@@ -80,7 +80,8 @@ PUSH_STALL = 0.05
 #: centre stays on the line the tip pushes along (gain 1/s, largest offset m)
 PUSH_CENTRE_GAIN = 0.8
 PUSH_CENTRE_MAX = 0.05
-#: a push that ends short of its goal is made again from the approach, at most this often
+#: a push that ends short of what its demonstrations did is made again from the approach, at
+#: most this often
 PUSH_AGAIN = 1
 #: the GMR path is tracked with its velocity plus this pull onto the path (1/s)
 PATH_GAIN = 2.0
@@ -221,9 +222,9 @@ class PickSkill:
         self.offset: NDArray[np.float64] | None = None  # learned grasp point, object frame
         self._seen_at = -math.inf  # capture time of the detection the goal was last placed on
         self._follow = False  # the reach's goal follows new detections
-        self._origin: NDArray[np.float64] | None = None  # sensed object when the first push began
+        self._first: _PushState | None = None  # the run's first push (its origin and goal carry over)
         self._pushes = 0  # pushes made in this run
-        self.push_first: _PushState | None = None  # the run's first push
+        self._again = False  # the chain went back to the approach to push again
 
     # ------------------------------------------------------------ the skill protocol
     def memory_kind(self, phase: str) -> str:
@@ -375,6 +376,10 @@ class PickSkill:
         self.settle = 0.0
         self.clock = 0.0
         self.push = None
+        if phase == "approach":
+            if not self._again:  # a new run: its pushes start afresh
+                self._first, self._pushes = None, 0
+            self._again = False
         if is_push and phase == "manipulation":
             nominal = self._nominal(ctx)
             self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
@@ -384,15 +389,14 @@ class PickSkill:
             s_end = i_end / (self.ref.shape[0] - 1)
             speed = length / max(s_end * self.T, self.cfg.dt)
             advance = self._push_advance(answer)
-            if self._origin is None:
-                self._origin = np.array(target, float)
-            first = self.push_first
-            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, self._origin)
+            first = self._first
+            origin = None if first is None else first.target0
+            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, origin)
             self.push.least = self._push_advance(answer, "push_advance_min")
-            if first is not None:
-                self.push.gap = first.gap  # the goal of a push made again is the first one's
+            if first is None:
+                self._first = self.push
             else:
-                self.push_first = self.push
+                self.push.gap = first.gap  # the goal of a push made again is the first one's
             self._pushes += 1
             ctx.log.event(obs.time, "push", length=length, speed=speed, advance=advance, attempt=self._pushes)
 
@@ -524,7 +528,7 @@ class PickSkill:
                     and self.push.short(np.asarray(tgt, float))
                     and self._pushes <= PUSH_AGAIN
                 ):
-                    # short of the goal: come round again onto the object where it is now seen
+                    # short of what the demonstrations did: come round again onto the object
                     ctx.log.event(
                         obs.time,
                         "push again",
@@ -534,6 +538,7 @@ class PickSkill:
                         least=self.push.least,
                     )
                     cmd.next_phase = "approach"
+                    self._again = True
                 elif phase == "manipulation":
                     cmd.done = True
                 else:
