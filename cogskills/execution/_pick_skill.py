@@ -116,6 +116,7 @@ class _PushState:
         speed: float,
         advance: float | None = None,
         origin: NDArray[np.float64] | None = None,
+        least: float | None = None,
     ) -> None:
         self.tip0 = np.array(tip, float)
         # the advance counts from where the object lay when the first push began
@@ -125,7 +126,7 @@ class _PushState:
         self.s_end = float(s_end)  # phase fraction where the demonstrated push ends
         self.speed = float(speed)  # demonstrated mean push speed, m/s
         self.advance = None if advance is None else float(advance)  # demonstrated object advance, m
-        self.least: float | None = None  # the least advance a demonstration made, m
+        self.least = None if least is None else float(least)  # the least advance a demonstration made, m
         self.gap: float | None = None  # free travel before the target moved, m
         self.extension = 0.0  # extra push along the axis, m
         self.lateral = np.zeros(3)  # goal adaptation: the path's shift across the axis, m
@@ -391,8 +392,8 @@ class PickSkill:
             advance = self._push_advance(answer)
             first = self._first
             origin = None if first is None else first.target0
-            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, origin)
-            self.push.least = self._push_advance(answer, "push_advance_min")
+            least = self._push_advance(answer, "push_advance_min")
+            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, origin, least)
             if first is None:
                 self._first = self.push
             else:
@@ -418,6 +419,22 @@ class PickSkill:
             p = p - end * b
             v = v - end * db
         return p, v
+
+    def _push_again(self, ctx: SkillContext, ps: _PushState) -> bool:
+        """Make the ended push again?  Once it is short, seen afresh, and pushes are left; logged."""
+        tgt = ctx.target.pos
+        if tgt is None or self._pushes > PUSH_AGAIN:
+            return False
+        # judged on a fresh sighting only: an object not seen since is not known to be short
+        if ctx.obs.time - float(getattr(ctx.target, "last_seen", -math.inf)) > self.cfg.target_hold_time:
+            return False
+        here = np.asarray(tgt, float)
+        if not ps.short(here):
+            return False
+        ctx.log.event(
+            ctx.obs.time, "push again", reason=ps.stop_reason, moved=ps.moved(here), goal=ps.goal(), least=ps.least
+        )
+        return True
 
     def _push_roll_rate(self, ctx: SkillContext, t_path: float) -> float:
         """A push holds the jaw at the demonstrated roll joint angle (GMR of theta[3] over s)."""
@@ -517,27 +534,8 @@ class PickSkill:
         if t_path >= self.T:
             self.settle += self.cfg.dt
             if err < SETTLED or self.settle > (REACH_SETTLE if phase == "reach" else SETTLE):
-                tgt = ctx.target.pos
-                # judged on a fresh sighting only: an object not seen is not known to be short
-                fresh = obs.time - float(getattr(ctx.target, "last_seen", -math.inf)) <= self.cfg.target_hold_time
-                if (
-                    phase == "manipulation"
-                    and self.push is not None
-                    and tgt is not None
-                    and fresh
-                    and self.push.short(np.asarray(tgt, float))
-                    and self._pushes <= PUSH_AGAIN
-                ):
-                    # short of what the demonstrations did: come round again onto the object
-                    ctx.log.event(
-                        obs.time,
-                        "push again",
-                        reason=self.push.stop_reason,
-                        moved=self.push.moved(np.asarray(tgt, float)),
-                        goal=self.push.goal(),
-                        least=self.push.least,
-                    )
-                    cmd.next_phase = "approach"
+                if phase == "manipulation" and self.push is not None and self._push_again(ctx, self.push):
+                    cmd.next_phase = "approach"  # come round again onto the object where it now lies
                     self._again = True
                 elif phase == "manipulation":
                     cmd.done = True

@@ -131,8 +131,7 @@ def test_a_push_advance_that_is_not_a_distance_is_refused():
 def test_a_push_is_short_below_the_least_demonstrated_advance():
     """Stopped on the mean demonstrated advance (0.26 m), judged short only below the least one
     (0.22 m): an object moved within the demonstrations' range is moved as a demonstration moved it."""
-    ps = _PushState(np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.3, 0.7, 0.05, advance=0.26)
-    ps.least = 0.22
+    ps = _PushState(np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.3, 0.7, 0.05, advance=0.26, least=0.22)
     tip = np.array([0.3, 0, 0])
     assert not ps.short(np.array([0.1, 0, 0])), "not short before the push is over"
     ps.extension = PUSH_MAX_EXTENSION * 0.3
