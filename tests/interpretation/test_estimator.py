@@ -210,7 +210,10 @@ def test_counted_cpds_equal_pgmpy_bayesian_estimator(seed, n, pseudo):
 def test_fitted_network_cpds_equal_the_pgmpy_fit(true_net):
     labels, feats = true_net.sample(3_000, 5)
     demos = [d for d in frames_to_demos(labels, feats) if d.object != "vessel"]  # an unseen state
-    with pytest.warns(UserWarning, match="never seen in training: object='vessel'"):
+    with (
+        pytest.warns(UserWarning, match="never seen in training: object='vessel'"),
+        pytest.warns(UserWarning, match="laser: parent configuration.*object=vessel have fewer than 2"),
+    ):
         net = InterpretationNetwork(states=SYNTHETIC_STATES, pseudo_count=0.7, **PAPER).fit(demos)
     from cogskills.interpretation import frame_labels
 

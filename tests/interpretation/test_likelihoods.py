@@ -298,7 +298,12 @@ def test_likelihood_options_validated():
         InterpretationNetwork(likelihoods={"sonar": "gaussian"}).fit(demos)
     with pytest.raises(ValidationError, match="must be a kind name or a dict with a 'kind' key"):
         InterpretationNetwork(likelihoods={"laser": 3}).fit(demos)
-    with pytest.raises(ValidationError, match="needs a scalar feature; laser has 16 columns"):
+    # the tiny set leaves states unseen and parent configurations thin: the fit says so first
+    with (
+        pytest.warns(UserWarning, match="never seen in training"),
+        pytest.warns(UserWarning, match="fewer than 2 training samples"),
+        pytest.raises(ValidationError, match="needs a scalar feature; laser has 16 columns"),
+    ):
         InterpretationNetwork(likelihoods={"laser": "histogram"}).fit(demos)
 
 
