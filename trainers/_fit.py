@@ -249,9 +249,8 @@ def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
         ``{"grasp_in_object": [x, y, z], "grasp_in_object_std": [...], "grasp_n": k}``
         (m), ``"push_advance"`` and ``"push_advance_min"`` (m: the object's mean and least
         advance along the pushed line over the manipulation, ``meta["push_advance"]``) for a
-        push, and ``"object_extent":
-        [height, longer side]`` (m) when the recordings carry the measured size (feature
-        ``extent``); empty when no demonstration carries the label.
+        push, and ``"object_extent": [height, longer side]`` (m) when the recordings carry
+        the measured size (feature ``extent``); empty when no demonstration carries the label.
     """
     offs = [np.asarray(d.meta["grasp_in_object"], float) for d in demos if "grasp_in_object" in d.meta]
     offs = [o for o in offs if o.shape == (3,) and np.all(np.isfinite(o))]

@@ -103,6 +103,11 @@ def _metrics(answer: object) -> Mapping[str, Any]:
     return metrics
 
 
+def _last_seen(ctx: SkillContext) -> float:
+    """Robot time of the target's newest detection, s (``-inf`` for a tracker without one)."""
+    return float(getattr(ctx.target, "last_seen", -math.inf))
+
+
 class _PushState:
     """Book-keeping of one closed-loop push (manipulation phase of a push)."""
 
@@ -371,7 +376,7 @@ class PickSkill:
         self.p0 = np.array(obs.ee_pose[:3], float)
         self.pin_end = phase == "reach"
         # goal adaptation of the reach: the grasp point follows each new detection
-        self._seen_at = float(getattr(ctx.target, "last_seen", -math.inf))
+        self._seen_at = _last_seen(ctx)
         self._follow = phase == "reach"
         self.wait = 1.0 if (phase == "manipulation" and not is_push) else 0.0
         self.settle = 0.0
@@ -426,7 +431,7 @@ class PickSkill:
         if tgt is None or self._pushes > PUSH_AGAIN:
             return False
         # judged on a fresh sighting only: an object not seen since is not known to be short
-        if ctx.obs.time - float(getattr(ctx.target, "last_seen", -math.inf)) > self.cfg.target_hold_time:
+        if ctx.obs.time - _last_seen(ctx) > self.cfg.target_hold_time:
             return False
         here = np.asarray(tgt, float)
         if not ps.short(here):
@@ -503,7 +508,7 @@ class PickSkill:
             ee = np.array([0.0, 0.0, 0.0, self._roll_rate(ctx)])
             return Command(ee=ee, gripper=grip, restart_clock=True, model=(None, ee.copy()))
         kp = PATH_GAIN
-        seen = float(getattr(ctx.target, "last_seen", -math.inf))
+        seen = _last_seen(ctx)
         if self._follow and seen > self._seen_at:
             # a new detection of the still object (nearer, so better): the reach's goal follows it
             self.g = self._grasp_point(ctx, at_rest=True)
