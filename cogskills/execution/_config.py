@@ -55,6 +55,13 @@ class ExecutorConfig:
         F/T torque (N m) where the turning rate starts to drop and reaches 0.
     max_regrasps : int, default 2
         Re-reaches allowed after the grip slipped or the contact was lost.
+    slip_torque : float, default 0.5
+        Torque about the tool's axis (N m, running mean over about 0.5 s) that the F/T
+        sensor feels while the grip turns the valve.  A roll the vision calls a slip (the
+        tool 0.3 rad past the sensed bar) is one only when the tool has also rolled that
+        far since it last felt this much: the bar's track lags a turning bar (by up to
+        0.45 rad on development seeds), while the panel's valves resist a turn with
+        1-2 N m.  0 judges a slip by vision alone.
     kind_valve : {"pdmp", "dmp"}, default "pdmp"
         Model kind of the valve skill: ``"pdmp"`` (the regime-blended
         :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
@@ -119,6 +126,7 @@ class ExecutorConfig:
     torque_soft: float = 5.0
     torque_limit: float = 7.5
     max_regrasps: int = 2
+    slip_torque: float = 0.5
     kind_valve: str = "pdmp"
     influence: str | None = None
     use_network: bool = True
@@ -161,6 +169,7 @@ class ExecutorConfig:
             "torque_limit",
         ):
             check_positive(name, getattr(self, name))
+        check_positive("slip_torque", self.slip_torque, strict=False)
         if not 0 <= self.torque_soft < self.torque_limit:
             raise ValidationError(
                 f"Expected 0 <= torque_soft < torque_limit, got {self.torque_soft}, {self.torque_limit}"

@@ -36,7 +36,8 @@ RECOVERY_SPEED = 0.025
 TURN_PUSH = 0.003
 TURN_HOLD_GAIN = 0.8
 TURN_HOLD_SPEED = 0.015
-#: a grip has slipped when the tool rolled this much more than the bar (rad)
+#: a grip has slipped when the tool rolled this much more than the bar was seen to turn, and
+#: this much since it last felt the valve's resistance (rad)
 SLIP_MARGIN = 0.3
 #: gain of the vehicle's pose hold while the tool turns or backs off (1/s)
 HOLD_GAIN = 0.5
@@ -44,6 +45,8 @@ HOLD_GAIN = 0.5
 
 #: time the turned bar is held still before the sensed angle is trusted, s (about five detections)
 _CONFIRM_TIME = 1.0
+#: time constant of the running mean of the torque about the tool's axis (the grip's feel), s
+_FEEL_TAU = 0.5
 
 
 class ValveSkill:
@@ -74,6 +77,11 @@ class ValveSkill:
     turn the valve with it, not with a learned model): the roll rate drops to 0 as the
     sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
     set-point (the contact point) turns with the bar about the estimated valve axis.
+    A slip is judged by sight and by touch together: the tool has rolled
+    ``SLIP_MARGIN`` more than the bar was seen to turn, and has rolled that far since
+    the F/T sensor last felt the valve's resistance (the running mean of the torque
+    about the tool's axis at least ``slip_torque``).  The bar's track lags a
+    turning bar, so sight alone calls a slip on a grip that holds.
 
     Parameters
     ----------
@@ -88,6 +96,8 @@ class ValveSkill:
         self.hold: NDArray[np.float64] | None = None
         self.theta0 = 0.0
         self.phi0 = 0.0
+        self.felt = 0.0  # running mean of the torque about the tool's axis in the turn, N m
+        self.roll_felt = 0.0  # the tool's roll when the grip was last felt, rad
         self.retreat_until: float | None = None
         self.confirm_until: float | None = None  # holding the bar still to confirm the turn
         self.regrasps = 0
@@ -136,6 +146,8 @@ class ValveSkill:
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
             self.theta0 = self.bar_angle(ctx)
             self.phi0 = float(self.contact[7])
+            self.felt = 0.0
+            self.roll_felt = self.phi0
             self.no_contact = 0.0
             self.confirm_until = None
 
@@ -265,6 +277,13 @@ class ValveSkill:
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
         return cmd
 
+    def _felt_grip(self, torque: float, dt: float) -> bool:
+        """Fold one F/T torque about the tool's axis (N m) into the running mean; True while
+        the mean shows the valve's resistance (at least ``slip_torque``)."""
+        a = 1.0 - math.exp(-dt / _FEEL_TAU)
+        self.felt += a * (torque - self.felt)
+        return self.cfg.slip_torque > 0 and self.felt >= self.cfg.slip_torque
+
     @property
     def _extended(self) -> bool:
         """The general DMP extensions are on (off in the bare-DMP ablation)."""
@@ -332,14 +351,19 @@ class ValveSkill:
         v = np.array([TURN_PUSH, *lateral])
         turned = float(x[7] - self.phi0)
         self.no_contact = self.no_contact + dt if force < 0.3 else 0.0
-        # the tool rolled well past the bar (it turns alone), or past the whole turn
-        slipped = turned > (bar - self.theta0) + SLIP_MARGIN or turned > self.cfg.turn_angle + SLIP_MARGIN
+        if self._felt_grip(float(obs.wrench[3]), dt):
+            self.roll_felt = float(x[7])
+        # the tool rolled well past the bar (seen) and turns without resistance (felt), or it
+        # rolled past the whole turn
+        seen = turned > (bar - self.theta0) + SLIP_MARGIN
+        unfelt = self.cfg.slip_torque <= 0 or float(x[7]) - self.roll_felt > SLIP_MARGIN
+        slipped = (seen and unfelt) or turned > self.cfg.turn_angle + SLIP_MARGIN
         if slipped or self.no_contact > 2.0:
             why = "grip slipped" if slipped else "contact lost"
             if self.regrasps >= self.cfg.max_regrasps:
                 raise SafetyAbort(why)
             self.regrasps += 1
-            ctx.log.event(obs.time, "regrasp", reason=why, count=self.regrasps)
+            ctx.log.event(obs.time, "regrasp", reason=why, count=self.regrasps, torque=round(self.felt, 3))
             self._regrasp = True
             back = np.array([-RECOVERY_SPEED, 0.0, 0.0])
             return Command(veh, self._ee_cmd(ctx, back, 0.0), next_phase="reach")

@@ -180,6 +180,73 @@ def test_regrasp_without_a_detector_still_reaches_again(memory):
     assert not any(e["event"] == "redetect" for e in res.log.events)
 
 
+# --------------------------------------------------------------------------- slip: seen and felt
+class _LaggingRobot(KinematicRobot):
+    """The test robot with a bar track that lags the turning bar and an F/T sensor that feels the turn.
+
+    The track follows the valve angle through a first-order lag of ``tau`` s (0.45 rad
+    behind a bar turning at 0.3 rad/s); while the valve follows the tool the sensor reads
+    ``turn_torque`` N m about the tool's axis, and 8 N m once the valve is at its stop, a
+    quarter turn.
+    """
+
+    def __init__(self, *, tau=1.5, turn_torque=1.5, **kw):
+        self.tau, self.turn_torque = float(tau), float(turn_torque)
+        super().__init__(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)
+
+    def reset(self, seed=None):
+        self.seen, self._t_seen = 0.0, 0.0
+        return super().reset(seed)
+
+    def advance(self, duration):
+        super().advance(duration)
+        self.valve = min(self.valve, math.pi / 2)
+        return self.sense()
+
+    def sense(self):
+        obs = super().sense()
+        a = 1.0 - math.exp(-(self._t - self._t_seen) / self.tau) if self.tau > 0 else 1.0
+        self.seen, self._t_seen = self.seen + a * (self.valve - self.seen), self._t
+        if obs.target_pose is not None:
+            obs.target_pose[3] = self.seen
+        gripping = self._force() > 1.0 and self.contact_roll is not None and not self.slip_first_grip
+        obs.wrench[3] = (8.0 if self.valve >= math.pi / 2 else self.turn_torque) if gripping else 0.0
+        return obs
+
+
+def _regrasps(res):
+    return [e for e in res.log.events if e["event"] == "regrasp"]
+
+
+def test_a_grip_that_is_felt_is_not_called_slipped_by_a_lagging_bar_track(memory):
+    robot = _LaggingRobot()
+    res = _executor(memory, robot).run()
+    assert res.completed, res.reason
+    assert robot.valve >= math.radians(88.0) - 0.05
+    assert _regrasps(res) == []  # one grip turned the valve
+
+
+def test_vision_alone_calls_a_slip_on_the_same_grip(memory):
+    """``slip_torque=0`` is the sight-only rule: the lagging track makes a holding grip look slipped."""
+    res = _executor(memory, _LaggingRobot(), slip_torque=0.0).run()
+    assert [e["reason"] for e in _regrasps(res)][:1] == ["grip slipped"]
+
+
+def test_a_grip_that_turns_nothing_and_feels_nothing_slips(memory):
+    robot = _LaggingRobot(tau=0.0, slip_first_grip=True)
+    res = _executor(memory, robot).run()
+    assert res.completed, res.reason
+    first = _regrasps(res)[0]
+    assert first["reason"] == "grip slipped" and first["count"] == 1
+    assert abs(first["torque"]) < 0.5  # nothing was felt
+
+
+def test_slip_torque_is_validated():
+    with pytest.raises(ValidationError, match="slip_torque must be finite and >= 0"):
+        ExecutorConfig(slip_torque=-0.1).check()
+    assert ExecutorConfig(slip_torque=0.0).check().slip_torque == 0.0
+
+
 # --------------------------------------------------------------------------- turning
 def test_grip_point_turns_with_the_bar(memory):
     """Gripped off the axis, the tip follows the bar's circle (closed form), not the contact point."""
