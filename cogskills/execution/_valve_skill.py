@@ -34,8 +34,8 @@ RECOVERY_SPEED = 0.025
 #: the turn (the torque-limited controller): forward push keeping the F/T contact (m/s), gain (1/s)
 #: and speed limit (m/s) of the lateral hold on the turning grip point
 TURN_PUSH = 0.003
-TURN_HOLD_GAIN = 0.8
-TURN_HOLD_SPEED = 0.015
+TURN_HOLD_GAIN = 1.5
+TURN_HOLD_SPEED = 0.03
 #: a grip has slipped when the tool rolled this much more than the bar was seen to turn, and
 #: this much since it last felt the valve's resistance (rad)
 SLIP_MARGIN = 0.3
