@@ -56,8 +56,8 @@ class ExecutorConfig:
     max_regrasps : int, default 2
         Re-reaches allowed after the grip slipped or the contact was lost.
     slip_torque : float, default 0.5
-        Torque about the tool's axis (N m, running mean over about 0.5 s) that the F/T
-        sensor feels while the grip turns the valve.  A roll the vision calls a slip (the
+        Torque about the tool's axis (N m, running mean over about 0.5 s; positive as the
+        valve resists the turn) that the F/T sensor feels while the grip turns the valve.  A roll the vision calls a slip (the
         tool 0.3 rad past the sensed bar) is one only when the tool has also rolled that
         far since it last felt this much: the bar's track lags a turning bar (by up to
         0.45 rad on development seeds), while the panel's valves resist a turn with
