@@ -57,11 +57,11 @@ class ExecutorConfig:
         Re-reaches allowed after the grip slipped or the contact was lost.
     slip_torque : float, default 0.5
         Torque about the tool's axis (N m, running mean over about 0.5 s; positive as the
-        valve resists the turn) that the F/T sensor feels while the grip turns the valve.  A roll the vision calls a slip (the
-        tool 0.3 rad past the sensed bar) is one only when the tool has also rolled that
-        far since it last felt this much: the bar's track lags a turning bar (by up to
-        0.45 rad on development seeds), while the panel's valves resist a turn with
-        1-2 N m.  0 judges a slip by vision alone.
+        valve resists the turn) that the F/T sensor feels while the grip turns the valve.
+        A roll the vision calls a slip (the tool 0.3 rad past the sensed bar) is one only
+        when the tool has also rolled that far since it last felt this much: the bar's
+        track lags a turning bar (by up to 0.45 rad on development seeds), while the
+        panel's valves resist a turn with 1-2 N m.  0 judges a slip by vision alone.
     kind_valve : {"pdmp", "dmp"}, default "pdmp"
         Model kind of the valve skill: ``"pdmp"`` (the regime-blended
         :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
