@@ -29,7 +29,7 @@ DoFs ``("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")`` (the
 first four angular).  Per-sample phase from the true end-effector-to-grasp-point
 distance (the teacher's knowledge) with thresholds (Santos §IV-A), made monotone in time:
 approach while ``d > REACH_DISTANCE``, reach while ``d > MANIPULATION_DISTANCE``,
-then manipulation.  Features: ``theta`` (n, 4), ``laser`` (n, 32), ``distance``
+then manipulation, which also starts where the tool first touches the object.  Features: ``theta`` (n, 4), ``laser`` (n, 32), ``distance``
 (n, 1), ``current`` (n, 3) zeros (the vehicle is held in still water), and
 the teacher's labels: the phases come from the true tip-to-grasp-point distance, and
 ``object_pose`` (n, 4): the object's true position and
@@ -67,6 +67,7 @@ logger = logging.getLogger(__name__)
 __all__ = [
     "DOF_NAMES",
     "MANIPULATION_DISTANCE",
+    "PUSH_ADVANCE",
     "REACH_DISTANCE",
     "PickExpert",
     "phases_from_distance",
@@ -93,17 +94,40 @@ PUSH_ROLL = 0.4
 #: a forward push pauses this far behind the contact before it moves onto it, m: beyond the
 #: manipulation threshold, so the pause is the reach's (at 2.5 cm it straddled the threshold)
 PUSH_BEHIND = 0.04
+#: the object advance a pilot pushes for, m: at least this plus up to the spread (the task asks
+#: for :data:`scenarios.pick.PUSH_DISTANCE`; the pilot watches the object, not the tip)
+PUSH_ADVANCE = 0.25
+PUSH_ADVANCE_SPREAD = 0.04
+#: the pilot's push speed (times the style's speed), m/s, its ramp-up, s, and the advance left
+#: over which it slows down, m
+PUSH_SPEED = 0.06
+PUSH_RAMP = 0.6
+PUSH_SLOW = 0.04
+#: steering onto the object's centre line while pushing: gain, 1/s, and its most, m/s
+PUSH_CENTRING = 2.0
+PUSH_CENTRING_MAX = 0.04
+#: the tip may travel this much further than the push the pilot planned, m, and a push lasts
+#: at most this long, s
+PUSH_EXTRA_TRAVEL = 0.06
+PUSH_TIME_LIMIT = 14.0
 
 
 def phases_from_distance(
-    d: Sequence[float], reach: float = REACH_DISTANCE, manipulation: float = MANIPULATION_DISTANCE
+    d: Sequence[float],
+    reach: float = REACH_DISTANCE,
+    manipulation: float = MANIPULATION_DISTANCE,
+    *,
+    contact: Sequence[bool] | None = None,
 ) -> NDArray[np.str_]:
-    """Phase per sample from the end-effector-to-target distance.
+    """Phase per sample from the end-effector-to-target distance (and the tool's contact).
 
     A sample is ``approach`` while ``d > reach``, ``reach`` while
-    ``d > manipulation`` and ``manipulation`` below; phases never go back
-    (the running maximum of the phase index), so a noisy distance does not
-    flicker between phases.
+    ``d > manipulation`` and ``manipulation`` below, or from the first sample
+    at which the tool touches the object (``contact``: the jaw that meets a
+    push's object a few millimetres before the planned contact point is
+    manipulating it, whatever the distance says); phases never go back (the
+    running maximum of the phase index), so a noisy distance does not flicker
+    between phases.
 
     Parameters
     ----------
@@ -111,6 +135,8 @@ def phases_from_distance(
         Distances, m (NaN counts as far).
     reach, manipulation : float
         Thresholds, m, ``reach > manipulation > 0``.
+    contact : array-like of bool, shape (n,), optional
+        Whether the tool touches the object at each sample.
 
     Returns
     -------
@@ -125,6 +151,11 @@ def phases_from_distance(
         raise ValidationError(f"Expected d with 1 dimension (n,), got shape {dist.shape}")
     dist = np.where(np.isnan(dist), np.inf, dist)
     idx = np.where(dist > reach, 0, np.where(dist > manipulation, 1, 2))
+    if contact is not None:
+        touch = np.asarray(contact, dtype=bool)
+        if touch.shape != dist.shape:
+            raise ValidationError(f"Expected contact with shape {dist.shape} like d, got shape {touch.shape}")
+        idx = np.where(touch, 2, idx)
     idx = np.maximum.accumulate(idx) if idx.size else idx
     return np.asarray(PHASES.values, dtype=np.str_)[idx]
 
@@ -197,7 +228,7 @@ class PickExpert:
             kp=float(r.uniform(2.5, 3.5)),
         )
         self.samples: list[
-            tuple[float, NDArray[np.float64], NDArray[np.float64], float, NDArray[np.float64], float]
+            tuple[float, NDArray[np.float64], NDArray[np.float64], float, NDArray[np.float64], float, bool]
         ] = []
         self.sensed: list[dict[str, NDArray[np.float64]]] = []  # the robot's extra features per sample
         # the robot's own fusion of the detections, the filter the executor runs
@@ -218,6 +249,7 @@ class PickExpert:
                 self._sensed_distance(obs),
                 np.r_[pos, yaw],
                 true_d,
+                self.task.tool_touches(),
             )
         )
         # on the fused detections, as the executor reads them (_sensed_distance folded this tick in)
@@ -394,6 +426,7 @@ class PickExpert:
         else:
             pre = contact + np.array([0.0, 0.0, 0.01]) - d * 0.07
             dist = 0.36 + float(self.rng.uniform(0.0, 0.04))
+        advance = PUSH_ADVANCE + float(self.rng.uniform(0.0, PUSH_ADVANCE_SPREAD))
         self.robot.command_gripper(True)
         pre = self._reachable(pre)
         # come down onto ``pre`` from above the object's top (a tall vessel is in the way)
@@ -416,10 +449,48 @@ class PickExpert:
         if task.grasp == "front":  # beside the object, then behind it, then push
             self._segment(1, contact - d * PUSH_BEHIND, st.reach_T, vmax=0.08, settle=1.0)
         self._segment(1, contact, st.reach_T, vmax=0.08, settle=1.0)
-        push_T = dist / (0.06 * st.speed) * float(self.rng.uniform(0.95, 1.1))
-        self._segment(2, self.obs.ee_pose[:3] + d * dist, push_T, vmax=0.1, settle=1.5)
+        self._push_watching(d, advance, travel=dist + PUSH_EXTRA_TRAVEL)
         self._segment(3, self._reachable(self.obs.ee_pose[:3] + np.array([0.0, 0.0, 0.08])), 1.0, vmax=0.1)
         self._hold(st.hold_wait)
+
+    def _push_watching(self, d: NDArray[np.float64], advance: float, travel: float) -> None:
+        r"""Push along ``d (3,)`` until the object has advanced ``advance`` m, watching it.
+
+        What a pilot does on the camera: the tip moves along ``d`` at the style's
+        speed (ramped up over :data:`PUSH_RAMP` s and down over the last
+        :data:`PUSH_SLOW` m of the advance) and is steered across ``d`` onto the
+        line through the object's centre,
+
+        .. math::
+
+            v = s(t)\, v_p\, d + k_\perp \big((c - p)\cdot n\big)\, n,
+
+        with :math:`c` the object's true centre, :math:`p` the true tip and
+        :math:`n` the horizontal normal of ``d``: a stone that starts to turn on
+        the jaw is met at its centre again instead of spinning off it.  The push
+        ends when the object has advanced ``advance`` or the commanded advance
+        of the tip adds up to ``travel`` (the arm's reach along the line),
+        whichever comes first.
+        """
+        st = self.style
+        n = np.array([-d[1], d[0], 0.0])
+        start = self.task.world.position().copy()
+        z_ref = float(self.robot.arm.tip_pose()[0][2])
+        v_push = PUSH_SPEED * st.speed * float(self.rng.uniform(0.9, 1.05))
+        t = planned = 0.0
+        while t < PUSH_TIME_LIMIT and planned < travel:
+            c = self.task.world.position()
+            tip = np.asarray(self.robot.arm.tip_pose()[0], float)
+            gained = float((c - start) @ d)
+            if gained >= advance:
+                break
+            along = v_push * min(1.0, t / PUSH_RAMP) * min(1.0, max(0.25, (advance - gained) / PUSH_SLOW))
+            planned += along * TICK
+            lat = float(np.clip(PUSH_CENTRING * float((c - tip) @ n), -PUSH_CENTRING_MAX, PUSH_CENTRING_MAX))
+            v = along * d + lat * n + np.array([0.0, 0.0, st.kp * (z_ref - float(tip[2]))])
+            self._tick(v)
+            t += TICK
+        self._hold(0.3)
 
     def demonstration(self, success: bool, seed: int, *, label_by: str = "truth") -> Demonstration:
         """The recorded attempt as a labelled demonstration.
@@ -446,7 +517,11 @@ class PickExpert:
             grasp=task.grasp,
             dof_names=DOF_NAMES,
             angular=_ANGULAR,
-            phase=phases_from_distance(np.array([s[5] for s in self.samples]) if label_by == "truth" else dist),
+            phase=(
+                phases_from_distance(np.array([s[5] for s in self.samples]), contact=[s[6] for s in self.samples])
+                if label_by == "truth"
+                else phases_from_distance(dist)
+            ),
             features={
                 "theta": theta,
                 "laser": laser,

@@ -652,6 +652,8 @@ class PickTask(Scenario):
             # the detector sees the object itself; where to grasp it is the robot's to know
             self.robot.set_target(self.world.target_id, -1, (0.0, 0.0, 0.0))
             self.finger_links = tuple(self.robot.arm.jaw_joints)
+            # the tool: the links the F/T sensor carries (the tool body, the fingers, the tip)
+            self._tool_links = (self.robot.arm.ft_joint, *self.finger_links, self.robot.arm.tip_link)
             # rubber pads on the jaw fingers (Bullet multiplies the two frictions)
             for link in self.finger_links:
                 self.client.changeDynamics(self.robot.body, link, lateralFriction=FINGER_FRICTION)
@@ -728,6 +730,14 @@ class PickTask(Scenario):
         if az > 0.5:
             return "lateral"
         return None
+
+    def tool_touches(self) -> bool:
+        """True when the target touches the tool (its body, a jaw finger or the tip).
+
+        Privileged (the simulator's contacts): the scripted teacher labels the
+        manipulation from it; the robot feels a contact only through its F/T sensor.
+        """
+        return any(self.world.touching(self.robot.body, link) for link in self._tool_links)
 
     def held(self) -> bool:
         """True when the target touches both jaw fingers."""

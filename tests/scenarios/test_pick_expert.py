@@ -11,7 +11,7 @@ import scenarios
 from cogskills.data import Demonstration
 from cogskills.execution.robot import Robot
 from cogskills.validation import ValidationError
-from scenarios.expert_pick import DOF_NAMES, PickExpert, phases_from_distance, record_pick
+from scenarios.expert_pick import DOF_NAMES, PUSH_ADVANCE, PickExpert, phases_from_distance, record_pick
 from scenarios.pick import LIFT_HEIGHT, PICK_OBJECTS, PUSH_DISTANCE, ObjectScanner, PickTask
 
 GRASPS = ("top", "lateral", "front")
@@ -62,6 +62,28 @@ def test_a_push_is_labelled_manipulation_from_where_it_meets_the_object():
         moved = np.linalg.norm(d.features["object_pose"][:, :2] - start, axis=1)
         assert moved[i0] < 0.01, f"the object had moved {moved[i0]:.3f} m when manipulation began"
         assert moved[-1] - moved[i0] >= PUSH_DISTANCE
+
+
+def test_a_stone_that_turns_on_the_jaw_is_pushed_on_to_the_advance_watched_for():
+    """The teacher pushes until the object has advanced, steering onto its centre line.
+
+    On this world an open-loop push of the tip's planned length let the stone spin off the
+    jaw (it turned by 2.2 rad and advanced 0.12 m).
+    """
+    (demo,) = record_pick("stone", "front", 1, seed=2009, action="push")
+    assert demo.meta["success"]
+    assert demo.meta["pushed"] >= PUSH_ADVANCE
+    yaw = demo.features["object_pose"][:, 3]
+    assert np.ptp(yaw) < 1.0, "the stone spun on the jaw"
+
+
+def test_phases_start_manipulation_at_the_first_contact():
+    d = np.array([0.5, 0.3, 0.19, 0.1, 0.04, 0.035, 0.036, 0.02, 0.09])
+    touch = np.array([False] * 5 + [True, False, False, False])
+    assert list(phases_from_distance(d)) == ["approach"] * 2 + ["reach"] * 5 + ["manipulation"] * 2
+    assert list(phases_from_distance(d, contact=touch)) == ["approach"] * 2 + ["reach"] * 3 + ["manipulation"] * 4
+    with pytest.raises(ValidationError, match="contact"):
+        phases_from_distance(d, contact=touch[:3])
 
 
 @pytest.mark.slow
