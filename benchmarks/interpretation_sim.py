@@ -5,14 +5,20 @@ Records seeded expert streams (``scenarios.expert_pick.record_pick``) for
 every valid (action, object, grasp) cell of the pick world (pick-up x 3
 objects x 3 grasps, push x 3 objects x {front, lateral}): ``--train``
 attempts per cell from training seeds and ``--test`` attempts from disjoint
-held-out seeds.  Fits :class:`cogskills.interpretation.InterpretationNetwork`
-with its defaults (states: those seen in training) on the training streams and reports, on the held-out
-streams, the precision per variable (Santos Table II): action, object and
-grasp per frame, phase after the forward filter.  Recording runs on
-``--workers`` processes.  The last line is JSON::
+held-out seeds.  Fits the robot's own network on the training streams (the
+campaign network the trainers store and the executor runs:
+:func:`trainers.campaign_network_options`, with the sensed extras the streams
+carry: the detected object, its measured size, the jaw opening, the F/T load)
+and reports, on the held-out streams, the precision per variable (Santos
+Table II): action, object and grasp per frame, phase after the forward filter.
+Beside it, under ``library_default``, the same for
+:class:`cogskills.interpretation.InterpretationNetwork` with the library's
+defaults (Θ, F, d, c only).  Recording runs on ``--workers`` processes.  The
+last line is JSON::
 
     {"precision": {"action":.., "object":.., "grasp":.., "phase_filtered":..},
-     "n_train": .., "n_test": .., ...}
+     "network": "campaign", "n_train": .., "n_test": .., ...,
+     "library_default": {"precision": .., "precision_filtered": .., ...}}
 
     .venv/bin/python benchmarks/interpretation_sim.py [--train 6] [--test 4] [--cache DIR]
 
@@ -126,25 +132,43 @@ def main(argv: list[str] | None = None) -> int:
         f"({sum(d.n_samples for d in train)} / {sum(d.n_samples for d in test)} frames) "
         f"in {t_rec:.0f} s"
     )
+    out, rep = evaluate(train, test, network="campaign")
+    out_lib, rep_lib = evaluate(train, test)
     out_seen, rep_seen = evaluate(train, test, seen_states=True)
-    out, rep = evaluate(train, test)
-    for title, r in (("states: label vocabularies (default)", rep), ("states: seen in training", rep_seen)):
+    for title, r in (
+        ("the robot's network (campaign options, sensed extras)", rep),
+        ("library defaults, states: label vocabularies", rep_lib),
+        ("library defaults, states: seen in training", rep_seen),
+    ):
         print(title)
         print(r.to_table())
         if args.markdown:
             print(r.to_markdown())
     out["record_s"] = round(t_rec, 1)
-    out["seen_states"] = {k: out_seen[k] for k in ("precision", "precision_filtered", "fit_s")}
+    keep = ("precision", "precision_per_frame", "precision_filtered", "fit_s")
+    out["library_default"] = {
+        **{k: out_lib[k] for k in keep},
+        "seen_states": {k: out_seen[k] for k in keep},
+    }
     print(json.dumps(out))
     return 0
 
 
-def evaluate(train: list, test: list, seen_states: bool = False, options: dict | None = None) -> tuple[dict, object]:
-    """Fit the default network on ``train``; precision on ``test`` (the JSON dict) and the report.
+def evaluate(
+    train: list,
+    test: list,
+    seen_states: bool = False,
+    options: dict | None = None,
+    network: str = "library",
+) -> tuple[dict, object]:
+    """Fit a network on ``train``; precision on ``test`` (the JSON dict) and the report.
 
-    ``options`` are keyword arguments of the network (the library defaults
-    when omitted; ``trainers.NETWORK_OPTIONS`` are the campaign networks',
-    made for a few streams per cell).
+    ``network="campaign"`` fits the robot's own network
+    (:func:`trainers.campaign_network_options` of the training streams: the
+    campaign's likelihood kinds, the states the streams show, the sensed extras
+    they carry); ``"library"`` fits :class:`InterpretationNetwork` with
+    ``options`` (the library defaults when omitted; ``trainers.NETWORK_OPTIONS``
+    are the campaign networks' likelihood kinds, made for a few streams per cell).
 
     The network's states are the label vocabularies (the library default,
     what the trainers fit), or with ``seen_states`` those seen in the
@@ -163,10 +187,18 @@ def evaluate(train: list, test: list, seen_states: bool = False, options: dict |
         for v, lab in frame_labels(d).items():
             seen.setdefault(v, set()).update(np.unique(lab).tolist())
     states = {v: [s for s in vocabulary(v).values if s in ss] for v, ss in seen.items()}
+    if network == "campaign":
+        from trainers import campaign_network_options
+
+        kwargs = campaign_network_options(train)
+    elif network == "library":
+        kwargs = {"states": states if seen_states else None, **(options or {})}
+    else:
+        raise ValueError(f"network must be 'campaign' or 'library', got {network!r}")
     t1 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        net = InterpretationNetwork(**{"states": states if seen_states else None, **(options or {})}).fit(train)
+        net = InterpretationNetwork(**kwargs).fit(train)
     t_fit = time.perf_counter() - t1
     rep = confusion_report(net, test, source="held-out simulated pick streams")
     pf, fl = rep.precision("per_frame"), rep.precision("filtered")
@@ -179,6 +211,7 @@ def evaluate(train: list, test: list, seen_states: bool = False, options: dict |
         },
         "precision_per_frame": {k: round(v, 4) for k, v in pf.items()},
         "precision_filtered": {k: round(v, 4) for k, v in fl.items()},
+        "network": network,
         "n_train": len(train),
         "n_test": len(test),
         "frames_test": int(sum(d.n_samples for d in test)),

@@ -25,6 +25,7 @@ __all__ = [
     "NETWORK_OPTIONS",
     "SENSED_LIKELIHOODS",
     "TrainReport",
+    "campaign_network_options",
     "fit_leaf_skill",
     "family_evidence",
     "family_states",
@@ -135,13 +136,7 @@ def fit_networks(
         opts = dict(options)
         if campaign:  # the campaign networks: per family states, evidence and the extras' kinds
             mine = set(members)
-            rest = [demos[i] for ms in fams.values() for i in ms if i not in mine]
-            opts["states"] = family_states(fam, rest)
-            opts["evidence"] = family_evidence(fam)
-            opts["likelihoods"] = {
-                **NETWORK_OPTIONS["likelihoods"],
-                **{k: v for k, v in SENSED_LIKELIHOODS.items() if k in opts["evidence"]},
-            }
+            opts = campaign_network_options(fam, [demos[i] for ms in fams.values() for i in ms if i not in mine])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             net = InterpretationNetwork(**opts).fit(fam)
@@ -180,6 +175,25 @@ CAMPAIGN_EVIDENCE: dict[str, tuple[str, ...]] = {
     "jaw": ("object", "action", "phase"),
     "load": ("object", "action", "phase"),
 }
+
+
+def campaign_network_options(family: Sequence[Demonstration], others: Sequence[Demonstration] = ()) -> dict[str, Any]:
+    """Keyword arguments of the campaign network of one family of demonstrations.
+
+    :data:`NETWORK_OPTIONS` with the family's states (:func:`family_states`), its
+    evidence (:func:`family_evidence`) and the likelihood kinds of the sensed
+    extras it carries (:data:`SENSED_LIKELIHOODS`): the network the executor runs.
+    """
+    evidence = family_evidence(family)
+    return {
+        **NETWORK_OPTIONS,
+        "states": family_states(family, others),
+        "evidence": evidence,
+        "likelihoods": {
+            **NETWORK_OPTIONS["likelihoods"],
+            **{k: v for k, v in SENSED_LIKELIHOODS.items() if k in evidence},
+        },
+    }
 
 
 def family_evidence(demos: Sequence[Demonstration]) -> dict[str, tuple[str, ...]]:
