@@ -33,7 +33,8 @@ tracked target.
   demonstrated roll, θ_i = f(t) of Santos eq. 2, mirrored to the side); the
   jaw's roll changes how it meets a round stone.
 * *Distance*: the demonstrated push length :math:`D` is the GMR path's
-  largest advance along :math:`n`.  When the path reaches that point the
+  largest advance along :math:`n`, reached where the path first comes within
+  ``PUSH_END_TOL`` of it.  When the path reaches that point the
   phase clock holds and the jaw keeps pushing along :math:`n` at the
   demonstrated mean speed until the sensed target has advanced as far as the
   demonstrations moved the object (``push_advance`` in the leaf's metrics;
@@ -72,6 +73,9 @@ __all__ = ["PickSkill"]
 
 #: sensed target displacement that counts as "the object started to move", m
 PUSH_MOVED = 0.01
+#: the demonstrated push ends where its path first comes this close to its largest advance, m
+#: (a pilot's tip creeps on by millimetres while it stops and rises)
+PUSH_END_TOL = 0.005
 #: the push is extended by at most this fraction of the demonstrated push length
 PUSH_MAX_EXTENSION = 0.5
 #: the push extension stops when the tip lags its set-point by more than this, m
@@ -390,7 +394,7 @@ class PickSkill:
             nominal = self._nominal(ctx)
             self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
             adv = (self.S * (self.ref - self.ref[0])) @ nominal
-            i_end = int(np.argmax(adv))
+            i_end = int(np.argmax(adv >= float(adv.max()) - PUSH_END_TOL))
             length = float(adv[i_end])
             s_end = i_end / (self.ref.shape[0] - 1)
             speed = length / max(s_end * self.T, self.cfg.dt)
