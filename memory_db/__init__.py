@@ -12,14 +12,16 @@ keys) and PostgreSQL (``postgresql+psycopg://...``) are both supported.
 
 from __future__ import annotations
 
+from ._check import CheckReport, CheckTarget, check_sqlite_file
 from ._database import (
     DEFAULT_URL,
-    CheckReport,
     Database,
+    DatabaseURL,
     DemoRecord,
     DemoSummary,
     GroupRecord,
     SkillRecord,
+    describe_url,
     resolve_url,
 )
 from ._errors import (
@@ -31,24 +33,30 @@ from ._errors import (
     SchemaTooNewError,
 )
 from ._npy import blob_sha256, from_npy, npy_header, to_npy
+from ._rows import SALVAGE
 from ._schema import SCHEMA_VERSION
 
 __all__ = [
     "CheckReport",
+    "CheckTarget",
     "CorruptRecordError",
     "DEFAULT_URL",
     "DamagedDatabaseError",
     "Database",
+    "DatabaseURL",
     "DatabaseFaultError",
     "DemoRecord",
     "DemoSummary",
     "ForeignDatabaseError",
     "GroupRecord",
     "MemoryDBError",
+    "SALVAGE",
     "SCHEMA_VERSION",
     "SchemaTooNewError",
     "SkillRecord",
     "blob_sha256",
+    "check_sqlite_file",
+    "describe_url",
     "from_npy",
     "npy_header",
     "resolve_url",

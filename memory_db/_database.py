@@ -37,16 +37,14 @@ import logging
 import os
 import sqlite3
 import time
-import urllib.parse
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn, cast
 
 import sqlalchemy as sa
-from numpy.typing import NDArray
 from sqlalchemy import event, func, select
 from sqlalchemy.engine import Connection, Engine, make_url
 from sqlalchemy.exc import IntegrityError
@@ -54,26 +52,36 @@ from sqlalchemy.orm import Session
 
 from ._check import CheckReport, run_checks
 from ._errors import (
-    CorruptRecordError,
     DamagedDatabaseError,
     DatabaseFaultError,
     ForeignDatabaseError,
     MemoryDBError,
     SchemaTooNewError,
 )
-from ._npy import blob_sha256, from_npy, to_npy
+from ._npy import blob_sha256, to_npy
+from ._records import (
+    DEMO_COLS,
+    SKILL_COLS,
+    SUMMARY_COLS,
+    DemoRecord,
+    DemoSummary,
+    GroupRecord,
+    SkillRecord,
+    check_version,
+    demo_fields,
+    skill_record,
+    verified,
+)
 from ._rows import ADVICE as _ADVICE
-from ._rows import as_dict as _dict
-from ._rows import as_int as _int
+from ._rows import SALVAGE
+from ._rows import as_count as _as_count
 from ._rows import as_list as _list
 from ._rows import as_str as _str
 from ._rows import check_rows as _check_rows
-from ._rows import corrupt as _corrupt
 from ._rows import json_value as _json
 from ._rows import reason as _reason
 from ._rows import text_of as _text
 from ._schema import (
-    SCHEMA_VERSION,
     DemoArrayRow,
     DemonstrationRow,
     SchemaInfo,
@@ -82,10 +90,13 @@ from ._schema import (
     SkillRow,
     SkillSourceRow,
 )
+from ._sqlite import NOT_SQLITE, header_problem, ro_uri
 
 __all__ = [
     "DEFAULT_URL",
     "Database",
+    "DatabaseURL",
+    "describe_url",
     "DemoRecord",
     "DemoSummary",
     "SkillRecord",
@@ -113,62 +124,82 @@ def resolve_url(url: str | None) -> str:
     return url or os.environ.get("COGSKILLS_DB") or DEFAULT_URL
 
 
-@dataclass
-class DemoRecord:
-    """A demonstration as data: labels, JSON and named arrays."""
-
-    content_hash: str
-    action: str
-    object: str
-    grasp: str
-    labels: dict[str, Any]
-    arrays: dict[str, NDArray[Any]]
-    dof_names: list[str]
-    angular: list[bool]
-    n_samples: int
-    regime: list[float] | None = None
-    regime_level: str | None = None
-    source: str = ""
-    id: int | None = None
-
-
 @dataclass(frozen=True)
-class DemoSummary:
-    """A stored demonstration without its arrays (for listings)."""
+class DatabaseURL:
+    """A database URL as this layer reads it (see :func:`describe_url`).
 
-    id: int
-    action: str
-    object: str
-    grasp: str
-    n_samples: int
-    dof_names: tuple[str, ...]
-    source: str
-    regime: tuple[float, ...] | None = None
-    regime_level: str | None = None
+    Attributes
+    ----------
+    url : sqlalchemy.engine.URL
+        The URL the engine connects with (for SQLite without its ``?mode=ro``).
+    dialect : str
+        ``"sqlite"``, ``"postgresql"``...
+    safe : str
+        The URL as given, password hidden (for messages).
+    path : Path or None
+        The SQLite file; None for an in-memory SQLite database and servers.
+    transient : bool
+        An in-memory SQLite database (``sqlite://``, ``sqlite:///``,
+        ``sqlite:///:memory:``): everything stored is gone when it is closed.
+    readonly : bool
+        The URL asks for read-only access (SQLite ``?mode=ro``).
+    """
+
+    url: sa.URL
+    dialect: str
+    safe: str
+    path: Path | None
+    transient: bool
+    readonly: bool
 
 
-@dataclass
-class GroupRecord:
-    """A regime group of a parametric skill."""
+def describe_url(url: str | None) -> DatabaseURL:
+    """Parse a database URL (``url``, else ``$COGSKILLS_DB``, else :data:`DEFAULT_URL`).
 
-    regime: list[float]
-    demo_ids: list[int] = field(default_factory=list)
+    SQLite URLs name a file (``sqlite:///path/to/memory.db``), optionally
+    with ``?mode=ro`` to open it read-only; any other query parameter, and an
+    ``sqlite:///file:...`` URI, is refused rather than ignored.
 
-
-@dataclass
-class SkillRecord:
-    """A fitted model as data: kind, layout version, JSON params, arrays."""
-
-    kind: str
-    schema_version: int
-    params: dict[str, Any]
-    arrays: dict[str, NDArray[Any]]
-    key: tuple[str, str, str, str] | None = None
-    name: str | None = None
-    metrics: dict[str, Any] | None = None
-    fitted_from: list[int] = field(default_factory=list)
-    groups: list[GroupRecord] = field(default_factory=list)
-    id: int | None = None
+    Raises
+    ------
+    MemoryDBError
+        The URL cannot be parsed or holds a parameter this layer does not honour.
+    """
+    text = resolve_url(url)
+    try:
+        parsed = make_url(text)
+    except sa.exc.ArgumentError:
+        raise MemoryDBError(
+            f"database URL {text!r} is not a valid SQLAlchemy URL; "
+            f"use e.g. sqlite:///path/to/memory.db or postgresql+psycopg://user@host/db"
+        ) from None
+    dialect = parsed.get_backend_name()
+    # an SQLite URL holds no password: shown as given (rendering would escape ':' in the path)
+    safe = text if dialect == "sqlite" else parsed.render_as_string(hide_password=True)
+    if dialect != "sqlite":
+        return DatabaseURL(parsed, dialect, safe, None, False, False)
+    query = dict(parsed.query)
+    mode = query.pop("mode", None)
+    if query:
+        name = sorted(query)[0]
+        raise MemoryDBError(
+            f"database URL {safe}: the query parameter {name!r} is not understood for SQLite memories; "
+            f"drop it (only ?mode=ro, to open the file read-only, is)"
+        )
+    if mode is not None and mode != "ro":
+        raise MemoryDBError(
+            f"database URL {safe}: mode={mode!r} is not understood; drop it, or give ?mode=ro to open "
+            f"the file read-only"
+        )
+    db = parsed.database or ""
+    if db.startswith("file:"):
+        raise MemoryDBError(
+            f"database URL {safe} names an SQLite URI ({db:.40}); give the file's path instead, e.g. "
+            f"sqlite:///path/to/memory.db (add ?mode=ro to open it read-only)"
+        )
+    transient = db in ("", ":memory:")
+    path = None if transient else Path(db)
+    return DatabaseURL(parsed.set(query={}), dialect, safe, path, transient, mode == "ro")
 
 
 def _sqlite_setup(engine: Engine, busy_timeout_s: float, readonly: bool) -> None:
@@ -209,11 +240,6 @@ def _revisions() -> tuple[str, frozenset[str]]:
     cfg.set_main_option("script_location", str(_MIGRATIONS))
     script = ScriptDirectory.from_config(cfg)
     return str(script.get_current_head()), frozenset(r.revision for r in script.walk_revisions())
-
-
-def _ro_uri(path: Path, *, immutable: bool) -> str:
-    query = "mode=ro&immutable=1" if immutable else "mode=ro"
-    return f"file:{urllib.parse.quote(str(path.resolve()))}?{query}"
 
 
 class Database:
@@ -264,33 +290,47 @@ class Database:
         busy_timeout_s: float = BUSY_TIMEOUT_S,
     ) -> None:
         self.url = resolve_url(url)
-        self.readonly = bool(readonly)
+        target = describe_url(self.url)
+        parsed = target.url
+        self.readonly = bool(readonly) or target.readonly
+        self._ro_url = target.readonly  # read-only because the URL asks for it
         self._busy = float(busy_timeout_s)
         self._sound = False  # quick check passed (SQLite), set before the first write
         self._path: Path | None = None
-        try:
-            parsed = make_url(self.url)
-        except sa.exc.ArgumentError:
+        self.dialect = target.dialect
+        self._safe = target.safe
+        readonly = self.readonly
+        if target.transient and (readonly or not create):
             raise MemoryDBError(
-                f"database URL {self.url!r} is not a valid SQLAlchemy URL; "
-                f"use e.g. sqlite:///path/to/memory.db or postgresql+psycopg://user@host/db"
-            ) from None
-        self.dialect = parsed.get_backend_name()
-        self._safe = parsed.render_as_string(hide_password=True)
+                f"database URL {self._safe} is an in-memory SQLite database, which holds no memory to "
+                f"read; pass the file of a memory, e.g. sqlite:///memory.db"
+            )
         kwargs: dict[str, Any] = {}
         immutable = False
         if self.dialect == "sqlite":
-            db = parsed.database or ""
-            if db and db != ":memory:" and not db.startswith("file:"):
-                path = Path(db)
+            if target.path is not None:
+                path = target.path
                 self._path = path
+                if path.is_dir():
+                    raise MemoryDBError(
+                        f"database path {path} is a folder, not a file; pass a file in it, "
+                        f"e.g. sqlite:///{path / 'memory.db'}"
+                    )
                 if not path.exists():
+                    if self._ro_url:
+                        raise MemoryDBError(
+                            f"no memory database at {path}; a ?mode=ro URL opens an existing memory only"
+                        )
                     if readonly or not create:
                         raise MemoryDBError(
                             f"no memory database at {path}; register demonstrations first or pass --db / COGSKILLS_DB"
                         )
                     if not path.parent.exists():
                         raise MemoryDBError(f"directory {path.parent} of the database does not exist; create it first")
+                    if not path.parent.is_dir():
+                        raise MemoryDBError(
+                            f"{path.parent}, the folder of the database, is a file; pass a path in a folder"
+                        )
                 else:
                     state, immutable = self._probe_sqlite(path)
                     if state == "new" and (readonly or not create):
@@ -300,7 +340,7 @@ class Database:
             kwargs["connect_args"] = {"options": "-c default_transaction_read_only=on"}
         try:
             if self._path is not None and readonly:
-                uri = _ro_uri(self._path, immutable=immutable)
+                uri = ro_uri(self._path, immutable=immutable)
                 timeout = self._busy
 
                 def _connect() -> sqlite3.Connection:
@@ -417,7 +457,7 @@ class Database:
         """
         for immutable in (False, True):
             try:
-                con = sqlite3.connect(_ro_uri(path, immutable=immutable), uri=True, timeout=self._busy)
+                con = sqlite3.connect(ro_uri(path, immutable=immutable), uri=True, timeout=self._busy)
                 try:
                     tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
                 finally:
@@ -435,10 +475,14 @@ class Database:
                         ) from None
                     continue
                 if reason == "damaged":
+                    problem = header_problem(path)
+                    if problem is not None and problem.startswith(NOT_SQLITE):
+                        raise DamagedDatabaseError(
+                            f"cannot open database {self._safe}: {problem}, so it is no cogskills memory; "
+                            f"pass the path of a memory (a new file name creates one)"
+                        ) from None
                     raise DamagedDatabaseError(
-                        f"cannot open database {self._safe} ({text}); is it a cogskills memory "
-                        f"database? Its header is not SQLite's: pass the path of a memory (a new "
-                        f"file name creates one) or restore it from a backup"
+                        f"cannot open database {self._safe} ({text}): {problem or 'the file is damaged'}; {SALVAGE}"
                     ) from None
                 raise self._fault(exc, "open database") from None
             return self._ownership(tables), immutable
@@ -462,26 +506,6 @@ class Database:
         version = conn.execute(select(sa.cast(SchemaInfo.version, sa.Text))).scalars().all()
         return state, heads, version
 
-    def _check_version(self, version: Any) -> None:
-        if not version:
-            raise DamagedDatabaseError(
-                f"the schema_info table of {self._safe} is empty, so the layout version of the "
-                f"memory is unknown: the database is damaged; restore it from a backup "
-                f"(cogskills memory backup) or register into a new file"
-            )
-        try:
-            v = int(version[0])
-        except (TypeError, ValueError):
-            raise DamagedDatabaseError(
-                f"the schema_info table of {self._safe} holds {version[0]!r:.40} instead of a "
-                f"layout version: the database is damaged; restore it from a backup"
-            ) from None
-        if v > SCHEMA_VERSION:
-            raise SchemaTooNewError(
-                f"database {self._safe} has schema version {v}, this cogskills writes version "
-                f"{SCHEMA_VERSION}; upgrade cogskills"
-            )
-
     def _open(self, create: bool) -> None:
         from alembic import command
 
@@ -504,7 +528,7 @@ class Database:
             if state == "ours":
                 newer_check(heads)
                 if heads == {head}:
-                    self._check_version(version)
+                    check_version(version, self._safe)
                     return
                 if self.readonly:
                     raise MemoryDBError(
@@ -526,14 +550,14 @@ class Database:
                         log.info("migrating %s from %s to %s", self._safe, sorted(heads), head)
                         command.upgrade(self._alembic_config(conn), "head")
                         version = conn.execute(select(sa.cast(SchemaInfo.version, sa.Text))).scalars().all()
-                    self._check_version(version)
+                    check_version(version, self._safe)
 
     @property
     def schema_version(self) -> int:
         """The layout version stored in the database."""
         with self.session() as s:
             version = s.execute(select(sa.cast(SchemaInfo.version, sa.Text))).scalars().all()
-        self._check_version(version)
+        check_version(version, self._safe)
         return int(version[0])
 
     # ------------------------------------------------------- integrity
@@ -547,7 +571,10 @@ class Database:
             return []
         with self._faults("check"):
             with self.engine.connect() as conn:
-                return self._quick_check(conn)
+                problems = self._quick_check(conn)
+        if problems and self._path is not None:
+            problems = [*filter(None, [header_problem(self._path)]), *problems]
+        return problems
 
     @staticmethod
     def _quick_check(conn: Connection) -> list[str]:
@@ -566,12 +593,18 @@ class Database:
         else:
             problems = self._quick_check(conn)
         if problems:
+            if self._path is not None:
+                problems = [*filter(None, [header_problem(self._path)]), *problems]
             raise DamagedDatabaseError(
                 f"database {self._safe} fails SQLite's quick check ({problems[0]}); refusing to "
-                f"{doing} it: run `cogskills memory check` and restore it from a backup"
+                f"{doing} it: {SALVAGE} (`cogskills memory check` lists every problem)"
             )
 
     def _before_write(self) -> None:
+        if self._ro_url:
+            raise MemoryDBError(
+                f"database {self._safe} is opened read-only, as its URL asks (?mode=ro); drop ?mode=ro to store into it"
+            )
         if self.readonly:
             raise MemoryDBError(f"database {self._safe} was opened read-only; open it for writing to store")
         if not self._sound:
@@ -708,32 +741,6 @@ class Database:
             seen.add(h)
         return out
 
-    _DEMO_COLS = (
-        DemonstrationRow.id,
-        DemonstrationRow.content_hash,
-        DemonstrationRow.action,
-        DemonstrationRow.object,
-        DemonstrationRow.grasp,
-        _text(DemonstrationRow.regime),
-        DemonstrationRow.regime_level,
-        _text(DemonstrationRow.dof_names),
-        _text(DemonstrationRow.angular),
-        DemonstrationRow.n_samples,
-        _text(DemonstrationRow.labels),
-        DemonstrationRow.source,
-    )
-    _SUMMARY_COLS = (
-        DemonstrationRow.id,
-        DemonstrationRow.action,
-        DemonstrationRow.object,
-        DemonstrationRow.grasp,
-        DemonstrationRow.n_samples,
-        _text(DemonstrationRow.dof_names),
-        DemonstrationRow.source,
-        _text(DemonstrationRow.regime),
-        DemonstrationRow.regime_level,
-    )
-
     @staticmethod
     def _demo_filter(
         action: str | None, object: str | None, grasp: str | None, ids: Sequence[int] | None = None
@@ -751,42 +758,22 @@ class Database:
             cond.append(DemonstrationRow.id.in_([int(i) for i in ids]))
         return cond
 
-    @staticmethod
-    def _demo_row(r: Any) -> dict[str, Any]:
-        """The fields of one demonstrations row, each checked for its type."""
-        row_id = r.id
-        w = f"demonstrations row {row_id}, column"
-        return {
-            "id": row_id,
-            "content_hash": _str(r.content_hash, f"{w} content_hash"),
-            "action": _str(r.action, f"{w} action"),
-            "object": _str(r.object, f"{w} object"),
-            "grasp": _str(r.grasp, f"{w} grasp"),
-            "regime": _list(_json(r.regime, f"{w} regime"), f"{w} regime", "number", optional=True),
-            "regime_level": _str(r.regime_level, f"{w} regime_level", optional=True),
-            "dof_names": _list(_json(r.dof_names, f"{w} dof_names"), f"{w} dof_names", "str"),
-            "angular": _list(_json(r.angular, f"{w} angular"), f"{w} angular", "bool"),
-            "n_samples": _int(r.n_samples, f"{w} n_samples"),
-            "labels": _dict(_json(r.labels, f"{w} labels"), f"{w} labels"),
-            "source": _str(r.source, f"{w} source"),
-        }
+    def _advance(self, rows: Sequence[Any], last: int, table: str) -> int:
+        """The last id of a batch read after id ``last``; raises unless the ids increase.
 
-    @staticmethod
-    def _verified(table: str, row_id: Any, what: str, data: Any, digest: Any) -> NDArray[Any]:
-        """One stored array, its SHA-256 and its header checked before decoding."""
-        where = f"{table} row {row_id}"
-        if not isinstance(data, (bytes, memoryview, bytearray)):
-            raise CorruptRecordError(
-                f"stored {what} is corrupted ({where} holds no bytes); delete the record and store it again"
-            )
-        blob = bytes(data)
-        if not isinstance(digest, str) or blob_sha256(blob) != digest:
-            raise CorruptRecordError(
-                f"stored {what} is corrupted (its bytes do not match the SHA-256 stored with "
-                f"them, {where}); delete the record and store it again, or restore the "
-                f"database from a backup"
-            )
-        return from_npy(blob, what=f"{what} ({where})")
+        A damaged B-tree can return rows out of order; reading on from a
+        smaller id would read the same rows again, without end.
+        """
+        prev = last
+        for r in rows:
+            rid = r.id
+            if isinstance(rid, bool) or not isinstance(rid, int) or rid <= prev:
+                raise DamagedDatabaseError(
+                    f"the {table} table of {self._safe} returned row id {rid!r:.40} after row id {prev}: "
+                    f"its B-tree is out of order, the database is damaged; {_ADVICE['damaged']}"
+                )
+            prev = rid
+        return prev
 
     def iter_demonstrations(
         self,
@@ -813,13 +800,14 @@ class Database:
             with self._faults("read demonstrations from"):
                 with self.engine.connect() as conn:
                     rows = conn.execute(
-                        select(*self._DEMO_COLS)
+                        select(*DEMO_COLS)
                         .where(DemonstrationRow.id > last, *cond)
                         .order_by(DemonstrationRow.id)
                         .limit(batch)
                     ).all()
                     if not rows:
                         return
+                    nxt = self._advance(rows, last, "demonstrations")
                     arr_rows = conn.execute(
                         select(
                             DemoArrayRow.id,
@@ -834,11 +822,11 @@ class Database:
                 by_demo.setdefault(a.demo_id, []).append(a)
             for r in rows:
                 try:
-                    f = self._demo_row(r)
+                    f = demo_fields(r)
                     arrays = {}
                     for a in by_demo.get(r.id, []):
                         name = _str(a.name, f"demo_arrays row {a.id}, column name")
-                        arrays[name] = self._verified(
+                        arrays[name] = verified(
                             "demo_arrays", a.id, f"array {name!r} of demonstration {r.id}", a.data, a.sha256
                         )
                 except MemoryDBError as exc:
@@ -847,7 +835,7 @@ class Database:
                     on_error(int(r.id), exc)
                     continue
                 yield DemoRecord(arrays=arrays, **f)
-            last = rows[-1].id
+            last = nxt
 
     def demonstration_summaries(
         self, action: str | None = None, object: str | None = None, grasp: str | None = None, *, batch: int = 1000
@@ -859,13 +847,14 @@ class Database:
             with self._faults("read demonstrations from"):
                 with self.engine.connect() as conn:
                     rows = conn.execute(
-                        select(*self._SUMMARY_COLS)
+                        select(*SUMMARY_COLS)
                         .where(DemonstrationRow.id > last, *cond)
                         .order_by(DemonstrationRow.id)
                         .limit(batch)
                     ).all()
             if not rows:
                 return
+            nxt = self._advance(rows, last, "demonstrations")
             for r in rows:
                 w = f"demonstrations row {r.id}, column"
                 regime = _list(_json(r.regime, f"{w} regime"), f"{w} regime", "number", optional=True)
@@ -874,13 +863,13 @@ class Database:
                     action=_str(r.action, f"{w} action"),
                     object=_str(r.object, f"{w} object"),
                     grasp=_str(r.grasp, f"{w} grasp"),
-                    n_samples=_int(r.n_samples, f"{w} n_samples"),
+                    n_samples=_as_count(r.n_samples, f"{w} n_samples"),
                     dof_names=tuple(_list(_json(r.dof_names, f"{w} dof_names"), f"{w} dof_names", "str")),
                     source=_str(r.source, f"{w} source"),
                     regime=None if regime is None else tuple(float(v) for v in regime),
                     regime_level=_str(r.regime_level, f"{w} regime_level", optional=True),
                 )
-            last = rows[-1].id
+            last = nxt
 
     def demonstration_ids(
         self, action: str | None = None, object: str | None = None, grasp: str | None = None
@@ -948,23 +937,11 @@ class Database:
                 )
             return int(row.id)
 
-    _SKILL_COLS = (
-        SkillRow.id,
-        SkillRow.kind,
-        SkillRow.name,
-        SkillRow.action,
-        SkillRow.object,
-        SkillRow.grasp,
-        SkillRow.phase,
-        SkillRow.schema_version,
-        _text(SkillRow.params),
-        _text(SkillRow.metrics),
-    )
     # statements built once (SQLAlchemy caches their compiled form; values are bound)
     # two statements per load: the row joined with its arrays, then its groups and sources
     _Q_SKILL = (
         select(
-            *_SKILL_COLS,
+            *SKILL_COLS,
             SkillArrayRow.id.label("array_id"),
             SkillArrayRow.name.label("array_name"),
             SkillArrayRow.data,
@@ -1031,55 +1008,7 @@ class Database:
         if not rows:
             raise MemoryDBError(f"no skill with id {skill_id} is stored")
         links = conn.execute(self._Q_LINKS, p).all()
-        return self._skill_record(rows, links)
-
-    def _skill_record(self, rows: Sequence[Any], links: Sequence[Any]) -> SkillRecord:
-        row = rows[0]
-        sid = row.id
-        w = f"skills row {sid}, column"
-        kind = _str(row.kind, f"{w} kind")
-        name = _str(row.name, f"{w} name", optional=True)
-        key_parts = [_str(getattr(row, c), f"{w} {c}", optional=True) for c in ("action", "object", "grasp", "phase")]
-        if name is None and any(k is None for k in key_parts):
-            raise _corrupt(f"skills row {sid}", "has neither a name nor a complete leaf key")
-        key: tuple[str, str, str, str] | None = None
-        if key_parts[0] is not None:
-            key = (key_parts[0], key_parts[1], key_parts[2], key_parts[3])
-        version = _int(row.schema_version, f"{w} schema_version")
-        params = _dict(_json(row.params, f"{w} params"), f"{w} params")
-        metrics = _dict(_json(row.metrics, f"{w} metrics"), f"{w} metrics", optional=True)
-        arrays = {}
-        for r in rows:
-            if r.array_id is None:
-                continue
-            aname = _str(r.array_name, f"skill_arrays row {r.array_id}, column name")
-            arrays[aname] = self._verified(
-                "skill_arrays", r.array_id, f"array {aname!r} of skill {sid}", r.data, r.sha256
-            )
-        groups, fitted = [], []
-        for what, n, reg, ids, gid in links:
-            if what == 1:
-                gw = f"skill_groups row {gid}, column"
-                groups.append(
-                    GroupRecord(
-                        list(_list(_json(reg, f"{gw} regime"), f"{gw} regime", "number")),
-                        list(_list(_json(ids, f"{gw} demo_ids"), f"{gw} demo_ids", "int")),
-                    )
-                )
-            else:
-                fitted.append(_int(n, f"skill_sources row of skill {sid}, column demo_id"))
-        return SkillRecord(
-            kind=kind,
-            schema_version=version,
-            params=params,
-            arrays=arrays,
-            key=key,
-            name=name,
-            metrics=metrics,
-            fitted_from=fitted,
-            groups=groups,
-            id=sid,
-        )
+        return skill_record(rows, links)
 
     def lookup_skill_sql(self, key: tuple[str, str, str, str], kind: str | None = None) -> SkillRecord | None:
         """The newest skill at ``key`` found by an indexed SQL query alone (no in-memory index)."""
@@ -1163,7 +1092,7 @@ class Database:
             ).scalar_one()
             named = s.execute(select(func.count(SkillRow.id)).where(SkillRow.name.is_not(None))).scalar_one()
             version = s.execute(select(sa.cast(SchemaInfo.version, sa.Text))).scalars().all()
-        self._check_version(version)
+        check_version(version, self._safe)
         return {
             "url": self._safe,
             "backend": self.dialect,
@@ -1228,38 +1157,67 @@ class Database:
                 )
             raise MemoryDBError(f"backup copies SQLite memory files; {self._safe} is not one")
         target = Path(dest)
-        if target.exists():
+        if target.exists() or target.is_symlink():
             raise MemoryDBError(f"backup destination {target} exists; choose a new file name")
         if not target.parent.is_dir():
             raise MemoryDBError(f"folder {target.parent} of the backup does not exist; create it first")
         part = target.with_name(f".{target.name}.{uuid.uuid4().hex[:8]}.part")
         try:
-            with self._faults("back up"):
-                raw = self.engine.raw_connection()
-                try:
-                    copy = sqlite3.connect(str(part))
-                    try:
-                        source = raw.driver_connection
-                        if not isinstance(source, sqlite3.Connection):
-                            raise MemoryDBError(f"backup needs the sqlite3 driver, not {source!r}")
-                        source.backup(copy)
-                        copy.execute("PRAGMA journal_mode = DELETE")
-                        rows = [str(r[0]) for r in copy.execute("PRAGMA quick_check(5)")]
-                        pages = int(copy.execute("PRAGMA page_count").fetchone()[0])
-                    finally:
-                        copy.close()
-                finally:
-                    raw.close()
-            if rows != ["ok"]:
-                raise DamagedDatabaseError(
-                    f"the copy of {self._safe} fails SQLite's quick check ({rows[0]}): the "
-                    f"database is damaged; run `cogskills memory check`; no backup was written"
-                )
+            fd = os.open(part, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except OSError as exc:
+            raise MemoryDBError(
+                f"cannot write the backup into folder {target.parent} ({exc.strerror}); choose a folder "
+                f"you can write to; {self._safe} was not changed"
+            ) from None
+        os.close(fd)
+        try:
+            pages = self._backup_into(part, target)
             os.replace(part, target)
         except BaseException:
             part.unlink(missing_ok=True)
             raise
         return {"source": self._safe, "dest": str(target), "bytes": target.stat().st_size, "pages": pages}
+
+    def _backup_into(self, part: Path, target: Path) -> int:
+        """Copy every page into the new file ``part``; its page count. Faults name the side at fault."""
+        with self._faults("back up"):
+            raw = self.engine.raw_connection()
+            try:
+                source = raw.driver_connection
+                if not isinstance(source, sqlite3.Connection):
+                    raise MemoryDBError(f"backup needs the sqlite3 driver, not {source!r}")
+                try:
+                    copy = sqlite3.connect(str(part))
+                    try:
+                        source.backup(copy)
+                        copy.execute("PRAGMA journal_mode = DELETE")
+                        rows = _check_rows(r[0] for r in copy.execute("PRAGMA quick_check(5)"))
+                        pages = int(copy.execute("PRAGMA page_count").fetchone()[0])
+                    finally:
+                        copy.close()
+                except sqlite3.Error as exc:
+                    why, text = _reason(exc)
+                    if why in ("read-only", "full", "io", "cantopen", "too-big"):
+                        raise DatabaseFaultError(
+                            f"cannot write the backup {target} ({text}); "
+                            + (
+                                f"the disk of {target.parent} is full: free space or back up to another disk"
+                                if why == "full"
+                                else f"choose a folder you can write to; {self._safe} was not changed"
+                            ),
+                            why,
+                        ) from None
+                    raise
+            finally:
+                raw.close()
+        if rows:
+            if self._path is not None:
+                rows = [*filter(None, [header_problem(self._path)]), *rows]
+            raise DamagedDatabaseError(
+                f"database {self._safe} is damaged ({rows[0]}), so no backup was written (a backup "
+                f"copies the pages as they are, and the copy failed SQLite's quick check); {SALVAGE}"
+            )
+        return pages
 
 
 def _freeze(v: Any) -> Any:

@@ -19,10 +19,12 @@ from ._errors import CorruptRecordError
 
 __all__ = [
     "ADVICE",
+    "SALVAGE",
     "reason",
     "text_of",
     "corrupt",
     "json_value",
+    "as_count",
     "as_int",
     "as_str",
     "as_dict",
@@ -67,6 +69,11 @@ _PG_REASONS = {
     "40P01": "busy",
     "3D000": "connect",
 }
+#: the fix of a damaged SQLite memory, as the end of a message
+SALVAGE = (
+    "restore the database from a backup, or save its readable rows into a new file with "
+    "the sqlite3 shell (sqlite3 DAMAGED.db .recover | sqlite3 NEW.db)"
+)
 ADVICE = {
     "read-only": "the database (its file or folder) cannot be written; read-only commands "
     "(memory stats, memory ls, memory check, query) still work, copy it to "
@@ -74,8 +81,7 @@ ADVICE = {
     "full": "the disk is full; free space and run the command again",
     "io": "the disk failed, is full, or the file reached a size limit; free space or move "
     "the database, then run the command again",
-    "damaged": "the database is damaged; run `cogskills memory check` and restore it from a "
-    "backup (`cogskills memory backup` makes one)",
+    "damaged": "the database is damaged (`cogskills memory check` lists the damage); " + SALVAGE,
     "too-big": "a value is larger than the database accepts; store smaller arrays",
     "busy": "another process holds the database lock; run the command again when it is done",
     "cantopen": "check that the file and its folder exist and can be read",
@@ -120,7 +126,25 @@ def corrupt(where: str, why: str) -> CorruptRecordError:
     )
 
 
+class _NotFinite(ValueError):
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self.text = text
+
+
+def _finite(text: str) -> float:
+    v = float(text)
+    if not math.isfinite(v):
+        raise _NotFinite(text)
+    return v
+
+
+def _not_finite(text: str) -> Any:
+    raise _NotFinite(text)
+
+
 def json_value(value: Any, where: str) -> Any:
+    """A JSON column's text decoded; a value that is not JSON, or holds NaN or Infinity, names ``where``."""
     if value is None:
         return None
     if isinstance(value, (bytes, memoryview)):
@@ -131,11 +155,23 @@ def json_value(value: Any, where: str) -> Any:
     if not isinstance(value, str):
         raise corrupt(where, f"holds a {type(value).__name__}, not JSON text")
     try:
-        return json.loads(value)
+        return json.loads(value, parse_float=_finite, parse_constant=_not_finite)
+    except _NotFinite as exc:
+        raise corrupt(
+            where, f"holds the number {exc.text:.40}, which is not finite (JSON has no NaN or Infinity)"
+        ) from None
     except RecursionError:
         raise corrupt(where, "holds JSON nested too deeply to read") from None
     except ValueError as exc:
         raise corrupt(where, f"is not valid JSON ({exc})") from None
+
+
+def as_count(value: Any, where: str) -> int:
+    """An integer of at least 1 (a sample count)."""
+    n = as_int(value, where)
+    if n < 1:
+        raise corrupt(where, f"holds {n}, not a sample count (a whole number of at least 1)")
+    return n
 
 
 def as_int(value: Any, where: str) -> int:
