@@ -10,7 +10,8 @@ Each entry point names a function ``add_commands(subparsers)``.
 Commands return an exit code: 0 on success, 2 on bad input or a database
 that cannot serve (one line on stderr naming the field, or what happened, and
 the fix), 1 on a failure that is not the input's (one line; ``-v`` adds the
-traceback).
+traceback).  A command whose output pipe closes early (``| head``) stops
+without a message, with the shell's code for ``SIGPIPE`` (141).
 """
 
 from __future__ import annotations
@@ -18,6 +19,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
+import select
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from importlib.metadata import EntryPoint, entry_points
@@ -26,11 +30,22 @@ from memory_db import MemoryDBError
 
 from ..validation import ValidationError
 
-__all__ = ["COMMAND_GROUP", "EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_OK", "UsageError", "build_parser", "main"]
+__all__ = [
+    "COMMAND_GROUP",
+    "EXIT_BAD_INPUT",
+    "EXIT_BROKEN_PIPE",
+    "EXIT_FAILURE",
+    "EXIT_OK",
+    "UsageError",
+    "build_parser",
+    "main",
+]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
+#: a command whose output pipe closed, as the shell reports one ended by SIGPIPE (128 + 13)
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 
 #: entry-point group of the command families other packages provide
 COMMAND_GROUP = "cogskills.commands"
@@ -84,6 +99,32 @@ def _one_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def _stdout_closed() -> bool:
+    """True when stdout is a pipe whose reader has gone (poll reports an error on it)."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _fd, events in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # no poll on this platform, or stdout no file
+        return False
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout went away (``cogskills memory ls | head -1``): stop quietly.
+
+    Python would report the unwritten rest at exit; stdout is pointed at
+    ``/dev/null`` instead, and the exit code is the shell's for a command
+    ended by ``SIGPIPE``.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout is no file (already closed or replaced)
+        pass
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cogskills`` console command."""
     parser = build_parser()
@@ -97,7 +138,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("cogskills: error: give a command (cogskills --help lists them)", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        return int(args.func(args) or EXIT_OK)
+        try:
+            code = int(args.func(args) or EXIT_OK)
+            sys.stdout.flush()  # a closed pipe shows here, not at exit
+            return code
+        except BrokenPipeError:
+            if not _stdout_closed():
+                raise  # a pipe of the command's own (e.g. to a worker), not its output: a failure
+            return _closed_pipe()
     except (ValidationError, UsageError, MemoryDBError) as exc:
         print(f"cogskills {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from typing import Any
 
+from memory_db import describe_url
+
 from ..validation import ValidationError
 
-__all__ = ["add_commands", "add_db_argument", "open_memory", "parse_vector", "positive_int"]
+__all__ = ["add_commands", "add_db_argument", "check_db_url", "open_memory", "parse_vector", "positive_int"]
 
 _DB_HELP = (
     "SQLAlchemy database URL (default: $COGSKILLS_DB or sqlite:///./cogskills.db), "
@@ -52,10 +55,41 @@ def open_memory(args: argparse.Namespace, *, create: bool = True, readonly: bool
     readonly : bool
         Open read-only (nothing created, migrated or written), for commands
         that only read.
+
+    Raises
+    ------
+    ValidationError
+        The URL names an in-memory SQLite database (``sqlite://``,
+        ``sqlite:///``, ``sqlite:///:memory:``), which no command can use:
+        what it stores is gone when the command ends, and it holds nothing
+        to read.  A URL ending in ``?mode=ro`` opens the memory read-only, so
+        commands that store refuse it.
     """
     from ..memory import SkillMemory
 
-    return SkillMemory(getattr(args, "db", None), create=create and not readonly, readonly=readonly)
+    url = check_db_url(args)
+    return SkillMemory(url, create=create and not readonly, readonly=readonly)
+
+
+def check_db_url(args: argparse.Namespace, *, store: bool = False) -> str | None:
+    """``args.db`` after checking it can serve a command (see :func:`open_memory`); before any work.
+
+    With ``store``, a URL that asks for read-only access (``?mode=ro``) is refused too.
+    """
+    url = getattr(args, "db", None)
+    target = describe_url(url)
+    given = "--db" if url else "the database URL (from $COGSKILLS_DB)"
+    if target.transient:
+        raise ValidationError(
+            f"{given} {target.safe} is an in-memory SQLite database: nothing stored in it outlives the "
+            f"command; pass a file, e.g. --db sqlite:///memory.db"
+        )
+    if store and target.readonly:
+        raise ValidationError(
+            f"{given} {target.safe} asks for read-only access (?mode=ro), and this command stores; "
+            f"drop ?mode=ro to store into it"
+        )
+    return url
 
 
 def parse_vector(text: str | None, name: str = "--regime") -> list[float] | None:
@@ -214,12 +248,13 @@ def _load_all(args: argparse.Namespace) -> list[Any]:
 
 
 def cmd_register(args: argparse.Namespace) -> int:
-    """Load and validate every file first; then one all-or-nothing transaction."""
+    """Check the URL, load and validate every file; then one all-or-nothing transaction."""
+    check_db_url(args, store=True)
     demos = _load_all(args)
     with open_memory(args) as mem:
         res = mem.register(demos)
     if args.json:
-        print(json.dumps({"ids": list(res.ids), "new": list(res.new), "duplicates": list(res.duplicates)}))
+        print(_json({"ids": list(res.ids), "new": list(res.new), "duplicates": list(res.duplicates)}))
     else:
         print(
             f"registered {len(demos)} demonstration(s) from {len(args.paths)} input(s): "
@@ -237,23 +272,25 @@ def cmd_query(args: argparse.Namespace) -> int:
         if args.regime is not None:
             rr = mem.query_regime(ctx, parse_vector(args.regime), kind=args.kind or "pdmp")
             out = rr.result.to_json()
-            out["influences"] = [float(v) for v in rr.influences]
+            out["influences"] = [float(v) if math.isfinite(v) else None for v in rr.influences]
             out["groups"] = [{"regime": g.regime.tolist(), "demo_ids": list(g.demo_ids)} for g in rr.groups]
         else:
             out = mem.query(ctx, kind=args.kind).to_json()
     if args.json:
-        print(json.dumps(out))
+        print(_json(out))
     else:
         key = "/".join(out["key"])
         how = f"fallback (differs in {', '.join(out['differs'])})" if out["fallback"] else "exact"
         print(f"{out['kind']} skill {out['skill_id']} at {key}: {how}")
         if "influences" in out:
-            print("influences: " + ", ".join(f"{w:.3f}" for w in out["influences"]))
+            print("influences: " + ", ".join("n/a" if w is None else f"{w:.3f}" for w in out["influences"]))
     return 0
 
 
 def cmd_stats(args: argparse.Namespace) -> int:
     """Print the memory's counts."""
+    from memory_db import SALVAGE
+
     from ..memory import DamagedDatabaseError
 
     with open_memory(args, readonly=True) as mem:
@@ -261,12 +298,12 @@ def cmd_stats(args: argparse.Namespace) -> int:
         problems = mem.quick_check()
     if problems:
         raise DamagedDatabaseError(
-            f"database {st['url']} fails SQLite's quick check ({problems[0]}); run "
-            f"`cogskills memory check` and restore it from a backup"
+            f"database {st['url']} fails SQLite's quick check ({problems[0]}): it is damaged; "
+            f"`cogskills memory check` lists every problem, then {SALVAGE}"
         )
     st["quick_check"] = "ok" if st["backend"] == "sqlite" else "not available"
     if args.json:
-        print(json.dumps(st))
+        print(_json(st))
     else:
         kinds = ", ".join(f"{k}: {v}" for k, v in st["skills_by_kind"].items()) or "none"
         check = "SQLite quick check ok" if st["backend"] == "sqlite" else "see cogskills memory check"
@@ -295,7 +332,7 @@ def cmd_ls(args: argparse.Namespace) -> int:
                     "source": d.source,
                 }
                 print(
-                    json.dumps(row)
+                    _json(row)
                     if args.json
                     else f"{d.id}\t{d.action}/{d.object}/{d.grasp}\t{d.n_samples}x{len(d.dof_names)}\t{d.source}"
                 )
@@ -303,34 +340,54 @@ def cmd_ls(args: argparse.Namespace) -> int:
         entries = mem.skills(args.action, args.object, args.grasp, args.phase, kind=args.kind)
         for e in entries:
             print(
-                json.dumps({"id": e.skill_id, "kind": e.kind, "key": list(e.key)})
+                _json({"id": e.skill_id, "kind": e.kind, "key": list(e.key)})
                 if args.json
                 else f"{e.skill_id}\t{e.kind}\t{e.key}"
             )
         if not args.action and not args.object and not args.grasp and not args.phase and not args.kind:
             for name, kind, sid in mem.named():
-                print(
-                    json.dumps({"id": sid, "kind": kind, "name": name}) if args.json else f"{sid}\t{kind}\tname={name}"
-                )
+                print(_json({"id": sid, "kind": kind, "name": name}) if args.json else f"{sid}\t{kind}\tname={name}")
     return 0
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    """Verify the memory; problems to stdout, exit 2 when there is any."""
-    with open_memory(args, readonly=True) as mem:
-        url = mem.url
-        rep = mem.check()
-    if args.json:
-        print(json.dumps({"url": url, **rep.to_json()}))
+    """Verify the memory; problems to stdout, exit 2 when there is any.
+
+    A file too damaged to be opened as a memory still gets SQLite's page
+    check (read-only), so the report lists the damage.
+    """
+    from memory_db import check_sqlite_file
+
+    from ..memory import DamagedDatabaseError
+
+    try:
+        mem = open_memory(args, readonly=True)
+    except DamagedDatabaseError as exc:
+        target = describe_url(args.db)
+        if target.path is None:
+            raise
+        url = target.safe
+        rep = check_sqlite_file(target.path, url)
+        if not rep.problems:
+            rep.problems.append(str(exc))
+            rep.damaged = True
     else:
-        counts = ", ".join(f"{k}: {v}" for k, v in rep.counts.items())
+        with mem:
+            url = mem.url
+            rep = mem.check()
+    if args.json:
+        print(_json({"url": url, **rep.to_json()}))
+    else:
+        counts = ", ".join(f"{k}: {v}" for k, v in rep.counts.items()) or "nothing"
         print(f"database: {url}\nchecked: {counts}")
         for note in rep.notes:
             print(f"note: {note}")
         for problem in rep.problems:
             print(f"problem: {problem}")
     if not rep.ok:
-        raise ValidationError(f"{len(rep.problems)} problem(s) in {url}, first: {rep.problems[0]}")
+        first = rep.problems[0]
+        fix = f"; {rep.fix}" if rep.fix and rep.fix not in first else ""
+        raise ValidationError(f"{len(rep.problems)} problem(s) in {url}, first: {first}{fix}")
     if not args.json:
         print("ok")
     return 0
@@ -341,7 +398,7 @@ def cmd_backup(args: argparse.Namespace) -> int:
     with open_memory(args, readonly=True) as mem:
         out = mem.backup(args.dest)
     if args.json:
-        print(json.dumps(out))
+        print(_json(out))
     else:
         print(
             f"backed up {out['source']} to {out['dest']} ({out['bytes']} bytes, "
@@ -355,10 +412,15 @@ def cmd_migrate(args: argparse.Namespace) -> int:
     with open_memory(args, create=False) as mem:
         out = {"url": mem.url, "schema_version": mem.stats()["schema_version"]}
     if args.json:
-        print(json.dumps(out))
+        print(_json(out))
     else:
         print(f"database {out['url']} has the current layout (schema version {out['schema_version']})")
     return 0
+
+
+def _json(data: Any) -> str:
+    """``data`` as strict JSON (never ``NaN`` or ``Infinity``, which JSON does not have)."""
+    return json.dumps(data, allow_nan=False)
 
 
 def _ranges(ids: tuple[int, ...]) -> str:

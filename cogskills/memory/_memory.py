@@ -370,13 +370,23 @@ class SkillMemory:
         *,
         ids: Sequence[int] | None = None,
     ) -> Iterator[Demonstration]:
-        """Stored demonstrations in registration order, optionally filtered by label."""
+        """Stored demonstrations in registration order, optionally filtered by label.
+
+        Each is rebuilt from verified arrays and its content hash recomputed:
+        a demonstration whose labels or arrays no longer hash to the content
+        hash stored with it (changed outside cogskills) raises
+        :class:`~cogskills.memory.CorruptRecordError` naming its row, so
+        nothing is ever fitted from it.
+        """
         for vocab, value in zip(_VOCABS[:3], (action, object, grasp)):
             if value is not None:
                 vocab.check(value)
         with db_errors():
             for rec in self._db.iter_demonstrations(action, object, grasp, ids=ids):
-                yield _rebuild_demo(rec)
+                demo = _rebuild_demo(rec)
+                if demo.content_hash() != rec.content_hash:
+                    raise CorruptRecordError(_hash_mismatch(rec.id))
+                yield demo
 
     def demonstration_ids(
         self, action: str | None = None, object: str | None = None, grasp: str | None = None
@@ -711,6 +721,8 @@ class SkillMemory:
         """
         with db_errors():
             rep = self._db.check_report()
+        if rep.damaged:
+            return rep  # rows read from damaged pages cannot be trusted: none was read
         rep.problems += self._index_problems()
         n = 0
 
@@ -727,10 +739,7 @@ class SkillMemory:
                         rep.problems.append(str(exc))
                         continue
                     if demo.content_hash() != rec.content_hash:
-                        rep.problems.append(
-                            f"demonstration {rec.id}: its arrays and labels no longer hash to the "
-                            f"content hash stored with it (demonstrations row {rec.id})"
-                        )
+                        rep.problems.append(_hash_mismatch(rec.id))
         except ValidationError as exc:
             rep.problems.append(str(exc))
         rep.counts["content_hashes"] = n
@@ -811,6 +820,14 @@ def _rebuild_demo(rec: DemoRecord) -> Demonstration:
             f"stored demonstration {rec.id} cannot be rebuilt (demonstrations row {rec.id}: "
             f"{type(exc).__name__}: {exc}); delete it and register it again"
         ) from None
+
+
+def _hash_mismatch(demo_id: int | None) -> str:
+    return (
+        f"demonstration {demo_id}: its arrays and labels no longer hash to the content hash stored "
+        f"with it (demonstrations row {demo_id}), so they were changed outside cogskills; delete it "
+        f"and register it again, or restore the database from a backup"
+    )
 
 
 def _rebuild_model(rec: SkillRecord) -> Any:
