@@ -25,7 +25,8 @@ def cli(*argv: str, prefix: tuple[str, ...] = (), **kw: Any) -> subprocess.Compl
     env = dict(os.environ)
     env.pop("COGSKILLS_DB", None)
     env.update(kw.pop("env", {}))
-    return subprocess.run([*prefix, str(EXE), *argv], capture_output=True, text=True, env=env, timeout=180, **kw)
+    timeout = kw.pop("timeout", 180)
+    return subprocess.run([*prefix, str(EXE), *argv], capture_output=True, text=True, env=env, timeout=timeout, **kw)
 
 
 def refused(p: subprocess.CompletedProcess[str], *needles: str) -> str:
