@@ -127,7 +127,7 @@ def _problems(rep: CheckReport, url: str, doing: str) -> Iterator[None]:
         yield
     except MemoryDBError as exc:
         rep.problems.append(str(exc))
-    except (sa.exc.DBAPIError, sqlite3.Error) as exc:
+    except (sa.exc.DBAPIError, sqlite3.Error, UnicodeDecodeError) as exc:
         why, text = reason(exc)
         rep.problems.append(f"cannot {doing} {url} ({text}); {_advice(why)}")
         if why == "damaged":
@@ -166,7 +166,7 @@ def run_checks(db: CheckTarget, batch: int = 200) -> CheckReport:
                     _check_skills(conn, rep, batch)
     except _Stop:
         rep.notes.append("the check stopped at the first fault of the database; the rest was not read")
-    except (sa.exc.DBAPIError, sqlite3.Error) as exc:
+    except (sa.exc.DBAPIError, sqlite3.Error, UnicodeDecodeError) as exc:
         why, text = reason(exc)
         rep.problems.append(f"cannot check {url} ({text}); {_advice(why)}")
         if why == "damaged":
@@ -202,7 +202,7 @@ def check_sqlite_file(path: str | Path, url: str | None = None) -> CheckReport:
             break
         try:
             rep.problems += [f"SQLite integrity check: {r}" for r in integrity_problems(con)]
-        except sqlite3.Error as exc:
+        except (sqlite3.Error, UnicodeDecodeError) as exc:
             if not immutable and reason(exc)[0] in ("read-only", "cantopen"):
                 continue
             rep.problems.append(f"cannot check {url} ({reason(exc)[1]}); {_advice(reason(exc)[0])}")

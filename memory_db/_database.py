@@ -420,7 +420,7 @@ class Database:
             raise MemoryDBError(
                 f"cannot {doing} {self._safe}: a stored row conflicts ({_reason(exc)[1]}); run `cogskills memory check`"
             ) from None
-        except (sa.exc.DBAPIError, sqlite3.Error) as exc:
+        except (sa.exc.DBAPIError, sqlite3.Error, UnicodeDecodeError) as exc:
             log.debug("database fault while trying to %s", doing, exc_info=True)
             raise self._fault(exc, doing) from None
         except sa.exc.TimeoutError:
@@ -462,7 +462,7 @@ class Database:
                     tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
                 finally:
                     con.close()
-            except sqlite3.Error as exc:
+            except (sqlite3.Error, UnicodeDecodeError) as exc:
                 reason, text = _reason(exc)
                 if not immutable and reason in ("read-only", "cantopen"):
                     wal = path.with_name(path.name + "-wal")

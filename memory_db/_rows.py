@@ -93,6 +93,8 @@ ADVICE = {
 def reason(exc: BaseException) -> tuple[str, str]:
     """``(reason, first line of the driver's message)`` of a driver error."""
     orig = getattr(exc, "orig", None) or exc
+    if isinstance(orig, UnicodeDecodeError):  # the driver could not decode a stored text (or its own message)
+        return "damaged", "a text stored in the file, or its schema, is not valid UTF-8"
     text = str(orig).strip()
     text = text.splitlines()[0] if text else type(orig).__name__
     name = getattr(orig, "sqlite_errorname", None)

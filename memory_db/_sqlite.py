@@ -74,7 +74,7 @@ def integrity_problems(conn: Any, limit: int = 50) -> list[str]:
     run = getattr(conn, "exec_driver_sql", None) or conn.execute
     try:
         return check_rows(r[0] for r in run(f"PRAGMA integrity_check({int(limit)})"))
-    except (sqlite3.Error, sa.exc.DBAPIError) as exc:
+    except (sqlite3.Error, sa.exc.DBAPIError, UnicodeDecodeError) as exc:
         why, text = reason(exc)
         if why != "damaged":
             raise

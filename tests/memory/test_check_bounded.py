@@ -91,6 +91,7 @@ DAMAGE = st.one_of(
 @given(damage=DAMAGE)
 @example(damage=("cut", 1000, 0))
 @example(damage=("cut", 1, 0))
+@example(damage=("byte", 1033, 128))  # the schema text of a table no longer UTF-8
 def test_check_ends_on_any_damage_and_changes_nothing(small_memory, damage):
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
