@@ -226,7 +226,10 @@ def main(argv: list[str] | None = None) -> int:
             reasons[k] = reasons.get(k, 0) + 1
     print("failures by reason: " + json.dumps(reasons, sort_keys=True))
     if args.out:
-        Path(args.out).write_text(
+        from cogskills._atomic import is_json_file, write_text
+
+        write_text(
+            args.out,
             json.dumps(
                 {
                     "valve": vres,
@@ -238,7 +241,10 @@ def main(argv: list[str] | None = None) -> int:
                     "pick_given": pgiven,
                 },
                 default=str,
-            )
+            ),
+            overwrite=True,
+            is_ours=is_json_file,
+            flag="--out",
         )
     shares = learned_share_table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
     single = learned_share_table([r for r in vres if r.get("strategy") == "single"]).get("valve")

@@ -56,9 +56,7 @@ def _record(job: tuple[str, str, str, int, int, str]) -> list[str]:
         p = Path(out) / f"{a}_{o}_{g}_{seed + k}.npz"
         if not p.exists():
             (d,) = record_pick(o, g, 1, seed + k, action=a)
-            tmp = p.with_suffix(".tmp.npz")
-            save_npz(tmp, d)
-            tmp.replace(p)
+            save_npz(p, d)  # written beside p and renamed into place: a killed run leaves no half file
         names.append(str(p))
     return names
 

@@ -18,7 +18,9 @@ One command, ``.venv/bin/python benchmarks/papers.py [--out DIR]``, runs
 * Santos et al.'s Tables I and II (confusion and precision of the
   interpretation network on held-out simulated pick streams, through the
   interpretation benchmark's ``record`` / ``evaluate``);
-* the figures, as PNG in ``--out``: the attractors and their activations
+* the figures, as PNG in ``--out`` (default: a new ``cogskills-papers-*``
+  folder in the system's temp folder; each figure is written beside its
+  destination and renamed into place): the attractors and their activations
   :math:`h_i(t)` (OCEANS 2015 Fig. 2, the LbD paper's Fig. 1), the LbD
   reproductions over the demonstrations (the LbD paper's Fig. 4), the
   demonstrations of both strategies with the p-DMP's runs (OCEANS 2015 Figs.
@@ -357,7 +359,12 @@ def _merge(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("papers-out"), help="folder of the figures (created)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="folder of the figures (created; default: a new cogskills-papers-* folder in the system's temp folder)",
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--first-seed", type=int, default=None, help="first evaluation seed (default EVALUATION_SEED0)")
     ap.add_argument("--lbd-demos", type=int, default=5, help="calm-water demonstrations of the LbD experiment")
@@ -391,7 +398,8 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
     progress = False if args.no_progress else None
-    args.out.mkdir(parents=True, exist_ok=True)
+    if args.out is None:  # never the working directory: it may be a checkout
+        args.out = Path(tempfile.mkdtemp(prefix="cogskills-papers-"))
     print(f"evaluation seeds from {s0}; figures into {args.out}", flush=True)
 
     parts = []

@@ -193,8 +193,10 @@ def snapshot(
     )
     img = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
     from PIL import Image  # matplotlib's own dependency; no GUI backend involved
 
-    Image.fromarray(img).save(out, format="PNG")
+    from cogskills._atomic import atomic_file, is_png_file
+
+    with atomic_file(out, overwrite=True, is_ours=is_png_file, what="a PNG image") as fh:
+        Image.fromarray(img).save(fh, format="PNG")
     return out

@@ -9,13 +9,14 @@ never runs for an hour to fail on its last write.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from cogskills._atomic import check_destination, looks_like_output, staged_dir, write_text
 from cogskills.cli._memory import add_db_argument, open_memory, positive_int
 from cogskills.data import Context
 from cogskills.progress import bar
@@ -30,22 +31,35 @@ def _progress(args: argparse.Namespace) -> bool | None:
     return False if args.no_progress else None
 
 
-def _check_out_file(path: str | None, flag: str = "--out") -> Path | None:
-    """Prove ``path`` can be written (a file in an existing, writable folder) before the work."""
+def _check_out_file(path: str | None, flag: str = "--out", force: bool = False) -> Path | None:
+    """Prove ``path`` can be written (a file in an existing, writable folder) before the work.
+
+    A symbolic link is refused, and an existing file unless ``force`` and it
+    looks like what the command writes (see :mod:`cogskills._atomic`).
+    """
     if path is None:
         return None
     p = Path(path)
-    if p.is_dir():
+    if p.is_dir() and not p.is_symlink():
         raise ValidationError(f"{flag} {p} is a directory; give a file path such as {p / 'campaign.json'}")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise ValidationError(f"{flag} {p}: folder {parent} does not exist; create it first")
-    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
-        raise ValidationError(f"{flag} {p} is not writable; choose a path you can write to")
-    return p
+    return check_destination(p, overwrite=force, is_ours=looks_like_output, flag=flag)
+
+
+def _check_out_names(folder: str, names: Sequence[str], flag: str, force: bool) -> None:
+    """Refuse ``folder`` (a link, a file) or files of ``names`` in it before the work starts; creates nothing."""
+    f = check_destination(folder, kind="folder", merge=True, flag=flag)
+    for name in names:
+        check_destination(f / name, overwrite=force, is_ours=looks_like_output, flag=flag)
 
 
 # --------------------------------------------------------------------------- record
+def _record_names(args: argparse.Namespace, name: str) -> list[str]:
+    return [f"{name}_{args.seed + i:04d}.npz" for i in range(args.attempts)]
+
+
 def _finish(args: argparse.Namespace, demos: list[Any], name: str) -> int:
     out: dict[str, Any] = {"attempts": len(demos), "successes": sum(bool(d.meta.get("success")) for d in demos)}
     if args.out:
@@ -53,10 +67,11 @@ def _finish(args: argparse.Namespace, demos: list[Any], name: str) -> int:
 
         folder = Path(args.out)
         paths = []
-        for i, d in enumerate(demos):
-            path = folder / f"{name}_{args.seed + i:04d}.npz"
-            save_npz(path, d)
-            paths.append(str(path))
+        with staged_dir(folder, merge=True, overwrite=args.force, is_ours=looks_like_output, flag="--out") as tmp:
+            for i, d in enumerate(demos):
+                file = f"{name}_{args.seed + i:04d}.npz"
+                save_npz(tmp / file, d)
+                paths.append(str(folder / file))
         out["files"] = paths
     if not args.no_register:
         with open_memory(args) as mem:
@@ -66,11 +81,9 @@ def _finish(args: argparse.Namespace, demos: list[Any], name: str) -> int:
     return 0
 
 
-def _record_preflight(args: argparse.Namespace) -> None:
+def _record_preflight(args: argparse.Namespace, name: str) -> None:
     if args.out:
-        from .campaigns import check_output_dir
-
-        check_output_dir(Path(args.out))
+        _check_out_names(args.out, _record_names(args, name), "--out", args.force)
 
 
 def _cmd_record_valve(args: argparse.Namespace) -> int:
@@ -83,7 +96,7 @@ def _cmd_record_valve(args: argparse.Namespace) -> int:
         raise ValidationError(f"unknown strategy {args.strategy!r}; expected auto, {', '.join(STRATEGIES)}")
     if args.valve is not None and not 0 <= args.valve <= 3:
         raise ValidationError(f"Expected --valve between 0 and 3, got {args.valve}")
-    _record_preflight(args)
+    _record_preflight(args, f"valve_{args.current}")
     demos = record_valve(
         args.attempts,
         current=args.current,
@@ -106,7 +119,7 @@ def _cmd_record_pick(args: argparse.Namespace) -> int:
     if args.action not in ("pick-up", "push"):
         ACTIONS.check(args.action)
         raise ValidationError(f"record pick does actions pick-up or push, got {args.action!r}")
-    _record_preflight(args)
+    _record_preflight(args, f"{args.action}_{args.object}_{args.grasp}")
     demos = []
     for i in bar(
         range(args.attempts), desc=f"{args.action} {args.object}/{args.grasp}", unit="attempt", enabled=_progress(args)
@@ -121,6 +134,7 @@ def _add_record(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         p.add_argument("--seed", type=int, default=0, help="base seed; attempt i uses seed+i (default 0)")
         add_db_argument(p)
         p.add_argument("--out", metavar="DIR", default=None, help="also write one .npz file per demonstration here")
+        p.add_argument("--force", action="store_true", help="replace .npz files of the same names in --out")
         p.add_argument("--no-register", action="store_true", help="do not store the demonstrations in the memory")
         p.add_argument("--gui", action="store_true", help="show the PyBullet GUI (when a display exists)")
         p.add_argument("--no-progress", action="store_true", help=_NO_PROGRESS)
@@ -194,7 +208,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .campaigns import (
         PICK_SWAPPED,
         VALVE_LEVELS,
-        check_output_dir,
+        episode_stem,
         parse_seeds,
         pick_specs,
         run_episodes,
@@ -221,28 +235,39 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ValidationError(f"--cells must look like pick-up/box/top,push/box/front; got {args.cells!r}")
         swapped = PICK_SWAPPED if args.swapped else ()
         specs = pick_specs(seeds, cells=cells, attempts=args.attempts, context=args.context, swapped=swapped)  # type: ignore[arg-type]
-    out = _check_out_file(args.out)
+    out = _check_out_file(args.out, force=args.force)
     if args.logs:
-        check_output_dir(Path(args.logs), "--logs")
+        names = [f"{episode_stem(sp)}{sfx}" for sp in specs for sfx in (".npz", ".json")]
+        _check_out_names(args.logs, names, "--logs", args.force)
     url = _preflight_memory(args, args.task)
-    res = run_episodes(
-        specs,
-        url,
-        workers=args.workers,
-        ray=args.ray,
-        log_dir=args.logs,
-        progress=_progress(args),
-        desc=f"{args.task} campaign",
-    )
+    with contextlib.ExitStack() as stack:
+        logs = None
+        if args.logs:  # the logs are moved into --logs when the campaign is over
+            logs = stack.enter_context(
+                staged_dir(args.logs, merge=True, overwrite=args.force, is_ours=looks_like_output, flag="--logs")
+            )
+        res = run_episodes(
+            specs,
+            url,
+            workers=args.workers,
+            ray=args.ray,
+            log_dir=logs,
+            progress=_progress(args),
+            desc=f"{args.task} campaign",
+        )
     table: Any = valve_table(res) if args.task == "valve" else pick_table([r for r in res if not r.get("swapped")])
     if args.task == "pick" and args.swapped:
         table["swapped_object"] = context_table(res)["swapped_object"][args.context]
     n_err = count_errors(res)
     if out is not None:
-        out.write_text(
+        write_text(
+            out,
             json.dumps(
                 {"table": table, "errors": n_err, "episodes": [strip_traces(r) for r in res]}, indent=1, allow_nan=False
-            )
+            ),
+            overwrite=args.force,
+            is_ours=looks_like_output,
+            flag="--out",
         )
     if args.json:
         print(json.dumps(table, allow_nan=False))
@@ -336,6 +361,7 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _add_loop_arguments(r)
     r.add_argument("--logs", default=None, metavar="DIR", help="write every run log (NPZ + JSON) here")
     r.add_argument("--out", default=None, metavar="FILE", help="write the table and episodes as JSON")
+    r.add_argument("--force", action="store_true", help="replace an existing --out file and run logs of the same names")
     r.add_argument("--json", action="store_true", help="print the table as JSON")
     r.add_argument("--no-progress", action="store_true", help=_NO_PROGRESS)
     r.set_defaults(func=_cmd_run)
@@ -442,7 +468,7 @@ def _cmd_snapshot(args: argparse.Namespace) -> int:
         raise ValidationError(f"--size must be WIDTHxHEIGHT, e.g. 960x600, got {args.size!r}") from None
     if width < 16 or height < 16:
         raise ValidationError(f"--size must be at least 16x16 pixels, got {args.size!r}")
-    _check_out_file(args.out, "OUT")
+    _check_out_file(args.out, "OUT", force=args.force)
     print(render(args.out, args.seed, width=width, height=height))
     return 0
 
@@ -458,6 +484,7 @@ def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.add_argument("out", nargs="?", default="docs/img/valve_scene.png", help="PNG path to write")
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     p.add_argument("--size", default="960x600", help="WIDTHxHEIGHT in pixels (default 960x600)")
+    p.add_argument("--force", action="store_true", help="replace OUT if it is an existing PNG image")
     p.set_defaults(func=_cmd_snapshot)
 
 

@@ -92,6 +92,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="also write each demonstration as .npz with its monitor readings (.json)",
     )
     p.add_argument("--no-register", action="store_true", help="do not store the demonstrations in the memory")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace existing recordings (--record) and .npz/.json files of the same names in --out",
+    )
 
 
 def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -152,9 +157,7 @@ def _world_options(args: argparse.Namespace, header: dict[str, Any] | None, wher
                     f"({where}); leave it out to replay the recorded world"
                 )
     world = {**given, **world} if header is not None else given
-    seed = world.pop("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise ValidationError(f"the world seed must be an integer, got {seed!r} ({where})")
+    seed = _seed(world.pop("seed", 0), "the world seed", where)
     if args.task == "valve":
         from cogskills.labels import REGIMES
 
@@ -172,6 +175,17 @@ def _world_options(args: argparse.Namespace, header: dict[str, Any] | None, wher
             ACTIONS.check(action)
             raise ValidationError(f"teleop pick does actions pick-up or push, got {action!r}")
     return seed, world
+
+
+#: the seeds a world takes (numpy's SeedSequence: 0 .. 2**32 - 1)
+_SEED_MAX = 2**32 - 1
+
+
+def _seed(value: Any, what: str, where: str) -> int:
+    """``value`` as a world seed, or a ValidationError naming it and where it came from."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= _SEED_MAX:
+        raise ValidationError(f"{what} must be an integer from 0 to {_SEED_MAX}, got {value!r} ({where})")
+    return value
 
 
 def _device(args: argparse.Namespace, seed: int) -> Any:
@@ -203,8 +217,8 @@ def _cmd(args: argparse.Namespace) -> int:
         for path in args.replay:
             dev = ScriptedInput.from_file(path)
             seed, world = _world_options(args, dev.header, path)
-            attempt_seed = dev.header.get("attempt_seed", seed)
-            jobs.append((seed, int(attempt_seed), world, dev, None))
+            attempt_seed = _seed(dev.header.get("attempt_seed", seed), "the header's attempt_seed", path)
+            jobs.append((seed, attempt_seed, world, dev, None))
         gui = args.gui
     else:
         if args.input in ("gamepad", "keyboard"):
@@ -216,10 +230,15 @@ def _cmd(args: argparse.Namespace) -> int:
                     f"(or run under Xvfb), or use --replay FILE or --input simulated"
                 )
         seed, world = _world_options(args, None, "the command line")
+        _seed(seed + args.attempts - 1, "--seed plus --attempts - 1", "the command line")
+        if args.operator_seed is not None:
+            _seed(args.operator_seed, "--operator-seed", "the command line")
         for i in range(args.attempts):
             jobs.append((seed, seed + i, world, None, _record_path(args.record, i) if args.record else None))
         gui = args.gui or args.input in ("gamepad", "keyboard")
+    _check_outputs(args, jobs)
     results: list[dict[str, Any]] = []
+    done: list[tuple[Any, int, int, Path | None]] = []
     memory = None
     if not args.no_register:
         from cogskills.memory import SkillMemory
@@ -239,7 +258,8 @@ def _cmd(args: argparse.Namespace) -> int:
                 session_key = key
             device = dev if dev is not None else _device(args, attempt_seed)
             if record is not None:
-                device = InputRecorder(device, record, {**session.header(), "attempt_seed": attempt_seed})
+                header = {**session.header(), "attempt_seed": attempt_seed}
+                device = InputRecorder(device, record, header, overwrite=args.force)
             realtime = args.realtime or (dev is None and args.input in ("gamepad", "keyboard"))
             attempt = session.run(
                 device,
@@ -248,6 +268,11 @@ def _cmd(args: argparse.Namespace) -> int:
                 screenshot=args.screenshot if n == 0 else None,
                 screenshot_at=args.screenshot_at,
             )
+            if args.replay:  # a batch of replays is stored whole, after the last one ran
+                done.append((attempt, n, attempt_seed, record))
+            else:  # a person's attempt is kept as soon as it ends
+                results.append(_store(args, attempt, memory, n, attempt_seed, record))
+        for attempt, n, attempt_seed, record in done:
             results.append(_store(args, attempt, memory, n, attempt_seed, record))
     finally:
         if session is not None:
@@ -285,19 +310,46 @@ def _store(
     if not attempt.kept:
         return res
     if args.out:
+        from cogskills._atomic import looks_like_output, staged_dir, write_text
         from cogskills.io import save_npz
 
         folder = Path(args.out)
-        folder.mkdir(parents=True, exist_ok=True)
-        stem = f"teleop_{args.task}_{seed:04d}_{n:02d}"
-        save_npz(folder / f"{stem}.npz", demo)
+        names = _out_names(args.task, seed, n)
         readings = {k: v.tolist() for k, v in attempt.monitor.items()}
-        (folder / f"{stem}_monitor.json").write_text(json.dumps(_nan_free(readings), allow_nan=False))
-        res["files"] = [str(folder / f"{stem}.npz"), str(folder / f"{stem}_monitor.json")]
+        with staged_dir(folder, merge=True, overwrite=args.force, is_ours=looks_like_output, flag="--out") as tmp:
+            save_npz(tmp / names[0], demo)
+            write_text(tmp / names[1], json.dumps(_nan_free(readings), allow_nan=False))
+        res["files"] = [str(folder / name) for name in names]
     if memory is not None:
         reg = memory.register([demo])
         res["registered"] = {"ids": list(reg.ids), "new": len(reg.new), "duplicates": len(reg.duplicates)}
     return res
+
+
+def _out_names(task: str, seed: int, n: int) -> tuple[str, str]:
+    stem = f"teleop_{task}_{seed:04d}_{n:02d}"
+    return f"{stem}.npz", f"{stem}_monitor.json"
+
+
+def _check_outputs(args: argparse.Namespace, jobs: Sequence[tuple[int, int, dict[str, Any], Any, Path | None]]) -> None:
+    """Refuse every recording and --out file that may not be written, before any world is built."""
+    from cogskills._atomic import check_destination, is_png_file, looks_like_output
+
+    from .teleop import is_script_file
+
+    if args.screenshot:
+        check_destination(
+            args.screenshot, overwrite=args.force, is_ours=is_png_file, flag="--screenshot", what="a PNG image"
+        )
+    for n, (_, attempt_seed, _, _, record) in enumerate(jobs):
+        if record is not None:
+            check_destination(
+                record, overwrite=args.force, is_ours=is_script_file, flag="--record", what="an input script"
+            )
+        if args.out:
+            folder = check_destination(args.out, kind="folder", merge=True, flag="--out")
+            for name in _out_names(args.task, attempt_seed, n):
+                check_destination(folder / name, overwrite=args.force, is_ours=looks_like_output, flag="--out")
 
 
 def _nan_free(d: dict[str, list[Any]]) -> dict[str, list[Any]]:

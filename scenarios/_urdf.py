@@ -215,10 +215,11 @@ def urdf_path(tool: str) -> Path:
 
 def write_all() -> None:
     """Regenerate every shipped URDF file."""
-    _URDF_DIR.mkdir(exist_ok=True)
+    from cogskills._atomic import is_text_file, write_text
+
     for tool in TOOLS:
-        urdf_path(tool).write_text(iauv_urdf(tool))
-    urdf_path("panel").write_text(panel_urdf())
+        write_text(urdf_path(tool), iauv_urdf(tool), overwrite=True, is_ours=is_text_file)
+    write_text(urdf_path("panel"), panel_urdf(), overwrite=True, is_ours=is_text_file)
 
 
 if __name__ == "__main__":  # pragma: no cover

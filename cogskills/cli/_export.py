@@ -41,7 +41,9 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         metavar="A,B,C,D",
         help="names of the four logged arm joints (default: the log's, else joint_1..joint_4)",
     )
-    p.add_argument("--force", action="store_true", help="replace OUT if it is an existing MCAP file or rosbag2 bag")
+    p.add_argument(
+        "--force", action="store_true", help="replace OUT if it is an MCAP file or rosbag2 bag that cogskills wrote"
+    )
     p.set_defaults(func=cmd_export)
 
 

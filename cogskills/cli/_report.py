@@ -12,6 +12,7 @@ memory.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import warnings
 from pathlib import Path
@@ -19,12 +20,22 @@ from typing import Any
 
 import numpy as np
 
+from .._atomic import check_destination, looks_like_output, staged_dir, write_text
 from ..validation import ValidationError
 from ._memory import add_db_argument, open_memory
 
 __all__ = ["add_commands", "cmd_confusion", "cmd_run"]
 
 FORMATS = ("table", "json", "markdown", "png")
+#: the files ``report confusion --out`` writes, per format
+_CONFUSION_FILES = (("json", "report.json"), ("markdown", "report.md"), ("png", "confusion.png"))
+
+
+def _check_out(out: str, names: list[str], force: bool) -> None:
+    """Refuse ``--out`` before the work: a link or a file, or files of these names there (without --force)."""
+    folder = check_destination(out, kind="folder", merge=True, flag="--out")
+    for name in names:
+        check_destination(folder / name, overwrite=force, is_ours=looks_like_output, flag="--out")
 
 
 def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -85,6 +96,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         help="hard evidence for every frame, e.g. action=pick-up (repeatable)",
     )
     c.add_argument("--out", metavar="DIR", help="write report.json, report.md, confusion.png here")
+    c.add_argument("--force", action="store_true", help="replace report files that --out holds already")
     c.add_argument(
         "--format",
         default="table",
@@ -106,6 +118,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         help="a log stem (path without .npz/.json), one of its two files, or a directory",
     )
     r.add_argument("--out", metavar="DIR", help="write <stem>.md and <stem>.png per run here")
+    r.add_argument("--force", action="store_true", help="replace <stem>.md and <stem>.png that --out holds already")
     r.add_argument("--json", action="store_true", help="print the summaries as JSON")
     r.set_defaults(func=cmd_run)
 
@@ -178,6 +191,8 @@ def cmd_confusion(args: argparse.Namespace) -> int:
     from ..reports import confusion_report, save_heatmaps
 
     fmts = _formats(args)
+    if args.out:
+        _check_out(args.out, [n for f, n in _CONFUSION_FILES if f in fmts], args.force)
     given = _given(args.given)
     if not 0.0 < args.test_fraction < 1.0:
         raise ValidationError(f"--test-fraction must be in (0, 1), got {args.test_fraction}")
@@ -265,19 +280,16 @@ def cmd_confusion(args: argparse.Namespace) -> int:
     if "table" in fmts:
         print(report.to_table())
     if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        written = []
-        if "json" in fmts:
-            (out / "report.json").write_text(report.to_json() + "\n")
-            written.append(out / "report.json")
-        if "markdown" in fmts:
-            (out / "report.md").write_text(report.to_markdown())
-            written.append(out / "report.md")
-        if "png" in fmts:
-            written += save_heatmaps(report, out)
-        for path in written:
-            print(f"wrote {path}", file=sys.stderr)
+        names = [n for f, n in _CONFUSION_FILES if f in fmts]
+        with staged_dir(args.out, merge=True, overwrite=args.force, is_ours=looks_like_output, flag="--out") as tmp:
+            if "json" in fmts:
+                write_text(tmp / "report.json", report.to_json() + "\n")
+            if "markdown" in fmts:
+                write_text(tmp / "report.md", report.to_markdown())
+            if "png" in fmts:
+                save_heatmaps(report, tmp)
+        for name in names:
+            print(f"wrote {Path(args.out) / name}", file=sys.stderr)
     else:
         if "json" in fmts:
             print(report.to_json())
@@ -310,28 +322,36 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..execution import RunLog
     from ..reports import plot_run, run_markdown, run_summary
 
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        if out.exists() and not out.is_dir():
-            raise ValidationError(f"--out {out} is a file; give a directory")
-        out.mkdir(parents=True, exist_ok=True)
+    stems = _log_stems(args.logs)
+    if args.out:
+        _check_out(args.out, [f"{st.name}{sfx}" for st in stems for sfx in (".md", ".png")], args.force)
     summaries = {}
-    for stem in _log_stems(args.logs):
-        log = RunLog.load(stem)
-        s = run_summary(log)
-        summaries[stem.name] = s
-        if out is not None:
-            (out / f"{stem.name}.md").write_text(run_markdown(s, title=stem.name))
-            plot_run(log, out / f"{stem.name}.png", title=stem.name)
-        if not args.json:
-            o = s["outcome"]
-            times = ", ".join(f"{k} {v['seconds']:.1f} s" for k, v in s["phases"].items())
-            fb = sum(m["fallback"] for m in s["memory"])
-            print(
-                f"{stem.name}: {o.get('reason', 'no outcome')}"
-                + (f" (success {o['success']})" if "success" in o else "")
-                + f"; {times}; {len(s['memory'])} memory answers ({fb} by fallback)"
+    with contextlib.ExitStack() as stack:
+        tmp = None
+        if args.out:
+            tmp = stack.enter_context(
+                staged_dir(args.out, merge=True, overwrite=args.force, is_ours=looks_like_output, flag="--out")
             )
+        for stem in stems:
+            log = RunLog.load(stem)
+            s = run_summary(log)
+            summaries[stem.name] = s
+            if tmp is not None:
+                write_text(tmp / f"{stem.name}.md", run_markdown(s, title=stem.name))
+                plot_run(log, tmp / f"{stem.name}.png", title=stem.name)
+            if not args.json:
+                print(_run_line(stem.name, s))
     if args.json:
         print(json.dumps(summaries, indent=1, default=float))
     return 0
+
+
+def _run_line(name: str, s: dict[str, Any]) -> str:
+    o = s["outcome"]
+    times = ", ".join(f"{k} {v['seconds']:.1f} s" for k, v in s["phases"].items())
+    fb = sum(m["fallback"] for m in s["memory"])
+    return (
+        f"{name}: {o.get('reason', 'no outcome')}"
+        + (f" (success {o['success']})" if "success" in o else "")
+        + f"; {times}; {len(s['memory'])} memory answers ({fb} by fallback)"
+    )

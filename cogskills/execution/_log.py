@@ -164,14 +164,33 @@ class RunLog:
             "phases": list(PHASE_NAMES),
         }
 
-    def save(self, stem: str | os.PathLike[str]) -> tuple[Path, Path]:
-        """Write ``stem.npz`` and ``stem.json``; returns both paths."""
+    def save(self, stem: str | os.PathLike[str], *, overwrite: bool = False) -> tuple[Path, Path]:
+        """Write ``stem.npz`` and ``stem.json``; returns both paths.
+
+        Each file is written beside its destination and renamed into place
+        (:mod:`cogskills._atomic`), the NPZ first, so a failure never
+        leaves a truncated file and a reader that finds the JSON finds a
+        complete NPZ.  Symbolic links are refused; existing files are
+        replaced only with ``overwrite`` and only when they look like a run
+        log's (a zip archive, a JSON document).
+
+        Raises
+        ------
+        ValidationError
+            When either file exists (without ``overwrite``), is a symbolic
+            link or cannot be written.
+        """
+        from .._atomic import atomic_file, check_destination, is_json_file, is_npz_file
+
         stem = Path(stem)
-        stem.parent.mkdir(parents=True, exist_ok=True)
         npz, js = stem.with_suffix(".npz"), stem.with_suffix(".json")
+        check_destination(js, overwrite=overwrite, is_ours=is_json_file, what="a run log's JSON")
         arrays: dict[str, Any] = self.arrays()
-        np.savez_compressed(npz, **arrays)
-        js.write_text(json.dumps(self.to_json(), indent=1, default=_jsonable, allow_nan=True))
+        text = json.dumps(self.to_json(), indent=1, default=_jsonable, allow_nan=True)
+        with atomic_file(npz, overwrite=overwrite, is_ours=is_npz_file, what="a run log's NPZ") as fh:
+            np.savez_compressed(fh, **arrays)
+        with atomic_file(js, "w", overwrite=overwrite, is_ours=is_json_file, what="a run log's JSON") as fh:
+            fh.write(text)
         return npz, js
 
     @classmethod

@@ -182,8 +182,22 @@ def load_npz(path: str | Path, labels: Labels, *, max_bytes: int | None = None) 
         ]
 
 
-def save_npz(path: str | Path, demo: Demonstration) -> None:
-    """Write ``demo`` in the layout :func:`load_npz` reads."""
+def save_npz(path: str | Path, demo: Demonstration, *, overwrite: bool = False) -> None:
+    """Write ``demo`` in the layout :func:`load_npz` reads.
+
+    The file is written beside ``path`` and renamed into place
+    (:mod:`cogskills._atomic`): never through a symbolic link, and an
+    existing file is replaced only with ``overwrite`` and only when it is
+    a zip archive (an ``.npz``).
+
+    Raises
+    ------
+    ValidationError
+        When ``path`` exists (without ``overwrite``), is a symbolic link or
+        cannot be written.
+    """
+    from .._atomic import atomic_file, is_npz_file
+
     out: dict[str, Any] = dict(demo.arrays())
     out["dof_names"] = np.array(demo.dof_names)
     out["angular"] = np.asarray(demo.angular)
@@ -191,4 +205,5 @@ def save_npz(path: str | Path, demo: Demonstration) -> None:
         out["regime"] = np.asarray(demo.regime)
     for k in ("action", "object", "grasp"):
         out[k] = np.array(getattr(demo, k))
-    np.savez(Path(path), allow_pickle=False, **out)
+    with atomic_file(path, overwrite=overwrite, is_ours=is_npz_file, what="an .npz file") as fh:
+        np.savez(fh, allow_pickle=False, **out)

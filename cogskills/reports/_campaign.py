@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._atomic import save_figure
 from ..labels import REGIMES
 
 __all__ = ["context_table", "count_errors", "pick_table", "plot_success_bars", "plot_trajectories", "valve_table"]
@@ -200,8 +201,7 @@ def plot_trajectories(
     axes[0][0].legend(fontsize=6, loc="best")
     fig.suptitle(title + " (green: success, red: failure)", fontsize=10)
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=90)
+    out = save_figure(fig, path, dpi=90)
     plt.close(fig)
     return out
 
@@ -235,7 +235,6 @@ def plot_success_bars(groups: Mapping[str, Mapping[str, float]], path: str | os.
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=90)
+    out = save_figure(fig, path, dpi=90)
     plt.close(fig)
     return out

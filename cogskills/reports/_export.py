@@ -11,8 +11,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import tempfile
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -438,8 +436,11 @@ def _write_mcap(plan: _Plan, store: Any, path: Path, run_doc: dict[str, Any]) ->
 def _write_rosbag2(plan: _Plan, store: Any, path: Path) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
+    from .. import __version__
+
     String = store.types["std_msgs/msg/String"]
     with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        w.set_custom_data(_BAG_MARK, f"cogskills {__version__}")
         conns = {}
         for topic, msgs in plan.topics.items():
             if msgs:
@@ -454,37 +455,69 @@ def _write_rosbag2(plan: _Plan, store: Any, path: Path) -> None:
             w.write(conns[topic], ns, raw)
 
 
+def _is_our_mcap(path: Path) -> bool:
+    """An MCAP file that cogskills wrote (its header names the library) and that reads."""
+    from mcap.reader import make_reader
+
+    if not path.is_file() or path.is_symlink():
+        return False
+    try:
+        with open(path, "rb") as fh:
+            return str(make_reader(fh).get_header().library).startswith("cogskills")
+    except Exception:  # anything that does not read as MCAP is not ours
+        return False
+
+
+def _is_our_bag(path: Path) -> bool:
+    """A rosbag2 bag that cogskills wrote: its metadata names cogskills and it holds only the bag's files."""
+    from ruamel.yaml import YAML
+
+    meta = path / "metadata.yaml"
+    if not path.is_dir() or path.is_symlink() or not meta.is_file() or meta.is_symlink():
+        return False
+    try:
+        info = YAML(typ="safe", pure=True).load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+        files = {str(f) for f in info["relative_file_paths"]}
+        ours = str((info.get("custom_data") or {}).get(_BAG_MARK, "")).startswith("cogskills")
+    except Exception:  # metadata that does not parse as a bag's is not ours
+        return False
+    allowed = {"metadata.yaml"} | {f + sfx for f in files for sfx in ("", "-wal", "-shm", "-journal")}
+    return ours and all(p.name in allowed and p.is_file() and not p.is_symlink() for p in path.iterdir())
+
+
+_BAG_MARK = "cogskills.writer"
+
+
 def _place(out: Path, fmt: str, overwrite: bool, write: Callable[[Path], None]) -> None:
-    """Write into a fresh temporary sibling of ``out``, then move it into place."""
-    if out.exists() or out.is_symlink():
-        if not overwrite:
-            raise ValidationError(f"OUT {out} exists; remove it, choose another path or pass overwrite=True (--force)")
-        if fmt == "mcap" and out.is_dir():
-            raise ValidationError(f"OUT {out} is a directory; an MCAP export is one file, give a file path")
-        if fmt == "rosbag2" and not (out.is_dir() and (out / "metadata.yaml").is_file()):
-            raise ValidationError(f"OUT {out} exists and is not a rosbag2 bag; not replacing it")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    except OSError as exc:
-        raise ValidationError(
-            f"OUT {out}: cannot write there ({exc.strerror or exc}); choose a writable path"
-        ) from None
-    try:
-        part = tmp / out.name
-        try:
-            write(part)
-        except OSError as exc:
-            raise ValidationError(
-                f"OUT {out}: writing failed ({exc.strerror or exc}); choose a writable path with free space"
-            ) from None
-        if out.is_dir() and not out.is_symlink():
-            shutil.rmtree(out)
-        elif out.exists() or out.is_symlink():
-            out.unlink()
-        os.replace(part, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    """Write the export beside ``out`` and move it into place (see :mod:`cogskills._atomic`)."""
+    from .._atomic import atomic_path, staged_dir
+
+    def failed(exc: OSError) -> ValidationError:
+        return ValidationError(
+            f"OUT {out}: writing failed ({exc.strerror or exc}); choose a writable path with free space"
+        )
+
+    if fmt == "mcap":
+        with atomic_path(
+            out, overwrite=overwrite, is_ours=_is_our_mcap, flag="OUT", what="an MCAP file cogskills wrote"
+        ) as part:
+            try:
+                write(part)
+            except OSError as exc:
+                raise failed(exc) from None
+    else:
+        with staged_dir(
+            out,
+            overwrite=overwrite,
+            is_ours=_is_our_bag,
+            flag="OUT",
+            what="a rosbag2 bag cogskills wrote",
+            create=False,
+        ) as part:
+            try:
+                write(part)
+            except OSError as exc:
+                raise failed(exc) from None
 
 
 def export_run(
@@ -512,8 +545,11 @@ def export_run(
         default the log's ``meta["joint_names"]`` when it has them, else
         ``joint_1`` ... ``joint_4``.
     overwrite : bool
-        Replace an existing ``out`` (an MCAP file, or a directory that is a
-        rosbag2 bag); without it an existing ``out`` is an error.
+        Replace an existing ``out`` when it is what this function writes:
+        an MCAP file whose header names cogskills, or a rosbag2 bag whose
+        metadata names cogskills and that holds only the bag's files.
+        Without it an existing ``out`` is an error, and anything else
+        (another file or folder, a symbolic link) is never replaced.
 
     Returns
     -------
@@ -564,9 +600,11 @@ def export_run(
     panels read field by field; the meta and outcome are also the metadata
     record `cogskills.run`.  The rosbag2 bag is format version 8 with
     SQLite storage (as written by ROS 2 Iron and later); its JSON topics are
-    `std_msgs/msg/String` holding the same JSON text.  NaN becomes `null`
+    `std_msgs/msg/String` holding the same JSON text, and its metadata's
+    `custom_data` names the writer (`cogskills.writer`).  NaN becomes `null`
     in JSON.  Writing is atomic: the export is built beside `out` and
-    moved into place only when complete.
+    moved into place only when complete (see the file-writing rule in
+    the reliability page of the user guide).
     """
     fmt = str(format).strip().lower()
     if fmt not in EXPORT_FORMATS:

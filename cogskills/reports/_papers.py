@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._atomic import save_figure
 from ..data import Demonstration
 from ..geometry import wrap_angle
 from ..interpretation import GaussianLikelihood
@@ -53,10 +54,7 @@ def _figure(width: float, height: float) -> Any:
 
 
 def _save(fig: Any, path: str | os.PathLike[str], dpi: int) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    return out
+    return save_figure(fig, path, dpi=dpi)
 
 
 # --------------------------------------------------------------- Table 1 (LbD paper)

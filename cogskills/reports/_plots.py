@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._atomic import save_figure
 from ._confusion import ConfusionReport, VariableReport
 
 __all__ = ["save_heatmaps", "heatmap_figure"]
@@ -53,10 +54,6 @@ def save_heatmaps(report: ConfusionReport, out_dir: str | Path) -> list[Path]:
     list of Path
         The files written.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     panels = report._tables()
     fig = heatmap_figure(panels)
-    path = out / "confusion.png"
-    fig.savefig(path, dpi=110)
-    return [path]
+    return [save_figure(fig, Path(out_dir) / "confusion.png", dpi=110)]

@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._atomic import save_figure
+
 if TYPE_CHECKING:
     from ..execution import RunLog
 
@@ -267,11 +269,9 @@ def plot_run(log: RunLog, path: str | os.PathLike[str], title: str | None = None
     for axx in axes:
         axx.tick_params(labelsize=7)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    out = save_figure(fig, path, dpi=90)
     plt.close(fig)
-    return path
+    return out
 
 
 def learned_share_table(results: Any) -> dict[str, dict[str, float]]:

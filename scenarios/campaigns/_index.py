@@ -15,6 +15,8 @@ from typing import Any
 
 import jinja2
 
+from cogskills._atomic import looks_like_output, write_text
+
 from ._specs import VALVE_LEVELS
 
 __all__ = ["md_text", "write_index"]
@@ -135,7 +137,7 @@ def write_index(
     """
     outp = Path(out)
     md = outp / "index.md"
-    md.write_text(_markdown(summary, plots, confusion))
+    write_text(md, _markdown(summary, plots, confusion), overwrite=True, is_ours=looks_like_output)
     env = _env()
     page = env.get_template("index.html.j2").render(
         s=summary,
@@ -147,6 +149,7 @@ def write_index(
         confusion=confusion,
     )
     page_path = outp / "index.html"
-    page_path.write_text(page)
-    (outp / "style.css").write_text(env.loader.get_source(env, "style.css")[0])  # type: ignore[union-attr]
+    write_text(page_path, page, overwrite=True, is_ours=looks_like_output)
+    css = env.loader.get_source(env, "style.css")[0]  # type: ignore[union-attr]
+    write_text(outp / "style.css", css, overwrite=True, is_ours=looks_like_output)
     return md, page_path

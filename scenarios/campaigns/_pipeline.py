@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import platform
+import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -28,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cogskills._atomic import looks_like_output, save_figure, write_text
 from cogskills.memory import SkillMemory
 from cogskills.progress import bar
 from cogskills.reports import (
@@ -138,11 +140,14 @@ def check_output_dir(path: Path, flag: str = "--out") -> None:
     """Create ``path`` and prove it writable before any work starts (raises ValidationError)."""
     if path.exists() and not path.is_dir():
         raise ValidationError(f"{flag} {path} is a file; give a directory path")
+    if path.is_symlink():
+        raise ValidationError(
+            f"{flag} {path} is a symbolic link; not writing through it: remove it or choose another path"
+        )
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".cogskills-write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
+        with tempfile.TemporaryFile(dir=path):  # created O_EXCL and unlinked: nothing planted there is touched
+            pass
     except OSError as exc:
         raise ValidationError(
             f"{flag} {path} is not writable ({exc.strerror or exc}); choose a folder you can write to"
@@ -310,7 +315,7 @@ def _stage_plot(state: PipelineState) -> None:
     ax_x.legend(loc="best", fontsize=8)
     fig.tight_layout()
     path = state.out / f"lasa_{state.shape}.png"
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     state.artifacts.append(path)
 
@@ -346,7 +351,12 @@ def _stage_summary(state: PipelineState) -> None:
         "artifacts": [p.name for p in state.artifacts] + [path.name],
         "versions": _versions(),
     }
-    path.write_text(json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    write_text(
+        path,
+        json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + "\n",
+        overwrite=True,
+        is_ours=looks_like_output,
+    )
     state.artifacts.append(path)
 
 
@@ -402,7 +412,7 @@ def _stage_interpretation(state: PipelineState) -> None:
     conf_md = []
     for name, rep in prec["reports"].items():
         stem = f"confusion_{name.replace(':', '_')}"
-        (state.out / f"{stem}.json").write_text(rep.to_json())
+        write_text(state.out / f"{stem}.json", rep.to_json(), overwrite=True, is_ours=looks_like_output)
         conf_md.append({"title": name, "report": rep})
         save_heatmaps(rep, state.out / stem)
     state.loop["precision"], state.loop["confusion"] = prec, conf_md
@@ -501,8 +511,12 @@ def _stage_replays(state: PipelineState) -> None:
         if not stem.with_suffix(".json").exists():
             continue
         log = RunLog.load(stem)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / f"{stem.name}.md").write_text(run_markdown(run_summary(log), title=stem.name))
+        write_text(
+            out / f"{stem.name}.md",
+            run_markdown(run_summary(log), title=stem.name),
+            overwrite=True,
+            is_ours=looks_like_output,
+        )
         plot_run(log, out / f"{stem.name}.png", title=f"{title}: {stem.name}")
         shown.append(
             {
@@ -555,8 +569,11 @@ def _stage_index(state: PipelineState) -> None:
         "context": context_table(pres, vres),
     }
     out = state.out
-    (out / "autonomy.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
-    (out / "episodes.json").write_text(json.dumps([strip_traces(r) for r in vres + pres], indent=0, allow_nan=False))
+    episodes = json.dumps([strip_traces(r) for r in vres + pres], indent=0, allow_nan=False)
+    write_text(
+        out / "autonomy.json", json.dumps(summary, indent=1, allow_nan=False), overwrite=True, is_ours=looks_like_output
+    )
+    write_text(out / "episodes.json", episodes, overwrite=True, is_ours=looks_like_output)
     write_index(out, summary, lp["plots"], lp["confusion"])
     lp["summary"] = summary
     state.metrics["autonomy"] = {k: summary[k] for k in ("valve", "pick", "precision", "episodes_per_minute", "errors")}

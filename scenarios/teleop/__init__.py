@@ -26,6 +26,7 @@ from ._command import (
     InputRecorder,
     ScriptedInput,
     TimedCommand,
+    is_script_file,
     read_script,
     write_script,
 )
@@ -61,5 +62,6 @@ __all__ = [
     "read_script",
     "screenshot",
     "stick_response",
+    "is_script_file",
     "write_script",
 ]

@@ -52,6 +52,7 @@ __all__ = [
     "InputRecorder",
     "ScriptedInput",
     "TimedCommand",
+    "is_script_file",
     "read_script",
     "write_script",
 ]
@@ -286,16 +287,34 @@ def read_script(source: str | os.PathLike[str] | IO[str]) -> tuple[dict[str, Any
     return header, inputs
 
 
+def is_script_file(path: Path) -> bool:
+    """Whether ``path`` is an input script (its first line is a header of this format)."""
+    from cogskills._atomic import is_jsonl_header
+
+    return is_jsonl_header(path, "format", SCRIPT_FORMAT)
+
+
 def write_script(
-    dest: str | os.PathLike[str] | IO[str], header: Mapping[str, Any], inputs: Iterable[TimedCommand]
+    dest: str | os.PathLike[str] | IO[str],
+    header: Mapping[str, Any],
+    inputs: Iterable[TimedCommand],
+    *,
+    overwrite: bool = False,
 ) -> None:
-    """Write ``header`` (the format keys are added) and ``inputs`` as JSON lines."""
+    """Write ``header`` (the format keys are added) and ``inputs`` as JSON lines.
+
+    A path is written beside itself and renamed into place
+    (:mod:`cogskills._atomic`): never through a symbolic link, and an
+    existing file is replaced only with ``overwrite`` and only when it is
+    an input script (:func:`is_script_file`).
+    """
     head = {"format": SCRIPT_FORMAT, "version": SCRIPT_VERSION, **dict(header)}
     lines = [json.dumps(head, sort_keys=True)] + [json.dumps(i.command.to_json(i.t)) for i in inputs]
     text = "\n".join(lines) + "\n"
     if isinstance(dest, (str, os.PathLike)):
-        Path(dest).parent.mkdir(parents=True, exist_ok=True)
-        Path(dest).write_text(text, encoding="utf-8")
+        from cogskills._atomic import write_text
+
+        write_text(dest, text, overwrite=overwrite, is_ours=is_script_file, what="an input script")
     else:
         dest.write(text)
 
@@ -378,13 +397,24 @@ class InputRecorder:
         The ``.jsonl`` file written when the attempt ends (:meth:`close`).
     header : dict, optional
         Extra header keys (the session adds the task and the world).
+    overwrite : bool
+        Replace an existing script at ``path`` (never another kind of
+        file); without it an existing file is refused when the attempt
+        ends, so check it before the attempt starts.
     """
 
     def __init__(
-        self, device: InputDevice, path: str | os.PathLike[str], header: Mapping[str, Any] | None = None
+        self,
+        device: InputDevice,
+        path: str | os.PathLike[str],
+        header: Mapping[str, Any] | None = None,
+        *,
+        overwrite: bool = False,
     ) -> None:
         self.device = device
         self.path = Path(path)
+        self.overwrite = overwrite
+        self._written = False
         self.header: dict[str, Any] = dict(header or {})
         self.inputs: list[TimedCommand] = []
         self.name = device.name
@@ -421,8 +451,9 @@ class InputRecorder:
         last = self._last
         if last is not None and self.inputs and self.inputs[-1].t < last.t:
             self.inputs.append(TimedCommand(last.t, Command(last.command.vehicle, last.command.tool)))
-        if self.inputs:
-            write_script(self.path, self.header, self.inputs)
+        if self.inputs:  # a later attempt of the same recorder replaces its own script
+            write_script(self.path, self.header, self.inputs, overwrite=self.overwrite or self._written)
+            self._written = True
 
     def script(self) -> str:
         """The script recorded so far, as text."""

@@ -92,8 +92,10 @@ def decode_xwd(data: bytes) -> NDArray[np.uint8]:
 def _save(img: NDArray[np.uint8], path: Path) -> Path:
     from PIL import Image
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(img).save(path, format="PNG")
+    from cogskills._atomic import atomic_file, is_png_file
+
+    with atomic_file(path, overwrite=True, is_ours=is_png_file, what="a PNG image") as fh:
+        Image.fromarray(img).save(fh, format="PNG")
     return path
 
 

@@ -394,7 +394,7 @@ def test_a_failed_write_leaves_nothing(saved_log, tmp_path, monkeypatch):
     monkeypatch.setattr(_export, "_write_rosbag2", broken)
     with pytest.raises(ValidationError, match="writing failed"):
         export_run(stem, tmp_path / "out" / "bag", "rosbag2")
-    assert _listing(tmp_path / "out") == []
+    assert not (tmp_path / "out").exists()  # not even the parent folder the export created
 
 
 def test_unknown_format_and_bad_joint_names(saved_log, tmp_path):

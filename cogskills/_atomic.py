@@ -1,0 +1,704 @@
+"""Writing files and folders so that nothing outside the output is touched.
+
+Every file the project writes goes through this module, under one rule:
+
+1. **Never through a symbolic link.** A destination whose last component
+   is a symbolic link is refused, replacing allowed or not; the temporary
+   files are created with ``O_CREAT | O_EXCL | O_NOFOLLOW``.
+2. **An existing destination is replaced only when allowed**: the caller
+   passes ``overwrite=True`` (the command line's ``--force``) *and*, when
+   it gives one, ``is_ours(path)`` says the destination is what the writer
+   itself writes (a PNG, a run log, an MCAP file, a rosbag2 bag...).
+3. **A file is written beside its destination and renamed into place**: a
+   temporary file in the destination folder is written, flushed and
+   ``fsync``-ed, then renamed over the destination (``os.replace``) or,
+   when replacing is not allowed, hard-linked to it, which fails if a
+   concurrent writer got there first; the folder is ``fsync``-ed after.
+4. **A folder is built in a temporary sibling and renamed into place**
+   (:func:`staged_dir`).  Into a folder that exists already (``merge``),
+   every entry is checked against rules 1 and 2 before the first one is
+   moved in.
+5. **A failure leaves nothing**: the temporaries, and the parent folders
+   the writer created, are removed.
+
+Refusals raise :class:`~cogskills.validation.ValidationError` with one
+line naming the path and the fix; the command line turns it into exit
+code 2.  :func:`check_destination` runs the same checks up front, so a
+command refuses a destination before its work starts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import json
+import os
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, Any, Literal
+
+from .validation import ValidationError
+
+__all__ = [
+    "atomic_file",
+    "atomic_path",
+    "check_destination",
+    "is_json_file",
+    "is_jsonl_header",
+    "is_npz_file",
+    "is_png_file",
+    "is_text_file",
+    "looks_like_output",
+    "save_figure",
+    "staged_dir",
+    "write_bytes",
+    "write_text",
+]
+
+#: a predicate telling whether an existing destination is what the writer writes
+IsOurs = Callable[[Path], bool]
+
+_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+_O_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+
+
+# --------------------------------------------------------------------------- predicates
+def _head(path: Path, n: int) -> bytes:
+    try:
+        with open(path, "rb", opener=_nofollow_reader) as fh:
+            return fh.read(n)
+    except OSError:
+        return b""
+
+
+def _nofollow_reader(path: str, flags: int) -> int:
+    return os.open(path, flags | _O_NOFOLLOW)
+
+
+def is_png_file(path: Path) -> bool:
+    """Whether ``path`` is a regular file holding a PNG image (by its signature)."""
+    return path.is_file() and not path.is_symlink() and _head(path, 8) == _PNG_MAGIC
+
+
+def is_npz_file(path: Path) -> bool:
+    """Whether ``path`` is a regular file holding a zip archive (an ``.npz``)."""
+    if not path.is_file() or path.is_symlink():
+        return False
+    try:
+        return zipfile.is_zipfile(path)
+    except OSError:
+        return False
+
+
+def is_json_file(path: Path) -> bool:
+    """Whether ``path`` is a regular UTF-8 file whose text starts a JSON object or array."""
+    if not path.is_file() or path.is_symlink():
+        return False
+    try:
+        text = _head(path, 4096).decode("utf-8", errors="strict").lstrip()
+    except UnicodeDecodeError:
+        return False
+    return text[:1] in ("{", "[")
+
+
+def is_text_file(path: Path) -> bool:
+    """Whether ``path`` is a regular file whose first 4 KiB are UTF-8 text without NUL bytes."""
+    if not path.is_file() or path.is_symlink():
+        return False
+    head = _head(path, 4096)
+    if b"\0" in head:
+        return False
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:  # a multi-byte character cut at the 4 KiB boundary is fine
+        return exc.start >= len(head) - 3
+    return True
+
+
+def is_jsonl_header(path: Path, key: str, value: str) -> bool:
+    """Whether ``path``'s first line is a JSON object with ``key`` equal to ``value``."""
+    if not path.is_file() or path.is_symlink():
+        return False
+    first = _head(path, 65536).split(b"\n", 1)[0]
+    try:
+        obj = json.loads(first)
+    except ValueError:
+        return False
+    return isinstance(obj, dict) and obj.get(key) == value
+
+
+_BY_SUFFIX: dict[str, IsOurs] = {
+    ".png": is_png_file,
+    ".npz": is_npz_file,
+    ".json": is_json_file,
+    ".md": is_text_file,
+    ".jsonl": is_text_file,
+    ".html": is_text_file,
+    ".css": is_text_file,
+}
+
+
+def looks_like_output(path: Path) -> bool:
+    """Whether an existing ``path`` holds what its suffix says a cogskills output holds.
+
+    ``.png`` a PNG image, ``.npz`` a zip archive, ``.json`` a JSON
+    document, ``.md`` / ``.jsonl`` / ``.html`` / ``.css`` UTF-8 text; any
+    other suffix, a folder or a symbolic link is not an output.
+    """
+    check = _BY_SUFFIX.get(path.suffix.lower())
+    return check is not None and check(path)
+
+
+# --------------------------------------------------------------------------- checks
+def _name(path: Path, flag: str | None) -> str:
+    return f"{flag} {path}" if flag else str(path)
+
+
+def _lexists(path: Path) -> bool:
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        return False
+    except NotADirectoryError:
+        return False
+    return True
+
+
+def _nearest_folder(path: Path) -> Path:
+    parent = path.parent if str(path.parent) else Path(".")
+    while not _lexists(parent) and parent != parent.parent:
+        parent = parent.parent
+    return parent
+
+
+def check_destination(
+    path: str | os.PathLike[str],
+    *,
+    kind: Literal["file", "folder"] = "file",
+    overwrite: bool = False,
+    is_ours: IsOurs | None = None,
+    merge: bool = False,
+    flag: str | None = None,
+    what: str = "",
+) -> Path:
+    """Refuse a destination that the rule does not let a writer replace.
+
+    Nothing is created; the same checks run again when the output is
+    renamed into place.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file or folder to write.
+    kind : {"file", "folder"}
+        What will be written there.
+    overwrite : bool
+        Whether an existing destination may be replaced (``--force``).
+    is_ours : callable, optional
+        ``is_ours(path)`` tells whether an existing destination is what the
+        writer writes; without it any destination of the right kind is.
+    merge : bool
+        For a folder: an existing folder is written into, not replaced, so
+        it is accepted as it is (its entries are checked one by one).
+    flag : str, optional
+        The option or argument naming the path in messages (``"--out"``).
+    what : str
+        What the writer writes, for the messages (``"an MCAP file"``).
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises
+    ------
+    ValidationError
+        When ``path`` is a symbolic link, exists and may not be replaced,
+        is of the other kind, or its folder cannot be written.
+    """
+    p = Path(path)
+    name = _name(p, flag)
+    if p.is_symlink():
+        raise ValidationError(f"{name} is a symbolic link; not writing through it: remove it or choose another path")
+    if _lexists(p):
+        if kind == "folder" and p.is_dir() and merge:
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise ValidationError(f"{name} is not writable; choose a folder you can write to")
+            return p
+        if kind == "file" and p.is_dir():
+            raise ValidationError(f"{name} is a directory; give a file path")
+        if kind == "folder" and not p.is_dir():
+            raise ValidationError(f"{name} is a file; give a folder path")
+        if not overwrite:
+            raise ValidationError(f"{name} exists; remove it, choose another path or pass --force to replace it")
+        if is_ours is not None and not is_ours(p):
+            label = what or ("a folder this command writes" if kind == "folder" else "a file this command writes")
+            raise ValidationError(
+                f"{name} exists and is not {label}; not replacing it: remove it yourself or choose another path"
+            )
+    folder = _nearest_folder(p)
+    if not folder.is_dir():
+        raise ValidationError(f"{name}: cannot write there ({folder} is not a folder); choose a writable path")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValidationError(f"{name}: cannot write there (folder {folder} is not writable); choose a writable path")
+    return p
+
+
+# --------------------------------------------------------------------------- helpers
+def _make_parents(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; returns those created, deepest last."""
+    missing: list[Path] = []
+    f = folder
+    while not _lexists(f) and f != f.parent:
+        missing.append(f)
+        f = f.parent
+    created: list[Path] = []
+    try:
+        for d in reversed(missing):
+            os.mkdir(d)
+            created.append(d)
+    except OSError:
+        _remove_parents(created)
+        raise
+    return created
+
+
+def _remove_parents(created: list[Path]) -> None:
+    for d in reversed(created):
+        with contextlib.suppress(OSError):
+            os.rmdir(d)
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it (Linux ``/proc``; else the usual 022)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _oserror(name: str, exc: OSError) -> ValidationError:
+    why = exc.strerror or str(exc)
+    return ValidationError(f"{name}: writing failed ({why}); choose a writable path with free space")
+
+
+def _publish_file(tmp: Path, dest: Path, overwrite: bool, is_ours: IsOurs | None, name: str, what: str = "") -> None:
+    """Move the complete temporary file ``tmp`` to ``dest`` under the rule."""
+    if dest.is_symlink():
+        raise ValidationError(f"{name} is a symbolic link; not writing through it: remove it or choose another path")
+    if _lexists(dest):
+        if dest.is_dir():
+            raise ValidationError(f"{name} is a directory; give a file path")
+        if not overwrite:
+            raise ValidationError(f"{name} exists; remove it, choose another path or pass --force to replace it")
+        if is_ours is not None and not is_ours(dest):
+            label = what or "a file this command writes"
+            raise ValidationError(
+                f"{name} exists and is not {label}; not replacing it: remove it yourself or choose another path"
+            )
+        os.replace(tmp, dest)
+        return
+    try:
+        os.link(tmp, dest)  # fails with EEXIST when a concurrent writer got there first
+    except FileExistsError:
+        raise ValidationError(
+            f"{name} appeared while it was being written; pass --force to replace it, or choose another path"
+        ) from None
+    except OSError as exc:
+        if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK, errno.ENOSYS):
+            raise
+        if _lexists(dest):  # a file system without hard links: check, then rename
+            raise ValidationError(
+                f"{name} appeared while it was being written; pass --force to replace it, or choose another path"
+            ) from None
+        os.replace(tmp, dest)
+        return
+    os.unlink(tmp)
+
+
+# --------------------------------------------------------------------------- files
+@contextlib.contextmanager
+def atomic_file(
+    path: str | os.PathLike[str],
+    mode: Literal["wb", "w"] = "wb",
+    *,
+    overwrite: bool = False,
+    is_ours: IsOurs | None = None,
+    flag: str | None = None,
+    what: str = "",
+    encoding: str = "utf-8",
+) -> Iterator[IO[Any]]:
+    """Open a temporary file beside ``path``; rename it to ``path`` when the block ends.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write; missing parent folders are created (and removed
+        again on failure).
+    mode : {"wb", "w"}
+        Binary or text (``encoding``).
+    overwrite, is_ours, flag, what
+        As in :func:`check_destination`.
+    encoding : str
+        The text encoding of mode ``"w"``.
+
+    Yields
+    ------
+    file object
+        Write the whole content to it.  When the block raises, the
+        temporary file is removed and ``path`` is left as it was.
+
+    Raises
+    ------
+    ValidationError
+        When the destination is refused (a symbolic link, or an existing
+        file that may not be replaced) or cannot be written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with atomic_file(d / "a.txt", "w") as fh:
+    ...     _ = fh.write("hello")
+    >>> (d / "a.txt").read_text()
+    'hello'
+    """
+    dest = Path(path)
+    name = _name(dest, flag)
+    check_destination(dest, overwrite=overwrite, is_ours=is_ours, flag=flag, what=what)
+    try:
+        created = _make_parents(dest.parent if str(dest.parent) else Path("."))
+    except OSError as exc:
+        raise _oserror(name, exc) from None
+    folder = dest.parent if str(dest.parent) else Path(".")
+    tmp: Path | None = None
+    try:
+        try:
+            fd, raw = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".partial", dir=folder)
+        except OSError as exc:
+            raise _oserror(name, exc) from None
+        tmp = Path(raw)
+        try:  # mkstemp makes it private; give it the mode a plain open() would (or the replaced file's)
+            os.fchmod(fd, os.stat(dest).st_mode & 0o7777 if dest.is_file() else 0o666 & ~_umask())
+        except OSError:
+            pass
+        fh: IO[Any] = os.fdopen(fd, "w", encoding=encoding) if mode == "w" else os.fdopen(fd, "wb")
+        with fh:
+            yield fh
+            try:
+                fh.flush()
+                os.fsync(fh.fileno())
+            except OSError as exc:
+                raise _oserror(name, exc) from None
+        try:
+            _publish_file(tmp, dest, overwrite, is_ours, name, what)
+        except OSError as exc:
+            raise _oserror(name, exc) from None
+        tmp = None
+        _fsync_dir(folder)
+    except BaseException:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        _remove_parents(created)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    is_ours: IsOurs | None = None,
+    flag: str | None = None,
+    what: str = "",
+) -> Iterator[Path]:
+    """A temporary file name beside ``path``, for writers that open the file themselves.
+
+    The name lies in a private temporary folder inside the destination
+    folder (so nothing can be planted there); when the block ends the file
+    is flushed to disk and moved to ``path`` under the rule of
+    :func:`atomic_file`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write.
+    overwrite, is_ours, flag, what
+        As in :func:`check_destination`.
+
+    Yields
+    ------
+    Path
+        Where to write the file (it does not exist yet).
+
+    Raises
+    ------
+    ValidationError
+        When the destination is refused, the block wrote no file, or the
+        file cannot be moved into place.
+    """
+    dest = Path(path)
+    name = _name(dest, flag)
+    check_destination(dest, overwrite=overwrite, is_ours=is_ours, flag=flag, what=what)
+    folder = dest.parent if str(dest.parent) else Path(".")
+    try:
+        created = _make_parents(folder)
+    except OSError as exc:
+        raise _oserror(name, exc) from None
+    staging: Path | None = None
+    try:
+        try:
+            staging = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".partial", dir=folder))
+        except OSError as exc:
+            raise _oserror(name, exc) from None
+        work = staging / dest.name
+        yield work
+        if work.is_symlink() or not work.is_file():
+            raise ValidationError(f"{name}: the writer left no file to move into place")
+        try:
+            fd = os.open(work, os.O_RDONLY | _O_NOFOLLOW)
+            try:
+                os.fsync(fd)
+                os.fchmod(fd, os.stat(dest).st_mode & 0o7777 if dest.is_file() else 0o666 & ~_umask())
+            finally:
+                os.close(fd)
+            _publish_file(work, dest, overwrite, is_ours, name, what)
+        except OSError as exc:
+            raise _oserror(name, exc) from None
+        _fsync_dir(folder)
+    except BaseException:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+            staging = None
+        _remove_parents(created)
+        raise
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def write_bytes(path: str | os.PathLike[str], data: bytes, **kw: Any) -> Path:
+    """Write ``data`` to ``path`` by :func:`atomic_file` (same keywords); returns the path."""
+    with atomic_file(path, "wb", **kw) as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def write_text(path: str | os.PathLike[str], text: str, **kw: Any) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` by :func:`atomic_file` (same keywords); returns the path."""
+    with atomic_file(path, "w", **kw) as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def save_figure(
+    fig: Any, path: str | os.PathLike[str], *, overwrite: bool = True, flag: str | None = None, **savefig: Any
+) -> Path:
+    """``fig.savefig`` by :func:`atomic_path`; returns the path.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (its format follows the path's suffix, as in ``savefig``).
+    path : str or path-like
+        The image to write.
+    overwrite : bool
+        Replace an existing image (only a PNG is replaced when the path
+        ends in ``.png``); a symbolic link is never written through.
+    flag : str, optional
+        As in :func:`check_destination`.
+    **savefig
+        Passed to ``fig.savefig`` (``dpi``...).
+    """
+    dest = Path(path)
+    png = dest.suffix.lower() == ".png"
+    with atomic_path(
+        dest, overwrite=overwrite, is_ours=is_png_file if png else None, flag=flag, what="a PNG image" if png else ""
+    ) as part:
+        fig.savefig(part, **savefig)
+    return dest
+
+
+# --------------------------------------------------------------------------- folders
+def _merge_plan(
+    src: Path, dest: Path, overwrite: bool, is_ours: IsOurs | None, flag: str | None, what: str
+) -> list[tuple[Path, Path, bool]]:
+    """``(source, destination, is_folder_to_rename)`` moves; every conflict raised before any move."""
+    plan: list[tuple[Path, Path, bool]] = []
+    for entry in sorted(src.iterdir()):
+        target = dest / entry.name
+        name = _name(target, flag)
+        if target.is_symlink():
+            raise ValidationError(
+                f"{name} is a symbolic link; not writing through it: remove it or choose another path"
+            )
+        if entry.is_dir():
+            if _lexists(target):
+                if not target.is_dir():
+                    raise ValidationError(f"{name} is a file; this command writes a folder there")
+                plan += _merge_plan(entry, target, overwrite, is_ours, flag, what)
+            else:
+                plan.append((entry, target, True))
+            continue
+        if _lexists(target):
+            if target.is_dir():
+                raise ValidationError(f"{name} is a directory; this command writes a file there")
+            if not overwrite:
+                raise ValidationError(f"{name} exists; remove it, choose another path or pass --force to replace it")
+            if is_ours is not None and not is_ours(target):
+                label = what or "a file this command writes"
+                raise ValidationError(
+                    f"{name} exists and is not {label}; not replacing it: remove it yourself or choose another path"
+                )
+        plan.append((entry, target, False))
+    return plan
+
+
+@contextlib.contextmanager
+def staged_dir(
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    is_ours: IsOurs | None = None,
+    merge: bool = False,
+    flag: str | None = None,
+    what: str = "",
+    create: bool = True,
+) -> Iterator[Path]:
+    """Build a folder in a temporary sibling of ``path``; move it into place when the block ends.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The folder to write; missing parent folders are created (and
+        removed again on failure).
+    overwrite : bool
+        Without ``merge``: replace an existing folder (which ``is_ours``
+        must accept).  With ``merge``: replace existing files of the same
+        names (each accepted by ``is_ours``).
+    is_ours : callable, optional
+        Without ``merge`` called on the folder, with ``merge`` on each
+        existing file that would be replaced.
+    merge : bool
+        When ``path`` exists, move the new entries into it instead of
+        replacing it; every entry is checked before the first is moved.
+    flag, what
+        As in :func:`check_destination`.
+    create : bool
+        Create the folder to fill; without it the block creates it (for a
+        writer that insists on making its folder itself).
+
+    Yields
+    ------
+    Path
+        The folder to fill, named as ``path`` inside a private temporary
+        sibling of it, so files that carry the folder's name come out
+        right.  When the block raises, it is removed and ``path`` is left
+        as it was.
+
+    Raises
+    ------
+    ValidationError
+        When the destination is refused or cannot be written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with staged_dir(d / "report") as tmp:
+    ...     _ = (tmp / "a.md").write_text("# a")
+    >>> sorted(p.name for p in (d / "report").iterdir())
+    ['a.md']
+    """
+    dest = Path(path)
+    name = _name(dest, flag)
+    check_destination(dest, kind="folder", overwrite=overwrite, is_ours=is_ours, merge=merge, flag=flag, what=what)
+    parent = dest.parent if str(dest.parent) else Path(".")
+    try:
+        created = _make_parents(parent)
+    except OSError as exc:
+        raise _oserror(name, exc) from None
+    staging: Path | None = None
+    try:
+        try:
+            staging = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".partial", dir=parent))
+            work = staging / dest.name
+            if create:
+                os.mkdir(work)
+        except OSError as exc:
+            raise _oserror(name, exc) from None
+        yield work
+        if not _lexists(work):
+            raise ValidationError(f"{name}: the writer left no folder to move into place")
+        try:
+            _publish_dir(work, dest, overwrite, is_ours, merge, flag, what)
+        except OSError as exc:
+            raise _oserror(name, exc) from None
+        _fsync_dir(parent)
+    except BaseException:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+            staging = None
+        _remove_parents(created)
+        raise
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _publish_dir(
+    tmp: Path, dest: Path, overwrite: bool, is_ours: IsOurs | None, merge: bool, flag: str | None, what: str
+) -> None:
+    name = _name(dest, flag)
+    if dest.is_symlink():
+        raise ValidationError(f"{name} is a symbolic link; not writing through it: remove it or choose another path")
+    if not _lexists(dest):
+        try:
+            os.rename(tmp, dest)
+        except OSError as exc:
+            if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY) or not merge:
+                if exc.errno in (errno.EEXIST, errno.ENOTEMPTY):
+                    raise ValidationError(f"{name} appeared while it was being written; choose another path") from None
+                raise
+        else:
+            return
+    if merge and dest.is_dir():
+        for src, target, is_folder in _merge_plan(tmp, dest, overwrite, is_ours, flag, what):
+            if is_folder:
+                os.rename(src, target)
+            else:
+                _publish_file(src, target, overwrite, is_ours, _name(target, flag), what)
+        _fsync_dir(dest)
+        return
+    check_destination(dest, kind="folder", overwrite=overwrite, is_ours=is_ours, flag=flag, what=what)
+    aside = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
+    old = aside / dest.name
+    os.rename(dest, old)
+    try:
+        os.rename(tmp, dest)
+    except OSError:
+        os.rename(old, dest)
+        shutil.rmtree(aside, ignore_errors=True)
+        raise
+    shutil.rmtree(aside, ignore_errors=True)
