@@ -141,6 +141,25 @@ _BY_SUFFIX: dict[str, IsOurs] = {
 }
 
 
+_WHAT_BY_SUFFIX = {
+    ".png": "a PNG image",
+    ".npz": "an .npz archive",
+    ".json": "a JSON file",
+    ".md": "a Markdown page",
+    ".jsonl": "a JSON-lines file",
+    ".html": "an HTML page",
+    ".css": "a style sheet",
+}
+
+
+def _label(path: Path, is_ours: IsOurs | None, what: str, kind: str = "file") -> str:
+    if what:
+        return what
+    if is_ours is looks_like_output and path.suffix.lower() in _WHAT_BY_SUFFIX:
+        return _WHAT_BY_SUFFIX[path.suffix.lower()]
+    return "a folder this command writes" if kind == "folder" else "a file this command writes"
+
+
 def looks_like_output(path: Path) -> bool:
     """Whether an existing ``path`` holds what its suffix says a cogskills output holds.
 
@@ -235,7 +254,7 @@ def check_destination(
         if not overwrite:
             raise ValidationError(f"{name} exists; remove it, choose another path or pass --force to replace it")
         if is_ours is not None and not is_ours(p):
-            label = what or ("a folder this command writes" if kind == "folder" else "a file this command writes")
+            label = _label(p, is_ours, what, kind)
             raise ValidationError(
                 f"{name} exists and is not {label}; not replacing it: remove it yourself or choose another path"
             )
@@ -312,7 +331,7 @@ def _publish_file(tmp: Path, dest: Path, overwrite: bool, is_ours: IsOurs | None
         if not overwrite:
             raise ValidationError(f"{name} exists; remove it, choose another path or pass --force to replace it")
         if is_ours is not None and not is_ours(dest):
-            label = what or "a file this command writes"
+            label = _label(dest, is_ours, what)
             raise ValidationError(
                 f"{name} exists and is not {label}; not replacing it: remove it yourself or choose another path"
             )
@@ -567,7 +586,7 @@ def _merge_plan(
             if not overwrite:
                 raise ValidationError(f"{name} exists; remove it, choose another path or pass --force to replace it")
             if is_ours is not None and not is_ours(target):
-                label = what or "a file this command writes"
+                label = _label(target, is_ours, what)
                 raise ValidationError(
                     f"{name} exists and is not {label}; not replacing it: remove it yourself or choose another path"
                 )

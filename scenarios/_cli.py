@@ -35,7 +35,7 @@ def _check_out_file(path: str | None, flag: str = "--out", force: bool = False) 
     """Prove ``path`` can be written (a file in an existing, writable folder) before the work.
 
     A symbolic link is refused, and an existing file unless ``force`` and it
-    looks like what the command writes (see :mod:`cogskills._atomic`).
+    looks like what the command writes (see `cogskills._atomic`).
     """
     if path is None:
         return None

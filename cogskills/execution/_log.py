@@ -168,7 +168,7 @@ class RunLog:
         """Write ``stem.npz`` and ``stem.json``; returns both paths.
 
         Each file is written beside its destination and renamed into place
-        (:mod:`cogskills._atomic`), the NPZ first, so a failure never
+        (the file-writing rule of `docs/reliability.md`), the NPZ first, so a failure never
         leaves a truncated file and a reader that finds the JSON finds a
         complete NPZ.  Symbolic links are refused; existing files are
         replaced only with ``overwrite`` and only when they look like a run

@@ -186,7 +186,7 @@ def save_npz(path: str | Path, demo: Demonstration, *, overwrite: bool = False) 
     """Write ``demo`` in the layout :func:`load_npz` reads.
 
     The file is written beside ``path`` and renamed into place
-    (:mod:`cogskills._atomic`): never through a symbolic link, and an
+    (the file-writing rule of `docs/reliability.md`): never through a symbolic link, and an
     existing file is replaced only with ``overwrite`` and only when it is
     a zip archive (an ``.npz``).
 

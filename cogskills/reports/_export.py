@@ -489,7 +489,7 @@ _BAG_MARK = "cogskills.writer"
 
 
 def _place(out: Path, fmt: str, overwrite: bool, write: Callable[[Path], None]) -> None:
-    """Write the export beside ``out`` and move it into place (see :mod:`cogskills._atomic`)."""
+    """Write the export beside ``out`` and move it into place (see `cogskills._atomic`)."""
     from .._atomic import atomic_path, staged_dir
 
     def failed(exc: OSError) -> ValidationError:

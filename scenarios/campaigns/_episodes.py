@@ -157,7 +157,7 @@ def _outcome(spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, 
     """The episode's JSON result (the world's verdict ``ok``); its run log saved under ``log_dir``."""
     if log_dir is not None:
         res.log.outcome["success"] = ok
-        res.log.save(log_dir / episode_stem(spec))
+        res.log.save(log_dir / episode_stem(spec), overwrite=True)  # a campaign folder holds its own logs
     return {
         **dict(spec),
         "success": ok,

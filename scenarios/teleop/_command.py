@@ -304,7 +304,7 @@ def write_script(
     """Write ``header`` (the format keys are added) and ``inputs`` as JSON lines.
 
     A path is written beside itself and renamed into place
-    (:mod:`cogskills._atomic`): never through a symbolic link, and an
+    (the file-writing rule of `docs/reliability.md`): never through a symbolic link, and an
     existing file is replaced only with ``overwrite`` and only when it is
     an input script (:func:`is_script_file`).
     """
