@@ -40,6 +40,7 @@ _COMMAND_MODULES = (
     "cogskills.cli._memory",
     "cogskills.cli._report",
     "cogskills.cli._export",
+    "cogskills.cli._completion",
 )
 
 log = logging.getLogger(__name__)
