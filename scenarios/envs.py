@@ -96,7 +96,8 @@ class ScenarioEnv(gymnasium.Env[dict[str, Any], NDArray[np.float32]]):
     dt : float
         Seconds of robot time per step (whole control periods of the robot).
     config : ExecutorConfig, optional
-        Its speed limits scale the action (the executor's defaults when omitted).
+        Its speed limits scale the action (the executor's defaults when omitted); its
+        ``dt`` must be the step's.
     **options
         Keyword arguments of the world (``scenarios.load(name, seed=..., **options)``).
 
@@ -122,6 +123,11 @@ class ScenarioEnv(gymnasium.Env[dict[str, Any], NDArray[np.float32]]):
             raise ValidationError(f"Expected dt as a positive number of seconds, got {dt!r}")
         self.dt = float(dt)
         self.config = (config or ExecutorConfig(dt=self.dt)).check()
+        if abs(self.config.dt - self.dt) > 1e-9:
+            raise ValidationError(
+                f"config.dt ({self.config.dt:g} s) must equal the step dt ({self.dt:g} s): "
+                "the executor of ResidualSkill ticks once per step"
+            )
         self.options = dict(options)
         self.scenario: Scenario | None = None
         self.last_observation: Observation | None = None

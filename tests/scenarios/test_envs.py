@@ -14,6 +14,7 @@ from gymnasium.utils.env_checker import check_env
 import scenarios
 import scenarios.envs  # registers the ids
 import trainers
+from cogskills.execution import ExecutorConfig
 from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
 from scenarios.envs import ENV_IDS, PickEnv, ResidualSkill, ValveTurningEnv
@@ -69,6 +70,8 @@ def test_make_keywords_reach_the_world_and_bad_ones_are_refused():
         gymnasium.make("cogskills/ValveTurning-v0", valve=7)
     with pytest.raises(ValidationError, match="dt"):
         gymnasium.make("cogskills/Pick-v0", dt=0.0)
+    with pytest.raises(ValidationError, match="config.dt"):
+        gymnasium.make("cogskills/ValveTurning-v0", config=ExecutorConfig(dt=0.05))
 
 
 def _array(obs):
