@@ -97,6 +97,7 @@ nav:
       - Autonomy: autonomy.md
       - Teleoperation: teleop.md
       - "Reliability: the files written": reliability.md
+      - Gymnasium environments: gymnasium.md
       - The papers, side by side: papers.md
       - References: references.md
       - This site: site.md
