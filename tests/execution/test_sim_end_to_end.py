@@ -79,6 +79,7 @@ def test_cli_train_and_run(tiny_run, capsys):
                 "--no-progress",
                 "--logs",
                 str(out / "logs"),
+                "--force",  # the main job's logs folder holds a log of the same name
             ]
         )
         == 0
