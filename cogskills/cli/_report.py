@@ -1,4 +1,4 @@
-"""Command family ``report``: ``cogskills report confusion``.
+"""Command family ``report``: ``cogskills report confusion``, ``run`` and ``compare``.
 
 Labelled streams come from the skill memory (``--db``, the default source),
 from files (``--input``, any format :mod:`cogskills.io` reads; a directory
@@ -7,6 +7,10 @@ means every ``.npz`` in it) or from the known synthetic model
 (``--network NAME``) or fitted on a seeded split of the streams by stream
 and tested on the held-out rest; ``--save-network NAME`` keeps it in the
 memory.
+
+``report run`` replays run logs (text, JSON, or Markdown + PNG + HTML pages);
+``report compare A B`` lays two results folders of ``cogskills pipeline``
+side by side.
 """
 
 from __future__ import annotations
@@ -22,19 +26,22 @@ import numpy as np
 from ..validation import ValidationError
 from ._memory import add_db_argument, open_memory
 
-__all__ = ["add_commands", "cmd_confusion", "cmd_run"]
+__all__ = ["add_commands", "cmd_compare", "cmd_confusion", "cmd_run"]
 
 FORMATS = ("table", "json", "markdown", "png")
 
 
 def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """Register ``report confusion`` and ``report run``."""
-    p = sub.add_parser("report", help="reports: confusion and precision of the interpretation, replay of run logs")
+    """Register ``report confusion``, ``report run`` and ``report compare``."""
+    p = sub.add_parser(
+        "report",
+        help="reports: confusion and precision of the interpretation, replay of run logs, results compared",
+    )
     rsub = p.add_subparsers(dest="report_command", metavar="REPORT")
 
     def no_report(_: argparse.Namespace) -> int:
         p.print_usage(sys.stderr)
-        print("cogskills report: error: give a report: confusion or run", file=sys.stderr)
+        print("cogskills report: error: give a report: confusion, run or compare", file=sys.stderr)
         return 2
 
     p.set_defaults(func=no_report)
@@ -97,7 +104,8 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         help="replay saved executor runs (the logs of `cogskills run --logs DIR`)",
         description="Read run logs (STEM.npz + STEM.json, or a directory of them) and print what "
         "happened phase by phase: outcome, phase times, whether the filtered phase "
-        "agreed, the memory answers; with --out also a Markdown page and a PNG per run.",
+        "agreed, the memory answers; with --out also a Markdown page, a PNG and an HTML "
+        "page (showing the PNG) per run.",
     )
     r.add_argument(
         "logs",
@@ -105,9 +113,22 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         metavar="LOG",
         help="a log stem (path without .npz/.json), one of its two files, or a directory",
     )
-    r.add_argument("--out", metavar="DIR", help="write <stem>.md and <stem>.png per run here")
+    r.add_argument("--out", metavar="DIR", help="write <stem>.md, <stem>.png and <stem>.html per run here")
     r.add_argument("--json", action="store_true", help="print the summaries as JSON")
     r.set_defaults(func=cmd_run)
+    cmp = rsub.add_parser(
+        "compare",
+        help="two results folders side by side (every campaign metric, counts, intervals, difference)",
+        description="Read two results folders (the --out folders of `cogskills pipeline` or "
+        "`cogskills autonomy`) and print one table per campaign metric: both values with their "
+        "counts and 95 % Wilson intervals, and the difference B - A; with --out also "
+        "compare.json, compare.md and compare.html.",
+    )
+    cmp.add_argument("a", metavar="A", help="the first results folder")
+    cmp.add_argument("b", metavar="B", help="the second results folder")
+    cmp.add_argument("--out", metavar="DIR", help="write compare.json, compare.md and compare.html here")
+    cmp.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    cmp.set_defaults(func=cmd_compare)
 
 
 def _formats(args: argparse.Namespace) -> list[str]:
@@ -308,7 +329,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     import json
 
     from ..execution import RunLog
-    from ..reports import plot_run, run_markdown, run_summary
+    from ..reports import run_summary, write_replay
 
     out = Path(args.out) if args.out else None
     if out is not None:
@@ -321,8 +342,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         s = run_summary(log)
         summaries[stem.name] = s
         if out is not None:
-            (out / f"{stem.name}.md").write_text(run_markdown(s, title=stem.name))
-            plot_run(log, out / f"{stem.name}.png", title=stem.name)
+            write_replay(log, out, stem.name)
         if not args.json:
             o = s["outcome"]
             times = ", ".join(f"{k} {v['seconds']:.1f} s" for k, v in s["phases"].items())
@@ -334,4 +354,33 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
     if args.json:
         print(json.dumps(summaries, indent=1, default=float))
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run ``cogskills report compare``."""
+    import json
+
+    from ..reports import compare_html, compare_markdown, compare_results, compare_text, load_results
+
+    a, b = load_results(args.a), load_results(args.b)
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise ValidationError(f"--out {out} is a file; give a directory")
+    cmp = compare_results(a, b)
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValidationError(
+                f"--out {out} cannot be created ({exc.strerror or exc}); choose a folder you can write to"
+            ) from None
+        (out / "compare.json").write_text(json.dumps(cmp, indent=1, allow_nan=False) + "\n")
+        (out / "compare.md").write_text(compare_markdown(cmp))
+        (out / "compare.html").write_text(compare_html(cmp))
+        print(f"wrote {out / 'compare.html'}, compare.md and compare.json", file=sys.stderr)
+    if args.json:
+        print(json.dumps(cmp, indent=1, allow_nan=False))
+    else:
+        sys.stdout.write(compare_text(cmp))
     return 0

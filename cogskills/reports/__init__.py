@@ -1,21 +1,40 @@
 """Reports of the interpretation: confusion matrices (Santos et al. Table I),
 precision per variable (Table II), per-class precision / recall / F1, per
 frame and filtered; as terminal tables, JSON, Markdown and PNG heatmaps;
-the replay of a saved executor run (:func:`run_summary`, :func:`plot_run`);
+the replay of a saved executor run (:func:`run_summary`, :func:`plot_run`,
+:func:`run_html`, :func:`write_replay`);
 the export of run logs to the field's formats (MCAP for Foxglove and
 PlotJuggler, rosbag2 for ROS 2: :func:`export_run`); and the tables and
 figures of autonomous campaigns (:func:`valve_table`,
 :func:`pick_table`, :func:`plot_trajectories`, :func:`plot_success_bars`);
 and the papers' figures drawn from our models (:func:`plot_dmp_attractors`,
 :func:`plot_phase_gaussians`, :func:`plot_encoding`) with the spread of
-reproductions per DoF (:func:`trajectory_spread`).
+reproductions per DoF (:func:`trajectory_spread`); success rates with their
+counts and 95 % Wilson interval (:func:`success_rate`, :func:`valve_counts`,
+:func:`pick_counts`), where results came from (:func:`provenance`) and two
+results folders side by side (:func:`compare_results`).
 """
 
 from __future__ import annotations
 
-from ._campaign import context_table, count_errors, pick_table, plot_success_bars, plot_trajectories, valve_table
+from ._campaign import (
+    CONFIDENCE,
+    context_table,
+    count_errors,
+    pick_counts,
+    pick_table,
+    plot_success_bars,
+    plot_trajectories,
+    rate_text,
+    success_rate,
+    valve_counts,
+    valve_table,
+    wilson_interval,
+)
+from ._compare import RESULT_FILES, compare_html, compare_markdown, compare_results, compare_text, load_results
 from ._confusion import MODES, ConfusionReport, VariableReport, confusion_report
 from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, read_run_log
+from ._html import page_stylesheet
 from ._papers import (
     SANTOS_FUNCTIONS,
     encode_functions,
@@ -26,23 +45,34 @@ from ._papers import (
     trajectory_spread,
 )
 from ._plots import heatmap_figure, save_heatmaps
-from ._run import learned_share_table, plot_run, run_markdown, run_summary
+from ._provenance import dependency_versions, provenance, source_revision
+from ._run import learned_share_table, plot_run, run_html, run_markdown, run_summary, write_replay
 
 __all__ = [
+    "CONFIDENCE",
     "EXPORT_FORMATS",
     "EXPORT_TOPICS",
     "MODES",
+    "RESULT_FILES",
     "SANTOS_FUNCTIONS",
     "ConfusionReport",
     "RunExport",
     "VariableReport",
+    "compare_html",
+    "compare_markdown",
+    "compare_results",
+    "compare_text",
     "confusion_report",
     "context_table",
     "count_errors",
+    "dependency_versions",
     "encode_functions",
     "export_run",
     "heatmap_figure",
+    "load_results",
+    "page_stylesheet",
     "phase_gaussians",
+    "pick_counts",
     "pick_table",
     "plot_dmp_attractors",
     "plot_encoding",
@@ -51,10 +81,18 @@ __all__ = [
     "plot_trajectories",
     "learned_share_table",
     "plot_run",
+    "provenance",
+    "rate_text",
     "read_run_log",
+    "run_html",
     "run_markdown",
     "run_summary",
     "save_heatmaps",
+    "source_revision",
+    "success_rate",
     "trajectory_spread",
+    "valve_counts",
     "valve_table",
+    "wilson_interval",
+    "write_replay",
 ]

@@ -5,6 +5,12 @@ returns: ``task``, ``success``, ``error`` when the episode failed for a reason
 that is not the robot's, and the labels of its cell), so they work on results
 read back from ``episodes.json`` as well as on fresh ones.  Episodes with an
 ``error`` are left out of every success rate and counted by :func:`count_errors`.
+
+:func:`valve_table` and :func:`pick_table` give the fractions alone;
+:func:`valve_counts` and :func:`pick_counts` give the same cells as
+:func:`success_rate` entries (successes, trials, the fraction and its 95 %
+Wilson interval, computed by SciPy), which is what a page quoting a rate
+shows beside it.
 """
 
 from __future__ import annotations
@@ -20,7 +26,23 @@ from numpy.typing import NDArray
 
 from ..labels import REGIMES
 
-__all__ = ["context_table", "count_errors", "pick_table", "plot_success_bars", "plot_trajectories", "valve_table"]
+__all__ = [
+    "CONFIDENCE",
+    "context_table",
+    "count_errors",
+    "pick_counts",
+    "pick_table",
+    "plot_success_bars",
+    "plot_trajectories",
+    "rate_text",
+    "success_rate",
+    "valve_counts",
+    "valve_table",
+    "wilson_interval",
+]
+
+#: confidence level of every interval :func:`success_rate` reports
+CONFIDENCE = 0.95
 
 
 def _ran(results: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
@@ -47,6 +69,116 @@ def valve_table(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, flo
             if sel:
                 out[s][lv] = float(np.mean(sel))
     return out
+
+
+def wilson_interval(successes: int, trials: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion, by :func:`scipy.stats.binomtest`.
+
+    Parameters
+    ----------
+    successes : int
+        Successes, ``0 <= successes <= trials``.
+    trials : int
+        Trials, at least 1.
+    confidence : float, default=0.95
+        Confidence level, in (0, 1).
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bound, both in [0, 1].
+
+    Examples
+    --------
+    >>> lo, hi = wilson_interval(5, 6)
+    >>> round(lo, 4), round(hi, 4)
+    (0.4365, 0.9699)
+    """
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(successes), int(trials)).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def success_rate(flags: Sequence[bool], confidence: float = CONFIDENCE) -> dict[str, Any] | None:
+    """Successes, trials, fraction and Wilson interval of a list of outcomes (``None`` when empty).
+
+    Returns
+    -------
+    dict or None
+        ``{"successes": k, "trials": n, "rate": k / n, "ci95": [low, high]}``
+        (JSON-able; ``ci95`` is at ``confidence``, 95 % by default).
+
+    Examples
+    --------
+    >>> success_rate([True, True, False, True, True, True])["successes"]
+    5
+    >>> success_rate([]) is None
+    True
+    """
+    n = len(flags)
+    if not n:
+        return None
+    k = int(sum(bool(f) for f in flags))
+    lo, hi = wilson_interval(k, n, confidence)
+    return {"successes": k, "trials": n, "rate": k / n, "ci95": [lo, hi]}
+
+
+def rate_text(entry: Mapping[str, Any] | float | None, digits: int = 1, interval: bool = True) -> str:
+    """A rate as a page shows it: ``"83.3 % (5 / 6; 95 % CI 43.6-97.0 %)"``.
+
+    Parameters
+    ----------
+    entry : mapping, float or None
+        A :func:`success_rate` entry; a bare fraction (results written
+        without counts) shows alone; ``None`` is ``"-"``.
+    digits : int, default=1
+        Decimals of the percentages.
+    interval : bool, default=True
+        Append the interval when the entry has one.
+
+    Examples
+    --------
+    >>> rate_text(success_rate([True] * 5 + [False]))
+    '83.3 % (5 / 6; 95 % CI 43.6-97.0 %)'
+    >>> rate_text(0.5, digits=0), rate_text(None)
+    ('50 %', '-')
+    """
+    if entry is None:
+        return "-"
+    if not isinstance(entry, Mapping):
+        return f"{100 * float(entry):.{digits}f} %"
+    text = f"{100 * float(entry['rate']):.{digits}f} % ({entry['successes']} / {entry['trials']}"
+    ci = entry.get("ci95")
+    if interval and ci is not None:
+        text += f"; 95 % CI {100 * ci[0]:.{digits}f}-{100 * ci[1]:.{digits}f} %"
+    return text + ")"
+
+
+def valve_counts(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
+    """:func:`valve_table` with counts: ``{strategy: {level: success_rate entry}}``."""
+    ran = _ran(results)
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for s in sorted({r["strategy"] for r in results}):
+        out[s] = {}
+        for lv in REGIMES.values:
+            entry = success_rate([bool(r["success"]) for r in ran if r["strategy"] == s and r["level"] == lv])
+            if entry is not None:
+                out[s][lv] = entry
+    return out
+
+
+def pick_counts(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """:func:`pick_table` with counts: every fraction as a :func:`success_rate` entry (or ``None``)."""
+    ran = _ran(results)
+    cells: dict[str, list[bool]] = {}
+    for r in ran:
+        cells.setdefault(f"{r['action']}/{r['object']}/{r['grasp']}", []).append(bool(r["success"]))
+    return {
+        "cells": {k: success_rate(v) for k, v in sorted(cells.items())},
+        "demonstrated": success_rate([bool(r["success"]) for r in ran if not r.get("fallback_cell")]),
+        "fallback": success_rate([bool(r["success"]) for r in ran if r.get("fallback_cell")]),
+    }
 
 
 def pick_table(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

@@ -3,10 +3,11 @@
 A :class:`~cogskills.execution.RunLog` holds every tick's sensed values,
 set-points and phase estimates, and the events of the run (memory answers,
 phase changes, re-grasps, the outcome).  :func:`run_summary` turns it into
-a JSON-able account; :func:`run_markdown` into a page; :func:`plot_run`
-into one PNG with the executed and filtered phase, the commanded and sensed
+a JSON-able account; :func:`run_markdown` and :func:`run_html` into a
+page (Markdown, or HTML that works offline); :func:`plot_run` into one PNG with the executed and filtered phase, the commanded and sensed
 motion, the contact wrench and the distance to the target, with the phase
-changes and memory answers marked on the time axis.
+changes and memory answers marked on the time axis; :func:`write_replay`
+writes all three for one log.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from ..execution import RunLog
 
-__all__ = ["learned_share_table", "plot_run", "run_markdown", "run_summary"]
+__all__ = ["learned_share_table", "plot_run", "run_html", "run_markdown", "run_summary", "write_replay"]
 
 _PHASES = ("approach", "reach", "manipulation")
 
@@ -194,6 +195,123 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _finite(v: Any) -> float | None:
+    if v is None:
+        return None
+    f = float(v)
+    return f if math.isfinite(f) else None
+
+
+def run_html(
+    summary: dict[str, Any],
+    title: str = "run",
+    *,
+    png: str | None = None,
+    markdown: str | None = None,
+    back: str | None = None,
+) -> str:
+    """One HTML page of a :func:`run_summary` (jinja2, autoescaped, its stylesheet inlined).
+
+    The page holds what :func:`run_markdown` holds and shows the replay
+    figure; it loads nothing but the files it is given the names of.
+
+    Parameters
+    ----------
+    summary : dict
+        A :func:`run_summary`.
+    title : str, default="run"
+    png : str, optional
+        The replay figure's address relative to the page (shown when given).
+    markdown : str, optional
+        The Markdown page's address relative to the page (linked when given).
+    back : str, optional
+        Address of the page that lists the replays (linked when given).
+
+    Returns
+    -------
+    str
+        The page.
+    """
+    from ._html import page_stylesheet, template_env
+
+    def pct(v: Any) -> str:
+        f = _finite(v)
+        return "-" if f is None else f"{100 * f:.1f} %"
+
+    def num(v: Any, fmt: str) -> str:
+        f = _finite(v)
+        return "-" if f is None else fmt % f
+
+    memory = []
+    for m in summary["memory"]:
+        po = (m.get("posterior") or {}).get("object") or {}
+        req = m["requested"] or []
+        memory.append(
+            {
+                "t": float(m["t"]),
+                "requested": _fmt(m["requested"]),
+                "key": _fmt(m["key"]),
+                "kind": m["kind"],
+                "fallback": bool(m["fallback"]),
+                "trigger": m.get("trigger", "phase"),
+                "p_object": po.get(req[1]) if len(req) > 1 else None,
+            }
+        )
+    ctx = summary.get("context") or {}
+    gp = ctx.get("grasp_posterior") or {}
+    return (
+        template_env()
+        .get_template("run.html.j2")
+        .render(
+            s=summary,
+            title=title,
+            meta=summary.get("meta", {}),
+            outcome=summary.get("outcome", {}),
+            ctx=ctx,
+            grasp_p=_finite(gp[ctx["grasp"]]) if ctx.get("grasp") in gp else None,
+            memory=memory,
+            pct=pct,
+            num=num,
+            png=png,
+            markdown=markdown,
+            back=back,
+            css=page_stylesheet(),
+        )
+    )
+
+
+def write_replay(
+    log: RunLog, out: str | os.PathLike[str], name: str, *, title: str | None = None, back: str | None = None
+) -> dict[str, Path]:
+    """Write ``NAME.md``, ``NAME.png`` and ``NAME.html`` (which shows the PNG and links the Markdown) into ``out``.
+
+    Parameters
+    ----------
+    log : RunLog
+    out : path
+        Folder (created).
+    name : str
+        File stem of the three files.
+    title : str, optional
+        Title of the figure (default ``name``); the pages are titled ``name``.
+    back : str, optional
+        Address, relative to ``out``, of a page the HTML page links back to.
+
+    Returns
+    -------
+    dict of str to Path
+        ``{"md": ..., "png": ..., "html": ...}``.
+    """
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    s = run_summary(log)
+    md, png, page = folder / f"{name}.md", folder / f"{name}.png", folder / f"{name}.html"
+    md.write_text(run_markdown(s, title=name))
+    plot_run(log, png, title=title or name)
+    page.write_text(run_html(s, title=name, png=png.name, markdown=md.name, back=back))
+    return {"md": md, "png": png, "html": page}
 
 
 def plot_run(log: RunLog, path: str | os.PathLike[str], title: str | None = None) -> Path:

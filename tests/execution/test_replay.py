@@ -1,4 +1,4 @@
-"""Replaying saved runs: ``cogskills.reports.run_summary`` / ``plot_run`` and ``cogskills report run``."""
+"""Replaying saved runs: ``cogskills.reports.run_summary`` / ``plot_run`` / ``run_html`` and ``cogskills report run``."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from cogskills.cli import main
 from cogskills.execution import Executor, RunLog
-from cogskills.reports import plot_run, run_markdown, run_summary
+from cogskills.reports import plot_run, run_html, run_markdown, run_summary
 from cogskills.testing import KinematicRobot
 
 
@@ -79,6 +79,20 @@ def test_a_real_run_replays_and_plots(memory, tmp_path):
     assert main(["report", "run", str(tmp_path / "logs"), "--out", str(out)]) == 0
     assert (out / "run_a.md").read_text().startswith("# run_a")
     assert (out / "run_a.png").stat().st_size > 1000
+    page = (out / "run_a.html").read_text()
+    assert '<img src="run_a.png"' in page and 'href="run_a.md"' in page, "the HTML replay shows its figure"
+    assert res.reason in page and "http://" not in page and "https://" not in page
+
+
+def test_the_html_replay_escapes_what_the_log_holds():
+    log = _hand_made_log()
+    evil = "<script>alert(1)</script>"
+    log.meta["object"] = evil
+    log.outcome = {"completed": False, "reason": evil}
+    page = run_html(run_summary(log), title=evil, png="x.png", back="../index.html")
+    assert "<script>" not in page and page.count("&lt;script&gt;") >= 3
+    assert 'href="../index.html"' in page and "<style>" in page, "one file: its stylesheet inlined"
+    assert "| approach |" not in page and "<td>approach</td>" in page
 
 
 def test_report_run_json_and_errors(tmp_path, capsys):
