@@ -81,6 +81,11 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         regime) frame by frame and after the forward filter (the estimate the
         executor uses; static variables accumulate evidence over the stream);
         ``per_family``: the same two maps and the frame count per network;
+        ``precision_counts``: per mode (``per_frame``, ``filtered``) and
+        variable the frames estimated right (``successes``), the frames
+        (``trials``), the fraction and the streams they came from; no
+        interval (``ci95`` is ``None``): the frames of one stream are not
+        independent trials;
         ``reports``: the :class:`~cogskills.reports.ConfusionReport` per network.
     """
     probe = MemoryProbe(memory)
@@ -93,6 +98,7 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
                 if name not in nets:
                     nets[name] = probe.named(name)
     pooled: dict[str, dict[str, list[tuple[float, int]]]] = {"per_frame": {}, "filtered": {}}
+    tally: dict[str, dict[str, list[int]]] = {"per_frame": {}, "filtered": {}}
     reports, per_family = {}, {}
     for name, ds in by_net.items():
         rep = confusion_report(nets[name], ds, source=f"held-out expert streams ({name})")
@@ -104,6 +110,11 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
             fam[mode] = vals
             for var, val in vals.items():
                 pooled[mode].setdefault(var, []).append((val, n))
+                counts = rep.variables[var][mode].counts
+                t = tally[mode].setdefault(var, [0, 0, 0])
+                t[0] += int(np.trace(counts))
+                t[1] += int(counts.sum())
+                t[2] += len(ds)
         per_family[name] = fam
 
     def _mean(vs: list[tuple[float, int]]) -> float:  # frames of every family pooled
@@ -121,5 +132,13 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         "precision_per_frame": per_frame,
         "precision_filtered": filtered,
         "per_family": per_family,
+        "precision_counts": {
+            mode: {
+                var: {"successes": k, "trials": n, "rate": k / n, "ci95": None, "streams": ns}
+                for var, (k, n, ns) in sorted(vs.items())
+                if n
+            }
+            for mode, vs in tally.items()
+        },
         "reports": reports,
     }

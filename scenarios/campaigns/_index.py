@@ -1,8 +1,13 @@
 """The report folder's front pages: ``index.md`` and ``index.html`` (jinja2, autoescaped).
 
-Every value that comes from data (labels, file names, reasons, titles) is
-escaped: HTML by jinja2's autoescaping, Markdown by :func:`md_text`.  The page
-works offline: its stylesheet sits beside it and it loads nothing else.
+Every rate is shown with its counts and, for episode success rates, its 95 %
+Wilson interval (``autonomy.json``'s ``counts``, computed by SciPy); the page
+says where the results came from (``provenance``: commit or version, date,
+seeds, package versions) and shows the LASA models when the main job fitted
+them.  Every value that comes from data (labels, file names, reasons,
+titles) is escaped: HTML by jinja2's autoescaping, Markdown by
+:func:`md_text`.  The page works offline: its stylesheet sits beside it and
+it loads nothing else.
 """
 
 from __future__ import annotations
@@ -14,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+
+from cogskills.reports import page_stylesheet, rate_text
 
 from ._specs import VALVE_LEVELS
 
@@ -32,6 +39,61 @@ def md_text(value: Any) -> str:
 
 def _pct(v: float | None, digits: int = 1) -> str:
     return "-" if v is None else f"{100 * v:.{digits}f} %"
+
+
+def _counted(s: Mapping[str, Any], key: str) -> Any:
+    """``s["counts"][key]`` (rates with counts) when the summary has it, else the bare fractions ``s[key]``."""
+    return (s.get("counts") or {}).get(key, s.get(key))
+
+
+def _valve_rows(s: Mapping[str, Any]) -> list[tuple[str, list[Any]]]:
+    valve = _counted(s, "valve") or {}
+    return [(_STRATEGY_LABEL.get(k, k), [row.get(lv) for lv in VALVE_LEVELS]) for k, row in valve.items()]
+
+
+def _precision_rows(s: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
+    pf, fl = _counted(s, "precision_per_frame") or {}, _counted(s, "precision_filtered") or {}
+    return [(k, pf.get(k), fl.get(k)) for k in sorted(set(pf) | set(fl))]
+
+
+def _frames(entry: Any, digits: int = 2) -> str:
+    """A frame precision: ``"97.12 % (4812 / 4955 frames, 6 streams)"`` (a bare fraction alone)."""
+    if not isinstance(entry, Mapping):
+        return _pct(entry, digits)
+    return (
+        f"{100 * entry['rate']:.{digits}f} % ({entry['successes']} / {entry['trials']} frames"
+        + (f", {entry['streams']} streams" if "streams" in entry else "")
+        + ")"
+    )
+
+
+def _origin(p: Mapping[str, Any]) -> str:
+    """One line: the code (commit or version), the date, the seeds."""
+    if not p:
+        return "provenance not recorded"
+    code = (
+        f"commit {str(p['commit'])[:12]}" + (" with uncommitted changes" if p.get("dirty") else "")
+        if p.get("commit")
+        else f"cogskills {p.get('version', '?')} (installed)"
+    )
+    seeds = p.get("seeds") or {}
+    base = f"seed {seeds['base']}" if "base" in seeds else "seeds not recorded"
+    return f"{code}, {_date(p.get('date'))}, {base}"
+
+
+def _date(iso: Any) -> str:
+    """``2026-01-02T03:04:05+00:00`` as ``2026-01-02 03:04:05 UTC`` (other text as it is)."""
+    if not isinstance(iso, str) or not iso:
+        return "date not recorded"
+    return iso.replace("T", " ").replace("+00:00", " UTC")
+
+
+def _seed_text(v: Any) -> str:
+    if isinstance(v, list) and len(v) > 3 and v == list(range(int(v[0]), int(v[0]) + len(v))):
+        return f"{v[0]}-{v[-1]} ({len(v)} seeds)"
+    if isinstance(v, list):
+        return ", ".join(str(x) for x in v)
+    return str(v)
 
 
 def _env() -> jinja2.Environment:
@@ -55,37 +117,55 @@ def _markdown(s: Mapping[str, Any], plots: Sequence[Path], confusion: Sequence[M
         + (f", **{s['errors']} ended in an error**" if s.get("errors") else "")
         + ".",
         "",
+        f"Results of {e(_origin(s.get('provenance') or {}))}. Rates: successes / trials and the "
+        "95 % Wilson interval (SciPy).",
+        "",
         "## Valve turning (success per current level, Carrera et al. Table I)",
         "",
         "| strategy | " + " | ".join(VALVE_LEVELS) + " |",
         "|---|" + "---:|" * len(VALVE_LEVELS),
     ]
-    for strat, row in s["valve"].items():
-        lines.append(
-            f"| {e(_STRATEGY_LABEL.get(strat, strat))} | " + " | ".join(_pct(row.get(lv)) for lv in VALVE_LEVELS) + " |"
-        )
-    pt = s["pick"]
+    for label, cells in _valve_rows(s):
+        lines.append(f"| {e(label)} | " + " | ".join(rate_text(c) for c in cells) + " |")
+    pt = _counted(s, "pick")
     lines += ["", "## Pick and push (success per cell)", "", "| cell | success |", "|---|---:|"]
-    lines += [f"| {e(cell)} | {_pct(v, 0)} |" for cell, v in pt["cells"].items()]
+    lines += [f"| {e(cell)} | {rate_text(v, 0)} |" for cell, v in pt["cells"].items()]
     lines += [
-        f"| **demonstrated cells** | **{_pct(pt['demonstrated'])}** |",
-        f"| **fallback cells** | **{_pct(pt['fallback'])}** |",
+        f"| **demonstrated cells** | **{rate_text(pt['demonstrated'])}** |",
+        f"| **fallback cells** | **{rate_text(pt['fallback'])}** |",
         "",
         "## Interpretation precision (held-out streams)",
         "",
         "| variable | per frame | filtered |",
         "|---|---:|---:|",
     ]
-    pf, fl = s.get("precision_per_frame", {}), s.get("precision_filtered", {})
-    for k in sorted(set(pf) | set(fl)):
-        lines.append(f"| {e(k)} | {_pct(pf.get(k), 2)} | {_pct(fl.get(k), 2)} |")
+    for k, pf, fl in _precision_rows(s):
+        lines.append(f"| {e(k)} | {_frames(pf)} | {_frames(fl)} |")
     lines += [
+        "",
+        "Frames of one stream are not independent trials: precisions carry their counts, no interval.",
         "",
         f"{_HEADLINE}: " + ", ".join(f"{e(k)} {_pct(v, 2)}" for k, v in s["precision"].items()) + ".",
         "",
         "## Plots",
         "",
     ] + [f"![{e(p.stem)}]({e(p.name)})" for p in plots]
+    lasa = s.get("lasa")
+    if lasa:
+        lines += [
+            "",
+            f"## LASA {e(lasa['shape'])} (GMR and DMP, {lasa['n_demos']} demonstrations)",
+            "",
+            "| model | median error | mean error | median final-point error |",
+            "|---|---:|---:|---:|",
+        ]
+        for name, m in lasa["models"].items():
+            lines.append(
+                f"| {e(name.upper())} | {m['median_rmse']:.3g} | {m['mean_rmse']:.3g} | {m['median_final']:.3g} |"
+            )
+        lines += ["", e(lasa.get("definition", ""))]
+        if lasa.get("figure"):
+            lines += ["", f"![LASA {e(lasa['shape'])}]({e(lasa['figure'])})"]
     if s.get("replays"):
         lines += [
             "",
@@ -96,8 +176,9 @@ def _markdown(s: Mapping[str, Any], plots: Sequence[Path], confusion: Sequence[M
             "",
         ]
         for rp in s["replays"]:
+            page = rp.get("html") or rp["md"]
             lines += [
-                f"- {e(rp['title'])} ({e(rp['reason'])}): [{e(rp['md'])}]({e(rp['md'])})",
+                f"- {e(rp['title'])} ({e(rp['reason'])}): [{e(page)}]({e(page)}) ([Markdown]({e(rp['md'])}))",
                 "",
                 f"![{e(rp['title'])}]({e(rp['png'])})",
             ]
@@ -105,8 +186,30 @@ def _markdown(s: Mapping[str, Any], plots: Sequence[Path], confusion: Sequence[M
     lines += ["", "## Confusion reports", ""]
     for c in confusion:
         lines += [f"### {e(c['title'])}", "", c["report"].to_markdown()]
+    prov = s.get("provenance") or {}
+    if prov:
+        lines += ["", "## Where these results came from", ""]
+        lines += [f"- {e(k)}: {e(v)}" for k, v in _provenance_items(prov)]
     lines += ["", "Files: `autonomy.json`, `episodes.json`, `confusion_*.json`.", ""]
     return "\n".join(lines)
+
+
+def _provenance_items(p: Mapping[str, Any]) -> list[tuple[str, str]]:
+    code = (
+        f"{p['commit']}" + (" (with uncommitted changes)" if p.get("dirty") else "")
+        if p.get("commit")
+        else "not a checkout"
+    )
+    items = [
+        ("commit", code),
+        ("cogskills", str(p.get("version", "?"))),
+        ("date", _date(p.get("date"))),
+        ("python", f"{p.get('python', '?')} on {p.get('platform', '?')}"),
+    ]
+    items += [(f"seeds: {k.replace('_', ' ')}", _seed_text(v)) for k, v in (p.get("seeds") or {}).items()]
+    versions = p.get("versions") or {}
+    items.append(("versions", ", ".join(f"{k} {v}" for k, v in versions.items())))
+    return items
 
 
 def write_index(
@@ -137,16 +240,25 @@ def write_index(
     md = outp / "index.md"
     md.write_text(_markdown(summary, plots, confusion))
     env = _env()
+    prov = summary.get("provenance") or {}
     page = env.get_template("index.html.j2").render(
         s=summary,
         levels=VALVE_LEVELS,
-        strategy_label=_STRATEGY_LABEL,
+        valve_rows=_valve_rows(summary),
+        pick=_counted(summary, "pick"),
+        precision_rows=_precision_rows(summary),
+        rate=rate_text,
+        frames=_frames,
         pct=_pct,
         headline=_HEADLINE,
         plots=[p.name for p in plots],
         confusion=confusion,
+        lasa=summary.get("lasa"),
+        origin=_origin(prov),
+        provenance=_provenance_items(prov) if prov else [],
+        versions=prov.get("versions") or {},
     )
     page_path = outp / "index.html"
     page_path.write_text(page)
-    (outp / "style.css").write_text(env.loader.get_source(env, "style.css")[0])  # type: ignore[union-attr]
+    (outp / "style.css").write_text(page_stylesheet())
     return md, page_path

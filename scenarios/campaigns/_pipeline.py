@@ -31,16 +31,18 @@ from numpy.typing import NDArray
 from cogskills.memory import SkillMemory
 from cogskills.progress import bar
 from cogskills.reports import (
+    CONFIDENCE,
     context_table,
     count_errors,
+    pick_counts,
     pick_table,
-    plot_run,
     plot_success_bars,
     plot_trajectories,
-    run_markdown,
-    run_summary,
+    provenance,
     save_heatmaps,
+    valve_counts,
     valve_table,
+    write_replay,
 )
 from cogskills.validation import ValidationError
 
@@ -102,6 +104,10 @@ class PipelineState:
     loop : dict
         What the autonomy stages hand each other (demonstrations, results,
         tables); its ``"summary"`` is the loop's ``summary.json``.
+    provenance : dict
+        Where the results came from (:func:`cogskills.reports.provenance`:
+        commit or version, date, seeds, versions), made once per run and
+        written into ``summary.json`` and ``autonomy.json``.
     """
 
     out: Path
@@ -123,6 +129,7 @@ class PipelineState:
     scale: str | Mapping[str, Any] | None = None
     progress: bool | None = None
     loop: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -332,6 +339,49 @@ def _versions() -> dict[str, str]:
     }
 
 
+def _seed_blocks(state: PipelineState) -> dict[str, Any]:
+    """The seeds of every random choice of this run, by what they drive."""
+    seeds: dict[str, Any] = {"base": state.seed}
+    if "cfg" in state.loop:
+        seeds.update(
+            demonstrations=state.seed,
+            training=state.seed,
+            held_out_streams=state.seed + _HELD_OUT_SEED_OFFSET,
+            campaign_worlds=_seeds(state),
+        )
+    return seeds
+
+
+def _provenance(state: PipelineState) -> dict[str, Any]:
+    if not state.provenance:
+        state.provenance = provenance(_seed_blocks(state))
+    return state.provenance
+
+
+def _lasa_section(state: PipelineState) -> dict[str, Any] | None:
+    """The LASA job's figures for the results page (``None`` when its stages did not run)."""
+    if "gmr" not in state.metrics:
+        return None
+    models = {}
+    for name in ("gmr", "dmp"):
+        if name in state.metrics:
+            m = state.metrics[name]
+            models[name] = {k: m[k] for k in ("median_rmse", "mean_rmse", "median_final")}
+    if "gmr" in state.settings:
+        models["gmr"]["n_components"] = state.settings["gmr"]["n_components_chosen"]
+    if "dmp" in state.settings and "dmp" in models:
+        models["dmp"]["n_gaussians"] = state.settings["dmp"].get("n_gaussians")
+    figure = state.out / f"lasa_{state.shape}.png"
+    return {
+        "shape": state.shape,
+        "n_demos": len(state.demos),
+        "samples_per_demo": [d.n_samples for d in state.demos],
+        "models": models,
+        "definition": state.metrics.get("definition", ""),
+        "figure": figure.name if figure.exists() else None,
+    }
+
+
 def _stage_summary(state: PipelineState) -> None:
     path = state.out / "summary.json"
     summary = {
@@ -345,6 +395,7 @@ def _stage_summary(state: PipelineState) -> None:
         "timings_s": {k: round(v, 4) for k, v in state.timings.items()},
         "artifacts": [p.name for p in state.artifacts] + [path.name],
         "versions": _versions(),
+        "provenance": _provenance(state),
     }
     path.write_text(json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + "\n")
     state.artifacts.append(path)
@@ -387,12 +438,16 @@ def _stage_train(state: PipelineState) -> None:
         state.loop["training"] = train(memory, random_state=state.seed, progress=jobs_bar)
 
 
+#: the held-out streams of the interpretation are recorded from ``seed + this``
+_HELD_OUT_SEED_OFFSET = 77
+
+
 def _stage_interpretation(state: PipelineState) -> None:
     cfg = _cfg(state)
     held = record_demonstrations(
         valve_per_level=cfg["held_out"],
         pick_per_cell=cfg["held_out"],
-        seed=state.seed + 77,
+        seed=state.seed + _HELD_OUT_SEED_OFFSET,
         cells=cfg["cells"],
         progress=state.progress,
         desc="held-out streams",
@@ -483,8 +538,8 @@ def _stage_figures(state: PipelineState) -> None:
 
 
 def _stage_replays(state: PipelineState) -> None:
-    """Replay a few logged runs: per task the first success and the first failure,
-    and the first pick run answered by fallback."""
+    """Replay a few logged runs (Markdown, PNG and an HTML page each): per task the first
+    success and the first failure, and the first pick run answered by fallback."""
     from cogskills.execution import RunLog
 
     logs, out = state.out / "logs", state.out / "replay"
@@ -501,12 +556,11 @@ def _stage_replays(state: PipelineState) -> None:
         if not stem.with_suffix(".json").exists():
             continue
         log = RunLog.load(stem)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / f"{stem.name}.md").write_text(run_markdown(run_summary(log), title=stem.name))
-        plot_run(log, out / f"{stem.name}.png", title=f"{title}: {stem.name}")
+        write_replay(log, out, stem.name, title=f"{title}: {stem.name}", back="../index.html")
         shown.append(
             {
                 "title": title,
+                "html": f"replay/{stem.name}.html",
                 "md": f"replay/{stem.name}.md",
                 "png": f"replay/{stem.name}.png",
                 "reason": str(r.get("reason")),
@@ -553,7 +607,24 @@ def _stage_index(state: PipelineState) -> None:
         "db": url if "@" not in url else "(hidden)",
         "abort_reasons": _reasons(vres + pres),
         "context": context_table(pres, vres),
+        "counts": {
+            "valve": valve_counts(vres),
+            "pick": pick_counts(pres),
+            "precision_per_frame": prec["precision_counts"]["per_frame"],
+            "precision_filtered": prec["precision_counts"]["filtered"],
+        },
+        "interval": {
+            "method": "wilson",
+            "confidence": CONFIDENCE,
+            "computed_by": "scipy.stats.binomtest(k, n).proportion_ci(method='wilson')",
+            "applies_to": "episode success rates (episodes are independent trials); "
+            "frame precisions carry counts only (the frames of one stream are not independent)",
+        },
+        "provenance": _provenance(state),
     }
+    lasa = _lasa_section(state)
+    if lasa is not None:
+        summary["lasa"] = lasa
     out = state.out
     (out / "autonomy.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
     (out / "episodes.json").write_text(json.dumps([strip_traces(r) for r in vres + pres], indent=0, allow_nan=False))

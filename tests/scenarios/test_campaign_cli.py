@@ -19,7 +19,7 @@ from cogskills import Context, Demonstration
 from cogskills.cli import main
 from cogskills.execution import MANIFEST_NAME, TrainingManifest
 from cogskills.memory import SkillMemory
-from cogskills.reports import count_errors, pick_table, valve_table
+from cogskills.reports import count_errors, pick_table, provenance, success_rate, valve_table
 from cogskills.skills import AttractorDMP
 from scenarios.campaigns import md_text, parse_seeds, write_index
 
@@ -178,3 +178,49 @@ def test_the_index_escapes_every_label(tmp_path: Path) -> None:
     assert (tmp_path / "style.css").exists() and 'href="style.css"' in page.read_text()
     assert "http://" not in page.read_text() and "https://" not in page.read_text(), "the page works offline"
     assert md_text("a|b<c") == "a\\|b&lt;c"
+
+
+def test_the_index_shows_counts_intervals_provenance_and_lasa(tmp_path: Path) -> None:
+    five_of_six = success_rate([True] * 5 + [False])
+    summary = {
+        "demonstrations": {"registered": 1},
+        "training": {"models": 1},
+        "episodes": 6,
+        "errors": 0,
+        "episodes_per_minute": 1.0,
+        "valve": {"pdmp": {"high": 5 / 6}},
+        "pick": {"cells": {"pick-up/box/top": 5 / 6}, "demonstrated": 5 / 6, "fallback": None},
+        "precision": {"object": 0.95},
+        "precision_per_frame": {"object": 0.95},
+        "precision_filtered": {},
+        "counts": {
+            "valve": {"pdmp": {"high": five_of_six}},
+            "pick": {"cells": {"pick-up/box/top": five_of_six}, "demonstrated": five_of_six, "fallback": None},
+            "precision_per_frame": {
+                "object": {"successes": 95, "trials": 100, "rate": 0.95, "ci95": None, "streams": 2}
+            },
+            "precision_filtered": {},
+        },
+        "provenance": provenance({"base": 7, "campaign_worlds": [7, 8, 9, 10, 11]}),
+        "lasa": {
+            "shape": "Angle",
+            "n_demos": 7,
+            "models": {"gmr": {"median_rmse": 3.0, "mean_rmse": 3.1, "median_final": 0.3, "n_components": 6}},
+            "definition": "in-sample",
+            "figure": "lasa_Angle.png",
+        },
+        "replays": [{"title": "t", "reason": "r", "html": "replay/x.html", "md": "replay/x.md", "png": "replay/x.png"}],
+        "abort_reasons": {},
+    }
+    md, page = write_index(tmp_path, summary, [], [])
+    html_text, md_text_ = page.read_text(), md.read_text()
+    assert '83.3 % <span class="n">(5 / 6)</span>' in html_text and "95 % CI 43.6&ndash;97.0 %" in html_text
+    assert '83 % <span class="n">(5 / 6)</span>' in html_text, "the pick cells too"
+    assert "83.3 % (5 / 6; 95 % CI 43.6-97.0 %)" in md_text_
+    assert "95.00 % (95 / 100 frames, 2 streams)" in html_text and "95.00 % (95 / 100 frames, 2 streams)" in md_text_
+    prov = summary["provenance"]
+    assert (prov["commit"] or "not a checkout") in html_text and "seed 7" in html_text
+    assert "7-11 (5 seeds)" in html_text, "a block of consecutive seeds is shown as a range"
+    assert f"<td>scipy</td><td>{prov['versions']['scipy']}</td>" in html_text
+    assert 'id="lasa"' in html_text and 'src="lasa_Angle.png"' in html_text and "## LASA Angle" in md_text_
+    assert 'href="replay/x.html"' in html_text and "[replay/x.html](replay/x.html)" in md_text_
