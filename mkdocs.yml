@@ -1,9 +1,16 @@
 # The documentation site: the user guide in docs/ and the API reference
 # generated from the docstrings (numpydoc style) by mkdocstrings.
 # Build it with `mkdocs build --strict --site-dir /tmp/cogskills-site`; a
-# broken link, an unknown cross-reference or a docstring that does not parse
-# fails the build.
+# broken link, an unknown cross-reference, a docstring that does not parse or
+# a page missing from the nav fails the build.  The site works offline, opened
+# from its files: search (the theme's offline plugin, with the Web Worker
+# shim it needs shipped in docs/assets), maths (MathJax from the docs extra's
+# django-static-mathjax, added to the site by docs/hooks/mathjax.py) and no
+# web fonts.
 site_name: cogskills
+# where the site is served; the default is the local address docs/site.md
+# serves it on (set COGSKILLS_SITE_URL to the published address)
+site_url: !ENV [COGSKILLS_SITE_URL, "http://127.0.0.1:8000/"]
 site_description: >-
   Learned manipulation skills for underwater intervention robots: Bayesian
   interpretation, a B-tree skill memory over SQL, GMM/GMR, attractor DMP and
@@ -37,6 +44,8 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+  - pymdownx.arithmatex:
+      generic: true
   - pymdownx.details
   - pymdownx.highlight
   - pymdownx.inlinehilite
@@ -44,6 +53,7 @@ markdown_extensions:
 
 plugins:
   - search
+  - offline
   - autorefs:
       resolve_closest: true
   - mkdocstrings:
@@ -83,6 +93,20 @@ validation:
 
 exclude_docs: |
   /api/sphinx_roles.py
+  /hooks/
+
+hooks:
+  - docs/hooks/mathjax.py
+
+extra:
+  # the offline plugin's Web Worker shim for file:// pages, shipped instead of
+  # loaded from a CDN (a polyfill whose address names iframe-worker stands in)
+  polyfills:
+    - assets/javascripts/iframe-worker-shim.js
+
+extra_javascript:
+  - assets/javascripts/mathjax-config.js
+  - assets/mathjax/tex-svg-full.js
 
 nav:
   - Home: index.md
@@ -110,11 +134,23 @@ nav:
       - cogskills.reports: api/reports.md
       - cogskills.io: api/io.md
       - cogskills.validation: api/validation.md
+      - cogskills.datasets: api/datasets.md
       - cogskills.geometry: api/geometry.md
       - cogskills.progress: api/progress.md
       - cogskills.testing: api/testing.md
       - memory_db: api/memory_db.md
+      - trainers: api/trainers.md
       - scenarios: api/scenarios.md
+      - scenarios.valve: api/valve.md
+      - scenarios.pick: api/pick.md
+      - scenarios.expert: api/expert.md
+      - scenarios.expert_pick: api/expert_pick.md
+      - scenarios.iauv: api/iauv.md
+      - scenarios.arm: api/arm.md
+      - scenarios.vehicle: api/vehicle.md
+      - scenarios.current: api/current.md
+      - scenarios.sensors: api/sensors.md
+      - scenarios.navigation: api/navigation.md
+      - scenarios.estimator: api/estimator.md
       - scenarios.campaigns: api/campaigns.md
       - scenarios.teleop: api/teleop.md
-      - trainers: api/trainers.md

@@ -79,7 +79,7 @@ class Arm:
     ----------
     client : scenarios._bullet.BulletClient
     body : int
-        The vehicle multibody loaded from :func:`scenarios._urdf.urdf_path`.
+        The vehicle multibody loaded from ``scenarios._urdf.urdf_path``.
     tool : str
         ``"vgripper_ft"`` or ``"jaw"``.
     max_torque : float

@@ -1,4 +1,4 @@
-"""The simulated I-AUV (vehicle + arm + tool + sensors) behind the :class:`Robot` protocol.
+"""The simulated I-AUV (vehicle + arm + tool + sensors) behind the :class:`~cogskills.execution.Robot` protocol.
 
 Timing: PyBullet integrates at 240 Hz; hydrodynamics, current and thrust
 forces are recomputed at 60 Hz (held over four physics sub-steps); the

@@ -15,7 +15,7 @@ detected, at once.
 * the wrist F/T sensor (:class:`ForceTorqueSensor`): tared at reset, a bias
   that drifts as a random walk, white noise and a first-order low-pass;
 * the target detector (cameras with a field of view, range, rate, latency,
-  occlusion, outliers): :mod:`scenarios._detector`.  Its per-detection
+  occlusion, outliers): ``scenarios._detector``.  Its per-detection
   position error grows with the viewing angle and the range (Carrera et
   al. 2015, §V: detection errors when the vehicle is not perpendicular to
   the panel):

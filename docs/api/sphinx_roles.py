@@ -17,8 +17,9 @@ Once a package is loaded, this extension rewrites every docstring in it:
 * a role naming another library's object (numpy, scikit-learn, pgmpy, a
   builtin) becomes inline code: the site has no copy of their inventories
   offline;
-* ``:math:`...``` becomes inline code and a ``.. math::`` directive a fenced
-  ``text`` block holding the formula's LaTeX source.
+* ``:math:`...``` becomes inline maths, ``\\(...\\)``, and a ``.. math::``
+  directive a display block, ``\\[...\\]``: ``pymdownx.arithmatex`` (generic
+  mode) marks both up and MathJax, shipped in the site, typesets them.
 
 It is loaded by ``mkdocs.yml`` (``extensions: [docs/api/sphinx_roles.py]``)
 and is not part of the cogskills package.
@@ -144,7 +145,7 @@ def rewrite(text: str, obj: Object | None = None, mapping: dict[str, str] | None
     def role(m: re.Match[str]) -> str:
         kind, body = m.group("role"), m.group("text").strip()
         if kind == "math":
-            return f"`{body}`"
+            return f"\\({body}\\)"
         titled = _TITLED.fullmatch(body)
         if titled:
             title, target = titled.group("title"), titled.group("target").strip().lstrip("~!")
@@ -181,7 +182,11 @@ def _math_blocks(text: str) -> str:
         while body and not body[-1].strip():
             body.pop()
         formula = textwrap.dedent("\n".join(body)).strip("\n")
-        out += [f"{indent}```text", *(f"{indent}{ln}" if ln else "" for ln in formula.split("\n")), f"{indent}```", ""]
+        if out and out[-1].strip():
+            out.append("")
+        # a blank line would end the block: LaTeX needs none inside a formula
+        rows = [f"{indent}{ln}" for ln in formula.split("\n") if ln.strip()]
+        out += [f"{indent}\\[", *rows, f"{indent}\\]", ""]
     return "\n".join(out)
 
 
