@@ -49,8 +49,9 @@ def load_results(folder: str | os.PathLike[str]) -> dict[str, Any]:
     Raises
     ------
     ValidationError
-        When ``folder`` is not a directory, holds neither file, or a file is
-        not a JSON object.
+        When ``folder`` is not a directory, holds neither file, a file is
+        not a JSON object, or its metrics are not laid out as the pipeline
+        writes them.
     """
     path = Path(folder)
     if not path.is_dir():
@@ -74,6 +75,13 @@ def load_results(folder: str | os.PathLike[str]) -> dict[str, Any]:
             f"{folder}: not a results folder (neither {' nor '.join(RESULT_FILES)} in it); "
             "give the --out folder of cogskills pipeline"
         )
+    try:  # the layout is checked here, where the folder can be named, not midway through a comparison
+        compare_results(out, out)
+    except (KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ValidationError(
+            f"{folder}: its results files do not have the layout cogskills pipeline writes "
+            f"({type(exc).__name__}: {exc}); rerun the job that wrote them"
+        ) from None
     return out
 
 

@@ -117,4 +117,6 @@ def test_a_folder_that_is_not_a_results_folder_is_refused_in_one_line(tmp_path: 
     bad.mkdir()
     (bad / "autonomy.json").write_text("{not json")
     refused(cli("report", "compare", str(good), str(bad)), "autonomy.json", "not readable as JSON")
+    (bad / "autonomy.json").write_text(json.dumps({"valve": ["not", "a", "table"]}))
+    refused(cli("report", "compare", str(bad), str(good)), str(bad), "layout cogskills pipeline writes")
     assert not out.exists(), "nothing is written when an input is refused"
