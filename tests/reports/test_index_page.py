@@ -51,6 +51,16 @@ FLAGS = [
 ]
 
 
+#: load every image, lazy ones far down the page too, and wait for them (at most 30 s: an
+#: image that never loads then shows as broken instead of hanging the test)
+LOAD_IMAGES = """() => {
+  const imgs = [...document.images];
+  imgs.forEach(i => { i.loading = "eager"; });
+  const all = Promise.all(imgs.map(i => i.decode().catch(() => null)));
+  return Promise.race([all, new Promise(r => setTimeout(r, 30000))]);
+}"""
+
+
 @pytest.fixture(scope="module")
 def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     given = os.environ.get("COGSKILLS_RESULTS")
@@ -76,7 +86,7 @@ def _visit(pw: Any, url: str, shot: Path | None = None) -> dict[str, Any]:
         page.on("requestfailed", lambda r: problems.append(f"request failed: {r.url}"))
         page.on("request", lambda r: outside.append(r.url) if not r.url.startswith("file://") else None)
         page.goto(url, wait_until="load")
-        page.evaluate("() => Promise.all([...document.images].map(i => i.decode().catch(() => null)))")
+        page.evaluate(LOAD_IMAGES)
         out = {
             "problems": problems,
             "outside": outside,
@@ -111,7 +121,7 @@ def test_the_page_loads_offline_with_every_image_and_link(results: Path, tmp_pat
             page.on("requestfailed", lambda r: problems.append(f"request failed: {r.url}"))
             page.on("request", lambda r: outside.append(r.url) if not r.url.startswith("file://") else None)
             page.goto(page_url, wait_until="load")
-            page.evaluate("() => Promise.all([...document.images].map(i => i.decode().catch(() => null)))")
+            page.evaluate(LOAD_IMAGES)
             images = page.eval_on_selector_all("img", "els => els.map(e => [e.getAttribute('src'), e.naturalWidth])")
             links = page.eval_on_selector_all("a[href]", "els => els.map(e => e.href)")
             styled = page.evaluate("() => getComputedStyle(document.body).fontFamily")
