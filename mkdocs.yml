@@ -96,6 +96,7 @@ nav:
       - Pick world: pick.md
       - Autonomy: autonomy.md
       - Teleoperation: teleop.md
+      - Input limits: limits.md
       - The papers, side by side: papers.md
       - References: references.md
       - This site: site.md

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._limits import MAX_BYTES_ENV, MAX_COLUMNS, MAX_INPUT_BYTES
 from ..data import Demonstration
 from ..validation import ValidationError, format_bytes, format_number
 
@@ -29,12 +30,8 @@ __all__ = [
     "resolve_max_bytes",
 ]
 
-#: Decoded array data one input file may hold (1 GiB) unless raised.
-DEFAULT_MAX_BYTES = 1 << 30
-#: Environment variable that raises or lowers :data:`DEFAULT_MAX_BYTES` (a byte count).
-MAX_BYTES_ENV = "COGSKILLS_MAX_INPUT_BYTES"
-#: Most columns (DoFs or feature components) one array of a file may have.
-MAX_COLUMNS = 65_536
+#: Decoded array data one input file may hold (1 GiB) unless raised (``MAX_INPUT_BYTES`` of the limit table).
+DEFAULT_MAX_BYTES = MAX_INPUT_BYTES
 
 # The only number forms the importers accept: plain decimal or exponent notation
 # (ASCII digits, optional sign, optional fraction, optional exponent), plus the
@@ -122,7 +119,7 @@ class Budget:
         if nbytes < 0 or self.used + nbytes > self.limit:
             raise ValidationError(
                 f"{what} needs {format_bytes(nbytes)}, which takes the file over the import limit of "
-                f"{format_bytes(self.limit)}; if the file is genuine, raise the limit with "
+                f"{format_bytes(self.limit)} (MAX_INPUT_BYTES); if the file is genuine, raise the limit with "
                 f"{MAX_BYTES_ENV}=<bytes> (or max_bytes=)"
             )
         self.used += nbytes

@@ -17,6 +17,7 @@ from typing import TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _limits
 from ..data import Demonstration
 from ..labels import PHASES
 from ..validation import ValidationError
@@ -35,7 +36,7 @@ from ._common import (
 __all__ = ["load_csv", "MAX_LINE_CHARS"]
 
 #: Longest line read (characters); a longer one is refused before it is held whole.
-MAX_LINE_CHARS = 1 << 22
+MAX_LINE_CHARS = _limits.MAX_LINE_CHARS
 _BLOCK_ROWS = 16_384
 
 

@@ -18,20 +18,22 @@ from __future__ import annotations
 import math
 import zipfile
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _limits
 from ..data import Demonstration
 from ..validation import ValidationError, format_bytes
 from ._common import MAX_COLUMNS, Budget, Labels, build, file_errors, resolve_max_bytes
 
-__all__ = ["load_npz", "save_npz", "MAX_MEMBERS"]
+__all__ = ["load_npz", "read_arrays", "save_npz", "MAX_MEMBERS"]
 
 #: Most members an archive may list.
-MAX_MEMBERS = 4096
+MAX_MEMBERS = _limits.MAX_MEMBERS
 _LABELS = ("action", "object", "grasp")
 _NUMERIC = "biuf"  # bool, signed and unsigned integers, floats
 _TEXT = "US"
@@ -108,6 +110,52 @@ def _numbers(key: str, arr: NDArray[Any]) -> NDArray[Any]:
     return arr
 
 
+_READ_ERRORS = (zipfile.BadZipFile, EOFError, ValueError, KeyError, zlib.error, UnicodeDecodeError)
+
+
+def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
+    infos = z.infolist()
+    if len(infos) > MAX_MEMBERS:
+        raise ValidationError(f"the archive lists {len(infos)} members; at most {MAX_MEMBERS} are read (MAX_MEMBERS)")
+    return {i.filename[:-4]: i for i in infos if i.filename.endswith(".npy")}
+
+
+def read_arrays(
+    path: str | Path, wanted: Callable[[str], bool] | None = None, *, max_bytes: int | None = None
+) -> dict[str, NDArray[Any]]:
+    """The ``.npy`` members of an archive, read as :func:`load_npz` reads them (no pickle, sizes bounded).
+
+    Parameters
+    ----------
+    path : path
+        The archive.
+    wanted : callable, optional
+        ``wanted(name)`` selects the members read (default: all of them).
+    max_bytes : int, optional
+        Limit on the inflated arrays (default :func:`~cogskills.io._common.resolve_max_bytes`:
+        ``$COGSKILLS_MAX_INPUT_BYTES``, else 1 GiB).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Member name (without ``.npy``) to array, read-only.
+
+    Raises
+    ------
+    ValidationError
+        Naming the file, for an archive that is damaged, over a limit, or holds
+        anything but real numbers and strings.
+    """
+    path = Path(path)
+    budget = Budget(resolve_max_bytes(max_bytes))
+    with file_errors(path, *_READ_ERRORS):
+        if path.stat().st_size == 0:
+            raise ValidationError("the file is empty; it holds no arrays")
+        with zipfile.ZipFile(path) as z:
+            members = _members(z)
+            return {k: _read_member(z, info, k, budget) for k, info in members.items() if wanted is None or wanted(k)}
+
+
 def load_npz(path: str | Path, labels: Labels, *, max_bytes: int | None = None) -> list[Demonstration]:
     """One demonstration from an ``.npz`` file (see the module doc for the keys).
 
@@ -126,14 +174,11 @@ def load_npz(path: str | Path, labels: Labels, *, max_bytes: int | None = None) 
     """
     path = Path(path)
     budget = Budget(resolve_max_bytes(max_bytes))
-    with file_errors(path, zipfile.BadZipFile, EOFError, ValueError, KeyError, zlib.error, UnicodeDecodeError):
+    with file_errors(path, *_READ_ERRORS):
         if path.stat().st_size == 0:
             raise ValidationError("the file is empty; an NPZ demonstration needs arrays t and x")
         with zipfile.ZipFile(path) as z:
-            infos = z.infolist()
-            if len(infos) > MAX_MEMBERS:
-                raise ValidationError(f"the archive lists {len(infos)} members; at most {MAX_MEMBERS} are read")
-            members = {i.filename[:-4]: i for i in infos if i.filename.endswith(".npy")}
+            members = _members(z)
             missing = [k for k in ("t", "x") if k not in members]
             if missing:
                 raise ValidationError(
