@@ -75,7 +75,10 @@ class RunResult:
     reason : str
         ``"completed"`` or the abort reason.
     phase_times : dict of str to float
-        Seconds spent per phase.
+        Robot seconds spent per phase, from entering it to entering the next one
+        or to the end of the run, looks and target holds included
+        (:meth:`RunLog.phase_seconds <cogskills.execution.RunLog.phase_seconds>`,
+        the computation the replay of the log uses).
     answers : list of dict
         The memory answers (JSON), in order.
     log : RunLog
@@ -653,7 +656,6 @@ class Executor:
         error = False
         ticks = 0
         t_last: float | None = None  # robot time of the last valid observation
-        t0_phase: float | None = None  # start of the current phase, once the chain has started
         self._post = [math.nan] * 3
         try:
             obs = self.robot.sense()
@@ -667,7 +669,7 @@ class Executor:
             obs = self._start_gate(obs)
             t_last = obs.time
             ctx = self._context(obs)
-            self.phase_t0 = t0_phase = obs.time
+            self.phase_t0 = obs.time
             self.log.event(obs.time, "phase", phase=phase)
             self._enter(phase, ctx)
             while True:
@@ -688,7 +690,7 @@ class Executor:
                     self._holding = False
                     cmd = self.skill.command(phase, ctx, tp)
                 if cmd.restart_clock:
-                    self.phase_t0 = t0_phase = obs.time
+                    self.phase_t0 = obs.time
                 cmd = self._saturate(cmd)
                 self._send(cmd)
                 self._record(obs, phase, cmd, ctx)
@@ -703,9 +705,8 @@ class Executor:
                         if cmd.next_phase != "manipulation":
                             obs = self._look(obs, self._object_ready, "object")
                         t_last = obs.time
-                    times[phase] += obs.time - self.phase_t0
                     phase = cmd.next_phase
-                    self.phase_t0 = t0_phase = obs.time
+                    self.phase_t0 = obs.time
                     self.log.event(obs.time, "phase", phase=phase, filtered=self.filtered_phase)
                     self._enter(phase, ctx)
                 ticks += 1
@@ -724,8 +725,7 @@ class Executor:
                 ctx = self._context(obs)
                 changed = self._track(obs.time, phase)
                 if changed and self._reprobe(obs.time, phase, ctx, changed):
-                    times[phase] += obs.time - self.phase_t0
-                    self.phase_t0 = t0_phase = obs.time
+                    self.phase_t0 = obs.time
         except SafetyAbort as exc:
             reason = exc.reason
             self.log.event(0.0 if t_last is None else t_last, "abort", reason=reason, phase=phase)
@@ -736,13 +736,14 @@ class Executor:
             self.log.event(0.0 if t_last is None else t_last, "error", reason=reason, phase=phase)
             raise
         finally:
-            if t0_phase is not None and t_last is not None:
-                times[phase] += t_last - self.phase_t0
+            # seconds per phase from the log (ticks and phase events), as the replay of the log computes them
+            times = self.log.phase_seconds(end=t_last)
             stopped = self._stop()
             self.log.outcome = {
                 "completed": completed,
                 "reason": reason,
                 "phase_times": times,
+                "end_time": t_last,
                 "interpreted": self.interpreted,
                 "context": self.context_summary(),
                 "error": error,

@@ -25,17 +25,18 @@ has share 0; phases without a model (the valve's turning controller) have none
 from __future__ import annotations
 
 import json
+import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..validation import ValidationError
+from ..validation import ValidationError, format_bytes
 
-__all__ = ["LOG_SCHEMA_VERSION", "PHASE_NAMES", "RunLog", "SHARE_EPS", "learned_share"]
+__all__ = ["LOG_SCHEMA_VERSION", "PHASE_NAMES", "RunLog", "SHARE_EPS", "learned_share", "phase_seconds"]
 
 LOG_SCHEMA_VERSION = 1
 
@@ -108,12 +109,65 @@ def learned_share(
     return float(min(1.0, max(0.0, share)))
 
 
+def phase_seconds(
+    t: NDArray[np.float64],
+    phase: NDArray[np.float64],
+    events: Sequence[Mapping[str, Any]] = (),
+    end: float | None = None,
+) -> dict[str, float]:
+    """Robot seconds spent in each phase: from entering it to entering the next one, or to the end.
+
+    A phase is entered at its ``phase`` event (the executor logs one each time
+    it switches, after any look at the scene, so a look counts in the phase
+    that asked for it); before the first such event the run is in the phase of
+    its first tick, from that tick on.  The last phase lasts until ``end``
+    (the end of the run), else the last tick or event.  The phases add up to
+    the run's duration.  The executor's ``phase_times`` and the replay
+    (:func:`cogskills.reports.run_summary`) both come from here.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Tick stamps, s, non-decreasing.
+    phase : ndarray, shape (n,)
+        Index of the executed phase at each tick (into :data:`PHASE_NAMES`).
+    events : sequence of dict
+        The log's events; those of kind ``"phase"`` naming one of
+        :data:`PHASE_NAMES` mark the switches.
+    end : float, optional
+        Robot time the run ended, s.
+
+    Returns
+    -------
+    dict of str to float
+        Every phase of :data:`PHASE_NAMES`, in order (0 for a phase not run).
+    """
+    out = dict.fromkeys(PHASE_NAMES, 0.0)
+    marks: list[tuple[float, str]] = sorted(
+        (float(e["t"]), str(e["phase"]))
+        for e in events
+        if e.get("event") == "phase" and e.get("phase") in PHASE_NAMES and isinstance(e.get("t"), (int, float))
+    )
+    if len(t) and (not marks or float(t[0]) < marks[0][0]):
+        first = int(phase[0])
+        if 0 <= first < len(PHASE_NAMES):
+            marks.insert(0, (float(t[0]), PHASE_NAMES[first]))
+    if not marks:
+        return out
+    last = max(marks[-1][0], float(t[-1]) if len(t) else -math.inf)
+    stop = last if end is None or not math.isfinite(end) or end < last else float(end)
+    for (t0, name), (t1, _) in zip(marks, [*marks[1:], (stop, "")]):
+        out[name] += max(0.0, t1 - t0)
+    return out
+
+
 class RunLog:
     """Accumulates one run; :meth:`save` / :meth:`load` round-trip it."""
 
     def __init__(self, meta: Mapping[str, Any] | None = None) -> None:
         self.meta: dict[str, Any] = dict(meta or {})
         self.events: list[dict[str, Any]] = []
+        # per channel: rows (width,) of the ticks recorded, or blocks (ticks, width) of a loaded log
         self._rows: dict[str, list[NDArray[np.float64]]] = {k: [] for k in CHANNELS}
         self.outcome: dict[str, Any] = {}
 
@@ -132,7 +186,7 @@ class RunLog:
             self._rows[k].append(row)
 
     def __len__(self) -> int:
-        return len(self._rows["t"])
+        return sum(1 if r.ndim == 1 else len(r) for r in self._rows["t"])
 
     def arrays(self) -> dict[str, NDArray[np.float64]]:
         """Channel name to ``(n_ticks, width)`` array."""
@@ -153,6 +207,19 @@ class RunLog:
             if sel.any():
                 out[name] = float(ls[sel].mean())
         return out
+
+    def phase_seconds(self, end: float | None = None) -> dict[str, float]:
+        """Robot seconds spent in each phase (all of :data:`PHASE_NAMES`; 0 for a phase not run).
+
+        See :func:`phase_seconds` (from the ticks and the phase events); ``end`` defaults to the outcome's
+        ``end_time`` (the executor's last observation), else the last tick.
+        """
+        if end is None:
+            logged = self.outcome.get("end_time")
+            if isinstance(logged, (int, float)) and not isinstance(logged, bool):
+                end = float(logged)
+        a = self.arrays()
+        return phase_seconds(a["t"][:, 0], a["phase"][:, 0], self.events, end)
 
     def to_json(self) -> dict[str, Any]:
         """Meta, events and outcome."""
@@ -175,24 +242,141 @@ class RunLog:
         return npz, js
 
     @classmethod
-    def load(cls, stem: str | os.PathLike[str]) -> RunLog:
-        """Read a log written by :meth:`save`."""
+    def load(cls, stem: str | os.PathLike[str], *, max_bytes: int | None = None) -> RunLog:
+        """Read a log written by :meth:`save`, every size and value bounded (see :mod:`cogskills._limits`).
+
+        The JSON file may hold at most ``MAX_JSON_BYTES``, nest at most
+        ``MAX_JSON_DEPTH`` deep and hold no number longer than
+        ``MAX_NUMBER_CHARS``; the NPZ file is read member by member without
+        pickle, its declared sizes checked against ``max_bytes`` (default
+        ``$COGSKILLS_MAX_INPUT_BYTES``, else 1 GiB, ``MAX_INPUT_BYTES``) before
+        anything is inflated.  Channels the file lacks are NaN.  The log is
+        then checked with :meth:`check`.
+
+        Raises
+        ------
+        ValidationError
+            Naming the file and the limit or the field, for a missing,
+            damaged, oversized or inconsistent log.
+        """
+        from .._limits import MAX_JSON_BYTES, loads_json, read_bounded
+        from ..io._common import resolve_max_bytes
+        from ..io._npz import read_arrays
+
         stem = Path(stem)
+        js, npz = stem.with_suffix(".json"), stem.with_suffix(".npz")
+        for p in (js, npz):
+            if not p.is_file():
+                raise ValidationError(f"cannot read run log {stem} (no file {p.name}); give the stem of a saved log")
         try:
-            doc = json.loads(stem.with_suffix(".json").read_text())
-            with np.load(stem.with_suffix(".npz"), allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise ValidationError(f"cannot read run log {stem} ({exc}); give the stem of a saved log") from None
-        if int(doc.get("schema_version", 0)) > LOG_SCHEMA_VERSION:
-            raise ValidationError("run log schema is newer than this cogskills; upgrade cogskills")
-        log = cls(doc.get("meta"))
-        log.events = list(doc.get("events", []))
+            doc = loads_json(read_bounded(js, MAX_JSON_BYTES, "MAX_JSON_BYTES").decode("utf-8"))
+        except ValidationError as exc:
+            raise ValidationError(f"{js} is refused: {exc}") from None
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ValidationError(
+                f"{js} is not a run log ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'unreadable'})"
+            ) from None
+        if isinstance(doc, dict) and "schema_version" in doc:  # a newer schema may be laid out otherwise
+            version = doc["schema_version"]
+            if isinstance(version, bool) or not isinstance(version, int) or version < 0:
+                raise ValidationError(f"{js}: schema_version must be a whole number >= 0, got {version!r}")
+            if version > LOG_SCHEMA_VERSION:
+                raise ValidationError(
+                    f"{js}: run log schema {version} is newer than this cogskills reads ({LOG_SCHEMA_VERSION}); "
+                    f"upgrade cogskills"
+                )
+        if not (
+            isinstance(doc, dict)
+            and "schema_version" in doc
+            and isinstance(doc.get("meta"), dict)
+            and isinstance(doc.get("events"), list)
+            and isinstance(doc.get("outcome", {}), dict)
+        ):
+            raise ValidationError(
+                f"{js} is not a run log (expected an object with schema_version, meta, events and outcome objects)"
+            )
+        limit = resolve_max_bytes(max_bytes)
+        try:
+            arrays = read_arrays(npz, lambda k: k in CHANNELS, max_bytes=limit)
+        except ValidationError as exc:
+            msg = str(exc).removeprefix(f"{npz}: ")
+            raise ValidationError(f"{npz} is not a run log or is refused ({msg})") from None
+        if "t" not in arrays:
+            raise ValidationError(f"{npz} is not a run log (no channel 't')")
+        rows = {}
+        for k, a in arrays.items():
+            if a.dtype.kind not in "biuf" or a.ndim != 2 or a.shape[1] != CHANNELS[k]:
+                raise ValidationError(
+                    f"{npz}: channel {k!r} is {a.dtype} of shape {a.shape}; expected numbers of shape "
+                    f"(ticks, {CHANNELS[k]})"
+                )
+            rows[k] = a
+        n = len(rows["t"])
+        full = n * 8 * sum(CHANNELS.values())
+        if full > limit:
+            raise ValidationError(
+                f"{npz}: {n} ticks take {format_bytes(full)} as a run log, over the limit of "
+                f"{format_bytes(limit)} (MAX_INPUT_BYTES); if the log is genuine, raise it with "
+                f"COGSKILLS_MAX_INPUT_BYTES=<bytes>"
+            )
+        log = cls(doc["meta"])
+        log.events = list(doc["events"])
         log.outcome = dict(doc.get("outcome", {}))
-        for k in CHANNELS:
-            if k in arrays:
-                log._rows[k] = list(arrays[k])
+        for k, w in CHANNELS.items():
+            got = rows.get(k)
+            log._rows[k] = [np.full((n, w), np.nan) if got is None else np.asarray(got, dtype=np.float64)]
+        log.check(str(stem))
         return log
+
+    def check(self, name: str = "given") -> None:
+        """Raise a ValidationError unless the log is consistent.
+
+        Every channel as long as ``t``; times finite, from 0 to ``MAX_TIME_S``
+        and never going back; ``phase`` 0, 1 or 2; every event an object with a
+        string ``event`` and a time ``t`` from 0 to ``MAX_TIME_S``.
+
+        Parameters
+        ----------
+        name : str
+            The log, for the message (its stem).
+        """
+        from .._limits import MAX_TIME_S
+
+        a = self.arrays()
+        n = len(a["t"])
+        for k, v in a.items():
+            if v.ndim != 2 or len(v) != n:
+                raise ValidationError(
+                    f"run log {name}: channel {k!r} has {len(v)} rows but 't' has {n}; the log is damaged, save it again"
+                )
+        t = a["t"][:, 0]
+        if n and not np.all(np.isfinite(t)):
+            raise ValidationError(f"run log {name}: channel 't' holds NaN or infinite times")
+        if n and t[0] < 0:
+            raise ValidationError(f"run log {name}: channel 't' starts at {t[0]:g} s; times must be >= 0")
+        if n and t.max() > MAX_TIME_S:
+            raise ValidationError(
+                f"run log {name}: channel 't' reaches {t.max():g} s, over the limit of {MAX_TIME_S:g} s (MAX_TIME_S)"
+            )
+        if n > 1 and np.any(np.diff(t) < 0):
+            back = int(np.argmax(np.diff(t) < 0)) + 1
+            raise ValidationError(f"run log {name}: channel 't' decreases at tick {back}; times must not go back")
+        ph = a["phase"][:, 0]
+        if n and not np.all(np.isin(ph, (0, 1, 2))):
+            raise ValidationError(f"run log {name}: channel 'phase' must hold 0, 1 or 2 at every tick")
+        for i, e in enumerate(self.events):
+            tv = e.get("t") if isinstance(e, dict) else None
+            if not (
+                isinstance(e, dict)
+                and isinstance(e.get("event"), str)
+                and isinstance(tv, (int, float))
+                and not isinstance(tv, bool)
+                and 0 <= tv <= MAX_TIME_S
+            ):
+                raise ValidationError(
+                    f"run log {name}: event {i} needs a string 'event' and a time 't' from 0 to "
+                    f"{MAX_TIME_S:g} s (MAX_TIME_S)"
+                )
 
 
 def _jsonable(o: Any) -> Any:

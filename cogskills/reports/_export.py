@@ -12,9 +12,9 @@ import json
 import math
 import os
 import shutil
+import sqlite3
 import tempfile
-import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -146,9 +146,11 @@ def read_run_log(path: str | os.PathLike[str]) -> RunLog:
     Raises
     ------
     ValidationError
-        When either file is missing or is not part of a run log, or the log
+        When either file is missing or is not part of a run log, the log
         is inconsistent (channels of different lengths, times that are not
-        finite, negative or decreasing, malformed events).
+        finite, negative or decreasing, malformed events), or a file is over
+        one of the limits of :meth:`RunLog.load <cogskills.execution.RunLog.load>`
+        (sizes, nesting, number lengths, times).
     """
     from ..execution import RunLog
 
@@ -161,64 +163,13 @@ def read_run_log(path: str | os.PathLike[str]) -> RunLog:
             f"give the stem of a log written by `cogskills run --logs DIR`"
         )
     try:
-        doc = json.loads(js.read_text())
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ValidationError(
-            f"RUN_LOG {js} is not a run log ({type(exc).__name__}: "
-            f"{str(exc).splitlines()[0] if str(exc) else 'unreadable'})"
-        ) from None
-    if not (
-        isinstance(doc, dict)
-        and "schema_version" in doc
-        and isinstance(doc.get("meta"), dict)
-        and isinstance(doc.get("events"), list)
-    ):
-        raise ValidationError(
-            f"RUN_LOG {js} is not a run log (expected an object with schema_version, meta and events)"
-        )
-    try:
-        with np.load(npz, allow_pickle=False) as z:
-            names = set(z.files)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise ValidationError(
-            f"RUN_LOG {npz} is not a run log ({type(exc).__name__}: "
-            f"{str(exc).splitlines()[0] if str(exc) else 'unreadable'})"
-        ) from None
-    if "t" not in names:
-        raise ValidationError(f"RUN_LOG {npz} is not a run log (no channel 't')")
-    log = RunLog.load(stem)
-    _check_log(log, str(stem))
-    return log
+        return RunLog.load(stem)
+    except ValidationError as exc:
+        raise ValidationError(f"RUN_LOG {exc}") from None
 
 
 def _check_log(log: RunLog, name: str) -> None:
-    a = log.arrays()
-    n = len(a["t"])
-    for k, v in a.items():
-        if v.ndim != 2 or len(v) != n:
-            raise ValidationError(
-                f"run log {name}: channel {k!r} has {len(v)} rows but 't' has {n}; the log is damaged, save it again"
-            )
-    t = a["t"][:, 0]
-    if n and not np.all(np.isfinite(t)):
-        raise ValidationError(f"run log {name}: channel 't' holds NaN or infinite times")
-    if n and t[0] < 0:
-        raise ValidationError(f"run log {name}: channel 't' starts at {t[0]:g} s; times must be >= 0")
-    if n > 1 and np.any(np.diff(t) < 0):
-        back = int(np.argmax(np.diff(t) < 0)) + 1
-        raise ValidationError(f"run log {name}: channel 't' decreases at tick {back}; times must not go back")
-    ph = a["phase"][:, 0]
-    if n and not np.all(np.isin(ph, (0, 1, 2))):
-        raise ValidationError(f"run log {name}: channel 'phase' must hold 0, 1 or 2 at every tick")
-    for i, e in enumerate(log.events):
-        if not (
-            isinstance(e, dict)
-            and isinstance(e.get("event"), str)
-            and isinstance(e.get("t"), (int, float))
-            and math.isfinite(e["t"])
-            and e["t"] >= 0
-        ):
-            raise ValidationError(f"run log {name}: event {i} needs a string 'event' and a time 't' >= 0")
+    log.check(name)
 
 
 # ---------------------------------------------------------------- message plan
@@ -249,20 +200,34 @@ def _quaternions(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.asarray(Rotation.from_euler("xyz", rpy).as_quat())
 
 
+_ORDER = {t: i for i, t in enumerate(EXPORT_TOPICS)}
+
+
 @dataclass
-class _Plan:
-    """Messages per topic: ``(stamp_ns, payload)`` with payload a ROS message or a JSON dict."""
+class _Counts:
+    """Messages written per topic and the first and last stamp, kept while the messages stream."""
 
-    topics: dict[str, list[tuple[int, Any]]]
+    messages: dict[str, int] = field(default_factory=dict)
+    start_ns: int | None = None
+    end_ns: int | None = None
 
-    def ordered(self) -> list[tuple[int, int, str, Any]]:
-        rows = [(ns, k, topic, msg) for topic, msgs in self.topics.items() for k, (ns, msg) in enumerate(msgs)]
-        order = {t: i for i, t in enumerate(EXPORT_TOPICS)}
-        rows.sort(key=lambda r: (r[0], order[r[2]], r[1]))
-        return rows
+    def add(self, topic: str, ns: int) -> int:
+        """Count one message; returns its sequence number on its topic."""
+        seq = self.messages.get(topic, 0)
+        self.messages[topic] = seq + 1
+        self.start_ns = ns if self.start_ns is None else min(self.start_ns, ns)
+        self.end_ns = ns if self.end_ns is None else max(self.end_ns, ns)
+        return seq
 
 
-def _plan(log: RunLog, store: Any, joint_names: Sequence[str]) -> _Plan:
+def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[tuple[int, str, Any]]:
+    """Every message ``(stamp_ns, topic, payload)`` in file order, built one tick at a time.
+
+    The order is by stamp, then by topic (the order of :data:`EXPORT_TOPICS`),
+    then by tick; only the events (sorted once) and the messages of the ticks
+    that share one stamp are held at a time, so memory does not grow with the
+    length of the log.  Payloads are ROS messages or JSON dicts.
+    """
     T = store.types
     Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
     Point, Quat, Vec3 = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"], T["geometry_msgs/msg/Vector3"]
@@ -276,7 +241,6 @@ def _plan(log: RunLog, store: Any, joint_names: Sequence[str]) -> _Plan:
     a = log.arrays()
     n = len(a["t"])
     ns = np.round(a["t"][:, 0] * 1e9).astype(np.int64)
-    topics: dict[str, list[tuple[int, Any]]] = {k: [] for k in EXPORT_TOPICS}
 
     def header(k: int, frame: str) -> Any:
         sec, nsec = divmod(int(ns[k]), 1_000_000_000)
@@ -321,80 +285,104 @@ def _plan(log: RunLog, store: Any, joint_names: Sequence[str]) -> _Plan:
         )
 
     empty = np.zeros(0)
-    for k in range(n):
-        s = int(ns[k])
+
+    def tick(k: int) -> Iterator[tuple[str, Any]]:
+        """The messages of tick ``k``, topic by topic."""
         tfs = []
-        for name, child, topic in (
-            ("vehicle_pose", _VEHICLE, "/cogskills/vehicle/pose"),
-            ("ee_pose", _EE, "/cogskills/end_effector/pose"),
-        ):
+        for name, child in (("vehicle_pose", _VEHICLE), ("ee_pose", _EE)):
             if poses[name][0][k]:
-                topics[topic].append((s, PoseStamped(header=header(k, _WORLD), pose=pose_msg(k, name))))
                 tfs.append(tf(k, name, child))
         if tfs:
-            topics["/tf"].append((s, TFMessage(transforms=tfs)))
+            yield "/tf", TFMessage(transforms=tfs)
+        for name, topic in (("vehicle_pose", "/cogskills/vehicle/pose"), ("ee_pose", "/cogskills/end_effector/pose")):
+            if poses[name][0][k]:
+                yield topic, PoseStamped(header=header(k, _WORLD), pose=pose_msg(k, name))
         if ok_target[k]:
             p = a["target"][k]
-            topics["/cogskills/target"].append(
-                (s, PointStamped(header=header(k, _WORLD), point=Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))))
+            yield (
+                "/cogskills/target",
+                PointStamped(header=header(k, _WORLD), point=Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))),
             )
         if ok_wrench[k]:
             w = a["wrench"][k]
-            topics["/cogskills/wrench"].append(
-                (
-                    s,
-                    WrenchStamped(
-                        header=header(k, _FT),
-                        wrench=Wrench(
-                            force=Vec3(x=float(w[0]), y=float(w[1]), z=float(w[2])),
-                            torque=Vec3(x=float(w[3]), y=float(w[4]), z=float(w[5])),
-                        ),
+            yield (
+                "/cogskills/wrench",
+                WrenchStamped(
+                    header=header(k, _FT),
+                    wrench=Wrench(
+                        force=Vec3(x=float(w[0]), y=float(w[1]), z=float(w[2])),
+                        torque=Vec3(x=float(w[3]), y=float(w[4]), z=float(w[5])),
                     ),
-                )
+                ),
             )
         if ok_joints[k]:
-            topics["/cogskills/joint_states"].append(
-                (
-                    s,
-                    JointState(
-                        header=header(k, ""),
-                        name=list(joint_names),
-                        position=a["joints"][k].astype(np.float64),
-                        velocity=empty,
-                        effort=empty,
-                    ),
-                )
+            yield (
+                "/cogskills/joint_states",
+                JointState(
+                    header=header(k, ""),
+                    name=list(joint_names),
+                    position=a["joints"][k].astype(np.float64),
+                    velocity=empty,
+                    effort=empty,
+                ),
             )
         if ok_dist[k]:
-            topics["/cogskills/distance"].append((s, Float64(data=float(a["distance"][k, 0]))))
+            yield "/cogskills/distance", Float64(data=float(a["distance"][k, 0]))
         if ok_cv[k]:
-            topics["/cogskills/cmd/vehicle"].append(
-                (s, TwistStamped(header=header(k, _VEHICLE), twist=twist(a["cmd_vehicle"][k], 2)))
+            yield (
+                "/cogskills/cmd/vehicle",
+                TwistStamped(header=header(k, _VEHICLE), twist=twist(a["cmd_vehicle"][k], 2)),
             )
         if ok_ce[k]:
-            topics["/cogskills/cmd/end_effector"].append(
-                (s, TwistStamped(header=header(k, _WORLD), twist=twist(a["cmd_ee"][k], 0)))
-            )
+            yield "/cogskills/cmd/end_effector", TwistStamped(header=header(k, _WORLD), twist=twist(a["cmd_ee"][k], 0))
         if ok_grip[k]:
-            topics["/cogskills/cmd/gripper"].append((s, Bool(data=bool(a["cmd_gripper"][k, 0] > 0.5))))
+            yield "/cogskills/cmd/gripper", Bool(data=bool(a["cmd_gripper"][k, 0] > 0.5))
         f = a["phase_filtered"][k, 0]
-        ctx: dict[str, Any] = {
-            "phase": _PHASES[int(a["phase"][k, 0])],
-            "phase_filtered": _PHASES[int(f)] if math.isfinite(f) and int(f) in (0, 1, 2) else None,
-            "phase_posterior": (
-                {p: float(v) for p, v in zip(_PHASES, a["phase_posterior"][k])} if ok_post[k] else None
-            ),
-            "valve_frame": {d: float(v) for d, v in zip(_VALVE_STATE, a["x"][k])} if ok_x[k] else None,
-        }
-        topics["/cogskills/context"].append((s, ctx))
-    for e in log.events:
-        topics["/cogskills/events"].append((int(round(float(e["t"]) * 1e9)), _clean(e)))
-    t0 = min([*(int(v) for v in ns[:1]), *(v for v, _ in topics["/cogskills/events"])], default=0)
+        yield (
+            "/cogskills/context",
+            {
+                "phase": _PHASES[int(a["phase"][k, 0])],
+                "phase_filtered": _PHASES[int(f)] if math.isfinite(f) and int(f) in (0, 1, 2) else None,
+                "phase_posterior": (
+                    {p: float(v) for p, v in zip(_PHASES, a["phase_posterior"][k])} if ok_post[k] else None
+                ),
+                "valve_frame": {d: float(v) for d, v in zip(_VALVE_STATE, a["x"][k])} if ok_x[k] else None,
+            },
+        )
+
+    # the events and the run message: few, sorted once by (stamp, topic, index)
+    tail: list[tuple[int, int, int, str, Any]] = [
+        (int(round(float(e["t"]) * 1e9)), _ORDER["/cogskills/events"], i, "/cogskills/events", e)
+        for i, e in enumerate(log.events)
+    ]
+    t0 = min([*(int(v) for v in ns[:1]), *(r[0] for r in tail)], default=0)
     doc = log.to_json()
-    topics["/cogskills/run"].append(
-        (t0, _clean({"schema_version": doc["schema_version"], "meta": doc["meta"], "outcome": doc["outcome"]}))
-    )
-    return _Plan(topics)
+    run = {"schema_version": doc["schema_version"], "meta": doc["meta"], "outcome": doc["outcome"]}
+    tail.append((t0, _ORDER["/cogskills/run"], 0, "/cogskills/run", run))
+    tail.sort(key=lambda r: r[:3])
+    j = 0
+    k = 0
+    while k < n:
+        stamp = int(ns[k])
+        end = k + 1
+        while end < n and int(ns[end]) == stamp:
+            end += 1
+        while j < len(tail) and tail[j][0] < stamp:
+            yield tail[j][0], tail[j][3], _clean(tail[j][4])
+            j += 1
+        if end == k + 1:
+            for topic, msg in tick(k):
+                yield stamp, topic, msg
+        else:  # ticks sharing a stamp: topic by topic, each in tick order
+            group = sorted(
+                ((_ORDER[topic], i, topic, msg) for i in range(k, end) for topic, msg in tick(i)),
+                key=lambda r: r[:2],
+            )
+            for _, _, topic, msg in group:
+                yield stamp, topic, msg
+        k = end
+    for stamp, _, _, topic, payload in tail[j:]:
+        yield stamp, topic, _clean(payload)
 
 
 def _typestore() -> Any:
@@ -404,7 +392,9 @@ def _typestore() -> Any:
 
 
 # ---------------------------------------------------------------- writers
-def _write_mcap(plan: _Plan, store: Any, path: Path, run_doc: dict[str, Any]) -> None:
+def _write_mcap(
+    messages: Iterable[tuple[int, str, Any]], store: Any, path: Path, run_doc: dict[str, Any], counts: _Counts
+) -> None:
     from mcap.writer import CompressionType, Writer
 
     from .. import __version__
@@ -414,48 +404,47 @@ def _write_mcap(plan: _Plan, store: Any, path: Path, run_doc: dict[str, Any]) ->
         w.start(profile="", library=f"cogskills {__version__}")
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
-        for topic, msgs in plan.topics.items():
-            if not msgs:
-                continue
+        for ns, topic, msg in messages:
             typ = EXPORT_TOPICS[topic]
-            if typ == _JSON:
-                schema = _JSON_SCHEMAS[topic]
-                sid = w.register_schema(name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode())
-                channels[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-            else:
-                if typ not in schemas:
-                    msgdef, _ = store.generate_msgdef(typ, ros_version=2)
-                    schemas[typ] = w.register_schema(name=typ, encoding="ros2msg", data=msgdef.encode())
-                channels[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schemas[typ])
-        for ns, seq, topic, msg in plan.ordered():
-            typ = EXPORT_TOPICS[topic]
+            if topic not in channels:  # registered with the topic's first message
+                if typ == _JSON:
+                    schema = _JSON_SCHEMAS[topic]
+                    sid = w.register_schema(
+                        name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
+                    )
+                    channels[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+                else:
+                    if typ not in schemas:
+                        msgdef, _ = store.generate_msgdef(typ, ros_version=2)
+                        schemas[typ] = w.register_schema(name=typ, encoding="ros2msg", data=msgdef.encode())
+                    channels[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schemas[typ])
             data = json.dumps(msg, allow_nan=False).encode() if typ == _JSON else bytes(store.serialize_cdr(msg, typ))
+            seq = counts.add(topic, ns)
             w.add_message(channel_id=channels[topic], log_time=ns, publish_time=ns, data=data, sequence=seq)
         w.add_metadata(name="cogskills.run", data={k: json.dumps(v, allow_nan=False) for k, v in run_doc.items()})
         w.finish()  # type: ignore[no-untyped-call]
 
 
-def _write_rosbag2(plan: _Plan, store: Any, path: Path) -> None:
+def _write_rosbag2(messages: Iterable[tuple[int, str, Any]], store: Any, path: Path, counts: _Counts) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     String = store.types["std_msgs/msg/String"]
     with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
         conns = {}
-        for topic, msgs in plan.topics.items():
-            if msgs:
-                typ = EXPORT_TOPICS[topic]
-                conns[topic] = w.add_connection(topic, "std_msgs/msg/String" if typ == _JSON else typ, typestore=store)
-        for ns, _, topic, msg in plan.ordered():
+        for ns, topic, msg in messages:
             typ = EXPORT_TOPICS[topic]
+            if topic not in conns:  # added with the topic's first message
+                conns[topic] = w.add_connection(topic, "std_msgs/msg/String" if typ == _JSON else typ, typestore=store)
             if typ == _JSON:
                 raw = store.serialize_cdr(String(data=json.dumps(msg, allow_nan=False)), "std_msgs/msg/String")
             else:
                 raw = store.serialize_cdr(msg, typ)
             w.write(conns[topic], ns, raw)
+            counts.add(topic, ns)
 
 
-def _place(out: Path, fmt: str, overwrite: bool, write: Callable[[Path], None]) -> None:
-    """Write into a fresh temporary sibling of ``out``, then move it into place."""
+def _check_out(out: Path, fmt: str, overwrite: bool) -> None:
+    """Refuse an ``out`` that exists (unless it may be replaced) or whose nearest folder cannot be written."""
     if out.exists() or out.is_symlink():
         if not overwrite:
             raise ValidationError(f"OUT {out} exists; remove it, choose another path or pass overwrite=True (--force)")
@@ -463,6 +452,18 @@ def _place(out: Path, fmt: str, overwrite: bool, write: Callable[[Path], None]) 
             raise ValidationError(f"OUT {out} is a directory; an MCAP export is one file, give a file path")
         if fmt == "rosbag2" and not (out.is_dir() and (out / "metadata.yaml").is_file()):
             raise ValidationError(f"OUT {out} exists and is not a rosbag2 bag; not replacing it")
+    parent = out.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ValidationError(
+            f"OUT {out}: cannot write there ({parent} is not a writable folder); choose a writable path"
+        )
+
+
+def _place(out: Path, fmt: str, overwrite: bool, write: Callable[[Path], None]) -> None:
+    """Write into a fresh temporary sibling of ``out``, then move it into place."""
+    _check_out(out, fmt, overwrite)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
@@ -474,10 +475,12 @@ def _place(out: Path, fmt: str, overwrite: bool, write: Callable[[Path], None]) 
         part = tmp / out.name
         try:
             write(part)
-        except OSError as exc:
-            raise ValidationError(
-                f"OUT {out}: writing failed ({exc.strerror or exc}); choose a writable path with free space"
-            ) from None
+        except (OSError, sqlite3.Error) as exc:  # a full disk, a failing device: not the input's fault
+            text = str(exc).strip()
+            reason = getattr(exc, "strerror", None) or (text.splitlines()[0] if text else type(exc).__name__)
+            raise OSError(
+                f"OUT {out}: writing failed ({reason}); nothing was left at OUT; free some space or choose another path"
+            ) from exc
         if out.is_dir() and not out.is_symlink():
             shutil.rmtree(out)
         elif out.exists() or out.is_symlink():
@@ -505,8 +508,10 @@ def export_run(
     out : str or path-like
         The MCAP file (conventionally ``*.mcap``) or the rosbag2 directory
         to create; missing parent directories are created.
-    format : {"mcap", "rosbag2"}
-        The output format.
+    format : str
+        The output format, ``"mcap"`` or ``"rosbag2"`` (case-insensitive);
+        required, there is no default (``cogskills export`` takes ``mcap``
+        when OUT ends in ``.mcap``).
     joint_names : sequence of 4 str, optional
         Names of the four logged arm joints in ``sensor_msgs/JointState``;
         default the log's ``meta["joint_names"]`` when it has them, else
@@ -523,9 +528,13 @@ def export_run(
     Raises
     ------
     ValidationError
-        For an unknown format, a file that is not a run log, bad joint
-        names, or an ``out`` that exists or cannot be written.  Nothing is
-        left at ``out`` on error.
+        For an unknown format, a file that is not a run log or is over a
+        limit (see docs/limits.md), bad joint names, or an ``out`` that
+        exists or cannot be written; ``out`` is checked first, before the
+        log is read.  Nothing is left at ``out`` on error.
+    OSError
+        When writing fails part way (a full disk): not the input's fault.
+        Nothing is left at ``out``.
 
     Notes
     -----
@@ -565,14 +574,17 @@ def export_run(
     record `cogskills.run`.  The rosbag2 bag is format version 8 with
     SQLite storage (as written by ROS 2 Iron and later); its JSON topics are
     `std_msgs/msg/String` holding the same JSON text.  NaN becomes `null`
-    in JSON.  Writing is atomic: the export is built beside `out` and
-    moved into place only when complete.
+    in JSON.  The messages are built one tick at a time and streamed to
+    the writer, so memory does not grow with the length of the log.
+    Writing is atomic: the export is built beside `out` and moved into
+    place only when complete.
     """
     fmt = str(format).strip().lower()
     if fmt not in EXPORT_FORMATS:
         raise ValidationError(f"format {format!r} is not known; choose one of {', '.join(EXPORT_FORMATS)}")
     from ..execution import RunLog
 
+    _check_out(Path(out), fmt, overwrite)  # before any work
     if isinstance(log, RunLog):
         _check_log(log, "given")
         the_log = log
@@ -584,7 +596,7 @@ def export_run(
     names = joint_names if joint_names is not None else the_log.meta.get("joint_names")
     if names is None:
         names = [f"joint_{i + 1}" for i in range(width)]
-    if isinstance(names, str) or not all(isinstance(s, str) and s.strip() for s in names):
+    if not isinstance(names, (list, tuple)) or not all(isinstance(s, str) and s.strip() for s in names):
         raise ValidationError(f"joint_names must be {width} non-empty strings, got {names!r}")
     names = [s.strip() for s in names]
     if len(names) != width or len(set(names)) != width:
@@ -592,19 +604,25 @@ def export_run(
             f"joint_names must be {width} distinct names (one per logged joint), got {len(names)}: {', '.join(names)}"
         )
     store = _typestore()
-    plan = _plan(the_log, store, names)
+    counts = _Counts()
     path = Path(out)
-    if fmt == "mcap":
-        doc = {"meta": the_log.meta, "outcome": the_log.outcome}
-        _place(path, fmt, overwrite, lambda p: _write_mcap(plan, store, p, _clean(doc)))
-    else:
-        _place(path, fmt, overwrite, lambda p: _write_rosbag2(plan, store, p))
-    counts = {t: len(m) for t, m in plan.topics.items() if m}
-    stamps = [ns for msgs in plan.topics.values() for ns, _ in msgs]
+
+    def write(p: Path) -> None:
+        counts.messages.clear()
+        counts.start_ns = counts.end_ns = None
+        messages = _messages(the_log, store, names)
+        if fmt == "mcap":
+            doc = {"meta": the_log.meta, "outcome": the_log.outcome}
+            _write_mcap(messages, store, p, _clean(doc), counts)
+        else:
+            _write_rosbag2(messages, store, p, counts)
+
+    _place(path, fmt, overwrite, write)
+    order = {t: i for i, t in enumerate(EXPORT_TOPICS)}
     return RunExport(
         path=path,
         format=fmt,
-        messages=counts,
-        start_ns=min(stamps) if stamps else 0,
-        end_ns=max(stamps) if stamps else 0,
+        messages=dict(sorted(counts.messages.items(), key=lambda kv: order[kv[0]])),
+        start_ns=counts.start_ns or 0,
+        end_ns=counts.end_ns or 0,
     )

@@ -64,9 +64,9 @@ def run_summary(log: RunLog) -> dict[str, Any]:
     """
     a = log.arrays()
     n = len(log)
-    t, phase, filt = a["t"][:, 0], a["phase"][:, 0], a["phase_filtered"][:, 0]
-    # seconds each tick stands for (the last one as long as the one before it)
-    dt = np.diff(t, append=2 * t[-1] - t[-2]) if n > 1 else np.zeros(n)
+    phase, filt = a["phase"][:, 0], a["phase_filtered"][:, 0]
+    # the seconds per phase the executor reports in its outcome: one computation for both
+    seconds = log.phase_seconds()
     phases: dict[str, dict[str, float]] = {}
     for i, name in enumerate(_PHASES):
         sel = phase == i
@@ -75,7 +75,7 @@ def run_summary(log: RunLog) -> dict[str, Any]:
             continue
         known = sel & np.isfinite(filt)
         agree = float(np.mean(filt[known] == i)) if known.any() else math.nan
-        phases[name] = {"seconds": float(dt[sel].sum()), "ticks": k, "filtered_agrees": agree}
+        phases[name] = {"seconds": seconds[name], "ticks": k, "filtered_agrees": agree}
         share = a["learned_share"][sel, 0] if "learned_share" in a else np.zeros(0)
         share = share[np.isfinite(share)]
         phases[name]["learned_share"] = float(share.mean()) if share.size else math.nan
@@ -88,12 +88,12 @@ def run_summary(log: RunLog) -> dict[str, Any]:
     memory = [
         {
             "t": e["t"],
-            "requested": e.get("requested"),
-            "key": e.get("key"),
+            "requested": _labels(e.get("requested")),
+            "key": _labels(e.get("key")),
             "kind": e.get("kind"),
             "fallback": bool(e.get("fallback")),
             "trigger": e.get("trigger", "phase"),
-            "posterior": e.get("posterior") or {},
+            "posterior": e.get("posterior") if isinstance(e.get("posterior"), dict) else {},
         }
         for e in log.events
         if e["event"] == "memory"
@@ -108,10 +108,10 @@ def run_summary(log: RunLog) -> dict[str, Any]:
         "meta": dict(log.meta),
         "outcome": dict(log.outcome),
         "ticks": n,
-        "duration_s": float(t[-1] - t[0]) if n > 1 else 0.0,
+        "duration_s": float(sum(seconds.values())),
         "phases": phases,
         "memory": memory,
-        "context": dict(log.outcome.get("context") or {}),
+        "context": dict(log.outcome["context"]) if isinstance(log.outcome.get("context"), dict) else {},
         "events": dict(sorted(counts.items())),
         "max_set_point": {
             "vehicle_m_s": _max_norm("cmd_vehicle", slice(0, 3)),
@@ -119,6 +119,16 @@ def run_summary(log: RunLog) -> dict[str, Any]:
         },
         "max_force": _max_norm("wrench", slice(0, 3)),
     }
+
+
+def _labels(v: Any) -> list[str] | None:
+    """A leaf key as logged (a list of labels), or None for anything else."""
+    return [str(x) for x in v] if isinstance(v, list) else None
+
+
+def _number(v: Any) -> float | None:
+    """A probability as logged, or None when it is not a number."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
 
 
 def _fmt(v: Any) -> str:
@@ -141,10 +151,10 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
     lines = [
         f"# {_md(title)}",
         "",
-        f"{_md(meta.get('action', '?'))} / {_md(meta.get('object') or '(interpreted)')} / "
-        f"{_md(meta.get('grasp', '?'))}: "
+        f"{_md(meta.get('action') or '?')} / {_md(meta.get('object') or '(interpreted)')} / "
+        f"{_md(meta.get('grasp') or '(interpreted)')}: "
         f"**{_md(out.get('reason', 'no outcome logged'))}**"
-        + (f", success {out['success']}" if "success" in out else "")
+        + (f", success {_md(out['success'])}" if "success" in out else "")
         + f", {summary['ticks']} ticks over {summary['duration_s']:.1f} s.",
         "",
         "| phase | seconds | ticks | filtered phase agrees | learned share | DMP pace |",
@@ -162,14 +172,15 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
         )
     ctx = summary.get("context") or {}
     if ctx:
-        gp = ctx.get("grasp_posterior") or {}
+        gp = ctx.get("grasp_posterior")
         g = ctx.get("grasp")
+        p_g = _number(gp.get(g)) if isinstance(gp, dict) and isinstance(g, str) else None
         lines += [
             "",
             f"Context {_md(ctx.get('mode', '?'))}: object {_md(ctx.get('object'))}, grasp {_md(g)}"
-            + (f" (p = {_fmt(float(gp[g]))})" if g in gp else "")
+            + (f" (p = {_fmt(p_g)})" if p_g is not None else "")
             + f", object at the reach {_md(ctx.get('object_at_reach'))}, regime {_md(ctx.get('regime'))}, "
-            f"{ctx.get('reprobes', 0)} re-probes, {ctx.get('looks', 0)} looks.",
+            f"{_md(ctx.get('reprobes', 0))} re-probes, {_md(ctx.get('looks', 0))} looks.",
         ]
     lines += [
         "",
@@ -177,13 +188,13 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
         "|---:|---|---|---|---|---|---:|",
     ]
     for m in summary["memory"]:
-        po = (m.get("posterior") or {}).get("object") or {}
+        po = (m.get("posterior") or {}).get("object")
         req = m["requested"] or []
-        p_obj = po.get(req[1]) if len(req) > 1 else None
+        p_obj = _number(po.get(req[1])) if isinstance(po, dict) and len(req) > 1 else None
         lines.append(
             f"| {m['t']:.1f} | {_md(_fmt(m['requested']))} | {_md(_fmt(m['key']))} | {_md(m['kind'])} | "
             f"{'yes' if m['fallback'] else 'no'} | {_md(m.get('trigger', 'phase'))} | "
-            f"{'-' if p_obj is None else _fmt(float(p_obj))} |"
+            f"{'-' if p_obj is None else _fmt(p_obj)} |"
         )
     lines += [
         "",

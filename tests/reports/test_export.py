@@ -392,7 +392,7 @@ def test_a_failed_write_leaves_nothing(saved_log, tmp_path, monkeypatch):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(_export, "_write_rosbag2", broken)
-    with pytest.raises(ValidationError, match="writing failed"):
+    with pytest.raises(OSError, match="writing failed \\(No space left on device\\); nothing was left at OUT"):
         export_run(stem, tmp_path / "out" / "bag", "rosbag2")
     assert _listing(tmp_path / "out") == []
 
