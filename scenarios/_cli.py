@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from cogskills._limits import MAX_EPISODES, MAX_REPEATS, check_count, check_seed, check_workers
 from cogskills.cli._memory import add_db_argument, open_memory, positive_int
 from cogskills.data import Context
 from cogskills.progress import bar
@@ -67,6 +68,8 @@ def _finish(args: argparse.Namespace, demos: list[Any], name: str) -> int:
 
 
 def _record_preflight(args: argparse.Namespace) -> None:
+    check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
+    check_seed("--seed", args.seed, span=args.attempts)
     if args.out:
         from .campaigns import check_output_dir
 
@@ -192,6 +195,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cogskills.reports import context_table, count_errors, pick_table, valve_table
 
     from .campaigns import (
+        PICK_DEMONSTRATED,
+        PICK_EMPTY,
         PICK_SWAPPED,
         VALVE_LEVELS,
         check_output_dir,
@@ -203,23 +208,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
 
     seeds = parse_seeds(args.seeds)
-    if args.workers < 1:
-        raise ValidationError(f"Expected --workers >= 1, got {args.workers}")
+    if args.ray is None:
+        check_workers("--workers", args.workers)
     if args.task == "valve":
+        check_count("--turns", args.turns, MAX_REPEATS, "MAX_REPEATS")
+        strategies = tuple(s for s in args.strategies.split(",") if s)
+        valves = parse_seeds(args.valves, "--valves", 4)
+        levels = tuple(args.levels.split(","))
+        _check_episodes(len(seeds) * len(strategies) * len(valves) * len(levels) * args.turns)
         specs = valve_specs(
             seeds,
-            strategies=tuple(s for s in args.strategies.split(",") if s),
+            strategies=strategies,
             turns=args.turns,
-            valves=parse_seeds(args.valves, "--valves", 4),
-            levels=tuple(args.levels.split(",")),
+            valves=valves,
+            levels=levels,
             reach_mode=args.reach_mode,
             context=args.context,
         )
     else:
-        cells = None if args.cells is None else [tuple(c.split("/")) for c in args.cells.split(",")]
-        if cells is not None and any(len(c) != 3 for c in cells):
-            raise ValidationError(f"--cells must look like pick-up/box/top,push/box/front; got {args.cells!r}")
+        check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
+        cells = None if args.cells is None else _parse_cells(args.cells)
         swapped = PICK_SWAPPED if args.swapped else ()
+        n_cells = len(PICK_DEMONSTRATED) + len(PICK_EMPTY) if cells is None else len(cells)
+        _check_episodes(len(seeds) * (n_cells + len(swapped)) * args.attempts)
         specs = pick_specs(seeds, cells=cells, attempts=args.attempts, context=args.context, swapped=swapped)  # type: ignore[arg-type]
     out = _check_out_file(args.out)
     if args.logs:
@@ -262,6 +273,37 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return _exit_for_errors(
         "run", n_err, f"{n_err} of {len(res)}", f"first: {first}; they are left out of the success rates"
     )
+
+
+def _check_episodes(n: int) -> None:
+    """Refuse a campaign of more than ``MAX_EPISODES`` episodes before any is built."""
+    if n > MAX_EPISODES:
+        raise ValidationError(
+            f"the campaign asks for {n} episodes, over the limit of {MAX_EPISODES} (MAX_EPISODES); "
+            f"give fewer seeds, cells, --attempts or --turns"
+        )
+
+
+def _parse_cells(text: str) -> list[tuple[str, str, str]]:
+    """``--cells`` as (action, object, grasp) triples, every label checked."""
+    from cogskills.labels import ACTIONS, GRASPS, OBJECTS
+
+    cells = []
+    for item in text.split(","):
+        parts = tuple(p.strip() for p in item.split("/"))
+        if len(parts) != 3:
+            raise ValidationError(f"--cells must look like pick-up/box/top,push/box/front; got {text!r}")
+        action, obj, grasp = parts
+        try:
+            ACTIONS.check(action)
+            OBJECTS.check(obj)
+            GRASPS.check(grasp)
+        except ValidationError as exc:
+            raise ValidationError(f"--cells {item!r}: {exc}") from None
+        if action not in ("pick-up", "push"):
+            raise ValidationError(f"--cells {item!r}: the pick world does actions pick-up or push, got {action!r}")
+        cells.append((action, obj, grasp))
+    return cells
 
 
 def _exit_for_errors(command: str, n_err: int, count: str, detail: str) -> int:
@@ -345,6 +387,10 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _cmd_autonomy(args: argparse.Namespace) -> int:
     from .campaigns import run_autonomy
 
+    if args.ray is None:
+        check_workers("--workers", args.workers)
+    check_seed("--seed", args.seed)
+
     s = run_autonomy(
         args.out,
         db_url=args.db,
@@ -370,6 +416,9 @@ def _cmd_pipeline(args: argparse.Namespace) -> int:
 
     if args.shape not in lasa_shapes():
         raise ValidationError(f"unknown --shape {args.shape!r}; expected one of {', '.join(lasa_shapes())}")
+    if args.ray is None:
+        check_workers("--workers", args.workers)
+    check_seed("--seed", args.seed)
     state = PipelineState(
         out=Path(args.out),
         shape=args.shape,

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from cogskills._limits import MAX_REPEATS, check_count, check_seed
 from cogskills.cli._memory import positive_int
 from cogskills.validation import ValidationError
 
@@ -155,6 +156,7 @@ def _world_options(args: argparse.Namespace, header: dict[str, Any] | None, wher
     seed = world.pop("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ValidationError(f"the world seed must be an integer, got {seed!r} ({where})")
+    check_seed(f"the world seed ({where})", seed)
     if args.task == "valve":
         from cogskills.labels import REGIMES
 
@@ -197,6 +199,9 @@ def _cmd(args: argparse.Namespace) -> int:
         raise ValidationError(f"Expected a positive --time-limit in s, got {args.time_limit}")
     if args.replay and args.record:
         raise ValidationError("--record writes a live input; a replay already is a recording (leave one out)")
+    check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
+    if args.seed is not None:
+        check_seed("--seed", args.seed, span=args.attempts)
     # every input is checked before any world is built: bad input stores nothing
     jobs: list[tuple[int, int, dict[str, Any], Any, Path | None]] = []
     if args.replay:
@@ -204,7 +209,10 @@ def _cmd(args: argparse.Namespace) -> int:
             dev = ScriptedInput.from_file(path)
             seed, world = _world_options(args, dev.header, path)
             attempt_seed = dev.header.get("attempt_seed", seed)
-            jobs.append((seed, int(attempt_seed), world, dev, None))
+            if isinstance(attempt_seed, bool) or not isinstance(attempt_seed, int):
+                raise ValidationError(f"the attempt seed must be an integer, got {attempt_seed!r} ({path})")
+            check_seed(f"the attempt seed ({path})", attempt_seed)
+            jobs.append((seed, attempt_seed, world, dev, None))
         gui = args.gui
     else:
         if args.input in ("gamepad", "keyboard"):
@@ -219,6 +227,10 @@ def _cmd(args: argparse.Namespace) -> int:
         for i in range(args.attempts):
             jobs.append((seed, seed + i, world, None, _record_path(args.record, i) if args.record else None))
         gui = args.gui or args.input in ("gamepad", "keyboard")
+    if args.out:
+        from .campaigns import check_output_dir
+
+        check_output_dir(Path(args.out))  # before the first attempt, not after it
     results: list[dict[str, Any]] = []
     memory = None
     if not args.no_register:

@@ -12,6 +12,7 @@ memory.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from .._limits import MAX_SYNTHETIC_STREAMS, check_count, check_seed
 from ..validation import ValidationError
 from ._memory import add_db_argument, open_memory
 
@@ -110,6 +112,24 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     r.set_defaults(func=cmd_run)
 
 
+def _check_out_dir(path: str | None) -> Path | None:
+    """Refuse, before any work, an ``--out`` that is a file or whose folder cannot be created or written.
+
+    Nothing is created here; the folder is made when the first file is written.
+    """
+    if path is None:
+        return None
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ValidationError(f"--out {out} is a file; give a directory")
+    probe = out.absolute()
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise ValidationError(f"--out {out} cannot be written ({probe} is not a writable folder); choose another")
+    return out
+
+
 def _formats(args: argparse.Namespace) -> list[str]:
     given = args.format if args.format != "table" or not args.out else ",".join(FORMATS)
     fmts = [f.strip() for f in given.split(",") if f.strip()]
@@ -181,14 +201,16 @@ def cmd_confusion(args: argparse.Namespace) -> int:
     given = _given(args.given)
     if not 0.0 < args.test_fraction < 1.0:
         raise ValidationError(f"--test-fraction must be in (0, 1), got {args.test_fraction}")
+    if args.synthetic:
+        check_count("--synthetic", args.synthetic, MAX_SYNTHETIC_STREAMS, "MAX_SYNTHETIC_STREAMS")
+    check_seed("--seed", args.seed)
+    _check_out_dir(args.out)
     streams: list[Any] = []
     sources = []
     if args.input:
         streams += _load_inputs(args.input)
         sources.append(f"{len(args.input)} input path(s)")
     if args.synthetic:
-        if args.synthetic < 1:
-            raise ValidationError(f"--synthetic must be >= 1, got {args.synthetic}")
         streams += synthetic_streams(args.seed, args.synthetic, model=synthetic_model(args.seed), noise=args.noise)
         sources.append(f"synthetic (seed {args.seed}, noise {args.noise:g})")
     memory = None
@@ -310,17 +332,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..execution import RunLog
     from ..reports import plot_run, run_markdown, run_summary
 
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        if out.exists() and not out.is_dir():
-            raise ValidationError(f"--out {out} is a file; give a directory")
-        out.mkdir(parents=True, exist_ok=True)
+    out = _check_out_dir(args.out)
     summaries = {}
     for stem in _log_stems(args.logs):
         log = RunLog.load(stem)
         s = run_summary(log)
         summaries[stem.name] = s
         if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
             (out / f"{stem.name}.md").write_text(run_markdown(s, title=stem.name))
             plot_run(log, out / f"{stem.name}.png", title=stem.name)
         if not args.json:

@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+from cogskills._limits import check_workers
 from cogskills.progress import bar
 from cogskills.validation import ValidationError
 
@@ -43,7 +44,8 @@ def run_episodes(
     db_url : str
         The skill memory every episode reads.
     workers : int, default=1
-        Local processes (spawned).
+        Local processes (spawned): at most :func:`~cogskills._limits.max_workers`
+        (the CPU cores, at least 2), and never more than there are episodes.
     ray : str, optional
         Ray address instead of local processes.
     log_dir : path, optional
@@ -58,15 +60,14 @@ def run_episodes(
     list of dict
         One result per spec, in order.
     """
-    if workers < 1:
-        raise ValidationError(f"Expected --workers >= 1, got {workers}")
     ld = None if log_dir is None else str(log_dir)
     jobs = [(dict(s), db_url, ld) for s in specs]
     if ray is not None:
         return _run_ray(jobs, ray, progress, desc)
+    check_workers("--workers", workers)
     if workers == 1 or len(jobs) <= 1:
         return list(bar((_run_one(j) for j in jobs), total=len(jobs), desc=desc, enabled=progress))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as pool:
         return list(bar(pool.map(_run_one, jobs, chunksize=1), total=len(jobs), desc=desc, enabled=progress))
 
 

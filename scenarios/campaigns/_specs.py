@@ -17,7 +17,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from cogskills.labels import OBJECTS, REGIMES
+from cogskills._limits import MAX_SEED, MAX_SEEDS
+from cogskills.labels import ACTIONS, GRASPS, OBJECTS, REGIMES
 from cogskills.validation import ValidationError
 
 __all__ = [
@@ -80,8 +81,6 @@ STRATEGY_KIND: dict[str, tuple[str, str | None]] = {
 DEVELOPMENT_SEEDS = range(0, 1000)
 #: first evaluation seed: reported figures use seeds from here on, never used while developing
 EVALUATION_SEED0 = 10_000
-#: most seeds one campaign accepts (a campaign of 1 000 seeds is already 72 000 valve episodes)
-MAX_SEEDS = 1000
 
 #: sizes of the whole loop: "full" (the README's command) and "quick" (``--quick``)
 SCALES: dict[str, dict[str, Any]] = {
@@ -128,6 +127,10 @@ def resolve_scale(scale: str | Mapping[str, Any]) -> dict[str, Any]:
     return cfg
 
 
+def _named(limit: int) -> str:
+    return " (MAX_SEEDS)" if limit == MAX_SEEDS else ""
+
+
 def parse_seeds(text: str, name: str = "--seeds", limit: int = MAX_SEEDS) -> list[int]:
     """``"0,1,2"`` or ``"0-4"`` as a list of non-negative seeds (at most ``limit`` of them)."""
     text = text.strip()
@@ -137,7 +140,11 @@ def parse_seeds(text: str, name: str = "--seeds", limit: int = MAX_SEEDS) -> lis
             if b < a:
                 raise ValidationError(f"{name} range {text!r} is reversed; write the lower seed first, e.g. {b}-{a}")
             if b - a + 1 > limit:
-                raise ValidationError(f"{name} {text!r} asks for {b - a + 1} seeds; at most {limit} per run")
+                raise ValidationError(
+                    f"{name} {text!r} asks for {b - a + 1} seeds; at most {limit} per run{_named(limit)}"
+                )
+            if a < 0 or b > MAX_SEED:
+                raise ValidationError(f"{name} {text!r}: seeds go from 0 to {MAX_SEED} (MAX_SEED)")
             return list(range(a, b + 1))
         seeds = [int(s) for s in text.split(",") if s.strip()]
     except ValidationError:
@@ -148,8 +155,10 @@ def parse_seeds(text: str, name: str = "--seeds", limit: int = MAX_SEEDS) -> lis
         raise ValidationError(f"{name} is empty; give seeds like 0,1,2 or 0-4")
     if any(s < 0 for s in seeds):
         raise ValidationError(f"{name} must be non-negative, got {text!r}")
+    if max(seeds) > MAX_SEED:
+        raise ValidationError(f"{name} {text!r} goes over the limit of {MAX_SEED} (MAX_SEED)")
     if len(seeds) > limit:
-        raise ValidationError(f"{name} lists {len(seeds)} seeds; at most {limit} per run")
+        raise ValidationError(f"{name} lists {len(seeds)} seeds; at most {limit} per run{_named(limit)}")
     return seeds
 
 
@@ -234,6 +243,12 @@ def pick_specs(
     if attempts < 1:
         raise ValidationError(f"Expected attempts >= 1, got {attempts!r}")
     cells = [*PICK_DEMONSTRATED, *PICK_EMPTY] if cells is None else [tuple(c) for c in cells]
+    for cell in cells:
+        if len(cell) != 3:
+            raise ValidationError(f"a pick cell is (action, object, grasp), got {cell!r}")
+        ACTIONS.check(cell[0])
+        OBJECTS.check(cell[1])
+        GRASPS.check(cell[2])
     shown = {tuple(c) for c in demonstrated}
     out = []
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -39,8 +38,15 @@ from typing import IO, Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from cogskills._limits import (
+    MAX_SCRIPT_BYTES,
+    MAX_SCRIPT_INPUTS,
+    MAX_SCRIPT_LINE_CHARS,
+    MAX_TIME_S,
+    loads_json,
+)
 from cogskills.execution.robot import Observation
-from cogskills.validation import ValidationError
+from cogskills.validation import ValidationError, format_bytes
 
 __all__ = [
     "FULL_SCALE_TOOL",
@@ -204,8 +210,8 @@ def _parse_line(where: str, obj: Any) -> TimedCommand:
     if "t" not in obj:
         raise ValidationError(f"{where}: the input has no time 't' (seconds since the attempt started)")
     t = obj["t"]
-    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t < 0:
-        raise ValidationError(f"{where}: 't' must be a finite time >= 0 s, got {t!r}")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 <= t <= MAX_TIME_S:
+        raise ValidationError(f"{where}: 't' must be a time from 0 to {MAX_TIME_S:g} s (MAX_TIME_S), got {t!r}")
     try:
         cmd = Command(
             vehicle=obj.get("vehicle", _ZERO4),
@@ -217,6 +223,70 @@ def _parse_line(where: str, obj: Any) -> TimedCommand:
     except ValidationError as exc:
         raise ValidationError(f"{where}: {exc}") from None
     return TimedCommand(float(t), cmd)
+
+
+def _read_lines(fh: IO[str], name: str, inputs: list[TimedCommand]) -> dict[str, Any]:
+    """Parse the lines of ``fh`` one at a time into ``inputs``; returns the header.
+
+    Every line is read with a bound (``MAX_SCRIPT_LINE_CHARS``), the text in
+    all and the inputs are counted (``MAX_SCRIPT_BYTES``, ``MAX_SCRIPT_INPUTS``)
+    and each line's JSON is parsed with bounded nesting and numbers, so no
+    file (a huge one, ``/dev/zero``) takes more memory than the limits allow.
+    """
+    header: dict[str, Any] = {}
+    chars = 0
+    lineno = 0
+    while True:
+        raw = fh.readline(MAX_SCRIPT_LINE_CHARS + 1)
+        if not raw:
+            break
+        lineno += 1
+        where = f"{name}:{lineno}"
+        if len(raw) > MAX_SCRIPT_LINE_CHARS:
+            raise ValidationError(
+                f"{where}: the line is longer than {MAX_SCRIPT_LINE_CHARS} characters (MAX_SCRIPT_LINE_CHARS); "
+                f"each line is one timed input"
+            )
+        chars += len(raw)
+        if chars > MAX_SCRIPT_BYTES:
+            raise ValidationError(
+                f"{where}: the script is longer than {format_bytes(MAX_SCRIPT_BYTES)} (MAX_SCRIPT_BYTES)"
+            )
+        line = raw.strip()
+        if not line:
+            continue
+        try:
+            obj = loads_json(line)
+        except json.JSONDecodeError as exc:
+            raise ValidationError(f"{where}: not JSON ({exc.msg}); each line is one JSON object") from None
+        except ValidationError as exc:
+            raise ValidationError(f"{where}: {exc}") from None
+        if isinstance(obj, dict) and "format" in obj:
+            if inputs or header:
+                raise ValidationError(f"{where}: a header may only be the first line")
+            if obj["format"] != SCRIPT_FORMAT:
+                raise ValidationError(f"{where}: format {obj['format']!r} is not {SCRIPT_FORMAT!r}")
+            if obj.get("version") != SCRIPT_VERSION:
+                raise ValidationError(
+                    f"{where}: script version {obj.get('version')!r}; this cogskills reads version {SCRIPT_VERSION}"
+                )
+            world = obj.get("world", {})
+            if not isinstance(world, dict):
+                raise ValidationError(f"{where}: header 'world' must be an object of world options")
+            header = dict(obj)
+            continue
+        item = _parse_line(where, obj)
+        if inputs and item.t < inputs[-1].t:
+            raise ValidationError(
+                f"{where}: t={item.t!r} comes before the previous line's t={inputs[-1].t!r}; sort the inputs by time"
+            )
+        if len(inputs) >= MAX_SCRIPT_INPUTS:
+            raise ValidationError(
+                f"{where}: the script holds more than {MAX_SCRIPT_INPUTS} inputs (MAX_SCRIPT_INPUTS); "
+                f"split the recording"
+            )
+        inputs.append(item)
+    return header
 
 
 def read_script(source: str | os.PathLike[str] | IO[str]) -> tuple[dict[str, Any], list[TimedCommand]]:
@@ -238,49 +308,26 @@ def read_script(source: str | os.PathLike[str] | IO[str]) -> tuple[dict[str, Any
     ValidationError
         Naming the file, the line and the field for any malformed input.
     """
+    header: dict[str, Any] = {}
+    inputs: list[TimedCommand] = []
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
+        name = str(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            with open(path, encoding="utf-8") as fh:
+                if os.fstat(fh.fileno()).st_size > MAX_SCRIPT_BYTES:
+                    raise ValidationError(
+                        f"{path}: the script holds {format_bytes(os.fstat(fh.fileno()).st_size)}; the limit is "
+                        f"{format_bytes(MAX_SCRIPT_BYTES)} (MAX_SCRIPT_BYTES)"
+                    )
+                header = _read_lines(fh, name, inputs)
         except FileNotFoundError:
             raise ValidationError(f"{path}: no such input script") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise ValidationError(f"{path}: cannot read the input script ({exc})") from None
-        name = str(path)
     else:
-        text = source.read()
         name = getattr(source, "name", "<script>")
-    header: dict[str, Any] = {}
-    inputs: list[TimedCommand] = []
-    for lineno, raw in enumerate(text.splitlines(), 1):
-        line = raw.strip()
-        if not line:
-            continue
-        where = f"{name}:{lineno}"
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise ValidationError(f"{where}: not JSON ({exc.msg}); each line is one JSON object") from None
-        if isinstance(obj, dict) and "format" in obj:
-            if inputs or header:
-                raise ValidationError(f"{where}: a header may only be the first line")
-            if obj["format"] != SCRIPT_FORMAT:
-                raise ValidationError(f"{where}: format {obj['format']!r} is not {SCRIPT_FORMAT!r}")
-            if obj.get("version") != SCRIPT_VERSION:
-                raise ValidationError(
-                    f"{where}: script version {obj.get('version')!r}; this cogskills reads version {SCRIPT_VERSION}"
-                )
-            world = obj.get("world", {})
-            if not isinstance(world, dict):
-                raise ValidationError(f"{where}: header 'world' must be an object of world options")
-            header = dict(obj)
-            continue
-        item = _parse_line(where, obj)
-        if inputs and item.t < inputs[-1].t:
-            raise ValidationError(
-                f"{where}: t={item.t!r} comes before the previous line's t={inputs[-1].t!r}; sort the inputs by time"
-            )
-        inputs.append(item)
+        header = _read_lines(source, name, inputs)
     if not inputs:
         raise ValidationError(f'{name}: the script holds no inputs; add lines like {{"t": 0.0, "tool": [0, 0, 0, 0]}}')
     return header, inputs
