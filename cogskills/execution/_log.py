@@ -209,10 +209,13 @@ class RunLog:
         return out
 
     def phase_seconds(self, end: float | None = None) -> dict[str, float]:
-        """Robot seconds spent in each phase (all of :data:`PHASE_NAMES`; 0 for a phase not run).
+        """Robot seconds spent in each phase (all of ``PHASE_NAMES``; 0 for a phase not run).
 
-        See :func:`phase_seconds` (from the ticks and the phase events); ``end`` defaults to the outcome's
-        ``end_time`` (the executor's last observation), else the last tick.
+        A phase lasts from entering it (its ``phase`` event; before the first
+        one, the phase of the first tick from that tick on) to entering the
+        next one, or to ``end``: by default the outcome's ``end_time`` (the
+        executor's last observation), else the last tick or event.  The
+        executor's ``phase_times`` and the replay both come from here.
         """
         if end is None:
             logged = self.outcome.get("end_time")
@@ -243,7 +246,7 @@ class RunLog:
 
     @classmethod
     def load(cls, stem: str | os.PathLike[str], *, max_bytes: int | None = None) -> RunLog:
-        """Read a log written by :meth:`save`, every size and value bounded (see :mod:`cogskills._limits`).
+        """Read a log written by :meth:`save`, every size and value bounded (see docs/limits.md).
 
         The JSON file may hold at most ``MAX_JSON_BYTES``, nest at most
         ``MAX_JSON_DEPTH`` deep and hold no number longer than

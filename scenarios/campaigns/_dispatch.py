@@ -44,8 +44,8 @@ def run_episodes(
     db_url : str
         The skill memory every episode reads.
     workers : int, default=1
-        Local processes (spawned): at most :func:`~cogskills._limits.max_workers`
-        (the CPU cores, at least 2), and never more than there are episodes.
+        Local processes (spawned): at most ``max_workers()`` of the limit table (docs/limits.md:
+        the CPU cores, at least 2), and never more than there are episodes.
     ray : str, optional
         Ray address instead of local processes.
     log_dir : path, optional

@@ -74,7 +74,7 @@ def test_command_validates_its_fields():
         ("not json", r"s\.jsonl:2: not JSON"),
         ('{"t": 1, "tol": [0, 0, 0, 0]}', r"s\.jsonl:2: unknown keys \['tol'\]"),
         ('{"tool": [0, 0, 0, 0]}', r"s\.jsonl:2: the input has no time 't'"),
-        ('{"t": -1}', r"s\.jsonl:2: 't' must be a finite time >= 0"),
+        ('{"t": -1}', r"s\.jsonl:2: 't' must be a time from 0 to 1e\+07 s \(MAX_TIME_S\), got -1"),
         ('{"t": 0.5, "tool": [0, 0, 0]}', r"s\.jsonl:2: tool must be 4 finite numbers"),
         ('{"t": 0.5, "gripper": "yes"}', r"s\.jsonl:2: gripper must be true, false or null"),
         ('{"t": 0.5}\n{"t": 0.2}', r"s\.jsonl:3: t=0\.2 comes before the previous line's t=0\.5"),
