@@ -122,6 +122,7 @@ nav:
       - Teleoperation: teleop.md
       - "Reliability: the files written": reliability.md
       - Gymnasium environments: gymnasium.md
+      - Input limits: limits.md
       - The papers, side by side: papers.md
       - References: references.md
       - This site: site.md

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from cogskills._limits import MAX_REPEATS, check_count, check_seed
 from cogskills.cli._memory import positive_int
 from cogskills.validation import ValidationError
 
@@ -177,15 +178,11 @@ def _world_options(args: argparse.Namespace, header: dict[str, Any] | None, wher
     return seed, world
 
 
-#: the seeds a world takes (numpy's SeedSequence: 0 .. 2**32 - 1)
-_SEED_MAX = 2**32 - 1
-
-
 def _seed(value: Any, what: str, where: str) -> int:
     """``value`` as a world seed, or a ValidationError naming it and where it came from."""
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= _SEED_MAX:
-        raise ValidationError(f"{what} must be an integer from 0 to {_SEED_MAX}, got {value!r} ({where})")
-    return value
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValidationError(f"{what} must be an integer, got {value!r} ({where})")
+    return check_seed(f"{what} ({where})", value)
 
 
 def _device(args: argparse.Namespace, seed: int) -> Any:
@@ -211,6 +208,9 @@ def _cmd(args: argparse.Namespace) -> int:
         raise ValidationError(f"Expected a positive --time-limit in s, got {args.time_limit}")
     if args.replay and args.record:
         raise ValidationError("--record writes a live input; a replay already is a recording (leave one out)")
+    check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
+    if args.seed is not None:
+        check_seed("--seed", args.seed, span=args.attempts)
     # every input is checked before any world is built: bad input stores nothing
     jobs: list[tuple[int, int, dict[str, Any], Any, Path | None]] = []
     if args.replay:

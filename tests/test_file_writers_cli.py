@@ -114,7 +114,7 @@ def test_report_run_out_keeps_existing_pages_without_force(stem: Path, tmp_path:
     assert (out / "run_a.md").read_text() == "# my edits\n"
     succeeded(cli("report", "run", str(stem), "--out", str(out), "--force"))
     assert (out / "run_a.md").read_text().startswith("# run_a")
-    assert _tree(out) == ["run_a.md", "run_a.png"]
+    assert _tree(out) == ["run_a.html", "run_a.md", "run_a.png"]
 
 
 def test_report_run_failure_leaves_no_folder_and_no_partial_page(stem: Path, tmp_path: Path) -> None:
