@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from cogskills._limits import MAX_REPEATS, check_count, check_seed
-from cogskills.cli._memory import positive_int
+from cogskills.cli._memory import check_db_url, open_memory, positive_int
 from cogskills.validation import ValidationError
 
 __all__ = ["add_commands", "main"]
@@ -211,6 +211,8 @@ def _cmd(args: argparse.Namespace) -> int:
     check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
     if args.seed is not None:
         check_seed("--seed", args.seed, span=args.attempts)
+    if not args.no_register:
+        check_db_url(args, store=True)  # an in-memory or read-only URL would keep nothing
     # every input is checked before any world is built: bad input stores nothing
     jobs: list[tuple[int, int, dict[str, Any], Any, Path | None]] = []
     if args.replay:
@@ -241,9 +243,7 @@ def _cmd(args: argparse.Namespace) -> int:
     done: list[tuple[Any, int, int, Path | None]] = []
     memory = None
     if not args.no_register:
-        from cogskills.memory import SkillMemory
-
-        memory = SkillMemory(args.db)
+        memory = open_memory(args)
     session: Any = None
     session_key: Any = None
     try:

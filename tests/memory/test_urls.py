@@ -23,6 +23,8 @@ def test_in_memory_urls_are_refused_by_every_command(url, tmp_path):
     refused(cli("memory", "stats", "--db", url, cwd=tmp_path), "in-memory")
     refused(cli("register", csv, *LAB, cwd=tmp_path, env={"COGSKILLS_DB": url}), "$COGSKILLS_DB", "in-memory")
     refused(cli("register", str(tmp_path / "missing.csv"), *LAB, "--db", url, cwd=tmp_path), "in-memory")  # first
+    teleop = ["teleop", "valve", "--input", "simulated", "--attempts", "1", "--db", url]
+    refused(cli(*teleop, cwd=tmp_path), "in-memory")  # before any world is built
     assert folder_state(tmp_path) == before  # no file made anywhere
 
 
