@@ -180,9 +180,9 @@ CAMPAIGN_EVIDENCE: dict[str, tuple[str, ...]] = {
 def campaign_network_options(family: Sequence[Demonstration], others: Sequence[Demonstration] = ()) -> dict[str, Any]:
     """Keyword arguments of the campaign network of one family of demonstrations.
 
-    :data:`NETWORK_OPTIONS` with the family's states (:func:`family_states`), its
-    evidence (:func:`family_evidence`) and the likelihood kinds of the sensed
-    extras it carries (:data:`SENSED_LIKELIHOODS`): the network the executor runs.
+    :data:`NETWORK_OPTIONS` with the family's states (``family_states``), its
+    evidence (``family_evidence``) and the likelihood kinds of the sensed
+    extras it carries (``SENSED_LIKELIHOODS``): the network the executor runs.
     """
     evidence = family_evidence(family)
     return {
