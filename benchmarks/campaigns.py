@@ -26,10 +26,12 @@ memory, trains every model, then runs
   sway thruster's 9 N), both strategies, same worlds: the strategy matters once the
   broadside vehicle cannot hold station (``valve_thrust_margin``).
 
-Every reported figure comes from evaluation seeds (``EVALUATION_SEED0`` = 10 000 and up:
-``--first-seed``), never used while the executor, the trainers or the worlds were
-tuned (that was done on development seeds 0-999); the demonstrations the models
-learn from are recorded on development seeds.  The JSON's ``seeds`` lists every
+Every reported figure comes from an evaluation block (seeds 10 000 and up), measured
+once: without ``--first-seed`` the run takes the next block the record
+``benchmarks/evaluation_blocks.json`` has not seen and adds it there; a block already
+in the record is refused unless ``--in-sample`` (the JSON then says
+``"in_sample": true``).  Everything that chooses a change is run on development seeds
+(0-999); the demonstrations the models learn from are recorded on development seeds.  The JSON's ``seeds`` lists every
 seed used.  Nothing of the scenarios (physics, noise, success rules) is changed here.
 The last line printed is one JSON object with the keys ``valve_pdmp``,
 ``valve_single`` (level -> success fraction), ``pick_demonstrated``,
@@ -56,6 +58,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import _blocks
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -81,7 +85,10 @@ def main(argv: list[str] | None = None) -> int:
         "--first-seed",
         type=int,
         default=None,
-        help="first evaluation seed of the campaigns and held-out streams (default EVALUATION_SEED0)",
+        help="first evaluation seed of the campaigns and held-out streams (default: the next fresh block)",
+    )
+    ap.add_argument(
+        "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
     )
     args = ap.parse_args(argv)
 
@@ -98,7 +105,14 @@ def main(argv: list[str] | None = None) -> int:
         valve_switching_specs,
     )
 
-    s0 = EVALUATION_SEED0 if args.first_seed is None else args.first_seed
+    n_max = max(args.seeds, args.pick_seeds, args.ablation_seeds, args.switch_seeds, args.margin_seeds, 1)
+    first = args.first_seed
+    block = _blocks.claim(
+        "campaigns", first, [] if first is None else range(first, first + n_max), in_sample=args.in_sample
+    )
+    s0 = block.first
+    if s0 < EVALUATION_SEED0:
+        print(f"warning: --first-seed {s0} is a development seed; report figures from a fresh block", file=sys.stderr)
     seeds = {
         "valve": list(range(s0, s0 + args.seeds)),
         "pick": list(range(s0, s0 + args.pick_seeds)),
@@ -286,6 +300,8 @@ def main(argv: list[str] | None = None) -> int:
             "pick_given_s": tpg,
         },
     }
+    result.update(block.as_json())
+    _blocks.record(block, result, argv)
     print(json.dumps(result, allow_nan=False))
     tmp.cleanup()
     return 0

@@ -45,7 +45,7 @@ CELLS = tuple(
     + [("push", o, g) for o in ("box", "stone", "vessel") for g in ("front", "lateral")]
 )
 TRAIN_SEED = 100  # cell i, attempt k: world seed TRAIN_SEED + 50 i + k
-TEST_SEED = 50_000  # evaluation seeds: disjoint from every training seed, never tuned on
+TEST_SEED = 50_000  # the first held-out block (in-sample now: see evaluation_blocks.json); disjoint from training
 #: held-out seeds for tuning and tests: development seeds, disjoint from the training seeds
 #: while a cell has at most 25 training attempts (cell i, attempt k: DEV_TEST_SEED + 50 i + k)
 DEV_TEST_SEED = TRAIN_SEED + 25
@@ -118,12 +118,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache", type=Path, default=None, help="directory to keep/reuse the streams")
     ap.add_argument("--markdown", action="store_true", help="also print the confusion tables")
+    ap.add_argument(
+        "--test-seed",
+        type=int,
+        default=None,
+        help="first held-out seed (cell i, attempt k: TEST_SEED + 50 i + k; default: the next fresh block)",
+    )
+    ap.add_argument(
+        "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
+    )
     args = ap.parse_args(argv)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _blocks
+
+    block = _blocks.claim("interpretation_sim", args.test_seed, in_sample=args.in_sample, size=50 * len(CELLS))
 
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         cache = args.cache or Path(tmp)
-        train, test = record(cache, args.train, args.test, args.workers)
+        train, test = record(cache, args.train, args.test, args.workers, test_seed=block.first)
     t_rec = time.perf_counter() - t0
     print(
         f"recorded {len(train)} training and {len(test)} held-out streams "
@@ -143,11 +156,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.markdown:
             print(r.to_markdown())
     out["record_s"] = round(t_rec, 1)
+    out["test_seed"] = block.first
     keep = ("precision", "precision_per_frame", "precision_filtered", "fit_s")
     out["library_default"] = {
         **{k: out_lib[k] for k in keep},
         "seen_states": {k: out_seen[k] for k in keep},
     }
+    out.update(block.as_json())
+    _blocks.record(block, out, argv)
     print(json.dumps(out))
     return 0
 

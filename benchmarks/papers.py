@@ -27,8 +27,13 @@ One command, ``.venv/bin/python benchmarks/papers.py [--out DIR]``, runs
   4-5), :math:`P(\\theta_1 \\mid P)` (Santos Fig. 4) and raw data, GMM and GMR of
   box / top / approach (Santos Figs. 5-7).
 
-Every reported figure comes from evaluation seeds (``EVALUATION_SEED0`` = 10 000
-and up, ``--first-seed``); the demonstrations are recorded on development seeds.
+Every reported figure comes from an evaluation block (seeds 10 000 and up) measured
+once: without ``--first-seed`` the next block the record
+``benchmarks/evaluation_blocks.json`` has not seen, added there; a block already in
+the record is refused unless ``--in-sample`` (the JSON then says ``"in_sample":
+true``).  Santos et al.'s experiments read the held-out streams of the
+interpretation benchmark (its own block, ``santos_in_sample`` says whether that
+block was measured before).  The demonstrations are recorded on development seeds.
 The last line printed is one JSON object with ``lbd_successes``,
 ``lbd_attempts``, ``lbd_spread`` (DoF -> reproductions, demonstrations),
 ``table_i`` (strategy -> level -> fraction), ``santos_table_ii``,
@@ -366,7 +371,12 @@ def main(argv: list[str] | None = None) -> int:
         help="folder of the figures (created; default: a new cogskills-papers-* folder in the system's temp folder)",
     )
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--first-seed", type=int, default=None, help="first evaluation seed (default EVALUATION_SEED0)")
+    ap.add_argument(
+        "--first-seed", type=int, default=None, help="first evaluation seed (default: the next fresh block)"
+    )
+    ap.add_argument(
+        "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
+    )
     ap.add_argument("--lbd-demos", type=int, default=5, help="calm-water demonstrations of the LbD experiment")
     ap.add_argument("--lbd-attractors", type=int, default=20, help="Gaussians per DMP phase")
     ap.add_argument("--lbd-reproductions", type=int, default=16, help="autonomous attempts in calm water")
@@ -389,9 +399,14 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, name) < 0:
             ap.error(f"--{name.replace('_', '-')} must be >= 0")
 
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _blocks
+
     from scenarios.campaigns import EVALUATION_SEED0
 
-    s0 = EVALUATION_SEED0 if args.first_seed is None else args.first_seed
+    first = args.first_seed
+    block = _blocks.claim("papers", first, [] if first is None else [first], in_sample=args.in_sample)
+    s0 = block.first
     if s0 < EVALUATION_SEED0:
         print(
             f"warning: --first-seed {s0} is a development seed; report figures from {EVALUATION_SEED0} up",
@@ -467,6 +482,12 @@ def main(argv: list[str] | None = None) -> int:
     result = _merge(parts)
     result["paper"] = PAPER
     result["seeds"]["first_evaluation_seed"] = s0
+    result.update(block.as_json())
+    if not args.no_santos and args.pick_train > 0 and args.pick_test > 0:
+        sim = _interpretation_sim()
+        santos = _blocks.claim("interpretation_sim", sim.TEST_SEED, in_sample=True, size=50 * len(sim.CELLS))
+        result["santos_in_sample"] = santos.in_sample
+    _blocks.record(block, result, argv)
     print(json.dumps(result, allow_nan=False, default=float))
     return 0
 

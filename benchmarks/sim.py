@@ -15,9 +15,11 @@ Measures, in PyBullet DIRECT mode on one core:
   strategy), and ``strategy_success_high``: both strategies forced under the
   high current on the same seeds.
 
-Every episode runs on evaluation seeds (``EVALUATION_SEED0`` = 10 000 and up),
-never used while tuning; the JSON's ``seeds`` lists them.  The last line
-printed is one JSON object.
+Every episode runs on an evaluation block (seeds 10 000 and up) measured once:
+without ``--first-seed`` the next block the record ``benchmarks/evaluation_blocks.json``
+has not seen, added there; a block already in the record is refused unless
+``--in-sample`` (the JSON then says ``"in_sample": true``).  The JSON's ``seeds``
+lists them.  The last line printed is one JSON object.
 """
 
 from __future__ import annotations
@@ -85,15 +87,27 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--attempts", type=int, default=8, help="attempts per current level for the success rates")
     ap.add_argument("--quick", action="store_true", help="2 repeats, 3 attempts per level")
+    ap.add_argument("--first-seed", type=int, default=None, help="first seed (default: the next fresh block)")
+    ap.add_argument(
+        "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
+    )
     args = ap.parse_args()
     if args.quick:
         args.repeats, args.attempts = 2, 3
+    if not 1 <= args.repeats <= 30 or not 1 <= args.attempts <= 40:
+        ap.error("--repeats must be 1-30 and --attempts 1-40 (the seeds of one block)")
 
-    s0 = EVALUATION_SEED0
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _blocks
+
+    block = _blocks.claim("sim", args.first_seed, in_sample=args.in_sample)
+    s0 = block.first
+    if s0 < EVALUATION_SEED0:
+        print(f"warning: --first-seed {s0} is a development seed; report figures from a fresh block", file=sys.stderr)
     seeds = {
-        "valve": [s0 + 100 + i for i in range(args.repeats)],
-        "pick": [s0 + 200 + i for i in range(args.repeats)],
-        "expert": s0 + 1000,
+        "valve": [s0 + i for i in range(args.repeats)],
+        "pick": [s0 + 30 + i for i in range(args.repeats)],
+        "expert": s0 + 60,
     }
     valve = [_valve_episode(s) for s in seeds["valve"]]
     pick = [p for p in (_pick_episode(s) for s in seeds["pick"]) if p is not None]
@@ -142,7 +156,9 @@ def main() -> None:
         "repeats": args.repeats,
         "seeds": seeds,
         "load_average_1min": os.getloadavg()[0],
+        **block.as_json(),
     }
+    _blocks.record(block, out)
     print(json.dumps(out))
 
 

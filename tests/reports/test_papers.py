@@ -279,8 +279,10 @@ def test_benchmark_lbd_smoke(tmp_path):
 
 
 @pytest.mark.slow
-def test_benchmark_main_prints_one_json_line_last(tmp_path, capsys):
+def test_benchmark_main_prints_one_json_line_last(tmp_path, capsys, monkeypatch):
     pytest.importorskip("pybullet")
+    # the run claims and records a block: in a record of its own, never the project's
+    monkeypatch.setenv("COGSKILLS_EVALUATION_BLOCKS", str(tmp_path / "blocks.json"))
     b = _bench()
     sys.modules.pop("interpretation_sim", None)
     rc = b.main(
@@ -297,6 +299,8 @@ def test_benchmark_main_prints_one_json_line_last(tmp_path, capsys):
     assert set(res["table_i"]) == {"pdmp", "single"} and set(res["table_i"]["pdmp"]) == {"none", "moderate", "high"}
     assert res["table_i_episodes"] == 24
     assert set(res["santos_table_ii"]) == {"action", "object", "grasp", "phase_filtered"}
+    assert res["evaluation_block"] == [10_000, 10_099] and res["in_sample"] is False
+    assert json.loads((tmp_path / "blocks.json").read_text())["blocks"][0]["first"] == 10_000
     assert res["santos_table_i"]["phase"]["states"] == list(PHASES3)
     assert res["seeds"]["first_evaluation_seed"] == 10_000 and res["seeds"]["table_i"] == [10_000]
     for p in res["figures"].values():
