@@ -178,12 +178,22 @@ def test_interpretation_precision_per_frame_and_filtered(trained, demos):
             for mode, res in (("per_frame", r.per_frame), ("filtered", r.filtered)):
                 for var, val in truth.items():
                     hits[mode].setdefault(var, []).append(np.asarray(res.map[var]) == val)
-    assert set(out) == {"precision", "precision_per_frame", "precision_filtered", "per_family", "reports"}
+    assert set(out) == {
+        "precision",
+        "precision_per_frame",
+        "precision_filtered",
+        "precision_counts",
+        "per_family",
+        "reports",
+    }
     for mode in ("per_frame", "filtered"):
         for var, h in hits[mode].items():
             assert out[f"precision_{mode}"][var] == pytest.approx(np.concatenate(h).mean(), abs=1e-12)
         assert "regime" in out[f"precision_{mode}"]
-    # the definition: action, object, grasp per frame; the phase filtered
+        for var, c in out["precision_counts"][mode].items():  # the counts behind each rate
+            assert c["successes"] / c["trials"] == pytest.approx(out[f"precision_{mode}"][var], abs=1e-12)
+            assert c["trials"] == sum(d.n_samples for d in demos) and c["ci95"] is None
+    # the headline: action, object, grasp per frame; the phase filtered
     assert out["precision"] == {
         "action": out["precision_per_frame"]["action"],
         "object": out["precision_per_frame"]["object"],
