@@ -19,6 +19,7 @@ from typing import Any
 from cogskills._atomic import check_destination, looks_like_output, staged_dir, write_text
 from cogskills._limits import MAX_EPISODES, MAX_REPEATS, check_count, check_seed, check_workers
 from cogskills.cli._memory import add_db_argument, open_memory, positive_int
+from cogskills.cli._output import JSON_HELP, print_json
 from cogskills.data import Context
 from cogskills.progress import bar
 from cogskills.validation import ValidationError
@@ -26,6 +27,8 @@ from cogskills.validation import ValidationError
 __all__ = ["add_commands"]
 
 _NO_PROGRESS = "hide the progress bars"
+#: help of ``--json`` on the commands whose only output is already one JSON line
+_JSON_ALWAYS = "print the result as one JSON object on the last line of stdout (this command always does)"
 
 
 def _progress(args: argparse.Namespace) -> bool | None:
@@ -78,7 +81,7 @@ def _finish(args: argparse.Namespace, demos: list[Any], name: str) -> int:
         with open_memory(args) as mem:
             res = mem.register(demos)
         out["registered"] = {"ids": list(res.ids), "new": len(res.new), "duplicates": len(res.duplicates)}
-    print(json.dumps(out, allow_nan=False))
+    print_json(out)
     return 0
 
 
@@ -141,6 +144,7 @@ def _add_record(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         p.add_argument("--no-register", action="store_true", help="do not store the demonstrations in the memory")
         p.add_argument("--gui", action="store_true", help="show the PyBullet GUI (when a display exists)")
         p.add_argument("--no-progress", action="store_true", help=_NO_PROGRESS)
+        p.add_argument("--json", action="store_true", help=_JSON_ALWAYS)
 
     p = sub.add_parser(
         "record",
@@ -281,7 +285,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             flag="--out",
         )
     if args.json:
-        print(json.dumps(table, allow_nan=False))
+        print_json(table)
     elif args.task == "valve":
         print(f"valve campaign ({args.context} context): {len(res)} episodes, seeds {_seed_text(seeds)}")
         print("strategy   " + "".join(f"{lv:>10}" for lv in VALVE_LEVELS))
@@ -404,7 +408,7 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--logs", default=None, metavar="DIR", help="write every run log (NPZ + JSON) here")
     r.add_argument("--out", default=None, metavar="FILE", help="write the table and episodes as JSON")
     r.add_argument("--force", action="store_true", help="replace an existing --out file and run logs of the same names")
-    r.add_argument("--json", action="store_true", help="print the table as JSON")
+    r.add_argument("--json", action="store_true", help="print the table as one JSON object on the last line of stdout")
     r.add_argument("--no-progress", action="store_true", help=_NO_PROGRESS)
     r.set_defaults(func=_cmd_run)
 
@@ -427,11 +431,14 @@ def _cmd_autonomy(args: argparse.Namespace) -> int:
         progress=_progress(args),
     )
     v = s["valve"]
-    print(
-        f"autonomy: valve p-DMP {v.get('pdmp')}, single {v.get('single')}; pick demonstrated "
-        f"{_pct(s['pick']['demonstrated'])}, fallback {_pct(s['pick']['fallback'])}; "
-        f"wrote {Path(args.out) / 'index.html'}"
-    )
+    index = Path(args.out) / "index.html"
+    if args.json:
+        print_json({**s, "index": str(index)})
+    else:
+        print(
+            f"autonomy: valve p-DMP {v.get('pdmp')}, single {v.get('single')}; pick demonstrated "
+            f"{_pct(s['pick']['demonstrated'])}, fallback {_pct(s['pick']['fallback'])}; wrote {index}"
+        )
     return _exit_for_errors("autonomy", s["errors"], str(s["errors"]), f"see {Path(args.out) / 'episodes.json'}")
 
 
@@ -460,12 +467,23 @@ def _cmd_pipeline(args: argparse.Namespace) -> int:
         parts.append(
             f"DMP rmse {state.metrics['dmp']['median_rmse']:.3f}, final {state.metrics['dmp']['median_final']:.3f}"
         )
-    print(
-        f"pipeline: LASA {state.shape}, {len(state.demos)} demos; "
-        + "; ".join(parts)
-        + f" (median, in-sample); wrote {', '.join(str(p) for p in state.artifacts)}"
-    )
     n_err = state.metrics.get("autonomy", {}).get("errors", 0)
+    if args.json:
+        print_json(
+            {
+                "shape": state.shape,
+                "n_demos": len(state.demos),
+                "metrics": state.metrics,
+                "artifacts": [str(p) for p in state.artifacts],
+                "errors": n_err,
+            }
+        )
+    else:
+        print(
+            f"pipeline: LASA {state.shape}, {len(state.demos)} demos; "
+            + "; ".join(parts)
+            + f" (median, in-sample); wrote {', '.join(str(p) for p in state.artifacts)}"
+        )
     return _exit_for_errors("pipeline", n_err, str(n_err), f"see {state.out / 'episodes.json'}")
 
 
@@ -482,6 +500,7 @@ def _add_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     a.add_argument("--seed", type=int, default=0, help="seed of the demonstrations, training and worlds")
     _add_loop_arguments(a)
     a.add_argument("--no-progress", action="store_true", help=_NO_PROGRESS)
+    a.add_argument("--json", action="store_true", help=JSON_HELP)
     a.set_defaults(func=_cmd_autonomy)
 
     p = sub.add_parser(
@@ -504,6 +523,7 @@ def _add_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="also run the whole autonomy loop (record, train, campaigns, index.html)",
     )
     _add_loop_arguments(p)
+    p.add_argument("--json", action="store_true", help=JSON_HELP)
     p.set_defaults(func=_cmd_pipeline)
 
 
@@ -518,7 +538,11 @@ def _cmd_snapshot(args: argparse.Namespace) -> int:
     if width < 16 or height < 16:
         raise ValidationError(f"--size must be at least 16x16 pixels, got {args.size!r}")
     _check_out_file(args.out, "OUT", force=args.force)
-    print(render(args.out, args.seed, width=width, height=height))
+    path = render(args.out, args.seed, width=width, height=height)
+    if args.json:
+        print_json({"scene": args.scene, "path": str(path), "seed": args.seed, "width": width, "height": height})
+    else:
+        print(path)
     return 0
 
 
@@ -534,6 +558,7 @@ def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     p.add_argument("--size", default="960x600", help="WIDTHxHEIGHT in pixels (default 960x600)")
     p.add_argument("--force", action="store_true", help="replace OUT if it is an existing PNG image")
+    p.add_argument("--json", action="store_true", help=JSON_HELP)
     p.set_defaults(func=_cmd_snapshot)
 
 

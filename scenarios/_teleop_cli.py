@@ -24,7 +24,9 @@ from pathlib import Path
 from typing import Any
 
 from cogskills._limits import MAX_REPEATS, check_count, check_seed
+from cogskills.cli import add_global_options, verbosity
 from cogskills.cli._memory import check_db_url, open_memory, positive_int
+from cogskills.cli._output import print_json
 from cogskills.validation import ValidationError
 
 __all__ = ["add_commands", "main"]
@@ -97,6 +99,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--force",
         action="store_true",
         help="replace existing recordings (--record) and .npz/.json files of the same names in --out",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print the result as one JSON object on the last line of stdout (this command always does)",
     )
 
 
@@ -285,7 +292,7 @@ def _cmd(args: argparse.Namespace) -> int:
         "successes": sum(r["success"] for r in results),
         "results": results,
     }
-    print(json.dumps(out))
+    print_json(out)
     return 0
 
 
@@ -362,7 +369,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     add_commands(sub)
+    add_global_options(parser)
     args = parser.parse_args(argv)
+    args.verbose = verbosity(args)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2), format="%(levelname)s %(name)s: %(message)s")
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from cogskills.cli._memory import add_db_argument, open_memory
+from cogskills.cli._output import JSON_HELP, print_json
 from cogskills.progress import bar
 
 __all__ = ["add_commands"]
@@ -21,7 +21,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     for m in rep.models:
         kinds[m["kind"]] = kinds.get(m["kind"], 0) + 1
     if args.json:
-        print(json.dumps(rep.to_json(), indent=1, allow_nan=False))
+        print_json(rep.to_json())
     else:
         print(
             f"trained generation {rep.generation} from {rep.n_demos} demonstrations: "
@@ -41,6 +41,6 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     )
     add_db_argument(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the EM initialisations (default 0)")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--json", action="store_true", help=JSON_HELP)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=_cmd_train)

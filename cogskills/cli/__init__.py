@@ -12,6 +12,11 @@ that cannot serve (one line on stderr naming the field, or what happened, and
 the fix), 1 on a failure that is not the input's (one line; ``-v`` adds the
 traceback).  A command whose output pipe closes early (``| head``) stops
 without a message, with the shell's code for ``SIGPIPE`` (141).
+
+``-v/--verbose`` is accepted before the command and after it (``cogskills -v
+memory stats`` and ``cogskills memory stats -v``), as often as wanted; every
+command that prints results takes ``--json`` and then prints one strict JSON
+object (no ``NaN`` or ``Infinity``) as the last line of stdout.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import signal
 import sys
 from collections.abc import Callable, Sequence
 from importlib.metadata import EntryPoint, entry_points
+from typing import Any
 
 from memory_db import MemoryDBError
 
@@ -37,7 +43,9 @@ __all__ = [
     "EXIT_FAILURE",
     "EXIT_OK",
     "UsageError",
+    "add_global_options",
     "build_parser",
+    "verbosity",
     "main",
 ]
 
@@ -46,6 +54,9 @@ EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
 #: a command whose output pipe closed, as the shell reports one ended by SIGPIPE (128 + 13)
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
+
+#: the destination of ``-v`` on the parser of each command level: ``verbose``, ``verbose_1``, ``verbose_2``...
+_VERBOSE = "verbose"
 
 #: entry-point group of the command families other packages provide
 COMMAND_GROUP = "cogskills.commands"
@@ -92,7 +103,63 @@ def build_parser() -> argparse.ArgumentParser:
                 f"{type(exc).__name__}: {_one_line(exc)}",
                 file=sys.stderr,
             )
+    add_global_options(parser)
     return parser
+
+
+class _Count(argparse.Action):
+    """``-v`` after a command: counts like ``action="count"``, and stays absent when not given."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        setattr(namespace, self.dest, getattr(namespace, self.dest, 0) + 1)
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """The parsers of ``parser``'s commands (each once, aliases left out)."""
+    found: dict[int, argparse.ArgumentParser] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                found.setdefault(id(child), child)
+    return list(found.values())
+
+
+def add_global_options(parser: argparse.ArgumentParser, depth: int = 1) -> None:
+    """Accept ``-v/--verbose`` after every command and sub-command of ``parser`` too.
+
+    Each level counts into its own destination (``verbose_1`` for a command,
+    ``verbose_2`` for a sub-command...), left absent when not given, so a
+    ``-v`` given at one level is never reset by another; :func:`verbosity`
+    adds them up.
+    """
+    for child in _subparsers(parser):
+        if not any("--verbose" in a.option_strings for a in child._actions):
+            child.add_argument(
+                "-v",
+                "--verbose",
+                action=_Count,
+                dest=f"{_VERBOSE}_{depth}",
+                help="more log output (also accepted before the command)",
+            )
+        add_global_options(child, depth + 1)
+
+
+def verbosity(args: argparse.Namespace) -> int:
+    """How many ``-v`` were given, before the command and after it."""
+    return sum(
+        int(v)
+        for k, v in vars(args).items()
+        if k == _VERBOSE or (k.startswith(f"{_VERBOSE}_") and k.removeprefix(f"{_VERBOSE}_").isdigit())
+    )
 
 
 def _one_line(exc: BaseException) -> str:
@@ -130,6 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cogskills`` console command."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.verbose = verbosity(args)
     logging.basicConfig(
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",

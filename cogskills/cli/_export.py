@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ..validation import ValidationError
+from ._output import JSON_HELP, print_json
 
 __all__ = ["add_commands", "cmd_export"]
 
@@ -44,6 +45,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     p.add_argument(
         "--force", action="store_true", help="replace OUT if it is an MCAP file or rosbag2 bag that cogskills wrote"
     )
+    p.add_argument("--json", action="store_true", help=JSON_HELP)
     p.set_defaults(func=cmd_export)
 
 
@@ -65,4 +67,16 @@ def cmd_export(args: argparse.Namespace) -> int:
         f"wrote {res.path} ({res.format}: {res.total} messages on {len(res.messages)} topics, {secs:.1f} s)",
         file=sys.stderr,
     )
+    if args.json:
+        print_json(
+            {
+                "path": str(res.path),
+                "format": res.format,
+                "total": res.total,
+                "messages": res.messages,
+                "start_ns": res.start_ns,
+                "end_ns": res.end_ns,
+                "seconds": secs,
+            }
+        )
     return 0

@@ -29,6 +29,7 @@ from .._atomic import check_destination, looks_like_output, staged_dir, write_te
 from .._limits import MAX_SYNTHETIC_STREAMS, check_count, check_seed
 from ..validation import ValidationError
 from ._memory import add_db_argument, open_memory
+from ._output import JSON_HELP, print_json
 
 __all__ = ["add_commands", "cmd_compare", "cmd_confusion", "cmd_run"]
 
@@ -112,6 +113,12 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         metavar="LIST",
         help=f"comma-separated outputs among {', '.join(FORMATS)} (default: table; with --out: all)",
     )
+    c.add_argument(
+        "--json",
+        action="store_true",
+        help="print the report as one JSON object on the last line of stdout, in place of the table "
+        "(and of --format json)",
+    )
     c.set_defaults(func=cmd_confusion)
     r = rsub.add_parser(
         "run",
@@ -131,7 +138,11 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     r.add_argument(
         "--force", action="store_true", help="replace <stem>.md, <stem>.png and <stem>.html that --out holds already"
     )
-    r.add_argument("--json", action="store_true", help="print the summaries as JSON")
+    r.add_argument(
+        "--json",
+        action="store_true",
+        help="print the summaries as one JSON object (run name to summary) on the last line of stdout",
+    )
     r.set_defaults(func=cmd_run)
     cmp = rsub.add_parser(
         "compare",
@@ -145,7 +156,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     cmp.add_argument("b", metavar="B", help="the second results folder")
     cmp.add_argument("--out", metavar="DIR", help="write compare.json, compare.md and compare.html here")
     cmp.add_argument("--force", action="store_true", help="replace the compare.* files --out holds already")
-    cmp.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    cmp.add_argument("--json", action="store_true", help=JSON_HELP)
     cmp.set_defaults(func=cmd_compare)
 
 
@@ -323,7 +334,7 @@ def cmd_confusion(args: argparse.Namespace) -> int:
     finally:
         if memory is not None:
             memory.close()
-    if "table" in fmts:
+    if "table" in fmts and not args.json:
         print(report.to_table())
     if args.out:
         names = [n for f, n in _CONFUSION_FILES if f in fmts]
@@ -337,10 +348,12 @@ def cmd_confusion(args: argparse.Namespace) -> int:
         for name in names:
             print(f"wrote {Path(args.out) / name}", file=sys.stderr)
     else:
-        if "json" in fmts:
+        if "json" in fmts and not args.json:
             print(report.to_json())
         if "markdown" in fmts:
             print(report.to_markdown())
+    if args.json:
+        print_json(report.to_dict())
     return 0
 
 
@@ -363,8 +376,6 @@ def _log_stems(items: list[str]) -> list[Path]:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run ``cogskills report run``."""
-    import json
-
     from ..execution import RunLog
     from ..reports import run_summary, write_replay
 
@@ -387,7 +398,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             if not args.json:
                 print(_run_line(stem.name, s))
     if args.json:
-        print(json.dumps(summaries, indent=1, default=float))
+        print_json(summaries)
     return 0
 
 
@@ -420,7 +431,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             write_text(tmp / "compare.html", compare_html(cmp))
         print(f"wrote {Path(args.out) / 'compare.html'}, compare.md and compare.json", file=sys.stderr)
     if args.json:
-        print(json.dumps(cmp, indent=1, allow_nan=False))
+        print_json(cmp)
     else:
         sys.stdout.write(compare_text(cmp))
     return 0
