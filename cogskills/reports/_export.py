@@ -34,8 +34,9 @@ _PHASES = ("approach", "reach", "manipulation")
 _VALVE_STATE = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
 _WORLD, _VEHICLE, _EE, _FT = "world", "vehicle", "end_effector", "ft_sensor"
 _JSON = "json"
+_STRING = "std_msgs/msg/String"
 
-#: topic to message type (``"json"`` for the JSON topics; std_msgs/msg/String in rosbag2)
+#: topic to message type (``"json"``: JSON text in a ``std_msgs/msg/String``)
 EXPORT_TOPICS: dict[str, str] = {
     "/tf": "tf2_msgs/msg/TFMessage",
     "/cogskills/vehicle/pose": "geometry_msgs/msg/PoseStamped",
@@ -50,46 +51,6 @@ EXPORT_TOPICS: dict[str, str] = {
     "/cogskills/context": _JSON,
     "/cogskills/events": _JSON,
     "/cogskills/run": _JSON,
-}
-
-_JSON_SCHEMAS: dict[str, dict[str, Any]] = {
-    "/cogskills/context": {
-        "title": "cogskills.Context",
-        "description": "The executed phase, the network's filtered phase and its posterior at one tick.",
-        "type": "object",
-        "properties": {
-            "phase": {"type": "string", "enum": list(_PHASES)},
-            "phase_filtered": {"type": ["string", "null"], "enum": [*_PHASES, None]},
-            "phase_posterior": {
-                "type": ["object", "null"],
-                "properties": {p: {"type": "number"} for p in _PHASES},
-            },
-            "valve_frame": {
-                "type": ["object", "null"],
-                "description": "the 8 DoF of the valve task in the valve frame (m, rad)",
-                "properties": {k: {"type": "number"} for k in _VALVE_STATE},
-            },
-        },
-        "required": ["phase"],
-    },
-    "/cogskills/events": {
-        "title": "cogskills.Event",
-        "description": "An executor event: memory answer, phase change, abort, re-grasp...",
-        "type": "object",
-        "properties": {"t": {"type": "number"}, "event": {"type": "string"}},
-        "required": ["t", "event"],
-    },
-    "/cogskills/run": {
-        "title": "cogskills.Run",
-        "description": "The run's meta data (task, regime, options) and its outcome.",
-        "type": "object",
-        "properties": {
-            "schema_version": {"type": "integer"},
-            "meta": {"type": "object"},
-            "outcome": {"type": "object"},
-        },
-        "required": ["meta", "outcome"],
-    },
 }
 
 
@@ -397,26 +358,23 @@ def _write_mcap(
 
     from .. import __version__
 
+    String = store.types["std_msgs/msg/String"]
     with open(path, "wb") as fh:
         w = Writer(fh, compression=CompressionType.ZSTD)
-        w.start(profile="", library=f"cogskills {__version__}")
+        w.start(profile="ros2", library=f"cogskills {__version__}")
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
         for ns, topic, msg in messages:
             typ = EXPORT_TOPICS[topic]
+            wire = _STRING if typ == _JSON else typ
             if topic not in channels:  # registered with the topic's first message
-                if typ == _JSON:
-                    schema = _JSON_SCHEMAS[topic]
-                    sid = w.register_schema(
-                        name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
-                    )
-                    channels[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-                else:
-                    if typ not in schemas:
-                        msgdef, _ = store.generate_msgdef(typ, ros_version=2)
-                        schemas[typ] = w.register_schema(name=typ, encoding="ros2msg", data=msgdef.encode())
-                    channels[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schemas[typ])
-            data = json.dumps(msg, allow_nan=False).encode() if typ == _JSON else bytes(store.serialize_cdr(msg, typ))
+                if wire not in schemas:
+                    msgdef, _ = store.generate_msgdef(wire, ros_version=2)
+                    schemas[wire] = w.register_schema(name=wire, encoding="ros2msg", data=msgdef.encode())
+                channels[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schemas[wire])
+            if typ == _JSON:
+                msg = String(data=json.dumps(msg, allow_nan=False))
+            data = bytes(store.serialize_cdr(msg, wire))
             seq = counts.add(topic, ns)
             w.add_message(channel_id=channels[topic], log_time=ns, publish_time=ns, data=data, sequence=seq)
         w.add_metadata(name="cogskills.run", data={k: json.dumps(v, allow_nan=False) for k, v in run_doc.items()})
@@ -428,19 +386,18 @@ def _write_rosbag2(messages: Iterable[tuple[int, str, Any]], store: Any, path: P
 
     from .. import __version__
 
-    String = store.types["std_msgs/msg/String"]
+    String = store.types[_STRING]
     with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
         w.set_custom_data(_BAG_MARK, f"cogskills {__version__}")
         conns = {}
         for ns, topic, msg in messages:
             typ = EXPORT_TOPICS[topic]
+            wire = _STRING if typ == _JSON else typ
             if topic not in conns:  # added with the topic's first message
-                conns[topic] = w.add_connection(topic, "std_msgs/msg/String" if typ == _JSON else typ, typestore=store)
+                conns[topic] = w.add_connection(topic, wire, typestore=store)
             if typ == _JSON:
-                raw = store.serialize_cdr(String(data=json.dumps(msg, allow_nan=False)), "std_msgs/msg/String")
-            else:
-                raw = store.serialize_cdr(msg, typ)
-            w.write(conns[topic], ns, raw)
+                msg = String(data=json.dumps(msg, allow_nan=False))
+            w.write(conns[topic], ns, store.serialize_cdr(msg, wire))
             counts.add(topic, ns)
 
 
@@ -616,14 +573,15 @@ def export_run(
     the log (receive) time; events keep their own time, and the run message
     has the first stamp.
 
-    In MCAP the ROS messages are CDR-encoded with their `ros2msg` schemas
-    (the ROS 2 Jazzy definitions) and the JSON topics use the `json`
-    encoding with a JSON Schema, which Foxglove's plot and raw-message
-    panels read field by field; the meta and outcome are also the metadata
-    record `cogskills.run`.  The rosbag2 bag is format version 8 with
-    SQLite storage (as written by ROS 2 Iron and later); its JSON topics are
-    `std_msgs/msg/String` holding the same JSON text, and its metadata's
-    `custom_data` names the writer (`cogskills.writer`).  NaN becomes `null`
+    The MCAP file has the `ros2` profile (what ROS 2's own MCAP storage
+    writes, so `ros2 bag play`, `rosbags` and `cogskills register` read it):
+    every channel is CDR-encoded with its `ros2msg` schema (the ROS 2 Jazzy
+    definitions), the JSON topics are `std_msgs/msg/String` holding JSON
+    text, and the meta and outcome are also the metadata record
+    `cogskills.run`.  The rosbag2 bag is format version 8 with SQLite
+    storage (as written by ROS 2 Iron and later), the same messages, and
+    its metadata's `custom_data` names the writer (`cogskills.writer`).
+    NaN becomes `null`
     in JSON.  The messages are built one tick at a time and streamed to
     the writer, so memory does not grow with the length of the log.
     Writing is atomic: the export is built beside `out` and moved into

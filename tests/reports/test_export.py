@@ -21,14 +21,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mcap.decoder import DecoderFactory
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 from cogskills import ValidationError
 from cogskills.cli._export import add_commands
 from cogskills.execution import RunLog
+from cogskills.memory import SkillMemory
 from cogskills.reports._export import EXPORT_TOPICS, export_run, read_run_log
+from tests.memory._cli import cli, succeeded
 
 PHASES = ("approach", "reach", "manipulation")
 VALVE = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
@@ -204,33 +205,40 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         assert [ns for ns, _ in msgs] == sorted(ns for ns, _ in msgs)
 
 
-def _json_factory() -> Any:
-    class JsonFactory(DecoderFactory):
-        def decoder_for(self, message_encoding: str, schema: Any) -> Any:
-            if message_encoding == "json" and schema is not None and schema.encoding == "jsonschema":
-                return lambda data: json.loads(data)
-            return None
-
-    return JsonFactory()
-
-
 def read_mcap(path: Path) -> tuple[dict[str, list[tuple[int, Any]]], Any]:
     got: dict[str, list[tuple[int, Any]]] = {k: [] for k in EXPORT_TOPICS}
     with open(path, "rb") as fh:
-        reader = make_reader(fh, decoder_factories=[Ros2DecoderFactory(), _json_factory()])
+        reader = make_reader(fh, decoder_factories=[Ros2DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
         for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
             assert message.publish_time == message.log_time
+            assert (channel.message_encoding, schema.encoding) == ("cdr", "ros2msg")
             if EXPORT_TOPICS[channel.topic] == "json":
-                assert (channel.message_encoding, schema.encoding) == ("json", "jsonschema")
+                assert schema.name == "std_msgs/msg/String"
+                decoded = json.loads(decoded.data)
             else:
-                assert (channel.message_encoding, schema.encoding) == ("cdr", "ros2msg")
                 assert schema.name == EXPORT_TOPICS[channel.topic]
             got[channel.topic].append((message.log_time, decoded))
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
     assert counts == {k: len(v) for k, v in got.items() if v}
     return got, meta
+
+
+def read_any(path: Path) -> dict[str, list[tuple[int, Any]]]:
+    """The export read with rosbags' AnyReader (MCAP file or rosbag2 bag), decoded from the file's own schemas."""
+    from rosbags.highlevel import AnyReader
+
+    got: dict[str, list[tuple[int, Any]]] = {k: [] for k in EXPORT_TOPICS}
+    with AnyReader([path]) as reader:
+        for conn in reader.connections:
+            typ = EXPORT_TOPICS[conn.topic]
+            assert conn.msgtype == ("std_msgs/msg/String" if typ == "json" else typ)
+        for conn, ns, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            got[conn.topic].append((ns, json.loads(msg.data) if EXPORT_TOPICS[conn.topic] == "json" else msg))
+    return got
 
 
 def read_rosbag2(path: Path) -> dict[str, list[tuple[int, Any]]]:
@@ -529,3 +537,33 @@ def test_installed_command(saved_log, tmp_path):
     )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "is not known" in bad.stderr
     assert not (tmp_path / "r2.mcap").exists() and not (tmp_path / "r3").exists()
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "rosbag2"])
+def test_rosbags_any_reader_opens_the_export(saved_log, tmp_path, fmt):
+    """rosbags reads an MCAP file only with the ros2 profile; both exports decode from their own schemas."""
+    log, stem = saved_log
+    res = export_run(stem, tmp_path / ("r.mcap" if fmt == "mcap" else "bag"), fmt)
+    check_against_log(log, read_any(res.path), ["joint_1", "joint_2", "joint_3", "joint_4"])
+
+
+def test_register_reads_its_own_mcap_export(saved_log, tmp_path):
+    """`cogskills register run.mcap` (the installed command) stores the exported joints and poses."""
+    log, stem = saved_log
+    out = tmp_path / "r.mcap"
+    assert cli("export", str(stem), str(out)).returncode == 0
+    db = f"sqlite:///{tmp_path / 'm.db'}"
+    labels = ["--action", "valve-turn", "--object", "valve", "--grasp", "front"]
+    got = json.loads(succeeded(cli("register", str(out), *labels, "--db", db, "--json", "--no-progress")))
+    assert got["new"] == got["ids"] and len(got["ids"]) == 1, got
+    with SkillMemory(db) as mem:
+        (demo,) = mem.iter_demonstrations()
+    topics = ("/cogskills/end_effector/pose", "/cogskills/joint_states", "/cogskills/vehicle/pose")
+    pose, joints = ["x", "y", "z", "roll", "pitch", "yaw"], [f"joint_{i}" for i in range(1, 5)]
+    dofs = [f"{tp}/{n}" for tp in topics for n in (pose if "pose" in tp else joints)]
+    assert list(demo.dof_names) == dofs
+    a = log.arrays()
+    # every tick has all three topics: the samples are the log's own, from the first stamp
+    np.testing.assert_allclose(demo.t, a["t"][:, 0] - a["t"][0, 0], atol=1e-9)
+    np.testing.assert_allclose(demo.x[:, 6:10], a["joints"], atol=1e-12)
+    np.testing.assert_allclose(demo.x[:, 10:13], a["vehicle_pose"][:, :3], atol=1e-12)
