@@ -18,13 +18,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cogskills.execution.robot import Observation
+from cogskills.execution.robot import Observation, RobotDescription
 from cogskills.geometry import euler_to_matrix
 from cogskills.validation import ValidationError, check_array
 
 from ._bullet import BulletClient
 from ._detector import Detection, TargetDetector, default_cameras
-from ._urdf import TOOLS, urdf_path
+from ._urdf import ARM_JOINTS, TOOLS, urdf_path
 from .arm import READY_POSE, Arm, tip_in_vehicle
 from .current import WaterCurrent
 from .navigation import NavigationFilter, NavigationSensors
@@ -200,6 +200,25 @@ class IAUV:
         The detection in hand stays until the new one arrives (``extras["target_new"]``).
         """
         self.detector.request()
+
+    @property
+    def robot_description(self) -> RobotDescription:
+        """The shipped URDF this robot loaded (the :class:`~cogskills.execution.Described` capability).
+
+        The vehicle pose is link ``vehicle``'s, the end-effector pose link
+        ``tool_tip``'s, the wrench is read at the fixed joint ``ft_sensor``
+        (frame of its child link ``tool``), and the logged joints are the
+        four arm joints (``slew``, ``elevation``, ``elbow``, ``roll``).
+        """
+        path = urdf_path(self.tool)
+        return RobotDescription(
+            urdf=path.read_text(encoding="utf-8"),
+            name=path.name,
+            joint_names=tuple(j[0] for j in ARM_JOINTS),
+            base_link="vehicle",
+            tool_link="tool_tip",
+            wrench_link="tool",
+        )
 
     # --------------------------------------------------------------- protocol
     def reset(self, seed: int | None = None) -> Observation:

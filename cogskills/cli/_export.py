@@ -39,7 +39,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     p.add_argument(
         "--joint-names",
         metavar="A,B,C,D",
-        help="names of the four logged arm joints (default: the log's, else joint_1..joint_4)",
+        help="names of the four logged arm joints (default: the log's URDF's, else joint_1..joint_4)",
     )
     p.add_argument(
         "--force", action="store_true", help="replace OUT if it is an MCAP file or rosbag2 bag that cogskills wrote"

@@ -32,10 +32,11 @@ from ._registry import SkillFactory, register_skill, registered_actions, skill_f
 from ._skill import Command, Skill, SkillContext, TargetTrack
 from ._target import TargetFilter
 from ._valve_skill import ValveSkill
-from .robot import Observation, Redetecting, Robot
+from .robot import Described, Observation, Redetecting, Robot, RobotDescription
 
 __all__ = [
     "Command",
+    "Described",
     "Executor",
     "ExecutorConfig",
     "Hysteresis",
@@ -48,6 +49,7 @@ __all__ = [
     "ProbeAnswer",
     "Redetecting",
     "Robot",
+    "RobotDescription",
     "RunLog",
     "RunResult",
     "SENSED_FEATURES",

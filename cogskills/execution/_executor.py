@@ -55,7 +55,7 @@ from ._probe import MemoryProbe, ProbeAnswer
 from ._registry import skill_for
 from ._skill import Command, SkillContext
 from ._target import TargetFilter
-from .robot import Observation, Redetecting, Robot
+from .robot import Described, Observation, Redetecting, Robot
 
 __all__ = ["Executor", "ExecutorConfig", "RunResult", "SafetyAbort"]
 
@@ -172,6 +172,10 @@ class Executor:
                 **dict(meta or {}),
             }
         )
+        if isinstance(robot, Described):  # the model the world used, for the exports
+            desc = robot.robot_description
+            self.log.meta["robot_description"] = desc.to_meta()
+            self.log.meta["joint_names"] = list(desc.joint_names)
         self.target = TargetFilter()
         self._holding = False
         self.filtered_phase: str | None = None

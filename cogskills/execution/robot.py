@@ -11,6 +11,7 @@ frame unless a field says otherwise.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -18,7 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Observation", "Redetecting", "Robot"]
+__all__ = ["Described", "Observation", "Redetecting", "Robot", "RobotDescription"]
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,13 @@ class Robot(Protocol):
     ``redetect()`` asks the perception for a new detection of the target (the
     simulated I-AUV draws a new systematic error); the valve skill asks for it
     before a re-grasp, and a robot without it keeps its track.
+
+    Optional capability, declared by implementing :class:`Described` as well:
+    ``robot_description`` is the robot's URDF and the names of the frames and
+    joints the observation refers to; the executor stores it in the run log's
+    meta data (``meta["robot_description"]``, ``meta["joint_names"]``), and
+    ``cogskills export`` publishes it on ``/robot_description`` and builds
+    ``/tf`` from it.  A robot without it is logged without a model.
     """
 
     def reset(self, seed: int | None = None) -> Observation:
@@ -132,4 +140,59 @@ class Redetecting(Protocol):
 
     def redetect(self) -> None:
         """Drop the current target detection and detect the target again."""
+        ...
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """The robot's model, as a run log keeps it: its URDF and what the observation's fields are in it.
+
+    Attributes
+    ----------
+    urdf : str
+        The URDF text the world loaded.
+    name : str
+        Where it came from (the shipped file's name), for people; not read back.
+    joint_names : tuple of str
+        The URDF joints of ``Observation.joint_positions[:4]`` (the logged arm joints), in order.
+    base_link : str
+        The link whose pose is ``Observation.vehicle_pose``.
+    tool_link : str
+        The link whose pose is ``Observation.ee_pose``.
+    wrench_link : str
+        The link whose frame ``Observation.wrench`` is expressed in (the F/T sensor's).
+    """
+
+    urdf: str
+    name: str
+    joint_names: tuple[str, ...]
+    base_link: str
+    tool_link: str
+    wrench_link: str
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the URDF text (UTF-8), hex."""
+        return hashlib.sha256(self.urdf.encode("utf-8")).hexdigest()
+
+    def to_meta(self) -> dict[str, Any]:
+        """The JSON object stored as a run log's ``meta["robot_description"]``."""
+        return {
+            "name": self.name,
+            "sha256": self.sha256,
+            "base_link": self.base_link,
+            "tool_link": self.tool_link,
+            "wrench_link": self.wrench_link,
+            "joint_names": list(self.joint_names),
+            "urdf": self.urdf,
+        }
+
+
+@runtime_checkable
+class Described(Protocol):
+    """A robot that says what it is: its URDF and the frames its observations are in."""
+
+    @property
+    def robot_description(self) -> RobotDescription:
+        """The robot's model (the same for the whole run)."""
         ...

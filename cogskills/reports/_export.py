@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..validation import ValidationError
+from ._robot_model import RobotModel, robot_model
 
 if TYPE_CHECKING:
     from ..execution import RunLog
@@ -38,6 +39,7 @@ _STRING = "std_msgs/msg/String"
 
 #: topic to message type (``"json"``: JSON text in a ``std_msgs/msg/String``)
 EXPORT_TOPICS: dict[str, str] = {
+    "/robot_description": "std_msgs/msg/String",
     "/tf": "tf2_msgs/msg/TFMessage",
     "/cogskills/vehicle/pose": "geometry_msgs/msg/PoseStamped",
     "/cogskills/end_effector/pose": "geometry_msgs/msg/PoseStamped",
@@ -179,7 +181,9 @@ class _Counts:
         return seq
 
 
-def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[tuple[int, str, Any]]:
+def _messages(
+    log: RunLog, store: Any, joint_names: Sequence[str], model: RobotModel | None
+) -> Iterator[tuple[int, str, Any]]:
     """Every message ``(stamp_ns, topic, payload)`` in file order, built one tick at a time.
 
     The order is by stamp, then by topic (the order of :data:`EXPORT_TOPICS`),
@@ -318,6 +322,8 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
     doc = log.to_json()
     run = {"schema_version": doc["schema_version"], "meta": doc["meta"], "outcome": doc["outcome"]}
     tail.append((t0, _ORDER["/cogskills/run"], 0, "/cogskills/run", run))
+    if model is not None:
+        tail.append((t0, _ORDER["/robot_description"], 0, "/robot_description", T[_STRING](data=model.urdf)))
     tail.sort(key=lambda r: r[:3])
     j = 0
     k = 0
@@ -329,12 +335,16 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
         while j < len(tail) and tail[j][0] < stamp:
             yield tail[j][0], tail[j][3], _clean(tail[j][4])
             j += 1
-        if end == k + 1:
+        same = []
+        while j < len(tail) and tail[j][0] == stamp:
+            same.append((tail[j][1], tail[j][2], tail[j][3], _clean(tail[j][4])))
+            j += 1
+        if end == k + 1 and not same:
             for topic, msg in tick(k):
                 yield stamp, topic, msg
-        else:  # ticks sharing a stamp: topic by topic, each in tick order
+        else:  # ticks (and events) sharing a stamp: topic by topic, each in tick order
             group = sorted(
-                ((_ORDER[topic], i, topic, msg) for i in range(k, end) for topic, msg in tick(i)),
+                [*((_ORDER[topic], i, topic, msg) for i in range(k, end) for topic, msg in tick(i)), *same],
                 key=lambda r: r[:2],
             )
             for _, _, topic, msg in group:
@@ -518,7 +528,8 @@ def export_run(
     joint_names : sequence of 4 str, optional
         Names of the four logged arm joints in ``sensor_msgs/JointState``;
         default the log's ``meta["joint_names"]`` when it has them, else
-        ``joint_1`` ... ``joint_4``.
+        its URDF's (``meta["robot_description"]``), else ``joint_1`` ...
+        ``joint_4``.  A log with a URDF takes only the URDF's names.
     overwrite : bool
         Replace an existing ``out`` when it is what this function writes:
         an MCAP file whose header names cogskills, or a rosbag2 bag whose
@@ -535,7 +546,8 @@ def export_run(
     ------
     ValidationError
         For an unknown format, a file that is not a run log or is over a
-        limit (see docs/limits.md), bad joint names, or an ``out`` that
+        limit (see docs/limits.md), bad joint names, a robot description
+        that is refused (see below), or an ``out`` that
         exists or cannot be written; ``out`` is checked first, before the
         log is read.  Nothing is left at ``out`` on error.
     OSError
@@ -548,6 +560,7 @@ def export_run(
 
     | topic | message type | from the log |
     | --- | --- | --- |
+    | `/robot_description` | `std_msgs/msg/String` | the URDF the world used, once, first |
     | `/tf` | `tf2_msgs/msg/TFMessage` | `world` → `vehicle` and `world` → `end_effector` |
     | `/cogskills/vehicle/pose` | `geometry_msgs/msg/PoseStamped` | `vehicle_pose`, frame `world` |
     | `/cogskills/end_effector/pose` | `geometry_msgs/msg/PoseStamped` | `ee_pose`, frame `world` |
@@ -561,6 +574,14 @@ def export_run(
     | `/cogskills/context` | JSON | executed and filtered phase, phase posterior, valve-frame state |
     | `/cogskills/events` | JSON | every event: memory answers, phase changes, aborts... |
     | `/cogskills/run` | JSON | the run's meta and outcome, once |
+
+    The URDF is the one the executor stored in the log's meta data when its
+    robot has the :class:`~cogskills.execution.Described` capability (the
+    simulated I-AUV has); it is checked before anything is written: its
+    text must hash to the stored SHA-256, hold no DOCTYPE, entity or
+    include, parse as one tree of links rooted at the vehicle's link, and
+    name the logged joints and the links of the poses and the wrench.  A
+    log without one exports without `/robot_description`.
 
     Poses are `(x, y, z, roll, pitch, yaw)` in the Z-Y-X convention (the
     rotation `Rz(yaw) Ry(pitch) Rx(roll)`), written as quaternions
@@ -602,15 +623,21 @@ def export_run(
     else:
         raise ValidationError(f"log must be a RunLog or the path of a saved one, got {type(log).__name__}")
     width = the_log.arrays()["joints"].shape[1]
+    model = robot_model(the_log.meta, width)
     names = joint_names if joint_names is not None else the_log.meta.get("joint_names")
     if names is None:
-        names = [f"joint_{i + 1}" for i in range(width)]
+        names = list(model.joint_names) if model is not None else [f"joint_{i + 1}" for i in range(width)]
     if not isinstance(names, (list, tuple)) or not all(isinstance(s, str) and s.strip() for s in names):
         raise ValidationError(f"joint_names must be {width} non-empty strings, got {names!r}")
     names = [s.strip() for s in names]
     if len(names) != width or len(set(names)) != width:
         raise ValidationError(
             f"joint_names must be {width} distinct names (one per logged joint), got {len(names)}: {', '.join(names)}"
+        )
+    if model is not None and names != list(model.joint_names):
+        raise ValidationError(
+            f"joint_names {', '.join(names)} are not the joints the log's URDF names for its positions "
+            f"({', '.join(model.joint_names)}); leave them out, the log has them"
         )
     store = _typestore()
     counts = _Counts()
@@ -619,7 +646,7 @@ def export_run(
     def write(p: Path) -> None:
         counts.messages.clear()
         counts.start_ns = counts.end_ns = None
-        messages = _messages(the_log, store, names)
+        messages = _messages(the_log, store, names, model)
         if fmt == "mcap":
             doc = {"meta": the_log.meta, "outcome": the_log.outcome}
             _write_mcap(messages, store, p, _clean(doc), counts)

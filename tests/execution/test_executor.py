@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
@@ -243,3 +244,30 @@ def test_the_reach_of_a_pick_up_follows_the_nearer_detections(memory):
     assert res.completed
     assert robot.held, "the jaw closed on the object"
     assert robot.target[2] > PICK_TARGET[2] + 0.1
+
+
+def test_a_described_robot_has_its_model_in_the_run_log(memory, tmp_path):
+    """The Described capability reaches the log's meta (and survives save / load); others log no model."""
+    from cogskills.execution import RobotDescription
+
+    desc = RobotDescription(
+        urdf='<robot name="r"><link name="base"/></robot>',
+        name="r.urdf",
+        joint_names=("j1", "j2", "j3", "j4"),
+        base_link="base",
+        tool_link="base",
+        wrench_link="base",
+    )
+
+    class Described(KinematicRobot):
+        robot_description = desc
+
+    robot = Described(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0))
+    res = Executor(robot, memory, action="pick-up", object="box", grasp="top").run()
+    res.log.save(tmp_path / "run")
+    meta = RunLog.load(tmp_path / "run").meta
+    assert meta["robot_description"] == desc.to_meta()
+    assert meta["robot_description"]["sha256"] == hashlib.sha256(desc.urdf.encode()).hexdigest()
+    assert meta["joint_names"] == ["j1", "j2", "j3", "j4"]
+    _, plain = _pick(memory)
+    assert "robot_description" not in plain.log.meta and "joint_names" not in plain.log.meta

@@ -126,6 +126,7 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         return np.flatnonzero(np.all(np.isfinite(a[name]), axis=1))
 
     expected_counts = {
+        "/robot_description": 1 if log.meta.get("robot_description") else 0,
         "/tf": len(np.union1d(rows("vehicle_pose"), rows("ee_pose"))),
         "/cogskills/vehicle/pose": len(rows("vehicle_pose")),
         "/cogskills/end_effector/pose": len(rows("ee_pose")),

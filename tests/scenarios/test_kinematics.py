@@ -99,3 +99,20 @@ def test_hold_vehicle_keeps_the_hull_fixed():
         np.testing.assert_allclose(obs.vehicle_pose[:3], [0, 0, 1.0], atol=1e-6)
         assert obs.joint_positions.shape == (5,)  # four joints and the jaw opening
         assert obs.joint_positions[4] < 0.03  # the jaw closed
+
+
+def test_the_robot_describes_itself_with_its_shipped_urdf(robots):
+    """The Described capability: the URDF the world loaded, and the links and joints of the observation."""
+    from cogskills.execution import Described
+
+    for tool, r in robots.items():
+        assert isinstance(r, Described)
+        d = r.robot_description
+        assert d.urdf == urdf_path(tool).read_text() and d.name == urdf_path(tool).name
+        names = [r.pb.getJointInfo(r.body, j)[1].decode() for j in r.arm.joints]
+        assert list(d.joint_names) == names == ["slew", "elevation", "elbow", "roll"]
+        links = {r.pb.getJointInfo(r.body, j)[12].decode() for j in range(r.pb.getNumJoints(r.body))}
+        assert d.base_link == r.pb.getBodyInfo(r.body)[0].decode() == "vehicle"
+        assert {d.tool_link, d.wrench_link} <= links
+        assert r.pb.getJointInfo(r.body, r.arm.tip_link)[12].decode() == d.tool_link
+        assert r.pb.getJointInfo(r.body, r.arm.ft_joint)[12].decode() == d.wrench_link
