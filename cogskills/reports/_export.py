@@ -40,6 +40,7 @@ _STRING = "std_msgs/msg/String"
 #: topic to message type (``"json"``: JSON text in a ``std_msgs/msg/String``)
 EXPORT_TOPICS: dict[str, str] = {
     "/robot_description": "std_msgs/msg/String",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
     "/tf": "tf2_msgs/msg/TFMessage",
     "/cogskills/vehicle/pose": "geometry_msgs/msg/PoseStamped",
     "/cogskills/end_effector/pose": "geometry_msgs/msg/PoseStamped",
@@ -152,6 +153,13 @@ def _clean(o: Any) -> Any:
     return o
 
 
+def _matrix_quaternion(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Quaternion ``(x, y, z, w)`` of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    return np.asarray(Rotation.from_matrix(m).as_quat())
+
+
 def _quaternions(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
     """``(n, 4)`` quaternions ``(x, y, z, w)`` of Z-Y-X Euler rows ``(roll, pitch, yaw)``."""
     from scipy.spatial.transform import Rotation
@@ -240,6 +248,28 @@ def _messages(
             ),
         )
 
+    def tf_matrix(stamp: Any, parent: str, child: str, m: NDArray[np.float64]) -> Any:
+        p, q = m[:3, 3], _matrix_quaternion(m[:3, :3])
+        return TransformStamped(
+            header=Header(stamp=stamp, frame_id=parent),
+            child_frame_id=child,
+            transform=Transform(
+                translation=Vec3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                rotation=Quat(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+            ),
+        )
+
+    base = model.base_link if model is not None else _VEHICLE
+    wrench_frame = model.wrench_link if model is not None else _FT
+    # the end-effector command's roll rate is about the tool's own x axis: in the world, along that axis
+    tool_x = np.full((n, 3), np.nan)
+    ok_ee = poses["ee_pose"][0]
+    if ok_ee.any():
+        from scipy.spatial.transform import Rotation
+
+        tool_x[ok_ee] = Rotation.from_quat(poses["ee_pose"][1][ok_ee]).apply([1.0, 0.0, 0.0])
+    ok_ce = ok_ce & ok_ee
+
     def twist(v: Sequence[float], angular_axis: int) -> Any:
         ang = [0.0, 0.0, 0.0]
         ang[angular_axis] = float(v[3])
@@ -252,9 +282,16 @@ def _messages(
     def tick(k: int) -> Iterator[tuple[str, Any]]:
         """The messages of tick ``k``, topic by topic."""
         tfs = []
-        for name, child in (("vehicle_pose", _VEHICLE), ("ee_pose", _EE)):
-            if poses[name][0][k]:
-                tfs.append(tf(k, name, child))
+        if model is None:  # no URDF: the two logged poses as frames of the world
+            for name, child in (("vehicle_pose", _VEHICLE), ("ee_pose", _EE)):
+                if poses[name][0][k]:
+                    tfs.append(tf(k, name, child))
+        else:  # the URDF's tree: world -> base link, then every moving joint posed by the joint states
+            if poses["vehicle_pose"][0][k]:
+                tfs.append(tf(k, "vehicle_pose", model.base_link))
+            if ok_joints[k]:
+                stamp = header(k, "").stamp
+                tfs += [tf_matrix(stamp, p, c, m) for p, c, m in model.moving_transforms(a["joints"][k])]
         if tfs:
             yield "/tf", TFMessage(transforms=tfs)
         for name, topic in (("vehicle_pose", "/cogskills/vehicle/pose"), ("ee_pose", "/cogskills/end_effector/pose")):
@@ -271,7 +308,7 @@ def _messages(
             yield (
                 "/cogskills/wrench",
                 WrenchStamped(
-                    header=header(k, _FT),
+                    header=header(k, wrench_frame),
                     wrench=Wrench(
                         force=Vec3(x=float(w[0]), y=float(w[1]), z=float(w[2])),
                         torque=Vec3(x=float(w[3]), y=float(w[4]), z=float(w[5])),
@@ -294,10 +331,20 @@ def _messages(
         if ok_cv[k]:
             yield (
                 "/cogskills/cmd/vehicle",
-                TwistStamped(header=header(k, _VEHICLE), twist=twist(a["cmd_vehicle"][k], 2)),
+                TwistStamped(header=header(k, base), twist=twist(a["cmd_vehicle"][k], 2)),
             )
         if ok_ce[k]:
-            yield "/cogskills/cmd/end_effector", TwistStamped(header=header(k, _WORLD), twist=twist(a["cmd_ee"][k], 0))
+            v, w = a["cmd_ee"][k], a["cmd_ee"][k, 3] * tool_x[k]
+            yield (
+                "/cogskills/cmd/end_effector",
+                TwistStamped(
+                    header=header(k, _WORLD),
+                    twist=Twist(
+                        linear=Vec3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
+                        angular=Vec3(x=float(w[0]), y=float(w[1]), z=float(w[2])),
+                    ),
+                ),
+            )
         if ok_grip[k]:
             yield "/cogskills/cmd/gripper", Bool(data=bool(a["cmd_gripper"][k, 0] > 0.5))
         f = a["phase_filtered"][k, 0]
@@ -324,6 +371,11 @@ def _messages(
     tail.append((t0, _ORDER["/cogskills/run"], 0, "/cogskills/run", run))
     if model is not None:
         tail.append((t0, _ORDER["/robot_description"], 0, "/robot_description", T[_STRING](data=model.urdf)))
+        if model.fixed:
+            sec, nsec = divmod(t0, 1_000_000_000)
+            stamp0 = Time(sec=sec, nanosec=nsec)
+            static = TFMessage(transforms=[tf_matrix(stamp0, p, c, m) for p, c, m in model.fixed])
+            tail.append((t0, _ORDER["/tf_static"], 0, "/tf_static", static))
     tail.sort(key=lambda r: r[:3])
     j = 0
     k = 0
@@ -354,6 +406,30 @@ def _messages(
         yield stamp, topic, _clean(payload)
 
 
+#: topics a late subscriber must still get (ROS 2 publishes them transient-local)
+_LATCHED = ("/robot_description", "/tf_static")
+
+
+def _latched_qos() -> list[Any]:
+    """The offered QoS of a latched topic: reliable, transient local, keep last 1."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    zero = QosTime(0, 0)
+    return [
+        Qos(
+            QosHistory.KEEP_LAST,
+            1,
+            QosReliability.RELIABLE,
+            QosDurability.TRANSIENT_LOCAL,
+            zero,
+            zero,
+            QosLiveliness.AUTOMATIC,
+            zero,
+            False,
+        )
+    ]
+
+
 def _typestore() -> Any:
     from rosbags.typesys import Stores, get_typestore
 
@@ -365,6 +441,7 @@ def _write_mcap(
     messages: Iterable[tuple[int, str, Any]], store: Any, path: Path, run_doc: dict[str, Any], counts: _Counts
 ) -> None:
     from mcap.writer import CompressionType, Writer
+    from rosbags.rosbag2.metadata import dump_qos_v8
 
     from .. import __version__
 
@@ -381,7 +458,10 @@ def _write_mcap(
                 if wire not in schemas:
                     msgdef, _ = store.generate_msgdef(wire, ros_version=2)
                     schemas[wire] = w.register_schema(name=wire, encoding="ros2msg", data=msgdef.encode())
-                channels[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schemas[wire])
+                qos = {"offered_qos_profiles": dump_qos_v8(_latched_qos())} if topic in _LATCHED else {}
+                channels[topic] = w.register_channel(
+                    topic=topic, message_encoding="cdr", schema_id=schemas[wire], metadata=qos
+                )
             if typ == _JSON:
                 msg = String(data=json.dumps(msg, allow_nan=False))
             data = bytes(store.serialize_cdr(msg, wire))
@@ -404,7 +484,8 @@ def _write_rosbag2(messages: Iterable[tuple[int, str, Any]], store: Any, path: P
             typ = EXPORT_TOPICS[topic]
             wire = _STRING if typ == _JSON else typ
             if topic not in conns:  # added with the topic's first message
-                conns[topic] = w.add_connection(topic, wire, typestore=store)
+                qos = _latched_qos() if topic in _LATCHED else []
+                conns[topic] = w.add_connection(topic, wire, typestore=store, offered_qos_profiles=qos)
             if typ == _JSON:
                 msg = String(data=json.dumps(msg, allow_nan=False))
             w.write(conns[topic], ns, store.serialize_cdr(msg, wire))
@@ -561,14 +642,15 @@ def export_run(
     | topic | message type | from the log |
     | --- | --- | --- |
     | `/robot_description` | `std_msgs/msg/String` | the URDF the world used, once, first |
-    | `/tf` | `tf2_msgs/msg/TFMessage` | `world` → `vehicle` and `world` → `end_effector` |
+    | `/tf_static` | `tf2_msgs/msg/TFMessage` | the URDF's fixed joints (wrist sensor, tool tip), once |
+    | `/tf` | `tf2_msgs/msg/TFMessage` | `world` → base link (`vehicle_pose`), then every moving joint (`joints`) |
     | `/cogskills/vehicle/pose` | `geometry_msgs/msg/PoseStamped` | `vehicle_pose`, frame `world` |
     | `/cogskills/end_effector/pose` | `geometry_msgs/msg/PoseStamped` | `ee_pose`, frame `world` |
     | `/cogskills/target` | `geometry_msgs/msg/PointStamped` | `target`, frame `world` |
-    | `/cogskills/wrench` | `geometry_msgs/msg/WrenchStamped` | `wrench`, frame `ft_sensor` (N, N m) |
+    | `/cogskills/wrench` | `geometry_msgs/msg/WrenchStamped` | `wrench`, frame of the sensor's link (`tool`) (N, N m) |
     | `/cogskills/joint_states` | `sensor_msgs/msg/JointState` | `joints` (positions, rad) |
     | `/cogskills/distance` | `std_msgs/msg/Float64` | `distance` to the target, m |
-    | `/cogskills/cmd/vehicle` | `geometry_msgs/msg/TwistStamped` | `cmd_vehicle`, frame `vehicle` |
+    | `/cogskills/cmd/vehicle` | `geometry_msgs/msg/TwistStamped` | `cmd_vehicle`, frame of the base link (`vehicle`) |
     | `/cogskills/cmd/end_effector` | `geometry_msgs/msg/TwistStamped` | `cmd_ee`, frame `world` |
     | `/cogskills/cmd/gripper` | `std_msgs/msg/Bool` | `cmd_gripper` (closed) |
     | `/cogskills/context` | JSON | executed and filtered phase, phase posterior, valve-frame state |
@@ -581,13 +663,26 @@ def export_run(
     text must hash to the stored SHA-256, hold no DOCTYPE, entity or
     include, parse as one tree of links rooted at the vehicle's link, and
     name the logged joints and the links of the poses and the wrench.  A
-    log without one exports without `/robot_description`.
+    log without one exports without `/robot_description` and `/tf_static`,
+    its `/tf` is the star `world` → `vehicle`, `world` → `end_effector`, and
+    its wrench is in frame `ft_sensor`.
+
+    The frames are the URDF's links.  `/tf` carries, each tick, `world` →
+    base link from the vehicle pose and one transform per moving joint
+    (parent link → child link) posed by the logged joint positions with
+    `yourdfpy`; moving joints the log does not hold (the jaw's fingers)
+    are at 0.  `/tf_static` carries every fixed joint once, at the first
+    stamp.  Both it and `/robot_description` are offered transient local
+    (latched, as ROS 2 publishes them), so a late subscriber still gets them.
 
     Poses are `(x, y, z, roll, pitch, yaw)` in the Z-Y-X convention (the
     rotation `Rz(yaw) Ry(pitch) Rx(roll)`), written as quaternions
     `(x, y, z, w)`.  The vehicle command `(surge, sway, heave, yaw rate)`
-    is the twist's linear x, y, z and angular z; the end-effector command
-    `(vx, vy, vz, roll rate)` its linear x, y, z and angular x.  A tick
+    is the twist's linear x, y, z and angular z, in the base link's frame;
+    the end-effector command `(vx, vy, vz, roll rate)` is a twist in
+    `world`: its linear part the commanded tool-tip velocity, its angular
+    part the roll rate times the tool's own x axis (from `ee_pose`), so a
+    tick without the end-effector pose publishes no such command.  A tick
     whose values for a topic are not all finite (a target not seen, a
     channel the run did not fill) publishes nothing on that topic.  Stamps
     are the robot's time, `round(t * 1e9)` ns, both in the headers and as

@@ -121,13 +121,16 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
     """``got``: topic to ``[(log_time_ns, decoded message or JSON dict)]`` in file order."""
     a = log.arrays()
     t = a["t"][:, 0]
+    described = bool(log.meta.get("robot_description"))
+    base, ft = ("vehicle", "tool") if described else ("vehicle", "ft_sensor")
 
     def rows(name: str) -> np.ndarray:
         return np.flatnonzero(np.all(np.isfinite(a[name]), axis=1))
 
     expected_counts = {
-        "/robot_description": 1 if log.meta.get("robot_description") else 0,
-        "/tf": len(np.union1d(rows("vehicle_pose"), rows("ee_pose"))),
+        "/robot_description": 1 if described else 0,
+        "/tf_static": 1 if described else 0,
+        "/tf": len(np.union1d(rows("vehicle_pose"), rows("joints" if described else "ee_pose"))),
         "/cogskills/vehicle/pose": len(rows("vehicle_pose")),
         "/cogskills/end_effector/pose": len(rows("ee_pose")),
         "/cogskills/target": len(rows("target")),
@@ -135,7 +138,7 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         "/cogskills/joint_states": len(rows("joints")),
         "/cogskills/distance": len(rows("distance")),
         "/cogskills/cmd/vehicle": len(rows("cmd_vehicle")),
-        "/cogskills/cmd/end_effector": len(rows("cmd_ee")),
+        "/cogskills/cmd/end_effector": len(np.intersect1d(rows("cmd_ee"), rows("ee_pose"))),
         "/cogskills/cmd/gripper": len(rows("cmd_gripper")),
         "/cogskills/context": len(log),
         "/cogskills/events": len(log.events),
@@ -150,8 +153,8 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
             p = a[name][k]
             assert [m.pose.position.x, m.pose.position.y, m.pose.position.z] == p[:3].tolist()
             np.testing.assert_allclose(_quat_rot(m.pose.orientation), _rot(p[3:6]), atol=1e-12)
-    tf_rows = np.union1d(rows("vehicle_pose"), rows("ee_pose"))
-    for k, (ns, m) in zip(tf_rows, got["/tf"], strict=True):
+    tf_rows = np.union1d(rows("vehicle_pose"), rows("ee_pose")) if not described else []
+    for k, (ns, m) in zip(tf_rows, got["/tf"] if not described else [], strict=True):
         assert ns == _ns(t[k])
         by_child = {tr.child_frame_id: tr for tr in m.transforms}
         for child, name in (("vehicle", "vehicle_pose"), ("end_effector", "ee_pose")):
@@ -167,7 +170,7 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         assert ns == _stamp(m.header) == _ns(t[k])
         assert [m.point.x, m.point.y, m.point.z] == a["target"][k].tolist()
     for k, (ns, m) in zip(rows("wrench"), got["/cogskills/wrench"], strict=True):
-        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == "ft_sensor"
+        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == ft
         f, tq = m.wrench.force, m.wrench.torque
         assert [f.x, f.y, f.z, tq.x, tq.y, tq.z] == a["wrench"][k].tolist()
     for k, (ns, m) in zip(rows("joints"), got["/cogskills/joint_states"], strict=True):
@@ -178,14 +181,18 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         assert ns == _ns(t[k]) and m.data == a["distance"][k, 0]
     for k, (ns, m) in zip(rows("cmd_vehicle"), got["/cogskills/cmd/vehicle"], strict=True):
         v, tw = a["cmd_vehicle"][k], m.twist
-        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == "vehicle"
+        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == base
         assert [tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.z] == v.tolist()
         assert tw.angular.x == tw.angular.y == 0.0
-    for k, (ns, m) in zip(rows("cmd_ee"), got["/cogskills/cmd/end_effector"], strict=True):
+    for k, (ns, m) in zip(
+        np.intersect1d(rows("cmd_ee"), rows("ee_pose")), got["/cogskills/cmd/end_effector"], strict=True
+    ):
         v, tw = a["cmd_ee"][k], m.twist
         assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == "world"
-        assert [tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x] == v.tolist()
-        assert tw.angular.y == tw.angular.z == 0.0
+        assert [tw.linear.x, tw.linear.y, tw.linear.z] == v[:3].tolist()
+        # the roll rate is about the tool's own x axis, which is the first column of its rotation
+        tool_x = _rot(a["ee_pose"][k, 3:6])[:, 0]
+        np.testing.assert_allclose([tw.angular.x, tw.angular.y, tw.angular.z], v[3] * tool_x, atol=1e-12)
     for k, (ns, m) in zip(rows("cmd_gripper"), got["/cogskills/cmd/gripper"], strict=True):
         assert ns == _ns(t[k]) and m.data is bool(a["cmd_gripper"][k, 0] == 1.0)
     for k, (ns, ctx) in enumerate(got["/cogskills/context"]):

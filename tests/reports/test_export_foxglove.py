@@ -7,9 +7,11 @@ kinematics of the shipped URDF.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
@@ -126,3 +128,107 @@ def test_a_log_without_a_description_still_exports(tmp_path):
     got, _ = read_mcap(export_run(_log(10), tmp_path / "x.mcap", "mcap").path)
     assert got["/robot_description"] == []
     assert all(list(m.name) == ["joint_1", "joint_2", "joint_3", "joint_4"] for _, m in got["/cogskills/joint_states"])
+
+
+# ---------------------------------------------------------------- /tf and /tf_static
+def _matrix(tr: Any) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    q, p = tr.rotation, tr.translation
+    m = np.eye(4)
+    m[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+    m[:3, 3] = [p.x, p.y, p.z]
+    return m
+
+
+def _in_world(edges: dict[str, tuple[str, np.ndarray]], frame: str) -> np.ndarray:
+    """The pose of ``frame`` in ``world`` through the tree ``child -> (parent, transform)``."""
+    m, seen = np.eye(4), set()
+    while frame != "world":
+        assert frame in edges, f"frame {frame} does not reach world"
+        assert frame not in seen
+        seen.add(frame)
+        parent, tr = edges[frame]
+        m = tr @ m
+        frame = parent
+    return m
+
+
+@pytest.fixture(scope="module")
+def iauvs():
+    from scenarios.iauv import IAUV
+    from scenarios.sensors import SensorNoise
+
+    out = {tool: IAUV(tool=tool, noise=SensorNoise.none()) for tool in ("vgripper_ft", "jaw")}
+    yield out
+    for r in out.values():
+        r.close()
+
+
+@pytest.mark.parametrize("tool", ["vgripper_ft", "jaw"])
+@pytest.mark.parametrize("reader", ["mcap_ros2", "rosbags"])
+def test_the_tree_is_the_urdf_s_and_poses_every_link_as_pybullet_does(iauvs, tmp_path, tool, reader):
+    """Every URDF link reaches world through /tf and /tf_static, where PyBullet's forward kinematics puts it."""
+    r = iauvs[tool]
+    pb, body = r.pb, r.body
+    rng = np.random.default_rng(7)
+    names = {pb.getJointInfo(body, j)[12].decode(): j for j in range(pb.getNumJoints(body))}
+    fingers = [j for j in range(pb.getNumJoints(body)) if pb.getJointInfo(body, j)[1].decode().startswith("jaw")]
+    log, truth = RunLog({"robot_description": description(tool).to_meta()}), []
+    for k in range(5):
+        pose = np.array([*rng.normal(0, 2, 3), *rng.uniform(-0.4, 0.4, 2), rng.uniform(-3, 3)])
+        q = rng.uniform(-0.8, 0.8, 4)
+        pb.resetBasePositionAndOrientation(body, pose[:3], pb.getQuaternionFromEuler(pose[3:]))
+        r.arm.reset(q)
+        for j in fingers:  # the fingers the log does not hold: at 0, as exported
+            pb.resetJointState(body, j, 0.0)
+        links = {"vehicle": np.eye(4)}
+        p, o = pb.getBasePositionAndOrientation(body)
+        links["vehicle"][:3, :3] = np.reshape(pb.getMatrixFromQuaternion(o), (3, 3))
+        links["vehicle"][:3, 3] = p
+        for name, j in names.items():
+            st = pb.getLinkState(body, j, computeForwardKinematics=1)
+            links[name] = np.eye(4)
+            links[name][:3, :3] = np.reshape(pb.getMatrixFromQuaternion(st[5]), (3, 3))
+            links[name][:3, 3] = st[4]
+        truth.append(links)
+        log.tick(t=0.1 * k + 0.5, phase=0, vehicle_pose=pose, joints=q, ee_pose=[math.nan] * 6)
+    path = export_run(
+        log, tmp_path / ("r.mcap" if reader == "mcap_ros2" else "bag"), "mcap" if reader == "mcap_ros2" else "rosbag2"
+    ).path
+    got = read_mcap(path)[0] if reader == "mcap_ros2" else read_any(path)
+    ((ns0, static),) = got["/tf_static"]
+    assert ns0 == 500_000_000 and all(_stamp(tr.header) == ns0 for tr in static.transforms)
+    fixed = {tr.child_frame_id: (tr.header.frame_id, _matrix(tr.transform)) for tr in static.transforms}
+    urdf_links = set(truth[0])
+    assert len(got["/tf"]) == 5
+    for k, (ns, msg) in enumerate(got["/tf"]):
+        assert ns == _ns(0.1 * k + 0.5) and all(_stamp(tr.header) == ns for tr in msg.transforms)
+        moving = {tr.child_frame_id: (tr.header.frame_id, _matrix(tr.transform)) for tr in msg.transforms}
+        assert not set(moving) & set(fixed)
+        edges = {**fixed, **moving}
+        assert set(edges) == urdf_links  # every link once, as a child; no frame that is not a link
+        assert {p for p, _ in edges.values()} <= urdf_links | {"world"}
+        for link, want in truth[k].items():
+            np.testing.assert_allclose(_in_world(edges, link), want, atol=1e-6, err_msg=link)
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _stamp(h: Any) -> int:
+    return int(h.stamp.sec) * 1_000_000_000 + int(h.stamp.nanosec)
+
+
+def test_latched_topics_offer_transient_local(tmp_path):
+    """/robot_description and /tf_static reach a late subscriber after `ros2 bag play` (the ROS 2 convention)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability
+
+    log = described_log(n=3)
+    for name, fmt in (("r.mcap", "mcap"), ("bag", "rosbag2")):
+        with AnyReader([export_run(log, tmp_path / name, fmt).path]) as reader:
+            qos = {c.topic: [q.durability for q in c.ext.offered_qos_profiles] for c in reader.connections}
+        assert qos["/robot_description"] == qos["/tf_static"] == [QosDurability.TRANSIENT_LOCAL]
+        assert qos["/tf"] == []
