@@ -1,5 +1,7 @@
 """Command ``export``: ``cogskills export RUN_LOG --format mcap|rosbag2 OUT``.
 
+``RUN_LOG`` may also be a folder of logs: each becomes ``OUT/STEM.mcap``.
+
 Writes a saved executor run log (the ``STEM.npz`` + ``STEM.json`` pair that
 ``cogskills run --logs DIR`` keeps) as an MCAP file, which Foxglove and
 PlotJuggler open, or as a rosbag2 bag that ``ros2 bag play`` replays; see
@@ -22,14 +24,21 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     p = sub.add_parser(
         "export",
         help="write a run log as MCAP (Foxglove, PlotJuggler) or a rosbag2 bag (ROS 2)",
-        description="Write a saved run log as MCAP or rosbag2 with standard ROS 2 messages: vehicle "
-        "and end-effector poses and /tf, target, wrench, joint states, distance, the "
-        "commands, and the inferred context, events and outcome as JSON.",
+        description="Write a saved run log (or a folder of them, one MCAP file each) as MCAP or "
+        "rosbag2 with standard ROS 2 messages: the URDF, /tf and /tf_static, vehicle and "
+        "end-effector poses, target, wrench, joint states, distance, the commands, the phase, "
+        "its posterior and the current estimate, and the context, events and outcome as JSON.",
     )
     p.add_argument(
-        "log", metavar="RUN_LOG", help="a run log: its stem (path without .npz/.json) or one of its two files"
+        "log",
+        metavar="RUN_LOG",
+        help="a run log: its stem (path without .npz/.json) or one of its two files; or a folder of logs",
     )
-    p.add_argument("out", metavar="OUT", help="the MCAP file or the rosbag2 directory to create")
+    p.add_argument(
+        "out",
+        metavar="OUT",
+        help="the MCAP file or the rosbag2 directory to create; for a folder of logs, the folder of MCAP files",
+    )
     p.add_argument(
         "--format",
         dest="export_format",
@@ -49,8 +58,19 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Run ``cogskills export``."""
-    from ..reports import export_run
+    from ..reports import export_run, export_runs
 
+    if Path(args.log).is_dir():  # a folder of logs: one MCAP file each
+        if args.joint_names is not None:
+            raise ValidationError("--joint-names names the joints of one log; export a folder without it")
+        done = export_runs(args.log, args.out, args.export_format or "mcap", overwrite=args.force)
+        for res in done:
+            secs = (res.end_ns - res.start_ns) * 1e-9
+            print(
+                f"wrote {res.path} ({res.total} messages on {len(res.messages)} topics, {secs:.1f} s)", file=sys.stderr
+            )
+        print(f"wrote {len(done)} MCAP files to {args.out}", file=sys.stderr)
+        return 0
     fmt = args.export_format
     if fmt is None:
         if Path(args.out).suffix.lower() != ".mcap":

@@ -796,4 +796,5 @@ class Executor:
             model_ee=None if model is None else model[1],
             learned_share=share,
             phase_rate=getattr(self.skill, "phase_rate", None),
+            current=obs.current,
         )

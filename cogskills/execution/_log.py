@@ -60,6 +60,7 @@ CHANNELS: dict[str, int] = {
     "model_ee": 4,
     "learned_share": 1,
     "phase_rate": 1,
+    "current": 3,
 }
 
 #: the phases, in the order of the ``phase`` channel's indices

@@ -4,7 +4,8 @@ frame and filtered; as terminal tables, JSON, Markdown and PNG heatmaps;
 the replay of a saved executor run (:func:`run_summary`, :func:`plot_run`,
 :func:`run_html`, :func:`write_replay`);
 the export of run logs to the field's formats (MCAP for Foxglove and
-PlotJuggler, rosbag2 for ROS 2: :func:`export_run`); and the tables and
+PlotJuggler, rosbag2 for ROS 2: :func:`export_run`, a folder of them:
+:func:`export_runs`); and the tables and
 figures of autonomous campaigns (:func:`valve_table`,
 :func:`pick_table`, :func:`plot_trajectories`, :func:`plot_success_bars`);
 and the papers' figures drawn from our models (:func:`plot_dmp_attractors`,
@@ -33,7 +34,7 @@ from ._campaign import (
 )
 from ._compare import RESULT_FILES, compare_html, compare_markdown, compare_results, compare_text, load_results
 from ._confusion import MODES, ConfusionReport, VariableReport, confusion_report
-from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, read_run_log
+from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, export_runs, read_run_log
 from ._html import page_stylesheet
 from ._papers import (
     SANTOS_FUNCTIONS,
@@ -68,6 +69,7 @@ __all__ = [
     "dependency_versions",
     "encode_functions",
     "export_run",
+    "export_runs",
     "heatmap_figure",
     "load_results",
     "page_stylesheet",

@@ -26,7 +26,7 @@ from ._robot_model import RobotModel, robot_model
 if TYPE_CHECKING:
     from ..execution import RunLog
 
-__all__ = ["EXPORT_FORMATS", "EXPORT_TOPICS", "RunExport", "export_run", "read_run_log"]
+__all__ = ["EXPORT_FORMATS", "EXPORT_TOPICS", "RunExport", "export_run", "export_runs", "read_run_log"]
 
 #: the formats :func:`export_run` writes
 EXPORT_FORMATS = ("mcap", "rosbag2")
@@ -35,6 +35,9 @@ _PHASES = ("approach", "reach", "manipulation")
 _VALVE_STATE = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
 _WORLD, _VEHICLE, _EE, _FT = "world", "vehicle", "end_effector", "ft_sensor"
 _JSON = "json"
+#: the labels of the plottable arrays' one dimension (the order of their values)
+_POSTERIOR_LABEL = "approach,reach,manipulation"
+_CURRENT_LABEL = "force_x,force_y,force_z"
 _STRING = "std_msgs/msg/String"
 
 #: topic to message type (``"json"``: JSON text in a ``std_msgs/msg/String``)
@@ -51,6 +54,10 @@ EXPORT_TOPICS: dict[str, str] = {
     "/cogskills/cmd/vehicle": "geometry_msgs/msg/TwistStamped",
     "/cogskills/cmd/end_effector": "geometry_msgs/msg/TwistStamped",
     "/cogskills/cmd/gripper": "std_msgs/msg/Bool",
+    "/cogskills/phase": "std_msgs/msg/String",
+    "/cogskills/phase_filtered": "std_msgs/msg/String",
+    "/cogskills/phase_posterior": "std_msgs/msg/Float64MultiArray",
+    "/cogskills/current": "std_msgs/msg/Float64MultiArray",
     "/cogskills/context": _JSON,
     "/cogskills/events": _JSON,
     "/cogskills/run": _JSON,
@@ -180,6 +187,16 @@ class _Counts:
     start_ns: int | None = None
     end_ns: int | None = None
 
+    def result(self, path: Path, fmt: str) -> RunExport:
+        """What was written at ``path``, the topics in the order of :data:`EXPORT_TOPICS`."""
+        return RunExport(
+            path=path,
+            format=fmt,
+            messages=dict(sorted(self.messages.items(), key=lambda kv: _ORDER[kv[0]])),
+            start_ns=self.start_ns or 0,
+            end_ns=self.end_ns or 0,
+        )
+
     def add(self, topic: str, ns: int) -> int:
         """Count one message; returns its sequence number on its topic."""
         seq = self.messages.get(topic, 0)
@@ -208,6 +225,15 @@ def _messages(
     Wrench, WrenchStamped = T["geometry_msgs/msg/Wrench"], T["geometry_msgs/msg/WrenchStamped"]
     Twist, TwistStamped = T["geometry_msgs/msg/Twist"], T["geometry_msgs/msg/TwistStamped"]
     JointState, Float64, Bool = T["sensor_msgs/msg/JointState"], T["std_msgs/msg/Float64"], T["std_msgs/msg/Bool"]
+    String, Float64MultiArray = T[_STRING], T["std_msgs/msg/Float64MultiArray"]
+    Layout, Dim = T["std_msgs/msg/MultiArrayLayout"], T["std_msgs/msg/MultiArrayDimension"]
+
+    def numbers(values: NDArray[np.float64], label: str) -> Any:
+        size = len(values)
+        return Float64MultiArray(
+            layout=Layout(dim=[Dim(label=label, size=size, stride=size)], data_offset=0),
+            data=np.asarray(values, dtype=np.float64),
+        )
 
     a = log.arrays()
     n = len(a["t"])
@@ -228,7 +254,7 @@ def _messages(
         poses[name] = (ok, q)
     ok_target, ok_wrench, ok_joints = finite("target"), finite("wrench"), finite("joints")
     ok_dist, ok_cv, ok_ce, ok_grip = finite("distance"), finite("cmd_vehicle"), finite("cmd_ee"), finite("cmd_gripper")
-    ok_post, ok_x = finite("phase_posterior"), finite("x")
+    ok_post, ok_x, ok_current = finite("phase_posterior"), finite("x"), finite("current")
 
     def pose_msg(k: int, name: str) -> Any:
         p, q = a[name][k], poses[name][1][k]
@@ -348,6 +374,13 @@ def _messages(
         if ok_grip[k]:
             yield "/cogskills/cmd/gripper", Bool(data=bool(a["cmd_gripper"][k, 0] > 0.5))
         f = a["phase_filtered"][k, 0]
+        yield "/cogskills/phase", String(data=_PHASES[int(a["phase"][k, 0])])
+        if math.isfinite(f) and int(f) in (0, 1, 2):
+            yield "/cogskills/phase_filtered", String(data=_PHASES[int(f)])
+        if ok_post[k]:
+            yield "/cogskills/phase_posterior", numbers(a["phase_posterior"][k], _POSTERIOR_LABEL)
+        if ok_current[k]:
+            yield "/cogskills/current", numbers(a["current"][k], _CURRENT_LABEL)
         yield (
             "/cogskills/context",
             {
@@ -653,6 +686,10 @@ def export_run(
     | `/cogskills/cmd/vehicle` | `geometry_msgs/msg/TwistStamped` | `cmd_vehicle`, frame of the base link (`vehicle`) |
     | `/cogskills/cmd/end_effector` | `geometry_msgs/msg/TwistStamped` | `cmd_ee`, frame `world` |
     | `/cogskills/cmd/gripper` | `std_msgs/msg/Bool` | `cmd_gripper` (closed) |
+    | `/cogskills/phase` | `std_msgs/msg/String` | the executed phase (`approach`, `reach`, `manipulation`) |
+    | `/cogskills/phase_filtered` | `std_msgs/msg/String` | the network's filtered phase, when it has one |
+    | `/cogskills/phase_posterior` | `std_msgs/msg/Float64MultiArray` | `phase_posterior`: approach, reach, manipulation |
+    | `/cogskills/current` | `std_msgs/msg/Float64MultiArray` | `current`: the water-current force estimate (N) |
     | `/cogskills/context` | JSON | executed and filtered phase, phase posterior, valve-frame state |
     | `/cogskills/events` | JSON | every event: memory answers, phase changes, aborts... |
     | `/cogskills/run` | JSON | the run's meta and outcome, once |
@@ -674,6 +711,12 @@ def export_run(
     are at 0.  `/tf_static` carries every fixed joint once, at the first
     stamp.  Both it and `/robot_description` are offered transient local
     (latched, as ROS 2 publishes them), so a late subscriber still gets them.
+
+    The two arrays are plottable value by value (`.data[0]` ... in
+    Foxglove and PlotJuggler); their one `layout.dim` names the values in
+    order (`approach,reach,manipulation`; `force_x,force_y,force_z`).  The
+    current estimate is in the frame the robot reports it in (the valve
+    world's: the valve frame), so it is numbers, not a vector of a frame.
 
     Poses are `(x, y, z, roll, pitch, yaw)` in the Z-Y-X convention (the
     rotation `Rz(yaw) Ry(pitch) Rx(roll)`), written as quaternions
@@ -717,9 +760,20 @@ def export_run(
         the_log = read_run_log(log)
     else:
         raise ValidationError(f"log must be a RunLog or the path of a saved one, got {type(log).__name__}")
-    width = the_log.arrays()["joints"].shape[1]
-    model = robot_model(the_log.meta, width)
-    names = joint_names if joint_names is not None else the_log.meta.get("joint_names")
+    names, model = _checked(the_log, joint_names, None if isinstance(log, RunLog) else log)
+    store = _typestore()
+    counts = _Counts()
+    path = Path(out)
+
+    _place(path, fmt, overwrite, lambda p: _write(fmt, the_log, names, model, store, p, counts))
+    return counts.result(path, fmt)
+
+
+def _names_and_model(log: RunLog, joint_names: Sequence[str] | None) -> tuple[list[str], RobotModel | None]:
+    """The joint names of the export and the log's checked URDF (None without one)."""
+    width = log.arrays()["joints"].shape[1]
+    model = robot_model(log.meta, width)
+    names = joint_names if joint_names is not None else log.meta.get("joint_names")
     if names is None:
         names = list(model.joint_names) if model is not None else [f"joint_{i + 1}" for i in range(width)]
     if not isinstance(names, (list, tuple)) or not all(isinstance(s, str) and s.strip() for s in names):
@@ -734,26 +788,135 @@ def export_run(
             f"joint_names {', '.join(names)} are not the joints the log's URDF names for its positions "
             f"({', '.join(model.joint_names)}); leave them out, the log has them"
         )
-    store = _typestore()
-    counts = _Counts()
-    path = Path(out)
+    return names, model
 
-    def write(p: Path) -> None:
-        counts.messages.clear()
-        counts.start_ns = counts.end_ns = None
-        messages = _messages(the_log, store, names, model)
-        if fmt == "mcap":
-            doc = {"meta": the_log.meta, "outcome": the_log.outcome}
-            _write_mcap(messages, store, p, _clean(doc), counts)
-        else:
-            _write_rosbag2(messages, store, p, counts)
 
-    _place(path, fmt, overwrite, write)
-    order = {t: i for i, t in enumerate(EXPORT_TOPICS)}
-    return RunExport(
-        path=path,
-        format=fmt,
-        messages=dict(sorted(counts.messages.items(), key=lambda kv: order[kv[0]])),
-        start_ns=counts.start_ns or 0,
-        end_ns=counts.end_ns or 0,
+def _checked(
+    log: RunLog, joint_names: Sequence[str] | None, where: str | os.PathLike[str] | None
+) -> tuple[list[str], RobotModel | None]:
+    """:func:`_names_and_model`, a refused robot description naming the log it is in."""
+    try:
+        return _names_and_model(log, joint_names)
+    except ValidationError as exc:
+        if where is None or not str(exc).startswith("meta."):
+            raise
+        raise ValidationError(f"RUN_LOG {_stem(where)}: {exc}") from None
+
+
+def _write(
+    fmt: str, log: RunLog, names: list[str], model: RobotModel | None, store: Any, path: Path, counts: _Counts
+) -> None:
+    """Stream the log's messages into ``path`` (counted afresh in ``counts``)."""
+    counts.messages.clear()
+    counts.start_ns = counts.end_ns = None
+    messages = _messages(log, store, names, model)
+    if fmt == "mcap":
+        _write_mcap(messages, store, path, _clean({"meta": log.meta, "outcome": log.outcome}), counts)
+    else:
+        _write_rosbag2(messages, store, path, counts)
+
+
+def _run_logs(folder: Path) -> list[Path]:
+    """The stems of the run logs in ``folder`` (each ``STEM.json`` beside its ``STEM.npz``), by name."""
+    return sorted(
+        p.with_suffix("")
+        for p in folder.iterdir()
+        if p.suffix == ".json" and p.is_file() and not p.is_symlink() and p.with_suffix(".npz").is_file()
     )
+
+
+def export_runs(
+    logs: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    format: str = "mcap",
+    *,
+    overwrite: bool = False,
+) -> list[RunExport]:
+    """Write every run log of a folder as one MCAP file each, ``OUT/STEM.mcap``, all or nothing.
+
+    Parameters
+    ----------
+    logs : str or path-like
+        A folder of run logs (``STEM.npz`` + ``STEM.json`` pairs, as
+        ``cogskills run --logs DIR`` and the campaigns keep them); other
+        files in it are left alone.
+    out : str or path-like
+        The folder to write the MCAP files into; created when missing.
+    format : str
+        ``"mcap"``, the only format of a folder export (a rosbag2 bag is a
+        folder per log: export those one by one with :func:`export_run`).
+    overwrite : bool
+        Replace existing ``OUT/STEM.mcap`` files that cogskills wrote
+        (as in :func:`export_run`); other files in ``out`` are kept.
+
+    Returns
+    -------
+    list of RunExport
+        One per log, in the order of the stems' names.
+
+    Raises
+    ------
+    ValidationError
+        When ``logs`` is not a folder or holds no run log, a log is refused
+        (as by :func:`export_run`), or a destination may not be written.
+        Every log and every destination is checked before the first file
+        is written, and the files are built in a private folder beside
+        ``out`` and moved in together, so nothing is left on error.
+    OSError
+        When writing fails part way (a full disk); nothing is left.
+
+    Notes
+    -----
+    Each log is read twice (checked, then written), so memory holds one
+    log at a time whatever the folder's size.
+    """
+    from .._atomic import staged_dir
+
+    fmt = str(format).strip().lower()
+    if fmt != "mcap":
+        raise ValidationError(
+            f"format {format!r}: a folder of run logs exports as MCAP files (one per log); "
+            f"give --format mcap, or export each log to a rosbag2 bag by its stem"
+        )
+    folder, dest = Path(logs), Path(out)
+    if not folder.is_dir():
+        raise ValidationError(f"RUN_LOG {logs}: not a folder of run logs; give a folder or the stem of one log")
+    stems = _run_logs(folder)
+    if not stems:
+        raise ValidationError(
+            f"RUN_LOG {logs}: no run log in this folder (no STEM.json beside its STEM.npz); "
+            f"give the folder `cogskills run --logs DIR` wrote"
+        )
+    if dest.exists() and not dest.is_dir():
+        raise ValidationError(f"OUT {out} is a file; a folder of run logs exports into a folder, give a folder path")
+    if dest.is_symlink():
+        raise ValidationError(f"OUT {out} is a symbolic link; give the path of the folder itself")
+    targets = [dest / f"{stem.name}.mcap" for stem in stems]
+    for target in targets:  # before any work
+        _check_out(target, fmt, overwrite)
+    for stem in stems:  # every log checked before the first is written
+        _checked(read_run_log(stem), None, stem)
+    store = _typestore()
+    done: list[RunExport] = []
+    with staged_dir(
+        dest,
+        overwrite=overwrite,
+        is_ours=_is_our_mcap,
+        merge=True,
+        flag="OUT",
+        what="an MCAP file cogskills wrote",
+    ) as work:
+        for stem, target in zip(stems, targets):
+            log = read_run_log(stem)
+            names, model = _checked(log, None, stem)
+            counts = _Counts()
+            try:
+                _write(fmt, log, names, model, store, work / target.name, counts)
+            except (OSError, sqlite3.Error) as exc:
+                reason = getattr(exc, "strerror", None) or type(exc).__name__
+                raise OSError(
+                    f"OUT {out}: writing {target.name} failed ({reason}); nothing was left at OUT; "
+                    f"free some space or choose another path"
+                ) from exc
+            done.append(counts.result(target, fmt))
+    return done

@@ -271,3 +271,13 @@ def test_a_described_robot_has_its_model_in_the_run_log(memory, tmp_path):
     assert meta["joint_names"] == ["j1", "j2", "j3", "j4"]
     _, plain = _pick(memory)
     assert "robot_description" not in plain.log.meta and "joint_names" not in plain.log.meta
+
+
+def test_the_current_estimate_is_logged_every_tick(memory):
+    """The robot's current estimate reaches the log (the exports plot it); a robot without one logs NaN."""
+    _, res = _valve(memory, q=(0.0, -8.5, 0.0))
+    cur = res.log.arrays()["current"]
+    assert len(cur) == len(res.log) > 0
+    np.testing.assert_array_equal(cur, np.tile([0.0, -8.5, 0.0], (len(cur), 1)))
+    _, plain = _pick(memory)
+    assert np.isnan(plain.log.arrays()["current"]).all()

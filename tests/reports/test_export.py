@@ -58,6 +58,7 @@ def _log(n: int = 60, seed: int = 3) -> RunLog:
             cmd_vehicle=rng.normal(0, 0.2, 4),
             cmd_ee=rng.normal(0, 0.1, 4),
             cmd_gripper=None if k < 5 else float(k % 2),
+            current=None if k < 3 else rng.normal(0, 5, 3),
         )
     log.event(0.0, "phase", phase="approach")
     log.event(
@@ -140,6 +141,10 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         "/cogskills/cmd/vehicle": len(rows("cmd_vehicle")),
         "/cogskills/cmd/end_effector": len(np.intersect1d(rows("cmd_ee"), rows("ee_pose"))),
         "/cogskills/cmd/gripper": len(rows("cmd_gripper")),
+        "/cogskills/phase": len(log),
+        "/cogskills/phase_filtered": len(rows("phase_filtered")),
+        "/cogskills/phase_posterior": len(rows("phase_posterior")),
+        "/cogskills/current": len(rows("current")),
         "/cogskills/context": len(log),
         "/cogskills/events": len(log.events),
         "/cogskills/run": 1,
@@ -195,6 +200,15 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         np.testing.assert_allclose([tw.angular.x, tw.angular.y, tw.angular.z], v[3] * tool_x, atol=1e-12)
     for k, (ns, m) in zip(rows("cmd_gripper"), got["/cogskills/cmd/gripper"], strict=True):
         assert ns == _ns(t[k]) and m.data is bool(a["cmd_gripper"][k, 0] == 1.0)
+    for k, (ns, m) in enumerate(got["/cogskills/phase"]):
+        assert ns == _ns(t[k]) and m.data == PHASES[int(a["phase"][k, 0])]
+    for k, (ns, m) in zip(rows("phase_filtered"), got["/cogskills/phase_filtered"], strict=True):
+        assert ns == _ns(t[k]) and m.data == PHASES[int(a["phase_filtered"][k, 0])]
+    for name, label in (("phase_posterior", "approach,reach,manipulation"), ("current", "force_x,force_y,force_z")):
+        for k, (ns, m) in zip(rows(name), got[f"/cogskills/{name}"], strict=True):
+            assert ns == _ns(t[k]) and list(m.data) == a[name][k].tolist()
+            ((dim,),) = [m.layout.dim]
+            assert (dim.label, dim.size, dim.stride, m.layout.data_offset) == (label, 3, 3, 0)
     for k, (ns, ctx) in enumerate(got["/cogskills/context"]):
         assert ns == _ns(t[k])
         assert ctx["phase"] == PHASES[int(a["phase"][k, 0])]
@@ -495,8 +509,8 @@ def test_command_in_process(saved_log, tmp_path, capsys):
     got = read_mcap(tmp_path / "r.mcap")[0]
     check_against_log(log, got, ["slew", "elevation", "elbow", "roll"])
     total = sum(len(v) for v in got.values())
-    # 13 topics; the last tick is at 2.9623 s
-    assert capsys.readouterr().err == f"wrote {tmp_path / 'r.mcap'} (mcap: {total} messages on 13 topics, 3.0 s)\n"
+    # 17 topics; the last tick is at 2.9623 s
+    assert capsys.readouterr().err == f"wrote {tmp_path / 'r.mcap'} (mcap: {total} messages on 17 topics, 3.0 s)\n"
     args = _parser().parse_args(["export", str(stem.with_suffix(".npz")), str(tmp_path / "bag"), "--format", "ROSBAG2"])
     assert args.func(args) == 0
     check_against_log(log, read_rosbag2(tmp_path / "bag"), ["joint_1", "joint_2", "joint_3", "joint_4"])

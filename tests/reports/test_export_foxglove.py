@@ -20,6 +20,7 @@ from cogskills import ValidationError
 from cogskills.execution import RobotDescription, RunLog
 from cogskills.reports._export import export_run
 from scenarios._urdf import ARM_JOINTS, urdf_path
+from tests.memory._cli import cli, refused
 from tests.reports.test_export import _log, check_against_log, read_any, read_mcap
 
 ARM = [j[0] for j in ARM_JOINTS]
@@ -232,3 +233,56 @@ def test_latched_topics_offer_transient_local(tmp_path):
             qos = {c.topic: [q.durability for q in c.ext.offered_qos_profiles] for c in reader.connections}
         assert qos["/robot_description"] == qos["/tf_static"] == [QosDurability.TRANSIENT_LOCAL]
         assert qos["/tf"] == []
+
+
+# ---------------------------------------------------------------- plottable numbers, folders
+def test_the_executor_logs_the_current_estimate(tmp_path):
+    """The robot's current estimate is a channel of the log (NaN where the robot had none)."""
+    log = RunLog()
+    log.tick(t=0.0, phase=0, current=[1.0, -2.0, 0.5])
+    log.tick(t=0.1, phase=0)
+    log.save(tmp_path / "r")
+    np.testing.assert_array_equal(RunLog.load(tmp_path / "r").arrays()["current"], [[1.0, -2.0, 0.5], [np.nan] * 3])
+
+
+def _folder(tmp_path: Path, n: int = 3) -> tuple[Path, list[RunLog]]:
+    runs = tmp_path / "runs"
+    logs = [described_log(n=8 + i) if i % 2 == 0 else _log(6 + i) for i in range(n)]
+    for i, log in enumerate(logs):
+        log.save(runs / f"ep{i}")
+    (runs / "runs.json").write_text("{}")  # a campaign's own files are left alone
+    (runs / "notes.txt").write_text("x")
+    return runs, logs
+
+
+def test_a_folder_of_logs_exports_one_mcap_file_each_with_the_installed_command(tmp_path):
+    runs, logs = _folder(tmp_path)
+    out = tmp_path / "out"
+    p = cli("export", str(runs), str(out))
+    assert p.returncode == 0, p.stderr
+    assert sorted(x.name for x in out.iterdir()) == ["ep0.mcap", "ep1.mcap", "ep2.mcap"]
+    assert p.stderr.splitlines()[-1] == f"wrote 3 MCAP files to {out}"
+    for i, log in enumerate(logs):
+        got, _ = read_mcap(out / f"ep{i}.mcap")
+        check_against_log(log, got, ARM if i % 2 == 0 else ["joint_1", "joint_2", "joint_3", "joint_4"])
+    before = {x.name: x.read_bytes() for x in out.iterdir()}
+    refused(cli("export", str(runs), str(out)), "ep0.mcap exists")
+    assert {x.name: x.read_bytes() for x in out.iterdir()} == before
+    assert cli("export", str(runs), str(out), "--force").returncode == 0
+
+
+def test_a_folder_export_is_all_or_nothing(tmp_path):
+    runs, _ = _folder(tmp_path)
+    log = described_log(n=3)
+    log.meta["robot_description"]["sha256"] = "0" * 64
+    log.save(runs / "ep9")  # the last one is refused: no file of the others is left either
+    out = tmp_path / "out"
+    refused(cli("export", str(runs), str(out)), "RUN_LOG", "does not hash to the stored sha256")
+    assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == ["runs"]
+    refused(cli("export", str(runs), str(out), "--format", "rosbag2"), "exports as MCAP files")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused(cli("export", str(empty), str(out)), "no run log in this folder")
+    (tmp_path / "file").write_text("x")
+    refused(cli("export", str(runs), str(tmp_path / "file")), "OUT", "is a file")
+    assert not out.exists()
