@@ -286,3 +286,78 @@ def test_a_folder_export_is_all_or_nothing(tmp_path):
     (tmp_path / "file").write_text("x")
     refused(cli("export", str(runs), str(tmp_path / "file")), "OUT", "is a file")
     assert not out.exists()
+
+
+# ---------------------------------------------------------------- the layout and the picture
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def _resolve(path: str) -> str:
+    """The ROS type a Foxglove message path ends on (``/topic.field[i].field``); fails on a missing field."""
+    import re
+
+    from rosbags.typesys import Stores, get_typestore
+
+    from cogskills.reports import EXPORT_TOPICS
+
+    fields = get_typestore(Stores.ROS2_JAZZY).fielddefs
+    topic = max((t for t in EXPORT_TOPICS if path == t or path.startswith(t + ".")), key=len)
+    typ = "std_msgs/msg/String" if EXPORT_TOPICS[topic] == "json" else EXPORT_TOPICS[topic]
+    for part in path[len(topic) + 1 :].split(".") if path != topic else []:
+        name, index = re.fullmatch(r"(\w+)(\[\d+\])?", part).groups()
+        kind, detail = dict(fields[typ][1])[name]
+        if index:  # an element of a sequence
+            assert kind.name in ("SEQUENCE", "ARRAY"), path
+            kind, detail = detail[0]
+        typ = detail if kind.name == "NAME" else detail[0]
+    return typ
+
+
+def test_the_foxglove_layout_opens_the_export():
+    """Every panel of the layout is placed, and every topic and field it names is one the export writes."""
+    import json
+
+    layout = json.loads((DOCS / "foxglove_layout.json").read_text())
+    config = layout["configById"]
+
+    def placed(node: Any) -> list[str]:
+        return [node] if isinstance(node, str) else placed(node["first"]) + placed(node["second"])
+
+    assert sorted(placed(layout["layout"])) == sorted(config)
+    kinds = {k.split("!")[0] for k in config}
+    assert {"3D", "Plot", "StateTransitions"} <= kinds
+    paths = [p["value"] for c in config.values() for p in c.get("paths", [])]
+    paths += [c["topicPath"] for c in config.values() if "topicPath" in c]
+    assert any("phase_posterior" in p for p in paths) and any("current" in p for p in paths)
+    for p in paths:
+        assert _resolve(p) in ("float64", "string"), p
+    three_d = config["3D!cogskills"]
+    for topic in three_d["topics"]:
+        _resolve(topic)
+    assert three_d["followTf"] == "vehicle"
+    (urdf,) = [v for v in three_d["layers"].values() if v["layerId"] == "foxglove.Urdf"]
+    assert (urdf["sourceType"], urdf["topic"]) == ("topic", "/robot_description")
+    states = config["StateTransitions!phase"]["paths"]
+    assert [s["value"] for s in states] == ["/cogskills/phase.data", "/cogskills/phase_filtered.data"]
+
+
+def test_the_view_script_draws_the_robot_where_the_tree_puts_it(tmp_path):
+    """docs/foxglove_view.py reads only the MCAP: PyBullet posed by it agrees with the tf tree."""
+    import subprocess
+    import sys
+
+    log = described_log(n=40)
+    mcap = export_run(log, tmp_path / "r.mcap", "mcap").path
+    out = tmp_path / "img" / "view.png"
+    p = subprocess.run(
+        [sys.executable, str(DOCS / "foxglove_view.py"), str(mcap), str(out), "--size", "160x100"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    line = p.stderr.strip().splitlines()[-1]
+    assert "7 frames" in line, line
+    err = float(line.split("within ")[1].split(" m")[0])
+    assert err < 1e-6, line
