@@ -121,3 +121,38 @@ def test_reach_mode_reaches_the_episode_specs():
 
     with pytest.raises(ValidationError, match="unknown reach_mode 'open'"):
         valve_specs([0], reach_mode="open")
+
+
+def test_an_exported_valve_run_is_the_urdf_posed_where_the_robot_was(tiny_run, tmp_path):
+    """A real run log: its URDF, the tree from it, and the tool tip where the log's end-effector pose is."""
+    import numpy as np
+
+    from cogskills.execution import RunLog
+    from cogskills.reports import export_run
+    from scenarios._urdf import urdf_path
+    from tests.reports.test_export import _rot, read_mcap
+    from tests.reports.test_export_foxglove import _in_world, _matrix
+
+    out, _ = tiny_run
+    stem = sorted((out / "logs").glob("valve_pdmp_none_*.npz"))[0].with_suffix("")
+    log = RunLog.load(stem)
+    assert log.meta["robot_description"]["urdf"] == urdf_path("vgripper_ft").read_text()
+    got, _ = read_mcap(export_run(stem, tmp_path / "v.mcap", "mcap").path)
+    ((_, urdf),) = got["/robot_description"]
+    assert urdf.data == log.meta["robot_description"]["urdf"]
+    ((_, static),) = got["/tf_static"]
+    fixed = {tr.child_frame_id: (tr.header.frame_id, _matrix(tr.transform)) for tr in static.transforms}
+    a = log.arrays()
+    ok = np.flatnonzero(np.all(np.isfinite(a["ee_pose"]), axis=1))
+    tfs = got["/tf"]
+    assert len(tfs) == len(log)
+    for k in ok[:: max(1, len(ok) // 25)]:
+        edges = {
+            **fixed,
+            **{tr.child_frame_id: (tr.header.frame_id, _matrix(tr.transform)) for tr in tfs[k][1].transforms},
+        }
+        tip = _in_world(edges, "tool_tip")
+        # the logged end-effector pose is the navigation estimate composed with the encoders' kinematics
+        np.testing.assert_allclose(tip[:3, 3], a["ee_pose"][k, :3], atol=1e-6)
+        np.testing.assert_allclose(tip[:3, :3], _rot(a["ee_pose"][k, 3:6]), atol=1e-6)
+    assert got["/cogskills/current"] and all(np.all(np.isfinite(m.data)) for _, m in got["/cogskills/current"])
