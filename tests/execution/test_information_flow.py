@@ -2,7 +2,8 @@
 
 A full valve episode and a full pick episode run against a proxy robot that
 lets through the :class:`cogskills.execution.Robot` protocol and its
-documented optional method (:meth:`Redetecting.redetect`) and nothing else:
+documented optional capabilities (:meth:`Redetecting.redetect`, and
+``Described.robot_description``: the robot's own model, its URDF) and nothing else:
 any other attribute the executor or a skill reached for would fail the test.
 The packages the robot runs (execution, interpretation) and the trainers
 never import the worlds (``scenarios``), checked in a fresh interpreter.
@@ -19,7 +20,7 @@ import pytest
 from cogskills.execution import Executor, ExecutorConfig, Redetecting, Robot
 from cogskills.memory import SkillMemory
 
-#: the Robot protocol and its documented optional capability
+#: the Robot protocol and its documented optional capabilities
 PROTOCOL = frozenset(
     {
         "reset",
@@ -32,6 +33,7 @@ PROTOCOL = frozenset(
         "time",
         "close",
         "redetect",
+        "robot_description",
     }
 )
 
