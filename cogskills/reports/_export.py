@@ -21,11 +21,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..validation import ValidationError
+from ._robot_model import RobotModel, robot_model
 
 if TYPE_CHECKING:
     from ..execution import RunLog
 
-__all__ = ["EXPORT_FORMATS", "EXPORT_TOPICS", "RunExport", "export_run", "read_run_log"]
+__all__ = ["EXPORT_FORMATS", "EXPORT_TOPICS", "RunExport", "export_run", "export_runs", "read_run_log"]
 
 #: the formats :func:`export_run` writes
 EXPORT_FORMATS = ("mcap", "rosbag2")
@@ -34,9 +35,15 @@ _PHASES = ("approach", "reach", "manipulation")
 _VALVE_STATE = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
 _WORLD, _VEHICLE, _EE, _FT = "world", "vehicle", "end_effector", "ft_sensor"
 _JSON = "json"
+#: the labels of the plottable arrays' one dimension (the order of their values)
+_POSTERIOR_LABEL = "approach,reach,manipulation"
+_CURRENT_LABEL = "force_x,force_y,force_z"
+_STRING = "std_msgs/msg/String"
 
-#: topic to message type (``"json"`` for the JSON topics; std_msgs/msg/String in rosbag2)
+#: topic to message type (``"json"``: JSON text in a ``std_msgs/msg/String``)
 EXPORT_TOPICS: dict[str, str] = {
+    "/robot_description": "std_msgs/msg/String",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
     "/tf": "tf2_msgs/msg/TFMessage",
     "/cogskills/vehicle/pose": "geometry_msgs/msg/PoseStamped",
     "/cogskills/end_effector/pose": "geometry_msgs/msg/PoseStamped",
@@ -47,49 +54,13 @@ EXPORT_TOPICS: dict[str, str] = {
     "/cogskills/cmd/vehicle": "geometry_msgs/msg/TwistStamped",
     "/cogskills/cmd/end_effector": "geometry_msgs/msg/TwistStamped",
     "/cogskills/cmd/gripper": "std_msgs/msg/Bool",
+    "/cogskills/phase": "std_msgs/msg/String",
+    "/cogskills/phase_filtered": "std_msgs/msg/String",
+    "/cogskills/phase_posterior": "std_msgs/msg/Float64MultiArray",
+    "/cogskills/current": "std_msgs/msg/Float64MultiArray",
     "/cogskills/context": _JSON,
     "/cogskills/events": _JSON,
     "/cogskills/run": _JSON,
-}
-
-_JSON_SCHEMAS: dict[str, dict[str, Any]] = {
-    "/cogskills/context": {
-        "title": "cogskills.Context",
-        "description": "The executed phase, the network's filtered phase and its posterior at one tick.",
-        "type": "object",
-        "properties": {
-            "phase": {"type": "string", "enum": list(_PHASES)},
-            "phase_filtered": {"type": ["string", "null"], "enum": [*_PHASES, None]},
-            "phase_posterior": {
-                "type": ["object", "null"],
-                "properties": {p: {"type": "number"} for p in _PHASES},
-            },
-            "valve_frame": {
-                "type": ["object", "null"],
-                "description": "the 8 DoF of the valve task in the valve frame (m, rad)",
-                "properties": {k: {"type": "number"} for k in _VALVE_STATE},
-            },
-        },
-        "required": ["phase"],
-    },
-    "/cogskills/events": {
-        "title": "cogskills.Event",
-        "description": "An executor event: memory answer, phase change, abort, re-grasp...",
-        "type": "object",
-        "properties": {"t": {"type": "number"}, "event": {"type": "string"}},
-        "required": ["t", "event"],
-    },
-    "/cogskills/run": {
-        "title": "cogskills.Run",
-        "description": "The run's meta data (task, regime, options) and its outcome.",
-        "type": "object",
-        "properties": {
-            "schema_version": {"type": "integer"},
-            "meta": {"type": "object"},
-            "outcome": {"type": "object"},
-        },
-        "required": ["meta", "outcome"],
-    },
 }
 
 
@@ -189,6 +160,13 @@ def _clean(o: Any) -> Any:
     return o
 
 
+def _matrix_quaternion(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Quaternion ``(x, y, z, w)`` of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    return np.asarray(Rotation.from_matrix(m).as_quat())
+
+
 def _quaternions(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
     """``(n, 4)`` quaternions ``(x, y, z, w)`` of Z-Y-X Euler rows ``(roll, pitch, yaw)``."""
     from scipy.spatial.transform import Rotation
@@ -209,6 +187,16 @@ class _Counts:
     start_ns: int | None = None
     end_ns: int | None = None
 
+    def result(self, path: Path, fmt: str) -> RunExport:
+        """What was written at ``path``, the topics in the order of :data:`EXPORT_TOPICS`."""
+        return RunExport(
+            path=path,
+            format=fmt,
+            messages=dict(sorted(self.messages.items(), key=lambda kv: _ORDER[kv[0]])),
+            start_ns=self.start_ns or 0,
+            end_ns=self.end_ns or 0,
+        )
+
     def add(self, topic: str, ns: int) -> int:
         """Count one message; returns its sequence number on its topic."""
         seq = self.messages.get(topic, 0)
@@ -218,7 +206,9 @@ class _Counts:
         return seq
 
 
-def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[tuple[int, str, Any]]:
+def _messages(
+    log: RunLog, store: Any, joint_names: Sequence[str], model: RobotModel | None
+) -> Iterator[tuple[int, str, Any]]:
     """Every message ``(stamp_ns, topic, payload)`` in file order, built one tick at a time.
 
     The order is by stamp, then by topic (the order of :data:`EXPORT_TOPICS`),
@@ -235,6 +225,15 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
     Wrench, WrenchStamped = T["geometry_msgs/msg/Wrench"], T["geometry_msgs/msg/WrenchStamped"]
     Twist, TwistStamped = T["geometry_msgs/msg/Twist"], T["geometry_msgs/msg/TwistStamped"]
     JointState, Float64, Bool = T["sensor_msgs/msg/JointState"], T["std_msgs/msg/Float64"], T["std_msgs/msg/Bool"]
+    String, Float64MultiArray = T[_STRING], T["std_msgs/msg/Float64MultiArray"]
+    Layout, Dim = T["std_msgs/msg/MultiArrayLayout"], T["std_msgs/msg/MultiArrayDimension"]
+
+    def numbers(values: NDArray[np.float64], label: str) -> Any:
+        size = len(values)
+        return Float64MultiArray(
+            layout=Layout(dim=[Dim(label=label, size=size, stride=size)], data_offset=0),
+            data=np.asarray(values, dtype=np.float64),
+        )
 
     a = log.arrays()
     n = len(a["t"])
@@ -255,7 +254,7 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
         poses[name] = (ok, q)
     ok_target, ok_wrench, ok_joints = finite("target"), finite("wrench"), finite("joints")
     ok_dist, ok_cv, ok_ce, ok_grip = finite("distance"), finite("cmd_vehicle"), finite("cmd_ee"), finite("cmd_gripper")
-    ok_post, ok_x = finite("phase_posterior"), finite("x")
+    ok_post, ok_x, ok_current = finite("phase_posterior"), finite("x"), finite("current")
 
     def pose_msg(k: int, name: str) -> Any:
         p, q = a[name][k], poses[name][1][k]
@@ -275,6 +274,28 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
             ),
         )
 
+    def tf_matrix(stamp: Any, parent: str, child: str, m: NDArray[np.float64]) -> Any:
+        p, q = m[:3, 3], _matrix_quaternion(m[:3, :3])
+        return TransformStamped(
+            header=Header(stamp=stamp, frame_id=parent),
+            child_frame_id=child,
+            transform=Transform(
+                translation=Vec3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                rotation=Quat(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+            ),
+        )
+
+    base = model.base_link if model is not None else _VEHICLE
+    wrench_frame = model.wrench_link if model is not None else _FT
+    # the end-effector command's roll rate is about the tool's own x axis: in the world, along that axis
+    tool_x = np.full((n, 3), np.nan)
+    ok_ee = poses["ee_pose"][0]
+    if ok_ee.any():
+        from scipy.spatial.transform import Rotation
+
+        tool_x[ok_ee] = Rotation.from_quat(poses["ee_pose"][1][ok_ee]).apply([1.0, 0.0, 0.0])
+    ok_ce = ok_ce & ok_ee
+
     def twist(v: Sequence[float], angular_axis: int) -> Any:
         ang = [0.0, 0.0, 0.0]
         ang[angular_axis] = float(v[3])
@@ -287,9 +308,16 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
     def tick(k: int) -> Iterator[tuple[str, Any]]:
         """The messages of tick ``k``, topic by topic."""
         tfs = []
-        for name, child in (("vehicle_pose", _VEHICLE), ("ee_pose", _EE)):
-            if poses[name][0][k]:
-                tfs.append(tf(k, name, child))
+        if model is None:  # no URDF: the two logged poses as frames of the world
+            for name, child in (("vehicle_pose", _VEHICLE), ("ee_pose", _EE)):
+                if poses[name][0][k]:
+                    tfs.append(tf(k, name, child))
+        else:  # the URDF's tree: world -> base link, then every moving joint posed by the joint states
+            if poses["vehicle_pose"][0][k]:
+                tfs.append(tf(k, "vehicle_pose", model.base_link))
+            if ok_joints[k]:
+                stamp = header(k, "").stamp
+                tfs += [tf_matrix(stamp, p, c, m) for p, c, m in model.moving_transforms(a["joints"][k])]
         if tfs:
             yield "/tf", TFMessage(transforms=tfs)
         for name, topic in (("vehicle_pose", "/cogskills/vehicle/pose"), ("ee_pose", "/cogskills/end_effector/pose")):
@@ -306,7 +334,7 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
             yield (
                 "/cogskills/wrench",
                 WrenchStamped(
-                    header=header(k, _FT),
+                    header=header(k, wrench_frame),
                     wrench=Wrench(
                         force=Vec3(x=float(w[0]), y=float(w[1]), z=float(w[2])),
                         torque=Vec3(x=float(w[3]), y=float(w[4]), z=float(w[5])),
@@ -329,13 +357,30 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
         if ok_cv[k]:
             yield (
                 "/cogskills/cmd/vehicle",
-                TwistStamped(header=header(k, _VEHICLE), twist=twist(a["cmd_vehicle"][k], 2)),
+                TwistStamped(header=header(k, base), twist=twist(a["cmd_vehicle"][k], 2)),
             )
         if ok_ce[k]:
-            yield "/cogskills/cmd/end_effector", TwistStamped(header=header(k, _WORLD), twist=twist(a["cmd_ee"][k], 0))
+            v, w = a["cmd_ee"][k], a["cmd_ee"][k, 3] * tool_x[k]
+            yield (
+                "/cogskills/cmd/end_effector",
+                TwistStamped(
+                    header=header(k, _WORLD),
+                    twist=Twist(
+                        linear=Vec3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
+                        angular=Vec3(x=float(w[0]), y=float(w[1]), z=float(w[2])),
+                    ),
+                ),
+            )
         if ok_grip[k]:
             yield "/cogskills/cmd/gripper", Bool(data=bool(a["cmd_gripper"][k, 0] > 0.5))
         f = a["phase_filtered"][k, 0]
+        yield "/cogskills/phase", String(data=_PHASES[int(a["phase"][k, 0])])
+        if math.isfinite(f) and int(f) in (0, 1, 2):
+            yield "/cogskills/phase_filtered", String(data=_PHASES[int(f)])
+        if ok_post[k]:
+            yield "/cogskills/phase_posterior", numbers(a["phase_posterior"][k], _POSTERIOR_LABEL)
+        if ok_current[k]:
+            yield "/cogskills/current", numbers(a["current"][k], _CURRENT_LABEL)
         yield (
             "/cogskills/context",
             {
@@ -357,6 +402,13 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
     doc = log.to_json()
     run = {"schema_version": doc["schema_version"], "meta": doc["meta"], "outcome": doc["outcome"]}
     tail.append((t0, _ORDER["/cogskills/run"], 0, "/cogskills/run", run))
+    if model is not None:
+        tail.append((t0, _ORDER["/robot_description"], 0, "/robot_description", T[_STRING](data=model.urdf)))
+        if model.fixed:
+            sec, nsec = divmod(t0, 1_000_000_000)
+            stamp0 = Time(sec=sec, nanosec=nsec)
+            static = TFMessage(transforms=[tf_matrix(stamp0, p, c, m) for p, c, m in model.fixed])
+            tail.append((t0, _ORDER["/tf_static"], 0, "/tf_static", static))
     tail.sort(key=lambda r: r[:3])
     j = 0
     k = 0
@@ -368,12 +420,16 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
         while j < len(tail) and tail[j][0] < stamp:
             yield tail[j][0], tail[j][3], _clean(tail[j][4])
             j += 1
-        if end == k + 1:
+        same = []
+        while j < len(tail) and tail[j][0] == stamp:
+            same.append((tail[j][1], tail[j][2], tail[j][3], _clean(tail[j][4])))
+            j += 1
+        if end == k + 1 and not same:
             for topic, msg in tick(k):
                 yield stamp, topic, msg
-        else:  # ticks sharing a stamp: topic by topic, each in tick order
+        else:  # ticks (and events) sharing a stamp: topic by topic, each in tick order
             group = sorted(
-                ((_ORDER[topic], i, topic, msg) for i in range(k, end) for topic, msg in tick(i)),
+                [*((_ORDER[topic], i, topic, msg) for i in range(k, end) for topic, msg in tick(i)), *same],
                 key=lambda r: r[:2],
             )
             for _, _, topic, msg in group:
@@ -381,6 +437,30 @@ def _messages(log: RunLog, store: Any, joint_names: Sequence[str]) -> Iterator[t
         k = end
     for stamp, _, _, topic, payload in tail[j:]:
         yield stamp, topic, _clean(payload)
+
+
+#: topics a late subscriber must still get (ROS 2 publishes them transient-local)
+_LATCHED = ("/robot_description", "/tf_static")
+
+
+def _latched_qos() -> list[Any]:
+    """The offered QoS of a latched topic: reliable, transient local, keep last 1."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    zero = QosTime(0, 0)
+    return [
+        Qos(
+            QosHistory.KEEP_LAST,
+            1,
+            QosReliability.RELIABLE,
+            QosDurability.TRANSIENT_LOCAL,
+            zero,
+            zero,
+            QosLiveliness.AUTOMATIC,
+            zero,
+            False,
+        )
+    ]
 
 
 def _typestore() -> Any:
@@ -394,29 +474,30 @@ def _write_mcap(
     messages: Iterable[tuple[int, str, Any]], store: Any, path: Path, run_doc: dict[str, Any], counts: _Counts
 ) -> None:
     from mcap.writer import CompressionType, Writer
+    from rosbags.rosbag2.metadata import dump_qos_v8
 
     from .. import __version__
 
+    String = store.types["std_msgs/msg/String"]
     with open(path, "wb") as fh:
         w = Writer(fh, compression=CompressionType.ZSTD)
-        w.start(profile="", library=f"cogskills {__version__}")
+        w.start(profile="ros2", library=f"cogskills {__version__}")
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
         for ns, topic, msg in messages:
             typ = EXPORT_TOPICS[topic]
+            wire = _STRING if typ == _JSON else typ
             if topic not in channels:  # registered with the topic's first message
-                if typ == _JSON:
-                    schema = _JSON_SCHEMAS[topic]
-                    sid = w.register_schema(
-                        name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
-                    )
-                    channels[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-                else:
-                    if typ not in schemas:
-                        msgdef, _ = store.generate_msgdef(typ, ros_version=2)
-                        schemas[typ] = w.register_schema(name=typ, encoding="ros2msg", data=msgdef.encode())
-                    channels[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schemas[typ])
-            data = json.dumps(msg, allow_nan=False).encode() if typ == _JSON else bytes(store.serialize_cdr(msg, typ))
+                if wire not in schemas:
+                    msgdef, _ = store.generate_msgdef(wire, ros_version=2)
+                    schemas[wire] = w.register_schema(name=wire, encoding="ros2msg", data=msgdef.encode())
+                qos = {"offered_qos_profiles": dump_qos_v8(_latched_qos())} if topic in _LATCHED else {}
+                channels[topic] = w.register_channel(
+                    topic=topic, message_encoding="cdr", schema_id=schemas[wire], metadata=qos
+                )
+            if typ == _JSON:
+                msg = String(data=json.dumps(msg, allow_nan=False))
+            data = bytes(store.serialize_cdr(msg, wire))
             seq = counts.add(topic, ns)
             w.add_message(channel_id=channels[topic], log_time=ns, publish_time=ns, data=data, sequence=seq)
         w.add_metadata(name="cogskills.run", data={k: json.dumps(v, allow_nan=False) for k, v in run_doc.items()})
@@ -428,19 +509,19 @@ def _write_rosbag2(messages: Iterable[tuple[int, str, Any]], store: Any, path: P
 
     from .. import __version__
 
-    String = store.types["std_msgs/msg/String"]
+    String = store.types[_STRING]
     with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
         w.set_custom_data(_BAG_MARK, f"cogskills {__version__}")
         conns = {}
         for ns, topic, msg in messages:
             typ = EXPORT_TOPICS[topic]
+            wire = _STRING if typ == _JSON else typ
             if topic not in conns:  # added with the topic's first message
-                conns[topic] = w.add_connection(topic, "std_msgs/msg/String" if typ == _JSON else typ, typestore=store)
+                qos = _latched_qos() if topic in _LATCHED else []
+                conns[topic] = w.add_connection(topic, wire, typestore=store, offered_qos_profiles=qos)
             if typ == _JSON:
-                raw = store.serialize_cdr(String(data=json.dumps(msg, allow_nan=False)), "std_msgs/msg/String")
-            else:
-                raw = store.serialize_cdr(msg, typ)
-            w.write(conns[topic], ns, raw)
+                msg = String(data=json.dumps(msg, allow_nan=False))
+            w.write(conns[topic], ns, store.serialize_cdr(msg, wire))
             counts.add(topic, ns)
 
 
@@ -561,7 +642,8 @@ def export_run(
     joint_names : sequence of 4 str, optional
         Names of the four logged arm joints in ``sensor_msgs/JointState``;
         default the log's ``meta["joint_names"]`` when it has them, else
-        ``joint_1`` ... ``joint_4``.
+        its URDF's (``meta["robot_description"]``), else ``joint_1`` ...
+        ``joint_4``.  A log with a URDF takes only the URDF's names.
     overwrite : bool
         Replace an existing ``out`` when it is what this function writes:
         an MCAP file whose header names cogskills, or a rosbag2 bag whose
@@ -578,7 +660,8 @@ def export_run(
     ------
     ValidationError
         For an unknown format, a file that is not a run log or is over a
-        limit (see docs/limits.md), bad joint names, or an ``out`` that
+        limit (see docs/limits.md), bad joint names, a robot description
+        that is refused (see below), or an ``out`` that
         exists or cannot be written; ``out`` is checked first, before the
         log is read.  Nothing is left at ``out`` on error.
     OSError
@@ -591,39 +674,73 @@ def export_run(
 
     | topic | message type | from the log |
     | --- | --- | --- |
-    | `/tf` | `tf2_msgs/msg/TFMessage` | `world` → `vehicle` and `world` → `end_effector` |
+    | `/robot_description` | `std_msgs/msg/String` | the URDF the world used, once, first |
+    | `/tf_static` | `tf2_msgs/msg/TFMessage` | the URDF's fixed joints (wrist sensor, tool tip), once |
+    | `/tf` | `tf2_msgs/msg/TFMessage` | `world` → base link (`vehicle_pose`), then every moving joint (`joints`) |
     | `/cogskills/vehicle/pose` | `geometry_msgs/msg/PoseStamped` | `vehicle_pose`, frame `world` |
     | `/cogskills/end_effector/pose` | `geometry_msgs/msg/PoseStamped` | `ee_pose`, frame `world` |
     | `/cogskills/target` | `geometry_msgs/msg/PointStamped` | `target`, frame `world` |
-    | `/cogskills/wrench` | `geometry_msgs/msg/WrenchStamped` | `wrench`, frame `ft_sensor` (N, N m) |
+    | `/cogskills/wrench` | `geometry_msgs/msg/WrenchStamped` | `wrench`, frame of the sensor's link (`tool`) (N, N m) |
     | `/cogskills/joint_states` | `sensor_msgs/msg/JointState` | `joints` (positions, rad) |
     | `/cogskills/distance` | `std_msgs/msg/Float64` | `distance` to the target, m |
-    | `/cogskills/cmd/vehicle` | `geometry_msgs/msg/TwistStamped` | `cmd_vehicle`, frame `vehicle` |
+    | `/cogskills/cmd/vehicle` | `geometry_msgs/msg/TwistStamped` | `cmd_vehicle`, frame of the base link (`vehicle`) |
     | `/cogskills/cmd/end_effector` | `geometry_msgs/msg/TwistStamped` | `cmd_ee`, frame `world` |
     | `/cogskills/cmd/gripper` | `std_msgs/msg/Bool` | `cmd_gripper` (closed) |
+    | `/cogskills/phase` | `std_msgs/msg/String` | the executed phase (`approach`, `reach`, `manipulation`) |
+    | `/cogskills/phase_filtered` | `std_msgs/msg/String` | the network's filtered phase, when it has one |
+    | `/cogskills/phase_posterior` | `std_msgs/msg/Float64MultiArray` | `phase_posterior`: approach, reach, manipulation |
+    | `/cogskills/current` | `std_msgs/msg/Float64MultiArray` | `current`: the water-current force estimate (N) |
     | `/cogskills/context` | JSON | executed and filtered phase, phase posterior, valve-frame state |
     | `/cogskills/events` | JSON | every event: memory answers, phase changes, aborts... |
     | `/cogskills/run` | JSON | the run's meta and outcome, once |
 
+    The URDF is the one the executor stored in the log's meta data when its
+    robot has the :class:`~cogskills.execution.Described` capability (the
+    simulated I-AUV has); it is checked before anything is written: its
+    text must hash to the stored SHA-256, hold no DOCTYPE, entity or
+    include, parse as one tree of links rooted at the vehicle's link, and
+    name the logged joints and the links of the poses and the wrench.  A
+    log without one exports without `/robot_description` and `/tf_static`,
+    its `/tf` is the star `world` → `vehicle`, `world` → `end_effector`, and
+    its wrench is in frame `ft_sensor`.
+
+    The frames are the URDF's links.  `/tf` carries, each tick, `world` →
+    base link from the vehicle pose and one transform per moving joint
+    (parent link → child link) posed by the logged joint positions with
+    `yourdfpy`; moving joints the log does not hold (the jaw's fingers)
+    are at 0.  `/tf_static` carries every fixed joint once, at the first
+    stamp.  Both it and `/robot_description` are offered transient local
+    (latched, as ROS 2 publishes them), so a late subscriber still gets them.
+
+    The two arrays are plottable value by value (`.data[0]` ... in
+    Foxglove and PlotJuggler); their one `layout.dim` names the values in
+    order (`approach,reach,manipulation`; `force_x,force_y,force_z`).  The
+    current estimate is in the frame the robot reports it in (the valve
+    world's: the valve frame), so it is numbers, not a vector of a frame.
+
     Poses are `(x, y, z, roll, pitch, yaw)` in the Z-Y-X convention (the
     rotation `Rz(yaw) Ry(pitch) Rx(roll)`), written as quaternions
     `(x, y, z, w)`.  The vehicle command `(surge, sway, heave, yaw rate)`
-    is the twist's linear x, y, z and angular z; the end-effector command
-    `(vx, vy, vz, roll rate)` its linear x, y, z and angular x.  A tick
+    is the twist's linear x, y, z and angular z, in the base link's frame;
+    the end-effector command `(vx, vy, vz, roll rate)` is a twist in
+    `world`: its linear part the commanded tool-tip velocity, its angular
+    part the roll rate times the tool's own x axis (from `ee_pose`), so a
+    tick without the end-effector pose publishes no such command.  A tick
     whose values for a topic are not all finite (a target not seen, a
     channel the run did not fill) publishes nothing on that topic.  Stamps
     are the robot's time, `round(t * 1e9)` ns, both in the headers and as
     the log (receive) time; events keep their own time, and the run message
     has the first stamp.
 
-    In MCAP the ROS messages are CDR-encoded with their `ros2msg` schemas
-    (the ROS 2 Jazzy definitions) and the JSON topics use the `json`
-    encoding with a JSON Schema, which Foxglove's plot and raw-message
-    panels read field by field; the meta and outcome are also the metadata
-    record `cogskills.run`.  The rosbag2 bag is format version 8 with
-    SQLite storage (as written by ROS 2 Iron and later); its JSON topics are
-    `std_msgs/msg/String` holding the same JSON text, and its metadata's
-    `custom_data` names the writer (`cogskills.writer`).  NaN becomes `null`
+    The MCAP file has the `ros2` profile (what ROS 2's own MCAP storage
+    writes, so `ros2 bag play`, `rosbags` and `cogskills register` read it):
+    every channel is CDR-encoded with its `ros2msg` schema (the ROS 2 Jazzy
+    definitions), the JSON topics are `std_msgs/msg/String` holding JSON
+    text, and the meta and outcome are also the metadata record
+    `cogskills.run`.  The rosbag2 bag is format version 8 with SQLite
+    storage (as written by ROS 2 Iron and later), the same messages, and
+    its metadata's `custom_data` names the writer (`cogskills.writer`).
+    NaN becomes `null`
     in JSON.  The messages are built one tick at a time and streamed to
     the writer, so memory does not grow with the length of the log.
     Writing is atomic: the export is built beside `out` and moved into
@@ -643,10 +760,22 @@ def export_run(
         the_log = read_run_log(log)
     else:
         raise ValidationError(f"log must be a RunLog or the path of a saved one, got {type(log).__name__}")
-    width = the_log.arrays()["joints"].shape[1]
-    names = joint_names if joint_names is not None else the_log.meta.get("joint_names")
+    names, model = _checked(the_log, joint_names, None if isinstance(log, RunLog) else log)
+    store = _typestore()
+    counts = _Counts()
+    path = Path(out)
+
+    _place(path, fmt, overwrite, lambda p: _write(fmt, the_log, names, model, store, p, counts))
+    return counts.result(path, fmt)
+
+
+def _names_and_model(log: RunLog, joint_names: Sequence[str] | None) -> tuple[list[str], RobotModel | None]:
+    """The joint names of the export and the log's checked URDF (None without one)."""
+    width = log.arrays()["joints"].shape[1]
+    model = robot_model(log.meta, width)
+    names = joint_names if joint_names is not None else log.meta.get("joint_names")
     if names is None:
-        names = [f"joint_{i + 1}" for i in range(width)]
+        names = list(model.joint_names) if model is not None else [f"joint_{i + 1}" for i in range(width)]
     if not isinstance(names, (list, tuple)) or not all(isinstance(s, str) and s.strip() for s in names):
         raise ValidationError(f"joint_names must be {width} non-empty strings, got {names!r}")
     names = [s.strip() for s in names]
@@ -654,26 +783,140 @@ def export_run(
         raise ValidationError(
             f"joint_names must be {width} distinct names (one per logged joint), got {len(names)}: {', '.join(names)}"
         )
-    store = _typestore()
-    counts = _Counts()
-    path = Path(out)
+    if model is not None and names != list(model.joint_names):
+        raise ValidationError(
+            f"joint_names {', '.join(names)} are not the joints the log's URDF names for its positions "
+            f"({', '.join(model.joint_names)}); leave them out, the log has them"
+        )
+    return names, model
 
-    def write(p: Path) -> None:
-        counts.messages.clear()
-        counts.start_ns = counts.end_ns = None
-        messages = _messages(the_log, store, names)
-        if fmt == "mcap":
-            doc = {"meta": the_log.meta, "outcome": the_log.outcome}
-            _write_mcap(messages, store, p, _clean(doc), counts)
-        else:
-            _write_rosbag2(messages, store, p, counts)
 
-    _place(path, fmt, overwrite, write)
-    order = {t: i for i, t in enumerate(EXPORT_TOPICS)}
-    return RunExport(
-        path=path,
-        format=fmt,
-        messages=dict(sorted(counts.messages.items(), key=lambda kv: order[kv[0]])),
-        start_ns=counts.start_ns or 0,
-        end_ns=counts.end_ns or 0,
+def _checked(
+    log: RunLog, joint_names: Sequence[str] | None, where: str | os.PathLike[str] | None
+) -> tuple[list[str], RobotModel | None]:
+    """:func:`_names_and_model`, a refused robot description naming the log it is in."""
+    try:
+        return _names_and_model(log, joint_names)
+    except ValidationError as exc:
+        if where is None or not str(exc).startswith("meta."):
+            raise
+        raise ValidationError(f"RUN_LOG {_stem(where)}: {exc}") from None
+
+
+def _write(
+    fmt: str, log: RunLog, names: list[str], model: RobotModel | None, store: Any, path: Path, counts: _Counts
+) -> None:
+    """Stream the log's messages into ``path`` (counted afresh in ``counts``)."""
+    counts.messages.clear()
+    counts.start_ns = counts.end_ns = None
+    messages = _messages(log, store, names, model)
+    if fmt == "mcap":
+        _write_mcap(messages, store, path, _clean({"meta": log.meta, "outcome": log.outcome}), counts)
+    else:
+        _write_rosbag2(messages, store, path, counts)
+
+
+def _run_logs(folder: Path) -> list[Path]:
+    """The stems of the run logs in ``folder`` (each ``STEM.json`` beside its ``STEM.npz``), by name."""
+    return sorted(
+        p.with_suffix("")
+        for p in folder.iterdir()
+        if p.suffix == ".json" and p.is_file() and not p.is_symlink() and p.with_suffix(".npz").is_file()
     )
+
+
+def export_runs(
+    logs: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    format: str = "mcap",
+    *,
+    overwrite: bool = False,
+) -> list[RunExport]:
+    """Write every run log of a folder as one MCAP file each, ``OUT/STEM.mcap``, all or nothing.
+
+    Parameters
+    ----------
+    logs : str or path-like
+        A folder of run logs (``STEM.npz`` + ``STEM.json`` pairs, as
+        ``cogskills run --logs DIR`` and the campaigns keep them); other
+        files in it are left alone.
+    out : str or path-like
+        The folder to write the MCAP files into; created when missing.
+    format : str
+        ``"mcap"``, the only format of a folder export (a rosbag2 bag is a
+        folder per log: export those one by one with :func:`export_run`).
+    overwrite : bool
+        Replace existing ``OUT/STEM.mcap`` files that cogskills wrote
+        (as in :func:`export_run`); other files in ``out`` are kept.
+
+    Returns
+    -------
+    list of RunExport
+        One per log, in the order of the stems' names.
+
+    Raises
+    ------
+    ValidationError
+        When ``logs`` is not a folder or holds no run log, a log is refused
+        (as by :func:`export_run`), or a destination may not be written.
+        Every log and every destination is checked before the first file
+        is written, and the files are built in a private folder beside
+        ``out`` and moved in together, so nothing is left on error.
+    OSError
+        When writing fails part way (a full disk); nothing is left.
+
+    Notes
+    -----
+    Each log is read twice (checked, then written), so memory holds one
+    log at a time whatever the folder's size.
+    """
+    from .._atomic import staged_dir
+
+    fmt = str(format).strip().lower()
+    if fmt != "mcap":
+        raise ValidationError(
+            f"format {format!r}: a folder of run logs exports as MCAP files (one per log); "
+            f"give --format mcap, or export each log to a rosbag2 bag by its stem"
+        )
+    folder, dest = Path(logs), Path(out)
+    if not folder.is_dir():
+        raise ValidationError(f"RUN_LOG {logs}: not a folder of run logs; give a folder or the stem of one log")
+    stems = _run_logs(folder)
+    if not stems:
+        raise ValidationError(
+            f"RUN_LOG {logs}: no run log in this folder (no STEM.json beside its STEM.npz); "
+            f"give the folder `cogskills run --logs DIR` wrote"
+        )
+    if dest.exists() and not dest.is_dir():
+        raise ValidationError(f"OUT {out} is a file; a folder of run logs exports into a folder, give a folder path")
+    if dest.is_symlink():
+        raise ValidationError(f"OUT {out} is a symbolic link; give the path of the folder itself")
+    targets = [dest / f"{stem.name}.mcap" for stem in stems]
+    for target in targets:  # before any work
+        _check_out(target, fmt, overwrite)
+    for stem in stems:  # every log checked before the first is written
+        _checked(read_run_log(stem), None, stem)
+    store = _typestore()
+    done: list[RunExport] = []
+    with staged_dir(
+        dest,
+        overwrite=overwrite,
+        is_ours=_is_our_mcap,
+        merge=True,
+        flag="OUT",
+        what="an MCAP file cogskills wrote",
+    ) as work:
+        for stem, target in zip(stems, targets):
+            log = read_run_log(stem)
+            names, model = _checked(log, None, stem)
+            counts = _Counts()
+            try:
+                _write(fmt, log, names, model, store, work / target.name, counts)
+            except (OSError, sqlite3.Error) as exc:
+                reason = getattr(exc, "strerror", None) or type(exc).__name__
+                raise OSError(
+                    f"OUT {out}: writing {target.name} failed ({reason}); nothing was left at OUT; "
+                    f"free some space or choose another path"
+                ) from exc
+            done.append(counts.result(target, fmt))
+    return done

@@ -21,14 +21,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mcap.decoder import DecoderFactory
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 from cogskills import ValidationError
 from cogskills.cli._export import add_commands
 from cogskills.execution import RunLog
+from cogskills.memory import SkillMemory
 from cogskills.reports._export import EXPORT_TOPICS, export_run, read_run_log
+from tests.memory._cli import cli, succeeded
 
 PHASES = ("approach", "reach", "manipulation")
 VALVE = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
@@ -57,6 +58,7 @@ def _log(n: int = 60, seed: int = 3) -> RunLog:
             cmd_vehicle=rng.normal(0, 0.2, 4),
             cmd_ee=rng.normal(0, 0.1, 4),
             cmd_gripper=None if k < 5 else float(k % 2),
+            current=None if k < 3 else rng.normal(0, 5, 3),
         )
     log.event(0.0, "phase", phase="approach")
     log.event(
@@ -120,12 +122,16 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
     """``got``: topic to ``[(log_time_ns, decoded message or JSON dict)]`` in file order."""
     a = log.arrays()
     t = a["t"][:, 0]
+    described = bool(log.meta.get("robot_description"))
+    base, ft = ("vehicle", "tool") if described else ("vehicle", "ft_sensor")
 
     def rows(name: str) -> np.ndarray:
         return np.flatnonzero(np.all(np.isfinite(a[name]), axis=1))
 
     expected_counts = {
-        "/tf": len(np.union1d(rows("vehicle_pose"), rows("ee_pose"))),
+        "/robot_description": 1 if described else 0,
+        "/tf_static": 1 if described else 0,
+        "/tf": len(np.union1d(rows("vehicle_pose"), rows("joints" if described else "ee_pose"))),
         "/cogskills/vehicle/pose": len(rows("vehicle_pose")),
         "/cogskills/end_effector/pose": len(rows("ee_pose")),
         "/cogskills/target": len(rows("target")),
@@ -133,8 +139,12 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         "/cogskills/joint_states": len(rows("joints")),
         "/cogskills/distance": len(rows("distance")),
         "/cogskills/cmd/vehicle": len(rows("cmd_vehicle")),
-        "/cogskills/cmd/end_effector": len(rows("cmd_ee")),
+        "/cogskills/cmd/end_effector": len(np.intersect1d(rows("cmd_ee"), rows("ee_pose"))),
         "/cogskills/cmd/gripper": len(rows("cmd_gripper")),
+        "/cogskills/phase": len(log),
+        "/cogskills/phase_filtered": len(rows("phase_filtered")),
+        "/cogskills/phase_posterior": len(rows("phase_posterior")),
+        "/cogskills/current": len(rows("current")),
         "/cogskills/context": len(log),
         "/cogskills/events": len(log.events),
         "/cogskills/run": 1,
@@ -148,8 +158,8 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
             p = a[name][k]
             assert [m.pose.position.x, m.pose.position.y, m.pose.position.z] == p[:3].tolist()
             np.testing.assert_allclose(_quat_rot(m.pose.orientation), _rot(p[3:6]), atol=1e-12)
-    tf_rows = np.union1d(rows("vehicle_pose"), rows("ee_pose"))
-    for k, (ns, m) in zip(tf_rows, got["/tf"], strict=True):
+    tf_rows = np.union1d(rows("vehicle_pose"), rows("ee_pose")) if not described else []
+    for k, (ns, m) in zip(tf_rows, got["/tf"] if not described else [], strict=True):
         assert ns == _ns(t[k])
         by_child = {tr.child_frame_id: tr for tr in m.transforms}
         for child, name in (("vehicle", "vehicle_pose"), ("end_effector", "ee_pose")):
@@ -165,7 +175,7 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         assert ns == _stamp(m.header) == _ns(t[k])
         assert [m.point.x, m.point.y, m.point.z] == a["target"][k].tolist()
     for k, (ns, m) in zip(rows("wrench"), got["/cogskills/wrench"], strict=True):
-        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == "ft_sensor"
+        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == ft
         f, tq = m.wrench.force, m.wrench.torque
         assert [f.x, f.y, f.z, tq.x, tq.y, tq.z] == a["wrench"][k].tolist()
     for k, (ns, m) in zip(rows("joints"), got["/cogskills/joint_states"], strict=True):
@@ -176,16 +186,29 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         assert ns == _ns(t[k]) and m.data == a["distance"][k, 0]
     for k, (ns, m) in zip(rows("cmd_vehicle"), got["/cogskills/cmd/vehicle"], strict=True):
         v, tw = a["cmd_vehicle"][k], m.twist
-        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == "vehicle"
+        assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == base
         assert [tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.z] == v.tolist()
         assert tw.angular.x == tw.angular.y == 0.0
-    for k, (ns, m) in zip(rows("cmd_ee"), got["/cogskills/cmd/end_effector"], strict=True):
+    for k, (ns, m) in zip(
+        np.intersect1d(rows("cmd_ee"), rows("ee_pose")), got["/cogskills/cmd/end_effector"], strict=True
+    ):
         v, tw = a["cmd_ee"][k], m.twist
         assert ns == _stamp(m.header) == _ns(t[k]) and m.header.frame_id == "world"
-        assert [tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x] == v.tolist()
-        assert tw.angular.y == tw.angular.z == 0.0
+        assert [tw.linear.x, tw.linear.y, tw.linear.z] == v[:3].tolist()
+        # the roll rate is about the tool's own x axis, which is the first column of its rotation
+        tool_x = _rot(a["ee_pose"][k, 3:6])[:, 0]
+        np.testing.assert_allclose([tw.angular.x, tw.angular.y, tw.angular.z], v[3] * tool_x, atol=1e-12)
     for k, (ns, m) in zip(rows("cmd_gripper"), got["/cogskills/cmd/gripper"], strict=True):
         assert ns == _ns(t[k]) and m.data is bool(a["cmd_gripper"][k, 0] == 1.0)
+    for k, (ns, m) in enumerate(got["/cogskills/phase"]):
+        assert ns == _ns(t[k]) and m.data == PHASES[int(a["phase"][k, 0])]
+    for k, (ns, m) in zip(rows("phase_filtered"), got["/cogskills/phase_filtered"], strict=True):
+        assert ns == _ns(t[k]) and m.data == PHASES[int(a["phase_filtered"][k, 0])]
+    for name, label in (("phase_posterior", "approach,reach,manipulation"), ("current", "force_x,force_y,force_z")):
+        for k, (ns, m) in zip(rows(name), got[f"/cogskills/{name}"], strict=True):
+            assert ns == _ns(t[k]) and list(m.data) == a[name][k].tolist()
+            ((dim,),) = [m.layout.dim]
+            assert (dim.label, dim.size, dim.stride, m.layout.data_offset) == (label, 3, 3, 0)
     for k, (ns, ctx) in enumerate(got["/cogskills/context"]):
         assert ns == _ns(t[k])
         assert ctx["phase"] == PHASES[int(a["phase"][k, 0])]
@@ -204,33 +227,40 @@ def check_against_log(log: RunLog, got: dict[str, list[tuple[int, Any]]], joint_
         assert [ns for ns, _ in msgs] == sorted(ns for ns, _ in msgs)
 
 
-def _json_factory() -> Any:
-    class JsonFactory(DecoderFactory):
-        def decoder_for(self, message_encoding: str, schema: Any) -> Any:
-            if message_encoding == "json" and schema is not None and schema.encoding == "jsonschema":
-                return lambda data: json.loads(data)
-            return None
-
-    return JsonFactory()
-
-
 def read_mcap(path: Path) -> tuple[dict[str, list[tuple[int, Any]]], Any]:
     got: dict[str, list[tuple[int, Any]]] = {k: [] for k in EXPORT_TOPICS}
     with open(path, "rb") as fh:
-        reader = make_reader(fh, decoder_factories=[Ros2DecoderFactory(), _json_factory()])
+        reader = make_reader(fh, decoder_factories=[Ros2DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
         for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
             assert message.publish_time == message.log_time
+            assert (channel.message_encoding, schema.encoding) == ("cdr", "ros2msg")
             if EXPORT_TOPICS[channel.topic] == "json":
-                assert (channel.message_encoding, schema.encoding) == ("json", "jsonschema")
+                assert schema.name == "std_msgs/msg/String"
+                decoded = json.loads(decoded.data)
             else:
-                assert (channel.message_encoding, schema.encoding) == ("cdr", "ros2msg")
                 assert schema.name == EXPORT_TOPICS[channel.topic]
             got[channel.topic].append((message.log_time, decoded))
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
     assert counts == {k: len(v) for k, v in got.items() if v}
     return got, meta
+
+
+def read_any(path: Path) -> dict[str, list[tuple[int, Any]]]:
+    """The export read with rosbags' AnyReader (MCAP file or rosbag2 bag), decoded from the file's own schemas."""
+    from rosbags.highlevel import AnyReader
+
+    got: dict[str, list[tuple[int, Any]]] = {k: [] for k in EXPORT_TOPICS}
+    with AnyReader([path]) as reader:
+        for conn in reader.connections:
+            typ = EXPORT_TOPICS[conn.topic]
+            assert conn.msgtype == ("std_msgs/msg/String" if typ == "json" else typ)
+        for conn, ns, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            got[conn.topic].append((ns, json.loads(msg.data) if EXPORT_TOPICS[conn.topic] == "json" else msg))
+    return got
 
 
 def read_rosbag2(path: Path) -> dict[str, list[tuple[int, Any]]]:
@@ -479,8 +509,8 @@ def test_command_in_process(saved_log, tmp_path, capsys):
     got = read_mcap(tmp_path / "r.mcap")[0]
     check_against_log(log, got, ["slew", "elevation", "elbow", "roll"])
     total = sum(len(v) for v in got.values())
-    # 13 topics; the last tick is at 2.9623 s
-    assert capsys.readouterr().err == f"wrote {tmp_path / 'r.mcap'} (mcap: {total} messages on 13 topics, 3.0 s)\n"
+    # 17 topics; the last tick is at 2.9623 s
+    assert capsys.readouterr().err == f"wrote {tmp_path / 'r.mcap'} (mcap: {total} messages on 17 topics, 3.0 s)\n"
     args = _parser().parse_args(["export", str(stem.with_suffix(".npz")), str(tmp_path / "bag"), "--format", "ROSBAG2"])
     assert args.func(args) == 0
     check_against_log(log, read_rosbag2(tmp_path / "bag"), ["joint_1", "joint_2", "joint_3", "joint_4"])
@@ -529,3 +559,33 @@ def test_installed_command(saved_log, tmp_path):
     )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "is not known" in bad.stderr
     assert not (tmp_path / "r2.mcap").exists() and not (tmp_path / "r3").exists()
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "rosbag2"])
+def test_rosbags_any_reader_opens_the_export(saved_log, tmp_path, fmt):
+    """rosbags reads an MCAP file only with the ros2 profile; both exports decode from their own schemas."""
+    log, stem = saved_log
+    res = export_run(stem, tmp_path / ("r.mcap" if fmt == "mcap" else "bag"), fmt)
+    check_against_log(log, read_any(res.path), ["joint_1", "joint_2", "joint_3", "joint_4"])
+
+
+def test_register_reads_its_own_mcap_export(saved_log, tmp_path):
+    """`cogskills register run.mcap` (the installed command) stores the exported joints and poses."""
+    log, stem = saved_log
+    out = tmp_path / "r.mcap"
+    assert cli("export", str(stem), str(out)).returncode == 0
+    db = f"sqlite:///{tmp_path / 'm.db'}"
+    labels = ["--action", "valve-turn", "--object", "valve", "--grasp", "front"]
+    got = json.loads(succeeded(cli("register", str(out), *labels, "--db", db, "--json", "--no-progress")))
+    assert got["new"] == got["ids"] and len(got["ids"]) == 1, got
+    with SkillMemory(db) as mem:
+        (demo,) = mem.iter_demonstrations()
+    topics = ("/cogskills/end_effector/pose", "/cogskills/joint_states", "/cogskills/vehicle/pose")
+    pose, joints = ["x", "y", "z", "roll", "pitch", "yaw"], [f"joint_{i}" for i in range(1, 5)]
+    dofs = [f"{tp}/{n}" for tp in topics for n in (pose if "pose" in tp else joints)]
+    assert list(demo.dof_names) == dofs
+    a = log.arrays()
+    # every tick has all three topics: the samples are the log's own, from the first stamp
+    np.testing.assert_allclose(demo.t, a["t"][:, 0] - a["t"][0, 0], atol=1e-9)
+    np.testing.assert_allclose(demo.x[:, 6:10], a["joints"], atol=1e-12)
+    np.testing.assert_allclose(demo.x[:, 10:13], a["vehicle_pose"][:, :3], atol=1e-12)
