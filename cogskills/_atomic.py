@@ -357,6 +357,31 @@ def _publish_file(tmp: Path, dest: Path, overwrite: bool, is_ours: IsOurs | None
 
 # --------------------------------------------------------------------------- files
 @contextlib.contextmanager
+def _staging(dest: Path, folder: Path, name: str) -> Iterator[Path]:
+    """A private temporary folder beside ``dest`` in ``folder`` (made, with its missing parents).
+
+    On success the folder goes; on any failure it goes too, and so do the parents
+    that were made for it.
+    """
+    try:
+        created = _make_parents(folder)
+    except OSError as exc:
+        raise _oserror(name, exc) from None
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".partial", dir=folder))
+    except OSError as exc:
+        _remove_parents(created)
+        raise _oserror(name, exc) from None
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        _remove_parents(created)
+        raise
+    shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextlib.contextmanager
 def atomic_file(
     path: str | os.PathLike[str],
     mode: Literal["wb", "w"] = "wb",
@@ -481,16 +506,7 @@ def atomic_path(
     name = _name(dest, flag)
     check_destination(dest, overwrite=overwrite, is_ours=is_ours, flag=flag, what=what)
     folder = dest.parent if str(dest.parent) else Path(".")
-    try:
-        created = _make_parents(folder)
-    except OSError as exc:
-        raise _oserror(name, exc) from None
-    staging: Path | None = None
-    try:
-        try:
-            staging = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".partial", dir=folder))
-        except OSError as exc:
-            raise _oserror(name, exc) from None
+    with _staging(dest, folder, name) as staging:
         work = staging / dest.name
         yield work
         if work.is_symlink() or not work.is_file():
@@ -506,15 +522,6 @@ def atomic_path(
         except OSError as exc:
             raise _oserror(name, exc) from None
         _fsync_dir(folder)
-    except BaseException:
-        if staging is not None:
-            shutil.rmtree(staging, ignore_errors=True)
-            staging = None
-        _remove_parents(created)
-        raise
-    finally:
-        if staging is not None:
-            shutil.rmtree(staging, ignore_errors=True)
 
 
 def write_bytes(path: str | os.PathLike[str], data: bytes, **kw: Any) -> Path:
@@ -654,19 +661,13 @@ def staged_dir(
     name = _name(dest, flag)
     check_destination(dest, kind="folder", overwrite=overwrite, is_ours=is_ours, merge=merge, flag=flag, what=what)
     parent = dest.parent if str(dest.parent) else Path(".")
-    try:
-        created = _make_parents(parent)
-    except OSError as exc:
-        raise _oserror(name, exc) from None
-    staging: Path | None = None
-    try:
-        try:
-            staging = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".partial", dir=parent))
-            work = staging / dest.name
-            if create:
+    with _staging(dest, parent, name) as staging:
+        work = staging / dest.name
+        if create:
+            try:
                 os.mkdir(work)
-        except OSError as exc:
-            raise _oserror(name, exc) from None
+            except OSError as exc:
+                raise _oserror(name, exc) from None
         yield work
         if not _lexists(work):
             raise ValidationError(f"{name}: the writer left no folder to move into place")
@@ -675,15 +676,6 @@ def staged_dir(
         except OSError as exc:
             raise _oserror(name, exc) from None
         _fsync_dir(parent)
-    except BaseException:
-        if staging is not None:
-            shutil.rmtree(staging, ignore_errors=True)
-            staging = None
-        _remove_parents(created)
-        raise
-    finally:
-        if staging is not None:
-            shutil.rmtree(staging, ignore_errors=True)
 
 
 def _publish_dir(
