@@ -17,8 +17,8 @@ from typing import Any
 import pytest
 
 from cogskills.cli import build_parser, main, verbosity
-from cogskills.execution import RunLog
 from cogskills.reports import success_rate
+from tests._doubles import short_run_log
 from tests.memory._cli import cli, succeeded
 from tests.memory._fixtures import write_csv
 
@@ -149,27 +149,12 @@ def test_memory_commands_json(memory: str, tmp_path: Path) -> None:
 
 
 # --------------------------------------------------------------------------- reports and export
-def _log() -> RunLog:
-    """A short run log whose filtered phase is NaN throughout (its summary holds values that are not numbers)."""
-    log = RunLog({"action": "pick-up", "object": "box", "grasp": "top"})
-    for k in range(6):
-        log.tick(
-            t=0.5 * k,
-            phase=0 if k < 3 else 1,
-            phase_filtered=math.nan,
-            wrench=[0, 0, float(k), 0, 0, 0],
-            cmd_vehicle=[0.1, 0, 0, 0],
-            cmd_ee=[0, 0, 0.05, 0],
-        )
-    log.event(1.5, "phase", phase="reach")
-    log.outcome = {"completed": False, "reason": "time limit"}
-    return log
 
 
 @pytest.fixture
 def run_log(tmp_path: Path) -> Path:
     stem = tmp_path / "logs" / "run_a"
-    _log().save(stem)
+    short_run_log().save(stem)
     return stem
 
 

@@ -9,37 +9,20 @@ command writes; a failure leaves no partial file or empty folder.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cogskills.execution import RunLog
+from tests._doubles import short_run_log
 from tests.memory._cli import cli, refused, succeeded
 
 PRECIOUS = "precious: not written by cogskills\n"
 
 
-def _log() -> RunLog:
-    log = RunLog({"action": "pick-up", "object": "box", "grasp": "top"})
-    for k in range(6):
-        log.tick(
-            t=0.5 * k,
-            phase=0 if k < 3 else 1,
-            phase_filtered=math.nan,
-            wrench=[0, 0, float(k), 0, 0, 0],
-            cmd_vehicle=[0.1, 0, 0, 0],
-            cmd_ee=[0, 0, 0.05, 0],
-        )
-    log.event(1.5, "phase", phase="reach")
-    log.outcome = {"completed": False, "reason": "time limit"}
-    return log
-
-
 @pytest.fixture
 def stem(tmp_path: Path) -> Path:
-    _log().save(tmp_path / "logs" / "run_a")
+    short_run_log().save(tmp_path / "logs" / "run_a")
     return tmp_path / "logs" / "run_a"
 
 
@@ -271,7 +254,7 @@ def test_a_run_log_cut_by_a_failure_leaves_no_partial_npz(tmp_path: Path, monkey
 
     monkeypatch.setattr(np, "savez_compressed", cut)
     with pytest.raises(Exception, match="No space left"):
-        _log().save(tmp_path / "logs" / "run")
+        short_run_log().save(tmp_path / "logs" / "run")
     assert not (tmp_path / "logs").exists() or _tree(tmp_path / "logs") == []
 
 
