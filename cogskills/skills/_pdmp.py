@@ -40,27 +40,21 @@ both readings (tested against a loop over the groups' own DMPs).
 from __future__ import annotations
 
 import logging
-import math
+import warnings
 from collections.abc import Hashable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, clone
 
 from .._serial import ModelData, check_schema, register_model
 from ..data import Demonstration
+from ..geometry import TWO_PI, wrap_angle
 from ..validation import ValidationError, check_array, check_positive
-from ._dmp import (
-    DMP_SCHEMA_VERSION,
-    AttractorDMP,
-    _adapted_centres,
-    _check_demos,
-    _Engine,
-    _fast_step,
-    _rollout_engine,
-    wrap_angle,
-)
+from ._dmp import DMP_SCHEMA_VERSION, AttractorDMP
+from ._dmp_engine import Engine, adapted_centres, check_steps, fast_step, rollout_engine
+from ._dmp_fit import check_demos
 
 __all__ = ["INFLUENCE_MODES", "ParametricDMP", "PDMP_SCHEMA_VERSION", "influence_weights"]
 
@@ -70,7 +64,18 @@ logger = logging.getLogger(__name__)
 PDMP_SCHEMA_VERSION = 1
 #: how distances become influences (see :func:`influence_weights`)
 INFLUENCE_MODES = ("inverse_distance", "inverse_square", "paper")
-_TWO_PI = 2.0 * math.pi
+#: the settings of the group DMPs that the constructor took before ``dmp=AttractorDMP(...)``
+LEGACY_DMP_KEYWORDS = (
+    "n_gaussians",
+    "kp_min",
+    "kp_max",
+    "width",
+    "s_end",
+    "n_samples",
+    "centres",
+    "reg",
+    "adapt_start",
+)
 _BAD_MODE = "influence must be 'inverse_distance' or 'paper' (eq. 9), or 'inverse_square'; got {mode}"
 
 
@@ -125,11 +130,17 @@ def influence_weights(distances: ArrayLike, mode: str = "inverse_distance") -> N
 class ParametricDMP(BaseEstimator):  # type: ignore[misc]
     """Parametric DMP over groups of demonstrations recorded in different regimes.
 
+    A meta-estimator in the scikit-learn sense: it holds a template
+    :class:`~cogskills.skills.AttractorDMP` whose parameters it clones
+    (:func:`sklearn.base.clone`) for each regime group.
+
     Parameters
     ----------
-    n_gaussians, kp_min, kp_max, width, s_end, n_samples, centres, reg, adapt_start :
-        Settings of each group's :class:`~cogskills.skills.AttractorDMP`
-        (``n_gaussians="auto"`` lets each group choose its own).
+    dmp : AttractorDMP, default=None
+        Unfitted template of every group's DMP (``n_gaussians="auto"`` lets
+        each group choose its own); ``None`` uses ``AttractorDMP()``.  Its
+        ``adapt_start`` also decides, at reproduction, whether the centres
+        move for the actual start.
     influence : {"inverse_distance", "inverse_square", "paper"}, default "inverse_distance"
         How distances become influences (see :func:`influence_weights`).  It
         acts at reproduction only, so it may be changed on a fitted model with
@@ -137,6 +148,11 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
     group_radius : float, default 1.0
         With ``groups=None``, demonstrations whose regime vectors lie within
         this distance (complete linkage, regime units, e.g. N) form a group.
+    **legacy
+        Deprecated: the template's settings given directly
+        (``n_gaussians, kp_min, kp_max, width, s_end, n_samples, centres, reg,
+        adapt_start``, or ``n_gaussians`` as the first positional argument);
+        they build ``dmp=AttractorDMP(...)`` with a :class:`DeprecationWarning`.
 
     Attributes
     ----------
@@ -165,14 +181,15 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
 
     >>> import numpy as np
     >>> from cogskills import Demonstration
-    >>> from cogskills.skills import ParametricDMP
+    >>> from cogskills.skills import AttractorDMP, ParametricDMP
     >>> t = np.linspace(0.0, 2.0, 50)
     >>> def demo(goal, force):
     ...     x = goal * (1.0 - np.cos(np.pi * t / 2.0))[:, None] / 2.0
     ...     return Demonstration(t, x, action="valve-turn", object="valve",
     ...                          grasp="front", regime=[force])
     >>> demos = [demo(1.0, 0.0), demo(1.1, 0.0), demo(2.0, 8.0), demo(2.1, 8.0)]
-    >>> model = ParametricDMP(n_gaussians=6).fit(demos, groups=["calm", "calm", "high", "high"])
+    >>> model = ParametricDMP(dmp=AttractorDMP(n_gaussians=6))
+    >>> model = model.fit(demos, groups=["calm", "calm", "high", "high"])
     >>> model.groups_
     ('calm', 'high')
     >>> model.influences([2.0]).round(3).tolist()
@@ -189,43 +206,31 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
 
     def __init__(
         self,
-        n_gaussians: int | str = 15,
-        kp_min: float = 0.5,
-        kp_max: float = 2.5,
+        dmp: AttractorDMP | None = None,
         *,
-        width: float = 1.0,
-        s_end: float = 0.01,
-        n_samples: int = 200,
-        centres: str = "consistent",
-        reg: float = 1e-6,
-        adapt_start: bool = True,
         influence: str = "inverse_distance",
         group_radius: float = 1.0,
+        **legacy: Any,
     ) -> None:
-        self.n_gaussians = n_gaussians
-        self.kp_min = kp_min
-        self.kp_max = kp_max
-        self.width = width
-        self.s_end = s_end
-        self.n_samples = n_samples
-        self.centres = centres
-        self.reg = reg
-        self.adapt_start = adapt_start
+        if legacy or not (dmp is None or isinstance(dmp, BaseEstimator)):
+            dmp = _legacy_template(dmp, legacy)
+        self.dmp = dmp
         self.influence = influence
         self.group_radius = group_radius
 
-    def _dmp(self) -> AttractorDMP:
-        return AttractorDMP(
-            self.n_gaussians,
-            self.kp_min,
-            self.kp_max,
-            width=self.width,
-            s_end=self.s_end,
-            n_samples=self.n_samples,
-            centres=self.centres,
-            reg=self.reg,
-            adapt_start=self.adapt_start,
-        )
+    def _template(self) -> AttractorDMP:
+        """The (unfitted) template of the group DMPs."""
+        if self.dmp is None:
+            return AttractorDMP()
+        if not isinstance(self.dmp, AttractorDMP):
+            raise ValidationError(
+                f"dmp must be an AttractorDMP (the template of every group's DMP), got {type(self.dmp).__name__}"
+            )
+        return self.dmp
+
+    @property
+    def _adapt_start(self) -> bool:
+        return bool(self._template().adapt_start)
 
     # ------------------------------------------------------------------ fit
     def fit(self, demos: Iterable[Demonstration], groups: Sequence[Hashable] | None = None) -> ParametricDMP:
@@ -246,49 +251,14 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         if self.influence not in INFLUENCE_MODES:
             raise ValidationError(_BAD_MODE.format(mode=repr(self.influence)))
         radius = check_positive("group_radius", self.group_radius)
-        demos = _check_demos(demos)
-        M = len(demos)
-        regimes = []
-        for i, d in enumerate(demos):
-            if d.regime is None:
-                raise ValidationError(
-                    f"demos[{i}] has no regime vector; give every demonstration a regime "
-                    f"(e.g. the estimated current force, N)"
-                )
-            if d.regime.shape != demos[0].regime.shape:  # type: ignore[union-attr]
-                raise ValidationError(
-                    f"Expected demos[{i}].regime with {demos[0].regime.size} elements "  # type: ignore[union-attr]
-                    f"like demos[0], got {d.regime.size}"
-                )
-            regimes.append(d.regime)
-        R = np.asarray(regimes, float)
-        if groups is None:
-            if M == 1:
-                labels = np.zeros(1, int)
-            else:
-                from scipy.cluster.hierarchy import fcluster, linkage
-                from scipy.spatial.distance import pdist
-
-                # condensed distances: a square regime matrix is never mistaken for distances
-                labels = fcluster(linkage(pdist(R), method="complete"), t=radius, criterion="distance")
-            names = [f"g{k}" for k in range(len(set(labels.tolist())))]
-            order = {lab: k for k, lab in enumerate(dict.fromkeys(labels.tolist()))}
-            idx = [order[lab] for lab in labels.tolist()]
-        else:
-            groups = list(groups)
-            if len(groups) != M:
-                raise ValidationError(f"Expected groups with {M} elements (one per demo), got {len(groups)}")
-            keys = list(dict.fromkeys(groups))
-            names = [str(k) for k in keys]
-            if len(set(names)) != len(names):
-                raise ValidationError("groups labels must stay distinct as strings; use str labels")
-            order = {lab: k for k, lab in enumerate(keys)}
-            idx = [order[g] for g in groups]
-        idx_arr = np.asarray(idx)
+        template = self._template()
+        demos = check_demos(demos)
+        R = _regimes(demos)
+        names, idx_arr = _group_indices(R, groups, radius)
         dmps, params = [], []
         for j in range(len(names)):
             members = [demos[i] for i in np.flatnonzero(idx_arr == j)]
-            dmps.append(self._dmp().fit(members))
+            dmps.append(clone(template).fit(members))
             params.append(R[idx_arr == j].mean(axis=0))
         self._set_groups(tuple(names), np.asarray(params, float), dmps)
         return self
@@ -301,14 +271,14 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         self.dof_names_ = dmps[0].dof_names_
         self.angular_ = dmps[0].angular_
         # angular centres of every group on the branch of group 0
-        self._mu_shift = []
+        self._branch_shifts = []
         a = self.angular_
         for m in dmps:
             shift = np.zeros(m.mu_.shape[1])
             if a.any():
-                shift[a] = -_TWO_PI * np.round((m.mu_[0, a] - dmps[0].mu_[0, a]) / _TWO_PI)
-            self._mu_shift.append(shift)
-        self._engine: _Engine | None = None
+                shift[a] = -TWO_PI * np.round((m.mu_[0, a] - dmps[0].mu_[0, a]) / TWO_PI)
+            self._branch_shifts.append(shift)
+        self._engine: Engine | None = None
         self._pending = False
         self._ref = None
         self._shape = (len(self.dof_names_),)
@@ -340,19 +310,20 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         out: NDArray[np.float64] = self.durations_ / total
         return out
 
-    def _build_engine(self, q: ArrayLike, duration: float | None, x0: NDArray[np.float64] | None = None) -> _Engine:
+    def _build_engine(self, q: ArrayLike, duration: float | None, x0: NDArray[np.float64] | None = None) -> Engine:
         m = self.influences(q)
         total = float(m @ self.durations_) if duration is None else check_positive("duration", duration)
         n = self.durations_ / total
+        start = x0 if self._adapt_start else None
         parts = []
         for j, dmp in enumerate(self.dmps_):
             if m[j] <= 0.0:
                 continue
-            mu = _adapted_centres(dmp._fit_dict(), self.angular_, x0 if self.adapt_start else None, self._mu_shift[j])
+            mu = adapted_centres(dmp._attractor_fit(), self.angular_, start, self._branch_shifts[j])
             parts.append(
                 (dmp.centres_, dmp.sigma_, dmp.stiffness_, dmp.damping_, mu, m[j] * n[j] ** 2, m[j] * n[j], m[j])
             )
-        return _Engine(parts, 1.0 / total, self.angular_)
+        return Engine(parts, 1.0 / total, self.angular_)
 
     def blended_duration(self, q: ArrayLike) -> float:
         """:math:`\\bar u = \\sum_j m_j u_j`, the reproduction's duration for ``q``, s."""
@@ -370,12 +341,12 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         self._q = self._check_q(q)
         self._run_duration = duration
         self._engine = self._build_engine(self._q, duration)
-        self._pending = bool(self.adapt_start)
+        self._pending = self._adapt_start
         self._x0: NDArray[np.float64] | None = None
         self._ref = None
         return self
 
-    def _start_engine(self, x0: NDArray[np.float64]) -> _Engine:
+    def _start_engine(self, x0: NDArray[np.float64]) -> Engine:
         """Engine for the run that starts at ``x0`` (first step after reset)."""
         self._x0 = np.array(x0, float)
         self._engine = self._build_engine(self._q, self._run_duration, x0)
@@ -398,7 +369,7 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         self._q = self._check_q(q)
         x0 = self._x0  # None until the first step of the run has fixed the start
         eng = self._build_engine(self._q, self._run_duration, x0)
-        eng.t0 = phase / eng.rate
+        eng.set_time(phase / eng.rate)
         self._engine = eng
         return self
 
@@ -418,7 +389,7 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         if eng is None:
             self._check_fitted()
             raise ValidationError("call reset(q) with the regime parameter before step()")
-        return _fast_step(self, eng, x, xd, dt, phase_rate)
+        return fast_step(self, eng, x, xd, dt, phase_rate)
 
     def rollout(
         self,
@@ -446,17 +417,19 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         T = 1.0 / eng.rate
         dt = check_positive("dt", dt)
         H = T if horizon is None else check_positive("horizon", horizon)
-        n = int(math.floor(H / dt + 1e-9)) + 1
-        if n > 10_000_000:
-            raise ValidationError(f"horizon / dt gives {n} steps; use a larger dt or a shorter horizon")
-        out = _rollout_engine(eng, x0, xd0, n, dt)
+        n = check_steps(H, dt)
+        out = rollout_engine(eng, x0, xd0, n, dt)
         if eng.has_angular:
             out[:, eng.angular] = wrap_angle(out[:, eng.angular])
         return out
 
     # --------------------------------------------------------------- data
     def to_data(self) -> ModelData:
-        """The fitted model as :class:`~cogskills.ModelData` (kind ``"pdmp"``)."""
+        """The fitted model as :class:`~cogskills.ModelData` (kind ``"pdmp"``).
+
+        The template's settings are stored flat in ``params["hyper"]`` beside
+        ``influence`` and ``group_radius`` (the layout of schema version 1).
+        """
         self._check_fitted()
         arrays: dict[str, NDArray[Any]] = {"params": self.params_}
         subs = []
@@ -465,16 +438,17 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
             subs.append({"params": d.params, "schema_version": d.schema_version})
             for k, v in d.arrays.items():
                 arrays[f"g{j}:{k}"] = v
+        t = self._template()
         hyper = {
-            "n_gaussians": self.n_gaussians if isinstance(self.n_gaussians, str) else int(self.n_gaussians),
-            "kp_min": float(self.kp_min),
-            "kp_max": float(self.kp_max),
-            "width": float(self.width),
-            "s_end": float(self.s_end),
-            "n_samples": int(self.n_samples),
-            "centres": str(self.centres),
-            "reg": float(self.reg),
-            "adapt_start": bool(self.adapt_start),
+            "n_gaussians": t.n_gaussians if isinstance(t.n_gaussians, str) else int(t.n_gaussians),
+            "kp_min": float(t.kp_min),
+            "kp_max": float(t.kp_max),
+            "width": float(t.width),
+            "s_end": float(t.s_end),
+            "n_samples": int(t.n_samples),
+            "centres": str(t.centres),
+            "reg": float(t.reg),
+            "adapt_start": bool(t.adapt_start),
             "influence": str(self.influence),
             "group_radius": float(self.group_radius),
         }
@@ -491,7 +465,7 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
         check_schema(data, "pdmp", PDMP_SCHEMA_VERSION)
         try:
             p = data.params
-            obj = cls(**p["hyper"])
+            obj = cls(**_constructor_from_hyper(p["hyper"], p["dmps"]))
             dmps = []
             for j, sub in enumerate(p["dmps"]):
                 pre = f"g{j}:"
@@ -512,3 +486,93 @@ class ParametricDMP(BaseEstimator):  # type: ignore[misc]
                 f"'pdmp' model data is incomplete or malformed ({exc!r}); re-fit and store it again"
             ) from None
         return obj
+
+
+def _legacy_template(first: Any, legacy: dict[str, Any]) -> AttractorDMP:
+    """``AttractorDMP(**settings)`` from the constructor's former keywords, with a DeprecationWarning."""
+    unknown = sorted(set(legacy) - set(LEGACY_DMP_KEYWORDS))
+    if unknown:
+        raise TypeError(f"ParametricDMP() got unexpected keyword arguments {unknown}")
+    settings = dict(legacy)
+    if first is not None:
+        if "n_gaussians" in settings:
+            raise TypeError("ParametricDMP() got multiple values for argument 'n_gaussians'")
+        settings["n_gaussians"] = first
+    given = ", ".join(f"{k}={settings[k]!r}" for k in LEGACY_DMP_KEYWORDS if k in settings)
+    warnings.warn(
+        f"ParametricDMP({given}) is deprecated; pass the group DMP's settings as a template: "
+        f"ParametricDMP(dmp=AttractorDMP({given}))",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return AttractorDMP(**settings)
+
+
+def _constructor_from_hyper(hyper: dict[str, Any], subs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Constructor keywords of a stored model: the flat ``hyper`` back into a template DMP.
+
+    The template's candidate lists of ``n_gaussians="auto"`` are not in
+    ``hyper``; they come from the first group's stored settings.
+    """
+    settings = {k: v for k, v in hyper.items() if k not in ("influence", "group_radius")}
+    sub_hyper = subs[0]["params"].get("hyper", {}) if subs else {}
+    for key in ("auto_gaussians", "auto_stiffness"):
+        if key in sub_hyper:
+            settings[key] = tuple(sub_hyper[key])
+    out: dict[str, Any] = {"dmp": AttractorDMP(**settings)}
+    for key in ("influence", "group_radius"):
+        if key in hyper:
+            out[key] = hyper[key]
+    return out
+
+
+def _regimes(demos: Sequence[Demonstration]) -> NDArray[np.float64]:
+    """Regime vectors ``(M, P)`` of the demonstrations, checked to exist and agree in length."""
+    regimes = []
+    for i, d in enumerate(demos):
+        if d.regime is None:
+            raise ValidationError(
+                f"demos[{i}] has no regime vector; give every demonstration a regime "
+                f"(e.g. the estimated current force, N)"
+            )
+        if d.regime.shape != demos[0].regime.shape:  # type: ignore[union-attr]
+            raise ValidationError(
+                f"Expected demos[{i}].regime with {demos[0].regime.size} elements "  # type: ignore[union-attr]
+                f"like demos[0], got {d.regime.size}"
+            )
+        regimes.append(d.regime)
+    return np.asarray(regimes, float)
+
+
+def _group_indices(
+    R: NDArray[np.float64], groups: Sequence[Hashable] | None, radius: float
+) -> tuple[list[str], NDArray[np.intp]]:
+    """Group names and the group index of each demonstration, in order of first appearance.
+
+    Without ``groups``, regime vectors ``R (M, P)`` are clustered by complete
+    linkage at ``radius``.
+    """
+    M = R.shape[0]
+    if groups is None:
+        if M == 1:
+            labels = np.zeros(1, int)
+        else:
+            from scipy.cluster.hierarchy import fcluster, linkage
+            from scipy.spatial.distance import pdist
+
+            # condensed distances: a square regime matrix is never mistaken for distances
+            labels = fcluster(linkage(pdist(R), method="complete"), t=radius, criterion="distance")
+        names = [f"g{k}" for k in range(len(set(labels.tolist())))]
+        order = {lab: k for k, lab in enumerate(dict.fromkeys(labels.tolist()))}
+        idx = [order[lab] for lab in labels.tolist()]
+    else:
+        groups = list(groups)
+        if len(groups) != M:
+            raise ValidationError(f"Expected groups with {M} elements (one per demo), got {len(groups)}")
+        keys = list(dict.fromkeys(groups))
+        names = [str(k) for k in keys]
+        if len(set(names)) != len(names):
+            raise ValidationError("groups labels must stay distinct as strings; use str labels")
+        order_g = {lab: k for k, lab in enumerate(keys)}
+        idx = [order_g[g] for g in groups]
+    return names, np.asarray(idx)

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from cogskills import Demonstration, ModelData
 from cogskills._serial import model_from_data
 from cogskills.skills import AttractorDMP
-from cogskills.skills._dmp import wrap_angle
+from cogskills.geometry import wrap_angle
 from cogskills.validation import ValidationError
 
 #: stiff enough for the 4 s test movements: sqrt(kp) * T >= 20 (docs/dmp.md)

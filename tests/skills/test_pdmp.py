@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from cogskills import Demonstration, ModelData
 from cogskills._serial import model_from_data
 from cogskills.skills import AttractorDMP, ParametricDMP
-from cogskills.skills._dmp import wrap_angle
+from cogskills.geometry import wrap_angle
 from cogskills.skills._pdmp import influence_weights
 from cogskills.validation import ValidationError
 
@@ -127,12 +127,12 @@ def test_bad_influence_inputs():
 def test_automatic_grouping_and_explicit_labels():
     rng = np.random.default_rng(1)
     demos = regime_demos(rng, [(0, 0, 0), (0, 8, 0)])
-    m = ParametricDMP(**KP).fit(demos)
+    m = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos)
     assert m.groups_ == ("g0", "g1")
     assert np.allclose(m.params_, [[0, 0, 0], [0, 8, 0]], atol=0.2)
-    one = ParametricDMP(group_radius=100.0, **KP).fit(demos)
+    one = ParametricDMP(dmp=AttractorDMP(**KP), group_radius=100.0).fit(demos)
     assert len(one.groups_) == 1
-    lab = ParametricDMP(**KP).fit(demos, groups=["calm", "calm", "high", "high"])
+    lab = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos, groups=["calm", "calm", "high", "high"])
     assert lab.groups_ == ("calm", "high")
     assert np.allclose(lab.params_, m.params_)
 
@@ -140,7 +140,7 @@ def test_automatic_grouping_and_explicit_labels():
 def test_one_group_equals_its_attractor_dmp():
     rng = np.random.default_rng(2)
     demos = regime_demos(rng, [(0, 4, 0)], per=3)
-    p = ParametricDMP(**KP).fit(demos)
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos)
     a = AttractorDMP(**KP).fit(demos)
     x0 = np.array([0.1, -0.1])
     for q in ([0, 4, 0], [5, -3, 2]):
@@ -151,7 +151,7 @@ def test_one_group_equals_its_attractor_dmp():
 def test_exact_match_reproduces_that_group():
     rng = np.random.default_rng(3)
     demos = regime_demos(rng, [(0, 0, 0), (0, 4, 0), (0, 8, 0)])
-    p = ParametricDMP(**KP).fit(demos)
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos)
     for j in range(3):
         q = p.params_[j]
         assert np.allclose(p.influences(q), np.eye(3)[j])
@@ -163,7 +163,7 @@ def test_exact_match_reproduces_that_group():
 def test_blend_lies_between_the_strategies_and_time_advances_together():
     rng = np.random.default_rng(4)
     demos = regime_demos(rng, [(0, 0, 0), (8, 8, 0)])
-    p = ParametricDMP(**KP).fit(demos)
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos)
     q = p.params_.mean(axis=0)
     m = p.influences(q)
     assert np.allclose(m, [0.5, 0.5])
@@ -190,7 +190,7 @@ def test_time_scaled_blending_keeps_a_common_path():
     n = 301
     path = np.column_stack([minjerk(n), 0.5 * np.sin(np.pi * minjerk(n))])
     demos = [demo(np.linspace(0, T, n), path, regime=[r]) for T, r in ((10.0, 0.0), (20.0, 8.0))]
-    p = ParametricDMP(kp_min=2.0, kp_max=10.0).fit(demos)
+    p = ParametricDMP(dmp=AttractorDMP(kp_min=2.0, kp_max=10.0)).fit(demos)
     y = p.rollout(path[0], [4.0], dt=0.01)
     assert np.isclose(p.blended_duration([4.0]), 15.0)
     ref = np.column_stack([np.interp(np.linspace(0, 1, len(y)), np.linspace(0, 1, n), path[:, j]) for j in range(2)])
@@ -200,7 +200,7 @@ def test_time_scaled_blending_keeps_a_common_path():
 def test_equal_distances_blend_uniformly_and_finite():
     rng = np.random.default_rng(5)
     demos = regime_demos(rng, [(0, 0, 0), (0, 8, 0), (8, 0, 0)], per=1)
-    p = ParametricDMP(**KP).fit(demos)
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos)
     c = p.params_.mean(axis=0)
     # a point equidistant from the three group parameters (circumcentre in their plane)
     A = 2 * (p.params_[1:] - p.params_[0])
@@ -215,7 +215,7 @@ def test_equal_distances_blend_uniformly_and_finite():
 def test_any_number_of_groups(J):
     rng = np.random.default_rng(10 + J)
     regimes = [(0.0, 2.0 * j, 0.0) for j in range(J)]
-    p = ParametricDMP(n_gaussians=8, **KP).fit(regime_demos(rng, regimes, per=1))
+    p = ParametricDMP(dmp=AttractorDMP(n_gaussians=8, **KP)).fit(regime_demos(rng, regimes, per=1))
     assert len(p.groups_) == J
     for q in rng.normal(scale=5, size=(5, 3)):
         m = p.influences(q)
@@ -227,8 +227,8 @@ def test_any_number_of_groups(J):
 def test_groups_with_different_gaussian_counts_blend():
     rng = np.random.default_rng(6)
     demos = regime_demos(rng, [(0, 0, 0), (0, 8, 0)])
-    p = ParametricDMP(**KP).fit(demos)
-    p2 = ParametricDMP(n_gaussians=9, **KP).fit(demos[2:])
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos)
+    p2 = ParametricDMP(dmp=AttractorDMP(n_gaussians=9, **KP)).fit(demos[2:])
     p.dmps_[1] = p2.dmps_[0]
     p._set_groups(p.groups_, p.params_, p.dmps_)
     y = p.rollout(np.zeros(2), [0, 4, 0], dt=0.01)
@@ -248,7 +248,7 @@ def test_angles_of_groups_on_other_branches_do_not_spin():
         demo(t, wrap_angle(a0), regime=[0.0], angular=[True], dof_names=["yaw"]),
         demo(t, wrap_angle(a0 + math.radians(10)) - 2 * np.pi, regime=[8.0], angular=[True], dof_names=["yaw"]),
     ]
-    p = ParametricDMP(kp_min=2.0, kp_max=10.0).fit(demos)
+    p = ParametricDMP(dmp=AttractorDMP(kp_min=2.0, kp_max=10.0)).fit(demos)
     y = p.rollout([math.radians(175)], [4.0], dt=0.05)
     u = np.unwrap(y[:, 0])
     assert u.min() > math.radians(165) and u.max() < math.radians(205)
@@ -258,7 +258,7 @@ def test_angles_of_groups_on_other_branches_do_not_spin():
 # ---------------------------------------------------------- closed loop, data
 def test_step_loop_equals_rollout():
     rng = np.random.default_rng(7)
-    p = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
     q = [0.0, 3.0, 0.0]
     x0 = np.array([0.05, 0.02])
     y = p.rollout(x0, q, dt=0.01)
@@ -271,7 +271,7 @@ def test_step_loop_equals_rollout():
 
 def test_round_trip_gives_identical_rollouts():
     rng = np.random.default_rng(8)
-    p = ParametricDMP(n_gaussians=10, influence="paper", **KP).fit(regime_demos(rng, [(0, 0, 0), (0, 4, 0), (0, 8, 0)]))
+    p = ParametricDMP(dmp=AttractorDMP(n_gaussians=10, **KP), influence="paper").fit(regime_demos(rng, [(0, 0, 0), (0, 4, 0), (0, 8, 0)]))
     data = p.to_data()
     assert data.kind == "pdmp" and data.schema_version == 1
     back = model_from_data(ModelData.from_npz_bytes(data.to_npz_bytes()))
@@ -302,7 +302,7 @@ def test_bad_fit_inputs():
     with pytest.raises(ValidationError, match="demos is empty"):
         ParametricDMP().fit([])
     with pytest.raises(ValidationError, match="kp_max"):
-        ParametricDMP(kp_min=5.0, kp_max=1.0).fit(demos)
+        ParametricDMP(dmp=AttractorDMP(kp_min=5.0, kp_max=1.0)).fit(demos)
 
 
 def test_bad_reproduction_inputs():
@@ -344,7 +344,7 @@ def test_bad_model_data():
 
 def test_set_parameter_keeps_the_phase_and_switches_strategy():
     rng = np.random.default_rng(12)
-    p = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
     q0, q1 = p.params_[0], p.params_[1]
     p.reset(q0)
     x, xd = np.zeros(2), np.zeros(2)
@@ -361,18 +361,18 @@ def test_set_parameter_keeps_the_phase_and_switches_strategy():
     p.set_parameter(q0)  # unchanged parameter: same engine terms
     with pytest.raises(ValidationError, match="Expected q with 3 elements"):
         p.set_parameter([1.0])
-    plain = ParametricDMP(adapt_start=False, **KP).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
+    plain = ParametricDMP(dmp=AttractorDMP(adapt_start=False, **KP)).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
     plain.reset(q0)
     plain.set_parameter(q1)  # before any step, without start adaptation
     assert np.all(np.isfinite(plain.step(np.zeros(2), np.zeros(2), 0.01)[0]))
-    fresh = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0)]))
+    fresh = ParametricDMP(dmp=AttractorDMP(**KP)).fit(regime_demos(rng, [(0, 0, 0)]))
     with pytest.raises(ValidationError, match="call reset\\(q\\) with the regime parameter before set_parameter"):
         fresh.set_parameter([0, 0, 0])
 
 
 def test_bad_rollout_steps_and_horizon():
     rng = np.random.default_rng(13)
-    p = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0)]))
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(regime_demos(rng, [(0, 0, 0)]))
     with pytest.raises(ValidationError, match="dt must be finite and > 0"):
         p.rollout([0.0, 0.0], [0, 0, 0], dt=0.0)
     with pytest.raises(ValidationError, match="horizon / dt gives"):
@@ -387,9 +387,10 @@ def test_bad_rollout_steps_and_horizon():
 def test_follows_the_scikit_learn_estimator_contract():
     from sklearn.base import BaseEstimator, clone
 
-    p = ParametricDMP(10, influence="inverse_square", group_radius=2.0, **KP)
+    p = ParametricDMP(dmp=AttractorDMP(10, **KP), influence="inverse_square", group_radius=2.0)
     assert isinstance(p, BaseEstimator)
-    assert p.get_params()["influence"] == "inverse_square" and p.get_params()["n_gaussians"] == 10
+    assert p.get_params()["influence"] == "inverse_square" and p.get_params()["dmp__n_gaussians"] == 10
+    assert set(p.get_params(deep=False)) == {"dmp", "influence", "group_radius"}
     assert not [k for k in vars(p) if k.endswith("_")], "__init__ stores parameters only"
     rng = np.random.default_rng(11)
     demos = regime_demos(rng, [(0, 0, 0), (0, 8, 0)])
@@ -397,7 +398,11 @@ def test_follows_the_scikit_learn_estimator_contract():
     fitted = {k for k in vars(p) if not k.startswith("_") and k not in p.get_params()}
     assert fitted and all(k.endswith("_") for k in fitted), fitted
     c = clone(p)
-    assert c.get_params() == p.get_params() and not hasattr(c, "dmps_")
+    assert c.dmp is not p.dmp and c.dmp.get_params() == p.dmp.get_params() and not hasattr(c, "dmps_")
+    assert {k: v for k, v in c.get_params().items() if k != "dmp"} == {
+        k: v for k, v in p.get_params().items() if k != "dmp"
+    }
+    assert all(m is not p.dmp and m.get_params() == p.dmp.get_params() for m in p.dmps_), "clones of the template"
     c.fit(demos)
     q = [0.0, 3.0, 0.0]
     assert np.array_equal(c.rollout(np.zeros(2), q), p.rollout(np.zeros(2), q))
@@ -408,7 +413,7 @@ def test_follows_the_scikit_learn_estimator_contract():
 def test_influence_can_change_on_a_fitted_model():
     """The influence mode acts at reproduction only: set_params on a fitted model re-weights it."""
     rng = np.random.default_rng(12)
-    p = ParametricDMP(**KP).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
+    p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(regime_demos(rng, [(0, 0, 0), (0, 8, 0)]))
     q = [0.0, 2.0, 0.0]
     d = np.linalg.norm(p.params_ - np.asarray(q)[None, :], axis=1)
     before = p.influences(q)
@@ -441,5 +446,42 @@ def test_square_regime_matrix_groups_without_a_warning():
     demos = [demo(d.t, d.x, regime=[0.0, 0.0, 0.0]) for d in demos]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        p = ParametricDMP(**KP).fit(demos)
+        p = ParametricDMP(dmp=AttractorDMP(**KP)).fit(demos)
     assert p.groups_ == ("g0",)
+
+
+def test_the_former_keywords_still_build_the_template_with_a_deprecation_warning():
+    """ParametricDMP(n_gaussians=..., kp_min=...) is ParametricDMP(dmp=AttractorDMP(...)), with a warning."""
+    rng = np.random.default_rng(21)
+    demos = regime_demos(rng, [(0, 0, 0), (0, 8, 0)])
+    new = ParametricDMP(dmp=AttractorDMP(8, adapt_start=False, **KP), influence="inverse_square").fit(demos)
+    with pytest.warns(DeprecationWarning, match=r"ParametricDMP\(dmp=AttractorDMP\(n_gaussians=8, kp_min=20.0"):
+        old = ParametricDMP(8, adapt_start=False, influence="inverse_square", **KP)
+    with pytest.warns(DeprecationWarning, match="deprecated"):
+        old_kw = ParametricDMP(n_gaussians=8, adapt_start=False, influence="inverse_square", **KP)
+    for p in (old, old_kw):
+        assert p.dmp.get_params() == new.dmp.get_params() and p.influence == "inverse_square"
+        p.fit(demos)
+        q = [0.0, 3.0, 0.0]
+        assert np.array_equal(p.rollout(np.zeros(2), q), new.rollout(np.zeros(2), q))
+        assert p.to_data().params == new.to_data().params
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        ParametricDMP(n_gaussian=8)
+
+
+def test_the_template_must_be_an_attractor_dmp():
+    demos = regime_demos(np.random.default_rng(2), [(0, 0, 0), (0, 8, 0)])
+    from cogskills.skills import GMMSkill
+
+    with pytest.raises(ValidationError, match="dmp must be an AttractorDMP"):
+        ParametricDMP(dmp=GMMSkill()).fit(demos)
+
+
+def test_a_stored_model_keeps_its_template():
+    """The template's settings, auto candidates included, come back from the stored form."""
+    demos = regime_demos(np.random.default_rng(4), [(0, 0, 0), (0, 8, 0)])
+    tpl = AttractorDMP(6, width=1.5, auto_gaussians=(4, 6), **KP)
+    p = ParametricDMP(dmp=tpl, group_radius=3.0).fit(demos)
+    back = model_from_data(p.to_data())
+    assert back.dmp.get_params() == tpl.get_params() and back.group_radius == 3.0
+    assert back.to_data().params == p.to_data().params

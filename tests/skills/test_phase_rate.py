@@ -93,7 +93,7 @@ def test_slower_pace_takes_longer_to_the_same_goal(dmp):
 
 def test_pdmp_shares_the_paced_phase_with_its_groups():
     demos = _demos(regime=[0.0]) + _demos(goal=(1.5, 2.5), regime=[8.0])
-    p = ParametricDMP(8, 20.0, 100.0, adapt_start=False).fit(demos, groups=["calm", "high"])
+    p = ParametricDMP(dmp=AttractorDMP(8, 20.0, 100.0, adapt_start=False)).fit(demos, groups=["calm", "high"])
     single = AttractorDMP(8, 20.0, 100.0, adapt_start=False).fit(_demos(goal=(1.5, 2.5), regime=[8.0]))
     p.reset([8.0])  # exact match: all the weight on the high group
     single.reset()
