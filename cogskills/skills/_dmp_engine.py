@@ -389,7 +389,8 @@ def _engine_step(
     D = eng.n_dofs
     if eng.has_angular:
         a = eng.angular
-        ref = model._ref if model._ref is not None else eng.start_reference
+        # the fast path keeps its whole output [x, xd, sum] as the reference: its first D entries
+        ref = (model._ref if model._ref is not None else eng.start_reference)[:D]
         x = x.copy()
         x[a] = ref[a] + wrap_angle(x[a] - ref[a])
     out = eng.step(x, xd, dt) if rate == 1.0 else eng.step_scaled(x, xd, dt, rate)

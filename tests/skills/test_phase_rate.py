@@ -110,3 +110,20 @@ def test_bad_phase_rate_is_refused_naming_it(dmp, bad):
     dmp.reset()
     with pytest.raises(ValidationError, match="phase_rate"):
         dmp.step(np.zeros(2), np.zeros(2), 0.05, phase_rate=bad)
+
+
+def test_a_slowed_step_after_regular_steps_with_an_angular_dof():
+    """Phase stopping may start after regular closed-loop steps of a model with an angle."""
+    t = np.linspace(0.0, 3.0, 151)
+    s = t / 3.0
+    mj = 10 * s**3 - 15 * s**4 + 6 * s**5
+    x = np.column_stack([mj, 2.5 + 3.0 * mj])
+    demo = Demonstration(
+        t, x, action="push", object="box", grasp="front", dof_names=["a", "yaw"], angular=[False, True]
+    )
+    model = AttractorDMP(8, 20.0, 100.0).fit([demo])
+    model.reset()
+    x, xd = np.array([0.0, 2.5]), np.zeros(2)
+    for k in range(60):
+        x, xd = model.step(x, xd, 0.01, phase_rate=0.5 if 20 <= k < 40 else 1.0)
+    assert np.all(np.isfinite(x)) and -np.pi <= x[1] < np.pi
