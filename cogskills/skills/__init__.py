@@ -6,7 +6,8 @@ end in ``_``) and converts to and from :class:`cogskills.ModelData`.
 """
 
 from ._dmp import AttractorDMP
-from ._gmm import GMMSkill, gmr_predict
+from ._gmm import GMMSkill
+from ._gmr import gmr_predict
 from ._pdmp import INFLUENCE_MODES, ParametricDMP, influence_weights
 
 __all__ = ["AttractorDMP", "GMMSkill", "INFLUENCE_MODES", "ParametricDMP", "gmr_predict", "influence_weights"]

@@ -20,7 +20,8 @@ down, with their reasons, in ``docs/dmp.md``.
 
 This module holds the estimator; the numeric parts live beside it: the
 canonical system and basis in ``_dmp_basis``, the fit (eqs. 3-7) in
-``_dmp_fit`` and the reproduction engine (eq. 8) in ``_dmp_engine``.
+``_dmp_fit``, the automatic choice of ``K`` in ``_dmp_select`` and the
+reproduction engine (eq. 8) in ``_dmp_engine``.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from ..validation import ValidationError, check_array, check_positive
 from ._dmp_basis import PHI_TAIL_WIDTHS, canonical_phase, phase_weights
 from ._dmp_engine import Engine, check_steps, engine_from_fit, fast_step, rollout_engine
 from ._dmp_fit import AttractorFit, PreparedDemos, check_demos, fit_attractors
+from ._dmp_select import cross_validate
 
 __all__ = ["AttractorDMP", "DMP_SCHEMA_VERSION"]
 
@@ -49,20 +51,6 @@ logger = logging.getLogger(__name__)
 
 #: layout version of the "dmp" model data
 DMP_SCHEMA_VERSION = 1
-
-
-def _rollout_rmse(
-    fit: AttractorFit, X: NDArray[np.float64], duration: float, angular: NDArray[np.bool_], adapt: bool
-) -> float:
-    """Mean distance between a reproduction from ``X[0]`` and ``X`` (n, D)."""
-    n = X.shape[0]
-    dt = duration / (n - 1)
-    eng = engine_from_fit(fit, angular, duration, X[0] if adapt else None)
-    Y = rollout_engine(eng, X[0], np.zeros(X.shape[1]), n, dt)
-    diff = Y - X
-    if angular.any():
-        diff[:, angular] = wrap_angle(diff[:, angular])
-    return float(np.sqrt((diff * diff).sum(axis=1)).mean())
 
 
 ParamInt = Union[int, str]
@@ -303,29 +291,17 @@ class AttractorDMP(BaseEstimator):  # type: ignore[misc]  # sklearn has no type 
         return self
 
     def _cross_validate(self, prep: PreparedDemos) -> tuple[int, float, dict[tuple[int, float], float]]:
-        M = prep.positions.shape[0]
-        scores: dict[tuple[int, float], float] = {}
-        for K in self.auto_gaussians:
-            for mult in self.auto_stiffness:
-                errs = []
-                for i in range(M):
-                    idx = np.array([j for j in range(M) if j != i])
-                    fit = fit_attractors(
-                        prep,
-                        idx,
-                        int(K),
-                        float(self.width),
-                        float(self.kp_min) * mult,
-                        float(self.kp_max) * mult,
-                        self.centres,
-                        float(self.reg),
-                    )
-                    errs.append(
-                        _rollout_rmse(
-                            fit, prep.positions[i], float(prep.durations[i]), prep.angular, bool(self.adapt_start)
-                        )
-                    )
-                scores[(int(K), float(mult))] = float(np.mean(errs))
+        scores = cross_validate(
+            prep,
+            self.auto_gaussians,
+            self.auto_stiffness,
+            width=float(self.width),
+            kp_min=float(self.kp_min),
+            kp_max=float(self.kp_max),
+            centres=self.centres,
+            reg=float(self.reg),
+            adapt=bool(self.adapt_start),
+        )
         best = min(scores, key=lambda k: (scores[k], k))
         logger.debug("DMP cross-validation scores %s, best %s", scores, best)
         return best[0], best[1], scores

@@ -23,27 +23,33 @@ the same name.
 The regression terms of every component (Cholesky factor of the input block,
 regression matrix, conditional covariance) are computed once, when the
 parameters are set, so :meth:`GMMSkill.predict` is a few vectorised array
-operations over all query points and components.
+operations over all query points and components.  The regression itself is
+in ``_gmr``, the column names in ``_gmm_columns``.
 """
 
 from __future__ import annotations
 
 import logging
-import math
-import re
-import warnings
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from typing import Any, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import linalg
 from sklearn.base import BaseEstimator
 
 from .._serial import ModelData, check_schema, register_model
 from ..data import Demonstration
-from ..validation import ValidationError, check_array, check_finite, check_names
+from ..validation import ValidationError, check_names
+from ._gmm_columns import (
+    TIME_COLUMNS,
+    angular_columns,
+    check_param_names,
+    column,
+    column_names,
+    resolve_seed,
+    stacked_columns,
+)
+from ._gmr import check_gmm_parameters, check_queries, gmr_apply, gmr_predict, gmr_terms
 
 __all__ = ["GMMSkill", "gmr_predict", "GMM_SCHEMA_VERSION"]
 
@@ -51,487 +57,6 @@ logger = logging.getLogger(__name__)
 
 #: layout version of the "gmm" model data
 GMM_SCHEMA_VERSION = 1
-
-_TIME_COLUMNS = ("t", "s")
-_FEATURE_COLUMN = re.compile(r"^(?P<key>.+)\[(?P<col>\d+)\]$")
-_LOG_2PI = float(np.log(2.0 * np.pi))
-_TWO_PI = 2.0 * np.pi
-#: largest error allowed in a log-weight by the one-input quadratic form
-_QUAD_TOL = 1e-11
-#: a window that no query falls in
-_NO_WINDOW = (0.0, math.inf, -math.inf)
-#: log-weight of a zero-prior component on that path: finite, and exp() of it is 0
-_DEAD_LOG_WEIGHT = -1e300
-
-
-# --------------------------------------------------------------------------- GMR core
-@dataclass(frozen=True)
-class _GMRTerms:
-    """Per-component regression terms, computed once from the GMM parameters.
-
-    Shapes use ``K`` components, ``i`` inputs and ``o`` outputs.
-    """
-
-    mu_in: NDArray[np.float64]  # (K, i)
-    mu_out: NDArray[np.float64]  # (K, o)
-    chol_inv: NDArray[np.float64]  # (K, i, i): L_k^{-1}, L_k L_k^T = Sigma_k,in,in
-    log_norm: NDArray[np.float64]  # (K,): log phi_k - log sqrt((2 pi)^i |Sigma_in|)
-    regress: NDArray[np.float64]  # (K, o, i): A_k = Sigma_out,in Sigma_in,in^{-1}
-    offset: NDArray[np.float64]  # (K, o): b_k = mu_out - A_k mu_in
-    offset_regress: NDArray[np.float64]  # (2 K, o): [b_k; A_k], one input only
-    half_scale: NDArray[np.float64]  # (K,): 1 / (sqrt(2) sigma_k), one input only
-    half_scaled_mu: NDArray[np.float64]  # (K, 1): mu_k / (sqrt(2) sigma_k), one input only
-    cond_cov: NDArray[np.float64]  # (K, o, o): Sigma_out,out - A Sigma_in,out
-    # one input only: log-weights as a quadratic in x' = x - x_ref, valid in a window
-    quad: NDArray[np.float64]  # (K, 3): [c0, c1, c2], log_w = c0 + c1 x' + c2 x'^2
-    window: tuple[float, float, float]  # (x_ref, x_lo, x_hi); x_lo > x_hi disables it
-    offset_regress_ref: NDArray[np.float64]  # (2 K, o): [b_k + A_k x_ref; A_k]
-
-
-def _check_gmm_parameters(
-    priors: ArrayLike, means: ArrayLike, covariances: ArrayLike
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Validate mixture parameters; return them as float arrays."""
-    pri = check_array("priors", priors, ndim=1, min_rows=1)
-    k = pri.shape[0]
-    mu = check_array("means", means, ndim=2)
-    if mu.shape[0] != k:
-        raise ValidationError(f"Expected means with {k} rows (one per component), got {mu.shape[0]}")
-    n = mu.shape[1]
-    if n < 2:
-        raise ValidationError(f"Expected means with at least 2 columns (inputs + outputs), got {n}")
-    cov = check_array("covariances", covariances, ndim=3)
-    if cov.shape != (k, n, n):
-        raise ValidationError(f"Expected covariances with shape ({k}, {n}, {n}), got {cov.shape}")
-    if np.any(pri < 0) or not np.isclose(pri.sum(), 1.0, rtol=0, atol=1e-6):
-        raise ValidationError(
-            f"priors must be non-negative and sum to 1, got sum {pri.sum():.6g} "
-            f"(normalise them with priors / priors.sum())"
-        )
-    scale = np.maximum(np.abs(cov).max(axis=(1, 2)), 1e-300)
-    asym = np.abs(cov - np.swapaxes(cov, 1, 2)).max(axis=(1, 2))
-    bad = np.flatnonzero(asym > 1e-8 * scale)
-    if bad.size:
-        raise ValidationError(
-            f"covariances[{bad[0]}] is not symmetric (max |C - C.T| = {asym[bad[0]]:.3g}); pass (C + C.T) / 2"
-        )
-    eig_min = np.linalg.eigvalsh(0.5 * (cov + np.swapaxes(cov, 1, 2))).min(axis=1)
-    bad = np.flatnonzero(eig_min < -1e-10 * scale)
-    if bad.size:
-        raise ValidationError(
-            f"covariances[{bad[0]}] is not positive semi-definite (smallest eigenvalue "
-            f"{eig_min[bad[0]]:.3g}); pass a valid covariance matrix"
-        )
-    return pri / pri.sum(), mu, cov
-
-
-def _check_indices(
-    in_idx: Sequence[int], out_idx: Sequence[int], n_features: int
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    ii = np.asarray(in_idx, dtype=np.intp).reshape(-1)
-    oo = np.asarray(out_idx, dtype=np.intp).reshape(-1)
-    for name, idx in (("in_idx", ii), ("out_idx", oo)):
-        if idx.size == 0:
-            raise ValidationError(f"{name} is empty; give at least one column index")
-        if np.any(idx < 0) or np.any(idx >= n_features):
-            raise ValidationError(
-                f"{name} {idx.tolist()} has indices outside 0..{n_features - 1} (the GMM has {n_features} columns)"
-            )
-        if np.unique(idx).size != idx.size:
-            raise ValidationError(f"{name} {idx.tolist()} repeats a column; list each once")
-    if np.intersect1d(ii, oo).size:
-        raise ValidationError(
-            f"in_idx {ii.tolist()} and out_idx {oo.tolist()} share columns "
-            f"{np.intersect1d(ii, oo).tolist()}; a column is either input or output"
-        )
-    return ii, oo
-
-
-def _gmr_terms(
-    priors: NDArray[np.float64],
-    means: NDArray[np.float64],
-    covariances: NDArray[np.float64],
-    in_idx: NDArray[np.intp],
-    out_idx: NDArray[np.intp],
-    reg_covar: float = 0.0,
-) -> _GMRTerms:
-    """Condition every component once (Cholesky + triangular solves, no inverse).
-
-    A singular input block is regularised by adding ``reg_covar`` (or
-    ``1e-6`` when that is 0, scikit-learn's default) to its diagonal, with a
-    warning; if it is still not positive definite a :class:`ValidationError`
-    is raised.
-    """
-    k = priors.shape[0]
-    n_in, n_out = in_idx.size, out_idx.size
-    s_ii = covariances[:, in_idx[:, None], in_idx[None, :]]  # (K, i, i)
-    s_oi = covariances[:, out_idx[:, None], in_idx[None, :]]  # (K, o, i)
-    s_oo = covariances[:, out_idx[:, None], out_idx[None, :]]  # (K, o, o)
-    chol_inv = np.empty((k, n_in, n_in))
-    regress = np.empty((k, n_out, n_in))
-    log_det = np.empty(k)
-    eye = np.eye(n_in)
-    for c in range(k):
-        block = s_ii[c]
-        try:
-            low = linalg.cholesky(block, lower=True)
-        except linalg.LinAlgError:
-            jitter = reg_covar if reg_covar > 0 else 1e-6
-            warnings.warn(
-                f"the input block of covariances[{c}] is singular; adding {jitter:.3g} "
-                f"to its diagonal (raise reg_covar or use fewer components)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            try:
-                low = linalg.cholesky(block + jitter * eye, lower=True)
-            except linalg.LinAlgError:  # pragma: no cover - PSD was checked before
-                raise ValidationError(
-                    f"the input block of covariances[{c}] is singular even after "
-                    f"regularisation; check the inputs vary in the data or raise reg_covar"
-                ) from None
-        chol_inv[c] = linalg.solve_triangular(low, eye, lower=True)
-        log_det[c] = 2.0 * np.log(np.diag(low)).sum()
-        # A = S_oi S_ii^{-1}  <=>  S_ii A^T = S_io, solved with the Cholesky factor
-        regress[c] = linalg.cho_solve((low, True), s_oi[c].T).T
-    cond = s_oo - regress @ np.swapaxes(s_oi, 1, 2)
-    cond = 0.5 * (cond + np.swapaxes(cond, 1, 2))
-    with np.errstate(divide="ignore"):
-        log_pri = np.log(priors)
-    log_norm = log_pri - 0.5 * (n_in * _LOG_2PI + log_det)
-    offset = means[:, out_idx] - np.einsum("koi,ki->ko", regress, means[:, in_idx])
-    half = chol_inv[:, 0, 0] / np.sqrt(2.0)
-    if n_in == 1:
-        quad, window, offset_regress_ref = _quadratic_form(
-            means[:, in_idx[0]], half, log_norm, offset, regress[:, :, 0]
-        )
-    else:
-        quad, window, offset_regress_ref = np.empty((0, 3)), _NO_WINDOW, np.empty((0, n_out))
-    terms = _GMRTerms(
-        mu_in=np.ascontiguousarray(means[:, in_idx]),
-        mu_out=np.ascontiguousarray(means[:, out_idx]),
-        chol_inv=chol_inv,
-        log_norm=log_norm,
-        regress=regress,
-        offset=offset,
-        offset_regress=np.vstack([offset, regress[:, :, 0]]) if n_in == 1 else np.empty((0, n_out)),
-        half_scale=half,
-        half_scaled_mu=(half * means[:, in_idx[0]])[:, None],
-        cond_cov=cond,
-        quad=quad,
-        window=window,
-        offset_regress_ref=offset_regress_ref,
-    )
-    for arr in terms.__dict__.values():
-        if isinstance(arr, np.ndarray):
-            arr.setflags(write=False)
-    return terms
-
-
-def _quadratic_form(
-    mu: NDArray[np.float64],
-    half: NDArray[np.float64],
-    log_norm: NDArray[np.float64],
-    offset: NDArray[np.float64],
-    slope: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], tuple[float, float, float], NDArray[np.float64]]:
-    r"""One input: the log-weights as one small matrix product, and where it is exact enough.
-
-    With :math:`a_k = 1 / (\sqrt 2 \sigma_k)`,
-    :math:`\ell_k = \log \phi_k - \tfrac12 \log(2 \pi \sigma_k^2)`,
-    :math:`x' = x - x_{ref}` and :math:`\mu'_k = \mu_k - x_{ref}`
-    (:math:`x_{ref}` the middle of the component means),
-
-    .. math::
-
-        \log w_k = \ell_k - a_k^2 (x' - \mu'_k)^2
-                  = (\ell_k - a_k^2 \mu_k'^2) + 2 a_k^2 \mu'_k x' - a_k^2 x'^2,
-
-    so the ``(K, m)`` log-weights are ``quad (K, 3) @ [1; x'; x'^2] (3, m)``.
-    Expanding the square trades the cancellation-free form for one product.
-    Rounding the coefficients, :math:`x'`, :math:`x'^2` and the three-term
-    dot product errs by about
-    :math:`9 \epsilon (|\ell_k| + a_k^2 (|\mu'_k| + |x'|)^2)` at most; the
-    window ``|x'| <= B`` is the largest in which
-    :math:`16 \epsilon (\ldots)` stays below ``_QUAD_TOL`` for every
-    component, so a weight is off by a relative ``1e-11`` at most.  Queries
-    outside the window (and mixtures too narrow for any window) take the
-    cancellation-free path.  Components with a zero prior get the constant
-    log-weight ``-1e300`` (zero weight, as :math:`\ell_k = -\infty` gives on
-    the other path) and are left out of the bound.
-    """
-    x_ref = 0.5 * (float(mu.min()) + float(mu.max()))
-    mu_c = mu - x_ref
-    live = np.isfinite(log_norm)
-    with np.errstate(over="ignore", invalid="ignore"):  # such mixtures get no window
-        a2 = half * half
-        quad = np.column_stack([log_norm - a2 * mu_c * mu_c, 2.0 * a2 * mu_c, -a2])
-        budget = _QUAD_TOL / (16.0 * np.finfo(float).eps) - np.abs(log_norm[live])
-        reach = np.sqrt(budget / a2[live]) - np.abs(mu_c[live])
-    # a zero prior: a finite log-weight whose exp is 0, so no -inf enters the product
-    quad[~live, 0] = _DEAD_LOG_WEIGHT
-    bound = float(reach.min()) if reach.size else -1.0
-    if math.isfinite(bound) and bound > 0.0:
-        window = (x_ref, x_ref - bound, x_ref + bound)
-    else:
-        window = _NO_WINDOW
-    offset_regress_ref = np.vstack([offset + slope * x_ref, slope])
-    return quad, window, offset_regress_ref
-
-
-def _gmr_apply(
-    terms: _GMRTerms, X: NDArray[np.float64], lo: float, hi: float, return_cov: bool
-) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """GMR for finite query points ``X (m, i)``, whose values lie in ``[lo, hi]``.
-
-    Arrays are laid out ``(K, m)`` so the reductions over components run
-    along the first axis (vectorised over the query points).  For one input
-    inside the window of :func:`_quadratic_form` the log-weights are one
-    ``(K, 3) @ (3, m)`` product; elsewhere Mahalanobis distances use the
-    differences ``x - mu_k`` whitened by the inverse Cholesky factors (for
-    one input, ``x a_k - mu_k a_k`` with ``a_k = 1 / (sqrt(2) sigma_k)``, in
-    place).  The mean uses the affine form ``m_k(x) = b_k + A_k x``
-    contracted with the responsibilities first, so no ``(m, K, o)`` array is
-    built unless covariances are asked for.
-    """
-    m, n_in = X.shape
-    k, n_out = terms.mu_out.shape
-    x_ref, x_lo, x_hi = terms.window
-    if n_in == 1 and x_lo <= lo and hi <= x_hi:
-        # inside the window: no overflow is possible and every log-weight of a
-        # component with a non-zero prior is finite
-        V = np.empty((3, m))
-        V[0] = 1.0
-        u = np.subtract(X[:, 0], x_ref, out=V[1])  # x' = x - x_ref
-        np.multiply(u, u, out=V[2])
-        log_w = terms.quad @ V  # (K, m)
-        log_w -= log_w.max(axis=0)
-        offset_regress = terms.offset_regress_ref
-    else:
-        with np.errstate(over="ignore"):  # an overflow is caught below as a clear error
-            if n_in == 1:  # one input (time or distance): fewest passes
-                u = X[:, 0]
-                # -0.5 ((x - mu_k) / sigma_k)^2 + log_norm_k, in place on one (K, m) array
-                log_w = np.multiply.outer(terms.half_scale, u)
-                log_w -= terms.half_scaled_mu
-                log_w *= log_w
-                np.subtract(terms.log_norm[:, None], log_w, out=log_w)
-            else:
-                diff = X[None, :, :] - terms.mu_in[:, None, :]  # (K, m, i)
-                zz = diff @ np.swapaxes(terms.chol_inv, 1, 2)  # (K, m, i)
-                log_w = terms.log_norm[:, None] - 0.5 * np.einsum("kmi,kmi->km", zz, zz)
-        # responsibilities by log-sum-exp: subtract the column maximum before exp
-        top = log_w.max(axis=0)  # (m,)
-        if not np.all(np.isfinite(top)):
-            row = int(np.flatnonzero(~np.isfinite(top))[0])
-            raise ValidationError(
-                f"X[{row}] = {X[row].tolist()} is so far from every component that all its "
-                f"densities underflow; query inside (or near) the range of the training inputs"
-            )
-        log_w -= top
-        offset_regress = terms.offset_regress
-    if n_in == 1:
-        # [h; h u] (2K, m) against [b; a] (2K, o): the mean in one matrix product,
-        # the responsibilities h normalised on the (K, m) layout where it is cheap
-        wx = np.empty((2 * k, m))
-        w = np.exp(log_w, out=wx[:k])  # (K, m)
-        inv = 1.0 / w.sum(axis=0)  # (m,), the sums are >= 1
-        w *= inv
-        np.multiply(w, u, out=wx[k:])
-        mean = wx.T @ offset_regress
-        ht = w.T  # (m, K) normalised responsibilities
-    else:
-        w = np.exp(log_w, out=log_w)  # (K, m), unnormalised responsibilities
-        total = w.sum(axis=0)  # (m,), >= 1
-        wt = w.T
-        ha = (wt @ terms.regress.reshape(k, n_out * n_in)).reshape(m, n_out, n_in)
-        mean = wt @ terms.offset + (ha @ X[:, :, None])[:, :, 0]
-        mean /= total[:, None]
-    if not return_cov:
-        return mean
-    if n_in != 1:
-        ht = (w / total).T  # (m, K) normalised responsibilities
-    # conditional means of every component, centred on the mixture mean
-    dev = (X @ terms.regress.reshape(k * n_out, n_in).T).reshape(m, k, n_out)
-    dev += terms.offset
-    dev -= mean[:, None, :]  # (m, K, o)
-    # law of total covariance: E[Cov | k] + Cov(E[. | k])
-    cov = (ht @ terms.cond_cov.reshape(k, n_out * n_out)).reshape(m, n_out, n_out)
-    cov += np.swapaxes(dev * ht[:, :, None], 1, 2) @ dev
-    cov += np.swapaxes(cov, 1, 2)
-    cov *= 0.5
-    return mean, cov
-
-
-def gmr_predict(
-    priors: ArrayLike,
-    means: ArrayLike,
-    covariances: ArrayLike,
-    in_idx: Sequence[int],
-    out_idx: Sequence[int],
-    X: ArrayLike,
-    return_cov: bool = False,
-) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
-    r"""Gaussian mixture regression of ``out_idx`` columns on ``in_idx`` columns.
-
-    For each query point :math:`x` (Santos et al., eqs. 8-9):
-
-    .. math::
-
-        h_k(x) = \frac{\phi_k \mathcal{N}(x; \mu_k^{I}, \Sigma_k^{II})}
-                      {\sum_j \phi_j \mathcal{N}(x; \mu_j^{I}, \Sigma_j^{II})}, \quad
-        m_k(x) = \mu_k^{O} + \Sigma_k^{OI} (\Sigma_k^{II})^{-1} (x - \mu_k^{I}),
-
-        \hat\mu(x) = \sum_k h_k m_k, \quad
-        \hat\Sigma(x) = \sum_k h_k \left(\Sigma_k^{OO} - \Sigma_k^{OI}
-            (\Sigma_k^{II})^{-1} \Sigma_k^{IO}
-            + (m_k - \hat\mu)(m_k - \hat\mu)^T\right).
-
-    :math:`\hat\Sigma` is the covariance of the conditional mixture (law of
-    total covariance), i.e. the moment-matched Gaussian of eq. 10.
-
-    Parameters
-    ----------
-    priors : array-like, shape (K,)
-        Mixing weights :math:`\phi_k`, non-negative, summing to 1.
-    means : array-like, shape (K, n)
-        Component means over all ``n`` columns.
-    covariances : array-like, shape (K, n, n)
-        Full, symmetric positive semi-definite component covariances.
-    in_idx : sequence of int, length i
-        Columns conditioned on.
-    out_idx : sequence of int, length o
-        Columns predicted (disjoint from ``in_idx``).
-    X : array-like, shape (m, i)
-        Query points; a 1-D array is accepted when ``i == 1``.
-    return_cov : bool, default=False
-        Also return the conditional covariances.
-
-    Returns
-    -------
-    mean : ndarray, shape (m, o)
-        Conditional means.
-    cov : ndarray, shape (m, o, o)
-        Conditional covariances (only with ``return_cov=True``).
-
-    Notes
-    -----
-    Responsibilities are normalised with log-sum-exp, so query points far
-    from every component do not underflow to 0/0.  This function re-derives
-    the regression terms on each call; :class:`GMMSkill` keeps them.
-    """
-    pri, mu, cov = _check_gmm_parameters(priors, means, covariances)
-    ii, oo = _check_indices(in_idx, out_idx, mu.shape[1])
-    Xq, lo, hi = _check_queries(X, ii.size)
-    return _gmr_apply(_gmr_terms(pri, mu, cov, ii, oo), Xq, lo, hi, return_cov)
-
-
-def _check_queries(X: ArrayLike, n_in: int) -> tuple[NDArray[np.float64], float, float]:
-    """Query points as a float ``(m, n_in)`` array, with their smallest and largest value.
-
-    The two extremes are the finiteness check (they are finite exactly when
-    every value is) and tell :func:`_gmr_apply` whether the queries lie in
-    the window of the one-input quadratic form.
-    """
-    arr = check_array("X", X, finite=False)
-    if arr.ndim == 1 and n_in == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2:
-        raise ValidationError(f"Expected X with 2 dimensions (m, {n_in}), got shape {arr.shape}")
-    if arr.shape[1] != n_in:
-        raise ValidationError(f"Expected X with {n_in} columns (one per input), got {arr.shape[1]}")
-    if not arr.size:
-        return arr, math.inf, -math.inf
-    lo, hi = float(arr.min()), float(arr.max())
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        check_finite("X", arr)  # raises, naming the first bad index
-    return arr, lo, hi
-
-
-# --------------------------------------------------------------------------- columns
-def _available_columns(demo: Demonstration) -> list[str]:
-    cols = list(_TIME_COLUMNS) + [n for n in demo.dof_names if n not in _TIME_COLUMNS]
-    for key, arr in demo.features.items():
-        if arr.shape[1] == 1:
-            cols.append(key)
-        else:
-            cols.append(f"{key}[0..{arr.shape[1] - 1}]")
-    return cols
-
-
-def _column(demo: Demonstration, name: str, field: str, index: int) -> NDArray[np.float64]:
-    """One named column of one demonstration, shape (n,)."""
-    if name in _TIME_COLUMNS:
-        t: NDArray[np.float64] = demo.t - demo.t[0]
-        return t if name == "t" else t / t[-1]
-    if name in demo.dof_names:
-        return demo.x[:, demo.dof_names.index(name)]
-    feat = demo.features.get(name)
-    if feat is not None:
-        if feat.shape[1] != 1:
-            raise ValidationError(
-                f"column {name!r} in {field} names a feature with {feat.shape[1]} columns; "
-                f"pick one as {name}[0] .. {name}[{feat.shape[1] - 1}]"
-            )
-        return feat[:, 0]
-    match = _FEATURE_COLUMN.match(name)
-    if match and match["key"] in demo.features:
-        feat = demo.features[match["key"]]
-        col = int(match["col"])
-        if col >= feat.shape[1]:
-            raise ValidationError(
-                f"column {name!r} in {field} is out of range: feature {match['key']!r} has "
-                f"{feat.shape[1]} columns (0..{feat.shape[1] - 1})"
-            )
-        return feat[:, col]
-    raise ValidationError(
-        f"unknown column {name!r} in {field} (demonstrations[{index}]); expected one of "
-        f"{', '.join(_available_columns(demo))}"
-    )
-
-
-def _angular_columns(demo: Demonstration, names: Sequence[str]) -> list[int]:
-    """Positions in ``names`` of the DoF columns flagged angular in ``demo``."""
-    return [
-        j
-        for j, c in enumerate(names)
-        if c not in _TIME_COLUMNS and c in demo.dof_names and bool(demo.angular[demo.dof_names.index(c)])
-    ]
-
-
-def _resolve_seed(random_state: Any) -> int:
-    """An int seed for scikit-learn from an int, a Generator or None."""
-    if isinstance(random_state, np.random.Generator):
-        return int(random_state.integers(0, 2**31 - 1))
-    if random_state is None:
-        return int(np.random.default_rng().integers(0, 2**31 - 1))
-    if isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool):
-        return int(random_state)
-    raise ValidationError(f"random_state must be None, an int or a numpy Generator, got {type(random_state).__name__}")
-
-
-# --------------------------------------------------------------------------- estimator
-def _check_param_names(est: BaseEstimator, params: dict[str, Any]) -> None:
-    """Refuse unknown constructor parameter names before anything is set."""
-    valid = est.get_params(deep=False)
-    for key in params:
-        if key not in valid:
-            raise ValidationError(
-                f"unknown parameter {key!r} for {type(est).__name__}; valid: {', '.join(sorted(valid))}"
-            )
-
-
-def _column_names(field: str, value: Sequence[str], what: str) -> tuple[str, ...]:
-    """Check ``inputs`` / ``outputs``: a non-empty sequence of distinct column names."""
-    if isinstance(value, str):
-        raise ValidationError(
-            f"{field} must be a sequence of column names, got the string {value!r}; write {field}=({value!r},)"
-        )
-    names = tuple(str(c) for c in value)
-    if not names:
-        raise ValidationError(f"{field} is empty; give at least one {what}")
-    check_names(field, names, len(names))
-    return names
 
 
 @register_model("gmm")
@@ -656,7 +181,7 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
             For a name that is not a constructor parameter (the message lists
             the valid ones); nothing is changed then.
         """
-        _check_param_names(self, params)
+        check_param_names(self, params)
         super().set_params(**params)
         return self
 
@@ -682,15 +207,15 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
 
     # --------------------------------------------------------------------- fit
     def _columns(self, demos: Sequence[Demonstration]) -> tuple[tuple[str, ...], tuple[str, ...]]:
-        ins = _column_names("inputs", self.inputs, "input column such as 't'")
+        ins = column_names("inputs", self.inputs, "input column such as 't'")
         if self.outputs is None:
-            outs = tuple(n for n in demos[0].dof_names if n not in ins and n not in _TIME_COLUMNS)
+            outs = tuple(n for n in demos[0].dof_names if n not in ins and n not in TIME_COLUMNS)
             if not outs:
                 raise ValidationError(
                     "outputs=None selects the DoFs not used as inputs, and none is left; pass outputs explicitly"
                 )
         else:
-            outs = _column_names("outputs", self.outputs, "output column")
+            outs = column_names("outputs", self.outputs, "output column")
         both = sorted(set(ins) & set(outs))
         if both:
             raise ValidationError(f"columns {both} are both inputs and outputs; a column is one or the other")
@@ -716,9 +241,6 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
             For unknown columns, too few samples for the component count or
             bad hyper-parameters.
         """
-        from sklearn.mixture import GaussianMixture
-        from threadpoolctl import threadpool_limits
-
         self._check_hyper()
         demos = list(demos) if not isinstance(demos, Demonstration) else [demos]
         if not demos:
@@ -731,19 +253,18 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
                 )
         ins, outs = self._columns(demos)
         names = ins + outs
-        blocks = [
-            np.column_stack([_column(d, c, "inputs" if c in ins else "outputs", i) for c in names])
-            for i, d in enumerate(demos)
-        ]
-        angular = _angular_columns(demos[0], names)
-        for j in angular:
-            # angles: continuous along each demo, all on the first demo's branch
-            ref = None
-            for b in blocks:
-                b[:, j] = np.unwrap(b[:, j])
-                ref = b[0, j] if ref is None else ref
-                b[:, j] -= _TWO_PI * np.round((b[0, j] - ref) / _TWO_PI)
-        data = np.vstack(blocks)
+        data, angular = stacked_columns(demos, names, ins)
+        n = data.shape[0]
+        bics, best = self._em(data, self._candidates(data))
+        self.bic_ = bics
+        self.n_samples_ = int(n)
+        self.angular_ = tuple(names[j] for j in angular)
+        self._set_parameters(best.weights_, best.means_, best.covariances_, ins, outs)
+        logger.debug("GMMSkill: K=%d over %s -> %s from %d samples", self.n_components_, ins, outs, n)
+        return self
+
+    def _candidates(self, data: NDArray[np.float64]) -> list[int]:
+        """Component counts to try on the stacked samples ``data (n, dim)``."""
         n, dim = data.shape
         per_component = dim + 1  # a full covariance in `dim` dimensions needs dim + 1 points
         k_fit = n // per_component
@@ -764,7 +285,14 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
                     f"lower n_components or record more samples"
                 )
             candidates = [k]
-        seed = _resolve_seed(self.random_state)
+        return candidates
+
+    def _em(self, data: NDArray[np.float64], candidates: list[int]) -> tuple[NDArray[np.float64], Any]:
+        """BIC of every candidate count (EM fits) and the fitted mixture of the lowest."""
+        from sklearn.mixture import GaussianMixture
+        from threadpoolctl import threadpool_limits
+
+        seed = resolve_seed(self.random_state)
         best: Any = None
         bics = np.empty(len(candidates))
         best_bic = np.inf
@@ -783,12 +311,7 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
                 bics[j] = gm.bic(data)
                 if bics[j] < best_bic:
                     best, best_bic = gm, bics[j]
-        self.bic_ = bics
-        self.n_samples_ = int(n)
-        self.angular_ = tuple(names[j] for j in angular)
-        self._set_parameters(best.weights_, best.means_, best.covariances_, ins, outs)
-        logger.debug("GMMSkill: K=%d over %s -> %s from %d samples", self.n_components_, ins, outs, n)
-        return self
+        return bics, best
 
     def _set_parameters(
         self,
@@ -798,7 +321,7 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
         inputs: tuple[str, ...],
         outputs: tuple[str, ...],
     ) -> None:
-        pri, mu, cov = _check_gmm_parameters(priors, means, covariances)
+        pri, mu, cov = check_gmm_parameters(priors, means, covariances)
         if mu.shape[1] != len(inputs) + len(outputs):
             raise ValidationError(
                 f"means has {mu.shape[1]} columns but {len(inputs)} inputs + {len(outputs)} "
@@ -807,7 +330,7 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
         n_in = len(inputs)
         ii = np.arange(n_in)
         oo = np.arange(n_in, mu.shape[1])
-        terms = _gmr_terms(pri, mu, cov, ii, oo, float(self.reg_covar))
+        terms = gmr_terms(pri, mu, cov, ii, oo, float(self.reg_covar))
         for arr in (pri, mu, cov):
             arr.setflags(write=False)
         self.priors_ = pri
@@ -887,8 +410,8 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
             Only with ``return_cov=True``.
         """
         self._check_fitted()
-        Xq, lo, hi = _check_queries(X, len(self.inputs_))
-        return _gmr_apply(self._terms, Xq, lo, hi, return_cov)
+        Xq, lo, hi = check_queries(X, len(self.inputs_))
+        return gmr_apply(self._terms, Xq, lo, hi, return_cov)
 
     def columns(self, demo: Demonstration) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The input ``(n, n_in)`` and output ``(n, n_out)`` columns of one demonstration.
@@ -899,8 +422,8 @@ class GMMSkill(BaseEstimator):  # type: ignore[misc]  # sklearn has no type hint
         self._check_fitted()
         cols = []
         for names, field in ((self.inputs_, "inputs"), (self.outputs_, "outputs")):
-            block = np.column_stack([_column(demo, c, field, 0) for c in names])
-            for j in _angular_columns(demo, names):
+            block = np.column_stack([column(demo, c, field, 0) for c in names])
+            for j in angular_columns(demo, names):
                 block[:, j] = np.unwrap(block[:, j])
             cols.append(block)
         return cols[0], cols[1]

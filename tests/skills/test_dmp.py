@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from cogskills import Demonstration, ModelData
 from cogskills._serial import model_from_data
-from cogskills.skills import AttractorDMP
 from cogskills.geometry import wrap_angle
+from cogskills.skills import AttractorDMP
 from cogskills.validation import ValidationError
 
 #: stiff enough for the 4 s test movements: sqrt(kp) * T >= 20 (docs/dmp.md)

@@ -468,17 +468,17 @@ def test_angular_dofs_are_unwrapped_onto_one_branch():
 
 # --------------------------------------------------------------------------- one-input fast path
 def _terms(priors, means, cov):
-    from cogskills.skills._gmm import _check_gmm_parameters, _gmr_terms
+    from cogskills.skills._gmr import check_gmm_parameters, gmr_terms
 
-    pri, mu, cv = _check_gmm_parameters(priors, means, cov)
-    return _gmr_terms(pri, mu, cv, np.array([0]), np.arange(1, mu.shape[1]))
+    pri, mu, cv = check_gmm_parameters(priors, means, cov)
+    return gmr_terms(pri, mu, cv, np.array([0]), np.arange(1, mu.shape[1]))
 
 
 def _exact(terms, X, return_cov=True):
     """The cancellation-free path, forced by claiming the queries span everything."""
-    from cogskills.skills._gmm import _gmr_apply
+    from cogskills.skills._gmr import gmr_apply
 
-    return _gmr_apply(terms, np.asarray(X, float), -np.inf, np.inf, return_cov)
+    return gmr_apply(terms, np.asarray(X, float), -np.inf, np.inf, return_cov)
 
 
 @st.composite
@@ -501,7 +501,7 @@ def one_input_case(draw):
 @given(one_input_case())
 def test_property_quadratic_form_log_weights_within_their_bound(case):
     """In its window the expanded quadratic is within _QUAD_TOL of log-weights in long double."""
-    from cogskills.skills._gmm import _QUAD_TOL
+    from cogskills.skills._gmr import _QUAD_TOL
 
     priors, means, cov, edge = case
     terms = _terms(priors, means, cov)

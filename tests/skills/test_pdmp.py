@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from cogskills import Demonstration, ModelData
 from cogskills._serial import model_from_data
-from cogskills.skills import AttractorDMP, ParametricDMP
 from cogskills.geometry import wrap_angle
+from cogskills.skills import AttractorDMP, ParametricDMP
 from cogskills.skills._pdmp import influence_weights
 from cogskills.validation import ValidationError
 
@@ -271,7 +271,9 @@ def test_step_loop_equals_rollout():
 
 def test_round_trip_gives_identical_rollouts():
     rng = np.random.default_rng(8)
-    p = ParametricDMP(dmp=AttractorDMP(n_gaussians=10, **KP), influence="paper").fit(regime_demos(rng, [(0, 0, 0), (0, 4, 0), (0, 8, 0)]))
+    p = ParametricDMP(dmp=AttractorDMP(n_gaussians=10, **KP), influence="paper").fit(
+        regime_demos(rng, [(0, 0, 0), (0, 4, 0), (0, 8, 0)])
+    )
     data = p.to_data()
     assert data.kind == "pdmp" and data.schema_version == 1
     back = model_from_data(ModelData.from_npz_bytes(data.to_npz_bytes()))
