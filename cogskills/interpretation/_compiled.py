@@ -22,7 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..validation import ValidationError
-from ._likelihood import _MIN_RANGE, GaussianLikelihood, Likelihood, MixtureLikelihood
+from ._likelihood import GaussianLikelihood, Likelihood, MixtureLikelihood
+from ._likelihood_base import _MIN_RANGE
 
 __all__ = ["CompiledNetwork", "CompiledResult", "FusedPlan", "MAX_JOINT_STATES", "MixturePlan"]
 

@@ -52,6 +52,7 @@ from ._levels import REGIME_THRESHOLDS
 from ._likelihood import GaussianLikelihood, Likelihood
 from ._persist import SCHEMA_VERSION, network_data, read_network_data
 from ._results import Interpretation, InterpretationBatch, StreamInterpretation
+from ._sampling import ancestral_sample
 
 __all__ = [
     "DEFAULT_EVIDENCE",
@@ -530,33 +531,7 @@ class InterpretationNetwork(BaseEstimator):  # type: ignore[misc]  # sklearn has
         """
         self._check_fitted()
         rng = check_random_state(random_state)
-        idx: dict[str, NDArray[np.intp]] = {}
-        pending = list(self.variables)
-        while pending:
-            for v in list(pending):
-                parents, table = self.cpds_[v]
-                if all(p in idx for p in parents):
-                    card = table.shape[0]
-                    cols = table.reshape(card, -1)
-                    conf = (
-                        np.ravel_multi_index(tuple(idx[p] for p in parents), table.shape[1:])
-                        if parents
-                        else np.zeros(n, np.intp)
-                    )
-                    cdf = np.cumsum(cols[:, conf], axis=0)
-                    u = rng.random(n)
-                    idx[v] = np.minimum((u[None, :] > cdf).sum(axis=0), card - 1)
-                    pending.remove(v)
-        feats = {}
-        for e, g in self.likelihoods_.items():
-            conf = (
-                np.ravel_multi_index(tuple(idx[p] for p in g.parents), [len(self.states_[p]) for p in g.parents])
-                if g.parents
-                else np.zeros(n, np.intp)
-            )
-            feats[e] = g.sample(conf, rng)
-        labels = {v: np.asarray(self.states_[v])[idx[v]] for v in self.variables}
-        return labels, feats
+        return ancestral_sample(self.variables, self.cpds_, self.likelihoods_, self.states_, n, rng)
 
     # ------------------------------------------------------------ persistence
     def to_data(self) -> ModelData:
