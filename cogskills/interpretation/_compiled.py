@@ -454,15 +454,7 @@ class FusedPlan(NamedTuple):
         gg = None
         if gauss_gathers:
             gg = np.stack(gauss_gathers) if len(gauss_gathers) > 1 else gauss_gathers[0]
-        mix = None
-        if offs:
-            mix = MixturePlan(
-                np.concatenate(offs),
-                np.concatenate(mix_pos).astype(np.intp),
-                np.concatenate(starts).astype(np.intp),
-                np.concatenate(owners).astype(np.intp),
-                np.stack(gathers) if len(gathers) > 1 else gathers[0],
-            )
+        mix = _mixture_plan(offs, mix_pos, starts, owners, gathers) if offs else None
         return cls(
             base,
             W,
@@ -502,3 +494,20 @@ class FusedPlan(NamedTuple):
             lp += lse[gather].sum(axis=0) if gather.ndim == 2 else lse[gather]
         out: NDArray[np.float64] = lp
         return out
+
+
+def _mixture_plan(
+    offs: list[NDArray[np.float64]],
+    mix_pos: list[NDArray[np.intp]],
+    starts: list[NDArray[np.intp]],
+    owners: list[NDArray[np.intp]],
+    gathers: list[NDArray[np.intp]],
+) -> MixturePlan:
+    """The mixture part of a :class:`FusedPlan` from its per-feature pieces."""
+    return MixturePlan(
+        np.concatenate(offs),
+        np.concatenate(mix_pos).astype(np.intp),
+        np.concatenate(starts).astype(np.intp),
+        np.concatenate(owners).astype(np.intp),
+        np.stack(gathers) if len(gathers) > 1 else gathers[0],
+    )

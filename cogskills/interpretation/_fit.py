@@ -121,6 +121,37 @@ class TrainingData(NamedTuple):
         return int(next(iter(self.state_index.values())).shape[0])
 
 
+def _state_indices(
+    i: int,
+    d: Demonstration,
+    structure: Mapping[str, Sequence[str]],
+    states: Mapping[str, Sequence[str]],
+    pos: Mapping[str, Mapping[str, int]],
+    regime_thresholds: tuple[float, float],
+) -> dict[str, NDArray[np.intp]]:
+    """State index per sample of every variable of ``structure`` for ``demos[i]``, checked."""
+    lab = frame_labels(d, structure, regime_thresholds)
+    out: dict[str, NDArray[np.intp]] = {}
+    for v in structure:
+        if v not in lab:
+            how = (
+                "per-sample phase= labels"
+                if v == "phase"
+                else "meta['regime_level'] or a 'current' feature (n, 3)"
+                if v == "regime"
+                else f"a {v} label"
+            )
+            raise ValidationError(f"demos[{i}] has no {v} label; give it {how}")
+        bad = sorted(set(lab[v].tolist()) - set(states[v]))
+        if bad:
+            raise ValidationError(
+                f"demos[{i}] has {v} {bad[0]!r}, not among the network's {v} states "
+                f"{states[v]}; add it to states={{{v!r}: ...}}"
+            )
+        out[v] = np.asarray([pos[v][s] for s in lab[v].tolist()], np.intp)
+    return out
+
+
 def collect(
     demos: Sequence[Demonstration],
     config: NetworkConfig,
@@ -152,24 +183,8 @@ def collect(
     for i, d in enumerate(demos):
         if not isinstance(d, Demonstration):
             raise ValidationError(f"demos[{i}] is a {type(d).__name__}, not a Demonstration")
-        lab = frame_labels(d, structure, regime_thresholds)
-        for v in structure:
-            if v not in lab:
-                how = (
-                    "per-sample phase= labels"
-                    if v == "phase"
-                    else "meta['regime_level'] or a 'current' feature (n, 3)"
-                    if v == "regime"
-                    else f"a {v} label"
-                )
-                raise ValidationError(f"demos[{i}] has no {v} label; give it {how}")
-            bad = sorted(set(lab[v].tolist()) - set(states[v]))
-            if bad:
-                raise ValidationError(
-                    f"demos[{i}] has {v} {bad[0]!r}, not among the network's {v} states "
-                    f"{states[v]}; add it to states={{{v!r}: ...}}"
-                )
-            index[v].append(np.asarray([pos[v][s] for s in lab[v].tolist()], np.intp))
+        for v, ix in _state_indices(i, d, structure, states, pos, regime_thresholds).items():
+            index[v].append(ix)
         for e in evidence:
             if e not in d.features:
                 raise ValidationError(f"demos[{i}] has no feature {e!r}; record it or drop {e!r} from evidence=")

@@ -95,34 +95,11 @@ def synthetic_model(seed: int = 0, n_joints: int = 5, n_beams: int = 16) -> Inte
         ),
         "regime": ((), np.array([0.5, 0.3, 0.2])),
     }
-    # joint angles per (grasp, phase): a posture per grasp, an offset per phase
-    base = rng.uniform(-1.0, 1.0, size=(3, n_joints))
-    base[:, -1] = [0.0, 1.2, -1.0]  # the wrist roll tells the grasps apart
-    offset = np.zeros((3, n_joints))
-    offset[0, : min(3, n_joints)] = [0.0, -0.12, 0.12][: min(3, n_joints)]
-    offset[2, : min(3, n_joints)] = [0.0, 0.08, -0.08][: min(3, n_joints)]
-    spread = np.array([0.15, 0.05, 0.06])  # reach: low variance (Santos Fig. 4)
-    th_means = np.empty((9, n_joints))
-    th_covs = np.empty((9, n_joints, n_joints))
-    for g in range(3):
-        for p in range(3):
-            k = g * 3 + p
-            th_means[k] = base[g] + offset[p]
-            th_covs[k] = _spd(rng, np.full(n_joints, spread[p]), 0.5)
+    th_means, th_covs = _theta_gaussians(rng, n_joints)
     # distance to the target per phase
     d_means = np.array([[0.6], [0.25], [0.05]])
     d_covs = np.array([[[0.25**2]], [[0.05**2]], [[0.02**2]]])
-    # laser range profiles per object (box: flat, stone: bumpy, vessel: curved)
-    u = np.linspace(-1.0, 1.0, n_beams)
-    profiles = np.stack(
-        [
-            1.0 - 0.05 * (np.abs(u) < 0.6),
-            1.0 - 0.12 * np.cos(3.0 * np.pi * u) * np.exp(-(u**2)),
-            1.0 - 0.25 * (1.0 - u**2),
-        ]
-    )
-    profiles += 0.01 * rng.standard_normal(profiles.shape)
-    f_covs = np.stack([_spd(rng, np.full(n_beams, 0.05), 0.6) for _ in range(3)])
+    profiles, f_covs = _laser_gaussians(rng, n_beams)
     # current force per regime, N (Carrera et al. §IV-B1)
     c_means = np.array([REGIME_PROTOTYPES[r] for r in st["regime"]])
     c_covs = np.stack([np.diag([0.3, 0.6, 0.4]) ** 2] * 3)
@@ -138,6 +115,41 @@ def synthetic_model(seed: int = 0, n_joints: int = 5, n_beams: int = 16) -> Inte
         },
         transition=trans,
     )
+
+
+def _theta_gaussians(rng: np.random.Generator, n_joints: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Means ``(9, n_joints)`` and covariances of the joint angles per (grasp, phase)."""
+    # joint angles per (grasp, phase): a posture per grasp, an offset per phase
+    base = rng.uniform(-1.0, 1.0, size=(3, n_joints))
+    base[:, -1] = [0.0, 1.2, -1.0]  # the wrist roll tells the grasps apart
+    offset = np.zeros((3, n_joints))
+    offset[0, : min(3, n_joints)] = [0.0, -0.12, 0.12][: min(3, n_joints)]
+    offset[2, : min(3, n_joints)] = [0.0, 0.08, -0.08][: min(3, n_joints)]
+    spread = np.array([0.15, 0.05, 0.06])  # reach: low variance (Santos Fig. 4)
+    th_means = np.empty((9, n_joints))
+    th_covs = np.empty((9, n_joints, n_joints))
+    for g in range(3):
+        for p in range(3):
+            k = g * 3 + p
+            th_means[k] = base[g] + offset[p]
+            th_covs[k] = _spd(rng, np.full(n_joints, spread[p]), 0.5)
+    return th_means, th_covs
+
+
+def _laser_gaussians(rng: np.random.Generator, n_beams: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Means ``(3, n_beams)`` and covariances of the laser profiles per object."""
+    # laser range profiles per object (box: flat, stone: bumpy, vessel: curved)
+    u = np.linspace(-1.0, 1.0, n_beams)
+    profiles = np.stack(
+        [
+            1.0 - 0.05 * (np.abs(u) < 0.6),
+            1.0 - 0.12 * np.cos(3.0 * np.pi * u) * np.exp(-(u**2)),
+            1.0 - 0.25 * (1.0 - u**2),
+        ]
+    )
+    profiles += 0.01 * rng.standard_normal(profiles.shape)
+    f_covs = np.stack([_spd(rng, np.full(n_beams, 0.05), 0.6) for _ in range(3)])
+    return profiles, f_covs
 
 
 def synthetic_streams(
@@ -199,45 +211,48 @@ def synthetic_streams(
     for v in SYNTHETIC_STATES:
         if v not in states:
             raise ValidationError(f"model has no variable {v!r}; use synthetic_model()")
+    return [_stream(net, rng, k, seed, noise, dt) for k in range(int(n_streams))]
+
+
+def _stream(
+    net: InterpretationNetwork, rng: np.random.Generator, s: int, seed: int, noise: float, dt: float
+) -> Demonstration:
+    """Stream ``s``: static labels, the phase sequence, then every frame's evidence."""
+    states = net.states_
     liks = net.likelihoods_
-    out = []
-    for s in range(int(n_streams)):
-        lab = _draw_static(net, rng)
-        phases = []
-        for p in SYNTHETIC_STATES["phase"]:
-            lo, hi = _DURATIONS[p]
-            phases += [p] * int(rng.integers(lo, hi + 1))
-        n = len(phases)
-        pidx = np.asarray([states["phase"].index(p) for p in phases], np.intp)
-        idx = {v: np.full(n, states[v].index(lab[v]), np.intp) for v in lab}
-        idx["phase"] = pidx
-        feats: dict[str, NDArray[np.float64]] = {}
-        for e, g in liks.items():
-            cards = [len(states[p]) for p in g.parents]
-            conf = np.ravel_multi_index(tuple(idx[p] for p in g.parents), cards)
-            x = g.sample(conf, rng)
-            if noise > 0 and e in _NOISE_SCALE:
-                x = x + noise * _NOISE_SCALE[e] * rng.standard_normal(x.shape)
-            feats[e] = x
-        theta = feats["theta"]
-        level = lab["regime"]
-        out.append(
-            Demonstration(
-                np.arange(n) * dt,
-                theta,
-                action=lab["action"],
-                object=lab["object"],
-                grasp=lab["grasp"],
-                dof_names=[f"q{i}" for i in range(theta.shape[1])],
-                angular=[True] * theta.shape[1],
-                phase=phases,
-                regime=list(REGIME_PROTOTYPES.get(level, (0.0, 0.0, 0.0))),
-                features=feats,
-                source=f"synthetic:{seed}:{s}",
-                meta={"regime_level": level, "synthetic_seed": int(seed), "noise": float(noise)},
-            )
-        )
-    return out
+    lab = _draw_static(net, rng)
+    phases = []
+    for p in SYNTHETIC_STATES["phase"]:
+        lo, hi = _DURATIONS[p]
+        phases += [p] * int(rng.integers(lo, hi + 1))
+    n = len(phases)
+    pidx = np.asarray([states["phase"].index(p) for p in phases], np.intp)
+    idx = {v: np.full(n, states[v].index(lab[v]), np.intp) for v in lab}
+    idx["phase"] = pidx
+    feats: dict[str, NDArray[np.float64]] = {}
+    for e, g in liks.items():
+        cards = [len(states[p]) for p in g.parents]
+        conf = np.ravel_multi_index(tuple(idx[p] for p in g.parents), cards)
+        x = g.sample(conf, rng)
+        if noise > 0 and e in _NOISE_SCALE:
+            x = x + noise * _NOISE_SCALE[e] * rng.standard_normal(x.shape)
+        feats[e] = x
+    theta = feats["theta"]
+    level = lab["regime"]
+    return Demonstration(
+        np.arange(n) * dt,
+        theta,
+        action=lab["action"],
+        object=lab["object"],
+        grasp=lab["grasp"],
+        dof_names=[f"q{i}" for i in range(theta.shape[1])],
+        angular=[True] * theta.shape[1],
+        phase=phases,
+        regime=list(REGIME_PROTOTYPES.get(level, (0.0, 0.0, 0.0))),
+        features=feats,
+        source=f"synthetic:{seed}:{s}",
+        meta={"regime_level": level, "synthetic_seed": int(seed), "noise": float(noise)},
+    )
 
 
 def _draw_static(net: InterpretationNetwork, rng: np.random.Generator) -> dict[str, str]:
