@@ -425,8 +425,8 @@ class FusedPlan(NamedTuple):
         for g, b, u in zip(gs, banks, used):
             n_used = int(u.sum())
             kd = n_used * b.dim
-            w_b = b._w.reshape(b.dim, b.n_configs, b.dim)[:, u].reshape(b.dim, kd)
-            c_b = b._c.reshape(b.n_configs, b.dim)[u].reshape(kd)
+            w_b = b._whiten.reshape(b.dim, b.n_configs, b.dim)[:, u].reshape(b.dim, kd)
+            c_b = b._whiten_shift.reshape(b.n_configs, b.dim)[u].reshape(kd)
             idx = network.index(g.parents)
             if isinstance(g, GaussianLikelihood):
                 W[r : r + g.dim, q : q + kd] = w_b

@@ -80,8 +80,8 @@ class GaussianLikelihood(Likelihood):
                 ) from None
         inv = np.stack([solve_triangular(c, np.eye(dim), lower=True) for c in chol])
         # whitening of every configuration at once: z = x @ W - c, shape (B, K * dim)
-        self._w = np.ascontiguousarray(inv.transpose(2, 0, 1).reshape(dim, k * dim))
-        self._c = np.einsum("kij,kj->ki", inv, self.means).reshape(-1)
+        self._whiten = np.ascontiguousarray(inv.transpose(2, 0, 1).reshape(dim, k * dim))
+        self._whiten_shift = np.einsum("kij,kj->ki", inv, self.means).reshape(-1)
         self._log_norm = -np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1) - 0.5 * dim * _LOG_2PI
 
     @property
@@ -123,8 +123,8 @@ class GaussianLikelihood(Likelihood):
 
         ``X`` must already be checked to be finite with shape (B, dim).
         """
-        z = X @ self._w
-        z -= self._c
+        z = X @ self._whiten
+        z -= self._whiten_shift
         z *= z
         out: NDArray[np.float64] = self._log_norm - 0.5 * z.reshape(X.shape[0], self.n_configs, self.dim).sum(axis=2)
         return out
