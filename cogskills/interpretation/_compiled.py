@@ -22,7 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..validation import ValidationError
-from ._likelihood import _MIN_RANGE, GaussianLikelihood, Likelihood, MixtureLikelihood
+from ._likelihood import GaussianLikelihood, Likelihood, MixtureLikelihood
+from ._likelihood_base import _MIN_RANGE
 
 __all__ = ["CompiledNetwork", "CompiledResult", "FusedPlan", "MAX_JOINT_STATES", "MixturePlan"]
 
@@ -424,8 +425,8 @@ class FusedPlan(NamedTuple):
         for g, b, u in zip(gs, banks, used):
             n_used = int(u.sum())
             kd = n_used * b.dim
-            w_b = b._w.reshape(b.dim, b.n_configs, b.dim)[:, u].reshape(b.dim, kd)
-            c_b = b._c.reshape(b.n_configs, b.dim)[u].reshape(kd)
+            w_b = b._whiten.reshape(b.dim, b.n_configs, b.dim)[:, u].reshape(b.dim, kd)
+            c_b = b._whiten_shift.reshape(b.n_configs, b.dim)[u].reshape(kd)
             idx = network.index(g.parents)
             if isinstance(g, GaussianLikelihood):
                 W[r : r + g.dim, q : q + kd] = w_b
@@ -453,15 +454,7 @@ class FusedPlan(NamedTuple):
         gg = None
         if gauss_gathers:
             gg = np.stack(gauss_gathers) if len(gauss_gathers) > 1 else gauss_gathers[0]
-        mix = None
-        if offs:
-            mix = MixturePlan(
-                np.concatenate(offs),
-                np.concatenate(mix_pos).astype(np.intp),
-                np.concatenate(starts).astype(np.intp),
-                np.concatenate(owners).astype(np.intp),
-                np.stack(gathers) if len(gathers) > 1 else gathers[0],
-            )
+        mix = _mixture_plan(offs, mix_pos, starts, owners, gathers) if offs else None
         return cls(
             base,
             W,
@@ -501,3 +494,20 @@ class FusedPlan(NamedTuple):
             lp += lse[gather].sum(axis=0) if gather.ndim == 2 else lse[gather]
         out: NDArray[np.float64] = lp
         return out
+
+
+def _mixture_plan(
+    offs: list[NDArray[np.float64]],
+    mix_pos: list[NDArray[np.intp]],
+    starts: list[NDArray[np.intp]],
+    owners: list[NDArray[np.intp]],
+    gathers: list[NDArray[np.intp]],
+) -> MixturePlan:
+    """The mixture part of a :class:`FusedPlan` from its per-feature pieces."""
+    return MixturePlan(
+        np.concatenate(offs),
+        np.concatenate(mix_pos).astype(np.intp),
+        np.concatenate(starts).astype(np.intp),
+        np.concatenate(owners).astype(np.intp),
+        np.stack(gathers) if len(gathers) > 1 else gathers[0],
+    )
