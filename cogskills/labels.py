@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
+from enum import StrEnum
 
 from .validation import ValidationError
 
@@ -23,6 +24,7 @@ __all__ = [
     "OBJECTS",
     "GRASPS",
     "PHASES",
+    "Phase",
     "REGIMES",
     "vocabulary",
 ]
@@ -111,7 +113,28 @@ class Vocabulary:
 ACTIONS = Vocabulary("action", ("pick-up", "push", "valve-turn"))
 OBJECTS = Vocabulary("object", ("box", "stone", "vessel", "valve"))
 GRASPS = Vocabulary("grasp", ("top", "lateral", "front"))
-PHASES = Vocabulary("phase", ("approach", "reach", "manipulation"))
+
+
+class Phase(StrEnum):
+    """The phases of the chain T(a, o, g) = approach -> reach -> manipulation (Santos et al., eq. 11).
+
+    The members are strings (``Phase.REACH == "reach"``), in chain order; the one
+    declaration every module's phase names come from.
+
+    Examples
+    --------
+    >>> [str(p) for p in Phase]
+    ['approach', 'reach', 'manipulation']
+    >>> Phase("reach") is Phase.REACH
+    True
+    """
+
+    APPROACH = "approach"
+    REACH = "reach"
+    MANIPULATION = "manipulation"
+
+
+PHASES = Vocabulary("phase", tuple(p.value for p in Phase))
 REGIMES = Vocabulary("regime", ("none", "moderate", "high"))
 
 _BY_FIELD = {v.field: v for v in (ACTIONS, OBJECTS, GRASPS, PHASES, REGIMES)}

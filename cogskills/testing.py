@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .data import Demonstration
 from .execution import Observation
+from .labels import Phase
 
 __all__ = ["DT", "KinematicRobot", "demo_set", "pick_demo", "valve_demo"]
 
@@ -151,6 +152,11 @@ class KinematicRobot:
             current=None if self.current is None else self.current.copy(),
         )
 
+    def set_current_estimate(self, force: NDArray[np.float64] | None) -> None:
+        """The current estimate to report from now on (N, shape (3,)), or None (the
+        :class:`~cogskills.execution.CurrentInput` port)."""
+        self.current = None if force is None else np.asarray(force, float)
+
     def command_vehicle(self, velocity: NDArray[np.float64]) -> None:
         """Body velocity set-point ``(surge, sway, heave, yaw rate)``."""
         self.v_cmd = np.asarray(velocity, float)
@@ -212,7 +218,7 @@ def _mj(p0: ArrayLike, p1: ArrayLike, n: int) -> NDArray[np.float64]:
 
 def _phases(d: NDArray[np.float64], far: float, near: float) -> NDArray[np.str_]:
     idx = np.maximum.accumulate(np.where(d > far, 0, np.where(d > near, 1, 2)))
-    return np.array(["approach", "reach", "manipulation"])[idx]
+    return np.array([p.value for p in Phase])[idx]
 
 
 def pick_demo(

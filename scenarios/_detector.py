@@ -51,7 +51,7 @@ from cogskills.geometry import matrix_to_euler
 
 from .sensors import SensorNoise
 
-__all__ = ["Camera", "Detection", "TargetDetector", "default_cameras"]
+__all__ = ["Camera", "CameraDetection", "TargetDetector", "default_cameras"]
 
 
 @dataclass(frozen=True)
@@ -70,10 +70,11 @@ class Camera:
 
 
 @dataclass(frozen=True)
-class Detection:
+class CameraDetection:
     """One detection: capture time ``stamp`` (s), ``pose (6,)`` (position, roll, pitch, yaw) in the
     robot's world estimate, the cameras that saw it, whether it was an outlier (simulation
-    bookkeeping), its number and the measured ``extent (2,)`` (height, longer horizontal side), m."""
+    bookkeeping), its number and the measured ``extent (2,)`` (height, longer horizontal side), m.
+    The robot reports it as a :class:`cogskills.execution.Detection` (without the bookkeeping)."""
 
     stamp: float
     pose: NDArray[np.float64]
@@ -138,8 +139,8 @@ class TargetDetector:
             c.name: self.rng.normal(0.0, nz.target_bias_std, 3) if nz.target_bias_std else np.zeros(3)
             for c in self.cameras
         }
-        self._pending: deque[tuple[float, Detection]] = deque()
-        self.current: Detection | None = None
+        self._pending: deque[tuple[float, CameraDetection]] = deque()
+        self.current: CameraDetection | None = None
         self.arrived_at = -math.inf
         self._last_capture: float | None = None
         self._next_capture = 0.0
@@ -204,7 +205,7 @@ class TargetDetector:
         truth: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
         estimate: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
         target: tuple[NDArray[np.float64], NDArray[np.float64]],
-    ) -> Detection | None:
+    ) -> CameraDetection | None:
         """Capture at ``t``: ``truth`` / ``estimate`` map a parent (``"base"``, ``"tip"``) to its true /
         estimated world pose (position, rotation); ``target`` is the true target pose.  Queues and
         returns the detection, or None when no camera sees the target."""
@@ -267,7 +268,7 @@ class TargetDetector:
             rot = rot @ _small_rotation(rng.normal(0.0, nz.outlier_angle_std, 3))
             ext = ext * np.exp(self._extent_rng.normal(0.0, nz.outlier_extent_std, 2))
         self._count += 1
-        det = Detection(
+        det = CameraDetection(
             t,
             np.array([*pos, *matrix_to_euler(rot)]),
             tuple(s[3] for s in seen),
@@ -311,7 +312,7 @@ class TargetDetector:
         return n_seen >= 1 and n_seen >= self.noise.min_visible * (n_seen + n_occ)
 
     # ------------------------------------------------------------------ output
-    def poll(self, t: float) -> Detection | None:
+    def poll(self, t: float) -> CameraDetection | None:
         """The newest detection arrived by ``t``, or None (none yet, or none for ``detection_timeout``)."""
         while self._pending and self._pending[0][0] <= t + 1e-9:
             arrival, self.current = self._pending.popleft()

@@ -141,7 +141,7 @@ def begin_valve_attempt(
     2. express the estimate in the valve frame (``world.valve_rotation``);
     3. reset the world with ``seed`` and estimate the current by station keeping;
     4. publish the estimate as the robot's current estimate
-       (``world.robot.current_estimate``, read by the executor through
+       (``world.robot.set_current_estimate``, read by the executor through
        ``Observation.current``) and start the attempt's clock.
 
     Parameters
@@ -166,7 +166,7 @@ def begin_valve_attempt(
     est.frame = world.valve_rotation
     world.reset(seed)
     force = est.estimate(robot)
-    robot.current_estimate = force
+    robot.set_current_estimate(force)
     world.start_attempt()
     return force
 
@@ -175,7 +175,7 @@ class OnlineCurrentEstimator:
     """The current's force followed during an attempt (a disturbance observer, see the module).
 
     Attach it to the robot after :func:`begin_valve_attempt`: every control period it
-    updates ``robot.current_estimate`` (valve frame, N), starting from the estimate in
+    hands the robot its estimate (``robot.set_current_estimate``, valve frame, N), starting from the estimate in
     hand.
 
     Parameters
@@ -242,4 +242,4 @@ class OnlineCurrentEstimator:
         else:
             a = 1.0 - math.exp(-float(robot.control_dt) / self.tau)
             self.force_ = self.force_ + a * (f - self.force_)
-        robot.current_estimate = self.base.frame.T @ self.force_
+        robot.set_current_estimate(self.base.frame.T @ self.force_)

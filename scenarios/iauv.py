@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cogskills.execution.robot import Observation, RobotDescription
+from cogskills.execution.robot import Detection, Observation, RobotDescription
 from cogskills.geometry import euler_to_matrix
 from cogskills.validation import ValidationError, check_array
 
 from ._bullet import BulletClient
-from ._detector import Detection, TargetDetector, default_cameras
+from ._detector import CameraDetection, TargetDetector, default_cameras
 from ._urdf import ARM_JOINTS, TOOLS, urdf_path
 from .arm import READY_POSE, Arm, tip_in_vehicle
 from .current import WaterCurrent
@@ -133,7 +133,7 @@ class IAUV:
         self.cameras = default_cameras(tool)
         self._hooks: list[Callable[[IAUV], None]] = []
         self._force_hooks: list[Callable[[IAUV], None]] = []
-        self.current_estimate: NDArray[np.float64] | None = None
+        self._current_estimate: NDArray[np.float64] | None = None
         self.thrusters_enabled = True
         self._closed = False
         self.reset(seed)
@@ -197,9 +197,20 @@ class IAUV:
     def redetect(self) -> None:
         """Look at the target again: a capture at the next control period, reported once it arrives.
 
-        The detection in hand stays until the new one arrives (``extras["target_new"]``).
+        The detection in hand stays until the new one arrives (``Detection.new``).
         """
         self.detector.request()
+
+    def set_current_estimate(self, force: NDArray[np.float64] | None) -> None:
+        """The water-current estimate (N, shape (3,)) an estimator computed, or None: reported
+        as ``Observation.current`` from the next observation on (the
+        :class:`~cogskills.execution.CurrentInput` port)."""
+        self._current_estimate = None if force is None else np.asarray(force, float)
+
+    @property
+    def current_estimate(self) -> NDArray[np.float64] | None:
+        """The estimate last set with :meth:`set_current_estimate` (None after a reset)."""
+        return self._current_estimate
 
     @property
     def robot_description(self) -> RobotDescription:
@@ -252,7 +263,7 @@ class IAUV:
         self._ee_command: NDArray[np.float64] | None = None
         self.hydro.thrust = np.zeros(5)
         self._time = 0.0
-        self.current_estimate = None
+        self._current_estimate = None
         self.ft.reset(self._tare())
         start = self.true_pose()  # a position fix at the start and the AHRS heading
         start[5] += self.nav_sensors.heading_bias
@@ -401,7 +412,7 @@ class IAUV:
         r_nav = euler_to_matrix(nav[3:])
         return nav[:3] + r_nav @ p_v, r_nav @ r_v
 
-    def _capture(self, stamp: float | None = None) -> Detection | None:
+    def _capture(self, stamp: float | None = None) -> CameraDetection | None:
         tgt = self.target_pose_true()
         if tgt is None:
             return None
@@ -438,9 +449,9 @@ class IAUV:
         ``vehicle_pose`` is the navigation filter's estimate, ``vehicle_velocity`` the DVL
         (linear) and gyro (angular) readings, ``ee_pose`` the encoders' forward kinematics
         composed with the navigation estimate, ``target_pose`` the newest detection that
-        has arrived (``extras["target_stamp"]`` its capture time, ``extras["target_new"]``
-        True the first time it is reported, ``extras["target_extent"]`` its measured height
-        and longer horizontal side) and ``distance`` the distance between the two estimates.
+        has arrived (also in ``detections``: its capture time ``stamp``, ``new`` True the
+        first time it is reported, ``extent`` its measured height and longer horizontal
+        side) and ``distance`` the distance between the two estimates.
         """
         nz = self.noise
         pose = self._nav_pose()
@@ -463,22 +474,21 @@ class IAUV:
             laser = np.clip(laser + self._read_rng.normal(0, nz.laser_std, laser.shape), 0.0, self.laser.max_range)
         extras: dict[str, Any] = {"thrust": self.hydro.thrust.copy(), "wrench_command": self.controller.tau.copy()}
         target_pose = None
+        detection: Detection | None = None
         distance = float("nan")
         if nz.privileged:
             tgt = self.target_pose_true()
             if tgt is not None:
                 target_pose = np.concatenate([tgt[0], euler_from_matrix(tgt[1])])
-                extras["target_stamp"] = self._time
-                extras["target_new"] = True
-                extras["target_extent"] = self.detector.true_extent()
+                detection = Detection(self._time, target_pose, self.detector.true_extent())
         else:
             det = self.detector.poll(self._time)
             if det is not None:
                 target_pose = np.array(det.pose)
-                extras["target_stamp"] = det.stamp
-                extras["target_new"] = det.ident != self._reported
-                extras["target_extent"] = det.extent
+                detection = Detection(det.stamp, target_pose, det.extent, None, det.ident != self._reported)
                 self._reported = det.ident
+        if detection is not None:
+            extras["target_stamp"] = detection.stamp  # the gymnasium observation's capture time
         if target_pose is not None:
             distance = float(np.linalg.norm(target_pose[:3] - ee[:3]))
             target_pose.setflags(write=False)
@@ -496,7 +506,8 @@ class IAUV:
             laser=laser,
             target_pose=target_pose,
             distance=distance,
-            current=None if self.current_estimate is None else np.array(self.current_estimate, float),
+            current=None if self._current_estimate is None else np.array(self._current_estimate, float),
+            detections=() if detection is None else (detection,),
             extras=extras,
         )
 

@@ -5,14 +5,19 @@
 :class:`MemoryProbe`; the task's :class:`Skill` (chosen by action, see
 :func:`register_skill`) sees each tick through a :class:`SkillContext` and
 answers with a :class:`Command`; a :class:`TargetFilter` fuses the robot's
-target detections (latency compensated, outliers gated).  Every run fills a :class:`RunLog` (NPZ + JSON),
+target detections (:class:`Detection`, latency compensated, outliers gated), and a
+:class:`ContextInference` the object, grasp and phase the robot infers.  Every run fills a :class:`RunLog` (NPZ + JSON),
 with the learned share of every tick (:func:`learned_share`).  :class:`PhaseStopping` and
 :func:`goal_shift` are the general DMP extensions a skill may use.
 """
 
+import warnings
+from typing import Any
+
+from ..memory import QueryResult
 from ._common import SafetyAbort
 from ._config import VALVE_KINDS, ExecutorConfig
-from ._context import SENSED_FEATURES, Hysteresis, decide_grasp, sensed_features
+from ._context import SENSED_FEATURES, ContextInference, Hysteresis, decide_grasp, sensed_features
 from ._coupling import PhaseStopping, goal_shift
 from ._executor import Executor, RunResult
 from ._frames import (
@@ -27,16 +32,19 @@ from ._frames import (
 )
 from ._log import SHARE_EPS, RunLog, learned_share
 from ._pick_skill import PickSkill
-from ._probe import MANIFEST_NAME, MemoryProbe, ProbeAnswer, TrainingManifest
+from ._probe import MANIFEST_NAME, MemoryProbe, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
-from ._skill import Command, Skill, SkillContext, TargetTrack
+from ._skill import Command, Skill, SkillBase, SkillContext
 from ._target import TargetFilter
 from ._valve_skill import ValveSkill
-from .robot import Described, Observation, Redetecting, Robot, RobotDescription
+from .robot import CurrentInput, Described, Detection, Observation, Redetecting, Robot, RobotDescription
 
 __all__ = [
     "Command",
+    "ContextInference",
+    "CurrentInput",
     "Described",
+    "Detection",
     "Executor",
     "ExecutorConfig",
     "Hysteresis",
@@ -46,7 +54,6 @@ __all__ = [
     "PICK_DOFS",
     "PhaseStopping",
     "PickSkill",
-    "ProbeAnswer",
     "Redetecting",
     "Robot",
     "RobotDescription",
@@ -56,10 +63,10 @@ __all__ = [
     "SHARE_EPS",
     "SafetyAbort",
     "Skill",
+    "SkillBase",
     "SkillContext",
     "SkillFactory",
     "TargetFilter",
-    "TargetTrack",
     "TrainingManifest",
     "VALVE_KINDS",
     "ValveSkill",
@@ -78,3 +85,18 @@ __all__ = [
     "skill_for",
     "tool_roll",
 ]
+
+
+#: names kept for old code: (what replaces them, the object)
+_DEPRECATED: dict[str, tuple[str, Any]] = {
+    "ProbeAnswer": ("cogskills.memory.QueryResult (the memory's own answer type)", QueryResult),
+    "TargetTrack": ("cogskills.execution.TargetFilter (the executor's target estimate)", TargetFilter),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _DEPRECATED:
+        what, obj = _DEPRECATED[name]
+        warnings.warn(f"cogskills.execution.{name} is deprecated; use {what}", DeprecationWarning, stacklevel=2)
+        return obj
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -34,20 +34,32 @@ A MAP estimate flickers when two states are close; :class:`Hysteresis`
 switches only when a rival leads the current state by ``margin`` in
 posterior for ``dwell`` seconds, so the executor re-probes the memory on a
 real change and not on noise.
+
+:class:`ContextInference` holds all of it for one run: the executor hands it
+each tick's observation and asks it whether the context is clear enough to
+start, to switch phase or to keep the object, and what changed.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..labels import PHASES
 from ..validation import ValidationError, check_positive
+from ._common import SafetyAbort
+from ._config import ExecutorConfig
+from ._log import RunLog
 
-__all__ = ["Hysteresis", "SENSED_FEATURES", "decide_grasp", "sensed_features"]
+if TYPE_CHECKING:
+    from ..interpretation import PhaseFilter
+    from ._target import TargetFilter
+
+__all__ = ["ContextInference", "Hysteresis", "SENSED_FEATURES", "decide_grasp", "sensed_features"]
 
 
 class Hysteresis:
@@ -214,7 +226,7 @@ def sensed_features(
         the executor's fused estimate (outliers gated).
     extent : ndarray of shape (2,), optional
         The object's size to use instead of this tick's raw measurement
-        (``obs.extras["target_extent"]``), e.g. the fused mean
+        (the newest ``obs.detections[-1].extent``), e.g. the fused mean
         (``TargetFilter.extent``).
 
     Returns
@@ -238,8 +250,8 @@ def sensed_features(
     else:
         out["target"] = np.full(2, np.nan)
     ext = extent
-    if ext is None and obs.target_pose is not None:
-        ext = getattr(obs, "extras", {}).get("target_extent")
+    if ext is None and obs.target_pose is not None and obs.detections:
+        ext = obs.detections[-1].extent
     e = np.full(2, np.nan) if ext is None else np.asarray(ext, float).reshape(-1)
     out["extent"] = e.copy() if e.shape == (2,) else np.full(2, np.nan)
     q = np.asarray(obs.joint_positions, float)
@@ -247,3 +259,255 @@ def sensed_features(
         out["jaw"] = np.array([q[n_arm]])
     out["load"] = np.array([float(np.linalg.norm(np.asarray(obs.wrench, float)[:3]))])
     return out
+
+
+#: (object, grasp) -> whether the memory answers every phase of the chain for them
+Answerable = Callable[[str, str], bool]
+
+
+class ContextInference:
+    """The context of one run as the robot infers it: object, grasp and phase.
+
+    The rule: the object is the network's filtered MAP object, the grasp the
+    decision of :func:`decide_grasp` among the grasps the memory has a skill for
+    (``answerable``), taken once at the start gate; both must hold above their
+    thresholds (``object_confidence``, ``grasp_confidence``) for ``reprobe_dwell``
+    seconds before the chain starts.  After the start the object switches only
+    through its :class:`Hysteresis` (floored at ``object_confidence``), the filtered
+    phase through its own; the grasp is never re-decided (the evidence for it is
+    then the robot's own motion towards it).  A given object or grasp is used as it
+    is and never inferred.
+
+    Parameters
+    ----------
+    network : DiscreteBayesNet or None
+        The interpretation network of the action (None: nothing is inferred).
+    action : str
+        The mission goal.
+    config : ExecutorConfig
+    log : RunLog
+        Where the filtered phase's switches are logged.
+    answerable : callable (object, grasp) -> bool
+        Whether the memory has the action's skills for that object and grasp.
+    object, grasp : str, optional
+        Given instead of inferred.
+
+    Attributes
+    ----------
+    filter : PhaseFilter or None
+        The network's filter over the run (None without a network).
+    posteriors : dict of str to dict of str to float
+        This tick's filtered posteriors.
+    interpreted : dict of str to str
+        This tick's MAP estimate.
+    filtered_phase : str or None
+    phase_confidence : float
+    phase_posterior : list of float
+        The phase posterior in :data:`~cogskills.labels.PHASES` order (NaN before the
+        first interpretation), logged every tick.
+    grasp_posterior : dict of str to float
+        The grasp decision's posterior (empty until it is taken).
+    committed : bool
+        The context has passed the start gate.
+    """
+
+    def __init__(
+        self,
+        network: Any,
+        action: str,
+        config: ExecutorConfig,
+        log: RunLog,
+        answerable: Answerable,
+        *,
+        object: str | None = None,
+        grasp: str | None = None,
+    ) -> None:
+        self.network = network
+        self.action = action
+        self.config = cfg = config
+        self.log = log
+        self.answerable = answerable
+        self.given_object = object
+        self.given_grasp = grasp
+        self.mode = "given" if object is not None and grasp is not None else "inferred"
+        self.filter: PhaseFilter | None = None
+        if network is not None:
+            from ..interpretation import PhaseFilter
+
+            change = None
+            if object is None and "object" in network.states_ and cfg.object_change > 0:
+                change = {"object": cfg.object_change}
+            self.filter = PhaseFilter(network, given={"action": action}, change=change)
+        self.filtered_phase: str | None = None
+        self.phase_confidence = 0.0
+        self.interpreted: dict[str, str] = {}
+        self.posteriors: dict[str, dict[str, float]] = {}
+        self.grasp_posterior: dict[str, float] = {}
+        self.phase_posterior = [math.nan] * 3
+        self.committed = False
+        self.hysteresis = {
+            "object": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell, floor=cfg.object_confidence),
+            "phase": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell),
+        }
+        self._layout_ll: NDArray[np.float64] | None = None  # sum over frames of log p(target | a, g), used as a mean
+        self._layout_n = 0  # frames in that sum
+        self._grasp_prior: NDArray[np.float64] | None = None
+        self._gate: tuple[tuple[str, str], float] | None = None  # (object, grasp) above threshold, since
+
+    # ------------------------------------------------------------ each tick
+    def interpret(self, obs: Any, distance: float, target: TargetFilter) -> None:
+        """Fold in one observation (``distance`` the ``d`` to read, ``target`` the fused estimate)."""
+        if self.filter is None or self.network is None:
+            return
+        ev: dict[str, Any] = {}
+        dims = self.network.feature_dims
+        if "theta" in dims:
+            ev["theta"] = np.asarray(obs.joint_positions[: dims["theta"]], float)
+        if "laser" in dims and obs.laser is not None and obs.laser.size == dims["laser"]:
+            ev["laser"] = np.asarray(obs.laser, float)
+        if "distance" in dims and np.isfinite(distance):
+            ev["distance"] = np.array([distance])
+        if "current" in dims and obs.current is not None:
+            ev["current"] = np.asarray(obs.current, float)
+        if any(k in dims for k in SENSED_FEATURES):
+            for k, v in sensed_features(obs, target=target.pos, extent=target.extent).items():
+                if k in dims and v.size == dims[k] and np.all(np.isfinite(v)):
+                    ev[k] = v
+        try:
+            res = self.filter.update(ev)
+        except ValidationError:
+            self.filter.reset()
+            return
+        self.posteriors = {k: dict(v) for k, v in res.posteriors.items()}
+        self.interpreted = dict(res.map)
+        if "target" in ev and not self.committed:
+            self._fold_layout(ev["target"])
+        post = res.posteriors["phase"]
+        self.filtered_phase = res.map["phase"]
+        self.phase_confidence = float(post[self.filtered_phase])
+        self.phase_posterior = [float(post.get(p, np.nan)) for p in PHASES]
+
+    def _fold_layout(self, target: Any) -> None:
+        """Add this frame's log p(target | a, g) (up to a constant) to the layout evidence."""
+        net = self.network
+        grasps = net.states_["grasp"]
+        if self._grasp_prior is None:
+            pr = net.query({"action": self.action}).posteriors["grasp"]
+            self._grasp_prior = np.array([pr[g] for g in grasps])
+        post = net.query({"target": target, "action": self.action}).posteriors["grasp"]
+        with np.errstate(divide="ignore"):
+            ll = np.log(np.maximum([post[g] for g in grasps], 1e-300)) - np.log(self._grasp_prior)
+        ll -= ll.max()
+        self._layout_ll = ll if self._layout_ll is None else self._layout_ll + ll
+        self._layout_n += 1
+
+    def track(self, t: float, phase: str) -> list[str]:
+        """Fold this tick's posteriors into the hysteresis; the inferred fields that changed."""
+        if not self.committed or not self.posteriors:
+            return []
+        changed = []
+        if self.given_object is None and self.hysteresis["object"].update(t, self.posteriors["object"]):
+            changed.append("object")
+        if self.hysteresis["phase"].update(t, self.posteriors["phase"]):
+            self.log.event(t, "filtered phase", phase=self.hysteresis["phase"].value, chain=phase)
+        # the grasp is a decision, taken once at the start gate: the evidence for it after the
+        # start is the robot's own motion towards it, so re-deciding on that would be circular
+        return changed
+
+    # ------------------------------------------------------------ the gates
+    def decide(self, t: float) -> tuple[bool, str, str, str]:
+        """Read the context from the filter (before the start gate): (ready, why not, object, grasp)."""
+        cfg = self.config
+        if self.filter is None or self.network is None:
+            return False, "no interpretation network in the memory to infer it from", "", ""
+        if not self.posteriors:
+            return False, "no interpretation yet", "", ""
+        obj = self.given_object
+        if obj is None:
+            post = self.posteriors["object"]
+            obj = max(post, key=lambda k: post[k])
+            if post[obj] < cfg.object_confidence:
+                self._gate = None
+                why = f"object {obj} at p={post[obj]:.2f} < object_confidence {cfg.object_confidence:g}"
+                return False, why, "", ""
+        grasp = self.given_grasp
+        if grasp is None:
+            grasp, gp = self.grasp_for(obj)
+            self.grasp_posterior = gp
+            if gp[grasp] < cfg.grasp_confidence:
+                self._gate = None
+                why = f"grasp {grasp} at p={gp[grasp]:.2f} < grasp_confidence {cfg.grasp_confidence:g}"
+                return False, why, "", ""
+        # the same object and grasp above their thresholds for the dwell, not one lucky frame
+        if self._gate is None or self._gate[0] != (obj, grasp):
+            self._gate = ((obj, grasp), t)
+        if t - self._gate[1] < cfg.reprobe_dwell and self.mode == "inferred":
+            why = f"object and grasp {obj}/{grasp} not yet held for reprobe_dwell {cfg.reprobe_dwell:g} s"
+            return False, why, "", ""
+        return True, "", obj, grasp
+
+    def commit(self, obj: str, t: float) -> None:
+        """The context passed the start gate with object ``obj`` at time ``t``."""
+        if self.mode != "given":
+            self.hysteresis["object"].reset(obj, t)
+        self.committed = True
+
+    def grasp_for(self, obj: str) -> tuple[str, dict[str, float]]:
+        """The grasp decision for ``obj``: P(G | A, O) times the layout evidence, over the
+        grasps the memory has a skill for (``answerable``).
+
+        With a ``target`` evidence (where the detected object lies in the vehicle frame,
+        given action and grasp) the layout evidence is that one alone, accumulated over
+        the frames; the laser also depends on the grasp, but a scan unlike every
+        demonstrated one favours the grasps never demonstrated with the object (their
+        pooled likelihood), which says nothing about the layout.  Without it, the
+        filter's joint of object and grasp.
+        """
+        if self.filter is None or self.network is None:
+            raise SafetyAbort("grasp unknown: no interpretation network to decide it")
+        st = self.network.states_
+        # a grasp the memory has no skill for with this action and object, not even by its
+        # fallback, cannot succeed: its expected success is zero whatever the network says
+        allowed = [g for g in st["grasp"] if self.answerable(obj, g)] or None
+        if self._layout_ll is None:
+            return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj, allowed)
+        prior = self.network.query({"action": self.action, "object": obj}).posteriors["grasp"]
+        with np.errstate(divide="ignore"):
+            # the mean over frames: each frame sees the same static layout through the same
+            # fused estimate, one observation and not n independent ones
+            row = np.log(np.array([prior[g] for g in st["grasp"]])) + self._layout_ll / max(self._layout_n, 1)
+        lj = np.full((len(st["object"]), len(st["grasp"])), -np.inf)
+        lj[list(st["object"]).index(obj)] = row
+        return decide_grasp(lj, st["object"], st["grasp"], obj, allowed)
+
+    def phase_ready(self, old: str, new: str) -> Callable[[], tuple[bool, str]]:
+        """A gate: the filtered phase backs the switch ``old -> new`` (``phase_confidence``)."""
+
+        def ready() -> tuple[bool, str]:
+            cfg = self.config
+            post = self.posteriors.get("phase")
+            if post is None:
+                return True, ""
+            p = max(post.get(old, 0.0), post.get(new, 0.0))
+            if p >= cfg.phase_confidence:
+                return True, ""
+            return False, f"phase {old}->{new} at p={p:.2f} < phase_confidence {cfg.phase_confidence:g}"
+
+        return ready
+
+    def object_ready(self, obj: str) -> tuple[bool, str]:
+        """A gate: the object in use ``obj`` is still above ``object_confidence``."""
+        post = self.posteriors.get("object")
+        if self.given_object is not None or post is None:
+            return True, ""
+        p = post.get(obj, 0.0)
+        if p >= self.config.object_confidence:
+            return True, ""
+        return False, f"object {obj} at p={p:.2f} < object_confidence {self.config.object_confidence:g}"
+
+    def posterior_json(self) -> dict[str, dict[str, float]]:
+        """The posteriors (and the grasp decision's) rounded for the log."""
+        out = {k: {s: round(float(p), 6) for s, p in v.items()} for k, v in self.posteriors.items()}
+        if self.grasp_posterior:
+            out["grasp_decision"] = {s: round(float(p), 6) for s, p in self.grasp_posterior.items()}
+        return out

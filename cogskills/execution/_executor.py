@@ -38,22 +38,22 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from ..data import Context
 from ..labels import ACTIONS, GRASPS, OBJECTS, PHASES
-from ..validation import ValidationError, check_array, check_positive
-from ._common import SafetyAbort
+from ..memory import QueryResult, SkillMemory
+from ..validation import ValidationError, check_positive
+from ._common import RunLimits, RunResult, RunState, SafetyAbort, check_regime, saturate, watch_time
 from ._config import ExecutorConfig
-from ._context import SENSED_FEATURES, Hysteresis, decide_grasp, sensed_features
+from ._context import ContextInference
 from ._log import RunLog, learned_share
-from ._probe import MemoryProbe, ProbeAnswer
+from ._probe import MemoryProbe, answer_json
 from ._registry import skill_for
-from ._skill import Command, SkillContext
+from ._skill import Command, SkillContext, distance_of, needs_target, phase_rate
 from ._target import TargetFilter
 from .robot import Described, Observation, Redetecting, Robot
 
@@ -62,33 +62,6 @@ __all__ = ["Executor", "ExecutorConfig", "RunResult", "SafetyAbort"]
 log = logging.getLogger(__name__)
 
 _PHASE_INDEX = {p: i for i, p in enumerate(PHASES.values)}
-
-
-@dataclass
-class RunResult:
-    """Outcome of one run.
-
-    Attributes
-    ----------
-    completed : bool
-        The chain reached its end without an abort (the world decides success).
-    reason : str
-        ``"completed"`` or the abort reason.
-    phase_times : dict of str to float
-        Robot seconds spent per phase, from entering it to entering the next one
-        or to the end of the run, looks and target holds included
-        (:meth:`RunLog.phase_seconds <cogskills.execution.RunLog.phase_seconds>`,
-        the computation the replay of the log uses).
-    answers : list of dict
-        The memory answers (JSON), in order.
-    log : RunLog
-    """
-
-    completed: bool
-    reason: str
-    phase_times: dict[str, float]
-    answers: list[dict[str, Any]]
-    log: RunLog
 
 
 # --------------------------------------------------------------------------- executor
@@ -122,12 +95,36 @@ class Executor:
     exception (the robot's I/O, a corrupt memory, a bug) propagates to the
     caller, after the robot has been stopped and the log (:attr:`log`) has been
     given an outcome with ``"error": True``.
+
+    Examples
+    --------
+    A memory of one pick-up leaf per phase (a two-component GMM of two synthetic
+    demonstrations each), run on the ideal kinematic robot:
+
+    >>> import numpy as np
+    >>> from cogskills.execution import canonical_pick_demo
+    >>> from cogskills.memory import SkillMemory
+    >>> from cogskills.skills import GMMSkill
+    >>> from cogskills.testing import KinematicRobot, pick_demo
+    >>> rng = np.random.default_rng(0)
+    >>> demos = [canonical_pick_demo(pick_demo(rng)) for _ in range(2)]
+    >>> memory = SkillMemory("sqlite://")
+    >>> for phase in ("approach", "reach", "manipulation"):
+    ...     parts = [d.phase_slice(phase) for d in demos]
+    ...     outputs = ("distance", "rel_x", "rel_y", "rel_z")
+    ...     gmm = GMMSkill(2, inputs=("s",), outputs=outputs, random_state=0).fit(parts)
+    ...     _ = memory.store(gmm, ("pick-up", "box", "top", phase))
+    >>> robot = KinematicRobot(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0))
+    >>> res = Executor(robot, memory, action="pick-up", object="box", grasp="top").run()
+    >>> res.completed, res.reason, [a["key"][3] for a in res.answers]
+    (True, 'completed', ['approach', 'reach', 'manipulation'])
+    >>> memory.close()
     """
 
     def __init__(
         self,
         robot: Robot,
-        memory: Any,
+        memory: SkillMemory | MemoryProbe,
         *,
         action: str,
         grasp: str | None = None,
@@ -151,17 +148,8 @@ class Executor:
         self.probe = memory if isinstance(memory, MemoryProbe) else MemoryProbe(memory)
         self.given_object = object
         self.given_grasp = grasp
-        self.context_mode = "given" if object is not None and grasp is not None else "inferred"
         self.task = Context(action, object or "", grasp or "", "approach")
-        self.network = self.probe.network_for(action) if self.config.use_network else None
-        self.filter = None
-        if self.network is not None:
-            from ..interpretation import PhaseFilter
-
-            change = None
-            if object is None and "object" in self.network.states_ and self.config.object_change > 0:
-                change = {"object": self.config.object_change}
-            self.filter = PhaseFilter(self.network, given={"action": action}, change=change)
+        network = self.probe.network_for(action) if self.config.use_network else None
         self.log = RunLog(
             {
                 "action": action,
@@ -176,41 +164,34 @@ class Executor:
             desc = robot.robot_description
             self.log.meta["robot_description"] = desc.to_meta()
             self.log.meta["joint_names"] = list(desc.joint_names)
+        self.inference = ContextInference(
+            network, action, self.config, self.log, self._answerable, object=object, grasp=grasp
+        )
+        self.context_mode = self.inference.mode
         self.target = TargetFilter()
         self._holding = False
-        self.filtered_phase: str | None = None
-        self.phase_confidence = 0.0
-        self.interpreted: dict[str, str] = {}
+        self._skill_distance = distance_of(self.skill)
         self.answers: list[dict[str, Any]] = []
         self.phase_t0 = 0.0
-        self._post = [math.nan] * 3
         self._ctx: SkillContext | None = None
-        cfg = self.config
-        self._hyst = {
-            "object": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell, floor=cfg.object_confidence),
-            "phase": Hysteresis(cfg.reprobe_margin, cfg.reprobe_dwell),
-        }
-        self._committed = False  # the inferred context has passed the start gate
-        self._layout_ll: np.ndarray | None = None  # sum over frames of log p(target | a, g), used as a mean
-        self._layout_n = 0  # frames in that sum
-        self._can: dict[tuple[str, str], bool] = {}  # (object, grasp) -> the memory has its skills
-        self._grasp_prior: np.ndarray | None = None
-        self._gate: tuple[tuple[str, str], float] | None = None  # (object, grasp) above threshold, since
-        self.posteriors: dict[str, dict[str, float]] = {}
-        self.grasp_posterior: dict[str, float] = {}
         self.object_at_reach: str | None = None
         self.reprobes = 0
         self.looks = 0
 
+    @property
+    def grasp_posterior(self) -> dict[str, float]:
+        """The grasp decision's posterior (empty when the grasp was given)."""
+        return self.inference.grasp_posterior
+
     # ------------------------------------------------------------ memory
-    def probe_phase(self, phase: str, kind: str, trigger: str = "phase") -> ProbeAnswer:
+    def probe_phase(self, phase: str, kind: str, trigger: str = "phase") -> QueryResult:
         """Ask the memory for the current task's skill of ``phase`` (logged with its cause).
 
         The answer goes into :attr:`answers` and the run log with what caused the probe
         (``trigger``: ``"phase"`` or ``"object"``), the context mode and the
         posteriors the context was read from.
         """
-        obj = self.task.object or self.given_object or self.interpreted.get("object")
+        obj = self.task.object or self.given_object or self.inference.interpreted.get("object")
         if not obj:
             raise SafetyAbort("object unknown: no object given and no interpretation network")
         if not self.task.grasp:
@@ -220,19 +201,13 @@ class Executor:
             ans = self.probe.query(ctx, kind)
         except LookupError as exc:
             raise SafetyAbort(f"no skill: {str(exc).splitlines()[0]}") from None
-        js = ans.to_json()
+        js = answer_json(ans)
         js["trigger"] = trigger
         js["context"] = self.context_mode
-        js["posterior"] = self._posterior_json()
+        js["posterior"] = self.inference.posterior_json()
         self.answers.append(js)
         self.log.event(self.robot.time, "memory", **js)
         return ans
-
-    def _posterior_json(self) -> dict[str, dict[str, float]]:
-        out = {k: {s: round(float(p), 6) for s, p in v.items()} for k, v in self.posteriors.items()}
-        if self.grasp_posterior:
-            out["grasp_decision"] = {s: round(float(p), 6) for s, p in self.grasp_posterior.items()}
-        return out
 
     def _enter(self, phase: str, ctx: SkillContext) -> None:
         kind = self.skill.memory_kind(phase)
@@ -241,103 +216,13 @@ class Executor:
         if phase == "reach":
             self.object_at_reach = self.task.object
             self.log.event(
-                self.robot.time, "object at reach", object=self.task.object, posterior=self._posterior_json()
+                self.robot.time, "object at reach", object=self.task.object, posterior=self.inference.posterior_json()
             )
         self.skill.enter(phase, ctx)
 
-    # ------------------------------------------------------------ the inferred context
-    def _decide(self) -> tuple[bool, str]:
-        """Read the context from the filter (before the start gate); (ready, why not)."""
-        cfg = self.config
-        if self.filter is None or self.network is None:
-            return False, "no interpretation network in the memory to infer it from"
-        if not self.posteriors:
-            return False, "no interpretation yet"
-        obj = self.given_object
-        if obj is None:
-            post = self.posteriors["object"]
-            obj = max(post, key=lambda k: post[k])
-            if post[obj] < cfg.object_confidence:
-                self._gate = None
-                return False, f"object {obj} at p={post[obj]:.2f} < object_confidence {cfg.object_confidence:g}"
-        grasp = self.given_grasp
-        if grasp is None:
-            grasp, gp = self._grasp_for(obj)
-            self.grasp_posterior = gp
-            if gp[grasp] < cfg.grasp_confidence:
-                self._gate = None
-                return False, f"grasp {grasp} at p={gp[grasp]:.2f} < grasp_confidence {cfg.grasp_confidence:g}"
-        # the same object and grasp above their thresholds for the dwell, not one lucky frame
-        t = self.robot.time
-        if self._gate is None or self._gate[0] != (obj, grasp):
-            self._gate = ((obj, grasp), t)
-        if t - self._gate[1] < cfg.reprobe_dwell and self.context_mode == "inferred":
-            return False, f"object and grasp {obj}/{grasp} not yet held for reprobe_dwell {cfg.reprobe_dwell:g} s"
-        self.task = Context(self.task.action, obj, grasp, self.task.phase)
-        return True, ""
-
-    def _grasp_for(self, obj: str) -> tuple[str, dict[str, float]]:
-        """The grasp decision for ``obj``: P(G | A, O) times the layout evidence, over the
-        grasps the memory has a skill for (:meth:`_answerable`).
-
-        With a ``target`` evidence (where the detected object lies in the vehicle frame,
-        given action and grasp) the layout evidence is that one alone, accumulated over
-        the frames; the laser also depends on the grasp, but a scan unlike every
-        demonstrated one favours the grasps never demonstrated with the object (their
-        pooled likelihood), which says nothing about the layout.  Without it, the
-        filter's joint of object and grasp.
-        """
-        if self.filter is None or self.network is None:
-            raise SafetyAbort("grasp unknown: no interpretation network to decide it")
-        st = self.network.states_
-        # a grasp the memory has no skill for with this action and object, not even by its
-        # fallback, cannot succeed: its expected success is zero whatever the network says
-        allowed = [g for g in st["grasp"] if self._answerable(obj, g)] or None
-        if self._layout_ll is None:
-            return decide_grasp(self.filter.log_joint(("object", "grasp")), st["object"], st["grasp"], obj, allowed)
-        prior = self.network.query({"action": self.task.action, "object": obj}).posteriors["grasp"]
-        with np.errstate(divide="ignore"):
-            # the mean over frames: each frame sees the same static layout through the same
-            # fused estimate, one observation and not n independent ones
-            row = np.log(np.array([prior[g] for g in st["grasp"]])) + self._layout_ll / max(self._layout_n, 1)
-        lj = np.full((len(st["object"]), len(st["grasp"])), -np.inf)
-        lj[list(st["object"]).index(obj)] = row
-        return decide_grasp(lj, st["object"], st["grasp"], obj, allowed)
-
     def _answerable(self, obj: str, grasp: str) -> bool:
-        """Whether the memory answers every phase of the chain for ``(action, obj, grasp)``
-        with a skill of that action (its exact leaf, or its fallback to another object);
-        the lookups once per pair.  A fallback to another action's skill does not count:
-        it would make a different movement."""
-        if (obj, grasp) not in self._can:
-            self._can[(obj, grasp)] = self._lookup_all(obj, grasp)
-        return self._can[(obj, grasp)]
-
-    def _lookup_all(self, obj: str, grasp: str) -> bool:
-        for phase in PHASES.values:
-            kind = self.skill.memory_kind(phase)
-            if kind is None:
-                continue
-            try:
-                ans = self.probe.query(Context(self.task.action, obj, grasp, phase), kind)
-            except LookupError:
-                return False
-            if ans.key.action != self.task.action or ans.key.grasp != grasp:
-                return False
-        return True
-
-    def _track(self, t: float, phase: str) -> list[str]:
-        """Fold this tick's posteriors into the hysteresis; the inferred fields that changed."""
-        if not self._committed or not self.posteriors:
-            return []
-        changed = []
-        if self.given_object is None and self._hyst["object"].update(t, self.posteriors["object"]):
-            changed.append("object")
-        if self._hyst["phase"].update(t, self.posteriors["phase"]):
-            self.log.event(t, "filtered phase", phase=self._hyst["phase"].value, chain=phase)
-        # the grasp is a decision, taken once at the start gate: the evidence for it after the
-        # start is the robot's own motion towards it, so re-deciding on that would be circular
-        return changed
+        kinds = {p: self.skill.memory_kind(p) for p in PHASES.values}
+        return self.probe.answers_chain(self.task.action, obj, grasp, kinds)
 
     def _reprobe(self, t: float, phase: str, ctx: SkillContext, changed: list[str]) -> bool:
         """The inferred context changed: probe the memory again and re-plan the phase when the leaf moved.
@@ -345,7 +230,7 @@ class Executor:
         Returns True when the phase was re-planned (its clock restarts with the new path).
         """
         old = self.task
-        obj = self._hyst["object"].value if "object" in changed else old.object
+        obj = self.inference.hysteresis["object"].value if "object" in changed else old.object
         self.task = Context(old.action, obj or old.object, old.grasp, phase)
         self.reprobes += 1
         self.log.event(t, "context change", phase=phase, changed=changed, old=list(old), new=list(self.task))
@@ -367,7 +252,9 @@ class Executor:
             return True
         return False
 
-    def _look(self, obs: Observation, ready: Any, what: str, limit: float | None = None) -> Observation:
+    def _look(
+        self, obs: Observation, ready: Callable[[], tuple[bool, str]], what: str, limit: float | None = None
+    ) -> Observation:
         """Hold station and look (new detections asked) until ``ready()`` is (True, ...).
 
         After ``look_time`` the run aborts ("ambiguous context"); with a ``limit`` (s) the
@@ -392,8 +279,8 @@ class Executor:
                 self._redetect()
             self._stop()
             obs = self.robot.advance(cfg.dt)
-            t_prev = self._watch_time(obs, t_prev)
-            self._regime(obs)
+            t_prev = watch_time(obs, t_prev)
+            check_regime(obs)
             self.target.update(obs)
             self._interpret(obs)
             ok, why = ready()
@@ -405,42 +292,26 @@ class Executor:
     def _start_gate(self, obs: Observation) -> Observation:
         """Before the chain starts: the object and the grasp from the robot's own sensing."""
         if self.context_mode == "given":
-            self._committed = True
+            self.inference.commit(self.task.object, obs.time)
             return obs
         obs = self._look(obs, self._decide, "context")
-        self._hyst["object"].reset(self.task.object, obs.time)
-        self._committed = True
+        self.inference.commit(self.task.object, obs.time)
         self.log.event(
             obs.time,
             "context",
             object=self.task.object,
             grasp=self.task.grasp,
             inferred=[k for k, v in (("object", self.given_object), ("grasp", self.given_grasp)) if v is None],
-            posterior=self._posterior_json(),
+            posterior=self.inference.posterior_json(),
         )
         return obs
 
-    def _phase_ready(self, old: str, new: str) -> Any:
-        def ready() -> tuple[bool, str]:
-            cfg = self.config
-            post = self.posteriors.get("phase")
-            if post is None:
-                return True, ""
-            p = max(post.get(old, 0.0), post.get(new, 0.0))
-            if p >= cfg.phase_confidence:
-                return True, ""
-            return False, f"phase {old}->{new} at p={p:.2f} < phase_confidence {cfg.phase_confidence:g}"
-
-        return ready
-
-    def _object_ready(self) -> tuple[bool, str]:
-        post = self.posteriors.get("object")
-        if self.given_object is not None or post is None:
-            return True, ""
-        p = post.get(self.task.object, 0.0)
-        if p >= self.config.object_confidence:
-            return True, ""
-        return False, f"object {self.task.object} at p={p:.2f} < object_confidence {self.config.object_confidence:g}"
+    def _decide(self) -> tuple[bool, str]:
+        """The start gate's test: the inferred context is clear (it then becomes the task's)."""
+        ok, why, obj, grasp = self.inference.decide(self.robot.time)
+        if ok:
+            self.task = Context(self.task.action, obj, grasp, self.task.phase)
+        return ok, why
 
     def _redetect(self) -> bool:
         if isinstance(self.robot, Redetecting):
@@ -448,100 +319,19 @@ class Executor:
             return True
         return False
 
-    # ------------------------------------------------------------ sensing
-    @staticmethod
-    def _regime(obs: Observation) -> None:
-        """Refuse a current estimate that is not a (3,) force (a broken robot interface)."""
-        c = obs.current
-        if c is None:
-            return
-        if np.shape(c) != (3,):
-            try:
-                check_array("regime", c, shape=(3,), finite=False)
-            except ValidationError as exc:
-                raise ValidationError(
-                    f"{exc}; the regime is the robot's current estimate (Observation.current), "
-                    f"a force (3,) in N, or None"
-                ) from None
-        if not np.all(np.isfinite(c)):
-            raise SafetyAbort("NaN guard: sensed current is not finite")
-
-    @staticmethod
-    def _watch_time(obs: Observation, t_prev: float | None) -> float:
-        """The observation's time, if it is finite and later than ``t_prev`` (the watchdog)."""
-        t = obs.time
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            raise SafetyAbort(f"watchdog: robot time is not a number ({t!r})") from None
-        if not math.isfinite(t):
-            raise SafetyAbort(f"watchdog: robot time is not finite ({t!r})")
-        if t_prev is not None and not t > t_prev:
-            raise SafetyAbort(f"watchdog: robot time did not advance ({t:g} s after {t_prev:g} s)")
-        return t
-
-    # ------------------------------------------------------------ interpretation
     def _interpret(self, obs: Observation) -> None:
-        if self.filter is None or self.network is None:
-            return
-        ev: dict[str, Any] = {}
-        dims = self.network.feature_dims
-        if "theta" in dims:
-            ev["theta"] = np.asarray(obs.joint_positions[: dims["theta"]], float)
-        if "laser" in dims and obs.laser is not None and obs.laser.size == dims["laser"]:
-            ev["laser"] = np.asarray(obs.laser, float)
-        d = self._distance(obs)
-        if "distance" in dims and np.isfinite(d):
-            ev["distance"] = np.array([d])
-        if "current" in dims and obs.current is not None:
-            ev["current"] = np.asarray(obs.current, float)
-        if any(k in dims for k in SENSED_FEATURES):
-            for k, v in sensed_features(obs, target=self.target.pos, extent=self.target.extent).items():
-                if k in dims and v.size == dims[k] and np.all(np.isfinite(v)):
-                    ev[k] = v
-        try:
-            res = self.filter.update(ev)
-        except ValidationError:
-            self.filter.reset()
-            return
-        self.posteriors = {k: dict(v) for k, v in res.posteriors.items()}
-        self.interpreted = dict(res.map)
-        if "target" in ev and not self._committed:
-            self._fold_layout(ev["target"])
-        post = res.posteriors["phase"]
-        self.filtered_phase = res.map["phase"]
-        self.phase_confidence = float(post[self.filtered_phase])
-        self._post = [float(post.get(p, np.nan)) for p in PHASES]
-
-    def _fold_layout(self, target: Any) -> None:
-        """Add this frame's log p(target | a, g) (up to a constant) to the layout evidence."""
-        net = self.network
-        if net is None:
-            return
-        grasps = net.states_["grasp"]
-        if self._grasp_prior is None:
-            pr = net.query({"action": self.task.action}).posteriors["grasp"]
-            self._grasp_prior = np.array([pr[g] for g in grasps])
-        post = net.query({"target": target, "action": self.task.action}).posteriors["grasp"]
-        with np.errstate(divide="ignore"):
-            ll = np.log(np.maximum([post[g] for g in grasps], 1e-300)) - np.log(self._grasp_prior)
-        ll -= ll.max()
-        self._layout_ll = ll if self._layout_ll is None else self._layout_ll + ll
-        self._layout_n += 1
+        if self.inference.filter is not None:
+            self.inference.interpret(obs, self._distance(obs), self.target)
 
     def _distance(self, obs: Observation) -> float:
         """``d`` for the network: the skill's own (e.g. to its grasp point), else the robot's."""
-        fn = getattr(self.skill, "distance", None)
+        fn = self._skill_distance
         if fn is not None and self._ctx is not None:
             self._ctx.obs = obs
             d = fn(self._ctx)
             if d is not None:
                 return float(d)
         return float(obs.distance)
-
-    def _needs_target(self, phase: str) -> bool:
-        fn = getattr(self.skill, "needs_target", None)
-        return True if fn is None else bool(fn(phase))
 
     def _acquire(self, obs: Observation) -> Observation:
         """Hold station until the first detection arrives (the detector's rate and latency)."""
@@ -555,8 +345,8 @@ class Executor:
                 )
             self._stop()
             obs = self.robot.advance(self.config.dt)
-            t_prev = self._watch_time(obs, t_prev)
-            self._regime(obs)
+            t_prev = watch_time(obs, t_prev)
+            check_regime(obs)
             self.target.update(obs)
         if obs.time > t0:
             self.log.event(obs.time, "target acquired", waited=obs.time - t0)
@@ -567,36 +357,20 @@ class Executor:
         if ctx is None:
             ctx = self._ctx = SkillContext(obs, self.task, self.target, self.log, self._redetect)
         ctx.obs = obs
-        ctx.interpreted = self.interpreted
-        ctx.filtered_phase = self.filtered_phase
-        ctx.phase_confidence = self.phase_confidence
+        ctx.interpreted = self.inference.interpreted
+        ctx.filtered_phase = self.inference.filtered_phase
+        ctx.phase_confidence = self.inference.phase_confidence
         return ctx
 
     # ------------------------------------------------------------ safety
     def _saturate(self, cmd: Command) -> Command:
-        lim = np.asarray(self.config.vehicle_speed_limit, float)
-        for name in ("vehicle", "ee"):
-            v = getattr(cmd, name)
-            if v is None:
-                continue
-            v = np.asarray(v, float)
-            if not np.all(np.isfinite(v)):
-                raise SafetyAbort(f"NaN guard: non-finite {name} set-point {v.tolist()}")
-            if name == "vehicle":
-                v = np.clip(v, -lim, lim)
-            else:
-                n = float(np.linalg.norm(v[:3]))
-                if n > self.config.ee_speed_limit:
-                    v[:3] *= self.config.ee_speed_limit / n
-                v[3] = float(np.clip(v[3], -self.config.roll_rate_limit, self.config.roll_rate_limit))
-            setattr(cmd, name, v)
-        return cmd
+        return saturate(cmd, self.config)
 
     def _check(self, obs: Observation, phase: str, tp: float) -> None:
         for name in ("vehicle_pose", "ee_pose", "joint_positions", "wrench"):
             if not np.all(np.isfinite(getattr(obs, name))):
                 raise SafetyAbort(f"NaN guard: sensed {name} is not finite")
-        if self._needs_target(phase) and obs.time - self.target.last_seen > self.config.target_lost_time:
+        if needs_target(self.skill, phase) and obs.time - self.target.last_seen > self.config.target_lost_time:
             raise SafetyAbort(
                 f"target lost for more than {self.config.target_lost_time:g} s "
                 f"(no detection in phase {phase}, target_lost_time)"
@@ -651,116 +425,135 @@ class Executor:
         """
         cfg = self.config
         max_time = sum(cfg.phase_time_limit.values()) if max_time is None else check_positive("max_time", max_time)
-        max_ticks = cfg.tick_limit(max_time)
-        wall0 = time.monotonic()
-        phase = "approach"
-        times = {p: 0.0 for p in PHASES}
+        limits = RunLimits(max_time, cfg.tick_limit(max_time), time.monotonic())
+        run = RunState()
         reason = "completed"
         completed = False
         error = False
-        ticks = 0
-        t_last: float | None = None  # robot time of the last valid observation
-        self._post = [math.nan] * 3
+        self.inference.phase_posterior = [math.nan] * 3
         try:
-            obs = self.robot.sense()
-            t_last = t_start = self._watch_time(obs, None)
-            self._regime(obs)
-            self.log.meta["regime"] = None if obs.current is None else [float(v) for v in obs.current]
-            self.target.update(obs)
-            obs = self._acquire(obs)
-            t_last = obs.time
-            self._interpret(obs)
-            obs = self._start_gate(obs)
-            t_last = obs.time
-            ctx = self._context(obs)
-            self.phase_t0 = obs.time
-            self.log.event(obs.time, "phase", phase=phase)
-            self._enter(phase, ctx)
-            while True:
-                tp = obs.time - self.phase_t0
-                self._check(obs, phase, tp)
-                if obs.time - t_start > max_time:
-                    raise SafetyAbort(f"total time limit ({max_time:g} s)")
-                if self._needs_target(phase) and obs.time - self.target.last_seen > cfg.target_hold_time:
-                    # no new detection for a while: hold station and look, the phase clock paused
-                    if not self._holding:
-                        self.log.event(obs.time, "target hold", phase=phase, since=obs.time - self.target.last_seen)
-                    self._holding = True
-                    self.phase_t0 += cfg.dt
-                    cmd = Command(vehicle=np.zeros(4), ee=np.zeros(4))
-                else:
-                    if self._holding:
-                        self.log.event(obs.time, "target regained", phase=phase)
-                    self._holding = False
-                    cmd = self.skill.command(phase, ctx, tp)
-                if cmd.restart_clock:
-                    self.phase_t0 = obs.time
-                cmd = self._saturate(cmd)
-                self._send(cmd)
-                self._record(obs, phase, cmd, ctx)
-                if cmd.done:
-                    completed = True
-                    break
-                if cmd.next_phase is not None and cmd.next_phase != phase:
-                    if self._committed and self.filter is not None:
-                        obs = self._look(
-                            obs, self._phase_ready(phase, cmd.next_phase), "phase", limit=cfg.phase_look_time
-                        )
-                        if cmd.next_phase != "manipulation":
-                            obs = self._look(obs, self._object_ready, "object")
-                        t_last = obs.time
-                    phase = cmd.next_phase
-                    self.phase_t0 = obs.time
-                    self.log.event(obs.time, "phase", phase=phase, filtered=self.filtered_phase)
-                    self._enter(phase, ctx)
-                ticks += 1
-                if ticks >= max_ticks:
-                    raise SafetyAbort(
-                        f"watchdog: {max_ticks} control ticks (max_ticks) without the robot "
-                        f"clock reaching the time limit; check the robot's clock"
-                    )
-                if time.monotonic() - wall0 > cfg.wall_time_limit:
-                    raise SafetyAbort(f"watchdog: wall-clock limit ({cfg.wall_time_limit:g} s, wall_time_limit)")
-                obs = self.robot.advance(cfg.dt)
-                t_last = self._watch_time(obs, t_last)
-                self._regime(obs)
-                self.target.update(obs)
-                self._interpret(obs)
-                ctx = self._context(obs)
-                changed = self._track(obs.time, phase)
-                if changed and self._reprobe(obs.time, phase, ctx, changed):
-                    self.phase_t0 = obs.time
+            obs, ctx, t_start = self._begin(run)
+            completed = self._loop(run, obs, ctx, t_start, limits)
         except SafetyAbort as exc:
             reason = exc.reason
-            self.log.event(0.0 if t_last is None else t_last, "abort", reason=reason, phase=phase)
+            self.log.event(0.0 if run.t_last is None else run.t_last, "abort", reason=reason, phase=run.phase)
         except BaseException as exc:
             error = True
-            completed = False
             reason = f"error: {type(exc).__name__}: {exc}"
-            self.log.event(0.0 if t_last is None else t_last, "error", reason=reason, phase=phase)
+            self.log.event(0.0 if run.t_last is None else run.t_last, "error", reason=reason, phase=run.phase)
             raise
         finally:
-            # seconds per phase from the log (ticks and phase events), as the replay of the log computes them
-            times = self.log.phase_seconds(end=t_last)
-            stopped = self._stop()
-            self.log.outcome = {
-                "completed": completed,
-                "reason": reason,
-                "phase_times": times,
-                "end_time": t_last,
-                "interpreted": self.interpreted,
-                "context": self.context_summary(),
-                "error": error,
-                "ticks": ticks,
-                "stopped": stopped,
-                "learned_share": self.log.learned_share(),
-            }
+            times = self._outcome(run, completed, reason, error)
         return RunResult(completed, reason, times, self.answers, self.log)
+
+    def _begin(self, run: RunState) -> tuple[Observation, SkillContext, float]:
+        """The first observation, the first detection, the start gate and the first phase."""
+        obs = self.robot.sense()
+        run.t_last = t_start = watch_time(obs, None)
+        check_regime(obs)
+        self.log.meta["regime"] = None if obs.current is None else [float(v) for v in obs.current]
+        self.target.update(obs)
+        obs = self._acquire(obs)
+        run.t_last = obs.time
+        self._interpret(obs)
+        obs = self._start_gate(obs)
+        run.t_last = obs.time
+        ctx = self._context(obs)
+        self.phase_t0 = obs.time
+        self.log.event(obs.time, "phase", phase=run.phase)
+        self._enter(run.phase, ctx)
+        return obs, ctx, t_start
+
+    def _loop(self, run: RunState, obs: Observation, ctx: SkillContext, t_start: float, limits: RunLimits) -> bool:
+        """The control ticks until the skill says the task is done (True) or a rule aborts."""
+        cfg = self.config
+        while True:
+            phase = run.phase
+            tp = obs.time - self.phase_t0
+            self._check(obs, phase, tp)
+            if obs.time - t_start > limits.max_time:
+                raise SafetyAbort(f"total time limit ({limits.max_time:g} s)")
+            cmd = self._command(obs, phase, ctx, tp)
+            if cmd.restart_clock:
+                self.phase_t0 = obs.time
+            cmd = self._saturate(cmd)
+            self._send(cmd)
+            self._record(obs, phase, cmd, ctx)
+            if cmd.done:
+                return True
+            if cmd.next_phase is not None and cmd.next_phase != phase:
+                obs = self._switch(run, obs, ctx, cmd.next_phase)
+            run.ticks += 1
+            if run.ticks >= limits.max_ticks:
+                raise SafetyAbort(
+                    f"watchdog: {limits.max_ticks} control ticks (max_ticks) without the robot "
+                    f"clock reaching the time limit; check the robot's clock"
+                )
+            if time.monotonic() - limits.wall0 > cfg.wall_time_limit:
+                raise SafetyAbort(f"watchdog: wall-clock limit ({cfg.wall_time_limit:g} s, wall_time_limit)")
+            obs = self.robot.advance(cfg.dt)
+            run.t_last = watch_time(obs, run.t_last)
+            check_regime(obs)
+            self.target.update(obs)
+            self._interpret(obs)
+            ctx = self._context(obs)
+            changed = self.inference.track(obs.time, run.phase)
+            if changed and self._reprobe(obs.time, run.phase, ctx, changed):
+                self.phase_t0 = obs.time
+
+    def _command(self, obs: Observation, phase: str, ctx: SkillContext, tp: float) -> Command:
+        """The skill's command, or a station hold while no new detection comes."""
+        cfg = self.config
+        if needs_target(self.skill, phase) and obs.time - self.target.last_seen > cfg.target_hold_time:
+            # no new detection for a while: hold station and look, the phase clock paused
+            if not self._holding:
+                self.log.event(obs.time, "target hold", phase=phase, since=obs.time - self.target.last_seen)
+            self._holding = True
+            self.phase_t0 += cfg.dt
+            return Command(vehicle=np.zeros(4), ee=np.zeros(4))
+        if self._holding:
+            self.log.event(obs.time, "target regained", phase=phase)
+        self._holding = False
+        return self.skill.command(phase, ctx, tp)
+
+    def _switch(self, run: RunState, obs: Observation, ctx: SkillContext, new: str) -> Observation:
+        """Enter phase ``new``, once the inferred context backs the switch (a look otherwise)."""
+        phase = run.phase
+        if self.inference.committed and self.inference.filter is not None:
+            ready = self.inference.phase_ready(phase, new)
+            obs = self._look(obs, ready, "phase", limit=self.config.phase_look_time)
+            if new != "manipulation":
+                obs = self._look(obs, lambda: self.inference.object_ready(self.task.object), "object")
+            run.t_last = obs.time
+        run.phase = new
+        self.phase_t0 = obs.time
+        self.log.event(obs.time, "phase", phase=new, filtered=self.inference.filtered_phase)
+        self._enter(new, ctx)
+        return obs
+
+    def _outcome(self, run: RunState, completed: bool, reason: str, error: bool) -> dict[str, float]:
+        """Stop the robot and give the log its outcome; the seconds per phase."""
+        # seconds per phase from the log (ticks and phase events), as the replay of the log computes them
+        times = self.log.phase_seconds(end=run.t_last)
+        stopped = self._stop()
+        self.log.outcome = {
+            "completed": completed,
+            "reason": reason,
+            "phase_times": times,
+            "end_time": run.t_last,
+            "interpreted": self.inference.interpreted,
+            "context": self.context_summary(),
+            "error": error,
+            "ticks": run.ticks,
+            "stopped": stopped,
+            "learned_share": self.log.learned_share(),
+        }
+        return times
 
     def context_summary(self) -> dict[str, Any]:
         """What the robot went by: the context mode, the object and grasp it used, the
         object when the reach started, the grasp decision, re-probes and looks (JSON)."""
-        reg = self.posteriors.get("regime")
+        reg = self.inference.posteriors.get("regime")
         return {
             "mode": self.context_mode,
             "object": self.task.object or None,
@@ -774,14 +567,15 @@ class Executor:
 
     def _record(self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext) -> None:
         x = self.skill.task_state(ctx)
+        filtered = self.inference.filtered_phase
         # learned share: only in phases the skill runs a model in (ctx.answer holds it)
         model = cmd.model
         share = learned_share((cmd.vehicle, cmd.ee), model) if ctx.answer is not None else math.nan
         self.log.tick(
             t=obs.time,
             phase=_PHASE_INDEX[phase],
-            phase_filtered=_PHASE_INDEX.get(self.filtered_phase, math.nan) if self.filtered_phase else math.nan,
-            phase_posterior=self._post,
+            phase_filtered=_PHASE_INDEX.get(filtered, math.nan) if filtered else math.nan,
+            phase_posterior=self.inference.phase_posterior,
             vehicle_pose=obs.vehicle_pose,
             ee_pose=obs.ee_pose,
             joints=obs.joint_positions[:4],
@@ -795,6 +589,6 @@ class Executor:
             model_vehicle=None if model is None else model[0],
             model_ee=None if model is None else model[1],
             learned_share=share,
-            phase_rate=getattr(self.skill, "phase_rate", None),
+            phase_rate=phase_rate(self.skill),
             current=obs.current,
         )

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..labels import Phase
 from ..validation import ValidationError, format_bytes
 
 __all__ = ["LOG_SCHEMA_VERSION", "PHASE_NAMES", "RunLog", "SHARE_EPS", "learned_share", "phase_seconds"]
@@ -64,7 +65,7 @@ CHANNELS: dict[str, int] = {
 }
 
 #: the phases, in the order of the ``phase`` channel's indices
-PHASE_NAMES = ("approach", "reach", "manipulation")
+PHASE_NAMES: tuple[str, ...] = tuple(p.value for p in Phase)
 #: floor of the model's set-point norm in the learned share (m/s, rad/s)
 SHARE_EPS = 0.01
 
@@ -163,7 +164,26 @@ def phase_seconds(
 
 
 class RunLog:
-    """Accumulates one run; :meth:`save` / :meth:`load` round-trip it."""
+    """Accumulates one run; :meth:`save` / :meth:`load` round-trip it.
+
+    Examples
+    --------
+    Four ticks of 0.5 s, the reach entered at 1 s, written and read back:
+
+    >>> import tempfile
+    >>> log = RunLog({"action": "pick-up", "object": "box", "grasp": "top"})
+    >>> for k in range(4):
+    ...     log.tick(t=0.5 * k, phase=0 if k < 2 else 1, cmd_vehicle=[0.1, 0.0, 0.0, 0.0])
+    >>> log.event(1.0, "phase", phase="reach")
+    >>> log.outcome = {"completed": True, "reason": "completed", "end_time": 2.0}
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     _ = log.save(f"{tmp}/run")
+    ...     back = RunLog.load(f"{tmp}/run")
+    >>> len(back), back.arrays()["cmd_vehicle"][:, 0].tolist()
+    (4, [0.1, 0.1, 0.1, 0.1])
+    >>> back.phase_seconds() == log.phase_seconds() == {"approach": 1.0, "reach": 1.0, "manipulation": 0.0}
+    True
+    """
 
     def __init__(self, meta: Mapping[str, Any] | None = None) -> None:
         self.meta: dict[str, Any] = dict(meta or {})

@@ -11,14 +11,14 @@ models of two training runs, even while a re-training is storing.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from .._serial import RETIRED_KINDS, ModelData, check_schema, model_from_data, register_model
 from ..data import Context
+from ..memory import QueryResult, SkillMemory
 from ..validation import ValidationError
 
-__all__ = ["MANIFEST_NAME", "MemoryProbe", "ProbeAnswer", "RETIRED_KINDS", "TrainingManifest"]
+__all__ = ["MANIFEST_NAME", "MemoryProbe", "RETIRED_KINDS", "TrainingManifest", "answer_json"]
 
 MANIFEST_NAME = "trainers:manifest"
 _SCHEMA = 1
@@ -79,29 +79,16 @@ class TrainingManifest:
         return cls(p["generation"], p["leaves"], p["named"], p.get("info"))
 
 
-@dataclass(frozen=True)
-class ProbeAnswer:
-    """One memory answer as the executor logs it."""
-
-    model: Any
-    requested: Context
-    key: Context
-    kind: str
-    skill_id: int
-    fallback: bool
-    differs: tuple[str, ...]
-    metrics: dict[str, Any] | None
-
-    def to_json(self) -> dict[str, Any]:
-        """JSON-able, without the model."""
-        return {
-            "requested": list(self.requested),
-            "key": list(self.key),
-            "kind": self.kind,
-            "skill_id": self.skill_id,
-            "fallback": self.fallback,
-            "differs": list(self.differs),
-        }
+def answer_json(ans: QueryResult) -> dict[str, Any]:
+    """One memory answer as the executor logs it (JSON-able, without the model and its metrics)."""
+    return {
+        "requested": list(ans.requested),
+        "key": list(ans.key),
+        "kind": ans.kind,
+        "skill_id": ans.skill_id,
+        "fallback": ans.fallback,
+        "differs": list(ans.differs),
+    }
 
 
 class MemoryProbe:
@@ -112,9 +99,19 @@ class MemoryProbe:
     memory : SkillMemory
     use_manifest : bool
         Pin answers to the newest training run (default True).
+
+    Notes
+    -----
+    Every read goes through the memory's facade (:meth:`~cogskills.memory.SkillMemory.lookup`,
+    :meth:`~cogskills.memory.SkillMemory.record`,
+    :meth:`~cogskills.memory.SkillMemory.load_named`), so a database fault reaches the
+    executor as the facade's :class:`~cogskills.ValidationError` subclasses.  An answer
+    is a :class:`~cogskills.memory.QueryResult`, as :meth:`SkillMemory.query
+    <cogskills.memory.SkillMemory.query>` gives, its ``key`` the leaf the index found
+    and its model the manifest's for that leaf.
     """
 
-    def __init__(self, memory: Any, use_manifest: bool = True) -> None:
+    def __init__(self, memory: SkillMemory, use_manifest: bool = True) -> None:
         self.memory = memory
         self.manifest: TrainingManifest | None = None
         if use_manifest:
@@ -122,19 +119,21 @@ class MemoryProbe:
                 self.manifest = memory.load_named(MANIFEST_NAME)
             except LookupError:
                 self.manifest = None
-        self._cache: dict[tuple[Context, str], ProbeAnswer] = {}
+        self._cache: dict[tuple[Context, str], QueryResult] = {}
+        self._chains: dict[tuple[str, str, str, tuple[tuple[str, str | None], ...]], bool] = {}
 
-    def _load(self, sid: int) -> tuple[Any, dict[str, Any] | None]:
+    def _load(self, sid: int) -> tuple[Any, dict[str, Any] | None, tuple[int, ...]]:
         from .. import interpretation, skills  # noqa: F401 - register the model kinds
 
-        rec = self.memory.db.load_skill(sid)
+        rec = self.memory.record(sid)
         if rec.kind in RETIRED_KINDS:
             raise ValidationError(
                 f"skill {sid} is of kind {rec.kind!r}, which this cogskills no longer reads: {RETIRED_KINDS[rec.kind]}"
             )
-        return model_from_data(ModelData(rec.kind, rec.schema_version, rec.params, rec.arrays)), rec.metrics
+        model = model_from_data(ModelData(rec.kind, rec.schema_version, rec.params, rec.arrays))
+        return model, rec.metrics, tuple(rec.fitted_from)
 
-    def query(self, context: Context, kind: str) -> ProbeAnswer:
+    def query(self, context: Context, kind: str) -> QueryResult:
         """The model for ``context`` of ``kind`` (fallback when the cell is empty).
 
         Raises :class:`cogskills.memory.SkillNotFound` when nothing is within reach.
@@ -149,10 +148,32 @@ class MemoryProbe:
             pinned = self.manifest.skill_id(key, kind)
             if pinned is not None:
                 sid = pinned
-        model, metrics = self._load(sid)
-        ans = ProbeAnswer(model, ctx, key, kind, int(sid), bool(differs), tuple(differs), metrics)
+        model, metrics, fitted_from = self._load(sid)
+        ans = QueryResult(model, key, ctx, kind, int(sid), bool(differs), tuple(differs), metrics, fitted_from)
         self._cache[(ctx, kind)] = ans
         return ans
+
+    def answers_chain(self, action: str, obj: str, grasp: str, kinds: Mapping[str, str | None]) -> bool:
+        """Whether the memory answers every phase of ``kinds`` (phase to model kind, None: no
+        model) for ``(action, obj, grasp)`` with a skill of that action and grasp (its exact
+        leaf, or its fallback to another object); the lookups once per question.  A fallback
+        to another action's or grasp's skill does not count: it would make a different movement."""
+        key = (action, obj, grasp, tuple(kinds.items()))
+        if key not in self._chains:
+            self._chains[key] = self._answers_chain(action, obj, grasp, kinds)
+        return self._chains[key]
+
+    def _answers_chain(self, action: str, obj: str, grasp: str, kinds: Mapping[str, str | None]) -> bool:
+        for phase, kind in kinds.items():
+            if kind is None:
+                continue
+            try:
+                ans = self.query(Context(action, obj, grasp, phase), kind)
+            except LookupError:
+                return False
+            if ans.key.action != action or ans.key.grasp != grasp:
+                return False
+        return True
 
     def named(self, name: str) -> Any:
         """A named model, pinned to the manifest when it lists it."""

@@ -18,18 +18,26 @@ eq. 11) the executor
 4. logs :meth:`Skill.task_state` (the skill's task-frame state, if it has one)
    beside the sensed values.
 
-Two optional methods a skill may add: ``needs_target(phase) -> bool`` (new
-detections are needed in that phase: without one for
-``ExecutorConfig.target_hold_time`` the robot holds station and looks, and the
-run aborts after ``target_lost_time``; every phase by default) and
-``distance(ctx) -> float | None`` (the distance ``d`` the interpretation
-network reads, e.g. to a grasp point the skill computed; None keeps the
-robot's ``Observation.distance``).
+Three more members complete the interface; :class:`SkillBase` gives each its
+default, so a skill derived from it writes only what it changes:
+
+* ``needs_target(phase) -> bool``: new detections are needed in that phase
+  (without one for ``ExecutorConfig.target_hold_time`` the robot holds station
+  and looks, and the run aborts after ``target_lost_time``); True in every
+  phase by default;
+* ``distance(ctx) -> float | None``: the distance ``d`` the interpretation
+  network reads, e.g. to a grasp point the skill computed; None (the default)
+  keeps the robot's ``Observation.distance``;
+* ``phase_rate``: the pace of the skill's canonical system this tick (phase
+  stopping), logged as channel ``phase_rate``; None (the default) logs NaN.
+
+The executor reads them through :func:`needs_target`, :func:`distance_of`
+and :func:`phase_rate`, which give the same defaults for a skill that does not
+derive from :class:`SkillBase` and lacks a member.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -38,13 +46,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..data import Context
-from ..geometry import wrap_angle
+from ..memory import QueryResult
 from ._log import RunLog
-from ._probe import ProbeAnswer
 from ._target import TargetFilter
 from .robot import Observation
 
-__all__ = ["Command", "Skill", "SkillContext", "TargetTrack"]
+__all__ = ["Command", "Skill", "SkillBase", "SkillContext"]
 
 
 @dataclass
@@ -81,43 +88,6 @@ class Command:
     model: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None] | None = None
 
 
-class TargetTrack:
-    """Exponential smoothing of the sensed target pose, with the time it was last seen.
-
-    Parameters
-    ----------
-    alpha : float, default 0.2
-        Weight of a new detection.
-
-    Attributes
-    ----------
-    pos : ndarray, shape (3,) or None
-        Smoothed target position (None until the target is first seen).
-    angles : ndarray, shape (3,) or None
-        Smoothed roll, pitch, yaw (wrapped differences).
-    last_seen : float
-        Robot time of the last detection, s (``-inf`` before the first).
-    """
-
-    def __init__(self, alpha: float = 0.2) -> None:
-        self.alpha = alpha
-        self.pos: NDArray[np.float64] | None = None
-        self.angles: NDArray[np.float64] | None = None
-        self.last_seen = -math.inf
-
-    def update(self, obs: Observation) -> None:
-        """Fold in the target pose of ``obs`` when it has a finite one."""
-        tp = obs.target_pose
-        if tp is None or not np.all(np.isfinite(tp)):
-            return
-        if self.pos is None or self.angles is None:
-            self.pos, self.angles = np.array(tp[:3], float), np.array(tp[3:], float)
-        else:
-            self.pos = (1 - self.alpha) * self.pos + self.alpha * tp[:3]
-            self.angles = self.angles + self.alpha * wrap_angle(tp[3:] - self.angles)
-        self.last_seen = obs.time
-
-
 @dataclass
 class SkillContext:
     """What a skill sees: filled by the executor, read by the skill.
@@ -129,7 +99,7 @@ class SkillContext:
     task : Context
         The operator's task: action, object (``""`` when it is to be inferred), grasp; the
         phase field is the phase being run.
-    target : TargetFilter or TargetTrack
+    target : TargetFilter
         The fused target estimate (the skill reads it, the executor updates it).
     interpreted : mapping of str to str
         This tick's MAP estimate of the interpretation network (empty without one).
@@ -137,7 +107,7 @@ class SkillContext:
         The network's filtered phase (None without a network).
     phase_confidence : float
         Posterior of :attr:`filtered_phase`.
-    answer : ProbeAnswer or None
+    answer : QueryResult or None
         The memory's answer for the phase being run (None when the skill needs no model there).
     log : RunLog
         The run's log (events only; the executor writes the ticks).
@@ -147,13 +117,13 @@ class SkillContext:
 
     obs: Observation
     task: Context
-    target: TargetFilter | TargetTrack
+    target: TargetFilter
     log: RunLog
     redetect: Callable[[], bool]
     interpreted: Mapping[str, str] = field(default_factory=dict)
     filtered_phase: str | None = None
     phase_confidence: float = 0.0
-    answer: ProbeAnswer | None = None
+    answer: QueryResult | None = None
 
     @property
     def regime(self) -> NDArray[np.float64] | None:
@@ -163,7 +133,12 @@ class SkillContext:
 
 @runtime_checkable
 class Skill(Protocol):
-    """A task skill the executor runs (chosen by action from the skill registry)."""
+    """A task skill the executor runs (chosen by action from the skill registry).
+
+    The four methods below are required; ``needs_target``, ``distance`` and
+    ``phase_rate`` (see the module) are optional, with the defaults of
+    :class:`SkillBase`.
+    """
 
     def memory_kind(self, phase: str) -> str | None:
         """Model kind the skill needs from the memory in ``phase`` (None: no model)."""
@@ -180,3 +155,60 @@ class Skill(Protocol):
     def task_state(self, ctx: SkillContext) -> NDArray[np.float64] | None:
         """The skill's task-frame state (logged as channel ``x``), or None."""
         ...
+
+
+class SkillBase:
+    """The defaults of a :class:`Skill`'s optional members; derive a skill from it.
+
+    Attributes
+    ----------
+    phase_rate : float or None
+        Pace of the skill's canonical system this tick (logged); None: no such pace.
+    """
+
+    phase_rate: float | None = None
+
+    def needs_target(self, phase: str) -> bool:
+        """Whether new detections are needed in ``phase`` (every phase by default)."""
+        return True
+
+    def distance(self, ctx: SkillContext) -> float | None:
+        """The distance ``d`` the interpretation network reads (None: the robot's own)."""
+        return None
+
+    def task_state(self, ctx: SkillContext) -> NDArray[np.float64] | None:
+        """The skill's task-frame state (logged as channel ``x``); None by default."""
+        return None
+
+
+@runtime_checkable
+class _TargetNeeding(Protocol):
+    def needs_target(self, phase: str) -> bool: ...
+
+
+@runtime_checkable
+class _Measuring(Protocol):
+    def distance(self, ctx: SkillContext) -> float | None: ...
+
+
+@runtime_checkable
+class _Paced(Protocol):
+    phase_rate: float | None
+
+
+def needs_target(skill: Skill, phase: str) -> bool:
+    """``skill.needs_target(phase)``, True for a skill without the member (:class:`SkillBase`)."""
+    return bool(skill.needs_target(phase)) if isinstance(skill, _TargetNeeding) else True
+
+
+def distance_of(skill: Skill) -> Callable[[SkillContext], float | None] | None:
+    """``skill.distance``; None for a skill without its own (none, or :class:`SkillBase`'s
+    default): the executor then reads the robot's ``Observation.distance``."""
+    if not isinstance(skill, _Measuring) or type(skill).distance is SkillBase.distance:
+        return None
+    return skill.distance
+
+
+def phase_rate(skill: Skill) -> float | None:
+    """``skill.phase_rate``, None for a skill without the member (:class:`SkillBase`)."""
+    return skill.phase_rate if isinstance(skill, _Paced) else None

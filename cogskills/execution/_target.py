@@ -4,8 +4,9 @@ A camera-based detector reports the target a few times a second, late (its
 latency), with an error that grows with range and viewing angle, a slowly
 varying bias and now and then an outlier.  Between detections a robot may
 repeat the last one unchanged.  :class:`TargetFilter` fuses only the new
-detections (``Observation.extras["target_new"]``), each at its capture time
-(``extras["target_stamp"]``), so the latency is compensated:
+detections (:class:`~cogskills.execution.Detection` with ``new`` set, from
+``Observation.detections``), each at its capture time (``Detection.stamp``),
+so the latency is compensated:
 
 * **position**: per axis a constant-velocity Kalman filter
   (state :math:`(p, \dot p)`, white-acceleration process noise of density
@@ -22,8 +23,8 @@ detections (``Observation.extras["target_new"]``), each at its capture time
   newest detection: the target really moved, or the track had locked onto an
   outlier.
 
-A robot that does not report ``target_new`` gets each finite target pose
-treated as a new detection captured at the observation's time.
+A robot that reports no detections gets each finite target pose treated as a
+new detection captured at the observation's time.
 
 Once the robot holds the target in its gripper, or pushes it with its tool,
 the target moves with the tool and the tool hides it from the camera:
@@ -31,7 +32,7 @@ the target moves with the tool and the tool hides it from the camera:
 offset and relative heading at that moment kept fixed, the detections set
 aside) until :meth:`TargetFilter.release`.
 
-A detector that also measures the target's size (``extras["target_extent"]``,
+A detector that also measures the target's size (``Detection.extent``,
 e.g. height and longer side) has it averaged over the accepted detections of
 the current track (:attr:`TargetFilter.extent`): the object's size is static, a
 gated outlier does not enter it, and a restart begins a new mean.
@@ -47,7 +48,7 @@ from numpy.typing import NDArray
 
 from ..geometry import wrap_angle
 from ..validation import ValidationError
-from .robot import Observation
+from .robot import Detection, Observation
 
 __all__ = ["TargetFilter"]
 
@@ -236,18 +237,18 @@ class TargetFilter:
             self._now = float(obs.time)
             return False
         fused = False
-        tp = obs.target_pose
-        extras: Any = obs.extras
-        if tp is not None and np.shape(tp) == (6,) and np.all(np.isfinite(tp)):
-            new = bool(extras.get("target_new", True)) if "target_new" in extras else True
-            stamp = float(extras.get("target_stamp", obs.time)) if "target_stamp" in extras else float(obs.time)
-            if new and math.isfinite(stamp) and stamp > self._stamp:
-                ok = self._fuse(np.asarray(tp, float), stamp)
+        for det in _detections(obs):
+            pose = det.pose
+            if np.shape(pose) != (6,) or not np.all(np.isfinite(pose)):
+                continue
+            stamp = float(det.stamp)
+            if det.new and math.isfinite(stamp) and stamp > self._stamp:
+                ok = self._fuse(np.asarray(pose, float), stamp)
                 if ok:
                     self.n_fused += 1
                     self.last_seen = stamp
                     fused = True
-                    self._fold_extent(extras.get("target_extent"))
+                    self._fold_extent(det.extent)
                 else:
                     self.n_rejected += 1
         self._now = float(obs.time)
@@ -286,3 +287,14 @@ class TargetFilter:
             return np.full(3, math.inf)
         _, P = self._predicted(self._x, max(self._now - self._stamp, 0.0))
         return np.sqrt(P[:, 0, 0])
+
+
+def _detections(obs: Observation) -> tuple[Detection, ...]:
+    """The detections ``obs`` reports; without any, its finite target pose as a new one
+    captured at the observation's time (a robot that reports no detections)."""
+    if obs.detections:
+        return obs.detections
+    tp = obs.target_pose
+    if tp is None:
+        return ()
+    return (Detection(float(obs.time), tp),)

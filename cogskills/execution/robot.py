@@ -19,7 +19,36 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Described", "Observation", "Redetecting", "Robot", "RobotDescription"]
+__all__ = ["CurrentInput", "Described", "Detection", "Observation", "Redetecting", "Robot", "RobotDescription"]
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detection of the target, as the perception reports it.
+
+    Attributes
+    ----------
+    stamp : float
+        Capture time, s (robot time); earlier than the observation's time by the
+        detector's latency.
+    pose : ndarray, shape (6,)
+        Detected pose ``(x, y, z, roll, pitch, yaw)``, world frame.
+    extent : ndarray or None
+        Measured size of the target (e.g. its height and longer horizontal side, m),
+        None when the detector does not measure it.
+    covariance : ndarray, shape (6, 6), or None
+        The detector's error covariance of ``pose``, None when it gives none.
+    new : bool, default True
+        True the first time this detection is reported; a robot that repeats its
+        newest detection between two captures reports it with False, and the
+        :class:`~cogskills.execution.TargetFilter` fuses it once.
+    """
+
+    stamp: float
+    pose: NDArray[np.float64]
+    extent: NDArray[np.float64] | None = None
+    covariance: NDArray[np.float64] | None = None
+    new: bool = True
 
 
 @dataclass(frozen=True)
@@ -44,6 +73,10 @@ class Observation:
         Laser ranges (m), the object features F.
     target_pose : ndarray, shape (6,) or None
         Estimated target pose, None when the target is not seen.
+    detections : tuple of Detection
+        The detections this observation reports (the newest last), with their capture
+        times and measured sizes; empty from a robot that reports none, whose finite
+        ``target_pose`` then counts as a new detection captured at ``time``.
     distance : float
         Estimated end-effector-to-target distance d (m); NaN when unknown.
     current : ndarray, shape (3,) or None
@@ -51,7 +84,8 @@ class Observation:
         the regime reaches the executor: the p-DMP blends its groups for it and the
         interpretation network reads it as evidence.
     extras : mapping
-        Anything else a robot reports (task progress, contact flags...).
+        Free-form data a robot reports for people and tools (thrust, task progress...);
+        the executor reads none of it.
     """
 
     time: float
@@ -65,6 +99,7 @@ class Observation:
     target_pose: NDArray[np.float64] | None = None
     distance: float = float("nan")
     current: NDArray[np.float64] | None = None
+    detections: tuple[Detection, ...] = ()
     extras: Mapping[str, Any] = field(default_factory=dict)
 
 
@@ -83,6 +118,12 @@ class Robot(Protocol):
     ``redetect()`` asks the perception for a new detection of the target (the
     simulated I-AUV draws a new systematic error); the valve skill asks for it
     before a re-grasp, and a robot without it keeps its track.
+
+    Input port, declared by implementing :class:`CurrentInput` as well:
+    ``set_current_estimate(force)`` hands the robot the water-current estimate
+    (N, shape (3,), or None) that an estimator outside it computed; the robot
+    reports it from then on as ``Observation.current`` (the output).  A robot
+    that estimates the current itself, or knows none, does without it.
 
     Optional capability, declared by implementing :class:`Described` as well:
     ``robot_description`` is the robot's URDF and the names of the frames and
@@ -140,6 +181,16 @@ class Redetecting(Protocol):
 
     def redetect(self) -> None:
         """Drop the current target detection and detect the target again."""
+        ...
+
+
+@runtime_checkable
+class CurrentInput(Protocol):
+    """A robot that is handed its water-current estimate from outside (an estimator's port)."""
+
+    def set_current_estimate(self, force: NDArray[np.float64] | None) -> None:
+        """The current estimate ``force`` (N, shape (3,)), or None: no estimate; reported
+        as ``Observation.current`` from the next observation on."""
         ...
 
 

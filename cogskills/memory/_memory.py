@@ -229,6 +229,34 @@ class SkillMemory:
     The index reflects the skills stored when it was opened plus those
     stored through this object; call :meth:`refresh` to pick up skills that
     other processes stored since.
+
+    Examples
+    --------
+    Two synthetic box pick-ups registered, a skill of their reach stored at the box's
+    leaf; a query for the stone finds it through the fallback:
+
+    >>> import numpy as np
+    >>> from cogskills.skills import GMMSkill
+    >>> from cogskills.testing import pick_demo
+    >>> rng = np.random.default_rng(0)
+    >>> memory = SkillMemory("sqlite://")
+    >>> reg = memory.register([pick_demo(rng), pick_demo(rng)])
+    >>> len(reg.new)
+    2
+    >>> reach = [d.phase_slice("reach") for d in memory.iter_demonstrations()]
+    >>> gmm = GMMSkill(1, inputs=("s",), outputs=("distance",)).fit(reach)
+    >>> _ = memory.store(gmm, ("pick-up", "box", "top", "reach"), fitted_from=reg.ids)
+    >>> hit = memory.query(("pick-up", "box", "top", "reach"))
+    >>> hit.fallback, hit.fitted_from == reg.ids
+    (False, True)
+    >>> near = memory.query(("pick-up", "stone", "top", "reach"))
+    >>> near.fallback, near.differs, tuple(near.key)
+    (True, ('object',), ('pick-up', 'box', 'top', 'reach'))
+    >>> memory.query(("push", "stone", "top", "approach"))
+    Traceback (most recent call last):
+    ...
+    cogskills.memory._memory.SkillNotFound: no skill at ...
+    >>> memory.close()
     """
 
     def __init__(self, url: str | None = None, *, create: bool = True, readonly: bool = False) -> None:
@@ -540,6 +568,16 @@ class SkillMemory:
         kind nobody defines a :class:`~cogskills.ValidationError`.
         """
         return self._load_at(int(skill_id))
+
+    def record(self, skill_id: int) -> SkillRecord:
+        """The stored record of ``skill_id`` (kind, schema, parameters, arrays, metrics), not rebuilt.
+
+        Its arrays are verified against their SHA-256; the persistence layer's errors
+        are translated as by every facade call (a damaged row raises
+        :class:`~cogskills.memory.CorruptRecordError` naming it).
+        """
+        with db_errors():
+            return self._db.load_skill(int(skill_id))
 
     def _load_at(self, sid: int) -> tuple[Any, SkillRecord]:
         with db_errors():

@@ -64,7 +64,9 @@ class _View:
     def __init__(self, obs: Observation) -> None:
         self.filter = TargetFilter()
         if obs.target_pose is not None:  # the picture on screen when the attempt starts
-            self.filter.update(dataclasses.replace(obs, extras={**obs.extras, "target_new": True}))
+            self.filter.update(
+                dataclasses.replace(obs, detections=tuple(dataclasses.replace(d, new=True) for d in obs.detections))
+            )
         if self.filter.pos is None:
             raise ValidationError("the simulated operator cannot see the target at the start")
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from cogskills import ValidationError
 from cogskills.execution import (
+    Detection,
     Executor,
     ExecutorConfig,
     Hysteresis,
@@ -164,7 +165,8 @@ def test_sensed_features_in_the_vehicle_frame():
     assert np.all(np.isnan(no["target"])) and "jaw" not in no
     # the object's size: the detection's own, the fused one when given, NaN without a detection
     assert np.all(np.isnan(f["extent"]))  # the robot reported none
-    seen = Observation(**{**obs.__dict__, "extras": {"target_extent": np.array([0.09, 0.18])}})
+    det = Detection(0.0, obs.target_pose, np.array([0.09, 0.18]))
+    seen = Observation(**{**obs.__dict__, "detections": (det,)})
     assert sensed_features(seen)["extent"].tolist() == [0.09, 0.18]
     assert sensed_features(seen, extent=np.array([0.1, 0.2]))["extent"].tolist() == [0.1, 0.2]
     gone = Observation(**{**seen.__dict__, "target_pose": None})

@@ -9,16 +9,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cogskills.execution import Observation, TargetFilter
+from cogskills.execution import Detection, Observation, TargetFilter
 from cogskills.validation import ValidationError
 
 
 def _obs(t, pose, stamp=None, new=None, extent=None):
-    extras = {} if extent is None else {"target_extent": np.asarray(extent, float)}
-    if stamp is not None:
-        extras["target_stamp"] = stamp
-    if new is not None:
-        extras["target_new"] = new
+    dets = ()
+    if pose is not None:
+        ext = None if extent is None else np.asarray(extent, float)
+        dets = (
+            Detection(t if stamp is None else stamp, np.asarray(pose, float), ext, None, True if new is None else new),
+        )
     z = np.zeros(6)
     return Observation(
         time=t,
@@ -29,7 +30,7 @@ def _obs(t, pose, stamp=None, new=None, extent=None):
         ee_pose=z,
         wrench=z,
         target_pose=None if pose is None else np.asarray(pose, float),
-        extras=extras,
+        detections=dets,
     )
 
 

@@ -19,6 +19,11 @@ from scenarios.valve import ValveTurning
 IDEAL = SensorNoise.ideal()
 
 
+def _new(obs):
+    """The observation reports a new detection."""
+    return bool(obs.detections) and obs.detections[-1].new
+
+
 # ---------------------------------------------------------------- the noise model
 def test_ideal_is_privileged_and_none_is_its_alias():
     assert IDEAL.privileged and IDEAL == SensorNoise.none()
@@ -113,21 +118,21 @@ def test_detector_rate_latency_and_stamps():
     with _valve(nz) as w:
         obs = w.robot.reset(2)
         # at the start the camera has been running: the capture one latency ago has arrived
-        assert obs.target_pose is not None and obs.extras["target_new"]
-        assert obs.extras["target_stamp"] == pytest.approx(-nz.detector_latency)
-        assert not w.robot.sense().extras["target_new"]
+        assert obs.target_pose is not None and obs.detections[-1].new
+        assert obs.detections[-1].stamp == pytest.approx(-nz.detector_latency)
+        assert not w.robot.sense().detections[-1].new
         seq = _detections(w, 20.0)
-    new = [o for o in seq if o.extras.get("target_new")]
+    new = [o for o in seq if _new(o)]
     assert len(new) == pytest.approx(nz.detector_rate * 20.0, abs=2)
     for o in new:
         # a detection is reported at the first control period after capture + latency
-        lag = o.time - o.extras["target_stamp"]
+        lag = o.time - o.detections[-1].stamp
         assert nz.detector_latency - 1e-9 <= lag < nz.detector_latency + w.robot.control_dt + 1e-9
     # between detections the last one is repeated unchanged
     for a, b in zip(seq, seq[1:]):
-        if b.target_pose is not None and not b.extras["target_new"]:
+        if b.target_pose is not None and not b.detections[-1].new:
             np.testing.assert_array_equal(a.target_pose, b.target_pose)
-            assert a.extras["target_stamp"] == b.extras["target_stamp"]
+            assert a.detections[-1].stamp == b.detections[-1].stamp
 
 
 def test_field_of_view_and_range_and_the_timeout():
@@ -138,28 +143,28 @@ def test_field_of_view_and_range_and_the_timeout():
         # turned away by more than half the field of view: no detection, None after the timeout
         _place(w, -1.8, 0.0, nz.camera_hfov / 2 + 0.25)
         seq = _detections(w, nz.detection_timeout + 1.0)
-        assert not any(o.extras.get("target_new") for o in seq[3:])  # after those still in flight
+        assert not any(_new(o) for o in seq[3:])  # after those still in flight
         assert seq[-1].target_pose is None and math.isnan(seq[-1].distance)
-        assert "target_stamp" not in seq[-1].extras
+        assert not seq[-1].detections
         # beyond the camera's range
         _place(w, -(nz.camera_range + 1.3), 0.0, 0.0)  # the camera is 0.77 m ahead of the centre
-        assert not any(o.extras.get("target_new") for o in _detections(w, 2.0)[3:])
+        assert not any(_new(o) for o in _detections(w, 2.0)[3:])
         # back in range and in view
         _place(w, -2.5, 0.0, 0.0)
-        assert any(o.extras.get("target_new") for o in _detections(w, 1.0))
+        assert any(_new(o) for o in _detections(w, 1.0))
 
 
 def test_occlusion_by_another_body():
     with _valve(SensorNoise().replace(hand_range=0.3)) as w:
         _place(w, -2.0, 0.0, 0.0)
-        assert any(o.extras.get("target_new") for o in _detections(w, 1.0))
+        assert any(_new(o) for o in _detections(w, 1.0))
         pb = w.pb
         # a plate between the vehicle's camera and the valve
         mid = w.valve_origin + np.array([-0.5, 0.0, 0.0])
         shape = pb.createCollisionShape(3, halfExtents=[0.01, 0.3, 0.3])  # GEOM_BOX
         pb.createMultiBody(0.0, shape, -1, mid.tolist())
         seq = _detections(w, 2.0)
-        assert not any(o.extras.get("target_new") for o in seq[5:])
+        assert not any(_new(o) for o in seq[5:])
 
 
 def test_error_grows_with_range_and_outliers_come_at_their_rate():
@@ -178,9 +183,7 @@ def test_error_grows_with_range_and_outliers_come_at_their_rate():
         res = {}
         for dist in (1.5, 3.5):
             _place(w, -dist, 0.0, 0.0)
-            errs = [
-                np.linalg.norm(o.target_pose[:3] - truth) for o in _detections(w, 60.0) if o.extras.get("target_new")
-            ]
+            errs = [np.linalg.norm(o.target_pose[:3] - truth) for o in _detections(w, 60.0) if _new(o)]
             res[dist] = np.array(errs)
     for dist, e in res.items():
         out = e > 0.1  # gross errors: the inliers' sigma is a few centimetres at most
@@ -203,11 +206,11 @@ def test_extent_error_is_the_configured_law_and_outliers_scale_it():
     with _valve(nz) as w:
         truth = w.robot.detector.true_extent()
         _place(w, -2.0, 0.0, 0.0)
-        dets = [o for o in _detections(w, 60.0) if o.extras.get("target_new")]
+        dets = [o for o in _detections(w, 60.0) if _new(o)]
         pose = w.robot.target_pose_true()[0]
     assert truth[0] > 0.0 and truth[1] > 0.0
     far = np.array([np.linalg.norm(o.target_pose[:3] - pose) > 0.1 for o in dets])  # the outliers
-    ext = np.array([o.extras["target_extent"] for o in dets])
+    ext = np.array([o.detections[-1].extent for o in dets])
     r_cam = float(np.linalg.norm(np.array([2.0, 0.0, 0.0]) - [0.77, 0.15, 0.10]))
     sigma = nz.extent_sigma0 + nz.extent_k_range * r_cam
     err = ext[~far] - truth
@@ -222,7 +225,7 @@ def test_bar_angle_error_is_consistent_with_the_detection():
     with _valve(nz) as w:
         _place(w, -1.5, 0.0, 0.0)
         w.pb.resetJointState(w.panel, w.valve_joints[w.valve], 0.4)
-        rolls = np.array([o.target_pose[3] for o in _detections(w, 30.0) if o.extras.get("target_new")])
+        rolls = np.array([o.target_pose[3] for o in _detections(w, 30.0) if _new(o)])
     err = rolls - 0.4
     sigma = nz.target_sigma0 + nz.target_k_range * 1.5 + nz.target_bias_std * math.sqrt(3)
     bound = 3 * math.sqrt(2) * nz.target_lateral_ratio * sigma / VALVE_BAR[0]
@@ -267,4 +270,4 @@ def test_privileged_mode_gives_the_truth():
         p_tip, _ = r.arm.tip_pose()
         np.testing.assert_allclose(obs.ee_pose[:3], p_tip, atol=2e-5)
         np.testing.assert_allclose(obs.target_pose[:3], r.target_pose_true()[0], atol=1e-12)
-        np.testing.assert_array_equal(obs.extras["target_extent"], r.detector.true_extent())
+        np.testing.assert_array_equal(obs.detections[-1].extent, r.detector.true_extent())

@@ -13,6 +13,11 @@ from scenarios.sensors import SensorNoise
 from scenarios.valve import QUARTER_TURN, ValveTurning
 
 
+def _new(obs):
+    """The observation reports a new detection."""
+    return bool(obs.detections) and obs.detections[-1].new
+
+
 @pytest.fixture(scope="module")
 def world():
     w = ValveTurning(seed=2, noise=SensorNoise.none())
@@ -173,7 +178,7 @@ def test_target_estimate_degrades_with_viewing_angle_and_range():
             errs = []
             while len(errs) < 300:
                 obs = r.advance(r.control_dt)
-                if obs.extras.get("target_new"):
+                if _new(obs):
                     errs.append(obs.target_pose[:3] - truth)
             return float(np.sqrt(np.mean(np.sum(np.square(errs), axis=1))))
 
