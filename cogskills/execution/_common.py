@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..geometry import rot_z
+from ..labels import Phase
 from ..validation import ValidationError, check_array
 from ._log import RunLog
 from .robot import Observation
@@ -102,7 +103,7 @@ class RunResult:
 class RunState:
     """What the loop has reached, read by the outcome whatever ended the run."""
 
-    phase: str = "approach"
+    phase: str = Phase.APPROACH.value
     ticks: int = 0
     t_last: float | None = None  # robot time of the last valid observation
 

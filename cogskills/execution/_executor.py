@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from ..data import Context
-from ..labels import ACTIONS, GRASPS, OBJECTS, PHASES
+from ..labels import ACTIONS, GRASPS, OBJECTS, PHASES, Phase
 from ..memory import QueryResult, SkillMemory
 from ..validation import ValidationError, check_positive
 from ._common import RunLimits, RunResult, RunState, SafetyAbort, check_regime, saturate, watch_time
@@ -103,13 +103,14 @@ class Executor:
 
     >>> import numpy as np
     >>> from cogskills.execution import canonical_pick_demo
+    >>> from cogskills.labels import PHASES
     >>> from cogskills.memory import SkillMemory
     >>> from cogskills.skills import GMMSkill
     >>> from cogskills.testing import KinematicRobot, pick_demo
     >>> rng = np.random.default_rng(0)
     >>> demos = [canonical_pick_demo(pick_demo(rng)) for _ in range(2)]
     >>> memory = SkillMemory("sqlite://")
-    >>> for phase in ("approach", "reach", "manipulation"):
+    >>> for phase in PHASES:
     ...     parts = [d.phase_slice(phase) for d in demos]
     ...     outputs = ("distance", "rel_x", "rel_y", "rel_z")
     ...     gmm = GMMSkill(2, inputs=("s",), outputs=outputs, random_state=0).fit(parts)
@@ -148,7 +149,7 @@ class Executor:
         self.probe = memory if isinstance(memory, MemoryProbe) else MemoryProbe(memory)
         self.given_object = object
         self.given_grasp = grasp
-        self.task = Context(action, object or "", grasp or "", "approach")
+        self.task = Context(action, object or "", grasp or "", Phase.APPROACH.value)
         network = self.probe.network_for(action) if self.config.use_network else None
         self.log = RunLog(
             {
@@ -213,7 +214,7 @@ class Executor:
         kind = self.skill.memory_kind(phase)
         ctx.task = self.task = Context(self.task.action, self.task.object, self.task.grasp, phase)
         ctx.answer = None if kind is None else self.probe_phase(phase, kind)
-        if phase == "reach":
+        if phase == Phase.REACH:
             self.object_at_reach = self.task.object
             self.log.event(
                 self.robot.time, "object at reach", object=self.task.object, posterior=self.inference.posterior_json()
@@ -240,7 +241,7 @@ class Executor:
             return False
         prev = ctx.answer
         ans = self.probe_phase(phase, kind, trigger="+".join(changed))
-        if phase != "approach":
+        if phase != Phase.APPROACH:
             # in the reach the arm enters the laser's fans, in the manipulation the jaw holds the
             # object: the answer is logged, the motion is not re-planned on that evidence
             return False
@@ -522,7 +523,7 @@ class Executor:
         if self.inference.committed and self.inference.filter is not None:
             ready = self.inference.phase_ready(phase, new)
             obs = self._look(obs, ready, "phase", limit=self.config.phase_look_time)
-            if new != "manipulation":
+            if new != Phase.MANIPULATION:
                 obs = self._look(obs, lambda: self.inference.object_ready(self.task.object), "object")
             run.t_last = obs.time
         run.phase = new
