@@ -141,7 +141,8 @@ def run_checks(db: CheckTarget, batch: int = 200) -> CheckReport:
     Parameters
     ----------
     db : CheckTarget
-        The open database (a :class:`~memory_db.Database`).
+        The open database: the store a :class:`~memory_db.Database` is
+        composed over (any object with its engine, back-end and safe URL).
     batch : int
         Rows fetched from the driver at a time.
     """

@@ -156,7 +156,7 @@ def test_sources_use_no_pickle_and_no_formatted_sql(path):
     # SQL text built from values: text(f"..."), exec_driver_sql(f"...") or %-formatting
     offenders = re.findall(r"(?:text|exec_driver_sql|execute)\(\s*f[\"']", text)
     # the exceptions: DDL names made by the test helper, an int() PRAGMA (PRAGMA takes no parameters)
-    allowed = {"testing.py": 2, "_database.py": 1}
+    allowed = {"testing.py": 2, "_store.py": 1}
     assert len(offenders) <= allowed.get(path.name, 0), offenders
     assert not re.search(r"(?:text|exec_driver_sql)\([^)]*%\s*\(", text)
 
