@@ -45,6 +45,7 @@ def _check_out(out: str, names: list[str], force: bool) -> None:
         check_destination(folder / name, overwrite=force, is_ours=looks_like_output, flag="--out")
 
 
+# long by declaration only: one parser and its options per command, in the order of --help
 def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``report confusion``, ``report run`` and ``report compare``."""
     p = sub.add_parser(
@@ -235,17 +236,35 @@ def _consistent(streams: list[Any]) -> list[Any]:
 
 
 def cmd_confusion(args: argparse.Namespace) -> int:
-    """Run ``cogskills report confusion``."""
-    from ..interpretation import (
-        DEFAULT_EVIDENCE,
-        InterpretationNetwork,
-        frame_labels,
-        synthetic_model,
-        synthetic_streams,
-    )
-    from ..reports import confusion_report, save_heatmaps
+    """Run ``cogskills report confusion``: check the arguments, load the streams, fit or load, write."""
+    from ..reports import confusion_report
 
     fmts = _formats(args)
+    given = _confusion_arguments(args, fmts)
+    streams, sources = _given_streams(args)
+    memory = None
+    if args.db or args.network or args.save_network or not (args.input or args.synthetic):
+        memory = open_memory(args, create=bool(args.save_network), readonly=not args.save_network)
+    try:
+        if memory is not None and (args.db or not (args.input or args.synthetic)):
+            stored = list(memory.iter_demonstrations())
+            streams += stored
+            sources.append(f"memory ({len(stored)} demonstrations)")
+        usable = _usable(streams)
+        if args.network:
+            net, test = _stored_network(args, memory, usable)
+        else:
+            net, test = _fitted_network(args, memory, usable)
+        report = confusion_report(net, test, given=given, source="; ".join(sources))
+    finally:
+        if memory is not None:
+            memory.close()
+    _show_confusion(args, fmts, report)
+    return 0
+
+
+def _confusion_arguments(args: argparse.Namespace, fmts: list[str]) -> dict[str, str]:
+    """Refuse bad arguments and ``--out`` before any work; the ``--given`` evidence."""
     if args.out:
         _check_out(args.out, [n for f, n in _CONFUSION_FILES if f in fmts], args.force)
     given = _given(args.given)
@@ -255,6 +274,13 @@ def cmd_confusion(args: argparse.Namespace) -> int:
         check_count("--synthetic", args.synthetic, MAX_SYNTHETIC_STREAMS, "MAX_SYNTHETIC_STREAMS")
     check_seed("--seed", args.seed)
     _check_out_dir(args.out)
+    return given
+
+
+def _given_streams(args: argparse.Namespace) -> tuple[list[Any], list[str]]:
+    """The streams of ``--input`` and ``--synthetic``, and the words that name their sources."""
+    from ..interpretation import synthetic_model, synthetic_streams
+
     streams: list[Any] = []
     sources = []
     if args.input:
@@ -263,77 +289,96 @@ def cmd_confusion(args: argparse.Namespace) -> int:
     if args.synthetic:
         streams += synthetic_streams(args.seed, args.synthetic, model=synthetic_model(args.seed), noise=args.noise)
         sources.append(f"synthetic (seed {args.seed}, noise {args.noise:g})")
-    memory = None
-    if args.db or args.network or args.save_network or not (args.input or args.synthetic):
-        memory = open_memory(args, create=bool(args.save_network), readonly=not args.save_network)
-    try:
-        if memory is not None and (args.db or not (args.input or args.synthetic)):
-            stored = list(memory.iter_demonstrations())
-            streams += stored
-            sources.append(f"memory ({len(stored)} demonstrations)")
-        usable = [d for d in streams if d.phase is not None]
-        skipped = len(streams) - len(usable)
-        if skipped:
-            print(f"skipped {skipped} demonstration(s) without per-sample phase", file=sys.stderr)
-        if not usable:
-            raise ValidationError(
-                "no labelled streams with per-sample phase; record or register some, or try --synthetic 30"
-            )
-        usable = _consistent(usable)
-        if args.network:
-            if memory is None:  # pragma: no cover - opened above
-                raise ValidationError("--network needs the memory; give --db URL")
-            net = memory.load_named(args.network)
-            if not isinstance(net, InterpretationNetwork):
-                raise ValidationError(f"the model named {args.network!r} is not a network")
-            test = usable
-        else:
-            feats = [e for e in DEFAULT_EVIDENCE if all(e in d.features for d in usable)]
-            if not feats:
-                raise ValidationError("the streams share none of the features theta, laser, distance, current")
-            rng = np.random.default_rng(args.seed)
-            order = rng.permutation(len(usable))
-            n_test = max(1, int(round(args.test_fraction * len(usable))))
-            if len(usable) < 2:
-                print("only one stream: fitting and reporting on the same stream", file=sys.stderr)
-                train = test = usable
-            else:
-                test = [usable[i] for i in order[:n_test]]
-                train = [usable[i] for i in order[n_test:]]
-            states: dict[str, list[str]] = {}
-            for d in usable:
-                for v, lab in frame_labels(d).items():
-                    for s in np.unique(lab).tolist():
-                        if s not in states.setdefault(v, []):
-                            states[v].append(s)
-            from ..labels import vocabulary
+    return streams, sources
 
-            states = {v: [s for s in vocabulary(v).values if s in ss] for v, ss in states.items()}
-            evidence = {e: DEFAULT_EVIDENCE[e] for e in feats}
-            for item in args.parents:
-                name, sep, rest = item.partition("=")
-                if not sep or name not in evidence:
-                    raise ValidationError(
-                        f"--parents {item!r}: expected FEATURE=VAR,VAR with FEATURE one of {', '.join(evidence)}"
-                    )
-                evidence[name] = tuple(v.strip() for v in rest.split(",") if v.strip())
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                net = InterpretationNetwork(states=states, evidence=evidence).fit(train)
-            for w in caught:
-                if issubclass(w.category, UserWarning):
-                    print(f"warning: {w.message}", file=sys.stderr)
-            print(
-                f"fitted the network on {len(train)} streams; reporting on {len(test)} held-out streams",
-                file=sys.stderr,
+
+def _usable(streams: list[Any]) -> list[Any]:
+    """The streams with per-sample phase and the features most of them have; refuses none."""
+    usable = [d for d in streams if d.phase is not None]
+    skipped = len(streams) - len(usable)
+    if skipped:
+        print(f"skipped {skipped} demonstration(s) without per-sample phase", file=sys.stderr)
+    if not usable:
+        raise ValidationError(
+            "no labelled streams with per-sample phase; record or register some, or try --synthetic 30"
+        )
+    return _consistent(usable)
+
+
+def _stored_network(args: argparse.Namespace, memory: Any, usable: list[Any]) -> tuple[Any, list[Any]]:
+    """The network named ``--network`` in the memory, tested on every stream."""
+    from ..interpretation import InterpretationNetwork
+
+    if memory is None:  # pragma: no cover - opened above
+        raise ValidationError("--network needs the memory; give --db URL")
+    net = memory.load_named(args.network)
+    if not isinstance(net, InterpretationNetwork):
+        raise ValidationError(f"the model named {args.network!r} is not a network")
+    return net, usable
+
+
+def _fitted_network(args: argparse.Namespace, memory: Any, usable: list[Any]) -> tuple[Any, list[Any]]:
+    """A network fitted on a seeded split of the streams by stream; the held-out test streams.
+
+    With ``--save-network`` the network is stored in the memory under that name.
+    """
+    from ..interpretation import DEFAULT_EVIDENCE, InterpretationNetwork
+
+    feats = [e for e in DEFAULT_EVIDENCE if all(e in d.features for d in usable)]
+    if not feats:
+        raise ValidationError("the streams share none of the features theta, laser, distance, current")
+    rng = np.random.default_rng(args.seed)
+    order = rng.permutation(len(usable))
+    n_test = max(1, int(round(args.test_fraction * len(usable))))
+    if len(usable) < 2:
+        print("only one stream: fitting and reporting on the same stream", file=sys.stderr)
+        train = test = usable
+    else:
+        test = [usable[i] for i in order[:n_test]]
+        train = [usable[i] for i in order[n_test:]]
+    states = _states(usable)
+    evidence = {e: DEFAULT_EVIDENCE[e] for e in feats}
+    for item in args.parents:
+        name, sep, rest = item.partition("=")
+        if not sep or name not in evidence:
+            raise ValidationError(
+                f"--parents {item!r}: expected FEATURE=VAR,VAR with FEATURE one of {', '.join(evidence)}"
             )
-            if args.save_network and memory is not None:
-                memory.store_named(args.save_network, net, metrics={"n_train_streams": len(train)})
-                print(f"stored the network as {args.save_network!r}", file=sys.stderr)
-        report = confusion_report(net, test, given=given, source="; ".join(sources))
-    finally:
-        if memory is not None:
-            memory.close()
+        evidence[name] = tuple(v.strip() for v in rest.split(",") if v.strip())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        net = InterpretationNetwork(states=states, evidence=evidence).fit(train)
+    for w in caught:
+        if issubclass(w.category, UserWarning):
+            print(f"warning: {w.message}", file=sys.stderr)
+    print(
+        f"fitted the network on {len(train)} streams; reporting on {len(test)} held-out streams",
+        file=sys.stderr,
+    )
+    if args.save_network and memory is not None:
+        memory.store_named(args.save_network, net, metrics={"n_train_streams": len(train)})
+        print(f"stored the network as {args.save_network!r}", file=sys.stderr)
+    return net, test
+
+
+def _states(usable: list[Any]) -> dict[str, list[str]]:
+    """The states each variable takes in the streams, in the order of its vocabulary."""
+    from ..interpretation import frame_labels
+    from ..labels import vocabulary
+
+    states: dict[str, list[str]] = {}
+    for d in usable:
+        for v, lab in frame_labels(d).items():
+            for s in np.unique(lab).tolist():
+                if s not in states.setdefault(v, []):
+                    states[v].append(s)
+    return {v: [s for s in vocabulary(v).values if s in ss] for v, ss in states.items()}
+
+
+def _show_confusion(args: argparse.Namespace, fmts: list[str], report: Any) -> None:
+    """Print the report in the asked formats, or write them into ``--out``."""
+    from ..reports import save_heatmaps
+
     if "table" in fmts and not args.json:
         print(report.to_table())
     if args.out:
@@ -354,7 +399,6 @@ def cmd_confusion(args: argparse.Namespace) -> int:
             print(report.to_markdown())
     if args.json:
         print_json(report.to_dict())
-    return 0
 
 
 def _log_stems(items: list[str]) -> list[Path]:
