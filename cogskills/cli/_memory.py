@@ -113,6 +113,7 @@ def _labels(parser: argparse.ArgumentParser, *, required: bool, phase: bool) -> 
         parser.add_argument("--phase", required=required, help="phase label (approach, reach, manipulation)")
 
 
+# long by declaration only: one parser and its options per command, in the order of --help
 def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``register``, ``query`` and ``memory {stats,ls,check,backup,migrate}``."""
     p = sub.add_parser(

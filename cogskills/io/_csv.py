@@ -68,6 +68,41 @@ def _first_bad(fields: list[str], lines: list[int], names: list[str]) -> Validat
     return ValidationError("a value is not a number")  # pragma: no cover - parse_numbers said so
 
 
+def _header(reader: Iterator[list[str]]) -> list[str]:
+    """The header row of a CSV demonstration (the first row that is no comment and not blank), checked."""
+    header: list[str] | None = None
+    for row in reader:
+        if row and not row[0].lstrip().startswith("#") and (len(row) > 1 or row[0].strip()):
+            header = [h.strip() for h in row]
+            break
+    if header is None:
+        raise ValidationError(
+            "the file is empty; a CSV demonstration needs a header row (time, DoF names) and at least 2 samples"
+        )
+    if len(header) < 2:
+        raise ValidationError(f"Expected a header with a time column and at least one DoF, got {header}")
+    if len(header) > MAX_COLUMNS + 2:
+        raise ValidationError(f"the header has {len(header)} columns; at most {MAX_COLUMNS} DoFs are supported")
+    if all(is_plain_number(h) for h in header):
+        raise ValidationError("the first row is numeric; the file needs a header row (t,<DoF names>)")
+    return header
+
+
+def _joined(blocks: list[NDArray[np.float64]], n_dof: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(t, x)`` of the parsed blocks of rows, ``(n,)`` and ``(n, n_dof)``; empties ``blocks``."""
+    n = sum(b.shape[0] for b in blocks)
+    t_all = np.empty(n)
+    x_all = np.empty((n, n_dof))
+    i = 0
+    while blocks:  # copy block by block, freeing each: the peak stays near one array
+        b = blocks.pop(0)
+        t_all[i : i + b.shape[0]] = b[:, 0]
+        x_all[i : i + b.shape[0]] = b[:, 1:]
+        i += b.shape[0]
+    return t_all, x_all
+
+
+# long by its docstring; the code is one pass over the rows, in blocks
 def load_csv(path: str | Path, labels: Labels, *, max_bytes: int | None = None) -> list[Demonstration]:
     """One demonstration from a CSV file.
 
@@ -92,21 +127,7 @@ def load_csv(path: str | Path, labels: Labels, *, max_bytes: int | None = None) 
     with file_errors(path, UnicodeDecodeError, csv.Error):
         with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(_lines(fh))
-            header: list[str] | None = None
-            for row in reader:
-                if row and not row[0].lstrip().startswith("#") and (len(row) > 1 or row[0].strip()):
-                    header = [h.strip() for h in row]
-                    break
-            if header is None:
-                raise ValidationError(
-                    "the file is empty; a CSV demonstration needs a header row (time, DoF names) and at least 2 samples"
-                )
-            if len(header) < 2:
-                raise ValidationError(f"Expected a header with a time column and at least one DoF, got {header}")
-            if len(header) > MAX_COLUMNS + 2:
-                raise ValidationError(f"the header has {len(header)} columns; at most {MAX_COLUMNS} DoFs are supported")
-            if all(is_plain_number(h) for h in header):
-                raise ValidationError("the first row is numeric; the file needs a header row (t,<DoF names>)")
+            header = _header(reader)
             phase_at = [i for i in range(1, len(header)) if header[i] == "phase"]
             if len(phase_at) > 1:
                 raise ValidationError(f"the header has {len(phase_at)} 'phase' columns; keep one")
@@ -168,15 +189,7 @@ def load_csv(path: str | Path, labels: Labels, *, max_bytes: int | None = None) 
                 flush()
         if not blocks:
             raise ValidationError("the file has a header but no samples; record at least 2 samples")
-        n = sum(b.shape[0] for b in blocks)
-        t_all = np.empty(n)
-        x_all = np.empty((n, len(names) - 1))
-        i = 0
-        while blocks:  # copy block by block, freeing each: the peak stays near one array
-            b = blocks.pop(0)
-            t_all[i : i + b.shape[0]] = b[:, 0]
-            x_all[i : i + b.shape[0]] = b[:, 1:]
-            i += b.shape[0]
+        t_all, x_all = _joined(blocks, len(names) - 1)
         phase = None
         if phase_col is not None:
             table = np.array(list(phase_table), dtype=np.str_)

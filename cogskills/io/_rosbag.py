@@ -124,6 +124,7 @@ def _read_topic(reader: Any, conns: list[Any], msgtype: str, budget: Budget) -> 
     return _Topic(topic, ns, np.concatenate(blocks), list(names or []), ang)
 
 
+# long by its docstring; the code reads one bag's topics in one pass
 def load_rosbag(
     path: str | Path, labels: Labels, topics: Sequence[str] | None = None, *, max_bytes: int | None = None
 ) -> list[Demonstration]:

@@ -98,6 +98,31 @@ def robot_model(meta: Mapping[str, Any], width: int) -> RobotModel | None:
         return None
     if not isinstance(desc, Mapping):
         raise _refuse(f"must be an object (the executor's RobotDescription), got {type(desc).__name__}")
+    urdf, digest, links, names = _fields(desc, width)
+    model = _parsed(urdf)
+    _check_tree(model, links, names)
+    fixed, moving = [], []
+    for j in model.robot.joints:
+        if j.type == "fixed":
+            fixed.append((j.parent, j.child, np.asarray(model.get_transform(j.child, j.parent), dtype=np.float64)))
+        else:
+            moving.append((j.name, j.parent, j.child))
+    return RobotModel(
+        urdf=urdf,
+        name=str(desc.get("name") or ""),
+        sha256=digest,
+        base_link=links["base_link"],
+        tool_link=links["tool_link"],
+        wrench_link=links["wrench_link"],
+        joint_names=tuple(names),
+        fixed=tuple(fixed),
+        moving=tuple(moving),
+        _model=model,
+    )
+
+
+def _fields(desc: Mapping[str, Any], width: int) -> tuple[str, str, dict[str, str], list[str]]:
+    """``(urdf, its sha256, the named links, the joint names)`` of a description, each checked."""
     missing = [k for k in _FIELDS if k not in desc]
     if missing:
         raise _refuse(f"missing {', '.join(missing)}; export a log written by `cogskills run`, or drop the field")
@@ -118,7 +143,11 @@ def robot_model(meta: Mapping[str, Any], width: int) -> RobotModel | None:
     names = desc["joint_names"]
     if not isinstance(names, list) or len(names) != width or not all(isinstance(s, str) and s for s in names):
         raise _refuse(f"joint_names must be {width} joint names (one per logged joint), got {names!r}")
+    return urdf, digest, links, names
 
+
+def _parsed(urdf: str) -> Any:
+    """The ``yourdfpy.URDF`` of the text, after a strict XML parse (no entities, no network)."""
     from lxml import etree
 
     try:  # a strict parse first: yourdfpy would fall back to recovering a broken file
@@ -128,12 +157,16 @@ def robot_model(meta: Mapping[str, Any], width: int) -> RobotModel | None:
     import yourdfpy
 
     try:
-        model = yourdfpy.URDF.load(
+        return yourdfpy.URDF.load(
             io.StringIO(urdf), build_scene_graph=True, load_meshes=False, build_collision_scene_graph=False
         )
     except Exception as exc:  # yourdfpy raises what its parser meets: any of it is a bad URDF
         why = str(exc).splitlines()[0] if str(exc) else "unreadable"
         raise _refuse(f"urdf is not a URDF ({type(exc).__name__}: {why})") from None
+
+
+def _check_tree(model: Any, links: dict[str, str], names: list[str]) -> None:
+    """Refuse a URDF that is not one tree from the base link, or does not hold the named links and joints."""
     have_links = set(model.link_map)
     for k, v in links.items():
         if v not in have_links:
@@ -161,21 +194,3 @@ def robot_model(meta: Mapping[str, Any], width: int) -> RobotModel | None:
     others = [j.name for j in model.robot.joints if j.type in ("floating", "planar")]
     if others:
         raise _refuse(f"joints {', '.join(others)} are floating or planar; the log cannot pose them")
-    fixed, moving = [], []
-    for j in model.robot.joints:
-        if j.type == "fixed":
-            fixed.append((j.parent, j.child, np.asarray(model.get_transform(j.child, j.parent), dtype=np.float64)))
-        else:
-            moving.append((j.name, j.parent, j.child))
-    return RobotModel(
-        urdf=urdf,
-        name=str(desc.get("name") or ""),
-        sha256=digest,
-        base_link=links["base_link"],
-        tool_link=links["tool_link"],
-        wrench_link=links["wrench_link"],
-        joint_names=tuple(names),
-        fixed=tuple(fixed),
-        moving=tuple(moving),
-        _model=model,
-    )
