@@ -6,6 +6,7 @@ work, the quick check), :mod:`._ownership` and :mod:`._migrate` (whose
 database, its layout on open), :mod:`._demos` and :mod:`._skills` (the
 records), :mod:`._check` (the full check), :mod:`._backup` and
 :mod:`._stats`.
+
 Every statement is an SQLAlchemy construct with bound parameters (the only
 literal SQL are fixed ``PRAGMA``/``BEGIN`` lines and the fixed catalogue
 queries of the PostgreSQL check).
