@@ -155,5 +155,6 @@ nav:
       - scenarios.sensors: api/sensors.md
       - scenarios.navigation: api/navigation.md
       - scenarios.estimator: api/estimator.md
-      - scenarios.campaigns: api/campaigns.md
-      - scenarios.teleop: api/teleop.md
+      - missions: api/missions.md
+      - missions.campaigns: api/campaigns.md
+      - missions.teleop: api/teleop.md

@@ -1,7 +1,7 @@
 """The record of evaluation blocks: each block of evaluation seeds is measured once.
 
 An *evaluation block* is a range of world seeds at or above
-``scenarios.campaigns.EVALUATION_SEED0`` (10 000) from which a benchmark reports
+``missions.campaigns.EVALUATION_SEED0`` (10 000) from which a benchmark reports
 figures: a block of ``BLOCK_SIZE`` seeds starting at the benchmark's first seed
 (the seeds a benchmark derives from it, such as held-out streams recorded from
 ``first * 10 000``, belong to the block too).  ``benchmarks/evaluation_blocks.json``
@@ -30,7 +30,7 @@ from typing import Any
 
 #: seeds per evaluation block
 BLOCK_SIZE = 100
-#: the first evaluation seed (``scenarios.campaigns.EVALUATION_SEED0``; kept here so the record
+#: the first evaluation seed (``missions.campaigns.EVALUATION_SEED0``; kept here so the record
 #: reads without importing the worlds)
 EVALUATION_SEED0 = 10_000
 _DEFAULT = Path(__file__).resolve().with_name("evaluation_blocks.json")

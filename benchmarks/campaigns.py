@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from cogskills.memory import SkillMemory
     from cogskills.reports import context_table, count_errors, learned_share_table, pick_table, valve_table
-    from scenarios.campaigns import (
+    from missions.campaigns import (
         EVALUATION_SEED0,
         PICK_SWAPPED,
         interpretation_precision,

@@ -102,7 +102,7 @@ def lbd_experiment(
     """Carrera et al.'s LbD experiment in calm water: success count, Table 1, Figs. 1 and 4.
 
     The demonstrations are the scripted expert's in calm water (development
-    seeds, :func:`scenarios.campaigns.record_demonstrations`); :func:`trainers.train`
+    seeds, :func:`missions.campaigns.record_demonstrations`); :func:`trainers.train`
     stores an attractor DMP of ``n_attractors`` Gaussians per DMP phase
     (approach, reach) from them, the single-strategy valve skill; the
     reproductions are campaign episodes (``strategy="single"``, level none,
@@ -110,7 +110,7 @@ def lbd_experiment(
     """
     from cogskills.memory import SkillMemory
     from cogskills.reports import plot_dmp_attractors, plot_trajectories, trajectory_spread
-    from scenarios.campaigns import record_demonstrations, run_episodes, valve_specs
+    from missions.campaigns import record_demonstrations, run_episodes, valve_specs
     from trainers import train
 
     t0 = time.perf_counter()
@@ -206,15 +206,15 @@ def table_i_experiment(
 ) -> dict[str, Any]:
     """Carrera et al.'s Table I: p-DMP against the single strategy per current level, same worlds.
 
-    The campaign API end to end: :func:`~scenarios.campaigns.record_demonstrations`
+    The campaign API end to end: :func:`~missions.campaigns.record_demonstrations`
     (calm and high current, development seeds), :func:`trainers.train`,
-    :func:`~scenarios.campaigns.valve_specs` on ``n_seeds`` evaluation seeds and
-    :func:`~scenarios.campaigns.run_episodes`; success per strategy and level
+    :func:`~missions.campaigns.valve_specs` on ``n_seeds`` evaluation seeds and
+    :func:`~missions.campaigns.run_episodes`; success per strategy and level
     by :func:`cogskills.reports.valve_table`.
     """
     from cogskills.memory import SkillMemory
     from cogskills.reports import plot_success_bars, plot_trajectories, valve_table
-    from scenarios.campaigns import record_demonstrations, run_episodes, valve_specs
+    from missions.campaigns import record_demonstrations, run_episodes, valve_specs
     from trainers import train
 
     t0 = time.perf_counter()
@@ -402,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import _blocks
 
-    from scenarios.campaigns import EVALUATION_SEED0
+    from missions.campaigns import EVALUATION_SEED0
 
     first = args.first_seed
     block = _blocks.claim("papers", first, [] if first is None else [first], in_sample=args.in_sample)

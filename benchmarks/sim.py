@@ -34,7 +34,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scenarios.campaigns import EVALUATION_SEED0
+from missions.campaigns import EVALUATION_SEED0
 from scenarios.expert import ValveExpert, record_valve
 from scenarios.valve import ValveTurning
 

@@ -19,8 +19,8 @@ from pathlib import Path
 import trainers
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
+from missions.teleop import InputRecorder, ScriptedInput, SimulatedOperator, TeleopSession
 from scenarios.pick import PickTask
-from scenarios.teleop import InputRecorder, ScriptedInput, SimulatedOperator, TeleopSession
 
 
 def record_with_a_simulated_pilot(folder: Path, seeds: list[int]) -> list[Path]:

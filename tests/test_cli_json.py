@@ -234,14 +234,14 @@ def test_pipeline_json(tmp_path: Path) -> None:
 
 def test_autonomy_json(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     """The loop's summary printed as JSON (the loop itself replaced: even its quick form runs for minutes)."""
-    import scenarios.campaigns
+    import missions.campaigns
 
     summary = {
         "valve": {"pdmp": {"high": 0.5}, "single": {"high": math.nan}},
         "pick": {"demonstrated": 1.0, "fallback": None},
         "errors": 0,
     }
-    monkeypatch.setattr(scenarios.campaigns, "run_autonomy", lambda out, **kw: summary)
+    monkeypatch.setattr(missions.campaigns, "run_autonomy", lambda out, **kw: summary)
     assert main(["autonomy", "--out", str(tmp_path), "--no-progress", "--json"]) == 0
     out = _last_json(capsys.readouterr().out)
     assert out["valve"] == {"pdmp": {"high": 0.5}, "single": {"high": None}}

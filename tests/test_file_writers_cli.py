@@ -159,7 +159,7 @@ def test_run_logs_refuses_a_link_named_like_a_log(tmp_path: Path) -> None:
     p = cli(*argv, "--logs", str(logs), "--json")
     first = p.stderr  # the memory is refused: the log's name is not needed to see which it would be
     assert p.returncode == 2, first
-    from scenarios.campaigns import episode_stem, pick_specs
+    from missions.campaigns import episode_stem, pick_specs
 
     (spec,) = pick_specs([0], cells=[("pick-up", "box", "top")], attempts=1)
     (logs / f"{episode_stem(spec)}.json").symlink_to(victim)

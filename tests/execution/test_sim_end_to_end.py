@@ -7,7 +7,7 @@ import json
 import pytest
 
 from cogskills.cli import main
-from scenarios.campaigns import pick_specs, run_autonomy, run_episodes, valve_specs
+from missions.campaigns import pick_specs, run_autonomy, run_episodes, valve_specs
 from tests._loop import TINY
 
 

@@ -98,7 +98,7 @@ def test_online_estimator_needs_a_calibration():
 
 
 def test_switching_cell_runs_both_estimates_in_the_same_worlds():
-    from scenarios.campaigns import valve_switching_specs
+    from missions.campaigns import valve_switching_specs
 
     specs = valve_switching_specs([0, 1], valves=(0, 2), turns=1)
     assert len(specs) == 2 * 2 * 2 * 2
@@ -113,8 +113,8 @@ def test_switching_cell_runs_both_estimates_in_the_same_worlds():
 
 
 def test_a_switching_episode_switches_and_reports_its_share(trained_url, tmp_path):
-    from scenarios.campaigns import valve_switching_specs
-    from scenarios.campaigns._episodes import run_episode
+    from missions.campaigns import valve_switching_specs
+    from missions.campaigns._episodes import run_episode
 
     spec = next(s for s in valve_switching_specs([0], valves=(1,)) if s["estimate"] == "online")
     res = run_episode(spec, trained_url, log_dir=str(tmp_path))

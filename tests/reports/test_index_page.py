@@ -66,7 +66,7 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     given = os.environ.get("COGSKILLS_RESULTS")
     if given and (Path(given) / "index.html").exists():
         return Path(given)
-    from scenarios.campaigns import PipelineState, run_pipeline
+    from missions.campaigns import PipelineState, run_pipeline
 
     out = tmp_path_factory.mktemp("results")
     run_pipeline(PipelineState(out=out, quick=True, autonomy=True, scale=TINY, workers=2), progress=False)

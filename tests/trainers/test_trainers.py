@@ -164,7 +164,7 @@ def test_failed_demonstrations_are_not_learnt(tmp_path):
 
 def test_interpretation_precision_per_frame_and_filtered(trained, demos):
     """The campaign's precision equals counting hits by hand, per network, pooled by frames."""
-    from scenarios.campaigns import interpretation_precision
+    from missions.campaigns import interpretation_precision
 
     url, _ = trained
     with SkillMemory(url, create=False) as m:

@@ -151,7 +151,7 @@ def screenshot(
             )
             img = np.asarray(rgba, np.uint8).reshape(height, width, 4)[:, :, :3]
         return _save(np.ascontiguousarray(img), out)
-    from .._bullet import snapshot
+    from scenarios._bullet import snapshot
 
     cam = camera or {}
     view = {

@@ -94,8 +94,7 @@ def _record_preflight(args: argparse.Namespace, name: str) -> None:
 
 def _cmd_record_valve(args: argparse.Namespace) -> int:
     from cogskills.labels import REGIMES
-
-    from .expert import STRATEGIES, record_valve
+    from scenarios.expert import STRATEGIES, record_valve
 
     REGIMES.check(args.current)
     if args.strategy not in ("auto", *STRATEGIES):
@@ -117,8 +116,7 @@ def _cmd_record_valve(args: argparse.Namespace) -> int:
 
 def _cmd_record_pick(args: argparse.Namespace) -> int:
     from cogskills.labels import ACTIONS, GRASPS, OBJECTS
-
-    from .expert_pick import record_pick
+    from scenarios.expert_pick import record_pick
 
     OBJECTS.check(args.object)
     GRASPS.check(args.grasp)
@@ -529,7 +527,7 @@ def _add_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 # --------------------------------------------------------------------------- snapshot
 def _cmd_snapshot(args: argparse.Namespace) -> int:
-    from .snapshot import render
+    from scenarios.snapshot import render
 
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))

@@ -6,7 +6,7 @@ import pytest
 
 from cogskills import ValidationError
 from cogskills.reports import context_table
-from scenarios.campaigns import CONTEXT_MODES, PICK_SWAPPED, episode_stem, pick_specs, valve_specs
+from missions.campaigns import CONTEXT_MODES, PICK_SWAPPED, episode_stem, pick_specs, valve_specs
 
 
 def test_specs_default_to_the_inferred_context():
@@ -104,7 +104,7 @@ def test_run_command_context_flag(tmp_path, capsys):
     import json
 
     from cogskills.cli import main
-    from tests.scenarios.test_campaign_cli import ONE_VALVE_EPISODE, _fake_training
+    from tests.missions.campaigns.test_campaign_cli import ONE_VALVE_EPISODE, _fake_training
 
     url = _fake_training(tmp_path / "m.db")
     runs = {}

@@ -231,7 +231,7 @@ def _cmd(args: argparse.Namespace) -> int:
         gui = args.gui
     else:
         if args.input in ("gamepad", "keyboard"):
-            from ._bullet import display_available
+            from scenarios._bullet import display_available
 
             if not display_available():
                 raise ValidationError(
@@ -364,7 +364,7 @@ def _nan_free(d: dict[str, list[Any]]) -> dict[str, list[Any]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m scenarios._teleop_cli teleop ...``: the command on its own (exit 2 on bad input)."""
+    """``python -m missions._teleop_cli teleop ...``: the command on its own (exit 2 on bad input)."""
     parser = argparse.ArgumentParser(prog="cogskills")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

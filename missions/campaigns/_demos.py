@@ -10,9 +10,9 @@ import numpy as np
 from cogskills.execution import MemoryProbe
 from cogskills.progress import bar
 from cogskills.reports import confusion_report
+from scenarios.expert import record_valve
+from scenarios.expert_pick import record_pick
 
-from ..expert import record_valve
-from ..expert_pick import record_pick
 from ._specs import PICK_DEMONSTRATED
 
 __all__ = ["interpretation_precision", "record_demonstrations"]

@@ -11,7 +11,7 @@ import pytest
 
 from cogskills.io import load as load_file
 from cogskills.memory import SkillMemory
-from scenarios._teleop_cli import add_commands, main
+from missions._teleop_cli import add_commands, main
 
 
 def _run(capsys, *argv):
@@ -127,7 +127,7 @@ def test_module_entry_point_exits_2_on_bad_input(tmp_path):
         [
             sys.executable,
             "-m",
-            "scenarios._teleop_cli",
+            "missions._teleop_cli",
             "teleop",
             "pick",
             "--replay",

@@ -97,7 +97,7 @@ class _ValvePlan:
     """Perpendicular approach, aligned reach to contact, roll the bar a quarter turn, back off."""
 
     def __init__(self, world: Any, obs: Observation, speed: float, detour: float, rng: np.random.Generator) -> None:
-        from .._pilot import PoseController
+        from scenarios._pilot import PoseController
 
         self.w = world
         self.speed = speed
@@ -123,7 +123,7 @@ class _ValvePlan:
         self.stall_t = 0.0
 
     def _standoff(self) -> NDArray[np.float64]:
-        from ..expert import ValveExpert
+        from scenarios.expert import ValveExpert
 
         # the tip 8 cm in front of the bar: the arm reaches the rest without stretching out
         return ValveExpert.standoff(self.w, self.target, 0.0, self.q0, np.array([0.04, 0.0, 0.0]))

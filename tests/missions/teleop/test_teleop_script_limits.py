@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from cogskills import ValidationError
-from scenarios.teleop import _command
-from scenarios.teleop._command import SCRIPT_FORMAT, SCRIPT_VERSION, read_script
+from missions.teleop import _command
+from missions.teleop._command import SCRIPT_FORMAT, SCRIPT_VERSION, read_script
 from tests.io._io_inputs import COGSKILLS, run_measured
 
 MB = 1 << 20

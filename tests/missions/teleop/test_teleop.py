@@ -14,9 +14,7 @@ from hypothesis import strategies as st
 from cogskills.execution.robot import Observation
 from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
-from scenarios.expert import phase_from_distance, regime_level
-from scenarios.expert_pick import phases_from_distance
-from scenarios.teleop import (
+from missions.teleop import (
     FULL_SCALE_TOOL,
     Command,
     Gamepad,
@@ -33,6 +31,8 @@ from scenarios.teleop import (
     stick_response,
     write_script,
 )
+from scenarios.expert import phase_from_distance, regime_level
+from scenarios.expert_pick import phases_from_distance
 
 PHASES = ("approach", "reach", "manipulation")
 
@@ -405,7 +405,7 @@ def test_session_input_is_checked():
     with pytest.raises(ValidationError, match=r"unknown valve world options \['object'\]"):
         TeleopSession("valve", object="box")
     with TeleopSession("pick", seed=3) as s:
-        with pytest.raises(ValidationError, match="device must implement scenarios.teleop.InputDevice"):
+        with pytest.raises(ValidationError, match="device must implement missions.teleop.InputDevice"):
             s.run(object())
     with pytest.raises(ValidationError, match="demonstrates pick-ups, not 'push'"):
         with TeleopSession("pick", seed=3, action="push", grasp="front") as s:
@@ -460,7 +460,7 @@ def _xwd(img: np.ndarray, *, byte_order: int, bpp: int, ncolors: int = 3, pad: i
 
 @pytest.mark.parametrize("byte_order,bpp", [(0, 32), (1, 32), (0, 24), (1, 24)])
 def test_decode_xwd_reads_true_colour_dumps(byte_order, bpp):
-    from scenarios.teleop import decode_xwd
+    from missions.teleop import decode_xwd
 
     img = np.random.default_rng(5).integers(0, 256, (7, 9, 3)).astype(np.uint8)
     np.testing.assert_array_equal(decode_xwd(_xwd(img, byte_order=byte_order, bpp=bpp)), img)
@@ -469,7 +469,7 @@ def test_decode_xwd_reads_true_colour_dumps(byte_order, bpp):
 
 
 def test_decode_xwd_refuses_other_dumps():
-    from scenarios.teleop import decode_xwd
+    from missions.teleop import decode_xwd
 
     img = np.zeros((2, 2, 3), np.uint8)
     with pytest.raises(ValidationError, match="unsupported XWD pixel size 16"):

@@ -99,7 +99,7 @@ def _seed_text(v: Any) -> str:
 
 def _env() -> jinja2.Environment:
     return jinja2.Environment(
-        loader=jinja2.PackageLoader("scenarios.campaigns", "templates"),
+        loader=jinja2.PackageLoader("missions.campaigns", "templates"),
         autoescape=jinja2.select_autoescape(("html", "j2")),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,

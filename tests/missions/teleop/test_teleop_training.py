@@ -7,8 +7,8 @@ import numpy as np
 import trainers
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
+from missions.teleop import InputRecorder, ScriptedInput, SimulatedOperator, TeleopSession
 from scenarios.pick import PickTask
-from scenarios.teleop import InputRecorder, ScriptedInput, SimulatedOperator, TeleopSession
 
 #: (world seed, operator style): three pilots of different pace and steadiness, and one slow,
 #: hesitant pilot who takes a roundabout way (the outlier: about twice as long)

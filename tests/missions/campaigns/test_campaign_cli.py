@@ -21,7 +21,7 @@ from cogskills.execution import MANIFEST_NAME, TrainingManifest
 from cogskills.memory import SkillMemory
 from cogskills.reports import count_errors, pick_table, provenance, success_rate, valve_table
 from cogskills.skills import AttractorDMP
-from scenarios.campaigns import md_text, parse_seeds, write_index
+from missions.campaigns import md_text, parse_seeds, write_index
 
 SCRIPT = shutil.which("cogskills", path=str(Path(sys.executable).parent))
 

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from scenarios.teleop import PHASE_COLORS
+from missions.teleop import PHASE_COLORS
 
 SCRIPT = '{"t": 0.0, "tool": [0.05, 0.0, -0.05, 0.0], "gripper": false}\n{"t": 1.0}\n{"t": 1.5, "done": true}\n'
 
@@ -50,7 +50,7 @@ def _teleop(display, *argv, timeout=240):
     env = {**os.environ, "DISPLAY": display}
     env.pop("WAYLAND_DISPLAY", None)
     return subprocess.run(
-        [sys.executable, "-m", "scenarios._teleop_cli", "teleop", *argv],
+        [sys.executable, "-m", "missions._teleop_cli", "teleop", *argv],
         env=env,
         capture_output=True,
         text=True,

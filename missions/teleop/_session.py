@@ -5,10 +5,10 @@ seabed, PyBullet GUI or DIRECT), prepares each attempt as the scripted
 expert does (the valve task first estimates the current by station keeping),
 then at every control tick
 
-1. senses, updates the :class:`~scenarios.teleop.Monitor` and records the sample,
-2. polls the :class:`~scenarios.teleop.InputDevice` for a
-   :class:`~scenarios.teleop.Command` and passes the reading back
-   (:meth:`~scenarios.teleop.InputDevice.feedback`, e.g. rumble on contact),
+1. senses, updates the :class:`~missions.teleop.Monitor` and records the sample,
+2. polls the :class:`~missions.teleop.InputDevice` for a
+   :class:`~missions.teleop.Command` and passes the reading back
+   (:meth:`~missions.teleop.InputDevice.feedback`, e.g. rumble on contact),
 3. ends on done, abort or the world's time limit, else sends the command
    (saturated at the devices' full scale) and advances one tick.
 
@@ -102,9 +102,9 @@ class _ValveTask:
     kind = "valve"
 
     def __init__(self, seed: int, gui: bool, options: dict[str, Any]) -> None:
-        from ..estimator import CurrentEstimator
-        from ..expert import ValveExpert, phase_from_distance, regime_level
-        from ..valve import ValveTurning
+        from scenarios.estimator import CurrentEstimator
+        from scenarios.expert import ValveExpert, phase_from_distance, regime_level
+        from scenarios.valve import ValveTurning
 
         options.setdefault("current", "none")
         options.setdefault("valve", 1)
@@ -119,7 +119,7 @@ class _ValveTask:
         self.rows: list[tuple[Any, ...]] = []
 
     def prepare(self, seed: int) -> Observation:
-        from ..estimator import begin_valve_attempt
+        from scenarios.estimator import begin_valve_attempt
 
         # the expert's protocol: calibrate once in calm water, estimate, publish, start the clock
         self.force = begin_valve_attempt(self.world, seed, self.estimator)
@@ -146,7 +146,7 @@ class _ValveTask:
         return {"cameraDistance": 3.2, "cameraYaw": -65.0, "cameraPitch": -22.0, "cameraTargetPosition": mid.tolist()}
 
     def demonstration(self, seed: int) -> Demonstration:
-        from ..expert import ANGLED_YAW
+        from scenarios.expert import ANGLED_YAW
 
         demo = self.recorder._demo(self.world, self.rows, self.force, "perpendicular", seed)
         reach = np.flatnonzero(demo.phase != "approach")
@@ -167,9 +167,9 @@ class _PickTask:
     kind = "pick"
 
     def __init__(self, seed: int, gui: bool, options: dict[str, Any]) -> None:
-        from ..expert import regime_level
-        from ..expert_pick import phases_from_distance
-        from ..pick import PickTask
+        from scenarios.expert import regime_level
+        from scenarios.expert_pick import phases_from_distance
+        from scenarios.pick import PickTask
 
         self.world = PickTask(seed, gui=gui, **options)
         self.robot = self.world.robot
@@ -180,7 +180,7 @@ class _PickTask:
         self.t0 = 0.0
 
     def prepare(self, seed: int) -> Observation:
-        from ..expert_pick import PickExpert
+        from scenarios.expert_pick import PickExpert
 
         self.world.reset(seed)
         # the expert's recorder senses once and keeps that first sample
@@ -260,7 +260,7 @@ class TeleopSession:
 
     Examples
     --------
-    >>> from scenarios.teleop import ScriptedInput, TeleopSession
+    >>> from missions.teleop import ScriptedInput, TeleopSession
     >>> with TeleopSession("pick", seed=3, object="box", grasp="top") as s:  # doctest: +SKIP
     ...     attempt = s.run(ScriptedInput.from_file("pick.jsonl"))
     """
@@ -355,7 +355,7 @@ class TeleopSession:
         """
         if not isinstance(device, InputDevice):
             raise ValidationError(
-                f"device must implement scenarios.teleop.InputDevice (name, start, poll, feedback, close), "
+                f"device must implement missions.teleop.InputDevice (name, start, poll, feedback, close), "
                 f"got {type(device).__name__}"
             )
         seed = self.seed if seed is None else int(seed)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "teleop_replay.py"
+EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "teleop_replay.py"
 
 
 def test_the_teleop_example_goes_from_recordings_to_an_autonomous_pick(tmp_path, capsys, monkeypatch):

@@ -25,10 +25,10 @@ import scenarios
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
+from scenarios.current import SwitchingCurrent, WaterCurrent, speed_for_force, switch_at_reach
+from scenarios.estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
+from scenarios.vehicle import VehicleParams
 
-from ..current import SwitchingCurrent, WaterCurrent, speed_for_force, switch_at_reach
-from ..estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
-from ..vehicle import VehicleParams
 from ._specs import CONTEXT_MODES, STRATEGY_KIND
 
 __all__ = ["episode_stem", "run_episode", "strip_traces"]
