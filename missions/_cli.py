@@ -187,7 +187,7 @@ def _preflight_memory(args: argparse.Namespace, task: str) -> str:
     from cogskills.execution import MemoryProbe
 
     with open_memory(args, create=False, readonly=True) as memory:
-        url = memory.db.url
+        url: str = memory.db.url
         probe = MemoryProbe(memory)
         if probe.manifest is None:
             raise ValidationError(
@@ -247,7 +247,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         swapped = PICK_SWAPPED if args.swapped else ()
         n_cells = len(PICK_DEMONSTRATED) + len(PICK_EMPTY) if cells is None else len(cells)
         _check_episodes(len(seeds) * (n_cells + len(swapped)) * args.attempts)
-        specs = pick_specs(seeds, cells=cells, attempts=args.attempts, context=args.context, swapped=swapped)  # type: ignore[arg-type]
+        specs = pick_specs(seeds, cells=cells, attempts=args.attempts, context=args.context, swapped=swapped)
     out = _check_out_file(args.out, force=args.force)
     if args.logs:
         names = [f"{episode_stem(sp)}{sfx}" for sp in specs for sfx in (".npz", ".json")]

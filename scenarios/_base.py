@@ -5,11 +5,13 @@ from __future__ import annotations
 import abc
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from cogskills.execution.robot import Observation
 
 __all__ = ["Scenario"]
+
+_S = TypeVar("_S", bound="Scenario")
 
 
 class Scenario(abc.ABC):
@@ -58,7 +60,7 @@ class Scenario(abc.ABC):
 
         return snapshot(self.robot.pb, path, **camera)
 
-    def __enter__(self) -> Scenario:
+    def __enter__(self: _S) -> _S:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -64,7 +64,7 @@ class BulletClient:
             else:
                 log.warning("no display found: running PyBullet in DIRECT mode instead of GUI")
         self.gui = mode == pybullet.GUI
-        self._cid = pybullet.connect(mode)
+        self._cid: int = pybullet.connect(mode)
         if self._cid < 0:
             raise RuntimeError("could not connect to a PyBullet physics server")
         self._pid = os.getpid()
@@ -101,7 +101,8 @@ class BulletClient:
         """Advance ``substeps`` physics steps."""
         self.stepSimulation()
 
-    def __getattr__(self, name: str) -> Callable[..., Any]:
+    def __getattr__(self, name: str) -> Any:
+        # Any: PyBullet's functions come back bound to this client, its constants as they are
         if name.startswith("_"):
             raise AttributeError(name)
         fn = self._cache.get(name)

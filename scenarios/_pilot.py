@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,7 +26,9 @@ class PoseController:
         self._kp = [float(v) for v in self.kp]
         self._vmax = [float(v) for v in self.vmax]
 
-    def __call__(self, pose: NDArray[np.float64], target: ArrayLike, scale: float = 1.0) -> NDArray[np.float64]:
+    def __call__(
+        self, pose: NDArray[np.float64], target: Sequence[float] | NDArray[np.float64], scale: float = 1.0
+    ) -> NDArray[np.float64]:
         """``pose`` is the (6,) navigation pose, ``target`` (4,) ``(x, y, z, yaw)``."""
         tx, ty, tz, tyaw = (float(v) for v in target)
         yaw = float(pose[5])
@@ -43,4 +46,5 @@ def joint_velocity_toward(
     q: NDArray[np.float64], target: ArrayLike, gain: float = 1.0, vmax: float = 0.3
 ) -> NDArray[np.float64]:
     """Proportional joint-space velocity toward ``target``, saturated at ``vmax`` rad/s."""
-    return np.clip(gain * (np.asarray(target, float) - q), -vmax, vmax)
+    qdot: NDArray[np.float64] = np.clip(gain * (np.asarray(target, float) - q), -vmax, vmax)
+    return qdot

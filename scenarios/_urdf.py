@@ -147,8 +147,8 @@ def iauv_urdf(tool: str) -> str:
             f += _visual('<box size="0.08 0.012 0.04"/>', f"0.04 {side * 0.006} 0", mat="grey")
             f += _collision('<box size="0.08 0.012 0.04"/>', f"0.04 {side * 0.006} 0")
             out.append(_link(f"{name}_link", f))
-            axis = f"0 {side} 0"
-            out.append(_joint(name, "prismatic", "tool", f"{name}_link", "0.05 0 0", axis, (0.0, 0.06, 40.0, 0.1)))
+            jaw_axis = f"0 {side} 0"
+            out.append(_joint(name, "prismatic", "tool", f"{name}_link", "0.05 0 0", jaw_axis, (0.0, 0.06, 40.0, 0.1)))
         tip = _inertial(0.01, 1e-6, 1e-6, 1e-6)
         out.append(_link("tool_tip", tip))
         out.append(_joint("tool_tip_joint", "fixed", "tool", "tool_tip", "0.10 0 0"))

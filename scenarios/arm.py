@@ -20,8 +20,13 @@ joint velocity limits and zeroed where it would push through a joint limit.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from ._bullet import BulletClient
 
 from cogskills.geometry import quat_to_matrix, rot_z
 from cogskills.validation import check_array
@@ -89,7 +94,9 @@ class Arm:
         :math:`J^\\top (J J^\\top + \\lambda^2 I)^{-1}`).
     """
 
-    def __init__(self, client, body: int, tool: str, *, max_torque: float = 60.0, damping: float = 0.02) -> None:
+    def __init__(
+        self, client: BulletClient, body: int, tool: str, *, max_torque: float = 60.0, damping: float = 0.02
+    ) -> None:
         self.pb = client
         self.body = body
         self.tool = tool
@@ -184,7 +191,7 @@ class Arm:
             target = target - np.concatenate([carried, [r_tip[:, 0] @ wb]])
         j = np.vstack([jl, r_tip[:, 0] @ ja])
         lam2 = self.damping**2
-        qdot = j.T @ np.linalg.solve(j @ j.T + lam2 * np.eye(4), target)
+        qdot: NDArray[np.float64] = j.T @ np.linalg.solve(j @ j.T + lam2 * np.eye(4), target)
         # do not push through joint limits
         at_low = (q <= self.lower + 0.02) & (qdot < 0)
         at_high = (q >= self.upper - 0.02) & (qdot > 0)

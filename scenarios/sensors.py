@@ -28,11 +28,15 @@ detected, at once.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from ._bullet import BulletClient
 
 __all__ = ["SensorNoise", "LaserScanner", "ForceTorqueSensor", "fuse", "quantise", "target_error_sigma"]
 
@@ -209,7 +213,7 @@ class ForceTorqueSensor:
         self.rng = rng
         self.tare = np.zeros(6)
         self.bias = np.zeros(6)
-        self.value = np.zeros(6)
+        self.value: NDArray[np.float64] = np.zeros(6)
 
     def reset(self, tare: NDArray[np.float64]) -> None:
         """Zero the sensor on the raw reading ``tare (6,)``; the bias and the filter start at zero."""
@@ -222,7 +226,7 @@ class ForceTorqueSensor:
         nz, rng = self.noise, self.rng
         if nz.ft_bias_drift:
             self.bias = self.bias + rng.normal(0.0, nz.ft_bias_drift * math.sqrt(dt), 6)
-        u = np.asarray(raw, float) - self.tare + self.bias
+        u: NDArray[np.float64] = np.asarray(raw, float) - self.tare + self.bias
         if nz.ft_std:
             u = u + rng.normal(0.0, nz.ft_std, 6)
         if nz.ft_time_constant > 0:
@@ -275,10 +279,10 @@ class LaserScanner:
 
     def __init__(
         self,
-        client,
+        client: BulletClient,
         body: int,
         *,
-        mount=(0.78, 0.0, -0.42),
+        mount: Sequence[float] = (0.78, 0.0, -0.42),
         n_beams: int = 16,
         fov: float = 1.0,
         pitch: float = 0.0,
@@ -302,4 +306,5 @@ class LaserScanner:
         starts = np.broadcast_to(origin, ends.shape)
         hits = self.pb.rayTestBatch(starts.tolist(), ends.tolist())
         frac = np.array([h[2] if h[0] != self.body else 1.0 for h in hits])
-        return frac * self.max_range
+        ranges: NDArray[np.float64] = frac * self.max_range
+        return ranges

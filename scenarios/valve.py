@@ -25,8 +25,10 @@ bar are PyBullet contacts (they load the F/T sensor).
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -85,6 +87,7 @@ class ValveTurning(Scenario):
     """
 
     name = "valve_turning"
+    robot: IAUV
 
     def __init__(
         self,
@@ -135,7 +138,7 @@ class ValveTurning(Scenario):
             current=self.current,
             seed=self.seed,
             noise=noise,
-            start_pose=self._start_pose(self.seed),
+            start_pose=self._start_pose(self.seed),  # type: ignore[arg-type]  # IAUV checks any array-like (4,)
         )
         # the detector looks for the bar: three points on its face turned to the vehicle, the
         # panel normal (x, into the panel) for the viewing angle, the bar's length for its angle
@@ -226,7 +229,8 @@ class ValveTurning(Scenario):
 
     def to_valve_frame(self, point: ArrayLike) -> NDArray[np.float64]:
         """World point (3,) in the valve frame."""
-        return self.valve_rotation.T @ (np.asarray(point, float) - self.valve_origin)
+        local: NDArray[np.float64] = self.valve_rotation.T @ (np.asarray(point, float) - self.valve_origin)
+        return local
 
     def valve_yaw(self, yaw: float) -> float:
         """A world yaw angle in the valve frame."""
@@ -316,7 +320,7 @@ class ValveTurning(Scenario):
             "timed_out": self.attempt_time > self.time_limit and self.success_time is None,
         }
 
-    def snapshot(self, path: Any, **camera: Any) -> Any:
+    def snapshot(self, path: str | os.PathLike[str], **camera: Any) -> Path:
         """PNG of the scene; the camera looks at the panel and the vehicle by default."""
         opts = {"target": (-1.0, 0.1, 0.0), "distance": 3.6, "yaw": -120.0, "pitch": -18.0}
         opts.update(camera)

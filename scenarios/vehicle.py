@@ -33,9 +33,13 @@ thrusters controlling four DoF; sway has the least authority.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from ._bullet import BulletClient
 
 from cogskills.geometry import matrix_to_euler, quat_to_matrix
 from cogskills.validation import ValidationError, check_array
@@ -110,7 +114,8 @@ def full_wrench_matrix(params: VehicleParams) -> NDArray[np.float64]:
 
 def allocate(tau: ArrayLike, b_pinv: NDArray[np.float64], f_max: NDArray[np.float64]) -> NDArray[np.float64]:
     """Thrusts for the wrench ``tau (4,)``: :math:`\\operatorname{clip}(B^+\\tau, \\pm f_{max})`."""
-    return np.clip(b_pinv @ np.asarray(tau, float), -f_max, f_max)
+    thrusts: NDArray[np.float64] = np.clip(b_pinv @ np.asarray(tau, float), -f_max, f_max)
+    return thrusts
 
 
 #: ``(roll, pitch, yaw)`` (ZYX convention, as PyBullet's) of a rotation matrix
@@ -130,7 +135,7 @@ class Hydrodynamics:
         Mass of the whole multibody (hull + arm), so buoyancy balances weight.
     """
 
-    def __init__(self, client, body: int, params: VehicleParams, total_mass: float) -> None:
+    def __init__(self, client: BulletClient, body: int, params: VehicleParams, total_mass: float) -> None:
         self.pb = client
         self.body = body
         self.p = params
@@ -219,7 +224,7 @@ class VelocityController:
         self.kd = check_array("kd", kd, shape=(4,))
         self.i_limit = check_array("i_limit", i_limit, shape=(4,))
         self.b = allocation_matrix(params)
-        self.b_pinv = np.linalg.pinv(self.b)
+        self.b_pinv = cast("NDArray[np.float64]", np.linalg.pinv(self.b))
         self.f_max = np.asarray(params.thruster_max, float)
         idx = [0, 1, 2, 5]
         self.dl = np.asarray(params.linear_damping, float)[idx]

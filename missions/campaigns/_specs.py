@@ -242,8 +242,8 @@ def pick_specs(
     _check_context(context)
     if attempts < 1:
         raise ValidationError(f"Expected attempts >= 1, got {attempts!r}")
-    cells = [*PICK_DEMONSTRATED, *PICK_EMPTY] if cells is None else [tuple(c) for c in cells]
-    for cell in cells:
+    grid: list[tuple[str, ...]] = [*PICK_DEMONSTRATED, *PICK_EMPTY] if cells is None else [tuple(c) for c in cells]
+    for cell in grid:
         if len(cell) != 3:
             raise ValidationError(f"a pick cell is (action, object, grasp), got {cell!r}")
         ACTIONS.check(cell[0])
@@ -266,7 +266,7 @@ def pick_specs(
         }
 
     for seed in seeds:
-        for ci, (a, o, g) in enumerate(cells):
+        for ci, (a, o, g) in enumerate(grid):
             for k in range(attempts):
                 out.append(spec(seed, a, o, g, k, 50_000 + 1000 * int(seed) + 10 * ci + k))
         for ci, (a, o, g, believed) in enumerate(swapped):

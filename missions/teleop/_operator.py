@@ -227,7 +227,7 @@ class _PickPlan:
         self.closed = False
 
     def _pre(self) -> NDArray[np.float64]:
-        pre = self.target - self.approach * self.back
+        pre: NDArray[np.float64] = self.target - self.approach * self.back
         if self.w.grasp != "top":
             pre = pre + np.array([0.0, 0.0, 0.03])
         return pre

@@ -124,7 +124,7 @@ class _ValveTask:
         # the expert's protocol: calibrate once in calm water, estimate, publish, start the clock
         self.force = begin_valve_attempt(self.world, seed, self.estimator)
         self.rows = []
-        return cast(Observation, self.robot.sense())
+        return self.robot.sense()
 
     def elapsed(self, obs: Observation) -> float:
         return float(self.world.attempt_time)
