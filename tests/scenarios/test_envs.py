@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 import scenarios
 import scenarios.envs  # registers the ids
 import trainers
-from cogskills.execution import ExecutorConfig
+from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
 from cogskills.validation import ValidationError
 from scenarios.envs import ENV_IDS, PickEnv, ResidualSkill, ValveTurningEnv
@@ -279,7 +279,7 @@ def test_an_executor_error_reaches_the_caller(monkeypatch, tmp_path):
     def broken(self, max_time=None):
         raise RuntimeError("the executor broke")
 
-    monkeypatch.setattr(scenarios.envs.Executor, "run", broken)
+    monkeypatch.setattr(Executor, "run", broken)
     with SkillMemory(f"sqlite:///{tmp_path / 'empty.db'}") as empty:
         env = ResidualSkill(ValveTurningEnv(), empty)
         try:
