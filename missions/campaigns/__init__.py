@@ -3,7 +3,9 @@
 - ``_specs``: the valve protocol and the pick cells as JSON-able episode specs;
 - ``_episodes`` and ``_dispatch``: one episode, and many on processes or Ray;
 - ``_demos``: expert demonstrations for the loop, the networks' held-out precision;
-- ``_pipeline``: the main job as one list of stages (``cogskills pipeline``);
+- ``_pipeline``: the main job as one list of stages (``cogskills pipeline``): its
+  state (``_state``), the LASA job's stages (``_lasa_stages``) and the autonomy
+  loop's (``_loop_stages``);
 - ``_index``: the report folder's ``index.md`` / ``index.html``.
 
 Tables and figures of a campaign are library code in :mod:`cogskills.reports`.
