@@ -57,11 +57,12 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import _blocks
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5, help="valve seeds (36 attempts each per strategy)")
     ap.add_argument("--pick-seeds", type=int, default=2, help="pick seeds (3 attempts per cell each)")
@@ -90,20 +91,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
     )
-    args = ap.parse_args(argv)
+    return ap
 
-    from cogskills.memory import SkillMemory
-    from cogskills.reports import context_table, count_errors, learned_share_table, pick_table, valve_table
-    from missions.campaigns import (
-        EVALUATION_SEED0,
-        PICK_SWAPPED,
-        interpretation_precision,
-        pick_specs,
-        record_demonstrations,
-        run_episodes,
-        valve_specs,
-        valve_switching_specs,
-    )
+
+def _claim_seeds(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
+    """The evaluation block of this run and the seeds of every campaign in it (printed)."""
+    from missions.campaigns import EVALUATION_SEED0
 
     n_max = max(args.seeds, args.pick_seeds, args.ablation_seeds, args.switch_seeds, args.margin_seeds, 1)
     first = args.first_seed
@@ -123,68 +116,102 @@ def main(argv: list[str] | None = None) -> int:
         "demonstrations": 0,
     }
     print(f"evaluation seeds: {json.dumps(seeds)}", flush=True)
+    return block, seeds
 
-    tmp = tempfile.TemporaryDirectory(prefix="cogskills-bench-")
-    url = args.db or f"sqlite:///{Path(tmp.name) / 'bench.db'}"
+
+def _record_and_train(args: argparse.Namespace, url: str) -> dict[str, float]:
+    """Expert demonstrations on development seeds, registered in the memory at ``url`` and trained."""
+    from cogskills.memory import SkillMemory
+    from missions.campaigns import record_demonstrations
+
     timings = {}
-    if args.db is None:
-        t = time.perf_counter()
-        demos = record_demonstrations(valve_per_level=args.valve_demos, pick_per_cell=args.pick_demos, seed=0)
-        timings["record_s"] = time.perf_counter() - t
-        from trainers import train
-
-        t = time.perf_counter()
-        with SkillMemory(url) as m:
-            m.register(demos)
-            train(m, random_state=0)
-        timings["train_s"] = time.perf_counter() - t
-        print(
-            f"recorded {len(demos)} demonstrations ({sum(bool(d.meta.get('success')) for d in demos)} "
-            f"successful) in {timings['record_s']:.0f} s, trained in {timings['train_s']:.0f} s",
-            flush=True,
-        )
     t = time.perf_counter()
-    held = record_demonstrations(valve_per_level=args.held_out, pick_per_cell=args.held_out, seed=seeds["held_out"])
-    with SkillMemory(url, create=False) as m:
-        prec_all = interpretation_precision(m, held)
-    prec = prec_all["precision"]
-    timings["interpretation_s"] = time.perf_counter() - t
+    demos = record_demonstrations(valve_per_level=args.valve_demos, pick_per_cell=args.pick_demos, seed=0)
+    timings["record_s"] = time.perf_counter() - t
+    from trainers import train
+
+    t = time.perf_counter()
+    with SkillMemory(url) as m:
+        m.register(demos)
+        train(m, random_state=0)
+    timings["train_s"] = time.perf_counter() - t
     print(
-        f"interpretation precision on {len(held)} held-out streams: "
-        + ", ".join(f"{k} {100 * v:.2f} %" for k, v in prec.items()),
+        f"recorded {len(demos)} demonstrations ({sum(bool(d.meta.get('success')) for d in demos)} "
+        f"successful) in {timings['record_s']:.0f} s, trained in {timings['train_s']:.0f} s",
         flush=True,
     )
+    return timings
+
+
+def _interpretation(args: argparse.Namespace, url: str, seed: int) -> tuple[dict[str, Any], float]:
+    """The networks' precision on held-out expert streams from ``seed`` on; the seconds it took."""
+    from cogskills.memory import SkillMemory
+    from missions.campaigns import interpretation_precision, record_demonstrations
 
     t = time.perf_counter()
-    vres = run_episodes(valve_specs(seeds["valve"]), url, workers=args.workers)
+    held = record_demonstrations(valve_per_level=args.held_out, pick_per_cell=args.held_out, seed=seed)
+    with SkillMemory(url, create=False) as m:
+        prec_all = interpretation_precision(m, held)
+    seconds = time.perf_counter() - t
+    print(
+        f"interpretation precision on {len(held)} held-out streams: "
+        + ", ".join(f"{k} {100 * v:.2f} %" for k, v in prec_all["precision"].items()),
+        flush=True,
+    )
+    return prec_all, seconds
+
+
+def _print_valve_table(table: dict[str, dict[str, float]]) -> None:
+    for s, row in table.items():
+        print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
+
+
+def _valve(args: argparse.Namespace, url: str, seeds: list[int]) -> tuple[list, list, dict, float, float]:
+    """The valve protocol, both strategies, then the p-DMP with the context given (the ablation)."""
+    from cogskills.reports import valve_table
+    from missions.campaigns import run_episodes, valve_specs
+
+    t = time.perf_counter()
+    vres = run_episodes(valve_specs(seeds), url, workers=args.workers)
     tv = time.perf_counter() - t
     vt = valve_table(vres)
     t = time.perf_counter()
-    vgiven = run_episodes(valve_specs(seeds["valve"], strategies=("pdmp",), context="given"), url, workers=args.workers)
+    vgiven = run_episodes(valve_specs(seeds, strategies=("pdmp",), context="given"), url, workers=args.workers)
     tvg = time.perf_counter() - t
     print(f"valve: {len(vres)} episodes in {tv:.0f} s", flush=True)
-    for s, row in vt.items():
-        print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
-    ares: list = []
-    if args.ablation_seeds > 0:
-        t = time.perf_counter()
-        ares = run_episodes(valve_specs(seeds["ablation"], reach_mode="dmp"), url, workers=args.workers)
-        ta = time.perf_counter() - t
-        at = valve_table(ares)
-        print(
-            f"ablation, bare DMPs (no goal adaptation, no phase stopping): {len(ares)} episodes in {ta:.0f} s",
-            flush=True,
-        )
-        for s, row in at.items():
-            print(f"  {s:<7} " + "  ".join(f"{lv} {100 * v:5.1f} %" for lv, v in row.items()), flush=True)
-    else:
-        at, ta = {}, 0.0
+    _print_valve_table(vt)
+    return vres, vgiven, vt, tv, tvg
+
+
+def _ablation(args: argparse.Namespace, url: str, seeds: list[int]) -> tuple[list, dict, float]:
+    """The valve protocol with the bare DMPs (``reach_mode="dmp"``); nothing with 0 seeds."""
+    from cogskills.reports import valve_table
+    from missions.campaigns import run_episodes, valve_specs
+
+    if args.ablation_seeds <= 0:
+        return [], {}, 0.0
+    t = time.perf_counter()
+    ares = run_episodes(valve_specs(seeds, reach_mode="dmp"), url, workers=args.workers)
+    ta = time.perf_counter() - t
+    at = valve_table(ares)
+    print(
+        f"ablation, bare DMPs (no goal adaptation, no phase stopping): {len(ares)} episodes in {ta:.0f} s",
+        flush=True,
+    )
+    _print_valve_table(at)
+    return ares, at, ta
+
+
+def _switching(args: argparse.Namespace, url: str, seeds: list[int]) -> tuple[list, dict[str, float], float]:
+    """The switching-current cell: success with the current estimated ``online`` and ``once``."""
+    from missions.campaigns import run_episodes, valve_switching_specs
+
     sres: list = []
     switching: dict[str, float] = {}
     ts = 0.0
     if args.switch_seeds > 0:
         t = time.perf_counter()
-        sres = run_episodes(valve_switching_specs(seeds["switching"]), url, workers=args.workers)
+        sres = run_episodes(valve_switching_specs(seeds), url, workers=args.workers)
         ts = time.perf_counter() - t
         for est in ("online", "once"):
             ok = [bool(r["success"]) for r in sres if r["estimate"] == est and not r.get("error")]
@@ -194,12 +221,19 @@ def main(argv: list[str] | None = None) -> int:
             + ", ".join(f"{k} {100 * v:5.1f} %" for k, v in switching.items()),
             flush=True,
         )
+    return sres, switching, ts
+
+
+def _margin(args: argparse.Namespace, url: str, seeds: list[int]) -> tuple[list, dict[str, float], float]:
+    """The thrust-margin ablation: the high-current attempts under a steady sideways current."""
+    from missions.campaigns import run_episodes, valve_specs
+
     mres: list = []
     margin: dict[str, float] = {}
     tm = 0.0
     if args.margin_seeds > 0:
         t = time.perf_counter()
-        mspecs = valve_specs(seeds["margin"], levels=("high",))
+        mspecs = valve_specs(seeds, levels=("high",))
         for sp in mspecs:
             sp["current_force"] = float(args.margin_force)
         mres = run_episodes(mspecs, url, workers=args.workers)
@@ -213,11 +247,21 @@ def main(argv: list[str] | None = None) -> int:
             f"pdmp {100 * margin['pdmp']:5.1f} %  single {100 * margin['single']:5.1f} %",
             flush=True,
         )
+    return mres, margin, tm
+
+
+def _pick(
+    args: argparse.Namespace, url: str, seeds: list[int], vres: list, vgiven: list
+) -> tuple[list, list, dict, dict, float, float]:
+    """The pick campaign (swapped cells included), inferred then given context; the context table."""
+    from cogskills.reports import context_table, pick_table
+    from missions.campaigns import PICK_SWAPPED, pick_specs, run_episodes
+
     t = time.perf_counter()
-    pres = run_episodes(pick_specs(seeds["pick"], swapped=PICK_SWAPPED), url, workers=args.workers)
+    pres = run_episodes(pick_specs(seeds, swapped=PICK_SWAPPED), url, workers=args.workers)
     tp = time.perf_counter() - t
     t = time.perf_counter()
-    pgiven = run_episodes(pick_specs(seeds["pick"], swapped=PICK_SWAPPED, context="given"), url, workers=args.workers)
+    pgiven = run_episodes(pick_specs(seeds, swapped=PICK_SWAPPED, context="given"), url, workers=args.workers)
     tpg = time.perf_counter() - t
     pt = pick_table([r for r in pres if not r.get("swapped")])
     ct = context_table(pres + pgiven, vres + vgiven)
@@ -229,8 +273,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     for cell, v in pt["cells"].items():
         print(f"  {cell:<28} {100 * v:5.1f} %")
+    return pres, pgiven, pt, ct, tp, tpg
+
+
+def _failure_reasons(results: list) -> dict[str, int]:
+    """Failed episodes counted by task, strategy, variant, level and reason."""
     reasons: dict[str, int] = {}
-    for r in vres + pres + ares + sres + mres + vgiven + pgiven:
+    for r in results:
         if not r["success"]:
             mode = "" if r.get("reach_mode", "guarded") == "guarded" else f"[{r['reach_mode']} reach]"
             mode += "" if r.get("context", "inferred") == "inferred" else f"[{r['context']} context]"
@@ -238,32 +287,61 @@ def main(argv: list[str] | None = None) -> int:
             sw += f"[{r['current_force']:g} N]" if r.get("current_force") is not None else ""
             k = f"{r['task']}:{r.get('strategy', '')}{mode}{sw}:{r.get('level', '')}:{r['reason']}"
             reasons[k] = reasons.get(k, 0) + 1
-    print("failures by reason: " + json.dumps(reasons, sort_keys=True))
-    if args.out:
-        from cogskills._atomic import is_json_file, write_text
+    return reasons
 
-        write_text(
-            args.out,
-            json.dumps(
-                {
-                    "valve": vres,
-                    "pick": pres,
-                    "ablation": ares,
-                    "switching": sres,
-                    "margin": mres,
-                    "valve_given": vgiven,
-                    "pick_given": pgiven,
-                },
-                default=str,
-            ),
-            overwrite=True,
-            is_ours=is_json_file,
-            flag="--out",
-        )
+
+def _write_episodes(path: str, runs: dict[str, list]) -> None:
+    """Every episode result of the run, by campaign, as one JSON file (``--out``)."""
+    from cogskills._atomic import is_json_file, write_text
+
+    write_text(path, json.dumps(runs, default=str), overwrite=True, is_ours=is_json_file, flag="--out")
+
+
+def _learned_shares(vres: list, pres: list) -> dict[str, Any]:
+    from cogskills.reports import learned_share_table
+
     shares = learned_share_table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
     single = learned_share_table([r for r in vres if r.get("strategy") == "single"]).get("valve")
     if single:
         shares["valve_single"] = single
+    return shares
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+
+    from cogskills.reports import count_errors
+
+    block, seeds = _claim_seeds(args)
+    tmp = tempfile.TemporaryDirectory(prefix="cogskills-bench-")
+    url = args.db or f"sqlite:///{Path(tmp.name) / 'bench.db'}"
+    timings = {}
+    if args.db is None:
+        timings.update(_record_and_train(args, url))
+    prec_all, timings["interpretation_s"] = _interpretation(args, url, seeds["held_out"])
+    prec = prec_all["precision"]
+
+    vres, vgiven, vt, tv, tvg = _valve(args, url, seeds["valve"])
+    ares, at, ta = _ablation(args, url, seeds["ablation"])
+    sres, switching, ts = _switching(args, url, seeds["switching"])
+    mres, margin, tm = _margin(args, url, seeds["margin"])
+    pres, pgiven, pt, ct, tp, tpg = _pick(args, url, seeds["pick"], vres, vgiven)
+    reasons = _failure_reasons(vres + pres + ares + sres + mres + vgiven + pgiven)
+    print("failures by reason: " + json.dumps(reasons, sort_keys=True))
+    if args.out:
+        _write_episodes(
+            args.out,
+            {
+                "valve": vres,
+                "pick": pres,
+                "ablation": ares,
+                "switching": sres,
+                "margin": mres,
+                "valve_given": vgiven,
+                "pick_given": pgiven,
+            },
+        )
+    shares = _learned_shares(vres, pres)
     print("learned share: " + json.dumps(shares), flush=True)
     result = {
         "valve_pdmp": vt.get("pdmp", {}),
