@@ -207,25 +207,10 @@ def _preflight_memory(args: argparse.Namespace, task: str) -> str:
     return url
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from cogskills.reports import context_table, count_errors, pick_table, valve_table
+def _run_specs(args: argparse.Namespace, seeds: list[int]) -> list[dict[str, Any]]:
+    """The campaign's episode specs, their count checked against the limit first."""
+    from .campaigns import PICK_DEMONSTRATED, PICK_EMPTY, PICK_SWAPPED, parse_seeds, pick_specs, valve_specs
 
-    from .campaigns import (
-        PICK_DEMONSTRATED,
-        PICK_EMPTY,
-        PICK_SWAPPED,
-        VALVE_LEVELS,
-        episode_stem,
-        parse_seeds,
-        pick_specs,
-        run_episodes,
-        strip_traces,
-        valve_specs,
-    )
-
-    seeds = parse_seeds(args.seeds)
-    if args.ray is None:
-        check_workers("--workers", args.workers)
     if args.task == "valve":
         check_count("--turns", args.turns, MAX_REPEATS, "MAX_REPEATS")
         strategies = tuple(s for s in args.strategies.split(",") if s)
@@ -248,6 +233,38 @@ def _cmd_run(args: argparse.Namespace) -> int:
         n_cells = len(PICK_DEMONSTRATED) + len(PICK_EMPTY) if cells is None else len(cells)
         _check_episodes(len(seeds) * (n_cells + len(swapped)) * args.attempts)
         specs = pick_specs(seeds, cells=cells, attempts=args.attempts, context=args.context, swapped=swapped)
+    return specs
+
+
+def _print_campaign(args: argparse.Namespace, table: Any, n_episodes: int, seeds: list[int]) -> None:
+    """The success table as text (or as one JSON line with ``--json``)."""
+    from .campaigns import VALVE_LEVELS
+
+    if args.json:
+        print_json(table)
+    elif args.task == "valve":
+        print(f"valve campaign ({args.context} context): {n_episodes} episodes, seeds {_seed_text(seeds)}")
+        print("strategy   " + "".join(f"{lv:>10}" for lv in VALVE_LEVELS))
+        for s, row in table.items():
+            print(f"{s:<11}" + "".join(f"{100 * row[lv]:>9.1f}%" if lv in row else f"{'-':>10}" for lv in VALVE_LEVELS))
+    else:
+        print(f"pick campaign ({args.context} context): {n_episodes} episodes, seeds {_seed_text(seeds)}")
+        for cell, v in table["cells"].items():
+            print(f"  {cell:<28} {100 * v:5.1f}%")
+        print(f"  demonstrated cells {_pct(table['demonstrated'])}, fallback cells {_pct(table['fallback'])}")
+        if args.swapped:
+            print(f"  swapped-object cells {_pct(table['swapped_object'])}")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from cogskills.reports import context_table, count_errors, pick_table, valve_table
+
+    from .campaigns import episode_stem, parse_seeds, run_episodes, strip_traces
+
+    seeds = parse_seeds(args.seeds)
+    if args.ray is None:
+        check_workers("--workers", args.workers)
+    specs = _run_specs(args, seeds)
     out = _check_out_file(args.out, force=args.force)
     if args.logs:
         names = [f"{episode_stem(sp)}{sfx}" for sp in specs for sfx in (".npz", ".json")]
@@ -282,20 +299,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             is_ours=looks_like_output,
             flag="--out",
         )
-    if args.json:
-        print_json(table)
-    elif args.task == "valve":
-        print(f"valve campaign ({args.context} context): {len(res)} episodes, seeds {_seed_text(seeds)}")
-        print("strategy   " + "".join(f"{lv:>10}" for lv in VALVE_LEVELS))
-        for s, row in table.items():
-            print(f"{s:<11}" + "".join(f"{100 * row[lv]:>9.1f}%" if lv in row else f"{'-':>10}" for lv in VALVE_LEVELS))
-    else:
-        print(f"pick campaign ({args.context} context): {len(res)} episodes, seeds {_seed_text(seeds)}")
-        for cell, v in table["cells"].items():
-            print(f"  {cell:<28} {100 * v:5.1f}%")
-        print(f"  demonstrated cells {_pct(table['demonstrated'])}, fallback cells {_pct(table['fallback'])}")
-        if args.swapped:
-            print(f"  swapped-object cells {_pct(table['swapped_object'])}")
+    _print_campaign(args, table, len(res), seeds)
     first = next((r["error"] for r in res if r.get("error")), "")
     return _exit_for_errors(
         "run", n_err, f"{n_err} of {len(res)}", f"first: {first}; they are left out of the success rates"

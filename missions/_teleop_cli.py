@@ -208,19 +208,13 @@ def _record_path(base: str, i: int) -> Path:
 
 
 # --------------------------------------------------------------------------- command
-def _cmd(args: argparse.Namespace) -> int:
-    from .teleop import InputRecorder, ScriptedInput, TeleopSession
+def _jobs(args: argparse.Namespace) -> tuple[list[tuple[int, int, dict[str, Any], Any, Path | None]], bool]:
+    """The attempts to run and whether the GUI opens (every replayed script and seed is checked here).
 
-    if args.time_limit is not None and not args.time_limit > 0:
-        raise ValidationError(f"Expected a positive --time-limit in s, got {args.time_limit}")
-    if args.replay and args.record:
-        raise ValidationError("--record writes a live input; a replay already is a recording (leave one out)")
-    check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
-    if args.seed is not None:
-        check_seed("--seed", args.seed, span=args.attempts)
-    if not args.no_register:
-        check_db_url(args, store=True)  # an in-memory or read-only URL would keep nothing
-    # every input is checked before any world is built: bad input stores nothing
+    Each job is ``(world seed, attempt seed, world options, device or None, record path)``.
+    """
+    from .teleop import ScriptedInput
+
     jobs: list[tuple[int, int, dict[str, Any], Any, Path | None]] = []
     if args.replay:
         for path in args.replay:
@@ -245,6 +239,23 @@ def _cmd(args: argparse.Namespace) -> int:
         for i in range(args.attempts):
             jobs.append((seed, seed + i, world, None, _record_path(args.record, i) if args.record else None))
         gui = args.gui or args.input in ("gamepad", "keyboard")
+    return jobs, gui
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    from .teleop import InputRecorder, TeleopSession
+
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise ValidationError(f"Expected a positive --time-limit in s, got {args.time_limit}")
+    if args.replay and args.record:
+        raise ValidationError("--record writes a live input; a replay already is a recording (leave one out)")
+    check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
+    if args.seed is not None:
+        check_seed("--seed", args.seed, span=args.attempts)
+    if not args.no_register:
+        check_db_url(args, store=True)  # an in-memory or read-only URL would keep nothing
+    # every input is checked before any world is built: bad input stores nothing
+    jobs, gui = _jobs(args)
     _check_outputs(args, jobs)
     results: list[dict[str, Any]] = []
     done: list[tuple[Any, int, int, Path | None]] = []

@@ -107,6 +107,51 @@ def _env() -> jinja2.Environment:
     )
 
 
+def _lasa_lines(lasa: Mapping[str, Any] | None) -> list[str]:
+    """The LASA job's section of ``index.md`` (none when its stages did not run)."""
+    e = md_text
+    lines: list[str] = []
+    if lasa:
+        lines += [
+            "",
+            f"## LASA {e(lasa['shape'])} (GMR and DMP, {lasa['n_demos']} demonstrations)",
+            "",
+            "| model | median error | mean error | median final-point error |",
+            "|---|---:|---:|---:|",
+        ]
+        for name, m in lasa["models"].items():
+            lines.append(
+                f"| {e(name.upper())} | {m['median_rmse']:.3g} | {m['mean_rmse']:.3g} | {m['median_final']:.3g} |"
+            )
+        lines += ["", e(lasa.get("definition", ""))]
+        if lasa.get("figure"):
+            lines += ["", f"![LASA {e(lasa['shape'])}]({e(lasa['figure'])})"]
+    return lines
+
+
+def _replay_lines(replays: Sequence[Mapping[str, Any]] | None) -> list[str]:
+    """The replayed runs' section of ``index.md`` (none without replays)."""
+    e = md_text
+    lines: list[str] = []
+    if replays:
+        lines += [
+            "",
+            "## Run replays",
+            "",
+            "Every episode's log is in `logs/` (`cogskills report run logs/ --out DIR` replays them all); "
+            "a few of them:",
+            "",
+        ]
+        for rp in replays:
+            page = rp.get("html") or rp["md"]
+            lines += [
+                f"- {e(rp['title'])} ({e(rp['reason'])}): [{e(page)}]({e(page)}) ([Markdown]({e(rp['md'])}))",
+                "",
+                f"![{e(rp['title'])}]({e(rp['png'])})",
+            ]
+    return lines
+
+
 def _markdown(s: Mapping[str, Any], plots: Sequence[Path], confusion: Sequence[Mapping[str, Any]]) -> str:
     e = md_text
     lines = [
@@ -151,38 +196,8 @@ def _markdown(s: Mapping[str, Any], plots: Sequence[Path], confusion: Sequence[M
         "## Plots",
         "",
     ] + [f"![{e(p.stem)}]({e(p.name)})" for p in plots]
-    lasa = s.get("lasa")
-    if lasa:
-        lines += [
-            "",
-            f"## LASA {e(lasa['shape'])} (GMR and DMP, {lasa['n_demos']} demonstrations)",
-            "",
-            "| model | median error | mean error | median final-point error |",
-            "|---|---:|---:|---:|",
-        ]
-        for name, m in lasa["models"].items():
-            lines.append(
-                f"| {e(name.upper())} | {m['median_rmse']:.3g} | {m['mean_rmse']:.3g} | {m['median_final']:.3g} |"
-            )
-        lines += ["", e(lasa.get("definition", ""))]
-        if lasa.get("figure"):
-            lines += ["", f"![LASA {e(lasa['shape'])}]({e(lasa['figure'])})"]
-    if s.get("replays"):
-        lines += [
-            "",
-            "## Run replays",
-            "",
-            "Every episode's log is in `logs/` (`cogskills report run logs/ --out DIR` replays them all); "
-            "a few of them:",
-            "",
-        ]
-        for rp in s["replays"]:
-            page = rp.get("html") or rp["md"]
-            lines += [
-                f"- {e(rp['title'])} ({e(rp['reason'])}): [{e(page)}]({e(page)}) ([Markdown]({e(rp['md'])}))",
-                "",
-                f"![{e(rp['title'])}]({e(rp['png'])})",
-            ]
+    lines += _lasa_lines(s.get("lasa"))
+    lines += _replay_lines(s.get("replays"))
     lines += ["", "## Outcomes", ""] + [f"- {e(k)}: {v}" for k, v in s["abort_reasons"].items()]
     lines += ["", "## Confusion reports", ""]
     for c in confusion:

@@ -360,12 +360,43 @@ class TeleopSession:
             )
         seed = self.seed if seed is None else int(seed)
         realtime = self.gui if realtime is None else bool(realtime)
-        task, robot, dt = self._task, self.robot, self.dt
+        task, dt = self._task, self.dt
         if task.kind == "valve":
             self.monitor.notice("estimating the current (station keeping)...")
         obs = task.prepare(seed)
         self.monitor.reset()
         device.start(self.world, dt)
+        reason, shot = self._drive(device, obs, realtime, screenshot, screenshot_at)
+        if screenshot is not None and shot is None:
+            shot = self._screenshot(screenshot)
+        demo = task.demonstration(seed)
+        summary = self.monitor.summary()
+        meta = {**demo.meta, "operator": self.operator, "input": device.name, "reason": reason, "monitor": summary}
+        demo = _relabel(demo, demo.source, meta)
+        log.info(
+            "teleop %s attempt (seed %d): %s, success=%s, %d samples",
+            self.task_name,
+            seed,
+            reason,
+            demo.meta.get("success"),
+            demo.n_samples,
+        )
+        return TeleopAttempt(demo, reason, task.succeeded(), task.status(), self.monitor.arrays(), summary, shot)
+
+    def _drive(
+        self,
+        device: InputDevice,
+        obs: Observation,
+        realtime: bool,
+        screenshot: str | os.PathLike[str] | None,
+        screenshot_at: float | None,
+    ) -> tuple[str, Path | None]:
+        """The attempt's control loop, tick by tick until done, abort or the time limit.
+
+        Returns why it ended (``"done"``, ``"abort"``, ``"time limit"``) and the
+        screenshot taken at ``screenshot_at`` (None when none was taken yet).
+        """
+        task, robot, dt = self._task, self.robot, self.dt
         shot: Path | None = None
         reason = "time limit"
         hold_vehicle = bool(getattr(robot, "hold_vehicle", False))
@@ -398,21 +429,7 @@ class TeleopSession:
             robot.command_vehicle(np.zeros(4))
             robot.command_arm(np.zeros(4))
             device.close()
-        if screenshot is not None and shot is None:
-            shot = self._screenshot(screenshot)
-        demo = task.demonstration(seed)
-        summary = self.monitor.summary()
-        meta = {**demo.meta, "operator": self.operator, "input": device.name, "reason": reason, "monitor": summary}
-        demo = _relabel(demo, demo.source, meta)
-        log.info(
-            "teleop %s attempt (seed %d): %s, success=%s, %d samples",
-            self.task_name,
-            seed,
-            reason,
-            demo.meta.get("success"),
-            demo.n_samples,
-        )
-        return TeleopAttempt(demo, reason, task.succeeded(), task.status(), self.monitor.arrays(), summary, shot)
+        return reason, shot
 
     def _send(self, cmd: Command, obs: Observation, hold_vehicle: bool, vlim: np.ndarray, tlim: np.ndarray) -> None:
         """Saturate ``cmd`` at the full scale and send it through the robot protocol.
