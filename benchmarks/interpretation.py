@@ -27,10 +27,71 @@ import statistics
 import sys
 import time
 import warnings
+from typing import Any
 
 import numpy as np
 
 warnings.filterwarnings("ignore", category=FutureWarning)
+
+
+def _time_ours(net: Any, frames: list[dict[str, Any]], repeats: int) -> float:
+    """Ours: end-to-end single queries, us (median over repeats of the mean per query)."""
+    loops = 50
+    ours_runs = []
+    for _ in range(max(15, 3 * repeats)):  # cheap: more repeats, a steadier median
+        t0 = time.perf_counter()
+        for _ in range(loops // 10 or 1):
+            for ev in frames:
+                net.query(ev)
+        ours_runs.append((time.perf_counter() - t0) / ((loops // 10 or 1) * len(frames)))
+    return statistics.median(ours_runs) * 1e6
+
+
+def _time_pgmpy(net: Any, frames: list[dict[str, Any]], repeats: int) -> tuple[float, bool]:
+    """pgmpy: same soft evidence, MAP over all five variables, us; whether every MAP agrees with ours."""
+    from pgmpy.inference import VariableElimination
+
+    from cogskills.interpretation import pgmpy_evidence
+
+    base = net.to_pgmpy()
+    variables = list(net.variables)
+    pg_times = []
+    agree = True
+    for ev in frames:
+        model, hard, virtual = pgmpy_evidence(net, ev, base)
+        ve = VariableElimination(model)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            mp = ve.map_query(variables, evidence=hard, virtual_evidence=virtual, show_progress=False)
+            times.append(time.perf_counter() - t0)
+        pg_times.append(statistics.median(times))
+        ours = net.query(ev).joint_map
+        agree &= all(mp[v] == ours[v] for v in variables)
+    return statistics.median(pg_times) * 1e6, agree
+
+
+def _time_batch(
+    net: Any, feats: dict[str, Any], rng: np.random.Generator, n_all: int, repeats: int
+) -> tuple[float, float, bool]:
+    """A batch of 1,000 frames through the compiled path: wall and CPU ms; whether it agrees with single queries."""
+    variables = list(net.variables)
+    idx = rng.choice(n_all, size=1000, replace=n_all < 1000)
+    batch = {k: v[idx] for k, v in feats.items()}
+    net.query_batch(batch)  # warm-up
+    bt, bc = [], []
+    for _ in range(max(repeats, 10)):
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        res = net.query_batch(batch)
+        bt.append(time.perf_counter() - t0)
+        bc.append(time.process_time() - c0)
+    batch_ms = statistics.median(bt) * 1e3
+    batch_cpu_ms = statistics.median(bc) * 1e3
+    singles = [net.query({k: v[i] for k, v in batch.items()}).joint_map for i in range(0, 1000, 97)]
+    bmap = res.joint_map
+    agree = all(s[v] == bmap[v][i * 97] for i, s in enumerate(singles) for v in variables)
+    return batch_ms, batch_cpu_ms, agree
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,15 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    from pgmpy.inference import VariableElimination
+    # pgmpy is loaded before anything is timed, as it always was for these figures
+    import pgmpy.inference  # noqa: F401
 
-    from cogskills.interpretation import (
-        SYNTHETIC_STATES,
-        InterpretationNetwork,
-        pgmpy_evidence,
-        synthetic_model,
-        synthetic_streams,
-    )
+    from cogskills.interpretation import SYNTHETIC_STATES, InterpretationNetwork, synthetic_model, synthetic_streams
 
     true = synthetic_model(args.seed)
     net = InterpretationNetwork(states=SYNTHETIC_STATES).fit(
@@ -63,51 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     dims = {k: v.shape[1] for k, v in feats.items()}
     print(f"network: {net}; evidence dims {dims}; {n_all} test frames", file=sys.stderr)
 
-    # ours: end-to-end single queries (median over repeats of the mean per query)
-    loops = 50
-    ours_runs = []
-    for _ in range(max(15, 3 * args.repeats)):  # cheap: more repeats, a steadier median
-        t0 = time.perf_counter()
-        for _ in range(loops // 10 or 1):
-            for ev in frames:
-                net.query(ev)
-        ours_runs.append((time.perf_counter() - t0) / ((loops // 10 or 1) * len(frames)))
-    ours_us = statistics.median(ours_runs) * 1e6
-
-    # pgmpy: same soft evidence, MAP over all five variables
-    base = net.to_pgmpy()
-    variables = list(net.variables)
-    pg_times = []
-    agree = True
-    for ev in frames:
-        model, hard, virtual = pgmpy_evidence(net, ev, base)
-        ve = VariableElimination(model)
-        times = []
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            mp = ve.map_query(variables, evidence=hard, virtual_evidence=virtual, show_progress=False)
-            times.append(time.perf_counter() - t0)
-        pg_times.append(statistics.median(times))
-        ours = net.query(ev).joint_map
-        agree &= all(mp[v] == ours[v] for v in variables)
-    pgmpy_us = statistics.median(pg_times) * 1e6
-
-    # a batch of 1,000 frames through the compiled path
-    idx = rng.choice(n_all, size=1000, replace=n_all < 1000)
-    batch = {k: v[idx] for k, v in feats.items()}
-    net.query_batch(batch)  # warm-up
-    bt, bc = [], []
-    for _ in range(max(args.repeats, 10)):
-        c0 = time.process_time()
-        t0 = time.perf_counter()
-        res = net.query_batch(batch)
-        bt.append(time.perf_counter() - t0)
-        bc.append(time.process_time() - c0)
-    batch_ms = statistics.median(bt) * 1e3
-    batch_cpu_ms = statistics.median(bc) * 1e3
-    singles = [net.query({k: v[i] for k, v in batch.items()}).joint_map for i in range(0, 1000, 97)]
-    bmap = res.joint_map
-    agree &= all(s[v] == bmap[v][i * 97] for i, s in enumerate(singles) for v in variables)
+    ours_us = _time_ours(net, frames, args.repeats)
+    pgmpy_us, agree = _time_pgmpy(net, frames, args.repeats)
+    batch_ms, batch_cpu_ms, batch_agree = _time_batch(net, feats, rng, n_all, args.repeats)
+    agree &= batch_agree
 
     print(f"ours query      {ours_us:10.1f} us (features -> MAP, end to end)", file=sys.stderr)
     print(f"pgmpy map_query {pgmpy_us:10.1f} us (soft evidence precomputed)", file=sys.stderr)

@@ -88,6 +88,33 @@ def _spec_seeds(n: int, first_seed: int, per_seed: int) -> list[int]:
     return list(range(first_seed, first_seed + max(1, math.ceil(n / per_seed))))
 
 
+def _lbd_figures(out: Path, approach: Any, ok_demos: Sequence[Any], res: Sequence[dict[str, Any]]) -> dict[str, str]:
+    """Carrera et al.'s Figs. 1 and 4: the approach DMP's attractors, the reproductions over the demonstrations."""
+    from cogskills.reports import plot_dmp_attractors, plot_trajectories
+
+    return {
+        "lbd_attractors": str(
+            plot_dmp_attractors(
+                approach,
+                [d.phase_slice("approach") for d in ok_demos],
+                out / "papers_lbd_attractors.png",
+                dofs=(0, 1),
+                title=f"approach: {approach.n_gaussians} attractors from {len(ok_demos)} calm-water demonstrations",
+            )
+        ),
+        "lbd_reproductions": str(
+            plot_trajectories(
+                ok_demos,
+                res,
+                out / "papers_lbd_reproductions.png",
+                key="x",
+                dt=0.2,
+                title=f"{len(ok_demos)} demonstrations, {len(res)} reproductions in calm water",
+            )
+        ),
+    }
+
+
 # ------------------------------------------------------------ learning by demonstration
 def lbd_experiment(
     out: Path,
@@ -109,7 +136,7 @@ def lbd_experiment(
     the four valves in turn) on evaluation seeds from ``first_seed``.
     """
     from cogskills.memory import SkillMemory
-    from cogskills.reports import plot_dmp_attractors, plot_trajectories, trajectory_spread
+    from cogskills.reports import trajectory_spread
     from missions.campaigns import record_demonstrations, run_episodes, valve_specs
     from trainers import train
 
@@ -134,27 +161,7 @@ def lbd_experiment(
     angular = [n.endswith(("yaw", "roll")) for n in names]
     demo_spread = trajectory_spread([d.x for d in ok_demos], angular=angular)
     rep_spread = trajectory_spread([r["x"] for r in wins], angular=angular) if len(wins) >= 2 else None
-    figs = {
-        "lbd_attractors": str(
-            plot_dmp_attractors(
-                approach,
-                [d.phase_slice("approach") for d in ok_demos],
-                out / "papers_lbd_attractors.png",
-                dofs=(0, 1),
-                title=f"approach: {approach.n_gaussians} attractors from {len(ok_demos)} calm-water demonstrations",
-            )
-        ),
-        "lbd_reproductions": str(
-            plot_trajectories(
-                ok_demos,
-                res,
-                out / "papers_lbd_reproductions.png",
-                key="x",
-                dt=0.2,
-                title=f"{len(ok_demos)} demonstrations, {len(res)} reproductions in calm water",
-            )
-        ),
-    }
+    figs = _lbd_figures(out, approach, ok_demos, res)
     reasons: dict[str, int] = {}
     for r in res:
         if not r["success"]:
@@ -362,7 +369,7 @@ def _merge(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--out",
@@ -391,6 +398,48 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-santos", action="store_true", help="skip Santos et al.'s experiments")
     ap.add_argument("--cache", type=Path, default=None, help="keep / reuse the pick streams here")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return ap
+
+
+def _print_lbd(lbd: dict[str, Any]) -> None:
+    print(
+        f"LbD: {lbd['lbd_successes']} / {lbd['lbd_attempts']} reproductions succeeded "
+        f"(paper {PAPER['lbd_successes']} / {PAPER['lbd_attempts']}) in {lbd['lbd_s']:.0f} s",
+        flush=True,
+    )
+    print("  spread per DoF      ours (reproductions)  ours (demonstrations)  paper", flush=True)
+    for (n, v), p in zip(lbd["lbd_spread"].items(), PAPER["lbd_spread"]):
+        r = "-" if v["reproductions"] is None else f"{v['reproductions']:.4f}"
+        print(f"  {n:<14} {r:>22} {v['demonstrations']:>22.4f} {p:>8.4f}", flush=True)
+
+
+def _print_table_i(t1: dict[str, Any]) -> None:
+    print(f"Table I: {t1['table_i_episodes']} episodes in {t1['table_i_s']:.0f} s", flush=True)
+    for s, row in t1["table_i"].items():
+        paper = PAPER["table_i"].get(s, {})
+        print(
+            f"  {s:<7} "
+            + "  ".join(
+                f"{lv} {100 * v:5.1f} % (paper {100 * paper[lv]:.1f} %)" if lv in paper else f"{lv} {100 * v:5.1f} %"
+                for lv, v in row.items()
+            ),
+            flush=True,
+        )
+
+
+def _print_santos(sa: dict[str, Any]) -> None:
+    print(
+        "Santos Table II: "
+        + ", ".join(
+            f"{k} {100 * v:.2f} % (paper {100 * PAPER['santos_table_ii'].get(k.replace('_filtered', ''), float('nan')):.2f} %)"
+            for k, v in sa["santos_table_ii"].items()
+        ),
+        flush=True,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
     args = ap.parse_args(argv)
     for name in ("workers", "lbd_demos", "lbd_attractors", "lbd_reproductions", "turns", "table_demos"):
         if getattr(args, name) < 1:
@@ -428,15 +477,7 @@ def main(argv: list[str] | None = None) -> int:
         progress=progress,
     )
     parts.append(lbd)
-    print(
-        f"LbD: {lbd['lbd_successes']} / {lbd['lbd_attempts']} reproductions succeeded "
-        f"(paper {PAPER['lbd_successes']} / {PAPER['lbd_attempts']}) in {lbd['lbd_s']:.0f} s",
-        flush=True,
-    )
-    print("  spread per DoF      ours (reproductions)  ours (demonstrations)  paper", flush=True)
-    for (n, v), p in zip(lbd["lbd_spread"].items(), PAPER["lbd_spread"]):
-        r = "-" if v["reproductions"] is None else f"{v['reproductions']:.4f}"
-        print(f"  {n:<14} {r:>22} {v['demonstrations']:>22.4f} {p:>8.4f}", flush=True)
+    _print_lbd(lbd)
     if args.table_seeds > 0:
         t1 = table_i_experiment(
             args.out,
@@ -448,19 +489,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=progress,
         )
         parts.append(t1)
-        print(f"Table I: {t1['table_i_episodes']} episodes in {t1['table_i_s']:.0f} s", flush=True)
-        for s, row in t1["table_i"].items():
-            paper = PAPER["table_i"].get(s, {})
-            print(
-                f"  {s:<7} "
-                + "  ".join(
-                    f"{lv} {100 * v:5.1f} % (paper {100 * paper[lv]:.1f} %)"
-                    if lv in paper
-                    else f"{lv} {100 * v:5.1f} %"
-                    for lv, v in row.items()
-                ),
-                flush=True,
-            )
+        _print_table_i(t1)
     if not args.no_santos and args.pick_train > 0 and args.pick_test > 0:
         sa = santos_experiment(
             args.out,
@@ -471,14 +500,7 @@ def main(argv: list[str] | None = None) -> int:
             cache=args.cache,
         )
         parts.append(sa)
-        print(
-            "Santos Table II: "
-            + ", ".join(
-                f"{k} {100 * v:.2f} % (paper {100 * PAPER['santos_table_ii'].get(k.replace('_filtered', ''), float('nan')):.2f} %)"
-                for k, v in sa["santos_table_ii"].items()
-            ),
-            flush=True,
-        )
+        _print_santos(sa)
     result = _merge(parts)
     result["paper"] = PAPER
     result["seeds"]["first_evaluation_seed"] = s0
