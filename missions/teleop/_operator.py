@@ -99,7 +99,7 @@ class _ValvePlan:
     """Perpendicular approach, aligned reach to contact, roll the bar a quarter turn, back off."""
 
     def __init__(self, world: Any, obs: Observation, speed: float, detour: float, rng: np.random.Generator) -> None:
-        from .._pilot import PoseController
+        from scenarios._pilot import PoseController
 
         self.w = world
         self.speed = speed
@@ -125,7 +125,7 @@ class _ValvePlan:
         self.stall_t = 0.0
 
     def _standoff(self) -> NDArray[np.float64]:
-        from ..expert import ValveExpert
+        from scenarios.expert import ValveExpert
 
         # the tip 8 cm in front of the bar: the arm reaches the rest without stretching out
         return ValveExpert.standoff(self.w, self.target, 0.0, self.q0, np.array([0.04, 0.0, 0.0]))
@@ -229,7 +229,7 @@ class _PickPlan:
         self.closed = False
 
     def _pre(self) -> NDArray[np.float64]:
-        pre = self.target - self.approach * self.back
+        pre: NDArray[np.float64] = self.target - self.approach * self.back
         if self.w.grasp != "top":
             pre = pre + np.array([0.0, 0.0, 0.03])
         return pre
