@@ -303,6 +303,7 @@ def santos_experiment(
     precision with the label vocabularies' states (the library default) is
     reported beside it.
     """
+    from cogskills.labels import Phase
     from cogskills.reports import encode_functions, phase_gaussians, plot_encoding, plot_phase_gaussians
 
     sim = _interpretation_sim()
@@ -323,9 +324,7 @@ def santos_experiment(
             "states": list(r.states),
             "normalised": [[round(float(v), 4) for v in row] for row in r.normalised],
         }
-    gauss = phase_gaussians(
-        box, feature="theta", column=0, variable="phase", states=("approach", "reach", "manipulation")
-    )
+    gauss = phase_gaussians(box, feature="theta", column=0, variable="phase", states=tuple(p.value for p in Phase))
     approach = [d.phase_slice("approach") for d in box]
     skills = encode_functions(approach, joint=0, n_components=2, random_state=0)
     figs = {

@@ -27,6 +27,7 @@ from cogskills._limits import MAX_REPEATS, check_count, check_seed
 from cogskills.cli import add_global_options, verbosity
 from cogskills.cli._memory import check_db_url, open_memory, positive_int
 from cogskills.cli._output import print_json
+from cogskills.labels import Phase
 from cogskills.validation import ValidationError
 
 __all__ = ["add_commands", "main"]
@@ -318,7 +319,7 @@ def _store(
         "kept": attempt.kept,
         "samples": demo.n_samples,
         "duration": demo.duration,
-        "phases": [p for p in ("approach", "reach", "manipulation") if (demo.phase == p).any()],
+        "phases": [p for p in (ph.value for ph in Phase) if (demo.phase == p).any()],
         "monitor": attempt.summary,
     }
     if record is not None:

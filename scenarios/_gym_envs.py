@@ -145,7 +145,7 @@ class ScenarioEnv(gymnasium.Env[dict[str, Any], NDArray[np.float32]]):
 
     def _observe(self, obs: Observation) -> dict[str, Any]:
         seen = obs.target_pose is not None and bool(np.all(np.isfinite(obs.target_pose)))
-        stamp = obs.extras.get("target_stamp") if seen else None
+        stamp = obs.detections[-1].stamp if seen and obs.detections else None
         known = obs.current is not None and bool(np.all(np.isfinite(obs.current)))
         laser = obs.laser if obs.laser is not None else np.zeros(0)
         return {

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("cogskills", "memory_db", "scenarios", "trainers")
+PACKAGES = ("cogskills", "memory_db", "missions", "scenarios", "trainers")
 #: what the source tree holds that is not the project's to ship
 _SKIP = shutil.ignore_patterns(".git", ".venv", "__pycache__", "*.pyc", "build", "dist", "*.egg-info", "site")
 

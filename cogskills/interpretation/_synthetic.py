@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..data import Demonstration
+from ..labels import Phase
 from ..validation import ValidationError, check_positive, check_random_state
 from ._levels import REGIME_PROTOTYPES
 from ._network import InterpretationNetwork
@@ -27,7 +28,7 @@ __all__ = ["synthetic_model", "synthetic_streams", "frames_to_demos", "SYNTHETIC
 #: states of the synthetic model (the papers' sets)
 SYNTHETIC_STATES: dict[str, tuple[str, ...]] = {
     "action": ("pick-up", "push"),
-    "phase": ("approach", "reach", "manipulation"),
+    "phase": tuple(p.value for p in Phase),
     "grasp": ("top", "lateral", "front"),
     "object": ("box", "stone", "vessel"),
     "regime": ("none", "moderate", "high"),

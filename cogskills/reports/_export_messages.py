@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..labels import Phase
 from ._export_topics import ORDER, STRING
 from ._robot_model import RobotModel
 
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
 
 __all__ = ["clean", "messages"]
 
-_PHASES = ("approach", "reach", "manipulation")
+_PHASES = tuple(p.value for p in Phase)
 _VALVE_STATE = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
 _WORLD, _VEHICLE, _EE, _FT = "world", "vehicle", "end_effector", "ft_sensor"
 #: the labels of the plottable arrays' one dimension (the order of their values)

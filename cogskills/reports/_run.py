@@ -22,13 +22,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._atomic import looks_like_output, save_figure, write_text
+from ..labels import Phase
 
 if TYPE_CHECKING:
     from ..execution import RunLog
 
 __all__ = ["learned_share_table", "plot_run", "run_html", "run_markdown", "run_summary", "write_replay"]
 
-_PHASES = ("approach", "reach", "manipulation")
+_PHASES = tuple(p.value for p in Phase)
 
 
 def _finite_rows(a: NDArray[Any]) -> NDArray[np.bool_]:
