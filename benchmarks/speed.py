@@ -65,13 +65,13 @@ def run(repeats: int = 15, seed: int = 0) -> dict[str, float]:
     from movement_primitives.dmp import DMP
 
     from cogskills import Demonstration
-    from cogskills.skills import ParametricDMP
+    from cogskills.skills import AttractorDMP, ParametricDMP
 
     demos = _demos(seed)
-    pdmp = ParametricDMP(n_gaussians=15).fit(demos)
+    pdmp = ParametricDMP(dmp=AttractorDMP(n_gaussians=15)).fit(demos)
     # the valve task's DoFs: vehicle yaw and end-effector roll are angles
     ang = [False, False, False, True, False, False, False, True]
-    pdmp_ang = ParametricDMP(n_gaussians=15).fit(
+    pdmp_ang = ParametricDMP(dmp=AttractorDMP(n_gaussians=15)).fit(
         [
             Demonstration(d.t, d.x, action=d.action, object=d.object, grasp=d.grasp, regime=d.regime, angular=ang)
             for d in demos

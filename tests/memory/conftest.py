@@ -171,7 +171,7 @@ def real_memory_template(tmp_path_factory: pytest.TempPathFactory) -> Any:
         ids = mem.register(demos).ids
         mem.store(skills.GMMSkill(n_components=2, random_state=0).fit(demos), GMM_KEY, fitted_from=ids)
         mem.store(skills.AttractorDMP(n_gaussians=6).fit(demos), DMP_KEY, fitted_from=ids)
-        mem.store(skills.ParametricDMP(n_gaussians=6).fit(demos), PDMP_KEY, fitted_from=ids)
+        mem.store(skills.ParametricDMP(dmp=skills.AttractorDMP(n_gaussians=6)).fit(demos), PDMP_KEY, fitted_from=ids)
     return path
 
 

@@ -54,7 +54,7 @@ def test_parametric_dmp_regime_query(db_url):
                 )
             )
     try:
-        model = pdmp_cls(n_gaussians=6).fit(demos)
+        model = pdmp_cls(dmp=skills.AttractorDMP(n_gaussians=6)).fit(demos)
     except (NotImplementedError, TypeError, AttributeError) as exc:  # placeholder not yet replaced
         pytest.skip(f"ParametricDMP not available yet: {exc}")
     key = ("valve-turn", "valve", "front", "manipulation")
