@@ -15,7 +15,6 @@ database faults raise :class:`~cogskills.memory.DatabaseFaultError`, both
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -25,15 +24,26 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 import memory_db
-from memory_db import CheckReport, Database, DemoRecord, DemoSummary, GroupRecord, SkillRecord
+from memory_db import CheckReport, Database, DemoSummary, SkillRecord
 
-from .._serial import ModelData, model_from_data
 from ..data import Context, Demonstration
-from ..labels import ACTIONS, GRASPS, OBJECTS, PHASES, REGIMES
 from ..validation import ValidationError, check_array
-from ._errors import CorruptRecordError, as_validation_error, db_errors
-from ._index import FIELDS, Key, SkillIndex
+from ._check import check_memory, index_problems
+from ._convert import (
+    VOCABS,
+    as_context,
+    demo_record,
+    group_records,
+    hash_mismatch,
+    json_mapping,
+    model_record,
+    rebuild_demo,
+    rebuild_model,
+)
+from ._errors import CorruptRecordError, db_errors
+from ._index import Key, SkillIndex
 from ._results import QueryResult, RegimeGroup, RegimeResult, RegisterResult, SkillEntry, SkillNotFound
+from ._search import find, select
 
 __all__ = [
     "SkillMemory",
@@ -46,18 +56,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-_VOCABS = (ACTIONS, OBJECTS, GRASPS, PHASES)
-
-
-def _as_context(context: Context | Sequence[str], name: str = "context") -> Context:
-    if isinstance(context, Context):
-        ctx = context
-    else:
-        parts = tuple(context)
-        if len(parts) != 4:
-            raise ValidationError(f"Expected {name} with 4 elements (action, object, grasp, phase), got {len(parts)}")
-        ctx = Context(*(str(p) for p in parts))
-    return ctx.validated()
 
 
 class SkillMemory:
@@ -212,42 +210,7 @@ class SkillMemory:
         ValidationError
             For anything that is not a valid demonstration; nothing is stored.
         """
-        demos = list(demonstrations)
-        records = []
-        for i, d in enumerate(demos):
-            if not isinstance(d, Demonstration):
-                raise ValidationError(
-                    f"demonstrations[{i}] is a {type(d).__name__}, expected a "
-                    f"cogskills.Demonstration (load files with cogskills.io.load)"
-                )
-            for vocab, value in zip(_VOCABS[:3], (d.action, d.object, d.grasp)):
-                vocab.check(value)
-            level = d.meta.get("regime_level") if isinstance(d.meta, Mapping) else None
-            if level is not None:
-                REGIMES.check(level)
-            labels = d.labels_json()
-            try:
-                labels = json.loads(json.dumps(labels, allow_nan=False))
-            except (TypeError, ValueError) as exc:
-                raise ValidationError(
-                    f"demonstrations[{i}].meta is not JSON-able ({exc}); keep meta to numbers, strings, lists and dicts"
-                ) from None
-            records.append(
-                DemoRecord(
-                    content_hash=d.content_hash(),
-                    action=d.action,
-                    object=d.object,
-                    grasp=d.grasp,
-                    labels=labels,
-                    arrays=dict(d.arrays()),
-                    dof_names=list(d.dof_names),
-                    angular=[bool(a) for a in d.angular],
-                    n_samples=d.n_samples,
-                    regime=None if d.regime is None else [float(v) for v in d.regime],
-                    regime_level=level,
-                    source=d.source,
-                )
-            )
+        records = [demo_record(i, d) for i, d in enumerate(demonstrations)]
         if not records:
             return RegisterResult((), (), ())
         with db_errors():
@@ -274,14 +237,14 @@ class SkillMemory:
         :class:`~cogskills.memory.CorruptRecordError` naming its row, so
         nothing is ever fitted from it.
         """
-        for vocab, value in zip(_VOCABS[:3], (action, object, grasp)):
+        for vocab, value in zip(VOCABS[:3], (action, object, grasp)):
             if value is not None:
                 vocab.check(value)
         with db_errors():
             for rec in self._db.iter_demonstrations(action, object, grasp, ids=ids):
-                demo = _rebuild_demo(rec)
+                demo = rebuild_demo(rec)
                 if demo.content_hash() != rec.content_hash:
-                    raise CorruptRecordError(_hash_mismatch(rec.id))
+                    raise CorruptRecordError(hash_mismatch(rec.id))
                 yield demo
 
     def demonstration_ids(
@@ -300,55 +263,13 @@ class SkillMemory:
         names, source, regime): a listing costs one small row per
         demonstration, whatever the size of its arrays.
         """
-        for vocab, value in zip(_VOCABS[:3], (action, object, grasp)):
+        for vocab, value in zip(VOCABS[:3], (action, object, grasp)):
             if value is not None:
                 vocab.check(value)
         with db_errors():
             yield from self._db.demonstration_summaries(action, object, grasp)
 
     # --------------------------------------------------------------- skills
-    @staticmethod
-    def _record(model: Any, **kw: Any) -> SkillRecord:
-        to_data = getattr(model, "to_data", None)
-        if to_data is None:
-            raise ValidationError(
-                f"cannot store a {type(model).__name__}: it has no to_data(); store fitted "
-                f"cogskills models (or ModelData)"
-            )
-        data = to_data() if not isinstance(model, ModelData) else model
-        if not isinstance(data, ModelData):
-            raise ValidationError(
-                f"{type(model).__name__}.to_data() returned {type(data).__name__}, expected ModelData"
-            )
-        params = json.loads(data.params_json())
-        arrays = {}
-        for name, arr in data.arrays.items():
-            a = np.asarray(arr)
-            if a.dtype.hasobject:
-                raise ValidationError(
-                    f"array {name!r} of the {data.kind!r} model has dtype object; store numeric or str arrays only"
-                )
-            arrays[str(name)] = a
-        return SkillRecord(kind=data.kind, schema_version=int(data.schema_version), params=params, arrays=arrays, **kw)
-
-    @staticmethod
-    def _groups(groups: Sequence[Any] | None) -> list[GroupRecord]:
-        out = []
-        for j, g in enumerate(groups or ()):
-            if isinstance(g, RegimeGroup):
-                reg, ids = g.regime, g.demo_ids
-            elif isinstance(g, tuple) and len(g) == 2 and np.ndim(g[0]) == 1:
-                reg, ids = g
-            else:
-                reg, ids = g, ()
-            arr = check_array(f"groups[{j}].regime", reg, ndim=1)
-            if arr.size == 0:
-                raise ValidationError(f"groups[{j}].regime is empty; give the group's regime vector (P,)")
-            out.append(GroupRecord([float(v) for v in arr], [int(i) for i in ids]))
-        if out and len({len(g.regime) for g in out}) != 1:
-            raise ValidationError("every regime group needs a regime vector of the same length P")
-        return out
-
     def store(
         self,
         model: Any,
@@ -382,17 +303,17 @@ class SkillMemory:
         A newer skill of the same kind at the same leaf supersedes the older
         one in queries; the older row stays in SQL as history.
         """
-        ctx = _as_context(key, "key")
+        ctx = as_context(key, "key")
         if groups is None:
             params = getattr(model, "params_", None)  # a fitted ParametricDMP: (J, P) regimes
             if isinstance(params, np.ndarray) and params.ndim == 2 and params.size:
                 groups = list(params)
-        rec = self._record(
+        rec = model_record(
             model,
             key=tuple(ctx),
-            metrics=_json_mapping("metrics", metrics),
+            metrics=json_mapping("metrics", metrics),
             fitted_from=[int(i) for i in fitted_from],
-            groups=self._groups(groups),
+            groups=group_records(groups),
         )
         with db_errors():
             sid = self._db.insert_skill(rec)
@@ -408,8 +329,8 @@ class SkillMemory:
         """
         if not isinstance(name, str) or not name.strip() or len(name) > 200:
             raise ValidationError(f"name must be a non-empty string of at most 200 characters, got {name!r}")
-        rec = self._record(
-            model, name=name, metrics=_json_mapping("metrics", metrics), fitted_from=[int(i) for i in fitted_from]
+        rec = model_record(
+            model, name=name, metrics=json_mapping("metrics", metrics), fitted_from=[int(i) for i in fitted_from]
         )
         with db_errors():
             return self._db.insert_skill(rec)
@@ -450,7 +371,7 @@ class SkillMemory:
     def _load_at(self, sid: int) -> tuple[Any, SkillRecord]:
         with db_errors():
             rec = self._db.load_skill(sid)
-        return _rebuild_model(rec), rec
+        return rebuild_model(rec), rec
 
     def lookup(self, context: Context | Sequence[str], kind: str | None = None) -> tuple[int, Key, tuple[str, ...]]:
         """Index lookup only: ``(skill_id, key found, differing fields)``.
@@ -458,25 +379,7 @@ class SkillMemory:
         Raises :class:`SkillNotFound` when neither the leaf nor a neighbour
         sharing 3 of its 4 states holds a skill (of ``kind``).
         """
-        ctx = _as_context(context)
-        key: Key = tuple(ctx)  # type: ignore[assignment]
-        sid = self._index.get(key, kind)
-        if sid is not None:
-            return sid, key, ()
-        best = self._index.best_fallback(key, kind)
-        if best is not None:
-            sid = self._index.get(best, kind)
-            differs = tuple(f for f, a, b in zip(FIELDS, key, best) if a != b)
-            return sid, best, differs  # type: ignore[return-value]
-        nearest = tuple(Context(*k) for _, k in self._index.nearest(key, kind))
-        what = f"{kind!r} skill" if kind else "skill"
-        near = (
-            "; nearest stored keys: "
-            + ", ".join(f"{k} ({sum(a == b for a, b in zip(key, k))}/4 shared)" for k in nearest)
-            if nearest
-            else "; the memory holds no such skill yet"
-        )
-        raise SkillNotFound(f"no {what} at {ctx} nor at any leaf sharing 3 of its 4 states{near}", ctx, nearest)
+        return find(self._index, as_context(context), kind)
 
     def query(self, context: Context | Sequence[str], kind: str | None = None) -> QueryResult:
         """The skill for ``context``, falling back to a neighbouring leaf.
@@ -500,7 +403,7 @@ class SkillMemory:
         SkillNotFound
             When no leaf sharing at least 3 of the 4 states holds a skill.
         """
-        ctx = _as_context(context)
+        ctx = as_context(context)
         sid, key, differs = self.lookup(ctx, kind)
         model, rec = self._load_at(sid)
         return QueryResult(
@@ -548,12 +451,12 @@ class SkillMemory:
         For comparison with :meth:`query` (benchmarks, consistency checks);
         returns None on a miss.
         """
-        ctx = _as_context(context)
+        ctx = as_context(context)
         with db_errors():
             rec = self._db.lookup_skill_sql(tuple(ctx), kind)  # type: ignore[arg-type]
         if rec is None:
             return None
-        return _rebuild_model(rec)
+        return rebuild_model(rec)
 
     def skills(
         self,
@@ -569,21 +472,7 @@ class SkillMemory:
         grasp for "every phase of a task") select one contiguous range of the
         B-tree; labels after a gap filter that range.
         """
-        parts = (action, object, grasp, phase)
-        for vocab, value in zip(_VOCABS, parts):
-            if value is not None:
-                vocab.check(value)
-        n = 0
-        while n < 4 and parts[n] is not None:
-            n += 1
-        out = []
-        for key in self._index.prefix(*parts[:n]):  # type: ignore[arg-type]
-            if any(p is not None and p != k for p, k in zip(parts[n:], key[n:])):
-                continue
-            for knd, sid in sorted(self._index.kinds(key).items()):
-                if kind is None or knd == kind:
-                    out.append(SkillEntry(Context(*key), knd, sid))
-        return out
+        return select(self._index, (action, object, grasp, phase), kind)
 
     def named(self) -> list[tuple[str, str, int]]:
         """``(name, kind, id)`` of the named models."""
@@ -625,48 +514,7 @@ class SkillMemory:
             ``ok``, the ``problems`` found (naming table and row), ``notes``
             and ``counts``.
         """
-        with db_errors():
-            rep = self._db.check_report()
-        if rep.damaged:
-            return rep  # rows read from damaged pages cannot be trusted: none was read
-        rep.problems += self._index_problems()
-        n = 0
-
-        def bad_demo(demo_id: int, exc: Exception) -> None:
-            pass  # already reported by the row and array checks
-
-        try:
-            with db_errors():
-                for rec in self._db.iter_demonstrations(on_error=bad_demo):
-                    n += 1
-                    try:
-                        demo = _rebuild_demo(rec)
-                    except ValidationError as exc:
-                        rep.problems.append(str(exc))
-                        continue
-                    if demo.content_hash() != rec.content_hash:
-                        rep.problems.append(_hash_mismatch(rec.id))
-        except ValidationError as exc:
-            rep.problems.append(str(exc))
-        rep.counts["content_hashes"] = n
-        rebuilt = 0
-        try:
-            with db_errors():
-                ids = [r[0] for r in self._db.skill_index_rows(on_error=lambda sid, exc: None)]
-                ids += [i for _, _, i in self._db.named_skills()]
-        except ValidationError as exc:
-            rep.problems.append(str(exc))
-            ids = []
-        for sid in ids:
-            try:
-                self._load_at(sid)
-                rebuilt += 1
-            except ValidationError as exc:
-                if not isinstance(exc, CorruptRecordError) or "SHA-256" not in str(exc):
-                    rep.problems.append(str(exc))
-        rep.counts["skills_rebuilt"] = rebuilt
-        rep.problems = list(dict.fromkeys(rep.problems))
-        return rep
+        return check_memory(self._db, self._index, self._bad_rows, self._load_at)
 
     # ------------------------------------------------------------ invariant
     def _check(self) -> None:
@@ -685,85 +533,7 @@ class SkillMemory:
 
     def _index_problems(self) -> list[str]:
         """Where the in-memory index and the SQL rows disagree (empty when they agree)."""
-        problems: list[str] = list(self._bad_rows.values())
-        want: dict[tuple[Key, str], int] = {}
-        try:
-            with db_errors():
-                rows = self._db.skill_index_rows(on_error=lambda sid, exc: None)
-        except ValidationError as exc:
-            return [str(exc)]
-        for sid, kind, a, o, g, p in rows:
-            k = ((a, o, g, p), kind)
-            want[k] = max(want.get(k, 0), sid)
-        have = self._index.as_dict()
-        if want != have:
-            only_sql = sorted(set(want.items()) - set(have.items()))[:5]
-            only_idx = sorted(set(have.items()) - set(want.items()))[:5]
-            problems.append(f"index and SQL disagree: only in SQL {only_sql}, only in index {only_idx}")
-        for key, _kind in have:
-            if len(key) != 4:
-                problems.append(f"index key {key} does not have 4 states")
-                continue
-            for vocab, value in zip(_VOCABS, key):
-                if value not in vocab:
-                    problems.append(f"index key {key} has unknown {vocab.field} {value!r}")
-        problems += self._index.check()
-        return problems
-
-
-def _rebuild_demo(rec: DemoRecord) -> Demonstration:
-    """A stored demonstration as a :class:`Demonstration`; a bad row names itself."""
-    missing = {"t", "x"} - set(rec.arrays)
-    if missing:
-        raise CorruptRecordError(
-            f"stored demonstration {rec.id} lacks arrays {sorted(missing)} (demonstrations row "
-            f"{rec.id}); the database is damaged, register it again"
-        )
-    try:
-        return Demonstration.from_parts(rec.labels, rec.arrays)
-    except (ValidationError, KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
-        raise CorruptRecordError(
-            f"stored demonstration {rec.id} cannot be rebuilt (demonstrations row {rec.id}: "
-            f"{type(exc).__name__}: {exc}); delete it and register it again"
-        ) from None
-
-
-def _hash_mismatch(demo_id: int | None) -> str:
-    return (
-        f"demonstration {demo_id}: its arrays and labels no longer hash to the content hash stored "
-        f"with it (demonstrations row {demo_id}), so they were changed outside cogskills; delete it "
-        f"and register it again, or restore the database from a backup"
-    )
-
-
-def _rebuild_model(rec: SkillRecord) -> Any:
-    """The model of a stored skill record; a record its class cannot read names its row."""
-    data = ModelData(rec.kind, rec.schema_version, rec.params, rec.arrays)
-    try:
-        return model_from_data(data)
-    except memory_db.MemoryDBError as exc:
-        raise as_validation_error(exc) from None
-    except ValidationError as exc:
-        text = str(exc)
-        if text.startswith("unknown model kind") or "upgrade cogskills" in text:
-            raise ValidationError(f"skills row {rec.id}: {text}") from None
-        raise CorruptRecordError(
-            f"stored {rec.kind!r} skill {rec.id} cannot be rebuilt (skills row {rec.id}: {exc})"
-        ) from None
-    except (KeyError, TypeError, ValueError, IndexError, AttributeError, RecursionError) as exc:
-        raise CorruptRecordError(
-            f"stored {rec.kind!r} skill {rec.id} cannot be rebuilt (skills row {rec.id}: "
-            f"{type(exc).__name__}: {exc}); delete the row and store the model again"
-        ) from None
-
-
-def _json_mapping(name: str, m: Mapping[str, Any] | None) -> dict[str, Any] | None:
-    if m is None:
-        return None
-    try:
-        return dict(json.loads(json.dumps(dict(m), allow_nan=False)))
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name} is not JSON-able ({exc}); use numbers, strings, lists, dicts") from None
+        return index_problems(self._db, self._index, self._bad_rows)
 
 
 # keep the persistence layer's version visible beside the facade
