@@ -302,66 +302,16 @@ class RunLog:
             Naming the file and the limit or the field, for a missing,
             damaged, oversized or inconsistent log.
         """
-        from .._limits import MAX_JSON_BYTES, loads_json, read_bounded
         from ..io._common import resolve_max_bytes
-        from ..io._npz import read_arrays
 
         stem = Path(stem)
         js, npz = stem.with_suffix(".json"), stem.with_suffix(".npz")
         for p in (js, npz):
             if not p.is_file():
                 raise ValidationError(f"cannot read run log {stem} (no file {p.name}); give the stem of a saved log")
-        try:
-            doc = loads_json(read_bounded(js, MAX_JSON_BYTES, "MAX_JSON_BYTES").decode("utf-8"))
-        except ValidationError as exc:
-            raise ValidationError(f"{js} is refused: {exc}") from None
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise ValidationError(
-                f"{js} is not a run log ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'unreadable'})"
-            ) from None
-        if isinstance(doc, dict) and "schema_version" in doc:  # a newer schema may be laid out otherwise
-            version = doc["schema_version"]
-            if isinstance(version, bool) or not isinstance(version, int) or version < 0:
-                raise ValidationError(f"{js}: schema_version must be a whole number >= 0, got {version!r}")
-            if version > LOG_SCHEMA_VERSION:
-                raise ValidationError(
-                    f"{js}: run log schema {version} is newer than this cogskills reads ({LOG_SCHEMA_VERSION}); "
-                    f"upgrade cogskills"
-                )
-        if not (
-            isinstance(doc, dict)
-            and "schema_version" in doc
-            and isinstance(doc.get("meta"), dict)
-            and isinstance(doc.get("events"), list)
-            and isinstance(doc.get("outcome", {}), dict)
-        ):
-            raise ValidationError(
-                f"{js} is not a run log (expected an object with schema_version, meta, events and outcome objects)"
-            )
-        limit = resolve_max_bytes(max_bytes)
-        try:
-            arrays = read_arrays(npz, lambda k: k in CHANNELS, max_bytes=limit)
-        except ValidationError as exc:
-            msg = str(exc).removeprefix(f"{npz}: ")
-            raise ValidationError(f"{npz} is not a run log or is refused ({msg})") from None
-        if "t" not in arrays:
-            raise ValidationError(f"{npz} is not a run log (no channel 't')")
-        rows = {}
-        for k, a in arrays.items():
-            if a.dtype.kind not in "biuf" or a.ndim != 2 or a.shape[1] != CHANNELS[k]:
-                raise ValidationError(
-                    f"{npz}: channel {k!r} is {a.dtype} of shape {a.shape}; expected numbers of shape "
-                    f"(ticks, {CHANNELS[k]})"
-                )
-            rows[k] = a
+        doc = _read_document(js)
+        rows = _read_channels(npz, resolve_max_bytes(max_bytes))
         n = len(rows["t"])
-        full = n * 8 * sum(CHANNELS.values())
-        if full > limit:
-            raise ValidationError(
-                f"{npz}: {n} ticks take {format_bytes(full)} as a run log, over the limit of "
-                f"{format_bytes(limit)} (MAX_INPUT_BYTES); if the log is genuine, raise it with "
-                f"COGSKILLS_MAX_INPUT_BYTES=<bytes>"
-            )
         log = cls(doc["meta"])
         log.events = list(doc["events"])
         log.outcome = dict(doc.get("outcome", {}))
@@ -420,6 +370,70 @@ class RunLog:
                     f"run log {name}: event {i} needs a string 'event' and a time 't' from 0 to "
                     f"{MAX_TIME_S:g} s (MAX_TIME_S)"
                 )
+
+
+def _read_document(js: Path) -> dict[str, Any]:
+    """The JSON half of a run log, bounded, its schema version and layout checked."""
+    from .._limits import MAX_JSON_BYTES, loads_json, read_bounded
+
+    try:
+        doc = loads_json(read_bounded(js, MAX_JSON_BYTES, "MAX_JSON_BYTES").decode("utf-8"))
+    except ValidationError as exc:
+        raise ValidationError(f"{js} is refused: {exc}") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ValidationError(
+            f"{js} is not a run log ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'unreadable'})"
+        ) from None
+    if isinstance(doc, dict) and "schema_version" in doc:  # a newer schema may be laid out otherwise
+        version = doc["schema_version"]
+        if isinstance(version, bool) or not isinstance(version, int) or version < 0:
+            raise ValidationError(f"{js}: schema_version must be a whole number >= 0, got {version!r}")
+        if version > LOG_SCHEMA_VERSION:
+            raise ValidationError(
+                f"{js}: run log schema {version} is newer than this cogskills reads ({LOG_SCHEMA_VERSION}); "
+                f"upgrade cogskills"
+            )
+    if not (
+        isinstance(doc, dict)
+        and "schema_version" in doc
+        and isinstance(doc.get("meta"), dict)
+        and isinstance(doc.get("events"), list)
+        and isinstance(doc.get("outcome", {}), dict)
+    ):
+        raise ValidationError(
+            f"{js} is not a run log (expected an object with schema_version, meta, events and outcome objects)"
+        )
+    return doc
+
+
+def _read_channels(npz: Path, limit: int) -> dict[str, NDArray[Any]]:
+    """The NPZ half of a run log: the known channels, each ``(ticks, width)``, within ``limit`` bytes."""
+    from ..io._npz import read_arrays
+
+    try:
+        arrays = read_arrays(npz, lambda k: k in CHANNELS, max_bytes=limit)
+    except ValidationError as exc:
+        msg = str(exc).removeprefix(f"{npz}: ")
+        raise ValidationError(f"{npz} is not a run log or is refused ({msg})") from None
+    if "t" not in arrays:
+        raise ValidationError(f"{npz} is not a run log (no channel 't')")
+    rows = {}
+    for k, a in arrays.items():
+        if a.dtype.kind not in "biuf" or a.ndim != 2 or a.shape[1] != CHANNELS[k]:
+            raise ValidationError(
+                f"{npz}: channel {k!r} is {a.dtype} of shape {a.shape}; expected numbers of shape "
+                f"(ticks, {CHANNELS[k]})"
+            )
+        rows[k] = a
+    n = len(rows["t"])
+    full = n * 8 * sum(CHANNELS.values())
+    if full > limit:
+        raise ValidationError(
+            f"{npz}: {n} ticks take {format_bytes(full)} as a run log, over the limit of "
+            f"{format_bytes(limit)} (MAX_INPUT_BYTES); if the log is genuine, raise it with "
+            f"COGSKILLS_MAX_INPUT_BYTES=<bytes>"
+        )
+    return rows
 
 
 def _jsonable(o: Any) -> Any:
