@@ -87,6 +87,9 @@ class CameraDetection:
 #: smallest extent a detection reports, m (a blob is at least a few pixels)
 _MIN_EXTENT = 0.005
 
+#: one camera's sighting: (position sigma m, world position (3,), world rotation (3, 3), camera name, range m)
+_Sighting = tuple[float, NDArray[np.float64], NDArray[np.float64], str, float]
+
 
 def _rot_y(a: float) -> tuple[tuple[float, float, float], ...]:
     c, s = math.cos(a), math.sin(a)
@@ -209,10 +212,24 @@ class TargetDetector:
         """Capture at ``t``: ``truth`` / ``estimate`` map a parent (``"base"``, ``"tip"``) to its true /
         estimated world pose (position, rotation); ``target`` is the true target pose.  Queues and
         returns the detection, or None when no camera sees the target."""
-        nz, rng = self.noise, self.rng
         true_ext = self.true_extent()
         if true_ext is None:
             return None
+        self._advance_clock(t)
+        p_t, r_t = target
+        pts = p_t + self.points @ r_t.T
+        seen: list[_Sighting] = []
+        for cam in self.cameras:
+            sighting = self._sight(cam, truth, estimate, target, pts)
+            if sighting is not None:
+                seen.append(sighting)
+        if not seen:
+            return None
+        return self._fuse(t, seen, true_ext)
+
+    def _advance_clock(self, t: float) -> None:
+        """Schedule the next capture after one at ``t`` and let each camera's bias drift since the last."""
+        nz, rng = self.noise, self.rng
         self.force = False
         self._next_capture = t + 1.0 / nz.detector_rate
         dt_bias = 0.0 if self._last_capture is None else t - self._last_capture
@@ -221,42 +238,50 @@ class TargetDetector:
             a = math.exp(-dt_bias / nz.target_bias_tau) if nz.target_bias_tau > 0 else 0.0
             for k in self.bias:
                 self.bias[k] = a * self.bias[k] + nz.target_bias_std * math.sqrt(1 - a * a) * rng.normal(0.0, 1.0, 3)
+
+    def _sight(
+        self,
+        cam: Camera,
+        truth: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+        estimate: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+        target: tuple[NDArray[np.float64], NDArray[np.float64]],
+        pts: NDArray[np.float64],
+    ) -> _Sighting | None:
+        """What ``cam`` measures of the target (``truth`` / ``estimate`` as for :meth:`capture`), or None
+        when it does not see it: ``(sigma, world position, world rotation, camera, range)``."""
+        nz, rng = self.noise, self.rng
         p_t, r_t = target
-        pts = p_t + self.points @ r_t.T
-        seen: list[tuple[float, NDArray[np.float64], NDArray[np.float64], str]] = []
-        for cam in self.cameras:
-            m, rm = self._mounts[cam.name]
-            p_par, r_par = truth[cam.parent]
-            p_c, r_c = p_par + r_par @ m, r_par @ rm
-            rel = r_c.T @ (p_t - p_c)
-            if not self._in_view(cam, rel) or not self._line_of_sight(p_c, pts):
-                continue
-            r = float(np.linalg.norm(rel))
-            if self.normal is not None:
-                los = (p_t - p_c) / max(r, 1e-9)
-                alpha = math.acos(float(np.clip(los @ (r_t @ self.normal), -1.0, 1.0)))
-            else:
-                alpha = math.acos(float(np.clip(rel[0] / max(r, 1e-9), -1.0, 1.0)))
-            if cam.hand:
-                sigma = nz.hand_sigma0 + nz.hand_k_angle * alpha + nz.hand_k_range * r
-            else:
-                sigma = nz.target_sigma0 + nz.target_k_angle * alpha + nz.target_k_range * r
-            err = sigma * rng.normal(0.0, 1.0, 3) + self.bias[cam.name]
-            if nz.target_white:
-                err = err + rng.normal(0.0, nz.target_white, 3)
-            rel_p = rel + r_c.T @ err
-            s_ang = (
-                math.sqrt(2.0)
-                * nz.target_lateral_ratio
-                * (sigma + float(np.linalg.norm(self.bias[cam.name])))
-                / self.size
-            )
-            rel_r = r_c.T @ r_t @ _small_rotation(rng.normal(0.0, s_ang, 3) if s_ang > 0 else np.zeros(3))
-            pe, re = estimate[cam.parent]
-            pc_e, rc_e = pe + re @ m, re @ rm
-            seen.append((max(sigma, 1e-9), pc_e + rc_e @ rel_p, rc_e @ rel_r, cam.name, r))
-        if not seen:
+        m, rm = self._mounts[cam.name]
+        p_par, r_par = truth[cam.parent]
+        p_c, r_c = p_par + r_par @ m, r_par @ rm
+        rel = r_c.T @ (p_t - p_c)
+        if not self._in_view(cam, rel) or not self._line_of_sight(p_c, pts):
             return None
+        r = float(np.linalg.norm(rel))
+        if self.normal is not None:
+            los = (p_t - p_c) / max(r, 1e-9)
+            alpha = math.acos(float(np.clip(los @ (r_t @ self.normal), -1.0, 1.0)))
+        else:
+            alpha = math.acos(float(np.clip(rel[0] / max(r, 1e-9), -1.0, 1.0)))
+        if cam.hand:
+            sigma = nz.hand_sigma0 + nz.hand_k_angle * alpha + nz.hand_k_range * r
+        else:
+            sigma = nz.target_sigma0 + nz.target_k_angle * alpha + nz.target_k_range * r
+        err = sigma * rng.normal(0.0, 1.0, 3) + self.bias[cam.name]
+        if nz.target_white:
+            err = err + rng.normal(0.0, nz.target_white, 3)
+        rel_p = rel + r_c.T @ err
+        s_ang = (
+            math.sqrt(2.0) * nz.target_lateral_ratio * (sigma + float(np.linalg.norm(self.bias[cam.name]))) / self.size
+        )
+        rel_r = r_c.T @ r_t @ _small_rotation(rng.normal(0.0, s_ang, 3) if s_ang > 0 else np.zeros(3))
+        pe, re = estimate[cam.parent]
+        pc_e, rc_e = pe + re @ m, re @ rm
+        return (max(sigma, 1e-9), pc_e + rc_e @ rel_p, rc_e @ rel_r, cam.name, r)
+
+    def _fuse(self, t: float, seen: list[_Sighting], true_ext: NDArray[np.float64]) -> CameraDetection:
+        """The detection captured at ``t`` from the cameras' sightings ``seen``, queued for its arrival."""
+        nz, rng = self.noise, self.rng
         w = np.array([1.0 / s[0] ** 2 for s in seen])
         pos = sum(wi * s[1] for wi, s in zip(w, seen)) / w.sum()
         best = min(seen, key=lambda s: s[0])
@@ -268,16 +293,11 @@ class TargetDetector:
             rot = rot @ _small_rotation(rng.normal(0.0, nz.outlier_angle_std, 3))
             ext = ext * np.exp(self._extent_rng.normal(0.0, nz.outlier_extent_std, 2))
         self._count += 1
-        det = CameraDetection(
-            t,
-            np.array([*pos, *matrix_to_euler(rot)]),
-            tuple(s[3] for s in seen),
-            outlier,
-            self._count,
-            np.maximum(ext, _MIN_EXTENT),
-        )
-        det.pose.setflags(write=False)
-        det.extent.setflags(write=False)
+        pose = np.array([*pos, *matrix_to_euler(rot)])
+        extent = np.maximum(ext, _MIN_EXTENT)
+        pose.setflags(write=False)
+        extent.setflags(write=False)
+        det = CameraDetection(t, pose, tuple(s[3] for s in seen), outlier, self._count, extent)
         self._pending.append((t + nz.detector_latency, det))
         return det
 

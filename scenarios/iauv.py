@@ -52,7 +52,7 @@ class IAUV:
     hold_vehicle : bool
         Hold the vehicle at ``start_pose`` (fixed base; thrusters idle), as
         for the pick task of Santos et al.
-    start_pose : sequence of 4 float
+    start_pose : array-like, shape (4,)
         Initial ``(x, y, z, yaw)`` in the world frame.
     current : WaterCurrent, optional
         The water current (still water by default).
@@ -78,7 +78,7 @@ class IAUV:
         *,
         tool: str = "vgripper_ft",
         hold_vehicle: bool = False,
-        start_pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+        start_pose: ArrayLike = (0.0, 0.0, 0.0, 0.0),
         current: WaterCurrent | None = None,
         seed: int = 0,
         noise: SensorNoise | None = None,

@@ -138,7 +138,7 @@ class ValveTurning(Scenario):
             current=self.current,
             seed=self.seed,
             noise=noise,
-            start_pose=self._start_pose(self.seed),  # type: ignore[arg-type]  # IAUV checks any array-like (4,)
+            start_pose=self._start_pose(self.seed),
         )
         # the detector looks for the bar: three points on its face turned to the vehicle, the
         # panel normal (x, into the panel) for the viewing angle, the bar's length for its angle
