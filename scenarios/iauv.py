@@ -487,8 +487,6 @@ class IAUV:
                 target_pose = np.array(det.pose)
                 detection = Detection(det.stamp, target_pose, det.extent, None, det.ident != self._reported)
                 self._reported = det.ident
-        if detection is not None:
-            extras["target_stamp"] = detection.stamp  # the gymnasium observation's capture time
         if target_pose is not None:
             distance = float(np.linalg.norm(target_pose[:3] - ee[:3]))
             target_pose.setflags(write=False)
