@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,7 @@ from numpy.typing import NDArray
 from cogskills.data import Demonstration
 from cogskills.geometry import euler_to_matrix, rot_z, wrap_angle, yaw_of
 from cogskills.labels import REGIMES
+from cogskills.tasks.valve.state import ANGULAR, DOF_NAMES, EE_ROLL, VEHICLE_YAW, ValveState
 from cogskills.validation import ValidationError
 
 from ._pilot import PoseController, joint_velocity_toward
@@ -61,8 +63,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-DOF_NAMES = ("vehicle_x", "vehicle_y", "vehicle_z", "vehicle_yaw", "ee_x", "ee_y", "ee_z", "ee_roll")
-ANGULAR = (False, False, False, True, False, False, False, True)
 #: d above the first: approach; between: reach; below the second: manipulation (m)
 PHASE_THRESHOLDS = (0.20, 0.025)
 STRATEGIES = ("perpendicular", "angled")
@@ -93,6 +93,39 @@ def regime_level(force: NDArray[np.float64]) -> str:
 def choose_strategy(force: NDArray[np.float64]) -> str:
     """``angled`` when the lateral (valve-frame y) force exceeds :data:`ANGLED_FORCE`."""
     return "angled" if abs(float(force[1])) >= ANGLED_FORCE else "perpendicular"
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """One attempt's strategy and its seeded human-like variability."""
+
+    strategy: str
+    yaw: float
+    q_ready: NDArray[np.float64]
+    offset: NDArray[np.float64]
+    speed: float
+    reach_speed: float
+    roll_rate: float
+    hesitations: list[float]
+    hes_len: NDArray[np.float64]
+    via: NDArray[np.float64]
+
+
+@dataclass
+class _Pilot:
+    """What the pilot keeps from tick to tick of one attempt."""
+
+    target: NDArray[np.float64]
+    goal: NDArray[np.float64]
+    via_pt: NDArray[np.float64]
+    hold: NDArray[np.float64]
+    state: str = "approach"
+    settled: float = 0.0
+    use_via: bool = True
+    contact_p: NDArray[np.float64] | None = None
+    roll0: float = 0.0
+    retreat_until: float | None = None
+    stuck: float = 0.0
 
 
 class ValveExpert:
@@ -156,12 +189,9 @@ class ValveExpert:
         return np.array([p[0], p[1], p[2], world_yaw])
 
     # -------------------------------------------------------------- attempt
-    def attempt(self, scenario: ValveTurning, seed: int) -> Demonstration:
-        """Reset the world with ``seed``, estimate the current, solve the task, return the recording."""
-        rng = np.random.default_rng([self.seed, int(seed), 17])
+    def _plan(self, force: NDArray[np.float64], rng: np.random.Generator) -> _Plan:
+        """The attempt's strategy and its human-like variability (the seeded draws, in order)."""
         var = self.variability
-        robot = scenario.robot
-        force = begin_valve_attempt(scenario, seed, self.estimator)  # resets the world, starts the attempt
         strategy = choose_strategy(force) if self.strategy == "auto" else self.strategy
         # the bow turns into the current: current pushing to -y -> yaw +45 deg
         yaw = 0.0
@@ -176,127 +206,170 @@ class ValveExpert:
         hesitations = sorted(rng.uniform(3.0, 35.0, rng.integers(0, 3) if var > 0 else 0))
         hes_len = rng.uniform(0.5, 1.5, len(hesitations)) * var
         via = np.array([var * rng.normal(0.0, 0.25), var * rng.normal(0.0, 0.1)])  # lateral, vertical bend
+        return _Plan(strategy, yaw, q_ready, offset, speed, reach_speed, roll_rate, hesitations, hes_len, via)
 
+    def attempt(self, scenario: ValveTurning, seed: int) -> Demonstration:
+        """Reset the world with ``seed``, estimate the current, solve the task, return the recording."""
+        rng = np.random.default_rng([self.seed, int(seed), 17])
+        robot = scenario.robot
+        force = begin_valve_attempt(scenario, seed, self.estimator)  # resets the world, starts the attempt
+        plan = self._plan(force, rng)
         rec_every = max(1, int(round(1.0 / (self.sample_rate * robot.control_dt))))
         rows: list[tuple] = []
-        state = "approach"
-        settled = 0.0
         obs = robot.sense()
         target = obs.target_pose[:3].copy()
-        goal = self.standoff(scenario, target, yaw, q_ready, offset)
+        goal = self.standoff(scenario, target, plan.yaw, plan.q_ready, plan.offset)
         start = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
         via_pt = 0.5 * (start + goal)
-        via_pt[1] += via[0]
-        via_pt[2] += via[1]
-        use_via = True
-        hold = goal
-        contact_p = None
-        roll0 = 0.0
-        retreat_until = None
-        stuck = 0.0
+        via_pt[1] += plan.via[0]
+        via_pt[2] += plan.via[1]
+        st = _Pilot(target=target, goal=goal, via_pt=via_pt, hold=goal)
         step = 0
         dt = robot.control_dt
         while True:
             t = scenario.attempt_time
             if step % rec_every == 0:
                 rows.append(self._row(scenario, obs, t))
-            if retreat_until is not None and t >= retreat_until:
+            if st.retreat_until is not None and t >= st.retreat_until:
                 break
             if t > scenario.time_limit:
                 break
-            paused = any(h <= t < h + l for h, l in zip(hesitations, hes_len))
-            rv = scenario.valve_rotation
-            p_tip = obs.ee_pose[:3]
-            r_tip = euler_to_matrix(obs.ee_pose[3:])
-            tip_v = scenario.to_valve_frame(p_tip)
-            if obs.target_pose is not None:
-                target = 0.8 * target + 0.2 * obs.target_pose[:3]
-            tgt_v = scenario.to_valve_frame(target)
-            bar_est = float(obs.target_pose[3]) if obs.target_pose is not None else 0.0
-            phi = scenario.tool_roll(r_tip)
-            q = obs.joint_positions[:4]
-            if state == "approach":
-                goal = self.standoff(scenario, target, yaw, q_ready, offset)
-                aim = via_pt if use_via else goal
-                if use_via and np.linalg.norm(obs.vehicle_pose[:3] - via_pt[:3]) < 0.3:
-                    use_via = False
-                v = self.pose_ctl(obs.vehicle_pose, aim, speed)
-                robot.command_vehicle(np.zeros(4) if paused else v)
-                robot.command_arm(joint_velocity_toward(q, q_ready, 1.0, 0.3))
-                err = goal - np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
-                err[3] = wrap_angle(err[3])
-                ok = (
-                    not use_via
-                    and np.linalg.norm(err[:3]) < 0.04
-                    and abs(err[3]) < 0.04
-                    and np.max(np.abs(q - q_ready)) < 0.04
-                )
-                settled = settled + dt if ok else 0.0
-                # a pilot who cannot settle goes on anyway after a while
-                if settled >= 1.0 or (t > 30.0 and not use_via and np.linalg.norm(err[:3]) < 0.12):
-                    state, hold = "reach", goal
-            else:
-                robot.command_vehicle(self.pose_ctl(obs.vehicle_pose, hold))
-            if state == "reach":
-                lat = tgt_v[1:] - tip_v[1:]
-                v_v = np.zeros(3)
-                v_v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
-                mis = float(wrap_angle(bar_est - phi))
-                if np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
-                    v_v[0] = reach_speed
-                w = float(np.clip(1.5 * mis, -0.3, 0.3))
-                if paused:
-                    v_v[:], w = 0.0, 0.0
-                robot.command_end_effector(np.concatenate([rv @ v_v, [w]]))
-                # the arm cannot centre the tip (workspace, drift): re-position the hull
-                stuck = stuck + dt if np.linalg.norm(lat) > 0.012 and not paused else 0.0
-                if stuck > 5.0:
-                    state, settled, stuck = "approach", 0.0, 0.0
-                elif np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
-                    state, contact_p, roll0 = "turn", tip_v.copy(), phi
-                elif tip_v[0] > tgt_v[0] + 0.04:
-                    state = "retract"
-            elif state == "turn":
-                v_v = np.array([0.004, *np.clip(1.0 * (contact_p[1:] - tip_v[1:]), -0.02, 0.02)])
-                robot.command_end_effector(np.concatenate([rv @ v_v, [roll_rate]]))
-                turned = phi - roll0
-                if bar_est >= math.radians(88.0):
-                    state, retreat_until = "retreat", t + 3.0
-                elif turned > bar_est + 0.35 or turned > 1.9:
-                    state = "retract"
-            elif state == "retract":
-                mis = float(wrap_angle(bar_est - phi))
-                robot.command_end_effector(
-                    np.concatenate([rv @ np.array([-0.03, 0.0, 0.0]), [float(np.clip(1.5 * mis, -0.3, 0.3))]])
-                )
-                if tip_v[0] < tgt_v[0] - 0.08:
-                    robot.redetect()  # look again: a new detection
-                    state = "reach"
-            elif state == "retreat":
-                robot.command_end_effector(np.concatenate([rv @ np.array([-0.03, 0.0, 0.0]), [0.0]]))
-            if state != getattr(self, "_last_state", None):
-                log.debug(
-                    "t=%.2f %s tip=%s tgt=%s F=%.1f phi=%.2f bar=%.2f status=%s",
-                    t,
-                    state,
-                    np.round(tip_v, 3),
-                    np.round(tgt_v, 3),
-                    float(np.linalg.norm(obs.wrench[:3])),
-                    phi,
-                    bar_est,
-                    scenario.status(),
-                )
-                self._last_state = state
+            self._tick(scenario, obs, t, plan, st, dt)
             obs = robot.advance(dt)
             step += 1
         robot.command_vehicle(np.zeros(4))
         robot.command_arm(np.zeros(4))
-        return self._demo(scenario, rows, force, strategy, seed)
+        return self._demo(scenario, rows, force, plan.strategy, seed)
+
+    def _tick(self, scenario: ValveTurning, obs: Any, t: float, plan: _Plan, st: _Pilot, dt: float) -> None:
+        """One control tick of the pilot: sense, then the current state's commands and switch."""
+        robot = scenario.robot
+        paused = any(h <= t < h + l for h, l in zip(plan.hesitations, plan.hes_len))
+        p_tip = obs.ee_pose[:3]
+        r_tip = euler_to_matrix(obs.ee_pose[3:])
+        tip_v = scenario.to_valve_frame(p_tip)
+        if obs.target_pose is not None:
+            st.target = 0.8 * st.target + 0.2 * obs.target_pose[:3]
+        tgt_v = scenario.to_valve_frame(st.target)
+        bar_est = float(obs.target_pose[3]) if obs.target_pose is not None else 0.0
+        phi = scenario.tool_roll(r_tip)
+        if st.state == "approach":
+            self._approach(scenario, obs, t, plan, st, paused, dt)
+        else:
+            robot.command_vehicle(self.pose_ctl(obs.vehicle_pose, st.hold))
+        if st.state == "reach":
+            self._reach(scenario, obs, plan, st, paused, dt, tip_v, tgt_v, bar_est, phi)
+        elif st.state == "turn":
+            self._turn(scenario, plan, st, t, tip_v, bar_est, phi)
+        elif st.state == "retract":
+            mis = float(wrap_angle(bar_est - phi))
+            robot.command_end_effector(
+                np.concatenate(
+                    [scenario.valve_rotation @ np.array([-0.03, 0.0, 0.0]), [float(np.clip(1.5 * mis, -0.3, 0.3))]]
+                )
+            )
+            if tip_v[0] < tgt_v[0] - 0.08:
+                robot.redetect()  # look again: a new detection
+                st.state = "reach"
+        elif st.state == "retreat":
+            robot.command_end_effector(np.concatenate([scenario.valve_rotation @ np.array([-0.03, 0.0, 0.0]), [0.0]]))
+        if st.state != getattr(self, "_last_state", None):
+            log.debug(
+                "t=%.2f %s tip=%s tgt=%s F=%.1f phi=%.2f bar=%.2f status=%s",
+                t,
+                st.state,
+                np.round(tip_v, 3),
+                np.round(tgt_v, 3),
+                float(np.linalg.norm(obs.wrench[:3])),
+                phi,
+                bar_est,
+                scenario.status(),
+            )
+            self._last_state = st.state
+
+    def _approach(
+        self, scenario: ValveTurning, obs: Any, t: float, plan: _Plan, st: _Pilot, paused: bool, dt: float
+    ) -> None:
+        """Fly to the stand-off through the via-point, the arm to its ready pose; settle, then reach."""
+        robot = scenario.robot
+        q = obs.joint_positions[:4]
+        goal = self.standoff(scenario, st.target, plan.yaw, plan.q_ready, plan.offset)
+        aim = st.via_pt if st.use_via else goal
+        if st.use_via and np.linalg.norm(obs.vehicle_pose[:3] - st.via_pt[:3]) < 0.3:
+            st.use_via = False
+        v = self.pose_ctl(obs.vehicle_pose, aim, plan.speed)
+        robot.command_vehicle(np.zeros(4) if paused else v)
+        robot.command_arm(joint_velocity_toward(q, plan.q_ready, 1.0, 0.3))
+        err = goal - np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
+        err[3] = wrap_angle(err[3])
+        ok = (
+            not st.use_via
+            and np.linalg.norm(err[:3]) < 0.04
+            and abs(err[3]) < 0.04
+            and np.max(np.abs(q - plan.q_ready)) < 0.04
+        )
+        st.settled = st.settled + dt if ok else 0.0
+        # a pilot who cannot settle goes on anyway after a while
+        if st.settled >= 1.0 or (t > 30.0 and not st.use_via and np.linalg.norm(err[:3]) < 0.12):
+            st.state, st.hold = "reach", goal
+
+    def _reach(
+        self,
+        scenario: ValveTurning,
+        obs: Any,
+        plan: _Plan,
+        st: _Pilot,
+        paused: bool,
+        dt: float,
+        tip_v: NDArray[np.float64],
+        tgt_v: NDArray[np.float64],
+        bar_est: float,
+        phi: float,
+    ) -> None:
+        """Centre the tip on the valve, align the roll with the bar, push in until the F/T contact."""
+        lat = tgt_v[1:] - tip_v[1:]
+        v_v = np.zeros(3)
+        v_v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
+        mis = float(wrap_angle(bar_est - phi))
+        if np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
+            v_v[0] = plan.reach_speed
+        w = float(np.clip(1.5 * mis, -0.3, 0.3))
+        if paused:
+            v_v[:], w = 0.0, 0.0
+        scenario.robot.command_end_effector(np.concatenate([scenario.valve_rotation @ v_v, [w]]))
+        # the arm cannot centre the tip (workspace, drift): re-position the hull
+        st.stuck = st.stuck + dt if np.linalg.norm(lat) > 0.012 and not paused else 0.0
+        if st.stuck > 5.0:
+            st.state, st.settled, st.stuck = "approach", 0.0, 0.0
+        elif np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
+            st.state, st.contact_p, st.roll0 = "turn", tip_v.copy(), phi
+        elif tip_v[0] > tgt_v[0] + 0.04:
+            st.state = "retract"
+
+    def _turn(
+        self,
+        scenario: ValveTurning,
+        plan: _Plan,
+        st: _Pilot,
+        t: float,
+        tip_v: NDArray[np.float64],
+        bar_est: float,
+        phi: float,
+    ) -> None:
+        """Turn at the pilot's roll rate holding the contact point; retreat when turned, retract on a slip."""
+        contact_p = st.contact_p if st.contact_p is not None else tip_v
+        v_v = np.array([0.004, *np.clip(1.0 * (contact_p[1:] - tip_v[1:]), -0.02, 0.02)])
+        scenario.robot.command_end_effector(np.concatenate([scenario.valve_rotation @ v_v, [plan.roll_rate]]))
+        turned = phi - st.roll0
+        if bar_est >= math.radians(88.0):
+            st.state, st.retreat_until = "retreat", t + 3.0
+        elif turned > bar_est + 0.35 or turned > 1.9:
+            st.state = "retract"
 
     def _row(self, scenario: ValveTurning, obs: Any, t: float) -> tuple:
-        veh = scenario.to_valve_frame(obs.vehicle_pose[:3])
-        ee = scenario.to_valve_frame(obs.ee_pose[:3])
-        x = (*veh, scenario.valve_yaw(obs.vehicle_pose[5]), *ee, scenario.tool_roll(euler_to_matrix(obs.ee_pose[3:])))
+        x = ValveState.from_frame(
+            obs.vehicle_pose, obs.ee_pose, scenario.valve_origin, scenario.valve_rotation
+        ).as_array()
         return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance)
 
     def _demo(
@@ -304,7 +377,7 @@ class ValveExpert:
     ) -> Demonstration:
         t = np.array([r[0] for r in rows])
         x = np.array([r[1] for r in rows])
-        for j in (3, 7):
+        for j in (VEHICLE_YAW, EE_ROLL):
             x[:, j] = np.unwrap(x[:, j])
         d = np.array([r[4] for r in rows])
         status = scenario.status()

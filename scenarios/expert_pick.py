@@ -57,6 +57,7 @@ from cogskills.data import Demonstration
 from cogskills.execution import TargetFilter, sensed_features
 from cogskills.geometry import rot_z
 from cogskills.labels import PHASES
+from cogskills.tasks.pick.state import RECORDED_ANGULAR, RECORDED_DOFS, PickState
 from cogskills.validation import ValidationError
 
 from .pick import _SLEW_AXIS, PickTask
@@ -80,9 +81,9 @@ __all__ = [
 REACH_DISTANCE = 0.20
 #: distance below which a sample is in the manipulation phase, m
 MANIPULATION_DISTANCE = 0.025
-#: names of the state columns of a recorded demonstration
-DOF_NAMES = ("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")
-_ANGULAR = (True, True, True, True, False, False, False)
+#: names of the state columns of a recorded demonstration (the pick task's recorded state)
+DOF_NAMES = RECORDED_DOFS
+_ANGULAR = RECORDED_ANGULAR
 #: expert tick (commands and samples), s
 TICK = 0.05
 #: the elbow limit keeps the tip at least this far from the elevation joint (with margin), m
@@ -511,7 +512,7 @@ class PickExpert:
         task = self.task
         return Demonstration(
             t - t[0],
-            np.hstack([theta, ee]),
+            PickState.stack(theta, ee),
             action=task.action,
             object=task.object,
             grasp=task.grasp,

@@ -2,19 +2,43 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
 
 from ..labels import PHASES
-from ..skills import INFLUENCE_MODES
 from ..validation import ValidationError, check_array, check_positive
 
 __all__ = ["ExecutorConfig", "VALVE_KINDS"]
 
 #: model kinds the valve skill reproduces: the parametric DMP or one attractor DMP
+#: (kept here for ``cogskills.execution.VALVE_KINDS``; the valve task's own copy is the same tuple)
 VALVE_KINDS = ("pdmp", "dmp")
+#: the valve task's name (its key in ``ExecutorConfig.tasks``)
+_VALVE_TASK = "valve-turn"
+#: the valve task's settings ExecutorConfig once held (accepted as keywords, deprecated)
+_VALVE_KEYWORDS = frozenset(
+    (
+        "contact_force",
+        "turn_angle",
+        "torque_soft",
+        "torque_limit",
+        "max_regrasps",
+        "slip_torque",
+        "kind_valve",
+        "influence",
+        "reach_mode",
+        "valve_frame_offset",
+    )
+)
+
+_T = TypeVar("_T")
 
 
 @dataclass
@@ -39,8 +63,6 @@ class ExecutorConfig:
         Saturation of (surge, sway, heave, yaw rate) set-points, m/s and rad/s.
     ee_speed_limit, roll_rate_limit : float, default 0.2, 0.8
         Saturation of the end-effector set-point, m/s and rad/s.
-    contact_force : float, default 3.0
-        F/T force (N) that ends the valve reach.
     workspace_radius : float, default 4.0
         Abort when the vehicle is farther than this from the target, m.
     target_lost_time : float, default 3.0
@@ -49,35 +71,8 @@ class ExecutorConfig:
     target_hold_time : float, default 1.0
         With no new detection for this long (s) in a phase whose skill needs the target,
         the robot holds station (zero set-points, the phase clock paused) and looks.
-    turn_angle : float, default 88 degrees
-        Desired valve angle, rad.
-    torque_soft, torque_limit : float, default 5.0, 7.5
-        F/T torque (N m) where the turning rate starts to drop and reaches 0.
-    max_regrasps : int, default 2
-        Re-reaches allowed after the grip slipped or the contact was lost.
-    slip_torque : float, default 0.5
-        Torque about the tool's axis (N m, running mean over about 0.5 s; positive as the
-        valve resists the turn) that the F/T sensor feels while the grip turns the valve.
-        A roll the vision calls a slip (the tool 0.3 rad past the sensed bar) is one only
-        when the tool has also rolled that far since it last felt this much: the bar's
-        track lags a turning bar (by up to 0.45 rad on development seeds), while the
-        panel's valves resist a turn with 1-2 N m.  0 judges a slip by vision alone.
-    kind_valve : {"pdmp", "dmp"}, default "pdmp"
-        Model kind of the valve skill: ``"pdmp"`` (the regime-blended
-        :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
-        :class:`~cogskills.skills.AttractorDMP`, the single-strategy baseline).
-    influence : {"inverse_distance", "inverse_square", "paper"} or None, default None
-        How the p-DMP weights its regime groups at run time; ``None`` keeps the stored
-        model's own setting (``ParametricDMP.influence``).
     use_network : bool, default True
         Interpret each tick with the stored network (logged; drives the object when not given).
-    reach_mode : {"guarded", "dmp"}, default "guarded"
-        How the valve skill runs its DMPs: ``"guarded"`` (the name kept for compatibility)
-        with the general DMP extensions (goal adaptation of the roll, phase stopping), or
-        ``"dmp"``, the bare DMPs (the ablation); in both the command is the DMP's own
-        output, F/T contact ends the reach and the safety layer applies.
-    valve_frame_offset : tuple of 3 float, default (0.0125, 0.0, 0.0)
-        Offset (target frame) from the sensed target point to the valve-frame origin, m.
     object_confidence : float, default 0.9
         Posterior the inferred object needs before the chain starts (and before a phase
         whose skill is probed with it starts); below it the robot holds station and looks.
@@ -107,6 +102,20 @@ class ExecutorConfig:
         the simulated pick world the arm enters the laser's fans late in the approach, and
         with 1e-4 the object flickered there and re-planned the approach four times
         (development seed 7).
+    tasks : mapping of str to a task's settings, default {}
+        Each task's own settings by task name (:attr:`cogskills.tasks.Task.name`), e.g.
+        ``{"valve-turn": ValveConfig(kind_valve="dmp")}``; a task without an entry runs
+        with its defaults.  The skill factory of a task receives this config and its own
+        settings (:meth:`task_settings`).
+
+    Notes
+    -----
+    The valve task's settings (``contact_force``, ``turn_angle``, ``torque_soft``,
+    ``torque_limit``, ``max_regrasps``, ``slip_torque``, ``kind_valve``, ``influence``,
+    ``reach_mode``, ``valve_frame_offset``) live in
+    :class:`~cogskills.tasks.valve.ValveConfig`.  They are still accepted as keywords
+    (with a DeprecationWarning: they are folded into ``tasks["valve-turn"]``) and read as
+    attributes (the valve task's value).
     """
 
     dt: float = 0.1
@@ -118,20 +127,10 @@ class ExecutorConfig:
     vehicle_speed_limit: tuple[float, float, float, float] = (0.3, 0.2, 0.2, 0.3)
     ee_speed_limit: float = 0.2
     roll_rate_limit: float = 0.8
-    contact_force: float = 3.0
     workspace_radius: float = 4.0
     target_lost_time: float = 3.0
     target_hold_time: float = 1.0
-    turn_angle: float = math.radians(88.0)
-    torque_soft: float = 5.0
-    torque_limit: float = 7.5
-    max_regrasps: int = 2
-    slip_torque: float = 0.5
-    kind_valve: str = "pdmp"
-    influence: str | None = None
     use_network: bool = True
-    reach_mode: str = "guarded"
-    valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
     object_confidence: float = 0.9
     grasp_confidence: float = 0.8
     phase_confidence: float = 0.5
@@ -140,6 +139,7 @@ class ExecutorConfig:
     reprobe_margin: float = 0.2
     reprobe_dwell: float = 0.5
     object_change: float = 0.0
+    tasks: Mapping[str, Any] = field(default_factory=dict)
 
     def check(self) -> ExecutorConfig:
         """Validate every field (raises ValidationError naming it); returns self."""
@@ -158,34 +158,8 @@ class ExecutorConfig:
         v = check_array("vehicle_speed_limit", self.vehicle_speed_limit, shape=(4,))
         if np.any(v <= 0):
             raise ValidationError("vehicle_speed_limit must be positive on every axis")
-        for name in (
-            "ee_speed_limit",
-            "roll_rate_limit",
-            "contact_force",
-            "workspace_radius",
-            "target_lost_time",
-            "target_hold_time",
-            "turn_angle",
-            "torque_limit",
-        ):
+        for name in ("ee_speed_limit", "roll_rate_limit", "workspace_radius", "target_lost_time", "target_hold_time"):
             check_positive(name, getattr(self, name))
-        check_positive("slip_torque", self.slip_torque, strict=False)
-        if not 0 <= self.torque_soft < self.torque_limit:
-            raise ValidationError(
-                f"Expected 0 <= torque_soft < torque_limit, got {self.torque_soft}, {self.torque_limit}"
-            )
-        if self.kind_valve == "regime-dmp":
-            raise ValidationError(
-                "kind_valve must be 'pdmp' or 'dmp'; the regime blend 'regime-dmp' is the p-DMP with "
-                "influence='inverse_square': use kind_valve='pdmp', influence='inverse_square'"
-            )
-        if self.kind_valve not in VALVE_KINDS:
-            raise ValidationError(f"kind_valve must be 'pdmp' or 'dmp', got {self.kind_valve!r}")
-        if self.influence is not None and self.influence not in INFLUENCE_MODES:
-            raise ValidationError(
-                f"influence must be None (the stored model's) or one of {', '.join(INFLUENCE_MODES)}, "
-                f"got {self.influence!r}"
-            )
         for name in ("object_confidence", "grasp_confidence", "phase_confidence"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 <= float(v) <= 1.0:
@@ -197,12 +171,106 @@ class ExecutorConfig:
         check_positive("reprobe_dwell", self.reprobe_dwell, strict=False)
         if not isinstance(self.object_change, (int, float)) or not 0.0 <= float(self.object_change) < 1.0:
             raise ValidationError(f"object_change must be a probability in [0, 1), got {self.object_change!r}")
-        if self.reach_mode not in ("guarded", "dmp"):
-            raise ValidationError(f"reach_mode must be 'guarded' or 'dmp', got {self.reach_mode!r}")
+        if not isinstance(self.tasks, Mapping) or not all(isinstance(k, str) for k in self.tasks):
+            raise ValidationError(
+                f"tasks must map task names to their settings (e.g. {{'valve-turn': ValveConfig(...)}}), "
+                f"got {self.tasks!r}"
+            )
         return self
+
+    def task_settings(self, name: str, cls: type[_T]) -> _T:
+        """The settings of task ``name`` in :attr:`tasks`, or ``cls()`` (the defaults) without an entry."""
+        cfg = self.tasks.get(name)
+        if cfg is None:
+            return cls()
+        if not isinstance(cfg, cls):
+            raise ValidationError(f"tasks[{name!r}] must be a {cls.__name__}, got {type(cfg).__name__}")
+        return cfg
+
+    def _valve(self) -> Any:
+        from ..tasks.valve.config import ValveConfig
+
+        return self.task_settings(_VALVE_TASK, ValveConfig)
+
+    @property
+    def contact_force(self) -> float:
+        """The valve task's ``contact_force`` (:class:`~cogskills.tasks.valve.ValveConfig`)."""
+        return float(self._valve().contact_force)
+
+    @property
+    def turn_angle(self) -> float:
+        """The valve task's ``turn_angle``."""
+        return float(self._valve().turn_angle)
+
+    @property
+    def torque_soft(self) -> float:
+        """The valve task's ``torque_soft``."""
+        return float(self._valve().torque_soft)
+
+    @property
+    def torque_limit(self) -> float:
+        """The valve task's ``torque_limit``."""
+        return float(self._valve().torque_limit)
+
+    @property
+    def max_regrasps(self) -> int:
+        """The valve task's ``max_regrasps``."""
+        return int(self._valve().max_regrasps)
+
+    @property
+    def slip_torque(self) -> float:
+        """The valve task's ``slip_torque``."""
+        return float(self._valve().slip_torque)
+
+    @property
+    def kind_valve(self) -> str:
+        """The valve task's ``kind_valve`` (logged with every run)."""
+        return str(self._valve().kind_valve)
+
+    @property
+    def influence(self) -> str | None:
+        """The valve task's ``influence``."""
+        out: str | None = self._valve().influence
+        return out
+
+    @property
+    def reach_mode(self) -> str:
+        """The valve task's ``reach_mode``."""
+        return str(self._valve().reach_mode)
+
+    @property
+    def valve_frame_offset(self) -> tuple[float, float, float]:
+        """The valve task's ``valve_frame_offset``."""
+        out: tuple[float, float, float] = self._valve().valve_frame_offset
+        return out
 
     def tick_limit(self, max_time: float) -> int:
         """The run's tick budget: :attr:`max_ticks`, or derived from ``max_time`` (s) when None."""
         if self.max_ticks is not None:
             return int(self.max_ticks)
         return int(math.ceil(2.0 * max_time / self.dt)) + 10
+
+
+_dataclass_init = ExecutorConfig.__init__
+
+
+def _init(self: ExecutorConfig, *args: Any, **kwargs: Any) -> None:
+    """The dataclass's constructor, also taking the valve task's settings as keywords (deprecated)."""
+    from ..tasks.valve.config import ValveConfig
+
+    legacy = {k: kwargs.pop(k) for k in list(kwargs) if k in _VALVE_KEYWORDS}
+    _dataclass_init(self, *args, **kwargs)
+    if legacy:
+        warnings.warn(
+            f"ExecutorConfig({', '.join(f'{k}=...' for k in legacy)}): the valve task's settings moved to "
+            f"cogskills.tasks.valve.ValveConfig; pass tasks={{'valve-turn': ValveConfig(...)}}",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        base = self.task_settings(_VALVE_TASK, ValveConfig)
+        self.tasks = {**self.tasks, _VALVE_TASK: dataclasses.replace(base, **legacy)}
+
+
+_init.__signature__ = inspect.signature(_dataclass_init)  # type: ignore[attr-defined]
+_init.__doc__ = _dataclass_init.__doc__
+ExecutorConfig.__init__ = _init  # type: ignore[method-assign]

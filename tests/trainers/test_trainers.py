@@ -12,6 +12,8 @@ from cogskills.data import Context
 from cogskills.execution import MANIFEST_NAME, MemoryProbe
 from cogskills.memory import SkillMemory
 from cogskills.skills import AttractorDMP, GMMSkill, ParametricDMP, gmr_predict
+from cogskills.tasks import _fit as tasks_fit
+from cogskills.tasks.valve import fit as valve_fit
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +73,8 @@ def test_retraining_switches_the_manifest_atomically(demos, tmp_path, monkeypatc
         trainers.train(m)
         before = m.load_named(MANIFEST_NAME)
         n_before = m.stats()
-        # a failing fit stores nothing
-        monkeypatch.setattr(trainers._fit, "fit_leaf_skill", _boom)
+        # a failing fit stores nothing (the leaf GMM every task's recipe fits)
+        monkeypatch.setattr(tasks_fit, "fit_leaf_skill", _boom)
         with pytest.raises(RuntimeError, match="boom"):
             trainers.train(m)
         assert m.stats() == n_before
@@ -110,7 +112,7 @@ def test_per_group_metrics_are_those_of_the_p_dmps_own_groups(demos):
     pd = fits[0]
     for lv, dmp in zip(pd.model.groups_, pd.model.dmps_):
         sl = [trainers._fit.valve_segment(d, "approach") for d in valve if d.meta["regime_level"] == lv]
-        assert pd.metrics["groups"][lv] == trainers._fit._dmp_metrics(dmp, sl)
+        assert pd.metrics["groups"][lv] == valve_fit._dmp_metrics(dmp, sl).to_json()
         solo = AttractorDMP(8).fit(sl)
         np.testing.assert_array_equal(solo.mu_, dmp.mu_)  # the same fit as a group DMP of its own
     assert sorted(pd.fitted_from) == sorted(i for _, g in pd.groups for i in g)

@@ -1,0 +1,36 @@
+"""The pick-up and push task: its state, settings, skill, training recipe and fit record.
+
+Santos et al.: a GMR tip path per phase, learned relative to the grasp point
+and replayed on the sensed one; a push is closed on the tracked object.
+"""
+
+from .._registry import Task
+from .config import PickConfig
+from .fit import PICK_ACTIONS, grasp_in_object, training_jobs
+from .metrics import PickMetrics
+from .skill import PickSkill, Round
+from .state import PICK_DOFS, RECORDED_DOFS, PickState
+
+__all__ = [
+    "PICK_ACTIONS",
+    "PICK_DOFS",
+    "PickConfig",
+    "PickMetrics",
+    "PickSkill",
+    "PickState",
+    "RECORDED_DOFS",
+    "Round",
+    "TASK",
+    "grasp_in_object",
+]
+
+#: the pick task, registered for the actions "pick-up" and "push"
+TASK = Task(
+    name="pick",
+    actions=PICK_ACTIONS,
+    skill=PickSkill,
+    config=PickConfig,
+    state=PickState,
+    fit=training_jobs,
+    metrics=PickMetrics,
+)

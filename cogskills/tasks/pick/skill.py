@@ -1,0 +1,576 @@
+r"""The pick-up / push skill: GMR tip path per phase, re-targeted on the sensed grasp point.
+
+Grasp point: the detector reports the object (its centre and heading); the
+skill learned where on the object to grasp (``grasp_in_object`` in the GMM
+skill's metrics: the demonstrations' grasp point in the object's
+gravity-aligned frame, canonical side) and places it on the fused detection
+(:func:`~cogskills.execution.grasp_point`).  A skill without that
+metric takes the detected target for the grasp point itself.  A leaf the memory
+answers for another object (its fallback) has its grasp point carried over by
+the two objects' measured sizes (:func:`~cogskills.execution.carry_grasp_over`:
+a top grasp keeps its depth below the top, a side pick-up its place as a fraction
+of the object's height, a push its height over the seabed; a side grasp or a push
+keeps its distance from the face).
+
+Pick-up: the GMR mean tip path of each phase (relative to the grasp point,
+mirrored to the task's side) is replayed in ``duration_mean`` seconds from
+the current tip, blended onto the grasp point.
+
+Push (``docs/autonomy.md``, "pick skill: push"): the reach and the push run
+along the asked direction, as demonstrated, and the push is closed on the
+tracked target.
+
+* *Line*: the asked direction :math:`n` (forward or to the side) is the line
+  the teacher pushed along, and the grasp point of a push was learned in that
+  line's frame (:func:`~cogskills.execution.push_heading`); it is placed on the
+  line along :math:`n` through the sensed object's centre, behind the face to
+  push, whatever heading the detector gives the object.  Like a pick-up's, the
+  push's reach places its goal on each new detection of the still object.
+* *Centre line*: during the push the path shifts across :math:`n` toward the
+  sensed centre (the across offset integrated at ``PUSH_CENTRE_GAIN``, at most
+  ``PUSH_CENTRE_MAX``), so the jaw keeps meeting an object that slides aside.
+* *Roll*: a push servoes the roll joint on the GMR of ``theta[3]`` (the
+  demonstrated roll, θ_i = f(t) of Santos eq. 2, mirrored to the side); the
+  jaw's roll changes how it meets a round stone.
+* *Distance*: the demonstrated push length :math:`D` is the GMR path's
+  largest advance along :math:`n`, reached where the path first comes within
+  ``PUSH_END_TOL`` of it.  When the path reaches that point the
+  phase clock holds and the jaw keeps pushing along :math:`n` at the
+  demonstrated mean speed until the sensed target has advanced as far as the
+  demonstrations moved the object (``push_advance`` in the leaf's metrics;
+  without it :math:`D - g`, :math:`g` the tip's free travel before the target
+  was seen to move), or the push has been extended by :math:`D/2`, or the arm
+  stalls (the tip lags the set-point by more than 5 cm).  Then the clock
+  resumes (the demonstrated rise).
+* *Again*: a push that ends with the object, seen afresh, short (advanced less
+  than any of its demonstrations moved it, ``push_advance_min``; without it, short
+  of the goal: the object slid off the jaw, or the arm ran out of reach) is made again,
+  at most ``PUSH_AGAIN`` times: after the rise the chain goes back to the
+  approach, and the learned approach, reach and push run on the object where
+  it is now seen.  The advance counts from where the object lay when the first
+  push began.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...execution._common import _smooth
+from ...execution._config import ExecutorConfig
+from ...execution._frames import PICK_DOFS, carry_grasp_over, grasp_point, pick_side
+from ...execution._skill import Command, SkillContext
+from ...execution._target import TargetFilter
+from ...geometry import euler_to_matrix, rot_z
+from ...skills import GMMSkill
+from ...validation import ValidationError
+from .config import PickConfig
+from .metrics import PickMetrics
+
+__all__ = [
+    "DEFAULT_DURATION",
+    "PATH_GAIN",
+    "PUSH_AGAIN",
+    "PUSH_CENTRE_GAIN",
+    "PUSH_CENTRE_MAX",
+    "PUSH_END_TOL",
+    "PUSH_MAX_EXTENSION",
+    "PUSH_MOVED",
+    "PUSH_STALL",
+    "REACH_SPEED",
+    "REACH_SETTLE",
+    "ROLL_GAIN",
+    "ROLL_RATE",
+    "SETTLE",
+    "SETTLED",
+    "PickSkill",
+    "Round",
+]
+
+#: sensed target displacement that counts as "the object started to move", m
+PUSH_MOVED = 0.01
+#: the demonstrated push ends where its path first comes this close to its largest advance, m
+#: (a pilot's tip creeps on by millimetres while it stops and rises)
+PUSH_END_TOL = 0.005
+#: the push is extended by at most this fraction of the demonstrated push length
+PUSH_MAX_EXTENSION = 0.5
+#: the push extension stops when the tip lags its set-point by more than this, m
+PUSH_STALL = 0.05
+#: goal adaptation of the push: the path's lateral offset follows the sensed object so that its
+#: centre stays on the line the tip pushes along (gain 1/s, largest offset m)
+PUSH_CENTRE_GAIN = 0.8
+PUSH_CENTRE_MAX = 0.05
+#: a push that ends short of what its demonstrations did is made again from the approach, at
+#: most this often (the default of ``PickConfig.push_again``)
+PUSH_AGAIN = PickConfig.push_again
+#: the GMR path is tracked with its velocity plus this pull onto the path (1/s; ``PickConfig.path_gain``)
+PATH_GAIN = PickConfig.path_gain
+#: the reach's speed limit (m/s): the tool nears the object slower than the safety limit
+#: (``PickConfig.reach_speed``)
+REACH_SPEED = PickConfig.reach_speed
+#: the roll DoF's goal follows the sensed target: gain (1/s) and rate limit (rad/s) of the pull
+ROLL_GAIN = 1.6
+ROLL_RATE = 0.7
+#: a phase ends when its path is played and the tip is this close to its end (m), or after
+#: this long settling (s; the reach, then the other phases)
+#: (the defaults of ``PickConfig.settled``, ``reach_settle`` and ``settle``)
+SETTLED = PickConfig.settled
+REACH_SETTLE = PickConfig.reach_settle
+SETTLE = PickConfig.settle
+#: a leaf stored without its demonstrated duration (a hand-built memory) replays its path in this long, s
+DEFAULT_DURATION = 3.0
+
+
+class Round(Enum):
+    """Which round of the task the chain is in (a push made again comes round from the approach)."""
+
+    #: the run's first round: its pushes start afresh
+    FIRST = "first"
+    #: the chain went back to the approach to push again
+    AGAIN = "again"
+
+
+def _last_seen(ctx: SkillContext) -> float:
+    """Robot time of the target's newest detection, s (``-inf`` for a tracker without one)."""
+    return float(getattr(ctx.target, "last_seen", -math.inf))
+
+
+class _PushState:
+    """Book-keeping of one closed-loop push (manipulation phase of a push)."""
+
+    def __init__(
+        self,
+        tip: NDArray[np.float64],
+        target: NDArray[np.float64],
+        axis: NDArray[np.float64],
+        length: float,
+        s_end: float,
+        speed: float,
+        advance: float | None = None,
+        origin: NDArray[np.float64] | None = None,
+        least: float | None = None,
+    ) -> None:
+        self.tip0 = np.array(tip, float)
+        # the advance counts from where the object lay when the first push began
+        self.target0 = np.array(target if origin is None else origin, float)
+        self.axis = np.array(axis, float)  # the asked direction n, horizontal unit vector
+        self.length = float(length)  # demonstrated push length D, m
+        self.s_end = float(s_end)  # phase fraction where the demonstrated push ends
+        self.speed = float(speed)  # demonstrated mean push speed, m/s
+        self.advance = None if advance is None else float(advance)  # demonstrated object advance, m
+        self.least = None if least is None else float(least)  # the least advance a demonstration made, m
+        self.gap: float | None = None  # free travel before the target moved, m
+        self.extension = 0.0  # extra push along the axis, m
+        self.lateral = np.zeros(3)  # goal adaptation: the path's shift across the axis, m
+        self.finished = False  # the push part is over (the rise follows)
+        self.stop_reason = ""
+
+    def moved(self, target: NDArray[np.float64]) -> float:
+        """Sensed target displacement along the push axis, m (what the push is for)."""
+        return float((np.asarray(target, float) - self.target0) @ self.axis)
+
+    def travelled(self, tip: NDArray[np.float64]) -> float:
+        """Tip travel along the push axis, m."""
+        return float((np.asarray(tip, float) - self.tip0) @ self.axis)
+
+    def centre(self, tip: NDArray[np.float64], target: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """Shift the path across the axis toward the sensed object's centre line; the shift (3,).
+
+        The horizontal part of tip-to-object across the push axis is integrated
+        at ``PUSH_CENTRE_GAIN`` (at most ``PUSH_CENTRE_MAX``): a tip that meets
+        a round object off its centre line would push it aside and slide off.
+        """
+        d = np.asarray(target, float) - np.asarray(tip, float)
+        d[2] = 0.0
+        across = d - float(d @ self.axis) * self.axis
+        self.lateral = self.lateral + PUSH_CENTRE_GAIN * dt * across
+        n = float(np.linalg.norm(self.lateral))
+        if n > PUSH_CENTRE_MAX:
+            self.lateral *= PUSH_CENTRE_MAX / n
+        out: NDArray[np.float64] = self.lateral
+        return out
+
+    def goal(self) -> float:
+        """Target advance along the push axis that ends the push: the demonstrated object
+        advance when the skill learned it, else ``D - gap`` (``D`` before contact is seen),
+        ``D`` the demonstrated tip advance along that axis."""
+        if self.advance is not None:
+            return self.advance
+        return self.length - (self.gap if self.gap is not None else 0.0)
+
+    def observe(self, tip: NDArray[np.float64], target: NDArray[np.float64]) -> None:
+        """Note the free travel when the target first moves."""
+        if self.gap is None and self.moved(target) >= PUSH_MOVED:
+            self.gap = max(0.0, self.travelled(tip) - self.moved(target))
+
+    def short(self, target: NDArray[np.float64]) -> bool:
+        """The push has ended with the sensed object short: it advanced less than any
+        demonstration moved it (``least``; without it, less than the goal)."""
+        return self.finished and self.moved(target) < (self.goal() if self.least is None else self.least)
+
+    def should_extend(
+        self, tip: NDArray[np.float64], target: NDArray[np.float64], setpoint: NDArray[np.float64]
+    ) -> bool:
+        """The stopping rule, asked once the demonstrated push is played: push on?"""
+        if self.finished:
+            return False
+        if self.moved(target) >= self.goal():
+            self.stop_reason = "distance"
+        elif self.extension >= PUSH_MAX_EXTENSION * self.length:
+            self.stop_reason = "extension limit"
+        elif self.extension > 0 and float(np.linalg.norm(np.asarray(setpoint) - tip)) > PUSH_STALL:
+            self.stop_reason = "stalled"
+        else:
+            return True
+        self.finished = True
+        return False
+
+
+class PickSkill:
+    """Pick-up / push: GMR tip path per phase, re-targeted on the sensed grasp point.
+
+    Every phase needs the memory's ``"gmm"`` skill of its leaf (a
+    :class:`~cogskills.skills.GMMSkill` over the phase's normalised time with the
+    tip path relative to the grasp point among its outputs); its metrics give the
+    demonstrated duration.
+
+    Parameters
+    ----------
+    config : ExecutorConfig
+        The executor's settings (the control tick, the speed limit, the target hold time).
+    pick : PickConfig, optional
+        The task's settings; by default ``config.tasks["pick"]`` (or the defaults).
+    """
+
+    def __init__(self, config: ExecutorConfig, pick: PickConfig | None = None) -> None:
+        self.cfg = config
+        self.pick = pick if pick is not None else config.task_settings("pick", PickConfig)
+        self.ref: NDArray[np.float64] = np.zeros((2, 3))
+        self.T = 1.0
+        self.g = np.zeros(3)
+        self.S = np.ones(3)
+        self.p0 = np.zeros(3)
+        self.wait = 0.0
+        self.settle = 0.0
+        self.phase = ""  # the phase being run (the reach pins its path's end on the grasp point)
+        self.clock = 0.0
+        self.push: _PushState | None = None
+        self.roll_ref: NDArray[np.float64] | None = None
+        self.offset: NDArray[np.float64] | None = None  # learned grasp point, object frame
+        self._seen_at = -math.inf  # capture time of the detection the goal was last placed on
+        self._first: _PushState | None = None  # the run's first push (its origin and goal carry over)
+        self._pushes = 0  # pushes made in this run
+        self.round = Round.FIRST
+
+    # ------------------------------------------------------------ the skill protocol
+    @property
+    def phase_rate(self) -> None:
+        """None: the GMR path has no canonical system to slow down (nothing logged)."""
+        return None
+
+    def memory_kind(self, phase: str) -> str:
+        """The leaf's GMM skill in every phase."""
+        return "gmm"
+
+    def task_state(self, ctx: SkillContext) -> None:
+        """No task-frame state: the pick skill works on the tip path in the world."""
+        return None
+
+    def needs_target(self, phase: str) -> bool:
+        """New detections are needed in the approach only: the reach places its goal on those
+        that come, and the manipulation runs on the fused estimate (the jaw may hide the object)."""
+        return phase == "approach"
+
+    # ------------------------------------------------------------ the grasp point
+    @staticmethod
+    def _offset(answer: object) -> NDArray[np.float64] | None:
+        """The learned grasp point in the object's frame (canonical side), if the skill has one."""
+        off = PickMetrics.of(answer).grasp_in_object
+        return None if off is None else np.asarray(off, float)
+
+    def _grasp_point(self, ctx: SkillContext, at_rest: bool = False) -> NDArray[np.float64]:
+        """Where to grasp: the learned offset on the fused detection, or the detection itself.
+
+        ``at_rest``: the object lies still (a pick-up before the jaw closes), so its fused
+        position at the newest detection is taken, not predicted on to the present."""
+        pos, angles = ctx.target.pos, ctx.target.angles
+        seen = getattr(ctx.target, "seen_pos", None) if at_rest else None
+        if seen is not None:
+            pos = seen
+        if pos is None:
+            raise ValidationError("the pick skill needs a sensed target")
+        if self.offset is None or angles is None:
+            return np.array(pos, float)
+        if ctx.task.action == "push":  # learned in the frame of the line the teacher pushed along
+            n = self._nominal(ctx)
+            yaw = math.atan2(float(n[1]), float(n[0]))
+        else:
+            yaw = float(angles[2])
+        return grasp_point(np.asarray(pos, float), yaw, self.offset, float(self.S[1]))
+
+    def distance(self, ctx: SkillContext) -> float | None:
+        """``d`` the network reads: the tip to the grasp point on the fused detection (None: the robot's own)."""
+        if self.offset is None or ctx.target.pos is None:
+            return None
+        return float(np.linalg.norm(self._grasp_point(ctx) - np.asarray(ctx.obs.ee_pose[:3], float)))
+
+    # ------------------------------------------------------------ push geometry
+    def _nominal(self, ctx: SkillContext) -> NDArray[np.float64]:
+        """Asked push direction (world, horizontal): forward, or to the task's side."""
+        local = np.array([1.0, 0.0, 0.0]) if ctx.task.grasp == "front" else np.array([0.0, self.S[1], 0.0])
+        out: NDArray[np.float64] = rot_z(float(ctx.obs.vehicle_pose[5])) @ local
+        return out
+
+    @staticmethod
+    def _push_advance(answer: object, name: str = "push_advance") -> float | None:
+        """The push's demonstrated effect: the object's mean (``push_advance``) or least
+        (``push_advance_min``) advance along the pushed line, m."""
+        metrics = PickMetrics.of(answer)
+        adv: float | None = metrics.push_advance_min if name == "push_advance_min" else metrics.push_advance
+        return adv
+
+    @staticmethod
+    def _skill(ctx: SkillContext) -> GMMSkill:
+        ans = ctx.answer
+        if ans is None:
+            raise ValidationError("the pick skill needs the leaf's GMM skill from the memory in every phase")
+        if not isinstance(ans.model, GMMSkill):
+            raise ValidationError(
+                f"the memory's {ans.kind!r} skill {ans.skill_id} at {'/'.join(ans.key)} is a "
+                f"{type(ans.model).__name__}, not a GMMSkill; re-train the pick skills"
+            )
+        return ans.model
+
+    def enter(self, phase: str, ctx: SkillContext) -> None:
+        """Sample the phase's GMR tip path and re-target it on the sensed grasp point."""
+        obs = ctx.obs
+        skill = self._skill(ctx)
+        outs = list(skill.outputs_)
+        missing = [n for n in PICK_DOFS if n not in outs]
+        if missing:
+            raise ValidationError(
+                f"the pick skill's GMM lacks outputs {missing}; re-train it on canonical "
+                f"pick demonstrations (cogskills.execution.canonical_pick_demo)"
+            )
+        idx = [outs.index(n) for n in PICK_DOFS]
+        s = np.linspace(0.0, 1.0, 201)[:, None]
+        pred = np.asarray(skill.predict(s))
+        self.ref = pred[:, idx]
+        # the demonstrated roll joint angle (canonical side), held by a push
+        self.roll_ref = pred[:, outs.index("theta[3]")] if "theta[3]" in outs else None
+        answer = ctx.answer
+        metrics = PickMetrics.of(answer)
+        self.T = float(metrics.duration_mean if metrics.duration_mean is not None else DEFAULT_DURATION)
+        is_push = ctx.task.action == "push"
+        target = ctx.target.pos
+        if target is None:
+            raise ValidationError("the pick skill needs a sensed target at phase entry")
+        self.offset = self._offset(answer)
+        ext = getattr(ctx.target, "extent", None)
+        leaf_ext = metrics.object_extent
+        if (
+            self.offset is not None
+            and answer is not None
+            and answer.key.object != ctx.task.object
+            and ext is not None
+            and leaf_ext is not None
+        ):
+            learned = self.offset
+            self.offset = carry_grasp_over(
+                learned, ctx.task.grasp, np.asarray(leaf_ext, float), np.asarray(ext, float), ctx.task.action
+            )
+            ctx.log.event(
+                obs.time,
+                "grasp point carried over",
+                phase=phase,
+                learned_on=answer.key.object,
+                learned=[float(v) for v in learned],
+                carried=[float(v) for v in self.offset],
+                extent=[float(v) for v in ext],
+                leaf_extent=[float(v) for v in leaf_ext],
+            )
+        yaw = float(obs.vehicle_pose[5])
+        y_rel = float((rot_z(yaw).T @ (np.asarray(target, float) - obs.vehicle_pose[:3]))[1])
+        self.S = np.array([1.0, pick_side(ctx.task.grasp, ctx.task.action, y_rel), 1.0])
+        if phase != "manipulation" or not is_push:
+            self.g = self._grasp_point(ctx)
+            ctx.log.event(
+                obs.time, "grasp point", phase=phase, point=[float(v) for v in self.g], learned=self.offset is not None
+            )
+        self.p0 = np.array(obs.ee_pose[:3], float)
+        self.phase = phase  # the reach pins its path's end on the grasp point and follows new detections
+        self._seen_at = _last_seen(ctx)
+        self.wait = 1.0 if (phase == "manipulation" and not is_push) else 0.0
+        self.settle = 0.0
+        self.clock = 0.0
+        self.push = None
+        if phase == "approach":
+            if self.round is Round.FIRST:  # a new run: its pushes start afresh
+                self._first, self._pushes = None, 0
+            self.round = Round.FIRST
+        if is_push and phase == "manipulation":
+            nominal = self._nominal(ctx)
+            self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
+            adv = (self.S * (self.ref - self.ref[0])) @ nominal
+            i_end = int(np.argmax(adv >= float(adv.max()) - PUSH_END_TOL))
+            length = float(adv[i_end])
+            s_end = i_end / (self.ref.shape[0] - 1)
+            speed = length / max(s_end * self.T, self.cfg.dt)
+            advance = self._push_advance(answer)
+            first = self._first
+            origin = None if first is None else first.target0
+            least = self._push_advance(answer, "push_advance_min")
+            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, origin, least)
+            if first is None:
+                self._first = self.push
+            else:
+                self.push.gap = first.gap  # the goal of a push made again is the first one's
+            self._pushes += 1
+            ctx.log.event(obs.time, "push", length=length, speed=speed, advance=advance, attempt=self._pushes)
+
+    def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        n = self.ref.shape[0] - 1
+        s = min(max(tp / self.T, 0.0), 1.0)
+        f = s * n
+        i = min(int(f), n - 1)
+        a = f - i
+        rel = (1 - a) * self.ref[i] + a * self.ref[i + 1]
+        drel = (self.ref[i + 1] - self.ref[i]) * n / self.T if s < 1.0 else np.zeros(3)
+        off = self.p0 - self.g - self.S * self.ref[0]
+        b = _smooth(s)
+        db = (30 * s * s * (1 - s) ** 2) / self.T if s < 1.0 else 0.0
+        p = self.g + self.S * rel + off * (1 - b)
+        v = self.S * drel - off * db
+        if self.phase == "reach":  # the reach ends on the grasp point itself (d = 0)
+            end = self.S * self.ref[-1]
+            p = p - end * b
+            v = v - end * db
+        return p, v
+
+    def _push_again(self, ctx: SkillContext, ps: _PushState) -> bool:
+        """Make the ended push again?  Once it is short, seen afresh, and pushes are left; logged."""
+        tgt = ctx.target.pos
+        if tgt is None or self._pushes > self.pick.push_again:
+            return False
+        # judged on a fresh sighting only: an object not seen since is not known to be short
+        if ctx.obs.time - _last_seen(ctx) > self.cfg.target_hold_time:
+            return False
+        here = np.asarray(tgt, float)
+        if not ps.short(here):
+            return False
+        ctx.log.event(
+            ctx.obs.time, "push again", reason=ps.stop_reason, moved=ps.moved(here), goal=ps.goal(), least=ps.least
+        )
+        return True
+
+    def _push_roll_rate(self, ctx: SkillContext, t_path: float) -> float:
+        """A push holds the jaw at the demonstrated roll joint angle (GMR of theta[3] over s)."""
+        obs = ctx.obs
+        if self.roll_ref is None or obs.joint_positions.size < 4:
+            return 0.0
+        n = self.roll_ref.shape[0] - 1
+        want = self.S[1] * float(np.interp(min(max(t_path / self.T, 0.0), 1.0) * n, np.arange(n + 1), self.roll_ref))
+        return float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
+
+    def _roll_rate(self, ctx: SkillContext) -> float:
+        """Turn the jaw so it closes across the target's narrow side (sensed target yaw)."""
+        r_tip = euler_to_matrix(ctx.obs.ee_pose[3:])
+        x_t, y_t = r_tip[:, 0], r_tip[:, 1]
+        angles = ctx.target.angles
+        yaw = 0.0 if angles is None else float(angles[2])
+        want = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+        want = want - (want @ x_t) * x_t
+        n = float(np.linalg.norm(want))
+        if n < 1e-6:
+            return 0.0
+        want /= n
+        if want @ y_t < 0:
+            want = -want
+        err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
+        return float(np.clip(ROLL_GAIN * err, -ROLL_RATE, ROLL_RATE))
+
+    def _push_setpoint(self, ctx: SkillContext, ps: _PushState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Set-point and feed-forward velocity of the closed-loop push."""
+        obs = ctx.obs
+        tip = np.asarray(obs.ee_pose[:3], float)
+        tgt = np.asarray(ctx.target.pos, float)
+        ps.observe(tip, tgt)
+        shift = ps.centre(tip, tgt, self.cfg.dt) if not ps.finished else ps.lateral
+        hold = self.clock >= ps.s_end * self.T and not ps.finished
+        if hold:
+            p, _ = self._ref(ps.s_end * self.T)
+            p = p + ps.axis * ps.extension + shift
+            if ps.should_extend(tip, tgt, p):
+                ps.extension += ps.speed * self.cfg.dt
+                return p + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
+            ctx.log.event(
+                obs.time,
+                "push end",
+                reason=ps.stop_reason,
+                moved=ps.moved(tgt),
+                goal=ps.goal(),
+                extension=ps.extension,
+            )
+        p, v = self._ref(self.clock)
+        self.clock += self.cfg.dt
+        return p + ps.axis * ps.extension + shift, v
+
+    def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
+        """Track the re-targeted tip path; close the jaw, hold the roll, end the phase at the path's end."""
+        obs = ctx.obs
+        act = ctx.task.action
+        grip = True if (act == "push" or phase == "manipulation") else False
+        if self.wait > 0:
+            self.wait -= self.cfg.dt
+            self.p0 = np.array(obs.ee_pose[:3], float)
+            if self.wait <= 0 and isinstance(ctx.target, TargetFilter):
+                ctx.target.carry(obs)  # the jaw holds the object: it moves with the tool from here
+            # the lift starts when the jaw has closed: the phase clock restarts; the model's path
+            # starts here (the tip on its first point, at rest)
+            ee = np.array([0.0, 0.0, 0.0, self._roll_rate(ctx)])
+            return Command(ee=ee, gripper=grip, restart_clock=True, model=(None, ee.copy()))
+        kp = self.pick.path_gain
+        seen = _last_seen(ctx)
+        if self.phase == "reach" and seen > self._seen_at:
+            # a new detection of the still object (nearer, so better): the reach's goal follows it
+            self.g = self._grasp_point(ctx, at_rest=True)
+            self._seen_at = seen
+        tip = np.asarray(obs.ee_pose[:3], float)
+        if self.push is not None:
+            p, v = self._push_setpoint(ctx, self.push)
+            t_path = self.clock
+        else:
+            p, v = self._ref(tp)
+            t_path = tp
+        vel = v + kp * (p - tip)
+        # the model's own command: the GMR path at the phase clock, tracked, its goal adapted to
+        # the sensed object's centre line (no push extension)
+        p_m, v_m = (self._ref(t_path)) if self.push is not None else (p, v)
+        if self.push is not None:
+            p_m = p_m + self.push.lateral
+        if self.push is not None and self.push.extension == 0.0:
+            p_m, v_m = p, v
+        vel_m = v_m + kp * (p_m - tip)
+        vmax = self.pick.reach_speed if phase == "reach" else self.cfg.ee_speed_limit
+        n = float(np.linalg.norm(vel))
+        if n > vmax:
+            vel *= vmax / n
+        w = self._push_roll_rate(ctx, t_path) if act == "push" else self._roll_rate(ctx)
+        cmd = Command(ee=np.array([*vel, w]), gripper=grip, model=(None, np.array([*vel_m, w])))
+        err = float(np.linalg.norm(p - tip))
+        if t_path >= self.T:
+            self.settle += self.cfg.dt
+            if err < self.pick.settled or self.settle > (
+                self.pick.reach_settle if phase == "reach" else self.pick.settle
+            ):
+                if phase == "manipulation" and self.push is not None and self._push_again(ctx, self.push):
+                    cmd.next_phase = "approach"  # come round again onto the object where it now lies
+                    self.round = Round.AGAIN
+                elif phase == "manipulation":
+                    cmd.done = True
+                else:
+                    cmd.next_phase = "reach" if phase == "approach" else "manipulation"
+        return cmd

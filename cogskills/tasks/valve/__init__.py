@@ -1,0 +1,41 @@
+"""The valve-turning task: its state, settings, skill, training recipe and fit records.
+
+Carrera et al. (2015) turn the valve with a learned approach and reach (the
+regime-blended p-DMP of Santos et al.) and a torque-limited turning controller.
+"""
+
+from .._registry import Task
+from .config import VALVE_KINDS, ValveConfig
+from .fit import PDMP_KIND, SINGLE_KIND, fit_valve_skills, group_by_regime, training_jobs, valve_segment
+from .metrics import DMPFit, ValveMetrics
+from .skill import Recovery, Turn, ValveSkill
+from .state import DOF_NAMES, ValveState
+
+__all__ = [
+    "DMPFit",
+    "DOF_NAMES",
+    "PDMP_KIND",
+    "Recovery",
+    "SINGLE_KIND",
+    "TASK",
+    "Turn",
+    "VALVE_KINDS",
+    "ValveConfig",
+    "ValveMetrics",
+    "ValveSkill",
+    "ValveState",
+    "fit_valve_skills",
+    "group_by_regime",
+    "valve_segment",
+]
+
+#: the valve task, registered for action "valve-turn"
+TASK = Task(
+    name="valve-turn",
+    actions=("valve-turn",),
+    skill=ValveSkill,
+    config=ValveConfig,
+    state=ValveState,
+    fit=training_jobs,
+    metrics=ValveMetrics,
+)

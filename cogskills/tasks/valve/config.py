@@ -1,0 +1,100 @@
+"""The valve task's settings: contact, turn, torque limits, regrasps, which model runs the DMP phases."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ...execution._config import VALVE_KINDS
+from ...skills import INFLUENCE_MODES
+from ...validation import ValidationError, check_array, check_positive
+
+__all__ = ["VALVE_KINDS", "ValveConfig"]
+
+
+@dataclass(frozen=True)
+class ValveConfig:
+    """Settings of the valve task (validated on construction).
+
+    Attributes
+    ----------
+    contact_force : float, default 3.0
+        F/T force (N) that ends the valve reach.
+    turn_angle : float, default 88 degrees
+        Desired valve angle, rad.
+    torque_soft, torque_limit : float, default 5.0, 7.5
+        F/T torque (N m) where the turning rate starts to drop and reaches 0.
+    max_regrasps : int, default 2
+        Re-reaches allowed after the grip slipped or the contact was lost.
+    slip_torque : float, default 0.5
+        Torque about the tool's axis (N m, running mean over about 0.5 s; positive as the
+        valve resists the turn) that the F/T sensor feels while the grip turns the valve.
+        A roll the vision calls a slip (the tool ``slip_margin`` past the sensed bar) is one
+        only when the tool has also rolled that far since it last felt this much: the bar's
+        track lags a turning bar (by up to 0.45 rad on development seeds), while the
+        panel's valves resist a turn with 1-2 N m.  0 judges a slip by vision alone.
+    slip_margin : float, default 0.3
+        A grip has slipped when the tool rolled this much more than the bar was seen to
+        turn, and this much since it last felt the valve's resistance, rad.
+    kind_valve : {"pdmp", "dmp"}, default "pdmp"
+        Model kind of the valve skill: ``"pdmp"`` (the regime-blended
+        :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
+        :class:`~cogskills.skills.AttractorDMP`, the single-strategy baseline).
+    influence : {"inverse_distance", "inverse_square", "paper"} or None, default None
+        How the p-DMP weights its regime groups at run time; ``None`` keeps the stored
+        model's own setting (``ParametricDMP.influence``).
+    reach_mode : {"guarded", "dmp"}, default "guarded"
+        How the valve skill runs its DMPs: ``"guarded"`` (the name kept for compatibility)
+        with the general DMP extensions (goal adaptation of the roll, phase stopping), or
+        ``"dmp"``, the bare DMPs (the ablation); in both the command is the DMP's own
+        output, F/T contact ends the reach and the safety layer applies.
+    valve_frame_offset : tuple of 3 float, default (0.0125, 0.0, 0.0)
+        Offset (target frame) from the sensed target point to the valve-frame origin, m.
+    """
+
+    contact_force: float = 3.0
+    turn_angle: float = math.radians(88.0)
+    torque_soft: float = 5.0
+    torque_limit: float = 7.5
+    max_regrasps: int = 2
+    slip_torque: float = 0.5
+    slip_margin: float = 0.3
+    kind_valve: str = "pdmp"
+    influence: str | None = None
+    reach_mode: str = "guarded"
+    valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("contact_force", "turn_angle", "torque_limit", "slip_margin"):
+            check_positive(name, getattr(self, name))
+        check_positive("slip_torque", self.slip_torque, strict=False)
+        if not 0 <= self.torque_soft < self.torque_limit:
+            raise ValidationError(
+                f"Expected 0 <= torque_soft < torque_limit, got {self.torque_soft}, {self.torque_limit}"
+            )
+        if isinstance(self.max_regrasps, bool) or not isinstance(self.max_regrasps, (int, np.integer)):
+            raise ValidationError(f"max_regrasps must be an int >= 0, got {self.max_regrasps!r}")
+        if self.max_regrasps < 0:
+            raise ValidationError(f"max_regrasps must be an int >= 0, got {self.max_regrasps!r}")
+        if self.kind_valve == "regime-dmp":
+            raise ValidationError(
+                "kind_valve must be 'pdmp' or 'dmp'; the regime blend 'regime-dmp' is the p-DMP with "
+                "influence='inverse_square': use kind_valve='pdmp', influence='inverse_square'"
+            )
+        if self.kind_valve not in VALVE_KINDS:
+            raise ValidationError(f"kind_valve must be 'pdmp' or 'dmp', got {self.kind_valve!r}")
+        if self.influence is not None and self.influence not in INFLUENCE_MODES:
+            raise ValidationError(
+                f"influence must be None (the stored model's) or one of {', '.join(INFLUENCE_MODES)}, "
+                f"got {self.influence!r}"
+            )
+        if self.reach_mode not in ("guarded", "dmp"):
+            raise ValidationError(f"reach_mode must be 'guarded' or 'dmp', got {self.reach_mode!r}")
+        check_array("valve_frame_offset", self.valve_frame_offset, shape=(3,))
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """The names of the settings (the keywords ``ExecutorConfig`` once took for them)."""
+        return tuple(f.name for f in fields(cls))
