@@ -16,6 +16,7 @@ import pytest
 from cogskills import ValidationError
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.skills import AttractorDMP
+from cogskills.tasks.valve import ValveConfig
 from cogskills.testing import KinematicRobot
 
 _REACH = 1  # phase index of "reach" in the run log
@@ -60,7 +61,7 @@ def _executor(memory, robot, *, scripted=None, **cfg):
         action="valve-turn",
         object="valve",
         grasp="front",
-        config=ExecutorConfig(kind_valve="dmp", **cfg),
+        config=ExecutorConfig(tasks={"valve-turn": ValveConfig(kind_valve="dmp", **cfg)}),
     )
     if scripted is not None:
         real = ex.probe_phase
@@ -80,12 +81,12 @@ def _robot(**kw):
 @pytest.mark.parametrize("mode", ["open-loop", "", "DMP"])
 def test_reach_mode_is_validated(mode):
     with pytest.raises(ValidationError, match="reach_mode must be 'guarded' or 'dmp'"):
-        ExecutorConfig(reach_mode=mode).check()
+        ValveConfig(reach_mode=mode)
 
 
 def test_reach_mode_default_is_guarded():
-    assert ExecutorConfig().check().reach_mode == "guarded"
-    assert ExecutorConfig(reach_mode="dmp").check().reach_mode == "dmp"
+    assert ValveConfig().reach_mode == "guarded"
+    assert ValveConfig(reach_mode="dmp").reach_mode == "dmp"
 
 
 # --------------------------------------------------------------------------- reach modes
@@ -243,8 +244,8 @@ def test_a_grip_that_turns_nothing_and_feels_nothing_slips(memory):
 
 def test_slip_torque_is_validated():
     with pytest.raises(ValidationError, match="slip_torque must be finite and >= 0"):
-        ExecutorConfig(slip_torque=-0.1).check()
-    assert ExecutorConfig(slip_torque=0.0).check().slip_torque == 0.0
+        ValveConfig(slip_torque=-0.1)
+    assert ValveConfig(slip_torque=0.0).slip_torque == 0.0
 
 
 # --------------------------------------------------------------------------- turning

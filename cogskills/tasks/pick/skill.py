@@ -412,24 +412,28 @@ class PickSkill:
                 self._first, self._pushes = None, 0
             self.round = Round.FIRST
         if is_push and phase == "manipulation":
-            nominal = self._nominal(ctx)
-            self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
-            adv = (self.S * (self.ref - self.ref[0])) @ nominal
-            i_end = int(np.argmax(adv >= float(adv.max()) - PUSH_END_TOL))
-            length = float(adv[i_end])
-            s_end = i_end / (self.ref.shape[0] - 1)
-            speed = length / max(s_end * self.T, self.cfg.dt)
-            advance = self._push_advance(answer)
-            first = self._first
-            origin = None if first is None else first.target0
-            least = self._push_advance(answer, "push_advance_min")
-            self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, origin, least)
-            if first is None:
-                self._first = self.push
-            else:
-                self.push.gap = first.gap  # the goal of a push made again is the first one's
-            self._pushes += 1
-            ctx.log.event(obs.time, "push", length=length, speed=speed, advance=advance, attempt=self._pushes)
+            self._start_push(ctx, target, metrics)
+
+    def _start_push(self, ctx: SkillContext, target: NDArray[np.float64], metrics: PickMetrics) -> None:
+        """The push's closed loop from here: the demonstrated push's length, end and speed, its goal."""
+        nominal = self._nominal(ctx)
+        self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
+        adv = (self.S * (self.ref - self.ref[0])) @ nominal
+        i_end = int(np.argmax(adv >= float(adv.max()) - PUSH_END_TOL))
+        length = float(adv[i_end])
+        s_end = i_end / (self.ref.shape[0] - 1)
+        speed = length / max(s_end * self.T, self.cfg.dt)
+        advance = metrics.push_advance
+        first = self._first
+        origin = None if first is None else first.target0
+        least = metrics.push_advance_min
+        self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, origin, least)
+        if first is None:
+            self._first = self.push
+        else:
+            self.push.gap = first.gap  # the goal of a push made again is the first one's
+        self._pushes += 1
+        ctx.log.event(ctx.obs.time, "push", length=length, speed=speed, advance=advance, attempt=self._pushes)
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = self.ref.shape[0] - 1
