@@ -103,7 +103,7 @@ class ExecutorConfig:
         with 1e-4 the object flickered there and re-planned the approach four times
         (development seed 7).
     tasks : mapping of str to a task's settings, default {}
-        Each task's own settings by task name (:attr:`cogskills.tasks.Task.name`), e.g.
+        Each task's own settings by task name (``cogskills.tasks.Task.name``), e.g.
         ``{"valve-turn": ValveConfig(kind_valve="dmp")}``; a task without an entry runs
         with its defaults.  The skill factory of a task receives this config and its own
         settings (:meth:`task_settings`).
@@ -113,7 +113,7 @@ class ExecutorConfig:
     The valve task's settings (``contact_force``, ``turn_angle``, ``torque_soft``,
     ``torque_limit``, ``max_regrasps``, ``slip_torque``, ``kind_valve``, ``influence``,
     ``reach_mode``, ``valve_frame_offset``) live in
-    :class:`~cogskills.tasks.valve.ValveConfig`.  They are still accepted as keywords
+    ``cogskills.tasks.valve.ValveConfig``.  They are still accepted as keywords
     (with a DeprecationWarning: they are folded into ``tasks["valve-turn"]``) and read as
     attributes (the valve task's value).
     """
@@ -194,7 +194,7 @@ class ExecutorConfig:
 
     @property
     def contact_force(self) -> float:
-        """The valve task's ``contact_force`` (:class:`~cogskills.tasks.valve.ValveConfig`)."""
+        """The valve task's ``contact_force`` (``cogskills.tasks.valve.ValveConfig``)."""
         return float(self._valve().contact_force)
 
     @property

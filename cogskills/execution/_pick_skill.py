@@ -1,4 +1,4 @@
-"""The pick-up / push skill, at its former path: it lives in :mod:`cogskills.tasks.pick.skill`."""
+"""The pick-up / push skill, at its former path: it lives in ``cogskills.tasks.pick.skill``."""
 
 from ..tasks.pick.skill import (
     PATH_GAIN,

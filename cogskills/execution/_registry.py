@@ -1,4 +1,4 @@
-"""Which skill runs which action: the executor's view of the task registry (:mod:`cogskills.tasks`)."""
+"""Which skill runs which action: the executor's view of the task registry (``cogskills.tasks``)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ class _NoSettings:
 def register_skill(action: str, factory: SkillFactory, *, replace: bool = False) -> None:
     """Run ``factory(config)``'s skill for ``action`` (a label of ``cogskills.labels.ACTIONS``).
 
-    A thin form of :func:`cogskills.tasks.register`: the skill becomes a task of its own
+    A thin form of ``cogskills.tasks.register``: the skill becomes a task of its own
     (named ``"skill:<action>"``, with no settings, state or training recipe).
 
     Parameters
@@ -70,7 +70,7 @@ def registered_actions() -> tuple[str, ...]:
 
 
 def skill_for(action: str, config: ExecutorConfig) -> Skill:
-    """A new skill for ``action`` (its task's, :func:`cogskills.tasks.get`); raises ValidationError
+    """A new skill for ``action`` (its task's, ``cogskills.tasks.get``); raises ValidationError
     naming the registered actions."""
     from .. import tasks
 

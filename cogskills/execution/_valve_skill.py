@@ -1,4 +1,4 @@
-"""The valve-turning skill, at its former path: it lives in :mod:`cogskills.tasks.valve.skill`."""
+"""The valve-turning skill, at its former path: it lives in ``cogskills.tasks.valve.skill``."""
 
 from ..tasks.valve.skill import (
     HOLD_GAIN,
