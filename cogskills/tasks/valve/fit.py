@@ -108,7 +108,7 @@ def valve_segment(d: Demonstration, phase: str) -> Demonstration:
 
     * the approach runs from the start to the first sample not labelled approach;
     * the reach runs from there to the onset of the turn: the first sample where the
-      tool's roll (:data:`~cogskills.tasks.valve.state.EE_ROLL`) has left its value at the reach's start by
+      tool's roll (``EE_ROLL``) has left its value at the reach's start by
       :data:`TURN_ONSET`, traced back while the roll still moved by more than
       :data:`TURN_STEP` a sample.  The reach so ends where the tool met the bar
       (the pilot turns as soon as the F/T sensor feels the contact).

@@ -175,7 +175,7 @@ class ValveSkill:
         return phase == "approach"
 
     def task_state(self, ctx: SkillContext) -> NDArray[np.float64]:
-        """The 8 DoF in the valve frame built from the target estimate, shape (8,) (:class:`ValveState`)."""
+        """The 8 DoF in the valve frame built from the target estimate, shape (8,) (``ValveState``)."""
         o, R = self.frame(ctx)
         return ValveState.from_frame(ctx.obs.vehicle_pose, ctx.obs.ee_pose, o, R).as_array()
 
