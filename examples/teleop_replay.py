@@ -16,6 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import cogskills.tasks  # noqa: F401  (registers the built-in tasks' skills with the executor)
 import trainers
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory

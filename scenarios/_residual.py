@@ -16,6 +16,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 
+import cogskills.tasks  # noqa: F401  (registers the built-in tasks' skills with the executor)
 from cogskills.execution import Executor, Observation, RunResult
 from cogskills.validation import ValidationError
 

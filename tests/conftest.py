@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+# the built-in tasks register their skills with the executor, as an application's import does
+import cogskills.tasks  # noqa: F401
+
 matplotlib.use("Agg")
 
 settings.register_profile(

@@ -2,8 +2,8 @@
 
 :class:`Executor` runs T(a, o, g) = approach -> reach -> manipulation on any
 :class:`Robot`, reading its skills from the skill memory through a
-:class:`MemoryProbe`; the task's :class:`Skill` (chosen by action, see
-:func:`register_skill`) sees each tick through a :class:`SkillContext` and
+:class:`MemoryProbe`; the task's :class:`Skill` (handed to it, or found by action among the
+registered tasks, see ``cogskills.tasks`` and :func:`register_skill`) sees each tick through a :class:`SkillContext` and
 answers with a :class:`Command`; a :class:`TargetFilter` fuses the robot's
 target detections (:class:`Detection`, latency compensated, outliers gated), and a
 :class:`ContextInference` the object, grasp and phase the robot infers.  Every run fills a :class:`RunLog` (NPZ + JSON),
@@ -11,6 +11,7 @@ with the learned share of every tick (:func:`learned_share`).  :class:`PhaseStop
 :func:`goal_shift` are the general DMP extensions a skill may use.
 """
 
+import sys
 import warnings
 from typing import Any
 
@@ -31,12 +32,10 @@ from ._frames import (
     tool_roll,
 )
 from ._log import SHARE_EPS, RunLog, learned_share
-from ._pick_skill import PickSkill
 from ._probe import MANIFEST_NAME, MemoryProbe, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
 from ._skill import Command, Skill, SkillBase, SkillContext
 from ._target import TargetFilter
-from ._valve_skill import ValveSkill
 from .robot import CurrentInput, Described, Detection, Observation, Redetecting, Robot, RobotDescription
 
 __all__ = [
@@ -53,7 +52,6 @@ __all__ = [
     "Observation",
     "PICK_DOFS",
     "PhaseStopping",
-    "PickSkill",
     "Redetecting",
     "Robot",
     "RobotDescription",
@@ -69,7 +67,6 @@ __all__ = [
     "TargetFilter",
     "TrainingManifest",
     "VALVE_KINDS",
-    "ValveSkill",
     "canonical_pick_demo",
     "carry_grasp_over",
     "decide_grasp",
@@ -94,7 +91,22 @@ _DEPRECATED: dict[str, tuple[str, Any]] = {
 }
 
 
+#: skills that moved into their tasks' packages: (module, name); the tasks sit above the
+#: executor, so the old names are looked up among the loaded modules, not imported
+_MOVED = {
+    "ValveSkill": ("cogskills.tasks.valve.skill", "cogskills.tasks.valve.ValveSkill"),
+    "PickSkill": ("cogskills.tasks.pick.skill", "cogskills.tasks.pick.PickSkill"),
+}
+
+
 def __getattr__(name: str) -> Any:
+    if name in _MOVED:
+        module, new = _MOVED[name]
+        loaded = sys.modules.get(module)
+        if loaded is None:
+            raise AttributeError(f"cogskills.execution.{name} moved to {new}; import it from there")
+        warnings.warn(f"cogskills.execution.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
+        return getattr(loaded, name)
     if name in _DEPRECATED:
         what, obj = _DEPRECATED[name]
         warnings.warn(f"cogskills.execution.{name} is deprecated; use {what}", DeprecationWarning, stacklevel=2)

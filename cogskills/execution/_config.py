@@ -99,9 +99,9 @@ class ExecutorConfig:
         swapped while the robot works: :class:`~cogskills.interpretation.PhaseFilter`'s
         ``change``), so that evidence gathered before a swap cannot outweigh the evidence
         after it for more than a few ticks.  0 (the default) keeps the object static: in
-        the simulated pick world the arm enters the laser's fans late in the approach, and
-        with 1e-4 the object flickered there and re-planned the approach four times
-        (development seed 7).
+        the simulated pick world the arm enters the laser's fans late in the approach,
+        where a nonzero change lets the object flicker and re-plan the approach
+        (docs/autonomy.md, "Context").
     tasks : mapping of str to a task's settings, default {}
         Each task's own settings by task name (``cogskills.tasks.Task.name``), e.g.
         ``{"valve-turn": ValveConfig(kind_valve="dmp")}``; a task without an entry runs
@@ -114,8 +114,8 @@ class ExecutorConfig:
     ``torque_limit``, ``max_regrasps``, ``slip_torque``, ``kind_valve``, ``influence``,
     ``reach_mode``, ``valve_frame_offset``) live in
     ``cogskills.tasks.valve.ValveConfig``.  They are still accepted as keywords
-    (with a DeprecationWarning: they are folded into ``tasks["valve-turn"]``) and read as
-    attributes (the valve task's value).
+    (with a DeprecationWarning: they are folded into ``tasks["valve-turn"]`` as a mapping,
+    validated by ``ValveConfig`` when the valve skill is built).
     """
 
     dt: float = 0.1
@@ -179,70 +179,22 @@ class ExecutorConfig:
         return self
 
     def task_settings(self, name: str, cls: type[_T]) -> _T:
-        """The settings of task ``name`` in :attr:`tasks`, or ``cls()`` (the defaults) without an entry."""
+        """The settings of task ``name`` in :attr:`tasks`, or ``cls()`` (the defaults) without an entry.
+
+        An entry is an instance of ``cls`` or a mapping of its fields (``cls(**entry)``,
+        validated by ``cls``).
+        """
         cfg = self.tasks.get(name)
         if cfg is None:
             return cls()
+        if isinstance(cfg, Mapping):
+            try:
+                return cls(**cfg)
+            except TypeError as exc:
+                raise ValidationError(f"tasks[{name!r}]: {exc}; give the fields of {cls.__name__}") from None
         if not isinstance(cfg, cls):
             raise ValidationError(f"tasks[{name!r}] must be a {cls.__name__}, got {type(cfg).__name__}")
         return cfg
-
-    def _valve(self) -> Any:
-        from ..tasks.valve.config import ValveConfig
-
-        return self.task_settings(_VALVE_TASK, ValveConfig)
-
-    @property
-    def contact_force(self) -> float:
-        """The valve task's ``contact_force`` (``cogskills.tasks.valve.ValveConfig``)."""
-        return float(self._valve().contact_force)
-
-    @property
-    def turn_angle(self) -> float:
-        """The valve task's ``turn_angle``."""
-        return float(self._valve().turn_angle)
-
-    @property
-    def torque_soft(self) -> float:
-        """The valve task's ``torque_soft``."""
-        return float(self._valve().torque_soft)
-
-    @property
-    def torque_limit(self) -> float:
-        """The valve task's ``torque_limit``."""
-        return float(self._valve().torque_limit)
-
-    @property
-    def max_regrasps(self) -> int:
-        """The valve task's ``max_regrasps``."""
-        return int(self._valve().max_regrasps)
-
-    @property
-    def slip_torque(self) -> float:
-        """The valve task's ``slip_torque``."""
-        return float(self._valve().slip_torque)
-
-    @property
-    def kind_valve(self) -> str:
-        """The valve task's ``kind_valve`` (logged with every run)."""
-        return str(self._valve().kind_valve)
-
-    @property
-    def influence(self) -> str | None:
-        """The valve task's ``influence``."""
-        out: str | None = self._valve().influence
-        return out
-
-    @property
-    def reach_mode(self) -> str:
-        """The valve task's ``reach_mode``."""
-        return str(self._valve().reach_mode)
-
-    @property
-    def valve_frame_offset(self) -> tuple[float, float, float]:
-        """The valve task's ``valve_frame_offset``."""
-        out: tuple[float, float, float] = self._valve().valve_frame_offset
-        return out
 
     def tick_limit(self, max_time: float) -> int:
         """The run's tick budget: :attr:`max_ticks`, or derived from ``max_time`` (s) when None."""
@@ -256,8 +208,6 @@ _dataclass_init = ExecutorConfig.__init__
 
 def _init(self: ExecutorConfig, *args: Any, **kwargs: Any) -> None:
     """The dataclass's constructor, also taking the valve task's settings as keywords (deprecated)."""
-    from ..tasks.valve.config import ValveConfig
-
     legacy = {k: kwargs.pop(k) for k in list(kwargs) if k in _VALVE_KEYWORDS}
     _dataclass_init(self, *args, **kwargs)
     if legacy:
@@ -267,8 +217,10 @@ def _init(self: ExecutorConfig, *args: Any, **kwargs: Any) -> None:
             DeprecationWarning,
             stacklevel=2,
         )
-        base = self.task_settings(_VALVE_TASK, ValveConfig)
-        self.tasks = {**self.tasks, _VALVE_TASK: dataclasses.replace(base, **legacy)}
+        base = self.tasks.get(_VALVE_TASK)
+        if base is not None and not isinstance(base, Mapping):
+            base = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+        self.tasks = {**self.tasks, _VALVE_TASK: {**(base or {}), **legacy}}
 
 
 _init.__signature__ = inspect.signature(_dataclass_init)  # type: ignore[attr-defined]

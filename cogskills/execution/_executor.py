@@ -53,7 +53,7 @@ from ._context import ContextInference
 from ._log import RunLog, learned_share
 from ._probe import MemoryProbe, answer_json
 from ._registry import skill_for
-from ._skill import Command, SkillContext, distance_of, needs_target, phase_rate
+from ._skill import Command, Skill, SkillContext, distance_of, needs_target, phase_rate, run_meta_of
 from ._target import TargetFilter
 from .robot import Described, Observation, Redetecting, Robot
 
@@ -77,7 +77,8 @@ class Executor:
     memory : SkillMemory or MemoryProbe
         Where the skills come from (read through the trainers' manifest).
     action : str
-        The mission goal; it chooses the skill (:func:`~cogskills.execution.register_skill`).
+        The mission goal; it names the memory's leaves and, without ``skill``, chooses the
+        skill among the registered tasks' (``cogskills.tasks``, :func:`~cogskills.execution.register_skill`).
     object : str, optional
         The object; inferred from the sensed features (the network's filtered MAP
         object, with hysteresis) when omitted.
@@ -87,6 +88,9 @@ class Executor:
     config : ExecutorConfig, optional
     meta : dict, optional
         Copied into the log.
+    skill : Skill, optional
+        The task's runtime for this run, handed to the executor (e.g.
+        ``cogskills.tasks.get(action).build(config)``); found by ``action`` when omitted.
 
     Notes
     -----
@@ -99,10 +103,12 @@ class Executor:
     Examples
     --------
     A memory of one pick-up leaf per phase (a two-component GMM of two synthetic
-    demonstrations each), run on the ideal kinematic robot:
+    demonstrations each), run on the ideal kinematic robot with the pick task's skill
+    handed to the executor:
 
     >>> import numpy as np
-    >>> from cogskills.execution import canonical_pick_demo
+    >>> from cogskills import tasks
+    >>> from cogskills.execution import ExecutorConfig, canonical_pick_demo
     >>> from cogskills.labels import PHASES
     >>> from cogskills.memory import SkillMemory
     >>> from cogskills.skills import GMMSkill
@@ -116,7 +122,8 @@ class Executor:
     ...     gmm = GMMSkill(2, inputs=("s",), outputs=outputs, random_state=0).fit(parts)
     ...     _ = memory.store(gmm, ("pick-up", "box", "top", phase))
     >>> robot = KinematicRobot(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0))
-    >>> res = Executor(robot, memory, action="pick-up", object="box", grasp="top").run()
+    >>> skill = tasks.get("pick-up").build(ExecutorConfig())
+    >>> res = Executor(robot, memory, action="pick-up", object="box", grasp="top", skill=skill).run()
     >>> res.completed, res.reason, [a["key"][3] for a in res.answers]
     (True, 'completed', ['approach', 'reach', 'manipulation'])
     >>> memory.close()
@@ -132,6 +139,7 @@ class Executor:
         object: str | None = None,
         config: ExecutorConfig | None = None,
         meta: Mapping[str, Any] | None = None,
+        skill: Skill | None = None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise ValidationError(
@@ -145,7 +153,12 @@ class Executor:
             OBJECTS.check(object)
         self.robot = robot
         self.config = (config or ExecutorConfig()).check()
-        self.skill = skill_for(action, self.config)
+        if skill is not None and not isinstance(skill, Skill):
+            raise ValidationError(
+                f"skill must implement cogskills.execution.Skill (memory_kind, enter, command, task_state), "
+                f"got {type(skill).__name__}"
+            )
+        self.skill = skill if skill is not None else skill_for(action, self.config)
         self.probe = memory if isinstance(memory, MemoryProbe) else MemoryProbe(memory)
         self.given_object = object
         self.given_grasp = grasp
@@ -157,7 +170,7 @@ class Executor:
                 "grasp": grasp,
                 "object": object,
                 "regime": None,
-                "kind_valve": self.config.kind_valve,
+                **run_meta_of(self.skill),
                 **dict(meta or {}),
             }
         )

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -158,15 +158,12 @@ class Skill(Protocol):
 
 
 class SkillBase:
-    """The defaults of a :class:`Skill`'s optional members; derive a skill from it.
+    """The defaults of a :class:`Skill`'s optional members; derive a skill from it."""
 
-    Attributes
-    ----------
-    phase_rate : float or None
-        Pace of the skill's canonical system this tick (logged); None: no such pace.
-    """
-
-    phase_rate: float | None = None
+    @property
+    def phase_rate(self) -> float | None:
+        """Pace of the skill's canonical system this tick (logged); None: no such pace."""
+        return None
 
     def needs_target(self, phase: str) -> bool:
         """Whether new detections are needed in ``phase`` (every phase by default)."""
@@ -179,6 +176,10 @@ class SkillBase:
     def task_state(self, ctx: SkillContext) -> NDArray[np.float64] | None:
         """The skill's task-frame state (logged as channel ``x``); None by default."""
         return None
+
+    def run_meta(self) -> dict[str, Any]:
+        """What the run log's header records of the skill's settings (none by default)."""
+        return {}
 
 
 @runtime_checkable
@@ -193,7 +194,8 @@ class _Measuring(Protocol):
 
 @runtime_checkable
 class _Paced(Protocol):
-    phase_rate: float | None
+    @property
+    def phase_rate(self) -> float | None: ...
 
 
 def needs_target(skill: Skill, phase: str) -> bool:
@@ -207,6 +209,16 @@ def distance_of(skill: Skill) -> Callable[[SkillContext], float | None] | None:
     if not isinstance(skill, _Measuring) or type(skill).distance is SkillBase.distance:
         return None
     return skill.distance
+
+
+@runtime_checkable
+class _Described(Protocol):
+    def run_meta(self) -> dict[str, Any]: ...
+
+
+def run_meta_of(skill: Skill) -> dict[str, Any]:
+    """``skill.run_meta()``, empty for a skill without the member (:class:`SkillBase`)."""
+    return dict(skill.run_meta()) if isinstance(skill, _Described) else {}
 
 
 def phase_rate(skill: Skill) -> float | None:

@@ -6,6 +6,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from ..execution._registry import _unregister as _unregister_skill
+from ..execution._registry import register_skill
 from ..validation import ValidationError
 
 if TYPE_CHECKING:
@@ -94,6 +96,7 @@ def register(task: Task, *, replace: bool = False) -> None:
             )
     for action in task.actions:
         _TASKS[action] = task
+        register_skill(action, task.build, replace=True)
 
 
 def get(action: str) -> Task:
@@ -122,5 +125,6 @@ def tasks() -> tuple[Task, ...]:
 
 
 def _unregister(action: str) -> Task | None:
-    """Drop the task of ``action`` (None when there was none); for a registry restored by a caller."""
+    """Drop the task of ``action`` and its skill (None when there was none); for a registry restored by a caller."""
+    _unregister_skill(action)
     return _TASKS.pop(action, None)

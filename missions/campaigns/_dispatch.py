@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+import cogskills.tasks  # noqa: F401  (registers the built-in tasks' skills with the executor)
 from cogskills._limits import check_workers
 from cogskills.progress import bar
 from cogskills.validation import ValidationError

@@ -24,6 +24,7 @@ import numpy as np
 import scenarios
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
+from cogskills.tasks.valve import ValveConfig
 from cogskills.validation import ValidationError
 from scenarios.current import SwitchingCurrent, WaterCurrent, speed_for_force, switch_at_reach
 from scenarios.estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
@@ -70,7 +71,8 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
         if spec.get("estimate", "once") == "online":
             OnlineCurrentEstimator(_estimator(int(spec["valve"]))).attach(world.robot)
         kind, influence = STRATEGY_KIND[spec["strategy"]]
-        cfg = ExecutorConfig(kind_valve=kind, influence=influence, reach_mode=str(spec.get("reach_mode", "guarded")))
+        valve = ValveConfig(kind_valve=kind, influence=influence, reach_mode=str(spec.get("reach_mode", "guarded")))
+        cfg = ExecutorConfig(tasks={"valve-turn": valve})
         given = _context(spec) == "given"
         ex = Executor(
             world.robot,

@@ -69,7 +69,7 @@ def groups():
 
 def _blend(groups, labels=("none", "high")):
     calm, high = groups
-    return ParametricDMP(8, influence="inverse_square").fit(
+    return ParametricDMP(dmp=AttractorDMP(8), influence="inverse_square").fit(
         [*calm, *high], groups=[labels[0]] * len(calm) + [labels[1]] * len(high)
     )
 
@@ -77,7 +77,7 @@ def _blend(groups, labels=("none", "high")):
 def test_blend_of_one_group_is_that_dmp(groups):
     """Oracle: a one-group blend steps exactly like the group's own DMP."""
     a = AttractorDMP(8).fit(groups[0])
-    model = ParametricDMP(8, influence="inverse_square").fit(groups[0])
+    model = ParametricDMP(dmp=AttractorDMP(8), influence="inverse_square").fit(groups[0])
     x0 = a.mu_[0] + 0.05
     got = model.rollout(x0, [5.0, 1.0, 0.0], dt=0.05, horizon=3.0)
     a.reset(a.duration_)
@@ -129,9 +129,9 @@ def test_round_trip_gives_the_same_rollout(groups):
 
 def test_blend_validation(groups):
     with pytest.raises(ValidationError, match="at least one"):
-        ParametricDMP(8, influence="inverse_square").fit([], groups=[])
+        ParametricDMP(dmp=AttractorDMP(8), influence="inverse_square").fit([], groups=[])
     with pytest.raises(ValidationError, match="one per demo"):
-        ParametricDMP(8, influence="inverse_square").fit([*groups[0], *groups[1]], groups=["none"])
+        ParametricDMP(dmp=AttractorDMP(8), influence="inverse_square").fit([*groups[0], *groups[1]], groups=["none"])
 
 
 def test_canonical_pick_mirrors_lateral_side():

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from cogskills import ValidationError
 from cogskills.execution import Command as _Command
 from cogskills.execution import Executor, ExecutorConfig, RunLog
+from cogskills.tasks.valve import ValveConfig
 from cogskills.testing import KinematicRobot
 from tests._doubles import OffFromAfar
 
@@ -34,7 +35,7 @@ KINDS = {
 
 def _valve(memory, kind="pdmp", q=(0.0, -8.5, 0.0), **kw):
     robot = KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=q, **kw)
-    cfg = ExecutorConfig(**KINDS[kind])
+    cfg = ExecutorConfig(tasks={"valve-turn": ValveConfig(**KINDS[kind])})
     return robot, Executor(robot, memory, action="valve-turn", object="valve", grasp="front", config=cfg).run()
 
 
@@ -114,7 +115,7 @@ def test_slipping_every_time_aborts_after_the_allowed_regrasps(memory):
     robot.advance = advance
     res = Executor(robot, memory, action="valve-turn", object="valve", grasp="front").run()
     assert res.reason == "grip slipped"
-    assert sum(e["event"] == "regrasp" for e in res.log.events) == ExecutorConfig().max_regrasps
+    assert sum(e["event"] == "regrasp" for e in res.log.events) == ValveConfig().max_regrasps
 
 
 def test_nan_guard_aborts(memory):
@@ -212,13 +213,23 @@ def test_run_log_load_errors(tmp_path):
         ({"dt": 0.0}, "dt must be finite and > 0"),
         ({"phase_time_limit": {"approach": 1.0}}, "phase_time_limit lacks phase 'reach'"),
         ({"vehicle_speed_limit": (1, 1, 1)}, "vehicle_speed_limit with 4 elements"),
-        ({"torque_soft": 9.0}, "torque_soft < torque_limit"),
-        ({"kind_valve": "spline"}, "kind_valve must be"),
     ],
 )
 def test_config_validation(kw, match):
     with pytest.raises(ValidationError, match=match):
         ExecutorConfig(**kw).check()
+
+
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        ({"torque_soft": 9.0}, "torque_soft < torque_limit"),
+        ({"kind_valve": "spline"}, "kind_valve must be"),
+    ],
+)
+def test_valve_config_validation(kw, match):
+    with pytest.raises(ValidationError, match=match):
+        ValveConfig(**kw)
 
 
 def test_executor_validation(memory):

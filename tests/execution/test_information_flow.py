@@ -19,6 +19,7 @@ import pytest
 
 from cogskills.execution import Executor, ExecutorConfig, Redetecting, Robot
 from cogskills.memory import SkillMemory
+from cogskills.tasks.valve import ValveConfig
 
 #: the Robot protocol and its documented optional capabilities
 PROTOCOL = frozenset(
@@ -106,7 +107,12 @@ def test_a_valve_episode_runs_on_the_robot_protocol_alone(sim_memory):
         assert isinstance(proxy, Robot) and isinstance(proxy, Redetecting)
         with SkillMemory(sim_memory, create=False) as m:
             res = Executor(
-                proxy, m, action="valve-turn", object="valve", grasp="front", config=ExecutorConfig(kind_valve="pdmp")
+                proxy,
+                m,
+                action="valve-turn",
+                object="valve",
+                grasp="front",
+                config=ExecutorConfig(tasks={"valve-turn": ValveConfig(kind_valve="pdmp")}),
             ).run(max_time=world.time_limit)
         _check(proxy, res)
         assert res.phase_times["reach"] > 0, res.reason

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from cogskills.data import Demonstration
 from cogskills.execution import Executor, ExecutorConfig, canonical_pick_demo
 from cogskills.execution._frames import pick_side
-from cogskills.execution._pick_skill import (
+from cogskills.memory import SkillMemory
+from cogskills.tasks.pick.skill import (
     PUSH_AGAIN,
     PUSH_CENTRE_GAIN,
     PUSH_CENTRE_MAX,
@@ -22,7 +23,6 @@ from cogskills.execution._pick_skill import (
     REACH_SPEED,
     _PushState,
 )
-from cogskills.memory import SkillMemory
 from cogskills.testing import KinematicRobot
 from tests._doubles import OffFromAfar
 
@@ -116,7 +116,7 @@ def test_the_demonstrated_push_advance_is_the_objects_travel_along_the_pushed_li
 def test_a_push_advance_that_is_not_a_distance_is_refused():
     from types import SimpleNamespace
 
-    from cogskills.execution._pick_skill import PickSkill
+    from cogskills.tasks.pick import PickSkill
     from cogskills.validation import ValidationError
 
     assert PickSkill._push_advance(SimpleNamespace(metrics={})) is None

@@ -15,15 +15,15 @@ from cogskills.execution import (
     ExecutorConfig,
     MemoryProbe,
     Observation,
-    PickSkill,
     Skill,
     SkillBase,
     TargetFilter,
-    ValveSkill,
 )
 from cogskills.execution._skill import distance_of, needs_target, phase_rate
 from cogskills.labels import PHASES, Phase
 from cogskills.memory import QueryResult
+from cogskills.tasks.pick import PickSkill
+from cogskills.tasks.valve import ValveSkill
 from cogskills.testing import KinematicRobot
 
 

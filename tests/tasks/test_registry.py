@@ -9,14 +9,12 @@ import pytest
 from cogskills import tasks
 from cogskills.execution import (
     ExecutorConfig,
-    PickSkill,
-    ValveSkill,
     register_skill,
     registered_actions,
     skill_for,
 )
-from cogskills.tasks.pick import PickConfig
-from cogskills.tasks.valve import ValveConfig
+from cogskills.tasks.pick import PickConfig, PickSkill
+from cogskills.tasks.valve import ValveConfig, ValveSkill
 from cogskills.validation import ValidationError
 
 
@@ -60,7 +58,7 @@ def test_a_task_is_validated(kw, match):
         tasks.Task(**args)
 
 
-def test_register_skill_is_a_thin_form_of_register():
+def test_register_skill_enters_a_bare_factory_for_the_executor():
     pick = tasks.get("push")
     try:
 
@@ -69,7 +67,6 @@ def test_register_skill_is_a_thin_form_of_register():
 
         register_skill("push", factory, replace=True)
         register_skill("push", factory)  # the same factory again is fine
-        assert tasks.get("push").name == "skill:push"
         assert isinstance(skill_for("push", ExecutorConfig()), PickSkill)
         with pytest.raises(ValidationError, match="pass replace=True"):
             register_skill("push", lambda config: PickSkill(config))
@@ -78,6 +75,19 @@ def test_register_skill_is_a_thin_form_of_register():
     finally:
         tasks.register(pick, replace=True)
     assert tasks.get("push") is pick
+    assert isinstance(skill_for("push", ExecutorConfig()), PickSkill)
+
+
+def test_registering_a_task_enters_its_skill_for_each_action():
+    pick = tasks.get("push")
+    assert {"valve-turn", "pick-up", "push"} <= set(registered_actions())
+    try:
+        tasks._registry._unregister("push")
+        with pytest.raises(ValidationError, match="no skill is registered for action 'push'"):
+            skill_for("push", ExecutorConfig())
+    finally:
+        tasks.register(pick, replace=True)
+    assert isinstance(skill_for("push", ExecutorConfig()), PickSkill)
 
 
 def test_a_factory_that_returns_no_skill_is_refused():
@@ -113,14 +123,22 @@ def test_the_old_valve_keywords_map_onto_the_valve_task_with_a_warning():
     with pytest.warns(DeprecationWarning, match="moved to cogskills.tasks.valve.ValveConfig"):
         cfg = ExecutorConfig(kind_valve="dmp", influence="inverse_square", reach_mode="dmp", dt=0.05)
     assert cfg.dt == 0.05
-    assert cfg.tasks["valve-turn"] == ValveConfig(kind_valve="dmp", influence="inverse_square", reach_mode="dmp")
-    assert (cfg.kind_valve, cfg.influence, cfg.reach_mode) == ("dmp", "inverse_square", "dmp")
+    want = ValveConfig(kind_valve="dmp", influence="inverse_square", reach_mode="dmp")
+    assert cfg.task_settings("valve-turn", ValveConfig) == want
+    assert skill_for("valve-turn", cfg).valve == want
+    with pytest.warns(DeprecationWarning):
+        both = ExecutorConfig(tasks={"valve-turn": ValveConfig(max_regrasps=1)}, kind_valve="dmp")
+    assert both.task_settings("valve-turn", ValveConfig) == ValveConfig(max_regrasps=1, kind_valve="dmp")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         new = ExecutorConfig(tasks={"valve-turn": ValveConfig(max_regrasps=1)})
-        assert new.max_regrasps == 1 and ExecutorConfig().turn_angle == ValveConfig().turn_angle
-    with pytest.warns(DeprecationWarning), pytest.raises(ValidationError, match="kind_valve must be"):
-        ExecutorConfig(kind_valve="spline")
+        assert new.task_settings("valve-turn", ValveConfig).max_regrasps == 1
+    with pytest.warns(DeprecationWarning):
+        bad = ExecutorConfig(kind_valve="spline")
+    with pytest.raises(ValidationError, match="kind_valve must be"):
+        skill_for("valve-turn", bad)
+    with pytest.raises(ValidationError, match=r"tasks\['valve-turn'\]: .*give the fields of ValveConfig"):
+        ExecutorConfig(tasks={"valve-turn": {"no_such_field": 1}}).task_settings("valve-turn", ValveConfig)
 
 
 @pytest.mark.parametrize(

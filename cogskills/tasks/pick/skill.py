@@ -62,7 +62,7 @@ from numpy.typing import NDArray
 from ...execution._common import _smooth
 from ...execution._config import ExecutorConfig
 from ...execution._frames import PICK_DOFS, carry_grasp_over, grasp_point, pick_side
-from ...execution._skill import Command, SkillContext
+from ...execution._skill import Command, SkillBase, SkillContext
 from ...execution._target import TargetFilter
 from ...geometry import euler_to_matrix, rot_z
 from ...skills import GMMSkill
@@ -229,7 +229,7 @@ class _PushState:
         return False
 
 
-class PickSkill:
+class PickSkill(SkillBase):
     """Pick-up / push: GMR tip path per phase, re-targeted on the sensed grasp point.
 
     Every phase needs the memory's ``"gmm"`` skill of its leaf (a

@@ -207,7 +207,7 @@ def fit_valve_skills(
         if labels:
             sl = [d for lv in labels for d in sliced[lv][0]]
             gl = [lv for lv in labels for _ in sliced[lv][0]]
-            pd = ParametricDMP(n_gaussians).fit(sl, groups=gl)
+            pd = ParametricDMP(dmp=AttractorDMP(n_gaussians=n_gaussians)).fit(sl, groups=gl)
             grp_ids = [sliced[lv][1] for lv in labels]
             per: dict[str, DMPFit] = {lv: _dmp_metrics(dmp, sliced[lv][0]) for lv, dmp in zip(labels, pd.dmps_)}
             out.append(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import math
 from enum import Enum
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,7 +13,7 @@ from numpy.typing import NDArray
 from ...execution._common import SafetyAbort, _world_to_body
 from ...execution._config import ExecutorConfig
 from ...execution._coupling import PhaseStopping, goal_shift
-from ...execution._skill import Command, SkillContext
+from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...skills import AttractorDMP, ParametricDMP
 from ...validation import ValidationError
@@ -88,7 +89,7 @@ class Turn(Enum):
     RETREATING = "retreating"
 
 
-class ValveSkill:
+class ValveSkill(SkillBase):
     """Valve task: p-DMP (or single DMP) approach and reach, torque-limited turning.
 
     The approach and reach models come from the memory (``ValveConfig.kind_valve``):
@@ -168,6 +169,10 @@ class ValveSkill:
     def distance(self, ctx: SkillContext) -> float | None:
         """None: the network reads the robot's own distance to the valve."""
         return None
+
+    def run_meta(self) -> dict[str, Any]:
+        """The valve model kind the run uses (``ValveConfig.kind_valve``), for the run log."""
+        return {"kind_valve": self.valve.kind_valve}
 
     def needs_target(self, phase: str) -> bool:
         """New detections are needed in the approach; near the panel the arm may hide the bar,
