@@ -111,6 +111,7 @@ extra_javascript:
 nav:
   - Home: index.md
   - User guide:
+      - "Architecture: packages, tasks, ports": architecture.md
       - Data model: data-model.md
       - GMM encoding and GMR: skills-gmm.md
       - Attractor DMP and p-DMP: dmp.md
@@ -134,6 +135,7 @@ nav:
       - cogskills.interpretation: api/interpretation.md
       - cogskills.memory: api/memory.md
       - cogskills.execution: api/execution.md
+      - cogskills.tasks: api/tasks.md
       - cogskills.reports: api/reports.md
       - cogskills.io: api/io.md
       - cogskills.validation: api/validation.md

@@ -65,7 +65,7 @@ def cmd_run(args: list[str]) -> int:
 
 
 def cmd_lint(args: list[str]) -> int:
-    """The layer contracts, ruff's lint and format check, and mypy (strict on the library)."""
+    """The layer contracts, ruff's lint and format check, and mypy (strict on every package)."""
     rc = 0
     for cmd in (
         (BIN / "lint-imports",),

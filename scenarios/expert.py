@@ -215,8 +215,10 @@ class ValveExpert:
         force = begin_valve_attempt(scenario, seed, self.estimator)  # resets the world, starts the attempt
         plan = self._plan(force, rng)
         rec_every = max(1, int(round(1.0 / (self.sample_rate * robot.control_dt))))
-        rows: list[tuple] = []
+        rows: list[tuple[Any, ...]] = []
         obs = robot.sense()
+        if obs.target_pose is None:
+            raise ValidationError("the valve world reported no target at the start of the attempt; check its detector")
         target = obs.target_pose[:3].copy()
         goal = self.standoff(scenario, target, plan.yaw, plan.q_ready, plan.offset)
         start = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
@@ -366,14 +368,14 @@ class ValveExpert:
         elif turned > bar_est + 0.35 or turned > 1.9:
             st.state = "retract"
 
-    def _row(self, scenario: ValveTurning, obs: Any, t: float) -> tuple:
+    def _row(self, scenario: ValveTurning, obs: Any, t: float) -> tuple[Any, ...]:
         x = ValveState.from_frame(
             obs.vehicle_pose, obs.ee_pose, scenario.valve_origin, scenario.valve_rotation
         ).as_array()
         return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance)
 
     def _demo(
-        self, scenario: ValveTurning, rows: list[tuple], force: NDArray[np.float64], strategy: str, seed: int
+        self, scenario: ValveTurning, rows: list[tuple[Any, ...]], force: NDArray[np.float64], strategy: str, seed: int
     ) -> Demonstration:
         t = np.array([r[0] for r in rows])
         x = np.array([r[1] for r in rows])

@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from cogskills.data import Demonstration
-from cogskills.execution import TargetFilter, sensed_features
+from cogskills.execution import Observation, TargetFilter, sensed_features
 from cogskills.geometry import rot_z
 from cogskills.labels import PHASES
 from cogskills.tasks.pick.state import RECORDED_ANGULAR, RECORDED_DOFS, PickState
@@ -114,11 +114,11 @@ PUSH_TIME_LIMIT = 14.0
 
 
 def phases_from_distance(
-    d: Sequence[float],
+    d: Sequence[float] | NDArray[np.float64],
     reach: float = REACH_DISTANCE,
     manipulation: float = MANIPULATION_DISTANCE,
     *,
-    contact: Sequence[bool] | None = None,
+    contact: Sequence[bool] | NDArray[np.bool_] | None = None,
 ) -> NDArray[np.str_]:
     """Phase per sample from the end-effector-to-target distance (and the tool's contact).
 
@@ -239,7 +239,7 @@ class PickExpert:
         self._record(self.obs)
 
     # ----------------------------------------------------------- primitives
-    def _record(self, obs) -> None:
+    def _record(self, obs: Observation) -> None:
         pos, yaw = self.task.world.pose()
         true_d = float(np.linalg.norm(self.task.grasp_point_world() - self.robot.arm.tip_pose()[0]))
         self.samples.append(
@@ -261,7 +261,7 @@ class PickExpert:
         a = np.vstack([f[name] for f in self.sensed])
         return np.column_stack([_fill_gaps(a[:, k]) for k in range(a.shape[1])])
 
-    def _sensed_distance(self, obs) -> float:
+    def _sensed_distance(self, obs: Observation) -> float:
         """``d``: the sensed tip to the grasp point on the *fused* detections (NaN unseen).
 
         The grasp point in the object's frame is the teacher's knowledge; the
@@ -364,7 +364,8 @@ class PickExpert:
         axis = pose[:3] + rot_z(yaw) @ _SLEW_AXIS
         h = np.r_[(towards - axis)[:2], 0.0]
         n = np.linalg.norm(h)
-        return axis + (0.10 * h / n if n > 1e-9 else 0.0)
+        out: NDArray[np.float64] = axis + (0.10 * h / n if n > 1e-9 else 0.0)
+        return out
 
     def _reachable(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
         """Push ``p`` out from the shoulder until the folded elbow can reach it."""
@@ -377,7 +378,8 @@ class PickExpert:
         h /= max(np.linalg.norm(h), 1e-9)
         # move horizontally outwards until |p - s| = _MIN_REACH
         r_need = math.sqrt(max(_MIN_REACH**2 - d[2] ** 2, 0.0))
-        return p + h * (r_need - float(np.linalg.norm(d[:2])))
+        out: NDArray[np.float64] = p + h * (r_need - float(np.linalg.norm(d[:2])))
+        return out
 
     def _clear_bow(self, p0: NDArray[np.float64], p1: NDArray[np.float64]) -> NDArray[np.float64]:
         """Extra bow that keeps the path's middle reachable (away from the shoulder)."""

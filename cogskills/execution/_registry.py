@@ -35,8 +35,6 @@ def register_skill(action: str, factory: SkillFactory, *, replace: bool = False)
         ``cogskills.tasks.register`` enters its ``Task.build`` here.
     replace : bool, default False
         Replace a skill already registered for ``action``.
-
-    Complexity: O(1).
     """
     if not callable(factory):
         raise ValidationError(f"factory must be callable (config -> Skill), got {type(factory).__name__}")

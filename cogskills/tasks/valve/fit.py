@@ -109,8 +109,8 @@ def valve_segment(d: Demonstration, phase: str) -> Demonstration:
     * the approach runs from the start to the first sample not labelled approach;
     * the reach runs from there to the onset of the turn: the first sample where the
       tool's roll (``EE_ROLL``) has left its value at the reach's start by
-      :data:`TURN_ONSET`, traced back while the roll still moved by more than
-      :data:`TURN_STEP` a sample.  The reach so ends where the tool met the bar
+      ``TURN_ONSET``, traced back while the roll still moved by more than
+      ``TURN_STEP`` a sample.  The reach so ends where the tool met the bar
       (the pilot turns as soon as the F/T sensor feels the contact).
 
     Raises
