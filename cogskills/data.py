@@ -117,6 +117,7 @@ class Demonstration:
     source: str = ""
     meta: Mapping[str, Any] = field(default_factory=dict)
 
+    # long by its checks: one block per field, in the order of the signature
     def __init__(
         self,
         t: ArrayLike,

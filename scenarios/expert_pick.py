@@ -1,9 +1,8 @@
 r"""A scripted pilot for the pick world: pick-up (top, lateral, front) and push.
 
-The expert drives the I-AUV only through the :class:`cogskills.execution.Robot`
-protocol (end-effector velocity commands and the gripper), as the human
-pilots of Santos et al. (§V) did with a gamepad, and records each attempt as a
-labelled :class:`cogskills.data.Demonstration`.
+The expert drives the I-AUV only through the :class:`cogskills.execution.Robot` protocol
+(end-effector velocity commands and the gripper), as the human pilots of Santos et al. (§V)
+did with a gamepad, and records each attempt as a labelled :class:`cogskills.data.Demonstration`.
 
 Motion
 ------
@@ -29,10 +28,9 @@ DoFs ``("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")`` (the
 first four angular).  Per-sample phase from the true end-effector-to-grasp-point
 distance (the teacher's knowledge) with thresholds (Santos §IV-A), made monotone in time:
 approach while ``d > REACH_DISTANCE``, reach while ``d > MANIPULATION_DISTANCE``,
-then manipulation, which also starts where the tool first touches the object.  Features: ``theta`` (n, 4), ``laser`` (n, 32), ``distance``
-(n, 1), ``current`` (n, 3) zeros (the vehicle is held in still water), and
-the teacher's labels: the phases come from the true tip-to-grasp-point distance, and
-``object_pose`` (n, 4): the object's true position and
+then manipulation, which also starts where the tool first touches the object.  Features:
+``theta`` (n, 4), ``laser`` (n, 32), ``distance`` (n, 1), ``current`` (n, 3) zeros (the
+vehicle is held in still water), and ``object_pose`` (n, 4), the object's true position and
 heading, from which the trainers learn the grasp point in the object's frame
 (:func:`cogskills.execution.canonical_pick_demo`).  The distance ``d`` is the
 sensed tip to the grasp point placed on the *detected* object pose, what the
@@ -364,8 +362,7 @@ class PickExpert:
         axis = pose[:3] + rot_z(yaw) @ _SLEW_AXIS
         h = np.r_[(towards - axis)[:2], 0.0]
         n = np.linalg.norm(h)
-        out: NDArray[np.float64] = axis + (0.10 * h / n if n > 1e-9 else 0.0)
-        return out
+        return np.asarray(axis + (0.10 * h / n if n > 1e-9 else 0.0), dtype=np.float64)
 
     def _reachable(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
         """Push ``p`` out from the shoulder until the folded elbow can reach it."""
@@ -378,8 +375,7 @@ class PickExpert:
         h /= max(np.linalg.norm(h), 1e-9)
         # move horizontally outwards until |p - s| = _MIN_REACH
         r_need = math.sqrt(max(_MIN_REACH**2 - d[2] ** 2, 0.0))
-        out: NDArray[np.float64] = p + h * (r_need - float(np.linalg.norm(d[:2])))
-        return out
+        return np.asarray(p + h * (r_need - float(np.linalg.norm(d[:2]))), dtype=np.float64)
 
     def _clear_bow(self, p0: NDArray[np.float64], p1: NDArray[np.float64]) -> NDArray[np.float64]:
         """Extra bow that keeps the path's middle reachable (away from the shoulder)."""

@@ -53,7 +53,7 @@ from ._context import ContextInference
 from ._log import RunLog, learned_share
 from ._probe import MemoryProbe, answer_json
 from ._registry import skill_for
-from ._skill import Command, Skill, SkillContext, distance_of, needs_target, phase_rate, run_meta_of
+from ._skill import Command, Skill, SkillContext, check_skill, distance_of, needs_target, phase_rate, run_meta_of
 from ._target import TargetFilter
 from .robot import Described, Observation, Redetecting, Robot
 
@@ -71,17 +71,15 @@ class Executor:
     Parameters
     ----------
     robot : Robot
-        Anything implementing the protocol (the simulated I-AUV, a test double).
-        Its current estimate (``Observation.current``) is the regime the p-DMP
-        blends its groups for.
+        Anything implementing the protocol (the simulated I-AUV, a test double); its
+        ``Observation.current`` is the regime the p-DMP blends its groups for.
     memory : SkillMemory or MemoryProbe
         Where the skills come from (read through the trainers' manifest).
     action : str
         The mission goal; it names the memory's leaves and, without ``skill``, chooses the
         skill among the registered tasks' (``cogskills.tasks``, :func:`~cogskills.execution.register_skill`).
     object : str, optional
-        The object; inferred from the sensed features (the network's filtered MAP
-        object, with hysteresis) when omitted.
+        The object; inferred when omitted (the network's filtered MAP object, with hysteresis).
     grasp : str, optional
         The grasp; decided by the robot when omitted: the grasp of highest
         ``p(g | action, inferred object, evidence)`` (see :class:`~cogskills.execution.Hysteresis` and the grasp decision).
@@ -94,11 +92,10 @@ class Executor:
 
     Notes
     -----
-    :meth:`run` returns a :class:`RunResult` when the chain completes or a
-    safety rule aborts it (a robot failure: the reason says which).  Any other
-    exception (the robot's I/O, a corrupt memory, a bug) propagates to the
-    caller, after the robot has been stopped and the log (:attr:`log`) has been
-    given an outcome with ``"error": True``.
+    :meth:`run` returns a :class:`RunResult` when the chain completes or a safety rule
+    aborts it (a robot failure: the reason says which).  Any other exception (the robot's
+    I/O, a corrupt memory, a bug) propagates to the caller, after the robot has been
+    stopped and the log (:attr:`log`) has been given an outcome with ``"error": True``.
 
     Examples
     --------
@@ -153,12 +150,7 @@ class Executor:
             OBJECTS.check(object)
         self.robot = robot
         self.config = (config or ExecutorConfig()).check()
-        if skill is not None and not isinstance(skill, Skill):
-            raise ValidationError(
-                f"skill must implement cogskills.execution.Skill (memory_kind, enter, command, task_state), "
-                f"got {type(skill).__name__}"
-            )
-        self.skill = skill if skill is not None else skill_for(action, self.config)
+        self.skill = skill_for(action, self.config) if skill is None else check_skill(skill, "skill")
         self.probe = memory if isinstance(memory, MemoryProbe) else MemoryProbe(memory)
         self.given_object = object
         self.given_grasp = grasp

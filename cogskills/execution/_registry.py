@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 from ..validation import ValidationError
 from ._config import ExecutorConfig
-from ._skill import Skill
+from ._skill import Skill, check_skill
 
 __all__ = ["SkillFactory", "register_skill", "registered_actions", "skill_for"]
 
@@ -59,13 +59,7 @@ def skill_for(action: str, config: ExecutorConfig) -> Skill:
             f"import cogskills.tasks (the built-in tasks), register one with cogskills.tasks.register, "
             f"or hand the executor its skill (Executor(..., skill=cogskills.tasks.get(action).build(config)))"
         ) from None
-    skill = factory(config)
-    if not isinstance(skill, Skill):
-        raise ValidationError(
-            f"the skill factory for {action!r} returned a {type(skill).__name__}, which does "
-            f"not implement cogskills.execution.Skill (memory_kind, enter, command, task_state)"
-        )
-    return skill
+    return check_skill(factory(config), f"the skill factory for {action!r} returned a skill that")
 
 
 def _unregister(action: str) -> SkillFactory | None:

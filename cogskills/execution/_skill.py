@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from ..data import Context
 from ..memory import QueryResult
+from ..validation import ValidationError
 from ._log import RunLog
 from ._target import TargetFilter
 from .robot import Observation
@@ -196,6 +197,16 @@ class _Measuring(Protocol):
 class _Paced(Protocol):
     @property
     def phase_rate(self) -> float | None: ...
+
+
+def check_skill(skill: object, what: str) -> Skill:
+    """``skill`` when it implements :class:`Skill`; else a ValidationError naming ``what``."""
+    if not isinstance(skill, Skill):
+        raise ValidationError(
+            f"{what} does not implement cogskills.execution.Skill (memory_kind, enter, command, "
+            f"task_state), got {type(skill).__name__}"
+        )
+    return skill
 
 
 def needs_target(skill: Skill, phase: str) -> bool:
