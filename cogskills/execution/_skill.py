@@ -18,7 +18,7 @@ eq. 11) the executor
 4. logs :meth:`Skill.task_state` (the skill's task-frame state, if it has one)
    beside the sensed values.
 
-Three more members complete the interface; :class:`SkillBase` gives each its
+Four more members complete the interface; :class:`SkillBase` gives each its
 default, so a skill derived from it writes only what it changes:
 
 * ``needs_target(phase) -> bool``: new detections are needed in that phase
@@ -29,10 +29,12 @@ default, so a skill derived from it writes only what it changes:
   network reads, e.g. to a grasp point the skill computed; None (the default)
   keeps the robot's ``Observation.distance``;
 * ``phase_rate``: the pace of the skill's canonical system this tick (phase
-  stopping), logged as channel ``phase_rate``; None (the default) logs NaN.
+  stopping), logged as channel ``phase_rate``; None (the default) logs NaN;
+* ``run_meta() -> dict``: what the run log's header records of the skill's
+  settings (the valve skill: its model kind); empty by default.
 
-The executor reads them through :func:`needs_target`, :func:`distance_of`
-and :func:`phase_rate`, which give the same defaults for a skill that does not
+The executor reads them through :func:`needs_target`, :func:`distance_of`,
+:func:`phase_rate` and :func:`run_meta_of`, which give the same defaults for a skill that does not
 derive from :class:`SkillBase` and lacks a member.
 """
 
@@ -136,9 +138,10 @@ class SkillContext:
 class Skill(Protocol):
     """A task skill the executor runs (chosen by action from the skill registry).
 
-    The four methods below are required; ``needs_target``, ``distance`` and
-    ``phase_rate`` (see the module) are optional, with the defaults of
-    :class:`SkillBase`.
+    The four methods below are required; ``needs_target``, ``distance``,
+    ``phase_rate`` and ``run_meta`` (see the module) are optional, each declared
+    as a protocol of its own and read through a typed helper, with the
+    defaults of :class:`SkillBase` (from which the built-in skills derive).
     """
 
     def memory_kind(self, phase: str) -> str | None:
