@@ -249,9 +249,9 @@ class PickSkill(SkillBase):
         self.cfg = config
         self.pick = pick if pick is not None else config.task_settings("pick", PickConfig)
         self.ref: NDArray[np.float64] = np.zeros((2, 3))
-        self.T = 1.0
-        self.g = np.zeros(3)
-        self.S = np.ones(3)
+        self.duration = 1.0  # of the phase's learned path, s
+        self.grasp_target = np.zeros(3)  # the grasp point (or the push's start) the path ends at
+        self.mirror = np.ones(3)  # per-axis sign that mirrors the canonical path to the object's side
         self.p0 = np.zeros(3)
         self.wait = 0.0
         self.settle = 0.0
@@ -309,7 +309,7 @@ class PickSkill(SkillBase):
             yaw = math.atan2(float(n[1]), float(n[0]))
         else:
             yaw = float(angles[2])
-        return grasp_point(np.asarray(pos, float), yaw, self.offset, float(self.S[1]))
+        return grasp_point(np.asarray(pos, float), yaw, self.offset, float(self.mirror[1]))
 
     def distance(self, ctx: SkillContext) -> float | None:
         """``d`` the network reads: the tip to the grasp point on the fused detection (None: the robot's own)."""
@@ -320,7 +320,7 @@ class PickSkill(SkillBase):
     # ------------------------------------------------------------ push geometry
     def _nominal(self, ctx: SkillContext) -> NDArray[np.float64]:
         """Asked push direction (world, horizontal): forward, or to the task's side."""
-        local = np.array([1.0, 0.0, 0.0]) if ctx.task.grasp == "front" else np.array([0.0, self.S[1], 0.0])
+        local = np.array([1.0, 0.0, 0.0]) if ctx.task.grasp == "front" else np.array([0.0, self.mirror[1], 0.0])
         out: NDArray[np.float64] = rot_z(float(ctx.obs.vehicle_pose[5])) @ local
         return out
 
@@ -363,7 +363,7 @@ class PickSkill(SkillBase):
         self.roll_ref = pred[:, outs.index("theta[3]")] if "theta[3]" in outs else None
         answer = ctx.answer
         metrics = PickMetrics.of(answer)
-        self.T = float(metrics.duration_mean if metrics.duration_mean is not None else DEFAULT_DURATION)
+        self.duration = float(metrics.duration_mean if metrics.duration_mean is not None else DEFAULT_DURATION)
         is_push = ctx.task.action == "push"
         target = ctx.target.pos
         if target is None:
@@ -394,11 +394,15 @@ class PickSkill(SkillBase):
             )
         yaw = float(obs.vehicle_pose[5])
         y_rel = float((rot_z(yaw).T @ (np.asarray(target, float) - obs.vehicle_pose[:3]))[1])
-        self.S = np.array([1.0, pick_side(ctx.task.grasp, ctx.task.action, y_rel), 1.0])
+        self.mirror = np.array([1.0, pick_side(ctx.task.grasp, ctx.task.action, y_rel), 1.0])
         if phase != "manipulation" or not is_push:
-            self.g = self._grasp_point(ctx)
+            self.grasp_target = self._grasp_point(ctx)
             ctx.log.event(
-                obs.time, "grasp point", phase=phase, point=[float(v) for v in self.g], learned=self.offset is not None
+                obs.time,
+                "grasp point",
+                phase=phase,
+                point=[float(v) for v in self.grasp_target],
+                learned=self.offset is not None,
             )
         self.p0 = np.array(obs.ee_pose[:3], float)
         self.phase = phase  # the reach pins its path's end on the grasp point and follows new detections
@@ -417,12 +421,12 @@ class PickSkill(SkillBase):
     def _start_push(self, ctx: SkillContext, target: NDArray[np.float64], metrics: PickMetrics) -> None:
         """The push's closed loop from here: the demonstrated push's length, end and speed, its goal."""
         nominal = self._nominal(ctx)
-        self.g = self.p0 - self.S * self.ref[0]  # the path starts at the contact, here
-        adv = (self.S * (self.ref - self.ref[0])) @ nominal
+        self.grasp_target = self.p0 - self.mirror * self.ref[0]  # the path starts at the contact, here
+        adv = (self.mirror * (self.ref - self.ref[0])) @ nominal
         i_end = int(np.argmax(adv >= float(adv.max()) - PUSH_END_TOL))
         length = float(adv[i_end])
         s_end = i_end / (self.ref.shape[0] - 1)
-        speed = length / max(s_end * self.T, self.cfg.dt)
+        speed = length / max(s_end * self.duration, self.cfg.dt)
         advance = metrics.push_advance
         first = self._first
         origin = None if first is None else first.target0
@@ -437,19 +441,19 @@ class PickSkill(SkillBase):
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = self.ref.shape[0] - 1
-        s = min(max(tp / self.T, 0.0), 1.0)
+        s = min(max(tp / self.duration, 0.0), 1.0)
         f = s * n
         i = min(int(f), n - 1)
         a = f - i
         rel = (1 - a) * self.ref[i] + a * self.ref[i + 1]
-        drel = (self.ref[i + 1] - self.ref[i]) * n / self.T if s < 1.0 else np.zeros(3)
-        off = self.p0 - self.g - self.S * self.ref[0]
+        drel = (self.ref[i + 1] - self.ref[i]) * n / self.duration if s < 1.0 else np.zeros(3)
+        off = self.p0 - self.grasp_target - self.mirror * self.ref[0]
         b = _smooth(s)
-        db = (30 * s * s * (1 - s) ** 2) / self.T if s < 1.0 else 0.0
-        p = self.g + self.S * rel + off * (1 - b)
-        v = self.S * drel - off * db
+        db = (30 * s * s * (1 - s) ** 2) / self.duration if s < 1.0 else 0.0
+        p = self.grasp_target + self.mirror * rel + off * (1 - b)
+        v = self.mirror * drel - off * db
         if self.phase == "reach":  # the reach ends on the grasp point itself (d = 0)
-            end = self.S * self.ref[-1]
+            end = self.mirror * self.ref[-1]
             p = p - end * b
             v = v - end * db
         return p, v
@@ -476,7 +480,9 @@ class PickSkill(SkillBase):
         if self.roll_ref is None or obs.joint_positions.size < 4:
             return 0.0
         n = self.roll_ref.shape[0] - 1
-        want = self.S[1] * float(np.interp(min(max(t_path / self.T, 0.0), 1.0) * n, np.arange(n + 1), self.roll_ref))
+        want = self.mirror[1] * float(
+            np.interp(min(max(t_path / self.duration, 0.0), 1.0) * n, np.arange(n + 1), self.roll_ref)
+        )
         return float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
 
     def _roll_rate(self, ctx: SkillContext) -> float:
@@ -503,9 +509,9 @@ class PickSkill(SkillBase):
         tgt = np.asarray(ctx.target.pos, float)
         ps.observe(tip, tgt)
         shift = ps.centre(tip, tgt, self.cfg.dt) if not ps.finished else ps.lateral
-        hold = self.clock >= ps.s_end * self.T and not ps.finished
+        hold = self.clock >= ps.s_end * self.duration and not ps.finished
         if hold:
-            p, _ = self._ref(ps.s_end * self.T)
+            p, _ = self._ref(ps.s_end * self.duration)
             p = p + ps.axis * ps.extension + shift
             if ps.should_extend(tip, tgt, p):
                 ps.extension += ps.speed * self.cfg.dt
@@ -540,7 +546,7 @@ class PickSkill(SkillBase):
         seen = _last_seen(ctx)
         if self.phase == "reach" and seen > self._seen_at:
             # a new detection of the still object (nearer, so better): the reach's goal follows it
-            self.g = self._grasp_point(ctx, at_rest=True)
+            self.grasp_target = self._grasp_point(ctx, at_rest=True)
             self._seen_at = seen
         tip = np.asarray(obs.ee_pose[:3], float)
         if self.push is not None:
@@ -565,7 +571,7 @@ class PickSkill(SkillBase):
         w = self._push_roll_rate(ctx, t_path) if act == "push" else self._roll_rate(ctx)
         cmd = Command(ee=np.array([*vel, w]), gripper=grip, model=(None, np.array([*vel_m, w])))
         err = float(np.linalg.norm(p - tip))
-        if t_path >= self.T:
+        if t_path >= self.duration:
             self.settle += self.cfg.dt
             if err < self.pick.settled or self.settle > (
                 self.pick.reach_settle if phase == "reach" else self.pick.settle

@@ -148,7 +148,7 @@ class ValveSkill(SkillBase):
         self.regrasps = 0
         self.recovery = Recovery.NONE
         self.no_contact = 0.0
-        self.T = 10.0
+        self.duration = 10.0
         self.settle_until = 0.0  # after a new detection: wait for the track until then (Recovery.SETTLE), s
         self._q: NDArray[np.float64] | None = None  # the regime the p-DMP runs with now
         self._roll_goal = 0.0  # the roll the DMP learned to end at (valve closed), rad
@@ -241,12 +241,12 @@ class ValveSkill(SkillBase):
             q = ctx.regime if ctx.regime is not None else np.zeros(dmp.params_.shape[1])
             dmp.reset(q)
             self._q = np.array(q, float)
-            self.T = float(dmp.blended_duration(q))
+            self.duration = float(dmp.blended_duration(q))
             ctx.log.event(ctx.obs.time, "influences", phase=phase, influences=[float(v) for v in dmp.influences(q)])
             self._roll_goal = float(np.sum([m * g.goal_[EE_ROLL] for m, g in zip(dmp.influences(q), dmp.dmps_)]))
         elif dmp is not None:
             dmp.reset()
-            self.T = float(dmp.duration_)
+            self.duration = float(dmp.duration_)
             self._roll_goal = float(dmp.goal_[EE_ROLL])
         self.xd = np.zeros(8)
         self._x_cmd = None
@@ -264,7 +264,7 @@ class ValveSkill(SkillBase):
             return
         dmp.set_parameter(q)  # the phase is kept: the blend changes as smoothly as the estimate
         self._q = q.copy()
-        self.T = float(dmp.blended_duration(q))
+        self.duration = float(dmp.blended_duration(q))
 
     def _dmp_velocity(self, x: NDArray[np.float64], dt: float, ctx: SkillContext | None = None) -> NDArray[np.float64]:
         if self.dmp is None:
@@ -362,7 +362,7 @@ class ValveSkill(SkillBase):
         if phase == "approach":
             xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx)
             cmd = self._model_command(ctx, xd)
-            T = self.T
+            T = self.duration
             d = obs.distance
             if (np.isfinite(d) and d < 0.20) or (tp > 1.2 * T and np.linalg.norm(xd[VEHICLE]) < 0.01):
                 cmd.next_phase = "reach"

@@ -22,7 +22,7 @@ class TouchSkill:
         self.cfg = config
         self.touch = touch if touch is not None else TouchConfig()
         self.path: NDArray[np.float64] = np.zeros((2, 3))
-        self.T = 1.0
+        self.duration = 1.0
         self.p0 = np.zeros(3)
         self.phase_rate = None
 
@@ -47,7 +47,7 @@ class TouchSkill:
         if ans is None or not isinstance(ans.model, GMMSkill):
             raise ValidationError("the touch skill needs the reach's GMM from the memory")
         self.path = np.asarray(ans.model.predict(np.linspace(0.0, 1.0, 101)[:, None]), float)
-        self.T = TouchMetrics.from_json(ans.metrics).duration_mean
+        self.duration = TouchMetrics.from_json(ans.metrics).duration_mean
         self.p0 = np.array(ctx.obs.ee_pose[:3], float)
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
@@ -58,7 +58,7 @@ class TouchSkill:
         if phase == "manipulation":
             ctx.log.event(ctx.obs.time, "touched", gap=float(np.linalg.norm(marker - tip)))
             return Command(vehicle=np.zeros(4), ee=np.zeros(4), done=True)
-        s = min(tp / self.T, 1.0)
+        s = min(tp / self.duration, 1.0)
         n = self.path.shape[0] - 1
         rel = np.array([np.interp(s * n, np.arange(n + 1), self.path[:, j]) for j in range(3)])
         start = self.p0 - marker - self.path[0]  # blend the path's start onto the tip
