@@ -12,6 +12,7 @@ command's module can be found without importing scikit-learn and pgmpy.
 from __future__ import annotations
 
 import importlib
+import warnings
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -25,8 +26,8 @@ if TYPE_CHECKING:
         fit_leaf_skill,
         fit_networks,
         fit_valve_skills,
-        grasp_in_object,
         group_by_regime,
+        mean_grasp_offset,
         train,
     )
 
@@ -40,13 +41,21 @@ __all__ = [
     "fit_leaf_skill",
     "fit_networks",
     "fit_valve_skills",
-    "grasp_in_object",
     "group_by_regime",
+    "mean_grasp_offset",
     "train",
 ]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "grasp_in_object":
+        warnings.warn(
+            "trainers.grasp_in_object is deprecated; use trainers.mean_grasp_offset "
+            "(cogskills.execution.grasp_in_object is the one tip's offset)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        name = "mean_grasp_offset"
     if name in __all__:
         return getattr(importlib.import_module("._fit", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

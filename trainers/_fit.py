@@ -21,7 +21,7 @@ from cogskills.execution import MANIFEST_NAME, TrainingManifest
 from cogskills.interpretation import InterpretationNetwork
 from cogskills.labels import ACTIONS, GRASPS, OBJECTS
 from cogskills.tasks import FitJob, FittedModel, fit_leaf_skill
-from cogskills.tasks.pick import grasp_in_object
+from cogskills.tasks.pick import mean_grasp_offset
 from cogskills.tasks.valve.fit import (
     PDMP_KIND,
     SINGLE_KIND,
@@ -53,7 +53,7 @@ __all__ = [
     "TURN_ONSET",
     "TURN_STEP",
     "VALVE_DMP_PHASES",
-    "grasp_in_object",
+    "mean_grasp_offset",
     "valve_segment",
 ]
 

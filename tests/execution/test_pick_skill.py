@@ -107,7 +107,7 @@ def test_the_demonstrated_push_advance_is_the_objects_travel_along_the_pushed_li
     want = [0.8 * float(np.max(d.x[:, 4] - d.x[int(np.flatnonzero(d.phase == "manipulation")[0]), 4])) for d in demos]
     for c, w in zip(canon, want):
         assert c.meta["push_advance"] == pytest.approx(w, abs=1e-9)
-    metrics = trainers.grasp_in_object(canon)
+    metrics = trainers.mean_grasp_offset(canon)
     assert metrics["push_advance"] == pytest.approx(np.mean(want), abs=1e-9)
     assert metrics["push_advance_min"] == pytest.approx(min(want), abs=1e-9)
     assert metrics["push_advance_min"] < metrics["push_advance"]

@@ -163,3 +163,11 @@ def test_the_pick_settings_are_validated():
         PickConfig(push_again=-1)
     with pytest.raises(ValidationError, match="reach_speed must be finite and > 0"):
         PickConfig(reach_speed=0.0)
+
+
+def test_the_trainers_old_name_of_the_mean_grasp_offset_warns():
+    import trainers
+
+    with pytest.warns(DeprecationWarning, match="mean_grasp_offset"):
+        old = trainers.grasp_in_object
+    assert old is trainers.mean_grasp_offset

@@ -6,7 +6,7 @@ and replayed on the sensed one; a push is closed on the tracked object.
 
 from .._registry import Task
 from .config import PickConfig
-from .fit import PICK_ACTIONS, grasp_in_object, training_jobs
+from .fit import PICK_ACTIONS, mean_grasp_offset, training_jobs
 from .metrics import PickMetrics
 from .skill import PickSkill, Round
 from .state import PICK_DOFS, RECORDED_DOFS, PickState
@@ -21,7 +21,7 @@ __all__ = [
     "RECORDED_DOFS",
     "Round",
     "TASK",
-    "grasp_in_object",
+    "mean_grasp_offset",
 ]
 
 #: the pick task, registered for the actions "pick-up" and "push"

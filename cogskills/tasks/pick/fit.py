@@ -3,7 +3,7 @@
 Each cell's demonstrations are first put in the canonical form
 (:func:`~cogskills.execution.canonical_pick_demo`: the tip path relative to the
 grasp point, mirrored to one side), and every phase's metrics carry the cell's
-grasp point in the object's frame (:func:`grasp_in_object`), the record the skill
+grasp point in the object's frame (:func:`mean_grasp_offset`), the record the skill
 reads back as :class:`~cogskills.tasks.pick.PickMetrics`.
 """
 
@@ -20,13 +20,13 @@ from ...execution._frames import canonical_pick_demo
 from .._fit import FitJob, FittedModel, leaf_jobs
 from .metrics import PickMetrics
 
-__all__ = ["PICK_ACTIONS", "grasp_in_object", "training_jobs"]
+__all__ = ["PICK_ACTIONS", "mean_grasp_offset", "training_jobs"]
 
 #: the actions of the pick task
 PICK_ACTIONS = ("pick-up", "push")
 
 
-def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
+def mean_grasp_offset(demos: Sequence[Demonstration]) -> dict[str, Any]:
     """The demonstrated grasp point in the object's frame, averaged over a pick cell.
 
     Each canonical pick demonstration may carry ``meta["grasp_in_object"]``
@@ -79,7 +79,7 @@ def grasp_in_object(demos: Sequence[Demonstration]) -> dict[str, Any]:
 
 def _canonical(demos: list[Demonstration]) -> tuple[list[Demonstration], dict[str, Any]]:
     sel = [canonical_pick_demo(d) for d in demos]
-    return sel, grasp_in_object(sel)
+    return sel, mean_grasp_offset(sel)
 
 
 def _typed(job: FitJob) -> FitJob:
