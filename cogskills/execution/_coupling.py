@@ -38,6 +38,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..geometry import wrap_angle
 from ..validation import ValidationError, check_array, check_positive
 
 __all__ = ["PhaseStopping", "goal_shift"]
@@ -96,7 +97,7 @@ class PhaseStopping:
         x = check_array("sensed", sensed, shape=self.weights.shape)
         diff = d - x
         if self.angular.any():
-            diff[self.angular] = np.remainder(diff[self.angular] + math.pi, 2.0 * math.pi) - math.pi
+            diff[self.angular] = wrap_angle(diff[self.angular])
         return float(np.linalg.norm(self.weights * diff))
 
     def update(self, desired: ArrayLike | None, sensed: ArrayLike, dt: float) -> float:
