@@ -28,6 +28,7 @@ from ._frames import (
     euler_to_matrix,
     grasp_in_object,
     grasp_point,
+    jaw_roll_error,
     push_heading,
     tool_roll,
 )
@@ -74,6 +75,7 @@ __all__ = [
     "grasp_in_object",
     "goal_shift",
     "grasp_point",
+    "jaw_roll_error",
     "push_heading",
     "learned_share",
     "register_skill",

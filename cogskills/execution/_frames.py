@@ -42,6 +42,7 @@ __all__ = [
     "euler_to_matrix",
     "grasp_in_object",
     "grasp_point",
+    "jaw_roll_error",
     "pick_side",
     "push_heading",
     "tool_roll",
@@ -55,6 +56,36 @@ def tool_roll(r_tip: NDArray[np.float64], frame: NDArray[np.float64]) -> float:
     """Angle of the tool's z axis about the frame's x axis (0 = vertical), rad."""
     z = frame.T @ r_tip[:, 2]
     return math.atan2(-z[1], z[2])
+
+
+def jaw_roll_error(ee_angles: NDArray[np.float64], yaw: float) -> float:
+    """Roll (rad) that turns the jaw to close across the narrow side of an object at heading ``yaw``.
+
+    Parameters
+    ----------
+    ee_angles : ndarray, shape (3,)
+        The tool's roll, pitch, yaw (world frame).
+    yaw : float
+        The object's heading, rad; its narrow side is across it.
+
+    Returns
+    -------
+    float
+        The signed roll about the tool's x axis from its y axis to the object's across
+        direction projected on the tool's y-z plane (the nearer of its two signs); 0 when
+        that direction is along the tool's axis.
+    """
+    r_tip = euler_to_matrix(ee_angles)
+    x_t, y_t = r_tip[:, 0], r_tip[:, 1]
+    want = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+    want = want - (want @ x_t) * x_t
+    n = float(np.linalg.norm(want))
+    if n < 1e-6:
+        return 0.0
+    want /= n
+    if want @ y_t < 0:
+        want = -want
+    return math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
 
 
 def pick_side(grasp: str, action: str, target_y_in_vehicle: float) -> float:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cogskills.execution import TargetFilter
+from cogskills.execution import TargetFilter, jaw_roll_error
 from cogskills.execution.robot import Observation
 from cogskills.geometry import euler_to_matrix, rot_z, wrap_angle
 from cogskills.validation import ValidationError
@@ -236,18 +236,7 @@ class _PickPlan:
 
     def _roll(self, obs: Observation) -> float:
         """Turn the jaw so its fingers close across the object's narrow side (as it looks)."""
-        r_tip = euler_to_matrix(obs.ee_pose[3:6])
-        x_t, y_t = r_tip[:, 0], r_tip[:, 1]
-        yaw = float(self.view.angles[2])
-        want = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-        want = want - (want @ x_t) * x_t
-        n = float(np.linalg.norm(want))
-        if n < 1e-6:
-            return 0.0
-        want /= n
-        if want @ y_t < 0:
-            want = -want
-        err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
+        err = jaw_roll_error(obs.ee_pose[3:6], float(self.view.angles[2]))
         return float(np.clip(2.0 * err, -0.5, 0.5))
 
     def step(self, t: float, obs: Observation, reading: Any, dt: float) -> _Intent:

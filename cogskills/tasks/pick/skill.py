@@ -61,10 +61,10 @@ from numpy.typing import NDArray
 
 from ...execution._common import _smooth
 from ...execution._config import ExecutorConfig
-from ...execution._frames import PICK_DOFS, carry_grasp_over, grasp_point, pick_side
+from ...execution._frames import PICK_DOFS, carry_grasp_over, grasp_point, jaw_roll_error, pick_side
 from ...execution._skill import Command, SkillBase, SkillContext
 from ...execution._target import TargetFilter
-from ...geometry import euler_to_matrix, rot_z
+from ...geometry import rot_z
 from ...skills import GMMSkill
 from ...validation import ValidationError
 from .config import PickConfig
@@ -487,19 +487,9 @@ class PickSkill(SkillBase):
 
     def _roll_rate(self, ctx: SkillContext) -> float:
         """Turn the jaw so it closes across the target's narrow side (sensed target yaw)."""
-        r_tip = euler_to_matrix(ctx.obs.ee_pose[3:])
-        x_t, y_t = r_tip[:, 0], r_tip[:, 1]
         angles = ctx.target.angles
         yaw = 0.0 if angles is None else float(angles[2])
-        want = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-        want = want - (want @ x_t) * x_t
-        n = float(np.linalg.norm(want))
-        if n < 1e-6:
-            return 0.0
-        want /= n
-        if want @ y_t < 0:
-            want = -want
-        err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
+        err = jaw_roll_error(ctx.obs.ee_pose[3:], yaw)
         return float(np.clip(ROLL_GAIN * err, -ROLL_RATE, ROLL_RATE))
 
     def _push_setpoint(self, ctx: SkillContext, ps: _PushState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
