@@ -9,8 +9,6 @@ its models are stored with.  Built in: :mod:`~cogskills.tasks.valve`
 A new task is one package and one :func:`register` line.
 """
 
-# the task modules import the executor's protocol modules: load the execution package first
-from .. import execution as _execution  # noqa: F401
 from . import pick, valve
 from ._fit import FitJob, FittedModel, fit_leaf_skill, leaf_jobs, succeeded
 from ._registry import Task, actions, get, register, tasks
