@@ -37,7 +37,17 @@ from ._probe import MANIFEST_NAME, MemoryProbe, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
 from ._skill import Command, Skill, SkillBase, SkillContext
 from ._target import TargetFilter
-from .robot import CurrentInput, Described, Detection, Observation, Redetecting, Robot, RobotDescription
+from .robot import (
+    CurrentInput,
+    Described,
+    Detection,
+    Observation,
+    Redetecting,
+    Robot,
+    RobotDescription,
+    RobotView,
+    robot_view,
+)
 
 __all__ = [
     "Command",
@@ -56,6 +66,7 @@ __all__ = [
     "Redetecting",
     "Robot",
     "RobotDescription",
+    "RobotView",
     "RunLog",
     "RunResult",
     "SENSED_FEATURES",
@@ -77,6 +88,7 @@ __all__ = [
     "grasp_point",
     "jaw_roll_error",
     "push_heading",
+    "robot_view",
     "learned_share",
     "register_skill",
     "registered_actions",

@@ -13,13 +13,25 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CurrentInput", "Described", "Detection", "Observation", "Redetecting", "Robot", "RobotDescription"]
+from ..validation import ValidationError
+
+__all__ = [
+    "CurrentInput",
+    "Described",
+    "Detection",
+    "Observation",
+    "Redetecting",
+    "Robot",
+    "RobotDescription",
+    "RobotView",
+    "robot_view",
+]
 
 
 @dataclass(frozen=True)
@@ -247,3 +259,128 @@ class Described(Protocol):
     def robot_description(self) -> RobotDescription:
         """The robot's model (the same for the whole run)."""
         ...
+
+
+class RobotView:
+    """A robot as the executor is handed it: the :class:`Robot` protocol and nothing else.
+
+    Every call goes to the wrapped robot; no other of its attributes (a simulated
+    robot's truth, its world, its estimator's port) can be reached through the
+    view, and its observations arrive without ``Observation.extras`` (data for
+    people and tools, which the executor reads none of).  Build it with
+    :func:`robot_view`, which also lets through the optional capabilities the
+    wrapped robot declares (:class:`Redetecting`, :class:`Described`).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot viewed.
+    """
+
+    __slots__ = ("_inner",)
+
+    def __init__(self, robot: Robot) -> None:
+        if not isinstance(robot, Robot):
+            raise ValidationError(
+                f"robot must implement cogskills.execution.Robot (sense, advance, command_*), "
+                f"got {type(robot).__name__}"
+            )
+        self._inner = robot
+
+    @staticmethod
+    def _seen(obs: Observation) -> Observation:
+        return obs if not obs.extras else replace(obs, extras={})
+
+    def reset(self, seed: int | None = None) -> Observation:
+        """The robot's :meth:`Robot.reset`."""
+        return self._seen(self._inner.reset(seed))
+
+    def sense(self) -> Observation:
+        """The robot's :meth:`Robot.sense`."""
+        return self._seen(self._inner.sense())
+
+    def command_vehicle(self, velocity: NDArray[np.float64]) -> None:
+        """The robot's :meth:`Robot.command_vehicle`."""
+        self._inner.command_vehicle(velocity)
+
+    def command_arm(self, velocity: NDArray[np.float64]) -> None:
+        """The robot's :meth:`Robot.command_arm`."""
+        self._inner.command_arm(velocity)
+
+    def command_end_effector(self, velocity: NDArray[np.float64]) -> None:
+        """The robot's :meth:`Robot.command_end_effector`."""
+        self._inner.command_end_effector(velocity)
+
+    def command_gripper(self, closed: bool) -> None:
+        """The robot's :meth:`Robot.command_gripper`."""
+        self._inner.command_gripper(closed)
+
+    def advance(self, duration: float) -> Observation:
+        """The robot's :meth:`Robot.advance`."""
+        return self._seen(self._inner.advance(duration))
+
+    @property
+    def time(self) -> float:
+        """The robot's time, s."""
+        return self._inner.time
+
+    def close(self) -> None:
+        """The robot's :meth:`Robot.close`."""
+        self._inner.close()
+
+
+class _RedetectingView(RobotView):
+    __slots__ = ()
+
+    def redetect(self) -> None:
+        """The robot's :meth:`Redetecting.redetect`."""
+        self._inner.redetect()  # type: ignore[attr-defined]
+
+
+class _DescribedView(RobotView):
+    __slots__ = ()
+
+    @property
+    def robot_description(self) -> RobotDescription:
+        """The robot's :attr:`Described.robot_description`."""
+        return self._inner.robot_description  # type: ignore[attr-defined,no-any-return]
+
+
+class _DescribedRedetectingView(_DescribedView):
+    __slots__ = ()
+
+    def redetect(self) -> None:
+        """The robot's :meth:`Redetecting.redetect`."""
+        self._inner.redetect()  # type: ignore[attr-defined]
+
+
+def robot_view(robot: Robot) -> RobotView:
+    """The :class:`RobotView` of ``robot`` with the capabilities it declares.
+
+    The view implements :class:`Redetecting` when ``robot`` does and
+    :class:`Described` when ``robot`` does, nothing else (not
+    :class:`CurrentInput`: the current estimate is handed to the robot by an
+    estimator outside the executor).
+
+    Parameters
+    ----------
+    robot : Robot
+
+    Returns
+    -------
+    RobotView
+
+    Examples
+    --------
+    >>> from cogskills.execution import Redetecting, Robot, robot_view
+    >>> from cogskills.testing import KinematicRobot
+    >>> view = robot_view(KinematicRobot(target=(0.6, 0.0, -0.4)))
+    >>> isinstance(view, Robot), isinstance(view, Redetecting), hasattr(view, "target")
+    (True, False, False)
+    """
+    redetects, described = isinstance(robot, Redetecting), isinstance(robot, Described)
+    if redetects and described:
+        return _DescribedRedetectingView(robot)
+    if described:
+        return _DescribedView(robot)
+    return _RedetectingView(robot) if redetects else RobotView(robot)

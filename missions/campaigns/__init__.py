@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from ._demos import interpretation_precision, record_demonstrations
 from ._dispatch import run_episodes
-from ._episodes import episode_stem, run_episode, strip_traces
+from ._episodes import ROBOT_KNOWS, episode_executor, episode_stem, robot_meta, run_episode, strip_traces
 from ._index import md_text, write_index
 from ._pipeline import PipelineState, Stage, check_output_dir, pipeline_stages, run_autonomy, run_pipeline
 from ._specs import (
@@ -45,11 +45,13 @@ __all__ = [
     "PICK_EMPTY",
     "PICK_SWAPPED",
     "PipelineState",
+    "ROBOT_KNOWS",
     "SCALES",
     "STRATEGY_KIND",
     "Stage",
     "VALVE_LEVELS",
     "check_output_dir",
+    "episode_executor",
     "episode_stem",
     "interpretation_precision",
     "md_text",
@@ -58,6 +60,7 @@ __all__ = [
     "pipeline_stages",
     "record_demonstrations",
     "resolve_scale",
+    "robot_meta",
     "run_autonomy",
     "run_episode",
     "run_episodes",

@@ -1,5 +1,12 @@
 """One autonomous episode: build the world through :func:`scenarios.load`, run the executor, judge.
 
+The executor is handed what the robot may know only: the world's robot through
+:func:`~cogskills.execution.robot_view` (the :class:`~cogskills.execution.Robot`
+protocol and the capabilities the robot declares) and a run log header of the
+mission goal and the robot's own settings (:func:`robot_meta`).  The spec, the
+world's truth (the object, the grasp, the level, the valve, the seeds), goes into
+the episode's result only.
+
 An episode ends in one of three ways, kept apart in its result:
 
 * the world's verdict ``success`` true;
@@ -15,14 +22,15 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import scenarios
-from cogskills.execution import Executor, ExecutorConfig
+from cogskills.execution import Executor, ExecutorConfig, Robot, Skill, robot_view
 from cogskills.memory import SkillMemory
 from cogskills.tasks.valve import ValveConfig
 from cogskills.validation import ValidationError
@@ -32,12 +40,25 @@ from scenarios.vehicle import VehicleParams
 
 from ._specs import CONTEXT_MODES, STRATEGY_KIND
 
-__all__ = ["episode_stem", "run_episode", "strip_traces"]
+__all__ = ["ROBOT_KNOWS", "episode_executor", "episode_stem", "robot_meta", "run_episode", "strip_traces"]
 
 log = logging.getLogger(__name__)
 
 #: trace keys of an episode result (thinned arrays for the plots); dropped by :func:`strip_traces`
 TRACE_KEYS = ("x", "ee", "joints", "phase")
+
+
+#: the spec keys the robot may know (its run log header): the task, the mission goal and the
+#: robot's own settings; the other keys are the world's truth, kept in the episode's result
+ROBOT_KNOWS = ("task", "action", "context", "strategy", "reach_mode", "estimate")
+
+
+@dataclass(frozen=True)
+class _Hooks:
+    """How :func:`run_episode` lets a caller watch the executor's robot and perturb the world."""
+
+    watch: Callable[[Robot], Robot] = field(default=lambda robot: robot)
+    perturb: Callable[[Any], None] | None = None
 
 
 #: the campaign's robot's current estimator per valve world, calibrated once (in calm water, with
@@ -52,7 +73,7 @@ def _estimator(valve: int) -> CurrentEstimator:
     return est
 
 
-def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -> dict[str, Any]:
+def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, hooks: _Hooks) -> dict[str, Any]:
     seed = int(spec["world_seed"])
     switching = None
     if spec.get("switch"):  # "none>high": the level changes when the tool nears the valve
@@ -70,20 +91,9 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
             switch_at_reach(world, switching)
         if spec.get("estimate", "once") == "online":
             OnlineCurrentEstimator(_estimator(int(spec["valve"]))).attach(world.robot)
-        kind, influence = STRATEGY_KIND[spec["strategy"]]
-        valve = ValveConfig(kind_valve=kind, influence=influence, reach_mode=str(spec.get("reach_mode", "guarded")))
-        cfg = ExecutorConfig(tasks={"valve-turn": valve})
-        given = _context(spec) == "given"
-        ex = Executor(
-            world.robot,
-            memory,
-            action="valve-turn",
-            object="valve" if given else None,
-            grasp="front" if given else None,
-            config=cfg,
-            meta=dict(spec),
-        )
-        res = ex.run(max_time=world.time_limit)
+        if hooks.perturb is not None:
+            hooks.perturb(world)
+        res = episode_executor(spec, hooks.watch(robot_view(world.robot)), memory).run(max_time=world.time_limit)
         arr = res.log.arrays()
         return _outcome(
             spec,
@@ -95,6 +105,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
             status=_json(world.status()),
             inferred=res.log.outcome.get("context"),
             reprobes=int((res.log.outcome.get("context") or {}).get("reprobes", 0)),
+            time_limit=world.time_limit,
             x=_thin(arr["x"]),
             phase=_thin(arr["phase"][:, 0]),
         )
@@ -102,23 +113,13 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
         world.close()
 
 
-def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -> dict[str, Any]:
+def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, hooks: _Hooks) -> dict[str, Any]:
     name = "pick" if spec["action"] == "pick-up" else "push"
     task = scenarios.load(name, seed=int(spec["world_seed"]), object=spec["object"], grasp=spec["grasp"])
     try:
-        given = _context(spec) == "given"
-        # given context: the operator's belief, which in a swapped-object cell is the stale object
-        believed = str(spec.get("believed_object") or spec["object"])
-        ex = Executor(
-            task.robot,
-            memory,
-            action=spec["action"],
-            object=believed if given else None,
-            grasp=spec["grasp"] if given else None,
-            config=ExecutorConfig(dt=0.05),
-            meta=dict(spec),
-        )
-        res = ex.run(max_time=task.time_limit)
+        if hooks.perturb is not None:
+            hooks.perturb(task)
+        res = episode_executor(spec, hooks.watch(robot_view(task.robot)), memory).run(max_time=task.time_limit)
         arr = res.log.arrays()
         status = task.status()
         return _outcome(
@@ -132,12 +133,86 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) ->
             inferred=res.log.outcome.get("context"),
             object_right_at_reach=_right_at_reach(spec, res),
             reprobes=int((res.log.outcome.get("context") or {}).get("reprobes", 0)),
+            time_limit=task.time_limit,
             ee=_thin(arr["ee_pose"][:, :3]),
             joints=_thin(arr["joints"]),
             phase=_thin(arr["phase"][:, 0]),
         )
     finally:
         task.close()
+
+
+def robot_meta(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """What of an episode's spec the robot may know: the run log header the executor is given.
+
+    The mission goal (the action) and the robot's own settings (:data:`ROBOT_KNOWS`);
+    a given context adds, through the executor's own arguments, the object and grasp
+    the operator names.  The world's truth (the object, the grasp, the current level,
+    the valve, the world seed) stays out: the episode's result holds it.
+
+    Parameters
+    ----------
+    spec : mapping
+        An episode spec (:func:`~missions.campaigns.valve_specs`, :func:`~missions.campaigns.pick_specs`).
+
+    Returns
+    -------
+    dict
+    """
+    meta = {k: spec[k] for k in ROBOT_KNOWS if k in spec}
+    meta["action"] = "valve-turn" if spec["task"] == "valve" else str(spec["action"])
+    meta["context"] = _context(spec)
+    return meta
+
+
+def episode_executor(spec: Mapping[str, Any], robot: Robot, memory: Any, *, skill: Skill | None = None) -> Executor:
+    """The executor a campaign runs ``spec``'s episode with, on ``robot``.
+
+    Its settings come from the spec's strategy and modes, its run log header from
+    :func:`robot_meta`; in a given context it is handed the object and grasp the
+    operator names (in a swapped-object cell the believed object), else the action alone.
+
+    Parameters
+    ----------
+    spec : mapping
+        The episode spec.
+    robot : Robot
+        What the executor is handed (a campaign: :func:`~cogskills.execution.robot_view`
+        of the world's robot).
+    memory : SkillMemory or MemoryProbe
+    skill : Skill, optional
+        The task's skill (found by action when omitted).
+
+    Returns
+    -------
+    Executor
+    """
+    given = _context(spec) == "given"
+    if spec["task"] == "valve":
+        kind, influence = STRATEGY_KIND[spec["strategy"]]
+        valve = ValveConfig(kind_valve=kind, influence=influence, reach_mode=str(spec.get("reach_mode", "guarded")))
+        return Executor(
+            robot,
+            memory,
+            action="valve-turn",
+            object="valve" if given else None,
+            grasp="front" if given else None,
+            config=ExecutorConfig(tasks={"valve-turn": valve}),
+            meta=robot_meta(spec),
+            skill=skill,
+        )
+    # given context: the operator's belief, which in a swapped-object cell is the stale object
+    believed = str(spec.get("believed_object") or spec["object"])
+    return Executor(
+        robot,
+        memory,
+        action=spec["action"],
+        object=believed if given else None,
+        grasp=spec["grasp"] if given else None,
+        config=ExecutorConfig(dt=0.05),
+        meta=robot_meta(spec),
+        skill=skill,
+    )
 
 
 def _context(spec: Mapping[str, Any]) -> str:
@@ -201,12 +276,39 @@ def strip_traces(r: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in r.items() if k not in TRACE_KEYS}
 
 
-def run_episode(spec: Mapping[str, Any], db_url: str, log_dir: str | None = None) -> dict[str, Any]:
+def run_episode(
+    spec: Mapping[str, Any],
+    db_url: str,
+    log_dir: str | None = None,
+    *,
+    watch: Callable[[Robot], Robot] | None = None,
+    perturb: Callable[[Any], None] | None = None,
+) -> dict[str, Any]:
     """Run one episode against the memory at ``db_url``; returns a JSON-able result.
+
+    The executor is handed the world's robot through :func:`~cogskills.execution.robot_view`
+    (the :class:`~cogskills.execution.Robot` protocol and the capabilities the robot
+    declares) and a run log header of what the robot may know (:func:`robot_meta`);
+    the spec, the world's truth, goes into the result only.
 
     A fault that is not the robot's (an exception anywhere in the episode)
     does not stop the campaign: the result has ``success`` false, ``reason``
     ``"error: ..."`` and ``error`` set, so tables count it apart.
+
+    Parameters
+    ----------
+    spec : mapping
+        The episode spec.
+    db_url : str
+        The skill memory.
+    log_dir : str, optional
+        Where the run log is saved (its stem: :func:`episode_stem`).
+    watch : callable, optional
+        Given the robot view, returns what the executor is handed (a recorder, say);
+        the view itself by default.
+    perturb : callable, optional
+        Called with the world once it is ready, before the executor starts (a
+        counterfactual of what the robot cannot sense).
 
     Raises
     ------
@@ -217,12 +319,13 @@ def run_episode(spec: Mapping[str, Any], db_url: str, log_dir: str | None = None
     ld = None if log_dir is None else Path(log_dir)
     if spec.get("task") not in ("valve", "pick"):
         raise ValidationError(f"unknown episode task {spec.get('task')!r}; expected valve or pick")
+    hooks = _Hooks(perturb=perturb) if watch is None else _Hooks(watch, perturb)
     try:
         with SkillMemory(db_url, create=False, readonly=True) as memory:
             if spec["task"] == "valve":
-                out = _valve_episode(spec, memory, ld)
+                out = _valve_episode(spec, memory, ld, hooks)
             else:
-                out = _pick_episode(spec, memory, ld)
+                out = _pick_episode(spec, memory, ld, hooks)
     except Exception as exc:
         log.exception("episode %s failed", spec)
         msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
