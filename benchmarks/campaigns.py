@@ -39,8 +39,10 @@ The last line printed is one JSON object with the keys ``valve_pdmp``,
 grasp per frame, the phase filtered: the headline figures) and
 ``episodes_per_minute`` (wall-clock, campaign episodes only, with
 ``--workers`` processes), ``learned_share`` (task -> phase -> mean share of the
-command sent that is the learned model's output; ``valve`` for the p-DMP,
-``valve_single`` for the baseline) and ``valve_switching`` (``online`` /
+command that is the learned model's output, the ``model`` plus ``coupling``
+fractions of ``command_split``; ``valve`` for the p-DMP, ``valve_single`` for the
+baseline), ``command_split`` (the same tasks -> phase -> mean fraction of each part
+of the command: ``model``, ``coupling``, ``tracking``, ``hand_written``, ``safety``) and ``valve_switching`` (``online`` /
 ``once`` -> success fraction); beside them ``precision_per_frame`` and
 ``precision_filtered`` (every variable both ways) and the ablation's
 ``valve_pdmp_dmp_reach`` / ``valve_single_dmp_reach``, and the context figures
@@ -307,6 +309,16 @@ def _learned_shares(vres: list, pres: list) -> dict[str, Any]:
     return shares
 
 
+def _command_splits(vres: list, pres: list) -> dict[str, Any]:
+    from cogskills.reports import command_split_table
+
+    splits = command_split_table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
+    single = command_split_table([r for r in vres if r.get("strategy") == "single"]).get("valve")
+    if single:
+        splits["valve_single"] = single
+    return splits
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
@@ -343,6 +355,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     shares = _learned_shares(vres, pres)
     print("learned share: " + json.dumps(shares), flush=True)
+    splits = _command_splits(vres, pres)
     result = {
         "valve_pdmp": vt.get("pdmp", {}),
         "valve_single": vt.get("single", {}),
@@ -351,6 +364,7 @@ def main(argv: list[str] | None = None) -> int:
         "precision": prec,
         "episodes_per_minute": 60.0 * (len(vres) + len(pres)) / max(tv + tp, 1e-9),
         "learned_share": shares,
+        "command_split": splits,
         "valve_switching": switching,
         "valve_thrust_margin": margin,
         "precision_per_frame": prec_all["precision_per_frame"],

@@ -7,7 +7,9 @@ registered tasks, see ``cogskills.tasks`` and :func:`register_skill`) sees each 
 answers with a :class:`Command`; a :class:`TargetFilter` fuses the robot's
 target detections (:class:`Detection`, latency compensated, outliers gated), and a
 :class:`ContextInference` the object, grasp and phase the robot infers.  Every run fills a :class:`RunLog` (NPZ + JSON),
-with the learned share of every tick (:func:`learned_share`).  :class:`PhaseStopping` and
+with every tick's command split into named parts (:data:`PARTS`: the model's, the DMP
+coupling's, tracking, hand-written, safety; :func:`part_fractions`) and the learned
+share (:func:`learned_share`).  :class:`PhaseStopping` and
 :func:`goal_shift` are the general DMP extensions a skill may use.
 """
 
@@ -32,7 +34,7 @@ from ._frames import (
     push_heading,
     tool_roll,
 )
-from ._log import SHARE_EPS, RunLog, learned_share
+from ._log import LEARNED_PARTS, PARTS, SHARE_EPS, SKILL_PARTS, RunLog, learned_share, part_fractions, stack_setpoints
 from ._probe import MANIFEST_NAME, MemoryProbe, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
 from ._skill import Command, Skill, SkillBase, SkillContext
@@ -78,6 +80,11 @@ __all__ = [
     "jaw_roll_error",
     "push_heading",
     "learned_share",
+    "part_fractions",
+    "stack_setpoints",
+    "LEARNED_PARTS",
+    "PARTS",
+    "SKILL_PARTS",
     "register_skill",
     "registered_actions",
     "sensed_features",

@@ -50,7 +50,7 @@ from ..validation import ValidationError, check_positive
 from ._common import RunLimits, RunResult, RunState, SafetyAbort, check_regime, saturate, watch_time
 from ._config import ExecutorConfig
 from ._context import ContextInference
-from ._log import RunLog, learned_share
+from ._log import RunLog, learned_share, stack_setpoints
 from ._probe import MemoryProbe, answer_json
 from ._registry import skill_for
 from ._skill import Command, Skill, SkillContext, check_skill, distance_of, needs_target, phase_rate, run_meta_of
@@ -482,9 +482,12 @@ class Executor:
             cmd = self._command(obs, phase, ctx, tp)
             if cmd.restart_clock:
                 self.phase_t0 = obs.time
+            parts = cmd.split()  # what the skill asked for, before the safety layer
+            asked = stack_setpoints(cmd.vehicle, cmd.ee)
             cmd = self._saturate(cmd)
             self._send(cmd)
-            self._record(obs, phase, cmd, ctx)
+            parts["safety"] = stack_setpoints(cmd.vehicle, cmd.ee) - asked
+            self._record(obs, phase, cmd, ctx, parts)
             if cmd.done:
                 return True
             if cmd.next_phase is not None and cmd.next_phase != phase:
@@ -516,7 +519,7 @@ class Executor:
                 self.log.event(obs.time, "target hold", phase=phase, since=obs.time - self.target.last_seen)
             self._holding = True
             self.phase_t0 += cfg.dt
-            return Command(vehicle=np.zeros(4), ee=np.zeros(4))
+            return Command.from_parts({"hand_written": np.zeros(8)})
         if self._holding:
             self.log.event(obs.time, "target regained", phase=phase)
         self._holding = False
@@ -553,6 +556,7 @@ class Executor:
             "ticks": run.ticks,
             "stopped": stopped,
             "learned_share": self.log.learned_share(),
+            "command_split": self.log.command_split(),
         }
         return times
 
@@ -571,12 +575,13 @@ class Executor:
             "looks": self.looks,
         }
 
-    def _record(self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext) -> None:
+    def _record(
+        self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext, parts: dict[str, np.ndarray]
+    ) -> None:
+        """Log the tick: the sensed values, the command sent and its parts (``parts``: name to (8,))."""
         x = self.skill.task_state(ctx)
         filtered = self.inference.filtered_phase
-        # learned share: only in phases the skill runs a model in (ctx.answer holds it)
-        model = cmd.model
-        share = learned_share((cmd.vehicle, cmd.ee), model) if ctx.answer is not None else math.nan
+        model = cmd.learned()
         self.log.tick(
             t=obs.time,
             phase=_PHASE_INDEX[phase],
@@ -594,7 +599,8 @@ class Executor:
             cmd_gripper=None if cmd.gripper is None else float(cmd.gripper),
             model_vehicle=None if model is None else model[0],
             model_ee=None if model is None else model[1],
-            learned_share=share,
+            learned_share=learned_share(parts),
             phase_rate=phase_rate(self.skill),
             current=obs.current,
+            **{f"part_{k}": v for k, v in parts.items()},
         )

@@ -4,22 +4,50 @@ Written as ``<stem>.npz`` (numeric arrays, loaded with ``allow_pickle=False``)
 and ``<stem>.json`` (events: memory answers, phase changes, the outcome), so
 a report can replay a run without pickle.
 
-Learned share.  In a phase whose skill runs a learned model, every tick logs
-how much of the command sent comes from the model,
+Command split.  Every tick the command the skill asked for is split into named
+additive parts (:data:`PARTS`), each a vector of the vehicle and end-effector
+set-points side by side, :math:`u = (surge, sway, heave, yaw\ rate, v_x, v_y,
+v_z, roll\ rate)` (m/s and rad/s), logged as channels ``part_<name>``:
+
+* ``model``: the learned model's own output (the GMR velocity along its path,
+  the DMP's velocity, a learned roll);
+* ``coupling``: the general DMP extensions' terms (goal adaptation:
+  :mod:`cogskills.execution._coupling`);
+* ``tracking``: feedback onto the model's path;
+* ``hand_written``: the skill's own laws (a servo, a hold, a blend, a
+  controller with no model, a recovery, the executor's station hold);
+* ``safety``: what the safety layer changed, :math:`u_{sent} - u_{asked}`.
+
+The skill's four parts sum to the command it asked for, :math:`u_{asked} =
+\sum_{k \ne safety} u_k`, and with ``safety`` to the command sent.  A tick's
+fraction of part :math:`k` is its norm over the sum of the parts' norms, and a
+phase's fraction the mean over the phase's ticks :math:`\mathcal{T}` whose
+command is not at rest,
 
 .. math::
 
-    \lambda = 1 - \frac{\lVert u_{sent} - u_{model} \rVert}{\max(\lVert u_{model} \rVert, \varepsilon)}
+    f_k = \frac{1}{\lvert \mathcal{T} \rvert} \sum_{t \in \mathcal{T}}
+          \frac{\lVert u_k(t) \rVert}{\sum_j \lVert u_j(t) \rVert},
+    \qquad \mathcal{T} = \{t : \textstyle\sum_j \lVert u_j(t) \rVert \ge \varepsilon\}
 
-clipped to ``[0, 1]``, with ``u`` the vehicle and end-effector set-points of the
-tick side by side ((surge, sway, heave, yaw rate, vx, vy, vz, roll rate): m/s and
-rad/s) and :data:`SHARE_EPS` = 0.01.  ``u_model`` is the model's output with the
-general DMP extensions (goal adaptation, phase stopping:
-:mod:`cogskills.execution._coupling`), ``u_sent`` what reached the robot after the
-skill and the safety layer.  A tick of such a phase whose command is not the
-model's (a recovery, the executor holding station while it looks for the target)
-has share 0; phases without a model (the valve's turning controller) have none
-(NaN).  :meth:`RunLog.learned_share` averages it per phase.
+with :data:`SHARE_EPS` :math:`\varepsilon` = 0.01 (a command at rest has no
+direction to share out; a phase with no such tick has NaN fractions).  The five
+fractions of a phase sum to 1 (:meth:`RunLog.command_split`).  The learned share
+is the part that comes from the learned model,
+
+.. math::
+
+    \lambda = f_{model} + f_{coupling}
+
+per phase (:meth:`RunLog.learned_share`) and per tick (channel
+``learned_share``, :func:`learned_share`).  Every phase has one, the
+valve's torque-limited turn (no model: :math:`\lambda = 0`) included.
+
+Schema.  :data:`LOG_SCHEMA_VERSION` 2 added the ``part_*`` channels.  A log of
+schema 1 lacks them: its split is derived from the channels it has (``model``
+the logged model set-points, ``hand_written`` the rest of the command sent) and
+its learned share is the mean of its logged per-tick share (then defined as
+:math:`1 - \lVert u_{sent} - u_{model} \rVert / \max(\lVert u_{model} \rVert, \varepsilon)`).
 """
 
 from __future__ import annotations
@@ -32,14 +60,33 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..labels import Phase
 from ..validation import ValidationError, format_bytes
 
-__all__ = ["LOG_SCHEMA_VERSION", "PHASE_NAMES", "RunLog", "SHARE_EPS", "learned_share", "phase_seconds"]
+__all__ = [
+    "LEARNED_PARTS",
+    "LOG_SCHEMA_VERSION",
+    "PARTS",
+    "PHASE_NAMES",
+    "SKILL_PARTS",
+    "RunLog",
+    "SHARE_EPS",
+    "learned_share",
+    "part_fractions",
+    "phase_seconds",
+    "stack_setpoints",
+]
 
-LOG_SCHEMA_VERSION = 1
+LOG_SCHEMA_VERSION = 2
+
+#: the named additive parts of a tick's command, in this order (see the module)
+PARTS: tuple[str, ...] = ("model", "coupling", "tracking", "hand_written", "safety")
+#: the parts a skill fills (the executor adds ``safety``)
+SKILL_PARTS: tuple[str, ...] = PARTS[:4]
+#: the parts that come from the learned model (their fractions add up to the learned share)
+LEARNED_PARTS: tuple[str, ...] = ("model", "coupling")
 
 #: per-tick channels and their widths
 CHANNELS: dict[str, int] = {
@@ -62,6 +109,7 @@ CHANNELS: dict[str, int] = {
     "learned_share": 1,
     "phase_rate": 1,
     "current": 3,
+    **{f"part_{name}": 8 for name in PARTS},
 }
 
 #: the phases, in the order of the ``phase`` channel's indices
@@ -70,45 +118,79 @@ PHASE_NAMES: tuple[str, ...] = tuple(p.value for p in Phase)
 SHARE_EPS = 0.01
 
 
-def learned_share(
-    sent: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None],
-    model: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None] | None,
-    eps: float = SHARE_EPS,
-) -> float:
-    """Share of the sent command that is the model's, in ``[0, 1]`` (0 when there is no model output).
+def part_fractions(parts: Mapping[str, ArrayLike], eps: float = SHARE_EPS) -> NDArray[np.float64]:
+    """Each tick's fraction of every part of :data:`PARTS` (the summand of the module's formula).
 
     Parameters
     ----------
-    sent, model : tuple of (ndarray (4,) or None, ndarray (4,) or None)
-        Vehicle and end-effector set-points sent and given by the model; a channel
-        that is None in both is left out, one given by only one side counts as zeros
-        on the other.
+    parts : mapping of str to array-like, shape (n, 8) or (8,)
+        Part name (of :data:`PARTS`) to its set-points per tick; a part left out is zero,
+        NaN counts as zero.
     eps : float, default SHARE_EPS
-        Floor of ``||u_model||`` (a model asking for rest is not divided by 0).
+        A tick whose parts' norms sum below this is at rest: its fractions are NaN.
+
+    Returns
+    -------
+    ndarray, shape (n, len(PARTS))
+        ``||u_k|| / sum_j ||u_j||`` per tick and part, in the order of :data:`PARTS`; rows sum
+        to 1 (NaN rows at rest).
+    """
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        raise ValidationError(f"unknown command parts {unknown}; the parts are {', '.join(PARTS)}")
+    rows = [np.atleast_2d(np.asarray(v, float)) for v in parts.values()]
+    n = max((len(r) for r in rows), default=0)
+    norms = np.zeros((n, len(PARTS)))
+    for name, r in zip(parts, rows):
+        norms[:, PARTS.index(name)] = np.linalg.norm(np.nan_to_num(r, nan=0.0), axis=1)
+    total = norms.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out: NDArray[np.float64] = np.where(total >= eps, norms / total, np.nan)
+    return out
+
+
+def learned_share(
+    parts: Mapping[str, ArrayLike] | tuple[ArrayLike | None, ArrayLike | None],
+    model: tuple[ArrayLike | None, ArrayLike | None] | None = None,
+    eps: float = SHARE_EPS,
+) -> float:
+    """One tick's learned share: the fractions of ``model`` and ``coupling`` (see the module).
+
+    Parameters
+    ----------
+    parts : mapping of str to ndarray (8,), or tuple (vehicle, ee)
+        The tick's parts (of :data:`PARTS`).  The older call ``learned_share(sent, model)``
+        with ``(vehicle, ee)`` pairs (None: a channel not set) still works: the model's
+        set-points are the ``model`` part, the rest of ``sent`` is ``hand_written``
+        (no model: all of it).
+    model : tuple of (ndarray (4,) or None, ndarray (4,) or None), optional
+        Only with the older call.
+    eps : float, default SHARE_EPS
+        A command whose parts' norms sum below it is at rest: share 0.
 
     Returns
     -------
     float
+        In ``[0, 1]``; 0 for a command at rest or not finite.
     """
-    if model is None:
+    if not isinstance(parts, Mapping):
+        sent = stack_setpoints(*parts)
+        m = np.zeros(8) if model is None else stack_setpoints(*model)
+        parts = {"model": m, "hand_written": sent - m}
+    f = part_fractions(parts, eps)[0]
+    if not np.all(np.isfinite(f)):
         return 0.0
-    us, um = [], []
-    for s_ch, m_ch in zip(sent, model):
-        if s_ch is None and m_ch is None:
-            continue
-        s_a = np.zeros(4) if s_ch is None else np.asarray(s_ch, float).reshape(-1)
-        m_a = np.zeros(s_a.size) if m_ch is None else np.asarray(m_ch, float).reshape(-1)
-        if s_ch is None:
-            s_a = np.zeros(m_a.size)
-        us.append(s_a)
-        um.append(m_a)
-    if not us:
-        return 0.0
-    u_s, u_m = np.concatenate(us), np.concatenate(um)
-    if not (np.all(np.isfinite(u_s)) and np.all(np.isfinite(u_m))):
-        return 0.0
-    share = 1.0 - float(np.linalg.norm(u_s - u_m)) / max(float(np.linalg.norm(u_m)), eps)
-    return float(min(1.0, max(0.0, share)))
+    return float(sum(f[PARTS.index(k)] for k in LEARNED_PARTS))
+
+
+def stack_setpoints(vehicle: ArrayLike | None, ee: ArrayLike | None) -> NDArray[np.float64]:
+    """Vehicle (4,) and end-effector (4,) set-points side by side, shape (8,); None is zeros."""
+    out = np.zeros(8)
+    for k, v in enumerate((vehicle, ee)):
+        if v is not None:
+            a = np.asarray(v, float).reshape(-1)[:4]
+            out[4 * k : 4 * k + a.size] = a
+    return out
 
 
 def phase_seconds(
@@ -213,21 +295,64 @@ class RunLog:
         """Channel name to ``(n_ticks, width)`` array."""
         return {k: (np.vstack(v) if v else np.zeros((0, CHANNELS[k]))) for k, v in self._rows.items()}
 
-    def learned_share(self) -> dict[str, float]:
-        """Mean learned share per phase run with a model (phase name to mean, in ``[0, 1]``).
+    def _parts(self) -> dict[str, NDArray[np.float64]] | None:
+        """Every tick's parts (name to (n, 8)); derived for a log without ``part_*`` channels."""
+        a = self.arrays()
+        if any(np.isfinite(a[f"part_{k}"]).any() for k in PARTS):
+            return {k: a[f"part_{k}"] for k in PARTS}
+        return None
 
-        Phases without a model, or not run, are left out.
+    def _derived_parts(self) -> dict[str, NDArray[np.float64]]:
+        """The split of a schema-1 log: its model set-points and the rest of the command sent."""
+        a = self.arrays()
+        sent = np.nan_to_num(np.hstack([a["cmd_vehicle"], a["cmd_ee"]]), nan=0.0)
+        model = np.nan_to_num(np.hstack([a["model_vehicle"], a["model_ee"]]), nan=0.0)
+        return {"model": model, "hand_written": sent - model}
+
+    def command_split(self) -> dict[str, dict[str, float]]:
+        """The phase's fraction of each part of the command, for every phase run (module docstring).
+
+        Returns
+        -------
+        dict of str to dict of str to float
+            Phase (in :data:`PHASE_NAMES` order, those with ticks) to part (:data:`PARTS`) to
+            its mean fraction; the five add up to 1, NaN for a phase whose every tick is at rest.
         """
         if not len(self):
             return {}
+        parts = self._parts()
+        f = part_fractions(parts if parts is not None else self._derived_parts())
         ph = np.vstack(self._rows["phase"])[:, 0]
-        ls = np.vstack(self._rows["learned_share"])[:, 0]
-        out: dict[str, float] = {}
+        out: dict[str, dict[str, float]] = {}
         for i, name in enumerate(PHASE_NAMES):
-            sel = (ph == i) & np.isfinite(ls)
-            if sel.any():
-                out[name] = float(ls[sel].mean())
+            sel = ph == i
+            if not sel.any():
+                continue
+            rows = f[sel]
+            rows = rows[np.all(np.isfinite(rows), axis=1)]
+            means = rows.mean(axis=0) if len(rows) else np.full(len(PARTS), np.nan)
+            out[name] = {k: float(v) for k, v in zip(PARTS, means)}
         return out
+
+    def learned_share(self) -> dict[str, float]:
+        """The learned share per phase run: the ``model`` plus ``coupling`` fractions of
+        :meth:`command_split` (every phase with ticks; NaN when all its ticks are at rest).
+
+        A log without the ``part_*`` channels (schema 1) gives the mean of its logged
+        per-tick share, per phase that logged one (the older definition, see the module).
+        """
+        if not len(self):
+            return {}
+        if self._parts() is None:
+            ph = np.vstack(self._rows["phase"])[:, 0]
+            ls = np.vstack(self._rows["learned_share"])[:, 0]
+            old: dict[str, float] = {}
+            for i, name in enumerate(PHASE_NAMES):
+                sel = (ph == i) & np.isfinite(ls)
+                if sel.any():
+                    old[name] = float(ls[sel].mean())
+            return old
+        return {ph: sum(split[k] for k in LEARNED_PARTS) for ph, split in self.command_split().items()}
 
     def phase_seconds(self, end: float | None = None) -> dict[str, float]:
         """Robot seconds spent in each phase (all of ``PHASE_NAMES``; 0 for a phase not run).

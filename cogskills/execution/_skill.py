@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 from ..data import Context
 from ..memory import QueryResult
 from ..validation import ValidationError
-from ._log import RunLog
+from ._log import SKILL_PARTS, RunLog, stack_setpoints
 from ._target import TargetFilter
 from .robot import Observation
 
@@ -76,10 +76,19 @@ class Command:
     restart_clock : bool
         Restart the phase clock now (the phase's time starts when the skill says, e.g.
         once the jaw has closed).
+    parts : mapping of str to ndarray (8,), or None
+        The command split into named additive parts (``model``, ``coupling``,
+        ``tracking``, ``hand_written``: :data:`~cogskills.execution.SKILL_PARTS`),
+        each the vehicle and end-effector set-points side by side (a part left out
+        is zero); they sum to ``(vehicle, ee)`` (a channel that is None counts as
+        zeros).  Build such a command with :meth:`from_parts`.  The executor logs
+        them and adds ``safety`` (what its safety layer changed).
     model : tuple of (ndarray or None, ndarray or None), or None
-        The learned model's own set-points ``(vehicle, ee)`` this tick, before the skill
-        or the safety layer changed anything (None: the command does not come from a
-        model); the executor logs the learned share from it.
+        The learned model's own set-points ``(vehicle, ee)`` (the older way to say
+        where the command comes from, for a skill without ``parts``: the executor then
+        splits the command into ``model`` and ``hand_written``, the rest).  None
+        without ``parts``: the whole command is ``hand_written``.  With ``parts``,
+        :meth:`learned` gives the model's set-points (``model`` plus ``coupling``).
     """
 
     vehicle: NDArray[np.float64] | None = None
@@ -89,6 +98,66 @@ class Command:
     done: bool = False
     restart_clock: bool = False
     model: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None] | None = None
+    parts: Mapping[str, NDArray[np.float64]] | None = None
+
+    @classmethod
+    def from_parts(
+        cls,
+        parts: Mapping[str, NDArray[np.float64]],
+        *,
+        vehicle: bool = True,
+        ee: bool = True,
+        **fields: Any,
+    ) -> Command:
+        """The command whose set-points are the sum of ``parts`` (name to (8,), of ``SKILL_PARTS``).
+
+        ``vehicle`` / ``ee`` False leave that channel alone (None; its parts must then be zero
+        there).  ``fields`` are the other attributes (``gripper``, ``next_phase``, ...).
+        """
+        unknown = sorted(set(parts) - set(SKILL_PARTS))
+        if unknown:
+            raise ValidationError(f"unknown command parts {unknown}; a skill fills {', '.join(SKILL_PARTS)}")
+        split = {k: np.asarray(v, float).reshape(8) for k, v in parts.items()}
+        for sent, block, name in ((vehicle, slice(0, 4), "vehicle"), (ee, slice(4, 8), "ee")):
+            if not sent and any(np.any(v[block] != 0.0) for v in split.values()):
+                raise ValidationError(
+                    f"a command part moves the {name} channel the command leaves alone ({name}=False)"
+                )
+        total = np.sum(list(split.values()), axis=0) if split else np.zeros(8)
+        return cls(
+            vehicle=total[:4].copy() if vehicle else None,
+            ee=total[4:].copy() if ee else None,
+            parts=split,
+            **fields,
+        )
+
+    def split(self) -> dict[str, NDArray[np.float64]]:
+        """The asked command's parts (name to (8,), every one of ``SKILL_PARTS``), summing to it.
+
+        From :attr:`parts`; else ``model`` and ``hand_written`` (the rest) from :attr:`model`;
+        else all ``hand_written``.
+        """
+        asked = stack_setpoints(self.vehicle, self.ee)
+        out = {k: np.zeros(8) for k in SKILL_PARTS}
+        if self.parts is not None:
+            for k, v in self.parts.items():
+                out[k] = np.asarray(v, float).reshape(8)
+            return out
+        if self.model is not None:
+            out["model"] = stack_setpoints(*self.model)
+        out["hand_written"] = asked - out["model"]
+        return out
+
+    def learned(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The model's set-points ``(vehicle (4,), ee (4,))``: ``model`` plus ``coupling`` (None: none)."""
+        if self.parts is None:
+            if self.model is None:
+                return None
+            m = stack_setpoints(*self.model)
+            return m[:4], m[4:]
+        split = self.split()
+        m = split["model"] + split["coupling"]
+        return m[:4], m[4:]
 
 
 @dataclass

@@ -47,7 +47,7 @@ from ._papers import (
 )
 from ._plots import heatmap_figure, save_heatmaps
 from ._provenance import dependency_versions, provenance, source_revision
-from ._run import learned_share_table, plot_run, run_html, run_markdown, run_summary, write_replay
+from ._run import command_split_table, learned_share_table, plot_run, run_html, run_markdown, run_summary, write_replay
 
 __all__ = [
     "CONFIDENCE",
@@ -82,6 +82,7 @@ __all__ = [
     "plot_success_bars",
     "plot_trajectories",
     "learned_share_table",
+    "command_split_table",
     "plot_run",
     "provenance",
     "rate_text",

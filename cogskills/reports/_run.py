@@ -27,9 +27,20 @@ from ..labels import Phase
 if TYPE_CHECKING:
     from ..execution import RunLog
 
-__all__ = ["learned_share_table", "plot_run", "run_html", "run_markdown", "run_summary", "write_replay"]
+__all__ = [
+    "command_split_table",
+    "learned_share_table",
+    "plot_run",
+    "run_html",
+    "run_markdown",
+    "run_summary",
+    "write_replay",
+]
 
 _PHASES = tuple(p.value for p in Phase)
+#: the command's parts, as :data:`cogskills.execution.PARTS` names them (the reports sit beside
+#: the executor and do not import it)
+_PARTS = ("model", "coupling", "tracking", "hand_written", "safety")
 
 
 def _finite_rows(a: NDArray[Any]) -> NDArray[np.bool_]:
@@ -57,10 +68,11 @@ def run_summary(log: RunLog) -> dict[str, Any]:
         ``meta`` and ``outcome`` as logged; ``ticks`` and ``duration_s``;
         ``phases``: per executed phase its seconds, ticks, the fraction
         of its ticks where the filtered phase agreed (NaN when the run was
-        not interpreted), the mean learned share (the part of the command
-        sent that is the learned model's output, see
-        :func:`cogskills.execution._log.learned_share`; NaN in a phase without a
-        model) and the mean pace of the canonical system (phase stopping; NaN
+        not interpreted), the learned share (the model's and the DMP coupling's
+        fractions of the command, :meth:`~cogskills.execution.RunLog.learned_share`;
+        NaN when it cannot be told), ``command_split`` (part to its fraction of
+        the command, :meth:`~cogskills.execution.RunLog.command_split`; empty for a
+        log without parts) and the mean pace of the canonical system (phase stopping; NaN
         without a DMP); ``memory``: the answers in order (time, requested
         leaf, answered leaf, fallback); ``events``: how many of each kind;
         ``max_set_point``: the largest commanded vehicle and end-effector
@@ -71,7 +83,9 @@ def run_summary(log: RunLog) -> dict[str, Any]:
     phase, filt = a["phase"][:, 0], a["phase_filtered"][:, 0]
     # the seconds per phase the executor reports in its outcome: one computation for both
     seconds = log.phase_seconds()
-    phases: dict[str, dict[str, float]] = {}
+    phases: dict[str, dict[str, Any]] = {}
+    shares = log.learned_share()
+    splits = log.command_split()
     for i, name in enumerate(_PHASES):
         sel = phase == i
         k = int(sel.sum())
@@ -80,9 +94,8 @@ def run_summary(log: RunLog) -> dict[str, Any]:
         known = sel & np.isfinite(filt)
         agree = float(np.mean(filt[known] == i)) if known.any() else math.nan
         phases[name] = {"seconds": seconds[name], "ticks": k, "filtered_agrees": agree}
-        share = a["learned_share"][sel, 0] if "learned_share" in a else np.zeros(0)
-        share = share[np.isfinite(share)]
-        phases[name]["learned_share"] = float(share.mean()) if share.size else math.nan
+        phases[name]["learned_share"] = float(shares.get(name, math.nan))
+        phases[name]["command_split"] = dict(splits.get(name, {}))
         rate = a["phase_rate"][sel, 0] if "phase_rate" in a else np.zeros(0)
         rate = rate[np.isfinite(rate)]
         phases[name]["phase_rate"] = float(rate.mean()) if rate.size else math.nan
@@ -148,6 +161,23 @@ def _md(v: Any) -> str:
     return html.escape(str(v), quote=False).replace("|", "\\|")
 
 
+def _split_lines(summary: dict[str, Any], pct: Any) -> list[str]:
+    """The Markdown table of each phase's command split (none when no phase has one)."""
+    rows = [(name, p.get("command_split") or {}) for name, p in summary["phases"].items()]
+    if not any(split for _, split in rows):
+        return []
+    out = [
+        "",
+        "Command split (each part's mean fraction of the command; the learned share is model + coupling):",
+        "",
+        "| phase | " + " | ".join(k.replace("_", "-") for k in _PARTS) + " |",
+        "|---|" + "---:|" * len(_PARTS),
+    ]
+    for name, split in rows:
+        out.append(f"| {_md(name)} | " + " | ".join(pct(split.get(k, math.nan)) for k in _PARTS) + " |")
+    return out
+
+
 def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
     """One Markdown page of a :func:`run_summary`; every value from the log is escaped."""
     out = summary.get("outcome", {})
@@ -174,6 +204,7 @@ def run_markdown(summary: dict[str, Any], title: str = "run") -> str:
             f"| {_md(name)} | {p['seconds']:.1f} | {p['ticks']} | {_pct(p['filtered_agrees'])} | "
             f"{_pct(p.get('learned_share', math.nan))} | {'-' if not math.isfinite(rate) else f'{rate:.2f}'} |"
         )
+    lines += _split_lines(summary, _pct)
     ctx = summary.get("context") or {}
     if ctx:
         gp = ctx.get("grasp_posterior")
@@ -441,5 +472,38 @@ def learned_share_table(results: Any) -> dict[str, dict[str, float]]:
                 acc.setdefault(str(r["task"]), {}).setdefault(str(phase), []).append(float(v))
     return {
         task: {p: float(np.mean(v)) for p, v in sorted(ph.items(), key=lambda kv: _PHASES.index(kv[0]))}
+        for task, ph in acc.items()
+    }
+
+
+def command_split_table(results: Any) -> dict[str, dict[str, dict[str, float]]]:
+    """Mean command split per task and phase over episode results (task to phase to part to mean).
+
+    Parameters
+    ----------
+    results : sequence of mapping
+        Episode results with ``task`` and ``command_split`` (phase to part to the episode's
+        fraction, as :meth:`~cogskills.execution.RunLog.command_split` gives); episodes that
+        ended in an error or carry no split are left out, and so is a phase whose fractions
+        are not finite (every tick at rest).
+
+    Returns
+    -------
+    dict of str to dict of str to dict of str to float
+        The five parts of each phase (their means add up to 1), phases in chain order.
+    """
+    acc: dict[str, dict[str, list[list[float]]]] = {}
+    for r in results:
+        if r.get("error") or not r.get("command_split"):
+            continue
+        for phase, split in r["command_split"].items():
+            row = [float(split.get(k, math.nan)) for k in _PARTS]
+            if all(math.isfinite(v) for v in row):
+                acc.setdefault(str(r["task"]), {}).setdefault(str(phase), []).append(row)
+    return {
+        task: {
+            p: dict(zip(_PARTS, (float(v) for v in np.mean(rows, axis=0))))
+            for p, rows in sorted(ph.items(), key=lambda kv: _PHASES.index(kv[0]))
+        }
         for task, ph in acc.items()
     }

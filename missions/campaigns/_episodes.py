@@ -168,6 +168,7 @@ def _outcome(spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, 
         "phase_times": res.phase_times,
         "answers": res.answers,
         "learned_share": res.log.learned_share(),
+        "command_split": res.log.command_split(),
         **extra,
     }
 

@@ -399,20 +399,23 @@ def test_autonomous_push_in_the_world_slow(sim_push_url, obj, seed):
 
 def test_a_faithful_push_is_the_models_command_and_an_extension_is_not(push_url):
     _, res, _ = _push(push_url)
-    share = res.log.learned_share()
-    assert set(share) == {"approach", "reach", "manipulation"}
-    assert share["approach"] > 0.9 and share["manipulation"] > 0.9
-    # in the reach the only loss is the skill's speed limit on a fast demonstrated path
+    split = res.log.command_split()
+    assert set(split) == {"approach", "reach", "manipulation"}
+    # measured: 0.97 model, 0.03 tracking, 0.00 hand-written in a faithful push
+    assert split["manipulation"]["model"] > 0.9 and split["manipulation"]["hand_written"] < 0.01
+    # measured: 0.19 hand-written in the approach (the blend from where the tip starts onto the path)
+    assert 0.1 < split["approach"]["hand_written"] < 0.3
+    # the skill's speed limit slows every part alike: the reach never exceeds it, the safety layer adds nothing
     a = res.log.arrays()
     reach = a["phase"][:, 0] == 1
-    lost = reach & (a["learned_share"][:, 0] < 1.0 - 1e-9)
-    assert lost.any()
-    assert np.all(np.linalg.norm(a["model_ee"][lost, :3], axis=1) > REACH_SPEED - 1e-9)
-    assert np.all(np.linalg.norm(a["cmd_ee"][lost, :3], axis=1) <= REACH_SPEED + 1e-9)
+    assert np.all(np.linalg.norm(a["cmd_ee"][reach, :3], axis=1) <= REACH_SPEED + 1e-9)
+    assert np.all(a["part_safety"][reach] == 0.0)
     _, res_ext, (end, *_) = _push(push_url, slip=0.0)  # the object does not move: the push is extended
     assert end["reason"] == "extension limit"
     # the extension pushes past the demonstrated path: those ticks are the skill's, not the model's
-    assert res_ext.log.learned_share()["manipulation"] < share["manipulation"]
+    ext = res_ext.log.command_split()["manipulation"]
+    assert ext["hand_written"] > 0.2  # measured 0.25
+    assert res_ext.log.learned_share()["manipulation"] < res.log.learned_share()["manipulation"] - 0.3
 
 
 @given(

@@ -92,14 +92,18 @@ def test_goal_shift_moves_the_whole_movement_onto_the_sensed_goal():
 def test_learned_share_oracle():
     u = np.array([0.1, 0.0, 0.0, 0.0])
     assert learned_share((u, u), (u, u)) == 1.0
-    half = learned_share((0.5 * u, u), (u, u))  # |du| = 0.05, |u_model| = 0.1 * sqrt(2)
-    assert half == pytest.approx(1.0 - 0.05 / (0.1 * math.sqrt(2)))
-    assert learned_share((u, None), (u, None)) == 1.0  # a channel None on both sides is left out
+    # the older call: the model's set-points are "model", the rest of the command "hand_written"
+    half = learned_share((0.5 * u, u), (u, u))  # |model| = 0.1 sqrt 2, |rest| = 0.05
+    assert half == pytest.approx(0.1 * math.sqrt(2) / (0.1 * math.sqrt(2) + 0.05))
+    assert learned_share((u, None), (u, None)) == 1.0  # a channel None on both sides is zeros
     assert learned_share((u, u), None) == 0.0  # not the model's command
-    assert learned_share((-u, -u), (u, u)) == 0.0  # clipped at 0
+    assert learned_share((-u, -u), (u, u)) == pytest.approx(1 / 3)  # |rest| = 2 |model|
     z = np.zeros(4)
-    # a model asking for rest: the floor eps keeps the share finite
-    assert learned_share((z + 0.001, z), (z, z)) == pytest.approx(1.0 - 0.002 / 0.01)
+    assert learned_share((z + 0.001, z), (z, z)) == 0.0  # at rest (below SHARE_EPS): no share
+    # the parts: model and coupling are the learned share
+    parts = {"model": np.r_[0.3, 0, 0, 0, 0, 0, 0, 0], "coupling": np.r_[0, 0.1, 0, 0, 0, 0, 0, 0]}
+    parts["tracking"] = np.r_[0, 0, 0, 0, 0.0, 0.3, 0.4, 0]  # norm 0.5
+    assert learned_share(parts) == pytest.approx(0.4 / 0.9)
 
 
 def _log_with_share(shares):

@@ -119,8 +119,13 @@ def test_default_mode_sends_the_dmps_own_velocities_and_logs_the_share(memory):
     share = res.log.learned_share()
     assert share["reach"] == pytest.approx(1.0)
     assert share["approach"] > 0.9
-    assert "manipulation" not in share  # the turn is the torque-limited controller, not a model
+    # the turn is the torque-limited controller, not a model: all of it hand-written
+    assert share["manipulation"] == 0.0
+    split = res.log.command_split()
+    assert split["manipulation"]["hand_written"] == pytest.approx(1.0)
+    assert split["reach"]["model"] == pytest.approx(1.0)
     assert res.log.outcome["learned_share"] == share
+    assert res.log.outcome["command_split"] == split
 
 
 def test_the_reach_runs_the_dmp_at_the_coupled_pace(memory):

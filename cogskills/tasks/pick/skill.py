@@ -29,9 +29,9 @@ tracked target.
 * *Centre line*: during the push the path shifts across :math:`n` toward the
   sensed centre (the across offset integrated at ``PUSH_CENTRE_GAIN``, at most
   ``PUSH_CENTRE_MAX``), so the jaw keeps meeting an object that slides aside.
-* *Roll*: a push servoes the roll joint on the GMR of ``theta[3]`` (the
-  demonstrated roll, θ_i = f(t) of Santos eq. 2, mirrored to the side); the
-  jaw's roll changes how it meets a round stone.
+* *Roll*: a push follows the GMR of ``theta[3]`` (the demonstrated roll,
+  θ_i = f(t) of Santos eq. 2, mirrored to the side): its rate along the path,
+  plus a servo onto it; the jaw's roll changes how it meets a round stone.
 * *Distance*: the demonstrated push length :math:`D` is the GMR path's
   largest advance along :math:`n`, reached where the path first comes within
   ``PUSH_END_TOL`` of it.  When the path reaches that point the
@@ -440,6 +440,16 @@ class PickSkill(SkillBase):
         ctx.log.event(ctx.obs.time, "push", length=length, speed=speed, advance=advance, attempt=self._pushes)
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The played path's point (3,) and velocity (3,) ``tp`` seconds in (see :meth:`_ref_parts`)."""
+        p, v_model, v_blend = self._ref_parts(tp)
+        return p, v_model + v_blend
+
+    def _ref_parts(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The played path ``tp`` seconds in: its point (3,), the GMR path's own velocity (3,)
+        and the velocity of the hand-written minimum-jerk blend onto it (3,).
+
+        The played path is the GMR mean path (mirrored, placed on the grasp point) blended
+        from where the tip started (and, in the reach, pinned onto the grasp point itself)."""
         n = self.ref.shape[0] - 1
         s = min(max(tp / self.duration, 0.0), 1.0)
         f = s * n
@@ -451,12 +461,13 @@ class PickSkill(SkillBase):
         b = _smooth(s)
         db = (30 * s * s * (1 - s) ** 2) / self.duration if s < 1.0 else 0.0
         p = self.grasp_target + self.mirror * rel + off * (1 - b)
-        v = self.mirror * drel - off * db
+        v_model = self.mirror * drel
+        v_blend = -off * db
         if self.phase == "reach":  # the reach ends on the grasp point itself (d = 0)
             end = self.mirror * self.ref[-1]
             p = p - end * b
-            v = v - end * db
-        return p, v
+            v_blend = v_blend - end * db
+        return p, v_model, v_blend
 
     def _push_again(self, ctx: SkillContext, ps: _PushState) -> bool:
         """Make the ended push again?  Once it is short, seen afresh, and pushes are left; logged."""
@@ -474,16 +485,21 @@ class PickSkill(SkillBase):
         )
         return True
 
-    def _push_roll_rate(self, ctx: SkillContext, t_path: float) -> float:
-        """A push holds the jaw at the demonstrated roll joint angle (GMR of theta[3] over s)."""
+    def _push_roll_rate(self, ctx: SkillContext, t_path: float, moving: bool = True) -> tuple[float, float]:
+        """A push follows the demonstrated roll joint angle (GMR of theta[3] over s, mirrored to
+        the side): its rate along the GMR path (the model's; 0 while the path is held,
+        ``moving`` False) and the servo onto it (tracking), rad/s."""
         obs = ctx.obs
         if self.roll_ref is None or obs.joint_positions.size < 4:
-            return 0.0
+            return 0.0, 0.0
         n = self.roll_ref.shape[0] - 1
-        want = self.mirror[1] * float(
-            np.interp(min(max(t_path / self.duration, 0.0), 1.0) * n, np.arange(n + 1), self.roll_ref)
-        )
-        return float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
+        s = min(max(t_path / self.duration, 0.0), 1.0)
+        want = self.mirror[1] * float(np.interp(s * n, np.arange(n + 1), self.roll_ref))
+        i = min(int(s * n), n - 1)
+        rate = self.mirror[1] * float(self.roll_ref[i + 1] - self.roll_ref[i]) * n / self.duration
+        ff = rate if (moving and s < 1.0) else 0.0
+        servo = float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
+        return ff, servo
 
     def _roll_rate(self, ctx: SkillContext) -> float:
         """Turn the jaw so it closes across the target's narrow side (sensed target yaw)."""
@@ -492,20 +508,24 @@ class PickSkill(SkillBase):
         err = jaw_roll_error(ctx.obs.ee_pose[3:], yaw)
         return float(np.clip(ROLL_GAIN * err, -ROLL_RATE, ROLL_RATE))
 
-    def _push_setpoint(self, ctx: SkillContext, ps: _PushState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Set-point and feed-forward velocity of the closed-loop push."""
+    def _push_setpoint(self, ctx: SkillContext, ps: _PushState) -> tuple[NDArray[np.float64], ...]:
+        """The closed-loop push this tick: the played path's point (3,), its GMR velocity (3,) and
+        blend velocity (3,), the push's own offset of the set-point from that path (3,: the
+        extension along the axis and the centre-line shift) and its own feed-forward (3,: the
+        extension speed)."""
         obs = ctx.obs
         tip = np.asarray(obs.ee_pose[:3], float)
         tgt = np.asarray(ctx.target.pos, float)
         ps.observe(tip, tgt)
         shift = ps.centre(tip, tgt, self.cfg.dt) if not ps.finished else ps.lateral
         hold = self.clock >= ps.s_end * self.duration and not ps.finished
+        zero = np.zeros(3)
         if hold:
-            p, _ = self._ref(ps.s_end * self.duration)
-            p = p + ps.axis * ps.extension + shift
-            if ps.should_extend(tip, tgt, p):
+            p, _, _ = self._ref_parts(ps.s_end * self.duration)
+            offset = ps.axis * ps.extension + shift
+            if ps.should_extend(tip, tgt, p + offset):
                 ps.extension += ps.speed * self.cfg.dt
-                return p + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
+                return p, zero, zero, offset + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
             ctx.log.event(
                 obs.time,
                 "push end",
@@ -514,12 +534,20 @@ class PickSkill(SkillBase):
                 goal=ps.goal(),
                 extension=ps.extension,
             )
-        p, v = self._ref(self.clock)
+        p, v_model, v_blend = self._ref_parts(self.clock)
         self.clock += self.cfg.dt
-        return p + ps.axis * ps.extension + shift, v
+        return p, v_model, v_blend, ps.axis * ps.extension + shift, zero
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
-        """Track the re-targeted tip path; close the jaw, hold the roll, end the phase at the path's end."""
+        """Track the re-targeted tip path; close the jaw, hold the roll, end the phase at the path's end.
+
+        The end-effector command is split into its parts (:attr:`Command.parts`): ``model``
+        the GMR path's own velocity (and a push's GMR roll rate), ``tracking`` the pull
+        ``path_gain * (p - tip)`` onto the played path (and the servo onto the push's roll),
+        ``hand_written`` the blend onto the path, a push's extension and centre-line shift
+        (their feed-forward and ``path_gain`` times their offset of the set-point), the jaw's
+        roll servo across the object and the hold while the jaw closes.  The skill's speed
+        limit scales every part's linear velocity alike."""
         obs = ctx.obs
         act = ctx.task.action
         grip = True if (act == "push" or phase == "manipulation") else False
@@ -530,8 +558,8 @@ class PickSkill(SkillBase):
                 ctx.target.carry(obs)  # the jaw holds the object: it moves with the tool from here
             # the lift starts when the jaw has closed: the phase clock restarts; the model's path
             # starts here (the tip on its first point, at rest)
-            ee = np.array([0.0, 0.0, 0.0, self._roll_rate(ctx)])
-            return Command(ee=ee, gripper=grip, restart_clock=True, model=(None, ee.copy()))
+            hold = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._roll_rate(ctx)])
+            return Command.from_parts({"hand_written": hold}, vehicle=False, gripper=grip, restart_clock=True)
         kp = self.pick.path_gain
         seen = _last_seen(ctx)
         if self.phase == "reach" and seen > self._seen_at:
@@ -539,28 +567,31 @@ class PickSkill(SkillBase):
             self.grasp_target = self._grasp_point(ctx, at_rest=True)
             self._seen_at = seen
         tip = np.asarray(obs.ee_pose[:3], float)
+        zero = np.zeros(3)
         if self.push is not None:
-            p, v = self._push_setpoint(ctx, self.push)
+            moving_before = self.clock
+            p, v_model, v_blend, offset, v_own = self._push_setpoint(ctx, self.push)
             t_path = self.clock
+            moving = self.clock > moving_before
         else:
-            p, v = self._ref(tp)
-            t_path = tp
-        vel = v + kp * (p - tip)
-        # the model's own command: the GMR path at the phase clock, tracked, its goal adapted to
-        # the sensed object's centre line (no push extension)
-        p_m, v_m = (self._ref(t_path)) if self.push is not None else (p, v)
-        if self.push is not None:
-            p_m = p_m + self.push.lateral
-        if self.push is not None and self.push.extension == 0.0:
-            p_m, v_m = p, v
-        vel_m = v_m + kp * (p_m - tip)
+            p, v_model, v_blend = self._ref_parts(tp)
+            offset, v_own, t_path, moving = zero, zero, tp, True
+        lin = {
+            "model": v_model,
+            "tracking": kp * (p - tip),
+            "hand_written": v_blend + v_own + kp * offset,
+        }
         vmax = self.pick.reach_speed if phase == "reach" else self.cfg.ee_speed_limit
-        n = float(np.linalg.norm(vel))
-        if n > vmax:
-            vel *= vmax / n
-        w = self._push_roll_rate(ctx, t_path) if act == "push" else self._roll_rate(ctx)
-        cmd = Command(ee=np.array([*vel, w]), gripper=grip, model=(None, np.array([*vel_m, w])))
-        err = float(np.linalg.norm(p - tip))
+        n = float(np.linalg.norm(sum(lin.values())))
+        scale = vmax / n if n > vmax else 1.0  # the skill's speed limit slows every part alike
+        roll = {"model": 0.0, "tracking": 0.0, "hand_written": 0.0}
+        if act == "push":
+            roll["model"], roll["tracking"] = self._push_roll_rate(ctx, t_path, moving)
+        else:
+            roll["hand_written"] = self._roll_rate(ctx)
+        parts = {k: np.array([0.0, 0.0, 0.0, 0.0, *(scale * lin[k]), roll[k]]) for k in lin}
+        cmd = Command.from_parts(parts, vehicle=False, gripper=grip)
+        err = float(np.linalg.norm(p + offset - tip))
         if t_path >= self.duration:
             self.settle += self.cfg.dt
             if err < self.pick.settled or self.settle > (

@@ -111,7 +111,11 @@ class ValveSkill(SkillBase):
     without contact, a slip or a lost contact backs the tool straight off, asks the
     robot for a new detection of the target when it can give one, waits 1.5 s for the
     smoothed track and reaches again (at most ``max_regrasps`` times after a contact);
-    those ticks are not the model's and count as such in the learned share.
+    those ticks are ``hand_written`` in the command's split (:attr:`Command.parts`), where
+    the DMP's velocity from the sensed state is ``model`` and the goal adaptation's term
+    (the same step from the adapted state, less that) ``coupling``; phase stopping paces
+    the canonical system and adds no velocity term of its own, so its effect is in
+    ``model``.
 
     Turning (manipulation): the torque-limited controller of Carrera et al. (the papers
     turn the valve with it, not with a learned model): the roll rate drops to 0 as the
@@ -121,7 +125,8 @@ class ValveSkill(SkillBase):
     ``slip_margin`` more than the bar was seen to turn, and has rolled that far since
     the F/T sensor last felt the valve's resistance (the running mean of the torque
     about the tool's axis at least ``slip_torque``).  The bar's track lags a
-    turning bar, so sight alone calls a slip on a grip that holds.
+    turning bar, so sight alone calls a slip on a grip that holds.  The turn's command
+    (and the vehicle's pose hold) is ``hand_written``.
 
     Parameters
     ----------
@@ -155,6 +160,8 @@ class ValveSkill(SkillBase):
         self._x_cmd: NDArray[np.float64] | None = None  # the DMP's commanded position, last tick
         self.stopping = PhaseStopping(PHASE_STOP_SCALE, angular=_ANGULAR)
         self._rate = 1.0
+        #: the DMP's velocity this tick from the sensed state (before the goal adaptation), (8,)
+        self.xd_model: NDArray[np.float64] | None = None
 
     # ------------------------------------------------------------ the skill protocol
     @property
@@ -266,12 +273,25 @@ class ValveSkill(SkillBase):
         self._q = q.copy()
         self.duration = float(dmp.blended_duration(q))
 
-    def _dmp_velocity(self, x: NDArray[np.float64], dt: float, ctx: SkillContext | None = None) -> NDArray[np.float64]:
+    def _dmp_velocity(
+        self,
+        x: NDArray[np.float64],
+        dt: float,
+        ctx: SkillContext | None = None,
+        sensed: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
+        """The DMP's velocity (8,) from state ``x`` (the goal-adapted state); ``sensed``, the state
+        before the goal adaptation, also gives :attr:`xd_model`: the velocity the same step
+        gives without it (the goal adaptation's term is the difference)."""
         if self.dmp is None:
             raise ValidationError("the valve skill has no DMP: enter the approach or the reach first")
         if ctx is not None:
             self._follow_regime(ctx)
         self._rate = self.stopping.update(self._x_cmd, x, dt) if self._extended else 1.0
+        self.xd_model = None
+        if sensed is not None and not np.array_equal(sensed, x):
+            ghost = copy.deepcopy(self.dmp)  # the same step from the state the DMP would see unadapted
+            self.xd_model = np.asarray(ghost.step(sensed, self.xd, dt, phase_rate=self._rate)[1], float)
         x_cmd, xd = self.dmp.step(x, self.xd, dt, phase_rate=self._rate)
         self._x_cmd = np.asarray(x_cmd, float)
         self.xd = np.asarray(xd, float)
@@ -318,8 +338,8 @@ class ValveSkill(SkillBase):
             elif self.recovery is Recovery.SETTLE and obs.time >= self.settle_until:
                 self.recovery = Recovery.NONE
                 self._reset_dmp("reach", ctx)  # the reach starts again from here
-            return Command(veh, self._ee_cmd(ctx, v, 0.0))
-        xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx)
+            return self._own(veh, self._ee_cmd(ctx, v, 0.0))
+        xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx, sensed=x)
         cmd = self._model_command(ctx, xd)
         if force > self.valve.contact_force:
             cmd.next_phase = "manipulation"  # force-based termination (F/T contact)
@@ -346,11 +366,23 @@ class ValveSkill(SkillBase):
             return x
         return goal_shift(x, EE_ROLL, bar, self._roll_goal)
 
-    def _model_command(self, ctx: SkillContext, xd: NDArray[np.float64]) -> Command:
-        """The DMP's velocities as set-points; the command is the model's own."""
+    def _setpoints(self, ctx: SkillContext, xd: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Velocities of the 8 DoF in the valve frame as vehicle and end-effector set-points (8,)."""
         veh = self._vehicle_cmd(ctx, xd[VEHICLE], float(xd[VEHICLE_YAW]))
         ee = self._ee_cmd(ctx, xd[EE], float(xd[EE_ROLL]))
-        return Command(veh, ee, model=(veh.copy(), ee.copy()))
+        return np.concatenate([veh, ee])
+
+    def _model_command(self, ctx: SkillContext, xd: NDArray[np.float64]) -> Command:
+        """The DMP's velocities as set-points: the model's own, plus the goal adaptation's term
+        (``coupling``: what the step gave more than from the unadapted state, :meth:`_dmp_velocity`)."""
+        raw = self.xd_model if self.xd_model is not None else xd
+        model = self._setpoints(ctx, np.asarray(raw, float))
+        return Command.from_parts({"model": model, "coupling": self._setpoints(ctx, xd) - model})
+
+    @staticmethod
+    def _own(vehicle: NDArray[np.float64], ee: NDArray[np.float64], **fields: Any) -> Command:
+        """A command of the skill's own laws (no model): all of it ``hand_written``."""
+        return Command.from_parts({"hand_written": np.concatenate([vehicle, ee])}, **fields)
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
         """Set-points of the approach and reach (the DMPs) and of the turning controller."""
@@ -360,7 +392,7 @@ class ValveSkill(SkillBase):
         force = float(np.linalg.norm(obs.wrench[:3]))
         bar = self.bar_angle(ctx)
         if phase == "approach":
-            xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx)
+            xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx, sensed=x)
             cmd = self._model_command(ctx, xd)
             T = self.duration
             d = obs.distance
@@ -381,8 +413,8 @@ class ValveSkill(SkillBase):
         veh = self._hold_vehicle(ctx)
         if self.turn is Turn.RETREATING:
             if obs.time >= self.retreat_until:
-                return Command(veh, np.zeros(4), done=True)
-            return Command(veh, self._ee_cmd(ctx, np.array([-RECOVERY_SPEED, 0.0, 0.0]), 0.0))
+                return self._own(veh, np.zeros(4), done=True)
+            return self._own(veh, self._ee_cmd(ctx, np.array([-RECOVERY_SPEED, 0.0, 0.0]), 0.0))
         if bar >= cfg.turn_angle:
             # the first crossing of a noisy estimate comes early: hold the bar still and let the
             # fused estimate settle on it before letting go (or turn on if it falls back)
@@ -394,7 +426,7 @@ class ValveSkill(SkillBase):
                 self.turn = Turn.RETREATING
                 self.retreat_until = obs.time + 2.0
                 ctx.log.event(obs.time, "turned", angle=bar)
-            return Command(veh, self._ee_cmd(ctx, np.array([TURN_PUSH, 0.0, 0.0]), 0.0))
+            return self._own(veh, self._ee_cmd(ctx, np.array([TURN_PUSH, 0.0, 0.0]), 0.0))
         self.turn = Turn.TURNING
         contact = self.contact if self.contact is not None else x
         torque = float(np.linalg.norm(obs.wrench[3:]))
@@ -424,5 +456,5 @@ class ValveSkill(SkillBase):
             ctx.log.event(obs.time, "regrasp", reason=why, count=self.regrasps, torque=round(self.felt, 3))
             self.recovery = Recovery.REGRASP
             back = np.array([-RECOVERY_SPEED, 0.0, 0.0])
-            return Command(veh, self._ee_cmd(ctx, back, 0.0), next_phase="reach")
-        return Command(veh, self._ee_cmd(ctx, v, rate))
+            return self._own(veh, self._ee_cmd(ctx, back, 0.0), next_phase="reach")
+        return self._own(veh, self._ee_cmd(ctx, v, rate))
