@@ -15,6 +15,7 @@ from cogskills.execution import (
     SKILL_PARTS,
     Command,
     Executor,
+    ExecutorConfig,
     RunLog,
     learned_share,
     part_fractions,
@@ -30,6 +31,10 @@ PICK_TARGET = (0.6, 0.0, -0.4)
 #: DMP phases), each with a margin: the target is at most 10 % in the approach and the reach
 HAND_WRITTEN_PICK = {"approach": 0.2, "reach": 0.1}
 HAND_WRITTEN_VALVE = {"approach": 0.01, "reach": 0.01}
+#: the same in the simulated world (box, top grasp, world seed 700, four expert recordings): the
+#: blends onto the learned tip path and roll and the jaw's settling, measured 0.31 in the approach
+#: and 0.30 in the reach (above the 10 % target), each with a margin
+HAND_WRITTEN_SIM_PICK = {"approach": 0.4, "reach": 0.4}
 
 
 def _e(i, v):
@@ -166,4 +171,39 @@ def test_a_valve_episode_splits_every_phase_and_the_turn_is_hand_written(memory)
     assert split["manipulation"]["hand_written"] == pytest.approx(1.0)
     assert res.log.learned_share()["manipulation"] == 0.0
     for phase, bound in HAND_WRITTEN_VALVE.items():
+        assert split[phase]["hand_written"] <= bound, (phase, split[phase])
+
+
+# --------------------------------------------------------------------------- the simulated world
+@pytest.fixture(scope="module")
+def sim_pick_url(tmp_path_factory):
+    import trainers
+    from cogskills.memory import SkillMemory
+    from scenarios.expert_pick import record_pick
+
+    url = f"sqlite:///{tmp_path_factory.mktemp('simpick') / 'sim.db'}"
+    with SkillMemory(url) as m:
+        m.register(record_pick("box", "top", 4, seed=3000))
+        trainers.train(m)
+    return url
+
+
+def test_a_pick_up_in_the_world_turns_the_jaw_along_the_learned_roll(sim_pick_url):
+    from cogskills.memory import SkillMemory
+    from scenarios.pick import PickTask
+
+    with SkillMemory(sim_pick_url, create=False) as m, PickTask(700, object="box", grasp="top") as task:
+        res = Executor(task.robot, m, action="pick-up", object="box", grasp="top", config=ExecutorConfig(dt=0.05)).run(
+            max_time=task.time_limit
+        )
+        ok = task.succeeded()
+    assert res.completed and ok, res.reason
+    _sums_hold(res.log)
+    split = res.log.command_split()
+    assert set(split) == {"approach", "reach", "manipulation"}
+    a = res.log.arrays()
+    approach = a["phase"][:, 0] == 0
+    # the roll's learned course is the model's: the model part turns the jaw in the approach
+    assert np.abs(a["part_model"][approach, 7]).max() > 0.01
+    for phase, bound in HAND_WRITTEN_SIM_PICK.items():
         assert split[phase]["hand_written"] <= bound, (phase, split[phase])

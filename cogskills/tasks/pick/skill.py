@@ -14,7 +14,10 @@ keeps its distance from the face).
 
 Pick-up: the GMR mean tip path of each phase (relative to the grasp point,
 mirrored to the task's side) is replayed in ``duration_mean`` seconds from
-the current tip, blended onto the grasp point.
+the current tip, blended onto the grasp point.  The jaw's roll in the approach
+and the reach follows the GMR of ``theta[3]`` (the demonstrated roll joint) the
+same way: its course, ending at the roll that closes the jaw across the sensed
+object's narrow side, blended from the joint's angle at the phase's start.
 
 Push (``docs/autonomy.md``, "pick skill: push"): the reach and the push run
 along the asked direction, as demonstrated, and the push is closed on the
@@ -29,9 +32,9 @@ tracked target.
 * *Centre line*: during the push the path shifts across :math:`n` toward the
   sensed centre (the across offset integrated at ``PUSH_CENTRE_GAIN``, at most
   ``PUSH_CENTRE_MAX``), so the jaw keeps meeting an object that slides aside.
-* *Roll*: a push follows the GMR of ``theta[3]`` (the demonstrated roll,
-  θ_i = f(t) of Santos eq. 2, mirrored to the side): its rate along the path,
-  plus a servo onto it; the jaw's roll changes how it meets a round stone.
+* *Roll*: a push servoes the roll joint on the GMR of ``theta[3]`` (the
+  demonstrated roll, θ_i = f(t) of Santos eq. 2, mirrored to the side); the
+  jaw's roll changes how it meets a round stone.
 * *Distance*: the demonstrated push length :math:`D` is the GMR path's
   largest advance along :math:`n`, reached where the path first comes within
   ``PUSH_END_TOL`` of it.  When the path reaches that point the
@@ -259,6 +262,7 @@ class PickSkill(SkillBase):
         self.clock = 0.0
         self.push: _PushState | None = None
         self.roll_ref: NDArray[np.float64] | None = None
+        self.roll0 = 0.0  # the roll joint at the phase's entry (the learned roll path starts there), rad
         self.offset: NDArray[np.float64] | None = None  # learned grasp point, object frame
         self._seen_at = -math.inf  # capture time of the detection the goal was last placed on
         self._first: _PushState | None = None  # the run's first push (its origin and goal carry over)
@@ -405,6 +409,7 @@ class PickSkill(SkillBase):
                 learned=self.offset is not None,
             )
         self.p0 = np.array(obs.ee_pose[:3], float)
+        self.roll0 = float(obs.joint_positions[3]) if obs.joint_positions.size >= 4 else 0.0
         self.phase = phase  # the reach pins its path's end on the grasp point and follows new detections
         self._seen_at = _last_seen(ctx)
         self.wait = 1.0 if (phase == "manipulation" and not is_push) else 0.0
@@ -485,21 +490,49 @@ class PickSkill(SkillBase):
         )
         return True
 
-    def _push_roll_rate(self, ctx: SkillContext, t_path: float, moving: bool = True) -> tuple[float, float]:
-        """A push follows the demonstrated roll joint angle (GMR of theta[3] over s, mirrored to
-        the side): its rate along the GMR path (the model's; 0 while the path is held,
-        ``moving`` False) and the servo onto it (tracking), rad/s."""
+    def _push_roll_rate(self, ctx: SkillContext, t_path: float) -> float:
+        """A push servoes the jaw onto the demonstrated roll joint angle (GMR of theta[3] over s,
+        mirrored to the side), rad/s: feedback onto the model's roll (tracking).
+
+        The GMR roll's own rate is not added: on development seeds 700-709 (push box front)
+        that feed-forward turned the jaw sooner and one push of ten fell short (0.18 m against
+        0.33 m)."""
         obs = ctx.obs
         if self.roll_ref is None or obs.joint_positions.size < 4:
-            return 0.0, 0.0
+            return 0.0
         n = self.roll_ref.shape[0] - 1
         s = min(max(t_path / self.duration, 0.0), 1.0)
         want = self.mirror[1] * float(np.interp(s * n, np.arange(n + 1), self.roll_ref))
+        return float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
+
+    def _pick_roll_rate(self, ctx: SkillContext, tp: float) -> tuple[float, float, float]:
+        """The pick-up's approach and reach turn the jaw along the learned roll (GMR of theta[3]).
+
+        The path is placed like the tip's: it ends at the roll that closes the jaw across the
+        sensed object's narrow side (the roll joint now plus
+        :func:`~cogskills.execution.jaw_roll_error` of the detected heading: the goal on the
+        perceived object), runs the demonstrated roll's course (mirrored to the side) and is
+        blended from the joint's angle at the phase's entry.  Returns the GMR roll's own rate
+        (the model's), the blend's rate (hand-written) and the servo onto the path (tracking),
+        rad/s; a skill without the learned roll servoes across the object (all hand-written)."""
+        obs = ctx.obs
+        if self.roll_ref is None or obs.joint_positions.size < 4:
+            return 0.0, self._roll_rate(ctx), 0.0
+        angles = ctx.target.angles
+        yaw = 0.0 if angles is None else float(angles[2])
+        joint = float(obs.joint_positions[3])
+        goal = joint + jaw_roll_error(obs.ee_pose[3:], yaw)
+        ref = self.mirror[1] * (self.roll_ref - self.roll_ref[-1])  # the learned course, ending at 0
+        n = ref.shape[0] - 1
+        s = min(max(tp / self.duration, 0.0), 1.0)
         i = min(int(s * n), n - 1)
-        rate = self.mirror[1] * float(self.roll_ref[i + 1] - self.roll_ref[i]) * n / self.duration
-        ff = rate if (moving and s < 1.0) else 0.0
-        servo = float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
-        return ff, servo
+        rate = float(ref[i + 1] - ref[i]) * n / self.duration if s < 1.0 else 0.0
+        off = self.roll0 - goal - float(ref[0])
+        b = _smooth(s)
+        db = (30 * s * s * (1 - s) ** 2) / self.duration if s < 1.0 else 0.0
+        want = goal + float(np.interp(s * n, np.arange(n + 1), ref)) + off * (1 - b)
+        servo = float(np.clip(ROLL_GAIN * (want - joint), -ROLL_RATE, ROLL_RATE))
+        return rate, -off * db, servo
 
     def _roll_rate(self, ctx: SkillContext) -> float:
         """Turn the jaw so it closes across the target's narrow side (sensed target yaw)."""
@@ -542,11 +575,12 @@ class PickSkill(SkillBase):
         """Track the re-targeted tip path; close the jaw, hold the roll, end the phase at the path's end.
 
         The end-effector command is split into its parts (:attr:`Command.parts`): ``model``
-        the GMR path's own velocity (and a push's GMR roll rate), ``tracking`` the pull
-        ``path_gain * (p - tip)`` onto the played path (and the servo onto the push's roll),
+        the GMR path's own velocity and the learned roll's rate, ``tracking`` the pull
+        ``path_gain * (p - tip)`` onto the played path and the servoes onto the learned roll,
         ``hand_written`` the blend onto the path, a push's extension and centre-line shift
-        (their feed-forward and ``path_gain`` times their offset of the set-point), the jaw's
-        roll servo across the object and the hold while the jaw closes.  The skill's speed
+        (their feed-forward and ``path_gain`` times their offset of the set-point), the blend
+        of the learned roll (:meth:`_pick_roll_rate`), the jaw's roll servo across the object
+        in the lift and the hold while the jaw closes.  The skill's speed
         limit scales every part's linear velocity alike."""
         obs = ctx.obs
         act = ctx.task.action
@@ -569,13 +603,11 @@ class PickSkill(SkillBase):
         tip = np.asarray(obs.ee_pose[:3], float)
         zero = np.zeros(3)
         if self.push is not None:
-            moving_before = self.clock
             p, v_model, v_blend, offset, v_own = self._push_setpoint(ctx, self.push)
             t_path = self.clock
-            moving = self.clock > moving_before
         else:
             p, v_model, v_blend = self._ref_parts(tp)
-            offset, v_own, t_path, moving = zero, zero, tp, True
+            offset, v_own, t_path = zero, zero, tp
         lin = {
             "model": v_model,
             "tracking": kp * (p - tip),
@@ -586,8 +618,10 @@ class PickSkill(SkillBase):
         scale = vmax / n if n > vmax else 1.0  # the skill's speed limit slows every part alike
         roll = {"model": 0.0, "tracking": 0.0, "hand_written": 0.0}
         if act == "push":
-            roll["model"], roll["tracking"] = self._push_roll_rate(ctx, t_path, moving)
-        else:
+            roll["tracking"] = self._push_roll_rate(ctx, t_path)
+        elif phase in ("approach", "reach"):
+            roll["model"], roll["hand_written"], roll["tracking"] = self._pick_roll_rate(ctx, tp)
+        else:  # the lift: the closed jaw keeps across the object it holds
             roll["hand_written"] = self._roll_rate(ctx)
         parts = {k: np.array([0.0, 0.0, 0.0, 0.0, *(scale * lin[k]), roll[k]]) for k in lin}
         cmd = Command.from_parts(parts, vehicle=False, gripper=grip)
