@@ -482,8 +482,7 @@ class Executor:
             cmd = self._command(obs, phase, ctx, tp)
             if cmd.restart_clock:
                 self.phase_t0 = obs.time
-            parts = cmd.split()  # what the skill asked for, before the safety layer
-            asked = stack_setpoints(cmd.vehicle, cmd.ee)
+            parts, asked = cmd.split(), stack_setpoints(cmd.vehicle, cmd.ee)  # before the safety layer
             cmd = self._saturate(cmd)
             self._send(cmd)
             parts["safety"] = stack_setpoints(cmd.vehicle, cmd.ee) - asked
@@ -575,13 +574,8 @@ class Executor:
             "looks": self.looks,
         }
 
-    def _record(
-        self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext, parts: dict[str, np.ndarray]
-    ) -> None:
-        """Log the tick: the sensed values, the command sent and its parts (``parts``: name to (8,))."""
-        x = self.skill.task_state(ctx)
-        filtered = self.inference.filtered_phase
-        model = cmd.learned()
+    def _record(self, obs: Observation, phase: str, cmd: Command, ctx: SkillContext, parts: dict[str, Any]) -> None:
+        filtered, model = self.inference.filtered_phase, cmd.learned()
         self.log.tick(
             t=obs.time,
             phase=_PHASE_INDEX[phase],
@@ -593,7 +587,7 @@ class Executor:
             wrench=obs.wrench,
             distance=obs.distance,
             target=self.target.pos,
-            x=x,
+            x=self.skill.task_state(ctx),
             cmd_vehicle=cmd.vehicle,
             cmd_ee=cmd.ee,
             cmd_gripper=None if cmd.gripper is None else float(cmd.gripper),

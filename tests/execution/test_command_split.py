@@ -21,7 +21,7 @@ from cogskills.execution import (
     part_fractions,
     stack_setpoints,
 )
-from cogskills.reports import command_split_table, run_markdown, run_summary
+from cogskills.reports import command_split_table, run_html, run_markdown, run_summary
 from cogskills.testing import KinematicRobot
 from cogskills.validation import ValidationError
 
@@ -74,6 +74,7 @@ def test_known_parts_give_known_fractions(tmp_path):
     assert summary["phases"]["reach"]["command_split"] == pytest.approx(want["reach"])
     page = run_markdown(summary)
     assert "Command split" in page and "| reach | 60.0 % | 20.0 % | 0.0 % | 0.0 % | 20.0 % |" in page
+    assert '<td>reach</td><td class="num">60.0 %</td><td class="num">20.0 %</td>' in run_html(summary)
 
 
 def test_a_phase_at_rest_has_no_fractions():

@@ -54,6 +54,8 @@ tracked target.
   push began.
 """
 
+# Over 600 lines: the push's closed loop (_PushState) and the skill's command construction with
+# its split into parts are read together; they stay in one module.
 from __future__ import annotations
 
 import math
