@@ -5,11 +5,12 @@ regime-blended p-DMP of Santos et al.) and a torque-limited turning controller.
 """
 
 from .._registry import Task
-from .config import VALVE_KINDS, ValveConfig
+from .config import TURN_ANGLE, VALVE_KINDS, ValveConfig
 from .fit import PDMP_KIND, SINGLE_KIND, fit_valve_skills, group_by_regime, training_jobs, valve_segment
-from .metrics import DMPFit, ValveMetrics
+from .metrics import DMPFit, ValveMetrics, ValveSwitches
 from .skill import Recovery, Turn, ValveSkill
 from .state import DOF_NAMES, ValveState
+from .switches import fit_contact_force, fit_reach_distance, fit_switches, fit_turn_rate
 
 __all__ = [
     "DMPFit",
@@ -18,12 +19,18 @@ __all__ = [
     "Recovery",
     "SINGLE_KIND",
     "TASK",
+    "TURN_ANGLE",
     "Turn",
     "VALVE_KINDS",
     "ValveConfig",
     "ValveMetrics",
     "ValveSkill",
     "ValveState",
+    "ValveSwitches",
+    "fit_contact_force",
+    "fit_reach_distance",
+    "fit_switches",
+    "fit_turn_rate",
     "fit_valve_skills",
     "group_by_regime",
     "valve_segment",

@@ -5,6 +5,9 @@ Per DMP phase (approach, reach) the regime-blended
 level) and one :class:`~cogskills.skills.AttractorDMP` from calm demonstrations
 (the single-strategy baseline), on the movement segments of :func:`valve_segment`;
 each valve cell also gets the leaf GMMs every task has (:func:`~cogskills.tasks.leaf_jobs`).
+Every valve DMP's metrics carry the skill's switches fitted from the same demonstrations
+(:func:`~cogskills.tasks.valve.switches.fit_switches`: the contact force that ends the
+reach, the distance that starts it).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from ...validation import ValidationError
 from .._fit import FitJob, FittedModel, leaf_jobs, succeeded
 from .metrics import DMPFit, ValveMetrics
 from .state import EE_ROLL
+from .switches import fit_switches
 
 __all__ = [
     "PDMP_KIND",
@@ -199,6 +203,9 @@ def fit_valve_skills(
     groups = {lv: [use[k] for k in idx] for lv, idx in groups.items()}
     levels = [lv for lv in ("none", "moderate", "high") if lv in groups and (pdmp_levels is None or lv in pdmp_levels)]
     d0 = demos[use[0]]
+    # the switches the skill uses (the contact that ends the reach, the distance that starts it),
+    # fitted once from every successful demonstration and stored with each valve DMP
+    switches = fit_switches([demos[i] for i in use])
     out: list[FittedModel] = []
     for phase in VALVE_DMP_PHASES:
         key = Context(d0.action, d0.object, d0.grasp, phase)
@@ -220,6 +227,7 @@ def fit_valve_skills(
                         groups=per,
                         levels=tuple(pd.groups_),
                         regimes=tuple(tuple(float(v) for v in r) for r in pd.params_),
+                        switches=switches,
                     ).to_json(),
                     groups=[([float(v) for v in r], list(g)) for r, g in zip(pd.params_, grp_ids)],
                 )
@@ -234,7 +242,9 @@ def fit_valve_skills(
                         SINGLE_KIND,
                         key=key,
                         fitted_from=tuple(sid),
-                        metrics=ValveMetrics(level=single_level, fit=_dmp_metrics(dmp, slices)).to_json(),
+                        metrics=ValveMetrics(
+                            level=single_level, fit=_dmp_metrics(dmp, slices), switches=switches
+                        ).to_json(),
                     )
                 )
     return out

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from ...validation import ValidationError
 
-__all__ = ["DMPFit", "ValveMetrics"]
+__all__ = ["DMPFit", "ValveMetrics", "ValveSwitches"]
+
+log = logging.getLogger(__name__)
 
 
 def _number(record: Mapping[str, Any], name: str) -> float:
@@ -62,6 +66,87 @@ class DMPFit:
         )
 
 
+def _positive(record: Mapping[str, Any], name: str) -> float | None:
+    v = record.get(name)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        raise ValidationError(f"the valve skill's fitted {name} must be a positive number, got {v!r}; re-train it")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class ValveSwitches:
+    """The valve skill's switches fitted from the demonstrations (``cogskills.tasks.valve.switches``).
+
+    Attributes
+    ----------
+    contact_force : float or None
+        F/T force that ends the reach, N (None: not fitted; the skill uses
+        ``ValveConfig.contact_force``).
+    reach_distance : float or None
+        Sensed distance to the valve below which the approach hands over to the reach, m
+        (None: not fitted; the skill uses ``ValveConfig.reach_distance``).
+    turn_rate : float or None
+        The tool's top roll rate in the turn, rad/s (None: not fitted; the skill uses
+        ``ValveConfig.turn_rate``).
+    n_contacts, n_reaches, n_turns : int
+        Demonstrations each was fitted from.
+    """
+
+    contact_force: float | None = None
+    reach_distance: float | None = None
+    turn_rate: float | None = None
+    n_contacts: int = 0
+    n_reaches: int = 0
+    n_turns: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        """The stored form (the fitted values that are set, with their counts)."""
+        out: dict[str, Any] = {}
+        if self.contact_force is not None:
+            out.update(contact_force=self.contact_force, n_contacts=self.n_contacts)
+        if self.reach_distance is not None:
+            out.update(reach_distance=self.reach_distance, n_reaches=self.n_reaches)
+        if self.turn_rate is not None:
+            out.update(turn_rate=self.turn_rate, n_turns=self.n_turns)
+        return out
+
+    @classmethod
+    def from_json(cls, record: Mapping[str, Any] | None) -> ValveSwitches:
+        """Read a stored record (None or ``{}``: nothing fitted); raises ValidationError on a bad value."""
+        r = dict(record or {})
+        return cls(
+            contact_force=_positive(r, "contact_force"),
+            reach_distance=_positive(r, "reach_distance"),
+            turn_rate=_positive(r, "turn_rate"),
+            n_contacts=int(r.get("n_contacts", 0)),
+            n_reaches=int(r.get("n_reaches", 0)),
+            n_turns=int(r.get("n_turns", 0)),
+        )
+
+    @classmethod
+    def of(cls, answer: object) -> ValveSwitches:
+        """The switches stored with a memory answer's skill (``metrics["switches"]``).
+
+        A skill stored before the switches were fitted has none: the result is empty
+        (every field None) and a warning is logged, and the skill runs on its configured
+        fallbacks (``ValveConfig.contact_force``, ``reach_distance``, ``turn_rate``).
+        """
+        metrics = getattr(answer, "metrics", None) or {}
+        record = metrics.get("switches") if isinstance(metrics, Mapping) else None
+        if record is None:
+            log.warning(
+                "the valve skill %s was stored without fitted switches; it runs on the configured ones "
+                "(re-train it to fit them from its demonstrations)",
+                getattr(answer, "skill_id", "?"),
+            )
+            return cls()
+        if not isinstance(record, Mapping):
+            raise ValidationError(f"the valve skill's switches must be a mapping, got {record!r}; re-train it")
+        return cls.from_json(record)
+
+
 @dataclass(frozen=True)
 class ValveMetrics:
     """The fit record of a valve DMP: a p-DMP (its groups) or the single-strategy DMP (its level).
@@ -78,6 +163,8 @@ class ValveMetrics:
         The current level of the single DMP's demonstrations (None for a p-DMP).
     fit : DMPFit or None
         The single DMP's fit (None for a p-DMP).
+    switches : ValveSwitches or None
+        The skill's switches fitted from the demonstrations (None in records stored before).
     """
 
     groups: Mapping[str, DMPFit] | None = None
@@ -85,27 +172,32 @@ class ValveMetrics:
     regimes: tuple[tuple[float, ...], ...] = ()
     level: str | None = None
     fit: DMPFit | None = None
+    switches: ValveSwitches | None = None
 
     def __post_init__(self) -> None:
         if (self.groups is None) == (self.fit is None):
             raise ValidationError("ValveMetrics needs either groups (a p-DMP) or fit (a single DMP)")
 
     def to_json(self) -> dict[str, Any]:
-        """The stored form: ``{"groups", "levels", "regimes"}`` or ``{"level", **fit}``."""
+        """The stored form: ``{"groups", "levels", "regimes"}`` or ``{"level", **fit}``, and ``"switches"``."""
+        extra = {} if self.switches is None else {"switches": self.switches.to_json()}
         if self.groups is not None:
             return {
                 "groups": {lv: g.to_json() for lv, g in self.groups.items()},
                 "levels": list(self.levels),
                 "regimes": [list(r) for r in self.regimes],
+                **extra,
             }
         fit = self.fit
         if fit is None:  # pragma: no cover - refused on construction
             raise ValidationError("ValveMetrics needs either groups (a p-DMP) or fit (a single DMP)")
-        return {"level": self.level, **fit.to_json()}
+        return {"level": self.level, **fit.to_json(), **extra}
 
     @classmethod
     def from_json(cls, record: Mapping[str, Any]) -> ValveMetrics:
         """Read a stored record (either form); raises ValidationError naming a missing field."""
+        sw = record.get("switches")
+        switches = None if sw is None else ValveSwitches.from_json(sw)
         if "groups" in record:
             groups = record["groups"]
             if not isinstance(groups, Mapping):
@@ -114,6 +206,7 @@ class ValveMetrics:
                 groups={str(lv): DMPFit.from_json(g) for lv, g in groups.items()},
                 levels=tuple(str(v) for v in record.get("levels", groups)),
                 regimes=tuple(tuple(float(v) for v in r) for r in record.get("regimes", ())),
+                switches=switches,
             )
         level = record.get("level")
-        return cls(level=None if level is None else str(level), fit=DMPFit.from_json(record))
+        return cls(level=None if level is None else str(level), fit=DMPFit.from_json(record), switches=switches)
