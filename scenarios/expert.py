@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from cogskills.data import Demonstration
 from cogskills.geometry import euler_to_matrix, rot_z, wrap_angle, yaw_of
 from cogskills.labels import REGIMES
+from cogskills.tasks.valve.config import TURN_ANGLE
 from cogskills.tasks.valve.state import ANGULAR, DOF_NAMES, EE_ROLL, VEHICLE_YAW, ValveState
 from cogskills.validation import ValidationError
 
@@ -71,7 +72,29 @@ ANGLED_YAW = math.radians(45.0)
 ANGLED_FORCE = 6.0
 #: tip stand-off in front of the valve when the approach ends, m
 STANDOFF = 0.12
+#: the pilot's own switches and servo numbers (the robot fits or designs its own, never these):
+#: |F| (N) that ends the reach; the reach's speed (m/s, before the seeded variation) and the
+#: turn's roll rate (rad/s); the lateral centring (gain 1/s, clip m/s) and the tolerances
+#: (m, rad) that let the tool go in; the roll servo (gain 1/s, clip rad/s); how far past the
+#: bar a miss is (m); the retract (m/s, m behind the bar); the turn's push (m/s) and lateral
+#: clip (m/s); the slip (rad more than the bar) and the overturn (rad); the retreat, s
 _CONTACT_FORCE = 3.0
+_REACH_SPEED = 0.025
+_ROLL_RATE = 0.25
+_CENTRING_GAIN = 1.0
+_CENTRING_SPEED = 0.03
+_CENTRED = 0.012
+_ALIGNED = 0.08
+_ROLL_GAIN = 1.5
+_ROLL_SPEED = 0.3
+_MISS_DEPTH = 0.04
+_RETRACT_SPEED = 0.03
+_RETRACT_BACKOFF = 0.08
+_TURN_PUSH = 0.004
+_TURN_HOLD_SPEED = 0.02
+_SLIP = 0.35
+_OVERTURN = 1.9
+_RETREAT_TIME = 3.0
 
 
 def phase_from_distance(d: NDArray[np.float64], thresholds: tuple[float, float] = PHASE_THRESHOLDS) -> NDArray[np.str_]:
@@ -201,8 +224,8 @@ class ValveExpert:
         q_ready = self.arm_pose(strategy, yaw)
         offset = var * rng.normal(0.0, [0.0, 0.008, 0.008])
         speed = 1.0 + var * rng.uniform(-0.25, 0.15)
-        reach_speed = 0.025 * (1.0 + var * rng.uniform(-0.2, 0.3))
-        roll_rate = 0.25 * (1.0 + var * rng.uniform(-0.2, 0.3))
+        reach_speed = _REACH_SPEED * (1.0 + var * rng.uniform(-0.2, 0.3))
+        roll_rate = _ROLL_RATE * (1.0 + var * rng.uniform(-0.2, 0.3))
         hesitations = sorted(rng.uniform(3.0, 35.0, rng.integers(0, 3) if var > 0 else 0))
         hes_len = rng.uniform(0.5, 1.5, len(hesitations)) * var
         via = np.array([var * rng.normal(0.0, 0.25), var * rng.normal(0.0, 0.1)])  # lateral, vertical bend
@@ -267,14 +290,18 @@ class ValveExpert:
             mis = float(wrap_angle(bar_est - phi))
             robot.command_end_effector(
                 np.concatenate(
-                    [scenario.valve_rotation @ np.array([-0.03, 0.0, 0.0]), [float(np.clip(1.5 * mis, -0.3, 0.3))]]
+                    [
+                        scenario.valve_rotation @ np.array([-_RETRACT_SPEED, 0.0, 0.0]),
+                        [float(np.clip(_ROLL_GAIN * mis, -_ROLL_SPEED, _ROLL_SPEED))],
+                    ]
                 )
             )
-            if tip_v[0] < tgt_v[0] - 0.08:
+            if tip_v[0] < tgt_v[0] - _RETRACT_BACKOFF:
                 robot.redetect()  # look again: a new detection
                 st.state = "reach"
         elif st.state == "retreat":
-            robot.command_end_effector(np.concatenate([scenario.valve_rotation @ np.array([-0.03, 0.0, 0.0]), [0.0]]))
+            back = scenario.valve_rotation @ np.array([-_RETRACT_SPEED, 0.0, 0.0])
+            robot.command_end_effector(np.concatenate([back, [0.0]]))
         if st.state != getattr(self, "_last_state", None):
             log.debug(
                 "t=%.2f %s tip=%s tgt=%s F=%.1f phi=%.2f bar=%.2f status=%s",
@@ -331,21 +358,21 @@ class ValveExpert:
         """Centre the tip on the valve, align the roll with the bar, push in until the F/T contact."""
         lat = tgt_v[1:] - tip_v[1:]
         v_v = np.zeros(3)
-        v_v[1:] = np.clip(1.0 * lat, -0.03, 0.03)
+        v_v[1:] = np.clip(_CENTRING_GAIN * lat, -_CENTRING_SPEED, _CENTRING_SPEED)
         mis = float(wrap_angle(bar_est - phi))
-        if np.linalg.norm(lat) < 0.012 and abs(mis) < 0.08:
+        if np.linalg.norm(lat) < _CENTRED and abs(mis) < _ALIGNED:
             v_v[0] = plan.reach_speed
-        w = float(np.clip(1.5 * mis, -0.3, 0.3))
+        w = float(np.clip(_ROLL_GAIN * mis, -_ROLL_SPEED, _ROLL_SPEED))
         if paused:
             v_v[:], w = 0.0, 0.0
         scenario.robot.command_end_effector(np.concatenate([scenario.valve_rotation @ v_v, [w]]))
         # the arm cannot centre the tip (workspace, drift): re-position the hull
-        st.stuck = st.stuck + dt if np.linalg.norm(lat) > 0.012 and not paused else 0.0
+        st.stuck = st.stuck + dt if np.linalg.norm(lat) > _CENTRED and not paused else 0.0
         if st.stuck > 5.0:
             st.state, st.settled, st.stuck = "approach", 0.0, 0.0
         elif np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
             st.state, st.contact_p, st.roll0 = "turn", tip_v.copy(), phi
-        elif tip_v[0] > tgt_v[0] + 0.04:
+        elif tip_v[0] > tgt_v[0] + _MISS_DEPTH:
             st.state = "retract"
 
     def _turn(
@@ -360,19 +387,20 @@ class ValveExpert:
     ) -> None:
         """Turn at the pilot's roll rate holding the contact point; retreat when turned, retract on a slip."""
         contact_p = st.contact_p if st.contact_p is not None else tip_v
-        v_v = np.array([0.004, *np.clip(1.0 * (contact_p[1:] - tip_v[1:]), -0.02, 0.02)])
+        hold = np.clip(_CENTRING_GAIN * (contact_p[1:] - tip_v[1:]), -_TURN_HOLD_SPEED, _TURN_HOLD_SPEED)
+        v_v = np.array([_TURN_PUSH, *hold])
         scenario.robot.command_end_effector(np.concatenate([scenario.valve_rotation @ v_v, [plan.roll_rate]]))
         turned = phi - st.roll0
-        if bar_est >= math.radians(88.0):
-            st.state, st.retreat_until = "retreat", t + 3.0
-        elif turned > bar_est + 0.35 or turned > 1.9:
+        if bar_est >= TURN_ANGLE:  # the mission's turn, named once (the robot reads the same value)
+            st.state, st.retreat_until = "retreat", t + _RETREAT_TIME
+        elif turned > bar_est + _SLIP or turned > _OVERTURN:
             st.state = "retract"
 
     def _row(self, scenario: ValveTurning, obs: Any, t: float) -> tuple[Any, ...]:
         x = ValveState.from_frame(
             obs.vehicle_pose, obs.ee_pose, scenario.valve_origin, scenario.valve_rotation
         ).as_array()
-        return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance)
+        return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance, obs.wrench.copy())
 
     def _demo(
         self, scenario: ValveTurning, rows: list[tuple[Any, ...]], force: NDArray[np.float64], strategy: str, seed: int
@@ -399,6 +427,7 @@ class ValveExpert:
                 "laser": np.array([r[3] for r in rows]),
                 "distance": d[:, None],
                 "current": np.repeat(force[None, :], len(rows), axis=0),
+                "wrench": np.array([r[5] for r in rows]),
             },
             source="expert:valve_turning",
             meta={

@@ -11,7 +11,12 @@ from ...execution._config import VALVE_KINDS
 from ...skills import INFLUENCE_MODES
 from ...validation import ValidationError, check_array, check_positive
 
-__all__ = ["VALVE_KINDS", "ValveConfig"]
+__all__ = ["TURN_ANGLE", "VALVE_KINDS", "ValveConfig"]
+
+#: the mission's turn, rad: the operator asks for a quarter turn, stopped 2 degrees short of the
+#: valve's end stop at 90 degrees.  A mission parameter, named once: the robot's skill turns to it
+#: (``ValveConfig.turn_angle``) and the scripted teacher of the demonstrations reads the same value.
+TURN_ANGLE = math.radians(88.0)
 
 
 @dataclass(frozen=True)
@@ -20,10 +25,26 @@ class ValveConfig:
 
     Attributes
     ----------
-    contact_force : float, default 3.0
-        F/T force (N) that ends the valve reach.
-    turn_angle : float, default 88 degrees
-        Desired valve angle, rad.
+    contact_force : float, default 2.0
+        F/T force (N) that ends the valve reach when the stored skill has no fitted one.  The
+        skill fitted from demonstrations carries its own
+        (:func:`~cogskills.tasks.valve.switches.fit_contact_force`, in the leaf's metrics) and
+        uses it; this fallback serves skills stored before the switches were fitted (a warning
+        is logged and a "switch fallback" event recorded).  2.0 N is the sensed force's
+        pre-contact median plus ten of its robust deviations on development runs (0.35 N and
+        0.17 N): far above the sensor's noise, below any contact the demonstrations show.
+    reach_distance : float or None, default None
+        Sensed distance to the valve (m) below which the approach hands over to the reach, when
+        the stored skill has no fitted one
+        (:func:`~cogskills.tasks.valve.switches.fit_reach_distance`).  None: without a fitted
+        distance the approach ends on the DMP's own timing or the filtered phase only.
+    turn_rate : float, default 0.24
+        The turning controller's top roll rate, rad/s, when the stored skill has no fitted
+        one (:func:`~cogskills.tasks.valve.switches.fit_turn_rate`, the demonstrations' rate):
+        a fifth of the wrist roll joint's 1.2 rad/s limit.
+    turn_angle : float, default :data:`TURN_ANGLE` (88 degrees)
+        Desired valve angle, rad: the mission's quarter turn, the one value the robot shares
+        with the teacher of its demonstrations.
     torque_soft, torque_limit : float, default 5.0, 7.5
         F/T torque (N m) where the turning rate starts to drop and reaches 0.
     max_regrasps : int, default 2
@@ -35,9 +56,11 @@ class ValveConfig:
         only when the tool has also rolled that far since it last felt this much: the bar's
         track lags a turning bar (by up to 0.45 rad on development seeds), while the
         panel's valves resist a turn with 1-2 N m.  0 judges a slip by vision alone.
-    slip_margin : float, default 0.3
+    slip_margin : float, default 0.305
         A grip has slipped when the tool rolled this much more than the bar was seen to
-        turn, and this much since it last felt the valve's resistance, rad.
+        turn, and this much since it last felt the valve's resistance, rad: half the
+        V-gripper's half opening angle (0.61 rad), the roll error its seat centres the bar
+        through with margin.
     kind_valve : {"pdmp", "dmp"}, default "pdmp"
         Model kind of the valve skill: ``"pdmp"`` (the regime-blended
         :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
@@ -54,22 +77,26 @@ class ValveConfig:
         Offset (target frame) from the sensed target point to the valve-frame origin, m.
     """
 
-    contact_force: float = 3.0
-    turn_angle: float = math.radians(88.0)
+    contact_force: float = 2.0
+    reach_distance: float | None = None
+    turn_rate: float = 0.24
+    turn_angle: float = TURN_ANGLE
     torque_soft: float = 5.0
     torque_limit: float = 7.5
     max_regrasps: int = 2
     slip_torque: float = 0.5
-    slip_margin: float = 0.3
+    slip_margin: float = 0.305
     kind_valve: str = "pdmp"
     influence: str | None = None
     reach_mode: str = "guarded"
     valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("contact_force", "turn_angle", "torque_limit", "slip_margin"):
+        for name in ("contact_force", "turn_rate", "turn_angle", "torque_limit", "slip_margin"):
             check_positive(name, getattr(self, name))
         check_positive("slip_torque", self.slip_torque, strict=False)
+        if self.reach_distance is not None:
+            check_positive("reach_distance", self.reach_distance)
         if not 0 <= self.torque_soft < self.torque_limit:
             raise ValidationError(
                 f"Expected 0 <= torque_soft < torque_limit, got {self.torque_soft}, {self.torque_limit}"

@@ -18,6 +18,7 @@ from ...geometry import rot_z, wrap_angle
 from ...skills import AttractorDMP, ParametricDMP
 from ...validation import ValidationError
 from .config import ValveConfig
+from .metrics import ValveSwitches
 from .state import ANGULAR, EE, EE_LATERAL, EE_ROLL, EE_X, VEHICLE, VEHICLE_YAW, ValveState
 
 __all__ = [
@@ -30,6 +31,8 @@ __all__ = [
     "TURN_HOLD_GAIN",
     "TURN_HOLD_SPEED",
     "TURN_PUSH",
+    "TURN_RATE_GAIN",
+    "TURN_RATE_MIN",
     "Recovery",
     "Turn",
     "ValveSkill",
@@ -42,21 +45,34 @@ _ANGULAR = np.array(ANGULAR)
 #: tracking error counted as one by the phase stopping, per DoF (m, rad): the vehicle's
 #: position and yaw, the tool's position and roll
 PHASE_STOP_SCALE = (0.05, 0.05, 0.05, 0.15, 0.02, 0.02, 0.02, 0.15)
-#: recovery after a miss: the tool is this far past the bar face without contact, m
-MISS_DEPTH = 0.05
-#: recovery: back straight off this far behind the bar face, at this speed (m, m/s)
-RECOVERY_BACKOFF = 0.10
-RECOVERY_SPEED = 0.025
-#: the turn (the torque-limited controller): forward push keeping the F/T contact (m/s), gain (1/s)
-#: and speed limit (m/s) of the lateral hold on the turning grip point
-TURN_PUSH = 0.003
-TURN_HOLD_GAIN = 1.5
-TURN_HOLD_SPEED = 0.03
+#: recovery after a miss: the tool is this far past the bar face without contact, m: four
+#: standard deviations of the fused target's error at the reach's range (the hand camera's
+#: 0.006 m + 0.03 r at r = 0.2 m, and its slow 0.004 m bias)
+MISS_DEPTH = 4.0 * math.hypot(0.006 + 0.03 * 0.2, 0.004)
+#: recovery: back straight off this far behind the bar face (m: as far again as a miss is past
+#: it), at this speed (m/s: a quarter of the end-effector's safety limit, ``ExecutorConfig.ee_speed_limit``)
+RECOVERY_BACKOFF = 2.0 * MISS_DEPTH
+RECOVERY_SPEED = ExecutorConfig.ee_speed_limit / 4.0
+#: the turn (the torque-limited controller): forward push keeping the F/T contact (m/s: the tip's
+#: encoder noise, 0.0005 rad at the arm's 1 m reach, each 0.1 s tick: the least advance the arm
+#: resolves), gain (1/s: one fifth of the tick's rate, ``1 / (5 dt)`` with ``dt`` 0.1 s, the
+#: discrete loop's pole at 0.8, no overshoot) and speed limit (m/s, the recovery's) of the
+#: lateral hold on the turning grip point
+TURN_PUSH = 0.0005 / 0.1
+TURN_HOLD_GAIN = 1.0 / (5.0 * ExecutorConfig.dt)
+TURN_HOLD_SPEED = RECOVERY_SPEED
+#: the turn's rate: proportional to the angle left (gain 1/s, so the last radian slows it down) and
+#: at least this (rad/s, so a turn never stalls short of the goal); its most is the skill's fitted
+#: ``turn_rate`` (``ValveSwitches``, else ``ValveConfig.turn_rate``)
+TURN_RATE_GAIN = 1.0
+TURN_RATE_MIN = 0.05
 #: a grip has slipped when the tool rolled this much more than the bar was seen to turn, and
 #: this much since it last felt the valve's resistance (rad): the default of ``ValveConfig.slip_margin``
 SLIP_MARGIN = ValveConfig.slip_margin
-#: gain of the vehicle's pose hold while the tool turns or backs off (1/s)
-HOLD_GAIN = 0.5
+#: gain of the vehicle's pose hold while the tool turns or backs off (1/s): a fifth of the bandwidth
+#: of the vehicle's velocity loop in surge (its gain and linear damping over its mass:
+#: (300 + 20) N s/m / 140 kg = 2.3 rad/s), so the outer loop does not excite the inner one
+HOLD_GAIN = 0.45
 
 
 #: time the turned bar is held still before the sensed angle is trusted, s (about five detections)
@@ -107,15 +123,22 @@ class ValveSkill(SkillBase):
     Neural Computation 2013), and the p-DMP takes the robot's current estimate at every
     tick it changes (eqs. 9-12 online, the phase kept).  ``ValveConfig.reach_mode``
     ``"dmp"`` runs the bare DMP instead (no goal adaptation, no phase stopping: the
-    ablation of the extensions).  F/T contact ends the reach.  A tool past the bar face
+    ablation of the extensions).  The approach hands over to the reach once the robot's
+    sensed distance to the valve falls below the reach distance, and F/T contact (the
+    force above the contact force) ends the reach: both switches are fitted from the
+    demonstrations and stored with the skill (:class:`~cogskills.tasks.valve.ValveSwitches`
+    in the leaf's metrics, :mod:`cogskills.tasks.valve.switches`); a skill stored without
+    them runs on ``ValveConfig.contact_force`` and ``reach_distance`` (logged as a
+    "switch fallback" event).  A tool past the bar face
     without contact, a slip or a lost contact backs the tool straight off, asks the
     robot for a new detection of the target when it can give one, waits 1.5 s for the
     smoothed track and reaches again (at most ``max_regrasps`` times after a contact);
     those ticks are not the model's and count as such in the learned share.
 
     Turning (manipulation): the torque-limited controller of Carrera et al. (the papers
-    turn the valve with it, not with a learned model): the roll rate drops to 0 as the
-    sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
+    turn the valve with it, not with a learned model): the roll rate, at most the rate the
+    demonstrations turned at (fitted and stored with the skill like the switches), drops
+    to 0 as the sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
     set-point (the contact point) turns with the bar about the estimated valve axis.
     A slip is judged by sight and by touch together: the tool has rolled
     ``slip_margin`` more than the bar was seen to turn, and has rolled that far since
@@ -155,6 +178,10 @@ class ValveSkill(SkillBase):
         self._x_cmd: NDArray[np.float64] | None = None  # the DMP's commanded position, last tick
         self.stopping = PhaseStopping(PHASE_STOP_SCALE, angular=_ANGULAR)
         self._rate = 1.0
+        #: the switches in force: the stored skill's fitted ones, else the configured fallbacks
+        self.contact_force = self.valve.contact_force
+        self.reach_distance = self.valve.reach_distance
+        self.turn_rate = self.valve.turn_rate
 
     # ------------------------------------------------------------ the skill protocol
     @property
@@ -189,6 +216,7 @@ class ValveSkill(SkillBase):
         obs = ctx.obs
         if phase in _DMP_PHASES:
             self.dmp = self._model(ctx)
+            self._read_switches(phase, ctx)
             self._reset_dmp(phase, ctx)
             # after a slip: back off first, then reach again
             self.recovery = Recovery.BACK_OFF if self.recovery is Recovery.REGRASP else Recovery.NONE
@@ -234,6 +262,21 @@ class ValveSkill(SkillBase):
             f"the memory's {ans.kind!r} skill {ans.skill_id} at {'/'.join(ans.key)} is a "
             f"{type(model).__name__}, not a ParametricDMP or AttractorDMP; re-train the valve skill"
         )
+
+    def _read_switches(self, phase: str, ctx: SkillContext) -> None:
+        """The switches stored with the phase's skill (fitted from its demonstrations), logged; a
+        skill stored without them runs on ``ValveConfig.contact_force``, ``reach_distance`` and
+        ``turn_rate`` (the turn keeps those of the reach before it: it has no model of its own)."""
+        fitted = ValveSwitches.of(ctx.answer)
+        names = ("contact_force", "reach_distance", "turn_rate")
+        for name in names:
+            v = getattr(fitted, name)
+            setattr(self, name, v if v is not None else getattr(self.valve, name))
+        missing = [k for k in names if getattr(fitted, k) is None]
+        t = ctx.obs.time
+        if missing:
+            ctx.log.event(t, "switch fallback", phase=phase, missing=missing)
+        ctx.log.event(t, "switches", phase=phase, **{k: getattr(self, k) for k in names})
 
     def _reset_dmp(self, phase: str, ctx: SkillContext) -> None:
         dmp = self.dmp
@@ -321,7 +364,7 @@ class ValveSkill(SkillBase):
             return Command(veh, self._ee_cmd(ctx, v, 0.0))
         xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx)
         cmd = self._model_command(ctx, xd)
-        if force > self.valve.contact_force:
+        if force > self.contact_force:
             cmd.next_phase = "manipulation"  # force-based termination (F/T contact)
         elif x[EE_X] > tgt + MISS_DEPTH:
             self.recovery = Recovery.BACK_OFF  # past the bar without contact: back off and look again
@@ -364,7 +407,8 @@ class ValveSkill(SkillBase):
             cmd = self._model_command(ctx, xd)
             T = self.duration
             d = obs.distance
-            if (np.isfinite(d) and d < 0.20) or (tp > 1.2 * T and np.linalg.norm(xd[VEHICLE]) < 0.01):
+            near = self.reach_distance is not None and np.isfinite(d) and d < self.reach_distance
+            if near or (tp > 1.2 * T and np.linalg.norm(xd[VEHICLE]) < 0.01):
                 cmd.next_phase = "reach"
             elif ctx.filtered_phase == "reach" and ctx.phase_confidence > 0.9 and tp > 0.8 * T:
                 cmd.next_phase = "reach"
@@ -399,7 +443,7 @@ class ValveSkill(SkillBase):
         contact = self.contact if self.contact is not None else x
         torque = float(np.linalg.norm(obs.wrench[3:]))
         scale = float(np.clip((cfg.torque_limit - torque) / (cfg.torque_limit - cfg.torque_soft), 0.0, 1.0))
-        rate = float(np.clip(1.0 * (cfg.turn_angle - bar), 0.05, 0.3)) * scale
+        rate = float(np.clip(TURN_RATE_GAIN * (cfg.turn_angle - bar), TURN_RATE_MIN, self.turn_rate)) * scale
         # the grip point turns with the bar about the (estimated) valve axis, the frame's x axis
         c, s_ = math.cos(bar - self.theta0), math.sin(bar - self.theta0)
         p0 = contact[EE_LATERAL]

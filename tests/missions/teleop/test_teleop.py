@@ -353,9 +353,10 @@ def test_a_replayed_script_gives_the_same_labelled_demonstration_and_is_stored(r
     assert demo.source.startswith("teleop:") and demo.meta["input"] == "script"
     assert demo.meta["success"] is True and demo.meta["reason"] == "done"
     # the pick teacher also labels the object's pose (the trainers learn the grasp point in its frame),
-    # and the pick streams carry the robot's sensed extras (detected object, its size, jaw opening, F/T load)
+    # the pick streams carry the robot's sensed extras (detected object, its size, jaw opening, F/T load),
+    # the valve streams the F/T wrench (the contact the valve skill's switch is fitted from)
     assert set(demo.features) == {"theta", "laser", "distance", "current"} | (
-        {"object_pose", "target", "extent", "jaw", "load"} if task == "pick" else set()
+        {"object_pose", "target", "extent", "jaw", "load"} if task == "pick" else {"wrench"}
     )
     url = f"sqlite:///{tmp_path / 'm.db'}"
     with SkillMemory(url) as m:
