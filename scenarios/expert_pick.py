@@ -109,6 +109,10 @@ PUSH_CENTRING_MAX = 0.04
 #: at most this long, s
 PUSH_EXTRA_TRAVEL = 0.06
 PUSH_TIME_LIMIT = 14.0
+#: the pilot's servo (the robot designs its own): roll gain 1/s and clip rad/s, tracking gains 1/s,
+#: the reach's speed m/s, the settle tolerance m and the reach's settle time s
+_ROLL_GAIN, _ROLL_SPEED, _REACH_SPEED, _SETTLED, _REACH_SETTLE = 2.0, 0.8, 0.08, 0.005, 2.0
+_KP_RANGE = (2.5, 3.5)
 
 
 def phases_from_distance(
@@ -224,7 +228,7 @@ class PickExpert:
             close_wait=float(r.uniform(0.6, 1.1)),
             hold_wait=float(r.uniform(0.5, 0.9)),
             hesitations=hes,
-            kp=float(r.uniform(2.5, 3.5)),
+            kp=float(r.uniform(*_KP_RANGE)),
         )
         self.samples: list[
             tuple[float, NDArray[np.float64], NDArray[np.float64], float, NDArray[np.float64], float, bool]
@@ -293,12 +297,12 @@ class PickExpert:
         if want @ y_t < 0:  # the jaw is symmetric: either finger on either side
             want = -want
         err = math.atan2(float(np.cross(y_t, want) @ x_t), float(y_t @ want))
-        return float(np.clip(2.0 * err, -0.8, 0.8))
+        return float(np.clip(_ROLL_GAIN * err, -_ROLL_SPEED, _ROLL_SPEED))
 
     def _push_roll_rate(self) -> float:
         """Forward push: hold the closed jaw at the roll joint angle ``PUSH_ROLL * side``."""
         err = PUSH_ROLL * self.task.side - float(self.obs.joint_positions[3])
-        return float(np.clip(2.0 * err, -0.8, 0.8))
+        return float(np.clip(_ROLL_GAIN * err, -_ROLL_SPEED, _ROLL_SPEED))
 
     def _tick(self, v: NDArray[np.float64], roll: bool | None = None) -> None:
         roll = self.task.action != "push" if roll is None else roll
@@ -350,7 +354,7 @@ class PickExpert:
         t = 0.0
         while t < settle:
             e = p1 - self.obs.ee_pose[:3]
-            if np.linalg.norm(e) < 0.005:
+            if np.linalg.norm(e) < _SETTLED:
                 break
             self._tick(np.clip(self.style.kp * e, -0.06, 0.06))
             t += TICK
@@ -399,7 +403,7 @@ class PickExpert:
         self.robot.command_gripper(False)
         p0 = np.asarray(self.obs.ee_pose[:3], float)
         self._segment(0, pre, st.approach_T, bow=self._clear_bow(p0, pre), settle=4.0)
-        self._segment(1, self._target(), st.reach_T, vmax=0.08, settle=2.0)
+        self._segment(1, self._target(), st.reach_T, vmax=_REACH_SPEED, settle=_REACH_SETTLE)
         self._hold(0.2)
         self.robot.command_gripper(True)
         self._hold(st.close_wait)
@@ -446,8 +450,8 @@ class PickExpert:
         if high[2] > pre[2] + 0.01:
             self._segment(0, pre, 0.8 * st.reach_T, vmax=0.1, settle=2.0)
         if task.grasp == "front":  # beside the object, then behind it, then push
-            self._segment(1, contact - d * PUSH_BEHIND, st.reach_T, vmax=0.08, settle=1.0)
-        self._segment(1, contact, st.reach_T, vmax=0.08, settle=1.0)
+            self._segment(1, contact - d * PUSH_BEHIND, st.reach_T, vmax=_REACH_SPEED, settle=1.0)
+        self._segment(1, contact, st.reach_T, vmax=_REACH_SPEED, settle=1.0)
         self._push_watching(d, advance, travel=dist + PUSH_EXTRA_TRAVEL)
         self._segment(3, self._reachable(self.obs.ee_pose[:3] + np.array([0.0, 0.0, 0.08])), 1.0, vmax=0.1)
         self._hold(st.hold_wait)

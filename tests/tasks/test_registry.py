@@ -158,7 +158,7 @@ def test_the_valve_settings_are_validated(kw, match):
 
 
 def test_the_pick_settings_are_validated():
-    assert PickConfig().reach_speed == 0.09
+    assert PickConfig().reach_speed == pytest.approx(0.1)  # half the end-effector's safety limit
     with pytest.raises(ValidationError, match="push_again must be an int >= 0"):
         PickConfig(push_again=-1)
     with pytest.raises(ValidationError, match="reach_speed must be finite and > 0"):

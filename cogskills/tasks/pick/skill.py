@@ -93,8 +93,9 @@ __all__ = [
 #: sensed target displacement that counts as "the object started to move", m
 PUSH_MOVED = 0.01
 #: the demonstrated push ends where its path first comes this close to its largest advance, m
-#: (a pilot's tip creeps on by millimetres while it stops and rises)
-PUSH_END_TOL = 0.005
+#: (a pilot's tip creeps on by millimetres while it stops and rises): the settle tolerance of a
+#: phase's end (``PickConfig.settled``)
+PUSH_END_TOL = PickConfig.settled
 #: the push is extended by at most this fraction of the demonstrated push length
 PUSH_MAX_EXTENSION = 0.5
 #: the push extension stops when the tip lags its set-point by more than this, m
@@ -111,9 +112,11 @@ PATH_GAIN = PickConfig.path_gain
 #: the reach's speed limit (m/s): the tool nears the object slower than the safety limit
 #: (``PickConfig.reach_speed``)
 REACH_SPEED = PickConfig.reach_speed
-#: the roll DoF's goal follows the sensed target: gain (1/s) and rate limit (rad/s) of the pull
-ROLL_GAIN = 1.6
-ROLL_RATE = 0.7
+#: the roll DoF's goal follows the sensed target: gain (1/s: a third of the detections' 5 Hz
+#: rate, the loop never outruns its measurement) and rate limit (rad/s: three quarters of the
+#: wrist's limit ``ExecutorConfig.roll_rate_limit``, the rest left to the safety layer) of the pull
+ROLL_GAIN = 5.0 / 3.0
+ROLL_RATE = 0.75 * ExecutorConfig.roll_rate_limit
 #: a phase ends when its path is played and the tip is this close to its end (m), or after
 #: this long settling (s; the reach, then the other phases)
 #: (the defaults of ``PickConfig.settled``, ``reach_settle`` and ``settle``)
