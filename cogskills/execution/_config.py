@@ -62,7 +62,9 @@ class ExecutorConfig:
     vehicle_speed_limit : tuple of 4 float, default (0.3, 0.2, 0.2, 0.3)
         Saturation of (surge, sway, heave, yaw rate) set-points, m/s and rad/s.
     ee_speed_limit, roll_rate_limit : float, default 0.2, 0.8
-        Saturation of the end-effector set-point, m/s and rad/s.
+        Saturation of the end-effector set-point, m/s and rad/s: the roll at two thirds of
+        the wrist roll joint's 1.2 rad/s limit (the arm's other joints are limited to 0.6 rad/s,
+        at the arm's reach about 0.4 m/s: the tool's speed is held at half of that).
     workspace_radius : float, default 4.0
         Abort when the vehicle is farther than this from the target, m.
     target_lost_time : float, default 3.0
