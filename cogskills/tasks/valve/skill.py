@@ -127,7 +127,7 @@ class ValveSkill(SkillBase):
     sensed distance to the valve falls below the reach distance, and F/T contact (the
     force above the contact force) ends the reach: both switches are fitted from the
     demonstrations and stored with the skill (:class:`~cogskills.tasks.valve.ValveSwitches`
-    in the leaf's metrics, :mod:`cogskills.tasks.valve.switches`); a skill stored without
+    in the leaf's metrics, ``cogskills.tasks.valve.switches``); a skill stored without
     them runs on ``ValveConfig.contact_force`` and ``reach_distance`` (logged as a
     "switch fallback" event).  A tool past the bar face
     without contact, a slip or a lost contact backs the tool straight off, asks the

@@ -86,22 +86,22 @@ def fit_contact_force(demos: Sequence[Demonstration]) -> tuple[float, int] | Non
 
     For demonstration :math:`i` with sensed force magnitude :math:`f_{ij} = \lVert F_{ij}
     \rVert` (the first three channels of the feature ``wrench``), reach start :math:`j^r_i`
-    and turn onset :math:`t^c_i` (:func:`contact_event`), the free-motion samples are the
+    and turn onset :math:`t^c_i` (``contact_event``), the free-motion samples are the
     reach's samples before :math:`t^c_i - \gamma` (:math:`\gamma` = 0.3 s), pooled over the
     demonstrations into :math:`\mathcal{P}`, with median :math:`\mu_0` and normal-consistent
     median absolute deviation :math:`\sigma_0 = 1.4826\, \operatorname{med} |f - \mu_0|`.
     The contact starts at the first sample from :math:`t^c_i - \gamma` on whose force leaves
     the free-motion band, and its level is the median force over its first
-    :data:`CONTACT_WINDOW` :math:`\tau` (the first ticks of the manipulation):
+    ``CONTACT_WINDOW`` :math:`\tau` (the first ticks of the manipulation):
 
     .. math::
 
         j^*_i = \min\{j : t_{ij} \ge t^c_i - \gamma,\ f_{ij} > \mu_0 + Z \sigma_0\}, \qquad
         c_i = \operatorname{med}_{t_{ij^*_i} \le t_{ij} < t_{ij^*_i} + \tau} f_{ij}.
 
-    The switch is the lower quartile (:data:`CONTACT_QUANTILE` :math:`q`) of the contact levels
-    less :data:`NOISE_Z` :math:`z` noise deviations, never inside the free-motion band
-    (:data:`BAND_Z` :math:`Z`):
+    The switch is the lower quartile (``CONTACT_QUANTILE`` :math:`q`) of the contact levels
+    less ``NOISE_Z`` :math:`z` noise deviations, never inside the free-motion band
+    (``BAND_Z`` :math:`Z`):
 
     .. math::
 
@@ -204,7 +204,7 @@ def fit_turn_rate(demos: Sequence[Demonstration]) -> tuple[float, int] | None:
     r"""The tool's roll rate (rad/s) in the turn, fitted from the demonstrated turns.
 
     For demonstration :math:`i` with the tool's roll :math:`\phi_{ij}` (``EE_ROLL``, unwrapped),
-    its contact event :math:`j^c_i` (:func:`contact_event`) and the sample :math:`j^e_i` where
+    its contact event :math:`j^c_i` (``contact_event``) and the sample :math:`j^e_i` where
     the roll is largest after it (the end of the turn), the demonstrated rate is the median of
     the roll's rate over the turn, and the fit the median over the demonstrations:
 
