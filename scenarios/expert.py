@@ -15,8 +15,9 @@ exceeds :data:`ANGLED_FORCE` (N), like a pilot who feels the current.
 
 Each attempt is one :class:`~cogskills.data.Demonstration`: the 8 DoF in the
 valve frame (vehicle x, y, z, yaw; end-effector x, y, z, roll), features
-``theta`` (joint encoders), ``laser`` (ranges), ``distance`` (d) and
-``current`` (the estimate), phases from distance thresholds
+``theta`` (joint encoders), ``laser`` (ranges), ``distance`` (d), ``current``
+(the estimate) and ``wrench`` (the F/T sensor, (n, 6): the robot fits its contact
+switch from it), phases from distance thresholds
 (:data:`PHASE_THRESHOLDS`), the estimated current as ``regime`` and
 ``meta`` with ``regime_level``, ``success``, ``strategy`` and the outcome.
 

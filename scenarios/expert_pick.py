@@ -23,19 +23,16 @@ across the object's narrow side.
 
 Labels
 ------
-State ``x`` = the four arm joint angles then the tool tip position,
-DoFs ``("slew", "elevation", "elbow", "roll", "ee_x", "ee_y", "ee_z")`` (the
-first four angular).  Per-sample phase from the true end-effector-to-grasp-point
-distance (the teacher's knowledge) with thresholds (Santos §IV-A), made monotone in time:
-approach while ``d > REACH_DISTANCE``, reach while ``d > MANIPULATION_DISTANCE``,
-then manipulation, which also starts where the tool first touches the object.  Features:
-``theta`` (n, 4), ``laser`` (n, 32), ``distance`` (n, 1), ``current`` (n, 3) zeros (the
-vehicle is held in still water), and ``object_pose`` (n, 4), the object's true position and
-heading, from which the trainers learn the grasp point in the object's frame
-(:func:`cogskills.execution.canonical_pick_demo`).  The distance ``d`` is the
-sensed tip to the grasp point placed on the *detected* object pose, what the
-executor computes at run time; the pilot itself steers to the true grasp
-point (the teacher knows more than the student).
+State ``x`` = the four arm joint angles then the tool tip position, DoFs ``("slew", "elevation", "elbow",
+"roll", "ee_x", "ee_y", "ee_z")`` (the first four angular). Per-sample phase from the true
+end-effector-to-grasp-point distance (the teacher's knowledge) with thresholds (Santos §IV-A), made monotone in
+time: approach while ``d > REACH_DISTANCE``, reach while ``d > MANIPULATION_DISTANCE``, then manipulation, which
+also starts where the tool first touches the object. Features: ``theta`` (n, 4), ``laser`` (n, 32), ``distance``
+(n, 1), ``current`` (n, 3) zeros (the vehicle is held in still water), and ``object_pose`` (n, 4), the object's
+true position and heading, from which the trainers learn the grasp point in the object's frame
+(:func:`cogskills.execution.canonical_pick_demo`). The distance ``d`` is the sensed tip to the grasp point
+placed on the *detected* object pose, what the executor computes at run time; the pilot itself steers to the
+true grasp point (the teacher knows more than the student).
 
 The CLI (``cogskills record pick``) calls :func:`record_pick`.
 """
@@ -109,10 +106,9 @@ PUSH_CENTRING_MAX = 0.04
 #: at most this long, s
 PUSH_EXTRA_TRAVEL = 0.06
 PUSH_TIME_LIMIT = 14.0
-#: the pilot's servo (the robot designs its own): roll gain 1/s and clip rad/s, tracking gains 1/s,
-#: the reach's speed m/s, the settle tolerance m and the reach's settle time s
-_ROLL_GAIN, _ROLL_SPEED, _REACH_SPEED, _SETTLED, _REACH_SETTLE = 2.0, 0.8, 0.08, 0.005, 2.0
-_KP_RANGE = (2.5, 3.5)
+#: the pilot's servo (the robot designs its own): roll gain 1/s and clip rad/s, the reach's speed m/s,
+#: the settle tolerance m, the reach's settle time s, the range of its tracking gains 1/s
+_ROLL_GAIN, _ROLL_SPEED, _REACH_SPEED, _SETTLED, _REACH_SETTLE, _KP_RANGE = 2.0, 0.8, 0.08, 0.005, 2.0, (2.5, 3.5)
 
 
 def phases_from_distance(
