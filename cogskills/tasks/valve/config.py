@@ -31,8 +31,9 @@ class ValveConfig:
         (:func:`~cogskills.tasks.valve.switches.fit_contact_force`, in the leaf's metrics) and
         uses it; this fallback serves skills stored before the switches were fitted (a warning
         is logged and a "switch fallback" event recorded).  2.0 N is the sensed force's
-        pre-contact median plus ten of its robust deviations on development runs (0.35 N and
-        0.17 N): far above the sensor's noise, below any contact the demonstrations show.
+        pre-contact median plus ten of its robust deviations (about 0.36 N and 0.16 N in the
+        recordings of development seed 700): far above the sensor's noise, below the
+        first-contact level of all but the gentlest demonstrated contacts.
     reach_distance : float or None, default None
         Sensed distance to the valve (m) below which the approach hands over to the reach, when
         the stored skill has no fitted one
