@@ -42,7 +42,15 @@ grasp per frame, the phase filtered: the headline figures) and
 command sent that is the learned model's output; ``valve`` for the p-DMP,
 ``valve_single`` for the baseline) and ``valve_switching`` (``online`` /
 ``once`` -> success fraction); beside them ``precision_per_frame`` and
-``precision_filtered`` (every variable both ways) and the ablation's
+``precision_filtered`` (every variable both ways, pooled over the task families),
+``precision_per_family`` (family -> the same on the held-out streams of that
+family alone, interpreted with the action given as the executor has it, and the
+variables whose labels show one state in the family left out: ``left_out``;
+:func:`cogskills.reports.family_precision`), ``precision_robot_streams`` (family
+-> the robot's own estimates in the inferred-context valve and pick campaigns
+against the teacher's labelling of the same ticks: the filtered MAP phase per
+tick, the object, grasp decision and regime of every logged context posterior;
+:func:`cogskills.reports.robot_stream_precision`) and the ablation's
 ``valve_pdmp_dmp_reach`` / ``valve_single_dmp_reach``, and the context figures
 (:func:`cogskills.reports.context_table`): ``pick_context``, ``valve_context``,
 ``object_at_reach``, ``swapped_object``, ``grasp_decisions``, ``reprobes_per_episode``.
@@ -158,6 +166,13 @@ def _interpretation(args: argparse.Namespace, url: str, seed: int) -> tuple[dict
         + ", ".join(f"{k} {100 * v:.2f} %" for k, v in prec_all["precision"].items()),
         flush=True,
     )
+    for fam, r in prec_all["precision_per_family"].items():
+        print(
+            f"  {fam} (action given; left out: {', '.join(r['left_out']) or '-'}): "
+            + ", ".join(f"{k} {100 * v:.2f} %" for k, v in r["filtered"].items())
+            + " filtered",
+            flush=True,
+        )
     return prec_all, seconds
 
 
@@ -310,7 +325,7 @@ def _learned_shares(vres: list, pres: list) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
-    from cogskills.reports import count_errors
+    from cogskills.reports import count_errors, robot_stream_precision
 
     block, seeds = _claim_seeds(args)
     tmp = tempfile.TemporaryDirectory(prefix="cogskills-bench-")
@@ -341,6 +356,15 @@ def main(argv: list[str] | None = None) -> int:
                 "pick_given": pgiven,
             },
         )
+    robot_prec = robot_stream_precision(vres + pres)
+    print(
+        "precision on the robot's own streams: "
+        + "; ".join(
+            f"{fam} " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in r["precision"].items())
+            for fam, r in robot_prec.items()
+        ),
+        flush=True,
+    )
     shares = _learned_shares(vres, pres)
     print("learned share: " + json.dumps(shares), flush=True)
     result = {
@@ -355,6 +379,8 @@ def main(argv: list[str] | None = None) -> int:
         "valve_thrust_margin": margin,
         "precision_per_frame": prec_all["precision_per_frame"],
         "precision_filtered": prec_all["precision_filtered"],
+        "precision_per_family": prec_all["precision_per_family"],
+        "precision_robot_streams": robot_prec,
         **ct,
         "valve_pdmp_dmp_reach": at.get("pdmp", {}),
         "valve_single_dmp_reach": at.get("single", {}),

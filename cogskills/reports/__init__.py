@@ -1,6 +1,8 @@
 """Reports of the interpretation: confusion matrices (Santos et al. Table I),
 precision per variable (Table II), per-class precision / recall / F1, per
-frame and filtered; as terminal tables, JSON, Markdown and PNG heatmaps;
+frame and filtered; the precision per task family with the given action and
+single-state variables left out (:func:`family_precision`) and on the robot's own
+streams (:func:`robot_stream_precision`); as terminal tables, JSON, Markdown and PNG heatmaps;
 the replay of a saved executor run (:func:`run_summary`, :func:`plot_run`,
 :func:`run_html`, :func:`write_replay`);
 the export of run logs to the field's formats (MCAP for Foxglove and
@@ -46,6 +48,14 @@ from ._papers import (
     trajectory_spread,
 )
 from ._plots import heatmap_figure, save_heatmaps
+from ._precision import (
+    GIVEN_VARIABLES,
+    ROBOT_STREAM_EVENTS,
+    family_confusions,
+    family_precision,
+    robot_stream_counts,
+    robot_stream_precision,
+)
 from ._provenance import dependency_versions, provenance, source_revision
 from ._run import learned_share_table, plot_run, run_html, run_markdown, run_summary, write_replay
 
@@ -53,8 +63,10 @@ __all__ = [
     "CONFIDENCE",
     "EXPORT_FORMATS",
     "EXPORT_TOPICS",
+    "GIVEN_VARIABLES",
     "MODES",
     "RESULT_FILES",
+    "ROBOT_STREAM_EVENTS",
     "SANTOS_FUNCTIONS",
     "ConfusionReport",
     "RunExport",
@@ -70,6 +82,8 @@ __all__ = [
     "encode_functions",
     "export_run",
     "export_runs",
+    "family_confusions",
+    "family_precision",
     "heatmap_figure",
     "load_results",
     "page_stylesheet",
@@ -86,6 +100,8 @@ __all__ = [
     "provenance",
     "rate_text",
     "read_run_log",
+    "robot_stream_counts",
+    "robot_stream_precision",
     "run_html",
     "run_markdown",
     "run_summary",

@@ -9,7 +9,7 @@ import numpy as np
 
 from cogskills.execution import MemoryProbe
 from cogskills.progress import bar
-from cogskills.reports import confusion_report
+from cogskills.reports import confusion_report, family_confusions, family_precision
 from scenarios.expert import record_valve
 from scenarios.expert_pick import record_pick
 
@@ -81,6 +81,11 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         regime) frame by frame and after the forward filter (the estimate the
         executor uses; static variables accumulate evidence over the stream);
         ``per_family``: the same two maps and the frame count per network;
+        ``precision_per_family``: per task family (the streams' action: ``valve-turn``,
+        ``pick-up``, ``push``) the precision with the action given, as the executor
+        has it, and without the variables whose labels show one state in the family
+        (:func:`cogskills.reports.family_precision`: ``per_frame``, ``filtered``,
+        ``counts``, ``left_out``, ``frames``);
         ``precision_counts``: per mode (``per_frame``, ``filtered``) and
         variable the frames estimated right (``successes``), the frames
         (``trials``), the fraction and the streams they came from; no
@@ -100,7 +105,11 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
     pooled: dict[str, dict[str, list[tuple[float, int]]]] = {"per_frame": {}, "filtered": {}}
     tally: dict[str, dict[str, list[int]]] = {"per_frame": {}, "filtered": {}}
     reports, per_family = {}, {}
+    by_action: dict[str, dict[str, Any]] = {}
     for name, ds in by_net.items():
+        conf, frames = family_confusions(nets[name], ds)
+        for action, res in family_precision(conf).items():
+            by_action[action] = {**res, "frames": frames[action]}
         rep = confusion_report(nets[name], ds, source=f"held-out expert streams ({name})")
         reports[name] = rep
         n = sum(d.n_samples for d in ds)
@@ -132,6 +141,7 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         "precision_per_frame": per_frame,
         "precision_filtered": filtered,
         "per_family": per_family,
+        "precision_per_family": dict(sorted(by_action.items())),
         "precision_counts": {
             mode: {
                 var: {"successes": k, "trials": n, "rate": k / n, "ci95": None, "streams": ns}

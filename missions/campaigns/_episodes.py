@@ -31,13 +31,14 @@ from scenarios.estimator import CurrentEstimator, OnlineCurrentEstimator, begin_
 from scenarios.vehicle import VehicleParams
 
 from ._specs import CONTEXT_MODES, STRATEGY_KIND
+from ._teacher_ticks import TeacherTicks, robot_stream
 
 __all__ = ["episode_stem", "run_episode", "strip_traces"]
 
 log = logging.getLogger(__name__)
 
 #: trace keys of an episode result (thinned arrays for the plots); dropped by :func:`strip_traces`
-TRACE_KEYS = ("x", "ee", "joints", "phase")
+TRACE_KEYS = ("x", "ee", "joints", "phase", "teacher_phase")
 
 
 #: the campaign's robot's current estimator per valve world, calibrated once (in calm water, with
@@ -83,6 +84,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
             config=cfg,
             meta=dict(spec),
         )
+        teacher = _valve_teacher(world)
         res = ex.run(max_time=world.time_limit)
         arr = res.log.arrays()
         return _outcome(
@@ -97,6 +99,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) -
             reprobes=int((res.log.outcome.get("context") or {}).get("reprobes", 0)),
             x=_thin(arr["x"]),
             phase=_thin(arr["phase"][:, 0]),
+            **robot_stream(spec, res.log, teacher),
         )
     finally:
         world.close()
@@ -118,6 +121,7 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) ->
             config=ExecutorConfig(dt=0.05),
             meta=dict(spec),
         )
+        teacher = _pick_teacher(task)
         res = ex.run(max_time=task.time_limit)
         arr = res.log.arrays()
         status = task.status()
@@ -135,9 +139,32 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None) ->
             ee=_thin(arr["ee_pose"][:, :3]),
             joints=_thin(arr["joints"]),
             phase=_thin(arr["phase"][:, 0]),
+            **robot_stream(spec, res.log, teacher),
         )
     finally:
         task.close()
+
+
+# ------------------------------------------------ the scorer's truth of the run (the robot never reads it)
+def _valve_teacher(world: Any) -> TeacherTicks:
+    """The true tip-to-valve distance after every control period (the valve expert's phase rule)."""
+    robot = world.robot
+
+    def distance() -> float:
+        tgt = robot.target_pose_true()
+        return float("inf") if tgt is None else float(np.linalg.norm(tgt[0] - robot.arm.tip_pose()[0]))
+
+    return TeacherTicks(robot, distance)
+
+
+def _pick_teacher(task: Any) -> TeacherTicks:
+    """The true tip-to-grasp-point distance and the tool's contact (the pick expert's phase rule)."""
+    robot = task.robot
+    return TeacherTicks(
+        robot,
+        lambda: float(np.linalg.norm(task.grasp_point_world() - robot.arm.tip_pose()[0])),
+        task.tool_touches,
+    )
 
 
 def _context(spec: Mapping[str, Any]) -> str:

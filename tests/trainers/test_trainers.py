@@ -186,6 +186,7 @@ def test_interpretation_precision_per_frame_and_filtered(trained, demos):
         "precision_filtered",
         "precision_counts",
         "per_family",
+        "precision_per_family",
         "reports",
     }
     for mode in ("per_frame", "filtered"):
@@ -206,6 +207,31 @@ def test_interpretation_precision_per_frame_and_filtered(trained, demos):
     assert set(fam) == {"network:pick-up", "network:valve-turn"}
     assert sum(f["frames"] for f in fam.values()) == sum(d.n_samples for d in demos)
     assert set(out["reports"]) == set(fam)
+    # per task family: interpreted with the action given, single-state variables left out
+    by_action = out["precision_per_family"]
+    assert set(by_action) == {d.action for d in demos}
+    with SkillMemory(url, create=False) as m:
+        probe = MemoryProbe(m)
+        for action, res in by_action.items():
+            ds = [d for d in demos if d.action == action]
+            net = probe.network_for(action)
+            assert res["frames"] == sum(d.n_samples for d in ds)
+            hits, truths = {"per_frame": {}, "filtered": {}}, {}
+            for d in ds:
+                r = net.interpret(d, given={"action": action})
+                truth = {"object": d.object, "grasp": d.grasp, "phase": np.asarray(d.phase)}
+                for var, val in truth.items():
+                    truths.setdefault(var, set()).update(np.atleast_1d(val).tolist())
+                    for mode, rr in (("per_frame", r.per_frame), ("filtered", r.filtered)):
+                        hits[mode].setdefault(var, []).append(np.asarray(rr.map[var]) == val)
+            assert "action" in res["left_out"]
+            for var, seen in truths.items():
+                if len(seen) < 2:
+                    assert var in res["left_out"] and var not in res["per_frame"]
+                    continue
+                for mode in ("per_frame", "filtered"):
+                    assert res[mode][var] == pytest.approx(np.concatenate(hits[mode][var]).mean(), abs=1e-12)
+    assert {"object", "grasp"} <= set(by_action["valve-turn"]["left_out"])  # one state each
 
 
 def test_fit_networks_uses_the_campaign_options_unless_told(demos):
