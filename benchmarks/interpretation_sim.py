@@ -17,10 +17,27 @@ defaults (Θ, F, d, c only).  Recording runs on ``--workers`` processes.  The
 last line is JSON::
 
     {"precision": {"action":.., "object":.., "grasp":.., "phase_filtered":..},
-     "network": "campaign", "n_train": .., "n_test": .., ...,
+     "precision_per_frame": {..}, "precision_filtered": {..},
+     "precision_per_family": {"pick-up": {"per_frame": {..}, "filtered": {..}, "left_out": [..], "frames": ..},
+                              "push": {..}},
+     "network": "campaign", "n_train": .., "n_test": .., "test_seed": .., ...,
      "library_default": {"precision": .., "precision_filtered": .., ...}}
 
     .venv/bin/python benchmarks/interpretation_sim.py [--train 6] [--test 4] [--cache DIR]
+        [--first-seed N | --dev]
+
+The held-out worlds of a run are its own: the run claims an evaluation block
+(``benchmarks/_blocks.py``: ``--first-seed``, by default the next fresh one) and
+records its held-out streams from :func:`held_out_seed` of the block's first seed
+(``first * 10 000``: cell i, attempt k at ``first * 10 000 + 50 i + k``, seeds that
+belong to the block and that no campaign world, test or development run uses).
+``--dev`` (or a ``--first-seed`` below 10 000) measures on the development held-out
+seeds :data:`DEV_TEST_SEED` instead: nothing is claimed or recorded.
+
+Beside the pooled figures, ``precision_per_family`` scores each task family
+(``pick-up``, ``push``) apart, interpreted with the action given as the executor
+has it; a variable whose labels show one state in the family is left out
+(:func:`cogskills.reports.family_precision`).
 
 ``--cache DIR`` keeps the recorded streams as NPZ files in DIR and reuses
 them on the next run (same seeds give the same streams).
@@ -45,10 +62,27 @@ CELLS = tuple(
     + [("push", o, g) for o in ("box", "stone", "vessel") for g in ("front", "lateral")]
 )
 TRAIN_SEED = 100  # cell i, attempt k: world seed TRAIN_SEED + 50 i + k
-TEST_SEED = 50_000  # the first held-out block (in-sample now: see evaluation_blocks.json); disjoint from training
+#: the held-out seeds the first measurements used (50 000 + 50 i + k): pick worlds the development
+#: campaigns and the pick skill's tests also ran, recorded as spent (in-sample) in
+#: evaluation_blocks.json; no run measures on them any more (see :func:`held_out_seed`)
+TEST_SEED = 50_000
 #: held-out seeds for tuning and tests: development seeds, disjoint from the training seeds
 #: while a cell has at most 25 training attempts (cell i, attempt k: DEV_TEST_SEED + 50 i + k)
 DEV_TEST_SEED = TRAIN_SEED + 25
+#: an evaluation block's held-out streams start at its first seed times this
+HELD_OUT_FACTOR = 10_000
+
+
+def held_out_seed(first: int) -> int:
+    """The first held-out seed of a run whose block starts at ``first``.
+
+    An evaluation block (``first`` >= 10 000) gives ``first * HELD_OUT_FACTOR``: worlds of
+    the block alone (the campaigns' worlds lie below 10**8, every offset 50 i + k below
+    10 000); a development run (``first`` < 10 000) gives :data:`DEV_TEST_SEED`.
+    """
+    from missions.campaigns import EVALUATION_SEED0
+
+    return int(first) * HELD_OUT_FACTOR if int(first) >= EVALUATION_SEED0 else DEV_TEST_SEED
 
 
 def _record(job: tuple[str, str, str, int, int, str]) -> list[str]:
@@ -73,19 +107,24 @@ def record(
     n_test: int,
     workers: int,
     cells: tuple[tuple[str, str, str], ...] = CELLS,
-    test_seed: int = TEST_SEED,
+    test_seed: int = DEV_TEST_SEED,
 ) -> tuple[list, list]:
     """Train and held-out streams of ``cells`` (recorded or read from ``cache``).
 
-    The held-out streams come from ``test_seed`` (the evaluation seeds by
-    default; :data:`DEV_TEST_SEED` for tuning and tests).
+    The held-out streams come from ``test_seed`` (:data:`DEV_TEST_SEED`, the development
+    seeds, by default; a run's evaluation worlds from :func:`held_out_seed`).
     """
     from cogskills.io import load
 
     if max(n_train, n_test) > 50:
         raise SystemExit("at most 50 attempts per cell (the seed blocks are 50 wide)")
-    if test_seed == DEV_TEST_SEED and n_train > 25:
-        raise SystemExit("at most 25 training attempts per cell with the development held-out seeds")
+    layout = range(0, 50 * len(CELLS), 50)  # cell i's seeds start 50 i after the first
+    trained = {TRAIN_SEED + c + k for c in layout for k in range(n_train)}
+    if trained & {test_seed + c + k for c in layout for k in range(n_test)}:
+        raise SystemExit(
+            f"the held-out seeds from {test_seed} meet the training seeds ({n_train} per cell from {TRAIN_SEED}); "
+            "at most 25 training attempts per cell with the development held-out seeds"
+        )
     jobs = []
     for a, o, g in cells:
         i = CELLS.index((a, o, g))  # the seeds of a cell do not depend on which cells run
@@ -119,10 +158,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=None, help="directory to keep/reuse the streams")
     ap.add_argument("--markdown", action="store_true", help="also print the confusion tables")
     ap.add_argument(
+        "--first-seed",
+        type=int,
+        default=None,
+        help="the evaluation block (default: the next fresh one); held-out seeds from first * 10 000 "
+        "(below 10 000: a development run on the development held-out seeds)",
+    )
+    ap.add_argument(
+        "--dev",
+        action="store_true",
+        help=f"measure on the development held-out seeds (cell i, attempt k: {DEV_TEST_SEED} + 50 i + k); "
+        "nothing is claimed or recorded",
+    )
+    ap.add_argument(
         "--test-seed",
         type=int,
         default=None,
-        help="first held-out seed (cell i, attempt k: TEST_SEED + 50 i + k; default: the next fresh block)",
+        help="a development run's first held-out seed (below 10 000; cell i, attempt k: this + 50 i + k)",
     )
     ap.add_argument(
         "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
@@ -131,12 +183,17 @@ def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import _blocks
 
-    block = _blocks.claim("interpretation_sim", args.test_seed, in_sample=args.in_sample, size=50 * len(CELLS))
+    if args.test_seed is not None and args.test_seed >= _blocks.EVALUATION_SEED0:
+        ap.error("--test-seed takes development seeds only; an evaluation run claims its block with --first-seed")
+    dev = args.dev or args.test_seed is not None
+    first = DEV_TEST_SEED if dev else args.first_seed
+    block = _blocks.claim("interpretation_sim", first, in_sample=args.in_sample)
+    test_seed = args.test_seed if args.test_seed is not None else held_out_seed(block.first)
 
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         cache = args.cache or Path(tmp)
-        train, test = record(cache, args.train, args.test, args.workers, test_seed=block.first)
+        train, test = record(cache, args.train, args.test, args.workers, test_seed=test_seed)
     t_rec = time.perf_counter() - t0
     print(
         f"recorded {len(train)} training and {len(test)} held-out streams "
@@ -156,8 +213,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.markdown:
             print(r.to_markdown())
     out["record_s"] = round(t_rec, 1)
-    out["test_seed"] = block.first
-    keep = ("precision", "precision_per_frame", "precision_filtered", "fit_s")
+    out["test_seed"] = test_seed
+    keep = ("precision", "precision_per_frame", "precision_filtered", "precision_per_family", "fit_s")
     out["library_default"] = {
         **{k: out_lib[k] for k in keep},
         "seen_states": {k: out_seen[k] for k in keep},
@@ -194,7 +251,7 @@ def evaluate(
 
     from cogskills.interpretation import InterpretationNetwork, frame_labels
     from cogskills.labels import vocabulary
-    from cogskills.reports import confusion_report
+    from cogskills.reports import confusion_report, family_confusions, family_precision
 
     seen: dict[str, set] = {}
     for d in train:
@@ -216,6 +273,16 @@ def evaluate(
     t_fit = time.perf_counter() - t1
     rep = confusion_report(net, test, source="held-out simulated pick streams")
     pf, fl = rep.precision("per_frame"), rep.precision("filtered")
+    conf, frames = family_confusions(net, test)
+    per_family = {
+        fam: {
+            "per_frame": {k: round(v, 4) for k, v in r["per_frame"].items()},
+            "filtered": {k: round(v, 4) for k, v in r["filtered"].items()},
+            "left_out": r["left_out"],
+            "frames": frames[fam],
+        }
+        for fam, r in family_precision(conf).items()
+    }
     out = {
         "precision": {
             "action": round(pf["action"], 4),
@@ -225,6 +292,7 @@ def evaluate(
         },
         "precision_per_frame": {k: round(v, 4) for k, v in pf.items()},
         "precision_filtered": {k: round(v, 4) for k, v in fl.items()},
+        "precision_per_family": per_family,
         "network": network,
         "n_train": len(train),
         "n_test": len(test),

@@ -31,13 +31,17 @@ Every reported figure comes from an evaluation block (seeds 10 000 and up) measu
 once: without ``--first-seed`` the next block the record
 ``benchmarks/evaluation_blocks.json`` has not seen, added there; a block already in
 the record is refused unless ``--in-sample`` (the JSON then says ``"in_sample":
-true``).  Santos et al.'s experiments read the held-out streams of the
-interpretation benchmark (its own block, ``santos_in_sample`` says whether that
-block was measured before).  The demonstrations are recorded on development seeds.
+true``).  Santos et al.'s experiments record the interpretation benchmark's
+streams with held-out worlds of the run's own block (from ``first seed * 10 000``,
+seeds no campaign world, test or development run uses; ``santos_in_sample`` says
+whether that block was measured before); a development run takes the development
+held-out seeds.  The demonstrations are recorded on development seeds.
 The last line printed is one JSON object with ``lbd_successes``,
 ``lbd_attempts``, ``lbd_spread`` (DoF -> reproductions, demonstrations),
 ``table_i`` (strategy -> level -> fraction), ``santos_table_ii``,
-``santos_table_i``, ``figures`` (name -> path) and ``seeds``.
+``santos_table_i``, ``santos_precision_per_family`` (``pick-up`` / ``push`` ->
+the precision with the action given and the variables with one state in the
+family left out), ``figures`` (name -> path) and ``seeds``.
 """
 
 from __future__ import annotations
@@ -290,11 +294,16 @@ def santos_experiment(
     trials: int = 10,
     workers: int = 2,
     cache: Path | None = None,
+    first_seed: int | None = None,
 ) -> dict[str, Any]:
     """Santos et al.'s Tables I and II, Fig. 4 and Figs. 5-7 from simulated pick streams.
 
     Streams come from the interpretation benchmark's ``record`` (training and
-    held-out seeds disjoint, every cell of the pick world), the precision
+    held-out seeds disjoint, every cell of the pick world); the held-out worlds
+    are the run's own, derived from the first seed of the evaluation block it
+    claims (``first_seed``: the interpretation benchmark's ``held_out_seed``,
+    ``first_seed * 10 000 + 50 cell + k``); a development ``first_seed`` (below
+    10 000, or None) takes the development held-out seeds.  The precision
     and confusion from its ``evaluate`` (the default network).  Fig. 4 is the
     Gaussian of :math:`\\theta_1` per phase and Figs. 5-7 the raw data, GMM and
     GMR of the approach phase, both over ``trials`` training streams of box / top.
@@ -310,7 +319,8 @@ def santos_experiment(
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="cogskills-papers-") as tmp:
         where = cache or Path(tmp)
-        train, test = sim.record(where, n_train, n_test, workers)
+        test_seed = sim.DEV_TEST_SEED if first_seed is None else sim.held_out_seed(first_seed)
+        train, test = sim.record(where, n_train, n_test, workers, test_seed=test_seed)
         box, _ = sim.record(where, max(trials, 2), 0, workers, cells=(SANTOS_CELL,))
     # the tables over the states the pick world shows, as Santos et al.'s network has them
     res, rep = sim.evaluate(train, test, seen_states=True)
@@ -347,12 +357,13 @@ def santos_experiment(
         "santos_table_ii": res["precision"],
         "santos_precision_per_frame": res["precision_per_frame"],
         "santos_precision_filtered": res["precision_filtered"],
+        "santos_precision_per_family": res["precision_per_family"],
         "santos_table_ii_vocabulary_states": vocab["precision"],
         "santos_table_i": tables,
         "santos_theta1_given_phase": {k: {"mean": m, "std": s} for k, (m, s) in gauss.items()},
         "santos_streams": {"train": res["n_train"], "test": res["n_test"], "box_top": len(box)},
         "figures": figs,
-        "seeds": {"santos_train": sim.TRAIN_SEED, "santos_test": sim.TEST_SEED},
+        "seeds": {"santos_train": sim.TRAIN_SEED, "santos_test": test_seed},
         "santos_s": time.perf_counter() - t0,
     }
 
@@ -497,6 +508,7 @@ def main(argv: list[str] | None = None) -> int:
             trials=args.santos_trials,
             workers=args.workers,
             cache=args.cache,
+            first_seed=s0,
         )
         parts.append(sa)
         _print_santos(sa)
@@ -505,9 +517,7 @@ def main(argv: list[str] | None = None) -> int:
     result["seeds"]["first_evaluation_seed"] = s0
     result.update(block.as_json())
     if not args.no_santos and args.pick_train > 0 and args.pick_test > 0:
-        sim = _interpretation_sim()
-        santos = _blocks.claim("interpretation_sim", sim.TEST_SEED, in_sample=True, size=50 * len(sim.CELLS))
-        result["santos_in_sample"] = santos.in_sample
+        result["santos_in_sample"] = block.in_sample  # its held-out worlds belong to this run's block
     _blocks.record(block, result, argv)
     print(json.dumps(result, allow_nan=False, default=float))
     return 0

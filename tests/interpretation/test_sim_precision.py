@@ -26,6 +26,25 @@ def _bench():
     return sys.modules["interpretation_sim"]
 
 
+def test_held_out_worlds_are_the_runs_own(tmp_path):
+    from missions.campaigns import PICK_SWAPPED, pick_specs, valve_specs
+
+    b = _bench()
+    # an evaluation block's held-out worlds: first * 10 000 + 50 cell + k; a development run's: the dev seeds
+    assert b.held_out_seed(10_000) == 10**8 and b.held_out_seed(10_100) == 101 * 10**6
+    assert b.held_out_seed(700) == b.DEV_TEST_SEED
+    held = {b.held_out_seed(f) + 50 * i + k for f in (10_000, 10_100) for i in range(len(b.CELLS)) for k in range(50)}
+    # no campaign world of a development or an evaluation seed is one of them
+    seeds = [0, 1, 700, 999, 10_000, 10_099, 10_100]
+    worlds = {s["world_seed"] for s in pick_specs(seeds, swapped=PICK_SWAPPED) + valve_specs(seeds)}
+    assert not held & worlds and not held & set(range(b.TEST_SEED, b.TEST_SEED + 50 * len(b.CELLS)))
+    # held-out seeds that meet the training seeds are refused
+    with pytest.raises(SystemExit, match="meet the training seeds"):
+        b.record(tmp_path, 26, 1, workers=1, cells=(), test_seed=b.DEV_TEST_SEED)
+    with pytest.raises(SystemExit, match="meet the training seeds"):
+        b.record(tmp_path, 2, 2, workers=1, cells=(), test_seed=b.TRAIN_SEED + 51)
+
+
 def test_reduced_sim_streams(tmp_path):
     from trainers import NETWORK_OPTIONS
 
@@ -44,6 +63,12 @@ def test_reduced_sim_streams(tmp_path):
     assert out["precision_per_frame"]["phase"] >= 0.88
     assert out["precision"]["phase_filtered"] >= 0.8
     assert set(out["precision"]) == {"action", "object", "grasp", "phase_filtered"}
+    # per family, the action given: a push is only ever shown on a stone here, and a pick on a box top
+    fam = out["precision_per_family"]
+    assert set(fam) == {"pick-up", "push"}
+    for f in fam.values():
+        assert {"action", "object", "grasp"} <= set(f["left_out"]) and set(f["per_frame"]) == {"phase"}
+    assert fam["pick-up"]["frames"] + fam["push"]["frames"] == out["frames_test"]
 
 
 @pytest.mark.slow

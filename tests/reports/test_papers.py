@@ -266,13 +266,16 @@ def test_benchmark_lbd_smoke(tmp_path):
     pytest.importorskip("pybullet")
     b = _bench()
     out = b.lbd_experiment(
-        tmp_path, n_demos=2, n_attractors=8, n_reproductions=2, first_seed=10_000, workers=1, progress=False
+        tmp_path, n_demos=2, n_attractors=8, n_reproductions=2, first_seed=700, workers=1, progress=False
     )
-    assert out["lbd_attempts"] == 2 and 0 <= out["lbd_successes"] <= 2
+    # a development seed (the benchmark's own figures come from evaluation blocks): calm water,
+    # the single-strategy skill from two demonstrations turned both valves it was given (measured 2 / 2)
+    assert out["lbd_attempts"] == 2 and out["lbd_successes"] == 2
     assert out["lbd_attractors"] == 8 and out["lbd_demos"] == 2
-    assert out["seeds"]["lbd"] == [10_000] and out["seeds"]["lbd_demonstrations"] == [1000, 1001]
+    assert out["seeds"]["lbd"] == [700] and out["seeds"]["lbd_demonstrations"] == [1000, 1001]
     assert len(out["lbd_spread"]) == 8
-    assert all(v["demonstrations"] >= 0 for v in out["lbd_spread"].values())
+    # two demonstrations of different worlds differ on every DoF; the two reproductions too
+    assert all(v["demonstrations"] > 0 and v["reproductions"] > 0 for v in out["lbd_spread"].values())
     for p in out["figures"].values():
         _decodes(Path(p))
     json.dumps(out, allow_nan=False)
@@ -281,13 +284,13 @@ def test_benchmark_lbd_smoke(tmp_path):
 @pytest.mark.slow
 def test_benchmark_main_prints_one_json_line_last(tmp_path, capsys, monkeypatch):
     pytest.importorskip("pybullet")
-    # the run claims and records a block: in a record of its own, never the project's
+    # a development run: were it an evaluation run, it would record its block here, never in the project's
     monkeypatch.setenv("COGSKILLS_EVALUATION_BLOCKS", str(tmp_path / "blocks.json"))
     b = _bench()
     sys.modules.pop("interpretation_sim", None)
     rc = b.main(
         [
-            "--out", str(tmp_path), "--workers", "2", "--lbd-demos", "3", "--lbd-reproductions", "2",
+            "--out", str(tmp_path), "--first-seed", "700", "--workers", "2", "--lbd-demos", "3", "--lbd-reproductions", "2",
             "--turns", "1", "--table-demos", "3", "--pick-train", "1", "--pick-test", "1",
             "--santos-trials", "2", "--no-progress", "--cache", str(tmp_path / "streams"),
         ]
@@ -299,9 +302,13 @@ def test_benchmark_main_prints_one_json_line_last(tmp_path, capsys, monkeypatch)
     assert set(res["table_i"]) == {"pdmp", "single"} and set(res["table_i"]["pdmp"]) == {"none", "moderate", "high"}
     assert res["table_i_episodes"] == 24
     assert set(res["santos_table_ii"]) == {"action", "object", "grasp", "phase_filtered"}
-    assert res["evaluation_block"] == [10_000, 10_099] and res["in_sample"] is False
-    assert json.loads((tmp_path / "blocks.json").read_text())["blocks"][0]["first"] == 10_000
+    # development seeds: nothing claimed, nothing recorded; Santos's held-out worlds are the development ones
+    assert res["evaluation_block"] is None and res["in_sample"] is False and res["santos_in_sample"] is False
+    assert not (tmp_path / "blocks.json").exists()
     assert res["santos_table_i"]["phase"]["states"] == list(PHASES3)
-    assert res["seeds"]["first_evaluation_seed"] == 10_000 and res["seeds"]["table_i"] == [10_000]
+    assert res["seeds"]["first_evaluation_seed"] == 700 and res["seeds"]["table_i"] == [700]
+    assert res["seeds"]["santos_test"] == sys.modules["interpretation_sim"].DEV_TEST_SEED
+    assert set(res["santos_precision_per_family"]) == {"pick-up", "push"}
+    assert "action" in res["santos_precision_per_family"]["push"]["left_out"]
     for p in res["figures"].values():
         _decodes(Path(p))
