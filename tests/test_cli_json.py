@@ -206,7 +206,8 @@ def test_report_compare_json(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- the worlds
 def test_record_valve_json(tmp_path: Path) -> None:
     out = _last_json(succeeded(cli("record", "valve", "--attempts", "1", "--no-register", "--no-progress", "--json")))
-    assert out["attempts"] == 1 and 0 <= out["successes"] <= 1
+    # the scripted teacher turns the valve in calm water on seed 0 (measured)
+    assert out["attempts"] == 1 and out["successes"] == 1
 
 
 def test_teleop_json() -> None:
