@@ -312,6 +312,22 @@ def _write_episodes(path: str, runs: dict[str, list]) -> None:
     write_text(path, json.dumps(runs, default=str), overwrite=True, is_ours=is_json_file, flag="--out")
 
 
+def _robot_streams(vres: list, pres: list) -> dict[str, Any]:
+    """Precision of the robot's own estimates in the inferred-context campaigns, per family (printed)."""
+    from cogskills.reports import robot_stream_precision
+
+    robot_prec = robot_stream_precision(vres + pres)
+    print(
+        "precision on the robot's own streams: "
+        + "; ".join(
+            f"{fam} " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in r["precision"].items())
+            for fam, r in robot_prec.items()
+        ),
+        flush=True,
+    )
+    return robot_prec
+
+
 def _learned_shares(vres: list, pres: list) -> dict[str, Any]:
     from cogskills.reports import learned_share_table
 
@@ -325,7 +341,7 @@ def _learned_shares(vres: list, pres: list) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
-    from cogskills.reports import count_errors, robot_stream_precision
+    from cogskills.reports import count_errors
 
     block, seeds = _claim_seeds(args)
     tmp = tempfile.TemporaryDirectory(prefix="cogskills-bench-")
@@ -356,15 +372,7 @@ def main(argv: list[str] | None = None) -> int:
                 "pick_given": pgiven,
             },
         )
-    robot_prec = robot_stream_precision(vres + pres)
-    print(
-        "precision on the robot's own streams: "
-        + "; ".join(
-            f"{fam} " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in r["precision"].items())
-            for fam, r in robot_prec.items()
-        ),
-        flush=True,
-    )
+    robot_prec = _robot_streams(vres, pres)
     shares = _learned_shares(vres, pres)
     print("learned share: " + json.dumps(shares), flush=True)
     result = {

@@ -65,6 +65,16 @@ def record_demonstrations(
     return demos
 
 
+def _per_action(by_net: dict[str, list[Any]], nets: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Precision per task family (the streams' action), the action given, single-state variables left out."""
+    by_action: dict[str, dict[str, Any]] = {}
+    for name, ds in by_net.items():
+        conf, frames = family_confusions(nets[name], ds)
+        for action, res in family_precision(conf).items():
+            by_action[action] = {**res, "frames": frames[action]}
+    return dict(sorted(by_action.items()))
+
+
 def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, Any]:
     """Precision of the stored networks on held-out labelled streams, per frame and filtered.
 
@@ -105,11 +115,7 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
     pooled: dict[str, dict[str, list[tuple[float, int]]]] = {"per_frame": {}, "filtered": {}}
     tally: dict[str, dict[str, list[int]]] = {"per_frame": {}, "filtered": {}}
     reports, per_family = {}, {}
-    by_action: dict[str, dict[str, Any]] = {}
     for name, ds in by_net.items():
-        conf, frames = family_confusions(nets[name], ds)
-        for action, res in family_precision(conf).items():
-            by_action[action] = {**res, "frames": frames[action]}
         rep = confusion_report(nets[name], ds, source=f"held-out expert streams ({name})")
         reports[name] = rep
         n = sum(d.n_samples for d in ds)
@@ -141,7 +147,7 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         "precision_per_frame": per_frame,
         "precision_filtered": filtered,
         "per_family": per_family,
-        "precision_per_family": dict(sorted(by_action.items())),
+        "precision_per_family": _per_action(by_net, nets),
         "precision_counts": {
             mode: {
                 var: {"successes": k, "trials": n, "rate": k / n, "ci95": None, "streams": ns}
