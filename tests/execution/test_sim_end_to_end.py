@@ -32,8 +32,25 @@ def test_tiny_whole_loop_writes_the_report(tiny_run):
         assert (out / name).exists(), name
     assert set(s["valve"]) == {"pdmp", "single"}
     assert set(s["valve"]["pdmp"]) == {"none", "high"}
-    assert 0.0 <= s["pick"]["demonstrated"] <= 1.0 and 0.0 <= s["pick"]["fallback"] <= 1.0
+    # seed 0 measured 1.0 both: each demonstrated cell picked, the empty cell answered from a
+    # neighbour and picked; one of the two demonstrated cells may fail, the one empty cell may not
+    assert s["pick"]["demonstrated"] >= 0.5 and s["pick"]["fallback"] == 1.0
     assert {"action", "object", "grasp", "phase"} <= set(s["precision"])
+    # held-out teacher streams, pooled (measured: object, grasp 1.0; phase 0.918)
+    assert s["precision"]["object"] >= 0.9 and s["precision"]["grasp"] >= 0.9 and s["precision"]["phase"] >= 0.85
+    # per task family, the action given and the single-state variables left out (measured, seed 0:
+    # filtered phase 0.97 pick-up, 0.87 valve)
+    fam = s["precision_per_family"]
+    assert set(fam) == {"pick-up", "valve-turn"}
+    assert (
+        set(fam["valve-turn"]["left_out"]) == {"action", "grasp", "object"} and "action" in fam["pick-up"]["left_out"]
+    )
+    assert fam["pick-up"]["filtered"]["phase"] >= 0.9 and fam["valve-turn"]["filtered"]["phase"] >= 0.8
+    # the robot's own streams against the teacher's labels of the same ticks (measured: phase 0.82
+    # in the 4 valve episodes, 0.60 in the 3 picks, whose filtered phase lags the distance rule)
+    rs = s["precision_robot_streams"]
+    assert rs["valve-turn"]["episodes"] == 4 and rs["pick-up"]["episodes"] == 3
+    assert rs["valve-turn"]["precision"]["phase"] >= 0.7 and rs["pick-up"]["precision"]["phase"] >= 0.5
     eps = json.loads((out / "episodes.json").read_text())
     assert len(eps) == s["episodes"] == 4 + 3  # valve: 2 levels x 2 strategies; pick: 3 cells
     fb = [e for e in eps if e.get("fallback_cell")]
