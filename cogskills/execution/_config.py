@@ -94,14 +94,17 @@ class ExecutorConfig:
         ``object_confidence`` itself.
     reprobe_dwell : float, default 0.5
         Seconds the lead must last (the hysteresis dwell).
-    object_change : float, default 0.0
+    object_change : float, default 1e-4
         Per-tick probability the phase filter gives a change of the object (an object
         swapped while the robot works: :class:`~cogskills.interpretation.PhaseFilter`'s
         ``change``), so that evidence gathered before a swap cannot outweigh the evidence
-        after it for more than a few ticks.  0 (the default) keeps the object static: in
-        the simulated pick world the arm enters the laser's fans late in the approach,
-        where a nonzero change lets the object flicker and re-plan the approach
-        (docs/autonomy.md, "Context").
+        after it for more than a few ticks (the log odds against the new object stay below
+        about log(K / object_change)).  0 keeps the object static: a box seen for a second,
+        then a stone, is then named after the frames pooled (the vessel), and a short
+        flicker of evidence can hold the run looking.  Chosen on development seeds
+        (docs/autonomy.md, "Context"): in the simulated pick world the arm enters the
+        laser's fans late in the approach, where a nonzero change re-probes the memory more
+        often (26 re-probes in 75 episodes against 2) with the same successes for 1e-5 to 1e-3.
     tasks : mapping of str to a task's settings, default {}
         Each task's own settings by task name (``cogskills.tasks.Task.name``), e.g.
         ``{"valve-turn": ValveConfig(kind_valve="dmp")}``; a task without an entry runs
@@ -138,7 +141,7 @@ class ExecutorConfig:
     look_time: float = 6.0
     reprobe_margin: float = 0.2
     reprobe_dwell: float = 0.5
-    object_change: float = 0.0
+    object_change: float = 1e-4
     tasks: Mapping[str, Any] = field(default_factory=dict)
 
     def check(self) -> ExecutorConfig:

@@ -200,8 +200,11 @@ def test_given_context_keeps_the_operators_labels(memory):
 
 
 def test_a_swapped_object_is_noticed_and_the_memory_probed_again(memory):
-    """The world shows a box until 1 s, a stone after: one re-probe, to the stone's leaf."""
-    robot, ex, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"], object_change=1e-3)
+    """The world shows a box until 1 s, a stone after: one re-probe, to the stone's leaf, with the
+    shipped defaults (a static object model, ``object_change=0``, named the vessel here instead:
+    the box's early frames and the stone's later ones pooled)."""
+    assert ExecutorConfig().object_change > 0
+    robot, ex, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"])
     assert res.completed
     triggered = [a for a in res.answers if a["trigger"] == "object"]
     assert triggered and triggered[0]["requested"][1] == "stone" and triggered[0]["key"][1] == "stone"
@@ -211,9 +214,7 @@ def test_a_swapped_object_is_noticed_and_the_memory_probed_again(memory):
 
 def test_a_flicker_does_not_thrash_the_memory(memory):
     """A stone seen for 0.2 s (shorter than the dwell) changes nothing."""
-    _, ex, res = _run(
-        memory, lambda t: LEVEL["stone"] if 1.0 <= t < 1.2 else LEVEL["box"], reprobe_dwell=0.5, object_change=1e-3
-    )
+    _, ex, res = _run(memory, lambda t: LEVEL["stone"] if 1.0 <= t < 1.2 else LEVEL["box"], reprobe_dwell=0.5)
     assert res.completed and ex.reprobes == 0
     assert all(a["requested"][1] == "box" for a in res.answers)
 
@@ -254,7 +255,7 @@ def test_probe_network_is_the_pick_family(memory):
 def test_the_replay_shows_the_inferred_context_and_every_answer(memory):
     from cogskills.reports import run_markdown, run_summary
 
-    _, _, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"], object_change=1e-3)
+    _, _, res = _run(memory, lambda t: LEVEL["box"] if t < 1.0 else LEVEL["stone"])
     s = run_summary(res.log)
     assert s["context"]["mode"] == "inferred" and s["context"]["object_at_reach"] == "stone"
     assert len(s["memory"]) == len(res.answers)
