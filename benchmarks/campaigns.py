@@ -44,7 +44,15 @@ fractions of ``command_split``; ``valve`` for the p-DMP, ``valve_single`` for th
 baseline), ``command_split`` (the same tasks -> phase -> mean fraction of each part
 of the command: ``model``, ``coupling``, ``tracking``, ``hand_written``, ``safety``) and ``valve_switching`` (``online`` /
 ``once`` -> success fraction); beside them ``precision_per_frame`` and
-``precision_filtered`` (every variable both ways) and the ablation's
+``precision_filtered`` (every variable both ways, pooled over the task families),
+``precision_per_family`` (family -> the same on the held-out streams of that
+family alone, interpreted with the action given as the executor has it, and the
+variables whose labels show one state in the family left out: ``left_out``;
+:func:`cogskills.reports.family_precision`), ``precision_robot_streams`` (family
+-> the robot's own estimates in the inferred-context valve and pick campaigns
+against the teacher's labelling of the same ticks: the filtered MAP phase per
+tick, the object, grasp decision and regime of every logged context posterior;
+:func:`cogskills.reports.robot_stream_precision`) and the ablation's
 ``valve_pdmp_dmp_reach`` / ``valve_single_dmp_reach``, and the context figures
 (:func:`cogskills.reports.context_table`): ``pick_context``, ``valve_context``,
 ``object_at_reach``, ``swapped_object``, ``grasp_decisions``, ``reprobes_per_episode``.
@@ -160,6 +168,13 @@ def _interpretation(args: argparse.Namespace, url: str, seed: int) -> tuple[dict
         + ", ".join(f"{k} {100 * v:.2f} %" for k, v in prec_all["precision"].items()),
         flush=True,
     )
+    for fam, r in prec_all["precision_per_family"].items():
+        print(
+            f"  {fam} (action given; left out: {', '.join(r['left_out']) or '-'}): "
+            + ", ".join(f"{k} {100 * v:.2f} %" for k, v in r["filtered"].items())
+            + " filtered",
+            flush=True,
+        )
     return prec_all, seconds
 
 
@@ -299,6 +314,22 @@ def _write_episodes(path: str, runs: dict[str, list]) -> None:
     write_text(path, json.dumps(runs, default=str), overwrite=True, is_ours=is_json_file, flag="--out")
 
 
+def _robot_streams(vres: list, pres: list) -> dict[str, Any]:
+    """Precision of the robot's own estimates in the inferred-context campaigns, per family (printed)."""
+    from cogskills.reports import robot_stream_precision
+
+    robot_prec = robot_stream_precision(vres + pres)
+    print(
+        "precision on the robot's own streams: "
+        + "; ".join(
+            f"{fam} " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in r["precision"].items())
+            for fam, r in robot_prec.items()
+        ),
+        flush=True,
+    )
+    return robot_prec
+
+
 def _learned_shares(vres: list, pres: list) -> dict[str, Any]:
     from cogskills.reports import learned_share_table
 
@@ -353,6 +384,7 @@ def main(argv: list[str] | None = None) -> int:
                 "pick_given": pgiven,
             },
         )
+    robot_prec = _robot_streams(vres, pres)
     shares = _learned_shares(vres, pres)
     print("learned share: " + json.dumps(shares), flush=True)
     splits = _command_splits(vres, pres)
@@ -369,6 +401,8 @@ def main(argv: list[str] | None = None) -> int:
         "valve_thrust_margin": margin,
         "precision_per_frame": prec_all["precision_per_frame"],
         "precision_filtered": prec_all["precision_filtered"],
+        "precision_per_family": prec_all["precision_per_family"],
+        "precision_robot_streams": robot_prec,
         **ct,
         "valve_pdmp_dmp_reach": at.get("pdmp", {}),
         "valve_single_dmp_reach": at.get("single", {}),

@@ -9,7 +9,7 @@ import numpy as np
 
 from cogskills.execution import MemoryProbe
 from cogskills.progress import bar
-from cogskills.reports import confusion_report
+from cogskills.reports import confusion_report, family_confusions, family_precision
 from scenarios.expert import record_valve
 from scenarios.expert_pick import record_pick
 
@@ -65,6 +65,16 @@ def record_demonstrations(
     return demos
 
 
+def _per_action(by_net: dict[str, list[Any]], nets: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Precision per task family (the streams' action), the action given, single-state variables left out."""
+    by_action: dict[str, dict[str, Any]] = {}
+    for name, ds in by_net.items():
+        conf, frames = family_confusions(nets[name], ds)
+        for action, res in family_precision(conf).items():
+            by_action[action] = {**res, "frames": frames[action]}
+    return dict(sorted(by_action.items()))
+
+
 def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, Any]:
     """Precision of the stored networks on held-out labelled streams, per frame and filtered.
 
@@ -81,6 +91,11 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         regime) frame by frame and after the forward filter (the estimate the
         executor uses; static variables accumulate evidence over the stream);
         ``per_family``: the same two maps and the frame count per network;
+        ``precision_per_family``: per task family (the streams' action: ``valve-turn``,
+        ``pick-up``, ``push``) the precision with the action given, as the executor
+        has it, and without the variables whose labels show one state in the family
+        (:func:`cogskills.reports.family_precision`: ``per_frame``, ``filtered``,
+        ``counts``, ``left_out``, ``frames``);
         ``precision_counts``: per mode (``per_frame``, ``filtered``) and
         variable the frames estimated right (``successes``), the frames
         (``trials``), the fraction and the streams they came from; no
@@ -132,6 +147,7 @@ def interpretation_precision(memory: Any, streams: Sequence[Any]) -> dict[str, A
         "precision_per_frame": per_frame,
         "precision_filtered": filtered,
         "per_family": per_family,
+        "precision_per_family": _per_action(by_net, nets),
         "precision_counts": {
             mode: {
                 var: {"successes": k, "trials": n, "rate": k / n, "ci95": None, "streams": ns}

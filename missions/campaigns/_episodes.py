@@ -39,13 +39,14 @@ from scenarios.estimator import CurrentEstimator, OnlineCurrentEstimator, begin_
 from scenarios.vehicle import VehicleParams
 
 from ._specs import CONTEXT_MODES, STRATEGY_KIND
+from ._teacher_ticks import TeacherTicks, robot_stream
 
 __all__ = ["ROBOT_KNOWS", "episode_executor", "episode_stem", "robot_meta", "run_episode", "strip_traces"]
 
 log = logging.getLogger(__name__)
 
 #: trace keys of an episode result (thinned arrays for the plots); dropped by :func:`strip_traces`
-TRACE_KEYS = ("x", "ee", "joints", "phase")
+TRACE_KEYS = ("x", "ee", "joints", "phase", "teacher_phase")
 
 
 #: the spec keys the robot may know (its run log header): the task, the mission goal and the
@@ -93,6 +94,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, h
             OnlineCurrentEstimator(_estimator(int(spec["valve"]))).attach(world.robot)
         if hooks.perturb is not None:
             hooks.perturb(world)
+        teacher = _valve_teacher(world)
         res = episode_executor(spec, hooks.watch(robot_view(world.robot)), memory).run(max_time=world.time_limit)
         arr = res.log.arrays()
         return _outcome(
@@ -108,6 +110,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, h
             time_limit=world.time_limit,
             x=_thin(arr["x"]),
             phase=_thin(arr["phase"][:, 0]),
+            **robot_stream(spec, res.log, teacher),
         )
     finally:
         world.close()
@@ -119,6 +122,7 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, ho
     try:
         if hooks.perturb is not None:
             hooks.perturb(task)
+        teacher = _pick_teacher(task)
         res = episode_executor(spec, hooks.watch(robot_view(task.robot)), memory).run(max_time=task.time_limit)
         arr = res.log.arrays()
         status = task.status()
@@ -137,6 +141,7 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, ho
             ee=_thin(arr["ee_pose"][:, :3]),
             joints=_thin(arr["joints"]),
             phase=_thin(arr["phase"][:, 0]),
+            **robot_stream(spec, res.log, teacher),
         )
     finally:
         task.close()
@@ -212,6 +217,28 @@ def episode_executor(spec: Mapping[str, Any], robot: Robot, memory: Any, *, skil
         config=ExecutorConfig(dt=0.05),
         meta=robot_meta(spec),
         skill=skill,
+    )
+
+
+# ------------------------------------------------ the scorer's truth of the run (the robot never reads it)
+def _valve_teacher(world: Any) -> TeacherTicks:
+    """The true tip-to-valve distance after every control period (the valve expert's phase rule)."""
+    robot = world.robot
+
+    def distance() -> float:
+        tgt = robot.target_pose_true()
+        return float("inf") if tgt is None else float(np.linalg.norm(tgt[0] - robot.arm.tip_pose()[0]))
+
+    return TeacherTicks(robot, distance)
+
+
+def _pick_teacher(task: Any) -> TeacherTicks:
+    """The true tip-to-grasp-point distance and the tool's contact (the pick expert's phase rule)."""
+    robot = task.robot
+    return TeacherTicks(
+        robot,
+        lambda: float(np.linalg.norm(task.grasp_point_world() - robot.arm.tip_pose()[0])),
+        task.tool_touches,
     )
 
 
