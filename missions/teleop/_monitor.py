@@ -31,7 +31,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cogskills.execution.robot import Observation
-from cogskills.tasks.valve import ValveConfig
 from cogskills.validation import ValidationError
 
 __all__ = ["Monitor", "MonitorReading", "PHASE_COLORS"]
@@ -119,10 +118,8 @@ class Monitor:
         stays monotone on the monitor too.
     current_level : callable
         Estimated current force ``(3,)`` to its level name.
-    contact_force : float, optional
-        F/T force (N) above which the monitor shows a contact; by default the valve robot's
-        configured switch (``cogskills.tasks.valve.ValveConfig.contact_force``), so the
-        operator sees a contact where a robot without a fitted switch would feel one.
+    contact_force : float
+        F/T force (N) above which the monitor shows a contact.
     client : BulletClient, optional
         The GUI client to draw on; without one (or in DIRECT mode) nothing is drawn.
     draw_period : float
@@ -135,12 +132,10 @@ class Monitor:
         label_phases: Callable[..., Any],
         current_level: Callable[[NDArray[np.float64]], str],
         *,
-        contact_force: float | None = None,
+        contact_force: float = 3.0,
         client: Any = None,
         draw_period: float = 0.5,
     ) -> None:
-        if contact_force is None:
-            contact_force = ValveConfig().contact_force
         if not contact_force > 0:
             raise ValidationError(f"Expected a positive contact_force in N, got {contact_force!r}")
         if not draw_period >= 0:

@@ -250,9 +250,8 @@ class TeleopSession:
         Open the PyBullet GUI (when a display exists) and draw the monitor.
     operator : str
         Who demonstrates (kept in each demonstration's ``meta``).
-    contact_force : float, optional
-        Force (N) the monitor shows as a contact (by default the valve robot's configured
-        switch, ``ValveConfig.contact_force``: see :class:`Monitor`).
+    contact_force : float
+        Force (N) the monitor shows as a contact.
     time_limit : float, optional
         Seconds per attempt; the world's own limit by default.
     **world_options
@@ -273,7 +272,7 @@ class TeleopSession:
         seed: int = 0,
         gui: bool = False,
         operator: str = "",
-        contact_force: float | None = None,
+        contact_force: float = 3.0,
         time_limit: float | None = None,
         **world_options: Any,
     ) -> None:
