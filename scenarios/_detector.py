@@ -22,7 +22,12 @@ with it).  The orientation error is the one a pose fitted to two points
 ``target_lateral_ratio`` of the position error (a stereo camera's range
 error dominates its lateral one),
 :math:`\sqrt 2\,\rho\,(\sigma + |b|) / \mathrm{size}` rad per axis, so a valve's bar
-angle carries an error consistent with the detection's.
+angle carries an error consistent with the detection's; on top of it each camera's
+orientation has a slowly varying bias of its own, a first-order Gauss-Markov
+(Ornstein-Uhlenbeck) process per axis with stationary deviation
+``target_angle_bias_std`` and time constant ``target_angle_bias_tau`` (a camera's
+calibration and the refraction of its port do not average out over detections),
+drawn from a stream of its own so the other draws stay as they were.
 
 The measurement is made relative to the camera and placed in the world with
 the robot's own estimate of the camera's pose (the navigation estimate, and
@@ -133,6 +138,8 @@ class TargetDetector:
         # the extent's errors have a stream of their own (spawned: the robot's stream is not
         # advanced), so adding the measurement left every other sensor's draws as they were
         self._extent_rng = rng.spawn(1)[0]
+        # the orientation bias likewise (the second child of the robot's stream)
+        self._angle_rng = rng.spawn(1)[0]
         self.reset()
 
     def reset(self) -> None:
@@ -140,6 +147,12 @@ class TargetDetector:
         nz = self.noise
         self.bias = {
             c.name: self.rng.normal(0.0, nz.target_bias_std, 3) if nz.target_bias_std else np.zeros(3)
+            for c in self.cameras
+        }
+        self.angle_bias = {
+            c.name: self._angle_rng.normal(0.0, nz.target_angle_bias_std, 3)
+            if nz.target_angle_bias_std
+            else np.zeros(3)
             for c in self.cameras
         }
         self._pending: deque[tuple[float, CameraDetection]] = deque()
@@ -238,6 +251,11 @@ class TargetDetector:
             a = math.exp(-dt_bias / nz.target_bias_tau) if nz.target_bias_tau > 0 else 0.0
             for k in self.bias:
                 self.bias[k] = a * self.bias[k] + nz.target_bias_std * math.sqrt(1 - a * a) * rng.normal(0.0, 1.0, 3)
+        if nz.target_angle_bias_std and dt_bias > 0:
+            a = math.exp(-dt_bias / nz.target_angle_bias_tau) if nz.target_angle_bias_tau > 0 else 0.0
+            s_drive = nz.target_angle_bias_std * math.sqrt(1 - a * a)
+            for k in self.angle_bias:
+                self.angle_bias[k] = a * self.angle_bias[k] + s_drive * self._angle_rng.normal(0.0, 1.0, 3)
 
     def _sight(
         self,
@@ -274,7 +292,8 @@ class TargetDetector:
         s_ang = (
             math.sqrt(2.0) * nz.target_lateral_ratio * (sigma + float(np.linalg.norm(self.bias[cam.name]))) / self.size
         )
-        rel_r = r_c.T @ r_t @ _small_rotation(rng.normal(0.0, s_ang, 3) if s_ang > 0 else np.zeros(3))
+        white = rng.normal(0.0, s_ang, 3) if s_ang > 0 else np.zeros(3)
+        rel_r = r_c.T @ r_t @ _small_rotation(white + self.angle_bias[cam.name])
         pe, re = estimate[cam.parent]
         pc_e, rc_e = pe + re @ m, re @ rm
         return (max(sigma, 1e-9), pc_e + rc_e @ rel_p, rc_e @ rel_r, cam.name, r)

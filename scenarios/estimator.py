@@ -33,7 +33,13 @@ model.  With body velocity :math:`\nu` (the DVL), the vehicle's damping
 (at rest it is the thrust comparison above); a first-order filter with time
 constant ``tau`` averages it, so the estimate and the p-DMP's parameter change
 smoothly.  It uses what the robot has: its thrust commands, its DVL and
-heading, its own model and the calm-water calibration.
+heading, its own model (:class:`~scenarios.vehicle_model.VehicleModel`: the mass,
+added mass and damping the robot believes, not the simulator's) and the calm-water
+calibration.
+
+The frame of the estimate is the one the robot *estimated*: the valve frame built,
+as the valve skill builds it, from the detections of the target fused over the
+station keeping (their median heading), never the world's valve frame.
 """
 
 from __future__ import annotations
@@ -48,11 +54,18 @@ from cogskills.validation import ValidationError, check_array
 
 from ._pilot import PoseController
 from .vehicle import full_wrench_matrix
+from .vehicle_model import VehicleModel
 
 if TYPE_CHECKING:
     from .valve import ValveTurning
 
-__all__ = ["CALIBRATION_SEED", "CurrentEstimator", "OnlineCurrentEstimator", "begin_valve_attempt"]
+__all__ = [
+    "CALIBRATION_SEED",
+    "CurrentEstimator",
+    "OnlineCurrentEstimator",
+    "begin_valve_attempt",
+    "detected_valve_rotation",
+]
 
 #: the robot's own seed for its calm-water calibration (outside the development seeds
 #: 0-999 and the evaluation seeds from 10 000, so no attempt shares its noise)
@@ -91,6 +104,8 @@ class CurrentEstimator:
         self.settle_time = float(settle_time)
         self.frame = np.eye(3) if frame is None else check_array("frame", frame, shape=(3, 3))
         self.calibration_: NDArray[np.float64] | None = None
+        #: headings (rad) of the target detections that arrived during the last station keeping
+        self.target_yaws_: list[float] = []
         self._pose = PoseController()
 
     def _mean_thrust(self, robot: Any, pose: ArrayLike | None) -> NDArray[np.float64]:
@@ -100,11 +115,13 @@ class CurrentEstimator:
         robot.command_arm(np.zeros(4))
         acc = np.zeros(3)
         n = 0
+        self.target_yaws_ = _new_yaws(obs, [])
         t_end = robot.time + self.settle_time + self.hold_time
         t_avg = robot.time + self.settle_time
         while robot.time < t_end - 1e-9:
             robot.command_vehicle(self._pose(obs.vehicle_pose, target))
             obs = robot.advance(robot.control_dt)
+            self.target_yaws_ = _new_yaws(obs, self.target_yaws_)
             if robot.time > t_avg:
                 yaw = obs.vehicle_pose[5]
                 c, s = math.cos(yaw), math.sin(yaw)
@@ -121,10 +138,55 @@ class CurrentEstimator:
 
     def estimate(self, robot: Any, pose: ArrayLike | None = None) -> NDArray[np.float64]:
         """The current's force on the vehicle (3,), N, in :attr:`frame`."""
+        return self.frame.T @ self.estimate_world(robot, pose)
+
+    def estimate_world(self, robot: Any, pose: ArrayLike | None = None) -> NDArray[np.float64]:
+        """The current's force on the vehicle (3,), N, in the world (navigation) frame; the
+        detections that arrive meanwhile are kept in :attr:`target_yaws_`."""
         if self.calibration_ is None:
             raise ValidationError("the current estimator is not calibrated; call calibrate() in calm water first")
         now = self._mean_thrust(robot, pose)
-        return self.frame.T @ (-(now - self.calibration_))
+        out: NDArray[np.float64] = -(now - self.calibration_)
+        return out
+
+
+def _new_yaws(obs: Any, yaws: list[float]) -> list[float]:
+    """``yaws`` with the heading of each new detection ``obs`` reports appended."""
+    for d in getattr(obs, "detections", ()) or ():
+        if d.new:
+            yaws.append(float(d.pose[5]))
+    return yaws
+
+
+def detected_valve_rotation(yaws: ArrayLike, fallback_yaw: float) -> NDArray[np.float64]:
+    """The valve frame's rotation (3, 3) the robot estimates from detected target headings.
+
+    The valve skill builds its frame as a rotation about z by the target's detected
+    heading; here the headings of the detections seen during the station keeping are
+    fused by their median about their circular mean (robust to the detector's
+    outliers).  Without a detection the frame is the robot's own heading
+    ``fallback_yaw`` (rad, navigation).
+
+    Parameters
+    ----------
+    yaws : array-like, shape (n,)
+        Detected target headings, rad (world frame as the robot estimates it).
+    fallback_yaw : float
+        Heading used when ``yaws`` is empty, rad.
+
+    Returns
+    -------
+    rotation : ndarray, shape (3, 3)
+    """
+    a = np.asarray(yaws, float).ravel()
+    if a.size == 0:
+        yaw = float(fallback_yaw)
+    else:
+        ref = math.atan2(float(np.sin(a).mean()), float(np.cos(a).mean()))
+        dev = np.angle(np.exp(1j * (a - ref)))
+        yaw = ref + float(np.median(dev))
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def begin_valve_attempt(
@@ -138,8 +200,10 @@ def begin_valve_attempt(
     1. once per estimator (one robot): reset the world with the estimator's own
        ``calibration_seed`` and calibrate in calm water (the world's current
        switched off);
-    2. express the estimate in the valve frame (``world.valve_rotation``);
-    3. reset the world with ``seed`` and estimate the current by station keeping;
+    2. reset the world with ``seed`` and estimate the current by station keeping;
+    3. express the estimate in the valve frame the robot estimated from the detections
+       that arrived meanwhile (:func:`detected_valve_rotation`: the world's valve frame is
+       never read);
     4. publish the estimate as the robot's current estimate
        (``world.robot.set_current_estimate``, read by the executor through
        ``Observation.current``) and start the attempt's clock.
@@ -155,7 +219,8 @@ def begin_valve_attempt(
     Returns
     -------
     force : ndarray, shape (3,)
-        The estimated force of the current on the vehicle, N, valve frame.
+        The estimated force of the current on the vehicle, N, in the estimated valve frame
+        (kept as ``estimator.frame``).
     """
     est = CurrentEstimator() if estimator is None else estimator
     robot = world.robot
@@ -163,9 +228,10 @@ def begin_valve_attempt(
         world.reset(est.calibration_seed)
         with world.calm_water():
             est.calibrate(robot)
-    est.frame = world.valve_rotation
     world.reset(seed)
-    force = est.estimate(robot)
+    force_world = est.estimate_world(robot)
+    est.frame = detected_valve_rotation(est.target_yaws_, float(robot.sense().vehicle_pose[5]))
+    force: NDArray[np.float64] = est.frame.T @ force_world
     robot.set_current_estimate(force)
     world.start_attempt()
     return force
@@ -184,9 +250,13 @@ class OnlineCurrentEstimator:
         A calibrated estimator (its calm-water thrust and its frame are used).
     tau : float, default 3.0
         Time constant of the running average, s.
+    model : VehicleModel, optional
+        The vehicle model the observer runs on; by default the robot's own
+        (``robot.model``, see :class:`~scenarios.vehicle_model.VehicleModel`), never the
+        simulator's parameters.
     """
 
-    def __init__(self, estimator: CurrentEstimator, tau: float = 3.0) -> None:
+    def __init__(self, estimator: CurrentEstimator, tau: float = 3.0, model: VehicleModel | None = None) -> None:
         if estimator.calibration_ is None:
             raise ValidationError(
                 "the online current estimator needs a calibrated CurrentEstimator; calibrate it first"
@@ -195,6 +265,7 @@ class OnlineCurrentEstimator:
             raise ValidationError(f"Expected a positive time constant tau in s, got {tau!r}")
         self.base = estimator
         self.tau = float(tau)
+        self.model = model
         self.force_: NDArray[np.float64] | None = None  # world frame, N
         self._v_prev: NDArray[np.float64] | None = None
         self._active = False
@@ -204,10 +275,11 @@ class OnlineCurrentEstimator:
         est = robot.current_estimate
         self.force_ = None if est is None else self.base.frame @ np.asarray(est, float)
         self._v_prev = None
-        self._w6 = full_wrench_matrix(robot.params)
-        self._dl = np.asarray(robot.params.linear_damping, float)[:3]
-        self._dq = np.asarray(robot.params.quadratic_damping, float)[:3]
-        self._mass = float(robot.total_mass)
+        model = self.model if self.model is not None else robot.model
+        self._w6 = full_wrench_matrix(robot.params)  # the thrusters' geometry (the robot's drawings)
+        self._dl = np.asarray(model.linear_damping, float)
+        self._dq = np.asarray(model.quadratic_damping, float)
+        self._mass = model.mass + np.asarray(model.added_mass, float)
         if not self._active:
             robot.add_control_hook(self._update)
             self._active = True

@@ -30,6 +30,7 @@ from .current import WaterCurrent
 from .navigation import NavigationFilter, NavigationSensors
 from .sensors import ForceTorqueSensor, LaserScanner, SensorNoise, quantise
 from .vehicle import Hydrodynamics, VehicleParams, VelocityController, euler_from_matrix, quat_to_matrix
+from .vehicle_model import VehicleModel
 
 __all__ = ["IAUV", "TOOLS"]
 
@@ -265,12 +266,29 @@ class IAUV:
         self._time = 0.0
         self._current_estimate = None
         self.ft.reset(self._tare())
-        start = self.true_pose()  # a position fix at the start and the AHRS heading
-        start[5] += self.nav_sensors.heading_bias
-        self.navigation.initialise(start)
+        #: the vehicle model the robot believes in this world (its estimators run on it)
+        self.model = VehicleModel.believed(self.params, self.total_mass, self.seed)
+        self.navigation.initialise(*self._navigation_prior())
         self._apply_target()
         self._prime()
         return self.sense()
+
+    def _navigation_prior(self) -> tuple[NDArray[np.float64], float, float]:
+        """The filter's start: the true pose, the AHRS heading bias and a seeded prior error.
+
+        The error (``nav_prior_position_std`` m per axis, ``nav_prior_heading_std`` rad) has a
+        stream of its own (``[seed, 32]``), so it shifts no other draw; the filter is told
+        those standard deviations.  Returns the pose (6,) and the two figures.
+        """
+        nz = self.noise
+        start = self.true_pose()
+        start[5] += self.nav_sensors.heading_bias
+        prior = np.random.default_rng([self.seed, 32])
+        if nz.nav_prior_position_std:
+            start[:3] += prior.normal(0.0, nz.nav_prior_position_std, 3)
+        if nz.nav_prior_heading_std:
+            start[5] += float(prior.normal(0.0, nz.nav_prior_heading_std))
+        return start, nz.nav_prior_position_std, nz.nav_prior_heading_std
 
     def _prime(self) -> None:
         # the camera ran before the episode began, with the vehicle at rest at its start pose:

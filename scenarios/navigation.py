@@ -12,6 +12,14 @@ pressure sensor and a USBL fused by an EKF):
 * the **depth sensor** measures z with white noise;
 * **USBL** fixes (optional, low rate) measure the position with white noise.
 
+The filter starts from a prior that is off the true pose by a seeded error
+(``nav_prior_position_std`` per axis, ``nav_prior_heading_std``; 3 cm and 2
+degrees by default, the fix a vehicle has when it starts its intervention).  The
+depth sensor and the AHRS heading correct their parts within a few updates; the
+horizontal error stays until a USBL fix arrives (none by default): it is an offset
+of the whole navigation frame, and the detections, placed in the world with the
+same estimate, carry it too.
+
 The filter (:class:`NavigationFilter`) is an extended Kalman filter on the
 state :math:`x = (p_x, p_y, p_z, \psi)`, with roll and pitch taken from the
 AHRS as inputs.  Prediction dead-reckons with the DVL velocity and the gyro
@@ -190,12 +198,12 @@ class NavigationFilter:
         self.velocity = np.zeros(3)
         self.rates = np.zeros(3)
 
-    def initialise(self, pose: NDArray[np.float64], std: float = 0.0) -> None:
-        """Start from ``pose (x, y, z, roll, pitch, yaw)``: a position fix with ``std`` m uncertainty
-        and the AHRS heading (its uncertainty is the AHRS's)."""
+    def initialise(self, pose: NDArray[np.float64], std: float = 0.0, heading_std: float = 0.0) -> None:
+        """Start from the prior ``pose (x, y, z, roll, pitch, yaw)``: a position with ``std`` m
+        uncertainty per axis and a heading with ``heading_std`` rad on top of the AHRS's own."""
         self.x = np.array([pose[0], pose[1], pose[2], pose[5]], float)
         self.attitude = np.array(pose[3:5], float)
-        self.P = np.diag([std**2 + 1e-8] * 3 + [self.r_heading])
+        self.P = np.diag([std**2 + 1e-8] * 3 + [heading_std**2 + self.r_heading])
         self.velocity = np.zeros(3)
         self.rates = np.zeros(3)
 

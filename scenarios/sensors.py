@@ -51,7 +51,8 @@ class SensorNoise:
     (white heading noise, rad), ``ahrs_heading_bias`` (std of the initial
     heading bias, rad), ``ahrs_heading_drift`` (random walk of that bias,
     rad/sqrt(s)); ``depth_std`` (m); ``usbl_std`` (m) and ``usbl_rate`` (Hz, 0:
-    no USBL).
+    no USBL); ``nav_prior_position_std`` (m per axis) and ``nav_prior_heading_std``
+    (rad) of the seeded error of the navigation filter's starting pose.
 
     Arm and wrist: ``encoder_std`` (rad), ``encoder_resolution`` (rad per
     count); ``ft_std`` (N and N m), ``ft_bias_drift`` (N/sqrt(s) and N m/sqrt(s)),
@@ -62,7 +63,9 @@ class SensorNoise:
     ``target_white`` (m); ``target_bias_std`` (m) and ``target_bias_tau`` (s)
     of the slowly varying bias (an Ornstein-Uhlenbeck process per camera);
     ``target_lateral_ratio`` (image-plane error / position error, sets the
-    orientation error);
+    orientation error); ``target_angle_bias_std`` (rad per axis) and
+    ``target_angle_bias_tau`` (s) of the slowly varying orientation bias (a
+    Gauss-Markov process per camera);
     ``outlier_rate`` (fraction of detections), ``outlier_std`` (m),
     ``outlier_angle_std`` (rad); the target's measured extent (its height and
     its longer horizontal side, from the stereo pair's segmentation), error
@@ -89,6 +92,8 @@ class SensorNoise:
     depth_std: float = 0.01
     usbl_std: float = 0.15
     usbl_rate: float = 0.0
+    nav_prior_position_std: float = 0.03
+    nav_prior_heading_std: float = math.radians(2.0)
     # arm and wrist
     encoder_std: float = 0.0005
     encoder_resolution: float = 2.0 * math.pi / 2**14
@@ -104,6 +109,8 @@ class SensorNoise:
     target_lateral_ratio: float = 0.25
     target_bias_std: float = 0.004
     target_bias_tau: float = 10.0
+    target_angle_bias_std: float = math.radians(1.5)
+    target_angle_bias_tau: float = 20.0
     hand_sigma0: float = 0.006
     hand_k_angle: float = 0.02
     hand_k_range: float = 0.03
@@ -153,6 +160,7 @@ class SensorNoise:
         "encoder_resolution",
         "ft_time_constant",
         "target_bias_tau",
+        "target_angle_bias_tau",
         "privileged",
     )
 
@@ -173,6 +181,8 @@ class SensorNoise:
         "ahrs_heading_bias",
         "ahrs_heading_drift",
         "depth_std",
+        "nav_prior_position_std",
+        "nav_prior_heading_std",
     )
 
     def exact_navigation(self) -> SensorNoise:
