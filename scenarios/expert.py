@@ -126,6 +126,9 @@ class _Pilot:
     roll0: float = 0.0
     retreat_until: float | None = None
     stuck: float = 0.0
+    #: the tool tip at the first contact: in the detected target's frame and in the valve frame
+    contact_in_target: NDArray[np.float64] | None = None
+    contact_in_valve: NDArray[np.float64] | None = None
 
 
 class ValveExpert:
@@ -241,7 +244,13 @@ class ValveExpert:
             step += 1
         robot.command_vehicle(np.zeros(4))
         robot.command_arm(np.zeros(4))
-        return self._demo(scenario, rows, force, plan.strategy, seed)
+        contact = {}
+        if st.contact_in_target is not None and st.contact_in_valve is not None:
+            contact = {
+                "contact_in_target": [float(v) for v in st.contact_in_target],
+                "contact_in_valve": [float(v) for v in st.contact_in_valve],
+            }
+        return self._demo(scenario, rows, force, plan.strategy, seed, contact)
 
     def _tick(self, scenario: ValveTurning, obs: Any, t: float, plan: _Plan, st: _Pilot, dt: float) -> None:
         """One control tick of the pilot: sense, then the current state's commands and switch."""
@@ -345,6 +354,14 @@ class ValveExpert:
             st.state, st.settled, st.stuck = "approach", 0.0, 0.0
         elif np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
             st.state, st.contact_p, st.roll0 = "turn", tip_v.copy(), phi
+            if st.contact_in_target is None and obs.target_pose is not None:
+                # what the trainer fits the valve frame from (fit_valve_frame): the robot's own
+                # tip estimate relative to the detected target (smoothed position, detected
+                # heading), and where the tip truly touched the bar in the valve frame (the
+                # teacher knows the world: the navigation error common to the tip and the
+                # detection stays out of the fit)
+                st.contact_in_target = rot_z(float(obs.target_pose[5])).T @ (obs.ee_pose[:3] - st.target)
+                st.contact_in_valve = scenario.to_valve_frame(scenario.robot.arm.tip_pose()[0])
         elif tip_v[0] > tgt_v[0] + 0.04:
             st.state = "retract"
 
@@ -375,7 +392,13 @@ class ValveExpert:
         return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance)
 
     def _demo(
-        self, scenario: ValveTurning, rows: list[tuple[Any, ...]], force: NDArray[np.float64], strategy: str, seed: int
+        self,
+        scenario: ValveTurning,
+        rows: list[tuple[Any, ...]],
+        force: NDArray[np.float64],
+        strategy: str,
+        seed: int,
+        contact: dict[str, list[float]] | None = None,
     ) -> Demonstration:
         t = np.array([r[0] for r in rows])
         x = np.array([r[1] for r in rows])
@@ -412,6 +435,7 @@ class ValveExpert:
                 "max_angle": float(status["max_angle"]),
                 "success_time": status["success_time"],
                 "engagements": int(status["engagements"]),
+                **(contact or {}),
             },
         )
 

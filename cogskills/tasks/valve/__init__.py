@@ -6,8 +6,16 @@ regime-blended p-DMP of Santos et al.) and a torque-limited turning controller.
 
 from .._registry import Task
 from .config import VALVE_KINDS, ValveConfig
-from .fit import PDMP_KIND, SINGLE_KIND, fit_valve_skills, group_by_regime, training_jobs, valve_segment
-from .metrics import DMPFit, ValveMetrics
+from .fit import (
+    PDMP_KIND,
+    SINGLE_KIND,
+    fit_valve_frame,
+    fit_valve_skills,
+    group_by_regime,
+    training_jobs,
+    valve_segment,
+)
+from .metrics import VALVE_FRAME_KEY, DMPFit, ValveFrameFit, ValveMetrics
 from .skill import Recovery, Turn, ValveSkill
 from .state import DOF_NAMES, ValveState
 
@@ -18,12 +26,15 @@ __all__ = [
     "Recovery",
     "SINGLE_KIND",
     "TASK",
+    "VALVE_FRAME_KEY",
     "Turn",
     "VALVE_KINDS",
     "ValveConfig",
+    "ValveFrameFit",
     "ValveMetrics",
     "ValveSkill",
     "ValveState",
+    "fit_valve_frame",
     "fit_valve_skills",
     "group_by_regime",
     "valve_segment",

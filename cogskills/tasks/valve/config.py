@@ -51,7 +51,11 @@ class ValveConfig:
         ``"dmp"``, the bare DMPs (the ablation); in both the command is the DMP's own
         output, F/T contact ends the reach and the safety layer applies.
     valve_frame_offset : tuple of 3 float, default (0.0125, 0.0, 0.0)
-        Offset (target frame) from the sensed target point to the valve-frame origin, m.
+        Offset (target frame) from the sensed target point to the valve-frame origin, m: the
+        fallback for skills trained before the trainer fitted it from the demonstrations
+        (:class:`~cogskills.tasks.valve.metrics.ValveFrameFit`, stored with each valve DMP,
+        which the skill uses when present); the value is the bar's half-thickness, the
+        offset for a detector that measures the bar's face.
     """
 
     contact_force: float = 3.0

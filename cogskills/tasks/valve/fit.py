@@ -20,7 +20,7 @@ from ...labels import PHASES
 from ...skills import AttractorDMP, ParametricDMP
 from ...validation import ValidationError
 from .._fit import FitJob, FittedModel, leaf_jobs, succeeded
-from .metrics import DMPFit, ValveMetrics
+from .metrics import VALVE_FRAME_KEY, DMPFit, ValveFrameFit, ValveMetrics
 from .state import EE_ROLL
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "TURN_STEP",
     "VALVE_DMP_PHASES",
     "training_jobs",
+    "fit_valve_frame",
     "fit_valve_skills",
     "group_by_regime",
     "valve_segment",
@@ -190,7 +191,9 @@ def fit_valve_skills(
     Returns
     -------
     list of FittedModel
-        Per phase: the p-DMP (its metrics per group), then the single-strategy DMP.
+        Per phase: the p-DMP (its metrics per group), then the single-strategy DMP; each
+        model's metrics also hold the valve frame fitted from the same demonstrations
+        (:func:`fit_valve_frame`, key ``"valve_frame"``) when they recorded their contact.
     """
     use = [i for i, d in enumerate(demos) if succeeded(d) and d.action == "valve-turn"]
     if not use:
@@ -237,6 +240,7 @@ def fit_valve_skills(
                         metrics=ValveMetrics(level=single_level, fit=_dmp_metrics(dmp, slices)).to_json(),
                     )
                 )
+    _add_valve_frame(out, [demos[i] for i in use])
     return out
 
 
@@ -267,3 +271,52 @@ def training_jobs(
             )
         )
     return jobs
+
+
+# --------------------------------------------------------------------------------------------
+# The valve frame fitted from the demonstrations (ValveFrameFit, stored beside each DMP's fit)
+# --------------------------------------------------------------------------------------------
+
+
+def fit_valve_frame(demos: Sequence[Demonstration]) -> ValveFrameFit | None:
+    """The valve frame relative to the detected target, from the demonstrations' contacts.
+
+    Each demonstration that recorded its first contact (``meta["contact_in_target"]``, the
+    tool tip in the frame of the detected target then, and ``meta["contact_in_valve"]``,
+    the same tip in the valve frame the demonstration was recorded in) gives one offset,
+    their difference; the fit is the per-axis median (robust to a demonstration whose
+    detection was an outlier) and the median contact depth.
+
+    Parameters
+    ----------
+    demos : sequence of Demonstration
+        Valve demonstrations (successful ones, as the trainer uses).
+
+    Returns
+    -------
+    ValveFrameFit or None
+        None when no demonstration recorded its contact (older recordings).
+    """
+    offs, depths = [], []
+    for d in demos:
+        a, b = d.meta.get("contact_in_target"), d.meta.get("contact_in_valve")
+        if a is None or b is None:
+            continue
+        a_, b_ = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+        if a_.shape != (3,) or b_.shape != (3,) or not (np.all(np.isfinite(a_)) and np.all(np.isfinite(b_))):
+            continue
+        offs.append(a_ - b_)
+        depths.append(float(b_[0]))
+    if not offs:
+        return None
+    med = np.median(np.array(offs), axis=0)
+    return ValveFrameFit((float(med[0]), float(med[1]), float(med[2])), float(np.median(depths)), len(offs))
+
+
+def _add_valve_frame(models: Sequence[FittedModel], demos: Sequence[Demonstration]) -> None:
+    """Store the fitted valve frame in each model's metrics (nothing when none could be fitted)."""
+    frame = fit_valve_frame(demos)
+    if frame is None:
+        return
+    for fm in models:
+        fm.metrics = {**(fm.metrics or {}), VALVE_FRAME_KEY: frame.to_json()}

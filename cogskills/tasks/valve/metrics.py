@@ -8,7 +8,7 @@ from typing import Any
 
 from ...validation import ValidationError
 
-__all__ = ["DMPFit", "ValveMetrics"]
+__all__ = ["DMPFit", "VALVE_FRAME_KEY", "ValveFrameFit", "ValveMetrics"]
 
 
 def _number(record: Mapping[str, Any], name: str) -> float:
@@ -117,3 +117,74 @@ class ValveMetrics:
             )
         level = record.get("level")
         return cls(level=None if level is None else str(level), fit=DMPFit.from_json(record))
+
+
+# --------------------------------------------------------------------------------------------
+# The valve frame fitted from the demonstrations (stored beside the valve DMPs' fit records
+# under the key ``"valve_frame"``; the records above ignore it, so either reads the other).
+# --------------------------------------------------------------------------------------------
+
+#: the key of the fitted valve frame in a valve DMP's metrics
+VALVE_FRAME_KEY = "valve_frame"
+
+
+@dataclass(frozen=True)
+class ValveFrameFit:
+    """Where the valve frame sits relative to the detected target, fitted from demonstrations.
+
+    At the contact of each demonstration the tool tip is known twice: in the frame of the
+    detected target (the robot's own estimate then) and in the valve frame the
+    demonstration was recorded in.  Their difference is the offset from the detected
+    target point to the valve frame's origin, in the target frame; its median over the
+    demonstrations is :attr:`offset`.  :attr:`contact_depth` is the median depth of the
+    tip along the valve axis at contact (the bar's face as the demonstrations met it).
+
+    Attributes
+    ----------
+    offset : tuple of 3 float
+        Detected target point to valve-frame origin, target frame, m.
+    contact_depth : float
+        Tool tip along the valve frame's x axis at contact, m (negative: in front of the axis).
+    n_contacts : int
+        Demonstrations with a recorded contact the fit used.
+    """
+
+    offset: tuple[float, float, float]
+    contact_depth: float
+    n_contacts: int
+
+    def __post_init__(self) -> None:
+        import math
+
+        vals = (*self.offset, self.contact_depth)
+        if len(self.offset) != 3 or not all(isinstance(v, float) and math.isfinite(v) for v in vals):
+            raise ValidationError(
+                f"ValveFrameFit needs a finite offset (3 floats) and contact_depth, got {self.offset!r}, "
+                f"{self.contact_depth!r}; re-train the valve skill"
+            )
+        if isinstance(self.n_contacts, bool) or not isinstance(self.n_contacts, int) or self.n_contacts < 1:
+            raise ValidationError(f"ValveFrameFit.n_contacts must be an int >= 1, got {self.n_contacts!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        """The stored form."""
+        return {"offset": list(self.offset), "contact_depth": self.contact_depth, "n_contacts": self.n_contacts}
+
+    @classmethod
+    def from_json(cls, record: Mapping[str, Any]) -> ValveFrameFit:
+        """Read a stored record; raises ValidationError naming a missing or wrong field."""
+        off = record.get("offset")
+        if not isinstance(off, (list, tuple)) or len(off) != 3:
+            raise ValidationError(f"the fitted valve frame's offset must be 3 numbers, got {off!r}")
+        return cls(
+            (float(off[0]), float(off[1]), float(off[2])),
+            _number(record, "contact_depth"),
+            int(_number(record, "n_contacts")),
+        )
+
+    @classmethod
+    def of(cls, answer: object) -> ValveFrameFit | None:
+        """The fitted frame stored with a memory answer's model, or None (an older skill, no answer)."""
+        metrics = getattr(answer, "metrics", None)
+        if not isinstance(metrics, Mapping) or not isinstance(metrics.get(VALVE_FRAME_KEY), Mapping):
+            return None
+        return cls.from_json(metrics[VALVE_FRAME_KEY])

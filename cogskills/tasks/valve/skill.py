@@ -18,6 +18,7 @@ from ...geometry import rot_z, wrap_angle
 from ...skills import AttractorDMP, ParametricDMP
 from ...validation import ValidationError
 from .config import ValveConfig
+from .metrics import ValveFrameFit
 from .state import ANGULAR, EE, EE_LATERAL, EE_ROLL, EE_X, VEHICLE, VEHICLE_YAW, ValveState
 
 __all__ = [
@@ -155,6 +156,7 @@ class ValveSkill(SkillBase):
         self._x_cmd: NDArray[np.float64] | None = None  # the DMP's commanded position, last tick
         self.stopping = PhaseStopping(PHASE_STOP_SCALE, angular=_ANGULAR)
         self._rate = 1.0
+        self._frame_fit: ValveFrameFit | None = None  # the valve frame the trainer fitted, once read
 
     # ------------------------------------------------------------ the skill protocol
     @property
@@ -204,13 +206,35 @@ class ValveSkill(SkillBase):
 
     # ------------------------------------------------------------ frame and models
     def frame(self, ctx: SkillContext) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Origin (3,) and rotation (3, 3) of the valve frame from the smoothed target estimate."""
+        """Origin (3,) and rotation (3, 3) of the valve frame from the smoothed target estimate.
+
+        The origin is the target point moved by :meth:`frame_offset` (the trainer's fit from
+        the demonstrations, else ``ValveConfig.valve_frame_offset``)."""
         tr = ctx.target
         if tr.pos is None or tr.angles is None:
             raise SafetyAbort("target not seen: no valve frame")
         R = rot_z(float(tr.angles[2]))
-        o = tr.pos + R @ np.asarray(self.valve.valve_frame_offset, float)
+        o = tr.pos + R @ self.frame_offset(ctx)
         return o, R
+
+    def _fitted_frame(self, ctx: SkillContext) -> ValveFrameFit | None:
+        """The valve frame stored with the memory's answer (kept once read: the turn has no model)."""
+        fit = ValveFrameFit.of(getattr(ctx, "answer", None))
+        if fit is not None:
+            self._frame_fit = fit
+        return self._frame_fit
+
+    def frame_offset(self, ctx: SkillContext) -> NDArray[np.float64]:
+        """Detected target point to valve-frame origin (3,), target frame, m: fitted from the
+        demonstrations (:class:`ValveFrameFit`), or the configured fallback for older skills."""
+        fit = self._fitted_frame(ctx)
+        return np.asarray(self.valve.valve_frame_offset if fit is None else fit.offset, float)
+
+    def bar_face(self, ctx: SkillContext) -> float:
+        """Depth of the bar's face along the valve frame's x axis, m: the demonstrations' median
+        contact depth, or ``-valve_frame_offset[0]`` for older skills."""
+        fit = self._fitted_frame(ctx)
+        return -float(self.valve.valve_frame_offset[0]) if fit is None else fit.contact_depth
 
     @staticmethod
     def bar_angle(ctx: SkillContext) -> float:
@@ -306,7 +330,7 @@ class ValveSkill(SkillBase):
     def _reach(self, ctx: SkillContext, x: NDArray[np.float64], force: float, bar: float) -> Command:
         obs = ctx.obs
         dt = self.cfg.dt
-        tgt = -self.valve.valve_frame_offset[0]  # the bar's face along the frame's x axis
+        tgt = self.bar_face(ctx)  # the bar's face along the frame's x axis
         if self.recovery is not Recovery.NONE:
             # recovery (after a slip or a miss): back straight off, look again, reach again from there
             veh = self._hold_vehicle(ctx) if self.hold is not None else np.zeros(4)
