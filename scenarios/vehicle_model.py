@@ -46,7 +46,7 @@ def model_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), MODEL_STREAM])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class VehicleModel:
     """The translational model of the vehicle the robot's estimators run on (body frame, SI).
 
@@ -77,6 +77,10 @@ class VehicleModel:
             if np.any(a < 0):
                 raise ValidationError(f"VehicleModel.{name} must be >= 0 on every axis, got {a.tolist()}")
             object.__setattr__(self, name, a)
+
+    def as_array(self) -> NDArray[np.float64]:
+        """Every parameter in one array (10,): mass, added mass, linear, quadratic damping."""
+        return np.concatenate([[self.mass], self.added_mass, self.linear_damping, self.quadratic_damping])
 
     @classmethod
     def nominal(cls, params: VehicleParams, mass: float, added_mass: ArrayLike = (0.0, 0.0, 0.0)) -> VehicleModel:
