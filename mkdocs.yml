@@ -153,6 +153,7 @@ nav:
       - scenarios.iauv: api/iauv.md
       - scenarios.arm: api/arm.md
       - scenarios.vehicle: api/vehicle.md
+      - scenarios.vehicle_model: api/vehicle_model.md
       - scenarios.current: api/current.md
       - scenarios.sensors: api/sensors.md
       - scenarios.navigation: api/navigation.md

@@ -86,14 +86,17 @@ def test_helpers():
 def test_begin_valve_attempt_is_the_estimators_protocol():
     """Oracle: the steps written out by hand on a twin world give the same estimate, bit for bit;
     the estimate reaches the executor as the robot's current estimate and the attempt starts."""
-    from scenarios.estimator import CALIBRATION_SEED, CurrentEstimator, begin_valve_attempt
+    from scenarios.estimator import CALIBRATION_SEED, CurrentEstimator, begin_valve_attempt, detected_valve_rotation
     from scenarios.valve import ValveTurning
 
     seed = 21
     with ValveTurning(seed, current="high", valve=2) as w, ValveTurning(seed, current="high", valve=2) as twin:
         est = CurrentEstimator()
         force = begin_valve_attempt(w, seed, est)
-        assert est.calibration_ is not None and np.array_equal(est.frame, w.valve_rotation)
+        # the frame is the one the robot estimated from its detections, not the world's
+        assert est.calibration_ is not None and est.target_yaws_
+        np.testing.assert_array_equal(est.frame, detected_valve_rotation(est.target_yaws_, 0.0))
+        assert not np.array_equal(est.frame, w.valve_rotation)
         obs = w.robot.sense()
         np.testing.assert_array_equal(obs.current, force)
         assert w.attempt_time == 0.0 and w.status()["success"] is False
@@ -103,9 +106,10 @@ def test_begin_valve_attempt_is_the_estimators_protocol():
         twin.reset(CALIBRATION_SEED)  # the robot's own seed, not the attempt's
         with twin.calm_water():
             hand.calibrate(twin.robot)
-        hand.frame = twin.valve_rotation
         twin.reset(seed)
-        np.testing.assert_array_equal(hand.estimate(twin.robot), force)
+        world_force = hand.estimate_world(twin.robot)
+        hand.frame = detected_valve_rotation(hand.target_yaws_, float(twin.robot.sense().vehicle_pose[5]))
+        np.testing.assert_array_equal(hand.frame.T @ world_force, force)
         assert force[1] < -6.0  # a strong current pushing to -y in the valve frame
         # a calibrated estimator is reused: no second calibration
         calib = est.calibration_.copy()

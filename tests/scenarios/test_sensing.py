@@ -238,12 +238,13 @@ def test_observation_holds_estimates_not_truth():
     with ValveTurning(seed=3, current="moderate", noise=nz) as w:
         r = w.robot
         r.command_vehicle(np.array([0.1, 0.0, 0.0, 0.02]))
-        errs_ee, errs_nav = [], []
+        errs_ee, errs_nav, nav_err = [], [], []
         for _ in range(300):  # 30 s of motion
             obs = r.advance(r.control_dt)
             p_tip, r_tip = r.arm.tip_pose()
             errs_ee.append(np.linalg.norm(obs.ee_pose[:3] - p_tip))
             errs_nav.append(np.linalg.norm(obs.vehicle_pose[:3] - r.true_pose()[:3]))
+            nav_err.append(obs.vehicle_pose[:3] - r.true_pose()[:3])
             if obs.target_pose is not None:
                 assert obs.distance == pytest.approx(np.linalg.norm(obs.target_pose[:3] - obs.ee_pose[:3]))
             # the tool pose is FK of the reported encoders composed with the reported navigation
@@ -259,7 +260,9 @@ def test_observation_holds_estimates_not_truth():
     assert errs_ee.min() > 0.0 and errs_nav[-1] > 0.0
     # consistent with the figures: dead reckoning over 30 s and 3 m stays within a few centimetres
     assert errs_nav.max() < 0.1 and errs_ee.max() < 0.12
-    assert errs_nav[-50:].mean() > errs_nav[:50].mean()  # drift grows
+    # drift grows away from the prior's error (the filter starts a few centimetres off, seeded)
+    drift = np.linalg.norm(np.array(nav_err) - nav_err[0], axis=1)
+    assert drift[-50:].mean() > drift[:50].mean()
 
 
 def test_privileged_mode_gives_the_truth():
