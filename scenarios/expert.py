@@ -355,13 +355,7 @@ class ValveExpert:
         elif np.linalg.norm(obs.wrench[:3]) > _CONTACT_FORCE:
             st.state, st.contact_p, st.roll0 = "turn", tip_v.copy(), phi
             if st.contact_in_target is None and obs.target_pose is not None:
-                # what the trainer fits the valve frame from (fit_valve_frame): the robot's own
-                # tip estimate relative to the detected target (smoothed position, detected
-                # heading), and where the tip truly touched the bar in the valve frame (the
-                # teacher knows the world: the navigation error common to the tip and the
-                # detection stays out of the fit)
-                st.contact_in_target = rot_z(float(obs.target_pose[5])).T @ (obs.ee_pose[:3] - st.target)
-                st.contact_in_valve = scenario.to_valve_frame(scenario.robot.arm.tip_pose()[0])
+                st.contact_in_target, st.contact_in_valve = contact_record(scenario, obs, st.target)
         elif tip_v[0] > tgt_v[0] + 0.04:
             st.state = "retract"
 
@@ -438,6 +432,20 @@ class ValveExpert:
                 **(contact or {}),
             },
         )
+
+
+def contact_record(
+    scenario: ValveTurning, obs: Any, target: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """What the trainer fits the valve frame from (``fit_valve_frame``), at a contact.
+
+    The robot's tip estimate relative to the detected target (``target`` (3,), the smoothed
+    detected position, and the detected heading), and the same tip as the recording stores
+    it (the valve frame of the demonstration's ``x``): their difference maps the detection
+    onto the frame the demonstrations were recorded in, navigation error included.
+    """
+    in_target = rot_z(float(obs.target_pose[5])).T @ (np.asarray(obs.ee_pose[:3], float) - target)
+    return in_target, scenario.to_valve_frame(obs.ee_pose[:3])
 
 
 def record_valve(

@@ -48,6 +48,8 @@ log = logging.getLogger(__name__)
 TASKS = ("valve", "pick")
 _VALVE_OPTIONS = ("current", "valve", "friction", "start_distance", "noise", "current_direction", "gust_std")
 _PICK_OPTIONS = ("object", "grasp", "action", "noise")
+#: F/T force (N) of the valve recording's contact (the valve expert's, whose recording code is used)
+CONTACT_FORCE = 3.0
 
 
 @dataclass
@@ -124,6 +126,7 @@ class _ValveTask:
         # the expert's protocol: calibrate once in calm water, estimate, publish, start the clock
         self.force = begin_valve_attempt(self.world, seed, self.estimator)
         self.rows = []
+        self.contact: dict[str, list[float]] = {}  # the first contact (the trainer's valve-frame fit)
         return self.robot.sense()
 
     def elapsed(self, obs: Observation) -> float:
@@ -131,6 +134,11 @@ class _ValveTask:
 
     def sample(self, obs: Observation, t: float) -> None:
         self.rows.append(self.recorder._row(self.world, obs, t))
+        if not self.contact and obs.target_pose is not None and np.linalg.norm(obs.wrench[:3]) > CONTACT_FORCE:
+            from scenarios.expert import contact_record
+
+            a, b = contact_record(self.world, obs, np.asarray(obs.target_pose[:3], float))
+            self.contact = {"contact_in_target": [float(v) for v in a], "contact_in_valve": [float(v) for v in b]}
 
     def distance(self, obs: Observation) -> float:
         """The distance the valve expert's recording labels the phases by."""
@@ -148,7 +156,7 @@ class _ValveTask:
     def demonstration(self, seed: int) -> Demonstration:
         from scenarios.expert import ANGLED_YAW
 
-        demo = self.recorder._demo(self.world, self.rows, self.force, "perpendicular", seed)
+        demo = self.recorder._demo(self.world, self.rows, self.force, "perpendicular", seed, self.contact)
         reach = np.flatnonzero(demo.phase != "approach")
         yaw = float(demo.x[reach[0] if reach.size else -1, 3])
         strategy = "angled" if abs(yaw) > ANGLED_YAW / 2 else "perpendicular"

@@ -52,7 +52,8 @@ def test_replayed_teleop_recordings_train_a_pick_skill_the_executor_runs(tmp_pat
 
 
 #: valve pilots in calm water (attempt seeds of one session); the last one slow, hesitant, roundabout
-VALVE_PILOTS = [(40, {}), (41, {"speed": 1.2}), (42, {"speed": 0.7, "pauses": 2, "detour": 0.3})]
+#: (its seed one whose attempt loses the grip once, as measured: 38.8 s and two engagements)
+VALVE_PILOTS = [(40, {}), (41, {"speed": 1.2}), (47, {"speed": 0.7, "pauses": 2, "detour": 0.3})]
 
 
 def test_replayed_teleop_recordings_train_a_valve_skill_the_executor_runs(tmp_path):
