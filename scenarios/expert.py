@@ -440,12 +440,12 @@ def contact_record(
     """What the trainer fits the valve frame from (``fit_valve_frame``), at a contact.
 
     The robot's tip estimate relative to the detected target (``target`` (3,), the smoothed
-    detected position, and the detected heading), and the same tip as the recording stores
-    it (the valve frame of the demonstration's ``x``): their difference maps the detection
-    onto the frame the demonstrations were recorded in, navigation error included.
+    detected position, and the detected heading), and where the tip truly touched the bar in
+    the valve frame (the teacher knows the world): the navigation error common to the tip
+    estimate and the detection stays out of the fit, which is the detector's own offset.
     """
     in_target = rot_z(float(obs.target_pose[5])).T @ (np.asarray(obs.ee_pose[:3], float) - target)
-    return in_target, scenario.to_valve_frame(obs.ee_pose[:3])
+    return in_target, scenario.to_valve_frame(scenario.robot.arm.tip_pose()[0])
 
 
 def record_valve(
