@@ -6,8 +6,16 @@ regime-blended p-DMP of Santos et al.) and a torque-limited turning controller.
 
 from .._registry import Task
 from .config import TURN_ANGLE, VALVE_KINDS, ValveConfig
-from .fit import PDMP_KIND, SINGLE_KIND, fit_valve_skills, group_by_regime, training_jobs, valve_segment
-from .metrics import DMPFit, ValveMetrics, ValveSwitches
+from .fit import (
+    PDMP_KIND,
+    SINGLE_KIND,
+    fit_valve_frame,
+    fit_valve_skills,
+    group_by_regime,
+    training_jobs,
+    valve_segment,
+)
+from .metrics import VALVE_FRAME_KEY, DMPFit, ValveFrameFit, ValveMetrics, ValveSwitches
 from .skill import Recovery, Turn, ValveSkill
 from .state import DOF_NAMES, ValveState
 from .switches import fit_contact_force, fit_reach_distance, fit_switches, fit_turn_rate
@@ -20,9 +28,11 @@ __all__ = [
     "SINGLE_KIND",
     "TASK",
     "TURN_ANGLE",
+    "VALVE_FRAME_KEY",
     "Turn",
     "VALVE_KINDS",
     "ValveConfig",
+    "ValveFrameFit",
     "ValveMetrics",
     "ValveSkill",
     "ValveState",
@@ -31,6 +41,7 @@ __all__ = [
     "fit_reach_distance",
     "fit_switches",
     "fit_turn_rate",
+    "fit_valve_frame",
     "fit_valve_skills",
     "group_by_regime",
     "valve_segment",
