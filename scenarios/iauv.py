@@ -276,7 +276,7 @@ class IAUV:
     def _navigation_prior(self) -> tuple[NDArray[np.float64], float, float]:
         """The filter's start: the true pose, the AHRS heading bias and a seeded prior error.
 
-        The error (``nav_prior_position_std`` m per axis, ``nav_prior_heading_std`` rad) has a
+        The error (``nav_prior_position_std`` m in x and y, ``nav_prior_heading_std`` rad) has a
         stream of its own (``[seed, 32]``), so it shifts no other draw; the filter is told
         those standard deviations.  Returns the pose (6,) and the two figures.
         """
@@ -285,7 +285,9 @@ class IAUV:
         start[5] += self.nav_sensors.heading_bias
         prior = np.random.default_rng([self.seed, 32])
         if nz.nav_prior_position_std:
-            start[:3] += prior.normal(0.0, nz.nav_prior_position_std, 3)
+            # horizontal only: the filter takes its first depth from the pressure sensor, as a
+            # vehicle's navigation does at the surface or at a known depth
+            start[:2] += prior.normal(0.0, nz.nav_prior_position_std, 3)[:2]
         if nz.nav_prior_heading_std:
             start[5] += float(prior.normal(0.0, nz.nav_prior_heading_std))
         return start, nz.nav_prior_position_std, nz.nav_prior_heading_std

@@ -13,9 +13,9 @@ pressure sensor and a USBL fused by an EKF):
 * **USBL** fixes (optional, low rate) measure the position with white noise.
 
 The filter starts from a prior that is off the true pose by a seeded error
-(``nav_prior_position_std`` per axis, ``nav_prior_heading_std``; 3 cm and 2
-degrees by default, the fix a vehicle has when it starts its intervention).  The
-depth sensor and the AHRS heading correct their parts within a few updates; the
+(``nav_prior_position_std`` in x and y, ``nav_prior_heading_std``; 3 cm and 2
+degrees by default, the fix a vehicle has when it starts its intervention; its first
+depth is the pressure sensor's).  The AHRS heading corrects its part within a few updates; the
 horizontal error stays until a USBL fix arrives (none by default): it is an offset
 of the whole navigation frame, and the detections, placed in the world with the
 same estimate, carry it too.

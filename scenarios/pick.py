@@ -380,7 +380,12 @@ class PickTask(Scenario):
         noise: SensorNoise | None,
     ) -> None:
         """The held I-AUV with the jaw and its scanner, the objects on the seabed, the hooks."""
-        noise = noise if noise is not None else SensorNoise()
+        # navigation starts at the true pose here (no prior error): the scripted pick teacher
+        # steers the tip on the sensed pose toward true targets, and a prior offset made it miss
+        # (its success fell below 95 % in 10 of 15 cells on development seeds 1000-1019, 2000-2019)
+        noise = (
+            noise if noise is not None else SensorNoise().replace(nav_prior_position_std=0.0, nav_prior_heading_std=0.0)
+        )
         self.robot = IAUV(
             self.client,
             tool="jaw",

@@ -51,7 +51,7 @@ class SensorNoise:
     (white heading noise, rad), ``ahrs_heading_bias`` (std of the initial
     heading bias, rad), ``ahrs_heading_drift`` (random walk of that bias,
     rad/sqrt(s)); ``depth_std`` (m); ``usbl_std`` (m) and ``usbl_rate`` (Hz, 0:
-    no USBL); ``nav_prior_position_std`` (m per axis) and ``nav_prior_heading_std``
+    no USBL); ``nav_prior_position_std`` (m in x and y; the first depth is the pressure sensor's) and ``nav_prior_heading_std``
     (rad) of the seeded error of the navigation filter's starting pose.
 
     Arm and wrist: ``encoder_std`` (rad), ``encoder_resolution`` (rad per

@@ -93,7 +93,7 @@ def test_navigation_starts_off_the_true_pose_by_a_seeded_error():
 
 
 def test_the_filter_corrects_the_prior_with_what_it_senses():
-    """Depth and the AHRS heading are absolute: their parts of the prior error go; x, y stay (no USBL)."""
+    """The first depth is the pressure sensor's; the AHRS heading removes the heading error; x, y stay (no USBL)."""
     nz = SensorNoise().exact_navigation().replace(nav_prior_position_std=0.03, nav_prior_heading_std=0.05)
     r = IAUV(seed=2, noise=nz, hold_vehicle=True)
     try:
@@ -103,7 +103,7 @@ def test_the_filter_corrects_the_prior_with_what_it_senses():
     finally:
         r.close()
     assert abs(e0[5]) > 0.005 and abs(e1[5]) < 0.1 * abs(e0[5])
-    assert abs(e0[2]) > 0.002 and abs(e1[2]) < 0.1 * abs(e0[2])
+    assert e0[2] == 0.0 and abs(e1[2]) < 1e-3  # the first depth is the pressure sensor's
     assert np.allclose(e1[:2], e0[:2], atol=1e-3)  # unobservable without a position fix
 
 

@@ -33,6 +33,7 @@ from missions.teleop import (
 )
 from scenarios.expert import phase_from_distance, regime_level
 from scenarios.expert_pick import phases_from_distance
+from scenarios.sensors import SensorNoise
 
 PHASES = ("approach", "reach", "manipulation")
 
@@ -382,7 +383,9 @@ def test_the_valve_demonstration_carries_the_experts_labels(valve_run):
 def test_a_hand_written_script_drives_the_world(tmp_path):
     p = tmp_path / "hand.jsonl"
     p.write_text('{"t": 0.0, "tool": [0.0, 0.0, 0.05, 0.0], "gripper": true}\n{"t": 0.5}\n{"t": 1.0, "done": true}\n')
-    with TeleopSession("pick", seed=3) as s:
+    # the script's motion alone: exact navigation (the filter's start error and its corrections
+    # move the recorded tip by millimetres; tests/scenarios/test_robot_estimates.py covers them)
+    with TeleopSession("pick", seed=3, noise=SensorNoise().exact_navigation()) as s:
         z0 = s.robot.sense().ee_pose[2]
         a = s.run(ScriptedInput.from_file(p))
         assert s.robot.arm.jaw_closed
