@@ -315,7 +315,7 @@ class RunLog:
         Returns
         -------
         dict of str to dict of str to float
-            Phase (in :data:`PHASE_NAMES` order, those with ticks) to part (:data:`PARTS`) to
+            Phase (in ``PHASE_NAMES`` order, those with ticks) to part (:data:`PARTS`) to
             its mean fraction; the five add up to 1, NaN for a phase whose every tick is at rest.
         """
         if not len(self):

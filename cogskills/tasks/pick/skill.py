@@ -584,7 +584,7 @@ class PickSkill(SkillBase):
         ``path_gain * (p - tip)`` onto the played path and the servoes onto the learned roll,
         ``hand_written`` the blend onto the path, a push's extension and centre-line shift
         (their feed-forward and ``path_gain`` times their offset of the set-point), the blend
-        of the learned roll (:meth:`_pick_roll_rate`), the jaw's roll servo across the object
+        of the learned roll (``_pick_roll_rate``), the jaw's roll servo across the object
         in the lift and the hold while the jaw closes.  The skill's speed
         limit scales every part's linear velocity alike."""
         obs = ctx.obs
