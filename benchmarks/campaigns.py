@@ -330,24 +330,25 @@ def _robot_streams(vres: list, pres: list) -> dict[str, Any]:
     return robot_prec
 
 
+def _by_strategy(table: Any, vres: list, pres: list) -> dict[str, Any]:
+    """``table`` of the p-DMP's valve episodes and the pick's, with the baseline's valve as ``valve_single``."""
+    out: dict[str, Any] = table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
+    single = table([r for r in vres if r.get("strategy") == "single"]).get("valve")
+    if single:
+        out["valve_single"] = single
+    return out
+
+
 def _learned_shares(vres: list, pres: list) -> dict[str, Any]:
     from cogskills.reports import learned_share_table
 
-    shares = learned_share_table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
-    single = learned_share_table([r for r in vres if r.get("strategy") == "single"]).get("valve")
-    if single:
-        shares["valve_single"] = single
-    return shares
+    return _by_strategy(learned_share_table, vres, pres)
 
 
 def _command_splits(vres: list, pres: list) -> dict[str, Any]:
     from cogskills.reports import command_split_table
 
-    splits = command_split_table([r for r in vres if r.get("strategy") == "pdmp"] + pres)
-    single = command_split_table([r for r in vres if r.get("strategy") == "single"]).get("valve")
-    if single:
-        splits["valve_single"] = single
-    return splits
+    return _by_strategy(command_split_table, vres, pres)
 
 
 def main(argv: list[str] | None = None) -> int:

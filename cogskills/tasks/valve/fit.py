@@ -104,6 +104,22 @@ TURN_ONSET = 0.15
 TURN_STEP = 0.003
 
 
+def reach_start(d: Demonstration) -> int:
+    """Index of a demonstration's first sample out of the approach (its reach starts there).
+
+    Raises
+    ------
+    ValidationError
+        When the demonstration has no per-sample phase or never leaves the approach.
+    """
+    if d.phase is None:
+        raise ValidationError("this demonstration has no per-sample phase; pass phase=... when creating it")
+    out_of_approach = np.flatnonzero(np.asarray(d.phase) != "approach")
+    if out_of_approach.size == 0:
+        raise ValidationError("the demonstration never leaves the approach")
+    return int(out_of_approach[0])
+
+
 def valve_segment(d: Demonstration, phase: str) -> Demonstration:
     """The approach or the reach of a valve demonstration as one contiguous movement.
 
@@ -125,13 +141,8 @@ def valve_segment(d: Demonstration, phase: str) -> Demonstration:
         segment has fewer than 3 samples.
     """
     PHASES.check(phase)
-    if d.phase is None:
-        raise ValidationError("this demonstration has no per-sample phase; pass phase=... when creating it")
+    i_r = reach_start(d)
     lab = np.asarray(d.phase)
-    out_of_approach = np.flatnonzero(lab != "approach")
-    if out_of_approach.size == 0:
-        raise ValidationError("the demonstration never leaves the approach")
-    i_r = int(out_of_approach[0])
     if phase == "approach":
         lo, hi = 0, i_r + 1
     elif phase == "reach":

@@ -61,15 +61,9 @@ def contact_event(d: Demonstration) -> tuple[int, int]:
     ValidationError
         When the demonstration has no reach (see ``valve_segment``).
     """
-    from .fit import valve_segment  # the segmenter lives with the recipe, which imports this module
+    from .fit import reach_start, valve_segment  # the segmenter lives with the recipe, which imports this module
 
-    if d.phase is None:
-        raise ValidationError("this demonstration has no per-sample phase; pass phase=... when creating it")
-    lab = np.asarray(d.phase)
-    out = np.flatnonzero(lab != "approach")
-    if out.size == 0:
-        raise ValidationError("the demonstration never leaves the approach")
-    i_r = int(out[0])
+    i_r = reach_start(d)
     return i_r, i_r + valve_segment(d, "reach").n_samples - 1
 
 
