@@ -403,7 +403,10 @@ class ValveExpert:
         v_v = np.array([_TURN_PUSH, *hold])
         scenario.robot.command_end_effector(np.concatenate([scenario.valve_rotation @ v_v, [plan.roll_rate]]))
         turned = phi - st.roll0
-        if bar_est >= TURN_ANGLE:  # the mission's turn, named once (the robot reads the same value)
+        # the mission's turn (named once; the robot reads the same value), judged on the valve's
+        # true angle: the pilot's monitor shows the task's progress, and the camera's slowly
+        # varying orientation bias left turns judged on the detected bar short of it
+        if scenario.valve_angle() >= TURN_ANGLE:
             st.state, st.retreat_until = "retreat", t + _RETREAT_TIME
         elif turned > bar_est + _SLIP or turned > _OVERTURN:
             st.state = "retract"
