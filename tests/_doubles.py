@@ -8,6 +8,8 @@ import math
 import numpy as np
 
 from cogskills.execution import RunLog
+from cogskills.skills import AttractorDMP
+from cogskills.testing import KinematicRobot
 
 
 class OffFromAfar:
@@ -39,3 +41,40 @@ def short_run_log() -> RunLog:
     log.event(1.5, "phase", phase="reach")
     log.outcome = {"completed": False, "reason": "time limit"}
     return log
+
+
+class ScriptedReachDMP(AttractorDMP):
+    """A reach 'DMP' whose velocities are known: servo the tip to ``lat`` across, then forward.
+
+    Every velocity it returns is kept in ``given``, in order.
+    """
+
+    def __init__(self, lat=(0.0, 0.025), forward=0.02, roll_rate=0.0):
+        super().__init__()
+        self.lat = np.asarray(lat, float)
+        self.forward = float(forward)
+        self.roll_rate = float(roll_rate)
+        self.duration_ = 8.0
+        self.goal_ = np.zeros(8)
+        self.given: list[np.ndarray] = []
+        self.rates: list[float] = []
+
+    def reset(self, duration=None):
+        return self
+
+    def step(self, x, xd, dt, phase_rate=1.0):
+        self.rates.append(float(phase_rate))
+        x = np.asarray(x, float)
+        v = np.zeros(8)
+        err = self.lat - x[5:7]
+        v[5:7] = np.clip(1.0 * err, -0.03, 0.03)
+        if np.linalg.norm(err) < 0.004:
+            v[4] = self.forward
+        v[7] = self.roll_rate
+        self.given.append(v.copy())
+        return x + v * dt, v
+
+
+def valve_robot(**kw):
+    """The kinematic valve robot the valve skill's tests run: the bar at the origin, the hull 2.3 m off."""
+    return KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)

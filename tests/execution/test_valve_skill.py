@@ -15,43 +15,11 @@ import pytest
 
 from cogskills import ValidationError
 from cogskills.execution import Executor, ExecutorConfig
-from cogskills.skills import AttractorDMP
 from cogskills.tasks.valve import ValveConfig
 from cogskills.testing import KinematicRobot
+from tests._doubles import ScriptedReachDMP, valve_robot
 
 _REACH = 1  # phase index of "reach" in the run log
-
-
-class _ScriptedDMP(AttractorDMP):
-    """A reach 'DMP' whose velocities are known: servo the tip to ``lat`` across, then forward.
-
-    Every velocity it returns is kept in ``given``, in order.
-    """
-
-    def __init__(self, lat=(0.0, 0.025), forward=0.02, roll_rate=0.0):
-        super().__init__()
-        self.lat = np.asarray(lat, float)
-        self.forward = float(forward)
-        self.roll_rate = float(roll_rate)
-        self.duration_ = 8.0
-        self.goal_ = np.zeros(8)
-        self.given: list[np.ndarray] = []
-        self.rates: list[float] = []
-
-    def reset(self, duration=None):
-        return self
-
-    def step(self, x, xd, dt, phase_rate=1.0):
-        self.rates.append(float(phase_rate))
-        x = np.asarray(x, float)
-        v = np.zeros(8)
-        err = self.lat - x[5:7]
-        v[5:7] = np.clip(1.0 * err, -0.03, 0.03)
-        if np.linalg.norm(err) < 0.004:
-            v[4] = self.forward
-        v[7] = self.roll_rate
-        self.given.append(v.copy())
-        return x + v * dt, v
 
 
 def _executor(memory, robot, *, scripted=None, **cfg):
@@ -73,10 +41,6 @@ def _executor(memory, robot, *, scripted=None, **cfg):
     return ex
 
 
-def _robot(**kw):
-    return KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)
-
-
 # --------------------------------------------------------------------------- validation
 @pytest.mark.parametrize("mode", ["open-loop", "", "DMP"])
 def test_reach_mode_is_validated(mode):
@@ -92,8 +56,8 @@ def test_reach_mode_default_is_guarded():
 # --------------------------------------------------------------------------- reach modes
 def _scripted_reach(memory, mode):
     """Run with a scripted reach DMP; the tool set-points sent in the reach and the DMP's outputs."""
-    scripted = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
-    res = _executor(memory, _robot(), scripted=scripted, reach_mode=mode).run()
+    scripted = ScriptedReachDMP(lat=(0.01, 0.02), roll_rate=0.01)
+    res = _executor(memory, valve_robot(), scripted=scripted, reach_mode=mode).run()
     arr = res.log.arrays()
     reach = arr["phase"][:, 0] == _REACH
     given = np.array(scripted.given)
@@ -129,18 +93,18 @@ def test_default_mode_sends_the_dmps_own_velocities_and_logs_the_share(memory):
 
 
 def test_the_reach_runs_the_dmp_at_the_coupled_pace(memory):
-    scripted = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
-    _executor(memory, _robot(), scripted=scripted).run()
+    scripted = ScriptedReachDMP(lat=(0.01, 0.02), roll_rate=0.01)
+    _executor(memory, valve_robot(), scripted=scripted).run()
     rates = np.array(scripted.rates)
     assert np.all((rates > 0) & (rates <= 1))
     assert rates.max() == 1.0  # the first tick of a phase has no commanded position yet
-    scripted_bare = _ScriptedDMP(lat=(0.01, 0.02), roll_rate=0.01)
-    _executor(memory, _robot(), scripted=scripted_bare, reach_mode="dmp").run()
+    scripted_bare = ScriptedReachDMP(lat=(0.01, 0.02), roll_rate=0.01)
+    _executor(memory, valve_robot(), scripted=scripted_bare, reach_mode="dmp").run()
     assert set(scripted_bare.rates) == {1.0}  # the bare DMP (the ablation) runs at the learned pace
 
 
 def test_dmp_mode_with_the_stored_skill_reaches_contact(memory):
-    robot = _robot()
+    robot = valve_robot()
     res = _executor(memory, robot, reach_mode="dmp").run()
     assert res.completed, res.reason
     assert robot.valve >= math.radians(88.0) - 0.05
@@ -179,7 +143,7 @@ def test_regrasp_backs_off_and_looks_again_before_reaching(memory):
 
 
 def test_regrasp_without_a_detector_still_reaches_again(memory):
-    robot = _robot(slip_first_grip=True)
+    robot = valve_robot(slip_first_grip=True)
     assert not hasattr(robot, "redetect")
     res = _executor(memory, robot).run()
     assert res.completed, res.reason
@@ -256,8 +220,8 @@ def test_slip_torque_is_validated():
 # --------------------------------------------------------------------------- turning
 def test_grip_point_turns_with_the_bar(memory):
     """Gripped off the axis, the tip follows the bar's circle (closed form), not the contact point."""
-    scripted = _ScriptedDMP(lat=(0.0, 0.025))
-    robot = _robot()
+    scripted = ScriptedReachDMP(lat=(0.0, 0.025))
+    robot = valve_robot()
     ex = _executor(memory, robot, scripted=scripted, reach_mode="dmp")
     res = ex.run()
     assert res.completed, res.reason

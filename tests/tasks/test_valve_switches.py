@@ -11,7 +11,6 @@ import pytest
 from cogskills.data import Demonstration
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.memory import SkillMemory
-from cogskills.skills import AttractorDMP
 from cogskills.tasks.valve import (
     ValveConfig,
     ValveMetrics,
@@ -23,8 +22,9 @@ from cogskills.tasks.valve import (
 )
 from cogskills.tasks.valve.state import DOF_NAMES, EE_ROLL
 from cogskills.tasks.valve.switches import BAND_Z, CONTACT_QUANTILE, NOISE_Z, contact_event
-from cogskills.testing import KinematicRobot, demo_set
+from cogskills.testing import demo_set
 from cogskills.validation import ValidationError
+from tests._doubles import ScriptedReachDMP, valve_robot
 
 #: sample time of the synthetic recordings, s (the 0.3 s guard before the contact falls between samples)
 DT = 0.08
@@ -178,30 +178,9 @@ def test_the_fitted_switches_are_stored_with_every_valve_skill(fitted_url, kind,
 
 
 # --------------------------------------------------------------------------- the skill switches at them
-class _ScriptedDMP(AttractorDMP):
-    """Stands in for the stored reach DMP: centre the tip, then push on at 2 cm/s (known force ramp)."""
-
-    def __init__(self):
-        super().__init__()
-        self.duration_ = 8.0
-        self.goal_ = np.zeros(8)
-
-    def reset(self, duration=None):
-        return self
-
-    def step(self, x, xd, dt, phase_rate=1.0):
-        x = np.asarray(x, float)
-        v = np.zeros(8)
-        err = -x[5:7]
-        v[5:7] = np.clip(err, -0.03, 0.03)
-        if np.linalg.norm(err) < 0.004:
-            v[4] = 0.02
-        return x + v * dt, v
-
-
 def _run_reach(memory, switches):
     """Run the valve task with the scripted reach whose skill's metrics hold ``switches``."""
-    robot = KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0))
+    robot = valve_robot()
     ex = Executor(
         robot,
         memory,
@@ -216,7 +195,7 @@ def _run_reach(memory, switches):
         ans = real(phase, kind, *args, **kwargs)
         metrics = {**(ans.metrics or {}), "switches": switches}
         if phase == "reach":
-            return dataclasses.replace(ans, model=_ScriptedDMP(), metrics=metrics)
+            return dataclasses.replace(ans, model=ScriptedReachDMP(lat=(0.0, 0.0)), metrics=metrics)
         return dataclasses.replace(ans, metrics=metrics)
 
     ex.probe_phase = probe
