@@ -26,10 +26,11 @@ from cogskills.testing import KinematicRobot
 from cogskills.validation import ValidationError
 
 PICK_TARGET = (0.6, 0.0, -0.4)
-#: the hand-written fraction measured in these kinematic worlds (the blend onto the GMR path and
-#: the jaw's roll servo in the pick: 0.137 in the approach, 0.062 in the reach; none in the valve's
-#: DMP phases), each with a margin: the target is at most 10 % in the approach and the reach
-HAND_WRITTEN_PICK = {"approach": 0.2, "reach": 0.1}
+#: the hand-written fraction measured in these kinematic worlds (none in the pick, whose learned
+#: path is placed between the tip and its goal by the start-goal map, the coupling part; none in
+#: the valve's DMP phases), each with a margin: the target is at most 10 % in the approach and
+#: the reach
+HAND_WRITTEN_PICK = {"approach": 0.01, "reach": 0.01, "manipulation": 0.01}
 HAND_WRITTEN_VALVE = {"approach": 0.01, "reach": 0.01}
 #: the same in the simulated world (box, top grasp, world seed 700, four expert recordings): the
 #: blends onto the learned tip path and roll and the jaw's settling, measured 0.31 in the approach
@@ -160,6 +161,23 @@ def test_a_pick_episode_splits_every_phase(memory):
     # measured on this world: HAND_WRITTEN_PICK below
     for phase, bound in HAND_WRITTEN_PICK.items():
         assert split[phase]["hand_written"] <= bound, (phase, split[phase])
+
+
+def test_a_pick_started_off_the_demonstrated_start_adapts_it_by_the_models_coupling(memory):
+    """The tip starts 11 cm off where the first run started: the approach's start-goal adaptation
+    (coupling) grows with the offset (measured 0.15 -> 0.29), the learned path's own velocity
+    (model) carries the rest, and nothing is hand-written."""
+    split = {}
+    for key, ee in (("near", (0.6, 0.0, 0.0)), ("off", (0.6, 0.1, 0.05))):
+        robot = KinematicRobot(target=PICK_TARGET, vehicle=(0.0, 0.0, 0.0, 0.0), ee_offset=ee)
+        res = Executor(robot, memory, action="pick-up", object="box", grasp="top").run()
+        assert res.completed, res.reason
+        _sums_hold(res.log)
+        split[key] = res.log.command_split()
+    assert split["off"]["approach"]["coupling"] > split["near"]["approach"]["coupling"] + 0.1
+    assert split["off"]["approach"]["model"] > 0.5
+    for phase in ("approach", "reach", "manipulation"):
+        assert split["off"][phase]["hand_written"] <= 0.01, (phase, split["off"][phase])
 
 
 def test_a_valve_episode_splits_every_phase_and_the_turn_is_hand_written(memory):

@@ -403,8 +403,10 @@ def test_a_faithful_push_is_the_models_command_and_an_extension_is_not(push_url)
     assert set(split) == {"approach", "reach", "manipulation"}
     # measured: 0.97 model, 0.03 tracking, 0.00 hand-written in a faithful push
     assert split["manipulation"]["model"] > 0.9 and split["manipulation"]["hand_written"] < 0.01
-    # measured: 0.19 hand-written in the approach (the blend from where the tip starts onto the path)
-    assert 0.1 < split["approach"]["hand_written"] < 0.3
+    # the approach starts off the demonstrated start: the path's start-goal map adapts it (coupling,
+    # measured 0.16), nothing hand-written (a minimum-jerk blend made 0.19 of it before)
+    assert split["approach"]["hand_written"] < 0.01
+    assert split["approach"]["coupling"] > 0.05, split["approach"]
     # the skill's speed limit slows every part alike: the reach never exceeds it, the safety layer adds nothing
     a = res.log.arrays()
     reach = a["phase"][:, 0] == 1

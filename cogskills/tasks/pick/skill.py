@@ -14,10 +14,15 @@ keeps its distance from the face).
 
 Pick-up: the GMR mean tip path of each phase (relative to the grasp point,
 mirrored to the task's side) is replayed in ``duration_mean`` seconds from
-the current tip, blended onto the grasp point.  The jaw's roll in the approach
-and the reach follows the GMR of ``theta[3]`` (the demonstrated roll joint) the
-same way: its course, ending at the roll that closes the jaw across the sensed
-object's narrow side, blended from the joint's angle at the phase's start.
+the current tip to the phase's goal, in the frame of its start and goal
+(:class:`~cogskills.tasks.pick._path.PlacedPath`: the demonstrated path spatially
+scaled as a DMP's, so it starts on the tip; the approach and the lift end where
+the learned path ends relative to the grasp point, the reach on the grasp point
+itself).  The jaw's roll in the approach and the reach follows the GMR of
+``theta[3]`` (the demonstrated roll joint) the same way: its course, ending at the
+roll that closes the jaw across the sensed object's narrow side, its start's offset
+carried by the tip path's progress.  In the lift the closed jaw plays the learned
+roll's course from where it is.
 
 Push (``docs/autonomy.md``, "pick skill: push"): the reach and the push run
 along the asked direction, as demonstrated, and the push is closed on the
@@ -64,7 +69,6 @@ from enum import Enum
 import numpy as np
 from numpy.typing import NDArray
 
-from ...execution._common import _smooth
 from ...execution._config import ExecutorConfig
 from ...execution._frames import PICK_DOFS, carry_grasp_over, grasp_point, jaw_roll_error, pick_side
 from ...execution._skill import Command, SkillBase, SkillContext
@@ -72,11 +76,13 @@ from ...execution._target import TargetFilter
 from ...geometry import rot_z
 from ...skills import GMMSkill
 from ...validation import ValidationError
+from ._path import FRAME_MIN, PlacedPath
 from .config import PickConfig
 from .metrics import PickMetrics
 
 __all__ = [
     "DEFAULT_DURATION",
+    "FRAME_MIN",
     "PATH_GAIN",
     "PUSH_AGAIN",
     "PUSH_CENTRE_GAIN",
@@ -451,33 +457,34 @@ class PickSkill(SkillBase):
 
     def _ref(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The played path's point (3,) and velocity (3,) ``tp`` seconds in (see :meth:`_ref_parts`)."""
-        p, v_model, v_blend = self._ref_parts(tp)
-        return p, v_model + v_blend
+        p, v_model, v_coupling, v_blend = self._ref_parts(tp)
+        return p, v_model + v_coupling + v_blend
 
-    def _ref_parts(self, tp: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """The played path ``tp`` seconds in: its point (3,), the GMR path's own velocity (3,)
-        and the velocity of the hand-written minimum-jerk blend onto it (3,).
+    def _goal(self) -> NDArray[np.float64]:
+        """Where the played path ends (3,): the reach on the grasp point itself (``d = 0``),
+        every other phase where the learned path ends relative to it."""
+        if self.phase == "reach":
+            return np.array(self.grasp_target, float)
+        out: NDArray[np.float64] = self.grasp_target + self.mirror * self.ref[-1]
+        return out
 
-        The played path is the GMR mean path (mirrored, placed on the grasp point) blended
-        from where the tip started (and, in the reach, pinned onto the grasp point itself)."""
-        n = self.ref.shape[0] - 1
-        s = min(max(tp / self.duration, 0.0), 1.0)
-        f = s * n
-        i = min(int(f), n - 1)
-        a = f - i
-        rel = (1 - a) * self.ref[i] + a * self.ref[i + 1]
-        drel = (self.ref[i + 1] - self.ref[i]) * n / self.duration if s < 1.0 else np.zeros(3)
-        off = self.p0 - self.grasp_target - self.mirror * self.ref[0]
-        b = _smooth(s)
-        db = (30 * s * s * (1 - s) ** 2) / self.duration if s < 1.0 else 0.0
-        p = self.grasp_target + self.mirror * rel + off * (1 - b)
-        v_model = self.mirror * drel
-        v_blend = -off * db
-        if self.phase == "reach":  # the reach ends on the grasp point itself (d = 0)
-            end = self.mirror * self.ref[-1]
-            p = p - end * b
-            v_blend = v_blend - end * db
-        return p, v_model, v_blend
+    def _placed(self) -> PlacedPath:
+        """The phase's learned path placed from the tip at entry to :meth:`_goal` (the goal
+        follows the grasp point, so it is placed anew each tick)."""
+        return PlacedPath.place(self.ref, self.mirror, self.p0, self._goal(), self.duration)
+
+    def _ref_parts(self, tp: float) -> tuple[NDArray[np.float64], ...]:
+        """The played path ``tp`` seconds in: its point (3,), the GMR path's own velocity (3,),
+        its start-goal adaptation's (3,, ``coupling``) and the velocity of the hand-written
+        blend that stands in for it on a path without extent (3,).
+
+        The GMR mean path (mirrored, placed on the grasp point) is played from where the tip
+        started to the phase's goal in its start-goal frame (:class:`PlacedPath`, a DMP's
+        spatial scaling); the reach's goal is the grasp point itself."""
+        path = self._placed()
+        p, v_model, v_adapt = path.point(tp)
+        zero = np.zeros(3)
+        return (p, v_model, v_adapt, zero) if path.framed else (p, v_model, zero, v_adapt)
 
     def _push_again(self, ctx: SkillContext, ps: _PushState) -> bool:
         """Make the ended push again?  Once it is short, seen afresh, and pushes are left; logged."""
@@ -510,19 +517,28 @@ class PickSkill(SkillBase):
         want = self.mirror[1] * float(np.interp(s * n, np.arange(n + 1), self.roll_ref))
         return float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
 
-    def _pick_roll_rate(self, ctx: SkillContext, tp: float) -> tuple[float, float, float]:
-        """The pick-up's approach and reach turn the jaw along the learned roll (GMR of theta[3]).
+    def _pick_roll_rate(self, ctx: SkillContext, tp: float) -> dict[str, float]:
+        r"""The pick-up's approach and reach turn the jaw along the learned roll (GMR of theta[3]).
 
         The path is placed like the tip's: it ends at the roll that closes the jaw across the
-        sensed object's narrow side (the roll joint now plus
+        sensed object's narrow side, :math:`\phi_g` (the roll joint now plus
         :func:`~cogskills.execution.jaw_roll_error` of the detected heading: the goal on the
-        perceived object), runs the demonstrated roll's course (mirrored to the side) and is
-        blended from the joint's angle at the phase's entry.  Returns the GMR roll's own rate
-        (the model's), the blend's rate (hand-written) and the servo onto the path (tracking),
-        rad/s; a skill without the learned roll servoes across the object (all hand-written)."""
+        perceived object), runs the demonstrated roll's course :math:`\rho(s)` (mirrored to the
+        side, relative to its end) and starts at the joint's angle at the phase's entry
+        :math:`\phi_0`, the start's offset carried by the tip path's progress
+        :math:`\lambda(s)` (:meth:`PlacedPath.progress`, the phase the roll shares with the tip):
+
+        .. math::
+
+            \phi(s) = \phi_g + \rho(s) + (\phi_0 - \phi_g - \rho(0))\, \lambda(s).
+
+        Returns the rates (rad/s) by part: ``model`` the learned course's own, ``coupling`` the
+        start-goal adaptation (``hand_written`` on a tip path without extent, see
+        :class:`PlacedPath`), ``tracking`` the servo onto :math:`\phi`; a skill without the
+        learned roll servoes across the object (all hand-written)."""
         obs = ctx.obs
         if self.roll_ref is None or obs.joint_positions.size < 4:
-            return 0.0, self._roll_rate(ctx), 0.0
+            return {"hand_written": self._roll_rate(ctx)}
         angles = ctx.target.angles
         yaw = 0.0 if angles is None else float(angles[2])
         joint = float(obs.joint_positions[3])
@@ -533,11 +549,33 @@ class PickSkill(SkillBase):
         i = min(int(s * n), n - 1)
         rate = float(ref[i + 1] - ref[i]) * n / self.duration if s < 1.0 else 0.0
         off = self.roll0 - goal - float(ref[0])
-        b = _smooth(s)
-        db = (30 * s * s * (1 - s) ** 2) / self.duration if s < 1.0 else 0.0
-        want = goal + float(np.interp(s * n, np.arange(n + 1), ref)) + off * (1 - b)
+        path = self._placed()
+        lam, dlam = path.progress(tp)
+        want = goal + float(np.interp(s * n, np.arange(n + 1), ref)) + off * lam
         servo = float(np.clip(ROLL_GAIN * (want - joint), -ROLL_RATE, ROLL_RATE))
-        return rate, -off * db, servo
+        adapt = "coupling" if path.framed else "hand_written"
+        return {"model": rate, adapt: off * dlam, "tracking": servo}
+
+    def _lift_roll_rate(self, ctx: SkillContext, tp: float) -> dict[str, float]:
+        r"""The lift turns the closed jaw along the learned roll (GMR of theta[3]) from where it is.
+
+        The demonstrated roll's course (mirrored to the side) is played from the joint's angle
+        :math:`\phi_0` when the jaw has closed, :math:`\phi(s) = \phi_0 + \rho(s) - \rho(0)`:
+        the jaw holds the object, so the course is the demonstrations' and its start the
+        joint's.  Returns the rates (rad/s) by part: ``model`` the course's own, ``tracking``
+        the servo onto :math:`\phi`; a skill without the learned roll servoes across the
+        object it holds (hand-written)."""
+        obs = ctx.obs
+        if self.roll_ref is None or obs.joint_positions.size < 4:
+            return {"hand_written": self._roll_rate(ctx)}
+        ref = self.mirror[1] * (self.roll_ref - self.roll_ref[0])
+        n = ref.shape[0] - 1
+        s = min(max(tp / self.duration, 0.0), 1.0)
+        i = min(int(s * n), n - 1)
+        rate = float(ref[i + 1] - ref[i]) * n / self.duration if s < 1.0 else 0.0
+        want = self.roll0 + float(np.interp(s * n, np.arange(n + 1), ref))
+        servo = float(np.clip(ROLL_GAIN * (want - float(obs.joint_positions[3])), -ROLL_RATE, ROLL_RATE))
+        return {"model": rate, "tracking": servo}
 
     def _roll_rate(self, ctx: SkillContext) -> float:
         """Turn the jaw so it closes across the target's narrow side (sensed target yaw)."""
@@ -547,8 +585,8 @@ class PickSkill(SkillBase):
         return float(np.clip(ROLL_GAIN * err, -ROLL_RATE, ROLL_RATE))
 
     def _push_setpoint(self, ctx: SkillContext, ps: _PushState) -> tuple[NDArray[np.float64], ...]:
-        """The closed-loop push this tick: the played path's point (3,), its GMR velocity (3,) and
-        blend velocity (3,), the push's own offset of the set-point from that path (3,: the
+        """The closed-loop push this tick: the played path's point (3,), its GMR velocity (3,),
+        its start-goal adaptation (3,) and blend velocity (3,), the push's own offset of the set-point from that path (3,: the
         extension along the axis and the centre-line shift) and its own feed-forward (3,: the
         extension speed)."""
         obs = ctx.obs
@@ -559,11 +597,11 @@ class PickSkill(SkillBase):
         hold = self.clock >= ps.s_end * self.duration and not ps.finished
         zero = np.zeros(3)
         if hold:
-            p, _, _ = self._ref_parts(ps.s_end * self.duration)
+            p = self._ref_parts(ps.s_end * self.duration)[0]
             offset = ps.axis * ps.extension + shift
             if ps.should_extend(tip, tgt, p + offset):
                 ps.extension += ps.speed * self.cfg.dt
-                return p, zero, zero, offset + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
+                return p, zero, zero, zero, offset + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
             ctx.log.event(
                 obs.time,
                 "push end",
@@ -572,21 +610,22 @@ class PickSkill(SkillBase):
                 goal=ps.goal(),
                 extension=ps.extension,
             )
-        p, v_model, v_blend = self._ref_parts(self.clock)
+        p, v_model, v_coupling, v_blend = self._ref_parts(self.clock)
         self.clock += self.cfg.dt
-        return p, v_model, v_blend, ps.axis * ps.extension + shift, zero
+        return p, v_model, v_coupling, v_blend, ps.axis * ps.extension + shift, zero
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
         """Track the re-targeted tip path; close the jaw, hold the roll, end the phase at the path's end.
 
         The end-effector command is split into its parts (:attr:`Command.parts`): ``model``
-        the GMR path's own velocity and the learned roll's rate, ``tracking`` the pull
-        ``path_gain * (p - tip)`` onto the played path and the servoes onto the learned roll,
-        ``hand_written`` the blend onto the path, a push's extension and centre-line shift
-        (their feed-forward and ``path_gain`` times their offset of the set-point), the blend
-        of the learned roll (``_pick_roll_rate``), the jaw's roll servo across the object
-        in the lift and the hold while the jaw closes.  The skill's speed
-        limit scales every part's linear velocity alike."""
+        the GMR path's own velocity and the learned roll's rate, ``coupling`` the start-goal
+        adaptation of the learned path and roll (:class:`~cogskills.tasks.pick._path.PlacedPath`),
+        ``tracking`` the pull ``path_gain * (p - tip)`` onto the played path and the servoes
+        onto the learned roll, ``hand_written`` a push's extension and centre-line shift
+        (their feed-forward and ``path_gain`` times their offset of the set-point), the
+        minimum-jerk blend on a path without extent and the roll servo across the object of a
+        skill without the learned roll.  Nothing moves while the jaw closes.  The skill's
+        speed limit scales every part's linear velocity alike."""
         obs = ctx.obs
         act = ctx.task.action
         grip = True if (act == "push" or phase == "manipulation") else False
@@ -596,9 +635,9 @@ class PickSkill(SkillBase):
             if self.wait <= 0 and isinstance(ctx.target, TargetFilter):
                 ctx.target.carry(obs)  # the jaw holds the object: it moves with the tool from here
             # the lift starts when the jaw has closed: the phase clock restarts; the model's path
-            # starts here (the tip on its first point, at rest)
-            hold = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._roll_rate(ctx)])
-            return Command.from_parts({"hand_written": hold}, vehicle=False, gripper=grip, restart_clock=True)
+            # (and the learned roll's course) starts here, the tip on its first point, at rest
+            self.roll0 = float(obs.joint_positions[3]) if obs.joint_positions.size >= 4 else 0.0
+            return Command.from_parts({"hand_written": np.zeros(8)}, vehicle=False, gripper=grip, restart_clock=True)
         kp = self.pick.path_gain
         seen = _last_seen(ctx)
         if self.phase == "reach" and seen > self._seen_at:
@@ -608,26 +647,27 @@ class PickSkill(SkillBase):
         tip = np.asarray(obs.ee_pose[:3], float)
         zero = np.zeros(3)
         if self.push is not None:
-            p, v_model, v_blend, offset, v_own = self._push_setpoint(ctx, self.push)
+            p, v_model, v_coupling, v_blend, offset, v_own = self._push_setpoint(ctx, self.push)
             t_path = self.clock
         else:
-            p, v_model, v_blend = self._ref_parts(tp)
+            p, v_model, v_coupling, v_blend = self._ref_parts(tp)
             offset, v_own, t_path = zero, zero, tp
         lin = {
             "model": v_model,
+            "coupling": v_coupling,
             "tracking": kp * (p - tip),
             "hand_written": v_blend + v_own + kp * offset,
         }
         vmax = self.pick.reach_speed if phase == "reach" else self.cfg.ee_speed_limit
         n = float(np.linalg.norm(sum(lin.values())))
         scale = vmax / n if n > vmax else 1.0  # the skill's speed limit slows every part alike
-        roll = {"model": 0.0, "tracking": 0.0, "hand_written": 0.0}
+        roll = {"model": 0.0, "coupling": 0.0, "tracking": 0.0, "hand_written": 0.0}
         if act == "push":
             roll["tracking"] = self._push_roll_rate(ctx, t_path)
         elif phase in ("approach", "reach"):
-            roll["model"], roll["hand_written"], roll["tracking"] = self._pick_roll_rate(ctx, tp)
-        else:  # the lift: the closed jaw keeps across the object it holds
-            roll["hand_written"] = self._roll_rate(ctx)
+            roll.update(self._pick_roll_rate(ctx, tp))
+        else:  # the lift: the closed jaw turns as the demonstrations' did, from where it is
+            roll.update(self._lift_roll_rate(ctx, tp))
         parts = {k: np.array([0.0, 0.0, 0.0, 0.0, *(scale * lin[k]), roll[k]]) for k in lin}
         cmd = Command.from_parts(parts, vehicle=False, gripper=grip)
         err = float(np.linalg.norm(p + offset - tip))
