@@ -159,3 +159,26 @@ def test_the_approachs_roll_start_offset_is_the_couplings():
     assert set(got) == {"model", "coupling", "tracking"}
     assert got["model"] == pytest.approx(0.2 / DURATION)
     assert abs(got["coupling"]) > 0.05
+
+
+# --------------------------------------------------------------------------- the path's time scaling
+def test_a_start_far_off_stretches_the_path_to_the_speed_limit_and_no_further():
+    from cogskills.tasks.pick._path import PlacedPath
+
+    ref, mirror = _path(), np.ones(3)
+    learned = float(np.linalg.norm(np.diff(ref, axis=0), axis=1).max()) * (N - 1) / DURATION
+    goal = GRASP + ref[-1]
+    same = PlacedPath.place(ref, mirror, GRASP + ref[0], goal, DURATION)
+    assert same.stretch(0.5 * learned) == 1.0  # as fast as it was learned: played in its time
+    near = PlacedPath.place(ref, mirror, GRASP + ref[0] + 0.01, goal, DURATION)
+    assert 1.0 < near.stretch(0.5 * learned) < 1.05  # 1 cm off: a little faster than learned
+    assert near.stretch(1.1 * learned) == 1.0  # but under the limit
+    far = PlacedPath.place(ref, mirror, GRASP + ref[0] + np.array([0.0, 0.5, 0.3]), goal, DURATION)
+    k = far.stretch(learned)
+    assert k > 1.5
+    slow = PlacedPath(far.rel, far.goal, far.offset, far.direction, k * DURATION)
+    ts = (np.arange(N - 1) + 0.5) / (N - 1) * slow.duration
+    top = max(float(np.linalg.norm(sum(slow.point(t)[1:]))) for t in ts)
+    assert top == pytest.approx(learned, rel=1e-9)
+    # a limit above the played path's speed leaves it as it is
+    assert far.stretch(10.0) == 1.0

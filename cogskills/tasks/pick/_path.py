@@ -98,13 +98,33 @@ class PlacedPath:
         i = min(int(s * n), n - 1)
         return s, i, s * n - i
 
+    def _lambdas(self) -> NDArray[np.float64]:
+        """The progress :math:`\\lambda` at the path's samples (n + 1,)."""
+        if self.direction is None:
+            s = np.linspace(0.0, 1.0, self.rel.shape[0])
+            return np.asarray(1.0 - s**3 * (10 - 15 * s + 6 * s * s), float)
+        return np.asarray(self.rel @ self.direction, float)
+
+    def stretch(self, limit: float) -> float:
+        """How much longer (a factor >= 1) the path must be played so that its top speed is
+        no more than the learned path's or ``limit`` (m/s), whichever is larger.
+
+        A DMP's temporal scaling: a start far off the demonstrated one makes the adaptation
+        carry more than the learned path does, in step with it; played in the learned time
+        the set-point would run ahead of a tip held to the skill's speed limit."""
+        n = self.rel.shape[0] - 1
+        p = self.rel + self._lambdas()[:, None] * self.offset
+        played = float(np.linalg.norm(np.diff(p, axis=0), axis=1).max()) * n / self.duration
+        learned = float(np.linalg.norm(np.diff(self.rel, axis=0), axis=1).max()) * n / self.duration
+        return max(1.0, played / max(learned, float(limit)))
+
     def progress(self, tp: float) -> tuple[float, float]:
         """The path's progress :math:`\\lambda` toward its end ``tp`` s in and its rate, 1/s."""
         s, i, a = self._at(tp)
         if self.direction is None:
             db = (30 * s * s * (1 - s) ** 2) / self.duration if s < 1.0 else 0.0
             return 1.0 - _smooth(s), -db
-        lam = self.rel @ self.direction
+        lam = self._lambdas()
         n = self.rel.shape[0] - 1
         rate = float(lam[i + 1] - lam[i]) * n / self.duration if s < 1.0 else 0.0
         return float((1 - a) * lam[i] + a * lam[i + 1]), rate

@@ -421,7 +421,15 @@ class PickSkill(SkillBase):
             )
         self.p0 = np.array(obs.ee_pose[:3], float)
         self.roll0 = float(obs.joint_positions[3]) if obs.joint_positions.size >= 4 else 0.0
-        self.phase = phase  # the reach pins its path's end on the grasp point and follows new detections
+        self.phase = phase  # the reach ends its path on the grasp point and follows new detections
+        if not (is_push and phase == "manipulation"):
+            # a start far off the demonstrated one: the path is played slower, never faster than
+            # it was learned or the phase's speed limit (a push starts on its path: unchanged)
+            vmax = self.pick.reach_speed if phase == "reach" else self.cfg.ee_speed_limit
+            stretch = self._placed().stretch(vmax)
+            if stretch > 1.0:
+                ctx.log.event(obs.time, "path stretched", phase=phase, factor=stretch)
+            self.duration *= stretch
         self._seen_at = _last_seen(ctx)
         self.wait = 1.0 if (phase == "manipulation" and not is_push) else 0.0
         self.settle = 0.0
