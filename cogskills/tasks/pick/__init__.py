@@ -1,10 +1,12 @@
 """The pick-up and push task: its state, settings, skill, training recipe and fit record.
 
 Santos et al.: a GMR tip path per phase, learned relative to the grasp point
-and replayed on the sensed one; a push is closed on the tracked object.
+and replayed on the sensed one, placed between the tip and its goal
+(:class:`PlacedPath`); a push is closed on the tracked object.
 """
 
 from .._registry import Task
+from ._path import PlacedPath
 from .config import PickConfig
 from .fit import PICK_ACTIONS, mean_grasp_offset, training_jobs
 from .metrics import PickMetrics
@@ -18,6 +20,7 @@ __all__ = [
     "PickMetrics",
     "PickSkill",
     "PickState",
+    "PlacedPath",
     "RECORDED_DOFS",
     "Round",
     "TASK",

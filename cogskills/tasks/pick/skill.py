@@ -15,7 +15,7 @@ keeps its distance from the face).
 Pick-up: the GMR mean tip path of each phase (relative to the grasp point,
 mirrored to the task's side) is replayed in ``duration_mean`` seconds from
 the current tip to the phase's goal, in the frame of its start and goal
-(:class:`~cogskills.tasks.pick._path.PlacedPath`: the demonstrated path spatially
+(:class:`~cogskills.tasks.pick.PlacedPath`: the demonstrated path spatially
 scaled as a DMP's, so it starts on the tip; the approach and the lift end where
 the learned path ends relative to the grasp point, the reach on the grasp point
 itself).  The jaw's roll in the approach and the reach follows the GMR of
@@ -627,7 +627,7 @@ class PickSkill(SkillBase):
 
         The end-effector command is split into its parts (:attr:`Command.parts`): ``model``
         the GMR path's own velocity and the learned roll's rate, ``coupling`` the start-goal
-        adaptation of the learned path and roll (:class:`~cogskills.tasks.pick._path.PlacedPath`),
+        adaptation of the learned path and roll (:class:`~cogskills.tasks.pick.PlacedPath`),
         ``tracking`` the pull ``path_gain * (p - tip)`` onto the played path and the servoes
         onto the learned roll, ``hand_written`` a push's extension and centre-line shift
         (their feed-forward and ``path_gain`` times their offset of the set-point), the
