@@ -32,10 +32,10 @@ PICK_TARGET = (0.6, 0.0, -0.4)
 #: the reach
 HAND_WRITTEN_PICK = {"approach": 0.01, "reach": 0.01, "manipulation": 0.01}
 HAND_WRITTEN_VALVE = {"approach": 0.01, "reach": 0.01}
-#: the same in the simulated world (box, top grasp, world seed 700, four expert recordings): the
-#: blends onto the learned tip path and roll and the jaw's settling, measured 0.31 in the approach
-#: and 0.30 in the reach (above the 10 % target), each with a margin
-HAND_WRITTEN_SIM_PICK = {"approach": 0.4, "reach": 0.4}
+#: the same in the simulated world (box, top grasp, world seed 700, four expert recordings): none
+#: (the blends onto the learned tip path and roll made 0.31 of the approach and 0.30 of the reach;
+#: the lift's roll servo most of the lift's), with a margin
+HAND_WRITTEN_SIM_PICK = {"approach": 0.01, "reach": 0.01, "manipulation": 0.01}
 
 
 def _e(i, v):
@@ -224,5 +224,9 @@ def test_a_pick_up_in_the_world_turns_the_jaw_along_the_learned_roll(sim_pick_ur
     approach = a["phase"][:, 0] == 0
     # the roll's learned course is the model's: the model part turns the jaw in the approach
     assert np.abs(a["part_model"][approach, 7]).max() > 0.01
+    # and in the lift, where the jaw plays the learned roll from where it closed
+    lift = a["phase"][:, 0] == 2
+    assert np.abs(a["part_model"][lift, 7]).max() > 0.01
+    assert np.all(a["part_hand_written"][lift, 7] == 0.0)
     for phase, bound in HAND_WRITTEN_SIM_PICK.items():
         assert split[phase]["hand_written"] <= bound, (phase, split[phase])
