@@ -39,7 +39,7 @@ _import_pybullet_quietly()
 
 _REGISTRY: dict[str, Callable[..., Any]] = {}
 #: modules that register scenarios (imported lazily by ``load`` and ``names``)
-_SCENARIO_MODULES: tuple[str, ...] = ("scenarios.valve", "scenarios.pick")
+_SCENARIO_MODULES: tuple[str, ...] = ("scenarios.valve", "scenarios.pick", "scenarios.pick_scene")
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -127,6 +127,58 @@ def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
+def make_object_body(
+    client: int, spec: ObjectSpec, xy: Sequence[float] | NDArray[np.float64], yaw: float, seabed_z: float, static: bool
+) -> int:
+    """A PyBullet body of ``spec`` resting on the seabed at ``xy (2,)``, turned by ``yaw`` (rad).
+
+    A static body (mass 0) is scenery; a dynamic one starts 2 mm above the seabed
+    and settles.  Returns the body id on ``client``.
+    """
+    c = client
+    sx, sy, sz = spec.size
+    if spec.shape == "box":
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, sz / 2], physicsClientId=c)
+        vis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, sz / 2], rgbaColor=spec.color, physicsClientId=c
+        )
+        z0 = sz / 2
+    elif spec.shape == "cylinder":
+        col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=sx / 2, height=sz, physicsClientId=c)
+        vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=sx / 2, length=sz, rgbaColor=spec.color, physicsClientId=c)
+        z0 = sz / 2
+    else:
+        pts = spec.hull_points()
+        col = pb.createCollisionShape(pb.GEOM_MESH, vertices=pts.tolist(), physicsClientId=c)
+        vis = pb.createVisualShape(
+            pb.GEOM_MESH,
+            vertices=pts.tolist(),
+            indices=_outward_triangles(pts).ravel().tolist(),
+            rgbaColor=spec.color,
+            physicsClientId=c,
+        )
+        z0 = -float(pts[:, 2].min())
+    body = pb.createMultiBody(
+        0.0 if static else spec.mass,
+        col,
+        vis,
+        basePosition=[float(xy[0]), float(xy[1]), seabed_z + z0 + (0.0 if static else 0.002)],
+        baseOrientation=_yaw_quat(yaw),
+        physicsClientId=c,
+    )
+    pb.changeDynamics(
+        body,
+        -1,
+        lateralFriction=spec.friction,
+        spinningFriction=0.002,
+        rollingFriction=0.0005,
+        linearDamping=0.6,
+        angularDamping=0.6,
+        physicsClientId=c,
+    )
+    return int(body)
+
+
 @dataclass
 class PickWorld:
     """Seabed, target object and two distractors (static scenery) on one PyBullet client.
@@ -207,50 +259,7 @@ class PickWorld:
 
     # ---------------------------------------------------------------- bodies
     def _make_body(self, spec: ObjectSpec, xy: NDArray[np.float64], yaw: float, static: bool = False) -> int:
-        c = self.client
-        sx, sy, sz = spec.size
-        if spec.shape == "box":
-            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, sz / 2], physicsClientId=c)
-            vis = pb.createVisualShape(
-                pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, sz / 2], rgbaColor=spec.color, physicsClientId=c
-            )
-            z0 = sz / 2
-        elif spec.shape == "cylinder":
-            col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=sx / 2, height=sz, physicsClientId=c)
-            vis = pb.createVisualShape(
-                pb.GEOM_CYLINDER, radius=sx / 2, length=sz, rgbaColor=spec.color, physicsClientId=c
-            )
-            z0 = sz / 2
-        else:
-            pts = spec.hull_points()
-            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=pts.tolist(), physicsClientId=c)
-            vis = pb.createVisualShape(
-                pb.GEOM_MESH,
-                vertices=pts.tolist(),
-                indices=_outward_triangles(pts).ravel().tolist(),
-                rgbaColor=spec.color,
-                physicsClientId=c,
-            )
-            z0 = -float(pts[:, 2].min())
-        body = pb.createMultiBody(
-            0.0 if static else spec.mass,
-            col,
-            vis,
-            basePosition=[float(xy[0]), float(xy[1]), self.seabed_z + z0 + (0.0 if static else 0.002)],
-            baseOrientation=_yaw_quat(yaw),
-            physicsClientId=c,
-        )
-        pb.changeDynamics(
-            body,
-            -1,
-            lateralFriction=spec.friction,
-            spinningFriction=0.002,
-            rollingFriction=0.0005,
-            linearDamping=0.6,
-            angularDamping=0.6,
-            physicsClientId=c,
-        )
-        return int(body)
+        return make_object_body(self.client, spec, xy, yaw, self.seabed_z, static)
 
     def apply_hydrostatics(self) -> None:
         """Buoyancy ``rho V g`` upwards at the target's centre; call before every step."""

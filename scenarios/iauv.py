@@ -24,6 +24,7 @@ from cogskills.validation import ValidationError, check_array
 
 from ._bullet import BulletClient
 from ._detector import CameraDetection, TargetDetector, default_cameras
+from ._scene_detector import SceneDetector, WatchedBody
 from ._urdf import ARM_JOINTS, TOOLS, urdf_path
 from .arm import READY_POSE, Arm, tip_in_vehicle
 from .current import WaterCurrent
@@ -132,6 +133,8 @@ class IAUV:
         self.laser = LaserScanner(self.pb, self.body, pitch=laser_pitch)
         self._target: tuple[int, int, NDArray[np.float64], Any, Any, Any] | None = None
         self.cameras = default_cameras(tool)
+        self._watched: tuple[WatchedBody, ...] = ()
+        self.scene_detector: SceneDetector | None = None
         self._hooks: list[Callable[[IAUV], None]] = []
         self._force_hooks: list[Callable[[IAUV], None]] = []
         self._current_estimate: NDArray[np.float64] | None = None
@@ -194,6 +197,23 @@ class IAUV:
         else:
             self.detector.set_target(t[0], t[1], t[2], t[3], None if t[4] is None else np.asarray(t[4], float), t[5])
         self._reported = -1
+
+    def watch(self, bodies: Sequence[WatchedBody]) -> None:
+        """Report every one of ``bodies`` the cameras see in ``Observation.detections``, without
+        identities, nearest first (:mod:`scenarios._scene_detector`; empty: stop watching).  Body
+        ``k``'s noise has its own stream (``[seed, 61, k]``): no other draw changes."""
+        self._watched = tuple(bodies)
+        self._make_scene_detector()
+
+    def _make_scene_detector(self) -> None:
+        if not self._watched:
+            self.scene_detector = None
+            return
+        self.scene_detector = SceneDetector(self.pb, self.noise, self.seed, self.cameras, self._watched)
+        if self._time == 0.0:
+            # as for the target: the cameras ran before the episode began
+            self._capture_scene(-self.noise.detector_latency)
+            self.scene_detector.scheduled(0.0)
 
     def redetect(self) -> None:
         """Look at the target again: a capture at the next control period, reported once it arrives.
@@ -271,6 +291,8 @@ class IAUV:
         self.navigation.initialise(*self._navigation_prior())
         self._apply_target()
         self._prime()
+        if self._watched:
+            self._make_scene_detector()
         return self.sense()
 
     def _navigation_prior(self) -> tuple[NDArray[np.float64], float, float]:
@@ -410,6 +432,8 @@ class IAUV:
         self.ft.update(self.arm.wrench(), dt)
         if self.detector.due(self._time):
             self._capture()
+        if self.scene_detector is not None and self.scene_detector.due(self._time):
+            self._capture_scene()
 
     def _nav_pose(self) -> NDArray[np.float64]:
         if self.noise.privileged:
@@ -436,14 +460,31 @@ class IAUV:
         tgt = self.target_pose_true()
         if tgt is None:
             return None
+        truth, est = self._frames()
+        return self.detector.capture(self._time if stamp is None else stamp, truth, est, tgt)
+
+    def _frames(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The camera parents' true and estimated world poses (``"base"``, ``"tip"``): (position, rotation)."""
         pos, r = self._true_base()
         p_tip, r_tip = self.arm.tip_pose()
         nav = self._nav_pose()
         q, _ = self._encoders(self._rng)
         pe, re = self._estimated_tip(nav, q)
         truth = {"base": (pos, r), "tip": (p_tip, r_tip)}
-        est = {"base": (nav[:3], euler_to_matrix(nav[3:])), "tip": (pe, re)}
-        return self.detector.capture(self._time if stamp is None else stamp, truth, est, tgt)
+        return truth, {"base": (nav[:3], euler_to_matrix(nav[3:])), "tip": (pe, re)}
+
+    def _capture_scene(self, stamp: float | None = None) -> None:
+        if self.scene_detector is not None:
+            self.scene_detector.capture(self._time if stamp is None else stamp, *self._frames())
+
+    def _scene_detections(self, pose: NDArray[np.float64]) -> tuple[Detection, ...]:
+        """What the cameras report of the watched bodies (no identity), nearest first."""
+        if self.scene_detector is None:
+            return ()
+        if self.noise.privileged:
+            return self.scene_detector.truth(self._time, pose[:3])
+        polled = self.scene_detector.poll(self._time, pose[:3])
+        return tuple(Detection(cd.stamp, cd.pose, cd.extent, None, new) for cd, new in polled)
 
     def true_pose(self) -> NDArray[np.float64]:
         """Exact vehicle pose ``(x, y, z, roll, pitch, yaw)`` (the world's truth, not a sensor)."""
@@ -471,7 +512,8 @@ class IAUV:
         composed with the navigation estimate, ``target_pose`` the newest detection that
         has arrived (also in ``detections``: its capture time ``stamp``, ``new`` True the
         first time it is reported, ``extent`` its measured height and longer horizontal
-        side) and ``distance`` the distance between the two estimates.
+        side), then every body :meth:`watch` lets the cameras report, and ``distance`` the
+        distance between the two estimates.
         """
         nz = self.noise
         pose = self._nav_pose()
@@ -525,7 +567,7 @@ class IAUV:
             target_pose=target_pose,
             distance=distance,
             current=None if self._current_estimate is None else np.array(self._current_estimate, float),
-            detections=() if detection is None else (detection,),
+            detections=(() if detection is None else (detection,)) + self._scene_detections(pose),
             extras=extras,
         )
 
