@@ -166,6 +166,7 @@ class PickScene(Scenario):
         self._buoyancy = [
             (body, [0.0, 0.0, WATER_DENSITY * o.spec.volume * GRAVITY]) for body, o in zip(self.object_ids, lay.objects)
         ]
+        self.client.setGravity(0.0, 0.0, -GRAVITY)
         for _ in range(120):  # the objects come to rest on the seabed
             self._apply_hydrostatics()
             pb.stepSimulation(physicsClientId=c)

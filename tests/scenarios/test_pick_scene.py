@@ -233,6 +233,16 @@ def test_scene_detections_are_anonymous_and_seeded():
 # ---------------------------------------------------------------- the free vehicle and the monitors
 
 
+def test_objects_rest_on_the_seabed_where_laid_out():
+    with PickScene(24, objects=3) as s:
+        s.advance(2.0)
+        for body, o in zip(s.object_ids, s.layout.objects):
+            lo, _ = s.client.getAABB(body)
+            pos, _ = s.client.getBasePositionAndOrientation(body)
+            assert abs(lo[2] - s.layout.seabed_z) < 0.01
+            assert math.dist(pos[:2], o.xy) < 0.02
+
+
 def test_vehicle_is_not_held_and_drifts_in_a_current():
     with PickScene(5, current="moderate", current_direction=(0.0, 1.0, 0.0)) as s:
         s.robot.set_thrusters(False)
