@@ -36,8 +36,10 @@ __all__ = ["SceneDetector", "WatchedBody", "sample_points", "visible_extent"]
 
 #: sample-point grid per body (along x, y, z of its frame)
 _GRID = (4, 4, 3)
-#: fraction of the half-extents the grid spans, per collision shape (inside the body)
-_GRID_SCALE = {"box": 0.85, "cylinder": 0.65, "hull": 0.5}
+#: fraction of the half-extents the grid spans (a cylinder's points within that fraction of its radius)
+_GRID_SCALE = 0.9
+#: a hull's points lie within this fraction of its ellipsoid (its lumps reach 8 % in and out)
+_HULL_SCALE = 0.8
 
 
 @dataclass(frozen=True)
@@ -53,13 +55,22 @@ class WatchedBody:
 
 
 def sample_points(watched: WatchedBody) -> NDArray[np.float64]:
-    """Occlusion-ray targets (k, 3) inside ``watched``, its frame: a grid over its box."""
+    """Occlusion-ray targets (k, 3) inside ``watched``, its frame: a grid over its box, each point
+    pulled inside the shape (a cylinder's radius, a hull's inscribed ellipsoid) so that the rays
+    meet the surface near its outline."""
     sx, sy, sz = watched.size
-    f = _GRID_SCALE.get(watched.shape, 0.5)
+    half = np.array([sx, sy, sz]) / 2
     zc = sz / 2 - watched.base  # the box's centre above the frame's origin
-    axes = [np.linspace(-f * s / 2, f * s / 2, n) for s, n in zip((sx, sy, sz), _GRID)]
+    axes = [np.linspace(-_GRID_SCALE * h, _GRID_SCALE * h, n) for h, n in zip(half, _GRID)]
     gx, gy, gz = np.meshgrid(*axes, indexing="ij")
-    pts: NDArray[np.float64] = np.stack([gx.ravel(), gy.ravel(), gz.ravel() + zc], axis=1)
+    local = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    if watched.shape == "cylinder":
+        r = np.linalg.norm(local[:, :2] / half[:2], axis=1)
+        local[:, :2] *= np.minimum(1.0, _GRID_SCALE / np.maximum(r, 1e-9))[:, None]
+    elif watched.shape == "hull":
+        r = np.linalg.norm(local / half, axis=1)
+        local *= np.minimum(1.0, _HULL_SCALE / np.maximum(r, 1e-9))[:, None]
+    pts: NDArray[np.float64] = local + np.array([0.0, 0.0, zc])
     return pts
 
 
