@@ -148,6 +148,7 @@ nav:
       - scenarios: api/scenarios.md
       - scenarios.valve: api/valve.md
       - scenarios.pick: api/pick.md
+      - scenarios.pick_scene: api/pick_scene.md
       - scenarios.expert: api/expert.md
       - scenarios.expert_pick: api/expert_pick.md
       - scenarios.iauv: api/iauv.md
