@@ -75,6 +75,11 @@ class SceneObject:
     xy: tuple[float, float]
     yaw: float
 
+    def __post_init__(self) -> None:
+        if self.kind not in OBJECT_SPECS:
+            raise ValidationError(f"SceneObject.kind must be one of {', '.join(PICK_OBJECTS)}, got {self.kind!r}")
+        _check_pose("SceneObject", self.xy, self.yaw)
+
     @property
     def spec(self) -> ObjectSpec:
         """The object's geometry and material."""
@@ -94,6 +99,11 @@ class Obstacle:
     yaw: float
     spec: ObjectSpec
 
+    def __post_init__(self) -> None:
+        if self.kind not in ("rock", "wall"):
+            raise ValidationError(f"Obstacle.kind must be 'rock' or 'wall', got {self.kind!r}")
+        _check_pose("Obstacle", self.xy, self.yaw)
+
     @property
     def height(self) -> float:
         """Height above the seabed, m."""
@@ -108,6 +118,16 @@ class SceneMission:
     action: str
     object: str
     direction: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.action not in ("pick-up", "push"):
+            raise ValidationError(f"SceneMission.action must be 'pick-up' or 'push', got {self.action!r}")
+        if self.object not in OBJECT_SPECS:
+            raise ValidationError(f"SceneMission.object must be one of {', '.join(PICK_OBJECTS)}, got {self.object!r}")
+        if (self.direction is None) != (self.action == "pick-up"):
+            raise ValidationError("SceneMission.direction: give a push a direction (x, y) and a pick-up none")
+        if self.direction is not None and abs(math.hypot(*self.direction) - 1.0) > 1e-6:
+            raise ValidationError(f"SceneMission.direction must be a unit 2-vector, got {self.direction!r}")
 
 
 @dataclass(frozen=True)
@@ -140,6 +160,11 @@ class SceneLayout:
     def goal_object(self) -> SceneObject:
         """The object the mission names."""
         return self.objects[self.goal]
+
+
+def _check_pose(owner: str, xy: tuple[float, float], yaw: float) -> None:
+    if len(xy) != 2 or not all(math.isfinite(v) for v in (*xy, yaw)):
+        raise ValidationError(f"{owner}: xy must be 2 finite numbers (m) and yaw finite (rad), got {xy!r}, {yaw!r}")
 
 
 # ------------------------------------------------------------------ geometry

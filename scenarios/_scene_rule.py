@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cogskills.geometry import rot_z
+from cogskills.validation import ValidationError
 
 from ._scene_layout import PUSH_PATH, VEHICLE_SIZE, SceneLayout, SceneObject, footprint, overlaps, swept_footprint
 from .pick import _GRASP_CONFIG, _PUSH_TIP, _SLEW_AXIS, LATERAL_SLEW, arm_tip, push_contact_offset
@@ -199,7 +200,9 @@ def teacher_grasp(layout: SceneLayout) -> GraspDecision:
     blockers = _blockers(layout)
     mission = layout.mission
     if mission.action == "push":
-        d = np.asarray(mission.direction or (1.0, 0.0), float)
+        if mission.direction is None:  # pragma: no cover - SceneMission refuses a push without one
+            raise ValidationError("a push mission needs a direction")
+        d = np.asarray(mission.direction, float)
         order = PREFERENCE["push"]
         stances = push_stances(goal, d)
         path = swept_footprint(goal, d, PUSH_PATH)

@@ -81,6 +81,19 @@ def test_layout_rejects_bad_options():
         draw_layout(0, action="turn")
 
 
+def test_scene_records_validate_their_fields():
+    with pytest.raises(ValidationError, match="SceneObject.kind"):
+        SceneObject("barrel", (0.0, 0.0), 0.0)
+    with pytest.raises(ValidationError, match="Obstacle.kind"):
+        Obstacle("reef", (0.0, 0.0), 0.0, OBJECT_SPECS["box"])
+    with pytest.raises(ValidationError, match="direction"):
+        SceneMission("push", "box")
+    with pytest.raises(ValidationError, match="unit"):
+        SceneMission("push", "box", (1.0, 1.0))
+    with pytest.raises(ValidationError, match="action"):
+        SceneMission("turn", "box")
+
+
 def test_some_layouts_have_obstacles_of_both_kinds():
     kinds = [ob.kind for seed in range(30) for ob in draw_layout(seed).obstacles]
     assert "rock" in kinds and "wall" in kinds
