@@ -30,7 +30,7 @@ from scenarios._scene_layout import (
     overlaps,
 )
 from scenarios._scene_rule import pick_stances, teacher_grasp
-from scenarios.pick import PUSH_DISTANCE
+from scenarios.pick import _GRASP_CONFIG, PUSH_DISTANCE
 from scenarios.pick_scene import PickScene
 from scenarios.sensors import SensorNoise
 
@@ -254,6 +254,29 @@ def test_objects_rest_on_the_seabed_where_laid_out():
             pos, _ = s.client.getBasePositionAndOrientation(body)
             assert abs(lo[2] - s.layout.seabed_z) < 0.01
             assert math.dist(pos[:2], o.xy) < 0.02
+
+
+@pytest.mark.parametrize("seed", [31, 24, 43])  # top, front, lateral
+def test_the_rule_stance_puts_the_simulated_jaw_on_the_goal(seed):
+    """The rule's stances come from the pick world's arm formula; the URDF's arm must agree."""
+    with PickScene(seed, objects=3) as s:
+        st = s.teacher_decision().stance
+        elev, pitch = _GRASP_CONFIG[st.grasp]
+        slew = math.remainder(math.atan2(st.approach[1], st.approach[0]) - st.yaw, 2 * math.pi)
+        robot = s.robot
+        z = s.layout.seabed_z + st.clearance + 0.5
+        quat = robot.pb.getQuaternionFromEuler([0.0, 0.0, st.yaw])
+        robot.pb.resetBasePositionAndOrientation(robot.body, [float(st.xy[0]), float(st.xy[1]), z], quat)
+        robot.arm.reset(np.array([slew if st.grasp == "lateral" else 0.0, elev, pitch - elev, 0.0]))
+        tip, _ = robot.arm.tip_pose()
+        goal = s.layout.goal_object
+        sx, _, sz = goal.spec.size
+        if st.grasp == "top":
+            want = np.array([*goal.xy, s.layout.seabed_z + sz - min(0.03, 0.4 * sz)])
+        else:
+            grip = np.asarray(goal.xy) - st.approach * (sx / 2 - min(0.045, 0.35 * sx))
+            want = np.array([*grip, s.layout.seabed_z + max(0.04, min(sz / 2, 0.10))])
+        assert np.linalg.norm(tip - want) < 0.03
 
 
 def test_vehicle_is_not_held_and_drifts_in_a_current():
