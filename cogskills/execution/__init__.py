@@ -5,7 +5,10 @@
 :class:`MemoryProbe`; the task's :class:`Skill` (handed to it, or found by action among the
 registered tasks, see ``cogskills.tasks`` and :func:`register_skill`) sees each tick through a :class:`SkillContext` and
 answers with a :class:`Command`; a :class:`TargetFilter` fuses the robot's
-target detections (:class:`Detection`, latency compensated, outliers gated), and a
+target detections (:class:`Detection`, latency compensated, outliers gated), a
+:class:`MultiTargetTracker` the anonymous detections of an open scene (tracks kept by
+gated optimal assignment, classified by :func:`track_features` and chosen by
+:func:`select_track`), and a
 :class:`ContextInference` the object, grasp and phase the robot infers.  Every run fills a :class:`RunLog` (NPZ + JSON),
 with every tick's command split into named parts (:data:`PARTS`: the model's, the DMP
 coupling's, tracking, hand-written, safety; :func:`part_fractions`) and the learned
@@ -39,6 +42,9 @@ from ._probe import MANIFEST_NAME, MemoryProbe, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
 from ._skill import Command, Skill, SkillBase, SkillContext
 from ._target import TargetFilter
+from ._track_features import TRACK_FEATURES, TrackSelection, select_track, track_evidence, track_features
+from ._track_state import Track, TrackerConfig
+from ._tracks import MultiTargetTracker, gated_assignment
 from .robot import (
     CurrentInput,
     Described,
@@ -62,6 +68,7 @@ __all__ = [
     "Hysteresis",
     "MANIFEST_NAME",
     "MemoryProbe",
+    "MultiTargetTracker",
     "Observation",
     "PICK_DOFS",
     "PhaseStopping",
@@ -78,7 +85,11 @@ __all__ = [
     "SkillBase",
     "SkillContext",
     "SkillFactory",
+    "TRACK_FEATURES",
     "TargetFilter",
+    "Track",
+    "TrackSelection",
+    "TrackerConfig",
     "TrainingManifest",
     "VALVE_KINDS",
     "canonical_pick_demo",
@@ -86,6 +97,7 @@ __all__ = [
     "decide_grasp",
     "euler_to_matrix",
     "grasp_in_object",
+    "gated_assignment",
     "goal_shift",
     "grasp_point",
     "jaw_roll_error",
@@ -99,9 +111,12 @@ __all__ = [
     "SKILL_PARTS",
     "register_skill",
     "registered_actions",
+    "select_track",
     "sensed_features",
     "skill_for",
     "tool_roll",
+    "track_evidence",
+    "track_features",
 ]
 
 
