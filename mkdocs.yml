@@ -119,6 +119,7 @@ nav:
       - Interpretation: interpretation.md
       - Simulated I-AUV and valve world: scenarios.md
       - Pick world: pick.md
+      - "Open scenes: tracks": tracks.md
       - Autonomy: autonomy.md
       - Teleoperation: teleop.md
       - "Reliability: the files written": reliability.md

@@ -230,7 +230,7 @@ class MultiTargetTracker:
         Returns
         -------
         list of (int, int)
-            (detection row, index into :attr:`tracks`) pairs, each row and each track at
+            (detection row, index into ``tracks``) pairs, each row and each track at
             most once, every pair inside the gate, minimising the sum of their
             :math:`d^2` plus the gate per detection left over.
         """
