@@ -41,8 +41,11 @@ class TrackerConfig:
     position_std : float, default 0.05
         Standard deviation of one detection's position error per axis, m, used when the
         detection carries no covariance (the :class:`~cogskills.execution.TargetFilter`'s).
-    yaw_std : float, default 0.05
-        Standard deviation of one detection's yaw error, rad, likewise.
+    yaw_std : float, default 0.2
+        Standard deviation of one detection's yaw error, rad, likewise: a camera's orientation
+        error grows as the object shrinks, :math:`\\sqrt 2 \\rho (\\sigma + |b|) / size`
+        (docs/scenarios.md), 0.15 rad for a 10 cm object seen with a 4 cm position error
+        (ρ = 0.25); at 0.05 true detections fell outside the gate (docs/tracks.md, "Measured").
     process_std : float, default 0.005
         Density of the tracks' position random walk, m s^-1/2: a still object's estimate
         stays open to a slow drift (0.5 cm after 1 s).
@@ -65,7 +68,7 @@ class TrackerConfig:
     """
 
     position_std: float = 0.05
-    yaw_std: float = 0.05
+    yaw_std: float = 0.2
     process_std: float = 0.005
     yaw_rate_std: float = 0.05
     gate_probability: float = 0.999

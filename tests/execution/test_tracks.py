@@ -96,7 +96,7 @@ def test_measurement_covariance_takes_the_tracked_block_or_falls_back():
     cov = np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]) * 1e-4
     assert np.allclose(cfg.measurement_cov(_det(0, 0, 0, cov=cov)), np.diag([1.0, 2.0, 3.0, 6.0]) * 1e-4)
     bad = -np.eye(6)  # not positive definite
-    assert np.allclose(cfg.measurement_cov(_det(0, 0, 0, cov=bad)), np.diag([0.05**2] * 3 + [0.05**2]))
+    assert np.allclose(cfg.measurement_cov(_det(0, 0, 0, cov=bad)), np.diag([0.05**2] * 3 + [0.2**2]))
 
 
 # ------------------------------------------------------------ the assignment
@@ -179,7 +179,8 @@ def test_a_track_converges_to_a_static_truth(seed, truth):
     rng = np.random.default_rng(seed)
     # a gate of 1 - 1e-9: a true detection outside the 0.999 gate (one in a thousand) would
     # start a track of its own, which is the gate's test, not this one's
-    tracker = MultiTargetTracker(TrackerConfig(process_std=0.0, yaw_rate_std=0.0, gate_probability=1 - 1e-9))
+    cfg = TrackerConfig(process_std=0.0, yaw_std=0.05, yaw_rate_std=0.0, gate_probability=1 - 1e-9)
+    tracker = MultiTargetTracker(cfg)
     x0, y0, z0, yaw0 = truth
     sd, n = 0.05, 100
     zs = []
@@ -472,7 +473,7 @@ def test_two_tracks_of_one_object_are_merged_into_the_older_one():
     assert tr.id == 1 and tr.hits == 4 and tracker.assignment == (1,)
     # disjoint detections of one still object: the merged estimate is the mean of all four
     assert tr.pos[0] == pytest.approx(np.mean(xs), abs=1e-12)
-    assert np.allclose(np.diag(tr.covariance), r / 4)
+    assert np.allclose(np.diag(tr.covariance)[:3], r / 4)
 
 
 def test_tracks_hit_in_one_scan_are_never_merged():
