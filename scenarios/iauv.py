@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cogskills.execution.robot import Detection, Observation, RobotDescription
+from cogskills.execution.robot import Detection, LaserDescription, Observation, RobotDescription
 from cogskills.geometry import euler_to_matrix
 from cogskills.validation import ValidationError, check_array
 
@@ -230,6 +230,30 @@ class IAUV:
             base_link="vehicle",
             tool_link="tool_tip",
             wrench_link="tool",
+            laser=self._laser_description(),
+        )
+
+    def _laser_description(self) -> LaserDescription | None:
+        """The laser's mount on link ``vehicle`` and its fan; None for a tilted fan.
+
+        Untilted, the scanner's beams are unit rays in the vehicle's x-y plane
+        from its mount, a ``sensor_msgs/LaserScan``; tilted, its rays form a
+        cone, which a scan cannot describe, so the robot does not describe it.
+        """
+        las = self.laser
+        if las.pitch != 0.0:
+            return None
+        half = las.fov / 2
+        return LaserDescription(
+            frame="laser",
+            parent="vehicle",
+            xyz=(float(las.mount[0]), float(las.mount[1]), float(las.mount[2])),
+            rpy=(0.0, 0.0, 0.0),
+            angle_min=-half,
+            angle_max=half if las.n_beams > 1 else -half,
+            beams=las.n_beams,
+            range_min=0.0,
+            range_max=las.max_range,
         )
 
     # --------------------------------------------------------------- protocol

@@ -304,6 +304,7 @@ class LaserScanner:
         self.body = body
         self.mount = np.asarray(mount, float)
         self.max_range = float(max_range)
+        self.fov, self.pitch = float(fov), float(pitch)
         angles = np.linspace(-fov / 2, fov / 2, n_beams)
         cp, sp = math.cos(pitch), math.sin(pitch)
         self.dirs = np.stack([np.cos(angles) * cp, np.sin(angles), -np.ones_like(angles) * sp], axis=1)

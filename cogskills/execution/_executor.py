@@ -54,7 +54,7 @@ from ._log import RunLog, learned_share, stack_setpoints
 from ._probe import MemoryProbe, answer_json
 from ._registry import skill_for
 from ._skill import Command, Skill, SkillContext, check_skill, distance_of, needs_target, phase_rate, run_meta_of
-from ._target import TargetFilter
+from ._target import TargetFilter, sensed_channels
 from .robot import Described, Observation, Redetecting, Robot
 
 __all__ = ["Executor", "ExecutorConfig", "RunResult", "SafetyAbort"]
@@ -595,6 +595,6 @@ class Executor:
             model_ee=None if model is None else model[1],
             learned_share=learned_share(parts),
             phase_rate=phase_rate(self.skill),
-            current=obs.current,
+            **sensed_channels(obs, self.target),
             **{f"part_{k}": v for k, v in parts.items()},
         )

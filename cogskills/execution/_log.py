@@ -43,6 +43,16 @@ per phase (:meth:`RunLog.learned_share`) and per tick (channel
 ``learned_share``, :func:`learned_share`).  Every phase has one, the
 valve's torque-limited turn (no model: :math:`\lambda = 0`) included.
 
+Sensing.  Schema 3 added what the robot reported of its surroundings, as
+its observation held it (never the world's truth): ``laser`` (the ranges of
+``Observation.laser``, m, up to :data:`LASER_BEAMS` of them, NaN-padded; a
+longer scan is not logged), ``detection`` (the newest new detection of the
+tick, as the target filter was handed it: capture time, pose ``(x, y, z,
+roll, pitch, yaw)`` and up to three extent values, NaN without one) and the
+target filter's estimate beside ``target``: ``target_rpy`` (its angles) and
+``target_extent`` (its mean measured extent).  Older logs load with these
+channels NaN.
+
 Schema.  :data:`LOG_SCHEMA_VERSION` 2 added the ``part_*`` channels.  A log of
 schema 1 lacks them: its split is derived from the channels it has (``model``
 the logged model set-points, ``hand_written`` the rest of the command sent) and
@@ -66,6 +76,8 @@ from ..labels import Phase
 from ..validation import ValidationError, format_bytes
 
 __all__ = [
+    "DETECTION_WIDTH",
+    "LASER_BEAMS",
     "LEARNED_PARTS",
     "LOG_SCHEMA_VERSION",
     "PARTS",
@@ -79,7 +91,12 @@ __all__ = [
     "stack_setpoints",
 ]
 
-LOG_SCHEMA_VERSION = 2
+LOG_SCHEMA_VERSION = 3
+
+#: most laser beams a log keeps per tick (the simulated I-AUV's scanner has 16)
+LASER_BEAMS = 32
+#: width of the ``detection`` channel: capture time, pose (6), extent (up to 3)
+DETECTION_WIDTH = 10
 
 #: the named additive parts of a tick's command, in this order (see the module)
 PARTS: tuple[str, ...] = ("model", "coupling", "tracking", "hand_written", "safety")
@@ -110,6 +127,10 @@ CHANNELS: dict[str, int] = {
     "phase_rate": 1,
     "current": 3,
     **{f"part_{name}": 8 for name in PARTS},
+    "laser": LASER_BEAMS,
+    "detection": DETECTION_WIDTH,
+    "target_rpy": 3,
+    "target_extent": 3,
 }
 
 #: the phases, in the order of the ``phase`` channel's indices
@@ -450,7 +471,8 @@ class RunLog:
         """Raise a ValidationError unless the log is consistent.
 
         Every channel as long as ``t``; times finite, from 0 to ``MAX_TIME_S``
-        and never going back; ``phase`` 0, 1 or 2; every event an object with a
+        and never going back; detections captured from 0 and not after their
+        tick; ``phase`` 0, 1 or 2; every event an object with a
         string ``event`` and a time ``t`` from 0 to ``MAX_TIME_S``.
 
         Parameters
@@ -479,6 +501,14 @@ class RunLog:
         if n > 1 and np.any(np.diff(t) < 0):
             back = int(np.argmax(np.diff(t) < 0)) + 1
             raise ValidationError(f"run log {name}: channel 't' decreases at tick {back}; times must not go back")
+        cap = a["detection"][:, 0]
+        seen = np.isfinite(cap)
+        if np.any(seen & ((cap < 0) | (cap > t))):
+            bad = int(np.argmax(seen & ((cap < 0) | (cap > t))))
+            raise ValidationError(
+                f"run log {name}: channel 'detection' has capture time {cap[bad]:g} s at tick {bad} "
+                f"(time {t[bad]:g} s); a capture time is >= 0 and not after its tick"
+            )
         ph = a["phase"][:, 0]
         if n and not np.all(np.isin(ph, (0, 1, 2))):
             raise ValidationError(f"run log {name}: channel 'phase' must hold 0, 1 or 2 at every tick")

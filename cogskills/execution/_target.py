@@ -50,7 +50,7 @@ from ..geometry import wrap_angle
 from ..validation import ValidationError
 from .robot import Detection, Observation
 
-__all__ = ["TargetFilter"]
+__all__ = ["TargetFilter", "sensed_channels"]
 
 #: 0.999 quantile of the chi-square distribution with 3 degrees of freedom
 CHI2_3_999 = 16.266
@@ -298,3 +298,46 @@ def _detections(obs: Observation) -> tuple[Detection, ...]:
     if tp is None:
         return ()
     return (Detection(float(obs.time), tp),)
+
+
+def sensed_channels(obs: Observation, target: TargetFilter) -> dict[str, Any]:
+    """The run log's sensing channels of one tick: what ``obs`` reported and the filter's estimate.
+
+    Parameters
+    ----------
+    obs : Observation
+        The tick's observation, as the robot returned it.
+    target : TargetFilter
+        The filter after it was updated with ``obs``.
+
+    Returns
+    -------
+    dict of str to ndarray or None
+        ``current`` (the robot's current estimate), ``laser`` (the ranges, None when absent or longer than the log keeps),
+        ``detection`` (capture time, pose, extent of the newest new detection
+        with a finite pose, None without one), ``target_rpy`` and
+        ``target_extent`` (None when unknown).
+    """
+    from ._log import DETECTION_WIDTH, LASER_BEAMS
+
+    laser = None if obs.laser is None else np.asarray(obs.laser, float).reshape(-1)
+    if laser is not None and laser.size > LASER_BEAMS:
+        laser = None
+    row = None
+    for det in reversed(_detections(obs)):
+        pose = np.asarray(det.pose, float)
+        if det.new and pose.shape == (6,) and np.all(np.isfinite(pose)) and math.isfinite(float(det.stamp)):
+            row = np.full(DETECTION_WIDTH, np.nan)
+            row[0], row[1:7] = float(det.stamp), pose
+            if det.extent is not None:
+                ext = np.asarray(det.extent, float).reshape(-1)[: DETECTION_WIDTH - 7]
+                row[7 : 7 + ext.size] = ext
+            break
+    ext = target.extent
+    return {
+        "current": obs.current,
+        "laser": laser,
+        "detection": row,
+        "target_rpy": None if target.angles is None or target.pos is None else target.angles,
+        "target_extent": None if ext is None or target.pos is None else ext[:3],
+    }

@@ -25,6 +25,7 @@ __all__ = [
     "CurrentInput",
     "Described",
     "Detection",
+    "LaserDescription",
     "Observation",
     "Redetecting",
     "Robot",
@@ -207,6 +208,100 @@ class CurrentInput(Protocol):
 
 
 @dataclass(frozen=True)
+class LaserDescription:
+    """Where the robot's laser is and how its fan of beams is laid out (``Observation.laser``).
+
+    The beams lie in the x-y plane of the laser's own frame ``frame``, a fixed
+    child of the URDF link ``parent``, at the angles ``angle_min`` ...
+    ``angle_max`` from its x axis (counter-clockwise about z, evenly spaced),
+    in the order of ``Observation.laser``; the ranges are measured from the
+    frame's origin, as ``sensor_msgs/LaserScan`` lays out a scan.
+
+    Attributes
+    ----------
+    frame : str
+        Name of the laser's frame (not a link of the URDF).
+    parent : str
+        The URDF link the laser is fixed to.
+    xyz : tuple of 3 float
+        Origin of ``frame`` in ``parent``, m.
+    rpy : tuple of 3 float
+        Orientation of ``frame`` in ``parent``, ``(roll, pitch, yaw)``, rad (Z-Y-X).
+    angle_min, angle_max : float
+        Angles of the first and the last beam, rad, ``angle_min < angle_max``
+        (equal for one beam).
+    beams : int
+        Number of beams (the length of ``Observation.laser``), >= 1.
+    range_min, range_max : float
+        Shortest and longest range the laser reports, m; ``range_max`` is also
+        what a beam that hits nothing reads.
+
+    Raises
+    ------
+    ValidationError
+        Naming the field, for an empty name, a non-finite number, angles out
+        of order, or ranges not ``0 <= range_min < range_max``.
+    """
+
+    frame: str
+    parent: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    angle_min: float
+    angle_max: float
+    beams: int
+    range_min: float
+    range_max: float
+
+    def __post_init__(self) -> None:
+        for name in ("frame", "parent"):
+            v = getattr(self, name)
+            if not isinstance(v, str) or not v.strip():
+                raise ValidationError(f"LaserDescription.{name} must be a non-empty frame name, got {v!r}")
+        for name in ("xyz", "rpy"):
+            try:
+                v = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                v = np.zeros(0)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ValidationError(f"LaserDescription.{name} must be 3 finite numbers, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        b = self.beams
+        if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or b < 1:
+            raise ValidationError(f"LaserDescription.beams must be a whole number >= 1, got {b!r}")
+        object.__setattr__(self, "beams", int(b))
+        nums = {k: getattr(self, k) for k in ("angle_min", "angle_max", "range_min", "range_max")}
+        for name, v in nums.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not np.isfinite(v):
+                raise ValidationError(f"LaserDescription.{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if not (self.angle_min < self.angle_max or (self.beams == 1 and self.angle_min == self.angle_max)):
+            raise ValidationError(
+                f"LaserDescription.angle_min ({self.angle_min:g}) must be below angle_max ({self.angle_max:g}); "
+                f"give the first beam's angle first"
+            )
+        if not 0.0 <= self.range_min < self.range_max:
+            raise ValidationError(
+                f"LaserDescription.range_min and range_max must satisfy 0 <= range_min < range_max, "
+                f"got {self.range_min:g} and {self.range_max:g}"
+            )
+
+    def to_meta(self) -> dict[str, Any]:
+        """The JSON object stored as ``meta["robot_description"]["laser"]``."""
+        return {
+            "frame": self.frame,
+            "parent": self.parent,
+            "xyz": list(self.xyz),
+            "rpy": list(self.rpy),
+            "angle_min": self.angle_min,
+            "angle_max": self.angle_max,
+            "beams": self.beams,
+            "range_min": self.range_min,
+            "range_max": self.range_max,
+        }
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     """The robot's model, as a run log keeps it: its URDF and what the observation's fields are in it.
 
@@ -224,6 +319,10 @@ class RobotDescription:
         The link whose pose is ``Observation.ee_pose``.
     wrench_link : str
         The link whose frame ``Observation.wrench`` is expressed in (the F/T sensor's).
+    laser : LaserDescription or None
+        Where ``Observation.laser`` is measured from and how its beams are laid
+        out; None when the robot does not say (its ranges are then logged but
+        not exported as a scan).
     """
 
     urdf: str
@@ -232,6 +331,7 @@ class RobotDescription:
     base_link: str
     tool_link: str
     wrench_link: str
+    laser: LaserDescription | None = None
 
     @property
     def sha256(self) -> str:
@@ -239,8 +339,8 @@ class RobotDescription:
         return hashlib.sha256(self.urdf.encode("utf-8")).hexdigest()
 
     def to_meta(self) -> dict[str, Any]:
-        """The JSON object stored as a run log's ``meta["robot_description"]``."""
-        return {
+        """The JSON object stored as a run log's ``meta["robot_description"]`` (``laser`` only when known)."""
+        out: dict[str, Any] = {
             "name": self.name,
             "sha256": self.sha256,
             "base_link": self.base_link,
@@ -249,6 +349,9 @@ class RobotDescription:
             "joint_names": list(self.joint_names),
             "urdf": self.urdf,
         }
+        if self.laser is not None:
+            out["laser"] = self.laser.to_meta()
+        return out
 
 
 @runtime_checkable

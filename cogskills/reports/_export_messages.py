@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..labels import Phase
+from ._export_sensing import Sensing
 from ._export_topics import ORDER, STRING
 from ._robot_model import RobotModel
 
@@ -110,6 +111,7 @@ class _Ticks:
             self.tool_x[ok_ee] = Rotation.from_quat(self.poses["ee_pose"][1][ok_ee]).apply([1.0, 0.0, 0.0])
         self.ok_ce = ok_ce & ok_ee
         self.empty = np.zeros(0)
+        self.sensing = Sensing(self)
 
     def finite(self, name: str) -> NDArray[np.bool_]:
         """Per tick, whether every value of the channel ``name`` is finite."""
@@ -183,6 +185,7 @@ class _Ticks:
         """The messages of tick ``k``, topic by topic."""
         yield from self._frames(k)
         yield from self._state(k)
+        yield from self.sensing.tick(k)
         yield from self._commands(k)
         yield from self._phases(k)
 
@@ -303,12 +306,11 @@ def _tail(log: RunLog, ticks: _Ticks) -> list[tuple[int, int, int, str, Any]]:
     tail.append((t0, ORDER["/cogskills/run"], 0, "/cogskills/run", run))
     if model is not None:
         tail.append((t0, ORDER["/robot_description"], 0, "/robot_description", T[STRING](data=model.urdf)))
-        if model.fixed:
-            sec, nsec = divmod(t0, 1_000_000_000)
-            stamp0 = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
-            static = T["tf2_msgs/msg/TFMessage"](
-                transforms=[ticks.tf_matrix(stamp0, p, c, m) for p, c, m in model.fixed]
-            )
+        sec, nsec = divmod(t0, 1_000_000_000)
+        stamp0 = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+        fixed = [ticks.tf_matrix(stamp0, p, c, m) for p, c, m in model.fixed] + ticks.sensing.static(stamp0)
+        if fixed:
+            static = T["tf2_msgs/msg/TFMessage"](transforms=fixed)
             tail.append((t0, ORDER["/tf_static"], 0, "/tf_static", static))
     tail.sort(key=lambda r: r[:3])
     return tail

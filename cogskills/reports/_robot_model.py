@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..execution.robot import LaserDescription
 from ..validation import ValidationError
 
 __all__ = ["RobotModel", "robot_model"]
@@ -47,6 +48,10 @@ class RobotModel:
         ``(parent, child, transform)`` of every fixed joint.
     moving : tuple of (str, str, str)
         ``(joint, parent, child)`` of every other joint, in the URDF's order.
+    laser : LaserDescription or None
+        The laser's frame and fan (``robot_description["laser"]``), None without one.
+    laser_transform : ndarray, shape (4, 4), or None
+        The laser's frame in its parent link.
     """
 
     urdf: str
@@ -59,6 +64,8 @@ class RobotModel:
     fixed: tuple[tuple[str, str, NDArray[np.float64]], ...]
     moving: tuple[tuple[str, str, str], ...]
     _model: Any
+    laser: LaserDescription | None = None
+    laser_transform: NDArray[np.float64] | None = None
 
     def moving_transforms(self, q: Sequence[float]) -> list[tuple[str, str, NDArray[np.float64]]]:
         """``(parent, child, transform)`` of every moving joint with the logged joints at ``q``.
@@ -107,6 +114,7 @@ def robot_model(meta: Mapping[str, Any], width: int) -> RobotModel | None:
             fixed.append((j.parent, j.child, np.asarray(model.get_transform(j.child, j.parent), dtype=np.float64)))
         else:
             moving.append((j.name, j.parent, j.child))
+    laser = _laser(desc.get("laser"), set(model.link_map))
     return RobotModel(
         urdf=urdf,
         name=str(desc.get("name") or ""),
@@ -118,7 +126,37 @@ def robot_model(meta: Mapping[str, Any], width: int) -> RobotModel | None:
         fixed=tuple(fixed),
         moving=tuple(moving),
         _model=model,
+        laser=laser,
+        laser_transform=None if laser is None else _transform(laser.xyz, laser.rpy),
     )
+
+
+def _transform(xyz: Sequence[float], rpy: Sequence[float]) -> NDArray[np.float64]:
+    """The homogeneous transform of a URDF-style origin (``Rz(yaw) Ry(pitch) Rx(roll)``)."""
+    from scipy.spatial.transform import Rotation
+
+    m = np.eye(4)
+    m[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+    m[:3, 3] = xyz
+    return m
+
+
+def _laser(desc: Any, links: set[str]) -> LaserDescription | None:
+    """The checked laser of a description: a frame fixed to one of its links, not a link itself."""
+    if desc is None:
+        return None
+    keys = ("frame", "parent", "xyz", "rpy", "angle_min", "angle_max", "beams", "range_min", "range_max")
+    if not isinstance(desc, Mapping) or sorted(desc) != sorted(keys):
+        raise _refuse(f"laser must be an object with exactly {', '.join(keys)}; save the log again or drop it")
+    try:
+        laser = LaserDescription(**{k: desc[k] for k in keys})
+    except (ValidationError, TypeError) as exc:
+        raise _refuse(f"laser: {exc}") from None
+    if laser.parent not in links:
+        raise _refuse(f"laser.parent {laser.parent!r} is not a link of the URDF (it has {', '.join(sorted(links))})")
+    if laser.frame in links or laser.frame == "world":
+        raise _refuse(f"laser.frame {laser.frame!r} is already a frame of the tree; name the laser's own frame")
+    return laser
 
 
 def _fields(desc: Mapping[str, Any], width: int) -> tuple[str, str, dict[str, str], list[str]]:
