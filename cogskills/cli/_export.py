@@ -1,6 +1,8 @@
 """Command ``export``: ``cogskills export RUN_LOG --format mcap|rosbag2 OUT``.
 
-``RUN_LOG`` may also be a folder of logs: each becomes ``OUT/STEM.mcap``.
+``RUN_LOG`` may also be a folder of logs: each becomes ``OUT/STEM.mcap``;
+``cogskills export --demos MEMORY_OR_NPZ OUT`` writes demonstrations, one
+MCAP file each (:func:`cogskills.reports.export_demos`).
 
 Writes a saved executor run log (the ``STEM.npz`` + ``STEM.json`` pair that
 ``cogskills run --logs DIR`` keeps) as an MCAP file, which Foxglove and
@@ -28,17 +30,28 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         description="Write a saved run log (or a folder of them, one MCAP file each) as MCAP or "
         "rosbag2 with standard ROS 2 messages: the URDF, /tf and /tf_static, vehicle and "
         "end-effector poses, target, wrench, joint states, distance, the commands, the phase, "
-        "its posterior and the current estimate, and the context, events and outcome as JSON.",
+        "its posterior and the current estimate, the laser scans, detections and target estimate as "
+        "markers, and the context, events and outcome as JSON; or (--demos) the demonstrations of a "
+        "memory or an NPZ file, one MCAP file each.",
     )
     p.add_argument(
         "log",
         metavar="RUN_LOG",
+        nargs="?",
         help="a run log: its stem (path without .npz/.json) or one of its two files; or a folder of logs",
     )
     p.add_argument(
         "out",
         metavar="OUT",
-        help="the MCAP file or the rosbag2 directory to create; for a folder of logs, the folder of MCAP files",
+        nargs="?",
+        help="the MCAP file or the rosbag2 directory to create; for a folder of logs or --demos, "
+        "the folder of MCAP files",
+    )
+    p.add_argument(
+        "--demos",
+        metavar="MEMORY_OR_NPZ",
+        help="export demonstrations instead of a run log: a memory (database URL or SQLite file) or an "
+        ".npz file of demonstrations; give only OUT, the folder to write one MCAP file per demonstration into",
     )
     p.add_argument(
         "--format",
@@ -62,6 +75,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     """Run ``cogskills export``."""
     from ..reports import export_run, export_runs
 
+    if args.demos is not None:
+        return _export_demos(args)
+    if args.log is None or args.out is None:
+        raise ValidationError("RUN_LOG and OUT are required; give both, or --demos MEMORY_OR_NPZ and OUT")
     if Path(args.log).is_dir():  # a folder of logs: one MCAP file each
         if args.joint_names is not None:
             raise ValidationError("--joint-names names the joints of one log; export a folder without it")
@@ -99,4 +116,22 @@ def cmd_export(args: argparse.Namespace) -> int:
                 "seconds": secs,
             }
         )
+    return 0
+
+
+def _export_demos(args: argparse.Namespace) -> int:
+    """``cogskills export --demos MEMORY_OR_NPZ OUT``."""
+    from ..reports import export_demos
+
+    if args.out is not None or args.log is None:
+        raise ValidationError("--demos takes one OUT, the folder to write into: cogskills export --demos SRC OUT")
+    if args.joint_names is not None or args.export_format not in (None, "mcap"):
+        raise ValidationError("--demos writes MCAP files; give it without --joint-names and --format")
+    done = export_demos(args.demos, args.log, overwrite=args.force)
+    for res in done:
+        secs = (res.end_ns - res.start_ns) * 1e-9
+        print(f"wrote {res.path} ({res.total} messages on {len(res.messages)} topics, {secs:.1f} s)", file=sys.stderr)
+    print(f"wrote {len(done)} MCAP files to {args.log}", file=sys.stderr)
+    if args.json:
+        print_json([{"path": str(r.path), "total": r.total, "messages": r.messages} for r in done])
     return 0

@@ -7,7 +7,8 @@ the replay of a saved executor run (:func:`run_summary`, :func:`plot_run`,
 :func:`run_html`, :func:`write_replay`);
 the export of run logs to the field's formats (MCAP for Foxglove and
 PlotJuggler, rosbag2 for ROS 2: :func:`export_run`, a folder of them:
-:func:`export_runs`); and the tables and
+:func:`export_runs`; the demonstrations of a memory or an NPZ file, one MCAP
+file each: :func:`export_demos`); and the tables and
 figures of autonomous campaigns (:func:`valve_table`,
 :func:`pick_table`, :func:`plot_trajectories`, :func:`plot_success_bars`);
 and the papers' figures drawn from our models (:func:`plot_dmp_attractors`,
@@ -37,6 +38,7 @@ from ._campaign import (
 from ._compare import RESULT_FILES, compare_html, compare_markdown, compare_results, compare_text, load_results
 from ._confusion import MODES, ConfusionReport, VariableReport, confusion_report
 from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, export_runs, read_run_log
+from ._export_demos import DEMO_TOPICS, export_demos
 from ._html import page_stylesheet
 from ._papers import (
     SANTOS_FUNCTIONS,
@@ -61,6 +63,7 @@ from ._run import command_split_table, learned_share_table, plot_run, run_html, 
 
 __all__ = [
     "CONFIDENCE",
+    "DEMO_TOPICS",
     "EXPORT_FORMATS",
     "EXPORT_TOPICS",
     "GIVEN_VARIABLES",
@@ -80,6 +83,7 @@ __all__ = [
     "count_errors",
     "dependency_versions",
     "encode_functions",
+    "export_demos",
     "export_run",
     "export_runs",
     "family_confusions",

@@ -6,6 +6,7 @@ Shared by the message plan (:mod:`._export_messages`), the writers
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,12 +84,12 @@ class Counts:
     start_ns: int | None = None
     end_ns: int | None = None
 
-    def result(self, path: Path, fmt: str) -> RunExport:
-        """What was written at ``path``, the topics in the order of :data:`EXPORT_TOPICS`."""
+    def result(self, path: Path, fmt: str, order: Mapping[str, int] = ORDER) -> RunExport:
+        """What was written at ``path``, the topics in ``order`` (default that of :data:`EXPORT_TOPICS`)."""
         return RunExport(
             path=path,
             format=fmt,
-            messages=dict(sorted(self.messages.items(), key=lambda kv: ORDER[kv[0]])),
+            messages=dict(sorted(self.messages.items(), key=lambda kv: order[kv[0]])),
             start_ns=self.start_ns or 0,
             end_ns=self.end_ns or 0,
         )

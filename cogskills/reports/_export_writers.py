@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -56,8 +56,20 @@ def typestore() -> Any:
 
 # ---------------------------------------------------------------- writers
 def write_mcap(
-    messages: Iterable[tuple[int, str, Any]], store: Any, path: Path, run_doc: dict[str, Any], counts: Counts
+    messages: Iterable[tuple[int, str, Any]],
+    store: Any,
+    path: Path,
+    run_doc: dict[str, Any],
+    counts: Counts,
+    *,
+    topics: Mapping[str, str] = EXPORT_TOPICS,
+    record: str = "cogskills.run",
 ) -> None:
+    """Stream ``messages`` into the MCAP file ``path``: the ``ros2`` profile, CDR, one metadata ``record``.
+
+    ``topics`` maps each topic to its message type (``"json"``: JSON text in
+    a ``std_msgs/msg/String``); ``run_doc`` is the metadata record's content.
+    """
     from mcap.writer import CompressionType, Writer
     from rosbags.rosbag2.metadata import dump_qos_v8
 
@@ -70,7 +82,7 @@ def write_mcap(
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
         for ns, topic, msg in messages:
-            typ = EXPORT_TOPICS[topic]
+            typ = topics[topic]
             wire = STRING if typ == JSON else typ
             if topic not in channels:  # registered with the topic's first message
                 if wire not in schemas:
@@ -85,7 +97,7 @@ def write_mcap(
             data = bytes(store.serialize_cdr(msg, wire))
             seq = counts.add(topic, ns)
             w.add_message(channel_id=channels[topic], log_time=ns, publish_time=ns, data=data, sequence=seq)
-        w.add_metadata(name="cogskills.run", data={k: json.dumps(v, allow_nan=False) for k, v in run_doc.items()})
+        w.add_metadata(name=record, data={k: json.dumps(v, allow_nan=False) for k, v in run_doc.items()})
         w.finish()  # type: ignore[no-untyped-call]
 
 
