@@ -153,6 +153,9 @@ def export_run(
     | `/cogskills/wrench` | `geometry_msgs/msg/WrenchStamped` | `wrench`, frame of the sensor's link (`tool`) (N, N m) |
     | `/cogskills/joint_states` | `sensor_msgs/msg/JointState` | `joints` (positions, rad) |
     | `/cogskills/distance` | `std_msgs/msg/Float64` | `distance` to the target, m |
+    | `/cogskills/laser` | `sensor_msgs/msg/LaserScan` | `laser`: the ranges, m, in the laser's frame |
+    | `/cogskills/detections` | `visualization_msgs/msg/MarkerArray` | `detection`: one marker per new detection |
+    | `/cogskills/target/estimate` | `visualization_msgs/msg/MarkerArray` | `target`, `target_rpy`, `target_extent`: the filter's pose |
     | `/cogskills/cmd/vehicle` | `geometry_msgs/msg/TwistStamped` | `cmd_vehicle`, frame of the base link (`vehicle`) |
     | `/cogskills/cmd/end_effector` | `geometry_msgs/msg/TwistStamped` | `cmd_ee`, frame `world` |
     | `/cogskills/cmd/gripper` | `std_msgs/msg/Bool` | `cmd_gripper` (closed) |
@@ -181,6 +184,23 @@ def export_run(
     are at 0.  `/tf_static` carries every fixed joint once, at the first
     stamp.  Both it and `/robot_description` are offered transient local
     (latched, as ROS 2 publishes them), so a late subscriber still gets them.
+
+    The sensing topics are what the robot's observations reported (never
+    the world's truth).  A scan is published when the robot description
+    has a laser (``robot_description["laser"]``, a
+    :class:`~cogskills.execution.LaserDescription`): in its frame, which
+    `/tf_static` fixes to its parent link, with its angles and ranges, and
+    the logged ranges of its beams.  Each new detection is a marker in
+    `world` (namespace `detections`, numbered from 0 in the order logged,
+    no lifetime) at its detected pose, stamped at its capture time (the
+    message itself at the tick's time), a box scaled by its measured extent
+    (three values: the sizes along x, y, z; two, a height and a longer
+    horizontal side: that side along x and y; one: a cube) or, without one,
+    a sphere of 5 cm.  The filter's estimate is one marker (namespace
+    `target_estimate`, id 0) at its position and angles, the box of its
+    mean measured extent, republished each tick with a lifetime of 1 s, so
+    it vanishes when the estimate does.  A log of schema 2 or older has
+    none of these channels and exports without these topics.
 
     The two arrays are plottable value by value (`.data[0]` ... in
     Foxglove and PlotJuggler); their one `layout.dim` names the values in
