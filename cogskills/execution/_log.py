@@ -471,8 +471,7 @@ class RunLog:
         """Raise a ValidationError unless the log is consistent.
 
         Every channel as long as ``t``; times finite, from 0 to ``MAX_TIME_S``
-        and never going back; detections captured from 0 and not after their
-        tick; ``phase`` 0, 1 or 2; every event an object with a
+        and never going back; ``phase`` 0, 1 or 2; every event an object with a
         string ``event`` and a time ``t`` from 0 to ``MAX_TIME_S``.
 
         Parameters
@@ -501,14 +500,6 @@ class RunLog:
         if n > 1 and np.any(np.diff(t) < 0):
             back = int(np.argmax(np.diff(t) < 0)) + 1
             raise ValidationError(f"run log {name}: channel 't' decreases at tick {back}; times must not go back")
-        cap = a["detection"][:, 0]
-        seen = np.isfinite(cap)
-        if np.any(seen & ((cap < 0) | (cap > t))):
-            bad = int(np.argmax(seen & ((cap < 0) | (cap > t))))
-            raise ValidationError(
-                f"run log {name}: channel 'detection' has capture time {cap[bad]:g} s at tick {bad} "
-                f"(time {t[bad]:g} s); a capture time is >= 0 and not after its tick"
-            )
         ph = a["phase"][:, 0]
         if n and not np.all(np.isin(ph, (0, 1, 2))):
             raise ValidationError(f"run log {name}: channel 'phase' must hold 0, 1 or 2 at every tick")

@@ -330,8 +330,8 @@ def sensed_channels(obs: Observation, target: TargetFilter) -> dict[str, Any]:
             row = np.full(DETECTION_WIDTH, np.nan)
             row[0], row[1:7] = float(det.stamp), pose
             if det.extent is not None:
-                ext = np.asarray(det.extent, float).reshape(-1)[: DETECTION_WIDTH - 7]
-                row[7 : 7 + ext.size] = ext
+                size = np.asarray(det.extent, float).reshape(-1)[: DETECTION_WIDTH - 7]
+                row[7 : 7 + size.size] = size
             break
     ext = target.extent
     return {

@@ -193,7 +193,8 @@ def export_run(
     the logged ranges of its beams.  Each new detection is a marker in
     `world` (namespace `detections`, numbered from 0 in the order logged,
     no lifetime) at its detected pose, stamped at its capture time (the
-    message itself at the tick's time), a box scaled by its measured extent
+    message itself at the tick's time; a capture time before 0 or after
+    its tick is not a detection's and is left out), a box scaled by its measured extent
     (three values: the sizes along x, y, z; two, a height and a longer
     horizontal side: that side along x and y; one: a cube) or, without one,
     a sphere of 5 cm.  The filter's estimate is one marker (namespace

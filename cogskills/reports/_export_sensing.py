@@ -69,7 +69,10 @@ class Sensing:
             if self.laser.beams > a["laser"].shape[1]:  # more beams than the log keeps: none was logged
                 self.ok_laser[:] = False
         det = a["detection"]
-        self.ok_det = np.all(np.isfinite(det[:, :7]), axis=1)
+        # a detection is captured from time 0 and not after the tick that reports it
+        cap, t = det[:, 0], a["t"][:, 0]
+        with np.errstate(invalid="ignore"):
+            self.ok_det = np.all(np.isfinite(det[:, :7]), axis=1) & (cap >= 0) & (cap <= t)
         self.det_id = np.cumsum(self.ok_det) - 1
         self.det_q = np.full((len(det), 4), np.nan)
         if self.ok_det.any():

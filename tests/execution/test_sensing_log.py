@@ -121,13 +121,6 @@ def test_a_scan_longer_than_the_log_keeps_is_not_logged_cut_short():
     np.testing.assert_array_equal(sensed_channels(obs, TargetFilter())["laser"], np.ones(8))
 
 
-def test_a_capture_after_its_tick_is_refused(tmp_path):
-    log = RunLog()
-    log.tick(t=1.0, phase=0, detection=[1.5, 0, 0, 0, 0, 0, 0])
-    with pytest.raises(ValidationError, match="capture time 1.5 s at tick 0"):
-        log.check()
-
-
 @pytest.mark.parametrize(
     "field, value, match",
     [

@@ -104,6 +104,15 @@ def test_an_older_log_exports_without_the_sensing_topics(tmp_path):
     assert all(not got[t] for t in NEW) and got["/cogskills/target"]
 
 
+def test_a_capture_time_after_its_tick_or_before_0_is_not_a_detection(tmp_path):
+    log = RunLog()
+    for k, cap in enumerate([0.0, 0.3, -0.1, 0.25]):
+        log.tick(t=0.1 * k, phase=0, detection=[cap, 1.0, 2.0, 3.0, 0.0, 0.0, 0.0])
+    got, _ = read_mcap(export_run(log, tmp_path / "r.mcap", "mcap").path)
+    stamps = [_stamp(m.header) for _, msg in got["/cogskills/detections"] for m in msg.markers]
+    assert stamps == [0, _ns(0.25)]
+
+
 def test_a_laser_without_a_description_is_not_published(tmp_path):
     log = sensing_log(8)
     del log.meta["robot_description"]["laser"]
