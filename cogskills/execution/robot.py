@@ -143,7 +143,9 @@ class Robot(Protocol):
     joints the observation refers to; the executor stores it in the run log's
     meta data (``meta["robot_description"]``, ``meta["joint_names"]``), and
     ``cogskills export`` publishes it on ``/robot_description`` and builds
-    ``/tf`` from it.  A robot without it is logged without a model.
+    ``/tf`` from it, and from its :class:`LaserDescription` (when it has one)
+    the laser's frame and its scans.  A robot without it is logged without a
+    model.
     """
 
     def reset(self, seed: int | None = None) -> Observation:

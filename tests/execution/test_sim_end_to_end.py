@@ -173,3 +173,8 @@ def test_an_exported_valve_run_is_the_urdf_posed_where_the_robot_was(tiny_run, t
         np.testing.assert_allclose(tip[:3, 3], a["ee_pose"][k, :3], atol=1e-6)
         np.testing.assert_allclose(tip[:3, :3], _rot(a["ee_pose"][k, 3:6]), atol=1e-6)
     assert got["/cogskills/current"] and all(np.all(np.isfinite(m.data)) for _, m in got["/cogskills/current"])
+    # the robot's own sensing: a scan per tick in its frame on the vehicle, a marker per logged detection
+    assert fixed["laser"][0] == "vehicle" and len(got["/cogskills/laser"]) == len(log)
+    assert {m.header.frame_id for _, m in got["/cogskills/laser"]} == {"laser"}
+    n_det = int(np.all(np.isfinite(a["detection"][:, :7]), axis=1).sum())
+    assert 0 < n_det == sum(len(m.markers) for _, m in got["/cogskills/detections"])
