@@ -58,6 +58,7 @@ __all__ = [
     "STRATEGIES",
     "ValveExpert",
     "choose_strategy",
+    "navigated_valve_frame",
     "phase_from_distance",
     "regime_level",
     "record_valve",
@@ -412,9 +413,8 @@ class ValveExpert:
             st.state = "retract"
 
     def _row(self, scenario: ValveTurning, obs: Any, t: float) -> tuple[Any, ...]:
-        x = ValveState.from_frame(
-            obs.vehicle_pose, obs.ee_pose, scenario.valve_origin, scenario.valve_rotation
-        ).as_array()
+        origin, rotation = navigated_valve_frame(scenario, obs)
+        x = ValveState.from_frame(obs.vehicle_pose, obs.ee_pose, origin, rotation).as_array()
         return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance, obs.wrench.copy())
 
     def _demo(
@@ -465,6 +465,27 @@ class ValveExpert:
                 **(contact or {}),
             },
         )
+
+
+def navigated_valve_frame(scenario: ValveTurning, obs: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The valve frame where the robot's navigation places it at ``obs``: origin (3,), rotation (3, 3).
+
+    The navigation estimate is off the true pose by an offset of the whole navigation frame
+    (its prior error and its drift), and the detections, placed in the world with the same
+    estimate, carry that offset too: the valve the robot builds its frame from is the world's
+    valve moved with the vehicle's navigation error.  The recording expresses the estimated
+    poses in that frame (the true valve frame carried by the error between ``obs.vehicle_pose``
+    and the vehicle's true pose, heading and position), so a demonstration holds the pose of
+    the robot relative to the valve as the robot itself measures it, and not its navigation's
+    error of that attempt: the executor's frame, built from its detections, has that error
+    removed the same way.
+    """
+    true = scenario.robot.true_pose()
+    est = np.asarray(obs.vehicle_pose, float)
+    turn = rot_z(float(wrap_angle(est[5] - true[5])))
+    origin: NDArray[np.float64] = est[:3] + turn @ (np.asarray(scenario.valve_origin, float) - true[:3])
+    rotation: NDArray[np.float64] = turn @ scenario.valve_rotation
+    return origin, rotation
 
 
 def contact_record(

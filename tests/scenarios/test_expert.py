@@ -134,3 +134,36 @@ def test_calm_water_estimate_of_an_attempt_is_small_but_not_zero():
         assert not np.array_equal(other, force) and float(np.linalg.norm(other)) < 1.0
     with pytest.raises(ValidationError, match="calibration_seed"):
         CurrentEstimator(calibration_seed=1.5)  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------- the frame the recording is in
+def test_the_recording_frame_is_where_the_navigation_places_the_valve():
+    """The state is recorded in the valve frame carried by the navigation's error: the estimated
+    vehicle pose in it is the true pose in the world's valve frame (the error of that attempt's
+    navigation is not in the demonstration), though the estimate itself is centimetres off; the
+    detected target lies near that frame's origin, as it does near the executor's."""
+    from cogskills.tasks.valve.state import ValveState
+    from scenarios.estimator import begin_valve_attempt
+    from scenarios.expert import navigated_valve_frame
+    from scenarios.valve import ValveTurning
+
+    with ValveTurning(31, current="none", valve=1) as w:
+        begin_valve_attempt(w, 31)
+        for _ in range(3):
+            obs = w.robot.advance(w.robot.control_dt)
+            true = w.robot.true_pose()
+            assert np.linalg.norm(obs.vehicle_pose[:2] - true[:2]) > 0.01  # the navigation is off
+            o, R = navigated_valve_frame(w, obs)
+            x = ValveState.from_frame(obs.vehicle_pose, obs.ee_pose, o, R)
+            np.testing.assert_allclose(x.vehicle, w.to_valve_frame(true[:3]), atol=1e-9)
+            assert x.vehicle_yaw == pytest.approx(w.valve_yaw(float(true[5])), abs=1e-9)
+            # the tip: the true tip up to the encoders' and the attitude sensor's noise (mm)
+            tip = w.to_valve_frame(w.robot.arm.tip_pose()[0])
+            assert np.linalg.norm(x.ee - tip) < 0.005
+            # the world's frame would have kept the navigation's error
+            old = ValveState.from_frame(obs.vehicle_pose, obs.ee_pose, w.valve_origin, w.valve_rotation)
+            assert np.linalg.norm(old.vehicle - x.vehicle) > 0.01
+            # the detections carry the same error: the target is seen near the frame's origin
+            assert obs.target_pose is not None
+            seen = R.T @ (obs.target_pose[:3] - o)
+            assert np.linalg.norm(seen) < np.linalg.norm(w.to_valve_frame(obs.target_pose[:3]))

@@ -3,8 +3,10 @@
 ``x = (vehicle x, y, z, vehicle yaw, tool x, y, z, tool roll)``: the vehicle's
 position and heading and the tool tip's position and roll, all in the valve
 frame (origin on the valve's axis, x axis along it, into the panel).  The
-teacher records it in the frame of the true valve, the executor in the frame it
-builds from the *estimated* target pose; both with :meth:`ValveState.from_frame`.
+teacher records the navigation's estimates in the valve frame where that
+navigation places the valve (the true valve moved by the navigation's error, which
+the detections carry too), the executor in the frame it builds from the
+*estimated* target pose; both with :meth:`ValveState.from_frame`.
 """
 
 from __future__ import annotations

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 import trainers
 from cogskills.execution import Executor, ExecutorConfig
@@ -53,19 +52,10 @@ def test_replayed_teleop_recordings_train_a_pick_skill_the_executor_runs(tmp_pat
 
 
 #: valve pilots in calm water (attempt seeds of one session); the last one slow, hesitant, roundabout
-#: (its seed one whose attempt loses the grip once, as measured: 38.8 s and two engagements)
-VALVE_PILOTS = [(40, {}), (41, {"speed": 1.2}), (47, {"speed": 0.7, "pauses": 2, "detour": 0.3})]
+#: (its seed one whose attempt loses the grip once, as measured: 45.2 s and two engagements)
+VALVE_PILOTS = [(40, {}), (41, {"speed": 1.2}), (52, {"speed": 0.7, "pauses": 2, "detour": 0.3})]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "the navigation filter starts a few centimetres off (seeded) and the recordings store the "
-        "estimated poses in the true valve frame: three demonstrations do not average that offset "
-        "out and the executor's grip slips (world seeds 90-92 measured); the recording needs a "
-        "navigation-consistent frame"
-    ),
-)
 def test_replayed_teleop_recordings_train_a_valve_skill_the_executor_runs(tmp_path):
     import scenarios
     from scenarios.estimator import begin_valve_attempt
