@@ -188,3 +188,16 @@ def first_difference(a: Tape, b: Tape, what: str = "commands") -> str | None:
     if len(xs) != len(ys):
         return f"{len(xs)} {what} against {len(ys)}"
     return None
+
+
+def first_differing_tick(a: Tape, b: Tape) -> int | None:
+    """The tick of the first command in which two tapes differ (or of the first command one of them
+    lacks), None when their commands are identical tick for tick."""
+    for (ta, *x), (tb, *y) in zip(a.commands, b.commands):
+        if not _same((ta, *x), (tb, *y)):
+            return min(ta, tb)
+    if len(a.commands) != len(b.commands):
+        shorter = a if len(a.commands) < len(b.commands) else b
+        longer = b if shorter is a else a
+        return int(longer.commands[len(shorter.commands)][0])
+    return None

@@ -16,8 +16,10 @@ its commands must be the same tick for tick.  Counterfactuals then change what
 the robot cannot sense (the distractors' true poses, the other valves'
 friction, a random stream that draws nothing, the spec's labels: the true
 object, grasp, level, valve and world seed) and the commands must not move; a
-deliberately leaking skill (reading the labels from the run log header, or the
-truth a robot slips into its observations) shows the comparison catches a leak.
+deliberately leaking skill (reading the labels from the run log header, the
+truth a robot slips into its observations, or the world's true valve angle) shows
+the comparison catches a leak.  The valve episode runs to its end (approach, reach
+and turn) on a skill learned from the valve world's demonstrations.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from cogskills.execution import Executor, ExecutorConfig, Redetecting, Robot
 from cogskills.memory import SkillMemory
 from cogskills.tasks.valve import ValveConfig
 
-from ._replay import Recorder, Replay, Tape, first_difference
+from ._replay import Recorder, Replay, Tape, first_difference, first_differing_tick
 
 #: the Robot protocol and its documented optional capabilities
 PROTOCOL = frozenset(
@@ -269,9 +271,12 @@ def pick_run(sim_memory, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def valve_run(trained_url, tmp_path_factory):
+def valve_run(sim_memory, tmp_path_factory):
+    """The campaign's valve attempt on the skill learned from the valve world's own demonstrations:
+    it approaches, reaches, turns the valve and ends (a skill from other worlds' demonstrations
+    loses the target in the approach, and a replay of it would stop there)."""
     logs = tmp_path_factory.mktemp("valve-logs")
-    return (*_episode(_valve_spec(), trained_url, log_dir=logs), logs)
+    return (*_episode(_valve_spec(), sim_memory, log_dir=logs), logs)
 
 
 def _check_campaign(spec: dict, res: dict, proxy: ProtocolOnly, logs) -> None:
@@ -304,10 +309,13 @@ def test_a_campaign_valve_attempt_runs_on_the_protocol_with_what_the_robot_may_k
 
 
 @pytest.mark.parametrize("task", ["pick", "valve"])
-def test_a_replayed_observation_stream_gives_the_same_commands_tick_for_tick(task, request, sim_memory, trained_url):
+def test_a_replayed_observation_stream_gives_the_same_commands_tick_for_tick(task, request, sim_memory):
     res, tape, _, _ = request.getfixturevalue(f"{task}_run")
-    spec, url = (_pick_spec(), sim_memory) if task == "pick" else (_valve_spec(), trained_url)
+    spec, url = (_pick_spec(), sim_memory) if task == "pick" else (_valve_spec(), sim_memory)
     assert len(tape.commands) > 100 and len(tape.observations) > 50
+    # the recorded episode ran every phase to its end: the replay covers the reach and the turn
+    assert all(res["phase_times"][p] > 0 for p in ("approach", "reach", "manipulation")), res["phase_times"]
+    assert res["completed"] and res["success"], res["reason"]
     replay = _replayed(spec, tape, url, res["time_limit"])
     assert isinstance(replay, Tape), replay
     assert first_difference(tape, replay) is None
@@ -317,14 +325,14 @@ def test_a_replayed_observation_stream_gives_the_same_commands_tick_for_tick(tas
 
 
 @pytest.mark.parametrize("task", ["pick", "valve"])
-def test_a_skill_reading_the_labels_from_the_header_is_caught(task, request, sim_memory, trained_url, monkeypatch):
+def test_a_skill_reading_the_labels_from_the_header_is_caught(task, request, sim_memory, monkeypatch):
     """The negative control of the relabelling: the campaigns' old header (the whole spec) and a
     skill that reads it make the commands move with the labels; the header of what the robot
     may know leaves the same skill nothing to read."""
     from missions.campaigns import _episodes
 
     res, tape, _, _ = request.getfixturevalue(f"{task}_run")
-    spec, url = (_pick_spec(), sim_memory) if task == "pick" else (_valve_spec(), trained_url)
+    spec, url = (_pick_spec(), sim_memory) if task == "pick" else (_valve_spec(), sim_memory)
     honest = _replayed(_relabelled(spec), tape, url, res["time_limit"], leaking=True)
     assert isinstance(honest, Tape) and first_difference(tape, honest) is None
     monkeypatch.setattr(_episodes, "robot_meta", dict)  # the header as the whole spec
@@ -372,11 +380,52 @@ def _unsensed_valve_changes(world) -> None:
     world.robot.current.reset(seed=12345)
 
 
-def test_what_the_valve_robot_cannot_sense_does_not_move_its_commands(valve_run, trained_url):
+def test_what_the_valve_robot_cannot_sense_does_not_move_its_commands(valve_run, sim_memory):
     _, tape, _, _ = valve_run
-    _, changed, _ = _episode(_valve_spec(), trained_url, perturb=_unsensed_valve_changes)
+    _, changed, _ = _episode(_valve_spec(), sim_memory, perturb=_unsensed_valve_changes)
     assert first_difference(tape, changed, "observations") is None
     assert first_difference(tape, changed) is None
+
+
+def test_a_skill_reading_the_true_valve_angle_is_caught_by_the_replay(valve_run, sim_memory, monkeypatch):
+    """The negative control of the valve replay: a skill that reads the world's true valve angle
+    (past the robot, from the world itself) sends, replayed on the same observations, other
+    commands once the valve turns; the approach and the reach, where the angle does not move,
+    replay the same (so a replay that stopped before the turn would miss the leak)."""
+    import missions.campaigns as campaigns
+    from missions.campaigns import _episodes
+    from scenarios.valve import ValveTurning
+
+    _, honest, _, _ = valve_run
+    real = _episodes.episode_executor
+    worlds: list = []  # the world the leaking skill reads: the episode's, then a replay's stand-in
+    turned: list[float] = []  # the times of the observations at which it read a turned valve
+
+    def read(ctx):
+        angle = worlds[-1].valve_angle()
+        if angle != 0.0:
+            turned.append(float(ctx.obs.time))
+        return angle
+
+    def leaking(spec, robot, memory, **kw):
+        ex = real(spec, robot, memory, **kw)
+        _bias(ex.skill, read)
+        return ex
+
+    monkeypatch.setattr(_episodes, "episode_executor", leaking)
+    monkeypatch.setattr(campaigns, "episode_executor", leaking)
+    res, tape, _ = _episode(_valve_spec(), sim_memory, perturb=worlds.append)
+    assert res["success"], res["reason"]  # the leak's bias is small: the valve is turned all the same
+    tick = first_differing_tick(honest, tape)
+    assert tick is not None and turned, "the skill's reading of the true angle did not move its commands"
+    # the valve stands still through the approach and the reach: the commands moved in the turn only
+    assert tape.observations[tick - 1].time >= turned[0] and tick > len(tape.observations) // 2, tick
+    with ValveTurning(VALVE_WORLD, current="none", valve=1) as still:  # a world that does not turn
+        worlds.append(still)
+        replay = _replayed(_valve_spec(), tape, sim_memory, res["time_limit"])
+    assert not isinstance(replay, Tape) or first_difference(tape, replay) is not None, (
+        "a skill reading the world's true valve angle went unseen by the replay"
+    )
 
 
 class _Slipping:
