@@ -153,6 +153,8 @@ class _Pilot:
     #: the tool tip at the first contact: in the detected target's frame and in the valve frame
     contact_in_target: NDArray[np.float64] | None = None
     contact_in_valve: NDArray[np.float64] | None = None
+    #: the valve's true angle at the first contact, rad (the turn ratio's fit reads it)
+    angle_at_contact: float | None = None
 
 
 class ValveExpert:
@@ -268,12 +270,14 @@ class ValveExpert:
             step += 1
         robot.command_vehicle(np.zeros(4))
         robot.command_arm(np.zeros(4))
-        contact = {}
+        contact: dict[str, Any] = {}
         if st.contact_in_target is not None and st.contact_in_valve is not None:
             contact = {
                 "contact_in_target": [float(v) for v in st.contact_in_target],
                 "contact_in_valve": [float(v) for v in st.contact_in_valve],
             }
+        if st.angle_at_contact is not None:
+            contact["valve_angle_at_contact"] = float(st.angle_at_contact)
         return self._demo(scenario, rows, force, plan.strategy, seed, contact)
 
     def _tick(self, scenario: ValveTurning, obs: Any, t: float, plan: _Plan, st: _Pilot, dt: float) -> None:
@@ -384,6 +388,8 @@ class ValveExpert:
             st.state, st.contact_p, st.roll0 = "turn", tip_v.copy(), phi
             if st.contact_in_target is None and obs.target_pose is not None:
                 st.contact_in_target, st.contact_in_valve = contact_record(scenario, obs, st.target)
+            if st.angle_at_contact is None:
+                st.angle_at_contact = scenario.valve_angle()
         elif tip_v[0] > tgt_v[0] + _MISS_DEPTH:
             st.state = "retract"
 
@@ -424,7 +430,7 @@ class ValveExpert:
         force: NDArray[np.float64],
         strategy: str,
         seed: int,
-        contact: dict[str, list[float]] | None = None,
+        contact: dict[str, Any] | None = None,
     ) -> Demonstration:
         t = np.array([r[0] for r in rows])
         x = np.array([r[1] for r in rows])

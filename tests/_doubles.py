@@ -78,3 +78,25 @@ class ScriptedReachDMP(AttractorDMP):
 def valve_robot(**kw):
     """The kinematic valve robot the valve skill's tests run: the bar at the origin, the hull 2.3 m off."""
     return KinematicRobot(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)
+
+
+class BarBiasedInTurn:
+    """Mixin for a kinematic valve robot: its detector reads the bar angle ``BIAS`` (rad) high once
+    the tool has met the bar (a slowly varying orientation bias that drifted while the robot
+    closed in: the angle seen before the grasp is exact)."""
+
+    BIAS = math.radians(4.0)
+
+    def sense(self):
+        obs = super().sense()
+        if obs.target_pose is None or self.contact_roll is None:
+            return obs
+        pose = np.array(obs.target_pose, float)
+        pose[3] += self.BIAS
+        return dataclasses.replace(obs, target_pose=pose)
+
+
+def biased_valve_robot(**kw):
+    """:func:`valve_robot` whose sensed bar angle is :attr:`BarBiasedInTurn.BIAS` high in the turn."""
+    cls = type("BiasedValveRobot", (BarBiasedInTurn, KinematicRobot), {})
+    return cls(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)

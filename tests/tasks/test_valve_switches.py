@@ -19,6 +19,7 @@ from cogskills.tasks.valve import (
     fit_reach_distance,
     fit_switches,
     fit_turn_rate,
+    fit_turn_ratio,
 )
 from cogskills.tasks.valve.state import DOF_NAMES, EE_ROLL
 from cogskills.tasks.valve.switches import BAND_Z, CONTACT_QUANTILE, NOISE_Z, contact_event
@@ -121,14 +122,45 @@ def test_turn_rate_is_the_demonstrated_roll_rate():
     assert (rate, n) == (pytest.approx(0.02 / DT), 3)
 
 
+def _turned(d: Demonstration, start: float | None, end: float | None, **meta) -> Demonstration:
+    """``d`` with the teacher's record of the valve's angles at the contact and at the end."""
+    extra = {"engagements": 1, **meta}
+    if start is not None:
+        extra["valve_angle_at_contact"] = start
+    if end is not None:
+        extra["max_angle"] = end
+    return dataclasses.replace(d, meta={**d.meta, **extra})
+
+
+def test_turn_ratio_is_the_median_of_the_valve_s_turn_over_the_tool_s_roll():
+    # the roll rises 0.02 a sample from the contact (sample 50) to the last (79): 0.58 rad
+    rolled = 0.02 * 29
+    demos = [_turned(_demo(5.0), 0.0, a) for a in (0.55, 0.56, 0.57)]
+    demos.append(_turned(_demo(5.0), 0.1, 0.66))  # a valve already open by 0.1 rad turned 0.56
+    ratio, n = fit_turn_ratio(demos)
+    assert (ratio, n) == (pytest.approx(0.56 / rolled), 4)
+    # a grip that slipped (engaged twice), a failure and a record without the angles are left out
+    left_out = [
+        _turned(_demo(5.0), 0.0, 0.2, engagements=2),
+        _turned(_demo(5.0), 0.0, 0.2, success=False),
+        _turned(_demo(5.0), None, 0.2),
+        _demo(5.0),
+    ]
+    assert fit_turn_ratio(left_out) is None
+    ratio, n = fit_turn_ratio(demos + left_out)
+    assert (ratio, n) == (pytest.approx(0.56 / rolled), 4)
+
+
 def test_switches_round_trip_through_their_record():
-    sw = fit_switches([_demo(c) for c in (2.0, 4.0, 6.0, 8.0)])
-    assert sw is not None and sw.n_contacts == 4
+    sw = fit_switches([_turned(_demo(c), 0.0, 0.55) for c in (2.0, 4.0, 6.0, 8.0)])
+    assert sw is not None and sw.n_contacts == 4 and sw.n_ratios == 4
     assert ValveSwitches.from_json(sw.to_json()) == sw
     m = ValveMetrics(level="none", fit=None, groups={}, switches=sw)
     assert ValveMetrics.from_json(m.to_json()).switches == sw
     with pytest.raises(ValidationError, match="contact_force"):
         ValveSwitches.from_json({"contact_force": -1.0})
+    with pytest.raises(ValidationError, match="turn_ratio"):
+        ValveSwitches.from_json({"turn_ratio": 0.0})
 
 
 def test_a_record_without_switches_warns_and_is_empty(caplog):
@@ -225,7 +257,7 @@ def test_a_skill_with_a_fitted_contact_force_switches_at_it_not_at_the_config(me
     ev = [e for e in res.log.events if e["event"] == "switches" and e["phase"] == "reach"]
     assert ev and ev[0]["contact_force"] == fitted
     fallback_ev = [e for e in res.log.events if e["event"] == "switch fallback" and e["phase"] == "reach"]
-    assert [e["missing"] for e in fallback_ev] == [["turn_rate"]]  # the one this record lacks
+    assert [e["missing"] for e in fallback_ev] == [["turn_rate", "turn_ratio"]]  # the ones this record lacks
 
 
 def test_a_skill_stored_without_switches_falls_back_to_the_config_and_says_so(memory):
@@ -233,7 +265,7 @@ def test_a_skill_stored_without_switches_falls_back_to_the_config_and_says_so(me
     res, before, at = _run_reach(memory, {})
     assert at > fallback and np.all(before <= fallback)
     ev = [e for e in res.log.events if e["event"] == "switch fallback" and e["phase"] == "reach"]
-    assert ev and set(ev[0]["missing"]) == {"contact_force", "reach_distance", "turn_rate"}
+    assert ev and set(ev[0]["missing"]) == {"contact_force", "reach_distance", "turn_rate", "turn_ratio"}
 
 
 def test_the_fitted_turn_angle_is_the_mission_s(memory):

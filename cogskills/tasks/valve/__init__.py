@@ -5,7 +5,7 @@ regime-blended p-DMP of Santos et al.) and a torque-limited turning controller.
 """
 
 from .._registry import Task
-from .config import TURN_ANGLE, VALVE_KINDS, ValveConfig
+from .config import TURN_ANGLE, TURN_REFERENCES, VALVE_KINDS, ValveConfig
 from .fit import (
     PDMP_KIND,
     SINGLE_KIND,
@@ -18,7 +18,7 @@ from .fit import (
 from .metrics import VALVE_FRAME_KEY, DMPFit, ValveFrameFit, ValveMetrics, ValveSwitches
 from .skill import Recovery, Turn, ValveSkill
 from .state import DOF_NAMES, ValveState
-from .switches import fit_contact_force, fit_reach_distance, fit_switches, fit_turn_rate
+from .switches import fit_contact_force, fit_reach_distance, fit_switches, fit_turn_rate, fit_turn_ratio
 
 __all__ = [
     "DMPFit",
@@ -28,6 +28,7 @@ __all__ = [
     "SINGLE_KIND",
     "TASK",
     "TURN_ANGLE",
+    "TURN_REFERENCES",
     "VALVE_FRAME_KEY",
     "Turn",
     "VALVE_KINDS",
@@ -41,6 +42,7 @@ __all__ = [
     "fit_reach_distance",
     "fit_switches",
     "fit_turn_rate",
+    "fit_turn_ratio",
     "fit_valve_frame",
     "fit_valve_skills",
     "group_by_regime",

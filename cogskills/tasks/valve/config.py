@@ -11,12 +11,15 @@ from ...execution._config import VALVE_KINDS
 from ...skills import INFLUENCE_MODES
 from ...validation import ValidationError, check_array, check_positive
 
-__all__ = ["TURN_ANGLE", "VALVE_KINDS", "ValveConfig"]
+__all__ = ["TURN_ANGLE", "TURN_REFERENCES", "VALVE_KINDS", "ValveConfig"]
 
 #: the mission's turn, rad: the operator asks for a quarter turn, stopped 2 degrees short of the
 #: valve's end stop at 90 degrees.  A mission parameter, named once: the robot's skill turns to it
 #: (``ValveConfig.turn_angle``) and the scripted teacher of the demonstrations reads the same value.
 TURN_ANGLE = math.radians(88.0)
+#: what the turn's end is judged on (``ValveConfig.turn_reference``): the grasp's angle plus the
+#: encoder-measured turn, or the sensed bar alone
+TURN_REFERENCES = ("fused", "bar")
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,21 @@ class ValveConfig:
         turn, and this much since it last felt the valve's resistance, rad: half the
         V-gripper's half opening angle (0.61 rad), the roll error its seat centres the bar
         through with margin.
+    turn_ratio : float, default 1.0
+        The valve's turn per radian of the tool's roll while the grip holds, when the stored
+        skill has no fitted one (:func:`~cogskills.tasks.valve.switches.fit_turn_ratio`, the
+        demonstrations' ratio of the valve's turn to the tool's roll over the turn): 1 is a
+        rigid grip.
+    turn_reference : {"fused", "bar"}, default "fused"
+        What the turn's end is judged on: ``"fused"``, the valve's angle at the grasp (the
+        sensed bar averaged while it stood still) plus the encoder-measured roll since the
+        grasp times the turn ratio (:meth:`~cogskills.tasks.valve.ValveSkill.turn_estimate`);
+        ``"bar"``, the sensed bar angle alone (the ablation: it carries the detector's slowly
+        varying orientation bias).
+    bar_settle_time : float, default 1.5
+        After a turn that ended in a regrasp, the sensed bar angle is averaged into the grasp's
+        angle only from this long on, s: the smoothed track's memory of the turning bar (its
+        weight 0.8 per detection at 10 Hz falls below 4 % in 1.5 s).
     kind_valve : {"pdmp", "dmp"}, default "pdmp"
         Model kind of the valve skill: ``"pdmp"`` (the regime-blended
         :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
@@ -91,15 +109,23 @@ class ValveConfig:
     max_regrasps: int = 2
     slip_torque: float = 0.5
     slip_margin: float = 0.305
+    turn_ratio: float = 1.0
+    turn_reference: str = "fused"
+    bar_settle_time: float = 1.5
     kind_valve: str = "pdmp"
     influence: str | None = None
     reach_mode: str = "guarded"
     valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("contact_force", "turn_rate", "turn_angle", "torque_limit", "slip_margin"):
+        for name in ("contact_force", "turn_rate", "turn_angle", "torque_limit", "slip_margin", "turn_ratio"):
             check_positive(name, getattr(self, name))
         check_positive("slip_torque", self.slip_torque, strict=False)
+        check_positive("bar_settle_time", self.bar_settle_time, strict=False)
+        if self.turn_reference not in TURN_REFERENCES:
+            raise ValidationError(
+                f"turn_reference must be one of {', '.join(TURN_REFERENCES)}, got {self.turn_reference!r}"
+            )
         if self.reach_distance is not None:
             check_positive("reach_distance", self.reach_distance)
         if not 0 <= self.torque_soft < self.torque_limit:

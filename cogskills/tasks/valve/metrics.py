@@ -90,7 +90,10 @@ class ValveSwitches:
     turn_rate : float or None
         The tool's top roll rate in the turn, rad/s (None: not fitted; the skill uses
         ``ValveConfig.turn_rate``).
-    n_contacts, n_reaches, n_turns : int
+    turn_ratio : float or None
+        The valve's turn per radian of the tool's roll while the grip holds (None: not
+        fitted; the skill uses ``ValveConfig.turn_ratio``).
+    n_contacts, n_reaches, n_turns, n_ratios : int
         Demonstrations each was fitted from.
     """
 
@@ -100,6 +103,8 @@ class ValveSwitches:
     n_contacts: int = 0
     n_reaches: int = 0
     n_turns: int = 0
+    turn_ratio: float | None = None
+    n_ratios: int = 0
 
     def to_json(self) -> dict[str, Any]:
         """The stored form (the fitted values that are set, with their counts)."""
@@ -110,6 +115,8 @@ class ValveSwitches:
             out.update(reach_distance=self.reach_distance, n_reaches=self.n_reaches)
         if self.turn_rate is not None:
             out.update(turn_rate=self.turn_rate, n_turns=self.n_turns)
+        if self.turn_ratio is not None:
+            out.update(turn_ratio=self.turn_ratio, n_ratios=self.n_ratios)
         return out
 
     @classmethod
@@ -120,9 +127,11 @@ class ValveSwitches:
             contact_force=_positive(r, "contact_force"),
             reach_distance=_positive(r, "reach_distance"),
             turn_rate=_positive(r, "turn_rate"),
+            turn_ratio=_positive(r, "turn_ratio"),
             n_contacts=int(r.get("n_contacts", 0)),
             n_reaches=int(r.get("n_reaches", 0)),
             n_turns=int(r.get("n_turns", 0)),
+            n_ratios=int(r.get("n_ratios", 0)),
         )
 
     @classmethod
@@ -131,7 +140,8 @@ class ValveSwitches:
 
         A skill stored before the switches were fitted has none: the result is empty
         (every field None) and a warning is logged, and the skill runs on its configured
-        fallbacks (``ValveConfig.contact_force``, ``reach_distance``, ``turn_rate``).
+        fallbacks (``ValveConfig.contact_force``, ``reach_distance``, ``turn_rate``,
+        ``turn_ratio``).
         """
         metrics = getattr(answer, "metrics", None) or {}
         record = metrics.get("switches") if isinstance(metrics, Mapping) else None

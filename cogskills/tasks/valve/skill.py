@@ -106,7 +106,7 @@ class Turn(Enum):
 
 
 class ValveSkill(SkillBase):
-    """Valve task: p-DMP (or single DMP) approach and reach, torque-limited turning.
+    r"""Valve task: p-DMP (or single DMP) approach and reach, torque-limited turning.
 
     The approach and reach models come from the memory (``ValveConfig.kind_valve``):
     a :class:`~cogskills.skills.ParametricDMP` is reset for the regime of the robot's
@@ -144,6 +144,36 @@ class ValveSkill(SkillBase):
     demonstrations turned at (fitted and stored with the skill like the switches), drops
     to 0 as the sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
     set-point (the contact point) turns with the bar about the estimated valve axis.
+    The turn ends (held still ``1 s``, then the retreat) when the valve's estimated angle
+    :math:`\hat\theta` reaches ``turn_angle`` :math:`\theta^*`
+    (:meth:`turn_estimate`, ``ValveConfig.turn_reference`` ``"fused"``): the valve's angle
+    at the grasp, the sensed bar angle :math:`\tilde\theta` averaged over the :math:`N`
+    ticks :math:`t_j` it stood still before the grasp at :math:`t_g` (from the start, or
+    ``bar_settle_time`` after the last turn ended in a regrasp), plus the tool's roll since
+    the grasp from the arm's encoders, :math:`\phi - \phi_g`, times the turn ratio
+    :math:`\hat\kappa` fitted from the demonstrations (stored with the switches, else
+    ``ValveConfig.turn_ratio``):
+
+    .. math::
+
+        \hat\theta(t) = \bar\theta_g + \hat\kappa\,(\phi(t) - \phi_g), \qquad
+        \bar\theta_g = \frac1N \sum_{t_j < t_g} \tilde\theta(t_j), \qquad
+        \text{turned} \iff \hat\theta \ge \theta^*.
+
+    The detector's orientation carries a slowly varying bias :math:`b` (Gauss-Markov, deviation
+    :math:`\sigma_b`, time constant :math:`\tau`): judged on the sensed bar alone the turn
+    ends off by :math:`b(t)`, with variance :math:`\sigma_b^2`.  In :math:`\hat\theta` the
+    bias enters only through its mean over the still bar's window of length :math:`T`,
+
+    .. math::
+
+        \operatorname{Var} \bar b = 2 \sigma_b^2 \frac{\tau}{T}
+        \left[1 - \frac{\tau}{T}\left(1 - e^{-T/\tau}\right)\right] < \sigma_b^2,
+
+    and the encoders' roll is free of it; what the roll holds beyond the valve's turn (the
+    grip's compliance, on average) is in :math:`\hat\kappa`, and a slip (the roll far past
+    the bar's sensed change) is the slip logic's below.  ``turn_reference`` ``"bar"`` judges
+    the end on :math:`\tilde\theta` alone (the ablation).
     A slip is judged by sight and by touch together: the tool has rolled
     ``slip_margin`` more than the bar was seen to turn, and has rolled that far since
     the F/T sensor last felt the valve's resistance (the running mean of the torque
@@ -189,6 +219,12 @@ class ValveSkill(SkillBase):
         self.contact_force = self.valve.contact_force
         self.reach_distance = self.valve.reach_distance
         self.turn_rate = self.valve.turn_rate
+        self.turn_ratio = self.valve.turn_ratio
+        #: the valve's angle at the grasp (the sensed bar averaged while it stood still), rad
+        self.theta_grasp = 0.0
+        self._bar_sum = 0.0  # sum of the sensed bar angle over the still bar's ticks, rad
+        self._bar_n = 0
+        self._bar_from = -math.inf  # the still bar's ticks count from then on, s
         self._frame_fit: ValveFrameFit | None = None  # the valve frame the trainer fitted, once read
 
     # ------------------------------------------------------------ the skill protocol
@@ -232,6 +268,7 @@ class ValveSkill(SkillBase):
             self.contact = self.task_state(ctx)
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
             self.theta0 = self.bar_angle(ctx)
+            self.theta_grasp = self._bar_sum / self._bar_n if self._bar_n else self.theta0
             self.phi0 = float(self.contact[EE_ROLL])
             self.felt = 0.0
             self.roll_felt = self.phi0
@@ -296,9 +333,10 @@ class ValveSkill(SkillBase):
     def _read_switches(self, phase: str, ctx: SkillContext) -> None:
         """The switches stored with the phase's skill (fitted from its demonstrations), logged; a
         skill stored without them runs on ``ValveConfig.contact_force``, ``reach_distance`` and
-        ``turn_rate`` (the turn keeps those of the reach before it: it has no model of its own)."""
+        ``turn_rate``, ``turn_ratio`` (the turn keeps those of the reach before it: it has no model
+        of its own)."""
         fitted = ValveSwitches.of(ctx.answer)
-        names = ("contact_force", "reach_distance", "turn_rate")
+        names = ("contact_force", "reach_distance", "turn_rate", "turn_ratio")
         for name in names:
             v = getattr(fitted, name)
             setattr(self, name, v if v is not None else getattr(self.valve, name))
@@ -457,6 +495,9 @@ class ValveSkill(SkillBase):
         x = self.task_state(ctx)
         force = float(np.linalg.norm(obs.wrench[:3]))
         bar = self.bar_angle(ctx)
+        if phase != "manipulation" and ctx.target.angles is not None and obs.time >= self._bar_from:
+            self._bar_sum += bar  # the bar stands still until the grasp: its angle is averaged
+            self._bar_n += 1
         if phase == "approach":
             xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx, sensed=x)
             cmd = self._model_command(ctx, xd)
@@ -472,6 +513,26 @@ class ValveSkill(SkillBase):
             return self._reach(ctx, x, force, bar)
         return self._turn(ctx, x, force, bar)
 
+    def turn_estimate(self, bar: float, roll: float) -> float:
+        r"""The valve's estimated angle in the turn, rad (see the class docstring).
+
+        Parameters
+        ----------
+        bar : float
+            The sensed bar angle now, rad.
+        roll : float
+            The tool's roll now (``EE_ROLL``, from the arm's encoders), rad.
+
+        Returns
+        -------
+        float
+            :math:`\bar\theta_g + \hat\kappa (\phi - \phi_g)` (``turn_reference``
+            ``"fused"``), or ``bar`` (``"bar"``).
+        """
+        if self.valve.turn_reference == "bar":
+            return float(bar)
+        return self.theta_grasp + self.turn_ratio * (float(roll) - self.phi0)
+
     def _turn(self, ctx: SkillContext, x: NDArray[np.float64], force: float, bar: float) -> Command:
         """Manipulation: torque-limited turning to the desired angle, then retreat."""
         obs = ctx.obs
@@ -482,23 +543,25 @@ class ValveSkill(SkillBase):
             if obs.time >= self.retreat_until:
                 return self._own(veh, np.zeros(4), done=True)
             return self._own(veh, self._ee_cmd(ctx, np.array([-RECOVERY_SPEED, 0.0, 0.0]), 0.0))
-        if bar >= cfg.turn_angle:
-            # the first crossing of a noisy estimate comes early: hold the bar still and let the
-            # fused estimate settle on it before letting go (or turn on if it falls back)
+        est = self.turn_estimate(bar, float(x[EE_ROLL]))
+        if est >= cfg.turn_angle:
+            # hold the bar still and let the estimate settle on it before letting go (or turn on if
+            # it falls back: the sensed bar's first crossing of a noisy estimate comes early)
+            report = {"angle": est, "bar": bar, "grasp": self.theta_grasp, "turned": float(x[EE_ROLL]) - self.phi0}
             if self.turn is not Turn.CONFIRMING:
                 self.turn = Turn.CONFIRMING
                 self.confirm_until = obs.time + _CONFIRM_TIME
-                ctx.log.event(obs.time, "turn check", angle=bar)
+                ctx.log.event(obs.time, "turn check", **report)
             if obs.time >= self.confirm_until:
                 self.turn = Turn.RETREATING
                 self.retreat_until = obs.time + 2.0
-                ctx.log.event(obs.time, "turned", angle=bar)
+                ctx.log.event(obs.time, "turned", **report)
             return self._own(veh, self._ee_cmd(ctx, np.array([TURN_PUSH, 0.0, 0.0]), 0.0))
         self.turn = Turn.TURNING
         contact = self.contact if self.contact is not None else x
         torque = float(np.linalg.norm(obs.wrench[3:]))
         scale = float(np.clip((cfg.torque_limit - torque) / (cfg.torque_limit - cfg.torque_soft), 0.0, 1.0))
-        rate = float(np.clip(TURN_RATE_GAIN * (cfg.turn_angle - bar), TURN_RATE_MIN, self.turn_rate)) * scale
+        rate = float(np.clip(TURN_RATE_GAIN * (cfg.turn_angle - est), TURN_RATE_MIN, self.turn_rate)) * scale
         # the grip point turns with the bar about the (estimated) valve axis, the frame's x axis
         c, s_ = math.cos(bar - self.theta0), math.sin(bar - self.theta0)
         p0 = contact[EE_LATERAL]
@@ -521,6 +584,10 @@ class ValveSkill(SkillBase):
                 raise SafetyAbort(why)
             self.regrasps += 1
             ctx.log.event(obs.time, "regrasp", reason=why, count=self.regrasps, torque=round(self.felt, 3))
+            # the bar may have turned: its angle at the next grasp is averaged afresh, once the
+            # smoothed track has forgotten the turning bar
+            self._bar_sum, self._bar_n = 0.0, 0
+            self._bar_from = obs.time + cfg.bar_settle_time
             self.recovery = Recovery.REGRASP
             back = np.array([-RECOVERY_SPEED, 0.0, 0.0])
             return self._own(veh, self._ee_cmd(ctx, back, 0.0), next_phase="reach")

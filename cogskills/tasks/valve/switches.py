@@ -1,12 +1,15 @@
 """The valve skill's switches fitted from the demonstrations: the contact that ends the reach, the
-distance at which the reach starts, the rate the turn goes at.
+distance at which the reach starts, the rate the turn goes at and how far the valve turns per radian
+of the tool's roll.
 
 The robot's approach ends and its reach begins when its own sensed distance to the valve falls
 below :func:`fit_reach_distance`; its reach ends when the F/T force exceeds
 :func:`fit_contact_force`; its turning controller rolls the tool at most at
-:func:`fit_turn_rate`.  The first two are estimated from the robot's own sensed channels
+:func:`fit_turn_rate` and counts the valve's turn as the tool's roll times
+:func:`fit_turn_ratio`.  The first two are estimated from the robot's own sensed channels
 recorded in the demonstrations (features ``distance`` and ``wrench``) at the demonstrations'
-events, the last from the demonstrated tool roll; all are stored with the skill (:class:`~cogskills.tasks.valve.metrics.ValveSwitches` in the leaf's
+events, the last two from the demonstrated tool roll (and, for the ratio, the valve's turn
+the teacher recorded); all are stored with the skill (:class:`~cogskills.tasks.valve.metrics.ValveSwitches` in the leaf's
 metrics): the robot never shares a switch with the teacher that showed the task.
 """
 
@@ -31,6 +34,7 @@ __all__ = [
     "fit_reach_distance",
     "fit_switches",
     "fit_turn_rate",
+    "fit_turn_ratio",
 ]
 
 #: the contact's level is the median force over this long from its first sample, s
@@ -241,16 +245,69 @@ def fit_turn_rate(demos: Sequence[Demonstration]) -> tuple[float, int] | None:
     return float(np.median(rates)), len(rates)
 
 
+def fit_turn_ratio(demos: Sequence[Demonstration]) -> tuple[float, int] | None:
+    r"""The valve's turn per radian of the tool's roll while the grip holds, from the demonstrated turns.
+
+    For demonstration :math:`i` whose grip held through the turn (one engagement,
+    ``meta["engagements"]``, and a success), with the tool's roll :math:`\phi_{ij}`
+    (``EE_ROLL``, unwrapped), its turn onset :math:`j^c_i` (``contact_event``), the sample
+    :math:`j^e_i` where the roll is largest after it, the valve's angle when the tool met
+    the bar :math:`\theta^c_i` (``meta["valve_angle_at_contact"]``) and the largest angle
+    it reached :math:`\theta^e_i` (``meta["max_angle"]``; the teacher records both from the
+    world), the ratio is the median over the demonstrations:
+
+    .. math::
+
+        \hat\kappa = \operatorname{med}_i
+        \frac{\theta^e_i - \theta^c_i}{\phi_{i, j^e_i} - \phi_{i, j^c_i}}.
+
+    Below 1 it holds the grip's compliance (the tool twists the coupling by the friction's
+    torque over its stiffness before the valve moves) and any roll between the turn's onset
+    and the grip's engagement.
+
+    Parameters
+    ----------
+    demos : sequence of Demonstration
+        Valve demonstrations with phase labels, the tool's roll and the teacher's record of
+        the valve's angles (the others are skipped).
+
+    Returns
+    -------
+    (float, int) or None
+        :math:`\hat\kappa` and the number of turns; None without a held turn that rolls the
+        tool forward.
+    """
+    ratios: list[float] = []
+    for d in demos:
+        m = d.meta
+        start, end = m.get("valve_angle_at_contact"), m.get("max_angle")
+        if d.n_dofs <= EE_ROLL or start is None or end is None or not m.get("success") or m.get("engagements") != 1:
+            continue
+        try:
+            _, k = contact_event(d)
+        except ValidationError:
+            continue
+        roll = np.unwrap(np.asarray(d.x[:, EE_ROLL], float))
+        e = k + int(np.argmax(roll[k:]))
+        rolled, turned = float(roll[e] - roll[k]), float(end) - float(start)
+        if rolled > 0 and turned > 0:
+            ratios.append(turned / rolled)
+    if not ratios:
+        return None
+    return float(np.median(ratios)), len(ratios)
+
+
 def fit_switches(demos: Sequence[Demonstration]) -> ValveSwitches | None:
     """The valve skill's fitted switches (:func:`fit_contact_force`, :func:`fit_reach_distance`,
-    :func:`fit_turn_rate`).
+    :func:`fit_turn_rate`, :func:`fit_turn_ratio`).
 
     Returns None when none can be fitted (the skill then runs on its configured fallbacks).
     """
     force = fit_contact_force(demos)
     reach = fit_reach_distance(demos)
     turn = fit_turn_rate(demos)
-    if force is None and reach is None and turn is None:
+    ratio = fit_turn_ratio(demos)
+    if force is None and reach is None and turn is None and ratio is None:
         return None
     return ValveSwitches(
         contact_force=None if force is None else force[0],
@@ -259,4 +316,6 @@ def fit_switches(demos: Sequence[Demonstration]) -> ValveSwitches | None:
         n_contacts=0 if force is None else force[1],
         n_reaches=0 if reach is None else reach[1],
         n_turns=0 if turn is None else turn[1],
+        turn_ratio=None if ratio is None else ratio[0],
+        n_ratios=0 if ratio is None else ratio[1],
     )
