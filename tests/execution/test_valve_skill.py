@@ -242,50 +242,50 @@ def test_grip_point_turns_with_the_bar(memory):
 
 
 # --------------------------------------------------------------------------- the turn's end
-def test_turn_estimate_is_the_grasp_angle_plus_the_encoder_turn_times_the_ratio():
-    """The closed form: theta_g + kappa (phi - phi_g); the bar alone with turn_reference="bar"."""
-    skill = ValveSkill(ExecutorConfig(), ValveConfig())
+@pytest.mark.parametrize("w", [0.0, 0.5, 1.0])
+def test_turn_estimate_weighs_the_bar_against_the_grasp_angle_plus_the_encoder_turn(w):
+    """The closed form: w bar + (1 - w) (theta_g + kappa (phi - phi_g))."""
+    skill = ValveSkill(ExecutorConfig(), ValveConfig(bar_weight=w))
     skill.theta_grasp, skill.phi0, skill.turn_ratio = 0.03, -0.2, 0.97
-    assert skill.turn_estimate(bar=1.0, roll=1.3) == pytest.approx(0.03 + 0.97 * 1.5, abs=1e-12)
-    assert skill.turn_estimate(bar=1.0, roll=-0.2) == pytest.approx(0.03, abs=1e-12)  # nothing turned yet
-    bar_only = ValveSkill(ExecutorConfig(), ValveConfig(turn_reference="bar"))
-    bar_only.theta_grasp, bar_only.phi0 = 0.03, -0.2
-    assert bar_only.turn_estimate(bar=1.0, roll=1.3) == 1.0
+    want = w * 1.0 + (1.0 - w) * (0.03 + 0.97 * 1.5)
+    assert skill.turn_estimate(bar=1.0, roll=1.3) == pytest.approx(want, abs=1e-12)
+    assert skill.turn_estimate(bar=0.03, roll=-0.2) == pytest.approx(0.03, abs=1e-12)  # nothing turned yet
 
 
 @pytest.mark.parametrize(
     ("field", "value", "match"),
     [
-        ("turn_reference", "encoder", "turn_reference must be one of fused, bar"),
+        ("bar_weight", 1.5, r"bar_weight must be a number in \[0, 1\]"),
+        ("bar_weight", "half", r"bar_weight must be a number in \[0, 1\]"),
         ("turn_ratio", 0.0, "turn_ratio must be finite and > 0"),
         ("bar_settle_time", -1.0, "bar_settle_time must be finite and >= 0"),
     ],
 )
-def test_turn_reference_settings_are_validated(field, value, match):
+def test_turn_end_settings_are_validated(field, value, match):
     with pytest.raises(ValidationError, match=match):
         ValveConfig(**{field: value})
 
 
-def _biased_turn(memory, reference):
+def _biased_turn(memory, w):
     robot = biased_valve_robot()
-    res = _executor(memory, robot, scripted=ScriptedReachDMP(lat=(0.0, 0.0)), turn_reference=reference).run()
+    res = _executor(memory, robot, scripted=ScriptedReachDMP(lat=(0.0, 0.0)), bar_weight=w).run()
     assert res.completed, res.reason
     turned = next(e for e in res.log.events if e["event"] == "turned")
     return robot, turned
 
 
-def test_a_bar_angle_biased_in_the_turn_ends_it_short_but_the_fused_estimate_does_not(memory):
-    """The detector reads the bar 4 degrees high once the tool met it: judged on the sensed bar,
-    the valve stops about 4 degrees short of the mission's 88 (below the world's 85); the grasp's
-    angle (seen exact before the contact) plus the encoders' turn ends it at 88."""
+@pytest.mark.parametrize("w", [1.0, 0.5, 0.0])
+def test_a_bar_angle_biased_in_the_turn_ends_it_short_by_the_bar_s_weight_times_the_bias(memory, w):
+    """The detector reads the bar 4 degrees high once the tool met it.  Judged on the sensed bar
+    alone (w = 1) the valve stops 4 degrees short of the mission's 88, below the world's 85; the
+    grasp's angle (seen before the contact) plus the encoders' turn (w = 0) ends it at 88; the
+    fused estimate short by w times the bias."""
     goal = ValveConfig().turn_angle
-    robot, turned = _biased_turn(memory, "bar")
-    assert robot.valve == pytest.approx(goal - BarBiasedInTurn.BIAS, abs=math.radians(1.0))
-    assert robot.valve < math.radians(85.0)
-    robot, turned = _biased_turn(memory, "fused")
-    # (to a milliradian: the robot's valve follows from its contact, the skill's grasp roll is a tick later)
-    assert goal - 1e-3 <= robot.valve < goal + math.radians(1.0)
+    robot, turned = _biased_turn(memory, w)
+    # (to half a degree: the last tick's roll, and the skill's grasp roll a tick after the robot's contact)
+    assert robot.valve == pytest.approx(goal - w * BarBiasedInTurn.BIAS, abs=math.radians(0.5))
+    assert (robot.valve < math.radians(85.0)) == (w == 1.0)
     # the still bar's mean: its ticks before the contact are exact, the reach's last few (pressing
     # in from the robot's 1 N to the skill's contact force) read the bias
     assert 0.0 <= turned["grasp"] < 0.05 * BarBiasedInTurn.BIAS
-    assert turned["bar"] - turned["angle"] == pytest.approx(BarBiasedInTurn.BIAS, abs=math.radians(1.0))
+    assert turned["bar"] - robot.valve == pytest.approx(BarBiasedInTurn.BIAS, abs=math.radians(0.5))

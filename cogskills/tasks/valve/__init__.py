@@ -5,7 +5,7 @@ regime-blended p-DMP of Santos et al.) and a torque-limited turning controller.
 """
 
 from .._registry import Task
-from .config import TURN_ANGLE, TURN_REFERENCES, VALVE_KINDS, ValveConfig
+from .config import TURN_ANGLE, VALVE_KINDS, ValveConfig
 from .fit import (
     PDMP_KIND,
     SINGLE_KIND,
@@ -28,7 +28,6 @@ __all__ = [
     "SINGLE_KIND",
     "TASK",
     "TURN_ANGLE",
-    "TURN_REFERENCES",
     "VALVE_FRAME_KEY",
     "Turn",
     "VALVE_KINDS",

@@ -11,15 +11,12 @@ from ...execution._config import VALVE_KINDS
 from ...skills import INFLUENCE_MODES
 from ...validation import ValidationError, check_array, check_positive
 
-__all__ = ["TURN_ANGLE", "TURN_REFERENCES", "VALVE_KINDS", "ValveConfig"]
+__all__ = ["TURN_ANGLE", "VALVE_KINDS", "ValveConfig"]
 
 #: the mission's turn, rad: the operator asks for a quarter turn, stopped 2 degrees short of the
 #: valve's end stop at 90 degrees.  A mission parameter, named once: the robot's skill turns to it
 #: (``ValveConfig.turn_angle``) and the scripted teacher of the demonstrations reads the same value.
 TURN_ANGLE = math.radians(88.0)
-#: what the turn's end is judged on (``ValveConfig.turn_reference``): the grasp's angle plus the
-#: encoder-measured turn, or the sensed bar alone
-TURN_REFERENCES = ("fused", "bar")
 
 
 @dataclass(frozen=True)
@@ -70,12 +67,16 @@ class ValveConfig:
         skill has no fitted one (:func:`~cogskills.tasks.valve.switches.fit_turn_ratio`, the
         demonstrations' ratio of the valve's turn to the tool's roll over the turn): 1 is a
         rigid grip.
-    turn_reference : {"fused", "bar"}, default "fused"
-        What the turn's end is judged on: ``"fused"``, the valve's angle at the grasp (the
-        sensed bar averaged while it stood still) plus the encoder-measured roll since the
-        grasp times the turn ratio (:meth:`~cogskills.tasks.valve.ValveSkill.turn_estimate`);
-        ``"bar"``, the sensed bar angle alone (the ablation: it carries the detector's slowly
-        varying orientation bias).
+    bar_weight : float, default 0.0
+        Weight of the sensed bar angle in the valve's estimated angle that ends the turn
+        (:meth:`~cogskills.tasks.valve.ValveSkill.turn_estimate`); the rest goes to the
+        valve's angle at the grasp (the sensed bar averaged while it stood still) plus the
+        encoder-measured roll since the grasp times the turn ratio.  The least-variance
+        weight of the two references' measured errors (development seeds 700-705: the
+        sensed bar at the turn's end 2.0-2.8 degrees standard deviation, the grasp's angle
+        plus the encoders' turn 1.1-1.5, correlated 0.4) is 0.06-0.11, no different from 0:
+        the sensed bar then only checks the grip (the slip logic).  1 judges the end on the
+        sensed bar alone (the ablation).
     bar_settle_time : float, default 1.5
         After a turn that ended in a regrasp, the sensed bar angle is averaged into the grasp's
         angle only from this long on, s: the smoothed track's memory of the turning bar (its
@@ -110,7 +111,7 @@ class ValveConfig:
     slip_torque: float = 0.5
     slip_margin: float = 0.305
     turn_ratio: float = 1.0
-    turn_reference: str = "fused"
+    bar_weight: float = 0.0
     bar_settle_time: float = 1.5
     kind_valve: str = "pdmp"
     influence: str | None = None
@@ -122,9 +123,9 @@ class ValveConfig:
             check_positive(name, getattr(self, name))
         check_positive("slip_torque", self.slip_torque, strict=False)
         check_positive("bar_settle_time", self.bar_settle_time, strict=False)
-        if self.turn_reference not in TURN_REFERENCES:
+        if not (isinstance(self.bar_weight, (int, float)) and 0.0 <= self.bar_weight <= 1.0):
             raise ValidationError(
-                f"turn_reference must be one of {', '.join(TURN_REFERENCES)}, got {self.turn_reference!r}"
+                f"bar_weight must be a number in [0, 1] (1: the sensed bar alone), got {self.bar_weight!r}"
             )
         if self.reach_distance is not None:
             check_positive("reach_distance", self.reach_distance)

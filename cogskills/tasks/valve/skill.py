@@ -145,35 +145,41 @@ class ValveSkill(SkillBase):
     to 0 as the sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
     set-point (the contact point) turns with the bar about the estimated valve axis.
     The turn ends (held still ``1 s``, then the retreat) when the valve's estimated angle
-    :math:`\hat\theta` reaches ``turn_angle`` :math:`\theta^*`
-    (:meth:`turn_estimate`, ``ValveConfig.turn_reference`` ``"fused"``): the valve's angle
-    at the grasp, the sensed bar angle :math:`\tilde\theta` averaged over the :math:`N`
-    ticks :math:`t_j` it stood still before the grasp at :math:`t_g` (from the start, or
-    ``bar_settle_time`` after the last turn ended in a regrasp), plus the tool's roll since
-    the grasp from the arm's encoders, :math:`\phi - \phi_g`, times the turn ratio
-    :math:`\hat\kappa` fitted from the demonstrations (stored with the switches, else
-    ``ValveConfig.turn_ratio``):
+    :math:`\hat\theta` reaches ``turn_angle`` :math:`\theta^*` (:meth:`turn_estimate`).  It
+    fuses two references: the sensed bar angle :math:`\tilde\theta` now, and the valve's
+    angle at the grasp plus the turn the arm's encoders measured since.  The first term of
+    the second is the sensed bar averaged over the :math:`N` ticks :math:`t_j` it stood
+    still before the grasp at :math:`t_g` (from the start, or ``bar_settle_time`` after the
+    last turn ended in a regrasp), the second the tool's roll since the grasp,
+    :math:`\phi - \phi_g`, times the turn ratio :math:`\hat\kappa` fitted from the
+    demonstrations (stored with the switches, else ``ValveConfig.turn_ratio``); ``bar_weight``
+    :math:`w` weighs them:
 
     .. math::
 
-        \hat\theta(t) = \bar\theta_g + \hat\kappa\,(\phi(t) - \phi_g), \qquad
+        \hat\theta(t) = w\,\tilde\theta(t) + (1 - w)\left[\bar\theta_g
+        + \hat\kappa\,(\phi(t) - \phi_g)\right], \qquad
         \bar\theta_g = \frac1N \sum_{t_j < t_g} \tilde\theta(t_j), \qquad
         \text{turned} \iff \hat\theta \ge \theta^*.
 
     The detector's orientation carries a slowly varying bias :math:`b` (Gauss-Markov, deviation
-    :math:`\sigma_b`, time constant :math:`\tau`): judged on the sensed bar alone the turn
-    ends off by :math:`b(t)`, with variance :math:`\sigma_b^2`.  In :math:`\hat\theta` the
-    bias enters only through its mean over the still bar's window of length :math:`T`,
+    :math:`\sigma_b`, time constant :math:`\tau`).  The sensed bar now is off by :math:`b(t)`
+    (and the track's noise and lag); the grasp's angle by the bias's mean over the still bar's
+    window of length :math:`T`, of variance
 
     .. math::
 
-        \operatorname{Var} \bar b = 2 \sigma_b^2 \frac{\tau}{T}
-        \left[1 - \frac{\tau}{T}\left(1 - e^{-T/\tau}\right)\right] < \sigma_b^2,
+        \bar\sigma^2 = 2 \sigma_b^2 \frac{\tau}{T}
+        \left[1 - \frac{\tau}{T}\left(1 - e^{-T/\tau}\right)\right] \le \sigma_b^2,
 
-    and the encoders' roll is free of it; what the roll holds beyond the valve's turn (the
-    grip's compliance, on average) is in :math:`\hat\kappa`, and a slip (the roll far past
-    the bar's sensed change) is the slip logic's below.  ``turn_reference`` ``"bar"`` judges
-    the end on :math:`\tilde\theta` alone (the ablation).
+    and the encoders' roll by none of it, only by what the grip did not pass on to the valve
+    beyond the compliance :math:`\hat\kappa` holds (a late engagement, a partial slip: it then
+    reads the valve ahead).  For errors of deviations :math:`\sigma_1` (the bar now) and
+    :math:`\sigma_2` (the grasp's angle plus the encoders' turn), correlated :math:`\rho`, the
+    least-variance weight is :math:`w = (\sigma_2^2 - \rho\sigma_1\sigma_2) / (\sigma_1^2 +
+    \sigma_2^2 - 2\rho\sigma_1\sigma_2)` (``ValveConfig.bar_weight``: 0, see there); a slip
+    (the roll far past the bar's sensed change) is the slip logic's below.  ``bar_weight`` 1
+    judges the end on the sensed bar alone (the ablation).
     A slip is judged by sight and by touch together: the tool has rolled
     ``slip_margin`` more than the bar was seen to turn, and has rolled that far since
     the F/T sensor last felt the valve's resistance (the running mean of the torque
@@ -526,12 +532,11 @@ class ValveSkill(SkillBase):
         Returns
         -------
         float
-            :math:`\bar\theta_g + \hat\kappa (\phi - \phi_g)` (``turn_reference``
-            ``"fused"``), or ``bar`` (``"bar"``).
+            :math:`w \tilde\theta + (1 - w) [\bar\theta_g + \hat\kappa (\phi - \phi_g)]`,
+            :math:`w` = ``ValveConfig.bar_weight``.
         """
-        if self.valve.turn_reference == "bar":
-            return float(bar)
-        return self.theta_grasp + self.turn_ratio * (float(roll) - self.phi0)
+        w = self.valve.bar_weight
+        return w * float(bar) + (1.0 - w) * (self.theta_grasp + self.turn_ratio * (float(roll) - self.phi0))
 
     def _turn(self, ctx: SkillContext, x: NDArray[np.float64], force: float, bar: float) -> Command:
         """Manipulation: torque-limited turning to the desired angle, then retreat."""
