@@ -250,6 +250,8 @@ def test_turn_estimate_weighs_the_bar_against_the_grasp_angle_plus_the_encoder_t
     want = w * 1.0 + (1.0 - w) * (0.03 + 0.97 * 1.5)
     assert skill.turn_estimate(bar=1.0, roll=1.3) == pytest.approx(want, abs=1e-12)
     assert skill.turn_estimate(bar=0.03, roll=-0.2) == pytest.approx(0.03, abs=1e-12)  # nothing turned yet
+    skill.regrasps = 1  # after a slip: the sensed bar alone
+    assert skill.turn_estimate(bar=1.0, roll=1.3) == 1.0
 
 
 @pytest.mark.parametrize(
@@ -258,7 +260,6 @@ def test_turn_estimate_weighs_the_bar_against_the_grasp_angle_plus_the_encoder_t
         ("bar_weight", 1.5, r"bar_weight must be a number in \[0, 1\]"),
         ("bar_weight", "half", r"bar_weight must be a number in \[0, 1\]"),
         ("turn_ratio", 0.0, "turn_ratio must be finite and > 0"),
-        ("bar_settle_time", -1.0, "bar_settle_time must be finite and >= 0"),
     ],
 )
 def test_turn_end_settings_are_validated(field, value, match):

@@ -76,11 +76,10 @@ class ValveConfig:
         sensed bar at the turn's end 2.0-2.8 degrees standard deviation, the grasp's angle
         plus the encoders' turn 1.1-1.5, correlated 0.4) is 0.06-0.11, no different from 0:
         the sensed bar then only checks the grip (the slip logic).  1 judges the end on the
-        sensed bar alone (the ablation).
-    bar_settle_time : float, default 1.5
-        After a turn that ended in a regrasp, the sensed bar angle is averaged into the grasp's
-        angle only from this long on, s: the smoothed track's memory of the turning bar (its
-        weight 0.8 per detection at 10 Hz falls below 4 % in 1.5 s).
+        sensed bar alone (the ablation).  A turn after a regrasp is judged on the sensed bar
+        alone whatever the weight: the bar may have turned in the slip, and the window it stood
+        still in before the new grasp is short (on development seed 709 its mean read 7.6
+        degrees high and the valve stopped at 81).
     kind_valve : {"pdmp", "dmp"}, default "pdmp"
         Model kind of the valve skill: ``"pdmp"`` (the regime-blended
         :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
@@ -112,7 +111,6 @@ class ValveConfig:
     slip_margin: float = 0.305
     turn_ratio: float = 1.0
     bar_weight: float = 0.0
-    bar_settle_time: float = 1.5
     kind_valve: str = "pdmp"
     influence: str | None = None
     reach_mode: str = "guarded"
@@ -122,7 +120,6 @@ class ValveConfig:
         for name in ("contact_force", "turn_rate", "turn_angle", "torque_limit", "slip_margin", "turn_ratio"):
             check_positive(name, getattr(self, name))
         check_positive("slip_torque", self.slip_torque, strict=False)
-        check_positive("bar_settle_time", self.bar_settle_time, strict=False)
         if not (isinstance(self.bar_weight, (int, float)) and 0.0 <= self.bar_weight <= 1.0):
             raise ValidationError(
                 f"bar_weight must be a number in [0, 1] (1: the sensed bar alone), got {self.bar_weight!r}"

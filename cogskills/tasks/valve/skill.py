@@ -149,11 +149,10 @@ class ValveSkill(SkillBase):
     fuses two references: the sensed bar angle :math:`\tilde\theta` now, and the valve's
     angle at the grasp plus the turn the arm's encoders measured since.  The first term of
     the second is the sensed bar averaged over the :math:`N` ticks :math:`t_j` it stood
-    still before the grasp at :math:`t_g` (from the start, or ``bar_settle_time`` after the
-    last turn ended in a regrasp), the second the tool's roll since the grasp,
+    still before the grasp at :math:`t_g`, the second the tool's roll since the grasp,
     :math:`\phi - \phi_g`, times the turn ratio :math:`\hat\kappa` fitted from the
     demonstrations (stored with the switches, else ``ValveConfig.turn_ratio``); ``bar_weight``
-    :math:`w` weighs them:
+    :math:`w` weighs them (1 after a regrasp: the bar may have turned in the slip):
 
     .. math::
 
@@ -230,7 +229,6 @@ class ValveSkill(SkillBase):
         self.theta_grasp = 0.0
         self._bar_sum = 0.0  # sum of the sensed bar angle over the still bar's ticks, rad
         self._bar_n = 0
-        self._bar_from = -math.inf  # the still bar's ticks count from then on, s
         self._frame_fit: ValveFrameFit | None = None  # the valve frame the trainer fitted, once read
 
     # ------------------------------------------------------------ the skill protocol
@@ -501,7 +499,7 @@ class ValveSkill(SkillBase):
         x = self.task_state(ctx)
         force = float(np.linalg.norm(obs.wrench[:3]))
         bar = self.bar_angle(ctx)
-        if phase != "manipulation" and ctx.target.angles is not None and obs.time >= self._bar_from:
+        if phase != "manipulation" and ctx.target.angles is not None and not self.regrasps:
             self._bar_sum += bar  # the bar stands still until the grasp: its angle is averaged
             self._bar_n += 1
         if phase == "approach":
@@ -533,9 +531,9 @@ class ValveSkill(SkillBase):
         -------
         float
             :math:`w \tilde\theta + (1 - w) [\bar\theta_g + \hat\kappa (\phi - \phi_g)]`,
-            :math:`w` = ``ValveConfig.bar_weight``.
+            :math:`w` = ``ValveConfig.bar_weight`` (1 after a regrasp).
         """
-        w = self.valve.bar_weight
+        w = 1.0 if self.regrasps else self.valve.bar_weight  # after a slip: the sensed bar alone
         return w * float(bar) + (1.0 - w) * (self.theta_grasp + self.turn_ratio * (float(roll) - self.phi0))
 
     def _turn(self, ctx: SkillContext, x: NDArray[np.float64], force: float, bar: float) -> Command:
@@ -589,10 +587,6 @@ class ValveSkill(SkillBase):
                 raise SafetyAbort(why)
             self.regrasps += 1
             ctx.log.event(obs.time, "regrasp", reason=why, count=self.regrasps, torque=round(self.felt, 3))
-            # the bar may have turned: its angle at the next grasp is averaged afresh, once the
-            # smoothed track has forgotten the turning bar
-            self._bar_sum, self._bar_n = 0.0, 0
-            self._bar_from = obs.time + cfg.bar_settle_time
             self.recovery = Recovery.REGRASP
             back = np.array([-RECOVERY_SPEED, 0.0, 0.0])
             return self._own(veh, self._ee_cmd(ctx, back, 0.0), next_phase="reach")
