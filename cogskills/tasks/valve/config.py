@@ -72,10 +72,11 @@ class ValveConfig:
         (:meth:`~cogskills.tasks.valve.ValveSkill.turn_estimate`); the rest goes to the
         valve's angle at the grasp (the sensed bar averaged while it stood still) plus the
         encoder-measured roll since the grasp times the turn ratio.  The least-variance
-        weight of the two references' measured errors (development seeds 700-705: the
-        sensed bar at the turn's end 2.0-2.8 degrees standard deviation, the grasp's angle
-        plus the encoders' turn 1.1-1.5, correlated 0.4) is 0.06-0.11, no different from 0:
-        the sensed bar then only checks the grip (the slip logic).  1 judges the end on the
+        weight of the two references' measured errors (development seeds 702-719 calm and
+        700-704 high current, 163 turns from a first grasp: the sensed bar at the turn's end
+        2.4-2.5 degrees standard deviation, the grasp's angle plus the encoders' turn
+        1.2-1.3, correlated 0.2-0.4) is 0.11-0.12, near 0: the sensed bar then only checks
+        the grip (the slip logic).  1 judges the end on the
         sensed bar alone (the ablation).  A turn after a regrasp is judged on the sensed bar
         alone whatever the weight: the bar may have turned in the slip, and the window it stood
         still in before the new grasp is short (on development seed 709 its mean read 7.6
