@@ -18,7 +18,7 @@ from .fit import (
 from .metrics import VALVE_FRAME_KEY, DMPFit, ValveFrameFit, ValveMetrics, ValveSwitches
 from .skill import Recovery, Turn, ValveSkill
 from .state import DOF_NAMES, ValveState
-from .switches import fit_contact_force, fit_reach_distance, fit_switches, fit_turn_rate
+from .switches import fit_contact_force, fit_reach_distance, fit_switches, fit_turn_rate, fit_turn_ratio
 
 __all__ = [
     "DMPFit",
@@ -41,6 +41,7 @@ __all__ = [
     "fit_reach_distance",
     "fit_switches",
     "fit_turn_rate",
+    "fit_turn_ratio",
     "fit_valve_frame",
     "fit_valve_skills",
     "group_by_regime",

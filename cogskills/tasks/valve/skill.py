@@ -106,7 +106,7 @@ class Turn(Enum):
 
 
 class ValveSkill(SkillBase):
-    """Valve task: p-DMP (or single DMP) approach and reach, torque-limited turning.
+    r"""Valve task: p-DMP (or single DMP) approach and reach, torque-limited turning.
 
     The approach and reach models come from the memory (``ValveConfig.kind_valve``):
     a :class:`~cogskills.skills.ParametricDMP` is reset for the regime of the robot's
@@ -144,6 +144,41 @@ class ValveSkill(SkillBase):
     demonstrations turned at (fitted and stored with the skill like the switches), drops
     to 0 as the sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
     set-point (the contact point) turns with the bar about the estimated valve axis.
+    The turn ends (held still ``1 s``, then the retreat) when the valve's estimated angle
+    :math:`\hat\theta` reaches ``turn_angle`` :math:`\theta^*` (:meth:`turn_estimate`).  It
+    fuses two references: the sensed bar angle :math:`\tilde\theta` now, and the valve's
+    angle at the grasp plus the turn the arm's encoders measured since.  The first term of
+    the second is the sensed bar averaged over the :math:`N` ticks :math:`t_j` it stood
+    still before the grasp at :math:`t_g`, the second the tool's roll since the grasp,
+    :math:`\phi - \phi_g`, times the turn ratio :math:`\hat\kappa` fitted from the
+    demonstrations (stored with the switches, else ``ValveConfig.turn_ratio``); ``bar_weight``
+    :math:`w` weighs them (1 after a regrasp: the bar may have turned in the slip):
+
+    .. math::
+
+        \hat\theta(t) = w\,\tilde\theta(t) + (1 - w)\left[\bar\theta_g
+        + \hat\kappa\,(\phi(t) - \phi_g)\right], \qquad
+        \bar\theta_g = \frac1N \sum_{t_j < t_g} \tilde\theta(t_j), \qquad
+        \text{turned} \iff \hat\theta \ge \theta^*.
+
+    The detector's orientation carries a slowly varying bias :math:`b` (Gauss-Markov, deviation
+    :math:`\sigma_b`, time constant :math:`\tau`).  The sensed bar now is off by :math:`b(t)`
+    (and the track's noise and lag); the grasp's angle by the bias's mean over the still bar's
+    window of length :math:`T`, of variance
+
+    .. math::
+
+        \bar\sigma^2 = 2 \sigma_b^2 \frac{\tau}{T}
+        \left[1 - \frac{\tau}{T}\left(1 - e^{-T/\tau}\right)\right] \le \sigma_b^2,
+
+    and the encoders' roll by none of it, only by what the grip did not pass on to the valve
+    beyond the compliance :math:`\hat\kappa` holds (a late engagement, a partial slip: it then
+    reads the valve ahead).  For errors of deviations :math:`\sigma_1` (the bar now) and
+    :math:`\sigma_2` (the grasp's angle plus the encoders' turn), correlated :math:`\rho`, the
+    least-variance weight is :math:`w = (\sigma_2^2 - \rho\sigma_1\sigma_2) / (\sigma_1^2 +
+    \sigma_2^2 - 2\rho\sigma_1\sigma_2)` (``ValveConfig.bar_weight``: 0, see there); a slip
+    (the roll far past the bar's sensed change) is the slip logic's below.  ``bar_weight`` 1
+    judges the end on the sensed bar alone (the ablation).
     A slip is judged by sight and by touch together: the tool has rolled
     ``slip_margin`` more than the bar was seen to turn, and has rolled that far since
     the F/T sensor last felt the valve's resistance (the running mean of the torque
@@ -189,6 +224,11 @@ class ValveSkill(SkillBase):
         self.contact_force = self.valve.contact_force
         self.reach_distance = self.valve.reach_distance
         self.turn_rate = self.valve.turn_rate
+        self.turn_ratio = self.valve.turn_ratio
+        #: the valve's angle at the grasp (the sensed bar averaged while it stood still), rad
+        self.theta_grasp = 0.0
+        self._bar_sum = 0.0  # sum of the sensed bar angle over the still bar's ticks, rad
+        self._bar_n = 0
         self._frame_fit: ValveFrameFit | None = None  # the valve frame the trainer fitted, once read
 
     # ------------------------------------------------------------ the skill protocol
@@ -232,6 +272,7 @@ class ValveSkill(SkillBase):
             self.contact = self.task_state(ctx)
             self.hold = np.array([*obs.vehicle_pose[:3], obs.vehicle_pose[5]])
             self.theta0 = self.bar_angle(ctx)
+            self.theta_grasp = self._bar_sum / self._bar_n if self._bar_n else self.theta0
             self.phi0 = float(self.contact[EE_ROLL])
             self.felt = 0.0
             self.roll_felt = self.phi0
@@ -296,9 +337,10 @@ class ValveSkill(SkillBase):
     def _read_switches(self, phase: str, ctx: SkillContext) -> None:
         """The switches stored with the phase's skill (fitted from its demonstrations), logged; a
         skill stored without them runs on ``ValveConfig.contact_force``, ``reach_distance`` and
-        ``turn_rate`` (the turn keeps those of the reach before it: it has no model of its own)."""
+        ``turn_rate``, ``turn_ratio`` (the turn keeps those of the reach before it: it has no model
+        of its own)."""
         fitted = ValveSwitches.of(ctx.answer)
-        names = ("contact_force", "reach_distance", "turn_rate")
+        names = ("contact_force", "reach_distance", "turn_rate", "turn_ratio")
         for name in names:
             v = getattr(fitted, name)
             setattr(self, name, v if v is not None else getattr(self.valve, name))
@@ -457,6 +499,9 @@ class ValveSkill(SkillBase):
         x = self.task_state(ctx)
         force = float(np.linalg.norm(obs.wrench[:3]))
         bar = self.bar_angle(ctx)
+        if phase != "manipulation" and ctx.target.angles is not None and not self.regrasps:
+            self._bar_sum += bar  # the bar stands still until the grasp: its angle is averaged
+            self._bar_n += 1
         if phase == "approach":
             xd = self._dmp_velocity(self._adapted(x, bar), dt, ctx, sensed=x)
             cmd = self._model_command(ctx, xd)
@@ -472,6 +517,25 @@ class ValveSkill(SkillBase):
             return self._reach(ctx, x, force, bar)
         return self._turn(ctx, x, force, bar)
 
+    def turn_estimate(self, bar: float, roll: float) -> float:
+        r"""The valve's estimated angle in the turn, rad (see the class docstring).
+
+        Parameters
+        ----------
+        bar : float
+            The sensed bar angle now, rad.
+        roll : float
+            The tool's roll now (``EE_ROLL``, from the arm's encoders), rad.
+
+        Returns
+        -------
+        float
+            :math:`w \tilde\theta + (1 - w) [\bar\theta_g + \hat\kappa (\phi - \phi_g)]`,
+            :math:`w` = ``ValveConfig.bar_weight`` (1 after a regrasp).
+        """
+        w = 1.0 if self.regrasps else self.valve.bar_weight  # after a slip: the sensed bar alone
+        return w * float(bar) + (1.0 - w) * (self.theta_grasp + self.turn_ratio * (float(roll) - self.phi0))
+
     def _turn(self, ctx: SkillContext, x: NDArray[np.float64], force: float, bar: float) -> Command:
         """Manipulation: torque-limited turning to the desired angle, then retreat."""
         obs = ctx.obs
@@ -482,23 +546,25 @@ class ValveSkill(SkillBase):
             if obs.time >= self.retreat_until:
                 return self._own(veh, np.zeros(4), done=True)
             return self._own(veh, self._ee_cmd(ctx, np.array([-RECOVERY_SPEED, 0.0, 0.0]), 0.0))
-        if bar >= cfg.turn_angle:
-            # the first crossing of a noisy estimate comes early: hold the bar still and let the
-            # fused estimate settle on it before letting go (or turn on if it falls back)
+        est = self.turn_estimate(bar, float(x[EE_ROLL]))
+        if est >= cfg.turn_angle:
+            # hold the bar still and let the estimate settle on it before letting go (or turn on if
+            # it falls back: the sensed bar's first crossing of a noisy estimate comes early)
+            report = {"angle": est, "bar": bar, "grasp": self.theta_grasp, "turned": float(x[EE_ROLL]) - self.phi0}
             if self.turn is not Turn.CONFIRMING:
                 self.turn = Turn.CONFIRMING
                 self.confirm_until = obs.time + _CONFIRM_TIME
-                ctx.log.event(obs.time, "turn check", angle=bar)
+                ctx.log.event(obs.time, "turn check", **report)
             if obs.time >= self.confirm_until:
                 self.turn = Turn.RETREATING
                 self.retreat_until = obs.time + 2.0
-                ctx.log.event(obs.time, "turned", angle=bar)
+                ctx.log.event(obs.time, "turned", **report)
             return self._own(veh, self._ee_cmd(ctx, np.array([TURN_PUSH, 0.0, 0.0]), 0.0))
         self.turn = Turn.TURNING
         contact = self.contact if self.contact is not None else x
         torque = float(np.linalg.norm(obs.wrench[3:]))
         scale = float(np.clip((cfg.torque_limit - torque) / (cfg.torque_limit - cfg.torque_soft), 0.0, 1.0))
-        rate = float(np.clip(TURN_RATE_GAIN * (cfg.turn_angle - bar), TURN_RATE_MIN, self.turn_rate)) * scale
+        rate = float(np.clip(TURN_RATE_GAIN * (cfg.turn_angle - est), TURN_RATE_MIN, self.turn_rate)) * scale
         # the grip point turns with the bar about the (estimated) valve axis, the frame's x axis
         c, s_ = math.cos(bar - self.theta0), math.sin(bar - self.theta0)
         p0 = contact[EE_LATERAL]
