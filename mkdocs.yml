@@ -119,6 +119,7 @@ nav:
       - Interpretation: interpretation.md
       - Simulated I-AUV and valve world: scenarios.md
       - Pick world: pick.md
+      - "Open scenes: tracks": tracks.md
       - Autonomy: autonomy.md
       - Teleoperation: teleop.md
       - "Reliability: the files written": reliability.md
@@ -148,6 +149,7 @@ nav:
       - scenarios: api/scenarios.md
       - scenarios.valve: api/valve.md
       - scenarios.pick: api/pick.md
+      - scenarios.pick_scene: api/pick_scene.md
       - scenarios.expert: api/expert.md
       - scenarios.expert_pick: api/expert_pick.md
       - scenarios.iauv: api/iauv.md

@@ -58,6 +58,7 @@ __all__ = [
     "STRATEGIES",
     "ValveExpert",
     "choose_strategy",
+    "navigated_valve_frame",
     "phase_from_distance",
     "regime_level",
     "record_valve",
@@ -153,6 +154,8 @@ class _Pilot:
     #: the tool tip at the first contact: in the detected target's frame and in the valve frame
     contact_in_target: NDArray[np.float64] | None = None
     contact_in_valve: NDArray[np.float64] | None = None
+    #: the valve's true angle at the first contact, rad (the turn ratio's fit reads it)
+    angle_at_contact: float | None = None
 
 
 class ValveExpert:
@@ -268,12 +271,14 @@ class ValveExpert:
             step += 1
         robot.command_vehicle(np.zeros(4))
         robot.command_arm(np.zeros(4))
-        contact = {}
+        contact: dict[str, Any] = {}
         if st.contact_in_target is not None and st.contact_in_valve is not None:
             contact = {
                 "contact_in_target": [float(v) for v in st.contact_in_target],
                 "contact_in_valve": [float(v) for v in st.contact_in_valve],
             }
+        if st.angle_at_contact is not None:
+            contact["valve_angle_at_contact"] = float(st.angle_at_contact)
         return self._demo(scenario, rows, force, plan.strategy, seed, contact)
 
     def _tick(self, scenario: ValveTurning, obs: Any, t: float, plan: _Plan, st: _Pilot, dt: float) -> None:
@@ -384,6 +389,8 @@ class ValveExpert:
             st.state, st.contact_p, st.roll0 = "turn", tip_v.copy(), phi
             if st.contact_in_target is None and obs.target_pose is not None:
                 st.contact_in_target, st.contact_in_valve = contact_record(scenario, obs, st.target)
+            if st.angle_at_contact is None:
+                st.angle_at_contact = scenario.valve_angle()
         elif tip_v[0] > tgt_v[0] + _MISS_DEPTH:
             st.state = "retract"
 
@@ -412,9 +419,8 @@ class ValveExpert:
             st.state = "retract"
 
     def _row(self, scenario: ValveTurning, obs: Any, t: float) -> tuple[Any, ...]:
-        x = ValveState.from_frame(
-            obs.vehicle_pose, obs.ee_pose, scenario.valve_origin, scenario.valve_rotation
-        ).as_array()
+        origin, rotation = navigated_valve_frame(scenario, obs)
+        x = ValveState.from_frame(obs.vehicle_pose, obs.ee_pose, origin, rotation).as_array()
         return (t, x, obs.joint_positions[:4].copy(), obs.laser.copy(), obs.distance, obs.wrench.copy())
 
     def _demo(
@@ -424,7 +430,7 @@ class ValveExpert:
         force: NDArray[np.float64],
         strategy: str,
         seed: int,
-        contact: dict[str, list[float]] | None = None,
+        contact: dict[str, Any] | None = None,
     ) -> Demonstration:
         t = np.array([r[0] for r in rows])
         x = np.array([r[1] for r in rows])
@@ -465,6 +471,27 @@ class ValveExpert:
                 **(contact or {}),
             },
         )
+
+
+def navigated_valve_frame(scenario: ValveTurning, obs: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The valve frame where the robot's navigation places it at ``obs``: origin (3,), rotation (3, 3).
+
+    The navigation estimate is off the true pose by an offset of the whole navigation frame
+    (its prior error and its drift), and the detections, placed in the world with the same
+    estimate, carry that offset too: the valve the robot builds its frame from is the world's
+    valve moved with the vehicle's navigation error.  The recording expresses the estimated
+    poses in that frame (the true valve frame carried by the error between ``obs.vehicle_pose``
+    and the vehicle's true pose, heading and position), so a demonstration holds the pose of
+    the robot relative to the valve as the robot itself measures it, and not its navigation's
+    error of that attempt: the executor's frame, built from its detections, has that error
+    removed the same way.
+    """
+    true = scenario.robot.true_pose()
+    est = np.asarray(obs.vehicle_pose, float)
+    turn = rot_z(float(wrap_angle(est[5] - true[5])))
+    origin: NDArray[np.float64] = est[:3] + turn @ (np.asarray(scenario.valve_origin, float) - true[:3])
+    rotation: NDArray[np.float64] = turn @ scenario.valve_rotation
+    return origin, rotation
 
 
 def contact_record(

@@ -62,6 +62,25 @@ class ValveConfig:
         turn, and this much since it last felt the valve's resistance, rad: half the
         V-gripper's half opening angle (0.61 rad), the roll error its seat centres the bar
         through with margin.
+    turn_ratio : float, default 1.0
+        The valve's turn per radian of the tool's roll while the grip holds, when the stored
+        skill has no fitted one (:func:`~cogskills.tasks.valve.switches.fit_turn_ratio`, the
+        demonstrations' ratio of the valve's turn to the tool's roll over the turn): 1 is a
+        rigid grip.
+    bar_weight : float, default 0.0
+        Weight of the sensed bar angle in the valve's estimated angle that ends the turn
+        (:meth:`~cogskills.tasks.valve.ValveSkill.turn_estimate`); the rest goes to the
+        valve's angle at the grasp (the sensed bar averaged while it stood still) plus the
+        encoder-measured roll since the grasp times the turn ratio.  The least-variance
+        weight of the two references' measured errors (development seeds 702-719 calm and
+        700-704 high current, 163 turns from a first grasp: the sensed bar at the turn's end
+        2.4-2.5 degrees standard deviation, the grasp's angle plus the encoders' turn
+        1.2-1.3, correlated 0.2-0.4) is 0.11-0.12, near 0: the sensed bar then only checks
+        the grip (the slip logic).  1 judges the end on the
+        sensed bar alone (the ablation).  A turn after a regrasp is judged on the sensed bar
+        alone whatever the weight: the bar may have turned in the slip, and the window it stood
+        still in before the new grasp is short (on development seed 709 its mean read 7.6
+        degrees high and the valve stopped at 81).
     kind_valve : {"pdmp", "dmp"}, default "pdmp"
         Model kind of the valve skill: ``"pdmp"`` (the regime-blended
         :class:`~cogskills.skills.ParametricDMP`) or ``"dmp"`` (one
@@ -91,15 +110,21 @@ class ValveConfig:
     max_regrasps: int = 2
     slip_torque: float = 0.5
     slip_margin: float = 0.305
+    turn_ratio: float = 1.0
+    bar_weight: float = 0.0
     kind_valve: str = "pdmp"
     influence: str | None = None
     reach_mode: str = "guarded"
     valve_frame_offset: tuple[float, float, float] = (0.0125, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("contact_force", "turn_rate", "turn_angle", "torque_limit", "slip_margin"):
+        for name in ("contact_force", "turn_rate", "turn_angle", "torque_limit", "slip_margin", "turn_ratio"):
             check_positive(name, getattr(self, name))
         check_positive("slip_torque", self.slip_torque, strict=False)
+        if not (isinstance(self.bar_weight, (int, float)) and 0.0 <= self.bar_weight <= 1.0):
+            raise ValidationError(
+                f"bar_weight must be a number in [0, 1] (1: the sensed bar alone), got {self.bar_weight!r}"
+            )
         if self.reach_distance is not None:
             check_positive("reach_distance", self.reach_distance)
         if not 0 <= self.torque_soft < self.torque_limit:
