@@ -103,7 +103,9 @@ class PlacedPath:
         if self.direction is None:
             s = np.linspace(0.0, 1.0, self.rel.shape[0])
             return np.asarray(1.0 - s**3 * (10 - 15 * s + 6 * s * s), float)
-        return np.asarray(self.rel @ self.direction, float)
+        seg = np.linalg.norm(np.diff(self.rel, axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        return np.asarray(1.0 - arc / max(float(arc[-1]), 1e-12), float)
 
     def stretch(self, limit: float) -> float:
         """How much longer (a factor >= 1) the path must be played so that its top speed is
