@@ -105,7 +105,8 @@ class PlacedPath:
             return np.asarray(1.0 - s**3 * (10 - 15 * s + 6 * s * s), float)
         seg = np.linalg.norm(np.diff(self.rel, axis=0), axis=1)
         arc = np.concatenate([[0.0], np.cumsum(seg)])
-        return np.asarray(1.0 - arc / max(float(arc[-1]), 1e-12), float)
+        lam = 1.0 - arc / max(float(arc[-1]), 1e-12)
+        return np.asarray(lam * lam * (3.0 - 2.0 * lam), float)
 
     def stretch(self, limit: float) -> float:
         """How much longer (a factor >= 1) the path must be played so that its top speed is
