@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,7 @@ from cogskills.geometry import rot_z
 from cogskills.validation import ValidationError
 
 from ._scene_layout import PUSH_PATH, VEHICLE_SIZE, SceneLayout, SceneObject, footprint, overlaps, swept_footprint
-from .pick import _GRASP_CONFIG, _PUSH_TIP, _SLEW_AXIS, LATERAL_SLEW, arm_tip, push_contact_offset
+from .pick import _GRASP_CONFIG, _PUSH_TIP, _SLEW_AXIS, LATERAL_SLEW, arm_tip, grasp_geometry, push_contact_offset
 
 __all__ = ["PREFERENCE", "GraspDecision", "Stance", "pick_stances", "push_stances", "stance_blocked", "teacher_grasp"]
 
@@ -65,7 +65,9 @@ class Stance:
     ``clearance`` of its hull above the seabed (m); ``approach (2,)`` the jaw's horizontal
     direction onto the object (for a push: the push direction); ``corridor (4, 2)`` the arm's
     footprint, ``arm_height`` the arm's lowest height above the seabed along it (m);
-    ``hull (4, 2)`` the hull's footprint with its margin (a push's swept along the push)."""
+    ``hull (4, 2)`` the hull's footprint with its margin (a push's swept along the push);
+    ``side`` +1 when the arm works to port of the vehicle's axis, -1 to starboard (a lateral
+    grasp's slew, a push's tip; +1 for the grasps straight ahead)."""
 
     grasp: str
     xy: NDArray[np.float64]
@@ -75,6 +77,7 @@ class Stance:
     corridor: NDArray[np.float64]
     arm_height: float
     hull: NDArray[np.float64]
+    side: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -123,7 +126,7 @@ def _stance(
 
 def pick_stances(obj: SceneObject, grasp: str) -> list[Stance]:
     """Every stance of a pick-up of ``obj`` with ``grasp`` (the pick world's configurations)."""
-    sx, _, sz = obj.spec.size
+    sx = float(obj.spec.size[0])
     n = 8 if obj.spec.shape == "cylinder" else 2
     centre = np.asarray(obj.xy, float)
     out = []
@@ -131,17 +134,16 @@ def pick_stances(obj: SceneObject, grasp: str) -> list[Stance]:
         a = obj.yaw + 2 * math.pi * k / n
         u = np.array([math.cos(a), math.sin(a)])  # the jaw's horizontal approach onto the object
         elev, pitch = _GRASP_CONFIG[grasp]
+        depth, grip_h = grasp_geometry(grasp, obj.spec.size)
         if grasp == "top":
-            depth = min(0.03, 0.4 * sz)
-            out.append(_stance(grasp, arm_tip(0.0, elev, pitch), centre, sz - depth, a, u))
+            out.append(_stance(grasp, arm_tip(0.0, elev, pitch), centre, grip_h, a, u))
             continue
-        depth = min(0.045, 0.35 * sx)
-        grip_h = max(0.04, min(sz / 2, 0.10))
         grip = centre - u * (sx / 2 - depth)
         sides = (1.0, -1.0) if grasp == "lateral" else (0.0,)
         for side in sides:
             slew = side * LATERAL_SLEW
-            out.append(_stance(grasp, arm_tip(slew, elev, pitch), grip, grip_h, a - slew, u))
+            st = _stance(grasp, arm_tip(slew, elev, pitch), grip, grip_h, a - slew, u)
+            out.append(replace(st, side=side or 1.0))
     return out
 
 
@@ -164,7 +166,7 @@ def push_stances(obj: SceneObject, direction: NDArray[np.float64]) -> dict[str, 
             swept = footprint(centre, yaw_v, length + grow + 2 * HULL_MARGIN, width + 2 * HULL_MARGIN)
             slew_xy = st.xy + rot_z(yaw_v)[:2, :2] @ _SLEW_AXIS[:2]
             corridor = _corridor(slew_xy, contact + d * travel)
-            out[grasp].append(Stance(grasp, st.xy, yaw_v, st.clearance, d, corridor, st.arm_height, swept))
+            out[grasp].append(Stance(grasp, st.xy, yaw_v, st.clearance, d, corridor, st.arm_height, swept, side))
     return out
 
 

@@ -67,6 +67,7 @@ __all__ = [
     "PickTask",
     "PickWorld",
     "arm_tip",
+    "grasp_geometry",
     "push_contact_offset",
 ]
 
@@ -139,6 +140,24 @@ def push_contact_offset(
     out: NDArray[np.float64] = -n * (extent + PUSH_CLEARANCE)
     out[2] = CONTACT_HEIGHT - (sz / 2 if base is None else float(base))
     return out
+
+
+def grasp_geometry(grasp: str, size: Sequence[float]) -> tuple[float, float]:
+    """How deep the jaw takes an object of ``size (3,)`` (its box) with a pick-up ``grasp``.
+
+    Returns
+    -------
+    depth : float
+        ``top``: below the object's top; ``front``/``lateral``: inside the face the
+        jaw meets, m.
+    grip_height : float
+        Height of the grasp point above the object's base, m.
+    """
+    sx, _, sz = (float(v) for v in size)
+    if grasp == "top":
+        depth = min(0.03, 0.4 * sz)
+        return depth, sz - depth
+    return min(0.045, 0.35 * sx), max(0.04, min(sz / 2, 0.10))
 
 
 def arm_tip(slew: float, elevation: float, pitch: float) -> NDArray[np.float64]:
@@ -327,18 +346,15 @@ class PickTask(Scenario):
         slew = (self.side * LATERAL_SLEW if self.grasp == "lateral" else 0.0) + d_slew
         self.arm_config = (slew, elev, pitch)
         tip = arm_tip(slew, elev, pitch)
+        depth, grip_h = grasp_geometry(self.grasp, spec.size)
         if self.grasp == "top":
-            depth = min(0.03, 0.4 * sz)
             offset_z = sz / 2 - depth
             self.grasp_point = np.array([0.0, 0.0, offset_z])
             self.approach = np.array([0.0, 0.0, -1.0])
             obj_xy = tip[:2]
             yaw = float(rng.uniform(-0.4, 0.4))
-            grip_h = sz - depth
         else:
             heading = np.array([math.cos(slew), math.sin(slew), 0.0])
-            depth = min(0.045, 0.35 * sx)
-            grip_h = max(0.04, min(sz / 2, 0.10))
             # the object's x axis points along the approach; the grasp point sits
             # ``depth`` inside the face turned to the arm (on -x)
             self.grasp_point = np.array([-(sx / 2 - depth), 0.0, grip_h - sz / 2])
