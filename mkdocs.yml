@@ -151,6 +151,7 @@ nav:
       - scenarios.pick_scene: api/pick_scene.md
       - scenarios.expert: api/expert.md
       - scenarios.expert_pick: api/expert_pick.md
+      - scenarios.expert_scene: api/expert_scene.md
       - scenarios.iauv: api/iauv.md
       - scenarios.arm: api/arm.md
       - scenarios.vehicle: api/vehicle.md
