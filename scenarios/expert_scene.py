@@ -5,11 +5,12 @@ the goal and is not held.  The teacher knows the true scene: its grasp rule
 (:func:`scenarios._scene_rule.teacher_grasp`) names the grasp and the stance
 the vehicle hovers at for it.  One attempt is
 
-1. **approach of the vehicle**: with the arm held in its start configuration
-   the vehicle climbs (or stays) to a transit height, its hull
-   :data:`TRANSIT_MARGIN` above the tallest body of the scene, turns to the
-   stance's heading, flies above the stance and comes down onto it.  The
-   vehicle is driven on its thrusters by the valve teacher's pose controller
+1. **approach of the vehicle**: the vehicle climbs (or stays) to a transit
+   height, its hull :data:`TRANSIT_MARGIN` above the tallest body of the
+   scene, flies bow first above the stance, turns to the stance's heading and
+   comes down onto it, the arm in its descent pose
+   (:meth:`SceneExpert.descent_pose`, over the arm's corridor the rule keeps
+   clear) from the transit height on.  The vehicle is driven on its thrusters by the valve teacher's pose controller
    (:class:`scenarios._pilot.PoseController`) on its own navigation estimate;
    the way-points, which the teacher places in the true world, are handed to
    it in the navigation frame;
@@ -42,7 +43,8 @@ detections of an open scene carry no identity: the teacher tells which one is
 the goal (the nearest to the goal's true centre, within
 :data:`ASSOCIATION_RADIUS`), and ``distance``, ``target`` and ``extent`` are
 fused from those alone.  ``object_pose`` is the goal's true pose in the
-navigation frame.  ``meta`` holds the scene's outcome (``success``,
+navigation frame, its heading the grasp's frame (x along a side grasp's
+approach, as the pick world lays an object out).  ``meta`` holds the scene's outcome (``success``,
 ``failure``, ``wrong_object``, ``obstacle_contact``, ``lift``, ``pushed``),
 the seed, the object count, the current level and the stance.
 

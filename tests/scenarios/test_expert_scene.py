@@ -8,10 +8,12 @@ import math
 import numpy as np
 import pytest
 
+from cogskills.execution import canonical_pick_demo
 from cogskills.validation import ValidationError
 from scenarios._scene_layout import VEHICLE_SIZE
 from scenarios.expert_pick import DOF_NAMES
 from scenarios.expert_scene import TRANSIT_MARGIN, SceneExpert, record_scene, teach_scene
+from scenarios.pick import grasp_geometry
 from scenarios.pick_scene import PickScene
 
 #: development seeds whose rule admits no grasp (three objects) / admits a top grasp of a box
@@ -90,6 +92,14 @@ def test_teacher_succeeds_and_records_the_fixed_pose_format(action, seed, object
     # the sensed distance to the goal's grasp point comes from the goal's detections: it ends small
     d = demo.features["distance"][:, 0]
     assert float(np.min(d[idx == 2])) < 0.05 < float(d[0])
+    if action == "pick-up":
+        # what a trainer fits: the grasp point in the object's recorded frame, where the pick
+        # world puts it (x along a side grasp's approach)
+        g = np.array(canonical_pick_demo(demo).meta["grasp_in_object"])
+        sx, _, sz = scene.layout.goal_object.spec.size
+        depth, grip_h = grasp_geometry(demo.grasp, (sx, 0.0, sz))
+        want = [0.0, 0.0, sz / 2 - depth] if demo.grasp == "top" else [-(sx / 2 - depth), 0.0, grip_h - sz / 2]
+        assert np.linalg.norm(g - want) < 0.04, (g, want)
 
 
 @pytest.mark.slow
