@@ -420,7 +420,7 @@ class PickExpert:
         if task.grasp == "front":
             # come in from the side at the contact height: from above the tip would
             # have to fold closer to the shoulder than the elbow allows
-            pre = contact + np.array([0.0, task.side * 0.12, 0.03]) - d * 0.025
+            pre = contact + (np.array([-d[1], d[0], 0.0]) * (task.side * 0.12) + [0.0, 0.0, 0.03]) - d * 0.025
             dist = 0.30 + float(self.rng.uniform(0.0, 0.03))
         else:
             pre = contact + np.array([0.0, 0.0, 0.01]) - d * 0.07
