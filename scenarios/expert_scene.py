@@ -105,7 +105,7 @@ _TURNED, _SHORT_HOP = 0.15, 0.5
 #: it has arrived at the stance within these errors (m, rad), and settles there this long, s
 _ARRIVED, _ALIGNED = 0.03, 0.03
 #: a vehicle that cannot settle goes on after this long, s, if within this distance of the stance, m
-_PATIENCE, _CLOSE = 45.0, 0.08
+_PATIENCE, _CLOSE = 60.0, 0.08
 #: the flight's seeded speed scale and settle time, s (a pilot's pace)
 _SPEED_RANGE, _SETTLE_RANGE = (0.8, 1.1), (0.8, 1.5)
 
