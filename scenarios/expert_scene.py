@@ -2,7 +2,7 @@ r"""The scripted teacher of the open pick scenes: fly to the grasp's stance, kee
 
 In an open scene (:mod:`scenarios.pick_scene`) the vehicle starts 1.5-3 m from
 the goal and is not held.  The teacher knows the true scene: its grasp rule
-(:func:`scenarios._scene_rule.teacher_grasp`) names the grasp and the stance
+(``scenarios._scene_rule.teacher_grasp``) names the grasp and the stance
 the vehicle hovers at for it.  One attempt is
 
 1. **approach of the vehicle**: the vehicle climbs (or stays) to a transit
@@ -11,7 +11,7 @@ the vehicle hovers at for it.  One attempt is
    comes down onto it, the arm in its descent pose
    (:meth:`SceneExpert.descent_pose`, over the arm's corridor the rule keeps
    clear) from the transit height on.  The vehicle is driven on its thrusters by the valve teacher's pose controller
-   (:class:`scenarios._pilot.PoseController`) on its own navigation estimate;
+   (``scenarios._pilot.PoseController``) on its own navigation estimate;
    the way-points, which the teacher places in the true world, are handed to
    it in the navigation frame;
 2. **station keeping** at the stance (in the scene's current, if any), and
@@ -376,7 +376,7 @@ class SceneExpert(PickExpert):
         """Fly the vehicle to the stance, the arm held; then keep station there.
 
         Returns True when the vehicle settled within the tolerances, False when it went on
-        close by after :data:`_PATIENCE` s (or gave up farther off: the attempt then fails).
+        close by after ``_PATIENCE`` s (or gave up farther off: the attempt then fails).
         """
         wps = self.waypoints()
         robot, k, settled, t0 = self.station, 0, 0.0, self.obs.time

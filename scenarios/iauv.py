@@ -200,7 +200,7 @@ class IAUV:
 
     def watch(self, bodies: Sequence[WatchedBody]) -> None:
         """Report every one of ``bodies`` the cameras see in ``Observation.detections``, without
-        identities, nearest first (:mod:`scenarios._scene_detector`; empty: stop watching).  Body
+        identities, nearest first (``scenarios._scene_detector``; empty: stop watching).  Body
         ``k``'s noise has its own stream (``[seed, 61, k]``): no other draw changes."""
         self._watched = tuple(bodies)
         self._make_scene_detector()

@@ -3,7 +3,7 @@
 Unlike the pick world (:mod:`scenarios.pick`, the papers' set-up), nothing is
 laid out for the answer: one to three objects of distinct kinds (box, stone,
 vessel) lie on the seabed at seeded positions and headings in a work area a
-few metres across (:mod:`scenarios._scene_layout`), with seeded rocks and wall
+few metres across (``scenarios._scene_layout``), with seeded rocks and wall
 segments beside some of them; the vehicle starts 1.5-3 m from the goal object
 and is not held: it keeps station on its thrusters from its own navigation
 estimate, in an optional water current (as in the valve world).  The mission
@@ -11,9 +11,9 @@ names the goal's kind only (:attr:`PickScene.mission`): pick up the box, or
 push the vessel along a direction.
 
 The cameras report every object and obstacle they see as anonymous
-detections (:mod:`scenarios._scene_detector`); which detection is the goal,
+detections (``scenarios._scene_detector``); which detection is the goal,
 where and how to take it, is the robot's to find.  The scripted teacher's
-grasp rule over the true scene is :func:`scenarios._scene_rule.teacher_grasp`
+grasp rule over the true scene is ``scenarios._scene_rule.teacher_grasp``
 (:meth:`PickScene.teacher_decision`).
 
 Success
