@@ -547,6 +547,14 @@ class PickExpert:
         )
 
 
+def check_recording(attempts: object, seed: object) -> None:
+    """Validate a recording's ``attempts`` (a positive integer) and first ``seed`` (an integer)."""
+    if isinstance(attempts, bool) or not isinstance(attempts, (int, np.integer)) or attempts < 1:
+        raise ValidationError(f"Expected attempts as a positive integer, got {attempts!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValidationError(f"Expected seed as an integer, got {seed!r}")
+
+
 def record_pick(
     object: str,
     grasp: str,
@@ -581,10 +589,7 @@ def record_pick(
     demos : list of Demonstration
         One per attempt, failed ones included, with ``meta["success"]``.
     """
-    if isinstance(attempts, bool) or not isinstance(attempts, (int, np.integer)) or attempts < 1:
-        raise ValidationError(f"Expected attempts as a positive integer, got {attempts!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValidationError(f"Expected seed as an integer, got {seed!r}")
+    check_recording(attempts, seed)
     demos = []
     for i in range(int(attempts)):
         s = int(seed) + i

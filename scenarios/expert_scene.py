@@ -71,7 +71,7 @@ from ._pilot import PoseController, joint_velocity_toward
 from ._scene_layout import VEHICLE_SIZE
 from ._scene_rule import GraspDecision, Stance
 from .arm import READY_POSE
-from .expert_pick import TICK, PickExpert
+from .expert_pick import TICK, PickExpert, check_recording
 from .pick import LATERAL_SLEW, grasp_geometry, push_contact_offset
 from .pick_scene import PickScene
 from .sensors import SensorNoise
@@ -505,10 +505,7 @@ def record_scene(
         One per scene whose rule admits a grasp (the others are skipped), failed
         attempts included with ``meta["success"]`` False.
     """
-    if isinstance(attempts, bool) or not isinstance(attempts, (int, np.integer)) or attempts < 1:
-        raise ValidationError(f"Expected attempts as a positive integer, got {attempts!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValidationError(f"Expected seed as an integer, got {seed!r}")
+    check_recording(attempts, seed)
     demos = []
     for i in range(int(attempts)):
         s = int(seed) + i

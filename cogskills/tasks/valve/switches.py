@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ...data import Demonstration
 from ...validation import ValidationError
@@ -227,14 +228,10 @@ def fit_turn_rate(demos: Sequence[Demonstration]) -> tuple[float, int] | None:
     """
     rates: list[float] = []
     for d in demos:
-        if d.n_dofs <= EE_ROLL:
+        turn = _roll_turn(d)
+        if turn is None:
             continue
-        try:
-            _, k = contact_event(d)
-        except ValidationError:
-            continue
-        roll = np.unwrap(np.asarray(d.x[:, EE_ROLL], float))
-        e = k + int(np.argmax(roll[k:]))
+        roll, k, e = turn
         if e - k < 2:
             continue
         r = float(np.median(np.diff(roll[k : e + 1]) / np.diff(np.asarray(d.t, float)[k : e + 1])))
@@ -243,6 +240,19 @@ def fit_turn_rate(demos: Sequence[Demonstration]) -> tuple[float, int] | None:
     if not rates:
         return None
     return float(np.median(rates)), len(rates)
+
+
+def _roll_turn(d: Demonstration) -> tuple[NDArray[np.float64], int, int] | None:
+    """The tool's unwrapped roll (n,), the turn's onset sample (``contact_event``) and the sample
+    of the largest roll after it; None for a demonstration without the roll or a contact event."""
+    if d.n_dofs <= EE_ROLL:
+        return None
+    try:
+        _, k = contact_event(d)
+    except ValidationError:
+        return None
+    roll = np.unwrap(np.asarray(d.x[:, EE_ROLL], float))
+    return roll, k, k + int(np.argmax(roll[k:]))
 
 
 def fit_turn_ratio(demos: Sequence[Demonstration]) -> tuple[float, int] | None:
@@ -281,14 +291,10 @@ def fit_turn_ratio(demos: Sequence[Demonstration]) -> tuple[float, int] | None:
     for d in demos:
         m = d.meta
         start, end = m.get("valve_angle_at_contact"), m.get("max_angle")
-        if d.n_dofs <= EE_ROLL or start is None or end is None or not m.get("success") or m.get("engagements") != 1:
+        turn = _roll_turn(d)
+        if turn is None or start is None or end is None or not m.get("success") or m.get("engagements") != 1:
             continue
-        try:
-            _, k = contact_event(d)
-        except ValidationError:
-            continue
-        roll = np.unwrap(np.asarray(d.x[:, EE_ROLL], float))
-        e = k + int(np.argmax(roll[k:]))
+        roll, k, e = turn
         rolled, turned = float(roll[e] - roll[k]), float(end) - float(start)
         if rolled > 0 and turned > 0:
             ratios.append(turned / rolled)
