@@ -13,7 +13,6 @@ The parts: :mod:`._export_topics` (the topics, what was written),
 from __future__ import annotations
 
 import os
-import sqlite3
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,7 +23,7 @@ from ._export_messages import messages as _messages
 from ._export_topics import EXPORT_FORMATS, EXPORT_TOPICS, RunExport
 from ._export_topics import Counts as _Counts
 from ._export_writers import check_out as _check_out
-from ._export_writers import is_our_mcap as _is_our_mcap
+from ._export_writers import check_out_folder, staged_mcaps, writing
 from ._export_writers import place as _place
 from ._export_writers import typestore as _typestore
 from ._export_writers import write_mcap as _write_mcap
@@ -362,15 +361,13 @@ def export_runs(
     Each log is read twice (checked, then written), so memory holds one
     log at a time whatever the folder's size.
     """
-    from .._atomic import staged_dir
-
     fmt = str(format).strip().lower()
     if fmt != "mcap":
         raise ValidationError(
             f"format {format!r}: a folder of run logs exports as MCAP files (one per log); "
             f"give --format mcap, or export each log to a rosbag2 bag by its stem"
         )
-    folder, dest = Path(logs), Path(out)
+    folder = Path(logs)
     if not folder.is_dir():
         raise ValidationError(f"RUN_LOG {logs}: not a folder of run logs; give a folder or the stem of one log")
     stems = _run_logs(folder)
@@ -379,10 +376,7 @@ def export_runs(
             f"RUN_LOG {logs}: no run log in this folder (no STEM.json beside its STEM.npz); "
             f"give the folder `cogskills run --logs DIR` wrote"
         )
-    if dest.exists() and not dest.is_dir():
-        raise ValidationError(f"OUT {out} is a file; a folder of run logs exports into a folder, give a folder path")
-    if dest.is_symlink():
-        raise ValidationError(f"OUT {out} is a symbolic link; give the path of the folder itself")
+    dest = check_out_folder(out, "a folder of run logs exports")
     targets = [dest / f"{stem.name}.mcap" for stem in stems]
     for target in targets:  # before any work
         _check_out(target, fmt, overwrite)
@@ -390,25 +384,12 @@ def export_runs(
         _checked(read_run_log(stem), None, stem)
     store = _typestore()
     done: list[RunExport] = []
-    with staged_dir(
-        dest,
-        overwrite=overwrite,
-        is_ours=_is_our_mcap,
-        merge=True,
-        flag="OUT",
-        what="an MCAP file cogskills wrote",
-    ) as work:
+    with staged_mcaps(dest, overwrite) as work:
         for stem, target in zip(stems, targets):
             log = read_run_log(stem)
             names, model = _checked(log, None, stem)
             counts = _Counts()
-            try:
+            with writing(out, target.name):
                 _write(fmt, log, names, model, store, work / target.name, counts)
-            except (OSError, sqlite3.Error) as exc:
-                reason = getattr(exc, "strerror", None) or type(exc).__name__
-                raise OSError(
-                    f"OUT {out}: writing {target.name} failed ({reason}); nothing was left at OUT; "
-                    f"free some space or choose another path"
-                ) from exc
             done.append(counts.result(target, fmt))
     return done

@@ -11,7 +11,6 @@ documents the topics and conventions.
 from __future__ import annotations
 
 import os
-import sqlite3
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,9 +23,11 @@ from ._export_messages import clean as _clean
 from ._export_topics import JSON, RunExport
 from ._export_topics import Counts as _Counts
 from ._export_writers import check_out as _check_out
-from ._export_writers import is_our_mcap as _is_our_mcap
+from ._export_writers import check_out_folder as _check_out_folder
+from ._export_writers import staged_mcaps as _staged_mcaps
 from ._export_writers import typestore as _typestore
 from ._export_writers import write_mcap as _write_mcap
+from ._export_writers import writing as _writing
 
 if TYPE_CHECKING:
     from ..data import Demonstration
@@ -258,11 +259,7 @@ def export_demos(
     Each file has the `ros2` profile, CDR messages with their `ros2msg`
     schemas, and the labels also as its metadata record `cogskills.demo`.
     """
-    dest = Path(out)
-    if dest.exists() and not dest.is_dir():
-        raise ValidationError(f"OUT {out} is a file; demonstrations export into a folder, give a folder path")
-    if dest.is_symlink():
-        raise ValidationError(f"OUT {out} is a symbolic link; give the path of the folder itself")
+    dest = _check_out_folder(out, "demonstrations export")
     names, demos, mem = _demos(os.fspath(source))
     try:
         return _write_all(names, demos, dest, out, overwrite)
@@ -275,20 +272,16 @@ def _write_all(
     names: list[str], demos: Iterator[Demonstration], dest: Path, out: Any, overwrite: bool
 ) -> list[RunExport]:
     """Write ``demos`` as ``dest/NAME.mcap``, every destination checked first, moved in together."""
-    from .._atomic import staged_dir
-
     targets = [dest / f"{n}.mcap" for n in names]
     for target in targets:  # before any work
         _check_out(target, "mcap", overwrite)
     store = _typestore()
     done: list[RunExport] = []
-    with staged_dir(
-        dest, overwrite=overwrite, is_ours=_is_our_mcap, merge=True, flag="OUT", what="an MCAP file cogskills wrote"
-    ) as work:
+    with _staged_mcaps(dest, overwrite) as work:
         for demo, target in zip(demos, targets):
             counts = _Counts()
             one = _Demo(demo, store)
-            try:
+            with _writing(out, target.name):
                 _write_mcap(
                     one.messages(),
                     store,
@@ -298,11 +291,5 @@ def _write_all(
                     topics=DEMO_TOPICS,
                     record="cogskills.demo",
                 )
-            except (OSError, sqlite3.Error) as exc:
-                reason = getattr(exc, "strerror", None) or type(exc).__name__
-                raise OSError(
-                    f"OUT {out}: writing {target.name} failed ({reason}); nothing was left at OUT; "
-                    f"free some space or choose another path"
-                ) from exc
             done.append(counts.result(target, "mcap", _ORDER))
     return done

@@ -12,7 +12,8 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -209,3 +210,40 @@ def place(out: Path, fmt: str, overwrite: bool, write: Callable[[Path], None]) -
                 write(part)
             except (OSError, sqlite3.Error) as exc:
                 raise failed(exc) from exc
+
+
+def check_out_folder(out: Any, exports: str) -> Path:
+    """The folder ``out`` that a one-file-each export writes into; refuse a file or a symbolic link.
+
+    ``exports`` completes the message, e.g. ``"demonstrations export"``."""
+    dest = Path(out)
+    if dest.exists() and not dest.is_dir():
+        raise ValidationError(f"OUT {out} is a file; {exports} into a folder, give a folder path")
+    if dest.is_symlink():
+        raise ValidationError(f"OUT {out} is a symbolic link; give the path of the folder itself")
+    return dest
+
+
+@contextmanager
+def staged_mcaps(dest: Path, overwrite: bool) -> Iterator[Path]:
+    """A staging folder for MCAP files moved into ``dest`` together (see `cogskills._atomic`)."""
+    from .._atomic import staged_dir
+
+    with staged_dir(
+        dest, overwrite=overwrite, is_ours=is_our_mcap, merge=True, flag="OUT", what="an MCAP file cogskills wrote"
+    ) as work:
+        yield work
+
+
+@contextmanager
+def writing(out: Any, name: str) -> Iterator[None]:
+    """Turn a failure to write file ``name`` of a folder export (a full disk, a failing device: not
+    the input's fault, exit 1) into one ``OSError`` naming it; the staging folder leaves nothing."""
+    try:
+        yield
+    except (OSError, sqlite3.Error) as exc:
+        reason = getattr(exc, "strerror", None) or type(exc).__name__
+        raise OSError(
+            f"OUT {out}: writing {name} failed ({reason}); nothing was left at OUT; "
+            f"free some space or choose another path"
+        ) from exc
