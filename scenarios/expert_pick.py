@@ -420,7 +420,7 @@ class PickExpert:
         if task.grasp == "front":
             # come in from the side at the contact height: from above the tip would
             # have to fold closer to the shoulder than the elbow allows
-            pre = contact + np.array([0.0, task.side * 0.12, 0.03]) - d * 0.025
+            pre = contact + (np.array([-d[1], d[0], 0.0]) * (task.side * 0.12) + [0.0, 0.0, 0.03]) - d * 0.025
             dist = 0.30 + float(self.rng.uniform(0.0, 0.03))
         else:
             pre = contact + np.array([0.0, 0.0, 0.01]) - d * 0.07
@@ -547,6 +547,14 @@ class PickExpert:
         )
 
 
+def check_recording(attempts: object, seed: object) -> None:
+    """Validate a recording's ``attempts`` (a positive integer) and first ``seed`` (an integer)."""
+    if isinstance(attempts, bool) or not isinstance(attempts, (int, np.integer)) or attempts < 1:
+        raise ValidationError(f"Expected attempts as a positive integer, got {attempts!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValidationError(f"Expected seed as an integer, got {seed!r}")
+
+
 def record_pick(
     object: str,
     grasp: str,
@@ -581,10 +589,7 @@ def record_pick(
     demos : list of Demonstration
         One per attempt, failed ones included, with ``meta["success"]``.
     """
-    if isinstance(attempts, bool) or not isinstance(attempts, (int, np.integer)) or attempts < 1:
-        raise ValidationError(f"Expected attempts as a positive integer, got {attempts!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValidationError(f"Expected seed as an integer, got {seed!r}")
+    check_recording(attempts, seed)
     demos = []
     for i in range(int(attempts)):
         s = int(seed) + i
