@@ -233,9 +233,13 @@ def sensed_features(
     -------
     dict of str to ndarray
         ``"target"`` (2,): the detected object's horizontal position in the vehicle frame
-        (the navigation estimate's yaw), NaN without a detection: where the layout puts the
-        object, which the grasp a layout affords depends on (its height is the object's own
-        and the seabed's, not the layout's); ``"extent"`` (2,): the object's measured height
+        (the navigation estimate's yaw) as (ahead, |to the side|), NaN without a detection:
+        where the layout puts the object, which the grasp a layout affords depends on (its
+        height is the object's own and the seabed's, not the layout's).  The side enters by its
+        magnitude: the vehicle and the arm are symmetric about the vehicle's x-z plane, so an
+        object on the port side affords what its mirror image on the starboard side does (a
+        lateral grasp from either side is one grasp), and a layout demonstrated on one side is
+        recognised on the other; ``"extent"`` (2,): the object's measured height
         and longer horizontal side, m, NaN without a measurement (what the object is,
         wherever it lies); ``"jaw"`` (1,): the jaw
         opening, m (absent without a jaw); ``"load"`` (1,): the F/T force magnitude, N.
@@ -246,7 +250,7 @@ def sensed_features(
         pose = np.asarray(obs.vehicle_pose, float)
         c, s = math.cos(pose[5]), math.sin(pose[5])
         d = np.asarray(tp[:3], float) - pose[:3]
-        out["target"] = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+        out["target"] = np.array([c * d[0] + s * d[1], abs(-s * d[0] + c * d[1])])
     else:
         out["target"] = np.full(2, np.nan)
     ext = extent

@@ -161,6 +161,12 @@ def test_sensed_features_in_the_vehicle_frame():
     f = sensed_features(obs)
     np.testing.assert_allclose(f["target"], [1.0, 0.0], atol=1e-12)  # straight ahead (0.5 m below: not a layout's)
     assert f["jaw"].tolist() == [0.06] and f["load"].tolist() == [5.0]
+    # an object 0.7 m to port or to starboard lies in one layout (the vehicle's mirror symmetry)
+    side = np.array([-math.sin(yaw), math.cos(yaw), 0.0, 0.0, 0.0, 0.0]) * 0.7
+    port = sensed_features(Observation(**{**obs.__dict__, "target_pose": obs.target_pose + side}))
+    star = sensed_features(Observation(**{**obs.__dict__, "target_pose": obs.target_pose - side}))
+    np.testing.assert_allclose(port["target"], [1.0, 0.7], atol=1e-12)
+    np.testing.assert_allclose(star["target"], [1.0, 0.7], atol=1e-12)
     no = sensed_features(Observation(**{**obs.__dict__, "target_pose": None, "joint_positions": np.zeros(4)}))
     assert np.all(np.isnan(no["target"])) and "jaw" not in no
     # the object's size: the detection's own, the fused one when given, NaN without a detection
