@@ -2,7 +2,8 @@
 
 ``RUN_LOG`` may also be a folder of logs: each becomes ``OUT/STEM.mcap``;
 ``cogskills export --demos MEMORY_OR_NPZ OUT`` writes demonstrations, one
-MCAP file each (:func:`cogskills.reports.export_demos`).
+MCAP file each (:func:`cogskills.reports.export_demos`), or with
+``--format lerobot`` as LeRobot datasets (:func:`cogskills.reports.export_lerobot`).
 
 Writes a saved executor run log (the ``STEM.npz`` + ``STEM.json`` pair that
 ``cogskills run --logs DIR`` keeps) as an MCAP file, which Foxglove and
@@ -32,7 +33,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         "end-effector poses, target, wrench, joint states, distance, the commands, the phase, "
         "its posterior and the current estimate, the laser scans, detections and target estimate as "
         "markers, and the context, events and outcome as JSON; or (--demos) the demonstrations of a "
-        "memory or an NPZ file, one MCAP file each.",
+        "memory or an NPZ file, one MCAP file each, or (--demos --format lerobot) as LeRobot datasets.",
     )
     p.add_argument(
         "log",
@@ -57,7 +58,8 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         "--format",
         dest="export_format",
         metavar="FORMAT",
-        help="mcap or rosbag2 (default: mcap when OUT ends in .mcap)",
+        help="mcap or rosbag2 (default: mcap when OUT ends in .mcap); with --demos, mcap or lerobot "
+        "(LeRobot's dataset format v3.0: OUT/ACTION per task layout)",
     )
     p.add_argument(
         "--joint-names",
@@ -125,8 +127,13 @@ def _export_demos(args: argparse.Namespace) -> int:
 
     if args.out is not None or args.log is None:
         raise ValidationError("--demos takes one OUT, the folder to write into: cogskills export --demos SRC OUT")
-    if args.joint_names is not None or args.export_format not in (None, "mcap"):
-        raise ValidationError("--demos writes MCAP files; give it without --joint-names and --format")
+    fmt = (args.export_format or "mcap").strip().lower()
+    if args.joint_names is not None or fmt not in ("mcap", "lerobot"):
+        raise ValidationError(
+            "--demos writes MCAP files or LeRobot datasets; give --format mcap or lerobot, no --joint-names"
+        )
+    if fmt == "lerobot":
+        return _export_lerobot(args)
     done = export_demos(args.demos, args.log, overwrite=args.force)
     for res in done:
         secs = (res.end_ns - res.start_ns) * 1e-9
@@ -134,4 +141,25 @@ def _export_demos(args: argparse.Namespace) -> int:
     print(f"wrote {len(done)} MCAP files to {args.log}", file=sys.stderr)
     if args.json:
         print_json([{"path": str(r.path), "total": r.total, "messages": r.messages} for r in done])
+    return 0
+
+
+def _export_lerobot(args: argparse.Namespace) -> int:
+    """``cogskills export --demos MEMORY_OR_NPZ --format lerobot OUT``."""
+    from ..reports import export_lerobot
+
+    done = export_lerobot(args.demos, args.log, overwrite=args.force)
+    for res in done:
+        print(
+            f"wrote {res.path} ({res.episodes} episodes, {res.frames} frames at {res.fps} fps)",
+            file=sys.stderr,
+        )
+    print(f"wrote {len(done)} LeRobot datasets to {args.log}", file=sys.stderr)
+    if args.json:
+        print_json(
+            [
+                {"path": str(r.path), "episodes": r.episodes, "frames": r.frames, "fps": r.fps, "tasks": list(r.tasks)}
+                for r in done
+            ]
+        )
     return 0

@@ -13,6 +13,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from memory_db import describe_url
@@ -119,19 +120,22 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     p = sub.add_parser(
         "register",
         help="store labelled demonstrations from files in the skill memory",
-        description="Load demonstrations (CSV, NPZ, ROS 1/2 bags, LASA shapes), validate all of "
+        description="Load demonstrations (CSV, NPZ, ROS 1/2 bags, LeRobot datasets, LASA shapes), validate all of "
         "them, then store them in one transaction: all or nothing. A demonstration "
         "already stored (same content hash) is not stored again.",
     )
     p.add_argument(
-        "paths", nargs="+", metavar="PATH", help="files (.csv, .npz, .bag, ROS 2 bag directories) or LASA shape names"
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="files (.csv, .npz, .bag, ROS 2 bag directories, LeRobot dataset folders) or LASA shape names",
     )
     _labels(p, required=False, phase=False)
     p.add_argument("--regime", metavar="X,Y,Z", help="regime vector of every demonstration (e.g. current force, N)")
     p.add_argument("--regime-level", choices=("none", "moderate", "high"), help="current regime label")
     p.add_argument(
         "--format",
-        choices=("auto", "csv", "npz", "rosbag", "lasa"),
+        choices=("auto", "csv", "npz", "rosbag", "lasa", "lerobot"),
         default="auto",
         help="input format (default: from the file name)",
     )
@@ -234,6 +238,19 @@ def _load_all(args: argparse.Namespace) -> list[Any]:
     demos = []
     enabled = False if (args.no_progress or len(args.paths) < 5) else None
     for path in bar(args.paths, desc="loading", unit="file", enabled=enabled, leave=True):
+        if args.format == "lerobot" or (args.format == "auto" and Path(path, "meta", "info.json").is_file()):
+            from ..reports import read_lerobot
+
+            demos += read_lerobot(
+                path,
+                action=args.action,
+                object=args.object,
+                grasp=args.grasp,
+                regime=regime,
+                regime_level=args.regime_level,
+                angular=angular,
+            )
+            continue
         demos += load(
             path,
             format=None if args.format == "auto" else args.format,

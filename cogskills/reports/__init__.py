@@ -8,7 +8,8 @@ the replay of a saved executor run (:func:`run_summary`, :func:`plot_run`,
 the export of run logs to the field's formats (MCAP for Foxglove and
 PlotJuggler, rosbag2 for ROS 2: :func:`export_run`, a folder of them:
 :func:`export_runs`; the demonstrations of a memory or an NPZ file, one MCAP
-file each: :func:`export_demos`); and the tables and
+file each: :func:`export_demos`, or LeRobot datasets: :func:`export_lerobot`,
+read back by :func:`read_lerobot`); and the tables and
 figures of autonomous campaigns (:func:`valve_table`,
 :func:`pick_table`, :func:`plot_trajectories`, :func:`plot_success_bars`);
 and the papers' figures drawn from our models (:func:`plot_dmp_attractors`,
@@ -39,6 +40,7 @@ from ._compare import RESULT_FILES, compare_html, compare_markdown, compare_resu
 from ._confusion import MODES, ConfusionReport, VariableReport, confusion_report
 from ._export import EXPORT_FORMATS, EXPORT_TOPICS, RunExport, export_run, export_runs, read_run_log
 from ._export_demos import DEMO_TOPICS, export_demos
+from ._export_lerobot import LEROBOT_VERSION, LeRobotExport, export_lerobot, read_lerobot, task_text
 from ._html import page_stylesheet
 from ._papers import (
     SANTOS_FUNCTIONS,
@@ -67,11 +69,13 @@ __all__ = [
     "EXPORT_FORMATS",
     "EXPORT_TOPICS",
     "GIVEN_VARIABLES",
+    "LEROBOT_VERSION",
     "MODES",
     "RESULT_FILES",
     "ROBOT_STREAM_EVENTS",
     "SANTOS_FUNCTIONS",
     "ConfusionReport",
+    "LeRobotExport",
     "RunExport",
     "VariableReport",
     "compare_html",
@@ -84,6 +88,7 @@ __all__ = [
     "dependency_versions",
     "encode_functions",
     "export_demos",
+    "export_lerobot",
     "export_run",
     "export_runs",
     "family_confusions",
@@ -104,6 +109,7 @@ __all__ = [
     "plot_run",
     "provenance",
     "rate_text",
+    "read_lerobot",
     "read_run_log",
     "robot_stream_counts",
     "robot_stream_precision",
@@ -113,6 +119,7 @@ __all__ = [
     "save_heatmaps",
     "source_revision",
     "success_rate",
+    "task_text",
     "trajectory_spread",
     "valve_counts",
     "valve_table",

@@ -98,6 +98,10 @@ def _demos(source: str) -> tuple[list[str], Iterator[Demonstration], Any]:
     return [f"demo_{sid}" for sid in ids], each(), mem
 
 
+#: the output names, the demonstrations and the memory to close of a ``--demos`` source (the LeRobot export's too)
+demos_of = _demos
+
+
 # ---------------------------------------------------------------- the messages
 class _Demo:
     """The messages of one demonstration (see :func:`export_demos`)."""
