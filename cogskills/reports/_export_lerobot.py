@@ -86,7 +86,7 @@ def _check_grid(demo: Demonstration, fps: int | None) -> int:
     rel = demo.t - demo.t[0]
     off = np.abs(rel - np.arange(len(rel)) / fps)
     if off.max() > _TOLERANCE_S:
-        i = int(np.argmax(off))
+        i = int(np.argmax(off > _TOLERANCE_S))  # the first sample off the grid
         raise ValidationError(
             f"--demos: {what} is not sampled at {fps} frames per second (its dataset's rate): its sample {i} is "
             f"at {rel[i]:.6f} s, {off[i]:.2g} s off the grid (LeRobot's tolerance is {_TOLERANCE_S:g} s); "
