@@ -267,7 +267,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     specs = _run_specs(args, seeds)
     out = _check_out_file(args.out, force=args.force)
     if args.logs:
-        names = [f"{episode_stem(sp)}{sfx}" for sp in specs for sfx in (".npz", ".json")]
+        names = [f"{episode_stem(sp)}{sfx}" for sp in specs for sfx in (".npz", ".json", ".scene.json")]
         _check_out_names(args.logs, names, "--logs", args.force)
     url = _preflight_memory(args, args.task)
     with contextlib.ExitStack() as stack:

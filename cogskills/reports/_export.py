@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 from ..validation import ValidationError
 from ._export_messages import clean as _clean
 from ._export_messages import messages as _messages
+from ._export_scene import Scene, read_scene, scene_file
 from ._export_topics import EXPORT_FORMATS, EXPORT_TOPICS, RunExport
 from ._export_topics import Counts as _Counts
 from ._export_writers import check_out as _check_out
@@ -93,6 +94,7 @@ def export_run(
     *,
     joint_names: Sequence[str] | None = None,
     overwrite: bool = False,
+    scene: str | os.PathLike[str] | None = None,
 ) -> RunExport:
     """Write a run log as an MCAP file or a rosbag2 bag.
 
@@ -119,6 +121,10 @@ def export_run(
         metadata names cogskills and that holds only the bag's files.
         Without it an existing ``out`` is an error, and anything else
         (another file or folder, a symbolic link) is never replaced.
+    scene : str or path-like, optional
+        The run's scene file (the world's, ``STEM.scene.json``: see
+        below); default the one beside a log given by its path, when
+        there is one.
 
     Returns
     -------
@@ -251,11 +257,12 @@ def export_run(
     else:
         raise ValidationError(f"log must be a RunLog or the path of a saved one, got {type(log).__name__}")
     names, model = _checked(the_log, joint_names, None if isinstance(log, RunLog) else log)
+    the_scene = _scene(scene, None if isinstance(log, RunLog) else log)
     store = _typestore()
     counts = _Counts()
     path = Path(out)
 
-    _place(path, fmt, overwrite, lambda p: _write(fmt, the_log, names, model, store, p, counts))
+    _place(path, fmt, overwrite, lambda p: _write(fmt, the_log, names, model, store, p, counts, the_scene))
     return counts.result(path, fmt)
 
 
@@ -293,13 +300,32 @@ def _checked(
         raise ValidationError(f"RUN_LOG {_stem(where)}: {exc}") from None
 
 
+def _scene(scene: str | os.PathLike[str] | None, log: str | os.PathLike[str] | None) -> Scene | None:
+    """The checked scene: the file given, else the one beside the log's stem, else none."""
+    if scene is not None:
+        if not Path(scene).is_file():
+            raise ValidationError(f"scene {scene}: no such file; give the STEM.scene.json saved beside the run log")
+        return read_scene(scene)
+    if log is not None and scene_file(_stem(log)).is_file():
+        return read_scene(scene_file(_stem(log)))
+    return None
+
+
+# one argument per part of the export (format, log, joints, model, types, path, counts, scene)
 def _write(
-    fmt: str, log: RunLog, names: list[str], model: RobotModel | None, store: Any, path: Path, counts: _Counts
+    fmt: str,
+    log: RunLog,
+    names: list[str],
+    model: RobotModel | None,
+    store: Any,
+    path: Path,
+    counts: _Counts,
+    scene: Scene | None = None,
 ) -> None:
     """Stream the log's messages into ``path`` (counted afresh in ``counts``)."""
     counts.messages.clear()
     counts.start_ns = counts.end_ns = None
-    messages = _messages(log, store, names, model)
+    messages = _messages(log, store, names, model, scene)
     if fmt == "mcap":
         _write_mcap(messages, store, path, _clean({"meta": log.meta, "outcome": log.outcome}), counts)
     else:
@@ -380,8 +406,9 @@ def export_runs(
     targets = [dest / f"{stem.name}.mcap" for stem in stems]
     for target in targets:  # before any work
         _check_out(target, fmt, overwrite)
-    for stem in stems:  # every log checked before the first is written
+    for stem in stems:  # every log (and its scene) checked before the first is written
         _checked(read_run_log(stem), None, stem)
+        _scene(None, stem)
     store = _typestore()
     done: list[RunExport] = []
     with staged_mcaps(dest, overwrite) as work:
@@ -390,6 +417,6 @@ def export_runs(
             names, model = _checked(log, None, stem)
             counts = _Counts()
             with writing(out, target.name):
-                _write(fmt, log, names, model, store, work / target.name, counts)
+                _write(fmt, log, names, model, store, work / target.name, counts, _scene(None, stem))
             done.append(counts.result(target, fmt))
     return done

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..labels import Phase
+from ._export_scene import SCENE_TOPIC, Scene
 from ._export_sensing import Sensing
 from ._export_topics import ORDER, STRING
 from ._robot_model import RobotModel
@@ -292,8 +293,8 @@ class _Ticks:
         )
 
 
-def _tail(log: RunLog, ticks: _Ticks) -> list[tuple[int, int, int, str, Any]]:
-    """The events and the once-only messages, sorted by ``(stamp, topic, index)``."""
+def _tail(log: RunLog, ticks: _Ticks, scene: Scene | None) -> list[tuple[int, int, int, str, Any]]:
+    """The events, the once-only messages and the scene's, sorted by ``(stamp, topic, index)``."""
     T, model, ns = ticks.T, ticks.model, ticks.ns
     # the events and the run message: few, sorted once by (stamp, topic, index)
     tail: list[tuple[int, int, int, str, Any]] = [
@@ -312,12 +313,15 @@ def _tail(log: RunLog, ticks: _Ticks) -> list[tuple[int, int, int, str, Any]]:
         if fixed:
             static = T["tf2_msgs/msg/TFMessage"](transforms=fixed)
             tail.append((t0, ORDER["/tf_static"], 0, "/tf_static", static))
+    if scene is not None:
+        for i, (stamp, msg) in enumerate(scene.messages(T, t0)):
+            tail.append((stamp, ORDER[SCENE_TOPIC], i, SCENE_TOPIC, msg))
     tail.sort(key=lambda r: r[:3])
     return tail
 
 
 def messages(
-    log: RunLog, store: Any, joint_names: Sequence[str], model: RobotModel | None
+    log: RunLog, store: Any, joint_names: Sequence[str], model: RobotModel | None, scene: Scene | None = None
 ) -> Iterator[tuple[int, str, Any]]:
     """Every message ``(stamp_ns, topic, payload)`` in file order, built one tick at a time.
 
@@ -328,7 +332,7 @@ def messages(
     """
     ticks = _Ticks(log, store, joint_names, model)
     tick, n, ns = ticks.tick, ticks.n, ticks.ns
-    tail = _tail(log, ticks)
+    tail = _tail(log, ticks, scene)
     j = 0
     k = 0
     while k < n:

@@ -23,6 +23,7 @@ EXPORT_TOPICS: dict[str, str] = {
     "/robot_description": "std_msgs/msg/String",
     "/tf_static": "tf2_msgs/msg/TFMessage",
     "/tf": "tf2_msgs/msg/TFMessage",
+    "/cogskills/scene": "visualization_msgs/msg/MarkerArray",
     "/cogskills/vehicle/pose": "geometry_msgs/msg/PoseStamped",
     "/cogskills/end_effector/pose": "geometry_msgs/msg/PoseStamped",
     "/cogskills/target": "geometry_msgs/msg/PointStamped",

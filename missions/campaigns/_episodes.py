@@ -36,6 +36,7 @@ from cogskills.tasks.valve import ValveConfig
 from cogskills.validation import ValidationError
 from scenarios.current import SwitchingCurrent, WaterCurrent, speed_for_force, switch_at_reach
 from scenarios.estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
+from scenarios.scene_record import SceneRecorder
 from scenarios.vehicle import VehicleParams
 
 from ._specs import CONTEXT_MODES, STRATEGY_KIND
@@ -95,6 +96,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, h
         if hooks.perturb is not None:
             hooks.perturb(world)
         teacher = _valve_teacher(world)
+        scene = None if log_dir is None else SceneRecorder(world.robot)  # the world's record, beside the log
         res = episode_executor(spec, hooks.watch(robot_view(world.robot)), memory).run(max_time=world.time_limit)
         arr = res.log.arrays()
         return _outcome(
@@ -102,6 +104,7 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, h
             res,
             bool(world.succeeded()),
             log_dir,
+            scene,
             current_estimate=[float(v) for v in force],
             switch_time=None if switching is None else switching.switch_time,
             status=_json(world.status()),
@@ -123,6 +126,7 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, ho
         if hooks.perturb is not None:
             hooks.perturb(task)
         teacher = _pick_teacher(task)
+        scene = None if log_dir is None else SceneRecorder(task.robot)  # the world's record, beside the log
         res = episode_executor(spec, hooks.watch(robot_view(task.robot)), memory).run(max_time=task.time_limit)
         arr = res.log.arrays()
         status = task.status()
@@ -131,6 +135,7 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, ho
             res,
             bool(status["success"]),
             log_dir,
+            scene,
             lift=status["lift"],
             pushed=status["pushed"],
             fallback_used=any(a["fallback"] for a in res.answers),
@@ -257,11 +262,16 @@ def _right_at_reach(spec: Mapping[str, Any], res: Any) -> bool | None:
     return None if at is None else bool(at == spec["object"])
 
 
-def _outcome(spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, **extra: Any) -> dict[str, Any]:
-    """The episode's JSON result (the world's verdict ``ok``); its run log saved under ``log_dir``."""
+def _outcome(
+    spec: Mapping[str, Any], res: Any, ok: bool, log_dir: Path | None, scene: SceneRecorder | None, **extra: Any
+) -> dict[str, Any]:
+    """The episode's JSON result (the world's verdict ``ok``); its run log (and the world's scene
+    beside it, ``STEM.scene.json``, which the robot never had) saved under ``log_dir``."""
     if log_dir is not None:
         res.log.outcome["success"] = ok
         res.log.save(log_dir / episode_stem(spec), overwrite=True)  # a campaign folder holds its own logs
+        if scene is not None:
+            scene.save(log_dir / episode_stem(spec))
     return {
         **dict(spec),
         "success": ok,
