@@ -152,6 +152,7 @@ def export_run(
     | `/robot_description` | `std_msgs/msg/String` | the URDF the world used, once, first |
     | `/tf_static` | `tf2_msgs/msg/TFMessage` | the URDF's fixed joints (wrist sensor, tool tip), once |
     | `/tf` | `tf2_msgs/msg/TFMessage` | `world` → base link (`vehicle_pose`), then every moving joint (`joints`) |
+    | `/cogskills/scene` | `visualization_msgs/msg/MarkerArray` | the world's scene file beside the log (not the log): panel, objects, obstacles |
     | `/cogskills/vehicle/pose` | `geometry_msgs/msg/PoseStamped` | `vehicle_pose`, frame `world` |
     | `/cogskills/end_effector/pose` | `geometry_msgs/msg/PoseStamped` | `ee_pose`, frame `world` |
     | `/cogskills/target` | `geometry_msgs/msg/PointStamped` | `target`, frame `world` |
@@ -207,6 +208,20 @@ def export_run(
     mean measured extent, republished each tick with a lifetime of 1 s, so
     it vanishes when the estimate does.  A log of schema 2 or older has
     none of these channels and exports without these topics.
+
+    The scene is the world's record, not the robot's: the campaigns save
+    it beside each run log as ``STEM.scene.json`` (``scenarios.scene_record``:
+    every body but the robot, its visual shapes and its links' poses, then
+    their moves), and the executor never sees it; a log without one exports
+    without `/cogskills/scene`.  Its first message, at the first stamp,
+    holds every shape as a marker in `world` (namespace `scene`, numbered
+    in the file's order, no lifetime, `text` the body's or link's name): a
+    box as `CUBE` scaled by its extents, a cylinder as `CYLINDER` (its
+    length along the marker's z), a sphere as `SPHERE`, a convex mesh (a
+    stone's hull) as `TRIANGLE_LIST` of its facets in the marker's frame,
+    wound outward; each later message, at the time a link moved by more
+    than 1 mm or 1 mrad (a valve turning, an object carried), re-adds the
+    markers of the links that moved, at their new poses.
 
     The two arrays are plottable value by value (`.data[0]` ... in
     Foxglove and PlotJuggler); their one `layout.dim` names the values in
