@@ -308,6 +308,27 @@ def test_a_campaign_valve_attempt_runs_on_the_protocol_with_what_the_robot_may_k
     assert res["inferred"]["object"] == "valve", res["reason"]
 
 
+def test_the_world_s_scene_is_kept_beside_the_run_log_not_in_it(valve_run, tmp_path):
+    """The scene the export draws is the world's record, saved beside the robot's log: the log holds
+    none of it, and the valve the robot turned is the one whose moves the scene recorded."""
+    from cogskills.execution import RunLog
+    from cogskills.reports import export_run
+    from missions.campaigns import episode_stem
+    from scenarios.scene_record import scene_path
+
+    res, _, _, logs = valve_run
+    stem = logs / episode_stem(_valve_spec())
+    scene = json.loads(scene_path(stem).read_text())
+    log = RunLog.load(stem)
+    assert not {"scene", "shapes", "links", "moves"} & set(log.meta) and "panel" not in json.dumps(log.meta)
+    names = {(s["body"], s["link"]): s["name"] for s in scene["shapes"]}
+    moved = {names[(m["body"], m["link"])] for mv in scene["moves"] for m in mv["links"]}
+    assert moved == {f"valve{_valve_spec()['valve']}"}, moved  # the turned valve alone (the panel is fixed)
+    assert 0 < scene["moves"][0]["t"] <= float(log.arrays()["t"][-1, 0])
+    out = export_run(stem, tmp_path / "run.mcap", "mcap")
+    assert out.messages["/cogskills/scene"] == 1 + len(scene["moves"])
+
+
 @pytest.mark.parametrize("task", ["pick", "valve"])
 def test_a_replayed_observation_stream_gives_the_same_commands_tick_for_tick(task, request, sim_memory):
     res, tape, _, _ = request.getfixturevalue(f"{task}_run")
