@@ -9,7 +9,8 @@ hook), and saves it beside the run log as ``STEM.scene.json``, which
 The description (schema 1) is JSON:
 
 * ``shapes``: one entry per visual shape of every body but the robot:
-  ``body`` and ``link`` (PyBullet's ids, ``-1`` the base), ``name``,
+  ``body`` and ``link`` (PyBullet's ids, ``-1`` the base), ``name`` (a
+  URDF's link name, ``bodyN`` for a body built from shapes),
   ``type`` (``box``, ``cylinder``, ``sphere`` or ``mesh``), ``size``
   (a box's full extents; a cylinder's diameter, diameter, length along
   its z axis; a sphere's diameter, three times), ``triangles`` (a mesh's,
@@ -81,8 +82,8 @@ class SceneRecorder:
 
     def _describe(self, body: int) -> None:
         """The visual shapes of ``body`` (the links' own and each shape's offset in its link)."""
-        info = self.pb.getBodyInfo(body)
-        base = info[0].decode() if isinstance(info[0], bytes) else str(info[0])
+        link_name, body_name = (n.decode() if isinstance(n, bytes) else str(n) for n in self.pb.getBodyInfo(body))
+        base = link_name if body_name else f"body{body}"  # a URDF's base link, else the body's id
         for v in self.pb.getVisualShapeData(body):
             link, geom, dims = int(v[1]), int(v[2]), [float(d) for d in v[3]]
             kind = _TYPES.get(geom)
