@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 from ..validation import ValidationError
 from ._export_messages import clean as _clean
 from ._export_messages import messages as _messages
+from ._export_scene import Scene, read_scene, scene_file
 from ._export_topics import EXPORT_FORMATS, EXPORT_TOPICS, RunExport
 from ._export_topics import Counts as _Counts
 from ._export_writers import check_out as _check_out
@@ -93,6 +94,7 @@ def export_run(
     *,
     joint_names: Sequence[str] | None = None,
     overwrite: bool = False,
+    scene: str | os.PathLike[str] | None = None,
 ) -> RunExport:
     """Write a run log as an MCAP file or a rosbag2 bag.
 
@@ -119,6 +121,10 @@ def export_run(
         metadata names cogskills and that holds only the bag's files.
         Without it an existing ``out`` is an error, and anything else
         (another file or folder, a symbolic link) is never replaced.
+    scene : str or path-like, optional
+        The run's scene file (the world's, ``STEM.scene.json``: see
+        below); default the one beside a log given by its path, when
+        there is one.
 
     Returns
     -------
@@ -146,6 +152,7 @@ def export_run(
     | `/robot_description` | `std_msgs/msg/String` | the URDF the world used, once, first |
     | `/tf_static` | `tf2_msgs/msg/TFMessage` | the URDF's fixed joints (wrist sensor, tool tip), once |
     | `/tf` | `tf2_msgs/msg/TFMessage` | `world` → base link (`vehicle_pose`), then every moving joint (`joints`) |
+    | `/cogskills/scene` | `visualization_msgs/msg/MarkerArray` | the world's scene file beside the log (not the log): panel, objects, obstacles |
     | `/cogskills/vehicle/pose` | `geometry_msgs/msg/PoseStamped` | `vehicle_pose`, frame `world` |
     | `/cogskills/end_effector/pose` | `geometry_msgs/msg/PoseStamped` | `ee_pose`, frame `world` |
     | `/cogskills/target` | `geometry_msgs/msg/PointStamped` | `target`, frame `world` |
@@ -202,6 +209,20 @@ def export_run(
     it vanishes when the estimate does.  A log of schema 2 or older has
     none of these channels and exports without these topics.
 
+    The scene is the world's record, not the robot's: the campaigns save
+    it beside each run log as ``STEM.scene.json`` (``scenarios.scene_record``:
+    every body but the robot, its visual shapes and its links' poses, then
+    their moves), and the executor never sees it; a log without one exports
+    without `/cogskills/scene`.  Its first message, at the first stamp,
+    holds every shape as a marker in `world` (namespace `scene`, numbered
+    in the file's order, no lifetime, `text` the body's or link's name): a
+    box as `CUBE` scaled by its extents, a cylinder as `CYLINDER` (its
+    length along the marker's z), a sphere as `SPHERE`, a convex mesh (a
+    stone's hull) as `TRIANGLE_LIST` of its facets in the marker's frame,
+    wound outward; each later message, at the time a link moved by more
+    than 1 mm or 1 mrad (a valve turning, an object carried), re-adds the
+    markers of the links that moved, at their new poses.
+
     The two arrays are plottable value by value (`.data[0]` ... in
     Foxglove and PlotJuggler); their one `layout.dim` names the values in
     order (`approach,reach,manipulation`; `force_x,force_y,force_z`).  The
@@ -251,11 +272,12 @@ def export_run(
     else:
         raise ValidationError(f"log must be a RunLog or the path of a saved one, got {type(log).__name__}")
     names, model = _checked(the_log, joint_names, None if isinstance(log, RunLog) else log)
+    the_scene = _scene(scene, None if isinstance(log, RunLog) else log)
     store = _typestore()
     counts = _Counts()
     path = Path(out)
 
-    _place(path, fmt, overwrite, lambda p: _write(fmt, the_log, names, model, store, p, counts))
+    _place(path, fmt, overwrite, lambda p: _write(fmt, the_log, names, model, store, p, counts, the_scene))
     return counts.result(path, fmt)
 
 
@@ -293,13 +315,32 @@ def _checked(
         raise ValidationError(f"RUN_LOG {_stem(where)}: {exc}") from None
 
 
+def _scene(scene: str | os.PathLike[str] | None, log: str | os.PathLike[str] | None) -> Scene | None:
+    """The checked scene: the file given, else the one beside the log's stem, else none."""
+    if scene is not None:
+        if not Path(scene).is_file():
+            raise ValidationError(f"scene {scene}: no such file; give the STEM.scene.json saved beside the run log")
+        return read_scene(scene)
+    if log is not None and scene_file(_stem(log)).is_file():
+        return read_scene(scene_file(_stem(log)))
+    return None
+
+
+# one argument per part of the export (format, log, joints, model, types, path, counts, scene)
 def _write(
-    fmt: str, log: RunLog, names: list[str], model: RobotModel | None, store: Any, path: Path, counts: _Counts
+    fmt: str,
+    log: RunLog,
+    names: list[str],
+    model: RobotModel | None,
+    store: Any,
+    path: Path,
+    counts: _Counts,
+    scene: Scene | None = None,
 ) -> None:
     """Stream the log's messages into ``path`` (counted afresh in ``counts``)."""
     counts.messages.clear()
     counts.start_ns = counts.end_ns = None
-    messages = _messages(log, store, names, model)
+    messages = _messages(log, store, names, model, scene)
     if fmt == "mcap":
         _write_mcap(messages, store, path, _clean({"meta": log.meta, "outcome": log.outcome}), counts)
     else:
@@ -380,8 +421,9 @@ def export_runs(
     targets = [dest / f"{stem.name}.mcap" for stem in stems]
     for target in targets:  # before any work
         _check_out(target, fmt, overwrite)
-    for stem in stems:  # every log checked before the first is written
+    for stem in stems:  # every log (and its scene) checked before the first is written
         _checked(read_run_log(stem), None, stem)
+        _scene(None, stem)
     store = _typestore()
     done: list[RunExport] = []
     with staged_mcaps(dest, overwrite) as work:
@@ -390,6 +432,6 @@ def export_runs(
             names, model = _checked(log, None, stem)
             counts = _Counts()
             with writing(out, target.name):
-                _write(fmt, log, names, model, store, work / target.name, counts)
+                _write(fmt, log, names, model, store, work / target.name, counts, _scene(None, stem))
             done.append(counts.result(target, fmt))
     return done
