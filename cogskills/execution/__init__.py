@@ -7,8 +7,8 @@ registered tasks, see ``cogskills.tasks`` and :func:`register_skill`) sees each 
 answers with a :class:`Command`; a :class:`TargetFilter` fuses the robot's
 target detections (:class:`Detection`, latency compensated, outliers gated), a
 :class:`MultiTargetTracker` the anonymous detections of an open scene (tracks kept by
-gated optimal assignment, classified by :func:`track_features` and chosen by
-:func:`select_track`), and a
+gated optimal assignment, described by :func:`track_features`, classified by kind by a
+:class:`TrackClassifier` and chosen by :func:`select_track`), and a
 :class:`ContextInference` the object, grasp and phase the robot infers.  Every run fills a :class:`RunLog` (NPZ + JSON),
 with every tick's command split into named parts (:data:`PARTS`: the model's, the DMP
 coupling's, tracking, hand-written, safety; :func:`part_fractions`) and the learned
@@ -42,7 +42,22 @@ from ._probe import MANIFEST_NAME, MemoryProbe, TrainingManifest
 from ._registry import SkillFactory, register_skill, registered_actions, skill_for
 from ._skill import Command, Skill, SkillBase, SkillContext
 from ._target import TargetFilter
-from ._track_features import TRACK_FEATURES, TrackSelection, select_track, track_evidence, track_features
+from ._track_classifier import (
+    OBSTACLE_LABELS,
+    TRACK_KINDS,
+    TrackClassifier,
+    TrackConfusion,
+    TrackKindBelief,
+    track_confusion,
+)
+from ._track_features import (
+    LOG_EXTENT_FLOOR,
+    TRACK_FEATURES,
+    TrackSelection,
+    select_track,
+    track_evidence,
+    track_features,
+)
 from ._track_state import Track, TrackerConfig
 from ._tracks import MultiTargetTracker, gated_assignment
 from .robot import (
@@ -87,9 +102,15 @@ __all__ = [
     "SkillBase",
     "SkillContext",
     "SkillFactory",
+    "LOG_EXTENT_FLOOR",
+    "OBSTACLE_LABELS",
     "TRACK_FEATURES",
+    "TRACK_KINDS",
     "TargetFilter",
     "Track",
+    "TrackClassifier",
+    "TrackConfusion",
+    "TrackKindBelief",
     "TrackSelection",
     "TrackerConfig",
     "TrainingManifest",
@@ -117,6 +138,7 @@ __all__ = [
     "sensed_features",
     "skill_for",
     "tool_roll",
+    "track_confusion",
     "track_evidence",
     "track_features",
 ]

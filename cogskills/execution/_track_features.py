@@ -8,8 +8,11 @@ its tracks apart by what it measures of them, never by the scene's truth.
   far the robot is from it: the median measured size (``"extent"``, height and
   longer horizontal side, m: the detector measures it in metres), the height of
   the track above the seabed when the robot knows the seabed's height from its
-  own sensing (``"seabed_height"``), and the laser profile divided by the range
-  to the track (``"laser_per_range"``), the scan's shape with its scale taken out;
+  own sensing (``"seabed_height"``) and the height of its top (``"top_height"``),
+  the logarithms of the measured size (``"log_extent"``: the kinds' sizes differ by
+  factors, and a Gaussian over the logarithms is one over the ratio height /
+  side too), and the laser profile divided by the range to the track
+  (``"laser_per_range"``), the scan's shape with its scale taken out;
 * :func:`track_evidence`: of those, the ones the interpretation network's object
   variable reads (an evidence of the network of the same name and size, with
   ``object`` among its parents, e.g. the campaign networks' ``"extent"``, whose
@@ -35,10 +38,12 @@ from ..validation import ValidationError
 from ._track_state import Track
 from .robot import Observation
 
-__all__ = ["TRACK_FEATURES", "TrackSelection", "select_track", "track_evidence", "track_features"]
+__all__ = ["LOG_EXTENT_FLOOR", "TRACK_FEATURES", "TrackSelection", "select_track", "track_evidence", "track_features"]
 
 #: the features :func:`track_features` may return
-TRACK_FEATURES = ("extent", "seabed_height", "laser_per_range")
+TRACK_FEATURES = ("extent", "log_extent", "seabed_height", "top_height", "laser_per_range")
+#: the smallest measured size whose logarithm ``"log_extent"`` takes, m (the detector's floor is 5 mm)
+LOG_EXTENT_FLOOR = 1e-3
 
 
 def track_features(track: Track, obs: Observation, *, seabed_z: float | None = None) -> dict[str, NDArray[np.float64]]:
@@ -58,8 +63,11 @@ def track_features(track: Track, obs: Observation, *, seabed_z: float | None = N
     -------
     dict of str to ndarray
         ``"extent"`` (2,): the track's median measured height and longer horizontal side, m
-        (NaN when its detections measured none); ``"seabed_height"`` (1,): the track's
-        height above the seabed, m (only with ``seabed_z``); ``"laser_per_range"`` (b,):
+        (NaN when its detections measured none); ``"log_extent"`` (2,): their natural
+        logarithms (each size floored at :data:`LOG_EXTENT_FLOOR`; NaN likewise);
+        ``"seabed_height"`` (1,): the track's height above the seabed, m, and
+        ``"top_height"`` (1,): that of its top, the height plus half the measured height
+        (NaN without a measured extent), m (both only with ``seabed_z``); ``"laser_per_range"`` (b,):
         the laser's ranges over the distance from the vehicle to the track (only when
         ``obs`` carries a finite scan and the track is not at the vehicle).
 
@@ -75,17 +83,21 @@ def track_features(track: Track, obs: Observation, *, seabed_z: float | None = N
     >>> f = track_features(tracker.tracks[0], obs, seabed_z=-4.9)
     >>> f["extent"], np.round(f["seabed_height"], 3), np.round(f["laser_per_range"][:2], 3)
     (array([0.2, 0.3]), array([0.1]), array([0.192, 0.192]))
+    >>> np.round(f["log_extent"], 3), np.round(f["top_height"], 3)
+    (array([-1.609, -1.204]), array([0.2]))
     """
     out: dict[str, NDArray[np.float64]] = {}
     ext = track.extent
     e = np.full(2, np.nan) if ext is None else np.asarray(ext, float).reshape(-1)
     out["extent"] = e.copy() if e.shape == (2,) else np.full(2, np.nan)
+    out["log_extent"] = np.log(np.maximum(out["extent"], LOG_EXTENT_FLOOR))
     pos = track.pos
     if seabed_z is not None:
         sz = float(seabed_z)
         if not math.isfinite(sz):
             raise ValidationError(f"seabed_z must be finite (the seabed's height, m) or None, got {seabed_z!r}")
         out["seabed_height"] = np.array([pos[2] - sz])
+        out["top_height"] = out["seabed_height"] + out["extent"][0] / 2
     if obs.laser is not None:
         scan = np.asarray(obs.laser, float).reshape(-1)
         r = float(np.linalg.norm(pos - np.asarray(obs.vehicle_pose, float)[:3]))

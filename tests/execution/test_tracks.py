@@ -393,7 +393,7 @@ def test_track_features_are_the_median_extent_the_seabed_height_and_the_scan_per
     assert np.allclose(f["seabed_height"], [0.15])
     assert np.allclose(f["laser_per_range"], [0.4, 0.8, 1.0])
     g = track_features(tr, _obs(0.6))
-    assert set(g) == {"extent"}
+    assert set(g) == {"extent", "log_extent"}
     with pytest.raises(ValidationError, match="seabed_z"):
         track_features(tr, _obs(0.6), seabed_z=math.nan)
 
