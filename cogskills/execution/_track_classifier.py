@@ -43,6 +43,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import solve_triangular
+from scipy.special import logsumexp
 
 from ..validation import ValidationError
 
@@ -275,24 +277,29 @@ class TrackClassifier:
     # ------------------------------------------------------------------ inference
     def kind_log_likelihoods(self, features: Any) -> NDArray[np.float64]:
         """:math:`\\log p(x \\mid k)` per kind, shape (n, K) (a single vector: (1, K)); NaN features
-        are marginalised, a vector with none finite gives zeros (no evidence).  O(n c d³)."""
+        are marginalised, a vector with none finite gives zeros (no evidence).  O(c d³ + n c d²) per pattern of missing features."""
         self._check_fitted()
         x = self._matrix(features)
         if x.shape[1] != self.dim_:
             raise ValidationError(f"features must have {self.dim_} columns ({self.features}), got {x.shape[1]}")
         out = np.zeros((len(x), len(self.kinds)))
         kind_idx = np.array([self.kinds.index(k) for k in self.kind_of_])
-        for i, row in enumerate(x):
-            m = np.isfinite(row)
+        finite = np.isfinite(x)
+        patterns = {tuple(m) for m in finite.tolist()}
+        for pat in patterns:  # the rows missing the same features share one marginal per component
+            m = np.array(pat, bool)
             if not m.any():
                 continue
-            comp = np.log(self.weights_) + np.array(
-                [_log_gauss(row[m], mu[m], cov[np.ix_(m, m)]) for mu, cov in zip(self.means_, self.covariances_)]
-            )
+            rows = np.all(finite == m, axis=1)
+            comp = np.stack(
+                [
+                    math.log(w) + _log_gauss(x[np.ix_(rows, m)], mu[m], cov[np.ix_(m, m)])
+                    for w, mu, cov in zip(self.weights_, self.means_, self.covariances_)
+                ],
+                axis=1,
+            )  # (r, c)
             for k in range(len(self.kinds)):
-                c = comp[kind_idx == k]
-                top = float(c.max())
-                out[i, k] = top + math.log(float(np.exp(c - top).sum()))
+                out[rows, k] = logsumexp(comp[:, kind_idx == k], axis=1)
         return out
 
     def history_log_likelihood(self, features: Any) -> NDArray[np.float64]:
@@ -380,11 +387,12 @@ class TrackClassifier:
         return clf
 
 
-def _log_gauss(x: NDArray[np.float64], mu: NDArray[np.float64], cov: NDArray[np.float64]) -> float:
-    """:math:`\\log \\mathcal N(x; \\mu, \\Sigma)` by Cholesky.  O(d³)."""
+def _log_gauss(x: NDArray[np.float64], mu: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:math:`\\log \\mathcal N(x_i; \\mu, \\Sigma)` of the rows of ``x (r, d)``, by Cholesky.  O(d³ + r d²)."""
     chol = np.linalg.cholesky(cov)
-    z = np.linalg.solve(chol, x - mu)
-    return float(-0.5 * (z @ z) - np.log(np.diag(chol)).sum() - 0.5 * len(x) * _LOG_2PI)
+    z = solve_triangular(chol, (x - mu).T, lower=True)
+    out: NDArray[np.float64] = -0.5 * np.sum(z * z, axis=0) - np.log(np.diag(chol)).sum() - 0.5 * len(mu) * _LOG_2PI
+    return out
 
 
 def _fuse(sums: NDArray[np.float64], m: int, weight: float) -> NDArray[np.float64]:

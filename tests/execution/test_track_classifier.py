@@ -1,0 +1,222 @@
+"""The track kind classifier against closed-form oracles on synthetic Gaussians."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.special import logsumexp
+from scipy.stats import multivariate_normal
+
+from cogskills.execution import (
+    TRACK_KINDS,
+    Detection,
+    MultiTargetTracker,
+    Observation,
+    TrackClassifier,
+    TrackKindBelief,
+    track_confusion,
+    track_features,
+)
+from cogskills.validation import ValidationError
+
+#: true (mean, covariance) per label: log height, log longer side (about the scene's measured sizes)
+TRUTH = {
+    "box": ([-2.5, -1.8], [[0.02, 0.005], [0.005, 0.01]]),
+    "stone": ([-3.6, -2.6], [[0.09, 0.02], [0.02, 0.03]]),
+    "vessel": ([-1.7, -2.85], [[0.005, 0.0], [0.0, 0.02]]),
+    "rock": ([-1.9, -1.4], [[0.2, 0.05], [0.05, 0.04]]),
+    "wall": ([-0.7, 0.0], [[0.1, 0.03], [0.03, 0.05]]),
+}
+#: samples per label (the walls twice the rocks: the obstacle's mixture weights 1/3, 2/3)
+COUNTS = {"box": 300, "stone": 300, "vessel": 300, "rock": 200, "wall": 400}
+
+
+def _sample(seed: int, scale: float = 1.0) -> tuple[np.ndarray, list[str]]:
+    rng = np.random.default_rng(seed)
+    xs, ys = [], []
+    for lab, (m, c) in TRUTH.items():
+        n = int(COUNTS[lab] * scale)
+        xs.append(rng.multivariate_normal(m, c, n))
+        ys += [lab] * n
+    return np.vstack(xs), ys
+
+
+def _oracle_log_lik(x: np.ndarray, params: dict[str, tuple[np.ndarray, np.ndarray]], weights: dict[str, float]):
+    """log p(x | kind) by scipy, a NaN feature dropped from the mean and covariance."""
+    m = np.isfinite(x)
+    out = {}
+    for kind in TRACK_KINDS:
+        labs = ["rock", "wall"] if kind == "obstacle" else [kind]
+        terms = [
+            math.log(weights[lab]) + multivariate_normal(params[lab][0][m], params[lab][1][np.ix_(m, m)]).logpdf(x[m])
+            for lab in labs
+        ]
+        out[kind] = float(logsumexp(terms))
+    return out
+
+
+def _fitted_params(x, y, reg):
+    ya = np.array(y)
+    return {lab: (x[ya == lab].mean(axis=0), np.cov(x[ya == lab].T) + reg * np.eye(2)) for lab in TRUTH}
+
+
+def test_the_fit_is_the_sample_mean_and_covariance_and_the_mixture_weights_the_obstacles_shares():
+    x, y = _sample(1)
+    clf = TrackClassifier(reg=1e-3).fit(x, y)
+    params = _fitted_params(x, y, 1e-3)
+    assert clf.labels_ == ("box", "stone", "vessel", "rock", "wall")
+    assert clf.kind_of_ == ("box", "stone", "vessel", "obstacle", "obstacle")
+    for k, lab in enumerate(clf.labels_):
+        assert np.allclose(clf.means_[k], params[lab][0])
+        assert np.allclose(clf.covariances_[k], params[lab][1])
+    assert np.allclose(clf.weights_, [1, 1, 1, 1 / 3, 2 / 3])
+    assert clf.counts_.tolist() == [300, 300, 300, 200, 400]
+
+
+def test_the_posterior_is_bayes_rule_over_the_gaussian_mixture_and_marginalises_a_missing_feature():
+    x, y = _sample(2)
+    clf = TrackClassifier(reg=1e-4, priors={"box": 0.4, "stone": 0.3, "vessel": 0.2, "obstacle": 0.1}).fit(x, y)
+    params = _fitted_params(x, y, 1e-4)
+    weights = {"box": 1.0, "stone": 1.0, "vessel": 1.0, "rock": 1 / 3, "wall": 2 / 3}
+    prior = {"box": 0.4, "stone": 0.3, "vessel": 0.2, "obstacle": 0.1}
+    probes = np.array([[-2.5, -1.8], [-2.0, -1.5], [-3.0, -2.2], [-1.2, -0.6], [-2.2, np.nan], [np.nan, -2.7]])
+    for v in probes:
+        ll = _oracle_log_lik(v, params, weights)
+        lp = np.array([math.log(prior[k]) + ll[k] for k in TRACK_KINDS])
+        want = np.exp(lp - logsumexp(lp))
+        got = clf.posterior(v)
+        assert list(got) == list(TRACK_KINDS)
+        assert np.allclose([got[k] for k in TRACK_KINDS], want, rtol=1e-9, atol=1e-12)
+    # no finite feature: the priors
+    assert np.allclose(list(clf.posterior(np.array([np.nan, np.nan])).values()), [0.4, 0.3, 0.2, 0.1])
+
+
+def test_held_out_accuracy_is_that_of_the_bayes_classifier_with_the_true_parameters():
+    x, y = _sample(3)
+    clf = TrackClassifier().fit(x, y)
+    xt, yt = _sample(4, scale=2.0)
+    kind = ["obstacle" if v in ("rock", "wall") else v for v in yt]
+    truth = {lab: (np.array(m), np.array(c)) for lab, (m, c) in TRUTH.items()}
+    weights = {"box": 1.0, "stone": 1.0, "vessel": 1.0, "rock": 1 / 3, "wall": 2 / 3}
+    lab_ll = {lab: np.log(weights[lab]) + multivariate_normal(m, c).logpdf(xt) for lab, (m, c) in truth.items()}
+    oracle = np.stack([lab_ll[k] for k in ("box", "stone", "vessel")] + [np.logaddexp(lab_ll["rock"], lab_ll["wall"])])
+    bayes = [TRACK_KINDS[i] for i in np.argmax(oracle, axis=0)]
+    ll = clf.kind_log_likelihoods(xt)
+    pred = [TRACK_KINDS[i] for i in np.argmax(ll, axis=1)]
+    assert pred[:20] == [clf.predict(v) for v in xt[:20]]
+    acc_bayes = np.mean([a == b for a, b in zip(bayes, kind)])
+    acc = np.mean([a == b for a, b in zip(pred, kind)])
+    assert acc_bayes > 0.97  # the synthetic kinds overlap a little (rock against box)
+    assert acc >= acc_bayes - 0.01
+    assert np.mean([a == b for a, b in zip(pred, bayes)]) > 0.99
+
+
+def test_a_history_is_fused_with_one_full_vector_and_the_history_weight_for_each_further_one():
+    x, y = _sample(5)
+    clf = TrackClassifier(history_weight=0.25).fit(x, y)
+    hist = np.array([[-2.4, -1.9], [-2.6, -1.7], [-2.9, -2.0], [-2.5, np.nan]])
+    ll = clf.kind_log_likelihoods(hist)
+    assert ll.shape == (4, 4)
+    fused = ll.sum(axis=0) * (1 + 0.25 * 3) / 4
+    want = np.exp(fused - logsumexp(fused))  # uniform priors
+    got = clf.posterior(hist)
+    assert np.allclose([got[k] for k in TRACK_KINDS], want)
+    # a history of one is the vector's own posterior; the online belief gives the same as the batch
+    assert clf.posterior(hist[:1]) == clf.posterior(hist[0])
+    belief = TrackKindBelief(clf)
+    for row in hist:
+        belief.update(7, row)
+    assert np.allclose(list(belief.posterior(7).values()), list(got.values()))
+    belief.keep([3])
+    assert np.allclose(list(belief.posterior(7).values()), [0.25] * 4)  # forgotten: the priors
+
+
+def test_feature_dicts_of_track_features_are_read_by_name():
+    z = np.zeros(6)
+    det = Detection(0.0, np.array([2.0, 0, -4.8, 0, 0, 0]), extent=np.array([0.08, 0.16]))
+    obs = Observation(0.1, z, z, z[:4], z[:4], z, z, detections=(det,))
+    tracker = MultiTargetTracker()
+    tracker.update(obs)
+    f = track_features(tracker.tracks[0], obs, seabed_z=-4.85)
+    assert np.allclose(f["log_extent"], np.log([0.08, 0.16]))
+    assert np.allclose(f["top_height"], [0.05 + 0.04])
+    x, y = _sample(6)
+    clf = TrackClassifier().fit(x, y)
+    assert clf.posterior(f) == clf.posterior(np.log([0.08, 0.16]))
+    assert clf.predict(f) == "box"
+    two = TrackClassifier(features=("log_extent", "top_height"))
+    rows = [{"log_extent": v, "top_height": np.array([0.05 * (1 + k % 3)])} for k, v in enumerate(x)]
+    two.fit(rows, y)
+    assert two.sizes_ == (2, 1) and two.dim_ == 3
+    # a feature the vector lacks is marginalised
+    p = two.posterior({"log_extent": np.log([0.08, 0.16])})
+    assert max(p, key=p.get) == "box"
+
+
+def test_json_round_trip_gives_the_same_posteriors_and_no_pickle():
+    x, y = _sample(7)
+    clf = TrackClassifier(reg=2e-4, history_weight=0.1).fit(x, y)
+    text = json.dumps(clf.to_json())
+    back = TrackClassifier.from_json(json.loads(text))
+    again = TrackClassifier.from_json(text)
+    probe = np.array([[-2.3, -1.7], [-1.0, -0.2], [-3.5, np.nan]])
+    for v in probe:
+        assert back.posterior(v) == clf.posterior(v) == again.posterior(v)
+    assert back.posterior(probe) == clf.posterior(probe)
+    assert back.history_weight == 0.1 and back.reg == 2e-4 and back.labels_ == clf.labels_
+
+
+def test_validation_names_the_field():
+    x, y = _sample(8, scale=0.1)
+    with pytest.raises(ValidationError, match="reg"):
+        TrackClassifier(reg=0.0)
+    with pytest.raises(ValidationError, match="history_weight"):
+        TrackClassifier(history_weight=1.5)
+    with pytest.raises(ValidationError, match="priors"):
+        TrackClassifier(priors={"box": 1.0})
+    with pytest.raises(ValidationError, match="groups"):
+        TrackClassifier(groups={"rock": "boulder"})
+    with pytest.raises(ValidationError, match="features"):
+        TrackClassifier(features="log_extent")
+    with pytest.raises(ValidationError, match="not fitted"):
+        TrackClassifier().posterior(np.zeros(2))
+    with pytest.raises(ValidationError, match="labels"):
+        TrackClassifier().fit(x, y[:-1])
+    with pytest.raises(ValidationError, match="crab"):
+        TrackClassifier().fit(x, y[:-1] + ["crab"])
+    keep = [i for i, v in enumerate(y) if v != "vessel"]
+    with pytest.raises(ValidationError, match="vessel"):
+        TrackClassifier().fit(x[keep], [y[i] for i in keep])
+    clf = TrackClassifier().fit(x, y)
+    with pytest.raises(ValidationError, match="2 columns"):
+        clf.posterior(np.zeros(3))
+    rec = clf.to_json()
+    with pytest.raises(ValidationError, match="format"):
+        TrackClassifier.from_json({**rec, "format": "pickle"})
+    with pytest.raises(ValidationError, match="covariances"):
+        TrackClassifier.from_json({**rec, "covariances": (-np.array(rec["covariances"])).tolist()})
+    with pytest.raises(ValidationError, match="not fitted"):
+        TrackKindBelief(TrackClassifier())
+    with pytest.raises(ValidationError, match="classifier must be a TrackClassifier"):
+        TrackKindBelief({"box": 1.0})  # type: ignore[arg-type]
+
+
+def test_the_confusion_table_counts_and_its_precision_and_recall():
+    true = ["box", "box", "box", "stone", "vessel", "obstacle", "obstacle"]
+    pred = ["box", "stone", "box", "stone", "vessel", "obstacle", "box"]
+    c = track_confusion(true, pred)
+    assert c.counts["box"] == {"box": 2, "stone": 1, "vessel": 0, "obstacle": 0}
+    assert c.counts["obstacle"] == {"box": 1, "stone": 0, "vessel": 0, "obstacle": 1}
+    assert sum(sum(r.values()) for r in c.counts.values()) == 7
+    assert c.precision == {"box": 2 / 3, "stone": 1 / 2, "vessel": 1.0, "obstacle": 1.0}
+    assert c.recall == {"box": 2 / 3, "stone": 1.0, "vessel": 1.0, "obstacle": 1 / 2}
+    assert c.accuracy == 5 / 7
+    assert "| box | 2 | 1 | 0 | 0 | 0.667 |" in c.markdown()
+    assert math.isnan(track_confusion(["box"], ["box"]).precision["stone"])
+    with pytest.raises(ValidationError, match="obstacle"):
+        track_confusion(["rock"], ["box"])
+    with pytest.raises(ValidationError, match="predicted"):
+        track_confusion(["box"], [])
