@@ -160,17 +160,24 @@ def _empty() -> TrackRecording:
     return TrackRecording({k: np.zeros((0, 2)) for k in RECORDED_FEATURES}, (), i, i.copy(), f, f.copy(), i.copy())
 
 
+class _Enough(Exception):
+    """The recording's time is up (ends the teacher's flight early)."""
+
+
 class _Recorder:
     """Feeds the tracker every raw observation and writes one labelled row per confirmed track."""
 
-    def __init__(self, scene: PickScene, config: TrackerConfig | None) -> None:
+    def __init__(self, scene: PickScene, config: TrackerConfig | None, duration: float | None) -> None:
         self.scene, self.tracker, self.frame = scene, MultiTargetTracker(config), _NavFrame()
+        self.until = math.inf if duration is None else scene.robot.time + duration
         lay = scene.layout
         self.bodies = [(o.kind, b) for o, b in zip(lay.objects, scene.object_ids)]
         self.bodies += [(ob.kind, b) for ob, b in zip(lay.obstacles, scene.obstacle_ids)]
         self.rows: list[tuple[dict[str, NDArray[np.float64]], str, int, float, float, int]] = []
 
     def __call__(self, obs: Observation) -> Observation:
+        if obs.time > self.until:
+            raise _Enough
         confirmed = self.tracker.update(obs)
         if not confirmed:
             return obs
@@ -211,9 +218,12 @@ def _hover(scene: PickScene, record: _Recorder, duration: float) -> None:
     ctl = PoseController()
     obs = record(scene.robot.sense())
     hold = np.r_[obs.vehicle_pose[:3], obs.vehicle_pose[5]]
-    for _ in range(int(math.ceil(duration / TICK))):
-        scene.robot.command_vehicle(ctl(obs.vehicle_pose, hold))
-        obs = record(scene.robot.advance(TICK))
+    try:
+        for _ in range(int(math.ceil(duration / TICK))):
+            scene.robot.command_vehicle(ctl(obs.vehicle_pose, hold))
+            obs = record(scene.robot.advance(TICK))
+    except _Enough:
+        pass
 
 
 def record_scene_tracks(
@@ -221,6 +231,7 @@ def record_scene_tracks(
     *,
     action: str = "pick-up",
     hover: float = HOVER_TIME,
+    duration: float | None = None,
     noise: SensorNoise | None = None,
     tracker: TrackerConfig | None = None,
 ) -> TrackRecording:
@@ -234,6 +245,9 @@ def record_scene_tracks(
         The mission, which decides the teacher's stance.
     hover : float
         Seconds of station keeping in a scene whose rule admits no grasp.
+    duration : float, optional
+        Seconds after which the recording stops (the flight cut short); the whole flight
+        (or ``hover``) when None.
     noise : SensorNoise, optional
     tracker : TrackerConfig, optional
 
@@ -245,8 +259,12 @@ def record_scene_tracks(
         raise ValidationError(f"seed must be an int, got {seed!r}")
     if not (isinstance(hover, (int, float)) and math.isfinite(hover) and hover > 0):
         raise ValidationError(f"hover must be a positive number of seconds, e.g. {HOVER_TIME}, got {hover!r}")
+    if duration is not None and not (
+        isinstance(duration, (int, float)) and not isinstance(duration, bool) and duration > 0
+    ):
+        raise ValidationError(f"duration must be a positive number of seconds or None, got {duration!r}")
     with PickScene(int(seed), action=action, noise=noise) as scene:
-        rec = _Recorder(scene, tracker)
+        rec = _Recorder(scene, tracker, None if duration is None else float(duration))
         decision = scene.teacher_decision()
         if decision.chosen is None:
             _hover(scene, rec, float(hover))
@@ -254,7 +272,10 @@ def record_scene_tracks(
             expert = SceneExpert(scene, np.random.default_rng([int(seed), 17]), decision)
             view = expert.station._view
             expert.station._view = lambda obs: view(rec(obs))  # type: ignore[method-assign]
-            expert.fly_to_stance()
+            try:
+                expert.fly_to_stance()
+            except _Enough:
+                pass
         return rec.recording()
 
 
