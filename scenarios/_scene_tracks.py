@@ -315,7 +315,8 @@ def fit_track_classifier(
     if not keep.any():
         raise ValidationError("seeds gave no track near a true body; record more scenes")
     rec = rec.select(keep)
-    return TrackClassifier(features=features, **params).fit(rec.matrix(features), rec.labels)
+    sizes = [rec.features[n].shape[1] for n in features if n in rec.features]
+    return TrackClassifier(features=features, **params).fit(rec.matrix(features), rec.labels, sizes=sizes)
 
 
 def track_predictions(

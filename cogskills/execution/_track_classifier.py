@@ -208,7 +208,7 @@ class TrackClassifier:
         return x
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, features: Any, labels: Sequence[str]) -> TrackClassifier:
+    def fit(self, features: Any, labels: Sequence[str], *, sizes: Sequence[int] | None = None) -> TrackClassifier:
         """Fit one Gaussian per label.
 
         Parameters
@@ -218,6 +218,9 @@ class TrackClassifier:
         labels : sequence of str, length n
             Each vector's label: a kind, or a label of ``groups``.  Every kind needs at
             least two vectors with finite features.
+        sizes : sequence of int, optional
+            Size of each named feature within an array's columns; read from the dicts, and
+            for an array the columns split evenly over the features when None.
 
         Returns
         -------
@@ -230,6 +233,11 @@ class TrackClassifier:
             if any(first.get(n) is None for n in self.features):
                 raise ValidationError(f"features lacks one of {self.features}; every named entry is needed to fit")
             self.sizes_ = tuple(int(np.asarray(first[n]).size) for n in self.features)
+        elif sizes is not None:
+            sz = tuple(sizes)
+            if len(sz) != len(self.features) or not all(isinstance(v, (int, np.integer)) and v >= 1 for v in sz):
+                raise ValidationError(f"sizes must give each of {self.features} a positive int size, got {sizes!r}")
+            self.sizes_ = tuple(int(v) for v in sz)
         x = self._matrix(features)
         y = [str(v) for v in labels]
         if len(y) != len(x):
@@ -262,6 +270,8 @@ class TrackClassifier:
         per_kind = {k: sum(c for c, kk in zip(counts, kind_of) if kk == k) for k in self.kinds}
         self.weights_ = np.array([c / per_kind[k] for c, k in zip(counts, kind_of)])
         self.dim_ = d
+        if hasattr(self, "sizes_") and sum(self.sizes_) != d:
+            raise ValidationError(f"sizes {self.sizes_} must add up to the features' {d} columns")
         if not hasattr(self, "sizes_"):
             if d % len(self.features):
                 raise ValidationError(
@@ -276,8 +286,11 @@ class TrackClassifier:
 
     # ------------------------------------------------------------------ inference
     def kind_log_likelihoods(self, features: Any) -> NDArray[np.float64]:
-        """:math:`\\log p(x \\mid k)` per kind, shape (n, K) (a single vector: (1, K)); NaN features
-        are marginalised, a vector with none finite gives zeros (no evidence).  O(c d³ + n c d²) per pattern of missing features."""
+        """:math:`\\log p(x \\mid k)` per kind, shape (n, K) (a single vector: (1, K)).
+
+        NaN features are marginalised; a vector with none finite gives zeros (no evidence).
+        O(c d³ + n c d²) per pattern of missing features (c components, d features).
+        """
         self._check_fitted()
         x = self._matrix(features)
         if x.shape[1] != self.dim_:

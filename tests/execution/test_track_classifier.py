@@ -154,6 +154,15 @@ def test_feature_dicts_of_track_features_are_read_by_name():
     # a feature the vector lacks is marginalised
     p = two.posterior({"log_extent": np.log([0.08, 0.16])})
     assert max(p, key=p.get) == "box"
+    # the same from an array whose columns the sizes split
+    arr = np.hstack([x, np.array([r["top_height"] for r in rows])])
+    three = TrackClassifier(features=("log_extent", "top_height")).fit(arr, y, sizes=(2, 1))
+    assert three.sizes_ == (2, 1) and np.allclose(three.means_, two.means_)
+    assert three.posterior({"log_extent": np.log([0.08, 0.16])}) == p
+    with pytest.raises(ValidationError, match="sizes"):
+        TrackClassifier(features=("log_extent", "top_height")).fit(arr, y, sizes=(2, 2))
+    with pytest.raises(ValidationError, match="split"):
+        TrackClassifier(features=("log_extent", "top_height")).fit(arr, y)
 
 
 def test_json_round_trip_gives_the_same_posteriors_and_no_pickle():
