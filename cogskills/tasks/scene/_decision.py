@@ -1,0 +1,546 @@
+r"""The robot's grasp decision in an open scene, learned from the teacher's choices.
+
+The mission names the goal's kind only; which grasp to take depends on the
+scene around the goal.  Per candidate grasp the robot measures, from its own
+tracks, what keeps a stance free (:func:`scene_features`), and a small
+Bayesian network learned from the demonstrations turns those measurements into
+:math:`P(G \mid A, O, f)` (:class:`GraspDecider`), the scene counterpart of
+Santos et al.'s :math:`P(G \mid A, O)`.
+
+Features per grasp
+------------------
+Each candidate stance comes from the learned approach (:class:`StanceModel`:
+per symmetric goal heading and side); a grasp's features are those of its
+freest stance (the largest of ``min(hull_clearance, arm_clearance)``).
+Another track ``(pose4, extent)`` is taken as the segment of its measured
+longer side along its heading, its height the measured one (the detector's
+``extent`` is ``(height, longer side)``; its width is not measured).
+
+``hull_clearance``
+    Horizontal distance (m) from the vehicle's hull footprint at the stance to
+    the nearest track taller than the hull's clearance above the seabed there.
+``arm_clearance``
+    Distance (m) from the arm's corridor (the segment from the slew axis at the
+    stance to the goal's centre) to the nearest track taller than the arm
+    there: above the hull's clearance when the vehicle hovers over the goal's
+    top (the arm reaches down onto it), any track otherwise (it sweeps near the
+    seabed).
+``under_margin``
+    The hull's clearance above the seabed at the stance less the height of the
+    tallest track under the hull (the clearance itself when none is).
+``along``
+    :math:`|\cos|` of the angle between the stance's approach and the goal's
+    detected heading (its long side): 1 when the jaw closes across the short side.
+``distance``
+    Horizontal distance (m) from the vehicle to the stance.
+
+Distances are capped at :data:`CLEAR` (nothing near).  The seabed is taken at
+the goal's centre less half its measured height.
+
+Network
+-------
+:math:`A, O \to G` and, per grasp :math:`g`, its features
+:math:`f_g \to X_g` (admissible: some stance of :math:`g` is free), a
+logistic model per (action, grasp) learned from the demonstrations'
+``meta["admissible"]``.  The teacher takes the first admissible grasp in its
+order of preference; the network learns that order from the demonstrations
+(per pair of grasps both admissible, which one was chosen; ties in the prior
+:math:`P(G \mid A, O)`), so
+
+.. math::
+
+    P(G = g \mid A, O, f) \propto (1 - \epsilon)\, P(X_g)
+        \prod_{h \prec g} (1 - P(X_h)) + \epsilon\, P(G = g \mid A, O),
+
+with :math:`\epsilon` = ``prior_weight``.  Without features the posterior is
+the prior :math:`P(G \mid A, O)` (Laplace-smoothed counts).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize
+
+from cogskills.validation import ValidationError, check_array
+
+from ._stance import StanceModel, StancePath
+
+__all__ = [
+    "CLEAR",
+    "FEATURES",
+    "DecisionRecord",
+    "GraspDecider",
+    "SceneView",
+    "VehicleGeometry",
+    "scene_features",
+]
+
+#: a distance feature with nothing near, m
+CLEAR = 3.0
+#: every feature :func:`scene_features` measures
+FEATURES = ("hull_clearance", "arm_clearance", "under_margin", "along", "distance")
+#: the features the decider's admissibility models use by default
+DEFAULT_FEATURES = ("hull_clearance", "arm_clearance", "under_margin")
+
+
+@dataclass(frozen=True)
+class VehicleGeometry:
+    """The robot's own geometry the features need: ``hull`` (length, width, height) of its
+    collision box (m), ``slew_axis`` the arm's slew axis in the vehicle frame (m)."""
+
+    hull: tuple[float, float, float] = (1.5, 1.0, 1.0)
+    slew_axis: tuple[float, float, float] = (0.80, 0.0, -0.30)
+
+    def __post_init__(self) -> None:
+        if len(self.hull) != 3 or not all(math.isfinite(v) and v > 0 for v in self.hull):
+            raise ValidationError(f"VehicleGeometry.hull must be 3 sizes > 0 m, got {self.hull!r}")
+        if len(self.slew_axis) != 3 or not all(math.isfinite(v) for v in self.slew_axis):
+            raise ValidationError(f"VehicleGeometry.slew_axis must be 3 finite numbers (m), got {self.slew_axis!r}")
+
+
+@dataclass(frozen=True)
+class SceneView:
+    """What the robot senses of a scene when it decides: the goal's ``goal_pose4 (4,)`` and
+    ``goal_extent (2,)`` (height, longer side), the ``others`` tracks as ``(pose4 (4,), extent
+    (2,))`` pairs, the vehicle's ``vehicle_pose4 (4,)`` and a push's ``direction (2,)`` (None for
+    a pick-up); navigation frame."""
+
+    goal_pose4: NDArray[np.float64]
+    goal_extent: NDArray[np.float64]
+    others: tuple[tuple[NDArray[np.float64], NDArray[np.float64]], ...]
+    vehicle_pose4: NDArray[np.float64]
+    direction: NDArray[np.float64] | None = None
+
+
+@dataclass(frozen=True)
+class DecisionRecord:
+    """One teacher's choice: ``grasp`` for ``action`` on ``object`` with the per-grasp
+    ``features`` the robot measured, and the grasps the teacher found ``admissible``
+    (None: not recorded)."""
+
+    action: str
+    object: str
+    features: Mapping[str, Mapping[str, float]]
+    grasp: str
+    admissible: tuple[str, ...] | None = field(default=None)
+
+
+# ------------------------------------------------------------------ geometry
+def _rect(xy: NDArray[np.float64], yaw: float, length: float, width: float) -> NDArray[np.float64]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    u, v = np.array([c, s]) * length / 2, np.array([-s, c]) * width / 2
+    return np.array([xy + u + v, xy - u + v, xy - u - v, xy + u - v])
+
+
+def _seg_seg(
+    a0: NDArray[np.float64], a1: NDArray[np.float64], b0: NDArray[np.float64], b1: NDArray[np.float64]
+) -> float:
+    """Distance between segments a0-a1 and b0-b1 (2-D)."""
+
+    def cross(o: NDArray[np.float64], p: NDArray[np.float64], q: NDArray[np.float64]) -> float:
+        return float((p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0]))
+
+    d1, d2 = cross(b0, b1, a0), cross(b0, b1, a1)
+    d3, d4 = cross(a0, a1, b0), cross(a0, a1, b1)
+    if d1 * d2 < 0 and d3 * d4 < 0:
+        return 0.0
+
+    def pt_seg(p: NDArray[np.float64], q0: NDArray[np.float64], q1: NDArray[np.float64]) -> float:
+        d = q1 - q0
+        n = float(d @ d)
+        t = 0.0 if n == 0 else min(max(float((p - q0) @ d) / n, 0.0), 1.0)
+        return float(np.linalg.norm(p - q0 - t * d))
+
+    return min(pt_seg(a0, b0, b1), pt_seg(a1, b0, b1), pt_seg(b0, a0, a1), pt_seg(b1, a0, a1))
+
+
+def _rect_seg(rect: NDArray[np.float64], b0: NDArray[np.float64], b1: NDArray[np.float64]) -> float:
+    """Distance from a convex quadrilateral ``rect (4, 2)`` to the segment b0-b1 (0 inside)."""
+    for p in (b0, b1):
+        edges = np.roll(rect, -1, axis=0) - rect
+        rel = p - rect
+        if np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] >= 0) or np.all(
+            edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] <= 0
+        ):
+            return 0.0
+    return min(_seg_seg(rect[i], rect[(i + 1) % 4], b0, b1) for i in range(4))
+
+
+def _segment(pose: NDArray[np.float64], extent: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    half = float(extent[1]) / 2 * np.array([math.cos(pose[3]), math.sin(pose[3])])
+    return pose[:2] - half, pose[:2] + half
+
+
+def _check_track(name: str, pose: ArrayLike, extent: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    p, e = check_array(f"{name} pose", pose), check_array(f"{name} extent", extent)
+    if p.shape != (4,) or e.shape != (2,):
+        raise ValidationError(
+            f"{name} must be (pose (x, y, z, yaw) of shape (4,), extent (height, longer side) of shape (2,)), "
+            f"got shapes {p.shape} and {e.shape}"
+        )
+    return p, e
+
+
+def _stance_features(
+    path: StancePath,
+    goal: NDArray[np.float64],
+    seabed: float,
+    tops: float,
+    others: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    vehicle: NDArray[np.float64],
+    geom: VehicleGeometry,
+) -> dict[str, float]:
+    st = path.stance
+    length, width, height = geom.hull
+    clearance = float(st[2] - height / 2 - seabed)
+    hull = _rect(st[:2], float(st[3]), length, width)
+    c, s = math.cos(st[3]), math.sin(st[3])
+    slew = st[:2] + np.array(
+        [c * geom.slew_axis[0] - s * geom.slew_axis[1], s * geom.slew_axis[0] + c * geom.slew_axis[1]]
+    )
+    arm_over = clearance if clearance > tops else 0.0  # the arm reaches down onto the goal from above it
+    hull_d, arm_d, under = CLEAR, CLEAR, clearance
+    for pose, ext in others:
+        a, b = _segment(pose, ext)
+        h = float(ext[0])
+        dh = _rect_seg(hull, a, b)
+        if h > clearance:
+            hull_d = min(hull_d, dh)
+        if dh <= 0.0:
+            under = min(under, clearance - h)
+        if h > arm_over:
+            arm_d = min(arm_d, _seg_seg(slew, goal[:2], a, b))
+    ang = float(path.frame[3] - goal[3])
+    return {
+        "hull_clearance": float(hull_d),
+        "arm_clearance": float(arm_d),
+        "under_margin": float(under),
+        "along": abs(math.cos(ang)),
+        "distance": float(np.linalg.norm(st[:2] - vehicle[:2])),
+    }
+
+
+def scene_features(
+    action: str,
+    obj: str,
+    goal_pose4: ArrayLike,
+    goal_extent: ArrayLike,
+    others: Sequence[tuple[ArrayLike, ArrayLike]],
+    vehicle_pose4: ArrayLike,
+    stance_model: StanceModel,
+    *,
+    direction: ArrayLike | None = None,
+    grasps: Sequence[str] | None = None,
+    geometry: VehicleGeometry | None = None,
+) -> dict[str, dict[str, float]]:
+    """Robot-side features per candidate grasp (module docstring).
+
+    Parameters
+    ----------
+    action, obj : str
+        The mission's action and the goal's kind.
+    goal_pose4 : array-like, shape (4,)
+        The goal's tracked ``(x, y, z, yaw)``, navigation frame.
+    goal_extent : array-like, shape (2,)
+        Its measured ``(height, longer side)``, m.
+    others : sequence of (pose4 (4,), extent (2,))
+        Every other track (objects and obstacles), navigation frame.
+    vehicle_pose4 : array-like, shape (4,)
+        The vehicle's ``(x, y, z, yaw)``, navigation frame.
+    stance_model : StanceModel
+        The learned approaches (their stances are the candidates).
+    direction : array-like, shape (2,), optional
+        A push's direction (required for a push).
+    grasps : sequence of str, optional
+        The grasps to measure; by default every one the model has a cell of for ``action``
+        (falling back to another object's cell, :meth:`StanceModel.nearest_cell`).
+    geometry : VehicleGeometry, optional
+
+    Returns
+    -------
+    dict
+        ``grasp -> {feature -> value}`` (:data:`FEATURES`), plus ``"side"`` and ``"heading"``
+        of the freest stance; a grasp without any learned cell is left out.
+    """
+    goal = check_array("goal_pose4", goal_pose4)
+    ext = check_array("goal_extent", goal_extent)
+    veh = check_array("vehicle_pose4", vehicle_pose4)
+    if goal.shape != (4,) or veh.shape != (4,) or ext.shape != (2,):
+        raise ValidationError(
+            "scene_features: goal_pose4 and vehicle_pose4 must have shape (4,) and goal_extent (2,) "
+            f"(height, longer side), got {goal.shape}, {veh.shape}, {ext.shape}"
+        )
+    tracks = [_check_track(f"others[{k}]", p, e) for k, (p, e) in enumerate(others)]
+    geom = geometry or VehicleGeometry()
+    seabed, tops = float(goal[2] - ext[0] / 2), float(ext[0])
+    if grasps is None:
+        grasps = sorted({k[2] for k in stance_model.cells() if k[0] == action})
+    out: dict[str, dict[str, float]] = {}
+    for g in grasps:
+        cell = stance_model.nearest_cell(action, obj, g)
+        if cell is None:
+            continue
+        paths = stance_model.candidates(action, cell[1], g, goal, direction=direction)
+        best: dict[str, float] | None = None
+        for p in paths:
+            f = _stance_features(p, goal, seabed, tops, tracks, veh, geom)
+            f["side"], f["heading"] = float(p.side), float(p.frame[3])
+            key = min(f["hull_clearance"], f["arm_clearance"])
+            if best is None or key > min(best["hull_clearance"], best["arm_clearance"]) + 1e-9:
+                best = f
+        if best is not None:
+            out[g] = best
+    return out
+
+
+# ------------------------------------------------------------------ the network
+def _logistic_fit(X: NDArray[np.float64], y: NDArray[np.float64], l2: float) -> NDArray[np.float64]:
+    """Weights (k + 1,) (bias last) of an L2-regularised logistic regression."""
+    Xb = np.column_stack([X, np.ones(len(X))])
+
+    def loss(w: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        z = Xb @ w
+        p = 1.0 / (1.0 + np.exp(-z))
+        nll = float(np.sum(np.logaddexp(0.0, z) - y * z)) + 0.5 * l2 * float(w[:-1] @ w[:-1])
+        grad = Xb.T @ (p - y)
+        grad[:-1] += l2 * w[:-1]
+        return nll, grad
+
+    res = minimize(loss, np.zeros(Xb.shape[1]), jac=True, method="L-BFGS-B")
+    out: NDArray[np.float64] = np.asarray(res.x, float)
+    return out
+
+
+class GraspDecider:
+    """:math:`P(G \\mid A, O, f)` learned from the teacher's choices (module docstring).
+
+    Parameters
+    ----------
+    features : sequence of str, default=("hull_clearance", "arm_clearance", "under_margin")
+        The per-grasp features the admissibility models read.
+    l2 : float, default=0.1
+        L2 penalty of the logistic models (on standardised features).
+    prior_count : float, default=1.0
+        Laplace count of the prior :math:`P(G \\mid A, O)` per grasp seen for the action.
+    prior_weight : float, default=0.02
+        :math:`\\epsilon`: the prior's share in the posterior.
+
+    Attributes
+    ----------
+    prior_ : dict
+        ``(action, object) -> {grasp -> probability}``.
+    order_ : dict
+        ``(action, object) -> grasps`` in the learned order of preference.
+    admit_ : dict
+        ``(action, grasp) -> {"mean", "scale", "weights"}`` of the admissibility model.
+    grasps_ : dict
+        ``action -> grasps`` seen for it.
+    """
+
+    def __init__(
+        self,
+        *,
+        features: Sequence[str] = DEFAULT_FEATURES,
+        l2: float = 0.1,
+        prior_count: float = 1.0,
+        prior_weight: float = 0.02,
+    ) -> None:
+        self.features = features
+        self.l2 = l2
+        self.prior_count = prior_count
+        self.prior_weight = prior_weight
+
+    def _check(self) -> None:
+        feats = tuple(self.features)
+        if not feats or any(f not in FEATURES for f in feats):
+            raise ValidationError(f"GraspDecider.features must be names from {FEATURES}, got {feats!r}")
+        for name in ("l2", "prior_count"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValidationError(f"GraspDecider.{name} must be a number > 0, got {v!r}")
+        w = self.prior_weight
+        if not (isinstance(w, (int, float)) and 0.0 <= w < 1.0):
+            raise ValidationError(f"GraspDecider.prior_weight must be in [0, 1), got {w!r}")
+
+    def fit(self, records: Iterable[DecisionRecord]) -> GraspDecider:
+        """Learn the prior, the order of preference and the admissibility models.
+
+        Raises
+        ------
+        ValidationError
+            When there is no record, or a record's grasp has no features.
+        """
+        self._check()
+        recs = list(records)
+        if not recs:
+            raise ValidationError("GraspDecider.fit needs at least one DecisionRecord")
+        self.grasps_: dict[str, tuple[str, ...]] = {}
+        for r in recs:
+            self.grasps_[r.action] = tuple(sorted({*self.grasps_.get(r.action, ()), r.grasp, *(r.admissible or ())}))
+        self._fit_prior(recs)
+        self._fit_admissibility(recs)
+        return self
+
+    def _fit_prior(self, recs: list[DecisionRecord]) -> None:
+        counts: dict[tuple[str, str], dict[str, float]] = {}
+        wins: dict[tuple[str, str], dict[tuple[str, str], int]] = {}
+        for r in recs:
+            c = counts.setdefault((r.action, r.object), {g: 0.0 for g in self.grasps_[r.action]})
+            c[r.grasp] += 1.0
+            w = wins.setdefault((r.action, r.object), {})
+            for h in r.admissible or ():
+                if h != r.grasp:
+                    w[(r.grasp, h)] = w.get((r.grasp, h), 0) + 1
+        self.prior_ = {}
+        self.order_ = {}
+        for key, c in counts.items():
+            tot = sum(c.values()) + self.prior_count * len(c)
+            prior = {g: (n + self.prior_count) / tot for g, n in c.items()}
+            self.prior_[key] = prior
+            w = wins[key]
+            score = {g: sum(np.sign(w.get((g, h), 0) - w.get((h, g), 0)) for h in c if h != g) for g in c}
+            self.order_[key] = tuple(sorted(c, key=lambda g: (-score[g], -prior[g], g)))
+
+    def _fit_admissibility(self, recs: list[DecisionRecord]) -> None:
+        names = tuple(self.features)
+        rows: dict[tuple[str, str], tuple[list[list[float]], list[float]]] = {}
+        for r in recs:
+            for g in self.grasps_[r.action]:
+                f = r.features.get(g)
+                if f is None:
+                    if g == r.grasp:
+                        raise ValidationError(f"DecisionRecord: the chosen grasp {g!r} has no features")
+                    continue
+                if r.admissible is not None:
+                    y = 1.0 if g in r.admissible else 0.0
+                elif g == r.grasp:
+                    y = 1.0
+                else:
+                    continue  # unknown without the teacher's admissible grasps
+                xs, ys = rows.setdefault((r.action, g), ([], []))
+                xs.append([float(f[n]) for n in names])
+                ys.append(y)
+        self.admit_: dict[tuple[str, str], dict[str, list[float]]] = {}
+        for key, (xs, ys) in rows.items():
+            X, yv = np.asarray(xs, float), np.asarray(ys, float)
+            mean, scale = X.mean(axis=0), X.std(axis=0)
+            scale[scale < 1e-9] = 1.0
+            w = _logistic_fit((X - mean) / scale, yv, float(self.l2))
+            self.admit_[key] = {"mean": mean.tolist(), "scale": scale.tolist(), "weights": w.tolist()}
+
+    def _fitted(self) -> None:
+        if not hasattr(self, "prior_"):
+            raise ValidationError("GraspDecider is not fitted: call fit(records) or from_json first")
+
+    def prior(self, action: str, obj: str) -> dict[str, float]:
+        """:math:`P(G \\mid A, O)`; uniform over the action's grasps for an unseen object.
+
+        Raises
+        ------
+        ValidationError
+            When the action was never demonstrated.
+        """
+        self._fitted()
+        if (action, obj) in self.prior_:
+            return dict(self.prior_[(action, obj)])
+        if action not in self.grasps_:
+            raise ValidationError(f"GraspDecider: no demonstration of {action!r}; seen: {sorted(self.grasps_)}")
+        gs = self.grasps_[action]
+        return {g: 1.0 / len(gs) for g in gs}
+
+    def admissibility(self, action: str, feats: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
+        """:math:`P(X_g \\mid f_g)` per grasp with features and a learned model."""
+        self._fitted()
+        out = {}
+        for g, f in feats.items():
+            m = self.admit_.get((action, g))
+            if m is None:
+                continue
+            x = (np.array([float(f[n]) for n in self.features]) - np.asarray(m["mean"])) / np.asarray(m["scale"])
+            w = np.asarray(m["weights"])
+            out[g] = float(1.0 / (1.0 + math.exp(-float(np.clip(x @ w[:-1] + w[-1], -50, 50)))))
+        return out
+
+    def posterior(
+        self, action: str, obj: str, feats: Mapping[str, Mapping[str, float]] | None = None
+    ) -> dict[str, float]:
+        """:math:`P(G \\mid A, O, f)` over the action's grasps (the prior when ``feats`` is None).
+
+        A grasp without features (no learned stance) counts as not admissible.
+        """
+        prior = self.prior(action, obj)
+        if feats is None:
+            return prior
+        admit = self.admissibility(action, feats)
+        order = self.order_.get((action, obj), tuple(sorted(prior, key=lambda g: -prior[g])))
+        chain, rest = {}, 1.0
+        for g in order:
+            a = admit.get(g, 0.0)
+            chain[g] = rest * a
+            rest *= 1.0 - a
+        tot = sum(chain.values())
+        eps = float(self.prior_weight)
+        if tot <= 0.0:
+            return prior
+        return {g: (1 - eps) * chain.get(g, 0.0) / tot + eps * prior[g] for g in prior}
+
+    def decide(self, action: str, obj: str, feats: Mapping[str, Mapping[str, float]] | None = None) -> str:
+        """The most probable grasp of :meth:`posterior`."""
+        post = self.posterior(action, obj, feats)
+        return max(post, key=lambda g: post[g])
+
+    # ------------------------------------------------------------------ storage
+    def to_json(self) -> dict[str, Any]:
+        """The fitted decider as plain JSON data."""
+        self._fitted()
+        return {
+            "type": "GraspDecider",
+            "version": 1,
+            "params": {
+                "features": list(self.features),
+                "l2": float(self.l2),
+                "prior_count": float(self.prior_count),
+                "prior_weight": float(self.prior_weight),
+            },
+            "grasps": {a: list(g) for a, g in self.grasps_.items()},
+            "prior": [{"action": a, "object": o, "p": p} for (a, o), p in self.prior_.items()],
+            "order": [{"action": a, "object": o, "grasps": list(g)} for (a, o), g in self.order_.items()],
+            "admit": [{"action": a, "grasp": g, **m} for (a, g), m in self.admit_.items()],
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> GraspDecider:
+        """A decider from :meth:`to_json`'s data.
+
+        Raises
+        ------
+        ValidationError
+            When the data is not a decider's, or an admissibility model's sizes disagree.
+        """
+        if not isinstance(data, Mapping) or data.get("type") != "GraspDecider" or data.get("version") != 1:
+            raise ValidationError("GraspDecider.from_json needs the data of GraspDecider.to_json (type, version 1)")
+        p = dict(data.get("params", {}))
+        m = cls(**{**p, "features": tuple(p.get("features", DEFAULT_FEATURES))})
+        m._check()
+        m.grasps_ = {a: tuple(g) for a, g in data["grasps"].items()}
+        m.prior_ = {(r["action"], r["object"]): {g: float(v) for g, v in r["p"].items()} for r in data["prior"]}
+        m.order_ = {(r["action"], r["object"]): tuple(r["grasps"]) for r in data["order"]}
+        m.admit_ = {}
+        k = len(m.features)
+        for r in data["admit"]:
+            if len(r["mean"]) != k or len(r["scale"]) != k or len(r["weights"]) != k + 1:
+                raise ValidationError(
+                    f"GraspDecider admissibility model {r['action']}/{r['grasp']}: mean and scale need {k} "
+                    f"values and weights {k + 1} (one per feature and a bias)"
+                )
+            m.admit_[(r["action"], r["grasp"])] = {n: [float(v) for v in r[n]] for n in ("mean", "scale", "weights")}
+        return m
+
+    def __repr__(self) -> str:
+        return f"GraspDecider(features={tuple(self.features)!r}, l2={self.l2}, prior_weight={self.prior_weight})"
