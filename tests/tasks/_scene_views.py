@@ -11,14 +11,17 @@ estimate.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from cogskills.data import Demonstration
 from cogskills.tasks.scene import SceneView
-from scenarios._scene_layout import SceneLayout, draw_layout
-from scenarios.pick_scene import _base_height
+from scenarios._scene_layout import PUSH_PATH, SceneLayout, draw_layout, overlaps, swept_footprint
+from scenarios._scene_rule import _blockers, pick_stances, push_stances, stance_blocked
+from scenarios.expert_scene import SceneExpert
+from scenarios.pick_scene import PickScene, _base_height
 
 
 def _map(p: NDArray[np.float64], t: NDArray[np.float64], n: NDArray[np.float64], dyaw: float) -> NDArray[np.float64]:
@@ -60,3 +63,30 @@ def demo_view(demo: Demonstration) -> SceneView:
     """The robot's view of a ``record_scene`` demonstration's scene, its navigation frame."""
     layout = draw_layout(int(demo.meta["seed"]), objects=int(demo.meta["objects"]), action=demo.action)
     return layout_view(layout, np.asarray(demo.features["vehicle"], float)[0])
+
+
+def teach_grasp(scene: PickScene, grasp: str, seed: int) -> Demonstration | None:
+    """The teacher's demonstration of ``grasp`` in ``scene`` (as reset), flown to its free stance
+    nearest the start (the rule's stance choice); None when no stance of ``grasp`` is free.
+
+    The teacher shows each grasp it can make, not only its preferred one: the approach of every
+    grasp is learned from these; the decision's labels stay the rule's choice."""
+    lay = scene.layout
+    goal, blockers = lay.goal_object, _blockers(lay)
+    if lay.mission.action == "push":
+        d = np.asarray(lay.mission.direction, float)
+        if any(overlaps(swept_footprint(goal, d, PUSH_PATH), fp) for _, fp, _ in blockers):
+            return None
+        cands = push_stances(goal, d)[grasp]
+    else:
+        cands = pick_stances(goal, grasp)
+    free = [st for st in cands if stance_blocked(st, blockers) is None]
+    if not free:
+        return None
+    start = np.asarray(lay.start_pose[:2], float)
+    stance = min(free, key=lambda st: float(np.linalg.norm(st.xy - start)))
+    rule = scene.teacher_decision()
+    decision = replace(rule, chosen=grasp, stance=stance)
+    expert = SceneExpert(scene, np.random.default_rng([seed, 17]), decision)
+    ok = expert.run()
+    return expert.demonstration(ok, seed)

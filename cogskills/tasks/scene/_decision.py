@@ -132,49 +132,55 @@ class DecisionRecord:
 
 
 # ------------------------------------------------------------------ geometry
-def _rect(xy: NDArray[np.float64], yaw: float, length: float, width: float) -> NDArray[np.float64]:
+# plain floats: these run per stance and track, many times per decision
+Point = tuple[float, float]
+
+
+def _rect(xy: NDArray[np.float64], yaw: float, length: float, width: float) -> list[Point]:
+    """Corners of a rectangle centred at ``xy`` with its ``length`` along ``yaw``, anticlockwise."""
     c, s = math.cos(yaw), math.sin(yaw)
-    u, v = np.array([c, s]) * length / 2, np.array([-s, c]) * width / 2
-    return np.array([xy + u + v, xy - u + v, xy - u - v, xy + u - v])
+    ux, uy, vx, vy = c * length / 2, s * length / 2, -s * width / 2, c * width / 2
+    x, y = float(xy[0]), float(xy[1])
+    return [
+        (x + ux + vx, y + uy + vy),
+        (x - ux + vx, y - uy + vy),
+        (x - ux - vx, y - uy - vy),
+        (x + ux - vx, y + uy - vy),
+    ]
 
 
-def _seg_seg(
-    a0: NDArray[np.float64], a1: NDArray[np.float64], b0: NDArray[np.float64], b1: NDArray[np.float64]
-) -> float:
-    """Distance between segments a0-a1 and b0-b1 (2-D)."""
+def _cross(o: Point, p: Point, q: Point) -> float:
+    return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
 
-    def cross(o: NDArray[np.float64], p: NDArray[np.float64], q: NDArray[np.float64]) -> float:
-        return float((p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0]))
 
-    d1, d2 = cross(b0, b1, a0), cross(b0, b1, a1)
-    d3, d4 = cross(a0, a1, b0), cross(a0, a1, b1)
+def _pt_seg(p: Point, q0: Point, q1: Point) -> float:
+    dx, dy = q1[0] - q0[0], q1[1] - q0[1]
+    n = dx * dx + dy * dy
+    t = 0.0 if n == 0.0 else min(max(((p[0] - q0[0]) * dx + (p[1] - q0[1]) * dy) / n, 0.0), 1.0)
+    return math.hypot(p[0] - q0[0] - t * dx, p[1] - q0[1] - t * dy)
+
+
+def _seg_seg(a0: Point, a1: Point, b0: Point, b1: Point) -> float:
+    """Distance between the segments a0-a1 and b0-b1."""
+    d1, d2, d3, d4 = _cross(b0, b1, a0), _cross(b0, b1, a1), _cross(a0, a1, b0), _cross(a0, a1, b1)
     if d1 * d2 < 0 and d3 * d4 < 0:
         return 0.0
-
-    def pt_seg(p: NDArray[np.float64], q0: NDArray[np.float64], q1: NDArray[np.float64]) -> float:
-        d = q1 - q0
-        n = float(d @ d)
-        t = 0.0 if n == 0 else min(max(float((p - q0) @ d) / n, 0.0), 1.0)
-        return float(np.linalg.norm(p - q0 - t * d))
-
-    return min(pt_seg(a0, b0, b1), pt_seg(a1, b0, b1), pt_seg(b0, a0, a1), pt_seg(b1, a0, a1))
+    return min(_pt_seg(a0, b0, b1), _pt_seg(a1, b0, b1), _pt_seg(b0, a0, a1), _pt_seg(b1, a0, a1))
 
 
-def _rect_seg(rect: NDArray[np.float64], b0: NDArray[np.float64], b1: NDArray[np.float64]) -> float:
-    """Distance from a convex quadrilateral ``rect (4, 2)`` to the segment b0-b1 (0 inside)."""
+def _rect_seg(rect: list[Point], b0: Point, b1: Point) -> float:
+    """Distance from an anticlockwise convex quadrilateral ``rect`` to the segment b0-b1 (0 inside)."""
     for p in (b0, b1):
-        edges = np.roll(rect, -1, axis=0) - rect
-        rel = p - rect
-        if np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] >= 0) or np.all(
-            edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] <= 0
-        ):
+        if all(_cross(rect[i], rect[(i + 1) % 4], p) >= 0 for i in range(4)):
             return 0.0
     return min(_seg_seg(rect[i], rect[(i + 1) % 4], b0, b1) for i in range(4))
 
 
-def _segment(pose: NDArray[np.float64], extent: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    half = float(extent[1]) / 2 * np.array([math.cos(pose[3]), math.sin(pose[3])])
-    return pose[:2] - half, pose[:2] + half
+def _segment(pose: NDArray[np.float64], extent: NDArray[np.float64]) -> tuple[Point, Point]:
+    """A track's footprint: the segment of its longer side along its heading."""
+    hx, hy = float(extent[1]) / 2 * math.cos(pose[3]), float(extent[1]) / 2 * math.sin(pose[3])
+    x, y = float(pose[0]), float(pose[1])
+    return (x - hx, y - hy), (x + hx, y + hy)
 
 
 def _check_track(name: str, pose: ArrayLike, extent: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -201,9 +207,9 @@ def _stance_features(
     clearance = float(st[2] - height / 2 - seabed)
     hull = _rect(st[:2], float(st[3]), length, width)
     c, s = math.cos(st[3]), math.sin(st[3])
-    slew = st[:2] + np.array(
-        [c * geom.slew_axis[0] - s * geom.slew_axis[1], s * geom.slew_axis[0] + c * geom.slew_axis[1]]
-    )
+    ax, ay = geom.slew_axis[0], geom.slew_axis[1]
+    slew = (float(st[0]) + c * ax - s * ay, float(st[1]) + s * ax + c * ay)
+    centre = (float(goal[0]), float(goal[1]))
     arm_over = clearance if clearance > tops else 0.0  # the arm reaches down onto the goal from above it
     hull_d, arm_d, under = CLEAR, CLEAR, clearance
     for pose, ext in others:
@@ -215,7 +221,7 @@ def _stance_features(
         if dh <= 0.0:
             under = min(under, clearance - h)
         if h > arm_over:
-            arm_d = min(arm_d, _seg_seg(slew, goal[:2], a, b))
+            arm_d = min(arm_d, _seg_seg(slew, centre, a, b))
     ang = float(path.frame[3] - goal[3])
     return {
         "hull_clearance": float(hull_d),

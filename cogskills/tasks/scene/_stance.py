@@ -34,12 +34,24 @@ mirrored before the fit, and every cell is learned for side +1.
 
 Reference
 ---------
-:meth:`StancePath.reference` returns the learned mean pose :math:`g(s)` mapped
-to the navigation frame.  Given the vehicle's start pose :math:`p_0` the
-reference starts there: :math:`r(s) = g(s) + (1 - w(s)) (p_0 - g(0))` with the
-minimum-jerk blend :math:`w(s) = 10 s^3 - 15 s^4 + 6 s^5` (goal frame), so it
-ends on the learned stance :math:`g(1)` with the learned climb, transit and
-descent in between.
+:meth:`StancePath.reference` goes from a start :math:`p_0` to the stance
+:math:`\bar p`, both in the goal frame:
+
+.. math::
+
+    r(s) = p_0 + w(s) (\bar p - p_0) + \rho(s),
+    \qquad w(s) = 10 s^3 - 15 s^4 + 6 s^5,
+
+the minimum-jerk blend from the start to the stance plus the learned residual
+:math:`\rho(s)`: per demonstration its flight less its own blend from its
+start to its stance (zero at both ends), whose mixture over
+:math:`(s, \rho)` GMR synthesises (less its own blend from :math:`\rho(0)` to
+:math:`\rho(1)`, which the smoothing leaves near but not at zero).  The flights start anywhere around the
+goal, so their poses against progress spread widely; their residuals (the
+climb to the transit height, the turns, the descent) are alike.  The stance
+:math:`\bar p` is the demonstrations' mean final pose (goal frame) and
+:math:`p_0` the vehicle's start (the demonstrations' mean start when none is
+given).
 """
 
 from __future__ import annotations
@@ -166,15 +178,18 @@ def _settled_index(vehicle: NDArray[np.float64], end: int) -> int:
 
 def demo_flight(demo: Demonstration) -> NDArray[np.float64]:
     """The vehicle's flight ``(m, 4)`` of a scene demonstration (navigation frame): from the
-    start to the sample where it has settled at its stance (it stays within
-    ``_SETTLED`` of its pose when the arm leaves its approach)."""
+    start to the sample where it has settled at its stance (from which it stays within
+    ``_SETTLED`` of its pose when the arm leaves its approach), that last sample replaced by
+    the median pose it held from there on (the stance)."""
     if "vehicle" not in demo.features:
         raise ValidationError("a scene demonstration needs features['vehicle'] (n, 4); record it with record_scene")
     v = np.asarray(demo.features["vehicle"], float)
     out_of_approach = np.flatnonzero(np.asarray(demo.phase) != "approach") if demo.phase is not None else np.array([])
     end = int(out_of_approach[0]) if out_of_approach.size else v.shape[0] - 1
     k = max(_settled_index(v, end), 1)
-    return v[: k + 1]
+    held = v[k : end + 1]
+    stance = np.r_[np.median(held[:, :3], axis=0), v[end, 3] + np.median(wrap_angle(held[:, 3] - v[end, 3]))]
+    return np.vstack([v[:k], stance])
 
 
 def _flight_in_goal_frame(demo: Demonstration, samples: int) -> tuple[NDArray[np.float64], float]:
@@ -196,6 +211,9 @@ class _Cell:
     priors: NDArray[np.float64]
     means: NDArray[np.float64]
     covariances: NDArray[np.float64]
+    start: NDArray[np.float64]
+    stance: NDArray[np.float64]
+    spread: NDArray[np.float64]
     duration: float
     n_demos: int
 
@@ -209,6 +227,9 @@ class _Cell:
 @dataclass(frozen=True)
 class StancePath:
     """The learned approach of one cell placed at one goal frame.
+
+    ``spread`` of its cell (``StanceModel.cells_``) is the demonstrated stances' standard
+    deviation, goal frame.
 
     Attributes
     ----------
@@ -243,18 +264,19 @@ class StancePath:
     def _rel(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Goal-frame reference (m, 4) and its derivative per unit progress (m, 4)."""
         h = 1e-4
-        g = self._cell.mean(s)
-        dg = (self._cell.mean(np.clip(s + h, 0, 1)) - self._cell.mean(np.clip(s - h, 0, 1))) / (
-            np.clip(s + h, 0, 1) - np.clip(s - h, 0, 1)
-        )[:, None]
-        if self.start is None:
-            return g, dg
-        p0 = to_goal_frame(self.start, self.frame, self.side)
-        g0 = self._cell.mean(np.zeros(1))[0]
-        p0[3] = g0[3] + float(wrap_angle(p0[3] - g0[3]))
+        cell = self._cell
+        lo, hi = np.clip(s - h, 0, 1), np.clip(s + h, 0, 1)
+        r, dr = cell.mean(s), (cell.mean(hi) - cell.mean(lo)) / (hi - lo)[:, None]
         w, dw = _blend(s)
-        off = p0 - g0
-        return g + (1 - w)[:, None] * off, dg - dw[:, None] * off
+        r0, r1 = cell.mean(np.array([0.0, 1.0]))
+        r, dr = r - r0 - w[:, None] * (r1 - r0), dr - dw[:, None] * (r1 - r0)  # zero at both ends
+        if self.start is None:
+            p0 = cell.start
+        else:
+            p0 = to_goal_frame(self.start, self.frame, self.side)
+            p0[3] = cell.stance[3] + float(wrap_angle(p0[3] - cell.stance[3]))
+        span = cell.stance - p0
+        return p0 + w[:, None] * span + r, dw[:, None] * span + dr
 
     def reference(self, s: ArrayLike, *, return_velocity: bool = False) -> Any:
         """Poses ``(m, 4)`` along the approach at progress ``s (m,)`` in [0, 1] (clipped),
@@ -279,7 +301,7 @@ class StanceModel:
 
     Parameters
     ----------
-    n_components : int, default=4
+    n_components : int, default=5
         Gaussians per cell (fewer when a cell has fewer samples).
     samples : int, default=40
         Progress samples taken from each demonstration's flight.
@@ -294,7 +316,7 @@ class StanceModel:
         ``(action, object, grasp) -> _Cell`` (the mixture, mean flight time, demo count).
     """
 
-    def __init__(self, *, n_components: int = 4, samples: int = 40, reg_covar: float = 1e-4, random_state: int = 0):
+    def __init__(self, *, n_components: int = 5, samples: int = 40, reg_covar: float = 1e-4, random_state: int = 0):
         self.n_components = n_components
         self.samples = samples
         self.reg_covar = reg_covar
@@ -333,18 +355,24 @@ class StanceModel:
     def _fit_cell(self, group: list[Demonstration]) -> _Cell:
         flights = [_flight_in_goal_frame(d, int(self.samples)) for d in group]
         q = np.linspace(0.0, 1.0, int(self.samples))
+        w = _blend(q)[0][:, None]
+        residuals = [f - f[0] - w * (f[-1] - f[0]) for f, _ in flights]
         t = q * 10.0  # GMMSkill normalises its "s" input from t
         fake = [
-            Demonstration(t, f, action=group[0].action, object=group[0].object, grasp=group[0].grasp, dof_names=_POSE)
-            for f, _ in flights
+            Demonstration(t, r, action=group[0].action, object=group[0].object, grasp=group[0].grasp, dof_names=_POSE)
+            for r in residuals
         ]
         k = int(min(self.n_components, max(1, len(fake) * int(self.samples) // 10)))
         skill = GMMSkill(n_components=k, inputs=("s",), reg_covar=float(self.reg_covar), random_state=self.random_state)
         skill.fit(fake)
+        ends = np.array([f[-1] for f, _ in flights])
         return _Cell(
             np.asarray(skill.priors_, float),
             np.asarray(skill.means_, float),
             np.asarray(skill.covariances_, float),
+            np.array([f[0] for f, _ in flights]).mean(axis=0),
+            ends.mean(axis=0),
+            ends.std(axis=0),
             float(np.mean([dur for _, dur in flights])),
             len(group),
         )
@@ -412,7 +440,7 @@ class StanceModel:
             frame[3] = math.atan2(float(d[1]), float(d[0]))
         sd = -1.0 if side < 0 else 1.0
         start = None if start_pose4 is None else _pose4("start_pose4", start_pose4)
-        stance = from_goal_frame(cell.mean(np.ones(1))[0], frame, sd)
+        stance = from_goal_frame(cell.stance, frame, sd)
         stance[3] = float(wrap_angle(stance[3]))
         return StancePath(action, obj, grasp, sd, frame, stance, cell.duration, start, cell.n_demos, cell)
 
@@ -463,6 +491,9 @@ class StanceModel:
                     "priors": c.priors.tolist(),
                     "means": c.means.tolist(),
                     "covariances": c.covariances.tolist(),
+                    "start": c.start.tolist(),
+                    "stance": c.stance.tolist(),
+                    "spread": c.spread.tolist(),
                     "duration": c.duration,
                     "n_demos": c.n_demos,
                 }
@@ -492,8 +523,15 @@ class StanceModel:
                     f"StanceModel cell {c.get('action')}/{c.get('object')}/{c.get('grasp')}: a mixture over "
                     f"(s, x, y, z, yaw) needs priors (K,), means (K, 5), covariances (K, 5, 5)"
                 )
+            start, stance = np.asarray(c["start"], float), np.asarray(c["stance"], float)
+            spread = np.asarray(c["spread"], float)
+            if start.shape != (4,) or stance.shape != (4,) or spread.shape != (4,):
+                raise ValidationError(
+                    f"StanceModel cell {c.get('action')}/{c.get('object')}/{c.get('grasp')}: start, stance and "
+                    "spread need 4 values (x, y, z, yaw)"
+                )
             key = (str(c["action"]), str(c["object"]), str(c["grasp"]))
-            m.cells_[key] = _Cell(pri, mu, cov, float(c["duration"]), int(c["n_demos"]))
+            m.cells_[key] = _Cell(pri, mu, cov, start, stance, spread, float(c["duration"]), int(c["n_demos"]))
         return m
 
     def __repr__(self) -> str:

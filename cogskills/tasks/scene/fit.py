@@ -69,6 +69,7 @@ def fit_scene_models(
     demos: Iterable[Demonstration],
     *,
     views: Sequence[SceneView | None] | None = None,
+    approach_only: Iterable[Demonstration] = (),
     stance_model: StanceModel | None = None,
     decider: GraspDecider | None = None,
     geometry: VehicleGeometry | None = None,
@@ -83,6 +84,9 @@ def fit_scene_models(
     views : sequence of SceneView or None, optional
         The robot's view of each demonstration's scene (aligned with ``demos``); None: the
         decider learns the prior alone.
+    approach_only : iterable of Demonstration, optional
+        Further demonstrations of the approach alone: grasps the teacher showed without choosing
+        them (the approach of every grasp is learned, the decision from its choices only).
     stance_model, decider : optional
         Unfitted models with their parameters (defaults otherwise).
     geometry : VehicleGeometry, optional
@@ -92,7 +96,7 @@ def fit_scene_models(
     (StanceModel, GraspDecider)
     """
     ds = list(demos)
-    stance = (stance_model or StanceModel()).fit(ds)
+    stance = (stance_model or StanceModel()).fit([*ds, *approach_only])
     records = decision_records(ds, [None] * len(ds) if views is None else views, stance, geometry=geometry)
     recs = [r for r in records if r.features] if views is not None else records
     if views is not None and not recs:

@@ -1,0 +1,238 @@
+"""The learned grasp decision of open scenes: features, network, storage, errors, dev agreement."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cogskills.tasks.scene import (
+    CLEAR,
+    DecisionRecord,
+    GraspDecider,
+    StanceModel,
+    decision_records,
+    demo_flight,
+    demo_frame,
+    fit_scene_models,
+    scene_features,
+)
+from cogskills.validation import ValidationError
+
+from ._scene_views import demo_view, layout_view
+
+# goal-frame stances of a hand-made model: a top grasp hovers over the goal, a front one 1.7 m back
+_STANCES = {"top": [-1.25, 0.0, 0.93, 0.0], "front": [-1.67, 0.0, 0.62, 0.0]}
+
+
+def _model() -> StanceModel:
+    cells = []
+    for grasp, stance in _STANCES.items():
+        cells.append(
+            {
+                "action": "pick-up",
+                "object": "box",
+                "grasp": grasp,
+                "priors": [1.0],
+                "means": [[0.5, 0.0, 0.0, 0.0, 0.0]],
+                "covariances": [(np.eye(5) * 0.01).tolist()],
+                "start": [-2.5, 0.0, 1.3, 0.0],
+                "stance": stance,
+                "spread": [0.0] * 4,
+                "duration": 20.0,
+                "n_demos": 1,
+            }
+        )
+    return StanceModel.from_json({"type": "StanceModel", "version": 1, "params": {}, "cells": cells})
+
+
+GOAL = np.array([0.0, 0.0, 0.045, 0.0])  # a box on the seabed at z = 0, its long side along x
+EXTENT = np.array([0.09, 0.18])
+VEHICLE = np.array([-3.0, 0.5, 1.4, 0.0])
+
+
+def _feats(others):
+    return scene_features("pick-up", "box", GOAL, EXTENT, others, VEHICLE, _model())
+
+
+# --------------------------------------------------------------------------- features
+def test_an_empty_scene_is_clear_for_every_grasp():
+    f = _feats([])
+    assert set(f) == {"top", "front"}
+    for g in f.values():
+        assert g["hull_clearance"] == CLEAR and g["arm_clearance"] == CLEAR
+        assert g["along"] == pytest.approx(1.0)
+    # the clearance under the hull: stance height less half the hull less the seabed
+    assert f["top"]["under_margin"] == pytest.approx(0.93 + 0.045 - 0.5 - 0.0, abs=1e-9)
+    assert f["front"]["under_margin"] == pytest.approx(0.62 + 0.045 - 0.5, abs=1e-9)
+
+
+def test_a_wall_at_one_end_leaves_the_other_end_free():
+    # a 1 m wall across x = -1.0 blocks the stances at -x; the model's other heading (pi) is free
+    wall = (np.array([-1.0, 0.0, 0.35, math.pi / 2]), np.array([0.7, 1.0]))
+    f = _feats([wall])
+    assert abs(f["front"]["heading"]) == pytest.approx(math.pi)
+    # the hull at +x spans 0.92-2.42 m, the arm's corridor ends at the goal's centre: 1 m from the wall
+    assert f["front"]["hull_clearance"] == pytest.approx(1.67 - 0.75 + 1.0)
+    assert f["front"]["arm_clearance"] == pytest.approx(1.0)
+    # with walls at both ends every stance is blocked: under the hull, 0.13 m short of the arm's slew axis
+    walls = [wall, (np.array([1.0, 0.0, 0.35, math.pi / 2]), np.array([0.7, 1.0]))]
+    g = _feats(walls)
+    assert g["front"]["hull_clearance"] == 0.0
+    assert g["front"]["arm_clearance"] == pytest.approx(1.67 - 0.8 - 1.0 + 0.26)
+    assert g["front"]["under_margin"] < 0.0  # the wall stands taller than the hull's clearance
+    assert g["top"]["hull_clearance"] == 0.0
+
+
+def test_a_low_rock_is_no_obstacle_to_a_high_stance():
+    # a 0.2 m rock beside the box: the top grasp's hull clears it (0.47 m), the front one's (0.16 m) not
+    rock = (np.array([-0.9, 0.3, 0.1, 0.0]), np.array([0.2, 0.3]))
+    rocks = [rock, (np.array([0.9, -0.3, 0.1, 0.0]), np.array([0.2, 0.3]))]
+    f = _feats(rocks)
+    assert f["top"]["hull_clearance"] == CLEAR
+    assert f["front"]["hull_clearance"] == 0.0
+
+
+def test_feature_validation_errors():
+    with pytest.raises(ValidationError, match="goal_extent"):
+        scene_features("pick-up", "box", GOAL, np.zeros(3), [], VEHICLE, _model())
+    with pytest.raises(ValidationError, match=r"others\[0\]"):
+        scene_features("pick-up", "box", GOAL, EXTENT, [(np.zeros(3), np.ones(2))], VEHICLE, _model())
+
+
+# --------------------------------------------------------------------------- the network
+def _synthetic(rng: np.random.Generator, n: int) -> list[DecisionRecord]:
+    """The rule: top when its hull is 0.3 m clear, else front when 0.2 m clear, else lateral."""
+    out = []
+    for _ in range(n):
+        feats = {
+            g: {"hull_clearance": float(rng.uniform(0, 1)), "arm_clearance": 3.0, "under_margin": 0.3}
+            for g in ("top", "front", "lateral")
+        }
+        adm = tuple(g for g, t in (("top", 0.3), ("front", 0.2), ("lateral", 0.0)) if feats[g]["hull_clearance"] > t)
+        out.append(DecisionRecord("pick-up", "box", feats, adm[0], adm))
+    return out
+
+
+def test_decider_learns_the_first_admissible_rule():
+    rng = np.random.default_rng(0)
+    dec = GraspDecider().fit(_synthetic(rng, 300))
+    assert dec.order_[("pick-up", "box")] == ("top", "front", "lateral")
+    test = _synthetic(rng, 300)
+    agree = np.mean([dec.decide(r.action, r.object, r.features) == r.grasp for r in test])
+    prior = np.mean([dec.decide(r.action, r.object) == r.grasp for r in test])
+    assert agree > 0.95 and prior < 0.8
+    post = dec.posterior("pick-up", "box", test[0].features)
+    assert sum(post.values()) == pytest.approx(1.0)
+    assert dec.posterior("pick-up", "box") == dec.prior("pick-up", "box")
+    # an unseen object gets the action's grasps uniformly
+    assert dec.prior("pick-up", "vessel") == {g: pytest.approx(1 / 3) for g in ("front", "lateral", "top")}
+
+
+def test_decider_json_round_trip():
+    rng = np.random.default_rng(1)
+    dec = GraspDecider(prior_weight=0.1).fit(_synthetic(rng, 100))
+    again = GraspDecider.from_json(json.loads(json.dumps(dec.to_json())))
+    for r in _synthetic(rng, 20):
+        assert again.posterior(r.action, r.object, r.features) == dec.posterior(r.action, r.object, r.features)
+    assert again.order_ == dec.order_
+
+
+def test_decider_validation_errors():
+    with pytest.raises(ValidationError, match="features"):
+        GraspDecider(features=("colour",)).fit(_synthetic(np.random.default_rng(0), 5))
+    with pytest.raises(ValidationError, match="prior_weight"):
+        GraspDecider(prior_weight=1.0).fit(_synthetic(np.random.default_rng(0), 5))
+    with pytest.raises(ValidationError, match="at least one"):
+        GraspDecider().fit([])
+    with pytest.raises(ValidationError, match="not fitted"):
+        GraspDecider().posterior("pick-up", "box")
+    dec = GraspDecider().fit(_synthetic(np.random.default_rng(0), 20))
+    with pytest.raises(ValidationError, match="no demonstration of 'push'"):
+        dec.prior("push", "box")
+    data = dec.to_json()
+    data["admit"][0]["weights"] = [0.0]
+    with pytest.raises(ValidationError, match="weights"):
+        GraspDecider.from_json(data)
+    with pytest.raises(ValidationError, match="chosen grasp"):
+        GraspDecider().fit([DecisionRecord("pick-up", "box", {"top": {}}, "front", ("front",))])
+
+
+# --------------------------------------------------------------------------- a small dev recording
+# dev seeds whose rule choices cover two cells per action (found by the rule on the layouts alone):
+# a box's top and a stone's front pick-up, a box's lateral and a stone's front push
+_PICK_SEEDS = (1, 6)
+_PUSH_SEEDS = (101, 103)
+#: held-out dev scenes (none recorded, none trained on) and the dev layouts the network trains on
+_HELD_OUT, _TRAIN = range(600, 700), range(300, 450)
+
+
+@pytest.fixture(scope="session")
+def recording():
+    """The teacher's scene demonstrations on four dev seeds (under a minute)."""
+    from scenarios.expert_scene import record_scene
+
+    demos = []
+    for action, seeds in (("pick-up", _PICK_SEEDS), ("push", _PUSH_SEEDS)):
+        for s in seeds:
+            demos += record_scene(action, 1, s)
+    return demos
+
+
+def _layout_records(seeds, action, stance):
+    """The rule's choice on each dev layout with the features measured on its robot-side view."""
+    from scenarios._scene_layout import draw_layout
+    from scenarios._scene_rule import teacher_grasp
+
+    out = []
+    for s in seeds:
+        lay = draw_layout(s, action=action)
+        rule = teacher_grasp(lay)
+        if rule.chosen is None:
+            continue
+        v = layout_view(lay)
+        f = scene_features(
+            action, lay.mission.object, v.goal_pose4, v.goal_extent, v.others, v.vehicle_pose4, stance,
+            direction=v.direction,
+        )  # fmt: skip
+        out.append(DecisionRecord(action, lay.mission.object, f, rule.chosen, rule.admissible))
+    return out
+
+
+def _agreement(decider, recs, *, features=True):
+    return float(
+        np.mean([decider.decide(r.action, r.object, r.features if features else None) == r.grasp for r in recs])
+    )
+
+
+def test_dev_recording_learns_stances_and_agrees_with_the_rule_on_held_out_dev_scenes(recording):
+    demos = recording
+    assert len(demos) == 4 and all(d.meta["arrived"] for d in demos)
+    views = [demo_view(d) for d in demos]
+    stance, decider = fit_scene_models(demos, views=views)
+    assert set(stance.cells()) == {(d.action, d.object, d.grasp) for d in demos}
+    # each learned stance is the one its single demonstration held
+    for d in demos:
+        frame = demo_frame(d)
+        heading = np.array([math.cos(frame[3]), math.sin(frame[3])])  # a push's frame is its direction's
+        p = stance.path(d.action, d.object, d.grasp, frame, direction=heading, side=d.meta["side"])
+        np.testing.assert_allclose(p.stance[:3], demo_flight(d)[-1, :3], atol=1e-6)
+    records = decision_records(demos, views, stance)
+    assert all(r.grasp in r.features for r in records)
+    for action in ("pick-up", "push"):
+        held_out = _layout_records(_HELD_OUT, action, stance)
+        # from the four demonstrations alone; measured on the 98 pick-up and 79 push held-out scenes:
+        # pick-up 0.714 (its prior alone 0.755: two pick-up demonstrations teach little of when a
+        # grasp is blocked), push 0.684 (prior 0.494)
+        assert _agreement(decider, held_out) >= {"pick-up": 0.68, "push": 0.64}[action]
+        if action == "push":
+            assert _agreement(decider, held_out) > _agreement(decider, held_out, features=False) + 0.1
+        # the teacher's choices on 150 more dev layouts (no flight needed) train the network further
+        # (a choice of a grasp without a learned approach, e.g. a lateral pick-up here, cannot be
+        # learned: left out of the training, counted as a disagreement when held out);
+        # measured: pick-up 0.918 (prior 0.898), push 0.886 (prior 0.532)
+        dec = GraspDecider().fit([r for r in _layout_records(_TRAIN, action, stance) if r.grasp in r.features])
+        assert _agreement(dec, held_out) >= {"pick-up": 0.9, "push": 0.85}[action]
+        assert _agreement(dec, held_out) > _agreement(dec, held_out, features=False)
