@@ -12,12 +12,14 @@ from cogskills.tasks.scene import (
     CLEAR,
     DecisionRecord,
     GraspDecider,
+    SceneView,
     StanceModel,
     decision_records,
     demo_flight,
     demo_frame,
     fit_scene_models,
     scene_features,
+    stance_for,
 )
 from cogskills.validation import ValidationError
 
@@ -93,6 +95,26 @@ def test_a_low_rock_is_no_obstacle_to_a_high_stance():
     f = _feats(rocks)
     assert f["top"]["hull_clearance"] == CLEAR
     assert f["front"]["hull_clearance"] == 0.0
+
+
+def test_stance_for_flies_to_the_freest_stance():
+    wall = (np.array([-1.0, 0.0, 0.35, math.pi / 2]), np.array([0.7, 1.0]))
+    f = _feats([wall])
+    p = stance_for("pick-up", "box", "front", f, GOAL, _model(), start_pose4=VEHICLE)
+    np.testing.assert_allclose(p.stance[:3], [1.67, 0.0, 0.665], atol=1e-9)  # the end away from the wall
+    # a stone has no cell of its own: the box's is the nearest
+    q = stance_for("pick-up", "stone", "front", f, GOAL, _model())
+    assert (q.object, q.grasp) == ("box", "front")
+    assert stance_for("pick-up", "box", "lateral", f, GOAL, _model()) is None
+
+
+def test_scene_view_validates_its_parts():
+    v = SceneView([0, 0, 0, 0], [0.1, 0.2], [([1, 0, 0, 0], [0.3, 0.5])], [2, 0, 1, 0])
+    assert v.others[0][0].shape == (4,) and v.goal_pose4.dtype == float
+    with pytest.raises(ValidationError, match="goal_extent"):
+        SceneView(np.zeros(4), np.zeros(3), (), np.zeros(4))
+    with pytest.raises(ValidationError, match="direction"):
+        SceneView(np.zeros(4), np.ones(2), (), np.zeros(4), np.zeros(2))
 
 
 def test_feature_validation_errors():

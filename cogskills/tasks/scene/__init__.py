@@ -1,6 +1,15 @@
 """Open scenes: the learned approach to a grasp's stance and the learned grasp decision."""
 
-from ._decision import CLEAR, FEATURES, DecisionRecord, GraspDecider, SceneView, VehicleGeometry, scene_features
+from ._decision import (
+    CLEAR,
+    FEATURES,
+    DecisionRecord,
+    GraspDecider,
+    SceneView,
+    VehicleGeometry,
+    scene_features,
+    stance_for,
+)
 from ._stance import SYMMETRY, StanceModel, StancePath, demo_flight, demo_frame, from_goal_frame, to_goal_frame
 from .fit import decision_records, fit_scene_models
 
@@ -20,5 +29,6 @@ __all__ = [
     "fit_scene_models",
     "from_goal_frame",
     "scene_features",
+    "stance_for",
     "to_goal_frame",
 ]

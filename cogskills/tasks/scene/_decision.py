@@ -79,6 +79,7 @@ __all__ = [
     "SceneView",
     "VehicleGeometry",
     "scene_features",
+    "stance_for",
 ]
 
 #: a distance feature with nothing near, m
@@ -116,6 +117,20 @@ class SceneView:
     others: tuple[tuple[NDArray[np.float64], NDArray[np.float64]], ...]
     vehicle_pose4: NDArray[np.float64]
     direction: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        for name, shape in (("goal_pose4", (4,)), ("goal_extent", (2,)), ("vehicle_pose4", (4,))):
+            arr = check_array(f"SceneView.{name}", getattr(self, name))
+            if arr.shape != shape:
+                raise ValidationError(f"SceneView.{name} must have shape {shape}, got {arr.shape}")
+            object.__setattr__(self, name, arr)
+        tracks = tuple(_check_track(f"SceneView.others[{k}]", p, e) for k, (p, e) in enumerate(self.others))
+        object.__setattr__(self, "others", tracks)
+        if self.direction is not None:
+            d = check_array("SceneView.direction", self.direction)
+            if d.shape != (2,) or float(np.hypot(*d)) < 1e-9:
+                raise ValidationError(f"SceneView.direction must be a non-zero (2,) vector or None, got {d.tolist()}")
+            object.__setattr__(self, "direction", d)
 
 
 @dataclass(frozen=True)
@@ -303,6 +318,35 @@ def scene_features(
         if best is not None:
             out[g] = best
     return out
+
+
+def stance_for(
+    action: str,
+    obj: str,
+    grasp: str,
+    feats: Mapping[str, Mapping[str, float]],
+    goal_pose4: ArrayLike,
+    stance_model: StanceModel,
+    *,
+    direction: ArrayLike | None = None,
+    start_pose4: ArrayLike | None = None,
+) -> StancePath | None:
+    """The approach to fly for ``grasp``: its freest stance as :func:`scene_features` measured it
+    (its ``heading`` and ``side`` in ``feats[grasp]``), from the learned cell or the nearest one
+    (:meth:`StanceModel.nearest_cell`); None when ``feats`` has no entry for ``grasp`` or no cell
+    of that grasp was learned.  ``goal_pose4``, ``direction`` and ``start_pose4`` as for
+    :meth:`StanceModel.path`."""
+    f = feats.get(grasp)
+    cell = stance_model.nearest_cell(action, obj, grasp)
+    if f is None or cell is None:
+        return None
+    frame = check_array("goal_pose4", goal_pose4).copy()
+    if frame.shape != (4,):
+        raise ValidationError(f"goal_pose4 must be a pose (x, y, z, yaw) of shape (4,), got shape {frame.shape}")
+    frame[3] = float(f["heading"])
+    return stance_model.path(
+        action, cell[1], grasp, frame, direction=direction, side=float(f["side"]), start_pose4=start_pose4
+    )
 
 
 # ------------------------------------------------------------------ the network
