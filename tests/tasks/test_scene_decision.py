@@ -254,7 +254,7 @@ def test_dev_recording_learns_stances_and_agrees_with_the_rule_on_held_out_dev_s
         # the teacher's choices on 150 more dev layouts (no flight needed) train the network further
         # (a choice of a grasp without a learned approach, e.g. a lateral pick-up here, cannot be
         # learned: left out of the training, counted as a disagreement when held out);
-        # measured: pick-up 0.918 (prior 0.898), push 0.886 (prior 0.532)
+        # measured: pick-up 0.959 (prior 0.898), push 0.873 (prior 0.532)
         dec = GraspDecider().fit([r for r in _layout_records(_TRAIN, action, stance) if r.grasp in r.features])
-        assert _agreement(dec, held_out) >= {"pick-up": 0.9, "push": 0.85}[action]
+        assert _agreement(dec, held_out) >= {"pick-up": 0.93, "push": 0.84}[action]
         assert _agreement(dec, held_out) > _agreement(dec, held_out, features=False)

@@ -374,7 +374,7 @@ class GraspDecider:
     ----------
     features : sequence of str, default=("hull_clearance", "arm_clearance", "under_margin")
         The per-grasp features the admissibility models read.
-    l2 : float, default=0.1
+    l2 : float, default=0.01
         L2 penalty of the logistic models (on standardised features).
     prior_count : float, default=1.0
         Laplace count of the prior :math:`P(G \\mid A, O)` per grasp seen for the action.
@@ -397,7 +397,7 @@ class GraspDecider:
         self,
         *,
         features: Sequence[str] = DEFAULT_FEATURES,
-        l2: float = 0.1,
+        l2: float = 0.01,
         prior_count: float = 1.0,
         prior_weight: float = 0.02,
     ) -> None:
