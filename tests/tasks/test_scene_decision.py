@@ -66,6 +66,11 @@ def test_an_empty_scene_is_clear_for_every_grasp():
     for g in f.values():
         assert g["hull_clearance"] == CLEAR and g["arm_clearance"] == CLEAR
         assert g["along"] == pytest.approx(1.0)
+    # of the free stances the one nearest the vehicle: the box's end toward it
+    assert f["front"]["heading"] == 0.0
+    assert f["front"]["distance"] == pytest.approx(math.hypot(3.0 - 1.67, 0.5))
+    g = scene_features("pick-up", "box", GOAL, EXTENT, [], np.array([3.0, 0.5, 1.4, 0.0]), _model())
+    assert abs(g["front"]["heading"]) == pytest.approx(math.pi)
     # the clearance under the hull: stance height less half the hull less the seabed
     assert f["top"]["under_margin"] == pytest.approx(0.93 + 0.045 - 0.5 - 0.0, abs=1e-9)
     assert f["front"]["under_margin"] == pytest.approx(0.62 + 0.045 - 0.5, abs=1e-9)
@@ -246,15 +251,15 @@ def test_dev_recording_learns_stances_and_agrees_with_the_rule_on_held_out_dev_s
     for action in ("pick-up", "push"):
         held_out = _layout_records(_HELD_OUT, action, stance)
         # from the four demonstrations alone; measured on the 98 pick-up and 79 push held-out scenes:
-        # pick-up 0.714 (its prior alone 0.755: two pick-up demonstrations teach little of when a
+        # pick-up 0.724 (its prior alone 0.755: two pick-up demonstrations teach little of when a
         # grasp is blocked), push 0.684 (prior 0.494)
-        assert _agreement(decider, held_out) >= {"pick-up": 0.68, "push": 0.64}[action]
+        assert _agreement(decider, held_out) >= {"pick-up": 0.69, "push": 0.64}[action]
         if action == "push":
             assert _agreement(decider, held_out) > _agreement(decider, held_out, features=False) + 0.1
         # the teacher's choices on 150 more dev layouts (no flight needed) train the network further
         # (a choice of a grasp without a learned approach, e.g. a lateral pick-up here, cannot be
         # learned: left out of the training, counted as a disagreement when held out);
-        # measured: pick-up 0.959 (prior 0.898), push 0.873 (prior 0.532)
+        # measured: pick-up 0.969 (prior 0.898), push 0.886 (prior 0.532)
         dec = GraspDecider().fit([r for r in _layout_records(_TRAIN, action, stance) if r.grasp in r.features])
-        assert _agreement(dec, held_out) >= {"pick-up": 0.93, "push": 0.84}[action]
+        assert _agreement(dec, held_out) >= {"pick-up": 0.94, "push": 0.85}[action]
         assert _agreement(dec, held_out) > _agreement(dec, held_out, features=False)

@@ -3,6 +3,7 @@
 from ._decision import (
     CLEAR,
     FEATURES,
+    FREE,
     DecisionRecord,
     GraspDecider,
     SceneView,
@@ -16,6 +17,7 @@ from .fit import decision_records, fit_scene_models
 __all__ = [
     "CLEAR",
     "FEATURES",
+    "FREE",
     "SYMMETRY",
     "DecisionRecord",
     "GraspDecider",

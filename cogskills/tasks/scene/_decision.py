@@ -11,7 +11,9 @@ Features per grasp
 ------------------
 Each candidate stance comes from the learned approach (:class:`StanceModel`:
 per symmetric goal heading and side); a grasp's features are those of its
-freest stance (the largest of ``min(hull_clearance, arm_clearance)``).
+best stance: of the stances :data:`FREE` m clear (``min(hull_clearance,
+arm_clearance)``) the one nearest the vehicle, as the teacher takes its free
+stance nearest the start, else the freest.
 Another track ``(pose4, extent)`` is taken as the segment of its measured
 longer side along its heading, its height the measured one (the detector's
 ``extent`` is ``(height, longer side)``; its width is not measured).
@@ -74,6 +76,7 @@ from ._stance import StanceModel, StancePath
 __all__ = [
     "CLEAR",
     "FEATURES",
+    "FREE",
     "DecisionRecord",
     "GraspDecider",
     "SceneView",
@@ -84,6 +87,8 @@ __all__ = [
 
 #: a distance feature with nothing near, m
 CLEAR = 3.0
+#: a stance this far from every blocker is free: of the free stances the nearest is taken, m
+FREE = 0.5
 #: every feature :func:`scene_features` measures
 FEATURES = ("hull_clearance", "arm_clearance", "under_margin", "along", "distance")
 #: the features the decider's admissibility models use by default
@@ -287,7 +292,7 @@ def scene_features(
     -------
     dict
         ``grasp -> {feature -> value}`` (:data:`FEATURES`), plus ``"side"`` and ``"heading"``
-        of the freest stance; a grasp without any learned cell is left out.
+        of the best stance; a grasp without any learned cell is left out.
     """
     goal = check_array("goal_pose4", goal_pose4)
     ext = check_array("goal_extent", goal_extent)
@@ -308,15 +313,13 @@ def scene_features(
         if cell is None:
             continue
         paths = stance_model.candidates(action, cell[1], g, goal, direction=direction)
-        best: dict[str, float] | None = None
+        best: tuple[float, float] | None = None
         for p in paths:
             f = _stance_features(p, goal, seabed, tops, tracks, veh, geom)
             f["side"], f["heading"] = float(p.side), float(p.frame[3])
-            key = min(f["hull_clearance"], f["arm_clearance"])
-            if best is None or key > min(best["hull_clearance"], best["arm_clearance"]) + 1e-9:
-                best = f
-        if best is not None:
-            out[g] = best
+            key = (min(f["hull_clearance"], f["arm_clearance"], FREE), -f["distance"])
+            if best is None or key > best:
+                best, out[g] = key, f
     return out
 
 
@@ -331,7 +334,7 @@ def stance_for(
     direction: ArrayLike | None = None,
     start_pose4: ArrayLike | None = None,
 ) -> StancePath | None:
-    """The approach to fly for ``grasp``: its freest stance as :func:`scene_features` measured it
+    """The approach to fly for ``grasp``: its best stance as :func:`scene_features` measured it
     (its ``heading`` and ``side`` in ``feats[grasp]``), from the learned cell or the nearest one
     (:meth:`StanceModel.nearest_cell`); None when ``feats`` has no entry for ``grasp`` or no cell
     of that grasp was learned.  ``goal_pose4``, ``direction`` and ``start_pose4`` as for
