@@ -122,6 +122,28 @@ def test_scene_view_validates_its_parts():
         SceneView(np.zeros(4), np.ones(2), (), np.zeros(4), np.zeros(2))
 
 
+def test_scene_view_from_the_robot_s_tracks():
+    from cogskills.execution import Detection, MultiTargetTracker, Observation
+
+    def obs(t):
+        dets = (
+            Detection(t, np.array([0.0, 0.0, 0.045, 0.0, 0.0, 0.3]), np.array([0.09, 0.18])),
+            Detection(t, np.array([-1.0, 0.0, 0.35, 0.0, 0.0, 1.5]), np.array([0.7, 1.0])),
+        )
+        z = np.zeros(6)
+        return Observation(t + 0.05, z, z, np.zeros(4), np.zeros(4), z, z, detections=dets)
+
+    tracker = MultiTargetTracker()
+    for k in range(6):
+        tracker.update(obs(0.2 * k))
+    tracks = sorted(tracker.confirmed, key=lambda tr: tr.pos[0], reverse=True)
+    assert len(tracks) == 2
+    v = SceneView.from_tracks(tracks[0], tracks[1:], VEHICLE)
+    np.testing.assert_allclose(v.goal_pose4, [0.0, 0.0, 0.045, 0.3], atol=1e-6)
+    np.testing.assert_allclose(v.goal_extent, [0.09, 0.18])
+    np.testing.assert_allclose(v.others[0][1], [0.7, 1.0])
+
+
 def test_feature_validation_errors():
     with pytest.raises(ValidationError, match="goal_extent"):
         scene_features("pick-up", "box", GOAL, np.zeros(3), [], VEHICLE, _model())

@@ -69,6 +69,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
+from cogskills.execution import Track
 from cogskills.validation import ValidationError, check_array
 
 from ._stance import StanceModel, StancePath
@@ -136,6 +137,32 @@ class SceneView:
             if d.shape != (2,) or float(np.hypot(*d)) < 1e-9:
                 raise ValidationError(f"SceneView.direction must be a non-zero (2,) vector or None, got {d.tolist()}")
             object.__setattr__(self, "direction", d)
+
+    @classmethod
+    def from_tracks(
+        cls,
+        goal: Track,
+        others: Iterable[Track],
+        vehicle_pose4: ArrayLike,
+        direction: ArrayLike | None = None,
+    ) -> SceneView:
+        """The view from the robot's tracks (:class:`~cogskills.execution.Track`: ``state``
+        (x, y, z, yaw) and ``extent`` (height, longer side)).  Another track without a measured
+        extent is taken as a point :data:`CLEAR` m tall (it blocks whatever passes over it).
+
+        Raises
+        ------
+        ValidationError
+            When the goal's track has no measured extent (its height places the seabed).
+        """
+        ext = goal.extent
+        if ext is None:
+            raise ValidationError("SceneView.from_tracks: the goal's track has no measured extent yet; wait for one")
+        rest = tuple(
+            (t.state, np.array([CLEAR, 0.0]) if t.extent is None else np.asarray(t.extent, float)[:2]) for t in others
+        )
+        d = None if direction is None else np.asarray(direction, float)
+        return cls(goal.state, np.asarray(ext, float)[:2], rest, np.asarray(vehicle_pose4, float), d)
 
 
 @dataclass(frozen=True)
