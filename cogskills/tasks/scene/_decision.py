@@ -72,6 +72,7 @@ from scipy.optimize import minimize
 from cogskills.execution import Track
 from cogskills.validation import ValidationError, check_array
 
+from ._footprints import check_track, rect, rect_segment, segment, segment_distance
 from ._stance import StanceModel, StancePath
 
 __all__ = [
@@ -130,7 +131,7 @@ class SceneView:
             if arr.shape != shape:
                 raise ValidationError(f"SceneView.{name} must have shape {shape}, got {arr.shape}")
             object.__setattr__(self, name, arr)
-        tracks = tuple(_check_track(f"SceneView.others[{k}]", p, e) for k, (p, e) in enumerate(self.others))
+        tracks = tuple(check_track(f"SceneView.others[{k}]", p, e) for k, (p, e) in enumerate(self.others))
         object.__setattr__(self, "others", tracks)
         if self.direction is not None:
             d = check_array("SceneView.direction", self.direction)
@@ -178,68 +179,6 @@ class DecisionRecord:
     admissible: tuple[str, ...] | None = field(default=None)
 
 
-# ------------------------------------------------------------------ geometry
-# plain floats: these run per stance and track, many times per decision
-Point = tuple[float, float]
-
-
-def _rect(xy: NDArray[np.float64], yaw: float, length: float, width: float) -> list[Point]:
-    """Corners of a rectangle centred at ``xy`` with its ``length`` along ``yaw``, anticlockwise."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    ux, uy, vx, vy = c * length / 2, s * length / 2, -s * width / 2, c * width / 2
-    x, y = float(xy[0]), float(xy[1])
-    return [
-        (x + ux + vx, y + uy + vy),
-        (x - ux + vx, y - uy + vy),
-        (x - ux - vx, y - uy - vy),
-        (x + ux - vx, y + uy - vy),
-    ]
-
-
-def _cross(o: Point, p: Point, q: Point) -> float:
-    return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
-
-
-def _pt_seg(p: Point, q0: Point, q1: Point) -> float:
-    dx, dy = q1[0] - q0[0], q1[1] - q0[1]
-    n = dx * dx + dy * dy
-    t = 0.0 if n == 0.0 else min(max(((p[0] - q0[0]) * dx + (p[1] - q0[1]) * dy) / n, 0.0), 1.0)
-    return math.hypot(p[0] - q0[0] - t * dx, p[1] - q0[1] - t * dy)
-
-
-def _seg_seg(a0: Point, a1: Point, b0: Point, b1: Point) -> float:
-    """Distance between the segments a0-a1 and b0-b1."""
-    d1, d2, d3, d4 = _cross(b0, b1, a0), _cross(b0, b1, a1), _cross(a0, a1, b0), _cross(a0, a1, b1)
-    if d1 * d2 < 0 and d3 * d4 < 0:
-        return 0.0
-    return min(_pt_seg(a0, b0, b1), _pt_seg(a1, b0, b1), _pt_seg(b0, a0, a1), _pt_seg(b1, a0, a1))
-
-
-def _rect_seg(rect: list[Point], b0: Point, b1: Point) -> float:
-    """Distance from an anticlockwise convex quadrilateral ``rect`` to the segment b0-b1 (0 inside)."""
-    for p in (b0, b1):
-        if all(_cross(rect[i], rect[(i + 1) % 4], p) >= 0 for i in range(4)):
-            return 0.0
-    return min(_seg_seg(rect[i], rect[(i + 1) % 4], b0, b1) for i in range(4))
-
-
-def _segment(pose: NDArray[np.float64], extent: NDArray[np.float64]) -> tuple[Point, Point]:
-    """A track's footprint: the segment of its longer side along its heading."""
-    hx, hy = float(extent[1]) / 2 * math.cos(pose[3]), float(extent[1]) / 2 * math.sin(pose[3])
-    x, y = float(pose[0]), float(pose[1])
-    return (x - hx, y - hy), (x + hx, y + hy)
-
-
-def _check_track(name: str, pose: ArrayLike, extent: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    p, e = check_array(f"{name} pose", pose), check_array(f"{name} extent", extent)
-    if p.shape != (4,) or e.shape != (2,):
-        raise ValidationError(
-            f"{name} must be (pose (x, y, z, yaw) of shape (4,), extent (height, longer side) of shape (2,)), "
-            f"got shapes {p.shape} and {e.shape}"
-        )
-    return p, e
-
-
 def _stance_features(
     path: StancePath,
     goal: NDArray[np.float64],
@@ -252,7 +191,7 @@ def _stance_features(
     st = path.stance
     length, width, height = geom.hull
     clearance = float(st[2] - height / 2 - seabed)
-    hull = _rect(st[:2], float(st[3]), length, width)
+    hull = rect(st[:2], float(st[3]), length, width)
     c, s = math.cos(st[3]), math.sin(st[3])
     ax, ay = geom.slew_axis[0], geom.slew_axis[1]
     slew = (float(st[0]) + c * ax - s * ay, float(st[1]) + s * ax + c * ay)
@@ -260,15 +199,15 @@ def _stance_features(
     arm_over = clearance if clearance > tops else 0.0  # the arm reaches down onto the goal from above it
     hull_d, arm_d, under = CLEAR, CLEAR, clearance
     for pose, ext in others:
-        a, b = _segment(pose, ext)
+        a, b = segment(pose, ext)
         h = float(ext[0])
-        dh = _rect_seg(hull, a, b)
+        dh = rect_segment(hull, a, b)
         if h > clearance:
             hull_d = min(hull_d, dh)
         if dh <= 0.0:
             under = min(under, clearance - h)
         if h > arm_over:
-            arm_d = min(arm_d, _seg_seg(slew, centre, a, b))
+            arm_d = min(arm_d, segment_distance(slew, centre, a, b))
     ang = float(path.frame[3] - goal[3])
     return {
         "hull_clearance": float(hull_d),
@@ -329,7 +268,7 @@ def scene_features(
             "scene_features: goal_pose4 and vehicle_pose4 must have shape (4,) and goal_extent (2,) "
             f"(height, longer side), got {goal.shape}, {veh.shape}, {ext.shape}"
         )
-    tracks = [_check_track(f"others[{k}]", p, e) for k, (p, e) in enumerate(others)]
+    tracks = [check_track(f"others[{k}]", p, e) for k, (p, e) in enumerate(others)]
     geom = geometry or VehicleGeometry()
     seabed, tops = float(goal[2] - ext[0] / 2), float(ext[0])
     if grasps is None:
