@@ -46,9 +46,10 @@ the minimum-jerk blend from the start to the stance plus the learned residual
 :math:`\rho(s)`: per demonstration its flight less its own blend from its
 start to its stance (zero at both ends), whose mixture over
 :math:`(s, \rho)` GMR synthesises (less its own blend from :math:`\rho(0)` to
-:math:`\rho(1)`, which the smoothing leaves near but not at zero).  The flights start anywhere around the
-goal, so their poses against progress spread widely; their residuals (the
-climb to the transit height, the turns, the descent) are alike.  The stance
+:math:`\rho(1)`, which the smoothing leaves near but not at zero).  The
+flights start anywhere around the goal, so their poses against progress
+spread widely; their residuals (the climb to the transit height, the turns,
+the descent) are alike.  The stance
 :math:`\bar p` is the demonstrations' mean final pose (goal frame) and
 :math:`p_0` the vehicle's start (the demonstrations' mean start when none is
 given).
