@@ -1,0 +1,384 @@
+"""MJCF for MuJoCo generated from the shipped URDF files, so both engines read one description.
+
+The PyBullet worlds load ``scenarios/urdf/*.urdf`` (written by
+:mod:`scenarios._urdf`); the MuJoCo worlds parse the same files here and
+translate them, element by element, to one MJCF model: masses, inertias and
+their origins, collision and visual shapes (boxes, cylinders, spheres),
+joint axes, origins and limits.  Nothing is restated, so a change of a
+dimension or a mass in ``scenarios._urdf`` reaches both engines.
+
+Translation rules (PyBullet's defaults are kept where MuJoCo's differ):
+
+* a URDF link is a MuJoCo body; a fixed joint welds its child into the
+  parent (a body without a joint), a revolute or prismatic joint becomes a
+  ``hinge`` or ``slide`` joint with the URDF limits; the base of a floating
+  robot gets a ``freejoint``, the base of a fixed one hangs from the world;
+* link order is PyBullet's (depth first, children in file order), so a
+  link's index is the same in both engines;
+* collision shapes collide only with other loaded bodies (PyBullet loads
+  without self-collision): the body loaded ``k``-th gets its own contact bit;
+  visual shapes never collide; the ray casts of the sensors see collision
+  shapes only (geom group :data:`COLLISION_GROUP`), as PyBullet's ray tests do;
+* inertia always comes from the file (``URDF_USE_INERTIA_FROM_FILE``), the
+  sliding friction is PyBullet's default lateral friction 0.5;
+* every movable joint carries a velocity motor as PyBullet's (a constraint that
+  holds the joint's velocity at a target up to a force limit): a fixed tendon
+  between the joint and a reference joint turned at the target velocity, whose
+  dry friction (``frictionloss``) is the force limit (:func:`_motor`); the wrist's
+  fixed joint (any fixed joint) carries a force and a torque sensor at the
+  child link's centre of mass (axes of the link frame), where PyBullet reports
+  a joint's reaction.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "COLLISION_GROUP",
+    "FRICTION",
+    "UrdfJoint",
+    "UrdfLink",
+    "UrdfRobot",
+    "PlacedRobot",
+    "Shape",
+    "parse_urdf",
+    "mjcf",
+    "rpy_to_quat",
+]
+
+#: geom group of the collision shapes (the ray casts look at this group only)
+COLLISION_GROUP = 3
+#: sliding friction of every collision shape (PyBullet's default lateral friction)
+FRICTION = 0.5
+#: armature of a motor's reference joint (kg m² or kg): its velocity is the motor's target
+REFERENCE_ARMATURE = 1e7
+#: constraint softness of the motors' friction (time constant s, damping ratio; impedance)
+MOTOR_SOLREF = (0.01, 1.0)
+MOTOR_SOLIMP = (0.9999, 0.9999, 0.001)
+#: the constraint solver's tolerance (MuJoCo's default 1e-8 stops before a motor holds its target)
+SOLVER_TOLERANCE = 1e-12
+
+_JOINT_KIND = {"revolute": "hinge", "continuous": "hinge", "prismatic": "slide"}
+
+
+def _floats(text: str | None, n: int = 3, default: float = 0.0) -> tuple[float, ...]:
+    if text is None:
+        return (default,) * n
+    vals = tuple(float(v) for v in text.split())
+    if len(vals) != n:
+        raise ValueError(f"expected {n} numbers in a URDF attribute, got {text!r}")
+    return vals
+
+
+def rpy_to_quat(rpy: Sequence[float]) -> NDArray[np.float64]:
+    """Quaternion ``(w, x, y, z)`` of URDF roll-pitch-yaw (fixed axes: ``Rz(y) Ry(p) Rx(r)``)."""
+    r, p, y = (0.5 * float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One URDF visual or collision: geometry type, sizes (MJCF convention), pose, colour."""
+
+    kind: str
+    size: tuple[float, ...]
+    xyz: tuple[float, ...]
+    rpy: tuple[float, ...]
+    rgba: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 1.0)
+
+
+@dataclass
+class UrdfLink:
+    """A URDF link: inertial (mass kg, origin (3,), principal inertia (3,)) and shapes."""
+
+    name: str
+    mass: float = 0.0
+    com: tuple[float, ...] = (0.0, 0.0, 0.0)
+    inertia: tuple[float, ...] = (0.0, 0.0, 0.0)
+    visuals: list[Shape] = field(default_factory=list)
+    collisions: list[Shape] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """A URDF joint: kind (``revolute``, ``prismatic``, ``fixed``), links, origin, axis, limits."""
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+    xyz: tuple[float, ...]
+    rpy: tuple[float, ...]
+    axis: tuple[float, ...]
+    lower: float
+    upper: float
+    effort: float
+    velocity: float
+
+
+@dataclass
+class UrdfRobot:
+    """A parsed URDF: its links by name, its joints in PyBullet's index order, its root link."""
+
+    name: str
+    root: str
+    links: dict[str, UrdfLink]
+    joints: list[UrdfJoint]
+
+
+def _shape(el: ET.Element, materials: dict[str, tuple[float, float, float, float]]) -> Shape:
+    origin = el.find("origin")
+    xyz = _floats(None if origin is None else origin.get("xyz"))
+    rpy = _floats(None if origin is None else origin.get("rpy"))
+    geom = el.find("geometry")
+    if geom is None or len(geom) != 1:
+        raise ValueError("a URDF visual or collision needs exactly one geometry")
+    g = geom[0]
+    if g.tag == "box":
+        size = tuple(0.5 * v for v in _floats(g.get("size")))
+    elif g.tag == "cylinder":
+        size = (float(g.get("radius", "0")), 0.5 * float(g.get("length", "0")))
+    elif g.tag == "sphere":
+        size = (float(g.get("radius", "0")),)
+    else:
+        raise ValueError(f"URDF geometry {g.tag!r} has no MJCF translation here")
+    rgba = (0.5, 0.5, 0.5, 1.0)
+    mat = el.find("material")
+    if mat is not None:
+        rgba = materials.get(mat.get("name", ""), rgba)
+    return Shape(g.tag, size, xyz, rpy, rgba)
+
+
+def _link(el: ET.Element, materials: dict[str, tuple[float, float, float, float]]) -> UrdfLink:
+    link = UrdfLink(el.get("name", ""))
+    inertial = el.find("inertial")
+    if inertial is not None:
+        origin, mass, inertia = inertial.find("origin"), inertial.find("mass"), inertial.find("inertia")
+        link.mass = float(mass.get("value", "0")) if mass is not None else 0.0
+        link.com = _floats(None if origin is None else origin.get("xyz"))
+        if inertia is not None:
+            link.inertia = tuple(float(inertia.get(k, "0")) for k in ("ixx", "iyy", "izz"))
+    link.visuals = [_shape(v, materials) for v in el.findall("visual")]
+    link.collisions = [_shape(c, materials) for c in el.findall("collision")]
+    return link
+
+
+def _joint(el: ET.Element) -> UrdfJoint:
+    origin, axis, limit = el.find("origin"), el.find("axis"), el.find("limit")
+    parent, child = el.find("parent"), el.find("child")
+    if parent is None or child is None:
+        raise ValueError(f"URDF joint {el.get('name')!r} needs a parent and a child")
+    lim = {} if limit is None else limit.attrib
+    return UrdfJoint(
+        name=el.get("name", ""),
+        kind=el.get("type", "fixed"),
+        parent=parent.get("link", ""),
+        child=child.get("link", ""),
+        xyz=_floats(None if origin is None else origin.get("xyz")),
+        rpy=_floats(None if origin is None else origin.get("rpy")),
+        axis=(1.0, 0.0, 0.0) if axis is None else _floats(axis.get("xyz")),
+        lower=float(lim.get("lower", "0")),
+        upper=float(lim.get("upper", "0")),
+        effort=float(lim.get("effort", "0")),
+        velocity=float(lim.get("velocity", "0")),
+    )
+
+
+def parse_urdf(text: str) -> UrdfRobot:
+    """Parse URDF ``text``: links, joints in PyBullet's order (depth first, file order), the root."""
+    root = ET.fromstring(text)
+    materials: dict[str, tuple[float, float, float, float]] = {}
+    for m in root.findall("material"):
+        color = m.find("color")
+        if color is not None:
+            r, g, b, a = _floats(color.get("rgba"), 4)
+            materials[m.get("name", "")] = (r, g, b, a)
+    links = {lk.name: lk for lk in (_link(e, materials) for e in root.findall("link"))}
+    joints = [_joint(e) for e in root.findall("joint")]
+    children = {j.child for j in joints}
+    roots = [n for n in links if n not in children]
+    if len(roots) != 1:
+        raise ValueError(f"a URDF needs one root link, found {roots}")
+    ordered: list[UrdfJoint] = []
+
+    def visit(link: str) -> None:
+        for j in joints:
+            if j.parent == link:
+                ordered.append(j)
+                visit(j.child)
+
+    visit(roots[0])
+    return UrdfRobot(root.get("name", "robot"), roots[0], links, ordered)
+
+
+@dataclass(frozen=True)
+class PlacedRobot:
+    """A URDF robot as loaded into a world: its prefix, pose (position, quaternion w x y z), base."""
+
+    prefix: str
+    robot: UrdfRobot
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    fixed_base: bool
+    contact_bit: int
+
+
+def _fmt(v: Sequence[float]) -> str:
+    return " ".join(f"{float(x):.9g}" for x in v)
+
+
+def _geoms(body: ET.Element, link: UrdfLink, placed: PlacedRobot, name: str) -> None:
+    others = 0xFFFF & ~placed.contact_bit
+    for k, s in enumerate(link.collisions):
+        ET.SubElement(
+            body,
+            "geom",
+            name=f"{name}/c{k}",
+            type=s.kind,
+            size=_fmt(s.size),
+            pos=_fmt(s.xyz),
+            quat=_fmt(rpy_to_quat(s.rpy)),
+            group=str(COLLISION_GROUP),
+            contype=str(placed.contact_bit),
+            conaffinity=str(others),
+            friction=f"{FRICTION} 0.005 0.0001",
+            rgba="0.5 0.5 0.5 0.25",
+        )
+    for s in link.visuals:
+        ET.SubElement(
+            body,
+            "geom",
+            type=s.kind,
+            size=_fmt(s.size),
+            pos=_fmt(s.xyz),
+            quat=_fmt(rpy_to_quat(s.rpy)),
+            group="1",
+            contype="0",
+            conaffinity="0",
+            rgba=_fmt(s.rgba),
+        )
+
+
+def _body(parent: ET.Element, placed: PlacedRobot, link_name: str, sensors: list[tuple[str, str]]) -> None:
+    """Add the body of ``link_name`` (already created as ``parent``) and, recursively, its children."""
+    robot = placed.robot
+    for j in robot.joints:
+        if j.parent != link_name:
+            continue
+        name = f"{placed.prefix}/{j.child}"
+        child = ET.SubElement(parent, "body", name=name, pos=_fmt(j.xyz), quat=_fmt(rpy_to_quat(j.rpy)))
+        _inertial(child, robot.links[j.child])
+        if j.kind in _JOINT_KIND:
+            jname = f"{placed.prefix}/{j.name}"
+            attrs = {"name": jname, "type": _JOINT_KIND[j.kind], "axis": _fmt(j.axis)}
+            if j.kind != "continuous":
+                attrs.update(limited="true", range=f"{j.lower:.9g} {j.upper:.9g}")
+            ET.SubElement(child, "joint", **attrs)
+        elif j.kind == "fixed":
+            site = f"{placed.prefix}/{j.name}"
+            # at the child link's centre of mass: the point PyBullet reports a joint's reaction about
+            ET.SubElement(child, "site", name=site, pos=_fmt(robot.links[j.child].com), size="0.005")
+            sensors.append((site, f"{placed.prefix}/{j.name}"))
+        else:
+            raise ValueError(f"URDF joint type {j.kind!r} has no MJCF translation here")
+        _geoms(child, robot.links[j.child], placed, name)
+        _body(child, placed, j.child, sensors)
+
+
+def _inertial(body: ET.Element, link: UrdfLink) -> None:
+    if link.mass > 0:
+        inertia = tuple(max(v, 1e-9) for v in link.inertia)
+        ET.SubElement(body, "inertial", pos=_fmt(link.com), mass=f"{link.mass:.9g}", diaginertia=_fmt(inertia))
+
+
+def _motor(world: ET.Element, tendons: ET.Element, placed: PlacedRobot, joint: UrdfJoint) -> None:
+    """A velocity motor of ``joint``: a reference joint and a tendon whose dry friction ties them.
+
+    The reference joint (on a body of its own, hinged at its centre of mass so gravity
+    does not turn it) has an armature of :data:`REFERENCE_ARMATURE`: its velocity,
+    set to the motor's target, is not changed by the motor's bounded reaction.  The
+    tendon ``q - q_ref`` has a friction loss equal to the motor's force limit, a
+    constraint that holds the joint's velocity at the target up to that force.
+    """
+    name = f"{placed.prefix}/{joint.name}"
+    ref = ET.SubElement(world, "body", name=f"{name}/ref")
+    ET.SubElement(ref, "inertial", pos="0 0 0", mass="1", diaginertia="1 1 1")
+    ET.SubElement(
+        ref,
+        "joint",
+        name=f"{name}/ref",
+        type=_JOINT_KIND[joint.kind],
+        axis="0 0 1",
+        armature=f"{REFERENCE_ARMATURE:g}",
+    )
+    tendon = ET.SubElement(
+        tendons,
+        "fixed",
+        name=name,
+        frictionloss=f"{joint.effort:.9g}",
+        solreffriction=_fmt(MOTOR_SOLREF),
+        solimpfriction=_fmt(MOTOR_SOLIMP),
+    )
+    ET.SubElement(tendon, "joint", joint=name, coef="1")
+    ET.SubElement(tendon, "joint", joint=f"{name}/ref", coef="-1")
+
+
+def mjcf(placed: Sequence[PlacedRobot], *, time_step: float, gravity: Sequence[float] = (0.0, 0.0, -9.81)) -> str:
+    """The MJCF text of a world holding the ``placed`` robots (in load order).
+
+    Parameters
+    ----------
+    placed : sequence of PlacedRobot
+    time_step : float
+        Integration step, s (PyBullet's internal step).
+    gravity : sequence of 3 float
+        m/s², world frame.
+    """
+    root = ET.Element("mujoco", model="cogskills")
+    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
+    ET.SubElement(
+        root,
+        "option",
+        timestep=f"{time_step:.9g}",
+        gravity=_fmt(gravity),
+        integrator="implicitfast",
+        cone="elliptic",
+        # the motors' stiff friction constraints need a converged solve to hold their velocity
+        tolerance=f"{SOLVER_TOLERANCE:g}",
+        iterations="200",
+    )
+    world = ET.SubElement(root, "worldbody")
+    tendons = ET.SubElement(root, "tendon")
+    sensor_el = ET.SubElement(root, "sensor")
+    for p in placed:
+        sensors: list[tuple[str, str]] = []
+        name = f"{p.prefix}/{p.robot.root}"
+        base = ET.SubElement(world, "body", name=name, pos=_fmt(p.position), quat=_fmt(p.quaternion))
+        if not p.fixed_base:
+            ET.SubElement(base, "freejoint", name=f"{p.prefix}/base")
+        _inertial(base, p.robot.links[p.robot.root])
+        _geoms(base, p.robot.links[p.robot.root], p, name)
+        _body(base, p, p.robot.root, sensors)
+        for j in p.robot.joints:
+            if j.kind in _JOINT_KIND:
+                _motor(world, tendons, p, j)
+        for site, sname in sensors:
+            ET.SubElement(sensor_el, "force", name=f"{sname}/force", site=site)
+            ET.SubElement(sensor_el, "torque", name=f"{sname}/torque", site=site)
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
