@@ -1,7 +1,8 @@
 """PyBullet worlds for the I-AUV: a registry of tasks with explicit seeds.
 
-``scenarios.load(name, seed=..., **options)`` builds a registered scenario;
-``scenarios.names()`` lists them.  Scenario modules register themselves with
+``scenarios.load(name, seed=..., engine="pybullet", **options)`` builds a registered
+scenario; ``scenarios.names()`` lists them and ``scenarios.engines(name)`` the physics
+engines a scenario runs on (``"pybullet"``, and ``"mujoco"`` for the valve world).  Scenario modules register themselves with
 :func:`register` when imported; :func:`load` imports the known modules first.
 """
 
@@ -14,7 +15,7 @@ from typing import Any, TypeVar
 
 from cogskills.validation import ValidationError
 
-__all__ = ["load", "names", "register"]
+__all__ = ["ENGINES", "engines", "load", "names", "register"]
 
 
 def _import_pybullet_quietly() -> None:
@@ -37,20 +38,30 @@ def _import_pybullet_quietly() -> None:
 
 _import_pybullet_quietly()
 
-_REGISTRY: dict[str, Callable[..., Any]] = {}
+#: the physics engines a scenario may be built on (the first is the default)
+ENGINES: tuple[str, ...] = ("pybullet", "mujoco")
+_REGISTRY: dict[tuple[str, str], Callable[..., Any]] = {}
 #: modules that register scenarios (imported lazily by ``load`` and ``names``)
-_SCENARIO_MODULES: tuple[str, ...] = ("scenarios.valve", "scenarios.pick", "scenarios.pick_scene")
+_SCENARIO_MODULES: tuple[str, ...] = (
+    "scenarios.valve",
+    "scenarios.pick",
+    "scenarios.pick_scene",
+    "scenarios.mujoco_valve",
+)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-def register(name: str) -> Callable[[F], F]:
-    """Decorator: register a factory ``f(seed: int, **options)`` under ``name``."""
+def register(name: str, *, engine: str = "pybullet") -> Callable[[F], F]:
+    """Decorator: register a factory ``f(seed: int, **options)`` under ``name`` for ``engine``."""
+    if engine not in ENGINES:
+        raise ValidationError(f"engine: unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
 
     def deco(factory: F) -> F:
-        if name in _REGISTRY and _REGISTRY[name] is not factory:
-            raise ValueError(f"scenario {name!r} is already registered")
-        _REGISTRY[name] = factory
+        key = (name, engine)
+        if key in _REGISTRY and _REGISTRY[key] is not factory:
+            raise ValueError(f"scenario {name!r} is already registered for engine {engine!r}")
+        _REGISTRY[key] = factory
         return factory
 
     return deco
@@ -62,18 +73,30 @@ def _import_all() -> None:
 
 
 def names() -> tuple[str, ...]:
-    """Names of every registered scenario, sorted."""
+    """Names of every registered scenario (on any engine), sorted."""
     _import_all()
-    return tuple(sorted(_REGISTRY))
+    return tuple(sorted({name for name, _ in _REGISTRY}))
 
 
-def load(name: str, *, seed: int, **options: Any) -> Any:
-    """Build scenario ``name`` with an explicit ``seed`` (no global random state)."""
+def engines(name: str) -> tuple[str, ...]:
+    """The engines scenario ``name`` is registered for, in :data:`ENGINES` order."""
     _import_all()
-    try:
-        factory = _REGISTRY[name]
-    except KeyError:
+    return tuple(e for e in ENGINES if (name, e) in _REGISTRY)
+
+
+def load(name: str, *, seed: int, engine: str = "pybullet", **options: Any) -> Any:
+    """Build scenario ``name`` with an explicit ``seed`` (no global random state) on ``engine``.
+
+    ``engine="mujoco"`` needs the optional ``mujoco`` package (``pip install 'cogskills[mujoco]'``).
+    """
+    _import_all()
+    if engine not in ENGINES:
+        raise ValidationError(f"engine: unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
+    available = engines(name)
+    if not available:
+        raise ValidationError(f"unknown scenario {name!r}; expected one of {', '.join(names()) or '(none)'}")
+    if engine not in available:
         raise ValidationError(
-            f"unknown scenario {name!r}; expected one of {', '.join(sorted(_REGISTRY)) or '(none)'}"
-        ) from None
-    return factory(seed=seed, **options)
+            f"engine: scenario {name!r} has no {engine!r} world; expected one of {', '.join(available)}"
+        )
+    return _REGISTRY[(name, engine)](seed=seed, **options)

@@ -124,7 +124,7 @@ class ValveTurning(Scenario):
         self.slip_offset, self.slip_angle, self.grip_torque = slip_offset, slip_angle, grip_torque
         self.coupling_stiffness = 40.0
         self.current = self._make_current(current, current_direction, gust_std)
-        self.pb = BulletClient(gui=gui)
+        self.pb = self._make_client(gui)
         self.panel = self.pb.loadURDF(str(urdf_path("panel")), [0.0, 0.0, 0.0], useFixedBase=True, flags=2)
         names = {self.pb.getJointInfo(self.panel, i)[1].decode(): i for i in range(self.pb.getNumJoints(self.panel))}
         self.valve_joints = [names[f"valve{i}_joint"] for i in range(len(VALVE_LAYOUT))]
@@ -157,6 +157,10 @@ class ValveTurning(Scenario):
         self.reset(self.seed)
 
     # ------------------------------------------------------------ set-up
+    def _make_client(self, gui: bool) -> Any:
+        """The simulation this world lives in: PyBullet (another engine's world overrides this)."""
+        return BulletClient(gui=gui)
+
     @staticmethod
     def _make_current(current: Any, direction: Sequence[float], gust_std: float) -> WaterCurrent:
         if isinstance(current, WaterCurrent):

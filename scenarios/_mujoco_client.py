@@ -1,0 +1,578 @@
+"""A MuJoCo simulation that answers the PyBullet calls the I-AUV and the valve world make.
+
+The robot (:class:`~scenarios.iauv.IAUV`: its arm, hydrodynamics, navigation,
+F/T sensor, laser and detector) and the valve world's rules talk to their
+simulation through a small set of PyBullet calls.  :class:`MujocoClient`
+implements exactly that set on a MuJoCo model generated from the same URDF
+files (:mod:`scenarios._mjcf`), so the same robot code runs on either
+engine, as Santos et al. run one set of skills against the simulator and
+the vehicle through one interface.  Each call keeps PyBullet's meaning:
+
+* ``loadURDF`` adds a robot and recompiles the model (the state of the
+  robots already loaded is kept); link ``-1`` is a robot's base, link
+  ``i`` the child link of its ``i``-th joint;
+* ``step`` integrates ``substeps`` MuJoCo steps of ``time_step`` under the
+  external forces and torques applied since the previous call (PyBullet's
+  zero-order hold), then clears them;
+* a velocity motor (``setJointMotorControl*`` in velocity mode) with target
+  ``v`` and force limit ``F`` is a constraint, as PyBullet's: the joint's
+  motor tendon (:func:`scenarios._mjcf._motor`) gets the dry friction ``F``
+  and its reference joint the velocity ``v``, so the joint is held at ``v``
+  up to ``F`` (a valve's friction is the motor held at zero);
+* ``getJointState`` of a fixed joint reads the force and torque sensors at its
+  child link's centre of mass, the reaction PyBullet reports (same sign: the
+  child's subtree on its parent);
+* ``rayTestBatch`` casts against collision shapes only; ``getAABB`` bounds a
+  link's collision shapes exactly (PyBullet pads its boxes by a collision margin).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cogskills.validation import ValidationError
+
+from ._mjcf import COLLISION_GROUP, FRICTION, PlacedRobot, UrdfRobot, mjcf, parse_urdf
+
+__all__ = ["MujocoClient", "mujoco_available"]
+
+_VELOCITY_CONTROL = 0
+_WORLD_FRAME = 2
+_INERTIA_FROM_FILE = 2
+_JOINT_TYPE = {"revolute": 0, "continuous": 0, "prismatic": 1, "fixed": 4}
+
+
+def mujoco_available() -> bool:
+    """Whether the ``mujoco`` package can be imported."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _xyzw(wxyz: ArrayLike) -> tuple[float, float, float, float]:
+    w, x, y, z = np.asarray(wxyz, float).tolist()
+    return (x, y, z, w)
+
+
+def _wxyz(xyzw: ArrayLike) -> NDArray[np.float64]:
+    q = np.asarray(xyzw, float)
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+@dataclass
+class _Loaded:
+    """One loaded robot and where its parts sit in the compiled model."""
+
+    placed: PlacedRobot
+    base: int = -1
+    qadr: int = -1  # the free joint's qpos address (-1: fixed base)
+    dadr: int = -1  # its dof address
+    links: list[int] = field(default_factory=list)  # MuJoCo body of each joint's child link
+    joint_q: list[int] = field(default_factory=list)  # qpos address per joint (-1 fixed)
+    joint_d: list[int] = field(default_factory=list)  # dof address per joint (-1 fixed)
+    tendons: list[int] = field(default_factory=list)  # motor tendon per joint (-1 fixed)
+    refs: list[int] = field(default_factory=list)  # dof of the motor's reference joint (-1 fixed)
+    sensors: list[int] = field(default_factory=list)  # sensordata address of force then torque (-1)
+
+    @property
+    def robot(self) -> UrdfRobot:
+        return self.placed.robot
+
+
+class MujocoClient:
+    """One MuJoCo model and its data, behind PyBullet's calls (see the module docstring).
+
+    Parameters
+    ----------
+    time_step : float
+        MuJoCo's integration step, s (PyBullet's internal step, 1/240).
+    substeps : int
+        Integration steps per :meth:`step` (forces applied before a call act
+        over all of them, so the hydrodynamics run at ``1 / (time_step * substeps)`` Hz).
+    """
+
+    gui = False
+
+    def __init__(self, *, time_step: float = 1.0 / 240.0, substeps: int = 4) -> None:
+        if not time_step > 0 or not math.isfinite(time_step):
+            raise ValidationError(f"Expected a positive time_step in seconds, got {time_step!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ValidationError(f"Expected substeps as an integer >= 1, got {substeps!r}")
+        try:
+            import mujoco
+        except ImportError as exc:  # pragma: no cover - exercised without the extra only
+            raise ValidationError("engine='mujoco' needs the mujoco package: pip install 'cogskills[mujoco]'") from exc
+        self._mj = mujoco
+        self.time_step = float(time_step)
+        self.substeps = int(substeps)
+        self._gravity = (0.0, 0.0, -9.81)
+        self._bodies: list[_Loaded] = []
+        self.model: Any = None
+        self.data: Any = None
+        self._scratch: Any = None
+        self._xfrc: NDArray[np.float64] = np.zeros((0, 6))
+        self._motor_tau: NDArray[np.float64] | None = None
+        self._geom_owner: NDArray[np.int64] = np.zeros((0, 2), dtype=np.int64)
+        self._ray_groups = np.zeros(6, dtype=np.uint8)
+        self._ray_groups[COLLISION_GROUP] = 1
+        self._geom_id = np.zeros(1, dtype=np.int32)
+
+    # ------------------------------------------------------------ model
+    @property
+    def step_duration(self) -> float:
+        """Simulated seconds advanced by one :meth:`step`."""
+        return self.time_step * self.substeps
+
+    def motor_force(self, force: float) -> float:
+        """The ``force=`` of a motor command for a real limit of ``force`` (MuJoCo's limits are real)."""
+        return float(force)
+
+    def mjcf(self) -> str:
+        """The MJCF text of the world as loaded so far."""
+        return mjcf([b.placed for b in self._bodies], time_step=self.time_step, gravity=self._gravity)
+
+    def loadURDF(
+        self,
+        fileName: str,
+        basePosition: Sequence[float] = (0.0, 0.0, 0.0),
+        baseOrientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        useFixedBase: bool = False,
+        flags: int = 0,
+    ) -> int:
+        """Add the robot of the URDF file; its unique id (0, 1, ... in load order)."""
+        if not flags & _INERTIA_FROM_FILE:
+            raise ValidationError("loadURDF flags: the MuJoCo world reads inertia from the file; pass flags=2")
+        uid = len(self._bodies)
+        if uid >= 16:
+            raise ValidationError("loadURDF: at most 16 robots in one MuJoCo world (one contact bit each)")
+        placed = PlacedRobot(
+            prefix=f"b{uid}",
+            robot=parse_urdf(Path(fileName).read_text(encoding="utf-8")),
+            position=(float(basePosition[0]), float(basePosition[1]), float(basePosition[2])),
+            quaternion=tuple(float(v) for v in _wxyz(baseOrientation)),  # type: ignore[arg-type]
+            fixed_base=bool(useFixedBase),
+            contact_bit=1 << uid,
+        )
+        self._bodies.append(_Loaded(placed))
+        self._compile()
+        return uid
+
+    def _compile(self) -> None:
+        mj = self._mj
+        saved: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        if self.model is not None:
+            for j in range(self.model.njnt):
+                qa, da = self.model.jnt_qposadr[j], self.model.jnt_dofadr[j]
+                nq, nd = (7, 6) if self.model.jnt_type[j] == mj.mjtJoint.mjJNT_FREE else (1, 1)
+                saved[mj.mj_id2name(self.model, mj.mjtObj.mjOBJ_JOINT, j)] = (
+                    self.data.qpos[qa : qa + nq].copy(),
+                    self.data.qvel[da : da + nd].copy(),
+                )
+            friction = self.model.tendon_frictionloss.copy()
+        model = mj.MjModel.from_xml_string(self.mjcf())
+        data = mj.MjData(model)
+        for name, (q, v) in saved.items():
+            j = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, name)
+            data.qpos[model.jnt_qposadr[j] : model.jnt_qposadr[j] + len(q)] = q
+            data.qvel[model.jnt_dofadr[j] : model.jnt_dofadr[j] + len(v)] = v
+        if saved:
+            # the robots loaded earlier come first in the model: their motor tendons keep their indices
+            model.tendon_frictionloss[: len(friction)] = friction
+        self.model, self.data, self._scratch = model, data, mj.MjData(model)
+        self._xfrc = np.zeros((model.nbody, 6))
+        self._motor_tau = None
+        self._index()
+        mj.mj_forward(model, data)
+
+    def _index(self) -> None:
+        mj, m = self._mj, self.model
+        owner = np.full((m.ngeom, 2), -1, dtype=np.int64)
+        for uid, b in enumerate(self._bodies):
+            p = b.placed.prefix
+            b.base = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, f"{p}/{b.robot.root}")
+            owner[m.geom_bodyid == b.base] = (uid, -1)
+            if not b.placed.fixed_base:
+                j = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, f"{p}/base")
+                b.qadr, b.dadr = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+            b.links, b.joint_q, b.joint_d, b.tendons, b.refs, b.sensors = [], [], [], [], [], []
+            for k, jt in enumerate(b.robot.joints):
+                body = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, f"{p}/{jt.child}")
+                b.links.append(body)
+                owner[m.geom_bodyid == body] = (uid, k)
+                j = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, f"{p}/{jt.name}")
+                b.joint_q.append(int(m.jnt_qposadr[j]) if j >= 0 else -1)
+                b.joint_d.append(int(m.jnt_dofadr[j]) if j >= 0 else -1)
+                b.tendons.append(mj.mj_name2id(m, mj.mjtObj.mjOBJ_TENDON, f"{p}/{jt.name}"))
+                r = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, f"{p}/{jt.name}/ref")
+                b.refs.append(int(m.jnt_dofadr[r]) if r >= 0 else -1)
+                s = mj.mj_name2id(m, mj.mjtObj.mjOBJ_SENSOR, f"{p}/{jt.name}/force")
+                b.sensors.append(int(m.sensor_adr[s]) if s >= 0 else -1)
+        self._geom_owner = owner
+
+    def _robot(self, uid: int) -> _Loaded:
+        if self.model is None:
+            raise RuntimeError("this MuJoCo client is closed or empty")
+        if not 0 <= int(uid) < len(self._bodies):
+            raise ValidationError(f"unknown body id {uid!r}; loaded: 0..{len(self._bodies) - 1}")
+        return self._bodies[int(uid)]
+
+    def _link_body(self, uid: int, link: int) -> int:
+        b = self._robot(uid)
+        return b.base if link < 0 else b.links[link]
+
+    # ------------------------------------------------------------ descriptions
+    def getNumJoints(self, bodyUniqueId: int) -> int:
+        """Number of joints (links besides the base) of a robot."""
+        return len(self._robot(bodyUniqueId).robot.joints)
+
+    def getJointInfo(self, bodyUniqueId: int, jointIndex: int) -> tuple[Any, ...]:
+        """PyBullet's joint-information tuple (name and link name as bytes, type 0/1/4, limits ...)."""
+        b = self._robot(bodyUniqueId)
+        j = b.robot.joints[jointIndex]
+        parent = next((k for k, o in enumerate(b.robot.joints) if o.child == j.parent), -1)
+        return (
+            jointIndex,
+            j.name.encode(),
+            _JOINT_TYPE[j.kind],
+            b.joint_q[jointIndex],
+            b.joint_d[jointIndex],
+            0,
+            0.0,
+            0.0,
+            j.lower,
+            j.upper,
+            j.effort,
+            j.velocity,
+            j.child.encode(),
+            j.axis,
+            j.xyz,
+            _xyzw(self._mj_quat(j.rpy)),
+            parent,
+        )
+
+    @staticmethod
+    def _mj_quat(rpy: Sequence[float]) -> NDArray[np.float64]:
+        from ._mjcf import rpy_to_quat
+
+        return rpy_to_quat(rpy)
+
+    def getDynamicsInfo(self, bodyUniqueId: int, linkIndex: int) -> tuple[Any, ...]:
+        """``(mass, lateral friction, local inertia diagonal, inertial position, inertial orientation, ...)``."""
+        b = self._robot(bodyUniqueId)
+        name = b.robot.root if linkIndex < 0 else b.robot.joints[linkIndex].child
+        lk = b.robot.links[name]
+        return (lk.mass, FRICTION, lk.inertia, lk.com, (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, 0.0, -1.0, -1.0, 2, 0.0)
+
+    def changeDynamics(self, bodyUniqueId: int, linkIndex: int, **options: float) -> None:
+        """Accept zero velocity damping (MuJoCo's bodies have none); anything else is not translated."""
+        self._robot(bodyUniqueId)
+        for key, value in options.items():
+            if key not in ("linearDamping", "angularDamping") or float(value) != 0.0:
+                raise ValidationError(f"changeDynamics {key}={value!r} has no MuJoCo translation here")
+
+    def enableJointForceTorqueSensor(self, bodyUniqueId: int, jointIndex: int, enableSensor: bool = True) -> None:
+        """The sensor of a fixed joint is always on (generated in the MJCF)."""
+        if self._robot(bodyUniqueId).sensors[jointIndex] < 0:
+            raise ValidationError(f"joint {jointIndex} has no force/torque sensor (fixed joints only)")
+
+    def setGravity(self, x: float, y: float, z: float) -> None:
+        """Gravity, m/s², world frame."""
+        self._gravity = (float(x), float(y), float(z))
+        if self.model is not None:
+            self.model.opt.gravity[:] = self._gravity
+
+    @staticmethod
+    def getQuaternionFromEuler(euler: Sequence[float]) -> tuple[float, float, float, float]:
+        """``(x, y, z, w)`` of roll-pitch-yaw (``Rz Ry Rx``), as PyBullet."""
+        from ._mjcf import rpy_to_quat
+
+        return _xyzw(rpy_to_quat(euler))
+
+    # ------------------------------------------------------------ state
+    def getBasePositionAndOrientation(self, bodyUniqueId: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Base position and orientation ``(x, y, z, w)`` (the bases' inertial origins are their frames)."""
+        b = self._robot(bodyUniqueId)
+        d = self.data
+        if b.qadr >= 0:
+            q = d.qpos[b.qadr : b.qadr + 7]
+            return (float(q[0]), float(q[1]), float(q[2])), _xyzw(q[3:7])
+        return tuple(float(v) for v in d.xpos[b.base]), _xyzw(d.xquat[b.base])
+
+    def getBaseVelocity(self, bodyUniqueId: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Base linear and angular velocity, world frame."""
+        b = self._robot(bodyUniqueId)
+        if b.dadr < 0:
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        v = self.data.qvel[b.dadr : b.dadr + 6]
+        rot = self.data.xmat[b.base].reshape(3, 3)
+        return tuple(v[:3].tolist()), tuple((rot @ v[3:]).tolist())
+
+    def resetBasePositionAndOrientation(
+        self, bodyUniqueId: int, posObj: Sequence[float], ornObj: Sequence[float]
+    ) -> None:
+        """Teleport a floating base."""
+        b = self._robot(bodyUniqueId)
+        if b.qadr < 0:
+            raise ValidationError("resetBasePositionAndOrientation: the MuJoCo world moves floating bases only")
+        self.data.qpos[b.qadr : b.qadr + 3] = posObj
+        self.data.qpos[b.qadr + 3 : b.qadr + 7] = _wxyz(ornObj)
+        self._mj.mj_forward(self.model, self.data)
+
+    def resetBaseVelocity(
+        self, objectUniqueId: int, linearVelocity: Sequence[float], angularVelocity: Sequence[float]
+    ) -> None:
+        """Set a floating base's world linear and angular velocity."""
+        b = self._robot(objectUniqueId)
+        if b.dadr < 0:
+            return
+        rot = self.data.xmat[b.base].reshape(3, 3)
+        self.data.qvel[b.dadr : b.dadr + 3] = linearVelocity
+        self.data.qvel[b.dadr + 3 : b.dadr + 6] = rot.T @ np.asarray(angularVelocity, float)
+        self._mj.mj_forward(self.model, self.data)
+
+    def resetJointState(
+        self, bodyUniqueId: int, jointIndex: int, targetValue: float, targetVelocity: float = 0.0
+    ) -> None:
+        """Teleport one joint."""
+        b = self._robot(bodyUniqueId)
+        if b.joint_q[jointIndex] < 0:
+            raise ValidationError(f"resetJointState: joint {jointIndex} is fixed")
+        self.data.qpos[b.joint_q[jointIndex]] = targetValue
+        self.data.qvel[b.joint_d[jointIndex]] = targetVelocity
+        self._mj.mj_forward(self.model, self.data)
+
+    def getJointState(self, bodyUniqueId: int, jointIndex: int) -> tuple[Any, ...]:
+        """``(position, velocity, reaction wrench (6,), motor torque)``; the wrench is read at fixed joints."""
+        b = self._robot(bodyUniqueId)
+        d = self.data
+        if b.joint_q[jointIndex] < 0:
+            s = b.sensors[jointIndex]
+            wrench = (0.0,) * 6 if s < 0 else tuple(float(v) for v in d.sensordata[s : s + 6])
+            return 0.0, 0.0, wrench, 0.0
+        t = b.tendons[jointIndex]
+        torque = float(self._motor_torques()[t]) if t >= 0 else 0.0
+        return float(d.qpos[b.joint_q[jointIndex]]), float(d.qvel[b.joint_d[jointIndex]]), (0.0,) * 6, torque
+
+    def _motor_torques(self) -> NDArray[np.float64]:
+        """The force each motor's friction constraint applied on its joint in the last step, (ntendon,)."""
+        if self._motor_tau is None:
+            d = self.data
+            tau = np.zeros(self.model.ntendon)
+            mask = d.efc_type[: d.nefc] == self._mj.mjtConstraint.mjCNSTR_FRICTION_TENDON
+            np.add.at(tau, d.efc_id[: d.nefc][mask], d.efc_force[: d.nefc][mask])
+            self._motor_tau = tau
+        return self._motor_tau
+
+    def getJointStates(self, bodyUniqueId: int, jointIndices: Sequence[int]) -> list[tuple[Any, ...]]:
+        """:meth:`getJointState` of each joint."""
+        return [self.getJointState(bodyUniqueId, j) for j in jointIndices]
+
+    def getLinkState(self, bodyUniqueId: int, linkIndex: int, computeForwardKinematics: int = 1) -> tuple[Any, ...]:
+        """``(COM position, orientation, local COM, local orientation, frame position, frame orientation)``.
+
+        The links' inertial frames are not rotated in the shipped files, so the COM
+        orientation is the link frame's.
+        """
+        body = self._link_body(bodyUniqueId, linkIndex)
+        d = self.data
+        quat = _xyzw(d.xquat[body])
+        com, local = tuple(d.xipos[body].tolist()), tuple(self.model.body_ipos[body].tolist())
+        return com, quat, local, (0.0, 0.0, 0.0, 1.0), tuple(d.xpos[body].tolist()), quat
+
+    def getLinkStates(self, bodyUniqueId: int, linkIndices: Sequence[int]) -> list[tuple[Any, ...]]:
+        """:meth:`getLinkState` of each link."""
+        return [self.getLinkState(bodyUniqueId, k) for k in linkIndices]
+
+    # ------------------------------------------------------------ control
+    def setJointMotorControl2(
+        self,
+        bodyUniqueId: int,
+        jointIndex: int,
+        controlMode: int,
+        targetVelocity: float = 0.0,
+        force: float = 0.0,
+        **unused: Any,
+    ) -> None:
+        """A velocity motor on one joint (see the module docstring)."""
+        self.setJointMotorControlArray(bodyUniqueId, [jointIndex], controlMode, [targetVelocity], [force], **unused)
+
+    def setJointMotorControlArray(
+        self,
+        bodyUniqueId: int,
+        jointIndices: Sequence[int],
+        controlMode: int,
+        targetVelocities: Sequence[float] | None = None,
+        forces: Sequence[float] | None = None,
+        **unused: Any,
+    ) -> None:
+        """Velocity motors on several joints: targets (rad/s or m/s) and force limits (N m or N)."""
+        if controlMode != _VELOCITY_CONTROL or unused:
+            raise ValidationError("the MuJoCo world drives joints in velocity mode only (targetVelocities, forces)")
+        b = self._robot(bodyUniqueId)
+        m, d = self.model, self.data
+        n = len(jointIndices)
+        vels = [0.0] * n if targetVelocities is None else list(targetVelocities)
+        limits = [0.0] * n if forces is None else list(forces)
+        for j, v, f in zip(jointIndices, vels, limits):
+            if b.tendons[j] < 0:
+                raise ValidationError(f"joint {j} is fixed: it takes no motor")
+            m.tendon_frictionloss[b.tendons[j]] = abs(float(f))
+            d.qvel[b.refs[j]] = float(v)
+
+    def applyExternalForce(
+        self, objectUniqueId: int, linkIndex: int, forceObj: Sequence[float], posObj: Sequence[float], flags: int
+    ) -> None:
+        """A world-frame force at a world point, held over the next :meth:`step`."""
+        if flags != _WORLD_FRAME:
+            raise ValidationError("applyExternalForce: the MuJoCo world takes world-frame forces (flags=2)")
+        body = self._link_body(objectUniqueId, linkIndex)
+        fx, fy, fz = (float(v) for v in forceObj)
+        com = self.data.xipos[body]
+        ax, ay, az = (float(posObj[0]) - com[0], float(posObj[1]) - com[1], float(posObj[2]) - com[2])
+        row = self._xfrc[body]
+        row[0] += fx
+        row[1] += fy
+        row[2] += fz
+        row[3] += ay * fz - az * fy
+        row[4] += az * fx - ax * fz
+        row[5] += ax * fy - ay * fx
+
+    def applyExternalTorque(self, objectUniqueId: int, linkIndex: int, torqueObj: Sequence[float], flags: int) -> None:
+        """A world-frame torque, held over the next :meth:`step`."""
+        if flags != _WORLD_FRAME:
+            raise ValidationError("applyExternalTorque: the MuJoCo world takes world-frame torques (flags=2)")
+        self._xfrc[self._link_body(objectUniqueId, linkIndex), 3:] += np.asarray(torqueObj, float)
+
+    def step(self) -> None:
+        """Integrate ``substeps`` steps under the applied forces, then clear them."""
+        mj, m, d = self._mj, self.model, self.data
+        d.xfrc_applied[:] = self._xfrc
+        mj.mj_step(m, d, self.substeps)
+        d.xfrc_applied[:] = 0.0
+        self._xfrc[:] = 0.0
+        # mj_step leaves the frames of the state before its last integration: bring them to the new state
+        self._motor_tau = None
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+
+    stepSimulation = step
+
+    # ------------------------------------------------------------ queries
+    def calculateJacobian(
+        self,
+        bodyUniqueId: int,
+        linkIndex: int,
+        localPosition: Sequence[float],
+        objPositions: Sequence[float],
+        objVelocities: Sequence[float],
+        objAccelerations: Sequence[float],
+    ) -> tuple[list[list[float]], list[list[float]]]:
+        """Linear and angular Jacobians of a point of a link (its COM frame) at the joint positions given.
+
+        Columns as PyBullet's: six for a floating base, then one per movable joint in index order,
+        in the base frame.
+        """
+        mj, m = self._mj, self.model
+        b = self._robot(bodyUniqueId)
+        s = self._scratch
+        s.qpos[:] = self.data.qpos
+        movable = [k for k, q in enumerate(b.joint_q) if q >= 0]
+        if len(objPositions) != len(movable):
+            raise ValidationError(
+                f"calculateJacobian: expected {len(movable)} joint positions, got {len(objPositions)}"
+            )
+        for k, q in zip(movable, objPositions):
+            s.qpos[b.joint_q[k]] = q
+        mj.mj_kinematics(m, s)
+        mj.mj_comPos(m, s)
+        body = self._link_body(bodyUniqueId, linkIndex)
+        point = s.xipos[body] + s.ximat[body].reshape(3, 3) @ np.asarray(localPosition, float)
+        jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        mj.mj_jac(m, s, jp, jr, point, body)
+        cols = [b.joint_d[k] for k in movable]
+        rot = s.xmat[b.base].reshape(3, 3)
+        if b.dadr >= 0:
+            cols = list(range(b.dadr, b.dadr + 6)) + cols
+        return (rot.T @ jp[:, cols]).tolist(), (rot.T @ jr[:, cols]).tolist()
+
+    def getContactPoints(
+        self, bodyA: int = -1, bodyB: int = -1, linkIndexA: int = -2, linkIndexB: int = -2
+    ) -> list[tuple[Any, ...]]:
+        """Contacts of the last step between robot ``bodyA`` (link ``linkIndexA``, -2 any) and ``bodyB``."""
+        d = self.data
+        out: list[tuple[Any, ...]] = []
+        if d.ncon == 0:
+            return out
+        contacts = d.contact
+        geoms = contacts.geom[: d.ncon]
+        for first, second, sign in ((0, 1, 1.0), (1, 0, -1.0)):
+            a, b = self._geom_owner[geoms[:, first]], self._geom_owner[geoms[:, second]]
+            keep = np.ones(len(geoms), dtype=bool)
+            for col, own, want in ((0, a, bodyA), (0, b, bodyB), (1, a, linkIndexA), (1, b, linkIndexB)):
+                if (col == 0 and want >= 0) or (col == 1 and want != -2):
+                    keep &= own[:, col] == want
+            if first == 1 and bodyA == bodyB:
+                keep &= False  # one body with itself: each contact was taken in the first order
+            for k in np.flatnonzero(keep):
+                pos = tuple(contacts.pos[k].tolist())
+                normal = tuple((sign * contacts.frame[k, :3]).tolist())
+                ua, la, ub, lb = int(a[k, 0]), int(a[k, 1]), int(b[k, 0]), int(b[k, 1])
+                out.append((0, ua, ub, la, lb, pos, pos, normal, float(contacts.dist[k]), 0.0))
+        return out
+
+    def rayTestBatch(
+        self, rayFromPositions: Sequence[Sequence[float]], rayToPositions: Sequence[Sequence[float]]
+    ) -> list[tuple[Any, ...]]:
+        """First collision shape on each segment: ``(body, link, hit fraction, hit position, normal)``."""
+        mj, m, d = self._mj, self.model, self.data
+        out: list[tuple[Any, ...]] = []
+        normal = np.zeros(3)
+        for start, end in zip(rayFromPositions, rayToPositions):
+            p = np.asarray(start, float)
+            vec = np.asarray(end, float) - p
+            frac = mj.mj_ray(m, d, p, vec, self._ray_groups, 1, -1, self._geom_id, normal)
+            if frac < 0 or frac > 1:
+                out.append((-1, -1, 1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+                continue
+            uid, link = self._geom_owner[int(self._geom_id[0])]
+            hit = tuple(float(v) for v in p + frac * vec)
+            out.append((int(uid), int(link), float(frac), hit, tuple(float(v) for v in normal)))
+        return out
+
+    def getAABB(self, bodyUniqueId: int, linkIndex: int = -1) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """World bounding box of a link's collision shapes."""
+        m, d = self.model, self.data
+        body = self._link_body(bodyUniqueId, linkIndex)
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        for g in np.flatnonzero((m.geom_bodyid == body) & (m.geom_group == COLLISION_GROUP)):
+            centre, half = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
+            corners = (centre + signs * half) @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+            lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
+        if not np.all(np.isfinite(lo)):
+            centre = d.xpos[body]
+            lo, hi = centre.copy(), centre.copy()
+        return tuple(float(v) for v in lo), tuple(float(v) for v in hi)
+
+    # ------------------------------------------------------------ life cycle
+    def removeBody(self, bodyUniqueId: int) -> None:
+        """Robots stay in a compiled MuJoCo model until :meth:`close` (a no-op, as the world closes next)."""
+
+    def close(self) -> None:
+        """Release the model and its data (idempotent)."""
+        self.model = self.data = self._scratch = None
+
+    def __enter__(self) -> MujocoClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,71 @@
+"""The valve-turning world in MuJoCo: the same world, robot and rules as :class:`~scenarios.valve.ValveTurning`.
+
+``scenarios.load("valve_turning", seed=..., engine="mujoco")`` builds it.  Only
+the physics engine changes: the model is generated from the shipped URDF
+files (:mod:`scenarios._mjcf`), and :class:`~scenarios._mujoco_client.MujocoClient`
+answers the simulation calls of the unchanged robot
+(:class:`~scenarios.iauv.IAUV`) and world logic.  What is therefore the same
+in both engines, by construction:
+
+* the vehicle's hydrodynamics, buoyancy, thrusters and velocity controller
+  (:class:`~scenarios.vehicle.Hydrodynamics`, applied as external forces:
+  ``xfrc_applied``), the water current and the robot's believed vehicle model;
+* the arm's Cartesian control, the sensors and their noise
+  (:class:`~scenarios.sensors.SensorNoise`: navigation filter, encoders, F/T,
+  detector, laser), the observations;
+* the valve's grip rule, success, collision and status.
+
+What differs is the engine's own physics: rigid-body integration (MuJoCo's
+implicit-in-velocity integrator at the same 240 Hz), soft contacts instead of
+PyBullet's impulses, dry joint friction (``frictionloss``) for a valve's
+friction instead of a zero-velocity motor, and a stiff velocity actuator for
+an arm joint's velocity motor.  ``docs/engines.md`` gives the measured figures.
+
+MuJoCo's own fluid model is not used: it derives drag and added mass from
+the bodies' equivalent ellipsoids, which would give a different vehicle in
+each engine, while the project's model keeps the identified damping that the
+robot's believed model (:mod:`scenarios.vehicle_model`) is drawn from.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from cogskills.validation import ValidationError
+
+from . import register
+from ._mujoco_client import MujocoClient
+from .valve import ValveTurning
+
+__all__ = ["MujocoValveTurning"]
+
+
+class MujocoValveTurning(ValveTurning):
+    """:class:`~scenarios.valve.ValveTurning` simulated by MuJoCo (same parameters, same behaviour).
+
+    Parameters
+    ----------
+    seed : int
+    **options
+        As :class:`~scenarios.valve.ValveTurning`; ``gui`` must be False (the
+        MuJoCo world is headless).
+    """
+
+    engine = "mujoco"
+    pb: Any
+
+    def _make_client(self, gui: bool) -> MujocoClient:
+        if gui:
+            raise ValidationError("gui: the MuJoCo valve world is headless; pass gui=False")
+        return MujocoClient()
+
+    def snapshot(self, path: str | os.PathLike[str], **camera: Any) -> Path:
+        """Not available in the MuJoCo world (it has no headless renderer here)."""
+        raise ValidationError("snapshot: the MuJoCo valve world does not render; use engine='pybullet'")
+
+
+@register("valve_turning", engine="mujoco")
+def _make(seed: int, **options: Any) -> MujocoValveTurning:
+    return MujocoValveTurning(seed, **options)
