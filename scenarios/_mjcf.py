@@ -238,7 +238,7 @@ class PlacedRobot:
     contact_bit: int
 
 
-def _fmt(v: Sequence[float]) -> str:
+def _fmt(v: Sequence[float] | NDArray[np.float64]) -> str:
     return " ".join(f"{float(x):.9g}" for x in v)
 
 
@@ -288,7 +288,7 @@ def _body(parent: ET.Element, placed: PlacedRobot, link_name: str, sensors: list
             attrs = {"name": jname, "type": _JOINT_KIND[j.kind], "axis": _fmt(j.axis)}
             if j.kind != "continuous":
                 attrs.update(limited="true", range=f"{j.lower:.9g} {j.upper:.9g}")
-            ET.SubElement(child, "joint", **attrs)
+            ET.SubElement(child, "joint", attrib=attrs)
         elif j.kind == "fixed":
             site = f"{placed.prefix}/{j.name}"
             # at the child link's centre of mass: the point PyBullet reports a joint's reaction about

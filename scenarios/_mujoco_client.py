@@ -239,6 +239,8 @@ class MujocoClient:
         b = self._robot(bodyUniqueId)
         j = b.robot.joints[jointIndex]
         parent = next((k for k, o in enumerate(b.robot.joints) if o.child == j.parent), -1)
+        # PyBullet's limits of a joint without any: lower 0, upper -1
+        lower, upper = (0.0, -1.0) if j.kind == "fixed" else (j.lower, j.upper)
         return (
             jointIndex,
             j.name.encode(),
@@ -248,8 +250,8 @@ class MujocoClient:
             0,
             0.0,
             0.0,
-            j.lower,
-            j.upper,
+            lower,
+            upper,
             j.effort,
             j.velocity,
             j.child.encode(),
