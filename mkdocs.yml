@@ -118,6 +118,7 @@ nav:
       - Skill memory: memory.md
       - Interpretation: interpretation.md
       - Simulated I-AUV and valve world: scenarios.md
+      - "Physics engines: PyBullet and MuJoCo": engines.md
       - Pick world: pick.md
       - "Open scenes: tracks": tracks.md
       - Autonomy: autonomy.md
