@@ -327,7 +327,7 @@ class MujocoClient:
             raise ValidationError("resetBasePositionAndOrientation: the MuJoCo world moves floating bases only")
         self.data.qpos[b.qadr : b.qadr + 3] = posObj
         self.data.qpos[b.qadr + 3 : b.qadr + 7] = _wxyz(ornObj)
-        self._mj.mj_forward(self.model, self.data)
+        self._teleported()
 
     def resetBaseVelocity(
         self, objectUniqueId: int, linearVelocity: Sequence[float], angularVelocity: Sequence[float]
@@ -339,7 +339,7 @@ class MujocoClient:
         rot = self.data.xmat[b.base].reshape(3, 3)
         self.data.qvel[b.dadr : b.dadr + 3] = linearVelocity
         self.data.qvel[b.dadr + 3 : b.dadr + 6] = rot.T @ np.asarray(angularVelocity, float)
-        self._mj.mj_forward(self.model, self.data)
+        self._teleported()
 
     def resetJointState(
         self, bodyUniqueId: int, jointIndex: int, targetValue: float, targetVelocity: float = 0.0
@@ -350,7 +350,22 @@ class MujocoClient:
             raise ValidationError(f"resetJointState: joint {jointIndex} is fixed")
         self.data.qpos[b.joint_q[jointIndex]] = targetValue
         self.data.qvel[b.joint_d[jointIndex]] = targetVelocity
-        self._mj.mj_forward(self.model, self.data)
+        self._teleported()
+
+    def _teleported(self) -> None:
+        """After a reset of the state: clear everything else MuJoCo keeps (the solver's warm
+        start, the time), so that a reset world does not depend on what ran before it, and
+        bring every derived quantity to the new state."""
+        mj, m, d = self._mj, self.model, self.data
+        qpos, qvel = d.qpos.copy(), d.qvel.copy()
+        mj.mj_resetData(m, d)
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        for b in self._bodies:
+            for dof in b.refs:
+                if dof >= 0:  # a reference joint's angle is no state of the world (its velocity is)
+                    d.qpos[m.jnt_qposadr[m.dof_jntid[dof]]] = 0.0
+        self._motor_tau = None
+        mj.mj_forward(m, d)
 
     def getJointState(self, bodyUniqueId: int, jointIndex: int) -> tuple[Any, ...]:
         """``(position, velocity, reaction wrench (6,), motor torque)``; the wrench is read at fixed joints."""
