@@ -20,7 +20,8 @@ Translation rules (PyBullet's defaults are kept where MuJoCo's differ):
   visual shapes never collide; the ray casts of the sensors see collision
   shapes only (geom group :data:`COLLISION_GROUP`), as PyBullet's ray tests do;
 * inertia always comes from the file (``URDF_USE_INERTIA_FROM_FILE``), the
-  sliding friction is PyBullet's default lateral friction 0.5;
+  sliding friction of a contact is PyBullet's (:data:`FRICTION`) and the contacts
+  are stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`), near PyBullet's rigid ones;
 * every movable joint carries a velocity motor as PyBullet's (a constraint that
   holds the joint's velocity at a target up to a force limit): a fixed tendon
   between the joint and a reference joint turned at the target velocity, whose
@@ -41,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "BODY_FRICTION",
     "COLLISION_GROUP",
     "FRICTION",
     "UrdfJoint",
@@ -55,8 +57,16 @@ __all__ = [
 
 #: geom group of the collision shapes (the ray casts look at this group only)
 COLLISION_GROUP = 3
-#: sliding friction of every collision shape (PyBullet's default lateral friction)
-FRICTION = 0.5
+#: PyBullet's default lateral friction of a body
+BODY_FRICTION = 0.5
+#: sliding friction of every collision shape: Bullet gives a contact the product of its two
+#: bodies' frictions (0.25), MuJoCo the larger of its two geoms', so each geom gets the product
+FRICTION = BODY_FRICTION * BODY_FRICTION
+#: contact softness (time constant s, damping ratio; impedance): stiff enough that the tool
+#: sinks into the T-bar by microns, as in PyBullet's rigid contacts (MuJoCo's defaults,
+#: (0.02, 1) and (0.9, 0.95), let it sink 0.2 mm and the bar ride on the V's edge)
+CONTACT_SOLREF = (0.01, 1.0)
+CONTACT_SOLIMP = (0.99, 0.99, 0.001)
 #: armature of a motor's reference joint (kg m² or kg): its velocity is the motor's target
 REFERENCE_ARMATURE = 1e7
 #: constraint softness of the motors' friction (time constant s, damping ratio; impedance)
@@ -257,6 +267,8 @@ def _geoms(body: ET.Element, link: UrdfLink, placed: PlacedRobot, name: str) -> 
             contype=str(placed.contact_bit),
             conaffinity=str(others),
             friction=f"{FRICTION} 0.005 0.0001",
+            solref=_fmt(CONTACT_SOLREF),
+            solimp=_fmt(CONTACT_SOLIMP),
             rgba="0.5 0.5 0.5 0.25",
         )
     for s in link.visuals:

@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cogskills.validation import ValidationError
 
-from ._mjcf import COLLISION_GROUP, FRICTION, PlacedRobot, UrdfRobot, mjcf, parse_urdf
+from ._mjcf import BODY_FRICTION, COLLISION_GROUP, PlacedRobot, UrdfRobot, mjcf, parse_urdf
 
 __all__ = ["MujocoClient", "mujoco_available"]
 
@@ -272,7 +272,7 @@ class MujocoClient:
         b = self._robot(bodyUniqueId)
         name = b.robot.root if linkIndex < 0 else b.robot.joints[linkIndex].child
         lk = b.robot.links[name]
-        return (lk.mass, FRICTION, lk.inertia, lk.com, (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, 0.0, -1.0, -1.0, 2, 0.0)
+        return (lk.mass, BODY_FRICTION, lk.inertia, lk.com, (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, 0.0, -1.0, -1.0, 2, 0.0)
 
     def changeDynamics(self, bodyUniqueId: int, linkIndex: int, **options: float) -> None:
         """Accept zero velocity damping (MuJoCo's bodies have none); anything else is not translated."""
