@@ -63,8 +63,8 @@ BODY_FRICTION = 0.5
 #: bodies' frictions (0.25), MuJoCo the larger of its two geoms', so each geom gets the product
 FRICTION = BODY_FRICTION * BODY_FRICTION
 #: contact softness (time constant s, damping ratio; impedance): stiff enough that the tool
-#: sinks into the T-bar by microns, as in PyBullet's rigid contacts (MuJoCo's defaults,
-#: (0.02, 1) and (0.9, 0.95), let it sink 0.2 mm and the bar ride on the V's edge)
+#: sinks into the T-bar by microns, as in PyBullet's rigid contacts (measured: 0.004 mm against
+#: PyBullet's 0.04 mm; MuJoCo's defaults, (0.02, 1) and (0.9, 0.95), let it sink 0.2 mm)
 CONTACT_SOLREF = (0.01, 1.0)
 CONTACT_SOLIMP = (0.99, 0.99, 0.001)
 #: armature of a motor's reference joint (kg m² or kg): its velocity is the motor's target
