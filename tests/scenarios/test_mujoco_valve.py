@@ -223,3 +223,19 @@ def test_the_scripted_teacher_turns_the_valve_in_the_mujoco_world(seed):
     assert status["success"], status
     assert status["max_angle"] >= QUARTER_TURN and not status["collision"]
     assert demo.meta["success"]
+
+
+@needs_mujoco
+def test_the_gymnasium_environment_passes_the_engine_to_the_world():
+    gym = pytest.importorskip("gymnasium")
+    import scenarios.envs  # noqa: F401  (registers the environments)
+    from scenarios.mujoco_valve import MujocoValveTurning
+
+    env = gym.make("cogskills/ValveTurning-v0", engine="mujoco")
+    try:
+        obs, _ = env.reset(seed=5)
+        assert isinstance(env.unwrapped.scenario, MujocoValveTurning)
+        _, _, terminated, _, info = env.step(env.action_space.sample())
+        assert not terminated and not info["success"]
+    finally:
+        env.close()
