@@ -109,7 +109,7 @@ class MujocoClient:
             raise ValidationError(f"Expected substeps as an integer >= 1, got {substeps!r}")
         try:
             import mujoco
-        except ImportError as exc:  # pragma: no cover - exercised without the extra only
+        except ImportError as exc:
             raise ValidationError("engine='mujoco' needs the mujoco package: pip install 'cogskills[mujoco]'") from exc
         self._mj = mujoco
         self.time_step = float(time_step)

@@ -29,6 +29,15 @@ def test_a_scenario_without_the_engine_is_refused():
     assert "valve_turning" in scenarios.names() and len(set(scenarios.names())) == len(scenarios.names())
 
 
+def test_without_the_mujoco_package_the_engine_says_how_to_install_it(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # an import of it now fails
+    assert not mujoco_available()
+    with pytest.raises(ValidationError, match=r"pip install 'cogskills\[mujoco\]'"):
+        scenarios.load("valve_turning", seed=0, engine="mujoco")
+
+
 def test_register_refuses_an_unknown_engine():
     with pytest.raises(ValidationError, match="engine"):
         scenarios.register("x", engine="ode")
