@@ -83,6 +83,28 @@ def test_the_generated_mjcf_compiles_to_the_loaded_model(worlds):
     assert model.sensor_type.tolist().count(mujoco.mjtSensor.mjSENS_FORCE) == 2  # ft_sensor, tool_tip_joint
 
 
+def _boxes_pybullet(world, body, link):
+    """(size x, y, z, position x, y, z in the link frame) of each collision box of a link, sorted."""
+    com = np.asarray(world.pb.getDynamicsInfo(body, link)[3])
+    out = [
+        (*shape[3], *(np.asarray(shape[5]) + com))
+        for shape in world.pb.getCollisionShapeData(body, link)
+        if shape[2] == 3  # pybullet.GEOM_BOX
+    ]
+    return sorted(tuple(float(v) for v in b) for b in out)
+
+
+def _boxes_mujoco(world, body, link):
+    import mujoco
+
+    m = world.pb.model
+    mj_body = world.pb._bodies[body].base if link < 0 else world.pb._bodies[body].links[link]
+    geoms = np.flatnonzero(
+        (m.geom_bodyid == mj_body) & (m.geom_group == 3) & (m.geom_type == mujoco.mjtGeom.mjGEOM_BOX)
+    )
+    return sorted(tuple(float(v) for v in (*(2 * m.geom_size[g]), *m.geom_pos[g])) for g in geoms)
+
+
 @needs_mujoco
 def test_masses_joints_and_shapes_equal_the_pybullet_worlds(worlds):
     mj, pb = worlds
@@ -100,7 +122,13 @@ def test_masses_joints_and_shapes_equal_the_pybullet_worlds(worlds):
     base = mj.pb._bodies[mj.robot.body].base
     assert float(mj.pb.model.body_subtreemass[base]) == pytest.approx(robot_mass)
     assert mj.robot.total_mass == pytest.approx(pb.robot.total_mass)
-    # the collision boxes: the hull and the valve's bar, from each engine's own shape data
+    # every collision box (the hull, the arm's links, the V's plates, the panel, the bars), from
+    # each engine's own shape data: full sizes and positions in the link frame
+    for body_mj, body_pb in ((mj.robot.body, pb.robot.body), (mj.panel, pb.panel)):
+        for link in range(-1, pb.pb.getNumJoints(body_pb)):
+            boxes_m, boxes_p = _boxes_mujoco(mj, body_mj, link), _boxes_pybullet(pb, body_pb, link)
+            assert len(boxes_m) == len(boxes_p) >= 1 or (link >= 0 and not boxes_p)
+            np.testing.assert_allclose(np.reshape(boxes_m, (-1, 6)), np.reshape(boxes_p, (-1, 6)), atol=1e-6)
     for (bm, lm), (bp, lp) in (((mj.robot.body, -1), (pb.robot.body, -1)), ((mj.panel, 2), (pb.panel, 2))):
         lo_m, hi_m = mj.pb.getAABB(bm, lm)
         lo_p, hi_p = pb.pb.getAABB(bp, lp)
