@@ -16,10 +16,11 @@ in both engines, by construction:
 * the valve's grip rule, success, collision and status.
 
 What differs is the engine's own physics: rigid-body integration (MuJoCo's
-implicit-in-velocity integrator at the same 240 Hz), soft contacts instead of
-PyBullet's impulses, dry joint friction (``frictionloss``) for a valve's
-friction instead of a zero-velocity motor, and a stiff velocity actuator for
-an arm joint's velocity motor.  ``docs/engines.md`` gives the measured figures.
+``implicitfast`` at the same 240 Hz), MuJoCo's soft contacts made stiff
+(microns of penetration, as PyBullet's rigid ones) with Bullet's contact
+friction, and a velocity motor (an arm joint's, or a valve's friction: a
+motor held at zero) as a friction-limited tendon to a reference joint
+(:mod:`scenarios._mjcf`).  ``docs/engines.md`` gives the measured figures.
 
 MuJoCo's own fluid model is not used: it derives drag and added mass from
 the bodies' equivalent ellipsoids, which would give a different vehicle in
