@@ -8,9 +8,17 @@ Measures, in PyBullet DIRECT mode on one core:
   episodes (current estimation + the expert's attempt), median over repeats;
 * ``pick_realtime_factor``: the same for pick episodes (the pick world and
   its expert), median over repeats;
+* ``scene_realtime_factor``: the same for the open pick and push scenes
+  (``scenarios.pick_scene``: a free-floating vehicle, one to three objects,
+  rocks and walls, every body watched by the cameras) over the scripted
+  teacher's whole attempt (flight to the stance, then the pick-up or the
+  push), median over the attempts of both actions; per action in
+  ``scene_realtime_factor_by_action``.  A scene whose teacher's rule admits no
+  grasp is skipped and the next seed taken (``seeds["scene_skipped"]``);
 * side by side, the floor of the same worlds: ``physics_only`` real-time
   factors (PyBullet stepping the same scene with no controller, sensors or
-  task logic), so the cost of our Python layer shows as a ratio;
+  task logic; each measured open scene stepped afresh, median), so the cost of
+  our Python layer shows as a ratio (``overhead_ratio``: floor over real-time factor);
 * ``expert_success``: the expert's success rate per current level (auto
   strategy), and ``strategy_success_high``: both strategies forced under the
   high current on the same seeds.
@@ -30,7 +38,9 @@ import os
 import statistics
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -74,6 +84,83 @@ def _pick_episode(seed: int) -> tuple[float, float, float] | None:
     return sim, wall, cpu
 
 
+def _scene_episode(seed: int, action: str) -> tuple[float, float, float] | None:
+    """(simulated s, wall s, cpu s) of the teacher's whole attempt in an open scene, or None when
+    its rule admits no grasp there (the scene built outside the timing)."""
+    import numpy as np
+
+    from scenarios.expert_scene import SceneExpert
+    from scenarios.pick_scene import PickScene
+
+    with PickScene(seed, action=action) as scene:
+        decision = scene.teacher_decision()
+        if decision.chosen is None:
+            return None
+        t0 = scene.robot.time
+        w0, c0 = time.perf_counter(), time.process_time()
+        SceneExpert(scene, np.random.default_rng([seed, 17]), decision).run()
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        sim = scene.robot.time - t0
+    return sim, wall, cpu
+
+
+def scene_realtime_factor(
+    first: int, repeats: int, candidates: int = 30, floor_seconds: float = 20.0
+) -> dict[str, Any]:
+    """Real-time factors of the open scenes' teacher attempts, beside the scenes' physics-only floor.
+
+    Per action (pick-up, push) the first ``repeats`` seeds from ``first`` on (at most
+    ``candidates`` tried) whose teacher's rule admits a grasp; each such scene is also
+    stepped ``floor_seconds`` with no controller, sensors or task logic (:func:`_physics_only`).
+
+    Returns
+    -------
+    dict
+        ``realtime_factor`` / ``realtime_factor_cpu`` (median over every attempt, wall / CPU),
+        ``by_action`` (median wall real-time factor per action), ``physics_only`` (median floor),
+        ``overhead_ratio`` (floor over ``realtime_factor``), ``seeds`` and ``skipped`` per action,
+        ``None`` figures when no scene was measured.
+    """
+    from scenarios.pick_scene import PickScene
+
+    runs: list[tuple[float, float, float]] = []
+    floors: list[float] = []
+    by_action: dict[str, float | None] = {}
+    seeds: dict[str, list[int]] = {}
+    skipped: dict[str, list[int]] = {}
+    for action in ("pick-up", "push"):
+        mine: list[tuple[float, float, float]] = []
+        seeds[action], skipped[action] = [], []
+        for seed in range(first, first + candidates):
+            if len(mine) == repeats:
+                break
+            run = _scene_episode(seed, action)
+            if run is None:
+                skipped[action].append(seed)
+                continue
+            mine.append(run)
+            seeds[action].append(seed)
+            with PickScene(seed, action=action) as scene:
+                floors.append(_physics_only(scene.client, floor_seconds))
+        by_action[action] = _rtf(mine, 1)
+        runs += mine
+    rtf, floor = _rtf(runs, 1), (statistics.median(floors) if floors else None)
+    return {
+        "realtime_factor": rtf,
+        "realtime_factor_cpu": _rtf(runs, 2),
+        "by_action": by_action,
+        "physics_only": floor,
+        "overhead_ratio": floor / rtf if rtf and floor else None,
+        "seeds": seeds,
+        "skipped": skipped,
+    }
+
+
+def _rtf(runs: list[tuple[float, float, float]], k: int) -> float | None:
+    """Median simulated seconds per wall (``k`` 1) or CPU (``k`` 2) second of ``runs`` (None: none)."""
+    return statistics.median(r[0] / r[k] for r in runs) if runs else None
+
+
 def _physics_only(client, seconds: float = 20.0) -> float:
     n = int(seconds / client.step_duration)
     w0 = time.perf_counter()
@@ -82,7 +169,11 @@ def _physics_only(client, seconds: float = 20.0) -> float:
     return seconds / (time.perf_counter() - w0)
 
 
-def main() -> None:
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.1f}"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--attempts", type=int, default=8, help="attempts per current level for the success rates")
@@ -91,7 +182,7 @@ def main() -> None:
     ap.add_argument(
         "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
     )
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if args.quick:
         args.repeats, args.attempts = 2, 3
     if not 1 <= args.repeats <= 30 or not 1 <= args.attempts <= 40:
@@ -107,6 +198,8 @@ def main() -> None:
     seeds = {
         "valve": [s0 + i for i in range(args.repeats)],
         "pick": [s0 + 30 + i for i in range(args.repeats)],
+        # the open scenes' first candidate (their own layouts; skipped ones replaced, see below)
+        "scene": s0 + 30,
         "expert": s0 + 60,
     }
     valve = [_valve_episode(s) for s in seeds["valve"]]
@@ -122,8 +215,14 @@ def main() -> None:
     except ImportError:
         pass
 
-    def rtf(runs, k):  # k = 1 wall, 2 cpu
-        return statistics.median(s / r[k] for r in runs for s in [r[0]]) if runs else None
+    scene = scene_realtime_factor(seeds["scene"], args.repeats)
+    for action, value in scene["by_action"].items():
+        print(f"open scene, {action}: real-time factor {_fmt(value)}", flush=True)
+    print(
+        f"open scene: real-time factor {_fmt(scene['realtime_factor'])} "
+        f"(CPU {_fmt(scene['realtime_factor_cpu'])}), physics only {_fmt(scene['physics_only'])}",
+        flush=True,
+    )
 
     success = {}
     for level in ("none", "moderate", "high"):
@@ -141,24 +240,28 @@ def main() -> None:
         print(f"high current, {s}: {strat[s]:.2f}", flush=True)
 
     out = {
-        "valve_realtime_factor": rtf(valve, 1),
-        "pick_realtime_factor": rtf(pick, 1),
-        "valve_realtime_factor_cpu": rtf(valve, 2),
-        "pick_realtime_factor_cpu": rtf(pick, 2),
-        "physics_only_realtime_factor": {"valve": floor_valve, "pick": floor_pick},
+        "valve_realtime_factor": _rtf(valve, 1),
+        "pick_realtime_factor": _rtf(pick, 1),
+        "valve_realtime_factor_cpu": _rtf(valve, 2),
+        "pick_realtime_factor_cpu": _rtf(pick, 2),
+        "scene_realtime_factor": scene["realtime_factor"],
+        "scene_realtime_factor_cpu": scene["realtime_factor_cpu"],
+        "scene_realtime_factor_by_action": scene["by_action"],
+        "physics_only_realtime_factor": {"valve": floor_valve, "pick": floor_pick, "scene": scene["physics_only"]},
         "overhead_ratio": {
-            "valve": floor_valve / rtf(valve, 1) if valve else None,
-            "pick": (floor_pick / rtf(pick, 1)) if pick and floor_pick else None,
+            "valve": floor_valve / _rtf(valve, 1) if valve else None,
+            "pick": (floor_pick / _rtf(pick, 1)) if pick and floor_pick else None,
+            "scene": scene["overhead_ratio"],
         },
         "expert_success": success,
         "strategy_success_high": strat,
         "attempts_per_level": args.attempts,
         "repeats": args.repeats,
-        "seeds": seeds,
+        "seeds": {**seeds, "scene": scene["seeds"], "scene_skipped": scene["skipped"]},
         "load_average_1min": os.getloadavg()[0],
         **block.as_json(),
     }
-    _blocks.record(block, out)
+    _blocks.record(block, out, argv)
     print(json.dumps(out))
 
 
