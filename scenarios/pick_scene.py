@@ -228,9 +228,12 @@ class PickScene(Scenario):
             touched = len(pb.getContactPoints(robot.body, body, physicsClientId=c)) > 0
             if touched or self.disturbance(k) >= DISTURBED:
                 self.wrong_object = self.layout.objects[k].kind
+        if self.obstacle_contact:
+            return  # once touched, the flag stays
         for body in self.obstacle_ids:
             if pb.getContactPoints(robot.body, body, physicsClientId=c):
                 self.obstacle_contact = True
+                return
 
     def disturbance(self, k: int) -> float:
         """How far object ``k`` moved horizontally or rose since the start (the larger), m."""
