@@ -184,15 +184,14 @@ class _BodyDetector(TargetDetector):
         of it, occluded when the ray first meets another body short of it (1 cm slack); the body is
         visible with at least one seen point and a fraction ``min_visible`` of the seen or occluded.
         """
-        n = len(hits)
-        ids = np.fromiter((h[0] for h in hits), dtype=np.int64, count=n)
-        frac = np.fromiter((h[2] for h in hits), dtype=np.float64, count=n)
-        hit_d = frac * (dist + 0.05)
+        ids_, _, frac, met_, _ = zip(*hits)
+        ids = np.array(ids_)
+        hit_d = np.array(frac) * (dist + 0.05)
         mine = ids == self.body
         n_seen = int(np.count_nonzero(mine & (hit_d >= dist - (0.5 * self.size + 0.02))))
         n_occ = int(np.count_nonzero(~mine & (ids >= 0) & (hit_d < dist + 0.01)))
         visible = n_seen >= 1 and n_seen >= self.noise.min_visible * (n_seen + n_occ)
-        met = np.array([h[3] for h, on in zip(hits, mine) if on], dtype=np.float64).reshape(-1, 3)
+        met = np.array(met_, dtype=np.float64)[mine]
         return visible, met
 
     def _line_of_sight(self, origin: NDArray[np.float64], pts: NDArray[np.float64]) -> bool:
@@ -280,23 +279,23 @@ class SceneDetector:
     ) -> None:
         """Cast, in one batch, the rays of each due body from each camera that has it in view
         (the camera's true pose and the view test as :meth:`TargetDetector._sight` takes them)."""
-        origins: list[NDArray[np.float64]] = []
-        ends: list[NDArray[np.float64]] = []
+        frm: list[list[float]] = []
+        to: list[list[float]] = []
         runs: list[tuple[_BodyDetector, str, NDArray[np.float64]]] = []
         for cam in self.cameras:
             m, rm = np.asarray(cam.mount, float), np.asarray(cam.rotation, float)
             p_par, r_par = truth[cam.parent]
             p_c, r_c = p_par + r_par @ m, r_par @ rm
+            origin = p_c.tolist()
             for det, (p_t, _, pts) in due:
                 if not det._in_view(cam, r_c.T @ (p_t - p_c)):
                     continue
                 e, dist = occlusion_rays(p_c, pts)
-                origins.append(np.broadcast_to(p_c, e.shape))
-                ends.append(e)
+                frm += [origin] * len(e)
+                to += e.tolist()
                 runs.append((det, cam.name, dist))
         if not runs:
             return
-        frm, to = np.concatenate(origins).tolist(), np.concatenate(ends).tolist()
         hits: list[Any] = []
         for i in range(0, len(frm), _MAX_BATCH):  # PyBullet's limit per call
             hits.extend(self.pb.rayTestBatch(frm[i : i + _MAX_BATCH], to[i : i + _MAX_BATCH]))
