@@ -150,7 +150,7 @@ def scene_realtime_factor(
         "realtime_factor_cpu": _rtf(runs, 2),
         "by_action": by_action,
         "physics_only": floor,
-        "overhead_ratio": floor / rtf if rtf and floor else None,
+        "overhead_ratio": _ratio(floor, rtf),
         "seeds": seeds,
         "skipped": skipped,
     }
@@ -161,12 +161,17 @@ def _rtf(runs: list[tuple[float, float, float]], k: int) -> float | None:
     return statistics.median(r[0] / r[k] for r in runs) if runs else None
 
 
-def _physics_only(client, seconds: float = 20.0) -> float:
+def _physics_only(client: Any, seconds: float = 20.0) -> float:
     n = int(seconds / client.step_duration)
     w0 = time.perf_counter()
     for _ in range(n):
         client.step()
     return seconds / (time.perf_counter() - w0)
+
+
+def _ratio(floor: float | None, rtf: float | None) -> float | None:
+    """The floor over the real-time factor (None when either is missing)."""
+    return floor / rtf if floor and rtf else None
 
 
 def _fmt(value: float | None) -> str:
@@ -195,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     s0 = block.first
     if s0 < EVALUATION_SEED0:
         print(f"warning: --first-seed {s0} is a development seed; report figures from a fresh block", file=sys.stderr)
-    seeds = {
+    seeds: dict[str, Any] = {
         "valve": [s0 + i for i in range(args.repeats)],
         "pick": [s0 + 30 + i for i in range(args.repeats)],
         # the open scenes' first candidate (their own layouts; skipped ones replaced, see below)
@@ -249,8 +254,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         "scene_realtime_factor_by_action": scene["by_action"],
         "physics_only_realtime_factor": {"valve": floor_valve, "pick": floor_pick, "scene": scene["physics_only"]},
         "overhead_ratio": {
-            "valve": floor_valve / _rtf(valve, 1) if valve else None,
-            "pick": (floor_pick / _rtf(pick, 1)) if pick and floor_pick else None,
+            "valve": _ratio(floor_valve, _rtf(valve, 1)),
+            "pick": _ratio(floor_pick, _rtf(pick, 1)),
             "scene": scene["overhead_ratio"],
         },
         "expert_success": success,
