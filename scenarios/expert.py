@@ -516,16 +516,23 @@ def record_valve(
     strategy: str = "auto",
     valve: int | None = None,
     progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
+    engine: str = "pybullet",
     **options: Any,
 ) -> list[Demonstration]:
     """Run ``attempts`` expert attempts in one valve world; a demonstration each.
 
     Attempt ``i`` uses world seed ``seed + i`` (and valve ``i % 4`` unless
-    ``valve`` is given), so campaigns are reproducible.
+    ``valve`` is given), so campaigns are reproducible.  ``engine`` is the
+    world's physics engine (one of :data:`scenarios.ENGINES`; ``"mujoco"``
+    needs the optional ``mujoco`` package).
     """
+    from . import ENGINES, engines, load
+
     if attempts < 1:
         raise ValidationError(f"Expected attempts >= 1, got {attempts!r}")
     REGIMES.check(current)
+    if engine not in engines("valve_turning"):
+        raise ValidationError(f"engine: unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
     demos: list[Demonstration] = []
     expert = ValveExpert(strategy, seed=seed)
     idx: Iterable[int] = range(attempts)
@@ -536,7 +543,7 @@ def record_valve(
         for i in idx:
             v = (i % 4) if valve is None else valve
             if v not in worlds:
-                worlds[v] = ValveTurning(seed + i, current=current, valve=v, **options)
+                worlds[v] = load("valve_turning", seed=seed + i, engine=engine, current=current, valve=v, **options)
             demos.append(expert.attempt(worlds[v], seed + i))
     finally:
         for w in worlds.values():
