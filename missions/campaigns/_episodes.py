@@ -62,15 +62,16 @@ class _Hooks:
     perturb: Callable[[Any], None] | None = None
 
 
-#: the campaign's robot's current estimator per valve world, calibrated once (in calm water, with
-#: the robot's own seed) the first time a process needs it and reused by every later attempt
-_ESTIMATORS: dict[int, CurrentEstimator] = {}
+#: the campaign's robot's current estimator per valve world (and physics engine: each world is
+#: calibrated in itself), calibrated once (in calm water, with the robot's own seed) the first
+#: time a process needs it and reused by every later attempt in that world
+_ESTIMATORS: dict[tuple[str, int], CurrentEstimator] = {}
 
 
-def _estimator(valve: int) -> CurrentEstimator:
-    est = _ESTIMATORS.get(valve)
+def _estimator(valve: int, engine: str = "pybullet") -> CurrentEstimator:
+    est = _ESTIMATORS.get((engine, valve))
     if est is None:
-        est = _ESTIMATORS[valve] = CurrentEstimator()
+        est = _ESTIMATORS[(engine, valve)] = CurrentEstimator()
     return est
 
 
@@ -85,13 +86,15 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, h
         p = VehicleParams()
         speed = speed_for_force(float(spec["current_force"]), float(p.linear_damping[1]), float(p.quadratic_damping[1]))
         current = WaterCurrent((0.0, -speed, 0.0), gust_std=0.15)
-    world = scenarios.load("valve_turning", seed=seed, current=current, valve=int(spec["valve"]))
+    # the engine is a setting of the world, never told to the robot (not in ROBOT_KNOWS)
+    engine = str(spec.get("engine", "pybullet"))
+    world = scenarios.load("valve_turning", seed=seed, engine=engine, current=current, valve=int(spec["valve"]))
     try:
-        force = begin_valve_attempt(world, seed, _estimator(int(spec["valve"])))
+        force = begin_valve_attempt(world, seed, _estimator(int(spec["valve"]), engine))
         if switching is not None:
             switch_at_reach(world, switching)
         if spec.get("estimate", "once") == "online":
-            OnlineCurrentEstimator(_estimator(int(spec["valve"]))).attach(world.robot)
+            OnlineCurrentEstimator(_estimator(int(spec["valve"]), engine)).attach(world.robot)
         if hooks.perturb is not None:
             hooks.perturb(world)
         teacher = _valve_teacher(world)
@@ -293,6 +296,7 @@ def episode_stem(spec: Mapping[str, Any]) -> str:
         if spec.get("current_force") is not None:
             mode += f"_{float(spec['current_force']):g}N"
         ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
+        ctx += "" if spec.get("engine", "pybullet") == "pybullet" else f"_{spec['engine']}"
         return f"valve_{spec['strategy']}{mode}{ctx}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
     ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
     swap = f"_swapped-{spec['believed_object']}" if spec.get("swapped") else ""
