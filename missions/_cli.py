@@ -92,6 +92,22 @@ def _record_preflight(args: argparse.Namespace, name: str) -> None:
         _check_out_names(args.out, _record_names(args, name), "--out", args.force)
 
 
+def _check_engine(engine: str, task: str) -> None:
+    """Refuse an engine the task's world is not built on, naming ``--engine`` and the engines."""
+    import scenarios
+
+    available = scenarios.engines("valve_turning" if task == "valve" else "pick")
+    if engine not in available:
+        raise ValidationError(f"--engine: the {task} world has no {engine!r} engine; expected {' or '.join(available)}")
+
+
+def _add_engine_argument(p: argparse.ArgumentParser, default_help: str) -> None:
+    # the names of scenarios.ENGINES, written out so that building the parser imports no world
+    p.add_argument(
+        "--engine", default="pybullet", help=f"physics engine of the world: pybullet or mujoco ({default_help})"
+    )
+
+
 def _cmd_record_valve(args: argparse.Namespace) -> int:
     from cogskills.labels import REGIMES
     from scenarios.expert import STRATEGIES, record_valve
@@ -101,6 +117,11 @@ def _cmd_record_valve(args: argparse.Namespace) -> int:
         raise ValidationError(f"unknown strategy {args.strategy!r}; expected auto, {', '.join(STRATEGIES)}")
     if args.valve is not None and not 0 <= args.valve <= 3:
         raise ValidationError(f"Expected --valve between 0 and 3, got {args.valve}")
+    _check_engine(args.engine, "valve")
+    if args.gui and args.engine != "pybullet":
+        raise ValidationError(
+            f"--gui: the {args.engine} valve world is headless; leave out --gui or use --engine pybullet"
+        )
     _record_preflight(args, f"valve_{args.current}")
     demos = record_valve(
         args.attempts,
@@ -109,6 +130,7 @@ def _cmd_record_valve(args: argparse.Namespace) -> int:
         strategy=args.strategy,
         valve=args.valve,
         gui=args.gui,
+        engine=args.engine,
         progress=lambda it: bar(it, desc=f"valve ({args.current})", unit="attempt", enabled=_progress(args)),
     )
     return _finish(args, demos, f"valve_{args.current}")
@@ -160,6 +182,7 @@ def _add_record(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     v.add_argument("--current", default="none", help="current level: none, moderate or high (default none)")
     v.add_argument("--strategy", default="auto", help="auto, perpendicular or angled (default auto)")
     v.add_argument("--valve", type=int, default=None, help="valve index 0-3 (default: attempt i uses i %% 4)")
+    _add_engine_argument(v, "default pybullet; mujoco needs the mujoco package")
     common(v)
     v.set_defaults(func=_cmd_record_valve)
     k = rs.add_parser(
@@ -211,6 +234,7 @@ def _run_specs(args: argparse.Namespace, seeds: list[int]) -> list[dict[str, Any
     """The campaign's episode specs, their count checked against the limit first."""
     from .campaigns import PICK_DEMONSTRATED, PICK_EMPTY, PICK_SWAPPED, parse_seeds, pick_specs, valve_specs
 
+    _check_engine(args.engine, args.task)
     if args.task == "valve":
         check_count("--turns", args.turns, MAX_REPEATS, "MAX_REPEATS")
         strategies = tuple(s for s in args.strategies.split(",") if s)
@@ -226,6 +250,8 @@ def _run_specs(args: argparse.Namespace, seeds: list[int]) -> list[dict[str, Any
             reach_mode=args.reach_mode,
             context=args.context,
         )
+        for sp in specs:  # a setting of the world, never told to the robot
+            sp["engine"] = args.engine
     else:
         check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
         cells = None if args.cells is None else _parse_cells(args.cells)
@@ -400,6 +426,7 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         action="store_true",
         help="pick: add the swapped-object cells (the world holds another object than the one believed)",
     )
+    _add_engine_argument(r, "default pybullet; valve only: the pick worlds are PyBullet's")
     r.add_argument("--attempts", type=positive_int, default=3, help="pick: attempts per cell (default 3)")
     r.add_argument(
         "--cells",
