@@ -6,6 +6,9 @@ Measures, in PyBullet DIRECT mode on one core:
 
 * ``valve_realtime_factor``: simulated seconds per wall second of whole valve
   episodes (current estimation + the expert's attempt), median over repeats;
+  ``valve_realtime_factor_mujoco`` (and ``_cpu``) the same episodes in the MuJoCo
+  valve world (``docs/engines.md``; None without the ``mujoco`` package), its
+  ``physics_only`` floor under ``valve_mujoco``;
 * ``pick_realtime_factor``: the same for pick episodes (the pick world and
   its expert), median over repeats;
 * side by side, the floor of the same worlds: ``physics_only`` real-time
@@ -34,14 +37,23 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import scenarios
 from missions.campaigns import EVALUATION_SEED0
 from scenarios.expert import ValveExpert, record_valve
 from scenarios.valve import ValveTurning
 
 
-def _valve_episode(seed: int) -> tuple[float, float, float]:
-    """(simulated s, wall s, cpu s) of one valve episode (world built outside the timing)."""
-    world = ValveTurning(seed, current="moderate")
+def _has_mujoco() -> bool:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _valve_episode(seed: int, engine: str = "pybullet") -> tuple[float, float, float]:
+    """(simulated s, wall s, cpu s) of one valve episode on ``engine`` (world built outside the timing)."""
+    world = scenarios.load("valve_turning", seed=seed, engine=engine, current="moderate")
     expert = ValveExpert(seed=seed)
     with world.calm_water():
         expert.estimator.calibrate(world.robot)
@@ -110,9 +122,15 @@ def main() -> None:
         "expert": s0 + 60,
     }
     valve = [_valve_episode(s) for s in seeds["valve"]]
+    mujoco = _has_mujoco()
+    valve_mj = [_valve_episode(s, "mujoco") for s in seeds["valve"]] if mujoco else []
     pick = [p for p in (_pick_episode(s) for s in seeds["pick"]) if p is not None]
     with ValveTurning(0) as w:
         floor_valve = statistics.median(_physics_only(w.pb) for _ in range(args.repeats))
+    floor_valve_mj = None
+    if mujoco:
+        with scenarios.load("valve_turning", seed=0, engine="mujoco") as w:
+            floor_valve_mj = statistics.median(_physics_only(w.pb) for _ in range(args.repeats))
     floor_pick = None
     try:
         from scenarios.pick import PickTask
@@ -144,10 +162,13 @@ def main() -> None:
         "valve_realtime_factor": rtf(valve, 1),
         "pick_realtime_factor": rtf(pick, 1),
         "valve_realtime_factor_cpu": rtf(valve, 2),
+        "valve_realtime_factor_mujoco": rtf(valve_mj, 1),
+        "valve_realtime_factor_mujoco_cpu": rtf(valve_mj, 2),
         "pick_realtime_factor_cpu": rtf(pick, 2),
-        "physics_only_realtime_factor": {"valve": floor_valve, "pick": floor_pick},
+        "physics_only_realtime_factor": {"valve": floor_valve, "valve_mujoco": floor_valve_mj, "pick": floor_pick},
         "overhead_ratio": {
             "valve": floor_valve / rtf(valve, 1) if valve else None,
+            "valve_mujoco": floor_valve_mj / rtf(valve_mj, 1) if valve_mj and floor_valve_mj else None,
             "pick": (floor_pick / rtf(pick, 1)) if pick and floor_pick else None,
         },
         "expert_success": success,
