@@ -17,7 +17,8 @@ once) or, below 10 000, a development run that is neither checked nor recorded.
 
 The last line printed is one JSON object: ``transfer`` (pair -> current level ->
 success fraction), ``episodes`` (pair -> episodes run), ``failures`` (pair ->
-``level:reason`` -> count), ``demonstrations`` (engine -> recorded, successful),
+``level:reason`` -> count), ``demonstrations`` (engine -> recorded, successful, refused: attempts whose recording
+the ``Demonstration`` refused),
 ``attempts`` (per level and pair), ``seeds``, ``errors`` and ``timings_s``.
 """
 
@@ -53,16 +54,48 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _record(engine: str, n: int, level: str, seed: int) -> tuple[list[Any], int]:
+    """The teacher's attempts of ``record_valve(n, current=level, seed=seed)`` in ``engine``'s world.
+
+    The same pilot, seeds and valves as ``record_valve``; an attempt whose recording the
+    ``Demonstration`` refuses (a sample it cannot hold, such as a distance the detector
+    lost) is counted and left out instead of ending the recording.
+    """
+    import scenarios
+    from cogskills.validation import ValidationError
+    from scenarios.expert import ValveExpert
+
+    expert = ValveExpert("auto", seed=seed)
+    worlds: dict[int, Any] = {}
+    demos, refused = [], 0
+    try:
+        for i in range(n):
+            if i % 4 not in worlds:
+                worlds[i % 4] = scenarios.load(
+                    "valve_turning", seed=seed + i, engine=engine, current=level, valve=i % 4
+                )
+            try:
+                demos.append(expert.attempt(worlds[i % 4], seed + i))
+            except ValidationError:
+                refused += 1
+    finally:
+        for w in worlds.values():
+            w.close()
+    return demos, refused
+
+
 def _memory(engine: str, n_demos: int, url: str) -> dict[str, Any]:
     """The teacher's valve demonstrations in ``engine``'s world, registered at ``url`` and trained."""
     from cogskills.memory import SkillMemory
-    from scenarios.expert import record_valve
     from trainers import train
 
     t = time.perf_counter()
-    demos = []
+    demos: list[Any] = []
+    refused = 0
     for li, lv in enumerate(("none", "high")):  # the levels and seeds of record_demonstrations(seed=0)
-        demos += record_valve(n_demos, current=lv, seed=1000 + 100 * li, engine=engine)
+        got, n_ref = _record(engine, n_demos, lv, 1000 + 100 * li)
+        demos += got
+        refused += n_ref
     t_rec = time.perf_counter() - t
     t = time.perf_counter()
     with SkillMemory(url) as m:
@@ -70,11 +103,17 @@ def _memory(engine: str, n_demos: int, url: str) -> dict[str, Any]:
         train(m, random_state=0)
     ok = sum(bool(d.meta.get("success")) for d in demos)
     print(
-        f"{engine}: {len(demos)} demonstrations ({ok} successful) in {t_rec:.0f} s, "
+        f"{engine}: {len(demos)} demonstrations ({ok} successful, {refused} attempts refused) in {t_rec:.0f} s, "
         f"trained in {time.perf_counter() - t:.0f} s",
         flush=True,
     )
-    return {"recorded": len(demos), "successful": ok, "record_s": t_rec, "train_s": time.perf_counter() - t}
+    return {
+        "recorded": len(demos),
+        "successful": ok,
+        "refused": refused,
+        "record_s": t_rec,
+        "train_s": time.perf_counter() - t,
+    }
 
 
 def _specs(seed: int, attempts: int, levels: tuple[str, ...]) -> list[dict[str, Any]]:
@@ -138,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         "transfer": transfer,
         "episodes": {p: len(rs) for p, rs in runs.items()},
         "failures": {p: _failures(rs) for p, rs in runs.items()},
-        "demonstrations": {e: {k: d[k] for k in ("recorded", "successful")} for e, d in demos.items()},
+        "demonstrations": {e: {k: d[k] for k in ("recorded", "successful", "refused")} for e, d in demos.items()},
         "attempts": args.attempts,
         "seeds": {"campaign": seed, "demonstrations": [1000, 1100]},
         "errors": count_errors([r for rs in runs.values() for r in rs]),
