@@ -84,3 +84,11 @@ def test_run_puts_the_engine_in_the_world_spec_only() -> None:
     bullet = {**spec, "engine": "pybullet"}
     assert episode_stem(spec) != episode_stem(bullet)
     assert episode_stem(bullet) == episode_stem({k: v for k, v in spec.items() if k != "engine"})
+
+
+def test_record_valve_refuses_an_unknown_engine_before_any_world() -> None:
+    from cogskills.validation import ValidationError
+    from scenarios.expert import record_valve
+
+    with pytest.raises(ValidationError, match="engine"):
+        record_valve(1, engine="bullet")
