@@ -169,7 +169,7 @@ def _add_record(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     p = sub.add_parser(
         "record",
         help="record expert demonstrations in the simulated world",
-        description="Let the scripted expert solve a task in the PyBullet I-AUV world and "
+        description="Let the scripted expert solve a task in the simulated I-AUV world and "
         "store each attempt as a labelled demonstration.",
     )
     rs = p.add_subparsers(dest="world", metavar="WORLD")
