@@ -46,7 +46,8 @@ fused from those alone.  ``object_pose`` is the goal's true pose in the
 navigation frame, its heading the grasp's frame (x along a side grasp's
 approach, as the pick world lays an object out).  ``meta`` holds the scene's outcome (``success``,
 ``failure``, ``wrong_object``, ``obstacle_contact``, ``lift``, ``pushed``),
-the seed, the object count, the current level and the stance.
+the seed, the object count, the current level, the stance and ``flight_end``, the
+first sample after the vehicle's flight (None when it never arrived).
 
 A scene whose rule admits no grasp is skipped (:func:`teach_scene` returns None).
 """
@@ -331,6 +332,7 @@ class SceneExpert(PickExpert):
         self.station = _StationRobot(scene, self.frame)
         self.vehicle_samples: list[NDArray[np.float64]] = []
         self.arrived: bool | None = None
+        self.flight_end: int | None = None  # first sample after the flight (the arm's part starts)
         # a stand-in with the calls PickExpert makes of a PickTask
         super().__init__(_StanceTask(scene, decision.stance, self.station, self.frame), rng)  # type: ignore[arg-type]
         self.flight_speed = float(rng.uniform(*_SPEED_RANGE))
@@ -408,6 +410,7 @@ class SceneExpert(PickExpert):
             self.obs = robot.advance(TICK)
             self._record(self.obs)
         robot.hold = wps[-1]
+        self.flight_end = len(self.vehicle_samples)
         return True
 
     def run(self) -> bool:
@@ -440,6 +443,7 @@ class SceneExpert(PickExpert):
             "lift": float(status["lift"]),
             "pushed": float(status["pushed"]),
             "arrived": bool(self.arrived),
+            "flight_end": self.flight_end,
             "admissible": list(self.decision.admissible),
             "stance": [float(st.xy[0]), float(st.xy[1]), float(self.task.vehicle_z), float(st.yaw)],
             "side": float(st.side),

@@ -33,6 +33,7 @@ set-points and the log holds an outcome.  The reach ends on F/T contact for
 the valve and at the grasp point for the pick task.
 """
 
+# Over 600 lines: the start gate, the looks and the loop read the same run state; they stay together.
 from __future__ import annotations
 
 import logging
@@ -53,7 +54,17 @@ from ._context import ContextInference
 from ._log import RunLog, learned_share, stack_setpoints
 from ._probe import MemoryProbe, answer_json
 from ._registry import skill_for
-from ._skill import Command, Skill, SkillContext, check_skill, distance_of, needs_target, phase_rate, run_meta_of
+from ._skill import (
+    Command,
+    Skill,
+    SkillContext,
+    check_skill,
+    context_decider,
+    distance_of,
+    needs_target,
+    phase_rate,
+    run_meta_of,
+)
 from ._target import TargetFilter, sensed_channels
 from .robot import Described, Observation, Redetecting, Robot
 
@@ -177,6 +188,8 @@ class Executor:
         self.target = TargetFilter()
         self._holding = False
         self._skill_distance = distance_of(self.skill)
+        self._skill_decides = context_decider(self.skill)
+        self._sensed: Observation | None = None  # the newest observation while the robot looks
         self.answers: list[dict[str, Any]] = []
         self.phase_t0 = 0.0
         self._ctx: SkillContext | None = None
@@ -284,7 +297,7 @@ class Executor:
                 asked += 1
                 self._redetect()
             self._stop()
-            obs = self.robot.advance(cfg.dt)
+            obs = self._sensed = self.robot.advance(cfg.dt)
             t_prev = watch_time(obs, t_prev)
             check_regime(obs)
             self.target.update(obs)
@@ -300,6 +313,7 @@ class Executor:
         if self.context_mode == "given":
             self.inference.commit(self.task.object, obs.time)
             return obs
+        self._sensed = obs
         obs = self._look(obs, self._decide, "context")
         self.inference.commit(self.task.object, obs.time)
         self.log.event(
@@ -313,7 +327,16 @@ class Executor:
         return obs
 
     def _decide(self) -> tuple[bool, str]:
-        """The start gate's test: the inferred context is clear (it then becomes the task's)."""
+        """The start gate's test: the inferred context is clear (it then becomes the task's); a
+        skill that decides its own (``decide_context``: an open scene's survey) is asked instead."""
+        if self._skill_decides is not None and self._sensed is not None:
+            got = self._skill_decides(self._context(self._sensed))
+            if got is None:
+                return False, "the skill has not decided its object and grasp yet"
+            obj, grasp, post = got
+            self.inference.grasp_posterior = {k: float(v) for k, v in post.items()}
+            self.task = Context(self.task.action, obj, grasp, self.task.phase)
+            return True, ""
         ok, why, obj, grasp = self.inference.decide(self.robot.time)
         if ok:
             self.task = Context(self.task.action, obj, grasp, self.task.phase)

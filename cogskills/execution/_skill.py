@@ -31,10 +31,16 @@ default, so a skill derived from it writes only what it changes:
 * ``phase_rate``: the pace of the skill's canonical system this tick (phase
   stopping), logged as channel ``phase_rate``; None (the default) logs NaN;
 * ``run_meta() -> dict``: what the run log's header records of the skill's
-  settings (the valve skill: its model kind); empty by default.
+  settings (the valve skill: its model kind); empty by default;
+* ``decide_context(ctx) -> (object, grasp, posterior) | None``: a skill that finds its
+  object and decides its grasp from its own sensing (an open scene's survey) is asked
+  at the start gate, in place of the interpretation network, every tick while the robot
+  holds station and looks; None means "not yet" (the gate aborts after ``look_time``).
+  Without the member (:class:`SkillBase`'s default returns None and is not asked) the
+  network decides.
 
 The executor reads them through :func:`needs_target`, :func:`distance_of`,
-:func:`phase_rate` and :func:`run_meta_of`, which give the same defaults for a skill that does not
+:func:`phase_rate`, :func:`run_meta_of` and :func:`context_decider`, which give the same defaults for a skill that does not
 derive from :class:`SkillBase` and lacks a member.
 """
 
@@ -254,6 +260,10 @@ class SkillBase:
         """What the run log's header records of the skill's settings (none by default)."""
         return {}
 
+    def decide_context(self, ctx: SkillContext) -> tuple[str, str, Mapping[str, float]] | None:
+        """The skill's own object, grasp and grasp posterior (None: the network decides)."""
+        return None
+
 
 @runtime_checkable
 class _TargetNeeding(Protocol):
@@ -302,6 +312,21 @@ class _Described(Protocol):
 def run_meta_of(skill: Skill) -> dict[str, Any]:
     """``skill.run_meta()``, empty for a skill without the member (:class:`SkillBase`)."""
     return dict(skill.run_meta()) if isinstance(skill, _Described) else {}
+
+
+@runtime_checkable
+class _Deciding(Protocol):
+    def decide_context(self, ctx: SkillContext) -> tuple[str, str, Mapping[str, float]] | None: ...
+
+
+def context_decider(
+    skill: Skill,
+) -> Callable[[SkillContext], tuple[str, str, Mapping[str, float]] | None] | None:
+    """``skill.decide_context``; None for a skill without its own (none, or :class:`SkillBase`'s
+    default): the executor's start gate then asks the interpretation network."""
+    if not isinstance(skill, _Deciding) or type(skill).decide_context is SkillBase.decide_context:
+        return None
+    return skill.decide_context
 
 
 def phase_rate(skill: Skill) -> float | None:

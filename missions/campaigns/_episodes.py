@@ -32,12 +32,14 @@ import numpy as np
 import scenarios
 from cogskills.execution import Executor, ExecutorConfig, Robot, Skill, robot_view
 from cogskills.memory import SkillMemory
+from cogskills.tasks.scene import SceneModels
 from cogskills.tasks.valve import ValveConfig
 from cogskills.validation import ValidationError
 from scenarios.current import SwitchingCurrent, WaterCurrent, speed_for_force, switch_at_reach
 from scenarios.estimator import CurrentEstimator, OnlineCurrentEstimator, begin_valve_attempt
 from scenarios.vehicle import VehicleParams
 
+from ._scene_episode import scene_episode, scene_models_path, scene_stem
 from ._specs import CONTEXT_MODES, STRATEGY_KIND
 from ._teacher_ticks import TeacherTicks, robot_stream
 
@@ -286,6 +288,8 @@ def _json(d: Mapping[str, Any]) -> dict[str, Any]:
 
 def episode_stem(spec: Mapping[str, Any]) -> str:
     """File stem of an episode's run log (unique within a campaign)."""
+    if spec["task"] == "scene":
+        return scene_stem(spec)
     if spec["task"] == "valve":
         mode = "" if spec.get("reach_mode", "guarded") == "guarded" else f"_{spec['reach_mode']}"
         if spec.get("switch"):
@@ -345,13 +349,16 @@ def run_episode(
     """
     t0 = time.perf_counter()
     ld = None if log_dir is None else Path(log_dir)
-    if spec.get("task") not in ("valve", "pick"):
-        raise ValidationError(f"unknown episode task {spec.get('task')!r}; expected valve or pick")
+    if spec.get("task") not in ("valve", "pick", "scene"):
+        raise ValidationError(f"unknown episode task {spec.get('task')!r}; expected valve, pick or scene")
     hooks = _Hooks(perturb=perturb) if watch is None else _Hooks(watch, perturb)
     try:
         with SkillMemory(db_url, create=False, readonly=True) as memory:
             if spec["task"] == "valve":
                 out = _valve_episode(spec, memory, ld, hooks)
+            elif spec["task"] == "scene":  # the scene models are kept beside the memory's file
+                models = SceneModels.load(str(spec.get("scene_models") or scene_models_path(db_url)))
+                out = scene_episode(spec, memory, models, hooks, ld)
             else:
                 out = _pick_episode(spec, memory, ld, hooks)
     except Exception as exc:

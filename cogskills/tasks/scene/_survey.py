@@ -1,0 +1,213 @@
+r"""The open scene as the robot senses it: tracks of the anonymous detections, their kinds, the goal.
+
+:class:`SceneRuntime` folds every observation's detections into a
+:class:`~cogskills.execution.MultiTargetTracker`, asks a classifier for each
+confirmed track's kind (``posterior(features) -> {kind: p}`` over the objects
+and ``"obstacle"``, from :func:`~cogskills.execution.track_features`) and
+names the goal track: the one :func:`~cogskills.execution.select_track` takes
+for the mission's object, locked once the skill decides.
+
+:class:`SceneView` is the thin robot the executor is handed: the
+:class:`~cogskills.execution.Robot` it wraps, with each observation's target
+(``target_pose``, its detection with extent and capture time, ``distance``)
+replaced by the goal track's detection of that observation, when the tracker
+assigned it one.  Before the lock the goal is the confirmed track of highest
+P(goal); the other detections are kept out of the executor's target filter.
+Everything comes from the wrapped robot's own observations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...execution._track_features import select_track, track_features
+from ...execution._track_state import Track
+from ...execution._tracks import MultiTargetTracker
+from ...execution.robot import Observation, Redetecting, Robot
+from ...validation import ValidationError
+from .config import SceneConfig
+
+__all__ = ["Classifier", "SceneRuntime", "SceneView"]
+
+#: a track's kind posterior from its features (the objects and ``"obstacle"``)
+Classifier = Callable[[Mapping[str, NDArray[np.float64]]], Mapping[str, float]]
+
+
+class SceneRuntime:
+    """Tracks, kinds and the goal track of one run (see the module docstring).
+
+    Parameters
+    ----------
+    goal_object : str
+        The mission's object kind.
+    classify : callable
+        ``classify(features) -> {kind: p}`` (:data:`Classifier`).
+    config : SceneConfig, optional
+    """
+
+    def __init__(self, goal_object: str, classify: Classifier, config: SceneConfig | None = None) -> None:
+        if not callable(classify):
+            raise ValidationError("classify must be callable: classify(features) -> {kind: probability}")
+        self.goal_object = str(goal_object)
+        self.classify = classify
+        self.config = SceneConfig() if config is None else config
+        self.tracker = MultiTargetTracker(self.config.tracker)
+        self.locked: int | None = None
+        self.first_seen: float | None = None  # time of the first observation
+        self.obs: Observation | None = None
+        self._post: dict[int, dict[str, float]] = {}
+        self._last: NDArray[np.float64] | None = None  # the locked track's newest estimate
+        self.relocks: list[dict[str, Any]] = []
+
+    # ------------------------------------------------------------ each observation
+    def observe(self, obs: Observation) -> Observation:
+        """Fold ``obs`` in; the observation with the goal track's detection as its target."""
+        if self.first_seen is None:
+            self.first_seen = float(obs.time)
+        self.tracker.update(obs)
+        self.obs = obs
+        self._post = {}
+        if self.locked is not None:
+            self._keep_lock(float(obs.time))
+        return self.present(obs)
+
+    def _keep_lock(self, t: float) -> None:
+        """Follow the locked object when its track is merged into another or dies and is born
+        again: the confirmed track nearest its last estimate, within ``relock_radius``."""
+        tr = self.tracker.get(self.locked) if self.locked is not None else None
+        if tr is not None:
+            self._last = np.asarray(tr.pos, float)
+            return
+        if self._last is None:
+            return
+        near = [(float(np.linalg.norm(c.pos[:2] - self._last[:2])), c) for c in self.tracker.confirmed]
+        near = [(d, c) for d, c in near if d <= self.config.relock_radius]
+        if near:
+            d, c = min(near, key=lambda dc: dc[0])
+            self.relocks.append({"t": t, "from": self.locked, "to": int(c.id), "distance": d})
+            self.locked = int(c.id)
+            self._last = np.asarray(c.pos, float)
+
+    def posterior(self, track: Track) -> dict[str, float]:
+        """The kind posterior of ``track`` at the newest observation (cached per observation)."""
+        p = self._post.get(track.id)
+        if p is None:
+            if self.obs is None:
+                raise ValidationError("no observation yet: call observe first")
+            p = self._post[track.id] = {k: float(v) for k, v in self.classify(track_features(track, self.obs)).items()}
+        return p
+
+    def goal(self) -> Track | None:
+        """The locked track while it lives; before the lock, the confirmed track of highest P(goal)."""
+        if self.locked is not None:
+            return self.tracker.get(self.locked)
+        best = None
+        for tr in self.tracker.confirmed:
+            p = self.posterior(tr).get(self.goal_object, 0.0)
+            if best is None or p > best[0]:
+                best = (p, tr)
+        return None if best is None else best[1]
+
+    def select(self) -> Track | None:
+        """The track :func:`~cogskills.execution.select_track` takes for the goal (None: none yet)."""
+        return select_track(self.tracker.confirmed, self.posterior, self.goal_object, self.config.selection)
+
+    def lock(self, track: Track) -> None:
+        """Act on ``track`` from now on."""
+        self.locked = int(track.id)
+        self._last = np.asarray(track.pos, float)
+
+    def surveyed(self, t: float) -> bool:
+        """True once the robot has looked for ``survey_time``."""
+        return self.first_seen is not None and t - self.first_seen >= self.config.survey_time
+
+    def tracks_json(self) -> list[dict[str, Any]]:
+        """Every confirmed track: id, position (3,), extent, most probable kind and posterior."""
+        out = []
+        for tr in self.tracker.confirmed:
+            post = self.posterior(tr)
+            ext = tr.extent
+            out.append(
+                {
+                    "id": int(tr.id),
+                    "pos": [float(v) for v in tr.pos],
+                    "yaw": float(tr.yaw),
+                    "extent": None if ext is None else [float(v) for v in ext],
+                    "kind": max(post, key=lambda k: post[k]),
+                    "posterior": post,
+                }
+            )
+        return out
+
+    # ------------------------------------------------------------ the executor's target
+    def present(self, obs: Observation) -> Observation:
+        """``obs`` with the goal track's detection of it as the target (none: no target)."""
+        goal = self.goal()
+        dets = obs.detections
+        mine = ()
+        if goal is not None and len(self.tracker.assignment) == len(dets):
+            mine = tuple(d for d, tid in zip(dets, self.tracker.assignment) if tid == goal.id)
+        if not mine:
+            return replace(obs, target_pose=None, detections=(), distance=float("nan"))
+        det = mine[-1]
+        pose = np.array(det.pose, float)
+        pose.setflags(write=False)
+        dist = float(np.linalg.norm(pose[:3] - np.asarray(obs.ee_pose[:3], float)))
+        return replace(obs, target_pose=pose, detections=(det,), distance=dist)
+
+
+class SceneView:
+    """The robot the executor is handed in an open scene (see the module docstring).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot's own interface (e.g. :func:`~cogskills.execution.robot_view` of the world's).
+    runtime : SceneRuntime
+    """
+
+    def __init__(self, robot: Robot, runtime: SceneRuntime) -> None:
+        self._robot, self.runtime = robot, runtime
+
+    def reset(self, seed: int | None = None) -> Observation:
+        return self.runtime.observe(self._robot.reset(seed))
+
+    def sense(self) -> Observation:
+        return self.runtime.observe(self._robot.sense())
+
+    def advance(self, duration: float) -> Observation:
+        return self.runtime.observe(self._robot.advance(duration))
+
+    def command_vehicle(self, velocity: NDArray[np.float64]) -> None:
+        self._robot.command_vehicle(velocity)
+
+    def command_arm(self, velocity: NDArray[np.float64]) -> None:
+        self._robot.command_arm(velocity)
+
+    def command_end_effector(self, velocity: NDArray[np.float64]) -> None:
+        self._robot.command_end_effector(velocity)
+
+    def command_gripper(self, closed: bool) -> None:
+        self._robot.command_gripper(closed)
+
+    def redetect(self) -> None:
+        """Ask the wrapped robot's perception for new detections (nothing when it cannot)."""
+        if isinstance(self._robot, Redetecting):
+            self._robot.redetect()
+
+    @property
+    def robot_description(self) -> Any:
+        """The wrapped robot's model (AttributeError when it has none)."""
+        return self._robot.robot_description  # type: ignore[attr-defined]
+
+    @property
+    def time(self) -> float:
+        return float(self._robot.time)
+
+    def close(self) -> None:
+        self._robot.close()

@@ -1,0 +1,82 @@
+"""The open-scene runtime's settings: the survey, the flight to the stance and the station kept there."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...execution._track_features import TrackSelection
+from ...execution._track_state import TrackerConfig
+from ...validation import ValidationError, check_positive
+
+__all__ = ["SceneConfig"]
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Settings of the open-scene runtime (validated on construction).
+
+    Attributes
+    ----------
+    tracker : TrackerConfig
+        The multi-target tracker of the anonymous detections; its tracks live 60 s unseen
+        (``max_unseen``): the scene's objects lie still, and the goal leaves the cameras'
+        view while the vehicle flies over it.
+    selection : TrackSelection
+        When a track is taken for the mission's object.
+    survey_time : float, default 2.0
+        The robot holds station and looks at least this long before it decides, s: ten
+        captures of the 5 Hz detector, so that every body in view has its 3-of-5 confirmed
+        track and a median extent over several sightings.
+    kp : tuple of 4 float, default (0.4, 0.4, 0.4, 0.6)
+        Gains of the vehicle's pose controller on the navigation estimate, 1/s (surge, sway,
+        heave, yaw): a time constant of 2.5 s, slower than the vehicle's velocity loop.
+    vmax : tuple of 4 float, default (0.2, 0.1, 0.12, 0.2)
+        Its saturation per axis (m/s, rad/s), inside the executor's vehicle limits.
+    flight_speed : float, default 0.2
+        Pace of the stance path's reference along its way, m/s (yaw at ``flight_speed`` rad/s).
+    lead : float, default 0.3
+        The reference waits while the vehicle lags it by more than this, m.
+    arrived, aligned : float, default 0.04, 0.04
+        The vehicle is at its stance within these errors (m, rad) ...
+    settle : float, default 1.0
+        ... for this long, s; then the arm starts.
+    patience, close : float, default 60.0, 0.1
+        A vehicle that cannot settle goes on after ``patience`` s of flight when within
+        ``close`` m of its stance; farther off the run ends ("stance not reached").
+    arm_gain : float, default 1.0
+        Pull of the tip onto its descent pose while the vehicle flies, 1/s.
+    relock_radius : float, default 0.3
+        A locked track merged away or dead is followed to the confirmed track within this
+        horizontal distance of its last estimate, m (objects lie 0.9 m apart at least).
+    """
+
+    tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(max_unseen=60.0))
+    selection: TrackSelection = field(default_factory=TrackSelection)
+    survey_time: float = 2.0
+    kp: tuple[float, float, float, float] = (0.4, 0.4, 0.4, 0.6)
+    vmax: tuple[float, float, float, float] = (0.2, 0.1, 0.12, 0.2)
+    flight_speed: float = 0.2
+    lead: float = 0.3
+    arrived: float = 0.04
+    aligned: float = 0.04
+    settle: float = 1.0
+    patience: float = 60.0
+    close: float = 0.1
+    arm_gain: float = 1.0
+    relock_radius: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.tracker, TrackerConfig):
+            raise ValidationError(f"tracker must be a TrackerConfig, got {type(self.tracker).__name__}")
+        if not isinstance(self.selection, TrackSelection):
+            raise ValidationError(f"selection must be a TrackSelection, got {type(self.selection).__name__}")
+        for name in ("kp", "vmax"):
+            v = np.asarray(getattr(self, name), float)
+            if v.shape != (4,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
+                raise ValidationError(f"{name} must be 4 positive numbers (surge, sway, heave, yaw), got {v!r}")
+        for name in ("survey_time", "flight_speed", "lead", "arrived", "aligned", "settle", "patience", "close"):
+            check_positive(name, getattr(self, name))
+        check_positive("arm_gain", self.arm_gain)
+        check_positive("relock_radius", self.relock_radius)

@@ -1,0 +1,309 @@
+r"""The open-scene skill: survey, decide, fly to the learned stance, keep station, hand the arm over.
+
+One run of :class:`SceneSkill` (handed to the executor as ``Executor(..., skill=...)``
+with a :class:`~cogskills.tasks.scene.SceneView` as its robot) is
+
+1. **survey** (the executor's start gate, :meth:`SceneSkill.decide_context`): the
+   vehicle holds station and looks for ``SceneConfig.survey_time`` at least, its
+   :class:`~cogskills.tasks.scene.SceneRuntime` tracking every detection and
+   classifying every confirmed track, until
+   :func:`~cogskills.execution.select_track` takes one for the mission's object; that
+   track is locked and is the target from then on;
+2. **decision**: the grasp of highest posterior (the decider's ``posterior(action,
+   object, tracks)``); the executor probes the memory for the decided (action, object,
+   grasp), falling back to the nearest cell as it does for every task;
+3. **flight** (the start of the approach): the stance model's path from the vehicle's
+   navigation estimate to the stance it learned for the grasp, placed on the locked
+   track's estimate; a proportional pose controller on the navigation estimate follows
+   a reference that moves along the path at ``flight_speed`` and waits for a lagging
+   vehicle; the tip meanwhile goes to the learned descent pose (its place in the vehicle
+   frame at the end of the demonstrated flights).  The vehicle has arrived when it is
+   within ``arrived`` / ``aligned`` of the stance for ``settle`` seconds;
+4. **the arm**: the pick task's skill (:class:`~cogskills.tasks.pick.PickSkill`) runs
+   the approach (its clock restarted), the reach and the manipulation on the executor's
+   target, the locked track's detections, while the pose controller keeps station at
+   the stance.
+
+The run log gets events ``"scene survey"`` (every confirmed track, its kind and
+posterior), ``"scene decision"`` (the acted track, the grasp and its posterior),
+``"stance"`` (the stance and its way-points) and ``"stance reached"``.  In a given
+context (the object and grasp named by the operator) the survey runs at the start of
+the approach instead of the gate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...execution._common import SafetyAbort
+from ...execution._config import ExecutorConfig
+from ...execution._skill import Command, SkillBase, SkillContext
+from ...geometry import rot_z, wrap_angle
+from ...validation import ValidationError
+from ..pick.skill import PickSkill
+from ._models import StancePath
+from ._survey import SceneRuntime
+from .config import SceneConfig
+
+__all__ = ["GraspDecider", "SceneSkill", "StancePlanner", "pose_command"]
+
+
+class GraspDecider(Protocol):
+    """``posterior(action, object, tracks) -> {grasp: p}`` over the grasps (``tracks``: the
+    survey's confirmed tracks, as :meth:`SceneRuntime.tracks_json` lists them)."""
+
+    def posterior(self, action: str, obj: str, tracks: object = None) -> Mapping[str, float]: ...
+
+
+class StancePlanner(Protocol):
+    """Where to hover for a grasp and the way there (see :class:`~cogskills.tasks.scene.DemoStanceModel`)."""
+
+    def path(
+        self,
+        action: str,
+        obj: str,
+        grasp: str,
+        goal_pose4: NDArray[np.float64],
+        *,
+        start: NDArray[np.float64],
+        direction: Sequence[float] | None = None,
+    ) -> tuple[StancePath, float]: ...
+
+    def tip_offset(self, action: str, obj: str, grasp: str, side: float) -> NDArray[np.float64]: ...
+
+
+def pose_command(
+    pose: NDArray[np.float64], target: NDArray[np.float64], kp: Sequence[float], vmax: Sequence[float]
+) -> NDArray[np.float64]:
+    """Body velocity (4,) ``(surge, sway, heave, yaw rate)`` toward ``target (4,)`` from the
+    navigation ``pose (6,)``: the world error turned into the body frame, times ``kp``,
+    saturated at ``vmax`` per axis."""
+    p, t = np.asarray(pose, float), np.asarray(target, float)
+    e_xy = rot_z(float(p[5]))[:2, :2].T @ (t[:2] - p[:2])
+    e = np.array([e_xy[0], e_xy[1], t[2] - p[2], wrap_angle(float(t[3] - p[5]))])
+    out: NDArray[np.float64] = np.clip(np.asarray(kp, float) * e, -np.asarray(vmax, float), np.asarray(vmax, float))
+    return out
+
+
+class SceneSkill(SkillBase):
+    """The open-scene runtime (see the module docstring).
+
+    Parameters
+    ----------
+    config : ExecutorConfig
+    runtime : SceneRuntime
+        The run's tracks (shared with the :class:`~cogskills.tasks.scene.SceneView`).
+    decider : GraspDecider
+    stances : StancePlanner
+    direction : sequence of 2 float, optional
+        A push mission's direction (world frame).
+    scene : SceneConfig, optional
+        The runtime's settings (``runtime.config`` by default).
+    """
+
+    def __init__(
+        self,
+        config: ExecutorConfig,
+        runtime: SceneRuntime,
+        decider: GraspDecider,
+        stances: StancePlanner,
+        *,
+        direction: Sequence[float] | None = None,
+        scene: SceneConfig | None = None,
+    ) -> None:
+        self.cfg = config
+        self.runtime = runtime
+        self.scene = runtime.config if scene is None else scene
+        self.decider, self.stances = decider, stances
+        self.direction = None if direction is None else [float(v) for v in direction]
+        self.pick = PickSkill(config)
+        self.stage = "survey"  # survey, flight, arm
+        self.path: StancePath | None = None
+        self.side = 1.0
+        self.s = 0.0
+        self.settled = 0.0
+        self.flight_t0 = 0.0
+        self.answer: Any = None
+        self.decision: dict[str, Any] | None = None
+
+    # ------------------------------------------------------------ the skill protocol
+    def memory_kind(self, phase: str) -> str:
+        return self.pick.memory_kind(phase)
+
+    def needs_target(self, phase: str) -> bool:
+        """New detections are needed once the arm works (the pick skill's rule); not while the
+        vehicle surveys or flies (the goal may leave the cameras' view)."""
+        if phase == "approach" and self.stage != "arm":
+            return False
+        return self.pick.needs_target(phase)
+
+    def run_meta(self) -> dict[str, Any]:
+        return {"skill": "scene"}
+
+    def decide_context(self, ctx: SkillContext) -> tuple[str, str, Mapping[str, float]] | None:
+        """The survey and the grasp decision (the start gate); None while the goal is not found."""
+        track = self._survey(ctx)
+        if track is None:
+            return None
+        post = {
+            k: float(v)
+            for k, v in self.decider.posterior(
+                ctx.task.action, self.runtime.goal_object, self.runtime.tracks_json()
+            ).items()
+        }
+        if not post:
+            raise SafetyAbort(f"no grasp known for {ctx.task.action} {self.runtime.goal_object}")
+        grasp = max(post, key=lambda g: post[g])
+        self._decided(ctx, grasp, post, given=False)
+        return self.runtime.goal_object, grasp, post
+
+    def _survey(self, ctx: SkillContext) -> Any:
+        """Lock the goal track once the survey is long enough and a track qualifies (else None)."""
+        t = float(ctx.obs.time)
+        if self.runtime.locked is not None:
+            return self.runtime.goal()
+        if not self.runtime.surveyed(t):
+            return None
+        track = self.runtime.select()
+        if track is None:
+            return None
+        shown = self.runtime.goal()
+        self.runtime.lock(track)
+        if shown is None or shown.id != track.id:
+            ctx.target.reset()  # the executor's target followed another track so far
+        ctx.log.event(t, "scene survey", tracks=self.runtime.tracks_json(), goal=int(track.id))
+        return track
+
+    def _decided(self, ctx: SkillContext, grasp: str, post: Mapping[str, float], *, given: bool) -> None:
+        tr = self.runtime.goal()
+        self.decision = {
+            "track": None if tr is None else int(tr.id),
+            "track_pos": None if tr is None else [float(v) for v in tr.pos],
+            "grasp": grasp,
+            "posterior": dict(post),
+            "given": given,
+        }
+        ctx.log.event(float(ctx.obs.time), "scene decision", **self.decision)
+
+    def enter(self, phase: str, ctx: SkillContext) -> None:
+        if phase == "approach":
+            self.answer = ctx.answer
+            if self.stage == "arm":  # a push made again comes round: the arm's approach anew
+                self.pick.enter(phase, ctx)
+            return
+        if phase == "reach":
+            tr = self.runtime.goal()
+            ctx.log.event(
+                float(ctx.obs.time),
+                "acted track",
+                track=None if tr is None else int(tr.id),
+                pos=None if tr is None else [float(v) for v in tr.pos],
+                locked=self.runtime.locked,
+            )
+        self.pick.enter(phase, ctx)
+
+    def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
+        if phase == "approach" and self.stage == "survey":
+            return self._survey_tick(ctx)
+        if phase == "approach" and self.stage == "flight":
+            return self._flight_tick(ctx)
+        cmd = self.pick.command(phase, ctx, tp)
+        return self._with_station(cmd, ctx)
+
+    # ------------------------------------------------------------ the stages
+    def _survey_tick(self, ctx: SkillContext) -> Command:
+        track = self._survey(ctx)
+        if track is not None:
+            if self.decision is None:  # a given context: the operator named the grasp
+                self._decided(ctx, ctx.task.grasp, {ctx.task.grasp: 1.0}, given=True)
+            self._plan(ctx, track)
+        return Command.from_parts({"hand_written": np.zeros(8)})
+
+    def _plan(self, ctx: SkillContext, track: Any) -> None:
+        obs, task = ctx.obs, ctx.task
+        start = np.asarray([*obs.vehicle_pose[:3], obs.vehicle_pose[5]], float)
+        goal = np.r_[np.asarray(track.pos, float), float(track.yaw)]
+        self.path, self.side = self.stances.path(
+            task.action, task.object, task.grasp, goal, start=start, direction=self.direction
+        )
+        self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
+        self.stage = "flight"
+        ctx.log.event(
+            float(obs.time),
+            "stance",
+            stance=[float(v) for v in self.path.stance],
+            waypoints=self.path.waypoints.round(4).tolist(),
+            side=self.side,
+            goal=[float(v) for v in goal],
+        )
+
+    def _flight_tick(self, ctx: SkillContext) -> Command:
+        path, sc, obs = self.path, self.scene, ctx.obs
+        if path is None:  # pragma: no cover - the flight starts with its plan
+            raise ValidationError("the flight has no path")
+        pose = np.asarray(obs.vehicle_pose, float)
+        here = np.r_[pose[:3], pose[5]]
+        ref = path.reference(self.s)
+        if float(np.linalg.norm(ref[:3] - here[:3])) < sc.lead and abs(wrap_angle(float(ref[3] - here[3]))) < sc.lead:
+            self.s = min(1.0, self.s + sc.flight_speed * self.cfg.dt / max(path.length, 1e-6))
+            ref = path.reference(self.s)
+        veh = pose_command(pose, ref, sc.kp, sc.vmax)
+        err = path.stance - here
+        dist, dyaw = float(np.linalg.norm(err[:3])), abs(wrap_angle(float(err[3])))
+        if self.s >= 1.0 and dist < sc.arrived and dyaw < sc.aligned:
+            self.settled += self.cfg.dt
+        else:
+            self.settled = 0.0
+        t = float(obs.time)
+        waited = t - self.flight_t0
+        if self.settled >= sc.settle or (waited > sc.patience and self.s >= 1.0 and dist < sc.close):
+            return self._arrive(ctx, dist, dyaw, waited)
+        if waited > sc.patience:
+            raise SafetyAbort(f"stance not reached ({dist:.2f} m off after {sc.patience:g} s, patience)")
+        # the tip to its descent pose in the vehicle frame, the jaw's roll held
+        tip = np.asarray(self.stances.tip_offset(ctx.task.action, ctx.task.object, ctx.task.grasp, self.side), float)
+        want = pose[:3] + rot_z(float(pose[5])) @ tip
+        ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
+        part = np.r_[veh, ee, 0.0]
+        return Command.from_parts({"tracking": part}, gripper=False)
+
+    def _arrive(self, ctx: SkillContext, dist: float, dyaw: float, waited: float) -> Command:
+        """At the stance: the arm's approach from here when the memory has one for the cell;
+        else (its demonstrations came within the reach's distance while the vehicle came
+        down, and the memory answered with another phase's leaf) the reach follows at once."""
+        t = float(ctx.obs.time)
+        ctx.log.event(t, "stance reached", error=dist, yaw_error=dyaw, flight=waited)
+        if ctx.target.pos is None:
+            raise SafetyAbort("target lost at the stance: no estimate of the goal track")
+        self.stage = "arm"
+        ans = self.answer
+        if ans is not None and getattr(ans.key, "phase", "approach") != "approach":
+            ctx.log.event(t, "approach by the flight", leaf=list(ans.key))
+            return Command.from_parts({"tracking": np.zeros(8)}, gripper=False, next_phase="reach")
+        ctx.answer = ans
+        self.pick.enter("approach", ctx)
+        return Command.from_parts({"tracking": np.zeros(8)}, gripper=False, restart_clock=True)
+
+    def _with_station(self, cmd: Command, ctx: SkillContext) -> Command:
+        """The pick skill's command with the vehicle kept at its stance (feedback: tracking)."""
+        parts = cmd.split()
+        stance = self.path.stance if self.path is not None else None
+        if stance is not None:
+            keep = pose_command(np.asarray(ctx.obs.vehicle_pose, float), stance, self.scene.kp, self.scene.vmax)
+            parts["tracking"] = parts["tracking"] + np.r_[keep, np.zeros(4)]
+        return Command.from_parts(
+            parts,
+            gripper=cmd.gripper,
+            next_phase=cmd.next_phase,
+            done=cmd.done,
+            restart_clock=cmd.restart_clock,
+        )
+
+    @property
+    def flight_done(self) -> bool:
+        """True once the vehicle reached its stance."""
+        return self.stage == "arm"

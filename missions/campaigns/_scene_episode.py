@@ -1,0 +1,248 @@
+"""One open-scene episode: the robot surveys, decides, flies to its stance and picks or pushes.
+
+The executor is handed a :class:`~cogskills.tasks.scene.SceneView` of the world's
+robot (through :func:`~cogskills.execution.robot_view`: the Robot protocol and
+its declared capabilities) and the :class:`~cogskills.tasks.scene.SceneSkill`;
+the robot knows the mission (the action, the object's kind, a push's direction)
+and its memory: the pick task's leaves fitted on the arm's part of the scene
+demonstrations and the scene models beside them (:func:`scene_models_path`).
+
+The world's truth goes into the result only: the teacher's grasp
+(``scene.teacher_decision()``), whether the acted track was the goal
+(``target_right``: its estimate within :data:`~scenarios.expert_scene.ASSOCIATION_RADIUS`
+of the goal's true centre at the start of the reach, both in the robot's navigation
+frame) and the true kind of every track the survey classified (``track_classes``:
+``[true kind or "obstacle" or "none", predicted]``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import scenarios
+from cogskills.data import Demonstration
+from cogskills.execution import Executor, ExecutorConfig, Robot, robot_view
+from cogskills.geometry import rot_z, wrap_angle
+from cogskills.tasks.scene import (
+    SceneConfig,
+    SceneModels,
+    SceneRuntime,
+    SceneSkill,
+    SceneView,
+    arm_part,
+    fit_scene_runtime_models,
+)
+from cogskills.validation import ValidationError
+from scenarios.expert_scene import ASSOCIATION_RADIUS
+
+__all__ = [
+    "SCENE_PHASE_LIMITS",
+    "build_scene_memory",
+    "scene_episode",
+    "scene_executor_config",
+    "scene_models_path",
+    "scene_stem",
+]
+
+#: phase time limits of a scene run, s: the approach holds the flight (its clock restarts at
+#: the stance) as well as the arm's approach
+SCENE_PHASE_LIMITS = {"approach": 90.0, "reach": 45.0, "manipulation": 45.0}
+
+
+def scene_models_path(db_url: str) -> Path:
+    """Where the scene models of the memory at ``db_url`` (a ``sqlite:///`` file) are kept."""
+    prefix = "sqlite:///"
+    if not db_url.startswith(prefix) or db_url == prefix:
+        raise ValidationError(f"the scene models live beside a SQLite memory file; got {db_url!r}")
+    return Path(db_url[len(prefix) :]).with_suffix(".scene.json")
+
+
+def build_scene_memory(db_url: str, demos: Sequence[Demonstration], *, random_state: int = 0) -> SceneModels:
+    """A memory for open scenes at ``db_url`` (a new SQLite file) from scene demonstrations.
+
+    The arm's part of each demonstration whose flight ended at its stance
+    (:func:`~cogskills.tasks.scene.arm_part`) is registered and the trainers fit the pick
+    task's leaves on it; the scene models (:func:`~cogskills.tasks.scene.fit_scene_runtime_models`,
+    on the whole demonstrations) are saved at :func:`scene_models_path`.  Returns them.
+    """
+    import trainers
+    from cogskills.memory import SkillMemory
+
+    path = scene_models_path(db_url)
+    models = fit_scene_runtime_models(demos)
+    parts = [arm_part(d) for d in demos if d.source == "expert_scene" and d.meta.get("flight_end") is not None]
+    if not parts:
+        raise ValidationError("no scene demonstration reached its stance; record more scenes")
+    with SkillMemory(db_url) as m:
+        m.register(parts)
+        trainers.train(m, random_state=random_state)
+    models.save(str(path))
+    return models
+
+
+def scene_executor_config() -> ExecutorConfig:
+    """The executor's settings in an open scene: the pick task's tick, no interpretation
+    network (the survey's classifier names the tracks), the flight's phase limits, and a
+    start gate that looks as long as a survey may take."""
+    return ExecutorConfig(dt=0.05, use_network=False, phase_time_limit=dict(SCENE_PHASE_LIMITS), look_time=20.0)
+
+
+def scene_stem(spec: Mapping[str, Any]) -> str:
+    """File stem of a scene episode's run log."""
+    ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
+    return f"scene_{spec['action']}{ctx}_{spec.get('level', 'none')}_s{spec['seed']}_w{spec['world_seed']}"
+
+
+class _Scorer:
+    """The world's truth after every step (the scorer's; the robot never reads it)."""
+
+    def __init__(self, robot: Robot, scene: Any) -> None:
+        self._robot, self._scene = robot, scene
+        self.times: list[float] = []
+        self.true: list[np.ndarray] = []
+        self.nav: list[np.ndarray] = []
+        self.goal: list[np.ndarray] = []
+
+    def _note(self, obs: Any) -> Any:
+        self.times.append(float(obs.time))
+        self.true.append(np.asarray(self._scene.robot.true_pose(), float))
+        self.nav.append(np.asarray(obs.vehicle_pose, float))
+        self.goal.append(np.asarray(self._scene.goal_pose_true()[0], float))
+        return obs
+
+    def to_nav(self, t: float, p: np.ndarray) -> np.ndarray:
+        """A true point (3,) in the robot's navigation frame at time ``t`` (the teacher's map)."""
+        k = int(np.argmin(np.abs(np.asarray(self.times) - t)))
+        tr, nv = self.true[k], self.nav[k]
+        return nv[:3] + rot_z(float(wrap_angle(float(nv[5] - tr[5])))) @ (np.asarray(p, float) - tr[:3])
+
+    def goal_at(self, t: float) -> np.ndarray:
+        k = int(np.argmin(np.abs(np.asarray(self.times) - t)))
+        return self.goal[k]
+
+    def sense(self) -> Any:
+        return self._note(self._robot.sense())
+
+    def advance(self, duration: float) -> Any:
+        return self._note(self._robot.advance(duration))
+
+    def reset(self, seed: int | None = None) -> Any:
+        return self._note(self._robot.reset(seed))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._robot, name)
+
+
+def _bodies_nav(scene: Any, scorer: _Scorer, t: float) -> list[tuple[str, np.ndarray]]:
+    """Every true body's (kind, horizontal centre (2,)) in the navigation frame at ``t``."""
+    lay, z = scene.layout, scene.layout.seabed_z
+    out = [(o.kind, scorer.to_nav(t, np.array([o.xy[0], o.xy[1], z]))[:2]) for o in lay.objects]
+    out += [("obstacle", scorer.to_nav(t, np.array([ob.xy[0], ob.xy[1], z]))[:2]) for ob in lay.obstacles]
+    return out
+
+
+def _track_classes(scene: Any, scorer: _Scorer, survey: Mapping[str, Any] | None) -> list[list[str]]:
+    """``[true kind, predicted]`` per classified track: the nearest true body within the
+    association radius (an obstacle's centre within its half-length), else ``"none"``."""
+    if survey is None:
+        return []
+    bodies = _bodies_nav(scene, scorer, float(survey["t"]))
+    reach = [ASSOCIATION_RADIUS] * len(scene.layout.objects)
+    reach += [max(ASSOCIATION_RADIUS, 0.5 * float(max(ob.spec.size[:2]))) for ob in scene.layout.obstacles]
+    pairs = []
+    for tr in survey["tracks"]:
+        p = np.asarray(tr["pos"][:2], float)
+        dist = [float(np.linalg.norm(p - b)) for _, b in bodies]
+        k = int(np.argmin(dist)) if dist else -1
+        truth = bodies[k][0] if k >= 0 and dist[k] <= reach[k] else "none"
+        pairs.append([truth, str(tr["kind"])])
+    return pairs
+
+
+def _target_right(scorer: _Scorer, event: Mapping[str, Any] | None) -> bool | None:
+    if event is None or event.get("pos") is None:
+        return None
+    t = float(event["t"])
+    goal = scorer.to_nav(t, scorer.goal_at(t))
+    return bool(math.dist(goal[:2], [float(v) for v in event["pos"][:2]]) <= ASSOCIATION_RADIUS)
+
+
+def _event(log: Any, name: str) -> dict[str, Any] | None:
+    return next((e for e in log.events if e["event"] == name), None)
+
+
+def scene_episode(
+    spec: Mapping[str, Any], memory: Any, models: SceneModels, hooks: Any, log_dir: Path | None
+) -> dict[str, Any]:
+    """Run one open-scene episode (see the module docstring); its JSON-able result."""
+    from ._episodes import _outcome, robot_meta  # the campaign's shared result format
+
+    action = str(spec["action"])
+    name = "pick_scene" if action == "pick-up" else "push_scene"
+    scene = scenarios.load(
+        name, seed=int(spec["world_seed"]), objects=spec.get("objects"), current=str(spec.get("level", "none"))
+    )
+    try:
+        if hooks.perturb is not None:
+            hooks.perturb(scene)
+        mission, teacher = scene.mission, scene.teacher_decision()
+        given = spec.get("context", "inferred") == "given"
+        cfg = scene_executor_config()
+        runtime = SceneRuntime(mission.object, models.classifier.posterior, SceneConfig())
+        scorer = _Scorer(robot_view(scene.robot), scene)
+        view = SceneView(hooks.watch(scorer), runtime)
+        skill = SceneSkill(cfg, runtime, models.grasps, models.stances, direction=mission.direction)
+        meta = {**robot_meta({**dict(spec), "task": "pick"}), "mission": mission.object}
+        if mission.direction is not None:
+            meta["direction"] = [float(v) for v in mission.direction]
+        ex = Executor(
+            view,
+            memory,
+            action=action,
+            object=mission.object if given else None,
+            grasp=(teacher.chosen if given else None),
+            config=cfg,
+            meta=meta,
+            skill=skill,
+        )
+        res = ex.run(max_time=scene.time_limit)
+        status = scene.status()
+        dec = skill.decision or {}
+        acted = _event(res.log, "acted track")
+        decided = _event(res.log, "scene decision")
+        return _outcome(
+            {**dict(spec), "task": "scene"},
+            res,
+            bool(status["success"]),
+            log_dir,
+            failure=status["failure"],
+            wrong_object=status["wrong_object"],
+            obstacle_contact=bool(status["obstacle_contact"]),
+            objects=len(scene.layout.objects),
+            goal_object=mission.object,
+            decided_grasp=dec.get("grasp"),
+            grasp_posterior=dec.get("posterior"),
+            teacher_grasp=teacher.chosen,
+            teacher_admissible=list(teacher.admissible),
+            target_right=_target_right(scorer, acted),
+            target_right_at_decision=_target_right(
+                scorer, None if decided is None else {"t": decided["t"], "pos": decided.get("track_pos")}
+            ),
+            # the memory answered another (action, object, grasp) than decided (a phase's leaf
+            # standing in for another phase of the same cell is not a fallback of the decision)
+            fallback_used=any(set(a.get("differs", ())) - {"phase"} for a in res.answers),
+            relocks=len(runtime.relocks),
+            track_classes=_track_classes(scene, scorer, _event(res.log, "scene survey")),
+            context_mode=ex.context_mode,
+            stance_reached=_event(res.log, "stance reached") is not None,
+            lift=float(status["lift"]),
+            pushed=float(status["pushed"]),
+            time_limit=scene.time_limit,
+        )
+    finally:
+        scene.close()
