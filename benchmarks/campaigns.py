@@ -21,6 +21,13 @@ memory, trains every model, then runs
 * the ablation: the valve protocol again (``--ablation-seeds``) with the bare
   DMPs (``reach_mode="dmp"``: no goal adaptation, no phase stopping), both
   strategies, same worlds, to show what the general DMP extensions add;
+* the open-scene cell (``--scene-seeds``): one pick-up and one push scene per seed
+  (``scenarios.pick_scene``: one to three objects, obstacles, the vehicle free), the
+  robot told the mission alone, on a memory of its own fitted from
+  ``--scene-demos`` scene demonstrations per action (development seeds from 100);
+  then the same scenes with the context given (the object and the teacher's grasp
+  named: the ``--context given`` ablation); its figures are
+  :func:`missions.campaigns.scene_metrics` (``scene``, ``scene_given``);
 * the thrust-margin ablation (``--margin-seeds``): the high-current attempts again
   with a steady sideways current of ``--margin-force`` N (default 10.5 N, above the
   sway thruster's 9 N), both strategies, same worlds: the strategy matters once the
@@ -86,6 +93,10 @@ def _parser() -> argparse.ArgumentParser:
         "--margin-seeds", type=int, default=1, help="seeds of the thrust-margin ablation (24 attempts each; 0 skips it)"
     )
     ap.add_argument("--margin-force", type=float, default=10.5, help="sideways current of that ablation, N")
+    ap.add_argument(
+        "--scene-seeds", type=int, default=0, help="seeds of the open-scene cell (2 scenes each; 0 skips it)"
+    )
+    ap.add_argument("--scene-demos", type=int, default=30, help="scene demonstrations per action for its memory")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--valve-demos", type=int, default=8, help="expert demonstrations per trained level")
     ap.add_argument("--pick-demos", type=int, default=4, help="expert demonstrations per pick cell")
@@ -108,7 +119,9 @@ def _claim_seeds(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     """The evaluation block of this run and the seeds of every campaign in it (printed)."""
     from missions.campaigns import EVALUATION_SEED0
 
-    n_max = max(args.seeds, args.pick_seeds, args.ablation_seeds, args.switch_seeds, args.margin_seeds, 1)
+    n_max = max(
+        args.seeds, args.pick_seeds, args.ablation_seeds, args.switch_seeds, args.margin_seeds, args.scene_seeds, 1
+    )
     first = args.first_seed
     block = _blocks.claim(
         "campaigns", first, [] if first is None else range(first, first + n_max), in_sample=args.in_sample
@@ -122,6 +135,8 @@ def _claim_seeds(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         "ablation": list(range(s0, s0 + args.ablation_seeds)),
         "switching": list(range(s0, s0 + args.switch_seeds)),
         "margin": list(range(s0, s0 + args.margin_seeds)),
+        "scene": list(range(s0, s0 + args.scene_seeds)),
+        "scene_demonstrations": 100,
         "held_out": s0,
         "demonstrations": 0,
     }
@@ -293,6 +308,32 @@ def _pick(
     return pres, pgiven, pt, ct, tp, tpg
 
 
+def _scene(args: argparse.Namespace, tmp: str, seeds: list[int]) -> tuple[list, list, dict, dict, float]:
+    """The open-scene cell, inferred then given context, on a memory of scene demonstrations."""
+    from missions.campaigns import build_scene_memory, run_episodes, scene_metrics, scene_specs
+    from scenarios.expert_scene import record_scene
+
+    if args.scene_seeds <= 0:
+        return [], [], {}, {}, 0.0
+    t = time.perf_counter()
+    demos = [d for a in ("pick-up", "push") for d in record_scene(a, args.scene_demos, seed=100)]
+    url = f"sqlite:///{Path(tmp) / 'scene.db'}"
+    build_scene_memory(url, demos)
+    print(f"scene memory: {len(demos)} demonstrations in {time.perf_counter() - t:.0f} s", flush=True)
+    t = time.perf_counter()
+    res = run_episodes(scene_specs(seeds), url, workers=args.workers)
+    given = run_episodes(scene_specs(seeds, context="given"), url, workers=args.workers)
+    ts = time.perf_counter() - t
+    m, mg = scene_metrics(res), scene_metrics(given)
+    print(
+        f"scene: {len(res) + len(given)} episodes in {ts:.0f} s; success {json.dumps(m['success'])}, "
+        f"given {json.dumps(mg['success'])}; target right {json.dumps(m['target_right'])}; "
+        f"grasp agreement {json.dumps(m['grasp_agreement'])}",
+        flush=True,
+    )
+    return res, given, m, mg, ts
+
+
 def _failure_reasons(results: list) -> dict[str, int]:
     """Failed episodes counted by task, strategy, variant, level and reason."""
     reasons: dict[str, int] = {}
@@ -370,7 +411,8 @@ def main(argv: list[str] | None = None) -> int:
     sres, switching, ts = _switching(args, url, seeds["switching"])
     mres, margin, tm = _margin(args, url, seeds["margin"])
     pres, pgiven, pt, ct, tp, tpg = _pick(args, url, seeds["pick"], vres, vgiven)
-    reasons = _failure_reasons(vres + pres + ares + sres + mres + vgiven + pgiven)
+    scres, scgiven, scm, scmg, tsc = _scene(args, tmp.name, seeds["scene"])
+    reasons = _failure_reasons(vres + pres + ares + sres + mres + vgiven + pgiven + scres + scgiven)
     print("failures by reason: " + json.dumps(reasons, sort_keys=True))
     if args.out:
         _write_episodes(
@@ -383,6 +425,8 @@ def main(argv: list[str] | None = None) -> int:
                 "margin": mres,
                 "valve_given": vgiven,
                 "pick_given": pgiven,
+                "scene": scres,
+                "scene_given": scgiven,
             },
         )
     robot_prec = _robot_streams(vres, pres)
@@ -400,6 +444,9 @@ def main(argv: list[str] | None = None) -> int:
         "command_split": splits,
         "valve_switching": switching,
         "valve_thrust_margin": margin,
+        "scene": scm,
+        "scene_given": scmg,
+        "scene_episodes": len(scres) + len(scgiven),
         "precision_per_frame": prec_all["precision_per_frame"],
         "precision_filtered": prec_all["precision_filtered"],
         "precision_per_family": prec_all["precision_per_family"],
@@ -415,7 +462,7 @@ def main(argv: list[str] | None = None) -> int:
         "seeds": seeds,
         "switching_episodes": len(sres),
         "margin_episodes": len(mres),
-        "errors": count_errors(vres + pres + ares + sres + mres + vgiven + pgiven),
+        "errors": count_errors(vres + pres + ares + sres + mres + vgiven + pgiven + scres + scgiven),
         "timings_s": {
             **timings,
             "valve_s": tv,
@@ -425,6 +472,7 @@ def main(argv: list[str] | None = None) -> int:
             "pick_s": tp,
             "valve_given_s": tvg,
             "pick_given_s": tpg,
+            "scene_s": tsc,
         },
     }
     result.update(block.as_json())

@@ -2,6 +2,8 @@
 
 - ``_specs``: the valve protocol and the pick cells as JSON-able episode specs;
 - ``_episodes`` and ``_dispatch``: one episode, and many on processes or Ray;
+- ``_scene_episode`` and ``_scene_metrics``: one open-scene episode (task ``"scene"``)
+  and the figures of many;
 - ``_demos``: expert demonstrations for the loop, the networks' held-out precision;
 - ``_pipeline``: the main job as one list of stages (``cogskills pipeline``): its
   state (``_state``), the LASA job's stages (``_lasa_stages``) and the autonomy
@@ -18,6 +20,8 @@ from ._dispatch import run_episodes
 from ._episodes import ROBOT_KNOWS, episode_executor, episode_stem, robot_meta, run_episode, strip_traces
 from ._index import md_text, write_index
 from ._pipeline import PipelineState, Stage, check_output_dir, pipeline_stages, run_autonomy, run_pipeline
+from ._scene_episode import build_scene_memory, scene_models_path, scene_specs
+from ._scene_metrics import scene_metrics
 from ._specs import (
     CONTEXT_MODES,
     DEVELOPMENT_SEEDS,
@@ -50,6 +54,7 @@ __all__ = [
     "STRATEGY_KIND",
     "Stage",
     "VALVE_LEVELS",
+    "build_scene_memory",
     "check_output_dir",
     "episode_executor",
     "episode_stem",
@@ -65,6 +70,9 @@ __all__ = [
     "run_episode",
     "run_episodes",
     "run_pipeline",
+    "scene_metrics",
+    "scene_models_path",
+    "scene_specs",
     "strip_traces",
     "valve_specs",
     "valve_switching_specs",

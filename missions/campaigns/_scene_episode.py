@@ -46,12 +46,54 @@ __all__ = [
     "scene_episode",
     "scene_executor_config",
     "scene_models_path",
+    "scene_specs",
     "scene_stem",
 ]
 
 #: phase time limits of a scene run, s: the approach holds the flight (its clock restarts at
 #: the stance) as well as the arm's approach
 SCENE_PHASE_LIMITS = {"approach": 90.0, "reach": 45.0, "manipulation": 45.0}
+
+
+#: the actions of the open scenes (pick up or push the named object)
+SCENE_ACTIONS = ("pick-up", "push")
+
+
+def scene_specs(
+    seeds: Sequence[int],
+    actions: Sequence[str] = SCENE_ACTIONS,
+    *,
+    context: str = "inferred",
+    level: str = "none",
+    objects: int | None = None,
+) -> list[dict[str, Any]]:
+    """Open-scene episodes: one scene per seed and action, its world seed the seed itself.
+
+    ``context``: ``"inferred"`` (the robot is told the mission alone: it finds the goal's
+    track and decides the grasp) or ``"given"`` (the ablation: the operator names the
+    object and the teacher's grasp; the robot still finds the track).  ``objects``: the
+    number of objects per scene (seeded when None).
+    """
+    if context not in ("inferred", "given"):
+        raise ValidationError(f"context must be 'inferred' or 'given', got {context!r}")
+    bad = [a for a in actions if a not in SCENE_ACTIONS]
+    if bad:
+        raise ValidationError(f"scene actions are {', '.join(SCENE_ACTIONS)}; got {bad}")
+    out = []
+    for a in actions:
+        for s in seeds:
+            spec: dict[str, Any] = {
+                "task": "scene",
+                "action": a,
+                "seed": int(s),
+                "world_seed": int(s),
+                "level": level,
+                "context": context,
+            }
+            if objects is not None:
+                spec["objects"] = int(objects)
+            out.append(spec)
+    return out
 
 
 def scene_models_path(db_url: str) -> Path:

@@ -1,0 +1,125 @@
+"""One open scene end to end: survey, decision, flight to the learned stance, the pick skill.
+
+The memory is fitted from four scene demonstrations of development seeds 600-603
+(one object each) and kept for the module.  The robot runs behind a proxy that lets
+through the Robot protocol alone (its documented capabilities included): whatever
+the executor or the scene skill reached for past it would fail the test.  Its run
+log header holds what the robot may know (the mission), never the world's seeds or
+labels; the truth-side figures (the teacher's grasp, whether the acted track was the
+goal, the tracks' true kinds) are in the result only.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from cogskills.execution import RunLog
+
+#: the Robot protocol and its documented optional capabilities
+PROTOCOL = frozenset(
+    {
+        "reset",
+        "sense",
+        "command_vehicle",
+        "command_arm",
+        "command_end_effector",
+        "command_gripper",
+        "advance",
+        "time",
+        "close",
+        "redetect",
+        "robot_description",
+    }
+)
+
+KEYS = {
+    "success",
+    "reason",
+    "failure",
+    "wrong_object",
+    "objects",
+    "action",
+    "goal_object",
+    "decided_grasp",
+    "grasp_posterior",
+    "teacher_grasp",
+    "target_right",
+    "fallback_used",
+    "track_classes",
+    "context_mode",
+    "stance_reached",
+}
+
+
+class ProtocolOnly:
+    """Exposes only :data:`PROTOCOL` of the robot it wraps; records what was refused."""
+
+    def __init__(self, inner: object) -> None:
+        object.__setattr__(self, "_inner", inner)
+        object.__setattr__(self, "used", set())
+        object.__setattr__(self, "refused", [])
+
+    def __getattribute__(self, name: str):
+        if name.startswith("__") or name in ("_inner", "used", "refused"):
+            return object.__getattribute__(self, name)
+        if name not in PROTOCOL:
+            object.__getattribute__(self, "refused").append(name)
+            raise AttributeError(f"{name!r} is not part of the Robot protocol")
+        object.__getattribute__(self, "used").add(name)
+        return getattr(object.__getattribute__(self, "_inner"), name)
+
+
+@pytest.fixture(scope="module")
+def scene_memory(tmp_path_factory):
+    from missions.campaigns import build_scene_memory
+    from scenarios.expert_scene import record_scene
+
+    url = f"sqlite:///{tmp_path_factory.mktemp('scene') / 'scene.db'}"
+    build_scene_memory(url, record_scene("pick-up", 4, seed=600, objects=1))
+    return url
+
+
+@pytest.fixture(scope="module")
+def scene_run(scene_memory, tmp_path_factory):
+    from missions.campaigns import run_episode
+
+    logs = tmp_path_factory.mktemp("scene-logs")
+    spec = {"task": "scene", "action": "pick-up", "seed": 7, "world_seed": 601, "objects": 1, "context": "inferred"}
+    proxies = []
+
+    def watch(robot):
+        proxies.append(ProtocolOnly(robot))
+        return proxies[-1]
+
+    res = run_episode(spec, scene_memory, log_dir=str(logs), watch=watch)
+    return spec, res, proxies[0], logs
+
+
+def test_an_open_scene_runs_to_its_reach_with_the_outcome_keys(scene_run):
+    spec, res, _, _ = scene_run
+    assert not res.get("error"), res["reason"]
+    assert KEYS <= set(res), KEYS - set(res)
+    assert res["stance_reached"], res["reason"]
+    assert res["phase_times"]["reach"] > 0, res["reason"]
+    assert res["goal_object"] == "box" and res["objects"] == 1
+    assert res["decided_grasp"] in res["grasp_posterior"]
+    assert res["context_mode"] == "inferred"
+    # the track acted on is the goal's (truth side: within the association radius at the reach)
+    assert res["target_right"] is True
+    assert ["box", "box"] in res["track_classes"]
+
+
+def test_the_robot_used_the_protocol_alone_and_its_header_holds_no_truth(scene_run):
+    from missions.campaigns import ROBOT_KNOWS, episode_stem
+
+    spec, res, proxy, logs = scene_run
+    assert proxy.refused == [], f"the robot reached past the Robot protocol: {proxy.refused}"
+    assert {"sense", "advance", "command_vehicle", "command_end_effector"} <= proxy.used <= PROTOCOL
+    log = RunLog.load(logs / episode_stem(spec))
+    truth = set(spec) - set(ROBOT_KNOWS)
+    assert truth >= {"world_seed", "seed", "objects"}
+    assert not truth & set(log.meta), f"the header holds {truth & set(log.meta)}"
+    assert log.meta["mission"] == "box" and log.meta["grasp"] is None and log.meta["object"] is None
+    events = [e["event"] for e in log.events]
+    assert events.index("scene survey") < events.index("scene decision") < events.index("stance")
+    assert events.index("stance") < events.index("stance reached") < events.index("acted track")

@@ -1,0 +1,164 @@
+"""The open-scene runtime's parts without a simulator: the goal's track as the executor's target,
+the models learned from scene demonstrations, the pose controller and the start gate's hook."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cogskills.execution import Detection, Executor, ExecutorConfig, Observation
+from cogskills.tasks.scene import (
+    DemoStanceModel,
+    ExtentClassifier,
+    SceneConfig,
+    SceneRuntime,
+    StancePath,
+    pose_command,
+)
+from cogskills.validation import ValidationError
+
+BOX = np.array([0.08, 0.16])
+ROCK = np.array([0.30, 0.45])
+
+
+def _classifier() -> ExtentClassifier:
+    return ExtentClassifier(
+        {"box": tuple(np.log(BOX)), "vessel": tuple(np.log([0.15, 0.05]))}, {"box": (0.1, 0.1), "vessel": (0.1, 0.1)}
+    )
+
+
+def _obs(t: float, dets: tuple[Detection, ...]) -> Observation:
+    z = np.zeros(6)
+    ee = np.array([0.5, 0.0, -0.2, 0.0, 0.0, 0.0])
+    return Observation(t, z, z, np.zeros(4), np.zeros(4), ee, z, detections=dets)
+
+
+def _scan(t: float, rng: np.random.Generator) -> tuple[Detection, ...]:
+    box = np.array([2.0, 1.0, -1.0, 0.0, 0.0, 0.3]) + np.r_[rng.normal(0, 0.01, 3), 0, 0, 0]
+    rock = np.array([2.0, -1.0, -1.0, 0.0, 0.0, 1.0]) + np.r_[rng.normal(0, 0.01, 3), 0, 0, 0]
+    # the detector lists its detections in any order
+    pair = (Detection(t - 0.1, rock, ROCK), Detection(t - 0.1, box, BOX))
+    return pair if rng.random() < 0.5 else pair[::-1]
+
+
+def test_the_executor_sees_the_goal_tracks_detections_alone(rng):
+    rt = SceneRuntime("box", _classifier().posterior, SceneConfig(survey_time=0.5))
+    first = rt.observe(_obs(0.2, _scan(0.2, rng)))
+    assert first.target_pose is None and first.detections == ()  # nothing confirmed yet
+    for k in range(2, 8):
+        shown = rt.observe(_obs(0.2 * k, _scan(0.2 * k, rng)))
+    assert rt.surveyed(1.6)
+    goal = rt.select()
+    assert goal is not None and abs(goal.pos[1] - 1.0) < 0.05
+    rt.lock(goal)
+    shown = rt.observe(_obs(1.8, _scan(1.8, rng)))
+    assert len(shown.detections) == 1 and shown.detections[0].extent is not None
+    assert np.allclose(shown.detections[0].extent, BOX)
+    assert np.array_equal(shown.target_pose, shown.detections[0].pose)
+    assert shown.distance == pytest.approx(float(np.linalg.norm(shown.target_pose[:3] - [0.5, 0.0, -0.2])))
+    kinds = {tuple(np.round(t["pos"][:2])): t["kind"] for t in rt.tracks_json()}
+    assert kinds == {(2.0, 1.0): "box", (2.0, -1.0): "obstacle"}
+
+
+def test_an_unseen_goal_leaves_the_executor_without_a_target(rng):
+    rt = SceneRuntime("box", _classifier().posterior, SceneConfig(survey_time=0.5))
+    for k in range(1, 8):
+        rt.observe(_obs(0.2 * k, _scan(0.2 * k, rng)))
+    rt.lock(rt.select())
+    rock_only = tuple(d for d in _scan(1.8, rng) if d.extent is ROCK)
+    shown = rt.observe(_obs(1.8, rock_only))
+    assert shown.target_pose is None and shown.detections == () and math.isnan(shown.distance)
+
+
+def test_the_extent_classifier_reads_sizes_and_keeps_an_obstacle_class():
+    c = _classifier()
+    assert max(c.posterior({"extent": BOX}).items(), key=lambda kv: kv[1])[0] == "box"
+    assert c.posterior({"extent": ROCK})["obstacle"] > 0.99
+    flat = c.posterior({"extent": np.array([np.nan, 0.1])})
+    assert set(flat) == {"box", "vessel", "obstacle"} and len(set(flat.values())) == 1
+
+
+def test_a_stance_path_runs_through_its_waypoints():
+    w = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 2.0, 0.0], [3.0, 0.0, 2.0, 0.0], [3.0, 0.0, 2.0, math.pi / 2]])
+    p = StancePath(w[-1], w, turn=1.0)
+    assert p.length == pytest.approx(1.0 + 3.0 + math.pi / 2)
+    assert np.allclose(p.reference(0.0), w[0]) and np.allclose(p.reference(1.0), w[-1])
+    assert np.allclose(p.reference(2.5 / p.length), [1.5, 0.0, 2.0, 0.0])
+
+
+def test_the_stance_model_takes_the_nearer_end_and_mirrors_a_lateral_side():
+    cells = {
+        "pick-up/box/top": {
+            "offset": [-1.2, 0.0],
+            "dz": 0.8,
+            "dyaw": 0.0,
+            "rise": 0.5,
+            "tip": [1.2, 0.0, -0.7],
+            "sided": False,
+        },
+        "pick-up/box/lateral": {
+            "offset": [-0.3, -1.0],
+            "dz": 0.3,
+            "dyaw": 0.5,
+            "rise": 0.5,
+            "tip": [1.0, 0.5, -0.5],
+            "sided": True,
+        },
+    }
+    m = DemoStanceModel(cells)
+    goal = np.array([0.0, 0.0, -1.0, 0.0])
+    path, side = m.path("pick-up", "box", "top", goal, start=np.array([3.0, 0.5, 0.5, 0.0]))
+    # the box's far end faces away from the vehicle: the stance behind its near end, facing the box
+    assert np.allclose(path.stance[:2], [1.2, 0.0]) and abs(abs(path.stance[3]) - math.pi) < 1e-9
+    assert side == 1.0 and path.waypoints[1, 2] == pytest.approx(max(0.5, -0.2 + 0.5))
+    lat, side = m.path("pick-up", "box", "lateral", goal, start=np.array([0.0, -3.0, 0.5, 0.0]))
+    assert side in (1.0, -1.0)
+    assert float(np.linalg.norm(lat.stance[:2] - [0.0, -3.0])) < 3.0
+    np.testing.assert_allclose(m.tip_offset("pick-up", "box", "lateral", -1.0), [1.0, -0.5, -0.5])
+    with pytest.raises(ValidationError, match="no stance learned"):
+        m.path("push", "box", "front", goal, start=np.zeros(4), direction=(1.0, 0.0))
+
+
+def test_the_pose_controller_works_in_the_body_frame_and_saturates():
+    pose = np.array([0.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2])  # heading +y
+    v = pose_command(pose, np.array([0.0, 0.1, 0.0, math.pi / 2]), (1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 1.0))
+    np.testing.assert_allclose(v, [0.1, 0.0, 0.0, 0.0], atol=1e-12)  # ahead of the bow: surge
+    v = pose_command(pose, np.array([5.0, 0.0, -5.0, 0.0]), (1.0, 1.0, 1.0, 1.0), (0.2, 0.1, 0.15, 0.3))
+    np.testing.assert_allclose(v, [0.0, -0.1, -0.15, -0.3], atol=1e-12)
+
+
+def test_a_skill_that_decides_its_own_context_is_asked_at_the_start_gate():
+    from cogskills import tasks
+    from cogskills.execution import canonical_pick_demo
+    from cogskills.labels import PHASES
+    from cogskills.memory import SkillMemory
+    from cogskills.skills import GMMSkill
+    from cogskills.testing import KinematicRobot, pick_demo
+
+    rng = np.random.default_rng(0)
+    demos = [canonical_pick_demo(pick_demo(rng)) for _ in range(2)]
+    cfg = ExecutorConfig(use_network=False)
+    base = tasks.get("pick-up").build(cfg)
+
+    class Deciding(type(base)):
+        calls = 0
+
+        def decide_context(self, ctx):
+            type(self).calls += 1
+            return None if type(self).calls < 4 else ("box", "top", {"top": 0.8, "front": 0.2})
+
+    with SkillMemory("sqlite://") as memory:
+        for phase in PHASES:
+            parts = [d.phase_slice(phase) for d in demos]
+            gmm = GMMSkill(2, inputs=("s",), outputs=("distance", "rel_x", "rel_y", "rel_z"), random_state=0)
+            memory.store(gmm.fit(parts), ("pick-up", "box", "top", phase))
+        robot = KinematicRobot(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0))
+        ex = Executor(robot, memory, action="pick-up", config=cfg, skill=Deciding(cfg))
+        res = ex.run()
+    assert Deciding.calls == 4, "asked every tick until it decided"
+    assert res.completed, res.reason
+    assert [a["requested"][:3] for a in res.answers] == [["pick-up", "box", "top"]] * 3
+    summary = res.log.outcome["context"]
+    assert summary["mode"] == "inferred" and summary["grasp_posterior"] == {"top": 0.8, "front": 0.2}
