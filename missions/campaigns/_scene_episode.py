@@ -1,6 +1,6 @@
 """One open-scene episode: the robot surveys, decides, flies to its stance and picks or pushes.
 
-The executor is handed a :class:`~cogskills.tasks.scene.SceneView` of the world's
+The executor is handed a :class:`~cogskills.tasks.scene.SceneRobot` of the world's
 robot (through :func:`~cogskills.execution.robot_view`: the Robot protocol and
 its declared capabilities) and the :class:`~cogskills.tasks.scene.SceneSkill`;
 the robot knows the mission (the action, the object's kind, a push's direction)
@@ -33,7 +33,7 @@ from cogskills.tasks.scene import (
     SceneModels,
     SceneRuntime,
     SceneSkill,
-    SceneView,
+    SceneRobot,
     arm_part,
     fit_scene_runtime_models,
 )
@@ -237,7 +237,7 @@ def scene_episode(
         cfg = scene_executor_config()
         runtime = SceneRuntime(mission.object, models.classifier.posterior, SceneConfig())
         scorer = _Scorer(robot_view(scene.robot), scene)
-        view = SceneView(hooks.watch(scorer), runtime)
+        view = SceneRobot(hooks.watch(scorer), runtime)
         skill = SceneSkill(cfg, runtime, models.grasps, models.stances, direction=mission.direction)
         meta = {**robot_meta({**dict(spec), "task": "pick"}), "mission": mission.object}
         if mission.direction is not None:

@@ -14,7 +14,7 @@ from cogskills.tasks.scene import (
     ExtentClassifier,
     SceneConfig,
     SceneRuntime,
-    StancePath,
+    WaypointPath,
     pose_command,
 )
 from cogskills.validation import ValidationError
@@ -82,7 +82,7 @@ def test_the_extent_classifier_reads_sizes_and_keeps_an_obstacle_class():
 
 def test_a_stance_path_runs_through_its_waypoints():
     w = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 2.0, 0.0], [3.0, 0.0, 2.0, 0.0], [3.0, 0.0, 2.0, math.pi / 2]])
-    p = StancePath(w[-1], w, turn=1.0)
+    p = WaypointPath(w[-1], w, turn=1.0)
     assert p.length == pytest.approx(1.0 + 3.0 + math.pi / 2)
     assert np.allclose(p.reference(0.0), w[0]) and np.allclose(p.reference(1.0), w[-1])
     assert np.allclose(p.reference(2.5 / p.length), [1.5, 0.0, 2.0, 0.0])

@@ -1,7 +1,7 @@
 """Open scenes: the robot finds its object among anonymous detections, decides how to take it,
 flies to the stance it learned for that grasp and hands the arm to the pick task's skill.
 
-:class:`SceneRuntime` and :class:`SceneView` (the tracks, their kinds and the goal track, and
+:class:`SceneRuntime` and :class:`SceneRobot` (the tracks, their kinds and the goal track, and
 the robot the executor is handed), :class:`SceneSkill` (the skill the executor runs),
 :class:`SceneConfig` (its settings) and the models it learned from the scene demonstrations
 (:func:`fit_scene_runtime_models`, :class:`SceneModels`; :func:`arm_part` is the part of a
@@ -14,11 +14,11 @@ from ._models import (
     ExtentClassifier,
     GraspPrior,
     SceneModels,
-    StancePath,
+    WaypointPath,
     arm_part,
     fit_scene_runtime_models,
 )
-from ._survey import Classifier, SceneRuntime, SceneView
+from ._survey import Classifier, SceneRobot, SceneRuntime
 from .config import SceneConfig
 from .skill import GraspDecider, SceneSkill, StancePlanner, pose_command
 
@@ -33,8 +33,8 @@ __all__ = [
     "SceneModels",
     "SceneRuntime",
     "SceneSkill",
-    "SceneView",
-    "StancePath",
+    "SceneRobot",
+    "WaypointPath",
     "StancePlanner",
     "arm_part",
     "fit_scene_runtime_models",

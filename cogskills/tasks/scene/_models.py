@@ -15,7 +15,7 @@ runtime makes of it, so that a richer model with the same call replaces it:
   vehicle hovered for a grasp, relative to the object (the demonstrations' navigation
   pose at the end of the flight against the object's pose in the same frame,
   mirrored to one side), and the height above that stance the flights rose to; its
-  :class:`StancePath` climbs, flies over the stance, turns and comes down.
+  :class:`WaypointPath` climbs, flies over the stance, turns and comes down.
 
 Plus :func:`arm_part`, a scene demonstration from the end of its flight on: the arm's
 part, which the pick task's recipe fits (its tip path relative to the grasp point).
@@ -42,7 +42,7 @@ __all__ = [
     "ExtentClassifier",
     "GraspPrior",
     "SceneModels",
-    "StancePath",
+    "WaypointPath",
     "arm_part",
     "fit_scene_runtime_models",
 ]
@@ -166,7 +166,7 @@ class GraspPrior:
 
 
 @dataclass(frozen=True)
-class StancePath:
+class WaypointPath:
     """The vehicle's way to a stance: ``stance`` (4,) ``(x, y, z, yaw)`` and its way-points.
 
     ``reference(s)`` for ``s`` in [0, 1] is the piecewise-linear interpolation of the
@@ -290,7 +290,7 @@ class DemoStanceModel:
         *,
         start: NDArray[np.float64],
         direction: Sequence[float] | None = None,
-    ) -> tuple[StancePath, float]:
+    ) -> tuple[WaypointPath, float]:
         """The way from ``start`` (4,) to the stance nearest it, and the stance's side (+1 port).
 
         Candidates: both ends of a box's or a stone's detected heading (its jaw closes
@@ -325,7 +325,7 @@ class DemoStanceModel:
                 st,
             ]
         )
-        return StancePath(st, pts), side
+        return WaypointPath(st, pts), side
 
 
 def _reference_heading(

@@ -7,7 +7,7 @@ and ``"obstacle"``, from :func:`~cogskills.execution.track_features`) and
 names the goal track: the one :func:`~cogskills.execution.select_track` takes
 for the mission's object, locked once the skill decides.
 
-:class:`SceneView` is the thin robot the executor is handed: the
+:class:`SceneRobot` is the thin robot the executor is handed: the
 :class:`~cogskills.execution.Robot` it wraps, with each observation's target
 (``target_pose``, its detection with extent and capture time, ``distance``)
 replaced by the goal track's detection of that observation, when the tracker
@@ -32,7 +32,7 @@ from ...execution.robot import Observation, Redetecting, Robot
 from ...validation import ValidationError
 from .config import SceneConfig
 
-__all__ = ["Classifier", "SceneRuntime", "SceneView"]
+__all__ = ["Classifier", "SceneRuntime", "SceneRobot"]
 
 #: a track's kind posterior from its features (the objects and ``"obstacle"``)
 Classifier = Callable[[Mapping[str, NDArray[np.float64]]], Mapping[str, float]]
@@ -161,7 +161,7 @@ class SceneRuntime:
         return replace(obs, target_pose=pose, detections=(det,), distance=dist)
 
 
-class SceneView:
+class SceneRobot:
     """The robot the executor is handed in an open scene (see the module docstring).
 
     Parameters

@@ -1,7 +1,7 @@
 r"""The open-scene skill: survey, decide, fly to the learned stance, keep station, hand the arm over.
 
 One run of :class:`SceneSkill` (handed to the executor as ``Executor(..., skill=...)``
-with a :class:`~cogskills.tasks.scene.SceneView` as its robot) is
+with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
 
 1. **survey** (the executor's start gate, :meth:`SceneSkill.decide_context`): the
    vehicle holds station and looks for ``SceneConfig.survey_time`` at least, its
@@ -45,7 +45,7 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
-from ._models import StancePath
+from ._models import WaypointPath
 from ._survey import SceneRuntime
 from .config import SceneConfig
 
@@ -71,7 +71,7 @@ class StancePlanner(Protocol):
         *,
         start: NDArray[np.float64],
         direction: Sequence[float] | None = None,
-    ) -> tuple[StancePath, float]: ...
+    ) -> tuple[WaypointPath, float]: ...
 
     def tip_offset(self, action: str, obj: str, grasp: str, side: float) -> NDArray[np.float64]: ...
 
@@ -96,7 +96,7 @@ class SceneSkill(SkillBase):
     ----------
     config : ExecutorConfig
     runtime : SceneRuntime
-        The run's tracks (shared with the :class:`~cogskills.tasks.scene.SceneView`).
+        The run's tracks (shared with the :class:`~cogskills.tasks.scene.SceneRobot`).
     decider : GraspDecider
     stances : StancePlanner
     direction : sequence of 2 float, optional
@@ -122,7 +122,7 @@ class SceneSkill(SkillBase):
         self.direction = None if direction is None else [float(v) for v in direction]
         self.pick = PickSkill(config)
         self.stage = "survey"  # survey, flight, arm
-        self.path: StancePath | None = None
+        self.path: WaypointPath | None = None
         self.side = 1.0
         self.s = 0.0
         self.settled = 0.0
