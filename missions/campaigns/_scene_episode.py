@@ -238,7 +238,7 @@ def scene_episode(
         runtime = SceneRuntime(mission.object, models.classifier.posterior, SceneConfig())
         scorer = _Scorer(robot_view(scene.robot), scene)
         view = SceneRobot(hooks.watch(scorer), runtime)
-        skill = SceneSkill(cfg, runtime, models.grasps, models.stances, direction=mission.direction)
+        skill = SceneSkill(cfg, runtime, models, direction=mission.direction)
         meta = {**robot_meta({**dict(spec), "task": "pick"}), "mission": mission.object}
         if mission.direction is not None:
             meta["direction"] = [float(v) for v in mission.direction]

@@ -1,42 +1,59 @@
 """Open scenes: the robot finds its object among anonymous detections, decides how to take it,
-flies to the stance it learned for that grasp and hands the arm to the pick task's skill.
+flies the approach it learned to the grasp's stance and hands the arm to the pick task's skill.
 
+The learned approach (:class:`StanceModel`, :class:`StancePath`) and grasp decision
+(:class:`GraspDecider`, :func:`scene_features`, :func:`fit_scene_models`); the runtime:
 :class:`SceneRuntime` and :class:`SceneRobot` (the tracks, their kinds and the goal track, and
 the robot the executor is handed), :class:`SceneSkill` (the skill the executor runs),
-:class:`SceneConfig` (its settings) and the models it learned from the scene demonstrations
+:class:`SceneConfig` (its settings), and the models it reads
 (:func:`fit_scene_runtime_models`, :class:`SceneModels`; :func:`arm_part` is the part of a
 scene demonstration the pick task's recipe fits).
 """
 
+from ._decision import CLEAR, FEATURES, DecisionRecord, GraspDecider, SceneView, VehicleGeometry, scene_features
 from ._models import (
     OBSTACLE,
     DemoStanceModel,
     ExtentClassifier,
-    GraspPrior,
     SceneModels,
     WaypointPath,
     arm_part,
     fit_scene_runtime_models,
 )
+from ._stance import SYMMETRY, StanceModel, StancePath, demo_flight, demo_frame, from_goal_frame, to_goal_frame
 from ._survey import Classifier, SceneRobot, SceneRuntime
 from .config import SceneConfig
-from .skill import GraspDecider, SceneSkill, StancePlanner, pose_command
+from .fit import decision_records, fit_scene_models
+from .skill import SceneSkill, pose_command
 
 __all__ = [
+    "CLEAR",
+    "FEATURES",
     "OBSTACLE",
+    "SYMMETRY",
     "Classifier",
+    "DecisionRecord",
     "DemoStanceModel",
     "ExtentClassifier",
     "GraspDecider",
-    "GraspPrior",
     "SceneConfig",
     "SceneModels",
+    "SceneRobot",
     "SceneRuntime",
     "SceneSkill",
-    "SceneRobot",
+    "SceneView",
+    "StanceModel",
+    "StancePath",
+    "VehicleGeometry",
     "WaypointPath",
-    "StancePlanner",
     "arm_part",
+    "decision_records",
+    "demo_flight",
+    "demo_frame",
+    "fit_scene_models",
     "fit_scene_runtime_models",
+    "from_goal_frame",
     "pose_command",
+    "scene_features",
+    "to_goal_frame",
 ]

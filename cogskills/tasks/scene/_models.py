@@ -8,14 +8,17 @@ runtime makes of it, so that a richer model with the same call replaces it:
   track from its median measured extent, a Gaussian over the log of (height,
   longer side) per object kind fitted on the goal's fused extents, against a flat
   density over sizes from 1 cm to 3 m for anything else (``"obstacle"``);
-* :class:`GraspPrior` (``posterior(action, object, tracks)``): the demonstrated
-  frequency of each grasp per (action, object), Laplace-smoothed over the grasps
-  demonstrated with the action;
-* :class:`DemoStanceModel` (``path(action, object, grasp, goal_pose4, ...)``): where the
-  vehicle hovered for a grasp, relative to the object (the demonstrations' navigation
-  pose at the end of the flight against the object's pose in the same frame,
-  mirrored to one side), and the height above that stance the flights rose to; its
-  :class:`WaypointPath` climbs, flies over the stance, turns and comes down.
+* :class:`DemoStanceModel` (``path(action, object, grasp, goal_pose4, ...)``,
+  ``tip_offset``): where the vehicle hovered for a grasp, relative to the object (the
+  demonstrations' navigation pose at the end of the flight against the object's pose
+  in the same frame, mirrored to one side), the height above that stance the flights
+  rose to, and where the tip was in the vehicle's frame when the flight ended (the
+  arm's descent pose); its :class:`WaypointPath` climbs, flies over the stance, turns
+  and comes down.
+
+:class:`SceneModels` keeps them with the learned approach and grasp decision
+(:class:`~cogskills.tasks.scene.StanceModel`, :class:`~cogskills.tasks.scene.GraspDecider`,
+from :func:`~cogskills.tasks.scene.fit_scene_models`), which the runtime flies and decides by.
 
 Plus :func:`arm_part`, a scene demonstration from the end of its flight on: the arm's
 part, which the pick task's recipe fits (its tip path relative to the grasp point).
@@ -40,7 +43,6 @@ __all__ = [
     "OBSTACLE",
     "DemoStanceModel",
     "ExtentClassifier",
-    "GraspPrior",
     "SceneModels",
     "WaypointPath",
     "arm_part",
@@ -135,34 +137,6 @@ class ExtentClassifier:
         a = np.asarray(ll) - max(ll)
         p = np.exp(a) / np.exp(a).sum()
         return {k: float(v) for k, v in zip(kinds, p)}
-
-
-@dataclass(frozen=True)
-class GraspPrior:
-    """P(grasp | action, object) from the demonstrations' counts (see the module docstring)."""
-
-    counts: Mapping[str, Mapping[str, Mapping[str, int]]]  # action -> object -> grasp -> n
-
-    @classmethod
-    def fit(cls, demos: Sequence[Demonstration]) -> GraspPrior:
-        """Count the successful demonstrations per (action, object, grasp)."""
-        out: dict[str, dict[str, dict[str, int]]] = {}
-        for d in demos:
-            if d.meta.get("success", True):
-                cell = out.setdefault(d.action, {}).setdefault(d.object, {})
-                cell[d.grasp] = cell.get(d.grasp, 0) + 1
-        return cls(out)
-
-    def posterior(self, action: str, obj: str, tracks: object = None) -> dict[str, float]:
-        """The smoothed frequencies over the grasps demonstrated with ``action`` (``tracks``, the
-        scene, is not read: the prior ignores the layout)."""
-        by_obj = self.counts.get(action, {})
-        grasps = sorted({g for cell in by_obj.values() for g in cell})
-        if not grasps:
-            return {}
-        cell = by_obj.get(obj, {})
-        n = np.array([cell.get(g, 0) + 1.0 for g in grasps])
-        return {g: float(v) for g, v in zip(grasps, n / n.sum())}
 
 
 @dataclass(frozen=True)
@@ -360,21 +334,38 @@ def _candidate_headings(
 
 @dataclass(frozen=True)
 class SceneModels:
-    """The open-scene runtime's models (see the module docstring), saved as one JSON file."""
+    """The open-scene runtime's models, saved as one JSON file.
+
+    Attributes
+    ----------
+    classifier : ExtentClassifier
+        The tracks' kinds.
+    stance_model : StanceModel
+        The learned approach per (action, object, grasp).
+    decider : GraspDecider
+        The learned grasp decision.
+    tips : DemoStanceModel
+        The arm's descent pose per cell (:meth:`DemoStanceModel.tip_offset`).
+    """
 
     classifier: ExtentClassifier
-    grasps: GraspPrior
-    stances: DemoStanceModel
+    stance_model: Any
+    decider: Any
+    tips: DemoStanceModel
 
     def to_json(self) -> dict[str, Any]:
         return {
             "classifier": {"means": dict(self.classifier.means), "stds": dict(self.classifier.stds)},
-            "grasps": {a: {o: dict(c) for o, c in by.items()} for a, by in self.grasps.counts.items()},
-            "stances": {k: dict(v) for k, v in self.stances.cells.items()},
+            "stance_model": self.stance_model.to_json(),
+            "decider": self.decider.to_json(),
+            "tips": {k: dict(v) for k, v in self.tips.cells.items()},
         }
 
     @classmethod
     def from_json(cls, js: Mapping[str, Any]) -> SceneModels:
+        from ._decision import GraspDecider
+        from ._stance import StanceModel
+
         try:
             c = js["classifier"]
             return cls(
@@ -382,13 +373,12 @@ class SceneModels:
                     {k: (float(v[0]), float(v[1])) for k, v in c["means"].items()},
                     {k: (float(v[0]), float(v[1])) for k, v in c["stds"].items()},
                 ),
-                GraspPrior(js["grasps"]),
-                DemoStanceModel(js["stances"]),
+                StanceModel.from_json(js["stance_model"]),
+                GraspDecider.from_json(js["decider"]),
+                DemoStanceModel(js["tips"]),
             )
         except (KeyError, TypeError, IndexError) as exc:
-            raise ValidationError(
-                f"not a scene models file (missing {exc}); fit it with fit_scene_runtime_models"
-            ) from None
+            raise ValidationError(f"not a scene models file (missing {exc}); fit it with fit_scene_runtime_models") from None
 
     def save(self, path: str) -> None:
         with open(path, "w", encoding="utf-8") as f:
@@ -400,9 +390,20 @@ class SceneModels:
             return cls.from_json(json.load(f))
 
 
-def fit_scene_runtime_models(demos: Sequence[Demonstration]) -> SceneModels:
-    """The three models from the scene demonstrations (``source="expert_scene"``)."""
+def fit_scene_runtime_models(demos: Sequence[Demonstration], views: Sequence[Any] | None = None) -> SceneModels:
+    """The runtime's models from the scene demonstrations (``source="expert_scene"``).
+
+    ``views`` (one :class:`~cogskills.tasks.scene.SceneView` or None per scene demonstration,
+    in order) are the scenes as the robot would see them, for the grasp decision's features;
+    without them it learns the prior :math:`P(G \\mid A, O)` alone.
+    """
+    from .fit import fit_scene_models
+
     scene = _scene_demos(demos)
     if not scene:
         raise ValidationError("no scene demonstration with a flight end; record some with record_scene")
-    return SceneModels(ExtentClassifier.fit(scene), GraspPrior.fit(scene), DemoStanceModel.fit(scene))
+    if views is not None:
+        keep = {id(d) for d in scene}
+        views = [v for d, v in zip(demos, views) if id(d) in keep]
+    stance, decider = fit_scene_models(scene, views=views)
+    return SceneModels(ExtentClassifier.fit(scene), stance, decider, DemoStanceModel.fit(scene))

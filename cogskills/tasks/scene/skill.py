@@ -34,7 +34,7 @@ the approach instead of the gate.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,35 +45,13 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
-from ._models import WaypointPath
+from ._decision import scene_features
+from ._models import SceneModels
+from ._stance import StancePath
 from ._survey import SceneRuntime
 from .config import SceneConfig
 
-__all__ = ["GraspDecider", "SceneSkill", "StancePlanner", "pose_command"]
-
-
-class GraspDecider(Protocol):
-    """``posterior(action, object, tracks) -> {grasp: p}`` over the grasps (``tracks``: the
-    survey's confirmed tracks, as :meth:`SceneRuntime.tracks_json` lists them)."""
-
-    def posterior(self, action: str, obj: str, tracks: object = None) -> Mapping[str, float]: ...
-
-
-class StancePlanner(Protocol):
-    """Where to hover for a grasp and the way there (see :class:`~cogskills.tasks.scene.DemoStanceModel`)."""
-
-    def path(
-        self,
-        action: str,
-        obj: str,
-        grasp: str,
-        goal_pose4: NDArray[np.float64],
-        *,
-        start: NDArray[np.float64],
-        direction: Sequence[float] | None = None,
-    ) -> tuple[WaypointPath, float]: ...
-
-    def tip_offset(self, action: str, obj: str, grasp: str, side: float) -> NDArray[np.float64]: ...
+__all__ = ["SceneSkill", "pose_command"]
 
 
 def pose_command(
@@ -97,8 +75,9 @@ class SceneSkill(SkillBase):
     config : ExecutorConfig
     runtime : SceneRuntime
         The run's tracks (shared with the :class:`~cogskills.tasks.scene.SceneRobot`).
-    decider : GraspDecider
-    stances : StancePlanner
+    models : SceneModels
+        The learned approach (``stance_model``), grasp decision (``decider``) and descent
+        poses (``tips``).
     direction : sequence of 2 float, optional
         A push mission's direction (world frame).
     scene : SceneConfig, optional
@@ -109,8 +88,7 @@ class SceneSkill(SkillBase):
         self,
         config: ExecutorConfig,
         runtime: SceneRuntime,
-        decider: GraspDecider,
-        stances: StancePlanner,
+        models: SceneModels,
         *,
         direction: Sequence[float] | None = None,
         scene: SceneConfig | None = None,
@@ -118,11 +96,12 @@ class SceneSkill(SkillBase):
         self.cfg = config
         self.runtime = runtime
         self.scene = runtime.config if scene is None else scene
-        self.decider, self.stances = decider, stances
+        self.models = models
         self.direction = None if direction is None else [float(v) for v in direction]
         self.pick = PickSkill(config)
         self.stage = "survey"  # survey, flight, arm
-        self.path: WaypointPath | None = None
+        self.path: StancePath | None = None
+        self.features: dict[str, dict[str, float]] = {}
         self.side = 1.0
         self.s = 0.0
         self.settled = 0.0
@@ -149,17 +128,36 @@ class SceneSkill(SkillBase):
         track = self._survey(ctx)
         if track is None:
             return None
-        post = {
-            k: float(v)
-            for k, v in self.decider.posterior(
-                ctx.task.action, self.runtime.goal_object, self.runtime.tracks_json()
-            ).items()
-        }
+        action, obj = ctx.task.action, self.runtime.goal_object
+        self.features = self._scene_features(ctx, track)
+        post = {k: float(v) for k, v in self.models.decider.posterior(action, obj, self.features or None).items()}
         if not post:
-            raise SafetyAbort(f"no grasp known for {ctx.task.action} {self.runtime.goal_object}")
+            raise SafetyAbort(f"no grasp known for {action} {obj}")
         grasp = max(post, key=lambda g: post[g])
         self._decided(ctx, grasp, post, given=False)
-        return self.runtime.goal_object, grasp, post
+        return obj, grasp, post
+
+    def _scene_features(self, ctx: SkillContext, track: Any) -> dict[str, dict[str, float]]:
+        """Per grasp the freest learned stance's features (:func:`scene_features`) from the tracks."""
+        goal_ext = track.extent
+        if goal_ext is None or not np.all(np.isfinite(goal_ext)):
+            return {}
+        others = [
+            (np.r_[tr.pos, tr.yaw], np.asarray(tr.extent, float))
+            for tr in self.runtime.tracker.confirmed
+            if tr.id != track.id and tr.extent is not None and np.all(np.isfinite(tr.extent))
+        ]
+        v = np.asarray(ctx.obs.vehicle_pose, float)
+        return scene_features(
+            ctx.task.action,
+            self.runtime.goal_object,
+            np.r_[track.pos, track.yaw],
+            np.asarray(goal_ext, float),
+            others,
+            np.r_[v[:3], v[5]],
+            self.models.stance_model,
+            direction=self.direction,
+        )
 
     def _survey(self, ctx: SkillContext) -> Any:
         """Lock the goal track once the survey is long enough and a track qualifies (else None)."""
@@ -181,6 +179,7 @@ class SceneSkill(SkillBase):
     def _decided(self, ctx: SkillContext, grasp: str, post: Mapping[str, float], *, given: bool) -> None:
         tr = self.runtime.goal()
         self.decision = {
+            "features": self.features.get(grasp),
             "track": None if tr is None else int(tr.id),
             "track_pos": None if tr is None else [float(v) for v in tr.pos],
             "grasp": grasp,
@@ -224,52 +223,77 @@ class SceneSkill(SkillBase):
         return Command.from_parts({"hand_written": np.zeros(8)})
 
     def _plan(self, ctx: SkillContext, track: Any) -> None:
+        """The learned approach of the decided cell placed on the goal track: its freest stance
+        (the decision's features), else the candidate stance nearest the vehicle."""
         obs, task = ctx.obs, ctx.task
         start = np.asarray([*obs.vehicle_pose[:3], obs.vehicle_pose[5]], float)
         goal = np.r_[np.asarray(track.pos, float), float(track.yaw)]
-        self.path, self.side = self.stances.path(
-            task.action, task.object, task.grasp, goal, start=start, direction=self.direction
-        )
+        sm = self.models.stance_model
+        cell = sm.nearest_cell(task.action, task.object, task.grasp)
+        if cell is None:
+            raise SafetyAbort(f"no approach learned for {task.action}/{task.object}/{task.grasp}")
+        if not self.features:
+            self.features = self._scene_features(ctx, track)
+        f = self.features.get(task.grasp)
+        if f is not None:
+            frame = goal.copy()
+            frame[3] = float(f["heading"])
+            path = sm.path(*cell, frame, direction=self.direction, side=float(f["side"]), start_pose4=start)
+        else:
+            cands = sm.candidates(*cell, goal, direction=self.direction, start_pose4=start)
+            path = min(cands, key=lambda p: float(np.linalg.norm(p.stance[:2] - start[:2])))
+        self.path, self.side = path, float(path.side)
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
         self.stage = "flight"
         ctx.log.event(
             float(obs.time),
             "stance",
-            stance=[float(v) for v in self.path.stance],
-            waypoints=self.path.waypoints.round(4).tolist(),
+            stance=[float(v) for v in path.stance],
+            cell=list(cell),
             side=self.side,
+            duration=float(path.duration),
             goal=[float(v) for v in goal],
+            features=f,
         )
 
     def _flight_tick(self, ctx: SkillContext) -> Command:
+        """One tick of the flight: the learned approach's velocity at its progress (the model's
+        part, body frame) plus the pose controller onto its pose (tracking); the progress runs
+        at the demonstrations' pace while the vehicle keeps within ``lead`` of it."""
         path, sc, obs = self.path, self.scene, ctx.obs
         if path is None:  # pragma: no cover - the flight starts with its plan
             raise ValidationError("the flight has no path")
         pose = np.asarray(obs.vehicle_pose, float)
         here = np.r_[pose[:3], pose[5]]
-        ref = path.reference(self.s)
-        if float(np.linalg.norm(ref[:3] - here[:3])) < sc.lead and abs(wrap_angle(float(ref[3] - here[3]))) < sc.lead:
-            self.s = min(1.0, self.s + sc.flight_speed * self.cfg.dt / max(path.length, 1e-6))
-            ref = path.reference(self.s)
-        veh = pose_command(pose, ref, sc.kp, sc.vmax)
-        err = path.stance - here
+        ref = np.asarray(path.reference(self.s), float).reshape(4)
+        rate = 0.0
+        lag = float(np.linalg.norm(ref[:3] - here[:3]))
+        if self.s < 1.0 and lag < sc.lead and abs(wrap_angle(float(ref[3] - here[3]))) < sc.lead:
+            rate = 1.0 / max(float(path.duration), self.cfg.dt)
+            self.s = min(1.0, self.s + rate * self.cfg.dt)
+        ref_s, vel = path.reference(self.s, return_velocity=True)
+        ref, vel = np.asarray(ref_s, float).reshape(4), np.asarray(vel, float).reshape(4) * rate
+        ff_xy = rot_z(float(pose[5]))[:2, :2].T @ vel[:2]
+        model = np.array([ff_xy[0], ff_xy[1], vel[2], vel[3]])
+        track = pose_command(pose, ref, sc.kp, sc.vmax)
+        err = np.asarray(path.stance, float) - here
         dist, dyaw = float(np.linalg.norm(err[:3])), abs(wrap_angle(float(err[3])))
         if self.s >= 1.0 and dist < sc.arrived and dyaw < sc.aligned:
             self.settled += self.cfg.dt
         else:
             self.settled = 0.0
-        t = float(obs.time)
-        waited = t - self.flight_t0
+        waited = float(obs.time) - self.flight_t0
         if self.settled >= sc.settle or (waited > sc.patience and self.s >= 1.0 and dist < sc.close):
             return self._arrive(ctx, dist, dyaw, waited)
         if waited > sc.patience:
             raise SafetyAbort(f"stance not reached ({dist:.2f} m off after {sc.patience:g} s, patience)")
         # the tip to its descent pose in the vehicle frame, the jaw's roll held
-        tip = np.asarray(self.stances.tip_offset(ctx.task.action, ctx.task.object, ctx.task.grasp, self.side), float)
+        t = ctx.task
+        tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
-        part = np.r_[veh, ee, 0.0]
-        return Command.from_parts({"tracking": part}, gripper=False)
+        parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
+        return Command.from_parts(parts, gripper=False)
 
     def _arrive(self, ctx: SkillContext, dist: float, dyaw: float, waited: float) -> Command:
         """At the stance: the arm's approach from here when the memory has one for the cell;
