@@ -31,13 +31,15 @@ from cogskills.geometry import rot_z, wrap_angle
 from cogskills.tasks.scene import (
     SceneConfig,
     SceneModels,
+    SceneRobot,
     SceneRuntime,
     SceneSkill,
-    SceneRobot,
+    SceneView,
     arm_part,
     fit_scene_runtime_models,
 )
 from cogskills.validation import ValidationError
+from scenarios._scene_layout import draw_layout
 from scenarios.expert_scene import ASSOCIATION_RADIUS
 
 __all__ = [
@@ -48,6 +50,7 @@ __all__ = [
     "scene_models_path",
     "scene_specs",
     "scene_stem",
+    "scene_views",
 ]
 
 #: phase time limits of a scene run, s: the approach holds the flight (its clock restarts at
@@ -104,6 +107,45 @@ def scene_models_path(db_url: str) -> Path:
     return Path(db_url[len(prefix) :]).with_suffix(".scene.json")
 
 
+def scene_views(demos: Sequence[Demonstration]) -> list[SceneView | None]:
+    """Each scene demonstration's scene as its robot would see it at the start (the grasp
+    decision's training input): every body of the demonstration's true layout at its centre,
+    heading and extent (height, longer side), mapped into the demonstration's navigation frame
+    by the rigid map of the vehicle's true start onto its first navigation estimate.  None for
+    a demonstration of another source."""
+    out: list[SceneView | None] = []
+    for d in demos:
+        if d.source != "expert_scene":
+            out.append(None)
+            continue
+        lay = draw_layout(int(d.meta["seed"]), objects=int(d.meta["objects"]), action=d.action)
+        start, nav = np.asarray(lay.start_pose, float), np.asarray(d.features["vehicle"], float)[0]
+        dyaw = float(wrap_angle(float(nav[3] - start[3])))
+        r = rot_z(dyaw)
+
+        def pose(xy: Any, z: float, yaw: float) -> np.ndarray:
+            p = nav[:3] + r @ (np.array([xy[0], xy[1], z]) - start[:3])  # noqa: B023 - used at once
+            return np.r_[p, wrap_angle(yaw + dyaw)]  # noqa: B023
+
+        goal, others = None, []
+        for k, o in enumerate(lay.objects):
+            sx, sy, sz = o.spec.size
+            item = (pose(o.xy, lay.seabed_z + sz / 2, o.yaw), np.array([sz, max(sx, sy)]))
+            if k == lay.goal:
+                goal = item
+            else:
+                others.append(item)
+        for ob in lay.obstacles:
+            sx, sy, sz = ob.spec.size
+            others.append((pose(ob.xy, lay.seabed_z + sz / 2, ob.yaw), np.array([sz, max(sx, sy)])))
+        direction = None if lay.mission.direction is None else (r[:2, :2] @ np.asarray(lay.mission.direction, float))
+        if goal is None:  # pragma: no cover - a layout always has its goal
+            out.append(None)
+            continue
+        out.append(SceneView(goal[0], goal[1], tuple(others), nav.copy(), direction))
+    return out
+
+
 def build_scene_memory(db_url: str, demos: Sequence[Demonstration], *, random_state: int = 0) -> SceneModels:
     """A memory for open scenes at ``db_url`` (a new SQLite file) from scene demonstrations.
 
@@ -116,7 +158,7 @@ def build_scene_memory(db_url: str, demos: Sequence[Demonstration], *, random_st
     from cogskills.memory import SkillMemory
 
     path = scene_models_path(db_url)
-    models = fit_scene_runtime_models(demos)
+    models = fit_scene_runtime_models(demos, scene_views(demos))
     parts = [arm_part(d) for d in demos if d.source == "expert_scene" and d.meta.get("flight_end") is not None]
     if not parts:
         raise ValidationError("no scene demonstration reached its stance; record more scenes")

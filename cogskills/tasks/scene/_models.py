@@ -61,6 +61,33 @@ def _scene_demos(demos: Iterable[Demonstration]) -> list[Demonstration]:
     return [d for d in demos if d.source == "expert_scene" and d.meta.get("flight_end") is not None]
 
 
+def _flight_phases(demo: Demonstration) -> Demonstration:
+    """The demonstration with its approach ending where its flight ended (``meta["flight_end"]``).
+
+    The learned approach ends at the first sample out of the approach; the tip of a top
+    grasp comes within the reach's distance while the vehicle still comes down, so by the
+    tip's distance alone the flight would end short of the stance.
+    """
+    k = int(demo.meta["flight_end"])
+    phase = np.array(["approach"] * k + ["reach"] * (demo.n_samples - k), dtype="<U12")
+    if demo.phase is not None:
+        tail = np.asarray(demo.phase)[k:]
+        phase[k:] = np.where(tail == "approach", "reach", tail)
+    return Demonstration(
+        demo.t,
+        demo.x,
+        action=demo.action,
+        object=demo.object,
+        grasp=demo.grasp,
+        dof_names=demo.dof_names,
+        angular=demo.angular,
+        phase=phase,
+        features=dict(demo.features),
+        source=demo.source,
+        meta=dict(demo.meta),
+    )
+
+
 def arm_part(demo: Demonstration) -> Demonstration:
     """The demonstration from the end of its flight on (``meta["flight_end"]``), time from 0.
 
@@ -405,5 +432,5 @@ def fit_scene_runtime_models(demos: Sequence[Demonstration], views: Sequence[Any
     if views is not None:
         keep = {id(d) for d in scene}
         views = [v for d, v in zip(demos, views) if id(d) in keep]
-    stance, decider = fit_scene_models(scene, views=views)
+    stance, decider = fit_scene_models([_flight_phases(d) for d in scene], views=views)
     return SceneModels(ExtentClassifier.fit(scene), stance, decider, DemoStanceModel.fit(scene))
