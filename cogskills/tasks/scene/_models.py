@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from ...data import Demonstration
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
+from ._turned import turn_demo
 
 __all__ = [
     "OBSTACLE",
@@ -89,7 +90,8 @@ def _flight_phases(demo: Demonstration) -> Demonstration:
 
 
 def arm_part(demo: Demonstration) -> Demonstration:
-    """The demonstration from the end of its flight on (``meta["flight_end"]``), time from 0.
+    """The demonstration from the end of its flight on (``meta["flight_end"]``), time from 0,
+    in its stance frame (turned by the vehicle's heading then, :func:`turn_demo`).
 
     Raises
     ------
@@ -101,6 +103,11 @@ def arm_part(demo: Demonstration) -> Demonstration:
         raise ValidationError(f"the demonstration has no usable meta['flight_end'] ({k!r}); record it anew")
     k = int(k)
     t = np.asarray(demo.t[k:], float)
+    psi = float(np.asarray(demo.features["vehicle"], float)[k, 3])  # the heading it hovered at
+    return turn_demo(_cut(demo, k, t), psi)
+
+
+def _cut(demo: Demonstration, k: int, t: NDArray[np.float64]) -> Demonstration:
     return Demonstration(
         t - t[0],
         np.asarray(demo.x[k:], float),
@@ -405,7 +412,9 @@ class SceneModels:
                 DemoStanceModel(js["tips"]),
             )
         except (KeyError, TypeError, IndexError) as exc:
-            raise ValidationError(f"not a scene models file (missing {exc}); fit it with fit_scene_runtime_models") from None
+            raise ValidationError(
+                f"not a scene models file (missing {exc}); fit it with fit_scene_runtime_models"
+            ) from None
 
     def save(self, path: str) -> None:
         with open(path, "w", encoding="utf-8") as f:

@@ -49,6 +49,7 @@ from ._decision import scene_features
 from ._models import SceneModels
 from ._stance import StancePath
 from ._survey import SceneRuntime
+from ._turned import TurnedTarget, turn_observation, unturn_setpoints
 from .config import SceneConfig
 
 __all__ = ["SceneSkill", "pose_command"]
@@ -108,6 +109,8 @@ class SceneSkill(SkillBase):
         self.flight_t0 = 0.0
         self.answer: Any = None
         self.decision: dict[str, Any] | None = None
+        self.psi = 0.0  # the stance's heading: the pick skill works in the frame turned by it
+        self._turned: SkillContext | None = None
 
     # ------------------------------------------------------------ the skill protocol
     def memory_kind(self, phase: str) -> str:
@@ -192,7 +195,7 @@ class SceneSkill(SkillBase):
         if phase == "approach":
             self.answer = ctx.answer
             if self.stage == "arm":  # a push made again comes round: the arm's approach anew
-                self.pick.enter(phase, ctx)
+                self.pick.enter(phase, self._pick_ctx(ctx))
             return
         if phase == "reach":
             tr = self.runtime.goal()
@@ -203,15 +206,29 @@ class SceneSkill(SkillBase):
                 pos=None if tr is None else [float(v) for v in tr.pos],
                 locked=self.runtime.locked,
             )
-        self.pick.enter(phase, ctx)
+        self.pick.enter(phase, self._pick_ctx(ctx))
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
         if phase == "approach" and self.stage == "survey":
             return self._survey_tick(ctx)
         if phase == "approach" and self.stage == "flight":
             return self._flight_tick(ctx)
-        cmd = self.pick.command(phase, ctx, tp)
+        cmd = self.pick.command(phase, self._pick_ctx(ctx), tp)
         return self._with_station(cmd, ctx)
+
+    def _pick_ctx(self, ctx: SkillContext) -> SkillContext:
+        """What the pick skill sees: this tick's context in the stance frame (``_turned``)."""
+        t = self._turned
+        if t is None or not isinstance(t.target, TurnedTarget) or t.target._inner is not ctx.target:
+            t = self._turned = SkillContext(
+                ctx.obs, ctx.task, TurnedTarget(ctx.target, self.psi), ctx.log, ctx.redetect
+            )
+        if isinstance(t.target, TurnedTarget):  # always: built just above
+            t.target.see(ctx.obs)
+        t.obs = turn_observation(ctx.obs, self.psi)
+        t.task, t.answer = ctx.task, ctx.answer
+        t.interpreted, t.filtered_phase, t.phase_confidence = ctx.interpreted, ctx.filtered_phase, ctx.phase_confidence
+        return t
 
     # ------------------------------------------------------------ the stages
     def _survey_tick(self, ctx: SkillContext) -> Command:
@@ -304,17 +321,19 @@ class SceneSkill(SkillBase):
         if ctx.target.pos is None:
             raise SafetyAbort("target lost at the stance: no estimate of the goal track")
         self.stage = "arm"
+        self.psi = float(self.path.stance[3]) if self.path is not None else float(ctx.obs.vehicle_pose[5])
         ans = self.answer
         if ans is not None and getattr(ans.key, "phase", "approach") != "approach":
             ctx.log.event(t, "approach by the flight", leaf=list(ans.key))
             return Command.from_parts({"tracking": np.zeros(8)}, gripper=False, next_phase="reach")
         ctx.answer = ans
-        self.pick.enter("approach", ctx)
+        self.pick.enter("approach", self._pick_ctx(ctx))
         return Command.from_parts({"tracking": np.zeros(8)}, gripper=False, restart_clock=True)
 
     def _with_station(self, cmd: Command, ctx: SkillContext) -> Command:
-        """The pick skill's command with the vehicle kept at its stance (feedback: tracking)."""
-        parts = cmd.split()
+        """The pick skill's command (turned back from the stance frame) with the vehicle kept at
+        its stance (feedback: tracking)."""
+        parts = {k: unturn_setpoints(v, self.psi) for k, v in cmd.split().items()}
         stance = self.path.stance if self.path is not None else None
         if stance is not None:
             keep = pose_command(np.asarray(ctx.obs.vehicle_pose, float), stance, self.scene.kp, self.scene.vmax)
