@@ -120,6 +120,7 @@ nav:
       - Simulated I-AUV and valve world: scenarios.md
       - Pick world: pick.md
       - "Open scenes: tracks": tracks.md
+      - "Open scenes: the robot's run": scene-runs.md
       - Autonomy: autonomy.md
       - Teleoperation: teleop.md
       - "Reliability: the files written": reliability.md
