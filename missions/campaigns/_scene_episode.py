@@ -146,19 +146,33 @@ def scene_views(demos: Sequence[Demonstration]) -> list[SceneView | None]:
     return out
 
 
-def build_scene_memory(db_url: str, demos: Sequence[Demonstration], *, random_state: int = 0) -> SceneModels:
+def build_scene_memory(
+    db_url: str,
+    demos: Sequence[Demonstration],
+    *,
+    random_state: int = 0,
+    track_seeds: Sequence[int] = (),
+) -> SceneModels:
     """A memory for open scenes at ``db_url`` (a new SQLite file) from scene demonstrations.
 
     The arm's part of each demonstration whose flight ended at its stance
     (:func:`~cogskills.tasks.scene.arm_part`) is registered and the trainers fit the pick
     task's leaves on it; the scene models (:func:`~cogskills.tasks.scene.fit_scene_runtime_models`,
-    on the whole demonstrations) are saved at :func:`scene_models_path`.  Returns them.
+    on the whole demonstrations) are saved at :func:`scene_models_path`; with ``track_seeds``
+    (development scenes) the tracks' kind classifier is fitted on their labelled track
+    recordings (``scenarios._scene_tracks.fit_track_classifier``), else the kinds come from
+    the demonstrations' goal extents alone.  Returns them.
     """
     import trainers
     from cogskills.memory import SkillMemory
 
     path = scene_models_path(db_url)
-    models = fit_scene_runtime_models(demos, scene_views(demos))
+    kinds = None
+    if track_seeds:
+        from scenarios._scene_tracks import fit_track_classifier
+
+        kinds = fit_track_classifier([int(v) for v in track_seeds])
+    models = fit_scene_runtime_models(demos, scene_views(demos), kinds)
     parts = [arm_part(d) for d in demos if d.source == "expert_scene" and d.meta.get("flight_end") is not None]
     if not parts:
         raise ValidationError("no scene demonstration reached its stance; record more scenes")
@@ -277,7 +291,7 @@ def scene_episode(
         mission, teacher = scene.mission, scene.teacher_decision()
         given = spec.get("context", "inferred") == "given"
         cfg = scene_executor_config()
-        runtime = SceneRuntime(mission.object, models.classifier.posterior, SceneConfig())
+        runtime = SceneRuntime(mission.object, models.kinds(), SceneConfig())
         scorer = _Scorer(robot_view(scene.robot), scene)
         view = SceneRobot(hooks.watch(scorer), runtime)
         skill = SceneSkill(cfg, runtime, models, direction=mission.direction)

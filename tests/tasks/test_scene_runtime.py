@@ -162,3 +162,23 @@ def test_a_skill_that_decides_its_own_context_is_asked_at_the_start_gate():
     assert [a["requested"][:3] for a in res.answers] == [["pick-up", "box", "top"]] * 3
     summary = res.log.outcome["context"]
     assert summary["mode"] == "inferred" and summary["grasp_posterior"] == {"top": 0.8, "front": 0.2}
+
+
+def test_a_track_classifier_names_the_kinds_from_each_tracks_history(rng):
+    from cogskills.execution import TrackClassifier
+
+    sizes = {"box": BOX, "stone": np.array([0.03, 0.07]), "vessel": np.array([0.15, 0.05]), "rock": ROCK}
+    X, y = [], []
+    for label, e in sizes.items():
+        for _ in range(20):
+            X.append(np.log(e * np.exp(rng.normal(0, 0.05, 2))))
+            y.append(label)
+    clf = TrackClassifier().fit(np.asarray(X), y)
+    rt = SceneRuntime("box", clf, SceneConfig(survey_time=0.5))
+    assert rt.belief is not None
+    for k in range(1, 8):
+        rt.observe(_obs(0.2 * k, _scan(0.2 * k, rng)))
+    kinds = {tuple(np.round(t["pos"][:2])): t["kind"] for t in rt.tracks_json()}
+    assert kinds == {(2.0, 1.0): "box", (2.0, -1.0): "obstacle"}
+    goal = rt.select()
+    assert goal is not None and abs(goal.pos[1] - 1.0) < 0.05

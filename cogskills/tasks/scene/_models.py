@@ -380,12 +380,20 @@ class SceneModels:
         The learned grasp decision.
     tips : DemoStanceModel
         The arm's descent pose per cell (:meth:`DemoStanceModel.tip_offset`).
+    track_classifier : TrackClassifier or None
+        The tracks' kinds learned from labelled track recordings; the runtime reads it in
+        place of ``classifier`` when there is one (:meth:`kinds`).
     """
 
     classifier: ExtentClassifier
     stance_model: Any
     decider: Any
     tips: DemoStanceModel
+    track_classifier: Any = None
+
+    def kinds(self) -> Any:
+        """What the runtime classifies the tracks with: the track classifier, else the extent one's posterior."""
+        return self.track_classifier if self.track_classifier is not None else self.classifier.posterior
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -393,10 +401,12 @@ class SceneModels:
             "stance_model": self.stance_model.to_json(),
             "decider": self.decider.to_json(),
             "tips": {k: dict(v) for k, v in self.tips.cells.items()},
+            "track_classifier": None if self.track_classifier is None else self.track_classifier.to_json(),
         }
 
     @classmethod
     def from_json(cls, js: Mapping[str, Any]) -> SceneModels:
+        from ...execution._track_classifier import TrackClassifier
         from ._decision import GraspDecider
         from ._stance import StanceModel
 
@@ -410,6 +420,7 @@ class SceneModels:
                 StanceModel.from_json(js["stance_model"]),
                 GraspDecider.from_json(js["decider"]),
                 DemoStanceModel(js["tips"]),
+                None if js.get("track_classifier") is None else TrackClassifier.from_json(js["track_classifier"]),
             )
         except (KeyError, TypeError, IndexError) as exc:
             raise ValidationError(
@@ -426,7 +437,9 @@ class SceneModels:
             return cls.from_json(json.load(f))
 
 
-def fit_scene_runtime_models(demos: Sequence[Demonstration], views: Sequence[Any] | None = None) -> SceneModels:
+def fit_scene_runtime_models(
+    demos: Sequence[Demonstration], views: Sequence[Any] | None = None, track_classifier: Any = None
+) -> SceneModels:
     """The runtime's models from the scene demonstrations (``source="expert_scene"``).
 
     ``views`` (one :class:`~cogskills.tasks.scene.SceneView` or None per scene demonstration,
@@ -442,4 +455,4 @@ def fit_scene_runtime_models(demos: Sequence[Demonstration], views: Sequence[Any
         keep = {id(d) for d in scene}
         views = [v for d, v in zip(demos, views) if id(d) in keep]
     stance, decider = fit_scene_models([_flight_phases(d) for d in scene], views=views)
-    return SceneModels(ExtentClassifier.fit(scene), stance, decider, DemoStanceModel.fit(scene))
+    return SceneModels(ExtentClassifier.fit(scene), stance, decider, DemoStanceModel.fit(scene), track_classifier)

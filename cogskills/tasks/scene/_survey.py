@@ -2,8 +2,11 @@ r"""The open scene as the robot senses it: tracks of the anonymous detections, t
 
 :class:`SceneRuntime` folds every observation's detections into a
 :class:`~cogskills.execution.MultiTargetTracker`, asks a classifier for each
-confirmed track's kind (``posterior(features) -> {kind: p}`` over the objects
-and ``"obstacle"``, from :func:`~cogskills.execution.track_features`) and
+confirmed track's kind (a :class:`~cogskills.execution.TrackClassifier`, each
+track's posterior fused over the features of its sightings by a
+:class:`~cogskills.execution.TrackKindBelief`; or any ``posterior(features) ->
+{kind: p}`` over the objects and ``"obstacle"``, from
+:func:`~cogskills.execution.track_features`) and
 names the goal track: the one :func:`~cogskills.execution.select_track` takes
 for the mission's object, locked once the skill decides.
 
@@ -25,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ...execution._track_classifier import TrackClassifier, TrackKindBelief
 from ...execution._track_features import select_track, track_features
 from ...execution._track_state import Track
 from ...execution._tracks import MultiTargetTracker
@@ -50,9 +54,16 @@ class SceneRuntime:
     config : SceneConfig, optional
     """
 
-    def __init__(self, goal_object: str, classify: Classifier, config: SceneConfig | None = None) -> None:
-        if not callable(classify):
-            raise ValidationError("classify must be callable: classify(features) -> {kind: probability}")
+    def __init__(
+        self, goal_object: str, classify: Classifier | TrackClassifier, config: SceneConfig | None = None
+    ) -> None:
+        self.belief: TrackKindBelief | None = None
+        if isinstance(classify, TrackClassifier):  # each track's kind fused over its history
+            self.belief = TrackKindBelief(classify)
+        elif not callable(classify):
+            raise ValidationError(
+                "classify must be a TrackClassifier or callable: classify(features) -> {kind: probability}"
+            )
         self.goal_object = str(goal_object)
         self.classify = classify
         self.config = SceneConfig() if config is None else config
@@ -72,6 +83,12 @@ class SceneRuntime:
         self.tracker.update(obs)
         self.obs = obs
         self._post = {}
+        if self.belief is not None:  # a new sighting adds its features to the track's history
+            hit = {tid for tid in self.tracker.assignment if tid is not None}
+            for tr in self.tracker.confirmed:
+                if tr.id in hit:
+                    self.belief.update(tr.id, track_features(tr, obs))
+            self.belief.keep([tr.id for tr in self.tracker.tracks])
         if self.locked is not None:
             self._keep_lock(float(obs.time))
         return self.present(obs)
@@ -99,7 +116,11 @@ class SceneRuntime:
         if p is None:
             if self.obs is None:
                 raise ValidationError("no observation yet: call observe first")
-            p = self._post[track.id] = {k: float(v) for k, v in self.classify(track_features(track, self.obs)).items()}
+            if self.belief is not None:
+                raw: Mapping[str, float] = self.belief.posterior(track.id)
+            else:
+                raw = self.classify(track_features(track, self.obs))  # type: ignore[operator]
+            p = self._post[track.id] = {k: float(v) for k, v in raw.items()}
         return p
 
     def goal(self) -> Track | None:
