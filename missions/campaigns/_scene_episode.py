@@ -125,7 +125,8 @@ def scene_views(demos: Sequence[Demonstration]) -> list[SceneView | None]:
 
         def pose(xy: Any, z: float, yaw: float) -> np.ndarray:
             p = nav[:3] + r @ (np.array([xy[0], xy[1], z]) - start[:3])  # noqa: B023 - used at once
-            return np.r_[p, wrap_angle(yaw + dyaw)]  # noqa: B023
+            out: np.ndarray = np.r_[p, wrap_angle(yaw + dyaw)]  # noqa: B023
+            return out
 
         goal, others = None, []
         for k, o in enumerate(lay.objects):
@@ -217,7 +218,8 @@ class _Scorer:
         """A true point (3,) in the robot's navigation frame at time ``t`` (the teacher's map)."""
         k = int(np.argmin(np.abs(np.asarray(self.times) - t)))
         tr, nv = self.true[k], self.nav[k]
-        return nv[:3] + rot_z(float(wrap_angle(float(nv[5] - tr[5])))) @ (np.asarray(p, float) - tr[:3])
+        out: np.ndarray = nv[:3] + rot_z(float(wrap_angle(float(nv[5] - tr[5])))) @ (np.asarray(p, float) - tr[:3])
+        return out
 
     def goal_at(self, t: float) -> np.ndarray:
         k = int(np.argmin(np.abs(np.asarray(self.times) - t)))

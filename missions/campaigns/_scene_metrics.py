@@ -8,7 +8,7 @@ of every rate.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 __all__ = ["scene_metrics"]
@@ -18,14 +18,14 @@ def _rate(hits: int, n: int) -> float | None:
     return None if n == 0 else hits / n
 
 
-def _cells(rows: list[Mapping[str, Any]], key: Any) -> dict[str, dict[str, Any]]:
+def _cells(rows: Sequence[Mapping[str, Any]], key: Any) -> dict[str, dict[str, Any]]:
     out: dict[str, list[bool]] = {}
     for r in rows:
         out.setdefault(key(r), []).append(bool(r.get("success")))
     return {k: {"n": len(v), "success": sum(v), "rate": _rate(sum(v), len(v))} for k, v in sorted(out.items())}
 
 
-def _flag(rows: list[Mapping[str, Any]], name: str) -> dict[str, Any]:
+def _flag(rows: Sequence[Mapping[str, Any]], name: str) -> dict[str, Any]:
     """Episodes where ``name`` is known (not None), and how many of them it is true in."""
     known = [bool(r[name]) for r in rows if r.get(name) is not None]
     return {"n": len(known), "true": sum(known), "rate": _rate(sum(known), len(known))}

@@ -205,12 +205,13 @@ class WaypointPath:
         """The way's pose (4,) at fraction ``s`` of its length."""
         knots, w = self._knots(), self.waypoints
         s = min(max(float(s), 0.0), 1.0)
-        i = int(min(np.searchsorted(knots, s, side="right") - 1, len(knots) - 2))
+        i = min(int(np.searchsorted(knots, s, side="right")) - 1, len(knots) - 2)
         span = knots[i + 1] - knots[i]
         a = 0.0 if span <= 0 else (s - knots[i]) / span
         p = (1 - a) * w[i, :3] + a * w[i + 1, :3]
         yaw = float(w[i, 3] + a * wrap_angle(float(w[i + 1, 3] - w[i, 3])))
-        return np.r_[p, wrap_angle(yaw)]
+        out: NDArray[np.float64] = np.r_[p, wrap_angle(yaw)]
+        return out
 
 
 @dataclass(frozen=True)
@@ -287,7 +288,8 @@ class DemoStanceModel:
 
     def tip_offset(self, action: str, obj: str, grasp: str, side: float) -> NDArray[np.float64]:
         """The tip's descent position in the vehicle frame (3,), on ``side``."""
-        return np.asarray(self._cell(action, obj, grasp)["tip"], float) * np.array([1.0, side, 1.0])
+        out: NDArray[np.float64] = np.asarray(self._cell(action, obj, grasp)["tip"], float) * np.array([1.0, side, 1.0])
+        return out
 
     def path(
         self,

@@ -32,7 +32,7 @@ from ...execution._track_classifier import TrackClassifier, TrackKindBelief
 from ...execution._track_features import select_track, track_features
 from ...execution._track_state import Track
 from ...execution._tracks import MultiTargetTracker
-from ...execution.robot import Observation, Redetecting, Robot
+from ...execution.robot import Detection, Observation, Redetecting, Robot
 from ...validation import ValidationError
 from .config import SceneConfig
 
@@ -170,7 +170,7 @@ class SceneRuntime:
         """``obs`` with the goal track's detection of it as the target (none: no target)."""
         goal = self.goal()
         dets = obs.detections
-        mine = ()
+        mine: tuple[Detection, ...] = ()
         if goal is not None and len(self.tracker.assignment) == len(dets):
             mine = tuple(d for d, tid in zip(dets, self.tracker.assignment) if tid == goal.id)
         if not mine:

@@ -86,16 +86,16 @@ class TurnedTarget(TargetFilter):
         out[:2] = _rot(-self._psi) @ out[:2]
         return out
 
-    @property  # type: ignore[override]
-    def pos(self) -> NDArray[np.float64] | None:
+    @property
+    def pos(self) -> NDArray[np.float64] | None:  # type: ignore[override]
         return self._xy(self._inner.pos)
 
-    @property  # type: ignore[override]
-    def velocity(self) -> NDArray[np.float64] | None:
+    @property
+    def velocity(self) -> NDArray[np.float64] | None:  # type: ignore[override]
         return self._xy(self._inner.velocity)
 
-    @property  # type: ignore[override]
-    def angles(self) -> NDArray[np.float64] | None:
+    @property
+    def angles(self) -> NDArray[np.float64] | None:  # type: ignore[override]
         a = self._inner.angles
         if a is None:
             return None
@@ -107,8 +107,8 @@ class TurnedTarget(TargetFilter):
     def seen_pos(self) -> NDArray[np.float64] | None:
         return self._xy(self._inner.seen_pos)
 
-    @property  # type: ignore[override]
-    def last_seen(self) -> float:
+    @property
+    def last_seen(self) -> float:  # type: ignore[override]
         return float(self._inner.last_seen)
 
     @property
