@@ -24,7 +24,8 @@ memory, trains every model, then runs
 * the open-scene cell (``--scene-seeds``): one pick-up and one push scene per seed
   (``scenarios.pick_scene``: one to three objects, obstacles, the vehicle free), the
   robot told the mission alone, on a memory of its own fitted from
-  ``--scene-demos`` scene demonstrations per action (development seeds from 100);
+  ``--scene-demos`` scene demonstrations per action (development seeds from 100) and
+  the tracks' kind classifier from the labelled tracks of development scenes 200-229;
   then the same scenes with the context given (the object and the teacher's grasp
   named: the ``--context given`` ablation); its figures are
   :func:`missions.campaigns.scene_metrics` (``scene``, ``scene_given``);
@@ -137,6 +138,7 @@ def _claim_seeds(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         "margin": list(range(s0, s0 + args.margin_seeds)),
         "scene": list(range(s0, s0 + args.scene_seeds)),
         "scene_demonstrations": 100,
+        "scene_tracks": [200, 229],
         "held_out": s0,
         "demonstrations": 0,
     }
@@ -318,7 +320,7 @@ def _scene(args: argparse.Namespace, tmp: str, seeds: list[int]) -> tuple[list, 
     t = time.perf_counter()
     demos = [d for a in ("pick-up", "push") for d in record_scene(a, args.scene_demos, seed=100)]
     url = f"sqlite:///{Path(tmp) / 'scene.db'}"
-    build_scene_memory(url, demos)
+    build_scene_memory(url, demos, track_seeds=range(200, 230))
     print(f"scene memory: {len(demos)} demonstrations in {time.perf_counter() - t:.0f} s", flush=True)
     t = time.perf_counter()
     res = run_episodes(scene_specs(seeds), url, workers=args.workers)

@@ -153,6 +153,7 @@ def build_scene_memory(
     *,
     random_state: int = 0,
     track_seeds: Sequence[int] = (),
+    track_duration: float | None = 8.0,
 ) -> SceneModels:
     """A memory for open scenes at ``db_url`` (a new SQLite file) from scene demonstrations.
 
@@ -161,7 +162,8 @@ def build_scene_memory(
     task's leaves on it; the scene models (:func:`~cogskills.tasks.scene.fit_scene_runtime_models`,
     on the whole demonstrations) are saved at :func:`scene_models_path`; with ``track_seeds``
     (development scenes) the tracks' kind classifier is fitted on their labelled track
-    recordings (``scenarios._scene_tracks.fit_track_classifier``), else the kinds come from
+    recordings (``scenarios._scene_tracks.fit_track_classifier``, the first ``track_duration``
+    seconds of each teacher's flight: the range the survey sees), else the kinds come from
     the demonstrations' goal extents alone.  Returns them.
     """
     import trainers
@@ -172,7 +174,7 @@ def build_scene_memory(
     if track_seeds:
         from scenarios._scene_tracks import fit_track_classifier
 
-        kinds = fit_track_classifier([int(v) for v in track_seeds])
+        kinds = fit_track_classifier([int(v) for v in track_seeds], record_options={"duration": track_duration})
     models = fit_scene_runtime_models(demos, scene_views(demos), kinds)
     parts = [arm_part(d) for d in demos if d.source == "expert_scene" and d.meta.get("flight_end") is not None]
     if not parts:

@@ -6,8 +6,9 @@ runtime makes of it, so that a richer model with the same call replaces it:
 
 * :class:`ExtentClassifier` (``posterior(features)``): the object posterior of a
   track from its median measured extent, a Gaussian over the log of (height,
-  longer side) per object kind fitted on the goal's fused extents, against a flat
-  density over sizes from 1 cm to 3 m for anything else (``"obstacle"``);
+  longer side) per object kind fitted on the goal's median extent during each
+  demonstrated flight, against a flat density over sizes from 1 cm to 3 m for
+  anything else (``"obstacle"``);
 * :class:`DemoStanceModel` (``path(action, object, grasp, goal_pose4, ...)``,
   ``tip_offset``): where the vehicle hovered for a grasp, relative to the object (the
   demonstrations' navigation pose at the end of the flight against the object's pose
@@ -138,21 +139,29 @@ class ExtentClassifier:
 
     @classmethod
     def fit(cls, demos: Sequence[Demonstration], floor: float = 0.08) -> ExtentClassifier:
-        """Fit on each demonstration's finite ``extent`` rows, per ``demo.object``;
+        """Fit per ``demo.object`` on one size per demonstration: the median of its finite
+        ``extent`` rows during the flight (before ``meta["flight_end"]``; every row without
+        one), as a track's median extent is what the survey reads at range (the rows of the
+        arm's part, at the hand camera's range and with the jaw in view, read other sizes);
         ``floor`` bounds each log-size's deviation from below."""
         rows: dict[str, list[NDArray[np.float64]]] = {}
         for d in demos:
             e = np.asarray(d.features.get("extent", np.empty((0, 2))), float)
-            e = e[np.all(np.isfinite(e), axis=1) & np.all(e > 0, axis=1)] if e.ndim == 2 and e.shape[1:] == (2,) else e
-            if e.ndim == 2 and e.shape[0]:
-                rows.setdefault(d.object, []).append(np.log(e))
+            if e.ndim != 2 or e.shape[1:] != (2,):
+                continue
+            k = d.meta.get("flight_end")
+            e = e[: int(k)] if k is not None else e
+            e = e[np.all(np.isfinite(e), axis=1) & np.all(e > 0, axis=1)]
+            if e.shape[0]:
+                rows.setdefault(d.object, []).append(np.log(np.median(e, axis=0)))
         if not rows:
             raise ValidationError("no demonstration carries a measured extent (feature 'extent'); record scenes first")
         means, stds = {}, {}
-        for k, v in rows.items():
+        for kind, v in rows.items():
             a = np.vstack(v)
-            m, s = a.mean(axis=0), np.maximum(a.std(axis=0), floor)
-            means[k], stds[k] = (float(m[0]), float(m[1])), (float(s[0]), float(s[1]))
+            m = a.mean(axis=0)
+            sd = np.maximum(a.std(axis=0) if len(v) > 1 else np.zeros(2), floor)
+            means[kind], stds[kind] = (float(m[0]), float(m[1])), (float(sd[0]), float(sd[1]))
         return cls(means, stds)
 
     def posterior(self, features: Mapping[str, NDArray[np.float64]]) -> dict[str, float]:
