@@ -274,6 +274,18 @@ def _target_right(scorer: _Scorer, event: Mapping[str, Any] | None) -> bool | No
     return bool(math.dist(goal[:2], [float(v) for v in event["pos"][:2]]) <= ASSOCIATION_RADIUS)
 
 
+def _fallback_used(res: Any) -> bool:
+    """The memory answered another (action, object, grasp) than decided for a phase the arm ran
+    (a phase's leaf standing in for another phase of the same cell is not a fallback of the
+    decision; an approach the flight made is not run by the arm)."""
+    skipped = _event(res.log, "approach by the flight") is not None
+    return any(
+        set(a.get("differs", ())) - {"phase"}
+        for a in res.answers
+        if not (skipped and a.get("requested", [None] * 4)[3] == "approach")
+    )
+
+
 def _event(log: Any, name: str) -> dict[str, Any] | None:
     return next((e for e in log.events if e["event"] == name), None)
 
@@ -335,9 +347,7 @@ def scene_episode(
             target_right_at_decision=_target_right(
                 scorer, None if decided is None else {"t": decided["t"], "pos": decided.get("track_pos")}
             ),
-            # the memory answered another (action, object, grasp) than decided (a phase's leaf
-            # standing in for another phase of the same cell is not a fallback of the decision)
-            fallback_used=any(set(a.get("differs", ())) - {"phase"} for a in res.answers),
+            fallback_used=_fallback_used(res),
             relocks=len(runtime.relocks),
             track_classes=_track_classes(scene, scorer, _event(res.log, "scene survey")),
             context_mode=ex.context_mode,

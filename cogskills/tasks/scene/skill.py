@@ -313,9 +313,10 @@ class SceneSkill(SkillBase):
         return Command.from_parts(parts, gripper=False)
 
     def _arrive(self, ctx: SkillContext, dist: float, dyaw: float, waited: float) -> Command:
-        """At the stance: the arm's approach from here when the memory has one for the cell;
-        else (its demonstrations came within the reach's distance while the vehicle came
-        down, and the memory answered with another phase's leaf) the reach follows at once."""
+        """At the stance: the arm's approach from here when the memory has the decided cell's
+        own; else (its demonstrations came within the reach's distance while the vehicle came
+        down: the memory answered with another phase's or another cell's leaf) the reach
+        follows at once."""
         t = float(ctx.obs.time)
         ctx.log.event(t, "stance reached", error=dist, yaw_error=dyaw, flight=waited)
         if ctx.target.pos is None:
@@ -323,8 +324,10 @@ class SceneSkill(SkillBase):
         self.stage = "arm"
         self.psi = float(self.path.stance[3]) if self.path is not None else float(ctx.obs.vehicle_pose[5])
         ans = self.answer
-        if ans is not None and getattr(ans.key, "phase", "approach") != "approach":
-            ctx.log.event(t, "approach by the flight", leaf=list(ans.key))
+        t_ = ctx.task
+        own = ans is not None and tuple(ans.key) == (t_.action, t_.object, t_.grasp, "approach")
+        if not own:  # another cell's approach would start the reach from that grasp's pose
+            ctx.log.event(t, "approach by the flight", leaf=None if ans is None else list(ans.key))
             return Command.from_parts({"tracking": np.zeros(8)}, gripper=False, next_phase="reach")
         ctx.answer = ans
         self.pick.enter("approach", self._pick_ctx(ctx))
