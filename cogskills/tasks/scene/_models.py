@@ -295,6 +295,19 @@ class DemoStanceModel:
                 return self.cells[k]
         raise ValidationError(f"no stance learned for {key} (learned: {', '.join(sorted(self.cells)) or 'none'})")
 
+    def stance_at(
+        self, action: str, obj: str, grasp: str, goal_pose4: NDArray[np.float64], heading: float, side: float
+    ) -> NDArray[np.float64]:
+        """The stance ``(x, y, z, yaw)`` (4,) learned for the cell against ``heading`` (the goal
+        frame's: the approach of a pick-up, the direction of a push) on ``side``."""
+        cell = self._cell(action, obj, grasp)
+        g = np.asarray(goal_pose4, float)
+        yaw = float(wrap_angle(float(heading) + side * float(cell["dyaw"])))
+        off = np.asarray(cell["offset"], float) * np.array([1.0, side])
+        xy = g[:2] + rot_z(yaw)[:2, :2] @ off
+        out: NDArray[np.float64] = np.r_[xy, g[2] + float(cell["dz"]), yaw]
+        return out
+
     def tip_offset(self, action: str, obj: str, grasp: str, side: float) -> NDArray[np.float64]:
         """The tip's descent position in the vehicle frame (3,), on ``side``."""
         out: NDArray[np.float64] = np.asarray(self._cell(action, obj, grasp)["tip"], float) * np.array([1.0, side, 1.0])

@@ -110,6 +110,8 @@ class SceneSkill(SkillBase):
         self.answer: Any = None
         self.decision: dict[str, Any] | None = None
         self.psi = 0.0  # the stance's heading: the pick skill works in the frame turned by it
+        self.stance = np.zeros(4)
+        self.correction = np.zeros(4)
         self._turned: SkillContext | None = None
 
     # ------------------------------------------------------------ the skill protocol
@@ -260,12 +262,24 @@ class SceneSkill(SkillBase):
             cands = sm.candidates(*cell, goal, direction=self.direction, start_pose4=start)
             path = min(cands, key=lambda p: float(np.linalg.norm(p.stance[:2] - start[:2])))
         self.path, self.side = path, float(path.side)
+        # the stance itself: the mean offset and heading learned per cell against the goal
+        # frame (the mixture's mean at s = 1 strays from it when it pools many flights); the
+        # path is bent onto it over its second half
+        try:
+            want = self.models.tips.stance_at(*cell, goal, float(path.frame[3]), self.side)
+        except ValidationError:
+            want = np.asarray(path.stance, float)
+        corr = want - np.asarray(path.stance, float)
+        corr[3] = wrap_angle(float(corr[3]))
+        self.correction = corr
+        self.stance = np.asarray(path.stance, float) + corr
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
         self.stage = "flight"
         ctx.log.event(
             float(obs.time),
             "stance",
-            stance=[float(v) for v in path.stance],
+            stance=[float(v) for v in self.stance],
+            learned_path_end=[float(v) for v in path.stance],
             cell=list(cell),
             side=self.side,
             duration=float(path.duration),
@@ -282,18 +296,18 @@ class SceneSkill(SkillBase):
             raise ValidationError("the flight has no path")
         pose = np.asarray(obs.vehicle_pose, float)
         here = np.r_[pose[:3], pose[5]]
-        ref = np.asarray(path.reference(self.s), float).reshape(4)
+        ref = self._reference(self.s)[0]
         rate = 0.0
         lag = float(np.linalg.norm(ref[:3] - here[:3]))
         if self.s < 1.0 and lag < sc.lead and abs(wrap_angle(float(ref[3] - here[3]))) < sc.lead:
             rate = 1.0 / max(float(path.duration), self.cfg.dt)
             self.s = min(1.0, self.s + rate * self.cfg.dt)
-        ref_s, vel = path.reference(self.s, return_velocity=True)
-        ref, vel = np.asarray(ref_s, float).reshape(4), np.asarray(vel, float).reshape(4) * rate
+        ref, vel = self._reference(self.s)
+        vel = vel * rate
         ff_xy = rot_z(float(pose[5]))[:2, :2].T @ vel[:2]
         model = np.array([ff_xy[0], ff_xy[1], vel[2], vel[3]])
         track = pose_command(pose, ref, sc.kp, sc.vmax)
-        err = np.asarray(path.stance, float) - here
+        err = self.stance - here
         dist, dyaw = float(np.linalg.norm(err[:3])), abs(wrap_angle(float(err[3])))
         if self.s >= 1.0 and dist < sc.arrived and dyaw < sc.aligned:
             self.settled += self.cfg.dt
@@ -312,6 +326,19 @@ class SceneSkill(SkillBase):
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
         return Command.from_parts(parts, gripper=False)
 
+    def _reference(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The flight's reference pose (4,) and its derivative per unit progress (4,): the learned
+        path plus the stance's correction blended in over the second half (minimum jerk)."""
+        if self.path is None:  # pragma: no cover - the flight starts with its plan
+            raise ValidationError("the flight has no path")
+        p, v = self.path.reference(s, return_velocity=True)
+        u = min(max(2.0 * s - 1.0, 0.0), 1.0)
+        w = u**3 * (10 - 15 * u + 6 * u * u)
+        dw = 2.0 * 30 * u * u * (1 - u) ** 2 if 0.0 < u < 1.0 else 0.0
+        ref = np.asarray(p, float).reshape(4) + w * self.correction
+        ref[3] = wrap_angle(float(ref[3]))
+        return ref, np.asarray(v, float).reshape(4) + dw * self.correction
+
     def _arrive(self, ctx: SkillContext, dist: float, dyaw: float, waited: float) -> Command:
         """At the stance: the arm's approach from here when the memory has the decided cell's
         own; else (its demonstrations came within the reach's distance while the vehicle came
@@ -322,7 +349,7 @@ class SceneSkill(SkillBase):
         if ctx.target.pos is None:
             raise SafetyAbort("target lost at the stance: no estimate of the goal track")
         self.stage = "arm"
-        self.psi = float(self.path.stance[3]) if self.path is not None else float(ctx.obs.vehicle_pose[5])
+        self.psi = float(self.stance[3]) if self.path is not None else float(ctx.obs.vehicle_pose[5])
         ans = self.answer
         t_ = ctx.task
         own = ans is not None and tuple(ans.key) == (t_.action, t_.object, t_.grasp, "approach")
@@ -337,7 +364,7 @@ class SceneSkill(SkillBase):
         """The pick skill's command (turned back from the stance frame) with the vehicle kept at
         its stance (feedback: tracking)."""
         parts = {k: unturn_setpoints(v, self.psi) for k, v in cmd.split().items()}
-        stance = self.path.stance if self.path is not None else None
+        stance = self.stance if self.path is not None else None
         if stance is not None:
             keep = pose_command(np.asarray(ctx.obs.vehicle_pose, float), stance, self.scene.kp, self.scene.vmax)
             parts["tracking"] = parts["tracking"] + np.r_[keep, np.zeros(4)]
