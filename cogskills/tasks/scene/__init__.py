@@ -10,7 +10,17 @@ the robot the executor is handed), :class:`SceneSkill` (the skill the executor r
 scene demonstration the pick task's recipe fits).
 """
 
-from ._decision import CLEAR, FEATURES, DecisionRecord, GraspDecider, SceneView, VehicleGeometry, scene_features
+from ._decision import (
+    CLEAR,
+    FEATURES,
+    FREE,
+    DecisionRecord,
+    GraspDecider,
+    SceneView,
+    VehicleGeometry,
+    scene_features,
+    stance_for,
+)
 from ._models import (
     OBSTACLE,
     DemoStanceModel,
@@ -29,6 +39,7 @@ from .skill import SceneSkill, pose_command
 __all__ = [
     "CLEAR",
     "FEATURES",
+    "FREE",
     "OBSTACLE",
     "SYMMETRY",
     "Classifier",
@@ -55,5 +66,6 @@ __all__ = [
     "from_goal_frame",
     "pose_command",
     "scene_features",
+    "stance_for",
     "to_goal_frame",
 ]

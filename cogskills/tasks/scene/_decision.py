@@ -11,7 +11,9 @@ Features per grasp
 ------------------
 Each candidate stance comes from the learned approach (:class:`StanceModel`:
 per symmetric goal heading and side); a grasp's features are those of its
-freest stance (the largest of ``min(hull_clearance, arm_clearance)``).
+best stance: of the stances :data:`FREE` m clear (``min(hull_clearance,
+arm_clearance)``) the one nearest the vehicle, as the teacher takes its free
+stance nearest the start, else the freest.
 Another track ``(pose4, extent)`` is taken as the segment of its measured
 longer side along its heading, its height the measured one (the detector's
 ``extent`` is ``(height, longer side)``; its width is not measured).
@@ -67,22 +69,28 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
+from cogskills.execution import Track
 from cogskills.validation import ValidationError, check_array
 
+from ._footprints import check_track, rect, rect_segment, segment, segment_distance
 from ._stance import StanceModel, StancePath
 
 __all__ = [
     "CLEAR",
     "FEATURES",
+    "FREE",
     "DecisionRecord",
     "GraspDecider",
     "SceneView",
     "VehicleGeometry",
     "scene_features",
+    "stance_for",
 ]
 
 #: a distance feature with nothing near, m
 CLEAR = 3.0
+#: a stance this far from every blocker is free: of the free stances the nearest is taken, m
+FREE = 0.5
 #: every feature :func:`scene_features` measures
 FEATURES = ("hull_clearance", "arm_clearance", "under_margin", "along", "distance")
 #: the features the decider's admissibility models use by default
@@ -117,6 +125,46 @@ class SceneView:
     vehicle_pose4: NDArray[np.float64]
     direction: NDArray[np.float64] | None = None
 
+    def __post_init__(self) -> None:
+        for name, shape in (("goal_pose4", (4,)), ("goal_extent", (2,)), ("vehicle_pose4", (4,))):
+            arr = check_array(f"SceneView.{name}", getattr(self, name))
+            if arr.shape != shape:
+                raise ValidationError(f"SceneView.{name} must have shape {shape}, got {arr.shape}")
+            object.__setattr__(self, name, arr)
+        tracks = tuple(check_track(f"SceneView.others[{k}]", p, e) for k, (p, e) in enumerate(self.others))
+        object.__setattr__(self, "others", tracks)
+        if self.direction is not None:
+            d = check_array("SceneView.direction", self.direction)
+            if d.shape != (2,) or float(np.hypot(*d)) < 1e-9:
+                raise ValidationError(f"SceneView.direction must be a non-zero (2,) vector or None, got {d.tolist()}")
+            object.__setattr__(self, "direction", d)
+
+    @classmethod
+    def from_tracks(
+        cls,
+        goal: Track,
+        others: Iterable[Track],
+        vehicle_pose4: ArrayLike,
+        direction: ArrayLike | None = None,
+    ) -> SceneView:
+        """The view from the robot's tracks (:class:`~cogskills.execution.Track`: ``state``
+        (x, y, z, yaw) and ``extent`` (height, longer side)).  Another track without a measured
+        extent is taken as a point :data:`CLEAR` m tall (it blocks whatever passes over it).
+
+        Raises
+        ------
+        ValidationError
+            When the goal's track has no measured extent (its height places the seabed).
+        """
+        ext = goal.extent
+        if ext is None:
+            raise ValidationError("SceneView.from_tracks: the goal's track has no measured extent yet; wait for one")
+        rest = tuple(
+            (t.state, np.array([CLEAR, 0.0]) if t.extent is None else np.asarray(t.extent, float)[:2]) for t in others
+        )
+        d = None if direction is None else np.asarray(direction, float)
+        return cls(goal.state, np.asarray(ext, float)[:2], rest, np.asarray(vehicle_pose4, float), d)
+
 
 @dataclass(frozen=True)
 class DecisionRecord:
@@ -131,62 +179,6 @@ class DecisionRecord:
     admissible: tuple[str, ...] | None = field(default=None)
 
 
-# ------------------------------------------------------------------ geometry
-def _rect(xy: NDArray[np.float64], yaw: float, length: float, width: float) -> NDArray[np.float64]:
-    c, s = math.cos(yaw), math.sin(yaw)
-    u, v = np.array([c, s]) * length / 2, np.array([-s, c]) * width / 2
-    return np.array([xy + u + v, xy - u + v, xy - u - v, xy + u - v])
-
-
-def _seg_seg(
-    a0: NDArray[np.float64], a1: NDArray[np.float64], b0: NDArray[np.float64], b1: NDArray[np.float64]
-) -> float:
-    """Distance between segments a0-a1 and b0-b1 (2-D)."""
-
-    def cross(o: NDArray[np.float64], p: NDArray[np.float64], q: NDArray[np.float64]) -> float:
-        return float((p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0]))
-
-    d1, d2 = cross(b0, b1, a0), cross(b0, b1, a1)
-    d3, d4 = cross(a0, a1, b0), cross(a0, a1, b1)
-    if d1 * d2 < 0 and d3 * d4 < 0:
-        return 0.0
-
-    def pt_seg(p: NDArray[np.float64], q0: NDArray[np.float64], q1: NDArray[np.float64]) -> float:
-        d = q1 - q0
-        n = float(d @ d)
-        t = 0.0 if n == 0 else min(max(float((p - q0) @ d) / n, 0.0), 1.0)
-        return float(np.linalg.norm(p - q0 - t * d))
-
-    return min(pt_seg(a0, b0, b1), pt_seg(a1, b0, b1), pt_seg(b0, a0, a1), pt_seg(b1, a0, a1))
-
-
-def _rect_seg(rect: NDArray[np.float64], b0: NDArray[np.float64], b1: NDArray[np.float64]) -> float:
-    """Distance from a convex quadrilateral ``rect (4, 2)`` to the segment b0-b1 (0 inside)."""
-    for p in (b0, b1):
-        edges = np.roll(rect, -1, axis=0) - rect
-        rel = p - rect
-        if np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] >= 0) or np.all(
-            edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] <= 0
-        ):
-            return 0.0
-    return min(_seg_seg(rect[i], rect[(i + 1) % 4], b0, b1) for i in range(4))
-
-
-def _segment(pose: NDArray[np.float64], extent: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    half = float(extent[1]) / 2 * np.array([math.cos(pose[3]), math.sin(pose[3])])
-    return pose[:2] - half, pose[:2] + half
-
-
-def _check_track(name: str, pose: ArrayLike, extent: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    p, e = check_array(f"{name} pose", pose), check_array(f"{name} extent", extent)
-    if p.shape != (4,) or e.shape != (2,):
-        raise ValidationError(
-            f"{name} must be (pose (x, y, z, yaw) of shape (4,), extent (height, longer side) of shape (2,)), "
-            f"got shapes {p.shape} and {e.shape}"
-        )
-    return p, e
-
-
 def _stance_features(
     path: StancePath,
     goal: NDArray[np.float64],
@@ -199,23 +191,23 @@ def _stance_features(
     st = path.stance
     length, width, height = geom.hull
     clearance = float(st[2] - height / 2 - seabed)
-    hull = _rect(st[:2], float(st[3]), length, width)
+    hull = rect(st[:2], float(st[3]), length, width)
     c, s = math.cos(st[3]), math.sin(st[3])
-    slew = st[:2] + np.array(
-        [c * geom.slew_axis[0] - s * geom.slew_axis[1], s * geom.slew_axis[0] + c * geom.slew_axis[1]]
-    )
+    ax, ay = geom.slew_axis[0], geom.slew_axis[1]
+    slew = (float(st[0]) + c * ax - s * ay, float(st[1]) + s * ax + c * ay)
+    centre = (float(goal[0]), float(goal[1]))
     arm_over = clearance if clearance > tops else 0.0  # the arm reaches down onto the goal from above it
     hull_d, arm_d, under = CLEAR, CLEAR, clearance
     for pose, ext in others:
-        a, b = _segment(pose, ext)
+        a, b = segment(pose, ext)
         h = float(ext[0])
-        dh = _rect_seg(hull, a, b)
+        dh = rect_segment(hull, a, b)
         if h > clearance:
             hull_d = min(hull_d, dh)
         if dh <= 0.0:
             under = min(under, clearance - h)
         if h > arm_over:
-            arm_d = min(arm_d, _seg_seg(slew, goal[:2], a, b))
+            arm_d = min(arm_d, segment_distance(slew, centre, a, b))
     ang = float(path.frame[3] - goal[3])
     return {
         "hull_clearance": float(hull_d),
@@ -266,7 +258,7 @@ def scene_features(
     -------
     dict
         ``grasp -> {feature -> value}`` (:data:`FEATURES`), plus ``"side"`` and ``"heading"``
-        of the freest stance; a grasp without any learned cell is left out.
+        of the best stance; a grasp without any learned cell is left out.
     """
     goal = check_array("goal_pose4", goal_pose4)
     ext = check_array("goal_extent", goal_extent)
@@ -276,7 +268,7 @@ def scene_features(
             "scene_features: goal_pose4 and vehicle_pose4 must have shape (4,) and goal_extent (2,) "
             f"(height, longer side), got {goal.shape}, {veh.shape}, {ext.shape}"
         )
-    tracks = [_check_track(f"others[{k}]", p, e) for k, (p, e) in enumerate(others)]
+    tracks = [check_track(f"others[{k}]", p, e) for k, (p, e) in enumerate(others)]
     geom = geometry or VehicleGeometry()
     seabed, tops = float(goal[2] - ext[0] / 2), float(ext[0])
     if grasps is None:
@@ -287,16 +279,43 @@ def scene_features(
         if cell is None:
             continue
         paths = stance_model.candidates(action, cell[1], g, goal, direction=direction)
-        best: dict[str, float] | None = None
+        best: tuple[float, float] | None = None
         for p in paths:
             f = _stance_features(p, goal, seabed, tops, tracks, veh, geom)
             f["side"], f["heading"] = float(p.side), float(p.frame[3])
-            key = min(f["hull_clearance"], f["arm_clearance"])
-            if best is None or key > min(best["hull_clearance"], best["arm_clearance"]) + 1e-9:
-                best = f
-        if best is not None:
-            out[g] = best
+            key = (min(f["hull_clearance"], f["arm_clearance"], FREE), -f["distance"])
+            if best is None or key > best:
+                best, out[g] = key, f
     return out
+
+
+def stance_for(
+    action: str,
+    obj: str,
+    grasp: str,
+    feats: Mapping[str, Mapping[str, float]],
+    goal_pose4: ArrayLike,
+    stance_model: StanceModel,
+    *,
+    direction: ArrayLike | None = None,
+    start_pose4: ArrayLike | None = None,
+) -> StancePath | None:
+    """The approach to fly for ``grasp``: its best stance as :func:`scene_features` measured it
+    (its ``heading`` and ``side`` in ``feats[grasp]``), from the learned cell or the nearest one
+    (:meth:`StanceModel.nearest_cell`); None when ``feats`` has no entry for ``grasp`` or no cell
+    of that grasp was learned.  ``goal_pose4``, ``direction`` and ``start_pose4`` as for
+    :meth:`StanceModel.path`."""
+    f = feats.get(grasp)
+    cell = stance_model.nearest_cell(action, obj, grasp)
+    if f is None or cell is None:
+        return None
+    frame = check_array("goal_pose4", goal_pose4).copy()
+    if frame.shape != (4,):
+        raise ValidationError(f"goal_pose4 must be a pose (x, y, z, yaw) of shape (4,), got shape {frame.shape}")
+    frame[3] = float(f["heading"])
+    return stance_model.path(
+        action, cell[1], grasp, frame, direction=direction, side=float(f["side"]), start_pose4=start_pose4
+    )
 
 
 # ------------------------------------------------------------------ the network
@@ -324,7 +343,7 @@ class GraspDecider:
     ----------
     features : sequence of str, default=("hull_clearance", "arm_clearance", "under_margin")
         The per-grasp features the admissibility models read.
-    l2 : float, default=0.1
+    l2 : float, default=0.01
         L2 penalty of the logistic models (on standardised features).
     prior_count : float, default=1.0
         Laplace count of the prior :math:`P(G \\mid A, O)` per grasp seen for the action.
@@ -347,7 +366,7 @@ class GraspDecider:
         self,
         *,
         features: Sequence[str] = DEFAULT_FEATURES,
-        l2: float = 0.1,
+        l2: float = 0.01,
         prior_count: float = 1.0,
         prior_weight: float = 0.02,
     ) -> None:
