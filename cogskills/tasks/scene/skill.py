@@ -266,7 +266,7 @@ class SceneSkill(SkillBase):
         # frame (the mixture's mean at s = 1 strays from it when it pools many flights); the
         # path is bent onto it over its second half
         try:
-            want = self.models.tips.stance_at(*cell, goal, float(path.frame[3]), self.side)
+            want = self.models.tips.stance_at(cell[0], cell[1], cell[2], goal, float(path.frame[3]), self.side)
         except ValidationError:
             want = np.asarray(path.stance, float)
         corr = want - np.asarray(path.stance, float)
