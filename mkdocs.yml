@@ -122,6 +122,7 @@ nav:
       - Pick world: pick.md
       - "Open scenes: tracks": tracks.md
       - "Open scenes: decision and approach": scenes.md
+      - "Open scenes: the robot's run": scene-runs.md
       - Autonomy: autonomy.md
       - Teleoperation: teleop.md
       - "Reliability: the files written": reliability.md
