@@ -41,6 +41,7 @@ from cogskills.tasks.scene import (
 from cogskills.validation import ValidationError
 from scenarios._scene_layout import draw_layout
 from scenarios.expert_scene import ASSOCIATION_RADIUS
+from scenarios.scene_record import SceneRecorder
 
 __all__ = [
     "SCENE_PHASE_LIMITS",
@@ -324,6 +325,7 @@ def scene_episode(
             meta=meta,
             skill=skill,
         )
+        recorder = None if log_dir is None else SceneRecorder(scene.robot)  # the world's record, beside the log
         res = ex.run(max_time=scene.time_limit)
         status = scene.status()
         dec = skill.decision or {}
@@ -334,6 +336,7 @@ def scene_episode(
             res,
             bool(status["success"]),
             log_dir,
+            recorder,
             failure=status["failure"],
             wrong_object=status["wrong_object"],
             obstacle_contact=bool(status["obstacle_contact"]),
