@@ -56,7 +56,7 @@ class PlacedPath:
     offset : ndarray, shape (3,)
         The start's offset from the demonstrated one, :math:`\\Delta - d`, m.
     direction : ndarray, shape (3,) or None
-        :math:`d / d^\\top d` (1/m); None for a path shorter than :data:`FRAME_MIN`.
+        :math:`d / d^\\top d` (1/m); None for a path shorter than ``FRAME_MIN`` (0.02 m).
     duration : float
         The phase's duration, s (the path is played over it).
     """

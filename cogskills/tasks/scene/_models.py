@@ -92,7 +92,7 @@ def _flight_phases(demo: Demonstration) -> Demonstration:
 
 def arm_part(demo: Demonstration) -> Demonstration:
     """The demonstration from the end of its flight on (``meta["flight_end"]``), time from 0,
-    in its stance frame (turned by the vehicle's heading then, :func:`turn_demo`).
+    in its stance frame (turned by the vehicle's heading then, ``turn_demo``).
 
     Raises
     ------
