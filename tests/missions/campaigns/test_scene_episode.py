@@ -14,23 +14,7 @@ from __future__ import annotations
 import pytest
 
 from cogskills.execution import RunLog
-
-#: the Robot protocol and its documented optional capabilities
-PROTOCOL = frozenset(
-    {
-        "reset",
-        "sense",
-        "command_vehicle",
-        "command_arm",
-        "command_end_effector",
-        "command_gripper",
-        "advance",
-        "time",
-        "close",
-        "redetect",
-        "robot_description",
-    }
-)
+from tests._robot_proxy import PROTOCOL, ProtocolOnly
 
 KEYS = {
     "success",
@@ -49,24 +33,6 @@ KEYS = {
     "context_mode",
     "stance_reached",
 }
-
-
-class ProtocolOnly:
-    """Exposes only :data:`PROTOCOL` of the robot it wraps; records what was refused."""
-
-    def __init__(self, inner: object) -> None:
-        object.__setattr__(self, "_inner", inner)
-        object.__setattr__(self, "used", set())
-        object.__setattr__(self, "refused", [])
-
-    def __getattribute__(self, name: str):
-        if name.startswith("__") or name in ("_inner", "used", "refused"):
-            return object.__getattribute__(self, name)
-        if name not in PROTOCOL:
-            object.__getattribute__(self, "refused").append(name)
-            raise AttributeError(f"{name!r} is not part of the Robot protocol")
-        object.__getattribute__(self, "used").add(name)
-        return getattr(object.__getattribute__(self, "_inner"), name)
 
 
 @pytest.fixture(scope="module")
