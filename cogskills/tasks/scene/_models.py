@@ -27,6 +27,7 @@ part, which the pick task's recipe fits (its tip path relative to the grasp poin
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -75,19 +76,7 @@ def _flight_phases(demo: Demonstration) -> Demonstration:
     if demo.phase is not None:
         tail = np.asarray(demo.phase)[k:]
         phase[k:] = np.where(tail == "approach", "reach", tail)
-    return Demonstration(
-        demo.t,
-        demo.x,
-        action=demo.action,
-        object=demo.object,
-        grasp=demo.grasp,
-        dof_names=demo.dof_names,
-        angular=demo.angular,
-        phase=phase,
-        features=dict(demo.features),
-        source=demo.source,
-        meta=dict(demo.meta),
-    )
+    return dataclasses.replace(demo, phase=phase)
 
 
 def arm_part(demo: Demonstration) -> Demonstration:

@@ -14,6 +14,7 @@ unchanged.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import replace
 from typing import Any
@@ -149,16 +150,4 @@ def turn_demo(demo: Demonstration, psi: float) -> Demonstration:
             f[:, :2] = f[:, :2] @ _rot(-psi).T
             f[:, 3] = wrap_angle(f[:, 3] - psi)
             feats[k] = f
-    return Demonstration(
-        demo.t,
-        x,
-        action=demo.action,
-        object=demo.object,
-        grasp=demo.grasp,
-        dof_names=demo.dof_names,
-        angular=demo.angular,
-        phase=demo.phase,
-        features=feats,
-        source=demo.source,
-        meta={**dict(demo.meta), "stance_heading": float(psi)},
-    )
+    return dataclasses.replace(demo, x=x, features=feats, meta={**dict(demo.meta), "stance_heading": float(psi)})
