@@ -51,7 +51,7 @@ def cmd_test(args: list[str]) -> int:
     env = dict(os.environ)
     env.setdefault("HYPOTHESIS_PROFILE", "ci")
     env.setdefault("MPLBACKEND", "Agg")
-    rc = _sh(PY, "-m", "pytest", "-n", "2", "--dist", "loadfile", *args, env=env)
+    rc = _sh(PY, "-m", "pytest", "-n", "2", "--dist", "loadfile", "--durations=15", *args, env=env)
     if rc == 5:
         print("pytest collected no tests: that is a failure here", file=sys.stderr)
         return 1
