@@ -18,7 +18,7 @@ frame) and the true kind of every track the survey classified (``track_classes``
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -155,6 +155,8 @@ def build_scene_memory(
     random_state: int = 0,
     track_seeds: Sequence[int] = (),
     track_duration: float | None = 8.0,
+    leave_out: Collection[tuple[str, str, str]] = (),
+    models: SceneModels | None = None,
 ) -> SceneModels:
     """A memory for open scenes at ``db_url`` (a new SQLite file) from scene demonstrations.
 
@@ -166,18 +168,35 @@ def build_scene_memory(
     recordings (``scenarios._scene_tracks.fit_track_classifier``, the first ``track_duration``
     seconds of each teacher's flight: the range the survey sees), else the kinds come from
     the demonstrations' goal extents alone.  Returns them.
+
+    ``leave_out`` names (action, object, grasp) cells whose arm parts are not registered:
+    the memory holds no leaf of them and answers them by its fallback, while the scene
+    models (the grasp decision, the flight to the stance) still know them, so a scene
+    the robot decides into such a cell runs the arm on another cell's leaves.  ``models``:
+    scene models fitted already (on the same demonstrations), saved instead of fitted anew
+    (``track_seeds`` then unused).
     """
     import trainers
     from cogskills.memory import SkillMemory
 
     path = scene_models_path(db_url)
-    kinds = None
-    if track_seeds:
-        from scenarios._scene_tracks import fit_track_classifier
+    empty = {tuple(str(v) for v in c) for c in leave_out}
+    if any(len(c) != 3 for c in empty):
+        raise ValidationError(f"leave_out holds (action, object, grasp) cells; got {sorted(empty)}")
+    if models is None:
+        kinds = None
+        if track_seeds:
+            from scenarios._scene_tracks import fit_track_classifier
 
-        kinds = fit_track_classifier([int(v) for v in track_seeds], record_options={"duration": track_duration})
-    models = fit_scene_runtime_models(demos, scene_views(demos), kinds)
-    parts = [arm_part(d) for d in demos if d.source == "expert_scene" and d.meta.get("flight_end") is not None]
+            kinds = fit_track_classifier([int(v) for v in track_seeds], record_options={"duration": track_duration})
+        models = fit_scene_runtime_models(demos, scene_views(demos), kinds)
+    parts = [
+        arm_part(d)
+        for d in demos
+        if d.source == "expert_scene"
+        and d.meta.get("flight_end") is not None
+        and (d.action, d.object, d.grasp) not in empty
+    ]
     if not parts:
         raise ValidationError("no scene demonstration reached its stance; record more scenes")
     with SkillMemory(db_url) as m:
