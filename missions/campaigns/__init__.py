@@ -21,7 +21,7 @@ from ._episodes import ROBOT_KNOWS, episode_executor, episode_stem, robot_meta, 
 from ._index import md_text, write_index
 from ._pipeline import PipelineState, Stage, check_output_dir, pipeline_stages, run_autonomy, run_pipeline
 from ._scene_episode import build_scene_memory, scene_models_path, scene_specs
-from ._scene_metrics import scene_metrics
+from ._scene_metrics import SCENE_SUBCELLS, SCENE_TARGETS, scene_metrics, scene_targets
 from ._specs import (
     CONTEXT_MODES,
     DEVELOPMENT_SEEDS,
@@ -51,6 +51,8 @@ __all__ = [
     "PipelineState",
     "ROBOT_KNOWS",
     "SCALES",
+    "SCENE_SUBCELLS",
+    "SCENE_TARGETS",
     "STRATEGY_KIND",
     "Stage",
     "VALVE_LEVELS",
@@ -73,6 +75,7 @@ __all__ = [
     "scene_metrics",
     "scene_models_path",
     "scene_specs",
+    "scene_targets",
     "strip_traces",
     "valve_specs",
     "valve_switching_specs",
