@@ -11,9 +11,12 @@ goal, the tracks' true kinds) are in the result only.
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from cogskills.execution import RunLog
+from cogskills.validation import ValidationError
 from tests._robot_proxy import PROTOCOL, ProtocolOnly
 
 KEYS = {
@@ -36,13 +39,36 @@ KEYS = {
 
 
 @pytest.fixture(scope="module")
-def scene_memory(tmp_path_factory):
-    from missions.campaigns import build_scene_memory
+def scene_demos():
     from scenarios.expert_scene import record_scene
 
+    return record_scene("pick-up", 4, seed=600, objects=1)  # boxes taken from above (the teacher's rule)
+
+
+@pytest.fixture(scope="module")
+def scene_memory(scene_demos, tmp_path_factory):
+    from missions.campaigns import build_scene_memory
+
     url = f"sqlite:///{tmp_path_factory.mktemp('scene') / 'scene.db'}"
-    build_scene_memory(url, record_scene("pick-up", 4, seed=600, objects=1))
+    build_scene_memory(url, scene_demos)
     return url
+
+
+def test_a_left_out_cell_leaves_the_memory_without_its_arm_parts(scene_demos, scene_memory, tmp_path):
+    from cogskills.tasks.scene import SceneModels
+    from missions.campaigns import build_scene_memory, scene_models_path
+
+    models = SceneModels.load(str(scene_models_path(scene_memory)))
+    cells = {(d.action, d.object, d.grasp) for d in scene_demos if d.meta.get("flight_end") is not None}
+    assert cells == {("pick-up", "box", "top")}
+    with pytest.raises(ValidationError, match="reached its stance"):  # nothing left once the cell is out
+        build_scene_memory(f"sqlite:///{tmp_path / 'a.db'}", scene_demos, leave_out=cells, models=models)
+    url = f"sqlite:///{tmp_path / 'b.db'}"
+    build_scene_memory(url, scene_demos, leave_out=[("pick-up", "vessel", "front")], models=models)
+    saved = json.loads(scene_models_path(url).read_text())
+    assert saved == json.loads(scene_models_path(scene_memory).read_text())  # the models as given, not refitted
+    with pytest.raises(ValidationError, match="leave_out"):
+        build_scene_memory(f"sqlite:///{tmp_path / 'c.db'}", scene_demos, leave_out=[("pick-up", "box")], models=models)
 
 
 @pytest.fixture(scope="module")
