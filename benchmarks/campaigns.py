@@ -21,14 +21,17 @@ memory, trains every model, then runs
 * the ablation: the valve protocol again (``--ablation-seeds``) with the bare
   DMPs (``reach_mode="dmp"``: no goal adaptation, no phase stopping), both
   strategies, same worlds, to show what the general DMP extensions add;
-* the open-scene cell (``--scene-seeds``): one pick-up and one push scene per seed
-  (``scenarios.pick_scene``: one to three objects, obstacles, the vehicle free), the
-  robot told the mission alone, on a memory of its own fitted from
-  ``--scene-demos`` scene demonstrations per action (development seeds from 100) and
-  the tracks' kind classifier from the labelled tracks of development scenes 200-229;
-  then the same scenes with the context given (the object and the teacher's grasp
-  named: the ``--context given`` ablation); its figures are
-  :func:`missions.campaigns.scene_metrics` (``scene``, ``scene_given``);
+* the open-scene cell (``--scene-seeds``, ``benchmarks/_scene_cell.py``): a sub-cell per
+  target of the open scenes (``scenarios.pick_scene``: objects, obstacles, the vehicle
+  free): pick-ups with one and with three objects, pushes, a moderate current, and the
+  fallback scenes (run on a second memory with the decided cell's arm parts left out),
+  the robot told the mission alone, on a memory of its own fitted from ``--scene-demos``
+  scene demonstrations per action (development seeds from 100) and the tracks' kind
+  classifier from the labelled tracks of development scenes 200-229; then the same scenes
+  with the context given (the object and the teacher's grasp named: the ``--context
+  given`` ablation); its figures are :func:`missions.campaigns.scene_metrics` (``scene``,
+  ``scene_given``) and, in ``scene``, ``targets`` (:func:`missions.campaigns.scene_targets`:
+  per target the value, counts, Wilson interval, target and whether it is met), printed;
 * the thrust-margin ablation (``--margin-seeds``): the high-current attempts again
   with a steady sideways current of ``--margin-force`` N (default 10.5 N, above the
   sway thruster's 9 N), both strategies, same worlds: the strategy matters once the
@@ -78,6 +81,7 @@ from pathlib import Path
 from typing import Any
 
 import _blocks
+import _scene_cell
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -94,10 +98,7 @@ def _parser() -> argparse.ArgumentParser:
         "--margin-seeds", type=int, default=1, help="seeds of the thrust-margin ablation (24 attempts each; 0 skips it)"
     )
     ap.add_argument("--margin-force", type=float, default=10.5, help="sideways current of that ablation, N")
-    ap.add_argument(
-        "--scene-seeds", type=int, default=0, help="seeds of the open-scene cell (2 scenes each; 0 skips it)"
-    )
-    ap.add_argument("--scene-demos", type=int, default=30, help="scene demonstrations per action for its memory")
+    _scene_cell.add_arguments(ap)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--valve-demos", type=int, default=8, help="expert demonstrations per trained level")
     ap.add_argument("--pick-demos", type=int, default=4, help="expert demonstrations per pick cell")
@@ -120,8 +121,9 @@ def _claim_seeds(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     """The evaluation block of this run and the seeds of every campaign in it (printed)."""
     from missions.campaigns import EVALUATION_SEED0
 
+    counts = _scene_cell.scene_counts(args)
     n_max = max(
-        args.seeds, args.pick_seeds, args.ablation_seeds, args.switch_seeds, args.margin_seeds, args.scene_seeds, 1
+        args.seeds, args.pick_seeds, args.ablation_seeds, args.switch_seeds, args.margin_seeds, *counts.values(), 1
     )
     first = args.first_seed
     block = _blocks.claim(
@@ -136,7 +138,7 @@ def _claim_seeds(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         "ablation": list(range(s0, s0 + args.ablation_seeds)),
         "switching": list(range(s0, s0 + args.switch_seeds)),
         "margin": list(range(s0, s0 + args.margin_seeds)),
-        "scene": list(range(s0, s0 + args.scene_seeds)),
+        "scene": _scene_cell.scene_seeds(counts, s0),
         "scene_demonstrations": 100,
         "scene_tracks": [200, 229],
         "held_out": s0,
@@ -310,32 +312,6 @@ def _pick(
     return pres, pgiven, pt, ct, tp, tpg
 
 
-def _scene(args: argparse.Namespace, tmp: str, seeds: list[int]) -> tuple[list, list, dict, dict, float]:
-    """The open-scene cell, inferred then given context, on a memory of scene demonstrations."""
-    from missions.campaigns import build_scene_memory, run_episodes, scene_metrics, scene_specs
-    from scenarios.expert_scene import record_scene
-
-    if args.scene_seeds <= 0:
-        return [], [], {}, {}, 0.0
-    t = time.perf_counter()
-    demos = [d for a in ("pick-up", "push") for d in record_scene(a, args.scene_demos, seed=100)]
-    url = f"sqlite:///{Path(tmp) / 'scene.db'}"
-    build_scene_memory(url, demos, track_seeds=range(200, 230))
-    print(f"scene memory: {len(demos)} demonstrations in {time.perf_counter() - t:.0f} s", flush=True)
-    t = time.perf_counter()
-    res = run_episodes(scene_specs(seeds), url, workers=args.workers)
-    given = run_episodes(scene_specs(seeds, context="given"), url, workers=args.workers)
-    ts = time.perf_counter() - t
-    m, mg = scene_metrics(res), scene_metrics(given)
-    print(
-        f"scene: {len(res) + len(given)} episodes in {ts:.0f} s; success {json.dumps(m['success'])}, "
-        f"given {json.dumps(mg['success'])}; target right {json.dumps(m['target_right'])}; "
-        f"grasp agreement {json.dumps(m['grasp_agreement'])}",
-        flush=True,
-    )
-    return res, given, m, mg, ts
-
-
 def _failure_reasons(results: list) -> dict[str, int]:
     """Failed episodes counted by task, strategy, variant, level and reason."""
     reasons: dict[str, int] = {}
@@ -413,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     sres, switching, ts = _switching(args, url, seeds["switching"])
     mres, margin, tm = _margin(args, url, seeds["margin"])
     pres, pgiven, pt, ct, tp, tpg = _pick(args, url, seeds["pick"], vres, vgiven)
-    scres, scgiven, scm, scmg, tsc = _scene(args, tmp.name, seeds["scene"])
+    scres, scgiven, scm, scmg, tsc = _scene_cell.run_scene_cell(args, tmp.name, seeds["scene"])
     reasons = _failure_reasons(vres + pres + ares + sres + mres + vgiven + pgiven + scres + scgiven)
     print("failures by reason: " + json.dumps(reasons, sort_keys=True))
     if args.out:
@@ -474,7 +450,8 @@ def main(argv: list[str] | None = None) -> int:
             "pick_s": tp,
             "valve_given_s": tvg,
             "pick_given_s": tpg,
-            "scene_s": tsc,
+            "scene_s": tsc.get("scene_s", 0.0),
+            "scene": tsc,
         },
     }
     result.update(block.as_json())
