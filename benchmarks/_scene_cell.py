@@ -36,7 +36,7 @@ SCENE_FLAGS = {
     "pick3": "pick-up_3 (pick-up, three objects)",
     "push": "push (seeded object count)",
     "moderate": "moderate (a pick-up and a push per seed, moderate current)",
-    "fallback": "fallback (per empty cell, the first one-object scenes of the block that lead there)",
+    "fallback": "fallback (scenes per empty cell: the first one-object scenes of the block that lead there)",
 }
 
 #: the (action, object, grasp) cells the fallback memory leaves out: a box picked from above
@@ -53,7 +53,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
         "--scene-seeds",
         type=int,
         default=0,
-        help="seeds of each open-scene sub-cell (6 scenes per seed, and the fallback's; each run "
+        help="seeds of each open-scene sub-cell (5 scenes per seed and up to 2 fallback scenes; each run "
         "inferred and given; 0 skips it)",
     )
     for sub, what in SCENE_FLAGS.items():
