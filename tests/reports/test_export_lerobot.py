@@ -1,11 +1,14 @@
 """Demonstrations as LeRobot datasets (format v3.0), written and read back by the installed commands.
 
-LeRobot's own reader (``lerobot.datasets.LeRobotDataset``) imports torch and
-torchvision at module level, so it cannot run here; the datasets are loaded
-the way that reader loads them, with Hugging Face ``datasets``
+Two readers load the export.  LeRobot's own (``LeRobotDataset`` of the
+``lerobot`` package, which needs torch; ``pip install
+'cogskills[lerobot-reader]'``) loads it offline in
+:func:`test_lerobot_loads_the_export` (skipped without it; CI installs it
+in its last step).  Without torch, the other tests load the datasets the
+way that reader does, with Hugging Face ``datasets``
 (``Dataset.from_parquet`` over ``data/*/*.parquet`` with the features of
-``meta/info.json``), and every rule of the format that reader relies on is
-checked against LeRobot's definitions written out below (its
+``meta/info.json``), and check every rule of the format that reader relies
+on against LeRobot's definitions written out below (its
 ``DEFAULT_FEATURES``, path patterns and timestamp tolerance).  The oracle
 of the round trip is the demonstrations themselves: equal content hashes
 (labels and arrays), arrays compared exactly.
@@ -13,7 +16,9 @@ of the round trip is the demonstrations themselves: equal content hashes
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +26,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("pyarrow", reason="the lerobot extra is not installed (pip install 'cogskills[lerobot]')")
+# before huggingface_hub's first import (datasets imports it): LeRobot's reader must find every
+# file in the export's folder; with the hub offline, a file it lacks fails at once, never a download
+os.environ["HF_HUB_OFFLINE"] = "1"
 datasets = pytest.importorskip("datasets", reason="the lerobot extra is not installed")
 
 import pandas as pd  # noqa: E402  (after the skip: pandas comes with the extra's datasets too)
@@ -31,7 +39,25 @@ from cogskills.io import save_npz  # noqa: E402
 from cogskills.memory import SkillMemory  # noqa: E402
 from cogskills.reports import LEROBOT_VERSION, export_lerobot, read_lerobot, task_text  # noqa: E402
 from cogskills.testing import pick_demo, valve_demo  # noqa: E402
-from tests.memory._cli import cli, refused  # noqa: E402
+
+
+def _cli_helpers() -> Any:
+    """``tests/memory/_cli.py``, loaded by its path.
+
+    LeRobot's dependency draccus installs a top-level ``tests`` package into
+    site-packages, which wins over this folder's (a namespace package)
+    wherever LeRobot is installed, so ``tests.memory`` is not importable there.
+    """
+    path = Path(__file__).resolve().parents[1] / "memory" / "_cli.py"
+    spec = importlib.util.spec_from_file_location("_cogskills_test_cli", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_helpers = _cli_helpers()
+cli, refused = _helpers.cli, _helpers.refused
 
 # LeRobot 0.4.4's definitions (lerobot/datasets/utils.py, lerobot_dataset.py), written out as the oracle
 LEROBOT_DEFAULT_FEATURES = {
@@ -229,3 +255,108 @@ def test_refusals_exit_2_and_leave_nothing(tmp_path, demos):
     info.write_text(info.read_text().replace('"v3.0"', '"v2.1"'))
     with pytest.raises(ValidationError, match="LeRobot format 'v2.1'; this reads v3.0"):
         read_lerobot(out / "valve-turn")
+
+
+@pytest.fixture(scope="module")
+def taught() -> list[Demonstration]:
+    """Two valve turns the teacher records in the PyBullet world (development seeds 11 and 12)."""
+    from scenarios.expert import record_valve
+
+    return record_valve(2, current="none", seed=11)
+
+
+def lerobot_dataset(root: Path, monkeypatch: pytest.MonkeyPatch, cache: Path, **kw: Any) -> Any:
+    """``root`` loaded by LeRobot's own ``LeRobotDataset``, offline, its frames cached under ``cache``."""
+    reader = pytest.importorskip(
+        "lerobot.datasets.lerobot_dataset", reason="LeRobot is not installed (pip install 'cogskills[lerobot-reader]')"
+    )
+    import huggingface_hub
+
+    # offline whatever imported huggingface_hub first; HF datasets caches the Arrow files it maps under cache
+    monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", True)
+    monkeypatch.setattr(datasets.config, "HF_HUB_OFFLINE", True)
+    monkeypatch.setattr(datasets.config, "HF_DATASETS_CACHE", cache)
+    return reader.LeRobotDataset(repo_id=f"cogskills/{root.name}", root=root, **kw)
+
+
+def check_lerobot_reads(root: Path, demos: list[Demonstration], monkeypatch: pytest.MonkeyPatch, cache: Path) -> None:
+    """LeRobot's reader on ``root``: its counts, features, frames, tasks and episode boundaries are ``demos``'."""
+    import torch
+
+    ds = lerobot_dataset(root, monkeypatch, cache)
+    d0, n = demos[0], [d.n_samples for d in demos]
+    fps = round(1 / float(np.median(np.diff(d0.t))))
+    assert (ds.num_episodes, ds.num_frames, len(ds), ds.fps) == (len(demos), sum(n), sum(n), fps)
+    texts = list(dict.fromkeys(task_text(d) for d in demos))
+    assert ds.meta.total_tasks == len(texts) and ds.meta.tasks.index.tolist() == texts
+    feats = ds.features
+    assert feats["observation.state"]["shape"] == feats["action"]["shape"] == (d0.n_dofs,)
+    assert feats["observation.state"]["names"] == list(d0.dof_names)
+    for key, arr in d0.features.items():
+        assert feats[f"observation.{key}"]["shape"] == (arr.shape[1],)
+    assert ("regime" in feats) == (d0.regime is not None)
+    # every frame as a policy's training loop gets it: one batch of the whole dataset
+    batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=len(ds), shuffle=False)))
+    x = np.vstack([d.x for d in demos])
+    nxt = np.vstack([np.vstack([d.x[1:], d.x[-1:]]) for d in demos])
+    # LeRobot hands float32 tensors (torch.tensor of the rows); the Arrow columns under it hold the float64 rows
+    np.testing.assert_array_equal(batch["observation.state"].numpy(), x.astype(np.float32))
+    np.testing.assert_array_equal(batch["action"].numpy(), nxt.astype(np.float32))
+    # (unformatted: HF's numpy format casts floats to float32 too)
+    raw = ds.hf_dataset.with_format(None)
+    np.testing.assert_array_equal(np.array(raw["observation.state"]), x)
+    np.testing.assert_array_equal(np.array(raw["action"]), nxt)
+    for key in d0.features:
+        got = np.array(raw[f"observation.{key}"]).reshape(len(ds), -1)
+        np.testing.assert_array_equal(got, np.vstack([d.features[key] for d in demos]))
+        np.testing.assert_array_equal(batch[f"observation.{key}"].numpy().reshape(got.shape), got.astype(np.float32))
+    if d0.regime is not None:
+        np.testing.assert_array_equal(
+            np.array(raw["regime"]), np.vstack([np.tile(d.regime, (len(d.t), 1)) for d in demos])
+        )
+    assert batch["task"] == [task_text(d) for d in demos for _ in range(d.n_samples)]
+    assert batch["episode_index"].tolist() == [e for e, d in enumerate(demos) for _ in range(d.n_samples)]
+    assert batch["frame_index"].tolist() == [i for d in demos for i in range(d.n_samples)]
+    assert batch["index"].tolist() == list(range(len(ds)))
+    stamps = np.concatenate([d.t - d.t[0] for d in demos]).astype(np.float32)
+    np.testing.assert_array_equal(batch["timestamp"].numpy(), stamps)
+    ends = np.cumsum(n)
+    for e in range(len(demos)):
+        ep = ds.meta.episodes[e]
+        assert (ep["dataset_from_index"], ep["dataset_to_index"], ep["length"]) == (ends[e] - n[e], ends[e], n[e])
+        assert ep["tasks"] == [task_text(demos[e])]
+    np.testing.assert_allclose(ds.meta.stats["observation.state"]["mean"], x.mean(axis=0), rtol=1e-12)
+    np.testing.assert_array_equal(ds.meta.stats["observation.state"]["max"], x.max(axis=0))
+    # the boundaries as LeRobot's action chunks use them: a frame past an episode's end is padding,
+    # filled with that episode's last frame, never the next episode's first
+    step = 1 / fps
+    chunks = lerobot_dataset(root, monkeypatch, cache, delta_timestamps={"action": [-step, 0.0, step]})
+    for e, d in enumerate(demos):
+        first, last = chunks[int(ends[e] - n[e])], chunks[int(ends[e]) - 1]
+        assert first["action_is_pad"].tolist() == [True, False, False]
+        assert last["action_is_pad"].tolist() == [False, False, True]
+        np.testing.assert_array_equal(last["action"][2].numpy(), d.x[-1].astype(np.float32))
+        np.testing.assert_array_equal(first["action"][0].numpy(), first["action"][1].numpy())
+    # one episode alone: LeRobot finds its frames by its data file and index range
+    e = len(demos) - 1
+    one = lerobot_dataset(root, monkeypatch, cache, episodes=[e])
+    assert (one.num_episodes, len(one)) == (1, n[e])
+    item = one[n[e] - 1]
+    assert (item["episode_index"].item(), item["frame_index"].item(), item["task"]) == (
+        e,
+        n[e] - 1,
+        task_text(demos[e]),
+    )
+    np.testing.assert_array_equal(item["observation.state"].numpy(), demos[e].x[-1].astype(np.float32))
+
+
+def test_lerobot_loads_the_export(tmp_path, demos, taught, monkeypatch):
+    url = f"sqlite:///{tmp_path / 'm.db'}"
+    with SkillMemory(url) as mem:
+        mem.register([demos[0], demos[2], *taught])
+    out = tmp_path / "lerobot"
+    p = cli("export", "--demos", url, "--format", "lerobot", str(out))
+    assert p.returncode == 0, p.stderr
+    assert sorted(x.name for x in out.iterdir()) == ["pick-up", "valve-turn"]
+    check_lerobot_reads(out / "pick-up", [demos[0], demos[2]], monkeypatch, tmp_path / "hf")
+    check_lerobot_reads(out / "valve-turn", taught, monkeypatch, tmp_path / "hf")
