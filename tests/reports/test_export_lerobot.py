@@ -257,26 +257,16 @@ def test_refusals_exit_2_and_leave_nothing(tmp_path, demos):
         read_lerobot(out / "valve-turn")
 
 
-@pytest.fixture(scope="module")
-def taught() -> list[Demonstration]:
-    """Two valve turns the teacher records in the PyBullet world (development seeds 11 and 12)."""
-    from scenarios.expert import record_valve
-
-    return record_valve(2, current="none", seed=11)
-
-
 def lerobot_dataset(root: Path, monkeypatch: pytest.MonkeyPatch, cache: Path, **kw: Any) -> Any:
     """``root`` loaded by LeRobot's own ``LeRobotDataset``, offline, its frames cached under ``cache``."""
-    reader = pytest.importorskip(
-        "lerobot.datasets.lerobot_dataset", reason="LeRobot is not installed (pip install 'cogskills[lerobot-reader]')"
-    )
     import huggingface_hub
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     # offline whatever imported huggingface_hub first; HF datasets caches the Arrow files it maps under cache
     monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", True)
     monkeypatch.setattr(datasets.config, "HF_HUB_OFFLINE", True)
     monkeypatch.setattr(datasets.config, "HF_DATASETS_CACHE", cache)
-    return reader.LeRobotDataset(repo_id=f"cogskills/{root.name}", root=root, **kw)
+    return LeRobotDataset(repo_id=f"cogskills/{root.name}", root=root, **kw)
 
 
 def check_lerobot_reads(root: Path, demos: list[Demonstration], monkeypatch: pytest.MonkeyPatch, cache: Path) -> None:
@@ -350,7 +340,13 @@ def check_lerobot_reads(root: Path, demos: list[Demonstration], monkeypatch: pyt
     np.testing.assert_array_equal(item["observation.state"].numpy(), demos[e].x[-1].astype(np.float32))
 
 
-def test_lerobot_loads_the_export(tmp_path, demos, taught, monkeypatch):
+def test_lerobot_loads_the_export(tmp_path, demos, monkeypatch):
+    pytest.importorskip(
+        "lerobot.datasets.lerobot_dataset", reason="LeRobot is not installed (pip install 'cogskills[lerobot-reader]')"
+    )
+    from scenarios.expert import record_valve
+
+    taught = record_valve(2, current="none", seed=11)  # two valve turns the teacher records (development seeds)
     url = f"sqlite:///{tmp_path / 'm.db'}"
     with SkillMemory(url) as mem:
         mem.register([demos[0], demos[2], *taught])
