@@ -190,8 +190,11 @@ def build_scene_memory(
 def scene_executor_config() -> ExecutorConfig:
     """The executor's settings in an open scene: the pick task's tick, no interpretation
     network (the survey's classifier names the tracks), the flight's phase limits, and a
-    start gate that looks as long as a survey may take."""
-    return ExecutorConfig(dt=0.05, use_network=False, phase_time_limit=dict(SCENE_PHASE_LIMITS), look_time=20.0)
+    start gate that looks as long as a survey and its search may take (the search gives up
+    itself, "goal not found")."""
+    return ExecutorConfig(
+        dt=0.05, use_network=False, phase_time_limit=dict(SCENE_PHASE_LIMITS), look_time=SceneConfig().gate_time
+    )
 
 
 def scene_stem(spec: Mapping[str, Any]) -> str:

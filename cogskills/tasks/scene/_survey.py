@@ -17,6 +17,12 @@ replaced by the goal track's detection of that observation, when the tracker
 assigned it one.  Before the lock the goal is the confirmed track of highest
 P(goal); the other detections are kept out of the executor's target filter.
 Everything comes from the wrapped robot's own observations.
+
+While the goal is not found the runtime may hold a search set-point
+(:attr:`SceneRuntime.search_velocity`, set by the skill's search): a hold (a zero
+vehicle set-point) the executor sends while it looks is then that set-point, so
+that looking, for a vehicle in an open scene, turns and moves its cameras over
+the scene.  Once a track is locked the executor's set-points pass unchanged.
 """
 
 from __future__ import annotations
@@ -74,6 +80,8 @@ class SceneRuntime:
         self._post: dict[int, dict[str, float]] = {}
         self._last: NDArray[np.float64] | None = None  # the locked track's newest estimate
         self.relocks: list[dict[str, Any]] = []
+        #: body velocity (surge, sway, heave, yaw rate) (4,) sent in place of a hold while searching
+        self.search_velocity: NDArray[np.float64] | None = None
 
     # ------------------------------------------------------------ each observation
     def observe(self, obs: Observation) -> Observation:
@@ -142,6 +150,7 @@ class SceneRuntime:
         """Act on ``track`` from now on."""
         self.locked = int(track.id)
         self._last = np.asarray(track.pos, float)
+        self.search_velocity = None
 
     def surveyed(self, t: float) -> bool:
         """True once the robot has looked for ``survey_time``."""
@@ -205,7 +214,13 @@ class SceneRobot:
         return self.runtime.observe(self._robot.advance(duration))
 
     def command_vehicle(self, velocity: NDArray[np.float64]) -> None:
-        self._robot.command_vehicle(velocity)
+        """The vehicle's set-point (4,); a hold (all zero) is the search's set-point while the
+        runtime searches (:attr:`SceneRuntime.search_velocity`)."""
+        search = self.runtime.search_velocity
+        v = np.asarray(velocity, float)
+        if search is not None and self.runtime.locked is None and not np.any(v):
+            v = np.asarray(search, float)
+        self._robot.command_vehicle(v)
 
     def command_arm(self, velocity: NDArray[np.float64]) -> None:
         self._robot.command_arm(velocity)

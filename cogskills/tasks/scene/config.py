@@ -50,6 +50,28 @@ class SceneConfig:
     relock_radius : float, default 0.3
         A locked track merged away or dead is followed to the confirmed track within this
         horizontal distance of its last estimate, m (objects lie 0.9 m apart at least).
+    search_after : float, default 4.0
+        With no goal track taken this long after the first observation, s, the vehicle
+        searches (``cogskills.tasks.scene._search``): twice ``survey_time``, enough for
+        every body in view to be confirmed and classified.
+    search_angle : float, default 1.4
+        The orbit's turn about the track ahead (the likely occluder) each way, rad: 80 degrees,
+        so that the side of a 1.1 m wall comes into view from 1.6 m and a body 0.3 m behind its
+        middle is seen past its end.
+    search_radius : float, default 1.6
+        The orbit's least range from that track, m: the hull's half length (0.75 m) and a
+        wall's half length clear of each other.
+    search_sweep : float, default 0.8
+        The sweep's yaw each way about the start heading, rad: half the cameras'
+        horizontal field of view, so that the sweep covers twice the first look.
+    search_reached, search_dwell : float, default 0.15, 1.0
+        A search way-point is reached within ``search_reached`` (m and rad) and held this
+        long, s (five captures of the 5 Hz detector: a new body's track is confirmed, 3 of 5;
+        the detections keep coming while the vehicle moves there).
+    search_leg_time : float, default 30.0
+        A way-point not reached in this long, s, is given up for the next.
+    search_time : float, default 75.0
+        The whole search's budget, s; then the run ends ("goal not found").
     """
 
     tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(max_unseen=60.0))
@@ -66,6 +88,14 @@ class SceneConfig:
     close: float = 0.1
     arm_gain: float = 1.0
     relock_radius: float = 0.3
+    search_after: float = 4.0
+    search_angle: float = 1.4
+    search_radius: float = 1.6
+    search_sweep: float = 0.8
+    search_reached: float = 0.15
+    search_dwell: float = 1.0
+    search_leg_time: float = 30.0
+    search_time: float = 75.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.tracker, TrackerConfig):
@@ -80,3 +110,24 @@ class SceneConfig:
             check_positive(name, getattr(self, name))
         check_positive("arm_gain", self.arm_gain)
         check_positive("relock_radius", self.relock_radius)
+        for name in (
+            "search_after",
+            "search_angle",
+            "search_radius",
+            "search_sweep",
+            "search_reached",
+            "search_dwell",
+            "search_leg_time",
+            "search_time",
+        ):
+            check_positive(name, getattr(self, name))
+        if self.search_after < self.survey_time:
+            raise ValidationError(
+                f"search_after ({self.search_after:g} s) must be at least survey_time ({self.survey_time:g} s): "
+                "the vehicle looks before it searches"
+            )
+
+    @property
+    def gate_time(self) -> float:
+        """How long the start gate may look: the first look, the search and a second's slack, s."""
+        return self.search_after + self.search_time + 1.0

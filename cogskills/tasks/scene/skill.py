@@ -8,7 +8,10 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    :class:`~cogskills.tasks.scene.SceneRuntime` tracking every detection and
    classifying every confirmed track, until
    :func:`~cogskills.execution.select_track` takes one for the mission's object; that
-   track is locked and is the target from then on;
+   track is locked and is the target from then on.  With none taken after
+   ``search_after`` the vehicle searches (:class:`~cogskills.tasks.scene._search.SceneSearch`:
+   it orbits the track ahead that may hide the goal, or yaws on station), and
+   gives up ("goal not found") once the search is spent;
 2. **decision**: the grasp of highest posterior (the decider's ``posterior(action,
    object, tracks)``); the executor probes the memory for the decided (action, object,
    grasp), falling back to the nearest cell as it does for every task;
@@ -47,6 +50,7 @@ from ...validation import ValidationError
 from ..pick.skill import PickSkill
 from ._decision import scene_features
 from ._models import SceneModels
+from ._search import SceneSearch
 from ._stance import StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
@@ -113,6 +117,7 @@ class SceneSkill(SkillBase):
         self.stance = np.zeros(4)
         self.correction = np.zeros(4)
         self._turned: SkillContext | None = None
+        self.search = SceneSearch(self.scene)
 
     # ------------------------------------------------------------ the skill protocol
     def memory_kind(self, phase: str) -> str:
@@ -132,6 +137,7 @@ class SceneSkill(SkillBase):
         """The survey and the grasp decision (the start gate); None while the goal is not found."""
         track = self._survey(ctx)
         if track is None:
+            self._search_tick(ctx)
             return None
         action, obj = ctx.task.action, self.runtime.goal_object
         self.features = self._scene_features(ctx, track)
@@ -180,6 +186,36 @@ class SceneSkill(SkillBase):
             ctx.target.reset()  # the executor's target followed another track so far
         ctx.log.event(t, "scene survey", tracks=self.runtime.tracks_json(), goal=int(track.id))
         return track
+
+    def _search_tick(self, ctx: SkillContext) -> NDArray[np.float64]:
+        """The search's vehicle set-point (4,) while no goal track is taken (zero during the first
+        look); it is the runtime's ``search_velocity``.  Raises SafetyAbort ("goal not found")
+        once the search is spent."""
+        rt, sc = self.runtime, self.scene
+        t = float(ctx.obs.time)
+        if rt.first_seen is None or t - rt.first_seen < sc.search_after:
+            return np.zeros(4)
+        pose = np.asarray(ctx.obs.vehicle_pose, float)
+        here = np.r_[pose[:3], pose[5]]
+        tracks = [np.asarray(tr.pos, float) for tr in rt.tracker.confirmed]
+        if not self.search.started:
+            self.search.start(t, here, tracks)
+            ctx.log.event(
+                t, "scene search", plan=[w.as_json() for w in self.search.plan], stages=list(self.search.stages)
+            )
+        wp = self.search.target(t, here, tracks)
+        if wp is None:
+            rt.search_velocity = None
+            best = max((rt.posterior(tr).get(rt.goal_object, 0.0) for tr in rt.tracker.confirmed), default=0.0)
+            ctx.log.event(t, "scene search end", visited=self.search.visited, tracks=rt.tracks_json())
+            raise SafetyAbort(
+                f"goal not found: no track taken for the {rt.goal_object} after searching "
+                f"{t - float(self.search.t0 or t):.0f} s ({self.search.summary()}; "
+                f"best P({rt.goal_object}) {best:.2f} of {len(rt.tracker.confirmed)} confirmed tracks)"
+            )
+        v = pose_command(pose, wp, sc.kp, sc.vmax)
+        rt.search_velocity = v
+        return v
 
     def _decided(self, ctx: SkillContext, grasp: str, post: Mapping[str, float], *, given: bool) -> None:
         tr = self.runtime.goal()
@@ -239,7 +275,8 @@ class SceneSkill(SkillBase):
             if self.decision is None:  # a given context: the operator named the grasp
                 self._decided(ctx, ctx.task.grasp, {ctx.task.grasp: 1.0}, given=True)
             self._plan(ctx, track)
-        return Command.from_parts({"hand_written": np.zeros(8)})
+            return Command.from_parts({"hand_written": np.zeros(8)})
+        return Command.from_parts({"hand_written": np.r_[self._search_tick(ctx), np.zeros(4)]})
 
     def _plan(self, ctx: SkillContext, track: Any) -> None:
         """The learned approach of the decided cell placed on the goal track: its freest stance

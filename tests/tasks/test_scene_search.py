@@ -1,0 +1,181 @@
+"""The survey's search: a goal the first look cannot see is found by turning and moving the
+cameras (a kinematic vehicle, a field-of-view detector; no simulator)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cogskills.data import Context
+from cogskills.execution import Detection, ExecutorConfig, Observation
+from cogskills.execution._common import SafetyAbort
+from cogskills.execution._log import RunLog
+from cogskills.execution._skill import SkillContext
+from cogskills.execution._target import TargetFilter
+from cogskills.geometry import rot_z, wrap_angle
+from cogskills.tasks.scene import ExtentClassifier, SceneConfig, SceneRobot, SceneRuntime, SceneSkill
+from cogskills.tasks.scene._search import SceneSearch, orbit_waypoints, sweep_waypoints
+from cogskills.validation import ValidationError
+
+BOX = np.array([0.08, 0.16])
+WALL = np.array([0.6, 1.1])
+
+
+def _classifier() -> ExtentClassifier:
+    return ExtentClassifier({"box": tuple(np.log(BOX))}, {"box": (0.1, 0.1)})
+
+
+class _Vehicle:
+    """A kinematic vehicle (x, y, z, yaw) integrating its body-velocity set-point, with a camera
+    that sees the bodies within +-0.8 rad of its heading and 4 m, unless a wall's segment is in
+    the way (``walls``: ((x0, y0), (x1, y1)) each)."""
+
+    def __init__(self, pose4, bodies, walls=()):
+        self.p = np.asarray(pose4, float)
+        self.bodies = [(np.asarray(b, float), np.asarray(e, float)) for b, e in bodies]
+        self.walls = [tuple(np.asarray(w, float) for w in ab) for ab in walls]
+        self.v = np.zeros(4)
+        self.t = 0.0
+        self.sent: list[np.ndarray] = []
+
+    def _hidden(self, q):
+        a = self.p[:2]
+        for w0, w1 in self.walls:
+            d1, d2 = q - a, w1 - w0
+            den = d1[0] * d2[1] - d1[1] * d2[0]
+            if abs(den) < 1e-12:
+                continue
+            r = w0 - a
+            s = (r[0] * d2[1] - r[1] * d2[0]) / den
+            u = (r[0] * d1[1] - r[1] * d1[0]) / den
+            if 0.0 < s < 0.95 and 0.0 <= u <= 1.0:
+                return True
+        return False
+
+    def _obs(self):
+        dets = []
+        for pos, ext in self.bodies:
+            rel = pos[:2] - self.p[:2]
+            bearing = abs(float(wrap_angle(math.atan2(rel[1], rel[0]) - self.p[3])))
+            if bearing <= 0.8 and np.linalg.norm(rel) <= 4.0 and not self._hidden(pos[:2]):
+                dets.append(Detection(self.t, np.r_[pos, 0.0, 0.0, 0.0], ext))
+        pose = np.array([self.p[0], self.p[1], self.p[2], 0.0, 0.0, self.p[3]])
+        ee = pose.copy()
+        z = np.zeros(6)
+        return Observation(self.t, pose, z, np.zeros(4), np.zeros(4), ee, z, detections=tuple(dets))
+
+    def sense(self):
+        return self._obs()
+
+    def reset(self, seed=None):
+        return self._obs()
+
+    def advance(self, dt):
+        v = self.v
+        self.p[:2] += rot_z(float(self.p[3]))[:2, :2] @ v[:2] * dt
+        self.p[2] += v[2] * dt
+        self.p[3] = float(wrap_angle(self.p[3] + v[3] * dt))
+        self.t += dt
+        return self._obs()
+
+    def command_vehicle(self, v):
+        self.v = np.asarray(v, float)
+        self.sent.append(self.v.copy())
+
+    def command_end_effector(self, v):
+        pass
+
+
+def _look(vehicle, cfg: SceneConfig, limit: float = 120.0):
+    """The executor's start gate, as it holds and looks: a zero set-point each tick, the skill's
+    survey asked; returns (the goal track or None, the skill, the time)."""
+    rt = SceneRuntime("box", _classifier().posterior, cfg)
+    view = SceneRobot(vehicle, rt)
+    ecfg = ExecutorConfig(dt=0.1, use_network=False)
+    skill = SceneSkill(ecfg, rt, models=None)  # the survey reads no model
+    obs = view.sense()
+    ctx = SkillContext(obs, Context("pick-up", "box", "", "approach"), TargetFilter(), RunLog(), lambda: False)
+    while obs.time < limit:
+        ctx.obs = obs
+        track = skill._survey(ctx)
+        if track is not None:
+            return track, skill, obs.time
+        skill._search_tick(ctx)
+        view.command_vehicle(np.zeros(4))  # the executor's hold while it looks
+        obs = view.advance(ecfg.dt)
+    return None, skill, obs.time
+
+
+def test_the_vehicle_turns_toward_a_goal_out_of_view_and_finds_it():
+    # the box lies 1.2 rad to the left of the heading: outside the +-0.8 rad view; nothing else in view
+    goal = np.array([2.0 * math.cos(1.2), 2.0 * math.sin(1.2), -1.0])
+    veh = _Vehicle((0.0, 0.0, 0.0, 0.0), [(goal, BOX)])
+    track, skill, t = _look(veh, SceneConfig())
+    yaws = [float(v[3]) for v in veh.sent]
+    assert max(yaws) > 0.05, "the vehicle never turned toward the goal's side"
+    assert track is not None, "the search never found the goal"
+    assert np.linalg.norm(track.pos[:2] - goal[:2]) < 0.1
+    assert t < SceneConfig().gate_time
+    assert skill.search.visited == [] or skill.search.visited[0]["label"].startswith("sweep")
+
+
+def test_without_a_search_the_same_goal_stays_unseen():
+    goal = np.array([2.0 * math.cos(1.2), 2.0 * math.sin(1.2), -1.0])
+    veh = _Vehicle((0.0, 0.0, 0.0, 0.0), [(goal, BOX)])
+    rt = SceneRuntime("box", _classifier().posterior, SceneConfig())
+    view = SceneRobot(veh, rt)
+    for _ in range(200):  # 20 s of holding: the search's set-point never sent
+        view.command_vehicle(np.zeros(4))
+        view.advance(0.1)
+    assert rt.select() is None and not np.any(veh.sent)
+
+
+def test_a_goal_behind_a_wall_is_found_by_orbiting_the_wall():
+    # the wall crosses the line of sight 1.5 m ahead; the box lies 0.3 m behind it
+    wall_c = np.array([1.5, 0.0, -1.0])
+    goal = np.array([1.8, 0.0, -1.0])
+    veh = _Vehicle((0.0, 0.0, 0.0, 0.0), [(wall_c, WALL), (goal, BOX)], walls=[((1.5, -0.55), (1.5, 0.55))])
+    track, skill, t = _look(veh, SceneConfig())
+    assert track is not None, "the search never looked behind the wall"
+    assert np.linalg.norm(track.pos[:2] - goal[:2]) < 0.1
+    assert skill.search.visited == [] or skill.search.visited[0]["label"].startswith("orbit")
+    assert np.linalg.norm(veh.p[:2]) > 0.5, "the vehicle found it without moving"
+
+
+def test_a_goal_nowhere_ends_the_search_with_a_reason():
+    veh = _Vehicle((0.0, 0.0, 0.0, 0.0), [(np.array([2.0, 0.0, -1.0]), WALL)])
+    cfg = SceneConfig(search_time=20.0, search_leg_time=8.0)
+    with pytest.raises(SafetyAbort, match="goal not found"):
+        _look(veh, cfg)
+
+
+def test_the_orbit_turns_about_the_track_and_faces_it_the_clearer_side_first():
+    pose = np.array([0.0, 0.0, -0.5, 0.0])
+    centre = np.array([2.0, 0.0])
+    wps = orbit_waypoints(pose, centre, [np.array([1.0, 1.2])], 1.0, 1.6)
+    assert [w.label for w in wps] == ["orbit right", "orbit back", "orbit left"]  # a track on the left way
+    for w in (wps[0], wps[2]):
+        p = np.asarray(w.pose)
+        assert np.linalg.norm(p[:2] - centre) == pytest.approx(2.0)
+        assert abs(wrap_angle(math.atan2(*(centre - p[:2])[::-1]) - p[3])) < 1e-9  # facing the track
+        assert p[2] == -0.5
+    sweep = sweep_waypoints(pose, 0.8)
+    assert [w.pose[3] for w in sweep] == pytest.approx([0.8, -0.8, 0.0])
+
+
+def test_the_search_starts_with_the_orbit_when_a_track_is_ahead():
+    s = SceneSearch(SceneConfig())
+    s.start(0.0, np.zeros(4), [np.array([2.0, 0.3, 0.0])])
+    assert s.plan[0].label.startswith("orbit")
+    s = SceneSearch(SceneConfig())
+    s.start(0.0, np.zeros(4), [np.array([-2.0, 0.3, 0.0])])  # behind: not ahead
+    assert s.plan[0].label.startswith("sweep")
+
+
+def test_the_search_settings_are_validated():
+    with pytest.raises(ValidationError, match="search_after"):
+        SceneConfig(survey_time=5.0, search_after=3.0)
+    with pytest.raises(ValidationError, match="search_time"):
+        SceneConfig(search_time=0.0)
