@@ -19,6 +19,7 @@ or removing a body shifts no other body's draws.  Two things differ:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -89,8 +90,11 @@ def visible_extent(points: NDArray[np.float64]) -> NDArray[np.float64] | None:
     xy = points[:, :2] - points[:, :2].mean(axis=0)
     if len(points) < 2:
         return np.array([height, 0.0])
-    _, _, vt = np.linalg.svd(xy, full_matrices=False)
-    along = xy @ vt[0]
+    # the principal axis of the 2 x 2 scatter in closed form (its larger eigenvector: what an SVD
+    # of the points gives, at a fraction of the cost; every capture of every body comes here)
+    sxx, syy, sxy = float(xy[:, 0] @ xy[:, 0]), float(xy[:, 1] @ xy[:, 1]), float(xy[:, 0] @ xy[:, 1])
+    a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    along = xy @ np.array([math.cos(a), math.sin(a)])
     return np.array([height, float(along.max() - along.min())])
 
 

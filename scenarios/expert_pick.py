@@ -46,11 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from cogskills.data import Demonstration
 from cogskills.execution import Observation, TargetFilter, sensed_features
-from cogskills.geometry import rot_z
+from cogskills.geometry import euler_to_matrix, rot_z
 from cogskills.labels import PHASES
 from cogskills.tasks.pick.state import RECORDED_ANGULAR, RECORDED_DOFS, PickState
 from cogskills.validation import ValidationError
@@ -273,14 +272,14 @@ class PickExpert:
         pos, angles = self.target.pos, self.target.angles
         if pos is None or angles is None:
             return math.nan
-        rot = Rotation.from_euler("xyz", np.asarray(angles, float)).as_matrix()
+        rot = euler_to_matrix(angles)  # scipy's extrinsic "xyz", without its per-call set-up
         g = self.task.grasp_point_at(np.asarray(pos, float), rot)
         return float(np.linalg.norm(g - np.asarray(obs.ee_pose[:3], float)))
 
     def _roll_rate(self) -> float:
         """Servo the jaw roll so the fingers close across the object's narrow side."""
         # the tool frame from the observed end-effector pose (roll, pitch, yaw about fixed x, y, z)
-        r_tip = Rotation.from_euler("xyz", self.obs.ee_pose[3:6]).as_matrix()
+        r_tip = euler_to_matrix(self.obs.ee_pose[3:6])
         x_t, y_t = r_tip[:, 0], r_tip[:, 1]
         _, yaw = self.task.world.pose()
         # desired closing axis: the object's y axis (horizontal), made orthogonal to the tool axis
