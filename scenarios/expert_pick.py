@@ -245,7 +245,7 @@ class PickExpert:
                 np.asarray(obs.joint_positions[:4], float).copy(),
                 np.concatenate([obs.ee_pose[:3], np.asarray(obs.laser, float)]),
                 self._sensed_distance(obs),
-                np.r_[pos, yaw],
+                np.append(pos, yaw),
                 true_d,
                 self.task.tool_touches(),
             )

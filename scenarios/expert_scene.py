@@ -141,7 +141,7 @@ class _NavFrame:
 
     def pose4(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
         """A true ``(x, y, z, yaw)`` in the navigation frame."""
-        out: NDArray[np.float64] = np.r_[self.point(p[:3]), float(p[3]) + self.dyaw]
+        out: NDArray[np.float64] = np.append(self.point(p[:3]), float(p[3]) + self.dyaw)
         return out
 
 
@@ -387,7 +387,7 @@ class SceneExpert(PickExpert):
         while True:
             wp = wps[k]
             true = self.scene.robot.true_pose()
-            err = np.r_[wp[:3] - true[:3], wrap_angle(float(wp[3]) - float(true[5]))]
+            err = np.append(wp[:3] - true[:3], wrap_angle(float(wp[3]) - float(true[5])))
             if k < len(wps) - 1 and float(np.linalg.norm(err[:3])) < _PASS and abs(float(err[3])) < _TURNED:
                 k += 1
                 continue

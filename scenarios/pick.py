@@ -133,7 +133,8 @@ def push_contact_offset(
     with :math:`e` the clearance, :math:`h` the contact height and :math:`b`
     the centre's height above the object's base (``base``; :math:`s_z / 2` by default).
     """
-    n = np.r_[np.asarray(direction, float), 0.0]
+    d = np.asarray(direction, float)
+    n = np.array([d[0], d[1], 0.0])  # not np.r_: this runs at every tick of a push
     sx, sy, sz = (float(v) for v in size)
     local = rot_z(yaw).T @ n
     extent = abs(float(local[0])) * sx / 2 + abs(float(local[1])) * sy / 2
