@@ -4,7 +4,8 @@ flies the approach it learned to the grasp's stance and hands the arm to the pic
 The learned approach (:class:`StanceModel`, :class:`StancePath`) and grasp decision
 (:class:`GraspDecider`, :func:`scene_features`, :func:`fit_scene_models`); the runtime:
 :class:`SceneRuntime` and :class:`SceneRobot` (the tracks, their kinds and the goal track, and
-the robot the executor is handed), :class:`SceneSkill` (the skill the executor runs),
+the robot the executor is handed), :class:`SceneSearch` (where the vehicle looks when its first
+look confirms no goal track), :class:`SceneSkill` (the skill the executor runs),
 :class:`SceneConfig` (its settings), and the models it reads
 (:func:`fit_scene_runtime_models`, :class:`SceneModels`; :func:`arm_part` is the part of a
 scene demonstration the pick task's recipe fits).
@@ -30,6 +31,7 @@ from ._models import (
     arm_part,
     fit_scene_runtime_models,
 )
+from ._search import SceneSearch, Waypoint
 from ._stance import SYMMETRY, StanceModel, StancePath, demo_flight, demo_frame, from_goal_frame, to_goal_frame
 from ._survey import Classifier, SceneRobot, SceneRuntime
 from .config import SceneConfig
@@ -51,11 +53,13 @@ __all__ = [
     "SceneModels",
     "SceneRobot",
     "SceneRuntime",
+    "SceneSearch",
     "SceneSkill",
     "SceneView",
     "StanceModel",
     "StancePath",
     "VehicleGeometry",
+    "Waypoint",
     "WaypointPath",
     "arm_part",
     "decision_records",

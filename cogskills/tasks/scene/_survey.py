@@ -19,7 +19,7 @@ P(goal); the other detections are kept out of the executor's target filter.
 Everything comes from the wrapped robot's own observations.
 
 While the goal is not found the runtime may hold a search set-point
-(:attr:`SceneRuntime.search_velocity`, set by the skill's search): a hold (a zero
+(``SceneRuntime.search_velocity``, set by the skill's search): a hold (a zero
 vehicle set-point) the executor sends while it looks is then that set-point, so
 that looking, for a vehicle in an open scene, turns and moves its cameras over
 the scene.  Once a track is locked the executor's set-points pass unchanged.
@@ -215,7 +215,7 @@ class SceneRobot:
 
     def command_vehicle(self, velocity: NDArray[np.float64]) -> None:
         """The vehicle's set-point (4,); a hold (all zero) is the search's set-point while the
-        runtime searches (:attr:`SceneRuntime.search_velocity`)."""
+        runtime searches (``SceneRuntime.search_velocity``)."""
         search = self.runtime.search_velocity
         v = np.asarray(velocity, float)
         if search is not None and self.runtime.locked is None and not np.any(v):

@@ -52,7 +52,7 @@ class SceneConfig:
         horizontal distance of its last estimate, m (objects lie 0.9 m apart at least).
     search_after : float, default 4.0
         With no goal track taken this long after the first observation, s, the vehicle
-        searches (``cogskills.tasks.scene._search``): twice ``survey_time``, enough for
+        searches (:class:`~cogskills.tasks.scene.SceneSearch`): twice ``survey_time``, enough for
         every body in view to be confirmed and classified.
     search_angle : float, default 1.4
         The orbit's turn about the track ahead (the likely occluder) each way, rad: 80 degrees,

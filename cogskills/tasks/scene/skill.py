@@ -9,7 +9,7 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    classifying every confirmed track, until
    :func:`~cogskills.execution.select_track` takes one for the mission's object; that
    track is locked and is the target from then on.  With none taken after
-   ``search_after`` the vehicle searches (:class:`~cogskills.tasks.scene._search.SceneSearch`:
+   ``search_after`` the vehicle searches (:class:`~cogskills.tasks.scene.SceneSearch`:
    it orbits the track ahead that may hide the goal, or yaws on station), and
    gives up ("goal not found") once the search is spent;
 2. **decision**: the grasp of highest posterior (the decider's ``posterior(action,
