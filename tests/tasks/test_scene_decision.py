@@ -21,6 +21,7 @@ from cogskills.tasks.scene import (
     scene_features,
     stance_for,
 )
+from cogskills.tasks.scene._grasp_network import bin_state, learn_cuts
 from cogskills.validation import ValidationError
 
 from ._scene_views import demo_view, layout_view
@@ -180,20 +181,111 @@ def test_decider_learns_the_first_admissible_rule():
     assert dec.prior("pick-up", "vessel") == {g: pytest.approx(1 / 3) for g in ("front", "lateral", "top")}
 
 
+def test_the_decision_reads_the_feature_evidence():
+    dec = GraspDecider().fit(_synthetic(np.random.default_rng(2), 300))
+    base = {"arm_clearance": 3.0, "under_margin": 0.3}
+    clear = {g: {**base, "hull_clearance": 0.9} for g in ("top", "front", "lateral")}
+    top_blocked = {**clear, "top": {**base, "hull_clearance": 0.05}}
+    both_blocked = {**top_blocked, "front": {**base, "hull_clearance": 0.05}}
+    # one object, one action: only the measured clearances differ, and so does the decision
+    assert dec.decide("pick-up", "box", clear) == "top"
+    assert dec.decide("pick-up", "box", top_blocked) == "front"
+    assert dec.decide("pick-up", "box", both_blocked) == "lateral"
+    post = dec.posterior("pick-up", "box", top_blocked)
+    assert post["front"] > 0.8 and post["top"] < 0.1
+    assert dec.admissibility("pick-up", top_blocked)["top"] < 0.1 < 0.9 < dec.admissibility("pick-up", clear)["top"]
+    # a grasp without features (no learned approach) is evidence that it cannot be taken
+    assert dec.decide("pick-up", "box", {g: f for g, f in clear.items() if g != "top"}) == "front"
+
+
+def test_outcomes_down_weight_a_cell_that_failed():
+    dec = GraspDecider().fit(_synthetic(np.random.default_rng(3), 300))
+    feats = {g: {"hull_clearance": 0.9, "arm_clearance": 3.0, "under_margin": 0.3} for g in ("top", "front", "lateral")}
+    post = dec.posterior("pick-up", "box", feats)
+    worse = dec.posterior("pick-up", "box", feats, outcomes={"top": (0, 200)})
+    # weights (s + 1) / (s + f + 2): 1/202 for top, 1/2 for the grasps without a record
+    w = {g: p * (1 / 202 if g == "top" else 1 / 2) for g, p in post.items()}
+    assert worse == pytest.approx({g: v / sum(w.values()) for g, v in w.items()})
+    assert worse["top"] < post["top"] - 0.2 and worse["front"] > post["front"]
+    assert dec.posterior("pick-up", "box", feats, outcomes={"top": (5, 5)}) == pytest.approx(
+        {g: p * (0.5 if g == "top" else 0.5) for g, p in post.items()}
+    )
+
+
+def test_learn_cuts_finds_the_rule_s_threshold_and_leaves_noise_alone():
+    rng = np.random.default_rng(4)
+    x = np.column_stack([rng.uniform(0, 1, 400), rng.uniform(0, 1, 400)])
+    y = (x[:, 0] > 0.3).astype(np.int64)
+    cuts = learn_cuts(x, y, np.zeros(400, np.int64), max_bins=4)
+    assert len(cuts[0]) >= 1 and min(abs(c - 0.3) for c in cuts[0]) < 0.03
+    assert cuts[1] == []
+    assert bin_state(0.29, [0.3]) == "b0" and bin_state(0.3, [0.3]) == "b1"
+
+
+def test_cpd_estimates_are_the_dirichlet_counts_of_the_records():
+    rng = np.random.default_rng(5)
+    recs = _synthetic(rng, 40)
+    recs += [DecisionRecord("pick-up", "stone", r.features, r.grasp, r.admissible) for r in _synthetic(rng, 15)]
+    alpha = 0.7
+    net = GraspDecider(prior_count=alpha, max_bins=3).fit(recs).network_
+    # the admissibility of top per bin of its hull clearance: (n_yes + alpha) / (n + 2 alpha)
+    cuts = net.cuts["F:pick-up:top:hull_clearance"]
+    assert len(cuts) >= 1
+    x = net.cpds["X:pick-up:top"]
+    for b in range(len(cuts) + 1):
+        inbin = [r for r in recs if bin_state(r.features["top"]["hull_clearance"], cuts) == f"b{b}"]
+        yes = sum("top" in r.admissible for r in inbin)
+        ev = {p: f"b{b}" if p.endswith("hull_clearance") else "b0" for p in x.parents}
+        assert x.column(ev)[x.states.index("yes")] == pytest.approx((yes + alpha) / (len(inbin) + 2 * alpha))
+    # the choice given every grasp admissible: its own counts plus alpha per admissible grasp
+    # shared as the choices pooled over both objects
+    g = net.cpds["G"]
+    adm = [r for r in recs if len(r.admissible) == 3]
+    grasps = list(g.states)
+    pooled = np.array([sum(r.grasp == k for r in adm) for k in grasps], float) + alpha
+    for obj in ("box", "stone"):
+        own = np.array([sum(r.grasp == k and r.object == obj for r in adm) for k in grasps], float)
+        expect = own + 3 * alpha * pooled / pooled.sum()
+        ev = {"A": "pick-up", "O": obj, **{p: "yes" for p in g.parents if p.startswith("X:")}}
+        np.testing.assert_allclose(g.column(ev), expect / expect.sum())
+    # and a choice no configuration admits gets no pseudo count: top when only front is admissible
+    ev = {"A": "pick-up", "O": "box", "X:pick-up:top": "no", "X:pick-up:front": "yes", "X:pick-up:lateral": "no"}
+    assert g.column(ev)[grasps.index("top")] == 0.0 and g.column(ev)[grasps.index("front")] == 1.0
+
+
+def test_without_features_the_network_is_the_prior():
+    recs = [DecisionRecord("pick-up", "box", {}, g, None) for g in ("top",) * 6 + ("front",) * 2]
+    dec = GraspDecider(prior_count=1.0).fit(recs)
+    assert set(dec.network_.cpds) == {"A", "O", "G"}
+    # (n_g + pseudo count) / (n + 2): the pseudo counts 2 * (n_g + 1) / (n + 2) share the pooled choice
+    pc = {"top": 2 * 7 / 10, "front": 2 * 3 / 10}
+    want = {"top": (6 + pc["top"]) / 10, "front": (2 + pc["front"]) / 10}
+    assert dec.prior("pick-up", "box") == pytest.approx(want)
+    feats = {"top": {"hull_clearance": 0.0, "arm_clearance": 0.0, "under_margin": 0.0}}
+    assert dec.posterior("pick-up", "box", feats) == pytest.approx(want)
+
+
 def test_decider_json_round_trip():
     rng = np.random.default_rng(1)
-    dec = GraspDecider(prior_weight=0.1).fit(_synthetic(rng, 100))
-    again = GraspDecider.from_json(json.loads(json.dumps(dec.to_json())))
+    dec = GraspDecider(prior_count=1.0, max_bins=3).fit(_synthetic(rng, 100))
+    data = json.loads(json.dumps(dec.to_json()))
+    again = GraspDecider.from_json(data)
     for r in _synthetic(rng, 20):
         assert again.posterior(r.action, r.object, r.features) == dec.posterior(r.action, r.object, r.features)
     assert again.order_ == dec.order_
+    assert (again.prior_count, again.max_bins) == (1.0, 3)
+    assert "pickle" not in json.dumps(data)  # plain CPD tables and bins
 
 
 def test_decider_validation_errors():
     with pytest.raises(ValidationError, match="features"):
         GraspDecider(features=("colour",)).fit(_synthetic(np.random.default_rng(0), 5))
-    with pytest.raises(ValidationError, match="prior_weight"):
-        GraspDecider(prior_weight=1.0).fit(_synthetic(np.random.default_rng(0), 5))
+    with pytest.raises(ValidationError, match="prior_count"):
+        GraspDecider(prior_count=0.0).fit(_synthetic(np.random.default_rng(0), 5))
+    with pytest.raises(ValidationError, match="max_bins"):
+        GraspDecider(max_bins=0).fit(_synthetic(np.random.default_rng(0), 5))
+    with pytest.warns(DeprecationWarning, match="prior_weight"):
+        GraspDecider(prior_weight=0.1).fit(_synthetic(np.random.default_rng(0), 5))
     with pytest.raises(ValidationError, match="at least one"):
         GraspDecider().fit([])
     with pytest.raises(ValidationError, match="not fitted"):
@@ -201,10 +293,15 @@ def test_decider_validation_errors():
     dec = GraspDecider().fit(_synthetic(np.random.default_rng(0), 20))
     with pytest.raises(ValidationError, match="no demonstration of 'push'"):
         dec.prior("push", "box")
+    with pytest.raises(ValidationError, match="outcomes"):
+        dec.posterior("pick-up", "box", outcomes={"top": (-1, 0)})
     data = dec.to_json()
-    data["admit"][0]["weights"] = [0.0]
-    with pytest.raises(ValidationError, match="weights"):
+    cpd = next(c for c in data["network"]["cpds"] if c["variable"] == "G")
+    cpd["values"] = cpd["values"][:1]
+    with pytest.raises(ValidationError, match="values must have shape"):
         GraspDecider.from_json(data)
+    with pytest.raises(ValidationError, match="version 2"):
+        GraspDecider.from_json({**dec.to_json(), "version": 1})
     with pytest.raises(ValidationError, match="chosen grasp"):
         GraspDecider().fit([DecisionRecord("pick-up", "box", {"top": {}}, "front", ("front",))])
 

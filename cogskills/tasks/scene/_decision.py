@@ -61,18 +61,19 @@ the prior :math:`P(G \mid A, O)` (Laplace-smoothed counts).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize
 
 from cogskills.execution import Track
 from cogskills.validation import ValidationError, check_array
 
 from ._footprints import check_track, rect, rect_segment, segment, segment_distance
+from ._grasp_network import GraspNetwork, fit_network
 from ._stance import StanceModel, StancePath
 
 __all__ = [
@@ -319,45 +320,28 @@ def stance_for(
 
 
 # ------------------------------------------------------------------ the network
-def _logistic_fit(X: NDArray[np.float64], y: NDArray[np.float64], l2: float) -> NDArray[np.float64]:
-    """Weights (k + 1,) (bias last) of an L2-regularised logistic regression."""
-    Xb = np.column_stack([X, np.ones(len(X))])
-
-    def loss(w: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        z = Xb @ w
-        p = 1.0 / (1.0 + np.exp(-z))
-        nll = float(np.sum(np.logaddexp(0.0, z) - y * z)) + 0.5 * l2 * float(w[:-1] @ w[:-1])
-        grad = Xb.T @ (p - y)
-        grad[:-1] += l2 * w[:-1]
-        return nll, grad
-
-    res = minimize(loss, np.zeros(Xb.shape[1]), jac=True, method="L-BFGS-B")
-    out: NDArray[np.float64] = np.asarray(res.x, float)
-    return out
-
-
 class GraspDecider:
     """:math:`P(G \\mid A, O, f)` learned from the teacher's choices (module docstring).
 
     Parameters
     ----------
     features : sequence of str, default=("hull_clearance", "arm_clearance", "under_margin")
-        The per-grasp features the admissibility models read.
-    l2 : float, default=0.01
-        L2 penalty of the logistic models (on standardised features).
-    prior_count : float, default=1.0
-        Laplace count of the prior :math:`P(G \\mid A, O)` per grasp seen for the action.
-    prior_weight : float, default=0.02
-        :math:`\\epsilon`: the prior's share in the posterior.
+        The per-grasp features the network reads (one node each per grasp).
+    prior_count : float, default=0.5
+        :math:`\\alpha`: the Dirichlet pseudo count of every CPD cell.
+    max_bins : int, default=4
+        At most this many bins per feature node (:func:`learn_cuts`).
+    l2, prior_weight : optional
+        Deprecated, ignored: the parameters of the former logistic admissibility models.
 
     Attributes
     ----------
+    network_ : GraspNetwork
+        The fitted network (CPD tables, bins).
     prior_ : dict
-        ``(action, object) -> {grasp -> probability}``.
+        ``(action, object) -> {grasp -> probability}``: :math:`P(G \\mid A, O)` of the network.
     order_ : dict
-        ``(action, object) -> grasps`` in the learned order of preference.
-    admit_ : dict
-        ``(action, grasp) -> {"mean", "scale", "weights"}`` of the admissibility model.
+        ``(action, object) -> grasps`` in the teacher's order of preference the ``G`` CPD holds.
     grasps_ : dict
         ``action -> grasps`` seen for it.
     """
@@ -366,96 +350,81 @@ class GraspDecider:
         self,
         *,
         features: Sequence[str] = DEFAULT_FEATURES,
-        l2: float = 0.01,
-        prior_count: float = 1.0,
-        prior_weight: float = 0.02,
+        prior_count: float = 0.5,
+        max_bins: int = 4,
+        l2: float | None = None,
+        prior_weight: float | None = None,
     ) -> None:
         self.features = features
-        self.l2 = l2
         self.prior_count = prior_count
+        self.max_bins = max_bins
+        self.l2 = l2
         self.prior_weight = prior_weight
 
     def _check(self) -> None:
         feats = tuple(self.features)
-        if not feats or any(f not in FEATURES for f in feats):
-            raise ValidationError(f"GraspDecider.features must be names from {FEATURES}, got {feats!r}")
-        for name in ("l2", "prior_count"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValidationError(f"GraspDecider.{name} must be a number > 0, got {v!r}")
-        w = self.prior_weight
-        if not (isinstance(w, (int, float)) and 0.0 <= w < 1.0):
-            raise ValidationError(f"GraspDecider.prior_weight must be in [0, 1), got {w!r}")
+        if not feats or any(f not in FEATURES for f in feats) or len(set(feats)) != len(feats):
+            raise ValidationError(f"GraspDecider.features must be distinct names from {FEATURES}, got {feats!r}")
+        v = self.prior_count
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValidationError(f"GraspDecider.prior_count must be a number > 0, got {v!r}")
+        b = self.max_bins
+        if not (isinstance(b, int) and not isinstance(b, bool) and 1 <= b <= 16):
+            raise ValidationError(f"GraspDecider.max_bins must be an integer in [1, 16], got {b!r}")
+        for name in ("l2", "prior_weight"):
+            if getattr(self, name) is not None:
+                warnings.warn(
+                    f"GraspDecider.{name} is ignored: the decision is a discrete Bayesian network "
+                    "(set prior_count and max_bins instead)",
+                    DeprecationWarning,
+                    stacklevel=3,
+                )
 
     def fit(self, records: Iterable[DecisionRecord]) -> GraspDecider:
-        """Learn the prior, the order of preference and the admissibility models.
+        """Learn the bins and the CPDs from the teacher's choices.
 
         Raises
         ------
         ValidationError
-            When there is no record, or a record's grasp has no features.
+            When there is no record, or a record's grasp has no features while others do.
         """
         self._check()
         recs = list(records)
         if not recs:
             raise ValidationError("GraspDecider.fit needs at least one DecisionRecord")
+        for r in recs:
+            if r.features and r.grasp not in r.features:
+                raise ValidationError(f"DecisionRecord: the chosen grasp {r.grasp!r} has no features")
         self.grasps_: dict[str, tuple[str, ...]] = {}
         for r in recs:
             self.grasps_[r.action] = tuple(sorted({*self.grasps_.get(r.action, ()), r.grasp, *(r.admissible or ())}))
-        self._fit_prior(recs)
-        self._fit_admissibility(recs)
+        self.network_ = fit_network(recs, self.grasps_, tuple(self.features), float(self.prior_count), self.max_bins)
+        self._derive()
         return self
 
-    def _fit_prior(self, recs: list[DecisionRecord]) -> None:
-        counts: dict[tuple[str, str], dict[str, float]] = {}
-        wins: dict[tuple[str, str], dict[tuple[str, str], int]] = {}
-        for r in recs:
-            c = counts.setdefault((r.action, r.object), {g: 0.0 for g in self.grasps_[r.action]})
-            c[r.grasp] += 1.0
-            w = wins.setdefault((r.action, r.object), {})
-            for h in r.admissible or ():
-                if h != r.grasp:
-                    w[(r.grasp, h)] = w.get((r.grasp, h), 0) + 1
+    def _derive(self) -> None:
+        net = self.network_
         self.prior_ = {}
         self.order_ = {}
-        for key, c in counts.items():
-            tot = sum(c.values()) + self.prior_count * len(c)
-            prior = {g: (n + self.prior_count) / tot for g, n in c.items()}
-            self.prior_[key] = prior
-            w = wins[key]
-            score = {g: sum(np.sign(w.get((g, h), 0) - w.get((h, g), 0)) for h in c if h != g) for g in c}
-            self.order_[key] = tuple(sorted(c, key=lambda g: (-score[g], -prior[g], g)))
+        for a in net.cpds["A"].states:
+            for o in net.cpds["O"].states:
+                self.prior_[(a, o)] = self._restrict(a, net.query({"A": a, "O": o}))
+                self.order_[(a, o)] = net.order(a, o, self.grasps_.get(a, ()))
 
-    def _fit_admissibility(self, recs: list[DecisionRecord]) -> None:
-        names = tuple(self.features)
-        rows: dict[tuple[str, str], tuple[list[list[float]], list[float]]] = {}
-        for r in recs:
-            for g in self.grasps_[r.action]:
-                f = r.features.get(g)
-                if f is None:
-                    if g == r.grasp:
-                        raise ValidationError(f"DecisionRecord: the chosen grasp {g!r} has no features")
-                    continue
-                if r.admissible is not None:
-                    y = 1.0 if g in r.admissible else 0.0
-                elif g == r.grasp:
-                    y = 1.0
-                else:
-                    continue  # unknown without the teacher's admissible grasps
-                xs, ys = rows.setdefault((r.action, g), ([], []))
-                xs.append([float(f[n]) for n in names])
-                ys.append(y)
-        self.admit_: dict[tuple[str, str], dict[str, list[float]]] = {}
-        for key, (xs, ys) in rows.items():
-            X, yv = np.asarray(xs, float), np.asarray(ys, float)
-            mean, scale = X.mean(axis=0), X.std(axis=0)
-            scale[scale < 1e-9] = 1.0
-            w = _logistic_fit((X - mean) / scale, yv, float(self.l2))
-            self.admit_[key] = {"mean": mean.tolist(), "scale": scale.tolist(), "weights": w.tolist()}
+    def _restrict(self, action: str, p: Mapping[str, float]) -> dict[str, float]:
+        gs = self.grasps_[action]
+        tot = sum(p.get(g, 0.0) for g in gs)
+        if tot <= 0.0:
+            return {g: 1.0 / len(gs) for g in gs}
+        return {g: p.get(g, 0.0) / tot for g in gs}
 
     def _fitted(self) -> None:
-        if not hasattr(self, "prior_"):
+        if not hasattr(self, "network_"):
             raise ValidationError("GraspDecider is not fitted: call fit(records) or from_json first")
+
+    def _seen(self, action: str) -> None:
+        if action not in self.grasps_:
+            raise ValidationError(f"GraspDecider: no demonstration of {action!r}; seen: {sorted(self.grasps_)}")
 
     def prior(self, action: str, obj: str) -> dict[str, float]:
         """:math:`P(G \\mid A, O)`; uniform over the action's grasps for an unseen object.
@@ -468,46 +437,53 @@ class GraspDecider:
         self._fitted()
         if (action, obj) in self.prior_:
             return dict(self.prior_[(action, obj)])
-        if action not in self.grasps_:
-            raise ValidationError(f"GraspDecider: no demonstration of {action!r}; seen: {sorted(self.grasps_)}")
+        self._seen(action)
         gs = self.grasps_[action]
         return {g: 1.0 / len(gs) for g in gs}
 
     def admissibility(self, action: str, feats: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
-        """:math:`P(X_g \\mid f_g)` per grasp with features and a learned model."""
+        """:math:`P(X_g \\mid A, f_g)` per grasp with features and a node in the network."""
         self._fitted()
-        out = {}
-        for g, f in feats.items():
-            m = self.admit_.get((action, g))
-            if m is None:
-                continue
-            x = (np.array([float(f[n]) for n in self.features]) - np.asarray(m["mean"])) / np.asarray(m["scale"])
-            w = np.asarray(m["weights"])
-            out[g] = float(1.0 / (1.0 + math.exp(-float(np.clip(x @ w[:-1] + w[-1], -50, 50)))))
-        return out
+        self._seen(action)
+        return self.network_.admissibility(action, feats)
 
     def posterior(
-        self, action: str, obj: str, feats: Mapping[str, Mapping[str, float]] | None = None
+        self,
+        action: str,
+        obj: str,
+        feats: Mapping[str, Mapping[str, float]] | None = None,
+        *,
+        outcomes: Mapping[str, tuple[int, int]] | None = None,
     ) -> dict[str, float]:
         """:math:`P(G \\mid A, O, f)` over the action's grasps (the prior when ``feats`` is None).
 
-        A grasp without features (no learned stance) counts as not admissible.
+        A grasp without features (no learned approach) is evidence ``"none"`` on its feature
+        nodes, which the network learned as not admissible.  With ``outcomes`` (per grasp the
+        memory's ``(successes, failures)`` of its cell) each grasp's probability is weighted by
+        its cell's expected success :math:`(s + 1) / (s + f + 2)` (a uniform Beta prior) and
+        renormalised: a grasp whose cell failed more often is down-weighted.
+
+        Raises
+        ------
+        ValidationError
+            When the action was never demonstrated, or an outcome count is negative.
         """
-        prior = self.prior(action, obj)
-        if feats is None:
-            return prior
-        admit = self.admissibility(action, feats)
-        order = self.order_.get((action, obj), tuple(sorted(prior, key=lambda g: -prior[g])))
-        chain, rest = {}, 1.0
-        for g in order:
-            a = admit.get(g, 0.0)
-            chain[g] = rest * a
-            rest *= 1.0 - a
-        tot = sum(chain.values())
-        eps = float(self.prior_weight)
-        if tot <= 0.0:
-            return prior
-        return {g: (1 - eps) * chain.get(g, 0.0) / tot + eps * prior[g] for g in prior}
+        self._fitted()
+        self._seen(action)
+        if feats is None and outcomes is None:
+            return self.prior(action, obj)
+        net = self.network_
+        post = self._restrict(action, net.query(net.evidence(action, obj, feats)))
+        if outcomes is None:
+            return post
+        w = {}
+        for g, p in post.items():
+            s, f = outcomes.get(g, (0, 0))
+            if s < 0 or f < 0:
+                raise ValidationError(f"GraspDecider.posterior: outcomes[{g!r}] must be counts >= 0, got {(s, f)}")
+            w[g] = p * (s + 1.0) / (s + f + 2.0)
+        tot = sum(w.values())
+        return {g: v / tot for g, v in w.items()} if tot > 0 else post
 
     def decide(self, action: str, obj: str, feats: Mapping[str, Mapping[str, float]] | None = None) -> str:
         """The most probable grasp of :meth:`posterior`."""
@@ -516,21 +492,18 @@ class GraspDecider:
 
     # ------------------------------------------------------------------ storage
     def to_json(self) -> dict[str, Any]:
-        """The fitted decider as plain JSON data."""
+        """The fitted decider as plain JSON data (the network's CPD tables and bins)."""
         self._fitted()
         return {
             "type": "GraspDecider",
-            "version": 1,
+            "version": 2,
             "params": {
                 "features": list(self.features),
-                "l2": float(self.l2),
                 "prior_count": float(self.prior_count),
-                "prior_weight": float(self.prior_weight),
+                "max_bins": int(self.max_bins),
             },
             "grasps": {a: list(g) for a, g in self.grasps_.items()},
-            "prior": [{"action": a, "object": o, "p": p} for (a, o), p in self.prior_.items()],
-            "order": [{"action": a, "object": o, "grasps": list(g)} for (a, o), g in self.order_.items()],
-            "admit": [{"action": a, "grasp": g, **m} for (a, g), m in self.admit_.items()],
+            "network": self.network_.to_json(),
         }
 
     @classmethod
@@ -540,26 +513,22 @@ class GraspDecider:
         Raises
         ------
         ValidationError
-            When the data is not a decider's, or an admissibility model's sizes disagree.
+            When the data is not a decider's, or a CPD table's sizes disagree.
         """
-        if not isinstance(data, Mapping) or data.get("type") != "GraspDecider" or data.get("version") != 1:
-            raise ValidationError("GraspDecider.from_json needs the data of GraspDecider.to_json (type, version 1)")
+        if not isinstance(data, Mapping) or data.get("type") != "GraspDecider" or data.get("version") != 2:
+            raise ValidationError(
+                "GraspDecider.from_json needs the data of GraspDecider.to_json (type, version 2); "
+                "refit scene models saved by an older version (fit_scene_runtime_models)"
+            )
         p = dict(data.get("params", {}))
         m = cls(**{**p, "features": tuple(p.get("features", DEFAULT_FEATURES))})
         m._check()
         m.grasps_ = {a: tuple(g) for a, g in data["grasps"].items()}
-        m.prior_ = {(r["action"], r["object"]): {g: float(v) for g, v in r["p"].items()} for r in data["prior"]}
-        m.order_ = {(r["action"], r["object"]): tuple(r["grasps"]) for r in data["order"]}
-        m.admit_ = {}
-        k = len(m.features)
-        for r in data["admit"]:
-            if len(r["mean"]) != k or len(r["scale"]) != k or len(r["weights"]) != k + 1:
-                raise ValidationError(
-                    f"GraspDecider admissibility model {r['action']}/{r['grasp']}: mean and scale need {k} "
-                    f"values and weights {k + 1} (one per feature and a bias)"
-                )
-            m.admit_[(r["action"], r["grasp"])] = {n: [float(v) for v in r[n]] for n in ("mean", "scale", "weights")}
+        m.network_ = GraspNetwork.from_json(data["network"], tuple(m.features))
+        m._derive()
         return m
 
     def __repr__(self) -> str:
-        return f"GraspDecider(features={tuple(self.features)!r}, l2={self.l2}, prior_weight={self.prior_weight})"
+        return (
+            f"GraspDecider(features={tuple(self.features)!r}, prior_count={self.prior_count}, max_bins={self.max_bins})"
+        )
