@@ -41,21 +41,29 @@ the goal's centre less half its measured height.
 
 Network
 -------
-:math:`A, O \to G` and, per grasp :math:`g`, its features
-:math:`f_g \to X_g` (admissible: some stance of :math:`g` is free), a
-logistic model per (action, grasp) learned from the demonstrations'
-``meta["admissible"]``.  The teacher takes the first admissible grasp in its
-order of preference; the network learns that order from the demonstrations
-(per pair of grasps both admissible, which one was chosen; ties in the prior
-:math:`P(G \mid A, O)`), so
+A discrete Bayesian network (pgmpy; :mod:`._grasp_network`) in the spirit of
+Santos et al.'s :math:`P(G \mid A, O)`:
 
 .. math::
 
-    P(G = g \mid A, O, f) \propto (1 - \epsilon)\, P(X_g)
-        \prod_{h \prec g} (1 - P(X_h)) + \epsilon\, P(G = g \mid A, O),
+    P(G \mid A, O, f) = \sum_{x} P(G \mid A, O, x) \prod_{a g} P(x_{a g} \mid F_{a g}(f)),
 
-with :math:`\epsilon` = ``prior_weight``.  Without features the posterior is
-the prior :math:`P(G \mid A, O)` (Laplace-smoothed counts).
+with, per action :math:`a` and grasp :math:`g`, the admissibility node
+:math:`X_{a g}` (the teacher admits :math:`g`, ``meta["admissible"]``, and the
+robot has an approach to it) over the bins :math:`F_{a g}` of the grasp's
+features (cut points learned from the teacher's admissibility by a greedy
+BIC-scored joint discretisation, :func:`~._grasp_network.learn_cuts`; ``"none"``
+when nothing was measured), and the choice :math:`G` over :math:`A`, :math:`O`
+and every :math:`X`: the teacher takes the first admissible grasp in its
+order of preference, which this CPD holds (:attr:`GraspDecider.order_`).
+Every CPD is a Dirichlet estimate from the records with pseudo count
+:math:`\alpha` = ``prior_count`` per cell, except where the structure rules a
+state out: a grasp without an approach is not admissible, and the teacher
+chooses an admissible grasp (the choice's pseudo counts go to the admissible
+grasps, shared as the choices pooled over the objects).  The query is pgmpy's
+variable elimination; without features it is the prior :math:`P(G \mid A, O)`.
+A memory's outcome record of the grasps' cells weights the posterior by their
+expected success (:meth:`GraspDecider.posterior`).
 """
 
 from __future__ import annotations

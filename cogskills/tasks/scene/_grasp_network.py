@@ -232,7 +232,7 @@ class GraspNetwork:
         """CPDs by pgmpy's Dirichlet estimate from ``rows`` (node -> state, None: missing) with
         ``pseudo_counts`` per node (one count for every cell, or a table over the node's states and
         its parents' configurations in sorted order)."""
-        import pandas as pd
+        import pandas as pd  # type: ignore[import-untyped]
         from pgmpy.models import DiscreteBayesianNetwork
         from pgmpy.parameter_estimator import DiscreteBayesianEstimator
 
