@@ -252,6 +252,26 @@ def test_cpd_estimates_are_the_dirichlet_counts_of_the_records():
     assert g.column(ev)[grasps.index("top")] == 0.0 and g.column(ev)[grasps.index("front")] == 1.0
 
 
+def test_the_query_is_the_sum_over_admissibility_of_the_cpds():
+    import itertools
+
+    dec = GraspDecider().fit(_synthetic(np.random.default_rng(6), 200))
+    net = dec.network_
+    base = {"arm_clearance": 3.0, "under_margin": 0.3}
+    feats = {"top": {**base, "hull_clearance": 0.25}, "front": {**base, "hull_clearance": 0.6}}
+    ev = net.evidence("pick-up", "box", feats)
+    assert ev["F:pick-up:lateral:hull_clearance"] == "none"
+    g = net.cpds["G"]
+    xs = [p for p in g.parents if p.startswith("X:")]
+    total = np.zeros(len(g.states))
+    for conf in itertools.product(("no", "yes"), repeat=len(xs)):
+        x = dict(zip(xs, conf))
+        w = np.prod([net.cpds[v].column(ev)[net.cpds[v].states.index(x[v])] for v in xs])
+        total += w * g.column({**ev, **x})
+    want = dict(zip(g.states, total / total.sum()))
+    assert dec.posterior("pick-up", "box", feats) == pytest.approx(want)
+
+
 def test_without_features_the_network_is_the_prior():
     recs = [DecisionRecord("pick-up", "box", {}, g, None) for g in ("top",) * 6 + ("front",) * 2]
     dec = GraspDecider(prior_count=1.0).fit(recs)
