@@ -41,7 +41,7 @@ the goal's centre less half its measured height.
 
 Network
 -------
-A discrete Bayesian network (pgmpy; :mod:`._grasp_network`) in the spirit of
+A discrete Bayesian network (pgmpy) in the spirit of
 Santos et al.'s :math:`P(G \mid A, O)`:
 
 .. math::
@@ -52,7 +52,7 @@ with, per action :math:`a` and grasp :math:`g`, the admissibility node
 :math:`X_{a g}` (the teacher admits :math:`g`, ``meta["admissible"]``, and the
 robot has an approach to it) over the bins :math:`F_{a g}` of the grasp's
 features (cut points learned from the teacher's admissibility by a greedy
-BIC-scored joint discretisation, :func:`~._grasp_network.learn_cuts`; ``"none"``
+BIC-scored joint discretisation, ``learn_cuts``; ``"none"``
 when nothing was measured), and the choice :math:`G` over :math:`A`, :math:`O`
 and every :math:`X`: the teacher takes the first admissible grasp in its
 order of preference, which this CPD holds (:attr:`GraspDecider.order_`).
@@ -338,14 +338,14 @@ class GraspDecider:
     prior_count : float, default=0.5
         :math:`\\alpha`: the Dirichlet pseudo count of every CPD cell.
     max_bins : int, default=4
-        At most this many bins per feature node (:func:`learn_cuts`).
+        At most this many bins per feature node (learned from the teacher's admissibility, see the module docstring).
     l2, prior_weight : optional
         Deprecated, ignored: the parameters of the former logistic admissibility models.
 
     Attributes
     ----------
-    network_ : GraspNetwork
-        The fitted network (CPD tables, bins).
+    network_ : object
+        The fitted network (its CPD tables ``cpds``, its bins ``cuts``).
     prior_ : dict
         ``(action, object) -> {grasp -> probability}``: :math:`P(G \\mid A, O)` of the network.
     order_ : dict
