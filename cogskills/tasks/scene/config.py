@@ -47,6 +47,14 @@ class SceneConfig:
         ``close`` m of its stance; farther off the run ends ("stance not reached").
     arm_gain : float, default 1.0
         Pull of the tip onto its descent pose while the vehicle flies, 1/s.
+    transit_margin : float, default 0.3
+        While its reference is farther than ``descent_radius`` from the stance (horizontally),
+        the flight keeps the hull's bottom at least this far above the tallest track seen
+        (the seabed placed by the goal's height), m: the arm in its descent pose hangs some
+        0.2 m below the hull and a wall the reference crossed lower caught it.
+    descent_radius : float, default 0.5
+        Within this horizontal distance of the stance the reference comes down onto it, m
+        (the lift fades out over the preceding ``descent_radius``).
     relock_radius : float, default 0.3
         A locked track merged away or dead is followed to the confirmed track within this
         horizontal distance of its last estimate, m (objects lie 0.9 m apart at least).
@@ -66,6 +74,8 @@ class SceneConfig:
     close: float = 0.1
     arm_gain: float = 1.0
     relock_radius: float = 0.3
+    transit_margin: float = 0.3
+    descent_radius: float = 0.5
 
     def __post_init__(self) -> None:
         if not isinstance(self.tracker, TrackerConfig):
@@ -80,3 +90,6 @@ class SceneConfig:
             check_positive(name, getattr(self, name))
         check_positive("arm_gain", self.arm_gain)
         check_positive("relock_radius", self.relock_radius)
+        check_positive("descent_radius", self.descent_radius)
+        if not (isinstance(self.transit_margin, (int, float)) and np.isfinite(self.transit_margin)):
+            raise ValidationError(f"transit_margin must be a finite number of m, got {self.transit_margin!r}")

@@ -45,7 +45,8 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
-from ._decision import scene_features
+from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
+from ._footprints import check_track
 from ._models import SceneModels
 from ._stance import StancePath
 from ._survey import SceneRuntime
@@ -53,6 +54,12 @@ from ._turned import TurnedTarget, turn_observation, unturn_setpoints
 from .config import SceneConfig
 
 __all__ = ["SceneSkill", "pose_command"]
+
+#: the flight re-chooses its stance when a track seen since the last choice leaves the planned
+#: one this much (m) less clear than the freest candidate's ...
+_REPLAN_GAIN = 0.1
+#: ... at most this many times in one flight
+_MAX_REPLANS = 2
 
 
 def pose_command(
@@ -112,6 +119,9 @@ class SceneSkill(SkillBase):
         self.psi = 0.0  # the stance's heading: the pick skill works in the frame turned by it
         self.stance = np.zeros(4)
         self.correction = np.zeros(4)
+        self.replans = 0
+        self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
+        self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
         self._turned: SkillContext | None = None
 
     # ------------------------------------------------------------ the skill protocol
@@ -147,22 +157,25 @@ class SceneSkill(SkillBase):
         goal_ext = track.extent
         if goal_ext is None or not np.all(np.isfinite(goal_ext)):
             return {}
-        others = [
-            (np.r_[tr.pos, tr.yaw], np.asarray(tr.extent, float))
-            for tr in self.runtime.tracker.confirmed
-            if tr.id != track.id and tr.extent is not None and np.all(np.isfinite(tr.extent))
-        ]
         v = np.asarray(ctx.obs.vehicle_pose, float)
         return scene_features(
             ctx.task.action,
             self.runtime.goal_object,
             np.r_[track.pos, track.yaw],
             np.asarray(goal_ext, float),
-            others,
+            self._others(track),
             np.r_[v[:3], v[5]],
             self.models.stance_model,
             direction=self.direction,
         )
+
+    def _others(self, track: Any) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """Every other confirmed track with a measured extent: ``(pose4 (4,), extent (2,))``."""
+        return [
+            (np.r_[tr.pos, tr.yaw], np.asarray(tr.extent, float))
+            for tr in self.runtime.tracker.confirmed
+            if tr.id != track.id and tr.extent is not None and np.all(np.isfinite(tr.extent))
+        ]
 
     def _survey(self, ctx: SkillContext) -> Any:
         """Lock the goal track once the survey is long enough and a track qualifies (else None)."""
@@ -274,6 +287,8 @@ class SceneSkill(SkillBase):
         self.correction = corr
         self.stance = np.asarray(path.stance, float) + corr
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
+        self._seen = {int(tr.id) for tr in self.runtime.tracker.confirmed}
+        self.floor = self._transit_floor(track)
         self.stage = "flight"
         ctx.log.event(
             float(obs.time),
@@ -285,7 +300,19 @@ class SceneSkill(SkillBase):
             duration=float(path.duration),
             goal=[float(v) for v in goal],
             features=f,
+            transit_floor=self.floor,
         )
+
+    def _transit_floor(self, track: Any) -> float | None:
+        """The lowest height (m, navigation frame) of the vehicle's centre in transit: its hull's
+        bottom ``transit_margin`` above the tallest confirmed track (the goal's included), the
+        seabed taken at the goal's foot; None without the goal's measured extent."""
+        ext = track.extent
+        if ext is None or not np.all(np.isfinite(ext)):
+            return None
+        tallest = max([float(ext[0])] + [float(e[0]) for _, e in self._others(track)])
+        seabed = float(track.pos[2]) - float(ext[0]) / 2
+        return seabed + tallest + float(self.scene.transit_margin) + VehicleGeometry().hull[2] / 2
 
     def _flight_tick(self, ctx: SkillContext) -> Command:
         """One tick of the flight: the learned approach's velocity at its progress (the model's
@@ -294,6 +321,10 @@ class SceneSkill(SkillBase):
         path, sc, obs = self.path, self.scene, ctx.obs
         if path is None:  # pragma: no cover - the flight starts with its plan
             raise ValidationError("the flight has no path")
+        if self._review_stance(ctx):
+            path = self.path
+            if path is None:  # pragma: no cover - a review plans anew
+                raise ValidationError("the flight has no path")
         pose = np.asarray(obs.vehicle_pose, float)
         here = np.r_[pose[:3], pose[5]]
         ref = self._reference(self.s)[0]
@@ -326,9 +357,81 @@ class SceneSkill(SkillBase):
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
         return Command.from_parts(parts, gripper=False)
 
+    def _review_stance(self, ctx: SkillContext) -> bool:
+        """Choose the stance anew when the tracks confirmed since the last choice (bodies out of
+        the cameras' view during the survey: a wall between the stance and the goal, beside the
+        stance) leave the planned one less clear (:func:`scene_features`' hull and arm
+        clearances) by ``_REPLAN_GAIN`` than the freest candidate stance of the decided grasp;
+        the new flight starts from here.  True when it planned anew."""
+        ids = {int(tr.id) for tr in self.runtime.tracker.confirmed}
+        if ids <= self._seen or self.replans >= _MAX_REPLANS or self.path is None:
+            return False
+        self._seen |= ids
+        track = self.runtime.goal()
+        if track is None or track.extent is None or not np.all(np.isfinite(track.extent)):
+            return False
+        floor = self._transit_floor(track)
+        if floor is not None and (self.floor is None or floor > self.floor):
+            self.floor = floor
+        goal, ext = np.r_[track.pos, track.yaw], np.asarray(track.extent, float)
+        others = [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
+        v = np.asarray(ctx.obs.vehicle_pose, float)
+        here = _stance_features(
+            self.path, goal, float(goal[2] - ext[0] / 2), float(ext[0]), others, np.r_[v[:3], v[5]], VehicleGeometry()
+        )
+        feats = self._scene_features(ctx, track)
+        best = feats.get(ctx.task.grasp)
+        if best is None:
+            return False
+
+        def clear(f: Mapping[str, float]) -> float:
+            return min(float(f["hull_clearance"]), float(f["arm_clearance"]), FREE)
+
+        if clear(best) < clear(here) + _REPLAN_GAIN:
+            return False
+        self.replans += 1
+        ctx.log.event(
+            float(ctx.obs.time),
+            "stance replanned",
+            planned={k: float(here[k]) for k in ("hull_clearance", "arm_clearance")},
+            chosen=dict(best),
+            tracks=len(ids),
+        )
+        self.features = feats
+        self._plan(ctx, track)
+        return True
+
     def _reference(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The flight's reference pose (4,) and its derivative per unit progress (4,): the learned
-        path plus the stance's correction blended in over the second half (minimum jerk)."""
+        path with the stance's correction (:meth:`_bent`), lifted to the transit floor while it
+        is farther than ``descent_radius`` from the stance (:meth:`_lifted`; its height's
+        derivative by central differences)."""
+        ref, vel = self._bent(s)
+        if self.floor is None:
+            return ref, vel
+        h = 1e-3
+        lo, hi = max(s - h, 0.0), min(s + h, 1.0)
+        z_lo, z_hi = self._lifted(self._bent(lo)[0])[2], self._lifted(self._bent(hi)[0])[2]
+        ref = self._lifted(ref)
+        vel = vel.copy()
+        vel[2] = (z_hi - z_lo) / (hi - lo)
+        return ref, vel
+
+    def _lifted(self, ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ref (4,)`` with its height raised to the transit floor, fully beyond twice
+        ``descent_radius`` from the stance (horizontally), not at all within it (smoothstep)."""
+        if self.floor is None:
+            return ref
+        r = float(self.scene.descent_radius)
+        d = float(np.linalg.norm(ref[:2] - self.stance[:2]))
+        u = min(max((d - r) / r, 0.0), 1.0)
+        out = ref.copy()
+        out[2] += u * u * (3.0 - 2.0 * u) * max(self.floor - float(ref[2]), 0.0)
+        return out
+
+    def _bent(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The learned path's pose (4,) and its derivative per unit progress (4,) plus the
+        stance's correction blended in over the second half (minimum jerk)."""
         if self.path is None:  # pragma: no cover - the flight starts with its plan
             raise ValidationError("the flight has no path")
         p, v = self.path.reference(s, return_velocity=True)

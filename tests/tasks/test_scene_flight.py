@@ -1,0 +1,130 @@
+"""The open-scene flight: the transit floor over the tallest track and the stance chosen anew."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from cogskills.execution import ExecutorConfig
+from cogskills.tasks.scene import SceneConfig, SceneSkill, StanceModel
+from cogskills.validation import ValidationError
+
+from .test_scene_stance import _demos
+
+pytest.importorskip("gmr")
+
+GOAL = np.array([0.0, 0.0, 0.3, 0.0])
+EXTENT = np.array([0.1, 0.2])  # (height, longer side): the seabed at z 0.25
+
+
+class _Tips:
+    """Descent poses without a learned stance: the flight ends at the path's own stance."""
+
+    def stance_at(self, *args: Any) -> np.ndarray:
+        raise ValidationError("no stance learned")
+
+    def tip_offset(self, *args: Any) -> np.ndarray:
+        return np.array([0.8, 0.0, -0.6])
+
+
+class _Log:
+    def __init__(self) -> None:
+        self.events: list[tuple[str, dict[str, Any]]] = []
+
+    def event(self, t: float, name: str, **kw: Any) -> None:
+        self.events.append((name, kw))
+
+
+def _track(i: int, pos: Any, yaw: float, extent: Any) -> SimpleNamespace:
+    return SimpleNamespace(id=i, pos=np.asarray(pos, float), yaw=yaw, extent=np.asarray(extent, float))
+
+
+@pytest.fixture(scope="module")
+def stance_model() -> StanceModel:
+    return StanceModel().fit(_demos(np.random.default_rng(3)))
+
+
+def _skill(stance_model: StanceModel, tracks: list[SimpleNamespace]) -> tuple[SceneSkill, SimpleNamespace]:
+    runtime: Any = SimpleNamespace(
+        config=SceneConfig(), goal_object="box", tracker=SimpleNamespace(confirmed=tracks), goal=lambda: tracks[0]
+    )
+    models: Any = SimpleNamespace(stance_model=stance_model, tips=_Tips())
+    skill = SceneSkill(ExecutorConfig(dt=0.05, use_network=False), runtime, models)
+    start = np.array([3.0, 0.5, 0.9, 0.0, 0.0, math.pi])
+    ctx = SimpleNamespace(
+        obs=SimpleNamespace(vehicle_pose=start, time=3.0, ee_pose=np.r_[start[:3], 0.0, 0.0, 0.0]),
+        task=SimpleNamespace(action="pick-up", object="box", grasp="lateral"),
+        log=_Log(),
+        target=SimpleNamespace(pos=None),
+    )
+    skill._plan(ctx, tracks[0])
+    return skill, ctx
+
+
+def test_the_transit_floor_lifts_the_path_over_the_tallest_track_and_lands_on_the_stance(stance_model):
+    wall = _track(2, [1.5, 0.4, 0.65], 0.3, [0.8, 1.2])
+    skill, _ = _skill(stance_model, [_track(1, GOAL[:3], 0.0, EXTENT), wall])
+    # the seabed at the goal's foot (0.25) + the wall's 0.8 + the margin + half the hull
+    assert skill.floor == pytest.approx(0.25 + 0.8 + 0.3 + 0.5)
+    s = np.linspace(0.0, 1.0, 201)
+    refs = np.array([skill._reference(float(v))[0] for v in s])
+    learned = np.array([skill._bent(float(v))[0] for v in s])
+    far = np.linalg.norm(refs[:, :2] - skill.stance[:2], axis=1) > 2 * skill.scene.descent_radius
+    assert far.any() and (learned[far, 2] < skill.floor - 0.05).any()  # the learned path alone flies lower
+    assert np.all(refs[far, 2] >= skill.floor - 1e-9)
+    np.testing.assert_allclose(refs[:, [0, 1, 3]], learned[:, [0, 1, 3]])  # the floor moves the height alone
+    np.testing.assert_allclose(refs[-1], skill.stance, atol=1e-9)  # ... and comes down onto the stance
+    # the height's derivative per unit progress is the lifted height's (a kink where the floor
+    # takes over leaves one sample off)
+    vz = np.array([skill._reference(float(v))[1][2] for v in s])
+    dz = np.gradient(refs[:, 2], s)
+    off = np.abs(vz - dz)[1:-1] > 0.05 * np.abs(vz).max()
+    assert np.abs(vz).max() > 0.1 and int(off.sum()) <= 2
+
+
+def test_without_the_goals_extent_the_path_is_the_learned_one(stance_model):
+    goal = _track(1, GOAL[:3], 0.0, [np.nan, np.nan])
+    skill, _ = _skill(stance_model, [goal])
+    assert skill.floor is None
+    ref, vel = skill._reference(0.4)
+    np.testing.assert_allclose(ref, skill._bent(0.4)[0])
+    np.testing.assert_allclose(vel, skill._bent(0.4)[1])
+
+
+def test_a_track_seen_in_flight_that_blocks_the_stance_makes_the_flight_choose_anew(stance_model):
+    tracks = [_track(1, GOAL[:3], 0.0, EXTENT)]
+    skill, ctx = _skill(stance_model, tracks)
+    first = skill.stance.copy()
+    assert not skill._review_stance(ctx)  # nothing new seen
+    # a wall standing on the planned stance (out of view during the survey)
+    tracks.append(_track(2, [float(first[0]), float(first[1]), 0.65], float(first[3]), [0.8, 1.6]))
+    assert skill._review_stance(ctx)
+    assert skill.replans == 1
+    assert float(np.linalg.norm(skill.stance[:2] - first[:2])) > 0.5
+    name, ev = [e for e in ctx.log.events if e[0] == "stance replanned"][0]
+    assert ev["planned"]["hull_clearance"] < ev["chosen"]["hull_clearance"]
+    assert skill.s == 0.0 and skill.path is not None
+    # the same tracks again: no new choice
+    assert not skill._review_stance(ctx)
+    assert skill.replans == 1
+
+
+def test_a_track_away_from_the_stance_keeps_the_plan(stance_model):
+    tracks = [_track(1, GOAL[:3], 0.0, EXTENT)]
+    skill, ctx = _skill(stance_model, tracks)
+    first = skill.stance.copy()
+    far = -3.0 * (first[:2] - GOAL[:2])
+    tracks.append(_track(2, [float(far[0]), float(far[1]), 0.4], 0.0, [0.3, 0.5]))
+    assert not skill._review_stance(ctx)
+    np.testing.assert_allclose(skill.stance, first)
+
+
+def test_the_transit_settings_are_validated():
+    with pytest.raises(ValidationError, match="transit_margin"):
+        SceneConfig(transit_margin=float("nan"))
+    with pytest.raises(ValidationError, match="descent_radius"):
+        SceneConfig(descent_radius=0.0)
