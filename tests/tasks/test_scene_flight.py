@@ -11,6 +11,7 @@ import pytest
 
 from cogskills.execution import ExecutorConfig
 from cogskills.tasks.scene import SceneConfig, SceneSkill, StanceModel
+from cogskills.tasks.scene._turned import TurnedTarget, grasp_frame_yaw
 from cogskills.validation import ValidationError
 
 from .test_scene_stance import _demos
@@ -128,3 +129,27 @@ def test_the_transit_settings_are_validated():
         SceneConfig(transit_margin=float("nan"))
     with pytest.raises(ValidationError, match="descent_radius"):
         SceneConfig(descent_radius=0.0)
+
+
+@pytest.mark.parametrize(
+    ("yaw", "heading", "symmetry", "want"),
+    [
+        (0.1, math.pi, 2, math.pi + 0.1),  # a box's other end: the branch of the grasp frame
+        (0.1, 0.0, 2, 0.1),
+        (2.0, 0.3, 8, 0.3),  # a vessel: its detected heading is noise, the grasp frame is the stance's
+        (2.0, 0.3, 1, 2.0),  # no symmetry: the detection itself
+    ],
+)
+def test_the_targets_heading_is_read_on_the_grasp_frames_branch(yaw, heading, symmetry, want):
+    got = grasp_frame_yaw(yaw, heading, symmetry)
+    assert math.remainder(got - want, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_turned_target_reports_the_grasp_frames_heading_in_the_stance_frame():
+    inner: Any = SimpleNamespace(angles=np.array([0.0, 0.0, 0.1]), pos=np.array([1.0, 0.0, 0.3]))
+    psi = 0.5
+    plain = TurnedTarget(inner, psi)
+    branch = TurnedTarget(inner, psi, heading=math.pi, symmetry=2)
+    assert plain.angles[2] == pytest.approx(0.1 - psi)
+    assert math.remainder(branch.angles[2] - (math.pi + 0.1 - psi), 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(branch.pos, plain.pos)  # the position is untouched

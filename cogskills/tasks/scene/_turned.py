@@ -27,7 +27,7 @@ from ...execution._target import TargetFilter
 from ...execution.robot import Observation
 from ...geometry import wrap_angle
 
-__all__ = ["TurnedTarget", "turn_demo", "turn_observation", "turn_pose", "unturn_setpoints"]
+__all__ = ["TurnedTarget", "grasp_frame_yaw", "turn_demo", "turn_observation", "turn_pose", "unturn_setpoints"]
 
 
 def _rot(a: float) -> NDArray[np.float64]:
@@ -72,12 +72,36 @@ def unturn_setpoints(v: NDArray[np.float64], psi: float) -> NDArray[np.float64]:
     return out
 
 
+def grasp_frame_yaw(yaw: float, heading: float, symmetry: int) -> float:
+    """The detected heading ``yaw`` of an object that looks alike under ``symmetry`` turns
+    (:data:`~cogskills.tasks.scene.SYMMETRY`), taken on the branch of the grasp frame
+    ``heading`` the stance was placed at: the equivalent heading nearest it; a round object's
+    (eight turns or more: its detected heading is noise) is ``heading`` itself.  Rad."""
+    n = int(symmetry)
+    if n >= 8:
+        return float(heading)
+    if n <= 1:
+        return float(yaw)
+    step = 2.0 * math.pi / n
+    d = float(wrap_angle(float(yaw) - float(heading)))
+    return float(heading) + d - step * round(d / step)
+
+
 class TurnedTarget(TargetFilter):
     """The executor's target estimate as seen in the frame turned by ``psi`` (read-only view;
-    :meth:`carry` hands the jaw's hold to the estimate itself)."""
+    :meth:`carry` hands the jaw's hold to the estimate itself).
 
-    def __init__(self, inner: TargetFilter, psi: float) -> None:  # no filter state of its own
+    With ``heading`` (the grasp frame's, navigation frame) and ``symmetry``, the target's
+    heading is read on the grasp frame's branch (:func:`grasp_frame_yaw`): the arm's grasp
+    point is learned in the grasp's frame (a front grasp's on the near side of a vessel),
+    and a vessel's detected heading, or a box's other end, put it on another side.
+    """
+
+    def __init__(
+        self, inner: TargetFilter, psi: float, *, heading: float | None = None, symmetry: int = 1
+    ) -> None:  # no filter state of its own
         self._inner, self._psi = inner, float(psi)
+        self._heading, self._symmetry = (None if heading is None else float(heading)), int(symmetry)
         self._obs: Observation | None = None  # the untouched observation of this tick
 
     def _xy(self, v: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
@@ -101,6 +125,8 @@ class TurnedTarget(TargetFilter):
         if a is None:
             return None
         out = np.array(a, float)
+        if self._heading is not None:
+            out[2] = grasp_frame_yaw(float(out[2]), self._heading, self._symmetry)
         out[2] = wrap_angle(float(out[2]) - self._psi)
         return out
 

@@ -48,7 +48,7 @@ from ..pick.skill import PickSkill
 from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
 from ._footprints import check_track
 from ._models import SceneModels
-from ._stance import StancePath
+from ._stance import SYMMETRY, StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
 from .config import SceneConfig
@@ -235,15 +235,22 @@ class SceneSkill(SkillBase):
         """What the pick skill sees: this tick's context in the stance frame (``_turned``)."""
         t = self._turned
         if t is None or not isinstance(t.target, TurnedTarget) or t.target._inner is not ctx.target:
-            t = self._turned = SkillContext(
-                ctx.obs, ctx.task, TurnedTarget(ctx.target, self.psi), ctx.log, ctx.redetect
-            )
+            t = self._turned = SkillContext(ctx.obs, ctx.task, self._turned_target(ctx), ctx.log, ctx.redetect)
         if isinstance(t.target, TurnedTarget):  # always: built just above
             t.target.see(ctx.obs)
         t.obs = turn_observation(ctx.obs, self.psi)
         t.task, t.answer = ctx.task, ctx.answer
         t.interpreted, t.filtered_phase, t.phase_confidence = ctx.interpreted, ctx.filtered_phase, ctx.phase_confidence
         return t
+
+    def _turned_target(self, ctx: SkillContext) -> TurnedTarget:
+        """The executor's target in the stance frame; a pick-up's heading read on the branch of
+        the grasp frame the stance was placed at (:func:`grasp_frame_yaw`)."""
+        path = self.path
+        if path is None or ctx.task.action == "push":  # a push's grasp point is along its line
+            return TurnedTarget(ctx.target, self.psi)
+        n = int(SYMMETRY.get(ctx.task.object, 1))
+        return TurnedTarget(ctx.target, self.psi, heading=float(path.frame[3]), symmetry=n)
 
     # ------------------------------------------------------------ the stages
     def _survey_tick(self, ctx: SkillContext) -> Command:
