@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cogskills.execution import ExecutorConfig
-from cogskills.tasks.scene import SceneConfig, SceneSkill, StanceModel
+from cogskills.tasks.scene import SceneConfig, SceneSkill, StanceModel, pose_command
 from cogskills.tasks.scene._turned import TurnedTarget, grasp_frame_yaw
 from cogskills.validation import ValidationError
 
@@ -153,3 +153,35 @@ def test_the_turned_target_reports_the_grasp_frames_heading_in_the_stance_frame(
     assert plain.angles[2] == pytest.approx(0.1 - psi)
     assert math.remainder(branch.angles[2] - (math.pi + 0.1 - psi), 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
     np.testing.assert_allclose(branch.pos, plain.pos)  # the position is untouched
+
+
+def test_the_station_keeping_takes_out_a_steady_drift(stance_model):
+    """A vehicle whose velocity loop leaves a steady drift (a current): the proportional hold
+    alone stays off by drift / kp, the station's integral action brings it onto the stance."""
+    skill, _ = _skill(stance_model, [_track(1, GOAL[:3], 0.0, EXTENT)])
+    skill.stance = np.array([0.0, 0.0, 1.0, 0.3])
+    drift = np.array([0.03, -0.04, 0.0, 0.0])  # world frame, m/s
+    dt = skill.cfg.dt
+
+    def settle(integral: bool) -> float:
+        pose = np.array([0.2, -0.1, 1.0, 0.0, 0.0, 0.3])
+        skill.hold_i = np.zeros(4)
+        for _ in range(int(120.0 / dt)):
+            if integral:
+                cmd = skill._hold(pose)
+            else:
+                cmd = pose_command(pose, skill.stance, skill.scene.kp, skill.scene.hold_vmax)
+            c, s = math.cos(pose[5]), math.sin(pose[5])
+            pose[:2] += dt * (np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]]) + drift[:2])
+            pose[5] += dt * cmd[3]
+        return float(np.linalg.norm(pose[:2] - skill.stance[:2]))
+
+    assert settle(False) > 0.1  # 0.05 m/s / 0.4 1/s
+    assert settle(True) < 0.005
+    assert np.all(np.abs(skill.hold_i) <= np.r_[0.2, 0.2, 0.2, 0.3] + 1e-12)
+
+
+def test_the_pose_command_adds_its_bias_in_the_body_frame():
+    pose = np.array([0.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2])
+    v = pose_command(pose, pose[[0, 1, 2, 5]], (1.0,) * 4, (1.0,) * 4, bias=np.array([0.1, 0.0, 0.05, 0.0]))
+    np.testing.assert_allclose(v, [0.0, -0.1, 0.05, 0.0], atol=1e-12)  # world +x is starboard when facing +y

@@ -47,6 +47,13 @@ class SceneConfig:
         ``close`` m of its stance; farther off the run ends ("stance not reached").
     arm_gain : float, default 1.0
         Pull of the tip onto its descent pose while the vehicle flies, 1/s.
+    hold_ki : tuple of 4 float, default (0.1, 0.1, 0.1, 0.1)
+        Integral gains of the station keeping at the stance, 1/s^2 (x, y, z, yaw, world frame):
+        in a moderate current the proportional hold saturated at ``vmax`` left the vehicle
+        drifting off its stance (the velocity loop's own integral is limited).
+    hold_vmax : tuple of 4 float, default (0.3, 0.2, 0.2, 0.3)
+        Saturation of the station keeping per axis (surge, sway, heave, yaw rate; m/s, rad/s),
+        the executor's vehicle limits; the integral is clamped at it.
     transit_margin : float, default 0.3
         While its reference is farther than ``descent_radius`` from the stance (horizontally),
         the flight keeps the hull's bottom at least this far above the tallest track seen
@@ -74,6 +81,8 @@ class SceneConfig:
     close: float = 0.1
     arm_gain: float = 1.0
     relock_radius: float = 0.3
+    hold_ki: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
+    hold_vmax: tuple[float, float, float, float] = (0.3, 0.2, 0.2, 0.3)
     transit_margin: float = 0.3
     descent_radius: float = 0.5
 
@@ -82,7 +91,7 @@ class SceneConfig:
             raise ValidationError(f"tracker must be a TrackerConfig, got {type(self.tracker).__name__}")
         if not isinstance(self.selection, TrackSelection):
             raise ValidationError(f"selection must be a TrackSelection, got {type(self.selection).__name__}")
-        for name in ("kp", "vmax"):
+        for name in ("kp", "vmax", "hold_ki", "hold_vmax"):
             v = np.asarray(getattr(self, name), float)
             if v.shape != (4,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
                 raise ValidationError(f"{name} must be 4 positive numbers (surge, sway, heave, yaw), got {v!r}")

@@ -63,15 +63,25 @@ _MAX_REPLANS = 2
 
 
 def pose_command(
-    pose: NDArray[np.float64], target: NDArray[np.float64], kp: Sequence[float], vmax: Sequence[float]
+    pose: NDArray[np.float64],
+    target: NDArray[np.float64],
+    kp: Sequence[float],
+    vmax: Sequence[float],
+    bias: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Body velocity (4,) ``(surge, sway, heave, yaw rate)`` toward ``target (4,)`` from the
-    navigation ``pose (6,)``: the world error turned into the body frame, times ``kp``,
-    saturated at ``vmax`` per axis."""
+    navigation ``pose (6,)``: the world error turned into the body frame, times ``kp``, plus
+    ``bias (4,)`` (a world-frame velocity ``(x, y, z, yaw)``, turned likewise: the station's
+    integral action), saturated at ``vmax`` per axis."""
     p, t = np.asarray(pose, float), np.asarray(target, float)
-    e_xy = rot_z(float(p[5]))[:2, :2].T @ (t[:2] - p[:2])
+    r = rot_z(float(p[5]))[:2, :2].T
+    e_xy = r @ (t[:2] - p[:2])
     e = np.array([e_xy[0], e_xy[1], t[2] - p[2], wrap_angle(float(t[3] - p[5]))])
-    out: NDArray[np.float64] = np.clip(np.asarray(kp, float) * e, -np.asarray(vmax, float), np.asarray(vmax, float))
+    v = np.asarray(kp, float) * e
+    if bias is not None:
+        b = np.asarray(bias, float)
+        v = v + np.r_[r @ b[:2], b[2], b[3]]
+    out: NDArray[np.float64] = np.clip(v, -np.asarray(vmax, float), np.asarray(vmax, float))
     return out
 
 
@@ -120,6 +130,7 @@ class SceneSkill(SkillBase):
         self.stance = np.zeros(4)
         self.correction = np.zeros(4)
         self.replans = 0
+        self.hold_i = np.zeros(4)  # the station's integral action, world frame (x, y, z, yaw), m/s and rad/s
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
         self._turned: SkillContext | None = None
@@ -294,6 +305,7 @@ class SceneSkill(SkillBase):
         self.correction = corr
         self.stance = np.asarray(path.stance, float) + corr
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
+        self.hold_i = np.zeros(4)
         self._seen = {int(tr.id) for tr in self.runtime.tracker.confirmed}
         self.floor = self._transit_floor(track)
         self.stage = "flight"
@@ -344,7 +356,7 @@ class SceneSkill(SkillBase):
         vel = vel * rate
         ff_xy = rot_z(float(pose[5]))[:2, :2].T @ vel[:2]
         model = np.array([ff_xy[0], ff_xy[1], vel[2], vel[3]])
-        track = pose_command(pose, ref, sc.kp, sc.vmax)
+        track = self._hold(pose) if self.s >= 1.0 else pose_command(pose, ref, sc.kp, sc.vmax)
         err = self.stance - here
         dist, dyaw = float(np.linalg.norm(err[:3])), abs(wrap_angle(float(err[3])))
         if self.s >= 1.0 and dist < sc.arrived and dyaw < sc.aligned:
@@ -476,7 +488,7 @@ class SceneSkill(SkillBase):
         parts = {k: unturn_setpoints(v, self.psi) for k, v in cmd.split().items()}
         stance = self.stance if self.path is not None else None
         if stance is not None:
-            keep = pose_command(np.asarray(ctx.obs.vehicle_pose, float), stance, self.scene.kp, self.scene.vmax)
+            keep = self._hold(np.asarray(ctx.obs.vehicle_pose, float))
             parts["tracking"] = parts["tracking"] + np.r_[keep, np.zeros(4)]
         return Command.from_parts(
             parts,
@@ -485,6 +497,18 @@ class SceneSkill(SkillBase):
             done=cmd.done,
             restart_clock=cmd.restart_clock,
         )
+
+    def _hold(self, pose: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The station keeping at the stance (4,): a PI pose controller on the navigation
+        estimate, its proportional part the flight's (``kp``), its integral of the world-frame
+        error (``hold_ki``, clamped at ``hold_vmax``, anti-windup) what a steady current takes
+        past the velocity loop's own integral; saturated at ``hold_vmax``."""
+        sc = self.scene
+        e = np.r_[self.stance[:3] - pose[:3], wrap_angle(float(self.stance[3] - pose[5]))]
+        lim = np.asarray(sc.hold_vmax, float)
+        lim_w = np.r_[min(lim[0], lim[1]), min(lim[0], lim[1]), lim[2], lim[3]]
+        self.hold_i = np.clip(self.hold_i + np.asarray(sc.hold_ki, float) * e * self.cfg.dt, -lim_w, lim_w)
+        return pose_command(pose, self.stance, sc.kp, lim, bias=self.hold_i)
 
     @property
     def flight_done(self) -> bool:
