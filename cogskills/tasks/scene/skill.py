@@ -65,8 +65,8 @@ _MAX_REPLANS = 2
 def pose_command(
     pose: NDArray[np.float64],
     target: NDArray[np.float64],
-    kp: Sequence[float],
-    vmax: Sequence[float],
+    kp: Sequence[float] | NDArray[np.float64],
+    vmax: Sequence[float] | NDArray[np.float64],
     bias: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Body velocity (4,) ``(surge, sway, heave, yaw rate)`` toward ``target (4,)`` from the
