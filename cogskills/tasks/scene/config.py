@@ -47,6 +47,21 @@ class SceneConfig:
         ``close`` m of its stance; farther off the run ends ("stance not reached").
     arm_gain : float, default 1.0
         Pull of the tip onto its descent pose while the vehicle flies, 1/s.
+    hold_ki : tuple of 4 float, default (0.1, 0.1, 0.1, 0.1)
+        Integral gains of the station keeping at the stance, 1/s^2 (x, y, z, yaw, world frame):
+        in a moderate current the proportional hold saturated at ``vmax`` left the vehicle
+        drifting off its stance (the velocity loop's own integral is limited).
+    hold_vmax : tuple of 4 float, default (0.3, 0.2, 0.2, 0.3)
+        Saturation of the station keeping per axis (surge, sway, heave, yaw rate; m/s, rad/s),
+        the executor's vehicle limits; the integral is clamped at it.
+    transit_margin : float, default 0.3
+        While its reference is farther than ``descent_radius`` from the stance (horizontally),
+        the flight keeps the hull's bottom at least this far above the tallest track seen
+        (the seabed placed by the goal's height), m: the arm in its descent pose hangs some
+        0.2 m below the hull and a wall the reference crossed lower caught it.
+    descent_radius : float, default 0.5
+        Within this horizontal distance of the stance the reference comes down onto it, m
+        (the lift fades out over the preceding ``descent_radius``).
     relock_radius : float, default 0.3
         A locked track merged away or dead is followed to the confirmed track within this
         horizontal distance of its last estimate, m (objects lie 0.9 m apart at least).
@@ -96,13 +111,17 @@ class SceneConfig:
     search_dwell: float = 1.0
     search_leg_time: float = 30.0
     search_time: float = 75.0
+    hold_ki: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
+    hold_vmax: tuple[float, float, float, float] = (0.3, 0.2, 0.2, 0.3)
+    transit_margin: float = 0.3
+    descent_radius: float = 0.5
 
     def __post_init__(self) -> None:
         if not isinstance(self.tracker, TrackerConfig):
             raise ValidationError(f"tracker must be a TrackerConfig, got {type(self.tracker).__name__}")
         if not isinstance(self.selection, TrackSelection):
             raise ValidationError(f"selection must be a TrackSelection, got {type(self.selection).__name__}")
-        for name in ("kp", "vmax"):
+        for name in ("kp", "vmax", "hold_ki", "hold_vmax"):
             v = np.asarray(getattr(self, name), float)
             if v.shape != (4,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
                 raise ValidationError(f"{name} must be 4 positive numbers (surge, sway, heave, yaw), got {v!r}")
@@ -126,6 +145,9 @@ class SceneConfig:
                 f"search_after ({self.search_after:g} s) must be at least survey_time ({self.survey_time:g} s): "
                 "the vehicle looks before it searches"
             )
+        check_positive("descent_radius", self.descent_radius)
+        if not (isinstance(self.transit_margin, (int, float)) and np.isfinite(self.transit_margin)):
+            raise ValidationError(f"transit_margin must be a finite number of m, got {self.transit_margin!r}")
 
     @property
     def gate_time(self) -> float:

@@ -48,27 +48,44 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
-from ._decision import scene_features
+from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
+from ._footprints import check_track
 from ._models import SceneModels
 from ._search import SceneSearch
-from ._stance import StancePath
+from ._stance import SYMMETRY, StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
 from .config import SceneConfig
 
 __all__ = ["SceneSkill", "pose_command"]
 
+#: the flight re-chooses its stance when a track seen since the last choice leaves the planned
+#: one this much (m) less clear than the freest candidate's ...
+_REPLAN_GAIN = 0.1
+#: ... at most this many times in one flight
+_MAX_REPLANS = 2
+
 
 def pose_command(
-    pose: NDArray[np.float64], target: NDArray[np.float64], kp: Sequence[float], vmax: Sequence[float]
+    pose: NDArray[np.float64],
+    target: NDArray[np.float64],
+    kp: Sequence[float] | NDArray[np.float64],
+    vmax: Sequence[float] | NDArray[np.float64],
+    bias: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Body velocity (4,) ``(surge, sway, heave, yaw rate)`` toward ``target (4,)`` from the
-    navigation ``pose (6,)``: the world error turned into the body frame, times ``kp``,
-    saturated at ``vmax`` per axis."""
+    navigation ``pose (6,)``: the world error turned into the body frame, times ``kp``, plus
+    ``bias (4,)`` (a world-frame velocity ``(x, y, z, yaw)``, turned likewise: the station's
+    integral action), saturated at ``vmax`` per axis."""
     p, t = np.asarray(pose, float), np.asarray(target, float)
-    e_xy = rot_z(float(p[5]))[:2, :2].T @ (t[:2] - p[:2])
+    r = rot_z(float(p[5]))[:2, :2].T
+    e_xy = r @ (t[:2] - p[:2])
     e = np.array([e_xy[0], e_xy[1], t[2] - p[2], wrap_angle(float(t[3] - p[5]))])
-    out: NDArray[np.float64] = np.clip(np.asarray(kp, float) * e, -np.asarray(vmax, float), np.asarray(vmax, float))
+    v = np.asarray(kp, float) * e
+    if bias is not None:
+        b = np.asarray(bias, float)
+        v = v + np.r_[r @ b[:2], b[2], b[3]]
+    out: NDArray[np.float64] = np.clip(v, -np.asarray(vmax, float), np.asarray(vmax, float))
     return out
 
 
@@ -116,6 +133,10 @@ class SceneSkill(SkillBase):
         self.psi = 0.0  # the stance's heading: the pick skill works in the frame turned by it
         self.stance = np.zeros(4)
         self.correction = np.zeros(4)
+        self.replans = 0
+        self.hold_i = np.zeros(4)  # the station's integral action, world frame (x, y, z, yaw), m/s and rad/s
+        self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
+        self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
         self._turned: SkillContext | None = None
         self.search = SceneSearch(self.scene)
 
@@ -153,22 +174,25 @@ class SceneSkill(SkillBase):
         goal_ext = track.extent
         if goal_ext is None or not np.all(np.isfinite(goal_ext)):
             return {}
-        others = [
-            (np.r_[tr.pos, tr.yaw], np.asarray(tr.extent, float))
-            for tr in self.runtime.tracker.confirmed
-            if tr.id != track.id and tr.extent is not None and np.all(np.isfinite(tr.extent))
-        ]
         v = np.asarray(ctx.obs.vehicle_pose, float)
         return scene_features(
             ctx.task.action,
             self.runtime.goal_object,
             np.r_[track.pos, track.yaw],
             np.asarray(goal_ext, float),
-            others,
+            self._others(track),
             np.r_[v[:3], v[5]],
             self.models.stance_model,
             direction=self.direction,
         )
+
+    def _others(self, track: Any) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """Every other confirmed track with a measured extent: ``(pose4 (4,), extent (2,))``."""
+        return [
+            (np.r_[tr.pos, tr.yaw], np.asarray(tr.extent, float))
+            for tr in self.runtime.tracker.confirmed
+            if tr.id != track.id and tr.extent is not None and np.all(np.isfinite(tr.extent))
+        ]
 
     def _survey(self, ctx: SkillContext) -> Any:
         """Lock the goal track once the survey is long enough and a track qualifies (else None)."""
@@ -258,15 +282,22 @@ class SceneSkill(SkillBase):
         """What the pick skill sees: this tick's context in the stance frame (``_turned``)."""
         t = self._turned
         if t is None or not isinstance(t.target, TurnedTarget) or t.target._inner is not ctx.target:
-            t = self._turned = SkillContext(
-                ctx.obs, ctx.task, TurnedTarget(ctx.target, self.psi), ctx.log, ctx.redetect
-            )
+            t = self._turned = SkillContext(ctx.obs, ctx.task, self._turned_target(ctx), ctx.log, ctx.redetect)
         if isinstance(t.target, TurnedTarget):  # always: built just above
             t.target.see(ctx.obs)
         t.obs = turn_observation(ctx.obs, self.psi)
         t.task, t.answer = ctx.task, ctx.answer
         t.interpreted, t.filtered_phase, t.phase_confidence = ctx.interpreted, ctx.filtered_phase, ctx.phase_confidence
         return t
+
+    def _turned_target(self, ctx: SkillContext) -> TurnedTarget:
+        """The executor's target in the stance frame; a pick-up's heading read on the branch of
+        the grasp frame the stance was placed at (:func:`grasp_frame_yaw`)."""
+        path = self.path
+        if path is None or ctx.task.action == "push":  # a push's grasp point is along its line
+            return TurnedTarget(ctx.target, self.psi)
+        n = int(SYMMETRY.get(ctx.task.object, 1))
+        return TurnedTarget(ctx.target, self.psi, heading=float(path.frame[3]), symmetry=n)
 
     # ------------------------------------------------------------ the stages
     def _survey_tick(self, ctx: SkillContext) -> Command:
@@ -311,6 +342,9 @@ class SceneSkill(SkillBase):
         self.correction = corr
         self.stance = np.asarray(path.stance, float) + corr
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
+        self.hold_i = np.zeros(4)
+        self._seen = {int(tr.id) for tr in self.runtime.tracker.confirmed}
+        self.floor = self._transit_floor(track)
         self.stage = "flight"
         ctx.log.event(
             float(obs.time),
@@ -322,7 +356,19 @@ class SceneSkill(SkillBase):
             duration=float(path.duration),
             goal=[float(v) for v in goal],
             features=f,
+            transit_floor=self.floor,
         )
+
+    def _transit_floor(self, track: Any) -> float | None:
+        """The lowest height (m, navigation frame) of the vehicle's centre in transit: its hull's
+        bottom ``transit_margin`` above the tallest confirmed track (the goal's included), the
+        seabed taken at the goal's foot; None without the goal's measured extent."""
+        ext = track.extent
+        if ext is None or not np.all(np.isfinite(ext)):
+            return None
+        tallest = max([float(ext[0])] + [float(e[0]) for _, e in self._others(track)])
+        seabed = float(track.pos[2]) - float(ext[0]) / 2
+        return seabed + tallest + float(self.scene.transit_margin) + VehicleGeometry().hull[2] / 2
 
     def _flight_tick(self, ctx: SkillContext) -> Command:
         """One tick of the flight: the learned approach's velocity at its progress (the model's
@@ -331,6 +377,10 @@ class SceneSkill(SkillBase):
         path, sc, obs = self.path, self.scene, ctx.obs
         if path is None:  # pragma: no cover - the flight starts with its plan
             raise ValidationError("the flight has no path")
+        if self._review_stance(ctx):
+            path = self.path
+            if path is None:  # pragma: no cover - a review plans anew
+                raise ValidationError("the flight has no path")
         pose = np.asarray(obs.vehicle_pose, float)
         here = np.r_[pose[:3], pose[5]]
         ref = self._reference(self.s)[0]
@@ -343,7 +393,7 @@ class SceneSkill(SkillBase):
         vel = vel * rate
         ff_xy = rot_z(float(pose[5]))[:2, :2].T @ vel[:2]
         model = np.array([ff_xy[0], ff_xy[1], vel[2], vel[3]])
-        track = pose_command(pose, ref, sc.kp, sc.vmax)
+        track = self._hold(pose) if self.s >= 1.0 else pose_command(pose, ref, sc.kp, sc.vmax)
         err = self.stance - here
         dist, dyaw = float(np.linalg.norm(err[:3])), abs(wrap_angle(float(err[3])))
         if self.s >= 1.0 and dist < sc.arrived and dyaw < sc.aligned:
@@ -363,9 +413,81 @@ class SceneSkill(SkillBase):
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
         return Command.from_parts(parts, gripper=False)
 
+    def _review_stance(self, ctx: SkillContext) -> bool:
+        """Choose the stance anew when the tracks confirmed since the last choice (bodies out of
+        the cameras' view during the survey: a wall between the stance and the goal, beside the
+        stance) leave the planned one less clear (:func:`scene_features`' hull and arm
+        clearances) by ``_REPLAN_GAIN`` than the freest candidate stance of the decided grasp;
+        the new flight starts from here.  True when it planned anew."""
+        ids = {int(tr.id) for tr in self.runtime.tracker.confirmed}
+        if ids <= self._seen or self.replans >= _MAX_REPLANS or self.path is None:
+            return False
+        self._seen |= ids
+        track = self.runtime.goal()
+        if track is None or track.extent is None or not np.all(np.isfinite(track.extent)):
+            return False
+        floor = self._transit_floor(track)
+        if floor is not None and (self.floor is None or floor > self.floor):
+            self.floor = floor
+        goal, ext = np.r_[track.pos, track.yaw], np.asarray(track.extent, float)
+        others = [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
+        v = np.asarray(ctx.obs.vehicle_pose, float)
+        here = _stance_features(
+            self.path, goal, float(goal[2] - ext[0] / 2), float(ext[0]), others, np.r_[v[:3], v[5]], VehicleGeometry()
+        )
+        feats = self._scene_features(ctx, track)
+        best = feats.get(ctx.task.grasp)
+        if best is None:
+            return False
+
+        def clear(f: Mapping[str, float]) -> float:
+            return min(float(f["hull_clearance"]), float(f["arm_clearance"]), FREE)
+
+        if clear(best) < clear(here) + _REPLAN_GAIN:
+            return False
+        self.replans += 1
+        ctx.log.event(
+            float(ctx.obs.time),
+            "stance replanned",
+            planned={k: float(here[k]) for k in ("hull_clearance", "arm_clearance")},
+            chosen=dict(best),
+            tracks=len(ids),
+        )
+        self.features = feats
+        self._plan(ctx, track)
+        return True
+
     def _reference(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The flight's reference pose (4,) and its derivative per unit progress (4,): the learned
-        path plus the stance's correction blended in over the second half (minimum jerk)."""
+        path with the stance's correction (:meth:`_bent`), lifted to the transit floor while it
+        is farther than ``descent_radius`` from the stance (:meth:`_lifted`; its height's
+        derivative by central differences)."""
+        ref, vel = self._bent(s)
+        if self.floor is None:
+            return ref, vel
+        h = 1e-3
+        lo, hi = max(s - h, 0.0), min(s + h, 1.0)
+        z_lo, z_hi = self._lifted(self._bent(lo)[0])[2], self._lifted(self._bent(hi)[0])[2]
+        ref = self._lifted(ref)
+        vel = vel.copy()
+        vel[2] = (z_hi - z_lo) / (hi - lo)
+        return ref, vel
+
+    def _lifted(self, ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ref (4,)`` with its height raised to the transit floor, fully beyond twice
+        ``descent_radius`` from the stance (horizontally), not at all within it (smoothstep)."""
+        if self.floor is None:
+            return ref
+        r = float(self.scene.descent_radius)
+        d = float(np.linalg.norm(ref[:2] - self.stance[:2]))
+        u = min(max((d - r) / r, 0.0), 1.0)
+        out = ref.copy()
+        out[2] += u * u * (3.0 - 2.0 * u) * max(self.floor - float(ref[2]), 0.0)
+        return out
+
+    def _bent(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The learned path's pose (4,) and its derivative per unit progress (4,) plus the
+        stance's correction blended in over the second half (minimum jerk)."""
         if self.path is None:  # pragma: no cover - the flight starts with its plan
             raise ValidationError("the flight has no path")
         p, v = self.path.reference(s, return_velocity=True)
@@ -403,7 +525,7 @@ class SceneSkill(SkillBase):
         parts = {k: unturn_setpoints(v, self.psi) for k, v in cmd.split().items()}
         stance = self.stance if self.path is not None else None
         if stance is not None:
-            keep = pose_command(np.asarray(ctx.obs.vehicle_pose, float), stance, self.scene.kp, self.scene.vmax)
+            keep = self._hold(np.asarray(ctx.obs.vehicle_pose, float))
             parts["tracking"] = parts["tracking"] + np.r_[keep, np.zeros(4)]
         return Command.from_parts(
             parts,
@@ -412,6 +534,18 @@ class SceneSkill(SkillBase):
             done=cmd.done,
             restart_clock=cmd.restart_clock,
         )
+
+    def _hold(self, pose: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The station keeping at the stance (4,): a PI pose controller on the navigation
+        estimate, its proportional part the flight's (``kp``), its integral of the world-frame
+        error (``hold_ki``, clamped at ``hold_vmax``, anti-windup) what a steady current takes
+        past the velocity loop's own integral; saturated at ``hold_vmax``."""
+        sc = self.scene
+        e = np.r_[self.stance[:3] - pose[:3], wrap_angle(float(self.stance[3] - pose[5]))]
+        lim = np.asarray(sc.hold_vmax, float)
+        lim_w = np.r_[min(lim[0], lim[1]), min(lim[0], lim[1]), lim[2], lim[3]]
+        self.hold_i = np.clip(self.hold_i + np.asarray(sc.hold_ki, float) * e * self.cfg.dt, -lim_w, lim_w)
+        return pose_command(pose, self.stance, sc.kp, lim, bias=self.hold_i)
 
     @property
     def flight_done(self) -> bool:
