@@ -44,7 +44,9 @@ from numpy.typing import NDArray
 __all__ = [
     "BODY_FRICTION",
     "COLLISION_GROUP",
+    "DEFAULT_FRICTION",
     "FRICTION",
+    "Friction",
     "UrdfJoint",
     "UrdfLink",
     "UrdfRobot",
@@ -103,13 +105,19 @@ def rpy_to_quat(rpy: Sequence[float]) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class Shape:
-    """One URDF visual or collision: geometry type, sizes (MJCF convention), pose, colour."""
+    """One URDF visual or collision: geometry type, sizes (MJCF convention), pose, colour.
+
+    A ``mesh`` (a body made in code, not from a file) has no sizes and its
+    ``vertices`` (k, 3); MuJoCo collides and draws their convex hull, as
+    PyBullet does a mesh given by vertices.
+    """
 
     kind: str
     size: tuple[float, ...]
     xyz: tuple[float, ...]
     rpy: tuple[float, ...]
     rgba: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 1.0)
+    vertices: tuple[tuple[float, float, float], ...] = ()
 
 
 @dataclass
@@ -237,8 +245,41 @@ def parse_urdf(text: str) -> UrdfRobot:
 
 
 @dataclass(frozen=True)
+class Friction:
+    """A link's contact friction as PyBullet's ``changeDynamics`` sets it (Bullet's coefficients).
+
+    ``lateral`` is Coulomb's coefficient; ``spinning`` and ``rolling`` are lengths, m
+    (the torque per newton of normal force that resists a turn about the normal and a roll).
+    """
+
+    lateral: float = BODY_FRICTION
+    spinning: float = 0.0
+    rolling: float = 0.0
+
+    def combine(self, other: Friction) -> tuple[float, float, float]:
+        """Bullet's rule for a contact of two links: (sliding, torsional, rolling) coefficients.
+
+        Sliding the product of the two lateral coefficients; spinning and rolling each
+        ``a.spinning * b.lateral + a.lateral * b.spinning`` (all clamped at Bullet's 10).
+        """
+        a, b = self, other
+        return (
+            min(a.lateral * b.lateral, 10.0),
+            min(a.spinning * b.lateral + a.lateral * b.spinning, 10.0),
+            min(a.rolling * b.lateral + a.lateral * b.rolling, 10.0),
+        )
+
+
+#: PyBullet's friction of a link nobody changed
+DEFAULT_FRICTION = Friction()
+
+
+@dataclass(frozen=True)
 class PlacedRobot:
-    """A URDF robot as loaded into a world: its prefix, pose (position, quaternion w x y z), base."""
+    """A URDF robot as loaded into a world: its prefix, pose (position, quaternion w x y z), base.
+
+    ``frictions`` maps a link's name to its :class:`Friction` where it is not PyBullet's default.
+    """
 
     prefix: str
     robot: UrdfRobot
@@ -246,39 +287,72 @@ class PlacedRobot:
     quaternion: tuple[float, float, float, float]
     fixed_base: bool
     contact_bit: int
+    frictions: dict[str, Friction] = field(default_factory=dict)
+
+    def friction(self, link: str) -> Friction:
+        """The friction of ``link`` (PyBullet's default unless changed)."""
+        return self.frictions.get(link, DEFAULT_FRICTION)
+
+    @property
+    def static(self) -> bool:
+        """A fixed base without joints: it never moves."""
+        return self.fixed_base and not any(j.kind in _JOINT_KIND for j in self.robot.joints)
 
 
 def _fmt(v: Sequence[float] | NDArray[np.float64]) -> str:
     return " ".join(f"{float(x):.9g}" for x in v)
 
 
-def _geoms(body: ET.Element, link: UrdfLink, placed: PlacedRobot, name: str) -> None:
+@dataclass
+class _Build:
+    """What the bodies of a model add besides themselves: mesh assets, contact pairs to make."""
+
+    asset: ET.Element
+    #: collision geoms of a link with a changed friction: (geom name, its robot, its friction)
+    paired: list[tuple[str, PlacedRobot, Friction]] = field(default_factory=list)
+    #: every collision geom: (geom name, its robot, its friction)
+    geoms: list[tuple[str, PlacedRobot, Friction]] = field(default_factory=list)
+
+
+def _shape_attrs(s: Shape, name: str, build: _Build) -> dict[str, str]:
+    attrs = {"type": s.kind, "pos": _fmt(s.xyz), "quat": _fmt(rpy_to_quat(s.rpy))}
+    if s.kind == "mesh":
+        ET.SubElement(build.asset, "mesh", name=name, vertex=" ".join(_fmt(v) for v in s.vertices))
+        attrs["mesh"] = name
+    else:
+        attrs["size"] = _fmt(s.size)
+    return attrs
+
+
+def _geoms(body: ET.Element, link: UrdfLink, placed: PlacedRobot, name: str, build: _Build) -> None:
     others = 0xFFFF & ~placed.contact_bit
+    friction = placed.friction(link.name)
     for k, s in enumerate(link.collisions):
+        gname = f"{name}/c{k}"
+        build.geoms.append((gname, placed, friction))
+        # a changed friction cannot be MuJoCo's rule (the larger of the two geoms'): such a
+        # geom collides through explicit pairs, each with Bullet's combined friction
+        changed = friction != DEFAULT_FRICTION
+        if changed:
+            build.paired.append((gname, placed, friction))
         ET.SubElement(
             body,
             "geom",
-            name=f"{name}/c{k}",
-            type=s.kind,
-            size=_fmt(s.size),
-            pos=_fmt(s.xyz),
-            quat=_fmt(rpy_to_quat(s.rpy)),
+            name=gname,
+            **_shape_attrs(s, f"{gname}/mesh", build),
             group=str(COLLISION_GROUP),
-            contype=str(placed.contact_bit),
-            conaffinity=str(others),
+            contype="0" if changed else str(placed.contact_bit),
+            conaffinity="0" if changed else str(others),
             friction=f"{FRICTION} 0.005 0.0001",
             solref=_fmt(CONTACT_SOLREF),
             solimp=_fmt(CONTACT_SOLIMP),
             rgba="0.5 0.5 0.5 0.25",
         )
-    for s in link.visuals:
+    for k, s in enumerate(link.visuals):
         ET.SubElement(
             body,
             "geom",
-            type=s.kind,
-            size=_fmt(s.size),
-            pos=_fmt(s.xyz),
-            quat=_fmt(rpy_to_quat(s.rpy)),
+            **_shape_attrs(s, f"{name}/v{k}/mesh", build),
             group="1",
             contype="0",
             conaffinity="0",
@@ -286,7 +360,33 @@ def _geoms(body: ET.Element, link: UrdfLink, placed: PlacedRobot, name: str) -> 
         )
 
 
-def _body(parent: ET.Element, placed: PlacedRobot, link_name: str, sensors: list[tuple[str, str]]) -> None:
+def _pairs(contact: ET.Element, build: _Build) -> None:
+    """Explicit contact pairs of every geom with a changed friction and each geom of another body.
+
+    Two bodies that never move (fixed bases without joints) get none.
+    """
+    done: set[tuple[str, str]] = set()
+    for g1, p1, f1 in build.paired:
+        for g2, p2, f2 in build.geoms:
+            if p2.prefix == p1.prefix or (p1.static and p2.static) or (g2, g1) in done:
+                continue
+            done.add((g1, g2))
+            slide, spin, roll = f1.combine(f2)
+            ET.SubElement(
+                contact,
+                "pair",
+                geom1=g1,
+                geom2=g2,
+                condim="3" if spin == 0 and roll == 0 else "6",
+                friction=_fmt((slide, slide, spin, roll, roll)),
+                solref=_fmt(CONTACT_SOLREF),
+                solimp=_fmt(CONTACT_SOLIMP),
+            )
+
+
+def _body(
+    parent: ET.Element, placed: PlacedRobot, link_name: str, sensors: list[tuple[str, str]], build: _Build
+) -> None:
     """Add the body of ``link_name`` (already created as ``parent``) and, recursively, its children."""
     robot = placed.robot
     for j in robot.joints:
@@ -308,8 +408,8 @@ def _body(parent: ET.Element, placed: PlacedRobot, link_name: str, sensors: list
             sensors.append((site, f"{placed.prefix}/{j.name}"))
         else:
             raise ValueError(f"URDF joint type {j.kind!r} has no MJCF translation here")
-        _geoms(child, robot.links[j.child], placed, name)
-        _body(child, placed, j.child, sensors)
+        _geoms(child, robot.links[j.child], placed, name, build)
+        _body(child, placed, j.child, sensors, build)
 
 
 def _inertial(body: ET.Element, link: UrdfLink) -> None:
@@ -374,7 +474,13 @@ def mjcf(placed: Sequence[PlacedRobot], *, time_step: float, gravity: Sequence[f
         tolerance=f"{SOLVER_TOLERANCE:g}",
         iterations="200",
     )
+    # a white background for pictures (PyBullet's snapshots have one)
+    asset = ET.SubElement(root, "asset")
+    build = _Build(asset)
+    ET.SubElement(asset, "texture", type="skybox", builtin="flat", rgb1="1 1 1", rgb2="1 1 1", width="8", height="8")
     world = ET.SubElement(root, "worldbody")
+    # a light for pictures only, shining onto the faces turned to -x (the panel's, toward the vehicle)
+    ET.SubElement(world, "light", name="sun", directional="true", pos="0 0 5", dir="1 -0.5 -2", diffuse="0.6 0.6 0.6")
     tendons = ET.SubElement(root, "tendon")
     sensor_el = ET.SubElement(root, "sensor")
     for p in placed:
@@ -384,13 +490,15 @@ def mjcf(placed: Sequence[PlacedRobot], *, time_step: float, gravity: Sequence[f
         if not p.fixed_base:
             ET.SubElement(base, "freejoint", name=f"{p.prefix}/base")
         _inertial(base, p.robot.links[p.robot.root])
-        _geoms(base, p.robot.links[p.robot.root], p, name)
-        _body(base, p, p.robot.root, sensors)
+        _geoms(base, p.robot.links[p.robot.root], p, name, build)
+        _body(base, p, p.robot.root, sensors, build)
         for j in p.robot.joints:
             if j.kind in _JOINT_KIND:
                 _motor(world, tendons, p, j)
         for site, sname in sensors:
             ET.SubElement(sensor_el, "force", name=f"{sname}/force", site=site)
             ET.SubElement(sensor_el, "torque", name=f"{sname}/torque", site=site)
+    if build.paired:
+        _pairs(ET.SubElement(root, "contact"), build)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")

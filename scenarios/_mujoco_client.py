@@ -26,11 +26,14 @@ the vehicle through one interface.  Each call keeps PyBullet's meaning:
   link's collision shapes exactly (PyBullet pads its boxes by a collision margin).
 """
 
+# This module is over 600 lines: it is one class answering PyBullet's call set, one method per
+# call, and a call's translation reads best beside the others it shares the model's indices with.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,11 +42,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from cogskills.validation import ValidationError
 
-from ._mjcf import BODY_FRICTION, COLLISION_GROUP, PlacedRobot, UrdfRobot, mjcf, parse_urdf
+from ._mjcf import COLLISION_GROUP, DEFAULT_FRICTION, Friction, PlacedRobot, UrdfRobot, mjcf, parse_urdf
 
-__all__ = ["MujocoClient", "mujoco_available"]
+__all__ = ["MujocoClient", "mujoco_available", "write_png"]
 
 _VELOCITY_CONTROL = 0
+_POSITION_CONTROL = 2
 _WORLD_FRAME = 2
 _INERTIA_FROM_FILE = 2
 _JOINT_TYPE = {"revolute": 0, "continuous": 0, "prismatic": 1, "fixed": 4}
@@ -56,6 +60,18 @@ def mujoco_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def write_png(image: NDArray[np.uint8], path: str | os.PathLike[str]) -> Path:
+    """Write an RGB image (height, width, 3) as a PNG at ``path`` (parent folders created)."""
+    from PIL import Image  # matplotlib's own dependency
+
+    from cogskills._atomic import atomic_file, is_png_file
+
+    out = Path(path)
+    with atomic_file(out, overwrite=True, is_ours=is_png_file, what="a PNG image") as fh:
+        Image.fromarray(np.asarray(image, dtype=np.uint8)).save(fh, format="PNG")
+    return out
 
 
 def _xyzw(wxyz: ArrayLike) -> tuple[float, float, float, float]:
@@ -125,6 +141,10 @@ class MujocoClient:
         self._ray_groups = np.zeros(6, dtype=np.uint8)
         self._ray_groups[COLLISION_GROUP] = 1
         self._geom_id = np.zeros(1, dtype=np.int32)
+        #: Bullet's velocity damping of a floating base: uid -> (linear, angular), 1/s
+        self._damping: dict[int, tuple[float, float]] = {}
+        #: position motors: (uid, joint) -> (target, position gain, velocity gain)
+        self._position: dict[tuple[int, int], tuple[float, float, float]] = {}
 
     # ------------------------------------------------------------ model
     @property
@@ -151,16 +171,35 @@ class MujocoClient:
         """Add the robot of the URDF file; its unique id (0, 1, ... in load order)."""
         if not flags & _INERTIA_FROM_FILE:
             raise ValidationError("loadURDF flags: the MuJoCo world reads inertia from the file; pass flags=2")
+        robot = parse_urdf(Path(fileName).read_text(encoding="utf-8"))
+        return self.load_robot(robot, basePosition, baseOrientation, fixed_base=useFixedBase)
+
+    def load_robot(
+        self,
+        robot: UrdfRobot,
+        position: Sequence[float] = (0.0, 0.0, 0.0),
+        orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        *,
+        fixed_base: bool = False,
+        frictions: Mapping[str, Friction] | None = None,
+    ) -> int:
+        """Add a parsed robot (or a body described in code) at ``position (3,)``, ``orientation`` (x, y, z, w).
+
+        ``frictions`` gives links (by name) a friction other than PyBullet's default at
+        once (as :meth:`changeDynamics` would, without recompiling for each).  Returns
+        its unique id, as :meth:`loadURDF`.
+        """
         uid = len(self._bodies)
         if uid >= 16:
             raise ValidationError("loadURDF: at most 16 robots in one MuJoCo world (one contact bit each)")
         placed = PlacedRobot(
             prefix=f"b{uid}",
-            robot=parse_urdf(Path(fileName).read_text(encoding="utf-8")),
-            position=(float(basePosition[0]), float(basePosition[1]), float(basePosition[2])),
-            quaternion=tuple(float(v) for v in _wxyz(baseOrientation)),  # type: ignore[arg-type]
-            fixed_base=bool(useFixedBase),
+            robot=robot,
+            position=(float(position[0]), float(position[1]), float(position[2])),
+            quaternion=tuple(float(v) for v in _wxyz(orientation)),  # type: ignore[arg-type]
+            fixed_base=bool(fixed_base),
             contact_bit=1 << uid,
+            frictions={k: v for k, v in (frictions or {}).items() if v != DEFAULT_FRICTION},
         )
         self._bodies.append(_Loaded(placed))
         self._compile()
@@ -272,14 +311,59 @@ class MujocoClient:
         b = self._robot(bodyUniqueId)
         name = b.robot.root if linkIndex < 0 else b.robot.joints[linkIndex].child
         lk = b.robot.links[name]
-        return (lk.mass, BODY_FRICTION, lk.inertia, lk.com, (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, 0.0, -1.0, -1.0, 2, 0.0)
+        f = b.placed.friction(name)
+        return (
+            lk.mass,
+            f.lateral,
+            lk.inertia,
+            lk.com,
+            (0.0, 0.0, 0.0, 1.0),
+            0.0,
+            f.rolling,
+            f.spinning,
+            -1.0,
+            -1.0,
+            2,
+            0.0,
+        )
 
     def changeDynamics(self, bodyUniqueId: int, linkIndex: int, **options: float) -> None:
-        """Accept zero velocity damping (MuJoCo's bodies have none); anything else is not translated."""
-        self._robot(bodyUniqueId)
+        """Friction (``lateralFriction``, ``spinningFriction``, ``rollingFriction``) and damping.
+
+        A changed friction recompiles the model (the state is kept): its collision
+        shapes then collide through explicit contact pairs with Bullet's combined
+        coefficients (:class:`scenarios._mjcf.Friction`).  ``linearDamping`` and
+        ``angularDamping`` are Bullet's multibody damping of a floating base (a force
+        ``-m d (1 + |v|) v`` and a torque ``-I d (1 + |w|) w`` every step); on any other
+        link only zero (MuJoCo's bodies have no damping of their own).
+        """
+        uid, link = int(bodyUniqueId), int(linkIndex)
+        b = self._robot(uid)
+        keys = {"lateralFriction": "lateral", "spinningFriction": "spinning", "rollingFriction": "rolling"}
+        changed: dict[str, float] = {}
         for key, value in options.items():
-            if key not in ("linearDamping", "angularDamping") or float(value) != 0.0:
+            if key in keys:
+                changed[keys[key]] = float(value)
+            elif key in ("linearDamping", "angularDamping"):
+                if float(value) != 0.0 and (link != -1 or b.placed.fixed_base):
+                    raise ValidationError(f"changeDynamics {key}: the MuJoCo world damps floating bases only")
+                lin, ang = self._damping.get(uid, (0.0, 0.0))
+                lin, ang = (float(value), ang) if key == "linearDamping" else (lin, float(value))
+                self._damping[uid] = (lin, ang)
+                if lin == ang == 0.0:
+                    del self._damping[uid]
+            else:
                 raise ValidationError(f"changeDynamics {key}={value!r} has no MuJoCo translation here")
+        if changed:
+            name = b.robot.root if link < 0 else b.robot.joints[link].child
+            old = b.placed.friction(name)
+            new = Friction(**{**{k: getattr(old, k) for k in keys.values()}, **changed})
+            if new != old:
+                frictions = {**b.placed.frictions, name: new}
+                if new == DEFAULT_FRICTION:
+                    del frictions[name]
+                b.placed = replace(b.placed, frictions=frictions)
+                self._compile()
 
     def enableJointForceTorqueSensor(self, bodyUniqueId: int, jointIndex: int, enableSensor: bool = True) -> None:
         """The sensor of a fixed joint is always on (generated in the MJCF)."""
@@ -323,10 +407,15 @@ class MujocoClient:
     ) -> None:
         """Teleport a floating base."""
         b = self._robot(bodyUniqueId)
-        if b.qadr < 0:
-            raise ValidationError("resetBasePositionAndOrientation: the MuJoCo world moves floating bases only")
-        self.data.qpos[b.qadr : b.qadr + 3] = posObj
-        self.data.qpos[b.qadr + 3 : b.qadr + 7] = _wxyz(ornObj)
+        if b.qadr < 0:  # a fixed base hangs from the world: move where it hangs
+            pos = tuple(float(v) for v in posObj)
+            quat = tuple(float(v) for v in _wxyz(ornObj))
+            b.placed = replace(b.placed, position=pos, quaternion=quat)  # type: ignore[arg-type]
+            self.model.body_pos[b.base] = pos
+            self.model.body_quat[b.base] = quat
+        else:
+            self.data.qpos[b.qadr : b.qadr + 3] = posObj
+            self.data.qpos[b.qadr + 3 : b.qadr + 7] = _wxyz(ornObj)
         self._teleported()
 
     def resetBaseVelocity(
@@ -417,10 +506,21 @@ class MujocoClient:
         controlMode: int,
         targetVelocity: float = 0.0,
         force: float = 0.0,
-        **unused: Any,
+        targetPosition: float = 0.0,
+        positionGain: float = 0.1,
+        velocityGain: float = 1.0,
     ) -> None:
-        """A velocity motor on one joint (see the module docstring)."""
-        self.setJointMotorControlArray(bodyUniqueId, [jointIndex], controlMode, [targetVelocity], [force], **unused)
+        """A velocity or position motor on one joint (:meth:`setJointMotorControlArray`)."""
+        self.setJointMotorControlArray(
+            bodyUniqueId,
+            [jointIndex],
+            controlMode,
+            [targetVelocity],
+            [force],
+            targetPositions=[targetPosition],
+            positionGains=[positionGain],
+            velocityGains=[velocityGain],
+        )
 
     def setJointMotorControlArray(
         self,
@@ -429,21 +529,38 @@ class MujocoClient:
         controlMode: int,
         targetVelocities: Sequence[float] | None = None,
         forces: Sequence[float] | None = None,
-        **unused: Any,
+        targetPositions: Sequence[float] | None = None,
+        positionGains: Sequence[float] | None = None,
+        velocityGains: Sequence[float] | None = None,
     ) -> None:
-        """Velocity motors on several joints: targets (rad/s or m/s) and force limits (N m or N)."""
-        if controlMode != _VELOCITY_CONTROL or unused:
-            raise ValidationError("the MuJoCo world drives joints in velocity mode only (targetVelocities, forces)")
-        b = self._robot(bodyUniqueId)
+        """Velocity or position motors on several joints, force-limited (N m or N).
+
+        Velocity mode holds each joint at its target velocity (rad/s or m/s).  Position
+        mode is Bullet's multibody motor: at every integration step the joint is held,
+        up to the force limit, at the velocity ``kp (target - q) / dt + (1 - kd) v``
+        (``kp`` the position gain, default 0.1; ``kd`` the velocity gain, default 1; the
+        target velocity zero), recomputed before each of the :meth:`step`'s sub-steps.
+        """
+        if controlMode not in (_VELOCITY_CONTROL, _POSITION_CONTROL):
+            raise ValidationError("the MuJoCo world drives joints in velocity or position mode only")
+        uid = int(bodyUniqueId)
+        b = self._robot(uid)
         m, d = self.model, self.data
         n = len(jointIndices)
         vels = [0.0] * n if targetVelocities is None else list(targetVelocities)
         limits = [0.0] * n if forces is None else list(forces)
-        for j, v, f in zip(jointIndices, vels, limits):
+        targets = [0.0] * n if targetPositions is None else list(targetPositions)
+        kps = [0.1] * n if positionGains is None else list(positionGains)
+        kds = [1.0] * n if velocityGains is None else list(velocityGains)
+        for k, j in enumerate(jointIndices):
             if b.tendons[j] < 0:
                 raise ValidationError(f"joint {j} is fixed: it takes no motor")
-            m.tendon_frictionloss[b.tendons[j]] = abs(float(f))
-            d.qvel[b.refs[j]] = float(v)
+            m.tendon_frictionloss[b.tendons[j]] = abs(float(limits[k]))
+            if controlMode == _VELOCITY_CONTROL:
+                self._position.pop((uid, int(j)), None)
+                d.qvel[b.refs[j]] = float(vels[k])
+            else:
+                self._position[(uid, int(j))] = (float(targets[k]), float(kps[k]), float(kds[k]))
 
     def applyExternalForce(
         self, objectUniqueId: int, linkIndex: int, forceObj: Sequence[float], posObj: Sequence[float], flags: int
@@ -470,16 +587,40 @@ class MujocoClient:
         self._xfrc[self._link_body(objectUniqueId, linkIndex), 3:] += np.asarray(torqueObj, float)
 
     def step(self) -> None:
-        """Integrate ``substeps`` steps under the applied forces, then clear them."""
+        """Integrate ``substeps`` steps under the applied forces, then clear them.
+
+        With position motors or damped bodies each sub-step first sets the motors'
+        velocities and the damping of the state it starts from, as Bullet does.
+        """
         mj, m, d = self._mj, self.model, self.data
-        d.xfrc_applied[:] = self._xfrc
-        mj.mj_step(m, d, self.substeps)
+        if self._position or self._damping:
+            for _ in range(self.substeps):
+                self._substep_forces()
+                mj.mj_step(m, d, 1)
+        else:
+            d.xfrc_applied[:] = self._xfrc
+            mj.mj_step(m, d, self.substeps)
         d.xfrc_applied[:] = 0.0
         self._xfrc[:] = 0.0
         # mj_step leaves the frames of the state before its last integration: bring them to the new state
         self._motor_tau = None
         mj.mj_kinematics(m, d)
         mj.mj_comPos(m, d)
+
+    def _substep_forces(self) -> None:
+        """The position motors' velocities and the bases' damping for the next integration step."""
+        m, d = self.model, self.data
+        for (uid, j), (target, kp, kd) in self._position.items():
+            b = self._bodies[uid]
+            q, v = float(d.qpos[b.joint_q[j]]), float(d.qvel[b.joint_d[j]])
+            d.qvel[b.refs[j]] = kp * (target - q) / self.time_step + (1.0 - kd) * v
+        d.xfrc_applied[:] = self._xfrc
+        for uid, (lin, ang) in self._damping.items():
+            b = self._bodies[uid]
+            v, w = d.qvel[b.dadr : b.dadr + 3], d.qvel[b.dadr + 3 : b.dadr + 6]  # world linear, body angular
+            rot = d.xmat[b.base].reshape(3, 3)
+            d.xfrc_applied[b.base, :3] -= m.body_mass[b.base] * lin * (1.0 + np.linalg.norm(v)) * v
+            d.xfrc_applied[b.base, 3:] -= rot @ (m.body_inertia[b.base] * w) * ang * (1.0 + np.linalg.norm(w))
 
     stepSimulation = step
 
@@ -566,19 +707,67 @@ class MujocoClient:
         return out
 
     def getAABB(self, bodyUniqueId: int, linkIndex: int = -1) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """World bounding box of a link's collision shapes."""
+        """World bounding box of a link's collision shapes (a hull's: of its vertices)."""
         m, d = self.model, self.data
         body = self._link_body(bodyUniqueId, linkIndex)
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
         for g in np.flatnonzero((m.geom_bodyid == body) & (m.geom_group == COLLISION_GROUP)):
-            centre, half = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
-            corners = (centre + signs * half) @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+            mesh = int(m.geom_dataid[g]) if m.geom_type[g] == self._mj.mjtGeom.mjGEOM_MESH else -1
+            if mesh >= 0:  # a hull: the bounds of its vertices, as PyBullet's (a box about them is larger)
+                adr, num = int(m.mesh_vertadr[mesh]), int(m.mesh_vertnum[mesh])
+                local = m.mesh_vert[adr : adr + num]
+            else:
+                centre, half = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
+                local = centre + signs * half
+            corners = local @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
             lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
         if not np.all(np.isfinite(lo)):
             centre = d.xpos[body]
             lo, hi = centre.copy(), centre.copy()
         return tuple(float(v) for v in lo), tuple(float(v) for v in hi)
+
+    # ------------------------------------------------------------ rendering
+    def render(
+        self,
+        *,
+        target: Sequence[float] = (0.0, 0.0, 0.0),
+        distance: float = 4.0,
+        yaw: float = 45.0,
+        pitch: float = -20.0,
+        width: int = 800,
+        height: int = 600,
+        fov: float = 50.0,
+    ) -> NDArray[np.uint8]:
+        """An RGB image (height, width, 3) of the visual shapes, from PyBullet's camera placement.
+
+        ``target``, ``distance``, ``yaw`` and ``pitch`` (m, degrees) place the camera as
+        PyBullet's ``computeViewMatrixFromYawPitchRoll`` (z up): it looks along
+        ``(-sin yaw cos pitch, cos yaw cos pitch, sin pitch)``, which is MuJoCo's free
+        camera at azimuth ``yaw + 90`` and elevation ``pitch``; ``fov`` is the vertical
+        field of view, degrees.  MuJoCo's renderer needs an OpenGL context: set
+        ``MUJOCO_GL=egl`` (or ``osmesa``) before ``mujoco`` is first imported on a
+        machine without a display.
+        """
+        if width < 8 or height < 8:
+            raise ValidationError(f"Expected an image of at least 8 x 8 pixels, got {width} x {height}")
+        mj, m = self._mj, self.model
+        if m is None:
+            raise RuntimeError("this MuJoCo client is closed or empty")
+        vis = m.vis.global_
+        vis.offwidth, vis.offheight = max(int(vis.offwidth), int(width)), max(int(vis.offheight), int(height))
+        vis.fovy = float(fov)
+        camera = mj.MjvCamera()
+        camera.type = mj.mjtCamera.mjCAMERA_FREE
+        camera.lookat[:] = [float(v) for v in target]
+        camera.distance, camera.azimuth, camera.elevation = float(distance), float(yaw) + 90.0, float(pitch)
+        renderer = mj.Renderer(m, int(height), int(width))
+        try:
+            renderer.update_scene(self.data, camera)  # the default options draw groups 0-2: visuals only
+            image: NDArray[np.uint8] = renderer.render().copy()
+        finally:
+            renderer.close()
+        return image
 
     # ------------------------------------------------------------ life cycle
     def removeBody(self, bodyUniqueId: int) -> None:

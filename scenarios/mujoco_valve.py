@@ -37,7 +37,7 @@ from typing import Any
 from cogskills.validation import ValidationError
 
 from . import register
-from ._mujoco_client import MujocoClient
+from ._mujoco_client import MujocoClient, write_png
 from .valve import ValveTurning
 
 __all__ = ["MujocoValveTurning"]
@@ -63,8 +63,14 @@ class MujocoValveTurning(ValveTurning):
         return MujocoClient()
 
     def snapshot(self, path: str | os.PathLike[str], **camera: Any) -> Path:
-        """Not available in the MuJoCo world (it has no headless renderer here)."""
-        raise ValidationError("snapshot: the MuJoCo valve world does not render; use engine='pybullet'")
+        """PNG of the scene drawn by MuJoCo's renderer, the camera placed as in PyBullet's snapshot.
+
+        Needs an OpenGL context: ``MUJOCO_GL=egl`` (or ``osmesa``) set before ``mujoco``
+        is first imported on a machine without a display.
+        """
+        opts = {"target": (-1.0, 0.1, 0.0), "distance": 3.6, "yaw": -120.0, "pitch": -18.0}
+        opts.update(camera)
+        return write_png(self.pb.render(**opts), path)
 
 
 @register("valve_turning", engine="mujoco")
