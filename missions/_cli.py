@@ -145,12 +145,19 @@ def _cmd_record_pick(args: argparse.Namespace) -> int:
     if args.action not in ("pick-up", "push"):
         ACTIONS.check(args.action)
         raise ValidationError(f"record pick does actions pick-up or push, got {args.action!r}")
+    _check_engine(args.engine, "pick")
+    if args.gui and args.engine != "pybullet":
+        raise ValidationError(
+            f"--gui: the {args.engine} pick world is headless; leave out --gui or use --engine pybullet"
+        )
     _record_preflight(args, f"{args.action}_{args.object}_{args.grasp}")
     demos = []
     for i in bar(
         range(args.attempts), desc=f"{args.action} {args.object}/{args.grasp}", unit="attempt", enabled=_progress(args)
     ):
-        demos += record_pick(args.object, args.grasp, 1, args.seed + i, action=args.action, gui=args.gui)
+        demos += record_pick(
+            args.object, args.grasp, 1, args.seed + i, action=args.action, gui=args.gui, engine=args.engine
+        )
     return _finish(args, demos, f"{args.action}_{args.object}_{args.grasp}")
 
 
@@ -193,6 +200,7 @@ def _add_record(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     k.add_argument("--object", default="box", help="box, stone or vessel (default box)")
     k.add_argument("--grasp", default="top", help="top, lateral or front (default top)")
     k.add_argument("--action", default="pick-up", help="pick-up or push (default pick-up)")
+    _add_engine_argument(k, "default pybullet; mujoco needs the mujoco package")
     common(k)
     k.set_defaults(func=_cmd_record_pick)
 
@@ -250,8 +258,6 @@ def _run_specs(args: argparse.Namespace, seeds: list[int]) -> list[dict[str, Any
             reach_mode=args.reach_mode,
             context=args.context,
         )
-        for sp in specs:  # a setting of the world, never told to the robot
-            sp["engine"] = args.engine
     else:
         check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
         cells = None if args.cells is None else _parse_cells(args.cells)
@@ -259,6 +265,8 @@ def _run_specs(args: argparse.Namespace, seeds: list[int]) -> list[dict[str, Any
         n_cells = len(PICK_DEMONSTRATED) + len(PICK_EMPTY) if cells is None else len(cells)
         _check_episodes(len(seeds) * (n_cells + len(swapped)) * args.attempts)
         specs = pick_specs(seeds, cells=cells, attempts=args.attempts, context=args.context, swapped=swapped)
+    for sp in specs:  # a setting of the world, never told to the robot
+        sp["engine"] = args.engine
     return specs
 
 
@@ -426,7 +434,7 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         action="store_true",
         help="pick: add the swapped-object cells (the world holds another object than the one believed)",
     )
-    _add_engine_argument(r, "default pybullet; valve only: the pick worlds are PyBullet's")
+    _add_engine_argument(r, "default pybullet; mujoco needs the mujoco package")
     r.add_argument("--attempts", type=positive_int, default=3, help="pick: attempts per cell (default 3)")
     r.add_argument(
         "--cells",

@@ -2,7 +2,7 @@
 
 ``scenarios.load(name, seed=..., engine="pybullet", **options)`` builds a registered
 scenario; ``scenarios.names()`` lists them and ``scenarios.engines(name)`` the physics
-engines a scenario runs on (``"pybullet"``, and ``"mujoco"`` for the valve world).  Scenario modules register themselves with
+engines a scenario runs on (``"pybullet"``, and ``"mujoco"`` for the valve, pick and push worlds).  Scenario modules register themselves with
 :func:`register` when imported; :func:`load` imports the known modules first.
 """
 
@@ -47,6 +47,7 @@ _SCENARIO_MODULES: tuple[str, ...] = (
     "scenarios.pick",
     "scenarios.pick_scene",
     "scenarios.mujoco_valve",
+    "scenarios.mujoco_pick",
 )
 
 F = TypeVar("F", bound=Callable[..., Any])

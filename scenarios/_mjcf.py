@@ -22,6 +22,13 @@ Translation rules (PyBullet's defaults are kept where MuJoCo's differ):
 * inertia always comes from the file (``URDF_USE_INERTIA_FROM_FILE``), the
   sliding friction of a contact is PyBullet's (:data:`FRICTION`) and the contacts
   are stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`), near PyBullet's rigid ones;
+  a link given another friction (:class:`Friction`: PyBullet's lateral, spinning and
+  rolling coefficients) collides through explicit contact pairs, one with each
+  collision shape of another body, each carrying Bullet's combined coefficients
+  (:meth:`Friction.combine`), since MuJoCo's own rule (the larger of two geoms') is not Bullet's;
+* a body described in code rather than in a file (the pick world's seabed and
+  objects) is a :class:`UrdfRobot` of one link, a convex hull among its shapes as a
+  ``mesh`` of its vertices;
 * every movable joint carries a velocity motor as PyBullet's (a constraint that
   holds the joint's velocity at a target up to a force limit): a fixed tendon
   between the joint and a reference joint turned at the target velocity, whose
@@ -335,11 +342,11 @@ def _geoms(body: ET.Element, link: UrdfLink, placed: PlacedRobot, name: str, bui
         changed = friction != DEFAULT_FRICTION
         if changed:
             build.paired.append((gname, placed, friction))
+        attrs = {"name": gname, **_shape_attrs(s, f"{gname}/mesh", build)}
         ET.SubElement(
             body,
             "geom",
-            name=gname,
-            **_shape_attrs(s, f"{gname}/mesh", build),
+            attrib=attrs,
             group=str(COLLISION_GROUP),
             contype="0" if changed else str(placed.contact_bit),
             conaffinity="0" if changed else str(others),
@@ -352,7 +359,7 @@ def _geoms(body: ET.Element, link: UrdfLink, placed: PlacedRobot, name: str, bui
         ET.SubElement(
             body,
             "geom",
-            **_shape_attrs(s, f"{name}/v{k}/mesh", build),
+            attrib=_shape_attrs(s, f"{name}/v{k}/mesh", build),
             group="1",
             contype="0",
             conaffinity="0",

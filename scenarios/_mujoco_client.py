@@ -1,4 +1,4 @@
-"""A MuJoCo simulation that answers the PyBullet calls the I-AUV and the valve world make.
+"""A MuJoCo simulation that answers the PyBullet calls the I-AUV, the valve and the pick worlds make.
 
 The robot (:class:`~scenarios.iauv.IAUV`: its arm, hydrodynamics, navigation,
 F/T sensor, laser and detector) and the valve world's rules talk to their
@@ -19,11 +19,19 @@ the vehicle through one interface.  Each call keeps PyBullet's meaning:
   motor tendon (:func:`scenarios._mjcf._motor`) gets the dry friction ``F``
   and its reference joint the velocity ``v``, so the joint is held at ``v``
   up to ``F`` (a valve's friction is the motor held at zero);
+* a position motor (Bullet's multibody motor: gain ``kp``, force limit ``F``) is
+  the same constraint with its target velocity ``kp (q* - q) / dt`` set before
+  every integration step, as Bullet sets it; a floating base's ``linearDamping``
+  and ``angularDamping`` are Bullet's multibody damping, a force ``-m d (1 + |v|) v``
+  and a torque ``-I d (1 + |w|) w`` every integration step; a link's friction
+  (``changeDynamics``) becomes Bullet's combined coefficients on explicit contact
+  pairs (:mod:`scenarios._mjcf`);
 * ``getJointState`` of a fixed joint reads the force and torque sensors at its
   child link's centre of mass, the reaction PyBullet reports (same sign: the
   child's subtree on its parent);
 * ``rayTestBatch`` casts against collision shapes only; ``getAABB`` bounds a
-  link's collision shapes exactly (PyBullet pads its boxes by a collision margin).
+  link's boxes and cylinders exactly (PyBullet pads its boxes by a collision margin)
+  and a convex hull as PyBullet does (its vertex box padded by :data:`HULL_AABB_MARGIN`).
 """
 
 # This module is over 600 lines: it is one class answering PyBullet's call set, one method per
@@ -50,6 +58,8 @@ _VELOCITY_CONTROL = 0
 _POSITION_CONTROL = 2
 _WORLD_FRAME = 2
 _INERTIA_FROM_FILE = 2
+#: PyBullet's padding of a convex hull's bounding box (its collision margin, twice), m (measured)
+HULL_AABB_MARGIN = 0.002
 _JOINT_TYPE = {"revolute": 0, "continuous": 0, "prismatic": 1, "fixed": 4}
 
 
@@ -707,20 +717,22 @@ class MujocoClient:
         return out
 
     def getAABB(self, bodyUniqueId: int, linkIndex: int = -1) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """World bounding box of a link's collision shapes (a hull's: of its vertices)."""
+        """World bounding box of a link's collision shapes.
+
+        A box's or a cylinder's bounds its shape turned; a hull's, as PyBullet's, is the box
+        of its vertices in the link frame padded by :data:`HULL_AABB_MARGIN`, turned.
+        """
         m, d = self.model, self.data
         body = self._link_body(bodyUniqueId, linkIndex)
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
         for g in np.flatnonzero((m.geom_bodyid == body) & (m.geom_group == COLLISION_GROUP)):
             mesh = int(m.geom_dataid[g]) if m.geom_type[g] == self._mj.mjtGeom.mjGEOM_MESH else -1
-            if mesh >= 0:  # a hull: the bounds of its vertices, as PyBullet's (a box about them is larger)
-                adr, num = int(m.mesh_vertadr[mesh]), int(m.mesh_vertnum[mesh])
-                local = m.mesh_vert[adr : adr + num]
+            if mesh >= 0:
+                corners = self._hull_corners(int(g), mesh, signs) @ d.xmat[body].reshape(3, 3).T + d.xpos[body]
             else:
                 centre, half = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
-                local = centre + signs * half
-            corners = local @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+                corners = (centre + signs * half) @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
             lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
         if not np.all(np.isfinite(lo)):
             centre = d.xpos[body]
@@ -768,6 +780,18 @@ class MujocoClient:
         finally:
             renderer.close()
         return image
+
+    def _hull_corners(self, geom: int, mesh: int, signs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Corners (8, 3), link frame, of a hull's vertex box padded by :data:`HULL_AABB_MARGIN`."""
+        m, mj = self.model, self._mj
+        adr, num = int(m.mesh_vertadr[mesh]), int(m.mesh_vertnum[mesh])
+        rot = np.zeros(9)
+        mj.mju_quat2Mat(rot, m.geom_quat[geom])
+        # MuJoCo keeps a mesh in its own principal frame: back to the link's
+        verts = m.mesh_vert[adr : adr + num] @ rot.reshape(3, 3).T + m.geom_pos[geom]
+        lo, hi = verts.min(axis=0) - HULL_AABB_MARGIN, verts.max(axis=0) + HULL_AABB_MARGIN
+        corners: NDArray[np.float64] = 0.5 * (lo + hi) + signs * 0.5 * (hi - lo)
+        return corners
 
     # ------------------------------------------------------------ life cycle
     def removeBody(self, bodyUniqueId: int) -> None:

@@ -33,6 +33,15 @@ GRAVITY = 9.81
 LIFT_HEIGHT = 0.10
 #: the objects of the pick task, in canonical order
 PICK_OBJECTS: tuple[str, ...] = ("box", "stone", "vessel")
+#: half extents of the seabed slab, m; its friction coefficient; its colour (RGBA)
+SEABED_HALF_SIZE = (3.0, 3.0, 0.05)
+SEABED_FRICTION = 0.6
+SEABED_COLOR = (0.76, 0.70, 0.50, 1.0)
+#: the target's contact friction besides its lateral one (Bullet's spinning and rolling
+#: coefficients, m) and its velocity damping (Bullet's linear and angular damping)
+OBJECT_SPINNING_FRICTION = 0.002
+OBJECT_ROLLING_FRICTION = 0.0005
+OBJECT_DAMPING = 0.6
 
 
 @dataclass(frozen=True)
@@ -170,10 +179,10 @@ def make_object_body(
         body,
         -1,
         lateralFriction=spec.friction,
-        spinningFriction=0.002,
-        rollingFriction=0.0005,
-        linearDamping=0.6,
-        angularDamping=0.6,
+        spinningFriction=OBJECT_SPINNING_FRICTION,
+        rollingFriction=OBJECT_ROLLING_FRICTION,
+        linearDamping=OBJECT_DAMPING,
+        angularDamping=OBJECT_DAMPING,
         physicsClientId=c,
     )
     return int(body)
@@ -225,20 +234,7 @@ class PickWorld:
     def __post_init__(self) -> None:
         self.spec = _check_object(self.target)
         centre = check_array("centre", self.centre, shape=(2,))
-        c = self.client
-        half = 3.0
-        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[half, half, 0.05], physicsClientId=c)
-        vis = pb.createVisualShape(
-            pb.GEOM_BOX, halfExtents=[half, half, 0.05], rgbaColor=[0.76, 0.70, 0.50, 1.0], physicsClientId=c
-        )
-        self.seabed_id = pb.createMultiBody(
-            0.0,
-            col,
-            vis,
-            basePosition=[centre[0], centre[1], self.seabed_z - 0.05],
-            physicsClientId=c,
-        )
-        pb.changeDynamics(self.seabed_id, -1, lateralFriction=0.6, physicsClientId=c)
+        self.seabed_id = self._make_seabed(centre)
         xy = centre + self.rng.uniform(-self.jitter, self.jitter, size=2)
         yaw = self.yaw + float(self.rng.uniform(-self.yaw_jitter, self.yaw_jitter))
         self.target_yaw = yaw
@@ -258,6 +254,23 @@ class PickWorld:
         self.settle()
 
     # ---------------------------------------------------------------- bodies
+    def _make_seabed(self, centre: NDArray[np.float64]) -> int:
+        """The seabed: a static slab :data:`SEABED_HALF_SIZE` whose top is at :attr:`seabed_z`, under ``centre``."""
+        c = self.client
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=list(SEABED_HALF_SIZE), physicsClientId=c)
+        vis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=list(SEABED_HALF_SIZE), rgbaColor=list(SEABED_COLOR), physicsClientId=c
+        )
+        body = pb.createMultiBody(
+            0.0,
+            col,
+            vis,
+            basePosition=[centre[0], centre[1], self.seabed_z - SEABED_HALF_SIZE[2]],
+            physicsClientId=c,
+        )
+        pb.changeDynamics(body, -1, lateralFriction=SEABED_FRICTION, physicsClientId=c)
+        return int(body)
+
     def _make_body(self, spec: ObjectSpec, xy: NDArray[np.float64], yaw: float, static: bool = False) -> int:
         return make_object_body(self.client, spec, xy, yaw, self.seabed_z, static)
 

@@ -55,7 +55,7 @@ from cogskills.labels import PHASES
 from cogskills.tasks.pick.state import RECORDED_ANGULAR, RECORDED_DOFS, PickState
 from cogskills.validation import ValidationError
 
-from .pick import _SLEW_AXIS, PickTask
+from .pick import _SLEW_AXIS, PickTask, _check_action
 from .sensors import SensorNoise
 
 logger = logging.getLogger(__name__)
@@ -564,6 +564,7 @@ def record_pick(
     *,
     gui: bool = False,
     noise: SensorNoise | None = None,
+    engine: str = "pybullet",
 ) -> list[Demonstration]:
     """Run the scripted expert ``attempts`` times and return the labelled demonstrations.
 
@@ -583,17 +584,24 @@ def record_pick(
         Show the PyBullet GUI when a display exists.
     noise : SensorNoise, optional
         The robot's sensor figures (the I-AUV's own by default).
+    engine : {"pybullet", "mujoco"}
+        The world's physics engine (:data:`scenarios.ENGINES`; ``"mujoco"`` needs the
+        optional ``mujoco`` package).
 
     Returns
     -------
     demos : list of Demonstration
         One per attempt, failed ones included, with ``meta["success"]``.
     """
+    from . import load
+
     check_recording(attempts, seed)
+    _check_action(action, grasp)
+    name = "pick" if action == "pick-up" else "push"
     demos = []
     for i in range(int(attempts)):
         s = int(seed) + i
-        with PickTask(s, object=object, grasp=grasp, action=action, gui=gui, noise=noise) as task:
+        with load(name, seed=s, engine=engine, object=object, grasp=grasp, gui=gui, noise=noise) as task:
             expert = PickExpert(task, np.random.default_rng([s, 17]))
             if action == "push":
                 expert.push()

@@ -323,7 +323,7 @@ class PickTask(Scenario):
             obj_xy, yaw, seabed_z = self._lay_out_push(spec, rng, d_push)
         # world frame: the seabed at its seeded depth; the vehicle hovers above it
         self.vehicle_z = self.seabed_z - seabed_z
-        self.client = BulletClient(gui=gui)
+        self.client = self._make_client(gui)
         try:
             self._build(spec, obj_xy, yaw, seabed_z, rng, noise)
         except Exception:
@@ -413,7 +413,7 @@ class PickTask(Scenario):
         )
         aim = np.array([obj_xy[0], obj_xy[1], seabed_z + 0.03])
         self.robot.laser = ObjectScanner(self.client, self.robot.body, aim)
-        self.world = PickWorld(self.client.id, self.object, obj_xy, self.seabed_z, rng, yaw=yaw, yaw_jitter=0.0)
+        self.world = self._make_world(obj_xy, rng, yaw)
         # the centre's height above the object's lowest point (a stone's mesh is not centred)
         self._base_height = float(self.world.position()[2] - self.seabed_z - self.world.lowest_point())
         if self.push_direction is not None:
@@ -432,6 +432,14 @@ class PickTask(Scenario):
         for link in self.finger_links:
             self.client.changeDynamics(self.robot.body, link, lateralFriction=FINGER_FRICTION)
         self.start_observation = self.robot.sense()
+
+    def _make_client(self, gui: bool) -> Any:
+        """The simulation this world lives in: PyBullet (another engine's world overrides this)."""
+        return BulletClient(gui=gui)
+
+    def _make_world(self, obj_xy: NDArray[np.float64], rng: np.random.Generator, yaw: float) -> PickWorld:
+        """The seabed and the objects on :attr:`client` (another engine's world overrides this)."""
+        return PickWorld(self.client.id, self.object, obj_xy, self.seabed_z, rng, yaw=yaw, yaw_jitter=0.0)
 
     def grasp_point_world(self) -> NDArray[np.float64]:
         """The true grasp point (3,), world frame: :meth:`grasp_point_at` the object's true pose.

@@ -126,7 +126,8 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, h
 
 def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, hooks: _Hooks) -> dict[str, Any]:
     name = "pick" if spec["action"] == "pick-up" else "push"
-    task = scenarios.load(name, seed=int(spec["world_seed"]), object=spec["object"], grasp=spec["grasp"])
+    engine = str(spec.get("engine", "pybullet"))  # a setting of the world, never told to the robot
+    task = scenarios.load(name, seed=int(spec["world_seed"]), engine=engine, object=spec["object"], grasp=spec["grasp"])
     try:
         if hooks.perturb is not None:
             hooks.perturb(task)
@@ -313,6 +314,7 @@ def episode_stem(spec: Mapping[str, Any]) -> str:
         ctx += "" if spec.get("engine", "pybullet") == "pybullet" else f"_{spec['engine']}"
         return f"valve_{spec['strategy']}{mode}{ctx}_{spec['level']}_s{spec['seed']}_v{spec['valve']}_t{spec['turn']}"
     ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
+    ctx += "" if spec.get("engine", "pybullet") == "pybullet" else f"_{spec['engine']}"
     swap = f"_swapped-{spec['believed_object']}" if spec.get("swapped") else ""
     return f"pick_{spec['action']}_{spec['object']}_{spec['grasp']}{swap}{ctx}_s{spec['seed']}_a{spec['attempt']}"
 

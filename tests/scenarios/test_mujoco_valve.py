@@ -22,10 +22,11 @@ def test_an_unknown_engine_is_refused_naming_the_field():
 
 
 def test_a_scenario_without_the_engine_is_refused():
-    with pytest.raises(ValidationError, match="engine: scenario 'pick' has no 'mujoco' world"):
-        scenarios.load("pick", seed=0, engine="mujoco")
+    with pytest.raises(ValidationError, match="engine: scenario 'pick_scene' has no 'mujoco' world"):
+        scenarios.load("pick_scene", seed=0, engine="mujoco")
     assert scenarios.engines("valve_turning") == ("pybullet", "mujoco")
-    assert scenarios.engines("pick") == ("pybullet",)
+    assert scenarios.engines("pick") == scenarios.engines("push") == ("pybullet", "mujoco")
+    assert scenarios.engines("pick_scene") == ("pybullet",)
     assert "valve_turning" in scenarios.names() and len(set(scenarios.names())) == len(scenarios.names())
 
 
