@@ -47,3 +47,47 @@ def test_attempts_below_one_are_refused_before_any_world(transfer, tmp_path, mon
     with pytest.raises(SystemExit, match="--attempts"):
         transfer.main(["--first-seed", "800", "--attempts", "0"])
     assert not (tmp_path / "blocks.json").exists()
+
+
+def test_pick_specs_are_attempts_per_cell_in_distinct_worlds(transfer):
+    cells = transfer._cells(None)
+    specs = transfer._pick_specs(802, 2, cells)
+    assert [(sp["action"], sp["object"], sp["grasp"]) for sp in specs] == [c for c in cells for _ in range(2)]
+    assert len({sp["world_seed"] for sp in specs}) == len(specs)
+    assert all(sp["task"] == "pick" and "engine" not in sp for sp in specs)
+    assert transfer._pick_specs(802, 2, cells) == specs  # the same episodes for every engine pair
+    assert transfer._cells("pick-up/box/top,push/stone/front") == [
+        ("pick-up", "box", "top"),
+        ("push", "stone", "front"),
+    ]
+
+
+def test_pick_failures_are_counted_by_cell_and_reason(transfer):
+    res = [
+        {
+            "task": "pick",
+            "action": "pick-up",
+            "object": "stone",
+            "grasp": "front",
+            "success": False,
+            "reason": "timeout",
+        },
+        {"task": "pick", "action": "push", "object": "box", "grasp": "front", "success": True, "reason": "success"},
+        {"task": "valve", "level": "none", "success": False, "reason": "slip"},
+    ]
+    assert transfer._failures(res) == {"pick-up/stone/front:timeout": 1, "none:slip": 1}
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--tasks", "grasp"], "--tasks"),
+        (["--pick-cells", "pick-up/stone/front"], "--pick-cells"),  # a cell the teacher does not demonstrate
+        (["--pick-attempts", "0"], "--pick-attempts"),
+    ],
+)
+def test_bad_pick_options_are_refused_before_any_world(transfer, tmp_path, monkeypatch, argv, match):
+    monkeypatch.setenv("COGSKILLS_EVALUATION_BLOCKS", str(tmp_path / "blocks.json"))
+    with pytest.raises(SystemExit, match=match):
+        transfer.main(["--first-seed", "800", *argv])
+    assert not (tmp_path / "blocks.json").exists()
