@@ -700,14 +700,22 @@ class MujocoClient:
     def rayTestBatch(
         self, rayFromPositions: Sequence[Sequence[float]], rayToPositions: Sequence[Sequence[float]]
     ) -> list[tuple[Any, ...]]:
-        """First collision shape on each segment: ``(body, link, hit fraction, hit position, normal)``."""
+        """First collision shape on each segment: ``(body, link, hit fraction, hit position, normal)``.
+
+        As PyBullet's, a ray does not meet a shape it starts inside (MuJoCo's would report
+        where it leaves it): the body of such a shape is left out of that ray's cast.
+        """
         mj, m, d = self._mj, self.model, self.data
         out: list[tuple[Any, ...]] = []
         normal = np.zeros(3)
+        inside: dict[tuple[float, ...], int] = {}
         for start, end in zip(rayFromPositions, rayToPositions):
             p = np.asarray(start, float)
             vec = np.asarray(end, float) - p
-            frac = mj.mj_ray(m, d, p, vec, self._ray_groups, 1, -1, self._geom_id, normal)
+            key = tuple(p.tolist())
+            if key not in inside:
+                inside[key] = self._body_containing(p)
+            frac = mj.mj_ray(m, d, p, vec, self._ray_groups, 1, inside[key], self._geom_id, normal)
             if frac < 0 or frac > 1:
                 out.append((-1, -1, 1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
                 continue
@@ -715,6 +723,31 @@ class MujocoClient:
             hit = tuple(float(v) for v in p + frac * vec)
             out.append((int(uid), int(link), float(frac), hit, tuple(float(v) for v in normal)))
         return out
+
+    def _body_containing(self, point: NDArray[np.float64]) -> int:
+        """The MuJoCo body of a collision shape that holds ``point (3,)`` (-1: none).
+
+        Boxes, spheres and cylinders exactly, a hull by its vertex box (in its own frame).
+        """
+        mj, m, d = self._mj, self.model, self.data
+        for g in np.flatnonzero(m.geom_group == COLLISION_GROUP):
+            local = d.geom_xmat[g].reshape(3, 3).T @ (point - d.geom_xpos[g])
+            size, kind = m.geom_size[g], m.geom_type[g]
+            if kind == mj.mjtGeom.mjGEOM_BOX:
+                held = bool(np.all(np.abs(local) <= size))
+            elif kind == mj.mjtGeom.mjGEOM_SPHERE:
+                held = bool(local @ local <= size[0] ** 2)
+            elif kind == mj.mjtGeom.mjGEOM_CYLINDER:
+                held = bool(local[:2] @ local[:2] <= size[0] ** 2 and abs(local[2]) <= size[1])
+            elif kind == mj.mjtGeom.mjGEOM_MESH:
+                mesh = int(m.geom_dataid[g])
+                verts = m.mesh_vert[int(m.mesh_vertadr[mesh]) : int(m.mesh_vertadr[mesh]) + int(m.mesh_vertnum[mesh])]
+                held = bool(np.all(local >= verts.min(axis=0)) and np.all(local <= verts.max(axis=0)))
+            else:
+                held = False
+            if held:
+                return int(m.geom_bodyid[g])
+        return -1
 
     def getAABB(self, bodyUniqueId: int, linkIndex: int = -1) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """World bounding box of a link's collision shapes.

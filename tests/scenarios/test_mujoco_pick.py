@@ -212,3 +212,26 @@ def test_a_learned_pick_runs_on_the_robot_protocol_alone_in_either_engine(engine
         assert proxy.used <= PROTOCOL and {"sense", "advance", "command_gripper"} <= proxy.used
         assert [a["key"][3] for a in res.answers] == ["approach", "reach", "manipulation"], res.reason
         assert task.succeeded(), task.status()
+
+
+def test_a_ray_from_inside_a_shape_does_not_meet_it_as_in_pybullet(stones):
+    """The vehicle camera of a push cell sits inside the seabed slab: PyBullet's rays pass out of it."""
+    for w in stones:
+        target = w.world.position()
+        start = np.r_[target[:2] - 0.3, w.seabed_z - 0.005]  # 5 mm under the seabed's top
+        up = start + np.array([0.0, 0.0, 0.5])
+        (inside,) = w.client.rayTestBatch([start.tolist()], [up.tolist()])
+        assert inside[0] == -1, (type(w).__name__, inside)  # the seabed it starts in is not met
+        (toward,) = w.client.rayTestBatch([start.tolist()], [(target + 0.3 * (target - start)).tolist()])
+        assert toward[0] == w.world.target_id, (type(w).__name__, toward)
+        above = np.r_[start[:2], w.seabed_z + 0.2]
+        (down,) = w.client.rayTestBatch([above.tolist()], [start.tolist()])
+        assert down[0] == w.world.seabed_id  # from outside, the seabed is met
+
+
+def test_the_scripted_teacher_pushes_the_box_in_the_mujoco_world():
+    from scenarios.expert_pick import record_pick
+
+    (demo,) = record_pick("box", "front", 1, 3140, action="push", engine="mujoco")
+    assert demo.meta["success"], demo.meta
+    assert demo.action == "push"
