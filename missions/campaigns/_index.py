@@ -152,6 +152,94 @@ def _replay_lines(replays: Sequence[Mapping[str, Any]] | None) -> list[str]:
     return lines
 
 
+def _scene_view(s: Mapping[str, Any]) -> dict[str, Any] | None:
+    """What the page shows of the open scenes (None when they did not run): the rates with
+    counts, the decisions and the tracks' confusion as row lists, the runs' pictures."""
+    sc, m = s.get("scene"), s.get("scene_metrics")
+    if not sc or not m:
+        return None
+    c = sc["counts"]
+    kinds_t = sorted(m["confusion"])
+    kinds_p = sorted({p for row in m["confusion"].values() for p in row})
+    grasps_t = sorted(m["decisions"])
+    grasps_d = sorted({d for row in m["decisions"].values() for d in row})
+    demos = sc.get("demonstrations") or {}
+    return {
+        "n": m["n"],
+        "errors": m["errors"],
+        "success": c["success"],
+        "by_cell": list(c["by_cell"].items()),
+        "by_objects": [(f"{k} object{'s' if k != '1' else ''}", v) for k, v in c["by_objects"].items()],
+        "flags": [
+            ("acted track is the goal at the reach (target_right)", c["target_right"]),
+            ("a wrong object touched or moved (wrong_object)", c["wrong_object"]),
+            ("decided grasp = the teacher's (grasp agreement)", c["grasp_agreement"]),
+            ("another cell's leaf run by the arm (fallback_used)", c["fallback_used"]),
+        ],
+        "decisions": (grasps_d, [(t, [m["decisions"][t].get(d, 0) for d in grasps_d]) for t in grasps_t]),
+        "confusion": (kinds_p, [(t, [m["confusion"][t].get(k, 0) for k in kinds_p]) for t in kinds_t]),
+        "demos": ", ".join(
+            f"{a} {d['taught']} taught of {d['scenes']} scenes ({d['successful']} successful)" for a, d in demos.items()
+        ),
+        "seeds": [(k.replace("_", " "), _seed_text(v)) for k, v in sc["seeds"].items()],
+        "runs": sc.get("runs") or [],
+    }
+
+
+def _outcome_text(row: Mapping[str, Any]) -> str:
+    """An Engines row's outcome: ``"success (completed)"``, ``"failure (...)"`` or why it did not run."""
+    if not row.get("ran"):
+        return f"not run: {row.get('note', '')}"
+    if row.get("error"):
+        return f"error: {row['error']}"
+    return f"{'success' if row.get('success') else 'failure'} ({row.get('reason')})"
+
+
+def _same_world(row: Mapping[str, Any]) -> str:
+    v = row.get("pybullet_success")
+    return "-" if v is None else ("success" if v else "failure")
+
+
+def _scene_lines(view: Mapping[str, Any] | None, engines: Sequence[Mapping[str, Any]] | None) -> list[str]:
+    """The open scenes' and the engines' sections of ``index.md``."""
+    e = md_text
+    lines: list[str] = ["", "## Open scenes", ""]
+    if view is None:
+        lines.append("Not run at this scale.")
+    else:
+        lines += [
+            f"{view['n']} open scenes, the context inferred ({view['errors']} ended in an error); "
+            f"memory: {e(view['demos'])}.",
+            "",
+            "| action/object | success |",
+            "|---|---:|",
+        ]
+        lines += [f"| {e(k)} | {rate_text(v)} |" for k, v in view["by_cell"]]
+        lines += [f"| **all** | **{rate_text(view['success'])}** |", "", "| objects | success |", "|---|---:|"]
+        lines += [f"| {e(k)} | {rate_text(v)} |" for k, v in view["by_objects"]]
+        lines += ["", "| figure | rate |", "|---|---:|"] + [f"| {e(k)} | {rate_text(v)} |" for k, v in view["flags"]]
+        for title, (cols, rows) in (
+            ("teacher's grasp \\ decided", view["decisions"]),
+            ("true kind \\ predicted", view["confusion"]),
+        ):
+            lines += ["", f"| {title} | " + " | ".join(e(c) for c in cols) + " |", "|---|" + "---:|" * len(cols)]
+            lines += [f"| {e(t)} | " + " | ".join(str(v) for v in vals) + " |" for t, vals in rows]
+        lines.append("")
+        for rp in view["runs"]:
+            lines += [
+                f"- {e(rp['title'])} ({e(rp['reason'])}): [{e(rp['html'])}]({e(rp['html'])})",
+                "",
+                f"![{e(rp['title'])}]({e(rp['png'])})",
+            ]
+    lines += ["", "## Engines", ""]
+    if not engines:
+        lines.append("Not run at this scale.")
+    else:
+        lines += ["| engine | episode | outcome | same world on PyBullet |", "|---|---|---|---|"]
+        lines += [f"| {e(r['engine'])} | {e(r['what'])} | {e(_outcome_text(r))} | {_same_world(r)} |" for r in engines]
+    return lines
+
+
 def _markdown(s: Mapping[str, Any], plots: Sequence[Path], confusion: Sequence[Mapping[str, Any]]) -> str:
     e = md_text
     lines = [
@@ -196,6 +284,7 @@ def _markdown(s: Mapping[str, Any], plots: Sequence[Path], confusion: Sequence[M
         "## Plots",
         "",
     ] + [f"![{e(p.stem)}]({e(p.name)})" for p in plots]
+    lines += _scene_lines(_scene_view(s), s.get("engines"))
     lines += _lasa_lines(s.get("lasa"))
     lines += _replay_lines(s.get("replays"))
     lines += ["", "## Outcomes", ""] + [f"- {e(k)}: {v}" for k, v in s["abort_reasons"].items()]
@@ -270,6 +359,10 @@ def write_index(
         plots=[p.name for p in plots],
         confusion=confusion,
         lasa=summary.get("lasa"),
+        scene=_scene_view(summary),
+        engines=summary.get("engines"),
+        outcome_text=_outcome_text,
+        same_world=_same_world,
         origin=_origin(prov),
         provenance=_provenance_items(prov) if prov else [],
         versions=prov.get("versions") or {},

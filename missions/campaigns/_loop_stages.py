@@ -1,8 +1,9 @@
-"""The autonomy loop's stages: demonstrations, training, interpretation, both campaigns, the report.
+"""The autonomy loop's stages: demonstrations, training, interpretation, the campaigns, the report.
 
-``record -> train -> interpretation -> valve-campaign -> pick-campaign -> figures
--> replays -> index``, run by ``cogskills pipeline --autonomy`` and by
-:func:`missions.campaigns.run_autonomy` (``_LOOP_STAGES``).
+``record -> train -> interpretation -> valve-campaign -> pick-campaign -> scene-campaign
+-> engines -> figures -> replays -> scene-figures -> index``, run by ``cogskills pipeline
+--autonomy`` and by :func:`missions.campaigns.run_autonomy` (``_LOOP_STAGES``); the open
+scenes and the MuJoCo episode are in ``_scene_stages``.
 """
 
 from __future__ import annotations
@@ -34,12 +35,14 @@ from ._dispatch import run_episodes
 from ._episodes import episode_stem, strip_traces
 from ._index import write_index
 from ._lasa_stages import _lasa_section
+from ._scene_stages import _scene_cfg, _stage_engines, _stage_scene, _stage_scene_figures, scene_section
 from ._specs import VALVE_LEVELS, pick_specs, valve_specs
 from ._state import _HELD_OUT_SEED_OFFSET, PipelineState, Stage, _cfg, _provenance, _seeds, _url
 
 
 def _stage_record(state: PipelineState) -> None:
     cfg = _cfg(state)
+    _scene_cfg(state)  # a bad scenes entry fails before any work
     state.loop["demos"] = record_demonstrations(
         valve_per_level=cfg["valve_per_level"],
         pick_per_cell=cfg["pick_per_cell"],
@@ -193,13 +196,33 @@ def _reasons(results: Sequence[Mapping[str, Any]]) -> dict[str, int]:
     return dict(sorted(out.items()))
 
 
+def _extra_results(state: PipelineState) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The open scenes' results and the MuJoCo episodes' (empty when they did not run)."""
+    scene, engines = state.loop.get("scene"), state.loop.get("engines")
+    sres = list(scene["results"]) if scene else []
+    eres = list(engines["results"]) if engines else []
+    return sres, eres
+
+
+def _scene_seeds(state: PipelineState) -> None:
+    """The open scenes' seeds into the run's provenance (the ``seeds`` of every random choice)."""
+    scene = state.loop.get("scene")
+    if not scene:
+        return
+    seeds = _provenance(state).setdefault("seeds", {})
+    seeds.update({f"scene_{k}": list(v) for k, v in scene["seeds"].items()})
+
+
 def _stage_index(state: PipelineState) -> None:
     lp, cfg = state.loop, _cfg(state)
     vres, pres = lp["valve"], lp["pick"]
+    sres, eres = _extra_results(state)
+    every = vres + pres + sres + eres
     loop_t = {k: state.timings[k] for k in _LOOP_STAGE_NAMES if k in state.timings}
-    n_eps = len(vres) + len(pres)
-    camp_s = loop_t.get("valve-campaign", 0.0) + loop_t.get("pick-campaign", 0.0)
+    n_eps = len(every)
+    camp_s = sum(loop_t.get(k, 0.0) for k in ("valve-campaign", "pick-campaign", "scene-campaign", "engines"))
     url = _url(state)
+    _scene_seeds(state)
     prec = lp["precision"]
     reg, report = lp["registered"], lp["training"]
     summary = {
@@ -213,7 +236,7 @@ def _stage_index(state: PipelineState) -> None:
         "replays": lp["replays"],
         "timings_s": loop_t,
         "episodes": n_eps,
-        "errors": count_errors(vres + pres),
+        "errors": count_errors(every),
         "episodes_per_minute": 60.0 * n_eps / max(camp_s, 1e-9),
         "demonstrations": {
             "registered": len(reg.ids),
@@ -223,7 +246,7 @@ def _stage_index(state: PipelineState) -> None:
         "training": {"generation": report.generation, "models": len(report.models), "skipped": report.skipped},
         "settings": {"scale": lp["scale"], **{k: v for k, v in cfg.items() if k not in ("cells", "empty")}},
         "db": url if "@" not in url else "(hidden)",
-        "abort_reasons": _reasons(vres + pres),
+        "abort_reasons": _reasons(vres + pres + sres + [{**r, "task": f"{r['task']} on {r['engine']}"} for r in eres]),
         "context": context_table(pres, vres),
         "counts": {
             "valve": valve_counts(vres),
@@ -240,18 +263,23 @@ def _stage_index(state: PipelineState) -> None:
         },
         "provenance": _provenance(state),
     }
+    scene = scene_section(lp.get("scene"))
+    summary["scene_metrics"] = None if scene is None else scene.pop("metrics")
+    summary["scene"] = scene
+    summary["engines"] = None if lp.get("engines") is None else lp["engines"]["rows"]
     lasa = _lasa_section(state)
     if lasa is not None:
         summary["lasa"] = lasa
     out = state.out
-    episodes = json.dumps([strip_traces(r) for r in vres + pres], indent=0, allow_nan=False)
+    episodes = json.dumps([strip_traces(r) for r in every], indent=0, allow_nan=False)
     write_text(
         out / "autonomy.json", json.dumps(summary, indent=1, allow_nan=False), overwrite=True, is_ours=looks_like_output
     )
     write_text(out / "episodes.json", episodes, overwrite=True, is_ours=looks_like_output)
     write_index(out, summary, lp["plots"], lp["confusion"])
     lp["summary"] = summary
-    state.metrics["autonomy"] = {k: summary[k] for k in ("valve", "pick", "precision", "episodes_per_minute", "errors")}
+    keys = ("valve", "pick", "scene_metrics", "engines", "precision", "episodes_per_minute", "errors")
+    state.metrics["autonomy"] = {k: summary[k] for k in keys}
     state.artifacts += [out / "autonomy.json", out / "episodes.json", out / "index.md", out / "index.html"]
 
 
@@ -261,8 +289,11 @@ _LOOP_STAGES = (
     Stage("interpretation", _stage_interpretation, "precision of the networks on held-out streams"),
     Stage("valve-campaign", _stage_valve, "the valve protocol, p-DMP and single strategy"),
     Stage("pick-campaign", _stage_pick, "every pick cell, demonstrated and by fallback"),
+    Stage("scene-campaign", _stage_scene, "scene demonstrations, their memory, open scenes run"),
+    Stage("engines", _stage_engines, "a valve episode on MuJoCo with the PyBullet-learned skills"),
     Stage("figures", _stage_figures, "success tables and trajectory figures"),
     Stage("replays", _stage_replays, "replay a few run logs"),
+    Stage("scene-figures", _stage_scene_figures, "a top-down picture and a replay of every open scene"),
     Stage("index", _stage_index, "autonomy.json, episodes.json, index.md and index.html"),
 )
 

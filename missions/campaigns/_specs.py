@@ -82,7 +82,9 @@ DEVELOPMENT_SEEDS = range(0, 1000)
 #: first evaluation seed: reported figures use seeds from here on, never used while developing
 EVALUATION_SEED0 = 10_000
 
-#: sizes of the whole loop: "full" (the README's command) and "quick" (``--quick``)
+#: sizes of the whole loop: "full" (the README's command) and "quick" (``--quick``); ``scenes``
+#: (optional in a custom scale): scene demonstrations per action, labelled scenes of the tracks'
+#: classifier and open scenes run per action; ``engines`` (optional): one episode on MuJoCo
 SCALES: dict[str, dict[str, Any]] = {
     "full": {
         "valve_per_level": 8,
@@ -94,6 +96,8 @@ SCALES: dict[str, dict[str, Any]] = {
         "held_out": 2,
         "cells": PICK_DEMONSTRATED,
         "empty": PICK_EMPTY,
+        "scenes": {"demos": {"pick-up": 40, "push": 30}, "track_scenes": 20, "runs": {"pick-up": 8, "push": 4}},
+        "engines": True,
     },
     "quick": {
         "valve_per_level": 5,
@@ -105,9 +109,13 @@ SCALES: dict[str, dict[str, Any]] = {
         "held_out": 1,
         "cells": PICK_DEMONSTRATED,
         "empty": PICK_EMPTY,
+        "scenes": {"demos": {"pick-up": 16, "push": 10}, "track_scenes": 8, "runs": {"pick-up": 2, "push": 1}},
+        "engines": True,
     },
 }
-_SCALE_KEYS = frozenset(SCALES["full"]) | {"levels"}
+#: keys a custom scale may leave out (no levels: all three; no scenes, no engines: not run)
+_OPTIONAL_KEYS = frozenset({"levels", "scenes", "engines"})
+_SCALE_KEYS = frozenset(SCALES["full"]) | _OPTIONAL_KEYS
 
 
 def resolve_scale(scale: str | Mapping[str, Any]) -> dict[str, Any]:
@@ -117,12 +125,12 @@ def resolve_scale(scale: str | Mapping[str, Any]) -> dict[str, Any]:
             raise ValidationError(f"unknown scale {scale!r}; expected one of {', '.join(SCALES)}")
         return dict(SCALES[scale])
     cfg = dict(scale)
-    missing = sorted(set(SCALES["full"]) - set(cfg))
+    missing = sorted(set(SCALES["full"]) - set(cfg) - _OPTIONAL_KEYS)
     unknown = sorted(set(cfg) - _SCALE_KEYS)
     if missing or unknown:
         raise ValidationError(
             f"scale mapping: missing keys {missing}, unknown keys {unknown}; "
-            f"give every key of SCALES['full'] (and optionally 'levels')"
+            f"give every key of SCALES['full'] (optionally without {', '.join(sorted(_OPTIONAL_KEYS))})"
         )
     return cfg
 
