@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parent
 VENV = Path(os.environ.get("COGSKILLS_VENV", ROOT / ".venv"))
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / "python"
-EXTRAS = "test,bench,postgres,lint,docs"
+#: the main job's MuJoCo valve episode needs ``mujoco`` (named here, not only through the test extra)
+EXTRAS = "test,bench,postgres,lint,docs,mujoco"
 
 
 def _sh(*cmd: str | os.PathLike[str], **kw: object) -> int:

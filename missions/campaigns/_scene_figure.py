@@ -136,7 +136,13 @@ def plot_scene_run(
     for tr in (_event(events, "scene survey") or {}).get("tracks", []):
         p = np.asarray(tr["pos"][:2], float)
         ax.plot(*p, "x", color=_KIND_COLOURS.get(str(tr["kind"]), "tab:red"), ms=8, mew=2)
-        ax.annotate(f"{tr['id']}: {tr['kind']}", p, xytext=(4, 4), textcoords="offset points", fontsize=7)
+        ax.annotate(
+            f"{tr['id']}: {tr['kind']}",
+            (float(p[0]), float(p[1])),
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=7,
+        )
         keep.append(p[None])
     acted = _event(events, "acted track") or {}
     goal_track = acted.get("pos") or (_event(events, "scene decision") or {}).get("track_pos")

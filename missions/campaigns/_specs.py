@@ -109,7 +109,7 @@ SCALES: dict[str, dict[str, Any]] = {
         "held_out": 1,
         "cells": PICK_DEMONSTRATED,
         "empty": PICK_EMPTY,
-        "scenes": {"demos": {"pick-up": 16, "push": 10}, "track_scenes": 8, "runs": {"pick-up": 2, "push": 1}},
+        "scenes": {"demos": {"pick-up": 12, "push": 8}, "track_scenes": 8, "runs": {"pick-up": 2, "push": 1}},
         "engines": True,
     },
 }

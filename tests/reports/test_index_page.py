@@ -9,7 +9,9 @@ loop).  No browser is downloaded: Playwright drives the system's Chromium
 Beyond loading offline, the page must say how sure it is and where it came
 from: counts and a 95 % interval beside the success rates, the provenance
 (commit or version, date, seeds, package versions) on the page and in the
-JSON, the LASA section, and run replays that open as HTML pages.
+JSON, the LASA section, run replays that open as HTML pages, the open scenes
+(their tables and a picture of every run, linked to its replay) and the
+engines' row.
 """
 
 from __future__ import annotations
@@ -26,6 +28,13 @@ from urllib.parse import unquote, urlparse
 import pytest
 
 from tests._loop import TINY
+
+#: the smallest loop with open scenes and the MuJoCo episode (the page's every section)
+TINY_WITH_SCENES = {
+    **TINY,
+    "scenes": {"demos": {"pick-up": 8, "push": 6}, "track_scenes": 0, "runs": {"pick-up": 1, "push": 1}},
+    "engines": True,
+}
 
 CHROMIUM = next(
     (
@@ -69,7 +78,7 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from missions.campaigns import PipelineState, run_pipeline
 
     out = tmp_path_factory.mktemp("results")
-    run_pipeline(PipelineState(out=out, quick=True, autonomy=True, scale=TINY, workers=2), progress=False)
+    run_pipeline(PipelineState(out=out, quick=True, autonomy=True, scale=TINY_WITH_SCENES, workers=2), progress=False)
     return out
 
 
@@ -99,6 +108,11 @@ def _visit(pw: Any, url: str, shot: Path | None = None) -> dict[str, Any]:
                 for sid in page.eval_on_selector_all("section[id]", "els => els.map(e => e.id)")
             },
             "lead": page.inner_text("header"),
+            "rows": dict(
+                page.eval_on_selector_all(
+                    "table[id]", "els => els.map(e => [e.id, e.querySelectorAll('tbody tr').length])"
+                )
+            ),
         }
         if shot is not None:
             page.screenshot(path=str(shot), full_page=True)
@@ -209,3 +223,48 @@ def test_run_replays_open_as_html_pages_that_work_offline(results: Path) -> None
             for href in seen["links"]:
                 u = urlparse(href)
                 assert u.scheme == "file" and Path(unquote(u.path)).exists(), f"broken link {href} in {url}"
+
+
+def test_the_open_scenes_and_the_engines_are_on_the_page(results: Path) -> None:
+    autonomy = json.loads((results / "autonomy.json").read_text())
+    m, sc = autonomy["scene_metrics"], autonomy["scene"]
+    assert m and sc, "the main job runs open scenes"
+    assert m["n"] >= 2 and set(m["by_cell"]) and sc["runs"]
+    with playwright_api.sync_playwright() as pw:
+        seen = _visit(pw, (results / "index.html").resolve().as_uri())
+        assert not seen["problems"] and not seen["outside"], (seen["problems"], seen["outside"])
+        assert {"scenes", "engines"} <= set(seen["sections"])
+        text, rows = seen["text"]["scenes"], seen["rows"]
+        assert rows["scene-cells"] == len(m["by_cell"]) and rows["scene-objects"] == len(m["by_objects"])
+        assert rows["scene-flags"] == 4
+        assert rows["scene-decisions"] == len(m["decisions"]) and rows["scene-tracks"] == len(m["confusion"])
+        shown = RATE.findall(text)
+        for name in ("by_cell", "by_objects"):
+            for entry in sc["counts"][name].values():
+                assert (str(entry["successes"]), str(entry["trials"])) in shown, (name, entry)
+        total = sc["counts"]["success"]
+        assert (str(total["successes"]), str(total["trials"])) in shown
+        assert len(CI.findall(text)) >= len(m["by_cell"]) + len(m["by_objects"]) + 1
+        # a picture of every scene run that ran, loaded, linked to its replay page
+        assert len(sc["runs"]) == m["n"], "every open scene run has its picture"
+        loaded = {src: width for src, width in seen["images"]}
+        page_url = (results / "index.html").resolve().as_uri()
+        for run in sc["runs"]:
+            assert loaded.get(run["png"]), f"{run['png']} did not load"
+            assert (results / run["html"]).resolve().as_uri() in seen["links"]
+            assert (results / "logs" / (Path(run["html"]).stem + ".scene.json")).exists(), "the world's record"
+        replay = _visit(pw, (results / sc["runs"][0]["html"]).resolve().as_uri())
+        assert not replay["problems"] and replay["images"] and all(w for _, w in replay["images"])
+        assert page_url in replay["links"], "the replay links back to the page"
+    # the engines' row: the MuJoCo valve episode ran with the PyBullet-learned skills, or says why not
+    engines = {r["task"]: r for r in autonomy["engines"]}
+    valve, etext = engines["valve"], seen["text"]["engines"]
+    assert "mujoco" in etext
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        assert not valve["ran"] and "not run: the mujoco package is not installed" in etext
+    else:
+        assert valve["ran"] and not valve.get("error"), valve
+        assert ("success (" if valve["success"] else "failure (") in etext
+        assert (results / valve["log"]).exists()
