@@ -7,7 +7,8 @@
 - ``_demos``: expert demonstrations for the loop, the networks' held-out precision;
 - ``_pipeline``: the main job as one list of stages (``cogskills pipeline``): its
   state (``_state``), the LASA job's stages (``_lasa_stages``) and the autonomy
-  loop's (``_loop_stages``);
+  loop's (``_loop_stages``), its open scenes and MuJoCo episode (``_scene_stages``) and the
+  scene runs' top-down pictures (``_scene_figure``);
 - ``_index``: the report folder's ``index.md`` / ``index.html``.
 
 Tables and figures of a campaign are library code in :mod:`cogskills.reports`.

@@ -7,7 +7,8 @@ that lists them::
 
     load-lasa -> fit-gmm -> fit-dmp -> reproduce -> plot
       [-> record -> train -> interpretation -> valve-campaign -> pick-campaign
-          -> figures -> replays -> index]                          (--autonomy)
+          -> scene-campaign -> engines -> figures -> replays -> scene-figures
+          -> index]                                                (--autonomy)
       -> summary
 
 :func:`run_autonomy` runs the autonomy stages alone through the same
@@ -90,7 +91,8 @@ def run_autonomy(
     ----------
     out : path
         Output folder (created): ``index.md``, ``index.html``, ``autonomy.json``,
-        ``episodes.json``, PNG figures, the confusion reports and the run logs.
+        ``episodes.json``, PNG figures, the confusion reports, the run logs, the open
+        scenes' memory (``scene.db``) and their pictures (``scenes/``).
     db_url : str, optional
         Skill memory URL; default ``sqlite:///<out>/cogskills.db``.
     quick : bool, default=False
