@@ -101,7 +101,8 @@ def _valve_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, h
         if hooks.perturb is not None:
             hooks.perturb(world)
         teacher = _valve_teacher(world)
-        scene = None if log_dir is None else SceneRecorder(world.robot)  # the world's record, beside the log
+        # the world's record, beside the log: it lists PyBullet's bodies, which a MuJoCo world's client has not
+        scene = None if log_dir is None or engine != "pybullet" else SceneRecorder(world.robot)
         res = episode_executor(spec, hooks.watch(robot_view(world.robot)), memory).run(max_time=world.time_limit)
         arr = res.log.arrays()
         return _outcome(

@@ -273,13 +273,14 @@ def _engine_row(
         if r.get("world_seed") == res.get("world_seed")
         and all(r.get(k) == res.get(k) for k in ("strategy", "action", "object", "grasp", "valve", "level"))
     ]
+    log = f"logs/{episode_stem(spec or res)}.json"
     row.update(
         success=bool(res.get("success")),
         reason=str(res.get("reason")),
         error=res.get("error"),
         world_seed=res.get("world_seed"),
         wall_s=res.get("wall_s"),
-        log=f"logs/{episode_stem(spec or res)}.json",
+        log=log if (state.out / log).exists() else None,
         pybullet_success=bool(same[0].get("success")) if same else None,
     )
     return row

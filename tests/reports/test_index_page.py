@@ -213,7 +213,8 @@ def test_run_replays_open_as_html_pages_that_work_offline(results: Path) -> None
         index = _visit(pw, (results / "index.html").resolve().as_uri())
         pages = sorted({h for h in index["links"] if "/replay/" in h and h.endswith(".html")})
         wanted = {(results / r["html"]).resolve().as_uri() for r in autonomy["replays"]}
-        assert wanted and set(pages) == wanted, "every replay is linked as its HTML page"
+        scenes = {(results / r["html"]).resolve().as_uri() for r in (autonomy.get("scene") or {}).get("runs", [])}
+        assert wanted and set(pages) == wanted | scenes, "every replay is linked as its HTML page"
         for url in pages:
             seen = _visit(pw, url)
             assert not seen["problems"] and not seen["outside"], (url, seen["problems"], seen["outside"])
