@@ -147,7 +147,16 @@ def plot_scene_run(
     acted = _event(events, "acted track") or {}
     goal_track = acted.get("pos") or (_event(events, "scene decision") or {}).get("track_pos")
     if goal_track is not None:
-        ax.plot(goal_track[0], goal_track[1], "*", color="gold", mec="k", ms=16, label="goal track (robot)")
+        ax.plot(
+            goal_track[0],
+            goal_track[1],
+            "*",
+            mfc="none",
+            mec="darkgoldenrod",
+            mew=1.5,
+            ms=16,
+            label="goal track (robot)",
+        )
     stance = (_event(events, "stance") or {}).get("stance")
     if stance is not None:
         ax.plot(stance[0], stance[1], "D", color="tab:green", mec="k", ms=7, label="stance flown to")
