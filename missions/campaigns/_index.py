@@ -209,7 +209,9 @@ def _scene_lines(view: Mapping[str, Any] | None, engines: Sequence[Mapping[str, 
     else:
         lines += [
             f"{view['n']} open scenes, the context inferred ({view['errors']} ended in an error); "
-            f"memory: {e(view['demos'])}.",
+            f"memory: {e(view['demos'])}. Seeds (development): "
+            + "; ".join(f"{e(k)} {e(v)}" for k, v in view["seeds"])
+            + ".",
             "",
             "| action/object | success |",
             "|---|---:|",
@@ -227,6 +229,7 @@ def _scene_lines(view: Mapping[str, Any] | None, engines: Sequence[Mapping[str, 
         lines.append("")
         for rp in view["runs"]:
             lines += [
+                "",
                 f"- {e(rp['title'])} ({e(rp['reason'])}): [{e(rp['html'])}]({e(rp['html'])})",
                 "",
                 f"![{e(rp['title'])}]({e(rp['png'])})",

@@ -187,7 +187,8 @@ def _stage_scene_figures(state: PipelineState) -> None:
             continue
         log = RunLog.load(stem)
         outcome = "success" if r.get("success") else "failure"
-        title = f"{r['action']} {r.get('goal_object')}, {r.get('objects')} objects, seed {r['seed']}: {outcome}"
+        n = r.get("objects")
+        title = f"{r['action']} {r.get('goal_object')}, {n} object{'' if n == 1 else 's'}, seed {r['seed']}: {outcome}"
         write_replay(log, state.out / "replay", stem.name, title=title, back="../index.html", overwrite=True)
         lay = draw_layout(int(r["world_seed"]), objects=r.get("objects"), action=str(r["action"]))  # the truth side
         plot_scene_run(

@@ -57,7 +57,7 @@ def _scene() -> dict[str, Any]:
         "seeds": {"demonstrations": [100, 101, 102, 103], "track_classifier": [200, 201], "runs": [600, 601, 602]},
         "timings_s": {"record": 1.0, "memory": 1.0, "runs": 1.0},
         "runs": [
-            {"title": "pick-up box, 1 objects, seed 600: success", "png": "scenes/a.png", "html": "replay/a.html"}
+            {"title": "pick-up box, 1 object, seed 600: success", "png": "scenes/a.png", "html": "replay/a.html"}
             | {"reason": "completed", "success": True}
         ],
     }
@@ -124,7 +124,7 @@ def test_the_page_shows_the_open_scenes_and_the_engines(tmp_path: Path) -> None:
     assert "success (completed)" in html and "not run: no MuJoCo pick world" in html
     assert "valve turn &lt;b&gt;" in html, "labels are escaped"
     assert "## Open scenes" in text and "| pick-up/box | 50.0 % (1 / 2;" in text and "## Engines" in text
-    assert "![pick-up box, 1 objects, seed 600: success](scenes/a.png)" in text
+    assert "![pick-up box, 1 object, seed 600: success](scenes/a.png)" in text
 
 
 def test_a_page_without_open_scenes_says_so(tmp_path: Path) -> None:
