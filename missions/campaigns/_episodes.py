@@ -133,7 +133,8 @@ def _pick_episode(spec: Mapping[str, Any], memory: Any, log_dir: Path | None, ho
         if hooks.perturb is not None:
             hooks.perturb(task)
         teacher = _pick_teacher(task)
-        scene = None if log_dir is None else SceneRecorder(task.robot)  # the world's record, beside the log
+        # the world's record beside the log (the recorder reads PyBullet's bodies)
+        scene = None if log_dir is None or engine != "pybullet" else SceneRecorder(task.robot)
         res = episode_executor(spec, hooks.watch(robot_view(task.robot)), memory).run(max_time=task.time_limit)
         arr = res.log.arrays()
         status = task.status()
