@@ -482,10 +482,19 @@ class Executor:
         check_regime(obs)
         self.log.meta["regime"] = None if obs.current is None else [float(v) for v in obs.current]
         self.target.update(obs)
-        obs = self._acquire(obs)
+        # a skill that decides its own context finds its target in the gate (an open scene's
+        # survey and search: the goal may be out of view at the start), so the target filter
+        # starts afresh on what it decided and the first detection is awaited after the gate;
+        # otherwise before, since the gate reads the target
+        finds_target = self._skill_decides is not None and self.context_mode != "given"
+        if not finds_target:
+            obs = self._acquire(obs)
         run.t_last = obs.time
         self._interpret(obs)
         obs = self._start_gate(obs)
+        if finds_target:
+            self.target.reset()  # the gate's last observation showed the target of before the decision
+            obs = self._acquire(obs)
         run.t_last = obs.time
         ctx = self._context(obs)
         self.phase_t0 = obs.time

@@ -182,3 +182,64 @@ def test_a_track_classifier_names_the_kinds_from_each_tracks_history(rng):
     assert kinds == {(2.0, 1.0): "box", (2.0, -1.0): "obstacle"}
     goal = rt.select()
     assert goal is not None and abs(goal.pos[1] - 1.0) < 0.05
+
+
+class _Unseen:
+    """A robot whose target shows only once the skill has decided; before, nothing (or a decoy far off)."""
+
+    def __init__(self, inner, decoy=None):
+        self.inner, self.decoy, self.decided = inner, decoy, False
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def _shown(self, obs):
+        from dataclasses import replace
+
+        if self.decided:
+            return obs
+        if self.decoy is None:
+            return replace(obs, target_pose=None, detections=(), distance=float("nan"))
+        pose = np.array([*self.decoy, 0.0, 0.0, 0.0])
+        return replace(obs, target_pose=pose, detections=(), distance=float(np.linalg.norm(pose[:3])))
+
+    def sense(self):
+        return self._shown(self.inner.sense())
+
+    def advance(self, duration):
+        return self._shown(self.inner.advance(duration))
+
+
+@pytest.mark.parametrize("decoy", [None, (6.0, 0.0, -0.4)], ids=["nothing in view", "another track first"])
+def test_a_skill_that_decides_its_context_finds_its_target_in_the_gate(decoy):
+    """The goal out of view for longer than ``target_lost_time`` (or another track shown first,
+    beyond the workspace radius) does not end the run: the first detection is awaited after the
+    gate, on a target filter started afresh on what the skill decided."""
+    from cogskills import tasks
+    from cogskills.execution import canonical_pick_demo
+    from cogskills.labels import PHASES
+    from cogskills.memory import SkillMemory
+    from cogskills.skills import GMMSkill
+    from cogskills.testing import KinematicRobot, pick_demo
+
+    rng = np.random.default_rng(0)
+    demos = [canonical_pick_demo(pick_demo(rng)) for _ in range(2)]
+    cfg = ExecutorConfig(use_network=False)
+    assert cfg.target_lost_time < 5.0
+    base = tasks.get("pick-up").build(cfg)
+    robot = _Unseen(KinematicRobot(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0)), decoy)
+
+    class Deciding(type(base)):
+        def decide_context(self, ctx):
+            if ctx.obs.time < 5.0:  # searching: the goal is not in view yet
+                return None
+            robot.decided = True
+            return ("box", "top", {"top": 1.0})
+
+    with SkillMemory("sqlite://") as memory:
+        for phase in PHASES:
+            parts = [d.phase_slice(phase) for d in demos]
+            gmm = GMMSkill(2, inputs=("s",), outputs=("distance", "rel_x", "rel_y", "rel_z"), random_state=0)
+            memory.store(gmm.fit(parts), ("pick-up", "box", "top", phase))
+        res = Executor(robot, memory, action="pick-up", config=cfg, skill=Deciding(cfg)).run()
+    assert res.completed, res.reason
