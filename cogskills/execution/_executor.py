@@ -61,6 +61,7 @@ from ._skill import (
     check_skill,
     context_decider,
     distance_of,
+    gate_mover,
     needs_target,
     phase_rate,
     run_meta_of,
@@ -189,6 +190,7 @@ class Executor:
         self._holding = False
         self._skill_distance = distance_of(self.skill)
         self._skill_decides = context_decider(self.skill)
+        self._skill_gate = gate_mover(self.skill)  # the vehicle's set-point while the gate looks
         self._sensed: Observation | None = None  # the newest observation while the robot looks
         self.answers: list[dict[str, Any]] = []
         self.phase_t0 = 0.0
@@ -296,7 +298,7 @@ class Executor:
             if obs.time - t0 >= (asked + 1) * cfg.look_time / 3:
                 asked += 1
                 self._redetect()
-            self._stop()
+            self._hold()
             obs = self._sensed = self.robot.advance(cfg.dt)
             t_prev = watch_time(obs, t_prev)
             check_regime(obs)
@@ -421,6 +423,14 @@ class Executor:
             self.robot.command_end_effector(cmd.ee)
         if cmd.gripper is not None:
             self.robot.command_gripper(cmd.gripper)
+
+    def _hold(self) -> None:
+        """The start gate's set-points: zero, or the vehicle's the skill gives while it looks."""
+        v = None if self._skill_gate is None or self._sensed is None else self._skill_gate(self._context(self._sensed))
+        if v is None:
+            self._stop()
+            return
+        self._send(self._saturate(Command(vehicle=np.asarray(v, float), ee=np.zeros(4))))
 
     def _stop(self) -> bool:
         """Zero vehicle and end-effector set-points, each tried even if the other fails."""

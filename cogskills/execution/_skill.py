@@ -264,6 +264,14 @@ class SkillBase:
         """The skill's own object, grasp and grasp posterior (None: the network decides)."""
         return None
 
+    def gate_velocity(self, ctx: SkillContext) -> NDArray[np.float64] | None:
+        """The vehicle's body velocity set-point (4,) while the executor looks at its start gate
+        (e.g. an open scene's search turning the cameras over the scene); None holds still.
+
+        The executor saturates it like any set-point, and a fault still ends with zero set-points.
+        """
+        return None
+
 
 @runtime_checkable
 class _TargetNeeding(Protocol):
@@ -317,6 +325,18 @@ def run_meta_of(skill: Skill) -> dict[str, Any]:
 @runtime_checkable
 class _Deciding(Protocol):
     def decide_context(self, ctx: SkillContext) -> tuple[str, str, Mapping[str, float]] | None: ...
+
+
+@runtime_checkable
+class _Gating(Protocol):
+    def gate_velocity(self, ctx: SkillContext) -> NDArray[np.float64] | None: ...
+
+
+def gate_mover(skill: Skill) -> Callable[[SkillContext], NDArray[np.float64] | None] | None:
+    """``skill.gate_velocity``; None for a skill without its own (the gate holds still)."""
+    if not isinstance(skill, _Gating) or type(skill).gate_velocity is SkillBase.gate_velocity:
+        return None
+    return skill.gate_velocity
 
 
 def context_decider(

@@ -243,3 +243,36 @@ def test_a_skill_that_decides_its_context_finds_its_target_in_the_gate(decoy):
             memory.store(gmm.fit(parts), ("pick-up", "box", "top", phase))
         res = Executor(robot, memory, action="pick-up", config=cfg, skill=Deciding(cfg)).run()
     assert res.completed, res.reason
+
+
+def test_the_gate_sends_the_skills_set_point_and_a_fault_there_ends_at_zero():
+    """While the gate looks the vehicle gets the skill's gate set-point (saturated); when the gate
+    gives up ("ambiguous context") the last set-point is zero, whatever the skill asked."""
+    from cogskills import tasks
+    from cogskills.memory import SkillMemory
+    from cogskills.testing import KinematicRobot
+
+    cfg = ExecutorConfig(use_network=False, look_time=2.0)
+    base = tasks.get("pick-up").build(cfg)
+    sent = []
+
+    class Recording(KinematicRobot):
+        def command_vehicle(self, velocity):
+            sent.append(np.array(velocity, float))
+            super().command_vehicle(velocity)
+
+    class Searching(type(base)):
+        def decide_context(self, ctx):
+            return None  # never decides
+
+        def gate_velocity(self, ctx):
+            return np.array([0.05, 0.0, 0.0, 5.0])  # a yaw rate past the executor's limit
+
+    robot = Recording(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0))
+    with SkillMemory("sqlite://") as memory:
+        res = Executor(robot, memory, action="pick-up", config=cfg, skill=Searching(cfg)).run()
+    assert not res.completed and res.reason.startswith("ambiguous context"), res.reason
+    moving = [v for v in sent if np.any(v)]
+    assert len(moving) >= 10
+    assert np.allclose(moving[0], [0.05, 0.0, 0.0, cfg.vehicle_speed_limit[3]])
+    assert not np.any(sent[-1]), "the run ended with the search's set-point still sent"

@@ -89,8 +89,8 @@ class _Vehicle:
 
 
 def _look(vehicle, cfg: SceneConfig, limit: float = 120.0):
-    """The executor's start gate, as it holds and looks: a zero set-point each tick, the skill's
-    survey asked; returns (the goal track or None, the skill, the time)."""
+    """The executor's start gate, as it looks: the skill's survey asked, its gate set-point sent
+    each tick; returns (the goal track or None, the skill, the time)."""
     rt = SceneRuntime("box", _classifier().posterior, cfg)
     view = SceneRobot(vehicle, rt)
     ecfg = ExecutorConfig(dt=0.1, use_network=False)
@@ -103,7 +103,8 @@ def _look(vehicle, cfg: SceneConfig, limit: float = 120.0):
         if track is not None:
             return track, skill, obs.time
         skill._search_tick(ctx)
-        view.command_vehicle(np.zeros(4))  # the executor's hold while it looks
+        v = skill.gate_velocity(ctx)  # the executor's set-point while its gate looks
+        view.command_vehicle(np.zeros(4) if v is None else v)
         obs = view.advance(ecfg.dt)
     return None, skill, obs.time
 

@@ -18,11 +18,11 @@ assigned it one.  Before the lock the goal is the confirmed track of highest
 P(goal); the other detections are kept out of the executor's target filter.
 Everything comes from the wrapped robot's own observations.
 
-While the goal is not found the runtime may hold a search set-point
-(``SceneRuntime.search_velocity``, set by the skill's search): a hold (a zero
-vehicle set-point) the executor sends while it looks is then that set-point, so
-that looking, for a vehicle in an open scene, turns and moves its cameras over
-the scene.  Once a track is locked the executor's set-points pass unchanged.
+While the goal is not found the runtime holds the search's set-point
+(``SceneRuntime.search_velocity``, set by the skill's search); the skill hands it to
+the executor as its start gate's vehicle set-point (``SceneSkill.gate_velocity``), so
+that looking, for a vehicle in an open scene, turns and moves its cameras over the
+scene.  The robot passes every set-point unchanged.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ class SceneRuntime:
         self._post: dict[int, dict[str, float]] = {}
         self._last: NDArray[np.float64] | None = None  # the locked track's newest estimate
         self.relocks: list[dict[str, Any]] = []
-        #: body velocity (surge, sway, heave, yaw rate) (4,) sent in place of a hold while searching
+        #: body velocity (surge, sway, heave, yaw rate) (4,) the search asks of the start gate
         self.search_velocity: NDArray[np.float64] | None = None
 
     # ------------------------------------------------------------ each observation
@@ -214,13 +214,7 @@ class SceneRobot:
         return self.runtime.observe(self._robot.advance(duration))
 
     def command_vehicle(self, velocity: NDArray[np.float64]) -> None:
-        """The vehicle's set-point (4,); a hold (all zero) is the search's set-point while the
-        runtime searches (``SceneRuntime.search_velocity``)."""
-        search = self.runtime.search_velocity
-        v = np.asarray(velocity, float)
-        if search is not None and self.runtime.locked is None and not np.any(v):
-            v = np.asarray(search, float)
-        self._robot.command_vehicle(v)
+        self._robot.command_vehicle(velocity)
 
     def command_arm(self, velocity: NDArray[np.float64]) -> None:
         self._robot.command_arm(velocity)

@@ -169,6 +169,11 @@ class SceneSkill(SkillBase):
         self._decided(ctx, grasp, post, given=False)
         return obj, grasp, post
 
+    def gate_velocity(self, ctx: SkillContext) -> NDArray[np.float64] | None:
+        """The search's vehicle set-point (4,) while no goal track is locked (None: hold still)."""
+        rt = self.runtime
+        return None if rt.locked is not None or rt.search_velocity is None else np.asarray(rt.search_velocity, float)
+
     def _scene_features(self, ctx: SkillContext, track: Any) -> dict[str, dict[str, float]]:
         """Per grasp the freest learned stance's features (:func:`scene_features`) from the tracks."""
         goal_ext = track.extent
