@@ -406,3 +406,36 @@ def test_dev_recording_learns_stances_and_agrees_with_the_rule_on_held_out_dev_s
         dec = GraspDecider().fit([r for r in _layout_records(_TRAIN, action, stance) if r.grasp in r.features])
         assert _agreement(dec, held_out) >= {"pick-up": 0.90, "push": 0.87}[action]
         assert _agreement(dec, held_out) > _agreement(dec, held_out, features=False)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_counted_cpds_equal_pgmpys_dirichlet_estimate(seed):
+    """GraspNetwork.estimate against pgmpy's DiscreteBayesianEstimator on random records with
+    missing values and a pseudo-count table with structural zeros."""
+    pd = pytest.importorskip("pandas")
+    from pgmpy.models import DiscreteBayesianNetwork
+    from pgmpy.parameter_estimator import DiscreteBayesianEstimator
+
+    from cogskills.tasks.scene._grasp_network import GraspNetwork
+
+    rng = np.random.default_rng(seed)
+    states = {"A": ["p", "q"], "X": ["no", "yes"], "G": ["top", "front", "lateral"], "F": ["b0", "b1", "none"]}
+    parents = {"A": [], "F": ["A"], "X": ["F"], "G": ["X", "A"]}
+    rows = []
+    for _ in range(60):
+        r = {v: str(rng.choice(s)) for v, s in states.items()}
+        if rng.random() < 0.2:
+            r["X"] = None  # a record that does not say
+        rows.append(r)
+    table = rng.uniform(0.0, 1.0, (3, 4))
+    table[0, 0] = 0.0  # a state the structure rules out
+    pseudo = {"A": 0.5, "X": 0.5, "F": 0.5, "G": table}
+    ours = GraspNetwork.estimate(rows, states, parents, {}, (), pseudo)
+    model = DiscreteBayesianNetwork([(p, v) for v in states for p in parents[v]])
+    data = pd.DataFrame([[r[v] for v in states] for r in rows], columns=list(states), dtype=object)
+    data = data.where(data.notna(), np.nan)
+    est = DiscreteBayesianEstimator(prior_type="dirichlet", pseudo_counts=pseudo, state_names=states).fit(model, data)
+    for cpd in est.parameters_:
+        t = ours.cpds[cpd.variable]
+        assert t.parents == tuple(cpd.variables[1:])
+        np.testing.assert_allclose(t.values, cpd.get_values(), rtol=0, atol=1e-12, err_msg=cpd.variable)

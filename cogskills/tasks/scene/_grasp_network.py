@@ -17,7 +17,8 @@ Every CPD is the Dirichlet (Bayesian) estimate
 
 with :math:`n_{xu}` the records with the node in state :math:`x` and its
 parents in configuration :math:`u` and :math:`\alpha` the pseudo count of
-every cell (pgmpy's ``DiscreteBayesianEstimator(prior_type="dirichlet")``);
+every cell (the estimate of pgmpy's ``DiscreteBayesianEstimator(prior_type="dirichlet")``,
+counted with NumPy; a test checks the two agree);
 a record missing a node or a parent (``NaN``: a grasp whose admissibility the
 record does not say) counts for none of that node's cells.
 
@@ -232,27 +233,24 @@ class GraspNetwork:
         """CPDs by pgmpy's Dirichlet estimate from ``rows`` (node -> state, None: missing) with
         ``pseudo_counts`` per node (one count for every cell, or a table over the node's states and
         its parents' configurations in sorted order)."""
-        import pandas as pd  # type: ignore[import-untyped]
-        from pgmpy.models import DiscreteBayesianNetwork
-        from pgmpy.parameter_estimator import DiscreteBayesianEstimator
-
-        nodes = list(states)
-        model = DiscreteBayesianNetwork([(p, v) for v in nodes for p in parents.get(v, ())])
-        model.add_nodes_from(nodes)
-        data = pd.DataFrame([[r.get(v) for v in nodes] for r in rows], columns=nodes, dtype=object)
-        data = data.where(data.notna(), np.nan)
-        est = DiscreteBayesianEstimator(
-            prior_type="dirichlet",
-            pseudo_counts=dict(pseudo_counts),
-            state_names={v: list(s) for v, s in states.items()},
-        ).fit(model, data)
+        # the Dirichlet estimate pgmpy's DiscreteBayesianEstimator makes (its parents sorted, a row
+        # missing the node or a parent left out of that node's counts), counted with NumPy: the
+        # project reads no DataFrame
         tables = {}
-        for cpd in est.parameters_:
-            v = cpd.variable
-            ps = tuple(cpd.variables[1:])
-            sn = cpd.state_names
-            vals = np.asarray(cpd.get_values(), float)
-            tables[v] = CPDTable(v, tuple(sn[v]), ps, tuple(tuple(sn[p]) for p in ps), vals)
+        for v, sv in states.items():
+            ps = tuple(sorted(parents.get(v, ())))
+            pstates = tuple(tuple(states[p]) for p in ps)
+            col = {st: k for k, st in enumerate(itertools.product(*pstates))}
+            row = {st: k for k, st in enumerate(sv)}
+            counts = np.zeros((len(sv), len(col)))
+            for r in rows:
+                x, cfg = r.get(v), tuple(r.get(p) for p in ps)
+                if x is not None and all(c is not None for c in cfg):
+                    counts[row[x], col[cfg]] += 1.0
+            counts += np.asarray(pseudo_counts[v], float)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                vals = counts / counts.sum(axis=0, keepdims=True)
+            tables[v] = CPDTable(v, tuple(sv), ps, pstates, vals)
         return cls(tables, cuts, features)
 
     # --------------------------------------------------------------- inference
