@@ -242,11 +242,11 @@ class GraspNetwork:
             pstates = tuple(tuple(states[p]) for p in ps)
             col = {st: k for k, st in enumerate(itertools.product(*pstates))}
             row = {st: k for k, st in enumerate(sv)}
-            counts = np.zeros((len(sv), len(col)))
+            counts: NDArray[np.float64] = np.zeros((len(sv), len(col)))
             for r in rows:
-                x, cfg = r.get(v), tuple(r.get(p) for p in ps)
+                x, cfg = r.get(v), [r.get(p) for p in ps]
                 if x is not None and all(c is not None for c in cfg):
-                    counts[row[x], col[cfg]] += 1.0
+                    counts[row[x], col[tuple(str(c) for c in cfg)]] += 1.0
             counts += np.asarray(pseudo_counts[v], float)
             with np.errstate(invalid="ignore", divide="ignore"):
                 vals = counts / counts.sum(axis=0, keepdims=True)
