@@ -311,8 +311,12 @@ class Executor:
         return obs
 
     def _start_gate(self, obs: Observation) -> Observation:
-        """Before the chain starts: the object and the grasp from the robot's own sensing."""
-        if self.context_mode == "given":
+        """Before the chain starts: the object and the grasp from the robot's own sensing.
+
+        A given context needs no look, except by a skill that decides its own: it still has to
+        find what the operator named (an open scene's survey and search), and says so here.
+        """
+        if self.context_mode == "given" and self._skill_decides is None:
             self.inference.commit(self.task.object, obs.time)
             return obs
         self._sensed = obs
@@ -493,10 +497,10 @@ class Executor:
         self.log.meta["regime"] = None if obs.current is None else [float(v) for v in obs.current]
         self.target.update(obs)
         # a skill that decides its own context finds its target in the gate (an open scene's
-        # survey and search: the goal may be out of view at the start), so the target filter
-        # starts afresh on what it decided and the first detection is awaited after the gate;
-        # otherwise before, since the gate reads the target
-        finds_target = self._skill_decides is not None and self.context_mode != "given"
+        # survey and search: the goal may be out of view at the start), given context or not,
+        # so the target filter starts afresh on what it decided and the first detection is
+        # awaited after the gate; otherwise before, since the gate reads the target
+        finds_target = self._skill_decides is not None
         if not finds_target:
             obs = self._acquire(obs)
         run.t_last = obs.time

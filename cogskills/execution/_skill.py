@@ -261,7 +261,12 @@ class SkillBase:
         return {}
 
     def decide_context(self, ctx: SkillContext) -> tuple[str, str, Mapping[str, float]] | None:
-        """The skill's own object, grasp and grasp posterior (None: the network decides)."""
+        """The skill's own object, grasp and grasp posterior (None: the network decides).
+
+        The executor's start gate asks it each tick until it returns them.  A skill that has
+        its own also in a given context (the operator named the object and the grasp,
+        ``ctx.task``) returns those once it has found its target there.
+        """
         return None
 
     def gate_velocity(self, ctx: SkillContext) -> NDArray[np.float64] | None:

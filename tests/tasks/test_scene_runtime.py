@@ -210,11 +210,13 @@ class _Unseen:
         return self._shown(self.inner.advance(duration))
 
 
+@pytest.mark.parametrize("given", [False, True], ids=["inferred", "given context"])
 @pytest.mark.parametrize("decoy", [None, (6.0, 0.0, -0.4)], ids=["nothing in view", "another track first"])
-def test_a_skill_that_decides_its_context_finds_its_target_in_the_gate(decoy):
+def test_a_skill_that_decides_its_context_finds_its_target_in_the_gate(decoy, given):
     """The goal out of view for longer than ``target_lost_time`` (or another track shown first,
     beyond the workspace radius) does not end the run: the first detection is awaited after the
-    gate, on a target filter started afresh on what the skill decided."""
+    gate, on a target filter started afresh on what the skill decided.  With the context given
+    (the object and the grasp named) the skill still finds its target in the gate."""
     from cogskills import tasks
     from cogskills.execution import canonical_pick_demo
     from cogskills.labels import PHASES
@@ -229,8 +231,11 @@ def test_a_skill_that_decides_its_context_finds_its_target_in_the_gate(decoy):
     base = tasks.get("pick-up").build(cfg)
     robot = _Unseen(KinematicRobot(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0)), decoy)
 
+    asked = []
+
     class Deciding(type(base)):
         def decide_context(self, ctx):
+            asked.append((ctx.task.object, ctx.task.grasp))
             if ctx.obs.time < 5.0:  # searching: the goal is not in view yet
                 return None
             robot.decided = True
@@ -241,8 +246,11 @@ def test_a_skill_that_decides_its_context_finds_its_target_in_the_gate(decoy):
             parts = [d.phase_slice(phase) for d in demos]
             gmm = GMMSkill(2, inputs=("s",), outputs=("distance", "rel_x", "rel_y", "rel_z"), random_state=0)
             memory.store(gmm.fit(parts), ("pick-up", "box", "top", phase))
-        res = Executor(robot, memory, action="pick-up", config=cfg, skill=Deciding(cfg)).run()
+        named = {"object": "box", "grasp": "top"} if given else {}
+        res = Executor(robot, memory, action="pick-up", config=cfg, skill=Deciding(cfg), **named).run()
     assert res.completed, res.reason
+    assert len(asked) > 10 and set(asked) == {("box", "top") if given else ("", "")}
+    assert res.log.outcome["context"]["mode"] == ("given" if given else "inferred")
 
 
 def test_the_gate_sends_the_skills_set_point_and_a_fault_there_ends_at_zero():

@@ -30,8 +30,8 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
 The run log gets events ``"scene survey"`` (every confirmed track, its kind and
 posterior), ``"scene decision"`` (the acted track, the grasp and its posterior),
 ``"stance"`` (the stance and its way-points) and ``"stance reached"``.  In a given
-context (the object and grasp named by the operator) the survey runs at the start of
-the approach instead of the gate.
+context (the object and grasp named by the operator) the survey and the search run in
+the gate as well, and the named grasp is taken.
 """
 
 from __future__ import annotations
@@ -155,11 +155,17 @@ class SceneSkill(SkillBase):
         return {"skill": "scene"}
 
     def decide_context(self, ctx: SkillContext) -> tuple[str, str, Mapping[str, float]] | None:
-        """The survey and the grasp decision (the start gate); None while the goal is not found."""
+        """The survey and the grasp decision (the start gate); None while the goal is not found.
+
+        In a given context (``ctx.task`` names the object and the grasp) the survey and the
+        search still find the goal track, and the named grasp is taken."""
         track = self._survey(ctx)
         if track is None:
             self._search_tick(ctx)
             return None
+        if ctx.task.object and ctx.task.grasp:  # given: the operator named the grasp
+            self._decided(ctx, ctx.task.grasp, {ctx.task.grasp: 1.0}, given=True)
+            return ctx.task.object, ctx.task.grasp, {ctx.task.grasp: 1.0}
         action, obj = ctx.task.action, self.runtime.goal_object
         self.features = self._scene_features(ctx, track)
         post = {k: float(v) for k, v in self.models.decider.posterior(action, obj, self.features or None).items()}
