@@ -675,14 +675,19 @@ class MujocoClient:
     def getContactPoints(
         self, bodyA: int = -1, bodyB: int = -1, linkIndexA: int = -2, linkIndexB: int = -2
     ) -> list[tuple[Any, ...]]:
-        """Contacts of the last step between robot ``bodyA`` (link ``linkIndexA``, -2 any) and ``bodyB``."""
+        """Contacts of the last step between robot ``bodyA`` (link ``linkIndexA``, -2 any) and ``bodyB``.
+
+        PyBullet's tuple: the contact's position (on A and on B alike), its normal on B pointing
+        toward A, and its distance (negative: penetration), m; the normal force is not reported (0).
+        """
         d = self.data
         out: list[tuple[Any, ...]] = []
         if d.ncon == 0:
             return out
         contacts = d.contact
         geoms = contacts.geom[: d.ncon]
-        for first, second, sign in ((0, 1, 1.0), (1, 0, -1.0)):
+        # MuJoCo's contact normal points from geom1 to geom2; PyBullet's is on B, pointing toward A
+        for first, second, sign in ((0, 1, -1.0), (1, 0, 1.0)):
             a, b = self._geom_owner[geoms[:, first]], self._geom_owner[geoms[:, second]]
             keep = np.ones(len(geoms), dtype=bool)
             for col, own, want in ((0, a, bodyA), (0, b, bodyB), (1, a, linkIndexA), (1, b, linkIndexB)):
