@@ -11,6 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from cogskills.data import Demonstration
+from cogskills.skills import gmr_predict
 from cogskills.tasks.scene import StanceModel, demo_flight, demo_frame, from_goal_frame, to_goal_frame
 from cogskills.validation import ValidationError
 
@@ -129,6 +130,19 @@ def test_reference_is_the_blend_plus_gmr_of_the_cell_mixture(model):
     rho = peer.predict(np.array([0]), s[:, None])
     rho -= rho[0] + w * (rho[-1] - rho[0])
     np.testing.assert_allclose(p.reference(s) - blend, rho, atol=1e-8)
+
+
+def test_cell_mean_is_gmr_predict_to_the_last_bit(model):
+    # the cell keeps its regression terms; every query must give what re-deriving them gives
+    cell = model.cells_[("pick-up", "box", "lateral")]
+    rng = np.random.default_rng(11)
+    queries = [np.array([0.0, 1.0]), np.array([0.3]), rng.uniform(0.0, 1.0, 7), np.array([-0.2, 1.3])]
+    for s in queries + [np.array([v]) for v in rng.uniform(-1e-4, 1.0 + 1e-4, 40)]:
+        want = gmr_predict(cell.priors, cell.means, cell.covariances, [0], [1, 2, 3, 4], s[:, None])
+        np.testing.assert_array_equal(cell.mean(s), want)
+    np.testing.assert_array_equal(
+        cell.ends, gmr_predict(cell.priors, cell.means, cell.covariances, [0], [1, 2, 3, 4], [[0.0], [1.0]])
+    )
 
 
 def test_candidates_cover_the_symmetric_headings_and_sides(model):

@@ -60,6 +60,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -67,7 +68,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cogskills.data import Demonstration
 from cogskills.geometry import wrap_angle
-from cogskills.skills import GMMSkill, gmr_predict
+from cogskills.skills import GMMSkill
 from cogskills.validation import ValidationError, check_array
 
 __all__ = [
@@ -85,6 +86,8 @@ SYMMETRY: Mapping[str, int] = {"box": 2, "stone": 2, "vessel": 8}
 #: the vehicle has settled at its stance when it stays this close (m, rad) to where the arm starts
 _SETTLED = (0.08, 0.08)
 _POSE = ("x", "y", "z", "yaw")
+#: the jitter a singular input block of a cell's mixture gets (gmr_predict's default)
+_GMR_JITTER = 1e-6
 
 
 # ------------------------------------------------------------------ frames
@@ -218,10 +221,22 @@ class _Cell:
     duration: float
     n_demos: int
 
+    @cached_property
+    def _gmr(self) -> GMMSkill:
+        """The mixture conditioned on its progress column once (the regression terms kept):
+        the same terms and queries as :func:`~cogskills.skills.gmr_predict`, so the same means."""
+        return GMMSkill.from_parameters(self.priors, self.means, self.covariances, ["s"], _POSE, reg_covar=_GMR_JITTER)
+
+    @cached_property
+    def ends(self) -> NDArray[np.float64]:
+        """The mean at progress 0 and 1 ``(2, 4)``, read-only."""
+        out = self.mean(np.array([0.0, 1.0]))
+        out.setflags(write=False)
+        return out
+
     def mean(self, s: NDArray[np.float64]) -> NDArray[np.float64]:
-        out: NDArray[np.float64] = np.asarray(
-            gmr_predict(self.priors, self.means, self.covariances, [0], [1, 2, 3, 4], s[:, None]), float
-        )
+        """The mixture's mean ``(m, 4)`` at progress ``s (m,)``."""
+        out: NDArray[np.float64] = np.asarray(self._gmr.predict(s[:, None]), float)
         return out
 
 
@@ -269,7 +284,7 @@ class StancePath:
         lo, hi = np.clip(s - h, 0, 1), np.clip(s + h, 0, 1)
         r, dr = cell.mean(s), (cell.mean(hi) - cell.mean(lo)) / (hi - lo)[:, None]
         w, dw = _blend(s)
-        r0, r1 = cell.mean(np.array([0.0, 1.0]))
+        r0, r1 = cell.ends
         r, dr = r - r0 - w[:, None] * (r1 - r0), dr - dw[:, None] * (r1 - r0)  # zero at both ends
         if self.start is None:
             p0 = cell.start
