@@ -226,7 +226,7 @@ class TrackClassifier:
         -------
         self
         """
-        for attr in ("sizes_", "dim_"):
+        for attr in ("sizes_", "dim_", "_marginal_cache"):
             self.__dict__.pop(attr, None)
         if isinstance(features, (list, tuple)) and features and isinstance(features[0], Mapping):
             first = features[0]
@@ -289,7 +289,8 @@ class TrackClassifier:
         """:math:`\\log p(x \\mid k)` per kind, shape (n, K) (a single vector: (1, K)).
 
         NaN features are marginalised; a vector with none finite gives zeros (no evidence).
-        O(c d³ + n c d²) per pattern of missing features (c components, d features).
+        O(n c d²), and O(c d³) the first time a pattern of missing features is met (c components,
+        d features: its marginals are factored once and kept).
         """
         self._check_fitted()
         x = self._matrix(features)
@@ -304,15 +305,28 @@ class TrackClassifier:
             if not m.any():
                 continue
             rows = np.all(finite == m, axis=1)
+            xm = x[np.ix_(rows, m)]
             comp = np.stack(
-                [
-                    math.log(w) + _log_gauss(x[np.ix_(rows, m)], mu[m], cov[np.ix_(m, m)])
-                    for w, mu, cov in zip(self.weights_, self.means_, self.covariances_)
-                ],
+                [log_w + _log_gauss(xm, mu, chol, half) for log_w, mu, chol, half in self._marginals(pat, m)],
                 axis=1,
             )  # (r, c)
             for k in range(len(self.kinds)):
                 out[rows, k] = logsumexp(comp[:, kind_idx == k], axis=1)
+        return out
+
+    def _marginals(self, pattern: tuple[bool, ...], m: NDArray[np.bool_]) -> list[tuple[float, Any, Any, Any]]:
+        """Per component, its log-weight, mean, Cholesky factor and half log-determinant over
+        the features ``m`` present (the pattern's key): factored once per pattern and kept."""
+        cache: dict[tuple[bool, ...], list[tuple[float, Any, Any, Any]]] = self.__dict__.setdefault(
+            "_marginal_cache", {}
+        )
+        out = cache.get(pattern)
+        if out is None:
+            out = []
+            for w, mu, cov in zip(self.weights_, self.means_, self.covariances_):
+                chol = np.linalg.cholesky(cov[np.ix_(m, m)])
+                out.append((math.log(w), mu[m], chol, np.log(np.diag(chol)).sum()))
+            cache[pattern] = out
         return out
 
     def history_log_likelihood(self, features: Any) -> NDArray[np.float64]:
@@ -400,11 +414,11 @@ class TrackClassifier:
         return clf
 
 
-def _log_gauss(x: NDArray[np.float64], mu: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.float64]:
-    """:math:`\\log \\mathcal N(x_i; \\mu, \\Sigma)` of the rows of ``x (r, d)``, by Cholesky.  O(d³ + r d²)."""
-    chol = np.linalg.cholesky(cov)
+def _log_gauss(x: NDArray[np.float64], mu: NDArray[np.float64], chol: Any, half_logdet: Any) -> NDArray[np.float64]:
+    """:math:`\\log \\mathcal N(x_i; \\mu, \\Sigma)` of the rows of ``x (r, d)``, given the Cholesky
+    factor ``chol (d, d)`` of :math:`\\Sigma` and the sum of its diagonal's logarithms.  O(r d²)."""
     z = solve_triangular(chol, (x - mu).T, lower=True)
-    out: NDArray[np.float64] = -0.5 * np.sum(z * z, axis=0) - np.log(np.diag(chol)).sum() - 0.5 * len(mu) * _LOG_2PI
+    out: NDArray[np.float64] = -0.5 * np.sum(z * z, axis=0) - half_logdet - 0.5 * len(mu) * _LOG_2PI
     return out
 
 
@@ -438,7 +452,7 @@ class TrackKindBelief:
         self._sums: dict[int, tuple[NDArray[np.float64], int]] = {}
 
     def update(self, track_id: int, features: Mapping[str, Any] | NDArray[np.float64]) -> dict[str, float]:
-        """Fold one feature vector of track ``track_id`` in; its posterior.  O(c d³)."""
+        """Fold one feature vector of track ``track_id`` in; its posterior.  O(c d²)."""
         ll = self.classifier.kind_log_likelihoods(self.classifier.vector(features)[None, :])[0]
         s, m = self._sums.get(int(track_id), (np.zeros(len(ll)), 0))
         self._sums[int(track_id)] = (s + ll, m + (1 if np.any(ll) else 0))

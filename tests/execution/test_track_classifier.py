@@ -94,6 +94,43 @@ def test_the_posterior_is_bayes_rule_over_the_gaussian_mixture_and_marginalises_
     assert np.allclose(list(clf.posterior(np.array([np.nan, np.nan])).values()), [0.4, 0.3, 0.2, 0.1])
 
 
+def _unkept_log_lik(clf: TrackClassifier, v: np.ndarray) -> np.ndarray:
+    """log p(v | kind) with every marginal factored afresh (the classifier's own arithmetic)."""
+    from scipy.linalg import solve_triangular
+
+    m = np.isfinite(v)
+    comp = []
+    for w, mu, cov in zip(clf.weights_, clf.means_, clf.covariances_):
+        chol = np.linalg.cholesky(cov[np.ix_(m, m)])
+        z = solve_triangular(chol, (v[m][None, :] - mu[m]).T, lower=True)
+        comp.append(
+            math.log(w)
+            + (-0.5 * np.sum(z * z, axis=0) - np.log(np.diag(chol)).sum() - 0.5 * m.sum() * math.log(2 * math.pi))
+        )
+    c = np.stack(comp, axis=1)
+    kind = np.array([TRACK_KINDS.index(k) for k in clf.kind_of_])
+    return np.array([logsumexp(c[:, kind == k], axis=1)[0] for k in range(len(TRACK_KINDS))])
+
+
+def test_the_kept_marginal_factors_give_the_same_log_likelihoods_to_the_last_bit():
+    x, y = _sample(5)
+    clf = TrackClassifier(reg=1e-4).fit(x, y)
+    rng = np.random.default_rng(6)
+    probes = rng.normal([-2.3, -1.7], 0.8, (60, 2))
+    probes[rng.random(60) < 0.3, 0] = np.nan
+    probes[rng.random(60) < 0.3, 1] = np.nan
+    for v in np.vstack([probes, probes]):  # the second pass reads the kept factors
+        got = clf.kind_log_likelihoods(v)[0]
+        want = _unkept_log_lik(clf, v) if np.isfinite(v).any() else np.zeros(len(TRACK_KINDS))
+        np.testing.assert_array_equal(got, want)
+    # a refit forgets the factors of the former fit
+    x2, y2 = _sample(7, scale=0.5)
+    clf.fit(x2 + 0.3, y2)
+    for v in probes[:10]:
+        if np.isfinite(v).any():
+            np.testing.assert_array_equal(clf.kind_log_likelihoods(v)[0], _unkept_log_lik(clf, v))
+
+
 def test_held_out_accuracy_is_that_of_the_bayes_classifier_with_the_true_parameters():
     x, y = _sample(3)
     clf = TrackClassifier().fit(x, y)

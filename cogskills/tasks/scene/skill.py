@@ -138,6 +138,7 @@ class SceneSkill(SkillBase):
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
         self._turned: SkillContext | None = None
+        self._last_reference: tuple[tuple[Any, ...], NDArray[np.float64], NDArray[np.float64]] | None = None
         self.search = SceneSearch(self.scene)
 
     # ------------------------------------------------------------ the skill protocol
@@ -466,7 +467,18 @@ class SceneSkill(SkillBase):
         """The flight's reference pose (4,) and its derivative per unit progress (4,): the learned
         path with the stance's correction (:meth:`_bent`), lifted to the transit floor while it
         is farther than ``descent_radius`` from the stance (:meth:`_lifted`; its height's
-        derivative by central differences)."""
+        derivative by central differences).  A tick asks twice for the same progress (before
+        and after it advances): the last answer is kept while its inputs stay the same."""
+        key = (s, self.path, self.floor, self.correction.tobytes(), self.stance.tobytes())
+        last = self._last_reference
+        if last is not None and last[0][0] == key[0] and last[0][1] is key[1] and last[0][2:] == key[2:]:
+            return last[1].copy(), last[2].copy()
+        ref, vel = self._reference_at(s)
+        self._last_reference = (key, ref.copy(), vel.copy())
+        return ref, vel
+
+    def _reference_at(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`_reference` computed afresh."""
         ref, vel = self._bent(s)
         if self.floor is None:
             return ref, vel
