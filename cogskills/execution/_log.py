@@ -313,8 +313,16 @@ class RunLog:
         return sum(1 if r.ndim == 1 else len(r) for r in self._rows["t"])
 
     def arrays(self) -> dict[str, NDArray[np.float64]]:
-        """Channel name to ``(n_ticks, width)`` array."""
-        return {k: (np.vstack(v) if v else np.zeros((0, CHANNELS[k]))) for k, v in self._rows.items()}
+        """Channel name to ``(n_ticks, width)`` array (each a copy of its own)."""
+        out = {}
+        for k, v in self._rows.items():
+            if not v:
+                out[k] = np.zeros((0, CHANNELS[k]))
+                continue
+            if len(v) > 1 or v[0].ndim == 1:  # kept as one block: a later call copies it
+                self._rows[k] = v = [np.vstack(v)]
+            out[k] = v[0].copy()
+        return out
 
     def _parts(self) -> dict[str, NDArray[np.float64]] | None:
         """Every tick's parts (name to (n, 8)); derived for a log without ``part_*`` channels."""

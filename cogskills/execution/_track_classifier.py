@@ -226,7 +226,7 @@ class TrackClassifier:
         -------
         self
         """
-        for attr in ("sizes_", "dim_", "_marginal_cache"):
+        for attr in ("sizes_", "dim_", "_marginal_cache", "_members"):
             self.__dict__.pop(attr, None)
         if isinstance(features, (list, tuple)) and features and isinstance(features[0], Mapping):
             first = features[0]
@@ -297,7 +297,7 @@ class TrackClassifier:
         if x.shape[1] != self.dim_:
             raise ValidationError(f"features must have {self.dim_} columns ({self.features}), got {x.shape[1]}")
         out = np.zeros((len(x), len(self.kinds)))
-        kind_idx = np.array([self.kinds.index(k) for k in self.kind_of_])
+        members = self._kind_members()
         finite = np.isfinite(x)
         patterns = {tuple(m) for m in finite.tolist()}
         for pat in patterns:  # the rows missing the same features share one marginal per component
@@ -310,9 +310,22 @@ class TrackClassifier:
                 [log_w + _log_gauss(xm, mu, chol, half) for log_w, mu, chol, half in self._marginals(pat, m)],
                 axis=1,
             )  # (r, c)
-            for k in range(len(self.kinds)):
-                out[rows, k] = logsumexp(comp[:, kind_idx == k], axis=1)
+            # every kind's components side by side, a kind with fewer padded by -inf (exp 0: adds
+            # nothing to its sum), so one logsumexp gives every kind's mixture
+            padded = np.concatenate([comp, np.full((len(comp), 1), -np.inf)], axis=1)[:, members]  # (r, K, c_max)
+            out[rows] = logsumexp(padded, axis=2)
         return out
+
+    def _kind_members(self) -> NDArray[np.intp]:
+        """Per kind its components' indices ``(K, c_max)``, padded with ``c`` (no component)."""
+        members = self.__dict__.get("_members")
+        if members is None:
+            c = len(self.kind_of_)
+            per = [[j for j, kk in enumerate(self.kind_of_) if kk == k] for k in self.kinds]
+            width = max(len(v) for v in per)
+            members = np.array([v + [c] * (width - len(v)) for v in per], dtype=np.intp)
+            self.__dict__["_members"] = members
+        return members
 
     def _marginals(self, pattern: tuple[bool, ...], m: NDArray[np.bool_]) -> list[tuple[float, Any, Any, Any]]:
         """Per component, its log-weight, mean, Cholesky factor and half log-determinant over

@@ -87,6 +87,23 @@ def test_a_phase_at_rest_has_no_fractions():
     assert command_split_table([{"task": "valve", "command_split": {"manipulation": split}}]) == {}
 
 
+def test_the_arrays_hold_every_tick_before_and_after_a_read_and_are_the_callers_own():
+    log = RunLog()
+    for k in range(3):
+        log.tick(t=0.1 * k, phase=0, cmd_vehicle=[k, 0.0, 0.0, 0.0])
+    first = log.arrays()
+    assert first["t"][:, 0].tolist() == [0.0, 0.1, 0.2] and first["cmd_vehicle"].shape == (3, 4)
+    first["cmd_vehicle"][:] = 9.0  # the caller's copy: the log keeps its values
+    log.tick(t=0.3, phase=1, cmd_vehicle=[3.0, 0.0, 0.0, 0.0])
+    again = log.arrays()
+    assert again["cmd_vehicle"][:, 0].tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert again["phase"][:, 0].tolist() == [0.0, 0.0, 0.0, 1.0] and len(log) == 4
+    assert log.arrays()["t"][:, 0].tolist() == again["t"][:, 0].tolist()
+    one = RunLog()
+    one.tick(t=0.0, phase=0)
+    assert one.arrays()["t"].shape == (1, 1) and np.isnan(one.arrays()["cmd_ee"]).all()
+
+
 def test_a_log_without_parts_is_split_from_its_model_channels():
     """A schema-1 log: the split from the model set-points and the rest; the share as it logged it."""
     log = RunLog()
