@@ -18,6 +18,11 @@ Measures, in PyBullet DIRECT mode on one core:
   push), median over the attempts of both actions; per action in
   ``scene_realtime_factor_by_action``.  A scene whose teacher's rule admits no
   grasp is skipped and the next seed taken (``seeds["scene_skipped"]``);
+* ``robot_scene_realtime_factor`` (and ``_cpu``, ``_cpu_by_action``): with
+  ``--scene-memory`` (a scene memory the scene campaign built), the robot's own
+  episodes in the same scenes (survey, decision, flight, arm: the executor driving
+  the scene skill, context inferred), from the world ready to the result; None
+  without it;
 * side by side, the floor of the same worlds: ``physics_only`` real-time
   factors (PyBullet stepping the same scene with no controller, sensors or
   task logic; each measured open scene stepped afresh, median), so the cost of
@@ -116,14 +121,37 @@ def _scene_episode(seed: int, action: str) -> tuple[float, float, float] | None:
     return sim, wall, cpu
 
 
+def _robot_scene_episode(seed: int, action: str, memory: str) -> tuple[float, float, float] | None:
+    """(simulated s, wall s, cpu s) of the robot's own open-scene episode against the scene
+    memory at ``memory`` (the campaign's episode, context inferred, no run log saved), timed
+    from the world being ready to the episode's result; None when the episode failed with an
+    error (not the robot's failure: that is timed)."""
+    from missions.campaigns import run_episode
+
+    ready: dict[str, Any] = {}
+
+    def start(scene: Any) -> None:
+        ready.update(scene=scene, t0=scene.robot.time, w0=time.perf_counter(), c0=time.process_time())
+
+    spec = {"task": "scene", "action": action, "seed": seed, "world_seed": seed, "level": "none"}
+    out = run_episode({**spec, "context": "inferred"}, memory, perturb=start)
+    wall, cpu = time.perf_counter() - ready.get("w0", 0.0), time.process_time() - ready.get("c0", 0.0)
+    if out.get("error") or "scene" not in ready:
+        print(f"warning: the robot's scene episode {action} {seed} failed: {out.get('error')}", file=sys.stderr)
+        return None
+    return ready["scene"].robot.time - ready["t0"], wall, cpu
+
+
 def scene_realtime_factor(
-    first: int, repeats: int, candidates: int = 30, floor_seconds: float = 20.0
+    first: int, repeats: int, candidates: int = 30, floor_seconds: float = 20.0, memory: str | None = None
 ) -> dict[str, Any]:
     """Real-time factors of the open scenes' teacher attempts, beside the scenes' physics-only floor.
 
     Per action (pick-up, push) the first ``repeats`` seeds from ``first`` on (at most
     ``candidates`` tried) whose teacher's rule admits a grasp; each such scene is also
-    stepped ``floor_seconds`` with no controller, sensors or task logic (:func:`_physics_only`).
+    stepped ``floor_seconds`` with no controller, sensors or task logic (:func:`_physics_only`),
+    and with a scene ``memory`` (a ``sqlite:///`` URL, its scene models beside it) the robot's
+    own episode runs in it too (:func:`_robot_scene_episode`).
 
     Returns
     -------
@@ -131,10 +159,12 @@ def scene_realtime_factor(
         ``realtime_factor`` / ``realtime_factor_cpu`` (median over every attempt, wall / CPU),
         ``by_action`` (median wall real-time factor per action), ``physics_only`` (median floor),
         ``overhead_ratio`` (floor over ``realtime_factor``), ``seeds`` and ``skipped`` per action,
-        ``None`` figures when no scene was measured.
+        ``robot`` (the robot's episodes: ``realtime_factor``, ``realtime_factor_cpu``,
+        ``by_action_cpu``; None without ``memory``), ``None`` figures when no scene was measured.
     """
     from scenarios.pick_scene import PickScene
 
+    robot: dict[str, list[tuple[float, float, float]]] = {}
     runs: list[tuple[float, float, float]] = []
     floors: list[float] = []
     by_action: dict[str, float | None] = {}
@@ -154,10 +184,21 @@ def scene_realtime_factor(
             seeds[action].append(seed)
             with PickScene(seed, action=action) as scene:
                 floors.append(_physics_only(scene.client, floor_seconds))
+            if memory is not None:
+                ep = _robot_scene_episode(seed, action, memory)
+                robot.setdefault(action, []).extend([] if ep is None else [ep])
         by_action[action] = _rtf(mine, 1)
         runs += mine
     rtf, floor = _rtf(runs, 1), (statistics.median(floors) if floors else None)
+    every = [r for v in robot.values() for r in v]
     return {
+        "robot": None
+        if memory is None
+        else {
+            "realtime_factor": _rtf(every, 1),
+            "realtime_factor_cpu": _rtf(every, 2),
+            "by_action_cpu": {a: _rtf(v, 2) for a, v in robot.items()},
+        },
         "realtime_factor": rtf,
         "realtime_factor_cpu": _rtf(runs, 2),
         "by_action": by_action,
@@ -199,6 +240,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument(
         "--in-sample", action="store_true", help="measure on a block already in the record (marked in_sample)"
     )
+    ap.add_argument(
+        "--scene-memory",
+        default=None,
+        help="a scene memory (sqlite:///FILE, its scene models beside it, as the scene campaign builds "
+        "it): the robot's own episodes in the measured open scenes are timed too",
+    )
     args = ap.parse_args(argv)
     if args.quick:
         args.repeats, args.attempts = 2, 3
@@ -238,7 +285,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     except ImportError:
         pass
 
-    scene = scene_realtime_factor(seeds["scene"], args.repeats)
+    scene = scene_realtime_factor(seeds["scene"], args.repeats, memory=args.scene_memory)
     for action, value in scene["by_action"].items():
         print(f"open scene, {action}: real-time factor {_fmt(value)}", flush=True)
     print(
@@ -246,6 +293,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         f"(CPU {_fmt(scene['realtime_factor_cpu'])}), physics only {_fmt(scene['physics_only'])}",
         flush=True,
     )
+    if scene["robot"] is not None:
+        print(
+            f"open scene, the robot's episodes: real-time factor {_fmt(scene['robot']['realtime_factor'])} "
+            f"(CPU {_fmt(scene['robot']['realtime_factor_cpu'])})",
+            flush=True,
+        )
 
     success = {}
     for level in ("none", "moderate", "high"):
@@ -272,6 +325,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         "scene_realtime_factor": scene["realtime_factor"],
         "scene_realtime_factor_cpu": scene["realtime_factor_cpu"],
         "scene_realtime_factor_by_action": scene["by_action"],
+        "robot_scene_realtime_factor": None if scene["robot"] is None else scene["robot"]["realtime_factor"],
+        "robot_scene_realtime_factor_cpu": None if scene["robot"] is None else scene["robot"]["realtime_factor_cpu"],
+        "robot_scene_realtime_factor_cpu_by_action": None
+        if scene["robot"] is None
+        else scene["robot"]["by_action_cpu"],
         "physics_only_realtime_factor": {
             "valve": floor_valve,
             "valve_mujoco": floor_valve_mj,

@@ -33,6 +33,7 @@ def test_scene_realtime_factor_beside_its_floor():
     assert out["realtime_factor_cpu"] > 0.5
     # the controller, sensors and teacher cost time on top of PyBullet's stepping
     assert floor > rtf and out["overhead_ratio"] == pytest.approx(floor / rtf)
+    assert out["robot"] is None  # no scene memory: the robot's episodes are not run
 
 
 def test_scene_without_an_admissible_grasp_is_no_figure():
@@ -42,6 +43,19 @@ def test_scene_without_an_admissible_grasp_is_no_figure():
     assert out["seeds"] == {"pick-up": [], "push": []} and out["skipped"] == {"pick-up": [4], "push": [4]}
     assert out["realtime_factor"] is None and out["physics_only"] is None and out["overhead_ratio"] is None
     assert out["by_action"] == {"pick-up": None, "push": None}
+
+
+@pytest.mark.slow
+def test_the_robots_own_scene_episode_is_timed_from_the_world_ready(tmp_path):
+    from missions.campaigns import build_scene_memory
+    from scenarios.expert_scene import record_scene
+
+    url = f"sqlite:///{tmp_path / 'scene.db'}"
+    build_scene_memory(url, record_scene("pick-up", 4, seed=600, objects=1))
+    sim, wall, cpu = _bench()._robot_scene_episode(3, "pick-up", url)
+    # the survey alone looks for seconds; the episode ends within the scene's time limit
+    assert 5.0 < sim <= 130.0 and wall > 0.0 and cpu > 0.0
+    assert _bench()._robot_scene_episode(3, "pick-up", f"sqlite:///{tmp_path / 'none.db'}") is None
 
 
 @pytest.mark.slow
@@ -56,4 +70,5 @@ def test_quick_run_prints_the_scene_in_its_last_json_line(tmp_path, capsys, monk
     assert len(out["seeds"]["scene"]["pick-up"]) == 2 and len(out["seeds"]["scene"]["push"]) == 2
     assert all(730 <= s < 760 for a in ("pick-up", "push") for s in out["seeds"]["scene"][a])
     assert out["overhead_ratio"]["scene"] > 1
+    assert out["robot_scene_realtime_factor"] is None and out["robot_scene_realtime_factor_cpu"] is None
     assert not (tmp_path / "blocks.json").exists()  # a development run is not recorded
