@@ -277,6 +277,18 @@ class StancePath:
     n_demos: int
     _cell: _Cell
 
+    @cached_property
+    def _start_rel(self) -> NDArray[np.float64]:
+        """The start the reference blends in from ``(4,)``, goal frame, its yaw the turn nearest
+        the cell's stance; read-only."""
+        cell = self._cell
+        if self.start is None:
+            return cell.start
+        p0 = to_goal_frame(self.start, self.frame, self.side)
+        p0[3] = cell.stance[3] + float(wrap_angle(p0[3] - cell.stance[3]))
+        p0.setflags(write=False)
+        return p0
+
     def _rel(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Goal-frame reference (m, 4) and its derivative per unit progress (m, 4)."""
         h = 1e-4
@@ -286,11 +298,7 @@ class StancePath:
         w, dw = _blend(s)
         r0, r1 = cell.ends
         r, dr = r - r0 - w[:, None] * (r1 - r0), dr - dw[:, None] * (r1 - r0)  # zero at both ends
-        if self.start is None:
-            p0 = cell.start
-        else:
-            p0 = to_goal_frame(self.start, self.frame, self.side)
-            p0[3] = cell.stance[3] + float(wrap_angle(p0[3] - cell.stance[3]))
+        p0 = self._start_rel
         span = cell.stance - p0
         return p0 + w[:, None] * span + r, dw[:, None] * span + dr
 
