@@ -11,6 +11,8 @@ In order, on one read transaction (one snapshot):
   a note says so);
 * every row's columns decode and have their types; no orphan rows; every
   stored JSON value is finite;
+* every outcome row has its three labels as text and its verdict as a
+  boolean;
 * every array's bytes match their stored SHA-256 and their ``.npy`` header
   matches their length; every demonstration has ``t`` of its sample count and
   ``x`` of its DoFs.
@@ -40,9 +42,11 @@ from ._npy import blob_sha256, npy_header
 from ._records import DEMO_COLS, SKILL_COLS, check_version, demo_fields, skill_record
 from ._rows import ADVICE, SALVAGE, as_list, json_value, reason, text_of
 from ._schema import (
+    LABEL,
     MEMORY_TABLES,
     DemoArrayRow,
     DemonstrationRow,
+    OutcomeRow,
     SchemaInfo,
     SkillArrayRow,
     SkillGroupRow,
@@ -136,7 +140,7 @@ def _problems(rep: CheckReport, url: str, doing: str) -> Iterator[None]:
 
 
 def run_checks(db: CheckTarget, batch: int = 200) -> CheckReport:
-    """Every check, in order: pages, demonstrations, skills (see the module docstring).
+    """Every check, in order: pages, demonstrations, skills, outcomes (see the module docstring).
 
     Parameters
     ----------
@@ -165,6 +169,8 @@ def run_checks(db: CheckTarget, batch: int = 200) -> CheckReport:
                     _check_demos(conn, rep, batch)
                 with _problems(rep, url, "check the skills of"):
                     _check_skills(conn, rep, batch)
+                with _problems(rep, url, "check the outcomes of"):
+                    _check_outcomes(conn, rep, batch)
     except _Stop:
         rep.notes.append("the check stopped at the first fault of the database; the rest was not read")
     except (sa.exc.DBAPIError, sqlite3.Error, UnicodeDecodeError) as exc:
@@ -472,6 +478,27 @@ def _check_skills(conn: Connection, rep: CheckReport, batch: int) -> None:
     bad_src = sorted({s_[1] for s_ in sources} - demo_ids)
     if bad_src:
         rep.problems.append(f"skill_sources name missing demonstrations {bad_src[:5]}")
+
+
+def _check_outcomes(conn: Connection, rep: CheckReport, batch: int) -> None:
+    """Every outcome row: three labels of text, a boolean verdict, reason and source as text."""
+    raw = [sa.type_coerce(OutcomeRow.success, sa.types.NullType()).label("success")]
+    cols = [OutcomeRow.id, OutcomeRow.action, OutcomeRow.object, OutcomeRow.grasp, *raw]
+    stmt = select(*cols, OutcomeRow.reason, OutcomeRow.source).order_by(OutcomeRow.id)
+    n = 0
+    for r in _Scan(conn, rep, "skill_outcomes", stmt, _count(conn, OutcomeRow), batch):
+        n += 1
+        where = f"skill_outcomes row {r.id}, column"
+        for name in ("action", "object", "grasp"):
+            value = getattr(r, name)
+            if not isinstance(value, str) or not value or len(value) > LABEL:
+                rep.problems.append(f"{where} {name} holds {value!r:.60}, not a label; delete the row")
+        if r.success not in (0, 1) or not isinstance(r.success, int):  # bool is an int
+            rep.problems.append(f"{where} success holds {r.success!r:.60}, not a boolean; delete the row")
+        for name in ("reason", "source"):
+            if not isinstance(getattr(r, name), str):
+                rep.problems.append(f"{where} {name} holds {getattr(r, name)!r:.60}, not text; delete the row")
+    rep.counts["skill_outcomes"] = n
 
 
 class _NoArrays:

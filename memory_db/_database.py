@@ -3,8 +3,8 @@
 Only arrays and JSON cross this layer; it knows nothing of model classes.
 The parts: :mod:`._url` (URLs), :mod:`._store` (the engines, faults, units of
 work, the quick check), :mod:`._ownership` and :mod:`._migrate` (whose
-database, its layout on open), :mod:`._demos` and :mod:`._skills` (the
-records), :mod:`._check` (the full check), :mod:`._backup` and
+database, its layout on open), :mod:`._demos`, :mod:`._skills` and
+:mod:`._outcomes` (the records), :mod:`._check` (the full check), :mod:`._backup` and
 :mod:`._stats`.
 
 Every statement is an SQLAlchemy construct with bound parameters (the only
@@ -45,7 +45,7 @@ from typing import Any
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from . import _demos, _skills
+from . import _demos, _outcomes, _skills
 from ._backup import backup as _backup
 from ._check import CheckReport, run_checks
 from ._errors import MemoryDBError
@@ -273,9 +273,32 @@ class Database:
         """``(name, kind, id)`` of every named skill, sorted by name."""
         return _skills.named_skills(self._store)
 
+    # -------------------------------------------------------------- outcomes
+    def insert_outcome(
+        self, action: str, object: str, grasp: str, success: bool, *, reason: str = "", source: str = "run"
+    ) -> int:
+        """Store one attempt of a skill at the cell ``(action, object, grasp)``; returns its row id.
+
+        One transaction; a label that is not 1 to 64 characters of text, a
+        ``success`` that is not a bool, or a ``reason``/``source`` that is not
+        text raises :class:`MemoryDBError` before anything is written.
+        """
+        return _outcomes.insert_outcome(self._store, action, object, grasp, success, reason, source)
+
+    def outcome_counts(self, action: str, object: str) -> dict[str, tuple[int, int]]:
+        """``{grasp: (successes, failures)}`` of the attempts at ``(action, object)``; {} when none.
+
+        One indexed, grouped select: O(log N + k) for k attempts at the pair.
+        """
+        return _outcomes.outcome_counts(self._store, action, object)
+
+    def outcome_cells(self) -> dict[tuple[str, str, str], tuple[int, int]]:
+        """``{(action, object, grasp): (successes, failures)}`` of every cell with an attempt."""
+        return _outcomes.outcome_cells(self._store)
+
     # ------------------------------------------------------------ inspection
     def stats(self) -> dict[str, Any]:
-        """Counts: demonstrations, samples, skills per kind, leaves, named models."""
+        """Counts: demonstrations, samples, skills per kind, leaves, named models, outcomes."""
         return _stats(self._store)
 
     def dump(self) -> dict[str, list[tuple[Any, ...]]]:

@@ -17,6 +17,9 @@ Tables
 ``skill_sources``    which demonstrations a skill was fitted from.
 ``skill_groups``     regime groups of a parametric skill (p-DMP): regime vector and
                      the demonstrations of each group.
+``skill_outcomes``   one row per attempt of a skill: its cell (action, object, grasp;
+                     composite index), the robot's own verdict (success), the run's
+                     outcome reason, a source, creation time.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from typing import Any
 
 from sqlalchemy import (
     JSON,
+    Boolean,
     CheckConstraint,
     DateTime,
     ForeignKey,
@@ -49,10 +53,11 @@ __all__ = [
     "SkillArrayRow",
     "SkillSourceRow",
     "SkillGroupRow",
+    "OutcomeRow",
 ]
 
 #: layout version of the tables; bump with every new Alembic revision
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 LABEL = 64
 
@@ -170,6 +175,22 @@ class SkillGroupRow(Base):
     regime: Mapped[list[float]] = mapped_column(JSON, nullable=False)
     demo_ids: Mapped[list[int]] = mapped_column(JSON, nullable=False)
     __table_args__ = (UniqueConstraint("skill_id", "idx", name="uq_skill_groups_skill_idx"),)
+
+
+class OutcomeRow(Base):
+    """One attempt of a skill at a cell ``(action, object, grasp)`` and the robot's verdict on it."""
+
+    __tablename__ = "skill_outcomes"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    action: Mapped[str] = mapped_column(String(LABEL), nullable=False)
+    object: Mapped[str] = mapped_column(String(LABEL), nullable=False)
+    grasp: Mapped[str] = mapped_column(String(LABEL), nullable=False)
+    #: the robot's own verdict on the attempt (never a simulator's truth)
+    success: Mapped[bool] = mapped_column(Boolean(create_constraint=False), nullable=False)
+    reason: Mapped[str] = mapped_column(Text, nullable=False, default="")
+    source: Mapped[str] = mapped_column(Text, nullable=False, default="run")
+    created_at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), nullable=False, default=_now)
+    __table_args__ = (Index("ix_skill_outcomes_cell", "action", "object", "grasp"),)
 
 
 #: every table a cogskills memory consists of (Alembic's bookkeeping table included)

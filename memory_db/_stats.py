@@ -8,14 +8,14 @@ import sqlalchemy as sa
 from sqlalchemy import func, select
 
 from ._records import check_version
-from ._schema import Base, DemonstrationRow, SchemaInfo, SkillRow
+from ._schema import Base, DemonstrationRow, OutcomeRow, SchemaInfo, SkillRow
 from ._store import Store
 
 __all__ = ["dump", "stats"]
 
 
 def stats(store: Store) -> dict[str, Any]:
-    """Counts: demonstrations, samples, skills per kind, leaves, named models."""
+    """Counts: demonstrations, samples, skills per kind, leaves, named models, recorded outcomes."""
     with store.session() as s:
         n_demos, n_samples = s.execute(
             select(func.count(DemonstrationRow.id), func.coalesce(func.sum(DemonstrationRow.n_samples), 0))
@@ -30,6 +30,7 @@ def stats(store: Store) -> dict[str, Any]:
             )
         ).scalar_one()
         named = s.execute(select(func.count(SkillRow.id)).where(SkillRow.name.is_not(None))).scalar_one()
+        outcomes = s.execute(select(func.count(OutcomeRow.id))).scalar_one()
         version = s.execute(select(sa.cast(SchemaInfo.version, sa.Text))).scalars().all()
     check_version(version, store.safe_url)
     return {
@@ -42,6 +43,7 @@ def stats(store: Store) -> dict[str, Any]:
         "skills_by_kind": {str(k): int(v) for k, v in sorted(by_kind.items(), key=lambda kv: str(kv[0]))},
         "leaves": int(leaves),
         "named": int(named),
+        "outcomes": int(outcomes),
     }
 
 

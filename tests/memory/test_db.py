@@ -41,7 +41,7 @@ def test_reopen_does_not_migrate_again(db_url):
     try:
         with db.engine.connect() as conn:
             rev = conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalars().all()
-        assert rev == ["0002"]  # the newest revision shipped
+        assert rev == ["0003"]  # the newest revision shipped
     finally:
         db.close()
 

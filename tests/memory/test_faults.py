@@ -264,7 +264,7 @@ def test_read_commands_never_migrate_an_older_layout(tmp_path):
     refused(cli(*QUERY, "--db", url), "older layout")
     assert digest(path) == before
     out = succeeded(cli("memory", "migrate", "--db", url))
-    assert "schema version 2" in out
+    assert f"schema version {memory_db.SCHEMA_VERSION}" in out
     from alembic.autogenerate import compare_metadata
     from alembic.runtime.migration import MigrationContext
 
