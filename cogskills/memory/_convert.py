@@ -34,6 +34,7 @@ __all__ = [
     "hash_mismatch",
     "json_mapping",
     "model_record",
+    "outcome_fields",
     "rebuild_demo",
     "rebuild_model",
 ]
@@ -51,6 +52,20 @@ def as_context(context: Context | Sequence[str], name: str = "context") -> Conte
             raise ValidationError(f"Expected {name} with 4 elements (action, object, grasp, phase), got {len(parts)}")
         ctx = Context(*(str(p) for p in parts))
     return ctx.validated()
+
+
+def outcome_fields(
+    action: object, object: object, grasp: object, success: object, reason: object, source: object
+) -> bool:
+    """Check one outcome's fields (labels in the skill keys' vocabularies); its verdict as a bool."""
+    for vocab, value in zip(VOCABS[:3], (action, object, grasp)):
+        vocab.check(value)
+    if not isinstance(success, (bool, np.bool_)):
+        raise ValidationError(f"success must be True or False (the robot's verdict), got {success!r:.80}")
+    for field, text in (("reason", reason), ("source", source)):
+        if not isinstance(text, str):
+            raise ValidationError(f"{field} must be a string, got {type(text).__name__}; pass text or leave it out")
+    return bool(success)
 
 
 # ------------------------------------------------------------ demonstrations

@@ -13,6 +13,8 @@ database faults raise :class:`~cogskills.memory.DatabaseFaultError`, both
 :class:`~cogskills.ValidationError` subclasses.
 """
 
+# Over 600 lines: the one public facade of the memory, each method a documented
+# thin wrapper; the work is done in the private modules it calls.
 from __future__ import annotations
 
 import logging
@@ -37,6 +39,7 @@ from ._convert import (
     hash_mismatch,
     json_mapping,
     model_record,
+    outcome_fields,
     rebuild_demo,
     rebuild_model,
 )
@@ -479,8 +482,86 @@ class SkillMemory:
         with db_errors():
             return self._db.named_skills()
 
+    # ------------------------------------------------------------- outcomes
+    def record_outcome(
+        self, action: str, object: str, grasp: str, success: bool, *, reason: str = "", source: str = "run"
+    ) -> int:
+        """Record one attempt of a skill at the cell ``(action, object, grasp)``; returns its row id.
+
+        Parameters
+        ----------
+        action, object, grasp : str
+            The cell, in the vocabularies of the skill keys
+            (:data:`cogskills.ACTIONS`, :data:`cogskills.OBJECTS`, :data:`cogskills.GRASPS`).
+        success : bool
+            The robot's own verdict on the attempt (what its executor
+            concluded), never a simulator's truth.
+        reason : str
+            The run's outcome reason (e.g. ``"object lost"``).
+        source : str
+            Where the attempt was made (``"run"``, ``"teleop"``...).
+
+        Returns
+        -------
+        int
+            The id of the stored row.
+
+        Raises
+        ------
+        ValidationError
+            An unknown label (the message names the field), a ``success``
+            that is not a bool, or a ``reason``/``source`` that is not text;
+            nothing is written.
+
+        Notes
+        -----
+        One transaction, one indexed insert: O(log N) for N recorded attempts.
+        """
+        verdict = outcome_fields(action, object, grasp, success, reason, source)
+        with db_errors():
+            return self._db.insert_outcome(action, object, grasp, verdict, reason=reason, source=source)
+
+    def outcomes(self, action: str, object: str) -> dict[str, tuple[int, int]]:
+        """The outcome record of ``(action, object)``: ``{grasp: (successes, failures)}``.
+
+        Parameters
+        ----------
+        action, object : str
+            Labels of the skill keys' vocabularies.
+
+        Returns
+        -------
+        dict of str to (int, int)
+            Per grasp with at least one recorded attempt, its successes and
+            failures; ``{}`` when nothing is recorded for the pair.  Santos
+            et al. weight each grasp of a cell by its expected success
+            ``(s + 1) / (s + f + 2)`` (see
+            :meth:`cogskills.tasks.scene.GraspDecider.posterior`).
+
+        Raises
+        ------
+        ValidationError
+            An unknown label; the message names the field.
+
+        Notes
+        -----
+        One indexed, grouped select: O(log N + k) for k attempts at the pair.
+        """
+        for vocab, value in zip(VOCABS[:2], (action, object)):
+            vocab.check(value)
+        with db_errors():
+            return self._db.outcome_counts(action, object)
+
+    def outcome_cells(self) -> dict[tuple[str, str, str], tuple[int, int]]:
+        """``{(action, object, grasp): (successes, failures)}`` of every cell with a recorded attempt.
+
+        One grouped scan of the outcome table: O(N) for N recorded attempts.
+        """
+        with db_errors():
+            return self._db.outcome_cells()
+
     def stats(self) -> dict[str, Any]:
-        """Counts of demonstrations, samples, skills per kind, leaves."""
+        """Counts of demonstrations, samples, skills per kind, leaves, recorded outcomes."""
         with db_errors():
             return self._db.stats()
 
