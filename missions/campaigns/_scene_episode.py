@@ -6,6 +6,10 @@ its declared capabilities) and the :class:`~cogskills.tasks.scene.SceneSkill`;
 the robot knows the mission (the action, the object's kind, a push's direction)
 and its memory: the pick task's leaves fitted on the arm's part of the scene
 demonstrations and the scene models beside them (:func:`scene_models_path`).
+The grasp decision reads the memory's outcome record of the mission's
+(action, object) as it stands at the episode's start; an episode records no
+outcome itself, so a campaign's episodes stay independent and reproducible
+(whatever order they run in).
 
 The world's truth goes into the result only: the teacher's grasp
 (``scene.teacher_decision()``), whether the acted track was the goal
@@ -333,7 +337,9 @@ def scene_episode(
         runtime = SceneRuntime(mission.object, models.kinds(), SceneConfig())
         scorer = _Scorer(robot_view(scene.robot), scene)
         view = SceneRobot(hooks.watch(scorer), runtime)
-        skill = SceneSkill(cfg, runtime, models, direction=mission.direction)
+        # the outcome record as it stands at the start; the episode writes none (independent episodes)
+        record = {(action, mission.object): memory.outcomes(action, mission.object)}
+        skill = SceneSkill(cfg, runtime, models, direction=mission.direction, outcomes=record)
         meta = {**robot_meta({**dict(spec), "task": "pick"}), "mission": mission.object}
         if mission.direction is not None:
             meta["direction"] = [float(v) for v in mission.direction]

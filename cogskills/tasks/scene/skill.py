@@ -104,6 +104,12 @@ class SceneSkill(SkillBase):
         A push mission's direction (world frame).
     scene : SceneConfig, optional
         The runtime's settings (``runtime.config`` by default).
+    outcomes : mapping, optional
+        A snapshot of the memory's outcome record, ``{(action, object): {grasp: (successes,
+        failures)}}`` (:meth:`cogskills.memory.SkillMemory.outcomes`), read before the run;
+        the grasp decision weights each grasp by its cell's expected success (Santos et al.:
+        the memory probed with what the robot senses).  None or an empty record leaves the
+        decision to the features alone.
     """
 
     def __init__(
@@ -114,8 +120,10 @@ class SceneSkill(SkillBase):
         *,
         direction: Sequence[float] | None = None,
         scene: SceneConfig | None = None,
+        outcomes: Mapping[tuple[str, str], Mapping[str, tuple[int, int]]] | None = None,
     ) -> None:
         self.cfg = config
+        self.outcomes = {} if outcomes is None else {k: dict(v) for k, v in outcomes.items()}
         self.runtime = runtime
         self.scene = runtime.config if scene is None else scene
         self.models = models
@@ -168,7 +176,9 @@ class SceneSkill(SkillBase):
             return ctx.task.object, ctx.task.grasp, {ctx.task.grasp: 1.0}
         action, obj = ctx.task.action, self.runtime.goal_object
         self.features = self._scene_features(ctx, track)
-        post = {k: float(v) for k, v in self.models.decider.posterior(action, obj, self.features or None).items()}
+        record = self.outcomes.get((action, obj)) or None  # an empty record leaves the decision as it is
+        post = self.models.decider.posterior(action, obj, self.features or None, outcomes=record)
+        post = {k: float(v) for k, v in post.items()}
         if not post:
             raise SafetyAbort(f"no grasp known for {action} {obj}")
         grasp = max(post, key=lambda g: post[g])

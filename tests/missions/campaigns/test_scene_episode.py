@@ -115,3 +115,40 @@ def test_the_robot_used_the_protocol_alone_and_its_header_holds_no_truth(scene_r
     events = [e["event"] for e in log.events]
     assert events.index("scene survey") < events.index("scene decision") < events.index("stance")
     assert events.index("stance") < events.index("stance reached") < events.index("acted track")
+
+
+def test_the_episode_wrote_no_outcome(scene_run, scene_memory):
+    from cogskills.memory import SkillMemory
+
+    assert not scene_run[1].get("error")
+    with SkillMemory(scene_memory, readonly=True) as mem:
+        assert mem.outcome_cells() == {} and mem.stats()["outcomes"] == 0
+
+
+def test_the_skill_is_given_the_outcome_record_read_at_the_episode_s_start(scene_memory, tmp_path, monkeypatch):
+    import shutil
+
+    from cogskills.memory import SkillMemory
+    from missions.campaigns import _scene_episode, run_episode, scene_models_path
+
+    url = f"sqlite:///{tmp_path / 'rec.db'}"
+    shutil.copy(scene_memory.removeprefix("sqlite:///"), tmp_path / "rec.db")
+    shutil.copy(scene_models_path(scene_memory), scene_models_path(url))
+    with SkillMemory(url) as mem:
+        for ok in (True, False, False):
+            mem.record_outcome("pick-up", "box", "top", ok, reason="done" if ok else "object lost")
+        mem.record_outcome("pick-up", "stone", "front", True)
+        before = mem.db.dump()
+    given: list[object] = []
+
+    def stop(*args, **kw):  # the skill as built, and the episode stopped before it runs
+        given.append(kw.get("outcomes"))
+        raise RuntimeError("stopped once the skill was built")
+
+    monkeypatch.setattr(_scene_episode, "SceneSkill", stop)
+    spec = {"task": "scene", "action": "pick-up", "seed": 7, "world_seed": 601, "objects": 1, "context": "inferred"}
+    res = run_episode(spec, url)
+    assert "stopped once the skill was built" in res["error"]
+    assert given == [{("pick-up", "box"): {"top": (1, 2)}}]
+    with SkillMemory(url, readonly=True) as mem:
+        assert mem.db.dump() == before
