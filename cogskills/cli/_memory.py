@@ -175,8 +175,9 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     mem.set_defaults(func=_memory_help)
     s = msub.add_parser(
         "stats",
-        help="counts of demonstrations, samples, skills",
-        description="Counts of demonstrations, samples, skills per kind and leaves, "
+        help="counts of demonstrations, samples, skills, recorded outcomes",
+        description="Counts of demonstrations, samples, skills per kind and leaves, and the "
+        "recorded outcomes per cell (successes and failures of each action/object/grasp), "
         "after SQLite's quick check (a damaged file exits 2).",
     )
     s.add_argument("--json", action="store_true", help="print as JSON")
@@ -313,6 +314,7 @@ def cmd_stats(args: argparse.Namespace) -> int:
 
     with open_memory(args, readonly=True) as mem:
         st = mem.stats()
+        cells = mem.outcome_cells()
         problems = mem.quick_check()
     if problems:
         raise DamagedDatabaseError(
@@ -320,6 +322,10 @@ def cmd_stats(args: argparse.Namespace) -> int:
             f"`cogskills memory check` lists every problem, then {SALVAGE}"
         )
     st["quick_check"] = "ok" if st["backend"] == "sqlite" else "not available"
+    st["outcome_cells"] = [
+        {"action": a, "object": o, "grasp": g, "successes": n_ok, "failures": n_bad}
+        for (a, o, g), (n_ok, n_bad) in cells.items()
+    ]
     if args.json:
         print(_json(st))
     else:
@@ -328,7 +334,11 @@ def cmd_stats(args: argparse.Namespace) -> int:
         print(
             f"database: {st['url']} ({st['backend']}, schema {st['schema_version']}; {check})\n"
             f"demonstrations: {st['demonstrations']} ({st['samples']} samples)\n"
-            f"skills: {st['skills']} ({kinds}) at {st['leaves']} leaves; named models: {st['named']}"
+            f"skills: {st['skills']} ({kinds}) at {st['leaves']} leaves; named models: {st['named']}\n"
+            f"outcomes: {st['outcomes']} recorded"
+            + "".join(
+                f"\n  {a}/{o}/{g}: {n_ok} succeeded, {n_bad} failed" for (a, o, g), (n_ok, n_bad) in cells.items()
+            )
         )
     return 0
 

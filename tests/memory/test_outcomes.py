@@ -180,3 +180,27 @@ def test_backup_holds_the_outcome_record(tmp_path):
     with SkillMemory(f"sqlite:///{tmp_path / 'copy.db'}", readonly=True) as copy:
         assert copy.outcome_cells() == want
         assert copy.check().ok
+
+
+def test_memory_stats_shows_the_outcome_counts_per_cell(tmp_path):
+    import json
+
+    from ._cli import cli, succeeded
+
+    url = f"sqlite:///{tmp_path / 'm.db'}"
+    with SkillMemory(url) as mem:
+        for ok in (True, False, False):
+            mem.record_outcome("pick-up", "box", "top", ok)
+        mem.record_outcome("push", "stone", "lateral", True)
+    out = succeeded(cli("memory", "stats", "--db", url))
+    assert "outcomes: 4 recorded" in out
+    assert "pick-up/box/top: 1 succeeded, 2 failed" in out and "push/stone/lateral: 1 succeeded, 0 failed" in out
+    st = json.loads(succeeded(cli("memory", "stats", "--db", url, "--json")))
+    assert st["outcomes"] == 4
+    assert st["outcome_cells"] == [
+        {"action": "pick-up", "object": "box", "grasp": "top", "successes": 1, "failures": 2},
+        {"action": "push", "object": "stone", "grasp": "lateral", "successes": 1, "failures": 0},
+    ]
+    empty = f"sqlite:///{tmp_path / 'e.db'}"
+    SkillMemory(empty).close()
+    assert "outcomes: 0 recorded" in succeeded(cli("memory", "stats", "--db", empty))
