@@ -2,7 +2,8 @@
 
 SQLAlchemy 2.x tables for demonstrations, their sample arrays, fitted skill
 records (JSON parameters + ``.npy`` arrays with their SHA-256), regime
-groups and the schema version; Alembic migrations applied when a memory is
+groups, the outcome record (one row per attempt at a cell) and the schema
+version; Alembic migrations applied when a memory is
 created or opened for writing.  It stores arrays and JSON and knows nothing
 of model classes (:mod:`cogskills.memory` converts).
 

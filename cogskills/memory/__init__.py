@@ -4,7 +4,9 @@ A B-tree index (:class:`sortedcontainers.SortedDict` over the leaf key
 ``(action, object, grasp, phase)``, Santos et al. §IV-A) kept in step with
 the SQL records of :mod:`memory_db`; exact lookup, fallback to the leaves
 sharing 3 of 4 states, prefix and regime queries, idempotent registration of
-demonstrations, read-only opening, integrity checks and online backups.
+demonstrations, the outcome record (the robot's own verdict per attempt,
+counted per grasp of an (action, object)), read-only opening, integrity
+checks and online backups.
 """
 
 from __future__ import annotations
