@@ -203,10 +203,13 @@ def _add_record(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     _add_engine_argument(k, "default pybullet; mujoco needs the mujoco package")
     common(k)
     k.set_defaults(func=_cmd_record_pick)
+    from ._scene_cli import add_record_scene
+
+    add_record_scene(rs)
 
     def no_world(_: argparse.Namespace) -> int:
         p.print_usage(sys.stderr)
-        print("cogskills record: error: give a world: valve or pick", file=sys.stderr)
+        print("cogskills record: error: give a world: valve, pick or scene", file=sys.stderr)
         return 2
 
     p.set_defaults(func=no_world)
@@ -293,8 +296,12 @@ def _print_campaign(args: argparse.Namespace, table: Any, n_episodes: int, seeds
 def _cmd_run(args: argparse.Namespace) -> int:
     from cogskills.reports import context_table, count_errors, pick_table, valve_table
 
+    from ._scene_cli import check_scene_options, cmd_run_scene
     from .campaigns import episode_stem, parse_seeds, run_episodes, strip_traces
 
+    if args.task == "scene":
+        return cmd_run_scene(args)
+    check_scene_options(args)
     seeds = parse_seeds(args.seeds)
     if args.ray is None:
         check_workers("--workers", args.workers)
@@ -402,13 +409,14 @@ def _add_loop_arguments(p: argparse.ArgumentParser) -> None:
 def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r = sub.add_parser(
         "run",
-        help="autonomous campaign: valve protocol or pick cells",
-        description="Run the executor in the simulated worlds with the stored skills. "
+        help="autonomous campaign: valve protocol, pick cells or open scenes",
+        description="Run the executor in the simulated worlds with the stored skills "
+        "(open scenes: against a memory of `cogskills record scene`). "
         "Episodes that fail for a reason that is not the robot's (a fault in the "
         "code, the memory or the file system) are counted apart and make the "
         "command exit 1.",
     )
-    r.add_argument("task", choices=("valve", "pick"))
+    r.add_argument("task", choices=("valve", "pick", "scene"))
     add_db_argument(r)
     r.add_argument("--seeds", default="0", help="seeds, e.g. 0,1,2 or 0-4 (default 0)")
     r.add_argument("--turns", type=positive_int, default=3, help="valve: attempts per valve and level (default 3)")
@@ -441,6 +449,9 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=None,
         help="pick: cells action/object/grasp, comma-separated (default: demonstrated + empty ones)",
     )
+    from ._scene_cli import add_run_scene_arguments
+
+    add_run_scene_arguments(r)
     _add_loop_arguments(r)
     r.add_argument("--logs", default=None, metavar="DIR", help="write every run log (NPZ + JSON) here")
     r.add_argument("--out", default=None, metavar="FILE", help="write the table and episodes as JSON")

@@ -41,7 +41,7 @@ def test_the_bash_script_names_every_command(bash_script: Path) -> None:
     text = bash_script.read_text()
     line = next(ln for ln in text.splitlines() if ln.startswith("_shtab_cogskills_subparsers=("))
     assert set(COMMANDS) <= set(line.split("(", 1)[1].rstrip(")").split())
-    assert "_shtab_cogskills_record_subparsers=(valve pick)" in text
+    assert "_shtab_cogskills_record_subparsers=(valve pick scene)" in text
     assert "complete -o bashdefault -F _shtab_cogskills cogskills" in text
 
 

@@ -45,6 +45,7 @@ EXPECTED = {
     ("train",),
     ("record", "valve"),
     ("record", "pick"),
+    ("record", "scene"),
     ("run",),
     ("autonomy",),
     ("pipeline",),
