@@ -23,7 +23,7 @@ from typing import Any
 
 from cogskills._atomic import looks_like_output, staged_dir, write_text
 from cogskills._limits import MAX_REPEATS, check_count, check_seed, check_workers
-from cogskills.cli._memory import add_db_argument, check_db_url, positive_int
+from cogskills.cli._memory import check_db_url, positive_int
 from cogskills.cli._output import print_json
 from cogskills.progress import bar
 from cogskills.validation import ValidationError
@@ -235,7 +235,13 @@ def add_record_scene(rs: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="scenes (e.g. 200-229) whose labelled tracks fit the tracks' kind classifier "
         "(default: the kinds from the demonstrations' goal extents alone)",
     )
-    add_db_argument(s)
+    s.add_argument(
+        "--db",
+        metavar="URL",
+        default=None,
+        help="a new SQLite file for the scene memory, e.g. sqlite:///scene.db (default: $COGSKILLS_DB or "
+        "sqlite:///./cogskills.db); its scene models go beside it as NAME.scene.json",
+    )
     s.add_argument("--out", metavar="DIR", default=None, help="also write one .npz file per demonstration here")
     s.add_argument("--force", action="store_true", help="replace .npz files of the same names in --out")
     s.add_argument("--no-progress", action="store_true", help=_NO_PROGRESS)
@@ -317,6 +323,8 @@ _EPISODE_KEYS = (
     "goal_object",
     "success",
     "reason",
+    "failure",
+    "stance_reached",
     "decided_grasp",
     "teacher_grasp",
     "target_right",
