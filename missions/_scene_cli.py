@@ -255,12 +255,27 @@ def add_run_scene_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--action", default=None, help="scene: pick-up, push or both (default both)")
     r.add_argument("--objects", default=None, help="scene: objects per scene, 1, 2 or 3 (default seeded)")
     r.add_argument("--level", default=None, help="scene: water current, none or moderate (default none)")
+    r.add_argument(
+        "--record-outcomes",
+        action="store_true",
+        help="scene: store each episode's outcome in the memory's outcome record (the robot's own "
+        "verdict per decided action/object/grasp), which later grasp decisions weigh",
+    )
 
 
 def check_scene_options(args: argparse.Namespace) -> None:
     """Refuse the options of the valve and pick campaigns in ``run scene``, and the reverse."""
     if args.task != "scene":
-        given = [f for f, v in (("--action", args.action), ("--objects", args.objects), ("--level", args.level)) if v]
+        given = [
+            f
+            for f, v in (
+                ("--action", args.action),
+                ("--objects", args.objects),
+                ("--level", args.level),
+                ("--record-outcomes", args.record_outcomes),
+            )
+            if v
+        ]
         if given:
             hint = "; the valve protocol takes --levels" if "--level" in given else ""
             raise ValidationError(f"{given[0]} is an option of `run scene`, not of `run {args.task}`{hint}")
@@ -362,8 +377,8 @@ def cmd_run_scene(args: argparse.Namespace) -> int:
         res = run_episodes(
             specs, url, workers=args.workers, ray=args.ray, log_dir=logs, progress=_progress(args), desc="open scenes"
         )
-    # Each episode's outcome (action, object, grasp, success, reason) would be stored in the
-    # memory here, behind an option of its own; the memory is read-only up to this line.
+    if args.record_outcomes:  # the memory was read-only up to here
+        _record_outcomes(url, res)
     table = scene_metrics(res)
     n_err = count_errors(res)
     if out is not None:
@@ -378,6 +393,34 @@ def cmd_run_scene(args: argparse.Namespace) -> int:
     return _exit_for_errors(
         "run", n_err, f"{n_err} of {len(res)}", f"first: {first}; they are left out of the success rates"
     )
+
+
+def _record_outcomes(url: str, results: list[dict[str, Any]]) -> int:
+    """Store each episode's outcome in the memory's outcome record; returns how many.
+
+    The verdict is the robot's own (``completed``: its chain ran to the end without an
+    abort), never the world's success; an episode that ended in an error (not the
+    robot's doing) or before a grasp was decided records nothing.  One transaction per
+    episode, each validated before it is written.
+    """
+    from cogskills.memory import SkillMemory
+
+    n = 0
+    with SkillMemory(url, create=False) as memory:
+        for r in results:
+            grasp = r.get("decided_grasp")
+            if r.get("error") or not grasp:
+                continue
+            memory.record_outcome(
+                str(r["action"]),
+                str(r["goal_object"]),
+                str(grasp),
+                bool(r["completed"]),
+                reason=str(r.get("reason") or ""),
+                source="run scene",
+            )
+            n += 1
+    return n
 
 
 def _frac(e: dict[str, Any], hits: str) -> str:

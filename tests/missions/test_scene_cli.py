@@ -72,7 +72,8 @@ def _record_and_run(tmp_path: Path, attempts: int, action: str) -> None:
     out = tmp_path / "run.json"
     run = cogskills(
         "run", "scene", "--action", action, "--seeds", str(RUN_SEED), "--objects", "1", "--db", db,
-        "--workers", "2", "--logs", "logs", "--out", str(out), "--no-progress", "--json", cwd=tmp_path,
+        "--workers", "2", "--logs", "logs", "--out", str(out), "--record-outcomes", "--no-progress", "--json",
+        cwd=tmp_path,
     )  # fmt: skip
     actions = ["pick-up", "push"] if action == "both" else [action]
     res = json.loads(run.stdout.strip().splitlines()[-1])
@@ -91,6 +92,18 @@ def _record_and_run(tmp_path: Path, attempts: int, action: str) -> None:
     assert saved["table"] == table and [e["reason"] for e in saved["episodes"]] == [e["reason"] for e in eps]
     stems = {p.name.split(".")[0] for p in (tmp_path / "logs").iterdir()}
     assert stems == {f"scene_{a}_none_s{RUN_SEED}_w{RUN_SEED}" for a in actions}
+    # the outcome record: one row per decided episode, the robot's own verdict (completed), not the world's
+    full = {(e["action"], e["seed"]): e for e in saved["episodes"]}
+    want: dict[tuple[str, str, str], list[int]] = {}
+    for e in full.values():
+        if e.get("decided_grasp"):
+            want.setdefault((e["action"], e["goal_object"], e["decided_grasp"]), [0, 0])[
+                0 if e["completed"] else 1
+            ] += 1
+    stats = json.loads(cogskills("memory", "stats", "--db", db, "--json", cwd=tmp_path).stdout.strip().splitlines()[-1])
+    got = {(c["action"], c["object"], c["grasp"]): [c["successes"], c["failures"]] for c in stats["outcome_cells"]}
+    assert want, "no episode decided a grasp: the record would be checked empty"
+    assert got == want and stats["outcomes"] == sum(map(sum, want.values()))
 
 
 @needs_script
@@ -136,6 +149,7 @@ def test_bad_input_from_the_shell_is_one_line_and_exit_2(tmp_path: Path, argv: l
         (["run", "scene", "--seeds", "3-1"], "--seeds range '3-1' is reversed"),
         (["run", "valve", "--level", "moderate"], "takes --levels"),
         (["run", "pick", "--objects", "2"], "option of `run scene`"),
+        (["run", "pick", "--record-outcomes"], "--record-outcomes is an option of `run scene`"),
     ],
 )
 def test_bad_scene_input_exits_2(
