@@ -324,9 +324,7 @@ class SceneSkill(SkillBase):
     # ------------------------------------------------------------ the stages
     def _survey_tick(self, ctx: SkillContext) -> Command:
         track = self._survey(ctx)
-        if track is not None:
-            if self.decision is None:  # a given context: the operator named the grasp
-                self._decided(ctx, ctx.task.grasp, {ctx.task.grasp: 1.0}, given=True)
+        if track is not None:  # decided in the start gate (decide_context), given context or not
             self._plan(ctx, track)
             return Command.from_parts({"hand_written": np.zeros(8)})
         return Command.from_parts({"hand_written": np.r_[self._search_tick(ctx), np.zeros(4)]})
