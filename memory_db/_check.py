@@ -39,10 +39,10 @@ from sqlalchemy.engine import Connection, Engine
 
 from ._errors import CorruptRecordError, MemoryDBError
 from ._npy import blob_sha256, npy_header
+from ._outcomes import is_label
 from ._records import DEMO_COLS, SKILL_COLS, check_version, demo_fields, skill_record
 from ._rows import ADVICE, SALVAGE, as_list, json_value, reason, text_of
 from ._schema import (
-    LABEL,
     MEMORY_TABLES,
     DemoArrayRow,
     DemonstrationRow,
@@ -491,7 +491,7 @@ def _check_outcomes(conn: Connection, rep: CheckReport, batch: int) -> None:
         where = f"skill_outcomes row {r.id}, column"
         for name in ("action", "object", "grasp"):
             value = getattr(r, name)
-            if not isinstance(value, str) or not value or len(value) > LABEL:
+            if not is_label(value):
                 rep.problems.append(f"{where} {name} holds {value!r:.60}, not a label; delete the row")
         if r.success not in (0, 1) or not isinstance(r.success, int):  # bool is an int
             rep.problems.append(f"{where} success holds {r.success!r:.60}, not a boolean; delete the row")

@@ -8,6 +8,8 @@ vocabularies are checked by :mod:`cogskills.memory`, which calls this.
 
 from __future__ import annotations
 
+from typing import TypeGuard
+
 import sqlalchemy as sa
 from sqlalchemy import func, select
 
@@ -15,7 +17,7 @@ from ._errors import MemoryDBError
 from ._schema import LABEL, OutcomeRow
 from ._store import Store
 
-__all__ = ["insert_outcome", "outcome_counts", "outcome_cells"]
+__all__ = ["insert_outcome", "is_label", "outcome_cells", "outcome_counts"]
 
 _WINS = func.coalesce(func.sum(sa.case((OutcomeRow.success == sa.true(), 1), else_=0)), 0)
 _Q_COUNTS = (
@@ -31,8 +33,13 @@ _Q_CELLS = (
 )
 
 
+def is_label(value: object) -> TypeGuard[str]:
+    """True for text of 1 to ``LABEL`` characters (a label column's contents)."""
+    return isinstance(value, str) and 0 < len(value) <= LABEL
+
+
 def _label(field: str, value: object) -> str:
-    if not isinstance(value, str) or not value or len(value) > LABEL:
+    if not is_label(value):
         raise MemoryDBError(f"{field} of an outcome must be a label of 1 to {LABEL} characters, got {value!r:.80}")
     return value
 
