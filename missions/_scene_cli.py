@@ -87,8 +87,13 @@ def _scene_files(args: argparse.Namespace) -> tuple[str, Path, Path]:
 
 
 # --------------------------------------------------------------------------- record scene
+def _npz_name(action: str, seed: int) -> str:
+    """The ``--out`` file of the demonstration of ``action`` in the scene of ``seed``."""
+    return f"scene_{action}_{seed:04d}.npz"
+
+
 def _record_names(args: argparse.Namespace, actions: tuple[str, ...]) -> list[str]:
-    return [f"scene_{a}_{args.seed + i:04d}.npz" for a in actions for i in range(args.attempts)]
+    return [_npz_name(a, args.seed + i) for a in actions for i in range(args.attempts)]
 
 
 def _new_memory(args: argparse.Namespace) -> tuple[str, Path, Path]:
@@ -133,7 +138,7 @@ def _write_npz(args: argparse.Namespace, demos: list[Any]) -> list[str]:
     folder, paths = Path(args.out), []
     with staged_dir(folder, merge=True, overwrite=args.force, is_ours=looks_like_output, flag="--out") as tmp:
         for d in demos:
-            name = f"scene_{d.action}_{int(d.meta['seed']):04d}.npz"
+            name = _npz_name(d.action, int(d.meta["seed"]))
             save_npz(tmp / name, d)
             paths.append(str(folder / name))
     return paths
