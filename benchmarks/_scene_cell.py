@@ -17,6 +17,15 @@ a sub-cell of its own, every one from the block's first seed on (``--scene-seeds
 
 Every scene runs with the context inferred, then given (the object and the teacher's
 grasp named); the wall time of each sub-cell and context is in the timings.
+
+With ``--scene-practice N`` the robot first runs ``N`` scenes per action of its own on
+development seeds (:data:`PRACTICE_SEED` on, the object count seeded, no current, the
+context inferred) on the scene memory, and each one's verdict (the robot's ``completed``,
+never the world's success) goes into that memory's outcome record
+(:func:`missions.campaigns.record_scene_outcomes`), which the grasp decision of every
+block scene then reads.  The fallback memory keeps an empty record: the practice ran the
+other memory's leaves.  The practice's own figures are development figures, reported
+beside the block's (``practice``), never among its targets.
 """
 
 from __future__ import annotations
@@ -46,6 +55,10 @@ SCENE_FLAGS = {
 #: campaign's empty cells are answered
 SCENE_EMPTY_CELLS = (("pick-up", "box", "top"), ("push", "box", "front"))
 
+#: the first development seed of the practice scenes (clear of the scene demonstrations' 100
+#: on and the track kinds' scenes 200-229)
+PRACTICE_SEED = 300
+
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The cell's flags: seeds per sub-cell and the demonstrations of its memory."""
@@ -61,6 +74,13 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
             f"--scene-{sub}", type=int, default=None, help=f"seeds of the scene sub-cell {what} (default --scene-seeds)"
         )
     ap.add_argument("--scene-demos", type=int, default=30, help="scene demonstrations per action for its memory")
+    ap.add_argument(
+        "--scene-practice",
+        type=int,
+        default=0,
+        help=f"development scenes per action (seeds {PRACTICE_SEED} on) the robot runs first, its own verdicts "
+        "stored in the scene memory's outcome record (default 0: an empty record)",
+    )
 
 
 def scene_counts(args: argparse.Namespace) -> dict[str, int]:
@@ -71,6 +91,8 @@ def scene_counts(args: argparse.Namespace) -> dict[str, int]:
         out[sub] = int(args.scene_seeds if v is None else v)
         if out[sub] < 0:
             raise SystemExit(f"--scene-{sub} must be 0 or more, got {out[sub]}")
+    if args.scene_practice < 0:
+        raise SystemExit(f"--scene-practice must be 0 or more, got {args.scene_practice}")
     return out
 
 
@@ -156,6 +178,37 @@ def scene_memories(args: argparse.Namespace, tmp: str) -> tuple[str, str, dict[s
     return url, fb_url, {"scene_record_s": t_rec, "scene_memory_s": t_fit, "scene_fallback_memory_s": t_fb}
 
 
+def practice_seeds(args: argparse.Namespace) -> list[int]:
+    """The development seeds of the practice scenes (empty without ``--scene-practice``)."""
+    return list(range(PRACTICE_SEED, PRACTICE_SEED + args.scene_practice))
+
+
+def practice(args: argparse.Namespace, url: str) -> dict[str, Any]:
+    """Run the development practice scenes on the memory at ``url`` and store their outcomes.
+
+    Returns the practice's figures (:func:`missions.campaigns.scene_metrics`' ``n``,
+    ``errors``, ``success`` and ``by_cell``), its seeds, the outcomes stored and its wall time;
+    an empty mapping when ``--scene-practice`` is 0.
+    """
+    from missions.campaigns import record_scene_outcomes, run_episodes, scene_metrics, scene_specs
+
+    if args.scene_practice == 0:
+        return {}
+    seeds = practice_seeds(args)
+    t = time.perf_counter()
+    res = run_episodes(scene_specs(seeds), url, workers=args.workers)
+    stored = record_scene_outcomes(url, res, source="practice")
+    m = scene_metrics(res)
+    out = {k: m[k] for k in ("n", "errors", "success", "by_cell")}
+    out.update(seeds=[seeds[0], seeds[-1]], outcomes_stored=stored, wall_s=time.perf_counter() - t)
+    print(
+        f"scene practice: {len(res)} development scenes (seeds {seeds[0]}-{seeds[-1]}), success "
+        f"{json.dumps(m['success'])}; {stored} outcomes stored in the scene memory's record",
+        flush=True,
+    )
+    return out
+
+
 def print_scene_targets(targets: dict[str, dict[str, Any]]) -> None:
     """One line per open-scene target: the value, its counts and interval, the target, met."""
     for name, e in targets.items():
@@ -188,6 +241,9 @@ def run_scene_cell(
     if not plan:
         return [], [], {}, {}, {}
     url, fb_url, timings = scene_memories(args, tmp)
+    practised = practice(args, url)
+    if practised:
+        timings["scene_practice_s"] = practised["wall_s"]
     res: list[Any] = []
     given: list[Any] = []
     per_episode: dict[str, float] = {}
@@ -203,6 +259,8 @@ def run_scene_cell(
     timings["scene_wall_s_per_episode"] = per_episode
     m, mg = scene_metrics(res), scene_metrics(given)
     m["targets"] = scene_targets(res, given)
+    if practised:
+        m["practice"] = practised
     print(
         f"scene: {len(res) + len(given)} episodes in {timings['scene_s']:.0f} s ({args.workers} workers); "
         f"success {json.dumps(m['success'])}, given {json.dumps(mg['success'])}; "

@@ -141,6 +141,7 @@ def _claim_seeds(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         "scene": _scene_cell.scene_seeds(counts, s0),
         "scene_demonstrations": 100,
         "scene_tracks": [200, 229],
+        "scene_practice": _scene_cell.practice_seeds(args),
         "held_out": s0,
         "demonstrations": 0,
     }

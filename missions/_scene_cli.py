@@ -358,7 +358,7 @@ def cmd_run_scene(args: argparse.Namespace) -> int:
     """``cogskills run scene`` (see the module docstring)."""
     from cogskills.reports import count_errors
 
-    from .campaigns import episode_stem, parse_seeds, run_episodes, scene_metrics, strip_traces
+    from .campaigns import episode_stem, parse_seeds, record_scene_outcomes, run_episodes, scene_metrics, strip_traces
 
     check_scene_options(args)
     actions, args.objects = _actions(args.action), _objects(args.objects)
@@ -383,7 +383,7 @@ def cmd_run_scene(args: argparse.Namespace) -> int:
             specs, url, workers=args.workers, ray=args.ray, log_dir=logs, progress=_progress(args), desc="open scenes"
         )
     if args.record_outcomes:  # the memory was read-only up to here
-        _record_outcomes(url, res)
+        record_scene_outcomes(url, res, source="run scene")
     table = scene_metrics(res)
     n_err = count_errors(res)
     if out is not None:
@@ -398,34 +398,6 @@ def cmd_run_scene(args: argparse.Namespace) -> int:
     return _exit_for_errors(
         "run", n_err, f"{n_err} of {len(res)}", f"first: {first}; they are left out of the success rates"
     )
-
-
-def _record_outcomes(url: str, results: list[dict[str, Any]]) -> int:
-    """Store each episode's outcome in the memory's outcome record; returns how many.
-
-    The verdict is the robot's own (``completed``: its chain ran to the end without an
-    abort), never the world's success; an episode that ended in an error (not the
-    robot's doing) or before a grasp was decided records nothing.  One transaction per
-    episode, each validated before it is written.
-    """
-    from cogskills.memory import SkillMemory
-
-    n = 0
-    with SkillMemory(url, create=False) as memory:
-        for r in results:
-            grasp = r.get("decided_grasp")
-            if r.get("error") or not grasp:
-                continue
-            memory.record_outcome(
-                str(r["action"]),
-                str(r["goal_object"]),
-                str(grasp),
-                bool(r["completed"]),
-                reason=str(r.get("reason") or ""),
-                source="run scene",
-            )
-            n += 1
-    return n
 
 
 def _frac(e: dict[str, Any], hits: str) -> str:

@@ -21,7 +21,7 @@ from ._dispatch import run_episodes
 from ._episodes import ROBOT_KNOWS, episode_executor, episode_stem, robot_meta, run_episode, strip_traces
 from ._index import md_text, write_index
 from ._pipeline import PipelineState, Stage, check_output_dir, pipeline_stages, run_autonomy, run_pipeline
-from ._scene_episode import build_scene_memory, scene_models_path, scene_specs
+from ._scene_episode import build_scene_memory, record_scene_outcomes, scene_models_path, scene_specs
 from ._scene_metrics import SCENE_SUBCELLS, SCENE_TARGETS, scene_metrics, scene_targets
 from ._specs import (
     CONTEXT_MODES,
@@ -67,6 +67,7 @@ __all__ = [
     "pick_specs",
     "pipeline_stages",
     "record_demonstrations",
+    "record_scene_outcomes",
     "resolve_scale",
     "robot_meta",
     "run_autonomy",

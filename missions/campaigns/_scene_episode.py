@@ -50,6 +50,7 @@ from scenarios.scene_record import SceneRecorder
 __all__ = [
     "SCENE_PHASE_LIMITS",
     "build_scene_memory",
+    "record_scene_outcomes",
     "scene_episode",
     "scene_executor_config",
     "scene_models_path",
@@ -102,6 +103,43 @@ def scene_specs(
                 spec["objects"] = int(objects)
             out.append(spec)
     return out
+
+
+def record_scene_outcomes(url: str, results: Sequence[Mapping[str, Any]], *, source: str) -> int:
+    """Store each open-scene episode's outcome in the memory's outcome record; returns how many.
+
+    The verdict is the robot's own (``completed``: its chain ran to the end without an
+    abort), never the world's success; an episode that ended in an error (not the
+    robot's doing) or before a grasp was decided records nothing.  One transaction per
+    episode, each validated before it is written (:meth:`~cogskills.memory.SkillMemory.record_outcome`).
+
+    Parameters
+    ----------
+    url : str
+        The memory's URL (opened for writing).
+    results : sequence of mapping
+        Episode results of task ``"scene"`` (:func:`~missions.campaigns.run_episodes`).
+    source : str
+        Where the outcomes come from, stored with each (``"run scene"``, ``"practice"``).
+    """
+    from cogskills.memory import SkillMemory
+
+    n = 0
+    with SkillMemory(url, create=False) as memory:
+        for r in results:
+            grasp = r.get("decided_grasp")
+            if r.get("error") or not grasp:
+                continue
+            memory.record_outcome(
+                str(r["action"]),
+                str(r["goal_object"]),
+                str(grasp),
+                bool(r["completed"]),
+                reason=str(r.get("reason") or ""),
+                source=source,
+            )
+            n += 1
+    return n
 
 
 def scene_models_path(db_url: str) -> Path:
