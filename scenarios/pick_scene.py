@@ -27,7 +27,8 @@ Success
   or another object is moved (2 cm) or lifted (2 cm).
 
 Scenarios ``pick_scene`` and ``push_scene`` are registered with
-:func:`scenarios.register`.
+:func:`scenarios.register` (PyBullet; :mod:`scenarios.mujoco_scene` builds the same
+scene from the same layout on MuJoCo).
 """
 
 from __future__ import annotations
@@ -49,7 +50,14 @@ from cogskills.validation import ValidationError
 from . import register
 from ._base import Scenario
 from ._bullet import BulletClient, snapshot
-from ._pick_world import GRAVITY, LIFT_HEIGHT, WATER_DENSITY, ObjectSpec, make_object_body
+from ._pick_world import (
+    GRAVITY,
+    LIFT_HEIGHT,
+    SEABED_COLOR,
+    WATER_DENSITY,
+    ObjectSpec,
+    make_object_body,
+)
 from ._scene_detector import WatchedBody
 from ._scene_layout import SceneLayout, SceneMission, draw_layout
 from ._scene_rule import GraspDecision, teacher_grasp
@@ -58,10 +66,15 @@ from .iauv import IAUV
 from .pick import CONTROL_RATE, FINGER_FRICTION, PUSH_DISTANCE
 from .sensors import SensorNoise
 
-__all__ = ["DISTURBED", "PickScene", "SceneMission"]
+__all__ = ["DISTURBED", "SCENE_SEABED_FRICTION", "SCENE_SEABED_HALF_SIZE", "PickScene", "SceneMission"]
 
 #: displacement or lift of another object counted as disturbing it, m
 DISTURBED = 0.02
+#: half extents of an open scene's seabed slab (centred under the work area), m; its friction
+SCENE_SEABED_HALF_SIZE = (4.0, 4.0, 0.05)
+SCENE_SEABED_FRICTION = 0.6
+#: PyBullet's WORLD_FRAME flag of an external force (both engines' clients take it)
+_WORLD_FRAME = 2
 
 
 def _base_height(spec: ObjectSpec) -> float:
@@ -99,7 +112,7 @@ class PickScene(Scenario):
         What the robot is asked (``action``, ``object`` kind, ``direction`` of a push).
     robot : scenarios.iauv.IAUV
     object_ids, obstacle_ids : tuple of int
-        PyBullet bodies, in the layout's order.
+        The simulation's bodies, in the layout's order (the obstacles static).
     """
 
     robot: IAUV
@@ -125,7 +138,7 @@ class PickScene(Scenario):
         self.name = "pick_scene" if action == "pick-up" else "push_scene"
         self.time_limit = float(time_limit)
         self.current = self._make_current(current, current_direction)
-        self.client = BulletClient(gui=gui)
+        self.client = self._make_client(gui)
         try:
             self._build(noise)
         except Exception:
@@ -147,21 +160,32 @@ class PickScene(Scenario):
             direction = (math.cos(a), math.sin(a), 0.0)
         return WaterCurrent.from_level(current, direction=direction)
 
+    def _make_client(self, gui: bool) -> Any:
+        """The simulation this scene lives in: PyBullet (another engine's scene overrides this)."""
+        return BulletClient(gui=gui)
+
+    def _make_seabed(self) -> int:
+        """The seabed: a static slab :data:`SCENE_SEABED_HALF_SIZE` whose top is at the layout's depth.
+
+        Another engine's scene overrides this (and :meth:`_make_body`) with its own bodies.
+        """
+        c, half = self.client.id, list(SCENE_SEABED_HALF_SIZE)
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=list(SEABED_COLOR), physicsClientId=c)
+        z = self.layout.seabed_z - SCENE_SEABED_HALF_SIZE[2]
+        body = pb.createMultiBody(0.0, col, vis, basePosition=[0, 0, z], physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=SCENE_SEABED_FRICTION, physicsClientId=c)
+        return int(body)
+
+    def _make_body(self, spec: ObjectSpec, xy: Sequence[float], yaw: float, static: bool) -> int:
+        """A body of ``spec`` resting on the seabed at ``xy (2,)``, turned by ``yaw`` (rad); static: scenery."""
+        return make_object_body(self.client.id, spec, xy, yaw, self.layout.seabed_z, static=static)
+
     def _build(self, noise: SensorNoise | None) -> None:
-        c, lay = self.client.id, self.layout
-        half = 4.0
-        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[half, half, 0.05], physicsClientId=c)
-        vis = pb.createVisualShape(
-            pb.GEOM_BOX, halfExtents=[half, half, 0.05], rgbaColor=[0.76, 0.70, 0.50, 1.0], physicsClientId=c
-        )
-        self.seabed_id = pb.createMultiBody(0.0, col, vis, basePosition=[0, 0, lay.seabed_z - 0.05], physicsClientId=c)
-        pb.changeDynamics(self.seabed_id, -1, lateralFriction=0.6, physicsClientId=c)
-        self.object_ids = tuple(
-            make_object_body(c, o.spec, o.xy, o.yaw, lay.seabed_z, static=False) for o in lay.objects
-        )
-        self.obstacle_ids = tuple(
-            make_object_body(c, ob.spec, ob.xy, ob.yaw, lay.seabed_z, static=True) for ob in lay.obstacles
-        )
+        lay = self.layout
+        self.seabed_id = self._make_seabed()
+        self.object_ids = tuple(self._make_body(o.spec, o.xy, o.yaw, static=False) for o in lay.objects)
+        self.obstacle_ids = tuple(self._make_body(ob.spec, ob.xy, ob.yaw, static=True) for ob in lay.obstacles)
         self.goal_id = self.object_ids[lay.goal]
         self._buoyancy = [
             (body, [0.0, 0.0, WATER_DENSITY * o.spec.volume * GRAVITY]) for body, o in zip(self.object_ids, lay.objects)
@@ -169,8 +193,8 @@ class PickScene(Scenario):
         self.client.setGravity(0.0, 0.0, -GRAVITY)
         for _ in range(120):  # the objects come to rest on the seabed
             self._apply_hydrostatics()
-            pb.stepSimulation(physicsClientId=c)
-        self._rest = [pb.getBasePositionAndOrientation(b, physicsClientId=c) for b in self.object_ids]
+            self.client.step()
+        self._rest = [self.client.getBasePositionAndOrientation(b) for b in self.object_ids]
         self.robot = IAUV(
             self.client,
             tool="jaw",
@@ -196,10 +220,9 @@ class PickScene(Scenario):
 
     def _apply_hydrostatics(self) -> None:
         """Buoyancy ``rho V g`` upwards at each object's centre; before every step."""
-        c = self.client.id
         for body, lift in self._buoyancy:
-            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=c)
-            pb.applyExternalForce(body, -1, lift, pos, pb.WORLD_FRAME, physicsClientId=c)
+            pos, _ = self.client.getBasePositionAndOrientation(body)
+            self.client.applyExternalForce(body, -1, lift, pos, _WORLD_FRAME)
 
     def reset(self, seed: int | None = None) -> Observation:
         """Objects back at rest, the robot at its start; the first observation.
@@ -221,17 +244,16 @@ class PickScene(Scenario):
     # ------------------------------------------------------------ monitors
     def _monitor(self, robot: IAUV) -> None:
         """After every control period: contacts and disturbance of the other objects."""
-        c = self.client.id
         for k, body in enumerate(self.object_ids):
             if body == self.goal_id or self.wrong_object is not None:
                 continue
-            touched = len(pb.getContactPoints(robot.body, body, physicsClientId=c)) > 0
+            touched = len(self.client.getContactPoints(robot.body, body)) > 0
             if touched or self.disturbance(k) >= DISTURBED:
                 self.wrong_object = self.layout.objects[k].kind
         if self.obstacle_contact:
             return  # once touched, the flag stays
         for body in self.obstacle_ids:
-            if pb.getContactPoints(robot.body, body, physicsClientId=c):
+            if self.client.getContactPoints(robot.body, body):
                 self.obstacle_contact = True
                 return
 
@@ -309,6 +331,10 @@ class PickScene(Scenario):
         camera.setdefault("distance", 4.5)
         camera.setdefault("yaw", 30.0)
         camera.setdefault("pitch", -35.0)
+        return self._render(path, camera)
+
+    def _render(self, path: str | os.PathLike[str], camera: dict[str, Any]) -> Path:
+        """Draw the scene from ``camera`` into a PNG at ``path`` (PyBullet's TinyRenderer here)."""
         return snapshot(self.client, path, **camera)
 
     def close(self) -> None:
