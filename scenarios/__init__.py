@@ -2,7 +2,7 @@
 
 ``scenarios.load(name, seed=..., engine="pybullet", **options)`` builds a registered
 scenario; ``scenarios.names()`` lists them and ``scenarios.engines(name)`` the physics
-engines a scenario runs on (``"pybullet"``, and ``"mujoco"`` for the valve, pick and push worlds).  Scenario modules register themselves with
+engines a scenario runs on (``"pybullet"``, and ``"mujoco"`` for the valve, pick and push worlds and the open scenes).  Scenario modules register themselves with
 :func:`register` when imported; :func:`load` imports the known modules first.
 """
 
@@ -48,6 +48,7 @@ _SCENARIO_MODULES: tuple[str, ...] = (
     "scenarios.pick_scene",
     "scenarios.mujoco_valve",
     "scenarios.mujoco_pick",
+    "scenarios.mujoco_scene",
 )
 
 F = TypeVar("F", bound=Callable[..., Any])

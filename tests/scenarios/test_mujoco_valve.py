@@ -21,12 +21,15 @@ def test_an_unknown_engine_is_refused_naming_the_field():
     assert "pybullet" in str(err.value) and "mujoco" in str(err.value)
 
 
-def test_a_scenario_without_the_engine_is_refused():
-    with pytest.raises(ValidationError, match="engine: scenario 'pick_scene' has no 'mujoco' world"):
-        scenarios.load("pick_scene", seed=0, engine="mujoco")
+def test_a_scenario_without_the_engine_is_refused(monkeypatch):
+    scenarios.names()  # the shipped scenarios registered first
+    monkeypatch.setitem(scenarios._REGISTRY, ("bullet_only", "pybullet"), lambda seed, **options: None)
+    with pytest.raises(ValidationError, match="engine: scenario 'bullet_only' has no 'mujoco' world"):
+        scenarios.load("bullet_only", seed=0, engine="mujoco")
+    assert scenarios.engines("bullet_only") == ("pybullet",)
     assert scenarios.engines("valve_turning") == ("pybullet", "mujoco")
     assert scenarios.engines("pick") == scenarios.engines("push") == ("pybullet", "mujoco")
-    assert scenarios.engines("pick_scene") == ("pybullet",)
+    assert scenarios.engines("pick_scene") == scenarios.engines("push_scene") == ("pybullet", "mujoco")
     assert "valve_turning" in scenarios.names() and len(set(scenarios.names())) == len(scenarios.names())
 
 
