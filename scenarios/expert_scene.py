@@ -488,6 +488,7 @@ def record_scene(
     current: str = "none",
     current_direction: Sequence[float] | None = None,
     noise: SensorNoise | None = None,
+    engine: str = "pybullet",
 ) -> list[Demonstration]:
     """Run the teacher in ``attempts`` open scenes, seeds ``seed`` to ``seed + attempts - 1``.
 
@@ -502,6 +503,9 @@ def record_scene(
     current : {"none", "moderate"}
     current_direction : sequence of 3 float, optional
     noise : SensorNoise, optional
+    engine : {"pybullet", "mujoco"}
+        The scenes' physics engine (:data:`scenarios.ENGINES`; ``"mujoco"`` needs the
+        optional ``mujoco`` package): the same layouts, robot and rules on either.
 
     Returns
     -------
@@ -509,13 +513,17 @@ def record_scene(
         One per scene whose rule admits a grasp (the others are skipped), failed
         attempts included with ``meta["success"]`` False.
     """
+    from . import load
+
     check_recording(attempts, seed)
+    if action not in ("pick-up", "push"):
+        raise ValidationError(f"action: an open scene's action is 'pick-up' or 'push', got {action!r}")
+    name = "pick_scene" if action == "pick-up" else "push_scene"
     demos = []
     for i in range(int(attempts)):
         s = int(seed) + i
-        with PickScene(
-            s, objects=objects, action=action, current=current, current_direction=current_direction, noise=noise
-        ) as scene:
+        options = {"objects": objects, "current": current, "current_direction": current_direction, "noise": noise}
+        with load(name, seed=s, engine=engine, **options) as scene:
             demo = teach_scene(scene, s)
         if demo is not None:
             demos.append(demo)
