@@ -30,6 +30,7 @@ from cogskills.validation import ValidationError
 
 from ._cli import (
     _NO_PROGRESS,
+    _add_engine_argument,
     _check_episodes,
     _check_out_file,
     _check_out_names,
@@ -69,6 +70,15 @@ def _level(flag: str, text: str) -> str:
     if text not in _LEVELS:
         raise ValidationError(f"{flag} must be none or moderate (an open scene's current), got {text!r}")
     return text
+
+
+def _check_scene_engine(engine: str) -> None:
+    """Refuse an engine the open scenes are not built on, naming ``--engine`` and the engines."""
+    import scenarios
+
+    available = scenarios.engines("pick_scene")
+    if engine not in available:
+        raise ValidationError(f"--engine: the open scenes have no {engine!r} engine; expected {' or '.join(available)}")
 
 
 def _scene_files(args: argparse.Namespace) -> tuple[str, Path, Path]:
@@ -121,7 +131,7 @@ def _record(
     per: dict[str, dict[str, int]] = {}
     jobs = [(a, args.seed + i) for a in actions for i in range(args.attempts)]
     for a, s in bar(jobs, desc="open scenes", unit="scene", enabled=_progress(args)):
-        got = record_scene(a, 1, s, objects=objects, current=args.current)
+        got = record_scene(a, 1, s, objects=objects, current=args.current, engine=args.engine)
         c = per.setdefault(a, {"scenes": 0, "skipped": 0, "demonstrations": 0, "successes": 0, "reached_stance": 0})
         c["scenes"] += 1
         c["skipped"] += not got  # the teacher's rule admits no grasp in this scene
@@ -163,6 +173,7 @@ def _cmd_record_scene(args: argparse.Namespace) -> int:
     actions = _actions(args.action)
     objects = _objects(args.objects)
     _level("--current", args.current)
+    _check_scene_engine(args.engine)
     check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
     check_seed("--seed", args.seed, span=args.attempts)
     track = [] if args.track_seeds is None else parse_seeds(args.track_seeds, "--track-seeds")
@@ -233,6 +244,7 @@ def add_record_scene(rs: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument("--seed", type=int, default=0, help="base seed; scene i of each action uses seed+i (default 0)")
     s.add_argument("--objects", default=None, help="objects per scene: 1, 2 or 3 (default: seeded per scene)")
     s.add_argument("--current", default="none", help="water current: none or moderate (default none)")
+    _add_engine_argument(s, "default pybullet; mujoco needs the mujoco package")
     s.add_argument(
         "--track-seeds",
         default=None,
@@ -289,8 +301,7 @@ def check_scene_options(args: argparse.Namespace) -> None:
         raise ValidationError(
             "--cells and --swapped are options of `run pick`; `run scene` takes --action and --objects"
         )
-    if args.engine != "pybullet":
-        raise ValidationError(f"--engine: the open scenes have no {args.engine!r} engine; expected pybullet")
+    _check_scene_engine(args.engine)
 
 
 def _scene_memory(args: argparse.Namespace) -> tuple[str, Path]:
@@ -329,6 +340,7 @@ def _scene_specs(
     specs = scene_specs(seeds, actions, context=args.context, level=level, objects=args.objects)
     for sp in specs:  # where the episode loads the scene models (beside the memory's file)
         sp["scene_models"] = str(models)
+        sp["engine"] = args.engine  # a setting of the world, never told to the robot
     return specs
 
 

@@ -17,6 +17,9 @@ The world's truth goes into the result only: the teacher's grasp
 of the goal's true centre at the start of the reach, both in the robot's navigation
 frame) and the true kind of every track the survey classified (``track_classes``:
 ``[true kind or "obstacle" or "none", predicted]``).
+
+A spec's ``"engine"`` (``"pybullet"`` by default, or ``"mujoco"``) builds the scene on that
+physics engine; it is a setting of the world, not in the robot's meta.
 """
 
 from __future__ import annotations
@@ -261,6 +264,7 @@ def scene_executor_config() -> ExecutorConfig:
 def scene_stem(spec: Mapping[str, Any]) -> str:
     """File stem of a scene episode's run log."""
     ctx = "" if spec.get("context", "inferred") == "inferred" else f"_{spec['context']}"
+    ctx += "" if spec.get("engine", "pybullet") == "pybullet" else f"_{spec['engine']}"
     return f"scene_{spec['action']}{ctx}_{spec.get('level', 'none')}_s{spec['seed']}_w{spec['world_seed']}"
 
 
@@ -363,8 +367,13 @@ def scene_episode(
 
     action = str(spec["action"])
     name = "pick_scene" if action == "pick-up" else "push_scene"
+    engine = str(spec.get("engine", "pybullet"))  # a setting of the world, never told to the robot
     scene = scenarios.load(
-        name, seed=int(spec["world_seed"]), objects=spec.get("objects"), current=str(spec.get("level", "none"))
+        name,
+        seed=int(spec["world_seed"]),
+        engine=engine,
+        objects=spec.get("objects"),
+        current=str(spec.get("level", "none")),
     )
     try:
         if hooks.perturb is not None:
@@ -391,7 +400,8 @@ def scene_episode(
             meta=meta,
             skill=skill,
         )
-        recorder = None if log_dir is None else SceneRecorder(scene.robot)  # the world's record, beside the log
+        # the world's record, beside the log (it reads PyBullet's shapes: PyBullet scenes only)
+        recorder = None if log_dir is None or engine != "pybullet" else SceneRecorder(scene.robot)
         res = ex.run(max_time=scene.time_limit)
         status = scene.status()
         dec = skill.decision or {}

@@ -145,7 +145,8 @@ def test_bad_input_from_the_shell_is_one_line_and_exit_2(tmp_path: Path, argv: l
         (["run", "scene", "--objects", "4"], "--objects must be 1, 2 or 3"),
         (["run", "scene", "--level", "high"], "--level must be none or moderate"),
         (["run", "scene", "--cells", "pick-up/box/top"], "options of `run pick`"),
-        (["run", "scene", "--engine", "mujoco"], "no 'mujoco' engine"),
+        (["run", "scene", "--engine", "ode"], "--engine: the open scenes have no 'ode' engine"),
+        (["record", "scene", "--engine", "bullet"], "--engine: the open scenes have no 'bullet' engine"),
         (["run", "scene", "--seeds", "3-1"], "--seeds range '3-1' is reversed"),
         (["run", "valve", "--level", "moderate"], "takes --levels"),
         (["run", "pick", "--objects", "2"], "option of `run scene`"),
@@ -207,3 +208,15 @@ def test_the_scene_table_prints_every_figure(capsys) -> None:
         ("fallback leaves used", " 50.0% (1/2)"),
     ]:
         assert f"  {label:<28} {value}" in text.splitlines(), (label, text)
+
+
+def test_run_scene_puts_the_engine_in_the_world_spec_only(tmp_path: Path) -> None:
+    from missions._scene_cli import _scene_specs
+    from missions.campaigns import ROBOT_KNOWS, episode_stem, robot_meta
+
+    args = argparse.Namespace(context="inferred", objects=None, engine="mujoco")
+    (spec,) = _scene_specs(args, [7], ("push",), "none", tmp_path / "m.scene.json")
+    assert spec["engine"] == "mujoco" and "engine" not in ROBOT_KNOWS and "engine" not in robot_meta(spec)
+    bullet = {**spec, "engine": "pybullet"}
+    assert episode_stem(spec) == episode_stem(bullet).replace("scene_push_", "scene_push_mujoco_")
+    assert episode_stem(bullet) == episode_stem({k: v for k, v in spec.items() if k != "engine"})
