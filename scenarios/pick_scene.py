@@ -323,7 +323,7 @@ class PickScene(Scenario):
 
     # ------------------------------------------------------------ output
     def snapshot(self, path: str | os.PathLike[str], **camera: Any) -> Path:
-        """Headless PNG (TinyRenderer); the camera looks over the goal and the vehicle by default."""
+        """Headless PNG (the engine's renderer: :meth:`_render`); the camera looks over the goal and the vehicle by default."""
         goal = np.asarray(self.layout.goal_object.xy)
         start = np.asarray(self.layout.start_pose[:2])
         mid = (goal + start) / 2
