@@ -16,7 +16,14 @@ from cogskills.execution._skill import SkillContext
 from cogskills.execution._target import TargetFilter
 from cogskills.geometry import rot_z, wrap_angle
 from cogskills.tasks.scene import ExtentClassifier, SceneConfig, SceneRobot, SceneRuntime, SceneSkill
-from cogskills.tasks.scene._search import SceneSearch, orbit_waypoints, sweep_waypoints
+from cogskills.tasks.scene._search import (
+    SceneSearch,
+    SeenTrack,
+    around_waypoints,
+    occluders,
+    orbit_waypoints,
+    sweep_waypoints,
+)
 from cogskills.validation import ValidationError
 
 BOX = np.array([0.08, 0.16])
@@ -29,12 +36,14 @@ def _classifier() -> ExtentClassifier:
 
 class _Vehicle:
     """A kinematic vehicle (x, y, z, yaw) integrating its body-velocity set-point, with a camera
-    that sees the bodies within +-0.8 rad of its heading and 4 m, unless a wall's segment is in
-    the way (``walls``: ((x0, y0), (x1, y1)) each)."""
+    that sees the bodies (position, extent and optionally heading) within +-0.8 rad of its
+    heading and 4 m, unless a wall's segment is in the way (``walls``: ((x0, y0), (x1, y1)) each)."""
 
     def __init__(self, pose4, bodies, walls=()):
         self.p = np.asarray(pose4, float)
-        self.bodies = [(np.asarray(b, float), np.asarray(e, float)) for b, e in bodies]
+        self.bodies = [
+            (np.asarray(b[0], float), np.asarray(b[1], float), float(b[2]) if len(b) > 2 else 0.0) for b in bodies
+        ]
         self.walls = [tuple(np.asarray(w, float) for w in ab) for ab in walls]
         self.v = np.zeros(4)
         self.t = 0.0
@@ -56,11 +65,11 @@ class _Vehicle:
 
     def _obs(self):
         dets = []
-        for pos, ext in self.bodies:
+        for pos, ext, yaw in self.bodies:
             rel = pos[:2] - self.p[:2]
             bearing = abs(float(wrap_angle(math.atan2(rel[1], rel[0]) - self.p[3])))
             if bearing <= 0.8 and np.linalg.norm(rel) <= 4.0 and not self._hidden(pos[:2]):
-                dets.append(Detection(self.t, np.r_[pos, 0.0, 0.0, 0.0], ext))
+                dets.append(Detection(self.t, np.r_[pos, 0.0, 0.0, yaw], ext))
         pose = np.array([self.p[0], self.p[1], self.p[2], 0.0, 0.0, self.p[3]])
         ee = pose.copy()
         z = np.zeros(6)
@@ -137,12 +146,28 @@ def test_a_goal_behind_a_wall_is_found_by_orbiting_the_wall():
     # the wall crosses the line of sight 1.5 m ahead; the box lies 0.3 m behind it
     wall_c = np.array([1.5, 0.0, -1.0])
     goal = np.array([1.8, 0.0, -1.0])
-    veh = _Vehicle((0.0, 0.0, 0.0, 0.0), [(wall_c, WALL), (goal, BOX)], walls=[((1.5, -0.55), (1.5, 0.55))])
+    veh = _Vehicle(
+        (0.0, 0.0, 0.0, 0.0), [(wall_c, WALL, math.pi / 2), (goal, BOX)], walls=[((1.5, -0.55), (1.5, 0.55))]
+    )
     track, skill, t = _look(veh, SceneConfig())
     assert track is not None, "the search never looked behind the wall"
     assert np.linalg.norm(track.pos[:2] - goal[:2]) < 0.1
-    assert skill.search.visited == [] or skill.search.visited[0]["label"].startswith("orbit")
+    assert skill.search.visited == [] or skill.search.visited[0]["label"].startswith("around")
     assert np.linalg.norm(veh.p[:2]) > 0.5, "the vehicle found it without moving"
+
+
+def test_a_goal_behind_a_farther_wall_is_found_past_a_small_body_nearer():
+    # a stone (too small to hide a box) lies nearer ahead; the wall 2.2 m ahead, across the view,
+    # hides the box 0.4 m behind its middle: the search looks behind the wall, not the stone
+    stone = np.array([1.2, -0.3, -1.0])
+    wall_c = np.array([2.2, 0.4, -1.0])
+    goal = np.array([2.6, 0.4, -1.0])
+    bodies = [(stone, np.array([0.03, 0.07])), (wall_c, np.array([0.6, 1.2]), math.pi / 2), (goal, BOX)]
+    veh = _Vehicle((0.0, 0.0, 0.0, 0.0), bodies, walls=[((2.2, -0.2), (2.2, 1.0))])
+    track, skill, t = _look(veh, SceneConfig())
+    assert track is not None, "the search never looked behind the wall"
+    assert np.linalg.norm(track.pos[:2] - goal[:2]) < 0.1
+    assert t < 4.0 + 40.0, "the goal was found late: a way-point about the stone came first"
 
 
 def test_a_goal_nowhere_ends_the_search_with_a_reason():
@@ -164,6 +189,64 @@ def test_the_orbit_turns_about_the_track_and_faces_it_the_clearer_side_first():
         assert p[2] == -0.5
     sweep = sweep_waypoints(pose, 0.8)
     assert [w.pose[3] for w in sweep] == pytest.approx([0.8, -0.8, 0.0])
+
+
+def _seg_dist(p, a, b):
+    d = b - a
+    s = min(1.0, max(0.0, float((p - a) @ d) / float(d @ d)))
+    return float(np.linalg.norm(p - (a + s * d)))
+
+
+def test_the_vantages_look_past_the_walls_ends_at_the_point_behind_it():
+    # a 1.2 m wall 2 m ahead, turned 0.5 rad off the line of sight's normal
+    cfg = SceneConfig()
+    pose = np.array([0.0, 0.0, -0.5, 0.0])
+    wall = SeenTrack((2.0, 0.0, -1.0), math.pi / 2 + 0.5, (0.6, 1.2))
+    wps = around_waypoints(pose, wall, [], cfg)
+    looks = [w for w in wps if w.look]
+    assert sorted(w.label for w in looks) == ["around left", "around right"]
+    axis = np.array([math.cos(wall.yaw), math.sin(wall.yaw)])
+    normal = np.array([-axis[1], axis[0]])
+    normal = normal if normal[0] > 0 else -normal  # away from the vehicle
+    q = wall.xy + cfg.search_behind * normal
+    ends = [wall.xy + 0.6 * axis, wall.xy - 0.6 * axis]
+    for w in looks:
+        v = np.asarray(w.pose[:2])
+        assert np.linalg.norm(v - q) == pytest.approx(cfg.search_standoff)
+        assert abs(wrap_angle(math.atan2(*(q - v)[::-1]) - w.pose[3])) < 1e-9  # facing the hidden point
+        assert w.pose[2] == -0.5
+        # the line of sight clears the nearer end by the margin and never crosses the wall
+        assert min(_seg_dist(e, v, q) for e in ends) >= cfg.search_margin - 1e-9
+        assert _seg_dist(q, *ends) > 0.3
+    # the two ends are taken one each: the vantages lie on both sides of the line of sight
+    assert looks[0].pose[1] * looks[1].pose[1] < 0
+    # the nearer vantage first; the way between passes in front of the wall (not across it)
+    d = [np.linalg.norm(np.asarray(w.pose[:2])) for w in looks]
+    assert d[0] <= d[1]
+    passing = [w for w in wps if not w.look]
+    assert len(passing) == 1 and passing[0].pose[0] < wall.pos[0] - 1.0
+
+
+def test_a_vantage_blocked_by_another_track_is_turned_farther():
+    cfg = SceneConfig()
+    pose = np.array([0.0, 0.0, -0.5, 0.0])
+    wall = SeenTrack((2.0, 0.0, -1.0), math.pi / 2, (0.6, 1.2))
+    free = {w.label: np.asarray(w.pose[:2]) for w in around_waypoints(pose, wall, [], cfg) if w.look}
+    rock = SeenTrack((float(free["around left"][0]), float(free["around left"][1]), -1.0), 0.0, (0.3, 0.4))
+    moved = {w.label: np.asarray(w.pose[:2]) for w in around_waypoints(pose, wall, [rock], cfg) if w.look}
+    assert np.linalg.norm(moved["around left"] - rock.xy) >= cfg.search_clearance
+    assert np.linalg.norm(moved["around right"] - free["around right"]) < 1e-9
+
+
+def test_only_bodies_that_can_hide_one_are_occluders_the_nearer_wider_first():
+    pose = np.zeros(4)
+    stone = SeenTrack((1.0, 0.0, 0.0), 0.0, (0.03, 0.07))
+    near_wall = SeenTrack((1.5, 0.3, 0.0), math.pi / 2, (0.6, 1.0))
+    far_wall = SeenTrack((3.0, -0.5, 0.0), math.pi / 2, (0.6, 1.0))
+    behind = SeenTrack((-2.0, 0.0, 0.0), math.pi / 2, (0.6, 1.0))
+    got = occluders(pose, [stone, far_wall, behind, near_wall], 1.6, 4.0)
+    assert got == [near_wall, far_wall]
+    assert SeenTrack.of(np.array([1.0, 2.0])).extent is None and not SeenTrack.of(np.array([1.0, 2.0])).hides
 
 
 def test_the_search_starts_with_the_orbit_when_a_track_is_ahead():

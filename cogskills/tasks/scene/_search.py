@@ -3,23 +3,33 @@ r"""The survey's search: where the vehicle looks when its first look confirms no
 The scene's layout puts the goal ahead of the vehicle, within the cameras' field
 of view; what hides it is mostly a body between them (a wall or a rock nearer
 than the goal on the same bearing).  :class:`SceneSearch` plans, from the
-vehicle's navigation estimate and its confirmed tracks only, a list of
-way-points (x, y, z, yaw) for the vehicle's pose controller:
+vehicle's navigation estimate and its confirmed tracks only (position, heading
+and sensed extent, :class:`SeenTrack`), a list of way-points (x, y, z, yaw) for
+the vehicle's pose controller:
 
-* **orbit** (a confirmed track ahead, in the cameras' horizontal field of view and
-  range: the likely occluder): the vantage points reached by turning the vehicle's
-  place about the nearest such track by ``+-search_angle`` (at its range, at least
-  ``search_radius``), facing it, so that what lies behind it comes into view from
-  the side; the side whose straight way keeps clearer of the other tracks first,
-  the other one by way of the start;
-* **sweep** (nothing ahead): yawing on station to ``+-search_sweep`` about the start
-  heading and back, turning the cameras' field of view over the sides.
+* **around** (a track ahead large enough to hide a body, in the cameras'
+  horizontal field of view and range: the likely occluder; the one of widest
+  shadow first, its sensed length across the line of sight over its range): a
+  body it hides is expected ``search_behind`` behind its middle (along its
+  normal, away from the vehicle); each vantage (:func:`around_waypoints`) is
+  ``search_standoff`` from that point on a line of sight that passes
+  ``search_margin`` outside one of the track's sensed ends (its length along
+  its heading), turned farther about the point while the hull would come within
+  ``search_clearance`` of another track or the line of sight would cross one;
+  the side of the shorter way first, the other one straight when that way keeps
+  clear of the tracks, else by way of the start;
+* **sweep**: yawing on station to ``+-search_sweep`` about the heading and
+  back, turning the cameras' field of view over the sides;
+* **orbit** (:func:`orbit_waypoints`, when no track is large enough to hide a
+  body): the vehicle's place turned about the nearest track by
+  ``+-search_angle``, facing it.
 
-The stages run in that order when a track is ahead, else sweep first and then an
-orbit about the nearest track the sweep found.  A way-point is reached within
-``search_reached`` (m and rad), held ``search_dwell`` s, or given up after
-``search_leg_time`` s; the search ends when its way-points are spent or after
-``search_time`` s (the skill then gives up: "goal not found").
+With a likely occluder ahead the stages run around it, around the next one and
+sweep; else sweep first, then around (or orbit about) the tracks the sweep
+found.  A way-point is reached within ``search_reached`` (m and rad), held
+``search_dwell`` s, or given up after ``search_leg_time`` s; the search ends
+when its way-points are spent or after ``search_time`` s (the skill then gives
+up: "goal not found").
 """
 
 from __future__ import annotations
@@ -35,7 +45,15 @@ from numpy.typing import NDArray
 from ...geometry import wrap_angle
 from .config import SceneConfig
 
-__all__ = ["SceneSearch", "Waypoint", "orbit_waypoints", "sweep_waypoints"]
+__all__ = [
+    "SceneSearch",
+    "SeenTrack",
+    "Waypoint",
+    "around_waypoints",
+    "occluders",
+    "orbit_waypoints",
+    "sweep_waypoints",
+]
 
 
 @dataclass(frozen=True)
@@ -109,6 +127,225 @@ def orbit_waypoints(
     ]
 
 
+#: a track's half footprint when its extent is not measured, m (an object's)
+_UNSIZED = 0.15
+#: a track hides a body when its sensed longer side or its height reaches these, m (a stone, a
+#: box or a vessel lying in view hides none of the scene's objects)
+_HIDES_LENGTH, _HIDES_HEIGHT = 0.25, 0.2
+#: the further turns of a vantage about the hidden point, rad, while it is blocked
+_TURN_STEP, _TURN_STEPS = 0.15, 8
+#: a line of sight passes at least this far from another track's footprint axis, m
+_SIGHT_CLEAR = 0.1
+#: two occluders closer than this are one, m
+_SAME_TRACK = 0.3
+
+
+@dataclass(frozen=True)
+class SeenTrack:
+    """A confirmed track as the search reads it: ``pos`` (3,) in the navigation frame, heading
+    ``yaw`` (rad; a wall's runs along its length) and sensed ``extent`` (height, longer
+    horizontal side), m, or None when not measured."""
+
+    pos: tuple[float, float, float]
+    yaw: float = 0.0
+    extent: tuple[float, float] | None = None
+
+    @classmethod
+    def of(cls, track: Any) -> SeenTrack:
+        """From a tracker's track (``pos``, ``yaw``, ``extent``), a SeenTrack or a position (2+,)."""
+        if isinstance(track, SeenTrack):
+            return track
+        if hasattr(track, "pos"):
+            ext = getattr(track, "extent", None)
+            ok = ext is not None and bool(np.all(np.isfinite(np.asarray(ext, float))))
+            pos = np.asarray(track.pos, float)
+            return cls(
+                (float(pos[0]), float(pos[1]), float(pos[2]) if pos.size > 2 else 0.0),
+                float(getattr(track, "yaw", 0.0)),
+                (float(ext[0]), float(ext[1])) if ok else None,
+            )
+        p = np.asarray(track, float)
+        return cls((float(p[0]), float(p[1]), float(p[2]) if p.size > 2 else 0.0))
+
+    @property
+    def xy(self) -> NDArray[np.float64]:
+        return np.asarray(self.pos[:2], float)
+
+    @property
+    def half_length(self) -> float:
+        """Half the sensed longer horizontal side, m (:data:`_UNSIZED` when not measured)."""
+        return _UNSIZED if self.extent is None else max(0.5 * self.extent[1], 0.05)
+
+    @property
+    def hides(self) -> bool:
+        """Large enough to hide one of the scene's objects (its sensed extent)."""
+        return self.extent is not None and (self.extent[1] >= _HIDES_LENGTH or self.extent[0] >= _HIDES_HEIGHT)
+
+    def segment(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Its footprint's axis: the two ends (2,) each, along its heading."""
+        a = np.array([math.cos(self.yaw), math.sin(self.yaw)]) * self.half_length
+        return self.xy - a, self.xy + a
+
+
+def _point_segment(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Horizontal distance of ``p`` (2,) from the segment ``a``-``b`` (2,), m."""
+    d = b - a
+    n2 = float(d @ d)
+    s = 0.0 if n2 <= 0.0 else min(1.0, max(0.0, float((p - a) @ d) / n2))
+    return float(np.linalg.norm(p - (a + s * d)))
+
+
+def _segments_distance(
+    a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], d: NDArray[np.float64]
+) -> float:
+    """Smallest horizontal distance between the segments ``a``-``b`` and ``c``-``d`` (2,) each, m."""
+
+    def cross(o: NDArray[np.float64], p: NDArray[np.float64], q: NDArray[np.float64]) -> float:
+        return float((p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0]))
+
+    if cross(a, b, c) * cross(a, b, d) < 0 and cross(c, d, a) * cross(c, d, b) < 0:
+        return 0.0
+    return min(_point_segment(a, c, d), _point_segment(b, c, d), _point_segment(c, a, b), _point_segment(d, a, b))
+
+
+def _way_clearance(a: NDArray[np.float64], b: NDArray[np.float64], tracks: Sequence[SeenTrack]) -> float:
+    """Smallest distance of the way ``a``-``b`` (2,) from the tracks' footprint axes, each less its
+    half width (m; inf: no track)."""
+    best = math.inf
+    for tr in tracks:
+        e0, e1 = tr.segment()
+        best = min(best, _segments_distance(a, b, e0, e1))
+    return best
+
+
+def occluders(
+    pose4: NDArray[np.float64], tracks: Sequence[SeenTrack], hfov: float, camera_range: float
+) -> list[SeenTrack]:
+    """The tracks ahead of ``pose4`` (4,) (in the horizontal view ``hfov`` rad and ``camera_range``
+    m) large enough to hide a body (:attr:`SeenTrack.hides`), the most likely to hide the goal
+    first: the widest shadow (the sensed length across the line of sight over the range), per
+    metre of range (a nearer body leaves more of the view's depth behind it)."""
+    p = np.asarray(pose4, float)
+    scored = []
+    for tr in tracks:
+        rel = tr.xy - p[:2]
+        r = float(np.linalg.norm(rel))
+        bearing = abs(float(wrap_angle(math.atan2(rel[1], rel[0]) - p[3])))
+        if not tr.hides or r > camera_range or r < 1e-6 or bearing > hfov / 2:
+            continue
+        across = 2.0 * tr.half_length * abs(math.sin(tr.yaw - math.atan2(rel[1], rel[0])))
+        scored.append((2.0 * math.atan2(0.5 * max(across, 2.0 * _UNSIZED), r) / r, tr))
+    return [tr for _, tr in sorted(scored, key=lambda st: -st[0])]
+
+
+def _vantage(
+    q: NDArray[np.float64],
+    end: NDArray[np.float64],
+    outward: NDArray[np.float64],
+    occ: SeenTrack,
+    others: Sequence[SeenTrack],
+    cfg: SceneConfig,
+) -> tuple[NDArray[np.float64], bool]:
+    """The vantage (2,) on the line of sight from ``q`` (2,) passing ``search_margin`` outside the
+    occluder's ``end`` (2,) (``outward`` (2,): along its axis, away from its middle), turned
+    farther outward while blocked; and whether it is clear (hull and line of sight)."""
+    g = end - q
+    re = max(float(np.linalg.norm(g)), 1e-6)
+    base = math.atan2(g[1], g[0])
+    sign = 1.0 if (g[0] * outward[1] - g[1] * outward[0]) > 0 else -1.0  # the turn toward outward
+    d0 = math.asin(min(1.0, cfg.search_margin / re))
+    tried = []
+    for k in range(_TURN_STEPS):
+        ang = base + sign * (d0 + _TURN_STEP * k)
+        v = q + cfg.search_standoff * np.array([math.cos(ang), math.sin(ang)])
+        tried.append(v)
+        hull = _way_clearance(v, v, [occ, *others]) >= cfg.search_clearance
+        if hull and _way_clearance(v, q, others) >= _SIGHT_CLEAR:
+            return v, True
+    return tried[0], False
+
+
+def _side_vantage(
+    view: NDArray[np.float64], occ: SeenTrack, side: float, others: Sequence[SeenTrack], cfg: SceneConfig
+) -> tuple[NDArray[np.float64], bool, NDArray[np.float64], str]:
+    """One side's vantage (2,) behind ``occ`` as seen from ``view`` (2,), whether it is clear, the
+    hidden point ``q`` (2,) it looks at and the side's name (as the vehicle at ``view`` sees it)."""
+    c = occ.xy
+    u = c - view
+    u = u / max(float(np.linalg.norm(u)), 1e-6)
+    axis = np.array([math.cos(occ.yaw), math.sin(occ.yaw)])
+    if occ.half_length < 0.15:  # a short body: its shadow lies along the line of sight
+        axis = np.array([-u[1], u[0]])
+    normal = np.array([-axis[1], axis[0]])
+    normal = normal if float(normal @ u) >= 0.0 else -normal
+    q = c + cfg.search_behind * normal
+    end = c + side * occ.half_length * axis
+    v, ok = _vantage(q, end, side * axis, occ, others, cfg)
+    left = float(u[0] * (end - c)[1] - u[1] * (end - c)[0]) > 0
+    return v, ok, q, "left" if left else "right"
+
+
+def _pass_point(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    view: NDArray[np.float64],
+    occ: SeenTrack,
+    tracks: Sequence[SeenTrack],
+    cfg: SceneConfig,
+) -> NDArray[np.float64] | None:
+    """Where the way from ``a`` to ``b`` (2,) passes when the straight one comes within
+    ``search_clearance`` of a track (None: it does not): the nearest point in front of ``occ``,
+    on its line to ``view`` (2,), from which both legs keep clear; else ``view`` itself."""
+    if _way_clearance(a, b, tracks) >= cfg.search_clearance:
+        return None
+    c = occ.xy
+    back = view - c
+    r = float(np.linalg.norm(back))
+    for d in np.arange(cfg.search_clearance + 0.2, r, 0.3):
+        m = c + back * (d / r)
+        if min(_way_clearance(a, m, tracks), _way_clearance(m, b, tracks)) >= cfg.search_clearance:
+            return m
+    return np.asarray(view, float)
+
+
+def around_waypoints(
+    pose4: NDArray[np.float64],
+    occluder: SeenTrack,
+    others: Sequence[SeenTrack],
+    cfg: SceneConfig,
+    at: NDArray[np.float64] | None = None,
+) -> list[Waypoint]:
+    """The vantage points that look behind ``occluder`` as seen from ``pose4`` (4,), the pose of
+    the first look; the vehicle now at ``at`` (2+,; default ``pose4``).
+
+    The hidden point ``q`` lies ``search_behind`` behind the track's middle along its normal
+    (away from the vehicle; a track under 0.3 m long: along the line of sight).  Per end of
+    the track's sensed axis a vantage ``search_standoff`` from ``q`` whose line of sight to
+    ``q`` passes ``search_margin`` outside that end (:func:`_vantage`), heading at ``q``.  The
+    clear one (hull and line of sight clear of ``others``) of the shorter way from ``at``
+    first; when the straight way to the second comes within ``search_clearance`` of a track it
+    passes in front of the occluder (:func:`_pass_point`).
+    """
+    view = np.asarray(pose4[:2], float)
+    now = view if at is None else np.asarray(at[:2], float)
+    z = float(pose4[2])
+    sides = []
+    for s in (1.0, -1.0):
+        v, ok, q, name = _side_vantage(view, occluder, s, others, cfg)
+        sides.append((not ok, float(np.linalg.norm(v - now)), v, q, name))
+    sides.sort(key=lambda sd: (sd[0], sd[1]))
+    out = []
+    for k, (_, _, v, q, name) in enumerate(sides):
+        if k == 1:
+            m = _pass_point(sides[0][2], v, view, occluder, [occluder, *others], cfg)
+            if m is not None:
+                yaw = math.atan2(occluder.xy[1] - m[1], occluder.xy[0] - m[0])
+                out.append(Waypoint((float(m[0]), float(m[1]), z, float(yaw)), "around pass", look=False))
+        yaw = math.atan2(q[1] - v[1], q[0] - v[0])
+        out.append(Waypoint((float(v[0]), float(v[1]), z, float(yaw)), f"around {name}"))
+    return out
+
+
 class SceneSearch:
     """The search of one run (see the module docstring).
 
@@ -131,6 +368,10 @@ class SceneSearch:
         self._held = 0.0
         self._t_prev: float | None = None
         self.visited: list[dict[str, Any]] = []
+        self.origin: NDArray[np.float64] | None = None  # the pose (4,) of the first look
+        self._used: list[NDArray[np.float64]] = []  # the occluders looked behind (2,) each
+        self._occ: SeenTrack | None = None  # the occluder of the stage running
+        self._n_seen = 0  # how many tracks its vantages were placed among
 
     @property
     def started(self) -> bool:
@@ -149,34 +390,59 @@ class SceneSearch:
                 out.append((r, np.asarray(tr, float)))
         return [t for _, t in sorted(out, key=lambda rt: rt[0])]
 
-    def start(self, t: float, pose4: NDArray[np.float64], tracks: Sequence[NDArray[np.float64]]) -> None:
-        """Begin searching at ``t`` from ``pose4 (4,)`` with the confirmed tracks' positions."""
+    def start(self, t: float, pose4: NDArray[np.float64], tracks: Sequence[Any]) -> None:
+        """Begin searching at ``t`` from ``pose4 (4,)`` with the confirmed tracks (each a
+        :class:`SeenTrack`, a tracker's track or a position (2+,))."""
         self.t0 = float(t)
-        self.stages = ["orbit", "sweep"] if self.ahead(pose4, tracks) else ["sweep", "orbit"]
+        self.origin = np.asarray(pose4, float).copy()
+        seen = [SeenTrack.of(tr) for tr in tracks]
+        if occluders(pose4, seen, self.hfov, self.camera_range):
+            self.stages = ["around", "around", "sweep"]
+        elif self.ahead(pose4, [tr.xy for tr in seen]):
+            self.stages = ["orbit", "sweep", "around"]
+        else:
+            self.stages = ["sweep", "around", "orbit"]
         self.plan, self.k = [], 0
         self._next_stage(t, pose4, tracks)
 
-    def _next_stage(self, t: float, pose4: NDArray[np.float64], tracks: Sequence[NDArray[np.float64]]) -> None:
+    def _around(self, pose4: NDArray[np.float64], seen: list[SeenTrack]) -> list[Waypoint]:
+        """The vantages about the widest occluder not yet looked behind: ahead of the first look,
+        else any track within range (none: empty)."""
+        view = self.origin if self.origin is not None else np.asarray(pose4, float)
+        cands = occluders(view, seen, self.hfov, self.camera_range) or occluders(
+            view, seen, 2.0 * math.pi, self.camera_range
+        )
+        fresh = [c for c in cands if all(float(np.linalg.norm(c.xy - u)) > _SAME_TRACK for u in self._used)]
+        if not fresh:
+            return []
+        occ = fresh[0]
+        self._used.append(occ.xy)
+        self._occ, self._n_seen = occ, len(seen)
+        others = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) > 1e-6]
+        return around_waypoints(view, occ, others, self.cfg, at=pose4)
+
+    def _next_stage(self, t: float, pose4: NDArray[np.float64], tracks: Sequence[Any]) -> None:
         cfg = self.cfg
+        seen = [SeenTrack.of(tr) for tr in tracks]
         while self.stages and self.k >= len(self.plan):
             stage = self.stages.pop(0)
+            self._occ = None
             if stage == "sweep":
                 new = sweep_waypoints(pose4, cfg.search_sweep)
+            elif stage == "around":
+                new = self._around(pose4, seen)
             else:
-                near = self.ahead(pose4, tracks) or sorted(
-                    tracks, key=lambda tr: float(np.linalg.norm(np.asarray(tr[:2]) - pose4[:2]))
-                )
+                xys = [tr.xy for tr in seen]
+                near = self.ahead(pose4, xys) or sorted(xys, key=lambda p: float(np.linalg.norm(p - pose4[:2])))
                 if not near:
                     continue
                 centre = near[0]
-                others = [tr for tr in tracks if float(np.linalg.norm(np.asarray(tr[:2]) - centre[:2])) > 1e-6]
+                others = [p for p in xys if float(np.linalg.norm(p - centre)) > 1e-6]
                 new = orbit_waypoints(pose4, centre, others, cfg.search_angle, cfg.search_radius)
             self.plan, self.k = new, 0
         self._leg_t0, self._held = float(t), 0.0
 
-    def target(
-        self, t: float, pose4: NDArray[np.float64], tracks: Sequence[NDArray[np.float64]]
-    ) -> NDArray[np.float64] | None:
+    def target(self, t: float, pose4: NDArray[np.float64], tracks: Sequence[Any]) -> NDArray[np.float64] | None:
         """The way-point the vehicle goes to at ``t`` (4,), or None once the search is spent."""
         if self.t0 is None:
             raise ValueError("the search has not started: call start first")
@@ -185,6 +451,8 @@ class SceneSearch:
         self._t_prev = float(t)
         if t - self.t0 > cfg.search_time:
             return None
+        if self._occ is not None and len(tracks) != self._n_seen:
+            self._replace_vantages([SeenTrack.of(tr) for tr in tracks])
         while self.k < len(self.plan) or self.stages:
             if self.k >= len(self.plan):
                 self._next_stage(t, pose4, tracks)
@@ -203,6 +471,28 @@ class SceneSearch:
             self.k += 1
             self._leg_t0, self._held = float(t), 0.0
         return None
+
+    def _replace_vantages(self, seen: list[SeenTrack]) -> None:
+        """The stage's vantages not yet visited placed anew among the tracks confirmed since
+        (a body that came into view may block a vantage or its line of sight)."""
+        occ = self._occ
+        if occ is None or self.origin is None:
+            return
+        self._n_seen = len(seen)
+        near = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) <= _SAME_TRACK]
+        occ = min(near, key=lambda tr: float(np.linalg.norm(tr.xy - occ.xy))) if near else occ
+        others = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) > 1e-6]
+        view = self.origin[:2]
+        for idx in range(self.k, len(self.plan)):
+            wp = self.plan[idx]
+            if not (wp.look and wp.label.startswith("around ")):
+                continue
+            for s in (1.0, -1.0):
+                v, _, q, name = _side_vantage(view, occ, s, others, self.cfg)
+                if wp.label == f"around {name}":
+                    yaw = math.atan2(q[1] - v[1], q[0] - v[0])
+                    self.plan[idx] = Waypoint((float(v[0]), float(v[1]), wp.pose[2], float(yaw)), wp.label)
+        self._occ = occ
 
     def summary(self) -> str:
         """What the search did, for the reason a run gives up."""

@@ -87,6 +87,22 @@ class SceneConfig:
         A way-point not reached in this long, s, is given up for the next.
     search_time : float, default 75.0
         The whole search's budget, s; then the run ends ("goal not found").
+    search_behind : float, default 0.4
+        Where the search expects a hidden body: this far behind the occluding track's middle,
+        along the track's normal away from the vehicle, m (a body hidden by a wall lies close
+        behind it; the vantage points aim their view there).
+    search_margin : float, default 0.3
+        The line of sight from a vantage to that point passes this far outside the occluder's
+        sensed end, m: the hidden body's own half length and the track's extent error.
+    search_standoff : float, default 2.0
+        A vantage's horizontal distance from that point, m: the cameras (0.55 m ahead of and
+        below the hull's centre, pitched 0.2 rad down, 1.2 rad vertical aperture) see the
+        seabed from some 1 m ahead of the bow on, so nearer than 1.6 m a body on the seabed
+        passes under their view.
+    search_clearance : float, default 1.0
+        A vantage keeps the hull's centre this far from every other track's sensed footprint,
+        m (the hull's half width and a margin); a vantage closer is turned farther about the
+        hidden point.
     """
 
     tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(max_unseen=60.0))
@@ -111,6 +127,10 @@ class SceneConfig:
     search_dwell: float = 1.0
     search_leg_time: float = 30.0
     search_time: float = 75.0
+    search_behind: float = 0.4
+    search_margin: float = 0.3
+    search_standoff: float = 2.0
+    search_clearance: float = 1.0
     hold_ki: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
     hold_vmax: tuple[float, float, float, float] = (0.3, 0.2, 0.2, 0.3)
     transit_margin: float = 0.3
@@ -138,6 +158,10 @@ class SceneConfig:
             "search_dwell",
             "search_leg_time",
             "search_time",
+            "search_behind",
+            "search_margin",
+            "search_standoff",
+            "search_clearance",
         ):
             check_positive(name, getattr(self, name))
         if self.search_after < self.survey_time:

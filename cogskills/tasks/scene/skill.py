@@ -51,7 +51,7 @@ from ..pick.skill import PickSkill
 from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
 from ._footprints import check_track
 from ._models import SceneModels
-from ._search import SceneSearch
+from ._search import SceneSearch, SeenTrack
 from ._stance import SYMMETRY, StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
@@ -243,7 +243,7 @@ class SceneSkill(SkillBase):
             return np.zeros(4)
         pose = np.asarray(ctx.obs.vehicle_pose, float)
         here = np.r_[pose[:3], pose[5]]
-        tracks = [np.asarray(tr.pos, float) for tr in rt.tracker.confirmed]
+        tracks = [SeenTrack.of(tr) for tr in rt.tracker.confirmed]
         if not self.search.started:
             self.search.start(t, here, tracks)
             ctx.log.event(
