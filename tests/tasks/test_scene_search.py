@@ -23,6 +23,7 @@ from cogskills.tasks.scene._search import (
     occluders,
     orbit_waypoints,
     sweep_waypoints,
+    view_clear,
 )
 from cogskills.validation import ValidationError
 
@@ -247,6 +248,44 @@ def test_only_bodies_that_can_hide_one_are_occluders_the_nearer_wider_first():
     got = occluders(pose, [stone, far_wall, behind, near_wall], 1.6, 4.0)
     assert got == [near_wall, far_wall]
     assert SeenTrack.of(np.array([1.0, 2.0])).extent is None and not SeenTrack.of(np.array([1.0, 2.0])).hides
+
+
+def test_a_body_glimpsed_past_a_walls_end_is_not_in_clear_view():
+    here = np.array([0.0, 0.0, 0.0, 0.0])
+    wall = SeenTrack((2.0, 0.0, -1.0), math.pi / 2, (0.6, 1.2))  # x = 2, y from -0.6 to 0.6
+    box = (0.08, 0.16)
+    grazing = SeenTrack((3.0, 0.95, -1.0), 0.0, box)  # its line of sight passes 0.05 m from the end
+    past = SeenTrack((3.0, 1.6, -1.0), 0.0, box)
+    before = SeenTrack((1.6, 0.0, -1.0), 0.0, box)  # in front of the wall, the wall behind it
+    assert not view_clear(here, grazing, [wall, grazing])
+    assert view_clear(here, past, [wall, past])
+    assert view_clear(here, before, [wall, before])
+    stone = SeenTrack((1.0, 0.0, -1.0), 0.0, (0.03, 0.07))  # too small to hide a box: no occluder
+    assert view_clear(here, SeenTrack((3.0, 0.0, -1.0), 0.0, box), [stone])
+
+
+class _Track:
+    def __init__(self, tid, pos, ext):
+        self.id, self.pos, self.yaw, self.extent = tid, np.asarray(pos, float), 0.0, np.asarray(ext, float)
+
+
+def test_a_goal_found_while_searching_is_taken_after_a_clear_look_only():
+    cfg = SceneConfig()
+    s = SceneSearch(cfg)
+    wall = _Track(1, (2.0, 0.0, -1.0), (0.6, 1.2))
+    wall.yaw = math.pi / 2
+    goal = _Track(2, (3.0, 0.95, -1.0), (0.08, 0.16))
+    here = np.zeros(4)
+    tracks = [wall, goal]
+    s.start(0.0, here, tracks)
+    assert not s.confirm(5.0, here, goal, tracks)  # glimpsed past the wall's end
+    assert not s.confirm(9.0, here, goal, tracks)
+    aside = np.array([0.0, 1.0, 0.0, 0.0])  # from 1 m to the left the view is clear
+    assert not s.confirm(10.0, aside, goal, tracks)
+    assert not s.confirm(10.0 + 0.5 * cfg.search_dwell, aside, goal, tracks)
+    assert s.confirm(10.0 + cfg.search_dwell, aside, goal, tracks)
+    assert not s.confirm(12.0, here, goal, tracks)  # the clear look must last on end
+    assert not s.confirm(12.5, aside, goal, tracks)
 
 
 def test_the_search_starts_with_the_orbit_when_a_track_is_ahead():

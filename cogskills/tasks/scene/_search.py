@@ -53,6 +53,7 @@ __all__ = [
     "occluders",
     "orbit_waypoints",
     "sweep_waypoints",
+    "view_clear",
 ]
 
 
@@ -138,6 +139,10 @@ _TURN_STEP, _TURN_STEPS = 0.15, 8
 _SIGHT_CLEAR = 0.1
 #: two occluders closer than this are one, m
 _SAME_TRACK = 0.3
+#: a body is in clear view when the line of sight to its near side keeps this far from every
+#: track large enough to hide it, m: seen past a wall's end or over its top, a body shows
+#: part of itself and measures smaller (a box then looks like a vessel)
+_VIEW_CLEAR = 0.15
 
 
 @dataclass(frozen=True)
@@ -156,13 +161,14 @@ class SeenTrack:
         if isinstance(track, SeenTrack):
             return track
         if hasattr(track, "pos"):
-            ext = getattr(track, "extent", None)
-            ok = ext is not None and bool(np.all(np.isfinite(np.asarray(ext, float))))
+            raw = getattr(track, "extent", None)
+            ext = None if raw is None else np.asarray(raw, float)
+            ok = ext is not None and ext.size >= 2 and bool(np.all(np.isfinite(ext)))
             pos = np.asarray(track.pos, float)
             return cls(
                 (float(pos[0]), float(pos[1]), float(pos[2]) if pos.size > 2 else 0.0),
                 float(getattr(track, "yaw", 0.0)),
-                (float(ext[0]), float(ext[1])) if ok else None,
+                (float(ext[0]), float(ext[1])) if ext is not None and ok else None,
             )
         p = np.asarray(track, float)
         return cls((float(p[0]), float(p[1]), float(p[2]) if p.size > 2 else 0.0))
@@ -216,6 +222,20 @@ def _way_clearance(a: NDArray[np.float64], b: NDArray[np.float64], tracks: Seque
         e0, e1 = tr.segment()
         best = min(best, _segments_distance(a, b, e0, e1))
     return best
+
+
+def view_clear(pose4: NDArray[np.float64], target: SeenTrack, tracks: Sequence[SeenTrack]) -> bool:
+    """Whether the vehicle at ``pose4`` (4,) sees ``target`` clear of the other ``tracks``: the
+    line of sight to its near side (its sensed half length short of its centre) passes at least
+    :data:`_VIEW_CLEAR` from the footprint axis of every track large enough to hide it."""
+    here = np.asarray(pose4[:2], float)
+    rel = target.xy - here
+    r = float(np.linalg.norm(rel))
+    if r <= target.half_length:
+        return True
+    near = here + rel * ((r - target.half_length) / r)
+    occ = [tr for tr in tracks if tr.hides and float(np.linalg.norm(tr.xy - target.xy)) > 1e-6]
+    return _way_clearance(here, near, occ) >= _VIEW_CLEAR
 
 
 def occluders(
@@ -302,7 +322,7 @@ def _pass_point(
     back = view - c
     r = float(np.linalg.norm(back))
     for d in np.arange(cfg.search_clearance + 0.2, r, 0.3):
-        m = c + back * (d / r)
+        m: NDArray[np.float64] = c + back * (d / r)
         if min(_way_clearance(a, m, tracks), _way_clearance(m, b, tracks)) >= cfg.search_clearance:
             return m
     return np.asarray(view, float)
@@ -372,6 +392,7 @@ class SceneSearch:
         self._used: list[NDArray[np.float64]] = []  # the occluders looked behind (2,) each
         self._occ: SeenTrack | None = None  # the occluder of the stage running
         self._n_seen = 0  # how many tracks its vantages were placed among
+        self._clear: dict[int, float] = {}  # per candidate track id: since when it is in clear view
 
     @property
     def started(self) -> bool:
@@ -472,15 +493,29 @@ class SceneSearch:
             self._leg_t0, self._held = float(t), 0.0
         return None
 
+    def confirm(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> bool:
+        """Whether the goal track ``candidate`` (a tracker's track, with ``id``) taken while
+        searching may be locked at ``t``: it has been in clear view (:func:`view_clear`, among
+        the confirmed ``tracks``) for ``search_dwell`` s on end.  A body glimpsed past an
+        occluder's end measures part of itself, and its kind with it; the vehicle goes on to its
+        vantage meanwhile."""
+        key = int(candidate.id)
+        seen = [SeenTrack.of(tr) for tr in tracks]
+        if not view_clear(pose4, SeenTrack.of(candidate), seen):
+            self._clear.pop(key, None)
+            return False
+        since = self._clear.setdefault(key, float(t))
+        return float(t) - since >= self.cfg.search_dwell
+
     def _replace_vantages(self, seen: list[SeenTrack]) -> None:
         """The stage's vantages not yet visited placed anew among the tracks confirmed since
         (a body that came into view may block a vantage or its line of sight)."""
-        occ = self._occ
-        if occ is None or self.origin is None:
+        was = self._occ
+        if was is None or self.origin is None:
             return
         self._n_seen = len(seen)
-        near = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) <= _SAME_TRACK]
-        occ = min(near, key=lambda tr: float(np.linalg.norm(tr.xy - occ.xy))) if near else occ
+        near = [tr for tr in seen if float(np.linalg.norm(tr.xy - was.xy)) <= _SAME_TRACK]
+        occ = min(near, key=lambda tr: float(np.linalg.norm(tr.xy - was.xy))) if near else was
         others = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) > 1e-6]
         view = self.origin[:2]
         for idx in range(self.k, len(self.plan)):

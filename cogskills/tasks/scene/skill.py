@@ -226,6 +226,10 @@ class SceneSkill(SkillBase):
         track = self.runtime.select()
         if track is None:
             return None
+        if self.search.started:  # found while searching: only once in clear view (a glimpse misleads)
+            pose = np.asarray(ctx.obs.vehicle_pose, float)
+            if not self.search.confirm(t, np.r_[pose[:3], pose[5]], track, self.runtime.tracker.confirmed):
+                return None
         shown = self.runtime.goal()
         self.runtime.lock(track)
         if shown is None or shown.id != track.id:
