@@ -137,6 +137,9 @@ _HIDES_LENGTH, _HIDES_HEIGHT = 0.25, 0.2
 _TURN_STEP, _TURN_STEPS = 0.15, 8
 #: a line of sight passes at least this far from another track's footprint axis, m
 _SIGHT_CLEAR = 0.1
+#: a way between vantages passes in front of the occluder when it comes this near a track's
+#: footprint axis, m (the hull's half width and a margin)
+_PASS_CLEAR = 0.6
 #: two occluders closer than this are one, m
 _SAME_TRACK = 0.3
 #: a body is in clear view when the line of sight to its near side keeps this far from every
@@ -311,19 +314,18 @@ def _pass_point(
     view: NDArray[np.float64],
     occ: SeenTrack,
     tracks: Sequence[SeenTrack],
-    cfg: SceneConfig,
 ) -> NDArray[np.float64] | None:
     """Where the way from ``a`` to ``b`` (2,) passes when the straight one comes within
-    ``search_clearance`` of a track (None: it does not): the nearest point in front of ``occ``,
+    :data:`_PASS_CLEAR` of a track (None: it does not): the nearest point in front of ``occ``,
     on its line to ``view`` (2,), from which both legs keep clear; else ``view`` itself."""
-    if _way_clearance(a, b, tracks) >= cfg.search_clearance:
+    if _way_clearance(a, b, tracks) >= _PASS_CLEAR:
         return None
     c = occ.xy
     back = view - c
     r = float(np.linalg.norm(back))
-    for d in np.arange(cfg.search_clearance + 0.2, r, 0.3):
+    for d in np.arange(_PASS_CLEAR + 0.3, r, 0.3):
         m: NDArray[np.float64] = c + back * (d / r)
-        if min(_way_clearance(a, m, tracks), _way_clearance(m, b, tracks)) >= cfg.search_clearance:
+        if min(_way_clearance(a, m, tracks), _way_clearance(m, b, tracks)) >= _PASS_CLEAR:
             return m
     return np.asarray(view, float)
 
@@ -334,6 +336,7 @@ def around_waypoints(
     others: Sequence[SeenTrack],
     cfg: SceneConfig,
     at: NDArray[np.float64] | None = None,
+    skip: Sequence[str] = (),
 ) -> list[Waypoint]:
     """The vantage points that look behind ``occluder`` as seen from ``pose4`` (4,), the pose of
     the first look; the vehicle now at ``at`` (2+,; default ``pose4``).
@@ -341,10 +344,12 @@ def around_waypoints(
     The hidden point ``q`` lies ``search_behind`` behind the track's middle along its normal
     (away from the vehicle; a track under 0.3 m long: along the line of sight).  Per end of
     the track's sensed axis a vantage ``search_standoff`` from ``q`` whose line of sight to
-    ``q`` passes ``search_margin`` outside that end (:func:`_vantage`), heading at ``q``.  The
-    clear one (hull and line of sight clear of ``others``) of the shorter way from ``at``
-    first; when the straight way to the second comes within ``search_clearance`` of a track it
-    passes in front of the occluder (:func:`_pass_point`).
+    ``q`` passes ``search_margin`` outside that end (:func:`_vantage`), heading at ``q``; the
+    sides named in ``skip`` (``"around left"``, ``"around right"``: looked from already) left
+    out.  The clear one (hull and line of sight clear of ``others``) of the shorter way from
+    ``at`` first, straight (both its ends keep clear of the tracks); the way on to the second,
+    when it comes within :data:`_PASS_CLEAR` of a track, passes in front of the occluder
+    (:func:`_pass_point`).
     """
     view = np.asarray(pose4[:2], float)
     now = view if at is None else np.asarray(at[:2], float)
@@ -352,17 +357,19 @@ def around_waypoints(
     sides = []
     for s in (1.0, -1.0):
         v, ok, q, name = _side_vantage(view, occluder, s, others, cfg)
-        sides.append((not ok, float(np.linalg.norm(v - now)), v, q, name))
+        if f"around {name}" not in skip:
+            sides.append((not ok, float(np.linalg.norm(v - now)), v, q, name))
     sides.sort(key=lambda sd: (sd[0], sd[1]))
-    out = []
-    for k, (_, _, v, q, name) in enumerate(sides):
-        if k == 1:
-            m = _pass_point(sides[0][2], v, view, occluder, [occluder, *others], cfg)
-            if m is not None:
-                yaw = math.atan2(occluder.xy[1] - m[1], occluder.xy[0] - m[0])
-                out.append(Waypoint((float(m[0]), float(m[1]), z, float(yaw)), "around pass", look=False))
+    out: list[Waypoint] = []
+    prev = now
+    for _, _, v, q, name in sides:
+        m = _pass_point(prev, v, view, occluder, [occluder, *others]) if out else None  # the first way straight
+        if m is not None and float(np.linalg.norm(m - prev)) > cfg.search_reached:
+            yaw = math.atan2(occluder.xy[1] - m[1], occluder.xy[0] - m[0])
+            out.append(Waypoint((float(m[0]), float(m[1]), z, float(yaw)), "around pass", look=False))
         yaw = math.atan2(q[1] - v[1], q[0] - v[0])
         out.append(Waypoint((float(v[0]), float(v[1]), z, float(yaw)), f"around {name}"))
+        prev = v
     return out
 
 
@@ -392,6 +399,7 @@ class SceneSearch:
         self._used: list[NDArray[np.float64]] = []  # the occluders looked behind (2,) each
         self._occ: SeenTrack | None = None  # the occluder of the stage running
         self._n_seen = 0  # how many tracks its vantages were placed among
+        self._done: set[str] = set()  # the labels of the stage's way-points looked from
         self._clear: dict[int, float] = {}  # per candidate track id: since when it is in clear view
 
     @property
@@ -447,7 +455,7 @@ class SceneSearch:
         seen = [SeenTrack.of(tr) for tr in tracks]
         while self.stages and self.k >= len(self.plan):
             stage = self.stages.pop(0)
-            self._occ = None
+            self._occ, self._done = None, set()
             if stage == "sweep":
                 new = sweep_waypoints(pose4, cfg.search_sweep)
             elif stage == "around":
@@ -472,8 +480,8 @@ class SceneSearch:
         self._t_prev = float(t)
         if t - self.t0 > cfg.search_time:
             return None
-        if self._occ is not None and len(tracks) != self._n_seen:
-            self._replace_vantages([SeenTrack.of(tr) for tr in tracks])
+        if self._occ is not None and len(tracks) > self._n_seen:
+            self._replace_vantages(pose4, [SeenTrack.of(tr) for tr in tracks])
         while self.k < len(self.plan) or self.stages:
             if self.k >= len(self.plan):
                 self._next_stage(t, pose4, tracks)
@@ -489,6 +497,8 @@ class SceneSearch:
             if not done and t - self._leg_t0 < cfg.search_leg_time:
                 return wp
             self.visited.append({**self.plan[self.k].as_json(), "t": float(t), "reached": done})
+            if look:
+                self._done.add(self.plan[self.k].label)
             self.k += 1
             self._leg_t0, self._held = float(t), 0.0
         return None
@@ -507,9 +517,9 @@ class SceneSearch:
         since = self._clear.setdefault(key, float(t))
         return float(t) - since >= self.cfg.search_dwell
 
-    def _replace_vantages(self, seen: list[SeenTrack]) -> None:
-        """The stage's vantages not yet visited placed anew among the tracks confirmed since
-        (a body that came into view may block a vantage or its line of sight)."""
+    def _replace_vantages(self, pose4: NDArray[np.float64], seen: list[SeenTrack]) -> None:
+        """The stage's sides not yet looked from planned anew among the tracks confirmed since
+        (a body that came into view may block a vantage, its line of sight or the way)."""
         was = self._occ
         if was is None or self.origin is None:
             return
@@ -517,16 +527,8 @@ class SceneSearch:
         near = [tr for tr in seen if float(np.linalg.norm(tr.xy - was.xy)) <= _SAME_TRACK]
         occ = min(near, key=lambda tr: float(np.linalg.norm(tr.xy - was.xy))) if near else was
         others = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) > 1e-6]
-        view = self.origin[:2]
-        for idx in range(self.k, len(self.plan)):
-            wp = self.plan[idx]
-            if not (wp.look and wp.label.startswith("around ")):
-                continue
-            for s in (1.0, -1.0):
-                v, _, q, name = _side_vantage(view, occ, s, others, self.cfg)
-                if wp.label == f"around {name}":
-                    yaw = math.atan2(q[1] - v[1], q[0] - v[0])
-                    self.plan[idx] = Waypoint((float(v[0]), float(v[1]), wp.pose[2], float(yaw)), wp.label)
+        self.plan = around_waypoints(self.origin, occ, others, self.cfg, at=pose4, skip=sorted(self._done))
+        self.k = 0
         self._occ = occ
 
     def summary(self) -> str:
