@@ -25,8 +25,12 @@ the vehicle's pose controller:
   ``+-search_angle``, facing it.
 
 With a likely occluder ahead the stages run around it, around the next one and
-sweep; else sweep first, then around (or orbit about) the tracks the sweep
-found.  A way-point is reached within ``search_reached`` (m and rad), held
+sweep; with only smaller tracks ahead, orbit, sweep and around; with no track
+ahead, sweep first, then around (or orbit about) the tracks the sweep found.
+When more tracks are confirmed on the way, the stage's sides not yet looked from
+are planned anew.  A goal track found while searching is taken once it has been
+in clear view for ``search_dwell`` (:meth:`SceneSearch.confirm`,
+:func:`view_clear`).  A way-point is reached within ``search_reached`` (m and rad), held
 ``search_dwell`` s, or given up after ``search_leg_time`` s; the search ends
 when its way-points are spent or after ``search_time`` s (the skill then gives
 up: "goal not found").

@@ -70,7 +70,8 @@ class SceneConfig:
         searches (:class:`~cogskills.tasks.scene.SceneSearch`): twice ``survey_time``, enough for
         every body in view to be confirmed and classified.
     search_angle : float, default 1.4
-        The orbit's turn about the track ahead (the likely occluder) each way, rad: 80 degrees,
+        The orbit's turn about the track ahead each way, rad (the search's stage when no track
+        ahead is large enough to hide a body): 80 degrees,
         so that the side of a 1.1 m wall comes into view from 1.6 m and a body 0.3 m behind its
         middle is seen past its end.
     search_radius : float, default 1.6

@@ -10,8 +10,9 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    :func:`~cogskills.execution.select_track` takes one for the mission's object; that
    track is locked and is the target from then on.  With none taken after
    ``search_after`` the vehicle searches (:class:`~cogskills.tasks.scene.SceneSearch`:
-   it orbits the track ahead that may hide the goal, or yaws on station), and
-   gives up ("goal not found") once the search is spent;
+   it looks past the ends of the track ahead that may hide the goal, or yaws on
+   station; a goal track found on the way is taken once in clear view), and gives
+   up ("goal not found") once the search is spent;
 2. **decision**: the grasp of highest posterior (the decider's ``posterior(action,
    object, tracks)``); the executor probes the memory for the decided (action, object,
    grasp), falling back to the nearest cell as it does for every task;
