@@ -98,8 +98,8 @@ class SceneConfig:
     search_standoff : float, default 2.0
         A vantage's horizontal distance from that point, m: the cameras (0.55 m ahead of and
         below the hull's centre, pitched 0.2 rad down, 1.2 rad vertical aperture) see the
-        seabed from some 1 m ahead of the bow on, so nearer than 1.6 m a body on the seabed
-        passes under their view.
+        seabed from 1.2-1.6 m ahead of the hull's centre on at the scenes' start heights
+        (1.2-1.6 m), so a body on the seabed nearer passes under their view.
     search_clearance : float, default 1.0
         A vantage keeps the hull's centre this far from every other track's sensed footprint,
         m (the hull's half width and a margin); a vantage closer is turned farther about the
