@@ -70,7 +70,8 @@ class SceneConfig:
         searches (:class:`~cogskills.tasks.scene.SceneSearch`): twice ``survey_time``, enough for
         every body in view to be confirmed and classified.
     search_angle : float, default 1.4
-        The orbit's turn about the track ahead (the likely occluder) each way, rad: 80 degrees,
+        The orbit's turn about the track ahead each way, rad (the search's stage when no track
+        ahead is large enough to hide a body): 80 degrees,
         so that the side of a 1.1 m wall comes into view from 1.6 m and a body 0.3 m behind its
         middle is seen past its end.
     search_radius : float, default 1.6
@@ -87,6 +88,22 @@ class SceneConfig:
         A way-point not reached in this long, s, is given up for the next.
     search_time : float, default 75.0
         The whole search's budget, s; then the run ends ("goal not found").
+    search_behind : float, default 0.4
+        Where the search expects a hidden body: this far behind the occluding track's middle,
+        along the track's normal away from the vehicle, m (a body hidden by a wall lies close
+        behind it; the vantage points aim their view there).
+    search_margin : float, default 0.3
+        The line of sight from a vantage to that point passes this far outside the occluder's
+        sensed end, m: the hidden body's own half length and the track's extent error.
+    search_standoff : float, default 2.0
+        A vantage's horizontal distance from that point, m: the cameras (0.55 m ahead of and
+        below the hull's centre, pitched 0.2 rad down, 1.2 rad vertical aperture) see the
+        seabed from 1.2-1.6 m ahead of the hull's centre on at the scenes' start heights
+        (1.2-1.6 m), so a body on the seabed nearer passes under their view.
+    search_clearance : float, default 1.0
+        A vantage keeps the hull's centre this far from every other track's sensed footprint,
+        m (the hull's half width and a margin); a vantage closer is turned farther about the
+        hidden point.
     """
 
     tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(max_unseen=60.0))
@@ -111,6 +128,10 @@ class SceneConfig:
     search_dwell: float = 1.0
     search_leg_time: float = 30.0
     search_time: float = 75.0
+    search_behind: float = 0.4
+    search_margin: float = 0.3
+    search_standoff: float = 2.0
+    search_clearance: float = 1.0
     hold_ki: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
     hold_vmax: tuple[float, float, float, float] = (0.3, 0.2, 0.2, 0.3)
     transit_margin: float = 0.3
@@ -138,6 +159,10 @@ class SceneConfig:
             "search_dwell",
             "search_leg_time",
             "search_time",
+            "search_behind",
+            "search_margin",
+            "search_standoff",
+            "search_clearance",
         ):
             check_positive(name, getattr(self, name))
         if self.search_after < self.survey_time:

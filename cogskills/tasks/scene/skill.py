@@ -10,8 +10,9 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    :func:`~cogskills.execution.select_track` takes one for the mission's object; that
    track is locked and is the target from then on.  With none taken after
    ``search_after`` the vehicle searches (:class:`~cogskills.tasks.scene.SceneSearch`:
-   it orbits the track ahead that may hide the goal, or yaws on station), and
-   gives up ("goal not found") once the search is spent;
+   it looks past the ends of the track ahead that may hide the goal, or yaws on
+   station; a goal track found on the way is taken once in clear view), and gives
+   up ("goal not found") once the search is spent;
 2. **decision**: the grasp of highest posterior (the decider's ``posterior(action,
    object, tracks)``); the executor probes the memory for the decided (action, object,
    grasp), falling back to the nearest cell as it does for every task;
@@ -51,7 +52,7 @@ from ..pick.skill import PickSkill
 from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
 from ._footprints import check_track
 from ._models import SceneModels
-from ._search import SceneSearch
+from ._search import SceneSearch, SeenTrack
 from ._stance import SYMMETRY, StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
@@ -226,6 +227,10 @@ class SceneSkill(SkillBase):
         track = self.runtime.select()
         if track is None:
             return None
+        if self.search.started:  # found while searching: only once in clear view (a glimpse misleads)
+            pose = np.asarray(ctx.obs.vehicle_pose, float)
+            if not self.search.confirm(t, np.r_[pose[:3], pose[5]], track, self.runtime.tracker.confirmed):
+                return None
         shown = self.runtime.goal()
         self.runtime.lock(track)
         if shown is None or shown.id != track.id:
@@ -243,7 +248,7 @@ class SceneSkill(SkillBase):
             return np.zeros(4)
         pose = np.asarray(ctx.obs.vehicle_pose, float)
         here = np.r_[pose[:3], pose[5]]
-        tracks = [np.asarray(tr.pos, float) for tr in rt.tracker.confirmed]
+        tracks = [SeenTrack.of(tr) for tr in rt.tracker.confirmed]
         if not self.search.started:
             self.search.start(t, here, tracks)
             ctx.log.event(
