@@ -45,6 +45,14 @@ class SceneConfig:
     patience, close : float, default 60.0, 0.1
         A vehicle that cannot settle goes on after ``patience`` s of flight when within
         ``close`` m of its stance; farther off the run ends ("stance not reached").
+    stall_time, stall_progress : float, default 8.0, 0.05
+        A flight whose progress along its path, distance to the stance and lag behind the
+        reference (m or rad, the larger) all came down by less than ``stall_progress`` (its
+        phase by less than 0.02) over the last ``stall_time`` s, farther than
+        ``close`` from the stance, is blocked (a body no track holds, or a wall's end measured
+        short): it flies to another candidate stance of the decided grasp.
+        The slowest flight measured, the sway saturated against a moderate current, made
+        4 cm/s.
     arm_gain : float, default 1.0
         Pull of the tip onto its descent pose while the vehicle flies, 1/s.
     hold_ki : tuple of 4 float, default (0.1, 0.1, 0.1, 0.1)
@@ -101,6 +109,8 @@ class SceneConfig:
     settle: float = 1.0
     patience: float = 60.0
     close: float = 0.1
+    stall_time: float = 8.0
+    stall_progress: float = 0.05
     arm_gain: float = 1.0
     relock_radius: float = 0.3
     search_after: float = 4.0
@@ -125,7 +135,18 @@ class SceneConfig:
             v = np.asarray(getattr(self, name), float)
             if v.shape != (4,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
                 raise ValidationError(f"{name} must be 4 positive numbers (surge, sway, heave, yaw), got {v!r}")
-        for name in ("survey_time", "flight_speed", "lead", "arrived", "aligned", "settle", "patience", "close"):
+        for name in (
+            "survey_time",
+            "flight_speed",
+            "lead",
+            "arrived",
+            "aligned",
+            "settle",
+            "patience",
+            "close",
+            "stall_time",
+            "stall_progress",
+        ):
             check_positive(name, getattr(self, name))
         check_positive("arm_gain", self.arm_gain)
         check_positive("relock_radius", self.relock_radius)

@@ -48,10 +48,12 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
+from ._control import pose_command
 from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
 from ._footprints import check_track
 from ._models import SceneModels
 from ._search import SceneSearch
+from ._stall import StallWatch, same_stance, unblocked_choice
 from ._stance import SYMMETRY, StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
@@ -64,29 +66,8 @@ __all__ = ["SceneSkill", "pose_command"]
 _REPLAN_GAIN = 0.1
 #: ... at most this many times in one flight
 _MAX_REPLANS = 2
-
-
-def pose_command(
-    pose: NDArray[np.float64],
-    target: NDArray[np.float64],
-    kp: Sequence[float] | NDArray[np.float64],
-    vmax: Sequence[float] | NDArray[np.float64],
-    bias: NDArray[np.float64] | None = None,
-) -> NDArray[np.float64]:
-    """Body velocity (4,) ``(surge, sway, heave, yaw rate)`` toward ``target (4,)`` from the
-    navigation ``pose (6,)``: the world error turned into the body frame, times ``kp``, plus
-    ``bias (4,)`` (a world-frame velocity ``(x, y, z, yaw)``, turned likewise: the station's
-    integral action), saturated at ``vmax`` per axis."""
-    p, t = np.asarray(pose, float), np.asarray(target, float)
-    r = rot_z(float(p[5]))[:2, :2].T
-    e_xy = r @ (t[:2] - p[:2])
-    e = np.array([e_xy[0], e_xy[1], t[2] - p[2], wrap_angle(float(t[3] - p[5]))])
-    v = np.asarray(kp, float) * e
-    if bias is not None:
-        b = np.asarray(bias, float)
-        v = v + np.r_[r @ b[:2], b[2], b[3]]
-    out: NDArray[np.float64] = np.clip(v, -np.asarray(vmax, float), np.asarray(vmax, float))
-    return out
+#: a flight gives up at most this many blocked stances
+_MAX_BLOCKED = 2
 
 
 class SceneSkill(SkillBase):
@@ -145,6 +126,8 @@ class SceneSkill(SkillBase):
         self.hold_i = np.zeros(4)  # the station's integral action, world frame (x, y, z, yaw), m/s and rad/s
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
+        self.blocked: list[tuple[float, float]] = []  # the stances given up, (frame heading, side)
+        self.stall = StallWatch(self.scene.stall_time, self.scene.stall_progress)
         self._turned: SkillContext | None = None
         self._last_reference: tuple[tuple[Any, ...], NDArray[np.float64], NDArray[np.float64]] | None = None
         self.search = SceneSearch(self.scene)
@@ -362,6 +345,7 @@ class SceneSkill(SkillBase):
         self.correction = corr
         self.stance = np.asarray(path.stance, float) + corr
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
+        self.stall.start(float(obs.time))
         self.hold_i = np.zeros(4)
         self._seen = {int(tr.id) for tr in self.runtime.tracker.confirmed}
         self.floor = self._transit_floor(track)
@@ -425,9 +409,14 @@ class SceneSkill(SkillBase):
             return self._arrive(ctx, dist, dyaw, waited)
         if waited > sc.patience:
             raise SafetyAbort(f"stance not reached ({dist:.2f} m off after {sc.patience:g} s, patience)")
-        # the tip to its descent pose in the vehicle frame, the jaw's roll held
+        behind = max(lag, abs(wrap_angle(float(ref[3] - here[3]))))  # the reference waits on either
+        if dist >= sc.close and self.stall.stalled(float(obs.time), self.s, dist, behind) and self._unblock(ctx, dist):
+            return Command.from_parts({"tracking": np.zeros(8)}, gripper=False)
+        # the tip to its descent pose in the vehicle frame, the jaw's roll held; in transit
+        # (where the reference is lifted) no lower than the slew axis
         t = ctx.task
         tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
+        tip[2] += self._transit_share(ref) * max(float(VehicleGeometry().slew_axis[2]) - float(tip[2]), 0.0)
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
@@ -463,7 +452,7 @@ class SceneSkill(SkillBase):
         def clear(f: Mapping[str, float]) -> float:
             return min(float(f["hull_clearance"]), float(f["arm_clearance"]), FREE)
 
-        if clear(best) < clear(here) + _REPLAN_GAIN:
+        if clear(best) < clear(here) + _REPLAN_GAIN or same_stance(best["heading"], best["side"], self.blocked):
             return False
         self.replans += 1
         ctx.log.event(
@@ -474,6 +463,35 @@ class SceneSkill(SkillBase):
             tracks=len(ids),
         )
         self.features = feats
+        self._plan(ctx, track)
+        return True
+
+    def _unblock(self, ctx: SkillContext, dist: float) -> bool:
+        """The flight stalled ``dist`` m off its stance (:class:`StallWatch`): that stance is given
+        up and the freest other candidate of the decided grasp is flown to from here
+        (:func:`unblocked_choice`).  True when it planned anew; False (the flight goes on, its
+        patience decides) when every candidate is given up or ``_MAX_BLOCKED`` were."""
+        t = float(ctx.obs.time)
+        self.stall.start(t)
+        track = self.runtime.goal()
+        if self.path is None or len(self.blocked) >= _MAX_BLOCKED or track is None or track.extent is None:
+            return False  # the flight goes on; its patience decides
+        ext = np.asarray(track.extent, float)
+        if not np.all(np.isfinite(ext)):
+            return False
+        head, side = float(self.path.frame[3]), float(self.path.side)
+        if not same_stance(head, side, self.blocked):
+            self.blocked.append((head, side))
+        task, sm, v = ctx.task, self.models.stance_model, np.asarray(ctx.obs.vehicle_pose, float)
+        goal, here = np.r_[track.pos, track.yaw], np.r_[v[:3], v[5]]
+        cell = sm.nearest_cell(task.action, task.object, task.grasp)
+        paths = [] if cell is None else sm.candidates(*cell, goal, direction=self.direction, start_pose4=here)
+        others = [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
+        f = unblocked_choice(paths, self.blocked, goal, ext[:2], others, here)
+        ctx.log.event(t, "stance blocked", error=dist, stance=[float(x) for x in self.stance], chosen=f)
+        if f is None:
+            return False
+        self.features = {**self.features, task.grasp: f}
         self._plan(ctx, track)
         return True
 
@@ -509,12 +527,17 @@ class SceneSkill(SkillBase):
         ``descent_radius`` from the stance (horizontally), not at all within it (smoothstep)."""
         if self.floor is None:
             return ref
-        r = float(self.scene.descent_radius)
-        d = float(np.linalg.norm(ref[:2] - self.stance[:2]))
-        u = min(max((d - r) / r, 0.0), 1.0)
         out = ref.copy()
-        out[2] += u * u * (3.0 - 2.0 * u) * max(self.floor - float(ref[2]), 0.0)
+        out[2] += self._transit_share(ref) * max(self.floor - float(ref[2]), 0.0)
         return out
+
+    def _transit_share(self, ref: NDArray[np.float64]) -> float:
+        """How much of the transit (1) rather than the descent (0) the reference pose ``ref (4,)``
+        is in: 1 beyond twice ``descent_radius`` from the stance (horizontally), 0 within it,
+        a smoothstep between."""
+        r = float(self.scene.descent_radius)
+        u = min(max((float(np.linalg.norm(ref[:2] - self.stance[:2])) - r) / r, 0.0), 1.0)
+        return u * u * (3.0 - 2.0 * u)
 
     def _bent(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The learned path's pose (4,) and its derivative per unit progress (4,) plus the

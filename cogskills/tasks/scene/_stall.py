@@ -1,0 +1,133 @@
+"""A flight that no longer closes on its stance, and the stance flown to instead.
+
+The robot's tracks do not hold every body near a stance: a wall out of the cameras' view
+during the survey, a wall's end the detector measured short.  A hull or an arm caught on
+one keeps the vehicle off its stance however long it pushes.  The flight sees this on its
+own navigation estimate alone: its progress along the learned path, its distance to the
+stance and its lag behind the path's reference all stand still for ``stall_time``
+(:class:`StallWatch`).  The stance is then taken as blocked and the flight goes to the
+freest other candidate stance of the decided grasp (:func:`unblocked_choice`: the goal's
+other symmetric heading, a lateral grasp's or a push's other side), as the teacher takes
+another free stance when one is taken (Carrera et al.'s learned approach placed anew).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...geometry import wrap_angle
+from ...validation import ValidationError, check_positive
+from ._decision import FREE, VehicleGeometry, _stance_features
+from ._stance import StancePath
+
+__all__ = ["StallWatch", "same_stance", "unblocked_choice"]
+
+#: two candidate stances of one goal are the same when their frames' headings differ by less (rad)
+_SAME_HEADING = 0.5
+#: progress along the learned path (its phase, 0-1) over the window that counts as the flight moving on
+_PHASE_STEP = 0.02
+
+
+class StallWatch:
+    """Whether a flight still closes on its stance.
+
+    Parameters
+    ----------
+    window : float
+        The flight is stalled when, over the last ``window`` s, its phase advanced less than
+        0.02 and neither its distance to the stance nor its lag behind the reference came
+        down by ``progress``, s.  A flight that creeps along a wall it scrapes stalls too.
+    progress : float
+        The least decrease of the distance to the stance, or of the lag behind the
+        reference, over ``window`` that counts as progress, m.
+    """
+
+    def __init__(self, window: float, progress: float) -> None:
+        check_positive("window", window)
+        check_positive("progress", progress)
+        self.window, self.progress = float(window), float(progress)
+        self._past: deque[tuple[float, NDArray[np.float64]]] = deque()
+
+    def start(self, t: float) -> None:
+        """A new flight from time ``t`` (s): nothing measured yet."""
+        self._past.clear()
+
+    def stalled(self, t: float, s: float, dist: float, lag: float) -> bool:
+        """Record the flight's phase ``s``, its distance ``dist`` to the stance and its ``lag``
+        behind the reference (m) at time ``t`` (s); True when the flight was measured ``window``
+        s ago and none of them improved since (the phase by 0.02, the distances by
+        ``progress``)."""
+        now = np.array([float(s), float(dist), float(lag)])
+        if not np.all(np.isfinite(now)):
+            raise ValidationError(f"StallWatch.stalled: s, dist and lag must be finite, got {now.tolist()}")
+        past = self._past
+        past.append((float(t), now))
+        while len(past) > 1 and past[1][0] <= float(t) - self.window:
+            past.popleft()
+        t0, then = past[0]
+        if float(t) - t0 < self.window:
+            return False
+        moved = (
+            now[0] - then[0] >= _PHASE_STEP or then[1] - now[1] >= self.progress or then[2] - now[2] >= self.progress
+        )
+        return not moved
+
+
+def same_stance(heading: float, side: float, blocked: Sequence[tuple[float, float]]) -> bool:
+    """True when the stance of frame ``heading`` (rad) and ``side`` is one of the ``blocked``
+    ones, each ``(frame heading, side)``: the same side and a heading within 0.5 rad (the goal's
+    track drifts a little)."""
+    return any(
+        float(side) == float(sd) and abs(wrap_angle(float(heading) - float(h))) < _SAME_HEADING for h, sd in blocked
+    )
+
+
+def unblocked_choice(
+    paths: Sequence[StancePath],
+    blocked: Sequence[tuple[float, float]],
+    goal: NDArray[np.float64],
+    goal_extent: NDArray[np.float64],
+    others: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    vehicle: NDArray[np.float64],
+    geometry: VehicleGeometry | None = None,
+) -> dict[str, float] | None:
+    """The features of the freest candidate stance not ``blocked`` (``scene_features``' rule:
+    of those :data:`FREE` m clear the nearest, else the freest), with its ``side`` and
+    ``heading``; None when every candidate is blocked or has a track taller than the hull's
+    clearance under the hull (its ``under_margin`` negative: the tracks already block it).
+
+    Parameters
+    ----------
+    paths : sequence of StancePath
+        The decided grasp's candidate stances (:meth:`StanceModel.candidates`).
+    blocked : sequence of (float, float)
+        The stances given up, ``(frame heading, side)``.
+    goal : ndarray, shape (4,)
+        The goal track's pose ``(x, y, z, yaw)``.
+    goal_extent : ndarray, shape (2,)
+        Its measured ``(height, longer side)``, m.
+    others : list of (pose4 (4,), extent (2,))
+        The other confirmed tracks.
+    vehicle : ndarray, shape (4,)
+        The vehicle's ``(x, y, z, yaw)``.
+    geometry : VehicleGeometry, optional
+    """
+    geom = geometry or VehicleGeometry()
+    seabed, tops = float(goal[2] - goal_extent[0] / 2), float(goal_extent[0])
+    best: tuple[float, float] | None = None
+    out: dict[str, float] | None = None
+    for p in paths:
+        if same_stance(float(p.frame[3]), float(p.side), blocked):
+            continue
+        f = _stance_features(p, goal, seabed, tops, others, vehicle, geom)
+        if f["hull_clearance"] <= 0.0 and f["under_margin"] < 0.0:
+            continue  # a track taller than the hull's clearance stands under the hull there
+        f["side"], f["heading"] = float(p.side), float(p.frame[3])
+        key = (min(f["hull_clearance"], f["arm_clearance"], FREE), -f["distance"])
+        if best is None or key > best:
+            best, out = key, f
+    return out
