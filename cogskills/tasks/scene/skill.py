@@ -480,8 +480,9 @@ class SceneSkill(SkillBase):
         if not np.all(np.isfinite(ext)):
             return False
         head, side = float(self.path.frame[3]), float(self.path.side)
-        if not same_stance(head, side, self.blocked):
-            self.blocked.append((head, side))
+        if same_stance(head, side, self.blocked):
+            return False  # given up before with no other to fly to
+        self.blocked.append((head, side))
         task, sm, v = ctx.task, self.models.stance_model, np.asarray(ctx.obs.vehicle_pose, float)
         goal, here = np.r_[track.pos, track.yaw], np.r_[v[:3], v[5]]
         cell = sm.nearest_cell(task.action, task.object, task.grasp)
