@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from ...geometry import rot_z, wrap_angle
 
-__all__ = ["pose_command"]
+__all__ = ["pose_command", "transit_share"]
 
 
 def pose_command(
@@ -33,3 +33,11 @@ def pose_command(
         v = v + np.r_[r @ b[:2], b[2], b[3]]
     out: NDArray[np.float64] = np.clip(v, -np.asarray(vmax, float), np.asarray(vmax, float))
     return out
+
+
+def transit_share(ref: NDArray[np.float64], stance: NDArray[np.float64], radius: float) -> float:
+    """How much of the transit (1) rather than the descent (0) the reference pose ``ref (4,)``
+    is in: 1 beyond twice ``radius`` (m) from the ``stance (4,)`` horizontally, 0 within
+    ``radius``, a smoothstep between."""
+    u = min(max((float(np.linalg.norm(np.asarray(ref)[:2] - np.asarray(stance)[:2])) - radius) / radius, 0.0), 1.0)
+    return u * u * (3.0 - 2.0 * u)

@@ -21,7 +21,9 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    a reference that moves along the path at ``flight_speed`` and waits for a lagging
    vehicle; the tip meanwhile goes to the learned descent pose (its place in the vehicle
    frame at the end of the demonstrated flights).  The vehicle has arrived when it is
-   within ``arrived`` / ``aligned`` of the stance for ``settle`` seconds;
+   within ``arrived`` / ``aligned`` of the stance for ``settle`` seconds.  In transit the tip
+   rides no lower than the arm's slew axis; a flight that stalls (:class:`~cogskills.tasks.scene._stall.StallWatch`) gives
+   its stance up for another candidate of the grasp;
 4. **the arm**: the pick task's skill (:class:`~cogskills.tasks.pick.PickSkill`) runs
    the approach (its clock restarted), the reach and the manipulation on the executor's
    target, the locked track's detections, while the pose controller keeps station at
@@ -29,9 +31,9 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
 
 The run log gets events ``"scene survey"`` (every confirmed track, its kind and
 posterior), ``"scene decision"`` (the acted track, the grasp and its posterior),
-``"stance"`` (the stance and its way-points) and ``"stance reached"``.  In a given
-context (the object and grasp named by the operator) the survey and the search run in
-the gate as well, and the named grasp is taken.
+``"stance"`` (the stance and its way-points), ``"stance replanned"``, ``"stance blocked"`` and
+``"stance reached"``.  In a given context (the object and grasp named by the operator) the
+survey and the search run in the gate as well, and the named grasp is taken.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
-from ._control import pose_command
+from ._control import pose_command, transit_share
 from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
 from ._footprints import check_track
 from ._models import SceneModels
@@ -412,11 +414,11 @@ class SceneSkill(SkillBase):
         behind = max(lag, abs(wrap_angle(float(ref[3] - here[3]))))  # the reference waits on either
         if dist >= sc.close and self.stall.stalled(float(obs.time), self.s, dist, behind) and self._unblock(ctx, dist):
             return Command.from_parts({"tracking": np.zeros(8)}, gripper=False)
-        # the tip to its descent pose in the vehicle frame, the jaw's roll held; in transit
-        # (where the reference is lifted) no lower than the slew axis
+        # the tip to its descent pose (vehicle frame, the jaw's roll held), in transit no lower than the slew axis
         t = ctx.task
         tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
-        tip[2] += self._transit_share(ref) * max(float(VehicleGeometry().slew_axis[2]) - float(tip[2]), 0.0)
+        tuck = max(float(VehicleGeometry().slew_axis[2]) - float(tip[2]), 0.0)
+        tip[2] += transit_share(ref, self.stance, sc.descent_radius) * tuck
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
@@ -467,28 +469,25 @@ class SceneSkill(SkillBase):
         return True
 
     def _unblock(self, ctx: SkillContext, dist: float) -> bool:
-        """The flight stalled ``dist`` m off its stance (:class:`StallWatch`): that stance is given
-        up and the freest other candidate of the decided grasp is flown to from here
-        (:func:`unblocked_choice`).  True when it planned anew; False (the flight goes on, its
-        patience decides) when every candidate is given up or ``_MAX_BLOCKED`` were."""
+        """The flight stalled ``dist`` m off its stance: that stance is given up for the freest other
+        candidate of the grasp, flown to from here (:func:`unblocked_choice`).  True when it
+        planned anew; False when none is left or ``_MAX_BLOCKED`` stances were given up."""
         t = float(ctx.obs.time)
         self.stall.start(t)
         track = self.runtime.goal()
         if self.path is None or len(self.blocked) >= _MAX_BLOCKED or track is None or track.extent is None:
-            return False  # the flight goes on; its patience decides
-        ext = np.asarray(track.extent, float)
-        if not np.all(np.isfinite(ext)):
             return False
+        ext = np.asarray(track.extent, float)[:2]
         head, side = float(self.path.frame[3]), float(self.path.side)
-        if same_stance(head, side, self.blocked):
-            return False  # given up before with no other to fly to
+        if not np.all(np.isfinite(ext)) or same_stance(head, side, self.blocked):
+            return False  # no extent, or given up before with no other to fly to
         self.blocked.append((head, side))
         task, sm, v = ctx.task, self.models.stance_model, np.asarray(ctx.obs.vehicle_pose, float)
         goal, here = np.r_[track.pos, track.yaw], np.r_[v[:3], v[5]]
         cell = sm.nearest_cell(task.action, task.object, task.grasp)
         paths = [] if cell is None else sm.candidates(*cell, goal, direction=self.direction, start_pose4=here)
         others = [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
-        f = unblocked_choice(paths, self.blocked, goal, ext[:2], others, here)
+        f = unblocked_choice(paths, self.blocked, goal, ext, others, here)
         ctx.log.event(t, "stance blocked", error=dist, stance=[float(x) for x in self.stance], chosen=f)
         if f is None:
             return False
@@ -529,16 +528,8 @@ class SceneSkill(SkillBase):
         if self.floor is None:
             return ref
         out = ref.copy()
-        out[2] += self._transit_share(ref) * max(self.floor - float(ref[2]), 0.0)
+        out[2] += transit_share(ref, self.stance, self.scene.descent_radius) * max(self.floor - float(ref[2]), 0.0)
         return out
-
-    def _transit_share(self, ref: NDArray[np.float64]) -> float:
-        """How much of the transit (1) rather than the descent (0) the reference pose ``ref (4,)``
-        is in: 1 beyond twice ``descent_radius`` from the stance (horizontally), 0 within it,
-        a smoothstep between."""
-        r = float(self.scene.descent_radius)
-        u = min(max((float(np.linalg.norm(ref[:2] - self.stance[:2])) - r) / r, 0.0), 1.0)
-        return u * u * (3.0 - 2.0 * u)
 
     def _bent(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The learned path's pose (4,) and its derivative per unit progress (4,) plus the
