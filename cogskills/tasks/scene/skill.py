@@ -22,7 +22,9 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    a reference that moves along the path at ``flight_speed`` and waits for a lagging
    vehicle; the tip meanwhile goes to the learned descent pose (its place in the vehicle
    frame at the end of the demonstrated flights).  The vehicle has arrived when it is
-   within ``arrived`` / ``aligned`` of the stance for ``settle`` seconds;
+   within ``arrived`` / ``aligned`` of the stance for ``settle`` seconds.  In transit the tip
+   rides no lower than the arm's slew axis; a flight that stalls (:class:`~cogskills.tasks.scene._stall.StallWatch`) gives
+   its stance up for another candidate of the grasp;
 4. **the arm**: the pick task's skill (:class:`~cogskills.tasks.pick.PickSkill`) runs
    the approach (its clock restarted), the reach and the manipulation on the executor's
    target, the locked track's detections, while the pose controller keeps station at
@@ -30,9 +32,9 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
 
 The run log gets events ``"scene survey"`` (every confirmed track, its kind and
 posterior), ``"scene decision"`` (the acted track, the grasp and its posterior),
-``"stance"`` (the stance and its way-points) and ``"stance reached"``.  In a given
-context (the object and grasp named by the operator) the survey and the search run in
-the gate as well, and the named grasp is taken.
+``"stance"`` (the stance and its way-points), ``"stance replanned"``, ``"stance blocked"`` and
+``"stance reached"``.  In a given context (the object and grasp named by the operator) the
+survey and the search run in the gate as well, and the named grasp is taken.
 """
 
 from __future__ import annotations
@@ -49,10 +51,12 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
+from ._control import pose_command, transit_share
 from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
 from ._footprints import check_track
 from ._models import SceneModels
 from ._search import SceneSearch, SeenTrack
+from ._stall import StallWatch, same_stance, unblocked_choice
 from ._stance import SYMMETRY, StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
@@ -65,29 +69,8 @@ __all__ = ["SceneSkill", "pose_command"]
 _REPLAN_GAIN = 0.1
 #: ... at most this many times in one flight
 _MAX_REPLANS = 2
-
-
-def pose_command(
-    pose: NDArray[np.float64],
-    target: NDArray[np.float64],
-    kp: Sequence[float] | NDArray[np.float64],
-    vmax: Sequence[float] | NDArray[np.float64],
-    bias: NDArray[np.float64] | None = None,
-) -> NDArray[np.float64]:
-    """Body velocity (4,) ``(surge, sway, heave, yaw rate)`` toward ``target (4,)`` from the
-    navigation ``pose (6,)``: the world error turned into the body frame, times ``kp``, plus
-    ``bias (4,)`` (a world-frame velocity ``(x, y, z, yaw)``, turned likewise: the station's
-    integral action), saturated at ``vmax`` per axis."""
-    p, t = np.asarray(pose, float), np.asarray(target, float)
-    r = rot_z(float(p[5]))[:2, :2].T
-    e_xy = r @ (t[:2] - p[:2])
-    e = np.array([e_xy[0], e_xy[1], t[2] - p[2], wrap_angle(float(t[3] - p[5]))])
-    v = np.asarray(kp, float) * e
-    if bias is not None:
-        b = np.asarray(bias, float)
-        v = v + np.r_[r @ b[:2], b[2], b[3]]
-    out: NDArray[np.float64] = np.clip(v, -np.asarray(vmax, float), np.asarray(vmax, float))
-    return out
+#: a flight gives up at most this many blocked stances
+_MAX_BLOCKED = 2
 
 
 class SceneSkill(SkillBase):
@@ -146,6 +129,8 @@ class SceneSkill(SkillBase):
         self.hold_i = np.zeros(4)  # the station's integral action, world frame (x, y, z, yaw), m/s and rad/s
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
+        self.blocked: list[tuple[float, float]] = []  # the stances given up, (frame heading, side)
+        self.stall = StallWatch(self.scene.stall_time, self.scene.stall_progress)
         self._turned: SkillContext | None = None
         self._last_reference: tuple[tuple[Any, ...], NDArray[np.float64], NDArray[np.float64]] | None = None
         self.search = SceneSearch(self.scene)
@@ -367,6 +352,7 @@ class SceneSkill(SkillBase):
         self.correction = corr
         self.stance = np.asarray(path.stance, float) + corr
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
+        self.stall.start(float(obs.time))
         self.hold_i = np.zeros(4)
         self._seen = {int(tr.id) for tr in self.runtime.tracker.confirmed}
         self.floor = self._transit_floor(track)
@@ -430,9 +416,14 @@ class SceneSkill(SkillBase):
             return self._arrive(ctx, dist, dyaw, waited)
         if waited > sc.patience:
             raise SafetyAbort(f"stance not reached ({dist:.2f} m off after {sc.patience:g} s, patience)")
-        # the tip to its descent pose in the vehicle frame, the jaw's roll held
+        behind = max(lag, abs(wrap_angle(float(ref[3] - here[3]))))  # the reference waits on either
+        if dist >= sc.close and self.stall.stalled(float(obs.time), self.s, dist, behind) and self._unblock(ctx, dist):
+            return Command.from_parts({"tracking": np.zeros(8)}, gripper=False)
+        # the tip to its descent pose (vehicle frame, the jaw's roll held), in transit no lower than the slew axis
         t = ctx.task
         tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
+        tuck = max(float(VehicleGeometry().slew_axis[2]) - float(tip[2]), 0.0)
+        tip[2] += transit_share(ref, self.stance, sc.descent_radius) * tuck
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
@@ -468,7 +459,7 @@ class SceneSkill(SkillBase):
         def clear(f: Mapping[str, float]) -> float:
             return min(float(f["hull_clearance"]), float(f["arm_clearance"]), FREE)
 
-        if clear(best) < clear(here) + _REPLAN_GAIN:
+        if clear(best) < clear(here) + _REPLAN_GAIN or same_stance(best["heading"], best["side"], self.blocked):
             return False
         self.replans += 1
         ctx.log.event(
@@ -479,6 +470,33 @@ class SceneSkill(SkillBase):
             tracks=len(ids),
         )
         self.features = feats
+        self._plan(ctx, track)
+        return True
+
+    def _unblock(self, ctx: SkillContext, dist: float) -> bool:
+        """The flight stalled ``dist`` m off its stance: that stance is given up for the freest other
+        candidate of the grasp, flown to from here (:func:`unblocked_choice`).  True when it
+        planned anew; False when none is left or ``_MAX_BLOCKED`` stances were given up."""
+        t = float(ctx.obs.time)
+        self.stall.start(t)
+        track = self.runtime.goal()
+        if self.path is None or len(self.blocked) >= _MAX_BLOCKED or track is None or track.extent is None:
+            return False
+        ext = np.asarray(track.extent, float)[:2]
+        head, side = float(self.path.frame[3]), float(self.path.side)
+        if not np.all(np.isfinite(ext)) or same_stance(head, side, self.blocked):
+            return False  # no extent, or given up before with no other to fly to
+        self.blocked.append((head, side))
+        task, sm, v = ctx.task, self.models.stance_model, np.asarray(ctx.obs.vehicle_pose, float)
+        goal, here = np.r_[track.pos, track.yaw], np.r_[v[:3], v[5]]
+        cell = sm.nearest_cell(task.action, task.object, task.grasp)
+        paths = [] if cell is None else sm.candidates(*cell, goal, direction=self.direction, start_pose4=here)
+        others = [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
+        f = unblocked_choice(paths, self.blocked, goal, ext, others, here)
+        ctx.log.event(t, "stance blocked", error=dist, stance=[float(x) for x in self.stance], chosen=f)
+        if f is None:
+            return False
+        self.features = {**self.features, task.grasp: f}
         self._plan(ctx, track)
         return True
 
@@ -514,11 +532,8 @@ class SceneSkill(SkillBase):
         ``descent_radius`` from the stance (horizontally), not at all within it (smoothstep)."""
         if self.floor is None:
             return ref
-        r = float(self.scene.descent_radius)
-        d = float(np.linalg.norm(ref[:2] - self.stance[:2]))
-        u = min(max((d - r) / r, 0.0), 1.0)
         out = ref.copy()
-        out[2] += u * u * (3.0 - 2.0 * u) * max(self.floor - float(ref[2]), 0.0)
+        out[2] += transit_share(ref, self.stance, self.scene.descent_radius) * max(self.floor - float(ref[2]), 0.0)
         return out
 
     def _bent(self, s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
