@@ -37,6 +37,9 @@ posterior), ``"scene decision"`` (the acted track, the grasp and its posterior),
 survey and the search run in the gate as well, and the named grasp is taken.
 """
 
+# This module is a little over 600 lines: it is the one skill whose methods share the flight's
+# state (the stance, its path, the transit floor, the stalls); the numeric laws it calls live in
+# ``_control``, ``_stall``, ``_search`` and ``_stance``.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -422,11 +425,13 @@ class SceneSkill(SkillBase):
         # the tip to its descent pose (vehicle frame, the jaw's roll held), in transit no lower than the slew axis
         t = ctx.task
         tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
-        tuck = max(float(VehicleGeometry().slew_axis[2]) - float(tip[2]), 0.0)
-        tip[2] += transit_share(ref, self.stance, sc.descent_radius) * tuck
+        lift = transit_share(ref, self.stance, sc.descent_radius) * max(
+            float(VehicleGeometry().slew_axis[2]) - tip[2], 0.0
+        )
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
-        parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0]}
+        tuck = np.r_[np.zeros(6), sc.arm_gain * lift, 0.0]  # the tuck is a rule, not the learned pose
+        parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0], "hand_written": tuck}
         return Command.from_parts(parts, gripper=False)
 
     def _review_stance(self, ctx: SkillContext) -> bool:
