@@ -116,14 +116,18 @@ def test_the_arm_is_tucked_in_transit_and_at_its_descent_pose_near_the_stance(st
     tip = skill.models.tips.tip_offset()
     pose = ctx.obs.vehicle_pose
 
-    def tip_z_asked() -> float:
+    def tip_z_asked() -> tuple[float, float]:
         ctx.obs.ee_pose = np.r_[pose[:3], 0.0, 0.0, 0.0]
-        ee = skill._flight_tick(ctx).split()["tracking"][4:7] / skill.scene.arm_gain
-        return float(ee[2])  # the set-point less the vehicle's position: the tip's height offset
+        split = skill._flight_tick(ctx).split()
+        ee = (split["tracking"][4:7] + split["hand_written"][4:7]) / skill.scene.arm_gain
+        # the set-point less the vehicle's position: the tip's height offset; and the tuck's share of it
+        return float(ee[2]), float(split["hand_written"][6] / skill.scene.arm_gain)
 
     assert float(np.linalg.norm(pose[:2] - skill.stance[:2])) > 2 * skill.scene.descent_radius
-    assert tip_z_asked() == pytest.approx(-0.30, abs=1e-6)  # the slew axis' height, not tip[2]
+    asked, tucked = tip_z_asked()
+    assert asked == pytest.approx(-0.30, abs=1e-6)  # the slew axis' height, not tip[2]
     assert tip[2] < -0.5
+    assert tucked == pytest.approx(-0.30 - float(tip[2]), abs=1e-6)  # the rule's lift is hand-written
     skill.s = 1.0
     ctx.obs.vehicle_pose = pose = np.r_[skill.stance[:3], 0.0, 0.0, skill.stance[3]]
-    assert tip_z_asked() == pytest.approx(float(tip[2]), abs=1e-6)
+    assert tip_z_asked() == pytest.approx((float(tip[2]), 0.0), abs=1e-6)
