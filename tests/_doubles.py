@@ -100,3 +100,55 @@ def biased_valve_robot(**kw):
     """:func:`valve_robot` whose sensed bar angle is :attr:`BarBiasedInTurn.BIAS` high in the turn."""
     cls = type("BiasedValveRobot", (BarBiasedInTurn, KinematicRobot), {})
     return cls(target=(0.0, 0.0, 0.0), wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)
+
+
+class VGripValveRobot(KinematicRobot):
+    """A kinematic valve robot whose V holds the bar: in contact, the bar pulls the tool's tip
+    across the valve's axis like a spring toward the grip point, which turns with the valve
+    about the true axis ``axis`` (the world's y, z; the detected target may sit elsewhere).
+
+    The F/T reading is the force holding the tool, as the simulated wrist reports it (the
+    opposite of the bar's force on the tool), in the tool's frame (rolled with the tool).
+    """
+
+    def __init__(self, *, axis=(0.0, 0.0), stiffness=400.0, **kw):
+        self.axis, self.stiffness = np.asarray(axis, float), float(stiffness)
+        self.grip0: np.ndarray | None = None
+        super().__init__(**kw)
+
+    def reset(self, seed=None):
+        self.grip0, self.valve0 = None, 0.0
+        self.held_at: list[tuple[float, float, np.ndarray, np.ndarray]] = []  # (t, valve, grip0, grip point)
+        return super().reset(seed)
+
+    def grip_point(self):
+        """Where the bar holds the tool's tip now (world y, z), or None before the first contact."""
+        if self.grip0 is None:
+            return None
+        a = self.valve - self.valve0
+        c, s = math.cos(a), math.sin(a)
+        g = self.grip0
+        return self.axis + np.array([c * g[0] - s * g[1], s * g[0] + c * g[1]])
+
+    def sense(self):
+        obs = super().sense()
+        if self.contact_roll is None:
+            self.grip0 = None
+            return obs
+        if self.grip0 is None:
+            self.grip0, self.valve0 = self.ee[1:3] - self.axis, self.valve
+        grip = self.grip_point()
+        self.held_at.append((self.time, self.valve - self.valve0, self.grip0.copy(), grip))
+        f_bar = -self.stiffness * (self.ee[1:3] - grip)  # the bar's force on the tip
+        c, s = math.cos(self.roll), math.sin(self.roll)
+        hold = -np.array([c * f_bar[0] + s * f_bar[1], -s * f_bar[0] + c * f_bar[1]])  # tool frame
+        wrench = np.array(obs.wrench, float)
+        wrench[1:3] = hold
+        return dataclasses.replace(obs, wrench=wrench)
+
+
+def vgrip_valve_robot(*, axis=(0.0, 0.0), **kw):
+    """:func:`valve_robot` with the V's hold on the bar (:class:`VGripValveRobot`); ``target`` in
+    ``kw`` moves the detected valve off the true axis."""
+    kw.setdefault("target", (0.0, 0.0, 0.0))
+    return VGripValveRobot(axis=axis, wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)

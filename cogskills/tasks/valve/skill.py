@@ -17,6 +17,7 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...skills import AttractorDMP, ParametricDMP
 from ...validation import ValidationError
+from ._turn import TURN_COMPLIANCE, TURN_HOLD_BAND, TURN_HOLD_GAIN, TURN_HOLD_SPEED, TURN_PUSH, turn_lateral
 from .config import ValveConfig
 from .metrics import ValveFrameFit, ValveSwitches
 from .state import ANGULAR, EE, EE_LATERAL, EE_ROLL, EE_X, VEHICLE, VEHICLE_YAW, ValveState
@@ -28,11 +29,14 @@ __all__ = [
     "RECOVERY_BACKOFF",
     "RECOVERY_SPEED",
     "SLIP_MARGIN",
+    "TURN_COMPLIANCE",
+    "TURN_HOLD_BAND",
     "TURN_HOLD_GAIN",
     "TURN_HOLD_SPEED",
     "TURN_PUSH",
     "TURN_RATE_GAIN",
     "TURN_RATE_MIN",
+    "turn_lateral",
     "Recovery",
     "Turn",
     "ValveSkill",
@@ -53,14 +57,6 @@ MISS_DEPTH = 4.0 * math.hypot(0.006 + 0.03 * 0.2, 0.004)
 #: it), at this speed (m/s: a quarter of the end-effector's safety limit, ``ExecutorConfig.ee_speed_limit``)
 RECOVERY_BACKOFF = 2.0 * MISS_DEPTH
 RECOVERY_SPEED = ExecutorConfig.ee_speed_limit / 4.0
-#: the turn (the torque-limited controller): forward push keeping the F/T contact (m/s: the tip's
-#: encoder noise, 0.0005 rad at the arm's 1 m reach, each 0.1 s tick: the least advance the arm
-#: resolves), gain (1/s: one fifth of the tick's rate, ``1 / (5 dt)`` with ``dt`` 0.1 s, the
-#: discrete loop's pole at 0.8, no overshoot) and speed limit (m/s, the recovery's) of the
-#: lateral hold on the turning grip point
-TURN_PUSH = 0.0005 / 0.1
-TURN_HOLD_GAIN = 1.0 / (5.0 * ExecutorConfig.dt)
-TURN_HOLD_SPEED = RECOVERY_SPEED
 #: the turn's rate: proportional to the angle left (gain 1/s, so the last radian slows it down) and
 #: at least this (rad/s, so a turn never stalls short of the goal); its most is the skill's fitted
 #: ``turn_rate`` (``ValveSwitches``, else ``ValveConfig.turn_rate``)
@@ -569,7 +565,7 @@ class ValveSkill(SkillBase):
         c, s_ = math.cos(bar - self.theta0), math.sin(bar - self.theta0)
         p0 = contact[EE_LATERAL]
         p_set = np.array([c * p0[0] - s_ * p0[1], s_ * p0[0] + c * p0[1]])
-        lateral = np.clip(TURN_HOLD_GAIN * (p_set - x[EE_LATERAL]), -TURN_HOLD_SPEED, TURN_HOLD_SPEED)
+        lateral = turn_lateral(p_set, x[EE_LATERAL], obs.wrench, obs.ee_pose[3:6], self.frame(ctx)[1])
         v = np.array([TURN_PUSH, *lateral])
         roll = float(x[EE_ROLL])
         turned = float(x[EE_ROLL] - self.phi0)

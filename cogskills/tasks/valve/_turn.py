@@ -1,0 +1,91 @@
+"""The turn's lateral law: the tool complies with the bar in the V, a hold catches only a drift.
+
+The V-gripper centres the bar between its two plates by itself when the tool is free to
+move across the bar: a plate pressing on the bar pushes the tool sideways (the plates open
+at 35 degrees from the tool's axis, so most of a plate's normal is lateral).  A stiff
+position hold on an estimated grip point keeps the tool from that: a set-point a
+centimetre off the bar's seat (the fused valve frame's error, times the arc turned) holds
+the bar on one plate, and the turning bar walks out along it.  An arm whose motors give
+way under the load lets the tool centre anyway; a rigid one does not.  So the lateral
+command here moves the tool with the lateral force the F/T sensor feels (an admittance,
+Hogan 1985), and pulls it back to the grip point turned with the bar only beyond a band
+as wide as the frame's own error (a hull that carries the tool off the bar).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...execution._config import ExecutorConfig
+from ...geometry import euler_to_matrix
+
+__all__ = [
+    "TURN_COMPLIANCE",
+    "TURN_HOLD_BAND",
+    "TURN_HOLD_GAIN",
+    "TURN_HOLD_SPEED",
+    "TURN_PUSH",
+    "turn_lateral",
+]
+
+#: forward push keeping the F/T contact, m/s: the tip's encoder noise, 0.0005 rad at the arm's
+#: 1 m reach, each 0.1 s tick (the least advance the arm resolves)
+TURN_PUSH = 0.0005 / 0.1
+#: gain of the lateral hold (1/s: one fifth of the tick's rate, ``1 / (5 dt)`` with ``dt``
+#: 0.1 s, the discrete loop's pole at 0.8, no overshoot) and the lateral speed limit (m/s: a
+#: quarter of the end-effector's safety limit, ``ExecutorConfig.ee_speed_limit``)
+TURN_HOLD_GAIN = 1.0 / (5.0 * ExecutorConfig.dt)
+TURN_HOLD_SPEED = ExecutorConfig.ee_speed_limit / 4.0
+#: the lateral compliance, m/s per N: a lateral force of 1 N moves the tool as fast as the
+#: push; the F/T sensor's 0.2 N of noise moves it 1 mm/s, about 1 mm over a 10 s turn
+TURN_COMPLIANCE = TURN_PUSH / 1.0
+#: the hold acts only on the grip point's error beyond this, m: two standard deviations of
+#: the fused target's error at the reach's range (the hand camera's 0.006 m + 0.03 r at
+#: r = 0.2 m, and its slow 0.004 m bias), inside which the set-point's own error and a drift
+#: are not told apart
+TURN_HOLD_BAND = 2.0 * math.hypot(0.006 + 0.03 * 0.2, 0.004)
+
+
+def turn_lateral(
+    p_set: NDArray[np.float64],
+    p: NDArray[np.float64],
+    wrench: NDArray[np.float64],
+    ee_rpy: NDArray[np.float64],
+    frame: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The tool's lateral velocity in the turn, in the valve frame's (y, z) plane, m/s.
+
+    Parameters
+    ----------
+    p_set : ndarray, shape (2,)
+        The grip point turned with the bar (valve frame's y, z), m.
+    p : ndarray, shape (2,)
+        The tool's position now (valve frame's y, z), m.
+    wrench : ndarray, shape (6,)
+        The F/T reading in the tool's frame (the force holding the tool, the opposite of
+        the force the bar applies to it), N and N m.
+    ee_rpy : ndarray, shape (3,)
+        The tool's orientation (roll, pitch, yaw), world frame, rad.
+    frame : ndarray, shape (3, 3)
+        The valve frame's rotation in the world.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        ``clip(-c F_lat + clip(k e_out, +-s), +-s)`` with ``F_lat`` the reading's force across
+        the tool's axis in the valve frame's (y, z), ``c`` :data:`TURN_COMPLIANCE`, ``k``
+        :data:`TURN_HOLD_GAIN`, ``s`` :data:`TURN_HOLD_SPEED` and ``e_out`` the part of
+        ``p_set - p`` beyond :data:`TURN_HOLD_BAND`.
+    """
+    f_tool = np.array([0.0, float(wrench[1]), float(wrench[2])])  # the force across the tool's axis
+    f = frame.T @ (euler_to_matrix(ee_rpy) @ f_tool)
+    comply = -TURN_COMPLIANCE * f[1:]  # move with the force the bar applies to the tool
+    e = np.asarray(p_set, float) - np.asarray(p, float)
+    n = float(np.linalg.norm(e))
+    out = e * max(0.0, 1.0 - TURN_HOLD_BAND / n) if n > 0.0 else np.zeros(2)
+    hold = np.clip(TURN_HOLD_GAIN * out, -TURN_HOLD_SPEED, TURN_HOLD_SPEED)
+    result: NDArray[np.float64] = np.clip(comply + hold, -TURN_HOLD_SPEED, TURN_HOLD_SPEED)
+    return result
