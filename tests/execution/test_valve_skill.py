@@ -264,17 +264,22 @@ def test_a_grip_point_estimated_off_the_axis_does_not_pull_the_tool_off_the_bar(
 
 
 def test_turn_lateral_complies_inside_the_band_and_holds_beyond_it():
-    """Inside the band only the sensed force moves the tool (with the bar's force on it: the
-    reading is the holding force, its opposite); beyond it the hold pulls toward the set-point."""
-    frame, rpy = np.eye(3), np.zeros(3)
-    off = np.array([0.0, 0.6 * TURN_HOLD_BAND])
-    assert np.allclose(turn_lateral(off, np.zeros(2), np.zeros(6), rpy, frame), 0.0)
-    w = np.array([0.0, 2.0, 0.0, 0.0, 0.0, 0.0])  # the tool is held toward +y: the bar pushes it to -y
-    assert turn_lateral(np.zeros(2), np.zeros(2), w, rpy, frame) == pytest.approx([-2.0 * TURN_COMPLIANCE, 0.0])
-    rolled = np.array([math.pi / 2, 0.0, 0.0])  # the tool's y is the world's z
-    assert turn_lateral(np.zeros(2), np.zeros(2), w, rolled, frame) == pytest.approx([0.0, -2.0 * TURN_COMPLIANCE])
+    """Across the V's groove, inside the band, only the sensed force moves the tool (with the bar's
+    force on it: the reading is the holding force, its opposite); beyond the band, and at any
+    distance along the groove (the bar's direction, which the V does not hold), the hold pulls
+    toward the set-point."""
+    frame, rpy = np.eye(3), np.zeros(3)  # the tool's y across the groove is the frame's y, its z the frame's z
+    across = np.array([0.6 * TURN_HOLD_BAND, 0.0])
+    assert np.allclose(turn_lateral(across, np.zeros(2), np.zeros(6), rpy, frame), 0.0)
+    along = np.array([0.0, 0.01])
+    assert turn_lateral(along, np.zeros(2), np.zeros(6), rpy, frame) == pytest.approx([0.0, TURN_HOLD_GAIN * 0.01])
     far = np.array([TURN_HOLD_BAND + 0.01, 0.0])
     assert turn_lateral(far, np.zeros(2), np.zeros(6), rpy, frame) == pytest.approx([TURN_HOLD_GAIN * 0.01, 0.0])
+    w = np.array([0.0, 2.0, 0.0, 0.0, 0.0, 0.0])  # the tool is held toward +y: the bar pushes it to -y
+    assert turn_lateral(np.zeros(2), np.zeros(2), w, rpy, frame) == pytest.approx([-2.0 * TURN_COMPLIANCE, 0.0])
+    rolled = np.array([math.pi / 2, 0.0, 0.0])  # rolled a quarter turn: the tool's y is the frame's z
+    assert turn_lateral(np.zeros(2), np.zeros(2), w, rolled, frame) == pytest.approx([0.0, -2.0 * TURN_COMPLIANCE])
+    assert np.allclose(turn_lateral(along, np.zeros(2), np.zeros(6), rolled, frame), 0.0)  # now across
 
 
 # --------------------------------------------------------------------------- the turn's end

@@ -77,15 +77,20 @@ def turn_lateral(
     ndarray, shape (2,)
         ``clip(-c F_lat + clip(k e_out, +-s), +-s)`` with ``F_lat`` the reading's force across
         the tool's axis in the valve frame's (y, z), ``c`` :data:`TURN_COMPLIANCE`, ``k``
-        :data:`TURN_HOLD_GAIN`, ``s`` :data:`TURN_HOLD_SPEED` and ``e_out`` the part of
-        ``p_set - p`` beyond :data:`TURN_HOLD_BAND`.
+        :data:`TURN_HOLD_GAIN`, ``s`` :data:`TURN_HOLD_SPEED` and ``e_out`` the error
+        ``p_set - p`` along the V's groove (the tool's z: the bar's direction, which the V does
+        not hold) and the part of its component across the groove beyond :data:`TURN_HOLD_BAND`.
     """
-    f_tool = np.array([0.0, float(wrench[1]), float(wrench[2])])  # the force across the tool's axis
-    f = frame.T @ (euler_to_matrix(ee_rpy) @ f_tool)
+    tool = frame.T @ euler_to_matrix(ee_rpy)  # the tool's axes in the valve frame
+    f = tool @ np.array([0.0, float(wrench[1]), float(wrench[2])])  # the force across the tool's axis
     comply = -TURN_COMPLIANCE * f[1:]  # move with the force the bar applies to the tool
     e = np.asarray(p_set, float) - np.asarray(p, float)
-    n = float(np.linalg.norm(e))
-    out = e * max(0.0, 1.0 - TURN_HOLD_BAND / n) if n > 0.0 else np.zeros(2)
+    groove = tool[1:, 2]  # the V's groove (the tool's z), where the bar lies: the V does not hold it there
+    n = float(np.linalg.norm(groove))
+    along = (e @ groove) / n**2 * groove if n > 1e-6 else np.zeros(2)
+    across = e - along
+    m = float(np.linalg.norm(across))
+    out = along + (across * max(0.0, 1.0 - TURN_HOLD_BAND / m) if m > 0.0 else 0.0)
     hold = np.clip(TURN_HOLD_GAIN * out, -TURN_HOLD_SPEED, TURN_HOLD_SPEED)
     result: NDArray[np.float64] = np.clip(comply + hold, -TURN_HOLD_SPEED, TURN_HOLD_SPEED)
     return result

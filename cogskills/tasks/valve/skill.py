@@ -73,6 +73,11 @@ HOLD_GAIN = 0.45
 
 #: time the turned bar is held still before the sensed angle is trusted, s (about five detections)
 _CONFIRM_TIME = 1.0
+#: the held bar's estimate may fall back this much below ``turn_angle`` and the turn still be
+#: confirmed, rad: the roll an arm gives back when the tool holds still against a valve at its
+#: stop (1-3 mrad on development seed 800), four times over; without it the hold and the
+#: turning alternate there until the phase's time limit
+_CONFIRM_HYSTERESIS = 0.01
 #: time constant of the running mean of the torque about the tool's axis (the grip's feel), s
 _FEEL_TAU = 0.5
 
@@ -138,8 +143,10 @@ class ValveSkill(SkillBase):
     Turning (manipulation): the torque-limited controller of Carrera et al. (the papers
     turn the valve with it, not with a learned model): the roll rate, at most the rate the
     demonstrations turned at (fitted and stored with the skill like the switches), drops
-    to 0 as the sensed torque reaches ``torque_limit``, with a light push and a lateral hold whose
-    set-point (the contact point) turns with the bar about the estimated valve axis.
+    to 0 as the sensed torque reaches ``torque_limit``, with a light push, a lateral compliance
+    (the tool moves with the lateral force the F/T sensor feels, so the V centres the bar) and a
+    lateral hold whose set-point (the contact point) turns with the bar about the estimated valve
+    axis and which acts only beyond the estimate's own error (:func:`turn_lateral`).
     The turn ends (held still ``1 s``, then the retreat) when the valve's estimated angle
     :math:`\hat\theta` reaches ``turn_angle`` :math:`\theta^*` (:meth:`turn_estimate`).  It
     fuses two references: the sensed bar angle :math:`\tilde\theta` now, and the valve's
@@ -543,7 +550,8 @@ class ValveSkill(SkillBase):
                 return self._own(veh, np.zeros(4), done=True)
             return self._own(veh, self._ee_cmd(ctx, np.array([-RECOVERY_SPEED, 0.0, 0.0]), 0.0))
         est = self.turn_estimate(bar, float(x[EE_ROLL]))
-        if est >= cfg.turn_angle:
+        held = self.turn is Turn.CONFIRMING and est >= cfg.turn_angle - _CONFIRM_HYSTERESIS
+        if est >= cfg.turn_angle or held:
             # hold the bar still and let the estimate settle on it before letting go (or turn on if
             # it falls back: the sensed bar's first crossing of a noisy estimate comes early)
             report = {"angle": est, "bar": bar, "grasp": self.theta_grasp, "turned": float(x[EE_ROLL]) - self.phi0}
