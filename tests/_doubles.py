@@ -152,3 +152,25 @@ def vgrip_valve_robot(*, axis=(0.0, 0.0), **kw):
     ``kw`` moves the detected valve off the true axis."""
     kw.setdefault("target", (0.0, 0.0, 0.0))
     return VGripValveRobot(axis=axis, wall_x=0.0, vehicle=(-2.3, 0.1, 0.0, 0.0), current=(0, 0, 0), **kw)
+
+
+class StoppedValveRobot(KinematicRobot):
+    """A kinematic valve robot whose valve stops ``stop`` rad past the grasp, holding the gripping
+    tool's roll there too; while the tool is told to hold its roll, the arm gives ``give`` rad
+    back against the stop (a motor that yields under the valve's reaction)."""
+
+    def __init__(self, *, stop, give=0.003, **kw):
+        self.stop, self.give = float(stop), float(give)
+        super().__init__(**kw)
+
+    def advance(self, duration):
+        hold = self.contact_roll is not None and self.ee_cmd[3] == 0.0
+        obs = super().advance(duration)
+        if self.contact_roll is not None:
+            top = self.contact_roll + self.stop
+            if self.roll >= top - 0.001 and hold:  # pressed on the stop
+                self.roll = top - self.give
+            self.roll = min(self.roll, top)
+            self.valve = min(self.valve, self.stop)
+            obs = self.sense()
+        return obs

@@ -18,7 +18,14 @@ from cogskills.execution import Executor, ExecutorConfig
 from cogskills.tasks.valve import ValveConfig, ValveSkill
 from cogskills.tasks.valve.skill import TURN_COMPLIANCE, TURN_HOLD_BAND, TURN_HOLD_GAIN, turn_lateral
 from cogskills.testing import KinematicRobot
-from tests._doubles import BarBiasedInTurn, ScriptedReachDMP, biased_valve_robot, valve_robot, vgrip_valve_robot
+from tests._doubles import (
+    BarBiasedInTurn,
+    ScriptedReachDMP,
+    StoppedValveRobot,
+    biased_valve_robot,
+    valve_robot,
+    vgrip_valve_robot,
+)
 
 _REACH = 1  # phase index of "reach" in the run log
 
@@ -280,6 +287,24 @@ def test_turn_lateral_complies_inside_the_band_and_holds_beyond_it():
     rolled = np.array([math.pi / 2, 0.0, 0.0])  # rolled a quarter turn: the tool's y is the frame's z
     assert turn_lateral(np.zeros(2), np.zeros(2), w, rolled, frame) == pytest.approx([0.0, -2.0 * TURN_COMPLIANCE])
     assert np.allclose(turn_lateral(along, np.zeros(2), np.zeros(6), rolled, frame), 0.0)  # now across
+
+
+def test_a_turn_held_against_the_valve_s_stop_is_confirmed_though_the_arm_gives_back(memory):
+    """The valve stops 0.5 mrad past the turn's angle and the arm gives 3 mrad back while the tool
+    holds still: the held estimate falls just below the angle, and the turn is still confirmed
+    (not turned on and held again until the phase's time limit)."""
+    cfg = ValveConfig()
+    robot = StoppedValveRobot(
+        stop=cfg.turn_angle + 0.001,
+        target=(0.0, 0.0, 0.0),
+        wall_x=0.0,
+        vehicle=(-2.3, 0.1, 0.0, 0.0),
+        current=(0, 0, 0),
+    )
+    res = _executor(memory, robot, scripted=ScriptedReachDMP(lat=(0.0, 0.0)), reach_mode="dmp").run()
+    assert res.completed, res.reason
+    turned = [e for e in res.log.events if e["event"] == "turned"]
+    assert len(turned) == 1 and turned[0]["angle"] < cfg.turn_angle  # confirmed on a held estimate below it
 
 
 # --------------------------------------------------------------------------- the turn's end
