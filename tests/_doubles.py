@@ -104,8 +104,9 @@ def biased_valve_robot(**kw):
 
 class VGripValveRobot(KinematicRobot):
     """A kinematic valve robot whose V holds the bar: in contact, the bar pulls the tool's tip
-    across the valve's axis like a spring toward the grip point, which turns with the valve
-    about the true axis ``axis`` (the world's y, z; the detected target may sit elsewhere).
+    across itself (the V's plates; along the bar the tip is free) like a spring back to the
+    offset it had at the grasp; the bar turns with the valve about the true axis ``axis`` (the
+    world's y, z; the detected target may sit elsewhere).
 
     The F/T reading is the force holding the tool, as the simulated wrist reports it (the
     opposite of the bar's force on the tool), in the tool's frame (rolled with the tool).
@@ -113,37 +114,34 @@ class VGripValveRobot(KinematicRobot):
 
     def __init__(self, *, axis=(0.0, 0.0), stiffness=400.0, **kw):
         self.axis, self.stiffness = np.asarray(axis, float), float(stiffness)
-        self.grip0: np.ndarray | None = None
         super().__init__(**kw)
 
     def reset(self, seed=None):
-        self.grip0, self.valve0 = None, 0.0
-        self.held_at: list[tuple[float, float, np.ndarray, np.ndarray]] = []  # (t, valve, grip0, grip point)
+        self.c0: float | None = None
+        self.c_grasp = 0.0  # the tip's offset across the bar at the last grasp, m
+        self.held_at: list[tuple[float, float, float]] = []  # (t, valve, the tip's offset across the bar)
         return super().reset(seed)
 
-    def grip_point(self):
-        """Where the bar holds the tool's tip now (world y, z), or None before the first contact."""
-        if self.grip0 is None:
-            return None
-        a = self.valve - self.valve0
-        c, s = math.cos(a), math.sin(a)
-        g = self.grip0
-        return self.axis + np.array([c * g[0] - s * g[1], s * g[0] + c * g[1]])
+    def across(self, p=None, valve=None):
+        """The tip's (or the world point ``p``'s, y and z) offset across the bar (at ``valve``, rad;
+        by default now) from the last grasp's, m."""
+        th = self.valve if valve is None else float(valve)
+        p = self.ee[1:3] if p is None else np.asarray(p, float)
+        return float((p - self.axis) @ np.array([math.cos(th), math.sin(th)])) - self.c_grasp
 
     def sense(self):
         obs = super().sense()
         if self.contact_roll is None:
-            self.grip0 = None
+            self.c0 = None
             return obs
-        if self.grip0 is None:
-            self.grip0, self.valve0 = self.ee[1:3] - self.axis, self.valve
-        grip = self.grip_point()
-        self.held_at.append((self.time, self.valve - self.valve0, self.grip0.copy(), grip))
-        f_bar = -self.stiffness * (self.ee[1:3] - grip)  # the bar's force on the tip
-        c, s = math.cos(self.roll), math.sin(self.roll)
-        hold = -np.array([c * f_bar[0] + s * f_bar[1], -s * f_bar[0] + c * f_bar[1]])  # tool frame
+        if self.c0 is None:
+            self.c_grasp = 0.0
+            self.c0 = self.c_grasp = self.across()
+        e = self.across()
+        self.held_at.append((self.time, self.valve, e))
         wrench = np.array(obs.wrench, float)
-        wrench[1:3] = hold
+        # the tool's y is the across-bar direction (the tool rolls with the bar)
+        wrench[1:3] = [self.stiffness * e * math.cos(self.roll - self.valve), 0.0]
         return dataclasses.replace(obs, wrench=wrench)
 
 

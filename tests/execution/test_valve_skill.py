@@ -16,7 +16,13 @@ import pytest
 from cogskills import ValidationError
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.tasks.valve import ValveConfig, ValveSkill
-from cogskills.tasks.valve.skill import TURN_COMPLIANCE, TURN_HOLD_BAND, TURN_HOLD_GAIN, turn_lateral
+from cogskills.tasks.valve.skill import (
+    TURN_COMPLIANCE,
+    TURN_FORCE_DEADBAND,
+    TURN_HOLD_BAND,
+    TURN_HOLD_GAIN,
+    turn_lateral,
+)
 from cogskills.testing import KinematicRobot
 from tests._doubles import (
     BarBiasedInTurn,
@@ -235,8 +241,7 @@ def _turn_rows(res):
 
 
 def test_grip_point_turns_with_the_bar(memory):
-    """Gripped off the axis, the tip follows the bar's circle (closed form), not the contact point:
-    the V's hold on the bar carries it, the skill complying with the force it feels."""
+    """Gripped off the axis, the tip follows the bar's circle (closed form), not the contact point."""
     scripted = ScriptedReachDMP(lat=(0.0, 0.025))
     robot = vgrip_valve_robot()
     res = _executor(memory, robot, scripted=scripted, reach_mode="dmp").run()
@@ -253,21 +258,22 @@ def test_grip_point_turns_with_the_bar(memory):
 
 def test_a_grip_point_estimated_off_the_axis_does_not_pull_the_tool_off_the_bar(memory):
     """The detected valve 1.5 cm off its axis: the grip point turned about the estimated axis ends
-    2 cm from where the bar holds the tip; a stiff hold on it would drag the tool there, against
-    the V.  The turn complies with the bar's force instead and keeps the tip on the bar."""
+    1.4 cm across the bar from where the V holds the tip; a stiff hold on it would drag the tool
+    there, against the V.  The turn complies with the bar's force instead and keeps the tip on it."""
     scripted = ScriptedReachDMP(lat=(0.0, 0.025))
     robot = vgrip_valve_robot(axis=(0.0, 0.0), target=(0.0, 0.015, 0.0))  # detected 1.5 cm off in y
     res = _executor(memory, robot, scripted=scripted, reach_mode="dmp").run()
     assert res.completed, res.reason
-    x, _, k = _turn_rows(res)
+    x, m0, k = _turn_rows(res)
     t = res.log.arrays()["t"][k, 0]
-    _, a, g, grip = next(h for h in robot.held_at if h[0] >= t - 1e-9)  # where the bar holds the tip then
-    assert a > 1.4
-    est = robot.axis + np.array([0.015, 0.0])  # the estimated axis (world y, z)
-    g0 = g + robot.axis - est  # the grip point at the grasp, about the estimated axis
-    on_arc = est + np.array([math.cos(a) * g0[0] - math.sin(a) * g0[1], math.sin(a) * g0[0] + math.cos(a) * g0[1]])
-    assert np.linalg.norm(on_arc - grip) > 0.018  # the set-point on the estimated arc is 2 cm off the bar
-    assert np.linalg.norm(x[k, 5:7] - (grip - est)) < 0.008  # the tip is held by the bar, not by the set-point
+    _, valve, across = next(h for h in robot.held_at if h[0] >= t - 1e-9)  # the tip across the bar then
+    a = float(x[k, 7] - x[m0, 7])
+    assert a > 1.4 and valve > 1.4
+    est = np.array([0.015, 0.0])  # the estimated axis (world y, z)
+    p0 = x[m0, 5:7]
+    on_arc = est + np.array([math.cos(a) * p0[0] - math.sin(a) * p0[1], math.sin(a) * p0[0] + math.cos(a) * p0[1]])
+    assert abs(robot.across(on_arc, valve)) > 0.012  # the set-point on the estimated arc is off the bar
+    assert abs(across) < 0.006  # the tip is held by the bar, not by the set-point
 
 
 def test_turn_lateral_complies_inside_the_band_and_holds_beyond_it():
@@ -282,10 +288,12 @@ def test_turn_lateral_complies_inside_the_band_and_holds_beyond_it():
     assert turn_lateral(along, np.zeros(2), np.zeros(6), rpy, frame) == pytest.approx([0.0, TURN_HOLD_GAIN * 0.01])
     far = np.array([TURN_HOLD_BAND + 0.01, 0.0])
     assert turn_lateral(far, np.zeros(2), np.zeros(6), rpy, frame) == pytest.approx([TURN_HOLD_GAIN * 0.01, 0.0])
-    w = np.array([0.0, 2.0, 0.0, 0.0, 0.0, 0.0])  # the tool is held toward +y: the bar pushes it to -y
+    w = np.array([0.0, TURN_FORCE_DEADBAND + 2.0, 0.0, 0.0, 0.0, 0.0])  # held toward +y: the bar pushes to -y
     assert turn_lateral(np.zeros(2), np.zeros(2), w, rpy, frame) == pytest.approx([-2.0 * TURN_COMPLIANCE, 0.0])
     rolled = np.array([math.pi / 2, 0.0, 0.0])  # rolled a quarter turn: the tool's y is the frame's z
     assert turn_lateral(np.zeros(2), np.zeros(2), w, rolled, frame) == pytest.approx([0.0, -2.0 * TURN_COMPLIANCE])
+    weight = np.array([0.0, 0.9 * TURN_FORCE_DEADBAND, 2.0, 0.0, 0.0, 0.0])  # the tool's weight; along the groove
+    assert np.allclose(turn_lateral(np.zeros(2), np.zeros(2), weight, rpy, frame), 0.0)
     assert np.allclose(turn_lateral(along, np.zeros(2), np.zeros(6), rolled, frame), 0.0)  # now across
 
 

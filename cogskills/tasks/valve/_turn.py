@@ -24,6 +24,8 @@ from ...geometry import euler_to_matrix
 
 __all__ = [
     "TURN_COMPLIANCE",
+    "TURN_CONFIRM_BACK",
+    "TURN_FORCE_DEADBAND",
     "TURN_HOLD_BAND",
     "TURN_HOLD_GAIN",
     "TURN_HOLD_SPEED",
@@ -42,11 +44,21 @@ TURN_HOLD_SPEED = ExecutorConfig.ee_speed_limit / 4.0
 #: the lateral compliance, m/s per N: a lateral force of 1 N moves the tool as fast as the
 #: push; the F/T sensor's 0.2 N of noise moves it 1 mm/s, about 1 mm over a 10 s turn
 TURN_COMPLIANCE = TURN_PUSH / 1.0
+#: the compliance answers only the force across the V's groove beyond this, N: the tool's weight
+#: in water (0.86 N, the F/T reading at rest), which the tared reading carries turned with the
+#: tool's roll, and the sensor's 0.2 N of noise
+TURN_FORCE_DEADBAND = 0.86 + 0.2
 #: the hold acts only on the grip point's error beyond this, m: two standard deviations of
 #: the fused target's error at the reach's range (the hand camera's 0.006 m + 0.03 r at
 #: r = 0.2 m, and its slow 0.004 m bias), inside which the set-point's own error and a drift
 #: are not told apart
 TURN_HOLD_BAND = 2.0 * math.hypot(0.006 + 0.03 * 0.2, 0.004)
+
+#: the held turn's estimate may fall back this much below ``turn_angle`` and the turn still be
+#: confirmed (``ValveSkill``), rad: the roll an arm gives back when the tool holds still against a
+#: valve at its stop (1-3 mrad on development seed 800), four times over; without it the hold and
+#: the turning alternate there until the phase's time limit
+TURN_CONFIRM_BACK = 0.01
 
 
 def turn_lateral(
@@ -82,7 +94,9 @@ def turn_lateral(
         not hold) and the part of its component across the groove beyond :data:`TURN_HOLD_BAND`.
     """
     tool = frame.T @ euler_to_matrix(ee_rpy)  # the tool's axes in the valve frame
-    f = tool @ np.array([0.0, float(wrench[1]), float(wrench[2])])  # the force across the tool's axis
+    fy = float(wrench[1])  # across the V's groove: the plates' push on the bar
+    fy = math.copysign(max(abs(fy) - TURN_FORCE_DEADBAND, 0.0), fy)
+    f = tool @ np.array([0.0, fy, 0.0])
     comply = -TURN_COMPLIANCE * f[1:]  # move with the force the bar applies to the tool
     e = np.asarray(p_set, float) - np.asarray(p, float)
     groove = tool[1:, 2]  # the V's groove (the tool's z), where the bar lies: the V does not hold it there

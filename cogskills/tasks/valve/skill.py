@@ -17,7 +17,16 @@ from ...execution._skill import Command, SkillBase, SkillContext
 from ...geometry import rot_z, wrap_angle
 from ...skills import AttractorDMP, ParametricDMP
 from ...validation import ValidationError
-from ._turn import TURN_COMPLIANCE, TURN_HOLD_BAND, TURN_HOLD_GAIN, TURN_HOLD_SPEED, TURN_PUSH, turn_lateral
+from ._turn import (
+    TURN_COMPLIANCE,
+    TURN_CONFIRM_BACK,
+    TURN_FORCE_DEADBAND,
+    TURN_HOLD_BAND,
+    TURN_HOLD_GAIN,
+    TURN_HOLD_SPEED,
+    TURN_PUSH,
+    turn_lateral,
+)
 from .config import ValveConfig
 from .metrics import ValveFrameFit, ValveSwitches
 from .state import ANGULAR, EE, EE_LATERAL, EE_ROLL, EE_X, VEHICLE, VEHICLE_YAW, ValveState
@@ -30,6 +39,8 @@ __all__ = [
     "RECOVERY_SPEED",
     "SLIP_MARGIN",
     "TURN_COMPLIANCE",
+    "TURN_CONFIRM_BACK",
+    "TURN_FORCE_DEADBAND",
     "TURN_HOLD_BAND",
     "TURN_HOLD_GAIN",
     "TURN_HOLD_SPEED",
@@ -73,11 +84,6 @@ HOLD_GAIN = 0.45
 
 #: time the turned bar is held still before the sensed angle is trusted, s (about five detections)
 _CONFIRM_TIME = 1.0
-#: the held bar's estimate may fall back this much below ``turn_angle`` and the turn still be
-#: confirmed, rad: the roll an arm gives back when the tool holds still against a valve at its
-#: stop (1-3 mrad on development seed 800), four times over; without it the hold and the
-#: turning alternate there until the phase's time limit
-_CONFIRM_HYSTERESIS = 0.01
 #: time constant of the running mean of the torque about the tool's axis (the grip's feel), s
 _FEEL_TAU = 0.5
 
@@ -143,10 +149,8 @@ class ValveSkill(SkillBase):
     Turning (manipulation): the torque-limited controller of Carrera et al. (the papers
     turn the valve with it, not with a learned model): the roll rate, at most the rate the
     demonstrations turned at (fitted and stored with the skill like the switches), drops
-    to 0 as the sensed torque reaches ``torque_limit``, with a light push, a lateral compliance
-    (the tool moves with the lateral force the F/T sensor feels, so the V centres the bar) and a
-    lateral hold whose set-point (the contact point) turns with the bar about the estimated valve
-    axis and which acts only beyond the estimate's own error (:func:`turn_lateral`).
+    to 0 as the sensed torque reaches ``torque_limit``, with a light push and the lateral law of
+    :func:`turn_lateral` (a compliance, and a hold on the contact point turned with the bar).
     The turn ends (held still ``1 s``, then the retreat) when the valve's estimated angle
     :math:`\hat\theta` reaches ``turn_angle`` :math:`\theta^*` (:meth:`turn_estimate`).  It
     fuses two references: the sensed bar angle :math:`\tilde\theta` now, and the valve's
@@ -550,10 +554,8 @@ class ValveSkill(SkillBase):
                 return self._own(veh, np.zeros(4), done=True)
             return self._own(veh, self._ee_cmd(ctx, np.array([-RECOVERY_SPEED, 0.0, 0.0]), 0.0))
         est = self.turn_estimate(bar, float(x[EE_ROLL]))
-        held = self.turn is Turn.CONFIRMING and est >= cfg.turn_angle - _CONFIRM_HYSTERESIS
-        if est >= cfg.turn_angle or held:
-            # hold the bar still and let the estimate settle on it before letting go (or turn on if
-            # it falls back: the sensed bar's first crossing of a noisy estimate comes early)
+        # hold still before letting go (a noisy estimate's first crossing is early); turn on if it falls back
+        if est >= cfg.turn_angle or (self.turn is Turn.CONFIRMING and est >= cfg.turn_angle - TURN_CONFIRM_BACK):
             report = {"angle": est, "bar": bar, "grasp": self.theta_grasp, "turned": float(x[EE_ROLL]) - self.phi0}
             if self.turn is not Turn.CONFIRMING:
                 self.turn = Turn.CONFIRMING
