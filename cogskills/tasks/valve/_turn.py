@@ -7,9 +7,10 @@ position hold on an estimated grip point keeps the tool from that: a set-point a
 centimetre off the bar's seat (the fused valve frame's error, times the arc turned) holds
 the bar on one plate, and the turning bar walks out along it.  An arm whose motors give
 way under the load lets the tool centre anyway; a rigid one does not.  So the lateral
-command here moves the tool with the lateral force the F/T sensor feels (an admittance,
-Hogan 1985), and pulls it back to the grip point turned with the bar only beyond a band
-as wide as the frame's own error (a hull that carries the tool off the bar).
+command here moves the tool with the force the F/T sensor feels across the V's groove (an
+admittance, Hogan 1985), holds it on the grip point turned with the bar along the groove
+(where the V does not hold it), and across the groove pulls it back only beyond a band as
+wide as the frame's own error (a hull that carries the tool off the bar).
 """
 
 from __future__ import annotations
@@ -88,7 +89,8 @@ def turn_lateral(
     -------
     ndarray, shape (2,)
         ``clip(-c F_lat + clip(k e_out, +-s), +-s)`` with ``F_lat`` the reading's force across
-        the tool's axis in the valve frame's (y, z), ``c`` :data:`TURN_COMPLIANCE`, ``k``
+        the V's groove (the tool's y) beyond :data:`TURN_FORCE_DEADBAND`, in the valve frame's
+        (y, z), ``c`` :data:`TURN_COMPLIANCE`, ``k``
         :data:`TURN_HOLD_GAIN`, ``s`` :data:`TURN_HOLD_SPEED` and ``e_out`` the error
         ``p_set - p`` along the V's groove (the tool's z: the bar's direction, which the V does
         not hold) and the part of its component across the groove beyond :data:`TURN_HOLD_BAND`.
