@@ -16,8 +16,22 @@ import pytest
 from cogskills import ValidationError
 from cogskills.execution import Executor, ExecutorConfig
 from cogskills.tasks.valve import ValveConfig, ValveSkill
+from cogskills.tasks.valve.skill import (
+    TURN_COMPLIANCE,
+    TURN_FORCE_DEADBAND,
+    TURN_HOLD_BAND,
+    TURN_HOLD_GAIN,
+    turn_lateral,
+)
 from cogskills.testing import KinematicRobot
-from tests._doubles import BarBiasedInTurn, ScriptedReachDMP, biased_valve_robot, valve_robot
+from tests._doubles import (
+    BarBiasedInTurn,
+    ScriptedReachDMP,
+    StoppedValveRobot,
+    biased_valve_robot,
+    valve_robot,
+    vgrip_valve_robot,
+)
 
 _REACH = 1  # phase index of "reach" in the run log
 
@@ -218,27 +232,87 @@ def test_slip_torque_is_validated():
 
 
 # --------------------------------------------------------------------------- turning
+def _turn_rows(res):
+    arr = res.log.arrays()
+    manip = np.flatnonzero(arr["phase"][:, 0] == 2)
+    turned = next(e for e in res.log.events if e["event"] == "turned")
+    k = int(np.searchsorted(arr["t"][:, 0], turned["t"]))
+    return arr["x"], manip[0], k
+
+
 def test_grip_point_turns_with_the_bar(memory):
     """Gripped off the axis, the tip follows the bar's circle (closed form), not the contact point."""
     scripted = ScriptedReachDMP(lat=(0.0, 0.025))
-    robot = valve_robot()
-    ex = _executor(memory, robot, scripted=scripted, reach_mode="dmp")
-    res = ex.run()
+    robot = vgrip_valve_robot()
+    res = _executor(memory, robot, scripted=scripted, reach_mode="dmp").run()
     assert res.completed, res.reason
-    arr = res.log.arrays()
-    ph = arr["phase"][:, 0]
-    t = arr["t"][:, 0]
-    manip = np.flatnonzero(ph == 2)
-    x = arr["x"]
-    p0 = x[manip[0], 5:7]
+    x, m0, k = _turn_rows(res)
+    p0 = x[m0, 5:7]
     assert np.linalg.norm(p0) > 0.02  # gripped 2.5 cm off the axis
-    turned = next(e for e in res.log.events if e["event"] == "turned")
-    k = np.searchsorted(t, turned["t"])
-    a = float(x[k, 7] - x[manip[0], 7])  # the bar turned with the tool
+    a = float(x[k, 7] - x[m0, 7])  # the bar turned with the tool
     want = np.array([math.cos(a) * p0[0] - math.sin(a) * p0[1], math.sin(a) * p0[0] + math.cos(a) * p0[1]])
     assert a > 1.2
     assert np.linalg.norm(x[k, 5:7] - want) < 0.006
     assert np.linalg.norm(x[k, 5:7] - p0) > 0.025
+
+
+def test_a_grip_point_estimated_off_the_axis_does_not_pull_the_tool_off_the_bar(memory):
+    """The detected valve 1.5 cm off its axis: the grip point turned about the estimated axis ends
+    1.4 cm across the bar from where the V holds the tip; a stiff hold on it would drag the tool
+    there, against the V.  The turn complies with the bar's force instead and keeps the tip on it."""
+    scripted = ScriptedReachDMP(lat=(0.0, 0.025))
+    robot = vgrip_valve_robot(axis=(0.0, 0.0), target=(0.0, 0.015, 0.0))  # detected 1.5 cm off in y
+    res = _executor(memory, robot, scripted=scripted, reach_mode="dmp").run()
+    assert res.completed, res.reason
+    x, m0, k = _turn_rows(res)
+    t = res.log.arrays()["t"][k, 0]
+    _, valve, across = next(h for h in robot.held_at if h[0] >= t - 1e-9)  # the tip across the bar then
+    a = float(x[k, 7] - x[m0, 7])
+    assert a > 1.4 and valve > 1.4
+    est = np.array([0.015, 0.0])  # the estimated axis (world y, z)
+    p0 = x[m0, 5:7]
+    on_arc = est + np.array([math.cos(a) * p0[0] - math.sin(a) * p0[1], math.sin(a) * p0[0] + math.cos(a) * p0[1]])
+    assert abs(robot.across(on_arc, valve)) > 0.012  # the set-point on the estimated arc is off the bar
+    assert abs(across) < 0.006  # the tip is held by the bar, not by the set-point
+
+
+def test_turn_lateral_complies_inside_the_band_and_holds_beyond_it():
+    """Across the V's groove, inside the band, only the sensed force moves the tool (with the bar's
+    force on it: the reading is the holding force, its opposite); beyond the band, and at any
+    distance along the groove (the bar's direction, which the V does not hold), the hold pulls
+    toward the set-point."""
+    frame, rpy = np.eye(3), np.zeros(3)  # the tool's y across the groove is the frame's y, its z the frame's z
+    across = np.array([0.6 * TURN_HOLD_BAND, 0.0])
+    assert np.allclose(turn_lateral(across, np.zeros(2), np.zeros(6), rpy, frame), 0.0)
+    along = np.array([0.0, 0.01])
+    assert turn_lateral(along, np.zeros(2), np.zeros(6), rpy, frame) == pytest.approx([0.0, TURN_HOLD_GAIN * 0.01])
+    far = np.array([TURN_HOLD_BAND + 0.01, 0.0])
+    assert turn_lateral(far, np.zeros(2), np.zeros(6), rpy, frame) == pytest.approx([TURN_HOLD_GAIN * 0.01, 0.0])
+    w = np.array([0.0, TURN_FORCE_DEADBAND + 2.0, 0.0, 0.0, 0.0, 0.0])  # held toward +y: the bar pushes to -y
+    assert turn_lateral(np.zeros(2), np.zeros(2), w, rpy, frame) == pytest.approx([-2.0 * TURN_COMPLIANCE, 0.0])
+    rolled = np.array([math.pi / 2, 0.0, 0.0])  # rolled a quarter turn: the tool's y is the frame's z
+    assert turn_lateral(np.zeros(2), np.zeros(2), w, rolled, frame) == pytest.approx([0.0, -2.0 * TURN_COMPLIANCE])
+    weight = np.array([0.0, 0.9 * TURN_FORCE_DEADBAND, 2.0, 0.0, 0.0, 0.0])  # the tool's weight; along the groove
+    assert np.allclose(turn_lateral(np.zeros(2), np.zeros(2), weight, rpy, frame), 0.0)
+    assert np.allclose(turn_lateral(along, np.zeros(2), np.zeros(6), rolled, frame), 0.0)  # now across
+
+
+def test_a_turn_held_against_the_valve_s_stop_is_confirmed_though_the_arm_gives_back(memory):
+    """The valve stops 0.5 mrad past the turn's angle and the arm gives 3 mrad back while the tool
+    holds still: the held estimate falls just below the angle, and the turn is still confirmed
+    (not turned on and held again until the phase's time limit)."""
+    cfg = ValveConfig()
+    robot = StoppedValveRobot(
+        stop=cfg.turn_angle + 0.001,
+        target=(0.0, 0.0, 0.0),
+        wall_x=0.0,
+        vehicle=(-2.3, 0.1, 0.0, 0.0),
+        current=(0, 0, 0),
+    )
+    res = _executor(memory, robot, scripted=ScriptedReachDMP(lat=(0.0, 0.0)), reach_mode="dmp").run()
+    assert res.completed, res.reason
+    turned = [e for e in res.log.events if e["event"] == "turned"]
+    assert len(turned) == 1 and turned[0]["angle"] < cfg.turn_angle  # confirmed on a held estimate below it
 
 
 # --------------------------------------------------------------------------- the turn's end
