@@ -27,7 +27,7 @@ Success
   or another object is moved (2 cm) or lifted (2 cm).
 
 Scenarios ``pick_scene`` and ``push_scene`` are registered with
-:func:`scenarios.register` (PyBullet; :mod:`scenarios.mujoco_scene` builds the same
+:func:`scenarios.register` (PyBullet; ``scenarios.mujoco_scene`` builds the same
 scene from the same layout on MuJoCo).
 """
 
@@ -323,7 +323,7 @@ class PickScene(Scenario):
 
     # ------------------------------------------------------------ output
     def snapshot(self, path: str | os.PathLike[str], **camera: Any) -> Path:
-        """Headless PNG (the engine's renderer: :meth:`_render`); the camera looks over the goal and the vehicle by default."""
+        """Headless PNG (the engine's renderer: ``_render``); the camera looks over the goal and the vehicle by default."""
         goal = np.asarray(self.layout.goal_object.xy)
         start = np.asarray(self.layout.start_pose[:2])
         mid = (goal + start) / 2

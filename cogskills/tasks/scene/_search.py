@@ -425,7 +425,7 @@ class SceneSearch:
 
     def start(self, t: float, pose4: NDArray[np.float64], tracks: Sequence[Any]) -> None:
         """Begin searching at ``t`` from ``pose4 (4,)`` with the confirmed tracks (each a
-        :class:`SeenTrack`, a tracker's track or a position (2+,))."""
+        ``SeenTrack``, a tracker's track or a position (2+,))."""
         self.t0 = float(t)
         self.origin = np.asarray(pose4, float).copy()
         seen = [SeenTrack.of(tr) for tr in tracks]
@@ -509,7 +509,7 @@ class SceneSearch:
 
     def confirm(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> bool:
         """Whether the goal track ``candidate`` (a tracker's track, with ``id``) taken while
-        searching may be locked at ``t``: it has been in clear view (:func:`view_clear`, among
+        searching may be locked at ``t``: it has been in clear view (``view_clear``, among
         the confirmed ``tracks``) for ``search_dwell`` s on end.  A body glimpsed past an
         occluder's end measures part of itself, and its kind with it; the vehicle goes on to its
         vantage meanwhile."""

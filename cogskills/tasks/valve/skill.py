@@ -149,8 +149,9 @@ class ValveSkill(SkillBase):
     Turning (manipulation): the torque-limited controller of Carrera et al. (the papers
     turn the valve with it, not with a learned model): the roll rate, at most the rate the
     demonstrations turned at (fitted and stored with the skill like the switches), drops
-    to 0 as the sensed torque reaches ``torque_limit``, with a light push and the lateral law of
-    :func:`turn_lateral` (a compliance, and a hold on the contact point turned with the bar).
+    to 0 as the sensed torque reaches ``torque_limit``, with a light push and the lateral law
+    ``turn_lateral`` of ``cogskills.tasks.valve._turn`` (a compliance, and a hold on the contact
+    point turned with the bar).
     The turn ends (held still ``1 s``, then the retreat) when the valve's estimated angle
     :math:`\hat\theta` reaches ``turn_angle`` :math:`\theta^*` (:meth:`turn_estimate`).  It
     fuses two references: the sensed bar angle :math:`\tilde\theta` now, and the valve's
