@@ -303,7 +303,7 @@ _LOOP_STAGES = (
     Stage("valve-campaign", _stage_valve, "the valve protocol, p-DMP and single strategy"),
     Stage("pick-campaign", _stage_pick, "every pick cell, demonstrated and by fallback"),
     Stage("scene-campaign", _stage_scene, "scene demonstrations, their memory, open scenes run"),
-    Stage("engines", _stage_engines, "a valve episode on MuJoCo with the PyBullet-learned skills"),
+    Stage("engines", _stage_engines, "one episode of each task on MuJoCo with the PyBullet-learned skills"),
     Stage("figures", _stage_figures, "success tables and trajectory figures"),
     Stage("replays", _stage_replays, "replay a few run logs"),
     Stage("scene-figures", _stage_scene_figures, "a top-down picture and a replay of every open scene"),

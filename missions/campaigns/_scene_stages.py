@@ -221,8 +221,9 @@ def _mujoco_missing() -> str | None:
 
 
 def _stage_engines(state: PipelineState) -> None:
-    """One valve episode on MuJoCo with the PyBullet-learned valve skills; a pick episode there
-    once the pick world has a MuJoCo engine."""
+    """One episode of each task on MuJoCo with the skills learned in PyBullet: a valve turn, a
+    pick of the first demonstrated cell and the first open scene of the scene stage (on its
+    memory), each world registered for MuJoCo."""
     import scenarios
 
     cfg = _cfg(state)
@@ -243,8 +244,16 @@ def _stage_engines(state: PipelineState) -> None:
     if missing is None:
         ran = run_episodes(list(specs.values()), _url(state), workers=1, log_dir=state.out / "logs", progress=False)
         results = dict(zip(specs, ran))
-    for task in ("valve", "pick"):
-        rows.append(_engine_row(state, task, specs.get(task), results.get(task), missing, pick_world))
+    scene = state.loop.get("scene")
+    scene_world = missing is None and "mujoco" in scenarios.engines("pick_scene")
+    if scene_world and scene and scene["results"]:  # the scene stage's first scene, on its memory
+        first = scene["results"][0]
+        specs["scene"] = {**scene_specs([int(first["seed"])], [str(first["action"])])[0], "engine": "mujoco"}
+        url = f"sqlite:///{(state.out / 'scene.db').resolve()}"
+        results["scene"] = run_episodes([specs["scene"]], url, workers=1, log_dir=state.out / "logs", progress=False)[0]
+    for task in ("valve", "pick", "scene"):
+        world = pick_world if task == "pick" else scene_world if task == "scene" else True
+        rows.append(_engine_row(state, task, specs.get(task), results.get(task), missing, world))
     state.loop["engines"] = {"rows": rows, "results": list(results.values())}
 
 
@@ -254,23 +263,30 @@ def _engine_row(
     spec: Mapping[str, Any] | None,
     res: Mapping[str, Any] | None,
     missing: str | None,
-    pick_world: bool,
+    world: bool,
 ) -> dict[str, Any]:
-    """One row of the page's Engines table: what ran on MuJoCo, its outcome, the same world on PyBullet."""
-    what = (
-        "valve turn (p-DMP, calm water), skills learned in PyBullet"
-        if task == "valve"
-        else "pick (first demonstrated cell), skills learned in PyBullet"
-    )
+    """One row of the page's Engines table: what ran on MuJoCo, its outcome, the same world on PyBullet
+    (``world``: the task's world is registered for MuJoCo)."""
+    what = {
+        "valve": "valve turn (p-DMP, calm water), skills learned in PyBullet",
+        "pick": "pick (first demonstrated cell), skills learned in PyBullet",
+        "scene": "open scene (the first of the open scenes above), skills learned in PyBullet",
+    }[task]
     row: dict[str, Any] = {"task": task, "engine": "mujoco", "what": what, "ran": res is not None}
     if res is None:
         row["note"] = missing or (
-            "no MuJoCo pick world is registered" if task == "pick" and not pick_world else "not run"
+            f"no MuJoCo {'open scene' if task == 'scene' else task} world is registered"
+            if not world
+            else "no open scene ran"
+            if task == "scene"
+            else "not run"
         )
         return row
+    scene = state.loop.get("scene") or {}
+    pybullet = scene.get("results", []) if task == "scene" else state.loop.get(task, [])
     same = [
         r
-        for r in state.loop.get("valve" if task == "valve" else "pick", [])
+        for r in pybullet
         if r.get("world_seed") == res.get("world_seed")
         and all(r.get(k) == res.get(k) for k in ("strategy", "action", "object", "grasp", "valve", "level"))
     ]

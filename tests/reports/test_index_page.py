@@ -269,3 +269,8 @@ def test_the_open_scenes_and_the_engines_are_on_the_page(results: Path) -> None:
         assert valve["ran"] and not valve.get("error"), valve
         assert ("success (" if valve["success"] else "failure (") in etext
         assert (results / valve["log"]).exists()
+        # the first open scene again on MuJoCo, on the scene memory, beside its PyBullet outcome
+        scene, first = engines["scene"], autonomy["scene"]["runs"][0]
+        assert scene["ran"] and not scene.get("error"), scene
+        assert "_mujoco_" in scene["log"] and (results / scene["log"]).exists()
+        assert scene["pybullet_success"] is first["success"]
