@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -65,6 +66,12 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--time-limit", type=float, default=None, metavar="S", help="seconds per attempt (default: the world's limit)"
     )
     p.add_argument("--gui", action="store_true", help="show the GUI for a replay or the simulated operator too")
+    p.add_argument(
+        "--engine",
+        default=None,
+        help="physics engine of the world: pybullet or mujoco (headless: a replay or the simulated operator; "
+        "default: a replay's recorded engine, else pybullet)",
+    )
     p.add_argument(
         "--realtime",
         action="store_true",
@@ -115,7 +122,8 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         help="demonstrate a task yourself (gamepad or keyboard) and store it",
         description="Teleoperate the I-AUV in the PyBullet world with a gamepad or the keyboard, "
         "watching the monitor (distance, contact and force, phase, current level); "
-        "each attempt becomes a labelled demonstration in the skill memory.",
+        "each attempt becomes a labelled demonstration in the skill memory.  A recorded input "
+        "script replays in either engine's world (--engine mujoco: headless).",
     )
     ts = p.add_subparsers(dest="world", metavar="WORLD")
     v = ts.add_parser(
@@ -186,6 +194,26 @@ def _world_options(args: argparse.Namespace, header: dict[str, Any] | None, wher
     return seed, world
 
 
+def _display() -> bool:
+    from scenarios._bullet import display_available
+
+    return bool(display_available())
+
+
+def _engine(args: argparse.Namespace, engine: Any, where: str) -> str:
+    """The world's physics engine for ``args.task``, checked (from ``--engine`` or a script's header)."""
+    import scenarios
+
+    available = scenarios.engines("valve_turning" if args.task == "valve" else "pick")
+    if engine not in available:
+        raise ValidationError(
+            f"--engine: the {args.task} world has no {engine!r} engine ({where}); expected {' or '.join(available)}"
+        )
+    if args.gui and engine != "pybullet":
+        raise ValidationError(f"--gui: the {engine} {args.task} world is headless; leave out --gui")
+    return str(engine)
+
+
 def _seed(value: Any, what: str, where: str) -> int:
     """``value`` as a world seed, or a ValidationError naming it and where it came from."""
     if isinstance(value, bool) or not isinstance(value, int):
@@ -221,10 +249,16 @@ def _jobs(args: argparse.Namespace) -> tuple[list[tuple[int, int, dict[str, Any]
         for path in args.replay:
             dev = ScriptedInput.from_file(path)
             seed, world = _world_options(args, dev.header, path)
+            world["engine"] = _engine(args, args.engine or dev.header.get("engine") or "pybullet", path)
             attempt_seed = _seed(dev.header.get("attempt_seed", seed), "the header's attempt_seed", path)
             jobs.append((seed, attempt_seed, world, dev, None))
         gui = args.gui
     else:
+        if args.engine not in (None, "pybullet") and args.input in ("gamepad", "keyboard"):
+            raise ValidationError(
+                f"--input {args.input} drives the PyBullet GUI; the {args.engine} world is headless: use "
+                f"--replay FILE or --input simulated with --engine {args.engine}, or leave out --engine"
+            )
         if args.input in ("gamepad", "keyboard"):
             from scenarios._bullet import display_available
 
@@ -234,6 +268,7 @@ def _jobs(args: argparse.Namespace) -> tuple[list[tuple[int, int, dict[str, Any]
                     f"(or run under Xvfb), or use --replay FILE or --input simulated"
                 )
         seed, world = _world_options(args, None, "the command line")
+        world["engine"] = _engine(args, args.engine or "pybullet", "the command line")
         _seed(seed + args.attempts - 1, "--seed plus --attempts - 1", "the command line")
         if args.operator_seed is not None:
             _seed(args.operator_seed, "--operator-seed", "the command line")
@@ -258,6 +293,11 @@ def _cmd(args: argparse.Namespace) -> int:
     # every input is checked before any world is built: bad input stores nothing
     jobs, gui = _jobs(args)
     _check_outputs(args, jobs)
+    if args.screenshot and jobs[0][2]["engine"] != "pybullet" and not (os.environ.get("MUJOCO_GL") or _display()):
+        raise ValidationError(
+            "--screenshot: the mujoco world draws with MuJoCo's renderer, which needs an OpenGL context "
+            "on a machine without a display: set MUJOCO_GL=egl (or osmesa)"
+        )
     results: list[dict[str, Any]] = []
     done: list[tuple[Any, int, int, Path | None]] = []
     memory = None

@@ -103,14 +103,14 @@ class _ValveTask:
 
     kind = "valve"
 
-    def __init__(self, seed: int, gui: bool, options: dict[str, Any]) -> None:
+    def __init__(self, seed: int, gui: bool, options: dict[str, Any], engine: str = "pybullet") -> None:
+        import scenarios
         from scenarios.estimator import CurrentEstimator
         from scenarios.expert import ValveExpert, phase_from_distance, regime_level
-        from scenarios.valve import ValveTurning
 
         options.setdefault("current", "none")
         options.setdefault("valve", 1)
-        self.world = ValveTurning(seed, gui=gui, **options)
+        self.world = scenarios.load("valve_turning", seed=seed, engine=engine, gui=gui, **options)
         self.robot = self.world.robot
         self.recorder = ValveExpert(seed=seed)
         self.estimator = CurrentEstimator()
@@ -174,12 +174,14 @@ class _PickTask:
 
     kind = "pick"
 
-    def __init__(self, seed: int, gui: bool, options: dict[str, Any]) -> None:
+    def __init__(self, seed: int, gui: bool, options: dict[str, Any], engine: str = "pybullet") -> None:
+        import scenarios
         from scenarios.expert import regime_level
         from scenarios.expert_pick import phases_from_distance
-        from scenarios.pick import PickTask
 
-        self.world = PickTask(seed, gui=gui, **options)
+        options = dict(options)
+        name = "push" if options.pop("action", "pick-up") == "push" else "pick"
+        self.world = scenarios.load(name, seed=seed, engine=engine, gui=gui, **options)
         self.robot = self.world.robot
         self.label_phases = phases_from_distance
         self.current_level = regime_level
@@ -262,6 +264,9 @@ class TeleopSession:
         Force (N) the monitor shows as a contact.
     time_limit : float, optional
         Seconds per attempt; the world's own limit by default.
+    engine : {"pybullet", "mujoco"}
+        The world's physics engine (:func:`scenarios.engines`); a MuJoCo world is headless
+        (``gui=False``: a replayed script or the simulated operator drives it).
     **world_options
         Valve: ``current`` (none / moderate / high), ``valve`` (0-3), ``friction``...;
         pick: ``object``, ``grasp``, ``action``.
@@ -282,10 +287,20 @@ class TeleopSession:
         operator: str = "",
         contact_force: float = 3.0,
         time_limit: float | None = None,
+        engine: str = "pybullet",
         **world_options: Any,
     ) -> None:
+        import scenarios
+
         if task not in TASKS:
             raise ValidationError(f"unknown teleoperation task {task!r}; expected one of {', '.join(TASKS)}")
+        available = scenarios.engines("valve_turning" if task == "valve" else "pick")
+        if engine not in available:
+            raise ValidationError(
+                f"engine: the {task} world has no {engine!r} engine; expected {' or '.join(available)}"
+            )
+        if gui and engine != "pybullet":
+            raise ValidationError(f"gui: the {engine} {task} world is headless; pass gui=False or engine='pybullet'")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ValidationError(f"Expected seed as an integer, got {seed!r}")
         allowed = _VALVE_OPTIONS if task == "valve" else _PICK_OPTIONS
@@ -299,7 +314,10 @@ class TeleopSession:
         self.operator = str(operator)
         self.world_options = {k: v for k, v in world_options.items() if k != "noise"}
         opts = dict(world_options)
-        self._task: _ValveTask | _PickTask = (_ValveTask if task == "valve" else _PickTask)(self.seed, gui, opts)
+        self.engine = str(engine)
+        self._task: _ValveTask | _PickTask = (_ValveTask if task == "valve" else _PickTask)(
+            self.seed, gui, opts, self.engine
+        )
         self.world = self._task.world
         self.robot = self._task.robot
         self.gui = bool(getattr(self.robot.pb, "gui", False))
@@ -331,7 +349,7 @@ class TeleopSession:
     def header(self) -> dict[str, Any]:
         """What a recording of this session needs to rebuild the world: task, seed, options."""
         world = {"seed": self.seed, **{k: v for k, v in self.world_options.items()}}
-        return {"task": self.task_name, "world": world, "operator": self.operator}
+        return {"task": self.task_name, "world": world, "operator": self.operator, "engine": self.engine}
 
     # ------------------------------------------------------------------ attempt
     def run(
@@ -464,7 +482,11 @@ class TeleopSession:
     def _screenshot(self, path: str | os.PathLike[str]) -> Path:
         from ._screen import screenshot
 
-        return screenshot(self.robot.pb, path, camera=self._task.camera())
+        cam = self._task.camera()
+        if self.engine != "pybullet":  # the world's own renderer, the same camera
+            view = {"target": cam["cameraTargetPosition"], "distance": cam["cameraDistance"]}
+            return Path(self.world.snapshot(path, **view, yaw=cam["cameraYaw"], pitch=cam["cameraPitch"]))
+        return screenshot(self.robot.pb, path, camera=cam)
 
     def close(self) -> None:
         """Release the world."""

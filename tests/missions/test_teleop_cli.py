@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -97,9 +100,15 @@ def test_replaying_the_recording_gives_the_demonstration_already_stored(recorded
         (["pick", "--input", "simulated", "--object", "rock"], "unknown object 'rock'"),
         (["valve", "--input", "simulated", "--valve", "7"], "Expected --valve between 0 and 3, got 7"),
         (["pick", "--input", "simulated", "--time-limit", "-1"], "Expected a positive --time-limit"),
+        (["pick", "--replay", "{rec}", "--engine", "ode"], "--engine: the pick world has no 'ode' engine"),
+        (["pick", "--replay", "{rec}", "--engine", "mujoco", "--gui"], "--gui: the mujoco pick world is headless"),
+        (["pick", "--input", "gamepad", "--engine", "mujoco"], "--input gamepad drives the PyBullet GUI"),
+        (["pick", "--input", "simulated", "--engine", "mujoco", "--screenshot", "x.png"], "set MUJOCO_GL=egl"),
     ],
 )
-def test_bad_input_exits_2_with_one_line_and_stores_nothing(recorded, capsys, argv, match):
+def test_bad_input_exits_2_with_one_line_and_stores_nothing(recorded, capsys, monkeypatch, argv, match):
+    for var in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY"):  # a headless machine
+        monkeypatch.delenv(var, raising=False)
     _, tmp, url, rec, _ = recorded
     bad = tmp / "bad.jsonl"
     bad.write_text('{"t": 0}\n{"t": 0.1, "tool": [1, 2]}\n')
@@ -141,3 +150,27 @@ def test_module_entry_point_exits_2_on_bad_input(tmp_path):
     )
     assert res.returncode == 2, res.stderr
     assert res.stderr.strip().splitlines()[-1].startswith("cogskills teleop: error: ")
+
+
+SCRIPT = shutil.which("cogskills", path=str(Path(sys.executable).parent)) or shutil.which("cogskills")
+
+
+@pytest.mark.skipif(SCRIPT is None, reason="the cogskills console script is not installed")
+def test_a_pybullet_recording_replays_in_the_mujoco_world(recorded, tmp_path):
+    """The installed script replays the operator's PyBullet input in the MuJoCo pick world: the same
+    commands, another engine's physics, so another demonstration (stored as new, not a duplicate)."""
+    pytest.importorskip("mujoco")
+    _, _, _, rec, _ = recorded
+    url = f"sqlite:///{tmp_path / 'mj.db'}"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    env.pop("COGSKILLS_DB", None)
+    argv = [str(SCRIPT), "teleop", "pick", "--replay", str(rec), "--engine", "mujoco", "--db", url]
+    proc = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (r,) = json.loads(proc.stdout.strip().splitlines()[-1])["results"]
+    assert r["seed"] == 3 and r["samples"] > 100
+    assert r["kept"] and r["registered"]["new"] == 1
+    with SkillMemory(url) as m_mj, SkillMemory(recorded[2]) as m_pb:
+        (mj,) = list(m_mj.iter_demonstrations())
+        (pb,) = list(m_pb.iter_demonstrations())
+    assert mj != pb  # the same script in another engine's world: not the same demonstration
