@@ -127,7 +127,7 @@ class _ValveTask:
         self.force = begin_valve_attempt(self.world, seed, self.estimator)
         self.rows = []
         self.contact: dict[str, list[float]] = {}  # the first contact (the trainer's valve-frame fit)
-        return self.robot.sense()
+        return cast(Observation, self.robot.sense())
 
     def elapsed(self, obs: Observation) -> float:
         return float(self.world.attempt_time)
