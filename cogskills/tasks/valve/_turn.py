@@ -24,6 +24,7 @@ from ...execution._config import ExecutorConfig
 from ...geometry import euler_to_matrix
 
 __all__ = [
+    "TARGET_ERROR_AT_REACH",
     "TURN_COMPLIANCE",
     "TURN_CONFIRM_BACK",
     "TURN_FORCE_DEADBAND",
@@ -49,11 +50,13 @@ TURN_COMPLIANCE = TURN_PUSH / 1.0
 #: in water (0.86 N, the F/T reading at rest), which the tared reading carries turned with the
 #: tool's roll, and the sensor's 0.2 N of noise
 TURN_FORCE_DEADBAND = 0.86 + 0.2
+#: one standard deviation of the fused target's error at the reach's range, m: the hand
+#: camera's 0.006 m + 0.03 r at r = 0.2 m, and its slow 0.004 m bias
+TARGET_ERROR_AT_REACH = math.hypot(0.006 + 0.03 * 0.2, 0.004)
 #: the hold acts only on the grip point's error beyond this, m: two standard deviations of
-#: the fused target's error at the reach's range (the hand camera's 0.006 m + 0.03 r at
-#: r = 0.2 m, and its slow 0.004 m bias), inside which the set-point's own error and a drift
-#: are not told apart
-TURN_HOLD_BAND = 2.0 * math.hypot(0.006 + 0.03 * 0.2, 0.004)
+#: :data:`TARGET_ERROR_AT_REACH`, inside which the set-point's own error and a drift are not
+#: told apart
+TURN_HOLD_BAND = 2.0 * TARGET_ERROR_AT_REACH
 
 #: the held turn's estimate may fall back this much below ``turn_angle`` and the turn still be
 #: confirmed (``ValveSkill``), rad: the roll an arm gives back when the tool holds still against a

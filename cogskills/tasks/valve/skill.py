@@ -18,6 +18,7 @@ from ...geometry import rot_z, wrap_angle
 from ...skills import AttractorDMP, ParametricDMP
 from ...validation import ValidationError
 from ._turn import (
+    TARGET_ERROR_AT_REACH,
     TURN_COMPLIANCE,
     TURN_CONFIRM_BACK,
     TURN_FORCE_DEADBAND,
@@ -61,9 +62,8 @@ _ANGULAR = np.array(ANGULAR)
 #: position and yaw, the tool's position and roll
 PHASE_STOP_SCALE = (0.05, 0.05, 0.05, 0.15, 0.02, 0.02, 0.02, 0.15)
 #: recovery after a miss: the tool is this far past the bar face without contact, m: four
-#: standard deviations of the fused target's error at the reach's range (the hand camera's
-#: 0.006 m + 0.03 r at r = 0.2 m, and its slow 0.004 m bias)
-MISS_DEPTH = 4.0 * math.hypot(0.006 + 0.03 * 0.2, 0.004)
+#: standard deviations of the fused target's error at the reach's range (``TARGET_ERROR_AT_REACH``)
+MISS_DEPTH = 4.0 * TARGET_ERROR_AT_REACH
 #: recovery: back straight off this far behind the bar face (m: as far again as a miss is past
 #: it), at this speed (m/s: a quarter of the end-effector's safety limit, ``ExecutorConfig.ee_speed_limit``)
 RECOVERY_BACKOFF = 2.0 * MISS_DEPTH
