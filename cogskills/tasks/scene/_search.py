@@ -75,15 +75,17 @@ class Waypoint:
         return {"pose": [float(v) for v in self.pose], "label": self.label}
 
 
-def _segment_clearance(a: NDArray[np.float64], b: NDArray[np.float64], pts: Sequence[NDArray[np.float64]]) -> float:
-    """Smallest horizontal distance of ``pts`` (each (2,)) from the segment ``a``-``b`` (2,), m (inf: none)."""
+def _point_segment(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Horizontal distance of ``p`` (2,) from the segment ``a``-``b`` (2,), m."""
     d = b - a
     n2 = float(d @ d)
-    best = math.inf
-    for p in pts:
-        s = 0.0 if n2 <= 0.0 else min(1.0, max(0.0, float((p - a) @ d) / n2))
-        best = min(best, float(np.linalg.norm(p - (a + s * d))))
-    return best
+    s = 0.0 if n2 <= 0.0 else min(1.0, max(0.0, float((p - a) @ d) / n2))
+    return float(np.linalg.norm(p - (a + s * d)))
+
+
+def _segment_clearance(a: NDArray[np.float64], b: NDArray[np.float64], pts: Sequence[NDArray[np.float64]]) -> float:
+    """Smallest horizontal distance of ``pts`` (each (2,)) from the segment ``a``-``b`` (2,), m (inf: none)."""
+    return min((_point_segment(p, a, b) for p in pts), default=math.inf)
 
 
 def sweep_waypoints(pose4: NDArray[np.float64], half_angle: float) -> list[Waypoint]:
@@ -200,14 +202,6 @@ class SeenTrack:
         return self.xy - a, self.xy + a
 
 
-def _point_segment(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """Horizontal distance of ``p`` (2,) from the segment ``a``-``b`` (2,), m."""
-    d = b - a
-    n2 = float(d @ d)
-    s = 0.0 if n2 <= 0.0 else min(1.0, max(0.0, float((p - a) @ d) / n2))
-    return float(np.linalg.norm(p - (a + s * d)))
-
-
 def _segments_distance(
     a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], d: NDArray[np.float64]
 ) -> float:
@@ -219,6 +213,11 @@ def _segments_distance(
     if cross(a, b, c) * cross(a, b, d) < 0 and cross(c, d, a) * cross(c, d, b) < 0:
         return 0.0
     return min(_point_segment(a, c, d), _point_segment(b, c, d), _point_segment(c, a, b), _point_segment(d, a, b))
+
+
+def _other_tracks(tracks: Sequence[SeenTrack], track: SeenTrack) -> list[SeenTrack]:
+    """The ``tracks`` other than ``track`` (not at its place)."""
+    return [tr for tr in tracks if float(np.linalg.norm(tr.xy - track.xy)) > 1e-6]
 
 
 def _way_clearance(a: NDArray[np.float64], b: NDArray[np.float64], tracks: Sequence[SeenTrack]) -> float:
@@ -241,7 +240,7 @@ def view_clear(pose4: NDArray[np.float64], target: SeenTrack, tracks: Sequence[S
     if r <= target.half_length:
         return True
     near = here + rel * ((r - target.half_length) / r)
-    occ = [tr for tr in tracks if tr.hides and float(np.linalg.norm(tr.xy - target.xy)) > 1e-6]
+    occ = [tr for tr in _other_tracks(tracks, target) if tr.hides]
     return _way_clearance(here, near, occ) >= _VIEW_CLEAR
 
 
@@ -451,8 +450,7 @@ class SceneSearch:
         occ = fresh[0]
         self._used.append(occ.xy)
         self._occ, self._n_seen = occ, len(seen)
-        others = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) > 1e-6]
-        return around_waypoints(view, occ, others, self.cfg, at=pose4)
+        return around_waypoints(view, occ, _other_tracks(seen, occ), self.cfg, at=pose4)
 
     def _next_stage(self, t: float, pose4: NDArray[np.float64], tracks: Sequence[Any]) -> None:
         cfg = self.cfg
@@ -530,8 +528,9 @@ class SceneSearch:
         self._n_seen = len(seen)
         near = [tr for tr in seen if float(np.linalg.norm(tr.xy - was.xy)) <= _SAME_TRACK]
         occ = min(near, key=lambda tr: float(np.linalg.norm(tr.xy - was.xy))) if near else was
-        others = [tr for tr in seen if float(np.linalg.norm(tr.xy - occ.xy)) > 1e-6]
-        self.plan = around_waypoints(self.origin, occ, others, self.cfg, at=pose4, skip=sorted(self._done))
+        self.plan = around_waypoints(
+            self.origin, occ, _other_tracks(seen, occ), self.cfg, at=pose4, skip=sorted(self._done)
+        )
         self.k = 0
         self._occ = occ
 
