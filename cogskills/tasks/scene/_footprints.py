@@ -11,9 +11,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from cogskills.validation import ValidationError, check_array
 
-__all__ = ["Point", "check_track", "rect", "rect_segment", "segment", "segment_distance"]
+__all__ = ["Point", "check_track", "point_segment", "rect", "rect_segment", "segment", "segment_distance"]
 
 Point = tuple[float, float]
+#: a point given as a pair or as an array (2,)
+PointLike = Point | NDArray[np.float64]
 
 
 def rect(xy: NDArray[np.float64], yaw: float, length: float, width: float) -> list[Point]:
@@ -29,23 +31,26 @@ def rect(xy: NDArray[np.float64], yaw: float, length: float, width: float) -> li
     ]
 
 
-def _cross(o: Point, p: Point, q: Point) -> float:
-    return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+def _cross(o: PointLike, p: PointLike, q: PointLike) -> float:
+    return float((p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0]))
 
 
-def _pt_seg(p: Point, q0: Point, q1: Point) -> float:
+def point_segment(p: PointLike, q0: PointLike, q1: PointLike) -> float:
+    """Distance from the point ``p`` to the segment q0-q1."""
     dx, dy = q1[0] - q0[0], q1[1] - q0[1]
     n = dx * dx + dy * dy
     t = 0.0 if n == 0.0 else min(max(((p[0] - q0[0]) * dx + (p[1] - q0[1]) * dy) / n, 0.0), 1.0)
     return math.hypot(p[0] - q0[0] - t * dx, p[1] - q0[1] - t * dy)
 
 
-def segment_distance(a0: Point, a1: Point, b0: Point, b1: Point) -> float:
+def segment_distance(a0: PointLike, a1: PointLike, b0: PointLike, b1: PointLike) -> float:
     """Distance between the segments a0-a1 and b0-b1."""
     d1, d2, d3, d4 = _cross(b0, b1, a0), _cross(b0, b1, a1), _cross(a0, a1, b0), _cross(a0, a1, b1)
     if d1 * d2 < 0 and d3 * d4 < 0:
         return 0.0
-    return min(_pt_seg(a0, b0, b1), _pt_seg(a1, b0, b1), _pt_seg(b0, a0, a1), _pt_seg(b1, a0, a1))
+    return min(
+        point_segment(a0, b0, b1), point_segment(a1, b0, b1), point_segment(b0, a0, a1), point_segment(b1, a0, a1)
+    )
 
 
 def rect_segment(rect: list[Point], b0: Point, b1: Point) -> float:

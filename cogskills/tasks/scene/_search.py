@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...geometry import wrap_angle
+from ._footprints import point_segment, segment_distance
 from .config import SceneConfig
 
 __all__ = [
@@ -75,17 +76,9 @@ class Waypoint:
         return {"pose": [float(v) for v in self.pose], "label": self.label}
 
 
-def _point_segment(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """Horizontal distance of ``p`` (2,) from the segment ``a``-``b`` (2,), m."""
-    d = b - a
-    n2 = float(d @ d)
-    s = 0.0 if n2 <= 0.0 else min(1.0, max(0.0, float((p - a) @ d) / n2))
-    return float(np.linalg.norm(p - (a + s * d)))
-
-
 def _segment_clearance(a: NDArray[np.float64], b: NDArray[np.float64], pts: Sequence[NDArray[np.float64]]) -> float:
     """Smallest horizontal distance of ``pts`` (each (2,)) from the segment ``a``-``b`` (2,), m (inf: none)."""
-    return min((_point_segment(p, a, b) for p in pts), default=math.inf)
+    return min((point_segment(p, a, b) for p in pts), default=math.inf)
 
 
 def sweep_waypoints(pose4: NDArray[np.float64], half_angle: float) -> list[Waypoint]:
@@ -202,19 +195,6 @@ class SeenTrack:
         return self.xy - a, self.xy + a
 
 
-def _segments_distance(
-    a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], d: NDArray[np.float64]
-) -> float:
-    """Smallest horizontal distance between the segments ``a``-``b`` and ``c``-``d`` (2,) each, m."""
-
-    def cross(o: NDArray[np.float64], p: NDArray[np.float64], q: NDArray[np.float64]) -> float:
-        return float((p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0]))
-
-    if cross(a, b, c) * cross(a, b, d) < 0 and cross(c, d, a) * cross(c, d, b) < 0:
-        return 0.0
-    return min(_point_segment(a, c, d), _point_segment(b, c, d), _point_segment(c, a, b), _point_segment(d, a, b))
-
-
 def _other_tracks(tracks: Sequence[SeenTrack], track: SeenTrack) -> list[SeenTrack]:
     """The ``tracks`` other than ``track`` (not at its place)."""
     return [tr for tr in tracks if float(np.linalg.norm(tr.xy - track.xy)) > 1e-6]
@@ -226,7 +206,7 @@ def _way_clearance(a: NDArray[np.float64], b: NDArray[np.float64], tracks: Seque
     best = math.inf
     for tr in tracks:
         e0, e1 = tr.segment()
-        best = min(best, _segments_distance(a, b, e0, e1))
+        best = min(best, segment_distance(a, b, e0, e1))
     return best
 
 
