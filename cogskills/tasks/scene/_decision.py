@@ -70,7 +70,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -227,6 +227,38 @@ def _stance_features(
     }
 
 
+def stance_clearance(features: Mapping[str, float]) -> float:
+    """How free a stance is: its hull's and its arm's clearance, the lesser, counted up to :data:`FREE`, m."""
+    return min(float(features["hull_clearance"]), float(features["arm_clearance"]), FREE)
+
+
+def freest_stance(
+    paths: Iterable[StancePath],
+    goal: NDArray[np.float64],
+    seabed: float,
+    tops: float,
+    others: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    vehicle: NDArray[np.float64],
+    geom: VehicleGeometry,
+    admit: Callable[[StancePath, Mapping[str, float]], bool] | None = None,
+) -> dict[str, float] | None:
+    """The features of the best of the candidate stances ``paths`` (:func:`scene_features`' rule:
+    of those :data:`FREE` m clear the nearest, else the freest; the first of equals), with its
+    ``side`` and ``heading``; only the stances ``admit(path, features)`` accepts compete
+    (None: none did)."""
+    best: tuple[float, float] | None = None
+    out: dict[str, float] | None = None
+    for p in paths:
+        f = _stance_features(p, goal, seabed, tops, others, vehicle, geom)
+        if admit is not None and not admit(p, f):
+            continue
+        f["side"], f["heading"] = float(p.side), float(p.frame[3])
+        key = (stance_clearance(f), -f["distance"])
+        if best is None or key > best:
+            best, out = key, f
+    return out
+
+
 def scene_features(
     action: str,
     obj: str,
@@ -288,13 +320,9 @@ def scene_features(
         if cell is None:
             continue
         paths = stance_model.candidates(action, cell[1], g, goal, direction=direction)
-        best: tuple[float, float] | None = None
-        for p in paths:
-            f = _stance_features(p, goal, seabed, tops, tracks, veh, geom)
-            f["side"], f["heading"] = float(p.side), float(p.frame[3])
-            key = (min(f["hull_clearance"], f["arm_clearance"], FREE), -f["distance"])
-            if best is None or key > best:
-                best, out[g] = key, f
+        f = freest_stance(paths, goal, seabed, tops, tracks, veh, geom)
+        if f is not None:
+            out[g] = f
     return out
 
 

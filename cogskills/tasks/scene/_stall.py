@@ -14,14 +14,14 @@ another free stance when one is taken (Carrera et al.'s learned approach placed 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ...geometry import wrap_angle
 from ...validation import ValidationError, check_positive
-from ._decision import FREE, VehicleGeometry, _stance_features
+from ._decision import VehicleGeometry, freest_stance
 from ._stance import StancePath
 
 __all__ = ["StallWatch", "same_stance", "unblocked_choice"]
@@ -116,18 +116,11 @@ def unblocked_choice(
         The vehicle's ``(x, y, z, yaw)``.
     geometry : VehicleGeometry, optional
     """
-    geom = geometry or VehicleGeometry()
+
+    def admit(p: StancePath, f: Mapping[str, float]) -> bool:
+        # not given up, and no track taller than the hull's clearance standing under the hull there
+        unblocked = not same_stance(float(p.frame[3]), float(p.side), blocked)
+        return unblocked and not (f["hull_clearance"] <= 0.0 and f["under_margin"] < 0.0)
+
     seabed, tops = float(goal[2] - goal_extent[0] / 2), float(goal_extent[0])
-    best: tuple[float, float] | None = None
-    out: dict[str, float] | None = None
-    for p in paths:
-        if same_stance(float(p.frame[3]), float(p.side), blocked):
-            continue
-        f = _stance_features(p, goal, seabed, tops, others, vehicle, geom)
-        if f["hull_clearance"] <= 0.0 and f["under_margin"] < 0.0:
-            continue  # a track taller than the hull's clearance stands under the hull there
-        f["side"], f["heading"] = float(p.side), float(p.frame[3])
-        key = (min(f["hull_clearance"], f["arm_clearance"], FREE), -f["distance"])
-        if best is None or key > best:
-            best, out = key, f
-    return out
+    return freest_stance(paths, goal, seabed, tops, others, vehicle, geometry or VehicleGeometry(), admit)

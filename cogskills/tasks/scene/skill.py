@@ -55,7 +55,7 @@ from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
 from ._control import pose_command, transit_share
-from ._decision import FREE, VehicleGeometry, _stance_features, scene_features
+from ._decision import VehicleGeometry, _stance_features, scene_features, stance_clearance
 from ._footprints import check_track
 from ._models import SceneModels
 from ._search import SceneSearch, SeenTrack
@@ -460,11 +460,9 @@ class SceneSkill(SkillBase):
         best = feats.get(ctx.task.grasp)
         if best is None:
             return False
-
-        def clear(f: Mapping[str, float]) -> float:
-            return min(float(f["hull_clearance"]), float(f["arm_clearance"]), FREE)
-
-        if clear(best) < clear(here) + _REPLAN_GAIN or same_stance(best["heading"], best["side"], self.blocked):
+        if stance_clearance(best) < stance_clearance(here) + _REPLAN_GAIN or same_stance(
+            best["heading"], best["side"], self.blocked
+        ):
             return False
         self.replans += 1
         ctx.log.event(
