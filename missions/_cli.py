@@ -92,13 +92,25 @@ def _record_preflight(args: argparse.Namespace, name: str) -> None:
         _check_out_names(args.out, _record_names(args, name), "--out", args.force)
 
 
-def _check_engine(engine: str, task: str) -> None:
-    """Refuse an engine the task's world is not built on, naming ``--engine`` and the engines."""
+#: per task, the scenario whose engines its worlds are built on, and how a message names them
+_ENGINE_WORLDS = {
+    "valve": ("valve_turning", "the valve world has"),
+    "pick": ("pick", "the pick world has"),
+    "scene": ("pick_scene", "the open scenes have"),
+}
+
+
+def _check_engine(engine: Any, task: str, where: str | None = None) -> str:
+    """``engine`` when the task's world is built on it, else a ValidationError naming ``--engine``,
+    the engines and (``where``) where the engine came from."""
     import scenarios
 
-    available = scenarios.engines("valve_turning" if task == "valve" else "pick")
+    name, world = _ENGINE_WORLDS[task]
+    available = scenarios.engines(name)
     if engine not in available:
-        raise ValidationError(f"--engine: the {task} world has no {engine!r} engine; expected {' or '.join(available)}")
+        at = "" if where is None else f" ({where})"
+        raise ValidationError(f"--engine: {world} no {engine!r} engine{at}; expected {' or '.join(available)}")
+    return str(engine)
 
 
 def _add_engine_argument(p: argparse.ArgumentParser, default_help: str) -> None:

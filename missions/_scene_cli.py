@@ -31,6 +31,7 @@ from cogskills.validation import ValidationError
 from ._cli import (
     _NO_PROGRESS,
     _add_engine_argument,
+    _check_engine,
     _check_episodes,
     _check_out_file,
     _check_out_names,
@@ -70,15 +71,6 @@ def _level(flag: str, text: str) -> str:
     if text not in _LEVELS:
         raise ValidationError(f"{flag} must be none or moderate (an open scene's current), got {text!r}")
     return text
-
-
-def _check_scene_engine(engine: str) -> None:
-    """Refuse an engine the open scenes are not built on, naming ``--engine`` and the engines."""
-    import scenarios
-
-    available = scenarios.engines("pick_scene")
-    if engine not in available:
-        raise ValidationError(f"--engine: the open scenes have no {engine!r} engine; expected {' or '.join(available)}")
 
 
 def _scene_files(args: argparse.Namespace) -> tuple[str, Path, Path]:
@@ -173,7 +165,7 @@ def _cmd_record_scene(args: argparse.Namespace) -> int:
     actions = _actions(args.action)
     objects = _objects(args.objects)
     _level("--current", args.current)
-    _check_scene_engine(args.engine)
+    _check_engine(args.engine, "scene")
     check_count("--attempts", args.attempts, MAX_REPEATS, "MAX_REPEATS")
     check_seed("--seed", args.seed, span=args.attempts)
     track = [] if args.track_seeds is None else parse_seeds(args.track_seeds, "--track-seeds")
@@ -301,7 +293,7 @@ def check_scene_options(args: argparse.Namespace) -> None:
         raise ValidationError(
             "--cells and --swapped are options of `run pick`; `run scene` takes --action and --objects"
         )
-    _check_scene_engine(args.engine)
+    _check_engine(args.engine, "scene")
 
 
 def _scene_memory(args: argparse.Namespace) -> tuple[str, Path]:

@@ -202,13 +202,9 @@ def _display() -> bool:
 
 def _engine(args: argparse.Namespace, engine: Any, where: str) -> str:
     """The world's physics engine for ``args.task``, checked (from ``--engine`` or a script's header)."""
-    import scenarios
+    from ._cli import _check_engine
 
-    available = scenarios.engines("valve_turning" if args.task == "valve" else "pick")
-    if engine not in available:
-        raise ValidationError(
-            f"--engine: the {args.task} world has no {engine!r} engine ({where}); expected {' or '.join(available)}"
-        )
+    engine = _check_engine(engine, args.task, where)
     if args.gui and engine != "pybullet":
         raise ValidationError(f"--gui: the {engine} {args.task} world is headless; leave out --gui")
     return str(engine)
