@@ -265,8 +265,9 @@ class TeleopSession:
     time_limit : float, optional
         Seconds per attempt; the world's own limit by default.
     engine : {"pybullet", "mujoco"}
-        The world's physics engine (:func:`scenarios.engines`); a MuJoCo world is headless
-        (``gui=False``: a replayed script or the simulated operator drives it).
+        The world's physics engine (:func:`scenarios.engines`; the registry refuses one the
+        task's world is not built on); a MuJoCo world is headless and refuses ``gui`` (a
+        replayed script or the simulated operator drives it).
     **world_options
         Valve: ``current`` (none / moderate / high), ``valve`` (0-3), ``friction``...;
         pick: ``object``, ``grasp``, ``action``.
@@ -290,17 +291,8 @@ class TeleopSession:
         engine: str = "pybullet",
         **world_options: Any,
     ) -> None:
-        import scenarios
-
         if task not in TASKS:
             raise ValidationError(f"unknown teleoperation task {task!r}; expected one of {', '.join(TASKS)}")
-        available = scenarios.engines("valve_turning" if task == "valve" else "pick")
-        if engine not in available:
-            raise ValidationError(
-                f"engine: the {task} world has no {engine!r} engine; expected {' or '.join(available)}"
-            )
-        if gui and engine != "pybullet":
-            raise ValidationError(f"gui: the {engine} {task} world is headless; pass gui=False or engine='pybullet'")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ValidationError(f"Expected seed as an integer, got {seed!r}")
         allowed = _VALVE_OPTIONS if task == "valve" else _PICK_OPTIONS
@@ -484,8 +476,15 @@ class TeleopSession:
 
         cam = self._task.camera()
         if self.engine != "pybullet":  # the world's own renderer, the same camera
-            view = {"target": cam["cameraTargetPosition"], "distance": cam["cameraDistance"]}
-            return Path(self.world.snapshot(path, **view, yaw=cam["cameraYaw"], pitch=cam["cameraPitch"]))
+            return Path(
+                self.world.snapshot(
+                    path,
+                    target=cam["cameraTargetPosition"],
+                    distance=cam["cameraDistance"],
+                    yaw=cam["cameraYaw"],
+                    pitch=cam["cameraPitch"],
+                )
+            )
         return screenshot(self.robot.pb, path, camera=cam)
 
     def close(self) -> None:
