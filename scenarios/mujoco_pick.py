@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from cogskills.validation import ValidationError
 
@@ -54,7 +54,7 @@ from ._pick_world import (
 )
 from .pick import PickTask
 
-__all__ = ["MujocoPickTask", "MujocoPickWorld", "object_inertia"]
+__all__ = ["MujocoPickTask", "MujocoPickWorld", "object_body", "object_inertia", "seabed_body"]
 
 #: what Bullet adds to each extent of a convex hull's vertex box before it takes the box's
 #: inertia, m (its bounding box's padding and its 1 mm collision margin twice; measured)
@@ -99,6 +99,38 @@ def _one_link(name: str, shape: Shape, mass: float, inertia: tuple[float, float,
     return UrdfRobot(name, name, {name: link}, [])
 
 
+def seabed_body(sim: MujocoClient, half_size: Sequence[float], xy: ArrayLike, seabed_z: float, friction: float) -> int:
+    """A static seabed slab of ``half_size`` (3,) on ``sim``, centred under ``xy`` (2,), its top at
+    ``seabed_z`` (m), with the lateral ``friction``: the MuJoCo counterpart of the PyBullet worlds'
+    seabed box."""
+    hx, hy, hz = (float(v) for v in half_size)
+    xy = np.asarray(xy, float)
+    shape = Shape("box", (hx, hy, hz), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), SEABED_COLOR)
+    robot = _one_link("seabed", shape, 0.0, (0.0, 0.0, 0.0))
+    position = (float(xy[0]), float(xy[1]), float(seabed_z) - hz)
+    return int(sim.load_robot(robot, position, fixed_base=True, frictions={"seabed": Friction(float(friction))}))
+
+
+def object_body(
+    sim: MujocoClient, spec: ObjectSpec, xy: ArrayLike, yaw: float, seabed_z: float, static: bool = False
+) -> int:
+    """A body of ``spec`` on ``sim`` resting on the seabed at ``seabed_z`` (m) at ``xy`` (2,), turned
+    by ``yaw`` (rad): PyBullet's shape, inertia, frictions and damping
+    (:func:`scenarios._pick_world.make_object_body`'s counterpart); ``static``: fixed scenery.
+    A dynamic body starts 2 mm above the seabed and settles, as in PyBullet."""
+    xy = np.asarray(xy, float)
+    shape, z0 = _object_shape(spec, spec.color)
+    mass, inertia = (0.0, (0.0, 0.0, 0.0)) if static else (spec.mass, object_inertia(spec))
+    robot = _one_link(spec.name, shape, mass, inertia)
+    position = (float(xy[0]), float(xy[1]), float(seabed_z) + z0 + (0.0 if static else 0.002))
+    orientation = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    friction = Friction(spec.friction, OBJECT_SPINNING_FRICTION, OBJECT_ROLLING_FRICTION)
+    uid = int(sim.load_robot(robot, position, orientation, fixed_base=static, frictions={spec.name: friction}))
+    if not static:
+        sim.changeDynamics(uid, -1, linearDamping=OBJECT_DAMPING, angularDamping=OBJECT_DAMPING)
+    return uid
+
+
 class MujocoPickWorld(PickWorld):
     """:class:`~scenarios.pick.PickWorld` on a :class:`~scenarios._mujoco_client.MujocoClient`.
 
@@ -118,22 +150,10 @@ class MujocoPickWorld(PickWorld):
 
     # ---------------------------------------------------------------- bodies
     def _make_seabed(self, centre: NDArray[np.float64]) -> int:
-        shape = Shape("box", SEABED_HALF_SIZE, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), SEABED_COLOR)
-        robot = _one_link("seabed", shape, 0.0, (0.0, 0.0, 0.0))
-        position = (float(centre[0]), float(centre[1]), self.seabed_z - SEABED_HALF_SIZE[2])
-        return self.sim.load_robot(robot, position, fixed_base=True, frictions={"seabed": Friction(SEABED_FRICTION)})
+        return seabed_body(self.sim, SEABED_HALF_SIZE, centre, self.seabed_z, SEABED_FRICTION)
 
     def _make_body(self, spec: ObjectSpec, xy: NDArray[np.float64], yaw: float, static: bool = False) -> int:
-        shape, z0 = _object_shape(spec, spec.color)
-        mass, inertia = (0.0, (0.0, 0.0, 0.0)) if static else (spec.mass, object_inertia(spec))
-        robot = _one_link(spec.name, shape, mass, inertia)
-        position = (float(xy[0]), float(xy[1]), self.seabed_z + z0 + (0.0 if static else 0.002))
-        orientation = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-        friction = Friction(spec.friction, OBJECT_SPINNING_FRICTION, OBJECT_ROLLING_FRICTION)
-        uid = self.sim.load_robot(robot, position, orientation, fixed_base=static, frictions={spec.name: friction})
-        if not static:
-            self.sim.changeDynamics(uid, -1, linearDamping=OBJECT_DAMPING, angularDamping=OBJECT_DAMPING)
-        return uid
+        return object_body(self.sim, spec, xy, yaw, self.seabed_z, static)
 
     def apply_hydrostatics(self) -> None:
         """Buoyancy ``rho V g`` upwards at the target's centre; call before every step."""

@@ -27,7 +27,6 @@ Bullet's contact friction; ``docs/engines.md``) and the renderer of
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,10 +37,9 @@ import pybullet as pb
 from cogskills.validation import ValidationError
 
 from . import register
-from ._mjcf import Friction, Shape
 from ._mujoco_client import MujocoClient, write_png
-from ._pick_world import OBJECT_DAMPING, OBJECT_ROLLING_FRICTION, OBJECT_SPINNING_FRICTION, SEABED_COLOR, ObjectSpec
-from .mujoco_pick import _object_shape, _one_link, object_inertia
+from ._pick_world import ObjectSpec
+from .mujoco_pick import object_body, seabed_body
 from .pick_scene import SCENE_SEABED_FRICTION, SCENE_SEABED_HALF_SIZE, PickScene
 
 __all__ = ["MujocoPickScene", "SceneMujocoClient"]
@@ -82,26 +80,10 @@ class MujocoPickScene(PickScene):
         return SceneMujocoClient()
 
     def _make_seabed(self) -> int:
-        shape = Shape("box", SCENE_SEABED_HALF_SIZE, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), SEABED_COLOR)
-        robot = _one_link("seabed", shape, 0.0, (0.0, 0.0, 0.0))
-        position = (0.0, 0.0, self.layout.seabed_z - SCENE_SEABED_HALF_SIZE[2])
-        frictions = {"seabed": Friction(SCENE_SEABED_FRICTION)}
-        return int(self.client.load_robot(robot, position, fixed_base=True, frictions=frictions))
+        return seabed_body(self.client, SCENE_SEABED_HALF_SIZE, (0.0, 0.0), self.layout.seabed_z, SCENE_SEABED_FRICTION)
 
     def _make_body(self, spec: ObjectSpec, xy: Sequence[float], yaw: float, static: bool) -> int:
-        shape, z0 = _object_shape(spec, spec.color)
-        mass, inertia = (0.0, (0.0, 0.0, 0.0)) if static else (spec.mass, object_inertia(spec))
-        robot = _one_link(spec.name, shape, mass, inertia)
-        # a dynamic body starts 2 mm above the seabed and settles, as in PyBullet
-        position = (float(xy[0]), float(xy[1]), self.layout.seabed_z + z0 + (0.0 if static else 0.002))
-        orientation = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-        friction = Friction(spec.friction, OBJECT_SPINNING_FRICTION, OBJECT_ROLLING_FRICTION)
-        uid = int(
-            self.client.load_robot(robot, position, orientation, fixed_base=static, frictions={spec.name: friction})
-        )
-        if not static:
-            self.client.changeDynamics(uid, -1, linearDamping=OBJECT_DAMPING, angularDamping=OBJECT_DAMPING)
-        return uid
+        return object_body(self.client, spec, xy, yaw, self.layout.seabed_z, static)
 
     def _render(self, path: str | os.PathLike[str], camera: dict[str, Any]) -> Path:
         """PNG drawn by MuJoCo's renderer, the camera placed as in PyBullet's snapshot.
