@@ -205,6 +205,10 @@ class SceneSkill(SkillBase):
             if tr.id != track.id and tr.extent is not None and np.all(np.isfinite(tr.extent))
         ]
 
+    def _checked_others(self, track: Any) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """:meth:`_others`, each checked as the stance features take them (:func:`check_track`)."""
+        return [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
+
     def _survey(self, ctx: SkillContext) -> Any:
         """Lock the goal track once the survey is long enough and a track qualifies (else None)."""
         t = float(ctx.obs.time)
@@ -451,7 +455,7 @@ class SceneSkill(SkillBase):
         if floor is not None and (self.floor is None or floor > self.floor):
             self.floor = floor
         goal, ext = np.r_[track.pos, track.yaw], np.asarray(track.extent, float)
-        others = [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
+        others = self._checked_others(track)
         v = np.asarray(ctx.obs.vehicle_pose, float)
         here = _stance_features(
             self.path, goal, float(goal[2] - ext[0] / 2), float(ext[0]), others, np.r_[v[:3], v[5]], VehicleGeometry()
@@ -494,7 +498,7 @@ class SceneSkill(SkillBase):
         goal, here = np.r_[track.pos, track.yaw], np.r_[v[:3], v[5]]
         cell = sm.nearest_cell(task.action, task.object, task.grasp)
         paths = [] if cell is None else sm.candidates(*cell, goal, direction=self.direction, start_pose4=here)
-        others = [check_track(f"track {k}", p, e) for k, (p, e) in enumerate(self._others(track))]
+        others = self._checked_others(track)
         f = unblocked_choice(paths, self.blocked, goal, ext, others, here)
         ctx.log.event(t, "stance blocked", error=dist, stance=[float(x) for x in self.stance], chosen=f)
         if f is None:
