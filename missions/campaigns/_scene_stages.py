@@ -274,13 +274,12 @@ def _engine_row(
     }[task]
     row: dict[str, Any] = {"task": task, "engine": "mujoco", "what": what, "ran": res is not None}
     if res is None:
-        row["note"] = missing or (
-            f"no MuJoCo {'open scene' if task == 'scene' else task} world is registered"
-            if not world
-            else "no open scene ran"
-            if task == "scene"
-            else "not run"
-        )
+        if missing:
+            row["note"] = missing
+        elif not world:
+            row["note"] = f"no MuJoCo {'open scene' if task == 'scene' else task} world is registered"
+        else:
+            row["note"] = "no open scene ran" if task == "scene" else "not run"
         return row
     scene = state.loop.get("scene") or {}
     pybullet = scene.get("results", []) if task == "scene" else state.loop.get(task, [])
