@@ -74,6 +74,8 @@ _REPLAN_GAIN = 0.1
 _MAX_REPLANS = 2
 #: a flight gives up at most this many blocked stances
 _MAX_BLOCKED = 2
+#: the vehicle's hull and arm mount, as the stance features measure them
+_VEHICLE = VehicleGeometry()
 
 
 class SceneSkill(SkillBase):
@@ -386,7 +388,7 @@ class SceneSkill(SkillBase):
             return None
         tallest = max([float(ext[0])] + [float(e[0]) for _, e in self._others(track)])
         seabed = float(track.pos[2]) - float(ext[0]) / 2
-        return seabed + tallest + float(self.scene.transit_margin) + VehicleGeometry().hull[2] / 2
+        return seabed + tallest + float(self.scene.transit_margin) + _VEHICLE.hull[2] / 2
 
     def _flight_tick(self, ctx: SkillContext) -> Command:
         """One tick of the flight: the learned approach's velocity at its progress (the model's
@@ -429,9 +431,7 @@ class SceneSkill(SkillBase):
         # the tip to its descent pose (vehicle frame, the jaw's roll held), in transit no lower than the slew axis
         t = ctx.task
         tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
-        lift = transit_share(ref, self.stance, sc.descent_radius) * max(
-            float(VehicleGeometry().slew_axis[2]) - tip[2], 0.0
-        )
+        lift = transit_share(ref, self.stance, sc.descent_radius) * max(float(_VEHICLE.slew_axis[2]) - tip[2], 0.0)
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
         tuck = np.r_[np.zeros(6), sc.arm_gain * lift, 0.0]  # the tuck is a rule, not the learned pose
@@ -458,7 +458,7 @@ class SceneSkill(SkillBase):
         others = self._checked_others(track)
         v = np.asarray(ctx.obs.vehicle_pose, float)
         here = _stance_features(
-            self.path, goal, float(goal[2] - ext[0] / 2), float(ext[0]), others, np.r_[v[:3], v[5]], VehicleGeometry()
+            self.path, goal, float(goal[2] - ext[0] / 2), float(ext[0]), others, np.r_[v[:3], v[5]], _VEHICLE
         )
         feats = self._scene_features(ctx, track)
         best = feats.get(ctx.task.grasp)
