@@ -234,6 +234,7 @@ def record_scene_tracks(
     duration: float | None = None,
     noise: SensorNoise | None = None,
     tracker: TrackerConfig | None = None,
+    engine: str = "pybullet",
 ) -> TrackRecording:
     """The labelled tracks of one open scene (see the module docstring).
 
@@ -250,11 +251,15 @@ def record_scene_tracks(
         (or ``hover``) when None.
     noise : SensorNoise, optional
     tracker : TrackerConfig, optional
+    engine : {"pybullet", "mujoco"}, default="pybullet"
+        The scene's physics engine (:data:`scenarios.ENGINES`).
 
     Returns
     -------
     TrackRecording
     """
+    from . import load
+
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ValidationError(f"seed must be an int, got {seed!r}")
     if not (isinstance(hover, (int, float)) and math.isfinite(hover) and hover > 0):
@@ -263,7 +268,10 @@ def record_scene_tracks(
         isinstance(duration, (int, float)) and not isinstance(duration, bool) and duration > 0
     ):
         raise ValidationError(f"duration must be a positive number of seconds or None, got {duration!r}")
-    with PickScene(int(seed), action=action, noise=noise) as scene:
+    if action not in ("pick-up", "push"):
+        raise ValidationError(f"action: an open scene's action is 'pick-up' or 'push', got {action!r}")
+    name = "pick_scene" if action == "pick-up" else "push_scene"
+    with load(name, seed=int(seed), engine=engine, noise=noise) as scene:
         rec = _Recorder(scene, tracker, None if duration is None else float(duration))
         decision = scene.teacher_decision()
         if decision.chosen is None:

@@ -99,6 +99,18 @@ _OVERTURN = 1.9
 _RETREAT_TIME = 3.0
 
 
+def _held_distance(d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The distance stream ``d (n,)`` with each frame the camera missed (NaN) holding the last
+    measured distance, and the frames before the first measurement the first one: the
+    networks are fitted on finite features, and at run time a missed frame adds no evidence
+    of the distance.  ``d`` itself when every frame is measured or none is."""
+    seen = np.isfinite(d)
+    if seen.all() or not seen.any():
+        return d
+    last = np.maximum.accumulate(np.where(seen, np.arange(len(d)), -1))
+    return d[np.where(last < 0, int(np.argmax(seen)), last)]
+
+
 def phase_from_distance(d: NDArray[np.float64], thresholds: tuple[float, float] = PHASE_THRESHOLDS) -> NDArray[np.str_]:
     """Per-sample phase from the end-effector distance ``d (n,)``."""
     far, near = thresholds
@@ -436,7 +448,7 @@ class ValveExpert:
         x = np.array([r[1] for r in rows])
         for j in (VEHICLE_YAW, EE_ROLL):
             x[:, j] = np.unwrap(x[:, j])
-        d = np.array([r[4] for r in rows])
+        d = _held_distance(np.array([r[4] for r in rows], float))
         status = scenario.status()
         level = scenario.current.level or regime_level(force)
         return Demonstration(
