@@ -475,11 +475,12 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 # --------------------------------------------------------------------------- the whole loop
 def _cmd_autonomy(args: argparse.Namespace) -> int:
-    from .campaigns import run_autonomy
+    from .campaigns import check_job_engine, run_autonomy
 
     if args.ray is None:
         check_workers("--workers", args.workers)
     check_seed("--seed", args.seed)
+    check_job_engine(args.engine, "--engine")
 
     s = run_autonomy(
         args.out,
@@ -489,6 +490,7 @@ def _cmd_autonomy(args: argparse.Namespace) -> int:
         ray=args.ray,
         seed=args.seed,
         progress=_progress(args),
+        engine=args.engine,
     )
     v = s["valve"]
     index = Path(args.out) / "index.html"
@@ -505,13 +507,17 @@ def _cmd_autonomy(args: argparse.Namespace) -> int:
 def _cmd_pipeline(args: argparse.Namespace) -> int:
     from cogskills.datasets import lasa_shapes
 
-    from .campaigns import PipelineState, pipeline_stages, run_pipeline
+    from .campaigns import PipelineState, check_job_engine, pipeline_stages, run_pipeline
 
     if args.shape not in lasa_shapes():
         raise ValidationError(f"unknown --shape {args.shape!r}; expected one of {', '.join(lasa_shapes())}")
     if args.ray is None:
         check_workers("--workers", args.workers)
     check_seed("--seed", args.seed)
+    if args.autonomy:
+        check_job_engine(args.engine, "--engine")
+    elif args.engine != "pybullet":
+        raise ValidationError("--engine: the LASA models build no world; add --autonomy or leave out --engine")
     state = PipelineState(
         out=Path(args.out),
         shape=args.shape,
@@ -520,6 +526,7 @@ def _cmd_pipeline(args: argparse.Namespace) -> int:
         autonomy=args.autonomy,
         workers=args.workers,
         ray=args.ray,
+        engine=args.engine,
     )
     run_pipeline(state, pipeline_stages(autonomy=args.autonomy), progress=_progress(args))
     parts = [f"GMR (K={state.models['gmr'].n_components_}) rmse {state.metrics['gmr']['median_rmse']:.3f}"]
@@ -558,6 +565,7 @@ def _add_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     a.add_argument("--db", metavar="URL", default=None, help="skill memory URL (default: a SQLite file inside --out)")
     a.add_argument("--quick", action="store_true", help="a few-minute version")
     a.add_argument("--seed", type=int, default=0, help="seed of the demonstrations, training and worlds")
+    _add_engine_argument(a, "default pybullet, every world of the loop; its Engines rows run on the other one")
     _add_loop_arguments(a)
     a.add_argument("--no-progress", action="store_true", help=_NO_PROGRESS)
     a.add_argument("--json", action="store_true", help=JSON_HELP)
@@ -582,6 +590,7 @@ def _add_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         action="store_true",
         help="also run the whole autonomy loop (record, train, campaigns, index.html)",
     )
+    _add_engine_argument(p, "default pybullet, every world of the --autonomy loop; its Engines rows on the other")
     _add_loop_arguments(p)
     p.add_argument("--json", action="store_true", help=JSON_HELP)
     p.set_defaults(func=_cmd_pipeline)

@@ -7,7 +7,7 @@
 - ``_demos``: expert demonstrations for the loop, the networks' held-out precision;
 - ``_pipeline``: the main job as one list of stages (``cogskills pipeline``): its
   state (``_state``), the LASA job's stages (``_lasa_stages``) and the autonomy
-  loop's (``_loop_stages``), its open scenes and MuJoCo episode (``_scene_stages``) and the
+  loop's (``_loop_stages``), its open scenes and the episodes on the other engine (``_scene_stages``) and the
   scene runs' top-down pictures (``_scene_figure``);
 - ``_index``: the report folder's ``index.md`` / ``index.html``.
 
@@ -40,11 +40,13 @@ from ._specs import (
     valve_specs,
     valve_switching_specs,
 )
+from ._state import JOB_WORLDS, check_job_engine, other_engine
 
 __all__ = [
     "CONTEXT_MODES",
     "DEVELOPMENT_SEEDS",
     "EVALUATION_SEED0",
+    "JOB_WORLDS",
     "MAX_SEEDS",
     "PICK_DEMONSTRATED",
     "PICK_EMPTY",
@@ -58,11 +60,13 @@ __all__ = [
     "Stage",
     "VALVE_LEVELS",
     "build_scene_memory",
+    "check_job_engine",
     "check_output_dir",
     "episode_executor",
     "episode_stem",
     "interpretation_precision",
     "md_text",
+    "other_engine",
     "parse_seeds",
     "pick_specs",
     "pipeline_stages",

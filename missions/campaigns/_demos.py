@@ -27,6 +27,7 @@ def record_demonstrations(
     cells: Sequence[tuple[str, str, str]] = PICK_DEMONSTRATED,
     progress: bool | None = False,
     desc: str = "record demos",
+    engine: str = "pybullet",
 ) -> list[Any]:
     """Expert demonstrations for the pipeline: the valve task per level and every pick cell.
 
@@ -44,6 +45,8 @@ def record_demonstrations(
         Progress bar over the jobs.
     desc : str, default="record demos"
         Its label.
+    engine : {"pybullet", "mujoco"}, default="pybullet"
+        Physics engine of the teachers' worlds.
 
     Returns
     -------
@@ -58,10 +61,10 @@ def record_demonstrations(
     for kind, args in bar(jobs, desc=desc, enabled=progress):
         if kind == "valve":
             n, lv, s = args
-            demos += record_valve(n, current=lv, seed=s)
+            demos += record_valve(n, current=lv, seed=s, engine=engine)
         else:
             (a, o, g), n, s = args
-            demos += record_pick(o, g, n, s, action=a)
+            demos += record_pick(o, g, n, s, action=a, engine=engine)
     return demos
 
 

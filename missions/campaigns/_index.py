@@ -24,6 +24,7 @@ from cogskills._atomic import looks_like_output, write_text
 from cogskills.reports import page_stylesheet, rate_text
 
 from ._specs import VALVE_LEVELS
+from ._state import _ENGINE_NAMES
 
 __all__ = ["md_text", "write_index"]
 
@@ -69,7 +70,7 @@ def _frames(entry: Any, digits: int = 2) -> str:
 
 
 def _origin(p: Mapping[str, Any]) -> str:
-    """One line: the code (commit or version), the date, the seeds."""
+    """One line: the code (commit or version), the date, the seeds, the worlds' physics engine."""
     if not p:
         return "provenance not recorded"
     code = (
@@ -79,7 +80,8 @@ def _origin(p: Mapping[str, Any]) -> str:
     )
     seeds = p.get("seeds") or {}
     base = f"seed {seeds['base']}" if "base" in seeds else "seeds not recorded"
-    return f"{code}, {_date(p.get('date'))}, {base}"
+    engine = f", worlds on {_ENGINE_NAMES.get(str(p['engine']), str(p['engine']))}" if p.get("engine") else ""
+    return f"{code}, {_date(p.get('date'))}, {base}{engine}"
 
 
 def _date(iso: Any) -> str:
@@ -196,8 +198,18 @@ def _outcome_text(row: Mapping[str, Any]) -> str:
 
 
 def _same_world(row: Mapping[str, Any]) -> str:
-    v = row.get("pybullet_success")
-    return "-" if v is None else ("success" if v else "failure")
+    """An Engines row's same world on the engine the skills were learned in: ``"success on PyBullet"``."""
+    v = row.get("own_success")
+    where = _ENGINE_NAMES.get(str(row.get("learned_in")), str(row.get("learned_in")))
+    return "-" if v is None else f"{'success' if v else 'failure'} on {where}"
+
+
+def _engines_title(engines: Sequence[Mapping[str, Any]] | None) -> str:
+    """The Engines section's subtitle: which way the skills went."""
+    if not engines:
+        return "transfer: skills executed on another physics engine"
+    a, b = (_ENGINE_NAMES.get(str(engines[0].get(k)), str(engines[0].get(k))) for k in ("learned_in", "engine"))
+    return f"transfer: skills learned in {a} executed on {b}"
 
 
 def _scene_lines(view: Mapping[str, Any] | None, engines: Sequence[Mapping[str, Any]] | None) -> list[str]:
@@ -238,7 +250,8 @@ def _scene_lines(view: Mapping[str, Any] | None, engines: Sequence[Mapping[str, 
     if not engines:
         lines.append("Not run at this scale.")
     else:
-        lines += ["| engine | episode | outcome | same world on PyBullet |", "|---|---|---|---|"]
+        lines += [_engines_title(engines) + ".", ""]
+        lines += ["| engine | episode | outcome | same world, engine learned in |", "|---|---|---|---|"]
         lines += [f"| {e(r['engine'])} | {e(r['what'])} | {e(_outcome_text(r))} | {_same_world(r)} |" for r in engines]
     return lines
 
@@ -366,6 +379,7 @@ def write_index(
         engines=summary.get("engines"),
         outcome_text=_outcome_text,
         same_world=_same_world,
+        engines_title=_engines_title(summary.get("engines")),
         origin=_origin(prov),
         provenance=_provenance_items(prov) if prov else [],
         versions=prov.get("versions") or {},

@@ -38,7 +38,7 @@ from ._index import write_index
 from ._lasa_stages import _lasa_section
 from ._scene_stages import _scene_cfg, _stage_engines, _stage_scene, _stage_scene_figures, scene_section
 from ._specs import VALVE_LEVELS, pick_specs, valve_specs
-from ._state import _HELD_OUT_SEED_OFFSET, PipelineState, Stage, _cfg, _provenance, _seeds, _url
+from ._state import _HELD_OUT_SEED_OFFSET, PipelineState, Stage, _cfg, _on_engine, _provenance, _seeds, _url
 
 
 def _stage_record(state: PipelineState) -> None:
@@ -51,6 +51,7 @@ def _stage_record(state: PipelineState) -> None:
         cells=cfg["cells"],
         progress=state.progress,
         desc="record demos",
+        engine=state.engine,
     )
 
 
@@ -75,6 +76,7 @@ def _stage_interpretation(state: PipelineState) -> None:
         cells=cfg["cells"],
         progress=state.progress,
         desc="held-out streams",
+        engine=state.engine,
     )
     with SkillMemory(_url(state), create=False) as memory:
         prec = interpretation_precision(memory, held)
@@ -90,6 +92,7 @@ def _stage_interpretation(state: PipelineState) -> None:
 def _stage_valve(state: PipelineState) -> None:
     cfg = _cfg(state)
     specs = valve_specs(_seeds(state), valves=cfg["valves"], turns=cfg["turns"], levels=cfg.get("levels", VALVE_LEVELS))
+    specs = _on_engine(state, specs)
     state.loop["valve"] = run_episodes(
         specs,
         _url(state),
@@ -106,6 +109,7 @@ def _stage_pick(state: PipelineState) -> None:
     specs = pick_specs(
         _seeds(state), cells=[*cfg["cells"], *cfg["empty"]], attempts=cfg["pick_attempts"], demonstrated=cfg["cells"]
     )
+    specs = _on_engine(state, specs)
     state.loop["pick"] = run_episodes(
         specs,
         _url(state),
@@ -257,6 +261,7 @@ def _stage_index(state: PipelineState) -> None:
             "successful": int(sum(bool(d.meta.get("success")) for d in lp["demos"])),
         },
         "training": {"generation": report.generation, "models": len(report.models), "skipped": report.skipped},
+        "engine": state.engine,
         "settings": {"scale": lp["scale"], **{k: v for k, v in cfg.items() if k not in ("cells", "empty")}},
         "db": url if "@" not in url else "(hidden)",
         "abort_reasons": _reasons(vres + pres + sres + [{**r, "task": f"{r['task']} on {r['engine']}"} for r in eres]),
@@ -303,7 +308,7 @@ _LOOP_STAGES = (
     Stage("valve-campaign", _stage_valve, "the valve protocol, p-DMP and single strategy"),
     Stage("pick-campaign", _stage_pick, "every pick cell, demonstrated and by fallback"),
     Stage("scene-campaign", _stage_scene, "scene demonstrations, their memory, open scenes run"),
-    Stage("engines", _stage_engines, "one episode of each task on MuJoCo with the PyBullet-learned skills"),
+    Stage("engines", _stage_engines, "one episode of each task on the other engine with the loop's skills"),
     Stage("figures", _stage_figures, "success tables and trajectory figures"),
     Stage("replays", _stage_replays, "replay a few run logs"),
     Stage("scene-figures", _stage_scene_figures, "a top-down picture and a replay of every open scene"),

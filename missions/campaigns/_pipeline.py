@@ -28,9 +28,12 @@ from cogskills.validation import ValidationError
 
 from ._lasa_stages import _stage_fit_dmp, _stage_fit_gmm, _stage_load, _stage_plot, _stage_reproduce, _stage_summary
 from ._loop_stages import _LOOP_STAGES
-from ._state import PipelineState, Stage, _cfg, check_output_dir
+from ._state import PipelineState, Stage, _cfg, check_job_engine, check_output_dir
 
 __all__ = ["PipelineState", "Stage", "check_output_dir", "pipeline_stages", "run_autonomy", "run_pipeline"]
+
+#: the stages that build worlds (the engine is checked before any of them runs)
+_WORLD_STAGES = frozenset(s.name for s in _LOOP_STAGES)
 
 logger = logging.getLogger(__name__)
 
@@ -57,15 +60,18 @@ def run_pipeline(
     Parameters
     ----------
     state : PipelineState
-        Its ``out`` directory is created (and checked writable) first.
+        Its ``out`` directory is created (and checked writable) first; with a stage of the
+        autonomy loop, its ``engine`` is checked first (:func:`check_job_engine`).
     stages : sequence of Stage, optional
     progress : bool or None, default=None
         Progress bars; ``None`` shows them only on a terminal (see
         :func:`cogskills.progress.bar`). Also sets ``state.progress``.
     """
+    stages = pipeline_stages(state.autonomy) if stages is None else list(stages)
+    if any(s.name in _WORLD_STAGES for s in stages):
+        check_job_engine(state.engine)
     check_output_dir(state.out)
     state.progress = progress
-    stages = pipeline_stages(state.autonomy) if stages is None else list(stages)
     for stage in bar(stages, desc="pipeline", unit="stage", enabled=progress):
         start = time.perf_counter()
         stage.run(state)
@@ -84,6 +90,7 @@ def run_autonomy(
     seed: int = 0,
     progress: bool | None = None,
     scale: str | Mapping[str, Any] | None = None,
+    engine: str = "pybullet",
 ) -> dict[str, Any]:
     """Record expert demonstrations, register, train, run both campaigns, report, write an index.
 
@@ -108,6 +115,9 @@ def run_autonomy(
         Progress bars.
     scale : str or mapping, optional
         A name in :data:`SCALES` or a complete custom mapping; overrides ``quick``.
+    engine : {"pybullet", "mujoco"}, default="pybullet"
+        Physics engine of the loop's worlds (the demonstrations and the campaigns); the
+        ``engines`` stage runs its episodes on the other one.
 
     Returns
     -------
@@ -115,10 +125,19 @@ def run_autonomy(
         The loop's summary (also written to ``autonomy.json``).
     """
     state = PipelineState(
-        out=Path(out), quick=quick, seed=seed, workers=workers, ray=ray, db_url=db_url, scale=scale, autonomy=True
+        out=Path(out),
+        quick=quick,
+        seed=seed,
+        workers=workers,
+        ray=ray,
+        db_url=db_url,
+        scale=scale,
+        autonomy=True,
+        engine=engine,
     )
     if workers < 1:
         raise ValidationError(f"Expected workers >= 1, got {workers}")
-    _cfg(state)  # a bad scale fails before any work
+    check_job_engine(engine)
+    _cfg(state)  # a bad scale or engine fails before any work
     run_pipeline(state, _LOOP_STAGES, progress=progress)
     return state.loop["summary"]  # type: ignore[no-any-return]

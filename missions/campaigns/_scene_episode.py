@@ -202,6 +202,7 @@ def build_scene_memory(
     track_duration: float | None = 8.0,
     leave_out: Collection[tuple[str, str, str]] = (),
     models: SceneModels | None = None,
+    engine: str = "pybullet",
 ) -> SceneModels:
     """A memory for open scenes at ``db_url`` (a new SQLite file) from scene demonstrations.
 
@@ -211,8 +212,8 @@ def build_scene_memory(
     on the whole demonstrations) are saved at :func:`scene_models_path`; with ``track_seeds``
     (development scenes) the tracks' kind classifier is fitted on their labelled track
     recordings (``scenarios._scene_tracks.fit_track_classifier``, the first ``track_duration``
-    seconds of each teacher's flight: the range the survey sees), else the kinds come from
-    the demonstrations' goal extents alone.  Returns them.
+    seconds of each teacher's flight: the range the survey sees; those scenes built on
+    ``engine``), else the kinds come from the demonstrations' goal extents alone.  Returns them.
 
     ``leave_out`` names (action, object, grasp) cells whose arm parts are not registered:
     the memory holds no leaf of them and answers them by its fallback, while the scene
@@ -233,7 +234,8 @@ def build_scene_memory(
         if track_seeds:
             from scenarios._scene_tracks import fit_track_classifier
 
-            kinds = fit_track_classifier([int(v) for v in track_seeds], record_options={"duration": track_duration})
+            options = {"duration": track_duration, "engine": engine}
+            kinds = fit_track_classifier([int(v) for v in track_seeds], record_options=options)
         models = fit_scene_runtime_models(demos, scene_views(demos), kinds)
     parts = [
         arm_part(d)

@@ -1,4 +1,4 @@
-"""The main job's open scenes and engines: the scene cell, one MuJoCo valve episode, their pictures.
+"""The main job's open scenes and engines: the scene cell, an episode per task on the other engine, the pictures.
 
 ``scene-campaign``: the teacher records scene demonstrations (development seeds from
 :data:`SCENE_DEMO_SEED0`), :func:`~missions.campaigns.build_scene_memory` fits a scene memory
@@ -7,9 +7,10 @@ kind classifier from labelled development scenes (from :data:`SCENE_TRACK_SEED0`
 robot runs open scenes (from :data:`SCENE_RUN_SEED0`, disjoint from both), the context
 inferred, each with its run log and the world's scene record beside it.
 
-``engines``: one valve episode on MuJoCo with the valve skills the loop learned in
-PyBullet (the transfer: the same memory, the same executor, another physics engine), and a
-pick episode there once a MuJoCo pick world is registered (``scenarios.engines("pick")``).
+``engines``: one valve, pick and open-scene episode on the other physics engine than the
+loop's (:func:`~missions.campaigns.other_engine`: MuJoCo after a PyBullet loop, PyBullet after a
+MuJoCo one) with the skills the loop learned (the transfer: the same memory, the same
+executor, another physics engine), each where its world is registered for that engine.
 
 ``scene-figures``: per open-scene run a top-down picture (:func:`plot_scene_run`) and its
 replay page.
@@ -32,7 +33,7 @@ from ._episodes import episode_stem
 from ._scene_episode import SCENE_ACTIONS, build_scene_memory, scene_specs
 from ._scene_metrics import scene_metrics
 from ._specs import valve_specs
-from ._state import PipelineState, _cfg, _url
+from ._state import _ENGINE_NAMES, PipelineState, _cfg, _on_engine, _url, other_engine
 
 __all__ = ["SCENE_DEMO_SEED0", "SCENE_RUN_SEED0", "SCENE_TRACK_SEED0", "check_scene_scale"]
 
@@ -90,13 +91,14 @@ def _stage_scene(state: PipelineState) -> None:
         state.loop["scene"] = None
         return
     t0 = time.perf_counter()
-    demos = [d for a, n in sc["demos"].items() for d in record_scene(a, n, seed=SCENE_DEMO_SEED0)]
+    demos = [d for a, n in sc["demos"].items() for d in record_scene(a, n, seed=SCENE_DEMO_SEED0, engine=state.engine)]
     t1 = time.perf_counter()
     url = f"sqlite:///{(state.out / 'scene.db').resolve()}"
     track_seeds = list(range(SCENE_TRACK_SEED0, SCENE_TRACK_SEED0 + sc["track_scenes"]))
-    build_scene_memory(url, demos, random_state=state.seed, track_seeds=track_seeds)
+    build_scene_memory(url, demos, random_state=state.seed, track_seeds=track_seeds, engine=state.engine)
     t2 = time.perf_counter()
-    specs = [s for a, n in sc["runs"].items() for s in scene_specs(range(SCENE_RUN_SEED0, SCENE_RUN_SEED0 + n), [a])]
+    per_action = [scene_specs(range(SCENE_RUN_SEED0, SCENE_RUN_SEED0 + n), [a]) for a, n in sc["runs"].items()]
+    specs = _on_engine(state, [s for specs_a in per_action for s in specs_a])
     results = run_episodes(
         specs,
         url,
@@ -220,72 +222,89 @@ def _mujoco_missing() -> str | None:
     return None
 
 
+#: per task of the ``engines`` stage, the scenario whose engines its world is registered for
+_ENGINE_SCENARIOS = {"valve": "valve_turning", "pick": "pick", "scene": "pick_scene"}
+
+
 def _stage_engines(state: PipelineState) -> None:
-    """One episode of each task on MuJoCo with the skills learned in PyBullet: a valve turn, a
-    pick of the first demonstrated cell and the first open scene of the scene stage (on its
-    memory), each world registered for MuJoCo."""
+    """One episode of each task on the other engine (:func:`other_engine`) with the skills the
+    loop learned on its own: a valve turn, a pick of the first demonstrated cell and the first
+    open scene of the scene stage (on its memory), each where its world is registered."""
     import scenarios
 
     cfg = _cfg(state)
     if not cfg.get("engines", False):
         state.loop["engines"] = None
         return
-    missing = _mujoco_missing()
-    rows: list[dict[str, Any]] = []
-    valve = valve_specs([state.seed], strategies=("pdmp",), valves=cfg["valves"][:1], turns=1, levels=("none",))[0]
-    specs = {"valve": {**valve, "engine": "mujoco"}}
-    pick_world = missing is None and "mujoco" in scenarios.engines("pick")
-    if pick_world:  # a MuJoCo pick world: one episode of the first demonstrated cell
+    other = other_engine(state.engine)
+    missing = _mujoco_missing() if other == "mujoco" else None
+    world = {task: missing is None and other in scenarios.engines(name) for task, name in _ENGINE_SCENARIOS.items()}
+    specs: dict[str, dict[str, Any]] = {}
+    if world["valve"]:
+        valve = valve_specs([state.seed], strategies=("pdmp",), valves=cfg["valves"][:1], turns=1, levels=("none",))
+        specs["valve"] = {**valve[0], "engine": other}
+    if world["pick"]:  # one episode of the first demonstrated cell
         from ._specs import pick_specs
 
         pick = pick_specs([state.seed], cells=cfg["cells"][:1], attempts=1, demonstrated=cfg["cells"])[0]
-        specs["pick"] = {**pick, "engine": "mujoco"}
-    results = {}
-    if missing is None:
+        specs["pick"] = {**pick, "engine": other}
+    results: dict[str, Any] = {}
+    if specs:
         ran = run_episodes(list(specs.values()), _url(state), workers=1, log_dir=state.out / "logs", progress=False)
         results = dict(zip(specs, ran))
     scene = state.loop.get("scene")
-    scene_world = missing is None and "mujoco" in scenarios.engines("pick_scene")
-    if scene_world and scene and scene["results"]:  # the scene stage's first scene, on its memory
+    if world["scene"] and scene and scene["results"]:  # the scene stage's first scene, on its memory
         first = scene["results"][0]
-        specs["scene"] = {**scene_specs([int(first["seed"])], [str(first["action"])])[0], "engine": "mujoco"}
+        specs["scene"] = {**scene_specs([int(first["seed"])], [str(first["action"])])[0], "engine": other}
         url = f"sqlite:///{(state.out / 'scene.db').resolve()}"
         results["scene"] = run_episodes([specs["scene"]], url, workers=1, log_dir=state.out / "logs", progress=False)[0]
-    for task in ("valve", "pick", "scene"):
-        world = pick_world if task == "pick" else scene_world if task == "scene" else True
-        rows.append(_engine_row(state, task, specs.get(task), results.get(task), missing, world))
+    rows = [
+        _engine_row(state, task, other, specs.get(task), results.get(task), missing, world[task])
+        for task in ("valve", "pick", "scene")
+    ]
     state.loop["engines"] = {"rows": rows, "results": list(results.values())}
 
 
 def _engine_row(
     state: PipelineState,
     task: str,
+    engine: str,
     spec: Mapping[str, Any] | None,
     res: Mapping[str, Any] | None,
     missing: str | None,
     world: bool,
 ) -> dict[str, Any]:
-    """One row of the page's Engines table: what ran on MuJoCo, its outcome, the same world on PyBullet
-    (``world``: the task's world is registered for MuJoCo)."""
+    """One row of the page's Engines table: what ran on ``engine``, its outcome, and the same world's
+    outcome on the loop's own engine (``world``: the task's world is registered for ``engine``)."""
+    learned = _ENGINE_NAMES.get(state.engine, state.engine)
     what = {
-        "valve": "valve turn (p-DMP, calm water), skills learned in PyBullet",
-        "pick": "pick (first demonstrated cell), skills learned in PyBullet",
-        "scene": "open scene (the first of the open scenes above), skills learned in PyBullet",
+        "valve": f"valve turn (p-DMP, calm water), skills learned in {learned}",
+        "pick": f"pick (first demonstrated cell), skills learned in {learned}",
+        "scene": f"open scene (the first of the open scenes above), skills learned in {learned}",
     }[task]
-    row: dict[str, Any] = {"task": task, "engine": "mujoco", "what": what, "ran": res is not None}
+    row: dict[str, Any] = {
+        "task": task,
+        "engine": engine,
+        "learned_in": state.engine,
+        "what": what,
+        "ran": res is not None,
+    }
     if res is None:
         if missing:
             row["note"] = missing
         elif not world:
-            row["note"] = f"no MuJoCo {'open scene' if task == 'scene' else task} world is registered"
+            kind = "open scene" if task == "scene" else task
+            row["note"] = f"no {_ENGINE_NAMES.get(engine, engine)} {kind} world is registered"
+        elif task == "scene":
+            row["note"] = "no open scene ran"
         else:
-            row["note"] = "no open scene ran" if task == "scene" else "not run"
+            row["note"] = "not run"
         return row
     scene = state.loop.get("scene") or {}
-    pybullet = scene.get("results", []) if task == "scene" else state.loop.get(task, [])
+    own = scene.get("results", []) if task == "scene" else state.loop.get(task, [])
     same = [
         r
-        for r in pybullet
+        for r in own
         if r.get("world_seed") == res.get("world_seed")
         and all(r.get(k) == res.get(k) for k in ("strategy", "action", "object", "grasp", "valve", "level"))
     ]
@@ -297,6 +316,6 @@ def _engine_row(
         world_seed=res.get("world_seed"),
         wall_s=res.get("wall_s"),
         log=log if (state.out / log).exists() else None,
-        pybullet_success=bool(same[0].get("success")) if same else None,
+        own_success=bool(same[0].get("success")) if same else None,
     )
     return row

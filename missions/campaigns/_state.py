@@ -21,7 +21,7 @@ from cogskills.validation import ValidationError
 
 from ._specs import resolve_scale
 
-__all__ = ["PipelineState", "Stage", "check_output_dir"]
+__all__ = ["JOB_WORLDS", "PipelineState", "Stage", "check_job_engine", "check_output_dir", "other_engine"]
 
 
 @dataclass
@@ -60,6 +60,10 @@ class PipelineState:
         Local processes of the campaigns.
     ray : str or None
         Ray address of the campaigns instead of local processes.
+    engine : {"pybullet", "mujoco"}
+        Physics engine of the loop's worlds: the teachers record their demonstrations in it
+        and the campaigns run in it; the ``engines`` stage runs its episodes on the other
+        one (:func:`other_engine`).
     db_url : str or None
         Skill memory of the loop (default: a SQLite file inside ``out``).
     scale : str or mapping
@@ -90,6 +94,7 @@ class PipelineState:
     autonomy: bool = False
     workers: int = 2
     ray: str | None = None
+    engine: str = "pybullet"
     db_url: str | None = None
     scale: str | Mapping[str, Any] | None = None
     progress: bool | None = None
@@ -122,6 +127,46 @@ def check_output_dir(path: Path, flag: str = "--out") -> None:
         raise ValidationError(
             f"{flag} {path} is not writable ({exc.strerror or exc}); choose a folder you can write to"
         ) from None
+
+
+#: how pages and rows name each physics engine
+_ENGINE_NAMES = {"pybullet": "PyBullet", "mujoco": "MuJoCo"}
+
+
+#: the scenarios the main job's autonomy loop builds its worlds from
+JOB_WORLDS = ("valve_turning", "pick", "pick_scene", "push_scene")
+
+
+def check_job_engine(engine: Any, name: str = "engine") -> str:
+    """``engine`` when every world of the loop (:data:`JOB_WORLDS`) is registered for it and its
+    package imports; else a ValidationError naming ``name``, the engines and the fix."""
+    import importlib.util
+
+    import scenarios
+
+    common = [e for e in scenarios.ENGINES if all(e in scenarios.engines(w) for w in JOB_WORLDS)]
+    if engine not in common:
+        raise ValidationError(
+            f"{name}: the main job's worlds have no {engine!r} engine; expected {' or '.join(common)}"
+        )
+    if engine == "mujoco" and importlib.util.find_spec("mujoco") is None:
+        raise ValidationError(
+            f"{name} mujoco: the mujoco package is not installed; pip install 'cogskills[mujoco]' or use pybullet"
+        )
+    return str(engine)
+
+
+def other_engine(engine: str) -> str:
+    """The engine the ``engines`` stage transfers the loop's skills to: MuJoCo from PyBullet and back."""
+    return "mujoco" if engine == "pybullet" else "pybullet"
+
+
+def _on_engine(state: PipelineState, specs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``specs`` with the loop's engine in each (a setting of the world, never told to the robot);
+    PyBullet's specs are left as they are, the default of every episode."""
+    if state.engine == "pybullet":
+        return specs
+    return [{**s, "engine": state.engine} for s in specs]
 
 
 def _cfg(state: PipelineState) -> dict[str, Any]:
@@ -159,5 +204,5 @@ def _seed_blocks(state: PipelineState) -> dict[str, Any]:
 
 def _provenance(state: PipelineState) -> dict[str, Any]:
     if not state.provenance:
-        state.provenance = provenance(_seed_blocks(state))
+        state.provenance = {**provenance(_seed_blocks(state)), "engine": state.engine}
     return state.provenance

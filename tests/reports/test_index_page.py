@@ -273,4 +273,4 @@ def test_the_open_scenes_and_the_engines_are_on_the_page(results: Path) -> None:
         scene, first = engines["scene"], autonomy["scene"]["runs"][0]
         assert scene["ran"] and not scene.get("error"), scene
         assert "_mujoco_" in scene["log"] and (results / scene["log"]).exists()
-        assert scene["pybullet_success"] is first["success"]
+        assert scene["own_success"] is first["success"] and scene["learned_in"] == "pybullet"

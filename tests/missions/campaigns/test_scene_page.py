@@ -108,9 +108,10 @@ def test_the_page_shows_the_open_scenes_and_the_engines(tmp_path: Path) -> None:
         "scene_metrics": sec.pop("metrics"),
         "scene": sec,
         "engines": [
-            {"task": "valve", "engine": "mujoco", "what": "valve turn <b>", "ran": True, "success": True}
-            | {"reason": "completed", "pybullet_success": False, "log": "logs/v.json"},
-            {"task": "pick", "engine": "mujoco", "what": "pick", "ran": False, "note": "no MuJoCo pick world"},
+            {"task": "valve", "engine": "mujoco", "learned_in": "pybullet", "what": "valve turn <b>", "ran": True}
+            | {"success": True, "reason": "completed", "own_success": False, "log": "logs/v.json"},
+            {"task": "pick", "engine": "mujoco", "learned_in": "pybullet", "what": "pick", "ran": False}
+            | {"note": "no MuJoCo pick world"},
         ],
     }
     md, page = write_index(tmp_path, summary, [], [])
@@ -122,6 +123,8 @@ def test_the_page_shows_the_open_scenes_and_the_engines(tmp_path: Path) -> None:
     assert '<a href="replay/a.html"><img src="scenes/a.png"' in html, "each picture opens its replay"
     assert "<th>obstacle</th>" in html and "teacher \\ decided" in html
     assert "success (completed)" in html and "not run: no MuJoCo pick world" in html
+    assert "failure on PyBullet" in html, "the same world on the engine the skills were learned in"
+    assert "skills learned in PyBullet executed on MuJoCo" in html and "executed on MuJoCo." in text
     assert "valve turn &lt;b&gt;" in html, "labels are escaped"
     assert "## Open scenes" in text and "| pick-up/box | 50.0 % (1 / 2;" in text and "## Engines" in text
     assert "![pick-up box, 1 object, seed 600: success](scenes/a.png)" in text
