@@ -10,6 +10,7 @@ import pytest
 
 from cogskills.tasks.scene import (
     CLEAR,
+    PUSH_TRAVEL,
     DecisionRecord,
     GraspDecider,
     SceneView,
@@ -101,6 +102,46 @@ def test_a_low_rock_is_no_obstacle_to_a_high_stance():
     f = _feats(rocks)
     assert f["top"]["hull_clearance"] == CLEAR
     assert f["front"]["hull_clearance"] == 0.0
+
+
+def _push_model() -> StanceModel:
+    cell = {
+        "action": "push",
+        "object": "box",
+        "grasp": "front",
+        "priors": [1.0],
+        "means": [[0.5, 0.0, 0.0, 0.0, 0.0]],
+        "covariances": [(np.eye(5) * 0.01).tolist()],
+        "start": [-2.5, 0.0, 1.3, 0.0],
+        "stance": [-1.67, 0.0, 0.62, 0.0],
+        "spread": [0.0] * 4,
+        "duration": 20.0,
+        "n_demos": 1,
+    }
+    return StanceModel.from_json({"type": "StanceModel", "version": 1, "params": {}, "cells": [cell]})
+
+
+def _push_feats(others):
+    return scene_features("push", "box", GOAL, EXTENT, others, VEHICLE, _push_model(), direction=np.array([1.0, 0.0]))
+
+
+def test_a_front_push_measures_the_hull_and_the_arm_where_the_push_takes_them():
+    # the hull at the stance spans x -2.42 to -0.92; the vehicle follows the box PUSH_TRAVEL (0.2 m) on
+    assert PUSH_TRAVEL == 0.2
+    ahead = (np.array([-0.55, 0.4, 0.5, 0.0]), np.array([1.0, 0.1]))  # a tall post ahead of the bow
+    f = _push_feats([ahead])["front"]
+    assert f["hull_clearance"] == pytest.approx(0.12), "0.32 from the stance's hull, 0.12 from the push's end"
+    assert f["arm_clearance"] == pytest.approx(0.4)
+    nearer = (np.array([-0.8, 0.4, 0.5, 0.0]), np.array([1.0, 0.1]))  # 0.07 m ahead of the bow at the stance
+    g = _push_feats([nearer])["front"]
+    assert g["hull_clearance"] == 0.0 and g["under_margin"] < 0.0, "the push's end puts the hull over it"
+    # the arm's corridor runs to where the push leaves the box: a rock 0.3 m on is 0.1 m from its end
+    rock = (np.array([0.3, 0.0, 0.15, math.pi / 2]), np.array([0.3, 0.1]))
+    h = _push_feats([rock])["front"]
+    assert h["arm_clearance"] == pytest.approx(0.1) and h["hull_clearance"] == pytest.approx(1.02)
+    # a pick-up from the same stance reaches the goal's centre only, its hull does not move
+    pick = scene_features("pick-up", "box", GOAL, EXTENT, [ahead, rock], VEHICLE, _model(), grasps=["front"])
+    assert pick["front"]["arm_clearance"] == pytest.approx(0.3), "from the goal's centre to the rock"
 
 
 def test_stance_for_flies_to_the_freest_stance():
@@ -402,9 +443,10 @@ def test_dev_recording_learns_stances_and_agrees_with_the_rule_on_held_out_dev_s
         # the teacher's choices on 150 more dev layouts (no flight needed) train the network further
         # (a choice of a grasp without a learned approach, e.g. a lateral pick-up here, cannot be
         # learned: left out of the training, counted as a disagreement when held out);
-        # measured: pick-up 0.918 (prior 0.898), push 0.899 (prior 0.544)
+        # measured: pick-up 0.918 (prior 0.898), push 0.949 (prior 0.456; 0.899 before a front push's
+        # hull and the arm's corridor were measured where the push takes them)
         dec = GraspDecider().fit([r for r in _layout_records(_TRAIN, action, stance) if r.grasp in r.features])
-        assert _agreement(dec, held_out) >= {"pick-up": 0.90, "push": 0.87}[action]
+        assert _agreement(dec, held_out) >= {"pick-up": 0.90, "push": 0.93}[action]
         assert _agreement(dec, held_out) > _agreement(dec, held_out, features=False)
 
 

@@ -20,10 +20,13 @@ longer side along its heading, its height the measured one (the detector's
 
 ``hull_clearance``
     Horizontal distance (m) from the vehicle's hull footprint at the stance to
-    the nearest track taller than the hull's clearance above the seabed there.
+    the nearest track taller than the hull's clearance above the seabed there
+    (a front push: the hull at the stance and at the push's end, the vehicle
+    following the goal :data:`PUSH_TRAVEL` m along the push).
 ``arm_clearance``
     Distance (m) from the arm's corridor (the segment from the slew axis at the
-    stance to the goal's centre) to the nearest track taller than the arm
+    stance to the goal's centre; a push: to where the push leaves it,
+    :data:`PUSH_TRAVEL` m on) to the nearest track taller than the arm
     there: above the hull's clearance when the vehicle hovers over the goal's
     top (the arm reaches down onto it), any track otherwise (it sweeps near the
     seabed).
@@ -88,6 +91,7 @@ __all__ = [
     "CLEAR",
     "FEATURES",
     "FREE",
+    "PUSH_TRAVEL",
     "DecisionRecord",
     "GraspDecider",
     "SceneView",
@@ -98,6 +102,8 @@ __all__ = [
 
 #: a distance feature with nothing near, m
 CLEAR = 3.0
+#: how far a push moves the goal along the mission's direction, m (the mission asks at least this)
+PUSH_TRAVEL = 0.2
 #: a stance this far from every blocker is free: of the free stances the nearest is taken, m
 FREE = 0.5
 #: every feature :func:`scene_features` measures
@@ -200,23 +206,29 @@ def _stance_features(
     st = path.stance
     length, width, height = geom.hull
     clearance = float(st[2] - height / 2 - seabed)
-    hull = rect(st[:2], float(st[3]), length, width)
+    hulls = [rect(st[:2], float(st[3]), length, width)]
     c, s = math.cos(st[3]), math.sin(st[3])
     ax, ay = geom.slew_axis[0], geom.slew_axis[1]
     slew = (float(st[0]) + c * ax - s * ay, float(st[1]) + s * ax + c * ay)
     centre = (float(goal[0]), float(goal[1]))
+    end = centre
+    if path.action == "push":  # the arm pushes the goal PUSH_TRAVEL along the push frame's heading
+        push = PUSH_TRAVEL * np.array([math.cos(path.frame[3]), math.sin(path.frame[3])])
+        end = (centre[0] + float(push[0]), centre[1] + float(push[1]))
+        if path.grasp == "front":  # the vehicle follows the goal: its hull at the push's end too
+            hulls.append(rect(st[:2] + push, float(st[3]), length, width))
     arm_over = clearance if clearance > tops else 0.0  # the arm reaches down onto the goal from above it
     hull_d, arm_d, under = CLEAR, CLEAR, clearance
     for pose, ext in others:
         a, b = segment(pose, ext)
         h = float(ext[0])
-        dh = rect_segment(hull, a, b)
+        dh = min(rect_segment(hull, a, b) for hull in hulls)
         if h > clearance:
             hull_d = min(hull_d, dh)
         if dh <= 0.0:
             under = min(under, clearance - h)
         if h > arm_over:
-            arm_d = min(arm_d, segment_distance(slew, centre, a, b))
+            arm_d = min(arm_d, segment_distance(slew, end, a, b))
     ang = float(path.frame[3] - goal[3])
     return {
         "hull_clearance": float(hull_d),
