@@ -67,8 +67,8 @@ def _record(engine: str, n: int, level: str, seed: int) -> tuple[list[Any], int]
     """The teacher's attempts of ``record_valve(n, current=level, seed=seed)`` in ``engine``'s world.
 
     The same pilot, seeds and valves as ``record_valve``; an attempt whose recording the
-    ``Demonstration`` refuses (a sample it cannot hold, such as a distance the detector
-    lost) is counted and left out instead of ending the recording.
+    ``Demonstration`` refuses (a sample it cannot hold) is counted and left out instead of
+    ending the recording; a distance the detector lost holds the last measured one.
     """
     import scenarios
     from cogskills.validation import ValidationError
