@@ -35,32 +35,59 @@ _PHASE_STEP = 0.02
 class StallWatch:
     """Whether a flight still closes on its stance.
 
+    The progress asked of the flight over a window scales with its distance to the stance at
+    the window's start: ``share`` of it, at least ``floor`` and at most ``progress``.  Far off,
+    a vehicle held by a body no track holds makes no way and a free one makes ``progress`` m
+    in the window easily; near the stance a free vehicle settles ever more slowly (its pose
+    controller asks less as the error shrinks), so a fixed ``progress`` would give up a stance
+    the vehicle is still settling onto, while a vehicle held there gains no more than its
+    navigation estimate's jitter.
+
     Parameters
     ----------
     window : float
         The flight is stalled when, over the last ``window`` s, its phase advanced less than
         0.02 and neither its distance to the stance nor its lag behind the reference came
-        down by ``progress``, s.  A flight that creeps along a wall it scrapes stalls too.
+        down by the progress asked, s.  A flight that creeps along a wall it scrapes stalls too.
     progress : float
-        The least decrease of the distance to the stance, or of the lag behind the
-        reference, over ``window`` that counts as progress, m.
+        The most progress asked: the least decrease of the distance to the stance, or of the
+        lag behind the reference, over ``window`` that counts as progress however far the
+        stance, m.
+    share : float, optional
+        The progress asked as a share of the distance to the stance at the window's start;
+        None asks ``progress`` at every distance (the rule without scaling).
+    floor : float, default 0.0
+        The least progress asked, m, at most ``progress``: nearer than ``floor / share`` this
+        is asked.
     """
 
-    def __init__(self, window: float, progress: float) -> None:
+    def __init__(self, window: float, progress: float, share: float | None = None, floor: float = 0.0) -> None:
         check_positive("window", window)
         check_positive("progress", progress)
+        if share is not None:
+            check_positive("share", share)
+        if not (isinstance(floor, (int, float)) and np.isfinite(floor) and 0.0 <= floor <= progress):
+            raise ValidationError(f"floor must be a number of m from 0 to progress ({progress!r}), got {floor!r}")
         self.window, self.progress = float(window), float(progress)
+        self.share, self.floor = (None if share is None else float(share)), float(floor)
         self._past: deque[tuple[float, NDArray[np.float64]]] = deque()
 
     def start(self, t: float) -> None:
         """A new flight from time ``t`` (s): nothing measured yet."""
         self._past.clear()
 
+    def asked(self, dist: float) -> float:
+        """The progress (m) asked over a window that starts ``dist`` m off the stance:
+        ``share * dist`` within ``[floor, progress]`` (``progress`` without a ``share``)."""
+        if self.share is None:
+            return self.progress
+        return min(self.progress, max(self.floor, self.share * float(dist)))
+
     def stalled(self, t: float, s: float, dist: float, lag: float) -> bool:
         """Record the flight's phase ``s``, its distance ``dist`` to the stance and its ``lag``
         behind the reference (m) at time ``t`` (s); True when the flight was measured ``window``
         s ago and none of them improved since (the phase by 0.02, the distances by
-        ``progress``)."""
+        :meth:`asked` of the distance then)."""
         now = np.array([float(s), float(dist), float(lag)])
         if not np.all(np.isfinite(now)):
             raise ValidationError(f"StallWatch.stalled: s, dist and lag must be finite, got {now.tolist()}")
@@ -71,9 +98,8 @@ class StallWatch:
         t0, then = past[0]
         if float(t) - t0 < self.window:
             return False
-        moved = (
-            now[0] - then[0] >= _PHASE_STEP or then[1] - now[1] >= self.progress or then[2] - now[2] >= self.progress
-        )
+        need = self.asked(float(then[1]))
+        moved = now[0] - then[0] >= _PHASE_STEP or then[1] - now[1] >= need or then[2] - now[2] >= need
         return not moved
 
 

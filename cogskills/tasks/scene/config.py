@@ -47,12 +47,22 @@ class SceneConfig:
         ``close`` m of its stance; farther off the run ends ("stance not reached").
     stall_time, stall_progress : float, default 8.0, 0.05
         A flight whose progress along its path, distance to the stance and lag behind the
-        reference (m or rad, the larger) all came down by less than ``stall_progress`` (its
+        reference (m or rad, the larger) all came down by less than the progress asked (its
         phase by less than 0.02) over the last ``stall_time`` s, farther than
         ``close`` from the stance, is blocked (a body no track holds, or a wall's end measured
-        short): it flies to another candidate stance of the decided grasp.
+        short): it flies to another candidate stance of the decided grasp that is clear of
+        the tracks (hull and arm 0.1 m at least), or keeps to its stance when none is.
+        ``stall_progress`` is the progress asked at most (far from the stance).
         The slowest flight measured, the sway saturated against a moderate current, made
         4 cm/s.
+    stall_share, stall_floor : float, default 0.25, 0.015
+        Near the stance the progress asked over ``stall_time`` is ``stall_share`` of the
+        distance to the stance at the window's start, at least ``stall_floor`` m (and at
+        most ``stall_progress``: the rule above beyond 0.2 m): a vehicle settling onto its
+        stance with a time constant up to 28 s (eleven times the pose controller's 2.5 s) is
+        not taken as blocked.  A vehicle held still by a contact gained at most 0.011 m in
+        8 s on its navigation estimate (the estimate's jitter), below the 0.025 m asked at
+        ``close``.
     arm_gain : float, default 1.0
         Pull of the tip onto its descent pose while the vehicle flies, 1/s.
     hold_ki : tuple of 4 float, default (0.1, 0.1, 0.1, 0.1)
@@ -128,6 +138,8 @@ class SceneConfig:
     close: float = 0.1
     stall_time: float = 8.0
     stall_progress: float = 0.05
+    stall_share: float = 0.25
+    stall_floor: float = 0.015
     arm_gain: float = 1.0
     relock_radius: float = 0.3
     search_after: float = 4.0
@@ -167,8 +179,14 @@ class SceneConfig:
             "close",
             "stall_time",
             "stall_progress",
+            "stall_share",
+            "stall_floor",
         ):
             check_positive(name, getattr(self, name))
+        if self.stall_floor > self.stall_progress:
+            raise ValidationError(
+                f"stall_floor ({self.stall_floor:g} m) must be at most stall_progress ({self.stall_progress:g} m)"
+            )
         check_positive("arm_gain", self.arm_gain)
         check_positive("relock_radius", self.relock_radius)
         for name in (

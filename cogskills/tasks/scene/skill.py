@@ -135,7 +135,9 @@ class SceneSkill(SkillBase):
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
         self.blocked: list[tuple[float, float]] = []  # the stances given up, (frame heading, side)
-        self.stall = StallWatch(self.scene.stall_time, self.scene.stall_progress)
+        self.stall = StallWatch(
+            self.scene.stall_time, self.scene.stall_progress, share=self.scene.stall_share, floor=self.scene.stall_floor
+        )
         self._turned: SkillContext | None = None
         self._last_reference: tuple[tuple[Any, ...], NDArray[np.float64], NDArray[np.float64]] | None = None
         self.search = SceneSearch(self.scene)
