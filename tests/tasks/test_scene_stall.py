@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from cogskills.tasks.scene import SceneConfig, StanceModel
-from cogskills.tasks.scene._stall import StallWatch, same_stance
+from cogskills.tasks.scene._decision import VehicleGeometry, _stance_features, stance_clearance
+from cogskills.tasks.scene._stall import LEAST_CLEARANCE, StallWatch, same_stance, unblocked_choice
 from cogskills.validation import ValidationError
 
 from .test_scene_flight import EXTENT, GOAL, _skill, _track
@@ -46,6 +47,54 @@ def test_a_flight_that_creeps_faster_than_the_progress_is_not_stalled(speed):
 
 def test_a_flight_whose_phase_advances_is_not_stalled():
     assert _watch(0.0, phase_rate=0.01) == []  # the reference moves on: the vehicle follows
+
+
+def _settling(watch: StallWatch, d0: float, tau: float, t_end: float, close: float = 0.1) -> list[float]:
+    """The times (s) ``watch`` calls stalled a vehicle at the end of its path (phase 1, its lag
+    the distance) that settles as ``d0 exp(-t / tau)`` m onto its stance, farther than ``close``."""
+    watch.start(0.0)
+    out = []
+    for k in range(int(t_end / 0.05)):
+        t = 0.05 * k
+        d = d0 * math.exp(-t / tau)
+        if d >= close and watch.stalled(t, 1.0, d, d):
+            out.append(t)
+    return out
+
+
+def test_a_vehicle_still_settling_onto_its_stance_is_not_stalled():
+    """Settling with a 20 s time constant (a vehicle held back near its stance: a third of the
+    distance gained in 8 s) from 0.3 m down to ``close``: the fixed 0.05 m rule gives the stance
+    up once the vehicle is within 0.15 m of it, the progress scaled with the distance never does."""
+    scaled = StallWatch(8.0, 0.05, share=0.25, floor=0.01)
+    assert _settling(scaled, 0.3, 20.0, 30.0) == []
+    fixed = _settling(StallWatch(8.0, 0.05), 0.3, 20.0, 30.0)
+    assert fixed and 0.3 * math.exp(-fixed[0] / 20.0) < 0.16
+
+
+def test_a_vehicle_held_near_its_stance_is_still_stalled():
+    """Held 0.12 m off (its estimate jittering by 3 mm): stalled after the window, as before."""
+    w = StallWatch(8.0, 0.05, share=0.25, floor=0.01)
+    w.start(0.0)
+    rng = np.random.default_rng(0)
+    times = [
+        0.05 * k for k in range(int(12.0 / 0.05)) if w.stalled(0.05 * k, 1.0, *(0.12 + rng.uniform(-0.003, 0.003, 2)))
+    ]
+    assert times and times[0] == pytest.approx(8.0, abs=0.06)
+
+
+def test_the_progress_asked_scales_with_the_distance_within_its_bounds():
+    w = StallWatch(8.0, 0.05, share=0.25, floor=0.01)
+    assert w.asked(1.5) == pytest.approx(0.05)  # far off: the fixed rule
+    assert w.asked(0.12) == pytest.approx(0.03)
+    assert w.asked(0.02) == pytest.approx(0.01)
+    assert StallWatch(8.0, 0.05).asked(0.12) == pytest.approx(0.05)
+    with pytest.raises(ValidationError, match="floor"):
+        StallWatch(8.0, 0.05, share=0.25, floor=0.1)
+    with pytest.raises(ValidationError, match="share"):
+        StallWatch(8.0, 0.05, share=0.0)
+    with pytest.raises(ValidationError, match="stall_floor"):
+        SceneConfig(stall_floor=0.2)
 
 
 def test_a_stall_watch_needs_a_positive_window_and_finite_measurements():
@@ -131,3 +180,40 @@ def test_the_arm_is_tucked_in_transit_and_at_its_descent_pose_near_the_stance(st
     skill.s = 1.0
     ctx.obs.vehicle_pose = pose = np.r_[skill.stance[:3], 0.0, 0.0, skill.stance[3]]
     assert tip_z_asked() == pytest.approx((float(tip[2]), 0.0), abs=1e-6)
+
+
+def _beside_the_goal() -> object:
+    """A tall track 0.05 m from the goal's centre: every candidate's arm corridor, which ends
+    at the goal's centre, passes within 0.05 m of it."""
+    return _track(2, [GOAL[0] + 0.05, GOAL[1], 0.5], 0.0, [0.5, 0.02])
+
+
+def test_a_replacement_stance_must_be_clear_of_the_tracks(stance_model):
+    """The candidates other than the one given up, each with its arm 0.05 m from a track: none
+    is taken (the rule before took the freest of them, as clear as the stance given up)."""
+    cands = stance_model.candidates("pick-up", "box", "lateral", GOAL, start_pose4=np.array([3.0, 0.5, 0.9, math.pi]))
+    wall = _beside_the_goal()
+    others = [(np.r_[wall.pos, wall.yaw], wall.extent)]
+    here = np.array([3.0, 0.5, 0.9, math.pi])
+    seabed = float(GOAL[2] - EXTENT[0] / 2)
+    feats = [_stance_features(p, GOAL, seabed, float(EXTENT[0]), others, here, VehicleGeometry()) for p in cands]
+    assert len(cands) > 1 and all(0.0 < stance_clearance(f) < LEAST_CLEARANCE for f in feats)
+    blocked = [(float(cands[0].frame[3]), float(cands[0].side))]
+    assert unblocked_choice(cands, blocked, GOAL, EXTENT, others, here) is None
+    assert unblocked_choice(cands, blocked, GOAL, EXTENT, others, here, least=0.0) is not None  # the old rule
+    assert unblocked_choice(cands, blocked, GOAL, EXTENT, [], here) is not None  # nothing near: clear
+    with pytest.raises(ValidationError, match="least"):
+        unblocked_choice(cands, blocked, GOAL, EXTENT, [], here, least=-0.1)
+
+
+def test_a_stalled_flight_with_no_clear_candidate_keeps_to_its_stance(stance_model):
+    """Held off its stance with every other candidate's arm beside a track: the flight keeps its
+    stance, which is not counted as given up (a later stall may still find a clear one)."""
+    skill, ctx = _skill(stance_model, [_track(1, GOAL[:3], 0.0, EXTENT), _beside_the_goal()])
+    first = skill.stance.copy()
+    _fly(skill, ctx, skill.scene.stall_time + 2.0)
+    events = [e for e in ctx.log.events if e[0] == "stance blocked"]
+    assert events and events[0][1]["chosen"] is None
+    assert skill.blocked == []
+    np.testing.assert_allclose(skill.stance, first)
+    assert skill.flight_t0 == pytest.approx(3.0)  # the same flight

@@ -5,10 +5,14 @@ during the survey, a wall's end the detector measured short.  A hull or an arm c
 one keeps the vehicle off its stance however long it pushes.  The flight sees this on its
 own navigation estimate alone: its progress along the learned path, its distance to the
 stance and its lag behind the path's reference all stand still for ``stall_time``
-(:class:`StallWatch`).  The stance is then taken as blocked and the flight goes to the
-freest other candidate stance of the decided grasp (:func:`unblocked_choice`: the goal's
-other symmetric heading, a lateral grasp's or a push's other side), as the teacher takes
-another free stance when one is taken (Carrera et al.'s learned approach placed anew).
+(:class:`StallWatch`; near the stance the progress asked shrinks with the distance left, so
+that a vehicle still settling onto its stance is not taken as held).  The stance is then
+taken as blocked and the flight goes to the freest other candidate stance of the decided
+grasp (:func:`unblocked_choice`: the goal's other symmetric heading, a lateral grasp's or a
+push's other side), as the teacher takes another free stance when one is taken (Carrera et
+al.'s learned approach placed anew); only to one whose hull and arm are clear of every track
+by :data:`LEAST_CLEARANCE`: a candidate touching a track is no better than the stance given
+up, and the flight keeps to its stance instead.
 """
 
 from __future__ import annotations
@@ -21,13 +25,16 @@ from numpy.typing import NDArray
 
 from ...geometry import wrap_angle
 from ...validation import ValidationError, check_positive
-from ._decision import VehicleGeometry, freest_stance
+from ._decision import VehicleGeometry, freest_stance, stance_clearance
 from ._stance import StancePath
 
-__all__ = ["StallWatch", "same_stance", "unblocked_choice"]
+__all__ = ["LEAST_CLEARANCE", "StallWatch", "same_stance", "unblocked_choice"]
 
 #: two candidate stances of one goal are the same when their frames' headings differ by less (rad)
 _SAME_HEADING = 0.5
+#: the least hull and arm clearance (m) of a stance flown to in place of a blocked one: the margin
+#: by which a stance chosen anew must be clearer than the planned one
+LEAST_CLEARANCE = 0.1
 #: progress along the learned path (its phase, 0-1) over the window that counts as the flight moving on
 _PHASE_STEP = 0.02
 
@@ -120,18 +127,21 @@ def unblocked_choice(
     others: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
     vehicle: NDArray[np.float64],
     geometry: VehicleGeometry | None = None,
+    *,
+    least: float = LEAST_CLEARANCE,
 ) -> dict[str, float] | None:
     """The features of the freest candidate stance not ``blocked`` (``scene_features``' rule:
     of those :data:`FREE` m clear the nearest, else the freest), with its ``side`` and
-    ``heading``; None when every candidate is blocked or has a track taller than the hull's
-    clearance under the hull (its ``under_margin`` negative: the tracks already block it).
+    ``heading``; None when every candidate is blocked or less than ``least`` clear
+    (:func:`stance_clearance`: its hull or its arm that near a track, or touching one, is no
+    better a stance than the one given up; the flight then keeps to its stance).
 
     Parameters
     ----------
     paths : sequence of StancePath
         The decided grasp's candidate stances (:meth:`StanceModel.candidates`).
     blocked : sequence of (float, float)
-        The stances given up, ``(frame heading, side)``.
+        The stances given up, and the one flown to, ``(frame heading, side)``.
     goal : ndarray, shape (4,)
         The goal track's pose ``(x, y, z, yaw)``.
     goal_extent : ndarray, shape (2,)
@@ -141,12 +151,16 @@ def unblocked_choice(
     vehicle : ndarray, shape (4,)
         The vehicle's ``(x, y, z, yaw)``.
     geometry : VehicleGeometry, optional
+    least : float, default :data:`LEAST_CLEARANCE`
+        The least hull and arm clearance of a stance flown to instead, m.
     """
+    if not (isinstance(least, (int, float)) and np.isfinite(least) and least >= 0.0):
+        raise ValidationError(f"least must be a clearance of 0 m or more, got {least!r}")
 
     def admit(p: StancePath, f: Mapping[str, float]) -> bool:
-        # not given up, and no track taller than the hull's clearance standing under the hull there
+        # not given up, and its hull and arm clear of every track
         unblocked = not same_stance(float(p.frame[3]), float(p.side), blocked)
-        return unblocked and not (f["hull_clearance"] <= 0.0 and f["under_margin"] < 0.0)
+        return unblocked and stance_clearance(f) >= least
 
     seabed, tops = float(goal[2] - goal_extent[0] / 2), float(goal_extent[0])
     return freest_stance(paths, goal, seabed, tops, others, vehicle, geometry or VehicleGeometry(), admit)

@@ -24,7 +24,8 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    frame at the end of the demonstrated flights).  The vehicle has arrived when it is
    within ``arrived`` / ``aligned`` of the stance for ``settle`` seconds.  In transit the tip
    rides no lower than the arm's slew axis; a flight that stalls (:class:`~cogskills.tasks.scene._stall.StallWatch`) gives
-   its stance up for another candidate of the grasp;
+   its stance up for another candidate of the grasp clear of the tracks, or keeps to it when
+   none is;
 4. **the arm**: the pick task's skill (:class:`~cogskills.tasks.pick.PickSkill`) runs
    the approach (its clock restarted), the reach and the manipulation on the executor's
    target, the locked track's detections, while the pose controller keeps station at
@@ -484,8 +485,10 @@ class SceneSkill(SkillBase):
 
     def _unblock(self, ctx: SkillContext, dist: float) -> bool:
         """The flight stalled ``dist`` m off its stance: that stance is given up for the freest other
-        candidate of the grasp, flown to from here (:func:`unblocked_choice`).  True when it
-        planned anew; False when none is left or ``_MAX_BLOCKED`` stances were given up."""
+        candidate of the grasp that is clear of the tracks, flown to from here
+        (:func:`unblocked_choice`).  True when it planned anew; False (the flight keeps to its
+        stance, which is not counted as given up) when no candidate is clear or ``_MAX_BLOCKED``
+        stances were given up."""
         t = float(ctx.obs.time)
         self.stall.start(t)
         track = self.runtime.goal()
@@ -493,18 +496,19 @@ class SceneSkill(SkillBase):
             return False
         ext = np.asarray(track.extent, float)[:2]
         head, side = float(self.path.frame[3]), float(self.path.side)
-        if not np.all(np.isfinite(ext)) or same_stance(head, side, self.blocked):
-            return False  # no extent, or given up before with no other to fly to
-        self.blocked.append((head, side))
+        if not np.all(np.isfinite(ext)):
+            return False
         task, sm, v = ctx.task, self.models.stance_model, np.asarray(ctx.obs.vehicle_pose, float)
         goal, here = np.r_[track.pos, track.yaw], np.r_[v[:3], v[5]]
         cell = sm.nearest_cell(task.action, task.object, task.grasp)
         paths = [] if cell is None else sm.candidates(*cell, goal, direction=self.direction, start_pose4=here)
         others = self._checked_others(track)
-        f = unblocked_choice(paths, self.blocked, goal, ext, others, here)
+        given_up = [*self.blocked, (head, side)]  # the stance flown to is no candidate either
+        f = unblocked_choice(paths, given_up, goal, ext, others, here)
         ctx.log.event(t, "stance blocked", error=dist, stance=[float(x) for x in self.stance], chosen=f)
         if f is None:
             return False
+        self.blocked = given_up
         self.features = {**self.features, task.grasp: f}
         self._plan(ctx, track)
         return True
