@@ -19,7 +19,7 @@ from typing import Any
 from cogskills._atomic import check_destination, looks_like_output, staged_dir, write_text
 from cogskills._limits import MAX_EPISODES, MAX_REPEATS, check_count, check_seed, check_workers
 from cogskills.cli._memory import add_db_argument, open_memory, positive_int
-from cogskills.cli._output import JSON_HELP, print_json
+from cogskills.cli._output import JSON_HELP, json_value, print_json
 from cogskills.data import Context
 from cogskills.progress import bar
 from cogskills.validation import ValidationError
@@ -346,7 +346,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         write_text(
             out,
             json.dumps(
-                {"table": table, "errors": n_err, "episodes": [strip_traces(r) for r in res]}, indent=1, allow_nan=False
+                json_value({"table": table, "errors": n_err, "episodes": [strip_traces(r) for r in res]}),
+                indent=1,
+                allow_nan=False,
             ),
             overwrite=args.force,
             is_ours=looks_like_output,

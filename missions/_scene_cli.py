@@ -24,7 +24,7 @@ from typing import Any
 from cogskills._atomic import looks_like_output, staged_dir, write_text
 from cogskills._limits import MAX_REPEATS, check_count, check_seed, check_workers
 from cogskills.cli._memory import check_db_url, positive_int
-from cogskills.cli._output import print_json
+from cogskills.cli._output import json_value, print_json
 from cogskills.progress import bar
 from cogskills.validation import ValidationError
 
@@ -392,7 +392,7 @@ def cmd_run_scene(args: argparse.Namespace) -> int:
     n_err = count_errors(res)
     if out is not None:
         doc = {"table": table, "errors": n_err, "episodes": [strip_traces(r) for r in res]}
-        text = json.dumps(doc, indent=1, allow_nan=False)
+        text = json.dumps(json_value(doc), indent=1, allow_nan=False)  # a phase never run has a NaN share
         write_text(out, text, overwrite=args.force, is_ours=looks_like_output, flag="--out")
     if args.json:
         print_json({"table": table, "errors": n_err, "episodes": [{k: r.get(k) for k in _EPISODE_KEYS} for r in res]})

@@ -9,11 +9,11 @@ scenes and the MuJoCo episode are in ``_scene_stages``.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from cogskills._atomic import looks_like_output, write_text
+from cogskills.cli._output import json_value
 from cogskills.memory import SkillMemory
 from cogskills.progress import bar
 from cogskills.reports import (
@@ -201,18 +201,6 @@ def _reasons(results: Sequence[Mapping[str, Any]]) -> dict[str, int]:
     return dict(sorted(out.items()))
 
 
-def _finite(v: Any) -> Any:
-    """``v`` with every non-finite float as None (a phase whose every tick is at rest, such as an
-    open scene's survey that never decided, has a NaN share: JSON has no NaN)."""
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    if isinstance(v, Mapping):
-        return {k: _finite(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    return v
-
-
 def _extra_results(state: PipelineState) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """The open scenes' results and the MuJoCo episodes' (empty when they did not run)."""
     scene, engines = state.loop.get("scene"), state.loop.get("engines")
@@ -289,7 +277,9 @@ def _stage_index(state: PipelineState) -> None:
     if lasa is not None:
         summary["lasa"] = lasa
     out = state.out
-    episodes = json.dumps([_finite(strip_traces(r)) for r in every], indent=0, allow_nan=False)
+    # a phase whose every tick is at rest (an open scene's survey that never decided) has a NaN
+    # share: JSON has no NaN, so every non-finite number is written null
+    episodes = json.dumps([json_value(strip_traces(r)) for r in every], indent=0, allow_nan=False)
     write_text(
         out / "autonomy.json", json.dumps(summary, indent=1, allow_nan=False), overwrite=True, is_ours=looks_like_output
     )

@@ -220,3 +220,28 @@ def test_run_scene_puts_the_engine_in_the_world_spec_only(tmp_path: Path) -> Non
     bullet = {**spec, "engine": "pybullet"}
     assert episode_stem(spec) == episode_stem(bullet).replace("scene_push_", "scene_push_mujoco_")
     assert episode_stem(bullet) == episode_stem({k: v for k, v in spec.items() if k != "engine"})
+
+
+def test_run_scene_writes_a_phase_never_run_as_null(tmp_path: Path, monkeypatch, capsys) -> None:
+    # an episode whose manipulation never ran has a NaN share of it; --out and --json must still
+    # write strict JSON (null), not fail after the campaign has run
+    import missions._scene_cli as scene_cli
+    import missions.campaigns as campaigns
+
+    def episodes(specs, url, **kw):
+        return [
+            {**sp, "task": "scene", "success": False, "reason": "stance not reached", "error": None}
+            | {"learned_share": {"approach": 0.9, "manipulation": float("nan")}, "objects": 1, "goal_object": "box"}
+            for sp in specs
+        ]
+
+    monkeypatch.setattr(campaigns, "run_episodes", episodes)
+    monkeypatch.setattr(scene_cli, "_scene_memory", lambda args: ("sqlite:///unused.db", tmp_path / "m.scene.json"))
+    out = tmp_path / "run.json"
+    code = main(
+        ["run", "scene", "--seeds", "1005", "--action", "pick-up", "--out", str(out), "--json", "--no-progress"]
+    )
+    assert code == 0
+    doc = json.loads(out.read_text())
+    assert doc["episodes"][0]["learned_share"] == {"approach": 0.9, "manipulation": None}
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["episodes"][0]["seed"] == 1005
