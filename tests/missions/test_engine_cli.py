@@ -3,26 +3,18 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cogskills.cli import main
-
-SCRIPT = shutil.which("cogskills", path=str(Path(sys.executable).parent)) or shutil.which("cogskills")
+from tests._script import SCRIPT, run_script
 
 
 def _script(*argv: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    env.pop("COGSKILLS_DB", None)
-    return subprocess.run(
-        [str(SCRIPT), *argv], cwd=cwd, env=env, capture_output=True, text=True, timeout=600, stdin=subprocess.DEVNULL
-    )
+    return run_script(*argv, cwd=cwd)
 
 
 @pytest.mark.skipif(SCRIPT is None, reason="the cogskills console script is not installed")

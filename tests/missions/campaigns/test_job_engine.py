@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
-import sys
 from collections import Counter
 from pathlib import Path
 
@@ -17,23 +14,11 @@ from cogskills.validation import ValidationError
 from missions.campaigns import JOB_WORLDS, PipelineState, check_job_engine, other_engine, run_autonomy
 from missions.campaigns._state import _on_engine
 from scenarios.expert import _held_distance
-
-SCRIPT = shutil.which("cogskills", path=str(Path(sys.executable).parent)) or shutil.which("cogskills")
-needs_script = pytest.mark.skipif(SCRIPT is None, reason="the cogskills console script is not installed")
+from tests._script import needs_script, run_script
 
 
 def _script(*argv: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    env.pop("COGSKILLS_DB", None)
-    return subprocess.run(
-        [str(SCRIPT), *argv],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        stdin=subprocess.DEVNULL,
-    )
+    return run_script(*argv, cwd=cwd, timeout=timeout)
 
 
 def test_the_job_engine_is_one_every_world_of_the_loop_is_built_on() -> None:
