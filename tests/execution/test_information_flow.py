@@ -75,11 +75,14 @@ def test_the_proxy_refuses_what_the_protocol_does_not_have():
     assert p.refused == ["secret"]
 
 
-def test_a_valve_episode_runs_on_the_robot_protocol_alone(sim_memory):
+@pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
+def test_a_valve_episode_runs_on_the_robot_protocol_alone(sim_memory, engine):
+    import scenarios
     from scenarios.estimator import begin_valve_attempt
-    from scenarios.valve import ValveTurning
 
-    with ValveTurning(52, current="none", valve=1) as world:
+    if engine == "mujoco":
+        pytest.importorskip("mujoco")
+    with scenarios.load("valve_turning", seed=52, engine=engine, current="none", valve=1) as world:
         begin_valve_attempt(world, 52)  # the world publishes the robot's current estimate
         proxy = ProtocolOnly(world.robot)
         assert isinstance(proxy, Robot) and isinstance(proxy, Redetecting)
