@@ -42,7 +42,7 @@ from cogskills.validation import ValidationError
 from ._pilot import PoseController
 from .expert_pick import TICK
 from .expert_scene import ASSOCIATION_RADIUS, SceneExpert, _NavFrame
-from .pick_scene import PickScene
+from .pick_scene import PickScene, scene_scenario
 from .sensors import SensorNoise
 
 __all__ = [
@@ -268,10 +268,7 @@ def record_scene_tracks(
         isinstance(duration, (int, float)) and not isinstance(duration, bool) and duration > 0
     ):
         raise ValidationError(f"duration must be a positive number of seconds or None, got {duration!r}")
-    if action not in ("pick-up", "push"):
-        raise ValidationError(f"action: an open scene's action is 'pick-up' or 'push', got {action!r}")
-    name = "pick_scene" if action == "pick-up" else "push_scene"
-    with load(name, seed=int(seed), engine=engine, noise=noise) as scene:
+    with load(scene_scenario(action), seed=int(seed), engine=engine, noise=noise) as scene:
         rec = _Recorder(scene, tracker, None if duration is None else float(duration))
         decision = scene.teacher_decision()
         if decision.chosen is None:

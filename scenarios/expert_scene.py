@@ -74,7 +74,7 @@ from ._scene_rule import GraspDecision, Stance
 from .arm import READY_POSE
 from .expert_pick import TICK, PickExpert, check_recording
 from .pick import LATERAL_SLEW, grasp_geometry, push_contact_offset
-from .pick_scene import PickScene
+from .pick_scene import PickScene, scene_scenario
 from .sensors import SensorNoise
 
 logger = logging.getLogger(__name__)
@@ -516,9 +516,7 @@ def record_scene(
     from . import load
 
     check_recording(attempts, seed)
-    if action not in ("pick-up", "push"):
-        raise ValidationError(f"action: an open scene's action is 'pick-up' or 'push', got {action!r}")
-    name = "pick_scene" if action == "pick-up" else "push_scene"
+    name = scene_scenario(action)
     demos = []
     for i in range(int(attempts)):
         s = int(seed) + i

@@ -66,10 +66,27 @@ from .iauv import IAUV
 from .pick import CONTROL_RATE, FINGER_FRICTION, PUSH_DISTANCE
 from .sensors import SensorNoise
 
-__all__ = ["DISTURBED", "SCENE_SEABED_FRICTION", "SCENE_SEABED_HALF_SIZE", "PickScene", "SceneMission"]
+__all__ = [
+    "DISTURBED",
+    "SCENE_SEABED_FRICTION",
+    "SCENE_SEABED_HALF_SIZE",
+    "PickScene",
+    "SceneMission",
+    "scene_scenario",
+]
 
 #: displacement or lift of another object counted as disturbing it, m
 DISTURBED = 0.02
+
+
+def scene_scenario(action: str) -> str:
+    """The registered scenario of an open scene whose mission is ``action``: ``"pick_scene"``
+    for ``"pick-up"``, ``"push_scene"`` for ``"push"`` (another action: a ValidationError)."""
+    if action not in ("pick-up", "push"):
+        raise ValidationError(f"action: an open scene's action is 'pick-up' or 'push', got {action!r}")
+    return "pick_scene" if action == "pick-up" else "push_scene"
+
+
 #: half extents of an open scene's seabed slab (centred under the work area), m; its friction
 SCENE_SEABED_HALF_SIZE = (4.0, 4.0, 0.05)
 SCENE_SEABED_FRICTION = 0.6
@@ -135,7 +152,7 @@ class PickScene(Scenario):
         self.layout: SceneLayout = draw_layout(self.seed, objects=objects, action=action)
         self.mission: SceneMission = self.layout.mission
         self.action = action
-        self.name = "pick_scene" if action == "pick-up" else "push_scene"
+        self.name = scene_scenario(action)
         self.time_limit = float(time_limit)
         self.current = self._make_current(current, current_direction)
         self.client = self._make_client(gui)

@@ -48,6 +48,7 @@ from cogskills.tasks.scene import (
 from cogskills.validation import ValidationError
 from scenarios._scene_layout import draw_layout
 from scenarios.expert_scene import ASSOCIATION_RADIUS
+from scenarios.pick_scene import scene_scenario
 from scenarios.scene_record import SceneRecorder
 
 __all__ = [
@@ -368,7 +369,7 @@ def scene_episode(
     from ._episodes import _outcome, robot_meta  # the campaign's shared result format
 
     action = str(spec["action"])
-    name = "pick_scene" if action == "pick-up" else "push_scene"
+    name = scene_scenario(action)
     engine = str(spec.get("engine", "pybullet"))  # a setting of the world, never told to the robot
     scene = scenarios.load(
         name,
