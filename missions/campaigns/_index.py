@@ -24,7 +24,7 @@ from cogskills._atomic import looks_like_output, write_text
 from cogskills.reports import page_stylesheet, rate_text
 
 from ._specs import VALVE_LEVELS
-from ._state import _ENGINE_NAMES
+from ._state import _engine_name
 
 __all__ = ["md_text", "write_index"]
 
@@ -80,7 +80,7 @@ def _origin(p: Mapping[str, Any]) -> str:
     )
     seeds = p.get("seeds") or {}
     base = f"seed {seeds['base']}" if "base" in seeds else "seeds not recorded"
-    engine = f", worlds on {_ENGINE_NAMES.get(str(p['engine']), str(p['engine']))}" if p.get("engine") else ""
+    engine = f", worlds on {_engine_name(p['engine'])}" if p.get("engine") else ""
     return f"{code}, {_date(p.get('date'))}, {base}{engine}"
 
 
@@ -200,16 +200,15 @@ def _outcome_text(row: Mapping[str, Any]) -> str:
 def _same_world(row: Mapping[str, Any]) -> str:
     """An Engines row's same world on the engine the skills were learned in: ``"success on PyBullet"``."""
     v = row.get("own_success")
-    where = _ENGINE_NAMES.get(str(row.get("learned_in")), str(row.get("learned_in")))
-    return "-" if v is None else f"{'success' if v else 'failure'} on {where}"
+    return "-" if v is None else f"{'success' if v else 'failure'} on {_engine_name(row.get('learned_in'))}"
 
 
 def _engines_title(engines: Sequence[Mapping[str, Any]] | None) -> str:
     """The Engines section's subtitle: which way the skills went."""
     if not engines:
         return "transfer: skills executed on another physics engine"
-    a, b = (_ENGINE_NAMES.get(str(engines[0].get(k)), str(engines[0].get(k))) for k in ("learned_in", "engine"))
-    return f"transfer: skills learned in {a} executed on {b}"
+    first = engines[0]
+    return f"transfer: skills learned in {_engine_name(first.get('learned_in'))} executed on {_engine_name(first.get('engine'))}"
 
 
 def _scene_lines(view: Mapping[str, Any] | None, engines: Sequence[Mapping[str, Any]] | None) -> list[str]:

@@ -137,7 +137,6 @@ def run_autonomy(
     )
     if workers < 1:
         raise ValidationError(f"Expected workers >= 1, got {workers}")
-    check_job_engine(engine)
-    _cfg(state)  # a bad scale or engine fails before any work
+    _cfg(state)  # a bad scale fails before any work (run_pipeline checks the engine first)
     run_pipeline(state, _LOOP_STAGES, progress=progress)
     return state.loop["summary"]  # type: ignore[no-any-return]

@@ -32,8 +32,8 @@ from ._dispatch import run_episodes
 from ._episodes import episode_stem
 from ._scene_episode import SCENE_ACTIONS, build_scene_memory, scene_specs
 from ._scene_metrics import scene_metrics
-from ._specs import valve_specs
-from ._state import _ENGINE_NAMES, PipelineState, _cfg, _on_engine, _url, other_engine
+from ._specs import pick_specs, valve_specs
+from ._state import PipelineState, _cfg, _engine_name, _on_engine, _url, other_engine
 
 __all__ = ["SCENE_DEMO_SEED0", "SCENE_RUN_SEED0", "SCENE_TRACK_SEED0", "check_scene_scale"]
 
@@ -244,8 +244,6 @@ def _stage_engines(state: PipelineState) -> None:
         valve = valve_specs([state.seed], strategies=("pdmp",), valves=cfg["valves"][:1], turns=1, levels=("none",))
         specs["valve"] = {**valve[0], "engine": other}
     if world["pick"]:  # one episode of the first demonstrated cell
-        from ._specs import pick_specs
-
         pick = pick_specs([state.seed], cells=cfg["cells"][:1], attempts=1, demonstrated=cfg["cells"])[0]
         specs["pick"] = {**pick, "engine": other}
     results: dict[str, Any] = {}
@@ -276,7 +274,7 @@ def _engine_row(
 ) -> dict[str, Any]:
     """One row of the page's Engines table: what ran on ``engine``, its outcome, and the same world's
     outcome on the loop's own engine (``world``: the task's world is registered for ``engine``)."""
-    learned = _ENGINE_NAMES.get(state.engine, state.engine)
+    learned = _engine_name(state.engine)
     what = {
         "valve": f"valve turn (p-DMP, calm water), skills learned in {learned}",
         "pick": f"pick (first demonstrated cell), skills learned in {learned}",
@@ -294,7 +292,7 @@ def _engine_row(
             row["note"] = missing
         elif not world:
             kind = "open scene" if task == "scene" else task
-            row["note"] = f"no {_ENGINE_NAMES.get(engine, engine)} {kind} world is registered"
+            row["note"] = f"no {_engine_name(engine)} {kind} world is registered"
         elif task == "scene":
             row["note"] = "no open scene ran"
         else:

@@ -133,6 +133,11 @@ def check_output_dir(path: Path, flag: str = "--out") -> None:
 _ENGINE_NAMES = {"pybullet": "PyBullet", "mujoco": "MuJoCo"}
 
 
+def _engine_name(engine: object) -> str:
+    """How pages and rows name ``engine`` (``"MuJoCo"``); an engine without a name as it is."""
+    return _ENGINE_NAMES.get(str(engine), str(engine))
+
+
 #: the scenarios the main job's autonomy loop builds its worlds from
 JOB_WORLDS = ("valve_turning", "pick", "pick_scene", "push_scene")
 
