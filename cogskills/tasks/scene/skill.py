@@ -60,7 +60,7 @@ from ._decision import VehicleGeometry, _stance_features, scene_features, stance
 from ._footprints import check_track
 from ._models import SceneModels
 from ._search import SceneSearch, SeenTrack
-from ._stall import StallWatch, same_stance, unblocked_choice
+from ._stall import LEAST_CLEARANCE, StallWatch, same_stance, unblocked_choice
 from ._stance import SYMMETRY, StancePath
 from ._survey import SceneRuntime
 from ._turned import TurnedTarget, turn_observation, unturn_setpoints
@@ -69,8 +69,9 @@ from .config import SceneConfig
 __all__ = ["SceneSkill", "pose_command"]
 
 #: the flight re-chooses its stance when a track seen since the last choice leaves the planned
-#: one this much (m) less clear than the freest candidate's ...
-_REPLAN_GAIN = 0.1
+#: one this much (m) less clear than the freest candidate's (the least clearance a stance flown
+#: to in place of a blocked one must have, :data:`~cogskills.tasks.scene._stall.LEAST_CLEARANCE`) ...
+_REPLAN_GAIN = LEAST_CLEARANCE
 #: ... at most this many times in one flight
 _MAX_REPLANS = 2
 #: a flight gives up at most this many blocked stances
