@@ -133,6 +133,12 @@ CHANNELS: dict[str, int] = {
     "target_extent": 3,
 }
 
+#: a tick's row of a channel not given (NaN), one read-only array per channel
+_NAN_ROWS: dict[str, NDArray[np.float64]] = {k: np.full(w, np.nan) for k, w in CHANNELS.items()}
+for _row in _NAN_ROWS.values():
+    _row.flags.writeable = False
+del _row
+
 #: the phases, in the order of the ``phase`` channel's indices
 PHASE_NAMES: tuple[str, ...] = tuple(p.value for p in Phase)
 #: floor of the model's set-point norm in the learned share (m/s, rad/s)
@@ -198,10 +204,21 @@ def learned_share(
         sent = stack_setpoints(*parts)
         m = np.zeros(8) if model is None else stack_setpoints(*model)
         parts = {"model": m, "hand_written": sent - m}
-    f = part_fractions(parts, eps)[0]
-    if not np.all(np.isfinite(f)):
+    # one tick, every tick of a run: the norms of part_fractions' one row, without its (n, K)
+    # arrays (the executor logs this share each tick); the same sums in the same order
+    norms = dict.fromkeys(PARTS, 0.0)
+    for name, v in parts.items():
+        if name not in norms:
+            part_fractions(parts, eps)  # raises, naming the unknown parts
+        a = np.asarray(v, float).reshape(-1)
+        sq = np.add.reduce(a * a)
+        if not math.isfinite(sq):  # NaN counts as zero
+            sq = np.add.reduce(np.square(np.nan_to_num(a, nan=0.0)))
+        norms[name] = float(np.sqrt(sq))
+    total = sum(norms.values())
+    if not (total >= eps and math.isfinite(total)):
         return 0.0
-    return float(sum(f[PARTS.index(k)] for k in LEARNED_PARTS))
+    return float(sum(norms[k] / total for k in LEARNED_PARTS))
 
 
 def stack_setpoints(vehicle: ArrayLike | None, ee: ArrayLike | None) -> NDArray[np.float64]:
@@ -303,10 +320,15 @@ class RunLog:
         """Record one tick; missing channels are NaN, arrays are padded/truncated to width."""
         for k, w in CHANNELS.items():
             v = values.get(k)
-            row = np.full(w, np.nan)
-            if v is not None:
-                a = np.asarray(v, float).reshape(-1)[:w]
-                row[: a.size] = a
+            if v is None:
+                row = _NAN_ROWS[k]  # read-only, shared: the rows are only ever stacked into copies
+            else:
+                a = np.asarray(v, float).reshape(-1)
+                if a.size == w:
+                    row = a.copy()
+                else:
+                    row = np.full(w, np.nan)
+                    row[: min(a.size, w)] = a[:w]
             self._rows[k].append(row)
 
     def __len__(self) -> int:

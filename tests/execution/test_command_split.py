@@ -154,6 +154,20 @@ def test_the_parts_sum_to_the_asked_command(parts, vehicle):
         assert learned_share(split) == pytest.approx(f[0] + f[1])
 
 
+_scaled_part = arrays(
+    np.float64, 8, elements=st.one_of(st.floats(-1e3, 1e3, allow_nan=False), st.just(0.0), st.just(math.nan))
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.sampled_from(PARTS), _scaled_part, min_size=1))
+def test_a_ticks_learned_share_is_part_fractions_row_exactly(parts):
+    # the per-tick share the executor logs is the sum of part_fractions' learned columns, to the bit
+    f = part_fractions(parts)[0]
+    expected = float(f[0] + f[1]) if np.isfinite(f).all() else 0.0
+    assert learned_share(parts) == expected
+
+
 def _sums_hold(log):
     """Every tick: the skill's parts sum to the asked command, and with safety to the one sent."""
     a = log.arrays()
