@@ -44,7 +44,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_triangular
-from scipy.special import logsumexp
 
 from ..validation import ValidationError
 
@@ -305,15 +304,15 @@ class TrackClassifier:
             if not m.any():
                 continue
             rows = np.all(finite == m, axis=1)
-            xm = x[np.ix_(rows, m)]
-            comp = np.stack(
-                [log_w + _log_gauss(xm, mu, chol, half) for log_w, mu, chol, half in self._marginals(pat, m)],
-                axis=1,
-            )  # (r, c)
+            const, mu, inv_chol = self._marginals(pat, m)
+            # z = L^-1 (x - mu) for every component at once: (c, d_m, r)
+            z = inv_chol @ (x[np.ix_(rows, m)][None, :, :] - mu[:, None, :]).transpose(0, 2, 1)
+            comp = (const[:, None] - 0.5 * np.einsum("cdr,cdr->cr", z, z)).T  # (r, c)
             # every kind's components side by side, a kind with fewer padded by -inf (exp 0: adds
-            # nothing to its sum), so one logsumexp gives every kind's mixture
+            # nothing to its sum), so one log-sum-exp over the last axis gives every kind's mixture
             padded = np.concatenate([comp, np.full((len(comp), 1), -np.inf)], axis=1)[:, members]  # (r, K, c_max)
-            out[rows] = logsumexp(padded, axis=2)
+            top = padded.max(axis=2, keepdims=True)  # finite: every kind has a component
+            out[rows] = (top + np.log(np.exp(padded - top).sum(axis=2, keepdims=True)))[:, :, 0]
         return out
 
     def _kind_members(self) -> NDArray[np.intp]:
@@ -327,18 +326,22 @@ class TrackClassifier:
             self.__dict__["_members"] = members
         return members
 
-    def _marginals(self, pattern: tuple[bool, ...], m: NDArray[np.bool_]) -> list[tuple[float, Any, Any, Any]]:
-        """Per component, its log-weight, mean, Cholesky factor and half log-determinant over
-        the features ``m`` present (the pattern's key): factored once per pattern and kept."""
-        cache: dict[tuple[bool, ...], list[tuple[float, Any, Any, Any]]] = self.__dict__.setdefault(
-            "_marginal_cache", {}
-        )
+    def _marginals(
+        self, pattern: tuple[bool, ...], m: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The components' marginals over the features ``m`` present (the pattern's key), stacked:
+        per component the constant :math:`\\log w - \\tfrac12 \\log\\lvert 2\\pi\\Sigma\\rvert` (c,),
+        the mean (c, d_m) and the inverse of the covariance's Cholesky factor (c, d_m, d_m).
+        Factored once per pattern (O(c d³)) and kept."""
+        cache: dict[tuple[bool, ...], tuple[Any, Any, Any]] = self.__dict__.setdefault("_marginal_cache", {})
         out = cache.get(pattern)
         if out is None:
-            out = []
-            for w, mu, cov in zip(self.weights_, self.means_, self.covariances_):
+            d, consts, invs = int(m.sum()), [], []
+            for w, cov in zip(self.weights_, self.covariances_):
                 chol = np.linalg.cholesky(cov[np.ix_(m, m)])
-                out.append((math.log(w), mu[m], chol, np.log(np.diag(chol)).sum()))
+                consts.append(math.log(w) - np.log(np.diag(chol)).sum() - 0.5 * d * _LOG_2PI)
+                invs.append(solve_triangular(chol, np.eye(d), lower=True))
+            out = (np.array(consts), np.asarray(self.means_)[:, m], np.stack(invs))
             cache[pattern] = out
         return out
 
@@ -425,14 +428,6 @@ class TrackClassifier:
         clf.weights_ = np.array([n / per_kind[k] for n, k in zip(counts, kind_of)], float)
         clf.dim_, clf.sizes_ = d, sizes
         return clf
-
-
-def _log_gauss(x: NDArray[np.float64], mu: NDArray[np.float64], chol: Any, half_logdet: Any) -> NDArray[np.float64]:
-    """:math:`\\log \\mathcal N(x_i; \\mu, \\Sigma)` of the rows of ``x (r, d)``, given the Cholesky
-    factor ``chol (d, d)`` of :math:`\\Sigma` and the sum of its diagonal's logarithms.  O(r d²)."""
-    z = solve_triangular(chol, (x - mu).T, lower=True)
-    out: NDArray[np.float64] = -0.5 * np.sum(z * z, axis=0) - half_logdet - 0.5 * len(mu) * _LOG_2PI
-    return out
 
 
 def _fuse(sums: NDArray[np.float64], m: int, weight: float) -> NDArray[np.float64]:

@@ -95,7 +95,7 @@ def test_the_posterior_is_bayes_rule_over_the_gaussian_mixture_and_marginalises_
 
 
 def _unkept_log_lik(clf: TrackClassifier, v: np.ndarray) -> np.ndarray:
-    """log p(v | kind) with every marginal factored afresh (the classifier's own arithmetic)."""
+    """log p(v | kind) with every marginal factored afresh, by scipy's triangular solve and logsumexp (an oracle)."""
     from scipy.linalg import solve_triangular
 
     m = np.isfinite(v)
@@ -121,14 +121,16 @@ def test_the_kept_marginal_factors_give_the_same_log_likelihoods_to_the_last_bit
     probes[rng.random(60) < 0.3, 1] = np.nan
     for v in np.vstack([probes, probes]):  # the second pass reads the kept factors
         got = clf.kind_log_likelihoods(v)[0]
+        fresh = TrackClassifier(reg=1e-4).fit(x, y)  # nothing kept: this pattern factored afresh
+        np.testing.assert_array_equal(got, fresh.kind_log_likelihoods(v)[0])
         want = _unkept_log_lik(clf, v) if np.isfinite(v).any() else np.zeros(len(TRACK_KINDS))
-        np.testing.assert_array_equal(got, want)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
     # a refit forgets the factors of the former fit
     x2, y2 = _sample(7, scale=0.5)
     clf.fit(x2 + 0.3, y2)
     for v in probes[:10]:
         if np.isfinite(v).any():
-            np.testing.assert_array_equal(clf.kind_log_likelihoods(v)[0], _unkept_log_lik(clf, v))
+            np.testing.assert_allclose(clf.kind_log_likelihoods(v)[0], _unkept_log_lik(clf, v), rtol=1e-12, atol=1e-12)
 
 
 def test_held_out_accuracy_is_that_of_the_bayes_classifier_with_the_true_parameters():
