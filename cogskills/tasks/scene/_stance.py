@@ -294,7 +294,9 @@ class StancePath:
         h = 1e-4
         cell = self._cell
         lo, hi = np.clip(s - h, 0, 1), np.clip(s + h, 0, 1)
-        r, dr = cell.mean(s), (cell.mean(hi) - cell.mean(lo)) / (hi - lo)[:, None]
+        m = len(s)
+        means = cell.mean(np.concatenate([s, hi, lo]))  # one regression for the three
+        r, dr = means[:m], (means[m : 2 * m] - means[2 * m :]) / (hi - lo)[:, None]
         w, dw = _blend(s)
         r0, r1 = cell.ends
         r, dr = r - r0 - w[:, None] * (r1 - r0), dr - dw[:, None] * (r1 - r0)  # zero at both ends
