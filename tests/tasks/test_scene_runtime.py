@@ -62,6 +62,35 @@ def test_the_executor_sees_the_goal_tracks_detections_alone(rng):
     assert kinds == {(2.0, 1.0): "box", (2.0, -1.0): "obstacle"}
 
 
+def test_the_survey_looks_on_while_a_body_seen_late_may_still_be_confirmed(rng):
+    # the first look is at 0.2 s; the rock comes into view at 1.6 s, before the survey's 1.5 s are up
+    wall = np.array([3.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    rt = SceneRuntime("box", _classifier().posterior, SceneConfig(survey_time=1.5, survey_settle=1.0))
+    answers = {}
+    for k in range(1, 12):
+        t = round(0.2 * k, 6)
+        dets = tuple(d for d in _scan(t, rng) if d.extent is BOX)
+        if t >= 1.6:
+            dets += (Detection(t - 0.1, wall + np.r_[rng.normal(0, 0.01, 3), 0, 0, 0], ROCK),)
+        rt.observe(_obs(t, dets))
+        answers[t] = rt.surveyed(t)
+    # 1.7 s looked at 1.8 s: the rock's track is tentative until its third hit, at 2.0 s
+    assert [answers[t] for t in (1.6, 1.8, 2.0, 2.2)] == [False, False, True, True]
+    assert rt.surveyed(2.2) and len(rt.tracker.confirmed) == 2
+    # a track that stays tentative holds the survey for survey_settle at most
+    late = SceneRuntime("box", _classifier().posterior, SceneConfig(survey_time=0.5, survey_settle=0.6))
+    for k in range(1, 6):
+        late.observe(_obs(0.2 * k, tuple(d for d in _scan(0.2 * k, rng) if d.extent is BOX)))
+    late.observe(_obs(1.0, (Detection(0.9, wall, ROCK),)))  # one glimpse: tentative
+    assert any(not tr.confirmed for tr in late.tracker.tracks)
+    # looked 0.8 s, then 1.0 s (< 0.5 + 0.6), then 1.1 s: held, held, then done whatever is left
+    assert [late.surveyed(t) for t in (1.0, 1.2, 1.3)] == [False, False, True]
+    with pytest.raises(ValidationError, match="survey_settle"):
+        SceneConfig(survey_settle=-1.0)
+    with pytest.raises(ValidationError, match="survey_settle"):
+        SceneConfig(survey_time=2.0, survey_settle=2.5, search_after=4.0)
+
+
 def test_an_unseen_goal_leaves_the_executor_without_a_target(rng):
     rt = SceneRuntime("box", _classifier().posterior, SceneConfig(survey_time=0.5))
     for k in range(1, 8):

@@ -153,8 +153,16 @@ class SceneRuntime:
         self.search_velocity = None
 
     def surveyed(self, t: float) -> bool:
-        """True once the robot has looked for ``survey_time``."""
-        return self.first_seen is not None and t - self.first_seen >= self.config.survey_time
+        """True once the robot has looked for ``survey_time`` and no tentative track is left, or
+        for ``survey_time + survey_settle`` whatever is left (:class:`SceneConfig`).  O(tracks)."""
+        if self.first_seen is None:
+            return False
+        looked, cfg = t - self.first_seen, self.config
+        if looked < cfg.survey_time:
+            return False
+        return looked >= cfg.survey_time + cfg.survey_settle or not any(
+            not tr.confirmed for tr in self.tracker.tracks
+        )
 
     def tracks_json(self) -> list[dict[str, Any]]:
         """Every confirmed track: id, position (3,), extent, most probable kind and posterior."""

@@ -29,6 +29,11 @@ class SceneConfig:
         The robot holds station and looks at least this long before it decides, s: ten
         captures of the 5 Hz detector, so that every body in view has its 3-of-5 confirmed
         track and a median extent over several sightings.
+    survey_settle : float, default 1.0
+        While a tentative track is still in the tracker at ``survey_time`` (a body first seen
+        late in the look: it is confirmed or dropped within the tracker's ``confirm_scans``
+        scans), the robot looks on, at most this much longer, s: the decision is made on the
+        bodies it is about to see, a wall beside the goal among them.
     kp : tuple of 4 float, default (0.4, 0.4, 0.4, 0.6)
         Gains of the vehicle's pose controller on the navigation estimate, 1/s (surge, sway,
         heave, yaw): a time constant of 2.5 s, slower than the vehicle's velocity loop.
@@ -127,6 +132,7 @@ class SceneConfig:
     tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(max_unseen=60.0))
     selection: TrackSelection = field(default_factory=TrackSelection)
     survey_time: float = 2.0
+    survey_settle: float = 1.0
     kp: tuple[float, float, float, float] = (0.4, 0.4, 0.4, 0.6)
     vmax: tuple[float, float, float, float] = (0.2, 0.1, 0.12, 0.2)
     flight_speed: float = 0.2
@@ -204,10 +210,14 @@ class SceneConfig:
             "search_clearance",
         ):
             check_positive(name, getattr(self, name))
-        if self.search_after < self.survey_time:
+        if not (isinstance(self.survey_settle, (int, float)) and np.isfinite(self.survey_settle)) or (
+            self.survey_settle < 0
+        ):
+            raise ValidationError(f"survey_settle must be a number of s >= 0, got {self.survey_settle!r}")
+        if self.search_after < self.survey_time + self.survey_settle:
             raise ValidationError(
-                f"search_after ({self.search_after:g} s) must be at least survey_time ({self.survey_time:g} s): "
-                "the vehicle looks before it searches"
+                f"search_after ({self.search_after:g} s) must be at least survey_time + survey_settle "
+                f"({self.survey_time:g} + {self.survey_settle:g} s): the vehicle looks before it searches"
             )
         check_positive("descent_radius", self.descent_radius)
         if not (isinstance(self.transit_margin, (int, float)) and np.isfinite(self.transit_margin)):
