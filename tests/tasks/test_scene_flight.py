@@ -185,3 +185,27 @@ def test_the_pose_command_adds_its_bias_in_the_body_frame():
     pose = np.array([0.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2])
     v = pose_command(pose, pose[[0, 1, 2, 5]], (1.0,) * 4, (1.0,) * 4, bias=np.array([0.1, 0.0, 0.05, 0.0]))
     np.testing.assert_allclose(v, [0.0, -0.1, 0.05, 0.0], atol=1e-12)  # world +x is starboard when facing +y
+
+
+def _tip_lift(skill: SceneSkill, ctx: SimpleNamespace) -> float:
+    """The flight tick's hand-written tip heave (the tuck and the floor over tracks), m/s."""
+    cmd = skill._flight_tick(ctx)
+    return float(cmd.split()["hand_written"][6])
+
+
+def test_in_the_flight_the_tip_keeps_above_a_track_under_its_descent_pose(stance_model):
+    # the tip's descent pose hangs 0.8 m ahead of and 0.6 m below the vehicle: (2.2, 0.5, 0.3)
+    goal = _track(1, GOAL[:3], 0.0, EXTENT)
+    bare, ctx = _skill(stance_model, [goal])
+    tuck = _tip_lift(bare, ctx)
+    assert tuck == pytest.approx(0.3, abs=0.02)  # far from the stance: raised to the slew axis
+    for offset, raised in ((0.1, True), (0.35, False)):  # the wall's line 0.1 m, then 0.35 m, from the tip
+        wall = _track(2, [2.2, 0.5 + offset, 0.65], 0.0, [0.8, 1.0])  # its top at 1.05
+        skill, ctx = _skill(stance_model, [goal, wall])
+        assert skill._tip_floor(np.array([2.2, 0.5])) == (pytest.approx(1.15) if raised else -math.inf)
+        # raised to the wall's top and the margin: 1.15 - (0.3 + 0.3) higher than the tuck's
+        assert _tip_lift(skill, ctx) == pytest.approx(tuck + 0.55 if raised else tuck, abs=0.02)
+    # the goal's own footprint does not hold the tip up (the arm's approach comes down onto it)
+    under = _track(1, [2.2, 0.5, 0.3], 0.0, EXTENT)
+    skill, _ = _skill(stance_model, [under])
+    assert skill._tip_floor(np.array([2.2, 0.5])) == -math.inf

@@ -23,7 +23,8 @@ with a :class:`~cogskills.tasks.scene.SceneRobot` as its robot) is
    vehicle; the tip meanwhile goes to the learned descent pose (its place in the vehicle
    frame at the end of the demonstrated flights).  The vehicle has arrived when it is
    within ``arrived`` / ``aligned`` of the stance for ``settle`` seconds.  In transit the tip
-   rides no lower than the arm's slew axis; a flight that stalls (:class:`~cogskills.tasks.scene._stall.StallWatch`) gives
+   rides no lower than the arm's slew axis, and over another track no lower than its top (a
+   margin above it); a flight that stalls (:class:`~cogskills.tasks.scene._stall.StallWatch`) gives
    its stance up for another candidate of the grasp clear of the tracks, or keeps to it when
    none is;
 4. **the arm**: the pick task's skill (:class:`~cogskills.tasks.pick.PickSkill`) runs
@@ -43,6 +44,7 @@ survey and the search run in the gate as well, and the named grasp is taken.
 # ``_control``, ``_stall``, ``_search`` and ``_stance``.
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -57,7 +59,7 @@ from ...validation import ValidationError
 from ..pick.skill import PickSkill
 from ._control import pose_command, transit_share
 from ._decision import VehicleGeometry, _stance_features, scene_features, stance_clearance
-from ._footprints import check_track
+from ._footprints import check_track, point_segment, segment
 from ._models import SceneModels
 from ._search import SceneSearch, SeenTrack
 from ._stall import LEAST_CLEARANCE, StallWatch, same_stance, unblocked_choice
@@ -76,6 +78,12 @@ _REPLAN_GAIN = LEAST_CLEARANCE
 _MAX_REPLANS = 2
 #: a flight gives up at most this many blocked stances
 _MAX_BLOCKED = 2
+#: in the flight the tip in its descent pose keeps this high (m) above the top of a track whose
+#: footprint passes within ``_TIP_CLEARANCE`` (m: the jaw's half width, a wall's half thickness
+#: and the tracks' error) of it: a tip swung across a wall's line by a heading not yet the
+#: stance's hung the jaw on the wall's top while the vehicle came down
+_TIP_MARGIN = 0.1
+_TIP_CLEARANCE = 0.2
 #: the vehicle's hull and arm mount, as the stance features measure them
 _VEHICLE = VehicleGeometry()
 
@@ -438,9 +446,23 @@ class SceneSkill(SkillBase):
         lift = transit_share(ref, self.stance, sc.descent_radius) * max(float(_VEHICLE.slew_axis[2]) - tip[2], 0.0)
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
+        # ... and over another track's footprint no lower than the track's top and a margin
+        lift += max(self._tip_floor(want[:2]) - (float(want[2]) + lift), 0.0)
         tuck = np.r_[np.zeros(6), sc.arm_gain * lift, 0.0]  # the tuck is a rule, not the learned pose
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0], "hand_written": tuck}
         return Command.from_parts(parts, gripper=False)
+
+    def _tip_floor(self, xy: NDArray[np.float64]) -> float:
+        """The lowest the tip may hang at ``xy (2,)`` in the flight, m (navigation frame): the top
+        of every confirmed track but the goal whose footprint (its longer side,
+        :func:`~cogskills.tasks.scene._footprints.segment`) passes within ``_TIP_CLEARANCE`` of
+        ``xy``, plus ``_TIP_MARGIN``; minus infinity over open seabed.  O(tracks)."""
+        goal = self.runtime.goal()
+        out = -math.inf
+        for pose, ext in self._others(goal) if goal is not None else ():
+            if point_segment((float(xy[0]), float(xy[1])), *segment(pose, ext)) < _TIP_CLEARANCE:
+                out = max(out, float(pose[2]) + float(ext[0]) / 2 + _TIP_MARGIN)
+        return out
 
     def _review_stance(self, ctx: SkillContext) -> bool:
         """Choose the stance anew when the tracks confirmed since the last choice (bodies out of
