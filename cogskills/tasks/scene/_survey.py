@@ -160,9 +160,7 @@ class SceneRuntime:
         looked, cfg = t - self.first_seen, self.config
         if looked < cfg.survey_time:
             return False
-        return looked >= cfg.survey_time + cfg.survey_settle or not any(
-            not tr.confirmed for tr in self.tracker.tracks
-        )
+        return looked >= cfg.survey_time + cfg.survey_settle or not any(not tr.confirmed for tr in self.tracker.tracks)
 
     def tracks_json(self) -> list[dict[str, Any]]:
         """Every confirmed track: id, position (3,), extent, most probable kind and posterior."""
