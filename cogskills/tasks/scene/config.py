@@ -210,10 +210,7 @@ class SceneConfig:
             "search_clearance",
         ):
             check_positive(name, getattr(self, name))
-        if not (isinstance(self.survey_settle, (int, float)) and np.isfinite(self.survey_settle)) or (
-            self.survey_settle < 0
-        ):
-            raise ValidationError(f"survey_settle must be a number of s >= 0, got {self.survey_settle!r}")
+        check_positive("survey_settle", self.survey_settle, strict=False)
         if self.search_after < self.survey_time + self.survey_settle:
             raise ValidationError(
                 f"search_after ({self.search_after:g} s) must be at least survey_time + survey_settle "
