@@ -162,9 +162,7 @@ def part_fractions(parts: Mapping[str, ArrayLike], eps: float = SHARE_EPS) -> ND
         ``||u_k|| / sum_j ||u_j||`` per tick and part, in the order of :data:`PARTS`; rows sum
         to 1 (NaN rows at rest).
     """
-    unknown = sorted(set(parts) - set(PARTS))
-    if unknown:
-        raise ValidationError(f"unknown command parts {unknown}; the parts are {', '.join(PARTS)}")
+    _check_part_names(parts)
     rows = [np.atleast_2d(np.asarray(v, float)) for v in parts.values()]
     n = max((len(r) for r in rows), default=0)
     norms = np.zeros((n, len(PARTS)))
@@ -174,6 +172,13 @@ def part_fractions(parts: Mapping[str, ArrayLike], eps: float = SHARE_EPS) -> ND
     with np.errstate(invalid="ignore", divide="ignore"):
         out: NDArray[np.float64] = np.where(total >= eps, norms / total, np.nan)
     return out
+
+
+def _check_part_names(parts: Mapping[str, Any]) -> None:
+    """Raise, naming them, when ``parts`` has names outside :data:`PARTS`."""
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        raise ValidationError(f"unknown command parts {unknown}; the parts are {', '.join(PARTS)}")
 
 
 def learned_share(
@@ -206,10 +211,9 @@ def learned_share(
         parts = {"model": m, "hand_written": sent - m}
     # one tick, every tick of a run: the norms of part_fractions' one row, without its (n, K)
     # arrays (the executor logs this share each tick); the same sums in the same order
+    _check_part_names(parts)
     norms = dict.fromkeys(PARTS, 0.0)
     for name, v in parts.items():
-        if name not in norms:
-            part_fractions(parts, eps)  # raises, naming the unknown parts
         a = np.asarray(v, float).reshape(-1)
         sq = np.add.reduce(a * a)
         if not math.isfinite(sq):  # NaN counts as zero
