@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
@@ -16,12 +17,15 @@ SCRIPT = shutil.which("cogskills", path=str(Path(sys.executable).parent)) or shu
 needs_script = pytest.mark.skipif(SCRIPT is None, reason="the cogskills console script is not installed")
 
 
-def run_script(*argv: str, cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess[str]:
-    """``cogskills ARGV...`` in ``cwd`` without ``$COGSKILLS_DB``, matplotlib headless, no stdin."""
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    env.pop("COGSKILLS_DB", None)
+def run_command(
+    cmd: Sequence[str | os.PathLike[str]], *, cwd: Path, timeout: float, unset: Sequence[str] = ("COGSKILLS_DB",)
+) -> subprocess.CompletedProcess[str]:
+    """``cmd`` in ``cwd`` in a fresh process: the environment without ``unset``, matplotlib
+    headless, no stdin, its output captured as text."""
+    env = {k: v for k, v in os.environ.items() if k not in unset}
+    env["MPLBACKEND"] = "Agg"
     return subprocess.run(
-        [str(SCRIPT), *argv],
+        [str(c) for c in cmd],
         cwd=cwd,
         env=env,
         capture_output=True,
@@ -29,3 +33,8 @@ def run_script(*argv: str, cwd: Path, timeout: float = 600) -> subprocess.Comple
         timeout=timeout,
         stdin=subprocess.DEVNULL,
     )
+
+
+def run_script(*argv: str, cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+    """``cogskills ARGV...`` in ``cwd`` without ``$COGSKILLS_DB``, matplotlib headless, no stdin."""
+    return run_command([str(SCRIPT), *argv], cwd=cwd, timeout=timeout)

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from tests._script import run_command
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("cogskills", "memory_db", "missions", "scenarios", "trainers")
 #: what the source tree holds that is not the project's to ship
@@ -27,17 +29,7 @@ _SKIP = shutil.ignore_patterns(".git", ".venv", "__pycache__", "*.pyc", "build",
 
 
 def _run(*cmd: str | os.PathLike[str], cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COGSKILLS_DB", "PYTHONHOME")}
-    env["MPLBACKEND"] = "Agg"
-    proc = subprocess.run(
-        [str(c) for c in cmd],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        stdin=subprocess.DEVNULL,
-    )
+    proc = run_command(cmd, cwd=cwd, timeout=timeout, unset=("PYTHONPATH", "COGSKILLS_DB", "PYTHONHOME"))
     assert proc.returncode == 0, (
         f"{' '.join(map(str, cmd))} -> {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
     )
