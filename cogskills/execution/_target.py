@@ -171,6 +171,23 @@ class TargetFilter:
             self.last_seen = self._now
         self._carry = None
 
+    def rest(self) -> None:
+        """The target is known to be at rest from now (a pushed object let go): its velocity
+        is set to zero, without uncertainty, and its position kept where it was last seen.
+
+        A constant-velocity filter otherwise carries a hidden object on at the speed it was
+        last seen to move (the jaw that pushed it hides it).  Detections fused later start
+        the velocity afresh (the white acceleration).  No effect before the first detection
+        or while carried.  O(1)."""
+        if self._x is None or self._carry is not None:
+            return
+        self._x = np.column_stack([self._x[:, 0], np.zeros(3)])
+        P = np.array(self._P)
+        P[:, 0, 1] = P[:, 1, 0] = P[:, 1, 1] = 0.0
+        self._P = P
+        self.pos = np.array(self._x[:, 0])
+        self.velocity = np.zeros(3)
+
     # ------------------------------------------------------------ the model
     def _predicted(self, x: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """State (3, 2) and covariance (3, 2, 2) ``dt`` seconds after the state's stamp."""

@@ -219,3 +219,31 @@ def test_seen_pos_is_the_estimate_at_the_newest_detection_not_predicted_on():
         np.testing.assert_allclose(f.seen_pos, seen)
         np.testing.assert_allclose(f.pos, seen + f.velocity * (t - stamp), atol=1e-12)
     assert np.linalg.norm(f.pos - seen) > 0.05
+
+
+def test_rest_stops_a_hidden_target_where_it_was_last_seen():
+    """A pushed object let go: ``rest`` zeroes the velocity, so the hidden estimate stays at the
+    last sighting instead of moving on at the speed it was pushed; a later detection is fused
+    (within the gate) and the estimate moves toward it; before the first detection and while
+    carried it does nothing."""
+    f = TargetFilter(position_std=0.002, accel_std=0.05)
+    f.rest()  # nothing to stop yet
+    assert f.pos is None
+    v = np.array([0.04, 0.0, 0.0])
+    for k in range(30):
+        t = 0.1 * k
+        f.update(_obs(t, np.r_[v * t, 0.0, 0.0, 0.0], stamp=t, new=True))
+    seen = f.seen_pos.copy()
+    f.rest()
+    np.testing.assert_allclose(f.pos, seen)
+    np.testing.assert_allclose(f.velocity, 0.0)
+    for k in range(30, 50):  # hidden for 2 s: the estimate does not move
+        f.update(_obs(0.1 * k, None))
+        np.testing.assert_allclose(f.pos, seen, atol=1e-12)
+    here = seen + [0.01, 0.0, 0.0]
+    assert f.update(_obs(5.0, np.r_[here, 0.0, 0.0, 0.0], stamp=5.0, new=True))
+    assert seen[0] < f.pos[0] <= here[0] + 1e-9
+    f.carry(_obs(5.1, np.r_[here, 0.0, 0.0, 0.0]))
+    before = f.pos.copy()
+    f.rest()  # carried: the tool moves it, nothing to stop
+    np.testing.assert_allclose(f.pos, before)

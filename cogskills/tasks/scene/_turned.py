@@ -156,6 +156,9 @@ class TurnedTarget(TargetFilter):
     def release(self) -> None:
         self._inner.release()
 
+    def rest(self) -> None:
+        self._inner.rest()
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self._inner, name)
 
