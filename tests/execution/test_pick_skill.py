@@ -325,18 +325,23 @@ class _HiddenOnceDriven(PushRobot):
         return obs
 
 
-def test_a_push_is_not_made_again_on_an_object_not_seen_since(push_url):
-    """Short by the estimate, but the object is out of sight after the push: the estimate is
-    stale (it lags a moving object), so the push is not judged short and the run completes."""
+def test_a_push_short_where_last_seen_is_made_again_though_hidden_since(push_url):
+    """The jaw hides the object once the tip is 0.2 m on: the push ends at its extension limit
+    with the object short where it was last seen, and is made again on that sighting (the filter's
+    prediction, carried on by the pushed object's speed, is not what is judged); the approach
+    that comes round needs no fresh detection, and the second push carries the object on."""
     robot = _HiddenOnceDriven(slip=0.5)
     with SkillMemory(push_url, create=False) as m:
         res = Executor(
             robot, m, action="push", object="box", grasp="front", config=ExecutorConfig(dt=DT, use_network=False)
         ).run()
     assert res.completed and res.reason == "completed"
-    assert not [e for e in res.log.events if e["event"] == "push again"]
-    (end,) = [e for e in res.log.events if e["event"] == "push end"]
-    assert end["moved"] < end["goal"], "short by the estimate, as in the test above"
+    (again,) = [e for e in res.log.events if e["event"] == "push again"]
+    first, second = [e for e in res.log.events if e["event"] == "push end"]
+    assert first["reason"] == "extension limit" and again["moved"] == pytest.approx(first["moved"])
+    assert again["moved"] < 0.5 * again["goal"]
+    assert [e["phase"] for e in res.log.events if e["event"] == "phase"] == ["approach", "reach", "manipulation"] * 2
+    assert robot.pushed() > first["moved"] + 0.15, "the second push moved the object on"
 
 
 class _CloserIsBetter(OffFromAfar, PushRobot):

@@ -50,13 +50,21 @@ tracked target.
   was seen to move), or the push has been extended by :math:`D/2`, or the arm
   stalls (the tip lags the set-point by more than 5 cm).  Then the clock
   resumes (the demonstrated rise).
-* *Again*: a push that ends with the object, seen afresh, short (advanced less
-  than any of its demonstrations moved it, ``push_advance_min``; without it, short
-  of the goal: the object slid off the jaw, or the arm ran out of reach) is made again,
-  at most ``PUSH_AGAIN`` times: after the rise the chain goes back to the
-  approach, and the learned approach, reach and push run on the object where
-  it is now seen.  The advance counts from where the object lay when the first
-  push began.
+* *Seen, not predicted*: the advance is judged on the fused position at the
+  newest detection (``seen_pos``), not on the estimate predicted to the present:
+  the jaw hides a pushed object, and the filter's velocity would carry the
+  prediction on past where the object stopped.  When the push ends the target is
+  put at rest (:meth:`~cogskills.execution.TargetFilter.rest`).
+* *Again*: a push that stops short of its goal (stalled or at its extension limit)
+  with the object, where it was last seen, short (advanced less than any of its
+  demonstrations moved it, ``push_advance_min``; without it, short of the goal: the
+  object slid off the jaw, or the arm ran out of reach) is made again, at most
+  ``PUSH_AGAIN`` times: after the rise the tip lifts straight up to ``PUSH_CLEAR``
+  over the object's sensed top, the chain goes back to the approach, and the learned
+  approach, reach and push run on the object where it was last seen (the reach
+  follows new detections), on the first push's side.  That approach needs no fresh
+  detection: the arm coming round passes between the object and the cameras.  The
+  advance counts from where the object lay when the first push began.
 """
 
 # Over 600 lines: the push's closed loop (_PushState) and the skill's command construction with
@@ -118,6 +126,12 @@ PUSH_CENTRE_MAX = 0.05
 #: a push that ends short of what its demonstrations did is made again from the approach, at
 #: most this often (the default of ``PickConfig.push_again``)
 PUSH_AGAIN = PickConfig.push_again
+#: a push made again first lifts the tip straight up to this height (m) over the object's sensed
+#: top before the learned approach is played: the approach path placed from the push's end, at the
+#: object's side, dragged the object back (push 1026, a development seed: 0.16 m to 0.08 m)
+PUSH_CLEAR = 0.15
+#: ... the lift's speed, m/s
+PUSH_CLEAR_SPEED = 0.05
 #: the GMR path is tracked with its velocity plus this pull onto the path (1/s; ``PickConfig.path_gain``)
 PATH_GAIN = PickConfig.path_gain
 #: the reach's speed limit (m/s): the tool nears the object slower than the safety limit
@@ -152,6 +166,20 @@ def _last_seen(ctx: SkillContext) -> float:
     return float(getattr(ctx.target, "last_seen", -math.inf))
 
 
+def _seen(ctx: SkillContext) -> NDArray[np.float64] | None:
+    """Where the target was last seen (the fused position at its newest detection), else its
+    fused position at the present; None without a sensed target.
+
+    A push judges the object's advance on this, not on the estimate predicted to the present:
+    while the jaw hides a pushed object the filter's velocity carries the prediction on past
+    where the object stopped (push 1026, a development seed: the prediction 0.20 m along
+    the pushed line, the object 0.16 m)."""
+    pos = getattr(ctx.target, "seen_pos", None)
+    if pos is None:
+        pos = ctx.target.pos
+    return None if pos is None else np.asarray(pos, float)
+
+
 class _PushState:
     """Book-keeping of one closed-loop push (manipulation phase of a push)."""
 
@@ -180,6 +208,7 @@ class _PushState:
         self.extension = 0.0  # extra push along the axis, m
         self.lateral = np.zeros(3)  # goal adaptation: the path's shift across the axis, m
         self.finished = False  # the push part is over (the rise follows)
+        self.side = 1.0  # the side it runs on (pick_side): a push made again keeps it
         self.stop_reason = ""
 
     def moved(self, target: NDArray[np.float64]) -> float:
@@ -279,6 +308,8 @@ class PickSkill(SkillBase):
         self._first: _PushState | None = None  # the run's first push (its origin and goal carry over)
         self._pushes = 0  # pushes made in this run
         self.round = Round.FIRST
+        self._again = False  # the approach running is a push's made again
+        self.clear_z: float | None = None  # the height the tip lifts to before that approach, m
 
     # ------------------------------------------------------------ the skill protocol
     @property
@@ -296,8 +327,12 @@ class PickSkill(SkillBase):
 
     def needs_target(self, phase: str) -> bool:
         """New detections are needed in the approach only: the reach places its goal on those
-        that come, and the manipulation runs on the fused estimate (the jaw may hide the object)."""
-        return phase == "approach"
+        that come, and the manipulation runs on the fused estimate (the jaw may hide the object).
+
+        The approach of a push made again needs none either: it starts on an object seen
+        afresh at rest (the condition of pushing again), and the arm coming round from the
+        push passes between it and the cameras."""
+        return phase == "approach" and not self._again
 
     # ------------------------------------------------------------ the grasp point
     @staticmethod
@@ -407,9 +442,20 @@ class PickSkill(SkillBase):
                 extent=[float(v) for v in ext],
                 leaf_extent=[float(v) for v in leaf_ext],
             )
-        yaw = float(obs.vehicle_pose[5])
-        y_rel = float((rot_z(yaw).T @ (np.asarray(target, float) - obs.vehicle_pose[:3]))[1])
-        self.mirror = np.array([1.0, pick_side(ctx.task.grasp, ctx.task.action, y_rel), 1.0])
+        if phase == "approach":
+            self._again = self.round is Round.AGAIN
+            if not self._again:  # a new run: its pushes start afresh
+                self._first, self._pushes = None, 0
+            self.round = Round.FIRST
+        elif phase == "reach":
+            self._again = False
+        if is_push and self._first is not None:
+            side = self._first.side  # a push made again runs on the first one's side
+        else:
+            yaw = float(obs.vehicle_pose[5])
+            y_rel = float((rot_z(yaw).T @ (np.asarray(target, float) - obs.vehicle_pose[:3]))[1])
+            side = pick_side(ctx.task.grasp, ctx.task.action, y_rel)
+        self.mirror = np.array([1.0, side, 1.0])
         if phase != "manipulation" or not is_push:
             self.grasp_target = self._grasp_point(ctx)
             ctx.log.event(
@@ -435,12 +481,21 @@ class PickSkill(SkillBase):
         self.settle = 0.0
         self.clock = 0.0
         self.push = None
-        if phase == "approach":
-            if self.round is Round.FIRST:  # a new run: its pushes start afresh
-                self._first, self._pushes = None, 0
-            self.round = Round.FIRST
+        self.clear_z = self._clear_height(ctx, target) if (phase == "approach" and self._again) else None
         if is_push and phase == "manipulation":
-            self._start_push(ctx, target, metrics)
+            seen = _seen(ctx)
+            self._start_push(ctx, target if seen is None else seen, metrics)
+
+    @staticmethod
+    def _clear_height(ctx: SkillContext, target: NDArray[np.float64]) -> float:
+        """The height the tip lifts to before a push made again comes round, m: ``PUSH_CLEAR``
+        over the object's top (its sensed centre and mean measured height), never below the tip."""
+        tip_z = float(ctx.obs.ee_pose[2])
+        ext = getattr(ctx.target, "extent", None)
+        height = float(np.asarray(ext, float).reshape(-1)[0]) if ext is not None and np.size(ext) else math.nan
+        if not math.isfinite(height):
+            height = 0.0
+        return max(tip_z, float(target[2]) + 0.5 * height + PUSH_CLEAR)
 
     def _start_push(self, ctx: SkillContext, target: NDArray[np.float64], metrics: PickMetrics) -> None:
         """The push's closed loop from here: the demonstrated push's length, end and speed, its goal."""
@@ -456,6 +511,7 @@ class PickSkill(SkillBase):
         origin = None if first is None else first.target0
         least = metrics.push_advance_min
         self.push = _PushState(self.p0, target, nominal, length, s_end, speed, advance, origin, least)
+        self.push.side = float(self.mirror[1])
         if first is None:
             self._first = self.push
         else:
@@ -495,12 +551,14 @@ class PickSkill(SkillBase):
         return (p, v_model, v_adapt, zero) if path.framed else (p, v_model, zero, v_adapt)
 
     def _push_again(self, ctx: SkillContext, ps: _PushState) -> bool:
-        """Make the ended push again?  Once it is short, seen afresh, and pushes are left; logged."""
-        tgt = ctx.target.pos
-        if tgt is None or self._pushes > self.pick.push_again:
-            return False
-        # judged on a fresh sighting only: an object not seen since is not known to be short
-        if ctx.obs.time - _last_seen(ctx) > self.cfg.target_hold_time:
+        """Make the ended push again?  Once it stopped short of its goal (stalled, or at its
+        extension limit), the object is short where it was last seen, and pushes are left; logged.
+
+        The last sighting is enough: the jaw that pushed the object hides it, and the push
+        made again comes round onto where it was seen.  A push that stopped on reaching its
+        goal is over (the estimate then settling a few millimetres short is not a shortfall)."""
+        tgt = _seen(ctx)
+        if tgt is None or self._pushes > self.pick.push_again or ps.stop_reason == "distance":
             return False
         here = np.asarray(tgt, float)
         if not ps.short(here):
@@ -600,27 +658,45 @@ class PickSkill(SkillBase):
         obs = ctx.obs
         tip = np.asarray(obs.ee_pose[:3], float)
         tgt = np.asarray(ctx.target.pos, float)
-        ps.observe(tip, tgt)
+        seen = _seen(ctx)
+        seen = tgt if seen is None else seen  # the advance is judged where the object was seen
+        ps.observe(tip, seen)
         shift = ps.centre(tip, tgt, self.cfg.dt) if not ps.finished else ps.lateral
         hold = self.clock >= ps.s_end * self.duration and not ps.finished
         zero = np.zeros(3)
         if hold:
             p = self._ref_parts(ps.s_end * self.duration)[0]
             offset = ps.axis * ps.extension + shift
-            if ps.should_extend(tip, tgt, p + offset):
+            if ps.should_extend(tip, seen, p + offset):
                 ps.extension += ps.speed * self.cfg.dt
                 return p, zero, zero, zero, offset + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
+            rest = getattr(ctx.target, "rest", None)
+            if callable(rest):  # the jaw lets the object go: it lies where it was last seen
+                rest()
             ctx.log.event(
                 obs.time,
                 "push end",
                 reason=ps.stop_reason,
-                moved=ps.moved(tgt),
+                moved=ps.moved(seen),
                 goal=ps.goal(),
                 extension=ps.extension,
             )
         p, v_model, v_coupling, v_blend = self._ref_parts(self.clock)
         self.clock += self.cfg.dt
         return p, v_model, v_coupling, v_blend, ps.axis * ps.extension + shift, zero
+
+    def _clear(self, ctx: SkillContext, grip: bool, clear_z: float) -> Command:
+        """The lift that starts a push made again (hand-written): the tip straight up to
+        ``clear_z`` (m); there the phase clock restarts and the learned approach is placed from
+        where the tip is."""
+        tip = np.asarray(ctx.obs.ee_pose[:3], float)
+        if tip[2] >= clear_z - self.pick.settled:
+            self.clear_z = None
+            self.p0 = tip.copy()
+            return Command.from_parts({"hand_written": np.zeros(8)}, vehicle=False, gripper=grip, restart_clock=True)
+        up = np.zeros(8)
+        up[6] = PUSH_CLEAR_SPEED
+        return Command.from_parts({"hand_written": up}, vehicle=False, gripper=grip)
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
         """Track the re-targeted tip path; close the jaw, hold the roll, end the phase at the path's end.
@@ -646,6 +722,8 @@ class PickSkill(SkillBase):
             # (and the learned roll's course) starts here, the tip on its first point, at rest
             self.roll0 = float(obs.joint_positions[3]) if obs.joint_positions.size >= 4 else 0.0
             return Command.from_parts({"hand_written": np.zeros(8)}, vehicle=False, gripper=grip, restart_clock=True)
+        if self.clear_z is not None:
+            return self._clear(ctx, grip, self.clear_z)
         kp = self.pick.path_gain
         seen = _last_seen(ctx)
         if self.phase == "reach" and seen > self._seen_at:
