@@ -14,6 +14,7 @@ from cogskills.data import Demonstration
 from cogskills.execution import Executor, ExecutorConfig, canonical_pick_demo
 from cogskills.execution._frames import pick_side
 from cogskills.memory import SkillMemory
+from cogskills.tasks.pick import PickSkill
 from cogskills.tasks.pick.skill import (
     PUSH_AGAIN,
     PUSH_CENTRE_GAIN,
@@ -24,6 +25,7 @@ from cogskills.tasks.pick.skill import (
     _PushState,
 )
 from cogskills.testing import KinematicRobot
+from cogskills.validation import ValidationError
 from tests._doubles import OffFromAfar
 
 DT = 0.05
@@ -496,3 +498,24 @@ def test_carry_grasp_over_validation():
         carry_grasp_over(np.zeros(3), "top", np.array([0.0, 0.1]), np.array([0.1, 0.1]))
     with pytest.raises(ValidationError, match="action"):
         carry_grasp_over(np.zeros(3), "front", np.array([0.1, 0.1]), np.array([0.1, 0.1]), "valve-turn")
+
+
+@pytest.mark.parametrize("fixed", [None, 1.0, -1.0])
+def test_a_side_fixed_by_the_caller_is_the_side_the_push_runs_on(push_url, fixed):
+    """The object lies 1 cm to starboard of the arm's axis: left to itself the skill takes the
+    starboard side (``pick_side``); a caller that fixed the side (an open scene's stance) gets
+    that side in every phase, whatever the object's sensed lateral place."""
+    robot = PushRobot(slip=0.8)
+    robot.target = robot.target + [0.0, -0.01, 0.0]
+    robot.start = robot.target.copy()
+    skill = PickSkill(ExecutorConfig(dt=DT, use_network=False), side=fixed)
+    with SkillMemory(push_url, create=False) as m:
+        res = Executor(robot, m, action="push", object="box", grasp="front", skill=skill, config=skill.cfg).run()
+    assert res.completed
+    assert skill.mirror[1] == (-1.0 if fixed is None else fixed)
+
+
+@pytest.mark.parametrize("bad", [0.0, 0.5, 2])
+def test_a_side_other_than_port_or_starboard_is_refused_by_name(bad):
+    with pytest.raises(ValidationError, match="side"):
+        PickSkill(ExecutorConfig(dt=DT), side=bad)

@@ -286,11 +286,19 @@ class PickSkill(SkillBase):
         The executor's settings (the control tick, the speed limit, the target hold time).
     pick : PickConfig, optional
         The task's settings; by default ``config.tasks["pick"]`` (or the defaults).
+    side : {1.0, -1.0}, optional
+        The side a lateral grasp or a push runs on (:func:`~cogskills.execution.pick_side`'s
+        sign), fixed by the caller (an open scene's stance, chosen for the asked direction);
+        None (the default) takes it from where the object lies in the vehicle frame at each
+        phase's entry, as the fixed-pose world lays it out.  Settable between runs.
     """
 
-    def __init__(self, config: ExecutorConfig, pick: PickConfig | None = None) -> None:
+    def __init__(self, config: ExecutorConfig, pick: PickConfig | None = None, *, side: float | None = None) -> None:
+        if side is not None and side not in (1.0, -1.0):
+            raise ValidationError(f"side must be 1.0, -1.0 or None, got {side!r}")
         self.cfg = config
         self.pick = pick if pick is not None else config.task_settings("pick", PickConfig)
+        self.side = None if side is None else float(side)
         self.ref: NDArray[np.float64] = np.zeros((2, 3))
         self.duration = 1.0  # of the phase's learned path, s
         self.grasp_target = np.zeros(3)  # the grasp point (or the push's start) the path ends at
@@ -451,6 +459,8 @@ class PickSkill(SkillBase):
             self._again = False
         if is_push and self._first is not None:
             side = self._first.side  # a push made again runs on the first one's side
+        elif self.side is not None:  # the caller's: where pick_side mirrors, its side
+            side = pick_side(ctx.task.grasp, ctx.task.action, self.side)
         else:
             yaw = float(obs.vehicle_pose[5])
             y_rel = float((rot_z(yaw).T @ (np.asarray(target, float) - obs.vehicle_pose[:3]))[1])

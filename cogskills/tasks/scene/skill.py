@@ -596,6 +596,9 @@ class SceneSkill(SkillBase):
             raise SafetyAbort("target lost at the stance: no estimate of the goal track")
         self.stage = "arm"
         self.psi = float(self.stance[3]) if self.path is not None else float(ctx.obs.vehicle_pose[5])
+        # the arm works on the stance's side: the object may lie near the vehicle's axis (a
+        # lateral push's does), where its sensed side flips with the station's drift
+        self.pick.side = self.side if self.path is not None else None
         ans = self.answer
         t_ = ctx.task
         own = ans is not None and tuple(ans.key) == (t_.action, t_.object, t_.grasp, "approach")
