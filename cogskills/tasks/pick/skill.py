@@ -287,7 +287,7 @@ class PickSkill(SkillBase):
     pick : PickConfig, optional
         The task's settings; by default ``config.tasks["pick"]`` (or the defaults).
     side : {1.0, -1.0}, optional
-        The side a lateral grasp or a push runs on (:func:`~cogskills.execution.pick_side`'s
+        The side a lateral grasp or a push runs on (``pick_side``'s
         sign), fixed by the caller (an open scene's stance, chosen for the asked direction);
         None (the default) takes it from where the object lies in the vehicle frame at each
         phase's entry, as the fixed-pose world lays it out.  Settable between runs.
