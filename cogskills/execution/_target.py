@@ -181,10 +181,8 @@ class TargetFilter:
         or while carried.  O(1)."""
         if self._x is None or self._carry is not None:
             return
-        self._x = np.column_stack([self._x[:, 0], np.zeros(3)])
-        P = np.array(self._P)
-        P[:, 0, 1] = P[:, 1, 0] = P[:, 1, 1] = 0.0
-        self._P = P
+        self._x[:, 1] = 0.0
+        self._P[:, 0, 1] = self._P[:, 1, 0] = self._P[:, 1, 1] = 0.0
         self.pos = np.array(self._x[:, 0])
         self.velocity = np.zeros(3)
 

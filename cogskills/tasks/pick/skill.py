@@ -166,9 +166,9 @@ def _last_seen(ctx: SkillContext) -> float:
     return float(getattr(ctx.target, "last_seen", -math.inf))
 
 
-def _seen(ctx: SkillContext) -> NDArray[np.float64] | None:
-    """Where the target was last seen (the fused position at its newest detection), else its
-    fused position at the present; None without a sensed target.
+def _seen(ctx: SkillContext) -> NDArray[np.float64]:
+    """Where the target was last seen (the fused position at its newest detection), else (a
+    tracker without it) its fused position at the present; the target must be sensed.
 
     A push judges the object's advance on this, not on the estimate predicted to the present:
     while the jaw hides a pushed object the filter's velocity carries the prediction on past
@@ -177,7 +177,9 @@ def _seen(ctx: SkillContext) -> NDArray[np.float64] | None:
     pos = getattr(ctx.target, "seen_pos", None)
     if pos is None:
         pos = ctx.target.pos
-    return None if pos is None else np.asarray(pos, float)
+    if pos is None:
+        raise ValidationError("the pick skill needs a sensed target")
+    return np.asarray(pos, float)
 
 
 class _PushState:
@@ -337,9 +339,9 @@ class PickSkill(SkillBase):
         """New detections are needed in the approach only: the reach places its goal on those
         that come, and the manipulation runs on the fused estimate (the jaw may hide the object).
 
-        The approach of a push made again needs none either: it starts on an object seen
-        afresh at rest (the condition of pushing again), and the arm coming round from the
-        push passes between it and the cameras."""
+        The approach of a push made again needs none either: it starts on the object at rest
+        where it was last seen, and the arm coming round from the push passes between it and
+        the cameras."""
         return phase == "approach" and not self._again
 
     # ------------------------------------------------------------ the grasp point
@@ -455,8 +457,6 @@ class PickSkill(SkillBase):
             if not self._again:  # a new run: its pushes start afresh
                 self._first, self._pushes = None, 0
             self.round = Round.FIRST
-        elif phase == "reach":
-            self._again = False
         if is_push and self._first is not None:
             side = self._first.side  # a push made again runs on the first one's side
         elif self.side is not None:  # the caller's: where pick_side mirrors, its side
@@ -493,8 +493,7 @@ class PickSkill(SkillBase):
         self.push = None
         self.clear_z = self._clear_height(ctx, target) if (phase == "approach" and self._again) else None
         if is_push and phase == "manipulation":
-            seen = _seen(ctx)
-            self._start_push(ctx, target if seen is None else seen, metrics)
+            self._start_push(ctx, _seen(ctx), metrics)
 
     @staticmethod
     def _clear_height(ctx: SkillContext, target: NDArray[np.float64]) -> float:
@@ -567,10 +566,9 @@ class PickSkill(SkillBase):
         The last sighting is enough: the jaw that pushed the object hides it, and the push
         made again comes round onto where it was seen.  A push that stopped on reaching its
         goal is over (the estimate then settling a few millimetres short is not a shortfall)."""
-        tgt = _seen(ctx)
-        if tgt is None or self._pushes > self.pick.push_again or ps.stop_reason == "distance":
+        if ctx.target.pos is None or self._pushes > self.pick.push_again or ps.stop_reason == "distance":
             return False
-        here = np.asarray(tgt, float)
+        here = _seen(ctx)
         if not ps.short(here):
             return False
         ctx.log.event(
@@ -668,8 +666,7 @@ class PickSkill(SkillBase):
         obs = ctx.obs
         tip = np.asarray(obs.ee_pose[:3], float)
         tgt = np.asarray(ctx.target.pos, float)
-        seen = _seen(ctx)
-        seen = tgt if seen is None else seen  # the advance is judged where the object was seen
+        seen = _seen(ctx)  # the advance is judged where the object was seen
         ps.observe(tip, seen)
         shift = ps.centre(tip, tgt, self.cfg.dt) if not ps.finished else ps.lateral
         hold = self.clock >= ps.s_end * self.duration and not ps.finished
@@ -680,9 +677,8 @@ class PickSkill(SkillBase):
             if ps.should_extend(tip, seen, p + offset):
                 ps.extension += ps.speed * self.cfg.dt
                 return p, zero, zero, zero, offset + ps.axis * ps.speed * self.cfg.dt, ps.axis * ps.speed
-            rest = getattr(ctx.target, "rest", None)
-            if callable(rest):  # the jaw lets the object go: it lies where it was last seen
-                rest()
+            if isinstance(ctx.target, TargetFilter):  # the jaw lets the object go: it lies where last seen
+                ctx.target.rest()
             ctx.log.event(
                 obs.time,
                 "push end",
