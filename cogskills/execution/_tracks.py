@@ -139,6 +139,23 @@ class MultiTargetTracker:
         """The live track of that id, None when it has died (or never was).  O(m)."""
         return next((tr for tr in self.tracks if tr.id == track_id), None)
 
+    def drop(self, track_id: int) -> Track:
+        """Delete the live track ``track_id`` (its object is known to be elsewhere: a caller
+        that found the track continuing it) and return it.  O(m).
+
+        Raises
+        ------
+        ValidationError
+            When no live track has that id.
+        """
+        tr = self.get(track_id)
+        if tr is None:
+            raise ValidationError(f"no live track {track_id!r} to drop; live: {[t.id for t in self.tracks]}")
+        self.tracks.remove(tr)
+        for other in self.tracks:
+            other._apart.pop(tr.id, None)
+        return tr
+
     # ------------------------------------------------------------ the interface
     def update(self, obs: Observation) -> list[Track]:
         """Fold in the new detections of ``obs``; returns the confirmed tracks.

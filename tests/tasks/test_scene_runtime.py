@@ -313,3 +313,83 @@ def test_the_gate_sends_the_skills_set_point_and_a_fault_there_ends_at_zero():
     assert len(moving) >= 10
     assert np.allclose(moving[0], [0.05, 0.0, 0.0, cfg.vehicle_speed_limit[3]])
     assert not np.any(sent[-1]), "the run ended with the search's set-point still sent"
+
+
+def _box_at(t: float, x: float, rng: np.random.Generator) -> Detection:
+    return Detection(t - 0.1, np.array([x, 1.0, -1.0, 0.0, 0.0, 0.3]) + np.r_[rng.normal(0, 0.01, 3), 0, 0, 0], BOX)
+
+
+def _locked_box(rng: np.random.Generator, beside: Detection | None = None) -> tuple[SceneRuntime, int]:
+    rt = SceneRuntime("box", _classifier().posterior, SceneConfig(survey_time=0.5))
+    for k in range(1, 8):
+        t = 0.2 * k
+        rt.observe(_obs(t, (_box_at(t, 2.0, rng),) + (() if beside is None else (replace_stamp(beside, t),))))
+    goal = rt.select()
+    rt.lock(goal)
+    return rt, int(goal.id)
+
+
+def replace_stamp(det: Detection, t: float) -> Detection:
+    return Detection(t - 0.1, det.pose, det.extent)
+
+
+def test_a_goal_moved_while_hidden_hands_its_lock_to_the_track_that_continues_it(rng):
+    rt, old = _locked_box(rng)
+    # hidden 1.6-2.4 s (the arm over it), then seen 0.25 m on: outside the gate of a still object
+    for k in range(8, 13):
+        rt.observe(_obs(0.2 * k, ()))
+    handed = {}
+    for k in range(13, 22):
+        t = round(0.2 * k, 6)
+        shown = rt.observe(_obs(t, (_box_at(t, 2.25, rng),)))
+        handed[t] = rt.locked != old
+    new = rt.locked
+    assert new != old and rt.tracker.get(old) is None  # the stale track is dropped, not left as a body
+    # confirmed on its third hit (3.0 s), the locked track unseen since 1.3 s: handed over at once
+    assert [handed[t] for t in (2.6, 2.8, 3.0, 3.2)] == [False, False, True, True]
+    assert rt.relocks[-1]["reason"] == "moved" and rt.relocks[-1]["from"] == old
+    assert rt.relocks[-1]["distance"] == pytest.approx(0.25, abs=0.04)
+    assert shown.target_pose is not None and shown.target_pose[0] == pytest.approx(2.25, abs=0.05)
+    rt.tracker._check()
+
+
+def test_a_goal_hidden_briefly_keeps_its_lock_until_it_has_been_unseen_long_enough(rng):
+    rt, old = _locked_box(rng)
+    rt.observe(_obs(1.6, ()))  # one scan hidden, then 0.25 m on
+    for k in range(9, 12):
+        t = round(0.2 * k, 6)
+        rt.observe(_obs(t, (_box_at(t, 2.25, rng),)))
+    # the successor is confirmed at 2.2 s, the locked track unseen 0.9 s < successor_after
+    assert rt.locked == old and len(rt.tracker.confirmed) == 2
+    rt.observe(_obs(2.4, (_box_at(2.4, 2.25, rng),)))
+    assert rt.locked != old  # 1.1 s unseen
+    late = SceneRuntime("box", _classifier().posterior, SceneConfig(survey_time=0.5, successor_after=5.0))
+    assert late.config.successor_after == 5.0
+    with pytest.raises(ValidationError, match="successor_after"):
+        SceneConfig(successor_after=0.0)
+    with pytest.raises(ValidationError, match="successor_radius"):
+        SceneConfig(successor_radius=-0.1)
+
+
+def test_no_successor_farther_than_the_radius_nor_one_seen_before_the_goal_was_hidden(rng):
+    # a rock 0.35 m beside the box, seen with it all along: it never continues the box
+    rock = Detection(0.0, np.array([2.0, 1.35, -1.0, 0.0, 0.0, 1.0]), ROCK)
+    rt, old = _locked_box(rng, beside=rock)
+    for k in range(8, 30):
+        t = round(0.2 * k, 6)
+        far = (_box_at(t, 2.6, rng),) if k >= 13 else ()  # a body born 0.6 m on: past the radius
+        rt.observe(_obs(t, (replace_stamp(rock, t),) + far))
+    assert rt.locked == old and rt.relocks == []
+    assert len(rt.tracker.confirmed) == 3
+
+
+def test_the_tracker_drops_a_track_and_every_mention_of_it(rng):
+    rt, old = _locked_box(rng, beside=Detection(0.0, np.array([2.0, -1.0, -1.0, 0.0, 0.0, 1.0]), ROCK))
+    tracker = rt.tracker
+    other = next(tr for tr in tracker.tracks if tr.id != old)
+    assert old in other._apart
+    dropped = tracker.drop(old)
+    assert dropped.id == old and tracker.get(old) is None and old not in other._apart
+    tracker._check()
+    with pytest.raises(ValidationError, match="no live track 999"):
+        tracker.drop(999)

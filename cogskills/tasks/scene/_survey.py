@@ -103,10 +103,20 @@ class SceneRuntime:
 
     def _keep_lock(self, t: float) -> None:
         """Follow the locked object when its track is merged into another or dies and is born
-        again: the confirmed track nearest its last estimate, within ``relock_radius``."""
+        again (the confirmed track nearest its last estimate, within ``relock_radius``), or
+        when it moved while hidden (:meth:`_successor`).  Each hand-over is logged in
+        :attr:`relocks` with its ``reason``.  O(m) per observation."""
         tr = self.tracker.get(self.locked) if self.locked is not None else None
         if tr is not None:
-            self._last = np.asarray(tr.pos, float)
+            nxt = self._successor(tr, t)
+            if nxt is None:
+                self._last = np.asarray(tr.pos, float)
+                return
+            d = float(np.linalg.norm(nxt.pos[:2] - tr.pos[:2]))
+            self.relocks.append({"t": t, "from": int(tr.id), "to": int(nxt.id), "distance": d, "reason": "moved"})
+            self.tracker.drop(tr.id)  # the object is where its successor is
+            self.locked = int(nxt.id)
+            self._last = np.asarray(nxt.pos, float)
             return
         if self._last is None:
             return
@@ -114,9 +124,32 @@ class SceneRuntime:
         near = [(d, c) for d, c in near if d <= self.config.relock_radius]
         if near:
             d, c = min(near, key=lambda dc: dc[0])
-            self.relocks.append({"t": t, "from": self.locked, "to": int(c.id), "distance": d})
+            self.relocks.append({"t": t, "from": self.locked, "to": int(c.id), "distance": d, "reason": "lost"})
             self.locked = int(c.id)
             self._last = np.asarray(c.pos, float)
+
+    def _successor(self, tr: Track, t: float) -> Track | None:
+        """The track continuing the locked ``tr`` after the goal moved while hidden (None: none).
+
+        The tracker's tracks are of objects that lie still (a random walk of a few mm per
+        second).  A goal pushed while the arm hid it reappears up to 0.3 m on, outside its
+        track's gate, and its detections start a track of their own, while the locked one
+        lives on unseen at the old place (``max_unseen``).  A confirmed track born after
+        ``tr``'s newest hit, within ``successor_radius`` of it (horizontally), continues it
+        once ``tr`` has been unseen ``successor_after``; the nearest such.  Its risk: a body
+        first seen that near the goal after the goal was hidden (an obstacle hidden until
+        then) is taken for it; the objects lie 0.9 m apart at least."""
+        cfg = self.config
+        if t - tr.last_seen < cfg.successor_after:
+            return None
+        best: tuple[float, Track] | None = None
+        for c in self.tracker.confirmed:
+            if c.id == tr.id or c.born <= tr.last_seen:
+                continue
+            d = float(np.linalg.norm(c.pos[:2] - tr.pos[:2]))
+            if d <= cfg.successor_radius and (best is None or d < best[0]):
+                best = (d, c)
+        return None if best is None else best[1]
 
     def posterior(self, track: Track) -> dict[str, float]:
         """The kind posterior of ``track`` at the newest observation (cached per observation)."""

@@ -88,6 +88,15 @@ class SceneConfig:
     relock_radius : float, default 0.3
         A locked track merged away or dead is followed to the confirmed track within this
         horizontal distance of its last estimate, m (objects lie 0.9 m apart at least).
+    successor_radius : float, default 0.4
+        A locked track that lives on unseen while a track born after its newest hit is
+        confirmed within this horizontal distance of its estimate hands the lock on, m: the
+        goal moved while hidden (a push under the arm moves it up to 0.3 m), its detections
+        fall outside the gate of a track of objects that lie still, and they start a track of
+        their own.  Less than half the objects' least spacing (0.9 m).
+    successor_after : float, default 1.0
+        The locked track must have been unseen this long before a successor takes the lock,
+        s: five captures of the 5 Hz detector, longer than a confirmation takes.
     search_after : float, default 4.0
         With no goal track taken this long after the first observation, s, the vehicle
         searches (:class:`~cogskills.tasks.scene.SceneSearch`): twice ``survey_time``, enough for
@@ -148,6 +157,8 @@ class SceneConfig:
     stall_floor: float = 0.015
     arm_gain: float = 1.0
     relock_radius: float = 0.3
+    successor_radius: float = 0.4
+    successor_after: float = 1.0
     search_after: float = 4.0
     search_angle: float = 1.4
     search_radius: float = 1.6
@@ -194,7 +205,8 @@ class SceneConfig:
                 f"stall_floor ({self.stall_floor:g} m) must be at most stall_progress ({self.stall_progress:g} m)"
             )
         check_positive("arm_gain", self.arm_gain)
-        check_positive("relock_radius", self.relock_radius)
+        for name in ("relock_radius", "successor_radius", "successor_after"):
+            check_positive(name, getattr(self, name))
         for name in (
             "search_after",
             "search_angle",
