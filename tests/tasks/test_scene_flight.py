@@ -209,3 +209,16 @@ def test_in_the_flight_the_tip_keeps_above_a_track_under_its_descent_pose(stance
     under = _track(1, [2.2, 0.5, 0.3], 0.0, EXTENT)
     skill, _ = _skill(stance_model, [under])
     assert skill._tip_floor(np.array([2.2, 0.5])) == -math.inf
+
+
+def test_in_the_flight_the_tip_keeps_above_a_track_under_where_it_is(stance_model):
+    # the descent pose (2.2, 0.5) is 0.35 m from the wall's line; the tip, lagging it in a turn,
+    # hangs 0.05 m from the line: the floor under the tip holds it up, not only the one under its pose
+    goal = _track(1, GOAL[:3], 0.0, EXTENT)
+    wall = _track(2, [2.2, 0.85, 0.65], 0.0, [0.8, 1.0])  # its top at 1.05
+    skill, ctx = _skill(stance_model, [goal, wall])
+    assert skill._tip_floor(np.array([2.2, 0.5])) == -math.inf
+    tuck = _tip_lift(skill, ctx)  # the tip at the vehicle's start, far from the wall
+    ctx.obs.ee_pose = np.array([2.2, 0.8, 0.3, 0.0, 0.0, 0.0])
+    assert skill._tip_floor(ctx.obs.ee_pose[:2]) == pytest.approx(1.15)
+    assert _tip_lift(skill, ctx) == pytest.approx(tuck + 0.55, abs=0.02)

@@ -446,8 +446,10 @@ class SceneSkill(SkillBase):
         lift = transit_share(ref, self.stance, sc.descent_radius) * max(float(_VEHICLE.slew_axis[2]) - tip[2], 0.0)
         want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
-        # ... and over another track's footprint no lower than the track's top and a margin
-        lift += max(self._tip_floor(want[:2]) - (float(want[2]) + lift), 0.0)
+        # ... and over another track's footprint no lower than the track's top and a margin, both
+        # where the tip is sent and where it is (it lags its descent pose by up to 0.15 m in a turn)
+        floor = max(self._tip_floor(want[:2]), self._tip_floor(np.asarray(obs.ee_pose[:2], float)))
+        lift += max(floor - (float(want[2]) + lift), 0.0)
         tuck = np.r_[np.zeros(6), sc.arm_gain * lift, 0.0]  # the tuck is a rule, not the learned pose
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0], "hand_written": tuck}
         return Command.from_parts(parts, gripper=False)
