@@ -8,7 +8,10 @@ track's posterior fused over the features of its sightings by a
 {kind: p}`` over the objects and ``"obstacle"``, from
 :func:`~cogskills.execution.track_features`) and
 names the goal track: the one :func:`~cogskills.execution.select_track` takes
-for the mission's object, locked once the skill decides.
+for the mission's object, locked once the skill decides.  The lock follows the goal: to the
+track nearest its last estimate when its track is merged away or dies, and to the track that
+continues it when the goal moved while hidden (pushed under the arm, it reappears outside its
+track's gate and starts a track of its own).
 
 :class:`SceneRobot` is the thin robot the executor is handed: the
 :class:`~cogskills.execution.Robot` it wraps, with each observation's target

@@ -80,8 +80,8 @@ _MAX_REPLANS = 2
 _MAX_BLOCKED = 2
 #: in the flight the tip in its descent pose keeps this high (m) above the top of a track whose
 #: footprint passes within ``_TIP_CLEARANCE`` (m: the jaw's half width, a wall's half thickness
-#: and the tracks' error) of it: a tip swung across a wall's line by a heading not yet the
-#: stance's hung the jaw on the wall's top while the vehicle came down
+#: and the tracks' error) of it or of the tip where it is: a tip swung across a wall's line by a
+#: heading not yet the stance's hung the jaw on the wall's top while the vehicle came down
 _TIP_MARGIN = 0.1
 _TIP_CLEARANCE = 0.2
 #: the vehicle's hull and arm mount, as the stance features measure them
