@@ -6,8 +6,9 @@ Every control tick the executor
    robot's clock (finite and increasing, the watchdog),
 2. interprets it (filtered phase, object, grasp and regime from the
    interpretation network, when the memory holds one),
-3. probes the memory when the phase changes or the inferred context changes
-   (with hysteresis, :class:`~cogskills.execution.Hysteresis`; the
+3. probes the memory when the phase changes, the inferred context changes
+   (with hysteresis, :class:`~cogskills.execution.Hysteresis`) or a skill that
+   decides its own context revises its grasp (``Command.regrasp``; the
    memory falls back to a neighbouring leaf when the cell is empty) and hands
    the answer to the task's skill, chosen by action from the skill registry,
 4. lets the skill synthesise set-points (GMR for the pick skills, the
@@ -273,6 +274,22 @@ class Executor:
             return True
         return False
 
+    def _regrasp(self, t: float, phase: str, ctx: SkillContext, grasp: str) -> None:
+        """The skill revised the grasp it decided (``Command.regrasp``): the task takes it and the
+        memory is probed for ``phase`` anew (the skill is handed the answer)."""
+        if self._skill_decides is None or self.given_grasp is not None:
+            raise SafetyAbort(
+                f"grasp revised to {grasp!r} by a skill that does not decide its context, or against a given grasp"
+            )
+        old = self.task
+        self.task = ctx.task = Context(old.action, old.object, grasp, phase)
+        self.reprobes += 1
+        self.log.event(t, "context change", phase=phase, changed=["grasp"], old=list(old), new=list(self.task))
+        kind = self.skill.memory_kind(phase)
+        if kind is not None:
+            ctx.answer = self.probe_phase(phase, kind, trigger="grasp")
+            self.skill.enter(phase, ctx)
+
     def _look(
         self, obs: Observation, ready: Callable[[], tuple[bool, str]], what: str, limit: float | None = None
     ) -> Observation:
@@ -526,6 +543,8 @@ class Executor:
             if obs.time - t_start > limits.max_time:
                 raise SafetyAbort(f"total time limit ({limits.max_time:g} s)")
             cmd = self._command(obs, phase, ctx, tp)
+            if cmd.regrasp is not None and cmd.regrasp != self.task.grasp:
+                self._regrasp(obs.time, phase, ctx, cmd.regrasp)
             if cmd.restart_clock:
                 self.phase_t0 = obs.time
             parts, asked = cmd.split(), stack_setpoints(cmd.vehicle, cmd.ee)  # before the safety layer

@@ -82,6 +82,10 @@ class Command:
     restart_clock : bool
         Restart the phase clock now (the phase's time starts when the skill says, e.g.
         once the jaw has closed).
+    regrasp : str or None
+        The skill that decides its own context revised its grasp (an open scene's flight,
+        on tracks confirmed since the decision): the task takes this grasp from this tick on
+        and the memory is probed for the phase anew (event ``context change``).
     parts : mapping of str to ndarray (8,), or None
         The command split into named additive parts (``model``, ``coupling``,
         ``tracking``, ``hand_written``: :data:`~cogskills.execution.SKILL_PARTS`),
@@ -103,6 +107,7 @@ class Command:
     next_phase: str | None = None
     done: bool = False
     restart_clock: bool = False
+    regrasp: str | None = None
     model: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None] | None = None
     parts: Mapping[str, NDArray[np.float64]] | None = None
 

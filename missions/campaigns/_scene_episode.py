@@ -422,6 +422,7 @@ def scene_episode(
             objects=len(scene.layout.objects),
             goal_object=mission.object,
             decided_grasp=dec.get("grasp"),
+            grasp_revised_from=dec.get("revised_from"),
             grasp_posterior=dec.get("posterior"),
             teacher_grasp=teacher.chosen,
             teacher_admissible=list(teacher.admissible),

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from cogskills.data import Context
 from cogskills.execution import ExecutorConfig
 from cogskills.tasks.scene import SceneConfig, SceneSkill, StanceModel, pose_command
 from cogskills.tasks.scene._turned import TurnedTarget, grasp_frame_yaw
@@ -58,7 +59,7 @@ def _skill(stance_model: StanceModel, tracks: list[SimpleNamespace]) -> tuple[Sc
     start = np.array([3.0, 0.5, 0.9, 0.0, 0.0, math.pi])
     ctx = SimpleNamespace(
         obs=SimpleNamespace(vehicle_pose=start, time=3.0, ee_pose=np.r_[start[:3], 0.0, 0.0, 0.0]),
-        task=SimpleNamespace(action="pick-up", object="box", grasp="lateral"),
+        task=Context("pick-up", "box", "lateral", "approach"),
         log=_Log(),
         target=SimpleNamespace(pos=None),
     )
@@ -222,3 +223,117 @@ def test_in_the_flight_the_tip_keeps_above_a_track_under_where_it_is(stance_mode
     ctx.obs.ee_pose = np.array([2.2, 0.8, 0.3, 0.0, 0.0, 0.0])
     assert skill._tip_floor(ctx.obs.ee_pose[:2]) == pytest.approx(1.15)
     assert _tip_lift(skill, ctx) == pytest.approx(tuck + 0.55, abs=0.02)
+
+
+# --------------------------------------------------------------------------- the grasp revised
+#: a second cell's stance in the goal frame: the vehicle over the goal (a top grasp's)
+TOP_STANCE = np.array([-0.2, 0.0, 1.0, 0.0])
+
+
+def _top_demo(goal: np.ndarray, start: np.ndarray) -> Any:
+    from cogskills.data import Demonstration
+    from cogskills.tasks.scene import from_goal_frame
+
+    end = from_goal_frame(TOP_STANCE, goal, 1.0)
+    s = np.linspace(0.0, 1.0, 120)[:, None]
+    v = np.vstack([start + (end - start) * (3 * s**2 - 2 * s**3), np.repeat(end[None], 30, axis=0)])
+    n = v.shape[0]
+    return Demonstration(
+        np.arange(n) * 0.05,
+        np.zeros((n, 1)),
+        action="pick-up",
+        object="box",
+        grasp="top",
+        phase=np.array(["approach"] * (n - 10) + ["reach"] * 10),
+        features={"vehicle": v, "object_pose": np.repeat(goal[None], n, axis=0)},
+        meta={"side": 1.0, "arrived": True, "admissible": ["top"]},
+    )
+
+
+@pytest.fixture(scope="module")
+def two_grasps() -> StanceModel:
+    from .test_scene_stance import _demos as lateral_demos
+
+    rng = np.random.default_rng(5)
+    tops = []
+    for _ in range(6):
+        goal = np.r_[rng.uniform(-1.5, 1.5, 2), rng.uniform(-0.5, 0.5), rng.uniform(-math.pi, math.pi)]
+        b = rng.uniform(-math.pi, math.pi)
+        tops.append(_top_demo(goal, np.r_[goal[:2] + 2.5 * np.array([math.cos(b), math.sin(b)]), goal[2] + 1.3, b]))
+    return StanceModel().fit(lateral_demos(np.random.default_rng(3)) + tops)
+
+
+class _Freest:
+    """A decider that prefers the grasp whose stance is freest (the network's part is tested
+    apart): what the skill asks and when is what these tests are about."""
+
+    def __init__(self) -> None:
+        self.asked: list[dict[str, Any]] = []
+
+    def posterior(self, action: str, obj: str, feats: Any, outcomes: Any = None) -> dict[str, float]:
+        from cogskills.tasks.scene._decision import stance_clearance
+
+        self.asked.append(dict(feats))
+        best = max(feats, key=lambda g: stance_clearance(feats[g]))
+        return {g: (0.9 if g == best else 0.1 / max(len(feats) - 1, 1)) for g in feats}
+
+
+def _walls_at_lateral_stances(skill: SceneSkill, stance_model: StanceModel) -> list[SimpleNamespace]:
+    """Tall walls across every candidate stance of the lateral cell, none near the top stance."""
+    paths = stance_model.candidates("pick-up", "box", "lateral", GOAL)
+    return [
+        _track(10 + k, [float(p.stance[0]), float(p.stance[1]), 0.65], float(p.stance[3]) + math.pi / 2, [0.8, 1.0])
+        for k, p in enumerate(paths)
+    ]
+
+
+@pytest.mark.parametrize("given", [False, True], ids=["decided", "given"])
+def test_tracks_seen_in_flight_that_block_every_stance_of_the_grasp_revise_the_grasp(two_grasps, given):
+    tracks = [_track(1, GOAL[:3], 0.0, EXTENT)]
+    skill, ctx = _skill(two_grasps, tracks)
+    skill.models.decider = _Freest()
+    skill.decision = {"grasp": "lateral", "posterior": {"lateral": 0.7, "top": 0.3}, "given": given}
+    walls = _walls_at_lateral_stances(skill, two_grasps)
+    assert len(walls) >= 2
+    tracks.extend(walls)
+    revised = skill._review_stance(ctx)
+    events = [name for name, _ in ctx.log.events]
+    if given:  # the operator's grasp stays: the flight keeps to it
+        assert not revised or "grasp revised" not in events
+        assert ctx.task.grasp == "lateral" and skill._regrasp is None and skill.revisions == 0
+        return
+    assert revised and skill.revisions == 1
+    assert ctx.task.grasp == "top" and skill._regrasp == "top"
+    assert skill.decision["grasp"] == "top" and skill.decision["revised_from"] == "lateral"
+    _, ev = [e for e in ctx.log.events if e[0] == "grasp revised"][0]
+    assert ev["old"] == "lateral" and ev["new"] == "top"
+    # the flight goes to the top cell's stance: over the goal
+    assert float(np.linalg.norm(skill.stance[:2] - GOAL[:2])) < 0.4
+    # once only
+    tracks.append(_track(30, [float(skill.stance[0]), float(skill.stance[1]), 0.65], 0.0, [1.2, 1.6]))
+    skill._review_stance(ctx)
+    assert skill.revisions == 1 and ctx.task.grasp == "top"
+
+
+def test_a_track_that_leaves_another_stance_of_the_grasp_clear_does_not_revise_it(two_grasps):
+    tracks = [_track(1, GOAL[:3], 0.0, EXTENT)]
+    skill, ctx = _skill(two_grasps, tracks)
+    skill.models.decider = _Freest()
+    skill.decision = {"grasp": "lateral", "posterior": {"lateral": 0.7, "top": 0.3}, "given": False}
+    first = skill.stance.copy()
+    tracks.append(_track(2, [float(first[0]), float(first[1]), 0.65], float(first[3]), [0.8, 1.6]))
+    assert skill._review_stance(ctx)  # the stance chosen anew within the grasp
+    assert ctx.task.grasp == "lateral" and skill.revisions == 0 and skill._regrasp is None
+    assert not skill.models.decider.asked
+
+
+def test_a_stalled_flight_with_no_clear_stance_of_its_grasp_keeps_its_grasp(two_grasps):
+    tracks = [_track(1, GOAL[:3], 0.0, EXTENT)]
+    skill, ctx = _skill(two_grasps, tracks)
+    skill.models.decider = _Freest()
+    skill.decision = {"grasp": "lateral", "posterior": {"lateral": 0.7, "top": 0.3}, "given": False}
+    tracks.extend(_walls_at_lateral_stances(skill, two_grasps))
+    skill._seen = {int(t.id) for t in tracks}  # confirmed before the plan: no review, a stall
+    assert not skill._review_stance(ctx)
+    assert not skill._unblock(ctx, 0.3)
+    assert ctx.task.grasp == "lateral" and skill.revisions == 0 and not skill.models.decider.asked

@@ -193,6 +193,66 @@ def test_a_skill_that_decides_its_own_context_is_asked_at_the_start_gate():
     assert summary["mode"] == "inferred" and summary["grasp_posterior"] == {"top": 0.8, "front": 0.2}
 
 
+@pytest.mark.parametrize("given", [False, True], ids=["inferred", "given grasp"])
+def test_a_grasp_the_skill_revises_in_the_approach_becomes_the_tasks(given):
+    """A skill that decides its own context may revise the grasp in the approach
+    (``Command.regrasp``): the memory is probed for the approach anew and the later phases ask
+    for the revised cell; against a grasp the operator named the run ends, at zero set-points."""
+    from cogskills import tasks
+    from cogskills.execution import canonical_pick_demo
+    from cogskills.labels import PHASES
+    from cogskills.memory import SkillMemory
+    from cogskills.skills import GMMSkill
+    from cogskills.testing import KinematicRobot, pick_demo
+
+    rng = np.random.default_rng(0)
+    demos = [canonical_pick_demo(pick_demo(rng)) for _ in range(2)]
+    cfg = ExecutorConfig(use_network=False)
+    base = tasks.get("pick-up").build(cfg)
+    sent = []
+
+    class Recording(KinematicRobot):
+        def command_vehicle(self, velocity):
+            sent.append(np.array(velocity, float))
+            super().command_vehicle(velocity)
+
+    class Revising(type(base)):
+        revised = False
+
+        def decide_context(self, ctx):
+            return ("box", "top", {"top": 0.8, "front": 0.2})
+
+        def command(self, phase, ctx, tp):
+            cmd = super().command(phase, ctx, tp)
+            if phase == "approach" and not self.revised and tp > 0.5:
+                self.revised, cmd.regrasp = True, "front"
+            return cmd
+
+    with SkillMemory("sqlite://") as memory:
+        for phase in PHASES:
+            parts = [d.phase_slice(phase) for d in demos]
+            gmm = GMMSkill(2, inputs=("s",), outputs=("distance", "rel_x", "rel_y", "rel_z"), random_state=0)
+            for grasp in ("top", "front"):
+                memory.store(gmm.fit(parts), ("pick-up", "box", grasp, phase))
+        robot = Recording(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0))
+        named = {"object": "box", "grasp": "top"} if given else {}
+        res = Executor(robot, memory, action="pick-up", config=cfg, skill=Revising(cfg), **named).run()
+    changes = [e for e in res.log.events if e["event"] == "context change"]
+    if given:
+        assert not res.completed and "grasp revised" in res.reason, res.reason
+        assert not changes and not np.any(sent[-1])
+        return
+    assert res.completed, res.reason
+    asked = [(a["requested"][2:], a["trigger"]) for a in res.answers]
+    assert asked == [
+        (["top", "approach"], "phase"),
+        (["front", "approach"], "grasp"),
+        (["front", "reach"], "phase"),
+        (["front", "manipulation"], "phase"),
+    ]
+    assert [(c["changed"], c["old"][2], c["new"][2]) for c in changes] == [(["grasp"], "top", "front")]
+
+
 def test_a_track_classifier_names_the_kinds_from_each_tracks_history(rng):
     from cogskills.execution import TrackClassifier
 

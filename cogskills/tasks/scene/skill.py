@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ...data import Context
 from ...execution._common import SafetyAbort
 from ...execution._config import ExecutorConfig
 from ...execution._skill import Command, SkillBase, SkillContext
@@ -78,6 +79,8 @@ _REPLAN_GAIN = LEAST_CLEARANCE
 _MAX_REPLANS = 2
 #: a flight gives up at most this many blocked stances
 _MAX_BLOCKED = 2
+#: the grasp decided at the start gate is revised at most this many times in a flight
+_MAX_REVISIONS = 1
 #: in the flight the tip in its descent pose keeps this high (m) above the top of a track whose
 #: footprint passes within ``_TIP_CLEARANCE`` (m: the jaw's half width, a wall's half thickness
 #: and the tracks' error) of it or of the tip where it is: a tip swung across a wall's line by a
@@ -141,6 +144,8 @@ class SceneSkill(SkillBase):
         self.stance = np.zeros(4)
         self.correction = np.zeros(4)
         self.replans = 0
+        self.revisions = 0
+        self._regrasp: str | None = None  # a revised grasp the next command tells the executor
         self.hold_i = np.zeros(4)  # the station's integral action, world frame (x, y, z, yaw), m/s and rad/s
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
@@ -307,7 +312,10 @@ class SceneSkill(SkillBase):
         if phase == "approach" and self.stage == "survey":
             return self._survey_tick(ctx)
         if phase == "approach" and self.stage == "flight":
-            return self._flight_tick(ctx)
+            cmd = self._flight_tick(ctx)
+            if self._regrasp is not None:
+                cmd.regrasp, self._regrasp = self._regrasp, None
+            return cmd
         cmd = self.pick.command(phase, self._pick_ctx(ctx), tp)
         return self._with_station(cmd, ctx)
 
@@ -489,6 +497,8 @@ class SceneSkill(SkillBase):
             self.path, goal, float(goal[2] - ext[0] / 2), float(ext[0]), others, np.r_[v[:3], v[5]], _VEHICLE
         )
         feats = self._scene_features(ctx, track)
+        if stance_clearance(here) < LEAST_CLEARANCE and self._revise_grasp(ctx, track, feats):
+            return True
         best = feats.get(ctx.task.grasp)
         if best is None:
             return False
@@ -535,6 +545,57 @@ class SceneSkill(SkillBase):
             return False
         self.blocked = given_up
         self.features = {**self.features, task.grasp: f}
+        self._plan(ctx, track)
+        return True
+
+    def _revise_grasp(self, ctx: SkillContext, track: Any, feats: Mapping[str, Mapping[str, float]]) -> bool:
+        """The decided grasp given up for another while the flight is young: a track confirmed
+        since the decision comes within ``LEAST_CLEARANCE`` of the planned stance's hull or arm
+        and no stance of the grasp is that clear (else the stance is chosen anew).  The decision
+        (:meth:`GraspDecider.posterior`, the same outcome record) is taken anew on ``feats``, the
+        tracks confirmed by now; the grasp of highest posterior is flown to when it differs from
+        the decided one and its freest stance is ``LEAST_CLEARANCE`` clear, and the next command
+        tells the executor (``Command.regrasp``).  Not in a given context; ``_MAX_REVISIONS``
+        times at most.  A stalled flight keeps its grasp: on development seeds a grasp revised
+        there (40-70 s into the flight) ran out of the approach's time every time.  True when the
+        flight was planned anew."""
+        dec, task = self.decision, ctx.task
+        if dec is None or dec.get("given") or self.revisions >= _MAX_REVISIONS:
+            return False
+        same = feats.get(task.grasp)
+        if same is not None and stance_clearance(same) >= LEAST_CLEARANCE:
+            return False  # a stance of the grasp is clear: the stance is chosen anew instead
+        obj = self.runtime.goal_object
+        record = self.outcomes.get((task.action, obj)) or None
+        post = {
+            k: float(v)
+            for k, v in self.models.decider.posterior(task.action, obj, dict(feats) or None, outcomes=record).items()
+        }
+        new = max(post, key=lambda g: post[g]) if post else None
+        if new is None or new == task.grasp or new not in feats or stance_clearance(feats[new]) < LEAST_CLEARANCE:
+            return False
+        t = float(ctx.obs.time)
+        self.revisions += 1
+        ctx.log.event(
+            t,
+            "grasp revised",
+            old=task.grasp,
+            new=new,
+            posterior=post,
+            features=dict(feats[new]),
+            tracks=len(self._seen),
+        )
+        self.decision = {
+            **dec,
+            "grasp": new,
+            "posterior": post,
+            "features": dict(feats[new]),
+            "revised_from": task.grasp,
+        }
+        ctx.task = Context(task.action, task.object, new, task.phase)
+        self.features = {k: dict(v) for k, v in feats.items()}
+        self.blocked = []
+        self._regrasp = new
         self._plan(ctx, track)
         return True
 
