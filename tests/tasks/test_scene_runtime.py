@@ -23,6 +23,20 @@ BOX = np.array([0.08, 0.16])
 ROCK = np.array([0.30, 0.45])
 
 
+def _recording_robot() -> tuple[object, list[np.ndarray]]:
+    """A kinematic robot that keeps every vehicle set-point it was sent, and that list."""
+    from cogskills.testing import KinematicRobot
+
+    sent: list[np.ndarray] = []
+
+    class Recording(KinematicRobot):
+        def command_vehicle(self, velocity):
+            sent.append(np.array(velocity, float))
+            super().command_vehicle(velocity)
+
+    return Recording(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0)), sent
+
+
 def _classifier() -> ExtentClassifier:
     return ExtentClassifier(
         {"box": tuple(np.log(BOX)), "vessel": tuple(np.log([0.15, 0.05]))}, {"box": (0.1, 0.1), "vessel": (0.1, 0.1)}
@@ -203,18 +217,12 @@ def test_a_grasp_the_skill_revises_in_the_approach_becomes_the_tasks(given):
     from cogskills.labels import PHASES
     from cogskills.memory import SkillMemory
     from cogskills.skills import GMMSkill
-    from cogskills.testing import KinematicRobot, pick_demo
+    from cogskills.testing import pick_demo
 
     rng = np.random.default_rng(0)
     demos = [canonical_pick_demo(pick_demo(rng)) for _ in range(2)]
     cfg = ExecutorConfig(use_network=False)
     base = tasks.get("pick-up").build(cfg)
-    sent = []
-
-    class Recording(KinematicRobot):
-        def command_vehicle(self, velocity):
-            sent.append(np.array(velocity, float))
-            super().command_vehicle(velocity)
 
     class Revising(type(base)):
         revised = False
@@ -234,7 +242,7 @@ def test_a_grasp_the_skill_revises_in_the_approach_becomes_the_tasks(given):
             gmm = GMMSkill(2, inputs=("s",), outputs=("distance", "rel_x", "rel_y", "rel_z"), random_state=0)
             for grasp in ("top", "front"):
                 memory.store(gmm.fit(parts), ("pick-up", "box", grasp, phase))
-        robot = Recording(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0))
+        robot, sent = _recording_robot()
         named = {"object": "box", "grasp": "top"} if given else {}
         res = Executor(robot, memory, action="pick-up", config=cfg, skill=Revising(cfg), **named).run()
     changes = [e for e in res.log.events if e["event"] == "context change"]
@@ -347,16 +355,9 @@ def test_the_gate_sends_the_skills_set_point_and_a_fault_there_ends_at_zero():
     gives up ("ambiguous context") the last set-point is zero, whatever the skill asked."""
     from cogskills import tasks
     from cogskills.memory import SkillMemory
-    from cogskills.testing import KinematicRobot
 
     cfg = ExecutorConfig(use_network=False, look_time=2.0)
     base = tasks.get("pick-up").build(cfg)
-    sent = []
-
-    class Recording(KinematicRobot):
-        def command_vehicle(self, velocity):
-            sent.append(np.array(velocity, float))
-            super().command_vehicle(velocity)
 
     class Searching(type(base)):
         def decide_context(self, ctx):
@@ -365,7 +366,7 @@ def test_the_gate_sends_the_skills_set_point_and_a_fault_there_ends_at_zero():
         def gate_velocity(self, ctx):
             return np.array([0.05, 0.0, 0.0, 5.0])  # a yaw rate past the executor's limit
 
-    robot = Recording(target=(0.6, 0.0, -0.4), vehicle=(0.0, 0.0, 0.0, 0.0))
+    robot, sent = _recording_robot()
     with SkillMemory("sqlite://") as memory:
         res = Executor(robot, memory, action="pick-up", config=cfg, skill=Searching(cfg)).run()
     assert not res.completed and res.reason.startswith("ambiguous context"), res.reason
