@@ -185,14 +185,21 @@ class SceneSkill(SkillBase):
             return ctx.task.object, ctx.task.grasp, {ctx.task.grasp: 1.0}
         action, obj = ctx.task.action, self.runtime.goal_object
         self.features = self._scene_features(ctx, track)
-        record = self.outcomes.get((action, obj)) or None  # an empty record leaves the decision as it is
-        post = self.models.decider.posterior(action, obj, self.features or None, outcomes=record)
-        post = {k: float(v) for k, v in post.items()}
+        post = self._posterior(action, self.features)
         if not post:
             raise SafetyAbort(f"no grasp known for {action} {obj}")
         grasp = max(post, key=lambda g: post[g])
         self._decided(ctx, grasp, post, given=False)
         return obj, grasp, post
+
+    def _posterior(self, action: str, feats: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
+        """:math:`P(G \\mid A, O, f)` for the goal's kind on the per-grasp features ``feats``
+        (:meth:`GraspDecider.posterior`), weighted by the outcome record read at the episode's
+        start (an empty record leaves it as it is); empty when no grasp is known."""
+        obj = self.runtime.goal_object
+        record = self.outcomes.get((action, obj)) or None
+        post = self.models.decider.posterior(action, obj, dict(feats) or None, outcomes=record)
+        return {k: float(v) for k, v in post.items()}
 
     def gate_velocity(self, ctx: SkillContext) -> NDArray[np.float64] | None:
         """The search's vehicle set-point (4,) while no goal track is locked (None: hold still)."""
@@ -565,12 +572,7 @@ class SceneSkill(SkillBase):
         same = feats.get(task.grasp)
         if same is not None and stance_clearance(same) >= LEAST_CLEARANCE:
             return False  # a stance of the grasp is clear: the stance is chosen anew instead
-        obj = self.runtime.goal_object
-        record = self.outcomes.get((task.action, obj)) or None
-        post = {
-            k: float(v)
-            for k, v in self.models.decider.posterior(task.action, obj, dict(feats) or None, outcomes=record).items()
-        }
+        post = self._posterior(task.action, feats)
         new = max(post, key=lambda g: post[g]) if post else None
         if new is None or new == task.grasp or new not in feats or stance_clearance(feats[new]) < LEAST_CLEARANCE:
             return False
