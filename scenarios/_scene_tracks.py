@@ -307,7 +307,9 @@ def fit_track_classifier(
     record_options : mapping, optional
         Passed to :func:`record_scene_tracks`.
     **params
-        The classifier's other parameters.
+        The classifier's other parameters; ``hidden`` defaults to ``"fit"``: the detector
+        measures a body's visible part, so each component learns its share of partly hidden
+        views (:class:`~cogskills.execution.TrackClassifier`).
 
     Returns
     -------
@@ -321,6 +323,7 @@ def fit_track_classifier(
         raise ValidationError("seeds gave no track near a true body; record more scenes")
     rec = rec.select(keep)
     sizes = [rec.features[n].shape[1] for n in features if n in rec.features]
+    params.setdefault("hidden", "fit")
     return TrackClassifier(features=features, **params).fit(rec.matrix(features), rec.labels, sizes=sizes)
 
 

@@ -30,6 +30,44 @@ further one: consecutive vectors are medians over mostly the same detections,
 far from independent, so each new one adds a fraction of one vector's
 evidence.  :class:`TrackKindBelief` keeps the sums online per track.
 
+A body partly hidden (behind a rock, or past the edge of the view) measures
+smaller than it is: the detector's extent is that of its visible part.  With
+``hidden`` set, each component is a mixture of a clear view and a partly hidden
+one,
+
+.. math::
+
+    p(x \mid c) = (1 - \varepsilon_c)\, \mathcal N(x; \mu_c, \Sigma_c)
+    + \varepsilon_c \prod_d h(x_d; \mu_{c,d}, \sigma_{c,d}, \beta_c),
+
+where a hidden view's log size is the clear one's minus a shrinkage
+:math:`w_d \sim \operatorname{Exp}(\beta_c)` per feature (independent; a
+visible fraction :math:`e^{-w}`, uniform on (0, 1) for :math:`\beta = 1`), so
+that :math:`h` is the density of a Gaussian minus an exponential variable, the
+exponentially modified Gaussian (Grushka, *Anal. Chem.* 44, 1972,
+doi:10.1021/ac60319a011):
+
+.. math::
+
+    \log h(x; \mu, \sigma, \beta) = \log \beta + \beta (x - \mu)
+    + \tfrac12 \beta^2 \sigma^2
+    + \log \Phi\!\left(\frac{\mu - x}{\sigma} - \beta \sigma\right).
+
+A view much smaller than the kind is then explained as a hidden one at a cost
+linear in the log size, not quadratic: the first views of a box half behind a
+wall no longer outweigh, in the history's sum, the clear views that follow.  A
+view *larger* than the kind stays as unlikely as the Gaussian says (hiding only
+shrinks).  ``"fit"`` learns :math:`\varepsilon_c` and :math:`\beta_c` with the
+Gaussian by expectation-maximisation (Dempster, Laird and Rubin, *J. R. Stat.
+Soc. B* 39, 1977, doi:10.1111/j.2517-6161.1977.tb01600.x): the E-step gives each
+view its responsibility of being clear and, if hidden, its expected shrinkage
+(the mean of a normal truncated to :math:`w \ge 0`); the M-step takes
+:math:`\varepsilon_c` as the hidden responsibilities' mean, :math:`\beta_c` as
+their count over their expected shrinkage, and the Gaussian from the views
+weighted by their clear responsibility, the hidden views' own evidence on
+:math:`\mu_c, \Sigma_c` left out (a generalised EM step).  This applies to log
+sizes: give ``hidden`` with the ``"log_extent"`` feature alone.
+
 :func:`track_confusion` scores predicted kinds against true ones.
 """
 
@@ -44,6 +82,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_triangular
+from scipy.special import log_ndtr
+from scipy.stats import norm
 
 from ..validation import ValidationError
 
@@ -61,8 +101,12 @@ TRACK_KINDS = ("box", "stone", "vessel", "obstacle")
 #: labels fitted as components of the kind ``"obstacle"`` by default
 OBSTACLE_LABELS = ("rock", "wall")
 #: ``to_json``'s format tag
-_FORMAT = "cogskills.track_classifier/1"
+_FORMAT = "cogskills.track_classifier/2"
+#: earlier formats :meth:`TrackClassifier.from_json` reads (no hidden views)
+_FORMATS = ("cogskills.track_classifier/1", _FORMAT)
 _LOG_2PI = math.log(2.0 * math.pi)
+#: the shrinkage rate's bounds in EM (a rate of a log size: 1e-3 shrinks by e^1000, 1e4 not at all)
+_RATE_MIN, _RATE_MAX = 1e-3, 1e4
 
 
 def _check_names(field: str, value: object, example: str) -> tuple[str, ...]:
@@ -105,6 +149,18 @@ class TrackClassifier:
     history_weight : float, default 1/15
         The evidence each further vector of a history adds, as a fraction of one vector
         (:math:`\\lambda`; one per ``TrackerConfig.extent_window`` of 15 extents).
+    hidden : float or "fit", default 0.0
+        The probability :math:`\\varepsilon_c` that a view is of a partly hidden body
+        (module docstring): one for every component, or ``"fit"`` to learn each
+        component's by EM; 0 gives plain Gaussians.
+    hidden_rate : float or "fit", default "fit"
+        The rate :math:`\\beta_c` of a hidden view's shrinkage in log size (1: a visible
+        fraction uniform on (0, 1)), or ``"fit"`` to learn each component's by EM.
+    max_iter : int, default 50
+        EM iterations at most (with ``hidden`` > 0 or ``"fit"``: the Gaussians are then
+        fitted to the views weighted by their clear responsibility).
+    tol : float, default 1e-6
+        EM stops once a component's mean log-likelihood per view rises by less.
 
     Attributes
     ----------
@@ -118,6 +174,12 @@ class TrackClassifier:
         Each component's share of its kind's samples.
     counts_ : ndarray, shape (c,)
         Samples per component.
+    hidden_ : ndarray, shape (c,)
+        Each component's probability of a partly hidden view :math:`\\varepsilon_c`.
+    hidden_rate_ : ndarray, shape (c,)
+        Each component's shrinkage rate :math:`\\beta_c` (1 where ``hidden_`` is 0).
+    n_iter_ : ndarray, shape (c,) of int
+        EM iterations each component took (0: plain Gaussian).
     sizes_ : tuple of int
         Size of each named feature (their sum is d).
 
@@ -143,6 +205,10 @@ class TrackClassifier:
         priors: Mapping[str, float] | None = None,
         reg: float = 1e-4,
         history_weight: float = 1.0 / 15.0,
+        hidden: float | str = 0.0,
+        hidden_rate: float | str = "fit",
+        max_iter: int = 50,
+        tol: float = 1e-6,
     ) -> None:
         self.features = _check_names("features", features, "('log_extent',)")
         self.kinds = _check_names("kinds", kinds, str(TRACK_KINDS))
@@ -167,6 +233,25 @@ class TrackClassifier:
         self.history_weight = _check_number(
             "history_weight", history_weight, 0.0, 1.0, "1/15 (a vector's evidence per 15 extents)", open_low=False
         )
+        if isinstance(hidden, str):
+            if hidden != "fit":
+                raise ValidationError(f'hidden must be a probability in [0, 1) or "fit", got {hidden!r}')
+            self.hidden: float | str = "fit"
+        else:
+            h = _check_number("hidden", hidden, 0.0, 1.0, '0.1, or "fit"', open_low=False)
+            if h >= 1.0:
+                raise ValidationError(f'hidden must be a probability in [0, 1) or "fit", got {hidden!r}')
+            self.hidden = h
+        if isinstance(hidden_rate, str):
+            if hidden_rate != "fit":
+                raise ValidationError(f'hidden_rate must be a positive number or "fit", got {hidden_rate!r}')
+            self.hidden_rate: float | str = "fit"
+        else:
+            self.hidden_rate = _check_number("hidden_rate", hidden_rate, 0.0, math.inf, '1.0, or "fit"', open_low=True)
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+            raise ValidationError(f"max_iter must be a positive int, e.g. 50, got {max_iter!r}")
+        self.max_iter = int(max_iter)
+        self.tol = _check_number("tol", tol, 0.0, math.inf, "1e-6", open_low=True)
 
     # ------------------------------------------------------------------ features
     def vector(self, features: Mapping[str, Any] | NDArray[np.float64]) -> NDArray[np.float64]:
@@ -255,16 +340,27 @@ class TrackClassifier:
             raise ValidationError(f"labels have no finite feature vector of the kinds {missing}; record some")
         d = x.shape[1]
         ya = np.array(y)
-        means, covs, counts = [], [], []
+        means, covs, counts, hid, iters = [], [], [], [], []
         for lab in comps:
             xs = x[ya == lab]
             if len(xs) < 2:
                 raise ValidationError(f"labels: {lab!r} has {len(xs)} finite feature vector; give it at least 2")
-            means.append(xs.mean(axis=0))
-            covs.append(np.cov(xs.T, bias=False).reshape(d, d) + self.reg * np.eye(d))
+            mu = xs.mean(axis=0)
+            cov = np.cov(xs.T, bias=False).reshape(d, d) + self.reg * np.eye(d)
+            eps, rate, n_iter = 0.0, 1.0, 0
+            if self.hidden != 0.0:
+                mu, cov, eps, rate, n_iter = _fit_hidden(
+                    xs, mu, cov, self.hidden, self.hidden_rate, self.reg, self.max_iter, self.tol
+                )
+            means.append(mu)
+            covs.append(cov)
             counts.append(len(xs))
+            hid.append((float(eps), float(rate)))
+            iters.append(n_iter)
         self.labels_, self.kind_of_ = tuple(comps), kind_of
         self.means_, self.covariances_ = np.array(means), np.array(covs)
+        self.hidden_, self.hidden_rate_ = np.array([h[0] for h in hid]), np.array([h[1] for h in hid])
+        self.n_iter_ = np.array(iters, dtype=np.int64)
         self.counts_ = np.array(counts, dtype=np.int64)
         per_kind = {k: sum(c for c, kk in zip(counts, kind_of) if kk == k) for k in self.kinds}
         self.weights_ = np.array([c / per_kind[k] for c, k in zip(counts, kind_of)])
@@ -304,10 +400,17 @@ class TrackClassifier:
             if not m.any():
                 continue
             rows = np.all(finite == m, axis=1)
-            const, mu, inv_chol = self._marginals(pat, m)
+            const, mu, inv_chol, sd = self._marginals(pat, m)
+            xm = x[np.ix_(rows, m)]
             # z = L^-1 (x - mu) for every component at once: (c, d_m, r)
-            z = inv_chol @ (x[np.ix_(rows, m)][None, :, :] - mu[:, None, :]).transpose(0, 2, 1)
+            z = inv_chol @ (xm[None, :, :] - mu[:, None, :]).transpose(0, 2, 1)
             comp = (const[:, None] - 0.5 * np.einsum("cdr,cdr->cr", z, z)).T  # (r, c)
+            if np.any(self.hidden_ > 0):  # each component a clear view or a partly hidden one
+                with np.errstate(divide="ignore"):
+                    log_eps, log_clear = np.log(self.hidden_), np.log1p(-self.hidden_)
+                rate = self.hidden_rate_[None, :, None]
+                hid = np.log(self.weights_) + log_eps + _log_hidden(xm[:, None, :], mu[None], sd[None], rate)
+                comp = np.logaddexp(comp + log_clear, hid)
             # every kind's components side by side, a kind with fewer padded by -inf (exp 0: adds
             # nothing to its sum), so one log-sum-exp over the last axis gives every kind's mixture
             padded = np.concatenate([comp, np.full((len(comp), 1), -np.inf)], axis=1)[:, members]  # (r, K, c_max)
@@ -328,12 +431,12 @@ class TrackClassifier:
 
     def _marginals(
         self, pattern: tuple[bool, ...], m: NDArray[np.bool_]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The components' marginals over the features ``m`` present (the pattern's key), stacked:
         per component the constant :math:`\\log w - \\tfrac12 \\log\\lvert 2\\pi\\Sigma\\rvert` (c,),
-        the mean (c, d_m) and the inverse of the covariance's Cholesky factor (c, d_m, d_m).
-        Factored once per pattern (O(c d³)) and kept."""
-        cache: dict[tuple[bool, ...], tuple[Any, Any, Any]] = self.__dict__.setdefault("_marginal_cache", {})
+        the mean (c, d_m), the inverse of the covariance's Cholesky factor (c, d_m, d_m) and the
+        standard deviations (c, d_m).  Factored once per pattern (O(c d³)) and kept."""
+        cache: dict[tuple[bool, ...], tuple[Any, Any, Any, Any]] = self.__dict__.setdefault("_marginal_cache", {})
         out = cache.get(pattern)
         if out is None:
             d, consts, invs = int(m.sum()), [], []
@@ -341,7 +444,8 @@ class TrackClassifier:
                 chol = np.linalg.cholesky(cov[np.ix_(m, m)])
                 consts.append(math.log(w) - np.log(np.diag(chol)).sum() - 0.5 * d * _LOG_2PI)
                 invs.append(solve_triangular(chol, np.eye(d), lower=True))
-            out = (np.array(consts), np.asarray(self.means_)[:, m], np.stack(invs))
+            sd = np.sqrt(np.diagonal(np.asarray(self.covariances_), axis1=1, axis2=2))[:, m]
+            out = (np.array(consts), np.asarray(self.means_)[:, m], np.stack(invs), sd)
             cache[pattern] = out
         return out
 
@@ -382,19 +486,26 @@ class TrackClassifier:
                 "priors": dict(self.priors),
                 "reg": self.reg,
                 "history_weight": self.history_weight,
+                "hidden": self.hidden,
+                "hidden_rate": self.hidden_rate,
+                "max_iter": self.max_iter,
+                "tol": self.tol,
             },
             "labels": list(self.labels_),
             "sizes": list(self.sizes_),
             "means": self.means_.tolist(),
             "covariances": self.covariances_.tolist(),
             "counts": self.counts_.tolist(),
+            "hidden": self.hidden_.tolist(),
+            "hidden_rate": self.hidden_rate_.tolist(),
+            "n_iter": self.n_iter_.tolist(),
         }
 
     @classmethod
     def from_json(cls, record: Mapping[str, Any] | str) -> TrackClassifier:
         """The classifier :meth:`to_json` wrote (a dict, or its JSON text)."""
         rec = json.loads(record) if isinstance(record, str) else record
-        if not isinstance(rec, Mapping) or rec.get("format") != _FORMAT:
+        if not isinstance(rec, Mapping) or rec.get("format") not in _FORMATS:
             raise ValidationError(f"record must be a TrackClassifier.to_json() dict (format {_FORMAT!r})")
         try:
             clf = cls(**rec["params"])
@@ -403,12 +514,19 @@ class TrackClassifier:
             covs = np.asarray(rec["covariances"], float)
             counts = np.asarray(rec["counts"], dtype=np.int64)
             sizes = tuple(int(v) for v in rec["sizes"])
+            hidden = np.asarray(rec.get("hidden", np.zeros(len(labels))), float)  # format 1: none
+            rate = np.asarray(rec.get("hidden_rate", np.ones(len(labels))), float)
+            n_iter = np.asarray(rec.get("n_iter", np.zeros(len(labels))), dtype=np.int64)
         except (KeyError, TypeError) as exc:
             raise ValidationError(f"record lacks or mistypes a field of TrackClassifier.to_json(): {exc}") from None
         c = len(labels)
         d = means.shape[1] if means.ndim == 2 else -1
         if means.shape != (c, d) or covs.shape != (c, d, d) or counts.shape != (c,) or sum(sizes) != d:
             raise ValidationError("record: means (c, d), covariances (c, d, d), counts (c,) and sizes must agree")
+        if hidden.shape != (c,) or n_iter.shape != (c,) or not np.all((hidden >= 0) & (hidden < 1)):
+            raise ValidationError("record: hidden must give each of the c components a probability in [0, 1)")
+        if rate.shape != (c,) or not np.all(np.isfinite(rate) & (rate > 0)):
+            raise ValidationError("record: hidden_rate must give each of the c components a positive rate")
         kind_of = tuple(clf.groups.get(v, v) for v in labels)
         if any(k not in clf.kinds for k in kind_of) or set(kind_of) != set(clf.kinds):
             raise ValidationError(f"record: labels {labels} must give every kind {clf.kinds} a component")
@@ -424,6 +542,7 @@ class TrackClassifier:
             covs,
             counts,
         )
+        clf.hidden_, clf.hidden_rate_, clf.n_iter_ = hidden, rate, n_iter
         per_kind = {k: int(sum(n for n, kk in zip(counts, kind_of) if kk == k)) for k in clf.kinds}
         clf.weights_ = np.array([n / per_kind[k] for n, k in zip(counts, kind_of)], float)
         clf.dim_, clf.sizes_ = d, sizes
@@ -541,3 +660,73 @@ def track_confusion(
     recall = {a: counts[a][a] / row[a] if row[a] else math.nan for a in ks}
     acc = sum(counts[k][k] for k in ks) / len(t) if t else math.nan
     return TrackConfusion(counts, precision, recall, acc)
+
+
+def _log_hidden(
+    x: NDArray[np.float64], mu: NDArray[np.float64], sd: NDArray[np.float64], rate: Any = 1.0
+) -> NDArray[np.float64]:
+    """:math:`\\sum_d \\log h(x_d; \\mu_d, \\sigma_d, \\beta)` over the last axis (module docstring), broadcast."""
+    b = np.asarray(rate, float)
+    out: NDArray[np.float64] = np.sum(
+        np.log(b) + b * (x - mu) + 0.5 * (b * sd) ** 2 + log_ndtr((mu - x) / sd - b * sd), axis=-1
+    )
+    return out
+
+
+def _expected_shrinkage(
+    x: NDArray[np.float64], mu: NDArray[np.float64], sd: NDArray[np.float64], rate: float
+) -> NDArray[np.float64]:
+    """E[w | x, hidden] (n, d): the mean of N(mu - x - rate sd², sd²) truncated to w >= 0."""
+    m = mu - x - rate * sd**2
+    a = m / sd
+    out: NDArray[np.float64] = m + sd * np.exp(norm.logpdf(a) - log_ndtr(a))
+    return out
+
+
+def _fit_hidden(
+    xs: NDArray[np.float64],
+    mu: NDArray[np.float64],
+    cov: NDArray[np.float64],
+    hidden: float | str,
+    hidden_rate: float | str,
+    reg: float,
+    max_iter: int,
+    tol: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float, int]:
+    """One component's clear Gaussian, hidden share and shrinkage rate by EM from its views
+    ``xs (n, d)``, started at the sample ``mu, cov`` (module docstring): ``(mean, covariance,
+    share, rate, iterations)``.  ``hidden``, ``hidden_rate``: "fit", or the value held fixed.
+    O(max_iter n d²)."""
+    eps = 0.1 if hidden == "fit" else float(hidden)
+    rate = 1.0 if hidden_rate == "fit" else float(hidden_rate)
+    d = xs.shape[1]
+    last, n_iter = -math.inf, 0
+    while n_iter < max_iter:
+        n_iter += 1
+        chol = np.linalg.cholesky(cov)
+        sd = np.sqrt(np.diag(cov))
+        z = solve_triangular(chol, (xs - mu).T, lower=True)
+        gauss = -0.5 * np.sum(z * z, axis=0) - np.log(np.diag(chol)).sum() - 0.5 * d * _LOG_2PI
+        a = math.log1p(-eps) + gauss
+        b = math.log(eps) + _log_hidden(xs, mu, sd, rate)
+        total = np.logaddexp(a, b)
+        r = np.exp(a - total)  # each view's responsibility of being clear
+        mean_ll = float(total.mean())
+        if r.sum() < 2.0:
+            raise ValidationError(
+                f"hidden: fewer than 2 views of a component are clear (shares {r.sum():.2f} of {len(xs)}); "
+                "record more views or give hidden a smaller fixed share"
+            )
+        q = 1.0 - r
+        if hidden_rate == "fit" and q.sum() > 0:
+            w = (q[:, None] * _expected_shrinkage(xs, mu, sd, rate)).sum()
+            rate = float(np.clip(q.sum() * d / max(w, 1e-12), _RATE_MIN, _RATE_MAX))
+        mu = (r[:, None] * xs).sum(axis=0) / r.sum()
+        dev = xs - mu
+        cov = (r[:, None] * dev).T @ dev / r.sum() + reg * np.eye(d)
+        if hidden == "fit":
+            eps = float(np.clip(q.mean(), 1e-6, 1.0 - 1e-6))
+        if mean_ll - last < tol:
+            break
+        last = mean_ll
+    return mu, cov, eps, rate, n_iter

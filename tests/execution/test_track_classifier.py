@@ -268,3 +268,124 @@ def test_the_confusion_table_counts_and_its_precision_and_recall():
         track_confusion(["rock"], ["box"])
     with pytest.raises(ValidationError, match="predicted"):
         track_confusion(["box"], [])
+
+
+# ---------------------------------------------------------------- partly hidden views
+
+
+def _hidden_oracle_log_lik(v: np.ndarray, w: float, eps: float, rate: float, mu: np.ndarray, cov: np.ndarray) -> float:
+    """log of w [(1 - eps) N(v; mu, cov) + eps prod_d int_0^inf N(v_d + s; mu_d, sd_d) rate e^(-rate s) ds],
+    by quadrature."""
+    from scipy.integrate import quad
+    from scipy.stats import norm
+
+    m = np.isfinite(v)
+    clear = multivariate_normal(mu[m], cov[np.ix_(m, m)]).pdf(v[m])
+    hid = 1.0
+    for d in np.flatnonzero(m):
+        sd = math.sqrt(cov[d, d])
+        hid *= quad(lambda s, d=d, sd=sd: norm.pdf(v[d] + s, mu[d], sd) * rate * math.exp(-rate * s), 0, np.inf)[0]
+    return math.log(w) + math.log((1 - eps) * clear + eps * hid)
+
+
+def _planted(seed: int, eps: float, n: int = 4000, rate: float = 1.0) -> tuple[np.ndarray, list[str]]:
+    """Views of the TRUTH labels, a share ``eps`` of each partly hidden (its log sizes shrunk by Exp(rate) each)."""
+    rng = np.random.default_rng(seed)
+    xs, ys = [], []
+    for lab, (m, c) in TRUTH.items():
+        v = rng.multivariate_normal(m, c, n)
+        hid = rng.random(n) < eps
+        v[hid] -= rng.exponential(1.0 / rate, (int(hid.sum()), 2))
+        xs.append(v)
+        ys += [lab] * n
+    return np.vstack(xs), ys
+
+
+def test_a_hidden_view_mixture_is_the_clear_gaussian_plus_the_exponentially_modified_one_by_quadrature():
+    x, y = _planted(11, 0.15, n=400, rate=2.0)
+    clf = TrackClassifier(hidden=0.15, hidden_rate=2.0).fit(x, y)
+    assert np.allclose(clf.hidden_, 0.15) and np.allclose(clf.hidden_rate_, 2.0) and np.all(clf.n_iter_ >= 1)
+    probes = np.array([[-2.5, -1.8], [-3.4, -2.5], [-4.5, -3.5], [-1.2, -0.5], [-2.2, np.nan], [np.nan, -2.9]])
+    for v in probes:
+        want = []
+        for kind in TRACK_KINDS:
+            terms = [
+                _hidden_oracle_log_lik(
+                    v, clf.weights_[j], clf.hidden_[j], clf.hidden_rate_[j], clf.means_[j], clf.covariances_[j]
+                )
+                for j, k in enumerate(clf.kind_of_)
+                if k == kind
+            ]
+            want.append(float(logsumexp(terms)))
+        np.testing.assert_allclose(clf.kind_log_likelihoods(v)[0], want, rtol=1e-7, atol=1e-7)
+
+
+@pytest.mark.parametrize("rate", [1.0, 3.0])
+def test_em_recovers_a_planted_share_and_rate_of_hidden_views_and_the_clear_sizes(rate):
+    x, y = _planted(12, 0.2, rate=rate)
+    clf = TrackClassifier(hidden="fit").fit(x, y)
+    plain = TrackClassifier().fit(x, y)
+    for j, lab in enumerate(clf.labels_):
+        mean, cov = (np.array(a) for a in TRUTH[lab])
+        assert abs(clf.hidden_[j] - 0.2) < 0.04, (lab, clf.hidden_[j])
+        assert abs(clf.hidden_rate_[j] / rate - 1) < 0.25, (lab, clf.hidden_rate_[j])
+        assert np.all(np.abs(clf.means_[j] - mean) < 0.04), (lab, clf.means_[j])
+        # the plain Gaussian's mean is dragged down by the hidden views; EM's is not
+        assert np.all(plain.means_[j] < clf.means_[j])
+        np.testing.assert_allclose(np.diag(clf.covariances_[j]), np.diag(cov), rtol=0.35)
+        assert 1 <= clf.n_iter_[j] < clf.max_iter
+
+
+def test_a_box_first_seen_half_hidden_is_a_box_once_it_is_seen_whole():
+    # 20 views of a box half hidden (its log sizes minus log 3: those of a stone), then 10 clear ones
+    x, y = _planted(13, 0.1, n=600)
+    box = np.array(TRUTH["box"][0])
+    rng = np.random.default_rng(14)
+    hist = np.vstack([box + math.log(1 / 3) + rng.normal(0, 0.05, (20, 2)), box + rng.normal(0, 0.05, (10, 2))])
+    mixture = TrackClassifier(hidden="fit").fit(x, y)
+    plain = TrackClassifier().fit(x, y)
+    assert mixture.predict(hist) == "box" and mixture.posterior(hist)["box"] > 0.99
+    assert plain.predict(hist) == "stone"  # the Gaussians take the hidden views as a stone's
+    # a view larger than a stone stays as unlikely as the Gaussian says: hiding only shrinks
+    big = box + 0.6
+    assert mixture.kind_log_likelihoods(big)[0][1] < mixture.kind_log_likelihoods(box)[0][1] - 20
+
+
+def test_hidden_views_round_trip_through_json_and_the_first_format_still_loads():
+    x, y = _planted(15, 0.1, n=300)
+    clf = TrackClassifier(hidden="fit", max_iter=40, tol=1e-7).fit(x, y)
+    rec = json.loads(json.dumps(clf.to_json()))
+    back = TrackClassifier.from_json(rec)
+    probe = np.array([[-2.3, -1.7], [-3.9, -2.9], [-3.5, np.nan]])
+    np.testing.assert_array_equal(back.kind_log_likelihoods(probe), clf.kind_log_likelihoods(probe))
+    assert back.hidden == "fit" and back.max_iter == 40 and back.tol == 1e-7
+    np.testing.assert_array_equal(back.hidden_, clf.hidden_)
+    np.testing.assert_array_equal(back.hidden_rate_, clf.hidden_rate_)
+    old = {k: v for k, v in rec.items() if k not in ("hidden", "hidden_rate", "n_iter")}
+    old["format"] = "cogskills.track_classifier/1"
+    old["params"] = {k: v for k, v in rec["params"].items() if k not in ("hidden", "hidden_rate", "max_iter", "tol")}
+    first = TrackClassifier.from_json(old)  # written before hidden views: plain Gaussians
+    assert np.all(first.hidden_ == 0)
+    gauss = TrackClassifier.from_json({**old, "hidden": [0.0] * len(clf.labels_)})
+    np.testing.assert_array_equal(first.kind_log_likelihoods(probe), gauss.kind_log_likelihoods(probe))
+    with pytest.raises(ValidationError, match="hidden"):
+        TrackClassifier.from_json({**rec, "hidden": [1.5] * len(clf.labels_)})
+    with pytest.raises(ValidationError, match="hidden_rate"):
+        TrackClassifier.from_json({**rec, "hidden_rate": [0.0] * len(clf.labels_)})
+
+
+def test_hidden_validation_names_the_field():
+    with pytest.raises(ValidationError, match="hidden"):
+        TrackClassifier(hidden="learn")
+    with pytest.raises(ValidationError, match="hidden"):
+        TrackClassifier(hidden=1.0)
+    with pytest.raises(ValidationError, match="hidden"):
+        TrackClassifier(hidden=-0.1)
+    with pytest.raises(ValidationError, match="hidden_rate"):
+        TrackClassifier(hidden_rate=0.0)
+    with pytest.raises(ValidationError, match="hidden_rate"):
+        TrackClassifier(hidden_rate="learn")
+    with pytest.raises(ValidationError, match="max_iter"):
+        TrackClassifier(max_iter=0)
+    with pytest.raises(ValidationError, match="tol"):
+        TrackClassifier(tol=0.0)
