@@ -288,6 +288,96 @@ def test_a_goal_found_while_searching_is_taken_after_a_clear_look_only():
     assert not s.confirm(12.5, aside, goal, tracks)
 
 
+def test_a_goal_track_out_of_sight_is_looked_at_from_the_standoff_once():
+    cfg = SceneConfig()
+    s = SceneSearch(cfg)
+    here = np.array([0.5, 0.0, -0.4, 1.0])
+    goal = _Track(2, (1.5, 0.0, -1.6), (0.18, 0.07))  # 1 m ahead, 1.2 m below: under the view
+    rock = _Track(3, (0.0, 0.9, -1.5), (0.2, 0.3))
+    s.start(0.0, here, [goal])
+    nxt = s.plan[0]
+    assert s.look_at(5.0, here, goal, [goal])
+    wp = s.plan[s.k]
+    assert wp.label == "look at goal" and s.plan[s.k + 1] is nxt  # ahead of the plan's next
+    p = np.asarray(wp.pose)
+    assert np.linalg.norm(p[:2] - goal.pos[:2]) == pytest.approx(cfg.search_standoff)
+    assert p[:2] == pytest.approx([1.5 - cfg.search_standoff, 0.0])  # on its line to the vehicle
+    assert p[3] == pytest.approx(0.0) and p[2] == pytest.approx(-0.4)  # facing it, the first look's height
+    assert not s.look_at(6.0, here, goal, [goal])  # once per track
+    assert s.target(6.0, here, [goal]) == pytest.approx(p)
+    # a track where the hull would stand turns the spot about the goal, clear of it
+    s2 = SceneSearch(cfg)
+    s2.start(0.0, here, [goal, rock])
+    assert s2.look_at(5.0, here, goal, [goal, rock])
+    q = np.asarray(s2.plan[s2.k].pose)
+    assert np.linalg.norm(q[:2] - goal.pos[:2]) == pytest.approx(cfg.search_standoff)
+    assert np.linalg.norm(q[:2] - rock.pos[:2]) >= cfg.search_clearance
+    assert abs(wrap_angle(math.atan2(goal.pos[1] - q[1], goal.pos[0] - q[0]) - q[3])) < 1e-9
+
+
+class _Schedule:
+    """A robot still at the origin whose camera reports the box at 2 m ahead at the times ``seen``
+    says (a detection every 0.2 s captured then), and nothing else."""
+
+    def __init__(self, seen):
+        self.t, self.seen, self.sent = 0.0, seen, []
+
+    def _obs(self):
+        k = round(self.t / 0.1)
+        dets = (
+            (Detection(self.t, np.array([2.0, 0.0, -1.0, 0.0, 0.0, 0.0]), BOX),)
+            if k % 2 == 0 and self.seen(self.t)
+            else ()
+        )
+        z = np.zeros(6)
+        return Observation(self.t, z, z, np.zeros(4), np.zeros(4), z, z, detections=dets)
+
+    def sense(self):
+        return self._obs()
+
+    def reset(self, seed=None):
+        return self._obs()
+
+    def advance(self, dt):
+        self.t += dt
+        return self._obs()
+
+    def command_vehicle(self, v):
+        self.sent.append(np.asarray(v, float))
+
+    def command_end_effector(self, v):
+        pass
+
+
+def test_a_goal_track_is_taken_only_while_in_sight_and_looked_at_when_out_of_it():
+    # the box is seen for 1 s, then out of the cameras' sight until 9 s, its track kept: the
+    # survey's lock waits and the search plans a look at it; seen again, it is taken
+    robot = _Schedule(lambda t: t < 1.0 or t >= 9.0)
+    cfg = SceneConfig()
+    rt = SceneRuntime("box", _classifier().posterior, cfg)
+    view = SceneRobot(robot, rt)
+    ecfg = ExecutorConfig(dt=0.1, use_network=False)
+    skill = SceneSkill(ecfg, rt, models=None)
+    obs = view.sense()
+    log = RunLog()
+    ctx = SkillContext(obs, Context("pick-up", "box", "", "approach"), TargetFilter(), log, lambda: False)
+    taken = None
+    while obs.time < 15.0 and taken is None:
+        ctx.obs = obs
+        taken = skill._survey(ctx)
+        if taken is None:
+            skill._search_tick(ctx)
+            if 2.0 < obs.time < 9.0:
+                assert rt.select() is not None  # the old rule would have taken it here, unseen
+        view.command_vehicle(np.zeros(4))
+        obs = view.advance(ecfg.dt)
+    assert taken is not None and 9.0 + cfg.search_dwell - 0.05 <= ctx.obs.time < 11.0
+    looks = [e for e in log.events if e["event"] == "scene look at goal"]
+    assert len(looks) == 1 and looks[0]["waypoint"]["label"] == "look at goal"
+    assert looks[0]["waypoint"]["pose"][:2] == pytest.approx([0.0, 0.0], abs=1e-9)  # 2 m back from it: here
+    assert cfg.search_after <= looks[0]["t"] < 9.0
+
+
 def test_the_search_starts_with_the_orbit_when_a_track_is_ahead():
     s = SceneSearch(SceneConfig())
     s.start(0.0, np.zeros(4), [np.array([2.0, 0.3, 0.0])])

@@ -30,7 +30,9 @@ ahead, sweep first, then around (or orbit about) the tracks the sweep found.
 When more tracks are confirmed on the way, the stage's sides not yet looked from
 are planned anew.  A goal track found while searching is taken once it has been
 in clear view for ``search_dwell`` (:meth:`SceneSearch.confirm`,
-:func:`view_clear`).  A way-point is reached within ``search_reached`` (m and rad), held
+:func:`view_clear`) and is in the cameras' sight (detected within ``search_sight``);
+a goal track out of their sight is looked at first (:meth:`SceneSearch.look_at`:
+a way-point ``search_standoff`` from it, facing it, once per track).  A way-point is reached within ``search_reached`` (m and rad), held
 ``search_dwell`` s, or given up after ``search_leg_time`` s; the search ends
 when its way-points are spent or after ``search_time`` s (the skill then gives
 up: "goal not found").
@@ -384,6 +386,8 @@ class SceneSearch:
         self._n_seen = 0  # how many tracks its vantages were placed among
         self._done: set[str] = set()  # the labels of the stage's way-points looked from
         self._clear: dict[int, float] = {}  # per candidate track id: since when it is in clear view
+        self._looked: set[int] = set()  # the goal tracks looked at (once each)
+        self._look: Waypoint | None = None  # the look at a goal track while it is pending
 
     @property
     def started(self) -> bool:
@@ -481,9 +485,44 @@ class SceneSearch:
             self.visited.append({**self.plan[self.k].as_json(), "t": float(t), "reached": done})
             if look:
                 self._done.add(self.plan[self.k].label)
+            if self.plan[self.k] is self._look:
+                self._look = None
             self.k += 1
             self._leg_t0, self._held = float(t), 0.0
         return None
+
+    def look_at(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> bool:
+        """Look at the goal track ``candidate`` (a tracker's track, with ``id``), out of the cameras'
+        sight at ``t``: a way-point ahead of the plan's next, ``search_standoff`` from it on its line
+        to the vehicle at ``pose4`` (4,) (turned about it by up to ``+-_TURN_STEP * (_TURN_STEPS -
+        1)`` while the hull would come within ``search_clearance`` of another of the confirmed
+        ``tracks`` or the line of sight within :data:`_SIGHT_CLEAR` of one large enough to hide
+        it), at the first look's height, facing it.  Once per track; True when the way-point was
+        added.  O(tracks)."""
+        key = int(candidate.id)
+        if self.t0 is None or key in self._looked:
+            return False
+        self._looked.add(key)
+        goal = SeenTrack.of(candidate)
+        others = _other_tracks([SeenTrack.of(tr) for tr in tracks], goal)
+        hiders = [tr for tr in others if tr.hides]
+        rel = np.asarray(pose4[:2], float) - goal.xy
+        base = math.atan2(rel[1], rel[0]) if float(np.linalg.norm(rel)) > 1e-6 else float(pose4[3]) + math.pi
+        angles = [base] + [base + s * _TURN_STEP * k for k in range(1, _TURN_STEPS) for s in (1.0, -1.0)]
+        spots = [goal.xy + self.cfg.search_standoff * np.array([math.cos(a), math.sin(a)]) for a in angles]
+        clear = [
+            v
+            for v in spots
+            if _way_clearance(v, v, others) >= self.cfg.search_clearance
+            and _way_clearance(v, goal.xy, hiders) >= _SIGHT_CLEAR
+        ]
+        v = clear[0] if clear else spots[0]
+        z = float((self.origin if self.origin is not None else pose4)[2])
+        yaw = math.atan2(float(goal.xy[1] - v[1]), float(goal.xy[0] - v[0]))
+        self._look = Waypoint((float(v[0]), float(v[1]), z, float(yaw)), "look at goal")
+        self.plan.insert(self.k, self._look)
+        self._leg_t0, self._held = float(t), 0.0
+        return True
 
     def confirm(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> bool:
         """Whether the goal track ``candidate`` (a tracker's track, with ``id``) taken while
@@ -511,6 +550,8 @@ class SceneSearch:
         self.plan = around_waypoints(
             self.origin, occ, _other_tracks(seen, occ), self.cfg, at=pose4, skip=sorted(self._done)
         )
+        if self._look is not None:  # a pending look at a goal track goes first still
+            self.plan.insert(0, self._look)
         self.k = 0
         self._occ = occ
 

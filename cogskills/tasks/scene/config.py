@@ -116,6 +116,13 @@ class SceneConfig:
         A search way-point is reached within ``search_reached`` (m and rad) and held this
         long, s (five captures of the 5 Hz detector: a new body's track is confirmed, 3 of 5;
         the detections keep coming while the vehicle moves there).
+    search_sight : float, default 0.8
+        A goal track is taken only while in the cameras' sight: its newest detection captured at
+        most this long ago, s (the detector's 0.2 s latency and three periods of its 5 Hz
+        captures: two missed in a row).  A track found while the vehicle
+        flies on leaves the view (a body nearer than 1.2-1.6 m ahead passes under it) with its
+        place still known; the search then looks at it (:meth:`SceneSearch.look_at`) before it
+        is taken.
     search_leg_time : float, default 30.0
         A way-point not reached in this long, s, is given up for the next.
     search_time : float, default 75.0
@@ -165,6 +172,7 @@ class SceneConfig:
     search_sweep: float = 0.8
     search_reached: float = 0.15
     search_dwell: float = 1.0
+    search_sight: float = 0.8
     search_leg_time: float = 30.0
     search_time: float = 75.0
     search_behind: float = 0.4
@@ -214,6 +222,7 @@ class SceneConfig:
             "search_sweep",
             "search_reached",
             "search_dwell",
+            "search_sight",
             "search_leg_time",
             "search_time",
             "search_behind",

@@ -245,9 +245,16 @@ class SceneSkill(SkillBase):
         track = self.runtime.select()
         if track is None:
             return None
+        pose = np.asarray(ctx.obs.vehicle_pose, float)
+        here = np.r_[pose[:3], pose[5]]
+        if t - float(track.last_seen) > self.scene.search_sight:  # its place known, out of the cameras' sight
+            if self.search.started and self.search.look_at(t, here, track, self.runtime.tracker.confirmed):
+                ctx.log.event(
+                    t, "scene look at goal", track=int(track.id), waypoint=self.search.plan[self.search.k].as_json()
+                )
+            return None
         if self.search.started:  # found while searching: only once in clear view (a glimpse misleads)
-            pose = np.asarray(ctx.obs.vehicle_pose, float)
-            if not self.search.confirm(t, np.r_[pose[:3], pose[5]], track, self.runtime.tracker.confirmed):
+            if not self.search.confirm(t, here, track, self.runtime.tracker.confirmed):
                 return None
         shown = self.runtime.goal()
         self.runtime.lock(track)
