@@ -494,10 +494,10 @@ class SceneSearch:
     def look_at(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> bool:
         """Look at the goal track ``candidate`` (a tracker's track, with ``id``), out of the cameras'
         sight at ``t``: a way-point ahead of the plan's next, ``search_standoff`` from it on its line
-        to the vehicle at ``pose4`` (4,) (turned about it by up to ``+-_TURN_STEP * (_TURN_STEPS -
-        1)`` while the hull would come within ``search_clearance`` of another of the confirmed
-        ``tracks`` or the line of sight within :data:`_SIGHT_CLEAR` of one large enough to hide
-        it), at the first look's height, facing it.  Once per track; True when the way-point was
+        to the vehicle at ``pose4`` (4,) (turned about it in steps of 0.15 rad, up to 1.05 rad each
+        way, while the hull would come within ``search_clearance`` of another of the confirmed
+        ``tracks`` or the line of sight within 0.1 m of one large enough to hide it), at the first
+        look's height, facing it.  Once per track; True when the way-point was
         added.  O(tracks)."""
         key = int(candidate.id)
         if self.t0 is None or key in self._looked:
