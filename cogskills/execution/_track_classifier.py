@@ -340,7 +340,7 @@ class TrackClassifier:
             raise ValidationError(f"labels have no finite feature vector of the kinds {missing}; record some")
         d = x.shape[1]
         ya = np.array(y)
-        means, covs, counts, hid, iters = [], [], [], [], []
+        means, covs, counts, shares, rates, iters = [], [], [], [], [], []
         for lab in comps:
             xs = x[ya == lab]
             if len(xs) < 2:
@@ -355,11 +355,12 @@ class TrackClassifier:
             means.append(mu)
             covs.append(cov)
             counts.append(len(xs))
-            hid.append((float(eps), float(rate)))
+            shares.append(float(eps))
+            rates.append(float(rate))
             iters.append(n_iter)
         self.labels_, self.kind_of_ = tuple(comps), kind_of
         self.means_, self.covariances_ = np.array(means), np.array(covs)
-        self.hidden_, self.hidden_rate_ = np.array([h[0] for h in hid]), np.array([h[1] for h in hid])
+        self.hidden_, self.hidden_rate_ = np.array(shares), np.array(rates)
         self.n_iter_ = np.array(iters, dtype=np.int64)
         self.counts_ = np.array(counts, dtype=np.int64)
         per_kind = {k: sum(c for c, kk in zip(counts, kind_of) if kk == k) for k in self.kinds}

@@ -491,17 +491,16 @@ class SceneSearch:
             self._leg_t0, self._held = float(t), 0.0
         return None
 
-    def look_at(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> bool:
+    def look_at(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> Waypoint | None:
         """Look at the goal track ``candidate`` (a tracker's track, with ``id``), out of the cameras'
         sight at ``t``: a way-point ahead of the plan's next, ``search_standoff`` from it on its line
         to the vehicle at ``pose4`` (4,) (turned about it in steps of 0.15 rad, up to 1.05 rad each
         way, while the hull would come within ``search_clearance`` of another of the confirmed
         ``tracks`` or the line of sight within 0.1 m of one large enough to hide it), at the first
-        look's height, facing it.  Once per track; True when the way-point was
-        added.  O(tracks)."""
+        look's height, facing it.  Once per track; the way-point added (None: none).  O(tracks)."""
         key = int(candidate.id)
         if self.t0 is None or key in self._looked:
-            return False
+            return None
         self._looked.add(key)
         goal = SeenTrack.of(candidate)
         others = _other_tracks([SeenTrack.of(tr) for tr in tracks], goal)
@@ -522,7 +521,7 @@ class SceneSearch:
         self._look = Waypoint((float(v[0]), float(v[1]), z, float(yaw)), "look at goal")
         self.plan.insert(self.k, self._look)
         self._leg_t0, self._held = float(t), 0.0
-        return True
+        return self._look
 
     def confirm(self, t: float, pose4: NDArray[np.float64], candidate: Any, tracks: Sequence[Any]) -> bool:
         """Whether the goal track ``candidate`` (a tracker's track, with ``id``) taken while

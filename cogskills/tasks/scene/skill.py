@@ -248,10 +248,9 @@ class SceneSkill(SkillBase):
         pose = np.asarray(ctx.obs.vehicle_pose, float)
         here = np.r_[pose[:3], pose[5]]
         if t - float(track.last_seen) > self.scene.search_sight:  # its place known, out of the cameras' sight
-            if self.search.started and self.search.look_at(t, here, track, self.runtime.tracker.confirmed):
-                ctx.log.event(
-                    t, "scene look at goal", track=int(track.id), waypoint=self.search.plan[self.search.k].as_json()
-                )
+            look = self.search.look_at(t, here, track, self.runtime.tracker.confirmed) if self.search.started else None
+            if look is not None:
+                ctx.log.event(t, "scene look at goal", track=int(track.id), waypoint=look.as_json())
             return None
         if self.search.started:  # found while searching: only once in clear view (a glimpse misleads)
             if not self.search.confirm(t, here, track, self.runtime.tracker.confirmed):
