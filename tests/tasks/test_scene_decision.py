@@ -125,6 +125,58 @@ def _push_feats(others):
     return scene_features("push", "box", GOAL, EXTENT, others, VEHICLE, _push_model(), direction=np.array([1.0, 0.0]))
 
 
+def test_the_sight_margin_is_the_line_of_sight_s_height_over_the_tracks_it_crosses():
+    from cogskills.tasks.scene._decision import sight_margin
+
+    cam, aim = np.array([0.0, 0.0, 1.0]), np.array([2.0, 0.0, 0.0])  # the line falls 0.5 m per metre
+
+    def wall(top: float, y: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([1.0, y, top / 2, math.pi / 2]), np.array([top, 1.0]))  # across the line at x = 1
+
+    # the line meets the wall widened by 0.15 m each side at x = 1.15 (z = 0.425) at its lowest
+    assert sight_margin(cam, aim, [wall(0.3)]) == pytest.approx(0.125, abs=0.02)
+    assert sight_margin(cam, aim, [wall(0.7)]) == pytest.approx(-0.275, abs=0.02)
+    assert sight_margin(cam, aim, [wall(0.7, y=0.7)]) == CLEAR  # beside the line: not crossed
+    assert sight_margin(cam, aim, []) == CLEAR
+    # the width is taken as the longer side's half when that is less: a 0.1 m rock at x = 1.1
+    rock = (np.array([1.1, 0.0, 0.3, 0.0]), np.array([0.6, 0.1]))
+    assert sight_margin(cam, aim, [rock]) == pytest.approx(0.45 - 0.05 / 2 - 0.6, abs=0.03)
+
+
+def test_of_equally_free_stances_one_that_sees_the_goal_comes_first():
+    from cogskills.tasks.scene import VehicleGeometry
+
+    # a camera to port of the bow; a rock on the line of sight from the stance at the box's -x
+    # end (0.32 m from the arm's corridor) and its mirror image at the +x end, off that end's line
+    geom = VehicleGeometry(camera=(0.55, 0.8, -0.55))
+    rocks = [(np.array([x, 0.32, 0.1, 0.0]), np.array([0.2, 0.1])) for x in (-0.45, 0.45)]
+    f = scene_features("pick-up", "box", GOAL, EXTENT, rocks, VEHICLE, _model(), grasps=["front"], geometry=geom)
+    assert abs(f["front"]["heading"]) == pytest.approx(math.pi)  # the far end, which sees the box
+    assert f["front"]["sight"] > 0.0
+    assert f["front"]["arm_clearance"] == pytest.approx(0.32, abs=1e-6)  # as free as the near end
+    # without the rocks the near end is taken, and it sees the box
+    free = scene_features("pick-up", "box", GOAL, EXTENT, [], VEHICLE, _model(), grasps=["front"], geometry=geom)
+    assert free["front"]["heading"] == 0.0 and free["front"]["sight"] == CLEAR
+    # with the camera on the axis the rocks hide nothing: the near end is the nearer of equals
+    axis = scene_features("pick-up", "box", GOAL, EXTENT, rocks, VEHICLE, _model(), grasps=["front"])
+    assert axis["front"]["heading"] == 0.0 and axis["front"]["sight"] > 0.0
+
+
+def test_a_stance_is_chosen_anew_when_freer_or_when_the_planned_one_does_not_see_the_goal():
+    from cogskills.tasks.scene._decision import SIGHT_FREE, better_stance
+
+    def f(clear: float, sight: float) -> dict[str, float]:
+        return {"hull_clearance": CLEAR, "arm_clearance": clear, "sight": sight}
+
+    assert better_stance(f(0.3, 1.0), f(0.45, 1.0), 0.1)  # freer by the gain
+    assert not better_stance(f(0.3, 1.0), f(0.35, 1.0), 0.1)
+    # the planned stance hidden: a seeing one at least SIGHT_FREE clear, even a less free one
+    assert better_stance(f(0.45, -0.05), f(SIGHT_FREE, 0.2), 0.1)
+    assert not better_stance(f(0.45, -0.05), f(SIGHT_FREE - 0.01, 0.2), 0.1)
+    assert not better_stance(f(0.45, -0.05), f(0.5, -0.01), 0.1)  # no better sight: the clearance rule
+    assert not better_stance(f(0.45, 0.1), f(0.5, 0.3), 0.1)  # the planned one sees the goal
+
+
 def test_a_front_push_measures_the_hull_and_the_arm_where_the_push_takes_them():
     # the hull at the stance spans x -2.42 to -0.92; the vehicle follows the box PUSH_TRAVEL (0.2 m) on
     assert PUSH_TRAVEL == 0.2

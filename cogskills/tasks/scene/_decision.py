@@ -38,9 +38,18 @@ longer side along its heading, its height the measured one (the detector's
     detected heading (its long side): 1 when the jaw closes across the short side.
 ``distance``
     Horizontal distance (m) from the vehicle to the stance.
+``sight``
+    How far (m) the line of sight from the vehicle's camera at the stance to the
+    goal's centre passes above the tops of the tracks it crosses (their footprint
+    segments widened by half their length, at most :data:`SIGHT_HALF_WIDTH`), the least over them (:func:`sight_margin`):
+    below zero a track stands between the camera and the goal, which the arm's
+    reach then works without sight of.
 
 Distances are capped at :data:`CLEAR` (nothing near).  The seabed is taken at
 the goal's centre less half its measured height.
+
+Of a grasp's candidate stances, those :data:`SIGHT_FREE` m clear from which the
+camera sees the goal (``sight`` > 0) come first; then the rule above.
 
 Network
 -------
@@ -106,8 +115,14 @@ CLEAR = 3.0
 PUSH_TRAVEL = 0.2
 #: a stance this far from every blocker is free: of the free stances the nearest is taken, m
 FREE = 0.5
+#: a stance this clear from which the camera sees the goal beats every stance it does not see it from, m
+SIGHT_FREE = 0.25
+#: the most a track's footprint segment is widened by (each side) when the line of sight crosses
+#: it, m: the detector measures a body's height and longer side, not its width, so a track is
+#: taken as wide as it is long up to this
+SIGHT_HALF_WIDTH = 0.15
 #: every feature :func:`scene_features` measures
-FEATURES = ("hull_clearance", "arm_clearance", "under_margin", "along", "distance")
+FEATURES = ("hull_clearance", "arm_clearance", "under_margin", "along", "distance", "sight")
 #: the features the decider's admissibility models use by default
 DEFAULT_FEATURES = ("hull_clearance", "arm_clearance", "under_margin")
 
@@ -115,16 +130,20 @@ DEFAULT_FEATURES = ("hull_clearance", "arm_clearance", "under_margin")
 @dataclass(frozen=True)
 class VehicleGeometry:
     """The robot's own geometry the features need: ``hull`` (length, width, height) of its
-    collision box (m), ``slew_axis`` the arm's slew axis in the vehicle frame (m)."""
+    collision box (m), ``slew_axis`` the arm's slew axis and ``camera`` the mount of the camera
+    that sees the scene, in the vehicle frame (m)."""
 
     hull: tuple[float, float, float] = (1.5, 1.0, 1.0)
     slew_axis: tuple[float, float, float] = (0.80, 0.0, -0.30)
+    camera: tuple[float, float, float] = (0.55, 0.0, -0.55)
 
     def __post_init__(self) -> None:
         if len(self.hull) != 3 or not all(math.isfinite(v) and v > 0 for v in self.hull):
             raise ValidationError(f"VehicleGeometry.hull must be 3 sizes > 0 m, got {self.hull!r}")
         if len(self.slew_axis) != 3 or not all(math.isfinite(v) for v in self.slew_axis):
             raise ValidationError(f"VehicleGeometry.slew_axis must be 3 finite numbers (m), got {self.slew_axis!r}")
+        if len(self.camera) != 3 or not all(math.isfinite(v) for v in self.camera):
+            raise ValidationError(f"VehicleGeometry.camera must be 3 finite numbers (m), got {self.camera!r}")
 
 
 @dataclass(frozen=True)
@@ -194,6 +213,40 @@ class DecisionRecord:
     admissible: tuple[str, ...] | None = field(default=None)
 
 
+def sight_margin(
+    camera: ArrayLike,
+    aim: ArrayLike,
+    others: Sequence[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    *,
+    half_width: float = SIGHT_HALF_WIDTH,
+    samples: int = 48,
+) -> float:
+    r"""How far (m) the line of sight from ``camera (3,)`` to ``aim (3,)`` passes above the tracks
+    it crosses; :data:`CLEAR` when it crosses none.
+
+    A track ``(pose4, extent)`` stands from its centre less half its height up to its top,
+    on the segment of its longer side widened by half that side, at most ``half_width``.  The line is sampled at
+    ``samples`` points :math:`c + t (a - c)`, :math:`t \in (0, 1)`; a sample within the
+    widened segment counts :math:`z(t) - z_{top}`, and the least count is the margin (below
+    zero: the track hides ``aim``).  :math:`O(n \cdot` ``samples``:math:`)` for ``n`` tracks.
+    """
+    c, a = np.asarray(camera, float), np.asarray(aim, float)
+    t = (np.arange(samples) + 0.5) / samples
+    line = c[None, :] + t[:, None] * (a - c)[None, :]
+    out = CLEAR
+    for pose, ext in others:
+        (x0, y0), (x1, y1) = segment(pose, ext)
+        d = np.array([x1 - x0, y1 - y0])
+        n = float(d @ d)
+        rel = line[:, :2] - [x0, y0]
+        u = np.clip(rel @ d / n, 0.0, 1.0) if n > 0 else np.zeros(samples)
+        near = np.hypot(*(rel - u[:, None] * d).T) <= min(float(ext[1]) / 2, half_width)
+        if near.any():
+            top = float(pose[2]) + float(ext[0]) / 2
+            out = min(out, float(np.min(line[near, 2] - top)))
+    return float(out)
+
+
 def _stance_features(
     path: StancePath,
     goal: NDArray[np.float64],
@@ -230,18 +283,31 @@ def _stance_features(
         if h > arm_over:
             arm_d = min(arm_d, segment_distance(slew, end, a, b))
     ang = float(path.frame[3] - goal[3])
+    cx, cy, cz = geom.camera
+    cam = (float(st[0]) + c * cx - s * cy, float(st[1]) + s * cx + c * cy, float(st[2]) + cz)
     return {
         "hull_clearance": float(hull_d),
         "arm_clearance": float(arm_d),
         "under_margin": float(under),
         "along": abs(math.cos(ang)),
         "distance": float(np.linalg.norm(st[:2] - vehicle[:2])),
+        "sight": sight_margin(cam, goal[:3], others),
     }
 
 
 def stance_clearance(features: Mapping[str, float]) -> float:
     """How free a stance is: its hull's and its arm's clearance, the lesser, counted up to :data:`FREE`, m."""
     return min(float(features["hull_clearance"]), float(features["arm_clearance"]), FREE)
+
+
+def better_stance(here: Mapping[str, float], best: Mapping[str, float], gain: float) -> bool:
+    """Whether the candidate stance of features ``best`` is worth flying to instead of the planned
+    one of features ``here``: it is ``gain`` m freer (:func:`stance_clearance`), or the camera
+    does not see the goal from the planned one (``sight`` <= 0) and does from ``best``, which
+    is :data:`SIGHT_FREE` m clear."""
+    if float(here["sight"]) <= 0.0 < float(best["sight"]) and stance_clearance(best) >= SIGHT_FREE:
+        return True
+    return stance_clearance(best) >= stance_clearance(here) + gain
 
 
 def freest_stance(
@@ -255,17 +321,18 @@ def freest_stance(
     admit: Callable[[StancePath, Mapping[str, float]], bool] | None = None,
 ) -> dict[str, float] | None:
     """The features of the best of the candidate stances ``paths`` (:func:`scene_features`' rule:
-    of those :data:`FREE` m clear the nearest, else the freest; the first of equals), with its
-    ``side`` and ``heading``; only the stances ``admit(path, features)`` accepts compete
-    (None: none did)."""
-    best: tuple[float, float] | None = None
+    those :data:`SIGHT_FREE` m clear that see the goal first; then of those :data:`FREE` m
+    clear the nearest, else the freest; the first of equals), with its ``side`` and
+    ``heading``; only the stances ``admit(path, features)`` accepts compete (None: none did)."""
+    best: tuple[float, float, float] | None = None
     out: dict[str, float] | None = None
     for p in paths:
         f = _stance_features(p, goal, seabed, tops, others, vehicle, geom)
         if admit is not None and not admit(p, f):
             continue
         f["side"], f["heading"] = float(p.side), float(p.frame[3])
-        key = (stance_clearance(f), -f["distance"])
+        clear = stance_clearance(f)
+        key = (float(clear >= SIGHT_FREE and f["sight"] > 0.0), clear, -f["distance"])
         if best is None or key > best:
             best, out = key, f
     return out

@@ -59,7 +59,7 @@ from ...geometry import rot_z, wrap_angle
 from ...validation import ValidationError
 from ..pick.skill import PickSkill
 from ._control import pose_command, transit_share
-from ._decision import VehicleGeometry, _stance_features, scene_features, stance_clearance
+from ._decision import VehicleGeometry, _stance_features, better_stance, scene_features, stance_clearance
 from ._footprints import check_track, point_segment, segment
 from ._models import SceneModels
 from ._search import SceneSearch, SeenTrack
@@ -149,6 +149,7 @@ class SceneSkill(SkillBase):
         self.hold_i = np.zeros(4)  # the station's integral action, world frame (x, y, z, yaw), m/s and rad/s
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
+        self._measured: set[int] = set()  # the confirmed tracks the last features were measured among
         self.blocked: list[tuple[float, float]] = []  # the stances given up, (frame heading, side)
         self.stall = StallWatch(
             self.scene.stall_time, self.scene.stall_progress, share=self.scene.stall_share, floor=self.scene.stall_floor
@@ -207,17 +208,21 @@ class SceneSkill(SkillBase):
         return None if rt.locked is not None or rt.search_velocity is None else np.asarray(rt.search_velocity, float)
 
     def _scene_features(self, ctx: SkillContext, track: Any) -> dict[str, dict[str, float]]:
-        """Per grasp the freest learned stance's features (:func:`scene_features`) from the tracks."""
+        """Per grasp the freest learned stance's features (:func:`scene_features`) from the tracks;
+        the tracks they were measured among are kept (``_measured``: a track confirmed after
+        them is new to the stance review, even when confirmed before the flight is planned)."""
         goal_ext = track.extent
         if goal_ext is None or not np.all(np.isfinite(goal_ext)):
             return {}
         v = np.asarray(ctx.obs.vehicle_pose, float)
+        others = self._others(track)
+        self._measured = {int(tr.id) for tr in self.runtime.tracker.confirmed}
         return scene_features(
             ctx.task.action,
             self.runtime.goal_object,
             np.r_[track.pos, track.yaw],
             np.asarray(goal_ext, float),
-            self._others(track),
+            others,
             np.r_[v[:3], v[5]],
             self.models.stance_model,
             direction=self.direction,
@@ -396,7 +401,7 @@ class SceneSkill(SkillBase):
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
         self.stall.start(float(obs.time))
         self.hold_i = np.zeros(4)
-        self._seen = {int(tr.id) for tr in self.runtime.tracker.confirmed}
+        self._seen = set(self._measured)
         self.floor = self._transit_floor(track)
         self.stage = "flight"
         ctx.log.event(
@@ -491,8 +496,10 @@ class SceneSkill(SkillBase):
         """Choose the stance anew when the tracks confirmed since the last choice (bodies out of
         the cameras' view during the survey: a wall between the stance and the goal, beside the
         stance) leave the planned one less clear (:func:`scene_features`' hull and arm
-        clearances) by ``_REPLAN_GAIN`` than the freest candidate stance of the decided grasp;
-        the new flight starts from here.  True when it planned anew."""
+        clearances) by ``_REPLAN_GAIN`` than the freest candidate stance of the decided grasp,
+        or stand between the camera and the goal at the planned stance (its ``sight``) while a
+        candidate :data:`SIGHT_FREE` m clear sees it; the new flight starts from here.  True
+        when it planned anew."""
         ids = {int(tr.id) for tr in self.runtime.tracker.confirmed}
         if ids <= self._seen or self.replans >= _MAX_REPLANS or self.path is None:
             return False
@@ -513,11 +520,9 @@ class SceneSkill(SkillBase):
         if stance_clearance(here) < LEAST_CLEARANCE and self._revise_grasp(ctx, track, feats):
             return True
         best = feats.get(ctx.task.grasp)
-        if best is None:
+        if best is None or same_stance(best["heading"], best["side"], self.blocked):
             return False
-        if stance_clearance(best) < stance_clearance(here) + _REPLAN_GAIN or same_stance(
-            best["heading"], best["side"], self.blocked
-        ):
+        if not better_stance(here, best, _REPLAN_GAIN):
             return False
         self.replans += 1
         ctx.log.event(
