@@ -509,3 +509,23 @@ def test_the_tracker_drops_a_track_and_every_mention_of_it(rng):
     tracker._check()
     with pytest.raises(ValidationError, match="no live track 999"):
         tracker.drop(999)
+
+
+def test_the_transit_tuck_is_moved_out_to_where_the_folded_elbow_can_hold_the_tip():
+    from cogskills.tasks.scene import VehicleGeometry
+    from cogskills.tasks.scene.skill import _reachable_shift
+
+    g = VehicleGeometry()
+    pose = np.array([1.0, 2.0, 0.5, 0.0, 0.0, math.pi / 2])  # heading +y: the vehicle's x is world +y
+    # a top grasp's descent pose (1.245 m ahead) lifted to the slew axis' height: 0.345 m from the
+    # slew axis, 0.245 m from the elevation joint, short of the elbow's 0.56 m
+    want = pose[:3] + np.array([0.0, 1.245, g.slew_axis[2]])
+    out = _reachable_shift(pose, want)
+    assert out[0] == pytest.approx(0.0, abs=1e-12) and out[1] > 0.0  # outwards along the arm
+    shoulder = pose[:3] + np.array([0.0, g.slew_axis[0] + g.shoulder, g.slew_axis[2]])
+    assert float(np.linalg.norm(want + np.r_[out, 0.0] - shoulder)) == pytest.approx(g.min_reach)
+    # a tip the arm reaches (the front grasp's descent pose) is left where it is
+    front = pose[:3] + np.array([0.0, 1.618, -0.166])
+    np.testing.assert_array_equal(_reachable_shift(pose, front), np.zeros(2))
+    with pytest.raises(ValidationError, match="min_reach"):
+        VehicleGeometry(min_reach=-1.0)

@@ -91,6 +91,28 @@ _TIP_CLEARANCE = 0.2
 _VEHICLE = VehicleGeometry()
 
 
+def _reachable_shift(pose: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The horizontal shift (2,) that moves ``point (3,)`` (navigation frame) out from the arm's
+    elevation joint until the tip can be held there (``VehicleGeometry.min_reach``), zero when it
+    can; ``pose (6,)`` the vehicle's.
+
+    A tip held nearer the elevation joint than the elbow's limit allows (the transit tuck over a
+    top grasp's descent pose) drives the elbow and the elevation into their limits, where the
+    arm's Cartesian control can no longer bring it down.
+    """
+    r = rot_z(float(pose[5]))
+    axis = np.asarray(pose[:3], float) + r @ np.asarray(_VEHICLE.slew_axis, float)
+    h = np.r_[(point - axis)[:2], 0.0]
+    n = float(np.linalg.norm(h))
+    u = h / n if n > 1e-9 else r[:, 0]
+    d = point - (axis + _VEHICLE.shoulder * u)
+    if float(np.linalg.norm(d)) >= _VEHICLE.min_reach:
+        return np.zeros(2)
+    need = math.sqrt(max(_VEHICLE.min_reach**2 - float(d[2]) ** 2, 0.0))
+    out: NDArray[np.float64] = u[:2] * (need - float(np.hypot(d[0], d[1])))
+    return out
+
+
 class SceneSkill(SkillBase):
     """The open-scene runtime (see the module docstring).
 
@@ -476,7 +498,10 @@ class SceneSkill(SkillBase):
         # where the tip is sent and where it is (it lags its descent pose by up to 0.15 m in a turn)
         floor = max(self._tip_floor(want[:2]), self._tip_floor(np.asarray(obs.ee_pose[:2], float)))
         lift += max(floor - (float(want[2]) + lift), 0.0)
-        tuck = np.r_[np.zeros(6), sc.arm_gain * lift, 0.0]  # the tuck is a rule, not the learned pose
+        # the tuck is a rule, not the learned pose: up by the lift, and out as far as the folded
+        # elbow needs to hold the tip there
+        out = _reachable_shift(pose, want + np.array([0.0, 0.0, lift]))
+        tuck = np.r_[np.zeros(4), sc.arm_gain * out[0], sc.arm_gain * out[1], sc.arm_gain * lift, 0.0]
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0], "hand_written": tuck}
         return Command.from_parts(parts, gripper=False)
 
