@@ -529,3 +529,24 @@ def test_the_transit_tuck_is_moved_out_to_where_the_folded_elbow_can_hold_the_ti
     np.testing.assert_array_equal(_reachable_shift(pose, front), np.zeros(2))
     with pytest.raises(ValidationError, match="min_reach"):
         VehicleGeometry(min_reach=-1.0)
+
+
+def test_the_transit_tuck_is_not_moved_out_once_its_lift_is_gone():
+    from cogskills.tasks.scene import VehicleGeometry
+    from cogskills.tasks.scene.skill import _reachable_shift, _tuck_shift
+
+    g = VehicleGeometry()
+    pose = np.array([1.0, 2.0, 0.5, 0.0, 0.0, math.pi / 2])
+    # a top grasp's descent pose, 1.245 m ahead and 0.2 m under the slew axis: nearer the elevation
+    # joint than the elbow's limit, where the arm holds it all the same (the reach starts there)
+    want = pose[:3] + np.array([0.0, 1.245, g.slew_axis[2] - 0.2])
+    assert float(np.linalg.norm(_reachable_shift(pose, want))) > 0.0
+    np.testing.assert_allclose(_tuck_shift(pose, want, 0.0), np.zeros(2), atol=1e-12)
+    # lifted to the slew axis: out along the arm by what the lift adds, less than the lifted tip's
+    full = _reachable_shift(pose, want + np.array([0.0, 0.0, 0.2]))
+    out = _tuck_shift(pose, want, 0.2)
+    assert out[0] == pytest.approx(0.0, abs=1e-12) and 0.0 < out[1] < full[1]
+    # the shift grows with the lift, never inwards
+    lifts = np.linspace(0.0, 0.2, 9)
+    shifts = [_tuck_shift(pose, want, float(h))[1] for h in lifts]
+    assert all(b >= a - 1e-12 for a, b in zip(shifts, shifts[1:], strict=False))

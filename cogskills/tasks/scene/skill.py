@@ -113,6 +113,18 @@ def _reachable_shift(pose: NDArray[np.float64], point: NDArray[np.float64]) -> N
     return out
 
 
+def _tuck_shift(pose: NDArray[np.float64], want: NDArray[np.float64], lift: float) -> NDArray[np.float64]:
+    """The transit tuck's horizontal shift (2,) for the descent pose ``want (3,)`` (navigation
+    frame) lifted by ``lift`` m: what the lifted tip needs (:func:`_reachable_shift`) beyond what
+    the descent pose itself needs, so zero once the lift is (at the stance the reach starts from
+    the descent pose, where the teacher's began; a top grasp's lies nearer the elevation joint
+    than ``VehicleGeometry.min_reach`` and is held there all the same).
+    """
+    lifted = _reachable_shift(pose, want + np.array([0.0, 0.0, lift]))
+    out: NDArray[np.float64] = lifted - _reachable_shift(pose, want)
+    return out
+
+
 class SceneSkill(SkillBase):
     """The open-scene runtime (see the module docstring).
 
@@ -499,8 +511,8 @@ class SceneSkill(SkillBase):
         floor = max(self._tip_floor(want[:2]), self._tip_floor(np.asarray(obs.ee_pose[:2], float)))
         lift += max(floor - (float(want[2]) + lift), 0.0)
         # the tuck is a rule, not the learned pose: up by the lift, and out as far as the folded
-        # elbow needs to hold the tip there
-        out = _reachable_shift(pose, want + np.array([0.0, 0.0, lift]))
+        # elbow needs to hold the lifted tip
+        out = _tuck_shift(pose, want, lift)
         tuck = np.r_[np.zeros(4), sc.arm_gain * out[0], sc.arm_gain * out[1], sc.arm_gain * lift, 0.0]
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0], "hand_written": tuck}
         return Command.from_parts(parts, gripper=False)
