@@ -499,6 +499,20 @@ def test_no_successor_farther_than_the_radius_nor_one_seen_before_the_goal_was_h
     assert len(rt.tracker.confirmed) == 3
 
 
+def test_a_body_of_another_kind_first_seen_beside_the_hidden_goal_does_not_take_its_lock(rng):
+    rt, old = _locked_box(rng)
+    # the box hidden from 1.6 s on; a rock 0.3 m beside it comes into view at 2.6 s (the vehicle came
+    # round a wall): born after the box's newest hit and within the radius, but not a box
+    for k in range(8, 30):
+        t = round(0.2 * k, 6)
+        shown = () if k < 13 else (Detection(t - 0.1, np.array([2.0, 1.3, -1.0, 0.0, 0.0, 1.0]), ROCK),)
+        rt.observe(_obs(t, shown))
+    rock = next(tr for tr in rt.tracker.confirmed if tr.id != old)
+    assert max(rt.posterior(rock), key=rt.posterior(rock).get) != "box"
+    assert float(np.linalg.norm(rock.pos[:2] - rt.tracker.get(old).pos[:2])) < rt.config.successor_radius
+    assert rt.locked == old and rt.relocks == []
+
+
 def test_the_tracker_drops_a_track_and_every_mention_of_it(rng):
     rt, old = _locked_box(rng, beside=Detection(0.0, np.array([2.0, -1.0, -1.0, 0.0, 0.0, 1.0]), ROCK))
     tracker = rt.tracker

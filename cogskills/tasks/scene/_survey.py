@@ -139,15 +139,19 @@ class SceneRuntime:
         track's gate, and its detections start a track of their own, while the locked one
         lives on unseen at the old place (``max_unseen``).  A confirmed track born after
         ``tr``'s newest hit, within ``successor_radius`` of it (horizontally), continues it
-        once ``tr`` has been unseen ``successor_after``; the nearest such.  Its risk: a body
-        first seen that near the goal after the goal was hidden (an obstacle hidden until
-        then) is taken for it; the objects lie 0.9 m apart at least."""
+        once ``tr`` has been unseen ``successor_after``; the nearest such whose most probable
+        kind is the goal's.  A body first seen that near the goal after the goal was hidden (a
+        wall beside it, out of the cameras' view until the vehicle came round) is of another
+        kind and keeps no claim on the lock; the objects lie 0.9 m apart at least."""
         cfg = self.config
         if t - tr.last_seen < cfg.successor_after:
             return None
         best: tuple[float, Track] | None = None
         for c in self.tracker.confirmed:
             if c.id == tr.id or c.born <= tr.last_seen:
+                continue
+            post = self.posterior(c)
+            if post and max(post, key=post.__getitem__) != self.goal_object:
                 continue
             d = float(np.linalg.norm(c.pos[:2] - tr.pos[:2]))
             if d <= cfg.successor_radius and (best is None or d < best[0]):
