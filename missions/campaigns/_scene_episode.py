@@ -338,12 +338,31 @@ def _track_classes(scene: Any, scorer: _Scorer, survey: Mapping[str, Any] | None
     return pairs
 
 
-def _target_right(scorer: _Scorer, event: Mapping[str, Any] | None) -> bool | None:
+def _target_right(scene: Any, scorer: _Scorer, event: Mapping[str, Any] | None) -> bool | None:
+    """Whether the track at ``event["pos"]`` is the goal's: within ``ASSOCIATION_RADIUS`` of the
+    goal's true centre and no nearer to another body (another object's centre, an obstacle's
+    footprint along its length), all in the navigation frame at ``event["t"]``.  A wall's track
+    beside a goal can lie within the radius of it (development scene 1024: 0.3 m in the navigation
+    frame); None without an event."""
     if event is None or event.get("pos") is None:
         return None
     t = float(event["t"])
-    goal = scorer.to_nav(t, scorer.goal_at(t))
-    return bool(math.dist(goal[:2], [float(v) for v in event["pos"][:2]]) <= ASSOCIATION_RADIUS)
+    p = np.asarray([float(v) for v in event["pos"][:2]])
+    d = float(np.linalg.norm(scorer.to_nav(t, scorer.goal_at(t))[:2] - p))
+    if d > ASSOCIATION_RADIUS:
+        return False
+    lay, z = scene.layout, scene.layout.seabed_z
+    others = [
+        float(np.linalg.norm(scorer.to_nav(t, np.array([*o.xy, z]))[:2] - p))
+        for o in lay.objects
+        if o is not lay.goal_object
+    ]
+    for ob in lay.obstacles:
+        half = 0.5 * float(ob.spec.size[0]) * np.array([math.cos(ob.yaw), math.sin(ob.yaw), 0.0])
+        a, b = (scorer.to_nav(t, np.array([*ob.xy, z]) + sgn * half)[:2] for sgn in (-1.0, 1.0))
+        u = float(np.clip(np.dot(p - a, b - a) / max(float(np.dot(b - a, b - a)), 1e-12), 0.0, 1.0))
+        others.append(float(np.linalg.norm(a + u * (b - a) - p)))
+    return all(d <= o for o in others)
 
 
 def _fallback_used(res: Any) -> bool:
@@ -426,9 +445,9 @@ def scene_episode(
             grasp_posterior=dec.get("posterior"),
             teacher_grasp=teacher.chosen,
             teacher_admissible=list(teacher.admissible),
-            target_right=_target_right(scorer, acted),
+            target_right=_target_right(scene, scorer, acted),
             target_right_at_decision=_target_right(
-                scorer, None if decided is None else {"t": decided["t"], "pos": decided.get("track_pos")}
+                scene, scorer, None if decided is None else {"t": decided["t"], "pos": decided.get("track_pos")}
             ),
             fallback_used=_fallback_used(res),
             relocks=len(runtime.relocks),

@@ -152,3 +152,33 @@ def test_the_skill_is_given_the_outcome_record_read_at_the_episode_s_start(scene
     assert given == [{("pick-up", "box"): {"top": (1, 2)}}]
     with SkillMemory(url, readonly=True) as mem:
         assert mem.db.dump() == before
+
+
+def test_target_right_is_the_goal_within_the_radius_and_no_other_body_nearer():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from missions.campaigns._scene_episode import _target_right
+
+    goal = SimpleNamespace(kind="vessel", xy=(0.0, 0.0))
+    box = SimpleNamespace(kind="box", xy=(2.0, 0.0))
+    # a wall 1 m long, its footprint 0.35 m from the vessel's centre (along y), heading along x
+    wall = SimpleNamespace(xy=(0.0, 0.35), yaw=0.0, spec=SimpleNamespace(size=(1.0, 0.12, 0.9)))
+    scene = SimpleNamespace(
+        layout=SimpleNamespace(objects=(goal, box), goal_object=goal, obstacles=(wall,), seabed_z=-0.4)
+    )
+    scorer = SimpleNamespace(to_nav=lambda t, p: np.asarray(p, float), goal_at=lambda t: np.array([0.0, 0.0, -0.3]))
+    ev = lambda x, y: {"t": 1.0, "pos": [x, y, 0.0]}  # noqa: E731
+    assert _target_right(scene, scorer, ev(0.05, 0.02)) is True
+    # within 0.3 m of the goal (0.27 m), but nearer the wall's footprint (0.1 m)
+    assert _target_right(scene, scorer, ev(0.1, 0.25)) is False
+    # the same point with the wall turned across, its centre 0.6 m off and its nearest end 0.14 m: still nearer the wall
+    across = SimpleNamespace(xy=(0.0, 0.35 + 0.5), yaw=np.pi / 2, spec=wall.spec)
+    scene.layout.obstacles = (across,)
+    assert _target_right(scene, scorer, ev(0.1, 0.25)) is False
+    scene.layout.obstacles = (wall,)
+    assert _target_right(scene, scorer, ev(0.0, -0.25)) is True  # the far side of the goal
+    assert _target_right(scene, scorer, ev(0.35, -0.1)) is False  # past the radius
+    assert _target_right(scene, scorer, None) is None
+    assert _target_right(scene, scorer, {"t": 1.0, "pos": None}) is None
