@@ -164,61 +164,6 @@ def test_the_stance_model_takes_the_nearer_end_and_mirrors_a_lateral_side():
         m.path("push", "box", "front", goal, start=np.zeros(4), direction=(1.0, 0.0))
 
 
-def _settling_demo(turned: float) -> tuple[object, np.ndarray, np.ndarray]:
-    """A pick-up demonstration whose vehicle ends its flight 2 cm high and 2 cm short, settles
-    onto its stance while the arm reaches, and whose object's recorded pose is turned by
-    ``turned`` rad about the start for the first 2 s (the navigation filter converging on the
-    heading); the stance and the object's settled pose."""
-    from cogskills.data import Demonstration
-    from cogskills.geometry import rot_z
-
-    goal = np.array([1.0, 2.0, -0.6, 0.3])
-    stance = np.array([goal[0] - 1.3 * math.cos(0.3), goal[1] - 1.3 * math.sin(0.3), 0.2, 0.3])
-    n, k, j = 200, 120, 170  # the flight ends at k; the jaw closes at j
-    t = np.arange(n) * 0.05
-    veh = np.repeat(stance[None], n, axis=0)
-    u = np.array([math.cos(0.3), math.sin(0.3)])
-    lag = np.clip((j - 30 - np.arange(n)) / 20.0, 0.0, None)[:, None]  # 1 at k, 0 from j - 30 on
-    veh[:, :2] -= 0.02 * u * np.minimum(lag, 1.0)
-    veh[:, 2] += 0.02 * np.minimum(lag[:, 0], 1.0)
-    veh[:k, :2] -= np.linspace(2.0, 0.0, k)[:, None] * u  # the flight in
-    obj = np.repeat(goal[None], n, axis=0)
-    early = t < 2.0
-    start = veh[0, :2]
-    obj[early, :2] = start + (rot_z(turned)[:2, :2] @ (goal[:2] - start))
-    obj[early, 3] += turned
-    phase = np.array(["approach"] * k + ["reach"] * (j - k) + ["manipulation"] * (n - j))
-    x = np.zeros((n, 7))
-    x[:, 4:7] = veh[:, :3] + np.array([1.2, 0.0, -0.7])
-    d = Demonstration(
-        t,
-        x,
-        action="pick-up",
-        object="box",
-        grasp="top",
-        phase=phase,
-        features={"vehicle": veh, "object_pose": obj},
-        source="expert_scene",
-        meta={"side": 1.0, "arrived": True, "success": True, "flight_end": k, "admissible": ["top"]},
-    )
-    return d, stance, goal
-
-
-def test_the_learned_stance_is_the_pose_held_at_the_grasp_against_the_object_then():
-    """The stance is read where the teacher's vehicle held while its arm met the object, against
-    the object's pose recorded at the same sample: neither the flight's end (the vehicle still
-    settling) nor the first recorded pose (another navigation frame) moves it."""
-    d, stance, goal = _settling_demo(turned=0.035)
-    m = DemoStanceModel.fit([d])
-    c = m.cells["pick-up/box/top"]
-    want = np.array([[math.cos(0.3), math.sin(0.3)], [-math.sin(0.3), math.cos(0.3)]]) @ (stance[:2] - goal[:2])
-    np.testing.assert_allclose(c["offset"], want, atol=1e-9)
-    assert c["dz"] == pytest.approx(stance[2] - goal[2], abs=1e-9)
-    assert c["dyaw"] == pytest.approx(0.0, abs=1e-9)
-    placed = m.stance_at("pick-up", "box", "top", goal, goal[3], 1.0)
-    np.testing.assert_allclose(placed, stance, atol=1e-9)
-
-
 def test_the_pose_controller_works_in_the_body_frame_and_saturates():
     pose = np.array([0.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2])  # heading +y
     v = pose_command(pose, np.array([0.0, 0.1, 0.0, math.pi / 2]), (1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 1.0))

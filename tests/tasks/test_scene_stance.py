@@ -96,25 +96,6 @@ def test_demo_flight_ends_where_the_vehicle_settles():
     np.testing.assert_allclose(to_goal_frame(f[-1], demo_frame(d)), STANCE, atol=1e-9)
 
 
-def test_the_goal_frame_is_the_pose_recorded_at_the_flight_end():
-    """The object's pose recorded before the navigation filter settled on the heading (the first
-    samples) sits in another frame: the frame is the one recorded when the flight ended."""
-    goal = np.array([0.5, -0.2, 0.1, 0.4])
-    d = _demo(goal, np.array([3.0, 0.0, 1.4, math.pi]))
-    f = demo_flight(d)
-    obj = np.array(d.features["object_pose"], float)
-    obj[:20, :2] += [0.06, -0.03]  # turned about the start: the early records are elsewhere
-    obj[:20, 3] += 0.035
-    d = Demonstration(
-        d.t, d.x, action=d.action, object=d.object, grasp=d.grasp, phase=d.phase,
-        features={**d.features, "object_pose": obj}, meta={**d.meta, "flight_end": f.shape[0] - 1},
-    )  # fmt: skip
-    np.testing.assert_allclose(demo_frame(d), goal, atol=1e-12)
-    np.testing.assert_allclose(to_goal_frame(demo_flight(d)[-1], demo_frame(d)), STANCE, atol=1e-9)
-    cell = StanceModel().fit([d]).cells_[("pick-up", "box", "lateral")]
-    np.testing.assert_allclose(cell.stance, STANCE, atol=1e-9)
-
-
 def test_learned_stance_is_the_demonstrated_one_at_a_new_goal(model):
     goal = np.array([-0.7, 1.1, 0.3, 2.5])
     for side in (1.0, -1.0):

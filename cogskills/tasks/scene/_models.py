@@ -11,8 +11,8 @@ runtime makes of it, so that a richer model with the same call replaces it:
   anything else (``"obstacle"``);
 * :class:`DemoStanceModel` (``path(action, object, grasp, goal_pose4, ...)``,
   ``tip_offset``): where the vehicle hovered for a grasp, relative to the object (the
-  demonstrations' navigation pose held while the arm met the object against the object's
-  pose recorded at the same sample, mirrored to one side), the height above that stance the flights
+  demonstrations' navigation pose at the end of the flight against the object's pose
+  in the same frame, mirrored to one side), the height above that stance the flights
   rose to, and where the tip was in the vehicle's frame when the flight ended (the
   arm's descent pose); its :class:`WaypointPath` climbs, flies over the stance, turns
   and comes down.
@@ -240,7 +240,7 @@ class DemoStanceModel:
             veh = np.asarray(d.features["vehicle"], float)
             obj = np.asarray(d.features["object_pose"], float)
             side = float(d.meta.get("side", 1.0))
-            v, o = _held_stance(d, k, veh, obj)
+            v, o = veh[k], obj[0]  # the object lies still until the arm meets it
             ref = _reference_heading(d.action, d.object, o, d.meta.get("direction"), v)
             r = rot_z(float(v[3]))[:2, :2]
             off = r.T @ (v[:2] - o[:2])
@@ -347,34 +347,6 @@ class DemoStanceModel:
             ]
         )
         return WaypointPath(st, pts), side
-
-
-#: the span (s) before the arm meets the object over which the held stance is read
-_HELD_SPAN = 1.0
-
-
-def _held_stance(
-    demo: Demonstration, k: int, veh: NDArray[np.float64], obj: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The vehicle's pose ``(4,)`` the teacher held while its arm met the object, and the
-    object's pose ``(4,)`` at the same sample, both in the navigation frame.
-
-    The held pose is the median over the last :data:`_HELD_SPAN` s before the manipulation
-    begins (the jaw closes, the push meets the object) and from the flight's end ``k`` on;
-    the vehicle still settles onto its stance for a few centimetres after the flight ends
-    (it comes down from the transit height), so the pose at ``k`` stands a little high.  The
-    object's pose is the one recorded at that window's last sample: the navigation frame
-    turns while its filter converges on the heading after the start, so a pose recorded at
-    another time sits in another frame (by up to 0.2 m at the scenes' ranges).  Without a
-    manipulation phase the window is the flight's last sample.
-    """
-    t = np.asarray(demo.t, float)
-    manip = np.flatnonzero(np.asarray(demo.phase) == "manipulation") if demo.phase is not None else np.array([])
-    j = int(manip[0]) - 1 if manip.size and int(manip[0]) > k else k
-    win = np.flatnonzero((t >= t[j] - _HELD_SPAN) & (np.arange(t.size) >= k) & (np.arange(t.size) <= j))
-    held = veh[win]
-    yaw = float(veh[j, 3]) + float(np.median(wrap_angle(held[:, 3] - veh[j, 3])))
-    return np.r_[np.median(held[:, :3], axis=0), yaw], obj[j]
 
 
 def _reference_heading(

@@ -152,19 +152,15 @@ def _side(demo: Demonstration) -> float:
 def demo_frame(demo: Demonstration) -> NDArray[np.float64]:
     """The goal frame ``(4,)`` of a scene demonstration, navigation frame (module docstring).
 
-    A pick-up's is the goal's pose recorded at the flight's end (``features["object_pose"]``
-    at ``meta["flight_end"]``, its heading the grasp's frame): the navigation frame turns
-    while its filter converges on the heading after the start, so the pose recorded then
-    would place the stance in another frame than the one the vehicle reached it in.  A push's heading is the push direction (``meta["direction"]``, world),
+    A pick-up's is the goal's recorded pose (``features["object_pose"]``, its heading the
+    grasp's frame).  A push's heading is the push direction (``meta["direction"]``, world),
     turned into the navigation frame by the heading error the demonstration shows at its
     stance (its held navigation heading less the stance's recorded heading,
     ``meta["stance"]``).
     """
     if "object_pose" not in demo.features:
         raise ValidationError("a scene demonstration needs features['object_pose'] (n, 4); record it with record_scene")
-    obj = np.asarray(demo.features["object_pose"], float)
-    k = demo.meta.get("flight_end")
-    goal: NDArray[np.float64] = np.array(obj[0 if k is None else min(max(int(k), 0), obj.shape[0] - 1)], float)
+    goal: NDArray[np.float64] = np.array(demo.features["object_pose"], float)[0]
     if demo.action != "push":
         return goal
     direction, stance = demo.meta.get("direction"), demo.meta.get("stance")
