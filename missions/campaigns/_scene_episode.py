@@ -45,6 +45,7 @@ from cogskills.tasks.scene import (
     arm_part,
     fit_scene_runtime_models,
 )
+from cogskills.tasks.scene._footprints import point_segment
 from cogskills.validation import ValidationError
 from scenarios._scene_layout import draw_layout
 from scenarios.expert_scene import ASSOCIATION_RADIUS
@@ -360,8 +361,7 @@ def _target_right(scene: Any, scorer: _Scorer, event: Mapping[str, Any] | None) 
     for ob in lay.obstacles:
         half = 0.5 * float(ob.spec.size[0]) * np.array([math.cos(ob.yaw), math.sin(ob.yaw), 0.0])
         a, b = (scorer.to_nav(t, np.array([*ob.xy, z]) + sgn * half)[:2] for sgn in (-1.0, 1.0))
-        u = float(np.clip(np.dot(p - a, b - a) / max(float(np.dot(b - a, b - a)), 1e-12), 0.0, 1.0))
-        others.append(float(np.linalg.norm(a + u * (b - a) - p)))
+        others.append(point_segment(p, a, b))
     return all(d <= o for o in others)
 
 
