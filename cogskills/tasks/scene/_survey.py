@@ -150,11 +150,11 @@ class SceneRuntime:
         for c in self.tracker.confirmed:
             if c.id == tr.id or c.born <= tr.last_seen:
                 continue
-            post = self.posterior(c)
-            if post and max(post, key=post.__getitem__) != self.goal_object:
-                continue
             d = float(np.linalg.norm(c.pos[:2] - tr.pos[:2]))
-            if d <= cfg.successor_radius and (best is None or d < best[0]):
+            if d > cfg.successor_radius or (best is not None and d >= best[0]):
+                continue
+            post = self.posterior(c)
+            if not post or max(post, key=post.__getitem__) == self.goal_object:
                 best = (d, c)
         return None if best is None else best[1]
 
