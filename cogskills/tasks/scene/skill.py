@@ -249,14 +249,13 @@ class SceneSkill(SkillBase):
         if goal_ext is None or not np.all(np.isfinite(goal_ext)):
             return {}
         v = np.asarray(ctx.obs.vehicle_pose, float)
-        others = self._others(track)
         self._measured = {int(tr.id) for tr in self.runtime.tracker.confirmed}
         return scene_features(
             ctx.task.action,
             self.runtime.goal_object,
             np.r_[track.pos, track.yaw],
             np.asarray(goal_ext, float),
-            others,
+            self._others(track),
             np.r_[v[:3], v[5]],
             self.models.stance_model,
             direction=self.direction,
