@@ -458,6 +458,27 @@ def test_a_body_of_another_kind_first_seen_beside_the_hidden_goal_does_not_take_
     assert rt.locked == old and rt.relocks == []
 
 
+def test_a_lost_lock_passes_to_a_track_of_the_goals_kind_not_to_a_body_beside_it(rng):
+    rt, old = _locked_box(rng, beside=Detection(0.0, np.array([2.0, 1.25, -1.0, 0.0, 0.0, 1.0]), ROCK))
+    rock = next(tr for tr in rt.tracker.confirmed if tr.id != old)
+    assert float(np.linalg.norm(rock.pos[:2] - rt.tracker.get(old).pos[:2])) < rt.config.relock_radius
+    # the box unseen from 1.6 s on (the arm over it) until its track dies; the rock seen all along
+    t = 1.6
+    while rt.tracker.get(old) is not None:
+        rt.observe(_obs(t, (Detection(t - 0.1, np.array([2.0, 1.25, -1.0, 0.0, 0.0, 1.0]), ROCK),)))
+        t = round(t + 0.2, 6)
+    assert rt.locked == old and rt.relocks == []  # the rock, nearest and within the radius, is no box
+    # the box seen again 5 cm on: its new track takes the lock as the lost one's
+    for _ in range(4):
+        rt.observe(
+            _obs(t, (_box_at(t, 2.05, rng), Detection(t - 0.1, np.array([2.0, 1.25, -1.0, 0.0, 0.0, 1.0]), ROCK)))
+        )
+        t = round(t + 0.2, 6)
+    assert rt.locked not in (old, int(rock.id)) and rt.relocks[-1]["reason"] == "lost"
+    assert rt.goal() is not None and float(rt.goal().pos[0]) == pytest.approx(2.05, abs=0.05)
+    rt.tracker._check()
+
+
 def test_the_tracker_drops_a_track_and_every_mention_of_it(rng):
     rt, old = _locked_box(rng, beside=Detection(0.0, np.array([2.0, -1.0, -1.0, 0.0, 0.0, 1.0]), ROCK))
     tracker = rt.tracker

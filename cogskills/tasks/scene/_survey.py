@@ -106,9 +106,10 @@ class SceneRuntime:
 
     def _keep_lock(self, t: float) -> None:
         """Follow the locked object when its track is merged into another or dies and is born
-        again (the confirmed track nearest its last estimate, within ``relock_radius``), or
-        when it moved while hidden (:meth:`_successor`).  Each hand-over is logged in
-        :attr:`relocks` with its ``reason``.  O(m) per observation."""
+        again (the confirmed track nearest its last estimate, within ``relock_radius``, whose
+        most probable kind is the goal's: a wall beside a stone whose track died is no
+        continuation of it), or when it moved while hidden (:meth:`_successor`).  Each
+        hand-over is logged in :attr:`relocks` with its ``reason``.  O(m) per observation."""
         tr = self.tracker.get(self.locked) if self.locked is not None else None
         if tr is not None:
             nxt = self._successor(tr, t)
@@ -124,7 +125,7 @@ class SceneRuntime:
         if self._last is None:
             return
         near = [(float(np.linalg.norm(c.pos[:2] - self._last[:2])), c) for c in self.tracker.confirmed]
-        near = [(d, c) for d, c in near if d <= self.config.relock_radius]
+        near = [(d, c) for d, c in near if d <= self.config.relock_radius and self._of_goal_kind(c)]
         if near:
             d, c = min(near, key=lambda dc: dc[0])
             self.relocks.append({"t": t, "from": self.locked, "to": int(c.id), "distance": d, "reason": "lost"})
@@ -153,10 +154,14 @@ class SceneRuntime:
             d = float(np.linalg.norm(c.pos[:2] - tr.pos[:2]))
             if d > cfg.successor_radius or (best is not None and d >= best[0]):
                 continue
-            post = self.posterior(c)
-            if not post or max(post, key=post.__getitem__) == self.goal_object:
+            if self._of_goal_kind(c):
                 best = (d, c)
         return None if best is None else best[1]
+
+    def _of_goal_kind(self, track: Track) -> bool:
+        """Whether ``track``'s most probable kind is the goal's (True with no classifier's answer)."""
+        post = self.posterior(track)
+        return not post or max(post, key=post.__getitem__) == self.goal_object
 
     def posterior(self, track: Track) -> dict[str, float]:
         """The kind posterior of ``track`` at the newest observation (cached per observation)."""
