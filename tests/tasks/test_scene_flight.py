@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cogskills.data import Context
-from cogskills.execution import ExecutorConfig
+from cogskills.execution import Command, ExecutorConfig
 from cogskills.tasks.scene import SceneConfig, SceneSkill, StanceModel, pose_command
 from cogskills.tasks.scene._turned import TurnedTarget, grasp_frame_yaw
 from cogskills.validation import ValidationError
@@ -225,6 +225,44 @@ def test_in_the_flight_the_tip_keeps_above_a_track_under_where_it_is(stance_mode
     assert _tip_lift(skill, ctx) == pytest.approx(tuck + 0.55, abs=0.02)
 
 
+def test_off_its_stance_the_vehicle_comes_no_lower_than_its_tucked_tip_can_keep_the_floor(stance_model):
+    goal = _track(1, GOAL[:3], 0.0, EXTENT)
+    skill, ctx = _skill(stance_model, [goal])
+    st = skill.stance.copy()
+    c, s_ = math.cos(st[3]), math.sin(st[3])
+    # the vehicle 0.3 m to port of its stance at its height, the flight's reference there (s = 1)
+    pose = np.r_[st[:2] + 0.3 * np.array([-s_, c]), st[2], 0.0, 0.0, st[3]]
+    want = pose[:3] + np.array([0.8 * c, 0.8 * s_, -0.6])  # the tip's descent pose (_Tips)
+    # a wall 0.1 m to port of the descent pose along the vehicle's axis, its top 0.5 m over it:
+    # the tip's floor is 0.6 m over the pose, the vehicle kept 0.6 + 0.3 (the slew axis) higher
+    # than the stance's height less the tip's 0.6 m drop: at least want z + 0.6 + 0.3
+    wall = _track(2, np.r_[want[:2] + 0.1 * np.array([-s_, c]), want[2] + 0.1], st[3], [0.8, 1.0])
+    skill.runtime.tracker.confirmed.append(wall)
+    skill._seen.add(2)  # seen when the stance was chosen: no review of it
+    skill.s = 1.0
+    ctx.obs.vehicle_pose, ctx.obs.ee_pose = pose, np.r_[want, 0.0, 0.0, 0.0]
+    assert skill._tip_floor(want[:2]) == pytest.approx(float(want[2]) + 0.6)
+    zmin = float(want[2]) + 0.6 + 0.3
+    assert zmin > st[2]
+    bias = skill.hold_i.copy()
+    parts = skill._flight_tick(ctx).split()
+    sc = skill.scene
+    lim = np.asarray(sc.hold_vmax, float)
+    onto = pose_command(pose, st, sc.kp, lim, bias=skill.hold_i)
+    raised = pose_command(pose, np.r_[st[:2], zmin, st[3]], sc.kp, lim, bias=skill.hold_i)
+    assert not np.array_equal(skill.hold_i, bias)  # the integral follows the raised stance
+    np.testing.assert_allclose(parts["tracking"][:4], onto, atol=1e-12)
+    np.testing.assert_allclose(parts["tracking"][:4] + parts["hand_written"][:4], raised, atol=1e-12)
+    assert float(parts["hand_written"][2]) > 0.0  # up, and said to be written by hand
+    # over its stance (within ``close``) the vehicle comes down onto it whatever the floor
+    pose = np.r_[st[:2] + 0.05 * np.array([-s_, c]), st[2] + 0.3, 0.0, 0.0, st[3]]
+    lag = pose[:3] + np.array([0.8 * c, 0.8 * s_, -0.6]) + 0.25 * np.array([-s_, c, 0.0])  # the tip lags by the wall
+    ctx.obs.vehicle_pose, ctx.obs.ee_pose = pose, np.r_[lag, 0.0, 0.0, 0.0]
+    assert skill._tip_floor(lag[:2]) > -math.inf
+    over = skill._flight_tick(ctx).split()
+    assert float(over["hand_written"][2]) == 0.0 and float(over["tracking"][2]) < 0.0
+
+
 # --------------------------------------------------------------------------- the grasp revised
 #: a second cell's stance in the goal frame: the vehicle over the goal (a top grasp's)
 TOP_STANCE = np.array([-0.2, 0.0, 1.0, 0.0])
@@ -337,3 +375,51 @@ def test_a_stalled_flight_with_no_clear_stance_of_its_grasp_keeps_its_grasp(two_
     assert not skill._review_stance(ctx)
     assert not skill._unblock(ctx, 0.3)
     assert ctx.task.grasp == "lateral" and skill.revisions == 0 and not skill.models.decider.asked
+
+
+def _arm_station(skill: SceneSkill, ctx: SimpleNamespace, phase: str, point: np.ndarray) -> dict[str, np.ndarray]:
+    """The station's command in the arm's ``phase`` with the pick skill's grasp point at ``point``
+    (navigation frame), the pick skill's own command zero: the vehicle parts (4,) by name."""
+    skill.stage, skill.psi = "arm", float(skill.stance[3])
+    c, s = math.cos(skill.psi), math.sin(skill.psi)
+    skill.pick.grasp_target = np.array([c * point[0] + s * point[1], -s * point[0] + c * point[1], point[2]])
+    cmd = skill._with_station(Command.from_parts({"tracking": np.zeros(8)}), ctx, phase)
+    return {k: v[:4] for k, v in cmd.split().items()}
+
+
+def test_the_station_moves_toward_a_grasp_point_beyond_reach_and_says_the_move_is_hand_written(stance_model):
+    from cogskills.tasks.scene import VehicleGeometry
+
+    skill, ctx = _skill(stance_model, [_track(1, GOAL[:3], 0.0, EXTENT)])
+    st = skill.stance
+    pose = np.r_[st[:3], 0.0, 0.0, st[3]]
+    ctx.obs = SimpleNamespace(vehicle_pose=pose, time=30.0, ee_pose=np.r_[st[:3], 0.0, 0.0, 0.0])
+    fwd = np.array([math.cos(st[3]), math.sin(st[3]), 0.0])
+    g = VehicleGeometry()
+    reach = g.slew_axis[0] + g.shoulder + g.max_reach  # level with the elevation joint: at the stretch
+    far = st[:3] + fwd * (reach + 0.04) + np.array([0.0, 0.0, g.slew_axis[2]])
+    parts = _arm_station(skill, ctx, "reach", far)
+    np.testing.assert_allclose(skill.reach_shift, 0.04 * fwd[:2], atol=1e-9)
+    sc = skill.scene
+    onto = pose_command(pose, st, sc.kp, sc.hold_vmax, bias=skill.hold_i)
+    shifted = st.copy()
+    shifted[:2] += skill.reach_shift
+    np.testing.assert_allclose(parts["tracking"], onto, atol=1e-12)
+    np.testing.assert_allclose(
+        parts["tracking"] + parts["hand_written"],
+        pose_command(pose, shifted, sc.kp, sc.hold_vmax, bias=skill.hold_i),
+        atol=1e-12,
+    )
+    assert parts["hand_written"][0] > 0.0  # surge toward the point
+    # once the jaw closes the move is kept: a grasp point seen nearer no longer changes it
+    kept = skill.reach_shift.copy()
+    _arm_station(skill, ctx, "manipulation", st[:3] + fwd * 1.0)
+    np.testing.assert_array_equal(skill.reach_shift, kept)
+    # a point within reach takes the move back out; then the station is all tracking
+    parts = _arm_station(skill, ctx, "reach", st[:3] + fwd * (reach - 0.1) + np.array([0.0, 0.0, g.slew_axis[2]]))
+    np.testing.assert_array_equal(skill.reach_shift, np.zeros(2))
+    np.testing.assert_array_equal(parts["hand_written"], np.zeros(4))
+    # a push never moves the station so: its arm works along the push's line
+    ctx.task = Context("push", "box", "front", "reach")
+    _arm_station(skill, ctx, "reach", far)
+    np.testing.assert_array_equal(skill.reach_shift, np.zeros(2))

@@ -511,6 +511,38 @@ def test_the_transit_tuck_is_moved_out_to_where_the_folded_elbow_can_hold_the_ti
         VehicleGeometry(min_reach=-1.0)
 
 
+def test_a_grasp_point_beyond_the_arms_reach_moves_the_vehicle_to_where_the_bent_arm_holds_it():
+    from cogskills.tasks.scene import VehicleGeometry
+    from cogskills.tasks.scene.skill import _reach_shift
+    from scenarios.pick import _L1, _L2, _SLEW_AXIS, arm_tip
+
+    g = VehicleGeometry()
+    # the robot's geometry is the arm's: slew axis, elevation joint, and a stretch short of straight
+    np.testing.assert_allclose(g.slew_axis, _SLEW_AXIS)
+    assert g.max_reach < _L1 + _L2
+    shoulder_v = np.array([g.slew_axis[0] + g.shoulder, 0.0, g.slew_axis[2]])
+    front = arm_tip(0.0, -0.25, -0.45)  # the teacher's side grasp: within a centimetre of the stretch
+    assert _L1 + _L2 - 0.01 < float(np.linalg.norm(front - shoulder_v)) <= _L1 + _L2
+    pose = np.array([1.0, 2.0, 0.5, 0.0, 0.0, math.pi / 2])  # heading +y: the vehicle's x is world +y
+    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    # the learned stance 5 cm too far back and 2 cm high: the point lies beyond the stretch
+    point = pose[:3] + rot @ (front + np.array([0.05, 0.0, -0.02]))
+    out = _reach_shift(pose, point, cap=0.2)
+    assert out[0] == pytest.approx(0.0, abs=1e-12) and out[1] > 0.0  # forwards, along the arm
+    moved = pose[:3] + np.r_[out, 0.0]
+    assert float(np.linalg.norm(point - (moved + rot @ shoulder_v))) == pytest.approx(g.max_reach)
+    # the bent arm reaches it there: the law of cosines gives the elbow short of straight
+    d = g.max_reach
+    elbow = math.pi - math.acos((_L1**2 + _L2**2 - d**2) / (2 * _L1 * _L2))
+    assert 0.2 < elbow < 0.5
+    # the cap bounds the move; a point within reach (a top grasp's) leaves the vehicle where it is
+    np.testing.assert_allclose(np.linalg.norm(_reach_shift(pose, point, cap=0.01)), 0.01)
+    top = pose[:3] + rot @ arm_tip(0.0, -0.2, -math.pi / 2)
+    np.testing.assert_array_equal(_reach_shift(pose, top, cap=0.2), np.zeros(2))
+    with pytest.raises(ValidationError, match="max_reach"):
+        VehicleGeometry(max_reach=0.5)
+
+
 def test_the_transit_tuck_is_not_moved_out_once_its_lift_is_gone():
     from cogskills.tasks.scene import VehicleGeometry
     from cogskills.tasks.scene.skill import _reachable_shift, _tuck_shift

@@ -132,14 +132,17 @@ class VehicleGeometry:
     """The robot's own geometry the features need: ``hull`` (length, width, height) of its
     collision box (m), ``slew_axis`` the arm's slew axis and ``camera`` the mount of the camera
     that sees the scene, in the vehicle frame (m), ``shoulder`` the elevation joint's offset from
-    the slew axis along the arm (m) and ``min_reach`` the least distance from the elevation joint
-    the tip can be held at, its elbow short of its limit (m)."""
+    the slew axis along the arm (m), ``min_reach`` the least distance from the elevation joint
+    the tip can be held at, its elbow short of its limit (m), and ``max_reach`` the farthest,
+    its elbow still bent (m; straight, the arm's 0.35 m upper arm and 0.46 m forearm reach
+    0.81 m)."""
 
     hull: tuple[float, float, float] = (1.5, 1.0, 1.0)
     slew_axis: tuple[float, float, float] = (0.80, 0.0, -0.30)
     camera: tuple[float, float, float] = (0.55, 0.0, -0.55)
     shoulder: float = 0.10
     min_reach: float = 0.56
+    max_reach: float = 0.80
 
     def __post_init__(self) -> None:
         if len(self.hull) != 3 or not all(math.isfinite(v) and v > 0 for v in self.hull):
@@ -148,10 +151,14 @@ class VehicleGeometry:
             raise ValidationError(f"VehicleGeometry.slew_axis must be 3 finite numbers (m), got {self.slew_axis!r}")
         if len(self.camera) != 3 or not all(math.isfinite(v) for v in self.camera):
             raise ValidationError(f"VehicleGeometry.camera must be 3 finite numbers (m), got {self.camera!r}")
-        for name in ("shoulder", "min_reach"):
+        for name in ("shoulder", "min_reach", "max_reach"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValidationError(f"VehicleGeometry.{name} must be a distance >= 0 m, got {v!r}")
+        if self.max_reach <= self.min_reach:
+            raise ValidationError(
+                f"VehicleGeometry.max_reach ({self.max_reach!r} m) must exceed min_reach ({self.min_reach!r} m)"
+            )
 
 
 @dataclass(frozen=True)

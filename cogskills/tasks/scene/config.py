@@ -49,7 +49,12 @@ class SceneConfig:
         ... for this long, s; then the arm starts.
     patience, close : float, default 60.0, 0.1
         A vehicle that cannot settle goes on after ``patience`` s of flight when within
-        ``close`` m of its stance; farther off the run ends ("stance not reached").
+        ``close`` m of its stance; farther off the run ends ("stance not reached").  Farther
+        than ``close`` from its stance horizontally the vehicle also comes no lower than its
+        tucked tip (at the slew axis' height) can keep the tip's floor over the other tracks
+        from: on a stone's top grasp beside a wall the jaw, swung over the wall's end while the
+        vehicle came down short of its stance, caught on the wall's top edge and held the
+        vehicle 0.2-0.5 m off its stance.
     stall_time, stall_progress : float, default 8.0, 0.05
         A flight whose progress along its path, distance to the stance and lag behind the
         reference (m or rad, the larger) all came down by less than the progress asked (its
@@ -77,6 +82,12 @@ class SceneConfig:
     hold_vmax : tuple of 4 float, default (0.3, 0.2, 0.2, 0.3)
         Saturation of the station keeping per axis (surge, sway, heave, yaw rate; m/s, rad/s),
         the executor's vehicle limits; the integral is clamped at it.
+    reach_shift_max : float, default 0.1
+        While the arm approaches and reaches for a pick-up, the station moves the vehicle
+        toward the grasp point by what lies beyond the arm's reach
+        (``VehicleGeometry.max_reach``), at most this far, m; frozen once the jaw closes.
+        Side stances learned 3-5 cm beyond the teacher's left the arm straight and the jaw
+        closing on a stone's near edge.
     transit_margin : float, default 0.3
         While its reference is farther than ``descent_radius`` from the stance (horizontally),
         the flight keeps the hull's bottom at least this far above the tallest track seen
@@ -181,6 +192,7 @@ class SceneConfig:
     search_clearance: float = 1.0
     hold_ki: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
     hold_vmax: tuple[float, float, float, float] = (0.3, 0.2, 0.2, 0.3)
+    reach_shift_max: float = 0.1
     transit_margin: float = 0.3
     descent_radius: float = 0.5
 
@@ -238,6 +250,7 @@ class SceneConfig:
                 f"({self.survey_time:g} + {self.survey_settle:g} s): the vehicle looks before it searches"
             )
         check_positive("descent_radius", self.descent_radius)
+        check_positive("reach_shift_max", self.reach_shift_max, strict=False)
         if not (isinstance(self.transit_margin, (int, float)) and np.isfinite(self.transit_margin)):
             raise ValidationError(f"transit_margin must be a finite number of m, got {self.transit_margin!r}")
 

@@ -91,6 +91,22 @@ _TIP_CLEARANCE = 0.2
 _VEHICLE = VehicleGeometry()
 
 
+def _from_shoulder(
+    pose: NDArray[np.float64], point: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The horizontal unit direction ``u (3,)`` from the arm's slew axis to ``point (3,)``
+    (navigation frame; the vehicle's axis when the point lies over the slew axis) and the
+    point's offset ``d (3,)`` from the elevation joint, ``shoulder`` out from the slew axis along
+    ``u``; ``pose (6,)`` the vehicle's."""
+    r = rot_z(float(pose[5]))
+    axis = np.asarray(pose[:3], float) + r @ np.asarray(_VEHICLE.slew_axis, float)
+    h = np.r_[(point - axis)[:2], 0.0]
+    n = float(np.linalg.norm(h))
+    u = h / n if n > 1e-9 else r[:, 0]
+    d: NDArray[np.float64] = point - (axis + _VEHICLE.shoulder * u)
+    return u, d
+
+
 def _reachable_shift(pose: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
     """The horizontal shift (2,) that moves ``point (3,)`` (navigation frame) out from the arm's
     elevation joint until the tip can be held there (``VehicleGeometry.min_reach``), zero when it
@@ -100,12 +116,7 @@ def _reachable_shift(pose: NDArray[np.float64], point: NDArray[np.float64]) -> N
     top grasp's descent pose) drives the elbow and the elevation into their limits, where the
     arm's Cartesian control can no longer bring it down.
     """
-    r = rot_z(float(pose[5]))
-    axis = np.asarray(pose[:3], float) + r @ np.asarray(_VEHICLE.slew_axis, float)
-    h = np.r_[(point - axis)[:2], 0.0]
-    n = float(np.linalg.norm(h))
-    u = h / n if n > 1e-9 else r[:, 0]
-    d = point - (axis + _VEHICLE.shoulder * u)
+    u, d = _from_shoulder(pose, point)
     if float(np.linalg.norm(d)) >= _VEHICLE.min_reach:
         return np.zeros(2)
     need = math.sqrt(max(_VEHICLE.min_reach**2 - float(d[2]) ** 2, 0.0))
@@ -122,6 +133,33 @@ def _tuck_shift(pose: NDArray[np.float64], want: NDArray[np.float64], lift: floa
     """
     lifted = _reachable_shift(pose, want + np.array([0.0, 0.0, lift]))
     out: NDArray[np.float64] = lifted - _reachable_shift(pose, want)
+    return out
+
+
+def _reach_shift(pose: NDArray[np.float64], point: NDArray[np.float64], cap: float) -> NDArray[np.float64]:
+    r"""The horizontal shift (2,) of the vehicle at ``pose (6,)`` that brings ``point (3,)``
+    (navigation frame) within ``VehicleGeometry.max_reach`` of the arm's elevation joint, zero
+    when it lies within; at most ``cap`` m long.
+
+    With :math:`\mathbf u` the horizontal direction from the slew axis to the point, and
+    :math:`d_h, d_z` the point's horizontal and vertical distance from the elevation joint,
+
+    .. math::
+
+        \Delta = \mathbf u \left(d_h - \sqrt{r_{\max}^2 - d_z^2}\right)
+        \quad \text{when } d_h^2 + d_z^2 > r_{\max}^2 .
+
+    A side grasp's stance holds the tip within a centimetre of the arm's full stretch; a
+    stance a few centimetres farther out (the flights' ends the stance is learned from stop
+    short of the teacher's, the goal's estimate drifts) leaves the arm straight and the jaw
+    closing on the object's near edge.
+    """
+    u, d = _from_shoulder(pose, point)
+    if float(np.linalg.norm(d)) <= _VEHICLE.max_reach:
+        return np.zeros(2)
+    need = math.sqrt(max(_VEHICLE.max_reach**2 - float(d[2]) ** 2, 0.0))
+    length = min(float(np.hypot(d[0], d[1])) - need, float(cap))
+    out: NDArray[np.float64] = u[:2] * max(length, 0.0)
     return out
 
 
@@ -181,6 +219,7 @@ class SceneSkill(SkillBase):
         self.revisions = 0
         self._regrasp: str | None = None  # a revised grasp the next command tells the executor
         self.hold_i = np.zeros(4)  # the station's integral action, world frame (x, y, z, yaw), m/s and rad/s
+        self.reach_shift = np.zeros(2)  # the station's move toward a grasp point beyond the arm's reach, m
         self.floor: float | None = None  # the transit's lowest centre height (the tallest track's clearance)
         self._seen: set[int] = set()  # the confirmed tracks the stance was last chosen among
         self._measured: set[int] = set()  # the confirmed tracks the last features were measured among
@@ -349,14 +388,19 @@ class SceneSkill(SkillBase):
                 self.pick.enter(phase, self._pick_ctx(ctx))
             return
         if phase == "reach":
+            # what the reach goes for: the goal's track, or with none live the executor's last
+            # estimate of it (the track died and no track of the goal's kind took the lock)
             tr = self.runtime.goal()
+            est = ctx.target.pos if tr is None else tr.pos
             ctx.log.event(
                 float(ctx.obs.time),
                 "acted track",
                 track=None if tr is None else int(tr.id),
-                pos=None if tr is None else [float(v) for v in tr.pos],
+                pos=None if est is None else [float(v) for v in est],
                 locked=self.runtime.locked,
             )
+        if phase == "manipulation" and np.any(self.reach_shift):
+            ctx.log.event(float(ctx.obs.time), "reach shift", shift=[float(v) for v in self.reach_shift])
         self.pick.enter(phase, self._pick_ctx(ctx))
 
     def command(self, phase: str, ctx: SkillContext, tp: float) -> Command:
@@ -368,7 +412,7 @@ class SceneSkill(SkillBase):
                 cmd.regrasp, self._regrasp = self._regrasp, None
             return cmd
         cmd = self.pick.command(phase, self._pick_ctx(ctx), tp)
-        return self._with_station(cmd, ctx)
+        return self._with_station(cmd, ctx, phase)
 
     def _pick_ctx(self, ctx: SkillContext) -> SkillContext:
         """What the pick skill sees: this tick's context in the stance frame (``_turned``)."""
@@ -434,6 +478,7 @@ class SceneSkill(SkillBase):
         self.s, self.settled, self.flight_t0 = 0.0, 0.0, float(obs.time)
         self.stall.start(float(obs.time))
         self.hold_i = np.zeros(4)
+        self.reach_shift = np.zeros(2)
         self._seen = set(self._measured)
         self.floor = self._transit_floor(track)
         self.stage = "flight"
@@ -484,7 +529,24 @@ class SceneSkill(SkillBase):
         vel = vel * rate
         ff_xy = rot_z(float(pose[5]))[:2, :2].T @ vel[:2]
         model = np.array([ff_xy[0], ff_xy[1], vel[2], vel[3]])
-        track = self._hold(pose) if self.s >= 1.0 else pose_command(pose, ref, sc.kp, sc.vmax)
+        # the tip to its descent pose (vehicle frame, the jaw's roll held); over another track's
+        # footprint no lower than the track's top and a margin, both where the tip is sent and
+        # where it is (it lags its descent pose by up to 0.15 m in a turn)
+        t = ctx.task
+        tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
+        want = pose[:3] + rot_z(float(pose[5])) @ tip
+        floor = max(self._tip_floor(want[:2]), self._tip_floor(np.asarray(obs.ee_pose[:2], float)))
+        # off its stance the vehicle comes no lower than its tucked tip can keep that floor from
+        zmin = floor - float(_VEHICLE.slew_axis[2])
+        if float(np.linalg.norm(self.stance[:2] - pose[:2])) <= sc.close:
+            zmin = -math.inf
+        if self.s >= 1.0:
+            track, raised = self._station(pose, zmin)
+        else:
+            track = pose_command(pose, ref, sc.kp, sc.vmax)
+            raised = np.zeros(4)
+            if zmin > float(ref[2]):
+                raised = pose_command(pose, np.r_[ref[:2], zmin, ref[3]], sc.kp, sc.vmax) - track
         err = self.stance - here
         dist, dyaw = float(np.linalg.norm(err[:3])), abs(wrap_angle(float(err[3])))
         if self.s >= 1.0 and dist < sc.arrived and dyaw < sc.aligned:
@@ -499,20 +561,14 @@ class SceneSkill(SkillBase):
         behind = max(lag, abs(wrap_angle(float(ref[3] - here[3]))))  # the reference waits on either
         if dist >= sc.close and self.stall.stalled(float(obs.time), self.s, dist, behind) and self._unblock(ctx, dist):
             return Command.from_parts({"tracking": np.zeros(8)}, gripper=False)
-        # the tip to its descent pose (vehicle frame, the jaw's roll held), in transit no lower than the slew axis
-        t = ctx.task
-        tip = np.asarray(self.models.tips.tip_offset(t.action, t.object, t.grasp, self.side), float)
+        # in transit the tip keeps no lower than the slew axis, and over tracks its floor
         lift = transit_share(ref, self.stance, sc.descent_radius) * max(float(_VEHICLE.slew_axis[2]) - tip[2], 0.0)
-        want = pose[:3] + rot_z(float(pose[5])) @ tip
         ee = sc.arm_gain * (want - np.asarray(obs.ee_pose[:3], float))
-        # ... and over another track's footprint no lower than the track's top and a margin, both
-        # where the tip is sent and where it is (it lags its descent pose by up to 0.15 m in a turn)
-        floor = max(self._tip_floor(want[:2]), self._tip_floor(np.asarray(obs.ee_pose[:2], float)))
         lift += max(floor - (float(want[2]) + lift), 0.0)
         # the tuck is a rule, not the learned pose: up by the lift, and out as far as the folded
-        # elbow needs to hold the lifted tip
+        # elbow needs to hold the lifted tip; so is the vehicle kept up for it
         out = _tuck_shift(pose, want, lift)
-        tuck = np.r_[np.zeros(4), sc.arm_gain * out[0], sc.arm_gain * out[1], sc.arm_gain * lift, 0.0]
+        tuck = np.r_[raised, sc.arm_gain * out[0], sc.arm_gain * out[1], sc.arm_gain * lift, 0.0]
         parts = {"model": np.r_[model, np.zeros(4)], "tracking": np.r_[track, ee, 0.0], "hand_written": tuck}
         return Command.from_parts(parts, gripper=False)
 
@@ -721,14 +777,19 @@ class SceneSkill(SkillBase):
         self.pick.enter("approach", self._pick_ctx(ctx))
         return Command.from_parts({"tracking": np.zeros(8)}, gripper=False, restart_clock=True)
 
-    def _with_station(self, cmd: Command, ctx: SkillContext) -> Command:
+    def _with_station(self, cmd: Command, ctx: SkillContext, phase: str) -> Command:
         """The pick skill's command (turned back from the stance frame) with the vehicle kept at
-        its stance (feedback: tracking)."""
+        its stance (feedback: tracking) and, in a pick-up's approach and reach, moved toward a
+        grasp point beyond the arm's reach (:func:`_reach_shift`; hand-written)."""
         parts = {k: unturn_setpoints(v, self.psi) for k, v in cmd.split().items()}
         stance = self.stance if self.path is not None else None
         if stance is not None:
-            keep = self._hold(np.asarray(ctx.obs.vehicle_pose, float))
-            parts["tracking"] = parts["tracking"] + np.r_[keep, np.zeros(4)]
+            pose = np.asarray(ctx.obs.vehicle_pose, float)
+            if ctx.task.action == "pick-up" and phase in ("approach", "reach"):
+                self._update_reach_shift()
+            onto, moved = self._station(pose)
+            parts["tracking"] = parts["tracking"] + np.r_[onto, np.zeros(4)]
+            parts["hand_written"] = parts["hand_written"] + np.r_[moved, np.zeros(4)]
         return Command.from_parts(
             parts,
             gripper=cmd.gripper,
@@ -737,17 +798,43 @@ class SceneSkill(SkillBase):
             restart_clock=cmd.restart_clock,
         )
 
-    def _hold(self, pose: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The station keeping at the stance (4,): a PI pose controller on the navigation
-        estimate, its proportional part the flight's (``kp``), its integral of the world-frame
-        error (``hold_ki``, clamped at ``hold_vmax``, anti-windup) what a steady current takes
-        past the velocity loop's own integral; saturated at ``hold_vmax``."""
+    def _update_reach_shift(self) -> None:
+        """The station's shift toward the pick skill's grasp point (its newest, stance frame)."""
+        g = np.array(self.pick.grasp_target, float)
+        g[:2] = rot_z(self.psi)[:2, :2] @ g[:2]  # the stance frame turned back to the navigation frame
+        pose6 = np.r_[self.stance[:3], 0.0, 0.0, self.stance[3]]
+        self.reach_shift = _reach_shift(pose6, g, self.scene.reach_shift_max)
+
+    def _station(
+        self, pose: NDArray[np.float64], zmin: float = -math.inf
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The station keeping (:meth:`_hold`) split: its command onto the learned stance
+        (tracking, (4,)) and what the stance's moves add (hand-written, (4,)): the reach shift
+        and the height ``zmin`` (m) the vehicle is kept at least at."""
+        goal = self.stance.copy()
+        goal[:2] = goal[:2] + self.reach_shift
+        goal[2] = max(float(goal[2]), float(zmin))
+        keep = self._hold(pose, goal)
+        if np.array_equal(goal, self.stance):
+            return keep, np.zeros(4)
         sc = self.scene
-        e = np.r_[self.stance[:3] - pose[:3], wrap_angle(float(self.stance[3] - pose[5]))]
+        onto = pose_command(pose, self.stance, sc.kp, np.asarray(sc.hold_vmax, float), bias=self.hold_i)
+        out: NDArray[np.float64] = keep - onto
+        return onto, out
+
+    def _hold(self, pose: NDArray[np.float64], goal: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """The station keeping at ``goal (4,)`` (the stance by default; :meth:`_station` moves
+        it): a PI pose controller on the navigation estimate, its proportional part the
+        flight's (``kp``), its integral of the world-frame error (``hold_ki``, clamped at
+        ``hold_vmax``, anti-windup) what a steady current takes past the velocity loop's own
+        integral; saturated at ``hold_vmax``."""
+        sc = self.scene
+        goal = self.stance if goal is None else goal
+        e = np.r_[goal[:3] - pose[:3], wrap_angle(float(goal[3] - pose[5]))]
         lim = np.asarray(sc.hold_vmax, float)
         lim_w = np.r_[min(lim[0], lim[1]), min(lim[0], lim[1]), lim[2], lim[3]]
         self.hold_i = np.clip(self.hold_i + np.asarray(sc.hold_ki, float) * e * self.cfg.dt, -lim_w, lim_w)
-        return pose_command(pose, self.stance, sc.kp, lim, bias=self.hold_i)
+        return pose_command(pose, goal, sc.kp, lim, bias=self.hold_i)
 
     @property
     def flight_done(self) -> bool:
