@@ -246,6 +246,14 @@ class Executor:
         kinds = {p: self.skill.memory_kind(p) for p in PHASES.values}
         return self.probe.answers_chain(self.task.action, obj, grasp, kinds)
 
+    def _change_context(self, t: float, phase: str, task: Context, changed: list[str]) -> str | None:
+        """Take ``task`` as the run's context (logged as a context change of ``changed``, counted
+        in :attr:`reprobes`) and return the memory kind ``phase`` asks for (None: none)."""
+        old, self.task = self.task, task
+        self.reprobes += 1
+        self.log.event(t, "context change", phase=phase, changed=changed, old=list(old), new=list(task))
+        return self.skill.memory_kind(phase)
+
     def _reprobe(self, t: float, phase: str, ctx: SkillContext, changed: list[str]) -> bool:
         """The inferred context changed: probe the memory again and re-plan the phase when the leaf moved.
 
@@ -253,10 +261,7 @@ class Executor:
         """
         old = self.task
         obj = self.inference.hysteresis["object"].value if "object" in changed else old.object
-        self.task = Context(old.action, obj or old.object, old.grasp, phase)
-        self.reprobes += 1
-        self.log.event(t, "context change", phase=phase, changed=changed, old=list(old), new=list(self.task))
-        kind = self.skill.memory_kind(phase)
+        kind = self._change_context(t, phase, Context(old.action, obj or old.object, old.grasp, phase), changed)
         if kind is None:
             ctx.task = self.task
             return False
@@ -282,10 +287,8 @@ class Executor:
                 f"grasp revised to {grasp!r} by a skill that does not decide its context, or against a given grasp"
             )
         old = self.task
-        self.task = ctx.task = Context(old.action, old.object, grasp, phase)
-        self.reprobes += 1
-        self.log.event(t, "context change", phase=phase, changed=["grasp"], old=list(old), new=list(self.task))
-        kind = self.skill.memory_kind(phase)
+        kind = self._change_context(t, phase, Context(old.action, old.object, grasp, phase), ["grasp"])
+        ctx.task = self.task
         if kind is not None:
             ctx.answer = self.probe_phase(phase, kind, trigger="grasp")
             self.skill.enter(phase, ctx)

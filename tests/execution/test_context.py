@@ -4,6 +4,7 @@ confidence gating)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -308,3 +309,55 @@ def test_only_grasps_the_memory_has_a_skill_for_compete(push_memory):
     first = res.answers[0]
     assert first["requested"][:3] == ["push", "vessel", "front"]
     assert first["key"][:3] == ["push", "box", "front"] and first["fallback"]
+
+
+def _revising_skill(config, revise_to):
+    """The pick skill, deciding its own context (a box's top grasp, as an open scene's survey
+    would) and revising the grasp to ``revise_to`` once, 0.5 s into the approach."""
+    from cogskills.execution import skill_for
+
+    base = type(skill_for("pick-up", config))
+
+    class Revising(base):
+        revised = False
+
+        def decide_context(self, ctx):
+            return "box", ctx.task.grasp or "top", {"top": 0.7, "lateral": 0.3}
+
+        def command(self, phase, ctx, tp):
+            cmd = super().command(phase, ctx, tp)
+            if phase == "approach" and tp >= 0.5 and not self.revised:
+                self.revised = True
+                return dataclasses.replace(cmd, regrasp=revise_to)
+            return cmd
+
+    return Revising(config)
+
+
+def test_a_grasp_the_skill_revises_becomes_the_tasks_and_the_memory_is_probed_for_it(memory):
+    cfg = ExecutorConfig()
+    robot = LaserRobot(lambda t: LEVEL["box"])
+    ex = Executor(robot, memory, action="pick-up", config=cfg, skill=_revising_skill(cfg, "lateral"))
+    res = ex.run()
+    assert res.completed, res.reason
+    change = [e for e in res.log.events if e["event"] == "context change"]
+    assert len(change) == 1 and change[0]["changed"] == ["grasp"] and change[0]["phase"] == "approach"
+    assert change[0]["old"][2] == "top" and change[0]["new"][2] == "lateral"
+    assert ex.reprobes == 1 and res.log.outcome["context"]["reprobes"] == 1
+    revised = [a for a in res.answers if a["trigger"] == "grasp"]
+    assert len(revised) == 1 and tuple(revised[0]["requested"]) == ("pick-up", "box", "lateral", "approach")
+    # the reach and the manipulation ask for the revised cell
+    assert [tuple(a["requested"])[2:] for a in res.answers if a["trigger"] == "phase"][1:] == [
+        ("lateral", "reach"),
+        ("lateral", "manipulation"),
+    ]
+
+
+def test_a_grasp_revised_against_the_operators_grasp_stops_the_run(memory):
+    cfg = ExecutorConfig()
+    robot = LaserRobot(lambda t: LEVEL["box"])
+    ex = Executor(robot, memory, action="pick-up", grasp="top", config=cfg, skill=_revising_skill(cfg, "lateral"))
+    res = ex.run()
+    assert not res.completed and "against a given grasp" in res.reason
+    assert not [e for e in res.log.events if e["event"] == "context change"]
+    assert ex.task.grasp == "top" and ex.reprobes == 0
