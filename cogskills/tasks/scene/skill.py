@@ -91,20 +91,25 @@ _TIP_CLEARANCE = 0.2
 _VEHICLE = VehicleGeometry()
 
 
-def _from_shoulder(
-    pose: NDArray[np.float64], point: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The horizontal unit direction ``u (3,)`` from the arm's slew axis to ``point (3,)``
-    (navigation frame; the vehicle's axis when the point lies over the slew axis) and the
-    point's offset ``d (3,)`` from the elevation joint, ``shoulder`` out from the slew axis along
-    ``u``; ``pose (6,)`` the vehicle's."""
+def _beyond_reach(
+    pose: NDArray[np.float64], point: NDArray[np.float64], radius: float
+) -> tuple[NDArray[np.float64], float]:
+    r"""The horizontal unit direction ``u (3,)`` from the arm's slew axis to ``point (3,)``
+    (navigation frame; the vehicle's axis when the point lies over the slew axis) and how far
+    the point lies along it beyond the sphere of ``radius`` m about the elevation joint
+    (negative: inside it); ``pose (6,)`` the vehicle's.
+
+    The elevation joint sits ``shoulder`` out from the slew axis along :math:`\mathbf u`; with
+    :math:`d_h, d_z` the point's horizontal and vertical offsets from it the excess is
+    :math:`d_h - \sqrt{\max(r^2 - d_z^2, 0)}`.
+    """
     r = rot_z(float(pose[5]))
     axis = np.asarray(pose[:3], float) + r @ np.asarray(_VEHICLE.slew_axis, float)
     h = np.r_[(point - axis)[:2], 0.0]
     n = float(np.linalg.norm(h))
     u = h / n if n > 1e-9 else r[:, 0]
-    d: NDArray[np.float64] = point - (axis + _VEHICLE.shoulder * u)
-    return u, d
+    d = point - (axis + _VEHICLE.shoulder * u)
+    return u, float(np.hypot(d[0], d[1])) - math.sqrt(max(radius**2 - float(d[2]) ** 2, 0.0))
 
 
 def _reachable_shift(pose: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -116,11 +121,8 @@ def _reachable_shift(pose: NDArray[np.float64], point: NDArray[np.float64]) -> N
     top grasp's descent pose) drives the elbow and the elevation into their limits, where the
     arm's Cartesian control can no longer bring it down.
     """
-    u, d = _from_shoulder(pose, point)
-    if float(np.linalg.norm(d)) >= _VEHICLE.min_reach:
-        return np.zeros(2)
-    need = math.sqrt(max(_VEHICLE.min_reach**2 - float(d[2]) ** 2, 0.0))
-    out: NDArray[np.float64] = u[:2] * (need - float(np.hypot(d[0], d[1])))
+    u, excess = _beyond_reach(pose, point, _VEHICLE.min_reach)
+    out: NDArray[np.float64] = u[:2] * max(-excess, 0.0)
     return out
 
 
@@ -154,12 +156,8 @@ def _reach_shift(pose: NDArray[np.float64], point: NDArray[np.float64], cap: flo
     short of the teacher's, the goal's estimate drifts) leaves the arm straight and the jaw
     closing on the object's near edge.
     """
-    u, d = _from_shoulder(pose, point)
-    if float(np.linalg.norm(d)) <= _VEHICLE.max_reach:
-        return np.zeros(2)
-    need = math.sqrt(max(_VEHICLE.max_reach**2 - float(d[2]) ** 2, 0.0))
-    length = min(float(np.hypot(d[0], d[1])) - need, float(cap))
-    out: NDArray[np.float64] = u[:2] * max(length, 0.0)
+    u, excess = _beyond_reach(pose, point, _VEHICLE.max_reach)
+    out: NDArray[np.float64] = u[:2] * min(max(excess, 0.0), float(cap))
     return out
 
 
